@@ -1,0 +1,241 @@
+"""Rigid-body attitude: quaternion kinematics, Euler's equations, propagation, linearization.
+
+Convention (stated once for the whole package)
+----------------------------------------------
+Quaternions are **scalar last**, ``q = [qi, qj, qk, ql]``, as in Michael et al. (2013) and
+``scipy.spatial.transform.Rotation``.  ``q`` maps the *body* frame to a *reference* frame:
+``R(q) @ v_body = v_ref`` (the paper's "rotated to unrotated" matrix, Sec. 2.3).  Body rates
+``w`` are the angular velocity of the body w.r.t. the reference frame, in body axes (rad/s).
+
+The attitude state of one body is the 7-vector ``x_att = [w1, w2, w3, qi, qj, qk, ql]``,
+ordered as in the paper's state vector (rates first, then the quaternion).
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+FloatArray = NDArray[np.float64]
+
+ATTITUDE_STATE_SIZE: Final = 7
+
+
+def rotation_matrix(q: ArrayLike) -> FloatArray:
+    """Body-to-reference rotation matrix R(q), the matrix of Michael et al. (2013), Sec. 2.3.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Unit quaternion(s), scalar last.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        ``R`` such that ``v_ref = R @ v_body``.
+    """
+    q = np.asarray(q, dtype=float)
+    qi, qj, qk, ql = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty((*q.shape[:-1], 3, 3))
+    R[..., 0, 0] = qi**2 - qj**2 - qk**2 + ql**2
+    R[..., 0, 1] = 2.0 * (qi * qj - qk * ql)
+    R[..., 0, 2] = 2.0 * (qi * qk + qj * ql)
+    R[..., 1, 0] = 2.0 * (qi * qj + qk * ql)
+    R[..., 1, 1] = -(qi**2) + qj**2 - qk**2 + ql**2
+    R[..., 1, 2] = 2.0 * (qj * qk - qi * ql)
+    R[..., 2, 0] = 2.0 * (qi * qk - qj * ql)
+    R[..., 2, 1] = 2.0 * (qj * qk + qi * ql)
+    R[..., 2, 2] = -(qi**2) - qj**2 + qk**2 + ql**2
+    return R
+
+
+def omega_matrix(w: ArrayLike) -> FloatArray:
+    """The 4x4 matrix Omega(w) of the paper's Eq. (2), so that ``q_dot = 0.5 * Omega(w) @ q``.
+
+    Parameters
+    ----------
+    w : array_like, shape (..., 3)
+        Body rates, rad/s.
+    """
+    w = np.asarray(w, dtype=float)
+    w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2]
+    z = np.zeros_like(w1)
+    rows = [
+        [z, w3, -w2, w1],
+        [-w3, z, w1, w2],
+        [w2, -w1, z, w3],
+        [-w1, -w2, -w3, z],
+    ]
+    return np.moveaxis(np.array(rows), (0, 1), (-2, -1))
+
+
+def quaternion_derivative(q: ArrayLike, w: ArrayLike) -> FloatArray:
+    """Quaternion kinematics, Eq. (2): ``q_dot = 0.5 * Omega(w) q`` (shape (..., 4))."""
+    q = np.asarray(q, dtype=float)
+    return 0.5 * np.einsum("...ij,...j->...i", omega_matrix(w), q)
+
+
+def euler_derivative(w: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None = None) -> FloatArray:
+    """Euler's equations for principal axes, Eq. (3) (with the target's J33 typo corrected).
+
+    ``J11 w1_dot = w2 w3 (J22 - J33) + m1`` and cyclic.
+
+    Parameters
+    ----------
+    w : array_like, shape (..., 3)
+        Body rates, rad/s.
+    inertia : array_like, shape (3,)
+        Principal moments of inertia ``[J11, J22, J33]``, kg m^2.
+    torque : array_like, shape (..., 3), optional
+        Body-axis torque, N m.  ``None`` means torque-free (the target).
+    """
+    w = np.asarray(w, dtype=float)
+    J = np.asarray(inertia, dtype=float)
+    gyro = np.stack(
+        [
+            w[..., 1] * w[..., 2] * (J[1] - J[2]),
+            w[..., 0] * w[..., 2] * (J[2] - J[0]),
+            w[..., 0] * w[..., 1] * (J[0] - J[1]),
+        ],
+        axis=-1,
+    )
+    if torque is not None:
+        gyro = gyro + np.asarray(torque, dtype=float)
+    return gyro / J
+
+
+def attitude_rhs(x_att: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None = None) -> FloatArray:
+    """Time derivative of the attitude state ``[w, q]`` (shape (..., 7))."""
+    x_att = np.asarray(x_att, dtype=float)
+    w, q = x_att[..., :3], x_att[..., 3:]
+    return np.concatenate([euler_derivative(w, inertia, torque), quaternion_derivative(q, w)], axis=-1)
+
+
+def attitude_jacobians(
+    x_att: ArrayLike, inertia: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Jacobians of :func:`attitude_rhs` w.r.t. the state and the body torque.
+
+    Returns
+    -------
+    A : ndarray, shape (..., 7, 7)
+        d(x_dot)/dx at ``x_att``.
+    B : ndarray, shape (7, 3)
+        d(x_dot)/dm (constant: ``diag(1/J)`` in the rate rows).
+    """
+    x_att = np.asarray(x_att, dtype=float)
+    J = np.asarray(inertia, dtype=float)
+    w, q = x_att[..., :3], x_att[..., 3:]
+    w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2]
+    A = np.zeros((*x_att.shape[:-1], 7, 7))
+    c1, c2, c3 = (J[1] - J[2]) / J[0], (J[2] - J[0]) / J[1], (J[0] - J[1]) / J[2]
+    A[..., 0, 1], A[..., 0, 2] = c1 * w3, c1 * w2
+    A[..., 1, 0], A[..., 1, 2] = c2 * w3, c2 * w1
+    A[..., 2, 0], A[..., 2, 1] = c3 * w2, c3 * w1
+    # d(0.5 Omega(w) q)/dw: Omega is linear in w, Omega(w) q = G(q) w.
+    qi, qj, qk, ql = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    G = np.stack(
+        [
+            np.stack([ql, -qk, qj], axis=-1),
+            np.stack([qk, ql, -qi], axis=-1),
+            np.stack([-qj, qi, ql], axis=-1),
+            np.stack([-qi, -qj, -qk], axis=-1),
+        ],
+        axis=-2,
+    )
+    A[..., 3:, :3] = 0.5 * G
+    A[..., 3:, 3:] = 0.5 * omega_matrix(w)
+    B = np.zeros((7, 3))
+    B[:3, :] = np.diag(1.0 / J)
+    return A, B
+
+
+def normalize_quaternion(q: ArrayLike) -> FloatArray:
+    """Project quaternion(s) onto the unit sphere (shape (..., 4))."""
+    q = np.asarray(q, dtype=float)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def propagate_attitude(
+    x0_att: ArrayLike,
+    inertia: ArrayLike,
+    t: ArrayLike,
+    torque_body: ArrayLike | None = None,
+    *,
+    rtol: float = 1e-12,
+    atol: float = 1e-14,
+) -> FloatArray:
+    """Propagate a rigid body's attitude state ``[w, q]`` over a time grid.
+
+    Integrates Euler's equations and the quaternion kinematics with an 8th-order
+    Dormand-Prince method (``DOP853``) and projects ``q`` onto the unit sphere at every grid
+    point (integration with projection), so ``||q|| = 1`` to rounding at every output.
+
+    Parameters
+    ----------
+    x0_att : array_like, shape (7,)
+        Initial ``[w (rad/s, body), q (scalar last)]`` at ``t[0]``.
+    inertia : array_like, shape (3,)
+        Principal moments of inertia, kg m^2.
+    t : array_like, shape (K,)
+        Strictly increasing time grid, s.
+    torque_body : array_like, shape (K-1, 3), optional
+        Body torque held constant on each interval ``[t[k], t[k+1])`` (zero-order hold), N m.
+        ``None`` propagates torque-free motion in one integration.
+    rtol, atol : float
+        Integrator tolerances.
+
+    Returns
+    -------
+    ndarray, shape (K, 7)
+        Attitude states on the grid.
+    """
+    t = np.asarray(t, dtype=float)
+    x0 = np.asarray(x0_att, dtype=float).copy()
+    x0[3:] = normalize_quaternion(x0[3:])
+    out = np.empty((t.size, ATTITUDE_STATE_SIZE))
+    out[0] = x0
+    if t.size == 1:
+        return out
+    if torque_body is None:
+        sol = solve_ivp(
+            lambda _t, x: attitude_rhs(x, inertia),
+            (t[0], t[-1]),
+            x0,
+            method="DOP853",
+            t_eval=t,
+            rtol=rtol,
+            atol=atol,
+        )
+        out[:] = sol.y.T
+    else:
+        m = np.asarray(torque_body, dtype=float)
+        for k in range(t.size - 1):
+            sol = solve_ivp(
+                lambda _t, x, mk=m[k]: attitude_rhs(x, inertia, mk),
+                (t[k], t[k + 1]),
+                out[k],
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+            )
+            out[k + 1] = sol.y[:, -1]
+            out[k + 1, 3:] = normalize_quaternion(out[k + 1, 3:])
+    out[:, 3:] = normalize_quaternion(out[:, 3:])
+    return out
+
+
+def kinetic_energy(w: ArrayLike, inertia: ArrayLike) -> FloatArray:
+    """Rotational kinetic energy ``0.5 w^T J w``, J (shape (...,))."""
+    w = np.asarray(w, dtype=float)
+    return 0.5 * np.sum(np.asarray(inertia) * w**2, axis=-1)
+
+
+def angular_momentum_reference(x_att: ArrayLike, inertia: ArrayLike) -> FloatArray:
+    """Angular momentum ``R(q) J w`` in the reference frame, kg m^2/s (shape (..., 3))."""
+    x_att = np.asarray(x_att, dtype=float)
+    h_body = np.asarray(inertia) * x_att[..., :3]
+    return np.einsum("...ij,...j->...i", rotation_matrix(x_att[..., 3:]), h_body)

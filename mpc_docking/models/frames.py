@@ -1,0 +1,80 @@
+"""Reference frames and body-fixed points seen from the rotating target LVLH frame.
+
+Two attitude models are offered (scenario field ``attitude_frame``):
+
+``"inertial"`` (physical, default)
+    Quaternions map body to an inertial frame ``I`` that coincides with the target's LVLH
+    frame at ``t = 0``; body rates are inertial.  LVLH turns about its z axis at the mean
+    motion ``n``, so ``C_lvlh_from_inertial(t) = Rz(n t)^T`` and a body-fixed point ``p``
+    moves in LVLH with ``p_dot|_lvlh = C (R (w x d)) - omega_lvlh x p``, ``omega_lvlh = [0, 0, n]``.
+``"lvlh"`` (Michael et al. 2013)
+    Quaternions map body to LVLH, which is treated as inertial: ``C = I`` and no transport
+    term.  This is the paper's simplification, kept to reproduce its figures.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mpc_docking.models.attitude import rotation_matrix
+
+FloatArray = NDArray[np.float64]
+AttitudeFrame = Literal["inertial", "lvlh"]
+ATTITUDE_FRAMES: tuple[AttitudeFrame, ...] = ("inertial", "lvlh")
+
+
+def lvlh_rate(n: float, attitude_frame: AttitudeFrame) -> FloatArray:
+    """Angular velocity of LVLH w.r.t. the attitude reference frame, in LVLH axes, rad/s."""
+    return np.array([0.0, 0.0, n if attitude_frame == "inertial" else 0.0])
+
+
+def lvlh_from_reference(t: ArrayLike, n: float, attitude_frame: AttitudeFrame) -> FloatArray:
+    """Rotation ``C(t)`` taking attitude-reference-frame vectors to LVLH (shape (..., 3, 3))."""
+    t = np.asarray(t, dtype=float)
+    C = np.zeros((*t.shape, 3, 3))
+    if attitude_frame == "lvlh":
+        C[...] = np.eye(3)
+        return C
+    c, s = np.cos(n * t), np.sin(n * t)
+    C[..., 0, 0], C[..., 0, 1] = c, s
+    C[..., 1, 0], C[..., 1, 1] = -s, c
+    C[..., 2, 2] = 1.0
+    return C
+
+
+def body_to_lvlh(
+    q: ArrayLike, t: ArrayLike, n: float, attitude_frame: AttitudeFrame
+) -> FloatArray:
+    """Rotation matrix body -> LVLH, ``C(t) R(q)`` (shape (..., 3, 3))."""
+    return lvlh_from_reference(t, n, attitude_frame) @ rotation_matrix(q)
+
+
+def point_lvlh(
+    q: ArrayLike, d_body: ArrayLike, t: ArrayLike, n: float, attitude_frame: AttitudeFrame
+) -> FloatArray:
+    """Position of body-fixed point ``d_body`` (m) relative to the body's CoM, in LVLH (m)."""
+    return np.einsum("...ij,j->...i", body_to_lvlh(q, t, n, attitude_frame), np.asarray(d_body))
+
+
+def point_velocity_lvlh(
+    q: ArrayLike,
+    w: ArrayLike,
+    d_body: ArrayLike,
+    t: ArrayLike,
+    n: float,
+    attitude_frame: AttitudeFrame,
+) -> FloatArray:
+    """Velocity of body-fixed point ``d_body`` relative to the CoM, seen in LVLH (m/s).
+
+    ``C R (w x d) - omega_lvlh x (C R d)`` -- the paper's ``R (w x d)`` plus the transport
+    term of the rotating LVLH frame (zero for ``attitude_frame="lvlh"``).
+    """
+    R = body_to_lvlh(q, t, n, attitude_frame)
+    d = np.asarray(d_body, dtype=float)
+    w = np.asarray(w, dtype=float)
+    p = np.einsum("...ij,j->...i", R, d)
+    v = np.einsum("...ij,...j->...i", R, np.cross(w, d))
+    return v - np.cross(lvlh_rate(n, attitude_frame), p)

@@ -1,0 +1,87 @@
+"""Hill-Clohessy-Wiltshire relative translation, discretized exactly.
+
+Frame: the target's LVLH frame, x radial (away from Earth), y along-track, z orbit normal.
+State ``x = [x, y, z, x_dot, y_dot, z_dot]`` (m, m/s); input ``v = [vx, vy, vz]`` is a thrust
+*force* in LVLH axes (N) acting on a servicer of mass ``M`` (kg), as in Michael et al. (2013),
+Eq. (1)::
+
+    x_ddot =  2 n y_dot + 3 n^2 x + vx / M
+    y_ddot = -2 n x_dot           + vy / M
+    z_ddot =          -n^2 z      + vz / M
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import expm
+
+FloatArray = NDArray[np.float64]
+
+
+def mean_motion(semi_major_axis_m: float, gravitational_parameter_m3ps2: float) -> float:
+    """Mean motion ``n = sqrt(mu / a^3)`` of a circular orbit, rad/s."""
+    return float(np.sqrt(gravitational_parameter_m3ps2 / semi_major_axis_m**3))
+
+
+def continuous_matrices(n: float, mass_kg: float) -> tuple[FloatArray, FloatArray]:
+    """Continuous-time HCW matrices ``(A, B)`` with ``x_dot = A x + B v`` (v a force, N)."""
+    A = np.zeros((6, 6))
+    A[0:3, 3:6] = np.eye(3)
+    A[3, 0] = 3.0 * n**2
+    A[3, 4] = 2.0 * n
+    A[4, 3] = -2.0 * n
+    A[5, 2] = -(n**2)
+    B = np.zeros((6, 3))
+    B[3:6, :] = np.eye(3) / mass_kg
+    return A, B
+
+
+def discretize_zoh(A: FloatArray, B: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+    """Exact zero-order-hold discretization by the matrix exponential of the augmented system.
+
+    ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``, so ``x[k+1] = Ad x[k] + Bd u[k]`` holds
+    exactly for inputs held constant on ``[t_k, t_k + dt)``.
+    """
+    nx, nu = B.shape
+    M = np.zeros((nx + nu, nx + nu))
+    M[:nx, :nx] = A
+    M[:nx, nx:] = B
+    E = expm(M * dt)
+    return E[:nx, :nx], E[:nx, nx:]
+
+
+def hcw_discrete(n: float, mass_kg: float, dt: float) -> tuple[FloatArray, FloatArray]:
+    """Exact ZOH discretization ``(Ad, Bd)`` of the HCW model for step ``dt`` (s)."""
+    A, B = continuous_matrices(n, mass_kg)
+    return discretize_zoh(A, B, dt)
+
+
+def cw_state_transition(n: float, t: float) -> FloatArray:
+    """Closed-form Clohessy-Wiltshire state-transition matrix ``Phi(t)`` (6x6).
+
+    Standard form (e.g. Alfriend et al. 2009, Sec. 5.2) for the state ordering of this module.
+    """
+    s, c = np.sin(n * t), np.cos(n * t)
+    Phi = np.zeros((6, 6))
+    # in-plane position rows
+    Phi[0, 0] = 4.0 - 3.0 * c
+    Phi[0, 3] = s / n
+    Phi[0, 4] = 2.0 * (1.0 - c) / n
+    Phi[1, 0] = 6.0 * (s - n * t)
+    Phi[1, 1] = 1.0
+    Phi[1, 3] = -2.0 * (1.0 - c) / n
+    Phi[1, 4] = (4.0 * s - 3.0 * n * t) / n
+    # in-plane velocity rows
+    Phi[3, 0] = 3.0 * n * s
+    Phi[3, 3] = c
+    Phi[3, 4] = 2.0 * s
+    Phi[4, 0] = -6.0 * n * (1.0 - c)
+    Phi[4, 3] = -2.0 * s
+    Phi[4, 4] = 4.0 * c - 3.0
+    # out-of-plane harmonic oscillator
+    Phi[2, 2] = c
+    Phi[2, 5] = s / n
+    Phi[5, 2] = -n * s
+    Phi[5, 5] = c
+    return Phi

@@ -1,0 +1,479 @@
+"""Scenarios: frozen, validated descriptions of a docking or rendezvous problem.
+
+A scenario is a TOML file (see ``scenarios/``) with the sections below; every quantity is
+SI and its unit is part of its name.  :func:`load_scenario` returns a :class:`Scenario` or
+raises one :class:`~mpc_docking.errors.ScenarioError` naming the field, the value and the
+reason.  Sections ``[mpc]``, ``[navigation]`` and ``[capture]`` are optional (defaults
+documented per field); everything else is required, and unknown keys are rejected.
+
+``dof = 6`` is the docking problem of Michael et al. (2013): translation plus attitude of
+servicer and target.  ``dof = 3`` is the rendezvous problem of Bevilacqua et al. (2008): the
+chaser's attitude is held in LVLH, so no attitude fields are given and the thrust box acts on
+LVLH axes.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal, cast
+
+import numpy as np
+
+from mpc_docking.errors import ScenarioError
+from mpc_docking.models.frames import ATTITUDE_FRAMES, AttitudeFrame
+from mpc_docking.models.hcw import mean_motion
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+CostKind = Literal["bolza", "fuel", "fuel_l1", "energy", "time_fuel"]
+COSTS_6DOF: tuple[CostKind, ...] = ("bolza",)
+COSTS_3DOF: tuple[CostKind, ...] = ("fuel", "fuel_l1", "energy", "time_fuel")
+QUATERNION_NORM_TOL = 1e-6
+"""Largest accepted | ||q|| - 1 | of an input quaternion (the paper's printed q0 is 7.8e-7 off)."""
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """The target's circular reference orbit."""
+
+    semi_major_axis_m: float
+    """Orbit radius a, m (Michael et al.: 7 071 000)."""
+    gravitational_parameter_m3ps2: float
+    """GM of the central body, m^3/s^2 (Michael et al.: 398e12)."""
+    j2: bool = False
+    """Add Earth's J2 to the truth plant's gravity (prediction models stay HCW)."""
+
+    @property
+    def mean_motion_radps(self) -> float:
+        """Mean motion n = sqrt(GM / a^3), rad/s."""
+        return mean_motion(self.semi_major_axis_m, self.gravitational_parameter_m3ps2)
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """Attitude properties and initial attitude state of one spacecraft (dof = 6)."""
+
+    inertia_kgm2: Vec3
+    """Principal moments of inertia [J11, J22, J33], kg m^2."""
+    docking_point_body_m: Vec3
+    """Docking point in body axes, m."""
+    quaternion: Quat
+    """Initial body -> reference quaternion, scalar last (normalized on load)."""
+    rate_body_radps: Vec3
+    """Initial body rates w.r.t. the reference frame of ``attitude_frame``, rad/s."""
+
+
+@dataclass(frozen=True)
+class Servicer:
+    """The controlled spacecraft."""
+
+    mass_kg: float
+    """Mass M, kg."""
+    max_thrust_N: float
+    """Thrust bound per body axis, ||R^T v||_inf <= v_max, N."""
+    safety_radius_m: float
+    """Radius of the servicer's keep-out sphere, m (0 allowed: no keep-out)."""
+    position_lvlh_m: Vec3
+    """Initial position of the servicer's CoM in target LVLH, m."""
+    velocity_lvlh_mps: Vec3
+    """Initial velocity in target LVLH (seen in the rotating frame), m/s."""
+    max_torque_Nm: float | None = None
+    """Torque bound per body axis, N m (dof = 6 only)."""
+    body: RigidBody | None = None
+    """Attitude properties (dof = 6 only)."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """The uncontrolled target; its CoM is the origin of LVLH."""
+
+    safety_radius_m: float
+    """Radius of the target's keep-out sphere, m (0 allowed)."""
+    body: RigidBody | None = None
+    """Attitude properties (dof = 6 only)."""
+
+
+@dataclass(frozen=True)
+class Maneuver:
+    """The optimal-control problem: horizon, grid and cost."""
+
+    cost: CostKind
+    """``bolza`` (dof 6: mu_tf tf + mu_v int||v||^2 + mu_m int||m||^2); dof 3: ``fuel``
+    (int ||u||_2), ``fuel_l1`` (sum |u_k|), ``energy`` (int ||u||^2), ``time_fuel``
+    ((1 - w) tf + w int ||u||^2, Bevilacqua et al. Eq. 35)."""
+    n_intervals: int
+    """Number N of zero-order-hold control intervals."""
+    tf_min_s: float
+    """Lower end of the free-final-time search, s."""
+    tf_max_s: float
+    """Latest allowed final time, s (Michael et al.: 420)."""
+    tf_s: float | None = None
+    """Fixed final time, s; ``None`` leaves tf free in [tf_min_s, tf_max_s]."""
+    mu_tf: float = 0.0
+    """Bolza weight on tf, 1/s."""
+    mu_v: float = 1.0
+    """Bolza weight on int ||v||^2 dt, 1/(N^2 s)."""
+    mu_m: float = 1.0
+    """Bolza weight on int ||m||^2 dt, 1/(N^2 m^2 s)."""
+    weight_w: float = 0.5
+    """Weight w of the time_fuel cost, in [0, 1]."""
+    final_position_lvlh_m: Vec3 | None = None
+    """Required final position (dof 3), m."""
+    final_velocity_lvlh_mps: Vec3 | None = None
+    """Required final velocity (dof 3), m/s."""
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Receding-horizon controller settings (section ``[mpc]``, optional)."""
+
+    control_period_s: float = 2.0
+    """Control period Ts, s."""
+    scp_iterations: int = 2
+    """SCP iterations per control step (real-time iteration)."""
+    min_horizon_intervals: int = 10
+    """Shortest horizon as the docking time approaches, intervals."""
+    time_budget_s: float = 1.0
+    """Wall-clock budget of one control step, s; past it the controller falls back."""
+
+
+@dataclass(frozen=True)
+class Navigation:
+    """Navigation errors (section ``[navigation]``, optional: perfect by default)."""
+
+    seed: int = 0
+    """Seed of the noise generator."""
+    position_sigma_m: float = 0.0
+    """1-sigma relative-position error per axis, m."""
+    velocity_sigma_mps: float = 0.0
+    """1-sigma relative-velocity error per axis, m/s."""
+    attitude_sigma_rad: float = 0.0
+    """1-sigma target attitude error per axis (small rotation vector), rad."""
+    rate_sigma_radps: float = 0.0
+    """1-sigma target body-rate error per axis, rad/s."""
+
+
+@dataclass(frozen=True)
+class Capture:
+    """Capture tolerances (section ``[capture]``, optional)."""
+
+    position_tol_m: float = 0.01
+    """Docking-point position error, m."""
+    velocity_tol_mps: float = 0.001
+    """Docking-point relative velocity, m/s."""
+    attitude_tol_deg: float = 2.0
+    """Port-axis misalignment in synchronized mode, deg."""
+    rate_tol_degps: float = 0.1
+    """Angular-velocity mismatch in synchronized mode, deg/s."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; build it with :func:`load_scenario` or :func:`scenario_from_dict`."""
+
+    name: str
+    description: str
+    dof: Literal[3, 6]
+    attitude_frame: AttitudeFrame
+    """Attitude model of the prediction/optimization models: ``inertial`` (physical) or
+    ``lvlh`` (the paper's).  The truth plant is always physical."""
+    orbit: Orbit
+    servicer: Servicer
+    target: Target
+    maneuver: Maneuver
+    mpc: MpcSettings = field(default_factory=MpcSettings)
+    navigation: Navigation = field(default_factory=Navigation)
+    capture: Capture = field(default_factory=Capture)
+    source: str = ""
+    """Path of the file it was loaded from, if any."""
+
+    @property
+    def keepout_radius_m(self) -> float:
+        """Keep-out distance ||rho|| >= r_S + r_T, m."""
+        return self.servicer.safety_radius_m + self.target.safety_radius_m
+
+
+# --------------------------------------------------------------------------------------
+# reading
+
+
+class _Section:
+    """Reads typed values out of one TOML table and remembers which keys were used."""
+
+    def __init__(self, data: object, path: str, source: str) -> None:
+        self.path, self.source = path, source
+        if not isinstance(data, Mapping):
+            raise ScenarioError(path or "<root>", data, "must be a table", source=source)
+        self.data: dict[str, Any] = dict(data)
+        self.used: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def error(self, key: str, value: object, reason: str) -> ScenarioError:
+        return ScenarioError(self._name(key), value, reason, source=self.source)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: object = ...) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise ScenarioError(self._name(key), None, "missing required key", source=self.source)
+            return default
+        return self.data[key]
+
+    def number(
+        self, key: str, default: float | None | object = ..., *, positive: bool = False,
+        nonnegative: bool = False, at_most: float | None = None,
+    ) -> Any:
+        value = self.raw(key, default)
+        if value is None or (value is default and key not in self.data):
+            return value
+        value = self._check_number(key, value)
+        if positive and not value > 0.0:
+            raise self.error(key, value, "must be positive")
+        if nonnegative and not value >= 0.0:
+            raise self.error(key, value, "must be non-negative")
+        if at_most is not None and value > at_most:
+            raise self.error(key, value, f"must be at most {at_most}")
+        return value
+
+    def _check_number(self, key: str, value: object) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(key, value, f"must be a number, not {type(value).__name__}")
+        if not math.isfinite(value):
+            raise self.error(key, value, "must be finite")
+        return float(value)
+
+    def integer(self, key: str, default: int | object = ..., *, minimum: int = 0) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, value, f"must be an integer, not {type(value).__name__}")
+        if value < minimum:
+            raise self.error(key, value, f"must be at least {minimum}")
+        return value
+
+    def boolean(self, key: str, default: bool | object = ...) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, value, f"must be true or false, not {type(value).__name__}")
+        return value
+
+    def string(self, key: str, default: str | object = ..., *, choices: tuple[Any, ...] = ()) -> Any:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.error(key, value, f"must be a string, not {type(value).__name__}")
+        if choices and value not in choices:
+            raise self.error(key, value, f"must be one of {', '.join(map(str, choices))}")
+        return value
+
+    def vector(self, key: str, size: int, default: object = ...) -> Any:
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        if not isinstance(value, list) or len(value) != size:
+            raise self.error(key, value, f"must be a list of {size} numbers")
+        return tuple(self._check_number(key, v) for v in value)
+
+    def table(self, key: str, *, optional: bool = False) -> _Section:
+        value = self.raw(key, {} if optional else ...)
+        return _Section(value, self._name(key), self.source)
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            key = unknown[0]
+            raise self.error(key, self.data[key], "unknown key")
+
+    def forbid(self, keys: tuple[str, ...], reason: str) -> None:
+        for key in keys:
+            if key in self.data:
+                raise self.error(key, self.data[key], reason)
+
+
+_ATTITUDE_KEYS = ("inertia_kgm2", "docking_point_body_m", "quaternion", "rate_body_radps")
+
+
+def _rigid_body(sec: _Section) -> RigidBody:
+    inertia = sec.vector("inertia_kgm2", 3)
+    if min(inertia) <= 0.0:
+        raise sec.error("inertia_kgm2", list(inertia), "principal moments must be positive")
+    j = sorted(inertia)
+    if j[0] + j[1] < j[2] * (1.0 - 1e-12):
+        raise sec.error(
+            "inertia_kgm2", list(inertia),
+            "violates the triangle inequality J_i + J_j >= J_k (no rigid body has it)",
+        )
+    q = sec.vector("quaternion", 4)
+    norm = math.sqrt(sum(c * c for c in q))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOL:
+        raise sec.error(
+            "quaternion", list(q), f"must be a unit quaternion (norm {norm:.9g}, tolerance "
+            f"{QUATERNION_NORM_TOL:g})",
+        )
+    return RigidBody(
+        inertia_kgm2=inertia,
+        docking_point_body_m=sec.vector("docking_point_body_m", 3),
+        quaternion=cast(Quat, tuple(c / norm for c in q)),
+        rate_body_radps=sec.vector("rate_body_radps", 3),
+    )
+
+
+def _dataclass_section(sec: _Section, cls: type[Any], integer_fields: tuple[str, ...] = ()) -> Any:
+    """Read an optional all-defaults section whose fields are non-negative numbers."""
+    values: dict[str, Any] = {}
+    for f in fields(cls):
+        if f.name in integer_fields:
+            values[f.name] = sec.integer(f.name, f.default, minimum=1 if f.name != "seed" else 0)
+        else:
+            values[f.name] = sec.number(f.name, f.default, nonnegative=True)
+    sec.finish()
+    return cls(**values)
+
+
+def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
+    """Validate a parsed scenario table and build a :class:`Scenario`.
+
+    Raises
+    ------
+    ScenarioError
+        On the first problem found, naming the field, its value and the reason.
+    """
+    root = _Section(data, "", source)
+    name = root.string("name")
+    description = root.string("description", "")
+    dof = root.integer("dof")
+    if dof not in (3, 6):
+        raise root.error("dof", dof, "must be 3 (rendezvous) or 6 (docking)")
+    attitude_frame = root.string("attitude_frame", "inertial", choices=ATTITUDE_FRAMES)
+
+    osec = root.table("orbit")
+    orbit = Orbit(
+        semi_major_axis_m=osec.number("semi_major_axis_m", positive=True),
+        gravitational_parameter_m3ps2=osec.number("gravitational_parameter_m3ps2", positive=True),
+        j2=osec.boolean("j2", False),
+    )
+    osec.finish()
+
+    ssec, tsec = root.table("servicer"), root.table("target")
+    if dof == 6:
+        max_torque = ssec.number("max_torque_Nm", positive=True)
+        s_body, t_body = _rigid_body(ssec), _rigid_body(tsec)
+    else:
+        why = "not used when dof = 3 (attitude held in LVLH)"
+        ssec.forbid((*_ATTITUDE_KEYS, "max_torque_Nm"), why)
+        tsec.forbid(_ATTITUDE_KEYS, why)
+        max_torque, s_body, t_body = None, None, None
+    servicer = Servicer(
+        mass_kg=ssec.number("mass_kg", positive=True),
+        max_thrust_N=ssec.number("max_thrust_N", positive=True),
+        safety_radius_m=ssec.number("safety_radius_m", nonnegative=True),
+        position_lvlh_m=ssec.vector("position_lvlh_m", 3),
+        velocity_lvlh_mps=ssec.vector("velocity_lvlh_mps", 3),
+        max_torque_Nm=max_torque,
+        body=s_body,
+    )
+    target = Target(safety_radius_m=tsec.number("safety_radius_m", nonnegative=True), body=t_body)
+    ssec.finish()
+    tsec.finish()
+    keepout = servicer.safety_radius_m + target.safety_radius_m
+    rho0 = float(np.linalg.norm(servicer.position_lvlh_m))
+    if rho0 < keepout:
+        raise ssec.error(
+            "position_lvlh_m", list(servicer.position_lvlh_m),
+            f"starts inside the keep-out sphere (|rho| = {rho0:.6g} m < {keepout:.6g} m)",
+        )
+
+    maneuver = _maneuver(root.table("maneuver"), dof, keepout, s_body, t_body)
+    mpc_sec = root.table("mpc", optional=True)
+    mpc = _dataclass_section(
+        mpc_sec, MpcSettings, integer_fields=("scp_iterations", "min_horizon_intervals")
+    )
+    if not mpc.control_period_s > 0.0 or not mpc.time_budget_s > 0.0:
+        key = "control_period_s" if not mpc.control_period_s > 0.0 else "time_budget_s"
+        raise mpc_sec.error(key, getattr(mpc, key), "must be positive")
+    if mpc.control_period_s > maneuver.tf_max_s:
+        raise mpc_sec.error("control_period_s", mpc.control_period_s, "exceeds maneuver.tf_max_s")
+    navigation = _dataclass_section(
+        root.table("navigation", optional=True), Navigation, integer_fields=("seed",)
+    )
+    cap_sec = root.table("capture", optional=True)
+    capture = _dataclass_section(cap_sec, Capture)
+    for f in fields(Capture):
+        if not getattr(capture, f.name) > 0.0:
+            raise cap_sec.error(f.name, getattr(capture, f.name), "must be positive")
+    root.finish()
+    return Scenario(
+        name=name, description=description, dof=cast(Literal[3, 6], dof),
+        attitude_frame=cast(AttitudeFrame, attitude_frame), orbit=orbit, servicer=servicer,
+        target=target, maneuver=maneuver, mpc=mpc, navigation=navigation, capture=capture,
+        source=source,
+    )
+
+
+def _maneuver(
+    sec: _Section, dof: int, keepout: float, s_body: RigidBody | None, t_body: RigidBody | None
+) -> Maneuver:
+    cost = sec.string("cost", choices=COSTS_6DOF if dof == 6 else COSTS_3DOF)
+    tf_min = sec.number("tf_min_s", positive=True)
+    tf_max = sec.number("tf_max_s", positive=True)
+    if tf_min > tf_max:
+        raise sec.error("tf_min_s", tf_min, f"must not exceed tf_max_s = {tf_max}")
+    tf = sec.number("tf_s", None, positive=True)
+    if tf is not None and not tf_min <= tf <= tf_max:
+        raise sec.error("tf_s", tf, f"must lie in [tf_min_s, tf_max_s] = [{tf_min}, {tf_max}]")
+    values: dict[str, Any] = dict(
+        cost=cost, n_intervals=sec.integer("n_intervals", minimum=2), tf_min_s=tf_min,
+        tf_max_s=tf_max, tf_s=tf,
+    )
+    if dof == 6:
+        sec.forbid(("weight_w", "final_position_lvlh_m", "final_velocity_lvlh_mps"),
+                   "not used when dof = 6 (docking points define the final state)")
+        for key in ("mu_tf", "mu_v", "mu_m"):
+            values[key] = sec.number(key, nonnegative=True)
+        assert s_body is not None and t_body is not None
+        reach = float(np.linalg.norm(s_body.docking_point_body_m)
+                      + np.linalg.norm(t_body.docking_point_body_m))
+        if reach < keepout:
+            raise sec.error(
+                "docking points", reach,
+                f"|d_S| + |d_T| = {reach:.6g} m is less than the keep-out distance {keepout:.6g} m:"
+                " the docking points cannot meet outside the keep-out set (terminal set empty)",
+            )
+    else:
+        sec.forbid(("mu_tf", "mu_v", "mu_m"), "not used when dof = 3")
+        values["weight_w"] = sec.number("weight_w", 0.5, nonnegative=True, at_most=1.0)
+        values["final_position_lvlh_m"] = sec.vector("final_position_lvlh_m", 3)
+        values["final_velocity_lvlh_mps"] = sec.vector("final_velocity_lvlh_mps", 3)
+        rf = float(np.linalg.norm(values["final_position_lvlh_m"]))
+        if keepout > 0.0 and rf < keepout:
+            raise sec.error(
+                "final_position_lvlh_m", list(values["final_position_lvlh_m"]),
+                f"lies inside the keep-out sphere ({rf:.6g} m < {keepout:.6g} m)",
+            )
+    sec.finish()
+    return Maneuver(**values)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read or parsed, or any field is invalid.
+    """
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError("file", str(p), exc.strerror or str(exc), source=str(p)) from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError("file", str(p), f"not valid TOML ({exc})", source=str(p)) from exc
+    return scenario_from_dict(data, source=str(p))
