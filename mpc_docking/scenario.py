@@ -224,16 +224,18 @@ class _Section:
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise ScenarioError(self._name(key), None, "missing required key", source=self.source)
+                raise ScenarioError(
+                    self._name(key), None, "missing required key", source=self.source
+                )
             return default
         return self.data[key]
 
     def number(
-        self, key: str, default: float | None | object = ..., *, positive: bool = False,
+        self, key: str, default: float | object | None = ..., *, positive: bool = False,
         nonnegative: bool = False, at_most: float | None = None,
     ) -> Any:
         value = self.raw(key, default)
-        if value is None or (value is default and key not in self.data):
+        if key not in self.data:
             return value
         value = self._check_number(key, value)
         if positive and not value > 0.0:
@@ -247,9 +249,13 @@ class _Section:
     def _check_number(self, key: str, value: object) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(key, value, f"must be a number, not {type(value).__name__}")
-        if not math.isfinite(value):
+        try:
+            number = float(value)
+        except OverflowError:
+            raise self.error(key, value, "is too large for a float") from None
+        if not math.isfinite(number):
             raise self.error(key, value, "must be finite")
-        return float(value)
+        return number
 
     def integer(self, key: str, default: int | object = ..., *, minimum: int = 0) -> int:
         value = self.raw(key, default)
@@ -265,7 +271,9 @@ class _Section:
             raise self.error(key, value, f"must be true or false, not {type(value).__name__}")
         return value
 
-    def string(self, key: str, default: str | object = ..., *, choices: tuple[Any, ...] = ()) -> Any:
+    def string(
+        self, key: str, default: str | object = ..., *, choices: tuple[Any, ...] = ()
+    ) -> Any:
         value = self.raw(key, default)
         if not isinstance(value, str):
             raise self.error(key, value, f"must be a string, not {type(value).__name__}")
@@ -275,8 +283,8 @@ class _Section:
 
     def vector(self, key: str, size: int, default: object = ...) -> Any:
         value = self.raw(key, default)
-        if value is None:
-            return None
+        if key not in self.data:
+            return value
         if not isinstance(value, list) or len(value) != size:
             raise self.error(key, value, f"must be a list of {size} numbers")
         return tuple(self._check_number(key, v) for v in value)
@@ -360,6 +368,14 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         j2=osec.boolean("j2", False),
     )
     osec.finish()
+    with np.errstate(all="ignore"):
+        n = float(np.sqrt(np.float64(orbit.gravitational_parameter_m3ps2)
+                          / np.float64(orbit.semi_major_axis_m) ** 3))
+    if not (math.isfinite(n) and n > 0.0):
+        raise osec.error(
+            "semi_major_axis_m", orbit.semi_major_axis_m,
+            f"gives a mean motion sqrt(GM / a^3) = {n!r} rad/s (must be finite and positive)",
+        )
 
     ssec, tsec = root.table("servicer"), root.table("target")
     if dof == 6:
@@ -441,10 +457,13 @@ def _maneuver(
         reach = float(np.linalg.norm(s_body.docking_point_body_m)
                       + np.linalg.norm(t_body.docking_point_body_m))
         if reach < keepout:
-            raise sec.error(
-                "docking points", reach,
-                f"|d_S| + |d_T| = {reach:.6g} m is less than the keep-out distance {keepout:.6g} m:"
-                " the docking points cannot meet outside the keep-out set (terminal set empty)",
+            raise ScenarioError(
+                "target.docking_point_body_m", list(t_body.docking_point_body_m),
+                f"|d_S| + |d_T| = {reach:.6g} m (with servicer.docking_point_body_m = "
+                f"{list(s_body.docking_point_body_m)}) is less than the keep-out distance "
+                f"r_S + r_T = {keepout:.6g} m: the docking points cannot meet outside the "
+                "keep-out set (terminal set empty)",
+                source=sec.source,
             )
     else:
         sec.forbid(("mu_tf", "mu_v", "mu_m"), "not used when dof = 3")

@@ -75,10 +75,13 @@ def omega_matrix(w: ArrayLike) -> FloatArray:
 def quaternion_derivative(q: ArrayLike, w: ArrayLike) -> FloatArray:
     """Quaternion kinematics, Eq. (2): ``q_dot = 0.5 * Omega(w) q`` (shape (..., 4))."""
     q = np.asarray(q, dtype=float)
-    return 0.5 * np.einsum("...ij,...j->...i", omega_matrix(w), q)
+    result: FloatArray = 0.5 * np.einsum("...ij,...j->...i", omega_matrix(w), q)
+    return result
 
 
-def euler_derivative(w: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None = None) -> FloatArray:
+def euler_derivative(
+    w: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None = None
+) -> FloatArray:
     """Euler's equations for principal axes, Eq. (3) (with the target's J33 typo corrected).
 
     ``J11 w1_dot = w2 w3 (J22 - J33) + m1`` and cyclic.
@@ -104,14 +107,19 @@ def euler_derivative(w: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None 
     )
     if torque is not None:
         gyro = gyro + np.asarray(torque, dtype=float)
-    return gyro / J
+    result: FloatArray = gyro / J
+    return result
 
 
-def attitude_rhs(x_att: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None = None) -> FloatArray:
+def attitude_rhs(
+    x_att: ArrayLike, inertia: ArrayLike, torque: ArrayLike | None = None
+) -> FloatArray:
     """Time derivative of the attitude state ``[w, q]`` (shape (..., 7))."""
     x_att = np.asarray(x_att, dtype=float)
     w, q = x_att[..., :3], x_att[..., 3:]
-    return np.concatenate([euler_derivative(w, inertia, torque), quaternion_derivative(q, w)], axis=-1)
+    return np.concatenate(
+        [euler_derivative(w, inertia, torque), quaternion_derivative(q, w)], axis=-1
+    )
 
 
 def attitude_jacobians(
@@ -156,7 +164,8 @@ def attitude_jacobians(
 def normalize_quaternion(q: ArrayLike) -> FloatArray:
     """Project quaternion(s) onto the unit sphere (shape (..., 4))."""
     q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    result: FloatArray = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return result
 
 
 def propagate_attitude(
@@ -231,11 +240,35 @@ def propagate_attitude(
 def kinetic_energy(w: ArrayLike, inertia: ArrayLike) -> FloatArray:
     """Rotational kinetic energy ``0.5 w^T J w``, J (shape (...,))."""
     w = np.asarray(w, dtype=float)
-    return 0.5 * np.sum(np.asarray(inertia) * w**2, axis=-1)
+    result: FloatArray = 0.5 * np.sum(np.asarray(inertia) * w**2, axis=-1)
+    return result
 
 
 def angular_momentum_reference(x_att: ArrayLike, inertia: ArrayLike) -> FloatArray:
     """Angular momentum ``R(q) J w`` in the reference frame, kg m^2/s (shape (..., 3))."""
     x_att = np.asarray(x_att, dtype=float)
     h_body = np.asarray(inertia) * x_att[..., :3]
-    return np.einsum("...ij,...j->...i", rotation_matrix(x_att[..., 3:]), h_body)
+    result: FloatArray = np.einsum("...ij,...j->...i", rotation_matrix(x_att[..., 3:]), h_body)
+    return result
+
+
+def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
+    """Jacobian ``d(R(q) a)/dq`` of a rotated constant vector, shape (..., 3, 4).
+
+    With ``q = [qv, s]`` (scalar last), ``R(q) a = (s^2 - qv.qv) a + 2 (qv.a) qv + 2 s qv x a``,
+    so ``d/dqv = -2 a qv^T + 2 (qv.a) I + 2 qv a^T - 2 s [a]_x`` and ``d/ds = 2 s a + 2 qv x a``.
+    Valid for any (not only unit) q, as needed for linearization.
+    """
+    q = np.asarray(q, dtype=float)
+    a = np.asarray(a, dtype=float)
+    qv, s = q[..., :3], q[..., 3]
+    ax = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    out = np.empty((*q.shape[:-1], 3, 4))
+    out[..., :3] = (
+        -2.0 * a[:, None] * qv[..., None, :]
+        + 2.0 * np.einsum("...i,i->...", qv, a)[..., None, None] * np.eye(3)
+        + 2.0 * qv[..., :, None] * a[None, :]
+        - 2.0 * s[..., None, None] * ax
+    )
+    out[..., 3] = 2.0 * s[..., None] * a + 2.0 * np.cross(qv, a)
+    return out

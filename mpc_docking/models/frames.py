@@ -56,7 +56,9 @@ def point_lvlh(
     q: ArrayLike, d_body: ArrayLike, t: ArrayLike, n: float, attitude_frame: AttitudeFrame
 ) -> FloatArray:
     """Position of body-fixed point ``d_body`` (m) relative to the body's CoM, in LVLH (m)."""
-    return np.einsum("...ij,j->...i", body_to_lvlh(q, t, n, attitude_frame), np.asarray(d_body))
+    R = body_to_lvlh(q, t, n, attitude_frame)
+    result: FloatArray = np.einsum("...ij,j->...i", R, np.asarray(d_body))
+    return result
 
 
 def point_velocity_lvlh(
@@ -77,4 +79,5 @@ def point_velocity_lvlh(
     w = np.asarray(w, dtype=float)
     p = np.einsum("...ij,j->...i", R, d)
     v = np.einsum("...ij,...j->...i", R, np.cross(w, d))
-    return v - np.cross(lvlh_rate(n, attitude_frame), p)
+    result: FloatArray = v - np.cross(lvlh_rate(n, attitude_frame), p)
+    return result

@@ -1,0 +1,5 @@
+"""``python -m mpc_docking``: the ``mpc-docking`` command line."""
+
+from mpc_docking.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,328 @@
+"""The ``mpc-docking`` command line.
+
+Subcommands::
+
+    mpc-docking validate FILE                          check a scenario, print a summary
+    mpc-docking predict FILE [--out DIR] [--dt SECONDS] predict the target's docking port
+
+Exit status: 0 on success; 2 on invalid input (a malformed scenario, a bad option, a case
+the command does not support), with one line ``error: <message>`` on stderr and no
+traceback; 1 when the work itself fails (for example an output file cannot be written).
+
+Adding a subcommand takes one function: decorate ``def name(args: argparse.Namespace) ->
+int`` with :func:`command`, giving its help text and a function that adds its arguments
+(:func:`add_scenario_argument` for the usual positional ``FILE``).  Raise
+:class:`CommandError` for unsupported input; scenario errors are reported by :func:`main`.
+Commands write their output with the atomic writers of :mod:`mpc_docking.io`, and only after
+all of it has been computed, so a failure leaves no partial output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mpc_docking.errors import MpcDockingError, ScenarioError
+from mpc_docking.scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from mpc_docking.models.target import TargetPrediction
+
+Runner = Callable[[argparse.Namespace], int]
+ArgumentAdder = Callable[[argparse.ArgumentParser], None]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+MAX_PREDICTION_POINTS = 1_000_000
+"""Largest time grid ``predict`` accepts (memory guard against a tiny ``--dt``)."""
+
+
+class CommandError(MpcDockingError):
+    """A command cannot handle its (otherwise valid) input; reported with exit status 2."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """One registered subcommand."""
+
+    name: str
+    help: str
+    run: Runner
+    add_arguments: ArgumentAdder
+
+
+COMMANDS: dict[str, Command] = {}
+"""Registered subcommands, in registration order (the order of ``--help``)."""
+
+
+def command(name: str, *, help: str, arguments: ArgumentAdder) -> Callable[[Runner], Runner]:
+    """Register the decorated function as subcommand ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Subcommand name on the command line.
+    help : str
+        One-line help; the function's docstring becomes the subcommand's description.
+    arguments : callable
+        Adds the subcommand's arguments to its parser.
+    """
+
+    def register(run: Runner) -> Runner:
+        if name in COMMANDS:
+            raise ValueError(f"subcommand {name!r} is already registered")
+        COMMANDS[name] = Command(name=name, help=help, run=run, add_arguments=arguments)
+        return run
+
+    return register
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    """Add the positional scenario file argument (``args.scenario``, a Path)."""
+    parser.add_argument("scenario", type=Path, metavar="FILE", help="scenario TOML file")
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, not {text!r}")
+    return value
+
+
+# --------------------------------------------------------------------------------------
+# validate
+
+
+def _fmt_vec(v: tuple[float, ...] | None) -> str:
+    return "-" if v is None else "[" + ", ".join(f"{c:.6g}" for c in v) + "]"
+
+
+def scenario_summary(scn: Scenario) -> str:
+    """A short human-readable summary of a validated scenario (several lines)."""
+    n = scn.orbit.mean_motion_radps
+    s, m = scn.servicer, scn.maneuver
+    axes = "body" if scn.dof == 6 else "LVLH"
+    tf = "free" if m.tf_s is None else f"fixed at {m.tf_s:.6g} s"
+    torque = "" if s.max_torque_Nm is None else f", torque <= {s.max_torque_Nm:.6g} N m per axis"
+    lines = [
+        f"scenario      {scn.name}" + (f"  ({scn.source})" if scn.source else ""),
+        f"model         dof {scn.dof}, attitude_frame {scn.attitude_frame}",
+        f"orbit         a = {scn.orbit.semi_major_axis_m:.9g} m, n = {n:.6e} rad/s "
+        f"(period {2.0 * math.pi / n / 60.0:.2f} min)" + (", J2 in truth" if scn.orbit.j2 else ""),
+        f"servicer      M = {s.mass_kg:.6g} kg, thrust <= {s.max_thrust_N:.6g} N per {axes} axis"
+        f"{torque}",
+        f"start         rho0 = {_fmt_vec(s.position_lvlh_m)} m "
+        f"(|rho0| = {float(np.linalg.norm(s.position_lvlh_m)):.6g} m), "
+        f"rho_dot0 = {_fmt_vec(s.velocity_lvlh_mps)} m/s",
+        f"keep-out      |rho| >= {scn.keepout_radius_m:.6g} m",
+    ]
+    if scn.dof == 6 and scn.target.body is not None:
+        b = scn.target.body
+        lines.append(
+            f"target        J = {_fmt_vec(b.inertia_kgm2)} kg m^2, "
+            f"w0 = {_fmt_vec(b.rate_body_radps)} rad/s, d = {_fmt_vec(b.docking_point_body_m)} m"
+        )
+    else:
+        lines.append(
+            f"final state   r_f = {_fmt_vec(m.final_position_lvlh_m)} m, "
+            f"v_f = {_fmt_vec(m.final_velocity_lvlh_mps)} m/s"
+        )
+    cost = m.cost + (f" (w = {m.weight_w:.6g})" if m.cost == "time_fuel" else "")
+    lines.append(
+        f"maneuver      cost {cost}, tf in [{m.tf_min_s:.6g}, {m.tf_max_s:.6g}] s ({tf}), "
+        f"N = {m.n_intervals} (dt = {m.tf_max_s / m.n_intervals:.6g} s at tf_max)"
+    )
+    return "\n".join(lines)
+
+
+@command("validate", help="check a scenario file and print a summary",
+         arguments=add_scenario_argument)
+def validate(args: argparse.Namespace) -> int:
+    """Load and validate a scenario; print a short summary. Exit 2 if it is malformed."""
+    print(scenario_summary(load_scenario(args.scenario)))
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# predict
+
+
+def _predict_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", default=None,
+        help="output directory (default: reports/<scenario name>/prediction)",
+    )
+    parser.add_argument(
+        "--dt", type=_positive_seconds, metavar="SECONDS", default=None,
+        help="largest grid step, s (default: tf_max / N of the scenario)",
+    )
+
+
+def prediction_grid(tf_max_s: float, dt_s: float) -> np.ndarray:
+    """Uniform grid on ``[0, tf_max]`` with step at most ``dt`` that ends exactly at tf_max, s."""
+    intervals = max(1, math.ceil(tf_max_s / dt_s * (1.0 - 1e-12)))
+    if intervals + 1 > MAX_PREDICTION_POINTS:
+        raise CommandError(
+            f"--dt {dt_s:g} s gives {intervals + 1} grid points over {tf_max_s:g} s "
+            f"(at most {MAX_PREDICTION_POINTS})"
+        )
+    return np.linspace(0.0, tf_max_s, intervals + 1)
+
+
+def predict_scenario_target(scn: Scenario, t: np.ndarray) -> TargetPrediction:
+    """Run :func:`~mpc_docking.models.target.predict_target` from a scenario's target."""
+    from mpc_docking.models.target import predict_target
+
+    body = scn.target.body
+    if scn.dof != 6 or body is None:
+        raise CommandError(
+            f"predict needs a dof = 6 scenario (with target attitude); {scn.name!r} has "
+            f"dof = {scn.dof}"
+        )
+    return predict_target(
+        body.quaternion, body.rate_body_radps, body.inertia_kgm2, body.docking_point_body_m, t,
+        mean_motion=scn.orbit.mean_motion_radps, attitude_frame=scn.attitude_frame,
+    )
+
+
+PREDICTION_CSV_COLUMNS = (
+    "t_s", "q_i", "q_j", "q_k", "q_l", "w1_radps", "w2_radps", "w3_radps",
+    "port_x_m", "port_y_m", "port_z_m", "port_vx_mps", "port_vy_mps", "port_vz_mps",
+)
+"""Columns of ``target_prediction.csv`` (quaternion scalar last; port in target LVLH)."""
+
+
+def prediction_csv(pred: TargetPrediction) -> str:
+    """The prediction as CSV text with a header row; values round-trip (17 digits)."""
+    table = np.column_stack(
+        [pred.t, pred.quaternion, pred.rate_body, pred.port_lvlh, pred.port_velocity_lvlh]
+    )
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", fmt="%.17g", header=",".join(PREDICTION_CSV_COLUMNS),
+               comments="")
+    return buf.getvalue()
+
+
+def prediction_figure(pred: TargetPrediction, title: str) -> Figure:
+    """Docking-port position and velocity components in LVLH versus time (Agg canvas)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_p, ax_v = fig.subplots(2, 1, sharex=True)
+    for i, axis in enumerate(("x (radial)", "y (along-track)", "z (orbit normal)")):
+        ax_p.plot(pred.t, pred.port_lvlh[:, i], label=axis)
+        ax_v.plot(pred.t, pred.port_velocity_lvlh[:, i], label=axis)
+    ax_p.set_ylabel("port position, LVLH [m]")
+    ax_v.set_ylabel("port velocity, LVLH [m/s]")
+    ax_v.set_xlabel("time t [s]")
+    for ax in (ax_p, ax_v):
+        ax.grid(True, alpha=0.3)
+    ax_p.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=3, frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+@command("predict", help="predict the target's docking port over [0, tf_max]",
+         arguments=_predict_arguments)
+def predict(args: argparse.Namespace) -> int:
+    """Predict the tumbling target's docking port over [0, tf_max] (dof 6 scenarios).
+
+    Writes target_prediction.npz (t, quaternion, rate_body, port_lvlh, port_velocity_lvlh),
+    target_prediction.csv and target_prediction.png to the output directory.
+    """
+    from mpc_docking.io import atomic_savez, atomic_write_bytes, atomic_write_text
+
+    scn = load_scenario(args.scenario)
+    if args.out is not None:
+        out = Path(args.out)
+    elif scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:
+        raise CommandError(f"scenario name {scn.name!r} is not a directory name; give --out DIR")
+    else:
+        out = Path("reports") / scn.name / "prediction"
+    dt = args.dt if args.dt is not None else scn.maneuver.tf_max_s / scn.maneuver.n_intervals
+    pred = predict_scenario_target(scn, prediction_grid(scn.maneuver.tf_max_s, dt))
+
+    # Render everything in memory first: a failure here writes nothing.
+    csv_text = prediction_csv(pred)
+    fig = prediction_figure(
+        pred, f"{scn.name}: target docking port ({scn.attitude_frame} attitude model)"
+    )
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=120)
+
+    paths = [
+        atomic_savez(
+            out / "target_prediction.npz", t=pred.t, quaternion=pred.quaternion,
+            rate_body=pred.rate_body, port_lvlh=pred.port_lvlh,
+            port_velocity_lvlh=pred.port_velocity_lvlh,
+        ),
+        atomic_write_text(out / "target_prediction.csv", csv_text),
+        atomic_write_bytes(out / "target_prediction.png", png.getvalue()),
+    ]
+    for path in paths:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# entry point
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="mpc-docking",
+        description="Guidance and receding-horizon control for docking with a tumbling target.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for cmd in COMMANDS.values():
+        p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.run.__doc__)
+        cmd.add_arguments(p)
+        p.set_defaults(run=cmd.run)
+    return parser
+
+
+def _error(message: str) -> None:
+    print("error: " + " ".join(message.splitlines()), file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``mpc-docking`` command line; returns the exit status (see the module doc)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error argparse has already printed (2)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    run: Runner = args.run
+    try:
+        return run(args)
+    except (ScenarioError, CommandError) as exc:
+        _error(str(exc))
+        return EXIT_USAGE
+    except MpcDockingError as exc:
+        _error(str(exc))
+        return EXIT_FAILURE
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(f"{where}{exc.strerror or exc}")
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130

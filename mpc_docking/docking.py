@@ -1,0 +1,211 @@
+"""The 6-DOF docking model of Michael et al. (2013) and its convexification about a reference.
+
+:class:`DockingModel` collects what the optimizers need from a scenario; :class:`DockingLinearizer`
+turns a reference :class:`~mpc_docking.opt.scp.Trajectory` on a time grid into the data of
+one :class:`~mpc_docking.opt.subproblem.ConvexSubproblem`:
+
+* translation: exact ZOH HCW matrices per interval (``expm`` of the augmented system);
+* attitude: the exact-discretization linearization of :mod:`mpc_docking.opt.discretization`;
+* thrust box: the reference body->LVLH rotation ``C(t) R(q_ref)`` at both ends of each interval;
+* keep-out: normals of the sphere at the reference nodes and interval midpoints;
+* docking (paper's Sec. 2.4, plus the rotating-LVLH transport term in the inertial model):
+  ``rho_N + C R(q_N) d_S - p_T(t_f) = 0`` and
+  ``rho_dot_N + C R(q_N) (w_N x d_S) - omega_lvlh x C R(q_N) d_S - v_T(t_f) = 0``,
+  linearized in ``(q_N, w_N)`` with :func:`~mpc_docking.models.attitude.rotate_jacobian`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mpc_docking.models.attitude import rotate_jacobian, rotation_matrix
+from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference, lvlh_rate
+from mpc_docking.models.hcw import continuous_matrices, discretize_zoh
+from mpc_docking.models.target import TargetPrediction, predict_target
+from mpc_docking.opt.discretization import discretize_attitude
+from mpc_docking.opt.scp import Linearization, Trajectory
+from mpc_docking.opt.subproblem import Scaling, SubproblemData
+from mpc_docking.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DockingModel:
+    """Constants and initial state of the 6-DOF docking problem (SI units)."""
+
+    mean_motion: float
+    mass_kg: float
+    max_thrust_N: float
+    max_torque_Nm: float
+    inertia_servicer: FloatArray
+    inertia_target: FloatArray
+    port_servicer_body: FloatArray
+    port_target_body: FloatArray
+    keepout_m: float
+    attitude_frame: AttitudeFrame
+    x0: FloatArray
+    """Initial translational state (6,), LVLH."""
+    xa0_servicer: FloatArray
+    """Initial servicer attitude [w, q] (7,)."""
+    xa0_target: FloatArray
+    """Initial target attitude [w, q] (7,)."""
+    mu_tf: float
+    mu_v: float
+    mu_m: float
+
+    def predict_target(self, t: FloatArray) -> TargetPrediction:
+        """Target attitude and docking port on the absolute times ``t`` (from t = 0)."""
+        return predict_target(
+            self.xa0_target[3:], self.xa0_target[:3], self.inertia_target,
+            self.port_target_body, t, mean_motion=self.mean_motion,
+            attitude_frame=self.attitude_frame,
+        )
+
+
+def docking_model(scenario: Scenario) -> DockingModel:
+    """The docking model of a ``dof = 6`` scenario."""
+    s, t, mv = scenario.servicer, scenario.target, scenario.maneuver
+    if scenario.dof != 6 or s.body is None or t.body is None or s.max_torque_Nm is None:
+        raise ValueError(f"scenario {scenario.name!r} is not a 6-DOF docking scenario")
+    return DockingModel(
+        mean_motion=scenario.orbit.mean_motion_radps,
+        mass_kg=s.mass_kg,
+        max_thrust_N=s.max_thrust_N,
+        max_torque_Nm=s.max_torque_Nm,
+        inertia_servicer=np.array(s.body.inertia_kgm2),
+        inertia_target=np.array(t.body.inertia_kgm2),
+        port_servicer_body=np.array(s.body.docking_point_body_m),
+        port_target_body=np.array(t.body.docking_point_body_m),
+        keepout_m=scenario.keepout_radius_m,
+        attitude_frame=scenario.attitude_frame,
+        x0=np.r_[s.position_lvlh_m, s.velocity_lvlh_mps],
+        xa0_servicer=np.r_[s.body.rate_body_radps, s.body.quaternion],
+        xa0_target=np.r_[t.body.rate_body_radps, t.body.quaternion],
+        mu_tf=mv.mu_tf,
+        mu_v=mv.mu_v,
+        mu_m=mv.mu_m,
+    )
+
+
+def hcw_interval_matrices(
+    n: float, mass_kg: float, dts: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Exact ZOH HCW matrices for each interval length and for half of it.
+
+    Returns ``Ad, Bd, Ad_half, Bd_half`` with shapes (N,6,6), (N,6,3), (N,6,6), (N,6,3).
+    Equal interval lengths are discretized once.
+    """
+    A, B = continuous_matrices(n, mass_kg)
+    out = [np.empty((dts.size, 6, 6)), np.empty((dts.size, 6, 3)),
+           np.empty((dts.size, 6, 6)), np.empty((dts.size, 6, 3))]
+    uniq, inv = np.unique(dts, return_inverse=True)
+    for i, dt in enumerate(uniq):
+        Ad, Bd = discretize_zoh(A, B, float(dt))
+        Ah, Bh = discretize_zoh(A, B, 0.5 * float(dt))
+        for arr, val in zip(out, (Ad, Bd, Ah, Bh), strict=True):
+            arr[inv == i] = val
+    return out[0], out[1], out[2], out[3]
+
+
+def _unit_rows(x: FloatArray) -> FloatArray:
+    out: FloatArray = x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-12)
+    return out
+
+
+class DockingLinearizer:
+    """Convexifies the docking problem on a fixed time grid about a reference trajectory."""
+
+    def __init__(
+        self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
+        scaling: Scaling,
+    ) -> None:
+        """
+        Parameters
+        ----------
+        model : DockingModel
+        t : ndarray, shape (N+1,)
+            Absolute node times, s (``t[0]`` is the current time).
+        target_final : TargetPrediction
+            Target prediction whose last sample is at ``t[-1]`` (the docking time).
+        scaling : Scaling
+            The subproblem's scaling (weighs the violations of the merit function).
+        """
+        self.model = model
+        self.scaling = scaling
+        self.t = np.asarray(t, dtype=float)
+        self.dts = np.diff(self.t)
+        self.Ad, self.Bd, self.Ad_half, self.Bd_half = hcw_interval_matrices(
+            model.mean_motion, model.mass_kg, self.dts
+        )
+        self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
+        self.port_T = target_final.port_lvlh[-1]
+        self.port_velocity_T = target_final.port_velocity_lvlh[-1]
+        self.x0 = model.x0
+        self.xa0 = model.xa0_servicer
+
+    def __call__(self, ref: Trajectory) -> Linearization:
+        """Subproblem data about ``ref``, with the reference's cost and nonlinear violation."""
+        m = self.model
+        assert ref.xa is not None and ref.m is not None
+        dts = self.dts
+        disc = discretize_attitude(ref.xa, ref.m, dts, m.inertia_servicer)
+        defect = disc.defects(ref.xa)
+        ca = disc.flow - np.einsum("kij,kj->ki", disc.A, ref.xa[:-1]) - np.einsum(
+            "kij,kj->ki", disc.B, ref.m
+        )
+        R = self.C @ rotation_matrix(ref.xa[:, 3:])
+        # keep-out normals at nodes and at interval midpoints of the reference
+        mid = np.einsum("kij,kj->ki", self.Ad_half[:, :3], ref.x[:-1]) + np.einsum(
+            "kij,kj->ki", self.Bd_half[:, :3], ref.v
+        )
+        # terminal docking linearization in (q_N, w_N)
+        qN, wN = ref.xa[-1, 3:], ref.xa[-1, :3]
+        CN = self.C[-1]
+        dS = m.port_servicer_body
+        wl = lvlh_rate(m.mean_motion, m.attitude_frame)
+        wlx = _skew(wl)
+        Jd = CN @ rotate_jacobian(qN, dS)
+        pS = CN @ rotation_matrix(qN) @ dS
+        Fp = Jd
+        cp_ = pS - Fp @ qN - self.port_T
+        wxd = np.cross(wN, dS)
+        g = CN @ rotation_matrix(qN) @ wxd - np.cross(wl, pS)
+        Gq = CN @ rotate_jacobian(qN, wxd) - wlx @ Jd
+        Gw = -CN @ rotation_matrix(qN) @ _skew(dS)
+        cv = g - Gq @ qN - Gw @ wN - self.port_velocity_T
+        # nonlinear violations at the reference (physical units) and their scaled L1 sum
+        S = self.scaling
+        r = m.keepout_m
+        keepout = np.maximum(0.0, r - np.linalg.norm(np.vstack([ref.x[:, :3], mid]), axis=1))
+        body = np.concatenate([np.einsum("kji,kj->ki", R[:-1], ref.v),
+                               np.einsum("kji,kj->ki", R[1:], ref.v)])
+        box = np.maximum(0.0, np.abs(body) - m.max_thrust_N)
+        term_p = ref.x[-1, :3] + pS - self.port_T
+        term_v = ref.x[-1, 3:] + g - self.port_velocity_T
+        violation = float(
+            np.sum(np.abs(defect) / S.attitude) + np.sum(keepout) / S.position_m
+            + np.sum(box) / m.max_thrust_N + np.sum(np.abs(term_p)) / S.position_m
+            + np.sum(np.abs(term_v)) / S.velocity_mps
+        )
+        max_violation = float(max(np.max(np.abs(defect)), np.max(keepout), np.max(box),
+                                  np.max(np.abs(term_p)), np.max(np.abs(term_v))))
+        cost = float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)
+                     + m.mu_m * dts @ np.sum(ref.m**2, axis=1))
+        data = SubproblemData(
+            x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
+            max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
+            ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:], keepout_m=m.keepout_m,
+            normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
+            xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
+            w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,
+            Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv,
+        )
+        return Linearization(data, cost, violation, max_violation)
+
+
+def _skew(a: FloatArray) -> FloatArray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])

@@ -1,0 +1,225 @@
+"""Open-loop optimal docking planner (the problem of Michael et al. 2013) by SCP.
+
+``plan_fixed_tf`` solves for one final time; ``plan`` searches the final time globally over
+``[tf_min, tf_max]`` when it is free, because for a tumbling target the optimal cost
+``J*(tf)`` oscillates with the tumble: a coarse sweep of fixed-tf solves (each warm-started
+from its neighbour), then a bounded scalar refinement (Brent) around the best sample.
+
+Initial guess (why it works): the servicer starts behind the target while the target's port
+faces away from it, so the straight line is blocked by the keep-out sphere.  The guess flies
+along a great circle from the initial direction to the docking direction, passing over the
+side toward which the target port leans at tf (its component orthogonal to the start
+direction; radial +x if there is none), at a radius shrinking from the start to the docking
+radius and never below 1.2 times the keep-out radius until the end; the attitude is a slerp
+to the orientation that points the servicer's port at the target's.  The guess need not be
+dynamically feasible: the first SCP iterations pull it onto the dynamics.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize_scalar
+from scipy.spatial.transform import Rotation, Slerp
+
+from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.models.attitude import euler_derivative, rotation_matrix
+from mpc_docking.models.frames import lvlh_from_reference
+from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
+from mpc_docking.opt.solvers import SolverName, default_settings
+from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
+from mpc_docking.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+
+class PlanningError(MpcDockingError):
+    """The planner could not produce a converged plan."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A converged open-loop docking plan on a uniform grid."""
+
+    tf_s: float
+    t: FloatArray
+    """Node times (N+1,), s."""
+    trajectory: Trajectory
+    scp: ScpResult
+    cost: float
+    """Bolza cost mu_tf tf + mu_v int||v||^2 + mu_m int||m||^2."""
+    cost_thrust: float
+    """int ||v||^2 dt, N^2 s."""
+    cost_torque: float
+    """int ||m||^2 dt, N^2 m^2 s."""
+    delta_v_mps: float
+    """int ||v|| / M dt, m/s."""
+
+
+@dataclass(frozen=True)
+class TfSearch:
+    """Samples of J*(tf) visited by the free-final-time search."""
+
+    tf_s: FloatArray
+    cost: FloatArray
+    converged: NDArray[np.bool_]
+    wall_time_s: float
+
+
+@dataclass
+class Planner:
+    """Builds the convex subproblem once for a scenario and grid size, then plans on demand."""
+
+    scenario: Scenario
+    n_intervals: int
+    solver: SolverName = "clarabel"
+    scp: ScpSettings = field(default_factory=ScpSettings)
+
+    def __post_init__(self) -> None:
+        self.model: DockingModel = docking_model(self.scenario)
+        self.subproblem = ConvexSubproblem(SubproblemSpec(n_intervals=self.n_intervals))
+        self.solver_settings = default_settings(self.solver)
+
+    def initial_guess(self, tf: float) -> Trajectory:
+        """Fly-around initial guess for final time ``tf`` (see the module docstring)."""
+        return fly_around_guess(self.model, self.n_intervals, tf)
+
+    def plan_fixed_tf(self, tf: float, initial: Trajectory | None = None) -> Plan:
+        """Solve the docking problem for the final time ``tf`` (s)."""
+        m, N = self.model, self.n_intervals
+        t = np.linspace(0.0, tf, N + 1)
+        target = m.predict_target(np.array([0.0, tf]))
+        lin = DockingLinearizer(m, t, target, self.subproblem.scaling)
+        guess = initial if initial is not None else self.initial_guess(tf)
+        res = solve_scp(self.subproblem, lin, guess, self.solver_settings, self.scp)
+        traj = res.trajectory
+        assert traj.m is not None
+        dt = tf / N
+        cost_v = float(dt * np.sum(traj.v**2))
+        cost_m = float(dt * np.sum(traj.m**2))
+        return Plan(
+            tf_s=tf, t=t, trajectory=traj, scp=res,
+            cost=m.mu_tf * tf + m.mu_v * cost_v + m.mu_m * cost_m,
+            cost_thrust=cost_v, cost_torque=cost_m,
+            delta_v_mps=float(dt * np.sum(np.linalg.norm(traj.v, axis=1)) / m.mass_kg),
+        )
+
+    def search_tf(
+        self, tf_min: float, tf_max: float, *, samples: int = 8, xatol: float = 0.5
+    ) -> tuple[Plan, TfSearch]:
+        """Global search of the final time: coarse sweep, then bounded Brent refinement.
+
+        Parameters
+        ----------
+        tf_min, tf_max : float
+            Search interval, s.
+        samples : int
+            Points of the coarse sweep (including both ends).
+        xatol : float
+            Absolute tolerance of the refinement, s.
+        """
+        t0 = time.perf_counter()
+        grid = np.linspace(tf_max, tf_min, samples)
+        plans: dict[float, Plan] = {}
+        prev: Trajectory | None = None
+        for tf in grid:
+            plans[float(tf)] = p = self.plan_fixed_tf(float(tf), prev)
+            prev = p.trajectory if p.scp.converged else None
+
+        def best_converged() -> Plan:
+            ok = [p for p in plans.values() if p.scp.converged]
+            if not ok:
+                raise PlanningError("no final time in the sweep gave a converged plan")
+            return min(ok, key=lambda p: p.cost)
+
+        best = best_converged()
+        i = int(np.argmin(np.abs(grid - best.tf_s)))
+        lo, hi = float(grid[min(i + 1, samples - 1)]), float(grid[max(i - 1, 0)])
+
+        def objective(tf: float) -> float:
+            near = min(plans.values(), key=lambda p: abs(p.tf_s - tf))
+            p = self.plan_fixed_tf(tf, near.trajectory)
+            plans[tf] = p
+            return p.cost if p.scp.converged else np.inf
+
+        if hi > lo:
+            minimize_scalar(objective, bounds=(lo, hi), method="bounded",
+                            options={"xatol": xatol})
+        best = best_converged()
+        tfs = np.array(sorted(plans))
+        search = TfSearch(
+            tf_s=tfs,
+            cost=np.array([plans[tf].cost for tf in tfs]),
+            converged=np.array([plans[tf].scp.converged for tf in tfs]),
+            wall_time_s=time.perf_counter() - t0,
+        )
+        return best, search
+
+
+def fly_around_guess(model: DockingModel, n_intervals: int, tf: float) -> Trajectory:
+    """Initial guess flying around the keep-out sphere to the docking pose (module docstring)."""
+    N = n_intervals
+    t = np.linspace(0.0, tf, N + 1)
+    tau = t / tf
+    s = 3.0 * tau**2 - 2.0 * tau**3  # smoothstep: zero rates at both ends
+    target = model.predict_target(np.array([0.0, tf]))
+    port_T = target.port_lvlh[-1]
+    CN = lvlh_from_reference(np.array(tf), model.mean_motion, model.attitude_frame)
+    dS = model.port_servicer_body
+    q0 = model.xa0_servicer[3:]
+    # final attitude: servicer port antiparallel to the target's (minimal rotation from q0)
+    a = rotation_matrix(q0) @ dS
+    b = -CN.T @ port_T * (np.linalg.norm(dS) / np.linalg.norm(port_T))
+    axis = np.cross(a, b)
+    angle = float(np.arctan2(np.linalg.norm(axis), a @ b))
+    if np.linalg.norm(axis) < 1e-3 * np.linalg.norm(a) * np.linalg.norm(b):
+        axis = np.cross(a, [1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 * np.linalg.norm(a) else np.cross(
+            a, [0.0, 0.0, 1.0])
+    rot = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle)
+    rots = Slerp([0.0, 1.0], Rotation.concatenate([Rotation.from_quat(q0),
+                                                   rot * Rotation.from_quat(q0)]))(s)
+    q = rots.as_quat()
+    q[np.einsum("ij,j->i", q, q0) < 0] *= -1.0
+    # body rates from the quaternion derivative: w = 2 * vec(q^* (x) q_dot)
+    dq = np.gradient(q, t, axis=0)
+    w = 2.0 * np.einsum("kij,kj->ki", _xi_transpose(q), dq)
+    wdot = np.gradient(w, t, axis=0)
+    J = model.inertia_servicer
+    torque = J * wdot[:-1] - (euler_derivative(w[:-1], J) * J)
+    torque = np.clip(torque, -model.max_torque_Nm, model.max_torque_Nm)
+    # translation: great circle through a via direction, radius shrinking to the docking radius
+    rho0 = model.x0[:3]
+    rho_f = port_T - CN @ rotation_matrix(rots[-1].as_quat()) @ dS
+    u0, uf = rho0 / np.linalg.norm(rho0), rho_f / np.linalg.norm(rho_f)
+    lateral = uf - (uf @ u0) * u0
+    if np.linalg.norm(lateral) < 1e-2:
+        lateral = np.array([1.0, 0.0, 0.0]) - u0[0] * u0
+    e = lateral / np.linalg.norm(lateral)
+    # angle from u0 to uf measured in the (u0, e) plane, the long way round if needed
+    theta_f = float(np.arctan2(uf @ e, uf @ u0)) % (2.0 * np.pi)
+    theta = s * theta_f
+    r0, rf = np.linalg.norm(rho0), np.linalg.norm(rho_f)
+    radius = np.maximum(r0 + (rf - r0) * s, 1.2 * model.keepout_m)
+    radius[-1] = rf
+    pos = radius[:, None] * (np.cos(theta)[:, None] * u0 + np.sin(theta)[:, None] * e)
+    vel = np.gradient(pos, t, axis=0)
+    return Trajectory(
+        x=np.hstack([pos, vel]), v=np.zeros((N, 3)), xa=np.hstack([w, q]), m=torque
+    )
+
+
+def _xi_transpose(q: FloatArray) -> FloatArray:
+    """Matrices E(q) with ``vec(q^* (x) p) = E(q) p`` for scalar-last Hamilton products."""
+    qi, qj, qk, ql = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack(
+        [
+            np.stack([ql, qk, -qj, -qi], axis=-1),
+            np.stack([-qk, ql, qi, -qj], axis=-1),
+            np.stack([qj, -qi, ql, -qk], axis=-1),
+        ],
+        axis=-2,
+    )

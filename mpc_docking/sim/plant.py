@@ -1,0 +1,542 @@
+"""Nonlinear truth plant: two orbits and two rigid bodies, flown by the closed-loop simulation.
+
+Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
+------------------------------------------------------------
+* Translation of both spacecraft in ECI under two-body gravity, optionally plus Earth's J2,
+  each evaluated at its own position (no linearization)::
+
+      r_T'' = g(r_T),        r_S'' = g(r_S) + R(q_S) f_body / M
+
+  The servicer is integrated as the ECI difference ``dr = r_S - r_T`` with
+  ``dr'' = g(r_T + dr) - g(r_T) + R(q_S) f_body / M`` (Encke's formulation: the same
+  equations, but the integrator's error control then acts on the ~10 m separation rather
+  than on the 7000 km radius).
+* Attitude of both bodies: Euler's equations and quaternion kinematics
+  (the equations of :func:`mpc_docking.models.attitude.attitude_rhs`, written out in scalar
+  form for speed and cross-checked against it in the tests) with *inertial* body rates and
+  quaternions body -> ECI; the target is torque-free.
+* Actuators: zero-order hold like real thrusters.  At the start of a step the commanded
+  LVLH force is rotated into the servicer body with the true attitude,
+  ``f_body = (C R(q_S))^T f_lvlh`` (``C`` = ECI -> LVLH), each body axis is clipped to
+  ``+-max_thrust_N`` and ``f_body`` is held over the step (its ECI direction turns with the
+  servicer).  The body torque is clipped per axis to ``+-max_torque_Nm`` and held.
+* Attitude-held mode (``dof = 3`` scenarios, Bevilacqua et al. 2008): the servicer's attitude
+  is ideally held aligned with LVLH.  Its attitude states are then not integrated; at the end
+  of each step they are set to the LVLH attitude (``q``: LVLH -> ECI, ``w``: the LVLH rate).
+  The thrust box acts on LVLH axes and the LVLH force is held in LVLH over the step; torque
+  commands must be zero.
+
+Integration: ``scipy.integrate.solve_ivp`` (``DOP853``) over each step with dense output;
+quaternions are re-normalized at the end of every step; the minimum CoM separation over the
+step is found on the dense output.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize_scalar
+from scipy.spatial.transform import Rotation
+
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.models.attitude import normalize_quaternion, rotation_matrix
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.orbit import (
+    J2_EARTH,
+    R_EARTH_M,
+    circular_orbit_state,
+    gravity_acceleration_eci,
+    inertial_from_relative,
+    lvlh_angular_velocity,
+    lvlh_basis,
+    relative_from_difference,
+)
+
+FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+
+TRUTH_STATE_SIZE: Final = 26
+"""Length of :meth:`TruthState.to_vector`: r_T, v_T, x_att_T (7), r_S, v_S, x_att_S (7)."""
+_IDENTITY_QUATERNION: Final = (0.0, 0.0, 0.0, 1.0)
+_SEPARATION_SAMPLES: Final = 16
+"""Samples of |rho(t)| per integrator step before the local refinement of the minimum."""
+
+
+class PlantIntegrationError(MpcDockingError, RuntimeError):
+    """The truth plant's ODE integration failed."""
+
+
+def _frozen_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
+    arr = np.array(value, dtype=float)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class TruthState:
+    """True state of both spacecraft at time ``t`` (arrays are copied and made read-only;
+    compare states with :meth:`to_vector`, ``==`` is identity).
+
+    Attributes
+    ----------
+    t : float
+        Time since the scenario epoch, s (at ``t = 0`` ECI = target LVLH).
+    r_target_eci, v_target_eci : ndarray, shape (3,)
+        Target CoM position (m) and velocity (m/s) in ECI.
+    x_att_target : ndarray, shape (7,)
+        ``[w (rad/s, body rates w.r.t. ECI, body axes), q (body -> ECI, scalar last)]``.
+    r_servicer_eci, v_servicer_eci : ndarray, shape (3,)
+        Servicer CoM position (m) and velocity (m/s) in ECI.
+    x_att_servicer : ndarray, shape (7,)
+        Servicer attitude state, same convention as the target's.
+    """
+
+    t: float
+    r_target_eci: FloatArray
+    v_target_eci: FloatArray
+    x_att_target: FloatArray
+    r_servicer_eci: FloatArray
+    v_servicer_eci: FloatArray
+    x_att_servicer: FloatArray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t", float(self.t))
+        for name, size in (
+            ("r_target_eci", 3), ("v_target_eci", 3), ("x_att_target", 7),
+            ("r_servicer_eci", 3), ("v_servicer_eci", 3), ("x_att_servicer", 7),
+        ):
+            object.__setattr__(self, name, _frozen_vector(getattr(self, name), size, name))
+
+    def to_vector(self) -> FloatArray:
+        """Flatten to ``[r_T, v_T, x_att_T, r_S, v_S, x_att_S]``, shape (26,) (``t`` excluded)."""
+        return np.concatenate([
+            self.r_target_eci, self.v_target_eci, self.x_att_target,
+            self.r_servicer_eci, self.v_servicer_eci, self.x_att_servicer,
+        ])
+
+    @classmethod
+    def from_vector(cls, t: float, y: ArrayLike) -> TruthState:
+        """Inverse of :meth:`to_vector`; ``t`` in s, ``y`` of shape (26,)."""
+        y = np.asarray(y, dtype=float)
+        if y.shape != (TRUTH_STATE_SIZE,):
+            raise ValueError(f"y must have shape ({TRUTH_STATE_SIZE},), got {y.shape}")
+        return cls(t, y[0:3], y[3:6], y[6:13], y[13:16], y[16:19], y[19:26])
+
+
+def _positive_vec3(value: Vec3, name: str, *, positive: bool) -> Vec3:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+    if positive and not np.all(arr > 0.0):
+        raise ValueError(f"{name} must be positive, got {value!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """Physical parameters of the truth plant (validated on construction)."""
+
+    mu_m3ps2: float
+    """Gravitational parameter of the central body, m^3/s^2."""
+    mass_kg: float
+    """Servicer mass M, kg."""
+    inertia_servicer_kgm2: Vec3
+    """Servicer principal moments of inertia, kg m^2."""
+    inertia_target_kgm2: Vec3
+    """Target principal moments of inertia, kg m^2."""
+    max_thrust_N: float
+    """Thrust bound per servicer body axis, N."""
+    max_torque_Nm: float
+    """Torque bound per servicer body axis, N m."""
+    docking_point_servicer_body_m: Vec3
+    """Servicer docking point in servicer body axes, m."""
+    docking_point_target_body_m: Vec3
+    """Target docking point in target body axes, m."""
+    keepout_radius_m: float
+    """Keep-out distance between the CoMs, ``|rho| >= r_S + r_T``, m."""
+    j2: bool = False
+    """Add Earth's J2 to the gravity of both spacecraft."""
+    attitude_held_in_lvlh: bool = False
+    """Servicer attitude ideally held in LVLH (dof-3 mode, see the module docstring)."""
+
+    def __post_init__(self) -> None:
+        for name in ("mu_m3ps2", "mass_kg"):
+            if not float(getattr(self, name)) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("max_thrust_N", "max_torque_Nm", "keepout_radius_m"):
+            if not float(getattr(self, name)) >= 0.0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        for name, positive in (
+            ("inertia_servicer_kgm2", True), ("inertia_target_kgm2", True),
+            ("docking_point_servicer_body_m", False), ("docking_point_target_body_m", False),
+        ):
+            object.__setattr__(
+                self, name, _positive_vec3(getattr(self, name), name, positive=positive)
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """Outcome of one :meth:`TruthPlant.step`.
+
+    Attributes
+    ----------
+    state : TruthState
+        State at the end of the step.
+    force_body_applied : ndarray, shape (3,)
+        Clipped force held over the step, servicer body axes, N (LVLH axes in
+        attitude-held mode).
+    torque_body_applied : ndarray, shape (3,)
+        Clipped torque held over the step, servicer body axes, N m.
+    clipped : bool
+        Whether any force or torque axis was clipped.
+    min_separation_m : float
+        Minimum CoM distance ``|rho(t)|`` over the step (from the dense output), m.
+    relative : ndarray, shape (6,)
+        ``[rho, rho_dot]`` in LVLH at the end of the step (m, m/s), the HCW state ordering;
+        computed before ``r_S`` is rounded to ECI storage, so it may differ from
+        :func:`relative_state` of ``state`` by ~ulp(|r|) ~ 1e-9 m.
+    """
+
+    state: TruthState
+    force_body_applied: FloatArray
+    torque_body_applied: FloatArray
+    clipped: bool
+    min_separation_m: float
+    relative: FloatArray
+
+
+def target_acceleration(state: TruthState, params: PlantParameters) -> FloatArray:
+    """Gravitational acceleration of the target in ECI, m/s^2 (shape (3,))."""
+    return gravity_acceleration_eci(state.r_target_eci, params.mu_m3ps2, j2=params.j2)
+
+
+def relative_state(state: TruthState, params: PlantParameters) -> tuple[FloatArray, FloatArray]:
+    """Servicer CoM relative to the target CoM in target LVLH: ``(rho (m), rho_dot (m/s))``.
+
+    ``rho_dot`` is the velocity seen in the rotating LVLH frame (the HCW velocity), see
+    :func:`mpc_docking.sim.orbit.relative_state_lvlh`.
+    """
+    return relative_from_difference(
+        state.r_target_eci, state.v_target_eci,
+        state.r_servicer_eci - state.r_target_eci, state.v_servicer_eci - state.v_target_eci,
+        target_acceleration(state, params),
+    )
+
+
+def docking_errors(state: TruthState, params: PlantParameters) -> tuple[FloatArray, FloatArray]:
+    """Docking-point position and velocity error in target LVLH, ``(m, m/s)``.
+
+    With ``C`` = ECI -> LVLH, ``omega`` the LVLH rate (in LVLH), ``R_S, R_T`` body -> ECI::
+
+        e_p = rho + C R_S d_S - C R_T d_T
+        e_v = rho_dot + C R_S (w_S x d_S) - omega x (C R_S d_S)
+                      - [C R_T (w_T x d_T) - omega x (C R_T d_T)]
+
+    i.e. the servicer's docking point minus the target's, and its velocity seen in LVLH; the
+    same as :func:`mpc_docking.models.frames.point_lvlh` /
+    :func:`~mpc_docking.models.frames.point_velocity_lvlh` for ``attitude_frame="inertial"``.
+    """
+    a_t = target_acceleration(state, params)
+    C = lvlh_basis(state.r_target_eci, state.v_target_eci)
+    omega = lvlh_angular_velocity(state.r_target_eci, state.v_target_eci, a_t)
+    rho, rho_dot = relative_state(state, params)
+
+    def point(x_att: FloatArray, d_body: Vec3) -> tuple[FloatArray, FloatArray]:
+        R = C @ rotation_matrix(x_att[3:])
+        d = np.asarray(d_body, dtype=float)
+        p = R @ d
+        return p, R @ np.cross(x_att[:3], d) - np.cross(omega, p)
+
+    p_s, v_s = point(state.x_att_servicer, params.docking_point_servicer_body_m)
+    p_t, v_t = point(state.x_att_target, params.docking_point_target_body_m)
+    return rho + p_s - p_t, rho_dot + v_s - v_t
+
+
+def lvlh_attitude_state(
+    r_t: ArrayLike, v_t: ArrayLike, a_t: ArrayLike, q_hint: ArrayLike | None = None
+) -> FloatArray:
+    """Attitude state ``[w, q]`` of a body aligned with the target's LVLH frame.
+
+    ``q`` maps body (= LVLH) -> ECI (``R(q) = C^T``), in the hemisphere of ``q_hint`` if
+    given; ``w`` is the LVLH angular velocity w.r.t. ECI in LVLH (= body) axes, rad/s.
+    """
+    C = lvlh_basis(r_t, v_t)
+    q = np.asarray(Rotation.from_matrix(C.T).as_quat(), dtype=float)
+    if q_hint is not None and float(np.dot(q, np.asarray(q_hint, dtype=float))) < 0.0:
+        q = -q
+    return np.concatenate([lvlh_angular_velocity(r_t, v_t, a_t), q])
+
+
+def plant_parameters_from_scenario(scenario: Scenario) -> PlantParameters:
+    """Truth-plant parameters of a scenario.
+
+    ``dof = 3`` scenarios (no attitude data) give the attitude-held mode with unit
+    placeholder inertias, zero docking points and zero torque bound.
+    """
+    s, t = scenario.servicer, scenario.target
+    common: dict[str, Any] = dict(
+        mu_m3ps2=scenario.orbit.gravitational_parameter_m3ps2,
+        mass_kg=s.mass_kg,
+        max_thrust_N=s.max_thrust_N,
+        keepout_radius_m=scenario.keepout_radius_m,
+        j2=scenario.orbit.j2,
+    )
+    if scenario.dof == 3 or s.body is None or t.body is None:
+        return PlantParameters(
+            inertia_servicer_kgm2=(1.0, 1.0, 1.0), inertia_target_kgm2=(1.0, 1.0, 1.0),
+            max_torque_Nm=0.0, docking_point_servicer_body_m=(0.0, 0.0, 0.0),
+            docking_point_target_body_m=(0.0, 0.0, 0.0), attitude_held_in_lvlh=True, **common,
+        )
+    return PlantParameters(
+        inertia_servicer_kgm2=s.body.inertia_kgm2, inertia_target_kgm2=t.body.inertia_kgm2,
+        max_torque_Nm=float(s.max_torque_Nm if s.max_torque_Nm is not None else 0.0),
+        docking_point_servicer_body_m=s.body.docking_point_body_m,
+        docking_point_target_body_m=t.body.docking_point_body_m,
+        attitude_held_in_lvlh=False, **common,
+    )
+
+
+def initial_truth_state(scenario: Scenario) -> TruthState:
+    """True state at ``t = 0`` of a scenario.
+
+    The target is on the circular equatorial orbit of radius ``a`` (:func:`circular_orbit_state`,
+    so ECI = LVLH at ``t = 0``); the servicer's LVLH position and rotating-frame velocity are
+    converted to ECI exactly (:func:`~mpc_docking.sim.orbit.inertial_from_relative`).
+    Quaternions are unchanged (ECI = LVLH at ``t = 0``).  Body rates given w.r.t. LVLH
+    (``attitude_frame = "lvlh"``) become inertial rates ``w + R(q)^T [0, 0, n]``,
+    ``n = |h| / |r|^2``.  ``dof = 3``: identity quaternions, servicer rates ``[0, 0, n]``
+    (held in LVLH), target at rest.
+    """
+    mu = scenario.orbit.gravitational_parameter_m3ps2
+    r_t, v_t = circular_orbit_state(scenario.orbit.semi_major_axis_m, mu)
+    a_t = gravity_acceleration_eci(r_t, mu, j2=scenario.orbit.j2)
+    omega = lvlh_angular_velocity(r_t, v_t, a_t)
+    r_s, v_s = inertial_from_relative(
+        r_t, v_t, scenario.servicer.position_lvlh_m, scenario.servicer.velocity_lvlh_mps, a_t
+    )
+
+    def attitude(body: Any) -> FloatArray:
+        q = normalize_quaternion(body.quaternion)
+        w = np.asarray(body.rate_body_radps, dtype=float)
+        if scenario.attitude_frame == "lvlh":
+            w = w + rotation_matrix(q).T @ omega
+        return np.concatenate([w, q])
+
+    s_body, t_body = scenario.servicer.body, scenario.target.body
+    if scenario.dof == 3 or s_body is None or t_body is None:
+        x_att_s = lvlh_attitude_state(r_t, v_t, a_t, _IDENTITY_QUATERNION)
+        x_att_t = np.array([0.0, 0.0, 0.0, *_IDENTITY_QUATERNION])
+    else:
+        x_att_s, x_att_t = attitude(s_body), attitude(t_body)
+    return TruthState(0.0, r_t, v_t, x_att_t, r_s, v_s, x_att_s)
+
+
+def _clip(value: FloatArray, bound: float) -> tuple[FloatArray, bool]:
+    clipped = np.clip(value, -bound, bound)
+    return clipped, bool(np.any(clipped != value))
+
+
+class TruthPlant:
+    """Stateful nonlinear truth plant; see the module docstring for the physics.
+
+    Parameters
+    ----------
+    params : PlantParameters
+    state : TruthState
+        Initial true state.
+    rtol, atol : float
+        ``solve_ivp`` tolerances.  The servicer is integrated as the ECI offset from the
+        target, so ``atol`` (m, m/s, rad/s, -) acts on ~m-scale relative quantities.
+    """
+
+    def __init__(
+        self, params: PlantParameters, state: TruthState, *, rtol: float = 1e-10,
+        atol: float = 1e-12,
+    ) -> None:
+        if not (rtol > 0.0 and atol > 0.0):
+            raise ValueError(f"rtol and atol must be positive, got {rtol!r}, {atol!r}")
+        self._params = params
+        self._state = state
+        self._rtol, self._atol = rtol, atol
+
+    @property
+    def params(self) -> PlantParameters:
+        """The plant's parameters."""
+        return self._params
+
+    @property
+    def state(self) -> TruthState:
+        """The current true state."""
+        return self._state
+
+    def step(self, force_lvlh_cmd: ArrayLike, torque_body_cmd: ArrayLike, dt: float) -> StepResult:
+        """Advance the plant by ``dt`` seconds with zero-order-hold actuators.
+
+        Parameters
+        ----------
+        force_lvlh_cmd : array_like, shape (3,)
+            Commanded thrust force in target LVLH axes at the start of the step, N.
+        torque_body_cmd : array_like, shape (3,)
+            Commanded torque in servicer body axes, N m (must be zero in attitude-held mode).
+        dt : float
+            Step length, s (> 0).
+        """
+        p, s = self._params, self._state
+        f_lvlh = np.asarray(force_lvlh_cmd, dtype=float)
+        m_cmd = np.asarray(torque_body_cmd, dtype=float)
+        if f_lvlh.shape != (3,) or m_cmd.shape != (3,):
+            raise ValueError("force_lvlh_cmd and torque_body_cmd must have shape (3,)")
+        if not (np.all(np.isfinite(f_lvlh)) and np.all(np.isfinite(m_cmd))):
+            raise ValueError(f"non-finite command: force {f_lvlh}, torque {m_cmd}")
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        held = p.attitude_held_in_lvlh
+        if held and np.any(m_cmd != 0.0):
+            raise ValueError("torque commands must be zero when the attitude is held in LVLH")
+
+        C0 = lvlh_basis(s.r_target_eci, s.v_target_eci)
+        if held:
+            f_body, f_clip = _clip(f_lvlh, p.max_thrust_N)
+        else:
+            R_body_to_lvlh = C0 @ rotation_matrix(s.x_att_servicer[3:])
+            f_body, f_clip = _clip(R_body_to_lvlh.T @ f_lvlh, p.max_thrust_N)
+        m_body, m_clip = _clip(m_cmd, p.max_torque_Nm)
+
+        rhs = _TruthRhs(p, f_body, m_body)
+        y0 = s.to_vector()
+        y0[13:19] -= y0[0:6]  # servicer as ECI offset from the target
+        sol = solve_ivp(
+            rhs, (0.0, dt), y0, method="DOP853", rtol=self._rtol, atol=self._atol,
+            dense_output=True,
+        )
+        if not sol.success:
+            raise PlantIntegrationError(f"truth-plant integration failed: {sol.message}")
+        y1 = np.array(sol.y[:, -1], dtype=float)
+        min_sep = _min_separation(sol.sol, np.asarray(sol.t, dtype=float))
+
+        y1[9:13] = normalize_quaternion(y1[9:13])
+        r_t1, v_t1 = y1[0:3], y1[3:6]
+        a_t1 = gravity_acceleration_eci(r_t1, p.mu_m3ps2, j2=p.j2)
+        rho, rho_dot = relative_from_difference(r_t1, v_t1, y1[13:16], y1[16:19], a_t1)
+        if held:
+            y1[19:26] = lvlh_attitude_state(r_t1, v_t1, a_t1, s.x_att_servicer[3:])
+        else:
+            y1[22:26] = normalize_quaternion(y1[22:26])
+        y1[13:19] += y1[0:6]
+        new_state = TruthState.from_vector(s.t + dt, y1)
+        self._state = new_state
+        return StepResult(
+            state=new_state,
+            force_body_applied=f_body,
+            torque_body_applied=m_body,
+            clipped=f_clip or m_clip,
+            min_separation_m=min_sep,
+            relative=np.concatenate([rho, rho_dot]),
+        )
+
+
+def _min_separation(dense: Any, ts: FloatArray) -> float:
+    """Minimum of ``|dr(t)|`` over ``[ts[0], ts[-1]]`` from the dense output, m.
+
+    Samples every integrator step at :data:`_SEPARATION_SAMPLES` points, then refines the
+    best sample with a bounded scalar minimization between its neighbours.
+    """
+    grid = np.unique(np.concatenate([
+        np.linspace(a, b, _SEPARATION_SAMPLES + 1) for a, b in itertools.pairwise(ts)
+    ]))
+
+    def sep(t: float) -> float:
+        return float(np.linalg.norm(dense(t)[13:16]))
+
+    y = np.asarray(dense(grid))
+    d = np.linalg.norm(y[13:16, :], axis=0)
+    k = int(np.argmin(d))
+    best = float(d[k])
+    # |dr| has zero slope where dr . dv = 0; an end sample moving away needs no refinement.
+    range_rate = float(y[13:16, k] @ y[16:19, k])
+    if (k == 0 and range_rate >= 0.0) or (k == grid.size - 1 and range_rate <= 0.0):
+        return best
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    res = minimize_scalar(sep, bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-9 * max(hi - lo, 1.0)})
+    return min(best, float(res.fun))
+
+
+def _rigid_body_rhs(x: FloatArray, J: Vec3, m: FloatArray | None) -> list[float]:
+    """Euler's equations and ``q_dot = 0.5 Omega(w) q`` (Michael et al. 2013, Eqs. 2-3)."""
+    w1, w2, w3, qi, qj, qk, ql = (float(c) for c in x)
+    J1, J2, J3 = J
+    m1, m2, m3 = (0.0, 0.0, 0.0) if m is None else (float(m[0]), float(m[1]), float(m[2]))
+    return [
+        ((J2 - J3) * w2 * w3 + m1) / J1,
+        ((J3 - J1) * w1 * w3 + m2) / J2,
+        ((J1 - J2) * w1 * w2 + m3) / J3,
+        0.5 * (w3 * qj - w2 * qk + w1 * ql),
+        0.5 * (-w3 * qi + w1 * qk + w2 * ql),
+        0.5 * (w2 * qi - w1 * qj + w3 * ql),
+        -0.5 * (w1 * qi + w2 * qj + w3 * qk),
+    ]
+
+
+def _rotate(q: FloatArray, v: FloatArray) -> FloatArray:
+    """``R(q / |q|) @ v`` (body -> reference), the rotation of ``models.attitude.rotation_matrix``.
+
+    ``v' = v + 2 ql (u x v) + 2 u x (u x v)`` with ``u = [qi, qj, qk]`` for a unit ``q``.
+    """
+    qi, qj, qk, ql = (float(c) for c in q)
+    norm = (qi * qi + qj * qj + qk * qk + ql * ql) ** 0.5
+    qi, qj, qk, ql = qi / norm, qj / norm, qk / norm, ql / norm
+    v1, v2, v3 = (float(c) for c in v)
+    c1, c2, c3 = qj * v3 - qk * v2, qk * v1 - qi * v3, qi * v2 - qj * v1
+    return np.array([
+        v1 + 2.0 * (ql * c1 + qj * c3 - qk * c2),
+        v2 + 2.0 * (ql * c2 + qk * c1 - qi * c3),
+        v3 + 2.0 * (ql * c3 + qi * c2 - qj * c1),
+    ])
+
+
+class _TruthRhs:
+    """Right-hand side of the truth ODE, ``y = [r_T, v_T, x_att_T, dr, dv, x_att_S]``.
+
+    ``dr = r_S - r_T`` and ``dv = v_S - v_T`` in ECI; the actuator values are held.
+    """
+
+    def __init__(self, p: PlantParameters, f_body: FloatArray, m_body: FloatArray) -> None:
+        self.mu, self.j2, self.held = p.mu_m3ps2, p.j2, p.attitude_held_in_lvlh
+        self.J_t, self.J_s = p.inertia_target_kgm2, p.inertia_servicer_kgm2
+        self.a_body = f_body / p.mass_kg
+        self.m_body = m_body
+
+    def gravity(self, r: FloatArray) -> FloatArray:
+        """Same as :func:`~mpc_docking.sim.orbit.gravity_acceleration_eci` for one vector."""
+        r2 = float(r @ r)
+        rn = r2**0.5
+        a = (-self.mu / (r2 * rn)) * r
+        if self.j2:
+            s = float(r[2]) ** 2 / r2
+            k = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 / (r2 * r2 * rn)
+            a = a - k * r * np.array([1.0 - 5.0 * s, 1.0 - 5.0 * s, 3.0 - 5.0 * s])
+        return np.asarray(a, dtype=float)
+
+    def __call__(self, _t: float, y: FloatArray) -> FloatArray:
+        r_t, v_t, dr, dv = y[0:3], y[3:6], y[13:16], y[16:19]
+        g_t = self.gravity(r_t)
+        g_s = self.gravity(r_t + dr)
+        if self.held:
+            a_thrust = lvlh_basis(r_t, v_t).T @ self.a_body
+            att_s = [0.0] * 7
+        else:
+            a_thrust = _rotate(y[22:26], self.a_body)
+            att_s = _rigid_body_rhs(y[19:26], self.J_s, self.m_body)
+        att_t = _rigid_body_rhs(y[6:13], self.J_t, None)
+        return np.concatenate([v_t, g_t, att_t, dv, g_s - g_t + a_thrust, att_s])
