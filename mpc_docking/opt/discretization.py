@@ -68,7 +68,7 @@ def discretize_attitude(
     dt: float | FloatArray,
     inertia: FloatArray,
     *,
-    substeps: int = 8,
+    substeps: int = 2,
 ) -> AttitudeDiscretization:
     """Linearize and discretize the servicer attitude dynamics about a reference.
 
@@ -99,3 +99,69 @@ def discretize_attitude(
     return AttitudeDiscretization(
         flow=z[:, :7], A=z[:, 7:56].reshape(n, 7, 7), B=z[:, 56:].reshape(n, 7, 3)
     )
+
+
+def rollout_attitude(
+    x0: FloatArray,
+    m: FloatArray,
+    dt: float | FloatArray,
+    inertia: FloatArray,
+    *,
+    substeps: int = 2,
+) -> FloatArray:
+    """Simulate the nonlinear attitude dynamics under ZOH torques (single shooting).
+
+    The same RK4 scheme and substeps as :func:`discretize_attitude`, so the rolled-out nodes
+    have zero defect with respect to that discretization.  Scalar arithmetic keeps the
+    sequential loop cheap (about 4 us per RK4 stage).
+
+    Parameters
+    ----------
+    x0 : ndarray, shape (7,)
+        Initial ``[w, q]``.
+    m : ndarray, shape (N, 3)
+        Body torques, N m.
+    dt : float or ndarray, shape (N,)
+        Interval lengths, s.
+    inertia : ndarray, shape (3,)
+        Principal moments of inertia, kg m^2.
+
+    Returns
+    -------
+    ndarray, shape (N+1, 7)
+    """
+    n = m.shape[0]
+    dts = np.broadcast_to(np.asarray(dt, dtype=float), (n,))
+    J1, J2, J3 = (float(v) for v in inertia)
+    c1, c2, c3 = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
+
+    def f(x: list[float], m1: float, m2: float, m3: float) -> list[float]:
+        w1, w2, w3, qi, qj, qk, ql = x
+        return [
+            c1 * w2 * w3 + m1 / J1,
+            c2 * w1 * w3 + m2 / J2,
+            c3 * w1 * w2 + m3 / J3,
+            0.5 * (w3 * qj - w2 * qk + w1 * ql),
+            0.5 * (-w3 * qi + w1 * qk + w2 * ql),
+            0.5 * (w2 * qi - w1 * qj + w3 * ql),
+            0.5 * (-w1 * qi - w2 * qj - w3 * qk),
+        ]
+
+    out = np.empty((n + 1, 7))
+    x = [float(v) for v in x0]
+    out[0] = x
+    mm = m.tolist()
+    for k in range(n):
+        h = float(dts[k]) / substeps
+        m1, m2, m3 = mm[k]
+        for _ in range(substeps):
+            k1 = f(x, m1, m2, m3)
+            k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], m1, m2, m3)
+            k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], m1, m2, m3)
+            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], m1, m2, m3)
+            x = [
+                a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
+                for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
+            ]
+        out[k + 1] = x
+    return out

@@ -6,9 +6,10 @@ exact-penalty merit ``phi(z) = J(z) + lambda * V(z)``, where ``V`` is the scaled
 of the *nonlinear* problem (attitude-dynamics defects, keep-out, thrust box, terminal
 conditions).  The subproblem's own penalized cost ``L(z)`` predicts ``phi``; with the ratio
 ``r = (phi(ref) - phi(new)) / (phi(ref) - L(new))`` the step is rejected (``r < 0``) or
-accepted, and the trust-region weight ``w`` of the penalty ``w ||z - z_ref||^2`` is raised
-(``r < 0.1``) or lowered (``r > 0.25``) -- a Levenberg-Marquardt form of the SCvx trust
-region of Mao, Szmuk & Acikmese (2016).  Virtual control and slacks keep every subproblem
+accepted, and the trust-region weight ``w`` of the penalty ``w ||z - z_ref||^2`` follows
+Nielsen's Levenberg-Marquardt rule (``w *= max(1/3, 1 - (2r - 1)^3)`` on acceptance, doubling
+growth on rejection) -- a smooth form of the SCvx trust region of Mao, Szmuk & Acikmese
+(2016).  Virtual control and slacks keep every subproblem
 feasible.
 
 Convergence test (an iteration limit alone never declares success): an accepted step whose
@@ -26,7 +27,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.models.attitude import normalize_quaternion
 from mpc_docking.opt.solvers import SolverSettings
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemData, SubproblemSolution
 
@@ -46,19 +46,6 @@ class Trajectory:
     m: FloatArray | None = None
     """Body torque (N, 3), N m."""
 
-    def with_unit_quaternions(self) -> Trajectory:
-        """The same trajectory with the attitude quaternions projected onto the unit sphere.
-
-        The linearized kinematics keep ``||q||`` only to first order; without this projection
-        the second-order drift accumulates over the iterations (and the norm is not a degree
-        of freedom of the physical problem).
-        """
-        if self.xa is None:
-            return self
-        xa = self.xa.copy()
-        xa[:, 3:] = normalize_quaternion(xa[:, 3:])
-        return Trajectory(x=self.x, v=self.v, xa=xa, m=self.m)
-
 
 @dataclass(frozen=True)
 class Linearization:
@@ -74,7 +61,6 @@ class Linearization:
 
 
 Linearizer = Callable[[Trajectory], Linearization]
-_GAMMA = 1e-5
 
 
 @dataclass(frozen=True)
@@ -88,7 +74,7 @@ class ScpSettings:
     penalty: float = 1e3
     """Exact-penalty weight lambda on scaled virtual control and slacks."""
     tol_step: float = 1e-6
-    tol_decrease: float = 1e-10
+    tol_decrease: float = 1e-6
     tol_violation: float = 1e-9
     """Largest single nonlinear violation accepted at convergence (physical units)."""
 
@@ -123,11 +109,11 @@ class ScpResult:
     max_violation: float = np.inf
 
 
-def _step_size(sub: ConvexSubproblem, new: Trajectory, ref: Trajectory, vmax: float) -> float:
+def _step_size(sub: ConvexSubproblem, new: Trajectory, ref: Trajectory) -> float:
     S = sub.scaling
     steps = [
         np.max(np.abs(new.x - ref.x) / S.translation),
-        np.max(np.abs(new.v - ref.v)) / vmax,
+        np.max(np.abs(new.v - ref.v)) / S.force_N,
     ]
     if new.xa is not None and ref.xa is not None:
         steps.append(np.max(np.abs(new.xa - ref.xa) / S.attitude))
@@ -142,6 +128,7 @@ def solve_scp(
     initial: Trajectory,
     solver: SolverSettings,
     settings: ScpSettings | None = None,
+    project: Callable[[Trajectory], Trajectory] = lambda traj: traj,
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
 
@@ -157,6 +144,11 @@ def solve_scp(
         Convex solver and tolerances.
     settings : ScpSettings, optional
         Algorithm parameters.
+    project : callable, optional
+        Maps every candidate onto the nonlinear dynamics before it is judged, e.g. a
+        single-shooting rollout of the attitude under the candidate torques (a second-order
+        correction: the linearization error then shows only in the terminal and path
+        constraints, not in hundreds of node defects).
 
     Raises
     ------
@@ -167,48 +159,40 @@ def solve_scp(
     lam = cfg.penalty
     w_lo, w_hi = cfg.trust_weight_bounds
     t0 = time.perf_counter()
-    ref = initial.with_unit_quaternions()
+    ref = project(initial)
     lin = linearize(ref)
     merit = lin.cost + lam * lin.violation
     weight = cfg.trust_weight
     history: list[ScpIteration] = []
     sol: SubproblemSolution | None = None
     solve_time = 0.0
-    filter_: list[tuple[float, float]] = []
-    violation_ceiling = max(10.0 * lin.violation, 1.0)
+    growth = 2.0
     for it in range(1, cfg.max_iterations + 1):
         data = lin.data
         data.w_trust, data.penalty = weight, lam
         sub.update(data)
         sol = sub.solve(solver)
         solve_time += sol.solve_time_s
-        new = Trajectory(x=sol.x, v=sol.v, xa=sol.xa, m=sol.m).with_unit_quaternions()
+        new = project(Trajectory(x=sol.x, v=sol.v, xa=sol.xa, m=sol.m))
         new_lin = linearize(new)
         new_merit = new_lin.cost + lam * new_lin.violation
         predicted = merit - (sol.cost + lam * sol.penalty_l1)
         actual = merit - new_merit
-        step = _step_size(sub, new, ref, data.max_thrust_N)
+        step = _step_size(sub, new, ref)
         small = step <= cfg.tol_step or predicted <= cfg.tol_decrease * max(1.0, abs(merit))
         ratio = actual / predicted if predicted > 0.0 else (1.0 if actual >= 0.0 else -1.0)
-        # filter acceptance (Fletcher & Leyffer): a step that the merit rejects is still taken
-        # when no earlier iterate is better in both cost and violation -- this avoids the
-        # Maratos effect of the exact-penalty merit near the curved constraint manifold
-        acceptable = new_lin.violation <= violation_ceiling and all(
-            new_lin.cost < jf - _GAMMA * new_lin.violation or new_lin.violation < (1 - _GAMMA) * vf
-            for jf, vf in filter_
-        )
-        accepted = ratio >= 0.0 or small or acceptable
+        accepted = ratio >= 0.0 or small
         history.append(ScpIteration(step, new_merit, predicted, actual, accepted, weight,
                                     new_lin.max_violation, sol.solve_time_s, sol.iterations))
         if accepted:
-            filter_.append((lin.cost, lin.violation))
             ref, lin, merit = new, new_lin, new_merit
             if small and lin.max_violation <= cfg.tol_violation:
                 return ScpResult(True, ref, it, history, sol, time.perf_counter() - t0,
                                  solve_time, lin.max_violation)
-        if ratio < 0.1:
-            weight = min(weight * 10.0, w_hi)
-        elif ratio > 0.25:
-            weight = max(weight / 10.0, w_lo)
+        if accepted:  # Nielsen's Levenberg-Marquardt update of the trust-region weight
+            weight = max(weight * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), w_lo)
+            growth = 2.0
+        else:
+            weight, growth = min(weight * growth, w_hi), 2.0 * growth
     return ScpResult(False, ref, cfg.max_iterations, history, sol, time.perf_counter() - t0,
                      solve_time, lin.max_violation)

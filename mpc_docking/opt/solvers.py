@@ -60,7 +60,7 @@ def default_settings(name: SolverName) -> SolverSettings:
     """Settings that reach the planner's accuracy with each solver."""
     if name == "osqp":
         return SolverSettings(name="osqp", eps=1e-7, polish=True)
-    return SolverSettings(name="clarabel", eps=1e-9)
+    return SolverSettings(name="clarabel", eps=1e-8)
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")

@@ -73,9 +73,9 @@ class Scaling:
 
     position_m: float = 1.0
     velocity_mps: float = 0.01
-    force_N: float = 0.1
-    rate_radps: float = 0.01
-    torque_Nm: float = 1.0
+    force_N: float = 0.01
+    rate_radps: float = 0.001
+    torque_Nm: float = 0.01
 
     @property
     def translation(self) -> FloatArray:
@@ -198,6 +198,7 @@ class ConvexSubproblem:
         p["wv"] = cp.Parameter((N, 1), nonneg=True)
         p["penalty"] = cp.Parameter(nonneg=True)
         p["w_tr"] = cp.Parameter(nonneg=True)
+        p["vbound"] = cp.Parameter(nonneg=True)
         p["lin_x"] = cp.Parameter((N + 1, 6))
         p["lin_v"] = cp.Parameter((N, 3))
         cons: list[cp.Constraint] = [X[0] == p["x0"], X[1:] == _mul_rows(p["Ad"], X[:-1])
@@ -207,9 +208,9 @@ class ConvexSubproblem:
             p["Re"] = [cp.Parameter((N, 3)) for _ in range(3)]
             for key in ("Rs", "Re"):
                 body = _mul_rows(p[key], V)
-                cons += [body <= 1.0, body >= -1.0]
+                cons += [body <= p["vbound"], body >= -p["vbound"]]
         else:
-            cons += [V <= 1.0, V >= -1.0]
+            cons += [V <= p["vbound"], V >= -p["vbound"]]
 
         if spec.thrust_cost == "quadratic":
             thrust = cp.sum_squares(cp.multiply(p["sqrt_wv"], V))
@@ -253,13 +254,14 @@ class ConvexSubproblem:
             p["Ba"] = [cp.Parameter((N, 7)) for _ in range(3)]
             p["ca"] = cp.Parameter((N, 7))
             p["sqrt_wm"] = cp.Parameter((N, 1), nonneg=True)
+            p["mbound"] = cp.Parameter(nonneg=True)
             p["lin_xa"] = cp.Parameter((N + 1, 7))
             p["lin_m"] = cp.Parameter((N, 3))
             cons += [
                 XA[0] == p["xa0"],
                 XA[1:] == _mul_rows(p["Aa"], XA[:-1]) + _mul_rows(p["Ba"], M) + p["ca"] + NU,
-                M <= 1.0,
-                M >= -1.0,
+                M <= p["mbound"],
+                M >= -p["mbound"],
             ]
             self._torque_cost = cp.sum_squares(cp.multiply(p["sqrt_wm"], M))
             objective = objective + self._torque_cost + p["w_tr"] * (
@@ -294,17 +296,18 @@ class ConvexSubproblem:
         """Assign parameter values from physical data (scaling applied here)."""
         p, St, Sa, S = self._p, self._St, self._Sa, self.scaling
         vmax = d.max_thrust_N
+        fs, ts = S.force_N, S.torque_Nm
+        p["vbound"].value = vmax / fs
         p["x0"].value = d.x0 / St
         _set_rows(p["Ad"], d.Ad * St[None, None, :] / St[None, :, None])
-        _set_rows(p["Bd"], d.Bd * vmax / St[None, :, None])
-        p["sqrt_wv"].value = np.sqrt(d.w_thrust * (vmax**2 if self.spec.thrust_cost
-                                                    == "quadratic" else vmax))[:, None]
-        p["wv"].value = (d.w_thrust * vmax)[:, None]
+        _set_rows(p["Bd"], d.Bd * fs / St[None, :, None])
+        p["sqrt_wv"].value = np.sqrt(d.w_thrust * fs**2)[:, None]
+        p["wv"].value = (d.w_thrust * fs)[:, None]
         p["penalty"].value = d.penalty
         w_tr = d.w_trust
         p["w_tr"].value = w_tr
         p["lin_x"].value = 2.0 * w_tr * d.ref_x / St
-        p["lin_v"].value = 2.0 * w_tr * d.ref_v / vmax
+        p["lin_v"].value = 2.0 * w_tr * d.ref_v / fs
         if self.spec.thrust_box == "rotated":
             assert d.R_start is not None and d.R_end is not None
             # body = R^T v  ->  row-wise matrix M_k = R_k^T
@@ -316,22 +319,21 @@ class ConvexSubproblem:
             p["r"].value = d.keepout_m / r_scale
             p["n_nodes"].value = d.normal_nodes
             gx = np.einsum("ki,kij->kj", d.normal_mid, d.Ad_half[:, :3, :]) * St / r_scale
-            gv = np.einsum("ki,kij->kj", d.normal_mid, d.Bd_half[:, :3, :]) * vmax / r_scale
+            gv = np.einsum("ki,kij->kj", d.normal_mid, d.Bd_half[:, :3, :]) * fs / r_scale
             p["g_mid_x"].value = gx
             p["g_mid_v"].value = gv
         if self.spec.attitude:
             assert d.xa0 is not None and d.Aa is not None and d.Ba is not None
             assert d.ca is not None and d.w_torque is not None
             assert d.ref_xa is not None and d.ref_m is not None
-            mmax = d.max_torque_Nm
+            p["mbound"].value = d.max_torque_Nm / ts
             p["xa0"].value = d.xa0 / Sa
             _set_rows(p["Aa"], d.Aa * Sa[None, None, :] / Sa[None, :, None])
-            _set_rows(p["Ba"], d.Ba * mmax / Sa[None, :, None])
+            _set_rows(p["Ba"], d.Ba * ts / Sa[None, :, None])
             p["ca"].value = d.ca / Sa
-            p["sqrt_wm"].value = np.sqrt(d.w_torque * mmax**2)[:, None]
+            p["sqrt_wm"].value = np.sqrt(d.w_torque * ts**2)[:, None]
             p["lin_xa"].value = 2.0 * w_tr * d.ref_xa / Sa
-            p["lin_m"].value = 2.0 * w_tr * d.ref_m / mmax
-            self._mmax = mmax
+            p["lin_m"].value = 2.0 * w_tr * d.ref_m / ts
         if self.spec.terminal == "docking":
             assert d.Fp is not None and d.cp is not None and d.Gq is not None
             assert d.Gw is not None and d.cv is not None
@@ -344,7 +346,6 @@ class ConvexSubproblem:
         else:
             assert d.x_final is not None
             p["xf"].value = d.x_final / St
-        self._vmax = vmax
 
     def solve(self, settings: SolverSettings) -> SubproblemSolution:
         """Solve with the current parameter values (warm-started where the solver supports it).
@@ -369,7 +370,7 @@ class ConvexSubproblem:
         xa = m = nu = None
         if self.spec.attitude:
             xa = self._XA.value * self._Sa
-            m = self._M.value * self._mmax
+            m = self._M.value * S.torque_Nm
             nu = self._NU.value * self._Sa
         slack = None
         if self.spec.keepout:
@@ -388,7 +389,7 @@ class ConvexSubproblem:
         return SubproblemSolution(
             status=status,
             x=self._X.value * self._St,
-            v=self._V.value * self._vmax,
+            v=self._V.value * S.force_N,
             xa=xa,
             m=m,
             virtual_control=nu,
