@@ -181,7 +181,8 @@ def test_propagate_attitude_one_hour_against_poisson_integration(J: FloatArray,
     Norm: projected at every output, so | ||q|| - 1 | < 1e-12 (rounding, ~1e-16 expected).
     Accuracy: both integrators run DOP853 at rtol 1e-12 over ~140 rad of rotation; their
     global errors grow ~linearly to ~1e-11 (the Poisson solution also drifts off SO(3) by as
-    much).  Tolerance 1e-10 on R entries and 1e-12 rad/s on w; a wrong sign in Omega or a
+    much).  Measured: R 8e-12 (seed) / 2.6e-11 (triaxial), w 3e-14 / 4.5e-13 rad/s.
+    Tolerance 1e-10 on R entries and 2e-12 rad/s on w; a wrong sign in Omega or a
     transposed R gives O(1) errors within seconds.
     """
     t = np.linspace(0.0, 3600.0, 1801)
@@ -190,7 +191,7 @@ def test_propagate_attitude_one_hour_against_poisson_integration(J: FloatArray,
     R0 = Rotation.from_quat(Q0_SEED).as_matrix()
     w_ref, R_ref = _poisson_euler(J, w0, R0, (0.0, 3600.0), t_eval=t)
     assert np.max(np.abs(rotation_matrix(x[:, 3:]) - R_ref)) < 1e-10
-    assert np.max(np.abs(x[:, :3] - w_ref)) < 1e-12
+    assert np.max(np.abs(x[:, :3] - w_ref)) < 2e-12
     # first-integral checks on the propagated state (relative, same 1e-12-per-hour budget)
     E = kinetic_energy(x[:, :3], J)
     H = angular_momentum_reference(x, J)

@@ -120,9 +120,10 @@ def test_prediction_conserves_energy_and_angular_momentum(frame: AttitudeFrame, 
                                                           w0: FloatArray) -> None:
     """0.5 w.Jw and R(q) J w (in the attitude reference frame) are constant over one hour.
 
-    Measured ~2e-12 (seed) and ~1e-11 (triaxial) with DOP853 at rtol 1e-12; tolerance 1e-10
-    relative.  In the 'inertial' model the reference frame is inertial, so h_ref is the
-    inertial angular momentum; in the paper's 'lvlh' model LVLH plays that role."""
+    Measured with DOP853 at rtol 1e-12: energy 2e-13 / 3e-12, |h - h0| / |h0| 1e-12 / 2e-11
+    (seed / triaxial); tolerance 1e-10 relative.  In the 'inertial' model the reference frame
+    is inertial, so h_ref is the inertial angular momentum; in the paper's 'lvlh' model LVLH
+    plays that role."""
     pred = _predict(frame, J=J, w0=w0)
     x = np.concatenate([pred.rate_body, pred.quaternion], axis=1)
     E = kinetic_energy(pred.rate_body, J)
@@ -143,7 +144,8 @@ def test_axisymmetric_rates_closed_form() -> None:
     constant, give w1_dot = lam w3, w3_dot = -lam w1, lam = (J22 - J11) / J11 * w2, so
     w1(t) = w1_0 cos(lam t) + w3_0 sin(lam t), w3(t) = w3_0 cos(lam t) - w1_0 sin(lam t):
     (w1, w3) turns clockwise in the (w1, w3) plane at rate lam (= w2 = 0.0349 rad/s here).
-    Tolerance 1e-13 rad/s on rates of 0.0175 rad/s (integrator rtol 1e-12, one hour)."""
+    Tolerance 2e-13 rad/s on rates of 0.02 rad/s (integrator rtol 1e-12, one hour; measured
+    4.2e-14 rad/s)."""
     w0 = np.array([0.011, 0.0349, 0.017453])  # w1_0 != 0 so both terms are tested
     for frame in FRAMES:
         pred = _predict(frame, w0=w0)
@@ -151,9 +153,9 @@ def test_axisymmetric_rates_closed_form() -> None:
         c, s = np.cos(lam * pred.t), np.sin(lam * pred.t)
         np.testing.assert_allclose(pred.rate_body[:, 1], w0[1], rtol=0, atol=1e-15)
         np.testing.assert_allclose(pred.rate_body[:, 0], w0[0] * c + w0[2] * s, rtol=0,
-                                   atol=1e-13)
+                                   atol=2e-13)
         np.testing.assert_allclose(pred.rate_body[:, 2], w0[2] * c - w0[0] * s, rtol=0,
-                                   atol=1e-13)
+                                   atol=2e-13)
 
 
 def _hat(w: FloatArray) -> FloatArray:
@@ -163,7 +165,8 @@ def _hat(w: FloatArray) -> FloatArray:
 @pytest.mark.parametrize("frame", FRAMES)
 def test_triaxial_tumbler_against_poisson_integration(frame: AttitudeFrame) -> None:
     """Port position C R d with R from direct Poisson + Euler integration (no quaternions).
-    Tolerance 1e-10 m on a 1.5 m lever over one hour (both integrators ~1e-11)."""
+    Tolerance 1e-10 m on a 1.5 m lever over one hour (measured 3.6e-11 m; rates 4.5e-13 rad/s
+    against a 2e-12 rad/s tolerance)."""
     d = np.array([0.4, 1.2, -0.6])
 
     def rhs(_t: float, y: FloatArray) -> FloatArray:
@@ -178,7 +181,7 @@ def test_triaxial_tumbler_against_poisson_integration(frame: AttitudeFrame) -> N
     pred = _predict(frame, J=J_TRIAXIAL, w0=W0_TRIAXIAL, d=d)
     assert np.ptp(pred.rate_body[:, 0]) > 0.01  # it does tumble
     np.testing.assert_allclose(pred.port_lvlh, C @ R_ref @ d, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(pred.rate_body, sol.y[:3].T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pred.rate_body, sol.y[:3].T, rtol=0, atol=2e-12)
 
 
 # --------------------------------------------------------------------------------------

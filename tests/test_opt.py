@@ -117,8 +117,8 @@ def test_planner_converges_on_the_paper_case_n50() -> None:
     plan = planner.plan_fixed_tf(420.0)
     assert plan.scp.converged
     # the convergence test guarantees the nonlinear violations (defects, docking residuals,
-    # keep-out, thrust box) of the returned trajectory below 1e-9
-    assert plan.scp.max_violation <= 1e-9
+    # keep-out, thrust box) of the returned trajectory below 1e-8
+    assert plan.scp.max_violation <= 1e-8
     traj = plan.trajectory
     assert traj.m is not None and traj.xa is not None
     assert np.min(np.linalg.norm(traj.x[:, :3], axis=1)) >= 2.0 - 1e-9

@@ -77,7 +77,7 @@ def _reject(data: dict[str, Any], field: str, reason: str, value: object = ...) 
     exc = info.value
     message = str(exc)
     assert exc.field == field, message
-    assert message.startswith(f"test.toml: {field} = "), message
+    assert message.startswith(f"test.toml: {field} = {exc.value!r}: "), message
     assert reason in message, message
     if value is not ...:
         assert repr(value) in message, message

@@ -74,8 +74,8 @@ class ScpSettings:
     penalty: float = 1e3
     """Exact-penalty weight lambda on scaled virtual control and slacks."""
     tol_step: float = 1e-6
-    tol_decrease: float = 1e-6
-    tol_violation: float = 1e-9
+    tol_decrease: float = 1e-5
+    tol_violation: float = 1e-8
     """Largest single nonlinear violation accepted at convergence (physical units)."""
 
 

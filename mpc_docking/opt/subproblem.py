@@ -65,6 +65,10 @@ class SubproblemSpec:
     keepout: bool = True
     terminal: Literal["docking", "state"] = "docking"
     thrust_cost: ThrustCost = "quadratic"
+    virtual_control: bool = False
+    """Add virtual control on the linearized attitude dynamics.  Not needed when every
+    reference is a rollout of the nonlinear dynamics (zero defects) and the torque bound
+    leaves the linear model controllable; needed when references may be infeasible."""
 
 
 @dataclass(frozen=True)
@@ -246,9 +250,10 @@ class ConvexSubproblem:
         penalty_terms.append(cp.norm1(E))
         if spec.attitude:
             XA = cp.Variable((N + 1, 7), name="xa")
+            if spec.virtual_control:
+                self._NU = cp.Variable((N, 7), name="nu")
             M = cp.Variable((N, 3), name="m")
-            NU = cp.Variable((N, 7), name="nu")
-            self._XA, self._M, self._NU = XA, M, NU
+            self._XA, self._M = XA, M
             p["xa0"] = cp.Parameter(7)
             p["Aa"] = [cp.Parameter((N, 7)) for _ in range(7)]
             p["Ba"] = [cp.Parameter((N, 7)) for _ in range(3)]
@@ -259,7 +264,8 @@ class ConvexSubproblem:
             p["lin_m"] = cp.Parameter((N, 3))
             cons += [
                 XA[0] == p["xa0"],
-                XA[1:] == _mul_rows(p["Aa"], XA[:-1]) + _mul_rows(p["Ba"], M) + p["ca"] + NU,
+                XA[1:] == _mul_rows(p["Aa"], XA[:-1]) + _mul_rows(p["Ba"], M) + p["ca"]
+                + (self._NU if spec.virtual_control else 0.0),
                 M <= p["mbound"],
                 M >= -p["mbound"],
             ]
@@ -267,7 +273,8 @@ class ConvexSubproblem:
             objective = objective + self._torque_cost + p["w_tr"] * (
                 cp.sum_squares(XA[1:]) + cp.sum_squares(M)
             ) - cp.sum(cp.multiply(p["lin_xa"][1:], XA[1:])) - cp.sum(cp.multiply(p["lin_m"], M))
-            penalty_terms.append(cp.sum(cp.abs(NU)))
+            if spec.virtual_control:
+                penalty_terms.append(cp.sum(cp.abs(self._NU)))
         if spec.terminal == "docking":
             if not spec.attitude:
                 raise ValueError("terminal='docking' needs the attitude states (attitude=True)")
@@ -371,7 +378,7 @@ class ConvexSubproblem:
         if self.spec.attitude:
             xa = self._XA.value * self._Sa
             m = self._M.value * S.torque_Nm
-            nu = self._NU.value * self._Sa
+            nu = self._NU.value * self._Sa if self.spec.virtual_control else None
         slack = None
         if self.spec.keepout:
             slack = np.concatenate([self._s[0].value, self._s[1].value]) * S.position_m
@@ -382,7 +389,7 @@ class ConvexSubproblem:
         stats = self.problem.solver_stats
         torque_cost = float(self._torque_cost.value) if self.spec.attitude else 0.0
         penalty_l1 = float(np.sum(np.abs(self._E.value)))
-        if self.spec.attitude:
+        if self.spec.attitude and self.spec.virtual_control:
             penalty_l1 += float(np.sum(np.abs(self._NU.value)))
         if self.spec.keepout:
             penalty_l1 += float(np.sum(self._s[0].value) + np.sum(self._s[1].value))
