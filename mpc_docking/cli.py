@@ -4,6 +4,7 @@ Subcommands::
 
     mpc-docking validate FILE                          check a scenario, print a summary
     mpc-docking predict FILE [--out DIR] [--dt SECONDS] predict the target's docking port
+    mpc-docking plan FILE [--N N] [--solver S] [--tf T] [--out DIR]   optimal docking plan
 
 Exit status: 0 on success; 2 on invalid input (a malformed scenario, a bad option, a case
 the command does not support), with one line ``error: <message>`` on stderr and no
@@ -279,6 +280,69 @@ def predict(args: argparse.Namespace) -> int:
     for path in paths:
         print(f"wrote {path}")
     return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# plan
+
+
+def _plan_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--N", type=int, default=None, dest="n_intervals",
+                        help="control intervals (default: the scenario's n_intervals)")
+    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
+                        help="convex solver (default: clarabel)")
+    parser.add_argument("--tf", type=_positive_seconds, default=None,
+                        help="fixed final time, s (default: the scenario's tf_s, else a "
+                             "global search over [tf_min_s, tf_max_s])")
+    parser.add_argument("--compare", type=str, default="50,210,420",
+                        help="comma-separated grid sizes for the Fig. 4 comparison at the "
+                             "found tf ('' to skip; default 50,210,420)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output directory (default: reports/<scenario name>/plan)")
+
+
+def _output_dir(scn: Scenario, given: Path | None, leaf: str) -> Path:
+    if given is not None:
+        return given
+    if scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:
+        raise CommandError(f"scenario name {scn.name!r} is not a directory name; give --out DIR")
+    return Path("reports") / scn.name / leaf
+
+
+@command("plan", help="optimal open-loop docking plan by successive convexification",
+         arguments=_plan_arguments)
+def plan(args: argparse.Namespace) -> int:
+    """Plan the docking (dof 6), verify it by re-simulation and write the results.
+
+    Writes summary.json, trajectory.npz and the paper-style figures (fig1..fig4, cost_vs_tf)
+    to the output directory.
+    """
+    from mpc_docking.plan_job import execute_plan, write_plan_outputs
+
+    scn = load_scenario(args.scenario)
+    if scn.dof != 6:
+        raise CommandError(f"plan needs a dof-6 docking scenario; {scn.name!r} has dof {scn.dof}")
+    if args.n_intervals is not None and args.n_intervals < 2:
+        raise CommandError(f"--N must be at least 2, not {args.n_intervals}")
+    try:
+        compare = tuple(int(c) for c in args.compare.split(",") if c.strip())
+    except ValueError:
+        raise CommandError(f"--compare must list integers, not {args.compare!r}") from None
+    out = _output_dir(scn, args.out, "plan")
+    outcome = execute_plan(scn, n_intervals=args.n_intervals, solver=args.solver, tf=args.tf,
+                           compare=compare)
+    s = outcome.summary
+    print(f"{s.scenario}: {s.status}, verified={s.verified}, N={s.N}, {s.solver}, "
+          f"{s.iterations} SCP iterations")
+    print(f"  tf = {s.tf_s:.2f} s{' (searched)' if s.tf_free else ''}, cost = {s.cost:.6g} "
+          f"(thrust {s.cost_thrust:.6g}, torque {s.cost_torque:.6g}), dv = {s.delta_v_mps:.4g} m/s")
+    print(f"  docking errors {s.docking_position_error_m:.2e} m, "
+          f"{s.docking_velocity_error_mps:.2e} m/s; min separation {s.min_separation_m:.6f} m")
+    print(f"  solve {s.solve_time_s:.3f} s (build included), re-solve {s.resolve_time_s:.3f} s")
+    for path in write_plan_outputs(outcome, out):
+        print(f"wrote {path}")
+    return EXIT_OK if s.status == "converged" and s.verified else EXIT_FAILURE
 
 
 # --------------------------------------------------------------------------------------

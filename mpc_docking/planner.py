@@ -69,6 +69,8 @@ class TfSearch:
     cost: FloatArray
     converged: NDArray[np.bool_]
     wall_time_s: float
+    n_intervals: int
+    """Grid on which J*(tf) was sampled."""
 
 
 @dataclass
@@ -115,9 +117,21 @@ class Planner:
         )
 
     def search_tf(
-        self, tf_min: float, tf_max: float, *, samples: int = 8, xatol: float = 0.5
+        self,
+        tf_min: float,
+        tf_max: float,
+        *,
+        samples: int = 8,
+        xatol: float = 1.0,
+        coarse: Planner | None = None,
     ) -> tuple[Plan, TfSearch]:
         """Global search of the final time: coarse sweep, then bounded Brent refinement.
+
+        The sweep runs from ``tf_max`` down, each solve warm-started from its neighbour.
+        With ``coarse`` (a planner for the same scenario on a coarser grid) the sweep and
+        refinement use it, and only the selected tf is solved on this planner's grid,
+        warm-started from the resampled coarse plan: J*(tf) changes little with N (the
+        paper's Fig. 4), and a coarse solve is several times cheaper.
 
         Parameters
         ----------
@@ -127,13 +141,16 @@ class Planner:
             Points of the coarse sweep (including both ends).
         xatol : float
             Absolute tolerance of the refinement, s.
+        coarse : Planner, optional
+            Planner used for the sweep and refinement.
         """
         t0 = time.perf_counter()
+        searcher = coarse or self
         grid = np.linspace(tf_max, tf_min, samples)
         plans: dict[float, Plan] = {}
         prev: Trajectory | None = None
         for tf in grid:
-            plans[float(tf)] = p = self.plan_fixed_tf(float(tf), prev)
+            plans[float(tf)] = p = searcher.plan_fixed_tf(float(tf), prev)
             prev = p.trajectory if p.scp.converged else None
 
         def best_converged() -> Plan:
@@ -148,7 +165,7 @@ class Planner:
 
         def objective(tf: float) -> float:
             near = min(plans.values(), key=lambda p: abs(p.tf_s - tf))
-            p = self.plan_fixed_tf(tf, near.trajectory)
+            p = searcher.plan_fixed_tf(tf, near.trajectory)
             plans[tf] = p
             return p.cost if p.scp.converged else np.inf
 
@@ -157,13 +174,38 @@ class Planner:
                             options={"xatol": xatol})
         best = best_converged()
         tfs = np.array(sorted(plans))
+        if searcher is not self:
+            best = self.plan_fixed_tf(
+                best.tf_s, resample(best.trajectory, self.n_intervals)
+            )
         search = TfSearch(
             tf_s=tfs,
             cost=np.array([plans[tf].cost for tf in tfs]),
             converged=np.array([plans[tf].scp.converged for tf in tfs]),
             wall_time_s=time.perf_counter() - t0,
+            n_intervals=searcher.n_intervals,
         )
         return best, search
+
+
+def resample(traj: Trajectory, n_intervals: int) -> Trajectory:
+    """Resample a trajectory onto ``n_intervals`` equal intervals of the same horizon.
+
+    ZOH controls are sampled (piecewise constant), node states interpolated linearly; the
+    planner's rollout makes the attitude consistent with the resampled torques.
+    """
+    n_old = traj.v.shape[0]
+    idx = (np.arange(n_intervals) * n_old) // n_intervals
+    s_old, s_new = np.linspace(0.0, 1.0, n_old + 1), np.linspace(0.0, 1.0, n_intervals + 1)
+
+    def interp(x: FloatArray) -> FloatArray:
+        return np.stack([np.interp(s_new, s_old, x[:, i]) for i in range(x.shape[1])], axis=1)
+
+    return Trajectory(
+        x=interp(traj.x), v=traj.v[idx],
+        xa=None if traj.xa is None else interp(traj.xa),
+        m=None if traj.m is None else traj.m[idx],
+    )
 
 
 def fly_around_guess(model: DockingModel, n_intervals: int, tf: float) -> Trajectory:

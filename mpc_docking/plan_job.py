@@ -1,0 +1,229 @@
+"""The ``plan`` job: solve, verify, summarize and write a docking plan.
+
+:func:`execute_plan` does all computation (planning, the free-final-time search, the timed
+re-solve, the re-simulation and the optional grid comparison of the paper's Fig. 4) and
+returns a typed :class:`PlanOutcome`; :func:`write_plan_outputs` renders and writes it
+atomically, only after everything has been computed.
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from mpc_docking.figures import (
+    figure_control_comparison,
+    figure_controls,
+    figure_cost_vs_tf,
+    figure_docking_points,
+    figure_trajectory_3d,
+)
+from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
+from mpc_docking.opt.scp import ScpSettings
+from mpc_docking.opt.solvers import SolverName
+from mpc_docking.planner import Plan, Planner, TfSearch, resample
+from mpc_docking.scenario import Scenario
+from mpc_docking.verify import Resimulation, resimulate
+
+PAPER_TABLE2_S = {50: 105.0, 210: 2 * 3600 + 52 * 60 + 9.0, 420: 7 * 3600 + 44 * 60 + 26.0}
+"""Michael et al. (2013), Table 2: OCPID-DAE1 SQP computing times, s."""
+TOLERANCES = {
+    "docking_position_error_m": 1e-6,
+    "docking_velocity_error_mps": 1e-7,
+    "min_separation_margin_m": -1e-3,
+}
+"""Verification tolerances of the re-simulated plan (position, velocity, keep-out margin)."""
+
+
+@dataclass(frozen=True)
+class PlanSummary:
+    """The figures of one plan, as written to ``summary.json`` (SI units)."""
+
+    scenario: str
+    scenario_file: str
+    """The scenario file as given; a copy is written beside the results as scenario.toml."""
+    attitude_frame: str
+    status: str
+    """``converged`` or ``not_converged`` (SCP convergence test) and ``verified`` checks."""
+    verified: bool
+    """Re-simulation within the verification tolerances."""
+    N: int
+    solver: str
+    iterations: int
+    solve_time_s: float
+    """Wall time of the whole plan (problem build and compile, tf search), s."""
+    resolve_time_s: float
+    """Wall time of a second fixed-tf solve with the problem already built, s."""
+    cost: float
+    cost_thrust: float
+    cost_torque: float
+    tf_s: float
+    tf_free: bool
+    delta_v_mps: float
+    docking_position_error_m: float
+    docking_velocity_error_mps: float
+    min_separation_m: float
+    keepout_m: float
+    max_body_thrust_N: float
+    max_torque_Nm: float
+    max_violation: float
+    """Largest nonlinear constraint violation of the discrete solution."""
+    paper_time_s: float | None
+    """The paper's Table 2 computing time for this N, if listed, s."""
+    tf_search_tf_s: list[float]
+    tf_search_cost: list[float]
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """Everything the ``plan`` job computed."""
+
+    scenario: Scenario
+    planner: Planner
+    plan: Plan
+    resim: Resimulation
+    search: TfSearch | None
+    comparison: dict[int, Plan]
+    summary: PlanSummary
+
+
+def execute_plan(
+    scenario: Scenario,
+    *,
+    n_intervals: int | None = None,
+    solver: SolverName = "clarabel",
+    tf: float | None = None,
+    compare: tuple[int, ...] = (),
+    scp: ScpSettings | None = None,
+) -> PlanOutcome:
+    """Plan the docking of a dof-6 scenario and verify it by re-simulation.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    n_intervals : int, optional
+        Grid size N (default: the scenario's).
+    solver : {"clarabel", "osqp"}
+    tf : float, optional
+        Fixed final time, s (default: the scenario's ``tf_s``; if that is unset, tf is
+        searched globally over [tf_min_s, tf_max_s]).
+    compare : tuple of int
+        Other grid sizes to solve at the same tf for the Fig. 4 comparison.
+    """
+    N = n_intervals or scenario.maneuver.n_intervals
+    settings = scp or ScpSettings()
+    fixed_tf = tf if tf is not None else scenario.maneuver.tf_s
+    t0 = time.perf_counter()
+    planner = Planner(scenario, N, solver, settings)
+    search: TfSearch | None = None
+    if fixed_tf is None:
+        coarse = Planner(scenario, min(N, 50), solver, settings) if N > 50 else None
+        plan, search = planner.search_tf(
+            scenario.maneuver.tf_min_s, scenario.maneuver.tf_max_s, coarse=coarse
+        )
+    else:
+        plan = planner.plan_fixed_tf(fixed_tf)
+    solve_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    planner.plan_fixed_tf(plan.tf_s)
+    resolve_time = time.perf_counter() - t1
+    traj = plan.trajectory
+    assert traj.m is not None
+    resim = resimulate(planner.model, plan.t, traj.v, traj.m)
+    comparison: dict[int, Plan] = {N: plan}
+    for n in compare:
+        if n != N:
+            other = Planner(scenario, n, solver, settings)
+            comparison[n] = other.plan_fixed_tf(plan.tf_s, resample(traj, n))
+    verified = (
+        resim.docking_position_error_m <= TOLERANCES["docking_position_error_m"]
+        and resim.docking_velocity_error_mps <= TOLERANCES["docking_velocity_error_mps"]
+        and resim.min_separation_m - planner.model.keepout_m
+        >= TOLERANCES["min_separation_margin_m"]
+        and resim.max_body_thrust_N <= planner.model.max_thrust_N * (1 + 1e-6)
+    )
+    summary = PlanSummary(
+        scenario=scenario.name,
+        scenario_file=scenario.source,
+        attitude_frame=scenario.attitude_frame,
+        status="converged" if plan.scp.converged else "not_converged",
+        verified=bool(verified),
+        N=N,
+        solver=solver,
+        iterations=plan.scp.iterations,
+        solve_time_s=solve_time,
+        resolve_time_s=resolve_time,
+        cost=plan.cost,
+        cost_thrust=plan.cost_thrust,
+        cost_torque=plan.cost_torque,
+        tf_s=plan.tf_s,
+        tf_free=fixed_tf is None,
+        delta_v_mps=plan.delta_v_mps,
+        docking_position_error_m=resim.docking_position_error_m,
+        docking_velocity_error_mps=resim.docking_velocity_error_mps,
+        min_separation_m=resim.min_separation_m,
+        keepout_m=planner.model.keepout_m,
+        max_body_thrust_N=resim.max_body_thrust_N,
+        max_torque_Nm=resim.max_torque_Nm,
+        max_violation=plan.scp.max_violation,
+        paper_time_s=PAPER_TABLE2_S.get(N),
+        tf_search_tf_s=[] if search is None else [float(v) for v in search.tf_s],
+        tf_search_cost=[] if search is None else [float(v) for v in search.cost],
+    )
+    return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary)
+
+
+def _png(fig: Any) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130)
+    return buf.getvalue()
+
+
+def write_plan_outputs(outcome: PlanOutcome, out: Path) -> list[Path]:
+    """Write ``summary.json``, ``trajectory.npz``, ``scenario.toml`` and the figures to ``out``.
+
+    ``trajectory.npz`` holds the nodes (``t``, ``x``, ``v``, ``xa``, ``m``), the dense
+    re-simulation (``t_dense``, ``x_dense``, ``xa_servicer_dense``, ``xa_target_dense``), the
+    Fig. 4 grids (``cmp<N>_t``, ``cmp<N>_v``, ``cmp<N>_xa``, ``cmp<N>_m``) and the tf search
+    (``search_tf_s``, ``search_cost``), so reports can be rebuilt without re-running.
+    """
+    plan, model, sim = outcome.plan, outcome.planner.model, outcome.resim
+    traj = plan.trajectory
+    assert traj.xa is not None and traj.m is not None
+    name = outcome.scenario.name
+    figures = {
+        "fig1_docking_points.png": figure_docking_points(model, sim, f"{name}: docking points"),
+        "fig2_controls.png": figure_controls(model, plan.t, traj.v, traj.m, traj.xa,
+                                             f"{name}: controls in body axes"),
+        "fig3_trajectory.png": figure_trajectory_3d(model, sim, title=f"{name}: trajectory"),
+    }
+    if len(outcome.comparison) > 1:
+        figures["fig4_control_comparison.png"] = figure_control_comparison(
+            {n: (p.t, p.trajectory.v, p.trajectory.xa, p.trajectory.m)  # type: ignore[misc]
+             for n, p in outcome.comparison.items()}, model)
+    if outcome.search is not None:
+        figures["cost_vs_tf.png"] = figure_cost_vs_tf(
+            outcome.search.tf_s, outcome.search.cost, plan.tf_s,
+            f"{name}: J*(tf), N = {outcome.search.n_intervals}")
+    rendered = {fname: _png(fig) for fname, fig in figures.items()}
+    arrays: dict[str, Any] = dict(
+        t=plan.t, x=traj.x, v=traj.v, xa=traj.xa, m=traj.m, t_dense=sim.t, x_dense=sim.x,
+        xa_servicer_dense=sim.xa_servicer, xa_target_dense=sim.xa_target,
+    )
+    for n, p in outcome.comparison.items():
+        arrays |= {f"cmp{n}_t": p.t, f"cmp{n}_v": p.trajectory.v, f"cmp{n}_xa": p.trajectory.xa,
+                   f"cmp{n}_m": p.trajectory.m}
+    if outcome.search is not None:
+        arrays |= {"search_tf_s": outcome.search.tf_s, "search_cost": outcome.search.cost}
+    paths = [
+        write_json(out / "summary.json", asdict(outcome.summary)),
+        atomic_savez(out / "trajectory.npz", **arrays),
+    ]
+    if outcome.scenario.source:
+        paths.append(atomic_write_bytes(out / "scenario.toml",
+                                        Path(outcome.scenario.source).read_bytes()))
+    paths += [atomic_write_bytes(out / fname, data) for fname, data in rendered.items()]
+    return paths
