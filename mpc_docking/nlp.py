@@ -34,11 +34,14 @@ Discretization (identical to the planner's)
 
 Transcription: multiple shooting.  All node states and all controls are decision variables
 (the initial node fixed by equal bounds, which IPOPT removes), and the dynamics are equality
-constraints.  Variables and constraints are scaled to order one by the typical magnitudes
-of :class:`mpc_docking.opt.subproblem.Scaling`.  The quaternion norm is *not* constrained:
-the RK4 flow conserves it only to truncation error, so a unit-norm constraint would
-over-determine the discrete dynamics; the docking and box constraints use ``R(q)`` exactly as
-the planner does (the polynomial formula, valid for the RK4 quaternions as they are).
+constraints.  The constraints of one interval form a small CasADi SX function, mapped over
+the N intervals in an MX graph, so building the NLP and its exact derivatives costs well
+under a second even for N = 210.  Variables and constraints are scaled to order one by the
+typical magnitudes of :class:`mpc_docking.opt.subproblem.Scaling`.  The quaternion norm is
+*not* constrained: the RK4 flow conserves it only to truncation error, so a unit-norm
+constraint would over-determine the discrete dynamics; the docking and box constraints use
+``R(q)`` exactly as the planner does (the polynomial formula, applied to the RK4 quaternions
+as they are).
 
 CasADi is an optional dependency (``pip install mpc-docking[nlp]``); it is imported only
 inside the functions, and :class:`CasadiUnavailableError` is raised when it is missing.
@@ -79,6 +82,18 @@ DEFAULT_IPOPT_OPTIONS: Mapping[str, object] = {
     "mu_strategy": "adaptive",
 }
 """IPOPT options used unless overridden (exact Hessian is IPOPT's default with CasADi)."""
+
+WARM_START_IPOPT_OPTIONS: Mapping[str, object] = {
+    "mu_strategy": "monotone",
+    "mu_init": 1e-9,
+    "bound_push": 1e-9,
+    "bound_frac": 1e-9,
+}
+"""Options added by ``warm_start=True``: start the barrier parameter near its final value and
+keep the initial point where it is, so that a start at (or very near) a local optimum is
+refined by a few Newton steps instead of being pushed back into the interior (IPOPT's
+default ``mu_init = 0.1`` makes a start at the optimum cost as many iterations as a cold
+start).  Use them only for a start that is already feasible and nearly optimal."""
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 """IPOPT return statuses counted as success (the acceptable level is IPOPT's own)."""
@@ -131,7 +146,7 @@ class NlpResult:
     wall_time_s: float
     solve_time_s: float
     max_violation: float
-    tf_s: float = 0.0
+    tf_s: float
 
 
 def casadi_available() -> bool:
@@ -429,6 +444,7 @@ def solve_docking_nlp(
     tf: float,
     initial: Trajectory | None = None,
     *,
+    warm_start: bool = False,
     ipopt_options: Mapping[str, object] | None = None,
 ) -> NlpResult:
     """Solve the planner's discretization of the docking problem with IPOPT.
@@ -445,8 +461,11 @@ def solve_docking_nlp(
         Initial point for IPOPT (node states and controls, physical units).  Default:
         :func:`mpc_docking.planner.fly_around_guess`, the planner's own initial guess.
         Its initial node is replaced by the scenario's initial state.
+    warm_start : bool
+        Add :data:`WARM_START_IPOPT_OPTIONS` (for ``initial`` at or near a local optimum,
+        e.g. the planner's solution).
     ipopt_options : mapping, optional
-        IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS`.
+        IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (and the warm-start ones).
 
     Returns
     -------
@@ -461,8 +480,7 @@ def solve_docking_nlp(
         attitude or has the wrong shape.
     """
     t0 = time.perf_counter()
-    ca = _casadi()  # fail early and clearly
-    del ca
+    _casadi()  # fail early and clearly when CasADi is missing
     if n_intervals < 1 or not tf > 0.0:
         raise ValueError(f"need n_intervals >= 1 and tf > 0, got {n_intervals}, {tf}")
     model = docking_model(scenario)
@@ -476,7 +494,8 @@ def solve_docking_nlp(
     shapes = (initial.x.shape, initial.xa.shape, initial.v.shape, initial.m.shape)
     if shapes != ((N + 1, 6), (N + 1, 7), (N, 3), (N, 3)):
         raise ValueError(f"initial trajectory shapes {shapes} do not match N = {N}")
-    tr = _transcribe(model, N, tf, ipopt_options or {})
+    options = {**(WARM_START_IPOPT_OPTIONS if warm_start else {}), **(ipopt_options or {})}
+    tr = _transcribe(model, N, tf, options)
     z0 = np.clip(tr.pack(initial), tr.lbx, tr.ubx)
     t1 = time.perf_counter()
     sol = tr.solver(x0=z0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
