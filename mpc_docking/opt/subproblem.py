@@ -29,8 +29,13 @@ Cost
 ``sum_k wv_k ||v_k||^2`` (``thrust_cost="quadratic"``), ``sum_k wv_k ||v_k||_2``
 (``"l2"``, an SOCP) or ``sum_k wv_k ||v_k||_1`` (``"l1"``); ``+ sum_k wm_k ||m_k||^2``;
 exact penalties ``lambda (||nu||_1 + ||s||_1 + ||e||_1)``; and a quadratic trust-region
-penalty ``w_tr ||z - z_ref||^2`` on all scaled variables (penalized trust region), written in
-the expanded form ``w_tr ||z||^2 - 2 w_tr z_ref . z`` that keeps the QP's P matrix constant.
+penalty ``w_tr ||z - z_ref||^2`` on all scaled variables (penalized trust region).
+
+The decision variables are the deviations ``dz = z - z_ref`` from the reference, and every
+reference-dependent product is folded into a Parameter computed in numpy: the problem stays
+DPP and the trust-region penalty is a constant-free ``w_tr ||dz||^2`` (the expanded form
+``w ||z||^2 - 2 w z_ref . z`` drops a constant ``w ||z_ref||^2`` that can exceed the cost by
+orders of magnitude and cost the solver its absolute accuracy).
 """
 
 from __future__ import annotations
@@ -186,62 +191,62 @@ class ConvexSubproblem:
         self.spec = spec
         self.scaling = scaling or Scaling()
         N = spec.n_intervals
-        S = self.scaling
-        self._St = S.translation
-        self._Sa = S.attitude
-
-        X = cp.Variable((N + 1, 6), name="x")
-        V = cp.Variable((N, 3), name="v")
-        self._X, self._V = X, V
+        self._St = self.scaling.translation
+        self._Sa = self.scaling.attitude
         p: dict[str, Any] = {}
         self._p = p
-        p["x0"] = cp.Parameter(6, name="x0")
-        p["Ad"] = [cp.Parameter((N, 6)) for _ in range(6)]
-        p["Bd"] = [cp.Parameter((N, 6)) for _ in range(3)]
-        p["sqrt_wv"] = cp.Parameter((N, 1), nonneg=True)
-        p["wv"] = cp.Parameter((N, 1), nonneg=True)
-        p["penalty"] = cp.Parameter(nonneg=True)
-        p["w_tr"] = cp.Parameter(nonneg=True)
-        p["vbound"] = cp.Parameter(nonneg=True)
-        p["lin_x"] = cp.Parameter((N + 1, 6))
-        p["lin_v"] = cp.Parameter((N, 3))
-        cons: list[cp.Constraint] = [X[0] == p["x0"], X[1:] == _mul_rows(p["Ad"], X[:-1])
-                                     + _mul_rows(p["Bd"], V)]
-        if spec.thrust_box == "rotated":
-            p["Rs"] = [cp.Parameter((N, 3)) for _ in range(3)]
-            p["Re"] = [cp.Parameter((N, 3)) for _ in range(3)]
-            for key in ("Rs", "Re"):
-                body = _mul_rows(p[key], V)
-                cons += [body <= p["vbound"], body >= -p["vbound"]]
-        else:
-            cons += [V <= p["vbound"], V >= -p["vbound"]]
 
-        if spec.thrust_cost == "quadratic":
-            thrust = cp.sum_squares(cp.multiply(p["sqrt_wv"], V))
-        elif spec.thrust_cost == "l2":
-            thrust = cp.sum(cp.multiply(p["wv"][:, 0], cp.norm(V, 2, axis=1)))
+        def par(name: str, shape: tuple[int, ...] = (), **kw: Any) -> Any:
+            p[name] = cp.Parameter(shape, name=name, **kw)
+            return p[name]
+
+        def cols(name: str, n: int, width: int) -> list[Any]:
+            p[name] = [cp.Parameter((N, width), name=f"{name}{j}") for j in range(n)]
+            return list(p[name])
+
+        DX = cp.Variable((N + 1, 6), name="dx")
+        DV = cp.Variable((N, 3), name="dv")
+        self._DX, self._DV = DX, DV
+        cons: list[cp.Constraint] = [
+            DX[0] == par("dx0", (6,)),
+            DX[1:] == _mul_rows(cols("Ad", 6, 6), DX[:-1]) + _mul_rows(cols("Bd", 3, 6), DV)
+            + par("c_dyn", (N, 6)),
+        ]
+        if spec.thrust_box == "rotated":
+            vb = par("vbound", nonneg=True)
+            for key in ("Rs", "Re"):
+                body = _mul_rows(cols(key, 3, 3), DV) + par(f"b_{key}", (N, 3))
+                cons += [body <= vb, body >= -vb]
         else:
-            thrust = cp.sum(cp.multiply(p["wv"], cp.abs(V)))
+            cons += [DV <= par("hi_v", (N, 3)), DV >= par("lo_v", (N, 3))]
+
+        # costs of z = z_ref + dz with parameters entering affinely (DPP):
+        # sum w ||z||^2 = sum w ||dz||^2 + 2 w z_ref . dz + const;  w ||z|| = ||w z_ref + w dz||
+        if spec.thrust_cost == "quadratic":
+            thrust = (cp.sum_squares(cp.multiply(par("sqrt_wv", (N, 1), nonneg=True), DV))
+                      + cp.sum(cp.multiply(par("lin_v", (N, 3)), DV)) + par("const_v"))
+        elif spec.thrust_cost == "l2":
+            wv = par("wv", (N, 1), nonneg=True)
+            thrust = cp.sum(cp.norm(par("wref_v", (N, 3)) + cp.multiply(wv, DV), 2, axis=1))
+        else:
+            wv = par("wv", (N, 1), nonneg=True)
+            thrust = cp.sum(cp.abs(par("wref_v", (N, 3)) + cp.multiply(wv, DV)))
         self._thrust_cost = thrust
+        w_tr = par("w_tr", nonneg=True)
+        objective = thrust + w_tr * (cp.sum_squares(DX[1:, :3]) + cp.sum_squares(DV))
         penalty_terms: list[cp.Expression] = []
-        trust = p["w_tr"] * (cp.sum_squares(X[1:, :3]) + cp.sum_squares(V)) - cp.sum(
-            cp.multiply(p["lin_x"][1:, :3], X[1:, :3])
-        ) - cp.sum(cp.multiply(p["lin_v"], V))
-        objective = thrust + trust
 
         if spec.keepout:
             s_nodes = cp.Variable(N + 1, nonneg=True, name="s_nodes")
             s_mid = cp.Variable(N, nonneg=True, name="s_mid")
             self._s = (s_nodes, s_mid)
-            p["r"] = cp.Parameter(name="r")
-            p["n_nodes"] = cp.Parameter((N + 1, 3))
-            p["g_mid_x"] = cp.Parameter((N, 6))
-            p["g_mid_v"] = cp.Parameter((N, 3))
+            r = par("r")
             cons += [
-                cp.sum(cp.multiply(p["n_nodes"], X[:, :3]), axis=1) >= p["r"] - s_nodes,
-                cp.sum(cp.multiply(p["g_mid_x"], X[:-1]), axis=1)
-                + cp.sum(cp.multiply(p["g_mid_v"], V), axis=1)
-                >= p["r"] - s_mid,
+                cp.sum(cp.multiply(par("n_nodes", (N + 1, 3)), DX[:, :3]), axis=1)
+                + par("k_nodes", (N + 1,)) >= r - s_nodes,
+                cp.sum(cp.multiply(par("g_mid_x", (N, 6)), DX[:-1]), axis=1)
+                + cp.sum(cp.multiply(par("g_mid_v", (N, 3)), DV), axis=1)
+                + par("k_mid", (N,)) >= r - s_mid,
             ]
             penalty_terms += [cp.sum(s_nodes), cp.sum(s_mid)]
 
@@ -249,49 +254,39 @@ class ConvexSubproblem:
         self._E = E
         penalty_terms.append(cp.norm1(E))
         if spec.attitude:
-            XA = cp.Variable((N + 1, 7), name="xa")
+            DXA = cp.Variable((N + 1, 7), name="dxa")
+            DM = cp.Variable((N, 3), name="dm")
+            self._DXA, self._DM = DXA, DM
+            dyn = (_mul_rows(cols("Aa", 7, 7), DXA[:-1]) + _mul_rows(cols("Ba", 3, 7), DM)
+                   + par("c_att", (N, 7)))
             if spec.virtual_control:
                 self._NU = cp.Variable((N, 7), name="nu")
-            M = cp.Variable((N, 3), name="m")
-            self._XA, self._M = XA, M
-            p["xa0"] = cp.Parameter(7)
-            p["Aa"] = [cp.Parameter((N, 7)) for _ in range(7)]
-            p["Ba"] = [cp.Parameter((N, 7)) for _ in range(3)]
-            p["ca"] = cp.Parameter((N, 7))
-            p["sqrt_wm"] = cp.Parameter((N, 1), nonneg=True)
-            p["mbound"] = cp.Parameter(nonneg=True)
-            p["lin_xa"] = cp.Parameter((N + 1, 7))
-            p["lin_m"] = cp.Parameter((N, 3))
-            cons += [
-                XA[0] == p["xa0"],
-                XA[1:] == _mul_rows(p["Aa"], XA[:-1]) + _mul_rows(p["Ba"], M) + p["ca"]
-                + (self._NU if spec.virtual_control else 0.0),
-                M <= p["mbound"],
-                M >= -p["mbound"],
-            ]
-            self._torque_cost = cp.sum_squares(cp.multiply(p["sqrt_wm"], M))
-            objective = objective + self._torque_cost + p["w_tr"] * (
-                cp.sum_squares(XA[1:]) + cp.sum_squares(M)
-            ) - cp.sum(cp.multiply(p["lin_xa"][1:], XA[1:])) - cp.sum(cp.multiply(p["lin_m"], M))
-            if spec.virtual_control:
+                dyn = dyn + self._NU
                 penalty_terms.append(cp.sum(cp.abs(self._NU)))
+            cons += [
+                DXA[0] == par("dxa0", (7,)),
+                DXA[1:] == dyn,
+                DM <= par("hi_m", (N, 3)),
+                DM >= par("lo_m", (N, 3)),
+            ]
+            self._torque_cost = (
+                cp.sum_squares(cp.multiply(par("sqrt_wm", (N, 1), nonneg=True), DM))
+                + cp.sum(cp.multiply(par("lin_m", (N, 3)), DM)) + par("const_m")
+            )
+            objective = objective + self._torque_cost + w_tr * (
+                cp.sum_squares(DXA[1:]) + cp.sum_squares(DM)
+            )
         if spec.terminal == "docking":
             if not spec.attitude:
                 raise ValueError("terminal='docking' needs the attitude states (attitude=True)")
-            p["Fp"] = cp.Parameter((3, 4))
-            p["cp"] = cp.Parameter(3)
-            p["Gq"] = cp.Parameter((3, 4))
-            p["Gw"] = cp.Parameter((3, 3))
-            p["cv"] = cp.Parameter(3)
             cons += [
-                X[N, :3] + p["Fp"] @ self._XA[N, 3:] + p["cp"] == E[:3],
-                X[N, 3:] + p["Gq"] @ self._XA[N, 3:] + p["Gw"] @ self._XA[N, :3] + p["cv"]
-                == E[3:],
+                DX[N, :3] + par("Fp", (3, 4)) @ DXA[N, 3:] + par("cp", (3,)) == E[:3],
+                DX[N, 3:] + par("Gq", (3, 4)) @ DXA[N, 3:] + par("Gw", (3, 3)) @ DXA[N, :3]
+                + par("cv", (3,)) == E[3:],
             ]
         else:
-            p["xf"] = cp.Parameter(6)
-            cons.append(X[N] - p["xf"] == E)
-        objective = objective + p["penalty"] * sum(penalty_terms)
+            cons.append(DX[N] + par("c_final", (6,)) == E)
+        objective = objective + par("penalty", nonneg=True) * sum(penalty_terms)
         self.problem = cp.Problem(cp.Minimize(objective), cons)
 
     # ------------------------------------------------------------------------------
@@ -301,58 +296,82 @@ class ConvexSubproblem:
 
     def update(self, d: SubproblemData) -> None:
         """Assign parameter values from physical data (scaling applied here)."""
-        p, St, Sa, S = self._p, self._St, self._Sa, self.scaling
-        vmax = d.max_thrust_N
+        p, St, Sa, S, spec = self._p, self._St, self._Sa, self.scaling, self.spec
         fs, ts = S.force_N, S.torque_Nm
-        p["vbound"].value = vmax / fs
-        p["x0"].value = d.x0 / St
-        _set_rows(p["Ad"], d.Ad * St[None, None, :] / St[None, :, None])
-        _set_rows(p["Bd"], d.Bd * fs / St[None, :, None])
-        p["sqrt_wv"].value = np.sqrt(d.w_thrust * fs**2)[:, None]
-        p["wv"].value = (d.w_thrust * fs)[:, None]
-        p["penalty"].value = d.penalty
-        w_tr = d.w_trust
-        p["w_tr"].value = w_tr
-        p["lin_x"].value = 2.0 * w_tr * d.ref_x / St
-        p["lin_v"].value = 2.0 * w_tr * d.ref_v / fs
-        if self.spec.thrust_box == "rotated":
+        rx, rv = d.ref_x / St, d.ref_v / fs
+        self._ref = [rx, rv]
+        Ad = d.Ad * St[None, None, :] / St[None, :, None]
+        Bd = d.Bd * fs / St[None, :, None]
+        _set_rows(p["Ad"], Ad)
+        _set_rows(p["Bd"], Bd)
+        p["dx0"].value = d.x0 / St - rx[0]
+        p["c_dyn"].value = (np.einsum("kij,kj->ki", Ad, rx[:-1]) + np.einsum("kij,kj->ki", Bd, rv)
+                            - rx[1:])
+        vb = d.max_thrust_N / fs
+        if spec.thrust_box == "rotated":
             assert d.R_start is not None and d.R_end is not None
-            # body = R^T v  ->  row-wise matrix M_k = R_k^T
-            _set_rows(p["Rs"], np.swapaxes(d.R_start, 1, 2))
-            _set_rows(p["Re"], np.swapaxes(d.R_end, 1, 2))
-        if self.spec.keepout:
+            p["vbound"].value = vb
+            for key, R in (("Rs", d.R_start), ("Re", d.R_end)):
+                RT = np.swapaxes(R, 1, 2)  # body = R^T v: row-wise matrix M_k = R_k^T
+                _set_rows(p[key], RT)
+                p[f"b_{key}"].value = np.einsum("kij,kj->ki", RT, rv)
+        else:
+            p["hi_v"].value = vb - rv
+            p["lo_v"].value = -vb - rv
+        w2 = d.w_thrust * fs**2
+        if spec.thrust_cost == "quadratic":
+            p["sqrt_wv"].value = np.sqrt(w2)[:, None]
+            p["lin_v"].value = 2.0 * w2[:, None] * rv
+            p["const_v"].value = float(w2 @ np.sum(rv**2, axis=1))
+        else:
+            p["wv"].value = (d.w_thrust * fs)[:, None]
+            p["wref_v"].value = (d.w_thrust * fs)[:, None] * rv
+        p["w_tr"].value = d.w_trust
+        p["penalty"].value = d.penalty
+        if spec.keepout:
             assert d.normal_nodes is not None and d.normal_mid is not None
-            r_scale = S.position_m
-            p["r"].value = d.keepout_m / r_scale
-            p["n_nodes"].value = d.normal_nodes
-            gx = np.einsum("ki,kij->kj", d.normal_mid, d.Ad_half[:, :3, :]) * St / r_scale
-            gv = np.einsum("ki,kij->kj", d.normal_mid, d.Bd_half[:, :3, :]) * fs / r_scale
+            sp = S.position_m
+            p["r"].value = d.keepout_m / sp
+            n_nodes = d.normal_nodes * St[:3] / sp
+            gx = np.einsum("ki,kij->kj", d.normal_mid, d.Ad_half[:, :3, :]) * St / sp
+            gv = np.einsum("ki,kij->kj", d.normal_mid, d.Bd_half[:, :3, :]) * fs / sp
+            p["n_nodes"].value = n_nodes
+            p["k_nodes"].value = np.sum(n_nodes * rx[:, :3], axis=1)
             p["g_mid_x"].value = gx
             p["g_mid_v"].value = gv
-        if self.spec.attitude:
+            p["k_mid"].value = np.sum(gx * rx[:-1], axis=1) + np.sum(gv * rv, axis=1)
+        if spec.attitude:
             assert d.xa0 is not None and d.Aa is not None and d.Ba is not None
             assert d.ca is not None and d.w_torque is not None
             assert d.ref_xa is not None and d.ref_m is not None
-            p["mbound"].value = d.max_torque_Nm / ts
-            p["xa0"].value = d.xa0 / Sa
-            _set_rows(p["Aa"], d.Aa * Sa[None, None, :] / Sa[None, :, None])
-            _set_rows(p["Ba"], d.Ba * ts / Sa[None, :, None])
-            p["ca"].value = d.ca / Sa
-            p["sqrt_wm"].value = np.sqrt(d.w_torque * ts**2)[:, None]
-            p["lin_xa"].value = 2.0 * w_tr * d.ref_xa / Sa
-            p["lin_m"].value = 2.0 * w_tr * d.ref_m / ts
-        if self.spec.terminal == "docking":
+            rxa, rm = d.ref_xa / Sa, d.ref_m / ts
+            self._ref += [rxa, rm]
+            Aa = d.Aa * Sa[None, None, :] / Sa[None, :, None]
+            Ba = d.Ba * ts / Sa[None, :, None]
+            _set_rows(p["Aa"], Aa)
+            _set_rows(p["Ba"], Ba)
+            p["dxa0"].value = d.xa0 / Sa - rxa[0]
+            p["c_att"].value = (np.einsum("kij,kj->ki", Aa, rxa[:-1])
+                                + np.einsum("kij,kj->ki", Ba, rm) + d.ca / Sa - rxa[1:])
+            mb = d.max_torque_Nm / ts
+            p["hi_m"].value = mb - rm
+            p["lo_m"].value = -mb - rm
+            wm2 = d.w_torque * ts**2
+            p["sqrt_wm"].value = np.sqrt(wm2)[:, None]
+            p["lin_m"].value = 2.0 * wm2[:, None] * rm
+            p["const_m"].value = float(wm2 @ np.sum(rm**2, axis=1))
+        if spec.terminal == "docking":
             assert d.Fp is not None and d.cp is not None and d.Gq is not None
             assert d.Gw is not None and d.cv is not None
-            sp, sv = S.position_m, S.velocity_mps
-            p["Fp"].value = d.Fp / sp
-            p["cp"].value = d.cp / sp
-            p["Gq"].value = d.Gq / sv
-            p["Gw"].value = d.Gw * S.rate_radps / sv
-            p["cv"].value = d.cv / sv
+            sp, sv, sw = S.position_m, S.velocity_mps, S.rate_radps
+            rxa = self._ref[2]
+            Fp, Gq, Gw = d.Fp / sp, d.Gq / sv, d.Gw * sw / sv
+            p["Fp"].value, p["Gq"].value, p["Gw"].value = Fp, Gq, Gw
+            p["cp"].value = rx[-1, :3] + Fp @ rxa[-1, 3:] + d.cp / sp
+            p["cv"].value = rx[-1, 3:] + Gq @ rxa[-1, 3:] + Gw @ rxa[-1, :3] + d.cv / sv
         else:
             assert d.x_final is not None
-            p["xf"].value = d.x_final / St
+            p["c_final"].value = rx[-1] - d.x_final / St
 
     def solve(self, settings: SolverSettings) -> SubproblemSolution:
         """Solve with the current parameter values (warm-started where the solver supports it).
@@ -371,32 +390,31 @@ class ConvexSubproblem:
             raise SubproblemError(f"{settings.name} failed: {exc}") from exc
         elapsed = time.perf_counter() - t0
         status = str(self.problem.status)
-        if status not in ACCEPTED_STATUSES or self._X.value is None:
+        if status not in ACCEPTED_STATUSES or self._DX.value is None:
             raise SubproblemError(f"{settings.name} returned status {status!r}")
         S = self.scaling
         xa = m = nu = None
+        penalty_l1 = float(np.sum(np.abs(self._E.value)))
         if self.spec.attitude:
-            xa = self._XA.value * self._Sa
-            m = self._M.value * S.torque_Nm
-            nu = self._NU.value * self._Sa if self.spec.virtual_control else None
+            xa = (self._ref[2] + self._DXA.value) * self._Sa
+            m = (self._ref[3] + self._DM.value) * S.torque_Nm
+            if self.spec.virtual_control:
+                nu = self._NU.value * self._Sa
+                penalty_l1 += float(np.sum(np.abs(self._NU.value)))
         slack = None
         if self.spec.keepout:
             slack = np.concatenate([self._s[0].value, self._s[1].value]) * S.position_m
+            penalty_l1 += float(np.sum(self._s[0].value) + np.sum(self._s[1].value))
         e = self._E.value * (
             np.r_[[S.position_m] * 3, [S.velocity_mps] * 3]
             if self.spec.terminal == "docking" else self._St
         )
-        stats = self.problem.solver_stats
         torque_cost = float(self._torque_cost.value) if self.spec.attitude else 0.0
-        penalty_l1 = float(np.sum(np.abs(self._E.value)))
-        if self.spec.attitude and self.spec.virtual_control:
-            penalty_l1 += float(np.sum(np.abs(self._NU.value)))
-        if self.spec.keepout:
-            penalty_l1 += float(np.sum(self._s[0].value) + np.sum(self._s[1].value))
+        stats = self.problem.solver_stats
         return SubproblemSolution(
             status=status,
-            x=self._X.value * self._St,
-            v=self._V.value * S.force_N,
+            x=(self._ref[0] + self._DX.value) * self._St,
+            v=(self._ref[1] + self._DV.value) * S.force_N,
             xa=xa,
             m=m,
             virtual_control=nu,
