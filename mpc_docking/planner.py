@@ -32,7 +32,7 @@ from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.discretization import rollout_attitude
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, default_settings
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
+from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -40,6 +40,10 @@ FloatArray = NDArray[np.float64]
 
 class PlanningError(MpcDockingError):
     """The planner could not produce a converged plan."""
+
+
+UNCONVERGED_COST = 1e12
+"""Cost the tf refinement sees for a final time whose plan did not converge."""
 
 
 @dataclass(frozen=True)
@@ -116,12 +120,19 @@ class Planner:
             delta_v_mps=float(dt * np.sum(np.linalg.norm(traj.v, axis=1)) / m.mass_kg),
         )
 
+    def _try_plan(self, tf: float, initial: Trajectory | None) -> Plan | None:
+        """A fixed-tf plan, or None when the convex solver fails on it (search sweeps on)."""
+        try:
+            return self.plan_fixed_tf(tf, initial)
+        except SubproblemError:
+            return None
+
     def search_tf(
         self,
         tf_min: float,
         tf_max: float,
         *,
-        samples: int = 8,
+        samples: int | None = None,
         xatol: float = 1.0,
         coarse: Planner | None = None,
     ) -> tuple[Plan, TfSearch]:
@@ -137,8 +148,9 @@ class Planner:
         ----------
         tf_min, tf_max : float
             Search interval, s.
-        samples : int
-            Points of the coarse sweep (including both ends).
+        samples : int, optional
+            Points of the coarse sweep (including both ends); default
+            :func:`tf_sweep_samples`, four per period of the target port's motion.
         xatol : float
             Absolute tolerance of the refinement, s.
         coarse : Planner, optional
@@ -146,12 +158,15 @@ class Planner:
         """
         t0 = time.perf_counter()
         searcher = coarse or self
+        samples = samples or tf_sweep_samples(self.model, tf_min, tf_max)
         grid = np.linspace(tf_max, tf_min, samples)
         plans: dict[float, Plan] = {}
         prev: Trajectory | None = None
         for tf in grid:
-            plans[float(tf)] = p = searcher.plan_fixed_tf(float(tf), prev)
-            prev = p.trajectory if p.scp.converged else None
+            p = searcher._try_plan(float(tf), prev)
+            prev = p.trajectory if p is not None and p.scp.converged else None
+            if p is not None:
+                plans[float(tf)] = p
 
         def best_converged() -> Plan:
             ok = [p for p in plans.values() if p.scp.converged]
@@ -165,9 +180,11 @@ class Planner:
 
         def objective(tf: float) -> float:
             near = min(plans.values(), key=lambda p: abs(p.tf_s - tf))
-            p = searcher.plan_fixed_tf(tf, near.trajectory)
+            p = searcher._try_plan(tf, near.trajectory)
+            if p is None or not p.scp.converged:
+                return UNCONVERGED_COST
             plans[tf] = p
-            return p.cost if p.scp.converged else np.inf
+            return p.cost
 
         if hi > lo:
             minimize_scalar(objective, bounds=(lo, hi), method="bounded",
@@ -186,6 +203,20 @@ class Planner:
             n_intervals=searcher.n_intervals,
         )
         return best, search
+
+
+def tf_sweep_samples(model: DockingModel, tf_min: float, tf_max: float) -> int:
+    """Sweep points for the tf search: four per period of the target port's motion.
+
+    The port of a torque-free body turns at most at ``max(|w|, |h| / J_min)`` (for the
+    axisymmetric seed target, the precession rate ``|h| / J11`` = 0.072 rad/s, an 87 s period);
+    J*(tf) oscillates with it, so the sweep samples it at a quarter period or finer.
+    """
+    w = model.xa0_target[:3]
+    J = model.inertia_target
+    rate = max(float(np.linalg.norm(w)), float(np.linalg.norm(J * w) / np.min(J)), 1e-9)
+    spacing = 0.25 * 2.0 * np.pi / rate
+    return int(max(8, np.ceil((tf_max - tf_min) / spacing) + 1))
 
 
 def resample(traj: Trajectory, n_intervals: int) -> Trajectory:

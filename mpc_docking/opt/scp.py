@@ -28,7 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemData, SubproblemSolution
+from mpc_docking.opt.subproblem import (
+    ConvexSubproblem,
+    SubproblemData,
+    SubproblemError,
+    SubproblemSolution,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -61,6 +66,8 @@ class Linearization:
 
 
 Linearizer = Callable[[Trajectory], Linearization]
+MAX_SOLVER_FAILURES = 3
+"""Consecutive convex-solver failures (each retried with a 10x trust weight) before giving up."""
 
 
 @dataclass(frozen=True)
@@ -153,7 +160,7 @@ def solve_scp(
     Raises
     ------
     SubproblemError
-        If a convex subproblem cannot be solved.
+        If the convex solver fails ``MAX_SOLVER_FAILURES`` times in a row.
     """
     cfg = settings or ScpSettings()
     lam = cfg.penalty
@@ -167,11 +174,22 @@ def solve_scp(
     sol: SubproblemSolution | None = None
     solve_time = 0.0
     growth = 2.0
+    failures = 0
     for it in range(1, cfg.max_iterations + 1):
         data = lin.data
         data.w_trust, data.penalty = weight, lam
         sub.update(data)
-        sol = sub.solve(solver)
+        try:
+            sol = sub.solve(solver)
+        except SubproblemError:
+            # a numerically difficult subproblem: retry from the same reference with a
+            # tighter trust region; give up after MAX_SOLVER_FAILURES in a row
+            failures += 1
+            if failures >= MAX_SOLVER_FAILURES:
+                raise
+            weight = min(weight * 10.0, w_hi)
+            continue
+        failures = 0
         solve_time += sol.solve_time_s
         new = project(Trajectory(x=sol.x, v=sol.v, xa=sol.xa, m=sol.m))
         new_lin = linearize(new)
