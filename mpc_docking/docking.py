@@ -16,7 +16,7 @@ one :class:`~mpc_docking.opt.subproblem.ConvexSubproblem`:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +25,7 @@ from mpc_docking.models.attitude import rotate_jacobian, rotation_matrix
 from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference, lvlh_rate
 from mpc_docking.models.hcw import continuous_matrices, discretize_zoh
 from mpc_docking.models.target import TargetPrediction, predict_target
-from mpc_docking.opt.discretization import discretize_attitude
+from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
 from mpc_docking.opt.scp import Linearization, Trajectory
 from mpc_docking.opt.subproblem import Scaling, SubproblemData
 from mpc_docking.scenario import Scenario
@@ -121,7 +121,7 @@ class DockingLinearizer:
 
     def __init__(
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
-        scaling: Scaling,
+        scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
     ) -> None:
         """
         Parameters
@@ -133,6 +133,9 @@ class DockingLinearizer:
             Target prediction whose last sample is at ``t[-1]`` (the docking time).
         scaling : Scaling
             The subproblem's scaling (weighs the violations of the merit function).
+        x0, xa0 : ndarray, optional
+            Initial translational (6,) and servicer attitude (7,) state at ``t[0]``
+            (default: the model's initial state; the MPC passes its estimates).
         """
         self.model = model
         self.scaling = scaling
@@ -144,8 +147,14 @@ class DockingLinearizer:
         self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
         self.port_T = target_final.port_lvlh[-1]
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
-        self.x0 = model.x0
-        self.xa0 = model.xa0_servicer
+        self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
+        self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
+
+    def project(self, traj: Trajectory) -> Trajectory:
+        """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""
+        assert traj.m is not None
+        xa = rollout_attitude(self.xa0, traj.m, self.dts, self.model.inertia_servicer)
+        return replace(traj, xa=xa)
 
     def __call__(self, ref: Trajectory) -> Linearization:
         """Subproblem data about ``ref``, with the reference's cost and nonlinear violation."""

@@ -18,7 +18,7 @@ dynamically feasible: the first SCP iterations pull it onto the dynamics.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +29,6 @@ from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
-from mpc_docking.opt.discretization import rollout_attitude
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, default_settings
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
@@ -102,12 +101,7 @@ class Planner:
         target = m.predict_target(np.array([0.0, tf]))
         lin = DockingLinearizer(m, t, target, self.subproblem.scaling)
         guess = initial if initial is not None else self.initial_guess(tf)
-        def rollout(traj: Trajectory) -> Trajectory:
-            assert traj.m is not None
-            xa = rollout_attitude(m.xa0_servicer, traj.m, tf / N, m.inertia_servicer)
-            return replace(traj, xa=xa)
-
-        res = solve_scp(self.subproblem, lin, guess, self.solver_settings, self.scp, rollout)
+        res = solve_scp(self.subproblem, lin, guess, self.solver_settings, self.scp, lin.project)
         traj = res.trajectory
         assert traj.m is not None
         dt = tf / N

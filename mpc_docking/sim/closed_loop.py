@@ -1,0 +1,226 @@
+"""Closed-loop docking: the MPC flying the nonlinear truth plant.
+
+Each control period: navigation estimates the state from the truth (optionally noisy), the
+controller computes a command, the truth plant integrates the held (and hardware-clipped)
+command over ``Ts``.  The run ends as
+
+* ``docked``: the docking-point position and velocity errors of the *truth* are inside the
+  scenario's capture tolerances;
+* ``collision``: the truth CoM separation dropped below the keep-out radius (checked on the
+  dense output of every step) by more than ``COLLISION_TOLERANCE_M``;
+* ``timeout``: no capture by ``t_dock + timeout_s``;
+* ``aborted``: the plant or the controller raised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mpc_docking.controller import ControlStep, MpcController
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.opt.solvers import SolverName
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.navigation import Navigator
+from mpc_docking.sim.plant import (
+    TruthPlant,
+    docking_errors,
+    initial_truth_state,
+    plant_parameters_from_scenario,
+)
+
+FloatArray = NDArray[np.float64]
+RunStatus = Literal["docked", "collision", "timeout", "aborted"]
+COLLISION_TOLERANCE_M = 1e-6
+"""Keep-out violation of the truth that counts as a collision, m (numerical slack only)."""
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Outcome figures of a closed-loop run (``summary.json``), SI units."""
+
+    scenario: str
+    status: RunStatus
+    reason: str
+    solver: str
+    mode: str
+    navigation_noise: bool
+    t_dock_s: float
+    t_capture_s: float | None
+    docking_position_error_m: float
+    docking_velocity_error_mps: float
+    attitude_error_deg: float
+    """Angle between the servicer port axis and the reversed target port axis at the end."""
+    rate_error_degps: float
+    """Norm of the inertial angular-velocity difference at the end, deg/s."""
+    min_separation_m: float
+    keepout_m: float
+    delta_v_mps: float
+    cost: float
+    cost_thrust: float
+    cost_torque: float
+    solve_time_median_ms: float
+    solve_time_p95_ms: float
+    solve_time_max_ms: float
+    step_time_median_ms: float
+    step_time_p95_ms: float
+    control_period_s: float
+    fallbacks: int
+    steps: int
+    wall_time_s: float
+    max_body_thrust_N: float
+    max_torque_Nm: float
+
+
+@dataclass
+class RunLog:
+    """One row per control step (arrays built by :meth:`arrays`)."""
+
+    rows: list[dict[str, object]] = field(default_factory=list)
+
+    def append(self, **row: object) -> None:
+        self.rows.append(row)
+
+    def arrays(self) -> dict[str, FloatArray]:
+        """Column arrays (strings become fixed-width unicode arrays)."""
+        if not self.rows:
+            return {}
+        return {k: np.array([r[k] for r in self.rows]) for k in self.rows[0]}
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything a closed-loop run produced."""
+
+    summary: RunSummary
+    log: dict[str, FloatArray]
+    steps: list[ControlStep]
+
+
+def _port_axes(state: object, params: object) -> tuple[float, float]:
+    from mpc_docking.models.attitude import rotation_matrix
+
+    xs = np.asarray(state.x_att_servicer)  # type: ignore[attr-defined]
+    xt = np.asarray(state.x_att_target)  # type: ignore[attr-defined]
+    Rs, Rt = rotation_matrix(xs[3:]), rotation_matrix(xt[3:])
+    ds = Rs @ np.asarray(params.docking_point_servicer_body_m)  # type: ignore[attr-defined]
+    dt = Rt @ np.asarray(params.docking_point_target_body_m)  # type: ignore[attr-defined]
+    c = float(-ds @ dt / (np.linalg.norm(ds) * np.linalg.norm(dt)))
+    att = float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    rate = float(np.degrees(np.linalg.norm(Rs @ xs[:3] - Rt @ xt[:3])))
+    return att, rate
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    *,
+    t_dock: float,
+    solver: SolverName = "clarabel",
+    mode: Literal["point", "synchronized"] = "point",
+    navigation_noise: bool = False,
+    timeout_s: float = 60.0,
+    controller: MpcController | None = None,
+) -> RunResult:
+    """Fly a docking in closed loop against the truth plant.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A dof-6 scenario.
+    t_dock : float
+        Scheduled docking time, s.
+    solver : {"clarabel", "osqp"}
+    mode : {"point", "synchronized"}
+        Docking conditions (only ``point`` is implemented so far).
+    navigation_noise : bool
+        Use the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation.
+    timeout_s : float
+        Time after ``t_dock`` to give up, s.
+    controller : MpcController, optional
+        A prepared controller (default: built from the scenario).
+    """
+    if mode != "point":
+        raise MpcDockingError(f"docking mode {mode!r} is not implemented yet")
+    wall0 = time.perf_counter()
+    params = plant_parameters_from_scenario(scenario)
+    plant = TruthPlant(params, initial_truth_state(scenario))
+    nav = Navigator(params, scenario.attitude_frame,
+                    scenario.navigation if navigation_noise else None)
+    ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver)
+    Ts = ctrl.settings.control_period_s
+    cap = scenario.capture
+    log = RunLog()
+    steps: list[ControlStep] = []
+    status: RunStatus = "timeout"
+    reason = ""
+    min_sep = float(np.linalg.norm(scenario.servicer.position_lvlh_m))
+    dv = cost_v = cost_m = 0.0
+    max_body = max_torque = 0.0
+    t_capture: float | None = None
+    try:
+        while plant.state.t < t_dock + timeout_s:
+            est = nav.estimate(plant.state)
+            step = ctrl.step(est)
+            res = plant.step(step.force_lvlh, step.torque_body, Ts)
+            steps.append(step)
+            f, m = res.force_body_applied, res.torque_body_applied
+            dv += float(np.linalg.norm(f)) / params.mass_kg * Ts
+            cost_v += float(f @ f) * Ts
+            cost_m += float(m @ m) * Ts
+            max_body = max(max_body, float(np.max(np.abs(f))))
+            max_torque = max(max_torque, float(np.max(np.abs(m))))
+            min_sep = min(min_sep, res.min_separation_m)
+            ep, ev = docking_errors(res.state, params)
+            att, rate = _port_axes(res.state, params)
+            log.append(
+                t=step.t, rho=res.relative[:3], rho_dot=res.relative[3:], rho_est=est.x[:3],
+                rho_dot_est=est.x[3:], force_lvlh_cmd=step.force_lvlh, force_body=f,
+                torque_body_cmd=step.torque_body, torque_body=m, clipped=res.clipped,
+                status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
+                solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
+                t_dock=step.t_dock, terminal_slack=step.terminal_slack,
+                keepout_slack_m=step.keepout_slack_m,
+                separation_margin_m=res.min_separation_m - params.keepout_radius_m,
+                thrust_utilisation=np.abs(f) / params.max_thrust_N,
+                docking_position_error=ep, docking_velocity_error=ev,
+                attitude_error_deg=att, rate_error_degps=rate,
+                xa_servicer=np.asarray(res.state.x_att_servicer),
+                xa_target=np.asarray(res.state.x_att_target),
+            )
+            if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
+                status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
+                break
+            if np.linalg.norm(ep) <= cap.position_tol_m and np.linalg.norm(ev) <= cap.velocity_tol_mps:
+                status, t_capture = "docked", float(res.state.t)
+                break
+    except MpcDockingError as exc:
+        status, reason = "aborted", str(exc)
+    final = plant.state
+    ep, ev = docking_errors(final, params)
+    att, rate = _port_axes(final, params)
+    solve_ms = np.array([s.solve_time_s for s in steps]) * 1e3 if steps else np.zeros(1)
+    step_ms = np.array([s.step_time_s for s in steps]) * 1e3 if steps else np.zeros(1)
+    mu_v, mu_m = scenario.maneuver.mu_v, scenario.maneuver.mu_m
+    summary = RunSummary(
+        scenario=scenario.name, status=status, reason=reason, solver=solver, mode=mode,
+        navigation_noise=navigation_noise, t_dock_s=t_dock, t_capture_s=t_capture,
+        docking_position_error_m=float(np.linalg.norm(ep)),
+        docking_velocity_error_mps=float(np.linalg.norm(ev)),
+        attitude_error_deg=att, rate_error_degps=rate, min_separation_m=min_sep,
+        keepout_m=params.keepout_radius_m, delta_v_mps=dv,
+        cost=mu_v * cost_v + mu_m * cost_m + scenario.maneuver.mu_tf * float(final.t),
+        cost_thrust=cost_v, cost_torque=cost_m,
+        solve_time_median_ms=float(np.median(solve_ms)),
+        solve_time_p95_ms=float(np.percentile(solve_ms, 95)),
+        solve_time_max_ms=float(np.max(solve_ms)),
+        step_time_median_ms=float(np.median(step_ms)),
+        step_time_p95_ms=float(np.percentile(step_ms, 95)),
+        control_period_s=Ts, fallbacks=sum(s.status == "fallback" for s in steps),
+        steps=len(steps), wall_time_s=time.perf_counter() - wall0,
+        max_body_thrust_N=max_body, max_torque_Nm=max_torque,
+    )
+    return RunResult(summary=summary, log=log.arrays(), steps=steps)

@@ -1,0 +1,86 @@
+"""Navigation: estimates for the controller from the truth state, optionally with noise.
+
+The truth plant keeps attitudes body -> ECI with inertial body rates.  The controller's
+model works in the scenario's ``attitude_frame``:
+
+* ``inertial``: ECI is the model's inertial frame (it coincides with LVLH at t = 0), so the
+  truth attitude states are passed as they are;
+* ``lvlh`` (the paper's model): ``q`` maps body -> the true LVLH frame, ``R = C R_eci`` and the
+  rates are relative to LVLH, ``w_rel = w - R^T omega_lvlh``.
+
+Noise (seeded, per axis, 1-sigma from the scenario's ``[navigation]``): Gaussian on the
+relative position and velocity, a small rotation (Gaussian rotation vector, body axes) on the
+target quaternion, Gaussian on the target body rates.  The servicer's own attitude is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from mpc_docking.controller import Estimate
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.models.frames import AttitudeFrame
+from mpc_docking.scenario import Navigation
+from mpc_docking.sim.orbit import lvlh_angular_velocity, lvlh_basis
+from mpc_docking.sim.plant import PlantParameters, TruthState, relative_state, target_acceleration
+
+FloatArray = NDArray[np.float64]
+
+
+def model_attitude(
+    x_att: FloatArray, C: FloatArray, omega_lvlh: FloatArray, attitude_frame: AttitudeFrame,
+    q_hint: FloatArray | None = None,
+) -> FloatArray:
+    """Truth attitude state ``[w, q]`` (body -> ECI) expressed in the model's attitude frame."""
+    if attitude_frame == "inertial":
+        return x_att.copy()
+    R = C @ rotation_matrix(x_att[3:])
+    q = np.asarray(Rotation.from_matrix(R).as_quat(), dtype=float)
+    if q_hint is not None and float(q @ q_hint) < 0.0:
+        q = -q
+    w = x_att[:3] - R.T @ omega_lvlh
+    return np.concatenate([w, q])
+
+
+@dataclass
+class Navigator:
+    """Turns truth states into :class:`~mpc_docking.controller.Estimate` objects."""
+
+    params: PlantParameters
+    attitude_frame: AttitudeFrame
+    noise: Navigation | None = None
+    """Noise settings; ``None`` is perfect navigation."""
+
+    def __post_init__(self) -> None:
+        seed = self.noise.seed if self.noise is not None else 0
+        self._rng = np.random.default_rng(seed)
+        self._hints: dict[str, FloatArray] = {}
+
+    def _att(self, key: str, x_att: FloatArray, C: FloatArray, omega: FloatArray) -> FloatArray:
+        xa = model_attitude(x_att, C, omega, self.attitude_frame, self._hints.get(key))
+        self._hints[key] = xa[3:]
+        return xa
+
+    def estimate(self, state: TruthState) -> Estimate:
+        """The estimate of ``state`` (noisy if navigation noise is set)."""
+        a_t = target_acceleration(state, self.params)
+        C = lvlh_basis(state.r_target_eci, state.v_target_eci)
+        omega = lvlh_angular_velocity(state.r_target_eci, state.v_target_eci, a_t)
+        rho, rho_dot = relative_state(state, self.params)
+        x = np.concatenate([rho, rho_dot])
+        xs = self._att("servicer", np.asarray(state.x_att_servicer), C, omega)
+        xt = self._att("target", np.asarray(state.x_att_target), C, omega)
+        nav = self.noise
+        if nav is not None:
+            rng = self._rng
+            x[:3] += rng.normal(0.0, nav.position_sigma_m, 3)
+            x[3:] += rng.normal(0.0, nav.velocity_sigma_mps, 3)
+            dtheta = rng.normal(0.0, nav.attitude_sigma_rad, 3)
+            q = Rotation.from_quat(xt[3:]) * Rotation.from_rotvec(dtheta)
+            xt[3:] = q.as_quat() if float(q.as_quat() @ xt[3:]) >= 0.0 else -q.as_quat()
+            xt[:3] += rng.normal(0.0, nav.rate_sigma_radps, 3)
+        return Estimate(t=float(state.t), x=x, xa_servicer=xs, xa_target=xt)
