@@ -11,10 +11,11 @@ Horizon: one compiled subproblem of ``N_h`` intervals; the first interval is alw
 (the control actually applied, held by the plant), the other ``N_h - 1`` share the time left
 until the scheduled docking time ``t_dock``.  The horizon thus shrinks with the remaining
 time down to the last period (the grid gets finer as docking approaches, which is where
-accuracy matters).  A tumbling port cannot be tracked for long (at 2 m from the spin axis its
-acceleration exceeds the thrust bound), so capture must happen at the scheduled time; if it
-did not, docking is re-scheduled ``min_horizon_intervals * Ts`` later.  The terminal docking conditions are soft (slack with an exact
-penalty, see :mod:`mpc_docking.opt.subproblem`): every subproblem stays feasible under
+accuracy matters).  A tumbling port cannot be tracked for long (at 2 m from the spin axis
+its acceleration exceeds the thrust bound), so capture must happen at the scheduled time; if
+it did not, docking is re-scheduled ``min_horizon_intervals * Ts`` later.  The terminal
+docking conditions are soft (slack with an exact penalty, see
+:mod:`mpc_docking.opt.subproblem`): every subproblem stays feasible under
 disturbances and navigation errors.
 
 Fallback: if the convex solver fails (after the SCP's own retries) or the step exceeds its

@@ -4,7 +4,7 @@
 turns a reference :class:`~mpc_docking.opt.scp.Trajectory` on a time grid into the data of
 one :class:`~mpc_docking.opt.subproblem.ConvexSubproblem`:
 
-* translation: exact ZOH HCW matrices per interval (``expm`` of the augmented system);
+* translation: exact ZOH HCW matrices per interval (closed-form CW solution);
 * attitude: the exact-discretization linearization of :mod:`mpc_docking.opt.discretization`;
 * thrust box: the reference body->LVLH rotation ``C(t) R(q_ref)`` at both ends of each interval;
 * keep-out: normals of the sphere at the reference nodes and interval midpoints;
@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from mpc_docking.models.attitude import rotate_jacobian, rotation_matrix
 from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference, lvlh_rate
-from mpc_docking.models.hcw import continuous_matrices, discretize_zoh
+from mpc_docking.models.hcw import hcw_discrete_closed_form
 from mpc_docking.models.target import TargetPrediction, predict_target
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
 from mpc_docking.opt.scp import Linearization, Trajectory
@@ -96,19 +96,12 @@ def hcw_interval_matrices(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Exact ZOH HCW matrices for each interval length and for half of it.
 
-    Returns ``Ad, Bd, Ad_half, Bd_half`` with shapes (N,6,6), (N,6,3), (N,6,6), (N,6,3).
-    Equal interval lengths are discretized once.
+    Returns ``Ad, Bd, Ad_half, Bd_half`` with shapes (N,6,6), (N,6,3), (N,6,6), (N,6,3), from
+    the closed-form solution (:func:`~mpc_docking.models.hcw.hcw_discrete_closed_form`).
     """
-    A, B = continuous_matrices(n, mass_kg)
-    out = [np.empty((dts.size, 6, 6)), np.empty((dts.size, 6, 3)),
-           np.empty((dts.size, 6, 6)), np.empty((dts.size, 6, 3))]
-    uniq, inv = np.unique(dts, return_inverse=True)
-    for i, dt in enumerate(uniq):
-        Ad, Bd = discretize_zoh(A, B, float(dt))
-        Ah, Bh = discretize_zoh(A, B, 0.5 * float(dt))
-        for arr, val in zip(out, (Ad, Bd, Ah, Bh), strict=True):
-            arr[inv == i] = val
-    return out[0], out[1], out[2], out[3]
+    Ad, Bd = hcw_discrete_closed_form(n, mass_kg, dts)
+    Ah, Bh = hcw_discrete_closed_form(n, mass_kg, 0.5 * np.asarray(dts))
+    return Ad, Bd, Ah, Bh
 
 
 def _unit_rows(x: FloatArray) -> FloatArray:

@@ -185,3 +185,26 @@ def test_stm_semigroup(t1: float, t2: float) -> None:
                     lhs) < EXACT_RTOL
     Ad = hcw_discrete(N_MOTION, MASS, t1)[0] @ hcw_discrete(N_MOTION, MASS, t2)[0]
     assert _rel_err(Ad, lhs) < EXACT_RTOL
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(min_value=0.0, max_value=6000.0))
+def test_closed_form_zoh_equals_matrix_exponential(dt: float) -> None:
+    """The vectorized closed-form ZOH matrices equal expm of the augmented system.
+
+    Tolerance: 1e-12 on the dimensionless S^-1 Ad S and on Bd relative to its largest
+    entry; the closed form avoids 1 - cos and x - sin x cancellation (series below 0.1 rad),
+    so it stays exact down to dt = 0 (checked at 1e-6 s by the same property).
+    """
+    from mpc_docking.models.hcw import hcw_discrete_closed_form
+
+    n, mass = N_MOTION, MASS
+    Ad, Bd = hcw_discrete_closed_form(n, mass, np.array([dt, 1e-6]))
+    S = np.diag(S_SCALE)
+    Si = np.diag(1.0 / S_SCALE)
+    for k, step in enumerate((dt, 1e-6)):
+        A_ref, B_ref = hcw_discrete(n, mass, step)
+        np.testing.assert_allclose(Si @ Ad[k] @ S, Si @ A_ref @ S, atol=EXACT_RTOL * (1 + n * step)
+        )
+        scale = max(float(np.max(np.abs(B_ref))), 1e-300)
+        np.testing.assert_allclose(Bd[k] / scale, B_ref / scale, atol=EXACT_RTOL)

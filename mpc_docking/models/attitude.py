@@ -13,6 +13,7 @@ ordered as in the paper's state vector (rates first, then the quaternion).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Final
 
 import numpy as np
@@ -168,6 +169,27 @@ def normalize_quaternion(q: ArrayLike) -> FloatArray:
     return result
 
 
+def _scalar_rhs(inertia: ArrayLike, torque: ArrayLike) -> Callable[[float, FloatArray], FloatArray]:
+    """:func:`attitude_rhs` for one body in scalar arithmetic (the integrator's hot loop)."""
+    J1, J2, J3 = (float(v) for v in np.asarray(inertia, dtype=float))
+    m1, m2, m3 = (float(v) for v in np.asarray(torque, dtype=float))
+    c1, c2, c3 = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
+
+    def f(_t: float, x: FloatArray) -> FloatArray:
+        w1, w2, w3, qi, qj, qk, ql = x.tolist()
+        return np.array([
+            c1 * w2 * w3 + m1 / J1,
+            c2 * w1 * w3 + m2 / J2,
+            c3 * w1 * w2 + m3 / J3,
+            0.5 * (w3 * qj - w2 * qk + w1 * ql),
+            0.5 * (-w3 * qi + w1 * qk + w2 * ql),
+            0.5 * (w2 * qi - w1 * qj + w3 * ql),
+            0.5 * (-w1 * qi - w2 * qj - w3 * qk),
+        ])
+
+    return f
+
+
 def propagate_attitude(
     x0_att: ArrayLike,
     inertia: ArrayLike,
@@ -211,7 +233,7 @@ def propagate_attitude(
         return out
     if torque_body is None:
         sol = solve_ivp(
-            lambda _t, x: attitude_rhs(x, inertia),
+            _scalar_rhs(inertia, np.zeros(3)),
             (t[0], t[-1]),
             x0,
             method="DOP853",
@@ -224,7 +246,7 @@ def propagate_attitude(
         m = np.asarray(torque_body, dtype=float)
         for k in range(t.size - 1):
             sol = solve_ivp(
-                lambda _t, x, mk=m[k]: attitude_rhs(x, inertia, mk),
+                _scalar_rhs(inertia, m[k]),
                 (t[k], t[k + 1]),
                 out[k],
                 method="DOP853",

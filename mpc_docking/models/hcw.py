@@ -85,3 +85,70 @@ def cw_state_transition(n: float, t: float) -> FloatArray:
     Phi[5, 2] = -n * s
     Phi[5, 5] = c
     return Phi
+
+
+def hcw_discrete_closed_form(
+    n: float, mass_kg: float, dts: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Exact ZOH matrices for many step lengths at once, from the closed-form CW solution.
+
+    ``Ad(T) = Phi(T)`` (:func:`cw_state_transition`) and ``Bd(T) = int_0^T Phi(s) ds B``
+    integrated analytically, with ``S = sin nT``, ``C = cos nT``; equal to
+    :func:`discretize_zoh` (tested) but vectorized and free of ``expm``.
+
+    Parameters
+    ----------
+    n : float
+        Mean motion, rad/s.
+    mass_kg : float
+        Servicer mass, kg (the input is a force).
+    dts : ndarray, shape (K,)
+        Step lengths, s (zero allowed).
+
+    Returns
+    -------
+    Ad : ndarray, shape (K, 6, 6)
+    Bd : ndarray, shape (K, 6, 3)
+    """
+    T = np.asarray(dts, dtype=float)
+    nT = n * T
+    s, c = np.sin(nT), np.cos(nT)
+    omc = 2.0 * np.sin(0.5 * nT) ** 2  # 1 - cos(nT) without cancellation
+    x2 = nT * nT  # nT - sin(nT): series below 0.1 rad (error < 1e-19 relative)
+    xms = np.where(
+        np.abs(nT) < 0.1,
+        nT * x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))),
+        nT - s,
+    )
+    K = T.size
+    Ad = np.zeros((K, 6, 6))
+    Ad[:, 0, 0] = 1.0 + 3.0 * omc
+    Ad[:, 0, 3] = s / n
+    Ad[:, 0, 4] = 2.0 * omc / n
+    Ad[:, 1, 0] = -6.0 * xms
+    Ad[:, 1, 1] = 1.0
+    Ad[:, 1, 3] = -2.0 * omc / n
+    Ad[:, 1, 4] = (s - 3.0 * xms) / n
+    Ad[:, 3, 0] = 3.0 * n * s
+    Ad[:, 3, 3] = c
+    Ad[:, 3, 4] = 2.0 * s
+    Ad[:, 4, 0] = -6.0 * n * omc
+    Ad[:, 4, 3] = -2.0 * s
+    Ad[:, 4, 4] = 1.0 - 4.0 * omc
+    Ad[:, 2, 2] = c
+    Ad[:, 2, 5] = s / n
+    Ad[:, 5, 2] = -n * s
+    Ad[:, 5, 5] = c
+    n2 = n * n
+    G = np.zeros((K, 6, 3))  # int_0^T of the velocity columns of Phi
+    G[:, 0, 0] = omc / n2
+    G[:, 1, 0] = -2.0 * xms / n2
+    G[:, 3, 0] = s / n
+    G[:, 4, 0] = -2.0 * omc / n
+    G[:, 0, 1] = 2.0 * xms / n2
+    G[:, 1, 1] = 4.0 * omc / n2 - 1.5 * T**2
+    G[:, 3, 1] = 2.0 * omc / n
+    G[:, 4, 1] = (4.0 * s - 3.0 * nT) / n
+    G[:, 2, 2] = omc / n2
+    G[:, 5, 2] = s / n
+    return Ad, G / mass_kg

@@ -194,7 +194,9 @@ def run_closed_loop(
             if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
                 status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
                 break
-            if np.linalg.norm(ep) <= cap.position_tol_m and np.linalg.norm(ev) <= cap.velocity_tol_mps:
+            captured = (np.linalg.norm(ep) <= cap.position_tol_m
+                        and np.linalg.norm(ev) <= cap.velocity_tol_mps)
+            if captured:
                 status, t_capture = "docked", float(res.state.t)
                 break
     except MpcDockingError as exc:
