@@ -315,8 +315,8 @@ def _output_dir(scn: Scenario, given: Path | None, leaf: str) -> Path:
 def plan(args: argparse.Namespace) -> int:
     """Plan the docking (dof 6), verify it by re-simulation and write the results.
 
-    Writes summary.json, trajectory.npz and the paper-style figures (fig1..fig4, cost_vs_tf)
-    to the output directory.
+    Writes summary.json, trajectory.npz, scenario.toml, the paper-style figures (fig1..fig4,
+    cost_vs_tf; PNG) and report.pdf to the output directory.
     """
     from mpc_docking.plan_job import execute_plan, write_plan_outputs
 
@@ -340,8 +340,11 @@ def plan(args: argparse.Namespace) -> int:
     print(f"  docking errors {s.docking_position_error_m:.2e} m, "
           f"{s.docking_velocity_error_mps:.2e} m/s; min separation {s.min_separation_m:.6f} m")
     print(f"  solve {s.solve_time_s:.3f} s (build included), re-solve {s.resolve_time_s:.3f} s")
+    from mpc_docking.report import write_plan_report
+
     for path in write_plan_outputs(outcome, out):
         print(f"wrote {path}")
+    print(f"wrote {write_plan_report(out)}")
     return EXIT_OK if s.status == "converged" and s.verified else EXIT_FAILURE
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import time
 from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,7 @@ TOLERANCES = {
     "docking_position_error_m": 1e-6,
     "docking_velocity_error_mps": 1e-7,
     "min_separation_margin_m": -1e-3,
+    "bound_rtol": 1e-6,
 }
 """Verification tolerances of the re-simulated plan (position, velocity, keep-out margin)."""
 
@@ -49,7 +51,7 @@ class PlanSummary:
     status: str
     """``converged`` or ``not_converged`` (SCP convergence test) and ``verified`` checks."""
     verified: bool
-    """Re-simulation within the verification tolerances."""
+    """Re-simulation within the verification tolerances (docking errors, keep-out, bounds)."""
     N: int
     solver: str
     iterations: int
@@ -75,6 +77,13 @@ class PlanSummary:
     """The paper's Table 2 computing time for this N, if listed, s."""
     tf_search_tf_s: list[float]
     tf_search_cost: list[float]
+    tf_search_n_intervals: int | None
+    created_utc: str
+    """When the plan was computed (ISO 8601, UTC); the report's date."""
+    solver_settings: dict[str, Any]
+    scp_settings: dict[str, Any]
+    scp_history: list[dict[str, Any]]
+    """One entry per SCP iteration of the final plan (``ScpIteration`` fields)."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +152,8 @@ def execute_plan(
         and resim.docking_velocity_error_mps <= TOLERANCES["docking_velocity_error_mps"]
         and resim.min_separation_m - planner.model.keepout_m
         >= TOLERANCES["min_separation_margin_m"]
-        and resim.max_body_thrust_N <= planner.model.max_thrust_N * (1 + 1e-6)
+        and resim.max_body_thrust_N <= planner.model.max_thrust_N * (1 + TOLERANCES["bound_rtol"])
+        and resim.max_torque_Nm <= planner.model.max_torque_Nm * (1 + TOLERANCES["bound_rtol"])
     )
     summary = PlanSummary(
         scenario=scenario.name,
@@ -172,6 +182,11 @@ def execute_plan(
         paper_time_s=PAPER_TABLE2_S.get(N),
         tf_search_tf_s=[] if search is None else [float(v) for v in search.tf_s],
         tf_search_cost=[] if search is None else [float(v) for v in search.cost],
+        tf_search_n_intervals=None if search is None else search.n_intervals,
+        created_utc=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        solver_settings=asdict(planner.solver_settings),
+        scp_settings=asdict(settings),
+        scp_history=[asdict(h) for h in plan.scp.history],
     )
     return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary)
 

@@ -1,0 +1,291 @@
+"""The PDF plan report and its reusable building blocks.
+
+Fixture ``tests/data/plan_n20``: the output of
+``mpc-docking plan scenarios/michael2013_tumbling.toml --N 20 --compare 20,50`` (free-final-time
+search and a Fig. 4 comparison, so every optional page is present), without its PNGs.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from collections.abc import Iterator
+from itertools import combinations
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pypdf
+import pypdfium2 as pdfium
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
+
+from mpc_docking import report
+from mpc_docking.opt.scp import ScpSettings
+from mpc_docking.report import Cell, Column, Group, Provenance, ReportBuilder
+
+DATA = Path(__file__).parent / "data" / "plan_n20"
+PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
+"""Fixed provenance, so the bytes do not depend on the checkout or the environment."""
+A4_PT = (595.276, 841.890)
+MAX_BYTES = 3 * 1024 * 1024
+
+
+def _copy_fixture(dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in DATA.iterdir():
+        shutil.copy2(f, dest / f.name)  # copy2 keeps the mtime: the report date
+    return dest
+
+
+@pytest.fixture(scope="module")
+def result_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _copy_fixture(tmp_path_factory.mktemp("plan") / "plan_n20")
+
+
+@pytest.fixture(scope="module")
+def built(result_dir: Path) -> tuple[ReportBuilder, bytes]:
+    builder = report.build_plan_report(report.load_plan_result(result_dir), PROVENANCE)
+    return builder, builder.render()
+
+
+@pytest.fixture(scope="module")
+def reader(built: tuple[ReportBuilder, bytes]) -> pypdf.PdfReader:
+    return pypdf.PdfReader(io.BytesIO(built[1]))
+
+
+@pytest.fixture(scope="module")
+def page_texts(reader: pypdf.PdfReader) -> list[str]:
+    return [p.extract_text() for p in reader.pages]
+
+
+def _norm(text: str) -> str:
+    return " ".join(text.split())
+
+
+# --------------------------------------------------------------------------------------
+# the plan report
+
+
+def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list[str]) -> None:
+    builder, _ = built
+    titles = [t for t, _ in builder.sections]
+    expected = ["1 Scenario parameters", "2 Solver and SCP settings",
+                "3 Outcome and verification", "4.1 Fig. 1", "4.2 Fig. 2", "4.3 Fig. 3",
+                "4.4 Fig. 4", "4.5 Optimal cost", "5.1 Attitude", "5.2 Constraint margins"]
+    assert len(titles) == len(expected)
+    for want, got in zip(expected, titles, strict=True):
+        assert got.startswith(want)
+    # cover + 2 parameter pages + 1 settings + 1 outcome + 5 paper figures + 2 analysis
+    assert len(page_texts) == builder.page_count == 12
+    cover = _norm(page_texts[0])
+    assert "Contents" in cover and "michael2013_tumbling" in cover
+    for title, number in builder.sections:  # the contents' page numbers are right
+        assert _norm(title) in _norm(page_texts[number - 1])
+        assert f"page {number} of 12" in page_texts[number - 1]
+    assert "(continued)" in page_texts[2]  # the parameter table split over two pages
+
+
+def test_key_figures_as_text(page_texts: list[str]) -> None:
+    summary = json.loads((DATA / "summary.json").read_text())
+    outcome = _norm(page_texts[4])
+    assert f"{summary['docking_position_error_m']:.3g} m" in outcome
+    assert f"{summary['docking_velocity_error_mps']:.3g} m/s" in outcome
+    assert f"{summary['min_separation_m']:.6f} m" in outcome
+    assert outcome.count("PASS") == 7 and "FAIL" not in outcome
+    assert "ALL CHECKS PASS" in page_texts[0]
+    params = _norm(page_texts[1] + page_texts[2])
+    for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
+                     "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
+        assert fragment in params
+    settings = _norm(page_texts[3])
+    assert "solver.eps 1e-08" in settings
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in settings
+
+
+def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
+    doc = pdfium.PdfDocument(built[1])
+    try:
+        assert len(doc) == 12
+        for i in range(len(doc)):
+            image = doc[i].render(scale=0.25).to_numpy()
+            assert image.ndim == 3 and image.shape[0] > image.shape[1]  # portrait
+            assert np.ptp(image) > 100, f"page {i + 1} is blank"
+    finally:
+        doc.close()
+
+
+def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader) -> None:
+    data = built[1]
+    assert data.startswith(b"%PDF-") and len(data) < MAX_BYTES
+    meta = reader.metadata
+    assert meta is not None and meta.title == "mpc-docking plan report"
+    assert "/CreationDate" not in meta and "/ModDate" not in meta
+    for page in reader.pages:
+        width, height = float(page.mediabox.width), float(page.mediabox.height)
+        assert width == pytest.approx(A4_PT[0], abs=0.5)
+        assert height == pytest.approx(A4_PT[1], abs=0.5)
+        assert len(page.images) == 0  # vector graphics only
+        resources: Any = page["/Resources"]
+        fonts = resources["/Font"]
+        for ref in fonts.values():
+            font = ref.get_object()
+            assert font["/Subtype"] != "/Type3"
+            if font["/Subtype"] == "/Type0":
+                font = font["/DescendantFonts"][0].get_object()
+            assert "/FontFile2" in font["/FontDescriptor"]  # TrueType, embedded
+
+
+def test_write_is_deterministic(result_dir: Path, built: tuple[ReportBuilder, bytes],
+                                monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(report, "collect_provenance", lambda: PROVENANCE)
+    out = report.write_plan_report(result_dir)
+    assert out == result_dir / "report.pdf"
+    assert out.read_bytes() == built[1]  # a second, independent render: the same bytes
+    assert sorted(p.name for p in result_dir.iterdir()) == [
+        "report.pdf", "scenario.toml", "summary.json", "trajectory.npz"]
+
+
+@pytest.fixture
+def fresh_dir(tmp_path: Path) -> Path:
+    return _copy_fixture(tmp_path / "plan")
+
+
+def _boom(*_args: object, **_kwargs: object) -> Figure:
+    raise RuntimeError("figure failed")
+
+
+def test_failure_while_building_writes_nothing(fresh_dir: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(report, "figure_trajectory_3d", _boom)
+    before = sorted(fresh_dir.iterdir())
+    with pytest.raises(RuntimeError, match="figure failed"):
+        report.write_plan_report(fresh_dir)
+    assert sorted(fresh_dir.iterdir()) == before  # no report.pdf, no temporary file
+
+
+def test_failure_while_rendering_keeps_old_report(fresh_dir: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    old = fresh_dir / "report.pdf"
+    old.write_bytes(b"previous report")
+    original = ReportBuilder._decorate
+
+    def failing(self: ReportBuilder, index: int) -> list[object]:
+        if index == 6:
+            raise RuntimeError("render failed")
+        return original(self, index)  # type: ignore[return-value]
+
+    monkeypatch.setattr(ReportBuilder, "_decorate", failing)
+    before = sorted(fresh_dir.iterdir())
+    with pytest.raises(RuntimeError, match="render failed"):
+        report.write_plan_report(fresh_dir)
+    assert sorted(fresh_dir.iterdir()) == before
+    assert old.read_bytes() == b"previous report"
+
+
+def test_optional_pages(fresh_dir: Path) -> None:
+    """No Fig. 4 / J*(tf) pages without their arrays; an SCP page when a history is saved."""
+    with np.load(fresh_dir / "trajectory.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files
+                  if not k.startswith(("cmp50_", "search_"))}
+    np.savez(fresh_dir / "trajectory.npz", **arrays)
+    summary = json.loads((fresh_dir / "summary.json").read_text())
+    summary |= {"tf_search_tf_s": [], "tf_search_cost": [], "created_utc": "2024-01-02T03:04Z",
+                "scp_history": [{"step": 1.0, "merit": 2.0, "predicted_decrease": 0.5,
+                                 "actual_decrease": 0.4, "accepted": True, "trust_weight": 1e-3,
+                                 "max_violation": 1e-9, "solve_time_s": 0.01,
+                                 "solver_iterations": 12}] * 3}
+    (fresh_dir / "summary.json").write_text(json.dumps(summary))
+    res = report.load_plan_result(fresh_dir)
+    assert res.date == "2024-01-02T03:04Z"
+    titles = [t for t, _ in report.build_plan_report(res, PROVENANCE).sections]
+    assert not any(t.startswith(("4.4", "4.5")) for t in titles)
+    assert titles[-1] == "6 SCP iterations"
+
+
+def test_missing_file_is_named(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match=r"summary\.json"):
+        report.plan_report(tmp_path)
+
+
+# --------------------------------------------------------------------------------------
+# building blocks
+
+
+def _text_boxes(fig: Figure) -> Iterator[tuple[str, Bbox]]:
+    """Extents of the page's own texts (the header, footer, table and caption texts)."""
+    renderer = FigureCanvasAgg(fig).get_renderer()  # type: ignore[no-untyped-call]
+    for t in fig.texts:
+        if t.get_visible() and t.get_text().strip():
+            yield t.get_text(), t.get_window_extent(renderer)
+
+
+def _assert_no_overlap(fig: Figure) -> None:
+    for (s1, b1), (s2, b2) in combinations(list(_text_boxes(fig)), 2):
+        assert not b1.overlaps(b2), f"{s1!r} overlaps {s2!r}"
+
+
+def test_table_pages_have_no_overlapping_text(built: tuple[ReportBuilder, bytes]) -> None:
+    builder, _ = built
+    for _, number in builder.sections[:3]:
+        _assert_no_overlap(builder.pages[number - 1])
+
+
+def test_long_table_splits_without_overlap() -> None:
+    b = ReportBuilder("test report", footer="footer")
+    cols = [Column("name", 1.0), Column("value", 0.6, "right"), Column("note", 2.0)]
+    rows: list[report.RowLike] = [Group("first group")]
+    rows += [[f"row_{i}_with_a_rather_long_unbreakable_identifier_{i}", f"{i * 1.5:.3g}",
+              Cell("wrapped " * (i % 7 + 1), color="#aa0000")] for i in range(90)]
+    pages = b.table_page("Long table", cols, rows, intro="Intro text.", note="Closing note.")
+    assert pages == b.page_count > 2
+    assert [t for t, _ in b.sections] == ["Long table"]
+    for fig in b.pages:
+        _assert_no_overlap(fig)
+    text = " ".join(p.extract_text() for p in pypdf.PdfReader(io.BytesIO(b.render())).pages)
+    flat = text.replace("\n", "")
+    for i in (0, 45, 89):
+        assert f"row_{i}_with_a_rather_long_unbreakable_identifier_{i}" in flat
+    assert "Closing note." in text and f"page {pages} of {pages}" in text
+
+
+def test_figure_page_scales_figure_to_page() -> None:
+    b = ReportBuilder("test report")
+    fig = Figure(figsize=(7.0, 3.0), layout="constrained")
+    fig.subplots().plot([0, 1], [0, 1])
+    fig.suptitle("a suptitle")
+    b.figure_page("Figure", fig, caption="A caption. " * 30)
+    assert b.page_count == 1
+    assert tuple(fig.get_size_inches()) == pytest.approx(report.STYLE.page_in)
+    data = b.render()
+    assert b.render() is data  # cached: a second call does not re-run the layout
+    text = _norm(pypdf.PdfReader(io.BytesIO(data)).pages[0].extract_text())
+    assert "a suptitle" in text and "A caption." in text
+
+
+@pytest.mark.parametrize(("name", "unit"), [
+    ("mass_kg", "kg"), ("max_thrust_N", "N"), ("max_torque_Nm", "N m"),
+    ("gravitational_parameter_m3ps2", "m³/s²"), ("inertia_kgm2", "kg m²"),
+    ("velocity_lvlh_mps", "m/s"), ("rate_body_radps", "rad/s"), ("tf_s", "s"),
+    ("mu_m", "1/(N² m² s)"), ("quaternion", ""), ("n_intervals", ""), ("tol_step", ""),
+])
+def test_unit_of(name: str, unit: str) -> None:
+    assert report.unit_of(name) == unit
+
+
+def test_dataclass_rows_cover_every_field() -> None:
+    rows = report.dataclass_rows(ScpSettings(), "scp")
+    assert [r[0] for r in rows][:2] == ["scp.max_iterations", "scp.trust_weight"]
+    assert len(rows) == 7
+    described = {str(r[0]): str(r[3]) for r in rows}
+    assert described["scp.penalty"].startswith("Exact-penalty weight")
+    with pytest.raises(TypeError):
+        report.dataclass_rows(ScpSettings)
+
+
+def test_empty_report_is_refused() -> None:
+    with pytest.raises(ValueError, match="no pages"):
+        ReportBuilder("empty").render()
