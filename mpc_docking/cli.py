@@ -5,6 +5,7 @@ Subcommands::
     mpc-docking validate FILE                          check a scenario, print a summary
     mpc-docking predict FILE [--out DIR] [--dt SECONDS] predict the target's docking port
     mpc-docking plan FILE [--N N] [--solver S] [--tf T] [--out DIR]   optimal docking plan
+    mpc-docking run FILE [--solver S] [--mode M] [--noise] [--out DIR]  closed-loop docking
 
 Exit status: 0 on success; 2 on invalid input (a malformed scenario, a bad option, a case
 the command does not support), with one line ``error: <message>`` on stderr and no
@@ -307,7 +308,7 @@ def _output_dir(scn: Scenario, given: Path | None, leaf: str) -> Path:
         return given
     if scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:
         raise CommandError(f"scenario name {scn.name!r} is not a directory name; give --out DIR")
-    return Path("reports") / scn.name / leaf
+    return Path("reports") / scn.name / leaf if leaf else Path("reports") / scn.name
 
 
 @command("plan", help="optimal open-loop docking plan by successive convexification",
@@ -346,6 +347,56 @@ def plan(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
     print(f"wrote {write_plan_report(out)}")
     return EXIT_OK if s.status == "converged" and s.verified else EXIT_FAILURE
+
+
+# --------------------------------------------------------------------------------------
+# run
+
+
+def _run_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
+                        help="convex solver (default: clarabel)")
+    parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
+                        help="docking conditions (default: point, as in the paper)")
+    parser.add_argument("--tf", type=_positive_seconds, default=None,
+                        help="scheduled docking time, s (default: the scenario's tf_s, "
+                             "else tf_max_s)")
+    parser.add_argument("--noise", action="store_true",
+                        help="navigation noise from the scenario's [navigation] section")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output directory (default: reports/<scenario name>)")
+
+
+@command("run", help="closed-loop MPC docking against the nonlinear truth plant",
+         arguments=_run_arguments)
+def run(args: argparse.Namespace) -> int:
+    """Fly the docking in closed loop (MPC + truth plant) and write the results.
+
+    Writes summary.json, log.npz (one row per control step), scenario.toml and report.pdf
+    to the output directory.  Exit status 0 when docked, 1 otherwise.
+    """
+    from mpc_docking.run_job import execute_run, write_run_outputs
+
+    scn = load_scenario(args.scenario)
+    if scn.dof != 6:
+        raise CommandError(f"run needs a dof-6 docking scenario; {scn.name!r} has dof {scn.dof}")
+    out = _output_dir(scn, args.out, "")
+    result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
+                         navigation_noise=args.noise)
+    s = result.summary
+    print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, {s.solver}, "
+          f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}")
+    print(f"  capture at {s.t_capture_s} s (scheduled {s.t_dock_s:.1f} s); docking errors "
+          f"{s.docking_position_error_m:.2e} m, {s.docking_velocity_error_mps:.2e} m/s")
+    print(f"  min separation {s.min_separation_m:.6f} m (keep-out {s.keepout_m:g} m); "
+          f"dv {s.delta_v_mps:.4g} m/s; cost {s.cost:.6g}")
+    print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
+          f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
+          f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
+    for path in write_run_outputs(result, scn, out):
+        print(f"wrote {path}")
+    return EXIT_OK if s.status == "docked" else EXIT_FAILURE
 
 
 # --------------------------------------------------------------------------------------

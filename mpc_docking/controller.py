@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,11 +37,19 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.target import predict_target
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, default_settings
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
+from mpc_docking.opt.subproblem import (
+    ConvexSubproblem,
+    Scaling,
+    SubproblemError,
+    SubproblemSpec,
+)
 from mpc_docking.planner import fly_around_guess
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+DockingMode = Literal["point", "synchronized"]
+INITIAL_PLAN_MAX_VIOLATION = 1e-3
+"""Largest nonlinear violation (m, m/s, rad, rad/s) of an unconverged initial plan."""
 
 
 @dataclass(frozen=True)
@@ -78,7 +87,8 @@ class ControlStep:
     t_dock: float
     """Docking time the plan aims at, s."""
     terminal_slack: FloatArray
-    """Terminal slack of the last subproblem: position (m), velocity (m/s), (6,)."""
+    """Terminal slack of the last subproblem: position (m), velocity (m/s) (6,); in
+    synchronized mode also port axis (unit vector) and angular velocity (rad/s) (12,)."""
     keepout_slack_m: float
     plan_t: FloatArray
     plan: Trajectory
@@ -105,6 +115,7 @@ class MpcController:
         *,
         t_dock: float,
         solver: SolverName = "clarabel",
+        mode: DockingMode = "point",
         settings: ControllerSettings | None = None,
     ) -> None:
         mpc = scenario.mpc
@@ -120,7 +131,13 @@ class MpcController:
         self.model: DockingModel = docking_model(scenario)
         self.t_dock = float(t_dock)
         self.solver = default_settings(solver)
-        self.subproblem = ConvexSubproblem(SubproblemSpec(n_intervals=s.horizon_intervals))
+        self.mode = mode
+        # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
+        scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
+        self.subproblem = ConvexSubproblem(SubproblemSpec(
+            n_intervals=s.horizon_intervals,
+            terminal="synchronized" if mode == "synchronized" else "docking",
+        ), scaling)
         self._plan: Trajectory | None = None
         self._plan_t: FloatArray | None = None
 
@@ -146,7 +163,7 @@ class MpcController:
             attitude_frame=m.attitude_frame, rtol=1e-10, atol=1e-12,
         )
         return DockingLinearizer(m, grid, target, self.subproblem.scaling, x0=est.x,
-                                 xa0=est.xa_servicer)
+                                 xa0=est.xa_servicer, synchronized=self.mode == "synchronized")
 
     def _shifted(self, grid: FloatArray, est: Estimate) -> Trajectory:
         """The previous plan on the new grid: states interpolated, ZOH controls sampled."""
@@ -163,18 +180,24 @@ class MpcController:
         return Trajectory(x=x, v=old.v[idx], xa=interp(old.xa), m=old.m[idx])
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
-        """Converged plan from the fly-around guess on the horizon grid at ``est.t``."""
+        """Initial plan from the fly-around guess on the horizon grid at ``est.t``.
+
+        Runs the SCP to convergence or ``max_iterations``; an unconverged plan is accepted
+        when its nonlinear violation is below ``INITIAL_PLAN_MAX_VIOLATION`` (the real-time
+        iterations go on improving it online).
+        """
         grid = self.grid(est.t)
         lin = self._linearizer(est, grid)
+        final_rate = lin.rate_T if self.mode == "synchronized" else None
         guess = fly_around_guess(self.model, self.settings.horizon_intervals,
-                                 grid[-1] - grid[0])
+                                 grid[-1] - grid[0], final_rate)
         guess = Trajectory(x=guess.x, v=guess.v, xa=guess.xa, m=guess.m)
         res = solve_scp(self.subproblem, lin, guess, self.solver,
                         ScpSettings(max_iterations=max_iterations), lin.project)
-        if not res.converged:
+        if not res.converged and res.max_violation > INITIAL_PLAN_MAX_VIOLATION:
             raise MpcDockingError(
-                f"initial plan did not converge in {max_iterations} SCP iterations "
-                f"(violation {res.max_violation:.2e})")
+                f"no usable initial plan after {max_iterations} SCP iterations "
+                f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g})")
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
 
@@ -187,7 +210,7 @@ class MpcController:
         lin = self._linearizer(est, grid)
         ref = lin.project(self._shifted(grid, est))
         status, reason, iters, solve_time = "ok", "", 0, 0.0
-        slack = np.zeros(6)
+        slack = np.zeros(12 if self.mode == "synchronized" else 6)
         keepout_slack = 0.0
         try:
             res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, lin.project)

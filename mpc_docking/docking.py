@@ -115,6 +115,7 @@ class DockingLinearizer:
     def __init__(
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
         scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
+        synchronized: bool = False,
     ) -> None:
         """
         Parameters
@@ -129,6 +130,9 @@ class DockingLinearizer:
         x0, xa0 : ndarray, optional
             Initial translational (6,) and servicer attitude (7,) state at ``t[0]``
             (default: the model's initial state; the MPC passes its estimates).
+        synchronized : bool
+            Also linearize the synchronized-docking conditions (port axes antiparallel,
+            angular velocities equal, both in the attitude-reference frame).
         """
         self.model = model
         self.scaling = scaling
@@ -140,6 +144,10 @@ class DockingLinearizer:
         self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
         self.port_T = target_final.port_lvlh[-1]
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
+        self.synchronized = synchronized
+        R_T = rotation_matrix(target_final.quaternion[-1])
+        self.axis_T = R_T @ model.port_target_body / np.linalg.norm(model.port_target_body)
+        self.rate_T = R_T @ target_final.rate_body[-1]
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
 
@@ -195,6 +203,20 @@ class DockingLinearizer:
         )
         max_violation = float(max(np.max(np.abs(defect)), np.max(keepout), np.max(box),
                                   np.max(np.abs(term_p)), np.max(np.abs(term_v))))
+        sync: dict[str, FloatArray] = {}
+        if self.synchronized:
+            # port axes antiparallel and equal angular velocities, reference-frame components
+            RqN = rotation_matrix(qN)
+            dS_hat = dS / np.linalg.norm(dS)
+            Fa = rotate_jacobian(qN, dS_hat)
+            res_a = RqN @ dS_hat + self.axis_T
+            Hq = rotate_jacobian(qN, wN)
+            res_w = RqN @ wN - self.rate_T
+            sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=RqN,
+                        c_rate=res_w - Hq @ qN - RqN @ wN)
+            violation += float(np.sum(np.abs(res_a)) + np.sum(np.abs(res_w)) / S.rate_radps)
+            max_violation = max(max_violation, float(np.max(np.abs(res_a))),
+                                float(np.max(np.abs(res_w))))
         cost = float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)
                      + m.mu_m * dts @ np.sum(ref.m**2, axis=1))
         data = SubproblemData(
@@ -204,7 +226,7 @@ class DockingLinearizer:
             normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
             xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,
-            Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv,
+            Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv, **sync,
         )
         return Linearization(data, cost, violation, max_violation)
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
@@ -233,8 +233,15 @@ def resample(traj: Trajectory, n_intervals: int) -> Trajectory:
     )
 
 
-def fly_around_guess(model: DockingModel, n_intervals: int, tf: float) -> Trajectory:
-    """Initial guess flying around the keep-out sphere to the docking pose (module docstring)."""
+def fly_around_guess(
+    model: DockingModel, n_intervals: int, tf: float, final_rate_ref: FloatArray | None = None
+) -> Trajectory:
+    """Initial guess flying around the keep-out sphere to the docking pose (module docstring).
+
+    ``final_rate_ref``: angular velocity (rad/s, attitude-reference frame) the servicer should
+    end with, e.g. the target's for synchronized docking; the attitude guess then blends the
+    rotation vector with a Hermite cubic so that it ends turning at that rate.
+    """
     N = n_intervals
     t = np.linspace(0.0, tf, N + 1)
     tau = t / tf
@@ -252,9 +259,12 @@ def fly_around_guess(model: DockingModel, n_intervals: int, tf: float) -> Trajec
     if np.linalg.norm(axis) < 1e-3 * np.linalg.norm(a) * np.linalg.norm(b):
         axis = np.cross(a, [1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 * np.linalg.norm(a) else np.cross(
             a, [0.0, 0.0, 1.0])
-    rot = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle)
-    rots = Slerp([0.0, 1.0], Rotation.concatenate([Rotation.from_quat(q0),
-                                                   rot * Rotation.from_quat(q0)]))(s)
+    theta_f = axis / np.linalg.norm(axis) * angle
+    if final_rate_ref is None:
+        theta = s[:, None] * theta_f
+    else:  # Hermite blend of the rotation vector: ends turning at final_rate_ref (rad/s)
+        theta = s[:, None] * theta_f + (tau**3 - tau**2)[:, None] * (tf * final_rate_ref)
+    rots = Rotation.from_rotvec(theta) * Rotation.from_quat(q0)
     q = rots.as_quat()
     q[np.einsum("ij,j->i", q, q0) < 0] *= -1.0
     # body rates from the quaternion derivative: w = 2 * vec(q^* (x) q_dot)

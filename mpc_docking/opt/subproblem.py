@@ -21,8 +21,10 @@ Constraints, per node / interval k
 * torque box:   ``|m[k]| <= m_max``
 * keep-out:     ``n_k . rho_k >= r - s_k`` at the nodes and the interval midpoints, ``n_k`` the
   unit normal of the sphere at the reference (the tangent half-space: an inner approximation)
-* terminal:     docking points matched in position and velocity (linearized in ``q_N, w_N``)
-  or a fixed final translational state, each up to the slack ``e``.
+* terminal:     docking points matched in position and velocity (linearized in ``q_N, w_N``),
+  optionally also the port axes antiparallel, ``R(q_N) d_S/|d_S| + R_T d_T/|d_T| = 0``, and the
+  angular velocities equal, ``R(q_N) w_N = R_T w_T`` (synchronized docking, reference-frame
+  components); or a fixed final translational state; each up to the slack ``e``.
 
 Cost
 ----
@@ -68,7 +70,10 @@ class SubproblemSpec:
     """Include the servicer's attitude states and torque (6-DOF)."""
     thrust_box: Literal["rotated", "lvlh"] = "rotated"
     keepout: bool = True
-    terminal: Literal["docking", "state"] = "docking"
+    terminal: Literal["docking", "synchronized", "state"] = "docking"
+    """``docking``: docking points meet in position and velocity (the paper); ``synchronized``:
+    also port axes antiparallel and angular velocities equal; ``state``: a fixed final
+    translational state (3-DOF rendezvous)."""
     thrust_cost: ThrustCost = "quadratic"
     virtual_control: bool = False
     """Add virtual control on the linearized attitude dynamics.  Not needed when every
@@ -143,6 +148,13 @@ class SubproblemData:
     Gw: FloatArray | None = None
     cv: FloatArray | None = None
     x_final: FloatArray | None = None
+    Fa: FloatArray | None = None
+    """Synchronized docking: ``Fa q_N + c_axis = 0`` (port axes, 3x4) and
+    ``Hq q_N + Hw w_N + c_rate = 0`` (angular velocities, rad/s)."""
+    c_axis: FloatArray | None = None
+    Hq: FloatArray | None = None
+    Hw: FloatArray | None = None
+    c_rate: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -162,7 +174,8 @@ class SubproblemSolution:
     """Virtual control on the attitude dynamics (N, 7), physical units."""
     keepout_slack_m: FloatArray | None
     terminal_slack: FloatArray
-    """Terminal residual slack: position (m) then velocity (m/s), shape (6,)."""
+    """Terminal residual slack: position (m) then velocity (m/s), shape (6,); synchronized
+    docking appends the port-axis (unit-vector) and angular-velocity (rad/s) slacks (12,)."""
     cost_total: float
     """Optimal value of the whole subproblem objective (trust-region terms included)."""
     cost: float
@@ -276,14 +289,23 @@ class ConvexSubproblem:
             objective = objective + self._torque_cost + w_tr * (
                 cp.sum_squares(DXA[1:]) + cp.sum_squares(DM)
             )
-        if spec.terminal == "docking":
+        if spec.terminal in ("docking", "synchronized"):
             if not spec.attitude:
-                raise ValueError("terminal='docking' needs the attitude states (attitude=True)")
+                raise ValueError(f"terminal={spec.terminal!r} needs the attitude states")
             cons += [
                 DX[N, :3] + par("Fp", (3, 4)) @ DXA[N, 3:] + par("cp", (3,)) == E[:3],
                 DX[N, 3:] + par("Gq", (3, 4)) @ DXA[N, 3:] + par("Gw", (3, 3)) @ DXA[N, :3]
                 + par("cv", (3,)) == E[3:],
             ]
+            if spec.terminal == "synchronized":
+                E2 = cp.Variable(6, name="e_sync")
+                self._E2 = E2
+                penalty_terms.append(cp.norm1(E2))
+                cons += [
+                    par("Fa", (3, 4)) @ DXA[N, 3:] + par("c_axis", (3,)) == E2[:3],
+                    par("Hq", (3, 4)) @ DXA[N, 3:] + par("Hw", (3, 3)) @ DXA[N, :3]
+                    + par("c_rate", (3,)) == E2[3:],
+                ]
         else:
             cons.append(DX[N] + par("c_final", (6,)) == E)
         objective = objective + par("penalty", nonneg=True) * sum(penalty_terms)
@@ -360,7 +382,7 @@ class ConvexSubproblem:
             p["sqrt_wm"].value = np.sqrt(wm2)[:, None]
             p["lin_m"].value = 2.0 * wm2[:, None] * rm
             p["const_m"].value = float(wm2 @ np.sum(rm**2, axis=1))
-        if spec.terminal == "docking":
+        if spec.terminal in ("docking", "synchronized"):
             assert d.Fp is not None and d.cp is not None and d.Gq is not None
             assert d.Gw is not None and d.cv is not None
             sp, sv, sw = S.position_m, S.velocity_mps, S.rate_radps
@@ -369,6 +391,14 @@ class ConvexSubproblem:
             p["Fp"].value, p["Gq"].value, p["Gw"].value = Fp, Gq, Gw
             p["cp"].value = rx[-1, :3] + Fp @ rxa[-1, 3:] + d.cp / sp
             p["cv"].value = rx[-1, 3:] + Gq @ rxa[-1, 3:] + Gw @ rxa[-1, :3] + d.cv / sv
+        if spec.terminal == "synchronized":
+            assert d.Fa is not None and d.c_axis is not None and d.Hq is not None
+            assert d.Hw is not None and d.c_rate is not None
+            rxa, sw = self._ref[2], S.rate_radps
+            Hq, Hw = d.Hq / sw, d.Hw  # rate rows in units of rate_radps
+            p["Fa"].value, p["Hq"].value, p["Hw"].value = d.Fa, Hq, Hw
+            p["c_axis"].value = d.Fa @ rxa[-1, 3:] + d.c_axis
+            p["c_rate"].value = Hq @ rxa[-1, 3:] + Hw @ rxa[-1, :3] + d.c_rate / sw
         else:
             assert d.x_final is not None
             p["c_final"].value = rx[-1] - d.x_final / St
@@ -406,9 +436,13 @@ class ConvexSubproblem:
             slack = np.concatenate([self._s[0].value, self._s[1].value]) * S.position_m
             penalty_l1 += float(np.sum(self._s[0].value) + np.sum(self._s[1].value))
         e = self._E.value * (
-            np.r_[[S.position_m] * 3, [S.velocity_mps] * 3]
-            if self.spec.terminal == "docking" else self._St
+            self._St if self.spec.terminal == "state"
+            else np.r_[[S.position_m] * 3, [S.velocity_mps] * 3]
         )
+        if self.spec.terminal == "synchronized":
+            e2 = self._E2.value
+            penalty_l1 += float(np.sum(np.abs(e2)))
+            e = np.concatenate([e, e2[:3], e2[3:] * S.rate_radps])
         torque_cost = float(self._torque_cost.value) if self.spec.attitude else 0.0
         stats = self.problem.solver_stats
         return SubproblemSolution(

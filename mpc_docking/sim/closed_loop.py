@@ -135,7 +135,9 @@ def run_closed_loop(
         Scheduled docking time, s.
     solver : {"clarabel", "osqp"}
     mode : {"point", "synchronized"}
-        Docking conditions (only ``point`` is implemented so far).
+        Docking conditions: ``point`` (docking points meet in position and velocity, the
+        paper) or ``synchronized`` (also port axes antiparallel and angular velocities equal;
+        capture then also needs the attitude and rate tolerances).
     navigation_noise : bool
         Use the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation.
     timeout_s : float
@@ -143,14 +145,12 @@ def run_closed_loop(
     controller : MpcController, optional
         A prepared controller (default: built from the scenario).
     """
-    if mode != "point":
-        raise MpcDockingError(f"docking mode {mode!r} is not implemented yet")
     wall0 = time.perf_counter()
     params = plant_parameters_from_scenario(scenario)
     plant = TruthPlant(params, initial_truth_state(scenario))
     nav = Navigator(params, scenario.attitude_frame,
                     scenario.navigation if navigation_noise else None)
-    ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver)
+    ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode)
     Ts = ctrl.settings.control_period_s
     cap = scenario.capture
     log = RunLog()
@@ -194,8 +194,11 @@ def run_closed_loop(
             if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
                 status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
                 break
-            captured = (np.linalg.norm(ep) <= cap.position_tol_m
-                        and np.linalg.norm(ev) <= cap.velocity_tol_mps)
+            captured = bool(np.linalg.norm(ep) <= cap.position_tol_m
+                            and np.linalg.norm(ev) <= cap.velocity_tol_mps)
+            if mode == "synchronized":
+                captured = (captured and att <= cap.attitude_tol_deg
+                            and rate <= cap.rate_tol_degps)
             if captured:
                 status, t_capture = "docked", float(res.state.t)
                 break

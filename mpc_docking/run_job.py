@@ -1,0 +1,63 @@
+"""The ``run`` job: a closed-loop docking, its summary and its outputs.
+
+:func:`execute_run` flies the docking (:func:`mpc_docking.sim.closed_loop.run_closed_loop`);
+:func:`write_run_outputs` writes ``summary.json``, ``log.npz``, ``scenario.toml`` and the
+report atomically, after everything has been computed and rendered.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Literal
+
+from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
+from mpc_docking.opt.solvers import SolverName, default_settings
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
+
+
+def scheduled_docking_time(scenario: Scenario, tf: float | None = None) -> float:
+    """Docking time of a run: ``tf``, else the scenario's ``tf_s``, else ``tf_max_s`` (s)."""
+    if tf is not None:
+        return float(tf)
+    m = scenario.maneuver
+    return float(m.tf_s if m.tf_s is not None else m.tf_max_s)
+
+
+def execute_run(
+    scenario: Scenario,
+    *,
+    solver: SolverName = "clarabel",
+    mode: Literal["point", "synchronized"] = "point",
+    tf: float | None = None,
+    navigation_noise: bool = False,
+) -> RunResult:
+    """Fly the scenario's docking in closed loop (see :func:`run_closed_loop`)."""
+    return run_closed_loop(scenario, t_dock=scheduled_docking_time(scenario, tf), solver=solver,
+                           mode=mode, navigation_noise=navigation_noise)
+
+
+def run_summary_dict(result: RunResult) -> dict[str, Any]:
+    """``summary.json`` content: the run summary plus date and solver settings."""
+    out = asdict(result.summary)
+    out["created_utc"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    out["solver_settings"] = asdict(default_settings(result.summary.solver))  # type: ignore[arg-type]
+    return out
+
+
+def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[Path]:
+    """Write the run's summary, log, scenario copy and report to ``out``."""
+    from mpc_docking.report import run_report
+
+    summary = run_summary_dict(result)
+    pdf = run_report(summary, result.log, scenario)
+    paths = [
+        write_json(out / "summary.json", summary),
+        atomic_savez(out / "log.npz", **result.log),
+    ]
+    if scenario.source:
+        paths.append(atomic_write_bytes(out / "scenario.toml", Path(scenario.source).read_bytes()))
+    paths.append(atomic_write_bytes(out / "report.pdf", pdf))
+    return paths
