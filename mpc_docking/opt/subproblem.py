@@ -399,7 +399,7 @@ class ConvexSubproblem:
             p["Fa"].value, p["Hq"].value, p["Hw"].value = d.Fa, Hq, Hw
             p["c_axis"].value = d.Fa @ rxa[-1, 3:] + d.c_axis
             p["c_rate"].value = Hq @ rxa[-1, 3:] + Hw @ rxa[-1, :3] + d.c_rate / sw
-        else:
+        if spec.terminal == "state":
             assert d.x_final is not None
             p["c_final"].value = rx[-1] - d.x_final / St
 
