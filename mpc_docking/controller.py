@@ -192,7 +192,9 @@ class MpcController:
         guess = fly_around_guess(self.model, self.settings.horizon_intervals,
                                  grid[-1] - grid[0], final_rate)
         guess = Trajectory(x=guess.x, v=guess.v, xa=guess.xa, m=guess.m)
-        res = solve_scp(self.subproblem, lin, guess, self.solver,
+        # the initial plan is computed once, before the loop, by the interior-point solver
+        # (a cold start from the fly-around guess is far from any ADMM warm start)
+        res = solve_scp(self.subproblem, lin, guess, default_settings("clarabel"),
                         ScpSettings(max_iterations=max_iterations), lin.project)
         if not res.converged and res.max_violation > INITIAL_PLAN_MAX_VIOLATION:
             raise MpcDockingError(

@@ -6,17 +6,20 @@ The chaser's attitude is held in LVLH, so only its translation is planned: HCW d
 controls on N equal intervals of ``[0, tf]``.  For a fixed ``tf`` the problem is convex and
 is one solve of the shared :class:`~mpc_docking.opt.subproblem.ConvexSubproblem` (no SCP):
 
-================  ====================================  ==============================
-cost              objective                             convex program
-================  ====================================  ==============================
-``fuel``          ``sum_k ||u_k||_2 dt``                SOCP (Clarabel only)
-``fuel_l1``       ``sum_k ||u_k||_1 dt``                LP (Clarabel or OSQP)
-``energy``        ``sum_k ||u_k||^2 dt``                QP
-``time_fuel``     ``(1 - w) tf + w sum_k ||u_k||^2 dt``  QP per tf, tf searched outside
-================  ====================================  ==============================
+=============  =======================================  ===============================
+cost           objective                                convex program
+=============  =======================================  ===============================
+``fuel``       ``sum_k ||u_k||_2 dt``                   SOCP (Clarabel only)
+``fuel_l1``    ``sum_k ||u_k||_1 dt``                   LP (Clarabel or OSQP)
+``energy``     ``sum_k ||u_k||^2 dt``                   QP
+``time_fuel``  ``(1 - w) tf + w sum_k ||u_k||^2 dt``    QP per tf, tf searched outside
+=============  =======================================  ===============================
 
 ``time_fuel`` is the paper's Eq. (35) in SI units (tf in s, u in m/s^2); its tf is free in
-``[tf_min_s, tf_max_s]`` and found by :meth:`RendezvousPlanner.search_tf`.  The fuel figure
+``[tf_min_s, tf_max_s]`` and found by :meth:`RendezvousPlanner.search_tf`.  In SI units the
+time term dominates (``(1 - w) tf`` >= 60 against ``w int ||u||^2 dt`` < 0.05): on the Bevilacqua
+cases J(tf) increases monotonically on [600, 6000] s and the optimum is ``tf_min_s``, not
+the paper's 3025 s (its tf comes from its restricted trajectory family).  The fuel figure
 reported everywhere is the paper's Eq. (38), ``delta_v = sum_k ||u_k||_2 dt``.
 
 Numerics.  The subproblem's force variable is ``M u`` (N).  Variables are scaled by
@@ -34,7 +37,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -206,7 +209,8 @@ class TfSearchResult:
     wall_time_s: float
     """Wall time of the whole search (all solves and the final verification), s."""
     local_minima: int
-    """Number of interior local minima of the sampled J (coarse sweep and refinement)."""
+    """Interior local minima of the coarse sweep's penalized J (a minimum on the feasibility
+    boundary, i.e. at the minimum time, counts)."""
 
 
 # --------------------------------------------------------------------------------------
@@ -214,7 +218,7 @@ class TfSearchResult:
 
 
 def simulate_zoh(
-    n: float, mass_kg: float, x0: FloatArray, t: FloatArray, u: FloatArray,
+    n: float, x0: FloatArray, t: FloatArray, u: FloatArray,
     *, rtol: float = RESIM_RTOL, atol: float = RESIM_ATOL,
 ) -> FloatArray:
     """Integrate the continuous HCW equations under ZOH accelerations (DOP853).
@@ -225,8 +229,6 @@ def simulate_zoh(
     ----------
     n : float
         Mean motion, rad/s.
-    mass_kg : float
-        Unused by the acceleration input; kept so the model is the subproblem's (force/mass).
     x0 : ndarray, shape (6,)
         Initial state, m and m/s, LVLH.
     t : ndarray, shape (N+1,)
@@ -239,8 +241,7 @@ def simulate_zoh(
     ndarray, shape (N+1, 6)
         States at the nodes.
     """
-    A, B = continuous_matrices(n, mass_kg)
-    B = B * mass_kg  # acceleration input
+    A, B = continuous_matrices(n, 1.0)  # unit mass: the input is an acceleration
     out = np.empty((t.size, 6))
     out[0] = x0
     for k in range(t.size - 1):
@@ -290,6 +291,26 @@ def _thrust_cost(kind: ThrustCost, v: FloatArray, w: FloatArray) -> float:
 # planner
 
 
+@dataclass(frozen=True)
+class _NoDppSettings(SolverSettings):
+    """Solver settings that also tell cvxpy to canonicalize without DPP (``ignore_dpp``)."""
+
+    def cvxpy_options(self) -> dict[str, Any]:
+        return {**super().cvxpy_options(), "ignore_dpp": True}
+
+
+def rendezvous_settings(solver: SolverName) -> SolverSettings:
+    """Default solver settings for the rendezvous programs.
+
+    Clarabel: :func:`~mpc_docking.opt.solvers.default_settings`.  OSQP: the same tolerance
+    (1e-7, polished) with 100 000 iterations instead of 20 000, because ADMM needs 1e4-1e5
+    iterations on the ``fuel_l1`` LP (the ``energy`` QP takes ~100).
+    """
+    if solver == "osqp":
+        return SolverSettings(name="osqp", eps=1e-7, polish=True, max_iter=100_000)
+    return default_settings(solver)
+
+
 class RendezvousPlanner:
     """Builds one convex subproblem per thrust-cost kind (lazily, once) and re-solves it.
 
@@ -302,26 +323,35 @@ class RendezvousPlanner:
     solver : {"clarabel", "osqp"}
         Convex solver; OSQP cannot solve the ``fuel`` SOCP.
     settings : SolverSettings, optional
-        Solver settings (default: :func:`~mpc_docking.opt.solvers.default_settings`).
+        Solver settings (default: :func:`rendezvous_settings`).
     penalty : float
-        Exact-penalty weight on the scaled terminal slack (relative to the normalized
-        objective, which is ~1): 1e4 is ~1e4 times the terminal constraints' multipliers.
+        Exact-penalty weight on the scaled terminal slack.  The objective is normalized to
+        order one; the terminal constraints' multipliers were at most 1.9 on the
+        Bevilacqua cases (tf in [150, 6000] s, every cost), so 1e3 is exact with a margin
+        of 500 (larger values slow OSQP down on the LP).
     scaling : Scaling, optional
         Variable scaling (default: :func:`rendezvous_scaling`).
+    dpp : bool
+        Re-solve the compiled DPP problem (default).  ``False`` canonicalizes every solve
+        afresh (cvxpy ``ignore_dpp``): for the ``fuel`` SOCP, cvxpy's DPP compilation needs
+        time and memory ~ (number of variables) x (number of parameters) ~ N^2 (70 s at
+        N = 1200, 39 GiB at N = 2400) while a non-DPP solve takes 0.5 s at N = 2400.
     """
 
     def __init__(
         self, scenario: Scenario, n_intervals: int | None = None,
         solver: SolverName = "clarabel", *, settings: SolverSettings | None = None,
-        penalty: float = 1e4, scaling: Scaling | None = None,
+        penalty: float = 1e3, scaling: Scaling | None = None, dpp: bool = True,
     ) -> None:
         self.problem = RendezvousProblem.from_scenario(scenario)
         self.n_intervals = int(n_intervals or self.problem.n_intervals)
         if self.n_intervals < 2:
             raise RendezvousError(f"n_intervals must be at least 2, not {self.n_intervals}")
-        self.settings = settings or default_settings(solver)
-        if self.settings.name != solver:
-            raise RendezvousError(f"settings are for {self.settings.name!r}, solver is {solver!r}")
+        base = settings or rendezvous_settings(solver)
+        if base.name != solver:
+            raise RendezvousError(f"settings are for {base.name!r}, solver is {solver!r}")
+        self.settings: SolverSettings = base if dpp else _NoDppSettings(
+            name=base.name, eps=base.eps, max_iter=base.max_iter, polish=base.polish)
         self.solver: SolverName = solver
         if not penalty > 0.0:
             raise RendezvousError(f"penalty must be positive, not {penalty!r}")
@@ -417,7 +447,7 @@ class RendezvousPlanner:
         feasible = bool(np.all(np.abs(e[:3]) <= SLACK_TOL_M)
                         and np.all(np.abs(e[3:]) <= SLACK_TOL_MPS))
         if verify:
-            xs = simulate_zoh(pb.mean_motion_radps, M, pb.x0, t, u)
+            xs = simulate_zoh(pb.mean_motion_radps, pb.x0, t, u)
             err_r = float(np.linalg.norm(xs[-1, :3] - pb.x_final[:3]))
             err_v = float(np.linalg.norm(xs[-1, 3:] - pb.x_final[3:]))
         else:
@@ -446,8 +476,15 @@ class RendezvousPlanner:
 
         The sweep samples ``samples`` equally spaced tf in ``[tf_min, tf_max]`` (default: the
         scenario's bounds); the refinement searches between the neighbours of the best
-        sample (the whole sweep is kept, so a J(tf) with several local minima is handled
-        at the sweep's resolution, and ``local_minima`` reports how many it saw).
+        sample, and the best *feasible* sample is returned (re-solved and re-simulated).  J(tf)
+        need not be unimodal: the sweep resolves several local minima to its spacing and
+        ``local_minima`` reports how many it saw.  Infeasible tf (below the minimum time)
+        get J plus the exact penalty of the terminal slack, a continuous extension.
+
+        Raises
+        ------
+        RendezvousError
+            Invalid interval, or no sampled tf is feasible.
 
         Parameters
         ----------
@@ -484,12 +521,14 @@ class RendezvousPlanner:
         minimize_scalar(solve, bounds=(a, b), method="bounded", options={"xatol": xatol})
         tfs = np.array(sorted(plans))
         obj = np.array([self._objective(plans[tf]) for tf in tfs])
-        best_tf = float(tfs[int(np.argmin(obj))])
+        feasible = np.array([plans[tf].feasible for tf in tfs])
+        if not np.any(feasible):
+            raise RendezvousError(f"no final time in [{lo}, {hi}] s reaches the final state")
+        best_tf = float(tfs[feasible][int(np.argmin(obj[feasible]))])
         best = self.solve_fixed_tf(best_tf, cost, weight_w=weight_w, verify=True)
         interior = (values[1:-1] < values[:-2]) & (values[1:-1] < values[2:])
         return TfSearchResult(
-            plan=best, tf_s=tfs, objective=obj,
-            feasible=np.array([plans[tf].feasible for tf in tfs]), n_solves=len(plans) + 1,
+            plan=best, tf_s=tfs, objective=obj, feasible=feasible, n_solves=len(plans) + 1,
             wall_time_s=time.perf_counter() - t0, local_minima=int(np.sum(interior)),
         )
 
@@ -531,7 +570,7 @@ def paper_table2() -> tuple[PaperResult, ...]:
 
 @dataclass(frozen=True)
 class RendezvousRow:
-    """One comparison row: our time_fuel optimum, the paper's result, the fuel optimum."""
+    """One comparison row: our optimum of the scenario's cost, the paper's, the fuel optimum."""
 
     scenario: str
     n_intervals: int
@@ -539,30 +578,33 @@ class RendezvousRow:
     """Optimum of the scenario's cost (time_fuel: tf searched)."""
     search: TfSearchResult | None
     paper: PaperResult | None
-    fuel_at_paper_tf: RendezvousPlan | None
-    """Fuel optimum (cost='fuel') at the paper's tf."""
     resolve_time_s: float
-    """Re-solve wall time of ``ours`` at its tf (compile excluded), s."""
+    """Re-solve wall time of ``ours`` at its tf (first, compiling solve excluded), s."""
+    fuel_at_paper_tf: RendezvousPlan | None
+    """Fuel optimum (cost='fuel', Clarabel) at the paper's tf."""
+    fuel_at_our_tf: RendezvousPlan
+    """Fuel optimum at the tf of ``ours``."""
 
 
 def rendezvous_table(
     scenarios: Iterable[Scenario], *, n_intervals: int | None = None,
-    solver: SolverName = "clarabel", samples: int = 16,
+    solver: SolverName = "clarabel", fuel_n_intervals: int | None = None, samples: int = 16,
 ) -> list[RendezvousRow]:
     """Solve each scenario and pair it with the paper's row and the fuel optimum.
 
-    The scenario's cost is minimized (``time_fuel``: tf searched over the scenario's
-    bounds; other costs: at the scenario's tf, else the paper's tf); the fuel optimum is
-    solved at the paper's tf with Clarabel.  Timings exclude the first (compiling) solve.
+    The scenario's cost is minimized on ``n_intervals`` (``time_fuel``: tf searched over
+    the scenario's bounds; other costs: at the scenario's tf, else the paper's tf); the
+    fuel optimum is solved with Clarabel on ``fuel_n_intervals`` (default: the same N)
+    without DPP (see :class:`RendezvousPlanner`).  Timings exclude the first (compiling)
+    solve.
     """
     paper = {r.scenario: r for r in paper_table2()}
     rows: list[RendezvousRow] = []
     for sc in scenarios:
         pl = RendezvousPlanner(sc, n_intervals, solver)
         ref = paper.get(sc.name)
-        kind = pl.problem.cost
         search: TfSearchResult | None = None
-        if kind == "time_fuel" and pl.problem.tf_s is None:
+        if pl.problem.cost == "time_fuel" and pl.problem.tf_s is None:
             pl.solve_fixed_tf(pl.problem.tf_max_s, verify=False)  # compile
             search = pl.search_tf(samples=samples)
             ours = search.plan
@@ -571,36 +613,71 @@ def rendezvous_table(
             pl.solve_fixed_tf(tf, verify=False)
             ours = pl.solve_fixed_tf(tf)
         resolve = pl.solve_fixed_tf(ours.tf_s, verify=False).solve_time_s
-        fuel = None
-        if ref is not None:
-            fp = pl if solver == "clarabel" else RendezvousPlanner(sc, n_intervals, "clarabel")
-            fp.solve_fixed_tf(ref.tf_s, "fuel", verify=False)
-            fuel = fp.solve_fixed_tf(ref.tf_s, "fuel")
-        rows.append(RendezvousRow(sc.name, pl.n_intervals, ours, search, ref, fuel, resolve))
+        fp = RendezvousPlanner(sc, fuel_n_intervals or pl.n_intervals, "clarabel", dpp=False)
+        fuel_paper = fp.solve_fixed_tf(ref.tf_s, "fuel") if ref is not None else None
+        rows.append(RendezvousRow(
+            sc.name, pl.n_intervals, ours, search, ref, resolve, fuel_paper,
+            fp.solve_fixed_tf(ours.tf_s, "fuel"),
+        ))
     return rows
 
 
+def fuel_grid_convergence(
+    scenario: Scenario, tf: float, n_intervals: Sequence[int] = (300, 600, 1200),
+) -> tuple[RendezvousPlan, ...]:
+    """Fuel optimum (Clarabel, non-DPP solves) at ``tf`` (s) on each grid size."""
+    return tuple(RendezvousPlanner(scenario, n, "clarabel", dpp=False).solve_fixed_tf(tf, "fuel")
+                 for n in n_intervals)
+
+
+def _e(x: float) -> str:
+    return f"{x:.1e}"
+
+
 def format_rendezvous_table(rows: Sequence[RendezvousRow]) -> str:
-    """Plain-text table of :func:`rendezvous_table` rows (SI units)."""
-    head = (f"{'scenario':<22}{'N':>6}{'cost':>11}{'tf s':>9}{'dV m/s':>9}{'viol %':>8}"
-            f"{'solve s':>9}{'% tf':>8}{'search s':>10}{'|dr| m':>10}{'|dv| m/s':>10} |"
-            f"{'paper tf':>9}{'dV':>7}{'viol':>6}{'%tf':>5} |{'fuel-opt dV @paper tf':>22}"
-            f"{'|dr| m':>10}")
-    lines = [head, "-" * len(head)]
+    """Plain-text table of :func:`rendezvous_table` rows (SI units).
+
+    Column groups: ours (cost, tf, Eq. 38 delta-v, max violation, re-solve time and its
+    share of tf, whole tf-search time, re-simulated final errors); the paper's Table 2 row
+    (with the optimal method's delta-v where given); the fuel optimum at the paper's tf and
+    at our tf.
+    """
+    ours = (f"{'scenario':<21}{'N':>5}{'cost':>10}{'tf s':>8}{'dV m/s':>8}{'viol%':>7}"
+            f"{'solve s':>8}{'%tf':>8}{'search s':>9}{'|dr| m':>9}{'|dv| m/s':>9}")
+    paper = f"{'tf s':>6}{'dV':>7}{'viol%':>6}{'%tf':>5}{'opt':>6}"
+    fuel = f"{'N':>5}{'dV@paper tf':>12}{'|dr| m':>9}{'dV@our tf':>10}"
+    groups = (f"{'ours':<{len(ours)}} | {'paper (Table 2)':<{len(paper)}} | "
+              f"{'fuel optimum':<{len(fuel)}}")
+    lines = [groups, f"{ours} | {paper} | {fuel}", "-" * len(groups)]
+    dash = "-"
     for r in rows:
-        o, p, f = r.ours, r.paper, r.fuel_at_paper_tf
+        o, p, f, fo = r.ours, r.paper, r.fuel_at_paper_tf, r.fuel_at_our_tf
         s = r.search.wall_time_s if r.search else float("nan")
-        line = (f"{r.scenario:<22}{r.n_intervals:>6}{o.cost:>11}{o.tf_s:>9.1f}"
-                f"{o.delta_v_mps:>9.4f}{o.max_violation_pct:>8.1e}{r.resolve_time_s:>9.3f}"
-                f"{100 * r.resolve_time_s / o.tf_s:>8.4f}{s:>10.2f}"
-                f"{o.final_position_error_m:>10.1e}{o.final_velocity_error_mps:>10.1e} |")
+        a = (f"{r.scenario:<21}{r.n_intervals:>5}{o.cost:>10}{o.tf_s:>8.1f}"
+             f"{o.delta_v_mps:>8.4f}{o.max_violation_pct:>7.1g}{r.resolve_time_s:>8.3f}"
+             f"{100 * r.resolve_time_s / o.tf_s:>8.4f}{s:>9.2f}"
+             f"{_e(o.final_position_error_m):>9}{_e(o.final_velocity_error_mps):>9}")
         if p is not None:
-            cpu = f"{p.cpu_pct_of_tf:>5.1f}" if p.cpu_pct_of_tf is not None else f"{'-':>5}"
-            line += f"{p.tf_s:>9.0f}{p.delta_v_mps:>7.3f}{p.max_violation_pct:>6.1f}{cpu} |"
+            cpu = f"{p.cpu_pct_of_tf:>5.1f}" if p.cpu_pct_of_tf is not None else f"{dash:>5}"
+            opt = f"{p.optimal_delta_v_mps:>6.2f}" if p.optimal_delta_v_mps else f"{dash:>6}"
+            b = f"{p.tf_s:>6.0f}{p.delta_v_mps:>7.3f}{p.max_violation_pct:>6.1f}{cpu}{opt}"
         else:
-            line += f"{'-':>9}{'-':>7}{'-':>6}{'-':>5} |"
+            b = f"{dash:>{len(paper)}}"
         if f is not None:
-            opt = f" (paper opt {p.optimal_delta_v_mps})" if p and p.optimal_delta_v_mps else ""
-            line += f"{f.delta_v_mps:>22.4f}{f.final_position_error_m:>10.1e}{opt}"
-        lines.append(line)
+            c = f"{f.n_intervals:>5}{f.delta_v_mps:>12.4f}{_e(f.final_position_error_m):>9}"
+        else:
+            c = f"{fo.n_intervals:>5}{dash:>12}{dash:>9}"
+        lines.append(f"{a} | {b} | {c}{fo.delta_v_mps:>10.4f}")
+    return "\n".join(lines)
+
+
+def format_grid_convergence(plans: Sequence[RendezvousPlan]) -> str:
+    """Plain-text table of :func:`fuel_grid_convergence`: N, delta-v and its change."""
+    lines = [f"{'N':>6}{'dt s':>8}{'dV m/s':>11}{'change m/s':>12}{'solve s':>9}{'|dr| m':>9}"]
+    prev: float | None = None
+    for p in plans:
+        ch = "" if prev is None else f"{p.delta_v_mps - prev:+.2e}"
+        lines.append(f"{p.n_intervals:>6}{p.tf_s / p.n_intervals:>8.3f}{p.delta_v_mps:>11.6f}"
+                     f"{ch:>12}{p.solve_time_s:>9.3f}{_e(p.final_position_error_m):>9}")
+        prev = p.delta_v_mps
     return "\n".join(lines)
