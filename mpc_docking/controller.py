@@ -26,7 +26,7 @@ shifted tail of the last good plan), records why, and goes on.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -103,6 +103,8 @@ class ControllerSettings:
     time_budget_s: float = 1.0
     control_period_s: float = 2.0
     min_horizon_intervals: int = 10
+    keepout_margin_m: float = 0.0
+    """Added to the keep-out radius in the controller's model (navigation uncertainty), m."""
     scp: ScpSettings = field(default_factory=lambda: ScpSettings(max_iterations=2))
 
 
@@ -117,18 +119,22 @@ class MpcController:
         solver: SolverName = "clarabel",
         mode: DockingMode = "point",
         settings: ControllerSettings | None = None,
+        keepout_margin_m: float = 0.0,
     ) -> None:
         mpc = scenario.mpc
         self.settings = settings or ControllerSettings(
             scp_iterations=mpc.scp_iterations, time_budget_s=mpc.time_budget_s,
             control_period_s=mpc.control_period_s,
             min_horizon_intervals=mpc.min_horizon_intervals,
+            keepout_margin_m=keepout_margin_m,
             scp=ScpSettings(max_iterations=mpc.scp_iterations),
         )
         s = self.settings
         if s.horizon_intervals < 2:
             raise ValueError("horizon_intervals must be at least 2")
-        self.model: DockingModel = docking_model(scenario)
+        model = docking_model(scenario)
+        self.model: DockingModel = replace(
+            model, keepout_m=model.keepout_m + self.settings.keepout_margin_m)
         self.t_dock = float(t_dock)
         self.solver = default_settings(solver)
         self.mode = mode
@@ -217,6 +223,8 @@ class MpcController:
         try:
             res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, lin.project)
             plan, iters, solve_time = res.trajectory, len(res.history), res.solve_time_s
+            if not res.history:  # every solve of this step failed (retried inside the SCP)
+                plan, status, reason = ref, "fallback", "solver: no subproblem solved"
             if res.last_solution is not None:
                 slack = res.last_solution.terminal_slack
                 ks = res.last_solution.keepout_slack_m

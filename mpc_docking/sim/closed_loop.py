@@ -37,6 +37,9 @@ FloatArray = NDArray[np.float64]
 RunStatus = Literal["docked", "collision", "timeout", "aborted"]
 COLLISION_TOLERANCE_M = 1e-6
 """Keep-out violation of the truth that counts as a collision, m (numerical slack only)."""
+MODEL_KEEPOUT_MARGIN_M = 1e-3
+"""Keep-out margin of the controller's model for its model error, m (violations of up to
+~0.1 mm were seen without it)."""
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,13 @@ def run_closed_loop(
     plant = TruthPlant(params, initial_truth_state(scenario))
     nav = Navigator(params, scenario.attitude_frame,
                     scenario.navigation if navigation_noise else None)
-    ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode)
+    # the controller keeps a margin from the keep-out sphere for its model error (HCW and a
+    # thrust held in LVLH, against two-body gravity and a thrust held in the turning body)
+    # and, with navigation noise, three position sigmas more
+    margin = MODEL_KEEPOUT_MARGIN_M + (
+        3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
+    ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode,
+                                       keepout_margin_m=margin)
     Ts = ctrl.settings.control_period_s
     cap = scenario.capture
     log = RunLog()

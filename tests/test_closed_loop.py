@@ -1,0 +1,100 @@
+"""Closed-loop MPC against the nonlinear truth plant, on a short docking case.
+
+``tests/data/short_docking.toml`` is the tumbling-target case from 6 m in 200 s with a 4 s
+control period (50 steps, a few seconds per run).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpc_docking import load_scenario
+from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
+
+SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
+T_DOCK = 200.0
+
+
+@pytest.fixture(scope="module")
+def nominal() -> RunResult:
+    return run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK)
+
+
+def test_docks_in_point_mode_within_capture_tolerances(nominal: RunResult) -> None:
+    s, sc = nominal.summary, load_scenario(SHORT)
+    assert s.status == "docked", s.reason
+    assert s.t_capture_s == pytest.approx(T_DOCK)
+    assert s.docking_position_error_m <= sc.capture.position_tol_m
+    assert s.docking_velocity_error_mps <= sc.capture.velocity_tol_mps
+    assert s.fallbacks == 0
+
+
+def test_truth_never_enters_the_keep_out_and_commands_respect_bounds(nominal: RunResult) -> None:
+    s, log = nominal.summary, nominal.log
+    # the plant checks |rho(t)| on the dense output of every step (not only at step ends)
+    assert s.min_separation_m >= s.keepout_m
+    assert np.all(log["separation_margin_m"] >= 0.0)
+    # the plant clips per body axis like the hardware: no step needed clipping, i.e. every
+    # commanded body-frame thrust and torque was within its bound
+    assert not np.any(log["clipped"])
+    assert np.max(log["thrust_utilisation"]) <= 1.0
+    assert s.max_torque_Nm <= 1.0
+
+
+def test_closed_loop_cost_is_close_to_the_open_loop_plan(nominal: RunResult) -> None:
+    from mpc_docking.planner import Planner
+
+    sc = load_scenario(SHORT)
+    plan = Planner(sc, 50).plan_fixed_tf(T_DOCK)
+    assert plan.scp.converged
+    # receding horizon on a coarser, shrinking grid against the truth plant: within 10 %
+    assert nominal.summary.cost <= 1.10 * plan.cost
+
+
+def test_noisy_navigation_docks_and_is_deterministic_under_the_seed() -> None:
+    sc = load_scenario(SHORT)
+    a = run_closed_loop(sc, t_dock=T_DOCK, navigation_noise=True)
+    b = run_closed_loop(sc, t_dock=T_DOCK, navigation_noise=True)
+    assert a.summary.status == "docked", a.summary.reason
+    # the issue's acceptance with noise: 5 cm and 5 mm/s (here inside the 1 cm / 1 mm/s capture)
+    assert a.summary.docking_position_error_m <= 0.05
+    assert a.summary.docking_velocity_error_mps <= 0.005
+    assert a.summary.min_separation_m >= a.summary.keepout_m
+    for key in ("rho", "rho_est", "force_lvlh_cmd", "torque_body_cmd"):
+        np.testing.assert_array_equal(a.log[key], b.log[key])
+    # and the noise is really there: estimates differ from the truth
+    assert np.max(np.abs(a.log["rho_est"] - a.log["rho"])) > 1e-4
+
+
+def test_solver_failures_fall_back_to_the_shifted_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    original = ConvexSubproblem.solve
+    calls = {"n": 0}
+
+    def flaky(self: ConvexSubproblem, settings: object) -> object:
+        calls["n"] += 1
+        # after the initial plan, fail every solve between 40 and 60: whole control steps fail
+        if 40 <= calls["n"] < 60:
+            raise SubproblemError("injected failure")
+        return original(self, settings)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ConvexSubproblem, "solve", flaky)
+    r = run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK)
+    assert r.summary.status != "aborted"
+    assert r.summary.fallbacks >= 1
+    reasons = [str(x) for x in r.log["reason"] if str(x)]
+    assert reasons and all(x.startswith("solver") for x in reasons)
+    assert r.summary.status == "docked", r.summary.reason
+
+
+def test_synchronized_docking_aligns_ports_and_rates() -> None:
+    sc = load_scenario(SHORT)
+    r = run_closed_loop(sc, t_dock=T_DOCK, mode="synchronized")
+    s = r.summary
+    assert s.status == "docked", s.reason
+    assert s.attitude_error_deg <= sc.capture.attitude_tol_deg
+    assert s.rate_error_degps <= sc.capture.rate_tol_degps
+    assert s.min_separation_m >= s.keepout_m
