@@ -6,6 +6,8 @@ Subcommands::
     mpc-docking predict FILE [--out DIR] [--dt SECONDS] predict the target's docking port
     mpc-docking plan FILE [--N N] [--solver S] [--tf T] [--out DIR]   optimal docking plan
     mpc-docking run FILE [--solver S] [--mode M] [--noise] [--out DIR]  closed-loop docking
+    mpc-docking report DIR                             re-render a result's PDF report
+    mpc-docking bench plan|run|rendezvous              benchmarks (medians, ratios)
 
 Exit status: 0 on success; 2 on invalid input (a malformed scenario, a bad option, a case
 the command does not support), with one line ``error: <message>`` on stderr and no
@@ -28,11 +30,12 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from mpc_docking.errors import MpcDockingError, ScenarioError
+from mpc_docking.opt.solvers import SOLVERS, SolverName
 from mpc_docking.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
@@ -397,6 +400,66 @@ def run(args: argparse.Namespace) -> int:
     for path in write_run_outputs(result, scn, out):
         print(f"wrote {path}")
     return EXIT_OK if s.status == "docked" else EXIT_FAILURE
+
+
+# --------------------------------------------------------------------------------------
+# report and bench
+
+
+def _report_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("directory", type=Path, metavar="DIR",
+                        help="a result directory written by plan or run")
+
+
+@command("report", help="re-render the PDF report of a plan or run directory",
+         arguments=_report_arguments)
+def report(args: argparse.Namespace) -> int:
+    """Rebuild DIR/report.pdf from the saved results, without re-running anything."""
+    from mpc_docking.report import write_report
+
+    if not Path(args.directory).is_dir():
+        raise CommandError(f"{args.directory}: not a directory")
+    print(f"wrote {write_report(Path(args.directory))}")
+    return EXIT_OK
+
+
+def _bench_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("what", choices=("plan", "run", "rendezvous"),
+                        help="plan: planner vs the paper and IPOPT; run: closed loop per "
+                             "solver; rendezvous: the 3-DOF cases")
+    parser.add_argument("--runs", type=int, default=3, help="repetitions for medians (plan)")
+    parser.add_argument("--N", type=str, default="50,210,420", dest="grids",
+                        help="grid sizes for 'plan' (default 50,210,420)")
+    parser.add_argument("--solver", type=str, default=None,
+                        help="solver(s): clarabel, osqp or both comma-separated")
+    parser.add_argument("--no-ipopt", action="store_true", help="skip the IPOPT comparison")
+
+
+@command("bench", help="benchmarks: medians and ratios (plan, run, rendezvous)",
+         arguments=_bench_arguments)
+def bench(args: argparse.Namespace) -> int:
+    """Print benchmark tables (see :mod:`mpc_docking.bench`)."""
+    from mpc_docking import bench as b
+
+    solvers: list[SolverName] = []
+    for sv in (x.strip() for x in (args.solver or "").split(",") if x.strip()):
+        if sv not in SOLVERS:
+            raise CommandError(f"--solver must be clarabel or osqp, not {sv!r}")
+        solvers.append(cast(SolverName, sv))
+    if args.runs < 1:
+        raise CommandError(f"--runs must be at least 1, not {args.runs}")
+    if args.what == "plan":
+        try:
+            grids = tuple(int(g) for g in args.grids.split(",") if g.strip())
+        except ValueError:
+            raise CommandError(f"--N must list integers, not {args.grids!r}") from None
+        print(b.bench_plan(grids=grids, runs=args.runs, solver=solvers[0] if solvers
+                           else "clarabel", ipopt=not args.no_ipopt))
+    elif args.what == "run":
+        print(b.bench_run(solvers=solvers or SOLVERS))
+    else:
+        print(b.bench_rendezvous())
+    return EXIT_OK
 
 
 # --------------------------------------------------------------------------------------

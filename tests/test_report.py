@@ -2,7 +2,8 @@
 
 Fixture ``tests/data/plan_n20``: the output of
 ``mpc-docking plan scenarios/michael2013_tumbling.toml --N 20 --compare 20,50`` (free-final-time
-search and a Fig. 4 comparison, so every optional page is present), without its PNGs.
+search, a Fig. 4 comparison, saved settings and SCP history, so every optional page is
+present), without its PNGs and report.
 """
 
 from __future__ import annotations
@@ -26,12 +27,19 @@ from matplotlib.transforms import Bbox
 from mpc_docking import report
 from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.report import Cell, Column, Group, Provenance, ReportBuilder
+from mpc_docking.report import builder as builder_module
+from mpc_docking.report import plan as plan_module
 
 DATA = Path(__file__).parent / "data" / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
+PAGES = 14
+"""Cover, 2 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
+LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
+              "created_utc")
+"""summary.json keys that older plan jobs did not write."""
 
 
 def _copy_fixture(dest: Path) -> Path:
@@ -75,17 +83,17 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list
     titles = [t for t, _ in builder.sections]
     expected = ["1 Scenario parameters", "2 Solver and SCP settings",
                 "3 Outcome and verification", "4.1 Fig. 1", "4.2 Fig. 2", "4.3 Fig. 3",
-                "4.4 Fig. 4", "4.5 Optimal cost", "5.1 Attitude", "5.2 Constraint margins"]
+                "4.4 Fig. 4", "4.5 Optimal cost", "5.1 Attitude", "5.2 Constraint margins",
+                "6.1 SCP convergence", "6.2 SCP iterations"]
     assert len(titles) == len(expected)
     for want, got in zip(expected, titles, strict=True):
         assert got.startswith(want)
-    # cover + 2 parameter pages + 1 settings + 1 outcome + 5 paper figures + 2 analysis
-    assert len(page_texts) == builder.page_count == 12
+    assert len(page_texts) == builder.page_count == PAGES
     cover = _norm(page_texts[0])
     assert "Contents" in cover and "michael2013_tumbling" in cover
     for title, number in builder.sections:  # the contents' page numbers are right
         assert _norm(title) in _norm(page_texts[number - 1])
-        assert f"page {number} of 12" in page_texts[number - 1]
+        assert f"page {number} of {PAGES}" in page_texts[number - 1]
     assert "(continued)" in page_texts[2]  # the parameter table split over two pages
 
 
@@ -101,15 +109,22 @@ def test_key_figures_as_text(page_texts: list[str]) -> None:
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
+    summary_date = summary["created_utc"]
+    assert f"Plan computed {summary_date}" in _norm(page_texts[0])
     settings = _norm(page_texts[3])
-    assert "solver.eps 1e-08" in settings
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in settings
+    assert "as saved in summary.json" in settings
+    assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
+    assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
+    # saved order is alphabetical; the table follows the dataclass field order
+    assert settings.index("solver.name") < settings.index("solver.eps")
+    history = _norm(page_texts[13])
+    assert f"{len(summary['scp_history'])} " in history and "accepted" in history
 
 
 def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
     doc = pdfium.PdfDocument(built[1])
     try:
-        assert len(doc) == 12
+        assert len(doc) == PAGES
         for i in range(len(doc)):
             image = doc[i].render(scale=0.25).to_numpy()
             assert image.ndim == 3 and image.shape[0] > image.shape[1]  # portrait
@@ -141,7 +156,7 @@ def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader)
 
 def test_write_is_deterministic(result_dir: Path, built: tuple[ReportBuilder, bytes],
                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(report, "collect_provenance", lambda: PROVENANCE)
+    monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
     out = report.write_plan_report(result_dir)
     assert out == result_dir / "report.pdf"
     assert out.read_bytes() == built[1]  # a second, independent render: the same bytes
@@ -160,7 +175,7 @@ def _boom(*_args: object, **_kwargs: object) -> Figure:
 
 def test_failure_while_building_writes_nothing(fresh_dir: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(report, "figure_trajectory_3d", _boom)
+    monkeypatch.setattr(plan_module, "figure_trajectory_3d", _boom)
     before = sorted(fresh_dir.iterdir())
     with pytest.raises(RuntimeError, match="figure failed"):
         report.write_plan_report(fresh_dir)
@@ -186,24 +201,61 @@ def test_failure_while_rendering_keeps_old_report(fresh_dir: Path,
     assert old.read_bytes() == b"previous report"
 
 
+def _edit_summary(result_dir: Path, **changes: Any) -> dict[str, Any]:
+    summary: dict[str, Any] = json.loads((result_dir / "summary.json").read_text())
+    summary |= changes
+    (result_dir / "summary.json").write_text(json.dumps(summary))
+    return summary
+
+
 def test_optional_pages(fresh_dir: Path) -> None:
-    """No Fig. 4 / J*(tf) pages without their arrays; an SCP page when a history is saved."""
+    """No Fig. 4 / J*(tf) pages without their arrays, no SCP pages without a history."""
     with np.load(fresh_dir / "trajectory.npz") as npz:
         arrays = {k: npz[k] for k in npz.files
                   if not k.startswith(("cmp50_", "search_"))}
     np.savez(fresh_dir / "trajectory.npz", **arrays)
+    _edit_summary(fresh_dir, tf_search_tf_s=[], tf_search_cost=[], scp_history=[])
+    titles = [t for t, _ in report.build_plan_report(report.load_plan_result(fresh_dir),
+                                                     PROVENANCE).sections]
+    assert not any(t.startswith(("4.4", "4.5", "6.")) for t in titles)
+    assert titles[-1].startswith("5.2")
+
+
+def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
+    """A summary.json without saved settings, history and date still gives a report."""
     summary = json.loads((fresh_dir / "summary.json").read_text())
-    summary |= {"tf_search_tf_s": [], "tf_search_cost": [], "created_utc": "2024-01-02T03:04Z",
-                "scp_history": [{"step": 1.0, "merit": 2.0, "predicted_decrease": 0.5,
-                                 "actual_decrease": 0.4, "accepted": True, "trust_weight": 1e-3,
-                                 "max_violation": 1e-9, "solve_time_s": 0.01,
-                                 "solver_iterations": 12}] * 3}
+    for key in LATER_KEYS:
+        del summary[key]
     (fresh_dir / "summary.json").write_text(json.dumps(summary))
     res = report.load_plan_result(fresh_dir)
-    assert res.date == "2024-01-02T03:04Z"
-    titles = [t for t, _ in report.build_plan_report(res, PROVENANCE).sections]
-    assert not any(t.startswith(("4.4", "4.5")) for t in titles)
-    assert titles[-1] == "6 SCP iterations"
+    assert res.absent == tuple(sorted(LATER_KEYS))
+    assert res.date.endswith("(summary.json modified)")
+    assert res.scp_settings == ScpSettings()
+    b = report.build_plan_report(res, PROVENANCE)
+    titles = [t for t, _ in b.sections]
+    assert titles[-1].startswith("5.2") and b.page_count == PAGES - 2
+    texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
+    assert "predates saved settings" in texts[3]
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[3]
+    assert "on N = 20 intervals" in texts[9]  # the sweep grid: min(N, 50) when not saved
+
+
+def test_scp_history_figure_tolerates_odd_values() -> None:
+    """Rejected, zero and negative entries (not drawable on a log axis) do not break it."""
+    history = [{"step": 0.0, "merit": 2.0, "predicted_decrease": -0.5,
+                "actual_decrease": 0.0, "accepted": False, "trust_weight": 1e-3,
+                "max_violation": 0.0, "solve_time_s": 0.01, "solver_iterations": 12}] * 2
+    fig = report.figure_scp_history(history, ScpSettings())
+    assert len(fig.axes) == 4
+    FigureCanvasAgg(fig).draw()  # type: ignore[no-untyped-call]
+
+
+def test_not_a_plan_summary(fresh_dir: Path) -> None:
+    summary = json.loads((fresh_dir / "summary.json").read_text())
+    del summary["tf_s"]
+    (fresh_dir / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(ValueError, match="missing tf_s"):
+        report.load_plan_result(fresh_dir)
 
 
 def test_missing_file_is_named(tmp_path: Path) -> None:

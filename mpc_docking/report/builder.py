@@ -1,7 +1,4 @@
-"""PDF reports a GNC engineer can hand to a colleague: reusable page builder and the plan report.
-
-Reusable building blocks (the closed-loop ``run``, solver-study and Monte Carlo reports are
-meant to be built from these, adding only their own content functions):
+"""Reusable report building blocks: style, text wrapping, tables, pages, provenance.
 
 * :data:`STYLE` (:class:`ReportStyle`): page size (A4 portrait), margins, fonts, colours and
   matplotlib rcParams (TrueType fonts embedded, ``pdf.fonttype = 42``), in one place;
@@ -15,9 +12,12 @@ meant to be built from these, adding only their own content functions):
   scaled to the page, with a caption), :meth:`~ReportBuilder.text_page`.
 * :class:`Cell` and :func:`check_cell` (PASS/FAIL marks), :func:`dataclass_rows` (name, value,
   unit, description of any settings dataclass, the unit parsed from the field-name suffix by
-  :func:`unit_of`), :func:`provenance_rows` (package, dependency and git versions).
+  :func:`unit_of`), :func:`settings_rows` (the same for settings saved as a dict),
+  :func:`scenario_rows`, :func:`provenance_rows` (package, dependency and git versions).
+* Small helpers shared by the reports: :func:`require_file`, :func:`report_date`,
+  :func:`legend_above`, :data:`STYLE_NOTE`.
 
-A later report is a short function::
+A report is a short function::
 
     with style_context():
         b = ReportBuilder("Closed-loop run report", footer="run: " + name)
@@ -25,11 +25,6 @@ A later report is a short function::
         b.table_page("1 Settings", PARAMETER_COLUMNS, dataclass_rows(scenario.mpc, "mpc"))
         b.figure_page("2 Tracking error", fig, caption="...")
     b.write(out_dir / "report.pdf")
-
-The plan report (:func:`plan_report`, :func:`write_plan_report`) is rebuilt from the files of
-``mpc-docking plan`` alone (``summary.json``, ``trajectory.npz``, ``scenario.toml``), without
-re-running any optimization.  This module draws; the only quantities it derives are the
-displayed ones (port misalignment, separation margin, control utilisation).
 """
 
 from __future__ import annotations
@@ -40,12 +35,11 @@ import importlib.metadata
 import inspect
 import io
 import itertools
-import json
 import platform
 import re
 import subprocess
 import textwrap
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, is_dataclass
 from datetime import UTC, datetime
@@ -67,51 +61,35 @@ from matplotlib.typing import RcKeyType
 from numpy.typing import NDArray
 
 import mpc_docking
-from mpc_docking.docking import DockingModel, docking_model
-from mpc_docking.figures import (
-    COMPONENT_STYLES,
-    figure_control_comparison,
-    figure_controls,
-    figure_cost_vs_tf,
-    figure_docking_points,
-    figure_trajectory_3d,
-)
 from mpc_docking.io import atomic_write_bytes
-from mpc_docking.models.frames import body_to_lvlh, point_lvlh
-from mpc_docking.opt.scp import ScpIteration, ScpSettings
-from mpc_docking.opt.solvers import SOLVERS, SolverName, default_settings
-from mpc_docking.plan_job import PAPER_TABLE2_S, TOLERANCES, PlanSummary
-from mpc_docking.scenario import Scenario, load_scenario
-from mpc_docking.verify import Resimulation
+from mpc_docking.scenario import Scenario
 
 __all__ = [
     "PARAMETER_COLUMNS",
     "STYLE",
+    "STYLE_NOTE",
     "Cell",
+    "CellLike",
     "Column",
     "Group",
-    "PlanResult",
     "Provenance",
     "ReportBuilder",
     "ReportStyle",
     "RowLike",
-    "build_plan_report",
     "check_cell",
     "collect_provenance",
     "dataclass_rows",
     "field_docs",
-    "figure_attitude",
-    "figure_margins",
     "format_value",
-    "load_plan_result",
-    "max_misalignment_deg",
-    "plan_report",
-    "port_misalignment_deg",
+    "legend_above",
     "provenance_rows",
+    "report_date",
+    "require_file",
+    "scenario_rows",
+    "settings_rows",
     "style_context",
     "unit_of",
     "wrap_text",
-    "write_plan_report",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -720,412 +698,67 @@ def provenance_rows(prov: Provenance | None = None) -> list[tuple[str, str]]:
             ("Dependencies", ", ".join(f"{n} {v}" for n, v in p.dependencies))]
 
 
-# --------------------------------------------------------------------------------------
-# the plan result, reloaded
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    """A plan directory as written by ``mpc-docking plan``, reloaded (nothing re-solved)."""
-
-    result_dir: Path
-    summary: PlanSummary
-    extra: dict[str, Any]
-    """Keys of summary.json that :class:`PlanSummary` does not know (newer plan jobs)."""
-    arrays: dict[str, FloatArray]
-    scenario: Scenario
-    model: DockingModel
-    resim: Resimulation
-    """Built from the saved dense arrays and the verified figures of summary.json."""
-    date: str
-
-    def comparison(self) -> dict[int, tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
-        """Fig. 4 grids: ``{N: (t_nodes, v, xa_nodes, m)}`` (the plan's own grid included)."""
-        out = {}
-        for key in self.arrays:
-            if (m := re.fullmatch(r"cmp(\d+)_t", key)) is not None:
-                n = int(m.group(1))
-                out[n] = tuple(self.arrays[f"cmp{n}_{s}"] for s in ("t", "v", "xa", "m"))
-        return out  # type: ignore[return-value]
-
-    def search(self) -> tuple[FloatArray, FloatArray] | None:
-        """The free-final-time search ``(tf_s, cost)``, if one was run."""
-        if "search_tf_s" in self.arrays:
-            return self.arrays["search_tf_s"], self.arrays["search_cost"]
-        if self.summary.tf_search_tf_s:
-            return (np.asarray(self.summary.tf_search_tf_s, dtype=float),
-                    np.asarray(self.summary.tf_search_cost, dtype=float))
-        return None
-
-
-def _require(path: Path) -> Path:
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing; is {path.parent} the output directory of "
-                                "`mpc-docking plan`?")
-    return path
-
-
-def load_plan_result(result_dir: Path) -> PlanResult:
-    """Reload a plan directory: summary.json, trajectory.npz and the scenario copy.
-
-    The report date is summary.json's ``created_utc`` if the plan job recorded one, else the
-    file's modification time (UTC) -- so the same files always give the same report.
-
-    Raises
-    ------
-    FileNotFoundError
-        If summary.json, trajectory.npz or the scenario file is missing.
-    ScenarioError
-        If the scenario copy does not load.
-    """
-    result_dir = Path(result_dir)
-    summary_path = _require(result_dir / "summary.json")
-    data: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
-    known = {f.name for f in fields(PlanSummary)}
-    missing = sorted(known - set(data))
-    if missing:
-        raise ValueError(f"{summary_path}: not a plan summary (missing {', '.join(missing)})")
-    summary = PlanSummary(**{k: data[k] for k in known})
-    extra = {k: v for k, v in data.items() if k not in known}
-    with np.load(_require(result_dir / "trajectory.npz"), allow_pickle=False) as npz:
-        arrays = {k: np.asarray(npz[k], dtype=float) for k in npz.files}
-    scenario_path = result_dir / "scenario.toml"
-    if not scenario_path.is_file():
-        scenario_path = _require(Path(summary.scenario_file))
-    scenario = load_scenario(scenario_path)
-    model = docking_model(scenario)
-    resim = Resimulation(
-        t=arrays["t_dense"], x=arrays["x_dense"], xa_servicer=arrays["xa_servicer_dense"],
-        xa_target=arrays["xa_target_dense"],
-        docking_position_error_m=summary.docking_position_error_m,
-        docking_velocity_error_mps=summary.docking_velocity_error_mps,
-        min_separation_m=summary.min_separation_m, max_body_thrust_N=summary.max_body_thrust_N,
-        max_torque_Nm=summary.max_torque_Nm,
-    )
-    if "created_utc" in extra:
-        date = str(extra["created_utc"])
-    else:
-        mtime = datetime.fromtimestamp(summary_path.stat().st_mtime, tz=UTC)
-        date = mtime.strftime("%Y-%m-%d %H:%M:%S UTC") + " (summary.json modified)"
-    return PlanResult(result_dir, summary, extra, arrays, scenario, model, resim, date)
 
 
 # --------------------------------------------------------------------------------------
-# analysis figures (not in the paper)
+# helpers shared by the reports
+
+STYLE_NOTE = "Line styles as in the paper: {a} dashed, {b} dash-dotted, {c} solid."
+"""Caption sentence for component plots (format with the names of the three components)."""
 
 
-def port_misalignment_deg(res: Resimulation, model: DockingModel) -> FloatArray:
-    """Angle between the servicer port axis ``C R_S d_S`` and ``-C R_T d_T`` over time, deg."""
-    args = (res.t, model.mean_motion, model.attitude_frame)
-    a = point_lvlh(res.xa_servicer[:, 3:], model.port_servicer_body, *args)
-    b = -point_lvlh(res.xa_target[:, 3:], model.port_target_body, *args)
-    angle: FloatArray = np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=1),
-                                              np.einsum("ki,ki->k", a, b)))
-    return angle
-
-
-def max_misalignment_deg(model: DockingModel) -> float:
-    """Largest port misalignment at which the docking points can meet outside the keep-out.
-
-    With the points coincident, ``rho = C R_T d_T - C R_S d_S``, and ``|rho| >= r`` gives
-    ``cos(angle) >= (r^2 - |d_S|^2 - |d_T|^2) / (2 |d_S| |d_T|)``, deg.
-    """
-    a = float(np.linalg.norm(model.port_servicer_body))
-    b = float(np.linalg.norm(model.port_target_body))
-    if a == 0.0 or b == 0.0:
-        return 180.0
-    c = (model.keepout_m**2 - a * a - b * b) / (2.0 * a * b)
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
-
-
-def _legend_above(ax: Axes) -> None:
-    ax.legend(ncols=3, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8,
+def legend_above(ax: Axes, ncols: int = 3) -> None:
+    """A frameless legend just above the top right of ``ax`` (outside the data)."""
+    ax.legend(ncols=ncols, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8,
               frameon=False, borderaxespad=0.1)
 
 
-def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float) -> Figure:
-    """Port misalignment (deg) and servicer / target body rates (deg/s) over time."""
-    fig = Figure(figsize=(7.0, 7.6), layout="constrained")
-    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
-    angle = port_misalignment_deg(res, model)
-    ax1.plot(res.t, angle, "-", color="k", lw=1.2, label=f"misalignment ({angle[-1]:.3g} deg "
-             "at tf)")
-    ax1.axhline(tol_deg, color="0.5", ls=":", lw=0.9, label=f"capture tol. {tol_deg:g} deg")
-    ax1.axhline(max_misalignment_deg(model), color="tab:red", ls="--", lw=0.8,
-                label="keep-out limit at docking")
-    ax1.set_ylabel("port misalignment [deg]")
-    ax1.set_ylim(bottom=0.0)
-    _legend_above(ax1)
-    for ax, xa, who in ((ax2, res.xa_servicer, "servicer"), (ax3, res.xa_target, "target")):
-        for i in range(3):
-            ax.plot(res.t, np.degrees(xa[:, i]), COMPONENT_STYLES[i], color="k", lw=1.0,
-                    label=f"w{i + 1}")
-        ax.set_ylabel(f"{who} body rate [deg/s]")
-        _legend_above(ax)
-    ax3.set_xlabel("time t [s]")
-    for ax in (ax1, ax2, ax3):
-        ax.grid(alpha=0.3)
-    return fig
+def require_file(path: Path, job: str) -> Path:
+    """``path`` if it is a file, else a :class:`FileNotFoundError` naming the job's output."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: missing; is {path.parent} the output directory of "
+                                f"`mpc-docking {job}`?")
+    return path
 
 
-def figure_margins(res: Resimulation, model: DockingModel, t_nodes: FloatArray, v: FloatArray,
-                   m: FloatArray, min_separation_m: float) -> Figure:
-    """Keep-out margin (m) and thrust / torque utilisation per body axis over time."""
-    fig = Figure(figsize=(7.0, 7.6), layout="constrained")
-    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
-    margin = np.linalg.norm(res.x[:, :3], axis=1) - model.keepout_m
-    ax1.plot(res.t, margin, "-", color="k", lw=1.2,
-             label=f"margin (minimum {min_separation_m - model.keepout_m:+.3g} m)")
-    ax1.axhline(0.0, color="tab:red", lw=0.8, label="keep-out")
-    ax1.axhline(TOLERANCES["min_separation_margin_m"], color="0.5", ls=":", lw=0.9,
-                label="tolerance")
-    _legend_above(ax1)
-    ax1.set_yscale("symlog", linthresh=1e-2)
-    ax1.set_ylabel("|rho| - (r_S + r_T) [m]")
-    interval = np.clip(np.searchsorted(t_nodes, res.t, side="left") - 1, 0, len(v) - 1)
-    R = body_to_lvlh(res.xa_servicer[:, 3:], res.t, model.mean_motion, model.attitude_frame)
-    v_body = np.einsum("kji,kj->ki", R, v[interval])
-    for i in range(3):
-        ax2.plot(res.t, np.abs(v_body[:, i]) / model.max_thrust_N, COMPONENT_STYLES[i],
-                 color="k", lw=1.0, label=f"axis {i + 1}")
-        ax3.step(t_nodes[:-1], np.abs(m[:, i]) / model.max_torque_Nm, COMPONENT_STYLES[i],
-                 where="post", color="k", lw=1.0, label=f"axis {i + 1}")
-    for ax, what in ((ax2, "thrust |v_body,i| / v_max"), (ax3, "torque |m_i| / m_max")):
-        ax.axhline(1.0, color="tab:red", lw=0.8)
-        ax.set_ylim(0.0, 1.1 * max(1.0, float(ax.get_ylim()[1])))
-        ax.set_ylabel(what)
-        _legend_above(ax)
-    ax3.set_xlabel("time t [s]")
-    for ax in (ax1, ax2, ax3):
-        ax.grid(alpha=0.3)
-    return fig
+def report_date(extra: Mapping[str, Any], summary_path: Path | None) -> str:
+    """The report date: ``created_utc`` of the summary, else its modification time (UTC).
+
+    Either way the same files give the same report.
+    """
+    if "created_utc" in extra:
+        return str(extra["created_utc"])
+    if summary_path is None:
+        return "unknown"
+    mtime = datetime.fromtimestamp(summary_path.stat().st_mtime, tz=UTC)
+    return mtime.strftime("%Y-%m-%d %H:%M:%S UTC") + " (summary.json modified)"
 
 
-# --------------------------------------------------------------------------------------
-# the plan report
+def settings_rows(saved: Mapping[str, Any], cls: type | None,
+                  prefix: str = "") -> list[list[CellLike]]:
+    """Rows ``[name, value, unit, description]`` of settings saved as a dict (``asdict``).
 
-_STYLE_NOTE = "Line styles as in the paper: {a} dashed, {b} dash-dotted, {c} solid."
-
-
-def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
-    s, mdl, tol = res.summary, res.model, TOLERANCES
-    slack = 1.0 + 1e-6
-    checks: list[tuple[str, str, str, bool]] = [
-        ("Docking-point position error at tf, |rho + C R_S d_S - C R_T d_T|",
-         f"{s.docking_position_error_m:.3g} m", f"≤ {tol['docking_position_error_m']:g} m",
-         s.docking_position_error_m <= tol["docking_position_error_m"]),
-        ("Docking-point relative velocity at tf", f"{s.docking_velocity_error_mps:.3g} m/s",
-         f"≤ {tol['docking_velocity_error_mps']:g} m/s",
-         s.docking_velocity_error_mps <= tol["docking_velocity_error_mps"]),
-        ("Minimum separation |rho| over the continuous trajectory",
-         f"{s.min_separation_m:.6f} m (margin {s.min_separation_m - s.keepout_m:+.2e} m)",
-         f"≥ r_S + r_T - {-tol['min_separation_margin_m']:g} m = "
-         f"{s.keepout_m + tol['min_separation_margin_m']:.6g} m",
-         s.min_separation_m - s.keepout_m >= tol["min_separation_margin_m"]),
-        ("Maximum body-axis thrust, max_t ||(C R_S)^T v||_inf", f"{s.max_body_thrust_N:.4g} N",
-         f"≤ v_max = {mdl.max_thrust_N:g} N", s.max_body_thrust_N <= mdl.max_thrust_N * slack),
-        ("Maximum torque, max ||m||_inf", f"{s.max_torque_Nm:.4g} N m",
-         f"≤ m_max = {mdl.max_torque_Nm:g} N m", s.max_torque_Nm <= mdl.max_torque_Nm * slack),
-        ("SCP convergence", s.status, "converged", s.status == "converged"),
-        ("Verified (the plan job's verdict)", str(s.verified).lower(), "true", s.verified),
-    ]
-    rows: list[RowLike] = [Group("Verification checks")]
-    rows += [[q, v, r, check_cell(ok)] for q, v, r, ok in checks]
-    info = Cell("info", STYLE.muted)
-    tf_how = (f"searched in [{res.scenario.maneuver.tf_min_s:g}, "
-              f"{res.scenario.maneuver.tf_max_s:g}] s" if s.tf_free else "fixed")
-    paper = s.paper_time_s if s.paper_time_s is not None else PAPER_TABLE2_S.get(s.N)
-    informational = [
-        ("Largest nonlinear violation of the discrete solution", f"{s.max_violation:.3g}",
-         f"SCP tolerance {ScpSettings().tol_violation:g}"),
-        ("Cost J = mu_tf tf + mu_v int||v||² dt + mu_m int||m||² dt", f"{s.cost:.6g}", ""),
-        ("Cost, thrust part int ||v||² dt", f"{s.cost_thrust:.6g} N² s", ""),
-        ("Cost, torque part int ||m||² dt", f"{s.cost_torque:.6g} N² m² s", ""),
-        ("Final time tf", f"{s.tf_s:.4f} s", tf_how),
-        ("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.5g} m/s", ""),
-        ("SCP iterations", str(s.iterations), ""),
-        ("Wall time of the whole plan (build, compile, tf search)", f"{s.solve_time_s:.3f} s", ""),
-        ("Wall time of a warm re-solve at the found tf", f"{s.resolve_time_s:.3f} s", ""),
-    ]
-    if paper is not None:
-        informational += [
-            (f"Paper's computing time for N = {s.N} (Table 2, OCPID-DAE1 SQP)", f"{paper:g} s",
-             ""),
-            ("Speed-up over the paper (different hardware)",
-             f"\u00d7{paper / s.solve_time_s:.3g} (whole plan), "
-             f"\u00d7{paper / s.resolve_time_s:.3g} (re-solve)",
-             "")]
-    else:
-        informational.append(("Paper's computing time (Table 2)", "not listed for this N",
-                              "Table 2 lists N = " + ", ".join(map(str, PAPER_TABLE2_S))))
-    angle = float(port_misalignment_deg(res.resim, mdl)[-1])
-    tol_deg = res.scenario.capture.attitude_tol_deg
-    informational.append((
-        "Port misalignment at tf (not constrained by the plan)", f"{angle:.3g} deg",
-        f"capture tolerance {tol_deg:g} deg; keep-out allows ≤ "
-        f"{max_misalignment_deg(mdl):.3g} deg"))
-    rows.append(Group("Figures of the plan (informational)"))
-    rows += [[q, v, r, info] for q, v, r in informational]
-    return rows, all(ok for *_, ok in checks)
+    Descriptions and the row order come from the settings dataclass ``cls``; keys it does
+    not know follow, with an empty description (a newer job).  Nested dicts are
+    flattened under ``prefix.key``.
+    """
+    docs = field_docs(cls) if cls is not None else {}
+    order = [f.name for f in fields(cls)] if cls is not None and is_dataclass(cls) else []
+    keys = [k for k in order if k in saved] + [k for k in saved if k not in order]
+    rows: list[list[CellLike]] = []
+    for key in keys:
+        value = saved[key]
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, Mapping):  # a nested settings object (no class to document it)
+            rows += settings_rows(value, None, name)
+            continue
+        shown = tuple(value) if isinstance(value, list) else value
+        rows.append([name, format_value(shown), unit_of(key) or "—", docs.get(key, "")])
+    return rows
 
 
-def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
-    s, mdl, sim = res.summary, res.model, res.resim
-    a = res.arrays
-    b.figure_page("4.1 Fig. 1: relative motion of the docking points",
-                  figure_docking_points(mdl, sim),
-                  "Counterpart of Michael et al. (2013), Fig. 1, which shows the relative "
-                  "position and velocity of the two docking points over the manoeuvre, both "
-                  "reaching zero at the docking time tf. Drawn here from the dense re-simulation "
-                  "of the plan's zero-order-hold controls on the continuous nonlinear model (not "
-                  "from the optimizer's nodes): servicer-minus-target docking-point position "
-                  "(top, m) and velocity (bottom, m/s) in target LVLH axes. "
-                  + _STYLE_NOTE.format(a="x", b="y", c="z"))
-    b.figure_page("4.2 Fig. 2: controls in servicer body axes",
-                  figure_controls(mdl, a["t"], a["v"], a["m"], a["xa"]),
-                  "Counterpart of the paper's Fig. 2: position control (thrust, top, N) and "
-                  "attitude control (torque, bottom, N m) in servicer body axes, constant over "
-                  f"each of the N = {s.N} control intervals. The per-axis bounds "
-                  f"±v_max = ±{mdl.max_thrust_N:g} N and ±m_max = ±{mdl.max_torque_Nm:g} N m "
-                  "are dotted grey; when the controls stay well inside a bound the axis is "
-                  "zoomed and the bound noted as off scale. "
-                  + _STYLE_NOTE.format(a="body axis 1", b="2", c="3"))
-    b.figure_page("4.3 Fig. 3: trajectory in LVLH", figure_trajectory_3d(mdl, sim),
-                  "Counterpart of the paper's Fig. 3: the servicer's centre-of-mass path in "
-                  "target LVLH (black), the keep-out sphere of radius r_S + r_T = "
-                  f"{mdl.keepout_m:g} m (grey wireframe), the target (red) and servicer (blue) "
-                  "at tf with their docking vectors d_T (red, solid) and d_S (blue, "
-                  "dash-dotted), and intermediate servicer positions with their port "
-                  "directions. The body spheres are schematic (half the keep-out radius).")
-    grids = res.comparison()
-    if len(grids) > 1:
-        b.figure_page("4.4 Fig. 4: thrust for different control grids",
-                      figure_control_comparison(grids, mdl),
-                      "Counterpart of the paper's Fig. 4, which compares the 1-position control "
-                      "(body-axis-1 thrust) for control grids N = 50, 210 and 420 at the same "
-                      "final time and finds it nearly independent of the grid. Here N = "
-                      + ", ".join(map(str, sorted(grids))) + f" at tf = {s.tf_s:.2f} s, each "
-                      "solved warm-started from the resampled plan. Line styles as in the "
-                      "paper: N = 50 dashed, 210 dash-dotted, 420 solid; any other N dotted.")
-    search = res.search()
-    if search is not None:
-        n_sweep = int(res.extra.get("tf_search_n_intervals", min(s.N, 50)))
-        fig = figure_cost_vs_tf(search[0], search[1], s.tf_s)
-        cost = search[1][np.isfinite(search[1])]
-        log = bool(cost.size and cost.min() > 0 and cost.max() > 20 * cost.min())
-        if log:  # a bad early sample would flatten the interesting part on a linear axis
-            fig.axes[0].set_yscale("log")
-        b.figure_page("4.5 Optimal cost against the final time", fig,
-                      ("Logarithmic cost axis. " if log else "")
-                      + "No counterpart figure in the paper. J*(tf) of the fixed-final-time "
-                      "solves of the free-final-time search (a coarse sweep over [tf_min, "
-                      "tf_max] from tf_max down, then a bounded Brent refinement around the best "
-                      f"sample, on N = {n_sweep} intervals; dots are the solves). J*(tf) "
-                      "oscillates with the target's tumble, hence the global sweep. The dashed "
-                      f"red line is the selected tf = {s.tf_s:.2f} s (Bolza weight mu_tf = "
-                      f"{mdl.mu_tf:g} 1/s).")
-
-
-def _analysis(b: ReportBuilder, res: PlanResult) -> None:
-    mdl, sim, a, sc = res.model, res.resim, res.arrays, res.scenario
-    b.figure_page("5.1 Attitude: port alignment and body rates",
-                  figure_attitude(sim, mdl, sc.capture.attitude_tol_deg),
-                  "Not in the paper. Top: misalignment of the docking ports, the angle between "
-                  "the servicer's port axis C R_S d_S and the reversed target port axis "
-                  "-C R_T d_T (0 deg when the ports face each other); the dotted line is the "
-                  f"capture tolerance attitude_tol_deg = {sc.capture.attitude_tol_deg:g} deg. "
-                  "The paper's docking condition matches the docking points only, not the port "
-                  "axes: with |d_S|, |d_T| and the keep-out radius of this scenario the points "
-                  f"can meet up to {max_misalignment_deg(mdl):.3g} deg apart (red dashed). "
-                  "Middle and bottom: body rates of servicer and target w.r.t. the attitude "
-                  f"reference frame ('{sc.attitude_frame}'), deg/s, from the dense "
-                  "re-simulation. " + _STYLE_NOTE.format(a="w1", b="w2", c="w3"))
-    b.figure_page("5.2 Constraint margins",
-                  figure_margins(sim, mdl, a["t"], a["v"], a["m"], res.summary.min_separation_m),
-                  "Not in the paper. Top: keep-out margin |rho| - (r_S + r_T) over the dense "
-                  "re-simulation (symmetric-log axis, linear below 1e-2 m): negative values "
-                  "enter the keep-out sphere; the red line is zero, the dotted line the "
-                  f"verification tolerance {TOLERANCES['min_separation_margin_m']:g} m. Middle: "
-                  "thrust utilisation |v_body,i| / v_max per servicer body axis (the interval's "
-                  "LVLH thrust seen in the re-simulated attitude). Bottom: torque utilisation "
-                  "|m_i| / m_max per interval. The red line at 1 is the bound. "
-                  + _STYLE_NOTE.format(a="axis 1", b="2", c="3"))
-
-
-def _history_value(value: object) -> str:
-    if isinstance(value, bool | int | str) or value is None:
-        return format_value(value)
-    return f"{float(value):.3g}" if isinstance(value, float) else str(value)
-
-
-def _scp_history(b: ReportBuilder, res: PlanResult) -> None:
-    history = res.extra.get("scp_history")
-    if not isinstance(history, list) or not history:
-        return
-    names = [f.name for f in fields(ScpIteration)]
-    cols = [Column("it", 0.4, "right")] + [Column(n.replace("_", " "), 1.0, "right")
-                                           for n in names]
-    rows: list[list[CellLike]] = [
-        [str(i + 1), *(_history_value(it.get(n)) for n in names)]
-        for i, it in enumerate(history) if isinstance(it, dict)]
-    b.table_page("6 SCP iterations", cols, rows)
-
-
-def build_plan_report(res: PlanResult, provenance: Provenance | None = None) -> ReportBuilder:
-    """All pages of the plan report of a reloaded plan (figures built in the report style)."""
-    s, sc = res.summary, res.scenario
-    with style_context():
-        b = ReportBuilder("mpc-docking plan report", footer=f"plan report: {s.scenario}, "
-                          f"N = {s.N}, {s.solver}", subject=sc.description,
-                          keywords="docking, tumbling target, successive convexification")
-        verdict_rows, passed = _verdict_rows(res)
-        verdict = (Cell("ALL CHECKS PASS", STYLE.pass_color) if passed
-                   else Cell("CHECKS FAILED: see section 3", STYLE.fail_color))
-        solver_name: SolverName = s.solver if s.solver in SOLVERS else "clarabel"
-        facts = [
-            ("Scenario", s.scenario), ("Description", sc.description or "—"),
-            ("Scenario file", f"{s.scenario_file} (copy: scenario.toml)"),
-            ("Result directory", str(res.result_dir)),
-            ("Problem", f"{sc.dof}-DOF docking, attitude model '{s.attitude_frame}', cost "
-                        f"'{sc.maneuver.cost}'"),
-            ("Grid and final time", f"N = {s.N} intervals, tf = {s.tf_s:.2f} s"
-                                    + (" (searched)" if s.tf_free else " (fixed)")),
-            ("Solver", f"{s.solver}, {s.iterations} SCP iterations"),
-            ("Outcome", f"{s.status}, verified = {str(s.verified).lower()}"),
-            ("Report date", res.date),
-            *provenance_rows(provenance),
-        ]
-        b.cover_page(f"Docking plan: {s.scenario}", subtitle=(
-            "Open-loop optimal docking to a tumbling target (Michael et al. 2013), solved by "
-            "successive convexification and verified by re-simulation on the continuous "
-            "nonlinear model. Rebuilt from summary.json, trajectory.npz and scenario.toml."),
-            verdict=verdict, facts=facts)
-        b.table_page("1 Scenario parameters", PARAMETER_COLUMNS, _scenario_rows(sc),
-                     intro="Every field of the scenario as loaded and validated (quaternions "
-                           "normalized); units from the field-name suffixes.")
-        b.table_page("2 Solver and SCP settings", PARAMETER_COLUMNS,
-                     [Group(f"convex solver ({solver_name})"),
-                      *dataclass_rows(default_settings(solver_name), "solver"),
-                      Group("successive convexification"),
-                      *dataclass_rows(ScpSettings(), "scp")],
-                     intro="The plan job does not save its settings; shown are this package "
-                           "version's defaults, which mpc-docking plan uses (it has no "
-                           "options to change them).")
-        b.table_page("3 Outcome and verification", [
-            Column("quantity", 0.42), Column("value", 0.26), Column("requirement", 0.22),
-            Column("result", 0.10)], verdict_rows,
-            intro="Checks on the dense re-simulation of the plan's controls on the continuous "
-                  "nonlinear model (DOP853, rtol 1e-11), against the plan job's tolerances; "
-                  "informational rows below them.",
-            note="Thrust and torque bounds are checked with a relative slack of 1e-6, as the "
-                 "plan job does. Wall times are of the machine that ran the plan.")
-        _paper_figures(b, res)
-        _analysis(b, res)
-        _scp_history(b, res)
-    return b
-
-
-def _scenario_rows(sc: Scenario) -> list[RowLike]:
+def scenario_rows(sc: Scenario) -> list[RowLike]:
+    """Every field of a scenario, grouped by section, with the derived keep-out and mean motion."""
     docs = field_docs(Scenario)
     rows: list[RowLike] = [Group("scenario")]
     for f in fields(sc):
@@ -1143,21 +776,3 @@ def _scenario_rows(sc: Scenario) -> list[RowLike]:
              ["keepout_radius_m", format_value(sc.keepout_radius_m), "m",
               "Keep-out distance ||rho|| >= r_S + r_T."]]
     return rows
-
-
-def plan_report(result_dir: Path, *, provenance: Provenance | None = None) -> bytes:
-    """The PDF report of a plan directory, as bytes (same files -> same bytes).
-
-    Nothing is re-solved: see :func:`load_plan_result`.  ``provenance`` defaults to
-    :func:`collect_provenance`.
-    """
-    return build_plan_report(load_plan_result(result_dir), provenance).render()
-
-
-def write_plan_report(result_dir: Path, out: Path | None = None) -> Path:
-    """Write the plan report atomically to ``out`` (default ``result_dir / "report.pdf"``).
-
-    On any error nothing is written: the report is rendered completely in memory first.
-    """
-    result_dir = Path(result_dir)
-    return atomic_write_bytes(out or result_dir / "report.pdf", plan_report(result_dir))

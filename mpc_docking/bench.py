@@ -1,0 +1,147 @@
+"""Benchmarks: wall-clock medians and ratios, printed as plain-text tables.
+
+Speed is measured here, never in unit tests.  Every benchmark reports the median over
+``runs`` repetitions (first, compiling call reported apart) on this machine, beside the
+reference it is compared with:
+
+* ``plan``: the open-loop planner at fixed tf for N = 50, 210, 420 against the seed paper's
+  Table 2 (OCPID-DAE1 SQP, 2013 hardware) and CasADi/IPOPT on the same discretization in the
+  same run (skipped when CasADi is not installed), plus the global tf search at N = 210;
+* ``run``: the closed-loop MPC on the default scenario per solver: per-step controller time
+  (median, p95) beside the control period, and the whole run's wall time;
+* ``rendezvous``: the 3-DOF cases of the second seed, ours beside its Table 2.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from mpc_docking.opt.solvers import SolverName
+from mpc_docking.plan_job import PAPER_TABLE2_S
+from mpc_docking.scenario import Scenario, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_PLAN_SCENARIO = ROOT / "scenarios" / "michael2013_tumbling.toml"
+DEFAULT_RUN_SCENARIO = ROOT / "scenarios" / "tumbling_target.toml"
+RENDEZVOUS_SCENARIOS = tuple(ROOT / "scenarios" / f"bevilacqua2008_case{i}.toml" for i in (1, 2, 3))
+
+
+def _timed(fn: Callable[[], object], runs: int) -> tuple[float, list[float]]:
+    """Wall time of a first call and of ``runs`` further calls, s."""
+    t0 = time.perf_counter()
+    fn()
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return first, times
+
+
+def bench_plan(
+    scenario: Scenario | None = None,
+    *,
+    grids: Sequence[int] = (50, 210, 420),
+    runs: int = 3,
+    solver: SolverName = "clarabel",
+    tf: float = 420.0,
+    ipopt: bool = True,
+    search: bool = True,
+) -> str:
+    """Planner timings against the paper's Table 2 and IPOPT (see the module docstring)."""
+    from mpc_docking.nlp import NlpResult, casadi_available, solve_docking_nlp
+    from mpc_docking.planner import Plan, Planner
+
+    sc = scenario or load_scenario(DEFAULT_PLAN_SCENARIO)
+    use_ipopt = ipopt and casadi_available()
+    lines = [
+        f"bench plan: {sc.name}, tf = {tf:g} s fixed, solver {solver}, median of {runs} runs",
+        f"{'N':>5} {'first [s]':>10} {'median [s]':>11} {'iters':>6} {'cost':>10} "
+        f"{'paper [s]':>10} {'paper/ours':>11} {'IPOPT [s]':>10} {'IPOPT cost':>11} "
+        f"{'IPOPT/ours':>11}",
+    ]
+    for n in grids:
+        t0 = time.perf_counter()
+        planner = Planner(sc, n, solver)
+        build = time.perf_counter() - t0
+        plans: list[Plan] = []
+
+        def solve(p: Planner = planner, out: list[Plan] = plans) -> None:
+            out.append(p.plan_fixed_tf(tf))
+
+        first, times = _timed(solve, runs)
+        med = statistics.median(times)
+        plan = plans[-1]
+        paper = PAPER_TABLE2_S.get(n)
+        ratio = f"{paper / med:11.0f}" if paper else f"{'-':>11}"
+        ip_t, ip_c, ip_r = f"{'-':>10}", f"{'-':>11}", f"{'-':>11}"
+        if use_ipopt:
+            res: list[NlpResult] = []
+
+            def nlp(n: int = n, out: list[NlpResult] = res) -> None:
+                out.append(solve_docking_nlp(sc, n, tf))
+
+            _f, ip_times = _timed(nlp, runs)
+            ip_med = statistics.median(ip_times)
+            ip_t, ip_c = f"{ip_med:10.3f}", f"{res[-1].cost:11.6f}"
+            ip_r = f"{ip_med / med:11.2f}"
+        lines.append(
+            f"{n:5d} {first + build:10.3f} {med:11.3f} {plan.scp.iterations:6d} {plan.cost:10.6f} "
+            f"{paper if paper else '-':>10} {ratio} {ip_t} {ip_c} {ip_r}"
+        )
+    if not use_ipopt:
+        lines.append("IPOPT: skipped (" + ("disabled" if not ipopt else "casadi not installed")
+                     + "; pip install casadi)")
+    lines.append("first = problem build + compile + first solve; median = re-solves with the "
+                 "problem built (warm cvxpy cache, fly-around guess each time)")
+    if search:
+        planner = Planner(sc, 210, solver)
+        coarse = Planner(sc, 50, solver)
+        t0 = time.perf_counter()
+        best, found = planner.search_tf(sc.maneuver.tf_min_s, sc.maneuver.tf_max_s, coarse=coarse)
+        lines.append(
+            f"global tf search, N = 210 (sweep and refinement on N = 50): "
+            f"{time.perf_counter() - t0:.2f} s, {len(found.tf_s)} fixed-tf solves, "
+            f"tf* = {best.tf_s:.2f} s, J* = {best.cost:.6f}"
+        )
+    return "\n".join(lines)
+
+
+def bench_run(
+    scenario: Scenario | None = None,
+    *,
+    solvers: Sequence[SolverName] = ("clarabel", "osqp"),
+) -> str:
+    """Closed-loop timings per solver on the default scenario (see the module docstring)."""
+    from mpc_docking.run_job import execute_run
+
+    sc = scenario or load_scenario(DEFAULT_RUN_SCENARIO)
+    lines = [
+        f"bench run: {sc.name}, control period {sc.mpc.control_period_s * 1e3:.0f} ms",
+        f"{'solver':>9} {'status':>9} {'steps':>6} {'step med [ms]':>14} {'step p95 [ms]':>14} "
+        f"{'solve med [ms]':>15} {'p95/Ts [%]':>11} {'wall [s]':>9} {'fallbacks':>10}",
+    ]
+    for solver in solvers:
+        s = execute_run(sc, solver=solver).summary
+        lines.append(
+            f"{solver:>9} {s.status:>9} {s.steps:6d} {s.step_time_median_ms:14.1f} "
+            f"{s.step_time_p95_ms:14.1f} {s.solve_time_median_ms:15.1f} "
+            f"{100 * s.step_time_p95_ms / (1e3 * s.control_period_s):11.2f} "
+            f"{s.wall_time_s:9.2f} {s.fallbacks:10d}"
+        )
+    lines.append("step = whole controller call (target prediction, linearization, cvxpy, solver)")
+    return "\n".join(lines)
+
+
+def bench_rendezvous(*, n_intervals: int = 300, fuel_n_intervals: int = 600) -> str:
+    """The second seed's Table 2 beside ours and the fuel optimum at the paper's tf."""
+    from mpc_docking.rendezvous import format_rendezvous_table, rendezvous_table
+
+    scenarios = [load_scenario(p) for p in RENDEZVOUS_SCENARIOS]
+    rows = rendezvous_table(scenarios, n_intervals=n_intervals, fuel_n_intervals=fuel_n_intervals)
+    return f"bench rendezvous: N = {n_intervals}, fuel optimum on N = {fuel_n_intervals}\n" + (
+        format_rendezvous_table(rows))

@@ -1,0 +1,493 @@
+"""The run report: a PDF of one closed-loop MPC docking (``mpc-docking run``).
+
+:func:`run_report` renders the report of a run still in memory (``summary.json`` content,
+the per-step log, the scenario) and only renders: the run job calls it before writing
+anything.  :func:`write_run_report` re-renders it from a run directory (``summary.json``,
+``log.npz``, ``scenario.toml``) without re-running anything.
+
+Pages: cover (verdict, scenario, run options, solver, date, versions, contents);
+1 scenario parameters; 2 run options and solver settings; 3 outcome (every figure against
+its tolerance, PASS/FAIL; informational rows); 4.1 docking-point errors; 4.2 applied thrust
+and torque in body axes; 4.3 trajectory in LVLH; 4.4 attitude; 5.1 constraint margins;
+5.2 terminal and keep-out slacks; 5.3 timing, SCP iterations and fallbacks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mpc_docking.docking import DockingModel, docking_model
+from mpc_docking.figures import figure_trajectory_3d
+from mpc_docking.io import atomic_write_bytes
+from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
+from mpc_docking.report.builder import (
+    PARAMETER_COLUMNS,
+    STYLE,
+    STYLE_NOTE,
+    Cell,
+    Column,
+    Group,
+    Provenance,
+    ReportBuilder,
+    RowLike,
+    check_cell,
+    dataclass_rows,
+    format_value,
+    provenance_rows,
+    report_date,
+    require_file,
+    scenario_rows,
+    settings_rows,
+    style_context,
+)
+from mpc_docking.report.plan import max_misalignment_deg
+from mpc_docking.report.run_figures import (
+    figure_run_attitude,
+    figure_run_controls,
+    figure_run_docking_errors,
+    figure_run_margins,
+    figure_run_slacks,
+    figure_run_timing,
+    step_edges,
+)
+from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M, RunSummary
+from mpc_docking.sim.plant import initial_truth_state
+from mpc_docking.verify import Resimulation
+
+__all__ = [
+    "LOG_KEYS",
+    "RunRecord",
+    "build_run_report",
+    "load_run_record",
+    "outcome_rows",
+    "run_record",
+    "run_report",
+    "write_run_report",
+]
+
+FloatArray = NDArray[np.float64]
+LOG_KEYS = (
+    "t", "rho", "rho_dot", "force_body", "torque_body", "clipped", "status", "scp_iterations",
+    "solve_time_s", "step_time_s", "t_dock", "terminal_slack", "keepout_slack_m",
+    "separation_margin_m", "thrust_utilisation", "docking_position_error",
+    "docking_velocity_error", "attitude_error_deg", "rate_error_degps", "xa_servicer",
+    "xa_target",
+)
+"""Per-step log columns the report draws (``run_closed_loop`` writes more)."""
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """A closed-loop run, in memory or reloaded from its directory (nothing re-run)."""
+
+    summary: RunSummary
+    extra: dict[str, Any]
+    """summary.json keys :class:`RunSummary` does not hold (``created_utc``,
+    ``solver_settings``, ...)."""
+    log: dict[str, NDArray[Any]]
+    """One row per control step (:data:`LOG_KEYS` at least)."""
+    scenario: Scenario
+    model: DockingModel
+    date: str
+    result_dir: Path | None = None
+
+    @property
+    def steps(self) -> int:
+        """Rows of the log."""
+        return int(self.log["t"].shape[0])
+
+    @property
+    def solver_name(self) -> SolverName:
+        name = self.summary.solver
+        return name if name in SOLVERS else "clarabel"
+
+    def column(self, key: str) -> FloatArray:
+        """A numeric log column as float64."""
+        return np.asarray(self.log[key], dtype=float)
+
+
+def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scenario: Scenario,
+               *, result_dir: Path | None = None,
+               summary_path: Path | None = None) -> RunRecord:
+    """Check and bundle a run's summary dict, log and scenario.
+
+    Raises
+    ------
+    ValueError
+        If the summary lacks a :class:`RunSummary` field or the log a :data:`LOG_KEYS`
+        column, or the log's columns differ in length.
+    """
+    where = f"{summary_path}: " if summary_path is not None else ""
+    known = {f.name for f in fields(RunSummary)}
+    missing = sorted(known - set(summary))
+    if missing:
+        raise ValueError(f"{where}not a run summary (missing {', '.join(missing)})")
+    absent = [k for k in LOG_KEYS if k not in log]
+    if absent:
+        raise ValueError(f"run log lacks the columns {', '.join(absent)}")
+    arrays = {k: np.asarray(v) for k, v in log.items()}
+    lengths = {k: v.shape[0] if v.ndim else -1 for k, v in arrays.items() if k in LOG_KEYS}
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"run log columns differ in length: {lengths}")
+    extra = {k: v for k, v in summary.items() if k not in known}
+    model = dataclasses.replace(docking_model(scenario), attitude_frame="inertial")
+    return RunRecord(RunSummary(**{k: summary[k] for k in known}), extra, arrays, scenario,
+                     model, report_date(extra, summary_path), result_dir)
+
+
+def load_run_record(result_dir: Path) -> RunRecord:
+    """Reload a run directory: summary.json, log.npz and the scenario copy.
+
+    Raises
+    ------
+    FileNotFoundError
+        If a file is missing (the scenario falls back to the original scenario file).
+    ValueError
+        See :func:`run_record`.
+    """
+    result_dir = Path(result_dir)
+    summary_path = require_file(result_dir / "summary.json", "run")
+    summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
+    with np.load(require_file(result_dir / "log.npz", "run"), allow_pickle=False) as npz:
+        log = {k: np.asarray(npz[k]) for k in npz.files}
+    scenario_path = result_dir / "scenario.toml"
+    if not scenario_path.is_file() and "scenario_file" in summary:
+        scenario_path = Path(str(summary["scenario_file"]))
+    scenario = load_scenario(require_file(scenario_path, "run"))
+    return run_record(summary, log, scenario, result_dir=result_dir, summary_path=summary_path)
+
+
+# --------------------------------------------------------------------------------------
+# tables
+
+
+_INFO = Cell("info", STYLE.muted)
+
+
+def outcome_rows(rec: RunRecord) -> tuple[list[RowLike], bool]:
+    """Rows of the outcome table (checks, then informational rows) and whether all pass."""
+    s, cap, sc = rec.summary, rec.scenario.capture, rec.scenario
+    v_max, m_max = sc.servicer.max_thrust_N, sc.servicer.max_torque_Nm or 0.0
+    sep_limit = s.keepout_m - COLLISION_TOLERANCE_M
+    end = f" at t = {s.t_capture_s:g} s" if s.t_capture_s is not None else " at the end"
+    checks: list[tuple[str, str, str, bool]] = [
+        ("Outcome of the run", s.status + (f" ({s.reason})" if s.reason else ""), "docked",
+         s.status == "docked"),
+        ("Docking-point position error" + end, f"{s.docking_position_error_m:.3g} m",
+         f"≤ position_tol_m = {cap.position_tol_m:g} m",
+         s.docking_position_error_m <= cap.position_tol_m),
+        ("Docking-point relative velocity" + end, f"{s.docking_velocity_error_mps:.3g} m/s",
+         f"≤ velocity_tol_mps = {cap.velocity_tol_mps:g} m/s",
+         s.docking_velocity_error_mps <= cap.velocity_tol_mps),
+        ("Minimum separation |rho| (truth, dense output of every step)",
+         f"{s.min_separation_m:.6f} m (margin {s.min_separation_m - s.keepout_m:+.2e} m)",
+         f"≥ r_S + r_T - {COLLISION_TOLERANCE_M:g} m = {sep_limit:.8g} m",
+         s.min_separation_m >= sep_limit),
+        ("Maximum applied body-axis thrust, max ||f_body||_inf", f"{s.max_body_thrust_N:.4g} N",
+         f"≤ v_max = {v_max:g} N", s.max_body_thrust_N <= v_max),
+        ("Maximum applied torque, max ||m||_inf", f"{s.max_torque_Nm:.4g} N m",
+         f"≤ m_max = {m_max:g} N m", s.max_torque_Nm <= m_max),
+    ]
+    synchronized = s.mode == "synchronized"
+    attitude = [
+        ("Port misalignment" + end, f"{s.attitude_error_deg:.3g} deg",
+         f"≤ attitude_tol_deg = {cap.attitude_tol_deg:g} deg",
+         s.attitude_error_deg <= cap.attitude_tol_deg),
+        ("Angular-velocity mismatch" + end, f"{s.rate_error_degps:.3g} deg/s",
+         f"≤ rate_tol_degps = {cap.rate_tol_degps:g} deg/s",
+         s.rate_error_degps <= cap.rate_tol_degps),
+    ]
+    if synchronized:
+        checks += attitude
+    rows: list[RowLike] = [Group("Checks")]
+    rows += [[q, v, r, check_cell(ok)] for q, v, r, ok in checks]
+    Ts_ms = 1e3 * s.control_period_s
+    step_max_ms = 1e3 * float(np.max(rec.column("step_time_s"))) if rec.steps else 0.0
+    clipped = int(np.count_nonzero(rec.log["clipped"]))
+    late = (f"{s.t_capture_s - s.t_dock_s:+.3g} s from the schedule"
+            if s.t_capture_s is not None else "not captured")
+    informational: list[tuple[str, str, str]] = [
+        ("Capture time t_capture", "—" if s.t_capture_s is None else f"{s.t_capture_s:g} s",
+         f"scheduled t_dock = {s.t_dock_s:g} s; {late}"),
+        ("Control steps", str(s.steps), f"Ts = {s.control_period_s:g} s"),
+        ("Fallbacks (previous plan's control applied)", str(s.fallbacks),
+         f"of {s.steps} steps"),
+        ("Steps with a clipped force or torque axis", str(clipped),
+         f"of the {rec.steps} logged steps"),
+        ("Convex-solve time per step, median / p95 / max",
+         f"{s.solve_time_median_ms:.3g} / {s.solve_time_p95_ms:.3g} / "
+         f"{s.solve_time_max_ms:.3g} ms", f"control period {Ts_ms:g} ms"),
+        ("Controller step time, median / p95 / max",
+         f"{s.step_time_median_ms:.3g} / {s.step_time_p95_ms:.3g} / {step_max_ms:.3g} ms",
+         f"control period {Ts_ms:g} ms; budget {1e3 * sc.mpc.time_budget_s:g} ms; max from "
+         "log.npz"),
+        ("Wall time of the whole run (simulation included)", f"{s.wall_time_s:.3g} s",
+         f"simulated {s.steps * s.control_period_s:g} s"),
+        ("Delta-v, sum ||f_body|| / M Ts", f"{s.delta_v_mps:.5g} m/s", ""),
+        ("Cost J = mu_tf t + mu_v int||f||² dt + mu_m int||m||² dt", f"{s.cost:.6g}",
+         f"mu_tf = {sc.maneuver.mu_tf:g}, mu_v = {sc.maneuver.mu_v:g}, "
+         f"mu_m = {sc.maneuver.mu_m:g}"),
+        ("Cost, thrust part int ||f||² dt", f"{s.cost_thrust:.6g} N² s", ""),
+        ("Cost, torque part int ||m||² dt", f"{s.cost_torque:.6g} N² m² s", ""),
+    ]
+    if not synchronized:
+        note = f"not required in '{s.mode}' mode"
+        informational += [(q, v, f"{r}; {note}") for q, v, r, _ in attitude]
+    informational.append(("Keep-out limit of the misalignment at docking",
+                          f"{max_misalignment_deg(rec.model):.3g} deg",
+                          "largest angle at which the points can meet outside the keep-out"))
+    rows.append(Group("Figures of the run (informational)"))
+    rows += [[q, v, r, _INFO] for q, v, r in informational]
+    return rows, all(ok for *_, ok in checks)
+
+
+def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
+    s, name = rec.summary, rec.solver_name
+    rows: list[RowLike] = [
+        Group("run options"),
+        ["solver", s.solver, "—", "Convex solver of the MPC subproblems."],
+        ["mode", s.mode, "—", "Docking conditions: 'point' (docking points meet) or "
+                              "'synchronized' (ports aligned, rates matched)."],
+        ["navigation_noise", format_value(s.navigation_noise), "—",
+         "Navigation with the scenario's [navigation] noise (else perfect)."],
+        ["t_dock_s", format_value(s.t_dock_s), "s", "Scheduled docking time."],
+        ["control_period_s", format_value(s.control_period_s), "s", "Control period Ts."],
+        Group("receding horizon (the scenario's [mpc])"),
+        *dataclass_rows(rec.scenario.mpc, "mpc")]
+    controller = rec.extra.get("controller_settings")
+    if isinstance(controller, Mapping) and controller:
+        rows += [Group("controller (as saved)"), *settings_rows(controller, None, "controller")]
+    rows.append(Group(f"convex solver ({name})"))
+    saved = rec.extra.get("solver_settings")
+    if isinstance(saved, Mapping) and saved:
+        rows += settings_rows(saved, SolverSettings, "solver")
+        intro = ("The options of the run, the receding-horizon settings of the scenario and "
+                 "the convex-solver settings the run used, as saved in summary.json.")
+    else:
+        rows += dataclass_rows(default_settings(name), "solver")
+        intro = ("The options of the run. summary.json has no solver_settings: shown are "
+                 "this package version's defaults for the solver, which the run may not "
+                 "have used.")
+    return rows, intro
+
+
+def _cover_facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str]]:
+    s, sc = rec.summary, rec.scenario
+    nav = (f"noisy (seed {sc.navigation.seed})" if s.navigation_noise else "perfect")
+    facts = [
+        ("Scenario", s.scenario), ("Description", sc.description or "—"),
+        ("Scenario file", (sc.source or "—") + " (copy: scenario.toml)"),
+    ]
+    if rec.result_dir is not None:
+        facts.append(("Result directory", str(rec.result_dir)))
+    facts += [
+        ("Problem", f"{sc.dof}-DOF docking to a tumbling target; prediction model "
+                    f"'{sc.attitude_frame}', truth plant nonlinear (physical attitude)"),
+        ("Controller", f"receding-horizon SCP, mode '{s.mode}', Ts = {s.control_period_s:g} "
+                       f"s, {sc.mpc.scp_iterations} SCP iterations per step, scheduled "
+                       f"docking at {s.t_dock_s:g} s"),
+        ("Solver", s.solver), ("Navigation", nav),
+        ("Outcome", f"{s.status} after {s.steps} steps"
+                    + (f", captured at {s.t_capture_s:g} s" if s.t_capture_s is not None
+                       else "")),
+        ("Run computed", rec.date),
+    ]
+    if "package_version" in rec.extra or "git_commit" in rec.extra:
+        facts.append(("Run by", f"mpc_docking {rec.extra.get('package_version', '?')} "
+                                f"(git {rec.extra.get('git_commit', '?')})"))
+    facts += provenance_rows(provenance)
+    return facts
+
+
+# --------------------------------------------------------------------------------------
+# figure pages
+
+
+def _trajectory(rec: RunRecord) -> Resimulation:
+    """The logged truth as a :class:`Resimulation`, the initial state prepended."""
+    s, sc = rec.summary, rec.scenario
+    x0 = initial_truth_state(sc)
+    rho0 = np.concatenate([sc.servicer.position_lvlh_m, sc.servicer.velocity_lvlh_mps])
+    return Resimulation(
+        t=np.concatenate([[0.0], rec.column("t") + s.control_period_s]),
+        x=np.vstack([rho0, np.hstack([rec.column("rho"), rec.column("rho_dot")])]),
+        xa_servicer=np.vstack([x0.x_att_servicer, rec.column("xa_servicer")]),
+        xa_target=np.vstack([x0.x_att_target, rec.column("xa_target")]),
+        docking_position_error_m=s.docking_position_error_m,
+        docking_velocity_error_mps=s.docking_velocity_error_mps,
+        min_separation_m=s.min_separation_m, max_body_thrust_N=s.max_body_thrust_N,
+        max_torque_Nm=s.max_torque_Nm)
+
+
+def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
+    s, sc, cap = rec.summary, rec.scenario, rec.scenario.capture
+    t = rec.column("t")
+    t_state = t + s.control_period_s
+    edges = step_edges(t, s.control_period_s)
+    times = (f"Truth values at the end of each control period t + Ts (Ts = "
+             f"{s.control_period_s:g} s); the blue dashed line is the scheduled docking time "
+             f"{s.t_dock_s:g} s.")
+    b.figure_page("4.1 Docking-point errors", figure_run_docking_errors(
+        t_state, rec.column("docking_position_error"), rec.column("docking_velocity_error"),
+        position_tol_m=cap.position_tol_m, velocity_tol_mps=cap.velocity_tol_mps,
+        t_dock_s=s.t_dock_s),
+        "Servicer-minus-target docking-point position e_p = rho + C R_S d_S - C R_T d_T (m) "
+        "and its velocity seen in LVLH e_v (m/s), of the truth plant, in target LVLH axes; "
+        "then their norms on logarithmic axes with the capture tolerances (dotted): the run "
+        "docks when both are inside. " + times + " "
+        + STYLE_NOTE.format(a="x", b="y", c="z"))
+    b.figure_page("4.2 Applied thrust and torque in body axes", figure_run_controls(
+        edges, rec.column("force_body"), rec.column("torque_body"),
+        np.asarray(rec.log["clipped"], dtype=bool), max_thrust_N=sc.servicer.max_thrust_N,
+        max_torque_Nm=sc.servicer.max_torque_Nm or 0.0, t_dock_s=s.t_dock_s),
+        "Thrust force (top, N) and torque (bottom, N m) applied by the truth plant in "
+        "servicer body axes after the per-axis hardware clipping, held over each control "
+        f"period. The bounds ±v_max = ±{sc.servicer.max_thrust_N:g} N and ±m_max = "
+        f"±{sc.servicer.max_torque_Nm or 0.0:g} N m are red; when the controls stay well "
+        "inside a bound the axis is zoomed and the bound noted as off scale; red ticks on "
+        "the zero line mark clipped steps. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
+    b.figure_page("4.3 Trajectory in LVLH", figure_trajectory_3d(
+        rec.model, _trajectory(rec),
+        title="Servicer trajectory, keep-out sphere and docking vectors at the end"),
+        "The servicer's centre-of-mass path rho in target LVLH (black, truth at the end of "
+        "every logged period, from the initial position), the keep-out sphere of radius r_S "
+        f"+ r_T = {s.keepout_m:g} m (grey wireframe), the target (red) and servicer (blue) "
+        "at the end with their docking vectors d_T (red, solid) and d_S (blue, "
+        "dash-dotted), and intermediate servicer positions with their port directions. The "
+        "body spheres are schematic (half the keep-out radius); the docking vectors use the "
+        "mean-motion LVLH rotation (exact for a circular, J2-free orbit).")
+    w_servicer = np.degrees(rec.column("xa_servicer")[:, :3])
+    b.figure_page("4.4 Attitude: port alignment and rates", figure_run_attitude(
+        t_state, rec.column("attitude_error_deg"), rec.column("rate_error_degps"), w_servicer,
+        attitude_tol_deg=cap.attitude_tol_deg, rate_tol_degps=cap.rate_tol_degps,
+        keepout_limit_deg=max_misalignment_deg(rec.model), t_dock_s=s.t_dock_s),
+        "Top: misalignment of the docking ports, the angle between the servicer's port axis "
+        "R_S d_S and the reversed target port axis -R_T d_T (0 deg when the ports face each "
+        "other), with the capture tolerance (dotted) and the largest misalignment at which "
+        "the docking points can meet outside the keep-out (red dashed). Middle: norm of the "
+        "inertial angular-velocity difference R_S w_S - R_T w_T with its capture tolerance. "
+        f"Both are required only in synchronized mode (this run: '{s.mode}'). Bottom: the "
+        "servicer's body rates w.r.t. inertial space. " + times + " "
+        + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+
+
+def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
+    s, sc = rec.summary, rec.scenario
+    t = rec.column("t")
+    edges = step_edges(t, s.control_period_s)
+    m_max = sc.servicer.max_torque_Nm or 1.0
+    b.figure_page("5.1 Constraint margins", figure_run_margins(
+        edges, rec.column("separation_margin_m"), rec.column("thrust_utilisation"),
+        np.abs(rec.column("torque_body")) / m_max, collision_tol_m=COLLISION_TOLERANCE_M,
+        t_dock_s=s.t_dock_s),
+        "Top: keep-out margin |rho| - (r_S + r_T), the minimum over each control period "
+        "from the truth plant's dense output (symmetric-log axis, linear within ±"
+        f"{COLLISION_TOLERANCE_M:g} m); the red line is the keep-out, the dotted line the "
+        "collision tolerance. Middle: thrust utilisation |f_body,i| / v_max of the applied "
+        "force per servicer body axis. Bottom: torque utilisation |m_i| / m_max. The red "
+        "line at 1 is the bound. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
+    b.figure_page("5.2 Terminal and keep-out slacks", figure_run_slacks(
+        t, rec.column("terminal_slack"), rec.column("keepout_slack_m"), t_dock_s=s.t_dock_s),
+        "Slacks of the last convex subproblem of each control step (at the step's start "
+        "time; logarithmic axes, zeros not drawn). The terminal docking conditions are "
+        "soft, with an exact penalty: the norms of the position (m) and velocity (m/s) "
+        "parts of the terminal slack show how far the step's plan misses the docking "
+        "conditions; the keep-out slack (m) is the largest relaxation of the linearized "
+        "keep-out constraint over the horizon. Values near 1e-12 and below are solver "
+        "round-off.")
+    fallback = np.asarray(rec.log["status"]).astype(str) == "fallback"
+    b.figure_page("5.3 Timing, SCP iterations and fallbacks", figure_run_timing(
+        t, rec.column("solve_time_s"), rec.column("step_time_s"), rec.column("scp_iterations"),
+        fallback, rec.column("t_dock"), control_period_s=s.control_period_s,
+        time_budget_s=sc.mpc.time_budget_s),
+        "Top: wall time of the convex solves of each control step (black) and of the whole "
+        "controller call (grey), logarithmic axis, against the control period Ts (red) and "
+        f"the step's time budget time_budget_s = {sc.mpc.time_budget_s:g} s (dotted), past "
+        "which the controller falls back. Middle: SCP iterations per step; red crosses are "
+        "fallbacks (the previous plan's control applied). Bottom: the docking time each "
+        "step's plan aims at (it moves when docking is re-scheduled). Wall times are of the "
+        "machine that ran the job.")
+
+
+def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> ReportBuilder:
+    """All pages of the run report (figures built in the report style)."""
+    s, sc = rec.summary, rec.scenario
+    with style_context():
+        b = ReportBuilder("mpc-docking run report",
+                          footer=f"run report: {s.scenario}, {s.mode}, {s.solver}",
+                          subject=sc.description,
+                          keywords="docking, tumbling target, model predictive control")
+        rows, passed = outcome_rows(rec)
+        if passed:
+            verdict = Cell("DOCKED: ALL CHECKS PASS", STYLE.pass_color)
+        else:
+            verdict = Cell(f"{s.status.upper()}: CHECKS FAILED, see section 3", STYLE.fail_color)
+        b.cover_page(f"Closed-loop docking: {s.scenario}", subtitle=(
+            "Receding-horizon (MPC) docking to a tumbling target by real-time successive "
+            "convexification, flown against the nonlinear truth plant. Rebuilt from "
+            "summary.json, log.npz and scenario.toml."), verdict=verdict,
+            facts=_cover_facts(rec, provenance))
+        b.table_page("1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
+                     intro="Every field of the scenario as loaded and validated (quaternions "
+                           "normalized); units from the field-name suffixes.")
+        settings, intro = _settings_rows(rec)
+        b.table_page("2 Run options and solver settings", PARAMETER_COLUMNS, settings,
+                     intro=intro)
+        b.table_page("3 Outcome", [
+            Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
+            Column("result", 0.10)], rows,
+            intro="The run's figures from summary.json (truth plant, end of the run) against "
+                  "the scenario's capture tolerances and the hardware bounds; informational "
+                  "rows below them.",
+            note=f"Collision tolerance {COLLISION_TOLERANCE_M:g} m (numerical slack of the "
+                 "truth integration). Applied controls are clipped by the plant, so the "
+                 "bounds hold by construction; the checks confirm it. Wall times are of the "
+                 "machine that ran the job.")
+        if rec.steps:
+            _docking_pages(b, rec)
+            _controller_pages(b, rec)
+        else:
+            b.text_page("4 Figures", ["The log has no control steps: the run ended before "
+                                      f"its first step ({s.status}: {s.reason or '—'})."])
+    return b
+
+
+def run_report(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]],
+               scenario: Scenario, *, provenance: Provenance | None = None) -> bytes:
+    """The PDF report of a run, as bytes (same inputs -> same bytes); writes nothing.
+
+    Parameters
+    ----------
+    summary : mapping
+        ``summary.json`` content: the :class:`~mpc_docking.sim.closed_loop.RunSummary`
+        fields, plus optionally ``created_utc`` (the report date) and ``solver_settings``.
+    log : mapping of str to ndarray
+        The per-step log of :func:`~mpc_docking.sim.closed_loop.run_closed_loop`, one row per
+        control step (:data:`LOG_KEYS` at least).
+    scenario : Scenario
+        The scenario that was flown (dof 6).
+    provenance : Provenance, optional
+        Defaults to :func:`~mpc_docking.report.builder.collect_provenance`.
+    """
+    return build_run_report(run_record(summary, log, scenario), provenance).render()
+
+
+def write_run_report(result_dir: Path, out: Path | None = None, *,
+                     provenance: Provenance | None = None) -> Path:
+    """Re-render the report of a run directory to ``out`` (default ``result_dir/report.pdf``).
+
+    Nothing is re-run (:func:`load_run_record`); the file is written atomically, after the
+    whole report is rendered, so on any error nothing is written.
+    """
+    result_dir = Path(result_dir)
+    pdf = build_run_report(load_run_record(result_dir), provenance).render()
+    return atomic_write_bytes(out or result_dir / "report.pdf", pdf)

@@ -1,0 +1,262 @@
+"""Figures of the closed-loop run report, drawn from the per-step log (matplotlib only).
+
+Times: the log's ``t`` is the *start* of each control period (when the controller computed
+its command); the truth quantities logged with it (docking errors, ``rho``, attitudes) are at
+its *end*, ``t + Ts``.  Controls are held over ``[t, t + Ts)`` and drawn as steps over those
+edges (:func:`step_edges`).  Line styles follow the paper: components x / 1 dashed,
+y / 2 dash-dotted, z / 3 solid.  The functions compute nothing but what they draw.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from mpc_docking.figures import COMPONENT_STYLES
+from mpc_docking.report.builder import legend_above
+
+__all__ = [
+    "figure_run_attitude",
+    "figure_run_controls",
+    "figure_run_docking_errors",
+    "figure_run_margins",
+    "figure_run_slacks",
+    "figure_run_timing",
+    "step_edges",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+_LVLH = ("x", "y", "z")
+_BODY = ("1", "2", "3")
+
+
+def _tol_line(ax: Axes, y: float, label: str | None = None) -> None:
+    """A tolerance: dotted grey (as in the plan report)."""
+    ax.axhline(y, color="0.45", ls=":", lw=1.0, label=label)
+
+
+def _bound_line(ax: Axes, y: float, label: str | None = None) -> None:
+    """A hard limit (bound, keep-out, control period): thin red."""
+    ax.axhline(y, color="tab:red", ls="-", lw=0.8, label=label)
+
+
+def step_edges(t: FloatArray, period_s: float) -> FloatArray:
+    """Edges ``[t_0, ..., t_{K-1}, t_{K-1} + Ts]`` of the periods starting at ``t``, s."""
+    return np.append(t, t[-1] + period_s) if t.size else np.zeros(1)
+
+
+def _finish(axes: Sequence[Axes], xlabel: str = "time t [s]") -> None:
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel(xlabel)
+
+
+def _mark_dock(axes: Sequence[Axes], t_dock_s: float) -> None:
+    for ax in axes:
+        ax.axvline(t_dock_s, color="tab:blue", ls="--", lw=0.7, alpha=0.6)
+
+
+def _held(ax: Axes, edges: FloatArray, values: FloatArray, style: str, label: str,
+          lw: float = 1.0) -> None:
+    """Values held over the periods between ``edges`` (no drop to a baseline at the ends)."""
+    ax.stairs(values, edges, baseline=None, linestyle=style, color="k", lw=lw, label=label)
+
+
+def _log_axis(ax: Axes, values: FloatArray) -> bool:
+    """Use a log y axis if any value is positive (non-positive ones are not drawn)."""
+    finite = values[np.isfinite(values)]
+    if finite.size and np.any(finite > 0):
+        ax.set_yscale("log", nonpositive="mask")
+        return True
+    ax.text(0.5, 0.5, "all values zero", transform=ax.transAxes, ha="center", color="0.4")
+    return False
+
+
+def figure_run_docking_errors(
+    t_state: FloatArray, e_p: FloatArray, e_v: FloatArray, *, position_tol_m: float,
+    velocity_tol_mps: float, t_dock_s: float,
+) -> Figure:
+    """Docking-point position (m) and velocity (m/s) errors, LVLH components and norms.
+
+    ``e_p, e_v`` : shape (K, 3), at the end times ``t_state`` (K,), s.
+    """
+    fig = Figure(figsize=(7.0, 9.0), layout="constrained")
+    ax1, ax2, ax3, ax4 = fig.subplots(4, 1, sharex=True)
+    for i in range(3):
+        ax1.plot(t_state, e_p[:, i], COMPONENT_STYLES[i], color="k", lw=1.0, label=_LVLH[i])
+        ax2.plot(t_state, e_v[:, i], COMPONENT_STYLES[i], color="k", lw=1.0, label=_LVLH[i])
+    ax1.set_ylabel("position error [m]")
+    ax2.set_ylabel("velocity error [m/s]")
+    for ax, err, tol, unit, what in ((ax3, e_p, position_tol_m, "m", "|e_p|"),
+                                     (ax4, e_v, velocity_tol_mps, "m/s", "|e_v|")):
+        norm = np.linalg.norm(err, axis=1)
+        ax.plot(t_state, norm, "-", color="k", lw=1.2,
+                label=f"{what} (final {norm[-1]:.3g} {unit})" if norm.size else what)
+        _tol_line(ax, tol, f"capture tol. {tol:g} {unit}")
+        _log_axis(ax, norm)
+        ax.set_ylabel(f"{what} [{unit}]")
+    _mark_dock((ax1, ax2, ax3, ax4), t_dock_s)
+    ax1.plot([], [], color="tab:blue", ls="--", lw=0.7, label="scheduled t_dock")
+    for ax in (ax1, ax2, ax3, ax4):
+        legend_above(ax, ncols=4)
+    _finish([ax1, ax2, ax3, ax4])
+    return fig
+
+
+def _bounded_axis(ax: Axes, values: FloatArray, bound: float, unit: str) -> None:
+    """Draw +/- bound; zoom on the data when it stays far inside (the bound noted off scale)."""
+    peak = float(np.max(np.abs(values))) if values.size else 0.0
+    inside = peak < 0.5 * bound
+    for sign in (-1.0, 1.0):
+        _bound_line(ax, sign * bound)
+    lim = 1.3 * max(peak, 1e-3 * bound) if inside else 1.1 * bound
+    ax.set_ylim(-lim, lim)
+    note = f"bound ±{bound:g} {unit}" + (" (off scale: controls interior)" if inside else "")
+    ax.text(0.01, 0.03, note, transform=ax.transAxes, fontsize=7, color="0.35")
+
+
+def figure_run_controls(
+    edges: FloatArray, force_body: FloatArray, torque_body: FloatArray, clipped: BoolArray, *,
+    max_thrust_N: float, max_torque_Nm: float, t_dock_s: float,
+) -> Figure:
+    """Applied (clipped) thrust (N) and torque (N m) in servicer body axes, held per period.
+
+    ``edges`` : shape (K + 1,), :func:`step_edges`; ``force_body, torque_body`` : (K, 3).
+    """
+    fig = Figure(figsize=(7.0, 6.6), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    for ax, values, bound, unit, what in (
+            (ax1, force_body, max_thrust_N, "N", "thrust"),
+            (ax2, torque_body, max_torque_Nm, "N m", "torque")):
+        for i in range(3):
+            _held(ax, edges, values[:, i], COMPONENT_STYLES[i], f"axis {_BODY[i]}")
+        _bounded_axis(ax, values, bound, unit)
+        ax.set_ylabel(f"applied {what}, body axes [{unit}]")
+        if clipped.any():
+            ax.plot(edges[:-1][clipped], np.zeros(int(clipped.sum())), "|", color="tab:red",
+                    ms=8, label="clipped")
+        legend_above(ax, ncols=4)
+    _mark_dock((ax1, ax2), t_dock_s)
+    _finish([ax1, ax2])
+    return fig
+
+
+def figure_run_attitude(
+    t_state: FloatArray, attitude_error_deg: FloatArray, rate_error_degps: FloatArray,
+    w_servicer_degps: FloatArray, *, attitude_tol_deg: float, rate_tol_degps: float,
+    keepout_limit_deg: float, t_dock_s: float,
+) -> Figure:
+    """Port misalignment (deg), angular-velocity mismatch (deg/s), servicer body rates (deg/s)."""
+    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    final = f" ({attitude_error_deg[-1]:.3g} deg at the end)" if attitude_error_deg.size else ""
+    ax1.plot(t_state, attitude_error_deg, "-", color="k", lw=1.2, label="misalignment" + final)
+    _tol_line(ax1, attitude_tol_deg, f"capture tol. {attitude_tol_deg:g} deg")
+    ax1.axhline(keepout_limit_deg, color="tab:red", ls="--", lw=0.8,
+                label="keep-out limit at docking")
+    ax1.set_ylim(0.0, 185.0)
+    ax1.set_yticks(np.arange(0.0, 181.0, 30.0))
+    ax1.set_ylabel("port misalignment [deg]")
+    ax2.plot(t_state, rate_error_degps, "-", color="k", lw=1.2, label="|w_S - w_T| (inertial)")
+    _tol_line(ax2, rate_tol_degps, f"capture tol. {rate_tol_degps:g} deg/s")
+    ax2.set_ylim(bottom=0.0)
+    ax2.set_ylabel("rate mismatch [deg/s]")
+    for i in range(3):
+        ax3.plot(t_state, w_servicer_degps[:, i], COMPONENT_STYLES[i], color="k", lw=1.0,
+                 label=f"w{i + 1}")
+    ax3.set_ylabel("servicer body rate [deg/s]")
+    _mark_dock((ax1, ax2, ax3), t_dock_s)
+    for ax in (ax1, ax2, ax3):
+        legend_above(ax, ncols=3)
+    _finish([ax1, ax2, ax3])
+    return fig
+
+
+def figure_run_margins(
+    edges: FloatArray, separation_margin_m: FloatArray, thrust_utilisation: FloatArray,
+    torque_utilisation: FloatArray, *, collision_tol_m: float, t_dock_s: float,
+) -> Figure:
+    """Keep-out margin per period (m, symmetric log) and thrust / torque utilisation."""
+    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    low = float(np.min(separation_margin_m)) if separation_margin_m.size else 0.0
+    _held(ax1, edges, separation_margin_m, "-",
+          f"min. margin per period (overall {low:+.3g} m)", lw=1.2)
+    _bound_line(ax1, 0.0, "keep-out")
+    _tol_line(ax1, -collision_tol_m, f"collision tol. -{collision_tol_m:g} m")
+    ax1.set_yscale("symlog", linthresh=collision_tol_m)
+    ax1.set_ylim(bottom=min(-10.0 * collision_tol_m, 1.5 * low))  # the tolerance in view
+    ax1.set_ylabel("|rho| - (r_S + r_T) [m]")
+    for i in range(3):
+        _held(ax2, edges, thrust_utilisation[:, i], COMPONENT_STYLES[i], f"axis {_BODY[i]}")
+        _held(ax3, edges, torque_utilisation[:, i], COMPONENT_STYLES[i], f"axis {_BODY[i]}")
+    for ax, what in ((ax2, "thrust |f_body,i| / v_max"), (ax3, "torque |m_i| / m_max")):
+        _bound_line(ax, 1.0)
+        ax.set_ylim(0.0, 1.1 * max(1.0, float(ax.get_ylim()[1])))
+        ax.set_ylabel(what)
+    _mark_dock((ax1, ax2, ax3), t_dock_s)
+    for ax in (ax1, ax2, ax3):
+        legend_above(ax, ncols=3)
+    _finish([ax1, ax2, ax3])
+    return fig
+
+
+def figure_run_slacks(
+    t: FloatArray, terminal_slack: FloatArray, keepout_slack_m: FloatArray, *,
+    t_dock_s: float,
+) -> Figure:
+    """Terminal slack (position m, velocity m/s) and keep-out slack (m) of each step's plan.
+
+    ``terminal_slack`` : shape (K, 6), position then velocity part, at the step times ``t``.
+    """
+    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    axes = list(fig.subplots(3, 1, sharex=True))
+    series = ((np.linalg.norm(terminal_slack[:, :3], axis=1), "terminal position slack [m]"),
+              (np.linalg.norm(terminal_slack[:, 3:], axis=1), "terminal velocity slack [m/s]"),
+              (np.maximum(keepout_slack_m, 0.0), "keep-out slack [m]"))
+    for ax, (values, label) in zip(axes, series, strict=True):
+        peak = f" (max {np.max(values):.3g})" if values.size else ""
+        ax.plot(t, values, ".-", color="k", lw=0.8, ms=2.5, label="per step" + peak)
+        _log_axis(ax, values)
+        ax.set_ylabel(label)
+        legend_above(ax, ncols=2)
+    _mark_dock(axes, t_dock_s)
+    _finish(axes)
+    return fig
+
+
+def figure_run_timing(
+    t: FloatArray, solve_time_s: FloatArray, step_time_s: FloatArray,
+    scp_iterations: FloatArray, fallback: BoolArray, t_dock: FloatArray, *,
+    control_period_s: float, time_budget_s: float,
+) -> Figure:
+    """Per-step solve and step wall times (ms, log), SCP iterations with fallbacks, t_dock (s)."""
+    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    ax1.plot(t, 1e3 * step_time_s, "-", color="0.55", lw=0.9, label="step (controller call)")
+    ax1.plot(t, 1e3 * solve_time_s, "-", color="k", lw=0.9, label="convex solves")
+    _bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s")
+    _tol_line(ax1, 1e3 * time_budget_s, f"budget {time_budget_s:g} s")
+    _log_axis(ax1, np.concatenate([solve_time_s, step_time_s, [control_period_s]]))
+    ax1.set_ylabel("wall time per step [ms]")
+    legend_above(ax1, ncols=2)
+    ax2.plot(t, scp_iterations, ".-", color="k", lw=0.8, ms=3, label="SCP iterations")
+    n_fb = int(fallback.sum())
+    ax2.plot(t[fallback], scp_iterations[fallback], "x", color="tab:red", ms=7, mew=1.5,
+             label=f"fallback ({n_fb})" if n_fb else "fallback (none)")
+    top = float(np.max(scp_iterations)) if scp_iterations.size else 1.0
+    ax2.set_ylim(-0.3, top + 0.8)
+    ax2.yaxis.get_major_locator().set_params(integer=True)
+    ax2.set_ylabel("SCP iterations per step")
+    legend_above(ax2, ncols=2)
+    ax3.plot(t, t_dock, "-", color="k", lw=1.2, label="docking time of the plan")
+    ax3.set_ylabel("scheduled t_dock [s]")
+    ax3.ticklabel_format(axis="y", useOffset=False)
+    legend_above(ax3, ncols=1)
+    _finish([ax1, ax2, ax3])
+    return fig

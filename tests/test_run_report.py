@@ -1,0 +1,242 @@
+"""The PDF run report (closed-loop MPC docking) and the plan/run report dispatch.
+
+Fixture ``tests/data/run_small``: ``execute_run(load_scenario("scenarios/tumbling_target.toml"))``
+(perfect navigation, Clarabel; docked at 420 s after 210 steps): its ``summary.json``
+(``run_summary_dict``), ``scenario.toml`` and ``log.npz`` subsampled to every 10th step plus
+the last one (22 rows; the summary keeps the figures of all 210 steps).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pypdf
+import pypdfium2 as pdfium
+import pytest
+from matplotlib.figure import Figure
+
+from mpc_docking import report
+from mpc_docking.report import Cell, Group, Provenance, ReportBuilder
+from mpc_docking.report import builder as builder_module
+from mpc_docking.report import run as run_module
+from mpc_docking.scenario import load_scenario
+
+DATA = Path(__file__).parent / "data"
+RUN = DATA / "run_small"
+PLAN = DATA / "plan_n20"
+PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
+"""Fixed provenance, so the bytes do not depend on the checkout or the environment."""
+PAGES = 12
+"""Cover, 2 parameter pages, settings, outcome, 7 figure pages."""
+SECTIONS = ["1 Scenario parameters", "2 Run options and solver settings", "3 Outcome",
+            "4.1 Docking-point errors", "4.2 Applied thrust and torque in body axes",
+            "4.3 Trajectory in LVLH", "4.4 Attitude", "5.1 Constraint margins",
+            "5.2 Terminal and keep-out slacks", "5.3 Timing, SCP iterations and fallbacks"]
+
+
+def _copy(src: Path, dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in src.iterdir():
+        shutil.copy2(f, dest / f.name)
+    return dest
+
+
+def _norm(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _summary() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((RUN / "summary.json").read_text())
+    return data
+
+
+def _log() -> dict[str, Any]:
+    with np.load(RUN / "log.npz") as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+@pytest.fixture(scope="module")
+def record() -> report.RunRecord:
+    return report.load_run_record(RUN)
+
+
+@pytest.fixture(scope="module")
+def built(record: report.RunRecord) -> tuple[ReportBuilder, bytes]:
+    b = report.build_run_report(record, PROVENANCE)
+    return b, b.render()
+
+
+@pytest.fixture(scope="module")
+def texts(built: tuple[ReportBuilder, bytes]) -> list[str]:
+    return [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(built[1])).pages]
+
+
+def test_pages_and_sections(built: tuple[ReportBuilder, bytes], texts: list[str]) -> None:
+    b, _ = built
+    titles = [t for t, _ in b.sections]
+    assert len(titles) == len(SECTIONS)
+    for want, got in zip(SECTIONS, titles, strict=True):
+        assert got.startswith(want)
+    assert len(texts) == b.page_count == PAGES
+    for title, number in b.sections:  # the cover's contents point at the right pages
+        assert _norm(title) in texts[number - 1]
+        assert f"page {number} of {PAGES}" in texts[number - 1]
+    assert "(continued)" in texts[2]
+
+
+def test_key_figures_as_text(texts: list[str]) -> None:
+    s = _summary()
+    cover = texts[0]
+    assert "DOCKED: ALL CHECKS PASS" in cover
+    assert f"Run computed {s['created_utc']}" in cover
+    assert "tumbling_target" in cover and "git abc1234" in cover
+    outcome = texts[4]
+    assert outcome.startswith("mpc-docking run report 3 Outcome")
+    assert "Outcome of the run docked docked PASS" in outcome
+    assert f"{s['docking_position_error_m']:.3g} m ≤ position_tol_m = 0.01 m PASS" in outcome
+    assert (f"{s['docking_velocity_error_mps']:.3g} m/s ≤ velocity_tol_mps = 0.001 m/s PASS"
+            in outcome)
+    assert f"{s['min_separation_m']:.6f} m" in outcome and "1.999999 m PASS" in outcome
+    assert f"{s['max_body_thrust_N']:.4g} N ≤ v_max = 0.1 N PASS" in outcome
+    assert outcome.count("PASS") == 6 and "FAIL" not in outcome
+    assert f"{s['solve_time_median_ms']:.3g} / {s['solve_time_p95_ms']:.3g}" in outcome
+    assert "scheduled t_dock = 420 s; +0 s from the schedule" in outcome
+    assert f"{s['delta_v_mps']:.5g} m/s" in outcome and f"{s['cost']:.6g}" in outcome
+    settings = texts[3]
+    assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
+    assert "mpc.control_period_s 2 s" in settings
+
+
+def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
+    doc = pdfium.PdfDocument(built[1])
+    try:
+        assert len(doc) == PAGES
+        for i in range(len(doc)):
+            image = doc[i].render(scale=0.25).to_numpy()
+            assert image.ndim == 3 and image.shape[0] > image.shape[1]  # portrait A4
+            assert np.ptp(image) > 100, f"page {i + 1} is blank"
+    finally:
+        doc.close()
+
+
+def test_deterministic_bytes(built: tuple[ReportBuilder, bytes], tmp_path: Path,
+                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """A second, independent render of the same files gives the same bytes."""
+    monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
+    out = report.write_run_report(RUN, tmp_path / "report.pdf")
+    assert out == tmp_path / "report.pdf"
+    assert out.read_bytes() == built[1]
+    assert not (RUN / "report.pdf").exists()
+
+
+def test_in_memory_report(texts: list[str]) -> None:
+    """What the run job renders before writing anything: the same pages, no directory."""
+    scenario = load_scenario(RUN / "scenario.toml")
+    data = report.run_report(_summary(), _log(), scenario, provenance=PROVENANCE)
+    assert data.startswith(b"%PDF-") and len(data) < 3 * 1024 * 1024
+    reader = pypdf.PdfReader(io.BytesIO(data))
+    assert reader.metadata is not None and reader.metadata.title == "mpc-docking run report"
+    assert "/CreationDate" not in reader.metadata and "/ModDate" not in reader.metadata
+    assert len(reader.pages) == PAGES
+    cover = _norm(reader.pages[0].extract_text())
+    assert "Result directory" not in cover and "Result directory" in texts[0]
+    assert _norm(reader.pages[4].extract_text()) == texts[4]
+
+
+def _boom(*_args: object, **_kwargs: object) -> Figure:
+    raise RuntimeError("figure failed")
+
+
+def test_failure_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    run_dir = _copy(RUN, tmp_path / "run")
+    monkeypatch.setattr(run_module, "figure_run_timing", _boom)
+    before = sorted(run_dir.iterdir())
+    with pytest.raises(RuntimeError, match="figure failed"):
+        report.write_run_report(run_dir)
+    assert sorted(run_dir.iterdir()) == before  # no report.pdf, no temporary file
+    old = run_dir / "report.pdf"
+    old.write_bytes(b"previous report")
+    with pytest.raises(RuntimeError, match="figure failed"):
+        report.write_report(run_dir)
+    assert old.read_bytes() == b"previous report"
+
+
+def _cell_text(cell: object) -> str:
+    return cell.text if isinstance(cell, Cell) else str(cell)
+
+
+def test_failed_run_is_marked(record: report.RunRecord) -> None:
+    """A collision: the status, separation and capture checks fail, the bounds still pass."""
+    s = _summary() | {"status": "collision", "reason": "separation 1.990000 m",
+                      "t_capture_s": None, "min_separation_m": 1.99,
+                      "docking_position_error_m": 0.5}
+    rec = report.run_record(s, record.log, record.scenario)
+    rows, passed = run_module.outcome_rows(rec)
+    assert not passed
+    results = {_cell_text(r[0]): _cell_text(r[3]) for r in rows if not isinstance(r, Group)}
+    assert results["Outcome of the run"] == "FAIL"
+    assert results["Minimum separation |rho| (truth, dense output of every step)"] == "FAIL"
+    assert results["Docking-point position error at the end"] == "FAIL"
+    assert results["Docking-point relative velocity at the end"] == "PASS"
+    assert results["Maximum applied torque, max ||m||_inf"] == "PASS"
+
+
+def test_run_without_steps_still_reports(record: report.RunRecord) -> None:
+    empty = {k: v[:0] for k, v in record.log.items()}
+    s = _summary() | {"status": "aborted", "reason": "solver failed", "t_capture_s": None,
+                      "steps": 0}
+    b = report.build_run_report(report.run_record(s, empty, record.scenario), PROVENANCE)
+    assert [t for t, _ in b.sections][-1] == "4 Figures"
+    text = _norm(pypdf.PdfReader(io.BytesIO(b.render())).pages[0].extract_text())
+    assert "ABORTED: CHECKS FAILED" in text
+
+
+def test_bad_inputs_are_refused(record: report.RunRecord, tmp_path: Path) -> None:
+    s = _summary()
+    del s["status"]
+    with pytest.raises(ValueError, match="missing status"):
+        report.run_record(s, record.log, record.scenario)
+    log = dict(record.log)
+    del log["terminal_slack"]
+    with pytest.raises(ValueError, match="terminal_slack"):
+        report.run_record(_summary(), log, record.scenario)
+    log = dict(record.log) | {"t": record.log["t"][:-1]}
+    with pytest.raises(ValueError, match="differ in length"):
+        report.run_record(_summary(), log, record.scenario)
+    run_dir = _copy(RUN, tmp_path / "run")
+    (run_dir / "log.npz").unlink()
+    with pytest.raises(FileNotFoundError, match=r"log\.npz: missing"):
+        report.load_run_record(run_dir)
+
+
+def test_write_report_dispatch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """trajectory.npz -> plan report, log.npz -> run report; neither or both is an error.
+
+    The writers are stubbed (both are tested above; test_failure_writes_nothing goes
+    through the real dispatch to the run report).
+    """
+    seen: list[tuple[str, str]] = []
+
+    def stub(kind: str) -> Any:
+        def write(result_dir: Path, out: Path | None = None) -> Path:
+            seen.append((kind, Path(result_dir).name))
+            return out or Path(result_dir) / "report.pdf"
+        return write
+
+    monkeypatch.setattr(report, "write_plan_report", stub("plan"))
+    monkeypatch.setattr(report, "write_run_report", stub("run"))
+    run_dir, plan_dir = _copy(RUN, tmp_path / "a_run"), _copy(PLAN, tmp_path / "a_plan")
+    assert report.report_kind(run_dir) == "run" and report.report_kind(plan_dir) == "plan"
+    assert report.write_report(plan_dir) == plan_dir / "report.pdf"
+    assert report.write_report(run_dir, tmp_path / "x.pdf") == tmp_path / "x.pdf"
+    assert seen == [("plan", "a_plan"), ("run", "a_run")]
+    with pytest.raises(FileNotFoundError, match="neither"):
+        report.write_report(tmp_path / "nothing")
+    shutil.copy(RUN / "log.npz", plan_dir / "log.npz")
+    with pytest.raises(ValueError, match="both"):
+        report.write_report(plan_dir)
