@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
-from mpc_docking.opt.solvers import SolverName, default_settings
+from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
 
@@ -39,11 +39,18 @@ def execute_run(
                            mode=mode, navigation_noise=navigation_noise)
 
 
-def run_summary_dict(result: RunResult) -> dict[str, Any]:
+def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, Any]:
     """``summary.json`` content: the run summary plus date and solver settings."""
+    from mpc_docking import __version__
+    from mpc_docking.report import collect_provenance
+
     out = asdict(result.summary)
     out["created_utc"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    out["solver_settings"] = asdict(default_settings(result.summary.solver))  # type: ignore[arg-type]
+    out["solver_settings"] = result.solver_settings
+    out["controller_settings"] = result.controller_settings
+    out["package_version"] = __version__
+    out["git_commit"] = collect_provenance().git_commit
+    out["scenario_file"] = scenario_file
     return out
 
 
@@ -51,7 +58,7 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[
     """Write the run's summary, log, scenario copy and report to ``out``."""
     from mpc_docking.report import run_report
 
-    summary = run_summary_dict(result)
+    summary = run_summary_dict(result, scenario.source)
     pdf = run_report(summary, result.log, scenario)
     paths = [
         write_json(out / "summary.json", summary),

@@ -15,7 +15,7 @@ command over ``Ts``.  The run ends as
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -71,6 +71,7 @@ class RunSummary:
     solve_time_max_ms: float
     step_time_median_ms: float
     step_time_p95_ms: float
+    step_time_max_ms: float
     control_period_s: float
     fallbacks: int
     steps: int
@@ -101,7 +102,11 @@ class RunResult:
 
     summary: RunSummary
     log: dict[str, FloatArray]
+    """Per-step columns; ``t`` is the start of the step (controls are held on [t, t + Ts),
+    states and errors are at its end, t + Ts)."""
     steps: list[ControlStep]
+    solver_settings: dict[str, object]
+    controller_settings: dict[str, object]
 
 
 def _port_axes(state: object, params: object) -> tuple[float, float]:
@@ -233,8 +238,11 @@ def run_closed_loop(
         solve_time_max_ms=float(np.max(solve_ms)),
         step_time_median_ms=float(np.median(step_ms)),
         step_time_p95_ms=float(np.percentile(step_ms, 95)),
+        step_time_max_ms=float(np.max(step_ms)),
         control_period_s=Ts, fallbacks=sum(s.status == "fallback" for s in steps),
         steps=len(steps), wall_time_s=time.perf_counter() - wall0,
         max_body_thrust_N=max_body, max_torque_Nm=max_torque,
     )
-    return RunResult(summary=summary, log=log.arrays(), steps=steps)
+    return RunResult(summary=summary, log=log.arrays(), steps=steps,
+                     solver_settings=asdict(ctrl.solver),
+                     controller_settings=asdict(ctrl.settings))
