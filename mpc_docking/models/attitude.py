@@ -169,15 +169,21 @@ def normalize_quaternion(q: ArrayLike) -> FloatArray:
     return result
 
 
-def _scalar_rhs(inertia: ArrayLike, torque: ArrayLike) -> Callable[[float, FloatArray], FloatArray]:
-    """:func:`attitude_rhs` for one body in scalar arithmetic (the integrator's hot loop)."""
+ScalarRhs = Callable[[list[float], float, float, float], list[float]]
+
+
+def scalar_attitude_rhs(inertia: ArrayLike) -> ScalarRhs:
+    """:func:`attitude_rhs` of one body in scalar arithmetic, for sequential hot loops.
+
+    Returns ``f(x, m1, m2, m3) -> x_dot`` on plain lists (``x = [w1, w2, w3, qi, qj, qk,
+    ql]``, torque in N m), about ten times faster than the vectorized form on one state.
+    """
     J1, J2, J3 = (float(v) for v in np.asarray(inertia, dtype=float))
-    m1, m2, m3 = (float(v) for v in np.asarray(torque, dtype=float))
     c1, c2, c3 = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
 
-    def f(_t: float, x: FloatArray) -> FloatArray:
-        w1, w2, w3, qi, qj, qk, ql = x.tolist()
-        return np.array([
+    def f(x: list[float], m1: float, m2: float, m3: float) -> list[float]:
+        w1, w2, w3, qi, qj, qk, ql = x
+        return [
             c1 * w2 * w3 + m1 / J1,
             c2 * w1 * w3 + m2 / J2,
             c3 * w1 * w2 + m3 / J3,
@@ -185,9 +191,15 @@ def _scalar_rhs(inertia: ArrayLike, torque: ArrayLike) -> Callable[[float, Float
             0.5 * (-w3 * qi + w1 * qk + w2 * ql),
             0.5 * (w2 * qi - w1 * qj + w3 * ql),
             0.5 * (-w1 * qi - w2 * qj - w3 * qk),
-        ])
+        ]
 
     return f
+
+
+def _ivp_rhs(inertia: ArrayLike, torque: ArrayLike) -> Callable[[float, FloatArray], FloatArray]:
+    f = scalar_attitude_rhs(inertia)
+    m1, m2, m3 = (float(v) for v in np.asarray(torque, dtype=float))
+    return lambda _t, x: np.array(f(x.tolist(), m1, m2, m3))
 
 
 def propagate_attitude(
@@ -233,7 +245,7 @@ def propagate_attitude(
         return out
     if torque_body is None:
         sol = solve_ivp(
-            _scalar_rhs(inertia, np.zeros(3)),
+            _ivp_rhs(inertia, np.zeros(3)),
             (t[0], t[-1]),
             x0,
             method="DOP853",
@@ -246,7 +258,7 @@ def propagate_attitude(
         m = np.asarray(torque_body, dtype=float)
         for k in range(t.size - 1):
             sol = solve_ivp(
-                _scalar_rhs(inertia, m[k]),
+                _ivp_rhs(inertia, m[k]),
                 (t[k], t[k + 1]),
                 out[k],
                 method="DOP853",

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.models.attitude import attitude_jacobians, attitude_rhs
+from mpc_docking.models.attitude import attitude_jacobians, attitude_rhs, scalar_attitude_rhs
 
 FloatArray = NDArray[np.float64]
 
@@ -132,20 +132,7 @@ def rollout_attitude(
     """
     n = m.shape[0]
     dts = np.broadcast_to(np.asarray(dt, dtype=float), (n,))
-    J1, J2, J3 = (float(v) for v in inertia)
-    c1, c2, c3 = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
-
-    def f(x: list[float], m1: float, m2: float, m3: float) -> list[float]:
-        w1, w2, w3, qi, qj, qk, ql = x
-        return [
-            c1 * w2 * w3 + m1 / J1,
-            c2 * w1 * w3 + m2 / J2,
-            c3 * w1 * w2 + m3 / J3,
-            0.5 * (w3 * qj - w2 * qk + w1 * ql),
-            0.5 * (-w3 * qi + w1 * qk + w2 * ql),
-            0.5 * (w2 * qi - w1 * qj + w3 * ql),
-            0.5 * (-w1 * qi - w2 * qj - w3 * qk),
-        ]
+    f = scalar_attitude_rhs(inertia)
 
     out = np.empty((n + 1, 7))
     x = [float(v) for v in x0]
