@@ -208,7 +208,9 @@ def solve_scp(
                 return ScpResult(True, ref, it, history, sol, time.perf_counter() - t0,
                                  solve_time, lin.max_violation)
         if accepted:  # Nielsen's Levenberg-Marquardt update of the trust-region weight
-            weight = max(weight * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), w_lo)
+            # (clamped to both bounds: an accepted step with ratio < 0 grows the weight)
+            weight = min(max(weight * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), w_lo),
+                         w_hi)
             growth = 2.0
         else:
             weight, growth = min(weight * growth, w_hi), 2.0 * growth

@@ -21,22 +21,39 @@ class SolverSettings:
     eps : float
         Absolute and relative feasibility/optimality tolerance handed to the solver.
     max_iter : int
-        Iteration limit.
+        Iteration limit (0: the solver's default here, 200 for Clarabel, 20 000 for OSQP).
     polish : bool
         OSQP only: polish the ADMM solution by an active-set refinement (needed for the
-        1e-6 m docking accuracy).
+        1e-6 m docking accuracy); handed to OSQP >= 1 as ``polishing``.
+    ignore_dpp : bool
+        Canonicalize every solve afresh instead of re-using the compiled DPP problem (cvxpy
+        ``ignore_dpp``): the DPP compilation of a large SOCP can take longer than many
+        plain solves.
+    rho : float
+        OSQP only: initial ADMM step size (adapted during the solve).
+    accept_residual : float
+        OSQP only: a solve that hits ``max_iter`` is still used (status
+        ``optimal_inaccurate``) when its primal and dual residuals are at most this
+        (0: never).  The SCP's merit test guards against a poor step.
     """
 
     name: SolverName = "clarabel"
     eps: float = 1e-8
     max_iter: int = 0
     polish: bool = True
+    ignore_dpp: bool = False
+    rho: float = 0.1
+    accept_residual: float = 0.0
 
     def __post_init__(self) -> None:
         if self.name not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, not {self.name!r}")
         if not self.eps > 0.0:
             raise ValueError(f"eps must be positive, not {self.eps!r}")
+        if not self.rho > 0.0:
+            raise ValueError(f"rho must be positive, not {self.rho!r}")
+        if not self.accept_residual >= 0.0:
+            raise ValueError(f"accept_residual must be >= 0, not {self.accept_residual!r}")
 
     @property
     def cvxpy_name(self) -> str:
@@ -45,21 +62,32 @@ class SolverSettings:
 
     def cvxpy_options(self) -> dict[str, Any]:
         """Keyword arguments for ``cvxpy.Problem.solve``."""
+        extra: dict[str, Any] = {"ignore_dpp": True} if self.ignore_dpp else {}
         if self.name == "osqp":
             return {
-                "eps_abs": self.eps, "eps_rel": self.eps, "polish": self.polish,
-                "max_iter": self.max_iter or 20000, "adaptive_rho": True,
+                "eps_abs": self.eps, "eps_rel": self.eps, "polishing": self.polish,
+                "max_iter": self.max_iter or 20000, "adaptive_rho": True, "rho": self.rho,
+                "polish_refine_iter": 10, "adaptive_rho_interval": 50,
+                **extra,
             }
         return {
             "tol_gap_abs": self.eps, "tol_gap_rel": self.eps, "tol_feas": self.eps,
-            "max_iter": self.max_iter or 200,
+            "max_iter": self.max_iter or 200, **extra,
         }
 
 
 def default_settings(name: SolverName) -> SolverSettings:
-    """Settings that reach the planner's accuracy with each solver."""
+    """Settings that reach the planner's accuracy with each solver.
+
+    OSQP: tolerance 1e-5 ends the staged solve (the solution is normally a polished KKT
+    point found at 1e-3 or 1e-4, see :func:`~mpc_docking.opt.subproblem._solve_osqp`);
+    at most 5000 ADMM iterations (about 0.15 s at N = 30, 0.25 s at N = 50), a solve that
+    hits them being used when its residuals are below 1e-4, so that an MPC step of two
+    solves stays within its 1 s budget.
+    """
     if name == "osqp":
-        return SolverSettings(name="osqp", eps=1e-7, polish=True)
+        return SolverSettings(name="osqp", eps=1e-5, polish=True, max_iter=5000,
+                              accept_residual=1e-4)
     return SolverSettings(name="clarabel", eps=1e-8)
 
 

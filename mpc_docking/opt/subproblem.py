@@ -38,20 +38,45 @@ reference-dependent product is folded into a Parameter computed in numpy: the pr
 DPP and the trust-region penalty is a constant-free ``w_tr ||dz||^2`` (the expanded form
 ``w ||z||^2 - 2 w z_ref . z`` drops a constant ``w ||z_ref||^2`` that can exceed the cost by
 orders of magnitude and cost the solver its absolute accuracy).
+
+OSQP
+----
+OSQP gets its own formulation of the same problem (compiled on its first solve) and is
+called directly on cvxpy's problem data (:func:`_solve_osqp`):
+
+* the exact-penalty slacks are variables in units of ``1 / penalty``, so their cost
+  coefficients are one: with ``penalty = 1e3`` in the cost vector, OSQP's cost scaling
+  shrank the thrust, torque and trust-region terms (curvature ~1e-3) by 1e-3 and the
+  problem became LP-like (a mid-SCP subproblem at N = 50: > 20 000 ADMM iterations; with
+  the slack units 3 250, and independent of the penalty from 1e2 to 1e5);
+* staged tolerances with polishing: ADMM stops at 1e-3, polishes, and goes on to 1e-4,
+  1e-5, ... only while the polished point is not a KKT point (the keep-out arc, where the
+  trajectory slides along the sphere with mm margins, makes the ADMM tail slow, while the
+  active set is usually right long before);
+* warm start from the previous primal-dual point after a small step only, and acceptance
+  of an iteration-limited solution with small residuals (``SolverSettings``).
+
+Rescaling the variables (position, velocity, force, rate or torque units 10x up or down,
+with the trust region and the penalties compensated so the problem stays the same) did not
+reduce the ADMM iterations (measured 3 100 - 10 000 against 3 250); :class:`_Formulation`
+keeps that option.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
+from cvxpy import settings as cps
 from numpy.typing import NDArray
 
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.opt.solvers import ACCEPTED_STATUSES, SolverSettings
+from mpc_docking.opt.solvers import ACCEPTED_STATUSES, SolverName, SolverSettings
 
 FloatArray = NDArray[np.float64]
 ThrustCost = Literal["quadratic", "l2", "l1"]
@@ -197,17 +222,33 @@ def _set_rows(P: list[cp.Parameter], M: FloatArray) -> None:
         pj.value = M[:, :, j]
 
 
-class ConvexSubproblem:
-    """The convex subproblem, compiled once; :meth:`update` assigns data, :meth:`solve` solves."""
+@dataclass(frozen=True)
+class _Formulation:
+    """How one compiled problem represents the subproblem (the optimum is the same).
 
-    def __init__(self, spec: SubproblemSpec, scaling: Scaling | None = None) -> None:
-        self.spec = spec
-        self.scaling = scaling or Scaling()
+    ``scaling``: the units of the decision variables (the trust-region metric, the penalty
+    weights and the reported violations stay in the public :class:`Scaling`).  ``slack_units``:
+    the exact-penalty slacks are variables in units of ``1 / penalty``, so that their cost
+    coefficients are one instead of ``penalty`` (an ADMM solver's cost scaling otherwise
+    squeezes the whole thrust/torque/trust-region part of the objective by ``1 / penalty``).
+    """
+
+    scaling: Scaling
+    slack_units: bool = False
+
+
+class _Compiled:
+    """One cvxpy problem of the subproblem in one :class:`_Formulation` (built once, DPP)."""
+
+    def __init__(self, spec: SubproblemSpec, public: Scaling, form: _Formulation) -> None:
+        self.spec, self.public, self.form = spec, public, form
+        S = form.scaling
+        self._St, self._Sa = S.translation, S.attitude
         N = spec.n_intervals
-        self._St = self.scaling.translation
-        self._Sa = self.scaling.attitude
         p: dict[str, Any] = {}
         self._p = p
+        self.osqp: dict[str, Any] = {}
+        """OSQP state between solves (previous primal/dual iterate for the warm start)."""
 
         def par(name: str, shape: tuple[int, ...] = (), **kw: Any) -> Any:
             p[name] = cp.Parameter(shape, name=name, **kw)
@@ -216,6 +257,32 @@ class ConvexSubproblem:
         def cols(name: str, n: int, width: int) -> list[Any]:
             p[name] = [cp.Parameter((N, width), name=f"{name}{j}") for j in range(n)]
             return list(p[name])
+
+        # ratios internal / public unit per block: the trust region and the penalties are
+        # posed on public-scaled variables, z_pub = ratio * z_internal
+        pub = public
+        r_p = S.position_m / pub.position_m
+        r_f = S.force_N / pub.force_N
+        r_v = S.velocity_mps / pub.velocity_mps
+        r_w = S.rate_radps / pub.rate_radps
+        r_m = S.torque_Nm / pub.torque_Nm
+        slack_units = form.slack_units
+        inv_pen = par("inv_penalty", nonneg=True) if slack_units else None
+
+        def weighted(c: float, expr: cp.Expression) -> cp.Expression:
+            return expr if c == 1.0 else c * expr
+
+        def slack(var: cp.Variable, ratio: float | FloatArray) -> cp.Expression:
+            """The slack in internal units from its variable (public units or 1/penalty)."""
+            if slack_units:
+                assert inv_pen is not None
+                scale = 1.0 / np.asarray(ratio)
+                return cp.multiply(scale, var) * inv_pen if scale.ndim else (
+                    weighted(float(scale), var) * inv_pen)
+            scale = 1.0 / np.asarray(ratio)
+            if scale.ndim:
+                return var if np.all(scale == 1.0) else cp.multiply(scale, var)
+            return weighted(float(scale), var)
 
         DX = cp.Variable((N + 1, 6), name="dx")
         DV = cp.Variable((N, 3), name="dv")
@@ -244,9 +311,13 @@ class ConvexSubproblem:
         else:
             wv = par("wv", (N, 1), nonneg=True)
             thrust = cp.sum(cp.abs(par("wref_v", (N, 3)) + cp.multiply(wv, DV)))
-        self._thrust_cost = thrust
+        self.thrust_cost = thrust
         w_tr = par("w_tr", nonneg=True)
-        objective = thrust + w_tr * (cp.sum_squares(DX[1:, :3]) + cp.sum_squares(DV))
+        if r_p == 1.0 and r_f == 1.0:
+            trust = cp.sum_squares(DX[1:, :3]) + cp.sum_squares(DV)
+        else:
+            trust = r_p**2 * cp.sum_squares(DX[1:, :3]) + r_f**2 * cp.sum_squares(DV)
+        objective = thrust + w_tr * trust
         penalty_terms: list[cp.Expression] = []
 
         if spec.keepout:
@@ -256,16 +327,19 @@ class ConvexSubproblem:
             r = par("r")
             cons += [
                 cp.sum(cp.multiply(par("n_nodes", (N + 1, 3)), DX[:, :3]), axis=1)
-                + par("k_nodes", (N + 1,)) >= r - s_nodes,
+                + par("k_nodes", (N + 1,)) >= r - slack(s_nodes, r_p),
                 cp.sum(cp.multiply(par("g_mid_x", (N, 6)), DX[:-1]), axis=1)
                 + cp.sum(cp.multiply(par("g_mid_v", (N, 3)), DV), axis=1)
-                + par("k_mid", (N,)) >= r - s_mid,
+                + par("k_mid", (N,)) >= r - slack(s_mid, r_p),
             ]
             penalty_terms += [cp.sum(s_nodes), cp.sum(s_mid)]
 
         E = cp.Variable(6, name="e_terminal")
         self._E = E
+        ratio_e = np.r_[[r_p] * 3, [r_v] * 3]
+        E_int = slack(E, ratio_e)
         penalty_terms.append(cp.norm1(E))
+        self._ratio_att = np.r_[[r_w] * 3, [1.0] * 4]
         if spec.attitude:
             DXA = cp.Variable((N + 1, 7), name="dxa")
             DM = cp.Variable((N, 3), name="dm")
@@ -274,7 +348,12 @@ class ConvexSubproblem:
                    + par("c_att", (N, 7)))
             if spec.virtual_control:
                 self._NU = cp.Variable((N, 7), name="nu")
-                dyn = dyn + self._NU
+                nu_scale = np.broadcast_to(1.0 / self._ratio_att, (N, 7))
+                if slack_units:
+                    assert inv_pen is not None
+                    dyn = dyn + cp.multiply(nu_scale, self._NU) * inv_pen
+                else:
+                    dyn = dyn + (self._NU if r_w == 1.0 else cp.multiply(nu_scale, self._NU))
                 penalty_terms.append(cp.sum(cp.abs(self._NU)))
             cons += [
                 DXA[0] == par("dxa0", (7,)),
@@ -282,43 +361,48 @@ class ConvexSubproblem:
                 DM <= par("hi_m", (N, 3)),
                 DM >= par("lo_m", (N, 3)),
             ]
-            self._torque_cost = (
+            self.torque_cost = (
                 cp.sum_squares(cp.multiply(par("sqrt_wm", (N, 1), nonneg=True), DM))
                 + cp.sum(cp.multiply(par("lin_m", (N, 3)), DM)) + par("const_m")
             )
-            objective = objective + self._torque_cost + w_tr * (
-                cp.sum_squares(DXA[1:]) + cp.sum_squares(DM)
-            )
+            if r_w == 1.0 and r_m == 1.0:
+                trust_a = cp.sum_squares(DXA[1:]) + cp.sum_squares(DM)
+            else:
+                trust_a = (r_w**2 * cp.sum_squares(DXA[1:, :3]) + cp.sum_squares(DXA[1:, 3:])
+                           + r_m**2 * cp.sum_squares(DM))
+            objective = objective + self.torque_cost + w_tr * trust_a
         if spec.terminal in ("docking", "synchronized"):
             if not spec.attitude:
                 raise ValueError(f"terminal={spec.terminal!r} needs the attitude states")
             cons += [
-                DX[N, :3] + par("Fp", (3, 4)) @ DXA[N, 3:] + par("cp", (3,)) == E[:3],
+                DX[N, :3] + par("Fp", (3, 4)) @ DXA[N, 3:] + par("cp", (3,)) == E_int[:3],
                 DX[N, 3:] + par("Gq", (3, 4)) @ DXA[N, 3:] + par("Gw", (3, 3)) @ DXA[N, :3]
-                + par("cv", (3,)) == E[3:],
+                + par("cv", (3,)) == E_int[3:],
             ]
             if spec.terminal == "synchronized":
                 E2 = cp.Variable(6, name="e_sync")
                 self._E2 = E2
+                ratio_e2 = np.r_[[1.0] * 3, [r_w] * 3]
+                E2_int = slack(E2, ratio_e2)
                 penalty_terms.append(cp.norm1(E2))
                 cons += [
-                    par("Fa", (3, 4)) @ DXA[N, 3:] + par("c_axis", (3,)) == E2[:3],
+                    par("Fa", (3, 4)) @ DXA[N, 3:] + par("c_axis", (3,)) == E2_int[:3],
                     par("Hq", (3, 4)) @ DXA[N, 3:] + par("Hw", (3, 3)) @ DXA[N, :3]
-                    + par("c_rate", (3,)) == E2[3:],
+                    + par("c_rate", (3,)) == E2_int[3:],
                 ]
         else:
-            cons.append(DX[N] + par("c_final", (6,)) == E)
-        objective = objective + par("penalty", nonneg=True) * sum(penalty_terms)
+            cons.append(DX[N] + par("c_final", (6,)) == E_int)
+        if slack_units:
+            objective = objective + sum(penalty_terms)
+        else:
+            objective = objective + par("penalty", nonneg=True) * sum(penalty_terms)
         self.problem = cp.Problem(cp.Minimize(objective), cons)
 
     # ------------------------------------------------------------------------------
-    def is_dpp(self) -> bool:
-        """Whether the problem is DPP-compliant (parameters enter affinely: fast re-solves)."""
-        return bool(self.problem.is_dcp(dpp=True))
-
-    def update(self, d: SubproblemData) -> None:
-        """Assign parameter values from physical data (scaling applied here)."""
-        p, St, Sa, S, spec = self._p, self._St, self._Sa, self.scaling, self.spec
+    def assign(self, d: SubproblemData) -> None:
+        """Assign parameter values from physical data (the formulation's units)."""
+        p, St, Sa, spec = self._p, self._St, self._Sa, self.spec
+        S = self.form.scaling
         fs, ts = S.force_N, S.torque_Nm
         rx, rv = d.ref_x / St, d.ref_v / fs
         self._ref = [rx, rv]
@@ -349,7 +433,10 @@ class ConvexSubproblem:
             p["wv"].value = (d.w_thrust * fs)[:, None]
             p["wref_v"].value = (d.w_thrust * fs)[:, None] * rv
         p["w_tr"].value = d.w_trust
-        p["penalty"].value = d.penalty
+        if self.form.slack_units:
+            p["inv_penalty"].value = 1.0 / max(d.penalty, 1e-12)
+        else:
+            p["penalty"].value = d.penalty
         if spec.keepout:
             assert d.normal_nodes is not None and d.normal_mid is not None
             sp = S.position_m
@@ -403,48 +490,47 @@ class ConvexSubproblem:
             assert d.x_final is not None
             p["c_final"].value = rx[-1] - d.x_final / St
 
-    def solve(self, settings: SolverSettings) -> SubproblemSolution:
-        """Solve with the current parameter values (warm-started where the solver supports it).
+    def largest_deviation(self) -> float:
+        """Largest scaled deviation from the reference of the current variable values."""
+        vs = [self._DX, self._DV] + ([self._DXA, self._DM] if self.spec.attitude else [])
+        if any(v.value is None for v in vs):
+            return float("inf")
+        return float(max(np.max(np.abs(v.value)) for v in vs))
 
-        Raises
-        ------
-        SubproblemError
-            If the solver raises or ends with a status other than optimal.
-        """
-        t0 = time.perf_counter()
-        try:
-            self.problem.solve(
-                solver=settings.cvxpy_name, warm_start=True, **settings.cvxpy_options()
-            )
-        except cp.error.SolverError as exc:
-            raise SubproblemError(f"{settings.name} failed: {exc}") from exc
-        elapsed = time.perf_counter() - t0
-        status = str(self.problem.status)
-        if status not in ACCEPTED_STATUSES or self._DX.value is None:
-            raise SubproblemError(f"{settings.name} returned status {status!r}")
-        S = self.scaling
+    def solution(self, status: str, elapsed: float, iterations: int) -> SubproblemSolution:
+        """The solution in physical units from the variables' values."""
+        S, pub, spec = self.form.scaling, self.public, self.spec
+        # slack variables are in public-scaled units, or in units of 1/penalty
+        unit = 1.0 / self._p["inv_penalty"].value if self.form.slack_units else 1.0
+
+        def val(v: cp.Variable) -> FloatArray:
+            out: FloatArray = np.asarray(v.value, dtype=float) / unit
+            return out
+
         xa = m = nu = None
-        penalty_l1 = float(np.sum(np.abs(self._E.value)))
-        if self.spec.attitude:
+        e_pub = val(self._E)
+        penalty_l1 = float(np.sum(np.abs(e_pub)))
+        if spec.attitude:
             xa = (self._ref[2] + self._DXA.value) * self._Sa
             m = (self._ref[3] + self._DM.value) * S.torque_Nm
-            if self.spec.virtual_control:
-                nu = self._NU.value * self._Sa
-                penalty_l1 += float(np.sum(np.abs(self._NU.value)))
+            if spec.virtual_control:
+                nu_pub = val(self._NU)
+                nu = nu_pub * pub.attitude
+                penalty_l1 += float(np.sum(np.abs(nu_pub)))
         slack = None
-        if self.spec.keepout:
-            slack = np.concatenate([self._s[0].value, self._s[1].value]) * S.position_m
-            penalty_l1 += float(np.sum(self._s[0].value) + np.sum(self._s[1].value))
-        e = self._E.value * (
-            self._St if self.spec.terminal == "state"
-            else np.r_[[S.position_m] * 3, [S.velocity_mps] * 3]
+        if spec.keepout:
+            s_pub = np.concatenate([val(self._s[0]), val(self._s[1])])
+            slack = s_pub * pub.position_m
+            penalty_l1 += float(np.sum(s_pub))
+        e = e_pub * (
+            pub.translation if spec.terminal == "state"
+            else np.r_[[pub.position_m] * 3, [pub.velocity_mps] * 3]
         )
-        if self.spec.terminal == "synchronized":
-            e2 = self._E2.value
+        if spec.terminal == "synchronized":
+            e2 = val(self._E2)
             penalty_l1 += float(np.sum(np.abs(e2)))
-            e = np.concatenate([e, e2[:3], e2[3:] * S.rate_radps])
-        torque_cost = float(self._torque_cost.value) if self.spec.attitude else 0.0
-        stats = self.problem.solver_stats
+            e = np.concatenate([e, e2[:3], e2[3:] * pub.rate_radps])
+        torque_cost = float(self.torque_cost.value) if spec.attitude else 0.0
         return SubproblemSolution(
             status=status,
             x=(self._ref[0] + self._DX.value) * self._St,
@@ -455,8 +541,193 @@ class ConvexSubproblem:
             keepout_slack_m=slack,
             terminal_slack=e,
             cost_total=float(self.problem.value),
-            cost=float(self._thrust_cost.value) + torque_cost,
+            cost=float(self.thrust_cost.value) + torque_cost,
             penalty_l1=penalty_l1,
             solve_time_s=elapsed,
-            iterations=int(stats.num_iters or 0),
+            iterations=iterations,
         )
+
+
+class ConvexSubproblem:
+    """The convex subproblem, compiled once; :meth:`update` assigns data, :meth:`solve` solves.
+
+    Two formulations of the same problem are kept: the one solved by Clarabel (built here;
+    :attr:`problem`), with the penalties weighted by the ``penalty`` parameter, and the one
+    solved by OSQP (compiled on its first solve), with the slacks in units of
+    ``1 / penalty`` (see :class:`_Formulation`).  Both have the same optimum in the same
+    physical units, the same trust-region metric and the same reported penalties;
+    :meth:`update` assigns the data to every compiled formulation.
+    """
+
+    def __init__(self, spec: SubproblemSpec, scaling: Scaling | None = None) -> None:
+        self.spec = spec
+        self.scaling = scaling or Scaling()
+        self._forms: dict[str, _Formulation] = {
+            "clarabel": _Formulation(self.scaling),
+            "osqp": _Formulation(self.scaling, slack_units=True),
+        }
+        self._compiled: dict[str, _Compiled] = {}
+        self._data: SubproblemData | None = None
+        self.problem = self._get("clarabel").problem
+        """The cvxpy problem of the Clarabel formulation."""
+
+    def _get(self, solver: str) -> _Compiled:
+        if solver not in self._compiled:
+            c = _Compiled(self.spec, self.scaling, self._forms[solver])
+            if self._data is not None:
+                c.assign(self._data)
+            self._compiled[solver] = c
+        return self._compiled[solver]
+
+    # ------------------------------------------------------------------------------
+    def is_dpp(self, solver: SolverName | None = None) -> bool:
+        """Whether the problem is DPP-compliant (parameters enter affinely: fast re-solves).
+
+        ``solver``: the formulation to check (default: every formulation)."""
+        names = [solver] if solver is not None else list(self._forms)
+        return all(bool(self._get(n).problem.is_dcp(dpp=True)) for n in names)
+
+    def update(self, d: SubproblemData) -> None:
+        """Assign parameter values from physical data (scaling applied here)."""
+        self._data = d
+        for c in self._compiled.values():
+            c.assign(d)
+
+    def solve(self, settings: SolverSettings) -> SubproblemSolution:
+        """Solve with the current parameter values (warm-started where the solver supports it).
+
+        Raises
+        ------
+        SubproblemError
+            If the solver raises or ends with a status other than optimal (OSQP: or with
+            the iteration limit and residuals above ``settings.accept_residual``).
+        """
+        if settings.name == "osqp" and self.spec.thrust_cost == "l2":
+            raise SubproblemError("osqp solves QPs only: thrust_cost='l2' is an SOCP")
+        c = self._get(settings.name)
+        t0 = time.perf_counter()
+        iterations = None
+        try:
+            if settings.name == "osqp":
+                iterations = _solve_osqp(c, settings)
+            else:
+                c.problem.solve(
+                    solver=settings.cvxpy_name, warm_start=True, **settings.cvxpy_options()
+                )
+        except cp.error.SolverError as exc:
+            raise SubproblemError(f"{settings.name} failed: {exc}") from exc
+        elapsed = time.perf_counter() - t0
+        status = str(c.problem.status)
+        if status not in ACCEPTED_STATUSES or c._DX.value is None:
+            raise SubproblemError(f"{settings.name} returned status {status!r}")
+        if iterations is None:
+            iterations = int(c.problem.solver_stats.num_iters or 0)
+        return c.solution(status, elapsed, iterations)
+
+
+def _csc(M: Any) -> Any:
+    """A scipy CSC matrix with 32-bit indices (what OSQP's C interface takes)."""
+    out = sp.csc_matrix(M)
+    out.indices = out.indices.astype(np.int32)
+    out.indptr = out.indptr.astype(np.int32)
+    return out
+
+
+OSQP_STAGES = (1e-3, 1e-4, 1e-5, 1e-6)
+"""Tolerances of the staged OSQP solve, loosest first (each above the settings' ``eps``)."""
+WARM_MAX_STEP = 0.01
+"""OSQP is warm-started from the previous primal-dual point only when the previous solution
+deviated from its reference by at most this (scaled units): the next subproblem is then
+nearly the same (late SCP iterations: 25 ADMM iterations instead of thousands).  After a
+larger step -- every MPC step, whose grid and reference also shift -- a cold start was
+faster: measured on 80 closed-loop MPC subproblems (N = 30), median 1450 ADMM iterations
+cold against 4060 warm; on the planner's 28 SCP iterations (N = 50), 27 900 in all with
+this rule, 12 300 always warm, 67 700 always cold."""
+POLISH_TOL = 1e-9
+"""Residuals a polished OSQP point must reach to be taken as the solution (measured: 1e-15
+when the active set is right; OSQP also reports success for a polished point that is only
+better than the ADMM iterate, e.g. 6e-5, which would stall the SCP's 1e-8 test)."""
+
+
+def _polished_kkt(results: Any, lower: FloatArray, upper: FloatArray, tol: float) -> bool:
+    """Whether OSQP's polished point is a KKT point to ``tol``: polishing succeeded, the
+    primal and dual residuals are below ``tol``, and every multiplier has the sign of its
+    bound (OSQP: ``y_i > 0`` only at an upper bound, ``y_i < 0`` only at a lower one; the
+    relative tolerance is ``tol`` of the largest multiplier)."""
+    info = results.info
+    if int(info.status_polish) != 1 or info.prim_res > tol or info.dual_res > tol:
+        return False
+    y = np.asarray(results.y)
+    ymax = max(1.0, float(np.max(np.abs(y)))) if y.size else 1.0
+    bad_up = (y > tol * ymax) & ~np.isfinite(upper)
+    bad_lo = (y < -tol * ymax) & ~np.isfinite(lower)
+    return not bool(np.any(bad_up) or np.any(bad_lo))
+
+
+def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
+    """Solve ``c.problem`` by OSQP directly on cvxpy's problem data; returns the iterations.
+
+    Staged tolerances: ADMM runs to the loosest tolerance of :data:`OSQP_STAGES`, then
+    polishes; if the polished point is a KKT point (:func:`_polished_kkt`, to
+    :data:`POLISH_TOL`) it is the solution, otherwise ADMM goes on from its iterate to the
+    next tolerance, down to ``settings.eps``.  Polishing identifies the active set long
+    before ADMM converges on these problems (the exact-penalty slacks and the keep-out arc
+    make them LP-like), so most solves stop at 1e-3 or 1e-4.
+
+    Unlike ``Problem.solve``, this warm-starts from the previous primal-dual iterate after
+    a small step (:data:`WARM_MAX_STEP`; cvxpy does after any ``optimal`` solve), and a
+    fresh OSQP workspace is set up for every solve (the matrices change anyway with every
+    linearization).  It accepts a solution that hit the iteration limit when its primal
+    and dual residuals are below ``settings.accept_residual`` (reported as
+    ``optimal_inaccurate``).  The variable values and the status are set on ``c.problem``
+    as by ``Problem.solve``.
+    """
+    import osqp
+
+    opts = settings.cvxpy_options()
+    ignore_dpp = bool(opts.pop("ignore_dpp", False))
+    if "polish" in opts:  # OSQP >= 1 renamed the setting
+        opts["polishing"] = opts.pop("polish")
+    eps = float(settings.eps)
+    max_iter = int(opts.pop("max_iter"))
+    stages = [e for e in OSQP_STAGES if e > eps] if opts.get("polishing") else []
+    stages.append(eps)
+    data, chain, inverse = c.problem.get_problem_data(cp.OSQP, ignore_dpp=ignore_dpp)
+    P = _csc(sp.triu(data[cps.P], format="csc"))
+    A = _csc(sp.vstack([data[cps.A], data[cps.F]]))
+    b, g = data[cps.B], data[cps.G]
+    upper = np.concatenate([b, g])
+    lower = np.concatenate([b, np.full(g.shape, -np.inf)])
+    q = data[cps.Q]
+    opts.update(eps_abs=stages[0], eps_rel=stages[0], max_iter=max_iter)
+    solver = osqp.OSQP()
+    solver.setup(P, q, A, lower, upper, verbose=False, **opts)
+    prev = c.osqp.get("warm")
+    if prev is not None and prev[0].shape == q.shape and prev[1].shape == upper.shape:
+        solver.warm_start(x=prev[0], y=prev[1])
+    solved, inaccurate = 1, 2
+    used = 0
+    for k, tol in enumerate(stages):
+        if k:  # go on from the current iterate (OSQP warm-starts from it)
+            solver.update_settings(eps_abs=tol, eps_rel=tol, max_iter=max_iter - used)
+        results = solver.solve(raise_error=False)
+        used += int(results.info.iter)
+        status = int(results.info.status_val)
+        if status != solved or used >= max_iter or _polished_kkt(
+                results, lower, upper, min(eps, POLISH_TOL)):
+            break
+    info = results.info
+    if status not in (solved, inaccurate) and settings.accept_residual > 0.0:
+        x, y = np.asarray(results.x), np.asarray(results.y)
+        if (np.all(np.isfinite(x)) and np.all(np.isfinite(y))
+                and info.prim_res <= settings.accept_residual
+                and info.dual_res <= settings.accept_residual):
+            info.status_val = inaccurate  # iteration limit with small residuals
+            info.obj_val = float(0.5 * x @ (data[cps.P] @ x) + q @ x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        c.problem.unpack_results(results, chain, inverse)
+    c.osqp.pop("warm", None)
+    if int(info.status_val) in (solved, inaccurate) and c.largest_deviation() <= WARM_MAX_STEP:
+        c.osqp["warm"] = (np.array(results.x), np.array(results.y))
+    return used
