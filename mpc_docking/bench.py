@@ -9,7 +9,9 @@ reference it is compared with:
   same run (skipped when CasADi is not installed), plus the global tf search at N = 210;
 * ``run``: the closed-loop MPC on the default scenario per solver: per-step controller time
   (median, p95) beside the control period, and the whole run's wall time;
-* ``rendezvous``: the 3-DOF cases of the second seed, ours beside its Table 2.
+* ``rendezvous``: the 3-DOF cases of the second seed, ours beside its Table 2, and the
+  closed loop of each case (per cost, with and without navigation noise): final errors,
+  delta-v against the open-loop optimum, controller wall time per step against Ts.
 """
 
 from __future__ import annotations
@@ -137,11 +139,58 @@ def bench_run(
     return "\n".join(lines)
 
 
-def bench_rendezvous(*, n_intervals: int = 300, fuel_n_intervals: int = 600) -> str:
-    """The second seed's Table 2 beside ours and the fuel optimum at the paper's tf."""
+def bench_rendezvous(
+    *, n_intervals: int = 300, fuel_n_intervals: int = 600,
+    closed_loop_costs: Sequence[str] = ("fuel", "time_fuel"),
+    noise: Sequence[bool] = (False, True), solver: SolverName = "clarabel",
+) -> str:
+    """The second seed's Table 2 beside ours and the fuel optimum at the paper's tf, then
+    the closed loop (:func:`~mpc_docking.rendezvous_job.execute_rendezvous_run`) of every
+    case per cost and navigation setting (``closed_loop_costs=()`` skips it)."""
     from mpc_docking.rendezvous import format_rendezvous_table, rendezvous_table
 
     scenarios = [load_scenario(p) for p in RENDEZVOUS_SCENARIOS]
     rows = rendezvous_table(scenarios, n_intervals=n_intervals, fuel_n_intervals=fuel_n_intervals)
-    return f"bench rendezvous: N = {n_intervals}, fuel optimum on N = {fuel_n_intervals}\n" + (
+    out = f"bench rendezvous: N = {n_intervals}, fuel optimum on N = {fuel_n_intervals}\n" + (
         format_rendezvous_table(rows))
+    if closed_loop_costs:
+        out += "\n\n" + bench_rendezvous_closed_loop(scenarios, costs=closed_loop_costs,
+                                                     noise=noise, solver=solver)
+    return out
+
+
+def bench_rendezvous_closed_loop(
+    scenarios: Sequence[Scenario] | None = None, *,
+    costs: Sequence[str] = ("fuel", "time_fuel"), noise: Sequence[bool] = (False, True),
+    solver: SolverName = "clarabel",
+) -> str:
+    """Closed-loop rendezvous per case, cost and navigation: final errors, delta-v against
+    the open-loop optimum of the same cost and tf, controller wall time per step."""
+    from mpc_docking.rendezvous_job import execute_rendezvous_run
+
+    scs = list(scenarios) if scenarios is not None else [
+        load_scenario(p) for p in RENDEZVOUS_SCENARIOS]
+    lines = [
+        f"closed loop ({solver}, truth plant, tf fixed: the paper's tf of the case), one "
+        "convex solve per step",
+        f"{'scenario':<21}{'cost':>10}{'noise':>6}{'status':>9}{'|dr| m':>10}{'|dv| m/s':>10}"
+        f"{'dV CL':>9}{'dV OL':>9}{'CL/OL':>7}{'step med ms':>12}{'p95 ms':>8}{'p95 %Ts':>8}"
+        f"{'sum %tf':>8}{'fallb.':>7}{'wall s':>7}",
+    ]
+    for sc in scs:
+        for cost in costs:
+            for nz in noise:
+                o = execute_rendezvous_run(sc, cost=cost, solver=solver, navigation_noise=nz)
+                s = o.result.summary
+                lines.append(
+                    f"{sc.name:<21}{cost:>10}{'on' if nz else 'off':>6}{s.status:>9}"
+                    f"{s.final_position_error_m:>10.2e}{s.final_velocity_error_mps:>10.2e}"
+                    f"{s.delta_v_mps:>9.4f}{o.open_loop.delta_v_mps:>9.4f}"
+                    f"{o.delta_v_ratio:>7.3f}{s.step_time_median_ms:>12.1f}"
+                    f"{s.step_time_p95_ms:>8.1f}{s.step_time_p95_pct_of_period:>8.3f}"
+                    f"{s.compute_pct_of_tf:>8.4f}{s.fallbacks:>7d}{s.wall_time_s:>7.1f}")
+    lines.append("CL = closed loop (truth plant), OL = open-loop optimum of the same cost at the "
+                 "same tf on ceil(tf / Ts) intervals; step = whole controller call (cvxpy "
+                 "parameter handling and solve); sum %tf = all step times in % of tf (the "
+                 "paper's DMRP: 2.9 %)")
+    return "\n".join(lines)

@@ -4,8 +4,8 @@ Subcommands::
 
     mpc-docking validate FILE                          check a scenario, print a summary
     mpc-docking predict FILE [--out DIR] [--dt SECONDS] predict the target's docking port
-    mpc-docking plan FILE [--N N] [--solver S] [--tf T] [--out DIR]   optimal docking plan
-    mpc-docking run FILE [--solver S] [--mode M] [--noise] [--out DIR]  closed-loop docking
+    mpc-docking plan FILE [--N N] [--solver S] [--tf T] [--cost C] [--out DIR]  optimal plan
+    mpc-docking run FILE [--solver S] [--mode M] [--noise] [--cost C] [--out DIR]  closed loop
     mpc-docking report DIR                             re-render a result's PDF report
     mpc-docking bench plan|run|rendezvous              benchmarks (medians, ratios)
 
@@ -49,6 +49,9 @@ ArgumentAdder = Callable[[argparse.ArgumentParser], None]
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+RENDEZVOUS_COST_CHOICES = ("fuel", "fuel_l1", "energy", "time_fuel")
+"""``--cost`` choices (:data:`mpc_docking.rendezvous.RENDEZVOUS_COSTS`, kept literal here so
+the parser is built without importing the solvers)."""
 MAX_PREDICTION_POINTS = 1_000_000
 """Largest time grid ``predict`` accepts (memory guard against a tiny ``--dt``)."""
 
@@ -300,8 +303,12 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fixed final time, s (default: the scenario's tf_s, else a "
                              "global search over [tf_min_s, tf_max_s])")
     parser.add_argument("--compare", type=str, default="50,210,420",
-                        help="comma-separated grid sizes for the Fig. 4 comparison at the "
-                             "found tf ('' to skip; default 50,210,420)")
+                        help="dof 6: comma-separated grid sizes for the Fig. 4 comparison at "
+                             "the found tf ('' to skip; default 50,210,420); ignored for dof 3")
+    parser.add_argument("--cost", choices=RENDEZVOUS_COST_CHOICES, default=None,
+                        help="dof 3 only: rendezvous cost (default: the scenario's); without "
+                             "--tf or the scenario's tf_s, time_fuel searches tf and the "
+                             "others use the paper's tf of the case")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: reports/<scenario name>/plan)")
 
@@ -314,21 +321,26 @@ def _output_dir(scn: Scenario, given: Path | None, leaf: str) -> Path:
     return Path("reports") / scn.name / leaf if leaf else Path("reports") / scn.name
 
 
-@command("plan", help="optimal open-loop docking plan by successive convexification",
+@command("plan", help="optimal open-loop plan: docking (dof 6) or rendezvous (dof 3)",
          arguments=_plan_arguments)
 def plan(args: argparse.Namespace) -> int:
-    """Plan the docking (dof 6), verify it by re-simulation and write the results.
+    """Plan the docking (dof 6, successive convexification) or the rendezvous (dof 3, one
+    convex program), verify it by re-simulation and write the results.
 
-    Writes summary.json, trajectory.npz, scenario.toml, the paper-style figures (fig1..fig4,
-    cost_vs_tf; PNG) and report.pdf to the output directory.
+    dof 6 writes summary.json, trajectory.npz, scenario.toml, the paper-style figures
+    (fig1..fig4, cost_vs_tf; PNG) and report.pdf; dof 3 writes summary.json, trajectory.npz,
+    scenario.toml and report.pdf (with the second seed's Table 2 and the fuel optimum).
     """
     from mpc_docking.plan_job import execute_plan, write_plan_outputs
 
     scn = load_scenario(args.scenario)
-    if scn.dof != 6:
-        raise CommandError(f"plan needs a dof-6 docking scenario; {scn.name!r} has dof {scn.dof}")
     if args.n_intervals is not None and args.n_intervals < 2:
         raise CommandError(f"--N must be at least 2, not {args.n_intervals}")
+    if scn.dof == 3:
+        return _plan_rendezvous(args, scn)
+    if args.cost is not None:
+        raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
+                           f"dof {scn.dof}")
     try:
         compare = tuple(int(c) for c in args.compare.split(",") if c.strip())
     except ValueError:
@@ -352,6 +364,39 @@ def plan(args: argparse.Namespace) -> int:
     return EXIT_OK if s.status == "converged" and s.verified else EXIT_FAILURE
 
 
+def _rendezvous_cost(args: argparse.Namespace, scn: Scenario) -> str:
+    cost: str = args.cost or scn.maneuver.cost
+    if args.solver == "osqp" and cost == "fuel":
+        raise CommandError("cost 'fuel' (sum ||u||_2 dt) is a second-order-cone program and "
+                           "OSQP solves QPs only: use --solver clarabel, or --cost fuel_l1")
+    return cost
+
+
+def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
+    """The dof-3 branch of ``plan`` (:mod:`mpc_docking.rendezvous_job`)."""
+    from mpc_docking.rendezvous_job import execute_rendezvous_plan, write_rendezvous_plan_outputs
+
+    cost = _rendezvous_cost(args, scn)
+    out = _output_dir(scn, args.out, "plan")
+    outcome = execute_rendezvous_plan(scn, cost=cost, solver=args.solver, tf=args.tf,
+                                      n_intervals=args.n_intervals)
+    s = outcome.summary
+    print(f"{s.scenario}: {s.status}, verified={s.verified}, cost {s.cost}, N={s.N}, "
+          f"{s.solver}")
+    print(f"  tf = {s.tf_s:.2f} s ({s.tf_source}), delta-v {s.delta_v_mps:.5f} m/s, "
+          f"max violation {s.max_violation_pct:.2g} %")
+    print(f"  final errors {s.final_position_error_m:.2e} m, {s.final_velocity_error_mps:.2e} "
+          f"m/s; re-solve {s.resolve_time_s:.3f} s = {s.compute_pct_of_tf:.3g} % of tf")
+    if s.paper is not None:
+        p = s.paper
+        fp = s.fuel_at_paper_tf or {}
+        print(f"  paper (Table 2): tf {p['tf_s']:g} s, delta-v {p['delta_v_mps']:g} m/s; fuel "
+              f"optimum at that tf {fp.get('delta_v_mps', float('nan')):.5f} m/s")
+    for path in write_rendezvous_plan_outputs(outcome, out):
+        print(f"wrote {path}")
+    return EXIT_OK if s.verified else EXIT_FAILURE
+
+
 # --------------------------------------------------------------------------------------
 # run
 
@@ -363,27 +408,36 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
                         help="docking conditions (default: point, as in the paper)")
     parser.add_argument("--tf", type=_positive_seconds, default=None,
-                        help="scheduled docking time, s (default: the scenario's tf_s, "
-                             "else tf_max_s)")
+                        help="scheduled docking time (dof 6) or fixed final time (dof 3), s "
+                             "(default: the scenario's tf_s, else dof 6: tf_max_s, dof 3: "
+                             "the paper's tf of the case, else tf_max_s)")
     parser.add_argument("--noise", action="store_true",
                         help="navigation noise from the scenario's [navigation] section")
+    parser.add_argument("--cost", choices=RENDEZVOUS_COST_CHOICES, default=None,
+                        help="dof 3 only: rendezvous cost of every step (default: the "
+                             "scenario's)")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: reports/<scenario name>)")
 
 
-@command("run", help="closed-loop MPC docking against the nonlinear truth plant",
-         arguments=_run_arguments)
+@command("run", help="closed-loop MPC (docking or rendezvous) against the nonlinear truth "
+         "plant", arguments=_run_arguments)
 def run(args: argparse.Namespace) -> int:
-    """Fly the docking in closed loop (MPC + truth plant) and write the results.
+    """Fly the docking (dof 6) or the rendezvous (dof 3) in closed loop (MPC + truth plant)
+    and write the results.
 
     Writes summary.json, log.npz (one row per control step), scenario.toml and report.pdf
-    to the output directory.  Exit status 0 when docked, 1 otherwise.
+    to the output directory.  Exit status 0 when docked (dof 6) or captured at the final
+    time (dof 3), 1 otherwise.
     """
     from mpc_docking.run_job import execute_run, write_run_outputs
 
     scn = load_scenario(args.scenario)
-    if scn.dof != 6:
-        raise CommandError(f"run needs a dof-6 docking scenario; {scn.name!r} has dof {scn.dof}")
+    if scn.dof == 3:
+        return _run_rendezvous(args, scn)
+    if args.cost is not None:
+        raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
+                           f"dof {scn.dof}")
     out = _output_dir(scn, args.out, "")
     result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
                          navigation_noise=args.noise)
@@ -400,6 +454,32 @@ def run(args: argparse.Namespace) -> int:
     for path in write_run_outputs(result, scn, out):
         print(f"wrote {path}")
     return EXIT_OK if s.status == "docked" else EXIT_FAILURE
+
+
+def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
+    """The dof-3 branch of ``run`` (:mod:`mpc_docking.rendezvous_job`)."""
+    from mpc_docking.rendezvous_job import execute_rendezvous_run, write_rendezvous_run_outputs
+
+    if args.mode != "point":
+        raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
+                           "dof-3 rendezvous")
+    cost = _rendezvous_cost(args, scn)
+    out = _output_dir(scn, args.out, "")
+    outcome = execute_rendezvous_run(scn, cost=cost, solver=args.solver, tf=args.tf,
+                                     navigation_noise=args.noise)
+    s = outcome.result.summary
+    print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, cost {s.cost}, "
+          f"{s.solver}, noise {'on' if s.navigation_noise else 'off'}")
+    print(f"  tf = {s.tf_s:g} s ({outcome.tf_source}); final errors "
+          f"{s.final_position_error_m:.2e} m, {s.final_velocity_error_mps:.2e} m/s")
+    print(f"  delta-v {s.delta_v_mps:.5f} m/s, open loop {outcome.open_loop.delta_v_mps:.5f} m/s "
+          f"(ratio {outcome.delta_v_ratio:.4f})")
+    print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
+          f"(Ts {s.control_period_s:g} s); {s.steps} steps, {s.fallbacks} fallbacks, wall "
+          f"{s.wall_time_s:.2f} s")
+    for path in write_rendezvous_run_outputs(outcome, out):
+        print(f"wrote {path}")
+    return EXIT_OK if s.status == "captured" else EXIT_FAILURE
 
 
 # --------------------------------------------------------------------------------------

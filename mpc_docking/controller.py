@@ -21,13 +21,29 @@ disturbances and navigation errors.
 Fallback: if the convex solver fails (after the SCP's own retries) or the step exceeds its
 time budget, the controller applies the previous plan's control for the current time (the
 shifted tail of the last good plan), records why, and goes on.
+
+The receding-horizon machinery (the control step: horizon grid, previous plan shifted onto
+it, solve, fallback, time budget, the :class:`ControlStep` record) is
+:class:`RecedingHorizonController`; its two configurations differ only in what one solve is:
+
+* :class:`MpcController` (dof 6, Michael et al.): a few real-time SCP iterations on the
+  docking subproblem, linearized about the shifted plan;
+* :class:`RendezvousController` (dof 3, Bevilacqua et al.): the attitude is held in LVLH and
+  the problem is convex, so one solve of the *same* convex subproblem the open-loop
+  :class:`~mpc_docking.rendezvous.RendezvousPlanner` solves (``attitude=False``,
+  ``thrust_box="lvlh"``, ``keepout=False``, ``terminal="state"``, the cost's thrust cost),
+  built and solved by that planner (:meth:`~mpc_docking.rendezvous.RendezvousPlanner.
+  solve_on_grid`) on the shrinking horizon from the current estimate.  The final time is
+  fixed (no re-scheduling) and the horizon nodes are control instants (see
+  :meth:`RendezvousController.grid`).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +52,7 @@ from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.target import predict_target
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
-from mpc_docking.opt.solvers import SolverName, default_settings
+from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
 from mpc_docking.opt.subproblem import (
     ConvexSubproblem,
     Scaling,
@@ -44,6 +60,7 @@ from mpc_docking.opt.subproblem import (
     SubproblemSpec,
 )
 from mpc_docking.planner import fly_around_guess
+from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -93,6 +110,25 @@ class ControlStep:
     plan_t: FloatArray
     plan: Trajectory
 
+    @property
+    def interval_s(self) -> float:
+        """Length of the first horizon interval, the one the command is held over, s."""
+        return float(self.plan_t[1] - self.plan_t[0])
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """What one control step's solve produced (internal to the controllers)."""
+
+    plan: Trajectory | None
+    """The new plan, or None when no usable solution was found (fallback)."""
+    reason: str
+    """Why there is no plan (empty otherwise)."""
+    iterations: int
+    solve_time_s: float
+    terminal_slack: FloatArray
+    keepout_slack_m: float = 0.0
+
 
 @dataclass
 class ControllerSettings:
@@ -108,7 +144,102 @@ class ControllerSettings:
     scp: ScpSettings = field(default_factory=lambda: ScpSettings(max_iterations=2))
 
 
-class MpcController:
+class RecedingHorizonController:
+    """The receding-horizon control step shared by the dof-6 and dof-3 controllers.
+
+    Subclasses set ``settings``, ``solver``, ``t_dock`` (the final time the horizon ends at)
+    and implement :meth:`initialize` (the initial plan, before the loop), :meth:`_prepare`
+    (the reference on the step's grid and whatever the solve needs), :meth:`_solve` and
+    :meth:`_command`; :meth:`grid` may be overridden.  :meth:`step` is the control step:
+    grid, previous plan shifted onto it, solve, fallback to the shifted plan when the solve
+    fails or the step exceeds its time budget, and the :class:`ControlStep` record.
+    """
+
+    settings: ControllerSettings
+    solver: SolverSettings
+    t_dock: float
+    _plan: Trajectory | None = None
+    _plan_t: FloatArray | None = None
+
+    # ------------------------------------------------------------------------------
+    def grid(self, t: float) -> FloatArray:
+        """Absolute node times of the horizon starting at ``t`` (first interval ``Ts``).
+
+        The horizon ends at the scheduled docking time; once that has passed without
+        capture, docking is re-scheduled ``min_horizon_intervals * Ts`` ahead.
+        """
+        s = self.settings
+        Ts, N = s.control_period_s, s.horizon_intervals
+        if self.t_dock - t < Ts * (1.0 - 1e-9):
+            self.t_dock = t + s.min_horizon_intervals * Ts
+        rest = np.linspace(t + Ts, max(self.t_dock, t + Ts), N)
+        return np.concatenate([[t], rest])
+
+    def _shifted(self, grid: FloatArray, est: Estimate) -> Trajectory:
+        """The previous plan on the new grid: states interpolated, ZOH controls sampled."""
+        assert self._plan is not None and self._plan_t is not None
+        old_t, old = self._plan_t, self._plan
+        idx = np.clip(np.searchsorted(old_t, grid[:-1], side="right") - 1, 0, len(old.v) - 1)
+
+        def interp(x: FloatArray) -> FloatArray:
+            return np.stack([np.interp(grid, old_t, x[:, i]) for i in range(x.shape[1])], axis=1)
+
+        x = interp(old.x)
+        x[0] = est.x
+        return Trajectory(x=x, v=old.v[idx], xa=None if old.xa is None else interp(old.xa),
+                          m=None if old.m is None else old.m[idx])
+
+    def initialize(self, est: Estimate) -> Trajectory:
+        """Compute the initial plan at ``est.t`` (before the loop) and keep it."""
+        raise NotImplementedError
+
+    def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
+        """The step's reference (its fallback plan) and the solve's context."""
+        raise NotImplementedError
+
+    def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
+               context: Any) -> SolveOutcome:
+        """One step's solve; may raise :class:`SubproblemError` (then: fallback)."""
+        raise NotImplementedError
+
+    def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
+        """The commanded LVLH force (N) and body torque (N m) of a plan's first interval."""
+        raise NotImplementedError
+
+    def _no_slack(self) -> FloatArray:
+        return np.zeros(6)
+
+    def step(self, est: Estimate) -> ControlStep:
+        """One control period: re-plan from the estimate and return the first control."""
+        if self._plan is None:
+            self.initialize(est)
+        t0 = time.perf_counter()
+        grid = self.grid(est.t)
+        ref, context = self._prepare(grid, est)
+        status, reason = "ok", ""
+        try:
+            out = self._solve(grid, est, ref, context)
+        except SubproblemError as exc:
+            out = SolveOutcome(None, f"solver: {exc}", 0, 0.0, self._no_slack())
+        plan = out.plan
+        if plan is None:
+            plan, status, reason = ref, "fallback", out.reason
+        elapsed = time.perf_counter() - t0
+        if status == "ok" and elapsed > self.settings.time_budget_s:
+            plan, status = ref, "fallback"
+            reason = f"time budget: {elapsed:.3f} s > {self.settings.time_budget_s:.3f} s"
+        self._plan, self._plan_t = plan, grid
+        force, torque = self._command(plan)
+        return ControlStep(
+            t=est.t, force_lvlh=force, torque_body=torque, status=status, reason=reason,
+            scp_iterations=out.iterations, solve_time_s=out.solve_time_s,
+            step_time_s=time.perf_counter() - t0, t_dock=float(grid[-1]),
+            terminal_slack=out.terminal_slack, keepout_slack_m=out.keepout_slack_m,
+            plan_t=grid, plan=plan,
+        )
+
+
+class MpcController(RecedingHorizonController):
     """Receding-horizon controller for the dof-6 docking problem (see module docstring)."""
 
     def __init__(
@@ -148,19 +279,6 @@ class MpcController:
         self._plan_t: FloatArray | None = None
 
     # ------------------------------------------------------------------------------
-    def grid(self, t: float) -> FloatArray:
-        """Absolute node times of the horizon starting at ``t`` (first interval ``Ts``).
-
-        The horizon ends at the scheduled docking time; once that has passed without
-        capture, docking is re-scheduled ``min_horizon_intervals * Ts`` ahead.
-        """
-        s = self.settings
-        Ts, N = s.control_period_s, s.horizon_intervals
-        if self.t_dock - t < Ts * (1.0 - 1e-9):
-            self.t_dock = t + s.min_horizon_intervals * Ts
-        rest = np.linspace(t + Ts, max(self.t_dock, t + Ts), N)
-        return np.concatenate([[t], rest])
-
     def _linearizer(self, est: Estimate, grid: FloatArray) -> DockingLinearizer:
         m = self.model
         target = predict_target(
@@ -170,20 +288,6 @@ class MpcController:
         )
         return DockingLinearizer(m, grid, target, self.subproblem.scaling, x0=est.x,
                                  xa0=est.xa_servicer, synchronized=self.mode == "synchronized")
-
-    def _shifted(self, grid: FloatArray, est: Estimate) -> Trajectory:
-        """The previous plan on the new grid: states interpolated, ZOH controls sampled."""
-        assert self._plan is not None and self._plan_t is not None
-        old_t, old = self._plan_t, self._plan
-        assert old.xa is not None and old.m is not None
-        idx = np.clip(np.searchsorted(old_t, grid[:-1], side="right") - 1, 0, len(old.v) - 1)
-
-        def interp(x: FloatArray) -> FloatArray:
-            return np.stack([np.interp(grid, old_t, x[:, i]) for i in range(x.shape[1])], axis=1)
-
-        x = interp(old.x)
-        x[0] = est.x
-        return Trajectory(x=x, v=old.v[idx], xa=interp(old.xa), m=old.m[idx])
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
         """Initial plan from the fly-around guess on the horizon grid at ``est.t``.
@@ -209,37 +313,147 @@ class MpcController:
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
 
-    def step(self, est: Estimate) -> ControlStep:
-        """One control period: re-plan from the estimate and return the first control."""
-        if self._plan is None:
-            self.initialize(est)
-        t0 = time.perf_counter()
-        grid = self.grid(est.t)
+    def _no_slack(self) -> FloatArray:
+        return np.zeros(12 if self.mode == "synchronized" else 6)
+
+    def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
         lin = self._linearizer(est, grid)
-        ref = lin.project(self._shifted(grid, est))
-        status, reason, iters, solve_time = "ok", "", 0, 0.0
-        slack = np.zeros(12 if self.mode == "synchronized" else 6)
-        keepout_slack = 0.0
-        try:
-            res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, lin.project)
-            plan, iters, solve_time = res.trajectory, len(res.history), res.solve_time_s
-            if not res.history:  # every solve of this step failed (retried inside the SCP)
-                plan, status, reason = ref, "fallback", "solver: no subproblem solved"
-            if res.last_solution is not None:
-                slack = res.last_solution.terminal_slack
-                ks = res.last_solution.keepout_slack_m
-                keepout_slack = float(np.max(ks)) if ks is not None else 0.0
-        except SubproblemError as exc:
-            plan, status, reason = ref, "fallback", f"solver: {exc}"
-        elapsed = time.perf_counter() - t0
-        if status == "ok" and elapsed > self.settings.time_budget_s:
-            plan, status = ref, "fallback"
-            reason = f"time budget: {elapsed:.3f} s > {self.settings.time_budget_s:.3f} s"
+        return lin.project(self._shifted(grid, est)), lin
+
+    def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
+               context: Any) -> SolveOutcome:
+        lin: DockingLinearizer = context
+        res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, lin.project)
+        slack, keepout_slack = self._no_slack(), 0.0
+        if res.last_solution is not None:
+            slack = res.last_solution.terminal_slack
+            ks = res.last_solution.keepout_slack_m
+            keepout_slack = float(np.max(ks)) if ks is not None else 0.0
+        if not res.history:  # every solve of this step failed (retried inside the SCP)
+            return SolveOutcome(None, "solver: no subproblem solved", 0, res.solve_time_s,
+                                slack, keepout_slack)
+        return SolveOutcome(res.trajectory, "", len(res.history), res.solve_time_s, slack,
+                            keepout_slack)
+
+    def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
         assert plan.m is not None
-        self._plan, self._plan_t = plan, grid
-        return ControlStep(
-            t=est.t, force_lvlh=plan.v[0].copy(), torque_body=plan.m[0].copy(), status=status,
-            reason=reason, scp_iterations=iters, solve_time_s=solve_time,
-            step_time_s=time.perf_counter() - t0, t_dock=float(grid[-1]), terminal_slack=slack,
-            keepout_slack_m=keepout_slack, plan_t=grid, plan=plan,
+        return plan.v[0].copy(), plan.m[0].copy()
+
+
+RENDEZVOUS_HORIZON_INTERVALS = 60
+"""Default horizon N_h of :class:`RendezvousController` (intervals)."""
+
+
+class RendezvousController(RecedingHorizonController):
+    """Receding-horizon controller for the dof-3 rendezvous (see the module docstring).
+
+    Every step solves the rendezvous subproblem once, from the current estimate to the
+    required final state at the fixed final time ``tf``, on the horizon :meth:`grid`, about
+    the previous plan shifted onto it, and returns the first interval's force.  The
+    objective is divided by one normalization, computed once from the initial state on
+    the initial horizon (:meth:`~mpc_docking.rendezvous.RendezvousPlanner.
+    cost_normalization`): the terminal conditions' exact penalty then stays exact as the
+    distance to go shrinks (a per-step normalization would scale the fuel cost up with
+    1 / distance and let the penalty give the last centimetres away).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A ``dof = 3`` scenario (its ``[mpc]`` gives Ts, the time budget).
+    tf : float
+        Fixed final time, s (absolute, from the scenario epoch).
+    cost : str, optional
+        Rendezvous cost (default: the scenario's); ``time_fuel`` at a fixed tf minimizes
+        ``w int ||u||^2 dt``.
+    solver : {"clarabel", "osqp"}
+        OSQP cannot solve the ``fuel`` SOCP.
+    horizon_intervals : int
+        Horizon length N_h in intervals.
+    settings : ControllerSettings, optional
+        Overrides the scenario's ``[mpc]`` and ``horizon_intervals``.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        tf: float,
+        cost: RendezvousCost | None = None,
+        solver: SolverName = "clarabel",
+        horizon_intervals: int = RENDEZVOUS_HORIZON_INTERVALS,
+        settings: ControllerSettings | None = None,
+    ) -> None:
+        mpc = scenario.mpc
+        self.settings = settings or ControllerSettings(
+            horizon_intervals=horizon_intervals, scp_iterations=1,
+            time_budget_s=mpc.time_budget_s, control_period_s=mpc.control_period_s,
+            min_horizon_intervals=mpc.min_horizon_intervals,
+            scp=ScpSettings(max_iterations=1),
         )
+        if self.settings.horizon_intervals < 2:
+            raise ValueError("horizon_intervals must be at least 2")
+        self.planner: RendezvousPlanner = RendezvousPlanner(
+            scenario, self.settings.horizon_intervals, solver)
+        self.cost: RendezvousCost = cost or self.planner.problem.cost
+        self.planner.subproblem(self.cost)  # build now (raises for OSQP with the SOCP)
+        self.solver = self.planner.settings
+        self.t_dock = float(tf)
+        if not self.t_dock > 0.0:
+            raise ValueError(f"tf must be positive, not {tf!r}")
+        self.normalization: float | None = None
+        self._plan: Trajectory | None = None
+        self._plan_t: FloatArray | None = None
+
+    @property
+    def tf(self) -> float:
+        """The fixed final time, s."""
+        return self.t_dock
+
+    def grid(self, t: float) -> FloatArray:
+        """Horizon nodes from ``t`` to ``tf`` on the control instants ``t + j Ts``.
+
+        With ``M = ceil((tf - t) / Ts)`` control periods left (the last one shortened to end
+        at tf): if ``M <= N_h`` the nodes are those instants, padded with zero-length
+        intervals at tf (the horizon shrinks to the periods that remain, and every plan is
+        exactly realizable by the loop); otherwise the first interval is Ts and the other
+        ``N_h - 1`` intervals span whole numbers of control periods (move blocking), as
+        equal as possible.  There is no re-scheduling: the final time is fixed.
+        """
+        s = self.settings
+        Ts, N = s.control_period_s, s.horizon_intervals
+        left = self.t_dock - t
+        if not left > 1e-9 * Ts:
+            raise MpcDockingError(f"no time left: t = {t!r} s, tf = {self.t_dock!r} s")
+        M = max(1, math.ceil(left / Ts - 1e-9))
+        if M <= N:
+            k = np.concatenate([np.arange(M + 1), np.full(N - M, M)]).astype(float)
+        else:
+            k = np.concatenate([[0.0], np.floor(np.linspace(1.0, M, N) + 0.5)])
+        return np.minimum(t + Ts * k, self.t_dock)
+
+    def initialize(self, est: Estimate) -> Trajectory:
+        """The initial plan at ``est.t`` (also fixes the objective normalization)."""
+        grid = self.grid(est.t)
+        real = np.concatenate([[True], np.diff(grid) > 0.0])
+        self.normalization = self.planner.cost_normalization(grid[real], est.x, self.cost)
+        plan = self.planner.solve_on_grid(grid, est.x, self.cost,
+                                          normalization=self.normalization, verify=False)
+        traj = Trajectory(x=plan.x, v=plan.u * self.planner.problem.mass_kg)
+        self._plan, self._plan_t = traj, grid
+        return traj
+
+    def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
+        return self._shifted(grid, est), None
+
+    def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
+               context: Any) -> SolveOutcome:
+        plan = self.planner.solve_on_grid(
+            grid, est.x, self.cost, normalization=self.normalization,
+            reference=(ref.x, ref.v), verify=False)
+        traj = Trajectory(x=plan.x, v=plan.u * self.planner.problem.mass_kg)
+        return SolveOutcome(traj, "", 1, plan.solve_time_s, plan.terminal_slack)
+
+    def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
+        # the solver meets the box to its tolerance (~1e-8 relative): clip the round-off
+        vmax = self.planner.problem.max_thrust_N
+        return np.clip(plan.v[0], -vmax, vmax), np.zeros(3)

@@ -15,6 +15,11 @@ cost           objective                                convex program
 ``time_fuel``  ``(1 - w) tf + w sum_k ||u_k||^2 dt``    QP per tf, tf searched outside
 =============  =======================================  ===============================
 
+:meth:`RendezvousPlanner.solve_on_grid` is the general solve (any grid, any initial state);
+the closed-loop :class:`~mpc_docking.controller.RendezvousController` calls it on its
+shrinking horizon from each navigation estimate: the controller is a configuration of this
+planner, not a second formulation.
+
 ``time_fuel`` is the paper's Eq. (35) in SI units (tf in s, u in m/s^2); its tf is free in
 ``[tf_min_s, tf_max_s]`` and found by :meth:`RendezvousPlanner.search_tf`.  In SI units the
 time term dominates (``(1 - w) tf`` >= 60 against ``w int ||u||^2 dt`` < 0.05): on the Bevilacqua
@@ -384,11 +389,127 @@ class RendezvousPlanner:
             raise RendezvousError(f"cost must be one of {RENDEZVOUS_COSTS}, not {c!r}")
         return c
 
+    def cost_normalization(
+        self, t: FloatArray, x0: FloatArray, cost: RendezvousCost | None = None, *,
+        weight_w: float | None = None,
+    ) -> float:
+        """Objective normalization: the cost of the unconstrained minimum-energy control.
+
+        The cost (in the metric of ``cost``, with its physical weights) of
+        :func:`min_energy_control` from ``x0`` to the final state on the node times ``t``
+        (s, every interval of positive length).  Dividing the objective by it makes the
+        optimum of order one, so the solvers' absolute tolerances act as relative ones.
+        """
+        kind = self._cost_kind(cost)
+        w = self._weight(kind, weight_w)
+        pb, M = self.problem, self.problem.mass_kg
+        dts = np.diff(np.asarray(t, dtype=float))
+        if np.any(dts <= 0.0):
+            raise RendezvousError("the normalization needs intervals of positive length")
+        Ad, Bd, _, _ = hcw_interval_matrices(pb.mean_motion_radps, M, dts)
+        v_ref = min_energy_control(Ad, Bd, np.asarray(x0, dtype=float), pb.x_final,
+                                   dts / M**2, self.scaling.translation)
+        c_ref = _thrust_cost(THRUST_COST[kind], v_ref, self._physical_weights(kind, dts, w))
+        return c_ref if c_ref > 1e-300 else 1.0
+
+    def _weight(self, kind: RendezvousCost, weight_w: float | None) -> float:
+        w = self.problem.weight_w if weight_w is None else float(weight_w)
+        if kind == "time_fuel" and not 0.0 <= w <= 1.0:
+            raise RendezvousError(f"weight_w must lie in [0, 1], not {w!r}")
+        return w
+
+    def _physical_weights(self, kind: RendezvousCost, dts: FloatArray, w: float) -> FloatArray:
+        """Weights of the force ``v = M u`` in the cost ``kind`` on intervals ``dts``."""
+        M = self.problem.mass_kg
+        w_phys: FloatArray = dts / M**2 if THRUST_COST[kind] == "quadratic" else dts / M
+        return w * w_phys if kind == "time_fuel" else w_phys
+
+    def solve_on_grid(
+        self, t: FloatArray, x0: FloatArray | None = None, cost: RendezvousCost | None = None,
+        *, weight_w: float | None = None, normalization: float | None = None,
+        reference: tuple[FloatArray, FloatArray] | None = None, verify: bool = True,
+    ) -> RendezvousPlan:
+        """Solve the rendezvous from ``x0`` at ``t[0]`` to the final state at ``t[-1]``.
+
+        The general solve behind :meth:`solve_fixed_tf` (a uniform grid from the scenario's
+        initial state) and the receding-horizon controller
+        (:class:`~mpc_docking.controller.RendezvousController`: a shrinking, non-uniform
+        horizon from the current estimate).
+
+        Parameters
+        ----------
+        t : ndarray, shape (N+1,)
+            Node times, s, non-decreasing; intervals of zero length are allowed (no
+            control acts on them) except for the default normalization.
+        x0 : ndarray, shape (6,), optional
+            State at ``t[0]``, m and m/s (default: the scenario's initial state).
+        cost : str, optional
+            One of :data:`RENDEZVOUS_COSTS` (default: the scenario's).
+        weight_w : float, optional
+            Weight w of ``time_fuel`` (default: the scenario's).
+        normalization : float, optional
+            Divisor of the objective (default: :meth:`cost_normalization` on this grid).
+        reference : (ndarray, ndarray), optional
+            Reference states (N+1, 6) and forces (N, 3) about which the subproblem's
+            deviation variables are taken (no trust region: the optimum does not depend on
+            it; a good one, e.g. the previous plan shifted, helps warm starts).
+        verify : bool
+            Re-simulate the continuous HCW under the controls (final errors NaN if not).
+        """
+        kind = self._cost_kind(cost)
+        w = self._weight(kind, weight_w)
+        pb, N, M = self.problem, self.n_intervals, self.problem.mass_kg
+        t = np.asarray(t, dtype=float)
+        if t.shape != (N + 1,):
+            raise RendezvousError(f"t must have shape ({N + 1},), not {t.shape}")
+        dts = np.diff(t)
+        if np.any(dts < 0.0) or not t[-1] > t[0]:
+            raise RendezvousError("node times must be non-decreasing with t[-1] > t[0]")
+        x_init = pb.x0 if x0 is None else np.asarray(x0, dtype=float)
+        sub = self.subproblem(kind)
+        Ad, Bd, Ah, Bh = hcw_interval_matrices(pb.mean_motion_radps, M, dts)
+        c_ref = (self.cost_normalization(t, x_init, kind, weight_w=w) if normalization is None
+                 else float(normalization))
+        ref_x, ref_v = reference if reference is not None else (np.zeros((N + 1, 6)),
+                                                                np.zeros((N, 3)))
+        sub.update(SubproblemData(
+            x0=x_init, Ad=Ad, Bd=Bd, Ad_half=Ah, Bd_half=Bh, max_thrust_N=pb.max_thrust_N,
+            w_thrust=self._physical_weights(kind, dts, w) / c_ref, penalty=self.penalty,
+            w_trust=0.0, ref_x=np.asarray(ref_x, dtype=float),
+            ref_v=np.asarray(ref_v, dtype=float), x_final=pb.x_final,
+        ))
+        sol = sub.solve(self.settings)
+        u = sol.v / M
+        dv = float(dts @ np.linalg.norm(u, axis=1))
+        dv1 = float(dts @ np.sum(np.abs(u), axis=1))
+        energy = float(dts @ np.sum(u**2, axis=1))
+        tf = float(t[-1] - t[0])
+        value = {"fuel": dv, "fuel_l1": dv1, "energy": energy,
+                 "time_fuel": (1.0 - w) * tf + w * energy}[kind]
+        umax = pb.max_accel_mps2
+        viol = float(100.0 * np.max(np.maximum(np.abs(u) - umax, 0.0)) / umax)
+        e = sol.terminal_slack
+        feasible = bool(np.all(np.abs(e[:3]) <= SLACK_TOL_M)
+                        and np.all(np.abs(e[3:]) <= SLACK_TOL_MPS))
+        if verify:
+            xs = simulate_zoh(pb.mean_motion_radps, x_init, t, u)
+            err_r = float(np.linalg.norm(xs[-1, :3] - pb.x_final[:3]))
+            err_v = float(np.linalg.norm(xs[-1, 3:] - pb.x_final[3:]))
+        else:
+            err_r = err_v = float("nan")
+        return RendezvousPlan(
+            cost=kind, tf_s=tf, t=t, x=sol.x, u=u, cost_value=value, delta_v_mps=dv,
+            delta_v_l1_mps=dv1, energy_m2ps3=energy, max_violation_pct=viol,
+            terminal_slack=e, final_position_error_m=err_r, final_velocity_error_mps=err_v,
+            solve_time_s=sol.solve_time_s, iterations=sol.iterations, status=sol.status,
+            solver=self.solver, feasible=feasible,
+        )
+
     def solve_fixed_tf(
         self, tf: float, cost: RendezvousCost | None = None, *, weight_w: float | None = None,
         verify: bool = True,
     ) -> RendezvousPlan:
-        """Solve the rendezvous for the fixed final time ``tf``.
+        """Solve the rendezvous for the fixed final time ``tf`` (N equal intervals).
 
         Parameters
         ----------
@@ -408,57 +529,10 @@ class RendezvousPlanner:
         SubproblemError
             The solver failed.
         """
-        kind = self._cost_kind(cost)
         if not tf > 0.0:
             raise RendezvousError(f"tf must be positive, not {tf!r}")
-        w = self.problem.weight_w if weight_w is None else float(weight_w)
-        if kind == "time_fuel" and not 0.0 <= w <= 1.0:
-            raise RendezvousError(f"weight_w must lie in [0, 1], not {w!r}")
-        pb, N, M = self.problem, self.n_intervals, self.problem.mass_kg
-        sub = self.subproblem(kind)
-        tk = THRUST_COST[kind]
-        dts = np.full(N, tf / N)
-        t = np.linspace(0.0, tf, N + 1)
-        Ad, Bd, Ah, Bh = hcw_interval_matrices(pb.mean_motion_radps, M, dts)
-        # physical weights of the force v = M u in the chosen cost
-        w_phys = dts / M**2 if tk == "quadratic" else dts / M
-        if kind == "time_fuel":
-            w_phys = w * w_phys
-        # normalize by the cost of the unconstrained minimum-energy control (order one)
-        v_ref = min_energy_control(Ad, Bd, pb.x0, pb.x_final, dts / M**2, self.scaling.translation)
-        c_ref = _thrust_cost(tk, v_ref, w_phys)
-        c_ref = c_ref if c_ref > 1e-300 else 1.0
-        sub.update(SubproblemData(
-            x0=pb.x0, Ad=Ad, Bd=Bd, Ad_half=Ah, Bd_half=Bh, max_thrust_N=pb.max_thrust_N,
-            w_thrust=w_phys / c_ref, penalty=self.penalty, w_trust=0.0,
-            ref_x=np.zeros((N + 1, 6)), ref_v=np.zeros((N, 3)), x_final=pb.x_final,
-        ))
-        sol = sub.solve(self.settings)
-        u = sol.v / M
-        dt = tf / N
-        dv = float(dt * np.sum(np.linalg.norm(u, axis=1)))
-        dv1 = float(dt * np.sum(np.abs(u)))
-        energy = float(dt * np.sum(u**2))
-        value = {"fuel": dv, "fuel_l1": dv1, "energy": energy,
-                 "time_fuel": (1.0 - w) * tf + w * energy}[kind]
-        umax = pb.max_accel_mps2
-        viol = float(100.0 * np.max(np.maximum(np.abs(u) - umax, 0.0)) / umax)
-        e = sol.terminal_slack
-        feasible = bool(np.all(np.abs(e[:3]) <= SLACK_TOL_M)
-                        and np.all(np.abs(e[3:]) <= SLACK_TOL_MPS))
-        if verify:
-            xs = simulate_zoh(pb.mean_motion_radps, pb.x0, t, u)
-            err_r = float(np.linalg.norm(xs[-1, :3] - pb.x_final[:3]))
-            err_v = float(np.linalg.norm(xs[-1, 3:] - pb.x_final[3:]))
-        else:
-            err_r = err_v = float("nan")
-        return RendezvousPlan(
-            cost=kind, tf_s=float(tf), t=t, x=sol.x, u=u, cost_value=value, delta_v_mps=dv,
-            delta_v_l1_mps=dv1, energy_m2ps3=energy, max_violation_pct=viol,
-            terminal_slack=e, final_position_error_m=err_r, final_velocity_error_mps=err_v,
-            solve_time_s=sol.solve_time_s, iterations=sol.iterations, status=sol.status,
-            solver=self.solver, feasible=feasible,
-        )
+        return self.solve_on_grid(np.linspace(0.0, tf, self.n_intervals + 1), None, cost,
+                                  weight_w=weight_w, verify=verify)
 
     def _objective(self, plan: RendezvousPlan) -> float:
         """Search objective: J(tf), plus a continuous exact-penalty term where infeasible."""

@@ -2,7 +2,9 @@
 
 :func:`execute_run` flies the docking (:func:`mpc_docking.sim.closed_loop.run_closed_loop`);
 :func:`write_run_outputs` writes ``summary.json``, ``log.npz``, ``scenario.toml`` and the
-report atomically, after everything has been computed and rendered.
+report atomically, after everything has been computed and rendered.  Dof-3 rendezvous runs
+are :func:`mpc_docking.rendezvous_job.execute_rendezvous_run` (``mpc-docking run``
+dispatches on the scenario's dof).
 """
 
 from __future__ import annotations

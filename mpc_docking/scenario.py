@@ -136,8 +136,7 @@ class MpcSettings:
     scp_iterations: int = 2
     """SCP iterations per control step (real-time iteration)."""
     min_horizon_intervals: int = 10
-    """Shortest re-planned horizon, control periods: if the scheduled docking time passes
-    without capture, docking is re-scheduled this many periods ahead."""
+    """Periods ahead to re-schedule a missed docking, intervals."""
     time_budget_s: float = 1.0
     """Wall-clock budget of one control step, s; past it the controller falls back."""
 

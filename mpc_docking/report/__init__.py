@@ -6,10 +6,14 @@
   :func:`write_plan_report`) of an ``mpc-docking plan`` directory;
 * :mod:`~mpc_docking.report.run`: the closed-loop run report (:func:`run_report`,
   :func:`write_run_report`) of an ``mpc-docking run``, figures in
-  :mod:`~mpc_docking.report.run_figures`.
+  :mod:`~mpc_docking.report.run_figures`;
+* :mod:`~mpc_docking.report.rendezvous`: the dof-3 rendezvous plan and run reports
+  (:func:`rendezvous_plan_report`, :func:`rendezvous_run_report`,
+  :func:`write_rendezvous_report`).
 
-:func:`write_report` tells the two kinds of directories apart (``trajectory.npz`` for a plan,
-``log.npz`` for a run) and writes ``report.pdf`` into it.  Reports draw; they derive only the
+:func:`write_report` tells the kinds of directories apart (a rendezvous job's summary.json
+names its ``kind``; otherwise ``trajectory.npz`` for a plan, ``log.npz`` for a run) and
+writes ``report.pdf`` into it.  Reports draw; they derive only the
 quantities they display, and never re-run a job.
 """
 
@@ -52,6 +56,19 @@ from mpc_docking.report.plan import (
     port_misalignment_deg,
     write_plan_report,
 )
+from mpc_docking.report.rendezvous import (
+    RendezvousRecord,
+    build_rendezvous_plan_report,
+    build_rendezvous_run_report,
+    load_rendezvous_record,
+    rendezvous_kind,
+    rendezvous_plan_report,
+    rendezvous_record,
+    rendezvous_run_report,
+    write_rendezvous_plan_report,
+    write_rendezvous_report,
+    write_rendezvous_run_report,
+)
 from mpc_docking.report.run import (
     RunRecord,
     build_run_report,
@@ -70,11 +87,14 @@ __all__ = [
     "Group",
     "PlanResult",
     "Provenance",
+    "RendezvousRecord",
     "ReportBuilder",
     "ReportStyle",
     "RowLike",
     "RunRecord",
     "build_plan_report",
+    "build_rendezvous_plan_report",
+    "build_rendezvous_run_report",
     "build_run_report",
     "check_cell",
     "collect_provenance",
@@ -85,11 +105,16 @@ __all__ = [
     "figure_scp_history",
     "format_value",
     "load_plan_result",
+    "load_rendezvous_record",
     "load_run_record",
     "max_misalignment_deg",
     "plan_report",
     "port_misalignment_deg",
     "provenance_rows",
+    "rendezvous_kind",
+    "rendezvous_plan_report",
+    "rendezvous_record",
+    "rendezvous_run_report",
     "report_kind",
     "run_record",
     "run_report",
@@ -98,6 +123,9 @@ __all__ = [
     "unit_of",
     "wrap_text",
     "write_plan_report",
+    "write_rendezvous_plan_report",
+    "write_rendezvous_report",
+    "write_rendezvous_run_report",
     "write_report",
     "write_run_report",
 ]
@@ -127,9 +155,12 @@ def report_kind(result_dir: Path) -> Literal["plan", "run"]:
 def write_report(result_dir: Path, out: Path | None = None) -> Path:
     """Write the report of a plan or run directory (default ``result_dir / "report.pdf"``).
 
-    Dispatches by :func:`report_kind` to :func:`write_plan_report` or
-    :func:`write_run_report`; atomic: on any error nothing is written.
+    A rendezvous directory (:func:`rendezvous_kind`) goes to :func:`write_rendezvous_report`;
+    any other dispatches by :func:`report_kind` to :func:`write_plan_report` or
+    :func:`write_run_report`.  Atomic: on any error nothing is written.
     """
+    if rendezvous_kind(result_dir) is not None:
+        return write_rendezvous_report(result_dir, out)
     if report_kind(result_dir) == "plan":
         return write_plan_report(result_dir, out)
     return write_run_report(result_dir, out)
