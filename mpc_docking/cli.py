@@ -413,6 +413,9 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
                              "the paper's tf of the case, else tf_max_s)")
     parser.add_argument("--noise", action="store_true",
                         help="navigation noise from the scenario's [navigation] section")
+    parser.add_argument("--record-subproblems", action="store_true",
+                        help="dof 6: save every convex subproblem's data to subproblems.npz "
+                             "(for solver studies)")
     parser.add_argument("--cost", choices=RENDEZVOUS_COST_CHOICES, default=None,
                         help="dof 3 only: rendezvous cost of every step (default: the "
                              "scenario's)")
@@ -440,7 +443,8 @@ def run(args: argparse.Namespace) -> int:
                            f"dof {scn.dof}")
     out = _output_dir(scn, args.out, "")
     result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
-                         navigation_noise=args.noise)
+                         navigation_noise=args.noise,
+                         record_subproblems=args.record_subproblems)
     s = result.summary
     print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, {s.solver}, "
           f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}")

@@ -35,10 +35,12 @@ def execute_run(
     mode: Literal["point", "synchronized"] = "point",
     tf: float | None = None,
     navigation_noise: bool = False,
+    record_subproblems: bool = False,
 ) -> RunResult:
     """Fly the scenario's docking in closed loop (see :func:`run_closed_loop`)."""
     return run_closed_loop(scenario, t_dock=scheduled_docking_time(scenario, tf), solver=solver,
-                           mode=mode, navigation_noise=navigation_noise)
+                           mode=mode, navigation_noise=navigation_noise,
+                           record_subproblems=record_subproblems)
 
 
 def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, Any]:
@@ -57,7 +59,7 @@ def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, An
 
 
 def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[Path]:
-    """Write the run's summary, log, scenario copy and report to ``out``."""
+    """Write the run's summary, log, scenario copy, report (and recorded subproblems)."""
     from mpc_docking.report import run_report
 
     summary = run_summary_dict(result, scenario.source)
@@ -66,6 +68,8 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[
         write_json(out / "summary.json", summary),
         atomic_savez(out / "log.npz", **result.log),
     ]
+    if result.subproblems is not None:
+        paths.append(atomic_savez(out / "subproblems.npz", **result.subproblems))
     if scenario.source:
         paths.append(atomic_write_bytes(out / "scenario.toml", Path(scenario.source).read_bytes()))
     paths.append(atomic_write_bytes(out / "report.pdf", pdf))

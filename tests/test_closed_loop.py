@@ -98,3 +98,34 @@ def test_synchronized_docking_aligns_ports_and_rates() -> None:
     assert s.attitude_error_deg <= sc.capture.attitude_tol_deg
     assert s.rate_error_degps <= sc.capture.rate_tol_degps
     assert s.min_separation_m >= s.keepout_m
+
+
+def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
+    """--record-subproblems keeps every subproblem's data; re-solving one reproduces it.
+
+    A recorded corpus is what a solver study re-solves with other solvers: the record must be
+    complete (a fresh subproblem built from the spec and fed the record gives the same
+    solution as the other solver on the same record, to solver tolerance).
+    """
+    from mpc_docking.opt.solvers import SolverSettings, default_settings
+    from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec, data_from_record
+
+    sc = load_scenario(SHORT)
+    r = run_closed_loop(sc, t_dock=T_DOCK, record_subproblems=True)
+    assert r.summary.status == "docked"
+    rec = r.subproblems
+    assert rec is not None
+    steps = rec["step"]
+    assert steps.size >= r.summary.steps and set(steps.tolist()) == set(range(r.summary.steps))
+    k = int(np.flatnonzero(steps == r.summary.steps // 2)[0])
+    record = {key.split("/", 1)[1]: v for key, v in rec.items() if key.startswith(f"k{k:05d}/")}
+    spec = SubproblemSpec(n_intervals=int(rec["spec_n_intervals"]))
+    solutions = []
+    # OSQP run to a tight tolerance (its real-time default stops at 5000 iterations)
+    for settings in (default_settings("clarabel"),
+                     SolverSettings(name="osqp", eps=1e-7, max_iter=100_000)):
+        sub = ConvexSubproblem(spec)
+        sub.update(data_from_record(record))
+        solutions.append(sub.solve(settings))
+    # the same optimum from both solvers on the recorded data: thrust to 1e-6 N
+    np.testing.assert_allclose(solutions[0].v, solutions[1].v, atol=1e-6)

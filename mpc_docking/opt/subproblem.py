@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Literal
 
 import cvxpy as cp
@@ -80,6 +80,19 @@ from mpc_docking.opt.solvers import ACCEPTED_STATUSES, SolverName, SolverSetting
 
 FloatArray = NDArray[np.float64]
 ThrustCost = Literal["quadratic", "l2", "l1"]
+
+
+def record_data(d: SubproblemData) -> dict[str, FloatArray]:
+    """The fields of ``d`` that are set, as arrays (copies), keyed by field name."""
+    return {f.name: np.array(getattr(d, f.name), dtype=float) for f in fields(d)
+            if getattr(d, f.name) is not None}
+
+
+def data_from_record(record: dict[str, FloatArray]) -> SubproblemData:
+    """Inverse of :func:`record_data` (0-d arrays become floats)."""
+    values: dict[str, Any] = {k: float(v) if np.ndim(v) == 0 else np.asarray(v, dtype=float)
+                              for k, v in record.items()}
+    return SubproblemData(**values)
 
 
 class SubproblemError(MpcDockingError):
@@ -561,6 +574,7 @@ class ConvexSubproblem:
 
     def __init__(self, spec: SubproblemSpec, scaling: Scaling | None = None) -> None:
         self.spec = spec
+        self.recorder: list[dict[str, FloatArray]] | None = None
         self.scaling = scaling or Scaling()
         self._forms: dict[str, _Formulation] = {
             "clarabel": _Formulation(self.scaling),
@@ -588,7 +602,13 @@ class ConvexSubproblem:
         return all(bool(self._get(n).problem.is_dcp(dpp=True)) for n in names)
 
     def update(self, d: SubproblemData) -> None:
-        """Assign parameter values from physical data (scaling applied here)."""
+        """Assign parameter values from physical data (scaling applied here).
+
+        With ``self.recorder`` set to a list, a copy of every data set is appended to it, so
+        that a solver study can re-solve the exact corpus (``SubproblemData(**record)``).
+        """
+        if self.recorder is not None:
+            self.recorder.append(record_data(d))
         self._data = d
         for c in self._compiled.values():
             c.assign(d)

@@ -124,6 +124,22 @@ class RunResult:
     steps: list[ControlStep]
     solver_settings: dict[str, object]
     controller_settings: dict[str, object]
+    subproblems: dict[str, FloatArray] | None = None
+    """With ``record_subproblems``: ``step`` (record -> control step; the initial plan's
+    records belong to step 0), per record ``k`` the SubproblemData fields as
+    ``k00012/<field>`` (see :func:`mpc_docking.opt.subproblem.data_from_record`), and
+    ``spec_*`` the subproblem spec."""
+
+
+def _flatten_records(records: list[dict[str, FloatArray]], step: list[int],
+                     ctrl: MpcController) -> dict[str, FloatArray]:
+    """The recorded subproblems as flat npz arrays (see :attr:`RunResult.subproblems`)."""
+    out: dict[str, FloatArray] = {"step": np.array(step, dtype=int)}
+    spec = ctrl.subproblem.spec
+    out |= {f"spec_{k}": np.array(v) for k, v in asdict(spec).items()}
+    for i, rec in enumerate(records):
+        out |= {f"k{i:05d}/{name}": value for name, value in rec.items()}
+    return out
 
 
 def timing_stats_ms(steps: list[ControlStep]) -> dict[str, float]:
@@ -161,6 +177,7 @@ def run_closed_loop(
     navigation_noise: bool = False,
     timeout_s: float = 60.0,
     controller: MpcController | None = None,
+    record_subproblems: bool = False,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant.
 
@@ -181,6 +198,9 @@ def run_closed_loop(
         Time after ``t_dock`` to give up, s.
     controller : MpcController, optional
         A prepared controller (default: built from the scenario).
+    record_subproblems : bool
+        Keep the data of every convex subproblem solved during the run (its SubproblemData
+        fields), with the control step it belongs to, in ``RunResult.subproblems``.
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
@@ -199,6 +219,10 @@ def run_closed_loop(
                                        keepout_margin_m=margin)
     Ts = ctrl.settings.control_period_s
     cap = scenario.capture
+    records: list[dict[str, FloatArray]] = []
+    record_step: list[int] = []
+    if record_subproblems:
+        ctrl.subproblem.recorder = records
     log = RunLog()
     steps: list[ControlStep] = []
     status: RunStatus = "timeout"
@@ -210,7 +234,9 @@ def run_closed_loop(
     try:
         while plant.state.t < t_dock + timeout_s:
             est = nav.estimate(plant.state)
+            n_records = len(records)
             step = ctrl.step(est)
+            record_step += [len(steps)] * (len(records) - n_records)
             res = plant.step(step.force_lvlh, step.torque_body, Ts)
             steps.append(step)
             f, m = res.force_body_applied, res.torque_body_applied
@@ -269,7 +295,9 @@ def run_closed_loop(
     )
     return RunResult(summary=summary, log=log.arrays(), steps=steps,
                      solver_settings=asdict(ctrl.solver),
-                     controller_settings=asdict(ctrl.settings))
+                     controller_settings=asdict(ctrl.settings),
+                     subproblems=_flatten_records(records, record_step, ctrl)
+                     if record_subproblems else None)
 
 
 # --------------------------------------------------------------------------------------
