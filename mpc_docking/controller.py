@@ -301,7 +301,6 @@ class MpcController(RecedingHorizonController):
         final_rate = lin.rate_T if self.mode == "synchronized" else None
         guess = fly_around_guess(self.model, self.settings.horizon_intervals,
                                  grid[-1] - grid[0], final_rate)
-        guess = Trajectory(x=guess.x, v=guess.v, xa=guess.xa, m=guess.m)
         # the initial plan is computed once, before the loop, by the interior-point solver
         # (a cold start from the fly-around guess is far from any ADMM warm start)
         res = solve_scp(self.subproblem, lin, guess, default_settings("clarabel"),
