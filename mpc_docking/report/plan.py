@@ -63,6 +63,17 @@ from mpc_docking.report.builder import (
 from mpc_docking.scenario import Scenario, load_scenario
 from mpc_docking.verify import Resimulation
 
+ATTITUDE_MODEL_NOTE = {
+    "lvlh": "the paper's model (LVLH treated as inertial for attitude): the paper's Figs. 1-4 "
+            "are this option's. The physical option ('inertial', LVLH turning at n) gives the "
+            "same qualitative plan (x and z rise in the first half, main torque on body "
+            "axis 3) at an 11 % lower cost for tf = 420 s.",
+    "inertial": "physical (quaternions to an inertial frame, LVLH turning at n); the paper's "
+                "figures use the 'lvlh' simplification, which gives the same qualitative plan "
+                "at an 11 % higher cost for tf = 420 s.",
+}
+"""Which attitude model the paper's figures match (measured on the seed case, N = 210)."""
+
 __all__ = [
     "PlanResult",
     "build_plan_report",
@@ -548,6 +559,7 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None) -> 
             ("Result directory", str(res.result_dir)),
             ("Problem", f"{sc.dof}-DOF docking, attitude model '{s.attitude_frame}', cost "
                         f"'{sc.maneuver.cost}'"),
+            ("Attitude model", ATTITUDE_MODEL_NOTE[s.attitude_frame]),
             ("Grid and final time", f"N = {s.N} intervals, tf = {s.tf_s:.2f} s"
                                     + (" (searched)" if s.tf_free else " (fixed)")),
             ("Solver", f"{s.solver}, {s.iterations} SCP iterations"),
