@@ -401,6 +401,22 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
 # run
 
 
+def _corridor(text: str) -> tuple[float, float]:
+    """``--corridor [DEG[,SECONDS]]``: half-angle (deg) and active time before docking (s)."""
+    parts = [x for x in text.split(",") if x.strip()] if text else []
+    try:
+        values = [float(x) for x in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not DEG[,SECONDS]: {text!r}") from None
+    if len(values) > 2:
+        raise argparse.ArgumentTypeError(f"not DEG[,SECONDS]: {text!r}")
+    deg = values[0] if values else 20.0
+    seconds = values[1] if len(values) > 1 else 40.0
+    if not (0.0 < deg < 90.0 and math.isfinite(seconds) and seconds >= 0.0):
+        raise argparse.ArgumentTypeError(f"need 0 < DEG < 90 and SECONDS >= 0, not {text!r}")
+    return deg, seconds
+
+
 def _run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
@@ -419,6 +435,11 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cost", choices=RENDEZVOUS_COST_CHOICES, default=None,
                         help="dof 3 only: rendezvous cost of every step (default: the "
                              "scenario's)")
+    parser.add_argument("--corridor", type=_corridor, nargs="?", const=(20.0, 40.0),
+                        default=None, metavar="DEG[,SECONDS]",
+                        help="dof 6 only: approach corridor, a cone of half-angle DEG "
+                             "(default 20) about the target's port axis, active over the "
+                             "last SECONDS (default 40) before docking")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: reports/<scenario name>)")
 
@@ -433,10 +454,14 @@ def run(args: argparse.Namespace) -> int:
     to the output directory.  Exit status 0 when docked (dof 6) or captured at the final
     time (dof 3), 1 otherwise.
     """
+    from mpc_docking.docking import CorridorSettings
     from mpc_docking.run_job import execute_run, write_run_outputs
 
     scn = load_scenario(args.scenario)
     if scn.dof == 3:
+        if args.corridor is not None:
+            raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
+                               "dof-3 rendezvous")
         return _run_rendezvous(args, scn)
     if args.cost is not None:
         raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
@@ -444,7 +469,9 @@ def run(args: argparse.Namespace) -> int:
     out = _output_dir(scn, args.out, "")
     result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
                          navigation_noise=args.noise,
-                         record_subproblems=args.record_subproblems)
+                         record_subproblems=args.record_subproblems,
+                         corridor=None if args.corridor is None else CorridorSettings(
+                             *args.corridor))
     s = result.summary
     print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, {s.solver}, "
           f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}")

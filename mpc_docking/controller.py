@@ -42,15 +42,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
+from mpc_docking.docking import CorridorSettings, DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.models.target import predict_target
+from mpc_docking.models.target import TargetPrediction, predict_target
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
 from mpc_docking.opt.subproblem import (
@@ -109,6 +109,8 @@ class ControlStep:
     keepout_slack_m: float
     plan_t: FloatArray
     plan: Trajectory
+    corridor_slack_m: float = 0.0
+    """Largest corridor slack of the last subproblem, m (0 without a corridor)."""
 
     @property
     def interval_s(self) -> float:
@@ -128,6 +130,7 @@ class SolveOutcome:
     solve_time_s: float
     terminal_slack: FloatArray
     keepout_slack_m: float = 0.0
+    corridor_slack_m: float = 0.0
 
 
 @dataclass
@@ -235,7 +238,7 @@ class RecedingHorizonController:
             scp_iterations=out.iterations, solve_time_s=out.solve_time_s,
             step_time_s=time.perf_counter() - t0, t_dock=float(grid[-1]),
             terminal_slack=out.terminal_slack, keepout_slack_m=out.keepout_slack_m,
-            plan_t=grid, plan=plan,
+            plan_t=grid, plan=plan, corridor_slack_m=out.corridor_slack_m,
         )
 
 
@@ -251,7 +254,11 @@ class MpcController(RecedingHorizonController):
         mode: DockingMode = "point",
         settings: ControllerSettings | None = None,
         keepout_margin_m: float = 0.0,
+        corridor: CorridorSettings | None = None,
     ) -> None:
+        """``corridor``: optional approach corridor (a cone about the target's rotating
+        port axis on the last ``corridor.active_time_s`` before docking, see
+        :class:`~mpc_docking.docking.CorridorSettings`)."""
         mpc = scenario.mpc
         self.settings = settings or ControllerSettings(
             scp_iterations=mpc.scp_iterations, time_budget_s=mpc.time_budget_s,
@@ -274,20 +281,31 @@ class MpcController(RecedingHorizonController):
         self.subproblem = ConvexSubproblem(SubproblemSpec(
             n_intervals=s.horizon_intervals,
             terminal="synchronized" if mode == "synchronized" else "docking",
+            corridor=corridor is not None,
         ), scaling)
+        self.corridor = corridor
         self._plan: Trajectory | None = None
         self._plan_t: FloatArray | None = None
 
     # ------------------------------------------------------------------------------
     def _linearizer(self, est: Estimate, grid: FloatArray) -> DockingLinearizer:
         m = self.model
+        # the corridor needs the target's port axis at every node: predict on the whole grid
+        # (grid[0] = est.t; on unique times, the last period's grid repeats t_dock);
+        # otherwise only the docking time is needed
+        times, back = (np.unique(grid, return_inverse=True) if self.corridor is not None
+                       else (np.array([est.t, grid[-1]]), None))
         target = predict_target(
             est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
-            np.array([est.t, grid[-1]]), mean_motion=m.mean_motion,
+            times, mean_motion=m.mean_motion,
             attitude_frame=m.attitude_frame, rtol=1e-10, atol=1e-12,
         )
+        if back is not None:
+            target = TargetPrediction(*(np.asarray(getattr(target, f.name))[back]
+                                        for f in fields(target)))
         return DockingLinearizer(m, grid, target, self.subproblem.scaling, x0=est.x,
-                                 xa0=est.xa_servicer, synchronized=self.mode == "synchronized")
+                                 xa0=est.xa_servicer, synchronized=self.mode == "synchronized",
+                                 corridor=self.corridor)
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
         """Initial plan from the fly-around guess on the horizon grid at ``est.t``.
@@ -323,16 +341,18 @@ class MpcController(RecedingHorizonController):
                context: Any) -> SolveOutcome:
         lin: DockingLinearizer = context
         res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, lin.project)
-        slack, keepout_slack = self._no_slack(), 0.0
+        slack, keepout_slack, corridor_slack = self._no_slack(), 0.0, 0.0
         if res.last_solution is not None:
             slack = res.last_solution.terminal_slack
             ks = res.last_solution.keepout_slack_m
             keepout_slack = float(np.max(ks)) if ks is not None else 0.0
+            cs = res.last_solution.corridor_slack_m
+            corridor_slack = float(np.max(cs)) if cs is not None else 0.0
         if not res.history:  # every solve of this step failed (retried inside the SCP)
             return SolveOutcome(None, "solver: no subproblem solved", 0, res.solve_time_s,
-                                slack, keepout_slack)
+                                slack, keepout_slack, corridor_slack)
         return SolveOutcome(res.trajectory, "", len(res.history), res.solve_time_s, slack,
-                            keepout_slack)
+                            keepout_slack, corridor_slack)
 
     def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
         assert plan.m is not None

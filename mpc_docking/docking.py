@@ -11,7 +11,9 @@ one :class:`~mpc_docking.opt.subproblem.ConvexSubproblem`:
 * docking (paper's Sec. 2.4, plus the rotating-LVLH transport term in the inertial model):
   ``rho_N + C R(q_N) d_S - p_T(t_f) = 0`` and
   ``rho_dot_N + C R(q_N) (w_N x d_S) - omega_lvlh x C R(q_N) d_S - v_T(t_f) = 0``,
-  linearized in ``(q_N, w_N)`` with :func:`~mpc_docking.models.attitude.rotate_jacobian`.
+  linearized in ``(q_N, w_N)`` with :func:`~mpc_docking.models.attitude.rotate_jacobian`;
+* approach corridor (optional, :class:`CorridorSettings`): the target's port axis at every
+  node (from a target prediction on the whole grid) and the activation weights.
 """
 
 from __future__ import annotations
@@ -31,6 +33,58 @@ from mpc_docking.opt.subproblem import Scaling, SubproblemData
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CorridorSettings:
+    """Approach corridor: a cone with apex at the target's CoM around its (rotating) port
+    axis, half-angle ``half_angle_deg``, that the servicer's CoM must stay inside on the
+    nodes whose time is within ``active_time_s`` of the docking time.
+
+    The activation is by time to go, not by distance: with a keep-out sphere the servicer
+    may sit at a constant distance for a long time before docking (the short tumbling case
+    slides along the 2 m sphere for its last ~100 s), so a distance rule (last 3 m) would
+    ask a tumbling port to be tracked far longer than the thrust allows.  At docking with
+    the point conditions the CoM is at ``p_T - R_S d_S``; with ``|rho| >= r_keep-out`` it is
+    within ``arccos(r / (|d_T| + |d_S|))`` of the axis (8.1 deg for the tumbling case),
+    inside the default cone.
+    """
+
+    half_angle_deg: float = 20.0
+    active_time_s: float = 40.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.half_angle_deg < 90.0:
+            raise ValueError(f"half_angle_deg must be in (0, 90), not {self.half_angle_deg!r}")
+        if not self.active_time_s >= 0.0:
+            raise ValueError(f"active_time_s must be >= 0, not {self.active_time_s!r}")
+
+    @property
+    def tan(self) -> float:
+        return float(np.tan(np.radians(self.half_angle_deg)))
+
+    def active(self, t: FloatArray, t_dock: float) -> FloatArray:
+        """Activation weights (1.0 or 0.0) of the times ``t`` for docking at ``t_dock``."""
+        out: FloatArray = (t_dock - np.asarray(t, dtype=float)
+                           <= self.active_time_s + 1e-9).astype(float)
+        return out
+
+
+def corridor_violation(rho: FloatArray, axis: FloatArray, tan: float) -> FloatArray:
+    """Cone violation ``max(0, ||(I - u u^T) rho|| - tan(alpha) u . rho)`` per row, m."""
+    u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    along = np.sum(u * rho, axis=-1)
+    lateral = np.linalg.norm(rho - along[..., None] * u, axis=-1)
+    out: FloatArray = np.maximum(0.0, lateral - tan * along)
+    return out
+
+
+def corridor_margin_deg(rho: FloatArray, axis: FloatArray, half_angle_deg: float) -> FloatArray:
+    """Angle of ``rho`` from the axis minus the half-angle, deg (<= 0: inside the cone)."""
+    c = np.sum(rho * axis, axis=-1) / np.maximum(
+        np.linalg.norm(rho, axis=-1) * np.linalg.norm(axis, axis=-1), 1e-300)
+    out: FloatArray = np.degrees(np.arccos(np.clip(c, -1.0, 1.0))) - half_angle_deg
+    return out
 
 
 @dataclass(frozen=True)
@@ -115,7 +169,7 @@ class DockingLinearizer:
     def __init__(
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
         scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
-        synchronized: bool = False,
+        synchronized: bool = False, corridor: CorridorSettings | None = None,
     ) -> None:
         """
         Parameters
@@ -133,6 +187,9 @@ class DockingLinearizer:
         synchronized : bool
             Also linearize the synchronized-docking conditions (port axes antiparallel,
             angular velocities equal, both in the attitude-reference frame).
+        corridor : CorridorSettings, optional
+            Approach corridor; then ``target_final`` must be sampled on the whole grid ``t``
+            (its port axis at every node).
         """
         self.model = model
         self.scaling = scaling
@@ -150,6 +207,15 @@ class DockingLinearizer:
         self.rate_T = R_T @ target_final.rate_body[-1]
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
+        self.corridor = corridor
+        self.corridor_axis: FloatArray | None = None
+        self.corridor_active: FloatArray | None = None
+        if corridor is not None:
+            if target_final.port_lvlh.shape[0] != self.t.size or not np.allclose(
+                    target_final.t, self.t):
+                raise ValueError("the corridor needs the target prediction on the whole grid")
+            self.corridor_axis = _unit_rows(target_final.port_lvlh)
+            self.corridor_active = corridor.active(self.t, float(self.t[-1]))
 
     def project(self, traj: Trajectory) -> Trajectory:
         """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""
@@ -203,6 +269,12 @@ class DockingLinearizer:
         )
         max_violation = float(max(np.max(np.abs(defect)), np.max(keepout), np.max(box),
                                   np.max(np.abs(term_p)), np.max(np.abs(term_v))))
+        if self.corridor is not None:
+            assert self.corridor_axis is not None and self.corridor_active is not None
+            cone = self.corridor_active[1:] * corridor_violation(
+                ref.x[1:, :3], self.corridor_axis[1:], self.corridor.tan)
+            violation += float(np.sum(cone)) / S.position_m
+            max_violation = max(max_violation, float(np.max(cone)))
         sync: dict[str, FloatArray] = {}
         if self.synchronized:
             # port axes antiparallel and equal angular velocities, reference-frame components
@@ -226,7 +298,9 @@ class DockingLinearizer:
             normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
             xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,
-            Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv, **sync,
+            Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv,
+            corridor_axis=self.corridor_axis, corridor_active=self.corridor_active,
+            corridor_tan=0.0 if self.corridor is None else self.corridor.tan, **sync,
         )
         return Linearization(data, cost, violation, max_violation)
 

@@ -14,6 +14,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
 
+from mpc_docking.docking import CorridorSettings
 from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
@@ -36,11 +37,14 @@ def execute_run(
     tf: float | None = None,
     navigation_noise: bool = False,
     record_subproblems: bool = False,
+    corridor: CorridorSettings | None = None,
 ) -> RunResult:
-    """Fly the scenario's docking in closed loop (see :func:`run_closed_loop`)."""
+    """Fly the scenario's docking in closed loop (see :func:`run_closed_loop`; ``corridor``:
+    the optional approach corridor, default of ``run --corridor``: 20 deg over the last
+    40 s)."""
     return run_closed_loop(scenario, t_dock=scheduled_docking_time(scenario, tf), solver=solver,
                            mode=mode, navigation_noise=navigation_noise,
-                           record_subproblems=record_subproblems)
+                           record_subproblems=record_subproblems, corridor=corridor)
 
 
 def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, Any]:

@@ -21,6 +21,15 @@ Constraints, per node / interval k
 * torque box:   ``|m[k]| <= m_max``
 * keep-out:     ``n_k . rho_k >= r - s_k`` at the nodes and the interval midpoints, ``n_k`` the
   unit normal of the sphere at the reference (the tangent half-space: an inner approximation)
+* corridor:     (``spec.corridor``) at the nodes k = 1..N, with ``u_k`` the target's port
+  axis (unit, LVLH) and the activation weight ``a_k`` in {0, 1}:
+  ``a_k ||(I - u_k u_k^T) rho_k|| <= a_k tan(alpha) u_k . rho_k + s_k`` (a second-order cone
+  with apex at the target CoM, half-angle alpha, multiplied by ``a_k`` so that an inactive
+  node is unconstrained, plus ``1 - a_k`` on the right so that it is also strictly
+  feasible), up to a slack ``s_k >= 0``; in the OSQP formulation the polyhedral
+  inner approximation by K = :data:`CORRIDOR_PLANES` planes,
+  ``a_k b_j . rho_k <= a_k tan(alpha) cos(pi/K) u_k . rho_k + s_k`` for K unit vectors
+  ``b_j`` orthogonal to ``u_k`` (the inscribed regular K-gon of the cone's cross-section)
 * terminal:     docking points matched in position and velocity (linearized in ``q_N, w_N``),
   optionally also the port axes antiparallel, ``R(q_N) d_S/|d_S| + R_T d_T/|d_T| = 0``, and the
   angular velocities equal, ``R(q_N) w_N = R_T w_T`` (synchronized docking, reference-frame
@@ -30,8 +39,9 @@ Cost
 ----
 ``sum_k wv_k ||v_k||^2`` (``thrust_cost="quadratic"``), ``sum_k wv_k ||v_k||_2``
 (``"l2"``, an SOCP) or ``sum_k wv_k ||v_k||_1`` (``"l1"``); ``+ sum_k wm_k ||m_k||^2``;
-exact penalties ``lambda (||nu||_1 + ||s||_1 + ||e||_1)``; and a quadratic trust-region
-penalty ``w_tr ||z - z_ref||^2`` on all scaled variables (penalized trust region).
+exact penalties ``lambda (||nu||_1 + ||s||_1 + ||e||_1)`` (``s``: keep-out and corridor
+slacks); and a quadratic trust-region penalty ``w_tr ||z - z_ref||^2`` on all scaled
+variables (penalized trust region).
 
 The decision variables are the deviations ``dz = z - z_ref`` from the reference, and every
 reference-dependent product is folded into a Parameter computed in numpy: the problem stays
@@ -80,6 +90,8 @@ from mpc_docking.opt.solvers import ACCEPTED_STATUSES, SolverName, SolverSetting
 
 FloatArray = NDArray[np.float64]
 ThrustCost = Literal["quadratic", "l2", "l1"]
+CORRIDOR_PLANES = 8
+"""Planes K of the polyhedral inner approximation of the approach corridor (OSQP)."""
 
 
 def record_data(d: SubproblemData) -> dict[str, FloatArray]:
@@ -117,6 +129,10 @@ class SubproblemSpec:
     """Add virtual control on the linearized attitude dynamics.  Not needed when every
     reference is a rollout of the nonlinear dynamics (zero defects) and the torque bound
     leaves the linear model controllable; needed when references may be infeasible."""
+    corridor: bool = False
+    """Approach corridor: a cone around the target's port axis at the nodes 1..N (data
+    ``corridor_axis``, ``corridor_active``, ``corridor_tan``), a second-order cone for
+    Clarabel and its polyhedral inner approximation for OSQP."""
 
 
 @dataclass(frozen=True)
@@ -193,6 +209,11 @@ class SubproblemData:
     Hq: FloatArray | None = None
     Hw: FloatArray | None = None
     c_rate: FloatArray | None = None
+    corridor_axis: FloatArray | None = None
+    """Approach corridor: the target's port axis at the nodes (N+1,3), unit, LVLH; the
+    activation weights ``corridor_active`` (N+1,) in {0, 1} and ``tan(alpha)``."""
+    corridor_active: FloatArray | None = None
+    corridor_tan: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -223,6 +244,8 @@ class SubproblemSolution:
     solve_time_s: float
     """Wall time of the cvxpy solve call (parameter canonicalization included), s."""
     iterations: int
+    corridor_slack_m: FloatArray | None = None
+    """Corridor slacks at the nodes 1..N (N,), m, or None."""
 
 
 def _mul_rows(P: list[cp.Parameter], X: cp.Expression) -> cp.Expression:
@@ -248,6 +271,8 @@ class _Formulation:
 
     scaling: Scaling
     slack_units: bool = False
+    polyhedral_corridor: bool = False
+    """The corridor cone by its polyhedral inner approximation (a QP solver)."""
 
 
 class _Compiled:
@@ -346,6 +371,23 @@ class _Compiled:
                 + par("k_mid", (N,)) >= r - slack(s_mid, r_p),
             ]
             penalty_terms += [cp.sum(s_nodes), cp.sum(s_mid)]
+
+        if spec.corridor:
+            # rho_k = ref_k + d_k (k = 1..N); a_k and the reference products are parameters
+            s_cor = cp.Variable(N, nonneg=True, name="s_corridor")
+            self._s_cor = s_cor
+            D = DX[1:, :3]
+            s_int = slack(s_cor, r_p)
+            if form.polyhedral_corridor:
+                for j in range(CORRIDOR_PLANES):
+                    cons.append(cp.sum(cp.multiply(par(f"h_cor{j}", (N, 3)), D), axis=1)
+                                + par(f"k_cor{j}", (N,)) <= s_int)
+            else:
+                lateral = _mul_rows(cols("P_cor", 3, 3), D) + par("c_cor", (N, 3))
+                cons.append(cp.norm(lateral, 2, axis=1)
+                            <= cp.sum(cp.multiply(par("g_cor", (N, 3)), D), axis=1)
+                            + par("k_cor", (N,)) + s_int)
+            penalty_terms.append(cp.sum(s_cor))
 
         E = cp.Variable(6, name="e_terminal")
         self._E = E
@@ -462,6 +504,9 @@ class _Compiled:
             p["g_mid_x"].value = gx
             p["g_mid_v"].value = gv
             p["k_mid"].value = np.sum(gx * rx[:-1], axis=1) + np.sum(gv * rv, axis=1)
+        if spec.corridor:
+            assert d.corridor_axis is not None and d.corridor_active is not None
+            self._assign_corridor(d, rx)
         if spec.attitude:
             assert d.xa0 is not None and d.Aa is not None and d.Ba is not None
             assert d.ca is not None and d.w_torque is not None
@@ -503,6 +548,38 @@ class _Compiled:
             assert d.x_final is not None
             p["c_final"].value = rx[-1] - d.x_final / St
 
+    def _assign_corridor(self, d: SubproblemData, rx: FloatArray) -> None:
+        """Corridor parameters: the cone is homogeneous in rho, so it is posed on the
+        internal position units as it is (the slack is in position units)."""
+        assert d.corridor_axis is not None and d.corridor_active is not None
+        p = self._p
+        u = d.corridor_axis[1:] / np.linalg.norm(d.corridor_axis[1:], axis=1, keepdims=True)
+        a = np.asarray(d.corridor_active[1:], dtype=float)
+        ref = rx[1:, :3]
+        tan = float(d.corridor_tan)
+        if self.form.polyhedral_corridor:
+            # an orthonormal basis (e1, e2) of the plane orthogonal to u_k
+            helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
+                              np.array([[0.0, 1.0, 0.0]]))
+            e1 = np.cross(u, helper)
+            e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+            e2 = np.cross(u, e1)
+            c = tan * np.cos(np.pi / CORRIDOR_PLANES)
+            for j in range(CORRIDOR_PLANES):
+                ang = 2.0 * np.pi * j / CORRIDOR_PLANES
+                h = a[:, None] * (np.cos(ang) * e1 + np.sin(ang) * e2 - c * u)
+                p[f"h_cor{j}"].value = h
+                p[f"k_cor{j}"].value = np.sum(h * ref, axis=1)
+        else:
+            P = a[:, None, None] * (np.eye(3)[None] - u[:, :, None] * u[:, None, :])
+            _set_rows(p["P_cor"], P)
+            p["c_cor"].value = np.einsum("kij,kj->ki", P, ref)
+            g = (a * tan)[:, None] * u
+            p["g_cor"].value = g
+            # + (1 - a_k): an inactive node's cone (0, 1 + s) is strictly feasible, not
+            # at the apex (measured: an interior-point solver reported inaccurate there)
+            p["k_cor"].value = np.sum(g * ref, axis=1) + (1.0 - a)
+
     def largest_deviation(self) -> float:
         """Largest scaled deviation from the reference of the current variable values."""
         vs = [self._DX, self._DV] + ([self._DXA, self._DM] if self.spec.attitude else [])
@@ -535,6 +612,11 @@ class _Compiled:
             s_pub = np.concatenate([val(self._s[0]), val(self._s[1])])
             slack = s_pub * pub.position_m
             penalty_l1 += float(np.sum(s_pub))
+        corridor = None
+        if spec.corridor:
+            c_pub = val(self._s_cor)
+            corridor = c_pub * pub.position_m
+            penalty_l1 += float(np.sum(c_pub))
         e = e_pub * (
             pub.translation if spec.terminal == "state"
             else np.r_[[pub.position_m] * 3, [pub.velocity_mps] * 3]
@@ -558,6 +640,7 @@ class _Compiled:
             penalty_l1=penalty_l1,
             solve_time_s=elapsed,
             iterations=iterations,
+            corridor_slack_m=corridor,
         )
 
 
@@ -578,7 +661,7 @@ class ConvexSubproblem:
         self.scaling = scaling or Scaling()
         self._forms: dict[str, _Formulation] = {
             "clarabel": _Formulation(self.scaling),
-            "osqp": _Formulation(self.scaling, slack_units=True),
+            "osqp": _Formulation(self.scaling, slack_units=True, polyhedral_corridor=True),
         }
         self._compiled: dict[str, _Compiled] = {}
         self._data: SubproblemData | None = None

@@ -36,11 +36,13 @@ from mpc_docking.controller import (
     MpcController,
     RendezvousController,
 )
+from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.navigation import Navigator
+from mpc_docking.sim.orbit import lvlh_basis
 from mpc_docking.sim.plant import (
     TruthPlant,
     docking_errors,
@@ -168,6 +170,17 @@ def _port_axes(state: object, params: object) -> tuple[float, float]:
     return att, rate
 
 
+def _truth_port_axis(state: object, params: object) -> FloatArray:
+    """The truth target's port axis ``C R_T d_T`` in target LVLH (3,), m."""
+    from mpc_docking.models.attitude import rotation_matrix
+
+    C = lvlh_basis(state.r_target_eci, state.v_target_eci)  # type: ignore[attr-defined]
+    xt = np.asarray(state.x_att_target)  # type: ignore[attr-defined]
+    d = np.asarray(params.docking_point_target_body_m)  # type: ignore[attr-defined]
+    out: FloatArray = C @ rotation_matrix(xt[3:]) @ d
+    return out
+
+
 def run_closed_loop(
     scenario: Scenario,
     *,
@@ -178,6 +191,7 @@ def run_closed_loop(
     timeout_s: float = 60.0,
     controller: MpcController | None = None,
     record_subproblems: bool = False,
+    corridor: CorridorSettings | None = None,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant.
 
@@ -201,6 +215,11 @@ def run_closed_loop(
     record_subproblems : bool
         Keep the data of every convex subproblem solved during the run (its SubproblemData
         fields), with the control step it belongs to, in ``RunResult.subproblems``.
+    corridor : CorridorSettings, optional
+        Approach corridor of the controller (ignored with a prepared ``controller``: its
+        own is used).  The log then records per step ``corridor_margin_deg``: the truth
+        angle of rho from the target's port axis minus the half-angle, at the end of the
+        step, when the corridor is active there (NaN otherwise), and ``corridor_slack_m``.
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
@@ -216,7 +235,8 @@ def run_closed_loop(
     margin = MODEL_KEEPOUT_MARGIN_M + (
         3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
     ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode,
-                                       keepout_margin_m=margin)
+                                       keepout_margin_m=margin, corridor=corridor)
+    cor = ctrl.corridor
     Ts = ctrl.settings.control_period_s
     cap = scenario.capture
     records: list[dict[str, FloatArray]] = []
@@ -248,6 +268,14 @@ def run_closed_loop(
             min_sep = min(min_sep, res.min_separation_m)
             ep, ev = docking_errors(res.state, params)
             att, rate = _port_axes(res.state, params)
+            extra: dict[str, object] = {}
+            if cor is not None:
+                active = bool(cor.active(np.array([res.state.t]), step.t_dock)[0])
+                extra = dict(
+                    corridor_margin_deg=float(corridor_margin_deg(
+                        res.relative[:3], _truth_port_axis(res.state, params),
+                        cor.half_angle_deg)) if active else float("nan"),
+                    corridor_slack_m=step.corridor_slack_m)
             log.append(
                 t=step.t, rho=res.relative[:3], rho_dot=res.relative[3:], rho_est=est.x[:3],
                 rho_dot_est=est.x[3:], force_lvlh_cmd=step.force_lvlh, force_body=f,
@@ -262,6 +290,7 @@ def run_closed_loop(
                 attitude_error_deg=att, rate_error_degps=rate,
                 xa_servicer=np.asarray(res.state.x_att_servicer),
                 xa_target=np.asarray(res.state.x_att_target),
+                **extra,
             )
             if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
                 status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
@@ -295,7 +324,8 @@ def run_closed_loop(
     )
     return RunResult(summary=summary, log=log.arrays(), steps=steps,
                      solver_settings=asdict(ctrl.solver),
-                     controller_settings=asdict(ctrl.settings),
+                     controller_settings=asdict(ctrl.settings) | (
+                         {"corridor": asdict(cor)} if cor is not None else {}),
                      subproblems=_flatten_records(records, record_step, ctrl)
                      if record_subproblems else None)
 
