@@ -714,9 +714,13 @@ class ConvexSubproblem:
             if settings.name == "osqp":
                 iterations = _solve_osqp(c, settings)
             else:
-                c.problem.solve(
-                    solver=settings.cvxpy_name, warm_start=True, **settings.cvxpy_options()
-                )
+                # cvxpy warns on "optimal_inaccurate"; the status is handled just below (and
+                # the SCP's merit test judges the step), so the warning is only noise here
+                with warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                    c.problem.solve(
+                        solver=settings.cvxpy_name, warm_start=True, **settings.cvxpy_options()
+                    )
         except cp.error.SolverError as exc:
             raise SubproblemError(f"{settings.name} failed: {exc}") from exc
         elapsed = time.perf_counter() - t0
