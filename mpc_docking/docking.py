@@ -21,10 +21,16 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from mpc_docking.models.attitude import rotate_jacobian, rotation_matrix
-from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference, lvlh_rate
+from mpc_docking.models.attitude import rotate_jacobian, rotation_matrix, skew
+from mpc_docking.models.frames import (
+    AttitudeFrame,
+    lvlh_from_reference,
+    lvlh_rate,
+    point_lvlh,
+    point_velocity_lvlh,
+)
 from mpc_docking.models.hcw import hcw_discrete_closed_form
 from mpc_docking.models.target import TargetPrediction, predict_target
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
@@ -145,6 +151,26 @@ def docking_model(scenario: Scenario) -> DockingModel:
     )
 
 
+def docking_point_errors(
+    model: DockingModel, t: ArrayLike, x: ArrayLike, xa_servicer: ArrayLike,
+    xa_target: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """Servicer-minus-target docking-point position (m) and velocity (m/s) in LVLH.
+
+    ``rho + C R_S d_S - C R_T d_T`` and its rate seen in LVLH (Michael et al. 2013, Sec. 2.4,
+    plus the transport term of the rotating LVLH frame for ``attitude_frame="inertial"``).
+    Shapes: ``t`` (...,), ``x`` (..., 6), attitude states (..., 7).
+    """
+    xr, xs, xt = (np.asarray(a, dtype=float) for a in (x, xa_servicer, xa_target))
+    args = (t, model.mean_motion, model.attitude_frame)
+    pos = (xr[..., :3] + point_lvlh(xs[..., 3:], model.port_servicer_body, *args)
+           - point_lvlh(xt[..., 3:], model.port_target_body, *args))
+    vel = (xr[..., 3:]
+           + point_velocity_lvlh(xs[..., 3:], xs[..., :3], model.port_servicer_body, *args)
+           - point_velocity_lvlh(xt[..., 3:], xt[..., :3], model.port_target_body, *args))
+    return pos, vel
+
+
 def hcw_interval_matrices(
     n: float, mass_kg: float, dts: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -243,7 +269,7 @@ class DockingLinearizer:
         CN = self.C[-1]
         dS = m.port_servicer_body
         wl = lvlh_rate(m.mean_motion, m.attitude_frame)
-        wlx = _skew(wl)
+        wlx = skew(wl)
         Jd = CN @ rotate_jacobian(qN, dS)
         pS = CN @ rotation_matrix(qN) @ dS
         Fp = Jd
@@ -251,7 +277,7 @@ class DockingLinearizer:
         wxd = np.cross(wN, dS)
         g = CN @ rotation_matrix(qN) @ wxd - np.cross(wl, pS)
         Gq = CN @ rotate_jacobian(qN, wxd) - wlx @ Jd
-        Gw = -CN @ rotation_matrix(qN) @ _skew(dS)
+        Gw = -CN @ rotation_matrix(qN) @ skew(dS)
         cv = g - Gq @ qN - Gw @ wN - self.port_velocity_T
         # nonlinear violations at the reference (physical units) and their scaled L1 sum
         S = self.scaling
@@ -304,6 +330,3 @@ class DockingLinearizer:
         )
         return Linearization(data, cost, violation, max_violation)
 
-
-def _skew(a: FloatArray) -> FloatArray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])

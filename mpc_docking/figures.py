@@ -15,8 +15,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.docking import DockingModel
-from mpc_docking.models.frames import body_to_lvlh, point_lvlh, point_velocity_lvlh
+from mpc_docking.docking import DockingModel, docking_point_errors
+from mpc_docking.models.frames import body_to_lvlh, point_lvlh
 from mpc_docking.verify import Resimulation
 
 FloatArray = NDArray[np.float64]
@@ -28,23 +28,9 @@ _LVLH = ("x", "y", "z")
 _BODY = ("1", "2", "3")
 
 
-def _docking_point_relative(
-    model: DockingModel, sim: Resimulation
-) -> tuple[FloatArray, FloatArray]:
-    """Servicer-minus-target docking-point position (m) and velocity (m/s) in LVLH."""
-    args = (sim.t, model.mean_motion, model.attitude_frame)
-    qs, ws = sim.xa_servicer[:, 3:], sim.xa_servicer[:, :3]
-    qt, wt = sim.xa_target[:, 3:], sim.xa_target[:, :3]
-    pos = sim.x[:, :3] + point_lvlh(qs, model.port_servicer_body, *args) - point_lvlh(
-        qt, model.port_target_body, *args)
-    vel = (sim.x[:, 3:] + point_velocity_lvlh(qs, ws, model.port_servicer_body, *args)
-           - point_velocity_lvlh(qt, wt, model.port_target_body, *args))
-    return pos, vel
-
-
 def figure_docking_points(model: DockingModel, sim: Resimulation, title: str = "") -> Figure:
     """Fig. 1: relative position and velocity of the docking points (LVLH)."""
-    pos, vel = _docking_point_relative(model, sim)
+    pos, vel = docking_point_errors(model, sim.t, sim.x, sim.xa_servicer, sim.xa_target)
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for i in range(3):

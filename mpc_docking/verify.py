@@ -16,9 +16,9 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
-from mpc_docking.docking import DockingModel
+from mpc_docking.docking import DockingModel, docking_point_errors
 from mpc_docking.models.attitude import attitude_rhs, normalize_quaternion
-from mpc_docking.models.frames import body_to_lvlh, point_lvlh, point_velocity_lvlh
+from mpc_docking.models.frames import body_to_lvlh
 from mpc_docking.models.hcw import continuous_matrices
 
 FloatArray = NDArray[np.float64]
@@ -120,14 +120,7 @@ def resimulate(
         ys.append(yk)
     t = np.concatenate(ts)
     Y = np.vstack(ys)
-    tf = float(t_nodes[-1])
-    frame = (tf, model.mean_motion, model.attitude_frame)
-    yN = y
-    pos = yN[:3] + point_lvlh(yN[9:13], model.port_servicer_body, *frame) - point_lvlh(
-        yN[16:20], model.port_target_body, *frame)
-    vel = (yN[3:6]
-           + point_velocity_lvlh(yN[9:13], yN[6:9], model.port_servicer_body, *frame)
-           - point_velocity_lvlh(yN[16:20], yN[13:16], model.port_target_body, *frame))
+    pos, vel = docking_point_errors(model, float(t_nodes[-1]), y[:6], y[6:13], y[13:20])
     # body-frame thrust on the dense grid: the interval's v against the sampled attitude
     interval = np.clip(np.searchsorted(t_nodes, t, side="left") - 1, 0, len(v) - 1)
     R = body_to_lvlh(Y[:, 9:13], t, model.mean_motion, model.attitude_frame)

@@ -286,6 +286,12 @@ def angular_momentum_reference(x_att: ArrayLike, inertia: ArrayLike) -> FloatArr
     return result
 
 
+def skew(a: ArrayLike) -> FloatArray:
+    """Cross-product matrix ``[a]_x`` with ``[a]_x b = a x b`` (shape (3, 3))."""
+    a = np.asarray(a, dtype=float)
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
 def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
     """Jacobian ``d(R(q) a)/dq`` of a rotated constant vector, shape (..., 3, 4).
 
@@ -296,7 +302,7 @@ def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
     q = np.asarray(q, dtype=float)
     a = np.asarray(a, dtype=float)
     qv, s = q[..., :3], q[..., 3]
-    ax = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    ax = skew(a)
     out = np.empty((*q.shape[:-1], 3, 4))
     out[..., :3] = (
         -2.0 * a[:, None] * qv[..., None, :]
