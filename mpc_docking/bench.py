@@ -20,10 +20,14 @@ import statistics
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.plan_job import PAPER_TABLE2_S
 from mpc_docking.scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:
+    from mpc_docking.planner import Plan
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_PLAN_SCENARIO = ROOT / "scenarios" / "michael2013_tumbling.toml"
@@ -56,7 +60,7 @@ def bench_plan(
 ) -> str:
     """Planner timings against the paper's Table 2 and IPOPT (see the module docstring)."""
     from mpc_docking.nlp import NlpResult, casadi_available, solve_docking_nlp
-    from mpc_docking.planner import Plan, Planner
+    from mpc_docking.planner import Planner
 
     sc = scenario or load_scenario(DEFAULT_PLAN_SCENARIO)
     use_ipopt = ipopt and casadi_available()
@@ -92,7 +96,7 @@ def bench_plan(
             ip_t, ip_c = f"{ip_med:10.3f}", f"{res[-1].cost:11.6f}"
             ip_r = f"{ip_med / med:11.2f}"
         lines.append(
-            f"{n:5d} {first + build:10.3f} {med:11.3f} {plan.scp.iterations:6d} {plan.cost:10.6f} "
+            f"{n:5d} {first + build:10.3f} {med:11.3f} {_iterations(plan):>6} {plan.cost:10.6f} "
             f"{paper if paper else '-':>10} {ratio} {ip_t} {ip_c} {ip_r}"
         )
     if not use_ipopt:
@@ -102,15 +106,20 @@ def bench_plan(
                  "problem built (warm cvxpy cache, fly-around guess each time)")
     if search:
         planner = Planner(sc, 210, solver)
-        coarse = Planner(sc, 50, solver)
         t0 = time.perf_counter()
-        best, found = planner.search_tf(sc.maneuver.tf_min_s, sc.maneuver.tf_max_s, coarse=coarse)
+        best, found = planner.search_tf(sc.maneuver.tf_min_s, sc.maneuver.tf_max_s)
         lines.append(
             f"global tf search, N = 210 (sweep and refinement on N = 50): "
             f"{time.perf_counter() - t0:.2f} s, {len(found.tf_s)} fixed-tf solves, "
             f"tf* = {best.tf_s:.2f} s, J* = {best.cost:.6f}"
         )
     return "\n".join(lines)
+
+
+def _iterations(plan: Plan) -> str:
+    """SCP iterations, ``coarse+fine`` for a coarse-to-fine plan."""
+    its = str(plan.scp.iterations)
+    return its if plan.coarse is None else f"{plan.coarse.scp.iterations}+{its}"
 
 
 def bench_run(

@@ -23,7 +23,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mpc_docking.models.attitude import rotate_jacobian, rotation_matrix, skew
+from mpc_docking.models.attitude import (
+    rotate_jacobian,
+    rotate_transpose_jacobian,
+    rotation_matrix,
+    skew,
+)
 from mpc_docking.models.frames import (
     AttitudeFrame,
     lvlh_from_reference,
@@ -33,12 +38,24 @@ from mpc_docking.models.frames import (
 )
 from mpc_docking.models.hcw import hcw_discrete_closed_form
 from mpc_docking.models.target import TargetPrediction, predict_target
-from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+from mpc_docking.opt.discretization import (
+    AttitudeDiscretization,
+    discretize_attitude,
+    rollout_attitude,
+)
 from mpc_docking.opt.scp import Linearization, Trajectory
 from mpc_docking.opt.subproblem import Scaling, SubproblemData
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+INEQUALITY_ACTIVE = 1e-3
+"""Scaled inequality constraints this close to their bound (1 mm of keep-out, 1e-5 N of body
+thrust with the default scaling) are held in the second-order correction."""
+CORRECTION_PASSES = 3
+"""Passes of the correction that add the keep-out points it pushed inside to its rows."""
+CORRECTION_MAX_RESIDUAL = 0.1
+"""Largest scaled residual (0.1 m, 1 mm/s, ...) the second-order correction is applied to: it
+is a local Gauss-Newton step (an initial guess metres off the port is not corrected)."""
 
 
 @dataclass(frozen=True)
@@ -249,6 +266,198 @@ class DockingLinearizer:
         xa = rollout_attitude(self.xa0, traj.m, self.dts, self.model.inertia_servicer)
         return replace(traj, xa=xa)
 
+    def terminal_residual(self, traj: Trajectory) -> FloatArray:
+        """Nonlinear terminal residuals of ``traj``: docking position (m), velocity (m/s), and
+        when synchronized the port-axis sum and the rate difference (rad/s)."""
+        assert traj.xa is not None
+        values = self._terminal(traj.xa[-1])[0]
+        out = values.copy()
+        out[:3] += traj.x[-1, :3] - self.port_T
+        out[3:6] += traj.x[-1, 3:] - self.port_velocity_T
+        if self.synchronized:
+            out[6:9] += self.axis_T
+            out[9:] -= self.rate_T
+        return out
+
+    def project_corrected(self, traj: Trajectory) -> Trajectory:
+        """:meth:`project`, then a second-order correction of the docking conditions.
+
+        A subproblem step satisfies the *linearized* docking conditions; the docking point
+        depends on ``q_N`` quadratically, so the projected candidate misses it by O(step^2)
+        (measured on the seed: 1e-3 m early, 1e-6 m late in the SCP; that residual, not the
+        cost, made the step ratios poor, the trust region stiff and the tail long).  One
+        minimum-norm Gauss-Newton step on the controls, ``min ||dv / F||^2 + ||dm / T||^2``
+        (force and torque scales) subject to ``r + J [dv; dm] = 0``, removes it to O(step^4)
+        (Fletcher's second-order correction).  The rows: the terminal residuals, with ``J``
+        the chain of the interval sensitivities; and the inequality constraints that are
+        nearly active (:data:`INEQUALITY_ACTIVE`) -- keep-out points (nodes and interval
+        midpoints) near the sphere, body-frame thrust components near the bound at either
+        end of an interval -- which must
+        not move toward the bound (or must come back to it where violated).  Without them the
+        correction traded the terminal residual for keep-out or thrust-box violation and the
+        SCP stalled (measured: 50 iterations unconverged where the box is active, against 31
+        without correction).  Constraints the correction makes violated join the rows
+        (:data:`CORRECTION_PASSES`).  It is applied only to residuals up to
+        :data:`CORRECTION_MAX_RESIDUAL`, and kept only if it reduces the scaled residual of
+        the terminal conditions plus the keep-out and box violations (the SCP's merit test
+        judges the candidate then).
+        """
+        base = self.project(traj)
+        assert base.xa is not None and base.m is not None
+        S, n = self.scaling, base.m.shape[0]
+        units = np.r_[[S.position_m] * 3, [S.velocity_mps] * 3, [1.0] * 3, [S.rate_radps] * 3]
+        units = units[: 12 if self.synchronized else 6]
+        r_term = self.terminal_residual(base) / units
+        if np.max(np.abs(r_term)) > CORRECTION_MAX_RESIDUAL or np.max(
+                self._inequality_residual(base)) > CORRECTION_MAX_RESIDUAL:
+            return base  # too far for a local Gauss-Newton step
+        disc = discretize_attitude(base.xa, base.m, self.dts, self.model.inertia_servicer)
+        # terminal rows: backward chain of the interval sensitivities
+        n_term = units.size
+        Jv, Jm = np.empty((n, n_term, 3)), np.empty((n, n_term, 3))
+        lam_x = np.zeros((n_term, 6))
+        lam_x[:6, :6] = np.diag(1.0 / units[:6])
+        lam_a = self._terminal(base.xa[-1])[1] / units[:, None]
+        for k in range(n - 1, -1, -1):
+            Jv[k], Jm[k] = lam_x @ self.Bd[k], lam_a @ disc.B[k]
+            lam_x, lam_a = lam_x @ self.Ad[k], lam_a @ disc.A[k]
+        J_term = np.concatenate([Jv.transpose(1, 0, 2).reshape(n_term, -1) * S.force_N,
+                                 Jm.transpose(1, 0, 2).reshape(n_term, -1) * S.torque_Nm], 1)
+        # inequality rows (scaled): the nearly active ones, and those the correction violates
+        g_base = self._inequality_values(base)[0]
+        held = g_base > -INEQUALITY_ACTIVE
+        sensitivities: tuple[FloatArray, FloatArray] | None = None
+        corrected = base
+        for _ in range(CORRECTION_PASSES):
+            if sensitivities is None and np.any(held):
+                sensitivities = self._control_sensitivity(n, disc)
+            J_ineq = (np.zeros((0, 6 * n)) if sensitivities is None
+                      else self._inequality_rows(base, sensitivities, held))
+            J = np.vstack([J_term, J_ineq])
+            r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
+            step = -J.T @ np.linalg.lstsq(J @ J.T, r, rcond=None)[0]
+            dv = step[: 3 * n].reshape(n, 3) * S.force_N
+            dx = np.zeros_like(base.x)
+            for k in range(n):
+                dx[k + 1] = self.Ad[k] @ dx[k] + self.Bd[k] @ dv[k]
+            corrected = self.project(Trajectory(
+                x=base.x + dx, v=base.v + dv,
+                m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
+            entered = (self._inequality_residual(corrected) > 0.0) & ~held
+            if not np.any(entered):
+                break
+            held |= entered
+
+        def scaled(t: Trajectory) -> float:
+            return float(np.sum(np.abs(self.terminal_residual(t) / units))
+                         + np.sum(self._inequality_residual(t)))
+
+        return corrected if scaled(corrected) < scaled(base) else base
+
+    def _inequality_values(self, traj: Trajectory) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Scaled inequality functions ``g <= 0`` of ``traj``: keep-out ``(r - |rho|) / P`` at the
+        nodes 1..N and the midpoints (2N), then the body-frame thrust ``(|b| - v_max) / F`` at
+        the interval starts and ends (6N); also the points (2N, 3) and body thrusts (2N, 3)."""
+        S, m = self.scaling, self.model
+        pts = np.vstack([traj.x[1:, :3], self._midpoints(traj)])
+        assert traj.xa is not None
+        R = self.C @ rotation_matrix(traj.xa[:, 3:])
+        body = np.vstack([np.einsum("kji,kj->ki", R[:-1], traj.v),
+                          np.einsum("kji,kj->ki", R[1:], traj.v)])
+        g = np.concatenate([(m.keepout_m - np.linalg.norm(pts, axis=1)) / S.position_m,
+                            ((np.abs(body) - m.max_thrust_N) / S.force_N).ravel()])
+        return g, pts, body
+
+    def _inequality_residual(self, traj: Trajectory) -> FloatArray:
+        """Scaled violations ``max(g, 0)`` of :meth:`_inequality_values`."""
+        out: FloatArray = np.maximum(self._inequality_values(traj)[0], 0.0)
+        return out
+
+    def _inequality_rows(
+        self, traj: Trajectory, sensitivities: tuple[FloatArray, FloatArray],
+        rows: NDArray[np.bool_],
+    ) -> FloatArray:
+        """Gradients of the ``rows`` of :meth:`_inequality_values` in the scaled controls
+        ``[dv / F, dm / T]`` (shape (rows, 6N)).
+
+        Keep-out: the radial component of the position sensitivity to the thrusts.  Box:
+        ``d(R(q)^T C^T v) = R^T dv + d(R^T v)/dq dq``, with ``dq`` from the torques through
+        the chain of attitude sensitivities (:meth:`_control_sensitivity`)."""
+        S, n = self.scaling, traj.v.shape[0]
+        assert traj.xa is not None
+        G_pos, G_att = sensitivities
+        _, pts, body = self._inequality_values(traj)
+        out = np.zeros((int(np.sum(rows)), 6 * n))
+        i = 0
+        for j in np.flatnonzero(rows[: 2 * n]):  # keep-out points
+            radial = pts[j] / np.linalg.norm(pts[j])
+            out[i, : 3 * n] = -radial @ G_pos[j] * S.force_N / S.position_m
+            i += 1
+        q = traj.xa[:, 3:]
+        for j in np.flatnonzero(rows[2 * n :]):  # body thrust components (start, then end)
+            end, (k, axis) = j >= 3 * n, divmod(j % (3 * n), 3)
+            node = k + 1 if end else k
+            R = self.C[node] @ rotation_matrix(q[node])
+            b = self.C[node].T @ traj.v[k]
+            Jq = rotate_transpose_jacobian(q[node], b)[axis]
+            sign = np.sign(body[j // 3, axis])
+            out[i, 3 * k : 3 * k + 3] = sign * R[:, axis]
+            out[i, 3 * n :] = sign * (Jq @ G_att[node, 3:]) * S.torque_Nm / S.force_N
+            i += 1
+        return out
+
+    def _control_sensitivity(
+        self, n: int, disc: AttitudeDiscretization
+    ) -> tuple[FloatArray, FloatArray]:
+        """``d rho / d v`` of the nodes 1..N then the midpoints (2N, 3, 3N), and ``d xa / d m``
+        of the nodes 0..N (N+1, 7, 3N), by forward recursion (``G_{k+1} = A_k G_k + [B_k]``;
+        the midpoint of interval k is ``Ad_half_k x_k + Bd_half_k v_k``)."""
+        G = np.zeros((n + 1, 6, 3 * n))
+        mid = np.zeros((n, 3, 3 * n))
+        Ga = np.zeros((n + 1, 7, 3 * n))
+        for k in range(n):
+            cols = slice(3 * k, 3 * k + 3)
+            G[k + 1] = self.Ad[k] @ G[k]
+            G[k + 1, :, cols] += self.Bd[k]
+            mid[k] = self.Ad_half[k, :3] @ G[k]
+            mid[k, :, cols] += self.Bd_half[k, :3]
+            Ga[k + 1] = disc.A[k] @ Ga[k]
+            Ga[k + 1, :, cols] += disc.B[k]
+        return np.concatenate([G[1:, :3], mid]), Ga
+
+    def _midpoints(self, traj: Trajectory) -> FloatArray:
+        """Positions at the interval midpoints (N, 3), m (exact ZOH HCW)."""
+        out: FloatArray = np.einsum("kij,kj->ki", self.Ad_half[:, :3], traj.x[:-1]) + np.einsum(
+            "kij,kj->ki", self.Bd_half[:, :3], traj.v)
+        return out
+
+    def _terminal(self, xa_N: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The nonlinear terminal functions of ``xa_N = [w_N, q_N]`` and their Jacobian.
+
+        Values (6,), or (12,) synchronized: the servicer's docking point ``C R(q) d_S`` (LVLH,
+        m), its velocity ``C R(q) (w x d_S) - omega_lvlh x C R(q) d_S`` (m/s), then the port
+        axis ``R(q) d_S/|d_S|`` and the rate ``R(q) w`` (reference frame).  Jacobian
+        (6 or 12, 7) with respect to ``[w_N, q_N]``.
+        """
+        m = self.model
+        wN, qN = xa_N[:3], xa_N[3:]
+        CN, RqN, dS = self.C[-1], rotation_matrix(qN), m.port_servicer_body
+        wl = lvlh_rate(m.mean_motion, m.attitude_frame)
+        Jd = CN @ rotate_jacobian(qN, dS)
+        pS = CN @ RqN @ dS
+        wxd = np.cross(wN, dS)
+        rows = 12 if self.synchronized else 6
+        values, jac = np.empty(rows), np.zeros((rows, 7))
+        values[:3], jac[:3, 3:] = pS, Jd
+        values[3:6] = CN @ RqN @ wxd - np.cross(wl, pS)
+        jac[3:6, :3] = -CN @ RqN @ skew(dS)
+        jac[3:6, 3:] = CN @ rotate_jacobian(qN, wxd) - skew(wl) @ Jd
+        if self.synchronized:
+            dS_hat = dS / np.linalg.norm(dS)
+            values[6:9], jac[6:9, 3:] = RqN @ dS_hat, rotate_jacobian(qN, dS_hat)
+            values[9:], jac[9:, :3], jac[9:, 3:] = RqN @ wN, RqN, rotate_jacobian(qN, wN)
+        return values, jac
+
     def __call__(self, ref: Trajectory) -> Linearization:
         """Subproblem data about ``ref``, with the reference's cost and nonlinear violation."""
         m = self.model
@@ -259,25 +468,19 @@ class DockingLinearizer:
         ca = disc.flow - np.einsum("kij,kj->ki", disc.A, ref.xa[:-1]) - np.einsum(
             "kij,kj->ki", disc.B, ref.m
         )
-        R = self.C @ rotation_matrix(ref.xa[:, 3:])
+        q = ref.xa[:, 3:]
+        R = self.C @ rotation_matrix(q)
+        # body-frame thrust R(q)^T C^T v: its Jacobian in q at both ends of each interval
+        v_ref_start = np.einsum("kji,kj->ki", self.C[:-1], ref.v)
+        v_ref_end = np.einsum("kji,kj->ki", self.C[1:], ref.v)
         # keep-out normals at nodes and at interval midpoints of the reference
-        mid = np.einsum("kij,kj->ki", self.Ad_half[:, :3], ref.x[:-1]) + np.einsum(
-            "kij,kj->ki", self.Bd_half[:, :3], ref.v
-        )
+        mid = self._midpoints(ref)
         # terminal docking linearization in (q_N, w_N)
         qN, wN = ref.xa[-1, 3:], ref.xa[-1, :3]
-        CN = self.C[-1]
-        dS = m.port_servicer_body
-        wl = lvlh_rate(m.mean_motion, m.attitude_frame)
-        wlx = skew(wl)
-        Jd = CN @ rotate_jacobian(qN, dS)
-        pS = CN @ rotation_matrix(qN) @ dS
-        Fp = Jd
+        values, jac = self._terminal(ref.xa[-1])
+        pS, g = values[:3], values[3:6]
+        Fp, Gw, Gq = jac[:3, 3:], jac[3:6, :3], jac[3:6, 3:]
         cp_ = pS - Fp @ qN - self.port_T
-        wxd = np.cross(wN, dS)
-        g = CN @ rotation_matrix(qN) @ wxd - np.cross(wl, pS)
-        Gq = CN @ rotate_jacobian(qN, wxd) - wlx @ Jd
-        Gw = -CN @ rotation_matrix(qN) @ skew(dS)
         cv = g - Gq @ qN - Gw @ wN - self.port_velocity_T
         # nonlinear violations at the reference (physical units) and their scaled L1 sum
         S = self.scaling
@@ -304,14 +507,11 @@ class DockingLinearizer:
         sync: dict[str, FloatArray] = {}
         if self.synchronized:
             # port axes antiparallel and equal angular velocities, reference-frame components
-            RqN = rotation_matrix(qN)
-            dS_hat = dS / np.linalg.norm(dS)
-            Fa = rotate_jacobian(qN, dS_hat)
-            res_a = RqN @ dS_hat + self.axis_T
-            Hq = rotate_jacobian(qN, wN)
-            res_w = RqN @ wN - self.rate_T
-            sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=RqN,
-                        c_rate=res_w - Hq @ qN - RqN @ wN)
+            res_a = values[6:9] + self.axis_T
+            res_w = values[9:] - self.rate_T
+            Fa, Hw, Hq = jac[6:9, 3:], jac[9:, :3], jac[9:, 3:]
+            sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
+                        c_rate=res_w - Hq @ qN - Hw @ wN)
             violation += float(np.sum(np.abs(res_a)) + np.sum(np.abs(res_w)) / S.rate_radps)
             max_violation = max(max_violation, float(np.max(np.abs(res_a))),
                                 float(np.max(np.abs(res_w))))
@@ -320,7 +520,9 @@ class DockingLinearizer:
         data = SubproblemData(
             x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
-            ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:], keepout_m=m.keepout_m,
+            ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:],
+            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref_start),
+            Jq_end=rotate_transpose_jacobian(q[1:], v_ref_end), keepout_m=m.keepout_m,
             normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
             xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,

@@ -55,6 +55,9 @@ class PlanSummary:
     N: int
     solver: str
     iterations: int
+    """SCP iterations on the grid N (after the coarse-grid ones, if any)."""
+    coarse_iterations: int
+    """SCP iterations of the coarse-to-fine continuation's coarse-grid solve (0: none)."""
     solve_time_s: float
     """Wall time of the whole plan (problem build and compile, tf search), s."""
     resolve_time_s: float
@@ -129,10 +132,7 @@ def execute_plan(
     planner = Planner(scenario, N, solver, settings)
     search: TfSearch | None = None
     if fixed_tf is None:
-        coarse = Planner(scenario, min(N, 50), solver, settings) if N > 50 else None
-        plan, search = planner.search_tf(
-            scenario.maneuver.tf_min_s, scenario.maneuver.tf_max_s, coarse=coarse
-        )
+        plan, search = planner.search_tf(scenario.maneuver.tf_min_s, scenario.maneuver.tf_max_s)
     else:
         plan = planner.plan_fixed_tf(fixed_tf)
     solve_time = time.perf_counter() - t0
@@ -145,7 +145,7 @@ def execute_plan(
     comparison: dict[int, Plan] = {N: plan}
     for n in compare:
         if n != N:
-            other = Planner(scenario, n, solver, settings)
+            other = Planner(scenario, n, solver, settings, coarse_intervals=None)
             comparison[n] = other.plan_fixed_tf(plan.tf_s, resample(traj, n))
     verified = (
         resim.docking_position_error_m <= TOLERANCES["docking_position_error_m"]
@@ -164,6 +164,7 @@ def execute_plan(
         N=N,
         solver=solver,
         iterations=plan.scp.iterations,
+        coarse_iterations=0 if plan.coarse is None else plan.coarse.scp.iterations,
         solve_time_s=solve_time,
         resolve_time_s=resolve_time,
         cost=plan.cost,

@@ -1,9 +1,16 @@
 """Open-loop optimal docking planner (the problem of Michael et al. 2013) by SCP.
 
-``plan_fixed_tf`` solves for one final time; ``plan`` searches the final time globally over
-``[tf_min, tf_max]`` when it is free, because for a tumbling target the optimal cost
+``plan_fixed_tf`` solves for one final time; ``search_tf`` searches the final time globally
+over ``[tf_min, tf_max]`` when it is free, because for a tumbling target the optimal cost
 ``J*(tf)`` oscillates with the tumble: a coarse sweep of fixed-tf solves (each warm-started
 from its neighbour), then a bounded scalar refinement (Brent) around the best sample.
+
+Coarse-to-fine continuation: on a grid finer than :data:`COARSE_INTERVALS` a plan without an
+initial trajectory is first solved on that coarse grid (from the fly-around guess), and the
+resampled coarse plan starts the fine solve.  The optimum changes little with N (the paper's
+Fig. 4), so the fine grid needs only a few SCP iterations to polish it (measured on the seed,
+tf = 420 s: 18 coarse iterations at N = 50, then 4 at N = 210, against 18 at N = 210 alone;
+0.85 s against 2.1 s), and the converged fine plan satisfies the same convergence test.
 
 Initial guess (why it works): the servicer starts behind the target while the target's port
 faces away from it, so the straight line is blocked by the keep-out sphere.  The guess flies
@@ -18,7 +25,8 @@ dynamically feasible: the first SCP iterations pull it onto the dynamics.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +51,20 @@ class PlanningError(MpcDockingError):
 
 UNCONVERGED_COST = 1e12
 """Cost the tf refinement sees for a final time whose plan did not converge."""
+SWEEP_ITERATIONS = 30
+"""SCP iteration cap of a tf-sweep point before it is judged (see :meth:`Planner.search_tf`)."""
+SWEEP_ABANDON_AFTER = 10
+SWEEP_ABANDON_FACTOR = 2.0
+"""A sweep point whose merit after ``SWEEP_ABANDON_AFTER`` iterations exceeds this times the
+best converged cost so far is abandoned (unconverged)."""
+WARM_START_DTF = 2.0
+"""A plan for a final time this close (s) warm-starts the refinement's solve."""
+SWEEP_RESUME_RTOL = 0.25
+"""A capped sweep point is solved on if its cost is within this of the best converged one."""
+SWEEP_RESUME_VIOLATION = 1e-3
+"""... and if its largest nonlinear violation is at most this (m, m/s, ...)."""
+COARSE_INTERVALS = 50
+"""Grid of the coarse-to-fine continuation (module docstring); finer grids start from it."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +84,8 @@ class Plan:
     """int ||m||^2 dt, N^2 m^2 s."""
     delta_v_mps: float
     """int ||v|| / M dt, m/s."""
+    coarse: Plan | None = None
+    """The coarse-grid plan that started this one (coarse-to-fine continuation), or None."""
 
 
 @dataclass(frozen=True)
@@ -84,24 +108,48 @@ class Planner:
     n_intervals: int
     solver: SolverName = "clarabel"
     scp: ScpSettings = field(default_factory=ScpSettings)
+    coarse_intervals: int | None = COARSE_INTERVALS
+    """Grid of the coarse-to-fine continuation (None: off); used when N is finer."""
 
     def __post_init__(self) -> None:
         self.model: DockingModel = docking_model(self.scenario)
         self.subproblem = ConvexSubproblem(SubproblemSpec(n_intervals=self.n_intervals))
         self.solver_settings = default_settings(self.solver)
+        c = self.coarse_intervals
+        self.coarse: Planner | None = (
+            Planner(self.scenario, c, self.solver, self.scp, coarse_intervals=None)
+            if c is not None and self.n_intervals > c else None
+        )
+        """Planner on the coarse grid, or None."""
 
     def initial_guess(self, tf: float) -> Trajectory:
         """Fly-around initial guess for final time ``tf`` (see the module docstring)."""
         return fly_around_guess(self.model, self.n_intervals, tf)
 
-    def plan_fixed_tf(self, tf: float, initial: Trajectory | None = None) -> Plan:
-        """Solve the docking problem for the final time ``tf`` (s)."""
+    def plan_fixed_tf(
+        self, tf: float, initial: Trajectory | None = None, max_iterations: int | None = None,
+        abandon: Callable[[int, float], bool] | None = None,
+    ) -> Plan:
+        """Solve the docking problem for the final time ``tf`` (s).
+
+        ``initial``: the initial reference; default the fly-around guess, through the coarse
+        grid when there is one (coarse-to-fine continuation, see the module docstring).
+        ``max_iterations``: SCP iteration limit on this grid (default the settings');
+        ``abandon``: see :func:`~mpc_docking.opt.scp.solve_scp`.
+        """
         m, N = self.model, self.n_intervals
         t = np.linspace(0.0, tf, N + 1)
         target = m.predict_target(np.array([0.0, tf]))
         lin = DockingLinearizer(m, t, target, self.subproblem.scaling)
+        coarse = None
+        if initial is None and self.coarse is not None:
+            coarse = self.coarse.plan_fixed_tf(tf)
+            initial = resample(coarse.trajectory, N)
         guess = initial if initial is not None else self.initial_guess(tf)
-        res = solve_scp(self.subproblem, lin, guess, self.solver_settings, self.scp, lin.project)
+        settings = self.scp if max_iterations is None else replace(
+            self.scp, max_iterations=max_iterations)
+        res = solve_scp(self.subproblem, lin, guess, self.solver_settings, settings,
+                        lin.project_corrected, abandon)
         traj = res.trajectory
         assert traj.m is not None
         dt = tf / N
@@ -112,12 +160,16 @@ class Planner:
             cost=m.mu_tf * tf + m.mu_v * cost_v + m.mu_m * cost_m,
             cost_thrust=cost_v, cost_torque=cost_m,
             delta_v_mps=float(dt * np.sum(np.linalg.norm(traj.v, axis=1)) / m.mass_kg),
+            coarse=coarse,
         )
 
-    def _try_plan(self, tf: float, initial: Trajectory | None) -> Plan | None:
+    def _try_plan(
+        self, tf: float, initial: Trajectory | None, max_iterations: int | None = None,
+        abandon: Callable[[int, float], bool] | None = None,
+    ) -> Plan | None:
         """A fixed-tf plan, or None when the convex solver fails on it (search sweeps on)."""
         try:
-            return self.plan_fixed_tf(tf, initial)
+            return self.plan_fixed_tf(tf, initial, max_iterations, abandon)
         except SubproblemError:
             return None
 
@@ -132,9 +184,19 @@ class Planner:
     ) -> tuple[Plan, TfSearch]:
         """Global search of the final time: coarse sweep, then bounded Brent refinement.
 
-        The sweep runs from ``tf_max`` down, each solve warm-started from its neighbour.
-        With ``coarse`` (a planner for the same scenario on a coarser grid) the sweep and
-        refinement use it, and only the selected tf is solved on this planner's grid,
+        Every sweep point starts from its own fly-around guess (the port's position at tf
+        differs by a quarter turn from one point to the next, and a neighbour's plan was a
+        worse start: measured 29-50 SCP iterations against 18-46) and is capped at
+        :data:`SWEEP_ITERATIONS`, or abandoned after :data:`SWEEP_ABANDON_AFTER` iterations
+        if its merit is still above :data:`SWEEP_ABANDON_FACTOR` times the best converged
+        cost so far (a screening rule: on the seed the merit after 10 iterations was within
+        10 % of the final cost); a capped point that is nearly feasible and within
+        :data:`SWEEP_RESUME_RTOL` of the best converged cost is then solved to convergence,
+        the others (e.g. final times too short for the thrust bound, where the SCP stalls at
+        an infeasible point) stay marked unconverged.  The refinement warm-starts from the
+        nearest converged plan when it is within :data:`WARM_START_DTF`, else from the
+        fly-around guess.  On the coarse grid (``coarse``, default :attr:`coarse`) the sweep and
+        refinement run there, and only the selected tf is solved on this planner's grid,
         warm-started from the resampled coarse plan: J*(tf) changes little with N (the
         paper's Fig. 4), and a coarse solve is several times cheaper.
 
@@ -148,19 +210,32 @@ class Planner:
         xatol : float
             Absolute tolerance of the refinement, s.
         coarse : Planner, optional
-            Planner used for the sweep and refinement.
+            Planner used for the sweep and refinement (default :attr:`coarse`, else this one).
         """
         t0 = time.perf_counter()
-        searcher = coarse or self
+        searcher = coarse or self.coarse or self
         samples = samples or tf_sweep_samples(self.model, tf_min, tf_max)
         grid = np.linspace(tf_max, tf_min, samples)
         plans: dict[float, Plan] = {}
-        prev: Trajectory | None = None
+
+        def best_cost() -> float:
+            return min((p.cost for p in plans.values() if p.scp.converged), default=np.inf)
+
+        def hopeless(iteration: int, merit: float) -> bool:
+            return iteration >= SWEEP_ABANDON_AFTER and merit > SWEEP_ABANDON_FACTOR * bound
+
         for tf in grid:
-            p = searcher._try_plan(float(tf), prev)
-            prev = p.trajectory if p is not None and p.scp.converged else None
+            bound = best_cost()
+            p = searcher._try_plan(float(tf), None, SWEEP_ITERATIONS, hopeless)
             if p is not None:
                 plans[float(tf)] = p
+        bound = (1.0 + SWEEP_RESUME_RTOL) * best_cost()
+        for tf, p in list(plans.items()):
+            if (not p.scp.converged and p.scp.max_violation <= SWEEP_RESUME_VIOLATION
+                    and p.cost <= bound):
+                resumed = searcher._try_plan(tf, p.trajectory)
+                if resumed is not None:
+                    plans[tf] = resumed
 
         def best_converged() -> Plan:
             ok = [p for p in plans.values() if p.scp.converged]
@@ -174,7 +249,8 @@ class Planner:
 
         def objective(tf: float) -> float:
             near = min(plans.values(), key=lambda p: abs(p.tf_s - tf))
-            p = searcher._try_plan(tf, near.trajectory)
+            warm = abs(near.tf_s - tf) <= WARM_START_DTF and near.scp.converged
+            p = searcher._try_plan(tf, near.trajectory if warm else None)
             if p is None or not p.scp.converged:
                 return UNCONVERGED_COST
             plans[tf] = p

@@ -9,9 +9,15 @@ import pytest
 
 from mpc_docking import load_scenario
 from mpc_docking.docking import DockingLinearizer, docking_model
-from mpc_docking.models.attitude import propagate_attitude, rotate_jacobian, rotation_matrix
+from mpc_docking.models.attitude import (
+    propagate_attitude,
+    rotate_jacobian,
+    rotate_transpose_jacobian,
+    rotation_matrix,
+)
 from mpc_docking.models.frames import point_lvlh, point_velocity_lvlh
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
 from mpc_docking.planner import Planner, fly_around_guess
 
@@ -135,3 +141,89 @@ def test_planner_converges_on_the_paper_case_n50() -> None:
     again = planner.plan_fixed_tf(420.0)
     assert again.cost == pytest.approx(plan.cost, rel=1e-9)
     np.testing.assert_allclose(again.trajectory.v, traj.v, atol=1e-9)
+
+
+def test_rotate_transpose_jacobian_matches_central_differences_batched() -> None:
+    rng = np.random.default_rng(4)
+    q, b = rng.normal(size=(6, 4)), rng.normal(size=(6, 3))
+    h = 1e-6
+
+    def body(qq: np.ndarray) -> np.ndarray:
+        return np.einsum("kji,kj->ki", rotation_matrix(qq), b)
+
+    fd = np.stack([(body(q + h * e) - body(q - h * e)) / (2 * h) for e in np.eye(4)], axis=-1)
+    np.testing.assert_allclose(rotate_transpose_jacobian(q, b), fd, atol=1e-8)
+    # and the batched rotate_jacobian row by row equals the single-vector one
+    np.testing.assert_allclose(rotate_jacobian(q, b)[3], rotate_jacobian(q[3], b[3]), atol=0)
+
+
+def test_thrust_box_rows_are_linearized_in_the_attitude_too() -> None:
+    # d(R(q)^T C^T v_ref)/dq in the data: the body-frame thrust of the linear model is the
+    # nonlinear one to second order in a quaternion perturbation
+    sc = load_scenario(ROOT / "scenarios" / "tumbling_target.toml")
+    model = docking_model(sc)
+    guess = fly_around_guess(model, 20, 420.0)
+    assert guess.xa is not None
+    guess = Trajectory(x=guess.x, v=np.random.default_rng(7).normal(size=(20, 3)) * 0.05,
+                       xa=guess.xa, m=guess.m)
+    t = np.linspace(0.0, 420.0, 21)
+    lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, 420.0])),
+                            ConvexSubproblem(SubproblemSpec(n_intervals=20)).scaling)
+    d = lin(guess).data
+    assert d.Jq_start is not None and d.Jq_end is not None and d.R_start is not None
+    rng = np.random.default_rng(5)
+    q = guess.xa[:, 3:]
+    for scale in (1e-3, 1e-4):
+        dq = scale * rng.normal(size=q.shape)
+        R_new = lin.C @ rotation_matrix(q + dq)
+        exact = np.einsum("kji,kj->ki", R_new[:-1], guess.v)
+        model_body = (np.einsum("kji,kj->ki", d.R_start, guess.v)
+                      + np.einsum("kij,kj->ki", d.Jq_start, dq[:-1]))
+        assert np.max(np.abs(model_body - exact)) < 10.0 * scale**2 * np.max(np.abs(guess.v))
+
+
+def test_second_order_correction_removes_the_terminal_residual() -> None:
+    # a converged plan with its torques perturbed: the plain projection misses the port by
+    # O(perturbation); the corrected projection by O(perturbation^2), without entering the
+    # keep-out sphere or leaving the thrust box
+    sc = load_scenario(ROOT / "scenarios" / "michael2013_tumbling.toml")
+    planner = Planner(sc, 50)
+    plan = planner.plan_fixed_tf(420.0)
+    model = planner.model
+    lin = DockingLinearizer(model, plan.t, model.predict_target(np.array([0.0, 420.0])),
+                            planner.subproblem.scaling)
+    traj = plan.trajectory
+    assert traj.m is not None
+    direction = np.random.default_rng(6).normal(size=traj.m.shape)
+    for scale in (1e-5, 1e-6):
+        bumped = Trajectory(x=traj.x, v=traj.v, m=traj.m + scale * direction)
+        plain, corrected = lin.project(bumped), lin.project_corrected(bumped)
+        e_plain = np.max(np.abs(lin.terminal_residual(plain)))
+        e_corr = np.max(np.abs(lin.terminal_residual(corrected)))
+        # measured: e_plain 6e-5 / 6e-6 m, e_corr 3e-9 / 3e-11 m (ratio e_corr / e_plain^2
+        # about 1 per metre)
+        assert e_plain > 1.0 * scale and e_corr < 5.0 * e_plain**2
+        assert np.all(lin._inequality_residual(corrected) <= 1e-12)
+
+
+def test_coarse_to_fine_plan_converges_to_the_direct_fine_plan() -> None:
+    sc = load_scenario(ROOT / "scenarios" / "michael2013_tumbling.toml")
+    via = Planner(sc, 100).plan_fixed_tf(420.0)
+    direct = Planner(sc, 100, coarse_intervals=None).plan_fixed_tf(420.0)
+    assert via.coarse is not None and via.coarse.scp.converged and direct.coarse is None
+    assert via.scp.converged and direct.scp.converged
+    assert via.scp.max_violation <= 1e-8
+    # the same local optimum; both stop at the SCP's tolerances (measured 1e-5 relative)
+    assert via.cost == pytest.approx(direct.cost, rel=1e-4)
+    assert via.scp.iterations < direct.scp.iterations
+
+
+def test_scp_abandon_hook_stops_unconverged() -> None:
+    sc = load_scenario(ROOT / "scenarios" / "michael2013_tumbling.toml")
+    plan = Planner(sc, 20).plan_fixed_tf(420.0, abandon=lambda it, merit: it >= 3)
+    # asked after every accepted step: the first accepted one from iteration 3 on stops it
+    assert not plan.scp.converged and 3 <= plan.scp.iterations < 10
+    assert plan.scp.history[-1].accepted
+    assert all(not h.accepted for h in plan.scp.history[2:-1])
+    capped = Planner(sc, 20).plan_fixed_tf(420.0, max_iterations=2)
+    assert not capped.scp.converged and capped.scp.iterations == 2

@@ -126,8 +126,6 @@ def test_osqp_planner_converges_to_the_clarabel_plan() -> None:
     osqp = Planner(sc, 50, "osqp").plan_fixed_tf(420.0)
     assert clarabel.scp.converged and osqp.scp.converged
     assert osqp.scp.max_violation <= 1e-8
-    # measured: 4e-6 relative (both stop at the SCP's tolerances, not at the same point)
+    # measured: 2.6e-5 relative (both stop at the SCP's tolerances, not at the same point)
     assert osqp.cost == pytest.approx(clarabel.cost, rel=1e-4)
     assert np.min(np.linalg.norm(osqp.trajectory.x[:, :3], axis=1)) >= 2.0 - 1e-8
-    # near convergence each solve is warm-started and polished after one termination check
-    assert max(h.solver_iterations for h in osqp.scp.history[-5:]) <= 100

@@ -286,10 +286,26 @@ def angular_momentum_reference(x_att: ArrayLike, inertia: ArrayLike) -> FloatArr
     return result
 
 
+def rotate_transpose_jacobian(q: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Jacobian ``d(R(q)^T b)/dq`` (a reference-frame vector in body axes), shape (..., 3, 4).
+
+    ``R(q)^T = R(q*)`` with the conjugate ``q* = [-qv, s]``, so this is
+    :func:`rotate_jacobian` at ``q*`` with the vector-part columns negated.
+    """
+    q = np.asarray(q, dtype=float)
+    conj = np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+    out: FloatArray = rotate_jacobian(conj, b) * np.array([-1.0, -1.0, -1.0, 1.0])
+    return out
+
+
 def skew(a: ArrayLike) -> FloatArray:
-    """Cross-product matrix ``[a]_x`` with ``[a]_x b = a x b`` (shape (3, 3))."""
+    """Cross-product matrix ``[a]_x`` with ``[a]_x b = a x b``, shape (..., 3, 3)."""
     a = np.asarray(a, dtype=float)
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    out = np.zeros((*a.shape, 3))
+    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
+    return out
 
 
 def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
@@ -297,18 +313,19 @@ def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
 
     With ``q = [qv, s]`` (scalar last), ``R(q) a = (s^2 - qv.qv) a + 2 (qv.a) qv + 2 s qv x a``,
     so ``d/dqv = -2 a qv^T + 2 (qv.a) I + 2 qv a^T - 2 s [a]_x`` and ``d/ds = 2 s a + 2 qv x a``.
-    Valid for any (not only unit) q, as needed for linearization.
+    Valid for any (not only unit) q, as needed for linearization; ``q`` (..., 4) and ``a``
+    (..., 3) broadcast.
     """
     q = np.asarray(q, dtype=float)
     a = np.asarray(a, dtype=float)
     qv, s = q[..., :3], q[..., 3]
-    ax = skew(a)
-    out = np.empty((*q.shape[:-1], 3, 4))
+    shape = np.broadcast_shapes(q.shape[:-1], a.shape[:-1])
+    out = np.empty((*shape, 3, 4))
     out[..., :3] = (
-        -2.0 * a[:, None] * qv[..., None, :]
-        + 2.0 * np.einsum("...i,i->...", qv, a)[..., None, None] * np.eye(3)
-        + 2.0 * qv[..., :, None] * a[None, :]
-        - 2.0 * s[..., None, None] * ax
+        -2.0 * a[..., :, None] * qv[..., None, :]
+        + 2.0 * np.sum(qv * a, axis=-1)[..., None, None] * np.eye(3)
+        + 2.0 * qv[..., :, None] * a[..., None, :]
+        - 2.0 * s[..., None, None] * skew(a)
     )
     out[..., 3] = 2.0 * s[..., None] * a + 2.0 * np.cross(qv, a)
     return out

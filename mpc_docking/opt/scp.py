@@ -74,7 +74,7 @@ MAX_SOLVER_FAILURES = 3
 class ScpSettings:
     """Algorithm parameters of the successive convexification."""
 
-    max_iterations: int = 50
+    max_iterations: int = 100
     trust_weight: float = 1e-3
     """Initial weight of the trust-region penalty on scaled variables."""
     trust_weight_bounds: tuple[float, float] = (1e-7, 1e3)
@@ -136,6 +136,7 @@ def solve_scp(
     solver: SolverSettings,
     settings: ScpSettings | None = None,
     project: Callable[[Trajectory], Trajectory] = lambda traj: traj,
+    abandon: Callable[[int, float], bool] | None = None,
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
 
@@ -156,6 +157,10 @@ def solve_scp(
         single-shooting rollout of the attitude under the candidate torques (a second-order
         correction: the linearization error then shows only in the terminal and path
         constraints, not in hundreds of node defects).
+    abandon : callable, optional
+        ``abandon(iteration, merit) -> bool`` after every accepted step: True stops the SCP
+        unconverged (a caller screening many problems, e.g. a final-time sweep, drops one
+        that cannot compete).
 
     Raises
     ------
@@ -175,6 +180,7 @@ def solve_scp(
     solve_time = 0.0
     growth = 2.0
     failures = 0
+    it = 0
     for it in range(1, cfg.max_iterations + 1):
         data = lin.data
         data.w_trust, data.penalty = weight, lam
@@ -207,6 +213,8 @@ def solve_scp(
             if small and lin.max_violation <= cfg.tol_violation:
                 return ScpResult(True, ref, it, history, sol, time.perf_counter() - t0,
                                  solve_time, lin.max_violation)
+            if abandon is not None and abandon(it, merit):
+                break
         if accepted:  # Nielsen's Levenberg-Marquardt update of the trust-region weight
             # (clamped to both bounds: an accepted step with ratio < 0 grows the weight)
             weight = min(max(weight * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), w_lo),
@@ -214,5 +222,5 @@ def solve_scp(
             growth = 2.0
         else:
             weight, growth = min(weight * growth, w_hi), 2.0 * growth
-    return ScpResult(False, ref, cfg.max_iterations, history, sol, time.perf_counter() - t0,
+    return ScpResult(False, ref, it, history, sol, time.perf_counter() - t0,
                      solve_time, lin.max_violation)

@@ -16,8 +16,9 @@ Constraints, per node / interval k
 ----------------------------------
 * translation:  ``x[k+1] = Ad_k x[k] + Bd_k v[k]`` (exact ZOH HCW, per-interval matrices)
 * attitude:     ``xa[k+1] = A_k xa[k] + B_k m[k] + c_k + nu[k]`` (exact-discretized linearization)
-* thrust box:   ``|Rbar^T v[k]| <= v_max`` with the reference body->LVLH rotation at both ends
-  of the interval (``spec.thrust_box = "rotated"``) or ``|v[k]| <= v_max`` (``"lvlh"``)
+* thrust box:   ``|R^T v[k]| <= v_max`` at both ends of the interval, the bilinear body-frame
+  thrust linearized about the reference, ``R_ref^T v + d(R^T v_ref)/dq dq`` (data ``Jq_start``,
+  ``Jq_end``; ``spec.thrust_box = "rotated"``), or ``|v[k]| <= v_max`` (``"lvlh"``)
 * torque box:   ``|m[k]| <= m_max``
 * keep-out:     ``n_k . rho_k >= r - s_k`` at the nodes and the interval midpoints, ``n_k`` the
   unit normal of the sphere at the reference (the tangent half-space: an inner approximation)
@@ -185,6 +186,10 @@ class SubproblemData:
     ref_v: FloatArray
     R_start: FloatArray | None = None
     R_end: FloatArray | None = None
+    Jq_start: FloatArray | None = None
+    """``d(R^T v_ref)/dq`` (N,3,4) at each interval's start (``Jq_end``: end) node, N: the
+    body-frame thrust linearized in the attitude too (None: the rotation held)."""
+    Jq_end: FloatArray | None = None
     keepout_m: float = 0.0
     normal_nodes: FloatArray | None = None
     normal_mid: FloatArray | None = None
@@ -248,14 +253,21 @@ class SubproblemSolution:
     """Corridor slacks at the nodes 1..N (N,), m, or None."""
 
 
-def _mul_rows(P: list[cp.Parameter], X: cp.Expression) -> cp.Expression:
-    """Row-wise matrix-vector products ``out[k] = M_k @ X[k]`` with ``P[j][k, :] = M_k[:, j]``."""
-    return sum(cp.multiply(P[j], X[:, j : j + 1]) for j in range(len(P)))
+def _mul_rows(P: cp.Parameter, X: cp.Expression) -> cp.Expression:
+    """Row-wise matrix-vector products ``out[k] = M_k @ X[k]`` for ``M_k`` of shape (m, n).
+
+    ``P`` (N, n m) holds the columns side by side, ``P[k, j m : (j+1) m] = M_k[:, j]``
+    (:func:`_set_rows`): one Parameter per batch of matrices (cvxpy validates every assigned
+    Parameter, so fewer and larger ones are cheaper to update).
+    """
+    n = X.shape[1]
+    m = P.shape[1] // n
+    return sum(cp.multiply(P[:, j * m : (j + 1) * m], X[:, j : j + 1]) for j in range(n))
 
 
-def _set_rows(P: list[cp.Parameter], M: FloatArray) -> None:
-    for j, pj in enumerate(P):
-        pj.value = M[:, :, j]
+def _set_rows(P: cp.Parameter, M: FloatArray) -> None:
+    """Assign the batch ``M`` (N, m, n) to the Parameter of :func:`_mul_rows`."""
+    P.value = np.swapaxes(M, 1, 2).reshape(M.shape[0], -1)
 
 
 @dataclass(frozen=True)
@@ -292,9 +304,9 @@ class _Compiled:
             p[name] = cp.Parameter(shape, name=name, **kw)
             return p[name]
 
-        def cols(name: str, n: int, width: int) -> list[Any]:
-            p[name] = [cp.Parameter((N, width), name=f"{name}{j}") for j in range(n)]
-            return list(p[name])
+        def cols(name: str, n: int, width: int) -> Any:
+            """A batch of N matrices (width, n) for :func:`_mul_rows`."""
+            return par(name, (N, n * width))
 
         # ratios internal / public unit per block: the trust region and the penalties are
         # posed on public-scaled variables, z_pub = ratio * z_internal
@@ -304,6 +316,7 @@ class _Compiled:
         r_v = S.velocity_mps / pub.velocity_mps
         r_w = S.rate_radps / pub.rate_radps
         r_m = S.torque_Nm / pub.torque_Nm
+        self._ratio = {"p": r_p, "f": r_f, "w": r_w, "m": r_m}
         slack_units = form.slack_units
         inv_pen = par("inv_penalty", nonneg=True) if slack_units else None
 
@@ -322,7 +335,13 @@ class _Compiled:
                 return var if np.all(scale == 1.0) else cp.multiply(scale, var)
             return weighted(float(scale), var)
 
-        DX = cp.Variable((N + 1, 6), name="dx")
+        # positions and velocities are separate variables so that the trust region on the
+        # positions is a scalar quadratic form of a whole variable (no auxiliary variables)
+        if spec.attitude:
+            self._DXA = cp.Variable((N + 1, 7), name="dxa")
+            self._DM = cp.Variable((N, 3), name="dm")
+        DP = cp.Variable((N + 1, 3), name="dp")
+        DX = cp.hstack([DP, cp.Variable((N + 1, 3), name="dpdot")])
         DV = cp.Variable((N, 3), name="dv")
         self._DX, self._DV = DX, DV
         cons: list[cp.Constraint] = [
@@ -334,28 +353,30 @@ class _Compiled:
             vb = par("vbound", nonneg=True)
             for key in ("Rs", "Re"):
                 body = _mul_rows(cols(key, 3, 3), DV) + par(f"b_{key}", (N, 3))
+                if spec.attitude:  # R(q)^T v is bilinear: linearized in q too
+                    body = body + _mul_rows(cols(f"Jq_{key}", 4, 3), self._dq(key))
                 cons += [body <= vb, body >= -vb]
         else:
             cons += [DV <= par("hi_v", (N, 3)), DV >= par("lo_v", (N, 3))]
 
         # costs of z = z_ref + dz with parameters entering affinely (DPP):
-        # sum w ||z||^2 = sum w ||dz||^2 + 2 w z_ref . dz + const;  w ||z|| = ||w z_ref + w dz||
+        # sum w ||z||^2 = sum w ||dz||^2 + 2 w z_ref . dz + const;  w ||z|| = ||w z_ref + w dz||.
+        # Every quadratic is a diagonal form sum(q * dz^2) with the weights q (cost plus trust
+        # region) a Parameter: cvxpy then puts q straight into the QP's P matrix, where
+        # sum_squares(multiply(p, dz)) adds an auxiliary variable and an equality row per entry
+        # (measured at N = 210: 7 796 variables and 10 743 rows instead of 4 430 and 7 400).
+        w_tr = par("w_tr", nonneg=True)
+        quad_x = weighted(r_p**2, w_tr * cp.sum_squares(DP))
+        quad_v = cp.sum_squares(cp.multiply(par("q_v", (N, 1), nonneg=True), DV))
         if spec.thrust_cost == "quadratic":
-            thrust = (cp.sum_squares(cp.multiply(par("sqrt_wv", (N, 1), nonneg=True), DV))
-                      + cp.sum(cp.multiply(par("lin_v", (N, 3)), DV)) + par("const_v"))
+            thrust = cp.sum(cp.multiply(par("lin_v", (N, 3)), DV))
         elif spec.thrust_cost == "l2":
             wv = par("wv", (N, 1), nonneg=True)
             thrust = cp.sum(cp.norm(par("wref_v", (N, 3)) + cp.multiply(wv, DV), 2, axis=1))
         else:
             wv = par("wv", (N, 1), nonneg=True)
             thrust = cp.sum(cp.abs(par("wref_v", (N, 3)) + cp.multiply(wv, DV)))
-        self.thrust_cost = thrust
-        w_tr = par("w_tr", nonneg=True)
-        if r_p == 1.0 and r_f == 1.0:
-            trust = cp.sum_squares(DX[1:, :3]) + cp.sum_squares(DV)
-        else:
-            trust = r_p**2 * cp.sum_squares(DX[1:, :3]) + r_f**2 * cp.sum_squares(DV)
-        objective = thrust + w_tr * trust
+        objective = thrust + quad_x + quad_v
         penalty_terms: list[cp.Expression] = []
 
         if spec.keepout:
@@ -396,9 +417,7 @@ class _Compiled:
         penalty_terms.append(cp.norm1(E))
         self._ratio_att = np.r_[[r_w] * 3, [1.0] * 4]
         if spec.attitude:
-            DXA = cp.Variable((N + 1, 7), name="dxa")
-            DM = cp.Variable((N, 3), name="dm")
-            self._DXA, self._DM = DXA, DM
+            DXA, DM = self._DXA, self._DM
             dyn = (_mul_rows(cols("Aa", 7, 7), DXA[:-1]) + _mul_rows(cols("Ba", 3, 7), DM)
                    + par("c_att", (N, 7)))
             if spec.virtual_control:
@@ -416,16 +435,11 @@ class _Compiled:
                 DM <= par("hi_m", (N, 3)),
                 DM >= par("lo_m", (N, 3)),
             ]
-            self.torque_cost = (
-                cp.sum_squares(cp.multiply(par("sqrt_wm", (N, 1), nonneg=True), DM))
-                + cp.sum(cp.multiply(par("lin_m", (N, 3)), DM)) + par("const_m")
-            )
-            if r_w == 1.0 and r_m == 1.0:
-                trust_a = cp.sum_squares(DXA[1:]) + cp.sum_squares(DM)
-            else:
-                trust_a = (r_w**2 * cp.sum_squares(DXA[1:, :3]) + cp.sum_squares(DXA[1:, 3:])
-                           + r_m**2 * cp.sum_squares(DM))
-            objective = objective + self.torque_cost + w_tr * trust_a
+            objective = (objective + cp.sum(cp.multiply(par("lin_m", (N, 3)), DM))
+                         + cp.sum_squares(cp.multiply(par("q_m", (N, 1), nonneg=True), DM))
+                         + w_tr * (cp.sum_squares(DXA) if r_w == 1.0 else
+                                   r_w**2 * cp.sum_squares(DXA[:, :3])
+                                   + cp.sum_squares(DXA[:, 3:])))
         if spec.terminal in ("docking", "synchronized"):
             if not spec.attitude:
                 raise ValueError(f"terminal={spec.terminal!r} needs the attitude states")
@@ -453,6 +467,10 @@ class _Compiled:
             objective = objective + par("penalty", nonneg=True) * sum(penalty_terms)
         self.problem = cp.Problem(cp.Minimize(objective), cons)
 
+    def _dq(self, key: str) -> cp.Expression:
+        """Quaternion deviations at the start (``Rs``) or end (``Re``) node of each interval."""
+        return self._DXA[:-1, 3:] if key == "Rs" else self._DXA[1:, 3:]
+
     # ------------------------------------------------------------------------------
     def assign(self, d: SubproblemData) -> None:
         """Assign parameter values from physical data (the formulation's units)."""
@@ -472,22 +490,30 @@ class _Compiled:
         if spec.thrust_box == "rotated":
             assert d.R_start is not None and d.R_end is not None
             p["vbound"].value = vb
-            for key, R in (("Rs", d.R_start), ("Re", d.R_end)):
+            for key, R, Jq in (("Rs", d.R_start, d.Jq_start), ("Re", d.R_end, d.Jq_end)):
                 RT = np.swapaxes(R, 1, 2)  # body = R^T v: row-wise matrix M_k = R_k^T
                 _set_rows(p[key], RT)
                 p[f"b_{key}"].value = np.einsum("kij,kj->ki", RT, rv)
+                if spec.attitude:
+                    _set_rows(p[f"Jq_{key}"], np.zeros((spec.n_intervals, 3, 4)) if Jq is None
+                              else Jq / fs)
         else:
             p["hi_v"].value = vb - rv
             p["lo_v"].value = -vb - rv
+        # diagonal quadratic weights: the trust region on every node but the fixed first one
+        # (public-scaled variables: r = internal / public unit), plus the quadratic costs
+        w, r = d.w_trust, self._ratio
         w2 = d.w_thrust * fs**2
+        self._w_thrust = np.asarray(d.w_thrust, dtype=float)
+        p["w_tr"].value = w
+        q_v = np.full((spec.n_intervals, 1), w * r["f"] ** 2)
         if spec.thrust_cost == "quadratic":
-            p["sqrt_wv"].value = np.sqrt(w2)[:, None]
+            q_v += w2[:, None]
             p["lin_v"].value = 2.0 * w2[:, None] * rv
-            p["const_v"].value = float(w2 @ np.sum(rv**2, axis=1))
         else:
             p["wv"].value = (d.w_thrust * fs)[:, None]
             p["wref_v"].value = (d.w_thrust * fs)[:, None] * rv
-        p["w_tr"].value = d.w_trust
+        p["q_v"].value = np.sqrt(q_v)
         if self.form.slack_units:
             p["inv_penalty"].value = 1.0 / max(d.penalty, 1e-12)
         else:
@@ -524,9 +550,9 @@ class _Compiled:
             p["hi_m"].value = mb - rm
             p["lo_m"].value = -mb - rm
             wm2 = d.w_torque * ts**2
-            p["sqrt_wm"].value = np.sqrt(wm2)[:, None]
+            self._w_torque = np.asarray(d.w_torque, dtype=float)
             p["lin_m"].value = 2.0 * wm2[:, None] * rm
-            p["const_m"].value = float(wm2 @ np.sum(rm**2, axis=1))
+            p["q_m"].value = np.sqrt(wm2[:, None] + w * r["m"] ** 2)
         if spec.terminal in ("docking", "synchronized"):
             assert d.Fp is not None and d.cp is not None and d.Gq is not None
             assert d.Gw is not None and d.cv is not None
@@ -625,18 +651,25 @@ class _Compiled:
             e2 = val(self._E2)
             penalty_l1 += float(np.sum(np.abs(e2)))
             e = np.concatenate([e, e2[:3], e2[3:] * pub.rate_radps])
-        torque_cost = float(self.torque_cost.value) if spec.attitude else 0.0
+        v = (self._ref[1] + self._DV.value) * S.force_N
+        torque_cost = float(self._w_torque @ np.sum(m**2, axis=1)) if m is not None else 0.0
+        if spec.thrust_cost == "quadratic":
+            thrust_cost = float(self._w_thrust @ np.sum(v**2, axis=1))
+        elif spec.thrust_cost == "l2":
+            thrust_cost = float(self._w_thrust @ np.linalg.norm(v, axis=1))
+        else:
+            thrust_cost = float(self._w_thrust @ np.sum(np.abs(v), axis=1))
         return SubproblemSolution(
             status=status,
             x=(self._ref[0] + self._DX.value) * self._St,
-            v=(self._ref[1] + self._DV.value) * S.force_N,
+            v=v,
             xa=xa,
             m=m,
             virtual_control=nu,
             keepout_slack_m=slack,
             terminal_slack=e,
             cost_total=float(self.problem.value),
-            cost=float(self.thrust_cost.value) + torque_cost,
+            cost=thrust_cost + torque_cost,
             penalty_l1=penalty_l1,
             solve_time_s=elapsed,
             iterations=iterations,
@@ -665,6 +698,8 @@ class ConvexSubproblem:
         }
         self._compiled: dict[str, _Compiled] = {}
         self._data: SubproblemData | None = None
+        self._stale: set[str] = set()
+        """Compiled formulations whose parameters predate the last :meth:`update`."""
         self.problem = self._get("clarabel").problem
         """The cvxpy problem of the Clarabel formulation."""
 
@@ -685,7 +720,8 @@ class ConvexSubproblem:
         return all(bool(self._get(n).problem.is_dcp(dpp=True)) for n in names)
 
     def update(self, d: SubproblemData) -> None:
-        """Assign parameter values from physical data (scaling applied here).
+        """Set the physical data of the next solve (scaled and assigned to the parameters of
+        the formulation that solves it, at :meth:`solve`).
 
         With ``self.recorder`` set to a list, a copy of every data set is appended to it, so
         that a solver study can re-solve the exact corpus (``SubproblemData(**record)``).
@@ -693,8 +729,7 @@ class ConvexSubproblem:
         if self.recorder is not None:
             self.recorder.append(record_data(d))
         self._data = d
-        for c in self._compiled.values():
-            c.assign(d)
+        self._stale = set(self._compiled)  # assigned at the next solve by that formulation
 
     def solve(self, settings: SolverSettings) -> SubproblemSolution:
         """Solve with the current parameter values (warm-started where the solver supports it).
@@ -708,6 +743,9 @@ class ConvexSubproblem:
         if settings.name == "osqp" and self.spec.thrust_cost == "l2":
             raise SubproblemError("osqp solves QPs only: thrust_cost='l2' is an SOCP")
         c = self._get(settings.name)
+        if settings.name in self._stale and self._data is not None:
+            c.assign(self._data)
+            self._stale.discard(settings.name)
         t0 = time.perf_counter()
         iterations = None
         try:

@@ -90,7 +90,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 _LATER_FIELDS: dict[str, Any] = {
     "tf_search_n_intervals": None, "created_utc": "", "solver_settings": {},
-    "scp_settings": {}, "scp_history": [],
+    "scp_settings": {}, "scp_history": [], "coarse_iterations": 0,
 }
 """PlanSummary fields that older plan jobs did not write, with their stand-ins."""
 
@@ -328,7 +328,8 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
         ("Cost, torque part int ||m||² dt", f"{s.cost_torque:.6g} N² m² s", ""),
         ("Final time tf", f"{s.tf_s:.4f} s", tf_how),
         ("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.5g} m/s", ""),
-        ("SCP iterations", str(s.iterations), ""),
+        ("SCP iterations", str(s.iterations),
+         f"after {s.coarse_iterations} on the coarse grid" if s.coarse_iterations else ""),
         ("Wall time of the whole plan (build, compile, tf search)", f"{s.solve_time_s:.3f} s", ""),
         ("Wall time of a warm re-solve at the found tf", f"{s.resolve_time_s:.3f} s", ""),
     ]
@@ -562,7 +563,9 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None) -> 
             ("Attitude model", ATTITUDE_MODEL_NOTE[s.attitude_frame]),
             ("Grid and final time", f"N = {s.N} intervals, tf = {s.tf_s:.2f} s"
                                     + (" (searched)" if s.tf_free else " (fixed)")),
-            ("Solver", f"{s.solver}, {s.iterations} SCP iterations"),
+            ("Solver", f"{s.solver}, {s.iterations} SCP iterations"
+                       + (f" (after {s.coarse_iterations} on the coarse grid)"
+                          if s.coarse_iterations else "")),
             ("Outcome", f"{s.status}, verified = {str(s.verified).lower()}"),
             ("Plan computed", res.date),
             *provenance_rows(provenance),
