@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import (
@@ -201,6 +202,18 @@ def hcw_interval_matrices(
     return Ad, Bd, Ah, Bh
 
 
+def _solve_gram(M: FloatArray, r: FloatArray) -> FloatArray:
+    """``M^-1 r`` for a Gram matrix ``M = J J^T`` (Cholesky with a 1e-12 relative ridge, so
+    that dependent rows do not make it fail; least squares if it does all the same)."""
+    ridge = 1e-12 * max(float(np.max(np.diag(M))), 1e-300)
+    try:
+        out: FloatArray = scipy.linalg.cho_solve(
+            scipy.linalg.cho_factor(M + ridge * np.eye(M.shape[0])), r)
+    except np.linalg.LinAlgError:
+        out = np.asarray(np.linalg.lstsq(M, r, rcond=None)[0], dtype=float)
+    return out
+
+
 def _unit_rows(x: FloatArray) -> FloatArray:
     out: FloatArray = x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-12)
     return out
@@ -335,7 +348,7 @@ class DockingLinearizer:
                       else self._inequality_rows(base, sensitivities, held))
             J = np.vstack([J_term, J_ineq])
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
-            step = -J.T @ np.linalg.lstsq(J @ J.T, r, rcond=None)[0]
+            step = -J.T @ _solve_gram(J @ J.T, r)
             dv = step[: 3 * n].reshape(n, 3) * S.force_N
             dx = np.zeros_like(base.x)
             for k in range(n):
@@ -388,22 +401,24 @@ class DockingLinearizer:
         G_pos, G_att = sensitivities
         _, pts, body = self._inequality_values(traj)
         out = np.zeros((int(np.sum(rows)), 6 * n))
-        i = 0
-        for j in np.flatnonzero(rows[: 2 * n]):  # keep-out points
-            radial = pts[j] / np.linalg.norm(pts[j])
-            out[i, : 3 * n] = -radial @ G_pos[j] * S.force_N / S.position_m
-            i += 1
-        q = traj.xa[:, 3:]
-        for j in np.flatnonzero(rows[2 * n :]):  # body thrust components (start, then end)
-            end, (k, axis) = j >= 3 * n, divmod(j % (3 * n), 3)
-            node = k + 1 if end else k
-            R = self.C[node] @ rotation_matrix(q[node])
-            b = self.C[node].T @ traj.v[k]
-            Jq = rotate_transpose_jacobian(q[node], b)[axis]
-            sign = np.sign(body[j // 3, axis])
-            out[i, 3 * k : 3 * k + 3] = sign * R[:, axis]
-            out[i, 3 * n :] = sign * (Jq @ G_att[node, 3:]) * S.torque_Nm / S.force_N
-            i += 1
+        ko = np.flatnonzero(rows[: 2 * n])  # keep-out points
+        radial = pts[ko] / np.linalg.norm(pts[ko], axis=1, keepdims=True)
+        out[: ko.size, : 3 * n] = -np.einsum("ri,ril->rl", radial, G_pos[ko]) * (
+            S.force_N / S.position_m)
+        i = ko.size
+        # body thrust components: j = 3 (interval + N * end) + axis
+        j = np.flatnonzero(rows[2 * n :])
+        k, axis = divmod(j % (3 * n), 3)
+        node = k + (j >= 3 * n)
+        q = traj.xa[node, 3:]
+        R = self.C[node] @ rotation_matrix(q)
+        Jq = rotate_transpose_jacobian(q, np.einsum("kji,kj->ki", self.C[node], traj.v[k]))
+        sign = np.sign(body[j // 3, axis])[:, None]
+        lines = np.arange(i, i + j.size)
+        for c in range(3):
+            out[lines, 3 * k + c] = sign[:, 0] * R[np.arange(j.size), c, axis]
+        out[lines, 3 * n :] = sign * np.einsum(
+            "ri,ril->rl", Jq[np.arange(j.size), axis], G_att[node, 3:]) * S.torque_Nm / S.force_N
         return out
 
     def _control_sensitivity(

@@ -53,6 +53,11 @@ UNCONVERGED_COST = 1e12
 """Cost the tf refinement sees for a final time whose plan did not converge."""
 SWEEP_ITERATIONS = 30
 """SCP iteration cap of a tf-sweep point before it is judged (see :meth:`Planner.search_tf`)."""
+SWEEP_TOL_DECREASE = 1e-3
+SWEEP_TOL_VIOLATION = 1e-5
+"""Convergence tolerances of a sweep point (relative predicted decrease, largest violation):
+the sweep only ranks the basins of J*(tf), whose minima differ by percent; the refinement
+and the final solve use the full tolerances."""
 SWEEP_ABANDON_AFTER = 10
 SWEEP_ABANDON_FACTOR = 2.0
 """A sweep point whose merit after ``SWEEP_ABANDON_AFTER`` iterations exceeds this times the
@@ -127,14 +132,14 @@ class Planner:
         return fly_around_guess(self.model, self.n_intervals, tf)
 
     def plan_fixed_tf(
-        self, tf: float, initial: Trajectory | None = None, max_iterations: int | None = None,
-        abandon: Callable[[int, float], bool] | None = None,
+        self, tf: float, initial: Trajectory | None = None,
+        settings: ScpSettings | None = None, abandon: Callable[[int, float], bool] | None = None,
     ) -> Plan:
         """Solve the docking problem for the final time ``tf`` (s).
 
         ``initial``: the initial reference; default the fly-around guess, through the coarse
         grid when there is one (coarse-to-fine continuation, see the module docstring).
-        ``max_iterations``: SCP iteration limit on this grid (default the settings');
+        ``settings``: SCP settings on this grid (default :attr:`scp`);
         ``abandon``: see :func:`~mpc_docking.opt.scp.solve_scp`.
         """
         m, N = self.model, self.n_intervals
@@ -146,8 +151,7 @@ class Planner:
             coarse = self.coarse.plan_fixed_tf(tf)
             initial = resample(coarse.trajectory, N)
         guess = initial if initial is not None else self.initial_guess(tf)
-        settings = self.scp if max_iterations is None else replace(
-            self.scp, max_iterations=max_iterations)
+        settings = settings or self.scp
         res = solve_scp(self.subproblem, lin, guess, self.solver_settings, settings,
                         lin.project_corrected, abandon)
         traj = res.trajectory
@@ -164,12 +168,12 @@ class Planner:
         )
 
     def _try_plan(
-        self, tf: float, initial: Trajectory | None, max_iterations: int | None = None,
+        self, tf: float, initial: Trajectory | None, settings: ScpSettings | None = None,
         abandon: Callable[[int, float], bool] | None = None,
     ) -> Plan | None:
         """A fixed-tf plan, or None when the convex solver fails on it (search sweeps on)."""
         try:
-            return self.plan_fixed_tf(tf, initial, max_iterations, abandon)
+            return self.plan_fixed_tf(tf, initial, settings, abandon)
         except SubproblemError:
             return None
 
@@ -186,7 +190,9 @@ class Planner:
 
         Every sweep point starts from its own fly-around guess (the port's position at tf
         differs by a quarter turn from one point to the next, and a neighbour's plan was a
-        worse start: measured 29-50 SCP iterations against 18-46) and is capped at
+        worse start: measured 29-50 SCP iterations against 18-46), is solved to the looser
+        screening tolerances :data:`SWEEP_TOL_DECREASE`, :data:`SWEEP_TOL_VIOLATION`, and is
+        capped at
         :data:`SWEEP_ITERATIONS`, or abandoned after :data:`SWEEP_ABANDON_AFTER` iterations
         if its merit is still above :data:`SWEEP_ABANDON_FACTOR` times the best converged
         cost so far (a screening rule: on the seed the merit after 10 iterations was within
@@ -224,16 +230,19 @@ class Planner:
         def hopeless(iteration: int, merit: float) -> bool:
             return iteration >= SWEEP_ABANDON_AFTER and merit > SWEEP_ABANDON_FACTOR * bound
 
+        screening = replace(searcher.scp, max_iterations=SWEEP_ITERATIONS,
+                            tol_decrease=SWEEP_TOL_DECREASE, tol_violation=SWEEP_TOL_VIOLATION)
         for tf in grid:
             bound = best_cost()
-            p = searcher._try_plan(float(tf), None, SWEEP_ITERATIONS, hopeless)
+            p = searcher._try_plan(float(tf), None, screening, hopeless)
             if p is not None:
                 plans[float(tf)] = p
         bound = (1.0 + SWEEP_RESUME_RTOL) * best_cost()
         for tf, p in list(plans.items()):
             if (not p.scp.converged and p.scp.max_violation <= SWEEP_RESUME_VIOLATION
                     and p.cost <= bound):
-                resumed = searcher._try_plan(tf, p.trajectory)
+                resumed = searcher._try_plan(tf, p.trajectory, replace(
+                    screening, max_iterations=searcher.scp.max_iterations))
                 if resumed is not None:
                     plans[tf] = resumed
 

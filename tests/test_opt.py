@@ -17,7 +17,7 @@ from mpc_docking.models.attitude import (
 )
 from mpc_docking.models.frames import point_lvlh, point_velocity_lvlh
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
-from mpc_docking.opt.scp import Trajectory
+from mpc_docking.opt.scp import ScpSettings, Trajectory
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
 from mpc_docking.planner import Planner, fly_around_guess
 
@@ -225,5 +225,5 @@ def test_scp_abandon_hook_stops_unconverged() -> None:
     assert not plan.scp.converged and 3 <= plan.scp.iterations < 10
     assert plan.scp.history[-1].accepted
     assert all(not h.accepted for h in plan.scp.history[2:-1])
-    capped = Planner(sc, 20).plan_fixed_tf(420.0, max_iterations=2)
+    capped = Planner(sc, 20).plan_fixed_tf(420.0, settings=ScpSettings(max_iterations=2))
     assert not capped.scp.converged and capped.scp.iterations == 2
