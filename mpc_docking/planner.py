@@ -38,7 +38,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
-from mpc_docking.opt.solvers import SolverName, default_settings
+from mpc_docking.opt.solvers import SolverName, planner_solver_settings
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
 from mpc_docking.scenario import Scenario
 
@@ -119,7 +119,7 @@ class Planner:
     def __post_init__(self) -> None:
         self.model: DockingModel = docking_model(self.scenario)
         self.subproblem = ConvexSubproblem(SubproblemSpec(n_intervals=self.n_intervals))
-        self.solver_settings = default_settings(self.solver)
+        self.solver_settings = planner_solver_settings(self.solver)
         c = self.coarse_intervals
         self.coarse: Planner | None = (
             Planner(self.scenario, c, self.solver, self.scp, coarse_intervals=None)

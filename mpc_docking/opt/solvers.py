@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 SolverName = Literal["clarabel", "osqp"]
 SOLVERS: tuple[SolverName, ...] = ("clarabel", "osqp")
 _CVXPY_NAMES = {"clarabel": "CLARABEL", "osqp": "OSQP"}
+WARM_MAX_STEP = 0.01
+"""Default of :attr:`SolverSettings.warm_max_step`: OSQP is warm-started from the previous
+primal-dual point only when the previous solution deviated from its reference by at most
+this (scaled units).  After a larger step -- every MPC step, whose grid and reference also
+shift -- a cold start was faster: measured on 80 closed-loop MPC subproblems (N = 30),
+median 1450 ADMM iterations cold against 4060 warm, and on the short closed-loop test case
+docked with no fallback against 14 fallbacks always warm.  The planner warm-starts always
+(``warm_max_step = 1``, :func:`planner_solver_settings`): its SCP with the second-order
+correction takes small steps on one grid, and the seed at N = 50 solved in 1.1 s against
+3.2 s with this rule (N = 210 through the coarse grid: 9.7 s against 35 s)."""
 CLARABEL_REFINEMENT_TOL = 1e-10
 """Relative and absolute tolerance of Clarabel's iterative refinement of the KKT solves."""
 
@@ -37,6 +47,10 @@ class SolverSettings:
         OSQP only: a solve that hits ``max_iter`` is still used (status
         ``optimal_inaccurate``) when its primal and dual residuals are at most this
         (0: never).  The SCP's merit test guards against a poor step.
+    warm_max_step : float
+        OSQP only: warm-start from the previous primal-dual point when the previous solution
+        deviated from its reference by at most this (scaled units), else start cold (see
+        :data:`WARM_MAX_STEP`).
     """
 
     name: SolverName = "clarabel"
@@ -46,6 +60,7 @@ class SolverSettings:
     ignore_dpp: bool = False
     rho: float = 0.1
     accept_residual: float = 0.0
+    warm_max_step: float = WARM_MAX_STEP
 
     def __post_init__(self) -> None:
         if self.name not in SOLVERS:
@@ -54,6 +69,8 @@ class SolverSettings:
             raise ValueError(f"eps must be positive, not {self.eps!r}")
         if not self.rho > 0.0:
             raise ValueError(f"rho must be positive, not {self.rho!r}")
+        if not self.warm_max_step >= 0.0:
+            raise ValueError(f"warm_max_step must be >= 0, not {self.warm_max_step!r}")
         if not self.accept_residual >= 0.0:
             raise ValueError(f"accept_residual must be >= 0, not {self.accept_residual!r}")
 
@@ -96,6 +113,12 @@ def default_settings(name: SolverName) -> SolverSettings:
         return SolverSettings(name="osqp", eps=1e-5, polish=True, max_iter=5000,
                               accept_residual=1e-4)
     return SolverSettings(name="clarabel", eps=1e-8)
+
+
+def planner_solver_settings(name: SolverName) -> SolverSettings:
+    """:func:`default_settings` for an open-loop SCP on one grid: OSQP always warm-started
+    (``warm_max_step = 1``, see :data:`WARM_MAX_STEP`)."""
+    return replace(default_settings(name), warm_max_step=1.0)
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")
