@@ -47,10 +47,14 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.integrate import ode
 
 from mpc_docking.docking import CorridorSettings, DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.models.target import TargetPrediction, predict_target
+from mpc_docking.models.attitude import normalize_quaternion, scalar_attitude_rhs
+from mpc_docking.models.frames import AttitudeFrame, body_to_lvlh, point_velocity_lvlh
+from mpc_docking.models.target import TargetPrediction
+from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
 from mpc_docking.opt.subproblem import (
@@ -274,11 +278,11 @@ class MpcController(RecedingHorizonController):
         self.model: DockingModel = replace(
             model, keepout_m=model.keepout_m + self.settings.keepout_margin_m)
         self.t_dock = float(t_dock)
-        self.solver = default_settings(solver)
+        self.solver = mpc_solver_settings(solver)
         self.mode = mode
         # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
-        self.subproblem = ConvexSubproblem(SubproblemSpec(
+        self.subproblem: ConvexSubproblem = DirectSubproblem(SubproblemSpec(
             n_intervals=s.horizon_intervals,
             terminal="synchronized" if mode == "synchronized" else "docking",
             corridor=corridor is not None,
@@ -295,7 +299,7 @@ class MpcController(RecedingHorizonController):
         # otherwise only the docking time is needed
         times, back = (np.unique(grid, return_inverse=True) if self.corridor is not None
                        else (np.array([est.t, grid[-1]]), None))
-        target = predict_target(
+        target = predict_target_fast(
             est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
             times, mean_motion=m.mean_motion,
             attitude_frame=m.attitude_frame, rtol=1e-10, atol=1e-12,
@@ -335,12 +339,45 @@ class MpcController(RecedingHorizonController):
 
     def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
         lin = self._linearizer(est, grid)
+        if isinstance(self.subproblem, DirectSubproblem) and self.solver.name == "osqp":
+            self.subproblem.set_primal_guess(self._resampled(grid, est, lin))
         return lin.project(self._shifted(grid, est)), lin
+
+    def _resampled(self, grid: FloatArray, est: Estimate, lin: DockingLinearizer) -> Trajectory:
+        """The previous plan carried onto the new grid as a trajectory of the model: OSQP's
+        primal warm start (the reference, the trust region's centre, stays the previous
+        plan shifted, :meth:`_shifted`).
+
+        The held controls are averaged over each new interval (the impulse of the previous
+        plan is kept on every interval) and both the translation (exact HCW matrices of the
+        new grid) and the attitude (:meth:`~mpc_docking.docking.DockingLinearizer.project`)
+        are rolled out from the estimate: a point that satisfies the subproblem's dynamics.
+        The shifted reference (interpolated states, sampled controls) has defects on every
+        interval, which ADMM had to remove first when started there (measured on the
+        tumbling-target closed loop: median 3 800 ADMM iterations per solve instead of 140).
+        Used as the reference itself, the rollout drifts from the previous plan and the
+        corridor runs got worse (short case: cost +45 %, 0.5 deg outside the cone): it is only a warm
+        start.
+        """
+        assert self._plan is not None and self._plan_t is not None
+        old_t, old = self._plan_t, self._plan
+        assert old.m is not None
+        v = interval_means(old_t, old.v, grid)
+        m = interval_means(old_t, old.m, grid)
+        x = np.empty((grid.size, 6))
+        x[0] = est.x
+        for k in range(grid.size - 1):
+            x[k + 1] = lin.Ad[k] @ x[k] + lin.Bd[k] @ v[k]
+        return lin.project(Trajectory(x=x, v=v, m=m))
 
     def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
                context: Any) -> SolveOutcome:
         lin: DockingLinearizer = context
-        res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, lin.project)
+
+        def project(traj: Trajectory) -> Trajectory:
+            return traj if traj is ref else lin.project(traj)  # ref: projected already
+
+        res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, project)
         slack, keepout_slack, corridor_slack = self._no_slack(), 0.0, 0.0
         if res.last_solution is not None:
             slack = res.last_solution.terminal_slack
@@ -357,6 +394,74 @@ class MpcController(RecedingHorizonController):
     def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
         assert plan.m is not None
         return plan.v[0].copy(), plan.m[0].copy()
+
+
+def predict_target_fast(
+    quaternion: FloatArray, rate_body: FloatArray, inertia: FloatArray,
+    docking_point_body: FloatArray, t: FloatArray, *, mean_motion: float,
+    attitude_frame: AttitudeFrame, rtol: float, atol: float,
+) -> TargetPrediction:
+    """:func:`~mpc_docking.models.target.predict_target` with the same equations, method
+    (8th-order Dormand-Prince) and tolerances, integrated by the compiled DOP853 of
+    ``scipy.integrate.ode`` instead of ``solve_ivp``'s Python stepper: 0.7 ms instead of
+    3.4 ms over a 420 s horizon, the same result to 1e-11 (measured; the controller calls
+    it every control period).  ``t``: increasing times from the estimate's, s.
+    """
+    t = np.asarray(t, dtype=float)
+    f = scalar_attitude_rhs(inertia)
+    x0 = np.concatenate([np.asarray(rate_body, dtype=float), normalize_quaternion(quaternion)])
+    out = np.empty((t.size, 7))
+    out[0] = x0
+    if t.size > 1:
+        solver = ode(lambda _t, x: f(x.tolist(), 0.0, 0.0, 0.0)).set_integrator(
+            "dop853", rtol=rtol, atol=atol, nsteps=1_000_000)
+        solver.set_initial_value(x0, float(t[0]))
+        for k in range(1, t.size):
+            out[k] = out[k - 1] if t[k] == t[k - 1] else solver.integrate(float(t[k]))
+            if not solver.successful():
+                raise MpcDockingError(f"target prediction failed at t = {t[k]:.3f} s")
+    w, q = out[:, :3], normalize_quaternion(out[:, 3:])
+    d = np.asarray(docking_point_body, dtype=float)
+    R = body_to_lvlh(q, t, mean_motion, attitude_frame)
+    return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=R @ d,
+                            port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion,
+                                                                   attitude_frame))
+
+
+def interval_means(t_old: FloatArray, u_old: FloatArray, t_new: FloatArray) -> FloatArray:
+    """Means over the intervals of ``t_new`` of the zero-order-hold signal ``u_old`` on
+    ``t_old`` (held past its end at its last value); a zero-length interval takes the value
+    held at its time.  Shapes: ``t_old`` (K+1,), ``u_old`` (K, n), ``t_new`` (M+1,) -> (M, n).
+    """
+    dt = np.diff(t_old)
+    F = np.vstack([np.zeros((1, u_old.shape[1])), np.cumsum(u_old * dt[:, None], axis=0)])
+    end = float(t_old[-1])
+    tc = np.minimum(t_new, end)
+    Fn = np.stack([np.interp(tc, t_old, F[:, i]) for i in range(u_old.shape[1])], axis=1)
+    Fn += np.maximum(t_new - end, 0.0)[:, None] * u_old[-1]
+    h = np.diff(t_new)
+    idx = np.clip(np.searchsorted(t_old, t_new[:-1], side="right") - 1, 0, len(u_old) - 1)
+    out: FloatArray = u_old[idx].copy()
+    pos = h > 0.0
+    out[pos] = (Fn[1:] - Fn[:-1])[pos] / h[pos, None]
+    return out
+
+
+MPC_OSQP_MAX_ITER = 1000
+"""ADMM iteration limit of OSQP in the receding-horizon controller (the planner's default is
+5000): a solve that reaches it is used when its residuals are below the settings'
+``accept_residual`` (the SCP's merit test and the next control period correct the rest).
+Measured on the tumbling-target closed loop (N = 30): the median solve needs 25-75
+iterations, the subproblems of the keep-out arc (the servicer sliding along the sphere,
+many nearly parallel active half-spaces) 1 000-5 000; with the limit the run docks with
+the same errors and margins as with Clarabel."""
+
+
+def mpc_solver_settings(name: SolverName) -> SolverSettings:
+    """The convex solver settings of the receding-horizon controller (Clarabel: the
+    planner's; OSQP: at most :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve)."""
+    s = default_settings(name)
+    return replace(s, max_iter=MPC_OSQP_MAX_ITER) if name == "osqp" else s
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60

@@ -696,6 +696,11 @@ class ConvexSubproblem:
         for c in self._compiled.values():
             c.assign(d)
 
+    def _solve_direct(self, settings: SolverSettings) -> SubproblemSolution | None:
+        """A subclass's solve without cvxpy (:mod:`mpc_docking.opt.direct`); None: solve the
+        compiled cvxpy problem."""
+        return None
+
     def solve(self, settings: SolverSettings) -> SubproblemSolution:
         """Solve with the current parameter values (warm-started where the solver supports it).
 
@@ -707,6 +712,9 @@ class ConvexSubproblem:
         """
         if settings.name == "osqp" and self.spec.thrust_cost == "l2":
             raise SubproblemError("osqp solves QPs only: thrust_cost='l2' is an SOCP")
+        direct = self._solve_direct(settings)
+        if direct is not None:
+            return direct
         c = self._get(settings.name)
         t0 = time.perf_counter()
         iterations = None
