@@ -356,8 +356,8 @@ class MpcController(RecedingHorizonController):
         interval, which ADMM had to remove first when started there (measured on the
         tumbling-target closed loop: median 3 800 ADMM iterations per solve instead of 140).
         Used as the reference itself, the rollout drifts from the previous plan and the
-        corridor runs got worse (short case: cost +45 %, 0.5 deg outside the cone): it is only a warm
-        start.
+        corridor runs got worse (short case: cost +45 %, 0.5 deg outside the cone): it is
+        only a warm start.
         """
         assert self._plan is not None and self._plan_t is not None
         old_t, old = self._plan_t, self._plan

@@ -140,10 +140,17 @@ def _grid(rows: IntArray, cols: IntArray) -> tuple[IntArray, IntArray]:
     return r.ravel(), c.ravel()
 
 
-class _Triplets:
-    """Sparse rows collected block by block: (row, col, value) plus row bounds / kinds."""
+Pattern = tuple[list[int], tuple[IntArray, IntArray, IntArray]]
+"""A frozen :class:`_Triplets` pattern: entries per ``add``, (rows, cols, row kinds)."""
 
-    def __init__(self) -> None:
+
+class _Triplets:
+    """Sparse rows collected block by block: (row, col, value) plus row bounds / kinds.
+
+    With ``cached`` (the :meth:`freeze` of an assembly of the same spec) only the values
+    are collected: the entries come in the same order every time."""
+
+    def __init__(self, cached: Pattern | None = None) -> None:
         self.r: list[IntArray] = []
         self.c: list[IntArray] = []
         self.v: list[FloatArray] = []
@@ -151,6 +158,7 @@ class _Triplets:
         self.hi: list[FloatArray] = []
         self.kinds: list[IntArray] = []
         self.rows = 0
+        self.cached = cached
         self.bound_rows = -1
         """First row of the final block of simple bounds ``z_i >= 0`` (-1: none)."""
 
@@ -177,14 +185,33 @@ class _Triplets:
         return start
 
     def add(self, rows: IntArray, cols: IntArray, vals: FloatArray | float) -> None:
+        """Entries at ``(rows[i], cols[i])`` (a scalar value: the same for all)."""
+        if self.cached is not None:  # the pattern is known: values only
+            size = self.cached[0][len(self.v)]
+            self.v.append(np.broadcast_to(np.asarray(vals, dtype=float), (size,)).ravel())
+            return
         rows, cols = np.asarray(rows).ravel(), np.asarray(cols).ravel()
         self.r.append(rows)
         self.c.append(cols)
         self.v.append(np.broadcast_to(np.asarray(vals, dtype=float), rows.shape).ravel())
 
+    def add_grid(self, rows: IntArray, cols: IntArray, vals: FloatArray) -> None:
+        """Entries at all pairs ``(rows[..., i], cols[..., j])`` (:func:`_grid`), values in
+        row-major order."""
+        if self.cached is not None:
+            self.v.append(np.asarray(vals, dtype=float).ravel())
+            return
+        self.add(*_grid(rows, cols), vals)
+
     def structure(self) -> tuple[IntArray, IntArray, IntArray]:
         """Rows and columns of the entries, kind of every row."""
+        if self.cached is not None:
+            return self.cached[1]
         return np.concatenate(self.r), np.concatenate(self.c), np.concatenate(self.kinds)
+
+    def freeze(self) -> tuple[list[int], tuple[IntArray, IntArray, IntArray]]:
+        """The pattern, for later values-only assemblies of the same spec."""
+        return [v.size for v in self.v], self.structure()
 
     def values(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Entry values, lower and upper row bounds."""
@@ -237,6 +264,7 @@ class DirectQp:
             raise ValueError(f"the direct QP does not handle {spec}")
         self.spec, self.S = spec, scaling
         self.L = _Layout(spec.n_intervals, spec.terminal == "synchronized", spec.corridor)
+        self._frozen: dict[bool, Pattern] = {}
         self._clarabel_layout_cache: _ClarabelLayout | None = None
         self._osqp_pattern: _Pattern | None = None
         self._osqp_cols: IntArray = np.zeros(0, dtype=np.int64)
@@ -276,7 +304,7 @@ class DirectQp:
         iv = L.v + 3 * k6[:, None] + np.arange(3)  # (N, 3)
         ia = L.a + 7 * np.arange(N + 1)[:, None] + np.arange(7)  # (N+1, 7)
         im = L.m + 3 * k6[:, None] + np.arange(3)  # (N, 3)
-        T = _Triplets()
+        T = _Triplets(self._frozen.get(polyhedral))
 
         # translation: x0 and x[k+1] = Ad x[k] + Bd v[k] + c  ->  Ad x + Bd v - x+ = -c
         Ad = d.Ad * St[None, None, :] / St[None, :, None]
@@ -289,8 +317,8 @@ class DirectQp:
         rhs = -c_dyn.ravel()
         r0 = T.block(6 * N, rhs, rhs)
         rows = r0 + 6 * k6[:, None] + np.arange(6)  # (N, 6)
-        T.add(*_grid(rows, ix[:-1]), Ad.ravel())
-        T.add(*_grid(rows, iv), Bd.ravel())
+        T.add_grid(rows, ix[:-1], Ad.ravel())
+        T.add_grid(rows, iv, Bd.ravel())
         T.add(rows, ix[1:], -1.0)
 
         # attitude: xa0 and xa[k+1] = Aa xa[k] + Ba m[k] + c_att
@@ -304,8 +332,8 @@ class DirectQp:
         rhs = -c_att.ravel()
         r0 = T.block(7 * N, rhs, rhs)
         rows = r0 + 7 * k6[:, None] + np.arange(7)
-        T.add(*_grid(rows, ia[:-1]), Aa.ravel())
-        T.add(*_grid(rows, im), Ba.ravel())
+        T.add_grid(rows, ia[:-1], Aa.ravel())
+        T.add_grid(rows, im, Ba.ravel())
         T.add(rows, ia[1:], -1.0)
 
         # terminal docking conditions up to the slack e = e+ - e-
@@ -317,9 +345,9 @@ class DirectQp:
         r0 = T.block(6, rhs, rhs)
         rows = r0 + e6
         T.add(rows, ix[N], 1.0)
-        T.add(*_grid(rows[:3, None], ia[N, None, 3:]), Fp.ravel())
-        T.add(*_grid(rows[3:, None], ia[N, None, 3:]), Gq.ravel())
-        T.add(*_grid(rows[3:, None], ia[N, None, :3]), Gw.ravel())
+        T.add_grid(rows[:3, None], ia[N, None, 3:], Fp.ravel())
+        T.add_grid(rows[3:, None], ia[N, None, 3:], Gq.ravel())
+        T.add_grid(rows[3:, None], ia[N, None, :3], Gw.ravel())
         T.add(rows, L.ep + e6, -1.0)
         T.add(rows, L.en + e6, 1.0)
         if L.sync:
@@ -331,9 +359,9 @@ class DirectQp:
             rhs = -np.r_[c_axis, c_rate]
             r0 = T.block(6, rhs, rhs)
             rows = r0 + e6
-            T.add(*_grid(rows[:3, None], ia[N, None, 3:]), d.Fa.ravel())
-            T.add(*_grid(rows[3:, None], ia[N, None, 3:]), Hq.ravel())
-            T.add(*_grid(rows[3:, None], ia[N, None, :3]), Hw.ravel())
+            T.add_grid(rows[:3, None], ia[N, None, 3:], d.Fa.ravel())
+            T.add_grid(rows[3:, None], ia[N, None, 3:], Hq.ravel())
+            T.add_grid(rows[3:, None], ia[N, None, :3], Hw.ravel())
             T.add(rows, L.e2p + e6, -1.0)
             T.add(rows, L.e2n + e6, 1.0)
 
@@ -344,7 +372,7 @@ class DirectQp:
             b = np.einsum("kij,kj->ki", RT, rv).ravel()
             r0 = T.block(3 * N, -vb - b, vb - b)
             rows = r0 + 3 * k6[:, None] + np.arange(3)
-            T.add(*_grid(rows, iv), RT.ravel())
+            T.add_grid(rows, iv, RT.ravel())
         # torque box
         mb = d.max_torque_Nm / ts
         r0 = T.block(3 * N, (-mb - rm).ravel(), (mb - rm).ravel())
@@ -356,15 +384,15 @@ class DirectQp:
         k_nodes = np.sum(n_nodes * rx[:, :3], axis=1)
         r0 = T.block(N + 1, r_k - k_nodes, np.inf)
         rows = r0 + np.arange(N + 1)
-        T.add(*_grid(rows[:, None], ix[:, :3]), n_nodes.ravel())
+        T.add_grid(rows[:, None], ix[:, :3], n_nodes.ravel())
         T.add(rows, L.sn + np.arange(N + 1), 1.0)
         gx = np.einsum("ki,kij->kj", d.normal_mid, d.Ad_half[:, :3, :]) * St / sp_
         gv = np.einsum("ki,kij->kj", d.normal_mid, d.Bd_half[:, :3, :]) * fs / sp_
         k_mid = np.sum(gx * rx[:-1], axis=1) + np.sum(gv * rv, axis=1)
         r0 = T.block(N, r_k - k_mid, np.inf)
         rows = r0 + k6
-        T.add(*_grid(rows[:, None], ix[:-1]), gx.ravel())
-        T.add(*_grid(rows[:, None], iv), gv.ravel())
+        T.add_grid(rows[:, None], ix[:-1], gx.ravel())
+        T.add_grid(rows[:, None], iv, gv.ravel())
         T.add(rows, L.sm + k6, 1.0)
 
         soc = None
@@ -388,7 +416,7 @@ class DirectQp:
                     h = act[:, None] * (np.cos(ang) * e1 + np.sin(ang) * e2 - c * u)
                     r0 = T.block(N, -np.inf, -np.sum(h * ref, axis=1))
                     rows = r0 + k6
-                    T.add(*_grid(rows[:, None], D), h.ravel())
+                    T.add_grid(rows[:, None], D, h.ravel())
                     T.add(rows, isc, -1.0)
             else:
                 P = act[:, None, None] * (np.eye(3)[None] - u[:, :, None] * u[:, None, :])
@@ -419,6 +447,8 @@ class DirectQp:
         q[im.ravel()] = (2.0 * wm2[:, None] * rm).ravel()
         q[L.sn:] = d.penalty
         const = float(w2 @ np.sum(rv**2, axis=1) + wm2 @ np.sum(rm**2, axis=1))
+        if polyhedral not in self._frozen:
+            self._frozen[polyhedral] = T.freeze()
         vals, lo, hi = T.values()
         data = QpData(p=p, q=q, const=const, A_vals=vals, lo=lo, hi=hi, soc=soc,
                       ref=(rx, rv, rxa, rm), w_thrust=np.asarray(d.w_thrust, dtype=float),
@@ -522,15 +552,16 @@ class DirectQp:
         if qp.soc is not None:
             vals = np.concatenate([vals, -qp.soc[0]])
             b_parts.append(qp.soc[1])
-        A = lay.pattern.matrix(vals)
         b = np.concatenate(b_parts)
         n = self.L.n
-        P = sp.csc_matrix((qp.p, np.arange(n, dtype=np.int32),
-                           np.arange(n + 1, dtype=np.int32)), shape=(n, n))
         solver = self._clarabel if self._clarabel_key == settings else None
         if solver is not None:
-            solver.update(P=P, q=qp.q, A=A, b=b)
+            # the nonzero values in the kept pattern's order (P: its diagonal)
+            solver.update(P=qp.p, q=qp.q, A=vals[lay.pattern.perm], b=b)
         else:
+            A = lay.pattern.matrix(vals)
+            P = sp.csc_matrix((qp.p, np.arange(n, dtype=np.int32),
+                               np.arange(n + 1, dtype=np.int32)), shape=(n, n))
             cones: list[Any] = [clarabel.ZeroConeT(lay.eq.size),
                                 clarabel.NonnegativeConeT(lay.lo.size + lay.hi.size)]
             if self.spec.corridor:
