@@ -113,6 +113,11 @@ def bench_plan(
     return "\n".join(lines)
 
 
+STEP_P95_GOAL_MS = 20.0
+"""Issue 4's goals on the 2-core development machine: per-step p95 and whole-run wall time."""
+RUN_WALL_GOAL_S = 10.0
+
+
 def bench_run(
     scenario: Scenario | None = None,
     *,
@@ -123,19 +128,27 @@ def bench_run(
 
     sc = scenario or load_scenario(DEFAULT_RUN_SCENARIO)
     lines = [
-        f"bench run: {sc.name}, control period {sc.mpc.control_period_s * 1e3:.0f} ms",
-        f"{'solver':>9} {'status':>9} {'steps':>6} {'step med [ms]':>14} {'step p95 [ms]':>14} "
-        f"{'solve med [ms]':>15} {'p95/Ts [%]':>11} {'wall [s]':>9} {'fallbacks':>10}",
+        f"bench run: {sc.name}, control period {sc.mpc.control_period_s * 1e3:.0f} ms, "
+        f"{sc.mpc.scp_iterations} SCP iteration(s) per step; goals: step p95 <= "
+        f"{STEP_P95_GOAL_MS:g} ms, wall <= {RUN_WALL_GOAL_S:g} s",
+        f"{'solver':>9} {'status':>9} {'steps':>6} {'step med':>9} {'step p95':>9} "
+        f"{'step max':>9} {'solve med':>10} {'solve p95':>10} {'p95/Ts [%]':>11} "
+        f"{'wall [s]':>9} {'fallbacks':>10} {'|e_p| [m]':>10} {'|e_v| [m/s]':>11} "
+        f"{'min sep [m]':>12} {'cost':>9}",
     ]
     for solver in solvers:
         s = execute_run(sc, solver=solver).summary
         lines.append(
-            f"{solver:>9} {s.status:>9} {s.steps:6d} {s.step_time_median_ms:14.1f} "
-            f"{s.step_time_p95_ms:14.1f} {s.solve_time_median_ms:15.1f} "
+            f"{solver:>9} {s.status:>9} {s.steps:6d} {s.step_time_median_ms:9.1f} "
+            f"{s.step_time_p95_ms:9.1f} {s.step_time_max_ms:9.1f} "
+            f"{s.solve_time_median_ms:10.1f} {s.solve_time_p95_ms:10.1f} "
             f"{100 * s.step_time_p95_ms / (1e3 * s.control_period_s):11.2f} "
-            f"{s.wall_time_s:9.2f} {s.fallbacks:10d}"
+            f"{s.wall_time_s:9.2f} {s.fallbacks:10d} {s.docking_position_error_m:10.2e} "
+            f"{s.docking_velocity_error_mps:11.2e} {s.min_separation_m:12.6f} {s.cost:9.6f}"
         )
-    lines.append("step = whole controller call (target prediction, linearization, cvxpy, solver)")
+    lines.append("times in ms; step = whole controller call (target prediction, linearization, "
+                 "QP assembly, solver, projection); solve = the convex solves of the step (QP "
+                 "assembly and solver, measured outside the solver)")
     return "\n".join(lines)
 
 

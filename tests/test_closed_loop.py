@@ -129,3 +129,19 @@ def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
         solutions.append(sub.solve(settings))
     # the same optimum from both solvers on the recorded data: thrust to 1e-6 N
     np.testing.assert_allclose(solutions[0].v, solutions[1].v, atol=1e-6)
+
+
+def test_osqp_gives_the_clarabel_outcome_on_the_default_scenario() -> None:
+    """``--solver osqp`` on the README's main job: docked within the capture tolerances, no
+    keep-out violation, no fallback, the cost of the Clarabel run to 0.1 %."""
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "tumbling_target.toml")
+    t_dock = float(sc.maneuver.tf_max_s)
+    runs = {solver: run_closed_loop(sc, t_dock=t_dock, solver=solver).summary
+            for solver in ("clarabel", "osqp")}
+    for s in runs.values():
+        assert s.status == "docked", s.reason
+        assert s.docking_position_error_m <= sc.capture.position_tol_m
+        assert s.docking_velocity_error_mps <= sc.capture.velocity_tol_mps
+        assert s.min_separation_m >= s.keepout_m
+        assert s.fallbacks == 0
+    assert runs["osqp"].cost == pytest.approx(runs["clarabel"].cost, rel=1e-3)
