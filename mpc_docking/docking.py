@@ -226,6 +226,7 @@ class DockingLinearizer:
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
         scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
         synchronized: bool = False, corridor: CorridorSettings | None = None,
+        thrust_box_attitude: bool = True,
     ) -> None:
         """
         Parameters
@@ -246,6 +247,14 @@ class DockingLinearizer:
         corridor : CorridorSettings, optional
             Approach corridor; then ``target_final`` must be sampled on the whole grid ``t``
             (its port axis at every node).
+        thrust_box_attitude : bool
+            Linearize the body-frame thrust ``R(q)^T v`` of the thrust box in ``q`` as well
+            (data ``Jq_start``, ``Jq_end``); False holds the reference rotation.  The planner
+            needs it (where the box is active, the SCP otherwise zig-zags between thrust and
+            attitude: 50 iterations unconverged against 28 at tf = 249 s on the seed); the
+            controller holds the rotation, since its two real-time iterations per step gain
+            little from it and the coupling made OSQP's iteration-capped solutions miss the
+            keep-out margin (measured: a 0.75 mm keep-out violation on the default scenario).
         """
         self.model = model
         self.scaling = scaling
@@ -264,6 +273,7 @@ class DockingLinearizer:
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
         self.corridor = corridor
+        self.thrust_box_attitude = thrust_box_attitude
         self.corridor_axis: FloatArray | None = None
         self.corridor_active: FloatArray | None = None
         if corridor is not None:
@@ -486,6 +496,7 @@ class DockingLinearizer:
         q = ref.xa[:, 3:]
         R = self.C @ rotation_matrix(q)
         # body-frame thrust R(q)^T C^T v: its Jacobian in q at both ends of each interval
+        box_q = self.thrust_box_attitude
         v_ref_start = np.einsum("kji,kj->ki", self.C[:-1], ref.v)
         v_ref_end = np.einsum("kji,kj->ki", self.C[1:], ref.v)
         # keep-out normals at nodes and at interval midpoints of the reference
@@ -536,8 +547,9 @@ class DockingLinearizer:
             x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
             ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:],
-            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref_start),
-            Jq_end=rotate_transpose_jacobian(q[1:], v_ref_end), keepout_m=m.keepout_m,
+            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref_start) if box_q else None,
+            Jq_end=rotate_transpose_jacobian(q[1:], v_ref_end) if box_q else None,
+            keepout_m=m.keepout_m,
             normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
             xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,

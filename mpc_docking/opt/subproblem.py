@@ -500,12 +500,18 @@ class _Compiled:
         else:
             p["hi_v"].value = vb - rv
             p["lo_v"].value = -vb - rv
-        # diagonal quadratic weights: the trust region on every node but the fixed first one
-        # (public-scaled variables: r = internal / public unit), plus the quadratic costs
+        # diagonal quadratic weights: the trust region (public-scaled variables: r = internal
+        # / public unit; on whole variables, so also on the fixed first node, a constant)
+        # plus the quadratic costs.  The objective's constants -- w2 |v_ref|^2, wm2 |m_ref|^2
+        # and that first-node trust term -- are added back to ``cost_total`` (offset).
         w, r = d.w_trust, self._ratio
         w2 = d.w_thrust * fs**2
         self._w_thrust = np.asarray(d.w_thrust, dtype=float)
         p["w_tr"].value = w
+        dx0 = p["dx0"].value
+        self._offset = -w * r["p"] ** 2 * float(dx0[:3] @ dx0[:3])
+        if spec.thrust_cost == "quadratic":
+            self._offset += float(w2 @ np.sum(rv**2, axis=1))
         q_v = np.full((spec.n_intervals, 1), w * r["f"] ** 2)
         if spec.thrust_cost == "quadratic":
             q_v += w2[:, None]
@@ -553,6 +559,9 @@ class _Compiled:
             self._w_torque = np.asarray(d.w_torque, dtype=float)
             p["lin_m"].value = 2.0 * wm2[:, None] * rm
             p["q_m"].value = np.sqrt(wm2[:, None] + w * r["m"] ** 2)
+            dxa0 = p["dxa0"].value
+            self._offset += float(wm2 @ np.sum(rm**2, axis=1)) - w * (
+                r["w"] ** 2 * float(dxa0[:3] @ dxa0[:3]) + float(dxa0[3:] @ dxa0[3:]))
         if spec.terminal in ("docking", "synchronized"):
             assert d.Fp is not None and d.cp is not None and d.Gq is not None
             assert d.Gw is not None and d.cv is not None
@@ -668,7 +677,7 @@ class _Compiled:
             virtual_control=nu,
             keepout_slack_m=slack,
             terminal_slack=e,
-            cost_total=float(self.problem.value),
+            cost_total=float(self.problem.value) + self._offset,
             cost=thrust_cost + torque_cost,
             penalty_l1=penalty_l1,
             solve_time_s=elapsed,
@@ -731,6 +740,11 @@ class ConvexSubproblem:
         self._data = d
         self._stale = set(self._compiled)  # assigned at the next solve by that formulation
 
+    def _solve_direct(self, settings: SolverSettings) -> SubproblemSolution | None:
+        """A subclass's solve without cvxpy (:mod:`mpc_docking.opt.direct`); None: solve the
+        compiled cvxpy problem."""
+        return None
+
     def solve(self, settings: SolverSettings) -> SubproblemSolution:
         """Solve with the current parameter values (warm-started where the solver supports it).
 
@@ -742,6 +756,9 @@ class ConvexSubproblem:
         """
         if settings.name == "osqp" and self.spec.thrust_cost == "l2":
             raise SubproblemError("osqp solves QPs only: thrust_cost='l2' is an SOCP")
+        direct = self._solve_direct(settings)
+        if direct is not None:
+            return direct
         c = self._get(settings.name)
         if settings.name in self._stale and self._data is not None:
             c.assign(self._data)
