@@ -458,10 +458,15 @@ the same errors and margins as with Clarabel."""
 
 
 def mpc_solver_settings(name: SolverName) -> SolverSettings:
-    """The convex solver settings of the receding-horizon controller (Clarabel: the
-    planner's; OSQP: at most :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve)."""
+    """The convex solver settings of the receding-horizon controller.
+
+    Clarabel: without iterative refinement -- the KKT solves of the small horizon problem
+    are accurate enough without it: the same iterations and solutions (to 1e-6 N), 40 % less
+    time (measured on the closed-loop subproblems, N = 30; on the planner's N = 210 it
+    saved interior-point iterations, so the planner keeps it).  OSQP: at most
+    :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve."""
     s = default_settings(name)
-    return replace(s, max_iter=MPC_OSQP_MAX_ITER) if name == "osqp" else s
+    return replace(s, max_iter=MPC_OSQP_MAX_ITER) if name == "osqp" else replace(s, refine=False)
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60

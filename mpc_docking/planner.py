@@ -5,6 +5,11 @@ over ``[tf_min, tf_max]`` when it is free, because for a tumbling target the opt
 ``J*(tf)`` oscillates with the tumble: a coarse sweep of fixed-tf solves (each warm-started
 from its neighbour), then a bounded scalar refinement (Brent) around the best sample.
 
+The subproblem is the shared :class:`~mpc_docking.opt.subproblem.ConvexSubproblem` (compiled
+once in cvxpy, DPP) solved through its direct sparse assembly
+(:class:`~mpc_docking.opt.direct.DirectSubproblem`, tested equal to the cvxpy problem): the
+same optimum without cvxpy's per-solve parameter validation and canonicalization.
+
 Coarse-to-fine continuation: on a grid finer than :data:`COARSE_INTERVALS` a plan without an
 initial trajectory is first solved on that coarse grid (from the fly-around guess), and the
 resampled coarse plan starts the fine solve.  The optimum changes little with N (the paper's
@@ -37,6 +42,7 @@ from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
+from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, planner_solver_settings
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
@@ -118,7 +124,8 @@ class Planner:
 
     def __post_init__(self) -> None:
         self.model: DockingModel = docking_model(self.scenario)
-        self.subproblem = ConvexSubproblem(SubproblemSpec(n_intervals=self.n_intervals))
+        self.subproblem: ConvexSubproblem = DirectSubproblem(
+            SubproblemSpec(n_intervals=self.n_intervals))
         self.solver_settings = planner_solver_settings(self.solver)
         c = self.coarse_intervals
         self.coarse: Planner | None = (

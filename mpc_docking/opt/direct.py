@@ -571,10 +571,6 @@ class DirectQp:
             cs = clarabel.DefaultSettings()
             cs.verbose = False
             cs.presolve_enable = False  # data updates need the full problem
-            # the KKT solves are accurate enough without iterative refinement here: the
-            # same iterations and solutions (to 1e-6 N), 40 % less time (measured on the
-            # closed-loop subproblems, N = 30)
-            cs.iterative_refinement_enable = False
             for name, value in opts.items():
                 setattr(cs, name, value)
             solver = clarabel.DefaultSolver(P, qp.q, A, b, cones, cs)

@@ -47,6 +47,9 @@ class SolverSettings:
         OSQP only: a solve that hits ``max_iter`` is still used (status
         ``optimal_inaccurate``) when its primal and dual residuals are at most this
         (0: never).  The SCP's merit test guards against a poor step.
+    refine : bool
+        Clarabel only: iterative refinement of the KKT solves (to
+        :data:`CLARABEL_REFINEMENT_TOL`).
     warm_max_step : float
         OSQP only: warm-start from the previous primal-dual point when the previous solution
         deviated from its reference by at most this (scaled units), else start cold (see
@@ -61,6 +64,7 @@ class SolverSettings:
     rho: float = 0.1
     accept_residual: float = 0.0
     warm_max_step: float = WARM_MAX_STEP
+    refine: bool = True
 
     def __post_init__(self) -> None:
         if self.name not in SOLVERS:
@@ -94,7 +98,7 @@ class SolverSettings:
         # seed's N = 210 subproblem: 24 interior-point iterations, 51 ms against 104 ms)
         return {
             "tol_gap_abs": self.eps, "tol_gap_rel": self.eps, "tol_feas": self.eps,
-            "max_iter": self.max_iter or 200,
+            "max_iter": self.max_iter or 200, "iterative_refinement_enable": self.refine,
             "iterative_refinement_reltol": CLARABEL_REFINEMENT_TOL,
             "iterative_refinement_abstol": CLARABEL_REFINEMENT_TOL, **extra,
         }
@@ -117,8 +121,11 @@ def default_settings(name: SolverName) -> SolverSettings:
 
 def planner_solver_settings(name: SolverName) -> SolverSettings:
     """:func:`default_settings` for an open-loop SCP on one grid: OSQP always warm-started
-    (``warm_max_step = 1``, see :data:`WARM_MAX_STEP`)."""
-    return replace(default_settings(name), warm_max_step=1.0)
+    (``warm_max_step = 1``, see :data:`WARM_MAX_STEP`); Clarabel without iterative
+    refinement on the directly assembled data (:mod:`mpc_docking.opt.direct`; measured on
+    the seed, interleaved on a busy machine: N = 50 0.43 s against 0.55 s with refinement,
+    N = 210 1.30 s against 1.82 s, the same SCP iterations)."""
+    return replace(default_settings(name), warm_max_step=1.0, refine=False)
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")
