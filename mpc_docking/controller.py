@@ -18,6 +18,14 @@ docking conditions are soft (slack with an exact penalty, see
 :mod:`mpc_docking.opt.subproblem`): every subproblem stays feasible under
 disturbances and navigation errors.
 
+Solves: the subproblem is a :class:`~mpc_docking.opt.direct.DirectSubproblem` (the same
+problem as the cvxpy one, written straight into the solvers' sparse data, their workspaces
+kept and updated in place: no cvxpy canonicalization per step).  Clarabel runs with the
+planner's settings; OSQP with at most :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve,
+warm-started from its previous multipliers and from the previous plan rolled out on the new
+grid (:meth:`MpcController._resampled`).  The target is predicted with the compiled DOP853
+(:func:`predict_target_fast`).
+
 Fallback: if the convex solver fails (after the SCP's own retries) or the step exceeds its
 time budget, the controller applies the previous plan's control for the current time (the
 shifted tail of the last good plan), records why, and goes on.
