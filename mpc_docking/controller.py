@@ -291,7 +291,7 @@ class MpcController(RecedingHorizonController):
         # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
         self.subproblem: ConvexSubproblem = DirectSubproblem(SubproblemSpec(
-            n_intervals=s.horizon_intervals,
+            n_intervals=s.horizon_intervals, thrust_box_attitude=False,
             terminal="synchronized" if mode == "synchronized" else "docking",
             corridor=corridor is not None,
         ), scaling)

@@ -254,7 +254,9 @@ class DockingLinearizer:
             attitude: 50 iterations unconverged against 28 at tf = 249 s on the seed); the
             controller holds the rotation, since its two real-time iterations per step gain
             little from it and the coupling made OSQP's iteration-capped solutions miss the
-            keep-out margin (measured: a 0.75 mm keep-out violation on the default scenario).
+            keep-out margin (measured: a 0.75 mm keep-out violation on the default scenario),
+            and its subproblem (``SubproblemSpec.thrust_box_attitude = False``) then has no
+            quaternion columns in the box rows (Clarabel step median 15.7 ms against 20.9).
         """
         self.model = model
         self.scaling = scaling

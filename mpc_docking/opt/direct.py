@@ -372,7 +372,8 @@ class DirectQp:
             r0 = T.block(3 * N, -vb - b, vb - b)
             rows = r0 + 3 * k6[:, None] + np.arange(3)
             T.add_grid(rows, iv, RT.ravel())
-            T.add_grid(rows, iq, (np.zeros((N, 3, 4)) if Jq is None else Jq / fs).ravel())
+            if spec.thrust_box_attitude:
+                T.add_grid(rows, iq, (np.zeros((N, 3, 4)) if Jq is None else Jq / fs).ravel())
         # torque box
         mb = d.max_torque_Nm / ts
         r0 = T.block(3 * N, (-mb - rm).ravel(), (mb - rm).ravel())

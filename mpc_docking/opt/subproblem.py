@@ -120,6 +120,10 @@ class SubproblemSpec:
     attitude: bool = True
     """Include the servicer's attitude states and torque (6-DOF)."""
     thrust_box: Literal["rotated", "lvlh"] = "rotated"
+    thrust_box_attitude: bool = True
+    """With ``thrust_box="rotated"`` and ``attitude``: linearize the body-frame thrust in the
+    attitude too (data ``Jq_start``, ``Jq_end``); False holds the reference rotation (the
+    rows then have no quaternion columns)."""
     keepout: bool = True
     terminal: Literal["docking", "synchronized", "state"] = "docking"
     """``docking``: docking points meet in position and velocity (the paper); ``synchronized``:
@@ -353,7 +357,7 @@ class _Compiled:
             vb = par("vbound", nonneg=True)
             for key in ("Rs", "Re"):
                 body = _mul_rows(cols(key, 3, 3), DV) + par(f"b_{key}", (N, 3))
-                if spec.attitude:  # R(q)^T v is bilinear: linearized in q too
+                if spec.attitude and spec.thrust_box_attitude:  # R(q)^T v is bilinear
                     body = body + _mul_rows(cols(f"Jq_{key}", 4, 3), self._dq(key))
                 cons += [body <= vb, body >= -vb]
         else:
@@ -494,7 +498,7 @@ class _Compiled:
                 RT = np.swapaxes(R, 1, 2)  # body = R^T v: row-wise matrix M_k = R_k^T
                 _set_rows(p[key], RT)
                 p[f"b_{key}"].value = np.einsum("kij,kj->ki", RT, rv)
-                if spec.attitude:
+                if spec.attitude and spec.thrust_box_attitude:
                     _set_rows(p[f"Jq_{key}"], np.zeros((spec.n_intervals, 3, 4)) if Jq is None
                               else Jq / fs)
         else:
