@@ -144,13 +144,19 @@ def figure_control_comparison(
 
 
 def figure_cost_vs_tf(
-    tf_s: FloatArray, cost: FloatArray, best_tf: float, title: str = ""
+    tf_s: FloatArray, cost: FloatArray, best_tf: float, title: str = "",
+    converged: NDArray[np.bool_] | None = None,
 ) -> Figure:
-    """J*(tf) over the free-final-time search, with the selected tf marked."""
+    """J*(tf) over the free-final-time search, with the selected tf marked; samples that did
+    not converge (``converged`` False) as open circles, off the line."""
     fig = Figure(figsize=(7.0, 3.6), layout="constrained")
     ax = fig.subplots()
-    order = np.argsort(tf_s)
-    ax.plot(tf_s[order], cost[order], "o-", color="k", ms=3)
+    ok = np.ones(tf_s.shape, dtype=bool) if converged is None else np.asarray(converged, bool)
+    order = np.argsort(tf_s[ok])
+    ax.plot(tf_s[ok][order], cost[ok][order], "o-", color="k", ms=3, label="converged")
+    if not np.all(ok):
+        ax.plot(tf_s[~ok], cost[~ok], "o", mfc="none", color="0.4", ms=5,
+                label="not converged (capped or abandoned)")
     ax.axvline(best_tf, color="tab:red", ls="--", lw=1.0, label=f"selected tf = {best_tf:.1f} s")
     ax.set_xlabel("final time tf [s]")
     ax.set_ylabel("optimal cost J*(tf)")

@@ -80,6 +80,9 @@ class PlanSummary:
     """The paper's Table 2 computing time for this N, if listed, s."""
     tf_search_tf_s: list[float]
     tf_search_cost: list[float]
+    tf_search_converged: list[bool]
+    """Per search sample: converged (sweep points to the screening tolerances), or not
+    (capped or abandoned: its cost is no optimum)."""
     tf_search_n_intervals: int | None
     created_utc: str
     """When the plan was computed (ISO 8601, UTC); the report's date."""
@@ -183,6 +186,7 @@ def execute_plan(
         paper_time_s=PAPER_TABLE2_S.get(N),
         tf_search_tf_s=[] if search is None else [float(v) for v in search.tf_s],
         tf_search_cost=[] if search is None else [float(v) for v in search.cost],
+        tf_search_converged=[] if search is None else [bool(v) for v in search.converged],
         tf_search_n_intervals=None if search is None else search.n_intervals,
         created_utc=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         solver_settings=asdict(planner.solver_settings),
@@ -223,7 +227,7 @@ def write_plan_outputs(outcome: PlanOutcome, out: Path) -> list[Path]:
     if outcome.search is not None:
         figures["cost_vs_tf.png"] = figure_cost_vs_tf(
             outcome.search.tf_s, outcome.search.cost, plan.tf_s,
-            f"{name}: J*(tf), N = {outcome.search.n_intervals}")
+            f"{name}: J*(tf), N = {outcome.search.n_intervals}", outcome.search.converged)
     rendered = {fname: _png(fig) for fname, fig in figures.items()}
     arrays: dict[str, Any] = dict(
         t=plan.t, x=traj.x, v=traj.v, xa=traj.xa, m=traj.m, t_dense=sim.t, x_dense=sim.x,

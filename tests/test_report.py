@@ -38,7 +38,7 @@ MAX_BYTES = 3 * 1024 * 1024
 PAGES = 14
 """Cover, 2 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
-              "created_utc", "coarse_iterations")
+              "created_utc", "coarse_iterations", "tf_search_converged")
 """summary.json keys that older plan jobs did not write."""
 
 

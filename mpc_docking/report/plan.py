@@ -90,7 +90,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 _LATER_FIELDS: dict[str, Any] = {
     "tf_search_n_intervals": None, "created_utc": "", "solver_settings": {},
-    "scp_settings": {}, "scp_history": [], "coarse_iterations": 0,
+    "scp_settings": {}, "scp_history": [], "coarse_iterations": 0, "tf_search_converged": [],
 }
 """PlanSummary fields that older plan jobs did not write, with their stand-ins."""
 
@@ -125,14 +125,16 @@ class PlanResult:
                 out[n] = tuple(self.arrays[f"cmp{n}_{s}"] for s in ("t", "v", "xa", "m"))
         return out  # type: ignore[return-value]
 
-    def search(self) -> tuple[FloatArray, FloatArray] | None:
-        """The free-final-time search ``(tf_s, cost)``, if one was run."""
-        if "search_tf_s" in self.arrays:
-            return self.arrays["search_tf_s"], self.arrays["search_cost"]
-        if self.summary.tf_search_tf_s:
-            return (np.asarray(self.summary.tf_search_tf_s, dtype=float),
-                    np.asarray(self.summary.tf_search_cost, dtype=float))
-        return None
+    def search(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None:
+        """The free-final-time search ``(tf_s, cost, converged)``, if one was run (older
+        summaries without the flags: all taken as converged)."""
+        s = self.summary
+        if not s.tf_search_tf_s:
+            return None
+        tf = np.asarray(s.tf_search_tf_s, dtype=float)
+        flags = (np.asarray(s.tf_search_converged, dtype=bool) if s.tf_search_converged
+                 else np.ones(tf.shape, dtype=bool))
+        return tf, np.asarray(s.tf_search_cost, dtype=float), flags
 
     @property
     def solver_name(self) -> SolverName:
@@ -396,7 +398,7 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
     search = res.search()
     if search is not None:
         n_sweep = s.tf_search_n_intervals or min(s.N, 50)
-        fig = figure_cost_vs_tf(search[0], search[1], s.tf_s)
+        fig = figure_cost_vs_tf(search[0], search[1], s.tf_s, converged=search[2])
         cost = search[1][np.isfinite(search[1])]
         log = bool(cost.size and cost.min() > 0 and cost.max() > 20 * cost.min())
         if log:  # a bad early sample would flatten the interesting part on a linear axis
@@ -405,8 +407,11 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
                       ("Logarithmic cost axis. " if log else "")
                       + "No counterpart figure in the paper. J*(tf) of the fixed-final-time "
                       "solves of the free-final-time search (a coarse sweep over [tf_min, "
-                      "tf_max] from tf_max down, then a bounded Brent refinement around the best "
-                      f"sample, on N = {n_sweep} intervals; dots are the solves). J*(tf) "
+                      "tf_max] from tf_max down, each point to screening tolerances, capped, "
+                      "or abandoned when clearly worse than the best so far, then a bounded "
+                      f"Brent refinement around the best sample, on N = {n_sweep} intervals; "
+                      "dots are converged solves, open circles the capped or abandoned ones, "
+                      "whose cost is no optimum). J*(tf) "
                       "oscillates with the target's tumble, hence the global sweep. The dashed "
                       f"red line is the selected tf = {s.tf_s:.2f} s (Bolza weight mu_tf = "
                       f"{mdl.mu_tf:g} 1/s).")
