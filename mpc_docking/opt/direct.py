@@ -51,7 +51,6 @@ from numpy.typing import NDArray
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverSettings
 from mpc_docking.opt.subproblem import (
-    CORRIDOR_PLANES,
     OSQP_STAGES,
     POLISH_TOL,
     ConvexSubproblem,
@@ -60,6 +59,7 @@ from mpc_docking.opt.subproblem import (
     SubproblemError,
     SubproblemSolution,
     SubproblemSpec,
+    corridor_planes,
 )
 
 FloatArray = NDArray[np.float64]
@@ -406,15 +406,7 @@ class DirectQp:
             D = ix[1:, :3]
             isc = L.sc + k6
             if polyhedral:
-                helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
-                                  np.array([[0.0, 1.0, 0.0]]))
-                e1 = np.cross(u, helper)
-                e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-                e2 = np.cross(u, e1)
-                c = tan * np.cos(np.pi / CORRIDOR_PLANES)
-                for j in range(CORRIDOR_PLANES):
-                    ang = 2.0 * np.pi * j / CORRIDOR_PLANES
-                    h = act[:, None] * (np.cos(ang) * e1 + np.sin(ang) * e2 - c * u)
+                for h in corridor_planes(u, act, tan):
                     r0 = T.block(N, -np.inf, -np.sum(h * ref, axis=1))
                     rows = r0 + k6
                     T.add_grid(rows[:, None], D, h.ravel())

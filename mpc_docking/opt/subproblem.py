@@ -257,6 +257,24 @@ class SubproblemSolution:
     """Corridor slacks at the nodes 1..N (N,), m, or None."""
 
 
+def corridor_planes(u: FloatArray, active: FloatArray, tan: float) -> FloatArray:
+    """Normals ``h_j = a_k (b_j - tan(alpha) cos(pi/K) u_k)`` of the K =
+    :data:`CORRIDOR_PLANES` planes ``h_j . rho <= 0`` of the corridor's polyhedral inner
+    approximation (the inscribed regular K-gon of the cone's cross-section), for the unit
+    port axes ``u`` (N, 3) and activation weights ``active`` (N,); shape (K, N, 3)."""
+    # an orthonormal basis (e1, e2) of the plane orthogonal to u_k
+    helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
+                      np.array([[0.0, 1.0, 0.0]]))
+    e1 = np.cross(u, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(u, e1)
+    c = tan * np.cos(np.pi / CORRIDOR_PLANES)
+    ang = 2.0 * np.pi * np.arange(CORRIDOR_PLANES) / CORRIDOR_PLANES
+    out: FloatArray = active[None, :, None] * (
+        np.cos(ang)[:, None, None] * e1 + np.sin(ang)[:, None, None] * e2 - c * u)
+    return out
+
+
 def _mul_rows(P: cp.Parameter, X: cp.Expression) -> cp.Expression:
     """Row-wise matrix-vector products ``out[k] = M_k @ X[k]`` for ``M_k`` of shape (m, n).
 
@@ -597,16 +615,7 @@ class _Compiled:
         ref = rx[1:, :3]
         tan = float(d.corridor_tan)
         if self.form.polyhedral_corridor:
-            # an orthonormal basis (e1, e2) of the plane orthogonal to u_k
-            helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
-                              np.array([[0.0, 1.0, 0.0]]))
-            e1 = np.cross(u, helper)
-            e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-            e2 = np.cross(u, e1)
-            c = tan * np.cos(np.pi / CORRIDOR_PLANES)
-            for j in range(CORRIDOR_PLANES):
-                ang = 2.0 * np.pi * j / CORRIDOR_PLANES
-                h = a[:, None] * (np.cos(ang) * e1 + np.sin(ang) * e2 - c * u)
+            for j, h in enumerate(corridor_planes(u, a, tan)):
                 p[f"h_cor{j}"].value = h
                 p[f"k_cor{j}"].value = np.sum(h * ref, axis=1)
         else:
