@@ -455,6 +455,13 @@ def interval_means(t_old: FloatArray, u_old: FloatArray, t_new: FloatArray) -> F
     return out
 
 
+MPC_OSQP_RESCUE_ITER = 5000
+"""ADMM iterations in all that a capped OSQP solve in the controller may go on to when its
+residuals are still too large (``SolverSettings.max_iter_rescue``).  Measured with OSQP:
+the default scenario unchanged (docked, 0 fallbacks); synchronized docking 37 fallbacks in
+240 steps instead of 154 (both still time out; with the cap 5000 throughout it docked,
+at 164 ms per step median); the short test case no longer collides (2.00073 m instead of
+1.99974 m) but times out.  OSQP is not yet as robust as Clarabel in the controller."""
 MPC_OSQP_MAX_ITER = 1000
 """ADMM iteration limit of OSQP in the receding-horizon controller (the planner's default is
 5000): a solve that reaches it is used when its residuals are below the settings'
@@ -474,7 +481,9 @@ def mpc_solver_settings(name: SolverName) -> SolverSettings:
     saved interior-point iterations, so the planner keeps it).  OSQP: at most
     :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve."""
     s = default_settings(name)
-    return replace(s, max_iter=MPC_OSQP_MAX_ITER) if name == "osqp" else replace(s, refine=False)
+    if name == "osqp":
+        return replace(s, max_iter=MPC_OSQP_MAX_ITER, max_iter_rescue=MPC_OSQP_RESCUE_ITER)
+    return replace(s, refine=False)
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60

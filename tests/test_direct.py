@@ -17,6 +17,7 @@ from mpc_docking.opt.solvers import SolverSettings, default_settings
 from mpc_docking.opt.subproblem import (
     ConvexSubproblem,
     SubproblemData,
+    SubproblemError,
     SubproblemSolution,
     SubproblemSpec,
 )
@@ -178,3 +179,22 @@ def test_interval_means_keep_the_impulse_of_a_held_signal() -> None:
     old_impulse = np.sum(u[1:] * np.diff(t_old)[1:, None], axis=0)
     np.testing.assert_allclose(np.sum(out[:3] * h[:3, None], axis=0) + out[3] * 2.0,
                                old_impulse)
+
+
+def test_osqp_rescue_budget_finishes_a_capped_solve() -> None:
+    """A solve cut by ``max_iter`` with residuals above ``accept_residual`` fails; with a
+    rescue budget ADMM goes on from its iterate and reaches the accurate solution."""
+    ctrl, d = _controller_data("point", None)
+    ref = _cvxpy_solution(ctrl, d, "osqp")
+    capped = replace(OSQP_TIGHT, max_iter=5, accept_residual=1e-9)
+    sub = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
+    sub.update(d)
+    with pytest.raises(SubproblemError):
+        sub.solve(capped)
+    rescued = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
+    rescued.update(d)
+    sol = rescued.solve(replace(capped, max_iter_rescue=20000))
+    assert sol.iterations > 5
+    _assert_same(sol, ref, atol=1e-5)
+    with pytest.raises(ValueError):
+        SolverSettings(name="osqp", max_iter_rescue=-1)

@@ -52,7 +52,6 @@ from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverSettings
 from mpc_docking.opt.subproblem import (
     OSQP_STAGES,
-    POLISH_TOL,
     ConvexSubproblem,
     Scaling,
     SubproblemData,
@@ -60,6 +59,7 @@ from mpc_docking.opt.subproblem import (
     SubproblemSolution,
     SubproblemSpec,
     corridor_planes,
+    staged_osqp_solve,
 )
 
 FloatArray = NDArray[np.float64]
@@ -640,16 +640,7 @@ class DirectQp:
             self.primal_guess = None
         solver.warm_start(x=x0, y=y0)
         solved, inaccurate = 1, 2
-        used = 0
-        for k, tol in enumerate(stages):
-            if k:
-                solver.update_settings(eps_abs=tol, eps_rel=tol, max_iter=max_iter - used)
-            results = solver.solve(raise_error=False)
-            used += int(results.info.iter)
-            status = int(results.info.status_val)
-            if status != solved or used >= max_iter or _polished_kkt(
-                    results, lo, hi, min(eps, POLISH_TOL)):
-                break
+        results, used, status = staged_osqp_solve(solver, stages, settings, lo, hi, max_iter)
         info = results.info
         x, y = np.asarray(results.x, dtype=float), np.asarray(results.y, dtype=float)
         finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y)))
@@ -678,12 +669,6 @@ class _ClarabelLayout:
     """Entry of the ``l <= A z <= u`` triplets each Clarabel entry comes from."""
     sign: FloatArray
     pattern: _Pattern
-
-
-def _polished_kkt(results: Any, lower: FloatArray, upper: FloatArray, tol: float) -> bool:
-    from mpc_docking.opt.subproblem import _polished_kkt as check
-
-    return bool(check(results, lower, upper, tol))
 
 
 class DirectSubproblem(ConvexSubproblem):

@@ -47,6 +47,10 @@ class SolverSettings:
         OSQP only: a solve that hits ``max_iter`` is still used (status
         ``optimal_inaccurate``) when its primal and dual residuals are at most this
         (0: never).  The SCP's merit test guards against a poor step.
+    max_iter_rescue : int
+        OSQP only: when ``max_iter`` ends with residuals above ``accept_residual``, ADMM goes
+        on from its iterate up to this many iterations in all before the solve fails
+        (0: no rescue).  Keeps the cap for the easy solves and a chance for the hard ones.
     refine : bool
         Clarabel only: iterative refinement of the KKT solves (to
         :data:`CLARABEL_REFINEMENT_TOL`).
@@ -65,6 +69,7 @@ class SolverSettings:
     accept_residual: float = 0.0
     warm_max_step: float = WARM_MAX_STEP
     refine: bool = True
+    max_iter_rescue: int = 0
 
     def __post_init__(self) -> None:
         if self.name not in SOLVERS:
@@ -73,6 +78,8 @@ class SolverSettings:
             raise ValueError(f"eps must be positive, not {self.eps!r}")
         if not self.rho > 0.0:
             raise ValueError(f"rho must be positive, not {self.rho!r}")
+        if self.max_iter_rescue < 0:
+            raise ValueError(f"max_iter_rescue must be >= 0, not {self.max_iter_rescue!r}")
         if not self.warm_max_step >= 0.0:
             raise ValueError(f"warm_max_step must be >= 0, not {self.warm_max_step!r}")
         if not self.accept_residual >= 0.0:

@@ -816,6 +816,45 @@ when the active set is right; OSQP also reports success for a polished point tha
 better than the ADMM iterate, e.g. 6e-5, which would stall the SCP's 1e-8 test)."""
 
 
+def staged_osqp_solve(
+    solver: Any, stages: list[float], settings: SolverSettings, lower: FloatArray,
+    upper: FloatArray, max_iter: int,
+) -> tuple[Any, int, int]:
+    """Run a set-up OSQP workspace through the staged tolerances; ``(results, iterations,
+    status)``.
+
+    ADMM runs to ``stages[0]`` and polishes; while the polished point is no KKT point
+    (:func:`_polished_kkt`) it goes on from its iterate to the next tolerance.  The
+    iterations are capped at ``max_iter`` in all; if the cap ends a solve whose residuals
+    are above ``settings.accept_residual``, the cap rises once to
+    ``settings.max_iter_rescue`` (when larger) and the same stage goes on.
+    """
+    solved = 1
+    budget, used, k = max_iter, 0, 0
+    while True:
+        solver.update_settings(eps_abs=stages[k], eps_rel=stages[k], max_iter=budget - used)
+        results = solver.solve(raise_error=False)
+        used += int(results.info.iter)
+        status = int(results.info.status_val)
+        if status == solved:
+            if k + 1 == len(stages) or used >= budget or _polished_kkt(
+                    results, lower, upper, min(float(settings.eps), POLISH_TOL)):
+                return results, used, status
+            k += 1
+        elif (budget < settings.max_iter_rescue
+              and not _small_residuals(results, settings.accept_residual)):
+            budget = settings.max_iter_rescue  # the cap ended a hard solve: go on
+        else:
+            return results, used, status
+
+
+def _small_residuals(results: Any, tol: float) -> bool:
+    """Whether an OSQP result has finite iterates and primal and dual residuals <= ``tol``."""
+    x, y = np.asarray(results.x), np.asarray(results.y)
+    return bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y))
+                and results.info.prim_res <= tol and results.info.dual_res <= tol)
+
+
 def _polished_kkt(results: Any, lower: FloatArray, upper: FloatArray, tol: float) -> bool:
     """Whether OSQP's polished point is a KKT point to ``tol``: polishing succeeded, the
     primal and dual residuals are below ``tol``, and every multiplier has the sign of its
@@ -873,22 +912,11 @@ def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
     if prev is not None and prev[0].shape == q.shape and prev[1].shape == upper.shape:
         solver.warm_start(x=prev[0], y=prev[1])
     solved, inaccurate = 1, 2
-    used = 0
-    for k, tol in enumerate(stages):
-        if k:  # go on from the current iterate (OSQP warm-starts from it)
-            solver.update_settings(eps_abs=tol, eps_rel=tol, max_iter=max_iter - used)
-        results = solver.solve(raise_error=False)
-        used += int(results.info.iter)
-        status = int(results.info.status_val)
-        if status != solved or used >= max_iter or _polished_kkt(
-                results, lower, upper, min(eps, POLISH_TOL)):
-            break
+    results, used, status = staged_osqp_solve(solver, stages, settings, lower, upper, max_iter)
     info = results.info
     if status not in (solved, inaccurate) and settings.accept_residual > 0.0:
-        x, y = np.asarray(results.x), np.asarray(results.y)
-        if (np.all(np.isfinite(x)) and np.all(np.isfinite(y))
-                and info.prim_res <= settings.accept_residual
-                and info.dual_res <= settings.accept_residual):
+        if _small_residuals(results, settings.accept_residual):
+            x = np.asarray(results.x)
             info.status_val = inaccurate  # iteration limit with small residuals
             info.obj_val = float(0.5 * x @ (data[cps.P] @ x) + q @ x)
     with warnings.catch_warnings():
