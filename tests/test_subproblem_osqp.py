@@ -120,23 +120,14 @@ def test_settings_pass_polishing_and_ignore_dpp() -> None:
         SolverSettings(name="osqp", accept_residual=-1.0)
 
 
-def test_osqp_planner_converges_to_the_clarabel_plan() -> None:
+@pytest.mark.parametrize("n_intervals", [50, 210])
+def test_osqp_planner_converges_to_the_clarabel_plan(n_intervals: int) -> None:
+    # N = 210, the grid, through the coarse grid (coarse-to-fine); both solvers
+    # converge to the same local optimum (measured 2.1e-5 / 8.6e-6 relative: each stops at
+    # the SCP's tolerances, not at the same point)
     sc = load_scenario(SCENARIO)
-    clarabel = Planner(sc, 50, "clarabel").plan_fixed_tf(420.0)
-    osqp = Planner(sc, 50, "osqp").plan_fixed_tf(420.0)
-    assert clarabel.scp.converged and osqp.scp.converged
-    assert osqp.scp.max_violation <= 1e-8
-    # measured: 2.6e-5 relative (both stop at the SCP's tolerances, not at the same point)
-    assert osqp.cost == pytest.approx(clarabel.cost, rel=1e-4)
-    assert np.min(np.linalg.norm(osqp.trajectory.x[:, :3], axis=1)) >= 2.0 - 1e-8
-
-
-def test_osqp_planner_converges_on_the_paper_grid_n210() -> None:
-    # the grid: through the coarse grid (coarse-to-fine), both solvers converge to
-    # the same local optimum (measured 3e-6 relative; each stops at the SCP's tolerances)
-    sc = load_scenario(SCENARIO)
-    clarabel = Planner(sc, 210, "clarabel").plan_fixed_tf(420.0)
-    osqp = Planner(sc, 210, "osqp").plan_fixed_tf(420.0)
+    clarabel = Planner(sc, n_intervals, "clarabel").plan_fixed_tf(420.0)
+    osqp = Planner(sc, n_intervals, "osqp").plan_fixed_tf(420.0)
     assert clarabel.scp.converged and osqp.scp.converged
     assert osqp.scp.max_violation <= 1e-8
     assert osqp.cost == pytest.approx(clarabel.cost, rel=1e-4)
