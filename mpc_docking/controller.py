@@ -317,7 +317,7 @@ class MpcController(RecedingHorizonController):
                                         for f in fields(target)))
         return DockingLinearizer(m, grid, target, self.subproblem.scaling, x0=est.x,
                                  xa0=est.xa_servicer, synchronized=self.mode == "synchronized",
-                                 corridor=self.corridor, thrust_box_attitude=False)
+                                 corridor=self.corridor)
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
         """Initial plan from the fly-around guess on the horizon grid at ``est.t``.

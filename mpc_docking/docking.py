@@ -226,7 +226,6 @@ class DockingLinearizer:
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
         scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
         synchronized: bool = False, corridor: CorridorSettings | None = None,
-        thrust_box_attitude: bool = True,
     ) -> None:
         """
         Parameters
@@ -247,16 +246,6 @@ class DockingLinearizer:
         corridor : CorridorSettings, optional
             Approach corridor; then ``target_final`` must be sampled on the whole grid ``t``
             (its port axis at every node).
-        thrust_box_attitude : bool
-            Linearize the body-frame thrust ``R(q)^T v`` of the thrust box in ``q`` as well
-            (data ``Jq_start``, ``Jq_end``); False holds the reference rotation.  The planner
-            needs it (where the box is active, the SCP otherwise zig-zags between thrust and
-            attitude: 50 iterations unconverged against 28 at tf = 249 s on the seed); the
-            controller holds the rotation, since its two real-time iterations per step gain
-            little from it and the coupling made OSQP's iteration-capped solutions miss the
-            keep-out margin (measured: a 0.75 mm keep-out violation on the default scenario),
-            and its subproblem (``SubproblemSpec.thrust_box_attitude = False``) then has no
-            quaternion columns in the box rows (Clarabel step median 15.7 ms against 20.9).
         """
         self.model = model
         self.scaling = scaling
@@ -275,7 +264,6 @@ class DockingLinearizer:
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
         self.corridor = corridor
-        self.thrust_box_attitude = thrust_box_attitude
         self.corridor_axis: FloatArray | None = None
         self.corridor_active: FloatArray | None = None
         if corridor is not None:
@@ -333,8 +321,10 @@ class DockingLinearizer:
         units = np.r_[[S.position_m] * 3, [S.velocity_mps] * 3, [1.0] * 3, [S.rate_radps] * 3]
         units = units[: 12 if self.synchronized else 6]
         r_term = self.terminal_residual(base) / units
+        g_base, pts, body = self._inequality_values(base)
+        violation_base = np.maximum(g_base, 0.0)
         if np.max(np.abs(r_term)) > CORRECTION_MAX_RESIDUAL or np.max(
-                self._inequality_residual(base)) > CORRECTION_MAX_RESIDUAL:
+                violation_base) > CORRECTION_MAX_RESIDUAL:
             return base  # too far for a local Gauss-Newton step
         disc = discretize_attitude(base.xa, base.m, self.dts, self.model.inertia_servicer)
         # terminal rows: backward chain of the interval sensitivities
@@ -349,7 +339,6 @@ class DockingLinearizer:
         J_term = np.concatenate([Jv.transpose(1, 0, 2).reshape(n_term, -1) * S.force_N,
                                  Jm.transpose(1, 0, 2).reshape(n_term, -1) * S.torque_Nm], 1)
         # inequality rows (scaled): the nearly active ones, and those the correction violates
-        g_base = self._inequality_values(base)[0]
         held = g_base > -INEQUALITY_ACTIVE
         sensitivities: tuple[FloatArray, FloatArray] | None = None
         corrected = base
@@ -357,7 +346,7 @@ class DockingLinearizer:
             if sensitivities is None and np.any(held):
                 sensitivities = self._control_sensitivity(n, disc)
             J_ineq = (np.zeros((0, 6 * n)) if sensitivities is None
-                      else self._inequality_rows(base, sensitivities, held))
+                      else self._inequality_rows(base, pts, body, sensitivities, held))
             J = np.vstack([J_term, J_ineq])
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
@@ -368,16 +357,15 @@ class DockingLinearizer:
             corrected = self.project(Trajectory(
                 x=base.x + dx, v=base.v + dv,
                 m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
-            entered = (self._inequality_residual(corrected) > 0.0) & ~held
+            violation = self._inequality_residual(corrected)
+            entered = (violation > 0.0) & ~held
             if not np.any(entered):
                 break
             held |= entered
-
-        def scaled(t: Trajectory) -> float:
-            return float(np.sum(np.abs(self.terminal_residual(t) / units))
-                         + np.sum(self._inequality_residual(t)))
-
-        return corrected if scaled(corrected) < scaled(base) else base
+        # kept if the scaled terminal residual plus inequality violation went down
+        before = np.sum(np.abs(r_term)) + np.sum(violation_base)
+        after = np.sum(np.abs(self.terminal_residual(corrected) / units)) + np.sum(violation)
+        return corrected if after < before else base
 
     def _inequality_values(self, traj: Trajectory) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Scaled inequality functions ``g <= 0`` of ``traj``: keep-out ``(r - |rho|) / P`` at the
@@ -399,11 +387,12 @@ class DockingLinearizer:
         return out
 
     def _inequality_rows(
-        self, traj: Trajectory, sensitivities: tuple[FloatArray, FloatArray],
-        rows: NDArray[np.bool_],
+        self, traj: Trajectory, pts: FloatArray, body: FloatArray,
+        sensitivities: tuple[FloatArray, FloatArray], rows: NDArray[np.bool_],
     ) -> FloatArray:
         """Gradients of the ``rows`` of :meth:`_inequality_values` in the scaled controls
-        ``[dv / F, dm / T]`` (shape (rows, 6N)).
+        ``[dv / F, dm / T]`` (shape (rows, 6N)); ``pts``, ``body``: that method's points and
+        body thrusts of ``traj``.
 
         Keep-out: the radial component of the position sensitivity to the thrusts.  Box:
         ``d(R(q)^T C^T v) = R^T dv + d(R^T v)/dq dq``, with ``dq`` from the torques through
@@ -411,7 +400,6 @@ class DockingLinearizer:
         S, n = self.scaling, traj.v.shape[0]
         assert traj.xa is not None
         G_pos, G_att = sensitivities
-        _, pts, body = self._inequality_values(traj)
         out = np.zeros((int(np.sum(rows)), 6 * n))
         ko = np.flatnonzero(rows[: 2 * n])  # keep-out points
         radial = pts[ko] / np.linalg.norm(pts[ko], axis=1, keepdims=True)
@@ -498,7 +486,6 @@ class DockingLinearizer:
         q = ref.xa[:, 3:]
         R = self.C @ rotation_matrix(q)
         # body-frame thrust R(q)^T C^T v: its Jacobian in q at both ends of each interval
-        box_q = self.thrust_box_attitude
         v_ref_start = np.einsum("kji,kj->ki", self.C[:-1], ref.v)
         v_ref_end = np.einsum("kji,kj->ki", self.C[1:], ref.v)
         # keep-out normals at nodes and at interval midpoints of the reference
@@ -549,9 +536,8 @@ class DockingLinearizer:
             x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
             ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:],
-            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref_start) if box_q else None,
-            Jq_end=rotate_transpose_jacobian(q[1:], v_ref_end) if box_q else None,
-            keepout_m=m.keepout_m,
+            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref_start),
+            Jq_end=rotate_transpose_jacobian(q[1:], v_ref_end), keepout_m=m.keepout_m,
             normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
             xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,

@@ -208,7 +208,8 @@ def write_plan_outputs(outcome: PlanOutcome, out: Path) -> list[Path]:
     ``trajectory.npz`` holds the nodes (``t``, ``x``, ``v``, ``xa``, ``m``), the dense
     re-simulation (``t_dense``, ``x_dense``, ``xa_servicer_dense``, ``xa_target_dense``), the
     Fig. 4 grids (``cmp<N>_t``, ``cmp<N>_v``, ``cmp<N>_xa``, ``cmp<N>_m``) and the tf search
-    (``search_tf_s``, ``search_cost``), so reports can be rebuilt without re-running.
+    (``search_tf_s``, ``search_cost``; the report reads the search, with its convergence
+    flags, from ``summary.json``), so reports can be rebuilt without re-running.
     """
     plan, model, sim = outcome.plan, outcome.planner.model, outcome.resim
     traj = plan.trajectory

@@ -8,16 +8,6 @@ from typing import Any, Literal
 SolverName = Literal["clarabel", "osqp"]
 SOLVERS: tuple[SolverName, ...] = ("clarabel", "osqp")
 _CVXPY_NAMES = {"clarabel": "CLARABEL", "osqp": "OSQP"}
-WARM_MAX_STEP = 0.01
-"""Default of :attr:`SolverSettings.warm_max_step`: OSQP is warm-started from the previous
-primal-dual point only when the previous solution deviated from its reference by at most
-this (scaled units).  After a larger step -- every MPC step, whose grid and reference also
-shift -- a cold start was faster: measured on 80 closed-loop MPC subproblems (N = 30),
-median 1450 ADMM iterations cold against 4060 warm, and on the short closed-loop test case
-docked with no fallback against 14 fallbacks always warm.  The planner warm-starts always
-(``warm_max_step = 1``, :func:`planner_solver_settings`): its SCP with the second-order
-correction takes small steps on one grid, and the seed at N = 50 solved in 1.1 s against
-3.2 s with this rule (N = 210 through the coarse grid: 9.7 s against 35 s)."""
 CLARABEL_REFINEMENT_TOL = 1e-10
 """Relative and absolute tolerance of Clarabel's iterative refinement of the KKT solves."""
 
@@ -54,10 +44,6 @@ class SolverSettings:
     refine : bool
         Clarabel only: iterative refinement of the KKT solves (to
         :data:`CLARABEL_REFINEMENT_TOL`).
-    warm_max_step : float
-        OSQP only: warm-start from the previous primal-dual point when the previous solution
-        deviated from its reference by at most this (scaled units), else start cold (see
-        :data:`WARM_MAX_STEP`).
     """
 
     name: SolverName = "clarabel"
@@ -67,7 +53,6 @@ class SolverSettings:
     ignore_dpp: bool = False
     rho: float = 0.1
     accept_residual: float = 0.0
-    warm_max_step: float = WARM_MAX_STEP
     refine: bool = True
     max_iter_rescue: int = 0
 
@@ -80,8 +65,6 @@ class SolverSettings:
             raise ValueError(f"rho must be positive, not {self.rho!r}")
         if self.max_iter_rescue < 0:
             raise ValueError(f"max_iter_rescue must be >= 0, not {self.max_iter_rescue!r}")
-        if not self.warm_max_step >= 0.0:
-            raise ValueError(f"warm_max_step must be >= 0, not {self.warm_max_step!r}")
         if not self.accept_residual >= 0.0:
             raise ValueError(f"accept_residual must be >= 0, not {self.accept_residual!r}")
 
@@ -127,12 +110,11 @@ def default_settings(name: SolverName) -> SolverSettings:
 
 
 def planner_solver_settings(name: SolverName) -> SolverSettings:
-    """:func:`default_settings` for an open-loop SCP on one grid: OSQP always warm-started
-    (``warm_max_step = 1``, see :data:`WARM_MAX_STEP`); Clarabel without iterative
+    """:func:`default_settings` for the open-loop planner: Clarabel without iterative
     refinement on the directly assembled data (:mod:`mpc_docking.opt.direct`; measured on
     the seed, interleaved on a busy machine: N = 50 0.43 s against 0.55 s with refinement,
     N = 210 1.30 s against 1.82 s, the same SCP iterations)."""
-    return replace(default_settings(name), warm_max_step=1.0, refine=False)
+    return replace(default_settings(name), refine=False)
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")

@@ -123,7 +123,13 @@ class SubproblemSpec:
     thrust_box_attitude: bool = True
     """With ``thrust_box="rotated"`` and ``attitude``: linearize the body-frame thrust in the
     attitude too (data ``Jq_start``, ``Jq_end``); False holds the reference rotation (the
-    rows then have no quaternion columns)."""
+    rows then have no quaternion columns and the data's Jacobians are not used).  The planner
+    needs it (where the box is active, the SCP otherwise zig-zags between thrust and
+    attitude: 50 iterations unconverged against 28 at tf = 249 s on the seed); the
+    controller holds the rotation: its two real-time iterations per step gain little from
+    it, the coupling made OSQP's iteration-capped solutions miss the keep-out margin
+    (measured: a 0.75 mm keep-out violation on the default scenario), and without the
+    quaternion columns the Clarabel step median fell from 20.9 ms to 15.7 ms."""
     keepout: bool = True
     terminal: Literal["docking", "synchronized", "state"] = "docking"
     """``docking``: docking points meet in position and velocity (the paper); ``synchronized``:
@@ -810,6 +816,14 @@ def _csc(M: Any) -> Any:
 
 OSQP_STAGES = (1e-3, 1e-4, 1e-5, 1e-6)
 """Tolerances of the staged OSQP solve, loosest first (each above the settings' ``eps``)."""
+WARM_MAX_STEP = 0.01
+"""OSQP is warm-started from the previous primal-dual point only when the previous solution
+deviated from its reference by at most this (scaled units): the next subproblem is then
+nearly the same (late SCP iterations: 25 ADMM iterations instead of thousands).  After a
+larger step -- every MPC step, whose grid and reference also shift -- a cold start was
+faster: measured on 80 closed-loop MPC subproblems (N = 30), median 1450 ADMM iterations
+cold against 4060 warm; on the planner's 28 SCP iterations (N = 50), 27 900 in all with
+this rule, 12 300 always warm, 67 700 always cold."""
 POLISH_TOL = 1e-9
 """Residuals a polished OSQP point must reach to be taken as the solution (measured: 1e-15
 when the active set is right; OSQP also reports success for a polished point that is only
@@ -881,7 +895,7 @@ def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
     make them LP-like), so most solves stop at 1e-3 or 1e-4.
 
     Unlike ``Problem.solve``, this warm-starts from the previous primal-dual iterate after
-    a small step (``settings.warm_max_step``; cvxpy does after any ``optimal`` solve), and a
+    a small step (:data:`WARM_MAX_STEP`; cvxpy does after any ``optimal`` solve), and a
     fresh OSQP workspace is set up for every solve (the matrices change anyway with every
     linearization).  It accepts a solution that hit the iteration limit when its primal
     and dual residuals are below ``settings.accept_residual`` (reported as
@@ -923,7 +937,6 @@ def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
         warnings.simplefilter("ignore", UserWarning)
         c.problem.unpack_results(results, chain, inverse)
     c.osqp.pop("warm", None)
-    if (int(info.status_val) in (solved, inaccurate)
-            and c.largest_deviation() <= settings.warm_max_step):
+    if int(info.status_val) in (solved, inaccurate) and c.largest_deviation() <= WARM_MAX_STEP:
         c.osqp["warm"] = (np.array(results.x), np.array(results.y))
     return used
