@@ -457,19 +457,21 @@ def interval_means(t_old: FloatArray, u_old: FloatArray, t_new: FloatArray) -> F
 
 MPC_OSQP_RESCUE_ITER = 5000
 """ADMM iterations in all that a capped OSQP solve in the controller may go on to when its
-residuals are still too large (``SolverSettings.max_iter_rescue``).  Measured with OSQP:
-the default scenario unchanged (docked, 0 fallbacks); synchronized docking 37 fallbacks in
-240 steps instead of 154 (both still time out; with the cap 5000 throughout it docked,
-at 164 ms per step median); the short test case no longer collides (2.00073 m instead of
-1.99974 m) but times out.  OSQP is not yet as robust as Clarabel in the controller."""
+residuals are still too large (``SolverSettings.max_iter_rescue``).  Measured with OSQP
+(with the staged solve reporting a loose stage cut by the cap as inaccurate, and the SCP
+rejecting an inaccurate solve's predicted increase): both acceptance scenarios dock in
+every mode (point, synchronized, noise, corridor); the short test case (Ts = 4 s) times out
+-- its subproblems need 10 000-20 000 ADMM iterations cold (the keep-out arc), with 12 000
+it docked at 430 ms per step median."""
 MPC_OSQP_MAX_ITER = 1000
 """ADMM iteration limit of OSQP in the receding-horizon controller (the planner's default is
 5000): a solve that reaches it is used when its residuals are below the settings'
 ``accept_residual`` (the SCP's merit test and the next control period correct the rest).
 Measured on the tumbling-target closed loop (N = 30): the median solve needs 25-75
 iterations, the subproblems of the keep-out arc (the servicer sliding along the sphere,
-many nearly parallel active half-spaces) 1 000-5 000; with the limit the run docks with
-the same errors and margins as with Clarabel."""
+many active half-spaces coupled through the dynamics) 1 000-5 000; cold, without the
+keep-out rows, the same subproblems need ~200 (row scaling, rho, alpha, sigma and a
+condensed formulation did not remove it: ADMM's weakness, not a setting)."""
 
 
 def mpc_solver_settings(name: SolverName) -> SolverSettings:

@@ -146,3 +146,22 @@ def test_osqp_gives_the_clarabel_outcome_on_the_default_scenario() -> None:
         assert s.min_separation_m >= s.keepout_m
         assert s.fallbacks == 0
     assert runs["osqp"].cost == pytest.approx(runs["clarabel"].cost, rel=2e-3)
+
+
+def test_osqp_gives_the_clarabel_outcome_in_synchronized_mode() -> None:
+    """``--solver osqp --mode synchronized`` on the default scenario: docked with the ports
+    aligned and the rates matched, as with Clarabel, at the Clarabel run's cost to 3 %
+    (measured: 24.15 against 24.41, one fallback in 210 steps)."""
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "tumbling_target.toml")
+    t_dock = float(sc.maneuver.tf_max_s)
+    runs = {solver: run_closed_loop(sc, t_dock=t_dock, solver=solver,
+                                    mode="synchronized").summary
+            for solver in ("clarabel", "osqp")}
+    for s in runs.values():
+        assert s.status == "docked", s.reason
+        assert s.docking_position_error_m <= sc.capture.position_tol_m
+        assert s.attitude_error_deg <= sc.capture.attitude_tol_deg
+        assert s.rate_error_degps <= sc.capture.rate_tol_degps
+        assert s.min_separation_m >= s.keepout_m
+    assert runs["osqp"].fallbacks <= 5
+    assert runs["osqp"].cost == pytest.approx(runs["clarabel"].cost, rel=3e-2)

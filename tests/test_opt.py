@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,8 +18,14 @@ from mpc_docking.models.attitude import (
 )
 from mpc_docking.models.frames import point_lvlh, point_velocity_lvlh
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
-from mpc_docking.opt.scp import ScpSettings, Trajectory
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
+from mpc_docking.opt.scp import Linearization, ScpSettings, Trajectory, solve_scp
+from mpc_docking.opt.solvers import SolverSettings
+from mpc_docking.opt.subproblem import (
+    ConvexSubproblem,
+    Scaling,
+    SubproblemSolution,
+    SubproblemSpec,
+)
 from mpc_docking.planner import Planner, fly_around_guess
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -227,3 +234,46 @@ def test_scp_abandon_hook_stops_unconverged() -> None:
     assert all(not h.accepted for h in plan.scp.history[2:-1])
     capped = Planner(sc, 20).plan_fixed_tf(420.0, settings=ScpSettings(max_iterations=2))
     assert not capped.scp.converged and capped.scp.iterations == 2
+
+
+class _WorseSolve:
+    """A subproblem stand-in whose every solve returns the reference's thrust plus 0.1 N
+    and claims its own (worse) cost: a clearly negative predicted decrease."""
+
+    scaling = Scaling()
+
+    def __init__(self, status: str) -> None:
+        self.status = status
+
+    def update(self, data: object) -> None:
+        pass
+
+    def solve(self, settings: SolverSettings) -> SubproblemSolution:
+        v = np.full((1, 3), 0.1)
+        return SubproblemSolution(
+            status=self.status, x=np.zeros((2, 6)), v=v, xa=None, m=None,
+            virtual_control=None, keepout_slack_m=None, terminal_slack=np.zeros(6),
+            cost_total=float(np.sum(v**2)), cost=float(np.sum(v**2)), penalty_l1=0.0,
+            solve_time_s=0.0, iterations=1)
+
+
+@pytest.mark.parametrize("status", ["optimal", "optimal_inaccurate"])
+def test_scp_takes_a_worse_candidate_only_from_an_accurate_solve(status: str) -> None:
+    """An accurate solve predicting an increase says the reference is not attainable in the
+    model: its solution is taken (a small step); an inaccurate (ADMM-capped) solve that
+    predicts an increase is rejected, the reference kept."""
+
+    def linearize(traj: Trajectory) -> Linearization:
+        return Linearization(data=SimpleNamespace(), cost=float(np.sum(traj.v**2)),
+                             violation=0.0, max_violation=0.0)
+
+    ref = Trajectory(x=np.zeros((2, 6)), v=np.zeros((1, 3)))
+    res = solve_scp(_WorseSolve(status), linearize, ref,  # type: ignore[arg-type]
+                    SolverSettings(), ScpSettings(max_iterations=1))
+    assert res.history[0].predicted_decrease < 0.0
+    if status == "optimal":
+        assert res.converged and res.history[0].accepted
+        np.testing.assert_allclose(res.trajectory.v, 0.1)
+    else:
+        assert not res.converged and not res.history[0].accepted
+        np.testing.assert_allclose(res.trajectory.v, 0.0)

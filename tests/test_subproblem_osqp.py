@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from mpc_docking.opt.subproblem import (
     SubproblemError,
     SubproblemSpec,
     _Formulation,
+    staged_osqp_solve,
 )
 from mpc_docking.planner import Planner
 
@@ -132,3 +134,59 @@ def test_osqp_planner_converges_to_the_clarabel_plan(n_intervals: int) -> None:
     assert osqp.scp.max_violation <= 1e-8
     assert osqp.cost == pytest.approx(clarabel.cost, rel=1e-4)
     assert np.min(np.linalg.norm(osqp.trajectory.x[:, :3], axis=1)) >= 2.0 - 1e-8
+
+
+class _ScriptedOsqp:
+    """An OSQP workspace stand-in that returns scripted results, one per ``solve``.
+
+    Each script entry: ``(status_val, iterations, prim_res, dual_res, polish_ok)``."""
+
+    def __init__(self, script: list[tuple[int, int, float, float, bool]]) -> None:
+        self.script = list(script)
+        self.limits: list[tuple[float, int]] = []
+
+    def update_settings(self, eps_abs: float, eps_rel: float, max_iter: int) -> None:
+        self.limits.append((eps_abs, max_iter))
+
+    def solve(self, raise_error: bool = False) -> SimpleNamespace:
+        status, iters, prim, dual, polish_ok = self.script.pop(0)
+        text = {1: "solved", 7: "maximum iterations reached"}[status]
+        info = SimpleNamespace(status_val=status, status=text, iter=iters, prim_res=prim,
+                               dual_res=dual, status_polish=1 if polish_ok else -1)
+        return SimpleNamespace(info=info, x=np.zeros(2), y=np.zeros(3))
+
+
+STAGES = [1e-3, 1e-4, 1e-5]
+BOUNDS = (np.zeros(3), np.ones(3))
+SOLVED, CAPPED = 1, 7
+
+
+def test_staged_osqp_solve_reports_a_loose_stage_cut_by_the_cap_as_inaccurate() -> None:
+    """A stage looser than ``eps`` solved, then the cap: a solution to 1e-3 only --
+    ``optimal_inaccurate`` (the SCP does not take it as converged), never ``optimal``."""
+    settings = SolverSettings(name="osqp", eps=1e-5, max_iter=100, accept_residual=1e-6)
+    ws = _ScriptedOsqp([(SOLVED, 60, 1e-3, 1e-3, False), (CAPPED, 40, 1e-4, 1e-4, False)])
+    _, used, outcome = staged_osqp_solve(ws, STAGES, settings, *BOUNDS, 100)
+    assert (used, outcome) == (100, "optimal_inaccurate")
+    assert ws.limits == [(1e-3, 100), (1e-4, 40)]
+
+
+def test_staged_osqp_solve_rescues_a_capped_solve_once_then_fails() -> None:
+    settings = SolverSettings(name="osqp", eps=1e-5, max_iter=100, accept_residual=1e-6,
+                              max_iter_rescue=500)
+    # capped with large residuals: the budget rises to 500 and the same stage goes on
+    ws = _ScriptedOsqp([(CAPPED, 100, 1e-2, 1e-2, False), (SOLVED, 200, 1e-10, 1e-10, True)])
+    _, used, outcome = staged_osqp_solve(ws, STAGES, settings, *BOUNDS, 100)
+    assert (used, outcome) == (300, "optimal")  # the polished point is a KKT point
+    assert ws.limits == [(1e-3, 100), (1e-3, 400)]
+    # never solved within the rescue budget either: a failure, OSQP's status text
+    ws = _ScriptedOsqp([(CAPPED, 100, 1e-2, 1e-2, False), (CAPPED, 400, 1e-3, 1e-3, False)])
+    _, used, outcome = staged_osqp_solve(ws, STAGES, settings, *BOUNDS, 100)
+    assert (used, outcome) == (500, "maximum iterations reached")
+    # capped with residuals below accept_residual: used as it is
+    ws = _ScriptedOsqp([(CAPPED, 100, 1e-7, 1e-7, False)])
+    assert staged_osqp_solve(ws, STAGES, settings, *BOUNDS, 100)[2] == "optimal_inaccurate"
+    # the last stage solved: optimal whatever the polish says
+    ws = _ScriptedOsqp([(SOLVED, 10, 1e-3, 1e-3, False), (SOLVED, 10, 1e-4, 1e-4, False),
+                        (SOLVED, 10, 1e-5, 1e-5, False)])
+    assert staged_osqp_solve(ws, STAGES, settings, *BOUNDS, 100)[1:] == (30, "optimal")

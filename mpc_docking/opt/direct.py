@@ -639,22 +639,11 @@ class DirectQp:
             x0[:L.sn] = self._deviation(self.primal_guess, qp)
             self.primal_guess = None
         solver.warm_start(x=x0, y=y0)
-        solved, inaccurate = 1, 2
-        results, used, status = staged_osqp_solve(solver, stages, settings, lo, hi, max_iter)
-        info = results.info
+        results, used, out = staged_osqp_solve(solver, stages, settings, lo, hi, max_iter)
         x, y = np.asarray(results.x, dtype=float), np.asarray(results.y, dtype=float)
-        finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y)))
-        if status == solved and finite:
-            out = "optimal"
-        elif status == inaccurate and finite:
-            out = "optimal_inaccurate"
-        elif (finite and settings.accept_residual > 0.0
-              and info.prim_res <= settings.accept_residual
-              and info.dual_res <= settings.accept_residual):
-            out = "optimal_inaccurate"  # iteration limit with small residuals
-        else:
+        if out not in ("optimal", "optimal_inaccurate"):
             self.warm = None
-            raise SubproblemError(f"osqp returned status {info.status!r}")
+            raise SubproblemError(f"osqp returned status {out!r}")
         self.warm = (x.copy(), y.copy())
         elapsed = time.perf_counter() - t0
         return self.solution(x * col, qp, out, elapsed, used)

@@ -203,7 +203,13 @@ def solve_scp(
         predicted = merit - (sol.cost + lam * sol.penalty_l1)
         actual = merit - new_merit
         step = _step_size(sub, new, ref)
-        small = step <= cfg.tol_step or predicted <= cfg.tol_decrease * max(1.0, abs(merit))
+        # a prediction below -tol: the reference violates the subproblem's hard constraints
+        # (then the solution is the model's best and is taken, as a small step) -- or the
+        # solve is inaccurate (an ADMM solve stopped early): then it is no small step, and
+        # its candidate is accepted only if it is better
+        tol = cfg.tol_decrease * max(1.0, abs(merit))
+        small = step <= cfg.tol_step or (
+            predicted <= tol and (predicted >= -tol or sol.status == "optimal"))
         ratio = actual / predicted if predicted > 0.0 else (1.0 if actual >= 0.0 else -1.0)
         accepted = ratio >= 0.0 or small
         history.append(ScpIteration(step, new_merit, predicted, actual, accepted, weight,

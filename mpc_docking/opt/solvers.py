@@ -36,7 +36,9 @@ class SolverSettings:
     accept_residual : float
         OSQP only: a solve that hits ``max_iter`` is still used (status
         ``optimal_inaccurate``) when its primal and dual residuals are at most this
-        (0: never).  The SCP's merit test guards against a poor step.
+        (0: never), or when a looser stage of the staged solve was solved before.  The
+        SCP's merit test guards against a poor step (an inaccurate solve's candidate is
+        never taken when it predicts an increase and is worse).
     max_iter_rescue : int
         OSQP only: when ``max_iter`` ends with residuals above ``accept_residual``, ADMM goes
         on from its iterate up to this many iterations in all before the solve fails

@@ -833,33 +833,48 @@ better than the ADMM iterate, e.g. 6e-5, which would stall the SCP's 1e-8 test).
 def staged_osqp_solve(
     solver: Any, stages: list[float], settings: SolverSettings, lower: FloatArray,
     upper: FloatArray, max_iter: int,
-) -> tuple[Any, int, int]:
+) -> tuple[Any, int, str]:
     """Run a set-up OSQP workspace through the staged tolerances; ``(results, iterations,
-    status)``.
+    outcome)``.
 
     ADMM runs to ``stages[0]`` and polishes; while the polished point is no KKT point
     (:func:`_polished_kkt`) it goes on from its iterate to the next tolerance.  The
-    iterations are capped at ``max_iter`` in all; if the cap ends a solve whose residuals
-    are above ``settings.accept_residual``, the cap rises once to
-    ``settings.max_iter_rescue`` (when larger) and the same stage goes on.
+    iterations are capped at ``max_iter`` in all; if the cap ends the solve (at any stage)
+    with residuals above ``settings.accept_residual``, the cap rises once to
+    ``settings.max_iter_rescue`` (when larger) and ADMM goes on.
+
+    ``outcome``: ``"optimal"`` when the last stage was solved or a polished point is a KKT
+    point; ``"optimal_inaccurate"`` when the cap ended the solve with primal and dual
+    residuals at most ``settings.accept_residual``, or after a looser stage was solved (a
+    solution to that stage's tolerance only: the SCP does not take it as a converged
+    step, see :func:`~mpc_docking.opt.scp.solve_scp`); otherwise OSQP's status text (a
+    failure).
     """
     solved = 1
     budget, used, k = max_iter, 0, 0
+    loose = False
     while True:
         solver.update_settings(eps_abs=stages[k], eps_rel=stages[k], max_iter=budget - used)
         results = solver.solve(raise_error=False)
         used += int(results.info.iter)
         status = int(results.info.status_val)
         if status == solved:
-            if k + 1 == len(stages) or used >= budget or _polished_kkt(
+            if k + 1 == len(stages) or _polished_kkt(
                     results, lower, upper, min(float(settings.eps), POLISH_TOL)):
-                return results, used, status
-            k += 1
-        elif (budget < settings.max_iter_rescue
-              and not _small_residuals(results, settings.accept_residual)):
+                return results, used, "optimal"
+            k, loose = k + 1, True
+            if used < budget:
+                continue
+        if settings.accept_residual > 0.0 and _small_residuals(results,
+                                                               settings.accept_residual):
+            return results, used, "optimal_inaccurate"
+        if used >= budget and budget < settings.max_iter_rescue:
             budget = settings.max_iter_rescue  # the cap ended a hard solve: go on
-        else:
-            return results, used, status
+            continue
+        finite = bool(np.all(np.isfinite(results.x)) and np.all(np.isfinite(results.y)))
+        if loose and finite and used >= budget:
+            return results, used, "optimal_inaccurate"
+        return results, used, str(results.info.status)
 
 
 def _small_residuals(results: Any, tol: float) -> bool:
@@ -898,8 +913,9 @@ def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
     a small step (:data:`WARM_MAX_STEP`; cvxpy does after any ``optimal`` solve), and a
     fresh OSQP workspace is set up for every solve (the matrices change anyway with every
     linearization).  It accepts a solution that hit the iteration limit when its primal
-    and dual residuals are below ``settings.accept_residual`` (reported as
-    ``optimal_inaccurate``).  The variable values and the status are set on ``c.problem``
+    and dual residuals are below ``settings.accept_residual``, or after a looser stage was
+    solved (both reported as ``optimal_inaccurate``, :func:`staged_osqp_solve`).  The
+    variable values and the status are set on ``c.problem``
     as by ``Problem.solve``.
     """
     import osqp
@@ -926,13 +942,17 @@ def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
     if prev is not None and prev[0].shape == q.shape and prev[1].shape == upper.shape:
         solver.warm_start(x=prev[0], y=prev[1])
     solved, inaccurate = 1, 2
-    results, used, status = staged_osqp_solve(solver, stages, settings, lower, upper, max_iter)
+    results, used, outcome = staged_osqp_solve(solver, stages, settings, lower, upper,
+                                               max_iter)
     info = results.info
-    if status not in (solved, inaccurate) and settings.accept_residual > 0.0:
-        if _small_residuals(results, settings.accept_residual):
-            x = np.asarray(results.x)
-            info.status_val = inaccurate  # iteration limit with small residuals
-            info.obj_val = float(0.5 * x @ (data[cps.P] @ x) + q @ x)
+    if outcome == "optimal":
+        info.status_val = solved
+    elif outcome == "optimal_inaccurate":
+        x = np.asarray(results.x)
+        info.status_val = inaccurate  # stopped by the cap with small residuals
+        info.obj_val = float(0.5 * x @ (data[cps.P] @ x) + q @ x)
+    elif int(info.status_val) in (solved, inaccurate):
+        info.status_val = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)  # a loose stage only
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         c.problem.unpack_results(results, chain, inverse)
