@@ -461,8 +461,8 @@ residuals are still too large (``SolverSettings.max_iter_rescue``).  Measured wi
 (with the staged solve reporting a loose stage cut by the cap as inaccurate, and the SCP
 rejecting an inaccurate solve's predicted increase): both acceptance scenarios dock in
 every mode (point, synchronized, noise, corridor); the short test case (Ts = 4 s) times out
--- its subproblems need 10 000-20 000 ADMM iterations cold (the keep-out arc), with 12 000
-it docked at 430 ms per step median."""
+-- its subproblems need 10 000-20 000 ADMM iterations cold (the keep-out arc); with 12 000
+it still times out (6 cm short, 430 ms per step median)."""
 MPC_OSQP_MAX_ITER = 1000
 """ADMM iteration limit of OSQP in the receding-horizon controller (the planner's default is
 5000): a solve that reaches it is used when its residuals are below the settings'
