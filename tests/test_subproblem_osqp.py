@@ -163,8 +163,10 @@ SOLVED, CAPPED = 1, 7
 
 def test_staged_osqp_solve_reports_a_loose_stage_cut_by_the_cap_as_inaccurate() -> None:
     """A stage looser than ``eps`` solved, then the cap: a solution to 1e-3 only --
-    ``optimal_inaccurate`` (the SCP does not take it as converged), never ``optimal``."""
-    settings = SolverSettings(name="osqp", eps=1e-5, max_iter=100, accept_residual=1e-6)
+    ``optimal_inaccurate`` (the SCP does not take it as converged), never ``optimal``; no
+    rescue budget for it (the rescue is for solves that solved nothing)."""
+    settings = SolverSettings(name="osqp", eps=1e-5, max_iter=100, accept_residual=1e-6,
+                              max_iter_rescue=500)
     ws = _ScriptedOsqp([(SOLVED, 60, 1e-3, 1e-3, False), (CAPPED, 40, 1e-4, 1e-4, False)])
     _, used, outcome = staged_osqp_solve(ws, STAGES, settings, *BOUNDS, 100)
     assert (used, outcome) == (100, "optimal_inaccurate")

@@ -839,9 +839,9 @@ def staged_osqp_solve(
 
     ADMM runs to ``stages[0]`` and polishes; while the polished point is no KKT point
     (:func:`_polished_kkt`) it goes on from its iterate to the next tolerance.  The
-    iterations are capped at ``max_iter`` in all; if the cap ends the solve (at any stage)
-    with residuals above ``settings.accept_residual``, the cap rises once to
-    ``settings.max_iter_rescue`` (when larger) and ADMM goes on.
+    iterations are capped at ``max_iter`` in all; if the cap ends a solve that has not
+    solved any stage, with residuals above ``settings.accept_residual``, the cap rises
+    once to ``settings.max_iter_rescue`` (when larger) and ADMM goes on.
 
     ``outcome``: ``"optimal"`` when the last stage was solved or a polished point is a KKT
     point; ``"optimal_inaccurate"`` when the cap ended the solve with primal and dual
@@ -865,15 +865,13 @@ def staged_osqp_solve(
             k, loose = k + 1, True
             if used < budget:
                 continue
-        if settings.accept_residual > 0.0 and _small_residuals(results,
-                                                               settings.accept_residual):
+        finite = bool(np.all(np.isfinite(results.x)) and np.all(np.isfinite(results.y)))
+        if finite and used >= budget and (loose or (settings.accept_residual > 0.0 and (
+                _small_residuals(results, settings.accept_residual)))):
             return results, used, "optimal_inaccurate"
         if used >= budget and budget < settings.max_iter_rescue:
             budget = settings.max_iter_rescue  # the cap ended a hard solve: go on
             continue
-        finite = bool(np.all(np.isfinite(results.x)) and np.all(np.isfinite(results.y)))
-        if loose and finite and used >= budget:
-            return results, used, "optimal_inaccurate"
         return results, used, str(results.info.status)
 
 
