@@ -40,8 +40,9 @@ class SolverSettings:
         SCP's merit test guards against a poor step (an inaccurate solve's candidate is
         never taken when it predicts an increase and is worse).
     max_iter_rescue : int
-        OSQP only: when ``max_iter`` ends with residuals above ``accept_residual``, ADMM goes
-        on from its iterate up to this many iterations in all before the solve fails
+        OSQP only: when ``max_iter`` ends a solve that solved no stage of the staged
+        tolerances, with residuals above ``accept_residual``, ADMM goes on from its
+        iterate up to this many iterations in all before the solve fails
         (0: no rescue).  Keeps the cap for the easy solves and a chance for the hard ones.
     refine : bool
         Clarabel only: iterative refinement of the KKT solves (to

@@ -947,10 +947,11 @@ def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
         info.status_val = solved
     elif outcome == "optimal_inaccurate":
         x = np.asarray(results.x)
-        info.status_val = inaccurate  # stopped by the cap with small residuals
+        info.status_val = inaccurate  # the cap: small residuals, or a looser stage solved
         info.obj_val = float(0.5 * x @ (data[cps.P] @ x) + q @ x)
     elif int(info.status_val) in (solved, inaccurate):
-        info.status_val = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)  # a loose stage only
+        # OSQP's own "solved inaccurate" (10x a stage's tolerance) above accept_residual
+        info.status_val = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         c.problem.unpack_results(results, chain, inverse)
