@@ -34,10 +34,27 @@ PERIOD = 2.0 * np.pi / N_MOTION
 # Rounding-level agreement of two exact formulas in double precision.  Entries of Phi mix
 # units (1, s, 1/s, and secular n t terms), so errors are measured on the nondimensional
 # matrix S^-1 Phi S with S = diag(1, 1, 1, n, n, n) (velocities in units of n * 1 m), where
-# all entries are O(1..n t).  expm's Pade approximation with scaling-and-squaring is
-# accurate to a few ulps times the condition number (~ 1 here): 1e-12 leaves margin of
-# ~1000 ulps while any sign or factor error in one entry is O(1).
+# all entries are O(1..n t).  Closed-form formulas agree to a few ulps times the largest
+# secular term; EXACT_RTOL = 1e-12 leaves a margin of ~1000 ulps while any sign or factor
+# error in one entry is O(1).
 EXACT_RTOL = 1e-12
+EPS = float(np.finfo(float).eps)
+
+
+def expm_rtol(*dts: float, growth: float = 1.0) -> float:
+    """Relative error bound of ZOH matrices computed by ``expm`` of the augmented system.
+
+    scipy's expm (Pade with scaling and squaring, Al-Mohy & Higham 2009) has a forward error
+    of a few ulps times ``||M dt||_1`` for this non-normal M: every squaring roughly doubles the
+    error already there, and the number of squarings grows like log2 ||M dt||.  The HCW
+    augmented matrix has ``||M||_1 ~ 1 + 2 n`` (the position-velocity identity block), so at
+    dt = 1e4 s the bound is ~1e4 eps ~ 2e-12 (measured: 1.1e-12 at t1 + t2 = 19 331 s, which a
+    fixed 1e-12 rejected).  ``growth`` is the amplification of a product's rounding, the
+    ratio of max(|A| |B|) to max(|A B|); 16 ulps of headroom per factor.  A wrong sign or
+    factor is an O(1) error, still 1e9 times this bound.
+    """
+    norm = float(np.abs(continuous_matrices(N_MOTION, MASS)[0]).sum(axis=0).max())
+    return max(EXACT_RTOL, 16.0 * EPS * growth * sum(1.0 + norm * dt for dt in dts))
 
 
 S_SCALE = np.array([1.0, 1.0, 1.0, N_MOTION, N_MOTION, N_MOTION])
@@ -87,7 +104,7 @@ def test_continuous_matrices_equal_paper_equations() -> None:
 def test_zoh_state_matrix_equals_closed_form_stm(dt: float) -> None:
     Ad, _ = hcw_discrete(N_MOTION, MASS, dt)
     Phi = cw_state_transition(N_MOTION, dt)
-    assert _rel_err(Ad, Phi) < EXACT_RTOL
+    assert _rel_err(Ad, Phi) < expm_rtol(dt)
 
 
 def test_stm_is_identity_at_zero() -> None:
@@ -99,8 +116,9 @@ def test_zoh_equals_python_control_c2d(dt: float) -> None:
     A, B = continuous_matrices(N_MOTION, MASS)
     sysd = control.c2d(control.ss(A, B, np.eye(6), np.zeros((6, 3))), dt, method="zoh")
     Ad, Bd = hcw_discrete(N_MOTION, MASS, dt)
-    assert _rel_err(Ad, np.asarray(sysd.A)) < EXACT_RTOL
-    assert _rel_err(Bd, np.asarray(sysd.B)) < EXACT_RTOL
+    # python-control's c2d uses the same expm: both carry the bound's error
+    assert _rel_err(Ad, np.asarray(sysd.A)) < 2.0 * expm_rtol(dt)
+    assert _rel_err(Bd, np.asarray(sysd.B)) < 2.0 * expm_rtol(dt)
 
 
 def test_zoh_input_matrix_equals_integral_of_stm() -> None:
@@ -113,7 +131,7 @@ def test_zoh_input_matrix_equals_integral_of_stm() -> None:
     integral = sum(0.5 * dt * w * cw_state_transition(N_MOTION, si) for si, w in zip(s, weights,
                                                                                     strict=True))
     _, Bd = hcw_discrete(N_MOTION, MASS, dt)
-    assert _rel_err(Bd, integral @ B) < EXACT_RTOL
+    assert _rel_err(Bd, integral @ B) < expm_rtol(dt)
 
 
 def test_piecewise_constant_thrust_matches_direct_integration() -> None:
@@ -177,14 +195,25 @@ def test_no_drift_condition_gives_periodic_orbit(x0: float, z0: float, xd0: floa
 def test_stm_semigroup(t1: float, t2: float) -> None:
     """Phi(t1 + t2) = Phi(t1) Phi(t2) for the closed form and for the ZOH state matrix.
 
-    Secular entries grow like 6 n t <= 6 * 8 pi, so the product's rounding error is a few
-    ulps times that; EXACT_RTOL is relative to the largest (nondimensional) entry.
+    Tolerances from the error analysis, relative to the largest nondimensional entry of
+    Phi(t1 + t2): the product of two closed forms carries a few ulps times the growth
+    max(|Phi1| |Phi2|) / max(|Phi1 Phi2|) (cancellation of the secular 6 n t terms) and the
+    rounding of the arguments n t; the product of two expm results carries
+    :func:`expm_rtol` of both steps times the same growth.
     """
     lhs = cw_state_transition(N_MOTION, t1 + t2)
-    assert _rel_err(cw_state_transition(N_MOTION, t1) @ cw_state_transition(N_MOTION, t2),
-                    lhs) < EXACT_RTOL
+    P1, P2 = cw_state_transition(N_MOTION, t1), cw_state_transition(N_MOTION, t2)
+    growth = float(np.max(np.abs(_nondim(P1)) @ np.abs(_nondim(P2)))
+                   / np.max(np.abs(_nondim(lhs))))
+    closed_tol = max(EXACT_RTOL, 64.0 * EPS * growth * (1.0 + N_MOTION * (t1 + t2)))
+    assert _rel_err(P1 @ P2, lhs) < closed_tol
     Ad = hcw_discrete(N_MOTION, MASS, t1)[0] @ hcw_discrete(N_MOTION, MASS, t2)[0]
-    assert _rel_err(Ad, lhs) < EXACT_RTOL
+    assert _rel_err(Ad, lhs) < closed_tol + expm_rtol(t1, t2, growth=growth)
+
+
+def test_stm_semigroup_regression_example() -> None:
+    """The example hypothesis found against the former fixed 1e-12 (error 1.1055e-12)."""
+    test_stm_semigroup.hypothesis.inner_test(9665.0, 9666.5)  # type: ignore[attr-defined]
 
 
 @settings(max_examples=60, deadline=None)
@@ -204,7 +233,7 @@ def test_closed_form_zoh_equals_matrix_exponential(dt: float) -> None:
     Si = np.diag(1.0 / S_SCALE)
     for k, step in enumerate((dt, 1e-6)):
         A_ref, B_ref = hcw_discrete(n, mass, step)
-        np.testing.assert_allclose(Si @ Ad[k] @ S, Si @ A_ref @ S, atol=EXACT_RTOL * (1 + n * step)
-        )
+        tol = expm_rtol(step) * (1.0 + n * step)  # entries grow like 6 n t
+        np.testing.assert_allclose(Si @ Ad[k] @ S, Si @ A_ref @ S, atol=tol)
         scale = max(float(np.max(np.abs(B_ref))), 1e-300)
-        np.testing.assert_allclose(Bd[k] / scale, B_ref / scale, atol=EXACT_RTOL)
+        np.testing.assert_allclose(Bd[k] / scale, B_ref / scale, atol=tol)
