@@ -421,8 +421,10 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
                         help="convex solver (default: clarabel)")
-    parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
-                        help="docking conditions (default: point, as in the paper)")
+    parser.add_argument("--mode", choices=("point", "synchronized"), default=None,
+                        help="dof 6: docking conditions (default: synchronized, ports "
+                             "aligned and rates matched; point: docking points only, as in "
+                             "the paper, ends point_reached)")
     parser.add_argument("--tf", type=_positive_seconds, default=None,
                         help="scheduled docking time (dof 6) or fixed final time (dof 3), s "
                              "(default: the scenario's tf_s, else dof 6: tf_max_s, dof 3: "
@@ -451,11 +453,12 @@ def run(args: argparse.Namespace) -> int:
     and write the results.
 
     Writes summary.json, log.npz (one row per control step), scenario.toml and report.pdf
-    to the output directory.  Exit status 0 when docked (dof 6) or captured at the final
-    time (dof 3), 1 otherwise.
+    to the output directory, whatever the run's status.  Exit status 0 when docked (dof 6;
+    in point mode also point_reached) or captured at the final time (dof 3), 1 otherwise.
     """
     from mpc_docking.docking import CorridorSettings
-    from mpc_docking.run_job import execute_run, write_run_outputs
+    from mpc_docking.run_job import execute_run, scheduled_docking_time, write_run_outputs
+    from mpc_docking.sim.closed_loop import check_run_length
 
     scn = load_scenario(args.scenario)
     if scn.dof == 3:
@@ -466,32 +469,46 @@ def run(args: argparse.Namespace) -> int:
     if args.cost is not None:
         raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
                            f"dof {scn.dof}")
+    mode = args.mode or "synchronized"
+    try:
+        check_run_length(scheduled_docking_time(scn, args.tf), 60.0, scn.mpc.control_period_s)
+    except MpcDockingError as exc:
+        raise CommandError(f"--tf: {exc}") from None
     out = _output_dir(scn, args.out, "")
-    result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
+    result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
                          navigation_noise=args.noise,
                          record_subproblems=args.record_subproblems,
                          corridor=None if args.corridor is None else CorridorSettings(
                              *args.corridor))
     s = result.summary
-    print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, {s.solver}, "
-          f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}")
-    print(f"  capture at {s.t_capture_s} s (scheduled {s.t_dock_s:.1f} s); docking errors "
-          f"{s.docking_position_error_m:.2e} m, {s.docking_velocity_error_mps:.2e} m/s")
+    print(f"{s.scenario}: {s.status.upper()}{': ' + s.reason if s.reason else ''}")
+    print(f"  {s.solver}, mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}; "
+          f"{s.faults} faults, {len(s.events)} events")
+    where = (f"at contact t = {s.t_capture_s:g} s" if s.t_capture_s is not None
+             else f"at t = {s.t_end_s:g} s (not captured)")
+    print(f"  capture criteria {where} (scheduled {s.t_dock_s:.1f} s): " + ", ".join(
+        f"{k} {c['value']:.3g}/{c['tolerance']:g} {'ok' if c['met'] else 'NOT MET'}"
+        + ("" if c["required"] else " (not required)") for k, c in s.capture.items()))
     print(f"  min separation {s.min_separation_m:.6f} m (keep-out {s.keepout_m:g} m); "
           f"dv {s.delta_v_mps:.4g} m/s; cost {s.cost:.6g}")
     print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
           f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
           f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
-    for path in write_run_outputs(result, scn, out):
+    paths = write_run_outputs(result, scn, out)
+    for path in paths:
         print(f"wrote {path}")
-    return EXIT_OK if s.status == "docked" else EXIT_FAILURE
+    if not any(p.name == "report.pdf" for p in paths):
+        _error("the report could not be rendered (summary.json: report_error)")
+        return EXIT_FAILURE
+    ok = s.status == "docked" or (s.mode == "point" and s.status == "point_reached")
+    return EXIT_OK if ok else EXIT_FAILURE
 
 
 def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     """The dof-3 branch of ``run`` (:mod:`mpc_docking.rendezvous_job`)."""
     from mpc_docking.rendezvous_job import execute_rendezvous_run, write_rendezvous_run_outputs
 
-    if args.mode != "point":
+    if args.mode == "synchronized":
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
                            "dof-3 rendezvous")
     cost = _rendezvous_cost(args, scn)

@@ -105,9 +105,12 @@ class ControlStep:
     torque_body: FloatArray
     """Commanded body torque (3,), N m."""
     status: str
-    """``ok`` or ``fallback``."""
+    """``ok``; ``infeasible``: the new plan was applied but its terminal slack says it misses
+    the docking conditions at ``t_dock`` by more than the capture tolerances (the reason
+    says which, by how much); ``fallback``: no usable plan (solver failure, time budget),
+    the previous plan's control was applied."""
     reason: str
-    """Why the fallback was taken (empty when ``ok``)."""
+    """Why the step is not ``ok`` (empty when ``ok``)."""
     scp_iterations: int
     solve_time_s: float
     """Wall time of the convex solves of this step, s."""
@@ -175,6 +178,34 @@ class RecedingHorizonController:
     t_dock: float
     _plan: Trajectory | None = None
     _plan_t: FloatArray | None = None
+    _events: list[tuple[float, str, str]] | None = None
+
+    # ------------------------------------------------------------------------------
+    @property
+    def has_plan(self) -> bool:
+        """Whether a plan exists (the initial plan has been computed)."""
+        return self._plan is not None
+
+    def _event(self, t: float, kind: str, detail: str) -> None:
+        if self._events is None:
+            self._events = []
+        self._events.append((float(t), kind, detail))
+
+    def drain_events(self) -> list[tuple[float, str, str]]:
+        """Events since the last call, ``(t_s, kind, detail)`` (e.g. ``reschedule``)."""
+        out, self._events = self._events or [], []
+        return out
+
+    def reschedule(self, t: float, t_dock: float, reason: str) -> None:
+        """Aim at a new docking time ``t_dock`` (s) from time ``t`` (logged as an event)."""
+        self._event(t, "reschedule", f"docking re-scheduled from {self.t_dock:.6g} s to "
+                                     f"{t_dock:.6g} s: {reason}")
+        self.t_dock = float(t_dock)
+
+    def terminal_verdict(self, terminal_slack: FloatArray) -> str:
+        """Why a plan with this terminal slack misses the docking conditions (empty if it
+        meets them); the dof-3 controller does not judge (empty)."""
+        return ""
 
     # ------------------------------------------------------------------------------
     def grid(self, t: float) -> FloatArray:
@@ -186,7 +217,8 @@ class RecedingHorizonController:
         s = self.settings
         Ts, N = s.control_period_s, s.horizon_intervals
         if self.t_dock - t < Ts * (1.0 - 1e-9):
-            self.t_dock = t + s.min_horizon_intervals * Ts
+            self.reschedule(t, t + s.min_horizon_intervals * Ts,
+                            "the scheduled time passed without capture")
         rest = np.linspace(t + Ts, max(self.t_dock, t + Ts), N)
         return np.concatenate([[t], rest])
 
@@ -243,6 +275,10 @@ class RecedingHorizonController:
         if status == "ok" and elapsed > self.settings.time_budget_s:
             plan, status = ref, "fallback"
             reason = f"time budget: {elapsed:.3f} s > {self.settings.time_budget_s:.3f} s"
+        if status == "ok":
+            verdict = self.terminal_verdict(out.terminal_slack)
+            if verdict:
+                status, reason = "infeasible", verdict
         self._plan, self._plan_t = plan, grid
         force, torque = self._command(plan)
         return ControlStep(
@@ -296,10 +332,36 @@ class MpcController(RecedingHorizonController):
             corridor=corridor is not None,
         ), scaling)
         self.corridor = corridor
+        self.capture = scenario.capture
         self._plan: Trajectory | None = None
         self._plan_t: FloatArray | None = None
 
     # ------------------------------------------------------------------------------
+    def set_actuator_limits(self, max_thrust_N: float, max_torque_Nm: float) -> None:
+        """New per-body-axis thrust (N) and torque (N m) bounds for the next plans (a
+        degraded or lost thruster axis: the smallest axis' bound)."""
+        if not (max_thrust_N >= 0.0 and max_torque_Nm >= 0.0):
+            raise ValueError(f"bounds must be non-negative, not {max_thrust_N!r}, "
+                             f"{max_torque_Nm!r}")
+        self.model = replace(self.model, max_thrust_N=float(max_thrust_N),
+                             max_torque_Nm=float(max_torque_Nm))
+
+    def terminal_verdict(self, terminal_slack: FloatArray) -> str:
+        """Why the plan misses the docking conditions at ``t_dock``: a terminal-slack part
+        above its capture tolerance (position m, velocity m/s; synchronized: port axes
+        ``|u_S + u_T| = 2 sin(angle / 2)``, angular velocity rad/s); empty if none."""
+        c, e = self.capture, np.asarray(terminal_slack, dtype=float)
+        parts = [("position", float(np.linalg.norm(e[0:3])), c.position_tol_m, "m"),
+                 ("velocity", float(np.linalg.norm(e[3:6])), c.velocity_tol_mps, "m/s")]
+        if e.size >= 12:
+            parts += [("port axis", float(np.linalg.norm(e[6:9])),
+                       2.0 * math.sin(math.radians(c.attitude_tol_deg) / 2.0), "(unit)"),
+                      ("rate", float(np.linalg.norm(e[9:12])),
+                       math.radians(c.rate_tol_degps), "rad/s")]
+        bad = [f"{name} slack {v:.3g} > {tol:.3g} {unit}" for name, v, tol, unit in parts
+               if not v <= tol]
+        return ("plan misses the docking conditions at t_dock: " + ", ".join(bad)) if bad else ""
+
     def _linearizer(self, est: Estimate, grid: FloatArray) -> DockingLinearizer:
         m = self.model
         # the corridor needs the target's port axis at every node: predict on the whole grid

@@ -33,7 +33,7 @@ def execute_run(
     scenario: Scenario,
     *,
     solver: SolverName = "clarabel",
-    mode: Literal["point", "synchronized"] = "point",
+    mode: Literal["point", "synchronized"] = "synchronized",
     tf: float | None = None,
     navigation_noise: bool = False,
     record_subproblems: bool = False,
@@ -63,11 +63,21 @@ def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, An
 
 
 def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[Path]:
-    """Write the run's summary, log, scenario copy, report (and recorded subproblems)."""
+    """Write the run's summary, log, scenario copy, report (and recorded subproblems).
+
+    Whatever the run's status (an abort at t = 0 with an empty log included) the summary
+    and the log are written; if the report cannot be rendered, summary.json says why in
+    ``report_error`` and no report.pdf is written (the caller reports the failure).
+    """
     from mpc_docking.report import run_report
 
     summary = run_summary_dict(result, scenario.source)
-    pdf = run_report(summary, result.log, scenario)
+    pdf: bytes | None
+    try:
+        pdf = run_report(summary, result.log, scenario)
+    except Exception as exc:  # the results are still worth keeping
+        pdf = None
+        summary["report_error"] = f"{type(exc).__name__}: {exc}"
     paths = [
         write_json(out / "summary.json", summary),
         atomic_savez(out / "log.npz", **result.log),
@@ -76,5 +86,6 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[
         paths.append(atomic_savez(out / "subproblems.npz", **result.subproblems))
     if scenario.source:
         paths.append(atomic_write_bytes(out / "scenario.toml", Path(scenario.source).read_bytes()))
-    paths.append(atomic_write_bytes(out / "report.pdf", pdf))
+    if pdf is not None:
+        paths.append(atomic_write_bytes(out / "report.pdf", pdf))
     return paths

@@ -1,7 +1,8 @@
 """Closed-loop MPC against the nonlinear truth plant, on a short docking case.
 
 ``tests/data/short_docking.toml`` is the tumbling-target case from 6 m in 200 s with a 4 s
-control period (50 steps, a few seconds per run).
+control period (50 steps, a few seconds per run).  Point mode matches the docking points
+only: it ends ``point_reached`` (the ports are ~14 deg apart), never ``docked``.
 """
 
 from __future__ import annotations
@@ -21,16 +22,28 @@ T_DOCK = 200.0
 
 @pytest.fixture(scope="module")
 def nominal() -> RunResult:
-    return run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK)
+    return run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK, mode="point")
 
 
-def test_docks_in_point_mode_within_capture_tolerances(nominal: RunResult) -> None:
+def test_point_mode_meets_the_docking_points_but_is_not_docked(nominal: RunResult) -> None:
+    """Aligned docking points, misaligned ports: ``point_reached``, not ``docked``; the
+    capture dict and the reason say which criteria held and that attitude and rate were
+    not required."""
     s, sc = nominal.summary, load_scenario(SHORT)
-    assert s.status == "docked", s.reason
+    assert s.status == "point_reached", s.reason
     assert s.t_capture_s == pytest.approx(T_DOCK)
     assert s.docking_position_error_m <= sc.capture.position_tol_m
     assert s.docking_velocity_error_mps <= sc.capture.velocity_tol_mps
-    assert s.fallbacks == 0
+    assert s.fallbacks == 0 and s.faults == 0
+    c = s.capture
+    assert c["position_m"]["met"] and c["velocity_mps"]["met"]
+    assert c["position_m"]["required"] and c["velocity_mps"]["required"]
+    assert not c["attitude_deg"]["required"] and not c["rate_degps"]["required"]
+    # the ports are far outside the 2 deg tolerance: a mechanism would be hit
+    assert c["attitude_deg"]["value"] == pytest.approx(s.attitude_error_deg)
+    assert not c["attitude_deg"]["met"] and c["attitude_deg"]["value"] > sc.capture.attitude_tol_deg
+    assert "not required" in s.reason and f"{s.attitude_error_deg:.3g} deg" in s.reason
+    assert [e["kind"] for e in s.events] == ["initial_plan", "capture"]
 
 
 def test_truth_never_enters_the_keep_out_and_commands_respect_bounds(nominal: RunResult) -> None:
@@ -55,11 +68,12 @@ def test_closed_loop_cost_is_close_to_the_open_loop_plan(nominal: RunResult) -> 
     assert nominal.summary.cost <= 1.10 * plan.cost
 
 
-def test_noisy_navigation_docks_and_is_deterministic_under_the_seed() -> None:
+@pytest.mark.slow
+def test_noisy_navigation_reaches_the_points_and_is_deterministic_under_the_seed() -> None:
     sc = load_scenario(SHORT)
-    a = run_closed_loop(sc, t_dock=T_DOCK, navigation_noise=True)
-    b = run_closed_loop(sc, t_dock=T_DOCK, navigation_noise=True)
-    assert a.summary.status == "docked", a.summary.reason
+    a = run_closed_loop(sc, t_dock=T_DOCK, navigation_noise=True, mode="point")
+    b = run_closed_loop(sc, t_dock=T_DOCK, navigation_noise=True, mode="point")
+    assert a.summary.status == "point_reached", a.summary.reason
     # the issue's acceptance with noise: 5 cm and 5 mm/s (here inside the 1 cm / 1 mm/s capture)
     assert a.summary.docking_position_error_m <= 0.05
     assert a.summary.docking_velocity_error_mps <= 0.005
@@ -82,12 +96,14 @@ def test_solver_failures_fall_back_to_the_shifted_plan(monkeypatch: pytest.Monke
         return original(self, settings)  # type: ignore[arg-type]
 
     monkeypatch.setattr(ConvexSubproblem, "solve", flaky)
-    r = run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK)
-    assert r.summary.status != "aborted"
+    r = run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK, mode="point")
     assert r.summary.fallbacks >= 1
     reasons = [str(x) for x in r.log["reason"] if str(x)]
     assert reasons and all(x.startswith("solver") for x in reasons)
-    assert r.summary.status == "docked", r.summary.reason
+    assert r.summary.status == "point_reached", r.summary.reason
+    # every fallback is a counted, logged fault
+    assert r.summary.faults == r.summary.fallbacks
+    assert sum(e["kind"] == "fault" for e in r.summary.events) == r.summary.fallbacks
 
 
 def test_synchronized_docking_aligns_ports_and_rates() -> None:
@@ -95,6 +111,7 @@ def test_synchronized_docking_aligns_ports_and_rates() -> None:
     r = run_closed_loop(sc, t_dock=T_DOCK, mode="synchronized")
     s = r.summary
     assert s.status == "docked", s.reason
+    assert all(c["met"] and c["required"] for c in s.capture.values())
     assert s.attitude_error_deg <= sc.capture.attitude_tol_deg
     assert s.rate_error_degps <= sc.capture.rate_tol_degps
     assert s.min_separation_m >= s.keepout_m
@@ -111,8 +128,8 @@ def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
     from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec, data_from_record
 
     sc = load_scenario(SHORT)
-    r = run_closed_loop(sc, t_dock=T_DOCK, record_subproblems=True)
-    assert r.summary.status == "docked"
+    r = run_closed_loop(sc, t_dock=T_DOCK, record_subproblems=True, mode="point")
+    assert r.summary.status == "point_reached"
     rec = r.subproblems
     assert rec is not None
     steps = rec["step"]
@@ -131,16 +148,18 @@ def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
     np.testing.assert_allclose(solutions[0].v, solutions[1].v, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_osqp_gives_the_clarabel_outcome_on_the_default_scenario() -> None:
-    """``--solver osqp`` on the README's main job: docked within the capture tolerances, no
+    """``--solver osqp --mode point`` on the default scenario: the docking points met within
+    the capture tolerances (point_reached), no
     keep-out violation, no fallback, the cost of the Clarabel run to 0.2 % (measured 0.12 %:
     OSQP's solves are capped at 1000 ADMM iterations in the controller)."""
     sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "tumbling_target.toml")
     t_dock = float(sc.maneuver.tf_max_s)
-    runs = {solver: run_closed_loop(sc, t_dock=t_dock, solver=solver).summary
+    runs = {solver: run_closed_loop(sc, t_dock=t_dock, solver=solver, mode="point").summary
             for solver in ("clarabel", "osqp")}
     for s in runs.values():
-        assert s.status == "docked", s.reason
+        assert s.status == "point_reached", s.reason
         assert s.docking_position_error_m <= sc.capture.position_tol_m
         assert s.docking_velocity_error_mps <= sc.capture.velocity_tol_mps
         assert s.min_separation_m >= s.keepout_m
@@ -148,6 +167,7 @@ def test_osqp_gives_the_clarabel_outcome_on_the_default_scenario() -> None:
     assert runs["osqp"].cost == pytest.approx(runs["clarabel"].cost, rel=2e-3)
 
 
+@pytest.mark.slow
 def test_osqp_gives_the_clarabel_outcome_in_synchronized_mode() -> None:
     """``--solver osqp --mode synchronized`` on the default scenario: docked with the ports
     aligned and the rates matched, as with Clarabel, at the Clarabel run's cost to 3 %

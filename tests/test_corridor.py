@@ -93,8 +93,8 @@ def _truth_margins(r: RunResult, half_angle_deg: float) -> tuple[FloatArray, Flo
 @pytest.fixture(scope="module")
 def runs() -> tuple[RunResult, RunResult]:
     sc = load_scenario(SHORT)
-    return (run_closed_loop(sc, t_dock=T_DOCK),
-            run_closed_loop(sc, t_dock=T_DOCK, corridor=CORRIDOR))
+    return (run_closed_loop(sc, t_dock=T_DOCK, mode="point"),
+            run_closed_loop(sc, t_dock=T_DOCK, mode="point", corridor=CORRIDOR))
 
 
 def test_closed_loop_with_corridor_docks_inside_the_cone(
@@ -102,7 +102,8 @@ def test_closed_loop_with_corridor_docks_inside_the_cone(
     free, cone = runs
     sc = load_scenario(SHORT)
     s = cone.summary
-    assert s.status == "docked", s.reason
+    # point mode: the docking points meet (the ports are not required to align)
+    assert s.status == "point_reached", s.reason
     assert s.fallbacks == 0
     assert s.docking_position_error_m <= sc.capture.position_tol_m
     assert s.min_separation_m >= s.keepout_m
@@ -118,6 +119,6 @@ def test_closed_loop_with_corridor_docks_inside_the_cone(
     assert np.max(margin[active]) >= -0.5
     # without the corridor, the same check is violated by tens of degrees
     t_free, margin_free = _truth_margins(free, 20.0)
-    assert free.summary.status == "docked"
+    assert free.summary.status == "point_reached"
     assert np.max(margin_free[t_free >= T_DOCK - CORRIDOR.active_time_s - 1e-9]) > 20.0
     assert "corridor_margin_deg" not in free.log

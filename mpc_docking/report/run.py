@@ -128,9 +128,14 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
     """
     where = f"{summary_path}: " if summary_path is not None else ""
     known = {f.name for f in fields(RunSummary)}
-    missing = sorted(known - set(summary))
+    required = {f.name for f in fields(RunSummary)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    missing = sorted(required - set(summary))
     if missing:
         raise ValueError(f"{where}not a run summary (missing {', '.join(missing)})")
+    if all(np.asarray(v).ndim and np.asarray(v).shape[0] == 0 for v in log.values()):
+        # a run that ended before its first control step (e.g. not dockable at t = 0)
+        log = {k: np.asarray(log[k]) if k in log else np.zeros(0) for k in LOG_KEYS}
     absent = [k for k in LOG_KEYS if k not in log]
     if absent:
         raise ValueError(f"run log lacks the columns {', '.join(absent)}")
@@ -140,7 +145,8 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
         raise ValueError(f"run log columns differ in length: {lengths}")
     extra = {k: v for k, v in summary.items() if k not in known}
     model = dataclasses.replace(docking_model(scenario), attitude_frame="inertial")
-    return RunRecord(RunSummary(**{k: summary[k] for k in known}), extra, arrays, scenario,
+    return RunRecord(RunSummary(**{k: summary[k] for k in known if k in summary}), extra, arrays,
+                     scenario,
                      model, report_date(extra, summary_path), result_dir)
 
 

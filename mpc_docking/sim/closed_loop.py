@@ -2,14 +2,38 @@
 
 Each control period: navigation estimates the state from the truth (optionally noisy), the
 controller computes a command, the truth plant integrates the held (and hardware-clipped)
-command over ``Ts``.  The run ends as
+command over ``Ts``.  A docking run ends with one of these statuses (``RunSummary.status``),
+always with a ``reason``:
 
-* ``docked``: the docking-point position and velocity errors of the *truth* are inside the
-  scenario's capture tolerances;
+* ``docked``: at contact, in the *truth* plant, all four capture tolerances of the scenario
+  hold: docking-point position and velocity, port misalignment and angular-rate mismatch;
+* ``point_reached`` (point mode only): the docking points met in position and velocity, but
+  the ports were not aligned or the rates not matched -- not required in point mode (the
+  reason gives both values); a docking mechanism would not have captured;
+* ``not_dockable``: before the final approach, a necessary condition of the capture failed
+  (:func:`not_dockable_reason`: the capture state out of reach with the thrust box, or the
+  target's angular momentum out of reach with the torque box); then the safe hold;
+* ``safe_hold``: aborted to the passively safe hold (:func:`~mpc_docking.sim.safety.
+  design_safe_hold`, its coast checked over one orbit in the truth plant): no usable
+  initial plan, no capture window left, repeated fallbacks, a navigation outage, ...;
 * ``collision``: the truth CoM separation dropped below the keep-out radius (checked on the
-  dense output of every step) by more than ``COLLISION_TOLERANCE_M``;
-* ``timeout``: no capture by ``t_dock + timeout_s``;
-* ``aborted``: the plant or the controller raised.
+  dense output of every step, and of the safe-hold coast) by more than
+  ``COLLISION_TOLERANCE_M``;
+* ``timeout``: no capture by ``t_dock + timeout_s`` (the last capture window's);
+* ``error``: the controller or the plant raised (the exception in the reason); after a
+  controller error the safe hold is still flown.
+
+``RunSummary.capture`` holds the four criteria (value, tolerance, required, met) at contact
+or at the end of the docking attempt (the abort instant before a safe hold);
+``RunSummary.events`` the run's events (``initial_plan``, ``reschedule``, ``replan``,
+``fault``, ``not_dockable``, ``safe_hold``, ``capture``, ``collision``) and
+``RunSummary.faults`` the number of faults (fallbacks, rejected or missing estimates,
+thruster shortfalls, exceptions).  Faults handled: a solver failure or a step over its time
+budget (the previous plan's control, then the safe hold after
+``max_consecutive_fallbacks``), a non-finite or missing navigation estimate (the last good
+one propagated, up to ``max_navigation_outage_s``), a thruster axis that delivers less than
+commanded (detected from the applied force; the controller's bound is lowered and it
+re-plans).
 
 :func:`run_rendezvous_closed_loop` flies a dof-3 rendezvous (Bevilacqua et al. 2008) with
 :class:`~mpc_docking.controller.RendezvousController` against the same plant in its
@@ -23,9 +47,10 @@ attitude-held mode, to the fixed final time; it ends as
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,26 +58,44 @@ from numpy.typing import NDArray
 from mpc_docking.controller import (
     RENDEZVOUS_HORIZON_INTERVALS,
     ControlStep,
+    Estimate,
     MpcController,
     RendezvousController,
+    predict_target_fast,
 )
 from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
-from mpc_docking.scenario import Scenario
+from mpc_docking.scenario import Capture, Scenario
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.orbit import lvlh_basis
 from mpc_docking.sim.plant import (
+    PlantIntegrationError,
+    StepResult,
     TruthPlant,
+    TruthState,
     docking_errors,
     initial_truth_state,
     plant_parameters_from_scenario,
     relative_state,
 )
+from mpc_docking.sim.safety import (
+    HOLD_ORBITS,
+    design_safe_hold,
+    momentum_reason,
+    translation_reason,
+)
 
 FloatArray = NDArray[np.float64]
-RunStatus = Literal["docked", "collision", "timeout", "aborted"]
+RunStatus = Literal["docked", "point_reached", "not_dockable", "safe_hold", "collision",
+                    "timeout", "error"]
+RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
+"""Every docking-run status (see the module docstring)."""
+MAX_RUN_STEPS = 100_000
+"""Most control steps one run may fly (memory and time guard, :func:`check_run_length`)."""
 RendezvousStatus = Literal["captured", "missed", "aborted"]
 COLLISION_TOLERANCE_M = 1e-6
 """Keep-out violation of the truth that counts as a collision, m (numerical slack only)."""
@@ -97,6 +140,25 @@ class RunSummary:
     wall_time_s: float
     max_body_thrust_N: float
     max_torque_Nm: float
+    capture: dict[str, dict[str, float | bool]] = field(default_factory=dict)
+    """The capture criteria ``position_m``, ``velocity_mps``, ``attitude_deg``,
+    ``rate_degps``: ``value``, ``tolerance``, ``required`` (by the mode), ``met``; truth values
+    at contact, or at the end of the docking attempt (the abort instant before a hold)."""
+    events: list[dict[str, object]] = field(default_factory=list)
+    """``{"t_s", "kind", "detail"}`` in time order (kinds: module docstring)."""
+    faults: int = 0
+    """Faults handled during the run (fallbacks, rejected/missing estimates, thruster
+    shortfalls, exceptions)."""
+    infeasible_steps: int = 0
+    """Steps whose plan missed the docking conditions (terminal slack above tolerance)."""
+    t_end_s: float = float("nan")
+    """Time the capture criteria were evaluated at (contact, abort or end), s."""
+    t_final_s: float = float("nan")
+    """Time the simulation ended (after a safe-hold coast), s."""
+    safe_hold: dict[str, object] = field(default_factory=dict)
+    """The safe hold, if flown: ``t_start_s``, ``burn_force_lvlh_N``, ``burn_s``,
+    ``burn_delta_v_mps``, ``predicted_min_separation_m``, ``coast_s``,
+    ``truth_min_separation_m``."""
 
 
 @dataclass
@@ -181,19 +243,319 @@ def _truth_port_axis(state: object, params: object) -> FloatArray:
     return out
 
 
+def capture_criteria(ep: FloatArray, ev: FloatArray, attitude_deg: float, rate_degps: float,
+                     capture: Capture, mode: str) -> dict[str, dict[str, float | bool]]:
+    """The four capture criteria (summary.json ``capture``): value, tolerance, whether the
+    mode requires it and whether it is met (truth values; SI units, deg, deg/s)."""
+    sync = mode == "synchronized"
+    rows = (("position_m", float(np.linalg.norm(ep)), capture.position_tol_m, True),
+            ("velocity_mps", float(np.linalg.norm(ev)), capture.velocity_tol_mps, True),
+            ("attitude_deg", float(attitude_deg), capture.attitude_tol_deg, sync),
+            ("rate_degps", float(rate_degps), capture.rate_tol_degps, sync))
+    return {k: {"value": v, "tolerance": float(tol), "required": req, "met": bool(v <= tol)}
+            for k, v, tol, req in rows}
+
+
+def check_run_length(t_dock: float, timeout_s: float, control_period_s: float,
+                     capture_windows: int = 1) -> None:
+    """Raise :class:`MpcDockingError` for a run that cannot be flown: a non-finite or
+    non-positive docking time, or more than :data:`MAX_RUN_STEPS` control steps."""
+    if not (math.isfinite(t_dock) and t_dock > 0.0):
+        raise MpcDockingError(f"the docking time must be positive and finite, not {t_dock!r}")
+    if not (math.isfinite(timeout_s) and timeout_s >= 0.0):
+        raise MpcDockingError(f"timeout_s must be non-negative and finite, not {timeout_s!r}")
+    steps = (t_dock + timeout_s) * (1 + max(capture_windows, 0)) / control_period_s
+    if steps > MAX_RUN_STEPS:
+        raise MpcDockingError(
+            f"a docking at t = {t_dock:g} s would fly up to {steps:.3g} control steps of "
+            f"{control_period_s:g} s; at most {MAX_RUN_STEPS} (memory and time guard)")
+
+
+def _finite_estimate(est: Estimate) -> bool:
+    return bool(np.all(np.isfinite(est.x)) and np.all(np.isfinite(est.xa_servicer))
+                and np.all(np.isfinite(est.xa_target)) and math.isfinite(est.t))
+
+
+class _Abort(Exception):
+    """Leave the control loop for a safe hold (status, reason)."""
+
+    def __init__(self, status: RunStatus, reason: str) -> None:
+        super().__init__(reason)
+        self.status, self.reason = status, reason
+
+
+class _Flight:
+    """The bookkeeping of one closed-loop run (see :func:`run_closed_loop`)."""
+
+    def __init__(self, scenario: Scenario, plant: TruthPlant, nav: Navigator,
+                 ctrl: MpcController, mode: str, navigation_noise: bool) -> None:
+        self.scenario, self.plant, self.nav, self.ctrl = scenario, plant, nav, ctrl
+        self.params = plant.params
+        self.mode = mode
+        self.noise = navigation_noise
+        self.Ts = ctrl.settings.control_period_s
+        self.log = RunLog()
+        self.steps: list[ControlStep] = []
+        self.events: list[dict[str, object]] = []
+        self.faults = 0
+        self.min_sep = float(np.linalg.norm(scenario.servicer.position_lvlh_m))
+        self.dv = self.cost_v = self.cost_m = 0.0
+        self.max_body = self.max_torque = 0.0
+        self.last_est: Estimate | None = None
+        self.last_step: ControlStep | None = None
+        self.outage_s = 0.0
+        self.thrust_axes = np.full(3, self.params.max_thrust_N)
+        self.safe_hold: dict[str, object] = {}
+        self.end_state: TruthState | None = None
+        """Truth state the capture criteria are evaluated at (contact or abort)."""
+        self.Ad, self.Bd = hcw_discrete(ctrl.model.mean_motion, ctrl.model.mass_kg, self.Ts)
+
+    # ------------------------------------------------------------------------------
+    def event(self, t: float, kind: str, detail: str) -> None:
+        self.events.append({"t_s": float(t), "kind": kind, "detail": detail})
+
+    def fault(self, t: float, detail: str) -> None:
+        self.faults += 1
+        self.event(t, "fault", detail)
+
+    def drain_controller_events(self) -> None:
+        for t, kind, detail in self.ctrl.drain_events():
+            self.event(t, kind, detail)
+
+    # ------------------------------------------------------------------------------
+    def _propagated(self, t: float) -> Estimate:
+        """The last good estimate carried to ``t``: HCW with the applied command, the
+        servicer attitude from the plan, the target torque-free."""
+        last, step = self.last_est, self.last_step
+        assert last is not None
+        dt = t - last.t
+        x = last.x
+        xs = last.xa_servicer
+        if step is not None and abs(dt - self.Ts) < 1e-9 * self.Ts:
+            x = self.Ad @ x + self.Bd @ step.force_lvlh
+            if step.plan.xa is not None:
+                xs = np.asarray(step.plan.xa[1], dtype=float)
+        m = self.ctrl.model
+        pred = predict_target_fast(last.xa_target[3:], last.xa_target[:3], m.inertia_target,
+                                   m.port_target_body, np.array([last.t, t]),
+                                   mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
+                                   rtol=1e-10, atol=1e-12)
+        xt = np.concatenate([pred.rate_body[-1], pred.quaternion[-1]])
+        return Estimate(t=t, x=np.asarray(x, dtype=float), xa_servicer=xs, xa_target=xt)
+
+    def estimate(self, max_outage_s: float) -> Estimate:
+        """Navigation's estimate, or (dropout, non-finite values) the last good one
+        propagated, counted as a fault; an outage longer than ``max_outage_s`` aborts."""
+        t = float(self.plant.state.t)
+        try:
+            est: Estimate | None = self.nav.estimate(self.plant.state)
+            problem = ("" if est is not None and _finite_estimate(est)
+                       else "navigation: non-finite estimate rejected")
+        except Exception as exc:  # a dropout: whatever the navigator raised
+            est, problem = None, f"navigation: {type(exc).__name__}: {exc}"
+        if not problem and est is not None:
+            self.outage_s = 0.0
+            self.last_est = est
+            return est
+        if self.last_est is None:
+            self.fault(t, problem + "; no earlier estimate")
+            raise _Abort("safe_hold", f"{problem} at t = {t:g} s and no earlier estimate")
+        self.outage_s += t - self.last_est.t
+        self.fault(t, f"{problem}; the estimate of t = {self.last_est.t:g} s propagated "
+                      f"(outage {self.outage_s:g} s)")
+        if self.outage_s > max_outage_s:
+            raise _Abort("safe_hold", f"navigation outage of {self.outage_s:g} s > "
+                                      f"{max_outage_s:g} s")
+        est = self._propagated(t)
+        self.last_est = est
+        return est
+
+    # ------------------------------------------------------------------------------
+    def apply(self, force_lvlh: FloatArray, torque_body: FloatArray, est: Estimate | None,
+              *, row: dict[str, object]) -> StepResult:
+        """One plant step with the command held over Ts; the log row, the accounting and
+        the actuator-shortfall check (a thruster axis that delivers less than commanded)."""
+        p, state0 = self.params, self.plant.state
+        C0 = lvlh_basis(state0.r_target_eci, state0.v_target_eci)
+        R0 = C0 @ rotation_matrix(np.asarray(state0.x_att_servicer)[3:])
+        res = self.plant.step(force_lvlh, torque_body, self.Ts)
+        Ts = self.Ts
+        f, m = res.force_body_applied, res.torque_body_applied
+        self.dv += float(np.linalg.norm(f)) / p.mass_kg * Ts
+        self.cost_v += float(f @ f) * Ts
+        self.cost_m += float(m @ m) * Ts
+        self.max_body = max(self.max_body, float(np.max(np.abs(f))))
+        self.max_torque = max(self.max_torque, float(np.max(np.abs(m))))
+        self.min_sep = min(self.min_sep, res.min_separation_m)
+        ep, ev = docking_errors(res.state, p)
+        att, rate = _port_axes(res.state, p)
+        nan3 = np.full(3, np.nan)
+        self.log.append(
+            t=float(state0.t), rho=res.relative[:3], rho_dot=res.relative[3:],
+            rho_est=est.x[:3] if est is not None else nan3,
+            rho_dot_est=est.x[3:] if est is not None else nan3,
+            force_lvlh_cmd=np.asarray(force_lvlh, dtype=float), force_body=f,
+            torque_body_cmd=np.asarray(torque_body, dtype=float), torque_body=m,
+            clipped=res.clipped, **row,
+            separation_margin_m=res.min_separation_m - p.keepout_radius_m,
+            thrust_utilisation=np.abs(f) / p.max_thrust_N if p.max_thrust_N > 0 else nan3,
+            docking_position_error=ep, docking_velocity_error=ev,
+            attitude_error_deg=att, rate_error_degps=rate,
+            xa_servicer=np.asarray(res.state.x_att_servicer),
+            xa_target=np.asarray(res.state.x_att_target),
+        )
+        # actuator shortfall: the body force the hardware should have delivered
+        expected = np.clip(R0.T @ np.asarray(force_lvlh, dtype=float), -self.thrust_axes,
+                           self.thrust_axes)
+        short = np.abs(f) < np.abs(expected) - 1e-9 * max(p.max_thrust_N, 1e-300)
+        if np.any(short):
+            for i in np.flatnonzero(short):
+                self.thrust_axes[i] = float(abs(f[i]))
+                self.fault(float(res.state.t), (
+                    f"thruster axis {i + 1} delivered {abs(f[i]):.4g} N of {abs(expected[i]):.4g}"
+                    f" N commanded: its bound is now {self.thrust_axes[i]:.4g} N"))
+            bound = float(np.min(self.thrust_axes))
+            self.ctrl.set_actuator_limits(bound, self.ctrl.model.max_torque_Nm)
+            self.event(float(res.state.t), "replan",
+                       f"controller thrust bound set to {bound:.4g} N per axis")
+        return res
+
+    # ------------------------------------------------------------------------------
+    def hold(self, status: RunStatus, reason: str, *, check_orbits: bool) -> tuple[RunStatus, str]:
+        """Abort to the passively safe hold: the burn of :func:`design_safe_hold`, then the
+        coast of one orbit in the truth plant (its minimum separation checked)."""
+        p, ctrl = self.params, self.ctrl
+        t0 = float(self.plant.state.t)
+        if self.end_state is None:
+            self.end_state = self.plant.state
+        x0 = self.last_est.x if self.last_est is not None else None
+        fmax = float(min(np.min(self.thrust_axes), ctrl.model.max_thrust_N))
+        if x0 is None:
+            x0 = np.concatenate(relative_state(self.plant.state, p))
+            fmax = 0.0  # no estimate: no burn, coast
+        burn = design_safe_hold(np.asarray(x0, dtype=float), mean_motion=ctrl.model.mean_motion,
+                                mass_kg=ctrl.model.mass_kg, max_force_N=fmax,
+                                control_period_s=self.Ts)
+        f = burn.force_lvlh_N
+        self.event(t0, "safe_hold", (
+            f"{status}: {reason}; hold burn {np.linalg.norm(f):.3g} N along "
+            f"{np.array2string(f / max(float(np.linalg.norm(f)), 1e-300), precision=3)} (LVLH) for "
+            f"{burn.periods} x {self.Ts:g} s, predicted min separation "
+            f"{burn.predicted_min_separation_m:.3g} m over the burn and "
+            f"{HOLD_ORBITS:g} orbit"))
+        nan = float("nan")
+        slack_nan = np.full(12 if self.mode == "synchronized" else 6, nan)
+        row: dict[str, object] = dict(
+            status="safe_hold", reason=reason, scp_iterations=0, solve_time_s=0.0,
+            step_time_s=0.0, t_dock=float(ctrl.t_dock), terminal_slack=slack_nan,
+            keepout_slack_m=nan)
+        if ctrl.corridor is not None:
+            row |= dict(corridor_margin_deg=nan, corridor_slack_m=nan)
+        min_burn = math.inf
+        for _ in range(burn.periods):
+            res = self.apply(f, np.zeros(3), self.last_est, row=row)
+            min_burn = min(min_burn, res.min_separation_m)
+        coast_min = math.inf
+        if check_orbits:
+            left, chunk = burn.coast_s, 10.0 * self.Ts * max(ctrl.settings.horizon_intervals, 1)
+            while left > 1e-9:
+                dt = min(chunk, left)
+                res = self.plant.step(np.zeros(3), np.zeros(3), dt)
+                coast_min = min(coast_min, res.min_separation_m)
+                left -= dt
+            self.min_sep = min(self.min_sep, coast_min)
+        hold_min = min(min_burn, coast_min)
+        self.safe_hold = {
+            "t_start_s": t0, "burn_force_lvlh_N": [float(v) for v in f],
+            "burn_s": burn.periods * self.Ts,
+            "burn_delta_v_mps": float(np.linalg.norm(f)) / p.mass_kg * burn.periods * self.Ts,
+            "predicted_min_separation_m": burn.predicted_min_separation_m,
+            "coast_s": burn.coast_s if check_orbits else 0.0,
+            "truth_min_separation_m": hold_min if math.isfinite(hold_min) else None,
+        }
+        if hold_min < p.keepout_radius_m - COLLISION_TOLERANCE_M:
+            self.event(float(self.plant.state.t), "collision",
+                       f"the safe-hold drift entered the keep-out: separation {hold_min:.6f} m")
+            return "collision", (f"{reason}; the safe-hold drift entered the keep-out "
+                                 f"(separation {hold_min:.6f} m)")
+        if check_orbits:
+            reason += (f"; safe hold verified in the truth plant: min separation "
+                       f"{hold_min:.3g} m over the burn and {burn.coast_s:.0f} s of coast")
+        return status, reason
+
+
+def _capture_state(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
+                   capture: Capture, nav_sigma: tuple[float, float]) -> tuple[
+                       FloatArray, float, float, float]:
+    """The servicer CoM state at capture that meets the docking conditions (6,), its
+    position and velocity uncertainty (m, m/s) and the target's rate there (rad/s)."""
+    m = ctrl.model
+    pred = predict_target_fast(est.xa_target[3:], est.xa_target[:3], m.inertia_target,
+                               m.port_target_body, np.array([est.t, max(t_dock, est.t)]),
+                               mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
+                               rtol=1e-10, atol=1e-12)
+    p, vp = np.asarray(pred.port_lvlh[-1]), np.asarray(pred.port_velocity_lvlh[-1])
+    w_t = float(np.linalg.norm(pred.rate_body[-1]))
+    ds = float(np.linalg.norm(m.port_servicer_body))
+    att, rate_tol = math.radians(capture.attitude_tol_deg), math.radians(capture.rate_tol_degps)
+    n = m.mean_motion
+    if mode == "synchronized":
+        pn = float(np.linalg.norm(p))
+        u = p / pn
+        xc = np.concatenate([p + ds * u, vp * (1.0 + ds / pn)])
+        dr = capture.position_tol_m + ds * att
+        dv = capture.velocity_tol_mps + ds * (rate_tol + (w_t + n) * att)
+    else:
+        J = np.asarray(m.inertia_servicer, dtype=float)
+        w_max = (float(np.linalg.norm(est.xa_servicer[:3])) + math.sqrt(3.0) * m.max_torque_Nm
+                 * max(t_dock - est.t, 0.0) / float(np.min(J)))
+        xc = np.concatenate([p, vp])
+        dr = capture.position_tol_m + ds
+        dv = capture.velocity_tol_mps + ds * (w_max + n)
+    return xc, dr + 3.0 * nav_sigma[0], dv + 3.0 * nav_sigma[1], w_t
+
+
+def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
+                        capture: Capture, nav_sigma: tuple[float, float] = (0.0, 0.0)) -> str:
+    """Why no control within the boxes can dock at ``t_dock`` from ``est`` (empty when
+    the necessary conditions of :mod:`mpc_docking.sim.safety` hold)."""
+    m = ctrl.model
+    T = t_dock - est.t
+    xc, dr, dv, w_t = _capture_state(est, ctrl, t_dock, mode, capture, nav_sigma)
+    reason = translation_reason(est.x, xc, dr_m=dr, dv_mps=dv, time_left_s=T,
+                                mean_motion=m.mean_motion,
+                                max_accel_mps2=math.sqrt(3.0) * m.max_thrust_N / m.mass_kg)
+    if not reason and mode == "synchronized":
+        reason = momentum_reason(inertia_servicer=m.inertia_servicer,
+                                 rate_servicer_radps=est.xa_servicer[:3],
+                                 rate_target_at_dock_radps=w_t,
+                                 rate_tol_radps=math.radians(capture.rate_tol_degps),
+                                 max_torque_Nm=m.max_torque_Nm, time_left_s=T)
+    return (f"docking at t = {t_dock:g} s: {reason}") if reason else ""
+
+
 def run_closed_loop(
     scenario: Scenario,
     *,
     t_dock: float,
     solver: SolverName = "clarabel",
-    mode: Literal["point", "synchronized"] = "point",
+    mode: Literal["point", "synchronized"] = "synchronized",
     navigation_noise: bool = False,
     timeout_s: float = 60.0,
     controller: MpcController | None = None,
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
+    capture_windows: int = 1,
+    infeasible_steps: int = 3,
+    max_consecutive_fallbacks: int = 5,
+    max_navigation_outage_s: float = 20.0,
+    safe_hold_orbits: bool = True,
 ) -> RunResult:
-    """Fly a docking in closed loop against the truth plant.
+    """Fly a docking in closed loop against the truth plant (statuses: module docstring).
+
+    No exception escapes once the flight has started: a failure of the controller or the
+    plant ends the run as ``error`` (reason: the exception), faults and a lost capture
+    window abort to the safe hold; the summary is always complete.
 
     Parameters
     ----------
@@ -202,10 +564,11 @@ def run_closed_loop(
     t_dock : float
         Scheduled docking time, s.
     solver : {"clarabel", "osqp"}
-    mode : {"point", "synchronized"}
-        Docking conditions: ``point`` (docking points meet in position and velocity, the
-        paper) or ``synchronized`` (also port axes antiparallel and angular velocities equal;
-        capture then also needs the attitude and rate tolerances).
+    mode : {"synchronized", "point"}
+        Docking conditions: ``synchronized`` (default: docking points meet in position and
+        velocity, port axes antiparallel and angular velocities equal: a capture a docking
+        mechanism accepts) or ``point`` (docking points only, the paper; ends
+        ``point_reached`` unless the ports happen to be aligned too).
     navigation_noise : bool
         Use the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation.
     timeout_s : float
@@ -220,11 +583,26 @@ def run_closed_loop(
         own is used).  The log then records per step ``corridor_margin_deg``: the truth
         angle of rho from the target's port axis minus the half-angle, at the end of the
         step, when the corridor is active there (NaN otherwise), and ``corridor_slack_m``.
+    capture_windows : int
+        Later capture windows the run may re-plan to when the plan misses the docking
+        conditions at the scheduled time (each one target rotation 2 pi / |w_T| later;
+        the deadline moves to the new time + ``timeout_s``); then the safe hold.
+    infeasible_steps : int
+        Consecutive ``infeasible`` steps (terminal slack above the capture tolerances)
+        before the final approach (more than ``min_horizon_intervals`` periods to go) after
+        which the scheduled window counts as lost.
+    max_consecutive_fallbacks : int
+        Consecutive fallback steps (solver failure, time budget) before the safe hold.
+    max_navigation_outage_s : float
+        Longest navigation outage flown on the propagated estimate before the safe hold, s.
+    safe_hold_orbits : bool
+        Check the safe hold's coast over one orbit in the truth plant (else only the burn).
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
+    check_run_length(t_dock, timeout_s, scenario.mpc.control_period_s, capture_windows)
     params = plant_parameters_from_scenario(scenario)
     plant = TruthPlant(params, initial_truth_state(scenario))
     nav = Navigator(params, scenario.attitude_frame,
@@ -234,100 +612,208 @@ def run_closed_loop(
     # and, with navigation noise, three position sigmas more
     margin = MODEL_KEEPOUT_MARGIN_M + (
         3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
-    ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode,
-                                       keepout_margin_m=margin, corridor=corridor)
-    cor = ctrl.corridor
-    Ts = ctrl.settings.control_period_s
     cap = scenario.capture
-    records: list[dict[str, FloatArray]] = []
-    record_step: list[int] = []
-    if record_subproblems:
-        ctrl.subproblem.recorder = records
-    log = RunLog()
-    steps: list[ControlStep] = []
+    nav_sigma = ((scenario.navigation.position_sigma_m, scenario.navigation.velocity_sigma_mps)
+                 if navigation_noise else (0.0, 0.0))
     status: RunStatus = "timeout"
     reason = ""
-    min_sep = float(np.linalg.norm(scenario.servicer.position_lvlh_m))
-    dv = cost_v = cost_m = 0.0
-    max_body = max_torque = 0.0
     t_capture: float | None = None
+    records: list[dict[str, FloatArray]] = []
+    record_step: list[int] = []
+    fl: _Flight | None = None
+    ctrl: MpcController | None = controller
+    hold_after: tuple[RunStatus, str] | None = None
     try:
-        while plant.state.t < t_dock + timeout_s:
-            est = nav.estimate(plant.state)
-            n_records = len(records)
-            step = ctrl.step(est)
-            record_step += [len(steps)] * (len(records) - n_records)
-            res = plant.step(step.force_lvlh, step.torque_body, Ts)
-            steps.append(step)
-            f, m = res.force_body_applied, res.torque_body_applied
-            dv += float(np.linalg.norm(f)) / params.mass_kg * Ts
-            cost_v += float(f @ f) * Ts
-            cost_m += float(m @ m) * Ts
-            max_body = max(max_body, float(np.max(np.abs(f))))
-            max_torque = max(max_torque, float(np.max(np.abs(m))))
-            min_sep = min(min_sep, res.min_separation_m)
-            ep, ev = docking_errors(res.state, params)
-            att, rate = _port_axes(res.state, params)
-            extra: dict[str, object] = {}
-            if cor is not None:
-                active = bool(cor.active(np.array([res.state.t]), step.t_dock)[0])
-                extra = dict(
-                    corridor_margin_deg=float(corridor_margin_deg(
-                        res.relative[:3], _truth_port_axis(res.state, params),
-                        cor.half_angle_deg)) if active else float("nan"),
-                    corridor_slack_m=step.corridor_slack_m)
-            log.append(
-                t=step.t, rho=res.relative[:3], rho_dot=res.relative[3:], rho_est=est.x[:3],
-                rho_dot_est=est.x[3:], force_lvlh_cmd=step.force_lvlh, force_body=f,
-                torque_body_cmd=step.torque_body, torque_body=m, clipped=res.clipped,
-                status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
-                solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
-                t_dock=step.t_dock, terminal_slack=step.terminal_slack,
-                keepout_slack_m=step.keepout_slack_m,
-                separation_margin_m=res.min_separation_m - params.keepout_radius_m,
-                thrust_utilisation=np.abs(f) / params.max_thrust_N,
-                docking_position_error=ep, docking_velocity_error=ev,
-                attitude_error_deg=att, rate_error_degps=rate,
-                xa_servicer=np.asarray(res.state.x_att_servicer),
-                xa_target=np.asarray(res.state.x_att_target),
-                **extra,
-            )
-            if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
-                status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
-                break
-            captured = bool(np.linalg.norm(ep) <= cap.position_tol_m
-                            and np.linalg.norm(ev) <= cap.velocity_tol_mps)
-            if mode == "synchronized":
-                captured = (captured and att <= cap.attitude_tol_deg
-                            and rate <= cap.rate_tol_degps)
-            if captured:
-                status, t_capture = "docked", float(res.state.t)
-                break
-    except MpcDockingError as exc:
-        status, reason = "aborted", str(exc)
-    final = plant.state
-    ep, ev = docking_errors(final, params)
-    att, rate = _port_axes(final, params)
+        ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode,
+                                           keepout_margin_m=margin, corridor=corridor)
+        mode = "synchronized" if ctrl.mode == "synchronized" else "point"
+        fl = _Flight(scenario, plant, nav, ctrl, mode, navigation_noise)
+        cor = ctrl.corridor
+        Ts = fl.Ts
+        if record_subproblems:
+            ctrl.subproblem.recorder = records
+        deadline = t_dock + timeout_s
+        windows_left = capture_windows
+        fallbacks_in_row = infeasible_in_row = 0
+        try:
+            est = fl.estimate(max_navigation_outage_s)
+            verdict = not_dockable_reason(est, ctrl, ctrl.t_dock, mode, cap, nav_sigma)
+            if verdict:
+                fl.event(est.t, "not_dockable", verdict)
+                raise _Abort("not_dockable", verdict)
+            if not ctrl.has_plan:
+                w0 = time.perf_counter()
+                try:
+                    ctrl.initialize(est)
+                except MpcDockingError as exc:
+                    fl.event(est.t, "initial_plan", f"failed: {exc}")
+                    raise _Abort("safe_hold", f"no usable initial plan: {exc}") from None
+                fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s in "
+                                                f"{time.perf_counter() - w0:.2f} s")
+            first = True
+            while plant.state.t < deadline:
+                if not first:
+                    est = fl.estimate(max_navigation_outage_s)
+                first = False
+                n_records = len(records)
+                step = ctrl.step(est)
+                record_step += [len(fl.steps)] * (len(records) - n_records)
+                fl.drain_controller_events()
+                if not (np.all(np.isfinite(step.force_lvlh))
+                        and np.all(np.isfinite(step.torque_body))):
+                    fl.fault(est.t, "controller: non-finite command")
+                    raise _Abort("safe_hold", f"non-finite command at t = {est.t:g} s")
+                if step.status == "fallback":
+                    fallbacks_in_row += 1
+                    fl.fault(est.t, f"fallback: {step.reason}")
+                    if fallbacks_in_row > max_consecutive_fallbacks:
+                        raise _Abort("safe_hold", f"{fallbacks_in_row} consecutive fallback "
+                                                  f"steps (last: {step.reason})")
+                else:
+                    fallbacks_in_row = 0
+                infeasible_in_row = infeasible_in_row + 1 if step.status == "infeasible" else 0
+                approach = ctrl.t_dock - est.t > ctrl.settings.min_horizon_intervals * Ts
+                if infeasible_in_row >= infeasible_steps and approach:
+                    lost = (f"{infeasible_in_row} consecutive steps whose plans miss the docking "
+                            f"at t_dock = {ctrl.t_dock:g} s ({step.reason})")
+                    if windows_left <= 0:
+                        raise _Abort("safe_hold", lost + "; no capture window left")
+                    w_t = float(np.linalg.norm(est.xa_target[:3]))
+                    period = 2.0 * math.pi / w_t if w_t > 0.0 else 0.0
+                    t_new = ctrl.t_dock + max(period, ctrl.settings.min_horizon_intervals * Ts)
+                    verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma)
+                    if verdict:
+                        fl.event(est.t, "not_dockable", verdict)
+                        raise _Abort("not_dockable", lost + "; " + verdict)
+                    windows_left -= 1
+                    ctrl.reschedule(est.t, t_new, lost + "; next capture window, one target "
+                                    f"rotation 2 pi / |w_T| = {period:.4g} s later")
+                    try:
+                        ctrl.initialize(est)
+                    except MpcDockingError as exc:
+                        raise _Abort("safe_hold", f"{lost}; no plan for the window at "
+                                                  f"{t_new:g} s: {exc}") from None
+                    fl.drain_controller_events()
+                    deadline = max(deadline, t_new + timeout_s)
+                    infeasible_in_row = 0
+                row: dict[str, object] = dict(
+                    status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
+                    solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
+                    t_dock=step.t_dock, terminal_slack=step.terminal_slack,
+                    keepout_slack_m=step.keepout_slack_m)
+                if cor is not None:  # the margin at the end of the step: filled after it
+                    row |= dict(corridor_margin_deg=float("nan"),
+                                corridor_slack_m=step.corridor_slack_m)
+                res = fl.apply(step.force_lvlh, step.torque_body, est, row=row)
+                fl.steps.append(step)
+                fl.last_step = step
+                if cor is not None:
+                    st = res.state
+                    if bool(cor.active(np.array([st.t]), step.t_dock)[0]):
+                        fl.log.rows[-1]["corridor_margin_deg"] = float(corridor_margin_deg(
+                            res.relative[:3], _truth_port_axis(st, params),
+                            cor.half_angle_deg))
+                if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
+                    status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
+                    fl.event(float(res.state.t), "collision", reason)
+                    fl.end_state = res.state
+                    break
+                ep, ev = docking_errors(res.state, params)
+                att, rate = _port_axes(res.state, params)
+                crit = capture_criteria(ep, ev, att, rate, cap, mode)
+                contact = crit["position_m"]["met"] and crit["velocity_mps"]["met"]
+                if contact and (mode == "point" or all(c["met"] for c in crit.values())):
+                    t_capture = float(res.state.t)
+                    fl.end_state = res.state
+                    if all(c["met"] for c in crit.values()):
+                        status, reason = "docked", "all four capture tolerances hold"
+                    else:
+                        status = "point_reached"
+                        reason = (f"docking points matched in position and velocity; attitude "
+                                  f"and rate were not required (point mode): misalignment "
+                                  f"{att:.3g} deg (tolerance {cap.attitude_tol_deg:g}), rate "
+                                  f"mismatch {rate:.3g} deg/s (tolerance "
+                                  f"{cap.rate_tol_degps:g})")
+                    fl.event(t_capture, "capture", f"{status}: {reason}")
+                    break
+            else:
+                unmet = [k for k, c in capture_criteria(
+                    *docking_errors(plant.state, params), *_port_axes(plant.state, params),
+                    cap, mode).items() if c["required"] and not c["met"]]
+                reason = (f"no capture by t = {deadline:g} s (t_dock + timeout); unmet: "
+                          f"{', '.join(unmet) or 'none at the end'}")
+                fl.end_state = plant.state
+        except _Abort as ab:
+            hold_after = (ab.status, ab.reason)
+        except PlantIntegrationError as exc:
+            status, reason = "error", f"plant: {exc}"
+            fl.event(float(plant.state.t), "fault", reason)
+        except Exception as exc:  # the controller raised: an error, then hold if possible
+            message = f"{type(exc).__name__}: {exc}"
+            hold_after = ("error", message)
+            fl.fault(float(plant.state.t), f"controller: {message}")
+        if hold_after is not None:
+            status, reason = hold_after
+            try:
+                status, reason = fl.hold(status, reason, check_orbits=safe_hold_orbits)
+            except Exception as exc:
+                reason += f"; the safe hold failed: {type(exc).__name__}: {exc}"
+                if status != "error":
+                    status = "error"
+    except Exception as exc:  # before the flight (controller construction) or bookkeeping
+        status, reason = "error", f"{type(exc).__name__}: {exc}"
+    return _result(scenario, fl, ctrl, plant, status, reason, t_capture, mode, solver,
+                   navigation_noise, t_dock, records, record_step, record_subproblems, wall0)
+
+
+def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
+            plant: TruthPlant, status: RunStatus, reason: str, t_capture: float | None,
+            mode: str, solver: str, navigation_noise: bool, t_dock: float,
+            records: list[dict[str, FloatArray]], record_step: list[int],
+            record_subproblems: bool, wall0: float) -> RunResult:
+    params, cap = plant.params, scenario.capture
+    end = fl.end_state if fl is not None and fl.end_state is not None else plant.state
+    ep, ev = docking_errors(end, params)
+    att, rate = _port_axes(end, params)
     mu_v, mu_m = scenario.maneuver.mu_v, scenario.maneuver.mu_m
+    steps = fl.steps if fl is not None else []
+    cost_v = fl.cost_v if fl is not None else 0.0
+    cost_m = fl.cost_m if fl is not None else 0.0
     summary = RunSummary(
         scenario=scenario.name, status=status, reason=reason, solver=solver, mode=mode,
         navigation_noise=navigation_noise, t_dock_s=t_dock, t_capture_s=t_capture,
         docking_position_error_m=float(np.linalg.norm(ep)),
         docking_velocity_error_mps=float(np.linalg.norm(ev)),
-        attitude_error_deg=att, rate_error_degps=rate, min_separation_m=min_sep,
-        keepout_m=params.keepout_radius_m, delta_v_mps=dv,
-        cost=mu_v * cost_v + mu_m * cost_m + scenario.maneuver.mu_tf * float(final.t),
+        attitude_error_deg=att, rate_error_degps=rate,
+        min_separation_m=fl.min_sep if fl is not None else float(
+            np.linalg.norm(scenario.servicer.position_lvlh_m)),
+        keepout_m=params.keepout_radius_m, delta_v_mps=fl.dv if fl is not None else 0.0,
+        cost=mu_v * cost_v + mu_m * cost_m + scenario.maneuver.mu_tf * float(end.t),
         cost_thrust=cost_v, cost_torque=cost_m, **timing_stats_ms(steps),
-        control_period_s=Ts, fallbacks=sum(s.status == "fallback" for s in steps),
+        control_period_s=scenario.mpc.control_period_s,
+        fallbacks=sum(s.status == "fallback" for s in steps),
         steps=len(steps), wall_time_s=time.perf_counter() - wall0,
-        max_body_thrust_N=max_body, max_torque_Nm=max_torque,
+        max_body_thrust_N=fl.max_body if fl is not None else 0.0,
+        max_torque_Nm=fl.max_torque if fl is not None else 0.0,
+        capture=capture_criteria(ep, ev, att, rate, cap, mode),
+        events=list(fl.events) if fl is not None else [
+            {"t_s": 0.0, "kind": "fault", "detail": reason}],
+        faults=fl.faults if fl is not None else 1,
+        infeasible_steps=sum(s.status == "infeasible" for s in steps),
+        t_end_s=float(end.t), t_final_s=float(plant.state.t),
+        safe_hold=dict(fl.safe_hold) if fl is not None else {},
     )
-    return RunResult(summary=summary, log=log.arrays(), steps=steps,
-                     solver_settings=asdict(ctrl.solver),
-                     controller_settings=asdict(ctrl.settings) | (
-                         {"corridor": asdict(cor)} if cor is not None else {}),
+    cset: dict[str, object] = {}
+    sset: dict[str, object] = {}
+    if ctrl is not None:
+        sset = asdict(ctrl.solver)
+        cset = asdict(ctrl.settings) | (
+            {"corridor": asdict(ctrl.corridor)} if ctrl.corridor is not None else {})
+    log = fl.log.arrays() if fl is not None else {}
+    return RunResult(summary=summary, log=log, steps=steps, solver_settings=sset,
+                     controller_settings=cset,
                      subproblems=_flatten_records(records, record_step, ctrl)
-                     if record_subproblems else None)
+                     if record_subproblems and ctrl is not None else None)
 
 
 # --------------------------------------------------------------------------------------
@@ -491,8 +977,9 @@ def run_rendezvous_closed_loop(
                 velocity_error_mps=float(np.linalg.norm(v - vf)),
                 horizon_real_intervals=int(np.count_nonzero(np.diff(step.plan_t) > 0.0)),
             )
-    except MpcDockingError as exc:
-        status, reason = "aborted", str(exc)
+    except Exception as exc:  # nothing escapes: the run ends with the reason
+        status, reason = "aborted", (str(exc) if isinstance(exc, MpcDockingError)
+                                     else f"{type(exc).__name__}: {exc}")
     final = plant.state
     # the plant's relative state of the last step is computed before the ECI rounding
     # (ulp(|r|) ~ 1e-9 m at 7000 km), so it resolves the final error better
