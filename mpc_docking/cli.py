@@ -30,7 +30,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 
@@ -469,7 +469,8 @@ def run(args: argparse.Namespace) -> int:
     if args.cost is not None:
         raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
                            f"dof {scn.dof}")
-    mode = args.mode or "synchronized"
+    mode: Literal["point", "synchronized"] = (
+        "point" if args.mode == "point" else "synchronized")
     try:
         check_run_length(scheduled_docking_time(scn, args.tf), 60.0, scn.mpc.control_period_s)
     except MpcDockingError as exc:

@@ -207,6 +207,11 @@ class RecedingHorizonController:
         meets them); the dof-3 controller does not judge (empty)."""
         return ""
 
+    def terminal_excess(self, terminal_slack: FloatArray) -> float:
+        """Largest terminal-slack part over its capture tolerance (<= 1: the plan meets the
+        docking conditions); 0 for the dof-3 controller."""
+        return 0.0
+
     # ------------------------------------------------------------------------------
     def grid(self, t: float) -> FloatArray:
         """Absolute node times of the horizon starting at ``t`` (first interval ``Ts``).
@@ -346,10 +351,7 @@ class MpcController(RecedingHorizonController):
         self.model = replace(self.model, max_thrust_N=float(max_thrust_N),
                              max_torque_Nm=float(max_torque_Nm))
 
-    def terminal_verdict(self, terminal_slack: FloatArray) -> str:
-        """Why the plan misses the docking conditions at ``t_dock``: a terminal-slack part
-        above its capture tolerance (position m, velocity m/s; synchronized: port axes
-        ``|u_S + u_T| = 2 sin(angle / 2)``, angular velocity rad/s); empty if none."""
+    def _slack_parts(self, terminal_slack: FloatArray) -> list[tuple[str, float, float, str]]:
         c, e = self.capture, np.asarray(terminal_slack, dtype=float)
         parts = [("position", float(np.linalg.norm(e[0:3])), c.position_tol_m, "m"),
                  ("velocity", float(np.linalg.norm(e[3:6])), c.velocity_tol_mps, "m/s")]
@@ -358,8 +360,25 @@ class MpcController(RecedingHorizonController):
                        2.0 * math.sin(math.radians(c.attitude_tol_deg) / 2.0), "(unit)"),
                       ("rate", float(np.linalg.norm(e[9:12])),
                        math.radians(c.rate_tol_degps), "rad/s")]
-        bad = [f"{name} slack {v:.3g} > {tol:.3g} {unit}" for name, v, tol, unit in parts
-               if not v <= tol]
+        return parts
+
+    def terminal_excess(self, terminal_slack: FloatArray) -> float:
+        """Largest terminal-slack part over its capture tolerance (see
+        :meth:`terminal_verdict`); above 1 the plan misses the docking conditions."""
+        worst = 0.0
+        for _, v, tol, _ in self._slack_parts(terminal_slack):
+            if not v <= tol:  # NaN included
+                worst = max(worst, v / tol if tol > 0.0 and math.isfinite(v) else math.inf)
+            elif tol > 0.0:
+                worst = max(worst, v / tol)
+        return worst
+
+    def terminal_verdict(self, terminal_slack: FloatArray) -> str:
+        """Why the plan misses the docking conditions at ``t_dock``: a terminal-slack part
+        above its capture tolerance (position m, velocity m/s; synchronized: port axes
+        ``|u_S + u_T| = 2 sin(angle / 2)``, angular velocity rad/s); empty if none."""
+        bad = [f"{name} slack {v:.3g} > {tol:.3g} {unit}"
+               for name, v, tol, unit in self._slack_parts(terminal_slack) if not v <= tol]
         return ("plan misses the docking conditions at t_dock: " + ", ".join(bad)) if bad else ""
 
     def _linearizer(self, est: Estimate, grid: FloatArray) -> DockingLinearizer:

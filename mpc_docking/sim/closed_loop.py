@@ -546,8 +546,8 @@ def run_closed_loop(
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
     capture_windows: int = 1,
-    infeasible_steps: int = 3,
-    max_consecutive_fallbacks: int = 5,
+    infeasible_steps: int | None = None,
+    max_consecutive_fallbacks: int | None = None,
     max_navigation_outage_s: float = 20.0,
     safe_hold_orbits: bool = True,
 ) -> RunResult:
@@ -587,12 +587,17 @@ def run_closed_loop(
         Later capture windows the run may re-plan to when the plan misses the docking
         conditions at the scheduled time (each one target rotation 2 pi / |w_T| later;
         the deadline moves to the new time + ``timeout_s``); then the safe hold.
-    infeasible_steps : int
-        Consecutive ``infeasible`` steps (terminal slack above the capture tolerances)
-        before the final approach (more than ``min_horizon_intervals`` periods to go) after
-        which the scheduled window counts as lost.
-    max_consecutive_fallbacks : int
-        Consecutive fallback steps (solver failure, time budget) before the safe hold.
+    infeasible_steps : int, optional
+        The scheduled window counts as lost when this many consecutive steps before the
+        final approach (more than ``min_horizon_intervals`` periods to go) planned with a
+        terminal slack above the capture tolerances and the last of them no smaller (in
+        slack/tolerance) than the first: the real-time SCP made no progress towards the
+        docking conditions.  Default: the controller's ``min_horizon_intervals`` (with two
+        SCP iterations per step, 20 iterations without progress).
+    max_consecutive_fallbacks : int, optional
+        Consecutive fallback steps (solver failure, time budget: the previous plan's
+        open-loop control) before the safe hold; default the controller's
+        ``min_horizon_intervals``, the shortest horizon it is designed to fly.
     max_navigation_outage_s : float
         Longest navigation outage flown on the propagated estimate before the safe hold, s.
     safe_hold_orbits : bool
@@ -634,7 +639,12 @@ def run_closed_loop(
             ctrl.subproblem.recorder = records
         deadline = t_dock + timeout_s
         windows_left = capture_windows
-        fallbacks_in_row = infeasible_in_row = 0
+        fallbacks_in_row = 0
+        streak: list[float] = []  # slack/tolerance of the consecutive infeasible steps
+        max_fallbacks = (ctrl.settings.min_horizon_intervals if max_consecutive_fallbacks is None
+                         else max_consecutive_fallbacks)
+        max_infeasible = (ctrl.settings.min_horizon_intervals if infeasible_steps is None
+                          else infeasible_steps)
         try:
             est = fl.estimate(max_navigation_outage_s)
             verdict = not_dockable_reason(est, ctrl, ctrl.t_dock, mode, cap, nav_sigma)
@@ -666,16 +676,23 @@ def run_closed_loop(
                 if step.status == "fallback":
                     fallbacks_in_row += 1
                     fl.fault(est.t, f"fallback: {step.reason}")
-                    if fallbacks_in_row > max_consecutive_fallbacks:
+                    if fallbacks_in_row > max_fallbacks:
                         raise _Abort("safe_hold", f"{fallbacks_in_row} consecutive fallback "
                                                   f"steps (last: {step.reason})")
                 else:
                     fallbacks_in_row = 0
-                infeasible_in_row = infeasible_in_row + 1 if step.status == "infeasible" else 0
+                excess = ctrl.terminal_excess(step.terminal_slack)
+                if step.status == "infeasible":
+                    streak.append(excess)
+                elif step.status == "ok":
+                    streak = []
                 approach = ctrl.t_dock - est.t > ctrl.settings.min_horizon_intervals * Ts
-                if infeasible_in_row >= infeasible_steps and approach:
-                    lost = (f"{infeasible_in_row} consecutive steps whose plans miss the docking "
-                            f"at t_dock = {ctrl.t_dock:g} s ({step.reason})")
+                if (len(streak) >= max_infeasible and approach
+                        and not streak[-1] < streak[-max_infeasible]):
+                    lost = (f"{len(streak)} consecutive steps whose plans miss the docking at "
+                            f"t_dock = {ctrl.t_dock:g} s without progress (slack/tolerance "
+                            f"{streak[-max_infeasible]:.3g} -> {streak[-1]:.3g}; "
+                            f"{step.reason})")
                     if windows_left <= 0:
                         raise _Abort("safe_hold", lost + "; no capture window left")
                     w_t = float(np.linalg.norm(est.xa_target[:3]))
@@ -695,7 +712,7 @@ def run_closed_loop(
                                                   f"{t_new:g} s: {exc}") from None
                     fl.drain_controller_events()
                     deadline = max(deadline, t_new + timeout_s)
-                    infeasible_in_row = 0
+                    streak = []
                 row: dict[str, object] = dict(
                     status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
                     solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,

@@ -38,13 +38,13 @@ in :func:`dockability_figures` for information only.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from mpc_docking.models.hcw import cw_state_transition, hcw_discrete
+from mpc_docking.models.hcw import cw_state_transition, hcw_discrete, hcw_discrete_closed_form
 
 FloatArray = NDArray[np.float64]
 
@@ -92,12 +92,20 @@ def design_safe_hold(x0_lvlh: FloatArray, *, mean_motion: float, mass_kg: float,
     coast = HOLD_ORBITS * period
     n_samples = max(int(np.ceil(coast / Ts)), 1)
     tau = np.linspace(0.0, coast, n_samples + 1)
-    Phi = np.stack([cw_state_transition(n, t) for t in tau])  # (S, 6, 6)
+    Phi_r = hcw_discrete_closed_form(n, mass_kg, tau)[0][:, :3]  # (S, 3, 6): position rows
     x0 = np.asarray(x0_lvlh, dtype=float)
-    best = HoldBurn(np.zeros(3), 0, Ts, float(np.min(np.linalg.norm(
-        (Phi @ x0)[:, :3], axis=1))), coast)
-    if not max_force_N > 0.0:
-        return best
+    now = float(np.linalg.norm(x0[:3]))
+    # candidates are ranked by the minimum after the current instant (the current
+    # separation bounds every candidate alike); the prediction reported includes it
+    coast_only = float(np.min(np.linalg.norm(Phi_r[1:] @ x0, axis=1)))
+    best = HoldBurn(np.zeros(3), 0, Ts, coast_only, coast)
+    if max_force_N > 0.0:
+        best = _best_burn(best, x0, Phi_r, n, mass_kg, max_force_N, Ts)
+    return replace(best, predicted_min_separation_m=min(best.predicted_min_separation_m, now))
+
+
+def _best_burn(best: HoldBurn, x0: FloatArray, Phi_r: FloatArray, n: float, mass_kg: float,
+               max_force_N: float, Ts: float) -> HoldBurn:
     dirs = _cube_directions() * max_force_N * (1.0 - 1e-9)
     Ad1, Bd1 = hcw_discrete(n, mass_kg, Ts)
     for k in HOLD_BURN_PERIODS:
@@ -108,12 +116,11 @@ def design_safe_hold(x0_lvlh: FloatArray, *, mean_motion: float, mass_kg: float,
             x = x @ Ad1.T + dirs @ Bd1.T
             xs[:, j] = x
         burn_min = np.min(np.linalg.norm(xs[:, :, :3], axis=2), axis=1)
-        coast_min = np.min(np.linalg.norm(np.einsum("sij,dj->dsi", Phi[:, :3], x), axis=2),
-                           axis=1)
+        coast_min = np.min(np.linalg.norm(Phi_r @ x.T, axis=1), axis=0)  # (S, 3, D) -> (D,)
         score = np.minimum(burn_min, coast_min)
         i = int(np.argmax(score))
         if score[i] > best.predicted_min_separation_m:
-            best = HoldBurn(dirs[i].copy(), k, Ts, float(score[i]), coast)
+            best = HoldBurn(dirs[i].copy(), k, Ts, float(score[i]), best.coast_s)
     return best
 
 

@@ -1,0 +1,188 @@
+"""Capture statuses, the not-dockable certificates and the passively safe hold.
+
+Quick tier: each closed loop here ends at t = 0 (not dockable) and flies only the safe
+hold (one orbit of coast in the truth plant, ~1 s).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpc_docking import cli, load_scenario
+from mpc_docking.models.hcw import cw_state_transition
+from mpc_docking.run_job import write_run_outputs
+from mpc_docking.sim.closed_loop import RUN_STATUSES, capture_criteria, run_closed_loop
+from mpc_docking.sim.safety import design_safe_hold, momentum_reason, translation_reason
+
+SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
+
+
+def test_capture_criteria_docked_only_when_all_four_hold() -> None:
+    cap = load_scenario(SHORT).capture
+    small = np.full(3, 1e-4)
+    c = capture_criteria(small, small, 14.3, 2.7, cap, "point")
+    assert c["position_m"]["met"] and c["velocity_mps"]["met"]
+    assert not c["attitude_deg"]["met"] and not c["attitude_deg"]["required"]
+    c = capture_criteria(small, small, 1.0, 0.05, cap, "synchronized")
+    assert all(v["met"] and v["required"] for v in c.values())
+    assert c["position_m"]["value"] == pytest.approx(math.sqrt(3) * 1e-4)
+    assert c["attitude_deg"]["tolerance"] == cap.attitude_tol_deg
+
+
+def test_a_docking_time_too_short_is_not_dockable_then_the_servicer_holds_safely() -> None:
+    sc = load_scenario(SHORT)
+    s = run_closed_loop(sc, t_dock=5.0).summary
+    assert s.status == "not_dockable"
+    assert "cannot be reached in 5 s" in s.reason
+    assert [e["kind"] for e in s.events] == ["not_dockable", "safe_hold"]
+    assert s.steps == 0 and s.t_capture_s is None
+    assert not any(c["met"] for c in s.capture.values())
+    assert s.safe_hold["truth_min_separation_m"] >= s.keepout_m
+
+
+def test_the_safe_hold_avoids_a_collision_course_checked_in_the_truth_plant() -> None:
+    """From 2.6 m closing at 1 cm/s the free drift would enter the keep-out within a
+    minute; the hold burn keeps the truth outside it for a whole orbit."""
+    sc = load_scenario(SHORT)
+    x0 = np.array([0.0, -2.6, 0.0, 0.0, 0.01, 0.0])
+    sc = replace(sc, servicer=replace(sc.servicer, position_lvlh_m=tuple(x0[:3]),
+                                      velocity_lvlh_mps=tuple(x0[3:])))
+    n = sc.orbit.mean_motion_radps
+    # without a burn the (HCW) drift collides
+    coast = design_safe_hold(x0, mean_motion=n, mass_kg=sc.servicer.mass_kg, max_force_N=0.0,
+                             control_period_s=sc.mpc.control_period_s)
+    assert coast.predicted_min_separation_m < 2.0
+    s = run_closed_loop(sc, t_dock=5.0).summary
+    assert s.status == "not_dockable", s.reason
+    hold = s.safe_hold
+    assert float(np.linalg.norm(hold["burn_force_lvlh_N"])) > 0.0
+    assert max(abs(f) for f in hold["burn_force_lvlh_N"]) <= sc.servicer.max_thrust_N
+    assert hold["coast_s"] >= 2 * math.pi / n
+    assert hold["truth_min_separation_m"] >= s.keepout_m
+    assert s.min_separation_m >= s.keepout_m
+    # the truth agrees with the CW prediction it was designed on (HCW model error only)
+    assert hold["truth_min_separation_m"] == pytest.approx(
+        hold["predicted_min_separation_m"], rel=0.05)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.floats(2.3, 30.0), st.floats(0.0, 2 * math.pi), st.floats(-0.02, 0.02),
+       st.floats(-0.02, 0.02))
+def test_the_hold_burn_never_predicts_less_separation_than_coasting(
+        r: float, angle: float, vx: float, vy: float) -> None:
+    n = 0.00106
+    x0 = np.array([r * math.sin(angle), -r * math.cos(angle), 0.0, vx, vy, 0.0])
+    kw = dict(mean_motion=n, mass_kg=100.0, control_period_s=2.0)
+    coast = design_safe_hold(x0, max_force_N=0.0, **kw)
+    hold = design_safe_hold(x0, max_force_N=0.1, **kw)
+    assert hold.predicted_min_separation_m >= coast.predicted_min_separation_m
+    assert float(np.linalg.norm(hold.force_lvlh_N)) <= 0.1
+    # the predicted minimum is the minimum over the burn and one orbit of the CW drift
+    assert hold.coast_s == pytest.approx(2 * math.pi / n)
+    assert hold.predicted_min_separation_m <= r + 1e-12
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.5, 50.0), st.floats(1e-4, 1e-2), st.sampled_from([0.98, 1.02]))
+def test_the_translation_certificate_is_tight_for_the_double_integrator(
+        distance: float, accel: float, factor: float) -> None:
+    """Rest to rest over ``distance`` with ``|a| <= accel`` takes ``2 sqrt(d / a)``
+    (bang-bang); with a negligible mean motion the certificate fires 2 % below that time
+    and never 2 % above it (it is only a necessary condition: it must never fire for a
+    feasible case)."""
+    t_min = 2.0 * math.sqrt(distance / accel)
+    xc = np.array([distance, 0.0, 0.0, 0.0, 0.0, 0.0])
+    reason = translation_reason(np.zeros(6), xc, dr_m=0.0, dv_mps=0.0,
+                                time_left_s=factor * t_min, mean_motion=1e-9,
+                                max_accel_mps2=accel)
+    assert bool(reason) == (factor < 1.0), reason
+
+
+def test_the_translation_certificate_never_fires_on_a_reachable_hcw_state() -> None:
+    """A state reached by an admissible control (HCW, |a| <= A) is never declared
+    unreachable: drive the CW dynamics with a random bounded control and ask."""
+    rng = np.random.default_rng(3)
+    n, A, T, K = 0.00106, 1e-3, 400.0, 200
+    for _ in range(5):
+        x = rng.normal(0.0, [5.0, 5.0, 5.0, 0.01, 0.01, 0.01])
+        x0 = x.copy()
+        h = T / K
+        for _k in range(K):
+            a = rng.normal(size=3)
+            a *= A * rng.uniform(0.5, 1.0) / np.linalg.norm(a)
+            # exact ZOH of the CW dynamics over h (Phi and its integral by a fine sum)
+            x = cw_state_transition(n, h) @ x + sum(
+                cw_state_transition(n, h - (j + 0.5) * h / 20)[:, 3:] @ a * h / 20
+                for j in range(20))
+        assert translation_reason(x0, x, dr_m=0.0, dv_mps=0.0, time_left_s=T,
+                                  mean_motion=n, max_accel_mps2=A * 1.001) == ""
+
+
+def test_the_momentum_certificate() -> None:
+    J = np.array([1000.0, 2000.0, 1000.0])
+    # 3.4 deg/s to match with 1 N m per axis: 59 N m s need 34 s at least (sqrt 3 N m)
+    w = math.radians(3.4)
+    kw = dict(inertia_servicer=J, rate_servicer_radps=np.zeros(3), rate_target_at_dock_radps=w,
+              rate_tol_radps=0.0, max_torque_Nm=1.0)
+    t_min = 1000.0 * w / math.sqrt(3.0)
+    assert momentum_reason(time_left_s=0.99 * t_min, **kw)
+    assert momentum_reason(time_left_s=1.01 * t_min, **kw) == ""
+
+
+@pytest.mark.parametrize("case", [pytest.param("not_dockable", marks=pytest.mark.slow),
+                                  "empty_log_error"])
+def test_every_status_writes_its_summary_and_a_report(tmp_path: Path, case: str,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run that ends at t = 0 -- not dockable, or the controller cannot even be built
+    (an ``error`` with an empty log) -- still writes summary.json, log.npz and a report that
+    says what happened."""
+    from pypdf import PdfReader
+
+    sc = load_scenario(SHORT)
+    if case == "empty_log_error":
+        from mpc_docking.sim import closed_loop
+
+        def broken(*a: object, **k: object) -> None:
+            raise RuntimeError("injected: cannot build the controller")
+        monkeypatch.setattr(closed_loop, "MpcController", broken)
+    result = run_closed_loop(sc, t_dock=5.0)
+    s = result.summary
+    assert s.status in RUN_STATUSES and s.status == (
+        "not_dockable" if case == "not_dockable" else "error")
+    paths = write_run_outputs(result, sc, tmp_path)
+    assert {p.name for p in paths} >= {"summary.json", "log.npz", "report.pdf"}
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == s.status and summary["reason"] == s.reason
+    assert set(summary["capture"]) == {"position_m", "velocity_mps", "attitude_deg",
+                                       "rate_degps"}
+    assert isinstance(summary["events"], list) and "faults" in summary
+    text = " ".join(page.extract_text() for page in PdfReader(tmp_path / "report.pdf").pages)
+    assert s.status in text
+
+
+@pytest.mark.slow
+def test_cli_run_with_an_impossible_tf_writes_a_not_dockable_result(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "short"
+    assert cli.main(["run", str(SHORT), "--tf", "5", "--out", str(out)]) == cli.EXIT_FAILURE
+    printed = capsys.readouterr().out
+    assert "NOT_DOCKABLE" in printed and "Traceback" not in printed
+    assert json.loads((out / "summary.json").read_text())["status"] == "not_dockable"
+    assert (out / "report.pdf").is_file()
+
+
+def test_cli_run_with_an_absurd_tf_is_bad_input(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    absurd = tmp_path / "absurd"
+    assert cli.main(["run", str(SHORT), "--tf", "1e9", "--out", str(absurd)]) == cli.EXIT_USAGE
+    err = capsys.readouterr().err
+    assert err.startswith("error: --tf:") and "control steps" in err
+    assert not absurd.exists()

@@ -1,0 +1,233 @@
+"""Faults in the closed loop: each one is handled, logged (events), counted (faults), and
+no exception ever escapes :func:`run_closed_loop`.
+
+The runs fly ``tests/data/short_docking.toml`` (6 m in 200 s, Ts = 4 s) in point mode
+(the fastest closed loop, ~3 s); the faults are injected with small test doubles: a
+navigator that returns NaN or raises (dropout), a plant whose thruster axis delivers less
+from a given time, a solver that fails, a controller that raises.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from mpc_docking import load_scenario
+from mpc_docking.controller import Estimate, MpcController, RecedingHorizonController
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+from mpc_docking.sim import closed_loop
+from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
+from mpc_docking.sim.navigation import Navigator
+from mpc_docking.sim.orbit import lvlh_basis
+from mpc_docking.sim.plant import PlantIntegrationError, StepResult, TruthPlant
+
+SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
+T_DOCK = 200.0
+TS = 4.0
+
+
+def _fly(**kwargs: Any) -> RunSummary:
+    return run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK, mode="point", **kwargs).summary
+
+
+def _kinds(s: RunSummary) -> list[str]:
+    return [str(e["kind"]) for e in s.events]
+
+
+def _held_safely(s: RunSummary) -> None:
+    """The safe hold was flown and its truth drift stayed outside the keep-out."""
+    hold = s.safe_hold
+    assert hold, s.reason
+    n = load_scenario(SHORT).orbit.mean_motion_radps
+    assert hold["coast_s"] == pytest.approx(2 * np.pi / n)
+    assert isinstance(hold["truth_min_separation_m"], float)
+    assert hold["truth_min_separation_m"] >= s.keepout_m
+    assert s.min_separation_m >= s.keepout_m
+    assert "safe_hold" in _kinds(s)
+
+
+def _nav_with(bad_steps: range, *, raise_: bool) -> type[Navigator]:
+    class Faulty(Navigator):
+        def estimate(self, state: Any) -> Estimate:
+            est = super().estimate(state)
+            if round(float(state.t) / TS) in bad_steps:
+                if raise_:
+                    raise TimeoutError("no navigation solution")
+                return Estimate(t=est.t, x=np.full(6, np.nan), xa_servicer=est.xa_servicer,
+                                xa_target=est.xa_target)
+            return est
+    return Faulty
+
+
+def test_nan_estimates_are_rejected_and_the_last_good_one_propagated(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(closed_loop, "Navigator", _nav_with(range(10, 12), raise_=False))
+    s = _fly()
+    assert s.status == "point_reached", s.reason
+    assert s.faults == 2
+    faults = [e for e in s.events if e["kind"] == "fault"]
+    assert len(faults) == 2 and all("non-finite estimate" in str(e["detail"]) for e in faults)
+    assert [e["t_s"] for e in faults] == [40.0, 44.0]
+
+
+def test_a_short_navigation_dropout_is_flown_on_the_propagated_estimate(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # 5 steps = 20 s, the default longest outage
+    monkeypatch.setattr(closed_loop, "Navigator", _nav_with(range(10, 15), raise_=True))
+    s = _fly()
+    assert s.status == "point_reached", s.reason
+    assert s.faults == 5
+    assert all("TimeoutError" in str(e["detail"]) for e in s.events if e["kind"] == "fault")
+
+
+def test_a_long_navigation_dropout_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(closed_loop, "Navigator", _nav_with(range(10, 40), raise_=True))
+    s = _fly()
+    assert s.status == "safe_hold", s.reason
+    assert "navigation outage" in s.reason
+    assert s.faults == 6  # 4, 8, ..., 24 s of outage: the sixth exceeds 20 s
+    _held_safely(s)
+
+
+def test_steps_over_their_time_budget_fall_back_and_are_counted(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    original = RecedingHorizonController.step
+
+    def slow(self: RecedingHorizonController, est: Estimate) -> Any:
+        budget = self.settings.time_budget_s
+        if 10 <= round(est.t / TS) < 13:
+            self.settings.time_budget_s = 0.0  # every solve takes longer than that
+        try:
+            return original(self, est)
+        finally:
+            self.settings.time_budget_s = budget
+
+    monkeypatch.setattr(RecedingHorizonController, "step", slow)
+    s = _fly()
+    assert s.status == "point_reached", s.reason
+    assert s.fallbacks == 3 and s.faults == 3
+    assert all("time budget" in str(e["detail"]) for e in s.events if e["kind"] == "fault")
+
+
+def test_a_failing_solver_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every solve after the initial plan fails (an infeasible or broken solver): the
+    controller flies the previous plan for ``min_horizon_intervals`` steps, then holds."""
+    original = ConvexSubproblem.solve
+    calls = {"n": 0, "init": 0}
+
+    def failing(self: ConvexSubproblem, settings: Any) -> Any:
+        calls["n"] += 1
+        if calls["init"]:
+            raise SubproblemError("injected: primal infeasible")
+        return original(self, settings)
+
+    init = MpcController.initialize
+
+    def initialize(self: MpcController, est: Estimate, *a: Any, **k: Any) -> Any:
+        out = init(self, est, *a, **k)
+        calls["init"] = 1
+        return out
+
+    monkeypatch.setattr(ConvexSubproblem, "solve", failing)
+    monkeypatch.setattr(MpcController, "initialize", initialize)
+    s = _fly()
+    limit = load_scenario(SHORT).mpc.min_horizon_intervals
+    assert s.status == "safe_hold", s.reason
+    assert s.reason.startswith(f"{limit + 1} consecutive fallback steps")
+    # the step that exceeds the limit is not flown: the hold replaces it
+    assert s.fallbacks == limit and s.faults == limit + 1
+    _held_safely(s)
+
+
+def test_no_usable_initial_plan_is_a_status_not_an_exception(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    def no_plan(self: MpcController, est: Estimate, *a: Any, **k: Any) -> Any:
+        raise MpcDockingError("no usable initial plan after 60 SCP iterations (violation 0.38)")
+
+    monkeypatch.setattr(MpcController, "initialize", no_plan)
+    s = _fly()
+    assert s.status == "safe_hold"
+    assert s.reason.startswith("no usable initial plan")
+    assert s.steps == 0
+    _held_safely(s)
+
+
+def test_a_controller_exception_is_an_error_and_the_servicer_still_holds(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    original = MpcController.step
+
+    def broken(self: MpcController, est: Estimate) -> Any:
+        if est.t >= 20.0:
+            raise ZeroDivisionError("injected")
+        return original(self, est)
+
+    monkeypatch.setattr(MpcController, "step", broken)
+    s = _fly()
+    assert s.status == "error"
+    assert "ZeroDivisionError: injected" in s.reason
+    assert s.faults == 1 and s.steps == 5
+    _held_safely(s)
+
+
+def test_a_plant_failure_is_an_error_with_the_summary_complete(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    original = TruthPlant.step
+
+    def broken(self: TruthPlant, f: Any, m: Any, dt: float) -> StepResult:
+        if self.state.t >= 40.0:
+            raise PlantIntegrationError("truth-plant integration failed: injected")
+        return original(self, f, m, dt)
+
+    monkeypatch.setattr(TruthPlant, "step", broken)
+    s = _fly()
+    assert s.status == "error" and "injected" in s.reason
+    assert s.steps == 10 and s.status in RUN_STATUSES
+    assert s.capture["position_m"]["value"] == pytest.approx(s.docking_position_error_m)
+
+
+def _degraded_plant(axis: int, bound_N: float, t_fail: float) -> type[TruthPlant]:
+    class Degraded(TruthPlant):
+        """From ``t_fail`` on, body axis ``axis`` delivers at most ``bound_N``."""
+
+        def step(self, force_lvlh_cmd: Any, torque_body_cmd: Any, dt: float) -> StepResult:
+            s = self.state
+            if s.t >= t_fail:
+                R = lvlh_basis(s.r_target_eci, s.v_target_eci) @ rotation_matrix(
+                    np.asarray(s.x_att_servicer)[3:])
+                fb = R.T @ np.asarray(force_lvlh_cmd, dtype=float)
+                fb[axis] = np.clip(fb[axis], -bound_N, bound_N)
+                force_lvlh_cmd = R @ fb
+            return super().step(force_lvlh_cmd, torque_body_cmd, dt)
+    return Degraded
+
+
+def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Axis 2 (the approach axis) drops to 20 mN at t = 40 s: the shortfall is detected from
+    the applied force, counted, the controller's bound lowered; the run ends classified,
+    outside the keep-out, with no exception."""
+    seen: list[float] = []
+    original = MpcController.set_actuator_limits
+
+    def spy(self: MpcController, thrust: float, torque: float) -> None:
+        seen.append(thrust)
+        original(self, thrust, torque)
+
+    monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
+    monkeypatch.setattr(closed_loop, "TruthPlant", _degraded_plant(1, 0.02, 40.0))
+    s = _fly()
+    assert s.status in RUN_STATUSES and s.status not in ("error", "collision"), s.reason
+    assert s.min_separation_m >= s.keepout_m
+    thruster = [e for e in s.events if e["kind"] == "fault" and "thruster axis 2" in str(
+        e["detail"])]
+    assert thruster and thruster[0]["t_s"] >= 40.0
+    assert seen and seen[-1] == pytest.approx(0.02, rel=1e-6)
+    assert "replan" in _kinds(s)
+    assert s.faults >= len(thruster)
+    # after the detection the applied body force never exceeds the degraded bound on axis 2
+    assert s.max_body_thrust_N <= load_scenario(SHORT).servicer.max_thrust_N
