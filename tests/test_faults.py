@@ -152,8 +152,9 @@ def test_no_usable_initial_plan_is_a_status_not_an_exception(
     monkeypatch.setattr(MpcController, "initialize", no_plan)
     s = _fly()
     assert s.status == "safe_hold"
-    assert s.reason.startswith("no usable initial plan")
-    assert s.steps == 0
+    assert s.reason.startswith("no usable initial plan after 60 SCP iterations")
+    assert s.steps == 0 and s.faults == 1
+    assert [e["kind"] for e in s.events] == ["initial_plan", "safe_hold"]
     _held_safely(s)
 
 

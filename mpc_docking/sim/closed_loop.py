@@ -159,6 +159,9 @@ class RunSummary:
     """The safe hold, if flown: ``t_start_s``, ``burn_force_lvlh_N``, ``burn_s``,
     ``burn_delta_v_mps``, ``predicted_min_separation_m``, ``coast_s``,
     ``truth_min_separation_m``."""
+    dockability: dict[str, float] = field(default_factory=dict)
+    """Informational figures of the scheduled capture at the start
+    (:func:`dockability_figures`)."""
 
 
 @dataclass
@@ -306,6 +309,7 @@ class _Flight:
         self.outage_s = 0.0
         self.thrust_axes = np.full(3, self.params.max_thrust_N)
         self.safe_hold: dict[str, object] = {}
+        self.dockability: dict[str, float] = {}
         self.end_state: TruthState | None = None
         """Truth state the capture criteria are evaluated at (contact or abort)."""
         self.Ad, self.Bd = hcw_discrete(ctrl.model.mean_motion, ctrl.model.mass_kg, self.Ts)
@@ -515,6 +519,33 @@ def _capture_state(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
     return xc, dr + 3.0 * nav_sigma[0], dv + 3.0 * nav_sigma[1], w_t
 
 
+def dockability_figures(est: Estimate, ctrl: MpcController, t_dock: float) -> dict[str, float]:
+    """Informational figures of the capture at ``t_dock`` (summary.json ``dockability``):
+    the target port's acceleration relative to the target CoM, ``|dw/dt x d + w x (w x d)|``
+    (torque-free Euler equations, nutation included), against the servicer's largest
+    acceleration ``sqrt(3) f_max / M``; the angular momentum to match, ``|J_S w_T|``
+    (synchronized), against ``sqrt(3) m_max (t_dock - t)``.  Not verdicts: contact needs
+    matched position and velocity at one instant, not a matched acceleration."""
+    m = ctrl.model
+    pred = predict_target_fast(est.xa_target[3:], est.xa_target[:3], m.inertia_target,
+                               m.port_target_body, np.array([est.t, max(t_dock, est.t)]),
+                               mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
+                               rtol=1e-10, atol=1e-12)
+    w = np.asarray(pred.rate_body[-1], dtype=float)
+    J = np.asarray(m.inertia_target, dtype=float)
+    w_dot = -np.cross(w, J * w) / J
+    d = np.asarray(m.port_target_body, dtype=float)
+    a_port = np.cross(w_dot, d) + np.cross(w, np.cross(w, d))
+    return {
+        "t_dock_s": float(t_dock),
+        "port_acceleration_mps2": float(np.linalg.norm(a_port)),
+        "max_acceleration_mps2": math.sqrt(3.0) * m.max_thrust_N / m.mass_kg,
+        "target_rate_degps": math.degrees(float(np.linalg.norm(w))),
+        "momentum_to_match_Nms": float(np.linalg.norm(np.asarray(m.inertia_servicer) * w)),
+        "torque_x_time_Nms": math.sqrt(3.0) * m.max_torque_Nm * max(t_dock - est.t, 0.0),
+    }
+
+
 def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
                         capture: Capture, nav_sigma: tuple[float, float] = (0.0, 0.0)) -> str:
     """Why no control within the boxes can dock at ``t_dock`` from ``est`` (empty when
@@ -647,6 +678,7 @@ def run_closed_loop(
                           else infeasible_steps)
         try:
             est = fl.estimate(max_navigation_outage_s)
+            fl.dockability = dockability_figures(est, ctrl, ctrl.t_dock)
             verdict = not_dockable_reason(est, ctrl, ctrl.t_dock, mode, cap, nav_sigma)
             if verdict:
                 fl.event(est.t, "not_dockable", verdict)
@@ -656,8 +688,11 @@ def run_closed_loop(
                 try:
                     ctrl.initialize(est)
                 except MpcDockingError as exc:
+                    fl.faults += 1
                     fl.event(est.t, "initial_plan", f"failed: {exc}")
-                    raise _Abort("safe_hold", f"no usable initial plan: {exc}") from None
+                    text = str(exc)
+                    raise _Abort("safe_hold", text if text.startswith("no usable initial plan")
+                                 else f"no usable initial plan: {text}") from None
                 fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s in "
                                                 f"{time.perf_counter() - w0:.2f} s")
             first = True
@@ -819,6 +854,7 @@ def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
         infeasible_steps=sum(s.status == "infeasible" for s in steps),
         t_end_s=float(end.t), t_final_s=float(plant.state.t),
         safe_hold=dict(fl.safe_hold) if fl is not None else {},
+        dockability=dict(fl.dockability) if fl is not None else {},
     )
     cset: dict[str, object] = {}
     sset: dict[str, object] = {}
