@@ -310,6 +310,7 @@ class _Flight:
         self.thrust_axes = np.full(3, self.params.max_thrust_N)
         self.safe_hold: dict[str, object] = {}
         self.dockability: dict[str, float] = {}
+        self.actuators_changed = False
         self.end_state: TruthState | None = None
         """Truth state the capture criteria are evaluated at (contact or abort)."""
         self.Ad, self.Bd = hcw_discrete(ctrl.model.mean_motion, ctrl.model.mass_kg, self.Ts)
@@ -419,6 +420,7 @@ class _Flight:
                     f"thruster axis {i + 1} delivered {abs(f[i]):.4g} N of {abs(expected[i]):.4g}"
                     f" N commanded: its bound is now {self.thrust_axes[i]:.4g} N"))
             bound = float(np.min(self.thrust_axes))
+            self.actuators_changed = True
             self.ctrl.set_actuator_limits(bound, self.ctrl.model.max_torque_Nm)
             self.event(float(res.state.t), "replan",
                        f"controller thrust bound set to {bound:.4g} N per axis")
@@ -547,15 +549,20 @@ def dockability_figures(est: Estimate, ctrl: MpcController, t_dock: float) -> di
 
 
 def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
-                        capture: Capture, nav_sigma: tuple[float, float] = (0.0, 0.0)) -> str:
+                        capture: Capture, nav_sigma: tuple[float, float] = (0.0, 0.0), *,
+                        thrust_axes_N: FloatArray | None = None) -> str:
     """Why no control within the boxes can dock at ``t_dock`` from ``est`` (empty when
-    the necessary conditions of :mod:`mpc_docking.sim.safety` hold)."""
+    the necessary conditions of :mod:`mpc_docking.sim.safety` hold).  ``thrust_axes_N``:
+    the per-body-axis thrust bounds the hardware can deliver (default: the controller's
+    bound on every axis); the acceleration bound is their 2-norm over the mass."""
     m = ctrl.model
+    axes = (np.full(3, m.max_thrust_N) if thrust_axes_N is None
+            else np.asarray(thrust_axes_N, dtype=float))
     T = t_dock - est.t
     xc, dr, dv, w_t = _capture_state(est, ctrl, t_dock, mode, capture, nav_sigma)
     reason = translation_reason(est.x, xc, dr_m=dr, dv_mps=dv, time_left_s=T,
                                 mean_motion=m.mean_motion,
-                                max_accel_mps2=math.sqrt(3.0) * m.max_thrust_N / m.mass_kg)
+                                max_accel_mps2=float(np.linalg.norm(axes)) / m.mass_kg)
     if not reason and mode == "synchronized":
         reason = momentum_reason(inertia_servicer=m.inertia_servicer,
                                  rate_servicer_radps=est.xa_servicer[:3],
@@ -679,7 +686,8 @@ def run_closed_loop(
         try:
             est = fl.estimate(max_navigation_outage_s)
             fl.dockability = dockability_figures(est, ctrl, ctrl.t_dock)
-            verdict = not_dockable_reason(est, ctrl, ctrl.t_dock, mode, cap, nav_sigma)
+            verdict = not_dockable_reason(est, ctrl, ctrl.t_dock, mode, cap, nav_sigma,
+                                          thrust_axes_N=fl.thrust_axes)
             if verdict:
                 fl.event(est.t, "not_dockable", verdict)
                 raise _Abort("not_dockable", verdict)
@@ -733,7 +741,8 @@ def run_closed_loop(
                     w_t = float(np.linalg.norm(est.xa_target[:3]))
                     period = 2.0 * math.pi / w_t if w_t > 0.0 else 0.0
                     t_new = ctrl.t_dock + max(period, ctrl.settings.min_horizon_intervals * Ts)
-                    verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma)
+                    verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma,
+                                                  thrust_axes_N=fl.thrust_axes)
                     if verdict:
                         fl.event(est.t, "not_dockable", verdict)
                         raise _Abort("not_dockable", lost + "; " + verdict)
@@ -765,6 +774,16 @@ def run_closed_loop(
                         fl.log.rows[-1]["corridor_margin_deg"] = float(corridor_margin_deg(
                             res.relative[:3], _truth_port_axis(st, params),
                             cor.half_angle_deg))
+                if fl.actuators_changed and res.min_separation_m >= params.keepout_radius_m:
+                    # the new bounds may make the scheduled capture impossible: check now
+                    fl.actuators_changed = False
+                    after = fl.estimate(max_navigation_outage_s)
+                    verdict = not_dockable_reason(after, ctrl, ctrl.t_dock, mode, cap,
+                                                  nav_sigma, thrust_axes_N=fl.thrust_axes)
+                    if verdict:
+                        fl.event(after.t, "not_dockable", verdict)
+                        raise _Abort("not_dockable", "with the degraded thrusters: " + verdict)
+                    est, first = after, True  # the next step uses this estimate
                 if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
                     status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
                     fl.event(float(res.state.t), "collision", reason)
