@@ -304,7 +304,7 @@ def _cover_facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[st
         ("Solver", s.solver), ("Navigation", nav),
         ("Outcome", f"{s.status} after {s.steps} steps"
                     + (f", captured at {s.t_capture_s:g} s" if s.t_capture_s is not None
-                       else "")),
+                       else "") + (f": {s.reason}" if s.reason else "")),
         ("Run computed", rec.date),
     ]
     if "package_version" in rec.extra or "git_commit" in rec.extra:
