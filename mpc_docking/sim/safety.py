@@ -157,7 +157,7 @@ def translation_reason(x0: FloatArray, xc: FloatArray, *, dr_m: float, dv_mps: f
         return ""
     e = np.asarray(xc, dtype=float) - cw_state_transition(n, T) @ np.asarray(x0, dtype=float)
     s = np.linspace(0.0, T, quadrature_nodes)
-    G = np.stack([cw_state_transition(n, T - si)[:, 3:] for si in s])  # (S, 6, 3): Phi B
+    G = hcw_discrete_closed_form(n, 1.0, T - s)[0][:, :, 3:]  # (S, 6, 3): Phi(T - s) B
     w = np.full(s.size, T / (s.size - 1))
     w[[0, -1]] *= 0.5
 
@@ -173,19 +173,24 @@ def translation_reason(x0: FloatArray, xc: FloatArray, *, dr_m: float, dv_mps: f
     er, ev = e[:3], e[3:]
     starts = [np.concatenate([er, np.zeros(3)]), np.concatenate([np.zeros(3), ev]),
               np.concatenate([er, -0.5 * T * er])]
-    for lam0 in starts:
-        if not np.any(lam0):
-            continue
-        lam0 = lam0 / np.linalg.norm(lam0) * np.array([1.0, 1.0, 1.0, T, T, T])
-        res = minimize(neg, lam0, method="Nelder-Mead",
-                       options={"maxiter": 400, "xatol": 1e-6, "fatol": 1e-9})
-        lam = res.x if res.fun < neg(lam0) else lam0
-        g, reach = margin(lam)
-        if g > 0.0:
-            lam = lam / np.linalg.norm(lam)
-            return (f"the capture state cannot be reached in {T:.4g} s with "
-                    f"|a| <= {A:.3g} m/s^2: position error {np.linalg.norm(er):.3g} m, "
-                    f"velocity error {np.linalg.norm(ev):.3g} m/s after the free drift; "
-                    f"the certificate lambda = {np.array2string(lam, precision=3)} needs "
-                    f"{lam @ e:.3g} against {reach:.3g} reachable plus the tolerances")
+    # the starts (position, velocity, the double integrator's bang-bang certificate
+    # (e_r, -T/2 e_r)); the best one is refined by a local search unless it is far from
+    # proving anything (any lambda is a valid certificate: the search only finds one)
+    tried = [(margin(lam0), lam0) for lam0 in starts if np.any(lam0)]
+    if not tried:
+        return ""
+    (g, reach), lam = max(tried, key=lambda item: item[0][0])
+    if g <= 0.0 and g > -0.5 * reach:
+        res = minimize(neg, lam, method="Nelder-Mead",
+                       options={"maxiter": 600, "xatol": 1e-9, "fatol": 1e-12})
+        if -res.fun > g:
+            lam = res.x
+            g, reach = margin(lam)
+    if g > 0.0:
+        lam = lam / np.linalg.norm(lam)
+        return (f"the capture state cannot be reached in {T:.4g} s with "
+                f"|a| <= {A:.3g} m/s^2: position error {np.linalg.norm(er):.3g} m, "
+                f"velocity error {np.linalg.norm(ev):.3g} m/s after the free drift; "
+                f"the certificate lambda = {np.array2string(lam, precision=3)} needs "
+                f"{lam @ e:.3g} against {reach:.3g} reachable plus the tolerances")
     return ""
