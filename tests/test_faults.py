@@ -232,3 +232,56 @@ def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
     assert s.faults >= len(thruster)
     # after the detection the applied body force never exceeds the degraded bound on axis 2
     assert s.max_body_thrust_N <= load_scenario(SHORT).servicer.max_thrust_N
+
+
+def _stalled_plans(monkeypatch: pytest.MonkeyPatch, until_s: float) -> None:
+    """Plans whose terminal slack says they miss the docking, growing, until ``until_s``."""
+    verdict, excess = MpcController.terminal_verdict, MpcController.terminal_excess
+    clock = {"t": 0.0}
+    step = MpcController.step
+
+    def tracked(self: MpcController, est: Estimate) -> Any:
+        clock["t"] = est.t
+        return step(self, est)
+
+    def bad_verdict(self: MpcController, slack: Any) -> str:
+        return ("plan misses the docking conditions at t_dock: injected"
+                if 8.0 <= clock["t"] < until_s else verdict(self, slack))
+
+    def bad_excess(self: MpcController, slack: Any) -> float:
+        return 10.0 + clock["t"] if 8.0 <= clock["t"] < until_s else excess(self, slack)
+
+    monkeypatch.setattr(MpcController, "step", tracked)
+    monkeypatch.setattr(MpcController, "terminal_verdict", bad_verdict)
+    monkeypatch.setattr(MpcController, "terminal_excess", bad_excess)
+
+
+def test_a_lost_window_without_a_later_one_ends_in_the_safe_hold(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    _stalled_plans(monkeypatch, 1e9)
+    s = _fly(capture_windows=0)
+    limit = load_scenario(SHORT).mpc.min_horizon_intervals
+    assert s.status == "safe_hold", s.reason
+    assert s.reason.startswith(f"{limit} consecutive steps whose plans miss the docking")
+    assert "no capture window left" in s.reason
+    # the step that loses the window is not flown: the hold replaces it
+    assert s.infeasible_steps == limit - 1
+    _held_safely(s)
+
+
+@pytest.mark.slow
+def test_a_lost_window_is_re_planned_to_the_next_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The plans stall (injected) for 10 steps: the run re-plans explicitly to the next
+    capture window, one target rotation later (a logged ``reschedule`` event with the new
+    time), and the docking points meet there."""
+    _stalled_plans(monkeypatch, 48.0)
+    s = _fly()
+    sc = load_scenario(SHORT)
+    assert sc.target.body is not None  # axisymmetric tumbler: |w| is constant
+    period = 2 * np.pi / float(np.linalg.norm(sc.target.body.rate_body_radps))
+    re = [e for e in s.events if e["kind"] == "reschedule"]
+    # the next window, on the control grid (steps at multiples of Ts)
+    t_new = TS * np.ceil((T_DOCK + period) / TS)
+    assert re and f"to {t_new:.6g} s" in str(re[0]["detail"]), re
+    assert s.status == "point_reached", s.reason
+    assert s.t_capture_s == pytest.approx(t_new)

@@ -741,6 +741,7 @@ def run_closed_loop(
                     w_t = float(np.linalg.norm(est.xa_target[:3]))
                     period = 2.0 * math.pi / w_t if w_t > 0.0 else 0.0
                     t_new = ctrl.t_dock + max(period, ctrl.settings.min_horizon_intervals * Ts)
+                    t_new = est.t + Ts * math.ceil((t_new - est.t) / Ts - 1e-9)  # a control instant
                     verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma,
                                                   thrust_axes_N=fl.thrust_axes)
                     if verdict:
