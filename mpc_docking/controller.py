@@ -28,7 +28,13 @@ grid (:meth:`MpcController._resampled`).  The target is predicted with the compi
 
 Fallback: if the convex solver fails (after the SCP's own retries) or the step exceeds its
 time budget, the controller applies the previous plan's control for the current time (the
-shifted tail of the last good plan), records why, and goes on.
+shifted tail of the last good plan), records why, and goes on.  A step whose new plan's
+terminal slack exceeds the capture tolerances is not ``ok`` but ``infeasible`` (the plan is
+applied, the reason says which condition it misses and by how much,
+:meth:`MpcController.terminal_verdict`); the closed loop decides from a run of them whether
+the capture window is lost.  Docking re-schedules are logged as events
+(:meth:`RecedingHorizonController.drain_events`); :meth:`MpcController.set_actuator_limits`
+lowers the thrust and torque bounds of the next plans (a degraded thruster axis).
 
 The receding-horizon machinery (the control step: horizon grid, previous plan shifted onto
 it, solve, fallback, time budget, the :class:`ControlStep` record) is

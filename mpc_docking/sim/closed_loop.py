@@ -94,6 +94,9 @@ RunStatus = Literal["docked", "point_reached", "not_dockable", "safe_hold", "col
                     "timeout", "error"]
 RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
 """Every docking-run status (see the module docstring)."""
+SHORTFALL_TOLERANCE = 1e-6
+"""A thruster axis whose applied force falls short of the commanded (box-clipped) one by
+more than this fraction of ``max_thrust_N`` is a fault (a degraded or lost axis)."""
 MAX_RUN_STEPS = 100_000
 """Most control steps one run may fly (memory and time guard, :func:`check_run_length`)."""
 RendezvousStatus = Literal["captured", "missed", "aborted"]
@@ -412,7 +415,7 @@ class _Flight:
         # actuator shortfall: the body force the hardware should have delivered
         expected = np.clip(R0.T @ np.asarray(force_lvlh, dtype=float), -self.thrust_axes,
                            self.thrust_axes)
-        short = np.abs(f) < np.abs(expected) - 1e-9 * max(p.max_thrust_N, 1e-300)
+        short = np.abs(f) < np.abs(expected) - SHORTFALL_TOLERANCE * p.max_thrust_N
         if np.any(short):
             for i in np.flatnonzero(short):
                 self.thrust_axes[i] = float(abs(f[i]))
