@@ -48,11 +48,17 @@ def test_a_docking_time_too_short_is_not_dockable_then_the_servicer_holds_safely
     assert s.safe_hold["truth_min_separation_m"] >= s.keepout_m
 
 
-def test_the_safe_hold_avoids_a_collision_course_checked_in_the_truth_plant() -> None:
-    """From 2.6 m closing at 1 cm/s the free drift would enter the keep-out within a
+@pytest.mark.parametrize("state", [
+    [0.0, -2.6, 0.0, 0.0, 0.01, 0.0],  # along-track, closing
+    pytest.param([2.5, 0.3, 0.0, -0.01, 0.0, 0.0], marks=pytest.mark.slow),  # radial
+    pytest.param([0.5, -1.0, 2.3, 0.0, 0.004, -0.008], marks=pytest.mark.slow),  # oblique
+])
+def test_the_safe_hold_avoids_a_collision_course_checked_in_the_truth_plant(
+        state: list[float]) -> None:
+    """From ~2.5 m closing at ~1 cm/s the free drift would enter the keep-out within a
     minute; the hold burn keeps the truth outside it for a whole orbit."""
     sc = load_scenario(SHORT)
-    x0 = np.array([0.0, -2.6, 0.0, 0.0, 0.01, 0.0])
+    x0 = np.array(state)
     sc = replace(sc, servicer=replace(sc.servicer, position_lvlh_m=tuple(x0[:3]),
                                       velocity_lvlh_mps=tuple(x0[3:])))
     n = sc.orbit.mean_motion_radps
