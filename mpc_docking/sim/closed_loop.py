@@ -673,6 +673,7 @@ def run_closed_loop(
         ctrl = controller or MpcController(scenario, t_dock=t_dock, solver=solver, mode=mode,
                                            keepout_margin_m=margin, corridor=corridor)
         mode = "synchronized" if ctrl.mode == "synchronized" else "point"
+        ctrl.drain_events()  # a reused controller: not this run's
         fl = _Flight(scenario, plant, nav, ctrl, mode, navigation_noise)
         cor = ctrl.corridor
         Ts = fl.Ts
