@@ -3,7 +3,8 @@
 A scenario is a TOML file (see ``scenarios/``) with the sections below; every quantity is
 SI and its unit is part of its name.  :func:`load_scenario` returns a :class:`Scenario` or
 raises one :class:`~mpc_docking.errors.ScenarioError` naming the field, the value and the
-reason.  Sections ``[mpc]``, ``[navigation]`` and ``[capture]`` are optional (defaults
+reason.  Sections ``[mpc]``, ``[navigation]``, ``[capture]`` and ``[simulation]`` are
+optional (defaults
 documented per field); everything else is required, and unknown keys are rejected.
 
 ``dof = 6`` is the docking problem of Michael et al. (2013): translation plus attitude of
@@ -26,6 +27,7 @@ import numpy as np
 from mpc_docking.errors import ScenarioError
 from mpc_docking.models.frames import ATTITUDE_FRAMES, AttitudeFrame
 from mpc_docking.models.hcw import mean_motion
+from mpc_docking.sim.interface import PLANT_KINDS, PlantKind
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -172,6 +174,16 @@ class Capture:
 
 
 @dataclass(frozen=True)
+class Simulation:
+    """Closed-loop simulation settings (section ``[simulation]``, optional)."""
+
+    plant: PlantKind = "native"
+    """Truth plant flown by ``run``: ``native`` (:mod:`mpc_docking.sim.plant`) or
+    ``basilisk`` (:mod:`mpc_docking.sim.basilisk_plant`, needs ``mpc-docking[basilisk]`` and
+    dof 6); ``run --plant`` overrides it."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario; build it with :func:`load_scenario` or :func:`scenario_from_dict`."""
 
@@ -188,6 +200,7 @@ class Scenario:
     mpc: MpcSettings = field(default_factory=MpcSettings)
     navigation: Navigation = field(default_factory=Navigation)
     capture: Capture = field(default_factory=Capture)
+    simulation: Simulation = field(default_factory=Simulation)
     source: str = ""
     """Path of the file it was loaded from, if any."""
 
@@ -424,12 +437,18 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
     for f in fields(Capture):
         if not getattr(capture, f.name) > 0.0:
             raise cap_sec.error(f.name, getattr(capture, f.name), "must be positive")
+    sim_sec = root.table("simulation", optional=True)
+    simulation = Simulation(plant=sim_sec.string("plant", "native", choices=PLANT_KINDS))
+    if simulation.plant == "basilisk" and dof != 6:
+        raise sim_sec.error("plant", simulation.plant, "needs dof = 6 (the Basilisk plant "
+                            "has no attitude-held dof-3 mode)")
+    sim_sec.finish()
     root.finish()
     return Scenario(
         name=name, description=description, dof=cast(Literal[3, 6], dof),
         attitude_frame=cast(AttitudeFrame, attitude_frame), orbit=orbit, servicer=servicer,
         target=target, maneuver=maneuver, mpc=mpc, navigation=navigation, capture=capture,
-        source=source,
+        simulation=simulation, source=source,
     )
 
 

@@ -37,11 +37,11 @@ def _controller_data(mode: str, corridor: CorridorSettings | None
     sc = load_scenario(SHORT)
     params = plant_parameters_from_scenario(sc)
     plant = TruthPlant(params, initial_truth_state(sc))
-    nav = Navigator(params, sc.attitude_frame, None)
+    nav = Navigator(sc.attitude_frame, None)
     ctrl = MpcController(sc, t_dock=200.0, mode=mode,  # type: ignore[arg-type]
                          keepout_margin_m=1e-3, corridor=corridor)
     for _ in range(3):
-        step = ctrl.step(nav.estimate(plant.state))
+        step = ctrl.step(nav.estimate(plant.truth))
         plant.step(step.force_lvlh, step.torque_body, step.interval_s)
     assert ctrl.subproblem._data is not None
     return ctrl, ctrl.subproblem._data

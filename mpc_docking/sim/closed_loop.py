@@ -41,14 +41,12 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Scenario
+from mpc_docking.sim.interface import Plant, PlantTruth, docking_errors_lvlh, make_plant
 from mpc_docking.sim.navigation import Navigator
-from mpc_docking.sim.orbit import lvlh_basis
 from mpc_docking.sim.plant import (
     TruthPlant,
-    docking_errors,
     initial_truth_state,
     plant_parameters_from_scenario,
-    relative_state,
 )
 
 FloatArray = NDArray[np.float64]
@@ -97,6 +95,8 @@ class RunSummary:
     wall_time_s: float
     max_body_thrust_N: float
     max_torque_Nm: float
+    plant: str = "native"
+    """Truth plant flown (``native`` or ``basilisk``, :mod:`mpc_docking.sim.interface`)."""
 
 
 @dataclass
@@ -170,12 +170,12 @@ def _port_axes(state: object, params: object) -> tuple[float, float]:
     return att, rate
 
 
-def _truth_port_axis(state: object, params: object) -> FloatArray:
+def _truth_port_axis(state: PlantTruth, params: object) -> FloatArray:
     """The truth target's port axis ``C R_T d_T`` in target LVLH (3,), m."""
     from mpc_docking.models.attitude import rotation_matrix
 
-    C = lvlh_basis(state.r_target_eci, state.v_target_eci)  # type: ignore[attr-defined]
-    xt = np.asarray(state.x_att_target)  # type: ignore[attr-defined]
+    C = np.asarray(state.lvlh_from_eci)
+    xt = np.asarray(state.x_att_target)
     d = np.asarray(params.docking_point_target_body_m)  # type: ignore[attr-defined]
     out: FloatArray = C @ rotation_matrix(xt[3:]) @ d
     return out
@@ -192,6 +192,7 @@ def run_closed_loop(
     controller: MpcController | None = None,
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
+    plant: Plant | None = None,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant.
 
@@ -220,15 +221,20 @@ def run_closed_loop(
         own is used).  The log then records per step ``corridor_margin_deg``: the truth
         angle of rho from the target's port axis minus the half-angle, at the end of the
         step, when the corridor is active there (NaN otherwise), and ``corridor_slack_m``.
+    plant : Plant, optional
+        The truth plant to fly, at its initial state (default: the scenario's
+        ``[simulation] plant`` built by :func:`~mpc_docking.sim.interface.make_plant`).  The
+        loop uses only the :class:`~mpc_docking.sim.interface.Plant` protocol.
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
-    params = plant_parameters_from_scenario(scenario)
-    plant = TruthPlant(params, initial_truth_state(scenario))
-    nav = Navigator(params, scenario.attitude_frame,
-                    scenario.navigation if navigation_noise else None)
+    plant_kind = type(plant).__name__ if plant is not None else scenario.simulation.plant
+    if plant is None:
+        plant = make_plant(scenario, scenario.simulation.plant)
+    params = plant.params
+    nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
     # the controller keeps a margin from the keep-out sphere for its model error (HCW and a
     # thrust held in LVLH, against two-body gravity and a thrust held in the turning body)
     # and, with navigation noise, three position sigmas more
@@ -252,8 +258,8 @@ def run_closed_loop(
     max_body = max_torque = 0.0
     t_capture: float | None = None
     try:
-        while plant.state.t < t_dock + timeout_s:
-            est = nav.estimate(plant.state)
+        while plant.truth.t < t_dock + timeout_s:
+            est = nav.estimate(plant.truth)
             n_records = len(records)
             step = ctrl.step(est)
             record_step += [len(steps)] * (len(records) - n_records)
@@ -266,14 +272,14 @@ def run_closed_loop(
             max_body = max(max_body, float(np.max(np.abs(f))))
             max_torque = max(max_torque, float(np.max(np.abs(m))))
             min_sep = min(min_sep, res.min_separation_m)
-            ep, ev = docking_errors(res.state, params)
-            att, rate = _port_axes(res.state, params)
+            ep, ev = docking_errors_lvlh(res.truth, params)
+            att, rate = _port_axes(res.truth, params)
             extra: dict[str, object] = {}
             if cor is not None:
-                active = bool(cor.active(np.array([res.state.t]), step.t_dock)[0])
+                active = bool(cor.active(np.array([res.truth.t]), step.t_dock)[0])
                 extra = dict(
                     corridor_margin_deg=float(corridor_margin_deg(
-                        res.relative[:3], _truth_port_axis(res.state, params),
+                        res.relative[:3], _truth_port_axis(res.truth, params),
                         cor.half_angle_deg)) if active else float("nan"),
                     corridor_slack_m=step.corridor_slack_m)
             log.append(
@@ -288,8 +294,8 @@ def run_closed_loop(
                 thrust_utilisation=np.abs(f) / params.max_thrust_N,
                 docking_position_error=ep, docking_velocity_error=ev,
                 attitude_error_deg=att, rate_error_degps=rate,
-                xa_servicer=np.asarray(res.state.x_att_servicer),
-                xa_target=np.asarray(res.state.x_att_target),
+                xa_servicer=np.asarray(res.truth.x_att_servicer),
+                xa_target=np.asarray(res.truth.x_att_target),
                 **extra,
             )
             if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
@@ -301,12 +307,12 @@ def run_closed_loop(
                 captured = (captured and att <= cap.attitude_tol_deg
                             and rate <= cap.rate_tol_degps)
             if captured:
-                status, t_capture = "docked", float(res.state.t)
+                status, t_capture = "docked", float(res.truth.t)
                 break
     except MpcDockingError as exc:
         status, reason = "aborted", str(exc)
-    final = plant.state
-    ep, ev = docking_errors(final, params)
+    final = plant.truth
+    ep, ev = docking_errors_lvlh(final, params)
     att, rate = _port_axes(final, params)
     mu_v, mu_m = scenario.maneuver.mu_v, scenario.maneuver.mu_m
     summary = RunSummary(
@@ -320,7 +326,7 @@ def run_closed_loop(
         cost_thrust=cost_v, cost_torque=cost_m, **timing_stats_ms(steps),
         control_period_s=Ts, fallbacks=sum(s.status == "fallback" for s in steps),
         steps=len(steps), wall_time_s=time.perf_counter() - wall0,
-        max_body_thrust_N=max_body, max_torque_Nm=max_torque,
+        max_body_thrust_N=max_body, max_torque_Nm=max_torque, plant=plant_kind,
     )
     return RunResult(summary=summary, log=log.arrays(), steps=steps,
                      solver_settings=asdict(ctrl.solver),
@@ -446,8 +452,7 @@ def run_rendezvous_closed_loop(
         raise MpcDockingError(f"cost must be one of {RENDEZVOUS_COSTS}, not {cost!r}")
     params = plant_parameters_from_scenario(scenario)
     plant = TruthPlant(params, initial_truth_state(scenario))
-    nav = Navigator(params, scenario.attitude_frame,
-                    scenario.navigation if navigation_noise else None)
+    nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
     ctrl = controller or RendezvousController(
         scenario, tf=tf, cost=cost, solver=solver,
         horizon_intervals=horizon_intervals)
@@ -465,8 +470,8 @@ def run_rendezvous_closed_loop(
     clipped = 0
     last_relative: FloatArray | None = None
     try:
-        while tf - plant.state.t > 1e-9 * Ts:
-            est = nav.estimate(plant.state)
+        while tf - plant.truth.t > 1e-9 * Ts:
+            est = nav.estimate(plant.truth)
             step = ctrl.step(est)
             dt = step.interval_s
             res = plant.step(step.force_lvlh, np.zeros(3), dt)
@@ -493,13 +498,13 @@ def run_rendezvous_closed_loop(
             )
     except MpcDockingError as exc:
         status, reason = "aborted", str(exc)
-    final = plant.state
+    final = plant.truth
     # the plant's relative state of the last step is computed before the ECI rounding
     # (ulp(|r|) ~ 1e-9 m at 7000 km), so it resolves the final error better
     if last_relative is not None:
         rho, rho_dot = last_relative[:3], last_relative[3:]
     else:
-        rho, rho_dot = relative_state(final, params)
+        rho, rho_dot = final.rho_lvlh, final.rho_dot_lvlh
     ep, ev = float(np.linalg.norm(rho - rf)), float(np.linalg.norm(rho_dot - vf))
     cap = scenario.capture
     if status != "aborted":

@@ -1,6 +1,8 @@
 """Navigation: estimates for the controller from the truth state, optionally with noise.
 
-The truth plant keeps attitudes body -> ECI with inertial body rates.  The controller's
+The navigator reads only the plant seam's :class:`~mpc_docking.sim.interface.PlantTruth`
+(any :class:`~mpc_docking.sim.interface.Plant`), which keeps attitudes body -> ECI with
+inertial body rates.  The controller's
 model works in the scenario's ``attitude_frame``:
 
 * ``inertial``: ECI is the model's inertial frame (it coincides with LVLH at t = 0), so the
@@ -25,8 +27,7 @@ from mpc_docking.controller import Estimate
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import AttitudeFrame
 from mpc_docking.scenario import Navigation
-from mpc_docking.sim.orbit import lvlh_angular_velocity, lvlh_basis
-from mpc_docking.sim.plant import PlantParameters, TruthState, relative_state, target_acceleration
+from mpc_docking.sim.interface import PlantTruth
 
 FloatArray = NDArray[np.float64]
 
@@ -50,7 +51,6 @@ def model_attitude(
 class Navigator:
     """Turns truth states into :class:`~mpc_docking.controller.Estimate` objects."""
 
-    params: PlantParameters
     attitude_frame: AttitudeFrame
     noise: Navigation | None = None
     """Noise settings; ``None`` is perfect navigation."""
@@ -65,13 +65,10 @@ class Navigator:
         self._hints[key] = xa[3:]
         return xa
 
-    def estimate(self, state: TruthState) -> Estimate:
+    def estimate(self, state: PlantTruth) -> Estimate:
         """The estimate of ``state`` (noisy if navigation noise is set)."""
-        a_t = target_acceleration(state, self.params)
-        C = lvlh_basis(state.r_target_eci, state.v_target_eci)
-        omega = lvlh_angular_velocity(state.r_target_eci, state.v_target_eci, a_t)
-        rho, rho_dot = relative_state(state, self.params)
-        x = np.concatenate([rho, rho_dot])
+        C, omega = np.asarray(state.lvlh_from_eci), np.asarray(state.omega_lvlh)
+        x = np.array(state.relative, dtype=float)
         xs = self._att("servicer", np.asarray(state.x_att_servicer), C, omega)
         xt = self._att("target", np.asarray(state.x_att_target), C, omega)
         nav = self.noise

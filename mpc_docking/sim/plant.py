@@ -46,6 +46,7 @@ from scipy.spatial.transform import Rotation
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import normalize_quaternion, rotation_matrix
 from mpc_docking.scenario import Scenario
+from mpc_docking.sim.interface import PlantTruth
 from mpc_docking.sim.orbit import (
     J2_EARTH,
     R_EARTH_M,
@@ -205,6 +206,9 @@ class StepResult:
         ``[rho, rho_dot]`` in LVLH at the end of the step (m, m/s), the HCW state ordering;
         computed before ``r_S`` is rounded to ECI storage, so it may differ from
         :func:`relative_state` of ``state`` by ~ulp(|r|) ~ 1e-9 m.
+    truth : PlantTruth
+        ``state`` as the plant seam reports it (:mod:`mpc_docking.sim.interface`), with
+        ``relative`` as its relative state.
     """
 
     state: TruthState
@@ -213,6 +217,7 @@ class StepResult:
     clipped: bool
     min_separation_m: float
     relative: FloatArray
+    truth: PlantTruth
 
 
 def target_acceleration(state: TruthState, params: PlantParameters) -> FloatArray:
@@ -230,6 +235,24 @@ def relative_state(state: TruthState, params: PlantParameters) -> tuple[FloatArr
         state.r_target_eci, state.v_target_eci,
         state.r_servicer_eci - state.r_target_eci, state.v_servicer_eci - state.v_target_eci,
         target_acceleration(state, params),
+    )
+
+
+def plant_truth(state: TruthState, params: PlantParameters,
+                relative: ArrayLike | None = None) -> PlantTruth:
+    """``state`` as a :class:`~mpc_docking.sim.interface.PlantTruth` (LVLH relative state,
+    the attitudes unchanged, the target's LVLH frame and rate); ``relative`` (shape (6,))
+    replaces the relative state computed from ``state``."""
+    a_t = target_acceleration(state, params)
+    if relative is None:
+        rel = np.concatenate(relative_state(state, params))
+    else:
+        rel = np.asarray(relative, dtype=float)
+    return PlantTruth(
+        t=state.t, rho_lvlh=rel[:3], rho_dot_lvlh=rel[3:],
+        x_att_servicer=state.x_att_servicer, x_att_target=state.x_att_target,
+        lvlh_from_eci=lvlh_basis(state.r_target_eci, state.v_target_eci),
+        omega_lvlh=lvlh_angular_velocity(state.r_target_eci, state.v_target_eci, a_t),
     )
 
 
@@ -349,6 +372,8 @@ def _clip(value: FloatArray, bound: float) -> tuple[FloatArray, bool]:
 class TruthPlant:
     """Stateful nonlinear truth plant; see the module docstring for the physics.
 
+    Satisfies :class:`mpc_docking.sim.interface.Plant` (``reset``, ``truth``, ``step``).
+
     Parameters
     ----------
     params : PlantParameters
@@ -366,7 +391,8 @@ class TruthPlant:
         if not (rtol > 0.0 and atol > 0.0):
             raise ValueError(f"rtol and atol must be positive, got {rtol!r}, {atol!r}")
         self._params = params
-        self._state = state
+        self._state = self._initial = state
+        self._truth = plant_truth(state, params)
         self._rtol, self._atol = rtol, atol
 
     @property
@@ -378,6 +404,17 @@ class TruthPlant:
     def state(self) -> TruthState:
         """The current true state."""
         return self._state
+
+    @property
+    def truth(self) -> PlantTruth:
+        """The current true state as the plant seam reports it."""
+        return self._truth
+
+    def reset(self) -> PlantTruth:
+        """Return to the initial state given to the constructor."""
+        self._state = self._initial
+        self._truth = plant_truth(self._initial, self._params)
+        return self._truth
 
     def step(self, force_lvlh_cmd: ArrayLike, torque_body_cmd: ArrayLike, dt: float) -> StepResult:
         """Advance the plant by ``dt`` seconds with zero-order-hold actuators.
@@ -434,14 +471,17 @@ class TruthPlant:
             y1[22:26] = normalize_quaternion(y1[22:26])
         y1[13:19] += y1[0:6]
         new_state = TruthState.from_vector(s.t + dt, y1)
+        relative = np.concatenate([rho, rho_dot])
         self._state = new_state
+        self._truth = plant_truth(new_state, p, relative)
         return StepResult(
             state=new_state,
             force_body_applied=f_body,
             torque_body_applied=m_body,
             clipped=f_clip or m_clip,
             min_separation_m=min_sep,
-            relative=np.concatenate([rho, rho_dot]),
+            relative=relative,
+            truth=self._truth,
         )
 
 

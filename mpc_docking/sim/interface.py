@@ -1,0 +1,210 @@
+"""The plant seam: what the closed loop, the navigator and the metrics may ask of a truth plant.
+
+A truth plant (the native :class:`~mpc_docking.sim.plant.TruthPlant`, the Basilisk
+:class:`~mpc_docking.sim.basilisk_plant.BasiliskPlant`, ...) satisfies :class:`Plant`:
+
+* ``reset()`` returns it to the initial state it was built with (the scenario's ``t = 0``);
+* ``step(force_lvlh_cmd, torque_body_cmd, dt)`` advances one control period with
+  zero-order-hold actuators: the LVLH force command is rotated into the servicer body with
+  the *true* attitude at the start of the step, each body axis clipped to
+  ``+-max_thrust_N`` and that body force held over the step (its inertial direction turns
+  with the servicer); the body torque is clipped per axis to ``+-max_torque_Nm`` and held;
+* ``truth`` reports the current :class:`PlantTruth`; each step also reports the clipped
+  force and torque it applied and the dense minimum CoM separation over the step.
+
+Frames of :class:`PlantTruth` (all SI):
+
+* relative state: servicer CoM minus target CoM in the target's LVLH frame (``x`` radial,
+  ``z`` orbit normal, ``y = z x x``), velocity as seen in the rotating LVLH frame (the HCW
+  state ``[rho, rho_dot]``);
+* attitudes ``[w, q]``: ``q`` body -> ECI, scalar last ``[qi, qj, qk, ql]``; ``w`` the body's
+  angular velocity w.r.t. ECI in body axes, rad/s.  ECI coincides with the target's LVLH
+  frame at ``t = 0``;
+* the LVLH frame itself: ``lvlh_from_eci`` (``C``, ``v_lvlh = C v_eci``) and
+  ``omega_lvlh`` (its angular velocity w.r.t. ECI in LVLH axes, rad/s), so that attitudes can
+  be re-expressed relative to LVLH without knowing the plant's orbit model.
+
+Nothing downstream of the seam reads a plant's internal state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Final, Literal, Protocol, get_args
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.models.attitude import rotation_matrix
+
+if TYPE_CHECKING:
+    from mpc_docking.scenario import Scenario
+    from mpc_docking.sim.plant import PlantParameters
+
+FloatArray = NDArray[np.float64]
+PlantKind = Literal["native", "basilisk"]
+PLANT_KINDS: Final[tuple[str, ...]] = get_args(PlantKind)
+"""Names accepted by ``--plant`` and the scenario's ``[simulation] plant``."""
+
+
+def _frozen(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
+    arr = np.array(value, dtype=float)
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class PlantTruth:
+    """True state reported by a plant at time ``t`` (arrays copied and read-only).
+
+    Attributes
+    ----------
+    t : float
+        Time since the scenario epoch, s.
+    rho_lvlh : ndarray, shape (3,)
+        Servicer CoM minus target CoM in target LVLH axes, m.
+    rho_dot_lvlh : ndarray, shape (3,)
+        Its rate seen in the rotating LVLH frame, m/s.
+    x_att_servicer, x_att_target : ndarray, shape (7,)
+        ``[w (rad/s, w.r.t. ECI, body axes), q (body -> ECI, scalar last)]``.
+    lvlh_from_eci : ndarray, shape (3, 3)
+        ``C``: rows are the target's LVLH unit axes in ECI.
+    omega_lvlh : ndarray, shape (3,)
+        Angular velocity of LVLH w.r.t. ECI in LVLH axes, rad/s.
+    """
+
+    t: float
+    rho_lvlh: FloatArray
+    rho_dot_lvlh: FloatArray
+    x_att_servicer: FloatArray
+    x_att_target: FloatArray
+    lvlh_from_eci: FloatArray
+    omega_lvlh: FloatArray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t", float(self.t))
+        for name, shape in (
+            ("rho_lvlh", (3,)), ("rho_dot_lvlh", (3,)), ("x_att_servicer", (7,)),
+            ("x_att_target", (7,)), ("lvlh_from_eci", (3, 3)), ("omega_lvlh", (3,)),
+        ):
+            object.__setattr__(self, name, _frozen(getattr(self, name), shape, name))
+
+    @property
+    def relative(self) -> FloatArray:
+        """``[rho, rho_dot]`` in LVLH, shape (6,), m and m/s (the HCW state ordering)."""
+        return np.concatenate([self.rho_lvlh, self.rho_dot_lvlh])
+
+
+class PlantStep(Protocol):
+    """What one :meth:`Plant.step` reports (read-only)."""
+
+    @property
+    def truth(self) -> PlantTruth:
+        """State at the end of the step."""
+
+    @property
+    def force_body_applied(self) -> FloatArray:
+        """Clipped force held over the step, servicer body axes, N (LVLH axes when the
+        attitude is held in LVLH)."""
+
+    @property
+    def torque_body_applied(self) -> FloatArray:
+        """Clipped torque held over the step, servicer body axes, N m."""
+
+    @property
+    def clipped(self) -> bool:
+        """Whether any force or torque axis was clipped."""
+
+    @property
+    def min_separation_m(self) -> float:
+        """Minimum CoM distance over the step (dense in time), m."""
+
+    @property
+    def relative(self) -> FloatArray:
+        """``[rho, rho_dot]`` in LVLH at the end of the step, shape (6,)."""
+
+
+@dataclass(frozen=True, eq=False)
+class PlantStepResult:
+    """A plain :class:`PlantStep` (for plants without a richer result type)."""
+
+    truth: PlantTruth
+    force_body_applied: FloatArray
+    torque_body_applied: FloatArray
+    clipped: bool
+    min_separation_m: float
+
+    @property
+    def relative(self) -> FloatArray:
+        """``[rho, rho_dot]`` in LVLH at the end of the step, shape (6,)."""
+        return self.truth.relative
+
+
+class Plant(Protocol):
+    """A truth plant the closed loop can fly (see the module docstring)."""
+
+    @property
+    def params(self) -> PlantParameters:
+        """Physical parameters (mass, inertias, actuator bounds, docking points, keep-out)."""
+
+    @property
+    def truth(self) -> PlantTruth:
+        """The current true state."""
+
+    def reset(self) -> PlantTruth:
+        """Return to the initial state the plant was built with; returns that state."""
+
+    def step(self, force_lvlh_cmd: ArrayLike, torque_body_cmd: ArrayLike,
+             dt: float) -> PlantStep:
+        """Advance ``dt`` s with the LVLH force (N) and body torque (N m) commands held."""
+
+
+def docking_errors_lvlh(truth: PlantTruth, params: PlantParameters,
+                        ) -> tuple[FloatArray, FloatArray]:
+    """Docking-point position and velocity error in target LVLH, ``(m, m/s)``.
+
+    The same as :func:`mpc_docking.sim.plant.docking_errors`, from a :class:`PlantTruth`::
+
+        e_p = rho + C R_S d_S - C R_T d_T
+        e_v = rho_dot + C R_S (w_S x d_S) - omega x (C R_S d_S) - [same for the target]
+    """
+    C, omega = truth.lvlh_from_eci, truth.omega_lvlh
+
+    def point(x_att: FloatArray, d_body: tuple[float, float, float],
+              ) -> tuple[FloatArray, FloatArray]:
+        R = C @ rotation_matrix(x_att[3:])
+        d = np.asarray(d_body, dtype=float)
+        p = R @ d
+        return p, R @ np.cross(x_att[:3], d) - np.cross(omega, p)
+
+    p_s, v_s = point(truth.x_att_servicer, params.docking_point_servicer_body_m)
+    p_t, v_t = point(truth.x_att_target, params.docking_point_target_body_m)
+    return truth.rho_lvlh + p_s - p_t, truth.rho_dot_lvlh + v_s - v_t
+
+
+def make_plant(scenario: Scenario, kind: PlantKind = "native", **options: float) -> Plant:
+    """The truth plant ``kind`` at the scenario's initial state.
+
+    ``options`` go to the plant's constructor (``rtol``/``atol`` for ``native``,
+    ``integration_step_s`` for ``basilisk``).  Raises :class:`MpcDockingError` for an
+    unknown kind or when Basilisk is not installed.
+    """
+    from mpc_docking.sim.plant import (
+        TruthPlant,
+        initial_truth_state,
+        plant_parameters_from_scenario,
+    )
+
+    params = plant_parameters_from_scenario(scenario)
+    if kind == "native":
+        return TruthPlant(params, initial_truth_state(scenario), **options)
+    if kind == "basilisk":
+        from mpc_docking.sim.basilisk_plant import BasiliskPlant
+
+        return BasiliskPlant(params, initial_truth_state(scenario), **options)
+    raise MpcDockingError(f"unknown plant {kind!r}; expected one of {PLANT_KINDS}")
