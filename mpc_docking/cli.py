@@ -8,6 +8,7 @@ Subcommands::
     mpc-docking run FILE [--solver S] [--mode M] [--noise] [--cost C] [--out DIR]  closed loop
     mpc-docking report DIR                             re-render a result's PDF report
     mpc-docking bench plan|run|rendezvous              benchmarks (medians, ratios)
+    mpc-docking crossval FILE [--mode M] [--solver S] [--tf T]  native vs Basilisk plant
 
 Exit status: 0 on success; 2 on invalid input (a malformed scenario, a bad option, a case
 the command does not support), with one line ``error: <message>`` on stderr and no
@@ -440,8 +441,31 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dof 6 only: approach corridor, a cone of half-angle DEG "
                              "(default 20) about the target's port axis, active over the "
                              "last SECONDS (default 40) before docking")
+    parser.add_argument("--plant", choices=("native", "basilisk"), default=None,
+                        help="dof 6 only: truth plant (default: the scenario's [simulation] "
+                             "plant, else native; basilisk needs mpc-docking[basilisk])")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: reports/<scenario name>)")
+
+
+def _with_plant(scn: Scenario, plant: str | None) -> Scenario:
+    """``scn`` with ``--plant`` applied; Basilisk's availability checked up front."""
+    from dataclasses import replace
+
+    from mpc_docking.sim.interface import PlantKind
+
+    if plant is not None:
+        scn = replace(scn, simulation=replace(scn.simulation, plant=cast(PlantKind, plant)))
+    if scn.simulation.plant == "basilisk":
+        from mpc_docking.sim.basilisk_plant import basilisk_available
+
+        if scn.dof != 6:
+            raise CommandError(f"--plant basilisk flies dof-6 dockings; {scn.name!r} is a "
+                               "dof-3 rendezvous (native plant only)")
+        if not basilisk_available():
+            raise CommandError("--plant basilisk needs Basilisk: pip install "
+                               "'mpc-docking[basilisk]' (the bsk package)")
+    return scn
 
 
 @command("run", help="closed-loop MPC (docking or rendezvous) against the nonlinear truth "
@@ -457,7 +481,7 @@ def run(args: argparse.Namespace) -> int:
     from mpc_docking.docking import CorridorSettings
     from mpc_docking.run_job import execute_run, write_run_outputs
 
-    scn = load_scenario(args.scenario)
+    scn = _with_plant(load_scenario(args.scenario), args.plant)
     if scn.dof == 3:
         if args.corridor is not None:
             raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
@@ -474,7 +498,7 @@ def run(args: argparse.Namespace) -> int:
                              *args.corridor))
     s = result.summary
     print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, {s.solver}, "
-          f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}")
+          f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}, plant {s.plant}")
     print(f"  capture at {s.t_capture_s} s (scheduled {s.t_dock_s:.1f} s); docking errors "
           f"{s.docking_position_error_m:.2e} m, {s.docking_velocity_error_mps:.2e} m/s")
     print(f"  min separation {s.min_separation_m:.6f} m (keep-out {s.keepout_m:g} m); "
@@ -571,6 +595,36 @@ def bench(args: argparse.Namespace) -> int:
     else:
         print(b.bench_rendezvous())
     return EXIT_OK
+
+
+def _crossval_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
+                        help="docking conditions of both closed loops (default: point)")
+    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
+                        help="convex solver (default: clarabel)")
+    parser.add_argument("--tf", type=_positive_seconds, default=None,
+                        help="scheduled docking time, s (default as for run)")
+
+
+@command("crossval", help="cross-validate the native truth plant against Basilisk",
+         arguments=_crossval_arguments)
+def crossval(args: argparse.Namespace) -> int:
+    """Fly the MPC in closed loop against the native and the Basilisk plant (wall times of
+    both), then replay the native run's commands open loop in both plants and print the
+    largest differences against their derived tolerances.  Exit status 0 when both runs
+    dock and the plants agree within tolerance, 1 otherwise."""
+    from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.sim.crossval import crossval as run_crossval
+    from mpc_docking.sim.crossval import format_crossval
+
+    scn = _with_plant(load_scenario(args.scenario), "basilisk")
+    result = run_crossval(scn, t_dock=scheduled_docking_time(scn, args.tf), mode=args.mode,
+                          solver=args.solver)
+    print(format_crossval(result))
+    ok = (result.native.status == "docked" and result.basilisk.status == "docked"
+          and result.agreement.within)
+    return EXIT_OK if ok else EXIT_FAILURE
 
 
 # --------------------------------------------------------------------------------------

@@ -70,8 +70,8 @@ from mpc_docking.sim.plant import PlantParameters, TruthState
 FloatArray = NDArray[np.float64]
 
 DEFAULT_INTEGRATION_STEP_S: Final = 0.1
-"""Largest RK4 step of the Basilisk plant, s (the step is ``dt / ceil(dt / h)`` so that it
-divides the control period; see the module docstring for its error)."""
+"""Largest RK4 step of the Basilisk plant, s (the step divides the control period, see
+:class:`BasiliskPlant`; the module docstring gives its error)."""
 _NS_PER_S: Final = 1_000_000_000
 _SAMPLES_PER_INTERVAL: Final = 8
 
@@ -127,9 +127,14 @@ class BasiliskPlant:
     state : TruthState
         Initial true state (ECI), e.g. :func:`~mpc_docking.sim.plant.initial_truth_state`.
     integration_step_s : float
-        Largest RK4 step, s.  The actual step ``h = dt / ceil(dt / integration_step_s)`` is
-        fixed by the first :meth:`step`; later steps must be multiples of it.
+        Largest RK4 step, s.  The actual step ``h = dt / n`` (``n`` the smallest whole number
+        of steps of at most ``integration_step_s`` that divides ``dt`` in whole nanoseconds,
+        Basilisk's clock) is fixed by the first :meth:`step`; later steps must be multiples
+        of it.
     """
+
+    kind = "basilisk"
+    """Plant name recorded in the run summary."""
 
     def __init__(self, params: PlantParameters, state: TruthState, *,
                  integration_step_s: float = DEFAULT_INTEGRATION_STEP_S) -> None:
@@ -239,11 +244,15 @@ class BasiliskPlant:
     def _substeps(self, dt: float) -> int:
         """RK4 steps in ``dt``; fixes the step on the first call."""
         if self._h_ns is None:
-            n = max(1, math.ceil(dt / self._h_max - 1e-9))
-            h_ns = round(dt * _NS_PER_S / n)
-            if abs(h_ns * n - dt * _NS_PER_S) > 0.5:
+            dt_ns = round(dt * _NS_PER_S)
+            if abs(dt_ns - dt * _NS_PER_S) > 0.5 * max(1.0, dt * _NS_PER_S * 1e-15):
                 raise ValueError(f"dt = {dt!r} s is not a whole number of nanoseconds")
-            self._h_ns = h_ns
+            # Basilisk's clock counts whole nanoseconds: the fewest RK4 steps of at most
+            # integration_step_s that divide dt exactly
+            n = max(1, math.ceil(dt / self._h_max - 1e-9))
+            while dt_ns % n:
+                n += 1
+            self._h_ns = dt_ns // n
             return n
         n = round(dt * _NS_PER_S / self._h_ns)
         if n < 1 or abs(n * self._h_ns - dt * _NS_PER_S) > 0.5:

@@ -230,9 +230,9 @@ def run_closed_loop(
     if scenario.dof != 6:
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
-    plant_kind = type(plant).__name__ if plant is not None else scenario.simulation.plant
     if plant is None:
         plant = make_plant(scenario, scenario.simulation.plant)
+    plant_kind = str(getattr(plant, "kind", type(plant).__name__))
     params = plant.params
     nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
     # the controller keeps a margin from the keep-out sphere for its model error (HCW and a

@@ -384,6 +384,9 @@ class TruthPlant:
         target, so ``atol`` (m, m/s, rad/s, -) acts on ~m-scale relative quantities.
     """
 
+    kind = "native"
+    """Plant name recorded in the run summary."""
+
     def __init__(
         self, params: PlantParameters, state: TruthState, *, rtol: float = 1e-10,
         atol: float = 1e-12,
