@@ -92,7 +92,8 @@ def test_agreement_across_initial_states_and_steps(
 
 def test_a_model_difference_does_not_fit_the_tolerance(short: Scenario) -> None:
     """J2 in the native plant only (0.2 mm after 200 s at 6 m): outside the worst-case
-    tolerance (6e-5 m), and 1e4 times the observed agreement (~1e-8 m)."""
+    bound (6e-5 m), far outside the estimated tolerance (~6e-7 m) and 1e4 times the
+    observed agreement (~1e-8 m)."""
     n = int(short.maneuver.tf_max_s / short.mpc.control_period_s)
     f, m = _commands(short, n, seed=2)
     with_j2 = replace(short, orbit=replace(short.orbit, j2=True))
@@ -101,8 +102,10 @@ def test_a_model_difference_does_not_fit_the_tolerance(short: Scenario) -> None:
         a = nat.step(fk, mk, 4.0).truth
         b = bsk.step(fk, mk, 4.0).truth
     same = compare_open_loop(short, f, m, 4.0)
+    assert same.within and same.estimated is not None
     diff = float(np.linalg.norm(a.rho_lvlh - b.rho_lvlh))
     assert diff > same.tolerances.position_m
+    assert diff > 100.0 * same.estimated.position_m
     assert diff > 1e3 * same.position_m
 
 

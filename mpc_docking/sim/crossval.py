@@ -38,6 +38,13 @@ NATIVE_STEPS_PER_PERIOD: Final = 16
 """Bound on DOP853's accepted steps per control period in the native plant at its default
 tolerances (measured: at most 9, mean 3.5-4, over 2-4 s periods with saturated random
 commands on ``tumbling_target`` and ``short_docking``)."""
+NATIVE_REFINEMENT: Final = 1000.0
+"""Factor by which the reference native run tightens ``rtol`` and ``atol`` (1e-13, 1e-15:
+above DOP853's floor of 100 eps) for the native plant's error estimate."""
+ESTIMATE_SAFETY: Final = 10.0
+"""Safety factor of :func:`estimated_tolerances` over the measured error estimates (they
+are estimates: the Richardson factor assumes the asymptotic h^4 regime, round-off is
+random)."""
 
 
 @dataclass(frozen=True)
@@ -131,18 +138,27 @@ class Agreement:
     min_separation_m: float
     """Largest difference of the per-step minimum separations, m."""
     tolerances: AgreementTolerances
+    """Worst-case bounds (:func:`agreement_tolerances`)."""
+    estimated: AgreementTolerances | None
+    """Tolerances from the plants' measured errors (:func:`estimated_tolerances`), if
+    computed."""
     wall_native_s: float
     wall_basilisk_s: float
 
-    @property
-    def within(self) -> bool:
-        """Whether every difference is inside its tolerance."""
-        tol = self.tolerances
+    def within_tolerances(self, tol: AgreementTolerances) -> bool:
+        """Whether every difference is inside ``tol`` (the minimum separation inside the
+        position tolerance)."""
         return (self.position_m <= tol.position_m and self.velocity_mps <= tol.velocity_mps
                 and max(self.attitude_servicer_rad, self.attitude_target_rad)
                 <= tol.attitude_rad
                 and max(self.rate_servicer_radps, self.rate_target_radps) <= tol.rate_radps
                 and self.min_separation_m <= tol.position_m)
+
+    @property
+    def within(self) -> bool:
+        """Inside the worst-case bounds and, if computed, the estimated tolerances."""
+        return self.within_tolerances(self.tolerances) and (
+            self.estimated is None or self.within_tolerances(self.estimated))
 
 
 def _angle(qa: FloatArray, qb: FloatArray) -> float:
@@ -168,15 +184,69 @@ def fly_open_loop(plant: Plant, forces_lvlh: ArrayLike, torques_body: ArrayLike,
     return truths, seps, time.perf_counter() - t0
 
 
+def _differences(ta: list[PlantTruth], tb: list[PlantTruth]) -> dict[str, float]:
+    """Largest differences over the maneuver, per quantity (see :class:`Agreement`)."""
+    pairs = list(zip(ta, tb, strict=True))
+
+    def worst(values: list[float]) -> float:
+        return float(max(values)) if values else 0.0
+
+    return dict(
+        position_m=worst([float(np.linalg.norm(x.rho_lvlh - y.rho_lvlh)) for x, y in pairs]),
+        velocity_mps=worst([float(np.linalg.norm(x.rho_dot_lvlh - y.rho_dot_lvlh))
+                            for x, y in pairs]),
+        attitude_servicer_rad=worst([_angle(x.x_att_servicer[3:], y.x_att_servicer[3:])
+                                     for x, y in pairs]),
+        attitude_target_rad=worst([_angle(x.x_att_target[3:], y.x_att_target[3:])
+                                   for x, y in pairs]),
+        rate_servicer_radps=worst([float(np.linalg.norm(x.x_att_servicer[:3]
+                                                        - y.x_att_servicer[:3]))
+                                   for x, y in pairs]),
+        rate_target_radps=worst([float(np.linalg.norm(x.x_att_target[:3] - y.x_att_target[:3]))
+                                 for x, y in pairs]),
+    )
+
+
+def estimated_tolerances(native_error: dict[str, float], basilisk_error: dict[str, float],
+                         *, safety: float = ESTIMATE_SAFETY) -> AgreementTolerances:
+    """Tolerances from measured error estimates of each plant (:func:`compare_open_loop`):
+    ``safety * (e_native + e_basilisk)`` per quantity, the attitude and rate tolerances
+    covering both bodies."""
+    def tol(*keys: str) -> float:
+        return safety * max(native_error[k] + basilisk_error[k] for k in keys)
+
+    terms = {f"native_{k}": v for k, v in native_error.items()}
+    terms |= {f"basilisk_{k}": v for k, v in basilisk_error.items()}
+    return AgreementTolerances(
+        position_m=tol("position_m"), velocity_mps=tol("velocity_mps"),
+        attitude_rad=tol("attitude_servicer_rad", "attitude_target_rad"),
+        rate_radps=tol("rate_servicer_radps", "rate_target_radps"), terms=terms)
+
+
 def compare_open_loop(scenario: Scenario, forces_lvlh: ArrayLike, torques_body: ArrayLike,
                       dt: float, *, basilisk_options: dict[str, float] | None = None,
-                      ) -> Agreement:
-    """Fly the same commands in the native and the Basilisk plant and compare them."""
+                      refine: bool = True) -> Agreement:
+    """Fly the same commands in the native and the Basilisk plant and compare them.
+
+    The tolerances are the worst-case bounds of :func:`agreement_tolerances` and, with
+    ``refine``, the tighter :func:`estimated_tolerances` from each plant's measured error:
+    the native plant against itself at ``rtol, atol`` divided by
+    :data:`NATIVE_REFINEMENT`, the Basilisk plant against itself at half the RK4 step
+    (Richardson: the error of the step-``h`` run is ``16/15 |y_h - y_{h/2}|``; the
+    difference also carries both runs' round-off).
+    """
+    from mpc_docking.sim.basilisk_plant import BasiliskPlant
+    from mpc_docking.sim.plant import (
+        TruthPlant,
+        initial_truth_state,
+        plant_parameters_from_scenario,
+    )
+
     nat = make_plant(scenario, "native")
     bsk = make_plant(scenario, "basilisk", **(basilisk_options or {}))
     tn, sn, wall_n = fly_open_loop(nat, forces_lvlh, torques_body, dt)
     tb, sb, wall_b = fly_open_loop(bsk, forces_lvlh, torques_body, dt)
-    h = getattr(bsk, "integration_step_s", None) or dt
+    h = float(getattr(bsk, "integration_step_s", None) or dt)
     duration = dt * len(tn)
     p = nat.params
 
@@ -189,29 +259,26 @@ def compare_open_loop(scenario: Scenario, forces_lvlh: ArrayLike, torques_body: 
                              np.linalg.norm(t.x_att_target[:3]))) for t in tn])
     mu, a = scenario.orbit.gravitational_parameter_m3ps2, scenario.orbit.semi_major_axis_m
     tol = agreement_tolerances(
-        duration_s=duration, control_period_s=dt, integration_step_s=float(h),
+        duration_s=duration, control_period_s=dt, integration_step_s=h,
         orbit_radius_m=a, orbit_speed_mps=math.sqrt(mu / a), rho_max_m=rho_max,
         rho_dot_max_mps=v_max, rate_max_radps=w_max,
         accel_max_mps2=math.sqrt(3.0) * p.max_thrust_N / p.mass_kg,
         mean_motion_radps=scenario.orbit.mean_motion_radps)
+    estimated = None
+    if refine:
+        s0 = initial_truth_state(scenario)
+        params = plant_parameters_from_scenario(scenario)
+        fine_n = TruthPlant(params, s0, rtol=1e-10 / NATIVE_REFINEMENT,
+                            atol=1e-12 / NATIVE_REFINEMENT)
+        fine_b = BasiliskPlant(params, s0, integration_step_s=h / 2.0)
+        tfn, _, _ = fly_open_loop(fine_n, forces_lvlh, torques_body, dt)
+        tfb, _, _ = fly_open_loop(fine_b, forces_lvlh, torques_body, dt)
+        e_b = {k: v * 16.0 / 15.0 for k, v in _differences(tb, tfb).items()}
+        estimated = estimated_tolerances(_differences(tn, tfn), e_b)
     return Agreement(
-        steps=len(tn), duration_s=duration,
-        position_m=worst([float(np.linalg.norm(x.rho_lvlh - y.rho_lvlh))
-                          for x, y in zip(tn, tb, strict=True)]),
-        velocity_mps=worst([float(np.linalg.norm(x.rho_dot_lvlh - y.rho_dot_lvlh))
-                            for x, y in zip(tn, tb, strict=True)]),
-        attitude_servicer_rad=worst([_angle(x.x_att_servicer[3:], y.x_att_servicer[3:])
-                                     for x, y in zip(tn, tb, strict=True)]),
-        attitude_target_rad=worst([_angle(x.x_att_target[3:], y.x_att_target[3:])
-                                   for x, y in zip(tn, tb, strict=True)]),
-        rate_servicer_radps=worst([float(np.linalg.norm(x.x_att_servicer[:3]
-                                                        - y.x_att_servicer[:3]))
-                                   for x, y in zip(tn, tb, strict=True)]),
-        rate_target_radps=worst([float(np.linalg.norm(x.x_att_target[:3]
-                                                      - y.x_att_target[:3]))
-                                 for x, y in zip(tn, tb, strict=True)]),
+        steps=len(tn), duration_s=duration, **_differences(tn, tb),
         min_separation_m=worst([abs(x - y) for x, y in zip(sn, sb, strict=True)]),
-        tolerances=tol, wall_native_s=wall_n, wall_basilisk_s=wall_b,
+        tolerances=tol, estimated=estimated, wall_native_s=wall_n, wall_basilisk_s=wall_b,
     )
 
 
@@ -255,17 +322,22 @@ def format_crossval(result: CrossvalResult) -> str:
     lines += [
         f"open loop: the native run's {a.steps} commands ({a.duration_s:g} s) in both plants; "
         f"wall native {a.wall_native_s:.3f} s, basilisk {a.wall_basilisk_s:.3f} s",
-        f"  {'quantity':<26} {'max difference':>15} {'tolerance':>12}",
-        f"  {'relative position (m)':<26} {a.position_m:>15.3e} {tol.position_m:>12.3e}",
-        f"  {'relative velocity (m/s)':<26} {a.velocity_mps:>15.3e} {tol.velocity_mps:>12.3e}",
-        f"  {'servicer attitude (rad)':<26} {a.attitude_servicer_rad:>15.3e} "
-        f"{tol.attitude_rad:>12.3e}",
-        f"  {'target attitude (rad)':<26} {a.attitude_target_rad:>15.3e} "
-        f"{tol.attitude_rad:>12.3e}",
-        f"  {'servicer rate (rad/s)':<26} {a.rate_servicer_radps:>15.3e} "
-        f"{tol.rate_radps:>12.3e}",
-        f"  {'target rate (rad/s)':<26} {a.rate_target_radps:>15.3e} {tol.rate_radps:>12.3e}",
-        f"  {'min separation (m)':<26} {a.min_separation_m:>15.3e} {tol.position_m:>12.3e}",
-        f"  agreement {'within' if a.within else 'OUTSIDE'} tolerance",
+        f"  {'quantity':<26} {'max difference':>15} {'estimated tol':>14} "
+        f"{'worst-case bound':>17}",
     ]
+    est = a.estimated
+    for label, value, key in (
+        ("relative position (m)", a.position_m, "position_m"),
+        ("relative velocity (m/s)", a.velocity_mps, "velocity_mps"),
+        ("servicer attitude (rad)", a.attitude_servicer_rad, "attitude_rad"),
+        ("target attitude (rad)", a.attitude_target_rad, "attitude_rad"),
+        ("servicer rate (rad/s)", a.rate_servicer_radps, "rate_radps"),
+        ("target rate (rad/s)", a.rate_target_radps, "rate_radps"),
+        ("min separation (m)", a.min_separation_m, "position_m"),
+    ):
+        e = f"{getattr(est, key):>14.3e}" if est is not None else f"{'-':>14}"
+        lines.append(f"  {label:<26} {value:>15.3e} {e} {getattr(tol, key):>17.3e}")
+    lines.append(f"  agreement {'within' if a.within else 'OUTSIDE'} tolerance "
+                 f"(estimated: {ESTIMATE_SAFETY:g} x the plants' measured errors, native vs "
+                 f"rtol/{NATIVE_REFINEMENT:g}, RK4 vs h/2)")
     return "\n".join(lines)
