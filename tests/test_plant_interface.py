@@ -202,3 +202,48 @@ def test_plant_basilisk_without_basilisk_is_one_clear_error(
     assert not (tmp_path / "o").exists()
     with pytest.raises(MpcDockingError, match=r"mpc-docking\[basilisk\]"):
         make_plant(load_scenario(SHORT), "basilisk")
+
+
+_TOL_BASE = dict(duration_s=200.0, control_period_s=4.0, integration_step_s=0.1,
+                 orbit_radius_m=7.071e6, orbit_speed_mps=7502.0, rho_max_m=6.0,
+                 rho_dot_max_mps=0.05, rate_max_radps=0.04, accel_max_mps2=1.7e-3,
+                 mean_motion_radps=1.06e-3)
+
+
+def test_agreement_tolerance_terms_by_hand() -> None:
+    from mpc_docking.sim.crossval import NATIVE_STEPS_PER_PERIOD, agreement_tolerances
+
+    tol = agreement_tolerances(**_TOL_BASE)  # type: ignore[arg-type]
+    t = tol.terms
+    N, n_p, K = 2000, 50, NATIVE_STEPS_PER_PERIOD
+    assert t["dp_basilisk_roundoff"] == pytest.approx(
+        N * (np.spacing(7.071e6) + np.spacing(7502.0) * 200.0))
+    assert t["dp_native_tolerance"] == pytest.approx(
+        K * n_p * np.sqrt(3.0) * (2e-10 * 6.0 + 1e-12))
+    assert t["rk4_relative"] == pytest.approx(200.0 * 0.04 * (0.04 * 0.1) ** 4 / 120.0)
+    angle = tol.attitude_rad
+    assert t["dp_turned_thrust"] == pytest.approx(angle * 1.7e-3 * 200.0**2 / 2.0)
+    assert tol.position_m == pytest.approx(
+        t["dp_basilisk_roundoff"] + t["dp_native_tolerance"] + 6.0 * t["rk4_relative"]
+        + t["dp_turned_thrust"])
+
+
+@settings(max_examples=30, deadline=None)
+@given(scale=st.floats(1.5, 100.0),
+       key=st.sampled_from(["duration_s", "rho_max_m", "rate_max_radps", "accel_max_mps2",
+                            "rho_dot_max_mps"]))
+def test_agreement_tolerances_grow_with_what_they_bound(scale: float, key: str) -> None:
+    """Every tolerance is positive, finite and does not shrink when the duration or a
+    magnitude grows; a longer RK4 step grows the truncation term as h^4 (and shrinks the
+    round-off term: fewer steps)."""
+    from mpc_docking.sim.crossval import agreement_tolerances
+
+    base = agreement_tolerances(**_TOL_BASE)  # type: ignore[arg-type]
+    grown = agreement_tolerances(**(_TOL_BASE | {key: _TOL_BASE[key] * scale}))  # type: ignore[arg-type]
+    for name in ("position_m", "velocity_mps", "attitude_rad", "rate_radps"):
+        a, b = getattr(base, name), getattr(grown, name)
+        assert 0.0 < a < np.inf and 0.0 < b < np.inf
+        assert b >= a * (1.0 - 1e-12), name
+    longer = agreement_tolerances(**(_TOL_BASE | {"integration_step_s": 0.1 * scale}))  # type: ignore[arg-type]
+    assert longer.terms["rk4_relative"] == pytest.approx(base.terms["rk4_relative"] * scale**4)
+    assert longer.terms["dp_basilisk_roundoff"] < base.terms["dp_basilisk_roundoff"]

@@ -291,6 +291,11 @@ class CrossvalResult:
     basilisk: RunSummary
     """The Basilisk closed loop."""
     agreement: Agreement
+    controller_time_native_s: float = 0.0
+    """Sum of the controller's step times in the native closed loop, s (the rest of its
+    wall time is the plant, navigation and logging)."""
+    controller_time_basilisk_s: float = 0.0
+    """The same in the Basilisk closed loop, s."""
 
 
 def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synchronized"],
@@ -298,27 +303,33 @@ def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synch
     """Fly the MPC in closed loop against both plants (same settings), then replay the native
     run's command history open loop in both plants and compare (:func:`compare_open_loop`)."""
     runs = {}
-    for kind in ("native", "basilisk"):
+    # Basilisk first: the first run also pays one-off set-up costs (solver caches), which
+    # would otherwise be charged to the native run
+    for kind in ("basilisk", "native"):
         scn = replace(scenario, simulation=replace(scenario.simulation, plant=kind))
         runs[kind] = run_closed_loop(scn, t_dock=t_dock, solver=solver, mode=mode)
     log = runs["native"].log
     agreement = compare_open_loop(scenario, log["force_lvlh_cmd"], log["torque_body_cmd"],
                                   scenario.mpc.control_period_s)
+    ctrl = {k: float(sum(st.step_time_s for st in r.steps)) for k, r in runs.items()}
     return CrossvalResult(native=runs["native"].summary, basilisk=runs["basilisk"].summary,
-                          agreement=agreement)
+                          agreement=agreement, controller_time_native_s=ctrl["native"],
+                          controller_time_basilisk_s=ctrl["basilisk"])
 
 
 def format_crossval(result: CrossvalResult) -> str:
     """The cross-validation figures as text (one block per check)."""
     a, tol = result.agreement, result.agreement.tolerances
     lines = ["closed loop (same scenario, mode, solver):"]
-    for kind, s in (("native", result.native), ("basilisk", result.basilisk)):
+    for kind, s, c in (("native", result.native, result.controller_time_native_s),
+                       ("basilisk", result.basilisk, result.controller_time_basilisk_s)):
         lines.append(
             f"  {kind:<8} {s.status}{' (' + s.reason + ')' if s.reason else ''}, capture at "
             f"{s.t_capture_s} s, errors {s.docking_position_error_m:.3e} m "
             f"{s.docking_velocity_error_mps:.3e} m/s {s.attitude_error_deg:.3f} deg "
             f"{s.rate_error_degps:.4f} deg/s, min sep {s.min_separation_m:.6f} m, "
-            f"{s.steps} steps, wall {s.wall_time_s:.2f} s")
+            f"{s.steps} steps, wall {s.wall_time_s:.2f} s (controller {c:.2f} s, plant and "
+            f"loop {s.wall_time_s - c:.2f} s)")
     lines += [
         f"open loop: the native run's {a.steps} commands ({a.duration_s:g} s) in both plants; "
         f"wall native {a.wall_native_s:.3f} s, basilisk {a.wall_basilisk_s:.3f} s",
