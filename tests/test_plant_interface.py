@@ -247,3 +247,14 @@ def test_agreement_tolerances_grow_with_what_they_bound(scale: float, key: str) 
     longer = agreement_tolerances(**(_TOL_BASE | {"integration_step_s": 0.1 * scale}))  # type: ignore[arg-type]
     assert longer.terms["rk4_relative"] == pytest.approx(base.terms["rk4_relative"] * scale**4)
     assert longer.terms["dp_basilisk_roundoff"] < base.terms["dp_basilisk_roundoff"]
+
+
+def test_plant_basilisk_on_a_dof3_rendezvous_is_refused(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    case = ROOT / "scenarios" / "bevilacqua2008_case1.toml"
+    assert main(["run", str(case), "--plant", "basilisk", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "dof-3 rendezvous" in err and "Traceback" not in err
+    assert main(["crossval", str(case)]) == 2
+    assert "dof-3" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -40,6 +40,20 @@ Round-off dominates the relative position: both hubs are integrated in absolute 
 (|r| ~ 7000 km, ulp 9.3e-10 m), so ``r_S - r_T`` carries ~1e-9 m per step, at most
 ``N (ulp(|r|) + ulp(|v|) T)`` after ``N`` steps (see
 :func:`mpc_docking.sim.crossval.agreement_tolerances`).
+
+Installing: ``bsk`` 2.12.1 (a 73 MB manylinux wheel, 267 MB installed) pins
+``matplotlib<=3.10.9``, ``pandas<=3.0.3``, ``pillow<=12.2`` and ``tqdm==4.67.3``, which
+conflicts with this package's ``matplotlib>=3.11``: ``pip install 'mpc-docking[basilisk]'``
+then fails to resolve.  What works (and what this module needs at import) is
+``pip install --no-deps 'bsk==2.12.1' && pip install pooch requests colorama tqdm``.
+
+Measured (``mpc-docking crossval scenarios/tumbling_target.toml``, 2026-12-17, h = 0.1 s,
+210 periods of 2 s): the native run's commands replayed open loop in both plants agree to
+2.6e-8 m, 4.9e-11 m/s, 5.7e-12 rad (attitudes), 3.2e-13 rad/s (rates), against estimated
+tolerances 8.3e-7 m, 4.8e-10 m/s, 5.6e-11 rad, 3.2e-12 rad/s (worst-case bounds 2.1e-3 m,
+9.8e-6 m/s, 1.3e-5 rad, 2.9e-8 rad/s); both closed loops dock with the same capture
+figures.  Plant cost for the 210 steps: native 1.4-1.7 s, Basilisk 0.9-1.3 s (the closed
+loop's wall time is dominated by the controller: ~20-40 s either way on a shared machine).
 """
 
 from __future__ import annotations
