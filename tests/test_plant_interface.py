@@ -165,6 +165,8 @@ class _CountingPlant:
 def test_run_closed_loop_flies_the_injected_plant(short: Scenario) -> None:
     plant = _CountingPlant(TruthPlant(plant_parameters_from_scenario(short),
                                       initial_truth_state(short)))
+    plant.step(np.array([0.1, 0.1, 0.1]), ZERO3, 4.0)  # the loop resets it first
+    plant.steps = 0
     res = run_closed_loop(short, t_dock=200.0, plant=plant)
     assert res.summary.status == "docked", res.summary.reason
     assert plant.steps == res.summary.steps > 0

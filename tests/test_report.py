@@ -35,8 +35,8 @@ PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
-PAGES = 14
-"""Cover, 2 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
+PAGES = 15
+"""Cover, 3 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged")
 """summary.json keys that older plan jobs did not write."""
@@ -99,25 +99,25 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list
 
 def test_key_figures_as_text(page_texts: list[str]) -> None:
     summary = json.loads((DATA / "summary.json").read_text())
-    outcome = _norm(page_texts[4])
+    outcome = _norm(page_texts[5])
     assert f"{summary['docking_position_error_m']:.3g} m" in outcome
     assert f"{summary['docking_velocity_error_mps']:.3g} m/s" in outcome
     assert f"{summary['min_separation_m']:.6f} m" in outcome
     assert outcome.count("PASS") == 7 and "FAIL" not in outcome
     assert "ALL CHECKS PASS" in page_texts[0]
-    params = _norm(page_texts[1] + page_texts[2])
+    params = _norm(page_texts[1] + page_texts[2] + page_texts[3])
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
     summary_date = summary["created_utc"]
     assert f"Plan computed {summary_date}" in _norm(page_texts[0])
-    settings = _norm(page_texts[3])
+    settings = _norm(page_texts[4])
     assert "as saved in summary.json" in settings
     assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
     assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
     # saved order is alphabetical; the table follows the dataclass field order
     assert settings.index("solver.name") < settings.index("solver.eps")
-    history = _norm(page_texts[13])
+    history = _norm(page_texts[14])
     assert f"{len(summary['scp_history'])} " in history and "accepted" in history
 
 
@@ -235,9 +235,9 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     titles = [t for t, _ in b.sections]
     assert titles[-1].startswith("5.2") and b.page_count == PAGES - 2
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
-    assert "predates saved settings" in texts[3]
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[3]
-    assert "on N = 20 intervals" in texts[9]  # the sweep grid: min(N, 50) when not saved
+    assert "predates saved settings" in texts[4]
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[4]
+    assert "on N = 20 intervals" in texts[10]  # the sweep grid: min(N, 50) when not saved
 
 
 def test_scp_history_figure_tolerates_odd_values() -> None:

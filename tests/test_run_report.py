@@ -31,8 +31,8 @@ RUN = DATA / "run_small"
 PLAN = DATA / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
-PAGES = 12
-"""Cover, 2 parameter pages, settings, outcome, 7 figure pages."""
+PAGES = 13
+"""Cover, 3 parameter pages, settings, outcome, 7 figure pages."""
 SECTIONS = ["1 Scenario parameters", "2 Run options and solver settings", "3 Outcome",
             "4.1 Docking-point errors", "4.2 Applied thrust and torque in body axes",
             "4.3 Trajectory in LVLH", "4.4 Attitude", "5.1 Constraint margins",
@@ -95,7 +95,7 @@ def test_key_figures_as_text(texts: list[str]) -> None:
     assert "DOCKED: ALL CHECKS PASS" in cover
     assert f"Run computed {s['created_utc']}" in cover
     assert "tumbling_target" in cover and "git abc1234" in cover
-    outcome = texts[4]
+    outcome = texts[5]
     assert outcome.startswith("mpc-docking run report 3 Outcome")
     assert "Outcome of the run docked docked PASS" in outcome
     assert f"{s['docking_position_error_m']:.3g} m ≤ position_tol_m = 0.01 m PASS" in outcome
@@ -107,7 +107,7 @@ def test_key_figures_as_text(texts: list[str]) -> None:
     assert f"{s['solve_time_median_ms']:.3g} / {s['solve_time_p95_ms']:.3g}" in outcome
     assert "scheduled t_dock = 420 s; +0 s from the schedule" in outcome
     assert f"{s['delta_v_mps']:.5g} m/s" in outcome and f"{s['cost']:.6g}" in outcome
-    settings = texts[3]
+    settings = texts[4]
     assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
     assert "mpc.control_period_s 2 s" in settings
 
@@ -145,7 +145,7 @@ def test_in_memory_report(texts: list[str]) -> None:
     assert len(reader.pages) == PAGES
     cover = _norm(reader.pages[0].extract_text())
     assert "Result directory" not in cover and "Result directory" in texts[0]
-    assert _norm(reader.pages[4].extract_text()) == texts[4]
+    assert _norm(reader.pages[5].extract_text()) == texts[5]
 
 
 def _boom(*_args: object, **_kwargs: object) -> Figure:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -128,7 +128,9 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
     """
     where = f"{summary_path}: " if summary_path is not None else ""
     known = {f.name for f in fields(RunSummary)}
-    missing = sorted(known - set(summary))
+    # fields with a default (added later, e.g. ``plant``) may be absent from older summaries
+    required = {f.name for f in fields(RunSummary) if f.default is MISSING}
+    missing = sorted(required - set(summary))
     if missing:
         raise ValueError(f"{where}not a run summary (missing {', '.join(missing)})")
     absent = [k for k in LOG_KEYS if k not in log]
@@ -140,8 +142,8 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
         raise ValueError(f"run log columns differ in length: {lengths}")
     extra = {k: v for k, v in summary.items() if k not in known}
     model = dataclasses.replace(docking_model(scenario), attitude_frame="inertial")
-    return RunRecord(RunSummary(**{k: summary[k] for k in known}), extra, arrays, scenario,
-                     model, report_date(extra, summary_path), result_dir)
+    return RunRecord(RunSummary(**{k: summary[k] for k in known if k in summary}), extra,
+                     arrays, scenario, model, report_date(extra, summary_path), result_dir)
 
 
 def load_run_record(result_dir: Path) -> RunRecord:

@@ -222,7 +222,7 @@ def run_closed_loop(
         angle of rho from the target's port axis minus the half-angle, at the end of the
         step, when the corridor is active there (NaN otherwise), and ``corridor_slack_m``.
     plant : Plant, optional
-        The truth plant to fly, at its initial state (default: the scenario's
+        The truth plant to fly, reset to its initial state first (default: the scenario's
         ``[simulation] plant`` built by :func:`~mpc_docking.sim.interface.make_plant`).  The
         loop uses only the :class:`~mpc_docking.sim.interface.Plant` protocol.
     """
@@ -232,6 +232,8 @@ def run_closed_loop(
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
     if plant is None:
         plant = make_plant(scenario, scenario.simulation.plant)
+    else:
+        plant.reset()
     plant_kind = str(getattr(plant, "kind", type(plant).__name__))
     params = plant.params
     nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
