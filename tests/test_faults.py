@@ -24,7 +24,13 @@ from mpc_docking.sim import closed_loop
 from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.orbit import lvlh_basis
-from mpc_docking.sim.plant import PlantIntegrationError, StepResult, TruthPlant
+from mpc_docking.sim.plant import (
+    PlantIntegrationError,
+    StepResult,
+    TruthPlant,
+    initial_truth_state,
+    plant_parameters_from_scenario,
+)
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
 T_DOCK = 200.0
@@ -220,8 +226,10 @@ def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
         original(self, thrust, torque)
 
     monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
-    monkeypatch.setattr(closed_loop, "TruthPlant", _degraded_plant(1, 0.02, 40.0))
-    s = _fly()
+    scn = load_scenario(SHORT)
+    plant = _degraded_plant(1, 0.02, 40.0)(plant_parameters_from_scenario(scn),
+                                          initial_truth_state(scn))
+    s = _fly(plant=plant)
     assert s.status in RUN_STATUSES and s.status not in ("error", "collision"), s.reason
     assert s.min_separation_m >= s.keepout_m
     thruster = [e for e in s.events if e["kind"] == "fault" and "thruster axis 2" in str(

@@ -70,17 +70,13 @@ from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Capture, Scenario
+from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh, make_plant
 from mpc_docking.sim.navigation import Navigator
-from mpc_docking.sim.orbit import lvlh_basis
 from mpc_docking.sim.plant import (
     PlantIntegrationError,
-    StepResult,
     TruthPlant,
-    TruthState,
-    docking_errors,
     initial_truth_state,
     plant_parameters_from_scenario,
-    relative_state,
 )
 from mpc_docking.sim.safety import (
     HOLD_ORBITS,
@@ -165,6 +161,8 @@ class RunSummary:
     dockability: dict[str, float] = field(default_factory=dict)
     """Informational figures of the scheduled capture at the start
     (:func:`dockability_figures`)."""
+    plant: str = "native"
+    """Truth plant flown (``native`` or ``basilisk``, :mod:`mpc_docking.sim.interface`)."""
 
 
 @dataclass
@@ -224,11 +222,9 @@ def timing_stats_ms(steps: list[ControlStep]) -> dict[str, float]:
     return out
 
 
-def _port_axes(state: object, params: object) -> tuple[float, float]:
-    from mpc_docking.models.attitude import rotation_matrix
-
-    xs = np.asarray(state.x_att_servicer)  # type: ignore[attr-defined]
-    xt = np.asarray(state.x_att_target)  # type: ignore[attr-defined]
+def _port_axes(state: PlantTruth, params: object) -> tuple[float, float]:
+    xs = np.asarray(state.x_att_servicer)
+    xt = np.asarray(state.x_att_target)
     Rs, Rt = rotation_matrix(xs[3:]), rotation_matrix(xt[3:])
     ds = Rs @ np.asarray(params.docking_point_servicer_body_m)  # type: ignore[attr-defined]
     dt = Rt @ np.asarray(params.docking_point_target_body_m)  # type: ignore[attr-defined]
@@ -238,12 +234,10 @@ def _port_axes(state: object, params: object) -> tuple[float, float]:
     return att, rate
 
 
-def _truth_port_axis(state: object, params: object) -> FloatArray:
+def _truth_port_axis(state: PlantTruth, params: object) -> FloatArray:
     """The truth target's port axis ``C R_T d_T`` in target LVLH (3,), m."""
-    from mpc_docking.models.attitude import rotation_matrix
-
-    C = lvlh_basis(state.r_target_eci, state.v_target_eci)  # type: ignore[attr-defined]
-    xt = np.asarray(state.x_att_target)  # type: ignore[attr-defined]
+    C = np.asarray(state.lvlh_from_eci)
+    xt = np.asarray(state.x_att_target)
     d = np.asarray(params.docking_point_target_body_m)  # type: ignore[attr-defined]
     out: FloatArray = C @ rotation_matrix(xt[3:]) @ d
     return out
@@ -293,7 +287,7 @@ class _Abort(Exception):
 class _Flight:
     """The bookkeeping of one closed-loop run (see :func:`run_closed_loop`)."""
 
-    def __init__(self, scenario: Scenario, plant: TruthPlant, nav: Navigator,
+    def __init__(self, scenario: Scenario, plant: Plant, nav: Navigator,
                  ctrl: MpcController, mode: str, navigation_noise: bool) -> None:
         self.scenario, self.plant, self.nav, self.ctrl = scenario, plant, nav, ctrl
         self.params = plant.params
@@ -314,7 +308,7 @@ class _Flight:
         self.safe_hold: dict[str, object] = {}
         self.dockability: dict[str, float] = {}
         self.actuators_changed = False
-        self.end_state: TruthState | None = None
+        self.end_state: PlantTruth | None = None
         """Truth state the capture criteria are evaluated at (contact or abort)."""
         self.Ad, self.Bd = hcw_discrete(ctrl.model.mean_motion, ctrl.model.mass_kg, self.Ts)
 
@@ -354,9 +348,9 @@ class _Flight:
     def estimate(self, max_outage_s: float) -> Estimate:
         """Navigation's estimate, or (dropout, non-finite values) the last good one
         propagated, counted as a fault; an outage longer than ``max_outage_s`` aborts."""
-        t = float(self.plant.state.t)
+        t = float(self.plant.truth.t)
         try:
-            est: Estimate | None = self.nav.estimate(self.plant.state)
+            est: Estimate | None = self.nav.estimate(self.plant.truth)
             problem = ("" if est is not None and _finite_estimate(est)
                        else "navigation: non-finite estimate rejected")
         except Exception as exc:  # a dropout: whatever the navigator raised
@@ -380,11 +374,11 @@ class _Flight:
 
     # ------------------------------------------------------------------------------
     def apply(self, force_lvlh: FloatArray, torque_body: FloatArray, est: Estimate | None,
-              *, row: dict[str, object]) -> StepResult:
+              *, row: dict[str, object]) -> PlantStep:
         """One plant step with the command held over Ts; the log row, the accounting and
         the actuator-shortfall check (a thruster axis that delivers less than commanded)."""
-        p, state0 = self.params, self.plant.state
-        C0 = lvlh_basis(state0.r_target_eci, state0.v_target_eci)
+        p, state0 = self.params, self.plant.truth
+        C0 = np.asarray(state0.lvlh_from_eci)
         R0 = C0 @ rotation_matrix(np.asarray(state0.x_att_servicer)[3:])
         res = self.plant.step(force_lvlh, torque_body, self.Ts)
         Ts = self.Ts
@@ -395,8 +389,8 @@ class _Flight:
         self.max_body = max(self.max_body, float(np.max(np.abs(f))))
         self.max_torque = max(self.max_torque, float(np.max(np.abs(m))))
         self.min_sep = min(self.min_sep, res.min_separation_m)
-        ep, ev = docking_errors(res.state, p)
-        att, rate = _port_axes(res.state, p)
+        ep, ev = docking_errors_lvlh(res.truth, p)
+        att, rate = _port_axes(res.truth, p)
         nan3 = np.full(3, np.nan)
         self.log.append(
             t=float(state0.t), rho=res.relative[:3], rho_dot=res.relative[3:],
@@ -409,8 +403,8 @@ class _Flight:
             thrust_utilisation=np.abs(f) / p.max_thrust_N if p.max_thrust_N > 0 else nan3,
             docking_position_error=ep, docking_velocity_error=ev,
             attitude_error_deg=att, rate_error_degps=rate,
-            xa_servicer=np.asarray(res.state.x_att_servicer),
-            xa_target=np.asarray(res.state.x_att_target),
+            xa_servicer=np.asarray(res.truth.x_att_servicer),
+            xa_target=np.asarray(res.truth.x_att_target),
         )
         # actuator shortfall: the body force the hardware should have delivered
         expected = np.clip(R0.T @ np.asarray(force_lvlh, dtype=float), -self.thrust_axes,
@@ -419,13 +413,13 @@ class _Flight:
         if np.any(short):
             for i in np.flatnonzero(short):
                 self.thrust_axes[i] = float(abs(f[i]))
-                self.fault(float(res.state.t), (
+                self.fault(float(res.truth.t), (
                     f"thruster axis {i + 1} delivered {abs(f[i]):.4g} N of {abs(expected[i]):.4g}"
                     f" N commanded: its bound is now {self.thrust_axes[i]:.4g} N"))
             bound = float(np.min(self.thrust_axes))
             self.actuators_changed = True
             self.ctrl.set_actuator_limits(bound, self.ctrl.model.max_torque_Nm)
-            self.event(float(res.state.t), "replan",
+            self.event(float(res.truth.t), "replan",
                        f"controller thrust bound set to {bound:.4g} N per axis")
         return res
 
@@ -434,13 +428,13 @@ class _Flight:
         """Abort to the passively safe hold: the burn of :func:`design_safe_hold`, then the
         coast of one orbit in the truth plant (its minimum separation checked)."""
         p, ctrl = self.params, self.ctrl
-        t0 = float(self.plant.state.t)
+        t0 = float(self.plant.truth.t)
         if self.end_state is None:
-            self.end_state = self.plant.state
+            self.end_state = self.plant.truth
         x0 = self.last_est.x if self.last_est is not None else None
         fmax = float(min(np.min(self.thrust_axes), ctrl.model.max_thrust_N))
         if x0 is None:
-            x0 = np.concatenate(relative_state(self.plant.state, p))
+            x0 = self.plant.truth.relative
             fmax = 0.0  # no estimate: no burn, coast
         burn = design_safe_hold(np.asarray(x0, dtype=float), mean_motion=ctrl.model.mean_motion,
                                 mass_kg=ctrl.model.mass_kg, max_force_N=fmax,
@@ -483,7 +477,7 @@ class _Flight:
             "truth_min_separation_m": hold_min if math.isfinite(hold_min) else None,
         }
         if hold_min < p.keepout_radius_m - COLLISION_TOLERANCE_M:
-            self.event(float(self.plant.state.t), "collision",
+            self.event(float(self.plant.truth.t), "collision",
                        f"the safe-hold drift entered the keep-out: separation {hold_min:.6f} m")
             return "collision", (f"{reason}; the safe-hold drift entered the keep-out "
                                  f"(separation {hold_min:.6f} m)")
@@ -591,6 +585,7 @@ def run_closed_loop(
     max_consecutive_fallbacks: int | None = None,
     max_navigation_outage_s: float = 20.0,
     safe_hold_orbits: bool = True,
+    plant: Plant | None = None,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant (statuses: module docstring).
 
@@ -643,16 +638,22 @@ def run_closed_loop(
         Longest navigation outage flown on the propagated estimate before the safe hold, s.
     safe_hold_orbits : bool
         Check the safe hold's coast over one orbit in the truth plant (else only the burn).
+    plant : Plant, optional
+        The truth plant to fly, reset to its initial state first (default: the scenario's
+        ``[simulation] plant`` built by :func:`~mpc_docking.sim.interface.make_plant`).  The
+        loop uses only the :class:`~mpc_docking.sim.interface.Plant` protocol.
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
     check_run_length(t_dock, timeout_s, scenario.mpc.control_period_s, capture_windows)
-    params = plant_parameters_from_scenario(scenario)
-    plant = TruthPlant(params, initial_truth_state(scenario))
-    nav = Navigator(params, scenario.attitude_frame,
-                    scenario.navigation if navigation_noise else None)
+    if plant is None:
+        plant = make_plant(scenario, scenario.simulation.plant)
+    else:
+        plant.reset()
+    params = plant.params
+    nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
     # the controller keeps a margin from the keep-out sphere for its model error (HCW and a
     # thrust held in LVLH, against two-body gravity and a thrust held in the turning body)
     # and, with navigation noise, three position sigmas more
@@ -708,7 +709,7 @@ def run_closed_loop(
                 fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s in "
                                                 f"{time.perf_counter() - w0:.2f} s")
             first = True
-            while plant.state.t < deadline:
+            while plant.truth.t < deadline:
                 if not first:
                     est = fl.estimate(max_navigation_outage_s)
                 first = False
@@ -774,7 +775,7 @@ def run_closed_loop(
                 fl.steps.append(step)
                 fl.last_step = step
                 if cor is not None:
-                    st = res.state
+                    st = res.truth
                     if bool(cor.active(np.array([st.t]), step.t_dock)[0]):
                         fl.log.rows[-1]["corridor_margin_deg"] = float(corridor_margin_deg(
                             res.relative[:3], _truth_port_axis(st, params),
@@ -791,16 +792,16 @@ def run_closed_loop(
                     est, first = after, True  # the next step uses this estimate
                 if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
                     status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
-                    fl.event(float(res.state.t), "collision", reason)
-                    fl.end_state = res.state
+                    fl.event(float(res.truth.t), "collision", reason)
+                    fl.end_state = res.truth
                     break
-                ep, ev = docking_errors(res.state, params)
-                att, rate = _port_axes(res.state, params)
+                ep, ev = docking_errors_lvlh(res.truth, params)
+                att, rate = _port_axes(res.truth, params)
                 crit = capture_criteria(ep, ev, att, rate, cap, mode)
                 contact = crit["position_m"]["met"] and crit["velocity_mps"]["met"]
                 if contact and (mode == "point" or all(c["met"] for c in crit.values())):
-                    t_capture = float(res.state.t)
-                    fl.end_state = res.state
+                    t_capture = float(res.truth.t)
+                    fl.end_state = res.truth
                     if all(c["met"] for c in crit.values()):
                         status, reason = "docked", "all four capture tolerances hold"
                     else:
@@ -814,20 +815,20 @@ def run_closed_loop(
                     break
             else:
                 unmet = [k for k, c in capture_criteria(
-                    *docking_errors(plant.state, params), *_port_axes(plant.state, params),
+                    *docking_errors_lvlh(plant.truth, params), *_port_axes(plant.truth, params),
                     cap, mode).items() if c["required"] and not c["met"]]
                 reason = (f"no capture by t = {deadline:g} s (t_dock + timeout); unmet: "
                           f"{', '.join(unmet) or 'none at the end'}")
-                fl.end_state = plant.state
+                fl.end_state = plant.truth
         except _Abort as ab:
             hold_after = (ab.status, ab.reason)
         except PlantIntegrationError as exc:
             status, reason = "error", f"plant: {exc}"
-            fl.event(float(plant.state.t), "fault", reason)
+            fl.event(float(plant.truth.t), "fault", reason)
         except Exception as exc:  # the controller raised: an error, then hold if possible
             message = f"{type(exc).__name__}: {exc}"
             hold_after = ("error", message)
-            fl.fault(float(plant.state.t), f"controller: {message}")
+            fl.fault(float(plant.truth.t), f"controller: {message}")
         if hold_after is not None:
             status, reason = hold_after
             try:
@@ -843,13 +844,13 @@ def run_closed_loop(
 
 
 def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
-            plant: TruthPlant, status: RunStatus, reason: str, t_capture: float | None,
+            plant: Plant, status: RunStatus, reason: str, t_capture: float | None,
             mode: str, solver: str, navigation_noise: bool, t_dock: float,
             records: list[dict[str, FloatArray]], record_step: list[int],
             record_subproblems: bool, wall0: float) -> RunResult:
     params, cap = plant.params, scenario.capture
-    end = fl.end_state if fl is not None and fl.end_state is not None else plant.state
-    ep, ev = docking_errors(end, params)
+    end = fl.end_state if fl is not None and fl.end_state is not None else plant.truth
+    ep, ev = docking_errors_lvlh(end, params)
     att, rate = _port_axes(end, params)
     mu_v, mu_m = scenario.maneuver.mu_v, scenario.maneuver.mu_m
     steps = fl.steps if fl is not None else []
@@ -876,9 +877,10 @@ def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
             {"t_s": 0.0, "kind": "fault", "detail": reason}],
         faults=fl.faults if fl is not None else 1,
         infeasible_steps=sum(s.status == "infeasible" for s in steps),
-        t_end_s=float(end.t), t_final_s=float(plant.state.t),
+        t_end_s=float(end.t), t_final_s=float(plant.truth.t),
         safe_hold=dict(fl.safe_hold) if fl is not None else {},
         dockability=dict(fl.dockability) if fl is not None else {},
+        plant=str(getattr(plant, "kind", type(plant).__name__)),
     )
     cset: dict[str, object] = {}
     sset: dict[str, object] = {}
@@ -1009,8 +1011,7 @@ def run_rendezvous_closed_loop(
         raise MpcDockingError(f"cost must be one of {RENDEZVOUS_COSTS}, not {cost!r}")
     params = plant_parameters_from_scenario(scenario)
     plant = TruthPlant(params, initial_truth_state(scenario))
-    nav = Navigator(params, scenario.attitude_frame,
-                    scenario.navigation if navigation_noise else None)
+    nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
     ctrl = controller or RendezvousController(
         scenario, tf=tf, cost=cost, solver=solver,
         horizon_intervals=horizon_intervals)
@@ -1028,8 +1029,8 @@ def run_rendezvous_closed_loop(
     clipped = 0
     last_relative: FloatArray | None = None
     try:
-        while tf - plant.state.t > 1e-9 * Ts:
-            est = nav.estimate(plant.state)
+        while tf - plant.truth.t > 1e-9 * Ts:
+            est = nav.estimate(plant.truth)
             step = ctrl.step(est)
             dt = step.interval_s
             res = plant.step(step.force_lvlh, np.zeros(3), dt)
@@ -1057,13 +1058,13 @@ def run_rendezvous_closed_loop(
     except Exception as exc:  # nothing escapes: the run ends with the reason
         status, reason = "aborted", (str(exc) if isinstance(exc, MpcDockingError)
                                      else f"{type(exc).__name__}: {exc}")
-    final = plant.state
+    final = plant.truth
     # the plant's relative state of the last step is computed before the ECI rounding
     # (ulp(|r|) ~ 1e-9 m at 7000 km), so it resolves the final error better
     if last_relative is not None:
         rho, rho_dot = last_relative[:3], last_relative[3:]
     else:
-        rho, rho_dot = relative_state(final, params)
+        rho, rho_dot = final.rho_lvlh, final.rho_dot_lvlh
     ep, ev = float(np.linalg.norm(rho - rf)), float(np.linalg.norm(rho_dot - vf))
     cap = scenario.capture
     if status != "aborted":
