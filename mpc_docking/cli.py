@@ -9,9 +9,17 @@ Subcommands::
     mpc-docking report DIR                             re-render a result's PDF report
     mpc-docking bench plan|run|rendezvous              benchmarks (medians, ratios)
 
+    mpc-docking --version                              the package version
+
+Every command takes ``--quiet`` (no progress display; it is off anyway when standard error
+is not a terminal) and ``--debug`` (let an unexpected error's traceback through).
+
 Exit status: 0 on success; 2 on invalid input (a malformed scenario, a bad option, a case
-the command does not support), with one line ``error: <message>`` on stderr and no
-traceback; 1 when the work itself fails (for example an output file cannot be written).
+the command does not support, an unusable ``--out``, a damaged result directory), with one
+line ``error: <message>`` on stderr and no traceback; 1 when the work itself fails (for
+example a plan that does not converge) or on an unexpected internal error (one line, with
+the hint to re-run with ``--debug`` for the traceback).  Options are checked, and ``--out``
+is checked to be a writable directory, before any work is done.
 
 Adding a subcommand takes one function: decorate ``def name(args: argparse.Namespace) ->
 int`` with :func:`command`, giving its help text and a function that adds its arguments
@@ -30,13 +38,16 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, NoReturn, cast
 
 import numpy as np
 
+from mpc_docking import __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
+from mpc_docking.io import OutputPathError, check_output_dir
 from mpc_docking.opt.solvers import SOLVERS, SolverName
-from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.progress import ProgressEvent, progress_display
+from mpc_docking.scenario import Scenario, load_scenario, max_n_intervals, n_intervals_problem
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -58,6 +69,19 @@ MAX_PREDICTION_POINTS = 1_000_000
 
 class CommandError(MpcDockingError):
     """A command cannot handle its (otherwise valid) input; reported with exit status 2."""
+
+
+USAGE_ERRORS: tuple[type[BaseException], ...] = (ScenarioError, CommandError, OutputPathError)
+"""Errors of the user's input: one line, exit status 2 (with :class:`ResultDirError` of the
+report package, added where it is imported)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        _error(f"{self.prog}: {message} (see `{self.prog} --help`)")
+        raise SystemExit(EXIT_USAGE)
 
 
 @dataclass(frozen=True)
@@ -258,12 +282,7 @@ def predict(args: argparse.Namespace) -> int:
     from mpc_docking.io import atomic_savez, atomic_write_bytes, atomic_write_text
 
     scn = load_scenario(args.scenario)
-    if args.out is not None:
-        out = Path(args.out)
-    elif scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:
-        raise CommandError(f"scenario name {scn.name!r} is not a directory name; give --out DIR")
-    else:
-        out = Path("reports") / scn.name / "prediction"
+    out = _output_dir(scn, args.out, "prediction")
     dt = args.dt if args.dt is not None else scn.maneuver.tf_max_s / scn.maneuver.n_intervals
     pred = predict_scenario_target(scn, prediction_grid(scn.maneuver.tf_max_s, dt))
 
@@ -296,7 +315,9 @@ def predict(args: argparse.Namespace) -> int:
 def _plan_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--N", type=int, default=None, dest="n_intervals",
-                        help="control intervals (default: the scenario's n_intervals)")
+                        help="control intervals, at least 2 and at most the memory limit "
+                             "(default: the scenario's n_intervals, 210 for the seed "
+                             "scenarios)")
     parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
                         help="convex solver (default: clarabel)")
     parser.add_argument("--tf", type=_positive_seconds, default=None,
@@ -314,11 +335,23 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _output_dir(scn: Scenario, given: Path | None, leaf: str) -> Path:
+    """The output directory (``--out``, else ``reports/<scenario name>[/leaf]``), checked to
+    be usable (:func:`~mpc_docking.io.check_output_dir`) before any work."""
     if given is not None:
-        return given
+        return check_output_dir(given)
     if scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:
         raise CommandError(f"scenario name {scn.name!r} is not a directory name; give --out DIR")
-    return Path("reports") / scn.name / leaf if leaf else Path("reports") / scn.name
+    return check_output_dir(Path("reports") / scn.name / leaf if leaf else
+                            Path("reports") / scn.name)
+
+
+def _check_grid(option: str, n: int) -> None:
+    """A grid size option: at least 2, at most :func:`~mpc_docking.scenario.max_n_intervals`."""
+    if n < 2:
+        raise CommandError(f"{option} must be at least 2, not {n}")
+    problem = n_intervals_problem(n)
+    if problem is not None:
+        raise CommandError(f"{option} {n}: {problem}")
 
 
 @command("plan", help="optimal open-loop plan: docking (dof 6) or rendezvous (dof 3)",
@@ -334,8 +367,8 @@ def plan(args: argparse.Namespace) -> int:
     from mpc_docking.plan_job import execute_plan, write_plan_outputs
 
     scn = load_scenario(args.scenario)
-    if args.n_intervals is not None and args.n_intervals < 2:
-        raise CommandError(f"--N must be at least 2, not {args.n_intervals}")
+    if args.n_intervals is not None:
+        _check_grid("--N", args.n_intervals)
     if scn.dof == 3:
         return _plan_rendezvous(args, scn)
     if args.cost is not None:
@@ -345,9 +378,12 @@ def plan(args: argparse.Namespace) -> int:
         compare = tuple(int(c) for c in args.compare.split(",") if c.strip())
     except ValueError:
         raise CommandError(f"--compare must list integers, not {args.compare!r}") from None
+    for n in compare:
+        _check_grid("--compare", n)
     out = _output_dir(scn, args.out, "plan")
-    outcome = execute_plan(scn, n_intervals=args.n_intervals, solver=args.solver, tf=args.tf,
-                           compare=compare)
+    with progress_display(quiet=args.quiet) as progress:
+        outcome = execute_plan(scn, n_intervals=args.n_intervals, solver=args.solver,
+                               tf=args.tf, compare=compare, progress=progress)
     s = outcome.summary
     print(f"{s.scenario}: {s.status}, verified={s.verified}, N={s.N}, {s.solver}, "
           f"{s.iterations} SCP iterations")
@@ -358,9 +394,13 @@ def plan(args: argparse.Namespace) -> int:
     print(f"  solve {s.solve_time_s:.3f} s (build included), re-solve {s.resolve_time_s:.3f} s")
     from mpc_docking.report import write_plan_report
 
-    for path in write_plan_outputs(outcome, out):
+    with progress_display(quiet=args.quiet) as progress:
+        progress(ProgressEvent("report", 0, 2, message="figures and data"))
+        paths = write_plan_outputs(outcome, out)
+        progress(ProgressEvent("report", 1, 2, message="rendering report.pdf"))
+        paths.append(write_plan_report(out))
+    for path in paths:
         print(f"wrote {path}")
-    print(f"wrote {write_plan_report(out)}")
     return EXIT_OK if s.status == "converged" and s.verified else EXIT_FAILURE
 
 
@@ -442,6 +482,7 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
                              "last SECONDS (default 40) before docking")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: reports/<scenario name>)")
+    parser.add_argument("--N", default=None, dest="n_intervals", help=argparse.SUPPRESS)
 
 
 @command("run", help="closed-loop MPC (docking or rendezvous) against the nonlinear truth "
@@ -458,6 +499,11 @@ def run(args: argparse.Namespace) -> int:
     from mpc_docking.run_job import execute_run, write_run_outputs
 
     scn = load_scenario(args.scenario)
+    if args.n_intervals is not None:
+        raise CommandError(
+            f"run has no --N: the closed loop takes one control step per [mpc] "
+            f"control_period_s ({scn.mpc.control_period_s:g} s here) to the docking time "
+            "(--tf), each on a fixed horizon grid; --N sets the grid of `mpc-docking plan`")
     if scn.dof == 3:
         if args.corridor is not None:
             raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
@@ -467,11 +513,12 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
                            f"dof {scn.dof}")
     out = _output_dir(scn, args.out, "")
-    result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
-                         navigation_noise=args.noise,
-                         record_subproblems=args.record_subproblems,
-                         corridor=None if args.corridor is None else CorridorSettings(
-                             *args.corridor))
+    with progress_display(quiet=args.quiet) as progress:
+        result = execute_run(scn, solver=args.solver, mode=args.mode, tf=args.tf,
+                             navigation_noise=args.noise,
+                             record_subproblems=args.record_subproblems,
+                             corridor=None if args.corridor is None else CorridorSettings(
+                                 *args.corridor), progress=progress)
     s = result.summary
     print(f"{s.scenario}: {s.status}{' (' + s.reason + ')' if s.reason else ''}, {s.solver}, "
           f"mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}")
@@ -482,7 +529,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
           f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
           f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
-    for path in write_run_outputs(result, scn, out):
+    with progress_display(quiet=args.quiet) as progress:
+        progress(ProgressEvent("report", 0, 1, message="rendering report.pdf"))
+        paths = write_run_outputs(result, scn, out, cli_overrides=args.cli_overrides)
+    for path in paths:
         print(f"wrote {path}")
     return EXIT_OK if s.status == "docked" else EXIT_FAILURE
 
@@ -528,9 +578,14 @@ def report(args: argparse.Namespace) -> int:
     """Rebuild DIR/report.pdf from the saved results, without re-running anything."""
     from mpc_docking.report import write_report
 
-    if not Path(args.directory).is_dir():
-        raise CommandError(f"{args.directory}: not a directory")
-    print(f"wrote {write_report(Path(args.directory))}")
+    with progress_display(quiet=args.quiet) as progress:
+        def stage(name: str) -> None:
+            progress(ProgressEvent("report", 1 if name == "loaded" else 2, 2,
+                                   message="rendering" if name == "loaded" else name))
+
+        progress(ProgressEvent("report", 0, 2, message="loading"))
+        path = write_report(Path(args.directory), progress=stage)
+    print(f"wrote {path}")
     return EXIT_OK
 
 
@@ -577,44 +632,117 @@ def bench(args: argparse.Namespace) -> int:
 # entry point
 
 
+def _common_options() -> Parser:
+    """``--quiet`` and ``--debug``, accepted before or after the command name."""
+    common = Parser(add_help=False)
+    common.add_argument("--quiet", "-q", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress display (it is shown on a terminal's stderr only)")
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the traceback of an unexpected error")
+    return common
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""
-    parser = argparse.ArgumentParser(
-        prog="mpc-docking",
+    common = _common_options()
+    parser = Parser(
+        prog="mpc-docking", parents=[common],
         description="Guidance and receding-horizon control for docking with a tumbling target.",
     )
+    parser.add_argument("--version", action="version", version=f"mpc-docking {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for cmd in COMMANDS.values():
-        p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.run.__doc__)
+        p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.run.__doc__,
+                           parents=[common])
         cmd.add_arguments(p)
         p.set_defaults(run=cmd.run)
     return parser
 
 
+def _jsonable(value: object) -> object:
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, tuple | list):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def explicit_options(argv: list[str]) -> dict[str, Any]:
+    """The options the user gave on the command line (dest -> value), without the positional
+    arguments and ``--quiet``/``--debug``: what ``summary.json`` records as
+    ``cli_overrides``."""
+    parser = build_parser()
+    for action in _walk_actions(parser):
+        action.default = argparse.SUPPRESS
+    try:
+        given = vars(parser.parse_args(argv))
+    except SystemExit:  # pragma: no cover - argv has parsed once already
+        return {}
+    skip = {"command", "run", "scenario", "directory", "quiet", "debug", "what"}
+    return {k: _jsonable(v) for k, v in given.items() if k not in skip}
+
+
+def _walk_actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
+    out: list[argparse.Action] = []
+    for action in parser._actions:
+        out.append(action)
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out += _walk_actions(sub)
+    return out
+
+
 def _error(message: str) -> None:
-    print("error: " + " ".join(message.splitlines()), file=sys.stderr)
+    print("error: " + " ".join(message.split()), file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``mpc-docking`` command line; returns the exit status (see the module doc)."""
+    """Run the ``mpc-docking`` command line; returns the exit status (see the module doc).
+
+    Nothing escapes: an unexpected exception prints one line with the hint to re-run with
+    ``--debug`` (which lets the traceback through) and gives exit status 1.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+    except Exception as exc:
+        if debug:
+            raise
+        _error(f"unexpected {type(exc).__name__}: {exc} -- this is a bug; re-run with --debug "
+               "for the traceback")
+        return EXIT_FAILURE
+
+
+def _main(argv: list[str]) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help (0) or a usage error argparse has already printed (2)
+    except SystemExit as exc:  # --help/--version (0) or a one-line usage error (2)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    args.quiet = getattr(args, "quiet", False)
+    args.debug = getattr(args, "debug", False)
+    args.cli_overrides = explicit_options(argv)
     run: Runner = args.run
+    from mpc_docking.report import ResultDirError
+
+    usage_errors: tuple[type[BaseException], ...] = (*USAGE_ERRORS, ResultDirError)
     try:
         return run(args)
-    except (ScenarioError, CommandError) as exc:
+    except usage_errors as exc:
         _error(str(exc))
         return EXIT_USAGE
     except MpcDockingError as exc:
         _error(str(exc))
         return EXIT_FAILURE
+    except MemoryError:
+        _error(f"out of memory (at most N = {max_n_intervals()} intervals fit this machine's "
+               "memory for a plan)")
+        return EXIT_FAILURE
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         _error(f"{where}{exc.strerror or exc}")
         return EXIT_FAILURE
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130

@@ -208,6 +208,12 @@ class RecedingHorizonController:
         """Compute the initial plan at ``est.t`` (before the loop) and keep it."""
         raise NotImplementedError
 
+    def start_from(self, t: FloatArray, plan: Trajectory) -> None:
+        """Start from a given plan instead of :meth:`initialize`: node times ``t`` (absolute,
+        s) and the plan on them (e.g. a :class:`~mpc_docking.planner.Plan`'s ``t`` and
+        ``trajectory``); the first :meth:`step` shifts it onto its horizon grid."""
+        self._plan, self._plan_t = plan, np.asarray(t, dtype=float)
+
     def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
         """The step's reference (its fallback plan) and the solve's context."""
         raise NotImplementedError

@@ -26,6 +26,7 @@ from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
 from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.planner import Plan, Planner, TfSearch, resample
+from mpc_docking.progress import ProgressCallback
 from mpc_docking.scenario import Scenario
 from mpc_docking.verify import Resimulation, resimulate
 
@@ -113,6 +114,7 @@ def execute_plan(
     tf: float | None = None,
     compare: tuple[int, ...] = (),
     scp: ScpSettings | None = None,
+    progress: ProgressCallback | None = None,
 ) -> PlanOutcome:
     """Plan the docking of a dof-6 scenario and verify it by re-simulation.
 
@@ -127,6 +129,8 @@ def execute_plan(
         searched globally over [tf_min_s, tf_max_s]).
     compare : tuple of int
         Other grid sizes to solve at the same tf for the Fig. 4 comparison.
+    progress : callable, optional
+        Passed to the tf search (:meth:`~mpc_docking.planner.Planner.search_tf`).
     """
     N = n_intervals or scenario.maneuver.n_intervals
     settings = scp or ScpSettings()
@@ -135,7 +139,8 @@ def execute_plan(
     planner = Planner(scenario, N, solver, settings)
     search: TfSearch | None = None
     if fixed_tf is None:
-        plan, search = planner.search_tf(scenario.maneuver.tf_min_s, scenario.maneuver.tf_max_s)
+        plan, search = planner.search_tf(scenario.maneuver.tf_min_s, scenario.maneuver.tf_max_s,
+                                         progress=progress)
     else:
         plan = planner.plan_fixed_tf(fixed_tf)
     solve_time = time.perf_counter() - t0

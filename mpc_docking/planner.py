@@ -46,6 +46,7 @@ from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, planner_solver_settings
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
+from mpc_docking.progress import ProgressEvent
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -192,6 +193,7 @@ class Planner:
         samples: int | None = None,
         xatol: float = 1.0,
         coarse: Planner | None = None,
+        progress: Callable[[ProgressEvent], None] | None = None,
     ) -> tuple[Plan, TfSearch]:
         """Global search of the final time: coarse sweep, then bounded Brent refinement.
 
@@ -224,6 +226,10 @@ class Planner:
             Absolute tolerance of the refinement, s.
         coarse : Planner, optional
             Planner used for the sweep and refinement (default :attr:`coarse`, else this one).
+        progress : callable, optional
+            Called after every final time tried with a
+            :class:`~mpc_docking.progress.ProgressEvent` (stage ``tf_search``: final times
+            tried, the sweep's size, the tf just tried, ``sweep`` or ``refine``).
         """
         t0 = time.perf_counter()
         searcher = coarse or self.coarse or self
@@ -244,6 +250,9 @@ class Planner:
             p = searcher._try_plan(float(tf), None, screening, hopeless)
             if p is not None:
                 plans[float(tf)] = p
+            if progress is not None:
+                progress(ProgressEvent("tf_search", int(np.flatnonzero(grid == tf)[0]) + 1,
+                                       samples, float(tf), 0, "sweep"))
         bound = (1.0 + SWEEP_RESUME_RTOL) * best_cost()
         for tf, p in list(plans.items()):
             if (not p.scp.converged and p.scp.max_violation <= SWEEP_RESUME_VIOLATION
@@ -267,6 +276,8 @@ class Planner:
             near = min(plans.values(), key=lambda p: abs(p.tf_s - tf))
             warm = abs(near.tf_s - tf) <= WARM_START_DTF and near.scp.converged
             p = searcher._try_plan(tf, near.trajectory if warm else None)
+            if progress is not None:
+                progress(ProgressEvent("tf_search", samples, samples, tf, 0, "refine"))
             if p is None or not p.scp.converged:
                 return UNCONVERGED_COST
             plans[tf] = p

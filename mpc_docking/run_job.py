@@ -1,7 +1,7 @@
 """The ``run`` job: a closed-loop docking, its summary and its outputs.
 
 :func:`execute_run` flies the docking (:func:`mpc_docking.sim.closed_loop.run_closed_loop`);
-:func:`write_run_outputs` writes ``summary.json``, ``log.npz``, ``scenario.toml`` and the
+:func:`write_run_outputs` writes ``summary.json``, ``log.parquet``, ``scenario.toml`` and the
 report atomically, after everything has been computed and rendered.  Dof-3 rendezvous runs
 are :func:`mpc_docking.rendezvous_job.execute_rendezvous_run` (``mpc-docking run``
 dispatches on the scenario's dof).
@@ -9,14 +9,16 @@ dispatches on the scenario's dof).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
 
 from mpc_docking.docking import CorridorSettings
-from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
+from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
 from mpc_docking.opt.solvers import SolverName
+from mpc_docking.progress import ProgressCallback
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
 
@@ -38,13 +40,15 @@ def execute_run(
     navigation_noise: bool = False,
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
+    progress: ProgressCallback | None = None,
 ) -> RunResult:
     """Fly the scenario's docking in closed loop (see :func:`run_closed_loop`; ``corridor``:
     the optional approach corridor, default of ``run --corridor``: 20 deg over the last
-    40 s)."""
+    40 s; ``progress``: see :func:`run_closed_loop`)."""
     return run_closed_loop(scenario, t_dock=scheduled_docking_time(scenario, tf), solver=solver,
                            mode=mode, navigation_noise=navigation_noise,
-                           record_subproblems=record_subproblems, corridor=corridor)
+                           record_subproblems=record_subproblems, corridor=corridor,
+                         progress=progress)
 
 
 def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, Any]:
@@ -62,15 +66,20 @@ def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, An
     return out
 
 
-def write_run_outputs(result: RunResult, scenario: Scenario, out: Path) -> list[Path]:
-    """Write the run's summary, log, scenario copy, report (and recorded subproblems)."""
+def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
+                      cli_overrides: Mapping[str, object] | None = None) -> list[Path]:
+    """Write the run's summary, log (``log.parquet``), scenario copy, report (and recorded
+    subproblems); ``cli_overrides``: the command-line options the user gave, recorded in
+    summary.json."""
     from mpc_docking.report import run_report
 
     summary = run_summary_dict(result, scenario.source)
+    if cli_overrides is not None:
+        summary["cli_overrides"] = dict(cli_overrides)
     pdf = run_report(summary, result.log, scenario)
     paths = [
         write_json(out / "summary.json", summary),
-        atomic_savez(out / "log.npz", **result.log),
+        write_log_parquet(out / "log.parquet", result.log),
     ]
     if result.subproblems is not None:
         paths.append(atomic_savez(out / "subproblems.npz", **result.subproblems))

@@ -15,6 +15,7 @@ LVLH axes.
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -34,6 +35,56 @@ COSTS_6DOF: tuple[CostKind, ...] = ("bolza",)
 COSTS_3DOF: tuple[CostKind, ...] = ("fuel", "fuel_l1", "energy", "time_fuel")
 QUATERNION_NORM_TOL = 1e-6
 """Largest accepted | ||q|| - 1 | of an input quaternion (the paper's printed q0 is 7.8e-7 off)."""
+SUBPROBLEM_NONZEROS_PER_INTERVAL = 243
+"""Constraint-matrix nonzeros of the dof-6 docking subproblem per interval (24 300 081 at
+N = 100 000: the subproblem is banded, its size linear in N)."""
+PLAN_BYTES_PER_INTERVAL = 1_200_000
+"""Peak memory of a plan per grid interval, bytes: the measured growth of the peak resident
+set over a dof-6 SCP solve on the default scenario is 75 kB per interval after 2 iterations
+and 1.14 MB after 40 (N = 2000 and 8000, Clarabel; it grows with the iterations), rounded
+up.  Conservative for dof 3 (one smaller convex program)."""
+PLAN_MEMORY_FRACTION = 0.8
+"""Share of the machine's memory a plan may take (:func:`max_n_intervals`)."""
+_FALLBACK_MEMORY_BYTES = 8 * 2**30
+
+
+def memory_bytes() -> int:
+    """Memory available to this process, bytes: physical memory, or the cgroup limit if lower
+    (8 GiB when neither can be read)."""
+    sizes: list[int] = []
+    try:
+        sizes.append(int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE")))
+    except (AttributeError, OSError, ValueError):
+        pass
+    try:
+        raw = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if raw.isdigit():
+            sizes.append(int(raw))
+    except OSError:
+        pass
+    sizes = [v for v in sizes if v > 0]
+    return min(sizes) if sizes else _FALLBACK_MEMORY_BYTES
+
+
+def max_n_intervals(memory: int | None = None) -> int:
+    """Largest grid size N a plan can be solved at in ``memory`` bytes (default
+    :func:`memory_bytes`): ``PLAN_MEMORY_FRACTION * memory / PLAN_BYTES_PER_INTERVAL``."""
+    mem = memory_bytes() if memory is None else memory
+    return max(2, int(PLAN_MEMORY_FRACTION * mem // PLAN_BYTES_PER_INTERVAL))
+
+
+def n_intervals_problem(n: int, memory: int | None = None) -> str | None:
+    """Why grid size ``n`` cannot be solved in memory (one phrase), or None if it can."""
+    limit = max_n_intervals(memory)
+    if n <= limit:
+        return None
+    mem = memory_bytes() if memory is None else memory
+    need = n * PLAN_BYTES_PER_INTERVAL / 1e9
+    return (f"too large to solve in memory: a plan needs about "
+            f"{PLAN_BYTES_PER_INTERVAL / 1e6:.1f} MB per interval ({need:.3g} GB "
+            f"at N = {n}, {n * SUBPROBLEM_NONZEROS_PER_INTERVAL:,} nonzeros per subproblem) and "
+            f"{PLAN_MEMORY_FRACTION:.0%} of this machine's {mem / 2**30:.1f} GiB allows at most "
+            f"N = {limit}")
 
 
 @dataclass(frozen=True)
@@ -444,8 +495,12 @@ def _maneuver(
     tf = sec.number("tf_s", None, positive=True)
     if tf is not None and not tf_min <= tf <= tf_max:
         raise sec.error("tf_s", tf, f"must lie in [tf_min_s, tf_max_s] = [{tf_min}, {tf_max}]")
+    n_intervals = sec.integer("n_intervals", minimum=2)
+    too_large = n_intervals_problem(n_intervals)
+    if too_large is not None:
+        raise sec.error("n_intervals", n_intervals, too_large)
     values: dict[str, Any] = dict(
-        cost=cost, n_intervals=sec.integer("n_intervals", minimum=2), tf_min_s=tf_min,
+        cost=cost, n_intervals=n_intervals, tf_min_s=tf_min,
         tf_max_s=tf_max, tf_s=tf,
     )
     if dof == 6:

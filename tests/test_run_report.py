@@ -235,7 +235,7 @@ def test_write_report_dispatch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     assert report.write_report(plan_dir) == plan_dir / "report.pdf"
     assert report.write_report(run_dir, tmp_path / "x.pdf") == tmp_path / "x.pdf"
     assert seen == [("plan", "a_plan"), ("run", "a_run")]
-    with pytest.raises(FileNotFoundError, match="neither"):
+    with pytest.raises(report.ResultDirError, match="no such directory"):
         report.write_report(tmp_path / "nothing")
     shutil.copy(RUN / "log.npz", plan_dir / "log.npz")
     with pytest.raises(ValueError, match="both"):

@@ -12,16 +12,21 @@
   :func:`write_rendezvous_report`).
 
 :func:`write_report` tells the kinds of directories apart (a rendezvous job's summary.json
-names its ``kind``; otherwise ``trajectory.npz`` for a plan, ``log.npz`` for a run) and
-writes ``report.pdf`` into it.  Reports draw; they derive only the
-quantities they display, and never re-run a job.
+names its ``kind``; otherwise ``trajectory.npz`` for a plan, ``log.parquet`` -- or
+``log.npz`` of older runs -- for a run) and writes ``report.pdf`` into it; a damaged
+directory (:func:`load_result`) raises :class:`ResultDirError` with one line.  Reports
+draw; they derive only the quantities they display, and never re-run a job.
 """
 
 from __future__ import annotations
 
+import json
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
+from mpc_docking.errors import MpcDockingError, ScenarioError
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
     STYLE,
@@ -90,6 +95,7 @@ __all__ = [
     "RendezvousRecord",
     "ReportBuilder",
     "ReportStyle",
+    "ResultDirError",
     "RowLike",
     "RunRecord",
     "build_plan_report",
@@ -106,11 +112,13 @@ __all__ = [
     "format_value",
     "load_plan_result",
     "load_rendezvous_record",
+    "load_result",
     "load_run_record",
     "max_misalignment_deg",
     "plan_report",
     "port_misalignment_deg",
     "provenance_rows",
+    "read_summary",
     "rendezvous_kind",
     "rendezvous_plan_report",
     "rendezvous_record",
@@ -131,36 +139,141 @@ __all__ = [
 ]
 
 
+class ResultDirError(MpcDockingError, ValueError):
+    """A result directory cannot be reported on (missing, empty, a truncated or corrupt
+    file); the message is one line naming the file and the problem."""
+
+
+RESULT_JOBS = "`mpc-docking plan` or `mpc-docking run`"
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 300 else text[:297] + "..."
+
+
+def read_summary(result_dir: Path) -> dict[str, Any]:
+    """``result_dir/summary.json`` as a non-empty JSON object.
+
+    Raises
+    ------
+    ResultDirError
+        If the directory does not exist, is empty or is not a directory, or summary.json is
+        missing, unreadable, not valid JSON (truncated), not an object, or ``{}``.
+    """
+    d = Path(result_dir)
+    if not d.exists():
+        raise ResultDirError(f"{d}: no such directory")
+    if not d.is_dir():
+        raise ResultDirError(f"{d}: not a directory")
+    try:
+        empty = not any(d.iterdir())
+    except OSError as exc:
+        raise ResultDirError(f"{d}: cannot list ({exc.strerror or exc})") from None
+    if empty:
+        raise ResultDirError(f"{d}: empty directory; give the output directory of {RESULT_JOBS}")
+    path = d / "summary.json"
+    if not path.is_file():
+        raise ResultDirError(f"{path}: missing; is {d} the output directory of {RESULT_JOBS}?")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ResultDirError(f"{path}: unreadable ({_one_line(exc)})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultDirError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno} column "
+                             f"{exc.colno}); the file is truncated or corrupt") from None
+    except RecursionError:
+        raise ResultDirError(f"{path}: not a summary (nested too deeply)") from None
+    if not isinstance(data, dict):
+        raise ResultDirError(f"{path}: not a summary (a JSON {type(data).__name__}, not an "
+                             "object)")
+    if not data:
+        raise ResultDirError(f"{path}: an empty summary ({{}}); the job that wrote it did not "
+                             "finish")
+    return data
+
+
 def report_kind(result_dir: Path) -> Literal["plan", "run"]:
-    """Which job wrote ``result_dir``: ``plan`` (trajectory.npz) or ``run`` (log.npz).
+    """Which job wrote ``result_dir``: ``plan`` (trajectory.npz) or ``run`` (log.parquet, or
+    log.npz of older runs).
 
     Raises
     ------
     FileNotFoundError
-        If the directory has neither file (or does not exist).
+        If the directory has none of these files (or does not exist).
     ValueError
         If it has both (an ambiguous directory: give the report function explicitly).
     """
     result_dir = Path(result_dir)
     plan = (result_dir / "trajectory.npz").is_file()
-    run = (result_dir / "log.npz").is_file()
+    run = (result_dir / "log.parquet").is_file() or (result_dir / "log.npz").is_file()
     if plan and run:
-        raise ValueError(f"{result_dir}: holds both trajectory.npz (plan) and log.npz (run)")
+        raise ValueError(f"{result_dir}: holds both trajectory.npz (plan) and a run log")
     if not (plan or run):
-        raise FileNotFoundError(f"{result_dir}: neither trajectory.npz nor log.npz; is it the "
-                                "output directory of `mpc-docking plan` or `mpc-docking run`?")
+        raise FileNotFoundError(f"{result_dir}: neither trajectory.npz nor log.parquet / "
+                                f"log.npz; is it the output directory of {RESULT_JOBS}?")
     return "plan" if plan else "run"
 
 
-def write_report(result_dir: Path, out: Path | None = None) -> Path:
+def load_result(result_dir: Path) -> PlanResult | RunRecord | RendezvousRecord:
+    """Load a plan or run directory for its report, checking every file first.
+
+    Raises
+    ------
+    ResultDirError
+        One line naming the directory or file and the problem: missing or empty directory,
+        summary.json missing / truncated / ``{}`` / not a summary, a run log or trajectory
+        that is missing or corrupt, a scenario copy that does not load.
+    """
+    d = Path(result_dir)
+    data = read_summary(d)
+    rendezvous = rendezvous_kind(d)
+    try:
+        kind = "run" if rendezvous == "rendezvous_run" else (
+            "plan" if rendezvous == "rendezvous_plan" else report_kind(d))
+    except (OSError, ValueError) as exc:
+        raise ResultDirError(_one_line(exc)) from None
+    name = "trajectory.npz" if kind == "plan" else (
+        "log.parquet" if (d / "log.parquet").is_file() else "log.npz")
+    if rendezvous is None and kind == "run" and "status" not in data:
+        raise ResultDirError(f"{d / 'summary.json'}: not a run summary (no status)")
+    try:
+        if rendezvous is not None:
+            return load_rendezvous_record(d)
+        return load_plan_result(d) if kind == "plan" else load_run_record(d)
+    except ScenarioError:
+        raise
+    except (ValueError, KeyError, TypeError) as exc:
+        msg = _one_line(exc)
+        raise ResultDirError(msg if str(d) in msg else f"{d / name}: {msg}") from None
+    except (OSError, EOFError, IndexError, zipfile.BadZipFile) as exc:
+        msg = _one_line(exc)
+        if isinstance(exc, FileNotFoundError) and str(d) in msg:
+            raise ResultDirError(msg) from None
+        raise ResultDirError(f"{d / name}: unreadable or corrupt ({msg})") from None
+
+
+def write_report(result_dir: Path, out: Path | None = None, *,
+                 progress: Callable[[str], None] | None = None) -> Path:
     """Write the report of a plan or run directory (default ``result_dir / "report.pdf"``).
 
-    A rendezvous directory (:func:`rendezvous_kind`) goes to :func:`write_rendezvous_report`;
-    any other dispatches by :func:`report_kind` to :func:`write_plan_report` or
-    :func:`write_run_report`.  Atomic: on any error nothing is written.
+    The directory is loaded and checked first (:func:`load_result`: a damaged directory
+    raises :class:`ResultDirError` with one line); a rendezvous directory
+    (:func:`rendezvous_kind`) renders the rendezvous report, any other the plan or run
+    report (:func:`report_kind`).  Atomic: on any error nothing is written.  ``progress``
+    is called with the stage (``"loaded"``, ``"rendered"``) as the work advances.
     """
-    if rendezvous_kind(result_dir) is not None:
-        return write_rendezvous_report(result_dir, out)
-    if report_kind(result_dir) == "plan":
-        return write_plan_report(result_dir, out)
-    return write_run_report(result_dir, out)
+    record = load_result(result_dir)
+    if progress is not None:
+        progress("loaded")
+    # the writers reload the (now checked) files: cheap beside the rendering
+    if isinstance(record, RendezvousRecord):
+        path = write_rendezvous_report(result_dir, out)
+    elif isinstance(record, PlanResult):
+        path = write_plan_report(result_dir, out)
+    else:
+        path = write_run_report(result_dir, out)
+    if progress is not None:
+        progress("rendered")
+    return path

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from mpc_docking.docking import DockingModel, docking_model
 from mpc_docking.figures import figure_trajectory_3d
-from mpc_docking.io import atomic_write_bytes
+from mpc_docking.io import atomic_write_bytes, read_run_log
 from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
@@ -145,7 +145,7 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
 
 
 def load_run_record(result_dir: Path) -> RunRecord:
-    """Reload a run directory: summary.json, log.npz and the scenario copy.
+    """Reload a run directory: summary.json, log.parquet (or log.npz) and the scenario copy.
 
     Raises
     ------
@@ -157,8 +157,7 @@ def load_run_record(result_dir: Path) -> RunRecord:
     result_dir = Path(result_dir)
     summary_path = require_file(result_dir / "summary.json", "run")
     summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
-    with np.load(require_file(result_dir / "log.npz", "run"), allow_pickle=False) as npz:
-        log = {k: np.asarray(npz[k]) for k in npz.files}
+    log = read_run_log(result_dir)  # log.parquet, else log.npz of older runs
     scenario_path = result_dir / "scenario.toml"
     if not scenario_path.is_file() and "scenario_file" in summary:
         scenario_path = Path(str(summary["scenario_file"]))

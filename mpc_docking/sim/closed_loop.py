@@ -23,7 +23,9 @@ attitude-held mode, to the fixed final time; it ends as
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
@@ -39,6 +41,7 @@ from mpc_docking.controller import (
 from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.solvers import SolverName
+from mpc_docking.progress import ProgressEvent
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.navigation import Navigator
@@ -192,6 +195,7 @@ def run_closed_loop(
     controller: MpcController | None = None,
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
+    progress: Callable[[ProgressEvent], None] | None = None,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant.
 
@@ -220,6 +224,10 @@ def run_closed_loop(
         own is used).  The log then records per step ``corridor_margin_deg``: the truth
         angle of rho from the target's port axis minus the half-angle, at the end of the
         step, when the corridor is active there (NaN otherwise), and ``corridor_slack_m``.
+    progress : callable, optional
+        Called after every control step with a
+        :class:`~mpc_docking.progress.ProgressEvent` (stage ``closed_loop``: steps done,
+        the steps to ``t_dock``, simulated time, fallbacks so far).
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
@@ -292,6 +300,10 @@ def run_closed_loop(
                 xa_target=np.asarray(res.state.x_att_target),
                 **extra,
             )
+            if progress is not None:
+                progress(ProgressEvent("closed_loop", len(steps), math.ceil(t_dock / Ts - 1e-9),
+                                       float(res.state.t),
+                                       sum(s.status == "fallback" for s in steps)))
             if res.min_separation_m < params.keepout_radius_m - COLLISION_TOLERANCE_M:
                 status, reason = "collision", f"separation {res.min_separation_m:.6f} m"
                 break
