@@ -1,0 +1,463 @@
+"""The public Python API: scenario in, plan, closed-loop flight, outputs and reports out.
+
+Everything here is re-exported from :mod:`mpc_docking`::
+
+    import mpc_docking as mpc
+
+    scenario = mpc.load_scenario("scenarios/tumbling_target.toml")
+    flight = mpc.fly(scenario)                      # MPC against the nonlinear truth plant
+    print(flight.status, flight.reason, flight.summary.docking_position_error_m)
+    flight.to_dataframe()                           # one row per control step (pandas)
+    mpc.write_outputs(flight, "out/run")            # summary.json, log.parquet, report.pdf
+
+* Scenarios: :func:`load_scenario` reads a TOML file; :func:`scenario_from_dict` builds one
+  from the same tables in code (:func:`scenario_dict` gives a file's tables to modify), and
+  :func:`scenario_with` replaces single fields of a loaded scenario's tables.  Both
+  validate exactly as the file loader does (:class:`ScenarioError` naming the field).
+* :func:`plan` -- the open-loop optimal docking (successive convexification; tf searched
+  when free) verified by re-simulation: a :class:`PlanResult`.
+* :func:`fly` -- the closed loop (receding-horizon MPC flying the truth plant), from its own
+  initial plan or from a given :class:`PlanResult` (``fly(scenario, plan=p)``): a
+  :class:`FlightResult`.  :func:`run_closed_loop` is the lower-level loop itself.
+* :func:`write_outputs` writes a result's files and report to a directory (what the
+  command line writes); :func:`write_report` re-renders the report of such a directory.
+
+Results are frozen dataclasses whose ``summary`` holds the figures of ``summary.json``
+(the same names and SI units), with ``to_dict()`` (the summary.json content) and
+``to_dataframe()`` (time series: plan nodes, or one row per control step with the unit in
+every column name, as in ``log.parquet``).  Settings are keyword-only and validated when
+given: an unknown keyword raises :class:`TypeError`, a bad value :class:`ValueError`.
+
+Campaigns (dispersed Monte-Carlo runs) and solver comparisons join this module when they
+land (``campaign(...)``, ``compare_solvers(...)``; see the section at the end).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from mpc_docking.docking import CorridorSettings
+from mpc_docking.opt.solvers import SOLVERS, SolverName
+from mpc_docking.progress import ProgressCallback, ProgressEvent
+from mpc_docking.scenario import Scenario, load_scenario, n_intervals_problem, scenario_from_dict
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from mpc_docking.plan_job import PlanOutcome, PlanSummary
+    from mpc_docking.sim.closed_loop import RunResult, RunSummary
+
+__all__ = [
+    "CorridorSettings",
+    "FlightResult",
+    "FlightSettings",
+    "PlanResult",
+    "PlanSettings",
+    "ProgressEvent",
+    "fly",
+    "load_scenario",
+    "plan",
+    "run_closed_loop",
+    "scenario_dict",
+    "scenario_from_dict",
+    "scenario_toml",
+    "scenario_with",
+    "write_outputs",
+    "write_report",
+]
+
+DockingMode = Literal["point", "synchronized"]
+
+
+# --------------------------------------------------------------------------------------
+# scenarios
+
+
+def scenario_dict(path: str | Path) -> dict[str, Any]:
+    """The tables of a scenario TOML file as a nested dict (to modify, then pass to
+    :func:`scenario_from_dict`).  The file is validated first (:func:`load_scenario`)."""
+    load_scenario(path)
+    with Path(path).open("rb") as fh:
+        return tomllib.load(fh)
+
+
+def scenario_with(base: str | Path | Mapping[str, Any], *, save_as: str | Path | None = None,
+                  **tables: Any) -> Scenario:
+    """A scenario from ``base`` (a TOML file or a dict of tables) with fields replaced.
+
+    Each keyword is a table (``target``, ``servicer``, ``maneuver``, ``mpc``, ...) whose given
+    keys replace the base's; a top-level key (``name``, ``dof``, ...) is given as a plain
+    value.  Example: a triaxial target tumbling faster::
+
+        scenario_with("scenarios/tumbling_target.toml", name="fast_triaxial",
+                      target={"inertia_kgm2": [800.0, 1500.0, 2200.0],
+                              "rate_body_radps": [0.01, 0.05, 0.02]})
+
+    ``save_as``: also write the scenario there as TOML (atomically) and load it from that
+    file, so that results carry a ``scenario.toml`` copy and their reports can be re-rendered
+    later; without it the scenario has no file (``Scenario.source`` is empty).
+
+    Raises
+    ------
+    ScenarioError
+        If the result is not a valid scenario (naming the field).
+    """
+    data = scenario_dict(base) if isinstance(base, str | Path) else _deep_copy(base)
+    for key, value in tables.items():
+        if isinstance(value, Mapping):
+            section = dict(data.get(key, {}))
+            section.update(value)
+            data[key] = section
+        else:
+            data[key] = value
+    scenario = scenario_from_dict(data)
+    if save_as is None:
+        return scenario
+    from mpc_docking.io import atomic_write_text
+
+    return load_scenario(atomic_write_text(save_as, scenario_toml(data)))
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def scenario_toml(data: Mapping[str, Any]) -> str:
+    """A scenario's tables (as :func:`scenario_dict` gives them) as TOML text."""
+    top = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, Mapping)]
+    parts = ["\n".join(top)]
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            lines = [f"[{key}]"] + [f"{k} = {_toml_value(v)}" for k, v in value.items()]
+            parts.append("\n".join(lines))
+    return "\n\n".join(parts) + "\n"
+
+
+def _deep_copy(data: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _deep_copy(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+
+
+# --------------------------------------------------------------------------------------
+# settings
+
+
+def _check_solver(solver: str) -> None:
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {solver!r}")
+
+
+def _check_seconds(name: str, value: float | None) -> None:
+    if value is not None and not (isinstance(value, int | float) and math.isfinite(value)
+                                  and value > 0.0):
+        raise ValueError(f"{name} must be a positive number of seconds, not {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanSettings:
+    """Options of :func:`plan` (those of ``mpc-docking plan``)."""
+
+    n_intervals: int | None = None
+    """Grid size N (default: the scenario's ``n_intervals``); at least 2 and at most
+    :func:`~mpc_docking.scenario.max_n_intervals`."""
+    solver: SolverName = "clarabel"
+    """Convex solver of the subproblems."""
+    tf_s: float | None = None
+    """Fixed final time, s (default: the scenario's ``tf_s``, else a global search over
+    ``[tf_min_s, tf_max_s]``)."""
+    compare: tuple[int, ...] = ()
+    """Other grid sizes solved at the same tf (the paper's Fig. 4 comparison)."""
+
+    def __post_init__(self) -> None:
+        _check_solver(self.solver)
+        _check_seconds("tf_s", self.tf_s)
+        for name, n in [("n_intervals", self.n_intervals)] + [("compare", c)
+                                                               for c in self.compare]:
+            if n is None:
+                continue
+            if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+                raise ValueError(f"{name} must be an integer of at least 2, not {n!r}")
+            problem = n_intervals_problem(n)
+            if problem is not None:
+                raise ValueError(f"{name} = {n}: {problem}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightSettings:
+    """Options of :func:`fly` (those of ``mpc-docking run``)."""
+
+    solver: SolverName = "clarabel"
+    """Convex solver of the controller's subproblems."""
+    mode: DockingMode = "synchronized"
+    """``synchronized``: docking needs every capture tolerance (position, velocity, port
+    alignment, angular rate); ``point``: the docking points meet in position and velocity
+    (the paper's conditions)."""
+    tf_s: float | None = None
+    """Scheduled docking time, s (default: the given plan's tf, else the scenario's
+    ``tf_s``, else ``tf_max_s``)."""
+    navigation_noise: bool = False
+    """Fly on the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation."""
+    timeout_s: float = 60.0
+    """Time after the docking time to give up, s."""
+    corridor: CorridorSettings | None = None
+    """Approach corridor of the controller (None: none)."""
+    record_subproblems: bool = False
+    """Keep every convex subproblem's data (``FlightResult.run.subproblems``)."""
+
+    def __post_init__(self) -> None:
+        _check_solver(self.solver)
+        if self.mode not in ("point", "synchronized"):
+            raise ValueError(f"mode must be 'point' or 'synchronized', not {self.mode!r}")
+        _check_seconds("tf_s", self.tf_s)
+        _check_seconds("timeout_s", self.timeout_s)
+        if self.corridor is not None and not isinstance(self.corridor, CorridorSettings):
+            raise ValueError("corridor must be a CorridorSettings")
+
+
+# --------------------------------------------------------------------------------------
+# results
+
+
+def _frame(columns: Mapping[str, Any]) -> pd.DataFrame:
+    import pandas as pd
+
+    return pd.DataFrame({k: np.asarray(v) for k, v in columns.items()})
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """An open-loop plan and its verification (:func:`plan`)."""
+
+    summary: PlanSummary
+    """The figures of ``summary.json`` (:class:`~mpc_docking.plan_job.PlanSummary`)."""
+    settings: PlanSettings
+    outcome: PlanOutcome
+    """Everything computed (planner, plan, re-simulation, tf search, Fig. 4 grids)."""
+
+    @property
+    def status(self) -> str:
+        """``converged`` or ``not_converged`` (the SCP's convergence test)."""
+        return self.summary.status
+
+    @property
+    def verified(self) -> bool:
+        """The re-simulated plan meets the docking, keep-out and bound tolerances."""
+        return self.summary.verified
+
+    @property
+    def tf_s(self) -> float:
+        """Final time of the plan, s."""
+        return self.summary.tf_s
+
+    @property
+    def t(self) -> np.ndarray:
+        """Node times (N+1,), s."""
+        return self.outcome.plan.t
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``summary.json`` content."""
+        return asdict(self.summary)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The plan's nodes, one row per node (N+1): ``t_s``, ``rho_{x,y,z}_lvlh_m``,
+        ``rho_dot_{x,y,z}_lvlh_mps``, the servicer attitude ``servicer_w{1,2,3}_body_radps``,
+        ``servicer_q{i,j,k,l}_body_to_inertial``, and the zero-order-hold controls of the
+        interval starting at the node, ``force_{x,y,z}_lvlh_N`` and
+        ``torque_{x,y,z}_body_Nm`` (NaN on the last node)."""
+        from mpc_docking.io import LOG_COLUMNS
+
+        p = self.outcome.plan
+        traj = p.trajectory
+
+        def held(u: np.ndarray | None) -> np.ndarray:
+            if u is None:
+                return np.full((len(p.t), 3), np.nan)
+            return np.vstack([u, np.full((1, u.shape[1]), np.nan)])
+
+        cols: dict[str, Any] = {"t_s": p.t}
+        named = [(LOG_COLUMNS["rho"], traj.x[:, :3]), (LOG_COLUMNS["rho_dot"], traj.x[:, 3:]),
+                 (tuple(f"force_{c}_lvlh_N" for c in "xyz"), held(traj.v)),
+                 (LOG_COLUMNS["torque_body"], held(traj.m))]
+        if traj.xa is not None:
+            named.insert(2, (LOG_COLUMNS["xa_servicer"], traj.xa))
+        for names, values in named:
+            cols |= {name: values[:, i] for i, name in enumerate(names)}
+        return _frame(cols)
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """A closed-loop docking (:func:`fly`)."""
+
+    summary: RunSummary
+    """The figures of ``summary.json`` (:class:`~mpc_docking.sim.closed_loop.RunSummary`)."""
+    settings: FlightSettings
+    scenario: Scenario
+    run: RunResult
+    """Everything the loop produced (per-step log and controller steps, settings)."""
+    initial_plan: PlanResult | None = None
+    """The plan the controller started from, when one was given."""
+
+    @property
+    def status(self) -> str:
+        """The run status (``docked``, ``collision``, ``timeout``, ...)."""
+        return str(self.summary.status)
+
+    @property
+    def reason(self) -> str:
+        """Why the run ended as it did."""
+        return self.summary.reason
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``summary.json`` content (summary, date, settings, provenance)."""
+        from mpc_docking.run_job import run_summary_dict
+
+        return run_summary_dict(self.run, self.scenario.source)
+
+    def to_arrow(self) -> Any:
+        """The per-step log as a :class:`pyarrow.Table` (the columns of ``log.parquet``)."""
+        from mpc_docking.io import log_table
+
+        return log_table(self.run.log)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The per-step log, one row per control step, with the unit (and frame) in every
+        column name (:data:`~mpc_docking.io.LOG_COLUMNS`: ``t_s``, ``rho_x_lvlh_m``, ...)."""
+        return self.to_arrow().to_pandas()
+
+
+# --------------------------------------------------------------------------------------
+# plan, fly
+
+
+def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
+         **settings: Any) -> PlanResult:
+    """Plan the docking of a dof-6 scenario and verify it by re-simulation.
+
+    Keyword arguments are :class:`PlanSettings` fields (``n_intervals``, ``solver``,
+    ``tf_s``, ``compare``); ``progress`` receives the tf search's
+    :class:`~mpc_docking.progress.ProgressEvent` s.
+
+    Raises
+    ------
+    TypeError
+        An unknown keyword.
+    ValueError
+        A bad setting, or a scenario that is not dof 6 (dof-3 rendezvous: the command line's
+        ``plan``).
+    """
+    from mpc_docking.plan_job import execute_plan
+
+    cfg = PlanSettings(**settings)
+    if scenario.dof != 6:
+        raise ValueError(f"plan() plans dof-6 dockings; {scenario.name!r} has dof "
+                         f"{scenario.dof} (use `mpc-docking plan` for a rendezvous)")
+    outcome = execute_plan(scenario, n_intervals=cfg.n_intervals, solver=cfg.solver,
+                           tf=cfg.tf_s, compare=cfg.compare, progress=progress)
+    return PlanResult(outcome.summary, cfg, outcome)
+
+
+def run_closed_loop(scenario: Scenario, **kwargs: Any) -> RunResult:
+    """The closed loop itself (:func:`mpc_docking.sim.closed_loop.run_closed_loop`):
+    ``t_dock`` required, a raw :class:`~mpc_docking.sim.closed_loop.RunResult` back."""
+    from mpc_docking.sim import closed_loop
+
+    return closed_loop.run_closed_loop(scenario, **kwargs)
+
+
+def fly(scenario: Scenario, *, plan: PlanResult | None = None,
+        progress: ProgressCallback | None = None, **settings: Any) -> FlightResult:
+    """Fly the docking in closed loop: the MPC against the nonlinear truth plant.
+
+    Keyword arguments are :class:`FlightSettings` fields (``solver``, ``mode``, ``tf_s``,
+    ``navigation_noise``, ``timeout_s``, ``corridor``, ``record_subproblems``).  With
+    ``plan``, the controller starts from that plan (shifted onto its horizon grid at the
+    first step) instead of computing its own initial plan, and the docking is scheduled at
+    the plan's tf unless ``tf_s`` is given.  ``progress`` receives one
+    :class:`~mpc_docking.progress.ProgressEvent` per control step.
+
+    Raises
+    ------
+    TypeError
+        An unknown keyword.
+    ValueError
+        A bad setting, or a scenario that is not dof 6.
+    """
+    from mpc_docking.controller import MpcController
+    from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.sim import closed_loop
+
+    cfg = FlightSettings(**settings)
+    if scenario.dof != 6:
+        raise ValueError(f"fly() flies dof-6 dockings; {scenario.name!r} has dof "
+                         f"{scenario.dof} (use `mpc-docking run` for a rendezvous)")
+    t_dock = scheduled_docking_time(scenario, cfg.tf_s if cfg.tf_s is not None or plan is None
+                                    else plan.tf_s)
+    controller = None
+    if plan is not None:
+        # the controller run_closed_loop would build, started from the given plan
+        margin = closed_loop.MODEL_KEEPOUT_MARGIN_M + (
+            3.0 * scenario.navigation.position_sigma_m if cfg.navigation_noise else 0.0)
+        controller = MpcController(scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
+                                   keepout_margin_m=margin, corridor=cfg.corridor)
+        controller.start_from(plan.t, plan.outcome.plan.trajectory)
+    result = closed_loop.run_closed_loop(
+        scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
+        navigation_noise=cfg.navigation_noise, timeout_s=cfg.timeout_s, controller=controller,
+        record_subproblems=cfg.record_subproblems, corridor=cfg.corridor, progress=progress)
+    return FlightResult(result.summary, cfg, scenario, result, plan)
+
+
+# --------------------------------------------------------------------------------------
+# outputs
+
+
+def write_outputs(result: PlanResult | FlightResult, out: str | Path) -> list[Path]:
+    """Write a result's files and its PDF report to the directory ``out`` (what
+    ``mpc-docking plan`` / ``run`` write); returns the paths written.
+
+    The directory is checked first (:func:`~mpc_docking.io.check_output_dir`); every file
+    is written atomically, after all of it has been computed.
+    """
+    from mpc_docking.io import check_output_dir
+
+    directory = check_output_dir(Path(out))
+    if isinstance(result, PlanResult):
+        from mpc_docking.plan_job import write_plan_outputs
+        from mpc_docking.report import write_plan_report
+
+        paths = write_plan_outputs(result.outcome, directory)
+        return [*paths, write_plan_report(directory)]
+    from mpc_docking.run_job import write_run_outputs
+
+    return write_run_outputs(result.run, result.scenario, directory)
+
+
+def write_report(result_dir: str | Path, out: str | Path | None = None) -> Path:
+    """Re-render the PDF report of a result directory (default ``result_dir/report.pdf``);
+    a damaged directory raises :class:`~mpc_docking.report.ResultDirError` (one line)."""
+    from mpc_docking import report
+
+    return report.write_report(Path(result_dir), None if out is None else Path(out))
+
+
+# --------------------------------------------------------------------------------------
+# campaigns and solver comparisons
+#
+# campaign(...)         -- dispersed Monte-Carlo runs (mpc_docking.campaign), and
+# compare_solvers(...)  -- the OSQP/Clarabel study,
+# are added here and to __all__ when they land, with typed frozen results as above.
