@@ -21,8 +21,11 @@ draw; they derive only the quantities they display, and never re-run a job.
 from __future__ import annotations
 
 import json
+import math
+import types
+import typing
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
@@ -103,6 +106,7 @@ __all__ = [
     "build_rendezvous_run_report",
     "build_run_report",
     "check_cell",
+    "check_summary_types",
     "collect_provenance",
     "dataclass_rows",
     "field_docs",
@@ -194,6 +198,42 @@ def read_summary(result_dir: Path) -> dict[str, Any]:
     return data
 
 
+def _accepts(hint: Any, value: object) -> bool:
+    """Whether a JSON value fits a summary field's type (numbers, strings, flags, lists)."""
+    origin = typing.get_origin(hint)
+    if hint is Any or hint is object:
+        return True
+    if origin in (types.UnionType, typing.Union):
+        return any(_accepts(h, value) for h in typing.get_args(hint))
+    if origin is Literal:
+        return value in typing.get_args(hint)
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return (isinstance(value, int | float) and not isinstance(value, bool)
+                and math.isfinite(value))
+    if hint is str:
+        return isinstance(value, str)
+    if origin is list or hint is list:
+        return isinstance(value, list)
+    if origin is dict or hint is dict:
+        return isinstance(value, dict)
+    return True
+
+
+def check_summary_types(cls: type[Any], data: Mapping[str, Any], path: Path) -> None:
+    """Raise :class:`ResultDirError` naming the first field of ``data`` whose value does not
+    fit the type of the dataclass ``cls``'s field (absent fields are left to the loaders)."""
+    for name, hint in typing.get_type_hints(cls).items():
+        if name in data and not _accepts(hint, data[name]):
+            raise ResultDirError(f"{path}: field {name!r} = {data[name]!r:.60} is not a "
+                                 f"valid {getattr(hint, '__name__', hint)}")
+
+
 def report_kind(result_dir: Path) -> Literal["plan", "run"]:
     """Which job wrote ``result_dir``: ``plan`` (trajectory.npz) or ``run`` (log.parquet, or
     log.npz of older runs).
@@ -238,19 +278,28 @@ def load_result(result_dir: Path) -> PlanResult | RunRecord | RendezvousRecord:
         "log.parquet" if (d / "log.parquet").is_file() else "log.npz")
     if rendezvous is None and kind == "run" and "status" not in data:
         raise ResultDirError(f"{d / 'summary.json'}: not a run summary (no status)")
+    if rendezvous is None:
+        from mpc_docking.plan_job import PlanSummary
+        from mpc_docking.sim.closed_loop import RunSummary
+
+        check_summary_types(PlanSummary if kind == "plan" else RunSummary, data,
+                            d / "summary.json")
     try:
         if rendezvous is not None:
             return load_rendezvous_record(d)
         return load_plan_result(d) if kind == "plan" else load_run_record(d)
     except ScenarioError:
         raise
-    except (ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError, OSError, EOFError, IndexError,
+            zipfile.BadZipFile) as exc:
         msg = _one_line(exc)
-        raise ResultDirError(msg if str(d) in msg else f"{d / name}: {msg}") from None
-    except (OSError, EOFError, IndexError, zipfile.BadZipFile) as exc:
-        msg = _one_line(exc)
-        if isinstance(exc, FileNotFoundError) and str(d) in msg:
-            raise ResultDirError(msg) from None
+        if isinstance(exc, FileNotFoundError) and msg.startswith(str(d)):
+            raise ResultDirError(msg) from None  # names the missing file
+        if isinstance(exc, KeyError):
+            raise ResultDirError(f"{d / name}: lacks {msg}") from None
+        if isinstance(exc, ValueError | TypeError) and not type(exc).__module__.startswith(
+                "pyarrow") and msg.startswith(str(d)):
+            raise ResultDirError(msg) from None  # the record checks name the file
         raise ResultDirError(f"{d / name}: unreadable or corrupt ({msg})") from None
 
 
