@@ -301,12 +301,13 @@ def log_table(log: dict[str, Any]) -> pa.Table:
             raise ValueError(f"log key {key!r} has {arr.shape[0]} rows, not {rows}")
         rows = arr.shape[0]
         names = log_columns(key, arr.shape[1:])
-        flat = arr.reshape(arr.shape[0], -1)
+        flat = arr.reshape(arr.shape[0], len(names))
         for i, name in enumerate(names):
             if name in columns:
                 raise ValueError(f"log column {name!r} (from {key!r}) is given twice")
             col = flat[:, i]
-            columns[name] = pa.array(col.tolist() if col.dtype.kind == "U" else col)
+            columns[name] = (pa.array(col.tolist(), type=pa.string()) if col.dtype.kind == "U"
+                             else pa.array(col))
         meta[key] = {"columns": list(names), "shape": list(arr.shape[1:])}
     table = pa.table(columns)
     return table.replace_schema_metadata({_SCHEMA_KEY: json.dumps(meta).encode()})

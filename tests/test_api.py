@@ -130,6 +130,11 @@ def test_parquet_log_unknown_keys_and_bad_logs(tmp_path: Path) -> None:
     back = mio.read_log_parquet(mio.write_log_parquet(tmp_path / "a.parquet", log))
     assert back["new_thing"].shape == (3, 2, 2) and back["flag"].dtype == bool
     assert mio.log_columns("new_thing", (2, 2)) == tuple(f"new_thing_{i}" for i in range(4))
+    # an aborted run's log: no rows, or no columns at all
+    empty = {"t": np.zeros(0), "rho": np.zeros((0, 3)), "status": np.array([], dtype=str)}
+    back = mio.read_log_parquet(mio.write_log_parquet(tmp_path / "e.parquet", empty))
+    assert {k: v.shape for k, v in back.items()} == {"t": (0,), "rho": (0, 3), "status": (0,)}
+    assert mio.read_log_parquet(mio.write_log_parquet(tmp_path / "n.parquet", {})) == {}
     with pytest.raises(ValueError, match="rows"):
         mio.log_table({"t": np.arange(3.0), "rho": np.zeros((2, 3))})
     with pytest.raises(ValueError, match="given twice"):
