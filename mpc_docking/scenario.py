@@ -82,7 +82,8 @@ def n_intervals_problem(n: int, memory: int | None = None) -> str | None:
     need = n * PLAN_BYTES_PER_INTERVAL / 1e9
     return (f"too large to solve in memory: a plan needs about "
             f"{PLAN_BYTES_PER_INTERVAL / 1e6:.1f} MB per interval ({need:.3g} GB "
-            f"at N = {n}, {n * SUBPROBLEM_NONZEROS_PER_INTERVAL:,} nonzeros per subproblem) and "
+            f"at N = {n}, about {n * SUBPROBLEM_NONZEROS_PER_INTERVAL:,} nonzeros per "
+            "subproblem) and "
             f"{PLAN_MEMORY_FRACTION:.0%} of this machine's {mem / 2**30:.1f} GiB allows at most "
             f"N = {limit}")
 
