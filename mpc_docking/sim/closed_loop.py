@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Literal, get_args
 
@@ -68,6 +69,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.solvers import SolverName
+from mpc_docking.progress import ProgressEvent
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Capture, Scenario
 from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh, make_plant
@@ -586,6 +588,7 @@ def run_closed_loop(
     max_navigation_outage_s: float = 20.0,
     safe_hold_orbits: bool = True,
     plant: Plant | None = None,
+    progress: Callable[[ProgressEvent], None] | None = None,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant (statuses: module docstring).
 
@@ -642,6 +645,10 @@ def run_closed_loop(
         The truth plant to fly, reset to its initial state first (default: the scenario's
         ``[simulation] plant`` built by :func:`~mpc_docking.sim.interface.make_plant`).  The
         loop uses only the :class:`~mpc_docking.sim.interface.Plant` protocol.
+    progress : callable, optional
+        Called after every control step with a
+        :class:`~mpc_docking.progress.ProgressEvent` (stage ``closed_loop``: steps done,
+        the steps to ``t_dock``, simulated time, fallbacks so far).
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
@@ -774,6 +781,10 @@ def run_closed_loop(
                 res = fl.apply(step.force_lvlh, step.torque_body, est, row=row)
                 fl.steps.append(step)
                 fl.last_step = step
+                if progress is not None:
+                    progress(ProgressEvent(
+                        "closed_loop", len(fl.steps), math.ceil(ctrl.t_dock / Ts - 1e-9),
+                        float(res.truth.t), sum(s.status == "fallback" for s in fl.steps)))
                 if cor is not None:
                     st = res.truth
                     if bool(cor.active(np.array([st.t]), step.t_dock)[0]):
