@@ -6,6 +6,7 @@ Subcommands::
     mpc-docking predict FILE [--out DIR] [--dt SECONDS] predict the target's docking port
     mpc-docking plan FILE [--N N] [--solver S] [--tf T] [--cost C] [--out DIR]  optimal plan
     mpc-docking run FILE [--solver S] [--mode M] [--noise] [--cost C] [--out DIR]  closed loop
+    mpc-docking campaign FILE --runs N --out DIR [--seed S] [--workers K] [--grid ...]
     mpc-docking report DIR                             re-render a result's PDF report
     mpc-docking bench plan|run|rendezvous              benchmarks (medians, ratios)
 
@@ -511,6 +512,108 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     for path in write_rendezvous_run_outputs(outcome, out):
         print(f"wrote {path}")
     return EXIT_OK if s.status == "captured" else EXIT_FAILURE
+
+
+# --------------------------------------------------------------------------------------
+# campaign
+
+
+def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--runs", type=int, required=True,
+                        help="runs (per grid cell with --grid)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="campaign seed; run i draws from (seed, i) (default 0)")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="campaign directory (resumed when it holds the same campaign)")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="LocalCluster worker processes, one thread each (default 2)")
+    parser.add_argument("--scheduler", type=str, default=None, metavar="ADDRESS",
+                        help="an existing Dask scheduler instead of a LocalCluster")
+    parser.add_argument("--mode", choices=("point", "synchronized"), default="synchronized",
+                        help="docking conditions (default: synchronized)")
+    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
+                        help="convex solver (default: clarabel)")
+    parser.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:COUNT",
+                        help="envelope axis (rate deg/s, thrust N, range m); up to two")
+    parser.add_argument("--chunk", type=int, default=None,
+                        help="runs per Dask task (default: about four tasks per worker, 1-8)")
+    parser.add_argument("--only", type=int, default=None, metavar="INDEX",
+                        help="re-fly run INDEX alone, in this process; writes its run "
+                             "outputs to DIR/replay/run-INDEX and compares with its row")
+    parser.add_argument("--no-report", action="store_true", help="skip report.pdf")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+@command("campaign", help="Monte Carlo campaign of closed-loop runs on Dask (dispersions, "
+         "envelope grid)", arguments=_campaign_arguments)
+def campaign(args: argparse.Namespace) -> int:
+    """Fly the closed loop --runs times over the scenario's [dispersions] (or a --grid
+    envelope) on Dask; write DIR/runs/*.parquet (one row per run, appended as chunks
+    finish), DIR/summary.json and DIR/report.pdf.  Killed and started again with the same
+    arguments, it resumes.  Exit 0 when every run finished (whatever its status)."""
+    from mpc_docking.campaign.envelope import check_grid, parse_grid_axis
+    from mpc_docking.campaign.runner import CampaignSpec, finish_campaign, run_campaign
+
+    scn = load_scenario(args.scenario)
+    if scn.dof != 6:
+        raise CommandError(f"campaign flies dof-6 dockings; {scn.name!r} has dof {scn.dof}")
+    if args.runs < 1 or args.workers < 1 or (args.chunk is not None and args.chunk < 1):
+        raise CommandError("--runs, --workers and --chunk must be at least 1")
+    if args.seed < 0:
+        raise CommandError(f"--seed must be non-negative, not {args.seed}")
+    try:
+        grid = tuple(parse_grid_axis(g) for g in args.grid)
+        check_grid(grid, scn)
+    except MpcDockingError as exc:
+        raise CommandError(str(exc)) from None
+    spec = CampaignSpec(scenario=scn, scenario_text=Path(args.scenario).read_text("utf-8"),
+                        scenario_path=str(args.scenario), runs=args.runs, seed=args.seed,
+                        mode=args.mode, solver=args.solver, grid=grid)
+    if args.only is not None:
+        return _campaign_only(spec, args)
+    store = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                         chunk=args.chunk, progress=not args.quiet)
+    s = finish_campaign(spec, store, str(args.out), report=not args.no_report)
+    lo, hi = s["success_rate_ci95"]
+    print(f"{scn.name}: {s['successes']}/{s['runs_finished']} docked "
+          f"({100.0 * s['success_rate']:.1f} %, 95 % CI {100.0 * lo:.1f}-{100.0 * hi:.1f} %); "
+          + ", ".join(f"{k} {v}" for k, v in s["status_counts"].items()))
+    print(f"  solve-time p99 over all steps {s['solve_time_p99_all_steps_ms'] or math.nan:.1f} ms; "
+          f"wrote "
+          f"{args.out}/summary.json" + ("" if args.no_report else f", {args.out}/report.pdf"))
+    return EXIT_OK if s["runs_finished"] == s["runs_total"] else EXIT_FAILURE
+
+
+def _campaign_only(spec: object, args: argparse.Namespace) -> int:
+    """``campaign ... --only INDEX``: re-fly one run and compare it with its stored row."""
+    from mpc_docking.campaign.results import ResultStore
+    from mpc_docking.campaign.runner import CampaignSpec, fly_draw, result_row, rows_equal
+    from mpc_docking.run_job import write_run_outputs
+
+    assert isinstance(spec, CampaignSpec)
+    if not 0 <= args.only < spec.total:
+        raise CommandError(f"--only must lie in [0, {spec.total - 1}], not {args.only}")
+    draw, cell, result, error = fly_draw(spec, args.only)
+    row = result_row(spec, draw, cell, result, error, float("nan"))
+    print(f"run {args.only}: {row['status']}" + (f" ({row['reason']})" if row["reason"] else "")
+          + f"; docking errors {row['docking_position_error_m']:.3e} m, "
+          f"{row['docking_velocity_error_mps']:.3e} m/s, {row['attitude_error_deg']:.3g} deg, "
+          f"{row['rate_error_degps']:.3g} deg/s; dv {row['delta_v_mps']:.4g} m/s")
+    if result is not None:
+        out = Path(args.out) / "replay" / f"run-{args.only}"
+        for path in write_run_outputs(result, draw.scenario, out):
+            print(f"wrote {path}")
+    store = ResultStore(Path(args.out))
+    table = store.table() if (Path(args.out) / "campaign.json").exists() else None
+    if table is not None:
+        stored = [r for r in table.to_pylist() if r["index"] == args.only]
+        if stored:
+            diff = rows_equal(stored[0], row)
+            print("matches the campaign's row" if not diff
+                  else "differs from the campaign's row: " + ", ".join(diff))
+            return EXIT_OK if not diff else EXIT_FAILURE
+    return EXIT_OK if row["status"] == "docked" else EXIT_FAILURE
 
 
 # --------------------------------------------------------------------------------------

@@ -403,6 +403,29 @@ class MpcController(RecedingHorizonController):
         assert plan.m is not None
         return plan.v[0].copy(), plan.m[0].copy()
 
+    def reset(self, t_dock: float, initial: Estimate | None = None) -> None:
+        """Forget the plan and all solver state, so this compiled controller can fly another
+        run (a campaign reuses one per worker process: the compile costs more than a solve).
+
+        ``t_dock``: the new scheduled docking time, s.  ``initial``: the new run's first
+        estimate; the model's initial state (used by the initial guess) becomes it.  The
+        solver workspaces and warm starts are dropped (the first solve sets them up again),
+        so a run after ``reset`` is the same as on a fresh controller, whatever ran before.
+        """
+        self._plan, self._plan_t = None, None
+        self.t_dock = float(t_dock)
+        if initial is not None:
+            self.model = replace(self.model, x0=np.array(initial.x, dtype=float),
+                                 xa0_servicer=np.array(initial.xa_servicer, dtype=float),
+                                 xa0_target=np.array(initial.xa_target, dtype=float))
+        direct = getattr(self.subproblem, "direct", None)
+        if direct is not None:
+            direct._clarabel = direct._clarabel_key = None
+            direct._osqp = direct._osqp_key = None
+            direct.warm = None
+            direct.primal_guess = None
+        self.subproblem.recorder = None
+
 
 def predict_target_fast(
     quaternion: FloatArray, rate_body: FloatArray, inertia: FloatArray,

@@ -172,6 +172,51 @@ class Capture:
 
 
 @dataclass(frozen=True)
+class Dispersions:
+    """Seeded variations of a scenario for Monte Carlo campaigns (section ``[dispersions]``,
+    optional; every field defaults to no dispersion).
+
+    Relative errors (``*_pct``) and Gaussian offsets are drawn from normal distributions
+    truncated at 3 sigma (so the validated bounds hold for every draw); ranges ``[lo, hi]``
+    are uniform.  What the truth differs in, the controller's model does not know: it keeps
+    the nominal masses, inertias and thrust.  See :mod:`mpc_docking.campaign.dispersions`.
+    """
+
+    position_sigma_m: float = 0.0
+    """1-sigma offset of the servicer's start position per LVLH axis, m."""
+    velocity_sigma_mps: float = 0.0
+    """1-sigma drift velocity of the servicer's start per LVLH axis, m/s."""
+    servicer_attitude_sigma_deg: float = 0.0
+    """1-sigma per-axis rotation vector applied to the servicer's start attitude, deg."""
+    target_attitude_sigma_deg: float = 0.0
+    """1-sigma per-axis rotation vector applied to the target's start attitude, deg."""
+    target_rate_sigma_degps: float = 0.0
+    """1-sigma per-axis body-rate offset of the target, deg/s (transverse components make
+    an axisymmetric tumbler nutate)."""
+    target_rate_scale_pct: float = 0.0
+    """1-sigma relative error of the target's body-rate vector (faster/slower tumble), %."""
+    inertia_error_pct: float = 0.0
+    """1-sigma relative error of each body's second moments of mass S_i (J1 = S2 + S3, ...):
+    every draw is a physical rigid body (triangle inequality kept), %."""
+    mass_error_pct: float = 0.0
+    """1-sigma relative error of the servicer's true mass, %."""
+    navigation_noise: bool = False
+    """Fly with the scenario's ``[navigation]`` noise (its seed drawn per run)."""
+    navigation_scale: tuple[float, float] = (1.0, 1.0)
+    """Uniform range of the factor on the ``[navigation]`` sigmas (with navigation_noise)."""
+    thrust_scale_sigma_pct: float = 0.0
+    """1-sigma relative error of the produced thrust per body axis, %."""
+    thrust_misalignment_sigma_deg: float = 0.0
+    """1-sigma per-axis rotation vector of the thrust misalignment, deg."""
+    axis_failure_probability: float = 0.0
+    """Probability that one thruster axis (drawn uniformly) degrades part-way."""
+    axis_failure_window_s: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the failure time, s."""
+    axis_failure_remaining: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the fraction of thrust the failed axis keeps (0: lost)."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario; build it with :func:`load_scenario` or :func:`scenario_from_dict`."""
 
@@ -188,6 +233,8 @@ class Scenario:
     mpc: MpcSettings = field(default_factory=MpcSettings)
     navigation: Navigation = field(default_factory=Navigation)
     capture: Capture = field(default_factory=Capture)
+    dispersions: Dispersions | None = None
+    """Campaign dispersions (section ``[dispersions]``), None when absent."""
     source: str = ""
     """Path of the file it was loaded from, if any."""
 
@@ -424,13 +471,74 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
     for f in fields(Capture):
         if not getattr(capture, f.name) > 0.0:
             raise cap_sec.error(f.name, getattr(capture, f.name), "must be positive")
+    dispersions = (_dispersions(root.table("dispersions"), dof, servicer, keepout, maneuver)
+                   if root.has("dispersions") else None)
     root.finish()
     return Scenario(
         name=name, description=description, dof=cast(Literal[3, 6], dof),
         attitude_frame=cast(AttitudeFrame, attitude_frame), orbit=orbit, servicer=servicer,
         target=target, maneuver=maneuver, mpc=mpc, navigation=navigation, capture=capture,
-        source=source,
+        dispersions=dispersions, source=source,
     )
+
+
+DISPERSION_TRUNCATION = 3.0
+"""Normal draws of ``[dispersions]`` are truncated at this many sigmas."""
+_DISPERSION_RANGES = ("navigation_scale", "axis_failure_window_s", "axis_failure_remaining")
+_DISPERSION_ATTITUDE = ("servicer_attitude_sigma_deg", "target_attitude_sigma_deg",
+                        "target_rate_sigma_degps", "target_rate_scale_pct", "inertia_error_pct")
+
+
+def _dispersions(sec: _Section, dof: int, servicer: Servicer, keepout: float,
+                 maneuver: Maneuver) -> Dispersions:
+    """Read and check ``[dispersions]`` (one error per bad field)."""
+    k = DISPERSION_TRUNCATION
+    values: dict[str, Any] = {}
+    for f in fields(Dispersions):
+        if f.name == "navigation_noise":
+            values[f.name] = sec.boolean(f.name, f.default)
+        elif f.name in _DISPERSION_RANGES:
+            pair = sec.vector(f.name, 2, f.default)
+            if not 0.0 <= pair[0] <= pair[1]:
+                raise sec.error(f.name, list(pair), "must be [lo, hi] with 0 <= lo <= hi")
+            values[f.name] = pair
+        else:
+            values[f.name] = sec.number(f.name, f.default, nonnegative=True)
+    sec.finish()
+    d = Dispersions(**values)
+    if dof == 3:
+        for name in _DISPERSION_ATTITUDE:
+            if getattr(d, name) != 0.0:
+                raise sec.error(name, getattr(d, name), "not used when dof = 3 (no attitudes)")
+    for name in ("mass_error_pct", "thrust_scale_sigma_pct", "target_rate_scale_pct"):
+        if k * getattr(d, name) >= 100.0:
+            raise sec.error(name, getattr(d, name), f"must be below {100.0 / k:.4g} % (a "
+                            f"{k:g}-sigma draw would make the quantity zero or negative)")
+    if k * d.inertia_error_pct >= 100.0:
+        raise sec.error("inertia_error_pct", d.inertia_error_pct,
+                        f"must be below {100.0 / k:.4g} % (a {k:g}-sigma draw would make a "
+                        "second moment of mass negative)")
+    for name in ("servicer_attitude_sigma_deg", "target_attitude_sigma_deg",
+                 "thrust_misalignment_sigma_deg"):
+        if k * math.sqrt(3.0) * getattr(d, name) >= 180.0:
+            raise sec.error(name, getattr(d, name), "is not a small rotation (3-sigma draws "
+                            "would exceed 180 deg)")
+    rho0 = float(np.linalg.norm(servicer.position_lvlh_m))
+    worst = k * math.sqrt(3.0) * d.position_sigma_m
+    if worst >= rho0 - keepout:
+        raise sec.error("position_sigma_m", d.position_sigma_m,
+                        f"a {k:g}-sigma offset ({worst:.4g} m) could start the servicer inside "
+                        f"the keep-out sphere (|rho0| - keep-out = {rho0 - keepout:.4g} m)")
+    if d.axis_failure_probability > 1.0:
+        raise sec.error("axis_failure_probability", d.axis_failure_probability,
+                        "must be at most 1")
+    if d.axis_failure_remaining[1] > 1.0:
+        raise sec.error("axis_failure_remaining", list(d.axis_failure_remaining),
+                        "fractions must lie in [0, 1]")
+    if d.axis_failure_probability > 0.0 and d.axis_failure_window_s[1] > maneuver.tf_max_s:
+        raise sec.error("axis_failure_window_s", list(d.axis_failure_window_s),
+                        f"ends after maneuver.tf_max_s = {maneuver.tf_max_s:g} s")
+    return d
 
 
 def _maneuver(

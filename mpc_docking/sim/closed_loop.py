@@ -192,6 +192,7 @@ def run_closed_loop(
     controller: MpcController | None = None,
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
+    plant: TruthPlant | None = None,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant.
 
@@ -220,13 +221,18 @@ def run_closed_loop(
         own is used).  The log then records per step ``corridor_margin_deg``: the truth
         angle of rho from the target's port axis minus the half-angle, at the end of the
         step, when the corridor is active there (NaN otherwise), and ``corridor_slack_m``.
+    plant : TruthPlant, optional
+        The truth plant to fly (default: built from the scenario).  A campaign passes one
+        whose parameters differ from the controller's model (dispersed masses, inertias,
+        actuator errors).
     """
     wall0 = time.perf_counter()
     if scenario.dof != 6:
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
-    params = plant_parameters_from_scenario(scenario)
-    plant = TruthPlant(params, initial_truth_state(scenario))
+    if plant is None:
+        plant = TruthPlant(plant_parameters_from_scenario(scenario), initial_truth_state(scenario))
+    params = plant.params
     nav = Navigator(params, scenario.attitude_frame,
                     scenario.navigation if navigation_noise else None)
     # the controller keeps a margin from the keep-out sphere for its model error (HCW and a
@@ -247,7 +253,7 @@ def run_closed_loop(
     steps: list[ControlStep] = []
     status: RunStatus = "timeout"
     reason = ""
-    min_sep = float(np.linalg.norm(scenario.servicer.position_lvlh_m))
+    min_sep = float(np.linalg.norm(relative_state(plant.state, params)[0]))
     dv = cost_v = cost_m = 0.0
     max_body = max_torque = 0.0
     t_capture: float | None = None

@@ -20,6 +20,8 @@ Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
   ``f_body = (C R(q_S))^T f_lvlh`` (``C`` = ECI -> LVLH), each body axis is clipped to
   ``+-max_thrust_N`` and ``f_body`` is held over the step (its ECI direction turns with the
   servicer).  The body torque is clipped per axis to ``+-max_torque_Nm`` and held.
+  Thruster errors (:class:`ActuatorErrors`: per-axis magnitude scale, misalignment, an axis
+  degraded or lost from a time on) act on the clipped force; the default is ideal.
 * Attitude-held mode (``dof = 3`` scenarios, Bevilacqua et al. 2008): the servicer's attitude
   is ideally held aligned with LVLH.  Its attitude states are then not integrated; at the end
   of each step they are set to the LVLH attitude (``q``: LVLH -> ECI, ``w``: the LVLH rate).
@@ -34,7 +36,8 @@ step is found on the dense output.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 import numpy as np
@@ -142,6 +145,66 @@ def _positive_vec3(value: Vec3, name: str, *, positive: bool) -> Vec3:
 
 
 @dataclass(frozen=True)
+class ActuatorErrors:
+    """Thruster errors of the truth plant (the controller's model knows none of them).
+
+    The commanded body force is clipped per axis to ``+-max_thrust_N`` (the command bound),
+    then the thrusters produce ``f = R_mis diag(s * a(t)) f_clipped``: ``s`` the per-axis
+    magnitude scale, ``a(t)`` 1 except on ``failed_axis`` from ``failure_time_s`` on, where it
+    is ``failure_remaining_fraction`` (0: lost, in (0, 1): degraded), and ``R_mis`` the small
+    rotation of rotation vector ``misalignment_rotvec_rad`` (body axes).  The failure acts on
+    the steps that start at or after ``failure_time_s`` (zero-order hold).  The default is
+    the ideal actuator.
+    """
+
+    thrust_scale: Vec3 = (1.0, 1.0, 1.0)
+    """Produced over commanded thrust per servicer body axis (1: exact), dimensionless."""
+    misalignment_rotvec_rad: Vec3 = (0.0, 0.0, 0.0)
+    """Rotation vector of the thrust misalignment, servicer body axes, rad."""
+    failed_axis: int | None = None
+    """Body axis (0, 1, 2) that degrades or fails, or None."""
+    failure_time_s: float = math.inf
+    """Time from which ``failed_axis`` produces only ``failure_remaining_fraction``, s."""
+    failure_remaining_fraction: float = 1.0
+    """Fraction of the thrust the failed axis still produces, in [0, 1]."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "thrust_scale",
+                           _positive_vec3(self.thrust_scale, "thrust_scale", positive=False))
+        if min(self.thrust_scale) < 0.0:
+            raise ValueError(f"thrust_scale must be non-negative, got {self.thrust_scale!r}")
+        object.__setattr__(self, "misalignment_rotvec_rad", _positive_vec3(
+            self.misalignment_rotvec_rad, "misalignment_rotvec_rad", positive=False))
+        if self.failed_axis is not None and self.failed_axis not in (0, 1, 2):
+            raise ValueError(f"failed_axis must be 0, 1, 2 or None, got {self.failed_axis!r}")
+        if math.isnan(self.failure_time_s):
+            raise ValueError("failure_time_s must not be NaN")
+        if not 0.0 <= self.failure_remaining_fraction <= 1.0:
+            raise ValueError("failure_remaining_fraction must lie in [0, 1], got "
+                             f"{self.failure_remaining_fraction!r}")
+
+    @property
+    def ideal(self) -> bool:
+        """Whether the actuator has no error at all."""
+        return (self.thrust_scale == (1.0, 1.0, 1.0)
+                and self.misalignment_rotvec_rad == (0.0, 0.0, 0.0)
+                and (self.failed_axis is None or self.failure_remaining_fraction == 1.0))
+
+    def produced(self, f_body: FloatArray, t: float) -> FloatArray:
+        """The force the thrusters produce for the clipped command ``f_body`` (body, N)
+        on a step starting at ``t`` (s)."""
+        if self.ideal:
+            return f_body
+        gain = np.array(self.thrust_scale, dtype=float)
+        if self.failed_axis is not None and t >= self.failure_time_s:
+            gain[self.failed_axis] *= self.failure_remaining_fraction
+        out = gain * f_body
+        if self.misalignment_rotvec_rad != (0.0, 0.0, 0.0):
+            out = Rotation.from_rotvec(self.misalignment_rotvec_rad).apply(out)
+        return np.asarray(out, dtype=float)
+
+
+@dataclass(frozen=True)
 class PlantParameters:
     """Physical parameters of the truth plant (validated on construction)."""
 
@@ -167,6 +230,8 @@ class PlantParameters:
     """Add Earth's J2 to the gravity of both spacecraft."""
     attitude_held_in_lvlh: bool = False
     """Servicer attitude ideally held in LVLH (dof-3 mode, see the module docstring)."""
+    actuator_errors: ActuatorErrors = field(default_factory=ActuatorErrors)
+    """Thruster magnitude, misalignment and failure errors (default: ideal)."""
 
     def __post_init__(self) -> None:
         for name in ("mu_m3ps2", "mass_kg"):
@@ -194,7 +259,7 @@ class StepResult:
         State at the end of the step.
     force_body_applied : ndarray, shape (3,)
         Clipped force held over the step, servicer body axes, N (LVLH axes in
-        attitude-held mode).
+        attitude-held mode); with :class:`ActuatorErrors` the force actually produced.
     torque_body_applied : ndarray, shape (3,)
         Clipped torque held over the step, servicer body axes, N m.
     clipped : bool
@@ -410,6 +475,7 @@ class TruthPlant:
         else:
             R_body_to_lvlh = C0 @ rotation_matrix(s.x_att_servicer[3:])
             f_body, f_clip = _clip(R_body_to_lvlh.T @ f_lvlh, p.max_thrust_N)
+        f_body = p.actuator_errors.produced(f_body, s.t)
         m_body, m_clip = _clip(m_cmd, p.max_torque_Nm)
 
         rhs = _TruthRhs(p, f_body, m_body)

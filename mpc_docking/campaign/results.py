@@ -1,0 +1,204 @@
+"""Campaign results: the Parquet dataset, the resume check, the summary.
+
+Layout of a campaign directory::
+
+    campaign.json            the campaign's identity (scenario hash, runs, seed, mode, ...)
+    scenario.toml            the scenario flown
+    runs/part-<first>-<last>.parquet   one file per finished chunk (written atomically)
+    summary.json             success rate (Wilson interval), counts, distributions
+    report.pdf               the campaign report
+
+A part file is written to a temporary name and renamed (:func:`mpc_docking.io.
+atomic_write_bytes`), so a killed campaign leaves only complete parts; started again with
+the same arguments it reads them, skips their runs and flies the rest.  Different
+arguments are refused (:class:`CampaignMismatch`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
+
+SUCCESS_STATUS = "docked"
+CONFIDENCE = 0.95
+WORST_RUNS = 10
+
+
+class CampaignMismatch(MpcDockingError):
+    """The directory holds a campaign with other arguments."""
+
+
+def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE
+                    ) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (Wilson 1927; Newcombe 1998, method 3).
+
+    With ``p = k / n`` and ``z`` the two-sided normal quantile of ``confidence``::
+
+        (p + z^2 / 2n +- z sqrt(p (1 - p) / n + z^2 / 4n^2)) / (1 + z^2 / n)
+
+    ``(0, 1)`` for ``n = 0``.
+    """
+    from scipy.stats import norm
+
+    if not 0 <= successes <= n:
+        raise ValueError(f"need 0 <= successes <= n, got {successes}, {n}")
+    if n == 0:
+        return 0.0, 1.0
+    z = float(norm.ppf(0.5 + confidence / 2.0))
+    p = successes / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2.0 * n)) / den
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+class ResultStore:
+    """The campaign directory ``root`` (see the module docstring)."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.parts = self.root / "runs"
+
+    def prepare(self, identity: dict[str, Any], scenario_text: str) -> None:
+        """Start or resume: write ``campaign.json`` or check that it matches ``identity``."""
+        path = self.root / "campaign.json"
+        if path.exists():
+            try:
+                saved = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as exc:
+                raise CampaignMismatch(f"{path}: unreadable ({exc})") from exc
+            diff = [k for k in sorted(set(saved) | set(identity))
+                    if saved.get(k) != identity.get(k)]
+            if diff:
+                what = "; ".join(f"{k}: saved {saved.get(k)!r}, now {identity.get(k)!r}"
+                                 for k in diff)
+                raise CampaignMismatch(
+                    f"{self.root} holds a campaign with other arguments ({what}); resume "
+                    "with the same arguments or give another --out")
+        else:
+            if self.parts.exists() and any(self.parts.glob("part-*.parquet")):
+                raise CampaignMismatch(f"{self.parts} has results but no campaign.json")
+            write_json(path, identity)
+            atomic_write_text(self.root / "scenario.toml", scenario_text)
+        self.parts.mkdir(parents=True, exist_ok=True)
+
+    def part_files(self) -> list[Path]:
+        """The finished part files, sorted by name."""
+        return sorted(self.parts.glob("part-*.parquet")) if self.parts.exists() else []
+
+    def write_part(self, rows: list[dict[str, Any]]) -> Path:
+        """Write one chunk's rows as ``part-<first>-<last>.parquet`` atomically."""
+        idx = [int(r["index"]) for r in rows]
+        table = pa.Table.from_pylist(rows)
+        buf = io.BytesIO()
+        pq.write_table(table, buf)
+        return atomic_write_bytes(self.parts / f"part-{min(idx):06d}-{max(idx):06d}.parquet",
+                                  buf.getvalue())
+
+    def table(self) -> pa.Table | None:
+        """All rows (sorted by index), or None before the first part."""
+        files = self.part_files()
+        if not files:
+            return None
+        table = pa.concat_tables([pq.read_table(f) for f in files], promote_options="default")
+        return table.sort_by("index")
+
+    def finished_indices(self) -> set[int]:
+        """Indices of the runs already in the dataset."""
+        files = self.part_files()
+        out: set[int] = set()
+        for f in files:
+            out.update(int(i) for i in pq.read_table(f, columns=["index"])["index"].to_pylist())
+        return out
+
+    def count_status(self, status: str) -> int:
+        """Rows with ``status``."""
+        t = self.table()
+        return 0 if t is None else sum(s == status for s in t["status"].to_pylist())
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with non-finite floats replaced by None (summary.json is strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _quantiles(values: np.ndarray) -> dict[str, float]:
+    v = values[np.isfinite(values)]
+    if v.size == 0:
+        return {"n": 0}
+    q = np.percentile(v, [5, 50, 95])
+    return {"n": int(v.size), "min": float(v.min()), "p05": float(q[0]), "median": float(q[1]),
+            "p95": float(q[2]), "max": float(v.max()), "mean": float(v.mean())}
+
+
+def capture_margin(rows: dict[str, np.ndarray], tol: dict[str, float], mode: str) -> np.ndarray:
+    """Largest error-to-tolerance ratio of each run (> 1: outside the capture box)."""
+    ratios = [rows["docking_position_error_m"] / tol["position_tol_m"],
+              rows["docking_velocity_error_mps"] / tol["velocity_tol_mps"]]
+    if mode == "synchronized":
+        ratios += [rows["attitude_error_deg"] / tol["attitude_tol_deg"],
+                   rows["rate_error_degps"] / tol["rate_tol_degps"]]
+    out: np.ndarray = np.nan_to_num(np.max(np.vstack(ratios), axis=0), nan=np.inf)
+    return out
+
+
+def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
+                     capture: dict[str, float], commands: dict[int, str]) -> dict[str, Any]:
+    """``summary.json`` of a campaign: counts, success rate with its Wilson interval, the
+    distributions, the solve-time p99 over all steps and the worst runs.
+
+    ``commands``: the re-fly command of each index (for the worst runs).
+    """
+    cols = table.to_pydict()
+    status = [str(s) for s in cols["status"]]
+    reason = [str(r) for r in cols["reason"]]
+    n = len(status)
+    k = sum(s == SUCCESS_STATUS for s in status)
+    lo, hi = wilson_interval(k, n)
+    num = {name: np.asarray(cols[name], dtype=float) for name in (
+        "docking_position_error_m", "docking_velocity_error_mps", "attitude_error_deg",
+        "rate_error_degps", "min_separation_m", "delta_v_mps", "cost", "fallbacks",
+        "wall_time_s", "solve_time_p99_ms")}
+    steps = np.concatenate([np.asarray(v, dtype=float) for v in cols["solve_times_ms"]]
+                           or [np.zeros(0)])
+    margin = capture_margin(num, capture, str(identity.get("mode")))
+    order = sorted(range(n), key=lambda i: (status[i] == SUCCESS_STATUS, -margin[i]))
+    worst = [{"index": int(cols["index"][i]), "seed": int(cols["seed"][i]),
+              "status": status[i], "reason": reason[i],
+              "capture_error_ratio": float(margin[i]),
+              "command": commands.get(int(cols["index"][i]), "")} for i in order[:WORST_RUNS]]
+    by_reason = Counter(f"{s}: {r}" if r else s for s, r in zip(status, reason, strict=True))
+    return json_safe({
+        "campaign": identity,
+        "runs_total": total, "runs_finished": n,
+        "success_status": SUCCESS_STATUS, "successes": k,
+        "success_rate": k / n if n else math.nan,
+        "success_rate_ci95": [lo, hi],
+        "status_counts": dict(Counter(status).most_common()),
+        "reason_counts": dict(by_reason.most_common(30)),
+        "collisions": sum(s == "collision" for s in status),
+        "errors": sum(s == "error" for s in status),
+        "capture_tolerances": capture,
+        "distributions": {name: _quantiles(v) for name, v in num.items()},
+        "solve_time_p99_all_steps_ms": float(np.percentile(steps, 99)) if steps.size
+        else math.nan,
+        "solve_steps": int(steps.size),
+        "worst_runs": worst,
+    })

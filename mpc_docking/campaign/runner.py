@@ -1,0 +1,350 @@
+"""Flying a campaign: one run, a chunk of runs on a worker, and the Dask orchestration.
+
+* :func:`fly_run` flies run ``i`` of a :class:`CampaignSpec`: the grid cell's nominal
+  scenario (the controller's model), the dispersed truth drawn from ``(seed, i)``
+  (:func:`~mpc_docking.campaign.dispersions.draw_run`), the closed loop against a truth plant
+  with those parameters, and one flat result row.  Nothing escapes: an unexpected exception
+  becomes status ``error`` with the message as reason.
+* :func:`run_chunk` is one Dask task: several runs on one worker, with the worker's
+  controllers cached per process (:data:`_CONTROLLERS`, keyed by the nominal scenario, mode,
+  solver and keep-out margin) and :meth:`~mpc_docking.controller.MpcController.reset` between
+  runs -- the compile of the subproblem costs more than a solve.
+* :func:`run_campaign` runs the missing indices on a LocalCluster (processes, one thread
+  each) or an existing scheduler, writes each finished chunk as one Parquet part
+  (:class:`~mpc_docking.campaign.results.ResultStore`), shows a progress bar, and resumes a
+  killed campaign from its parts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import os
+import sys
+import time
+import traceback
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from mpc_docking.campaign.dispersions import RunDraw, draw_run
+from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
+from mpc_docking.campaign.results import ResultStore
+from mpc_docking.controller import MpcController
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.opt.solvers import SolverName
+from mpc_docking.run_job import scheduled_docking_time
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.closed_loop import MODEL_KEEPOUT_MARGIN_M, RunResult, run_closed_loop
+from mpc_docking.sim.navigation import Navigator
+from mpc_docking.sim.plant import TruthPlant, initial_truth_state
+
+Mode = Literal["point", "synchronized"]
+CONTROLLER_CACHE_SIZE = 8
+"""Controllers kept per worker process (grid mode builds one per thrust authority)."""
+SUMMARY_FIELDS = (
+    "t_capture_s", "docking_position_error_m", "docking_velocity_error_mps",
+    "attitude_error_deg", "rate_error_degps", "min_separation_m", "keepout_m", "delta_v_mps",
+    "cost", "cost_thrust", "cost_torque", "fallbacks", "steps", "solve_time_median_ms",
+    "solve_time_max_ms", "step_time_max_ms",
+)
+"""RunSummary figures copied into each row (NaN when a RunSummary lacks one)."""
+TIMING_FIELDS = ("solve_time_median_ms", "solve_time_p99_ms", "solve_time_max_ms",
+                 "step_time_max_ms", "wall_time_s", "solve_times_ms")
+"""Columns that measure the machine, not the run (excluded when rows are compared)."""
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign flies; its :meth:`identity` must match to resume.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The nominal scenario (with its ``[dispersions]``).
+    scenario_text : str
+        The scenario file's text (its hash is part of the identity).
+    scenario_path : str
+        Where it was read from (for the re-fly commands).
+    runs : int
+        Runs per grid cell (the whole campaign without a grid).
+    seed : int
+    mode, solver : str
+    grid : tuple of GridAxis
+        Envelope axes (empty: a plain campaign).
+    """
+
+    scenario: Scenario
+    scenario_text: str
+    scenario_path: str
+    runs: int
+    seed: int
+    mode: Mode = "synchronized"
+    solver: SolverName = "clarabel"
+    grid: tuple[GridAxis, ...] = field(default_factory=tuple)
+
+    @property
+    def total(self) -> int:
+        """Number of runs: ``runs`` times the grid's cells."""
+        return self.runs * len(grid_cells(self.grid))
+
+    def identity(self) -> dict[str, Any]:
+        """The arguments that define the campaign's results (saved in campaign.json)."""
+        return {
+            "scenario_sha256": hashlib.sha256(self.scenario_text.encode()).hexdigest(),
+            "runs": self.runs, "seed": self.seed, "mode": self.mode, "solver": self.solver,
+            "grid": [axis.spec() for axis in self.grid],
+        }
+
+    def case(self, index: int) -> tuple[int, Scenario]:
+        """Grid cell and nominal scenario of run ``index``."""
+        cell = index // self.runs
+        return cell, cell_scenario(self.scenario, self.grid, cell)
+
+    def command(self, out: str, index: int | None = None) -> str:
+        """The command line that runs this campaign (or re-flies run ``index`` alone)."""
+        parts = ["mpc-docking", "campaign", self.scenario_path, "--runs", str(self.runs),
+                 "--seed", str(self.seed), "--mode", self.mode, "--solver", self.solver]
+        for axis in self.grid:
+            parts += ["--grid", axis.spec()]
+        parts += ["--out", out]
+        if index is not None:
+            parts += ["--only", str(index)]
+        return " ".join(parts)
+
+
+_CONTROLLERS: OrderedDict[str, MpcController] = OrderedDict()
+"""This process's compiled controllers (a Dask worker keeps them across tasks)."""
+
+
+def keepout_margin(scenario: Scenario) -> float:
+    """The controller's keep-out margin for a campaign (as ``run_closed_loop``'s, for the
+    largest navigation sigma the dispersions can draw), m."""
+    d = scenario.dispersions
+    if d is None or not d.navigation_noise:
+        return MODEL_KEEPOUT_MARGIN_M
+    sigma = scenario.navigation.position_sigma_m * d.navigation_scale[1]
+    return MODEL_KEEPOUT_MARGIN_M + 3.0 * sigma
+
+
+def cached_controller(scenario: Scenario, mode: Mode, solver: SolverName) -> MpcController:
+    """This process's controller for a nominal scenario, mode and solver (built once)."""
+    margin = keepout_margin(scenario)
+    key = hashlib.sha256(repr((scenario, mode, solver, margin)).encode()).hexdigest()
+    ctrl = _CONTROLLERS.get(key)
+    if ctrl is None:
+        ctrl = MpcController(scenario, t_dock=scheduled_docking_time(scenario), solver=solver,
+                             mode=mode, keepout_margin_m=margin)
+        _CONTROLLERS[key] = ctrl
+        while len(_CONTROLLERS) > CONTROLLER_CACHE_SIZE:
+            _CONTROLLERS.popitem(last=False)
+    _CONTROLLERS.move_to_end(key)
+    return ctrl
+
+
+def fly_draw(spec: CampaignSpec, index: int) -> tuple[RunDraw, int, RunResult | None, str]:
+    """Fly run ``index``: ``(draw, cell, result or None, error message)``."""
+    cell, nominal = spec.case(index)
+    draw = draw_run(nominal, spec.seed, index)
+    try:
+        ctrl = cached_controller(nominal, spec.mode, spec.solver)
+        params = draw.plant_parameters()
+        plant = TruthPlant(params, initial_truth_state(draw.scenario))
+        # the initial guess starts from where the run starts (the SCP pins the estimate)
+        est0 = Navigator(params, nominal.attitude_frame, None).estimate(plant.state)
+        ctrl.reset(scheduled_docking_time(nominal), est0)
+        result = run_closed_loop(
+            draw.scenario, t_dock=scheduled_docking_time(nominal), solver=spec.solver,
+            mode=spec.mode, navigation_noise=draw.navigation_noise, controller=ctrl,
+            plant=plant)
+    except Exception as exc:  # a run never crashes the campaign
+        last = traceback.extract_tb(exc.__traceback__)[-1:]
+        where = f" at {Path(last[0].filename).name}:{last[0].lineno}" if last else ""
+        return draw, cell, None, f"{type(exc).__name__}: {exc}{where}"
+    return draw, cell, result, ""
+
+
+def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult | None,
+               error: str, wall_s: float) -> dict[str, Any]:
+    """The flat Parquet row of one run."""
+    row: dict[str, Any] = {"index": draw.index, "seed": spec.seed, "cell": cell}
+    for axis, value in zip(spec.grid, cell_values(spec, cell), strict=True):
+        row[f"grid_{axis.name}"] = value
+    row |= draw.values
+    if result is None:
+        row |= {"status": "error", "reason": error}
+        row |= {name: math.nan for name in SUMMARY_FIELDS}
+        row |= {"solve_time_p99_ms": math.nan, "solve_times_ms": []}
+    else:
+        s = result.summary
+        row |= {"status": str(s.status), "reason": str(s.reason)}
+        for name in SUMMARY_FIELDS:
+            value = getattr(s, name, None)
+            row[name] = math.nan if value is None else float(value)
+        ms = [1e3 * st.solve_time_s for st in result.steps]
+        row["solve_time_p99_ms"] = float(np.percentile(ms, 99)) if ms else math.nan
+        row["solve_times_ms"] = ms
+    row["wall_time_s"] = wall_s
+    return row
+
+
+def cell_values(spec: CampaignSpec, cell: int) -> list[float]:
+    """The grid values of a cell (empty without a grid)."""
+    cells = grid_cells(spec.grid)
+    return list(cells[cell])
+
+
+def fly_row(spec: CampaignSpec, index: int) -> dict[str, Any]:
+    """Fly run ``index`` and return its row."""
+    t0 = time.perf_counter()
+    draw, cell, result, error = fly_draw(spec, index)
+    return result_row(spec, draw, cell, result, error, time.perf_counter() - t0)
+
+
+def run_chunk(spec: CampaignSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """One task: fly ``indices`` in order on this worker and return their rows."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return [fly_row(spec, i) for i in indices]
+
+
+def default_chunk(total: int, workers: int) -> int:
+    """Runs per task: about four tasks per worker, between 1 and 8 runs each."""
+    return max(1, min(8, total // max(1, 4 * workers)))
+
+
+@dataclass(frozen=True)
+class CampaignProgress:
+    """What the progress callback receives after each finished chunk."""
+
+    done: int
+    total: int
+    docked: int
+    skipped: int
+
+
+def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, file=sys.stderr, unit="run", smoothing=0.1,
+                disable=not enabled, dynamic_ncols=True)
+
+
+def run_campaign(
+    spec: CampaignSpec, out: Path, *, workers: int = 2, scheduler: str | None = None,
+    chunk: int | None = None, progress: bool = True,
+    on_chunk: Callable[[CampaignProgress], None] | None = None,
+) -> ResultStore:
+    """Fly every run of ``spec`` not yet in ``out`` and return the store.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    out : Path
+        Campaign directory (``campaign.json``, ``scenario.toml``, ``runs/part-*.parquet``).
+    workers : int
+        LocalCluster worker processes (one thread each); ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (its workers need mpc_docking installed).
+    chunk : int, optional
+        Runs per task (default :func:`default_chunk`).
+    progress : bool
+        Show a progress bar on stderr (it is off anyway when stderr is not a terminal).
+    """
+    from distributed import Client, LocalCluster, as_completed
+
+    store = ResultStore(out)
+    store.prepare(spec.identity(), spec.scenario_text)
+    finished = store.finished_indices()
+    todo = [i for i in range(spec.total) if i not in finished]
+    docked = store.count_status("docked")
+    size = chunk or default_chunk(len(todo), workers)
+    chunks = [todo[j:j + size] for j in range(0, len(todo), size)]
+    bar = _progress_bar(spec.total, spec.total - len(todo), progress and sys.stderr.isatty())
+    done = spec.total - len(todo)
+    if not chunks:
+        bar.close()
+        return store
+    os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the worker processes
+    cluster = None
+    try:
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+        else:
+            client = Client(scheduler)
+        with client:
+            futures = {client.submit(run_chunk, spec, c, pure=False): c for c in chunks}
+            for fut in as_completed(futures):
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # a lost worker, not a run
+                    rows = [_task_error_row(spec, i, exc) for i in futures[fut]]
+                store.write_part(rows)
+                done += len(rows)
+                docked += sum(r["status"] == "docked" for r in rows)
+                bar.update(len(rows))
+                bar.set_postfix_str(f"docked {docked}/{done} ({100.0 * docked / done:.1f} %)")
+                if on_chunk is not None:
+                    on_chunk(CampaignProgress(done, spec.total, docked, len(finished)))
+    finally:
+        bar.close()
+        if cluster is not None:
+            cluster.close()
+    return store
+
+
+def _task_error_row(spec: CampaignSpec, index: int, exc: BaseException) -> dict[str, Any]:
+    cell, nominal = spec.case(index)
+    draw = draw_run(nominal, spec.seed, index)
+    return result_row(spec, draw, cell, None, f"task failed: {type(exc).__name__}: {exc}",
+                      math.nan)
+
+
+def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
+                    report: bool = True) -> dict[str, Any]:
+    """Write ``summary.json`` (and ``report.pdf``) of the rows in ``store``; returns the
+    summary.  ``out_text``: the ``--out`` as given (for the re-fly commands)."""
+    from dataclasses import asdict
+
+    from mpc_docking.campaign.results import campaign_summary
+    from mpc_docking.io import write_json
+
+    table = store.table()
+    if table is None:
+        raise MpcDockingError(f"{store.root}: no finished runs")
+    commands = {int(i): spec.command(out_text, int(i)) for i in table["index"].to_pylist()}
+    summary = campaign_summary(table, total=spec.total, identity=spec.identity(),
+                               capture=asdict(spec.scenario.capture), commands=commands)
+    summary["scenario"] = spec.scenario.name
+    summary["command"] = spec.command(out_text)
+    if spec.grid:
+        from mpc_docking.campaign.envelope import physical_bound
+
+        summary["physical_bound"] = asdict(physical_bound(spec.scenario))
+    write_json(store.root / "summary.json", summary)
+    if report:
+        from mpc_docking.report.campaign import write_campaign_report
+
+        write_campaign_report(store.root, summary, table, spec)
+    return summary
+
+
+def rows_equal(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """Columns where two rows of the same run differ (timing columns excluded; floats
+    compared exactly, NaN equal to NaN)."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        if key in TIMING_FIELDS:
+            continue
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y):
+            continue
+        if x != y:
+            out.append(f"{key} ({x!r} != {y!r})")
+    return out

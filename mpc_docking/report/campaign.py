@@ -1,0 +1,191 @@
+"""The campaign report (``DIR/report.pdf`` of ``mpc-docking campaign``).
+
+Reads the campaign's rows and ``summary.json`` (computed by
+:func:`mpc_docking.campaign.results.campaign_summary`); computes nothing but the plots:
+success rate with its Wilson interval, counts per status and reason, docking errors against
+the capture box, delta-v, cost, minimum separation and solve-time distributions, the worst
+runs with the command that re-flies each, and in grid mode the success map beside the
+physical bound (:mod:`mpc_docking.campaign.envelope`).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mpc_docking.report.builder import (
+    Cell,
+    Column,
+    ReportBuilder,
+    provenance_rows,
+    style_context,
+)
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    from matplotlib.figure import Figure
+
+    from mpc_docking.campaign.runner import CampaignSpec
+
+
+def _figure(rows: int = 1, cols: int = 2, height: float = 3.6) -> tuple[Figure, Any]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, height * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, squeeze=False)
+
+
+def _num(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3g}"
+
+
+def _col(cols: dict[str, list[Any]], name: str) -> np.ndarray:
+    return np.asarray(cols.get(name, []), dtype=float)
+
+
+def _errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
+    tol = summary["capture_tolerances"]
+    ok = np.array([s == summary["success_status"] for s in cols["status"]])
+    fig, ax = _figure()
+    pairs = [("docking_position_error_m", "docking_velocity_error_mps", "position_tol_m",
+              "velocity_tol_mps", "docking-point position error [m]",
+              "docking-point velocity error [m/s]"),
+             ("attitude_error_deg", "rate_error_degps", "attitude_tol_deg", "rate_tol_degps",
+              "port misalignment [deg]", "angular-rate mismatch [deg/s]")]
+    for a, (xn, yn, xt, yt, xl, yl) in zip(ax[0], pairs, strict=True):
+        x, y = _col(cols, xn), _col(cols, yn)
+        a.scatter(x[ok], y[ok], s=10, color="tab:green", label="docked")
+        a.scatter(x[~ok], y[~ok], s=10, color="tab:red", marker="x", label="not docked")
+        a.add_patch(_box(tol[xt], tol[yt]))
+        a.set_xscale("symlog", linthresh=tol[xt] / 10.0)
+        a.set_yscale("symlog", linthresh=tol[yt] / 10.0)
+        a.set_xlabel(xl)
+        a.set_ylabel(yl)
+        a.grid(True, alpha=0.3)
+    ax[0][0].legend(loc="upper left", fontsize=7)
+    return fig
+
+
+def _box(w: float, h: float) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((0.0, 0.0), w, h, fill=False, edgecolor="k", linestyle="--",
+                     label="capture box")
+
+
+def _distributions_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
+    fig, ax = _figure(2, 2, 3.0)
+    keepout = _col(cols, "keepout_m")
+    items = [("delta_v_mps", "delta-v [m/s]"), ("cost", "cost (Bolza)"),
+             ("min_separation_m", "minimum CoM separation [m]"), ("solve_time_p99_ms",
+                                                                 "run's solve-time p99 [ms]")]
+    for a, (name, label) in zip(ax.ravel(), items, strict=True):
+        v = _col(cols, name)
+        v = v[np.isfinite(v)]
+        if v.size:
+            a.hist(v, bins=min(30, max(5, v.size // 3)), color="tab:blue", alpha=0.8)
+        if name == "min_separation_m" and keepout.size and np.isfinite(keepout[0]):
+            a.axvline(float(keepout[0]), color="tab:red", linestyle="--", label="keep-out")
+            a.legend(fontsize=7)
+        a.set_xlabel(label)
+        a.set_ylabel("runs")
+        a.grid(True, alpha=0.3)
+    return fig
+
+
+def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
+                     spec: CampaignSpec) -> Figure:
+    """Success fraction per cell over (rate, thrust authority) with the bound's parabolas."""
+    bound = summary["physical_bound"]
+    names = [a.name for a in spec.grid]
+    status = np.array([s == summary["success_status"] for s in cols["status"]])
+    cell = np.asarray(cols["cell"], dtype=int)
+    mass = spec.scenario.servicer.mass_kg
+    from mpc_docking.campaign.envelope import grid_cells
+
+    cells = grid_cells(spec.grid)
+    frac = np.array([status[cell == c].mean() if np.any(cell == c) else np.nan
+                     for c in range(len(cells))])
+    vals = {n: np.array([c[i] for c in cells]) for i, n in enumerate(names)}
+    nominal = spec.scenario
+    x = vals.get("rate", np.full(len(cells), bound["rate_degps"]))
+    y = vals["thrust"] / mass if "thrust" in vals else np.full(
+        len(cells), nominal.servicer.max_thrust_N / mass)
+    fig, ax = _figure(1, 1, 5.0)
+    a = ax[0][0]
+    sc = a.scatter(x, y, c=frac, cmap="RdYlGn", vmin=0.0, vmax=1.0, s=120, marker="s",
+                   edgecolors="k")
+    fig.colorbar(sc, ax=a, label="success fraction (docked)")
+    w = np.linspace(0.0, max(float(np.max(x)), bound["rate_degps"]) * 1.1, 200)
+    for key, style, label in (("port_coeff_mps2_per_radps2", "-",
+                               "port acceleration |a(d_T)| = authority"),
+                              ("com_coeff_mps2_per_radps2", "--",
+                               "co-rotating servicer CoM |a| = authority")):
+        a.plot(w, bound[key] * np.radians(w) ** 2, "k" + style, label=label)
+    a.set_ylim(0.0, float(np.max(y)) * 1.2)
+    a.set_xlabel("target body-rate norm |w| [deg/s]")
+    a.set_ylabel("thrust authority max_thrust / mass [m/s^2]")
+    a.legend(loc="upper left", fontsize=7)
+    a.grid(True, alpha=0.3)
+    if len(names) == 2 and "range" in names:
+        a.set_title("(range axis folded into the map: success averaged per marker)")
+    return fig
+
+
+def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec) -> bytes:
+    """The campaign PDF as bytes."""
+    cols = table.to_pydict()
+    n, k = summary["runs_finished"], summary["successes"]
+    lo, hi = summary["success_rate_ci95"]
+    rate = summary["success_rate"] if summary["success_rate"] is not None else math.nan
+    with style_context():
+        b = ReportBuilder("Monte Carlo campaign report", footer=f"campaign: {spec.scenario.name}")
+        facts = [
+            ("scenario", spec.scenario.name), ("mode", spec.mode), ("solver", spec.solver),
+            ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(spec.seed)),
+            ("docked", f"{k} / {n} = {100.0 * rate:.2f} % (95 % Wilson interval "
+                       f"{100.0 * lo:.2f} - {100.0 * hi:.2f} %)"),
+            ("collisions", str(summary["collisions"])), ("errors", str(summary["errors"])),
+            ("solve-time p99, all steps", f"{_num(summary['solve_time_p99_all_steps_ms'])} ms "
+                                           f"({summary['solve_steps']} steps)"),
+            ("command", summary["command"]),
+        ]
+        verdict = Cell(f"{100.0 * rate:.1f} % docked", None, True) if not math.isnan(rate) \
+            else None
+        b.cover_page(spec.scenario.name, subtitle="Closed-loop runs over the scenario's "
+                     "dispersions (the controller's model stays nominal).", verdict=verdict,
+                     facts=facts + provenance_rows())
+        b.table_page("1 Outcomes", [Column("status: reason", 5.0), Column("runs", 1.0, "right")],
+                     [[s, str(c)] for s, c in summary["reason_counts"].items()])
+        b.figure_page("2 Docking errors against the capture box", _errors_figure(cols, summary),
+                      caption="Each run's final errors in the truth plant; the dashed box is "
+                      "the capture tolerance (attitude and rate are required in synchronized "
+                      "mode only).  Axes are linear inside a tenth of the tolerance.")
+        b.figure_page("3 Distributions", _distributions_figure(cols, summary),
+                      caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
+                      "and each run's solve-time p99.")
+        b.table_page("4 Worst runs", [Column("index", 0.7, "right"), Column("status", 1.2),
+                                      Column("err/tol", 0.8, "right"), Column("reason", 2.5),
+                                      Column("re-fly alone", 5.0)],
+                     [[str(w["index"]), w["status"], _num(w["capture_error_ratio"]),
+                       w["reason"], w["command"]] for w in summary["worst_runs"]])
+        if spec.grid and "physical_bound" in summary:
+            b.figure_page("5 Dockability envelope", _envelope_figure(cols, summary, spec),
+                          caption="Success fraction per grid cell against the acceleration "
+                          "a synchronized capture needs (parabolas: the nominal rate "
+                          "direction's port and co-rotating CoM accelerations equal to the "
+                          "thrust authority; cells below a curve lack the authority).")
+    return b.render()
+
+
+def write_campaign_report(root: Path, summary: dict[str, Any], table: pa.Table,
+                          spec: CampaignSpec) -> Path:
+    """Render and write ``root/report.pdf`` atomically."""
+    from mpc_docking.io import atomic_write_bytes
+
+    return atomic_write_bytes(Path(root) / "report.pdf", campaign_report(summary, table, spec))
