@@ -572,8 +572,13 @@ def campaign(args: argparse.Namespace) -> int:
                         mode=args.mode, solver=args.solver, grid=grid)
     if args.only is not None:
         return _campaign_only(spec, args)
-    store = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                         chunk=args.chunk, progress=not args.quiet)
+    from mpc_docking.campaign.results import CampaignMismatch
+
+    try:
+        store = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                             chunk=args.chunk, progress=not args.quiet)
+    except CampaignMismatch as exc:
+        raise CommandError(str(exc)) from None
     s = finish_campaign(spec, store, str(args.out), report=not args.no_report)
     lo, hi = s["success_rate_ci95"]
     print(f"{scn.name}: {s['successes']}/{s['runs_finished']} docked "
