@@ -90,7 +90,7 @@ def test_dof3_scenario_rejects_attitude_dispersions() -> None:
     data["dispersions"] = {"position_sigma_m": 1.0}
     assert scenario_from_dict(data).dispersions == Dispersions(position_sigma_m=1.0)
     data["dispersions"] = {"target_rate_sigma_degps": 0.1}
-    with pytest.raises(ScenarioError, match="dispersions.target_rate_sigma_degps.*dof = 3"):
+    with pytest.raises(ScenarioError, match=r"dispersions\.target_rate_sigma_degps.*dof = 3"):
         scenario_from_dict(data)
 
 

@@ -15,8 +15,8 @@ from typing import Any
 import pyarrow.parquet as pq
 import pytest
 
-from mpc_docking.campaign.runner import CampaignSpec, rows_equal, run_campaign
 from mpc_docking.campaign.results import ResultStore
+from mpc_docking.campaign.runner import CampaignSpec, rows_equal, run_campaign
 from mpc_docking.cli import main
 from mpc_docking.scenario import load_scenario
 

@@ -66,18 +66,25 @@ def run_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
-def _perturb_inertia(J: tuple[float, float, float], rel: FloatArray) -> tuple[float, ...]:
+def _vec3(v: Any) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _perturb_inertia(J: tuple[float, float, float], rel: FloatArray
+                     ) -> tuple[float, float, float]:
     """``J`` with its second moments of mass scaled by ``1 + rel`` (a physical body)."""
     j = np.asarray(J, dtype=float)
     s = 0.5 * (j.sum() - 2.0 * j) * (1.0 + rel)
     s = np.maximum(s, 0.0)  # S_i >= 0 up to round-off for a body on the triangle bound
-    return tuple(float(s.sum() - s[i]) for i in range(3))
+    return _vec3([s.sum() - s[i] for i in range(3)])
 
 
-def _rotated(q: tuple[float, float, float, float], rotvec: FloatArray) -> tuple[float, ...]:
+def _rotated(q: tuple[float, float, float, float], rotvec: FloatArray
+             ) -> tuple[float, float, float, float]:
     """``q`` followed by a body-axis rotation ``rotvec`` (rad), scalar last, unit."""
     out = (Rotation.from_quat(q) * Rotation.from_rotvec(rotvec)).as_quat()
-    return tuple(float(c) for c in out / np.linalg.norm(out))
+    out = out / np.linalg.norm(out)
+    return (float(out[0]), float(out[1]), float(out[2]), float(out[3]))
 
 
 def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
@@ -119,8 +126,8 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
 
     s, t, nav = scenario.servicer, scenario.target, scenario.navigation
     servicer = replace(
-        s, position_lvlh_m=tuple(float(c) for c in np.add(s.position_lvlh_m, dpos)),
-        velocity_lvlh_mps=tuple(float(c) for c in np.add(s.velocity_lvlh_mps, dvel)),
+        s, position_lvlh_m=_vec3(np.add(s.position_lvlh_m, dpos)),
+        velocity_lvlh_mps=_vec3(np.add(s.velocity_lvlh_mps, dvel)),
         mass_kg=s.mass_kg * mass_scale)
     target = t
     values: dict[str, Any] = {}
@@ -129,7 +136,7 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
                                 inertia_kgm2=_perturb_inertia(s.body.inertia_kgm2, rel_j_s))
         w_t = np.asarray(t.body.rate_body_radps, dtype=float) * w_scale + dw_t
         tb: RigidBody = replace(t.body, quaternion=_rotated(t.body.quaternion, rv_t),
-                                rate_body_radps=tuple(float(c) for c in w_t),
+                                rate_body_radps=_vec3(w_t),
                                 inertia_kgm2=_perturb_inertia(t.body.inertia_kgm2, rel_j_t))
         servicer = replace(servicer, body=sb)
         target = replace(t, body=tb)
@@ -148,8 +155,7 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
         rate_sigma_radps=nav.rate_sigma_radps * nav_scale)
     truth = replace(scenario, servicer=servicer, target=target, navigation=navigation)
     errors = ActuatorErrors(
-        thrust_scale=tuple(float(c) for c in thrust_scale),  # type: ignore[arg-type]
-        misalignment_rotvec_rad=tuple(float(c) for c in rv_mis),  # type: ignore[arg-type]
+        thrust_scale=_vec3(thrust_scale), misalignment_rotvec_rad=_vec3(rv_mis),
         failed_axis=fail_axis if failed else None,
         failure_time_s=fail_t if failed else math.inf,
         failure_remaining_fraction=fail_left if failed else 1.0)

@@ -119,11 +119,13 @@ def cell_scenario(scenario: Scenario, axes: tuple[GridAxis, ...], cell: int) -> 
             s = replace(s, max_thrust_N=v)
         elif axis.name == "range":
             p = np.asarray(s.position_lvlh_m, dtype=float)
-            s = replace(s, position_lvlh_m=tuple(float(c) for c in p / np.linalg.norm(p) * v))
+            p = p / np.linalg.norm(p) * v
+            s = replace(s, position_lvlh_m=(float(p[0]), float(p[1]), float(p[2])))
         elif axis.name == "rate" and t.body is not None:
             w = np.asarray(t.body.rate_body_radps, dtype=float)
             w = w / np.linalg.norm(w) * math.radians(v)
-            t = replace(t, body=replace(t.body, rate_body_radps=tuple(float(c) for c in w)))
+            t = replace(t, body=replace(t.body, rate_body_radps=(float(w[0]), float(w[1]),
+                                                                 float(w[2]))))
     return replace(scenario, servicer=s, target=t)
 
 

@@ -185,7 +185,7 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
               "capture_error_ratio": float(margin[i]),
               "command": commands.get(int(cols["index"][i]), "")} for i in order[:WORST_RUNS]]
     by_reason = Counter(f"{s}: {r}" if r else s for s, r in zip(status, reason, strict=True))
-    return json_safe({
+    out: dict[str, Any] = json_safe({
         "campaign": identity,
         "runs_total": total, "runs_finished": n,
         "success_status": SUCCESS_STATUS, "successes": k,
@@ -202,3 +202,4 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
         "solve_steps": int(steps.size),
         "worst_runs": worst,
     })
+    return out

@@ -184,8 +184,8 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
         s = result.summary
         row |= {"status": str(s.status), "reason": str(s.reason)}
         for name in SUMMARY_FIELDS:
-            value = getattr(s, name, None)
-            row[name] = math.nan if value is None else float(value)
+            got = getattr(s, name, None)
+            row[name] = math.nan if got is None else float(got)
         ms = [1e3 * st.solve_time_s for st in result.steps]
         row["solve_time_p99_ms"] = float(np.percentile(ms, 99)) if ms else math.nan
         row["solve_times_ms"] = ms
