@@ -277,3 +277,34 @@ def test_physical_bound_of_the_tumbling_target(short: Scenario) -> None:
     assert b.authority_mps2 == pytest.approx(1e-3)
     w_max = math.radians(b.max_rate_degps(b.authority_mps2))
     assert b.port_coeff_mps2_per_radps2 * w_max**2 == pytest.approx(1e-3, rel=1e-12)
+
+
+# --------------------------------------------------------------------------------------
+# the command's input checks (nothing is flown)
+
+
+@pytest.mark.parametrize(("extra", "words"), [
+    (["--runs", "0"], "at least 1"),
+    (["--runs", "2", "--workers", "0"], "at least 1"),
+    (["--runs", "2", "--grid", "spin=1:2:2"], "--grid must be NAME=LO:HI:COUNT"),
+    (["--runs", "2", "--grid", "rate=1:2:2", "--grid", "rate=1:3:2"], "repeat"),
+    (["--runs", "2", "--only", "5"], "--only must lie in [0, 1]"),
+])
+def test_campaign_command_rejects_bad_arguments(
+        extra: list[str], words: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from mpc_docking.cli import main
+
+    code = main(["campaign", str(SHORT), "--out", str(tmp_path / "c"), *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: ") and words in err, err
+    assert not (tmp_path / "c").exists()
+
+
+def test_campaign_command_needs_a_docking_scenario(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mpc_docking.cli import main
+
+    code = main(["campaign", str(ROOT / "scenarios" / "bevilacqua2008_case1.toml"), "--runs",
+                 "1", "--out", str(tmp_path / "c")])
+    assert code == 2 and "dof-6" in capsys.readouterr().err

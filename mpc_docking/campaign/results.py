@@ -172,10 +172,10 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
     n = len(status)
     k = sum(s == SUCCESS_STATUS for s in status)
     lo, hi = wilson_interval(k, n)
-    num = {name: np.asarray(cols[name], dtype=float) for name in (
+    num = {name: np.asarray(cols.get(name, [math.nan] * n), dtype=float) for name in (
         "docking_position_error_m", "docking_velocity_error_mps", "attitude_error_deg",
         "rate_error_degps", "min_separation_m", "delta_v_mps", "cost", "fallbacks",
-        "wall_time_s", "solve_time_p99_ms")}
+        "wall_time_s", "cpu_time_s", "solve_time_p99_ms")}
     steps = np.concatenate([np.asarray(v, dtype=float) for v in cols["solve_times_ms"]]
                            or [np.zeros(0)])
     margin = capture_margin(num, capture, str(identity.get("mode")))

@@ -55,7 +55,7 @@ SUMMARY_FIELDS = (
 )
 """RunSummary figures copied into each row (NaN when a RunSummary lacks one)."""
 TIMING_FIELDS = ("solve_time_median_ms", "solve_time_p99_ms", "solve_time_max_ms",
-                 "step_time_max_ms", "wall_time_s", "solve_times_ms")
+                 "step_time_max_ms", "wall_time_s", "cpu_time_s", "solve_times_ms")
 """Columns that measure the machine, not the run (excluded when rows are compared)."""
 
 
@@ -170,8 +170,9 @@ def fly_draw(spec: CampaignSpec, index: int) -> tuple[RunDraw, int, RunResult | 
 
 
 def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult | None,
-               error: str, wall_s: float) -> dict[str, Any]:
-    """The flat Parquet row of one run."""
+               error: str, wall_s: float, cpu_s: float = math.nan) -> dict[str, Any]:
+    """The flat Parquet row of one run (``wall_s``, ``cpu_s``: its wall and process CPU
+    time, s; the CPU time does not depend on how loaded the machine is)."""
     row: dict[str, Any] = {"index": draw.index, "seed": spec.seed, "cell": cell}
     for axis, value in zip(spec.grid, cell_values(spec, cell), strict=True):
         row[f"grid_{axis.name}"] = value
@@ -190,6 +191,7 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
         row["solve_time_p99_ms"] = float(np.percentile(ms, 99)) if ms else math.nan
         row["solve_times_ms"] = ms
     row["wall_time_s"] = wall_s
+    row["cpu_time_s"] = cpu_s
     return row
 
 
@@ -201,9 +203,10 @@ def cell_values(spec: CampaignSpec, cell: int) -> list[float]:
 
 def fly_row(spec: CampaignSpec, index: int) -> dict[str, Any]:
     """Fly run ``index`` and return its row."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     draw, cell, result, error = fly_draw(spec, index)
-    return result_row(spec, draw, cell, result, error, time.perf_counter() - t0)
+    return result_row(spec, draw, cell, result, error, time.perf_counter() - t0,
+                      time.process_time() - c0)
 
 
 def run_chunk(spec: CampaignSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
