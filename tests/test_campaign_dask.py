@@ -4,6 +4,7 @@ refused, and ``--only`` re-flies a row exactly (campaign_short.toml, point mode)
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -103,3 +104,28 @@ def test_only_reflies_a_row(reference: Path, capsys: pytest.CaptureFixture[str])
     assert "matches the campaign's row" in text, text
     assert code == 0
     assert (reference / "replay" / "run-1" / "summary.json").is_file()
+
+
+def test_grid_campaign_on_an_existing_scheduler(tmp_path: Path) -> None:
+    """--scheduler: a campaign on a cluster it did not start; the grid's cells and the
+    physical bound reach the rows, summary.json and the report."""
+    import json
+
+    from distributed import LocalCluster
+
+    from mpc_docking.campaign.envelope import parse_grid_axis
+    from mpc_docking.campaign.runner import finish_campaign
+
+    spec = dataclasses.replace(_spec(), runs=1, grid=(parse_grid_axis("thrust=0.08:0.12:2"),))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        store = run_campaign(spec, tmp_path, scheduler=cluster.scheduler_address,
+                             progress=False)
+    rows = _rows(tmp_path)
+    assert [r["cell"] for r in rows] == [0, 1]
+    assert [r["grid_thrust"] for r in rows] == [0.08, 0.12]
+    summary = finish_campaign(spec, store, str(tmp_path))
+    bound = json.loads((tmp_path / "summary.json").read_text())["physical_bound"]
+    assert bound == summary["physical_bound"]
+    assert bound["authority_mps2"] == pytest.approx(0.1 / 100.0)
+    assert (tmp_path / "report.pdf").stat().st_size > 10_000

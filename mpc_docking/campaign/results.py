@@ -159,6 +159,23 @@ def capture_margin(rows: dict[str, np.ndarray], tol: dict[str, float], mode: str
     return out
 
 
+def _draw_text(cols: dict[str, list[Any]], i: int) -> str:
+    """The draws that matter most for a run, in a few words."""
+    def get(name: str) -> float:
+        values = cols.get(name)
+        return math.nan if values is None or values[i] is None else float(values[i])
+
+    dpos = math.hypot(get("dpos_x_m"), get("dpos_y_m"), get("dpos_z_m"))
+    dvel = math.hypot(get("dvel_x_mps"), get("dvel_y_mps"), get("dvel_z_mps"))
+    text = f"|w_T| {get('target_rate_norm_degps'):.3g} deg/s, start offset {dpos:.3g} m, " \
+        f"drift {1e3 * dvel:.3g} mm/s"
+    axis = get("failed_axis")
+    if math.isfinite(axis) and axis >= 0:
+        text += (f", thruster axis {int(axis)} at {100.0 * get('failure_remaining'):.0f} % "
+                 f"from {get('failure_time_s'):.0f} s")
+    return text
+
+
 def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
                      capture: dict[str, float], commands: dict[int, str]) -> dict[str, Any]:
     """``summary.json`` of a campaign: counts, success rate with its Wilson interval, the
@@ -182,7 +199,7 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
     order = sorted(range(n), key=lambda i: (status[i] == SUCCESS_STATUS, -margin[i]))
     worst = [{"index": int(cols["index"][i]), "seed": int(cols["seed"][i]),
               "status": status[i], "reason": reason[i],
-              "capture_error_ratio": float(margin[i]),
+              "capture_error_ratio": float(margin[i]), "draw": _draw_text(cols, i),
               "command": commands.get(int(cols["index"][i]), "")} for i in order[:WORST_RUNS]]
     by_reason = Counter(f"{s}: {r}" if r else s for s, r in zip(status, reason, strict=True))
     out: dict[str, Any] = json_safe({

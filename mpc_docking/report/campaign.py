@@ -170,10 +170,11 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                       caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
                       "and each run's solve-time p99.")
         b.table_page("4 Worst runs", [Column("index", 0.7, "right"), Column("status", 1.2),
-                                      Column("err/tol", 0.8, "right"), Column("reason", 2.5),
-                                      Column("re-fly alone", 5.0)],
+                                      Column("err/tol", 0.8, "right"), Column("reason", 2.0),
+                                      Column("draw", 2.5), Column("re-fly alone", 4.0)],
                      [[str(w["index"]), w["status"], _num(w["capture_error_ratio"]),
-                       w["reason"], w["command"]] for w in summary["worst_runs"]])
+                       w["reason"], w.get("draw", ""), w["command"]]
+                      for w in summary["worst_runs"]])
         if spec.grid and "physical_bound" in summary:
             b.figure_page("5 Dockability envelope", _envelope_figure(cols, summary, spec),
                           caption="Success fraction per grid cell against the acceleration "
