@@ -92,6 +92,8 @@ class ResultStore:
             write_json(path, identity)
             atomic_write_text(self.root / "scenario.toml", scenario_text)
         self.parts.mkdir(parents=True, exist_ok=True)
+        for stale in self.parts.glob(".part-*.tmp"):  # a write cut by a kill
+            stale.unlink(missing_ok=True)
 
     def part_files(self) -> list[Path]:
         """The finished part files, sorted by name."""
