@@ -308,3 +308,46 @@ def test_campaign_command_needs_a_docking_scenario(
     code = main(["campaign", str(ROOT / "scenarios" / "bevilacqua2008_case1.toml"), "--runs",
                  "1", "--out", str(tmp_path / "c")])
     assert code == 2 and "dof-6" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------
+# the Parquet store and the summary (rows made up, nothing flown)
+
+
+def test_store_summary_with_failed_runs(short: Scenario, tmp_path: Path) -> None:
+    """A chunk of failed runs (status error, NaN figures, no steps) and one of made-up
+    docked runs: every index read back once, strict JSON, the Wilson interval of 2/3."""
+    import json
+
+    from mpc_docking.campaign.results import ResultStore, campaign_summary, json_safe
+    from mpc_docking.campaign.runner import CampaignSpec, result_row
+
+    spec = CampaignSpec(short, SHORT.read_text(), str(SHORT), runs=3, seed=1, mode="point")
+    store = ResultStore(tmp_path)
+    store.prepare(spec.identity(), spec.scenario_text)
+    err = result_row(spec, draw_run(short, 1, 0), 0, None, "RuntimeError: boom", math.nan)
+    store.write_part([err])
+    good = []
+    for i in (1, 2):
+        row = result_row(spec, draw_run(short, 1, i), 0, None, "", 1.0)
+        row |= {"status": "docked", "docking_position_error_m": 0.001 * i,
+                "solve_times_ms": [1.0, 2.0, 3.0], "solve_time_p99_ms": 3.0}
+        good.append(row)
+    store.write_part(good)
+    assert store.finished_indices() == {0, 1, 2}
+    table = store.table()
+    assert table is not None and table["index"].to_pylist() == [0, 1, 2]
+    s = campaign_summary(table, total=3, identity=spec.identity(),
+                         capture=dataclasses.asdict(short.capture), commands={0: "again"})
+    json.dumps(s, allow_nan=False)  # strict JSON (NaN and inf became null)
+    assert s["successes"] == 2 and s["errors"] == 1
+    assert s["status_counts"] == {"docked": 2, "error": 1}
+    assert s["success_rate_ci95"] == json_safe(list(wilson_interval(2, 3)))
+    assert s["worst_runs"][0]["index"] == 0 and s["worst_runs"][0]["command"] == "again"
+    assert s["solve_time_p99_all_steps_ms"] == pytest.approx(np.percentile([1, 2, 3] * 2, 99))
+    # resuming with other arguments is refused, naming the difference
+    from mpc_docking.campaign.results import CampaignMismatch
+
+    other = dataclasses.replace(spec, seed=2)
+    with pytest.raises(CampaignMismatch, match="seed: saved 1, now 2"):
+        ResultStore(tmp_path).prepare(other.identity(), spec.scenario_text)

@@ -103,6 +103,11 @@ class ResultStore:
         """Write one chunk's rows as ``part-<first>-<last>.parquet`` atomically."""
         idx = [int(r["index"]) for r in rows]
         table = pa.Table.from_pylist(rows)
+        i = table.schema.get_field_index("solve_times_ms")
+        if i >= 0 and table.schema.field(i).type != pa.list_(pa.float64()):
+            # a chunk of failed runs has only empty lists (type list<null>)
+            table = table.set_column(i, "solve_times_ms",
+                                     table.column(i).cast(pa.list_(pa.float64())))
         buf = io.BytesIO()
         pq.write_table(table, buf)
         return atomic_write_bytes(self.parts / f"part-{min(idx):06d}-{max(idx):06d}.parquet",
