@@ -609,8 +609,16 @@ def _campaign_only(spec: object, args: argparse.Namespace) -> int:
         out = Path(args.out) / "replay" / f"run-{args.only}"
         for path in write_run_outputs(result, draw.scenario, out):
             print(f"wrote {path}")
+    import json
+
     store = ResultStore(Path(args.out))
-    table = store.table() if (Path(args.out) / "campaign.json").exists() else None
+    saved = Path(args.out) / "campaign.json"
+    table = None
+    if saved.exists():
+        if json.loads(saved.read_text(encoding="utf-8")) == spec.identity():
+            table = store.table()
+        else:
+            print(f"{saved} is another campaign's (other arguments): not compared")
     if table is not None:
         stored = [r for r in table.to_pylist() if r["index"] == args.only]
         if stored:
