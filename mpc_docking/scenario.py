@@ -3,8 +3,9 @@
 A scenario is a TOML file (see ``scenarios/``) with the sections below; every quantity is
 SI and its unit is part of its name.  :func:`load_scenario` returns a :class:`Scenario` or
 raises one :class:`~mpc_docking.errors.ScenarioError` naming the field, the value and the
-reason.  Sections ``[mpc]``, ``[navigation]`` and ``[capture]`` are optional (defaults
-documented per field); everything else is required, and unknown keys are rejected.
+reason.  Sections ``[mpc]``, ``[navigation]``, ``[capture]`` and ``[dispersions]`` (the
+Monte Carlo variations of ``mpc-docking campaign``) are optional (defaults documented per
+field); everything else is required, and unknown keys are rejected.
 
 ``dof = 6`` is the docking problem of Michael et al. (2013): translation plus attitude of
 servicer and target.  ``dof = 3`` is the rendezvous problem of Bevilacqua et al. (2008): the
