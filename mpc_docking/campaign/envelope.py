@@ -21,6 +21,11 @@ co-rotates docked.  Scaling ``w`` by ``s`` scales ``a`` by ``s^2``, so for the n
 direction the bound is the parabola ``a = c |w|^2``; ``c`` is the largest value along the
 torque-free motion over ``[0, tf_max]`` (the nutation changes ``w`` in a triaxial body).
 The LVLH frame's own rotation (n ~ 1e-3 rad/s) adds ``O(n |w| |r|)``, neglected.
+
+Below the bound the servicer cannot *follow* the port (stay co-rotating); a capture at one
+instant needs position and velocity matched there only, and the closed loop was measured
+docking below it (tumbling_target, synchronized: 3 deg/s with 0.05 N, authority 5e-4 m/s^2
+against ``c_port |w|^2`` = 2.3e-3 m/s^2), so the map tests the bound rather than assumes it.
 """
 
 from __future__ import annotations

@@ -177,10 +177,12 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                       for w in summary["worst_runs"]])
         if spec.grid and "physical_bound" in summary:
             b.figure_page("5 Dockability envelope", _envelope_figure(cols, summary, spec),
-                          caption="Success fraction per grid cell against the acceleration "
-                          "a synchronized capture needs (parabolas: the nominal rate "
-                          "direction's port and co-rotating CoM accelerations equal to the "
-                          "thrust authority; cells below a curve lack the authority).")
+                          caption="Success fraction per grid cell beside the physical bound "
+                          "(parabolas: the port's and the co-rotating servicer CoM's "
+                          "acceleration for the nominal rate direction equal to the thrust "
+                          "authority).  Below a curve the servicer cannot follow the port "
+                          "(hold station docked); a capture at one instant, matching position "
+                          "and velocity there, may still succeed below it.")
     return b.render()
 
 
