@@ -230,11 +230,38 @@ class CampaignProgress:
     skipped: int
 
 
-def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
-    from tqdm import tqdm
+class _ProgressBar:
+    """Runs done, docked so far and the ETA on stderr (rich; nothing when disabled)."""
 
-    return tqdm(total=total, initial=initial, file=sys.stderr, unit="run", smoothing=0.1,
-                disable=not enabled, dynamic_ncols=True)
+    def __init__(self, total: int, initial: int, enabled: bool) -> None:
+        self._progress: Any = None
+        if not enabled:
+            return
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self._progress = Progress(
+            TextColumn("campaign"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[docked]}"), TimeElapsedColumn(), TextColumn("ETA"),
+            TimeRemainingColumn(), console=Console(file=sys.stderr))
+        self._task = self._progress.add_task("runs", total=total, completed=initial,
+                                             docked="")
+        self._progress.start()
+
+    def update(self, advance: int, docked: str) -> None:
+        if self._progress is not None:
+            self._progress.update(self._task, advance=advance, docked=docked)
+
+    def close(self) -> None:
+        if self._progress is not None:
+            self._progress.stop()
 
 
 def run_campaign(
@@ -267,7 +294,7 @@ def run_campaign(
     docked = store.count_status("docked")
     size = chunk or default_chunk(len(todo), workers)
     chunks = [todo[j:j + size] for j in range(0, len(todo), size)]
-    bar = _progress_bar(spec.total, spec.total - len(todo), progress and sys.stderr.isatty())
+    bar = _ProgressBar(spec.total, spec.total - len(todo), progress and sys.stderr.isatty())
     done = spec.total - len(todo)
     if not chunks:
         bar.close()
@@ -291,8 +318,7 @@ def run_campaign(
                 store.write_part(rows)
                 done += len(rows)
                 docked += sum(r["status"] == "docked" for r in rows)
-                bar.update(len(rows))
-                bar.set_postfix_str(f"docked {docked}/{done} ({100.0 * docked / done:.1f} %)")
+                bar.update(len(rows), f"docked {docked}/{done} ({100.0 * docked / done:.1f} %)")
                 if on_chunk is not None:
                     on_chunk(CampaignProgress(done, spec.total, docked, len(finished)))
     finally:
