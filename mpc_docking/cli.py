@@ -518,6 +518,13 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
 # campaign
 
 
+def _budget(text: str) -> float:
+    """``--time-budget``: positive seconds or ``inf``."""
+    if text.strip().lower() == "inf":
+        return math.inf
+    return _positive_seconds(text)
+
+
 def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--runs", type=int, required=True,
@@ -536,6 +543,10 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="convex solver (default: clarabel)")
     parser.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:COUNT",
                         help="envelope axis (rate deg/s, thrust N, range m); up to two")
+    parser.add_argument("--time-budget", type=_budget, default=None, metavar="SECONDS",
+                        help="controller time budget per step, s, or 'inf' for none (rows "
+                             "then do not depend on the machine's load; default: the "
+                             "scenario's [mpc] time_budget_s)")
     parser.add_argument("--chunk", type=int, default=None,
                         help="runs per Dask task (default: about four tasks per worker, 1-8)")
     parser.add_argument("--only", type=int, default=None, metavar="INDEX",
@@ -569,7 +580,8 @@ def campaign(args: argparse.Namespace) -> int:
         raise CommandError(str(exc)) from None
     spec = CampaignSpec(scenario=scn, scenario_text=Path(args.scenario).read_text("utf-8"),
                         scenario_path=str(args.scenario), runs=args.runs, seed=args.seed,
-                        mode=args.mode, solver=args.solver, grid=grid)
+                        mode=args.mode, solver=args.solver, grid=grid,
+                        time_budget_s=args.time_budget)
     if args.only is not None:
         return _campaign_only(spec, args)
     from mpc_docking.campaign.results import CampaignMismatch

@@ -60,6 +60,7 @@ def test_same_rows_with_two_workers(reference: Path, tmp_path: Path) -> None:
     assert all(r["status"] in ("docked", "timeout", "collision", "aborted", "error",
                                "point_reached", "not_dockable", "safe_hold") for r in rows)
     assert {r["seed"] for r in rows} == {7}
+    assert all(r["budget_fallbacks"] == 0 for r in rows)  # the test scenario's 5 s budget
 
 
 def _command(out: Path, seed: int = 7) -> list[str]:

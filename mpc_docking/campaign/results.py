@@ -219,6 +219,8 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
         "reason_counts": dict(by_reason.most_common(30)),
         "collisions": sum(s == "collision" for s in status),
         "errors": sum(s == "error" for s in status),
+        "runs_with_time_budget_fallbacks": int(sum(
+            1 for b in cols.get("budget_fallbacks", []) if b is not None and b > 0)),
         "capture_tolerances": capture,
         "distributions": {name: _quantiles(v) for name, v in num.items()},
         "solve_time_p99_all_steps_ms": float(np.percentile(steps, 99)) if steps.size

@@ -26,7 +26,7 @@ import time
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -87,6 +87,9 @@ class CampaignSpec:
     mode: Mode = "synchronized"
     solver: SolverName = "clarabel"
     grid: tuple[GridAxis, ...] = field(default_factory=tuple)
+    time_budget_s: float | None = None
+    """The controller's time budget per step, s (None: the scenario's ``[mpc]``;
+    ``math.inf``: none, so rows do not depend on how loaded the machine is)."""
 
     @property
     def total(self) -> int:
@@ -99,12 +102,17 @@ class CampaignSpec:
             "scenario_sha256": hashlib.sha256(self.scenario_text.encode()).hexdigest(),
             "runs": self.runs, "seed": self.seed, "mode": self.mode, "solver": self.solver,
             "grid": [axis.spec() for axis in self.grid],
+            "time_budget_s": "scenario" if self.time_budget_s is None
+            else str(self.time_budget_s),
         }
 
     def case(self, index: int) -> tuple[int, Scenario]:
         """Grid cell and nominal scenario of run ``index``."""
         cell = index // self.runs
-        return cell, cell_scenario(self.scenario, self.grid, cell)
+        nominal = cell_scenario(self.scenario, self.grid, cell)
+        if self.time_budget_s is not None:
+            nominal = replace(nominal, mpc=replace(nominal.mpc, time_budget_s=self.time_budget_s))
+        return cell, nominal
 
     def command(self, out: str, index: int | None = None) -> str:
         """The command line that runs this campaign (or re-flies run ``index`` alone)."""
@@ -112,6 +120,8 @@ class CampaignSpec:
                  "--seed", str(self.seed), "--mode", self.mode, "--solver", self.solver]
         for axis in self.grid:
             parts += ["--grid", axis.spec()]
+        if self.time_budget_s is not None:
+            parts += ["--time-budget", str(self.time_budget_s)]
         parts += ["--out", out]
         if index is not None:
             parts += ["--only", str(index)]
@@ -180,13 +190,16 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
     if result is None:
         row |= {"status": "error", "reason": error}
         row |= {name: math.nan for name in SUMMARY_FIELDS}
-        row |= {"solve_time_p99_ms": math.nan, "solve_times_ms": []}
+        row |= {"solve_time_p99_ms": math.nan, "solve_times_ms": [], "budget_fallbacks": 0}
     else:
         s = result.summary
         row |= {"status": str(s.status), "reason": str(s.reason)}
         for name in SUMMARY_FIELDS:
             got = getattr(s, name, None)
             row[name] = math.nan if got is None else float(got)
+        row["budget_fallbacks"] = sum(st.status == "fallback"
+                                      and st.reason.startswith("time budget")
+                                      for st in result.steps)
         ms = [1e3 * st.solve_time_s for st in result.steps]
         row["solve_time_p99_ms"] = float(np.percentile(ms, 99)) if ms else math.nan
         row["solve_times_ms"] = ms
