@@ -352,6 +352,9 @@ class MpcController(RecedingHorizonController):
         self.capture = scenario.capture
         self._plan: Trajectory | None = None
         self._plan_t: FloatArray | None = None
+        self._nominal_bounds = (self.model.max_thrust_N, self.model.max_torque_Nm)
+        """The model's thrust and torque bounds as built (``reset`` undoes
+        :meth:`set_actuator_limits`)."""
 
     # ------------------------------------------------------------------------------
     def set_actuator_limits(self, max_thrust_N: float, max_torque_Nm: float) -> None:
@@ -495,6 +498,32 @@ class MpcController(RecedingHorizonController):
     def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
         assert plan.m is not None
         return plan.v[0].copy(), plan.m[0].copy()
+
+    def reset(self, t_dock: float, initial: Estimate | None = None) -> None:
+        """Forget the plan, the events, lowered actuator limits and all solver state, so this
+        compiled controller can fly another run (a campaign reuses one per worker process).
+
+        ``t_dock``: the new scheduled docking time, s.  ``initial``: the new run's first
+        estimate; the model's initial state (used by the initial guess) becomes it.  The
+        solver workspaces and warm starts are dropped (the first solve sets them up again),
+        so a run after ``reset`` is the same as on a fresh controller, whatever ran before.
+        """
+        self._plan, self._plan_t = None, None
+        self._events = []
+        self.t_dock = float(t_dock)
+        thrust, torque = self._nominal_bounds  # a degraded axis of the last run is not this one's
+        self.model = replace(self.model, max_thrust_N=thrust, max_torque_Nm=torque)
+        if initial is not None:
+            self.model = replace(self.model, x0=np.array(initial.x, dtype=float),
+                                 xa0_servicer=np.array(initial.xa_servicer, dtype=float),
+                                 xa0_target=np.array(initial.xa_target, dtype=float))
+        direct = getattr(self.subproblem, "direct", None)
+        if direct is not None:
+            direct._clarabel = direct._clarabel_key = None
+            direct._osqp = direct._osqp_key = None
+            direct.warm = None
+            direct.primal_guess = None
+        self.subproblem.recorder = None
 
 
 def predict_target_fast(

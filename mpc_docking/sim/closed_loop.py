@@ -300,7 +300,7 @@ class _Flight:
         self.steps: list[ControlStep] = []
         self.events: list[dict[str, object]] = []
         self.faults = 0
-        self.min_sep = float(np.linalg.norm(scenario.servicer.position_lvlh_m))
+        self.min_sep = float(np.linalg.norm(plant.truth.rho_lvlh))
         self.dv = self.cost_v = self.cost_m = 0.0
         self.max_body = self.max_torque = 0.0
         self.last_est: Estimate | None = None
