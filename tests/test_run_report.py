@@ -31,12 +31,14 @@ RUN = DATA / "run_small"
 PLAN = DATA / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
-PAGES = 12
-"""Cover, 2 parameter pages, settings, outcome, 7 figure pages."""
-SECTIONS = ["1 Scenario parameters", "2 Run options and solver settings", "3 Outcome",
+PAGES = 14
+"""Key results, events, budget, 7 figure pages, 2 scenario pages, settings, checks."""
+SECTIONS = ["Key results", "1 Outcome and sequence of events",
+            "2 Delta-v budget and constraint margins",
             "4.1 Docking-point errors", "4.2 Applied thrust and torque in body axes",
             "4.3 Trajectory in LVLH", "4.4 Attitude", "5.1 Constraint margins",
-            "5.2 Terminal and keep-out slacks", "5.3 Timing, SCP iterations and fallbacks"]
+            "5.2 Terminal and keep-out slacks", "5.3 Timing, SCP iterations and fallbacks",
+            "A.1 Scenario parameters", "A.2 Run options and solver settings", "A.3 All checks"]
 
 
 def _copy(src: Path, dest: Path) -> Path:
@@ -83,33 +85,90 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], texts: list[str]
     for want, got in zip(SECTIONS, titles, strict=True):
         assert got.startswith(want)
     assert len(texts) == b.page_count == PAGES
-    for title, number in b.sections:  # the cover's contents point at the right pages
+    for title, number in b.sections:  # the contents point at the right pages
         assert _norm(title) in texts[number - 1]
         assert f"page {number} of {PAGES}" in texts[number - 1]
-    assert "(continued)" in texts[2]
+    assert "(continued)" in texts[11]
+
+
+def test_outline(built: tuple[ReportBuilder, bytes]) -> None:
+    """Bookmarks: one per section, the appendix sections nested under "Appendix"."""
+    reader = pypdf.PdfReader(io.BytesIO(built[1]))
+    top = reader.outline
+    names = [o.title for o in top if not isinstance(o, list)]
+    assert names[:3] == SECTIONS[:3] and names[-1] == "Appendix"
+    nested = [o.title for o in top[-1]] if isinstance(top[-1], list) else []
+    assert [n[:4] for n in nested] == ["A.1 ", "A.2 ", "A.3 "]
+    pages = [reader.get_destination_page_number(o) for o in top if not isinstance(o, list)]
+    assert pages == sorted(pages) and pages[0] == 0
+    assert reader.metadata is not None
+    assert reader.metadata.title == "mpc-docking run report: tumbling_target (point, clarabel)"
 
 
 def test_key_figures_as_text(texts: list[str]) -> None:
+    """Page 1 leads with the result: status, every criterion against its tolerance, the
+    keep-out margin, delta-v, J, t_capture, compute and fallbacks."""
     s = _summary()
-    cover = texts[0]
-    assert "DOCKED: ALL CHECKS PASS" in cover
-    assert f"Run computed {s['created_utc']}" in cover
-    assert "tumbling_target" in cover and "git abc1234" in cover
-    outcome = texts[4]
-    assert outcome.startswith("mpc-docking run report 3 Outcome")
-    assert "Outcome of the run docked docked PASS" in outcome
-    assert f"{s['docking_position_error_m']:.3g} m ≤ position_tol_m = 0.01 m PASS" in outcome
-    assert (f"{s['docking_velocity_error_mps']:.3g} m/s ≤ velocity_tol_mps = 0.001 m/s PASS"
-            in outcome)
-    assert f"{s['min_separation_m']:.6f} m" in outcome and "1.999999 m PASS" in outcome
-    assert f"{s['max_body_thrust_N']:.4g} N ≤ v_max = 0.1 N PASS" in outcome
-    assert outcome.count("PASS") == 6 and "FAIL" not in outcome
-    assert f"{s['solve_time_median_ms']:.3g} / {s['solve_time_p95_ms']:.3g}" in outcome
-    assert "scheduled t_dock = 420 s; +0 s from the schedule" in outcome
-    assert f"{s['delta_v_mps']:.5g} m/s" in outcome and f"{s['cost']:.6g}" in outcome
-    settings = texts[3]
+    page1 = texts[0]
+    assert "Status: point_reached" in page1  # an older job's 'docked' in point mode
+    assert "PASS" not in page1
+    assert f"{s['docking_position_error_m']:.3g} m ≤ 0.01 m met" in page1
+    assert f"{s['docking_velocity_error_mps']:.3g} m/s ≤ 0.001 m/s met" in page1
+    att, rate = s["attitude_error_deg"], s["rate_error_degps"]
+    assert f"{att:.3g} deg ≤ 2 deg caution: not required in point mode; {att / 2:.3g}" in page1
+    assert f"{rate:.3g} deg/s ≤ 0.1 deg/s caution: not required in point mode" in page1
+    margin = s["min_separation_m"] - s["keepout_m"]
+    assert f"{margin:+.3g} m at t =" in page1
+    assert f"{s['delta_v_mps']:.4g} m/s" in page1 and f"{s['cost']:.6g}" in page1
+    assert "no reference plan given" in page1
+    assert (f"{s['step_time_median_ms']:.3g} / {s['step_time_p95_ms']:.3g} / "
+            f"{s['step_time_max_ms']:.3g} ms") in page1
+    assert "Fallbacks (previous plan applied) 0 of 210 steps met" in page1
+    assert f"Run computed {s['created_utc']}" in page1 and "git abc1234" in page1
+    settings = texts[12]
     assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
-    assert "mpc.control_period_s 2 s" in settings
+    checks = texts[13]
+    assert "Outcome of the run docked docked PASS" in checks
+
+
+def test_no_temporary_paths(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run directory under a temporary directory: its path appears on no page."""
+    monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
+    run_dir = _copy(RUN, tmp_path / "run")
+    out = report.write_run_report(run_dir)
+    text = " ".join(p.extract_text() for p in pypdf.PdfReader(out).pages)
+    assert str(tmp_path) not in text and "/tmp" not in text
+
+
+def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
+    """Newer summaries: status, capture criteria and events come from summary.json."""
+    s = _summary() | {
+        "status": "point_reached", "reason": "point mode: ports 15.7 deg apart",
+        "capture": {"position_m": {"value": 2e-5, "tolerance": 0.01, "required": True,
+                                   "met": True},
+                    "attitude_deg": {"value": 15.7, "tolerance": 2.0, "required": False,
+                                     "met": False}},
+        "events": [{"t_s": 0.0, "kind": "initial_plan", "detail": "plan J = 0.5"},
+                   {"t_s": 420.0, "kind": "capture", "detail": "point reached"}],
+        "cli_overrides": {"tf": 420.0, "mode": "point"}}
+    b = report.build_run_report(report.run_record(s, record.log, record.scenario), PROVENANCE)
+    texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
+    assert "Status: point_reached point mode: ports 15.7 deg apart" in texts[0]
+    assert "15.7 deg ≤ 2 deg caution: not required" in texts[0]
+    assert "--tf 420, --mode point" in texts[0] and "inferred" not in texts[0]
+    assert "initial_plan plan J = 0.5" in texts[1]
+    assert "PASS" not in texts[0]
+
+
+def test_reference_plan(record: report.RunRecord) -> None:
+    """With the plan of the same docking: J/J_plan on page 1 and the overlay page."""
+    ref = report.run_tables.load_reference_plan(PLAN)
+    rec = report.run_record(_summary(), record.log, record.scenario, reference=ref)
+    b = report.build_run_report(rec, PROVENANCE)
+    assert "3 Planned and flown" in [t for t, _ in b.sections]
+    page1 = _norm(pypdf.PdfReader(io.BytesIO(b.render())).pages[0].extract_text())
+    ratio = _summary()["cost"] / ref.cost
+    assert f"J/J_plan = {ratio:.4g}" in page1
 
 
 def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
@@ -140,11 +199,10 @@ def test_in_memory_report(texts: list[str]) -> None:
     data = report.run_report(_summary(), _log(), scenario, provenance=PROVENANCE)
     assert data.startswith(b"%PDF-") and len(data) < 3 * 1024 * 1024
     reader = pypdf.PdfReader(io.BytesIO(data))
-    assert reader.metadata is not None and reader.metadata.title == "mpc-docking run report"
+    assert reader.metadata is not None and reader.metadata.title.startswith(
+        "mpc-docking run report: tumbling_target")
     assert "/CreationDate" not in reader.metadata and "/ModDate" not in reader.metadata
     assert len(reader.pages) == PAGES
-    cover = _norm(reader.pages[0].extract_text())
-    assert "Result directory" not in cover and "Result directory" in texts[0]
     assert _norm(reader.pages[4].extract_text()) == texts[4]
 
 
@@ -191,9 +249,9 @@ def test_run_without_steps_still_reports(record: report.RunRecord) -> None:
     s = _summary() | {"status": "aborted", "reason": "solver failed", "t_capture_s": None,
                       "steps": 0}
     b = report.build_run_report(report.run_record(s, empty, record.scenario), PROVENANCE)
-    assert [t for t, _ in b.sections][-1] == "4 Figures"
+    assert "1 Figures" in [t for t, _ in b.sections]
     text = _norm(pypdf.PdfReader(io.BytesIO(b.render())).pages[0].extract_text())
-    assert "ABORTED: CHECKS FAILED" in text
+    assert "Status: aborted solver failed" in text
 
 
 def test_bad_inputs_are_refused(record: report.RunRecord, tmp_path: Path) -> None:

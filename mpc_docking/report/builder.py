@@ -66,27 +66,38 @@ from mpc_docking.scenario import Scenario
 
 __all__ = [
     "PARAMETER_COLUMNS",
+    "STATUS_STATE",
     "STYLE",
     "STYLE_NOTE",
     "Cell",
     "CellLike",
     "Column",
     "Group",
+    "KeyResult",
+    "KeyResultLike",
     "Provenance",
     "ReportBuilder",
     "ReportStyle",
     "RowLike",
+    "State",
     "check_cell",
+    "cli_override_rows",
+    "cli_override_text",
+    "cli_overrides",
     "collect_provenance",
     "dataclass_rows",
+    "display_path",
     "field_docs",
     "format_value",
     "legend_above",
+    "provenance_or_default",
     "provenance_rows",
     "report_date",
     "require_file",
     "scenario_rows",
     "settings_rows",
+    "state_cell",
+    "status_state",
     "style_context",
     "unit_of",
     "wrap_text",
@@ -122,6 +133,9 @@ class ReportStyle:
     zebra_fill: str = "0.955"
     pass_color: str = "#17692f"
     fail_color: str = "#b3131b"
+    warn_color: str = "#9a5b00"
+    """Amber, dark enough to read on white."""
+    box_fill: str = "0.97"
 
     def rc(self) -> dict[RcKeyType, Any]:
         """matplotlib rcParams of the reports: embedded TrueType fonts, one font family."""
@@ -160,16 +174,24 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
               style: ReportStyle = STYLE) -> list[str]:
     """Greedy word wrap of ``text`` to ``width_pt`` (measured glyph widths; long words broken)."""
 
-    def fits(s: str) -> bool:
-        return _width_pt(s, size, bold, style.font_family) <= width_pt
+    def width(s: str) -> float:
+        return _width_pt(s, size, bold, style.font_family)
 
+    def fits(s: str) -> bool:
+        return width(s) <= width_pt
+
+    space = width("a a") - 2.0 * width("a")
     lines: list[str] = []
     for paragraph in text.split("\n"):
-        current = ""
+        current, current_w = "", 0.0
         for word in paragraph.split(" "):
-            candidate = f"{current} {word}" if current else word
-            if fits(candidate):
-                current = candidate
+            # the line's width as the sum of its words' and spaces' (each word shaped once:
+            # shaping grows with the string, so measuring every candidate line was quadratic)
+            word_w = width(word)
+            candidate_w = current_w + space + word_w if current else word_w
+            if candidate_w <= width_pt:
+                current = f"{current} {word}" if current else word
+                current_w = candidate_w
                 continue
             if current:
                 lines.append(current)
@@ -183,7 +205,7 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
                 k = soft + 1 if soft > 0 else k
                 lines.append(word[:k])
                 word = word[k:]
-            current = word
+            current, current_w = word, width(word)
         lines.append(current)
     return lines
 
@@ -226,6 +248,60 @@ RowLike = Sequence[CellLike] | Group
 def check_cell(passed: bool, style: ReportStyle = STYLE) -> Cell:
     """A bold green ``PASS`` or red ``FAIL``."""
     return Cell("PASS", style.pass_color, True) if passed else Cell("FAIL", style.fail_color, True)
+
+
+State = Literal["ok", "warn", "fail", "info", "not_required"]
+"""State of a key result: ``ok`` (met), ``warn`` (amber: met only in part, or a caveat),
+``fail`` (red: not met), ``info`` (no requirement), ``not_required`` (a criterion the run's
+mode does not require; shown plainly, never as a pass)."""
+STATE_TEXT: dict[str, str] = {"ok": "met", "warn": "caution", "fail": "NOT MET", "info": "",
+                              "not_required": "not required"}
+
+
+def state_cell(state: State, style: ReportStyle = STYLE) -> Cell:
+    """The coloured mark of a key-result state (:data:`State`)."""
+    color = {"ok": style.pass_color, "warn": style.warn_color, "fail": style.fail_color}
+    return Cell(STATE_TEXT[state], color.get(state, style.muted), state in color)
+
+
+@dataclass(frozen=True)
+class KeyResult:
+    """One row of the page-1 key-results box.
+
+    Attributes
+    ----------
+    label : str
+        What is measured (``"Port misalignment at contact"``).
+    value : str
+        The measured value with its unit.
+    reference : str
+        The tolerance, bound or reference it is held against (``"<= 2 deg"``,
+        ``"plan J = 0.5003 (J/J_plan = 1.005)"``); empty for plain information.
+    state : State
+        ``ok`` | ``warn`` | ``fail`` | ``info`` | ``not_required``.
+    reason : str
+        Why: shown beside the state, in its colour when the state is ``warn`` or ``fail``.
+    """
+
+    label: str
+    value: str
+    reference: str = ""
+    state: State = "info"
+    reason: str = ""
+
+
+KeyResultLike = KeyResult | tuple[str, str, str, State, str]
+
+STATUS_STATE: dict[str, State] = {
+    "docked": "ok", "converged": "ok", "verified": "ok", "reached": "ok",
+    "point_reached": "warn", "not_dockable": "fail", "safe_hold": "fail", "collision": "fail",
+    "timeout": "fail", "error": "fail", "aborted": "fail", "failed": "fail"}
+"""Page-1 colour of a run or plan status (unknown statuses: ``fail``)."""
+
+
+def status_state(status: str) -> State:
+    """:data:`STATUS_STATE` of ``status`` (``fail`` for an unknown one)."""
+    return STATUS_STATE.get(status, "fail")
 
 
 @dataclass(frozen=True)
@@ -452,6 +528,67 @@ class ReportBuilder:
         return pages
 
     # other pages -------------------------------------------------------------------------
+    def key_results_page(self, title: str, rows: Sequence[KeyResultLike], *, status: str,
+                         reason: str = "", subtitle: str = "",
+                         facts: Sequence[tuple[str, str]] = (), notes: Sequence[str] = (),
+                         contents: bool = True) -> None:
+        """Page 1 of every report: title, the status with its reason, the key-results box,
+        short notes, a few facts and the table of contents.
+
+        ``rows`` are :class:`KeyResult` or tuples ``(label, value, reference, state,
+        reason)``; unmet rows (``fail``) are red, ``warn`` amber, ``not_required`` grey with
+        those words (never a pass).  The status line is coloured by :func:`status_state`.
+        The page is the outline's first entry, "Key results".
+        """
+        st = self.style
+        fig = Figure(figsize=st.page_in)
+        x, y = st.margin_in[0], st.margin_in[2]
+        self._text(fig, x, y, self.title, size=st.body_pt + 1, color=st.muted)
+        y += self._line_in(st.body_pt + 1) + 0.04
+        for line in wrap_text(title, self._content_width_in * 72.0, st.title_pt - 4,
+                              bold=True, style=st):
+            self._text(fig, x, y, line, size=st.title_pt - 4, bold=True)
+            y += self._line_in(st.title_pt - 4)
+        if subtitle:
+            y = self._paragraph(fig, subtitle, y + 0.02, size=st.body_pt, color=st.muted)
+        state = status_state(status)
+        cell = state_cell(state)
+        self._text(fig, x, y + 0.04, f"Status: {status}", size=st.heading_pt + 1, bold=True,
+                   color=cell.color if state != "info" else st.text)
+        y += self._line_in(st.heading_pt + 1) + 0.06
+        if reason:
+            y = self._paragraph(fig, reason, y, size=st.body_pt,
+                                color=cell.color if state in ("warn", "fail") else None)
+        y += 0.04
+        self._text(fig, x, y, "Key results", size=st.body_pt + 1, bold=True)
+        y += self._line_in(st.body_pt + 1) + 0.08
+        cols = (Column("key result", 0.29), Column("value", 0.17),
+                Column("tolerance / reference", 0.24), Column("state", 0.30))
+        widths = self._column_widths(cols)
+        header = self._layout_row([c.header for c in cols], widths, bold=True)
+        laid: list[_Row] = []
+        for r in rows:
+            k = r if isinstance(r, KeyResult) else KeyResult(*r)
+            mark = state_cell(k.state)
+            note = mark.text + (": " if mark.text and k.reason else "") + k.reason
+            laid.append(self._layout_row(
+                [Cell(k.label, bold=True), Cell(k.value, mark.color if k.state in
+                                                ("warn", "fail") else None),
+                 k.reference, Cell(note, mark.color, mark.bold)], widths))
+        box_h = header.height_in + sum(r.height_in for r in laid)
+        self._fill(fig, x - 0.06, y - 0.06, self._content_width_in + 0.12, box_h + 0.12,
+                   st.box_fill)
+        y = self._draw_table(fig, cols, laid, y, header)
+        for n in notes:
+            y = self._paragraph(fig, n, y, size=st.caption_pt)
+        if facts:
+            fcols = (Column("", 0.25), Column("", 0.75))
+            fwidths = self._column_widths(fcols)
+            frows = [self._layout_row([Cell(k, bold=True), v], fwidths) for k, v in facts]
+            y = self._draw_table(fig, fcols, frows, y, None)
+        self._sections.append(("Key results", len(self._pages) + 1))
+        self._pages.append(_Page(fig, y + 0.05 if contents else None))
+
     def cover_page(self, title: str, *, subtitle: str = "", verdict: Cell | None = None,
                    facts: Sequence[tuple[str, str]] = (), contents: bool = True) -> None:
         """The title page: title, subtitle, verdict, a two-column fact table, contents."""
@@ -500,6 +637,7 @@ class ReportBuilder:
                 if t.get_text() == sup:
                     t.set_visible(False)
                     t.set_in_layout(False)
+        _plain_log_ticks(fig)
         _, y = self._new_page(title, section=True, fig=fig)
         if sup:
             y = self._paragraph(fig, sup, y, size=st.body_pt + 0.5)
@@ -536,11 +674,20 @@ class ReportBuilder:
             added.append(self._text(fig, st.margin_in[0], cy, "Contents", size=st.body_pt + 1,
                                     bold=True))
             cy += self._line_in(st.body_pt + 1) + 0.04
-            for name, number in self._sections:
-                added.append(self._text(fig, st.margin_in[0] + 0.1, cy, name, size=st.body_pt))
-                added.append(self._text(fig, st.page_in[0] - st.margin_in[1], cy, str(number),
-                                        size=st.body_pt, ha="right"))
-                cy += self._line_in(st.body_pt)
+            entries = [(n, k) for n, k in self._sections if k != index + 1]
+            size = st.body_pt
+            room = self._content_bottom_in - cy
+            ncols = 1 if len(entries) * self._line_in(size) <= room else 2
+            if ncols == 2:
+                size = st.small_pt
+            per_col = -(-len(entries) // ncols)
+            col_w = self._content_width_in / ncols
+            for j, (name, number) in enumerate(entries):
+                x0 = st.margin_in[0] + (j // per_col) * col_w
+                yj = cy + (j % per_col) * self._line_in(size)
+                added.append(self._text(fig, x0 + 0.1, yj, name, size=size))
+                added.append(self._text(fig, x0 + col_w - 0.15 * (ncols - 1), yj, str(number),
+                                        size=size, ha="right"))
         return added
 
     def render(self) -> bytes:
@@ -565,12 +712,53 @@ class ReportBuilder:
                 finally:
                     for artist in added:
                         artist.remove()
-        self._rendered = (len(self._pages), buf.getvalue())
+        self._rendered = (len(self._pages), self._with_outline(buf.getvalue()))
         return self._rendered[1]
+
+    def _with_outline(self, pdf: bytes) -> bytes:
+        """The PDF with an outline (bookmarks): one entry per section, appendix sections
+        (``A.1 ...``) nested under "Appendix"; the viewer opens with the outline shown.
+
+        matplotlib's PdfPages writes no outline, so pypdf adds it (deterministically: no
+        dates, no random file identifier).
+        """
+        import pypdf
+
+        reader = pypdf.PdfReader(io.BytesIO(pdf))
+        writer = pypdf.PdfWriter(clone_from=reader)
+        appendix = None
+        for name, number in self._sections:
+            parent = None
+            if re.match(r"[A-Z]\.\d", name):
+                if appendix is None:
+                    appendix = writer.add_outline_item(title="Appendix", page_number=number - 1)
+                parent = appendix
+            writer.add_outline_item(title=name, page_number=number - 1, parent=parent)
+        writer.page_mode = "/UseOutlines"
+        out = io.BytesIO()
+        writer.write(out)
+        return out.getvalue()
 
     def write(self, path: Path) -> Path:
         """Render, then write atomically: on any error no (partial) file is left at ``path``."""
         return atomic_write_bytes(path, self.render())
+
+
+def _plain_log_ticks(fig: Figure) -> None:
+    """Log and symlog axes labelled ``1e-05`` instead of mathtext ``10^-5`` (parsing
+    mathtext cost more than a second per report); minor ticks labelled only on
+    axes spanning less than a decade."""
+    from matplotlib.ticker import LogFormatter, LogFormatterSciNotation
+
+    for ax in fig.axes:
+        if getattr(ax, "name", "") == "3d":
+            continue
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale in ("log", "symlog"):
+                if isinstance(axis.get_major_formatter(), LogFormatterSciNotation):
+                    axis.set_major_formatter(LogFormatter())
+                if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
+                    axis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
 
 
 # --------------------------------------------------------------------------------------
@@ -690,6 +878,11 @@ def collect_provenance() -> Provenance:
                       tuple(deps))
 
 
+def provenance_or_default(prov: Provenance | None) -> Provenance:
+    """``prov``, else :func:`collect_provenance` (looked up here, so tests can fix it)."""
+    return prov if prov is not None else collect_provenance()
+
+
 def provenance_rows(prov: Provenance | None = None) -> list[tuple[str, str]]:
     """Cover facts: package version, git commit, Python and dependency versions."""
     p = prov or collect_provenance()
@@ -711,6 +904,51 @@ def legend_above(ax: Axes, ncols: int = 3) -> None:
     """A frameless legend just above the top right of ``ax`` (outside the data)."""
     ax.legend(ncols=ncols, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8,
               frameon=False, borderaxespad=0.1)
+
+
+def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,
+                  t_dock_s: float | None = None) -> tuple[dict[str, str], bool]:
+    """The command-line options a job was given: summary.json's ``cli_overrides`` (newer
+    jobs; ``True`` second), else what the files imply (``False``): a docking time that is
+    not the scenario's (``tf_s``, else ``tf_max_s``) was given with ``--tf``."""
+    saved = extra.get("cli_overrides")
+    if isinstance(saved, Mapping):
+        return {str(k): format_value(v) for k, v in saved.items()}, True
+    out: dict[str, str] = {}
+    m = scenario.maneuver
+    default = m.tf_s if m.tf_s is not None else m.tf_max_s
+    if t_dock_s is not None and abs(float(t_dock_s) - float(default)) > 1e-9:
+        out["tf"] = (f"{float(t_dock_s):g} s (inferred: the scenario's tf_s is "
+                     f"{format_value(m.tf_s)}{' (free)' if m.tf_s is None else ''})")
+    return out, False
+
+
+def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
+                      t_dock_s: float | None = None) -> str:
+    """One line for page 1: ``--tf 420, --mode synchronized`` or what could be inferred."""
+    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s)
+    text = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in opts.items()) or "no options"
+    return text if saved else f"{text} (not recorded by this job's version; inferred)"
+
+
+def cli_override_rows(extra: Mapping[str, Any], scenario: Scenario, *,
+                      t_dock_s: float | None = None) -> list[RowLike]:
+    """Parameter-table rows of :func:`cli_overrides` under a group heading."""
+    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s)
+    rows: list[RowLike] = [Group("command-line options" + (" (summary.json cli_overrides)"
+                                                           if saved else " (inferred)"))]
+    rows += [[f"--{k.replace('_', '-')}", v, "—", "Overrides the scenario file."]
+             for k, v in opts.items()]
+    if not opts:
+        rows.append(["(none)", "—", "—", "The scenario file's values were used."])
+    return rows
+
+
+def display_path(path: str | Path) -> str:
+    """A path as a report may print it: relative paths as given (``scenarios/x.toml``);
+    absolute ones (a temporary result or scenario directory) by their file name only."""
+    p = Path(str(path))
+    return p.name if p.is_absolute() else str(path)
 
 
 def require_file(path: Path, job: str) -> Path:

@@ -5,11 +5,14 @@ the per-step log, the scenario) and only renders: the run job calls it before wr
 anything.  :func:`write_run_report` re-renders it from a run directory (``summary.json``,
 ``log.npz``, ``scenario.toml``) without re-running anything.
 
-Pages: cover (verdict, scenario, run options, solver, date, versions, contents);
-1 scenario parameters; 2 run options and solver settings; 3 outcome (every figure against
-its tolerance, PASS/FAIL; informational rows); 4.1 docking-point errors; 4.2 applied thrust
-and torque in body axes; 4.3 trajectory in LVLH; 4.4 attitude; 5.1 constraint margins;
-5.2 terminal and keep-out slacks; 5.3 timing, SCP iterations and fallbacks.
+Pages: page 1 key results (status and reason, each capture criterion against its
+tolerance, keep-out margin, delta-v, J against the plan's, t_capture, compute, fallbacks;
+facts; contents); 1 outcome and sequence of events (what J is made of, start-up transients,
+keep-out contact arcs, corridor, re-schedules, fallbacks, capture); 2 delta-v budget and
+constraint margins; 3 planned and flown (when a reference plan is given); 4.1 docking-point
+errors; 4.2 applied thrust and torque; 4.3 trajectory; 4.4 attitude; 5.1 constraint margins;
+5.2 slacks; 5.3 timing; appendix A.1 scenario parameters, A.2 run options, command-line
+options and solver settings, A.3 all checks.
 """
 
 from __future__ import annotations
@@ -39,9 +42,12 @@ from mpc_docking.report.builder import (
     ReportBuilder,
     RowLike,
     check_cell,
+    cli_override_rows,
+    cli_override_text,
     dataclass_rows,
+    display_path,
     format_value,
-    provenance_rows,
+    provenance_or_default,
     report_date,
     require_file,
     scenario_rows,
@@ -50,6 +56,7 @@ from mpc_docking.report.builder import (
 )
 from mpc_docking.report.plan import max_misalignment_deg
 from mpc_docking.report.run_figures import (
+    figure_planned_vs_flown,
     figure_run_attitude,
     figure_run_controls,
     figure_run_docking_errors,
@@ -57,6 +64,16 @@ from mpc_docking.report.run_figures import (
     figure_run_slacks,
     figure_run_timing,
     step_edges,
+)
+from mpc_docking.report.run_tables import (
+    ReferencePlan,
+    budget_rows,
+    cost_explanation,
+    event_rows,
+    load_reference_plan,
+    reference_from_summary,
+    run_events,
+    run_key_results,
 )
 from mpc_docking.scenario import Scenario, load_scenario
 from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M, RunSummary
@@ -99,6 +116,8 @@ class RunRecord:
     model: DockingModel
     date: str
     result_dir: Path | None = None
+    reference: ReferencePlan | None = None
+    """The open-loop plan the run is held against (J/J_plan, the overlay), if known."""
 
     @property
     def steps(self) -> int:
@@ -116,8 +135,8 @@ class RunRecord:
 
 
 def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scenario: Scenario,
-               *, result_dir: Path | None = None,
-               summary_path: Path | None = None) -> RunRecord:
+               *, result_dir: Path | None = None, summary_path: Path | None = None,
+               reference: ReferencePlan | None = None) -> RunRecord:
     """Check and bundle a run's summary dict, log and scenario.
 
     Raises
@@ -128,7 +147,9 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
     """
     where = f"{summary_path}: " if summary_path is not None else ""
     known = {f.name for f in fields(RunSummary)}
-    missing = sorted(known - set(summary))
+    needed = {f.name for f in fields(RunSummary)
+              if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    missing = sorted(needed - set(summary))
     if missing:
         raise ValueError(f"{where}not a run summary (missing {', '.join(missing)})")
     absent = [k for k in LOG_KEYS if k not in log]
@@ -140,12 +161,14 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
         raise ValueError(f"run log columns differ in length: {lengths}")
     extra = {k: v for k, v in summary.items() if k not in known}
     model = dataclasses.replace(docking_model(scenario), attitude_frame="inertial")
-    return RunRecord(RunSummary(**{k: summary[k] for k in known}), extra, arrays, scenario,
-                     model, report_date(extra, summary_path), result_dir)
+    return RunRecord(RunSummary(**{k: summary[k] for k in known if k in summary}), extra,
+                     arrays, scenario, model, report_date(extra, summary_path), result_dir,
+                     reference or reference_from_summary(extra))
 
 
-def load_run_record(result_dir: Path) -> RunRecord:
-    """Reload a run directory: summary.json, log.npz and the scenario copy.
+def load_run_record(result_dir: Path, reference_plan: Path | None = None) -> RunRecord:
+    """Reload a run directory: summary.json, log.npz and the scenario copy (and, with
+    ``reference_plan``, the plan directory the run is compared with).
 
     Raises
     ------
@@ -163,7 +186,9 @@ def load_run_record(result_dir: Path) -> RunRecord:
     if not scenario_path.is_file() and "scenario_file" in summary:
         scenario_path = Path(str(summary["scenario_file"]))
     scenario = load_scenario(require_file(scenario_path, "run"))
-    return run_record(summary, log, scenario, result_dir=result_dir, summary_path=summary_path)
+    reference = load_reference_plan(reference_plan) if reference_plan is not None else None
+    return run_record(summary, log, scenario, result_dir=result_dir, summary_path=summary_path,
+                      reference=reference)
 
 
 # --------------------------------------------------------------------------------------
@@ -252,7 +277,7 @@ def outcome_rows(rec: RunRecord) -> tuple[list[RowLike], bool]:
 
 def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
     s, name = rec.summary, rec.solver_name
-    rows: list[RowLike] = [
+    rows: list[RowLike] = [*cli_override_rows(rec.extra, rec.scenario, t_dock_s=s.t_dock_s),
         Group("run options"),
         ["solver", s.solver, "—", "Convex solver of the MPC subproblems."],
         ["mode", s.mode, "—", "Docking conditions: 'point' (docking points meet) or "
@@ -280,31 +305,26 @@ def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
     return rows, intro
 
 
-def _cover_facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str]]:
+def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str]]:
+    """The short fact table of page 1 (no result directory: it may be a temporary one)."""
     s, sc = rec.summary, rec.scenario
     nav = (f"noisy (seed {sc.navigation.seed})" if s.navigation_noise else "perfect")
     facts = [
-        ("Scenario", s.scenario), ("Description", sc.description or "—"),
-        ("Scenario file", (sc.source or "—") + " (copy: scenario.toml)"),
+        ("Scenario", f"{s.scenario}: {sc.description or '—'} ("
+                     f"{display_path(rec.extra.get('scenario_file') or sc.source or '—')})"),
+        ("Run", f"mode '{s.mode}', solver {s.solver}, navigation {nav}, Ts = "
+                f"{s.control_period_s:g} s, {sc.mpc.scp_iterations} SCP iterations per step, "
+                f"scheduled docking at {s.t_dock_s:g} s"),
+        ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s)),
+        ("Reference plan", rec.reference.source if rec.reference is not None else
+         "none given: J/J_plan and the planned-vs-flown overlay need the plan of the same "
+         "scenario and tf (mpc-docking report DIR --plan PLAN_DIR)"),
+        ("Run computed", f"{rec.date} by mpc_docking {rec.extra.get('package_version', '?')} "
+                         f"(git {rec.extra.get('git_commit', '?')})"),
     ]
-    if rec.result_dir is not None:
-        facts.append(("Result directory", str(rec.result_dir)))
-    facts += [
-        ("Problem", f"{sc.dof}-DOF docking to a tumbling target; prediction model "
-                    f"'{sc.attitude_frame}', truth plant nonlinear (physical attitude)"),
-        ("Controller", f"receding-horizon SCP, mode '{s.mode}', Ts = {s.control_period_s:g} "
-                       f"s, {sc.mpc.scp_iterations} SCP iterations per step, scheduled "
-                       f"docking at {s.t_dock_s:g} s"),
-        ("Solver", s.solver), ("Navigation", nav),
-        ("Outcome", f"{s.status} after {s.steps} steps"
-                    + (f", captured at {s.t_capture_s:g} s" if s.t_capture_s is not None
-                       else "")),
-        ("Run computed", rec.date),
-    ]
-    if "package_version" in rec.extra or "git_commit" in rec.extra:
-        facts.append(("Run by", f"mpc_docking {rec.extra.get('package_version', '?')} "
-                                f"(git {rec.extra.get('git_commit', '?')})"))
-    facts += provenance_rows(provenance)
+    p = provenance_or_default(provenance)
+    facts.append(("Report rendered by", f"mpc_docking {p.package_version} (git {p.git_commit})"
+                                        f", Python {p.python}"))
     return facts
 
 
@@ -370,11 +390,12 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         t_state, rec.column("attitude_error_deg"), rec.column("rate_error_degps"), w_servicer,
         attitude_tol_deg=cap.attitude_tol_deg, rate_tol_degps=cap.rate_tol_degps,
         keepout_limit_deg=max_misalignment_deg(rec.model), t_dock_s=s.t_dock_s),
-        "Top: misalignment of the docking ports, the angle between the servicer's port axis "
-        "R_S d_S and the reversed target port axis -R_T d_T (0 deg when the ports face each "
-        "other), with the capture tolerance (dotted) and the largest misalignment at which "
-        "the docking points can meet outside the keep-out (red dashed). Middle: norm of the "
-        "inertial angular-velocity difference R_S w_S - R_T w_T with its capture tolerance. "
+        "Top (logarithmic): misalignment of the docking ports, the angle between the "
+        "servicer's port axis R_S d_S and the reversed target port axis -R_T d_T (0 deg when "
+        "the ports face each other), with the capture tolerance (dotted) and the largest "
+        "misalignment at which the docking points can meet outside the keep-out (red "
+        "dashed). Middle (logarithmic): norm of the inertial angular-velocity difference "
+        "R_S w_S - R_T w_T with its capture tolerance. "
         f"Both are required only in synchronized mode (this run: '{s.mode}'). Bottom: the "
         "servicer's body rates w.r.t. inertial space. " + times + " "
         + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
@@ -395,15 +416,18 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         "collision tolerance. Middle: thrust utilisation |f_body,i| / v_max of the applied "
         "force per servicer body axis. Bottom: torque utilisation |m_i| / m_max. The red "
         "line at 1 is the bound. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
-    b.figure_page("5.2 Terminal and keep-out slacks", figure_run_slacks(
-        t, rec.column("terminal_slack"), rec.column("keepout_slack_m"), t_dock_s=s.t_dock_s),
+    slack_fig, zero = figure_run_slacks(t, rec.column("terminal_slack"),
+                                        rec.column("keepout_slack_m"), t_dock_s=s.t_dock_s)
+    zero_text = (" Identically zero, so not drawn: " + ", ".join(zero) + "."
+                 if zero else "")
+    b.figure_page("5.2 Terminal and keep-out slacks", slack_fig,
         "Slacks of the last convex subproblem of each control step (at the step's start "
         "time; logarithmic axes, zeros not drawn). The terminal docking conditions are "
         "soft, with an exact penalty: the norms of the position (m) and velocity (m/s) "
         "parts of the terminal slack show how far the step's plan misses the docking "
         "conditions; the keep-out slack (m) is the largest relaxation of the linearized "
         "keep-out constraint over the horizon. Values near 1e-12 and below are solver "
-        "round-off.")
+        "round-off." + zero_text)
     fallback = np.asarray(rec.log["status"]).astype(str) == "fallback"
     b.figure_page("5.3 Timing, SCP iterations and fallbacks", figure_run_timing(
         t, rec.column("solve_time_s"), rec.column("step_time_s"), rec.column("scp_iterations"),
@@ -413,52 +437,127 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         "controller call (grey), logarithmic axis, against the control period Ts (red) and "
         f"the step's time budget time_budget_s = {sc.mpc.time_budget_s:g} s (dotted), past "
         "which the controller falls back. Middle: SCP iterations per step; red crosses are "
-        "fallbacks (the previous plan's control applied). Bottom: the docking time each "
-        "step's plan aims at (it moves when docking is re-scheduled). Wall times are of the "
-        "machine that ran the job.")
+        "fallbacks (the previous plan's control applied). "
+        + ("Bottom: the docking time each step's plan aims at (it moves when docking is "
+           "re-scheduled). " if np.ptp(rec.column("t_dock")) > 0 else
+           f"The docking time of every step's plan was {s.t_dock_s:g} s (no re-schedule). ")
+        + "Wall times are of the machine that ran the job.")
+
+
+def report_footer(kind: str, scenario: str, variant: str,
+                  provenance: Provenance | None) -> str:
+    """Footer of every page: report kind, scenario, variant, rendering commit."""
+    p = provenance_or_default(provenance)
+    return f"{kind} report · {scenario} · {variant} · mpc_docking {p.package_version} git " \
+           f"{p.git_commit}"
+
+
+def run_variant(rec: RunRecord) -> str:
+    """``point, clarabel, noise`` -- what tells the runs of one scenario apart."""
+    s = rec.summary
+    return ", ".join([s.mode, s.solver] + (["noise"] if s.navigation_noise else [])
+                     + (["corridor"] if "corridor" in (rec.extra.get("controller_settings")
+                                                       or {}) else []))
+
+
+def _outcome_text(rec: RunRecord, events: list[Any]) -> str:
+    """The paragraph above the events table: what J is made of, start-up transients."""
+    text = cost_explanation(rec)
+    startup = [e for e in events if e.kind == "terminal slack" and e.t_s <= rec.summary.
+               control_period_s]
+    if startup and startup[0].t_end_s is not None:
+        e = startup[0]
+        text += (f" Start-up transient: from {e.t_s:g} s to {e.t_end_s:g} s the plans "
+                 f"{e.detail}; the terminal conditions are soft (exact penalty), so the "
+                 "controller flew the least-violating plan until the docking conditions "
+                 "became reachable (section 5.2).")
+    elif not any(e.kind == "terminal slack" for e in events):
+        text += (" Every plan met the docking conditions within the capture tolerances "
+                 "(terminal slack below them throughout).")
+    contact = [e for e in events if e.kind == "keep-out contact"]
+    if contact:
+        total = sum((e.t_end_s or e.t_s) - e.t_s for e in contact)
+        text += (f" The servicer rode the keep-out sphere in {len(contact)} arc(s), "
+                 f"{total:g} s in all.")
+    return text
 
 
 def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> ReportBuilder:
     """All pages of the run report (figures built in the report style)."""
     s, sc = rec.summary, rec.scenario
+    variant = run_variant(rec)
     with style_context():
-        b = ReportBuilder("mpc-docking run report",
-                          footer=f"run report: {s.scenario}, {s.mode}, {s.solver}",
+        b = ReportBuilder(f"mpc-docking run report: {s.scenario} ({variant})",
+                          footer=report_footer("run", s.scenario, variant, provenance),
                           subject=sc.description,
                           keywords="docking, tumbling target, model predictive control")
-        rows, passed = outcome_rows(rec)
-        if passed:
-            verdict = Cell("DOCKED: ALL CHECKS PASS", STYLE.pass_color)
-        else:
-            verdict = Cell(f"{s.status.upper()}: CHECKS FAILED, see section 3", STYLE.fail_color)
-        b.cover_page(f"Closed-loop docking: {s.scenario}", subtitle=(
-            "Receding-horizon (MPC) docking to a tumbling target by real-time successive "
-            "convexification, flown against the nonlinear truth plant. Rebuilt from "
-            "summary.json, log.npz and scenario.toml."), verdict=verdict,
-            facts=_cover_facts(rec, provenance))
-        b.table_page("1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
-                     intro="Every field of the scenario as loaded and validated (quaternions "
-                           "normalized); units from the field-name suffixes.")
-        settings, intro = _settings_rows(rec)
-        b.table_page("2 Run options and solver settings", PARAMETER_COLUMNS, settings,
-                     intro=intro)
-        b.table_page("3 Outcome", [
-            Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
-            Column("result", 0.10)], rows,
-            intro="The run's figures from summary.json (truth plant, end of the run) against "
-                  "the scenario's capture tolerances and the hardware bounds; informational "
-                  "rows below them.",
-            note=f"Collision tolerance {COLLISION_TOLERANCE_M:g} m (numerical slack of the "
-                 "truth integration). Applied controls are clipped by the plant, so the "
-                 "bounds hold by construction; the checks confirm it. Wall times are of the "
-                 "machine that ran the job.")
+        status, reason, key_rows = run_key_results(rec)
+        events = run_events(rec) if rec.steps else []
+        notes = []
+        if rec.steps and events and any(e.kind == "terminal slack" for e in events):
+            first = next(e for e in events if e.kind == "terminal slack")
+            notes.append(f"Start-up / infeasible plans: {first.t_s:g}-{first.t_end_s or 0:g}"
+                         f" s, {first.detail} (section 1).")
+        b.key_results_page(
+            f"Closed-loop docking: {s.scenario}", key_rows, status=status, reason=reason,
+            subtitle=("Receding-horizon (MPC) docking to a tumbling target by real-time "
+                      "successive convexification (Michael et al. 2013), flown against the "
+                      "nonlinear truth plant."),
+            notes=notes, facts=_facts(rec, provenance))
         if rec.steps:
+            b.table_page("1 Outcome and sequence of events", [
+                Column("from [s]", 0.11, "right"), Column("to [s]", 0.11, "right"),
+                Column("event", 0.18), Column("detail", 0.60)], event_rows(events),
+                intro=_outcome_text(rec, events),
+                note="Events from summary.json when the run job saved them, else derived "
+                     "from the per-step log: keep-out contact = margin within the "
+                     "controller's model margin and the collision tolerance; terminal slack "
+                     "= a plan missing the docking conditions by more than the capture "
+                     "tolerances.")
+            b.table_page("2 Delta-v budget and constraint margins", [
+                Column("quantity", 0.36), Column("value", 0.17), Column("when / share", 0.19),
+                Column("against the limit", 0.28)], budget_rows(rec, events),
+                intro="From the per-step log of the truth plant (applied, clipped controls).")
+            if rec.reference is not None and rec.reference.x_lvlh is not None:
+                _planned_page(b, rec)
             _docking_pages(b, rec)
             _controller_pages(b, rec)
         else:
-            b.text_page("4 Figures", ["The log has no control steps: the run ended before "
+            b.text_page("1 Figures", ["The log has no control steps: the run ended before "
                                       f"its first step ({s.status}: {s.reason or '—'})."])
+        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
+                     intro="Every field of the scenario as loaded and validated (quaternions "
+                           "normalized); units from the field-name suffixes. Command-line "
+                           "options override some of them (A.2).")
+        settings, intro = _settings_rows(rec)
+        b.table_page("A.2 Run options and solver settings", PARAMETER_COLUMNS, settings,
+                     intro=intro)
+        rows, _passed = outcome_rows(rec)
+        b.table_page("A.3 All checks", [
+            Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
+            Column("result", 0.10)], rows,
+            intro="The run's figures from summary.json (truth plant, end of the run) against "
+                  "the capture tolerances of its mode and the hardware bounds.",
+            note=f"Collision tolerance {COLLISION_TOLERANCE_M:g} m (numerical slack of the "
+                 "truth integration). Applied controls are clipped by the plant, so the "
+                 "bounds hold by construction; the checks confirm it.")
     return b
+
+
+def _planned_page(b: ReportBuilder, rec: RunRecord) -> None:
+    ref = rec.reference
+    assert ref is not None and ref.x_lvlh is not None and ref.t_s is not None
+    s = rec.summary
+    t_state = rec.column("t") + s.control_period_s
+    b.figure_page("3 Planned and flown", figure_planned_vs_flown(
+        t_state, rec.column("rho"), step_edges(rec.column("t"), s.control_period_s),
+        rec.column("force_lvlh_cmd") if "force_lvlh_cmd" in rec.log else None,
+        ref.t_s, ref.x_lvlh, ref.t_nodes_s, ref.force_lvlh_N),
+        f"The open-loop plan ({ref.source}; grey) and the closed loop (black): relative "
+        "position rho in LVLH (top), the distance between them (middle, logarithmic) and the "
+        "force norm (bottom; the closed loop's commanded LVLH force, the plan's per "
+        f"interval). Cost: closed loop J = {s.cost:.6g}, plan {ref.cost:.6g}, J/J_plan = "
+        f"{s.cost / ref.cost:.4g}. " + STYLE_NOTE.format(a="x", b="y", c="z"))
 
 
 def run_report(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]],
@@ -482,12 +581,14 @@ def run_report(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]],
 
 
 def write_run_report(result_dir: Path, out: Path | None = None, *,
-                     provenance: Provenance | None = None) -> Path:
+                     provenance: Provenance | None = None,
+                     reference_plan: Path | None = None) -> Path:
     """Re-render the report of a run directory to ``out`` (default ``result_dir/report.pdf``).
 
     Nothing is re-run (:func:`load_run_record`); the file is written atomically, after the
-    whole report is rendered, so on any error nothing is written.
+    whole report is rendered, so on any error nothing is written.  ``reference_plan``: a
+    plan directory of the same scenario and tf (J/J_plan, the planned-vs-flown page).
     """
     result_dir = Path(result_dir)
-    pdf = build_run_report(load_run_record(result_dir), provenance).render()
+    pdf = build_run_report(load_run_record(result_dir, reference_plan), provenance).render()
     return atomic_write_bytes(out or result_dir / "report.pdf", pdf)

@@ -20,6 +20,7 @@ from mpc_docking.figures import COMPONENT_STYLES
 from mpc_docking.report.builder import legend_above
 
 __all__ = [
+    "figure_planned_vs_flown",
     "figure_run_attitude",
     "figure_run_controls",
     "figure_run_docking_errors",
@@ -151,7 +152,8 @@ def figure_run_attitude(
     w_servicer_degps: FloatArray, *, attitude_tol_deg: float, rate_tol_degps: float,
     keepout_limit_deg: float, t_dock_s: float,
 ) -> Figure:
-    """Port misalignment (deg), angular-velocity mismatch (deg/s), servicer body rates (deg/s)."""
+    """Port misalignment (deg) and angular-velocity mismatch (deg/s) on logarithmic axes
+    with their tolerances, and the servicer body rates (deg/s)."""
     fig = Figure(figsize=(7.0, 8.0), layout="constrained")
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     final = f" ({attitude_error_deg[-1]:.3g} deg at the end)" if attitude_error_deg.size else ""
@@ -159,12 +161,13 @@ def figure_run_attitude(
     _tol_line(ax1, attitude_tol_deg, f"capture tol. {attitude_tol_deg:g} deg")
     ax1.axhline(keepout_limit_deg, color="tab:red", ls="--", lw=0.8,
                 label="keep-out limit at docking")
-    ax1.set_ylim(0.0, 185.0)
-    ax1.set_yticks(np.arange(0.0, 181.0, 30.0))
+    _log_axis(ax1, np.concatenate([attitude_error_deg, [attitude_tol_deg, keepout_limit_deg]]))
     ax1.set_ylabel("port misalignment [deg]")
-    ax2.plot(t_state, rate_error_degps, "-", color="k", lw=1.2, label="|w_S - w_T| (inertial)")
+    final = f" ({rate_error_degps[-1]:.3g} deg/s at the end)" if rate_error_degps.size else ""
+    ax2.plot(t_state, rate_error_degps, "-", color="k", lw=1.2,
+             label="|w_S - w_T| (inertial)" + final)
     _tol_line(ax2, rate_tol_degps, f"capture tol. {rate_tol_degps:g} deg/s")
-    ax2.set_ylim(bottom=0.0)
+    _log_axis(ax2, np.concatenate([rate_error_degps, [rate_tol_degps]]))
     ax2.set_ylabel("rate mismatch [deg/s]")
     for i in range(3):
         ax3.plot(t_state, w_servicer_degps[:, i], COMPONENT_STYLES[i], color="k", lw=1.0,
@@ -173,6 +176,41 @@ def figure_run_attitude(
     _mark_dock((ax1, ax2, ax3), t_dock_s)
     for ax in (ax1, ax2, ax3):
         legend_above(ax, ncols=3)
+    _finish([ax1, ax2, ax3])
+    return fig
+
+
+def figure_planned_vs_flown(
+    t_state: FloatArray, rho_flown: FloatArray, edges: FloatArray,
+    force_flown_lvlh: FloatArray | None, t_plan: FloatArray, x_plan: FloatArray,
+    t_nodes_plan: FloatArray | None, force_plan_lvlh: FloatArray | None,
+) -> Figure:
+    """The open-loop plan (grey) and the closed loop (black): rho in LVLH (m), their
+    distance (m, log) and the force norm (N)."""
+    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    for i in range(3):
+        ax1.plot(t_plan, x_plan[:, i], COMPONENT_STYLES[i], color="0.6", lw=2.2,
+                 label=f"plan {_LVLH[i]}")
+        ax1.plot(t_state, rho_flown[:, i], COMPONENT_STYLES[i], color="k", lw=0.9,
+                 label=f"flown {_LVLH[i]}")
+    ax1.set_ylabel("rho, LVLH [m]")
+    legend_above(ax1, ncols=3)
+    planned = np.stack([np.interp(t_state, t_plan, x_plan[:, i]) for i in range(3)], axis=1)
+    gap = np.linalg.norm(rho_flown - planned, axis=1)
+    ax2.plot(t_state, gap, "-", color="k", lw=1.0,
+             label=f"|rho_flown - rho_plan| (max {gap.max():.3g} m)" if gap.size else "")
+    _log_axis(ax2, gap)
+    ax2.set_ylabel("distance to the plan [m]")
+    legend_above(ax2, ncols=1)
+    if t_nodes_plan is not None and force_plan_lvlh is not None:
+        ax3.stairs(np.linalg.norm(force_plan_lvlh, axis=1), t_nodes_plan, baseline=None,
+                   color="0.6", lw=2.2, label="plan ||f||")
+    if force_flown_lvlh is not None:
+        _held(ax3, edges, np.linalg.norm(force_flown_lvlh, axis=1), "-",
+              "flown ||f|| (commanded)", lw=0.9)
+    ax3.set_ylabel("force norm [N]")
+    legend_above(ax3, ncols=2)
     _finish([ax1, ax2, ax3])
     return fig
 
@@ -209,25 +247,33 @@ def figure_run_margins(
 def figure_run_slacks(
     t: FloatArray, terminal_slack: FloatArray, keepout_slack_m: FloatArray, *,
     t_dock_s: float,
-) -> Figure:
-    """Terminal slack (position m, velocity m/s) and keep-out slack (m) of each step's plan.
+) -> tuple[Figure, list[str]]:
+    """Terminal slack (position m, velocity m/s) and keep-out slack (m) of each step's plan;
+    identically zero series get no panel (their names are returned for the caption).
 
     ``terminal_slack`` : shape (K, 6), position then velocity part, at the step times ``t``.
     """
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
-    axes = list(fig.subplots(3, 1, sharex=True))
     series = ((np.linalg.norm(terminal_slack[:, :3], axis=1), "terminal position slack [m]"),
               (np.linalg.norm(terminal_slack[:, 3:], axis=1), "terminal velocity slack [m/s]"),
               (np.maximum(keepout_slack_m, 0.0), "keep-out slack [m]"))
-    for ax, (values, label) in zip(axes, series, strict=True):
+    nonzero = [bool(v.size and np.any(v > 0)) for v, _ in series]
+    shown = [sl for sl, on in zip(series, nonzero, strict=True) if on]
+    zero = [label.rsplit(" [", 1)[0] for (_, label), on in zip(series, nonzero, strict=True)
+            if not on]
+    fig = Figure(figsize=(7.0, 2.2 + 2.2 * max(len(shown), 1)), layout="constrained")
+    axes = list(np.atleast_1d(fig.subplots(max(len(shown), 1), 1, sharex=True)))
+    for ax, (values, label) in zip(axes, shown, strict=False):
         peak = f" (max {np.max(values):.3g})" if values.size else ""
         ax.plot(t, values, ".-", color="k", lw=0.8, ms=2.5, label="per step" + peak)
         _log_axis(ax, values)
         ax.set_ylabel(label)
         legend_above(ax, ncols=2)
+    if not shown:
+        axes[0].text(0.5, 0.5, "all slacks identically zero", transform=axes[0].transAxes,
+                     ha="center", color="0.4")
     _mark_dock(axes, t_dock_s)
     _finish(axes)
-    return fig
+    return fig, zero
 
 
 def figure_run_timing(
@@ -236,8 +282,10 @@ def figure_run_timing(
     control_period_s: float, time_budget_s: float,
 ) -> Figure:
     """Per-step solve and step wall times (ms, log), SCP iterations with fallbacks, t_dock (s)."""
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
-    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    moved = bool(t_dock.size and np.ptp(t_dock) > 0.0)
+    fig = Figure(figsize=(7.0, 8.0 if moved else 5.6), layout="constrained")
+    axes = list(fig.subplots(3 if moved else 2, 1, sharex=True))
+    ax1, ax2 = axes[:2]
     ax1.plot(t, 1e3 * step_time_s, "-", color="0.55", lw=0.9, label="step (controller call)")
     ax1.plot(t, 1e3 * solve_time_s, "-", color="k", lw=0.9, label="convex solves")
     _bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s")
@@ -254,9 +302,11 @@ def figure_run_timing(
     ax2.yaxis.get_major_locator().set_params(integer=True)
     ax2.set_ylabel("SCP iterations per step")
     legend_above(ax2, ncols=2)
-    ax3.plot(t, t_dock, "-", color="k", lw=1.2, label="docking time of the plan")
-    ax3.set_ylabel("scheduled t_dock [s]")
-    ax3.ticklabel_format(axis="y", useOffset=False)
-    legend_above(ax3, ncols=1)
-    _finish([ax1, ax2, ax3])
+    if moved:
+        ax3 = axes[2]
+        ax3.plot(t, t_dock, "-", color="k", lw=1.2, label="docking time of the plan")
+        ax3.set_ylabel("scheduled t_dock [s]")
+        ax3.ticklabel_format(axis="y", useOffset=False)
+        legend_above(ax3, ncols=1)
+    _finish(axes)
     return fig
