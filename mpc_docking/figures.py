@@ -9,6 +9,7 @@ nothing but what they draw.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -39,7 +40,7 @@ def figure_docking_points(model: DockingModel, sim: Resimulation, title: str = "
     ax1.set_ylabel("docking-point distance [m]")
     ax2.set_ylabel("docking-point rel. velocity [m/s]")
     ax2.set_xlabel("time t [s]")
-    ax1.legend(ncols=3, loc="upper right")
+    _legend_outside(ax1)
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
     fig.suptitle(title or "Relative position and velocity of the docking points (LVLH)")
@@ -66,13 +67,22 @@ def figure_controls(
     ax1.set_ylabel("thrust, body axes [N]")
     ax2.set_ylabel("torque, body axes [N m]")
     ax2.set_xlabel("time t [s]")
-    ax1.legend(ncols=3, loc="upper right")
+    _legend_outside(ax1)
     fig.suptitle(title or "Position and attitude control in body-fixed coordinates")
     return fig
 
 
+def _legend_outside(ax: Axes, ncols: int = 3) -> None:
+    """A frameless legend above the top right of ``ax``, outside the data."""
+    ax.legend(ncols=ncols, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8,
+              frameon=False, borderaxespad=0.1)
+
+
 def _draw_bound(ax: Axes, values: FloatArray, bound: float, unit: str) -> None:
-    """Draw +/- bound (dotted); zoom on the data when it stays far inside the bound."""
+    """Draw +/- bound (dotted); zoom on the data when it stays far inside the bound.
+
+    The bound is named above the axes (left), where no line can strike it through.
+    """
     for sign in (-1.0, 1.0):
         ax.axhline(sign * bound, color="0.5", lw=0.8, ls=":")
     peak = float(np.max(np.abs(values)))
@@ -80,47 +90,65 @@ def _draw_bound(ax: Axes, values: FloatArray, bound: float, unit: str) -> None:
     lim = 1.3 * max(peak, 1e-3 * bound) if inside else 1.1 * bound
     ax.set_ylim(-lim, lim)
     ax.grid(alpha=0.3)
-    note = f"bound +/-{bound:g} {unit}" + (" (off scale: controls interior)" if inside else "")
-    ax.text(0.01, 0.02, note, transform=ax.transAxes, fontsize=7, color="0.4")
+    note = (f"bound ±{bound:g} {unit} (dotted)" if not inside else
+            f"bound ±{bound:g} {unit}: off scale, peak {peak:.3g} {unit} = "
+            f"{100.0 * peak / bound:.3g} % of it")
+    ax.set_title(note, loc="left", fontsize=7, color="0.35")
+
+
+def _sphere(n_u: int = 24, n_w: int = 12) -> FloatArray:
+    u, w = np.mgrid[0 : 2 * np.pi : complex(0, n_u), 0 : np.pi : complex(0, n_w)]
+    return np.stack([np.cos(u) * np.sin(w), np.sin(u) * np.sin(w), np.cos(w)])
+
+
+def _cube(ax: Any, centre: FloatArray, half: float) -> None:
+    """Equal scales on the three axes: a cube of half-width ``half`` around ``centre``."""
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
+        setter(c - half, c + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
 
 
 def figure_trajectory_3d(
     model: DockingModel, sim: Resimulation, *, snapshots: int = 6, title: str = ""
 ) -> Figure:
-    """Fig. 3: servicer path, keep-out sphere, final bodies and docking vectors at tf."""
-    fig = Figure(figsize=(7.0, 6.5), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
+    """Fig. 3: servicer path and keep-out sphere on equal axes (left), and a close-up at
+    tf of the final bodies with their docking vectors d_T, d_S (right)."""
+    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    zoom = fig.add_subplot(1, 2, 2, projection="3d")
     rho = sim.x[:, :3]
-    ax.plot(rho[:, 0], rho[:, 1], rho[:, 2], color="k", lw=1.2, label="servicer CoM")
-    u, w = np.mgrid[0 : 2 * np.pi : 30j, 0 : np.pi : 15j]
-    sphere = np.stack([np.cos(u) * np.sin(w), np.sin(u) * np.sin(w), np.cos(w)])
+    sphere = _sphere()
     r_keep = model.keepout_m
-    ax.plot_wireframe(*(r_keep * sphere), color="0.75", lw=0.4)
     args = (sim.t[-1], model.mean_motion, model.attitude_frame)
-    r_body = 0.5 * r_keep
-    ax.plot_surface(*(r_body * sphere), color="tab:red", alpha=0.25, lw=0)
-    ax.plot_surface(*(r_body * sphere + rho[-1][:, None, None]), color="tab:blue", alpha=0.25,
-                    lw=0)
     dT = point_lvlh(sim.xa_target[-1, 3:], model.port_target_body, *args)
     dS = point_lvlh(sim.xa_servicer[-1, 3:], model.port_servicer_body, *args)
-    ax.plot(*np.stack([np.zeros(3), dT], axis=1), "-", color="tab:red", lw=2.0, label="d_T at tf")
-    ax.plot(*np.stack([rho[-1], rho[-1] + dS], axis=1), "-.", color="tab:blue", lw=2.0,
-            label="d_S at tf")
+    for a, full in ((ax, True), (zoom, False)):
+        a.plot(rho[:, 0], rho[:, 1], rho[:, 2], color="k", lw=1.0,
+               label="servicer CoM" if full else None)
+        a.plot_wireframe(*(r_keep * sphere), color="0.7", lw=0.3)
+        a.plot(*np.stack([np.zeros(3), dT], axis=1), "-", color="tab:red",
+               lw=2.5 if not full else 1.5, label=None if full else "d_T at tf")
+        a.plot(*np.stack([rho[-1], rho[-1] + dS], axis=1), "-.", color="tab:blue",
+               lw=2.5 if not full else 1.5, label=None if full else "d_S at tf")
+        a.scatter(*rho[-1], color="tab:blue", s=12)
+        a.scatter(0.0, 0.0, 0.0, color="tab:red", s=12)
     for k in np.linspace(0, len(sim.t) - 1, snapshots).astype(int)[1:-1]:
-        ax.plot_surface(*(0.25 * r_keep * sphere + rho[k][:, None, None]), color="tab:blue",
-                        alpha=0.15, lw=0)
         a = sim.t[k], model.mean_motion, model.attitude_frame
         d = point_lvlh(sim.xa_servicer[k, 3:], model.port_servicer_body, *a)
         ax.plot(*np.stack([rho[k], rho[k] + d], axis=1), color="tab:blue", lw=1.0)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    span = np.max(np.ptp(np.vstack([rho, np.zeros((1, 3))]), axis=0))
-    centre = 0.5 * (rho.max(axis=0) + np.minimum(rho.min(axis=0), 0.0))
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
-        setter(c - 0.55 * span, c + 0.55 * span)
-    ax.legend(loc="upper left")
-    ax.set_title(title or "Servicer trajectory, keep-out sphere and docking vectors at tf")
+    span = float(np.max(np.ptp(np.vstack([rho, np.zeros((1, 3))]), axis=0)))
+    centre = 0.5 * (np.maximum(rho.max(axis=0), 0.0) + np.minimum(rho.min(axis=0), 0.0))
+    _cube(ax, centre, 0.55 * max(span, 2.0 * r_keep))
+    reach = max(r_keep, float(np.linalg.norm(rho[-1] + dS)), float(np.linalg.norm(dT)))
+    _cube(zoom, np.zeros(3), 1.25 * reach)
+    ax.set_title("trajectory (equal axes)", fontsize=9)
+    zoom.set_title("close-up at tf: docking vectors", fontsize=9)
+    ax.legend(loc="upper left", fontsize=7)
+    zoom.legend(loc="upper left", fontsize=7)
+    fig.suptitle(title or "Servicer trajectory, keep-out sphere and docking vectors at tf")
     return fig
 
 
@@ -131,15 +159,28 @@ def figure_control_comparison(
     """Fig. 4: body-1 thrust for several grids; ``plans[N] = (t_nodes, v, xa_nodes, m)``."""
     fig = Figure(figsize=(7.0, 3.6), layout="constrained")
     ax = fig.subplots()
-    for n, (t_nodes, v, xa, _m) in sorted(plans.items()):
+    markers = ("s", "o", "^", "v", "D")
+    for k, (n, (t_nodes, v, xa, _m)) in enumerate(sorted(plans.items())):
         R = body_to_lvlh(xa[:-1, 3:], t_nodes[:-1], model.mean_motion, model.attitude_frame)
         v1 = np.einsum("kji,kj->ki", R, v)[:, 0]
-        ax.step(t_nodes[:-1], v1, N_STYLES.get(n, ":"), where="post", color="k", label=f"N = {n}")
+        # line style as in the paper, plus a grey level, width and sparse markers so the
+        # grids stay apart in monochrome where the curves overlap
+        grey = str(round(0.55 * k / max(len(plans) - 1, 1), 2))
+        ax.step(t_nodes[:-1], v1, N_STYLES.get(n, ":"), where="post", color=grey,
+                lw=2.2 - 0.6 * k, label=f"N = {n}")
+        ax.plot(t_nodes[:-1][k::max(len(v1) // 9, 1)], v1[k::max(len(v1) // 9, 1)],
+                markers[k % len(markers)], color=grey, ms=4, mfc="white" if k % 2 else grey)
+        ax.plot([], [], N_STYLES.get(n, ":"), marker=markers[k % len(markers)], color=grey,
+                mfc="white" if k % 2 else grey, ms=4, label=f"N = {n} (markers)")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("thrust, body axis 1 [N]")
     ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title or "1-position control for different control grids")
+    handles, labels = ax.get_legend_handles_labels()
+    keep = [i for i, lab in enumerate(labels) if lab.endswith("(markers)")]
+    ax.legend([handles[i] for i in keep], [labels[i].replace(" (markers)", "") for i in keep],
+              ncols=len(keep), loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False,
+              fontsize=8)
+    fig.suptitle(title or "1-position control for different control grids")
     return fig
 
 
@@ -147,20 +188,33 @@ def figure_cost_vs_tf(
     tf_s: FloatArray, cost: FloatArray, best_tf: float, title: str = "",
     converged: NDArray[np.bool_] | None = None,
 ) -> Figure:
-    """J*(tf) over the free-final-time search, with the selected tf marked; samples that did
-    not converge (``converged`` False) as open circles, off the line."""
-    fig = Figure(figsize=(7.0, 3.6), layout="constrained")
-    ax = fig.subplots()
+    """J*(tf) over the free-final-time search, every sample shown: the converged optima
+    (dots joined in tf order, top) and the capped or abandoned samples, whose cost is no
+    optimum, on their own axis below (open circles), so neither hides the other."""
     ok = np.ones(tf_s.shape, dtype=bool) if converged is None else np.asarray(converged, bool)
+    two = bool(np.any(~ok))
+    fig = Figure(figsize=(7.0, 5.8 if two else 3.6), layout="constrained")
+    axes: list[Axes] = list(fig.subplots(2, 1, sharex=True)) if two else [fig.subplots()]
+    ax = axes[0]
     order = np.argsort(tf_s[ok])
-    ax.plot(tf_s[ok][order], cost[ok][order], "o-", color="k", ms=3, label="converged")
-    if not np.all(ok):
-        ax.plot(tf_s[~ok], cost[~ok], "o", mfc="none", color="0.4", ms=5,
-                label="not converged (capped or abandoned)")
-    ax.axvline(best_tf, color="tab:red", ls="--", lw=1.0, label=f"selected tf = {best_tf:.1f} s")
-    ax.set_xlabel("final time tf [s]")
+    ax.plot(tf_s[ok][order], cost[ok][order], "o-", color="k", ms=3.5, lw=1.0,
+            label=f"converged ({int(ok.sum())})")
+    for a in axes:
+        a.axvline(best_tf, color="tab:red", ls="--", lw=1.0,
+                  label=f"selected tf = {best_tf:.1f} s" if a is ax else None)
+        a.grid(alpha=0.3)
     ax.set_ylabel("optimal cost J*(tf)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title or "Optimal cost against the final time")
+    _legend_outside(ax, ncols=2)
+    if two:
+        bad = ~ok & np.isfinite(cost)
+        axes[1].plot(tf_s[bad], cost[bad], "o", mfc="none", color="0.3", ms=5,
+                     label=f"not converged: capped or abandoned ({int((~ok).sum())})")
+        axes[1].plot(tf_s[ok], cost[ok], ".", color="0.65", ms=3, label="converged (again)")
+        finite = cost[np.isfinite(cost)]
+        if finite.size and finite.min() > 0 and finite.max() > 20 * finite.min():
+            axes[1].set_yscale("log")
+        axes[1].set_ylabel("cost of the sample")
+        _legend_outside(axes[1], ncols=2)
+    axes[-1].set_xlabel("final time tf [s]")
+    fig.suptitle(title or "Optimal cost against the final time")
     return fig

@@ -36,7 +36,7 @@ PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
 PAGES = 14
-"""Cover, 2 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
+"""Key results, 5 paper figures, 2 analysis, 2 parameter pages, settings, checks, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged")
 """summary.json keys that older plan jobs did not write."""
@@ -81,10 +81,10 @@ def _norm(text: str) -> str:
 def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list[str]) -> None:
     builder, _ = built
     titles = [t for t, _ in builder.sections]
-    expected = ["1 Scenario parameters", "2 Solver and SCP settings",
-                "3 Outcome and verification", "4.1 Fig. 1", "4.2 Fig. 2", "4.3 Fig. 3",
-                "4.4 Fig. 4", "4.5 Optimal cost", "5.1 Attitude", "5.2 Constraint margins",
-                "6.1 SCP convergence", "6.2 SCP iterations"]
+    expected = ["Key results", "1.1 Fig. 1", "1.2 Fig. 2", "1.3 Fig. 3", "1.4 Fig. 4",
+                "1.5 Optimal cost", "2.1 Attitude", "2.2 Constraint margins",
+                "A.1 Scenario parameters", "A.2 Solver and SCP settings",
+                "A.3 Outcome and verification", "A.4 SCP convergence", "A.5 SCP iterations"]
     assert len(titles) == len(expected)
     for want, got in zip(expected, titles, strict=True):
         assert got.startswith(want)
@@ -94,24 +94,50 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list
     for title, number in builder.sections:  # the contents' page numbers are right
         assert _norm(title) in _norm(page_texts[number - 1])
         assert f"page {number} of {PAGES}" in page_texts[number - 1]
-    assert "(continued)" in page_texts[2]  # the parameter table split over two pages
+    assert "(continued)" in page_texts[9]  # the parameter table split over two pages
+
+
+def test_outline(reader: pypdf.PdfReader, built: tuple[ReportBuilder, bytes]) -> None:
+    """Bookmarks: every section at its page, the appendix nested."""
+    top = reader.outline
+    flat = [o for o in top if not isinstance(o, list)]
+    nested = next(o for o in top if isinstance(o, list))
+    titles = [o.title for o in flat] + [o.title for o in nested]
+    assert set(titles) == {t for t, _ in built[0].sections} | {"Appendix"}
+    for o in flat + nested:
+        if o.title != "Appendix":
+            number = dict(built[0].sections)[o.title]
+            assert reader.get_destination_page_number(o) == number - 1
+    assert [o.title[:2] for o in nested] == ["A."] * 5
 
 
 def test_key_figures_as_text(page_texts: list[str]) -> None:
+    """Page 1: status, the criteria against the capture tolerances (the ports of this
+    point-mode plan are misaligned: 'not required', never PASS), margin, J, tf, compute."""
     summary = json.loads((DATA / "summary.json").read_text())
-    outcome = _norm(page_texts[4])
-    assert f"{summary['docking_position_error_m']:.3g} m" in outcome
-    assert f"{summary['docking_velocity_error_mps']:.3g} m/s" in outcome
-    assert f"{summary['min_separation_m']:.6f} m" in outcome
-    assert outcome.count("PASS") == 7 and "FAIL" not in outcome
-    assert "ALL CHECKS PASS" in page_texts[0]
-    params = _norm(page_texts[1] + page_texts[2])
+    page1 = _norm(page_texts[0])
+    assert "Status: converged, verified" in page1
+    assert f"{summary['docking_position_error_m']:.3g} m ≤ 0.01 m (capture) met" not in page1
+    assert f"{summary['docking_position_error_m']:.3g} m ≤ 0.01 m met" in page1
+    assert "Port misalignment at tf (re-simulated)" in page1
+    assert "deg ≤ 2 deg caution: not required in point mode" in page1
+    assert "PASS" not in page1
+    margin = summary["min_separation_m"] - summary["keepout_m"]
+    assert f"{margin:+.3g} m at t =" in page1
+    assert f"Cost J {summary['cost']:.6g}" in page1
+    both = summary["solve_time_s"] + summary["resolve_time_s"]
+    assert (f"{summary['solve_time_s']:.3g} / {summary['resolve_time_s']:.3g} / {both:.3g} s"
+            in page1)
+    assert f"Plan computed {summary['created_utc']}" in page1
+    assert "/tmp" not in page1
+    checks = _norm(page_texts[11])
+    assert f"{summary['min_separation_m']:.6f} m" in checks
+    assert checks.count("PASS") == 7 and "FAIL" not in checks
+    params = _norm(page_texts[8] + page_texts[9])
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
-    summary_date = summary["created_utc"]
-    assert f"Plan computed {summary_date}" in _norm(page_texts[0])
-    settings = _norm(page_texts[3])
+    settings = _norm(page_texts[10])
     assert "as saved in summary.json" in settings
     assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
     assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
@@ -137,7 +163,8 @@ def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader)
     data = built[1]
     assert data.startswith(b"%PDF-") and len(data) < MAX_BYTES
     meta = reader.metadata
-    assert meta is not None and meta.title == "mpc-docking plan report"
+    assert meta is not None and meta.title.startswith("mpc-docking plan report: "
+                                                      "michael2013_tumbling (N = 20")
     assert "/CreationDate" not in meta and "/ModDate" not in meta
     for page in reader.pages:
         width, height = float(page.mediabox.width), float(page.mediabox.height)
@@ -217,8 +244,8 @@ def test_optional_pages(fresh_dir: Path) -> None:
     _edit_summary(fresh_dir, tf_search_tf_s=[], tf_search_cost=[], scp_history=[])
     titles = [t for t, _ in report.build_plan_report(report.load_plan_result(fresh_dir),
                                                      PROVENANCE).sections]
-    assert not any(t.startswith(("4.4", "4.5", "6.")) for t in titles)
-    assert titles[-1].startswith("5.2")
+    assert not any(t.startswith(("1.4", "1.5", "A.4", "A.5")) for t in titles)
+    assert titles[-1].startswith("A.3")
 
 
 def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
@@ -233,11 +260,11 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     assert res.scp_settings == ScpSettings()
     b = report.build_plan_report(res, PROVENANCE)
     titles = [t for t, _ in b.sections]
-    assert titles[-1].startswith("5.2") and b.page_count == PAGES - 2
+    assert titles[-1].startswith("A.3") and b.page_count == PAGES - 2
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
-    assert "predates saved settings" in texts[3]
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[3]
-    assert "on N = 20 intervals" in texts[9]  # the sweep grid: min(N, 50) when not saved
+    assert "predates saved settings" in texts[10]
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[10]
+    assert "on N = 20 intervals" in texts[5]  # the sweep grid: min(N, 50) when not saved
 
 
 def test_scp_history_figure_tolerates_odd_values() -> None:

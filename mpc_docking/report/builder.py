@@ -293,15 +293,19 @@ class KeyResult:
 KeyResultLike = KeyResult | tuple[str, str, str, State, str]
 
 STATUS_STATE: dict[str, State] = {
-    "docked": "ok", "converged": "ok", "verified": "ok", "reached": "ok",
+    "docked": "ok", "converged": "ok", "verified": "ok", "reached": "ok", "optimal": "ok",
+    "captured": "ok",
     "point_reached": "warn", "not_dockable": "fail", "safe_hold": "fail", "collision": "fail",
     "timeout": "fail", "error": "fail", "aborted": "fail", "failed": "fail"}
 """Page-1 colour of a run or plan status (unknown statuses: ``fail``)."""
 
 
 def status_state(status: str) -> State:
-    """:data:`STATUS_STATE` of ``status`` (``fail`` for an unknown one)."""
-    return STATUS_STATE.get(status, "fail")
+    """:data:`STATUS_STATE` of ``status`` (its first word, so ``"converged, verified"``
+    reads as ``converged``; ``fail`` for an unknown one or any "NOT" in it)."""
+    if "NOT " in status:
+        return "fail"
+    return STATUS_STATE.get(status.split(",")[0].strip(), "fail")
 
 
 @dataclass(frozen=True)
@@ -907,34 +911,39 @@ def legend_above(ax: Axes, ncols: int = 3) -> None:
 
 
 def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,
-                  t_dock_s: float | None = None) -> tuple[dict[str, str], bool]:
+                  t_dock_s: float | None = None,
+                  fixed_tf_s: float | None = None) -> tuple[dict[str, str], bool]:
     """The command-line options a job was given: summary.json's ``cli_overrides`` (newer
-    jobs; ``True`` second), else what the files imply (``False``): a docking time that is
-    not the scenario's (``tf_s``, else ``tf_max_s``) was given with ``--tf``."""
+    jobs; ``True`` second), else what the files imply (``False``): a run's docking time
+    ``t_dock_s`` that is not the scenario's (``tf_s``, else ``tf_max_s``), or a plan's fixed
+    final time ``fixed_tf_s`` where the scenario leaves tf free, was given with ``--tf``."""
     saved = extra.get("cli_overrides")
     if isinstance(saved, Mapping):
         return {str(k): format_value(v) for k, v in saved.items()}, True
     out: dict[str, str] = {}
     m = scenario.maneuver
     default = m.tf_s if m.tf_s is not None else m.tf_max_s
-    if t_dock_s is not None and abs(float(t_dock_s) - float(default)) > 1e-9:
+    if fixed_tf_s is not None and (m.tf_s is None or abs(fixed_tf_s - m.tf_s) > 1e-9):
+        t_dock_s, default = fixed_tf_s, float("nan")
+    if t_dock_s is not None and not abs(float(t_dock_s) - float(default)) <= 1e-9:
         out["tf"] = (f"{float(t_dock_s):g} s (inferred: the scenario's tf_s is "
                      f"{format_value(m.tf_s)}{' (free)' if m.tf_s is None else ''})")
     return out, False
 
 
 def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
-                      t_dock_s: float | None = None) -> str:
+                      t_dock_s: float | None = None, fixed_tf_s: float | None = None) -> str:
     """One line for page 1: ``--tf 420, --mode synchronized`` or what could be inferred."""
-    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s)
+    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
     text = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in opts.items()) or "no options"
     return text if saved else f"{text} (not recorded by this job's version; inferred)"
 
 
 def cli_override_rows(extra: Mapping[str, Any], scenario: Scenario, *,
-                      t_dock_s: float | None = None) -> list[RowLike]:
+                      t_dock_s: float | None = None,
+                      fixed_tf_s: float | None = None) -> list[RowLike]:
     """Parameter-table rows of :func:`cli_overrides` under a group heading."""
-    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s)
+    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
     rows: list[RowLike] = [Group("command-line options" + (" (summary.json cli_overrides)"
                                                            if saved else " (inferred)"))]
     rows += [[f"--{k.replace('_', '-')}", v, "—", "Overrides the scenario file."]

@@ -46,20 +46,25 @@ from mpc_docking.report.builder import (
     CellLike,
     Column,
     Group,
+    KeyResult,
     Provenance,
     ReportBuilder,
     RowLike,
     check_cell,
+    cli_override_rows,
+    cli_override_text,
     dataclass_rows,
+    display_path,
     format_value,
     legend_above,
-    provenance_rows,
+    provenance_or_default,
     report_date,
     require_file,
     scenario_rows,
     settings_rows,
     style_context,
 )
+from mpc_docking.report.outcome import capture_criteria, criterion_rows, pct
 from mpc_docking.scenario import Scenario, load_scenario
 from mpc_docking.verify import Resimulation
 
@@ -67,12 +72,13 @@ ATTITUDE_MODEL_NOTE = {
     "lvlh": "the paper's model (LVLH treated as inertial for attitude): the paper's Figs. 1-4 "
             "are this option's. The physical option ('inertial', LVLH turning at n) gives the "
             "same qualitative plan (x and z rise in the first half, main torque on body "
-            "axis 3) at an 11 % lower cost for tf = 420 s.",
+            "axis 3) at a different cost.",
     "inertial": "physical (quaternions to an inertial frame, LVLH turning at n); the paper's "
                 "figures use the 'lvlh' simplification, which gives the same qualitative plan "
-                "at an 11 % higher cost for tf = 420 s.",
+                "at a different cost.",
 }
-"""Which attitude model the paper's figures match (measured on the seed case, N = 210)."""
+"""Which attitude model the paper's figures match.  The cost difference is computed from
+the two plans when the counterpart is given (:func:`build_plan_report`), never typed."""
 
 __all__ = [
     "PlanResult",
@@ -232,8 +238,20 @@ def max_misalignment_deg(model: DockingModel) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float) -> Figure:
-    """Port misalignment (deg) and servicer / target body rates (deg/s) over time."""
+def rate_mismatch_degps(res: Resimulation) -> FloatArray:
+    """Norm of ``R_S w_S - R_T w_T`` (body rates taken to the attitude reference frame), deg/s."""
+    from scipy.spatial.transform import Rotation
+
+    w_s = Rotation.from_quat(res.xa_servicer[:, 3:]).apply(res.xa_servicer[:, :3])
+    w_t = Rotation.from_quat(res.xa_target[:, 3:]).apply(res.xa_target[:, :3])
+    out: FloatArray = np.degrees(np.linalg.norm(w_s - w_t, axis=1))
+    return out
+
+
+def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float,
+                    rate_tol_degps: float = 0.1) -> Figure:
+    """Port misalignment (deg) and rate mismatch (deg/s) on logarithmic axes with their
+    capture tolerances, and the servicer's body rates (deg/s)."""
     fig = Figure(figsize=(7.0, 7.6), layout="constrained")
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     angle = port_misalignment_deg(res, model)
@@ -242,15 +260,22 @@ def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float) -> F
     ax1.axhline(tol_deg, color="0.5", ls=":", lw=0.9, label=f"capture tol. {tol_deg:g} deg")
     ax1.axhline(max_misalignment_deg(model), color="tab:red", ls="--", lw=0.8,
                 label="keep-out limit at docking")
+    ax1.set_yscale("log")
     ax1.set_ylabel("port misalignment [deg]")
-    ax1.set_ylim(bottom=0.0)
     legend_above(ax1)
-    for ax, xa, who in ((ax2, res.xa_servicer, "servicer"), (ax3, res.xa_target, "target")):
-        for i in range(3):
-            ax.plot(res.t, np.degrees(xa[:, i]), COMPONENT_STYLES[i], color="k", lw=1.0,
-                    label=f"w{i + 1}")
-        ax.set_ylabel(f"{who} body rate [deg/s]")
-        legend_above(ax)
+    rate = rate_mismatch_degps(res)
+    ax2.plot(res.t, rate, "-", color="k", lw=1.2, label=f"|w_S - w_T| ({rate[-1]:.3g} deg/s "
+             "at tf)")
+    ax2.axhline(rate_tol_degps, color="0.5", ls=":", lw=0.9,
+                label=f"capture tol. {rate_tol_degps:g} deg/s")
+    ax2.set_yscale("log")
+    ax2.set_ylabel("rate mismatch [deg/s]")
+    legend_above(ax2, ncols=2)
+    for i in range(3):
+        ax3.plot(res.t, np.degrees(res.xa_servicer[:, i]), COMPONENT_STYLES[i], color="k",
+                 lw=1.0, label=f"w{i + 1}")
+    ax3.set_ylabel("servicer body rate [deg/s]")
+    legend_above(ax3)
     ax3.set_xlabel("time t [s]")
     for ax in (ax1, ax2, ax3):
         ax.grid(alpha=0.3)
@@ -332,8 +357,10 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
         ("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.5g} m/s", ""),
         ("SCP iterations", str(s.iterations),
          f"after {s.coarse_iterations} on the coarse grid" if s.coarse_iterations else ""),
-        ("Wall time of the whole plan (build, compile, tf search)", f"{s.solve_time_s:.3f} s", ""),
-        ("Wall time of a warm re-solve at the found tf", f"{s.resolve_time_s:.3f} s", ""),
+        ("Wall time of the plan (build, compile, tf search)", f"{s.solve_time_s:.3f} s", ""),
+        ("Wall time of a warm re-solve at the found tf, measured separately afterwards",
+         f"{s.resolve_time_s:.3f} s", "not part of the plan's time"),
+        ("Wall time of both", f"{s.solve_time_s + s.resolve_time_s:.3f} s", ""),
     ]
     if paper is not None:
         informational += [
@@ -360,7 +387,7 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
 def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
     s, mdl, sim = res.summary, res.model, res.resim
     a = res.arrays
-    b.figure_page("4.1 Fig. 1: relative motion of the docking points",
+    b.figure_page("1.1 Fig. 1: relative motion of the docking points",
                   figure_docking_points(mdl, sim),
                   "Counterpart of Michael et al. (2013), Fig. 1, which shows the relative "
                   "position and velocity of the two docking points over the manoeuvre, both "
@@ -369,7 +396,7 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
                   "from the optimizer's nodes): servicer-minus-target docking-point position "
                   "(top, m) and velocity (bottom, m/s) in target LVLH axes. "
                   + STYLE_NOTE.format(a="x", b="y", c="z"))
-    b.figure_page("4.2 Fig. 2: controls in servicer body axes",
+    b.figure_page("1.2 Fig. 2: controls in servicer body axes",
                   figure_controls(mdl, a["t"], a["v"], a["m"], a["xa"]),
                   "Counterpart of the paper's Fig. 2: position control (thrust, top, N) and "
                   "attitude control (torque, bottom, N m) in servicer body axes, constant over "
@@ -378,60 +405,81 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
                   "are dotted grey; when the controls stay well inside a bound the axis is "
                   "zoomed and the bound noted as off scale. "
                   + STYLE_NOTE.format(a="body axis 1", b="2", c="3"))
-    b.figure_page("4.3 Fig. 3: trajectory in LVLH", figure_trajectory_3d(mdl, sim),
-                  "Counterpart of the paper's Fig. 3: the servicer's centre-of-mass path in "
-                  "target LVLH (black), the keep-out sphere of radius r_S + r_T = "
-                  f"{mdl.keepout_m:g} m (grey wireframe), the target (red) and servicer (blue) "
-                  "at tf with their docking vectors d_T (red, solid) and d_S (blue, "
-                  "dash-dotted), and intermediate servicer positions with their port "
-                  "directions. The body spheres are schematic (half the keep-out radius).")
+    b.figure_page("1.3 Fig. 3: trajectory in LVLH", figure_trajectory_3d(mdl, sim),
+                  "Counterpart of the paper's Fig. 3. Left, on equal axes: the servicer's "
+                  "centre-of-mass path in target LVLH (black), the keep-out sphere of radius "
+                  f"r_S + r_T = {mdl.keepout_m:g} m (grey wireframe) and the servicer's port "
+                  "direction at intermediate positions (blue). Right: a close-up at tf (equal "
+                  "axes) with the target's docking vector d_T from its centre (red, solid) and "
+                  "the servicer's d_S from its centre (blue, dash-dotted), which meet at the "
+                  "docking point.")
     grids = res.comparison()
     if len(grids) > 1:
-        b.figure_page("4.4 Fig. 4: thrust for different control grids",
+        b.figure_page("1.4 Fig. 4: thrust for different control grids",
                       figure_control_comparison(grids, mdl),
                       "Counterpart of the paper's Fig. 4, which compares the 1-position control "
                       "(body-axis-1 thrust) for control grids N = 50, 210 and 420 at the same "
                       "final time and finds it nearly independent of the grid. Here N = "
                       + ", ".join(map(str, sorted(grids))) + f" at tf = {s.tf_s:.2f} s, each "
                       "solved warm-started from the resampled plan. Line styles as in the "
-                      "paper: N = 50 dashed, 210 dash-dotted, 420 solid; any other N dotted.")
+                      "paper (N = 50 dashed, 210 dash-dotted, 420 solid; any other N dotted); "
+                      "the grids also differ in grey level, width and markers (filled and "
+                      "open alternately), so they stay apart in monochrome where they overlap.")
     search = res.search()
     if search is not None:
         n_sweep = s.tf_search_n_intervals or min(s.N, 50)
         fig = figure_cost_vs_tf(search[0], search[1], s.tf_s, converged=search[2])
-        cost = search[1][np.isfinite(search[1])]
+        cost = search[1][np.isfinite(search[1]) & search[2]]
         log = bool(cost.size and cost.min() > 0 and cost.max() > 20 * cost.min())
         if log:  # a bad early sample would flatten the interesting part on a linear axis
             fig.axes[0].set_yscale("log")
-        b.figure_page("4.5 Optimal cost against the final time", fig,
-                      ("Logarithmic cost axis. " if log else "")
+        n_bad = int(np.sum(~search[2]))
+        b.figure_page("1.5 Optimal cost against the final time", fig,
+                      ("Logarithmic cost axis (top). " if log else "")
                       + "No counterpart figure in the paper. J*(tf) of the fixed-final-time "
-                      "solves of the free-final-time search (a coarse sweep over [tf_min, "
-                      "tf_max] from tf_max down, each point to screening tolerances, capped, "
-                      "or abandoned when clearly worse than the best so far, then a bounded "
-                      f"Brent refinement around the best sample, on N = {n_sweep} intervals; "
-                      "dots are converged solves, open circles the capped or abandoned ones, "
-                      "whose cost is no optimum). J*(tf) "
-                      "oscillates with the target's tumble, hence the global sweep. The dashed "
-                      f"red line is the selected tf = {s.tf_s:.2f} s (Bolza weight mu_tf = "
-                      f"{mdl.mu_tf:g} 1/s).")
+                      f"solves of the free-final-time search, all {len(search[0])} samples: a "
+                      "coarse sweep over [tf_min, tf_max] from tf_max down, each point to "
+                      "screening tolerances, capped, or abandoned when clearly worse than the "
+                      "best so far, then a bounded Brent refinement around the best sample, on "
+                      f"N = {n_sweep} intervals. Top: the {int(np.sum(search[2]))} converged "
+                      "solves (optima, joined in tf order). "
+                      + (f"Bottom, on their own axis: the {n_bad} capped or abandoned samples "
+                         "(open circles), whose cost is no optimum, with the converged ones "
+                         "in light grey for orientation. " if n_bad else "")
+                      + "J*(tf) oscillates with the target's tumble, hence the global sweep. "
+                      f"The dashed red line is the selected tf = {s.tf_s:.2f} s (Bolza weight "
+                      f"mu_tf = {mdl.mu_tf:g} 1/s).")
+
+
+def _target_rate_text(sim: Resimulation) -> str:
+    """The target's body rates in words: constant (to 1e-6 deg/s) or their ranges."""
+    w = np.degrees(sim.xa_target[:, :3])
+    if float(np.max(np.ptp(w, axis=0))) <= 1e-6:
+        return "constant, w = " + format_value(tuple(round(float(v), 6) for v in w[0])) + \
+            " deg/s (torque-free, not drawn)"
+    return "between " + ", ".join(f"{lo:.3g}..{hi:.3g}" for lo, hi in
+                                  zip(w.min(axis=0), w.max(axis=0), strict=True)) + \
+        " deg/s (w1, w2, w3; not drawn)"
 
 
 def _analysis(b: ReportBuilder, res: PlanResult) -> None:
     mdl, sim, a, sc = res.model, res.resim, res.arrays, res.scenario
-    b.figure_page("5.1 Attitude: port alignment and body rates",
-                  figure_attitude(sim, mdl, sc.capture.attitude_tol_deg),
-                  "Not in the paper. Top: misalignment of the docking ports, the angle between "
-                  "the servicer's port axis C R_S d_S and the reversed target port axis "
-                  "-C R_T d_T (0 deg when the ports face each other); the dotted line is the "
-                  f"capture tolerance attitude_tol_deg = {sc.capture.attitude_tol_deg:g} deg. "
-                  "The paper's docking condition matches the docking points only, not the port "
-                  "axes: with |d_S|, |d_T| and the keep-out radius of this scenario the points "
-                  f"can meet up to {max_misalignment_deg(mdl):.3g} deg apart (red dashed). "
-                  "Middle and bottom: body rates of servicer and target w.r.t. the attitude "
-                  f"reference frame ('{sc.attitude_frame}'), deg/s, from the dense "
-                  "re-simulation. " + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
-    b.figure_page("5.2 Constraint margins",
+    b.figure_page("2.1 Attitude: port alignment and body rates",
+                  figure_attitude(sim, mdl, sc.capture.attitude_tol_deg,
+                                  sc.capture.rate_tol_degps),
+                  "Not in the paper. Top (logarithmic): misalignment of the docking ports, the "
+                  "angle between the servicer's port axis C R_S d_S and the reversed target "
+                  "port axis -C R_T d_T (0 deg when the ports face each other); the dotted line "
+                  f"is the capture tolerance attitude_tol_deg = {sc.capture.attitude_tol_deg:g}"
+                  " deg. The paper's docking condition matches the docking points only, not "
+                  "the port axes: with |d_S|, |d_T| and the keep-out radius of this scenario "
+                  f"the points can meet up to {max_misalignment_deg(mdl):.3g} deg apart (red "
+                  "dashed). Middle (logarithmic): the rate mismatch |R_S w_S - R_T w_T| with "
+                  f"the capture tolerance rate_tol_degps = {sc.capture.rate_tol_degps:g} deg/s."
+                  " Bottom: the servicer's body rates w.r.t. the attitude reference frame "
+                  f"('{sc.attitude_frame}'), deg/s, from the dense re-simulation (the target's "
+                  f"are {_target_rate_text(sim)}). " + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+    b.figure_page("2.2 Constraint margins",
                   figure_margins(sim, mdl, a["t"], a["v"], a["m"], res.summary.min_separation_m),
                   "Not in the paper. Top: keep-out margin |rho| - (r_S + r_T) over the dense "
                   "re-simulation (symmetric-log axis, linear below 1e-2 m): negative values "
@@ -504,7 +552,7 @@ def _scp_pages(b: ReportBuilder, res: PlanResult) -> None:
         return
     settings = res.scp_settings
     accepted = sum(bool(h.get("accepted", True)) for h in history)
-    b.figure_page("6.1 SCP convergence", figure_scp_history(history, settings),
+    b.figure_page("A.4 SCP convergence", figure_scp_history(history, settings),
                   "Not in the paper. The successive convexification of the final plan (at the "
                   f"selected tf, N = {res.summary.N}), one point per iteration, {accepted} of "
                   f"{len(history)} accepted (rejected ones, whose merit did not decrease "
@@ -514,15 +562,15 @@ def _scp_pages(b: ReportBuilder, res: PlanResult) -> None:
                   "decrease of the merit; the largest nonlinear constraint violation of the "
                   "iterate; the scaled step between iterates. Logarithmic axes (zero and "
                   "negative values are not drawn); dotted lines are the convergence "
-                  "tolerances of the SCP settings (section 2).")
+                  "tolerances of the SCP settings (A.2).")
     names = [f.name for f in fields(ScpIteration)]
     cols = [Column("it", 0.4, "right")] + [Column(n.replace("_", " "), 1.0, "right")
                                            for n in names]
     rows: list[list[CellLike]] = [
         [str(i + 1), *(_history_value(h.get(n)) for n in names)]
         for i, h in enumerate(history)]
-    b.table_page("6.2 SCP iterations", cols, rows,
-                 intro="The values behind section 6.1, as saved in summary.json "
+    b.table_page("A.5 SCP iterations", cols, rows,
+                 intro="The values behind section A.4, as saved in summary.json "
                        "(scp_history); times are wall times of the convex solves, s.")
 
 
@@ -546,54 +594,125 @@ def _settings_page(b: ReportBuilder, res: PlanResult) -> None:
                  "scp_settings): shown are this package version's defaults, which "
                  "mpc-docking plan uses (it has no options to change them); the plan may "
                  "have been computed with others.")
-    b.table_page("2 Solver and SCP settings", PARAMETER_COLUMNS, rows, intro=intro)
+    b.table_page("A.2 Solver and SCP settings", PARAMETER_COLUMNS, rows, intro=intro)
 
 
-def build_plan_report(res: PlanResult, provenance: Provenance | None = None) -> ReportBuilder:
-    """All pages of the plan report of a reloaded plan (figures built in the report style)."""
+def _cross_check(extra: dict[str, Any]) -> tuple[str, float] | None:
+    """An IPOPT (or other NLP) cross-check of the plan saved in summary.json, if any."""
+    for key in ("cross_check", "ipopt"):
+        entry = extra.get(key)
+        if isinstance(entry, dict) and "cost" in entry:
+            return str(entry.get("solver", key)), float(entry["cost"])
+    if "ipopt_cost" in extra:
+        return "ipopt", float(extra["ipopt_cost"])
+    return None
+
+
+def plan_key_results(res: PlanResult,
+                     counterpart: PlanResult | None = None) -> tuple[str, str, list[KeyResult]]:
+    """Status, reason and the page-1 rows of a plan."""
+    s, sc, sim = res.summary, res.scenario, res.resim
+    angle = port_misalignment_deg(sim, res.model)
+    rate = rate_mismatch_degps(sim)
+    summary = {"docking_position_error_m": s.docking_position_error_m,
+               "docking_velocity_error_mps": s.docking_velocity_error_mps,
+               "attitude_error_deg": float(angle[-1]), "rate_error_degps": float(rate[-1]),
+               **res.extra}
+    criteria = capture_criteria(summary, sc.capture, str(res.extra.get("mode", "point")))
+    rows = criterion_rows(criteria, "at tf (re-simulated)")
+    status = s.status + (", verified" if s.verified else ", NOT verified")
+    reason = "" if s.verified else "the re-simulation does not meet the verification checks (A.3)"
+    if any(not c.required and not c.met for c in criteria):
+        reason = ("Point mode (the paper's docking condition): the docking points meet; the "
+                  "port axes and rates are not constrained by the plan. " + reason).strip()
+    margin = np.linalg.norm(sim.x[:, :3], axis=1) - res.model.keepout_m
+    k = int(np.argmin(margin))
+    tol = TOLERANCES["min_separation_margin_m"]
+    rows.append(KeyResult("Minimum keep-out margin |rho| - (r_S + r_T)",
+                          f"{s.min_separation_m - s.keepout_m:+.3g} m at t = {sim.t[k]:.4g} s",
+                          f"≥ {tol:g} m (verification)",
+                          "ok" if s.min_separation_m - s.keepout_m >= tol else "fail"))
+    rows.append(KeyResult("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.4g} m/s"))
+    mu = sc.maneuver
+    split = (f"thrust {mu.mu_v * s.cost_thrust:.4g} ({pct(mu.mu_v * s.cost_thrust, s.cost)}), "
+             f"torque {mu.mu_m * s.cost_torque:.4g} ({pct(mu.mu_m * s.cost_torque, s.cost)})")
+    check = _cross_check(res.extra)
+    ref = (f"{check[0]} J = {check[1]:.6g}; J/J_{check[0]} = {s.cost / check[1]:.6g}"
+           if check is not None else "no IPOPT cross-check in this plan's files")
+    rows.append(KeyResult("Cost J", f"{s.cost:.6g}", ref, "info", split))
+    if counterpart is not None:
+        c = counterpart.summary
+        rows.append(KeyResult(
+            f"Cost with the '{c.attitude_frame}' attitude model", f"{c.cost:.6g}",
+            f"this plan's J / that J = {s.cost / c.cost:.4g}", "info",
+            f"this model costs {pct(abs(s.cost - c.cost), max(s.cost, c.cost))} "
+            f"{'less' if s.cost < c.cost else 'more'} (N = {c.N}, tf = {c.tf_s:g} s)"))
+    tf_how = "searched" if s.tf_free else "fixed"
+    rows.append(KeyResult("Final time tf", f"{s.tf_s:.4f} s", tf_how))
+    rows.append(KeyResult(
+        "Compute: plan / warm re-solve / both", f"{s.solve_time_s:.3g} / "
+        f"{s.resolve_time_s:.3g} / {s.solve_time_s + s.resolve_time_s:.3g} s",
+        f"{s.iterations} SCP iterations, N = {s.N}", "info",
+        "the re-solve is timed separately, after the plan"))
+    rows.append(KeyResult("Largest nonlinear violation", f"{s.max_violation:.3g}",
+                          f"≤ {res.scp_settings.tol_violation:g} (SCP tolerance)",
+                          "ok" if s.max_violation <= res.scp_settings.tol_violation else "warn"))
+    return status, reason, rows
+
+
+def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
+                      counterpart: PlanResult | None = None) -> ReportBuilder:
+    """All pages of the plan report of a reloaded plan (figures built in the report style).
+
+    ``counterpart``: the plan of the same case with the other attitude model; the cost
+    difference is then computed and shown on page 1.
+    """
     s, sc = res.summary, res.scenario
+    variant = f"N = {s.N}, tf {'searched' if s.tf_free else f'{s.tf_s:g} s'}, {s.solver}, " \
+              f"attitude '{s.attitude_frame}'"
+    prov = provenance_or_default(provenance)
     with style_context():
-        b = ReportBuilder("mpc-docking plan report", footer=f"plan report: {s.scenario}, "
-                          f"N = {s.N}, {s.solver}", subject=sc.description,
+        b = ReportBuilder(f"mpc-docking plan report: {s.scenario} ({variant})",
+                          footer=f"plan report · {s.scenario} · {variant} · mpc_docking "
+                                 f"{prov.package_version} git {prov.git_commit}",
+                          subject=sc.description,
                           keywords="docking, tumbling target, successive convexification")
-        verdict_rows, passed = _verdict_rows(res)
-        verdict = (Cell("ALL CHECKS PASS", STYLE.pass_color) if passed
-                   else Cell("CHECKS FAILED: see section 3", STYLE.fail_color))
+        status, reason, rows = plan_key_results(res, counterpart)
+        cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s)
         facts = [
-            ("Scenario", s.scenario), ("Description", sc.description or "—"),
-            ("Scenario file", f"{s.scenario_file} (copy: scenario.toml)"),
-            ("Result directory", str(res.result_dir)),
-            ("Problem", f"{sc.dof}-DOF docking, attitude model '{s.attitude_frame}', cost "
-                        f"'{sc.maneuver.cost}'"),
+            ("Scenario", f"{s.scenario}: {sc.description or '—'} "
+                         f"({display_path(s.scenario_file)})"),
+            ("Problem", f"{sc.dof}-DOF docking, cost '{sc.maneuver.cost}', N = {s.N} "
+                        f"intervals, solver {s.solver}"),
             ("Attitude model", ATTITUDE_MODEL_NOTE[s.attitude_frame]),
-            ("Grid and final time", f"N = {s.N} intervals, tf = {s.tf_s:.2f} s"
-                                    + (" (searched)" if s.tf_free else " (fixed)")),
-            ("Solver", f"{s.solver}, {s.iterations} SCP iterations"
-                       + (f" (after {s.coarse_iterations} on the coarse grid)"
-                          if s.coarse_iterations else "")),
-            ("Outcome", f"{s.status}, verified = {str(s.verified).lower()}"),
+            ("Command line", cli),
             ("Plan computed", res.date),
-            *provenance_rows(provenance),
+            ("Report rendered by", f"mpc_docking {prov.package_version} (git "
+                                   f"{prov.git_commit}), Python {prov.python}"),
         ]
-        b.cover_page(f"Docking plan: {s.scenario}", subtitle=(
+        b.key_results_page(f"Docking plan: {s.scenario}", rows, status=status, reason=reason,
+                           subtitle=(
             "Open-loop optimal docking to a tumbling target (Michael et al. 2013), solved by "
             "successive convexification and verified by re-simulation on the continuous "
-            "nonlinear model. Rebuilt from summary.json, trajectory.npz and scenario.toml."),
-            verdict=verdict, facts=facts)
-        b.table_page("1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
-                     intro="Every field of the scenario as loaded and validated (quaternions "
-                           "normalized); units from the field-name suffixes.")
+            "nonlinear model."), facts=facts)
+        _paper_figures(b, res)
+        _analysis(b, res)
+        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, [
+            *cli_override_rows(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s),
+            *scenario_rows(sc)],
+            intro="Every field of the scenario as loaded and validated (quaternions "
+                  "normalized); units from the field-name suffixes; command-line options "
+                  "first (they override the scenario's values).")
         _settings_page(b, res)
-        b.table_page("3 Outcome and verification", [
+        verdict_rows, _passed = _verdict_rows(res)
+        b.table_page("A.3 Outcome and verification", [
             Column("quantity", 0.42), Column("value", 0.26), Column("requirement", 0.22),
             Column("result", 0.10)], verdict_rows,
             intro="Checks on the dense re-simulation of the plan's controls on the continuous "
-                  "nonlinear model (DOP853, rtol 1e-11), against the plan job's tolerances; "
-                  "informational rows below them.",
+                  "nonlinear model (DOP853, rtol 1e-11), against the plan job's verification "
+                  "tolerances; informational rows below them.",
             note="Thrust and torque bounds are checked with a relative slack of 1e-6, as the "
                  "plan job does. Wall times are of the machine that ran the plan.")
-        _paper_figures(b, res)
-        _analysis(b, res)
         _scp_pages(b, res)
     return b
 

@@ -44,20 +44,24 @@ from mpc_docking.report.builder import (
     Cell,
     Column,
     Group,
+    KeyResult,
     Provenance,
     ReportBuilder,
     RowLike,
+    State,
     check_cell,
     dataclass_rows,
+    display_path,
     format_value,
     legend_above,
-    provenance_rows,
+    provenance_or_default,
     report_date,
     require_file,
     scenario_rows,
     settings_rows,
     style_context,
 )
+from mpc_docking.report.outcome import pct
 from mpc_docking.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -227,25 +231,33 @@ def figure_rendezvous_trajectory(
     ``x`` : states (K, 6) at times ``t`` (K,); ``others``: ``(x, t, label)`` drawn dashed
     (at most two) for comparison.
     """
-    fig = Figure(figsize=(7.0, 8.6), layout="constrained")
-    ax1, ax2 = fig.subplots(2, 1, height_ratios=(2.2, 1.0))
+    planar = zero_axis(x, 2) and all(zero_axis(xo, 2) for xo, _, _ in others)
+    fig = Figure(figsize=(7.0, 6.4 if planar else 8.6), layout="constrained")
+    if planar:  # z identically zero: no z panel (the caller's caption says so)
+        ax1 = fig.subplots()
+        ax2 = None
+    else:
+        ax1, ax2 = fig.subplots(2, 1, height_ratios=(2.2, 1.0))
     styles = ("--", ":")
     ax1.plot(x[:, 0], x[:, 1], "-", color="k", lw=1.4, label=label)
-    ax2.plot(t, x[:, 2], "-", color="k", lw=1.4, label=label)
+    if ax2 is not None:
+        ax2.plot(t, x[:, 2], "-", color="k", lw=1.4, label=label)
     for (xo, to, lo), st in zip(others, styles, strict=False):
         ax1.plot(xo[:, 0], xo[:, 1], st, color="tab:blue", lw=1.1, label=lo)
-        ax2.plot(to, xo[:, 2], st, color="tab:blue", lw=1.1, label=lo)
+        if ax2 is not None:
+            ax2.plot(to, xo[:, 2], st, color="tab:blue", lw=1.1, label=lo)
     ax1.plot([x[0, 0]], [x[0, 1]], "o", color="k", ms=6, label="start")
     ax1.plot([final_position_m[0]], [final_position_m[1]], "*", color="tab:red", ms=11,
              label="required final position")
     ax1.set_aspect("equal", adjustable="datalim")
     ax1.set_xlabel("x (radial) [m]")
     ax1.set_ylabel("y (along-track) [m]")
-    ax2.set_ylabel("z (orbit normal) [m]")
     ax1.grid(alpha=0.3)
     legend_above(ax1, ncols=2)
-    legend_above(ax2, ncols=3)
-    _finish([ax2])
+    if ax2 is not None:
+        ax2.set_ylabel("z (orbit normal) [m]")
+        legend_above(ax2, ncols=3)
+        _finish([ax2])
     return fig
 
 
@@ -255,9 +267,11 @@ def figure_rendezvous_accelerations(
 ) -> Figure:
     """ZOH accelerations per LVLH axis (m/s^2) held over the intervals between ``edges``,
     one panel per axis, with the bound ``+-u_max``."""
-    fig = Figure(figsize=(7.0, 8.2), layout="constrained")
-    axes = list(fig.subplots(3, 1, sharex=True))
-    for i, ax in enumerate(axes):
+    live = [i for i in range(3) if not zero_axis(u, i)] or [0]
+    fig = Figure(figsize=(7.0, 1.4 + 2.3 * len(live)), layout="constrained")
+    sub = fig.subplots(len(live), 1, sharex=True)
+    axes = list(sub) if len(live) > 1 else [sub]
+    for i, ax in zip(live, axes, strict=True):
         peak = float(np.max(np.abs(u[:, i]))) if u.size else 0.0
         ax.stairs(u[:, i], edges, baseline=None, color="k", lw=1.0,
                   label=f"{what} u_{_LVLH[i]} (peak |u| {peak:.3g} m/s²)")
@@ -274,6 +288,30 @@ def figure_rendezvous_accelerations(
         legend_above(ax, ncols=2)
     _finish(axes)
     return fig
+
+
+def zero_axis(values: FloatArray, i: int) -> bool:
+    """Whether column ``i`` of ``values`` is identically zero (its panel is then dropped)."""
+    return bool(values.size) and not bool(np.any(values[:, i]))
+
+
+def zero_axes_text(values: FloatArray, what: str) -> str:
+    """Caption sentence naming the identically-zero axes of ``values``."""
+    zero = [_LVLH[i] for i in range(3) if zero_axis(values, i)]
+    return (f" The {', '.join(zero)} {what} {'is' if len(zero) == 1 else 'are'} identically "
+            "zero (in-plane manoeuvre), so not drawn." if zero else "")
+
+
+def peak_wording(u: FloatArray, bound: float) -> str:
+    """How the fuel optimum's accelerations look, from the data: bang-off-bang only when
+    the peaks reach the bound."""
+    if not u.size:
+        return ""
+    peak = float(np.max(np.abs(u)))
+    if peak >= 0.99 * bound:
+        return "The controls reach the bound (bang-off-bang arcs)."
+    return (f"The peaks stay at {100.0 * peak / bound:.3g} % of the bound: short pulses "
+            "below it, not bang-off-bang.")
 
 
 def figure_rendezvous_velocity(
@@ -412,8 +450,8 @@ def _fuel(s: Mapping[str, Any], key: str) -> dict[str, Any]:
 
 
 _COMPARISON_NOTE = (
-    "Paper: Bevilacqua, Romano & Yakimenko (2008), Acta Astronautica, Table 2 and Sec. 7 "
-    "(seed 001_d55a8afd7a20861e); Table 2 prints the rows of simulations 1 and 2 swapped "
+    "Paper: Bevilacqua, Romano & Yakimenko (2008), Acta Astronautica, Table 2 and Sec. 7"
+    "; Table 2 prints the rows of simulations 1 and 2 swapped "
     "with respect to the text, the case labels here follow the text (w = 0.9: 3025 s; "
     "w = 0.1: 1982 s). Its delta-v is Eq. (38), sum ||u|| dt, of its restricted "
     "(inverse-dynamics) trajectory family; the optimal method's 0.22 m/s (Guelman & Aleshin "
@@ -461,19 +499,139 @@ def _comparison_rows(s: Mapping[str, Any], ours: Sequence[tuple[str, Mapping[str
     return cols, rows
 
 
-def _cover(b: ReportBuilder, rec: RendezvousRecord, title: str, subtitle: str, verdict: Cell,
-           facts: list[tuple[str, str]], provenance: Provenance | None) -> None:
+def _options(rec: RendezvousRecord) -> dict[str, str]:
+    """Command-line options: summary.json's ``cli_overrides``, else inferred from the files
+    (a cost other than the scenario's was given with ``--cost``, ``tf_source`` "option" is
+    ``--tf``)."""
     s, sc = rec.summary, rec.scenario
-    head = [("Scenario", str(s["scenario"])), ("Description", sc.description or _DASH),
-            ("Scenario file", (sc.source or _DASH) + " (copy: scenario.toml)")]
-    if rec.result_dir is not None:
-        head.append(("Result directory", str(rec.result_dir)))
-    tail = [("Computed", rec.date)]
-    if "package_version" in s or "git_commit" in s:
-        tail.append(("Computed by", f"mpc_docking {s.get('package_version', '?')} "
-                                    f"(git {s.get('git_commit', '?')})"))
-    b.cover_page(title, subtitle=subtitle, verdict=verdict,
-                 facts=head + facts + tail + provenance_rows(provenance))
+    saved = s.get("cli_overrides")
+    if isinstance(saved, Mapping):
+        return {str(k): format_value(v) for k, v in saved.items()}
+    out = {}
+    if str(s.get("cost")) != sc.maneuver.cost:
+        out["cost"] = f"{s['cost']} (inferred: the scenario's cost is {sc.maneuver.cost})"
+    if s.get("tf_source") == "option":
+        out["tf"] = f"{float(s['tf_s']):g} s"
+    return out
+
+
+def _options_text(rec: RendezvousRecord) -> str:
+    opts = _options(rec)
+    text = ", ".join(f"--{k} {v}" for k, v in opts.items()) or "no options"
+    return text if isinstance(rec.summary.get("cli_overrides"), Mapping) else \
+        text + " (not recorded by this job's version; inferred)"
+
+
+def _grid_note(rec: RendezvousRecord) -> str:
+    """Why a run's N differs from the scenario's n_intervals (from the numbers)."""
+    s, sc = rec.summary, rec.scenario
+    if rec.kind != "rendezvous_run" or s.get("steps") is None:
+        return ""
+    steps, Ts = int(s["steps"]), float(s["control_period_s"])
+    return (f"The run's control grid is its {steps} control steps of Ts = {Ts:g} s over tf = "
+            f"{float(s['tf_s']):g} s (ceil(tf / Ts) = {int(np.ceil(float(s['tf_s']) / Ts - 1e-9))}"
+            f"), not the scenario's n_intervals = {sc.maneuver.n_intervals} (the open-loop "
+            "planner's grid); the cost is the run's (" + str(s["cost"]) + ")"
+            + (f", not the scenario's {sc.maneuver.cost} (--cost)" if str(s["cost"])
+               != sc.maneuver.cost else "") + ".")
+
+
+def _cover(b: ReportBuilder, rec: RendezvousRecord, title: str, subtitle: str,
+           key: tuple[str, str, list[KeyResult]], facts: list[tuple[str, str]],
+           provenance: Provenance | None) -> None:
+    s, sc = rec.summary, rec.scenario
+    p = provenance_or_default(provenance)
+    head = [("Scenario", f"{s['scenario']}: {sc.description or _DASH} "
+                         f"({display_path(s.get('scenario_file') or sc.source or _DASH)})"),
+            ("Command line", _options_text(rec))]
+    tail = [("Computed", f"{rec.date} by mpc_docking {s.get('package_version', '?')} (git "
+                         f"{s.get('git_commit', '?')})"),
+            ("Report rendered by", f"mpc_docking {p.package_version} (git {p.git_commit}), "
+                                   f"Python {p.python}")]
+    status, reason, rows = key
+    b.key_results_page(title, rows, status=status, reason=reason, subtitle=subtitle,
+                       facts=head + facts + tail)
+
+
+def _footer(kind: str, s: Mapping[str, Any], variant: str, provenance: Provenance | None) -> str:
+    p = provenance_or_default(provenance)
+    return (f"{kind} report · {s['scenario']} · {variant} · mpc_docking {p.package_version} "
+            f"git {p.git_commit}")
+
+
+def _ok(flag: bool) -> State:
+    return "ok" if flag else "fail"
+
+
+def _plan_key(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
+    s, sc = rec.summary, rec.scenario
+    umax = sc.servicer.max_thrust_N / sc.servicer.mass_kg
+    tol_p, tol_v = sc.capture.position_tol_m, sc.capture.velocity_tol_mps
+    ep, ev = float(s["final_position_error_m"]), float(s["final_velocity_error_mps"])
+    fuel = _fuel(s, "fuel_at_tf").get("delta_v_mps")
+    dv = float(s["delta_v_mps"])
+    rows = [
+        KeyResult("Final position error |r(tf) - r_f| (re-simulated)", f"{ep:.3g} m",
+                  f"≤ {tol_p:g} m (capture)", _ok(ep <= tol_p)),
+        KeyResult("Final velocity error |v(tf) - v_f|", f"{ev:.3g} m/s",
+                  f"≤ {tol_v:g} m/s (capture)", _ok(ev <= tol_v)),
+        KeyResult("Largest |u_i|", _g(s.get("max_accel_mps2"), "{:.4g}", "m/s²"),
+                  f"≤ u_max = {umax:g} m/s²",
+                  _ok(float(s.get("max_accel_mps2", 0.0)) <= umax * (1 + 1e-6)),
+                  f"{pct(float(s.get('max_accel_mps2', 0.0)), umax)} of the bound"),
+        KeyResult("Delta-v, sum ||u_k||_2 dt", f"{dv:.5g} m/s",
+                  f"fuel optimum at this tf {_g(fuel, '{:.5g}', 'm/s')}"
+                  + (f" (ratio {dv / float(fuel):.4g})" if fuel else "")),
+        KeyResult("Cost of the plan's own objective", _g(s.get("cost_value"), "{:.6g}"),
+                  _cost_text(s, float(s.get("weight_w", 0.0)))),
+        KeyResult("Final time tf", _tf_text(s)),
+        KeyResult("Compute: re-solve / whole plan",
+                  f"{float(s['resolve_time_s']):.3g} s / {_g(s.get('solve_time_s'), '{:.3g}')}"
+                  " s", f"re-solve {float(s['compute_pct_of_tf']):.3g} % of tf; paper "
+                  + _g(_paper(s).get("cpu_pct_of_tf"), unit="% (MATLAB, 2008)")),
+    ]
+    status = str(s["status"]) + (", verified" if s.get("verified") else ", NOT verified")
+    return status, "", rows
+
+
+def _run_key(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
+    s, sc = rec.summary, rec.scenario
+    umax = sc.servicer.max_thrust_N / sc.servicer.mass_kg
+    ol = dict(s["open_loop"])
+    ep, ev = float(s["final_position_error_m"]), float(s["final_velocity_error_mps"])
+    tp, tv = float(s["position_tol_m"]), float(s["velocity_tol_mps"])
+    ratio = float(s["delta_v_ratio"])
+    Ts_ms = 1e3 * float(s["control_period_s"])
+    fb = int(s.get("fallbacks", 0) or 0)
+    rows = [
+        KeyResult(f"Final position error at t = {float(s.get('t_end_s', s['tf_s'])):g} s "
+                  "(truth)", f"{ep:.3g} m", f"≤ {tp:g} m", _ok(ep <= tp)),
+        KeyResult("Final velocity error (truth)", f"{ev:.3g} m/s", f"≤ {tv:g} m/s",
+                  _ok(ev <= tv)),
+        KeyResult("Largest applied |u_i|", _g(s.get("max_accel_mps2"), "{:.4g}", "m/s²"),
+                  f"≤ u_max = {umax:g} m/s²",
+                  _ok(float(s.get("max_accel_mps2", 0.0)) <= umax * (1 + 1e-9))),
+        KeyResult("Delta-v, closed loop", f"{float(s['delta_v_mps']):.5g} m/s",
+                  f"open loop {float(ol['delta_v_mps']):.5g} m/s; ratio {ratio:.4f} "
+                  f"(≤ {NEAR_OPTIMAL_RATIO:g})", "ok" if ratio <= NEAR_OPTIMAL_RATIO else "warn"),
+        KeyResult("Cost J, closed loop", _g(s.get("cost_value"), "{:.6g}"),
+                  f"open loop {_g(ol.get('cost_value'), '{:.6g}')}; J/J_plan = "
+                  f"{_g(s.get('cost_ratio'), '{:.4f}')}", "info",
+                  _cost_text(s, sc.maneuver.weight_w)),
+        KeyResult("Final time tf", _tf_text(s), f"{s.get('steps', '?')} steps of Ts = "
+                  f"{float(s['control_period_s']):g} s"),
+        KeyResult("Compute per step, median / p95",
+                  f"{float(s['step_time_median_ms']):.3g} / {float(s['step_time_p95_ms']):.3g}"
+                  " ms", f"Ts = {Ts_ms:g} ms", "ok" if float(s["step_time_p95_ms"]) <= Ts_ms
+                  else "warn", f"p95 = {pct(float(s['step_time_p95_ms']), Ts_ms)} of Ts"),
+        KeyResult("Compute in total (sum of steps)", _g(s.get("compute_pct_of_tf"), "{:.3g}",
+                                                          "% of tf"),
+                  "paper " + _g(_paper(s).get("cpu_pct_of_tf"), unit="% (MATLAB, 2008)"),
+                  "info", f"run wall time {_g(s.get('wall_time_s'), '{:.3g}', 's')}"),
+        KeyResult("Fallbacks", str(fb), f"of {s.get('steps', '?')} steps",
+                  "ok" if fb == 0 else "warn"),
+    ]
+    return str(s["status"]), str(s.get("reason") or ""), rows
 
 
 def _problem_fact(rec: RendezvousRecord) -> tuple[str, str]:
@@ -503,7 +661,12 @@ def _tf_text(s: Mapping[str, Any]) -> str:
 
 def _settings_page(b: ReportBuilder, rec: RendezvousRecord, options: list[RowLike]) -> None:
     s = rec.summary
-    rows: list[RowLike] = [Group("options"), *options]
+    opts = _options(rec)
+    rows: list[RowLike] = [Group("command-line options" + (
+        "" if isinstance(s.get("cli_overrides"), Mapping) else " (inferred)"))]
+    rows += [[f"--{k}", v, _DASH, "Overrides the scenario file."] for k, v in opts.items()] or [
+        ["(none)", _DASH, _DASH, "The scenario file's values were used."]]
+    rows += [Group("options"), *options]
     controller = s.get("controller_settings")
     if isinstance(controller, Mapping) and controller:
         rows += [Group("receding-horizon controller (as saved)"),
@@ -514,9 +677,9 @@ def _settings_page(b: ReportBuilder, rec: RendezvousRecord, options: list[RowLik
         rows += settings_rows(saved, SolverSettings, "solver")
     else:
         rows.append(["solver", str(s.get("solver", "?")), _DASH, "Settings not saved."])
-    b.table_page("2 Options and solver settings", PARAMETER_COLUMNS, rows,
+    b.table_page("A.2 Options and solver settings", PARAMETER_COLUMNS, rows,
                  intro="The job's options and the solver settings it used, as saved in "
-                       "summary.json.")
+                       "summary.json. " + _grid_note(rec))
 
 
 # --------------------------------------------------------------------------------------
@@ -577,48 +740,43 @@ def build_rendezvous_plan_report(rec: RendezvousRecord,
     s, sc = rec.summary, rec.scenario
     w = float(s.get("weight_w", sc.maneuver.weight_w))
     with style_context():
-        b = ReportBuilder("mpc-docking rendezvous plan report",
-                          footer=f"rendezvous plan: {s['scenario']}, {s['cost']}, N = {s['N']}, "
-                                 f"{s['solver']}", subject=sc.description,
+        variant = f"{s['cost']}, N = {s['N']}, tf {float(s['tf_s']):g} s, {s['solver']}"
+        b = ReportBuilder(f"mpc-docking rendezvous plan report: {s['scenario']} ({variant})",
+                          footer=_footer("rendezvous plan", s, variant, provenance),
+                          subject=sc.description,
                           keywords="rendezvous, HCW, convex optimization, Bevilacqua 2008")
-        rows, passed = _plan_outcome(rec)
-        verdict = (Cell("VERIFIED: ALL CHECKS PASS", STYLE.pass_color) if passed
-                   else Cell("CHECKS FAILED: see section 3", STYLE.fail_color))
+        rows, _passed = _plan_outcome(rec)
         facts = [_problem_fact(rec), ("Cost", _cost_text(s, w)), ("Final time", _tf_text(s)),
                  ("Grid and solver", f"N = {s['N']} ZOH intervals of "
-                                     f"{float(s['tf_s']) / int(s['N']):.4g} s, {s['solver']}"),
-                 ("Outcome", f"{s['status']}, delta-v {float(s['delta_v_mps']):.4f} m/s, "
-                             f"verified = {str(bool(s['verified'])).lower()}")]
+                                     f"{float(s['tf_s']) / int(s['N']):.4g} s, {s['solver']}")]
         _cover(b, rec, f"Rendezvous plan: {s['scenario']}", (
             "Open-loop optimal 3-DOF rendezvous (the problem of Bevilacqua, Romano & Yakimenko "
             "2008) as one convex program, verified by re-simulating the continuous HCW "
-            "equations under the plan's controls; beside it the paper's Table 2 and the fuel "
-            "optimum. Rebuilt from summary.json, trajectory.npz and scenario.toml."),
-            verdict, facts, provenance)
-        b.table_page("1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
+            "equations under the plan's controls."), _plan_key(rec), facts, provenance)
+        ours = {**s, "n_intervals": s["N"],
+                "weight_w": s.get("weight_w") if s["cost"] == "time_fuel" else None}
+        cols, crow = _comparison_rows(s, [("this plan", ours)])
+        b.table_page("1 Comparison with the paper's Table 2", cols, crow,
+                     intro=f"This plan ({s['cost']}) beside the paper's row for "
+                           f"{s['scenario']} and the fuel optimum (Eq. 38 minimized) on the "
+                           "same grid at the paper's tf and at this plan's tf.",
+                     note=_COMPARISON_NOTE)
+        _plan_figures(b, rec)
+        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
                      intro="Every field of the scenario as loaded and validated; units from the "
-                           "field-name suffixes.")
+                           "field-name suffixes. Command-line options (A.2) override some.")
         _settings_page(b, rec, [
             ["cost", str(s["cost"]), _DASH, _cost_text(s, w)],
             ["N", str(s["N"]), _DASH, "ZOH control intervals."],
             ["tf_s", format_value(float(s["tf_s"])), "s", _tf_text(s)],
             ["solver", str(s["solver"]), _DASH, "Convex solver."]])
-        b.table_page("3 Outcome and verification", [
+        b.table_page("A.3 Outcome and verification", [
             Column("quantity", 0.42), Column("value", 0.24), Column("requirement", 0.24),
             Column("result", 0.10)], rows,
             intro="Checks of the plan: solver status, the exact penalty's terminal slack, the "
                   "final state of the continuous HCW re-simulated under the ZOH controls, the "
                   "per-axis bound; informational rows below them.",
             note="Wall times are of the machine that ran the plan.")
-        ours = {**s, "n_intervals": s["N"],
-                "weight_w": s.get("weight_w") if s["cost"] == "time_fuel" else None}
-        cols, crow = _comparison_rows(s, [("this plan", ours)])
-        b.table_page("4 Comparison with the paper's Table 2", cols, crow,
-                     intro=f"This plan ({s['cost']}) beside the paper's row for "
-                           f"{s['scenario']} and the fuel optimum (Eq. 38 minimized) on the "
-                           "same grid at the paper's tf and at this plan's tf.",
-                     note=_COMPARISON_NOTE)
-        _plan_figures(b, rec)
     return b
 
 
@@ -630,28 +788,28 @@ def _plan_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
     fuel_label = f"fuel optimum, tf = {ft[-1]:.6g} s"
     same = str(s["cost"]) == "fuel" and np.isclose(ft[-1], t[-1])
     others = [] if same else [(fx, ft, fuel_label)]
-    b.figure_page("5.1 Trajectory", figure_rendezvous_trajectory(
+    b.figure_page("2.1 Trajectory", figure_rendezvous_trajectory(
         x, t, label=f"plan ({s['cost']})", others=others,
         final_position_m=sc.maneuver.final_position_lvlh_m or (0.0, 0.0, 0.0)),
         "Planned chaser position in the target's LVLH frame at the N + 1 nodes: the x-y "
         "(radial, along-track) plane with equal axes, and the orbit-normal z against time"
         + ("" if same else "; dashed blue: the fuel optimum (Eq. 38 minimized) at the "
-           "paper's tf on the same grid") + ".")
-    b.figure_page("5.2 Accelerations per LVLH axis", figure_rendezvous_accelerations(
+           "paper's tf on the same grid") + "." + zero_axes_text(x, "position"))
+    b.figure_page("2.2 Accelerations per LVLH axis", figure_rendezvous_accelerations(
         t, u, bound_mps2=umax),
         f"Zero-order-hold accelerations u_k (m/s²) held over each interval, one panel per LVLH "
         f"axis, with the per-axis bound ±u_max = ±{umax:g} m/s² (red; when the controls stay "
-        "well inside it the axis is zoomed and the bound is off scale). Fuel optima are "
-        "bang-off-bang, energy optima smooth.")
+        "well inside it the axis is zoomed and the bound is off scale). "
+        + peak_wording(u, umax) + zero_axes_text(u, "acceleration"))
     f_v = None if same else (ft, fx[:, 3:], "fuel optimum")
-    b.figure_page("5.3 Velocity", figure_rendezvous_velocity(
+    b.figure_page("2.3 Velocity", figure_rendezvous_velocity(
         t, x[:, 3:], final_velocity_mps=sc.maneuver.final_velocity_lvlh_mps or (0.0, 0.0, 0.0),
         label="plan", other=f_v),
         "Planned velocity in LVLH (seen in the rotating frame) and its norm; the stars are "
         "the required final velocity v_f at tf. " + STYLE_NOTE.format(a="x", b="y", c="z"))
     tfs = np.asarray(s.get("search_tf_s", []), dtype=float)
     if tfs.size:
-        b.figure_page("5.4 Final-time search J(tf)", figure_tf_search(
+        b.figure_page("2.4 Final-time search J(tf)", figure_tf_search(
             tfs, np.asarray(s["search_objective"], dtype=float),
             np.asarray(s["search_feasible"], dtype=bool), float(s["tf_s"])),
             "The time_fuel objective J(tf) = (1 - w) tf + w sum ||u||² dt of the fixed-tf "
@@ -749,14 +907,12 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
     noise = bool(s.get("navigation_noise"))
     nav = sc.navigation
     with style_context():
-        b = ReportBuilder("mpc-docking rendezvous run report",
-                          footer=f"rendezvous run: {s['scenario']}, {s['cost']}, {s['solver']}"
-                                 + (", noise" if noise else ""), subject=sc.description,
+        variant = ", ".join([str(s["cost"]), str(s["solver"])] + (["noise"] if noise else []))
+        b = ReportBuilder(f"mpc-docking rendezvous run report: {s['scenario']} ({variant})",
+                          footer=_footer("rendezvous run", s, variant, provenance),
+                          subject=sc.description,
                           keywords="rendezvous, model predictive control, Bevilacqua 2008")
-        rows, passed = _run_outcome(rec)
-        verdict = (Cell("CAPTURED: ALL CHECKS PASS", STYLE.pass_color) if passed else
-                   Cell(f"{str(s['status']).upper()}: CHECKS FAILED, see section 3",
-                        STYLE.fail_color))
+        rows, _passed = _run_outcome(rec)
         nav_text = (f"noisy: 1-sigma {nav.position_sigma_m:g} m, {nav.velocity_sigma_mps:g} m/s "
                     f"per axis (seed {nav.seed})" if noise else "perfect")
         facts = [
@@ -764,23 +920,38 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
             ("Controller", f"receding horizon to the fixed tf = {_tf_text(s)}; N_h = "
                            f"{s.get('horizon_intervals', '?')} intervals on the control "
                            f"instants, Ts = {float(s['control_period_s']):g} s; one convex "
-                           "solve per step (the planner's subproblem)"),
-            ("Cost", _cost_text(s, sc.maneuver.weight_w)), ("Solver", str(s["solver"])),
-            ("Truth plant", "two-body gravity (no linearization), attitude held in LVLH, "
-                            "per-axis LVLH thrust box, ZOH"),
-            ("Navigation", nav_text),
-            ("Outcome", f"{s['status']}, final errors {float(s['final_position_error_m']):.2e}"
-                        f" m, {float(s['final_velocity_error_mps']):.2e} m/s; delta-v "
-                        f"{float(s['delta_v_mps']):.4f} m/s"),
+                           f"solve per step; solver {s['solver']}"),
+            ("Cost and grid", _cost_text(s, sc.maneuver.weight_w) + ". " + _grid_note(rec)),
+            ("Truth plant and navigation", "two-body gravity (no linearization), attitude "
+                                           f"held in LVLH, per-axis LVLH thrust box, ZOH; "
+                                           f"navigation {nav_text}"),
         ]
         _cover(b, rec, f"Closed-loop rendezvous: {s['scenario']}", (
             "Receding-horizon 3-DOF rendezvous (the problem of Bevilacqua, Romano & Yakimenko "
-            "2008) flown against the nonlinear truth plant, beside the open-loop optimum, the "
-            "paper's Table 2 and the fuel optimum. Rebuilt from summary.json, log.npz and "
-            "scenario.toml."), verdict, facts, provenance)
-        b.table_page("1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
+            "2008) flown against the nonlinear truth plant, beside the open-loop optimum."),
+            _run_key(rec), facts, provenance)
+        ol = dict(s["open_loop"])
+        closed = {**s, "n_intervals": s.get("steps"),
+                  "max_violation_pct": s.get("max_command_violation_pct"),
+                  "weight_w": sc.maneuver.weight_w if s["cost"] == "time_fuel" else None}
+        openl = {**ol, "weight_w": None, "compute_pct_of_tf": None}
+        cols, crow = _comparison_rows(s, [("closed loop (ours)", closed),
+                                          ("open loop, same cost and tf", openl)])
+        b.table_page("1 Comparison with the paper's Table 2", cols, crow,
+                     intro="The closed loop (truth plant) beside the open-loop optimum of the "
+                           "same cost at the same tf on the loop's control grid, the paper's "
+                           f"row for {s['scenario']} and the fuel optimum. The closed loop's "
+                           "computing time is the sum of its controller step times. "
+                           + _grid_note(rec),
+                     note=_COMPARISON_NOTE)
+        if rec.steps:
+            _run_figures(b, rec)
+        else:
+            b.text_page("2 Figures", ["The log has no control steps: the run ended before its "
+                                      f"first step ({s['status']}: {s.get('reason') or _DASH})."])
+        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
                      intro="Every field of the scenario as loaded and validated; units from the "
-                           "field-name suffixes.")
+                           "field-name suffixes. " + _grid_note(rec))
         _settings_page(b, rec, [
             ["cost", str(s["cost"]), _DASH, _cost_text(s, sc.maneuver.weight_w)],
             ["tf_s", format_value(float(s["tf_s"])), "s", _tf_text(s)],
@@ -789,31 +960,13 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
             ["horizon_intervals", str(s.get("horizon_intervals", _DASH)), _DASH,
              "Horizon N_h of the controller."],
             *dataclass_rows(sc.mpc, "mpc")])
-        b.table_page("3 Outcome", [
+        b.table_page("A.3 Outcome", [
             Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
             Column("result", 0.10)], rows,
             intro="The truth at the final time against the scenario's capture tolerances "
                   "(dof 3: no docking ports, the required final state), the bound and the "
                   "open-loop optimum; informational rows below them.",
             note="Wall times are of the machine that ran the job.")
-        ol = dict(s["open_loop"])
-        closed = {**s, "n_intervals": s.get("steps"),
-                  "max_violation_pct": s.get("max_command_violation_pct"),
-                  "weight_w": sc.maneuver.weight_w if s["cost"] == "time_fuel" else None}
-        openl = {**ol, "weight_w": None, "compute_pct_of_tf": None}
-        cols, crow = _comparison_rows(s, [("closed loop (ours)", closed),
-                                          ("open loop, same cost and tf", openl)])
-        b.table_page("4 Comparison with the paper's Table 2", cols, crow,
-                     intro="The closed loop (truth plant) beside the open-loop optimum of the "
-                           "same cost at the same tf on the loop's control grid, the paper's "
-                           f"row for {s['scenario']} and the fuel optimum. The closed loop's "
-                           "computing time is the sum of its controller step times.",
-                     note=_COMPARISON_NOTE)
-        if rec.steps:
-            _run_figures(b, rec)
-        else:
-            b.text_page("5 Figures", ["The log has no control steps: the run ended before its "
-                                      f"first step ({s['status']}: {s.get('reason') or _DASH})."])
     return b
 
 
@@ -826,21 +979,23 @@ def _run_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
     tt = np.concatenate([[t[0]], t_end])
     ot, ox = rec.col("open_loop_t"), rec.col("open_loop_x")
     umax = sc.servicer.max_thrust_N / sc.servicer.mass_kg
-    b.figure_page("5.1 Trajectory", figure_rendezvous_trajectory(
+    b.figure_page("2.1 Trajectory", figure_rendezvous_trajectory(
         x, tt, label="closed loop (truth)", others=[(ox, ot, "open-loop optimum")],
         final_position_m=sc.maneuver.final_position_lvlh_m or (0.0, 0.0, 0.0)),
         "Truth position of the chaser in the target's LVLH frame at the end of every control "
         "step (from the initial position): the x-y plane with equal axes and z against time; "
-        "dashed blue: the open-loop optimum of the same cost and tf.")
+        "dashed blue: the open-loop optimum of the same cost and tf."
+        + zero_axes_text(x, "position"))
     edges = np.append(t, t_end[-1])
-    b.figure_page("5.2 Applied accelerations per LVLH axis", figure_rendezvous_accelerations(
+    b.figure_page("2.2 Applied accelerations per LVLH axis", figure_rendezvous_accelerations(
         edges, rec.col("accel_lvlh"), bound_mps2=umax, what="applied",
         clipped=np.asarray(rec.arrays["clipped"], dtype=bool)),
         f"Accelerations applied by the truth plant (after its per-axis clipping) held over "
         f"each control step, per LVLH axis, with the bound ±u_max = ±{umax:g} m/s² (red; off "
         "scale when the controls stay well inside it); red ticks on the zero line mark "
-        "clipped steps.")
-    b.figure_page("5.3 Velocity", figure_rendezvous_velocity(
+        "clipped steps. " + peak_wording(rec.col("accel_lvlh"), umax)
+        + zero_axes_text(rec.col("accel_lvlh"), "acceleration"))
+    b.figure_page("2.3 Velocity", figure_rendezvous_velocity(
         tt, x[:, 3:], final_velocity_mps=sc.maneuver.final_velocity_lvlh_mps or (0.0, 0.0, 0.0),
         label="closed loop", other=(ot, ox[:, 3:], "open loop")),
         "Truth velocity in LVLH (seen in the rotating frame) at the end of every step, and "
@@ -852,7 +1007,7 @@ def _run_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
         est = np.hstack([rec.col("rho_est"), rec.col("rho_dot_est")])
         navigation = (np.linalg.norm(est[:, :3] - prev[:, :3], axis=1),
                       np.linalg.norm(est[:, 3:] - prev[:, 3:], axis=1))
-    b.figure_page("5.4 Errors to the final state", figure_rendezvous_errors(
+    b.figure_page("2.4 Errors to the final state", figure_rendezvous_errors(
         t_end, rec.col("position_error_m"), rec.col("velocity_error_mps"),
         position_tol_m=float(s["position_tol_m"]), velocity_tol_mps=float(s["velocity_tol_mps"]),
         navigation=navigation),
@@ -862,7 +1017,7 @@ def _run_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
         + (" Bottom: navigation errors, estimate minus truth at the start of each step "
            "(position m, velocity m/s)." if navigation is not None else ""))
     fallback = np.asarray(rec.arrays["status"]).astype(str) == "fallback"
-    b.figure_page("5.5 Timing and horizon", figure_rendezvous_timing(
+    b.figure_page("2.5 Timing and horizon", figure_rendezvous_timing(
         t, rec.col("solve_time_s"), rec.col("step_time_s"), rec.col("horizon_real_intervals"),
         fallback, control_period_s=float(s["control_period_s"]),
         time_budget_s=sc.mpc.time_budget_s, horizon_intervals=int(s.get("horizon_intervals", 1))),

@@ -318,7 +318,8 @@ def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str
         ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s)),
         ("Reference plan", rec.reference.source if rec.reference is not None else
          "none given: J/J_plan and the planned-vs-flown overlay need the plan of the same "
-         "scenario and tf (mpc-docking report DIR --plan PLAN_DIR)"),
+         "scenario and tf (python -m mpc_docking.report.regenerate --run DIR --plan "
+         "PLAN_DIR)"),
         ("Run computed", f"{rec.date} by mpc_docking {rec.extra.get('package_version', '?')} "
                          f"(git {rec.extra.get('git_commit', '?')})"),
     ]

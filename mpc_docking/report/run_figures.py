@@ -117,8 +117,10 @@ def _bounded_axis(ax: Axes, values: FloatArray, bound: float, unit: str) -> None
         _bound_line(ax, sign * bound)
     lim = 1.3 * max(peak, 1e-3 * bound) if inside else 1.1 * bound
     ax.set_ylim(-lim, lim)
-    note = f"bound ±{bound:g} {unit}" + (" (off scale: controls interior)" if inside else "")
-    ax.text(0.01, 0.03, note, transform=ax.transAxes, fontsize=7, color="0.35")
+    note = (f"bound ±{bound:g} {unit} (red)" if not inside else
+            f"bound ±{bound:g} {unit}: off scale, peak {peak:.3g} {unit} = "
+            f"{100.0 * peak / bound:.3g} % of it")
+    ax.set_title(note, loc="left", fontsize=7, color="0.35")  # above the axes: never struck
 
 
 def figure_run_controls(

@@ -157,7 +157,7 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
         j_ref = (f"plan J = {ref.cost:.6g}; J/J_plan = {s.cost / ref.cost:.4g} "
                  f"({100.0 * (s.cost / ref.cost - 1.0):+.2g} %)")
     else:
-        j_ref = "no reference plan given (report --plan DIR)"
+        j_ref = "no reference plan given (see Reference plan below)"
     rows.append(KeyResult("Cost J (closed loop)", f"{s.cost:.6g}", j_ref, "info",
                           cost_explanation(rec, short=True)))
     t_end = s.t_capture_s

@@ -1,0 +1,210 @@
+"""Regenerate every committed report from one commit, and the index that says which.
+
+::
+
+    python -m mpc_docking.report.regenerate [OUT_DIR]        # default: reports/
+    python -m mpc_docking.report.regenerate --only tumbling_target_run [OUT_DIR]
+    python -m mpc_docking.report.regenerate --run RUN_DIR --plan PLAN_DIR   # one run report
+                                                            # against its reference plan
+
+For each entry of :data:`REPORTS` it runs the job (``python -m mpc_docking plan|run ...``,
+the commands a reader would type) into a scratch directory, re-renders the report with
+the cross-references only the whole set has (a run against the plan of the same scenario
+and tf: J/J_plan and the planned-vs-flown page; a plan against its counterpart with the
+other attitude model: the cost difference, computed), copies ``<name>.pdf`` into OUT_DIR
+and writes ``OUT_DIR/README.md``: the table of reports with their commands, the git commit
+they all come from (and whether the checkout had uncommitted changes) and the render time
+of each.  Run it from the repository root (the scenarios are given by relative path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mpc_docking.io import atomic_write_bytes
+from mpc_docking.report.builder import collect_provenance
+
+__all__ = ["REPORTS", "ReportJob", "main", "regenerate"]
+
+
+@dataclass(frozen=True)
+class ReportJob:
+    """One committed report: the job that makes it and what it is compared with."""
+
+    name: str
+    """File name without ``.pdf``."""
+    args: tuple[str, ...]
+    """``mpc-docking`` arguments (the job and its options)."""
+    description: str
+    reference: str | None = None
+    """Name of the plan a run is held against (same scenario and tf)."""
+    counterpart: str | None = None
+    """Name of the plan of the same case with the other attitude model."""
+
+
+MICHAEL = "scenarios/michael2013_tumbling.toml"
+TUMBLING = "scenarios/tumbling_target.toml"
+
+REPORTS: tuple[ReportJob, ...] = (
+    ReportJob("michael2013_plan", ("plan", MICHAEL, "--tf", "420"),
+              "the paper's problem (LVLH attitude model), N = 210, Figs. 1-4",
+              counterpart="tumbling_target_plan"),
+    ReportJob("michael2013_plan_tf_search", ("plan", MICHAEL, "--compare", ""),
+              "free final time, global search, J*(tf)"),
+    ReportJob("tumbling_target_plan", ("plan", TUMBLING, "--tf", "420"),
+              "the same case, physical (inertial) attitude model",
+              counterpart="michael2013_plan"),
+    ReportJob("tumbling_target_run", ("run", TUMBLING),
+              "closed-loop MPC against the truth plant (the README's main job)",
+              reference="tumbling_target_plan"),
+    ReportJob("tumbling_target_run_synchronized", ("run", TUMBLING, "--mode", "synchronized"),
+              "synchronized docking (ports aligned, rates matched)",
+              reference="tumbling_target_plan"),
+    ReportJob("tumbling_target_run_noise", ("run", TUMBLING, "--noise"),
+              "seeded navigation noise", reference="tumbling_target_plan"),
+    ReportJob("tumbling_target_run_osqp", ("run", TUMBLING, "--solver", "osqp"),
+              "OSQP as the convex solver", reference="tumbling_target_plan"),
+    ReportJob("michael2013_run", ("run", MICHAEL),
+              "the paper's LVLH attitude model in the controller, physical truth plant",
+              reference="michael2013_plan"),
+    ReportJob("michael2013_run_noise", ("run", MICHAEL, "--noise"),
+              "the same with seeded navigation noise", reference="michael2013_plan"),
+    *(ReportJob(f"bevilacqua2008_case{k}_plan",
+                ("plan", f"scenarios/bevilacqua2008_case{k}.toml", "--cost", "fuel"),
+                f"3-DOF rendezvous case {k}, fuel optimum beside the paper's Table 2")
+      for k in (1, 2, 3)),
+    ReportJob("bevilacqua2008_case3_run",
+              ("run", "scenarios/bevilacqua2008_case3.toml", "--cost", "fuel"),
+              "3-DOF rendezvous case 3 in closed loop against the truth plant"),
+)
+"""The committed reports, in the order of the index."""
+
+
+def _dirty() -> bool:
+    out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                         capture_output=True, text=True, check=False)
+    return out.returncode == 0 and bool(out.stdout.strip())
+
+
+def _render(job: ReportJob, work: Path) -> Path:
+    """The job's report, re-rendered with its cross-references, as ``work/name/report.pdf``."""
+    from mpc_docking.report import (
+        load_plan_result,
+        rendezvous_kind,
+        report_kind,
+        write_report,
+    )
+    from mpc_docking.report.plan import build_plan_report
+    from mpc_docking.report.run import write_run_report
+
+    d = work / job.name
+    if rendezvous_kind(d) is not None:
+        return write_report(d)
+    if report_kind(d) == "plan":
+        other = load_plan_result(work / job.counterpart) if job.counterpart else None
+        pdf = build_plan_report(load_plan_result(d), counterpart=other).render()
+        return atomic_write_bytes(d / "report.pdf", pdf)
+    ref = work / job.reference if job.reference else None
+    return write_run_report(d, reference_plan=ref)
+
+
+def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None = None) -> Path:
+    """Run every job of :data:`REPORTS` (or those named in ``only``, with the plans they
+    reference), copy the reports to ``out_dir`` and write its README.md index."""
+    jobs = [j for j in REPORTS if not only or j.name in only]
+    needed = {n for j in jobs for n in (j.reference, j.counterpart) if n}
+    by_name = {j.name: j for j in REPORTS}
+    to_run = [by_name[n] for n in sorted(needed) if n not in {j.name for j in jobs}] + jobs
+    prov = collect_provenance()
+    dirty = _dirty()
+    scratch = Path(tempfile.mkdtemp(prefix="mpc-docking-reports-")) if work is None else work
+    timing: dict[str, tuple[float, float]] = {}
+    try:
+        for job in to_run:
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "mpc_docking", *job.args, "--out",
+                            str(scratch / job.name)], check=True, stdout=subprocess.DEVNULL)
+            timing[job.name] = (time.perf_counter() - t0, 0.0)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for job in jobs:
+            t0 = time.perf_counter()
+            pdf = _render(job, scratch)
+            timing[job.name] = (timing[job.name][0], time.perf_counter() - t0)
+            shutil.copyfile(pdf, out_dir / f"{job.name}.pdf")
+            print(f"wrote {out_dir / job.name}.pdf")
+    finally:
+        if work is None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    index = out_dir / "README.md"
+    atomic_write_bytes(index, _index(jobs, prov.git_commit, dirty, timing).encode())
+    print(f"wrote {index}")
+    return index
+
+
+def _index(jobs: list[ReportJob], commit: str, dirty: bool,
+           timing: dict[str, tuple[float, float]]) -> str:
+    state = " (with uncommitted changes)" if dirty else ""
+    lines = [
+        "# Reports",
+        "",
+        "`mpc-docking plan` and `mpc-docking run` write their results to "
+        "`reports/<scenario>/…` (ignored by git). The PDFs committed here were all "
+        f"regenerated from **one commit, `{commit}`{state}**, by",
+        "",
+        "    python -m mpc_docking.report.regenerate reports/",
+        "",
+        "which runs each command below, re-renders each report with its cross-references "
+        "(a run against the plan of the same scenario and tf; a plan against the plan with "
+        "the other attitude model) and writes this index. Every report opens with its key "
+        "results on page 1; parameters and solver settings are in its appendix; the PDF "
+        "outline lists the sections.",
+        "",
+        "| report | command | what | job / render wall time |",
+        "|---|---|---|---|",
+    ]
+    for j in jobs:
+        job_s, render_s = timing.get(j.name, (float("nan"), float("nan")))
+        ref = f"; against `{j.reference}`" if j.reference else ""
+        lines.append(f"| [{j.name}.pdf]({j.name}.pdf) | `mpc-docking {' '.join(j.args)}` | "
+                     f"{j.description}{ref} | {job_s:.1f} s / {render_s:.1f} s |")
+    lines += ["", "Wall times are of the machine that regenerated the set (the job's time "
+                  "includes its own report; the render time is the re-render with the "
+                  "cross-references).", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: see the module docstring."""
+    parser = argparse.ArgumentParser(prog="python -m mpc_docking.report.regenerate",
+                                     description=__doc__.split("\n\n")[0] if __doc__ else "")
+    parser.add_argument("out_dir", nargs="?", type=Path, default=Path("reports"))
+    parser.add_argument("--only", action="append", default=[],
+                        help="regenerate only this report (repeatable)")
+    parser.add_argument("--work", type=Path, default=None,
+                        help="keep the job directories here (default: a temporary one)")
+    parser.add_argument("--run", type=Path, default=None,
+                        help="re-render this run directory's report against --plan")
+    parser.add_argument("--plan", type=Path, default=None, help="the reference plan directory")
+    args = parser.parse_args(argv)
+    if args.run is not None:
+        from mpc_docking.report.run import write_run_report
+
+        print(f"wrote {write_run_report(args.run, reference_plan=args.plan)}")
+        return 0
+    unknown = sorted(set(args.only) - {j.name for j in REPORTS})
+    if unknown:
+        parser.error(f"unknown report(s) {', '.join(unknown)}; known: "
+                     + ", ".join(j.name for j in REPORTS))
+    regenerate(args.out_dir, only=tuple(args.only), work=args.work)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
