@@ -29,6 +29,7 @@ from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.report import Cell, Column, Group, Provenance, ReportBuilder
 from mpc_docking.report import builder as builder_module
 from mpc_docking.report import plan as plan_module
+from mpc_docking.report.builder import PageText
 
 DATA = Path(__file__).parent / "data" / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
@@ -297,7 +298,9 @@ def test_missing_file_is_named(tmp_path: Path) -> None:
 def _text_boxes(fig: Figure) -> Iterator[tuple[str, Bbox]]:
     """Extents of the page's own texts (the header, footer, table and caption texts)."""
     renderer = FigureCanvasAgg(fig).get_renderer()  # type: ignore[no-untyped-call]
-    for t in fig.texts:
+    texts = [a for a in fig.artists if isinstance(a, PageText)] + list(fig.texts)
+    assert texts
+    for t in texts:
         if t.get_visible() and t.get_text().strip():
             yield t.get_text(), t.get_window_extent(renderer)
 

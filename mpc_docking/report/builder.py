@@ -35,6 +35,7 @@ import importlib.metadata
 import inspect
 import io
 import itertools
+import os
 import platform
 import re
 import subprocess
@@ -75,6 +76,7 @@ __all__ = [
     "Group",
     "KeyResult",
     "KeyResultLike",
+    "PageText",
     "Provenance",
     "ReportBuilder",
     "ReportStyle",
@@ -208,6 +210,73 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
             current, current_w = word, width(word)
         lines.append(current)
     return lines
+
+
+@functools.lru_cache(maxsize=64)
+def _ascent_pt(size: float, bold: bool, italic: bool, family: str) -> float:
+    """Height of the top of a line above its baseline (as matplotlib's ``va="top"``:
+    the ascent of "lp"), pt."""
+    prop = FontProperties(family=family, size=size, weight="bold" if bold else "normal",
+                          style="italic" if italic else "normal")
+    _w, h, d = _TEXT_TO_PATH.get_text_width_height_descent("lp", prop, ismath=False)
+    return float(h - d)
+
+
+class PageText(Artist):
+    """One line of page text (headers, tables, captions), placed by the builder.
+
+    The builder wraps and positions every line itself (:func:`wrap_text`), so the line
+    needs none of :class:`~matplotlib.text.Text`'s layout: it is drawn straight with the
+    renderer's ``draw_text`` (the glyphs shaped once, not measured again first), which
+    halves the cost of the text-heavy pages.  ``x, y`` : left (or right, ``ha="right"``)
+    and top of the line, inches from the page's top left corner.
+    """
+
+    def __init__(self, x: float, y: float, text: str, *, size: float, bold: bool,
+                 italic: bool, color: str, ha: str, style: ReportStyle) -> None:
+        super().__init__()
+        self._x, self._y, self._s, self._size = x, y, text, size
+        self._bold, self._italic, self._color, self._ha = bold, italic, color, ha
+        self._family = style.font_family
+        self._prop = FontProperties(family=style.font_family, size=size,
+                                    weight="bold" if bold else "normal",
+                                    style="italic" if italic else "normal")
+        self._page_h = style.page_in[1]
+
+    def get_text(self) -> str:
+        """The line's text."""
+        return self._s
+
+    def _anchor_px(self) -> tuple[float, float, float]:
+        """Left x, baseline y and width of the line, pixels."""
+        fig = self.get_figure(root=True)
+        dpi = float(fig.dpi) if fig is not None else 72.0
+        width = _width_pt(self._s, self._size, self._bold, self._family) * dpi / 72.0
+        x = self._x * dpi - (width if self._ha == "right" else 0.0)
+        top = (self._page_h - self._y) * dpi
+        base = top - _ascent_pt(self._size, self._bold, self._italic, self._family) * dpi / 72.0
+        return x, base, width
+
+    def get_window_extent(self, renderer: Any = None) -> Any:
+        """Bounding box of the line (ascent above, 0.25 size below the baseline), pixels."""
+        from matplotlib.transforms import Bbox
+
+        x, base, width = self._anchor_px()
+        fig = self.get_figure(root=True)
+        dpi = float(fig.dpi) if fig is not None else 72.0
+        up = _ascent_pt(self._size, self._bold, self._italic, self._family) * dpi / 72.0
+        return Bbox.from_extents(x, base - 0.25 * self._size * dpi / 72.0, x + width, base + up)
+
+    def draw(self, renderer: Any) -> None:
+        """Draw the line with the renderer's ``draw_text``."""
+        if not self.get_visible() or not self._s:
+            return
+        x, base, _width = self._anchor_px()
+        gc = renderer.new_gc()
+        gc.set_foreground(self._color)
+        renderer.draw_text(gc, x, base, self._s, self._prop, 0.0, ismath=False)
+        gc.restore()
+        self.stale = False
 
 
 # --------------------------------------------------------------------------------------
@@ -384,10 +453,10 @@ class ReportBuilder:
     # drawing primitives (y measured downward from the top of the page, inches) ---------
     def _text(self, fig: Figure, x: float, y: float, s: str, *, size: float, bold: bool = False,
               color: str | None = None, ha: str = "left", italic: bool = False) -> Artist:
-        W, H = self.style.page_in
-        return fig.text(x / W, 1.0 - y / H, s, fontsize=size, ha=ha, va="top",
-                        fontweight="bold" if bold else "normal", color=color or self.style.text,
-                        fontstyle="italic" if italic else "normal", parse_math=False)
+        artist = PageText(x, y, s, size=size, bold=bold, italic=italic,
+                          color=color or self.style.text, ha=ha, style=self.style)
+        fig.add_artist(artist)
+        return artist
 
     def _rule(self, fig: Figure, y: float, *, x0: float | None = None, x1: float | None = None,
               lw: float = 0.6) -> None:
@@ -694,30 +763,95 @@ class ReportBuilder:
                                         size=size, ha="right"))
         return added
 
+    def _metadata(self) -> dict[str, Any]:
+        return {"Title": self.title, "Subject": self.subject, "Keywords": self.keywords,
+                "Author": "mpc-docking", "Creator": f"mpc_docking {mpc_docking.__version__}",
+                "CreationDate": None, "ModDate": None}
+
+    def _render_pages(self, indices: Sequence[int]) -> bytes:
+        """A PDF of the pages ``indices`` (footers numbered within the whole report)."""
+        buf = io.BytesIO()
+        with style_context(self.style), PdfPages(buf, metadata=self._metadata()) as pdf:
+            for i in indices:
+                added = self._decorate(i)
+                try:
+                    pdf.savefig(self._pages[i].figure)
+                finally:
+                    for artist in added:
+                        artist.remove()
+        return buf.getvalue()
+
     def render(self) -> bytes:
         """The PDF as bytes: same pages, same bytes (no dates in the metadata).
 
-        A second call without new pages returns the first result (the layout engines are
-        not re-run, which could move a 3-D view by a rounding error).
+        The pages are drawn in :data:`RENDER_PARTS` interleaved groups (every other page),
+        each into its own PDF, then joined: with :func:`render_workers` > 1 the groups are
+        drawn by forked processes at once (drawing the text is most of a report's cost), else
+        one after the other -- the bytes are the same either way.  A second call without new
+        pages returns the first result (the layout engines are not re-run, which could move
+        a 3-D view by a rounding error).
         """
         if not self._pages:
             raise ValueError("the report has no pages")
         if self._rendered is not None and self._rendered[0] == len(self._pages):
             return self._rendered[1]
-        buf = io.BytesIO()
-        metadata = {"Title": self.title, "Subject": self.subject, "Keywords": self.keywords,
-                    "Author": "mpc-docking", "Creator": f"mpc_docking {mpc_docking.__version__}",
-                    "CreationDate": None, "ModDate": None}
-        with style_context(self.style), PdfPages(buf, metadata=metadata) as pdf:
-            for i, page in enumerate(self._pages):
-                added = self._decorate(i)
-                try:
-                    pdf.savefig(page.figure)
-                finally:
-                    for artist in added:
-                        artist.remove()
-        self._rendered = (len(self._pages), self._with_outline(buf.getvalue()))
+        n = len(self._pages)
+        parts_n = min(RENDER_PARTS, n)
+        groups = [list(range(k, n, parts_n)) for k in range(parts_n)]
+        parts = self._render_groups(groups, parallel=render_workers() > 1)
+        order = sorted((page, (k, j)) for k, g in enumerate(groups) for j, page in enumerate(g))
+        pdf = self._join(parts, [kj for _page, kj in order])
+        self._rendered = (n, self._with_outline(pdf))
         return self._rendered[1]
+
+    def _render_groups(self, groups: list[list[int]], *, parallel: bool) -> list[bytes]:
+        """PDFs of ``groups``: ``groups[1:]`` in forked children while this process draws
+        ``groups[0]`` (``parallel``), else all here; a failed child's group is redrawn here."""
+        children: list[tuple[int, int, list[int]]] = []
+        for g in groups[1:] if parallel else []:
+            read_fd, write_fd = os.pipe()
+            try:
+                pid = os.fork()
+            except OSError:
+                os.close(read_fd)
+                os.close(write_fd)
+                break
+            if pid == 0:  # the child: draw, send, leave without any cleanup of the parent's
+                code = 1
+                try:
+                    os.close(read_fd)
+                    data = self._render_pages(g)
+                    with os.fdopen(write_fd, "wb") as pipe:
+                        pipe.write(data)
+                    code = 0
+                finally:
+                    os._exit(code)
+            os.close(write_fd)
+            children.append((pid, read_fd, g))
+        parts = [self._render_pages(groups[0])]
+        for pid, read_fd, g in children:
+            with os.fdopen(read_fd, "rb") as pipe:
+                data = pipe.read()
+            _, status = os.waitpid(pid, 0)
+            parts.append(data if status == 0 and data.startswith(b"%PDF")
+                         else self._render_pages(g))
+        parts += [self._render_pages(g) for g in groups[1 + len(children):]]
+        return parts
+
+    def _join(self, parts: list[bytes], order: list[tuple[int, int]]) -> bytes:
+        """One PDF of ``parts``' pages in ``order`` (``(part, page within it)``)."""
+        if len(parts) == 1:
+            return parts[0]
+        import pypdf
+
+        readers = [pypdf.PdfReader(io.BytesIO(p)) for p in parts]
+        writer = pypdf.PdfWriter()
+        for k, j in order:
+            writer.add_page(readers[k].pages[j])
+        writer.add_metadata({f"/{k}": v for k, v in self._metadata().items() if v is not None})
+        out = io.BytesIO()
+        writer.write(out)
+        return out.getvalue()
 
     def _with_outline(self, pdf: bytes) -> bytes:
         """The PDF with an outline (bookmarks): one entry per section, appendix sections
@@ -746,6 +880,29 @@ class ReportBuilder:
     def write(self, path: Path) -> Path:
         """Render, then write atomically: on any error no (partial) file is left at ``path``."""
         return atomic_write_bytes(path, self.render())
+
+
+RENDER_PARTS = 2
+"""Interleaved page groups a report is drawn in (fixed, so the bytes do not depend on the
+number of processes)."""
+
+
+def render_workers() -> int:
+    """Processes that draw a report's pages: ``MPC_DOCKING_REPORT_WORKERS`` if set (1 turns
+    the parallel drawing off), else ``min(2, CPUs available)``; 1 where fork is missing."""
+    if not hasattr(os, "fork"):
+        return 1
+    env = os.environ.get("MPC_DOCKING_REPORT_WORKERS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
 
 
 def _plain_log_ticks(fig: Figure) -> None:
