@@ -17,13 +17,29 @@
 * Small helpers shared by the reports: :func:`require_file`, :func:`report_date`,
   :func:`legend_above`, :data:`STYLE_NOTE`.
 
-A report is a short function::
+* Page 1 of every report is :meth:`ReportBuilder.key_results_page`: the status with its
+  reason (coloured by :func:`status_state`), the key-results box -- rows of
+  :class:`KeyResult` ``(label, value, tolerance / reference, state, reason)`` with ``state``
+  one of ``ok | warn | fail | info | not_required`` (unmet rows red, cautions amber, a
+  criterion the mode does not require shown as "not required", never as a pass) -- short
+  notes, a few facts and the contents.  Every section is an entry of the PDF outline
+  (bookmarks); sections named ``A.1 ...`` are nested under "Appendix".
+* :class:`PageText` (the page's own text, drawn without a second layout pass) and
+  :func:`render_workers` (pages drawn by two processes at once where two CPUs are free).
+
+A report is a short function (the campaign and solver-study reports use the same page 1)::
 
     with style_context():
-        b = ReportBuilder("Closed-loop run report", footer="run: " + name)
-        b.cover_page(name, verdict=check_cell(ok), facts=[...] + provenance_rows())
-        b.table_page("1 Settings", PARAMETER_COLUMNS, dataclass_rows(scenario.mpc, "mpc"))
-        b.figure_page("2 Tracking error", fig, caption="...")
+        b = ReportBuilder(f"mpc-docking campaign report: {name}",
+                          footer=f"campaign report · {name} · git {commit}")
+        b.key_results_page(f"Campaign: {name}", [
+            KeyResult("Docked", "97 of 100", "≥ 95 %", "ok"),
+            KeyResult("Worst port misalignment", "2.4 deg", "≤ 2 deg", "fail",
+                      "run 17: thruster axis 2 failed"),
+            ("Median delta-v", "0.089 m/s", "plan 0.0885 m/s", "info", ""),
+        ], status="docked", reason="3 runs in safe hold (see 2)", facts=[...])
+        b.figure_page("1 Delta-v distribution", fig, caption="...")
+        b.table_page("A.1 Settings", PARAMETER_COLUMNS, dataclass_rows(scenario.mpc, "mpc"))
     b.write(out_dir / "report.pdf")
 """
 

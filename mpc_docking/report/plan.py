@@ -248,6 +248,12 @@ def rate_mismatch_degps(res: Resimulation) -> FloatArray:
     return out
 
 
+def _in_view(ax: Any, *levels: float) -> None:
+    """Widen a log y axis so the tolerance / limit lines ``levels`` are inside it."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(min(lo, 0.5 * min(levels)), max(hi, 2.0 * max(levels)))
+
+
 def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float,
                     rate_tol_degps: float = 0.1) -> Figure:
     """Port misalignment (deg) and rate mismatch (deg/s) on logarithmic axes with their
@@ -261,6 +267,7 @@ def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float,
     ax1.axhline(max_misalignment_deg(model), color="tab:red", ls="--", lw=0.8,
                 label="keep-out limit at docking")
     ax1.set_yscale("log")
+    _in_view(ax1, tol_deg, max_misalignment_deg(model))
     ax1.set_ylabel("port misalignment [deg]")
     legend_above(ax1)
     rate = rate_mismatch_degps(res)
@@ -269,6 +276,7 @@ def figure_attitude(res: Resimulation, model: DockingModel, tol_deg: float,
     ax2.axhline(rate_tol_degps, color="0.5", ls=":", lw=0.9,
                 label=f"capture tol. {rate_tol_degps:g} deg/s")
     ax2.set_yscale("log")
+    _in_view(ax2, rate_tol_degps)
     ax2.set_ylabel("rate mismatch [deg/s]")
     legend_above(ax2, ncols=2)
     for i in range(3):

@@ -87,6 +87,33 @@ REPORTS: tuple[ReportJob, ...] = (
 """The committed reports, in the order of the index."""
 
 
+LAYOUT = "\n".join([
+    "Every report opens with page 1 \"Key results\": the status and its reason, each "
+    "capture criterion against its tolerance (unmet red, cautions amber; in point mode the "
+    "port alignment and rate are \"not required\", never a pass), the minimum keep-out "
+    "margin and when, delta-v, the cost J against its reference, tf, compute and "
+    "fallbacks. The sections follow:",
+    "",
+    "| kind | sections after page 1 |",
+    "|---|---|",
+    "| plan (6-DOF) | 1.1-1.4 the paper's Figs. 1-4, 1.5 J*(tf) (free tf); 2.1 attitude, "
+    "2.2 margins; A.1 scenario, A.2 solver and SCP settings, A.3 verification checks, "
+    "A.4-A.5 SCP history |",
+    "| run (6-DOF) | 1 outcome and sequence of events (what J is made of, start-up "
+    "transients, keep-out contact, corridor, re-schedules, fallbacks, capture); 2 delta-v "
+    "budget and constraint margins; 3 planned and flown (with a reference plan); 4.1-4.4 "
+    "docking errors, controls, trajectory, attitude; 5.1-5.3 margins, slacks, timing; A.1 "
+    "scenario, A.2 run options, command line and solver, A.3 all checks |",
+    "| rendezvous plan / run (3-DOF) | 1 comparison with the paper's Table 2; 2.x "
+    "trajectory, accelerations, velocity (run: errors, timing); A.1 scenario, A.2 options "
+    "and solver, A.3 checks |",
+    "",
+    "The PDF outline (bookmarks) lists the sections; every page's footer names the report "
+    "kind, scenario, variant and the commit that rendered it.",
+    ""])
+"""The page layout of each report kind (written into the index)."""
+
+
 def _dirty() -> bool:
     out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
                          capture_output=True, text=True, check=False)
@@ -162,10 +189,10 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
         "",
         "which runs each command below, re-renders each report with its cross-references "
         "(a run against the plan of the same scenario and tf; a plan against the plan with "
-        "the other attitude model) and writes this index. Every report opens with its key "
-        "results on page 1; parameters and solver settings are in its appendix; the PDF "
-        "outline lists the sections.",
+        "the other attitude model) and writes this index; `--only NAME` regenerates one "
+        "report, `--run DIR --plan DIR` re-renders one run against a reference plan.",
         "",
+        LAYOUT,
         "| report | command | what | job / render wall time |",
         "|---|---|---|---|",
     ]

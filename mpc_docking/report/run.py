@@ -468,7 +468,7 @@ def _outcome_text(rec: RunRecord, events: list[Any]) -> str:
                control_period_s]
     if startup and startup[0].t_end_s is not None:
         e = startup[0]
-        text += (f" Start-up transient: from {e.t_s:g} s to {e.t_end_s:g} s the plans "
+        text += (f" Start-up transient: from {e.t_s:g} s to {e.t_end_s:g} s the "
                  f"{e.detail}; the terminal conditions are soft (exact penalty), so the "
                  "controller flew the least-violating plan until the docking conditions "
                  "became reachable (section 5.2).")

@@ -78,6 +78,12 @@ def _log_axis(ax: Axes, values: FloatArray) -> bool:
     return False
 
 
+def _in_view(ax: Axes, *levels: float) -> None:
+    """Widen a log y axis so the tolerance / limit lines ``levels`` are inside it."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(min(lo, 0.5 * min(levels)), max(hi, 2.0 * max(levels)))
+
+
 def figure_run_docking_errors(
     t_state: FloatArray, e_p: FloatArray, e_v: FloatArray, *, position_tol_m: float,
     velocity_tol_mps: float, t_dock_s: float,
@@ -99,7 +105,8 @@ def figure_run_docking_errors(
         ax.plot(t_state, norm, "-", color="k", lw=1.2,
                 label=f"{what} (final {norm[-1]:.3g} {unit})" if norm.size else what)
         _tol_line(ax, tol, f"capture tol. {tol:g} {unit}")
-        _log_axis(ax, norm)
+        if _log_axis(ax, norm):
+            _in_view(ax, tol)
         ax.set_ylabel(f"{what} [{unit}]")
     _mark_dock((ax1, ax2, ax3, ax4), t_dock_s)
     ax1.plot([], [], color="tab:blue", ls="--", lw=0.7, label="scheduled t_dock")
@@ -163,13 +170,15 @@ def figure_run_attitude(
     _tol_line(ax1, attitude_tol_deg, f"capture tol. {attitude_tol_deg:g} deg")
     ax1.axhline(keepout_limit_deg, color="tab:red", ls="--", lw=0.8,
                 label="keep-out limit at docking")
-    _log_axis(ax1, np.concatenate([attitude_error_deg, [attitude_tol_deg, keepout_limit_deg]]))
+    if _log_axis(ax1, attitude_error_deg):
+        _in_view(ax1, attitude_tol_deg, keepout_limit_deg)
     ax1.set_ylabel("port misalignment [deg]")
     final = f" ({rate_error_degps[-1]:.3g} deg/s at the end)" if rate_error_degps.size else ""
     ax2.plot(t_state, rate_error_degps, "-", color="k", lw=1.2,
              label="|w_S - w_T| (inertial)" + final)
     _tol_line(ax2, rate_tol_degps, f"capture tol. {rate_tol_degps:g} deg/s")
-    _log_axis(ax2, np.concatenate([rate_error_degps, [rate_tol_degps]]))
+    if _log_axis(ax2, rate_error_degps):
+        _in_view(ax2, rate_tol_degps)
     ax2.set_ylabel("rate mismatch [deg/s]")
     for i in range(3):
         ax3.plot(t_state, w_servicer_degps[:, i], COMPONENT_STYLES[i], color="k", lw=1.0,

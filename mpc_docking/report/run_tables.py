@@ -154,8 +154,9 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
               if ref is not None and ref.delta_v_mps else "")
     rows.append(KeyResult("Delta-v, sum ||f_body|| Ts / M", f"{s.delta_v_mps:.4g} m/s", dv_ref))
     if ref is not None:
-        j_ref = (f"plan J = {ref.cost:.6g}; J/J_plan = {s.cost / ref.cost:.4g} "
-                 f"({100.0 * (s.cost / ref.cost - 1.0):+.2g} %)")
+        ratio = s.cost / ref.cost
+        j_ref = f"plan J = {ref.cost:.6g}; J/J_plan = {ratio:.4g}" + (
+            f" ({100.0 * (ratio - 1.0):+.2g} %)" if abs(ratio - 1.0) < 1.0 else "")
     else:
         j_ref = "no reference plan given (see Reference plan below)"
     rows.append(KeyResult("Cost J (closed loop)", f"{s.cost:.6g}", j_ref, "info",
