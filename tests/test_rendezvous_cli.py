@@ -95,9 +95,9 @@ def test_plan_report_pages_render_and_show_table2(plans: dict[str, Path]) -> Non
     pdf = (plans["fuel_clarabel"] / "report.pdf").read_bytes()
     pages = _assert_pages_render(pdf)
     texts = _texts(pdf)
-    assert len(texts) == pages == 9  # cover, 2 scenario pages, settings, outcome, table, 3 figs
-    assert "VERIFIED: ALL CHECKS PASS" in texts[0]
-    table = next(t for t in texts if "4 Comparison with the paper's Table 2" in t
+    assert len(texts) == pages == 9  # key results, table, 3 figs, 2 scenario, settings, checks
+    assert "Status: optimal, verified" in texts[0] and "PASS" not in texts[0]
+    table = next(t for t in texts if "1 Comparison with the paper's Table 2" in t
                  and "final time tf" in t)
     s = _summary(plans["fuel_clarabel"])
     assert "final time tf 3025 s 3025 s 3025 s 3025 s" in table
@@ -105,7 +105,7 @@ def test_plan_report_pages_render_and_show_table2(plans: dict[str, Path]) -> Non
     assert "computing time, % of tf 2.9 %" in table
     assert "weight w of Eq. (35) 0.9" in table
     tsearch = _texts((plans["time_fuel_clarabel"] / "report.pdf").read_bytes())
-    assert any("5.4 Final-time search J(tf)" in t for t in tsearch)
+    assert any("2.4 Final-time search J(tf)" in t for t in tsearch)
 
 
 def test_plan_rejects_osqp_for_the_socp_and_cost_for_dof6(
@@ -160,16 +160,17 @@ def test_run_report_pages_render_and_show_table2(run_dir: Path) -> None:
     pages = _assert_pages_render(pdf)
     texts = _texts(pdf)
     assert len(texts) == pages == 12
-    assert "CAPTURED: ALL CHECKS PASS" in texts[0]
+    assert "Status: captured" in texts[0]
     s = _summary(run_dir)
-    table = next(t for t in texts if "4 Comparison with the paper's Table 2" in t
+    assert f"Delta-v, closed loop {s['delta_v_mps']:.5g} m/s" in texts[0]
+    table = next(t for t in texts if "1 Comparison with the paper's Table 2" in t
                  and "final time tf" in t)
     assert "final time tf 1982 s 1982 s 1982 s" in table
     assert (f"delta-v, Eq. (38) sum ||u|| dt 0.898 m/s {s['delta_v_mps']:.4f} m/s "
             f"{s['open_loop']['delta_v_mps']:.4f} m/s") in table
     assert "max control-bound violation (commanded) 5.9 %" in table
     assert "computing time, % of tf 4.2 %" in table
-    outcome = next(t for t in texts if "3 Outcome" in t and "Checks" in t)
+    outcome = next(t for t in texts if "A.3 Outcome" in t and "Checks" in t)
     assert outcome.count("PASS") == 5 and "FAIL" not in outcome
     # `mpc-docking report DIR` re-renders it from the files
     again = report.write_report(run_dir, run_dir / "again.pdf")
