@@ -144,7 +144,8 @@ def _render(job: ReportJob, work: Path) -> Path:
 
 def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None = None) -> Path:
     """Run every job of :data:`REPORTS` (or those named in ``only``, with the plans they
-    reference), copy the reports to ``out_dir`` and write its README.md index."""
+    reference), copy the reports to ``out_dir`` and write its README.md index (only for the
+    whole set, which then all comes from one commit)."""
     jobs = [j for j in REPORTS if not only or j.name in only]
     needed = {n for j in jobs for n in (j.reference, j.counterpart) if n}
     by_name = {j.name: j for j in REPORTS}
@@ -170,6 +171,9 @@ def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None =
         if work is None:
             shutil.rmtree(scratch, ignore_errors=True)
     index = out_dir / "README.md"
+    if only:  # a partial set: the index would claim one commit for reports it did not make
+        print(f"{index} not rewritten (--only regenerates part of the set)")
+        return index
     atomic_write_bytes(index, _index(jobs, prov.git_commit, dirty, timing).encode())
     print(f"wrote {index}")
     return index
