@@ -371,3 +371,37 @@ def test_dataclass_rows_cover_every_field() -> None:
 def test_empty_report_is_refused() -> None:
     with pytest.raises(ValueError, match="no pages"):
         ReportBuilder("empty").render()
+
+
+def test_cost_vs_tf_shows_every_sample() -> None:
+    """Unconverged samples get their own axis (open circles), the optima the top one."""
+    from mpc_docking.figures import figure_cost_vs_tf
+
+    tf = np.linspace(120.0, 420.0, 13)
+    cost = 1.0 + 0.3 * np.sin(tf / 20.0)
+    ok = np.array([True, False] * 6 + [True])
+    fig = figure_cost_vs_tf(tf, np.where(ok, cost, 50.0 * cost), 300.0, converged=ok)
+    top, bottom = fig.axes
+    assert len(top.lines[0].get_xdata()) == int(ok.sum())  # the optima, joined
+    open_circles = [ln for ln in bottom.lines if ln.get_markerfacecolor() == "none"]
+    assert len(open_circles) == 1 and len(open_circles[0].get_xdata()) == int((~ok).sum())
+
+
+def test_figure_defects_fixed(result_dir: Path) -> None:
+    """Fig. 3 on equal axes with a close-up; Fig. 4 grids apart in monochrome; bounds
+    named above the axes, not on the data."""
+    from mpc_docking import figures
+
+    res = report.load_plan_result(result_dir)
+    fig3 = figures.figure_trajectory_3d(res.model, res.resim)
+    for ax in fig3.axes:
+        spans = [np.ptp(lim) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
+        assert spans == pytest.approx([spans[0]] * 3)
+    assert fig3.axes[1].get_xlim()[1] < fig3.axes[0].get_xlim()[1]  # the close-up
+    fig4 = figures.figure_control_comparison(res.comparison(), res.model)
+    keys = {(ln.get_linestyle(), str(ln.get_color()), ln.get_marker())
+            for ln in fig4.axes[0].get_legend().get_lines()}
+    assert len(keys) == len(res.comparison())  # style, grey level and marker all differ
+    fig2 = figures.figure_controls(res.model, res.arrays["t"], res.arrays["v"], res.arrays["m"],
+                                   res.arrays["xa"])
+    assert all(ax.get_title(loc="left").startswith("bound") for ax in fig2.axes)
