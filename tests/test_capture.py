@@ -164,7 +164,7 @@ def test_every_status_writes_its_summary_and_a_report(tmp_path: Path, case: str,
     assert s.status in RUN_STATUSES and s.status == (
         "not_dockable" if case == "not_dockable" else "error")
     paths = write_run_outputs(result, sc, tmp_path)
-    assert {p.name for p in paths} >= {"summary.json", "log.npz", "report.pdf"}
+    assert {p.name for p in paths} >= {"summary.json", "log.parquet", "report.pdf"}
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == s.status and summary["reason"] == s.reason
     assert set(summary["capture"]) == {"position_m", "velocity_mps", "attitude_deg",

@@ -29,14 +29,15 @@ from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.report import Cell, Column, Group, Provenance, ReportBuilder
 from mpc_docking.report import builder as builder_module
 from mpc_docking.report import plan as plan_module
+from mpc_docking.report.builder import PageText
 
 DATA = Path(__file__).parent / "data" / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
-PAGES = 15
-"""Cover, 3 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
+PAGES = 14
+"""Key results, 5 paper figures, 2 analysis, 2 parameter pages, settings, checks, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged")
 """summary.json keys that older plan jobs did not write."""
@@ -81,10 +82,10 @@ def _norm(text: str) -> str:
 def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list[str]) -> None:
     builder, _ = built
     titles = [t for t, _ in builder.sections]
-    expected = ["1 Scenario parameters", "2 Solver and SCP settings",
-                "3 Outcome and verification", "4.1 Fig. 1", "4.2 Fig. 2", "4.3 Fig. 3",
-                "4.4 Fig. 4", "4.5 Optimal cost", "5.1 Attitude", "5.2 Constraint margins",
-                "6.1 SCP convergence", "6.2 SCP iterations"]
+    expected = ["Key results", "1.1 Fig. 1", "1.2 Fig. 2", "1.3 Fig. 3", "1.4 Fig. 4",
+                "1.5 Optimal cost", "2.1 Attitude", "2.2 Constraint margins",
+                "A.1 Scenario parameters", "A.2 Solver and SCP settings",
+                "A.3 Outcome and verification", "A.4 SCP convergence", "A.5 SCP iterations"]
     assert len(titles) == len(expected)
     for want, got in zip(expected, titles, strict=True):
         assert got.startswith(want)
@@ -94,24 +95,50 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list
     for title, number in builder.sections:  # the contents' page numbers are right
         assert _norm(title) in _norm(page_texts[number - 1])
         assert f"page {number} of {PAGES}" in page_texts[number - 1]
-    assert "(continued)" in page_texts[2]  # the parameter table split over two pages
+    assert "(continued)" in page_texts[9]  # the parameter table split over two pages
+
+
+def test_outline(reader: pypdf.PdfReader, built: tuple[ReportBuilder, bytes]) -> None:
+    """Bookmarks: every section at its page, the appendix nested."""
+    top = reader.outline
+    flat = [o for o in top if not isinstance(o, list)]
+    nested = next(o for o in top if isinstance(o, list))
+    titles = [o.title for o in flat] + [o.title for o in nested]
+    assert set(titles) == {t for t, _ in built[0].sections} | {"Appendix"}
+    for o in flat + nested:
+        if o.title != "Appendix":
+            number = dict(built[0].sections)[o.title]
+            assert reader.get_destination_page_number(o) == number - 1
+    assert [o.title[:2] for o in nested] == ["A."] * 5
 
 
 def test_key_figures_as_text(page_texts: list[str]) -> None:
+    """Page 1: status, the criteria against the capture tolerances (the ports of this
+    point-mode plan are misaligned: 'not required', never PASS), margin, J, tf, compute."""
     summary = json.loads((DATA / "summary.json").read_text())
-    outcome = _norm(page_texts[5])
-    assert f"{summary['docking_position_error_m']:.3g} m" in outcome
-    assert f"{summary['docking_velocity_error_mps']:.3g} m/s" in outcome
-    assert f"{summary['min_separation_m']:.6f} m" in outcome
-    assert outcome.count("PASS") == 7 and "FAIL" not in outcome
-    assert "ALL CHECKS PASS" in page_texts[0]
-    params = _norm(page_texts[1] + page_texts[2] + page_texts[3])
+    page1 = _norm(page_texts[0])
+    assert "Status: converged, verified" in page1
+    assert f"{summary['docking_position_error_m']:.3g} m ≤ 0.01 m (capture) met" not in page1
+    assert f"{summary['docking_position_error_m']:.3g} m ≤ 0.01 m met" in page1
+    assert "Port misalignment at tf (re-simulated)" in page1
+    assert "deg ≤ 2 deg caution: not required in point mode" in page1
+    assert "PASS" not in page1
+    margin = summary["min_separation_m"] - summary["keepout_m"]
+    assert f"{margin:+.3g} m at t =" in page1
+    assert f"Cost J {summary['cost']:.6g}" in page1
+    both = summary["solve_time_s"] + summary["resolve_time_s"]
+    assert (f"{summary['solve_time_s']:.3g} / {summary['resolve_time_s']:.3g} / {both:.3g} s"
+            in page1)
+    assert f"Plan computed {summary['created_utc']}" in page1
+    assert "/tmp" not in page1
+    checks = _norm(page_texts[11])
+    assert f"{summary['min_separation_m']:.6f} m" in checks
+    assert checks.count("PASS") == 7 and "FAIL" not in checks
+    params = _norm(page_texts[8] + page_texts[9])
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
-    summary_date = summary["created_utc"]
-    assert f"Plan computed {summary_date}" in _norm(page_texts[0])
-    settings = _norm(page_texts[4])
+    settings = _norm(page_texts[10])
     assert "as saved in summary.json" in settings
     assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
     assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
@@ -137,7 +164,8 @@ def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader)
     data = built[1]
     assert data.startswith(b"%PDF-") and len(data) < MAX_BYTES
     meta = reader.metadata
-    assert meta is not None and meta.title == "mpc-docking plan report"
+    assert meta is not None and meta.title.startswith("mpc-docking plan report: "
+                                                      "michael2013_tumbling (N = 20")
     assert "/CreationDate" not in meta and "/ModDate" not in meta
     for page in reader.pages:
         width, height = float(page.mediabox.width), float(page.mediabox.height)
@@ -217,8 +245,8 @@ def test_optional_pages(fresh_dir: Path) -> None:
     _edit_summary(fresh_dir, tf_search_tf_s=[], tf_search_cost=[], scp_history=[])
     titles = [t for t, _ in report.build_plan_report(report.load_plan_result(fresh_dir),
                                                      PROVENANCE).sections]
-    assert not any(t.startswith(("4.4", "4.5", "6.")) for t in titles)
-    assert titles[-1].startswith("5.2")
+    assert not any(t.startswith(("1.4", "1.5", "A.4", "A.5")) for t in titles)
+    assert titles[-1].startswith("A.3")
 
 
 def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
@@ -233,11 +261,11 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     assert res.scp_settings == ScpSettings()
     b = report.build_plan_report(res, PROVENANCE)
     titles = [t for t, _ in b.sections]
-    assert titles[-1].startswith("5.2") and b.page_count == PAGES - 2
+    assert titles[-1].startswith("A.3") and b.page_count == PAGES - 2
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
-    assert "predates saved settings" in texts[4]
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[4]
-    assert "on N = 20 intervals" in texts[10]  # the sweep grid: min(N, 50) when not saved
+    assert "predates saved settings" in texts[10]
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[10]
+    assert "on N = 20 intervals" in texts[5]  # the sweep grid: min(N, 50) when not saved
 
 
 def test_scp_history_figure_tolerates_odd_values() -> None:
@@ -270,7 +298,9 @@ def test_missing_file_is_named(tmp_path: Path) -> None:
 def _text_boxes(fig: Figure) -> Iterator[tuple[str, Bbox]]:
     """Extents of the page's own texts (the header, footer, table and caption texts)."""
     renderer = FigureCanvasAgg(fig).get_renderer()  # type: ignore[no-untyped-call]
-    for t in fig.texts:
+    texts = [a for a in fig.artists if isinstance(a, PageText)] + list(fig.texts)
+    assert texts
+    for t in texts:
         if t.get_visible() and t.get_text().strip():
             yield t.get_text(), t.get_window_extent(renderer)
 
@@ -341,3 +371,37 @@ def test_dataclass_rows_cover_every_field() -> None:
 def test_empty_report_is_refused() -> None:
     with pytest.raises(ValueError, match="no pages"):
         ReportBuilder("empty").render()
+
+
+def test_cost_vs_tf_shows_every_sample() -> None:
+    """Unconverged samples get their own axis (open circles), the optima the top one."""
+    from mpc_docking.figures import figure_cost_vs_tf
+
+    tf = np.linspace(120.0, 420.0, 13)
+    cost = 1.0 + 0.3 * np.sin(tf / 20.0)
+    ok = np.array([True, False] * 6 + [True])
+    fig = figure_cost_vs_tf(tf, np.where(ok, cost, 50.0 * cost), 300.0, converged=ok)
+    top, bottom = fig.axes
+    assert len(top.lines[0].get_xdata()) == int(ok.sum())  # the optima, joined
+    open_circles = [ln for ln in bottom.lines if ln.get_markerfacecolor() == "none"]
+    assert len(open_circles) == 1 and len(open_circles[0].get_xdata()) == int((~ok).sum())
+
+
+def test_figure_defects_fixed(result_dir: Path) -> None:
+    """Fig. 3 on equal axes with a close-up; Fig. 4 grids apart in monochrome; bounds
+    named above the axes, not on the data."""
+    from mpc_docking import figures
+
+    res = report.load_plan_result(result_dir)
+    fig3 = figures.figure_trajectory_3d(res.model, res.resim)
+    for ax in fig3.axes:
+        spans = [np.ptp(lim) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
+        assert spans == pytest.approx([spans[0]] * 3)
+    assert fig3.axes[1].get_xlim()[1] < fig3.axes[0].get_xlim()[1]  # the close-up
+    fig4 = figures.figure_control_comparison(res.comparison(), res.model)
+    keys = {(ln.get_linestyle(), str(ln.get_color()), ln.get_marker())
+            for ln in fig4.axes[0].get_legend().get_lines()}
+    assert len(keys) == len(res.comparison())  # style, grey level and marker all differ
+    fig2 = figures.figure_controls(res.model, res.arrays["t"], res.arrays["v"], res.arrays["m"],
+                                   res.arrays["xa"])
+    assert all(ax.get_title(loc="left").startswith("bound") for ax in fig2.axes)

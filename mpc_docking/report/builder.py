@@ -17,13 +17,29 @@
 * Small helpers shared by the reports: :func:`require_file`, :func:`report_date`,
   :func:`legend_above`, :data:`STYLE_NOTE`.
 
-A report is a short function::
+* Page 1 of every report is :meth:`ReportBuilder.key_results_page`: the status with its
+  reason (coloured by :func:`status_state`), the key-results box -- rows of
+  :class:`KeyResult` ``(label, value, tolerance / reference, state, reason)`` with ``state``
+  one of ``ok | warn | fail | info | not_required`` (unmet rows red, cautions amber, a
+  criterion the mode does not require shown as "not required", never as a pass) -- short
+  notes, a few facts and the contents.  Every section is an entry of the PDF outline
+  (bookmarks); sections named ``A.1 ...`` are nested under "Appendix".
+* :class:`PageText` (the page's own text, drawn without a second layout pass) and
+  :func:`render_workers` (pages drawn by two processes at once where two CPUs are free).
+
+A report is a short function (the campaign and solver-study reports use the same page 1)::
 
     with style_context():
-        b = ReportBuilder("Closed-loop run report", footer="run: " + name)
-        b.cover_page(name, verdict=check_cell(ok), facts=[...] + provenance_rows())
-        b.table_page("1 Settings", PARAMETER_COLUMNS, dataclass_rows(scenario.mpc, "mpc"))
-        b.figure_page("2 Tracking error", fig, caption="...")
+        b = ReportBuilder(f"mpc-docking campaign report: {name}",
+                          footer=f"campaign report · {name} · git {commit}")
+        b.key_results_page(f"Campaign: {name}", [
+            KeyResult("Docked", "97 of 100", "≥ 95 %", "ok"),
+            KeyResult("Worst port misalignment", "2.4 deg", "≤ 2 deg", "fail",
+                      "run 17: thruster axis 2 failed"),
+            ("Median delta-v", "0.089 m/s", "plan 0.0885 m/s", "info", ""),
+        ], status="docked", reason="3 runs in safe hold (see 2)", facts=[...])
+        b.figure_page("1 Delta-v distribution", fig, caption="...")
+        b.table_page("A.1 Settings", PARAMETER_COLUMNS, dataclass_rows(scenario.mpc, "mpc"))
     b.write(out_dir / "report.pdf")
 """
 
@@ -35,6 +51,7 @@ import importlib.metadata
 import inspect
 import io
 import itertools
+import os
 import platform
 import re
 import subprocess
@@ -66,27 +83,39 @@ from mpc_docking.scenario import Scenario
 
 __all__ = [
     "PARAMETER_COLUMNS",
+    "STATUS_STATE",
     "STYLE",
     "STYLE_NOTE",
     "Cell",
     "CellLike",
     "Column",
     "Group",
+    "KeyResult",
+    "KeyResultLike",
+    "PageText",
     "Provenance",
     "ReportBuilder",
     "ReportStyle",
     "RowLike",
+    "State",
     "check_cell",
+    "cli_override_rows",
+    "cli_override_text",
+    "cli_overrides",
     "collect_provenance",
     "dataclass_rows",
+    "display_path",
     "field_docs",
     "format_value",
     "legend_above",
+    "provenance_or_default",
     "provenance_rows",
     "report_date",
     "require_file",
     "scenario_rows",
     "settings_rows",
+    "state_cell",
+    "status_state",
     "style_context",
     "unit_of",
     "wrap_text",
@@ -122,6 +151,9 @@ class ReportStyle:
     zebra_fill: str = "0.955"
     pass_color: str = "#17692f"
     fail_color: str = "#b3131b"
+    warn_color: str = "#9a5b00"
+    """Amber, dark enough to read on white."""
+    box_fill: str = "0.97"
 
     def rc(self) -> dict[RcKeyType, Any]:
         """matplotlib rcParams of the reports: embedded TrueType fonts, one font family."""
@@ -160,16 +192,24 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
               style: ReportStyle = STYLE) -> list[str]:
     """Greedy word wrap of ``text`` to ``width_pt`` (measured glyph widths; long words broken)."""
 
-    def fits(s: str) -> bool:
-        return _width_pt(s, size, bold, style.font_family) <= width_pt
+    def width(s: str) -> float:
+        return _width_pt(s, size, bold, style.font_family)
 
+    def fits(s: str) -> bool:
+        return width(s) <= width_pt
+
+    space = width("a a") - 2.0 * width("a")
     lines: list[str] = []
     for paragraph in text.split("\n"):
-        current = ""
+        current, current_w = "", 0.0
         for word in paragraph.split(" "):
-            candidate = f"{current} {word}" if current else word
-            if fits(candidate):
-                current = candidate
+            # the line's width as the sum of its words' and spaces' (each word shaped once:
+            # shaping grows with the string, so measuring every candidate line was quadratic)
+            word_w = width(word)
+            candidate_w = current_w + space + word_w if current else word_w
+            if candidate_w <= width_pt:
+                current = f"{current} {word}" if current else word
+                current_w = candidate_w
                 continue
             if current:
                 lines.append(current)
@@ -183,9 +223,76 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
                 k = soft + 1 if soft > 0 else k
                 lines.append(word[:k])
                 word = word[k:]
-            current = word
+            current, current_w = word, width(word)
         lines.append(current)
     return lines
+
+
+@functools.lru_cache(maxsize=64)
+def _ascent_pt(size: float, bold: bool, italic: bool, family: str) -> float:
+    """Height of the top of a line above its baseline (as matplotlib's ``va="top"``:
+    the ascent of "lp"), pt."""
+    prop = FontProperties(family=family, size=size, weight="bold" if bold else "normal",
+                          style="italic" if italic else "normal")
+    _w, h, d = _TEXT_TO_PATH.get_text_width_height_descent("lp", prop, ismath=False)
+    return float(h - d)
+
+
+class PageText(Artist):
+    """One line of page text (headers, tables, captions), placed by the builder.
+
+    The builder wraps and positions every line itself (:func:`wrap_text`), so the line
+    needs none of :class:`~matplotlib.text.Text`'s layout: it is drawn straight with the
+    renderer's ``draw_text`` (the glyphs shaped once, not measured again first), which
+    halves the cost of the text-heavy pages.  ``x, y`` : left (or right, ``ha="right"``)
+    and top of the line, inches from the page's top left corner.
+    """
+
+    def __init__(self, x: float, y: float, text: str, *, size: float, bold: bool,
+                 italic: bool, color: str, ha: str, style: ReportStyle) -> None:
+        super().__init__()
+        self._x, self._y, self._s, self._size = x, y, text, size
+        self._bold, self._italic, self._color, self._ha = bold, italic, color, ha
+        self._family = style.font_family
+        self._prop = FontProperties(family=style.font_family, size=size,
+                                    weight="bold" if bold else "normal",
+                                    style="italic" if italic else "normal")
+        self._page_h = style.page_in[1]
+
+    def get_text(self) -> str:
+        """The line's text."""
+        return self._s
+
+    def _anchor_px(self) -> tuple[float, float, float]:
+        """Left x, baseline y and width of the line, pixels."""
+        fig = self.get_figure(root=True)
+        dpi = float(fig.dpi) if fig is not None else 72.0
+        width = _width_pt(self._s, self._size, self._bold, self._family) * dpi / 72.0
+        x = self._x * dpi - (width if self._ha == "right" else 0.0)
+        top = (self._page_h - self._y) * dpi
+        base = top - _ascent_pt(self._size, self._bold, self._italic, self._family) * dpi / 72.0
+        return x, base, width
+
+    def get_window_extent(self, renderer: Any = None) -> Any:
+        """Bounding box of the line (ascent above, 0.25 size below the baseline), pixels."""
+        from matplotlib.transforms import Bbox
+
+        x, base, width = self._anchor_px()
+        fig = self.get_figure(root=True)
+        dpi = float(fig.dpi) if fig is not None else 72.0
+        up = _ascent_pt(self._size, self._bold, self._italic, self._family) * dpi / 72.0
+        return Bbox.from_extents(x, base - 0.25 * self._size * dpi / 72.0, x + width, base + up)
+
+    def draw(self, renderer: Any) -> None:
+        """Draw the line with the renderer's ``draw_text``."""
+        if not self.get_visible() or not self._s:
+            return
+        x, base, _width = self._anchor_px()
+        gc = renderer.new_gc()
+        gc.set_foreground(self._color)
+        renderer.draw_text(gc, x, base, self._s, self._prop, 0.0, ismath=False)
+        gc.restore()
+        self.stale = False
 
 
 # --------------------------------------------------------------------------------------
@@ -226,6 +333,64 @@ RowLike = Sequence[CellLike] | Group
 def check_cell(passed: bool, style: ReportStyle = STYLE) -> Cell:
     """A bold green ``PASS`` or red ``FAIL``."""
     return Cell("PASS", style.pass_color, True) if passed else Cell("FAIL", style.fail_color, True)
+
+
+State = Literal["ok", "warn", "fail", "info", "not_required"]
+"""State of a key result: ``ok`` (met), ``warn`` (amber: met only in part, or a caveat),
+``fail`` (red: not met), ``info`` (no requirement), ``not_required`` (a criterion the run's
+mode does not require; shown plainly, never as a pass)."""
+STATE_TEXT: dict[str, str] = {"ok": "met", "warn": "caution", "fail": "NOT MET", "info": "",
+                              "not_required": "not required"}
+
+
+def state_cell(state: State, style: ReportStyle = STYLE) -> Cell:
+    """The coloured mark of a key-result state (:data:`State`)."""
+    color = {"ok": style.pass_color, "warn": style.warn_color, "fail": style.fail_color}
+    return Cell(STATE_TEXT[state], color.get(state, style.muted), state in color)
+
+
+@dataclass(frozen=True)
+class KeyResult:
+    """One row of the page-1 key-results box.
+
+    Attributes
+    ----------
+    label : str
+        What is measured (``"Port misalignment at contact"``).
+    value : str
+        The measured value with its unit.
+    reference : str
+        The tolerance, bound or reference it is held against (``"<= 2 deg"``,
+        ``"plan J = 0.5003 (J/J_plan = 1.005)"``); empty for plain information.
+    state : State
+        ``ok`` | ``warn`` | ``fail`` | ``info`` | ``not_required``.
+    reason : str
+        Why: shown beside the state, in its colour when the state is ``warn`` or ``fail``.
+    """
+
+    label: str
+    value: str
+    reference: str = ""
+    state: State = "info"
+    reason: str = ""
+
+
+KeyResultLike = KeyResult | tuple[str, str, str, State, str]
+
+STATUS_STATE: dict[str, State] = {
+    "docked": "ok", "converged": "ok", "verified": "ok", "reached": "ok", "optimal": "ok",
+    "captured": "ok",
+    "point_reached": "warn", "not_dockable": "fail", "safe_hold": "fail", "collision": "fail",
+    "timeout": "fail", "error": "fail", "aborted": "fail", "failed": "fail"}
+"""Page-1 colour of a run or plan status (unknown statuses: ``fail``)."""
+
+
+def status_state(status: str) -> State:
+    """:data:`STATUS_STATE` of ``status`` (its first word, so ``"converged, verified"``
+    reads as ``converged``; ``fail`` for an unknown one or any "NOT" in it)."""
+    if "NOT " in status:
+        return "fail"
+    return STATUS_STATE.get(status.split(",")[0].strip(), "fail")
 
 
 @dataclass(frozen=True)
@@ -304,10 +469,10 @@ class ReportBuilder:
     # drawing primitives (y measured downward from the top of the page, inches) ---------
     def _text(self, fig: Figure, x: float, y: float, s: str, *, size: float, bold: bool = False,
               color: str | None = None, ha: str = "left", italic: bool = False) -> Artist:
-        W, H = self.style.page_in
-        return fig.text(x / W, 1.0 - y / H, s, fontsize=size, ha=ha, va="top",
-                        fontweight="bold" if bold else "normal", color=color or self.style.text,
-                        fontstyle="italic" if italic else "normal", parse_math=False)
+        artist = PageText(x, y, s, size=size, bold=bold, italic=italic,
+                          color=color or self.style.text, ha=ha, style=self.style)
+        fig.add_artist(artist)
+        return artist
 
     def _rule(self, fig: Figure, y: float, *, x0: float | None = None, x1: float | None = None,
               lw: float = 0.6) -> None:
@@ -452,6 +617,67 @@ class ReportBuilder:
         return pages
 
     # other pages -------------------------------------------------------------------------
+    def key_results_page(self, title: str, rows: Sequence[KeyResultLike], *, status: str,
+                         reason: str = "", subtitle: str = "",
+                         facts: Sequence[tuple[str, str]] = (), notes: Sequence[str] = (),
+                         contents: bool = True) -> None:
+        """Page 1 of every report: title, the status with its reason, the key-results box,
+        short notes, a few facts and the table of contents.
+
+        ``rows`` are :class:`KeyResult` or tuples ``(label, value, reference, state,
+        reason)``; unmet rows (``fail``) are red, ``warn`` amber, ``not_required`` grey with
+        those words (never a pass).  The status line is coloured by :func:`status_state`.
+        The page is the outline's first entry, "Key results".
+        """
+        st = self.style
+        fig = Figure(figsize=st.page_in)
+        x, y = st.margin_in[0], st.margin_in[2]
+        self._text(fig, x, y, self.title, size=st.body_pt + 1, color=st.muted)
+        y += self._line_in(st.body_pt + 1) + 0.04
+        for line in wrap_text(title, self._content_width_in * 72.0, st.title_pt - 4,
+                              bold=True, style=st):
+            self._text(fig, x, y, line, size=st.title_pt - 4, bold=True)
+            y += self._line_in(st.title_pt - 4)
+        if subtitle:
+            y = self._paragraph(fig, subtitle, y + 0.02, size=st.body_pt, color=st.muted)
+        state = status_state(status)
+        cell = state_cell(state)
+        self._text(fig, x, y + 0.04, f"Status: {status}", size=st.heading_pt + 1, bold=True,
+                   color=cell.color if state != "info" else st.text)
+        y += self._line_in(st.heading_pt + 1) + 0.06
+        if reason:
+            y = self._paragraph(fig, reason, y, size=st.body_pt,
+                                color=cell.color if state in ("warn", "fail") else None)
+        y += 0.04
+        self._text(fig, x, y, "Key results", size=st.body_pt + 1, bold=True)
+        y += self._line_in(st.body_pt + 1) + 0.08
+        cols = (Column("key result", 0.29), Column("value", 0.17),
+                Column("tolerance / reference", 0.24), Column("state", 0.30))
+        widths = self._column_widths(cols)
+        header = self._layout_row([c.header for c in cols], widths, bold=True)
+        laid: list[_Row] = []
+        for r in rows:
+            k = r if isinstance(r, KeyResult) else KeyResult(*r)
+            mark = state_cell(k.state)
+            note = mark.text + (": " if mark.text and k.reason else "") + k.reason
+            laid.append(self._layout_row(
+                [Cell(k.label, bold=True), Cell(k.value, mark.color if k.state in
+                                                ("warn", "fail") else None),
+                 k.reference, Cell(note, mark.color, mark.bold)], widths))
+        box_h = header.height_in + sum(r.height_in for r in laid)
+        self._fill(fig, x - 0.06, y - 0.06, self._content_width_in + 0.12, box_h + 0.12,
+                   st.box_fill)
+        y = self._draw_table(fig, cols, laid, y, header)
+        for n in notes:
+            y = self._paragraph(fig, n, y, size=st.caption_pt)
+        if facts:
+            fcols = (Column("", 0.25), Column("", 0.75))
+            fwidths = self._column_widths(fcols)
+            frows = [self._layout_row([Cell(k, bold=True), v], fwidths) for k, v in facts]
+            y = self._draw_table(fig, fcols, frows, y, None)
+        self._sections.append(("Key results", len(self._pages) + 1))
+        self._pages.append(_Page(fig, y + 0.05 if contents else None))
+
     def cover_page(self, title: str, *, subtitle: str = "", verdict: Cell | None = None,
                    facts: Sequence[tuple[str, str]] = (), contents: bool = True) -> None:
         """The title page: title, subtitle, verdict, a two-column fact table, contents."""
@@ -500,6 +726,7 @@ class ReportBuilder:
                 if t.get_text() == sup:
                     t.set_visible(False)
                     t.set_in_layout(False)
+        _plain_log_ticks(fig)
         _, y = self._new_page(title, section=True, fig=fig)
         if sup:
             y = self._paragraph(fig, sup, y, size=st.body_pt + 0.5)
@@ -536,41 +763,179 @@ class ReportBuilder:
             added.append(self._text(fig, st.margin_in[0], cy, "Contents", size=st.body_pt + 1,
                                     bold=True))
             cy += self._line_in(st.body_pt + 1) + 0.04
-            for name, number in self._sections:
-                added.append(self._text(fig, st.margin_in[0] + 0.1, cy, name, size=st.body_pt))
-                added.append(self._text(fig, st.page_in[0] - st.margin_in[1], cy, str(number),
-                                        size=st.body_pt, ha="right"))
-                cy += self._line_in(st.body_pt)
+            entries = [(n, k) for n, k in self._sections if k != index + 1]
+            size = st.body_pt
+            room = self._content_bottom_in - cy
+            ncols = 1 if len(entries) * self._line_in(size) <= room else 2
+            if ncols == 2:
+                size = st.small_pt
+            per_col = -(-len(entries) // ncols)
+            col_w = self._content_width_in / ncols
+            for j, (name, number) in enumerate(entries):
+                x0 = st.margin_in[0] + (j // per_col) * col_w
+                yj = cy + (j % per_col) * self._line_in(size)
+                added.append(self._text(fig, x0 + 0.1, yj, name, size=size))
+                added.append(self._text(fig, x0 + col_w - 0.15 * (ncols - 1), yj, str(number),
+                                        size=size, ha="right"))
         return added
+
+    def _metadata(self) -> dict[str, Any]:
+        return {"Title": self.title, "Subject": self.subject, "Keywords": self.keywords,
+                "Author": "mpc-docking", "Creator": f"mpc_docking {mpc_docking.__version__}",
+                "CreationDate": None, "ModDate": None}
+
+    def _render_pages(self, indices: Sequence[int]) -> bytes:
+        """A PDF of the pages ``indices`` (footers numbered within the whole report)."""
+        buf = io.BytesIO()
+        with style_context(self.style), PdfPages(buf, metadata=self._metadata()) as pdf:
+            for i in indices:
+                added = self._decorate(i)
+                try:
+                    pdf.savefig(self._pages[i].figure)
+                finally:
+                    for artist in added:
+                        artist.remove()
+        return buf.getvalue()
 
     def render(self) -> bytes:
         """The PDF as bytes: same pages, same bytes (no dates in the metadata).
 
-        A second call without new pages returns the first result (the layout engines are
-        not re-run, which could move a 3-D view by a rounding error).
+        The pages are drawn in :data:`RENDER_PARTS` interleaved groups (every other page),
+        each into its own PDF, then joined: with :func:`render_workers` > 1 the groups are
+        drawn by forked processes at once (drawing the text is most of a report's cost), else
+        one after the other -- the bytes are the same either way.  A second call without new
+        pages returns the first result (the layout engines are not re-run, which could move
+        a 3-D view by a rounding error).
         """
         if not self._pages:
             raise ValueError("the report has no pages")
         if self._rendered is not None and self._rendered[0] == len(self._pages):
             return self._rendered[1]
-        buf = io.BytesIO()
-        metadata = {"Title": self.title, "Subject": self.subject, "Keywords": self.keywords,
-                    "Author": "mpc-docking", "Creator": f"mpc_docking {mpc_docking.__version__}",
-                    "CreationDate": None, "ModDate": None}
-        with style_context(self.style), PdfPages(buf, metadata=metadata) as pdf:
-            for i, page in enumerate(self._pages):
-                added = self._decorate(i)
-                try:
-                    pdf.savefig(page.figure)
-                finally:
-                    for artist in added:
-                        artist.remove()
-        self._rendered = (len(self._pages), buf.getvalue())
+        n = len(self._pages)
+        parts_n = min(RENDER_PARTS, n)
+        groups = [list(range(k, n, parts_n)) for k in range(parts_n)]
+        parts = self._render_groups(groups, parallel=render_workers() > 1)
+        order = sorted((page, (k, j)) for k, g in enumerate(groups) for j, page in enumerate(g))
+        pdf = self._join(parts, [kj for _page, kj in order])
+        self._rendered = (n, self._with_outline(pdf))
         return self._rendered[1]
+
+    def _render_groups(self, groups: list[list[int]], *, parallel: bool) -> list[bytes]:
+        """PDFs of ``groups``: ``groups[1:]`` in forked children while this process draws
+        ``groups[0]`` (``parallel``), else all here; a failed child's group is redrawn here."""
+        children: list[tuple[int, int, list[int]]] = []
+        for g in groups[1:] if parallel else []:
+            read_fd, write_fd = os.pipe()
+            try:
+                pid = os.fork()
+            except OSError:
+                os.close(read_fd)
+                os.close(write_fd)
+                break
+            if pid == 0:  # the child: draw, send, leave without any cleanup of the parent's
+                code = 1
+                try:
+                    os.close(read_fd)
+                    data = self._render_pages(g)
+                    with os.fdopen(write_fd, "wb") as pipe:
+                        pipe.write(data)
+                    code = 0
+                finally:
+                    os._exit(code)
+            os.close(write_fd)
+            children.append((pid, read_fd, g))
+        parts = [self._render_pages(groups[0])]
+        for pid, read_fd, g in children:
+            with os.fdopen(read_fd, "rb") as pipe:
+                data = pipe.read()
+            _, status = os.waitpid(pid, 0)
+            parts.append(data if status == 0 and data.startswith(b"%PDF")
+                         else self._render_pages(g))
+        parts += [self._render_pages(g) for g in groups[1 + len(children):]]
+        return parts
+
+    def _join(self, parts: list[bytes], order: list[tuple[int, int]]) -> bytes:
+        """One PDF of ``parts``' pages in ``order`` (``(part, page within it)``)."""
+        if len(parts) == 1:
+            return parts[0]
+        import pypdf
+
+        readers = [pypdf.PdfReader(io.BytesIO(p)) for p in parts]
+        writer = pypdf.PdfWriter()
+        for k, j in order:
+            writer.add_page(readers[k].pages[j])
+        writer.add_metadata({f"/{k}": v for k, v in self._metadata().items() if v is not None})
+        out = io.BytesIO()
+        writer.write(out)
+        return out.getvalue()
+
+    def _with_outline(self, pdf: bytes) -> bytes:
+        """The PDF with an outline (bookmarks): one entry per section, appendix sections
+        (``A.1 ...``) nested under "Appendix"; the viewer opens with the outline shown.
+
+        matplotlib's PdfPages writes no outline, so pypdf adds it (deterministically: no
+        dates, no random file identifier).
+        """
+        import pypdf
+
+        reader = pypdf.PdfReader(io.BytesIO(pdf))
+        writer = pypdf.PdfWriter(clone_from=reader)
+        appendix = None
+        for name, number in self._sections:
+            parent = None
+            if re.match(r"[A-Z]\.\d", name):
+                if appendix is None:
+                    appendix = writer.add_outline_item(title="Appendix", page_number=number - 1)
+                parent = appendix
+            writer.add_outline_item(title=name, page_number=number - 1, parent=parent)
+        writer.page_mode = "/UseOutlines"
+        out = io.BytesIO()
+        writer.write(out)
+        return out.getvalue()
 
     def write(self, path: Path) -> Path:
         """Render, then write atomically: on any error no (partial) file is left at ``path``."""
         return atomic_write_bytes(path, self.render())
+
+
+RENDER_PARTS = 2
+"""Interleaved page groups a report is drawn in (fixed, so the bytes do not depend on the
+number of processes)."""
+
+
+def render_workers() -> int:
+    """Processes that draw a report's pages: ``MPC_DOCKING_REPORT_WORKERS`` if set (1 turns
+    the parallel drawing off), else ``min(2, CPUs available)``; 1 where fork is missing."""
+    if not hasattr(os, "fork"):
+        return 1
+    env = os.environ.get("MPC_DOCKING_REPORT_WORKERS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(2, cpus))
+
+
+def _plain_log_ticks(fig: Figure) -> None:
+    """Log and symlog axes labelled ``1e-05`` instead of mathtext ``10^-5`` (parsing
+    mathtext cost more than a second per report); minor ticks labelled only on
+    axes spanning less than a decade."""
+    from matplotlib.ticker import LogFormatter, LogFormatterSciNotation
+
+    for ax in fig.axes:
+        if getattr(ax, "name", "") == "3d":
+            continue
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale in ("log", "symlog"):
+                if isinstance(axis.get_major_formatter(), LogFormatterSciNotation):
+                    axis.set_major_formatter(LogFormatter())
+                if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
+                    axis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
 
 
 # --------------------------------------------------------------------------------------
@@ -690,6 +1055,11 @@ def collect_provenance() -> Provenance:
                       tuple(deps))
 
 
+def provenance_or_default(prov: Provenance | None) -> Provenance:
+    """``prov``, else :func:`collect_provenance` (looked up here, so tests can fix it)."""
+    return prov if prov is not None else collect_provenance()
+
+
 def provenance_rows(prov: Provenance | None = None) -> list[tuple[str, str]]:
     """Cover facts: package version, git commit, Python and dependency versions."""
     p = prov or collect_provenance()
@@ -711,6 +1081,56 @@ def legend_above(ax: Axes, ncols: int = 3) -> None:
     """A frameless legend just above the top right of ``ax`` (outside the data)."""
     ax.legend(ncols=ncols, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8,
               frameon=False, borderaxespad=0.1)
+
+
+def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,
+                  t_dock_s: float | None = None,
+                  fixed_tf_s: float | None = None) -> tuple[dict[str, str], bool]:
+    """The command-line options a job was given: summary.json's ``cli_overrides`` (newer
+    jobs; ``True`` second), else what the files imply (``False``): a run's docking time
+    ``t_dock_s`` that is not the scenario's (``tf_s``, else ``tf_max_s``), or a plan's fixed
+    final time ``fixed_tf_s`` where the scenario leaves tf free, was given with ``--tf``."""
+    saved = extra.get("cli_overrides")
+    if isinstance(saved, Mapping):
+        return {str(k): format_value(v) for k, v in saved.items()}, True
+    out: dict[str, str] = {}
+    m = scenario.maneuver
+    default = m.tf_s if m.tf_s is not None else m.tf_max_s
+    if fixed_tf_s is not None and (m.tf_s is None or abs(fixed_tf_s - m.tf_s) > 1e-9):
+        t_dock_s, default = fixed_tf_s, float("nan")
+    if t_dock_s is not None and not abs(float(t_dock_s) - float(default)) <= 1e-9:
+        out["tf"] = (f"{float(t_dock_s):g} s (inferred: the scenario's tf_s is "
+                     f"{format_value(m.tf_s)}{' (free)' if m.tf_s is None else ''})")
+    return out, False
+
+
+def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
+                      t_dock_s: float | None = None, fixed_tf_s: float | None = None) -> str:
+    """One line for page 1: ``--tf 420, --mode synchronized`` or what could be inferred."""
+    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
+    text = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in opts.items()) or "no options"
+    return text if saved else f"{text} (not recorded by this job's version; inferred)"
+
+
+def cli_override_rows(extra: Mapping[str, Any], scenario: Scenario, *,
+                      t_dock_s: float | None = None,
+                      fixed_tf_s: float | None = None) -> list[RowLike]:
+    """Parameter-table rows of :func:`cli_overrides` under a group heading."""
+    opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
+    rows: list[RowLike] = [Group("command-line options" + (" (summary.json cli_overrides)"
+                                                           if saved else " (inferred)"))]
+    rows += [[f"--{k.replace('_', '-')}", v, "—", "Overrides the scenario file."]
+             for k, v in opts.items()]
+    if not opts:
+        rows.append(["(none)", "—", "—", "The scenario file's values were used."])
+    return rows
+
+
+def display_path(path: str | Path) -> str:
+    """A path as a report may print it: relative paths as given (``scenarios/x.toml``);
+    absolute ones (a temporary result or scenario directory) by their file name only."""
+    p = Path(str(path))
+    return p.name if p.is_absolute() else str(path)
 
 
 def require_file(path: Path, job: str) -> Path:
