@@ -36,8 +36,8 @@ PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
-PAGES = 14
-"""Key results, 5 paper figures, 2 analysis, 2 parameter pages, settings, checks, 2 SCP."""
+PAGES = 15
+"""Key results, 5 paper figures, 2 analysis, 3 parameter pages, settings, checks, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged")
 """summary.json keys that older plan jobs did not write."""
@@ -131,14 +131,14 @@ def test_key_figures_as_text(page_texts: list[str]) -> None:
             in page1)
     assert f"Plan computed {summary['created_utc']}" in page1
     assert "/tmp" not in page1
-    checks = _norm(page_texts[11])
+    checks = _norm(page_texts[12])
     assert f"{summary['min_separation_m']:.6f} m" in checks
     assert checks.count("PASS") == 7 and "FAIL" not in checks
-    params = _norm(page_texts[8] + page_texts[9])
+    params = _norm(page_texts[8] + page_texts[9] + page_texts[10])
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
-    settings = _norm(page_texts[10])
+    settings = _norm(page_texts[11])
     assert "as saved in summary.json" in settings
     assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
     assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
@@ -263,8 +263,8 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     titles = [t for t, _ in b.sections]
     assert titles[-1].startswith("A.3") and b.page_count == PAGES - 2
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
-    assert "predates saved settings" in texts[10]
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[10]
+    assert "predates saved settings" in texts[11]
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[11]
     assert "on N = 20 intervals" in texts[5]  # the sweep grid: min(N, 50) when not saved
 
 

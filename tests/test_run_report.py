@@ -31,7 +31,7 @@ RUN = DATA / "run_small"
 PLAN = DATA / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
-PAGES = 14
+PAGES = 15
 """Key results, events, budget, 7 figure pages, 2 scenario pages, settings, checks."""
 SECTIONS = ["Key results", "1 Outcome and sequence of events",
             "2 Delta-v budget and constraint margins",
@@ -125,9 +125,9 @@ def test_key_figures_as_text(texts: list[str]) -> None:
             f"{s['step_time_max_ms']:.3g} ms") in page1
     assert "Fallbacks (previous plan applied) 0 of 210 steps met" in page1
     assert f"Run computed {s['created_utc']}" in page1 and "git abc1234" in page1
-    settings = texts[12]
+    settings = texts[13]
     assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
-    checks = texts[13]
+    checks = texts[14]
     assert "Outcome of the run docked docked PASS" in checks
 
 

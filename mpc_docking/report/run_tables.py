@@ -104,16 +104,25 @@ def contact_threshold_m(rec: RunRecord) -> float:
     return MODEL_KEEPOUT_MARGIN_M + noise + COLLISION_TOLERANCE_M
 
 
+DERIVED_ONLY = ("keep-out contact", "corridor active", "terminal slack")
+"""Event kinds the run job does not log itself: always derived from the per-step log."""
+
+
 def run_events(rec: RunRecord) -> list[Event]:
-    """summary.json's events when a newer job saved them, else derived from the log."""
-    saved = saved_events(rec.extra)
-    if saved:
-        return saved
+    """summary.json's events when a newer job saved them (RunSummary.events), with the
+    keep-out contact arcs, corridor activation and terminal-slack arcs derived from the log;
+    for older summaries every event is derived from the log."""
     cap = rec.scenario.capture
-    return derived_events(rec.log, control_period_s=rec.summary.control_period_s,
-                          contact_m=contact_threshold_m(rec),
-                          terminal_tol=(cap.position_tol_m, cap.velocity_tol_mps),
-                          t_capture_s=rec.summary.t_capture_s, status=rec.summary.status)
+    derived = derived_events(rec.log, control_period_s=rec.summary.control_period_s,
+                             contact_m=contact_threshold_m(rec),
+                             terminal_tol=(cap.position_tol_m, cap.velocity_tol_mps),
+                             t_capture_s=rec.summary.t_capture_s, status=rec.summary.status)
+    saved = saved_events({"events": getattr(rec.summary, "events", None)
+                          or rec.extra.get("events")})
+    if not saved:
+        return derived
+    extra = [e for e in derived if e.kind in DERIVED_ONLY]
+    return sorted(saved + extra, key=lambda e: e.t_s)
 
 
 def event_rows(events: Sequence[Event]) -> list[RowLike]:
