@@ -74,6 +74,12 @@ from mpc_docking.opt.subproblem import (
 from mpc_docking.planner import fly_around_guess
 from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
+from mpc_docking.synchronized import (
+    MultiStartResult,
+    MultiStartSettings,
+    solve_multistart,
+    synchronized_guesses,
+)
 
 FloatArray = NDArray[np.float64]
 DockingMode = Literal["point", "synchronized"]
@@ -267,10 +273,13 @@ class MpcController(RecedingHorizonController):
         settings: ControllerSettings | None = None,
         keepout_margin_m: float = 0.0,
         corridor: CorridorSettings | None = None,
+        multistart: MultiStartSettings | None = None,
     ) -> None:
         """``corridor``: optional approach corridor (a cone about the target's rotating
         port axis on the last ``corridor.active_time_s`` before docking, see
-        :class:`~mpc_docking.docking.CorridorSettings`)."""
+        :class:`~mpc_docking.docking.CorridorSettings`); ``multistart``: the synchronized
+        initial plan's multi-start (default :class:`~mpc_docking.synchronized.
+        MultiStartSettings`)."""
         mpc = scenario.mpc
         self.settings = settings or ControllerSettings(
             scp_iterations=mpc.scp_iterations, time_budget_s=mpc.time_budget_s,
@@ -296,6 +305,9 @@ class MpcController(RecedingHorizonController):
             corridor=corridor is not None,
         ), scaling)
         self.corridor = corridor
+        self.multistart_settings = multistart or MultiStartSettings()
+        self.multistart: MultiStartResult | None = None
+        """The last synchronized initial plan's multi-start (starts, costs), or None."""
         self._plan: Trajectory | None = None
         self._plan_t: FloatArray | None = None
 
@@ -320,20 +332,27 @@ class MpcController(RecedingHorizonController):
                                  corridor=self.corridor)
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
-        """Initial plan from the fly-around guess on the horizon grid at ``est.t``.
+        """Initial plan on the horizon grid at ``est.t`` (before the loop, or on re-schedule).
 
-        Runs the SCP to convergence or ``max_iterations``; an unconverged plan is accepted
-        when its nonlinear violation is below ``INITIAL_PLAN_MAX_VIOLATION`` (the real-time
-        iterations go on improving it online).
+        Point mode: the SCP from the fly-around guess, run to convergence or
+        ``max_iterations``.  Synchronized mode: the multi-start of
+        :mod:`mpc_docking.synchronized` (guesses that follow the target's rotation, one per
+        roll about the docking axis at capture and turn direction, screened, the best
+        finished to its convergence test, :attr:`multistart`); ``max_iterations`` is not
+        used.  An unconverged plan is accepted when its nonlinear violation is below
+        ``INITIAL_PLAN_MAX_VIOLATION`` (the real-time iterations go on improving it
+        online); otherwise :class:`MpcDockingError` says why.
         """
         grid = self.grid(est.t)
         lin = self._linearizer(est, grid)
-        final_rate = lin.rate_T if self.mode == "synchronized" else None
-        guess = fly_around_guess(self.model, self.settings.horizon_intervals,
-                                 grid[-1] - grid[0], final_rate)
         # the initial plan is computed once, before the loop, by the interior-point solver
-        # (a cold start from the fly-around guess is far from any ADMM warm start)
-        res = solve_scp(self.subproblem, lin, guess, default_settings("clarabel"),
+        # (a cold start from a guess is far from any ADMM warm start)
+        solver = default_settings("clarabel")
+        if self.mode == "synchronized":
+            return self._initialize_synchronized(est, grid, lin, solver)
+        guess = fly_around_guess(self.model, self.settings.horizon_intervals,
+                                 grid[-1] - grid[0])
+        res = solve_scp(self.subproblem, lin, guess, solver,
                         ScpSettings(max_iterations=max_iterations), lin.project)
         if not res.converged and res.max_violation > INITIAL_PLAN_MAX_VIOLATION:
             raise MpcDockingError(
@@ -341,6 +360,26 @@ class MpcController(RecedingHorizonController):
                 f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g})")
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
+
+    def _initialize_synchronized(self, est: Estimate, grid: FloatArray,
+                                 lin: DockingLinearizer, solver: SolverSettings) -> Trajectory:
+        m = self.model
+        target = predict_target_fast(
+            est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
+            grid, mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
+            rtol=1e-10, atol=1e-12)
+        cfg = replace(self.multistart_settings, max_violation=INITIAL_PLAN_MAX_VIOLATION)
+        guesses = synchronized_guesses(m, grid, est.x, est.xa_servicer, target, cfg.rolls)
+        result = solve_multistart(self.subproblem, lin, guesses, solver, cfg)
+        self.multistart = result
+        if result.best is None:
+            worst = min((o.max_violation for o in result.outcomes), default=np.inf)
+            raise MpcDockingError(
+                f"no usable synchronized initial plan from {len(guesses)} starts "
+                f"({result.iterations} SCP iterations; smallest violation {worst:.2e} > "
+                f"{INITIAL_PLAN_MAX_VIOLATION:g})")
+        self._plan, self._plan_t = result.best.trajectory, grid
+        return result.best.trajectory
 
     def _no_slack(self) -> FloatArray:
         return np.zeros(12 if self.mode == "synchronized" else 6)

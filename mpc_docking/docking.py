@@ -468,9 +468,17 @@ class DockingLinearizer:
         jac[3:6, :3] = -CN @ RqN @ skew(dS)
         jac[3:6, 3:] = CN @ rotate_jacobian(qN, wxd) - skew(wl) @ Jd
         if self.synchronized:
+            # the attitude of q is that of q / |q|: R(q) / |q|^2 (the RK4 rollout keeps |q| = 1
+            # only to truncation error, ~1e-6 on a 14 s interval at 3 deg/s, and an axis
+            # R(q) d / |d| of length |q|^2 != 1 can never equal the target's unit axis: the
+            # SCP stalled at that residual and never converged)
+            qq = float(qN @ qN)
             dS_hat = dS / np.linalg.norm(dS)
-            values[6:9], jac[6:9, 3:] = RqN @ dS_hat, rotate_jacobian(qN, dS_hat)
-            values[9:], jac[9:, :3], jac[9:, 3:] = RqN @ wN, RqN, rotate_jacobian(qN, wN)
+            a, wr = RqN @ dS_hat / qq, RqN @ wN / qq
+            values[6:9] = a
+            jac[6:9, 3:] = rotate_jacobian(qN, dS_hat) / qq - np.outer(a, 2.0 * qN / qq)
+            values[9:], jac[9:, :3] = wr, RqN / qq
+            jac[9:, 3:] = rotate_jacobian(qN, wN) / qq - np.outer(wr, 2.0 * qN / qq)
         return values, jac
 
     def __call__(self, ref: Trajectory) -> Linearization:

@@ -1,0 +1,439 @@
+"""Synchronized-capture planning: an initial guess that follows the target's rotation and a
+multi-start search over the local optima of the attitude manoeuvre.
+
+In synchronized docking the servicer must end with its port axis antiparallel to the
+target's and its angular velocity equal to the target's (reference-frame components), on
+top of the docking points meeting.  Two things make this harder than point docking:
+
+* **The guess.**  The servicer has to spin up to the target's rate (for a 3.4 deg/s tumble
+  about a 2000 kg m^2 axis that is 117 N m s of angular momentum, two minutes of full
+  torque) and arrive aligned.  :func:`synchronized_guess` builds the attitude guess from
+  the *synchronized attitude* ``q_sync(t) = q_T(t) (x) q_F``: the target's own predicted
+  attitude composed with a constant body-fixed rotation ``q_F`` that maps the servicer's
+  port onto the target's reversed port.  A servicer on ``q_sync`` is synchronized at every
+  instant (port antiparallel, ``R_S w_S = R_T w_T``).  The guess blends from the initial
+  attitude onto ``q_sync`` with a smoothstep ``s(tau)`` on the rotation vector
+  ``L(t) = log(q_sync(t) q_0^-1)`` (continuous in t): ``q(t) = exp(s L(t)) q_0``; since
+  ``s(1) = 1`` and ``s'(1) = 0`` the guess ends exactly on ``q_sync`` with exactly the
+  target's rate.  The torques are then found interval by interval so that the ZOH rollout
+  of the model's attitude dynamics tracks that path (:func:`tracking_torques`: one
+  Gauss-Newton least-squares step per interval on the exact discretization, clipped to
+  the torque box).  The SCP projects every candidate by that rollout (single shooting), so
+  the guess *is* its torque sequence: torques that track the synchronized path start the
+  SCP next to a synchronized capture.
+
+* **Local optima.**  The roll ``phi`` of the servicer about the docking axis at capture is
+  free (the conditions fix the port axis and the rate, not the roll), and the servicer can
+  turn onto ``q_sync`` either way round (rotation vector ``L`` or ``L - 2 pi L/|L|``).  Each
+  (roll, direction) is a different basin of the synchronized optimum, as the tumble phases
+  are for ``J*(tf)``.  :func:`synchronized_starts` enumerates them
+  (:data:`ROLL_STARTS` rolls times both directions); the caller screens them with a short
+  SCP and finishes the best (:class:`MultiStartSettings`), as the tf search does for tf.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from mpc_docking.docking import DockingLinearizer, DockingModel
+from mpc_docking.models.frames import lvlh_from_reference
+from mpc_docking.models.target import TargetPrediction
+from mpc_docking.opt.discretization import discretize_attitude
+from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
+from mpc_docking.opt.solvers import SolverSettings
+from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+
+FloatArray = NDArray[np.float64]
+
+SCREEN_TOL_DECREASE = 1e-3
+SCREEN_TOL_VIOLATION = 1e-5
+"""Convergence tolerances of a screening run (relative predicted decrease, largest
+violation): those of the planner's tf sweep (``mpc_docking.planner.SWEEP_TOL_*``); the
+screening only ranks the basins, the finishing runs use the full tolerances."""
+ROLL_STARTS = 4
+"""Rolls about the docking axis at capture tried by the multi-start, ``2 pi k / ROLL_STARTS``.
+Four (quarter turns) put every roll within 45 deg of a start; the basins of the roll are
+wider than that for the SCP (measured on the seed and the dispersed cases: the converged
+roll is within 40 deg of its start's)."""
+
+
+@dataclass(frozen=True)
+class SyncStart:
+    """One start of the multi-start: roll about the docking axis at capture and direction."""
+
+    roll_rad: float
+    """Roll of the servicer about its port axis at capture, relative to the minimal
+    rotation taking its port onto the target's reversed port, rad."""
+    long_way: bool
+    """Turn onto the synchronized attitude the long way round (rotation angle > pi)."""
+
+    @property
+    def label(self) -> str:
+        return f"roll {np.degrees(self.roll_rad):.0f} deg, {'long' if self.long_way else 'short'}"
+
+
+def synchronized_starts(rolls: int = ROLL_STARTS) -> list[SyncStart]:
+    """The multi-start's starts: ``rolls`` rolls, each with both turn directions."""
+    return [SyncStart(2.0 * np.pi * k / rolls, long_way)
+            for k in range(rolls) for long_way in (False, True)]
+
+
+def port_flip(d_servicer: FloatArray, d_target: FloatArray, roll_rad: float) -> Rotation:
+    """Body-fixed rotation ``F`` (servicer body -> target body) with ``F d_S || -d_T``, then
+    rolled by ``roll_rad`` about ``d_T``: ``R_T F`` is a synchronized servicer attitude."""
+    a = d_servicer / np.linalg.norm(d_servicer)
+    b = -d_target / np.linalg.norm(d_target)
+    axis = np.cross(a, b)
+    s, c = float(np.linalg.norm(axis)), float(a @ b)
+    if s < 1e-9:  # parallel (no turn) or antiparallel (half turn about any normal)
+        if c > 0.0:
+            base = Rotation.identity()
+        else:
+            n = np.cross(a, [1.0, 0.0, 0.0])
+            if np.linalg.norm(n) < 1e-6:
+                n = np.cross(a, [0.0, 1.0, 0.0])
+            base = Rotation.from_rotvec(np.pi * n / np.linalg.norm(n))
+    else:
+        base = Rotation.from_rotvec(axis / s * np.arctan2(s, c))
+    return Rotation.from_rotvec(roll_rad * -b) * base
+
+
+def _unwrap_rotvecs(rv: FloatArray, long_way: bool) -> FloatArray:
+    """Rotation vectors made continuous along the rows, backward from the last one.
+
+    ``theta n`` and ``(theta - 2 pi) n`` are the same rotation; the last row takes the short
+    (``|theta| <= pi``) or the long representation, every earlier row the one nearest its
+    successor."""
+    out = rv.copy()
+    if long_way:
+        out[-1] = _other_way(out[-1])
+    for k in range(len(out) - 2, -1, -1):
+        alt = _other_way(out[k])
+        if np.linalg.norm(alt - out[k + 1]) < np.linalg.norm(out[k] - out[k + 1]):
+            out[k] = alt
+    return out
+
+
+def _other_way(r: FloatArray) -> FloatArray:
+    th = float(np.linalg.norm(r))
+    if th < 1e-12:
+        return r.copy()
+    out: FloatArray = r - 2.0 * np.pi * r / th
+    return out
+
+
+def synchronized_attitude_path(
+    t: FloatArray, q0: FloatArray, target: TargetPrediction, model: DockingModel,
+    start: SyncStart,
+) -> tuple[FloatArray, FloatArray]:
+    """The guess's attitude path on the absolute times ``t`` (module docstring).
+
+    ``target``: the target prediction on ``t``.  Returns the quaternions (K, 4) and body
+    rates (K, 3) of ``q(t) = exp(s(tau) L(t)) q0`` -- the rates from the analytic
+    derivative of the smoothstep blend, evaluated by central differences of the rotation
+    on a 1e-3 s step (not the coarse grid)."""
+    t = np.asarray(t, dtype=float)
+    F = port_flip(model.port_servicer_body, model.port_target_body, start.roll_rad)
+    R0 = Rotation.from_quat(q0)
+    tf, t0 = float(t[-1]), float(t[0])
+    T = max(tf - t0, 1e-9)
+
+    def path(times: FloatArray, q_T: FloatArray) -> Rotation:
+        sync = Rotation.from_quat(q_T) * F
+        L = _unwrap_rotvecs((sync * R0.inv()).as_rotvec(), start.long_way)
+        tau = (times - t0) / T
+        s = 3.0 * tau**2 - 2.0 * tau**3
+        return Rotation.from_rotvec(s[:, None] * L) * R0
+
+    # the target's quaternion at t -+ h from its body rate (torque-free, first order is
+    # enough for a derivative over 2h): q(t + h) = q(t) (x) exp(w h / 2)
+    h = 1e-3
+    qT = target.quaternion
+    rot_T = Rotation.from_quat(qT)
+    qT_plus = (rot_T * Rotation.from_rotvec(target.rate_body * h)).as_quat()
+    qT_minus = (rot_T * Rotation.from_rotvec(-target.rate_body * h)).as_quat()
+    # the blend's rotation vector must be unwrapped consistently at t +- h: evaluate the
+    # three samples of each node together (interleaved), so the unwrapping sees them as
+    # neighbours
+    times = np.stack([t - h, t, t + h], axis=1).ravel()
+    qs = np.stack([qT_minus, qT, qT_plus], axis=1).reshape(-1, 4)
+    all_rot = path(times, qs)
+    q_all = all_rot.as_quat().reshape(-1, 3, 4)
+    q = q_all[:, 1].copy()
+    # body rate from the relative rotation over 2h: R(t+h) = R(t-h) exp(w 2h)
+    rel = Rotation.from_quat(q_all[:, 0]).inv() * Rotation.from_quat(q_all[:, 2])
+    w = rel.as_rotvec() / (2.0 * h)
+    q[np.einsum("ij,j->i", q, q0) < 0.0] *= -1.0
+    for k in range(1, len(q)):  # continuous sign (the model's quaternions are continuous)
+        if q[k] @ q[k - 1] < 0.0:
+            q[k] *= -1.0
+    return q, w
+
+
+def tracking_torques(
+    xa0: FloatArray, q_des: FloatArray, w_des: FloatArray, dts: FloatArray,
+    inertia: FloatArray, max_torque: float, iterations: int = 2,
+) -> tuple[FloatArray, FloatArray]:
+    """ZOH torques whose rollout tracks the paths ``(q_des, w_des)`` node by node.
+
+    On each interval, from the state the rollout actually reached, ``iterations``
+    Gauss-Newton steps on the exact discretization minimize
+    ``|| [dt (w - w_des), 2 (q - q_des)] ||`` at the next node (attitude error in rad, rate
+    error times the interval in rad), each clipped to the torque box.  Several paths are
+    tracked at once: ``q_des`` (S, N+1, 4), ``w_des`` (S, N+1, 3) (or without the leading
+    axis).  Returns the torques (S, N, 3) and the rollouts (S, N+1, 7), as the input's
+    leading shape.
+    """
+    single = np.ndim(q_des) == 2
+    qd, wd = (np.asarray(a, dtype=float) for a in (q_des, w_des))
+    if single:
+        qd, wd = qd[None], wd[None]
+    S, n = qd.shape[0], dts.size
+    m = np.zeros((S, n, 3))
+    xa = np.empty((S, n + 1, 7))
+    xa[:, 0] = xa0
+    for k in range(n):
+        dt = float(dts[k])
+        W = np.r_[np.full(3, dt), np.full(4, 2.0)]
+        target = np.concatenate([wd[:, k + 1], qd[:, k + 1]], axis=1)
+        flip = np.einsum("si,si->s", target[:, 3:], xa[:, k, 3:]) < 0.0
+        target[flip, 3:] *= -1.0
+        mk = m[:, k - 1].copy() if k > 0 else np.zeros((S, 3))
+        for _ in range(iterations):
+            disc = discretize_attitude(xa[:, k], mk, dt, inertia)
+            r = W * (disc.flow - target)
+            B = W[None, :, None] * disc.B
+            BT = B.transpose(0, 2, 1)
+            step = np.linalg.solve(BT @ B, -(BT @ r[..., None]))[..., 0]
+            mk = np.clip(mk + step, -max_torque, max_torque)
+        m[:, k] = mk
+        xa[:, k + 1] = discretize_attitude(xa[:, k], mk, dt, inertia).flow
+    return (m[0], xa[0]) if single else (m, xa)
+
+
+def synchronized_guesses(
+    model: DockingModel, t: FloatArray, x0: FloatArray, xa0: FloatArray,
+    target: TargetPrediction, rolls: int = ROLL_STARTS,
+) -> dict[SyncStart, Trajectory]:
+    """:func:`synchronized_guess` for every start of :func:`synchronized_starts` (the
+    torques of all starts tracked together)."""
+    starts = synchronized_starts(rolls)
+    t = np.asarray(t, dtype=float)
+    paths = [synchronized_attitude_path(t, xa0[3:], target, model, s) for s in starts]
+    m, xa = tracking_torques(np.asarray(xa0, dtype=float), np.stack([p[0] for p in paths]),
+                             np.stack([p[1] for p in paths]), np.diff(t),
+                             model.inertia_servicer, model.max_torque_Nm)
+    return {s: _with_translation(model, t, x0, target, paths[i][0], xa[i], m[i])
+            for i, s in enumerate(starts)}
+
+
+def synchronized_guess(
+    model: DockingModel, t: FloatArray, x0: FloatArray, xa0: FloatArray,
+    target: TargetPrediction, start: SyncStart,
+) -> Trajectory:
+    """Initial guess of a synchronized capture on the absolute grid ``t`` (module docstring).
+
+    ``x0``, ``xa0``: the servicer's translational and attitude state at ``t[0]``;
+    ``target``: the target prediction on ``t``.  The translation flies a great circle
+    around the keep-out sphere (:func:`mpc_docking.planner.fly_around_guess`'s path) to
+    the docking position of the guess's final attitude; the thrusts are zero (the HCW
+    dynamics are constraints of the subproblem, the first iterations pull the path onto
+    them)."""
+    t = np.asarray(t, dtype=float)
+    q, w = synchronized_attitude_path(t, xa0[3:], target, model, start)
+    m, xa = tracking_torques(np.asarray(xa0, dtype=float), q, w, np.diff(t),
+                             model.inertia_servicer, model.max_torque_Nm)
+    return _with_translation(model, t, x0, target, q, xa, m)
+
+
+def _with_translation(model: DockingModel, t: FloatArray, x0: FloatArray,
+                      target: TargetPrediction, q: FloatArray, xa: FloatArray,
+                      m: FloatArray) -> Trajectory:
+    """The guess: the attitude rollout ``xa`` under ``m``, and the translation to the docking
+    position of the path's final attitude ``q[-1]`` (synchronized by construction)."""
+    C = lvlh_from_reference(t, model.mean_motion, model.attitude_frame)
+    R_f = C[-1] @ Rotation.from_quat(q[-1]).as_matrix()
+    rho_f = target.port_lvlh[-1] - R_f @ model.port_servicer_body
+    pos = great_circle_path(np.asarray(x0[:3], dtype=float), rho_f, t, 1.2 * model.keepout_m)
+    vel = np.stack([np.gradient(pos[:, i], t) for i in range(3)], axis=1)
+    return Trajectory(x=np.hstack([pos, vel]), v=np.zeros((t.size - 1, 3)), xa=xa, m=m)
+
+
+def great_circle_path(rho0: FloatArray, rho_f: FloatArray, t: FloatArray,
+                      min_radius: float) -> FloatArray:
+    """Positions (K, 3) along a great circle from ``rho0`` to ``rho_f`` (smoothstep in time),
+    the radius shrinking from ``|rho0|`` to ``|rho_f|`` and at least ``min_radius`` before
+    the end (the path of :func:`mpc_docking.planner.fly_around_guess`)."""
+    tau = (t - t[0]) / max(float(t[-1] - t[0]), 1e-9)
+    s = 3.0 * tau**2 - 2.0 * tau**3
+    u0, uf = rho0 / np.linalg.norm(rho0), rho_f / np.linalg.norm(rho_f)
+    lateral = uf - (uf @ u0) * u0
+    if np.linalg.norm(lateral) < 1e-2:
+        lateral = np.array([1.0, 0.0, 0.0]) - u0[0] * u0
+        if np.linalg.norm(lateral) < 1e-2:
+            lateral = np.array([0.0, 0.0, 1.0]) - u0[2] * u0
+    e = lateral / np.linalg.norm(lateral)
+    angle = float(np.arctan2(uf @ e, uf @ u0)) % (2.0 * np.pi)
+    r0, rf = float(np.linalg.norm(rho0)), float(np.linalg.norm(rho_f))
+    radius = np.maximum(r0 + (rf - r0) * s, min_radius)
+    radius[-1] = rf
+    th = s * angle
+    out: FloatArray = radius[:, None] * (np.cos(th)[:, None] * u0 + np.sin(th)[:, None] * e)
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# multi-start
+
+
+@dataclass(frozen=True)
+class MultiStartSettings:
+    """The synchronized multi-start (module docstring): every start is screened by a short
+    SCP, the best ones are solved to convergence, the best converged plan is kept.
+
+    The screening rules are those of the final-time sweep
+    (:meth:`mpc_docking.planner.Planner.search_tf`): the basins differ by several percent
+    (measured: 12.70 against 15.75 on a triaxial target, 44.2 against 48.3 on a 3.4 deg/s
+    tumble), so a loosely converged screening ranks them."""
+
+    rolls: int = ROLL_STARTS
+    screen_iterations: int = 20
+    """SCP iterations of a screening run (the merit after 20 iterations ranked the basins
+    of the measured cases; the final solve goes on from there)."""
+    finish: int = 2
+    """Screened starts (best merit first) solved to convergence at most: the best, and the
+    next ones whose screened merit is within ``finish_rtol`` of it (the merit after the
+    screening is only a ranking)."""
+    finish_rtol: float = 0.25
+    """As the sweep's ``SWEEP_RESUME_RTOL``."""
+    max_iterations: int = 200
+    """Cap of a finishing SCP; it normally stops at its convergence test."""
+    tol_decrease: float = 1e-4
+    tol_violation: float = 1e-6
+    """Convergence test of a finishing run (relative predicted decrease; largest nonlinear
+    violation, m, m/s, rad, rad/s): an initial plan is re-solved every control period, the
+    real-time iterations refine it; 1e-6 m is far below the capture tolerances."""
+    abandon_after: int = 10
+    abandon_factor: float = 2.0
+    """A screening run whose merit after ``abandon_after`` accepted iterations exceeds
+    ``abandon_factor`` times the best cost *converged* so far is dropped (the sweep's rule;
+    against the best screened merit it dropped the best basin of a triaxial target, whose
+    merit fell from 460 to 14.6 between the 8th and the 20th iteration)."""
+    max_violation: float = 1e-3
+    """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
+    rad/s) is below this (the real-time iterations go on improving it online)."""
+
+    def __post_init__(self) -> None:
+        if self.rolls < 1 or self.screen_iterations < 1 or self.finish < 1:
+            raise ValueError("rolls, screen_iterations and finish must be at least 1")
+
+
+@dataclass(frozen=True)
+class StartOutcome:
+    """What one start of the multi-start gave."""
+
+    start: SyncStart
+    merit: float
+    """Exact-penalty merit after the screening (or the finishing run), cost units."""
+    cost: float
+    converged: bool
+    iterations: int
+    max_violation: float
+
+
+@dataclass(frozen=True)
+class MultiStartResult:
+    """The best plan of a multi-start and every start's outcome."""
+
+    best: ScpResult | None
+    """The best converged (else the best usable) plan's SCP result; None if none usable."""
+    best_start: SyncStart | None
+    cost: float
+    outcomes: list[StartOutcome]
+    wall_time_s: float
+    iterations: int
+    """SCP iterations over all starts."""
+
+
+def solve_multistart(
+    subproblem: ConvexSubproblem, linearizer: DockingLinearizer, guesses: dict[SyncStart,
+                                                                             Trajectory],
+    solver: SolverSettings, settings: MultiStartSettings | None = None,
+    scp: ScpSettings | None = None,
+) -> MultiStartResult:
+    """Screen every guess with a short SCP, finish the best ones, keep the best converged.
+
+    ``scp``: the finishing SCP settings (default :class:`ScpSettings` with
+    ``settings.max_iterations``); the screening uses the planner's sweep tolerances."""
+    cfg = settings or MultiStartSettings()
+    t0 = time.perf_counter()
+    final = scp or ScpSettings(max_iterations=cfg.max_iterations,
+                               tol_decrease=cfg.tol_decrease, tol_violation=cfg.tol_violation)
+    screening = replace(final, max_iterations=cfg.screen_iterations,
+                        tol_decrease=SCREEN_TOL_DECREASE,
+                        tol_violation=SCREEN_TOL_VIOLATION)
+    lin = linearizer
+    cost_of = _cost_function(lin)
+    screened: list[tuple[float, SyncStart, ScpResult]] = []
+    iterations = 0
+    best_converged = np.inf
+
+    def hopeless(iteration: int, merit: float) -> bool:
+        return iteration >= cfg.abandon_after and merit > cfg.abandon_factor * best_converged
+
+    for start, guess in guesses.items():
+        try:
+            res = solve_scp(subproblem, lin, guess, solver, screening, lin.project_corrected,
+                            hopeless)
+        except SubproblemError:
+            continue
+        iterations += res.iterations
+        merit = res.history[-1].merit if res.history else np.inf
+        if not np.isfinite(merit):
+            continue
+        if res.converged:
+            best_converged = min(best_converged, cost_of(res.trajectory))
+        screened.append((merit, start, res))
+    screened.sort(key=lambda item: item[0])
+    outcomes: list[StartOutcome] = []
+    finished: list[tuple[SyncStart, ScpResult]] = []
+    n_finish = sum(1 for k, item in enumerate(screened) if k < cfg.finish
+                   and item[0] <= (1.0 + cfg.finish_rtol) * screened[0][0])
+    for k, (merit, start, res) in enumerate(screened):
+        if k < n_finish and not res.converged:
+            try:
+                res = solve_scp(subproblem, lin, res.trajectory, solver, final,
+                                lin.project_corrected)
+                iterations += res.iterations
+                merit = res.history[-1].merit if res.history else merit
+            except SubproblemError:
+                pass
+        if k < n_finish:
+            finished.append((start, res))
+        outcomes.append(StartOutcome(start, float(merit), cost_of(res.trajectory),
+                                     res.converged, res.iterations, res.max_violation))
+    usable = [(s, r) for s, r in finished
+              if r.converged or r.max_violation <= cfg.max_violation]
+    if not usable:
+        return MultiStartResult(None, None, np.inf, outcomes, time.perf_counter() - t0,
+                                iterations)
+    start, best = min(usable, key=lambda sr: (not sr[1].converged, cost_of(sr[1].trajectory)))
+    return MultiStartResult(best, start, cost_of(best.trajectory), outcomes,
+                            time.perf_counter() - t0, iterations)
+
+
+def _cost_function(lin: DockingLinearizer) -> Callable[[Trajectory], float]:
+    m, dts = lin.model, lin.dts
+
+    def cost(traj: Trajectory) -> float:
+        assert traj.m is not None
+        return float(m.mu_v * dts @ np.sum(traj.v**2, axis=1)
+                     + m.mu_m * dts @ np.sum(traj.m**2, axis=1))
+
+    return cost
