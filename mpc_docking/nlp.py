@@ -25,6 +25,11 @@ Discretization (identical to the planner's)
   ``rho_dot_N + C_N R(q_N) (w_N x d_S) - omega_L x (C_N R(q_N) d_S) = v_T``,
   with ``C(t)`` the attitude-reference -> LVLH rotation and ``omega_L`` the LVLH rate
   (:mod:`mpc_docking.models.frames`).
+* Synchronized docking (``synchronized=True``), in addition: port axes antiparallel and
+  angular velocities equal at ``tf``, in attitude-reference-frame components,
+  ``R(q_N) d_S / (|d_S| |q_N|^2) = -R_T d_T / |d_T|`` and ``R(q_N) w_N / |q_N|^2 = R_T w_T``
+  (the attitude of ``q`` is that of ``q / |q|``, as in
+  :meth:`mpc_docking.docking.DockingLinearizer._terminal`).
 * Path constraints: body-axis thrust box at both ends of each interval,
   ``|(C_k R(q_k))^T v_k|_inf <= v_max`` and ``|(C_{k+1} R(q_{k+1}))^T v_k|_inf <= v_max``;
   torque box ``|m_k|_inf <= m_max``; keep-out ``||rho||^2 >= r^2`` at the nodes ``1..N`` and at
@@ -94,6 +99,10 @@ keep the initial point where it is, so that a start at (or very near) a local op
 refined by a few Newton steps instead of being pushed back into the interior (IPOPT's
 default ``mu_init = 0.1`` makes a start at the optimum cost as many iterations as a cold
 start).  Use them only for a start that is already feasible and nearly optimal."""
+
+SYNC_RATE_SCALE_RADPS = 0.01
+"""Scale of the synchronized rate-matching rows, rad/s (the controller's synchronized
+``Scaling(rate_radps=0.01)``: the servicer spins up to the target's ~2-4 deg/s)."""
 
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 """IPOPT return statuses counted as success (the acceptable level is IPOPT's own)."""
@@ -202,6 +211,11 @@ class Violations:
         Excess of ``|m_k|_inf`` over ``m_max``, N m.
     keepout : float
         Deficit ``r - ||rho||`` at the nodes 1..N and the interval midpoints, m.
+    terminal_axis : float
+        Synchronized only (else 0): ``max |R(q_N) d_S / (|d_S| |q_N|^2) + R_T d_T / |d_T||``
+        (unit vectors, ~rad).
+    terminal_rate : float
+        Synchronized only (else 0): ``max |R(q_N) w_N / |q_N|^2 - R_T w_T|``, rad/s.
     """
 
     initial: float
@@ -212,16 +226,29 @@ class Violations:
     thrust_box: float
     torque_box: float
     keepout: float
+    terminal_axis: float = 0.0
+    terminal_rate: float = 0.0
 
     @property
     def max(self) -> float:
         """The largest of all groups."""
         return max(self.initial, self.translation, self.attitude, self.terminal_position,
-                   self.terminal_velocity, self.thrust_box, self.torque_box, self.keepout)
+                   self.terminal_velocity, self.thrust_box, self.torque_box, self.keepout,
+                   self.terminal_axis, self.terminal_rate)
+
+
+def synchronization_targets(model: DockingModel, tf: float) -> tuple[FloatArray, FloatArray]:
+    """The target's unit port axis ``R_T d_T / |d_T|`` and angular velocity ``R_T w_T``
+    (rad/s) at ``tf``, attitude-reference-frame components."""
+    target = model.predict_target(np.array([0.0, tf]))
+    R_T = rotation_matrix(target.quaternion[-1])
+    d = model.port_target_body / np.linalg.norm(model.port_target_body)
+    return R_T @ d, R_T @ target.rate_body[-1]
 
 
 def docking_violation(
-    model: DockingModel, n_intervals: int, tf: float, trajectory: Trajectory
+    model: DockingModel, n_intervals: int, tf: float, trajectory: Trajectory,
+    *, synchronized: bool = False,
 ) -> Violations:
     """Constraint violations of a trajectory on the planner's discretization (numpy only).
 
@@ -236,6 +263,8 @@ def docking_violation(
     trajectory : Trajectory
         Node states ``x`` (N+1, 6) and ``xa`` (N+1, 7), controls ``v`` (N, 3) LVLH, N and
         ``m`` (N, 3) body, N m.
+    synchronized : bool
+        Also the synchronization conditions (port axes antiparallel, rates equal).
 
     Returns
     -------
@@ -263,6 +292,13 @@ def docking_violation(
                            np.einsum("kji,kj->ki", R[1:], v)])
     mid = x[:-1] @ Ah[:3].T + v @ Bh[:3].T
     radii = np.linalg.norm(np.vstack([x[1:, :3], mid]), axis=1)
+    axis_err = rate_err = 0.0
+    if synchronized:
+        axis_T, rate_T = synchronization_targets(model, tf)
+        qN = xa[-1, 3:]
+        RqN = rotation_matrix(qN) / float(qN @ qN)
+        axis_err = float(np.max(np.abs(RqN @ (dS / np.linalg.norm(dS)) + axis_T)))
+        rate_err = float(np.max(np.abs(RqN @ xa[-1, :3] - rate_T)))
     return Violations(
         initial=float(max(np.max(np.abs(x[0] - model.x0)),
                           np.max(np.abs(xa[0] - model.xa0_servicer)))),
@@ -275,6 +311,8 @@ def docking_violation(
         torque_box=float(max(0.0, np.max(np.abs(m)) - model.max_torque_Nm)),
         keepout=float(max(0.0, np.max(model.keepout_m - radii))) if model.keepout_m > 0.0
         else 0.0,
+        terminal_axis=axis_err,
+        terminal_rate=rate_err,
     )
 
 
@@ -382,7 +420,8 @@ def _interval_function(
 
 
 def _transcribe(
-    model: DockingModel, N: int, tf: float, options: Mapping[str, object]
+    model: DockingModel, N: int, tf: float, options: Mapping[str, object],
+    synchronized: bool = False,
 ) -> _Transcription:
     """Multiple-shooting NLP: per-interval constraints mapped over the grid (MX + map)."""
     ca = _casadi()
@@ -418,11 +457,20 @@ def _transcribe(
     term_v = (X[3:, N] + RN @ ca.cross(XA[:3, N], ca.DM(dS)) - ca.cross(ca.DM(wl), pS)
               - ca.DM(v_T))
     g = ca.vertcat(ca.vec(g_int), term_p / S.position_m, term_v / S.velocity_mps)
+    n_term = 6
+    if synchronized:
+        axis_T, rate_T = synchronization_targets(model, tf)
+        qN = XA[3:, N]
+        Rq = _rotation_sym(ca, qN) / ca.sumsqr(qN)
+        term_a = Rq @ ca.DM(dS / np.linalg.norm(dS)) + ca.DM(axis_T)
+        term_w = Rq @ XA[:3, N] - ca.DM(rate_T)
+        g = ca.vertcat(g, term_a, term_w / SYNC_RATE_SCALE_RADPS)
+        n_term = 12
     keep_lb = 1.0 if model.keepout_m > 0.0 else -np.inf
     lb_k = np.r_[np.zeros(13), -np.ones(6), keep_lb, keep_lb]
     ub_k = np.r_[np.zeros(13), np.ones(6), np.inf, np.inf]
-    lbg = np.r_[np.tile(lb_k, N), np.zeros(6)]
-    ubg = np.r_[np.tile(ub_k, N), np.zeros(6)]
+    lbg = np.r_[np.tile(lb_k, N), np.zeros(n_term)]
+    ubg = np.r_[np.tile(ub_k, N), np.zeros(n_term)]
     cost = (model.mu_tf * tf + model.mu_v * dt * ca.sumsqr(V)
             + model.mu_m * dt * ca.sumsqr(Mt))
 
@@ -446,6 +494,7 @@ def solve_docking_nlp(
     *,
     warm_start: bool = False,
     ipopt_options: Mapping[str, object] | None = None,
+    synchronized: bool = False,
 ) -> NlpResult:
     """Solve the planner's discretization of the docking problem with IPOPT.
 
@@ -466,6 +515,10 @@ def solve_docking_nlp(
         e.g. the planner's solution).
     ipopt_options : mapping, optional
         IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (and the warm-start ones).
+    synchronized : bool
+        Synchronized docking: also port axes antiparallel and angular velocities equal at
+        tf.  The default initial point is then
+        :func:`mpc_docking.synchronized.synchronized_guess` (roll 0, short way).
 
     Returns
     -------
@@ -486,16 +539,23 @@ def solve_docking_nlp(
     model = docking_model(scenario)
     N = n_intervals
     if initial is None:
-        from mpc_docking.planner import fly_around_guess  # the planner imports much more
+        if synchronized:
+            from mpc_docking.synchronized import SyncStart, synchronized_guess
 
-        initial = fly_around_guess(model, N, tf)
+            t = np.linspace(0.0, tf, N + 1)
+            initial = synchronized_guess(model, t, model.x0, model.xa0_servicer,
+                                         model.predict_target(t), SyncStart(0.0, False))
+        else:
+            from mpc_docking.planner import fly_around_guess  # imports much more
+
+            initial = fly_around_guess(model, N, tf)
     if initial.xa is None or initial.m is None:
         raise ValueError("the initial trajectory needs attitude states xa and torques m")
     shapes = (initial.x.shape, initial.xa.shape, initial.v.shape, initial.m.shape)
     if shapes != ((N + 1, 6), (N + 1, 7), (N, 3), (N, 3)):
         raise ValueError(f"initial trajectory shapes {shapes} do not match N = {N}")
     options = {**(WARM_START_IPOPT_OPTIONS if warm_start else {}), **(ipopt_options or {})}
-    tr = _transcribe(model, N, tf, options)
+    tr = _transcribe(model, N, tf, options, synchronized)
     z0 = np.clip(tr.pack(initial), tr.lbx, tr.ubx)
     t1 = time.perf_counter()
     sol = tr.solver(x0=z0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
@@ -506,7 +566,7 @@ def solve_docking_nlp(
     dt = tf / N
     cost_v = float(dt * np.sum(traj.v**2))
     cost_m = float(dt * np.sum(traj.m**2))
-    viol = docking_violation(model, N, tf, traj).max
+    viol = docking_violation(model, N, tf, traj, synchronized=synchronized).max
     status = str(stats.get("return_status", "unknown"))
     return NlpResult(
         status=status,

@@ -42,12 +42,18 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mpc_docking.docking import DockingLinearizer, DockingModel
+from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.discretization import discretize_attitude
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+from mpc_docking.opt.subproblem import (
+    ConvexSubproblem,
+    Scaling,
+    SubproblemError,
+    SubproblemSpec,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -437,3 +443,79 @@ def _cost_function(lin: DockingLinearizer) -> Callable[[Trajectory], float]:
                      + m.mu_m * dts @ np.sum(traj.m**2, axis=1))
 
     return cost
+
+
+# ------------------------------------------------------------------------------------------
+# open-loop synchronized optimum
+
+
+SYNC_SCALING = Scaling(rate_radps=0.01)
+"""Scaling of the synchronized problem: the servicer spins up to the target's ~2-4 deg/s
+(the controller's synchronized scaling)."""
+
+
+@dataclass(frozen=True)
+class SyncPlan:
+    """An open-loop synchronized capture plan on a uniform grid (from the model's initial
+    state at t = 0 to the capture at ``tf_s``)."""
+
+    tf_s: float
+    t: FloatArray
+    trajectory: Trajectory
+    cost: float
+    """``mu_v int ||v||^2 + mu_m int ||m||^2`` (+ ``mu_tf tf``), the closed loop's cost."""
+    converged: bool
+    max_violation: float
+    multistart: MultiStartResult
+    """The multi-start (on the coarse grid when the plan was refined from one)."""
+
+
+def plan_synchronized(
+    model: DockingModel, n_intervals: int, tf: float, *,
+    settings: MultiStartSettings | None = None, solver: SolverSettings | None = None,
+    coarse_intervals: int | None = 50,
+) -> SyncPlan:
+    """The synchronized open-loop optimum at the fixed capture time ``tf`` (s): the
+    multi-start (:func:`solve_multistart`) on ``n_intervals`` equal intervals, or, for a
+    finer grid than ``coarse_intervals``, on that coarse grid first and the best plan
+    resampled and solved to convergence on the fine one (the planner's coarse-to-fine
+    continuation).  The same discretization as :func:`mpc_docking.nlp.solve_docking_nlp`
+    with ``synchronized=True``.
+
+    Raises :class:`~mpc_docking.errors.MpcDockingError` when no start gives a usable plan.
+    """
+    from mpc_docking.opt.direct import DirectSubproblem
+    from mpc_docking.opt.solvers import planner_solver_settings
+    from mpc_docking.planner import resample
+
+    cfg = settings or MultiStartSettings()
+    solver = solver or planner_solver_settings("clarabel")
+    N = n_intervals
+    search_N = coarse_intervals if coarse_intervals is not None and N > coarse_intervals else N
+
+    def setup(n: int) -> tuple[FloatArray, DirectSubproblem, DockingLinearizer]:
+        t = np.linspace(0.0, tf, n + 1)
+        sub = DirectSubproblem(SubproblemSpec(n_intervals=n, terminal="synchronized"),
+                               SYNC_SCALING)
+        lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, tf])),
+                                SYNC_SCALING, synchronized=True)
+        return t, sub, lin
+
+    t, sub, lin = setup(search_N)
+    guesses = synchronized_guesses(model, t, model.x0, model.xa0_servicer,
+                                   model.predict_target(t), cfg.rolls)
+    ms = solve_multistart(sub, lin, guesses, solver, cfg)
+    if ms.best is None:
+        raise MpcDockingError(f"no usable synchronized plan at tf = {tf:g} s from "
+                              f"{len(guesses)} starts")
+    res = ms.best
+    if search_N != N:
+        t, sub, lin = setup(N)
+        res = solve_scp(sub, lin, resample(res.trajectory, N), solver,
+                        ScpSettings(max_iterations=cfg.max_iterations,
+                                    tol_decrease=cfg.tol_decrease,
+                                    tol_violation=cfg.tol_violation),
+                        lin.project_corrected)
+    return SyncPlan(tf_s=tf, t=t, trajectory=res.trajectory,
+                    cost=_cost_function(lin)(res.trajectory) + model.mu_tf * tf,
+                    converged=res.converged, max_violation=res.max_violation, multistart=ms)

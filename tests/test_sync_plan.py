@@ -1,0 +1,224 @@
+"""Synchronized capture planning (mpc_docking.synchronized) and its NLP cross-check.
+
+Quick tier: the guess's construction (the synchronized attitude is synchronized at every
+instant, the blend ends on it with the target's rate, the tracking torques stay in the box
+and follow the path), the normalized synchronization rows of the linearizer against the
+NLP's numpy violations.  Slow tier: the multi-start's optimum against IPOPT's best of
+several starts on the same discretization, on the seed and on dispersed targets drawn by
+a seeded generator (triaxial inertia, faster tumbles) the code was not developed on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from mpc_docking import load_scenario
+from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.opt.scp import Trajectory
+from mpc_docking.scenario import Scenario
+from mpc_docking.synchronized import (
+    SYNC_SCALING,
+    SyncStart,
+    port_flip,
+    synchronized_attitude_path,
+    synchronized_guess,
+    synchronized_guesses,
+    synchronized_starts,
+    tracking_torques,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = ROOT / "scenarios" / "tumbling_target.toml"
+TF = 420.0
+GAP_LIMIT = 5e-3
+"""The multi-start's synchronized optimum may exceed IPOPT's best local optimum (of the
+starts below, and IPOPT refining our plan) by at most 0.5 % -- the planner's P1 limit; the
+measured gaps: +0.2 % on the seed (the finishing SCP's relative-decrease test 1e-4 stops
+on a slow tail), < 0.01 % on the triaxial case."""
+
+
+@pytest.fixture(scope="module")
+def seed() -> Scenario:
+    return load_scenario(SEED)
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    out: np.ndarray = v / np.linalg.norm(v)
+    return out
+
+
+vectors = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array).filter(
+    lambda v: np.linalg.norm(v) > 0.1)
+
+
+@settings(max_examples=60)
+@given(vectors, vectors, st.floats(0.0, 2.0 * np.pi))
+def test_port_flip_maps_the_port_onto_the_reversed_target_port(
+        d_s: np.ndarray, d_t: np.ndarray, roll: float) -> None:
+    F = port_flip(d_s, d_t, roll)
+    np.testing.assert_allclose(F.apply(unit(d_s)), -unit(d_t), atol=1e-9)
+    # the roll is a rotation about the target's port axis
+    F0 = port_flip(d_s, d_t, 0.0)
+    rel = (F * F0.inv()).as_rotvec()
+    assert np.linalg.norm(np.cross(rel, unit(d_t))) < 1e-7
+
+
+def test_unwrapping_keeps_the_path_continuous_and_the_directions_differ(
+        seed: Scenario) -> None:
+    model = docking_model(seed)
+    t = np.linspace(0.0, TF, 61)
+    target = model.predict_target(t)
+    q0 = model.xa0_servicer[3:]
+    paths = {s: synchronized_attitude_path(t, q0, target, model, s)
+             for s in (SyncStart(0.0, False), SyncStart(0.0, True))}
+    for q, _w in paths.values():
+        steps = (Rotation.from_quat(q[:-1]).inv() * Rotation.from_quat(q[1:])).magnitude()
+        # a node step is bounded by the target's turn plus the blend's (< 1 rad per 7 s)
+        assert np.max(steps) < 0.5
+    # the two directions end on the same attitude, after different turns
+    qa, qb = (paths[s][0] for s in paths)
+    assert abs(abs(qa[-1] @ qb[-1]) - 1.0) < 1e-9
+    assert np.max(np.abs(np.abs(np.einsum("ij,ij->i", qa, qb)) - 1.0)) > 1e-2
+
+
+@pytest.mark.parametrize("roll", [0.0, 1.0, 3.5])
+def test_path_ends_synchronized_with_the_target_rate(seed: Scenario, roll: float) -> None:
+    model = docking_model(seed)
+    t = np.linspace(0.0, TF, 31)
+    target = model.predict_target(t)
+    q, w = synchronized_attitude_path(t, model.xa0_servicer[3:], target, model,
+                                      SyncStart(roll, False))
+    R_S, R_T = rotation_matrix(q[-1]), rotation_matrix(target.quaternion[-1])
+    np.testing.assert_allclose(R_S @ unit(model.port_servicer_body),
+                               -R_T @ unit(model.port_target_body), atol=1e-9)
+    # rate from central differences over 2 ms: error O(h^2 |w|^3) ~ 1e-10 rad/s
+    np.testing.assert_allclose(R_S @ w[-1], R_T @ target.rate_body[-1], atol=1e-8)
+    np.testing.assert_allclose(w[0], 0.0, atol=1e-8)  # smoothstep: starts from rest
+
+
+def test_tracking_torques_stay_in_the_box_and_follow_the_path(seed: Scenario) -> None:
+    model = docking_model(seed)
+    t = np.linspace(0.0, TF, 31)
+    target = model.predict_target(t)
+    starts = synchronized_starts(2)
+    paths = [synchronized_attitude_path(t, model.xa0_servicer[3:], target, model, s)
+             for s in starts]
+    q = np.stack([p[0] for p in paths])
+    w = np.stack([p[1] for p in paths])
+    m, xa = tracking_torques(model.xa0_servicer, q, w, np.diff(t), model.inertia_servicer,
+                             model.max_torque_Nm)
+    assert np.max(np.abs(m)) <= model.max_torque_Nm
+    # batched == one by one
+    m1, xa1 = tracking_torques(model.xa0_servicer, q[1], w[1], np.diff(t),
+                               model.inertia_servicer, model.max_torque_Nm)
+    np.testing.assert_allclose(m1, m[1], atol=1e-12)
+    np.testing.assert_allclose(xa1, xa[1], atol=1e-12)
+    # the rollout ends near the synchronized attitude: within 0.1 rad and 0.1 of the rate
+    for i in range(len(starts)):
+        ang = (Rotation.from_quat(xa[i, -1, 3:]).inv() * Rotation.from_quat(q[i, -1])).magnitude()
+        assert ang < 0.1
+        assert np.linalg.norm(xa[i, -1, :3] - w[i, -1]) < 0.1 * np.linalg.norm(w[i, -1])
+
+
+def test_linearizer_sync_rows_match_the_nlp_violations(seed: Scenario) -> None:
+    """The linearizer's synchronized residuals and the NLP's numpy violations are the same
+    functions (independently written), also for a quaternion off the unit sphere."""
+    pytest.importorskip("casadi")
+    from mpc_docking.nlp import docking_violation
+
+    model = docking_model(seed)
+    N = 20
+    t = np.linspace(0.0, TF, N + 1)
+    guess = synchronized_guess(model, t, model.x0, model.xa0_servicer,
+                               model.predict_target(t), SyncStart(0.7, False))
+    assert guess.xa is not None
+    xa = guess.xa.copy()
+    xa[-1, 3:] *= 1.0 + 1e-3  # |q|^2 = 1.002: the attitude is that of q / |q|
+    traj = replace(guess, xa=xa)
+    lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, TF])), SYNC_SCALING,
+                            synchronized=True)
+    r = lin.terminal_residual(traj)
+    v = docking_violation(model, N, TF, traj, synchronized=True)
+    assert v.terminal_axis == pytest.approx(np.max(np.abs(r[6:9])), rel=1e-9, abs=1e-14)
+    assert v.terminal_rate == pytest.approx(np.max(np.abs(r[9:])), rel=1e-9, abs=1e-14)
+    # and a rescaled quaternion does not change them (normalized attitude)
+    xa2 = xa.copy()
+    xa2[-1, 3:] /= np.linalg.norm(xa2[-1, 3:])
+    r2 = lin.terminal_residual(replace(traj, xa=xa2))
+    np.testing.assert_allclose(r2[6:], r[6:], atol=1e-12)
+
+
+def test_sync_jacobian_matches_finite_differences(seed: Scenario) -> None:
+    model = docking_model(seed)
+    t = np.linspace(0.0, TF, 11)
+    lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, TF])), SYNC_SCALING,
+                            synchronized=True)
+    rng = np.random.default_rng(3)
+    xa = np.r_[rng.normal(0.0, 0.03, 3), unit(rng.normal(size=4)) * 1.01]
+    _values, jac = lin._terminal(xa)
+    h = 1e-7
+    fd = np.stack([(lin._terminal(xa + h * e)[0] - lin._terminal(xa - h * e)[0]) / (2 * h)
+                   for e in np.eye(7)], axis=1)
+    np.testing.assert_allclose(jac, fd, atol=1e-7)
+
+
+# ------------------------------------------------------------------------------------------
+# slow: the multi-start's optimum against IPOPT
+
+
+def dispersed(base: Scenario, seed: int) -> Scenario:
+    """A target drawn by a seeded generator: triaxial inertia (each moment x U(0.7, 1.4)),
+    body rate scaled by U(1.0, 1.6) and turned by up to 0.3 rad (faster, nutating tumbles)."""
+    rng = np.random.default_rng(seed)
+    tb = base.target.body
+    assert tb is not None
+    inertia = tuple(float(j * rng.uniform(0.7, 1.4)) for j in tb.inertia_kgm2)
+    w = np.array(tb.rate_body_radps) * rng.uniform(1.0, 1.6)
+    w = Rotation.from_rotvec(rng.normal(0.0, 0.3 / np.sqrt(3), 3)).apply(w)
+    body = replace(tb, inertia_kgm2=inertia, rate_body_radps=tuple(float(x) for x in w))
+    return replace(base, name=f"{base.name}_d{seed}", target=replace(base.target, body=body))
+
+
+def ipopt_best(scenario: Scenario, model: DockingModel, N: int, ours: Trajectory) -> float:
+    from mpc_docking.nlp import solve_docking_nlp
+
+    t = np.linspace(0.0, TF, N + 1)
+    guesses = synchronized_guesses(model, t, model.x0, model.xa0_servicer,
+                                   model.predict_target(t), rolls=2)
+    costs = []
+    for g in [*guesses.values()]:
+        r = solve_docking_nlp(scenario, N, TF, g, synchronized=True)
+        if r.success:
+            assert r.max_violation < 1e-7
+            costs.append(r.cost)
+    r = solve_docking_nlp(scenario, N, TF, ours, synchronized=True, warm_start=True)
+    if r.success:
+        costs.append(r.cost)
+    assert costs, "IPOPT found no synchronized capture from any start"
+    return min(costs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("draw", [None, 11, 12])
+def test_multistart_optimum_within_gap_of_ipopt(seed: Scenario, draw: int | None) -> None:
+    pytest.importorskip("casadi")
+    from mpc_docking.nlp import docking_violation
+    from mpc_docking.synchronized import plan_synchronized
+
+    sc = seed if draw is None else dispersed(seed, draw)
+    model = docking_model(sc)
+    N = 30
+    plan = plan_synchronized(model, N, TF)
+    assert plan.converged
+    v = docking_violation(model, N, TF, plan.trajectory, synchronized=True)
+    assert v.max < 1e-5  # the finishing test's 1e-6 plus the RK4 defects' round-off
+    best = ipopt_best(sc, model, N, plan.trajectory)
+    assert plan.cost <= best * (1.0 + GAP_LIMIT), (plan.cost, best)
