@@ -26,6 +26,13 @@ warm-started from its previous multipliers and from the previous plan rolled out
 grid (:meth:`MpcController._resampled`).  The target is predicted with the compiled DOP853
 (:func:`predict_target_fast`).
 
+Initial plan (:meth:`MpcController.initialize`, before the loop): point mode runs the SCP
+from the fly-around guess; synchronized mode runs the multi-start of
+:mod:`mpc_docking.synchronized` (guesses that follow the target's rotation, one per roll
+about the docking axis at capture and turn direction, screened by a short SCP, the best
+finished to a convergence test).  It is the only multi-start: the control steps only
+re-convexify about the shifted plan.
+
 Fallback: if the convex solver fails (after the SCP's own retries) or the step exceeds its
 time budget, the controller applies the previous plan's control for the current time (the
 shifted tail of the last good plan), records why, and goes on.

@@ -63,10 +63,11 @@ SCREEN_TOL_VIOLATION = 1e-5
 violation): those of the planner's tf sweep (``mpc_docking.planner.SWEEP_TOL_*``); the
 screening only ranks the basins, the finishing runs use the full tolerances."""
 ROLL_STARTS = 4
-"""Rolls about the docking axis at capture tried by the multi-start, ``2 pi k / ROLL_STARTS``.
-Four (quarter turns) put every roll within 45 deg of a start; the basins of the roll are
-wider than that for the SCP (measured on the seed and the dispersed cases: the converged
-roll is within 40 deg of its start's)."""
+"""Rolls about the docking axis at capture tried by the multi-start, ``2 pi k / ROLL_STARTS``
+(each with both turn directions: 8 starts).  Four put every roll within 45 deg of a start.
+Measured on the horizon grid (N = 30, tf = 420 s): the seed's starts converge to 22.80-23.4
+(the best from roll 0), a triaxial target's to 12.70 or 15.75 (the best from rolls 180 and
+270 only), a 3.4 deg/s tumble's to 44.2 or 48.3."""
 
 
 @dataclass(frozen=True)
