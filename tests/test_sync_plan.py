@@ -222,3 +222,28 @@ def test_multistart_optimum_within_gap_of_ipopt(seed: Scenario, draw: int | None
     assert v.max < 1e-5  # the finishing test's 1e-6 plus the RK4 defects' round-off
     best = ipopt_best(sc, model, N, plan.trajectory)
     assert plan.cost <= best * (1.0 + GAP_LIMIT), (plan.cost, best)
+
+
+def test_multistart_settings_are_validated() -> None:
+    from mpc_docking.synchronized import MultiStartSettings
+
+    with pytest.raises(ValueError, match="at least 1"):
+        MultiStartSettings(rolls=0)
+
+
+def test_unusable_initial_plan_is_a_clear_error(seed: Scenario) -> None:
+    """A target the servicer cannot synchronize with (a torque bound 1000x too small to
+    spin up to its rate in the horizon): initialize raises MpcDockingError saying why
+    (the closed loop turns it into a status with that reason), no other exception."""
+    from mpc_docking.controller import Estimate, MpcController
+    from mpc_docking.errors import MpcDockingError
+    from mpc_docking.synchronized import MultiStartSettings
+
+    servicer = replace(seed.servicer, max_torque_Nm=1e-3)
+    sc = replace(seed, servicer=servicer)
+    ctrl = MpcController(sc, t_dock=TF, mode="synchronized", multistart=MultiStartSettings(
+        rolls=1, screen_iterations=3, finish=1, max_iterations=3))
+    m = ctrl.model
+    with pytest.raises(MpcDockingError, match="no usable synchronized initial plan"):
+        ctrl.initialize(Estimate(0.0, m.x0, m.xa0_servicer, m.xa0_target))
+    assert ctrl.multistart is not None and ctrl.multistart.best is None
