@@ -310,13 +310,16 @@ class MultiStartSettings:
     tumble), so a loosely converged screening ranks them."""
 
     rolls: int = ROLL_STARTS
-    screen_iterations: int = 20
-    """SCP iterations of a screening run (the merit after 20 iterations ranked the basins
-    of the measured cases; the final solve goes on from there)."""
+    screen_iterations: int = 60
+    """Cap of a screening run, which normally stops at the screening tolerances
+    (:data:`SCREEN_TOL_DECREASE`, :data:`SCREEN_TOL_VIOLATION`).  Starts are ranked by
+    their screened cost when converged there, else (after them) by their merit.  A fixed
+    short screening did not rank the basins: after 20 iterations the starts that had
+    converged (a triaxial target's 15.7 basin) were far below the ones still removing
+    their violations (merits 150-1100), among them the 12.70 basin (measured on N = 50)."""
     finish: int = 2
-    """Screened starts (best merit first) solved to convergence at most: the best, and the
-    next ones whose screened merit is within ``finish_rtol`` of it (the merit after the
-    screening is only a ranking)."""
+    """Screened starts (best rank first) solved to convergence at most: the best, and the
+    next ones whose screened cost (or merit) is within ``finish_rtol`` of it."""
     finish_rtol: float = 0.25
     """As the sweep's ``SWEEP_RESUME_RTOL``."""
     max_iterations: int = 200
@@ -327,11 +330,12 @@ class MultiStartSettings:
     violation, m, m/s, rad, rad/s): an initial plan is re-solved every control period, the
     real-time iterations refine it; 1e-6 m is far below the capture tolerances."""
     abandon_after: int = 10
-    abandon_factor: float = 2.0
+    abandon_factor: float = np.inf
     """A screening run whose merit after ``abandon_after`` accepted iterations exceeds
-    ``abandon_factor`` times the best cost *converged* so far is dropped (the sweep's rule;
-    against the best screened merit it dropped the best basin of a triaxial target, whose
-    merit fell from 460 to 14.6 between the 8th and the 20th iteration)."""
+    ``abandon_factor`` times the best cost converged so far is dropped (the tf sweep's
+    rule, there with factor 2).  Off by default: the early merit of a start does not
+    predict its basin (a triaxial target's best basin, 12.70, had merit 460 after 8
+    iterations and 14.6 after 20, while a 15.7 basin had converged)."""
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""
@@ -406,12 +410,14 @@ def solve_multistart(
             continue
         if res.converged:
             best_converged = min(best_converged, cost_of(res.trajectory))
+            merit = cost_of(res.trajectory)
         screened.append((merit, start, res))
-    screened.sort(key=lambda item: item[0])
+    # converged starts first, by cost; then the others by merit
+    screened.sort(key=lambda item: (not item[2].converged, item[0]))
     outcomes: list[StartOutcome] = []
     finished: list[tuple[SyncStart, ScpResult]] = []
     n_finish = sum(1 for k, item in enumerate(screened) if k < cfg.finish
-                   and item[0] <= (1.0 + cfg.finish_rtol) * screened[0][0])
+                   and (k == 0 or item[0] <= (1.0 + cfg.finish_rtol) * screened[0][0]))
     for k, (merit, start, res) in enumerate(screened):
         if k < n_finish and not res.converged:
             try:
