@@ -16,19 +16,23 @@ top of the docking points meeting.  Two things make this harder than point docki
   ``L(t) = log(q_sync(t) q_0^-1)`` (continuous in t): ``q(t) = exp(s L(t)) q_0``; since
   ``s(1) = 1`` and ``s'(1) = 0`` the guess ends exactly on ``q_sync`` with exactly the
   target's rate.  The torques are then found interval by interval so that the ZOH rollout
-  of the model's attitude dynamics tracks that path (:func:`tracking_torques`: one
-  Gauss-Newton least-squares step per interval on the exact discretization, clipped to
+  of the model's attitude dynamics tracks that path (:func:`tracking_torques`: two
+  Gauss-Newton least-squares steps per interval on the exact discretization, clipped to
   the torque box).  The SCP projects every candidate by that rollout (single shooting), so
   the guess *is* its torque sequence: torques that track the synchronized path start the
-  SCP next to a synchronized capture.
+  SCP next to a synchronized capture.  Measured on the horizon grid (N = 30, 420 s): the
+  largest nonlinear violation of the guess 0.03-0.07 against 0.37-0.82 for the fly-around
+  guess (seed, triaxial and 3.4 deg/s targets); from the fly-around guess the 3.4 deg/s
+  case had no usable plan after 60 SCP iterations.
 
 * **Local optima.**  The roll ``phi`` of the servicer about the docking axis at capture is
   free (the conditions fix the port axis and the rate, not the roll), and the servicer can
-  turn onto ``q_sync`` either way round (rotation vector ``L`` or ``L - 2 pi L/|L|``).  Each
-  (roll, direction) is a different basin of the synchronized optimum, as the tumble phases
-  are for ``J*(tf)``.  :func:`synchronized_starts` enumerates them
-  (:data:`ROLL_STARTS` rolls times both directions); the caller screens them with a short
-  SCP and finishes the best (:class:`MultiStartSettings`), as the tf search does for tf.
+  turn onto ``q_sync`` either way round (rotation vector ``L`` or ``L - 2 pi L/|L|``).  The
+  (roll, direction) starts lead to different basins of the synchronized optimum, as the
+  tumble phases do for ``J*(tf)``.  :func:`synchronized_starts` enumerates them
+  (:data:`ROLL_STARTS` rolls times both directions); :func:`solve_multistart` screens
+  them with an SCP to loose tolerances and finishes the best (:class:`MultiStartSettings`),
+  as the tf search does for tf.
 """
 
 from __future__ import annotations
