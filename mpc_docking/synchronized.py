@@ -317,13 +317,16 @@ class MultiStartSettings:
     screen_iterations: int = 60
     """Cap of a screening run, which normally stops at the screening tolerances
     (:data:`SCREEN_TOL_DECREASE`, :data:`SCREEN_TOL_VIOLATION`).  Starts are ranked by
-    their screened cost when converged there, else (after them) by their merit.  A fixed
+    their merit after it (the cost, when converged there).  A fixed
     short screening did not rank the basins: after 20 iterations the starts that had
     converged (a triaxial target's 15.7 basin) were far below the ones still removing
     their violations (merits 150-1100), among them the 12.70 basin (measured on N = 50)."""
-    finish: int = 2
-    """Screened starts (best rank first) solved to convergence at most: the best, and the
-    next ones whose screened cost (or merit) is within ``finish_rtol`` of it."""
+    finish: int = 1
+    """Screened starts (best merit first) solved to convergence at most: the best, and (if
+    more than one) the next ones whose screened merit is within ``finish_rtol`` of it.  One
+    by default: the screening runs to its tolerances, whose relative decrease 1e-3 leaves
+    the cost within a fraction of the percent gaps between basins (the tf sweep refines
+    only its best point, too)."""
     finish_rtol: float = 0.25
     """As the sweep's ``SWEEP_RESUME_RTOL``."""
     max_iterations: int = 200
@@ -416,8 +419,10 @@ def solve_multistart(
             best_converged = min(best_converged, cost_of(res.trajectory))
             merit = cost_of(res.trajectory)
         screened.append((merit, start, res))
-    # converged starts first, by cost; then the others by merit
-    screened.sort(key=lambda item: (not item[2].converged, item[0]))
+    # by merit (the cost, for a converged start): a start stopped by the cap near a better
+    # basin competes with converged ones (measured on the 3.4 deg/s tumble: the 44.2 basin
+    # still at merit 44.8 after 60 iterations, the 48.3 basin converged in 35)
+    screened.sort(key=lambda item: item[0])
     outcomes: list[StartOutcome] = []
     finished: list[tuple[SyncStart, ScpResult]] = []
     n_finish = sum(1 for k, item in enumerate(screened) if k < cfg.finish
