@@ -28,6 +28,11 @@ DATA = ROOT / "tests" / "data"
 COST_LIMIT = 0.10
 """Issue 11: the synchronized closed loop within 10 % of the synchronized open-loop
 optimum of the same case."""
+BASIN_LIMIT = 0.02
+"""... and in the optimum's basin: within 2 %, below the smallest measured gap between
+basins (9 %: 44.1 against 48.2 on the 3.4 deg/s tumble, where a mis-ranked multi-start
+once flew the loop to 48.19, inside the 10 % limit) and above the closed loop's measured
+excess (0.05-0.1 %) plus the horizon grid's discretization difference (0.3 %)."""
 
 
 def check(sc: Scenario) -> None:
@@ -42,7 +47,10 @@ def check(sc: Scenario) -> None:
     N = round(t_dock / sc.mpc.control_period_s)
     plan = plan_synchronized(docking_model(sc), N, t_dock)
     assert plan.converged
+    print(f"{sc.name}: {s.status}, closed-loop cost {s.cost:.5f}, open-loop optimum "
+          f"{plan.cost:.5f} ({100.0 * (s.cost / plan.cost - 1.0):+.2f} %)")
     assert s.cost <= (1.0 + COST_LIMIT) * plan.cost, (s.cost, plan.cost)
+    assert s.cost <= (1.0 + BASIN_LIMIT) * plan.cost, (s.cost, plan.cost)
 
 
 @pytest.mark.slow
