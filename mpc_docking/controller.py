@@ -143,6 +143,9 @@ class SolveOutcome:
     terminal_slack: FloatArray
     keepout_slack_m: float = 0.0
     corridor_slack_m: float = 0.0
+    scp_status: str = ""
+    """How the step's SCP ended (:class:`~mpc_docking.opt.scp.ScpStatus` value; empty: no
+    SCP), e.g. ``stalled``."""
 
 
 @dataclass
@@ -338,7 +341,8 @@ class MpcController(RecedingHorizonController):
         if not res.converged and res.max_violation > INITIAL_PLAN_MAX_VIOLATION:
             raise MpcDockingError(
                 f"no usable initial plan after {max_iterations} SCP iterations "
-                f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g})")
+                f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g}; "
+                f"{res.reason})")
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
 
@@ -397,7 +401,7 @@ class MpcController(RecedingHorizonController):
             return SolveOutcome(None, "solver: no subproblem solved", 0, res.solve_time_s,
                                 slack, keepout_slack, corridor_slack)
         return SolveOutcome(res.trajectory, "", len(res.history), res.solve_time_s, slack,
-                            keepout_slack, corridor_slack)
+                            keepout_slack, corridor_slack, res.status.value)
 
     def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
         assert plan.m is not None

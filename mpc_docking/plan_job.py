@@ -23,7 +23,7 @@ from mpc_docking.figures import (
     figure_trajectory_3d,
 )
 from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
-from mpc_docking.opt.scp import ScpSettings
+from mpc_docking.opt.scp import ScpSettings, ScpStatus
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.planner import Plan, Planner, TfSearch, resample
 from mpc_docking.scenario import Scenario
@@ -49,7 +49,9 @@ class PlanSummary:
     """The scenario file as given; a copy is written beside the results as scenario.toml."""
     attitude_frame: str
     status: str
-    """``converged`` or ``not_converged`` (SCP convergence test) and ``verified`` checks."""
+    """``converged`` (the SCP's convergence test on an accurate solve), ``stalled`` (the
+    trust weight at its bound without an accurate small step) or ``not_converged``
+    (iteration limit); :attr:`scp_reason` says why.  ``verified`` checks the re-simulation."""
     verified: bool
     """Re-simulation within the verification tolerances (docking errors, keep-out, bounds)."""
     N: int
@@ -90,6 +92,8 @@ class PlanSummary:
     scp_settings: dict[str, Any]
     scp_history: list[dict[str, Any]]
     """One entry per SCP iteration of the final plan (``ScpIteration`` fields)."""
+    scp_reason: str = ""
+    """Why the final plan's SCP ended unconverged (empty when converged)."""
 
 
 @dataclass(frozen=True)
@@ -162,7 +166,7 @@ def execute_plan(
         scenario=scenario.name,
         scenario_file=scenario.source,
         attitude_frame=scenario.attitude_frame,
-        status="converged" if plan.scp.converged else "not_converged",
+        status=_plan_status(plan.scp.status),
         verified=bool(verified),
         N=N,
         solver=solver,
@@ -192,8 +196,16 @@ def execute_plan(
         solver_settings=asdict(planner.solver_settings),
         scp_settings=asdict(settings),
         scp_history=[asdict(h) for h in plan.scp.history],
+        scp_reason=plan.scp.reason,
     )
     return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary)
+
+
+def _plan_status(status: ScpStatus) -> str:
+    """The summary's status word for the final plan's SCP status."""
+    if status is ScpStatus.CONVERGED:
+        return "converged"
+    return "stalled" if status is ScpStatus.STALLED else "not_converged"
 
 
 def _png(fig: Any) -> bytes:

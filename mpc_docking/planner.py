@@ -199,19 +199,23 @@ class Planner:
         differs by a quarter turn from one point to the next, and a neighbour's plan was a
         worse start: measured 29-50 SCP iterations against 18-46), is solved to the looser
         screening tolerances :data:`SWEEP_TOL_DECREASE`, :data:`SWEEP_TOL_VIOLATION`, and is
-        capped at
-        :data:`SWEEP_ITERATIONS`, or abandoned after :data:`SWEEP_ABANDON_AFTER` iterations
-        if its merit is still above :data:`SWEEP_ABANDON_FACTOR` times the best converged
-        cost so far (a screening rule: on the seed the merit after 10 iterations was within
-        10 % of the final cost); a capped point that is nearly feasible and within
-        :data:`SWEEP_RESUME_RTOL` of the best converged cost is then solved to convergence,
-        the others (e.g. final times too short for the thrust bound, where the SCP stalls at
-        an infeasible point) stay marked unconverged.  The refinement warm-starts from the
-        nearest converged plan when it is within :data:`WARM_START_DTF`, else from the
-        fly-around guess.  On the coarse grid (``coarse``, default :attr:`coarse`) the sweep and
-        refinement run there, and only the selected tf is solved on this planner's grid,
-        warm-started from the resampled coarse plan: J*(tf) changes little with N (the
-        paper's Fig. 4), and a coarse solve is several times cheaper.
+        capped at :data:`SWEEP_ITERATIONS`, or abandoned after :data:`SWEEP_ABANDON_AFTER`
+        iterations if its merit is still above :data:`SWEEP_ABANDON_FACTOR` times the best
+        converged cost so far (a screening rule: on the seed the merit after 10 iterations
+        was within 10 % of the final cost); a capped point that is nearly feasible and
+        within :data:`SWEEP_RESUME_RTOL` of the best converged cost is then solved to
+        convergence, the others (e.g. final times too short for the thrust bound, where the
+        SCP stalls at an infeasible point) stay marked unconverged.  The plan returned is
+        the best of those solved to the full tolerances: the refinement's points and an end
+        of its bracket that is a bound of ``[tf_min, tf_max]`` (the bounded refinement never
+        evaluates its ends, and the optimum can be a bound), re-solved from its screening
+        plan; a screening cost is never compared with a fully solved one.  The refinement
+        warm-starts from the nearest converged plan when it is within
+        :data:`WARM_START_DTF`, else from the fly-around guess.  On the coarse grid
+        (``coarse``, default :attr:`coarse`) the sweep and refinement run there, and only
+        the selected tf is solved on this planner's grid, warm-started from the resampled
+        coarse plan: J*(tf) changes little with N (the paper's Fig. 4), and a coarse solve
+        is several times cheaper.
 
         Parameters
         ----------
@@ -253,11 +257,23 @@ class Planner:
                 if resumed is not None:
                     plans[tf] = resumed
 
-        def best_converged() -> Plan:
-            ok = [p for p in plans.values() if p.scp.converged]
+        accurate: set[float] = set()
+        """Final times solved to the full tolerances (refinement, re-solved bounds)."""
+
+        def best_converged(pool: set[float] | None = None) -> Plan:
+            ok = [p for tf, p in plans.items()
+                  if p.scp.converged and (pool is None or tf in pool)]
             if not ok:
                 raise PlanningError("no final time in the sweep gave a converged plan")
             return min(ok, key=lambda p: p.cost)
+
+        def solve_accurately(tf: float) -> None:
+            """Solve ``tf`` to the full tolerances (from its screening plan, if any)."""
+            near = plans.get(tf)
+            p = searcher._try_plan(tf, near.trajectory if near is not None else None)
+            if p is not None and p.scp.converged:
+                plans[tf] = p
+                accurate.add(tf)
 
         best = best_converged()
         i = int(np.argmin(np.abs(grid - best.tf_s)))
@@ -270,12 +286,22 @@ class Planner:
             if p is None or not p.scp.converged:
                 return UNCONVERGED_COST
             plans[tf] = p
+            accurate.add(tf)
             return p.cost
 
         if hi > lo:
             minimize_scalar(objective, bounds=(lo, hi), method="bounded",
                             options={"xatol": xatol})
-        best = best_converged()
+        # the bounded refinement never evaluates its bracket's ends: an end that is a bound
+        # of the search interval (where the optimum may lie) is known only at the screening
+        # tolerances (a less converged plan, whose cost is higher) and is solved to the full
+        # ones before it is compared with the refinement's points
+        for edge in sorted({lo, hi} & {float(grid[0]), float(grid[-1])}):
+            if edge not in accurate and edge in plans and plans[edge].scp.converged:
+                solve_accurately(edge)
+        if not accurate:  # the refinement failed: the best screening plan, solved fully
+            solve_accurately(best_converged().tf_s)
+        best = best_converged(accurate)
         tfs = np.array(sorted(plans))
         if searcher is not self:
             best = self.plan_fixed_tf(

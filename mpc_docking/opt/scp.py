@@ -12,14 +12,24 @@ growth on rejection) -- a smooth form of the SCvx trust region of Mao, Szmuk & A
 (2016).  Virtual control and slacks keep every subproblem
 feasible.
 
-Convergence test (an iteration limit alone never declares success): an accepted step whose
-largest scaled change is below ``tol_step`` -- or whose predicted merit decrease is below
-``tol_decrease`` relative -- with the nonlinear violation ``V`` of the new reference below
-``tol_violation``.
+Convergence test (an iteration limit alone never declares success): an accepted step from
+an *accurate* solve (status ``optimal``) whose largest scaled change is below ``tol_step`` --
+or whose predicted merit decrease is below ``tol_decrease`` relative -- with the nonlinear
+violation ``V`` of the new reference below ``tol_violation``.  An inaccurate solve
+(``optimal_inaccurate``: an iteration-capped ADMM solve, Clarabel's "almost solved") never
+counts toward convergence: its candidate is taken only when the merit does not increase,
+and its prediction is no evidence of stationarity.
+
+A stall is its own status (:class:`ScpStatus`): the trust weight at its upper bound and a
+step that is rejected, or that is small but from an inaccurate solve.  Then the trust
+region, not optimality, makes the steps small (the penalized subproblem's step and its
+predicted decrease both scale as ``1 / w``), so the SCP stops with ``stalled`` and says why
+-- it does not report the stall as convergence.
 """
 
 from __future__ import annotations
 
+import enum
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -101,11 +111,28 @@ class ScpIteration:
     solver_iterations: int
 
 
+class ScpStatus(enum.Enum):
+    """How a successive convexification ended."""
+
+    CONVERGED = "converged"
+    """The convergence test held on an accurate solve (module docstring)."""
+    STALLED = "stalled"
+    """The trust weight reached its upper bound without an accurate small step."""
+    MAX_ITERATIONS = "max_iterations"
+    """The iteration limit ended it (unconverged)."""
+    ABANDONED = "abandoned"
+    """The caller's ``abandon`` hook stopped it (unconverged)."""
+
+
+ACCURATE_STATUS = "optimal"
+"""The subproblem status of an accurate solve (the only one that counts toward convergence)."""
+
+
 @dataclass(frozen=True)
 class ScpResult:
     """Outcome of a successive convexification."""
 
-    converged: bool
+    status: ScpStatus
     trajectory: Trajectory
     iterations: int
     history: list[ScpIteration] = field(default_factory=list)
@@ -114,6 +141,13 @@ class ScpResult:
     solve_time_s: float = 0.0
     """Sum of the convex solves' wall times (cvxpy included), s."""
     max_violation: float = np.inf
+    reason: str = ""
+    """Why the SCP ended (empty when converged)."""
+
+    @property
+    def converged(self) -> bool:
+        """Whether the convergence test held on an accurate solve."""
+        return self.status is ScpStatus.CONVERGED
 
 
 def _step_size(sub: ConvexSubproblem, new: Trajectory, ref: Trajectory) -> float:
@@ -203,24 +237,37 @@ def solve_scp(
         predicted = merit - (sol.cost + lam * sol.penalty_l1)
         actual = merit - new_merit
         step = _step_size(sub, new, ref)
-        # a prediction below -tol: the reference violates the subproblem's hard constraints
-        # (then the solution is the model's best and is taken, as a small step) -- or the
-        # solve is inaccurate (an ADMM solve stopped early): then it is no small step, and
-        # its candidate is accepted only if it is better
+        # a small step counts only from an accurate solve: then a prediction below -tol
+        # says the reference violates the subproblem's hard constraints (the solution is
+        # the model's best and is taken, as a small step).  An inaccurate solve (an ADMM
+        # solve stopped at its cap) is never a small step: its candidate is accepted only
+        # if the merit does not increase, and it never counts toward convergence
+        accurate = sol.status == ACCURATE_STATUS
         tol = cfg.tol_decrease * max(1.0, abs(merit))
-        small = step <= cfg.tol_step or (
-            predicted <= tol and (predicted >= -tol or sol.status == "optimal"))
+        small = accurate and (step <= cfg.tol_step or predicted <= tol)
         ratio = actual / predicted if predicted > 0.0 else (1.0 if actual >= 0.0 else -1.0)
         accepted = ratio >= 0.0 or small
         history.append(ScpIteration(step, new_merit, predicted, actual, accepted, weight,
                                     new_lin.max_violation, sol.solve_time_s, sol.iterations))
+        at_cap = weight >= w_hi
         if accepted:
             ref, lin, merit = new, new_lin, new_merit
             if small and lin.max_violation <= cfg.tol_violation:
-                return ScpResult(True, ref, it, history, sol, time.perf_counter() - t0,
-                                 solve_time, lin.max_violation)
+                return ScpResult(ScpStatus.CONVERGED, ref, it, history, sol,
+                                 time.perf_counter() - t0, solve_time, lin.max_violation)
             if abandon is not None and abandon(it, merit):
-                break
+                return ScpResult(ScpStatus.ABANDONED, ref, it, history, sol,
+                                 time.perf_counter() - t0, solve_time, lin.max_violation,
+                                 f"abandoned by the caller after iteration {it}")
+        if at_cap and (not accepted or (not accurate and step <= cfg.tol_step)):
+            what = ("rejected a step" if not accepted else
+                    f"took a small step ({step:.1e}) from a {sol.status} solve")
+            return ScpResult(
+                ScpStatus.STALLED, ref, it, history, sol, time.perf_counter() - t0,
+                solve_time, lin.max_violation,
+                f"stalled: the trust weight is at its bound {w_hi:g} and the SCP {what} "
+                f"(violation {lin.max_violation:.1e}, predicted decrease {predicted:.1e}, "
+                f"actual {actual:.1e})")
         if accepted:  # Nielsen's Levenberg-Marquardt update of the trust-region weight
             # (clamped to both bounds: an accepted step with ratio < 0 grows the weight)
             weight = min(max(weight * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), w_lo),
@@ -228,5 +275,7 @@ def solve_scp(
             growth = 2.0
         else:
             weight, growth = min(weight * growth, w_hi), 2.0 * growth
-    return ScpResult(False, ref, it, history, sol, time.perf_counter() - t0,
-                     solve_time, lin.max_violation)
+    return ScpResult(ScpStatus.MAX_ITERATIONS, ref, it, history, sol,
+                     time.perf_counter() - t0, solve_time, lin.max_violation,
+                     f"not converged after {it} iterations (violation "
+                     f"{lin.max_violation:.1e})")
