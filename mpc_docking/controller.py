@@ -18,9 +18,9 @@ docking conditions are soft (slack with an exact penalty, see
 :mod:`mpc_docking.opt.subproblem`): every subproblem stays feasible under
 disturbances and navigation errors.
 
-Solves: the subproblem is a :class:`~mpc_docking.opt.direct.DirectSubproblem` (the same
-problem as the cvxpy one, written straight into the solvers' sparse data, their workspaces
-kept and updated in place: no cvxpy canonicalization per step).  Clarabel runs with the
+Solves: the subproblem is a :class:`~mpc_docking.opt.direct.DirectSubproblem` (the
+subproblem's blocks assembled straight into the solvers' sparse data, their workspaces kept
+and updated in place: no cvxpy canonicalization per step).  Clarabel runs with the
 planner's settings; OSQP with at most :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve,
 warm-started from its previous multipliers and from the previous plan rolled out on the new
 grid (:meth:`MpcController._resampled`).  The target is predicted with the compiled DOP853
@@ -63,14 +63,9 @@ from mpc_docking.models.attitude import normalize_quaternion, scalar_attitude_rh
 from mpc_docking.models.frames import AttitudeFrame, body_to_lvlh, point_velocity_lvlh
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
-    Scaling,
-    SubproblemError,
-    SubproblemSpec,
-)
 from mpc_docking.planner import fly_around_guess
 from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
@@ -293,7 +288,7 @@ class MpcController(RecedingHorizonController):
         self.mode = mode
         # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
-        self.subproblem: ConvexSubproblem = DirectSubproblem(SubproblemSpec(
+        self.subproblem = DirectSubproblem(SubproblemSpec(
             n_intervals=s.horizon_intervals, thrust_box_attitude=False,
             terminal="synchronized" if mode == "synchronized" else "docking",
             corridor=corridor is not None,

@@ -5,10 +5,9 @@ over ``[tf_min, tf_max]`` when it is free, because for a tumbling target the opt
 ``J*(tf)`` oscillates with the tumble: a coarse sweep of fixed-tf solves (each warm-started
 from its neighbour), then a bounded scalar refinement (Brent) around the best sample.
 
-The subproblem is the shared :class:`~mpc_docking.opt.subproblem.ConvexSubproblem` (compiled
-once in cvxpy, DPP) solved through its direct sparse assembly
-(:class:`~mpc_docking.opt.direct.DirectSubproblem`, tested equal to the cvxpy problem): the
-same optimum without cvxpy's per-solve parameter validation and canonicalization.
+The subproblem is the shared :class:`~mpc_docking.opt.direct.DirectSubproblem`: its blocks
+(:mod:`mpc_docking.opt.blocks`) assembled straight into the solver's sparse data and solved by
+a backend (:mod:`mpc_docking.opt.backends`), tested equal to the cvxpy reference.
 
 Coarse-to-fine continuation: on a grid finer than :data:`COARSE_INTERVALS` a plan without an
 initial trajectory is first solved on that coarse grid (from the fly-around guess), and the
@@ -43,9 +42,9 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, planner_solver_settings
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError, SubproblemSpec
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -124,7 +123,7 @@ class Planner:
 
     def __post_init__(self) -> None:
         self.model: DockingModel = docking_model(self.scenario)
-        self.subproblem: ConvexSubproblem = DirectSubproblem(
+        self.subproblem = DirectSubproblem(
             SubproblemSpec(n_intervals=self.n_intervals))
         self.solver_settings = planner_solver_settings(self.solver)
         c = self.coarse_intervals

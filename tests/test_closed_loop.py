@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.subproblem import SubproblemError
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
@@ -71,17 +72,17 @@ def test_noisy_navigation_docks_and_is_deterministic_under_the_seed() -> None:
 
 
 def test_solver_failures_fall_back_to_the_shifted_plan(monkeypatch: pytest.MonkeyPatch) -> None:
-    original = ConvexSubproblem.solve
+    original = DirectSubproblem.solve
     calls = {"n": 0}
 
-    def flaky(self: ConvexSubproblem, settings: object) -> object:
+    def flaky(self: DirectSubproblem, settings: object) -> object:
         calls["n"] += 1
         # after the initial plan, fail every solve between 40 and 60: whole control steps fail
         if 40 <= calls["n"] < 60:
             raise SubproblemError("injected failure")
         return original(self, settings)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(ConvexSubproblem, "solve", flaky)
+    monkeypatch.setattr(DirectSubproblem, "solve", flaky)
     r = run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK)
     assert r.summary.status != "aborted"
     assert r.summary.fallbacks >= 1

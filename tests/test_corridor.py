@@ -8,10 +8,8 @@ constraint, and binds with it.
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
-import cvxpy as cp
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -21,6 +19,9 @@ from mpc_docking.controller import Estimate, MpcController
 from mpc_docking.docking import CorridorSettings, corridor_margin_deg, corridor_violation
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
+from mpc_docking.opt.backends.cvxpy import CvxpyBackend
+from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import default_settings
 from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
@@ -59,12 +60,11 @@ def test_polyhedral_corridor_is_an_inner_approximation() -> None:
     active = lin.corridor_active.astype(bool)
     assert 3 <= int(active.sum()) < grid.size
     assert not active[0] and active[-1]
-    # the polyhedral formulation, solved here by Clarabel (the same problem OSQP gets)
-    poly = sub._get("osqp")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        poly.problem.solve(solver=cp.CLARABEL)
-    sol = poly.solution(str(poly.problem.status), 0.0, 0)
+    # the polyhedral form (the problem OSQP gets), solved here by Clarabel through cvxpy
+    qp_clarabel = CvxpyBackend("CLARABEL", cones=frozenset({ConeKind.ZERO, ConeKind.NONNEG}))
+    poly_sub = DirectSubproblem(sub.spec, sub.scaling, backend=qp_clarabel)
+    poly_sub.update(data)
+    sol = poly_sub.solve(default_settings("clarabel"))
     for s in (soc, sol):
         assert s.corridor_slack_m is not None and np.max(s.corridor_slack_m) < 1e-8
         assert np.max(corridor_violation(s.x[active, :3], lin.corridor_axis[active],

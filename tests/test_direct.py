@@ -1,4 +1,5 @@
-"""The direct (cvxpy-free) docking subproblem: the same problem as the cvxpy one."""
+"""The direct (cvxpy-free) docking subproblem of the controller: the same problem as the
+compiled cvxpy one (synchronized and corridor modes included)."""
 
 from __future__ import annotations
 
@@ -12,14 +13,14 @@ from mpc_docking import load_scenario
 from mpc_docking.controller import MpcController, interval_means, predict_target_fast
 from mpc_docking.docking import CorridorSettings
 from mpc_docking.models.target import predict_target
-from mpc_docking.opt.direct import DirectSubproblem, direct_supported
+from mpc_docking.opt.blocks import BLOCKS
+from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.solvers import SolverSettings, default_settings
 from mpc_docking.opt.subproblem import (
     ConvexSubproblem,
     SubproblemData,
     SubproblemError,
     SubproblemSolution,
-    SubproblemSpec,
 )
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
@@ -84,7 +85,9 @@ def test_the_controller_solves_the_direct_problem(
         case: tuple[MpcController, SubproblemData]) -> None:
     ctrl, _ = case
     assert isinstance(ctrl.subproblem, DirectSubproblem)
-    assert ctrl.subproblem.direct is not None and direct_supported(ctrl.subproblem.spec)
+    prob = ctrl.subproblem.last_problem
+    assert prob is not None
+    assert set(prob.blocks) == {b.name for b in BLOCKS if b.applies(ctrl.subproblem.spec)}
 
 
 def test_direct_clarabel_equals_the_cvxpy_problem(
@@ -130,19 +133,7 @@ def test_workspace_updates_give_fresh_solutions() -> None:
             _assert_same(got, fresh.solve(settings), atol=atol)
 
 
-def test_unsupported_settings_and_specs_use_the_cvxpy_problem() -> None:
-    ctrl, d = _controller_data("point", None)
-    sub = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
-    sub.update(d)
-    via_cvxpy = sub.solve(replace(CLARABEL, ignore_dpp=True))  # assigned lazily, then solved
-    _assert_same(via_cvxpy, sub.solve(CLARABEL), atol=1e-6)
-    spec3 = SubproblemSpec(n_intervals=5, attitude=False, thrust_box="lvlh", keepout=False,
-                           terminal="state")
-    assert not direct_supported(spec3) and DirectSubproblem(spec3).direct is None
-    assert not direct_supported(replace(ctrl.subproblem.spec, virtual_control=True))
-
-
-def test_recorded_data_is_kept_by_the_lazy_update() -> None:
+def test_recorded_data_is_kept_by_the_update() -> None:
     ctrl, d = _controller_data("point", None)
     sub = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
     sub.recorder = []

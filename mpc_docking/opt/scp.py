@@ -1,7 +1,7 @@
 """Successive convexification (SCvx) with an adaptive quadratic trust region.
 
 Each iteration convexifies the problem about the reference (a :class:`Trajectory`), solves
-the :class:`~mpc_docking.opt.subproblem.ConvexSubproblem` and judges the candidate by the
+the convex subproblem (:class:`~mpc_docking.opt.problem.Subproblem`) and judges the candidate by the
 exact-penalty merit ``phi(z) = J(z) + lambda * V(z)``, where ``V`` is the scaled L1 violation
 of the *nonlinear* problem (attitude-dynamics defects, keep-out, thrust box, terminal
 conditions).  The subproblem's own penalized cost ``L(z)`` predicts ``phi``; with the ratio
@@ -37,13 +37,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
+from mpc_docking.opt.problem import (
+    Subproblem,
     SubproblemData,
     SubproblemError,
     SubproblemSolution,
 )
+from mpc_docking.opt.solvers import SolverSettings
 
 FloatArray = NDArray[np.float64]
 
@@ -150,7 +150,7 @@ class ScpResult:
         return self.status is ScpStatus.CONVERGED
 
 
-def _step_size(sub: ConvexSubproblem, new: Trajectory, ref: Trajectory) -> float:
+def _step_size(sub: Subproblem, new: Trajectory, ref: Trajectory) -> float:
     S = sub.scaling
     steps = [
         np.max(np.abs(new.x - ref.x) / S.translation),
@@ -164,7 +164,7 @@ def _step_size(sub: ConvexSubproblem, new: Trajectory, ref: Trajectory) -> float
 
 
 def solve_scp(
-    sub: ConvexSubproblem,
+    sub: Subproblem,
     linearize: Linearizer,
     initial: Trajectory,
     solver: SolverSettings,
@@ -176,8 +176,8 @@ def solve_scp(
 
     Parameters
     ----------
-    sub : ConvexSubproblem
-        The compiled subproblem (reused across iterations and calls).
+    sub : Subproblem
+        The subproblem (reused across iterations and calls).
     linearize : callable
         ``linearize(reference) -> Linearization``.
     initial : Trajectory

@@ -77,210 +77,45 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, fields
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 from cvxpy import settings as cps
-from numpy.typing import NDArray
 
-from mpc_docking.errors import MpcDockingError
+from mpc_docking.opt.backends.osqp import OSQP_STAGES, staged_osqp_solve
+from mpc_docking.opt.problem import (
+    CORRIDOR_PLANES,
+    FloatArray,
+    Scaling,
+    SubproblemData,
+    SubproblemError,
+    SubproblemSolution,
+    SubproblemSpec,
+    ThrustCost,
+    corridor_planes,
+    data_from_record,
+    record_data,
+)
 from mpc_docking.opt.solvers import ACCEPTED_STATUSES, SolverName, SolverSettings
 
-FloatArray = NDArray[np.float64]
-ThrustCost = Literal["quadratic", "l2", "l1"]
-CORRIDOR_PLANES = 8
-"""Planes K of the polyhedral inner approximation of the approach corridor (OSQP)."""
-
-
-def record_data(d: SubproblemData) -> dict[str, FloatArray]:
-    """The fields of ``d`` that are set, as arrays (copies), keyed by field name."""
-    return {f.name: np.array(getattr(d, f.name), dtype=float) for f in fields(d)
-            if getattr(d, f.name) is not None}
-
-
-def data_from_record(record: dict[str, FloatArray]) -> SubproblemData:
-    """Inverse of :func:`record_data` (0-d arrays become floats)."""
-    values: dict[str, Any] = {k: float(v) if np.ndim(v) == 0 else np.asarray(v, dtype=float)
-                              for k, v in record.items()}
-    return SubproblemData(**values)
-
-
-class SubproblemError(MpcDockingError):
-    """The convex solver failed or returned no usable solution."""
-
-
-@dataclass(frozen=True)
-class SubproblemSpec:
-    """Structure of the convex subproblem (fixed when it is built)."""
-
-    n_intervals: int
-    attitude: bool = True
-    """Include the servicer's attitude states and torque (6-DOF)."""
-    thrust_box: Literal["rotated", "lvlh"] = "rotated"
-    thrust_box_attitude: bool = True
-    """With ``thrust_box="rotated"`` and ``attitude``: linearize the body-frame thrust in the
-    attitude too (data ``Jq_start``, ``Jq_end``); False holds the reference rotation (the
-    rows then have no quaternion columns and the data's Jacobians are not used).  The planner
-    needs it (where the box is active, the SCP otherwise zig-zags between thrust and
-    attitude: 50 iterations unconverged against 28 at tf = 249 s on the seed); the
-    controller holds the rotation: its two real-time iterations per step gain little from
-    it, the coupling made OSQP's iteration-capped solutions miss the keep-out margin
-    (measured: a 0.75 mm keep-out violation on the default scenario), and without the
-    quaternion columns the Clarabel step median fell from 20.9 ms to 15.7 ms."""
-    keepout: bool = True
-    terminal: Literal["docking", "synchronized", "state"] = "docking"
-    """``docking``: docking points meet in position and velocity (the paper); ``synchronized``:
-    also port axes antiparallel and angular velocities equal; ``state``: a fixed final
-    translational state (3-DOF rendezvous)."""
-    thrust_cost: ThrustCost = "quadratic"
-    virtual_control: bool = False
-    """Add virtual control on the linearized attitude dynamics.  Not needed when every
-    reference is a rollout of the nonlinear dynamics (zero defects) and the torque bound
-    leaves the linear model controllable; needed when references may be infeasible."""
-    corridor: bool = False
-    """Approach corridor: a cone around the target's port axis at the nodes 1..N (data
-    ``corridor_axis``, ``corridor_active``, ``corridor_tan``), a second-order cone for
-    Clarabel and its polyhedral inner approximation for OSQP."""
-
-
-@dataclass(frozen=True)
-class Scaling:
-    """Typical magnitudes that scale the variables to order one (SI units)."""
-
-    position_m: float = 1.0
-    velocity_mps: float = 0.01
-    force_N: float = 0.01
-    rate_radps: float = 0.001
-    torque_Nm: float = 0.01
-
-    @property
-    def translation(self) -> FloatArray:
-        p, v = self.position_m, self.velocity_mps
-        return np.array([p, p, p, v, v, v])
-
-    @property
-    def attitude(self) -> FloatArray:
-        w = self.rate_radps
-        return np.array([w, w, w, 1.0, 1.0, 1.0, 1.0])
-
-
-@dataclass
-class SubproblemData:
-    """Parameter values of one subproblem, physical SI units (shapes for N intervals).
-
-    Translation: ``x0`` (6), ``Ad`` (N,6,6), ``Bd`` (N,6,3) for a force input; midpoint
-    matrices ``Ad_half``, ``Bd_half`` (N,6,6)/(N,6,3) for the keep-out check at mid-interval.
-    Thrust: ``max_thrust_N``; ``R_start``, ``R_end`` (N,3,3) body->LVLH at each interval's
-    ends (``thrust_box="rotated"``).  Keep-out: radius ``keepout_m``, unit normals
-    ``normal_nodes`` (N+1,3) and ``normal_mid`` (N,3).  Cost weights ``w_thrust`` (N,) and
-    ``w_torque`` (N,), e.g. ``mu_v dt_k``.  Attitude: ``xa0`` (7), ``Aa`` (N,7,7), ``Ba``
-    (N,7,3), ``ca`` (N,7), ``max_torque_Nm``.  Terminal docking (linearized in q_N, w_N):
-    ``rho_N + Fp q_N + cp = e_p`` and ``rho_dot_N + Gq q_N + Gw w_N + cv = e_v``; terminal
-    state: ``x_final`` (6).  Trust region: weight ``w_trust`` and references ``ref_x`` (N+1,6),
-    ``ref_v`` (N,3), ``ref_xa`` (N+1,7), ``ref_m`` (N,3).  ``penalty``: exact-penalty weight.
-    """
-
-    x0: FloatArray
-    Ad: FloatArray
-    Bd: FloatArray
-    Ad_half: FloatArray
-    Bd_half: FloatArray
-    max_thrust_N: float
-    w_thrust: FloatArray
-    penalty: float
-    w_trust: float
-    ref_x: FloatArray
-    ref_v: FloatArray
-    R_start: FloatArray | None = None
-    R_end: FloatArray | None = None
-    Jq_start: FloatArray | None = None
-    """``d(R^T v_ref)/dq`` (N,3,4) at each interval's start (``Jq_end``: end) node, N: the
-    body-frame thrust linearized in the attitude too (None: the rotation held)."""
-    Jq_end: FloatArray | None = None
-    keepout_m: float = 0.0
-    normal_nodes: FloatArray | None = None
-    normal_mid: FloatArray | None = None
-    xa0: FloatArray | None = None
-    Aa: FloatArray | None = None
-    Ba: FloatArray | None = None
-    ca: FloatArray | None = None
-    max_torque_Nm: float = 1.0
-    w_torque: FloatArray | None = None
-    ref_xa: FloatArray | None = None
-    ref_m: FloatArray | None = None
-    Fp: FloatArray | None = None
-    cp: FloatArray | None = None
-    Gq: FloatArray | None = None
-    Gw: FloatArray | None = None
-    cv: FloatArray | None = None
-    x_final: FloatArray | None = None
-    Fa: FloatArray | None = None
-    """Synchronized docking: ``Fa q_N + c_axis = 0`` (port axes, 3x4) and
-    ``Hq q_N + Hw w_N + c_rate = 0`` (angular velocities, rad/s)."""
-    c_axis: FloatArray | None = None
-    Hq: FloatArray | None = None
-    Hw: FloatArray | None = None
-    c_rate: FloatArray | None = None
-    corridor_axis: FloatArray | None = None
-    """Approach corridor: the target's port axis at the nodes (N+1,3), unit, LVLH; the
-    activation weights ``corridor_active`` (N+1,) in {0, 1} and ``tan(alpha)``."""
-    corridor_active: FloatArray | None = None
-    corridor_tan: float = 0.0
-
-
-@dataclass(frozen=True)
-class SubproblemSolution:
-    """Primal solution of one subproblem in physical units, with solver diagnostics."""
-
-    status: str
-    x: FloatArray
-    """Translational states (N+1, 6): rho (m), rho_dot (m/s), LVLH."""
-    v: FloatArray
-    """Thrust forces (N, 3), LVLH, N."""
-    xa: FloatArray | None
-    """Servicer attitude states (N+1, 7), or None."""
-    m: FloatArray | None
-    """Body torques (N, 3), N m, or None."""
-    virtual_control: FloatArray | None
-    """Virtual control on the attitude dynamics (N, 7), physical units."""
-    keepout_slack_m: FloatArray | None
-    terminal_slack: FloatArray
-    """Terminal residual slack: position (m) then velocity (m/s), shape (6,); synchronized
-    docking appends the port-axis (unit-vector) and angular-velocity (rad/s) slacks (12,)."""
-    cost_total: float
-    """Optimal value of the whole subproblem objective (trust-region terms included)."""
-    cost: float
-    """Thrust plus torque cost of the solution (the problem's own cost), physical units."""
-    penalty_l1: float
-    """Sum of the scaled exact-penalty slacks (virtual control, keep-out, terminal)."""
-    solve_time_s: float
-    """Wall time of the cvxpy solve call (parameter canonicalization included), s."""
-    iterations: int
-    corridor_slack_m: FloatArray | None = None
-    """Corridor slacks at the nodes 1..N (N,), m, or None."""
-
-
-def corridor_planes(u: FloatArray, active: FloatArray, tan: float) -> FloatArray:
-    """Normals ``h_j = a_k (b_j - tan(alpha) cos(pi/K) u_k)`` of the K =
-    :data:`CORRIDOR_PLANES` planes ``h_j . rho <= 0`` of the corridor's polyhedral inner
-    approximation (the inscribed regular K-gon of the cone's cross-section), for the unit
-    port axes ``u`` (N, 3) and activation weights ``active`` (N,); shape (K, N, 3)."""
-    # an orthonormal basis (e1, e2) of the plane orthogonal to u_k
-    helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]),
-                      np.array([[0.0, 1.0, 0.0]]))
-    e1 = np.cross(u, helper)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(u, e1)
-    c = tan * np.cos(np.pi / CORRIDOR_PLANES)
-    ang = 2.0 * np.pi * np.arange(CORRIDOR_PLANES) / CORRIDOR_PLANES
-    out: FloatArray = active[None, :, None] * (
-        np.cos(ang)[:, None, None] * e1 + np.sin(ang)[:, None, None] * e2 - c * u)
-    return out
-
-
+__all__ = [
+    "CORRIDOR_PLANES",
+    "OSQP_STAGES",
+    "ConvexSubproblem",
+    "Scaling",
+    "SubproblemData",
+    "SubproblemError",
+    "SubproblemSolution",
+    "SubproblemSpec",
+    "ThrustCost",
+    "corridor_planes",
+    "data_from_record",
+    "record_data",
+    "staged_osqp_solve",
+]
 def _mul_rows(P: cp.Parameter, X: cp.Expression) -> cp.Expression:
     """Row-wise matrix-vector products ``out[k] = M_k @ X[k]`` for ``M_k`` of shape (m, n).
 
@@ -814,8 +649,6 @@ def _csc(M: Any) -> Any:
     return out
 
 
-OSQP_STAGES = (1e-3, 1e-4, 1e-5, 1e-6)
-"""Tolerances of the staged OSQP solve, loosest first (each above the settings' ``eps``)."""
 WARM_MAX_STEP = 0.01
 """OSQP is warm-started from the previous primal-dual point only when the previous solution
 deviated from its reference by at most this (scaled units): the next subproblem is then
@@ -824,79 +657,6 @@ larger step -- every MPC step, whose grid and reference also shift -- a cold sta
 faster: measured on 80 closed-loop MPC subproblems (N = 30), median 1450 ADMM iterations
 cold against 4060 warm; on the planner's 28 SCP iterations (N = 50), 27 900 in all with
 this rule, 12 300 always warm, 67 700 always cold."""
-POLISH_TOL = 1e-9
-"""Residuals a polished OSQP point must reach to be taken as the solution (measured: 1e-15
-when the active set is right; OSQP also reports success for a polished point that is only
-better than the ADMM iterate, e.g. 6e-5, which would stall the SCP's 1e-8 test)."""
-
-
-def staged_osqp_solve(
-    solver: Any, stages: list[float], settings: SolverSettings, lower: FloatArray,
-    upper: FloatArray, max_iter: int,
-) -> tuple[Any, int, str]:
-    """Run a set-up OSQP workspace through the staged tolerances; ``(results, iterations,
-    outcome)``.
-
-    ADMM runs to ``stages[0]`` and polishes; while the polished point is no KKT point
-    (:func:`_polished_kkt`) it goes on from its iterate to the next tolerance.  The
-    iterations are capped at ``max_iter`` in all; if the cap ends a solve that has not
-    solved any stage, with residuals above ``settings.accept_residual``, the cap rises
-    once to ``settings.max_iter_rescue`` (when larger) and ADMM goes on.
-
-    ``outcome``: ``"optimal"`` when the last stage was solved or a polished point is a KKT
-    point; ``"optimal_inaccurate"`` when the cap ended the solve with primal and dual
-    residuals at most ``settings.accept_residual``, or after a looser stage was solved (a
-    solution to that stage's tolerance only: the SCP does not take it as a converged
-    step, see :func:`~mpc_docking.opt.scp.solve_scp`); otherwise OSQP's status text (a
-    failure).
-    """
-    solved = 1
-    budget, used, k = max_iter, 0, 0
-    loose = False
-    while True:
-        solver.update_settings(eps_abs=stages[k], eps_rel=stages[k], max_iter=budget - used)
-        results = solver.solve(raise_error=False)
-        used += int(results.info.iter)
-        status = int(results.info.status_val)
-        if status == solved:
-            if k + 1 == len(stages) or _polished_kkt(
-                    results, lower, upper, min(float(settings.eps), POLISH_TOL)):
-                return results, used, "optimal"
-            k, loose = k + 1, True
-            if used < budget:
-                continue
-        finite = bool(np.all(np.isfinite(results.x)) and np.all(np.isfinite(results.y)))
-        if finite and used >= budget and (loose or (settings.accept_residual > 0.0 and (
-                _small_residuals(results, settings.accept_residual)))):
-            return results, used, "optimal_inaccurate"
-        if used >= budget and budget < settings.max_iter_rescue:
-            budget = settings.max_iter_rescue  # the cap ended a hard solve: go on
-            continue
-        return results, used, str(results.info.status)
-
-
-def _small_residuals(results: Any, tol: float) -> bool:
-    """Whether an OSQP result has finite iterates and primal and dual residuals <= ``tol``."""
-    x, y = np.asarray(results.x), np.asarray(results.y)
-    return bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y))
-                and results.info.prim_res <= tol and results.info.dual_res <= tol)
-
-
-def _polished_kkt(results: Any, lower: FloatArray, upper: FloatArray, tol: float) -> bool:
-    """Whether OSQP's polished point is a KKT point to ``tol``: polishing succeeded, the
-    primal and dual residuals are below ``tol``, and every multiplier has the sign of its
-    bound (OSQP: ``y_i > 0`` only at an upper bound, ``y_i < 0`` only at a lower one; the
-    relative tolerance is ``tol`` of the largest multiplier)."""
-    info = results.info
-    if int(info.status_polish) != 1 or info.prim_res > tol or info.dual_res > tol:
-        return False
-    y = np.asarray(results.y)
-    ymax = max(1.0, float(np.max(np.abs(y)))) if y.size else 1.0
-    bad_up = (y > tol * ymax) & ~np.isfinite(upper)
-    bad_lo = (y < -tol * ymax) & ~np.isfinite(lower)
-    return not bool(np.any(bad_up) or np.any(bad_lo))
-
-
 def _solve_osqp(c: _Compiled, settings: SolverSettings) -> int:
     """Solve ``c.problem`` by OSQP directly on cvxpy's problem data; returns the iterations.
 

@@ -1,0 +1,255 @@
+"""What a block writes into: the variable space and the emitter of rows, cones and costs.
+
+A block (:class:`Block`) declares its variables (:meth:`Block.declare`) and emits, from the
+subproblem data, its rows ``lo <= a.z <= hi`` (an equality when ``lo is hi``), its
+second-order cones ``e_0 >= ||e_1:||`` of affine expressions ``e = G z + h``, and its cost
+terms ``0.5 p_i z_i^2 + q_i z_i + c`` (diagonal quadratic, linear, constant)
+(:meth:`Block.emit`).  Every variable is a deviation ``dz = z - z_ref`` from the reference
+in the units of the subproblem's :class:`~mpc_docking.opt.problem.Scaling`; slack variables
+are nonnegative and penalized (:mod:`mpc_docking.opt.blocks.penalties`).
+
+Everything a block writes is tagged with the block's name, so that a backend's problem can be
+checked to hold every block of the description (no silent omission).  The sparsity pattern is
+fixed by the spec and the accepted cone kinds: the first assembly records the entries' rows
+and columns, later ones only their values, in the same order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mpc_docking.opt.problem import ConeKind, FloatArray, Scaling, SubproblemData, SubproblemSpec
+
+IntArray = NDArray[np.int64]
+VarKind = Literal["free", "slack"]
+EQ, LO, HI, RANGE = 0, 1, 2, 3
+"""Row kinds: equality, lower bound only, upper bound only, both bounds."""
+
+
+@dataclass(frozen=True)
+class Var:
+    """One variable block of ``z``: its owner, shape, kind and first column."""
+
+    name: str
+    owner: str
+    shape: tuple[int, ...]
+    kind: VarKind
+    offset: int
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def index(self) -> IntArray:
+        """Column of every entry, in the variable's shape."""
+        return (self.offset + np.arange(self.size)).reshape(self.shape)
+
+
+class VarSpace:
+    """The variables of one subproblem, in the order the blocks declare them."""
+
+    def __init__(self) -> None:
+        self.vars: dict[str, Var] = {}
+        self.n = 0
+        self.owner = ""
+
+    def add(self, name: str, shape: tuple[int, ...], kind: VarKind = "free") -> Var:
+        if name in self.vars:
+            raise ValueError(f"variable {name!r} declared twice")
+        v = Var(name, self.owner, shape, kind, self.n)
+        self.vars[name] = v
+        self.n += v.size
+        return v
+
+    def __getitem__(self, name: str) -> IntArray:
+        return self.vars[name].index
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.vars
+
+    def columns(self, kind: VarKind) -> IntArray:
+        """Columns of every variable of ``kind``, in order."""
+        parts = [v.index.ravel() for v in self.vars.values() if v.kind == kind]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+
+@dataclass
+class Pattern:
+    """The entries' structure of one assembly, for values-only re-assemblies."""
+
+    sizes: list[int]
+    rows: IntArray
+    cols: IntArray
+    kinds: IntArray
+    cone_sizes: list[int]
+    cone_rows: IntArray
+    cone_cols: IntArray
+    row_tags: list[tuple[str, int, int]]
+    cone_tags: list[tuple[str, int, int]]
+    cone_dims: list[int]
+    cost_tags: set[str]
+
+
+@dataclass
+class Emitter:
+    """Collects the rows, cones and costs of one assembly (module docstring)."""
+
+    n: int
+    cached: Pattern | None = None
+    tag: str = ""
+    r: list[IntArray] = field(default_factory=list)
+    c: list[IntArray] = field(default_factory=list)
+    v: list[FloatArray] = field(default_factory=list)
+    lo: list[FloatArray] = field(default_factory=list)
+    hi: list[FloatArray] = field(default_factory=list)
+    kinds: list[IntArray] = field(default_factory=list)
+    rows: int = 0
+    cr: list[IntArray] = field(default_factory=list)
+    cc: list[IntArray] = field(default_factory=list)
+    cv: list[FloatArray] = field(default_factory=list)
+    h: list[FloatArray] = field(default_factory=list)
+    cone_rows_n: int = 0
+    row_tags: list[tuple[str, int, int]] = field(default_factory=list)
+    cone_tags: list[tuple[str, int, int]] = field(default_factory=list)
+    cone_dims: list[int] = field(default_factory=list)
+    cost_tags: set[str] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        self.p = np.zeros(self.n)
+        self.q = np.zeros(self.n)
+        self.const = 0.0
+
+    # -- linear rows ------------------------------------------------------------------
+    def block(self, n_rows: int, lo: FloatArray | float, hi: FloatArray | float) -> int:
+        """Start ``n_rows`` rows ``lo <= a.z <= hi`` (``lo is hi``: equalities); their
+        first row.  The row kind follows from which bounds are finite, fixed by the spec."""
+        start = self.rows
+        self.rows += n_rows
+        lo_a = np.broadcast_to(np.asarray(lo, dtype=float), (n_rows,))
+        hi_a = lo_a if hi is lo else np.broadcast_to(np.asarray(hi, dtype=float), (n_rows,))
+        if hi is lo:
+            kind = EQ
+        elif np.isscalar(hi) and not np.isfinite(hi):
+            kind = LO
+        elif np.isscalar(lo) and not np.isfinite(lo):
+            kind = HI
+        else:
+            kind = RANGE
+        self.lo.append(lo_a)
+        self.hi.append(hi_a)
+        self.kinds.append(np.full(n_rows, kind))
+        self.row_tags.append((self.tag, start, n_rows))
+        return start
+
+    def add(self, rows: IntArray, cols: IntArray, vals: FloatArray | float) -> None:
+        """Entries ``a[rows[i], cols[i]] = vals[i]`` (a scalar value: the same for all)."""
+        self._add(self.r, self.c, self.v, 0, rows, cols, vals)
+
+    def add_grid(self, rows: IntArray, cols: IntArray, vals: FloatArray) -> None:
+        """Entries at all pairs ``(rows[..., i], cols[..., j])``, values row-major."""
+        self._add(self.r, self.c, self.v, 0, *_grid(rows, cols), vals)
+
+    # -- second-order cones -----------------------------------------------------------
+    def cones(self, n_cones: int, dim: int, h: FloatArray) -> int:
+        """Start ``n_cones`` cones of dimension ``dim``, ``e = G z + h`` (``h`` flat,
+        cone after cone); their first row."""
+        start = self.cone_rows_n
+        self.cone_rows_n += n_cones * dim
+        self.h.append(np.asarray(h, dtype=float).ravel())
+        self.cone_dims += [dim] * n_cones
+        self.cone_tags.append((self.tag, start, n_cones * dim))
+        return start
+
+    def cone_add(self, rows: IntArray, cols: IntArray, vals: FloatArray | float) -> None:
+        """Entries ``G[rows[i], cols[i]] = vals[i]``."""
+        self._add(self.cr, self.cc, self.cv, 1, rows, cols, vals)
+
+    # -- costs ------------------------------------------------------------------------
+    def quad(self, cols: IntArray, p: FloatArray | float) -> None:
+        """Add ``0.5 p z_i^2`` at ``cols``."""
+        np.add.at(self.p, np.asarray(cols).ravel(),
+                  np.broadcast_to(np.asarray(p, dtype=float), np.shape(cols)).ravel())
+        self.cost_tags.add(self.tag)
+
+    def lin(self, cols: IntArray, q: FloatArray | float) -> None:
+        """Add ``q z_i`` at ``cols``."""
+        np.add.at(self.q, np.asarray(cols).ravel(),
+                  np.broadcast_to(np.asarray(q, dtype=float), np.shape(cols)).ravel())
+        self.cost_tags.add(self.tag)
+
+    def constant(self, c: float) -> None:
+        self.const += float(c)
+        self.cost_tags.add(self.tag)
+
+    # ----------------------------------------------------------------------------------
+    def _add(self, R: list[IntArray], C: list[IntArray], V: list[FloatArray], which: int,
+             rows: IntArray, cols: IntArray, vals: FloatArray | float) -> None:
+        if self.cached is not None:  # the pattern is known: values only
+            sizes = self.cached.sizes if which == 0 else self.cached.cone_sizes
+            size = sizes[len(V)]
+            V.append(np.broadcast_to(np.asarray(vals, dtype=float), (size,)).ravel())
+            return
+        rows, cols = np.asarray(rows).ravel(), np.asarray(cols).ravel()
+        R.append(rows)
+        C.append(cols)
+        V.append(np.broadcast_to(np.asarray(vals, dtype=float), rows.shape).ravel())
+
+    def freeze(self) -> Pattern:
+        """The pattern of this assembly (the cached one if it had one)."""
+        if self.cached is not None:
+            return self.cached
+
+        def cat(parts: list[IntArray]) -> IntArray:
+            return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+        return Pattern(
+            sizes=[a.size for a in self.v], rows=cat(self.r), cols=cat(self.c),
+            kinds=cat(self.kinds), cone_sizes=[a.size for a in self.cv], cone_rows=cat(self.cr),
+            cone_cols=cat(self.cc), row_tags=list(self.row_tags), cone_tags=list(self.cone_tags),
+            cone_dims=list(self.cone_dims), cost_tags=set(self.cost_tags))
+
+
+def _grid(rows: IntArray, cols: IntArray) -> tuple[IntArray, IntArray]:
+    """All pairs (rows[..., i], cols[..., j]) of matching leading index, flattened."""
+    r, c = np.broadcast_arrays(rows[..., :, None], cols[..., None, :])
+    return r.ravel(), c.ravel()
+
+
+@dataclass(frozen=True)
+class Context:
+    """What every block's :meth:`Block.emit` sees besides the data: the spec, the scaling
+    (internal units), the variables, the references in internal units and the cone kinds
+    the backend accepts (a block with a choice of forms picks the one it can)."""
+
+    spec: SubproblemSpec
+    S: Scaling
+    V: VarSpace
+    ref: dict[str, FloatArray]
+    cones: frozenset[ConeKind]
+
+
+class Block(Protocol):
+    """One part of the subproblem, written once (module docstring)."""
+
+    name: str
+
+    def applies(self, spec: SubproblemSpec) -> bool:
+        """Whether the spec has this block."""
+        ...
+
+    def declare(self, spec: SubproblemSpec, V: VarSpace) -> None:
+        """Declare this block's variables (``V.owner`` is set to the block's name)."""
+        ...
+
+    def cone_kinds(self, spec: SubproblemSpec, cones: frozenset[ConeKind]) -> set[ConeKind]:
+        """The cone kinds this block emits given those a backend accepts."""
+        ...
+
+    def emit(self, E: Emitter, d: SubproblemData, ctx: Context) -> None:
+        """Emit the block's rows, cones and cost terms for the data ``d``."""
+        ...
