@@ -4,7 +4,8 @@ The chaser's attitude is held in LVLH, so only its translation is planned: HCW d
 (:mod:`mpc_docking.models.hcw`, target on a circular orbit), a per-axis acceleration bound
 ``|u_i(t)| <= u_max`` on LVLH axes, fixed initial and final states, and zero-order-hold
 controls on N equal intervals of ``[0, tf]``.  For a fixed ``tf`` the problem is convex and
-is one solve of the shared :class:`~mpc_docking.opt.subproblem.ConvexSubproblem` (no SCP):
+is one solve of the shared convex subproblem (:class:`~mpc_docking.opt.direct.
+DirectSubproblem`: the description's blocks on a solver backend; no SCP):
 
 =============  =======================================  ===============================
 cost           objective                                convex program
@@ -42,7 +43,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,9 +53,9 @@ from scipy.optimize import minimize_scalar
 from mpc_docking.docking import hcw_interval_matrices
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.hcw import continuous_matrices
+from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
 from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
     Scaling,
     SubproblemData,
     SubproblemSpec,
@@ -296,14 +297,6 @@ def _thrust_cost(kind: ThrustCost, v: FloatArray, w: FloatArray) -> float:
 # planner
 
 
-@dataclass(frozen=True)
-class _NoDppSettings(SolverSettings):
-    """Solver settings that also tell cvxpy to canonicalize without DPP (``ignore_dpp``)."""
-
-    def cvxpy_options(self) -> dict[str, Any]:
-        return {**super().cvxpy_options(), "ignore_dpp": True}
-
-
 def rendezvous_settings(solver: SolverName) -> SolverSettings:
     """Default solver settings for the rendezvous programs.
 
@@ -337,10 +330,9 @@ class RendezvousPlanner:
     scaling : Scaling, optional
         Variable scaling (default: :func:`rendezvous_scaling`).
     dpp : bool
-        Re-solve the compiled DPP problem (default).  ``False`` canonicalizes every solve
-        afresh (cvxpy ``ignore_dpp``): for the ``fuel`` SOCP, cvxpy's DPP compilation needs
-        time and memory ~ (number of variables) x (number of parameters) ~ N^2 (70 s at
-        N = 1200, 39 GiB at N = 2400) while a non-DPP solve takes 0.5 s at N = 2400.
+        No effect (kept for callers): the subproblem is assembled straight into the
+        solver's data, with no cvxpy compilation (whose DPP form for the ``fuel`` SOCP
+        needed time and memory ~ N^2: 70 s at N = 1200, the reason for this switch).
     """
 
     def __init__(
@@ -355,16 +347,15 @@ class RendezvousPlanner:
         base = settings or rendezvous_settings(solver)
         if base.name != solver:
             raise RendezvousError(f"settings are for {base.name!r}, solver is {solver!r}")
-        self.settings: SolverSettings = base if dpp else _NoDppSettings(
-            name=base.name, eps=base.eps, max_iter=base.max_iter, polish=base.polish)
+        self.settings: SolverSettings = base
         self.solver: SolverName = solver
         if not penalty > 0.0:
             raise RendezvousError(f"penalty must be positive, not {penalty!r}")
         self.penalty = penalty
         self.scaling = scaling or rendezvous_scaling(self.problem)
-        self._subproblems: dict[ThrustCost, ConvexSubproblem] = {}
+        self._subproblems: dict[ThrustCost, DirectSubproblem] = {}
 
-    def subproblem(self, cost: RendezvousCost) -> ConvexSubproblem:
+    def subproblem(self, cost: RendezvousCost) -> DirectSubproblem:
         """The (cached) subproblem for ``cost``; raises for the SOCP with OSQP."""
         kind = THRUST_COST[cost]
         if kind == "l2" and self.solver == "osqp":
@@ -376,12 +367,9 @@ class RendezvousPlanner:
             spec = SubproblemSpec(n_intervals=self.n_intervals, attitude=False,
                                   thrust_box="lvlh", keepout=False, terminal="state",
                                   thrust_cost=kind)
-            self._subproblems[kind] = ConvexSubproblem(spec, self.scaling)
+            self._subproblems[kind] = DirectSubproblem(spec, self.scaling)
         return self._subproblems[kind]
 
-    def is_dpp(self, cost: RendezvousCost) -> bool:
-        """Whether the subproblem for ``cost`` is DPP-compliant."""
-        return self.subproblem(cost).is_dpp()
 
     def _cost_kind(self, cost: RendezvousCost | None) -> RendezvousCost:
         c = cost or self.problem.cost

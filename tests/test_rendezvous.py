@@ -98,9 +98,16 @@ def _condensed(name: str, n: int, tf: float) -> tuple[np.ndarray, np.ndarray, fl
 
 
 @pytest.mark.parametrize("cost", RENDEZVOUS_COSTS)
-def test_subproblems_are_dpp(planners: dict[str, RendezvousPlanner], cost: RendezvousCost) -> None:
-    # DPP: one compilation, then re-solves only assign parameter values.
-    assert planners[CASES[0]].is_dpp(cost)
+def test_subproblems_keep_one_pattern(planners: dict[str, RendezvousPlanner],
+                                      cost: RendezvousCost) -> None:
+    # built once, then re-solves only update values in the fixed sparsity pattern
+    pl = planners[CASES[0]]
+    sub = pl.subproblem(cost)
+    pl.solve_fixed_tf(3000.0, cost, verify=False)
+    first = sub.last_problem
+    pl.solve_fixed_tf(2500.0, cost, verify=False)
+    assert first is not None and sub.last_problem is not None
+    assert sub.last_problem.pattern is first.pattern
 
 
 def test_osqp_rejects_the_fuel_socp() -> None:

@@ -25,7 +25,8 @@ from mpc_docking.controller import (
     RendezvousController,
 )
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.subproblem import SubproblemError
 from mpc_docking.rendezvous import RendezvousError, RendezvousPlanner, paper_table2
 from mpc_docking.rendezvous_job import fixed_final_time
 from mpc_docking.sim.closed_loop import RendezvousRunResult, run_rendezvous_closed_loop
@@ -128,16 +129,16 @@ def test_perfect_navigation_energy_cost_matches_the_open_loop() -> None:
 
 
 def test_solver_failures_fall_back_to_the_shifted_plan(monkeypatch: pytest.MonkeyPatch) -> None:
-    original = ConvexSubproblem.solve
+    original = DirectSubproblem.solve
     calls = {"n": 0}
 
-    def flaky(self: ConvexSubproblem, settings: object) -> object:
+    def flaky(self: DirectSubproblem, settings: object) -> object:
         calls["n"] += 1
         if 10 <= calls["n"] < 14:  # four whole control steps fail
             raise SubproblemError("injected failure")
         return original(self, settings)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(ConvexSubproblem, "solve", flaky)
+    monkeypatch.setattr(DirectSubproblem, "solve", flaky)
     r = run_rendezvous_closed_loop(load_scenario(SHORT), tf=TF_SHORT)
     s = r.summary
     assert s.fallbacks == 4

@@ -96,6 +96,7 @@ class Description:
         for b in self.blocks:
             V.owner = b.name
             b.declare(spec, V)
+        V.finish()
         self.V = V
         self._patterns: dict[frozenset[ConeKind], Pattern] = {}
 

@@ -55,19 +55,35 @@ class VarSpace:
 
     def __init__(self) -> None:
         self.vars: dict[str, Var] = {}
+        self._index: dict[str, IntArray] = {}
+        self._pending: list[tuple[str, str, tuple[int, ...], VarKind]] = []
         self.n = 0
         self.owner = ""
 
-    def add(self, name: str, shape: tuple[int, ...], kind: VarKind = "free") -> Var:
-        if name in self.vars:
+    def add(self, name: str, shape: tuple[int, ...], kind: VarKind = "free") -> None:
+        """Declare a variable (its columns are laid out by :meth:`finish`)."""
+        if name in self.vars or any(p[0] == name for p in self._pending):
             raise ValueError(f"variable {name!r} declared twice")
-        v = Var(name, self.owner, shape, kind, self.n)
-        self.vars[name] = v
-        self.n += v.size
-        return v
+        self._pending.append((name, self.owner, shape, kind))
+
+    def finish(self) -> None:
+        """Lay out the declared variables: the free ones first, then the slacks, each in
+        the order of declaration (the slacks last, as the rows ``s >= 0`` that bound them)."""
+        for want in ("free", "slack"):
+            for name, owner, shape, kind in self._pending:
+                if kind != want:
+                    continue
+                v = Var(name, owner, shape, kind, self.n)
+                self.vars[name] = v
+                index = v.index
+                index.flags.writeable = False
+                self._index[name] = index
+                self.n += v.size
+        self._pending = []
 
     def __getitem__(self, name: str) -> IntArray:
-        return self.vars[name].index
+        """Columns of the variable ``name``, in its shape (read-only, computed once)."""
+        return self._index[name]
 
     def __contains__(self, name: str) -> bool:
         return name in self.vars
@@ -132,6 +148,10 @@ class Emitter:
         self.rows += n_rows
         lo_a = np.broadcast_to(np.asarray(lo, dtype=float), (n_rows,))
         hi_a = lo_a if hi is lo else np.broadcast_to(np.asarray(hi, dtype=float), (n_rows,))
+        self.lo.append(lo_a)
+        self.hi.append(hi_a)
+        if self.cached is not None:  # kinds and tags are the pattern's
+            return start
         if hi is lo:
             kind = EQ
         elif np.isscalar(hi) and not np.isfinite(hi):
@@ -140,8 +160,6 @@ class Emitter:
             kind = HI
         else:
             kind = RANGE
-        self.lo.append(lo_a)
-        self.hi.append(hi_a)
         self.kinds.append(np.full(n_rows, kind))
         self.row_tags.append((self.tag, start, n_rows))
         return start
@@ -161,6 +179,8 @@ class Emitter:
         start = self.cone_rows_n
         self.cone_rows_n += n_cones * dim
         self.h.append(np.asarray(h, dtype=float).ravel())
+        if self.cached is not None:
+            return start
         self.cone_dims += [dim] * n_cones
         self.cone_tags.append((self.tag, start, n_cones * dim))
         return start
@@ -171,15 +191,13 @@ class Emitter:
 
     # -- costs ------------------------------------------------------------------------
     def quad(self, cols: IntArray, p: FloatArray | float) -> None:
-        """Add ``0.5 p z_i^2`` at ``cols``."""
-        np.add.at(self.p, np.asarray(cols).ravel(),
-                  np.broadcast_to(np.asarray(p, dtype=float), np.shape(cols)).ravel())
+        """Add ``0.5 p z_i^2`` at ``cols`` (distinct columns)."""
+        self.p[cols] += p
         self.cost_tags.add(self.tag)
 
     def lin(self, cols: IntArray, q: FloatArray | float) -> None:
-        """Add ``q z_i`` at ``cols``."""
-        np.add.at(self.q, np.asarray(cols).ravel(),
-                  np.broadcast_to(np.asarray(q, dtype=float), np.shape(cols)).ravel())
+        """Add ``q z_i`` at ``cols`` (distinct columns)."""
+        self.q[cols] += q
         self.cost_tags.add(self.tag)
 
     def constant(self, c: float) -> None:
