@@ -514,6 +514,64 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
 
 
 # --------------------------------------------------------------------------------------
+# solver study
+
+
+def _compare_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_argument(parser)
+    parser.add_argument("--solvers", type=str, default="osqp,clarabel",
+                        help="comma-separated: osqp, clarabel and any solver cvxpy has "
+                             "installed (piqp, daqp, scs, ecos, highs; absent ones skipped)")
+    parser.add_argument("--modes", type=str, default="point",
+                        help="comma-separated corpora: point, synchronized, corridor")
+    parser.add_argument("--stride", type=int, default=1,
+                        help="re-solve every STRIDE-th recorded subproblem")
+    parser.add_argument("--no-closed-loop", action="store_true",
+                        help="skip the closed-loop runs per solver")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output directory (default: reports/<scenario name>/solvers)")
+
+
+@command("compare-solvers", help="re-solve recorded subproblems with every solver against a "
+         "high-accuracy reference; closed loop per solver", arguments=_compare_arguments)
+def compare_solvers_command(args: argparse.Namespace) -> int:
+    """Compare solvers on the scenario's recorded closed-loop subproblems
+    (:mod:`mpc_docking.solver_study`); writes comparison.json, comparison.csv and
+    comparison.pdf."""
+    from mpc_docking.solver_study import MODES, compare_solvers, write_outputs
+
+    scn = load_scenario(args.scenario)
+    if scn.dof != 6:
+        raise CommandError(f"compare-solvers needs a docking scenario (dof 6); {scn.name!r} "
+                           f"has dof {scn.dof}")
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    bad = [m for m in modes if m not in MODES]
+    if bad or not modes:
+        raise CommandError(f"--modes must list some of {', '.join(MODES)}, not {args.modes!r}")
+    if args.stride < 1:
+        raise CommandError(f"--stride must be at least 1, not {args.stride}")
+    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+    if not solvers:
+        raise CommandError("--solvers is empty")
+    out = _output_dir(scn, args.out, "solvers")
+    result = compare_solvers(scn, solvers, modes=modes,
+                             stride=args.stride, loop=not args.no_closed_loop)
+    if result.skipped:
+        print(f"skipped (not installed): {', '.join(result.skipped)}")
+    for name, s in result.summary.items():
+        t = s["total_time_s"]
+        print(f"  {name:>14}: solved {s['solved']}/{s['solves']}, time median "
+              f"{1e3 * t['median']:.2f} ms, p95 {1e3 * t['p95']:.2f} ms, max gap "
+              f"{s['objective_gap']['max']:.1e}")
+    for r in result.closed_loop:
+        print(f"  closed loop {r['mode']}/{r['solver']}: {r['status']}, step p95 "
+              f"{r['step_time_p95_ms']:.1f} ms, cost {r['cost']:.6g}")
+    for path in write_outputs(result, scn, out):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
 # report and bench
 
 

@@ -126,6 +126,8 @@ class OsqpBackend:
         self._x0: FloatArray | None = None
         self._y0: FloatArray | None = None
         self.stages: tuple[float, ...] = DIRECT_STAGES
+        self.warm = True
+        """Warm-start from the previous solve's multipliers (False: from zero)."""
 
     def _data(self, prob: ConicProblem) -> tuple[FloatArray, FloatArray, FloatArray]:
         col = np.ones(prob.n)
@@ -183,7 +185,7 @@ class OsqpBackend:
         prob, settings = self._prob, self._settings
         assert prob is not None and settings is not None
         t0 = time.perf_counter()
-        y0 = self._y0 if self._y0 is not None else np.zeros(prob.n_rows)
+        y0 = self._y0 if self._y0 is not None and self.warm else np.zeros(prob.n_rows)
         x0 = self._x0 if self._x0 is not None else np.zeros(prob.n)
         self._x0 = None
         self._solver.warm_start(x=x0, y=y0)

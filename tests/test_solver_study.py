@@ -1,0 +1,71 @@
+"""The solver study (``compare-solvers``): profiles, variants, re-solved corpora, the CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpc_docking.cli import main
+from mpc_docking.opt.problem import Scaling, SubproblemSpec, data_from_record
+from mpc_docking.solver_study import (
+    Corpus,
+    performance_profile,
+    resolve_corpus,
+    solved,
+    summarize,
+    variants,
+)
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _row(record: int, variant: str, t: float, ok: bool = True) -> dict[str, object]:
+    return {"mode": "point", "record": record, "variant": variant, "status": "optimal",
+            "total_time_s": t, "objective_gap": 0.0 if ok else 1.0, "max_violation": 0.0}
+
+
+def test_performance_profile_by_hand() -> None:
+    # problem 0: a 1 s, b 2 s; problem 1: a 4 s, b 1 s; problem 2: a solves, b fails
+    rows = [_row(0, "a", 1.0), _row(0, "b", 2.0), _row(1, "a", 4.0), _row(1, "b", 1.0),
+            _row(2, "a", 3.0), _row(2, "b", 1.0, ok=False)]
+    tau, prof = performance_profile(rows, ["a", "b"])
+    at = {t: i for i, t in enumerate(tau)}
+    assert tau[0] == 1.0 and tau[-1] == pytest.approx(4.0)
+    assert prof["a"][at[1.0]] == pytest.approx(2 / 3)  # fastest on problems 0 and 2
+    assert prof["b"][at[1.0]] == pytest.approx(1 / 3)
+    i2 = int(np.searchsorted(tau, 2.0))
+    assert prof["b"][i2] == pytest.approx(2 / 3) and prof["b"][-1] == pytest.approx(2 / 3)
+    assert prof["a"][-1] == pytest.approx(1.0)
+    assert not solved(rows[-1])
+
+
+def test_absent_optional_solvers_are_skipped() -> None:
+    vs, skipped = variants(["osqp", "clarabel", "no-such-solver"])
+    names = [v.name for v in vs]
+    assert names[:4] == ["osqp", "osqp-cold", "osqp-nopolish", "osqp-tight"]
+    assert "clarabel" in names and skipped == ["no-such-solver"]
+
+
+def test_a_recorded_corpus_is_re_solved_against_the_reference() -> None:
+    z = np.load(DATA / "tumbling_mpc_subproblems.npz")
+    spec = SubproblemSpec(**{k[5:]: (z[k].item() if z[k].dtype.kind != "U" else str(z[k]))
+                             for k in z.files if k.startswith("spec_")})
+    records = [data_from_record({f.split("/")[1]: z[f] for f in z.files
+                                 if f.startswith(f"k{i:05d}/")}) for i in range(2)]
+    vs, _ = variants(["clarabel", "osqp"])
+    rows = resolve_corpus(Corpus("point", spec, Scaling(), records), vs)
+    assert len(rows) == 2 * len(vs)
+    s = summarize(rows, [v.name for v in vs])
+    # Clarabel at 1e-8 against Clarabel at 1e-10: every record solved, gap << 1e-5
+    assert s["clarabel"]["solved"] == 2 and s["clarabel"]["objective_gap"]["max"] < 1e-7
+    assert all(r["total_time_s"] >= r["solver_time_s"] for r in rows if solved(r))
+
+
+def test_cli_rejects_bad_modes_cleanly(capsys: pytest.CaptureFixture[str],
+                                       tmp_path: Path) -> None:
+    code = main(["compare-solvers", str(DATA / "short_docking.toml"), "--modes", "nope",
+                 "--out", str(tmp_path)])
+    assert code != 0
+    assert "--modes" in capsys.readouterr().err
