@@ -54,13 +54,8 @@ from mpc_docking.docking import hcw_interval_matrices
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.hcw import continuous_matrices
 from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import Scaling, SubproblemData, SubproblemSpec, ThrustCost
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
-from mpc_docking.opt.subproblem import (
-    Scaling,
-    SubproblemData,
-    SubproblemSpec,
-    ThrustCost,
-)
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]

@@ -101,7 +101,7 @@ def default_settings(name: SolverName) -> SolverSettings:
     """Settings that reach the planner's accuracy with each solver.
 
     OSQP: tolerance 1e-5 ends the staged solve (the solution is normally a polished KKT
-    point found at 1e-3 or 1e-4, see :func:`~mpc_docking.opt.subproblem._solve_osqp`);
+    point found at 1e-3 or 1e-4, see :func:`~mpc_docking.opt.backends.osqp.staged_osqp_solve`);
     at most 5000 ADMM iterations (about 0.15 s at N = 30, 0.25 s at N = 50), a solve that
     hits them being used when its residuals are below 1e-4, so that an MPC step of two
     solves stays within its 1 s budget.

@@ -1,4 +1,11 @@
-"""The convex subproblem shared by the planner, the MPC and the 3-DOF rendezvous.
+"""The convex subproblem as a compiled cvxpy problem: the formulation the block description
+replaced, kept as an independent statement of the same problem for the equivalence tests.
+
+The planner, the MPC and the 3-DOF rendezvous solve :class:`~mpc_docking.opt.direct.
+DirectSubproblem` (:mod:`mpc_docking.opt.blocks` on :mod:`mpc_docking.opt.backends`); this
+module's :class:`ConvexSubproblem` is no production path (tests compare the two on recorded
+subproblems; deleting it removes that independent check).  The data types are
+:mod:`mpc_docking.opt.problem`'s, re-exported here.
 
 One convexification of the docking problem around a reference trajectory, built **once** in
 cvxpy with Parameters (DPP) and re-solved with new parameter values.  All data enter in

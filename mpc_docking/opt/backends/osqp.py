@@ -123,6 +123,7 @@ class OsqpBackend:
         self._stages: list[float] = []
         self._max_iter = 0
         self._col = np.zeros(0)
+        self._bound_mask = np.zeros(0, dtype=bool)
         self._x0: FloatArray | None = None
         self._y0: FloatArray | None = None
         self.stages: tuple[float, ...] = DIRECT_STAGES
@@ -134,7 +135,7 @@ class OsqpBackend:
         col[prob.slack_cols] = 1.0 / max(float(self._penalty(prob)), 1e-12)
         self._col = col
         vals = prob.A_vals * col[prob.pattern.cols]
-        vals[np.isin(prob.pattern.rows, prob.bound_rows)] = 1.0
+        vals[self._bound_mask] = 1.0
         return vals, prob.p * col**2, prob.q * col
 
     @staticmethod

@@ -61,6 +61,7 @@ class VarSpace:
         self.vars: dict[str, Var] = {}
         self._index: dict[str, IntArray] = {}
         self._pending: list[tuple[str, str, tuple[int, ...], VarKind]] = []
+        self._columns: dict[str, IntArray] = {}
         self.n = 0
         self.owner = ""
 
@@ -94,9 +95,13 @@ class VarSpace:
         return name in self.vars
 
     def columns(self, kind: VarKind) -> IntArray:
-        """Columns of every variable of ``kind``, in order."""
-        parts = [v.index.ravel() for v in self.vars.values() if v.kind == kind]
-        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        """Columns of every variable of ``kind``, in order (computed once, read-only)."""
+        if kind not in self._columns:
+            parts = [v.index.ravel() for v in self.vars.values() if v.kind == kind]
+            cols = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+            cols.flags.writeable = False
+            self._columns[kind] = cols
+        return self._columns[kind]
 
 
 @dataclass
@@ -175,6 +180,9 @@ class Emitter:
 
     def add_grid(self, rows: IntArray, cols: IntArray, vals: FloatArray) -> None:
         """Entries at all pairs ``(rows[..., i], cols[..., j])``, values row-major."""
+        if self.cached is not None:  # values only, in the pattern's order
+            self.v.append(np.asarray(vals, dtype=float).ravel())
+            return
         self._add(self.r, self.c, self.v, 0, *_grid(rows, cols), vals)
 
     # -- second-order cones -----------------------------------------------------------
@@ -215,7 +223,8 @@ class Emitter:
         if self.cached is not None:  # the pattern is known: values only
             sizes = self.cached.sizes if which == 0 else self.cached.cone_sizes
             size = sizes[len(V)]
-            V.append(np.broadcast_to(np.asarray(vals, dtype=float), (size,)).ravel())
+            a = np.asarray(vals, dtype=float)
+            V.append(a.ravel() if a.size == size else np.full(size, float(a)))
             return
         rows, cols = np.asarray(rows).ravel(), np.asarray(cols).ravel()
         R.append(rows)
