@@ -38,7 +38,7 @@ MAX_BYTES = 3 * 1024 * 1024
 PAGES = 14
 """Cover, 2 parameter pages, settings, outcome, 5 paper figures, 2 analysis, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
-              "created_utc", "coarse_iterations", "tf_search_converged")
+              "created_utc", "coarse_iterations", "tf_search_converged", "scp_reason")
 """summary.json keys that older plan jobs did not write."""
 
 
@@ -225,7 +225,7 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     """A summary.json without saved settings, history and date still gives a report."""
     summary = json.loads((fresh_dir / "summary.json").read_text())
     for key in LATER_KEYS:
-        del summary[key]
+        summary.pop(key, None)  # the committed fixture predates some of them
     (fresh_dir / "summary.json").write_text(json.dumps(summary))
     res = report.load_plan_result(fresh_dir)
     assert res.absent == tuple(sorted(LATER_KEYS))

@@ -26,10 +26,6 @@ from mpc_docking.opt.problem import ConeKind, FloatArray, Scaling, SubproblemDat
 
 IntArray = NDArray[np.int64]
 VarKind = Literal["free", "slack"]
-SLACK_ORDER = {"keepout": 0, "terminal": 1, "corridor": 2}
-"""Column order of the slack blocks by owner (others after, in declaration order): the
-layout of the direct assembly the solver timings were measured on (same columns, same
-floating-point sums, same solver iterates)."""
 EQ, LO, HI, RANGE = 0, 1, 2, 3
 """Row kinds: equality, lower bound only, upper bound only, both bounds."""
 
@@ -72,12 +68,14 @@ class VarSpace:
         self._pending.append((name, self.owner, shape, kind))
 
     def finish(self) -> None:
-        """Lay out the declared variables: the free ones in the order of declaration, then
-        the slacks by :data:`SLACK_ORDER` of their owner (the rows ``s >= 0`` that bound
-        them come in the same order)."""
+        """Lay out the declared variables: the free ones first, then the slacks, each in the
+        order of declaration (the rows ``s >= 0`` that bound the slacks come in the same
+        order).  The layout changes no optimum, only the solvers' rounding; the closed loop
+        with OSQP is sensitive even to that (measured on the default scenario: cost 0.50297
+        with this layout, 0.50461 with the slacks ordered keep-out, terminal, corridor; both
+        docked) through its iteration-capped solves -- a known weakness, not a tuning."""
         free = [p for p in self._pending if p[3] == "free"]
-        slack = sorted((p for p in self._pending if p[3] == "slack"),
-                       key=lambda p: SLACK_ORDER.get(p[1], len(SLACK_ORDER)))
+        slack = [p for p in self._pending if p[3] == "slack"]
         for name, owner, shape, kind in free + slack:
             v = Var(name, owner, shape, kind, self.n)
             self.vars[name] = v
