@@ -18,9 +18,9 @@ docking conditions are soft (slack with an exact penalty, see
 :mod:`mpc_docking.opt.subproblem`): every subproblem stays feasible under
 disturbances and navigation errors.
 
-Solves: the subproblem is a :class:`~mpc_docking.opt.direct.DirectSubproblem` (the same
-problem as the cvxpy one, written straight into the solvers' sparse data, their workspaces
-kept and updated in place: no cvxpy canonicalization per step).  Clarabel runs with the
+Solves: the subproblem is a :class:`~mpc_docking.opt.direct.DirectSubproblem` (the
+subproblem's blocks assembled straight into the solvers' sparse data, their workspaces kept
+and updated in place: no cvxpy canonicalization per step).  Clarabel runs with the
 planner's settings; OSQP with at most :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve,
 warm-started from its previous multipliers and from the previous plan rolled out on the new
 grid (:meth:`MpcController._resampled`).  The target is predicted with the compiled DOP853
@@ -76,14 +76,9 @@ from mpc_docking.models.attitude import normalize_quaternion, scalar_attitude_rh
 from mpc_docking.models.frames import AttitudeFrame, body_to_lvlh, point_velocity_lvlh
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
-    Scaling,
-    SubproblemError,
-    SubproblemSpec,
-)
 from mpc_docking.planner import fly_around_guess
 from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
@@ -165,6 +160,9 @@ class SolveOutcome:
     terminal_slack: FloatArray
     keepout_slack_m: float = 0.0
     corridor_slack_m: float = 0.0
+    scp_status: str = ""
+    """How the step's SCP ended (:class:`~mpc_docking.opt.scp.ScpStatus` value; empty: no
+    SCP), e.g. ``stalled``."""
 
 
 @dataclass
@@ -359,7 +357,7 @@ class MpcController(RecedingHorizonController):
         self.mode = mode
         # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
-        self.subproblem: ConvexSubproblem = DirectSubproblem(SubproblemSpec(
+        self.subproblem = DirectSubproblem(SubproblemSpec(
             n_intervals=s.horizon_intervals, thrust_box_attitude=False,
             terminal="synchronized" if mode == "synchronized" else "docking",
             corridor=corridor is not None,
@@ -460,7 +458,8 @@ class MpcController(RecedingHorizonController):
         if not res.converged and res.max_violation > INITIAL_PLAN_MAX_VIOLATION:
             raise MpcDockingError(
                 f"no usable initial plan after {max_iterations} SCP iterations "
-                f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g})")
+                f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g}; "
+                f"{res.reason})")
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
 
@@ -539,7 +538,7 @@ class MpcController(RecedingHorizonController):
             return SolveOutcome(None, "solver: no subproblem solved", 0, res.solve_time_s,
                                 slack, keepout_slack, corridor_slack)
         return SolveOutcome(res.trajectory, "", len(res.history), res.solve_time_s, slack,
-                            keepout_slack, corridor_slack)
+                            keepout_slack, corridor_slack, res.status.value)
 
     def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
         assert plan.m is not None
@@ -563,12 +562,7 @@ class MpcController(RecedingHorizonController):
             self.model = replace(self.model, x0=np.array(initial.x, dtype=float),
                                  xa0_servicer=np.array(initial.xa_servicer, dtype=float),
                                  xa0_target=np.array(initial.xa_target, dtype=float))
-        direct = getattr(self.subproblem, "direct", None)
-        if direct is not None:
-            direct._clarabel = direct._clarabel_key = None
-            direct._osqp = direct._osqp_key = None
-            direct.warm = None
-            direct.primal_guess = None
+        self.subproblem.reset()
         self.subproblem.recorder = None
 
 

@@ -50,14 +50,9 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.discretization import discretize_attitude
+from mpc_docking.opt.problem import Scaling, Subproblem, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
-    Scaling,
-    SubproblemError,
-    SubproblemSpec,
-)
 
 FloatArray = NDArray[np.float64]
 
@@ -380,7 +375,7 @@ class MultiStartResult:
 
 
 def solve_multistart(
-    subproblem: ConvexSubproblem, linearizer: DockingLinearizer, guesses: dict[SyncStart,
+    subproblem: Subproblem, linearizer: DockingLinearizer, guesses: dict[SyncStart,
                                                                              Trajectory],
     solver: SolverSettings, settings: MultiStartSettings | None = None,
     scp: ScpSettings | None = None,
