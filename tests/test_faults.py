@@ -19,7 +19,8 @@ from mpc_docking import load_scenario
 from mpc_docking.controller import Estimate, MpcController, RecedingHorizonController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemError
+from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.sim import closed_loop
 from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
 from mpc_docking.sim.navigation import Navigator
@@ -123,10 +124,10 @@ def test_steps_over_their_time_budget_fall_back_and_are_counted(
 def test_a_failing_solver_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch) -> None:
     """Every solve after the initial plan fails (an infeasible or broken solver): the
     controller flies the previous plan for ``min_horizon_intervals`` steps, then holds."""
-    original = ConvexSubproblem.solve
+    original = DirectSubproblem.solve
     calls = {"n": 0, "init": 0}
 
-    def failing(self: ConvexSubproblem, settings: Any) -> Any:
+    def failing(self: DirectSubproblem, settings: Any) -> Any:
         calls["n"] += 1
         if calls["init"]:
             raise SubproblemError("injected: primal infeasible")
@@ -139,7 +140,7 @@ def test_a_failing_solver_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch)
         calls["init"] = 1
         return out
 
-    monkeypatch.setattr(ConvexSubproblem, "solve", failing)
+    monkeypatch.setattr(DirectSubproblem, "solve", failing)
     monkeypatch.setattr(MpcController, "initialize", initialize)
     s = _fly()
     limit = load_scenario(SHORT).mpc.min_horizon_intervals
