@@ -21,6 +21,7 @@ FAST_CHANGES: dict[str, dict[str, Any]] = {
     "servicer": {"position_lvlh_m": [0.0, -6.0, 0.0]},
     "maneuver": {"n_intervals": 50, "tf_min_s": 100.0, "tf_max_s": 200.0},
     "mpc": {"control_period_s": 4.0},
+    "dispersions": None,  # the default scenario's campaign dispersions assume its 420 s
 }
 """The fast variant of a scenario (the test case ``tests/data/short_docking.toml``)."""
 
@@ -38,7 +39,8 @@ def arguments(name: str, description: str) -> argparse.Namespace:
 
 def scenario(file: str, fast: bool, **changes: Any) -> mpc.Scenario:
     """A seed scenario, its fast variant with ``--fast``, with ``changes`` (tables) on top."""
-    tables: dict[str, Any] = {k: dict(v) for k, v in FAST_CHANGES.items()} if fast else {}
+    tables: dict[str, Any] = ({k: None if v is None else dict(v) for k, v in FAST_CHANGES.items()}
+                              if fast else {})
     for key, value in changes.items():
         if isinstance(value, dict):
             tables[key] = tables.get(key, {}) | value

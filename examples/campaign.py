@@ -26,9 +26,12 @@ def main() -> int:
             print("skipped: this version of mpc_docking has no campaign API "
                   "(mpc_docking.campaign)")
             return 0
-    scenario = _common.scenario("tumbling_target.toml", args.fast)
-    result = campaign(scenario, runs=4 if args.fast else 20, out=args.out)
-    print(result)
+    # the default scenario with its [dispersions]; --fast flies 2 runs instead of 20
+    scenario = mpc.load_scenario(_common.SCENARIOS / "tumbling_target.toml")
+    result = campaign(scenario, runs=2 if args.fast else 20, out=args.out, workers=2)
+    s = result.summary
+    print(f"{s['successes']}/{s['runs_finished']} docked; statuses {s['status_counts']}")
+    print(result.to_dataframe()[["index", "status", "reason"]].to_string(index=False))
     return 0
 
 

@@ -19,7 +19,8 @@ TARGET = {
 
 def main() -> None:
     args = _common.arguments("custom_target", __doc__ or "")
-    fast = {k: dict(v) for k, v in _common.FAST_CHANGES.items()} if args.fast else {}
+    fast = ({k: None if v is None else dict(v) for k, v in _common.FAST_CHANGES.items()}
+            if args.fast else {})
     # saved as a file, so that the results carry scenario.toml (their reports re-render)
     scenario = mpc.scenario_with(_common.SCENARIOS / "tumbling_target.toml",
                                  save_as=args.out / "fast_triaxial.toml", name="fast_triaxial",

@@ -11,7 +11,8 @@ The public API (see :mod:`mpc_docking.api`)::
 
 Scenarios: :func:`load_scenario`, :func:`scenario_from_dict`, :func:`scenario_with`;
 planning and flying: :func:`plan`, :func:`fly`, :func:`run_closed_loop`; outputs:
-:func:`write_outputs`, :func:`write_report`.  Results (:class:`PlanResult`,
+:func:`write_outputs`, :func:`write_report`; Monte Carlo campaigns :func:`campaign` and
+the solver study :func:`compare_solvers`.  Results (:class:`PlanResult`,
 :class:`FlightResult`) carry the figures of ``summary.json`` and ``to_dataframe()``.
 """
 
@@ -21,12 +22,15 @@ from mpc_docking.scenario import Scenario, load_scenario
 __version__ = "0.1.0"
 
 from mpc_docking.api import (
+    CampaignResult,
     CorridorSettings,
     FlightResult,
     FlightSettings,
     PlanResult,
     PlanSettings,
     ProgressEvent,
+    campaign,
+    compare_solvers,
     fly,
     plan,
     run_closed_loop,
@@ -39,6 +43,7 @@ from mpc_docking.api import (
 )
 
 __all__ = [
+    "CampaignResult",
     "CorridorSettings",
     "FlightResult",
     "FlightSettings",
@@ -48,6 +53,8 @@ __all__ = [
     "ProgressEvent",
     "Scenario",
     "ScenarioError",
+    "campaign",
+    "compare_solvers",
     "fly",
     "load_scenario",
     "plan",

@@ -55,12 +55,15 @@ if TYPE_CHECKING:
     from mpc_docking.sim.closed_loop import RunResult, RunSummary
 
 __all__ = [
+    "CampaignResult",
     "CorridorSettings",
     "FlightResult",
     "FlightSettings",
     "PlanResult",
     "PlanSettings",
     "ProgressEvent",
+    "campaign",
+    "compare_solvers",
     "fly",
     "load_scenario",
     "plan",
@@ -100,6 +103,8 @@ def scenario_with(base: str | Path | Mapping[str, Any], *, save_as: str | Path |
                       target={"inertia_kgm2": [800.0, 1500.0, 2200.0],
                               "rate_body_radps": [0.01, 0.05, 0.02]})
 
+    A table given as ``None`` is removed (``dispersions=None``: no campaign dispersions).
+
     ``save_as``: also write the scenario there as TOML (atomically) and load it from that
     file, so that results carry a ``scenario.toml`` copy and their reports can be re-rendered
     later; without it the scenario has no file (``Scenario.source`` is empty).
@@ -111,7 +116,9 @@ def scenario_with(base: str | Path | Mapping[str, Any], *, save_as: str | Path |
     """
     data = scenario_dict(base) if isinstance(base, str | Path) else _deep_copy(base)
     for key, value in tables.items():
-        if isinstance(value, Mapping):
+        if value is None:  # drop an optional table (e.g. dispersions=None)
+            data.pop(key, None)
+        elif isinstance(value, Mapping):
             section = dict(data.get(key, {}))
             section.update(value)
             data[key] = section
@@ -457,7 +464,89 @@ def write_report(result_dir: str | Path, out: str | Path | None = None) -> Path:
 
 # --------------------------------------------------------------------------------------
 # campaigns and solver comparisons
-#
-# campaign(...)         -- dispersed Monte-Carlo runs (mpc_docking.campaign), and
-# compare_solvers(...)  -- the OSQP/Clarabel study,
-# are added here and to __all__ when they land, with typed frozen results as above.
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """A finished (or resumed) Monte Carlo campaign (:func:`campaign`).
+
+    ``summary`` holds the figures of the campaign's ``summary.json`` (success rate and its
+    Wilson interval, counts per status and reason, the worst runs with their re-fly
+    commands); ``directory`` the campaign directory (Parquet rows in ``runs/``).
+    """
+
+    summary: dict[str, Any]
+    directory: Path
+
+    def to_dataframe(self) -> Any:
+        """One row per run (pandas): seed/index, the dispersed values, status, reason and
+        the summary figures."""
+        from mpc_docking.campaign.results import ResultStore
+
+        table = ResultStore(self.directory).table()
+        if table is None:
+            import pandas as pd
+
+            return pd.DataFrame()
+        return table.to_pandas()
+
+
+def campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 0,
+             workers: int = 2, scheduler: str | None = None,
+             mode: DockingMode = "synchronized", solver: SolverName = "clarabel",
+             time_budget_s: float | None = None, report: bool = True,
+             progress: bool = False) -> CampaignResult:
+    """Fly ``runs`` closed loops over the scenario's ``[dispersions]`` on Dask (a
+    LocalCluster of ``workers`` processes, or the scheduler at ``scheduler``), appending
+    one Parquet row per run to ``out`` as runs finish; an interrupted campaign resumes
+    with the same arguments (:mod:`mpc_docking.campaign`).  ``scenario`` must come from a
+    file (``load_scenario``, or ``scenario_with(..., save_as=...)``): its text is part of the
+    campaign's identity.
+
+    Raises
+    ------
+    ValueError
+        For a scenario without a file, a non-positive ``runs``/``workers`` or a dof-3
+        scenario; :class:`~mpc_docking.campaign.results.CampaignMismatch` when ``out``
+        holds another campaign.
+    """
+    from mpc_docking.campaign.runner import CampaignSpec, finish_campaign, run_campaign
+
+    if not scenario.source:
+        raise ValueError("campaign needs a scenario loaded from a file (use "
+                         "scenario_with(..., save_as=PATH) for one built in code)")
+    if scenario.dof != 6:
+        raise ValueError(f"campaign flies dof-6 dockings; {scenario.name!r} has dof "
+                         f"{scenario.dof}")
+    if runs < 1 or workers < 1 or seed < 0:
+        raise ValueError(f"runs and workers must be >= 1 and seed >= 0, not {runs}, "
+                         f"{workers}, {seed}")
+    directory = Path(out)
+    spec = CampaignSpec(scenario=scenario,
+                        scenario_text=Path(scenario.source).read_text(encoding="utf-8"),
+                        scenario_path=str(scenario.source), runs=runs, seed=seed, mode=mode,
+                        solver=solver, grid=(), time_budget_s=time_budget_s)
+    store = run_campaign(spec, directory, workers=workers, scheduler=scheduler,
+                         progress=progress)
+    summary = finish_campaign(spec, store, str(directory), report=report)
+    return CampaignResult(summary=summary, directory=directory)
+
+
+def compare_solvers(scenario: Scenario, solvers: tuple[str, ...] = ("osqp", "clarabel"), *,
+                    modes: tuple[DockingMode | Literal["corridor"], ...] = ("point",),
+                    stride: int = 1, closed_loop: bool = True,
+                    out: str | Path | None = None) -> Any:
+    """The OSQP-vs-Clarabel study (:mod:`mpc_docking.solver_study`): the scenario's
+    closed-loop subproblem corpora re-solved by every solver against Clarabel at 1e-10,
+    and (``closed_loop``) the closed loop per solver.  Returns the
+    :class:`~mpc_docking.solver_study.StudyResult`; with ``out`` also writes
+    comparison.json, comparison.csv and comparison.pdf there."""
+    from mpc_docking import solver_study
+
+    if stride < 1:
+        raise ValueError(f"stride must be at least 1, not {stride}")
+    result = solver_study.compare_solvers(scenario, list(solvers), modes=list(modes),
+                                          stride=stride, loop=closed_loop)
+    if out is not None:
+        solver_study.write_outputs(result, scenario, Path(out))
+    return result

@@ -81,6 +81,9 @@ def n_intervals_problem(n: int, memory: int | None = None) -> str | None:
     if n <= limit:
         return None
     mem = memory_bytes() if memory is None else memory
+    if n > 10**15:  # beyond float formatting; no machine comes near
+        return (f"too large to solve in memory: {PLAN_MEMORY_FRACTION:.0%} of this machine's "
+                f"{mem / 2**30:.1f} GiB allows at most N = {limit}")
     need = n * PLAN_BYTES_PER_INTERVAL / 1e9
     return (f"too large to solve in memory: a plan needs about "
             f"{PLAN_BYTES_PER_INTERVAL / 1e6:.1f} MB per interval ({need:.3g} GB "

@@ -182,7 +182,7 @@ def test_fly_from_a_given_plan(short_plan: mpc.PlanResult, tmp_path: Path) -> No
     scn = mpc.load_scenario(SHORT)
     events: list[ProgressEvent] = []
     flight = mpc.fly(scn, plan=short_plan, mode="point", progress=events.append)
-    assert flight.status == "docked", flight.reason
+    assert flight.status == "point_reached", flight.reason  # point mode: not "docked"
     assert flight.initial_plan is short_plan and flight.summary.t_dock_s == short_plan.tf_s
     # one progress event per control step, to the steps of the scheduled docking time
     assert [e.done for e in events] == list(range(1, flight.summary.steps + 1))
@@ -207,8 +207,8 @@ def test_start_from_skips_the_controllers_initial_plan(short_plan: mpc.PlanResul
         raise AssertionError("initialize() called although a plan was given")
 
     monkeypatch.setattr(MpcController, "initialize", forbidden)
-    flight = mpc.fly(mpc.load_scenario(SHORT), plan=short_plan, mode="point", timeout_s=4.0,
-                     tf_s=8.0)
+    flight = mpc.fly(mpc.load_scenario(SHORT), plan=short_plan, mode="point")
+    assert flight.status == "point_reached", flight.reason
     assert flight.summary.steps >= 1
 
 

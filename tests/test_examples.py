@@ -36,12 +36,11 @@ EXAMPLES_TESTED = ("seed_plan.py", "noisy_docking.py", "custom_target.py",
                    "compare_solvers.py", "campaign.py")
 
 
+@pytest.mark.slow
 def test_campaign_example(tmp_path: Path) -> None:
     proc = _run("campaign.py", tmp_path / "campaign")
-    try:
-        import mpc_docking.campaign  # noqa: F401
-    except ImportError:
-        assert proc.stdout.startswith("skipped: ")
+    assert "/2 docked; statuses" in proc.stdout
+    assert (tmp_path / "campaign" / "summary.json").is_file()
 
 
 @pytest.mark.slow
@@ -62,7 +61,7 @@ def test_noisy_docking_example(tmp_path: Path) -> None:
 def test_custom_target_example(tmp_path: Path) -> None:
     proc = _run("custom_target.py", tmp_path / "custom")
     assert "plan: converged, verified True" in proc.stdout
-    assert "flight from the plan: docked" in proc.stdout
+    assert "flight from the plan: point_reached" in proc.stdout  # point mode
     assert (tmp_path / "custom" / "run" / "scenario.toml").is_file()
 
 
