@@ -202,6 +202,7 @@ def test_subcommand_registry_is_extensible(monkeypatch: pytest.MonkeyPatch,
     assert list(cli.COMMANDS)[:2] == ["validate", "predict"]
 
 
+@pytest.mark.slow
 def test_python_dash_m_entry_point(tmp_path: Path) -> None:
     env = {**os.environ, "MPLBACKEND": "Agg"}
     ok = subprocess.run([sys.executable, "-m", "mpc_docking", "validate", str(MICHAEL)],

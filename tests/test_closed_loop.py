@@ -107,6 +107,7 @@ def test_solver_failures_fall_back_to_the_shifted_plan(monkeypatch: pytest.Monke
     assert sum(e["kind"] == "fault" for e in r.summary.events) == r.summary.fallbacks
 
 
+@pytest.mark.slow
 def test_synchronized_docking_aligns_ports_and_rates() -> None:
     sc = load_scenario(SHORT)
     r = run_closed_loop(sc, t_dock=T_DOCK, mode="synchronized")
@@ -118,6 +119,7 @@ def test_synchronized_docking_aligns_ports_and_rates() -> None:
     assert s.min_separation_m >= s.keepout_m
 
 
+@pytest.mark.slow
 def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
     """--record-subproblems keeps every subproblem's data; re-solving one reproduces it.
 

@@ -97,6 +97,7 @@ def runs() -> tuple[RunResult, RunResult]:
             run_closed_loop(sc, t_dock=T_DOCK, mode="point", corridor=CORRIDOR))
 
 
+@pytest.mark.slow
 def test_closed_loop_with_corridor_docks_inside_the_cone(
         runs: tuple[RunResult, RunResult]) -> None:
     free, cone = runs

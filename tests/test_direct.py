@@ -81,6 +81,7 @@ def _assert_same(a: SubproblemSolution, b: SubproblemSolution, atol: float) -> N
     np.testing.assert_allclose(a.terminal_slack, b.terminal_slack, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_the_controller_solves_the_direct_problem(
         case: tuple[MpcController, SubproblemData]) -> None:
     ctrl, _ = case

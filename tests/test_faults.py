@@ -214,6 +214,7 @@ def _degraded_plant(axis: int, bound_N: float, t_fail: float) -> type[TruthPlant
     return Degraded
 
 
+@pytest.mark.slow
 def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Axis 2 (the approach axis) drops to 20 mN at t = 40 s: the shortfall is detected from

@@ -47,6 +47,7 @@ def test_verification_detects_a_wrong_plan(outcome: PlanOutcome) -> None:
     assert wrong.docking_position_error_m > 1e-3
 
 
+@pytest.mark.slow
 def test_plan_command_writes_summary_trajectory_figures_and_report(tmp_path: Path) -> None:
     out = tmp_path / "plan"
     code = main(["plan", str(PAPER), "--N", "20", "--tf", "420", "--compare", "", "--out",

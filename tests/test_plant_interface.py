@@ -162,6 +162,7 @@ class _CountingPlant:
         return self.inner.step(force_lvlh_cmd, torque_body_cmd, dt)
 
 
+@pytest.mark.slow
 def test_run_closed_loop_flies_the_injected_plant(short: Scenario) -> None:
     plant = _CountingPlant(TruthPlant(plant_parameters_from_scenario(short),
                                       initial_truth_state(short)))

@@ -22,6 +22,8 @@ from mpc_docking import cli, report
 from mpc_docking import rendezvous_job as job
 from mpc_docking.report import rendezvous as rreport
 
+pytestmark = pytest.mark.slow  # every test here plans or flies a full 3-DOF case
+
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "bevilacqua2008_case1.toml"
 CASE2 = ROOT / "scenarios" / "bevilacqua2008_case2.toml"

@@ -52,6 +52,7 @@ def case1() -> RendezvousRunResult:
     return run_rendezvous_closed_loop(sc, tf=tf, cost="fuel")
 
 
+@pytest.mark.slow
 def test_full_case_arrives_within_tolerance_and_near_the_open_loop_optimum(
         case1: RendezvousRunResult) -> None:
     s = case1.summary
@@ -103,6 +104,7 @@ def test_horizon_grid_is_on_the_control_instants_and_shrinks_to_tf() -> None:
         ctrl.grid(805.0)
 
 
+@pytest.mark.slow
 def test_navigation_noise_is_deterministic_under_the_seed_and_arrives() -> None:
     sc = load_scenario(SHORT)
     assert sc.navigation.position_sigma_m == 0.001

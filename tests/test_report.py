@@ -182,6 +182,7 @@ def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader)
             assert "/FontFile2" in font["/FontDescriptor"]  # TrueType, embedded
 
 
+@pytest.mark.slow
 def test_write_is_deterministic(result_dir: Path, built: tuple[ReportBuilder, bytes],
                                 monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
@@ -210,6 +211,7 @@ def test_failure_while_building_writes_nothing(fresh_dir: Path,
     assert sorted(fresh_dir.iterdir()) == before  # no report.pdf, no temporary file
 
 
+@pytest.mark.slow
 def test_failure_while_rendering_keeps_old_report(fresh_dir: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     old = fresh_dir / "report.pdf"
@@ -249,6 +251,7 @@ def test_optional_pages(fresh_dir: Path) -> None:
     assert titles[-1].startswith("A.3")
 
 
+@pytest.mark.slow
 def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     """A summary.json without saved settings, history and date still gives a report."""
     summary = json.loads((fresh_dir / "summary.json").read_text())

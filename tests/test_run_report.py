@@ -131,6 +131,7 @@ def test_key_figures_as_text(texts: list[str]) -> None:
     assert "Outcome of the run docked docked PASS" in checks
 
 
+@pytest.mark.slow
 def test_no_temporary_paths(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A run directory under a temporary directory: its path appears on no page."""
     monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
@@ -140,6 +141,7 @@ def test_no_temporary_paths(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> 
     assert str(tmp_path) not in text and "/tmp" not in text
 
 
+@pytest.mark.slow
 def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
     """Newer summaries: status, capture criteria and events come from summary.json."""
     s = _summary() | {
@@ -160,6 +162,7 @@ def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
     assert "PASS" not in texts[0]
 
 
+@pytest.mark.slow
 def test_reference_plan(record: report.RunRecord) -> None:
     """With the plan of the same docking: J/J_plan on page 1 and the overlay page."""
     ref = report.run_tables.load_reference_plan(PLAN)
@@ -183,6 +186,7 @@ def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
         doc.close()
 
 
+@pytest.mark.slow
 def test_deterministic_bytes(built: tuple[ReportBuilder, bytes], tmp_path: Path,
                              monkeypatch: pytest.MonkeyPatch) -> None:
     """A second, independent render of the same files gives the same bytes."""
@@ -193,6 +197,7 @@ def test_deterministic_bytes(built: tuple[ReportBuilder, bytes], tmp_path: Path,
     assert not (RUN / "report.pdf").exists()
 
 
+@pytest.mark.slow
 def test_in_memory_report(texts: list[str]) -> None:
     """What the run job renders before writing anything: the same pages, no directory."""
     scenario = load_scenario(RUN / "scenario.toml")

@@ -123,6 +123,7 @@ def test_settings_pass_polishing_and_ignore_dpp() -> None:
 
 
 @pytest.mark.parametrize("n_intervals", [50, 210])
+@pytest.mark.slow
 def test_osqp_planner_converges_to_the_clarabel_plan(n_intervals: int) -> None:
     # N = 210, the grid, through the coarse grid (coarse-to-fine); both solvers
     # converge to the same local optimum (measured 2.1e-5 / 8.6e-6 relative: each stops at
