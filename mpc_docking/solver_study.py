@@ -348,12 +348,34 @@ def _figures(result: StudyResult) -> list[tuple[str, Any, str]]:
 
 def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
     """The study's PDF: cover, per-variant table, closed-loop table, profiles, ECDFs."""
-    from mpc_docking.report.builder import Column, ReportBuilder
+    from mpc_docking.report.builder import Column, KeyResult, ReportBuilder
 
     b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
-    b.cover_page(f"Solver comparison: {scenario.name}", subtitle=(
-        "Recorded closed-loop subproblems re-solved by every solver on identical data, "
-        f"against Clarabel at {REFERENCE_EPS:g}; closed-loop runs per solver."), facts=[
+    rows: list[KeyResult] = []
+    medians = {name: float(s["total_time_s"]["median"]) for name, s in result.summary.items()
+               if s["solved"]}
+    fastest = min(medians, key=lambda k: medians[k]) if medians else None
+    for name, s in result.summary.items():
+        share = s["solved"] / s["solves"] if s["solves"] else float("nan")
+        ratio = (f"; {medians[name] / medians[fastest]:.2g} x the fastest ({fastest})"
+                 if fastest is not None and name in medians else "")
+        rows.append(KeyResult(
+            f"{name}: solved to the reference", f"{s['solved']}/{s['solves']}",
+            "all (objective within the stated gap of Clarabel at 1e-10)",
+            "ok" if share == 1.0 else ("warn" if share >= 0.9 else "fail"),
+            f"median {1e3 * s['total_time_s']['median']:.2f} ms, p95 "
+            f"{1e3 * s['total_time_s']['p95']:.2f} ms{ratio}"))
+    for r in result.closed_loop:
+        rows.append(KeyResult(f"closed loop {r['mode']} / {r['solver']}", str(r["status"]),
+                              "docked" if r["mode"] != "point" else "point_reached",
+                              "ok" if r["status"] in ("docked", "point_reached") else "fail",
+                              f"cost {r['cost']:.6g}, step p95 {r['step_time_p95_ms']:.1f} ms, "
+                              f"{r['fallbacks']} fallbacks"))
+    b.key_results_page(f"Solver comparison: {scenario.name}", rows, status="compared",
+                       reason=("fastest accurate solver: " + fastest) if fastest else "",
+                       subtitle=("Recorded closed-loop subproblems re-solved by every solver "
+                                 "on identical data, against Clarabel at "
+                                 f"{REFERENCE_EPS:g}; closed-loop runs per solver."), facts=[
         ("corpora", ", ".join(f"{m}: {n} subproblems" for m, n in
                               result.corpus_sizes.items())),
         ("variants", ", ".join(v.name for v in result.variants)),

@@ -381,7 +381,9 @@ STATUS_STATE: dict[str, State] = {
     "docked": "ok", "converged": "ok", "verified": "ok", "reached": "ok", "optimal": "ok",
     "captured": "ok",
     "point_reached": "warn", "not_dockable": "fail", "safe_hold": "fail", "collision": "fail",
-    "timeout": "fail", "error": "fail", "aborted": "fail", "failed": "fail"}
+    "timeout": "fail", "error": "fail", "aborted": "fail", "failed": "fail",
+    "requirements met": "ok", "requirements not met": "fail", "incomplete": "warn",
+    "compared": "info"}
 """Page-1 colour of a run or plan status (unknown statuses: ``fail``)."""
 
 

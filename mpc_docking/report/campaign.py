@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mpc_docking.report.builder import (
-    Cell,
     Column,
+    KeyResult,
     ReportBuilder,
     provenance_rows,
     style_context,
@@ -137,6 +137,53 @@ def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
     return fig
 
 
+REQUIRED_SUCCESS = 0.99
+"""Docked share required of the runs not declared not_dockable (issue 11's acceptance)."""
+MAX_NOT_DOCKABLE = 0.05
+"""Largest share of the (meant-to-be-dockable) runs that may be declared not_dockable."""
+
+
+def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]:
+    """The page-1 key results of a campaign against the stated acceptance requirements:
+    no collision, no crashed (error) run, every run classified, >= 99 % of the runs not
+    declared not_dockable docked within all capture tolerances, at most 5 % declared
+    not_dockable; returns ``(rows, status, reason)``."""
+    n = int(summary["runs_finished"])
+    counts = dict(summary.get("status_counts", {}))
+    k = int(summary["successes"])
+    nd = int(counts.get("not_dockable", 0))
+    col, err = int(summary["collisions"]), int(summary["errors"])
+    lo, hi = summary["success_rate_ci95"]
+    eligible = n - nd
+    share = k / eligible if eligible > 0 else math.nan
+    nd_share = nd / n if n > 0 else math.nan
+    unclassified = n - sum(int(v) for v in counts.values())
+    rows = [
+        KeyResult("Docked (all capture tolerances), of the runs not declared not_dockable",
+                  f"{k} / {eligible} = {100.0 * share:.2f} %", f">= {100 * REQUIRED_SUCCESS:g} %",
+                  "ok" if share >= REQUIRED_SUCCESS else "fail",
+                  f"95 % Wilson interval of all runs {100.0 * lo:.1f}-{100.0 * hi:.1f} %"),
+        KeyResult("Declared not_dockable", f"{nd} / {n} = {100.0 * nd_share:.2f} %",
+                  f"<= {100 * MAX_NOT_DOCKABLE:g} % (each with its computed reason)",
+                  "ok" if nd_share <= MAX_NOT_DOCKABLE else "fail"),
+        KeyResult("Collisions (keep-out violated in the truth plant)", str(col), "0",
+                  "ok" if col == 0 else "fail"),
+        KeyResult("Crashed runs (status error)", str(err), "0", "ok" if err == 0 else "fail"),
+        KeyResult("Runs without a status", str(unclassified), "0",
+                  "ok" if unclassified == 0 else "fail"),
+        KeyResult("Runs finished", f"{n} of {summary['runs_total']}", "all",
+                  "ok" if n == summary["runs_total"] else "warn"),
+        KeyResult("Solve-time p99 over all steps",
+                  f"{_num(summary['solve_time_p99_all_steps_ms'])} ms", "", "info"),
+    ]
+    failed = [r.label for r in rows if r.state == "fail"]
+    if failed:
+        return rows, "requirements not met", "unmet: " + "; ".join(failed)
+    if n < int(summary["runs_total"]):
+        return rows, "incomplete", f"{n} of {summary['runs_total']} runs finished"
+    return rows, "requirements met", f"{n} runs, every acceptance requirement holds"
+
+
 def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec) -> bytes:
     """The campaign PDF as bytes."""
     cols = table.to_pydict()
@@ -157,11 +204,11 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                                            f"({summary['solve_steps']} steps)"),
             ("command", summary["command"]),
         ]
-        verdict = Cell(f"{100.0 * rate:.1f} % docked", None, True) if not math.isnan(rate) \
-            else None
-        b.cover_page(spec.scenario.name, subtitle="Closed-loop runs over the scenario's "
-                     "dispersions (the controller's model stays nominal).", verdict=verdict,
-                     facts=facts + provenance_rows())
+        rows, status, reason = acceptance_rows(summary)
+        b.key_results_page(f"Campaign: {spec.scenario.name}", rows, status=status,
+                           reason=reason, subtitle="Closed-loop runs over the scenario's "
+                           "dispersions (the controller's model stays nominal), each run "
+                           "classified in the truth plant.", facts=facts + provenance_rows())
         b.table_page("1 Outcomes", [Column("status: reason", 5.0), Column("runs", 1.0, "right")],
                      [[s, str(c)] for s, c in summary["reason_counts"].items()])
         b.figure_page("2 Docking errors against the capture box", _errors_figure(cols, summary),
