@@ -247,9 +247,17 @@ LOG_COLUMNS: dict[str, tuple[str, ...]] = {
     "xa_target": _attitude("target"),
     "corridor_margin_deg": ("corridor_margin_deg",),
     "corridor_slack_m": ("corridor_slack_m",),
+    # the dof-3 rendezvous run (run_rendezvous_closed_loop)
+    "dt": ("dt_s",),
+    "accel_lvlh": _vec("accel", "lvlh", "mps2"),
+    "t_final": ("t_final_s",),
+    "position_error_m": ("position_error_m",),
+    "velocity_error_mps": ("velocity_error_mps",),
+    "horizon_real_intervals": ("horizon_real_intervals",),
 }
 """Parquet column names of the known run-log keys of
-:func:`~mpc_docking.sim.closed_loop.run_closed_loop`: the unit is the last part of every
+:func:`~mpc_docking.sim.closed_loop.run_closed_loop` and of the dof-3
+:func:`~mpc_docking.sim.closed_loop.run_rendezvous_closed_loop`: the unit is the last part of every
 name (``_m``, ``_mps``, ``_N``, ``_Nm``, ``_s``, ``_radps``, ``_deg``, ``_degps``; ``_1``
 for a dimensionless ratio; the quaternion ``_body_to_inertial``, scalar last), the frame
 before it (``_lvlh``, ``_body``); vector keys are flattened to one column per component

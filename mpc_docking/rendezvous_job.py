@@ -12,7 +12,8 @@
   plus the open-loop optimum of the same cost at the same tf on the loop's control grid
   (the reference of the near-optimality figure ``delta_v_ratio``), the fuel optimum at
   that tf and at the paper's tf, and the paper's row; :func:`write_rendezvous_run_outputs`
-  writes ``summary.json``, ``log.npz`` (per-step columns and the open-loop reference as
+  writes ``summary.json``, ``log.parquet`` (per-step columns), ``open_loop.npz`` (the
+  open-loop reference as
   ``open_loop_*``), ``scenario.toml`` and ``report.pdf``.
 
 Both writers render the report first and then write every file atomically: a failure
@@ -38,7 +39,7 @@ import numpy as np
 
 from mpc_docking.controller import RENDEZVOUS_HORIZON_INTERVALS
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
+from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.rendezvous import (
     RENDEZVOUS_COSTS,
@@ -399,13 +400,19 @@ def rendezvous_run_arrays(outcome: RendezvousRunOutcome) -> dict[str, Any]:
 
 
 def write_rendezvous_run_outputs(outcome: RendezvousRunOutcome, out: Path) -> list[Path]:
-    """Render the report, then write summary.json, log.npz, scenario.toml and report.pdf."""
+    """Render the report, then write summary.json, log.parquet (per step), open_loop.npz
+    (the open-loop reference), scenario.toml and report.pdf."""
     from mpc_docking.report.rendezvous import rendezvous_run_report
 
     summary = rendezvous_run_summary_dict(outcome)
     arrays = rendezvous_run_arrays(outcome)
     pdf = rendezvous_run_report(summary, arrays, outcome.scenario)
-    paths = [write_json(out / "summary.json", summary), atomic_savez(out / "log.npz", **arrays)]
+    reference = {k: v for k, v in arrays.items() if k.startswith("open_loop_")}
+    paths = [write_json(out / "summary.json", summary),
+             # the per-step log is tabular (Parquet, units in the column names); the
+             # open-loop reference has its own grid (npz)
+             write_log_parquet(out / "log.parquet", outcome.result.log),
+             atomic_savez(out / "open_loop.npz", **reference)]
     if outcome.scenario.source:
         paths.append(atomic_write_bytes(out / "scenario.toml",
                                         Path(outcome.scenario.source).read_bytes()))

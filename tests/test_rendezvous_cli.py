@@ -144,7 +144,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_run_writes_outputs_and_arrives(run_dir: Path) -> None:
-    for name in ("summary.json", "log.npz", "scenario.toml", "report.pdf"):
+    for name in ("summary.json", "log.parquet", "open_loop.npz", "scenario.toml", "report.pdf"):
         assert (run_dir / name).is_file(), name
     s = _summary(run_dir)
     assert s["kind"] == "rendezvous_run" and s["status"] == "captured"
@@ -153,8 +153,12 @@ def test_run_writes_outputs_and_arrives(run_dir: Path) -> None:
     assert s["delta_v_ratio"] <= 1.05
     assert s["steps"] == 199 and s["fallbacks"] == 0
     assert s["paper"]["delta_v_mps"] == 0.898
-    with np.load(run_dir / "log.npz") as npz:
-        assert npz["t"].shape == (199,) and npz["open_loop_u"].shape == (199, 3)
+    import pandas as pd
+
+    log = pd.read_parquet(run_dir / "log.parquet")
+    assert len(log) == 199 and "t_s" in log.columns
+    with np.load(run_dir / "open_loop.npz") as npz:
+        assert npz["open_loop_u"].shape == (199, 3)
 
 
 def test_run_report_pages_render_and_show_table2(run_dir: Path) -> None:

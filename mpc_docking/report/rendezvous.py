@@ -192,9 +192,17 @@ def load_rendezvous_record(result_dir: Path) -> RendezvousRecord:
                          "'rendezvous_plan' or 'rendezvous_run')")
     summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
     job = "plan" if kind == "rendezvous_plan" else "run"
-    npz_path = require_file(result_dir / ("trajectory.npz" if job == "plan" else "log.npz"), job)
+    if job == "run" and (result_dir / "log.parquet").is_file():  # newer runs
+        from mpc_docking.io import read_log_parquet
+
+        arrays = dict(read_log_parquet(result_dir / "log.parquet"))
+        npz_path = require_file(result_dir / "open_loop.npz", job)
+    else:  # plans, and runs written before the Parquet log (log.npz holds both)
+        arrays = {}
+        npz_path = require_file(result_dir / ("trajectory.npz" if job == "plan" else "log.npz"),
+                                job)
     with np.load(npz_path, allow_pickle=False) as npz:
-        arrays = {k: np.asarray(npz[k]) for k in npz.files}
+        arrays |= {k: np.asarray(npz[k]) for k in npz.files}
     scenario_path = result_dir / "scenario.toml"
     if not scenario_path.is_file() and summary.get("scenario_file"):
         scenario_path = Path(str(summary["scenario_file"]))
