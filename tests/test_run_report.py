@@ -152,12 +152,13 @@ def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
                                      "met": False}},
         "events": [{"t_s": 0.0, "kind": "initial_plan", "detail": "plan J = 0.5"},
                    {"t_s": 420.0, "kind": "capture", "detail": "point reached"}],
-        "cli_overrides": {"tf": 420.0, "mode": "point"}}
+        "cli_overrides": {"tf": 420.0, "mode": "point", "out": "/tmp/mpc-x/run"}}
     b = report.build_run_report(report.run_record(s, record.log, record.scenario), PROVENANCE)
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
     assert "Status: point_reached point mode: ports 15.7 deg apart" in texts[0]
     assert "15.7 deg ≤ 2 deg caution: not required" in texts[0]
     assert "--tf 420, --mode point" in texts[0] and "inferred" not in texts[0]
+    assert "--out run" in texts[0] and "/tmp" not in " ".join(texts)  # no temporary path
     assert "initial_plan plan J = 0.5" in texts[1]
     assert "PASS" not in texts[0]
 

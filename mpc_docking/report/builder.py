@@ -1093,8 +1093,9 @@ def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,
     ``t_dock_s`` that is not the scenario's (``tf_s``, else ``tf_max_s``), or a plan's fixed
     final time ``fixed_tf_s`` where the scenario leaves tf free, was given with ``--tf``."""
     saved = extra.get("cli_overrides")
-    if isinstance(saved, Mapping):
-        return {str(k): format_value(v) for k, v in saved.items()}, True
+    if isinstance(saved, Mapping):  # paths (--out) as display_path shows them: no temp dirs
+        return {str(k): display_path(v) if k == "out" else format_value(v)
+                for k, v in saved.items()}, True
     out: dict[str, str] = {}
     m = scenario.maneuver
     default = m.tf_s if m.tf_s is not None else m.tf_max_s
