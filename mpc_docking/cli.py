@@ -507,8 +507,9 @@ def _with_plant(scn: Scenario, plant: str | None) -> Scenario:
             raise CommandError(f"--plant basilisk flies dof-6 dockings; {scn.name!r} is a "
                                "dof-3 rendezvous (native plant only)")
         if not basilisk_available():
-            raise CommandError("--plant basilisk needs Basilisk: pip install "
-                               "'mpc-docking[basilisk]' (the bsk package)")
+            raise CommandError("--plant basilisk needs Basilisk: pip install --no-deps "
+                               "'bsk==2.12.1' && pip install pooch requests colorama tqdm "
+                               "(README: Basilisk as the truth plant)")
     return scn
 
 

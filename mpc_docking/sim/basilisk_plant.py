@@ -106,7 +106,8 @@ def _basilisk() -> dict[str, Any]:
         from Basilisk.utilities import SimulationBaseClass, simIncludeGravBody
     except ImportError as exc:
         raise BasiliskUnavailableError(
-            "the Basilisk plant needs Basilisk: pip install 'mpc-docking[basilisk]' (bsk); "
+            "the Basilisk plant needs Basilisk: pip install --no-deps 'bsk==2.12.1' && pip "
+            "install pooch requests colorama tqdm (README, Basilisk as the truth plant); "
             f"import failed: {exc}") from exc
     return dict(extForceTorque=extForceTorque, gravityEffector=gravityEffector,
                 spacecraft=spacecraft, svIntegrators=svIntegrators,
