@@ -3,8 +3,8 @@ actuator errors, summarized (``mpc_docking.campaign``).
 
     python examples/campaign.py [--fast] [--out DIR]
 
-Needs the campaign API (``mpc_docking.campaign``); until it is part of the installed
-package this example says so and exits with status 0.
+Uses the Python API (``mpc_docking.run_campaign``): Dask LocalCluster, one Parquet row per
+run, summary.json and report.pdf in the output directory.
 """
 
 from __future__ import annotations
@@ -18,17 +18,9 @@ import mpc_docking as mpc
 
 def main() -> int:
     args = _common.arguments("campaign", __doc__ or "")
-    campaign = getattr(mpc, "campaign", None)
-    if campaign is None:
-        try:
-            from mpc_docking.campaign import campaign  # type: ignore[no-redef]
-        except ImportError:
-            print("skipped: this version of mpc_docking has no campaign API "
-                  "(mpc_docking.campaign)")
-            return 0
     # the default scenario with its [dispersions]; --fast flies 2 runs instead of 20
     scenario = mpc.load_scenario(_common.SCENARIOS / "tumbling_target.toml")
-    result = campaign(scenario, runs=2 if args.fast else 20, out=args.out, workers=2)
+    result = mpc.run_campaign(scenario, runs=2 if args.fast else 20, out=args.out, workers=2)
     s = result.summary
     print(f"{s['successes']}/{s['runs_finished']} docked; statuses {s['status_counts']}")
     print(result.to_dataframe()[["index", "status", "reason"]].to_string(index=False))

@@ -11,7 +11,7 @@ The public API (see :mod:`mpc_docking.api`)::
 
 Scenarios: :func:`load_scenario`, :func:`scenario_from_dict`, :func:`scenario_with`;
 planning and flying: :func:`plan`, :func:`fly`, :func:`run_closed_loop`; outputs:
-:func:`write_outputs`, :func:`write_report`; Monte Carlo campaigns :func:`campaign` and
+:func:`write_outputs`, :func:`write_report`; Monte Carlo campaigns :func:`run_campaign` and
 the solver study :func:`compare_solvers`.  Results (:class:`PlanResult`,
 :class:`FlightResult`) carry the figures of ``summary.json`` and ``to_dataframe()``.
 """
@@ -29,10 +29,10 @@ from mpc_docking.api import (
     PlanResult,
     PlanSettings,
     ProgressEvent,
-    campaign,
     compare_solvers,
     fly,
     plan,
+    run_campaign,
     run_closed_loop,
     scenario_dict,
     scenario_from_dict,
@@ -53,11 +53,11 @@ __all__ = [
     "ProgressEvent",
     "Scenario",
     "ScenarioError",
-    "campaign",
     "compare_solvers",
     "fly",
     "load_scenario",
     "plan",
+    "run_campaign",
     "run_closed_loop",
     "scenario_dict",
     "scenario_from_dict",

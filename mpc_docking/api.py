@@ -29,7 +29,7 @@ every column name, as in ``log.parquet``).  Settings are keyword-only and valida
 given: an unknown keyword raises :class:`TypeError`, a bad value :class:`ValueError`.
 
 Campaigns (dispersed Monte-Carlo runs) and solver comparisons join this module when they
-land (``campaign(...)``, ``compare_solvers(...)``; see the section at the end).
+land (``run_campaign(...)``, ``compare_solvers(...)``; see the section at the end).
 """
 
 from __future__ import annotations
@@ -62,11 +62,11 @@ __all__ = [
     "PlanResult",
     "PlanSettings",
     "ProgressEvent",
-    "campaign",
     "compare_solvers",
     "fly",
     "load_scenario",
     "plan",
+    "run_campaign",
     "run_closed_loop",
     "scenario_dict",
     "scenario_from_dict",
@@ -468,7 +468,9 @@ def write_report(result_dir: str | Path, out: str | Path | None = None) -> Path:
 
 @dataclass(frozen=True)
 class CampaignResult:
-    """A finished (or resumed) Monte Carlo campaign (:func:`campaign`).
+    """A finished (or resumed) Monte Carlo campaign (:func:`run_campaign`; not named
+    ``campaign``: that is the subpackage :mod:`mpc_docking.campaign`, whose import would
+    shadow a function of the same name on the package).
 
     ``summary`` holds the figures of the campaign's ``summary.json`` (success rate and its
     Wilson interval, counts per status and reason, the worst runs with their re-fly
@@ -491,7 +493,7 @@ class CampaignResult:
         return table.to_pandas()
 
 
-def campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 0,
+def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 0,
              workers: int = 2, scheduler: str | None = None,
              mode: DockingMode = "synchronized", solver: SolverName = "clarabel",
              time_budget_s: float | None = None, report: bool = True,
@@ -510,7 +512,8 @@ def campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 0,
         scenario; :class:`~mpc_docking.campaign.results.CampaignMismatch` when ``out``
         holds another campaign.
     """
-    from mpc_docking.campaign.runner import CampaignSpec, finish_campaign, run_campaign
+    from mpc_docking.campaign.runner import CampaignSpec, finish_campaign
+    from mpc_docking.campaign.runner import run_campaign as run_on_dask
 
     if not scenario.source:
         raise ValueError("campaign needs a scenario loaded from a file (use "
@@ -526,8 +529,8 @@ def campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 0,
                         scenario_text=Path(scenario.source).read_text(encoding="utf-8"),
                         scenario_path=str(scenario.source), runs=runs, seed=seed, mode=mode,
                         solver=solver, grid=(), time_budget_s=time_budget_s)
-    store = run_campaign(spec, directory, workers=workers, scheduler=scheduler,
-                         progress=progress)
+    store = run_on_dask(spec, directory, workers=workers, scheduler=scheduler,
+                        progress=progress)
     summary = finish_campaign(spec, store, str(directory), report=report)
     return CampaignResult(summary=summary, directory=directory)
 

@@ -203,7 +203,7 @@ def test_plant_basilisk_without_basilisk_is_one_clear_error(
     err = capsys.readouterr().err
     assert err.startswith("error: --plant basilisk needs Basilisk") and "Traceback" not in err
     assert not (tmp_path / "o").exists()
-    with pytest.raises(MpcDockingError, match=r"mpc-docking\[basilisk\]"):
+    with pytest.raises(MpcDockingError, match=r"needs Basilisk: pip install --no-deps"):
         make_plant(load_scenario(SHORT), "basilisk")
 
 
