@@ -19,11 +19,10 @@ import pytest
 from mpc_docking import load_scenario
 from mpc_docking.opt.backends import check_accepts
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
-from mpc_docking.opt.blocks import BLOCKS, ConicProblem
+from mpc_docking.opt.blocks import BLOCKS
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import (
     ConeKind,
-    FloatArray,
     Scaling,
     SubproblemData,
     SubproblemError,
@@ -35,6 +34,7 @@ from mpc_docking.opt.solvers import SolverSettings
 from mpc_docking.opt.subproblem import ConvexSubproblem
 from mpc_docking.planner import Planner
 from mpc_docking.rendezvous import RendezvousPlanner
+from mpc_docking.solver_study import violation
 
 DATA = Path(__file__).resolve().parent / "data"
 ROOT = DATA.parents[1]
@@ -87,20 +87,6 @@ NAMES = ["mpc-k00000", "mpc-k00001", "mpc-k00002", "mpc-k00003", "planner", "pla
          "rendezvous-energy", "rendezvous-fuel_l1", "rendezvous-fuel"]
 
 
-def _violation(prob: ConicProblem, z: FloatArray) -> float:
-    """Largest violation of the rows and cones of ``prob`` at ``z`` (internal units)."""
-    pat = prob.pattern
-    r = np.zeros(prob.n_rows)
-    np.add.at(r, pat.rows, prob.A_vals * z[pat.cols])
-    worst = float(np.max(np.maximum(prob.lo - r, 0.0) + np.maximum(r - prob.hi, 0.0)))
-    if pat.cone_dims:
-        e = prob.h.copy()
-        np.add.at(e, pat.cone_rows, prob.G_vals * z[pat.cone_cols])
-        start = 0
-        for dim in pat.cone_dims:
-            worst = max(worst, float(np.linalg.norm(e[start + 1:start + dim]) - e[start]))
-            start += dim
-    return worst
 
 
 @pytest.mark.parametrize("backend", ["osqp", "clarabel", "cvxpy:clarabel", "cvxpy:osqp"])
@@ -167,7 +153,7 @@ def test_backends_agree_with_the_high_accuracy_reference(cases: dict[str, Case],
         assert sub.last_problem is not None and sub.last_result is not None
         assert sol.status in ("optimal", "optimal_inaccurate"), (name, settings.name)
         assert abs(sol.cost_total - J) <= rtol_J * max(1.0, abs(J)), (name, settings.name)
-        assert _violation(sub.last_problem, sub.last_result.z) <= tol_rows
+        assert violation(sub.last_problem, sub.last_result.z) <= tol_rows
         np.testing.assert_allclose(sol.v, ref.v, rtol=0.0, atol=tol_v * scaling.force_N)
 
 
