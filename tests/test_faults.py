@@ -9,6 +9,7 @@ from a given time, a solver that fails, a controller that raises.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -18,14 +19,14 @@ import pytest
 from mpc_docking import load_scenario
 from mpc_docking.controller import Estimate, MpcController, RecedingHorizonController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
+from mpc_docking.scenario import Scenario
 from mpc_docking.sim import closed_loop
 from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
 from mpc_docking.sim.navigation import Navigator
-from mpc_docking.sim.orbit import lvlh_basis
 from mpc_docking.sim.plant import (
+    ActuatorErrors,
     PlantIntegrationError,
     StepResult,
     TruthPlant,
@@ -198,28 +199,23 @@ def test_a_plant_failure_is_an_error_with_the_summary_complete(
     assert s.capture["position_m"]["value"] == pytest.approx(s.docking_position_error_m)
 
 
-def _degraded_plant(axis: int, bound_N: float, t_fail: float) -> type[TruthPlant]:
-    class Degraded(TruthPlant):
-        """From ``t_fail`` on, body axis ``axis`` delivers at most ``bound_N``."""
-
-        def step(self, force_lvlh_cmd: Any, torque_body_cmd: Any, dt: float) -> StepResult:
-            s = self.state
-            if s.t >= t_fail:
-                R = lvlh_basis(s.r_target_eci, s.v_target_eci) @ rotation_matrix(
-                    np.asarray(s.x_att_servicer)[3:])
-                fb = R.T @ np.asarray(force_lvlh_cmd, dtype=float)
-                fb[axis] = np.clip(fb[axis], -bound_N, bound_N)
-                force_lvlh_cmd = R @ fb
-            return super().step(force_lvlh_cmd, torque_body_cmd, dt)
-    return Degraded
+def _degraded_plant(scn: Scenario, axis: int, remaining: float, t_fail: float) -> TruthPlant:
+    """The truth plant whose body axis ``axis`` delivers only ``remaining`` of its commands
+    from ``t_fail`` on (the campaign's axis failure, :class:`ActuatorErrors`)."""
+    errors = ActuatorErrors(failed_axis=axis, failure_time_s=t_fail,
+                            failure_remaining_fraction=remaining)
+    params = dataclasses.replace(plant_parameters_from_scenario(scn), actuator_errors=errors)
+    return TruthPlant(params, initial_truth_state(scn))
 
 
 @pytest.mark.slow
 def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """Axis 2 (the approach axis) drops to 20 mN at t = 40 s: the shortfall is detected from
-    the applied force, counted, the controller's bound lowered; the run ends classified,
-    outside the keep-out, with no exception."""
+    """Axis 2 (the approach axis) drops to 20 % of its thrust at t = 40 s: the shortfall is
+    detected from the applied force, counted, its gain estimated (exactly: no other actuator
+    error) and compensated, the controller's bound lowered to 20 % of the nominal; the run
+    ends classified, outside the keep-out, with no exception, and the fault is reported once
+    (the compensated axis delivers what is asked)."""
     seen: list[float] = []
     original = MpcController.set_actuator_limits
 
@@ -229,19 +225,32 @@ def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
 
     monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
     scn = load_scenario(SHORT)
-    plant = _degraded_plant(1, 0.02, 40.0)(plant_parameters_from_scenario(scn),
-                                          initial_truth_state(scn))
-    s = _fly(plant=plant)
+    s = _fly(plant=_degraded_plant(scn, 1, 0.2, 40.0))
     assert s.status in RUN_STATUSES and s.status not in ("error", "collision"), s.reason
     assert s.min_separation_m >= s.keepout_m
     thruster = [e for e in s.events if e["kind"] == "fault" and "thruster axis 2" in str(
         e["detail"])]
-    assert thruster and thruster[0]["t_s"] >= 40.0
-    assert seen and seen[-1] == pytest.approx(0.02, rel=1e-6)
+    assert len(thruster) == 1 and thruster[0]["t_s"] >= 40.0, thruster
+    nominal = scn.servicer.max_thrust_N
+    assert seen and seen[-1] == pytest.approx(0.2 * nominal, rel=1e-9)
     assert "replan" in _kinds(s)
     assert s.faults >= len(thruster)
-    # after the detection the applied body force never exceeds the degraded bound on axis 2
-    assert s.max_body_thrust_N <= load_scenario(SHORT).servicer.max_thrust_N
+    assert s.max_body_thrust_N <= nominal
+
+
+def test_healthy_thruster_errors_are_not_faults() -> None:
+    """The default dispersions' worst healthy thrusters (3 sigma: 6 % weak on every axis,
+    1.5 deg misalignment) fly the short docking without a thruster fault and dock as the
+    ideal ones do: their deviation is under the detection threshold (closed_loop's
+    THRUST_FAULT_FRACTION), and the feedback absorbs it."""
+    scn = load_scenario(SHORT)
+    errors = ActuatorErrors(thrust_scale=(0.94, 0.94, 0.94),
+                            misalignment_rotvec_rad=tuple(np.deg2rad(1.5) * np.array(
+                                [0.6, 0.0, 0.8])))
+    params = dataclasses.replace(plant_parameters_from_scenario(scn), actuator_errors=errors)
+    s = _fly(plant=TruthPlant(params, initial_truth_state(scn)))
+    assert not [e for e in s.events if "thruster axis" in str(e["detail"])], s.events
+    assert s.status == "point_reached", s.reason
 
 
 def _stalled_plans(monkeypatch: pytest.MonkeyPatch, until_s: float) -> None:

@@ -92,9 +92,22 @@ RunStatus = Literal["docked", "point_reached", "not_dockable", "safe_hold", "col
                     "timeout", "error"]
 RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
 """Every docking-run status (see the module docstring)."""
-SHORTFALL_TOLERANCE = 1e-6
-"""A thruster axis whose applied force falls short of the commanded (box-clipped) one by
-more than this fraction of ``max_thrust_N`` is a fault (a degraded or lost axis)."""
+THRUST_FAULT_FRACTION = 0.2
+"""Default ``thrust_fault_fraction`` of :func:`run_closed_loop`: a thruster axis that delivers
+less than ``1 - thrust_fault_fraction`` of the force asked of it is degraded (a fault).  It
+must exceed what a healthy thruster deviates: its magnitude accuracy plus the misalignment's
+coupling from the other axes, judged only on steps where the axis is asked for at least
+:data:`EXCITED_FRACTION` of its bound (so the coupling of a misalignment theta is at most
+``theta sqrt(2) / EXCITED_FRACTION`` of the ask).  The default dispersions of
+``tumbling_target.toml`` (3-sigma bounds: 6 % magnitude, 1.5 deg misalignment, i.e. 7.4 %
+coupling) deviate at most 13.4 %; losses smaller than the threshold stay undetected and are
+absorbed by the feedback as model error."""
+MIN_AXIS_GAIN = 1e-3
+"""An axis estimated to deliver less than this fraction of its ask is lost (gain 0)."""
+EXCITED_FRACTION = 0.5
+"""An axis's delivered force is compared with the ask only when the ask is at least this
+fraction of the axis's bound (a small ask says little about the axis: the misalignment's
+coupling from the other axes dominates it)."""
 MAX_RUN_STEPS = 100_000
 """Most control steps one run may fly (memory and time guard, :func:`check_run_length`)."""
 RendezvousStatus = Literal["captured", "missed", "aborted"]
@@ -290,7 +303,8 @@ class _Flight:
     """The bookkeeping of one closed-loop run (see :func:`run_closed_loop`)."""
 
     def __init__(self, scenario: Scenario, plant: Plant, nav: Navigator,
-                 ctrl: MpcController, mode: str, navigation_noise: bool) -> None:
+                 ctrl: MpcController, mode: str, navigation_noise: bool,
+                 thrust_fault_fraction: float = THRUST_FAULT_FRACTION) -> None:
         self.scenario, self.plant, self.nav, self.ctrl = scenario, plant, nav, ctrl
         self.params = plant.params
         self.mode = mode
@@ -307,6 +321,12 @@ class _Flight:
         self.last_step: ControlStep | None = None
         self.outage_s = 0.0
         self.thrust_axes = np.full(3, self.params.max_thrust_N)
+        """Per body axis, the force the thrusters are known to deliver at most, N."""
+        self.axis_gain = np.ones(3)
+        """Per body axis, the estimated effectiveness (delivered / commanded) the commands
+        are allocated with: an ask ``f`` is commanded as ``f / gain`` (within the hardware's
+        ``max_thrust_N``), so a detected degradation is compensated, not just bounded."""
+        self.fault_fraction = float(thrust_fault_fraction)
         self.safe_hold: dict[str, object] = {}
         self.dockability: dict[str, float] = {}
         self.actuators_changed = False
@@ -382,7 +402,14 @@ class _Flight:
         p, state0 = self.params, self.plant.truth
         C0 = np.asarray(state0.lvlh_from_eci)
         R0 = C0 @ rotation_matrix(np.asarray(state0.x_att_servicer)[3:])
-        res = self.plant.step(force_lvlh, torque_body, self.Ts)
+        # the ask in body axes, within the known bounds, allocated with the axis gains
+        ask = np.clip(R0.T @ np.asarray(force_lvlh, dtype=float), -self.thrust_axes,
+                      self.thrust_axes)
+        command = force_lvlh
+        if np.any(self.axis_gain != 1.0):
+            gain = np.where(self.axis_gain > 0.0, self.axis_gain, 1.0)
+            command = R0 @ np.where(self.axis_gain > 0.0, ask / gain, 0.0)
+        res = self.plant.step(command, torque_body, self.Ts)
         Ts = self.Ts
         f, m = res.force_body_applied, res.torque_body_applied
         self.dv += float(np.linalg.norm(f)) / p.mass_kg * Ts
@@ -408,16 +435,19 @@ class _Flight:
             xa_servicer=np.asarray(res.truth.x_att_servicer),
             xa_target=np.asarray(res.truth.x_att_target),
         )
-        # actuator shortfall: the body force the hardware should have delivered
-        expected = np.clip(R0.T @ np.asarray(force_lvlh, dtype=float), -self.thrust_axes,
-                           self.thrust_axes)
-        short = np.abs(f) < np.abs(expected) - SHORTFALL_TOLERANCE * p.max_thrust_N
+        # actuator shortfall: an axis asked for a good part of its bound delivers much less
+        excited = (np.abs(ask) >= EXCITED_FRACTION * self.thrust_axes) & (self.thrust_axes > 0)
+        ratio = np.divide(f * np.sign(ask), np.abs(ask), out=np.ones(3), where=excited)
+        short = excited & (ratio < 1.0 - self.fault_fraction)
         if np.any(short):
             for i in np.flatnonzero(short):
-                self.thrust_axes[i] = float(abs(f[i]))
+                r = max(float(ratio[i]), 0.0)
+                self.axis_gain[i] *= r if r >= MIN_AXIS_GAIN else 0.0
+                self.thrust_axes[i] = float(self.axis_gain[i] * p.max_thrust_N)
                 self.fault(float(res.truth.t), (
-                    f"thruster axis {i + 1} delivered {abs(f[i]):.4g} N of {abs(expected[i]):.4g}"
-                    f" N commanded: its bound is now {self.thrust_axes[i]:.4g} N"))
+                    f"thruster axis {i + 1} delivered {abs(f[i]):.4g} N of {abs(ask[i]):.4g} N "
+                    f"asked ({100 * r:.3g} %): its gain is now {self.axis_gain[i]:.4g}, its "
+                    f"bound {self.thrust_axes[i]:.4g} N"))
             bound = float(np.min(self.thrust_axes))
             self.actuators_changed = True
             self.ctrl.set_actuator_limits(bound, self.ctrl.model.max_torque_Nm)
@@ -571,6 +601,19 @@ def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode:
     return (f"docking at t = {t_dock:g} s: {reason}") if reason else ""
 
 
+def _finite_settings(settings: dict[str, object]) -> dict[str, object]:
+    """Settings as JSON can hold them: an infinite limit (``time_budget_s = inf``: no time
+    budget) becomes None (``null``: no limit); nested tables likewise."""
+    out: dict[str, object] = {}
+    for key, value in settings.items():
+        if isinstance(value, dict):
+            value = _finite_settings(value)
+        elif isinstance(value, float) and not math.isfinite(value):
+            value = None
+        out[key] = value
+    return out
+
+
 def run_closed_loop(
     scenario: Scenario,
     *,
@@ -589,6 +632,7 @@ def run_closed_loop(
     safe_hold_orbits: bool = True,
     plant: Plant | None = None,
     progress: Callable[[ProgressEvent], None] | None = None,
+    thrust_fault_fraction: float = THRUST_FAULT_FRACTION,
 ) -> RunResult:
     """Fly a docking in closed loop against the truth plant (statuses: module docstring).
 
@@ -649,7 +693,14 @@ def run_closed_loop(
         Called after every control step with a
         :class:`~mpc_docking.progress.ProgressEvent` (stage ``closed_loop``: steps done,
         the steps to ``t_dock``, simulated time, fallbacks so far).
+    thrust_fault_fraction : float
+        A thruster axis delivering less than ``1 - thrust_fault_fraction`` of its ask (on a
+        step that asks at least half its bound) is degraded: a fault, its estimated gain
+        compensates the later commands and lowers the controller's bound, and the docking
+        is re-checked (default :data:`THRUST_FAULT_FRACTION`, where it comes from).
     """
+    if not 0.0 < thrust_fault_fraction < 1.0:
+        raise ValueError(f"thrust_fault_fraction must lie in (0, 1), got {thrust_fault_fraction!r}")
     wall0 = time.perf_counter()
     if scenario.dof != 6:
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
@@ -682,7 +733,8 @@ def run_closed_loop(
                                            keepout_margin_m=margin, corridor=corridor)
         mode = "synchronized" if ctrl.mode == "synchronized" else "point"
         ctrl.drain_events()  # a reused controller: not this run's
-        fl = _Flight(scenario, plant, nav, ctrl, mode, navigation_noise)
+        fl = _Flight(scenario, plant, nav, ctrl, mode, navigation_noise,
+                     thrust_fault_fraction)
         cor = ctrl.corridor
         Ts = fl.Ts
         if record_subproblems:
@@ -896,9 +948,9 @@ def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
     cset: dict[str, object] = {}
     sset: dict[str, object] = {}
     if ctrl is not None:
-        sset = asdict(ctrl.solver)
-        cset = asdict(ctrl.settings) | (
-            {"corridor": asdict(ctrl.corridor)} if ctrl.corridor is not None else {})
+        sset = _finite_settings(asdict(ctrl.solver))
+        cset = _finite_settings(asdict(ctrl.settings) | (
+            {"corridor": asdict(ctrl.corridor)} if ctrl.corridor is not None else {}))
     log = fl.log.arrays() if fl is not None else {}
     return RunResult(summary=summary, log=log, steps=steps, solver_settings=sset,
                      controller_settings=cset,
@@ -1106,4 +1158,4 @@ def run_rendezvous_closed_loop(
     )
     return RendezvousRunResult(summary=summary, log=log.arrays(), steps=steps,
                                solver_settings=asdict(ctrl.solver),
-                               controller_settings=asdict(ctrl.settings))
+                               controller_settings=_finite_settings(asdict(ctrl.settings)))
