@@ -289,6 +289,34 @@ def test_a_lost_window_without_a_later_one_ends_in_the_safe_hold(
 
 
 @pytest.mark.slow
+def test_a_lost_synchronized_window_re_runs_the_multi_start(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Synchronized capture: the plan for the next window is searched again over every start
+    of the multi-start (rolls at capture, turn directions: the attitude at the new capture
+    time is another one), logged as an initial_plan event at the reschedule."""
+    from mpc_docking import controller as controller_module
+
+    calls: list[float] = []
+    original = controller_module.solve_multistart
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        calls.append(0.0)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(controller_module, "solve_multistart", spy)
+    _stalled_plans(monkeypatch, 48.0)
+    s = run_closed_loop(load_scenario(SHORT), t_dock=T_DOCK, mode="synchronized").summary
+    assert s.status in RUN_STATUSES and s.status != "error", s.reason
+    re = [e for e in s.events if e["kind"] == "reschedule"]
+    assert re, s.events
+    plans = [e for e in s.events if e["kind"] == "initial_plan"]
+    assert len(calls) == 2 and len(plans) == 2, (calls, plans)
+    assert plans[1]["t_s"] == re[0]["t_s"]
+    assert "re-planned for the window" in str(plans[1]["detail"])
+    assert "multi-start: best of" in str(plans[1]["detail"])
+
+
+@pytest.mark.slow
 def test_a_lost_window_is_re_planned_to_the_next_one(monkeypatch: pytest.MonkeyPatch) -> None:
     """The plans stall (injected) for 10 steps: the run re-plans explicitly to the next
     capture window, one target rotation later (a logged ``reschedule`` event with the new

@@ -601,6 +601,15 @@ def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode:
     return (f"docking at t = {t_dock:g} s: {reason}") if reason else ""
 
 
+def _plan_detail(ctrl: MpcController) -> str:
+    """How the controller's last initial plan was found (synchronized: the multi-start)."""
+    ms = ctrl.multistart
+    if ctrl.mode != "synchronized" or ms is None or ms.best_start is None:
+        return ""
+    return (f" (multi-start: best of {len(ms.outcomes)} starts, {ms.best_start.label}, "
+            f"{ms.iterations} SCP iterations)")
+
+
 def _finite_settings(settings: dict[str, object]) -> dict[str, object]:
     """Settings as JSON can hold them: an infinite limit (``time_budget_s = inf``: no time
     budget) becomes None (``null``: no limit); nested tables likewise."""
@@ -765,7 +774,8 @@ def run_closed_loop(
                     text = str(exc)
                     raise _Abort("safe_hold", text if text.startswith("no usable initial plan")
                                  else f"no usable initial plan: {text}") from None
-                fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s in "
+                fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
+                                                f"{_plan_detail(ctrl)} in "
                                                 f"{time.perf_counter() - w0:.2f} s")
             first = True
             while plant.truth.t < deadline:
@@ -814,12 +824,16 @@ def run_closed_loop(
                     windows_left -= 1
                     ctrl.reschedule(est.t, t_new, lost + "; next capture window, one target "
                                     f"rotation 2 pi / |w_T| = {period:.4g} s later")
+                    w0 = time.perf_counter()
                     try:
                         ctrl.initialize(est)
                     except MpcDockingError as exc:
                         raise _Abort("safe_hold", f"{lost}; no plan for the window at "
                                                   f"{t_new:g} s: {exc}") from None
                     fl.drain_controller_events()
+                    fl.event(est.t, "initial_plan", f"re-planned for the window at "
+                                                    f"{t_new:g} s{_plan_detail(ctrl)} in "
+                                                    f"{time.perf_counter() - w0:.2f} s")
                     deadline = max(deadline, t_new + timeout_s)
                     streak = []
                 row: dict[str, object] = dict(
