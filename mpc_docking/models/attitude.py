@@ -14,7 +14,7 @@ ordered as in the paper's state vector (rates first, then the quaternion).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -318,14 +318,30 @@ def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
     """
     q = np.asarray(q, dtype=float)
     a = np.asarray(a, dtype=float)
-    qv, s = q[..., :3], q[..., 3]
+    if q.ndim == 1 and a.ndim == 1:  # one vector: Python floats, the same operations
+        return np.array(_rotate_jacobian_entries(*q.tolist(), *a.tolist())).reshape(3, 4)
     shape = np.broadcast_shapes(q.shape[:-1], a.shape[:-1])
+    entries = _rotate_jacobian_entries(q[..., 0], q[..., 1], q[..., 2], q[..., 3],
+                                       a[..., 0], a[..., 1], a[..., 2])
     out = np.empty((*shape, 3, 4))
-    out[..., :3] = (
-        -2.0 * a[..., :, None] * qv[..., None, :]
-        + 2.0 * np.sum(qv * a, axis=-1)[..., None, None] * np.eye(3)
-        + 2.0 * qv[..., :, None] * a[..., None, :]
-        - 2.0 * s[..., None, None] * skew(a)
-    )
-    out[..., 3] = 2.0 * s[..., None] * a + 2.0 * np.cross(qv, a)
+    for i, entry in enumerate(entries):
+        out[..., i // 4, i % 4] = entry
     return out
+
+
+def _rotate_jacobian_entries(qi: Any, qj: Any, qk: Any, s: Any, a1: Any, a2: Any,
+                             a3: Any) -> list[Any]:
+    """The 12 entries of :func:`rotate_jacobian`, row-major, from the components (floats or
+    arrays): the four terms of ``d/dqv`` per entry, zero terms dropped, in the order above."""
+    dot2 = 2.0 * (qi * a1 + qj * a2 + qk * a3)
+    n1, n2, n3 = -2.0 * a1, -2.0 * a2, -2.0 * a3
+    p1, p2, p3 = 2.0 * qi, 2.0 * qj, 2.0 * qk
+    s2 = 2.0 * s
+    return [
+        n1 * qi + dot2 + p1 * a1, n1 * qj + p1 * a2 + s2 * a3, n1 * qk + p1 * a3 - s2 * a2,
+        s2 * a1 + 2.0 * (qj * a3 - qk * a2),
+        n2 * qi + p2 * a1 - s2 * a3, n2 * qj + dot2 + p2 * a2, n2 * qk + p2 * a3 + s2 * a1,
+        s2 * a2 + 2.0 * (qk * a1 - qi * a3),
+        n3 * qi + p3 * a1 + s2 * a2, n3 * qj + p3 * a2 - s2 * a1, n3 * qk + dot2 + p3 * a3,
+        s2 * a3 + 2.0 * (qi * a2 - qj * a1),
+    ]

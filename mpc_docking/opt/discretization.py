@@ -15,12 +15,11 @@ with ``substeps`` steps per interval, vectorized over the N intervals.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
-from mpc_docking.models.attitude import attitude_jacobians, attitude_rhs, scalar_attitude_rhs
 
 FloatArray = NDArray[np.float64]
 
@@ -48,18 +47,66 @@ class AttitudeDiscretization:
         return self.flow - x_ref[1:]
 
 
-def _augmented_rhs(z: FloatArray, m: FloatArray, inertia: FloatArray) -> FloatArray:
-    """RHS of the stacked [x (7), Phi (49), Psi (21)] system, shape (N, 77)."""
-    n = z.shape[0]
-    x = z[:, :7]
-    Phi = z[:, 7:56].reshape(n, 7, 7)
-    Psi = z[:, 56:].reshape(n, 7, 3)
-    A, B = attitude_jacobians(x, inertia)
-    out = np.empty_like(z)
-    out[:, :7] = attitude_rhs(x, inertia, m)
-    out[:, 7:56] = (A @ Phi).reshape(n, 49)
-    out[:, 56:] = (A @ Psi + B).reshape(n, 21)
-    return out
+@functools.lru_cache(maxsize=32)
+def _jacobian_pattern(
+    inertia: tuple[float, float, float],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+    """The 30 nonzeros of ``A(x) = d x_dot / d x`` (7x7,
+    :func:`~mpc_docking.models.attitude.attitude_jacobians`), each the product of one state
+    component and a constant: flat indices into A, the source component of ``x`` and the
+    coefficient (so ``A.flat[idx] = x[src] * coef`` rebuilds A exactly)."""
+    J1, J2, J3 = inertia
+    c1, c2, c3 = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
+    entries: list[tuple[int, int, int, float]] = [  # (row, column, source, coefficient)
+        (0, 1, 2, c1), (0, 2, 1, c1), (1, 0, 2, c2), (1, 2, 0, c2), (2, 0, 1, c3), (2, 1, 0, c3)]
+    # 0.5 G(q) (quaternion rows, rate columns), G(q) w = Omega(w) q
+    G = (((6, 1), (5, -1), (4, 1)), ((5, 1), (6, 1), (3, -1)), ((4, -1), (3, 1), (6, 1)),
+         ((3, -1), (4, -1), (5, -1)))
+    # 0.5 Omega(w) (quaternion rows and columns), zero diagonal
+    Om = (((2, 1), (1, -1), (0, 1)), ((2, -1), (0, 1), (1, 1)), ((1, 1), (0, -1), (2, 1)),
+          ((0, -1), (1, -1), (2, -1)))
+    for i in range(4):
+        for j, (s, sign) in enumerate(G[i]):
+            entries.append((3 + i, j, s, 0.5 * sign))
+        cols = [c for c in range(4) if c != i]
+        for c, (s, sign) in zip(cols, Om[i], strict=True):
+            entries.append((3 + i, 3 + c, s, 0.5 * sign))
+    rows, cols_, srcs, coefs = zip(*entries, strict=True)
+    return (np.array(rows) * 7 + np.array(cols_), np.array(srcs), np.array(coefs, dtype=float))
+
+
+class _AugmentedRhs:
+    """RHS of the stacked system ``x`` (N, 7), ``P = [Phi | Psi]`` (N, 7, 10), with explicit
+    component formulas: the same floating-point operations as
+    :func:`~mpc_docking.models.attitude.attitude_rhs` and
+    :func:`~mpc_docking.models.attitude.attitude_jacobians`, without their per-call array
+    construction (those take ten times longer on the 30 intervals of a horizon)."""
+
+    def __init__(self, m: FloatArray, inertia: FloatArray) -> None:
+        J = np.asarray(inertia, dtype=float)
+        self.m, self.J = m, J
+        self.dJ = np.array([J[1] - J[2], J[2] - J[0], J[0] - J[1]])
+        self.idx, self.src, self.coef = _jacobian_pattern((float(J[0]), float(J[1]), float(J[2])))
+        n = m.shape[0]
+        self.A = np.zeros((n, 7, 7))
+        self.B = np.zeros((7, 3))
+        self.B[:3] = np.diag(1.0 / J)
+
+    def __call__(self, x: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n = x.shape[0]
+        A = self.A
+        A.reshape(n, 49)[:, self.idx] = x[:, self.src] * self.coef
+        w1, w2, w3, qi, qj, qk, ql = x.T
+        xd = np.empty_like(x)
+        # Euler's equations J w_dot = w x (J w) + m and q_dot = 0.5 Omega(w) q, as attitude_rhs
+        xd[:, :3] = (x[:, [1, 0, 0]] * x[:, [2, 2, 1]] * self.dJ + self.m) / self.J
+        xd[:, 3] = 0.5 * (w3 * qj - w2 * qk + w1 * ql)
+        xd[:, 4] = 0.5 * (-w3 * qi + w1 * qk + w2 * ql)
+        xd[:, 5] = 0.5 * (w2 * qi - w1 * qj + w3 * ql)
+        xd[:, 6] = 0.5 * (-w1 * qi - w2 * qj - w3 * qk)
+        Pd = A @ P
+        Pd[:, :, 7:] += self.B
+        return xd, Pd
 
 
 def discretize_attitude(
@@ -86,19 +133,21 @@ def discretize_attitude(
         RK4 steps per interval.
     """
     n = m_ref.shape[0]
-    z = np.zeros((n, 77))
-    z[:, :7] = x_ref[:n]
-    z[:, 7:56] = np.tile(np.eye(7).ravel(), (n, 1))
+    f = _AugmentedRhs(np.asarray(m_ref, dtype=float), inertia)
+    x = np.array(x_ref[:n], dtype=float)
+    P = np.zeros((n, 7, 10))
+    P[:, :, :7] = np.eye(7)
     h = np.broadcast_to(np.asarray(dt, dtype=float), (n,))[:, None] / substeps
+    hP = h[:, :, None]
     for _ in range(substeps):
-        k1 = _augmented_rhs(z, m_ref, inertia)
-        k2 = _augmented_rhs(z + 0.5 * h * k1, m_ref, inertia)
-        k3 = _augmented_rhs(z + 0.5 * h * k2, m_ref, inertia)
-        k4 = _augmented_rhs(z + h * k3, m_ref, inertia)
-        z = z + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return AttitudeDiscretization(
-        flow=z[:, :7], A=z[:, 7:56].reshape(n, 7, 7), B=z[:, 56:].reshape(n, 7, 3)
-    )
+        k1x, k1P = f(x, P)
+        k2x, k2P = f(x + 0.5 * h * k1x, P + 0.5 * hP * k1P)
+        k3x, k3P = f(x + 0.5 * h * k2x, P + 0.5 * hP * k2P)
+        k4x, k4P = f(x + h * k3x, P + hP * k3P)
+        x = x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        P = P + (hP / 6.0) * (k1P + 2.0 * k2P + 2.0 * k3P + k4P)
+    return AttitudeDiscretization(flow=x, A=np.ascontiguousarray(P[:, :, :7]),
+                                  B=np.ascontiguousarray(P[:, :, 7:]))
 
 
 def rollout_attitude(
@@ -112,8 +161,9 @@ def rollout_attitude(
     """Simulate the nonlinear attitude dynamics under ZOH torques (single shooting).
 
     The same RK4 scheme and substeps as :func:`discretize_attitude`, so the rolled-out nodes
-    have zero defect with respect to that discretization.  Scalar arithmetic keeps the
-    sequential loop cheap (about 4 us per RK4 stage).
+    have zero defect with respect to that discretization.  The stages are written out in
+    scalar arithmetic (the operations of :func:`~mpc_docking.models.attitude.scalar_attitude_rhs`
+    in the same order), which keeps the sequential loop cheap (about 1.5 us per stage).
 
     Parameters
     ----------
@@ -131,24 +181,50 @@ def rollout_attitude(
     ndarray, shape (N+1, 7)
     """
     n = m.shape[0]
-    dts = np.broadcast_to(np.asarray(dt, dtype=float), (n,))
-    f = scalar_attitude_rhs(inertia)
-
+    dts = np.broadcast_to(np.asarray(dt, dtype=float), (n,)).tolist()
+    J1, J2, J3 = (float(v) for v in np.asarray(inertia, dtype=float))
+    c1, c2, c3 = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
     out = np.empty((n + 1, 7))
-    x = [float(v) for v in x0]
-    out[0] = x
-    mm = m.tolist()
-    for k in range(n):
-        h = float(dts[k]) / substeps
-        m1, m2, m3 = mm[k]
+    out[0] = x0
+    w1, w2, w3, qi, qj, qk, ql = (float(v) for v in x0)
+    for k, (m1, m2, m3) in enumerate(m.tolist()):
+        h = dts[k] / substeps
+        hh, h6 = 0.5 * h, h / 6.0
+        b1, b2, b3 = m1 / J1, m2 / J2, m3 / J3
         for _ in range(substeps):
-            k1 = f(x, m1, m2, m3)
-            k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], m1, m2, m3)
-            k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], m1, m2, m3)
-            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], m1, m2, m3)
-            x = [
-                a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
-                for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
-            ]
-        out[k + 1] = x
+            # the RK4 stages of models.attitude.scalar_attitude_rhs, written out
+            a1, a2, a3 = c1 * w2 * w3 + b1, c2 * w1 * w3 + b2, c3 * w1 * w2 + b3
+            a4 = 0.5 * (w3 * qj - w2 * qk + w1 * ql)
+            a5 = 0.5 * (-w3 * qi + w1 * qk + w2 * ql)
+            a6 = 0.5 * (w2 * qi - w1 * qj + w3 * ql)
+            a7 = 0.5 * (-w1 * qi - w2 * qj - w3 * qk)
+            y1, y2, y3 = w1 + hh * a1, w2 + hh * a2, w3 + hh * a3
+            y4, y5, y6, y7 = qi + hh * a4, qj + hh * a5, qk + hh * a6, ql + hh * a7
+            b_1, b_2, b_3 = c1 * y2 * y3 + b1, c2 * y1 * y3 + b2, c3 * y1 * y2 + b3
+            b_4 = 0.5 * (y3 * y5 - y2 * y6 + y1 * y7)
+            b_5 = 0.5 * (-y3 * y4 + y1 * y6 + y2 * y7)
+            b_6 = 0.5 * (y2 * y4 - y1 * y5 + y3 * y7)
+            b_7 = 0.5 * (-y1 * y4 - y2 * y5 - y3 * y6)
+            y1, y2, y3 = w1 + hh * b_1, w2 + hh * b_2, w3 + hh * b_3
+            y4, y5, y6, y7 = qi + hh * b_4, qj + hh * b_5, qk + hh * b_6, ql + hh * b_7
+            c_1, c_2, c_3 = c1 * y2 * y3 + b1, c2 * y1 * y3 + b2, c3 * y1 * y2 + b3
+            c_4 = 0.5 * (y3 * y5 - y2 * y6 + y1 * y7)
+            c_5 = 0.5 * (-y3 * y4 + y1 * y6 + y2 * y7)
+            c_6 = 0.5 * (y2 * y4 - y1 * y5 + y3 * y7)
+            c_7 = 0.5 * (-y1 * y4 - y2 * y5 - y3 * y6)
+            y1, y2, y3 = w1 + h * c_1, w2 + h * c_2, w3 + h * c_3
+            y4, y5, y6, y7 = qi + h * c_4, qj + h * c_5, qk + h * c_6, ql + h * c_7
+            d1, d2, d3 = c1 * y2 * y3 + b1, c2 * y1 * y3 + b2, c3 * y1 * y2 + b3
+            d4 = 0.5 * (y3 * y5 - y2 * y6 + y1 * y7)
+            d5 = 0.5 * (-y3 * y4 + y1 * y6 + y2 * y7)
+            d6 = 0.5 * (y2 * y4 - y1 * y5 + y3 * y7)
+            d7 = 0.5 * (-y1 * y4 - y2 * y5 - y3 * y6)
+            w1 += h6 * (a1 + 2.0 * b_1 + 2.0 * c_1 + d1)
+            w2 += h6 * (a2 + 2.0 * b_2 + 2.0 * c_2 + d2)
+            w3 += h6 * (a3 + 2.0 * b_3 + 2.0 * c_3 + d3)
+            qi += h6 * (a4 + 2.0 * b_4 + 2.0 * c_4 + d4)
+            qj += h6 * (a5 + 2.0 * b_5 + 2.0 * c_5 + d5)
+            qk += h6 * (a6 + 2.0 * b_6 + 2.0 * c_6 + d6)
+            ql += h6 * (a7 + 2.0 * b_7 + 2.0 * c_7 + d7)
+        out[k + 1] = (w1, w2, w3, qi, qj, qk, ql)
     return out

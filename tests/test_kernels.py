@@ -1,0 +1,142 @@
+"""The hand-written numerical kernels against their plain reference implementations.
+
+The kernels (attitude discretization and rollout, rotation Jacobians) are written out per
+component for speed; each reference below is the straightforward vectorized formula built
+from the generic functions of :mod:`mpc_docking.models.attitude`.  The kernels perform the same
+floating-point operations, so they agree to a few units of rounding of the magnitudes
+compared (checked with a tolerance of ``64 eps`` times the largest magnitude).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+
+from mpc_docking.models.attitude import (
+    attitude_jacobians,
+    attitude_rhs,
+    rotate_jacobian,
+    rotate_transpose_jacobian,
+    scalar_attitude_rhs,
+    skew,
+)
+from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+
+FloatArray = NDArray[np.float64]
+EPS = float(np.finfo(float).eps)
+
+
+def _close(actual: FloatArray, expected: FloatArray) -> None:
+    scale = max(float(np.max(np.abs(expected), initial=0.0)), 1e-300)
+    np.testing.assert_allclose(actual, expected, rtol=0.0, atol=64 * EPS * scale)
+
+
+def _reference_discretization(
+    x_ref: FloatArray, m: FloatArray, dt: FloatArray, J: FloatArray, substeps: int = 2
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """RK4 of ``[x, Phi, Psi]`` with ``attitude_rhs`` and ``attitude_jacobians``."""
+    n = m.shape[0]
+
+    def rhs(z: FloatArray) -> FloatArray:
+        x = z[:, :7]
+        A, B = attitude_jacobians(x, J)
+        out = np.empty_like(z)
+        out[:, :7] = attitude_rhs(x, J, m)
+        out[:, 7:56] = (A @ z[:, 7:56].reshape(n, 7, 7)).reshape(n, 49)
+        out[:, 56:] = (A @ z[:, 56:].reshape(n, 7, 3) + B).reshape(n, 21)
+        return out
+
+    z = np.zeros((n, 77))
+    z[:, :7] = x_ref[:n]
+    z[:, 7:56] = np.eye(7).ravel()
+    h = dt[:, None] / substeps
+    for _ in range(substeps):
+        k1 = rhs(z)
+        k2 = rhs(z + 0.5 * h * k1)
+        k3 = rhs(z + 0.5 * h * k2)
+        k4 = rhs(z + h * k3)
+        z = z + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return z[:, :7], z[:, 7:56].reshape(n, 7, 7), z[:, 56:].reshape(n, 7, 3)
+
+
+def _attitude_case(seed: int, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n + 1, 4))
+    xa = np.hstack([0.05 * rng.normal(size=(n + 1, 3)), q / np.linalg.norm(q, axis=1)[:, None]])
+    m = 0.05 * rng.normal(size=(n, 3))
+    dt = rng.uniform(0.5, 5.0, size=n)  # |w| dt <~ 1: well inside RK4's stability region
+    J = rng.uniform(500.0, 3000.0, size=3)
+    return xa, m, dt, J
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 40), substeps=st.integers(1, 3))
+def test_discretize_attitude_equals_the_generic_rk4(seed: int, n: int, substeps: int) -> None:
+    xa, m, dt, J = _attitude_case(seed, n)
+    flow, A, B = _reference_discretization(xa, m, dt, J, substeps)
+    d = discretize_attitude(xa, m, dt, J, substeps=substeps)
+    _close(d.flow, flow)
+    _close(d.A, A)
+    _close(d.B, B)
+    # a scalar dt is the same as that dt on every interval
+    d1 = discretize_attitude(xa, m, float(dt[0]), J, substeps=substeps)
+    _close(d1.A, discretize_attitude(xa, m, np.full(n, dt[0]), J, substeps=substeps).A)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 40), substeps=st.integers(1, 3))
+def test_rollout_attitude_equals_the_scalar_rk4(seed: int, n: int, substeps: int) -> None:
+    xa, m, dt, J = _attitude_case(seed, n)
+    f = scalar_attitude_rhs(J)
+    expected = np.empty((n + 1, 7))
+    x = xa[0].tolist()
+    expected[0] = x
+    for k in range(n):
+        h = float(dt[k]) / substeps
+        mk = m[k].tolist()
+        for _ in range(substeps):
+            k1 = f(x, *mk)
+            k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], *mk)
+            k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], *mk)
+            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], *mk)
+            x = [a + h / 6.0 * (b + 2 * c + 2 * d + e)
+                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+        expected[k + 1] = x
+    out = rollout_attitude(xa[0], m, dt, J, substeps=substeps)
+    _close(out, expected)
+    # the rollout is the flow of the discretization: zero defect up to rounding
+    _close(discretize_attitude(out, m, dt, J, substeps=substeps).flow, out[1:])
+
+
+def _reference_rotate_jacobian(q: FloatArray, a: FloatArray) -> FloatArray:
+    qv, s = q[..., :3], q[..., 3]
+    shape = np.broadcast_shapes(q.shape[:-1], a.shape[:-1])
+    out = np.empty((*shape, 3, 4))
+    out[..., :3] = (
+        -2.0 * a[..., :, None] * qv[..., None, :]
+        + 2.0 * np.sum(qv * a, axis=-1)[..., None, None] * np.eye(3)
+        + 2.0 * qv[..., :, None] * a[..., None, :]
+        - 2.0 * s[..., None, None] * skew(a)
+    )
+    out[..., 3] = 2.0 * s[..., None] * a + 2.0 * np.cross(qv, a)
+    return out
+
+
+SHAPES = [((), ()), ((5,), (5,)), ((5,), ()), ((), (7,)), ((2, 5), (5,)), ((1,), ())]
+
+
+@given(seed=st.integers(0, 2**32 - 1), shapes=st.sampled_from(SHAPES),
+       scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_rotate_jacobians_equal_the_matrix_formula(
+    seed: int, shapes: tuple[tuple[int, ...], tuple[int, ...]], scale: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(*shapes[0], 4))
+    a = scale * rng.normal(size=(*shapes[1], 3))
+    expected = _reference_rotate_jacobian(q, a)
+    out = rotate_jacobian(q, a)
+    assert out.shape == expected.shape
+    _close(out, expected)
+    conj = np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+    _close(rotate_transpose_jacobian(q, a),
+           _reference_rotate_jacobian(conj, a) * np.array([-1.0, -1.0, -1.0, 1.0]))
