@@ -75,18 +75,31 @@ def _jacobian_pattern(
     return (np.array(rows) * 7 + np.array(cols_), np.array(srcs), np.array(coefs, dtype=float))
 
 
+# q_dot = 0.5 (u1 v1 + u2 v2 + u3 v3) row by row (the terms of 0.5 Omega(w) q in order), with
+# u = sign * a rate component and v a quaternion component: their indices into x and signs
+_QU = np.array([[2, 2, 1, 0], [1, 0, 0, 1], [0, 1, 2, 2]])
+_QS = np.array([[1.0, -1.0, 1.0, -1.0], [-1.0, 1.0, -1.0, -1.0], [1.0, 1.0, 1.0, -1.0]])
+_QV = np.array([[4, 3, 3, 3], [5, 5, 4, 4], [6, 6, 6, 5]])
+
+
 class _AugmentedRhs:
-    """RHS of the stacked system ``x`` (N, 7), ``P = [Phi | Psi]`` (N, 7, 10), with explicit
-    component formulas: the same floating-point operations as
+    """RHS of the stacked system ``x`` (N, 7), ``P = [Phi | Psi]`` (N, 7, 10).
+
+    Explicit component formulas: the same floating-point operations as
     :func:`~mpc_docking.models.attitude.attitude_rhs` and
-    :func:`~mpc_docking.models.attitude.attitude_jacobians`, without their per-call array
-    construction (those take ten times longer on the 30 intervals of a horizon)."""
+    :func:`~mpc_docking.models.attitude.attitude_jacobians` (bitwise-equal results), from one
+    gather of the state's components, without their per-call array construction (those take
+    four times longer on the 30 intervals of a horizon).
+    """
 
     def __init__(self, m: FloatArray, inertia: FloatArray) -> None:
         J = np.asarray(inertia, dtype=float)
         self.m, self.J = m, J
         self.dJ = np.array([J[1] - J[2], J[2] - J[0], J[0] - J[1]])
-        self.idx, self.src, self.coef = _jacobian_pattern((float(J[0]), float(J[1]), float(J[2])))
+        self.idx, src, coef = _jacobian_pattern((float(J[0]), float(J[1]), float(J[2])))
+        # one gather: A's 30 sources, the Euler products' pairs (3 + 3), u (12), v (12)
+        self.gather = np.concatenate([src, [1, 0, 0], [2, 2, 1], _QU.ravel(), _QV.ravel()])
+        self.scale = np.concatenate([coef, np.ones(6), _QS.ravel(), np.ones(12)])
         n = m.shape[0]
         self.A = np.zeros((n, 7, 7))
         self.B = np.zeros((7, 3))
@@ -94,17 +107,14 @@ class _AugmentedRhs:
 
     def __call__(self, x: FloatArray, P: FloatArray) -> tuple[FloatArray, FloatArray]:
         n = x.shape[0]
-        A = self.A
-        A.reshape(n, 49)[:, self.idx] = x[:, self.src] * self.coef
-        w1, w2, w3, qi, qj, qk, ql = x.T
+        g = x[:, self.gather] * self.scale
+        self.A.reshape(n, 49)[:, self.idx] = g[:, :30]
         xd = np.empty_like(x)
-        # Euler's equations J w_dot = w x (J w) + m and q_dot = 0.5 Omega(w) q, as attitude_rhs
-        xd[:, :3] = (x[:, [1, 0, 0]] * x[:, [2, 2, 1]] * self.dJ + self.m) / self.J
-        xd[:, 3] = 0.5 * (w3 * qj - w2 * qk + w1 * ql)
-        xd[:, 4] = 0.5 * (-w3 * qi + w1 * qk + w2 * ql)
-        xd[:, 5] = 0.5 * (w2 * qi - w1 * qj + w3 * ql)
-        xd[:, 6] = 0.5 * (-w1 * qi - w2 * qj - w3 * qk)
-        Pd = A @ P
+        # Euler's equations (w_a w_b (J_b - J_c) + m) / J and q_dot = 0.5 Omega(w) q
+        xd[:, :3] = (g[:, 30:33] * g[:, 33:36] * self.dJ + self.m) / self.J
+        p = (g[:, 36:48] * g[:, 48:60]).reshape(n, 3, 4)
+        xd[:, 3:] = 0.5 * (p[:, 0] + p[:, 1] + p[:, 2])
+        Pd = self.A @ P
         Pd[:, :, 7:] += self.B
         return xd, Pd
 
@@ -138,14 +148,15 @@ def discretize_attitude(
     P = np.zeros((n, 7, 10))
     P[:, :, :7] = np.eye(7)
     h = np.broadcast_to(np.asarray(dt, dtype=float), (n,))[:, None] / substeps
-    hP = h[:, :, None]
+    hh, h6 = 0.5 * h, h / 6.0
+    hP, hhP, h6P = h[:, :, None], hh[:, :, None], h6[:, :, None]
     for _ in range(substeps):
         k1x, k1P = f(x, P)
-        k2x, k2P = f(x + 0.5 * h * k1x, P + 0.5 * hP * k1P)
-        k3x, k3P = f(x + 0.5 * h * k2x, P + 0.5 * hP * k2P)
+        k2x, k2P = f(x + hh * k1x, P + hhP * k1P)
+        k3x, k3P = f(x + hh * k2x, P + hhP * k2P)
         k4x, k4P = f(x + h * k3x, P + hP * k3P)
-        x = x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        P = P + (hP / 6.0) * (k1P + 2.0 * k2P + 2.0 * k3P + k4P)
+        x = x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        P = P + h6P * (k1P + 2.0 * k2P + 2.0 * k3P + k4P)
     return AttitudeDiscretization(flow=x, A=np.ascontiguousarray(P[:, :, :7]),
                                   B=np.ascontiguousarray(P[:, :, 7:]))
 
