@@ -25,6 +25,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import (
+    cross3,
     rotate_jacobian,
     rotate_transpose_jacobian,
     rotation_matrix,
@@ -460,11 +461,11 @@ class DockingLinearizer:
         wl = lvlh_rate(m.mean_motion, m.attitude_frame)
         Jd = CN @ rotate_jacobian(qN, dS)
         pS = CN @ RqN @ dS
-        wxd = np.cross(wN, dS)
+        wxd = cross3(wN, dS)
         rows = 12 if self.synchronized else 6
         values, jac = np.empty(rows), np.zeros((rows, 7))
         values[:3], jac[:3, 3:] = pS, Jd
-        values[3:6] = CN @ RqN @ wxd - np.cross(wl, pS)
+        values[3:6] = CN @ RqN @ wxd - cross3(wl, pS)
         jac[3:6, :3] = -CN @ RqN @ skew(dS)
         jac[3:6, 3:] = CN @ rotate_jacobian(qN, wxd) - skew(wl) @ Jd
         if self.synchronized:

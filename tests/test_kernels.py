@@ -1,10 +1,10 @@
 """The hand-written numerical kernels against their plain reference implementations.
 
-The kernels (attitude discretization and rollout, rotation Jacobians) are written out per
-component for speed; each reference below is the straightforward vectorized formula built
-from the generic functions of :mod:`mpc_docking.models.attitude`.  The kernels perform the same
-floating-point operations, so they agree to a few units of rounding of the magnitudes
-compared (checked with a tolerance of ``64 eps`` times the largest magnitude).
+The kernels (attitude discretization and rollout, rotation Jacobians, the truth plant's
+right-hand side) are written out per component for speed; each reference below is the
+straightforward vectorized formula built from the generic functions of the models.  The
+kernels perform the same floating-point operations, so they agree to a few units of rounding
+of the magnitudes compared (checked with a tolerance of ``64 eps`` times the largest magnitude).
 """
 
 from __future__ import annotations
@@ -17,12 +17,16 @@ from numpy.typing import NDArray
 from mpc_docking.models.attitude import (
     attitude_jacobians,
     attitude_rhs,
+    cross3,
     rotate_jacobian,
     rotate_transpose_jacobian,
+    rotation_matrix,
     scalar_attitude_rhs,
     skew,
 )
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+from mpc_docking.sim.orbit import gravity_acceleration_eci
+from mpc_docking.sim.plant import PlantParameters, _TruthRhs
 
 FloatArray = NDArray[np.float64]
 EPS = float(np.finfo(float).eps)
@@ -140,3 +144,39 @@ def test_rotate_jacobians_equal_the_matrix_formula(
     conj = np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
     _close(rotate_transpose_jacobian(q, a),
            _reference_rotate_jacobian(conj, a) * np.array([-1.0, -1.0, -1.0, 1.0]))
+
+
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-6, 1.0, 1e6]))
+def test_cross3_equals_numpy_cross(seed: int, scale: float) -> None:
+    rng = np.random.default_rng(seed)
+    a, b = scale * rng.normal(size=3), rng.normal(size=3)
+    _close(cross3(a, b), np.cross(a, b))
+
+
+@given(seed=st.integers(0, 2**32 - 1), j2=st.booleans())
+def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None:
+    rng = np.random.default_rng(seed)
+    mu = 3.986004418e14
+    Jt, Js = rng.uniform(500.0, 3000.0, 3), rng.uniform(500.0, 3000.0, 3)
+    p = PlantParameters(
+        mu_m3ps2=mu, mass_kg=500.0, inertia_servicer_kgm2=tuple(Js.tolist()),
+        inertia_target_kgm2=tuple(Jt.tolist()), max_thrust_N=1.0, max_torque_Nm=1.0,
+        docking_point_servicer_body_m=(1.0, 0.0, 0.0),
+        docking_point_target_body_m=(-1.0, 0.0, 0.0), keepout_radius_m=2.0, j2=j2)
+    f_body, m_body = rng.normal(size=3), 0.1 * rng.normal(size=3)
+    y = rng.normal(size=26)
+    y[0:3] = 7e6 * y[0:3] / np.linalg.norm(y[0:3])
+    y[3:6] *= 7.5e3
+    y[13:16] *= 10.0
+    y[16:19] *= 0.1
+    g_t = gravity_acceleration_eci(y[0:3], mu, j2=j2)
+    g_s = gravity_acceleration_eci(y[0:3] + y[13:16], mu, j2=j2)
+    q_s = y[22:26] / np.linalg.norm(y[22:26])
+    expected = np.concatenate([
+        y[3:6], g_t, attitude_rhs(y[6:13], Jt), y[16:19],
+        g_s - g_t + rotation_matrix(q_s) @ f_body / p.mass_kg, attitude_rhs(y[19:26], Js, m_body)])
+    out = _TruthRhs(p, f_body, m_body)(0.0, y)
+    for block in (slice(0, 6), slice(6, 13), slice(13, 16), slice(19, 26)):
+        _close(out[block], expected[block])
+    # the relative acceleration is a difference of ~8 m/s^2 terms: rounding of those
+    assert np.max(np.abs(out[16:19] - expected[16:19])) <= 64 * EPS * np.linalg.norm(g_t)

@@ -308,6 +308,14 @@ def skew(a: ArrayLike) -> FloatArray:
     return out
 
 
+def cross3(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """``np.cross`` of two single 3-vectors (shape (3,)) in Python floats: the same operations,
+    a tenth of the time (``np.cross`` moves axes and allocates even for one pair)."""
+    a1, a2, a3 = np.asarray(a, dtype=float).tolist()
+    b1, b2, b3 = np.asarray(b, dtype=float).tolist()
+    return np.array([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
+
+
 def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
     """Jacobian ``d(R(q) a)/dq`` of a rotated constant vector, shape (..., 3, 4).
 

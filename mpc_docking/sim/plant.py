@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -581,7 +582,7 @@ def _min_separation(dense: Any, ts: FloatArray) -> float:
     return min(best, float(res.fun))
 
 
-def _rigid_body_rhs(x: FloatArray, J: Vec3, m: FloatArray | None) -> list[float]:
+def _rigid_body_rhs(x: Iterable[float], J: Vec3, m: FloatArray | None) -> list[float]:
     """Euler's equations and ``q_dot = 0.5 Omega(w) q`` (Michael et al. 2013, Eqs. 2-3)."""
     w1, w2, w3, qi, qj, qk, ql = (float(c) for c in x)
     J1, J2, J3 = J
@@ -597,7 +598,7 @@ def _rigid_body_rhs(x: FloatArray, J: Vec3, m: FloatArray | None) -> list[float]
     ]
 
 
-def _rotate(q: FloatArray, v: FloatArray) -> FloatArray:
+def _rotate(q: Iterable[float], v: Iterable[float]) -> FloatArray:
     """``R(q / |q|) @ v`` (body -> reference), the rotation of ``models.attitude.rotation_matrix``.
 
     ``v' = v + 2 ql (u x v) + 2 u x (u x v)`` with ``u = [qi, qj, qk]`` for a unit ``q``.
@@ -637,15 +638,39 @@ class _TruthRhs:
             a = a - k * r * np.array([1.0 - 5.0 * s, 1.0 - 5.0 * s, 3.0 - 5.0 * s])
         return np.asarray(a, dtype=float)
 
+    def _gravity(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """:meth:`gravity` in Python floats (the same operations, in the same order)."""
+        r2 = x * x + y * y + z * z
+        rn = r2**0.5
+        c = -self.mu / (r2 * rn)
+        ax, ay, az = c * x, c * y, c * z
+        if self.j2:
+            s = z**2 / r2
+            k = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 / (r2 * r2 * rn)
+            f = 1.0 - 5.0 * s
+            ax, ay, az = ax - k * x * f, ay - k * y * f, az - k * z * (3.0 - 5.0 * s)
+        return ax, ay, az
+
     def __call__(self, _t: float, y: FloatArray) -> FloatArray:
+        """``y_dot``, in Python floats: the operations of :meth:`gravity`,
+        :func:`_rigid_body_rhs` and :func:`_rotate` on one state (the integrator calls this
+        about 60 times per control period; numpy's per-call cost dominated on 3-vectors)."""
+        if self.held:
+            return self._call_held(y)
+        v = y.tolist()
+        xt, yt, zt = v[0], v[1], v[2]
+        gt = self._gravity(xt, yt, zt)
+        gs = self._gravity(xt + v[13], yt + v[14], zt + v[15])
+        at = _rotate(v[22:26], self.a_body)
+        return np.array([
+            v[3], v[4], v[5], *gt, *_rigid_body_rhs(v[6:13], self.J_t, None),
+            v[16], v[17], v[18], gs[0] - gt[0] + at[0], gs[1] - gt[1] + at[1],
+            gs[2] - gt[2] + at[2], *_rigid_body_rhs(v[19:26], self.J_s, self.m_body)])
+
+    def _call_held(self, y: FloatArray) -> FloatArray:
         r_t, v_t, dr, dv = y[0:3], y[3:6], y[13:16], y[16:19]
         g_t = self.gravity(r_t)
         g_s = self.gravity(r_t + dr)
-        if self.held:
-            a_thrust = lvlh_basis(r_t, v_t).T @ self.a_body
-            att_s = [0.0] * 7
-        else:
-            a_thrust = _rotate(y[22:26], self.a_body)
-            att_s = _rigid_body_rhs(y[19:26], self.J_s, self.m_body)
+        a_thrust = lvlh_basis(r_t, v_t).T @ self.a_body
         att_t = _rigid_body_rhs(y[6:13], self.J_t, None)
-        return np.concatenate([v_t, g_t, att_t, dv, g_s - g_t + a_thrust, att_s])
+        return np.concatenate([v_t, g_t, att_t, dv, g_s - g_t + a_thrust, [0.0] * 7])
