@@ -180,3 +180,19 @@ def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None
         _close(out[block], expected[block])
     # the relative acceleration is a difference of ~8 m/s^2 terms: rounding of those
     assert np.max(np.abs(out[16:19] - expected[16:19])) <= 64 * EPS * np.linalg.norm(g_t)
+
+
+@given(seed=st.integers(0, 2**32 - 1), shape=st.sampled_from([(), (1,), (31,), (2, 5)]),
+       scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_rotation_matrix_equals_scipy_times_the_squared_norm(
+    seed: int, shape: tuple[int, ...], scale: float
+) -> None:
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    q = scale * rng.normal(size=(*shape, 4))
+    n2 = np.sum(q**2, axis=-1)[..., None, None]
+    # R(q) = |q|^2 R(q / |q|) for any q (the entries are quadratic forms)
+    expected = n2 * Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*shape, 3, 3)
+    np.testing.assert_allclose(rotation_matrix(q), expected, rtol=0.0,
+                               atol=64 * EPS * float(np.max(n2)))

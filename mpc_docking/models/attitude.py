@@ -40,16 +40,18 @@ def rotation_matrix(q: ArrayLike) -> FloatArray:
     """
     q = np.asarray(q, dtype=float)
     qi, qj, qk, ql = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    ii, jj, kk, ll = qi**2, qj**2, qk**2, ql**2  # each square and product computed once
+    ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
     R = np.empty((*q.shape[:-1], 3, 3))
-    R[..., 0, 0] = qi**2 - qj**2 - qk**2 + ql**2
-    R[..., 0, 1] = 2.0 * (qi * qj - qk * ql)
-    R[..., 0, 2] = 2.0 * (qi * qk + qj * ql)
-    R[..., 1, 0] = 2.0 * (qi * qj + qk * ql)
-    R[..., 1, 1] = -(qi**2) + qj**2 - qk**2 + ql**2
-    R[..., 1, 2] = 2.0 * (qj * qk - qi * ql)
-    R[..., 2, 0] = 2.0 * (qi * qk - qj * ql)
-    R[..., 2, 1] = 2.0 * (qj * qk + qi * ql)
-    R[..., 2, 2] = -(qi**2) - qj**2 + qk**2 + ql**2
+    R[..., 0, 0] = ii - jj - kk + ll
+    R[..., 0, 1] = 2.0 * (ij - kl)
+    R[..., 0, 2] = 2.0 * (ik + jl)
+    R[..., 1, 0] = 2.0 * (ij + kl)
+    R[..., 1, 1] = -ii + jj - kk + ll
+    R[..., 1, 2] = 2.0 * (jk - il)
+    R[..., 2, 0] = 2.0 * (ik - jl)
+    R[..., 2, 1] = 2.0 * (jk + il)
+    R[..., 2, 2] = -ii - jj + kk + ll
     return R
 
 

@@ -82,6 +82,9 @@ _QS = np.array([[1.0, -1.0, 1.0, -1.0], [-1.0, 1.0, -1.0, -1.0], [1.0, 1.0, 1.0,
 _QV = np.array([[4, 3, 3, 3], [5, 5, 4, 4], [6, 6, 6, 5]])
 
 
+_EYE7 = np.eye(7)
+
+
 class _AugmentedRhs:
     """RHS of the stacked system ``x`` (N, 7), ``P = [Phi | Psi]`` (N, 7, 10).
 
@@ -146,7 +149,7 @@ def discretize_attitude(
     f = _AugmentedRhs(np.asarray(m_ref, dtype=float), inertia)
     x = np.array(x_ref[:n], dtype=float)
     P = np.zeros((n, 7, 10))
-    P[:, :, :7] = np.eye(7)
+    P[:, :, :7] = _EYE7
     h = np.broadcast_to(np.asarray(dt, dtype=float), (n,))[:, None] / substeps
     hh, h6 = 0.5 * h, h / 6.0
     hP, hhP, h6P = h[:, :, None], hh[:, :, None], h6[:, :, None]
