@@ -10,6 +10,7 @@ of the magnitudes compared (checked with a tolerance of ``64 eps`` times the lar
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -196,3 +197,24 @@ def test_rotation_matrix_equals_scipy_times_the_squared_norm(
     expected = n2 * Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*shape, 3, 3)
     np.testing.assert_allclose(rotation_matrix(q), expected, rtol=0.0,
                                atol=64 * EPS * float(np.max(n2)))
+
+
+def test_single_blas_thread_limits_blas_inside_and_restores_it() -> None:
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from mpc_docking.opt.threads import single_blas_thread
+
+    def blas_threads() -> list[int]:
+        return [i["num_threads"] for i in threadpoolctl.threadpool_info()
+                if i["user_api"] == "blas"]
+
+    before = blas_threads()
+    with single_blas_thread():
+        assert set(blas_threads()) <= {1}
+    assert blas_threads() == before
+
+    @single_blas_thread()
+    def inside() -> list[int]:
+        return blas_threads()
+
+    assert set(inside()) <= {1}
+    assert blas_threads() == before

@@ -44,6 +44,7 @@ from mpc_docking.opt.problem import (
     SubproblemSolution,
 )
 from mpc_docking.opt.solvers import SolverSettings
+from mpc_docking.opt.threads import single_blas_thread
 
 FloatArray = NDArray[np.float64]
 
@@ -163,6 +164,7 @@ def _step_size(sub: Subproblem, new: Trajectory, ref: Trajectory) -> float:
     return float(max(steps))
 
 
+@single_blas_thread()
 def solve_scp(
     sub: Subproblem,
     linearize: Linearizer,
@@ -200,6 +202,8 @@ def solve_scp(
     ------
     SubproblemError
         If the convex solver fails ``MAX_SOLVER_FAILURES`` times in a row.
+
+    Runs with one BLAS thread (:mod:`mpc_docking.opt.threads`: its matrices are small).
     """
     cfg = settings or ScpSettings()
     lam = cfg.penalty
