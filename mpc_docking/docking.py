@@ -427,18 +427,20 @@ class DockingLinearizer:
     ) -> tuple[FloatArray, FloatArray]:
         """``d rho / d v`` of the nodes 1..N then the midpoints (2N, 3, 3N), and ``d xa / d m``
         of the nodes 0..N (N+1, 7, 3N), by forward recursion (``G_{k+1} = A_k G_k + [B_k]``;
-        the midpoint of interval k is ``Ad_half_k x_k + Bd_half_k v_k``)."""
+        the midpoint of interval k is ``Ad_half_k x_k + Bd_half_k v_k``).  Node k depends only
+        on the controls before it: the products skip the zero columns (4x faster at N = 210;
+        the same entries)."""
         G = np.zeros((n + 1, 6, 3 * n))
         mid = np.zeros((n, 3, 3 * n))
         Ga = np.zeros((n + 1, 7, 3 * n))
         for k in range(n):
-            cols = slice(3 * k, 3 * k + 3)
-            G[k + 1] = self.Ad[k] @ G[k]
-            G[k + 1, :, cols] += self.Bd[k]
-            mid[k] = self.Ad_half[k, :3] @ G[k]
-            mid[k, :, cols] += self.Bd_half[k, :3]
-            Ga[k + 1] = disc.A[k] @ Ga[k]
-            Ga[k + 1, :, cols] += disc.B[k]
+            cols, past = slice(3 * k, 3 * k + 3), slice(0, 3 * k)
+            G[k + 1, :, past] = self.Ad[k] @ G[k, :, past]
+            G[k + 1, :, cols] = self.Bd[k]
+            mid[k, :, past] = self.Ad_half[k, :3] @ G[k, :, past]
+            mid[k, :, cols] = self.Bd_half[k, :3]
+            Ga[k + 1, :, past] = disc.A[k] @ Ga[k, :, past]
+            Ga[k + 1, :, cols] = disc.B[k]
         return np.concatenate([G[1:, :3], mid]), Ga
 
     def _midpoints(self, traj: Trajectory) -> FloatArray:

@@ -218,3 +218,27 @@ def test_single_blas_thread_limits_blas_inside_and_restores_it() -> None:
 
     assert set(inside()) <= {1}
     assert blas_threads() == before
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 30))
+def test_control_sensitivity_equals_the_dense_recursion(seed: int, n: int) -> None:
+    from types import SimpleNamespace
+
+    from mpc_docking.docking import DockingLinearizer
+
+    rng = np.random.default_rng(seed)
+    lin = SimpleNamespace(Ad=rng.normal(size=(n, 6, 6)), Bd=rng.normal(size=(n, 6, 3)),
+                          Ad_half=rng.normal(size=(n, 6, 6)), Bd_half=rng.normal(size=(n, 6, 3)))
+    disc = SimpleNamespace(A=rng.normal(size=(n, 7, 7)), B=rng.normal(size=(n, 7, 3)))
+    G, mid, Ga = np.zeros((n + 1, 6, 3 * n)), np.zeros((n, 3, 3 * n)), np.zeros((n + 1, 7, 3 * n))
+    for k in range(n):  # every column, the zero ones too
+        cols = slice(3 * k, 3 * k + 3)
+        G[k + 1] = lin.Ad[k] @ G[k]
+        G[k + 1, :, cols] += lin.Bd[k]
+        mid[k] = lin.Ad_half[k, :3] @ G[k]
+        mid[k, :, cols] += lin.Bd_half[k, :3]
+        Ga[k + 1] = disc.A[k] @ Ga[k]
+        Ga[k + 1, :, cols] += disc.B[k]
+    pos, att = DockingLinearizer._control_sensitivity(lin, n, disc)  # type: ignore[arg-type]
+    _close(pos, np.concatenate([G[1:, :3], mid]))
+    _close(att, Ga)
