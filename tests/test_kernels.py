@@ -1,0 +1,244 @@
+"""The hand-written numerical kernels against their plain reference implementations.
+
+The kernels (attitude discretization and rollout, rotation Jacobians, the truth plant's
+right-hand side) are written out per component for speed; each reference below is the
+straightforward vectorized formula built from the generic functions of the models.  The
+kernels perform the same floating-point operations, so they agree to a few units of rounding
+of the magnitudes compared (checked with a tolerance of ``64 eps`` times the largest magnitude).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+
+from mpc_docking.models.attitude import (
+    attitude_jacobians,
+    attitude_rhs,
+    cross3,
+    rotate_jacobian,
+    rotate_transpose_jacobian,
+    rotation_matrix,
+    scalar_attitude_rhs,
+    skew,
+)
+from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+from mpc_docking.sim.orbit import gravity_acceleration_eci
+from mpc_docking.sim.plant import PlantParameters, _TruthRhs
+
+FloatArray = NDArray[np.float64]
+EPS = float(np.finfo(float).eps)
+
+
+def _close(actual: FloatArray, expected: FloatArray) -> None:
+    scale = max(float(np.max(np.abs(expected), initial=0.0)), 1e-300)
+    np.testing.assert_allclose(actual, expected, rtol=0.0, atol=64 * EPS * scale)
+
+
+def _reference_discretization(
+    x_ref: FloatArray, m: FloatArray, dt: FloatArray, J: FloatArray, substeps: int = 2
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """RK4 of ``[x, Phi, Psi]`` with ``attitude_rhs`` and ``attitude_jacobians``."""
+    n = m.shape[0]
+
+    def rhs(z: FloatArray) -> FloatArray:
+        x = z[:, :7]
+        A, B = attitude_jacobians(x, J)
+        out = np.empty_like(z)
+        out[:, :7] = attitude_rhs(x, J, m)
+        out[:, 7:56] = (A @ z[:, 7:56].reshape(n, 7, 7)).reshape(n, 49)
+        out[:, 56:] = (A @ z[:, 56:].reshape(n, 7, 3) + B).reshape(n, 21)
+        return out
+
+    z = np.zeros((n, 77))
+    z[:, :7] = x_ref[:n]
+    z[:, 7:56] = np.eye(7).ravel()
+    h = dt[:, None] / substeps
+    for _ in range(substeps):
+        k1 = rhs(z)
+        k2 = rhs(z + 0.5 * h * k1)
+        k3 = rhs(z + 0.5 * h * k2)
+        k4 = rhs(z + h * k3)
+        z = z + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return z[:, :7], z[:, 7:56].reshape(n, 7, 7), z[:, 56:].reshape(n, 7, 3)
+
+
+def _attitude_case(seed: int, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n + 1, 4))
+    xa = np.hstack([0.05 * rng.normal(size=(n + 1, 3)), q / np.linalg.norm(q, axis=1)[:, None]])
+    m = 0.05 * rng.normal(size=(n, 3))
+    dt = rng.uniform(0.5, 5.0, size=n)  # |w| dt <~ 1: well inside RK4's stability region
+    J = rng.uniform(500.0, 3000.0, size=3)
+    return xa, m, dt, J
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 40), substeps=st.integers(1, 3))
+def test_discretize_attitude_equals_the_generic_rk4(seed: int, n: int, substeps: int) -> None:
+    xa, m, dt, J = _attitude_case(seed, n)
+    flow, A, B = _reference_discretization(xa, m, dt, J, substeps)
+    d = discretize_attitude(xa, m, dt, J, substeps=substeps)
+    _close(d.flow, flow)
+    _close(d.A, A)
+    _close(d.B, B)
+    # a scalar dt is the same as that dt on every interval
+    d1 = discretize_attitude(xa, m, float(dt[0]), J, substeps=substeps)
+    _close(d1.A, discretize_attitude(xa, m, np.full(n, dt[0]), J, substeps=substeps).A)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 40), substeps=st.integers(1, 3))
+def test_rollout_attitude_equals_the_scalar_rk4(seed: int, n: int, substeps: int) -> None:
+    xa, m, dt, J = _attitude_case(seed, n)
+    f = scalar_attitude_rhs(J)
+    expected = np.empty((n + 1, 7))
+    x = xa[0].tolist()
+    expected[0] = x
+    for k in range(n):
+        h = float(dt[k]) / substeps
+        mk = m[k].tolist()
+        for _ in range(substeps):
+            k1 = f(x, *mk)
+            k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], *mk)
+            k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], *mk)
+            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], *mk)
+            x = [a + h / 6.0 * (b + 2 * c + 2 * d + e)
+                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+        expected[k + 1] = x
+    out = rollout_attitude(xa[0], m, dt, J, substeps=substeps)
+    _close(out, expected)
+    # the rollout is the flow of the discretization: zero defect up to rounding
+    _close(discretize_attitude(out, m, dt, J, substeps=substeps).flow, out[1:])
+
+
+def _reference_rotate_jacobian(q: FloatArray, a: FloatArray) -> FloatArray:
+    qv, s = q[..., :3], q[..., 3]
+    shape = np.broadcast_shapes(q.shape[:-1], a.shape[:-1])
+    out = np.empty((*shape, 3, 4))
+    out[..., :3] = (
+        -2.0 * a[..., :, None] * qv[..., None, :]
+        + 2.0 * np.sum(qv * a, axis=-1)[..., None, None] * np.eye(3)
+        + 2.0 * qv[..., :, None] * a[..., None, :]
+        - 2.0 * s[..., None, None] * skew(a)
+    )
+    out[..., 3] = 2.0 * s[..., None] * a + 2.0 * np.cross(qv, a)
+    return out
+
+
+SHAPES = [((), ()), ((5,), (5,)), ((5,), ()), ((), (7,)), ((2, 5), (5,)), ((1,), ())]
+
+
+@given(seed=st.integers(0, 2**32 - 1), shapes=st.sampled_from(SHAPES),
+       scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_rotate_jacobians_equal_the_matrix_formula(
+    seed: int, shapes: tuple[tuple[int, ...], tuple[int, ...]], scale: float
+) -> None:
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(*shapes[0], 4))
+    a = scale * rng.normal(size=(*shapes[1], 3))
+    expected = _reference_rotate_jacobian(q, a)
+    out = rotate_jacobian(q, a)
+    assert out.shape == expected.shape
+    _close(out, expected)
+    conj = np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+    _close(rotate_transpose_jacobian(q, a),
+           _reference_rotate_jacobian(conj, a) * np.array([-1.0, -1.0, -1.0, 1.0]))
+
+
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-6, 1.0, 1e6]))
+def test_cross3_equals_numpy_cross(seed: int, scale: float) -> None:
+    rng = np.random.default_rng(seed)
+    a, b = scale * rng.normal(size=3), rng.normal(size=3)
+    _close(cross3(a, b), np.cross(a, b))
+
+
+@given(seed=st.integers(0, 2**32 - 1), j2=st.booleans())
+def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None:
+    rng = np.random.default_rng(seed)
+    mu = 3.986004418e14
+    Jt, Js = rng.uniform(500.0, 3000.0, 3), rng.uniform(500.0, 3000.0, 3)
+    p = PlantParameters(
+        mu_m3ps2=mu, mass_kg=500.0, inertia_servicer_kgm2=tuple(Js.tolist()),
+        inertia_target_kgm2=tuple(Jt.tolist()), max_thrust_N=1.0, max_torque_Nm=1.0,
+        docking_point_servicer_body_m=(1.0, 0.0, 0.0),
+        docking_point_target_body_m=(-1.0, 0.0, 0.0), keepout_radius_m=2.0, j2=j2)
+    f_body, m_body = rng.normal(size=3), 0.1 * rng.normal(size=3)
+    y = rng.normal(size=26)
+    y[0:3] = 7e6 * y[0:3] / np.linalg.norm(y[0:3])
+    y[3:6] *= 7.5e3
+    y[13:16] *= 10.0
+    y[16:19] *= 0.1
+    g_t = gravity_acceleration_eci(y[0:3], mu, j2=j2)
+    g_s = gravity_acceleration_eci(y[0:3] + y[13:16], mu, j2=j2)
+    q_s = y[22:26] / np.linalg.norm(y[22:26])
+    expected = np.concatenate([
+        y[3:6], g_t, attitude_rhs(y[6:13], Jt), y[16:19],
+        g_s - g_t + rotation_matrix(q_s) @ f_body / p.mass_kg, attitude_rhs(y[19:26], Js, m_body)])
+    out = _TruthRhs(p, f_body, m_body)(0.0, y)
+    for block in (slice(0, 6), slice(6, 13), slice(13, 16), slice(19, 26)):
+        _close(out[block], expected[block])
+    # the relative acceleration is a difference of ~8 m/s^2 terms: rounding of those
+    assert np.max(np.abs(out[16:19] - expected[16:19])) <= 64 * EPS * np.linalg.norm(g_t)
+
+
+@given(seed=st.integers(0, 2**32 - 1), shape=st.sampled_from([(), (1,), (31,), (2, 5)]),
+       scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_rotation_matrix_equals_scipy_times_the_squared_norm(
+    seed: int, shape: tuple[int, ...], scale: float
+) -> None:
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    q = scale * rng.normal(size=(*shape, 4))
+    n2 = np.sum(q**2, axis=-1)[..., None, None]
+    # R(q) = |q|^2 R(q / |q|) for any q (the entries are quadratic forms)
+    expected = n2 * Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*shape, 3, 3)
+    np.testing.assert_allclose(rotation_matrix(q), expected, rtol=0.0,
+                               atol=64 * EPS * float(np.max(n2)))
+
+
+def test_single_blas_thread_limits_blas_inside_and_restores_it() -> None:
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from mpc_docking.opt.threads import single_blas_thread
+
+    def blas_threads() -> list[int]:
+        return [i["num_threads"] for i in threadpoolctl.threadpool_info()
+                if i["user_api"] == "blas"]
+
+    before = blas_threads()
+    with single_blas_thread():
+        assert set(blas_threads()) <= {1}
+    assert blas_threads() == before
+
+    @single_blas_thread()
+    def inside() -> list[int]:
+        return blas_threads()
+
+    assert set(inside()) <= {1}
+    assert blas_threads() == before
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 30))
+def test_control_sensitivity_equals_the_dense_recursion(seed: int, n: int) -> None:
+    from types import SimpleNamespace
+
+    from mpc_docking.docking import DockingLinearizer
+
+    rng = np.random.default_rng(seed)
+    lin = SimpleNamespace(Ad=rng.normal(size=(n, 6, 6)), Bd=rng.normal(size=(n, 6, 3)),
+                          Ad_half=rng.normal(size=(n, 6, 6)), Bd_half=rng.normal(size=(n, 6, 3)))
+    disc = SimpleNamespace(A=rng.normal(size=(n, 7, 7)), B=rng.normal(size=(n, 7, 3)))
+    G, mid, Ga = np.zeros((n + 1, 6, 3 * n)), np.zeros((n, 3, 3 * n)), np.zeros((n + 1, 7, 3 * n))
+    for k in range(n):  # every column, the zero ones too
+        cols = slice(3 * k, 3 * k + 3)
+        G[k + 1] = lin.Ad[k] @ G[k]
+        G[k + 1, :, cols] += lin.Bd[k]
+        mid[k] = lin.Ad_half[k, :3] @ G[k]
+        mid[k, :, cols] += lin.Bd_half[k, :3]
+        Ga[k + 1] = disc.A[k] @ Ga[k]
+        Ga[k + 1, :, cols] += disc.B[k]
+    pos, att = DockingLinearizer._control_sensitivity(lin, n, disc)  # type: ignore[arg-type]
+    _close(pos, np.concatenate([G[1:, :3], mid]))
+    _close(att, Ga)
