@@ -15,7 +15,7 @@ accuracy matters).  A tumbling port cannot be tracked for long (at 2 m from the 
 its acceleration exceeds the thrust bound), so capture must happen at the scheduled time; if
 it did not, docking is re-scheduled ``min_horizon_intervals * Ts`` later.  The terminal
 docking conditions are soft (slack with an exact penalty, see
-:mod:`mpc_docking.opt.subproblem`): every subproblem stays feasible under
+:mod:`mpc_docking.opt.blocks.terminal`): every subproblem stays feasible under
 disturbances and navigation errors.
 
 Solves: the subproblem is a :class:`~mpc_docking.opt.direct.DirectSubproblem` (the

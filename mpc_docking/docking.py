@@ -2,7 +2,7 @@
 
 :class:`DockingModel` collects what the optimizers need from a scenario; :class:`DockingLinearizer`
 turns a reference :class:`~mpc_docking.opt.scp.Trajectory` on a time grid into the data of
-one :class:`~mpc_docking.opt.subproblem.ConvexSubproblem`:
+one convex subproblem (:class:`~mpc_docking.opt.problem.SubproblemData`):
 
 * translation: exact ZOH HCW matrices per interval (closed-form CW solution);
 * attitude: the exact-discretization linearization of :mod:`mpc_docking.opt.discretization`;
@@ -44,8 +44,8 @@ from mpc_docking.opt.discretization import (
     discretize_attitude,
     rollout_attitude,
 )
+from mpc_docking.opt.problem import Scaling, SubproblemData
 from mpc_docking.opt.scp import Linearization, Trajectory
-from mpc_docking.opt.subproblem import Scaling, SubproblemData
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]

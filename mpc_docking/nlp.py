@@ -42,7 +42,7 @@ Transcription: multiple shooting.  All node states and all controls are decision
 constraints.  The constraints of one interval form a small CasADi SX function, mapped over
 the N intervals in an MX graph, so building the NLP and its exact derivatives costs well
 under a second even for N = 210.  Variables and constraints are scaled to order one by the
-typical magnitudes of :class:`mpc_docking.opt.subproblem.Scaling`.  The quaternion norm is
+typical magnitudes of :class:`mpc_docking.opt.problem.Scaling`.  The quaternion norm is
 *not* constrained: the RK4 flow conserves it only to truncation error, so a unit-norm
 constraint would over-determine the discrete dynamics; the docking and box constraints use
 ``R(q)`` exactly as the planner does (the polynomial formula, applied to the RK4 quaternions
@@ -69,8 +69,8 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import attitude_rhs, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference, lvlh_rate
 from mpc_docking.models.hcw import hcw_discrete
+from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import Trajectory
-from mpc_docking.opt.subproblem import Scaling
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]

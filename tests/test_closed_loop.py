@@ -14,7 +14,7 @@ import pytest
 
 from mpc_docking import load_scenario
 from mpc_docking.opt.direct import DirectSubproblem
-from mpc_docking.opt.subproblem import SubproblemError
+from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
@@ -127,8 +127,8 @@ def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
     complete (a fresh subproblem built from the spec and fed the record gives the same
     solution as the other solver on the same record, to solver tolerance).
     """
+    from mpc_docking.opt.problem import SubproblemSpec, data_from_record
     from mpc_docking.opt.solvers import SolverSettings, default_settings
-    from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec, data_from_record
 
     sc = load_scenario(SHORT)
     r = run_closed_loop(sc, t_dock=T_DOCK, record_subproblems=True, mode="point")
@@ -144,7 +144,7 @@ def test_recorded_subproblems_re_solve_to_the_same_plan() -> None:
     # OSQP run to a tight tolerance (its real-time default stops at 5000 iterations)
     for settings in (default_settings("clarabel"),
                      SolverSettings(name="osqp", eps=1e-7, max_iter=100_000)):
-        sub = ConvexSubproblem(spec)
+        sub = DirectSubproblem(spec)
         sub.update(data_from_record(record))
         solutions.append(sub.solve(settings))
     # the same optimum from both solvers on the recorded data: thrust to 1e-6 N

@@ -23,7 +23,6 @@ from mpc_docking.opt.backends.cvxpy import CvxpyBackend
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import default_settings
-from mpc_docking.opt.subproblem import ConvexSubproblem, SubproblemSpec
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
 
 FloatArray = NDArray[np.float64]
@@ -33,13 +32,6 @@ CORRIDOR = CorridorSettings(half_angle_deg=20.0, active_time_s=40.0)
 TRUTH_TOL_DEG = 0.05
 """Tolerance of the truth against the cone: the controller's model (HCW, LVLH-held thrust)
 against the truth plant; measured 0.006 deg."""
-
-
-@pytest.mark.parametrize("terminal", ["docking", "synchronized"])
-def test_corridor_formulations_are_dpp(terminal: str) -> None:
-    sub = ConvexSubproblem(SubproblemSpec(n_intervals=10, terminal=terminal,  # type: ignore[arg-type]
-                                          corridor=True))
-    assert sub.is_dpp("clarabel") and sub.is_dpp("osqp")
 
 
 def test_polyhedral_corridor_is_an_inner_approximation() -> None:

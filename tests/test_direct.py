@@ -1,5 +1,7 @@
 """The direct (cvxpy-free) docking subproblem of the controller: the same problem as the
-compiled cvxpy one (synchronized and corridor modes included)."""
+deleted compiled cvxpy one (synchronized and corridor modes included), whose solutions of the
+controller's recorded subproblems are in ``tests/data/reference_solutions.npz``
+(``make_reference_solutions.py`` there; the ``references`` fixture of conftest.py)."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Reference
 
 from mpc_docking import load_scenario
 from mpc_docking.controller import MpcController, interval_means, predict_target_fast
@@ -15,13 +18,8 @@ from mpc_docking.docking import CorridorSettings
 from mpc_docking.models.target import predict_target
 from mpc_docking.opt.blocks import BLOCKS
 from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import SubproblemData, SubproblemError, SubproblemSolution
 from mpc_docking.opt.solvers import SolverSettings, default_settings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
-    SubproblemData,
-    SubproblemError,
-    SubproblemSolution,
-)
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
 
@@ -56,18 +54,10 @@ def case(request: pytest.FixtureRequest) -> tuple[MpcController, SubproblemData]
     return _controller_data(mode, corridor)
 
 
-def _cvxpy_solution(ctrl: MpcController, d: SubproblemData,
-                    solver: str = "clarabel") -> SubproblemSolution:
-    ref = ConvexSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
-    ref.update(d)
-    if solver == "clarabel":
-        return ref.solve(CLARABEL)
-    # the OSQP formulation (polyhedral corridor) solved to interior-point accuracy
-    import cvxpy as cp
-
-    c = ref._get("osqp")
-    c.problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9)
-    return c.solution(str(c.problem.status), 0.0, 0)
+MODES = ["point", "synchronized", "corridor"]
+"""The controller's recorded subproblems (``ctrl-<mode>`` in the reference file): after
+three control steps on the short case, point mode, synchronized mode, and point mode with the
+default corridor (active on the horizon's last 40 s; inactive nodes keep their rows)."""
 
 
 def _assert_same(a: SubproblemSolution, b: SubproblemSolution, atol: float) -> None:
@@ -91,30 +81,33 @@ def test_the_controller_solves_the_direct_problem(
     assert set(prob.blocks) == {b.name for b in BLOCKS if b.applies(ctrl.subproblem.spec)}
 
 
-def test_direct_clarabel_equals_the_cvxpy_problem(
-        case: tuple[MpcController, SubproblemData]) -> None:
-    ctrl, d = case
-    ref = _cvxpy_solution(ctrl, d)
-    direct = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
-    direct.update(d)
+@pytest.mark.parametrize("mode", MODES)
+def test_direct_clarabel_equals_the_cvxpy_problem(references: dict[str, Reference],
+                                                  mode: str) -> None:
+    r = references[f"ctrl-{mode}"]
+    ref = r.solution(cones=True)
+    direct = DirectSubproblem(r.spec, r.scaling)
+    direct.update(r.data)
     sol = direct.solve(CLARABEL)
     # measured: thrust and torque 1e-8, objective 1e-10 relative (both at 1e-8 tolerance)
     _assert_same(sol, ref, atol=1e-6)
     assert sol.cost_total == pytest.approx(ref.cost_total, rel=1e-7, abs=1e-9)
-    if ctrl.corridor is not None:
+    if r.spec.corridor:
         assert sol.corridor_slack_m is not None and ref.corridor_slack_m is not None
         np.testing.assert_allclose(sol.corridor_slack_m, ref.corridor_slack_m, atol=1e-7)
 
 
-def test_direct_osqp_equals_the_cvxpy_osqp_formulation(
-        case: tuple[MpcController, SubproblemData]) -> None:
-    ctrl, d = case
-    ref = _cvxpy_solution(ctrl, d, "osqp")
-    direct = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
-    direct.update(d)
+@pytest.mark.parametrize("mode", MODES)
+def test_direct_osqp_equals_the_cvxpy_osqp_formulation(references: dict[str, Reference],
+                                                       mode: str) -> None:
+    """Against the old OSQP formulation (polyhedral corridor) solved to interior-point
+    accuracy."""
+    r = references[f"ctrl-{mode}"]
+    direct = DirectSubproblem(r.spec, r.scaling)
+    direct.update(r.data)
     sol = direct.solve(OSQP_TIGHT)
     assert sol.status == "optimal"
-    _assert_same(sol, ref, atol=1e-5)
+    _assert_same(sol, r.solution(cones=False), atol=1e-5)
 
 
 def test_workspace_updates_give_fresh_solutions() -> None:
@@ -173,20 +166,19 @@ def test_interval_means_keep_the_impulse_of_a_held_signal() -> None:
                                old_impulse)
 
 
-def test_osqp_rescue_budget_finishes_a_capped_solve() -> None:
+def test_osqp_rescue_budget_finishes_a_capped_solve(references: dict[str, Reference]) -> None:
     """A solve cut by ``max_iter`` with residuals above ``accept_residual`` fails; with a
     rescue budget ADMM goes on from its iterate and reaches the accurate solution."""
-    ctrl, d = _controller_data("point", None)
-    ref = _cvxpy_solution(ctrl, d, "osqp")
+    r = references["ctrl-point"]
     capped = replace(OSQP_TIGHT, max_iter=5, accept_residual=1e-9)
-    sub = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
-    sub.update(d)
+    sub = DirectSubproblem(r.spec, r.scaling)
+    sub.update(r.data)
     with pytest.raises(SubproblemError):
         sub.solve(capped)
-    rescued = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
-    rescued.update(d)
+    rescued = DirectSubproblem(r.spec, r.scaling)
+    rescued.update(r.data)
     sol = rescued.solve(replace(capped, max_iter_rescue=20000))
     assert sol.iterations > 5
-    _assert_same(sol, ref, atol=1e-5)
+    _assert_same(sol, r.solution(cones=False), atol=1e-5)
     with pytest.raises(ValueError):
         SolverSettings(name="osqp", max_iter_rescue=-1)

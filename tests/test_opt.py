@@ -18,33 +18,13 @@ from mpc_docking.models.attitude import (
 )
 from mpc_docking.models.frames import point_lvlh, point_velocity_lvlh
 from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+from mpc_docking.opt.problem import Scaling, SubproblemSolution
 from mpc_docking.opt.scp import Linearization, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
-    Scaling,
-    SubproblemSolution,
-    SubproblemSpec,
-)
 from mpc_docking.planner import Planner, fly_around_guess
 
 ROOT = Path(__file__).resolve().parents[1]
 J_SEED = np.array([1000.0, 2000.0, 1000.0])
-
-
-@pytest.mark.parametrize(
-    "spec",
-    [
-        SubproblemSpec(n_intervals=10),
-        SubproblemSpec(n_intervals=10, attitude=False, thrust_box="lvlh", keepout=False,
-                       terminal="state", thrust_cost="l2"),
-        SubproblemSpec(n_intervals=10, attitude=False, thrust_box="lvlh", keepout=False,
-                       terminal="state", thrust_cost="l1"),
-    ],
-)
-def test_subproblem_is_dpp(spec: SubproblemSpec) -> None:
-    # DPP compliance is what makes re-solves cheap (no re-canonicalization).
-    assert ConvexSubproblem(spec).is_dpp()
 
 
 def test_rotate_jacobian_matches_central_differences() -> None:
@@ -174,8 +154,7 @@ def test_thrust_box_rows_are_linearized_in_the_attitude_too() -> None:
     guess = Trajectory(x=guess.x, v=np.random.default_rng(7).normal(size=(20, 3)) * 0.05,
                        xa=guess.xa, m=guess.m)
     t = np.linspace(0.0, 420.0, 21)
-    lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, 420.0])),
-                            ConvexSubproblem(SubproblemSpec(n_intervals=20)).scaling)
+    lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, 420.0])), Scaling())
     d = lin(guess).data
     assert d.Jq_start is not None and d.Jq_end is not None and d.R_start is not None
     rng = np.random.default_rng(5)

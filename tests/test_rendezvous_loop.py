@@ -26,7 +26,7 @@ from mpc_docking.controller import (
 )
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.direct import DirectSubproblem
-from mpc_docking.opt.subproblem import SubproblemError
+from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.rendezvous import RendezvousError, RendezvousPlanner, paper_table2
 from mpc_docking.rendezvous_job import fixed_final_time
 from mpc_docking.sim.closed_loop import RendezvousRunResult, run_rendezvous_closed_loop

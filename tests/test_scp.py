@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from mpc_docking.opt.problem import Scaling, SubproblemSolution
 from mpc_docking.opt.scp import (
     Linearization,
     ScpResult,
@@ -19,7 +20,6 @@ from mpc_docking.opt.scp import (
     solve_scp,
 )
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.opt.subproblem import Scaling, SubproblemSolution
 
 W_HI = 1e3
 

@@ -1,4 +1,5 @@
-"""OSQP on the 6-DOF convex subproblem: same solution as Clarabel, planner convergence, DPP."""
+"""OSQP on the 6-DOF convex subproblem: same solution as Clarabel, the iteration cap, planner
+convergence, the staged solve."""
 
 from __future__ import annotations
 
@@ -10,16 +11,11 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
+from mpc_docking.opt.backends.osqp import staged_osqp_solve
+from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.opt.solvers import SolverSettings, default_settings
-from mpc_docking.opt.subproblem import (
-    ConvexSubproblem,
-    Scaling,
-    SubproblemError,
-    SubproblemSpec,
-    _Formulation,
-    staged_osqp_solve,
-)
 from mpc_docking.planner import Planner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,36 +27,17 @@ OSQP = replace(default_settings("osqp"), max_iter=20000)
 
 
 @pytest.fixture(scope="module")
-def mid_scp() -> ConvexSubproblem:
+def mid_scp() -> DirectSubproblem:
     """The subproblem of the 5th SCP iteration of the paper case at N = 50 (Clarabel run).
 
-    The subproblem keeps the data of its last update; every formulation compiled later is
-    assigned from it."""
+    The subproblem keeps the data of its last update."""
     sc = load_scenario(SCENARIO)
     planner = Planner(sc, 50, "clarabel", ScpSettings(max_iterations=5))
     planner.plan_fixed_tf(420.0)
     return planner.subproblem
 
 
-@pytest.mark.parametrize(
-    "spec",
-    [
-        SubproblemSpec(n_intervals=10),
-        SubproblemSpec(n_intervals=10, terminal="synchronized", virtual_control=True),
-        SubproblemSpec(n_intervals=10, attitude=False, thrust_box="lvlh", keepout=False,
-                       terminal="state", thrust_cost="l2"),
-        SubproblemSpec(n_intervals=10, attitude=False, thrust_box="lvlh", keepout=False,
-                       terminal="state", thrust_cost="l1"),
-        SubproblemSpec(n_intervals=10, attitude=False, thrust_box="lvlh", keepout=False,
-                       terminal="state"),
-    ],
-)
-def test_every_formulation_is_dpp(spec: SubproblemSpec) -> None:
-    sub = ConvexSubproblem(spec)
-    assert sub.is_dpp("clarabel") and sub.is_dpp("osqp") and sub.is_dpp()
-
-
-def test_osqp_and_clarabel_give_the_same_subproblem_solution(mid_scp: ConvexSubproblem) -> None:
+def test_osqp_and_clarabel_give_the_same_subproblem_solution(mid_scp: DirectSubproblem) -> None:
     ref = mid_scp.solve(CLARABEL)
     sol = mid_scp.solve(OSQP)
     assert sol.status == "optimal"
@@ -82,35 +59,17 @@ def test_osqp_and_clarabel_give_the_same_subproblem_solution(mid_scp: ConvexSubp
 
 
 def test_iteration_limit_is_accepted_only_with_small_residuals(
-    mid_scp: ConvexSubproblem,
+    mid_scp: DirectSubproblem,
 ) -> None:
     strict = SolverSettings(name="osqp", eps=1e-5, max_iter=30)
-    sub = ConvexSubproblem(mid_scp.spec)
+    sub = DirectSubproblem(mid_scp.spec, mid_scp.scaling)
     assert mid_scp._data is not None
     sub.update(mid_scp._data)
-    with pytest.raises(SubproblemError, match="user_limit"):
+    with pytest.raises(SubproblemError, match="osqp returned status"):
         sub.solve(strict)
     lenient = replace(strict, accept_residual=1e3)
     sol = sub.solve(lenient)
     assert sol.status == "optimal_inaccurate" and sol.iterations == 30
-
-
-def test_compensated_variable_scaling_keeps_the_problem(mid_scp: ConvexSubproblem) -> None:
-    # the formulation's variable units are a change of variables only: the trust region,
-    # the penalties and the reported slacks stay in the public scaling
-    ref = mid_scp.solve(CLARABEL)
-    sub = ConvexSubproblem(mid_scp.spec)
-    odd = Scaling(position_m=0.5, velocity_mps=0.02, force_N=0.02, rate_radps=0.002,
-                  torque_Nm=0.02)
-    sub._forms["clarabel"] = _Formulation(odd, slack_units=True)
-    sub._compiled.clear()
-    assert mid_scp._data is not None
-    sub.update(mid_scp._data)
-    assert sub.is_dpp("clarabel")
-    sol = sub.solve(CLARABEL)
-    assert sol.cost_total == pytest.approx(ref.cost_total, rel=1e-7)
-    np.testing.assert_allclose(sol.v, ref.v, rtol=0.0, atol=1e-7)
-    assert sol.penalty_l1 <= 1e-9
 
 
 def test_settings_pass_polishing_and_ignore_dpp() -> None:

@@ -197,7 +197,7 @@ class RunResult:
     subproblems: dict[str, FloatArray] | None = None
     """With ``record_subproblems``: ``step`` (record -> control step; the initial plan's
     records belong to step 0), per record ``k`` the SubproblemData fields as
-    ``k00012/<field>`` (see :func:`mpc_docking.opt.subproblem.data_from_record`), and
+    ``k00012/<field>`` (see :func:`mpc_docking.opt.problem.data_from_record`), and
     ``spec_*`` the subproblem spec."""
 
 
