@@ -14,6 +14,12 @@ one convex subproblem (:class:`~mpc_docking.opt.problem.SubproblemData`):
   linearized in ``(q_N, w_N)`` with :func:`~mpc_docking.models.attitude.rotate_jacobian`;
 * approach corridor (optional, :class:`CorridorSettings`): the target's port axis at every
   node (from a target prediction on the whole grid) and the activation weights.
+
+The SCP's merit needs the violation of the *nonlinear* problem at the reference: the model's
+functions there (attitude defects, true positions and body-frame thrust, terminal residuals,
+:class:`~mpc_docking.opt.blocks.NonlinearPoint`) are evaluated here, and each block of the
+subproblem measures its own violation on them (:func:`~mpc_docking.opt.blocks.
+nonlinear_violation`).
 """
 
 from __future__ import annotations
@@ -39,12 +45,13 @@ from mpc_docking.models.frames import (
 )
 from mpc_docking.models.hcw import hcw_discrete_closed_form
 from mpc_docking.models.target import TargetPrediction, predict_target
+from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
     AttitudeDiscretization,
     discretize_attitude,
     rollout_attitude,
 )
-from mpc_docking.opt.problem import Scaling, SubproblemData
+from mpc_docking.opt.problem import Scaling, SubproblemData, SubproblemSpec
 from mpc_docking.opt.scp import Linearization, Trajectory
 from mpc_docking.scenario import Scenario
 
@@ -92,15 +99,6 @@ class CorridorSettings:
         out: FloatArray = (t_dock - np.asarray(t, dtype=float)
                            <= self.active_time_s + 1e-9).astype(float)
         return out
-
-
-def corridor_violation(rho: FloatArray, axis: FloatArray, tan: float) -> FloatArray:
-    """Cone violation ``max(0, ||(I - u u^T) rho|| - tan(alpha) u . rho)`` per row, m."""
-    u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    along = np.sum(u * rho, axis=-1)
-    lateral = np.linalg.norm(rho - along[..., None] * u, axis=-1)
-    out: FloatArray = np.maximum(0.0, lateral - tan * along)
-    return out
 
 
 def corridor_margin_deg(rho: FloatArray, axis: FloatArray, half_angle_deg: float) -> FloatArray:
@@ -272,6 +270,10 @@ class DockingLinearizer:
                 raise ValueError("the corridor needs the target prediction on the whole grid")
             self.corridor_axis = _unit_rows(target_final.port_lvlh)
             self.corridor_active = corridor.active(self.t, float(self.t[-1]))
+        self.merit_spec = SubproblemSpec(
+            n_intervals=self.dts.size, terminal="synchronized" if synchronized else "docking",
+            corridor=corridor is not None)
+        """The nonlinear problem's blocks: those whose violations the SCP's merit sums."""
 
     def project(self, traj: Trajectory) -> Trajectory:
         """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""
@@ -505,28 +507,8 @@ class DockingLinearizer:
         Fp, Gw, Gq = jac[:3, 3:], jac[3:6, :3], jac[3:6, 3:]
         cp_ = pS - Fp @ qN - self.port_T
         cv = g - Gq @ qN - Gw @ wN - self.port_velocity_T
-        # nonlinear violations at the reference (physical units) and their scaled L1 sum
-        S = self.scaling
-        r = m.keepout_m
-        keepout = np.maximum(0.0, r - np.linalg.norm(np.vstack([ref.x[:, :3], mid]), axis=1))
-        body = np.concatenate([np.einsum("kji,kj->ki", R[:-1], ref.v),
-                               np.einsum("kji,kj->ki", R[1:], ref.v)])
-        box = np.maximum(0.0, np.abs(body) - m.max_thrust_N)
-        term_p = ref.x[-1, :3] + pS - self.port_T
-        term_v = ref.x[-1, 3:] + g - self.port_velocity_T
-        violation = float(
-            np.sum(np.abs(defect) / S.attitude) + np.sum(keepout) / S.position_m
-            + np.sum(box) / m.max_thrust_N + np.sum(np.abs(term_p)) / S.position_m
-            + np.sum(np.abs(term_v)) / S.velocity_mps
-        )
-        max_violation = float(max(np.max(np.abs(defect)), np.max(keepout), np.max(box),
-                                  np.max(np.abs(term_p)), np.max(np.abs(term_v))))
-        if self.corridor is not None:
-            assert self.corridor_axis is not None and self.corridor_active is not None
-            cone = self.corridor_active[1:] * corridor_violation(
-                ref.x[1:, :3], self.corridor_axis[1:], self.corridor.tan)
-            violation += float(np.sum(cone)) / S.position_m
-            max_violation = max(max_violation, float(np.max(cone)))
+        # the nonlinear terminal residuals (docking points; synchronized: axes and rates)
+        residuals = [ref.x[-1, :3] + pS - self.port_T, ref.x[-1, 3:] + g - self.port_velocity_T]
         sync: dict[str, FloatArray] = {}
         if self.synchronized:
             # port axes antiparallel and equal angular velocities, reference-frame components
@@ -535,9 +517,7 @@ class DockingLinearizer:
             Fa, Hw, Hq = jac[6:9, 3:], jac[9:, :3], jac[9:, 3:]
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
-            violation += float(np.sum(np.abs(res_a)) + np.sum(np.abs(res_w)) / S.rate_radps)
-            max_violation = max(max_violation, float(np.max(np.abs(res_a))),
-                                float(np.max(np.abs(res_w))))
+            residuals += [res_a, res_w]
         cost = float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)
                      + m.mu_m * dts @ np.sum(ref.m**2, axis=1))
         data = SubproblemData(
@@ -553,5 +533,24 @@ class DockingLinearizer:
             corridor_axis=self.corridor_axis, corridor_active=self.corridor_active,
             corridor_tan=0.0 if self.corridor is None else self.corridor.tan, **sync,
         )
-        return Linearization(data, cost, violation, max_violation)
+        point = self._nonlinear_point(ref, defect, R, mid, np.concatenate(residuals))
+        violation = nonlinear_violation(self.merit_spec, point, self.scaling)
+        return Linearization(data, cost, violation.l1, violation.worst)
+
+    def _nonlinear_point(self, ref: Trajectory, defects: FloatArray, R: FloatArray,
+                         mid: FloatArray, terminal: FloatArray) -> NonlinearPoint:
+        """The model's functions at ``ref`` that the blocks' violations are measured on:
+        ``defects`` of the attitude dynamics, ``R`` the body->LVLH rotations at the nodes,
+        ``mid`` the interval midpoints' positions, ``terminal`` the terminal residuals."""
+        m = self.model
+        body = np.concatenate([np.einsum("kji,kj->ki", R[:-1], ref.v),
+                               np.einsum("kji,kj->ki", R[1:], ref.v)])
+        point = NonlinearPoint(
+            defects=defects, positions=np.vstack([ref.x[:, :3], mid]), keepout_m=m.keepout_m,
+            body_thrust=body, max_thrust_N=m.max_thrust_N, terminal=terminal)
+        if self.corridor is None:
+            return point
+        assert self.corridor_axis is not None and self.corridor_active is not None
+        return replace(point, corridor_rho=ref.x[1:, :3], corridor_axis=self.corridor_axis[1:],
+                       corridor_active=self.corridor_active[1:], corridor_tan=self.corridor.tan)
 

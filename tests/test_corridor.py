@@ -16,10 +16,11 @@ from numpy.typing import NDArray
 
 from mpc_docking import load_scenario
 from mpc_docking.controller import Estimate, MpcController
-from mpc_docking.docking import CorridorSettings, corridor_margin_deg, corridor_violation
+from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
+from mpc_docking.opt.blocks.corridor import corridor_violation
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import default_settings

@@ -8,11 +8,14 @@ every block: attitude defects, thrust box, keep-out, corridor, terminal conditio
 iterate with small violations) under four configurations (docking, synchronized, corridor,
 synchronized with corridor and an MPC-like initial state).
 
-Tolerance.  A rewrite that computes the same terms with the same floating-point operations
-may still sum them in another order: for at most eight nonnegative terms that changes the sum
-by at most 8 units in the last place (relative 2e-15).  An input that changes by rounding
-(the target prediction, the rotations) moves a term by about ``eps`` times its magnitude:
-1e-15 for a 6 m terminal position, less for every other term.
+Tolerance.  The blocks (:mod:`mpc_docking.opt.blocks`) now evaluate their own violations
+with the same floating-point operations, and :func:`~mpc_docking.opt.blocks.
+nonlinear_violation` adds the terms in the order the linearizer did
+(:data:`~mpc_docking.opt.blocks.MERIT_ORDER`): measured bitwise equal, all 36 values.  The
+tolerance is for inputs that change by rounding (the target prediction, the rotations: a
+rewrite of those for speed): a term moves by about ``eps`` times its magnitude, 1e-15 for a
+6 m terminal position, less for every other term, and a sum of at most eight nonnegative
+terms in another order by at most 8 units in the last place (relative 2e-15).
 So: 1e-13 relative or absolute (scaled units for ``violation``, SI for ``max_violation``),
 and the maximum exact up to the same absolute rounding.
 """
@@ -26,9 +29,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from mpc_docking import load_scenario
+from mpc_docking import docking, load_scenario
 from mpc_docking.docking import CorridorSettings, DockingLinearizer, docking_model
-from mpc_docking.opt.problem import Scaling
+from mpc_docking.opt.blocks import (
+    BLOCKS,
+    MERIT_ORDER,
+    NonlinearPoint,
+    Violation,
+    nonlinear_violation,
+)
+from mpc_docking.opt.problem import Scaling, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -64,3 +74,27 @@ def test_the_merit_is_the_recorded_one(config: str) -> None:
         assert out.max_violation == pytest.approx(ref["max_violation"], rel=0.0, abs=TOL)
         merit = out.cost + lam * out.violation
         assert merit == pytest.approx(ref["cost"] + lam * ref["violation"], rel=TOL, abs=TOL)
+
+
+def test_every_block_violation_is_exercised(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The perturbed trajectory violates every block that has a nonlinear violation (so the
+    comparison above covers each block's function), and the merit's V is their sum."""
+    points: list[NonlinearPoint] = []
+
+    def spy(spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
+        points.append(p)
+        return nonlinear_violation(spec, p, S)
+
+    monkeypatch.setattr(docking, "nonlinear_violation", spy)
+    lin = _linearizer(META["configs"]["synchronized-corridor"])
+    out = lin(Trajectory(**{f: Z[f"traj/perturbed/{f}"] for f in ("x", "v", "xa", "m")}))
+    spec, S = lin.merit_spec, lin.scaling
+    parts = {b.name: b.violation(spec, points[-1], S) for b in BLOCKS if b.applies(spec)}
+    terms = {k: v for k, v in parts.items() if v is not None}
+    assert set(terms) == {"attitude_dynamics", "terminal", "thrust_box", "keepout", "corridor"}
+    assert all(v.l1 > 0.0 and v.worst > 0.0 for v in terms.values()), terms
+    assert out.violation == pytest.approx(sum(v.l1 for v in terms.values()), rel=1e-15)
+    assert out.max_violation == max(v.worst for v in terms.values())
+    merit = nonlinear_violation(spec, points[-1], S)
+    assert list(merit.terms) == list(MERIT_ORDER)  # every term, in the order of the sum
+    assert merit.l1 == out.violation

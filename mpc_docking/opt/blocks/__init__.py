@@ -6,7 +6,8 @@ one solve and the cone kinds a backend accepts, a :class:`ConicProblem`:
 ``min 0.5 z' diag(p) z + q' z + const`` subject to the rows ``lo <= A z <= hi`` and the
 second-order cones ``G z + h in K``, with the tags of the blocks every row, cone and cost
 term came from.  The backends (:mod:`mpc_docking.opt.backends`) solve that and nothing else:
-none of them re-states a constraint.
+none of them re-states a constraint.  :func:`nonlinear_violation` sums the blocks' violations
+of the nonlinear problem (the SCP's merit) at the model's functions of a trajectory.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from mpc_docking.opt.blocks.base import (
     Context,
     Emitter,
     IntArray,
+    NonlinearPoint,
     Pattern,
     VarSpace,
+    Violation,
 )
 from mpc_docking.opt.blocks.boxes import ThrustBox, TorqueBox
 from mpc_docking.opt.blocks.corridor import Corridor
@@ -197,9 +200,35 @@ class Description:
         return z
 
 
+MERIT_ORDER = ("attitude_dynamics", "keepout", "thrust_box", "terminal.position",
+               "terminal.velocity", "corridor", "terminal.synchronization")
+"""The order of the terms in the sum of the merit's ``V`` (then any other term, in block
+order).  Floating-point addition is not associative: this is the order in which ``V`` was
+summed before the blocks held their violations, so that it is bitwise what it was and the
+SCP's accept/reject decisions and trust-weight updates -- and with them the plans and the
+closed-loop runs -- are unchanged (summed in block order, V differed by one unit in the last
+place on some trajectories, and a corridor closed loop's cost by 7e-7 relative)."""
+
+
+def nonlinear_violation(spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
+    """The nonlinear problem's violation at ``p``: every scaled L1 term of the blocks of
+    ``spec``, their sum (``l1``, the merit's ``V``, in :data:`MERIT_ORDER`) and the largest
+    single violation of any of them (physical units; NaN if any is NaN)."""
+    terms: dict[str, float] = {}
+    worst = 0.0
+    for b in BLOCKS:
+        v = b.violation(spec, p, S) if b.applies(spec) else None
+        if v is not None:
+            terms.update(v.terms)
+            worst = float(np.max([worst, v.worst]))  # NaN propagates (max() would drop it)
+    order = [*MERIT_ORDER, *(k for k in terms if k not in MERIT_ORDER)]
+    return Violation({k: terms[k] for k in order if k in terms}, worst)
+
+
 def equality_rows(prob: ConicProblem) -> IntArray:
     """Rows of ``prob`` that are equalities."""
     return np.flatnonzero(prob.pattern.kinds == EQ)
 
 
-__all__ = ["BLOCKS", "ConicProblem", "Description", "equality_rows"]
+__all__ = ["BLOCKS", "MERIT_ORDER", "ConicProblem", "Description", "NonlinearPoint",
+           "Violation", "equality_rows", "nonlinear_violation"]

@@ -8,6 +8,13 @@ terms ``0.5 p_i z_i^2 + q_i z_i + c`` (diagonal quadratic, linear, constant)
 in the units of the subproblem's :class:`~mpc_docking.opt.problem.Scaling`; slack variables
 are nonnegative and penalized (:mod:`mpc_docking.opt.blocks.penalties`).
 
+A block also states its part of the *nonlinear* problem's violation for the SCP's merit
+(:meth:`Block.violation`): from the model's functions at a trajectory (:class:`NonlinearPoint`,
+evaluated by the model, e.g. :class:`~mpc_docking.docking.DockingLinearizer`), the scaled L1
+violation of its constraints and the largest single one (:class:`Violation`); a block whose
+constraints the subproblem states exactly (linear dynamics, bounds on the controls) or that
+has none (costs) has no violation term.
+
 Everything a block writes is tagged with the block's name, so that a backend's problem can be
 checked to hold every block of the description (no silent omission).  The sparsity pattern is
 fixed by the spec and the accepted cone kinds: the first assembly records the entries' rows
@@ -17,7 +24,7 @@ and columns, later ones only their values, in the same order.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -251,6 +258,50 @@ def _grid(rows: IntArray, cols: IntArray) -> tuple[IntArray, IntArray]:
 
 
 @dataclass(frozen=True)
+class NonlinearPoint:
+    """The nonlinear problem's functions at one trajectory on N intervals, SI units: what the
+    blocks' violations (:meth:`Block.violation`) are measured on."""
+
+    defects: FloatArray | None
+    """Attitude-dynamics defects ``flow(xa_k, m_k) - xa_{k+1}`` (N, 7), ``[w, q]`` units."""
+    positions: FloatArray
+    """The keep-out points: positions at the nodes 0..N, then at the interval midpoints
+    (2N+1, 3), m, LVLH."""
+    keepout_m: float
+    body_thrust: FloatArray
+    """Body-frame thrust in the true rotation at the interval starts (N rows), then at the
+    interval ends (N rows), N."""
+    max_thrust_N: float
+    terminal: FloatArray
+    """Terminal residuals: the docking points' position (m) and velocity (m/s) differences,
+    and when synchronized the port-axis sum and the rate difference (rad/s) (6 or 12)."""
+    corridor_rho: FloatArray | None = None
+    """Corridor: positions at the nodes 1..N (N, 3), m; with the port axes ``corridor_axis``
+    (N, 3), the activation weights ``corridor_active`` (N,) and ``tan(alpha)``."""
+    corridor_axis: FloatArray | None = None
+    corridor_active: FloatArray | None = None
+    corridor_tan: float = 0.0
+
+
+class Violation(NamedTuple):
+    """One block's nonlinear violation: its scaled L1 sums (its parts of the merit's ``V``, by
+    term name: the block's name, or ``block.part`` for a block of several) and its largest
+    single violation, physical units."""
+
+    terms: dict[str, float]
+    worst: float
+
+    @property
+    def l1(self) -> float:
+        """The whole scaled L1 violation: the terms added one by one, in their order (not
+        ``sum()``, which compensates the rounding from Python 3.12 on)."""
+        total = 0.0
+        for value in self.terms.values():
+            total += value
+        return total
+
+
+@dataclass(frozen=True)
 class Context:
     """What every block's :meth:`Block.emit` sees besides the data: the spec, the scaling
     (internal units), the variables, the references in internal units and the cone kinds
@@ -261,6 +312,15 @@ class Context:
     V: VarSpace
     ref: dict[str, FloatArray]
     cones: frozenset[ConeKind]
+
+
+class NoViolation:
+    """Mixin of a block without a nonlinear violation term: a cost, or constraints the
+    subproblem states exactly (linear dynamics, bounds on the controls themselves)."""
+
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint,
+                  S: Scaling) -> Violation | None:
+        return None
 
 
 class Block(Protocol):
@@ -282,4 +342,9 @@ class Block(Protocol):
 
     def emit(self, E: Emitter, d: SubproblemData, ctx: Context) -> None:
         """Emit the block's rows, cones and cost terms for the data ``d``."""
+        ...
+
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint,
+                  S: Scaling) -> Violation | None:
+        """The nonlinear violation of this block's constraints at ``p`` (None: no term)."""
         ...

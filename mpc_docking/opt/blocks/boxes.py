@@ -5,14 +5,25 @@
   reference, ``R_ref^T v + d(R^T v_ref)/dq dq`` (data ``Jq_start``, ``Jq_end``; with
   ``spec.attitude`` and ``spec.thrust_box_attitude``), or ``|v[k]| <= v_max`` (``"lvlh"``).
 * ``torque_box`` (``spec.attitude``): ``|m[k]| <= m_max`` componentwise.
+
+Nonlinear violation (the SCP's merit): the body-frame thrust in the true rotation,
+``sum max(0, |b| - v_max) / v_max`` over both ends of every interval (the rotated box; the
+LVLH box and the torque box bound the controls themselves: no term).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
-from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec
+from mpc_docking.opt.blocks.base import (
+    Context,
+    Emitter,
+    NonlinearPoint,
+    NoViolation,
+    VarSpace,
+    Violation,
+)
+from mpc_docking.opt.problem import ConeKind, Scaling, SubproblemData, SubproblemSpec
 
 
 class ThrustBox:
@@ -53,8 +64,16 @@ class ThrustBox:
                 iq = ia[shift:N + shift, 3:]
                 E.add_grid(rows, iq, (np.zeros((N, 3, 4)) if Jq is None else Jq / fs).ravel())
 
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint,
+                  S: Scaling) -> Violation | None:
+        """The body-frame thrust's excess over the bound (module docstring)."""
+        if spec.thrust_box == "lvlh":
+            return None
+        box = np.maximum(0.0, np.abs(p.body_thrust) - p.max_thrust_N)
+        return Violation({self.name: float(np.sum(box) / p.max_thrust_N)}, float(np.max(box)))
 
-class TorqueBox:
+
+class TorqueBox(NoViolation):
     """Torque bound (two-sided rows on the torque deviations)."""
 
     name = "torque_box"

@@ -12,14 +12,33 @@ K = :data:`~mpc_docking.opt.problem.CORRIDOR_PLANES` planes,
 orthogonal to ``u_k`` (the inscribed regular K-gon of the cone's cross-section,
 :func:`~mpc_docking.opt.problem.corridor_planes`).  The cone is homogeneous in ``rho``: it is
 posed on the internal position units as it is (the slack in position units).
+
+Nonlinear violation (the SCP's merit): ``sum a_k max(0, ||(I - u_k u_k^T) rho_k|| -
+tan(alpha) u_k . rho_k) / S.position_m`` on the true positions (:func:`corridor_violation`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
-from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec, corridor_planes
+from mpc_docking.opt.blocks.base import Context, Emitter, NonlinearPoint, VarSpace, Violation
+from mpc_docking.opt.problem import (
+    ConeKind,
+    FloatArray,
+    Scaling,
+    SubproblemData,
+    SubproblemSpec,
+    corridor_planes,
+)
+
+
+def corridor_violation(rho: FloatArray, axis: FloatArray, tan: float) -> FloatArray:
+    """Cone violation ``max(0, ||(I - u u^T) rho|| - tan(alpha) u . rho)`` per row, m."""
+    u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    along = np.sum(u * rho, axis=-1)
+    lateral = np.linalg.norm(rho - along[..., None] * u, axis=-1)
+    out: FloatArray = np.maximum(0.0, lateral - tan * along)
+    return out
 
 
 class Corridor:
@@ -65,3 +84,11 @@ class Corridor:
         lat = first[:, None] + 1 + np.arange(3)  # (N, 3) rows of the lateral part
         E.cone_add(np.repeat(lat[:, :, None], 3, axis=2),
                    np.repeat(D[:, None, :], 3, axis=1), P.ravel())
+
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
+        """The active nodes' distance outside the cone (module docstring)."""
+        assert p.corridor_rho is not None and p.corridor_axis is not None
+        assert p.corridor_active is not None
+        cone = p.corridor_active * corridor_violation(p.corridor_rho, p.corridor_axis,
+                                                      p.corridor_tan)
+        return Violation({self.name: float(np.sum(cone)) / S.position_m}, float(np.max(cone)))

@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
+from mpc_docking.opt.blocks.base import Context, Emitter, NoViolation, VarSpace
 from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec
 
 
-class TrustRegion:
+class TrustRegion(NoViolation):
     """Quadratic trust-region penalty (diagonal cost terms)."""
 
     name = "trust_region"
@@ -44,7 +44,7 @@ class TrustRegion:
             E.quad(V["dm"], w2)
 
 
-class ThrustCost:
+class ThrustCost(NoViolation):
     """Thrust cost: quadratic (diagonal), l2 (second-order cones) or l1 (rows)."""
 
     name = "thrust_cost"
@@ -93,7 +93,7 @@ class ThrustCost:
             E.add(rows, iv.ravel(), -sign * np.repeat(wv, 3))
 
 
-class TorqueCost:
+class TorqueCost(NoViolation):
     """Quadratic torque cost (diagonal)."""
 
     name = "torque_cost"

@@ -9,17 +9,28 @@
 
 In deviations from the reference (internal units) the rows read
 ``Ad dx + Bd dv - dx+ = -(Ad x_ref + Bd v_ref - x_ref+)``.
+
+Nonlinear violation (the SCP's merit): the attitude dynamics' defects,
+``sum |flow(xa_k, m_k) - xa_{k+1}| / S.attitude``; the translation is linear (exact HCW), so a
+subproblem's solution satisfies it and it has no term.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
-from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec
+from mpc_docking.opt.blocks.base import (
+    Context,
+    Emitter,
+    NonlinearPoint,
+    NoViolation,
+    VarSpace,
+    Violation,
+)
+from mpc_docking.opt.problem import ConeKind, Scaling, SubproblemData, SubproblemSpec
 
 
-class Dynamics:
+class Dynamics(NoViolation):
     """Translation: initial state and HCW dynamics (equality rows)."""
 
     name = "dynamics"
@@ -96,3 +107,10 @@ class AttitudeDynamics:
         if ctx.spec.virtual_control:
             E.add(rows, ctx.V["nu_pos"], 1.0)
             E.add(rows, ctx.V["nu_neg"], -1.0)
+
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
+        """The defects of the nonlinear attitude dynamics (module docstring)."""
+        assert p.defects is not None
+        defects = np.abs(p.defects)
+        return Violation({self.name: float(np.sum(defects / S.attitude))},
+                         float(np.max(defects)))

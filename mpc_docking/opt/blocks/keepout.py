@@ -4,14 +4,17 @@
 an inner approximation of the sphere's outside); the midpoint position is
 ``rho(t_k + dt/2) = [Ad_half x_k + Bd_half v_k]_{1:3}``.  Slacks ``s >= 0`` (penalized) keep
 every subproblem feasible.
+
+Nonlinear violation (the SCP's merit): ``sum max(0, r - |rho|) / S.position_m`` over the
+true positions at the nodes 0..N and the interval midpoints.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
-from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec
+from mpc_docking.opt.blocks.base import Context, Emitter, NonlinearPoint, VarSpace, Violation
+from mpc_docking.opt.problem import ConeKind, Scaling, SubproblemData, SubproblemSpec
 
 
 class Keepout:
@@ -51,3 +54,9 @@ class Keepout:
         E.add_grid(rows[:, None], ix[:-1], gx.ravel())
         E.add_grid(rows[:, None], iv, gv.ravel())
         E.add(rows, ctx.V["s_mid"], 1.0)
+
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
+        """The depth of the keep-out points inside the sphere (module docstring)."""
+        inside = np.maximum(0.0, p.keepout_m - np.linalg.norm(p.positions, axis=1))
+        return Violation({self.name: float(np.sum(inside) / S.position_m)},
+                         float(np.max(inside)))

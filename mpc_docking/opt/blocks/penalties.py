@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
+from mpc_docking.opt.blocks.base import Context, Emitter, NoViolation, VarSpace
 from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec
 
 
-class Penalties:
+class Penalties(NoViolation):
     """Bounds ``s >= 0`` of every slack and its exact-penalty cost (the last block)."""
 
     name = "penalties"

@@ -5,14 +5,19 @@
 * ``synchronized``: also the port axes antiparallel, ``Fa q_N + c_axis = e_a``, and the
   angular velocities equal, ``Hq q_N + Hw w_N + c_rate = e_w``;
 * ``state``: a fixed final translational state ``x_N = x_final + e`` (3-DOF rendezvous).
+
+Nonlinear violation (the SCP's merit): the model's terminal residuals
+(:attr:`~mpc_docking.opt.blocks.base.NonlinearPoint.terminal`) in groups of three,
+``sum |r_p| / S.position_m + sum |r_v| / S.velocity_mps`` (+ ``sum |r_a| +
+sum |r_w| / S.rate_radps`` synchronized), three terms of the merit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mpc_docking.opt.blocks.base import Context, Emitter, VarSpace
-from mpc_docking.opt.problem import ConeKind, SubproblemData, SubproblemSpec
+from mpc_docking.opt.blocks.base import Context, Emitter, NonlinearPoint, VarSpace, Violation
+from mpc_docking.opt.problem import ConeKind, Scaling, SubproblemData, SubproblemSpec
 
 
 class Terminal:
@@ -79,3 +84,14 @@ class Terminal:
             E.add_grid(rows[3:, None], ia[N, None, :3], Hw.ravel())
             E.add(rows, V["e2_pos"], -1.0)
             E.add(rows, V["e2_neg"], 1.0)
+
+    def violation(self, spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
+        """The terminal residuals, scaled per group of three (module docstring)."""
+        r = np.abs(p.terminal)
+        terms = {"terminal.position": float(np.sum(r[:3]) / S.position_m),
+                 "terminal.velocity": float(np.sum(r[3:6]) / S.velocity_mps)}
+        if spec.terminal == "synchronized":
+            terms["terminal.synchronization"] = float(
+                np.sum(r[6:9]) + np.sum(r[9:12]) / S.rate_radps)
+        assert r.size == (12 if spec.terminal == "synchronized" else 6)
+        return Violation(terms, float(np.max(r)))
