@@ -110,26 +110,28 @@ def test_direct_osqp_equals_the_cvxpy_osqp_formulation(references: dict[str, Ref
     _assert_same(sol, r.solution(cones=False), atol=1e-5)
 
 
-def test_workspace_updates_give_fresh_solutions() -> None:
+def test_workspace_updates_give_fresh_solutions(references: dict[str, Reference]) -> None:
     """A kept solver workspace updated with new numbers (fixed pattern, explicit zeros
     included) solves each data set as a fresh workspace does."""
-    ctrl, d1 = _controller_data("point", None)
+    r = references["ctrl-point"]
+    d1 = r.data
     d2 = replace(d1, w_trust=d1.w_trust * 7.0, x0=d1.x0 + np.r_[0.01, -0.02, 0.0, 0, 0, 0],
                  Ad=d1.Ad.copy())
     d2.Ad[:, 2, 5] = 0.0  # an entry of the pattern becomes zero
-    kept = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
+    kept = DirectSubproblem(r.spec, r.scaling)
     for settings, atol in ((CLARABEL, 1e-9), (OSQP_TIGHT, 1e-6)):
         for d in (d1, d2, d1):
             kept.update(d)
             got = kept.solve(settings)
-            fresh = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
+            fresh = DirectSubproblem(r.spec, r.scaling)
             fresh.update(d)
             _assert_same(got, fresh.solve(settings), atol=atol)
 
 
-def test_recorded_data_is_kept_by_the_update() -> None:
-    ctrl, d = _controller_data("point", None)
-    sub = DirectSubproblem(ctrl.subproblem.spec, ctrl.subproblem.scaling)
+def test_recorded_data_is_kept_by_the_update(references: dict[str, Reference]) -> None:
+    r = references["ctrl-point"]
+    d = r.data
+    sub = DirectSubproblem(r.spec, r.scaling)
     sub.recorder = []
     sub.update(d)
     assert len(sub.recorder) == 1 and np.array_equal(sub.recorder[0]["x0"], d.x0)
