@@ -637,9 +637,9 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:COUNT",
                         help="envelope axis (rate deg/s, thrust N, range m); up to two")
     parser.add_argument("--time-budget", type=_budget, default=None, metavar="SECONDS",
-                        help="controller time budget per step, s, or 'inf' for none (rows "
-                             "then do not depend on the machine's load; default: the "
-                             "scenario's [mpc] time_budget_s)")
+                        help="controller compute budget per step (CPU time of its thread), "
+                             "s, or 'inf' for none (rows then cannot depend on the machine "
+                             "at all; default: the scenario's [mpc] time_budget_s)")
     parser.add_argument("--chunk", type=int, default=None,
                         help="runs per Dask task (default: about four tasks per worker, 1-8)")
     parser.add_argument("--only", type=int, default=None, metavar="INDEX",

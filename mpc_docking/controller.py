@@ -172,6 +172,11 @@ class ControllerSettings:
     horizon_intervals: int = 30
     scp_iterations: int = 2
     time_budget_s: float = 1.0
+    """Largest compute time of one step, s: measured as the CPU time of the controller's
+    thread (:func:`time.thread_time`), the time a dedicated flight computer would spend.
+    The wall time of a simulation host also counts the other processes it runs, which
+    made closed loops depend on the host's load (a step descheduled for a second fell
+    back); the wall time is still reported (``step_time_s``)."""
     control_period_s: float = 2.0
     min_horizon_intervals: int = 10
     keepout_margin_m: float = 0.0
@@ -288,7 +293,7 @@ class RecedingHorizonController:
         """One control period: re-plan from the estimate and return the first control."""
         if self._plan is None:
             self.initialize(est)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         grid = self.grid(est.t)
         ref, context = self._prepare(grid, est)
         status, reason = "ok", ""
@@ -299,10 +304,11 @@ class RecedingHorizonController:
         plan = out.plan
         if plan is None:
             plan, status, reason = ref, "fallback", out.reason
-        elapsed = time.perf_counter() - t0
-        if status == "ok" and elapsed > self.settings.time_budget_s:
+        compute = time.thread_time() - c0
+        if status == "ok" and compute > self.settings.time_budget_s:
             plan, status = ref, "fallback"
-            reason = f"time budget: {elapsed:.3f} s > {self.settings.time_budget_s:.3f} s"
+            reason = (f"time budget: {compute:.3f} s of compute > "
+                      f"{self.settings.time_budget_s:.3f} s")
         if status == "ok":
             verdict = self.terminal_verdict(out.terminal_slack)
             if verdict:

@@ -195,7 +195,8 @@ class MpcSettings:
     min_horizon_intervals: int = 10
     """Periods ahead to re-schedule a missed docking, intervals."""
     time_budget_s: float = 1.0
-    """Wall-clock budget of one control step, s; past it the controller falls back."""
+    """Compute budget of one control step (CPU time of the controller's thread, as on a
+    dedicated flight computer), s; past it the controller falls back."""
 
 
 @dataclass(frozen=True)
