@@ -52,8 +52,8 @@ def test_key_results_page_is_reusable() -> None:
     reader = pypdf.PdfReader(io.BytesIO(pdf))
     text = " ".join(reader.pages[0].extract_text().split())
     assert "Status: point_reached 3 runs in safe hold" in text
-    assert "Worst misalignment 2.4 deg ≤ 2 deg NOT MET: run 17" in text
-    assert "15.7 deg ≤ 2 deg not required: point mode" in text
+    assert "Worst misalignment 2.4 deg <= 2 deg NOT MET: run 17" in text
+    assert "15.7 deg <= 2 deg not required: point mode" in text
     assert "caution: above the plan" in text and "PASS" not in text
     assert [o.title for o in reader.outline] == ["Key results", "1 Details"]
     assert status_state("point_reached") == "warn" and status_state("converged, verified") == "ok"

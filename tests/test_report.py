@@ -118,10 +118,10 @@ def test_key_figures_as_text(page_texts: list[str]) -> None:
     summary = json.loads((DATA / "summary.json").read_text())
     page1 = _norm(page_texts[0])
     assert "Status: converged, verified" in page1
-    assert f"{summary['docking_position_error_m']:.3g} m ≤ 0.01 m (capture) met" not in page1
-    assert f"{summary['docking_position_error_m']:.3g} m ≤ 0.01 m met" in page1
+    assert f"{summary['docking_position_error_m']:.3g} m <= 0.01 m (capture) met" not in page1
+    assert f"{summary['docking_position_error_m']:.3g} m <= 0.01 m met" in page1
     assert "Port misalignment at tf (re-simulated)" in page1
-    assert "deg ≤ 2 deg caution: not required in point mode" in page1
+    assert "deg <= 2 deg caution: not required in point mode" in page1
     assert "PASS" not in page1
     margin = summary["min_separation_m"] - summary["keepout_m"]
     assert f"{margin:+.3g} m at t =" in page1
@@ -160,6 +160,10 @@ def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
         doc.close()
 
 
+CORE_FONTS = ("/Helvetica", "/Helvetica-Bold", "/Helvetica-Oblique", "/Helvetica-BoldOblique")
+"""The core fonts of ``ReportStyle.core_fonts`` (the default), not embedded."""
+
+
 def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader) -> None:
     data = built[1]
     assert data.startswith(b"%PDF-") and len(data) < MAX_BYTES
@@ -177,6 +181,9 @@ def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader)
         for ref in fonts.values():
             font = ref.get_object()
             assert font["/Subtype"] != "/Type3"
+            if font["/Subtype"] == "/Type1":  # a PDF standard font: every viewer has it
+                assert font["/BaseFont"] in CORE_FONTS
+                continue
             if font["/Subtype"] == "/Type0":
                 font = font["/DescendantFonts"][0].get_object()
             assert "/FontFile2" in font["/FontDescriptor"]  # TrueType, embedded

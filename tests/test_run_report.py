@@ -112,11 +112,11 @@ def test_key_figures_as_text(texts: list[str]) -> None:
     page1 = texts[0]
     assert "Status: point_reached" in page1  # an older job's 'docked' in point mode
     assert "PASS" not in page1
-    assert f"{s['docking_position_error_m']:.3g} m ≤ 0.01 m met" in page1
-    assert f"{s['docking_velocity_error_mps']:.3g} m/s ≤ 0.001 m/s met" in page1
+    assert f"{s['docking_position_error_m']:.3g} m <= 0.01 m met" in page1
+    assert f"{s['docking_velocity_error_mps']:.3g} m/s <= 0.001 m/s met" in page1
     att, rate = s["attitude_error_deg"], s["rate_error_degps"]
-    assert f"{att:.3g} deg ≤ 2 deg caution: not required in point mode; {att / 2:.3g}" in page1
-    assert f"{rate:.3g} deg/s ≤ 0.1 deg/s caution: not required in point mode" in page1
+    assert f"{att:.3g} deg <= 2 deg caution: not required in point mode; {att / 2:.3g}" in page1
+    assert f"{rate:.3g} deg/s <= 0.1 deg/s caution: not required in point mode" in page1
     margin = s["min_separation_m"] - s["keepout_m"]
     assert f"{margin:+.3g} m at t =" in page1
     assert f"{s['delta_v_mps']:.4g} m/s" in page1 and f"{s['cost']:.6g}" in page1
@@ -156,7 +156,7 @@ def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
     b = report.build_run_report(report.run_record(s, record.log, record.scenario), PROVENANCE)
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
     assert "Status: point_reached point mode: ports 15.7 deg apart" in texts[0]
-    assert "15.7 deg ≤ 2 deg caution: not required" in texts[0]
+    assert "15.7 deg <= 2 deg caution: not required" in texts[0]
     assert "--tf 420, --mode point" in texts[0] and "inferred" not in texts[0]
     assert "--out run" in texts[0] and "/tmp" not in " ".join(texts)  # no temporary path
     assert "initial_plan plan J = 0.5" in texts[1]

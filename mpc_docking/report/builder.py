@@ -55,7 +55,6 @@ import os
 import platform
 import re
 import subprocess
-import textwrap
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, is_dataclass
@@ -73,6 +72,7 @@ from matplotlib.font_manager import FontProperties
 from matplotlib.layout_engine import ConstrainedLayoutEngine, TightLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
+from matplotlib.text import Text
 from matplotlib.textpath import TextToPath
 from matplotlib.typing import RcKeyType
 from numpy.typing import NDArray
@@ -133,8 +133,17 @@ class ReportStyle:
     """A4 portrait."""
     margin_in: tuple[float, float, float, float] = (0.75, 0.75, 0.65, 0.6)
     """Left, right, top, bottom."""
+    core_fonts: bool = True
+    """Set the text in the PDF standard font Helvetica (:data:`CORE_FAMILY`; metrics from the
+    AFM files that ship with matplotlib, the font itself not embedded: every PDF viewer has
+    it, metric-compatible), instead of embedding a subset of the TrueType ``font_family``.
+    Measured on the main job's run report: shaping every string with FreeType, then
+    subsetting and embedding the fonts, was a third of the rendering's CPU time.  Text is
+    passed through :func:`core_text` (``≤`` -> ``<=``: the core fonts' WinAnsi encoding has
+    no such glyphs).  False: DejaVu Sans, embedded as TrueType (Type 42)."""
     font_family: str = "DejaVu Sans"
-    """Ships with matplotlib, so every machine renders (and embeds) the same glyphs."""
+    """The embedded TrueType family when ``core_fonts`` is off; ships with matplotlib, so
+    every machine renders (and embeds) the same glyphs."""
     title_pt: float = 22.0
     heading_pt: float = 13.0
     body_pt: float = 9.5
@@ -155,13 +164,98 @@ class ReportStyle:
     """Amber, dark enough to read on white."""
     box_fill: str = "0.97"
 
+    @property
+    def family(self) -> str:
+        """The font family the text is set in: :data:`CORE_FAMILY` or ``font_family``."""
+        return CORE_FAMILY if self.core_fonts else self.font_family
+
+    def shown(self, text: str) -> str:
+        """``text`` as it is drawn: :func:`core_text` with the core fonts, else unchanged."""
+        return core_text(text) if self.core_fonts else text
+
     def rc(self) -> dict[RcKeyType, Any]:
-        """matplotlib rcParams of the reports: embedded TrueType fonts, one font family."""
-        return {
+        """matplotlib rcParams of the reports: one font family, the PDF core fonts
+        (``pdf.use14corefonts``, ASCII minus) or embedded TrueType (``pdf.fonttype = 42``)."""
+        rc: dict[RcKeyType, Any] = {
             "pdf.fonttype": 42, "ps.fonttype": 42, "font.family": "sans-serif",
-            "font.sans-serif": [self.font_family], "axes.unicode_minus": True,
-            "font.size": 10.0,
+            "font.sans-serif": [self.family], "axes.unicode_minus": not self.core_fonts,
+            "font.size": 10.0, "pdf.use14corefonts": self.core_fonts,
         }
+        if self.core_fonts:  # PNG figures drawn inside the context (Agg) use TrueType
+            rc["font.sans-serif"] = [self.family, self.font_family]
+        return rc
+
+
+CORE_FAMILY = "Helvetica"
+"""The PDF standard (base-14) sans-serif family of :attr:`ReportStyle.core_fonts`."""
+_CORE_TEXT = str.maketrans({"≤": "<=", "≥": ">=", "\u2212": "-", "‖": "||", "→": "->", "←": "<-",
+                            "≈": "~", "≠": "!=", "∞": "inf", "√": "sqrt", "\u2009": " ",
+                            "\u202f": " ", "∓": "-/+", "∈": "in"})
+
+
+def core_text(text: str) -> str:
+    """``text`` in the core fonts' WinAnsi (cp1252) repertoire: the few mathematical signs
+    the reports use spelled in ASCII (``≤`` -> ``<=``, ``≥`` -> ``>=``, ``−`` -> ``-``), any
+    other character outside it as ``?`` (as matplotlib would draw it)."""
+    out = text.translate(_CORE_TEXT)
+    try:
+        out.encode("cp1252")
+    except UnicodeEncodeError:
+        out = out.encode("cp1252", "replace").decode("cp1252")
+    return out
+
+
+def ensure_core_fonts() -> None:
+    """Make matplotlib's font manager know the core fonts' AFM files: registered if its
+    font cache lists none (measured: a cache written by matplotlib 3.11.0 holds no AFM
+    fonts, and ``pdf.use14corefonts`` then fails with "Failed to find font Helvetica"), and
+    the regular faces also under the weight "normal" (their AFM files say "Medium": asking
+    for the default weight logged a font-matching warning for every lookup)."""
+    import dataclasses
+
+    from matplotlib import font_manager
+
+    fm = font_manager.fontManager
+    changed = False
+    for (bold, _italic), name in _CORE_AFM.items():
+        entries = [f for f in fm.afmlist if Path(f.fname).name == name]
+        if not entries:
+            fm.addfont(str(_core_dir() / name))
+            entries = [f for f in fm.afmlist if Path(f.fname).name == name]
+        if not bold and entries and not any(f.weight in ("normal", 400) for f in entries):
+            fm.afmlist.append(dataclasses.replace(entries[0], weight="normal"))
+            changed = True
+    if changed:
+        fm._findfont_cached.cache_clear()  # type: ignore[attr-defined]
+
+
+_CORE_AFM = {(False, False): "Helvetica.afm", (True, False): "Helvetica-Bold.afm",
+             (False, True): "Helvetica-Oblique.afm", (True, True): "Helvetica-BoldOblique.afm"}
+
+
+def _core_dir() -> Path:
+    return Path(matplotlib.get_data_path()) / "fonts" / "pdfcorefonts"
+
+
+@functools.cache
+def _core_metrics(bold: bool, italic: bool) -> tuple[dict[str, float], float]:
+    """Advance widths by glyph name (1/1000 em) and the ascent of "lp" of a core font."""
+    from matplotlib._afm import AFM  # the parser the PDF backend itself uses
+
+    with (_core_dir() / _CORE_AFM[(bold, italic)]).open("rb") as fh:
+        afm = AFM(fh)
+    widths = {name: float(m.width) for name, m in afm._metrics_by_name.items()}
+    _left, _miny, _w, _h, _d = afm.get_str_bbox_and_descent("lp")
+    return widths, float(_h - _d)
+
+
+def _core_width_pt(text: str, size: float, bold: bool, italic: bool = False) -> float:
+    """Width of ``text`` in a core font as the PDF backend draws it (no kerning), pt."""
+    from matplotlib._mathtext_data import uni2type1
+
+    widths, _ascent = _core_metrics(bold, italic)
+    q = widths["question"]
+    return size / 1000.0 * sum(widths.get(uni2type1.get(ord(c), ""), q) for c in text)
 
 
 STYLE = ReportStyle()
@@ -171,6 +265,8 @@ STYLE = ReportStyle()
 @contextmanager
 def style_context(style: ReportStyle = STYLE) -> Iterator[None]:
     """Apply the report rcParams; build report figures inside it (fonts are fixed at creation)."""
+    if style.core_fonts:
+        ensure_core_fonts()
     with matplotlib.rc_context(style.rc()):
         yield
 
@@ -183,6 +279,8 @@ _TEXT_TO_PATH = TextToPath()
 
 @functools.lru_cache(maxsize=8192)
 def _width_pt(text: str, size: float, bold: bool, family: str) -> float:
+    if family == CORE_FAMILY:
+        return _core_width_pt(text, size, bold)
     prop = FontProperties(family=family, size=size, weight="bold" if bold else "normal")
     width, _h, _d = _TEXT_TO_PATH.get_text_width_height_descent(text, prop, ismath=False)
     return float(width)
@@ -193,7 +291,9 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
     """Greedy word wrap of ``text`` to ``width_pt`` (measured glyph widths; long words broken)."""
 
     def width(s: str) -> float:
-        return _width_pt(s, size, bold, style.font_family)
+        return _width_pt(s, size, bold, style.family)
+
+    text = style.shown(text)
 
     def fits(s: str) -> bool:
         return width(s) <= width_pt
@@ -232,6 +332,8 @@ def wrap_text(text: str, width_pt: float, size: float, *, bold: bool = False,
 def _ascent_pt(size: float, bold: bool, italic: bool, family: str) -> float:
     """Height of the top of a line above its baseline (as matplotlib's ``va="top"``:
     the ascent of "lp"), pt."""
+    if family == CORE_FAMILY:
+        return size / 1000.0 * _core_metrics(bold, italic)[1]
     prop = FontProperties(family=family, size=size, weight="bold" if bold else "normal",
                           style="italic" if italic else "normal")
     _w, h, d = _TEXT_TO_PATH.get_text_width_height_descent("lp", prop, ismath=False)
@@ -251,10 +353,10 @@ class PageText(Artist):
     def __init__(self, x: float, y: float, text: str, *, size: float, bold: bool,
                  italic: bool, color: str, ha: str, style: ReportStyle) -> None:
         super().__init__()
-        self._x, self._y, self._s, self._size = x, y, text, size
+        self._x, self._y, self._s, self._size = x, y, style.shown(text), size
         self._bold, self._italic, self._color, self._ha = bold, italic, color, ha
-        self._family = style.font_family
-        self._prop = FontProperties(family=style.font_family, size=size,
+        self._family = style.family
+        self._prop = FontProperties(family=style.family, size=size,
                                     weight="bold" if bold else "normal",
                                     style="italic" if italic else "normal")
         self._page_h = style.page_in[1]
@@ -729,6 +831,11 @@ class ReportBuilder:
                     t.set_visible(False)
                     t.set_in_layout(False)
         _plain_log_ticks(fig)
+        if st.core_fonts:  # labels, titles, legends: in the core fonts' repertoire
+            for artist in fig.findobj(Text):
+                text = artist.get_text()
+                if core_text(text) != text:
+                    artist.set_text(core_text(text))
         _, y = self._new_page(title, section=True, fig=fig)
         if sup:
             y = self._paragraph(fig, sup, y, size=st.body_pt + 0.5)
@@ -962,14 +1069,38 @@ def unit_of(name: str) -> str:
 
 
 @functools.cache
+def _module_tree(path: str) -> ast.Module | None:
+    """The parsed source file ``path`` (parsed once: ``inspect.getsource`` of a class parses
+    its whole module on every call, measured 45 ms a class, half a second a report)."""
+    try:
+        return ast.parse(Path(path).read_text(encoding="utf-8"))
+    except (OSError, SyntaxError, UnicodeDecodeError):
+        return None
+
+
+def _class_node(cls: type[Any]) -> ast.ClassDef | None:
+    """The class statement of ``cls`` in its module's parsed source (by qualified name)."""
+    try:
+        path = inspect.getsourcefile(cls)
+    except TypeError:
+        return None
+    tree = _module_tree(path) if path else None
+    body: list[ast.stmt] = tree.body if tree is not None else []
+    node: ast.ClassDef | None = None
+    for part in cls.__qualname__.split("."):
+        node = next((n for n in body if isinstance(n, ast.ClassDef) and n.name == part), None)
+        if node is None:
+            return None
+        body = node.body
+    return node
+
+
+@functools.cache
 def field_docs(cls: type[Any]) -> dict[str, str]:
     """Per-field descriptions of a dataclass: attribute docstrings, else numpydoc Attributes."""
     docs: dict[str, str] = {}
-    try:
-        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    except (OSError, TypeError, SyntaxError):
-        return docs
-    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    node = _class_node(cls)
+    body = node.body if node is not None else []
     for a, b in itertools.pairwise(body):
         if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
                 and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)

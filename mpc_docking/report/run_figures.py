@@ -27,6 +27,7 @@ __all__ = [
     "figure_run_margins",
     "figure_run_slacks",
     "figure_run_timing",
+    "held_xy",
     "step_edges",
 ]
 
@@ -62,10 +63,17 @@ def _mark_dock(axes: Sequence[Axes], t_dock_s: float) -> None:
         ax.axvline(t_dock_s, color="tab:blue", ls="--", lw=0.7, alpha=0.6)
 
 
+def held_xy(edges: FloatArray, values: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The polyline of ``values`` held over the periods between ``edges``: what
+    ``Axes.stairs(values, edges, baseline=None)`` draws, as a plain line (measured: stairs'
+    patch limits cost 35 ms a curve, a sixth of building the run report's figures)."""
+    return np.repeat(edges, 2)[1:-1], np.repeat(values, 2)
+
+
 def _held(ax: Axes, edges: FloatArray, values: FloatArray, style: str, label: str,
-          lw: float = 1.0) -> None:
+          lw: float = 1.0, color: str = "k") -> None:
     """Values held over the periods between ``edges`` (no drop to a baseline at the ends)."""
-    ax.stairs(values, edges, baseline=None, linestyle=style, color="k", lw=lw, label=label)
+    ax.plot(*held_xy(edges, values), linestyle=style, color=color, lw=lw, label=label)
 
 
 def _log_axis(ax: Axes, values: FloatArray) -> bool:
@@ -215,8 +223,8 @@ def figure_planned_vs_flown(
     ax2.set_ylabel("distance to the plan [m]")
     legend_above(ax2, ncols=1)
     if t_nodes_plan is not None and force_plan_lvlh is not None:
-        ax3.stairs(np.linalg.norm(force_plan_lvlh, axis=1), t_nodes_plan, baseline=None,
-                   color="0.6", lw=2.2, label="plan ||f||")
+        _held(ax3, t_nodes_plan, np.linalg.norm(force_plan_lvlh, axis=1), "-", "plan ||f||",
+              lw=2.2, color="0.6")
     if force_flown_lvlh is not None:
         _held(ax3, edges, np.linalg.norm(force_flown_lvlh, axis=1), "-",
               "flown ||f|| (commanded)", lw=0.9)
