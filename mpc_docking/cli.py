@@ -35,8 +35,10 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
 import math
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -569,16 +571,31 @@ def run(args: argparse.Namespace) -> int:
     print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
           f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
           f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
+    t_outputs = time.perf_counter()
     with progress_display(quiet=args.quiet) as progress:
         progress(ProgressEvent("report", 0, 1, message="rendering report.pdf"))
         paths = write_run_outputs(result, scn, out, cli_overrides=args.cli_overrides)
+    t_outputs = time.perf_counter() - t_outputs
     for path in paths:
         print(f"wrote {path}")
+    report_s = _report_seconds(out)
+    print(f"  timing: flight {s.wall_time_s:.2f} s, outputs {t_outputs:.2f} s (report "
+          f"{report_s:.2f} s)" if report_s is not None else
+          f"  timing: flight {s.wall_time_s:.2f} s, outputs {t_outputs:.2f} s")
     if not any(p.name == "report.pdf" for p in paths):
         _error("the report could not be rendered (summary.json: report_error)")
         return EXIT_FAILURE
     ok = s.status == "docked" or (s.mode == "point" and s.status == "point_reached")
     return EXIT_OK if ok else EXIT_FAILURE
+
+
+def _report_seconds(out: Path) -> float | None:
+    """summary.json's ``timing.report_s`` (the report's render time), if readable."""
+    try:
+        timing = json.loads((out / "summary.json").read_text(encoding="utf-8"))["timing"]
+        return float(timing["report_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:

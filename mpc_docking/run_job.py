@@ -9,6 +9,7 @@ dispatches on the scenario's dof).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import asdict
 from datetime import UTC, datetime
@@ -75,7 +76,10 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
     Whatever the run's status (an abort at t = 0 with an empty log included) the summary
     and the log are written; if the report cannot be rendered, summary.json says why in
     ``report_error`` and no report.pdf is written (the caller reports the failure).
+    summary.json's ``timing`` holds the wall times of the flight (``flight_s``, the run's
+    ``wall_time_s``) and of rendering the report (``report_s``, imports included), s.
     """
+    t0 = time.perf_counter()
     from mpc_docking.report import run_report
 
     summary = run_summary_dict(result, scenario.source)
@@ -87,6 +91,8 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
     except Exception as exc:  # the results are still worth keeping
         pdf = None
         summary["report_error"] = f"{type(exc).__name__}: {exc}"
+    summary["timing"] = {"flight_s": result.summary.wall_time_s,
+                         "report_s": time.perf_counter() - t0}
     paths = [
         write_json(out / "summary.json", summary),
         write_log_parquet(out / "log.parquet", result.log),

@@ -832,7 +832,7 @@ class ReportBuilder:
                     t.set_in_layout(False)
         _plain_log_ticks(fig)
         if st.core_fonts:  # labels, titles, legends: in the core fonts' repertoire
-            for artist in fig.findobj(Text):
+            for artist in _fixed_texts(fig):
                 text = artist.get_text()
                 if core_text(text) != text:
                     artist.set_text(core_text(text))
@@ -1028,6 +1028,21 @@ def render_workers() -> int:
     except AttributeError:  # not on Linux
         cpus = os.cpu_count() or 1
     return max(1, min(2, cpus))
+
+
+def _fixed_texts(artist: Artist) -> Iterator[Text]:
+    """The texts of ``artist`` and its children but the tick labels (made by the formatters
+    at draw time): ``findobj`` would make every axis create its ticks first (measured:
+    0.4 s a report)."""
+    from matplotlib.axis import Axis
+
+    for child in artist.get_children():
+        if isinstance(child, Axis):
+            yield child.label
+            continue
+        if isinstance(child, Text):
+            yield child
+        yield from _fixed_texts(child)
 
 
 def _plain_log_ticks(fig: Figure) -> None:
