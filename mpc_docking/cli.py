@@ -330,6 +330,14 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare", type=str, default="50,210,420",
                         help="dof 6: comma-separated grid sizes for the Fig. 4 comparison at "
                              "the found tf ('' to skip; default 50,210,420); ignored for dof 3")
+    parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
+                        help="dof 6: docking conditions (default: point, the paper's; "
+                             "synchronized: also ports aligned and rates matched at tf, the "
+                             "run's default, at tf = --tf, else the scenario's tf_s, else "
+                             "tf_max_s; no --compare)")
+    parser.add_argument("--ipopt", action="store_true",
+                        help="dof 6: cross-check the plan with CasADi/IPOPT on the same "
+                             "discretization, started at the plan (J/J_IPOPT on page 1)")
     parser.add_argument("--cost", choices=RENDEZVOUS_COST_CHOICES, default=None,
                         help="dof 3 only: rendezvous cost (default: the scenario's); without "
                              "--tf or the scenario's tf_s, time_fuel searches tf and the "
@@ -387,7 +395,8 @@ def plan(args: argparse.Namespace) -> int:
     out = _output_dir(scn, args.out, "plan")
     with progress_display(quiet=args.quiet) as progress:
         outcome = execute_plan(scn, n_intervals=args.n_intervals, solver=args.solver,
-                               tf=args.tf, compare=compare, progress=progress)
+                               tf=args.tf, compare=compare, progress=progress,
+                               mode=args.mode, ipopt=args.ipopt)
     s = outcome.summary
     print(f"{s.scenario}: {s.status}, verified={s.verified}, N={s.N}, {s.solver}, "
           f"{s.iterations} SCP iterations")
@@ -396,6 +405,12 @@ def plan(args: argparse.Namespace) -> int:
     print(f"  docking errors {s.docking_position_error_m:.2e} m, "
           f"{s.docking_velocity_error_mps:.2e} m/s; min separation {s.min_separation_m:.6f} m")
     print(f"  solve {s.solve_time_s:.3f} s (build included), re-solve {s.resolve_time_s:.3f} s")
+    if s.mode == "synchronized":
+        print("  synchronized terminal conditions (ports aligned, rates matched); no --compare")
+    if outcome.cross_check is not None:
+        c = outcome.cross_check
+        ratio = f", J/J_IPOPT = {s.cost / c['cost']:.6g}" if "cost" in c else ""
+        print(f"  IPOPT cross-check: {c['status']}{ratio}")
     from mpc_docking.report import write_plan_report
 
     with progress_display(quiet=args.quiet) as progress:
@@ -420,6 +435,9 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     """The dof-3 branch of ``plan`` (:mod:`mpc_docking.rendezvous_job`)."""
     from mpc_docking.rendezvous_job import execute_rendezvous_plan, write_rendezvous_plan_outputs
 
+    if args.mode == "synchronized":
+        raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
+                           "dof-3 rendezvous")
     cost = _rendezvous_cost(args, scn)
     out = _output_dir(scn, args.out, "plan")
     outcome = execute_rendezvous_plan(scn, cost=cost, solver=args.solver, tf=args.tf,

@@ -13,7 +13,9 @@ import time
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
+
+import numpy as np
 
 from mpc_docking.figures import (
     figure_control_comparison,
@@ -95,6 +97,11 @@ class PlanSummary:
     """One entry per SCP iteration of the final plan (``ScpIteration`` fields)."""
     scp_reason: str = ""
     """Why the final plan's SCP ended unconverged (empty when converged)."""
+    mode: str = "point"
+    """Docking conditions of the plan: ``point`` (the docking points meet, the paper's) or
+    ``synchronized`` (also the ports antiparallel and the angular velocities equal at tf:
+    the multi-start of :func:`mpc_docking.synchronized.plan_synchronized`, the closed
+    loop's default conditions)."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +115,9 @@ class PlanOutcome:
     search: TfSearch | None
     comparison: dict[int, Plan]
     summary: PlanSummary
+    cross_check: dict[str, Any] | None = None
+    """The IPOPT cross-check (``--ipopt``), written to summary.json's ``cross_check``:
+    ``solver``, ``status``, ``cost``, ``max_violation``, ``wall_time_s``, ``initial``."""
 
 
 def execute_plan(
@@ -119,6 +129,8 @@ def execute_plan(
     compare: tuple[int, ...] = (),
     scp: ScpSettings | None = None,
     progress: ProgressCallback | None = None,
+    mode: Literal["point", "synchronized"] = "point",
+    ipopt: bool = False,
 ) -> PlanOutcome:
     """Plan the docking of a dof-6 scenario and verify it by re-simulation.
 
@@ -135,27 +147,45 @@ def execute_plan(
         Other grid sizes to solve at the same tf for the Fig. 4 comparison.
     progress : callable, optional
         Passed to the tf search (:meth:`~mpc_docking.planner.Planner.search_tf`).
+    mode : {"point", "synchronized"}
+        Docking conditions.  ``synchronized``: the synchronized open-loop optimum
+        (:func:`~mpc_docking.synchronized.plan_synchronized`) at the fixed tf (``tf``, else
+        the scenario's ``tf_s``, else ``tf_max_s``: the closed loop's docking time, so a
+        run's report can be held against it); no tf search and no grid comparison; the
+        warm re-solve is the fine-grid SCP started at the plan.
+    ipopt : bool
+        Cross-check the plan with CasADi/IPOPT on the same discretization
+        (:func:`~mpc_docking.nlp.solve_docking_nlp`, started at the plan).
     """
     N = n_intervals or scenario.maneuver.n_intervals
     settings = scp or ScpSettings()
     fixed_tf = tf if tf is not None else scenario.maneuver.tf_s
+    sync = mode == "synchronized"
+    if sync and fixed_tf is None:
+        fixed_tf = scenario.maneuver.tf_max_s  # the closed loop's docking time
     t0 = time.perf_counter()
     planner = Planner(scenario, N, solver, settings)
     search: TfSearch | None = None
-    if fixed_tf is None:
-        plan, search = planner.search_tf(scenario.maneuver.tf_min_s, scenario.maneuver.tf_max_s,
-                                         progress=progress)
+    coarse_iterations: int | None = None
+    if sync:
+        assert fixed_tf is not None
+        plan, resolve_time, coarse_iterations = _synchronized_plan(planner, fixed_tf)
+        solve_time = time.perf_counter() - t0 - resolve_time
     else:
-        plan = planner.plan_fixed_tf(fixed_tf)
-    solve_time = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    planner.plan_fixed_tf(plan.tf_s)
-    resolve_time = time.perf_counter() - t1
+        if fixed_tf is None:
+            plan, search = planner.search_tf(scenario.maneuver.tf_min_s,
+                                             scenario.maneuver.tf_max_s, progress=progress)
+        else:
+            plan = planner.plan_fixed_tf(fixed_tf)
+        solve_time = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        planner.plan_fixed_tf(plan.tf_s)
+        resolve_time = time.perf_counter() - t1
     traj = plan.trajectory
     assert traj.m is not None
     resim = resimulate(planner.model, plan.t, traj.v, traj.m)
     comparison: dict[int, Plan] = {N: plan}
-    for n in compare:
+    for n in () if sync else compare:
         if n != N:
             other = Planner(scenario, n, solver, settings, coarse_intervals=None)
             comparison[n] = other.plan_fixed_tf(plan.tf_s, resample(traj, n))
@@ -166,6 +196,7 @@ def execute_plan(
         >= TOLERANCES["min_separation_margin_m"]
         and resim.max_body_thrust_N <= planner.model.max_thrust_N * (1 + TOLERANCES["bound_rtol"])
         and resim.max_torque_Nm <= planner.model.max_torque_Nm * (1 + TOLERANCES["bound_rtol"])
+        and (not sync or _synchronized_at_tf(planner, resim))
     )
     summary = PlanSummary(
         scenario=scenario.name,
@@ -176,7 +207,8 @@ def execute_plan(
         N=N,
         solver=solver,
         iterations=plan.scp.iterations,
-        coarse_iterations=0 if plan.coarse is None else plan.coarse.scp.iterations,
+        coarse_iterations=(coarse_iterations if coarse_iterations is not None else
+                           0 if plan.coarse is None else plan.coarse.scp.iterations),
         solve_time_s=solve_time,
         resolve_time_s=resolve_time,
         cost=plan.cost,
@@ -202,8 +234,77 @@ def execute_plan(
         scp_settings=asdict(settings),
         scp_history=[asdict(h) for h in plan.scp.history],
         scp_reason=plan.scp.reason,
+        mode=mode,
     )
-    return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary)
+    check = _ipopt_cross_check(scenario, plan, sync) if ipopt else None
+    return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary, check)
+
+
+SYNC_TOLERANCES = {"attitude_rad": 1e-5, "rate_radps": 1e-6}
+"""Verification tolerances of a synchronized plan's terminal conditions at tf in the
+re-simulation: port misalignment and angular-velocity mismatch.  Ten times the finishing
+SCP's violation tolerance (``MultiStartSettings.tol_violation`` = 1e-6 rad, rad/s) for the
+angle, which is the arccos of a near-1 product and so loses half the digits of the
+re-simulation; the rate as the SCP's tolerance itself."""
+
+
+def _synchronized_at_tf(planner: Planner, resim: Resimulation) -> bool:
+    """The re-simulated synchronized terminal conditions within :data:`SYNC_TOLERANCES`."""
+    from mpc_docking.report.plan import port_misalignment_deg, rate_mismatch_degps
+
+    angle = float(np.radians(port_misalignment_deg(resim, planner.model)[-1]))
+    rate = float(np.radians(rate_mismatch_degps(resim)[-1]))
+    return angle <= SYNC_TOLERANCES["attitude_rad"] and rate <= SYNC_TOLERANCES["rate_radps"]
+
+
+def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
+    """The synchronized optimum at ``tf`` (s) as a :class:`Plan`, the wall time of its warm
+    re-solve (s: the fine-grid SCP started at the plan, problem built) and the multi-start's
+    SCP iterations (on the coarse grid when refined)."""
+    from mpc_docking.docking import DockingLinearizer
+    from mpc_docking.opt.direct import DirectSubproblem
+    from mpc_docking.opt.problem import SubproblemSpec
+    from mpc_docking.opt.scp import solve_scp
+    from mpc_docking.synchronized import SYNC_SCALING, MultiStartSettings, plan_synchronized
+
+    model, N = planner.model, planner.n_intervals
+    sp = plan_synchronized(model, N, tf, solver=planner.solver_settings)
+    assert sp.scp is not None and sp.trajectory.m is not None
+    traj = sp.trajectory
+    assert traj.m is not None
+    dts = np.diff(sp.t)
+    cost_v = float(dts @ np.sum(traj.v**2, axis=1))
+    cost_m = float(dts @ np.sum(traj.m**2, axis=1))
+    plan = Plan(tf_s=tf, t=sp.t, trajectory=traj, scp=sp.scp, cost=sp.cost,
+                cost_thrust=cost_v, cost_torque=cost_m,
+                delta_v_mps=float(dts @ np.linalg.norm(traj.v, axis=1)) / model.mass_kg)
+    cfg = MultiStartSettings()
+    sub = DirectSubproblem(SubproblemSpec(n_intervals=N, terminal="synchronized"), SYNC_SCALING)
+    lin = DockingLinearizer(model, sp.t, model.predict_target(np.array([0.0, tf])),
+                            SYNC_SCALING, synchronized=True)
+    t1 = time.perf_counter()
+    solve_scp(sub, lin, traj, planner.solver_settings,
+              ScpSettings(max_iterations=cfg.max_iterations, tol_decrease=cfg.tol_decrease,
+                          tol_violation=cfg.tol_violation), lin.project_corrected)
+    return plan, time.perf_counter() - t1, sp.multistart.iterations
+
+
+def _ipopt_cross_check(scenario: Scenario, plan: Plan, synchronized: bool) -> dict[str, Any]:
+    """IPOPT on the planner's discretization at the plan's N and tf, started at the plan
+    (a local optimum nearby would show as J/J_ipopt > 1); any failure is recorded, not
+    raised (the plan stands on its own)."""
+    from mpc_docking.nlp import solve_docking_nlp
+
+    N = plan.t.size - 1
+    try:
+        res = solve_docking_nlp(scenario, N, plan.tf_s, plan.trajectory, warm_start=True,
+                                synchronized=synchronized)
+    except Exception as exc:  # CasADi missing, IPOPT failure: the plan is still valid
+        return {"solver": "ipopt", "status": f"failed: {type(exc).__name__}: {exc}"}
+    return {"solver": "ipopt", "status": res.status, "success": res.success,
+            "cost": res.cost, "max_violation": res.max_violation,
+            "wall_time_s": res.wall_time_s, "iterations": res.iterations,
+            "initial": "the plan (warm start)"}
 
 
 def _plan_status(status: ScpStatus) -> str:
@@ -256,8 +357,11 @@ def write_plan_outputs(outcome: PlanOutcome, out: Path) -> list[Path]:
                    f"cmp{n}_m": p.trajectory.m}
     if outcome.search is not None:
         arrays |= {"search_tf_s": outcome.search.tf_s, "search_cost": outcome.search.cost}
+    summary = asdict(outcome.summary)
+    if outcome.cross_check is not None:
+        summary["cross_check"] = outcome.cross_check
     paths = [
-        write_json(out / "summary.json", asdict(outcome.summary)),
+        write_json(out / "summary.json", summary),
         atomic_savez(out / "trajectory.npz", **arrays),
     ]
     if outcome.scenario.source:

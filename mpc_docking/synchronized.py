@@ -479,6 +479,9 @@ class SyncPlan:
     max_violation: float
     multistart: MultiStartResult
     """The multi-start (on the coarse grid when the plan was refined from one)."""
+    scp: ScpResult | None = None
+    """The SCP that gave the plan: the fine-grid solve when refined from the coarse grid,
+    else the multi-start's best."""
 
 
 def plan_synchronized(
@@ -529,4 +532,5 @@ def plan_synchronized(
                         lin.project_corrected)
     return SyncPlan(tf_s=tf, t=t, trajectory=res.trajectory,
                     cost=_cost_function(lin)(res.trajectory) + model.mu_tf * tf,
-                    converged=res.converged, max_violation=res.max_violation, multistart=ms)
+                    converged=res.converged, max_violation=res.max_violation, multistart=ms,
+                    scp=res)

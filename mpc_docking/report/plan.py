@@ -627,7 +627,7 @@ def plan_key_results(res: PlanResult,
                "docking_velocity_error_mps": s.docking_velocity_error_mps,
                "attitude_error_deg": float(angle[-1]), "rate_error_degps": float(rate[-1]),
                **res.extra}
-    criteria = capture_criteria(summary, sc.capture, str(res.extra.get("mode", "point")))
+    criteria = capture_criteria(summary, sc.capture, s.mode)
     rows = criterion_rows(criteria, "at tf (re-simulated)")
     status = s.status + (", verified" if s.verified else ", NOT verified")
     reason = "" if s.verified else "the re-simulation does not meet the verification checks (A.3)"
@@ -677,8 +677,9 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
     difference is then computed and shown on page 1.
     """
     s, sc = res.summary, res.scenario
-    variant = f"N = {s.N}, tf {'searched' if s.tf_free else f'{s.tf_s:g} s'}, {s.solver}, " \
-              f"attitude '{s.attitude_frame}'"
+    variant = ("synchronized, " if s.mode == "synchronized" else "") + \
+        f"N = {s.N}, tf {'searched' if s.tf_free else f'{s.tf_s:g} s'}, {s.solver}, " \
+        f"attitude '{s.attitude_frame}'"
     prov = provenance_or_default(provenance)
     with style_context():
         b = ReportBuilder(f"mpc-docking plan report: {s.scenario} ({variant})",

@@ -61,9 +61,13 @@ REPORTS: tuple[ReportJob, ...] = (
     ReportJob("tumbling_target_plan", ("plan", TUMBLING, "--tf", "420"),
               "the same case, physical (inertial) attitude model",
               counterpart="michael2013_plan"),
+    ReportJob("tumbling_target_plan_sync", ("plan", TUMBLING, "--mode", "synchronized",
+                                            "--ipopt"),
+              "the synchronized open-loop optimum at the run's tf (ports aligned, rates "
+              "matched), cross-checked with IPOPT"),
     ReportJob("tumbling_target_run", ("run", TUMBLING),
               "closed-loop MPC against the truth plant, synchronized capture (the README's "
-              "main job)"),
+              "main job)", reference="tumbling_target_plan_sync"),
     ReportJob("tumbling_target_run_point", ("run", TUMBLING, "--mode", "point"),
               "point mode (docking points only, the paper's terminal condition): ends "
               "point_reached", reference="tumbling_target_plan"),

@@ -70,6 +70,7 @@ from mpc_docking.report.run_tables import (
     budget_rows,
     cost_explanation,
     event_rows,
+    initial_plan_reference,
     load_reference_plan,
     reference_from_summary,
     run_events,
@@ -166,7 +167,8 @@ def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scen
     model = dataclasses.replace(docking_model(scenario), attitude_frame="inertial")
     return RunRecord(RunSummary(**{k: summary[k] for k in known if k in summary}), extra,
                      arrays, scenario, model, report_date(extra, summary_path), result_dir,
-                     reference or reference_from_summary(extra))
+                     reference or reference_from_summary(extra)
+                     or initial_plan_reference(summary.get("initial_plan")))
 
 
 def load_run_record(result_dir: Path, reference_plan: Path | None = None) -> RunRecord:
@@ -307,6 +309,19 @@ def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
     return rows, intro
 
 
+def _reference_fact(rec: RunRecord) -> str:
+    """Page 1's "Reference plan": which plan J is held against, and how to give one."""
+    how = ("an open-loop plan of the same scenario and tf gives J/J_plan and the "
+           "planned-vs-flown overlay (python -m mpc_docking.report.regenerate --run DIR "
+           "--plan PLAN_DIR)")
+    ref = rec.reference
+    if ref is None:
+        return f"none given: {how}"
+    if ref.kind == "initial":
+        return f"no open-loop plan given: J is held against {ref.source}; {how}"
+    return ref.source
+
+
 def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str]]:
     """The short fact table of page 1 (no result directory: it may be a temporary one)."""
     s, sc = rec.summary, rec.scenario
@@ -318,10 +333,7 @@ def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str
                 f"{s.control_period_s:g} s, {sc.mpc.scp_iterations} SCP iterations per step, "
                 f"scheduled docking at {s.t_dock_s:g} s"),
         ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s)),
-        ("Reference plan", rec.reference.source if rec.reference is not None else
-         "none given: J/J_plan and the planned-vs-flown overlay need the plan of the same "
-         "scenario and tf (python -m mpc_docking.report.regenerate --run DIR --plan "
-         "PLAN_DIR)"),
+        ("Reference plan", _reference_fact(rec)),
         ("Run computed", f"{rec.date} by mpc_docking {rec.extra.get('package_version', '?')} "
                          f"(git {rec.extra.get('git_commit', '?')})"),
     ]

@@ -13,7 +13,7 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +39,7 @@ __all__ = [
     "contact_threshold_m",
     "cost_explanation",
     "event_rows",
+    "initial_plan_reference",
     "load_reference_plan",
     "reference_from_summary",
     "run_events",
@@ -66,6 +67,23 @@ class ReferencePlan:
     t_nodes_s: FloatArray | None = None
     force_lvlh_N: FloatArray | None = None
     """Planned force per interval in LVLH, shape (N, 3), N."""
+    kind: Literal["plan", "initial"] = "plan"
+    """``plan``: an open-loop plan of the same scenario and tf (an ``mpc-docking plan``
+    directory, or summary.json's ``reference_plan``); ``initial``: the controller's own
+    initial plan at t = 0 on its horizon grid (summary.json's ``initial_plan``), the
+    reference of a run given no plan."""
+    mode: str = "point"
+    """Docking conditions the plan meets: ``point`` or ``synchronized``."""
+
+    @property
+    def ratio_name(self) -> str:
+        """``J/J_plan``, or ``J/J_init`` for the controller's initial plan."""
+        return "J/J_plan" if self.kind == "plan" else "J/J_init"
+
+    @property
+    def name(self) -> str:
+        """``plan`` or ``initial plan (t = 0)``: how page 1 names the reference."""
+        return "plan" if self.kind == "plan" else "initial plan (t = 0)"
 
 
 def load_reference_plan(plan_dir: Path) -> ReferencePlan:
@@ -77,13 +95,15 @@ def load_reference_plan(plan_dir: Path) -> ReferencePlan:
     if traj.is_file():
         with np.load(traj, allow_pickle=False) as npz:
             arrays = {k: np.asarray(npz[k], dtype=float) for k in npz.files}
+    mode = str(s.get("mode", "point"))
     return ReferencePlan(
-        source=f"the plan of {s.get('scenario', plan_dir.name)} (N = {s.get('N', '?')}, tf = "
+        source=f"the {'synchronized ' if mode == 'synchronized' else ''}plan of "
+               f"{s.get('scenario', plan_dir.name)} (N = {s.get('N', '?')}, tf = "
                f"{float(s['tf_s']):g} s, {s.get('solver', '?')})",
         cost=float(s["cost"]), tf_s=float(s["tf_s"]), cost_thrust=s.get("cost_thrust"),
         cost_torque=s.get("cost_torque"), delta_v_mps=s.get("delta_v_mps"),
         t_s=arrays.get("t_dense"), x_lvlh=arrays.get("x_dense"),
-        t_nodes_s=arrays.get("t"), force_lvlh_N=arrays.get("v"))
+        t_nodes_s=arrays.get("t"), force_lvlh_N=arrays.get("v"), mode=mode)
 
 
 def reference_from_summary(extra: Mapping[str, Any]) -> ReferencePlan | None:
@@ -95,6 +115,21 @@ def reference_from_summary(extra: Mapping[str, Any]) -> ReferencePlan | None:
                          cost=float(ref["cost"]), tf_s=float(ref.get("tf_s", np.nan)),
                          cost_thrust=ref.get("cost_thrust"), cost_torque=ref.get("cost_torque"),
                          delta_v_mps=ref.get("delta_v_mps"))
+
+
+def initial_plan_reference(initial: Mapping[str, Any] | None) -> ReferencePlan | None:
+    """The controller's initial plan at t = 0 (summary.json's ``initial_plan``, see
+    :attr:`~mpc_docking.sim.closed_loop.RunSummary.initial_plan`), if the run recorded it."""
+    if not isinstance(initial, Mapping) or "cost" not in initial:
+        return None
+    mode = str(initial.get("mode", "point"))
+    how = "synchronized multi-start" if mode == "synchronized" else "SCP"
+    return ReferencePlan(
+        source=f"the controller's initial plan at t = 0 ({how}, horizon grid N = "
+               f"{initial.get('n_intervals', '?')}, tf = {float(initial.get('tf_s', np.nan)):g}"
+               " s)", cost=float(initial["cost"]), tf_s=float(initial.get("tf_s", np.nan)),
+        cost_thrust=initial.get("cost_thrust"), cost_torque=initial.get("cost_torque"),
+        delta_v_mps=initial.get("delta_v_mps"), kind="initial", mode=mode)
 
 
 def contact_threshold_m(rec: RunRecord) -> float:
@@ -164,12 +199,14 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
     rows.append(KeyResult("Delta-v, sum ||f_body|| Ts / M", f"{s.delta_v_mps:.4g} m/s", dv_ref))
     if ref is not None:
         ratio = s.cost / ref.cost
-        j_ref = f"plan J = {ref.cost:.6g}; J/J_plan = {ratio:.4g}" + (
+        j_ref = f"{ref.name} J = {ref.cost:.6g}; {ref.ratio_name} = {ratio:.4g}" + (
             f" ({100.0 * (ratio - 1.0):+.2g} %)" if abs(ratio - 1.0) < 1.0 else "")
     else:
         j_ref = "no reference plan given (see Reference plan below)"
-    rows.append(KeyResult("Cost J (closed loop)", f"{s.cost:.6g}", j_ref, "info",
-                          cost_explanation(rec, short=True)))
+    why = cost_explanation(rec, short=True)
+    if ref is not None and ref.kind == "initial":
+        why += "; reference: the controller's own initial plan (no open-loop plan given)"
+    rows.append(KeyResult("Cost J (closed loop)", f"{s.cost:.6g}", j_ref, "info", why))
     t_end = s.t_capture_s
     rows.append(KeyResult(
         "Docking time t_capture", "—" if t_end is None else f"{t_end:g} s",
@@ -219,14 +256,21 @@ def cost_explanation(rec: RunRecord, *, short: bool = False) -> str:
         text += (f" The torque part dominates: in {s.mode} mode the servicer must turn its "
                  f"port with the target's, spinning up from {w_s0:.3g} deg/s to the target's "
                  f"angular velocity of {w_t:.3g} deg/s")
-        if rec.reference is not None and rec.reference.cost_torque is not None:
-            ref_torque = m.mu_m * float(rec.reference.cost_torque)
-            text += (f"; the point-mode plan spends {ref_torque:.4g} on torque, which is "
-                     f"why J is {s.cost / rec.reference.cost:.3g} times the plan's")
+        ref = rec.reference
+        if ref is not None and ref.cost_torque is not None:
+            ref_torque = m.mu_m * float(ref.cost_torque)
+            if ref.mode == "point":
+                text += (f"; the point-mode plan spends {ref_torque:.4g} on torque, which is "
+                         f"why J is {s.cost / ref.cost:.3g} times the plan's")
+            else:
+                text += (f"; the synchronized {ref.name} spends {ref_torque:.4g} on torque "
+                         f"as well ({ref.ratio_name} = {s.cost / ref.cost:.4g})")
         text += "."
     elif rec.reference is not None:
-        text += (f" The plan of the same docking costs {rec.reference.cost:.6g} (J/J_plan = "
-                 f"{s.cost / rec.reference.cost:.4g}).")
+        ref = rec.reference
+        what = ("The plan of the same docking" if ref.kind == "plan" else
+                "The controller's initial plan at t = 0")
+        text += f" {what} costs {ref.cost:.6g} ({ref.ratio_name} = {s.cost / ref.cost:.4g})."
     return text
 
 

@@ -68,6 +68,7 @@ from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
+from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.progress import ProgressEvent
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
@@ -165,6 +166,12 @@ class RunSummary:
     (:func:`dockability_figures`)."""
     plant: str = "native"
     """Truth plant flown (``native`` or ``basilisk``, :mod:`mpc_docking.sim.interface`)."""
+    initial_plan: dict[str, object] = field(default_factory=dict)
+    """The controller's initial plan at t = 0 (:meth:`MpcController.initialize`: the
+    synchronized multi-start's best plan, or point mode's SCP plan) on its horizon grid, as
+    :func:`initial_plan_figures` gives it (``cost`` with ``mu_tf t_dock``, ``cost_thrust``,
+    ``cost_torque``, ``delta_v_mps``, ``tf_s``, ``n_intervals``, ``mode``); empty when the run
+    made none.  The run report holds J against it when no open-loop plan is given."""
 
 
 @dataclass
@@ -308,6 +315,7 @@ class _Flight:
         self.outage_s = 0.0
         self.thrust_axes = np.full(3, self.params.max_thrust_N)
         self.safe_hold: dict[str, object] = {}
+        self.initial_plan: dict[str, object] = {}
         self.dockability: dict[str, float] = {}
         self.actuators_changed = False
         self.end_state: PlantTruth | None = None
@@ -706,7 +714,8 @@ def run_closed_loop(
             if not ctrl.has_plan:
                 w0 = time.perf_counter()
                 try:
-                    ctrl.initialize(est)
+                    plan0 = ctrl.initialize(est)
+                    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.grid(est.t))
                 except MpcDockingError as exc:
                     fl.faults += 1
                     fl.event(est.t, "initial_plan", f"failed: {exc}")
@@ -854,6 +863,21 @@ def run_closed_loop(
                    navigation_noise, t_dock, records, record_step, record_subproblems, wall0)
 
 
+def initial_plan_figures(ctrl: MpcController, plan: Trajectory,
+                         grid: FloatArray) -> dict[str, object]:
+    """Cost (``mu_tf tf + mu_v sum dt ||v||^2 + mu_m sum dt ||m||^2``, the closed loop's J),
+    its thrust (N^2 s) and torque (N^2 m^2 s) parts and delta-v (m/s) of a plan of the
+    controller on its horizon ``grid`` (s; zero-order hold per interval)."""
+    m = ctrl.model
+    dt = np.diff(grid)
+    cost_v = float(dt @ np.sum(plan.v**2, axis=1))
+    cost_m = float(dt @ np.sum(plan.m**2, axis=1)) if plan.m is not None else 0.0
+    return {"cost": m.mu_tf * float(grid[-1]) + m.mu_v * cost_v + m.mu_m * cost_m,
+            "cost_thrust": cost_v, "cost_torque": cost_m,
+            "delta_v_mps": float(dt @ np.linalg.norm(plan.v, axis=1)) / m.mass_kg,
+            "tf_s": float(grid[-1]), "n_intervals": int(dt.size), "mode": ctrl.mode}
+
+
 def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
             plant: Plant, status: RunStatus, reason: str, t_capture: float | None,
             mode: str, solver: str, navigation_noise: bool, t_dock: float,
@@ -892,6 +916,7 @@ def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
         safe_hold=dict(fl.safe_hold) if fl is not None else {},
         dockability=dict(fl.dockability) if fl is not None else {},
         plant=str(getattr(plant, "kind", type(plant).__name__)),
+        initial_plan=dict(fl.initial_plan) if fl is not None else {},
     )
     cset: dict[str, object] = {}
     sset: dict[str, object] = {}
