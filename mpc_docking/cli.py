@@ -415,7 +415,8 @@ def plan(args: argparse.Namespace) -> int:
 
     with progress_display(quiet=args.quiet) as progress:
         progress(ProgressEvent("report", 0, 2, message="figures and data"))
-        paths = write_plan_outputs(outcome, out)
+        paths = write_plan_outputs(outcome, out,
+                                   cli_overrides=getattr(args, "cli_overrides", None))
         progress(ProgressEvent("report", 1, 2, message="rendering report.pdf"))
         paths.append(write_plan_report(out))
     for path in paths:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -170,6 +171,7 @@ def execute_plan(
     if sync:
         assert fixed_tf is not None
         plan, resolve_time, coarse_iterations = _synchronized_plan(planner, fixed_tf)
+        settings = _synchronized_scp_settings()  # what the plan was finished with
         solve_time = time.perf_counter() - t0 - resolve_time
     else:
         if fixed_tf is None:
@@ -265,7 +267,7 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
     from mpc_docking.opt.direct import DirectSubproblem
     from mpc_docking.opt.problem import SubproblemSpec
     from mpc_docking.opt.scp import solve_scp
-    from mpc_docking.synchronized import SYNC_SCALING, MultiStartSettings, plan_synchronized
+    from mpc_docking.synchronized import SYNC_SCALING, plan_synchronized
 
     model, N = planner.model, planner.n_intervals
     sp = plan_synchronized(model, N, tf, solver=planner.solver_settings)
@@ -278,15 +280,23 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
     plan = Plan(tf_s=tf, t=sp.t, trajectory=traj, scp=sp.scp, cost=sp.cost,
                 cost_thrust=cost_v, cost_torque=cost_m,
                 delta_v_mps=float(dts @ np.linalg.norm(traj.v, axis=1)) / model.mass_kg)
-    cfg = MultiStartSettings()
     sub = DirectSubproblem(SubproblemSpec(n_intervals=N, terminal="synchronized"), SYNC_SCALING)
     lin = DockingLinearizer(model, sp.t, model.predict_target(np.array([0.0, tf])),
                             SYNC_SCALING, synchronized=True)
     t1 = time.perf_counter()
-    solve_scp(sub, lin, traj, planner.solver_settings,
-              ScpSettings(max_iterations=cfg.max_iterations, tol_decrease=cfg.tol_decrease,
-                          tol_violation=cfg.tol_violation), lin.project_corrected)
+    solve_scp(sub, lin, traj, planner.solver_settings, _synchronized_scp_settings(),
+              lin.project_corrected)
     return plan, time.perf_counter() - t1, sp.multistart.iterations
+
+
+def _synchronized_scp_settings() -> ScpSettings:
+    """The SCP settings :func:`~mpc_docking.synchronized.plan_synchronized` finishes a plan
+    with (those of the multi-start's finishing runs)."""
+    from mpc_docking.synchronized import MultiStartSettings
+
+    cfg = MultiStartSettings()
+    return ScpSettings(max_iterations=cfg.max_iterations, tol_decrease=cfg.tol_decrease,
+                       tol_violation=cfg.tol_violation)
 
 
 def _ipopt_cross_check(scenario: Scenario, plan: Plan, synchronized: bool) -> dict[str, Any]:
@@ -320,8 +330,10 @@ def _png(fig: Any) -> bytes:
     return buf.getvalue()
 
 
-def write_plan_outputs(outcome: PlanOutcome, out: Path) -> list[Path]:
-    """Write ``summary.json``, ``trajectory.npz``, ``scenario.toml`` and the figures to ``out``.
+def write_plan_outputs(outcome: PlanOutcome, out: Path, *,
+                       cli_overrides: Mapping[str, object] | None = None) -> list[Path]:
+    """Write ``summary.json``, ``trajectory.npz``, ``scenario.toml`` and the figures to ``out``
+    (``cli_overrides``: the command-line options the user gave, recorded in summary.json).
 
     ``trajectory.npz`` holds the nodes (``t``, ``x``, ``v``, ``xa``, ``m``), the dense
     re-simulation (``t_dense``, ``x_dense``, ``xa_servicer_dense``, ``xa_target_dense``), the
@@ -360,6 +372,8 @@ def write_plan_outputs(outcome: PlanOutcome, out: Path) -> list[Path]:
     summary = asdict(outcome.summary)
     if outcome.cross_check is not None:
         summary["cross_check"] = outcome.cross_check
+    if cli_overrides is not None:
+        summary["cli_overrides"] = dict(cli_overrides)
     paths = [
         write_json(out / "summary.json", summary),
         atomic_savez(out / "trajectory.npz", **arrays),

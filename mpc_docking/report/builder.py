@@ -106,6 +106,7 @@ __all__ = [
     "dataclass_rows",
     "display_path",
     "field_docs",
+    "fixed_layout",
     "format_value",
     "legend_above",
     "provenance_or_default",
@@ -1229,6 +1230,29 @@ def legend_above(ax: Axes, ncols: int = 3) -> None:
     """A frameless legend just above the top right of ``ax`` (outside the data)."""
     ax.legend(ncols=ncols, loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8,
               frameon=False, borderaxespad=0.1)
+
+
+def fixed_layout(fig: Figure, *, left_in: float = 0.85, right_in: float = 0.15,
+                 bottom_in: float = 0.5, top_in: float = 0.4, hspace_in: float = 0.42) -> None:
+    """A fixed layout for a column of axes (``fig.subplots(n, 1, sharex=True)``): margins
+    and the gap between axes in inches, room for the tick labels and y label on the left,
+    the x label below and a :func:`legend_above` or a small title above every axes.
+
+    Instead of matplotlib's constrained layout, which measures every tick label of every
+    axes before drawing them (measured: a quarter of drawing the run report's figures); the
+    margins hold the widest labels the report figures have (``-1e-06`` and a 10 pt label).
+    """
+    axes = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
+    if not axes:
+        return
+    spec = axes[0].get_subplotspec()
+    assert spec is not None
+    rows = spec.get_gridspec().nrows
+    w, h = (float(v) for v in fig.get_size_inches())
+    fig.set_layout_engine("none")
+    ax_h = (h - top_in - bottom_in - (rows - 1) * hspace_in) / rows
+    fig.subplots_adjust(left=left_in / w, right=1.0 - right_in / w, bottom=bottom_in / h,
+                        top=1.0 - top_in / h, hspace=hspace_in / ax_h)
 
 
 def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,

@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mpc_docking.figures import COMPONENT_STYLES
-from mpc_docking.report.builder import legend_above
+from mpc_docking.report.builder import fixed_layout, legend_above
 
 __all__ = [
     "figure_planned_vs_flown",
@@ -100,7 +100,7 @@ def figure_run_docking_errors(
 
     ``e_p, e_v`` : shape (K, 3), at the end times ``t_state`` (K,), s.
     """
-    fig = Figure(figsize=(7.0, 9.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 9.0))
     ax1, ax2, ax3, ax4 = fig.subplots(4, 1, sharex=True)
     for i in range(3):
         ax1.plot(t_state, e_p[:, i], COMPONENT_STYLES[i], color="k", lw=1.0, label=_LVLH[i])
@@ -121,6 +121,7 @@ def figure_run_docking_errors(
     for ax in (ax1, ax2, ax3, ax4):
         legend_above(ax, ncols=4)
     _finish([ax1, ax2, ax3, ax4])
+    fixed_layout(fig)
     return fig
 
 
@@ -146,7 +147,7 @@ def figure_run_controls(
 
     ``edges`` : shape (K + 1,), :func:`step_edges`; ``force_body, torque_body`` : (K, 3).
     """
-    fig = Figure(figsize=(7.0, 6.6), layout="constrained")
+    fig = Figure(figsize=(7.0, 6.6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for ax, values, bound, unit, what in (
             (ax1, force_body, max_thrust_N, "N", "thrust"),
@@ -161,6 +162,7 @@ def figure_run_controls(
         legend_above(ax, ncols=4)
     _mark_dock((ax1, ax2), t_dock_s)
     _finish([ax1, ax2])
+    fixed_layout(fig)
     return fig
 
 
@@ -171,7 +173,7 @@ def figure_run_attitude(
 ) -> Figure:
     """Port misalignment (deg) and angular-velocity mismatch (deg/s) on logarithmic axes
     with their tolerances, and the servicer body rates (deg/s)."""
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 8.0))
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     final = f" ({attitude_error_deg[-1]:.3g} deg at the end)" if attitude_error_deg.size else ""
     ax1.plot(t_state, attitude_error_deg, "-", color="k", lw=1.2, label="misalignment" + final)
@@ -196,6 +198,7 @@ def figure_run_attitude(
     for ax in (ax1, ax2, ax3):
         legend_above(ax, ncols=3)
     _finish([ax1, ax2, ax3])
+    fixed_layout(fig)
     return fig
 
 
@@ -206,7 +209,7 @@ def figure_planned_vs_flown(
 ) -> Figure:
     """The open-loop plan (grey) and the closed loop (black): rho in LVLH (m), their
     distance (m, log) and the force norm (N)."""
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 8.0))
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     for i in range(3):
         ax1.plot(t_plan, x_plan[:, i], COMPONENT_STYLES[i], color="0.6", lw=2.2,
@@ -231,6 +234,7 @@ def figure_planned_vs_flown(
     ax3.set_ylabel("force norm [N]")
     legend_above(ax3, ncols=2)
     _finish([ax1, ax2, ax3])
+    fixed_layout(fig)
     return fig
 
 
@@ -239,7 +243,7 @@ def figure_run_margins(
     torque_utilisation: FloatArray, *, collision_tol_m: float, t_dock_s: float,
 ) -> Figure:
     """Keep-out margin per period (m, symmetric log) and thrust / torque utilisation."""
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    fig = Figure(figsize=(7.0, 8.0))
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     low = float(np.min(separation_margin_m)) if separation_margin_m.size else 0.0
     _held(ax1, edges, separation_margin_m, "-",
@@ -260,6 +264,7 @@ def figure_run_margins(
     for ax in (ax1, ax2, ax3):
         legend_above(ax, ncols=3)
     _finish([ax1, ax2, ax3])
+    fixed_layout(fig)
     return fig
 
 
@@ -279,7 +284,7 @@ def figure_run_slacks(
     shown = [sl for sl, on in zip(series, nonzero, strict=True) if on]
     zero = [label.rsplit(" [", 1)[0] for (_, label), on in zip(series, nonzero, strict=True)
             if not on]
-    fig = Figure(figsize=(7.0, 2.2 + 2.2 * max(len(shown), 1)), layout="constrained")
+    fig = Figure(figsize=(7.0, 2.2 + 2.2 * max(len(shown), 1)))
     axes = list(np.atleast_1d(fig.subplots(max(len(shown), 1), 1, sharex=True)))
     for ax, (values, label) in zip(axes, shown, strict=False):
         peak = f" (max {np.max(values):.3g})" if values.size else ""
@@ -292,6 +297,7 @@ def figure_run_slacks(
                      ha="center", color="0.4")
     _mark_dock(axes, t_dock_s)
     _finish(axes)
+    fixed_layout(fig)
     return fig, zero
 
 
@@ -302,7 +308,7 @@ def figure_run_timing(
 ) -> Figure:
     """Per-step solve and step wall times (ms, log), SCP iterations with fallbacks, t_dock (s)."""
     moved = bool(t_dock.size and np.ptp(t_dock) > 0.0)
-    fig = Figure(figsize=(7.0, 8.0 if moved else 5.6), layout="constrained")
+    fig = Figure(figsize=(7.0, 8.0 if moved else 5.6))
     axes = list(fig.subplots(3 if moved else 2, 1, sharex=True))
     ax1, ax2 = axes[:2]
     ax1.plot(t, 1e3 * step_time_s, "-", color="0.55", lw=0.9, label="step (controller call)")
@@ -328,4 +334,5 @@ def figure_run_timing(
         ax3.ticklabel_format(axis="y", useOffset=False)
         legend_above(ax3, ncols=1)
     _finish(axes)
+    fixed_layout(fig)
     return fig
