@@ -15,7 +15,7 @@ from mpc_docking.report.builder import KeyResult, ReportBuilder, state_cell, sta
 def test_every_committed_report_is_listed() -> None:
     """Each PDF named in reports/README.md's table has a job; references are plans."""
     names = {j.name for j in regenerate.REPORTS}
-    assert len(names) == len(regenerate.REPORTS) == 13
+    assert len(names) == len(regenerate.REPORTS) == 14
     for job in regenerate.REPORTS:
         assert job.args[0] in ("plan", "run")
         for ref in (job.reference, job.counterpart):

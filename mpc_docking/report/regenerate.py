@@ -61,13 +61,13 @@ REPORTS: tuple[ReportJob, ...] = (
     ReportJob("tumbling_target_plan", ("plan", TUMBLING, "--tf", "420"),
               "the same case, physical (inertial) attitude model",
               counterpart="michael2013_plan"),
-    ReportJob("tumbling_target_plan_sync", ("plan", TUMBLING, "--mode", "synchronized",
+    ReportJob("tumbling_target_sync_plan", ("plan", TUMBLING, "--mode", "synchronized",
                                             "--ipopt"),
               "the synchronized open-loop optimum at the run's tf (ports aligned, rates "
               "matched), cross-checked with IPOPT"),
     ReportJob("tumbling_target_run", ("run", TUMBLING),
               "closed-loop MPC against the truth plant, synchronized capture (the README's "
-              "main job)", reference="tumbling_target_plan_sync"),
+              "main job)", reference="tumbling_target_sync_plan"),
     ReportJob("tumbling_target_run_point", ("run", TUMBLING, "--mode", "point"),
               "point mode (docking points only, the paper's terminal condition): ends "
               "point_reached", reference="tumbling_target_plan"),
@@ -95,8 +95,10 @@ LAYOUT = "\n".join([
     "Every report opens with page 1 \"Key results\": the status and its reason, each "
     "capture criterion against its tolerance (unmet red, cautions amber; in point mode the "
     "port alignment and rate are \"not required\", never a pass), the minimum keep-out "
-    "margin and when, delta-v, the cost J against its reference, tf, compute and "
-    "fallbacks. The sections follow:",
+    "margin and when, delta-v, the cost J against its reference (a run: the plan of the "
+    "same scenario, tf and docking conditions, J/J_plan; given none, the controller's own "
+    "initial plan at t = 0, J/J_init; a plan: the IPOPT cross-check, J/J_IPOPT), tf, "
+    "compute and fallbacks. The sections follow:",
     "",
     "| kind | sections after page 1 |",
     "|---|---|",
