@@ -97,7 +97,7 @@ FloatArray = NDArray[np.float64]
 _LATER_FIELDS: dict[str, Any] = {
     "tf_search_n_intervals": None, "created_utc": "", "solver_settings": {},
     "scp_settings": {}, "scp_history": [], "coarse_iterations": 0, "tf_search_converged": [],
-    "scp_reason": "",
+    "scp_reason": "", "mode": "point",
 }
 """PlanSummary fields that older plan jobs did not write, with their stand-ins."""
 
