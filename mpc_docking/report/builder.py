@@ -1,8 +1,10 @@
 """Reusable report building blocks: style, text wrapping, tables, pages, provenance.
 
 * :data:`STYLE` (:class:`ReportStyle`): page size (A4 portrait), margins, fonts, colours and
-  matplotlib rcParams (TrueType fonts embedded, ``pdf.fonttype = 42``), in one place;
-  :func:`style_context` applies them -- create report figures inside it.
+  matplotlib rcParams (the PDF core font Helvetica by default, :attr:`ReportStyle.core_fonts`;
+  else TrueType embedded, ``pdf.fonttype = 42``), in one place; :func:`style_context`
+  applies them -- create report figures inside it; :func:`fixed_layout` places a column of
+  axes without the constrained layout's measuring pass.
 * :class:`ReportBuilder`: collects pages and renders ONE PDF, deterministically (fixed
   metadata, no dates) and atomically (:meth:`ReportBuilder.write`: rendered into memory, then
   :func:`~mpc_docking.io.atomic_write_bytes`).  Page helpers: :meth:`~ReportBuilder.cover_page`
