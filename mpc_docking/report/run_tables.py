@@ -194,7 +194,7 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
         f"≥ {limit:g} m (collision tolerance)", "ok" if margin >= limit else "fail",
         "" if margin >= limit else "keep-out violated in the truth plant"))
     ref = rec.reference
-    dv_ref = (f"plan {ref.delta_v_mps:.4g} m/s ({s.delta_v_mps / ref.delta_v_mps:.4g} \u00d7)"
+    dv_ref = (f"{ref.name} {ref.delta_v_mps:.4g} m/s ({s.delta_v_mps / ref.delta_v_mps:.4g} \u00d7)"
               if ref is not None and ref.delta_v_mps else "")
     rows.append(KeyResult("Delta-v, sum ||f_body|| Ts / M", f"{s.delta_v_mps:.4g} m/s", dv_ref))
     if ref is not None:
