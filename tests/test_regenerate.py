@@ -15,7 +15,7 @@ from mpc_docking.report.builder import KeyResult, ReportBuilder, state_cell, sta
 def test_every_committed_report_is_listed() -> None:
     """Each PDF named in reports/README.md's table has a job; references are plans."""
     names = {j.name for j in regenerate.REPORTS}
-    assert len(names) == len(regenerate.REPORTS) == 13
+    assert len(names) == len(regenerate.REPORTS) == 14
     for job in regenerate.REPORTS:
         assert job.args[0] in ("plan", "run")
         for ref in (job.reference, job.counterpart):
@@ -52,8 +52,8 @@ def test_key_results_page_is_reusable() -> None:
     reader = pypdf.PdfReader(io.BytesIO(pdf))
     text = " ".join(reader.pages[0].extract_text().split())
     assert "Status: point_reached 3 runs in safe hold" in text
-    assert "Worst misalignment 2.4 deg ≤ 2 deg NOT MET: run 17" in text
-    assert "15.7 deg ≤ 2 deg not required: point mode" in text
+    assert "Worst misalignment 2.4 deg <= 2 deg NOT MET: run 17" in text
+    assert "15.7 deg <= 2 deg not required: point mode" in text
     assert "caution: above the plan" in text and "PASS" not in text
     assert [o.title for o in reader.outline] == ["Key results", "1 Details"]
     assert status_state("point_reached") == "warn" and status_state("converged, verified") == "ok"

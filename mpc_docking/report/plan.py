@@ -97,7 +97,7 @@ FloatArray = NDArray[np.float64]
 _LATER_FIELDS: dict[str, Any] = {
     "tf_search_n_intervals": None, "created_utc": "", "solver_settings": {},
     "scp_settings": {}, "scp_history": [], "coarse_iterations": 0, "tf_search_converged": [],
-    "scp_reason": "",
+    "scp_reason": "", "mode": "point",
 }
 """PlanSummary fields that older plan jobs did not write, with their stand-ins."""
 
@@ -627,7 +627,7 @@ def plan_key_results(res: PlanResult,
                "docking_velocity_error_mps": s.docking_velocity_error_mps,
                "attitude_error_deg": float(angle[-1]), "rate_error_degps": float(rate[-1]),
                **res.extra}
-    criteria = capture_criteria(summary, sc.capture, str(res.extra.get("mode", "point")))
+    criteria = capture_criteria(summary, sc.capture, s.mode)
     rows = criterion_rows(criteria, "at tf (re-simulated)")
     status = s.status + (", verified" if s.verified else ", NOT verified")
     reason = "" if s.verified else "the re-simulation does not meet the verification checks (A.3)"
@@ -677,8 +677,9 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
     difference is then computed and shown on page 1.
     """
     s, sc = res.summary, res.scenario
-    variant = f"N = {s.N}, tf {'searched' if s.tf_free else f'{s.tf_s:g} s'}, {s.solver}, " \
-              f"attitude '{s.attitude_frame}'"
+    variant = ("synchronized, " if s.mode == "synchronized" else "") + \
+        f"N = {s.N}, tf {'searched' if s.tf_free else f'{s.tf_s:g} s'}, {s.solver}, " \
+        f"attitude '{s.attitude_frame}'"
     prov = provenance_or_default(provenance)
     with style_context():
         b = ReportBuilder(f"mpc-docking plan report: {s.scenario} ({variant})",
