@@ -746,6 +746,9 @@ def _compare_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated corpora: point, synchronized, corridor")
     parser.add_argument("--stride", type=int, default=1,
                         help="re-solve every STRIDE-th recorded subproblem")
+    parser.add_argument("--max-subproblems", type=int, default=100, metavar="N",
+                        help="re-solve at most N recorded subproblems per corpus, spread "
+                             "evenly over the run (default: 100; 0: all)")
     parser.add_argument("--no-closed-loop", action="store_true",
                         help="skip the closed-loop runs per solver")
     parser.add_argument("--out", type=Path, default=None,
@@ -770,14 +773,20 @@ def compare_solvers_command(args: argparse.Namespace) -> int:
         raise CommandError(f"--modes must list some of {', '.join(MODES)}, not {args.modes!r}")
     if args.stride < 1:
         raise CommandError(f"--stride must be at least 1, not {args.stride}")
+    if args.max_subproblems < 0:
+        raise CommandError(f"--max-subproblems must be 0 (all) or positive, not "
+                           f"{args.max_subproblems}")
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     if not solvers:
         raise CommandError("--solvers is empty")
     out = _output_dir(scn, args.out, "solvers")
-    result = compare_solvers(scn, solvers, modes=modes,
-                             stride=args.stride, loop=not args.no_closed_loop)
+    result = compare_solvers(scn, solvers, modes=modes, stride=args.stride,
+                             loop=not args.no_closed_loop, max_subproblems=args.max_subproblems)
     if result.skipped:
         print(f"skipped (not installed): {', '.join(result.skipped)}")
+    for mode, n in result.corpus_sizes.items():
+        total = (result.recorded_sizes or {}).get(mode, n)
+        print(f"  corpus {mode}: {n} of {total} recorded subproblems re-solved")
     for name, s in result.summary.items():
         t = s["total_time_s"]
         print(f"  {name:>14}: solved {s['solved']}/{s['solves']}, time median "

@@ -9,8 +9,13 @@ reference, Clarabel at :data:`REFERENCE_EPS`: solve time (solver only, and with 
 assembly and update), iterations, status, objective gap, largest row/cone violation, thrust
 difference.  Variants: ``osqp`` (warm-started from the previous record's multipliers, as in
 the loop), ``osqp-cold`` (no warm start), ``osqp-nopolish``, ``osqp-tight`` (1e-7),
-``clarabel`` (1e-8), and any other solver cvxpy has installed (``piqp``, ``daqp``, ``scs``,
-``ecos``, ``highs``; skipped, and said so, when absent).
+``osqp-legacy`` (the backend before the row scaling and the active-set KKT polish of
+:mod:`mpc_docking.opt.backends.osqp`), ``clarabel`` (1e-8), and any other solver cvxpy has
+installed (``piqp``, ``daqp``, ``scs``, ``ecos``, ``highs``, through cvxpy at the solver's
+own default tolerances, so their times include cvxpy's canonicalization; skipped, and said
+so, when absent).  A corpus larger than ``max_subproblems`` is subsampled evenly (records
+``round(linspace(0, n - 1, max_subproblems))``; the warm-started ``osqp`` then starts each
+record from the multipliers of the previous record kept, not of the previous step).
 
 (b) Closed loop: the same scenario flown with each direct solver: outcome, capture errors,
 cost, fallbacks, step-time p95.
@@ -71,6 +76,8 @@ class Variant:
     """``osqp``, ``clarabel`` or ``cvxpy:<solver>``."""
     settings: SolverSettings
     warm: bool = True
+    legacy: bool = False
+    """OSQP: without the row scaling and the active-set KKT polish (the backend before)."""
 
 
 def variants(solvers: Sequence[str]) -> tuple[list[Variant], list[str]]:
@@ -86,7 +93,8 @@ def variants(solvers: Sequence[str]) -> tuple[list[Variant], list[str]]:
             base = default_settings("osqp")
             out += [Variant("osqp", "osqp", base), Variant("osqp-cold", "osqp", base, False),
                     Variant("osqp-nopolish", "osqp", replace(base, polish=False)),
-                    Variant("osqp-tight", "osqp", replace(base, eps=1e-7, max_iter=50_000))]
+                    Variant("osqp-tight", "osqp", replace(base, eps=1e-7, max_iter=50_000)),
+                    Variant("osqp-legacy", "osqp", base, legacy=True)]
         elif name == "clarabel":
             out.append(Variant("clarabel", "clarabel", default_settings("clarabel")))
         elif name in installed:
@@ -145,6 +153,8 @@ def _subproblem(corpus: Corpus, v: Variant) -> DirectSubproblem:
     if v.backend == "osqp":
         backend = OsqpBackend()
         backend.warm = v.warm
+        if v.legacy:
+            backend.row_scale, backend.kkt_steps = {}, None
         return DirectSubproblem(corpus.spec, corpus.scaling, backend=backend)
     if v.backend.startswith("cvxpy:"):
         return DirectSubproblem(corpus.spec, corpus.scaling,
@@ -279,26 +289,43 @@ class StudyResult:
     variants: list[Variant]
     skipped: list[str]
     corpus_sizes: dict[str, int]
+    """Records re-solved per corpus."""
+    recorded_sizes: dict[str, int] | None = None
+    """Records recorded per corpus (before ``stride`` and ``max_subproblems``)."""
+
+
+def subsample(n: int, max_subproblems: int) -> list[int]:
+    """Indices of ``max_subproblems`` records spread evenly over ``n`` (all when
+    ``max_subproblems`` is 0 or at least ``n``)."""
+    if max_subproblems <= 0 or max_subproblems >= n:
+        return list(range(n))
+    return sorted({int(i) for i in np.round(np.linspace(0, n - 1, max_subproblems))})
 
 
 def compare_solvers(scenario: Scenario, solvers: Sequence[str], *,
                     modes: Sequence[Mode] = ("point",), t_dock: float | None = None,
-                    stride: int = 1, loop: bool = True) -> StudyResult:
-    """Run the study (module docstring); ``stride``: re-solve every stride-th record."""
+                    stride: int = 1, loop: bool = True,
+                    max_subproblems: int = 0) -> StudyResult:
+    """Run the study (module docstring); ``stride``: re-solve every stride-th record;
+    ``max_subproblems``: then at most this many per corpus, spread evenly (0: all)."""
     from mpc_docking.run_job import scheduled_docking_time
 
     td = scheduled_docking_time(scenario, t_dock)
     vs, skipped = variants(solvers)
     rows: list[dict[str, Any]] = []
     sizes: dict[str, int] = {}
+    recorded: dict[str, int] = {}
     for mode in modes:
         corpus = record_corpus(scenario, mode, td)
-        corpus = replace(corpus, records=corpus.records[::max(1, stride)])
+        recorded[mode] = len(corpus.records)
+        kept = corpus.records[::max(1, stride)]
+        kept = [kept[i] for i in subsample(len(kept), max_subproblems)]
+        corpus = replace(corpus, records=kept)
         sizes[mode] = len(corpus.records)
         rows += resolve_corpus(corpus, vs)
     names = [v.name for v in vs]
     cl = closed_loop(scenario, solvers, modes, td) if loop else []
-    return StudyResult(rows, summarize(rows, names), cl, vs, skipped, sizes)
+    return StudyResult(rows, summarize(rows, names), cl, vs, skipped, sizes, recorded)
 
 
 # ----------------------------------------------------------------------------------------
@@ -376,8 +403,11 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
                        subtitle=("Recorded closed-loop subproblems re-solved by every solver "
                                  "on identical data, against Clarabel at "
                                  f"{REFERENCE_EPS:g}; closed-loop runs per solver."), facts=[
-        ("corpora", ", ".join(f"{m}: {n} subproblems" for m, n in
-                              result.corpus_sizes.items())),
+        ("corpora", ", ".join(
+            f"{m}: {n} subproblems" + (
+                f" (of {result.recorded_sizes[m]} recorded, evenly spread)"
+                if result.recorded_sizes and result.recorded_sizes.get(m, n) != n else "")
+            for m, n in result.corpus_sizes.items())),
         ("variants", ", ".join(v.name for v in result.variants)),
         ("skipped (not installed)", ", ".join(result.skipped) or "none")])
     cols = [Column("variant", 1.3), Column("solved", 0.8, "right"),
@@ -418,6 +448,7 @@ def write_outputs(result: StudyResult, scenario: Scenario, out: Path) -> list[Pa
     """comparison.json, comparison.csv and comparison.pdf in ``out`` (atomic writes)."""
     pdf = report_pdf(result, scenario)
     summary = {"scenario": scenario.name, "corpus_sizes": result.corpus_sizes,
+               "recorded_sizes": result.recorded_sizes,
                "variants": [{**asdict(v), "settings": asdict(v.settings)}
                             for v in result.variants],
                "skipped": result.skipped, "per_variant": result.summary,
@@ -440,4 +471,5 @@ def _ratios(result: StudyResult) -> dict[str, float]:
     return {n: (m / best if np.isfinite(m) else float("nan")) for n, m in med.items()}
 
 
-__all__ = ["MODES", "StudyResult", "compare_solvers", "performance_profile", "write_outputs"]
+__all__ = ["MODES", "StudyResult", "compare_solvers", "performance_profile", "subsample",
+           "write_outputs"]

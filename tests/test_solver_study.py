@@ -14,6 +14,7 @@ from mpc_docking.solver_study import (
     performance_profile,
     resolve_corpus,
     solved,
+    subsample,
     summarize,
     variants,
 )
@@ -69,3 +70,38 @@ def test_cli_rejects_bad_modes_cleanly(capsys: pytest.CaptureFixture[str],
                  "--out", str(tmp_path)])
     assert code != 0
     assert "--modes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("n,k", [(453, 100), (10, 3), (10, 10), (10, 0), (5, 9), (1, 1), (7, 2)])
+def test_subsample_spreads_the_kept_records_evenly(n: int, k: int) -> None:
+    idx = subsample(n, k)
+    if k == 0 or k >= n:
+        assert idx == list(range(n))
+        return
+    assert len(idx) == k and idx[0] == 0 and idx[-1] == n - 1
+    gaps = np.diff(idx)
+    assert gaps.min() >= 1 and gaps.max() - gaps.min() <= 1  # even spacing, rounded
+
+
+def test_the_legacy_osqp_variant_is_the_backend_without_the_new_settings() -> None:
+    from mpc_docking.opt.backends.osqp import OsqpBackend
+    from mpc_docking.solver_study import _subproblem
+
+    vs, _ = variants(["osqp"])
+    legacy = next(v for v in vs if v.name == "osqp-legacy")
+    z = np.load(DATA / "tumbling_mpc_subproblems.npz")
+    spec = SubproblemSpec(**{k[5:]: (z[k].item() if z[k].dtype.kind != "U" else str(z[k]))
+                             for k in z.files if k.startswith("spec_")})
+    sub = _subproblem(Corpus("point", spec, Scaling(), []), legacy)
+    backend = sub.backend(legacy.settings)
+    assert isinstance(backend, OsqpBackend)
+    assert backend.row_scale == {} and backend.kkt_steps is None
+    assert OsqpBackend().kkt_steps is not None and OsqpBackend().row_scale
+
+
+def test_cli_rejects_a_negative_max_subproblems_cleanly(capsys: pytest.CaptureFixture[str],
+                                                        tmp_path: Path) -> None:
+    code = main(["compare-solvers", str(DATA / "short_docking.toml"), "--max-subproblems",
+                 "-1", "--out", str(tmp_path)])
+    assert code != 0
+    assert "--max-subproblems" in capsys.readouterr().err
