@@ -11,11 +11,12 @@ difference.  Variants: ``osqp`` (warm-started from the previous record's multipl
 the loop), ``osqp-cold`` (no warm start), ``osqp-nopolish``, ``osqp-tight`` (1e-7),
 ``osqp-legacy`` (the backend before the row scaling and the active-set KKT polish of
 :mod:`mpc_docking.opt.backends.osqp`), ``clarabel`` (1e-8), and any other solver cvxpy has
-installed (``piqp``, ``daqp``, ``scs``, ``ecos``, ``highs``, through cvxpy at the solver's
-own default tolerances, so their times include cvxpy's canonicalization; skipped, and said
-so, when absent).  A corpus larger than ``max_subproblems`` is subsampled evenly (records
-``round(linspace(0, n - 1, max_subproblems))``; the warm-started ``osqp`` then starts each
-record from the multipliers of the previous record kept, not of the previous step).
+installed (``daqp``, ``scs``, ``ecos``, ``highs``, through cvxpy at the solver's own
+default tolerances, so their times include cvxpy's canonicalization; ``piqp`` on its direct
+backend at Clarabel's tolerance; skipped, and said so, when absent).  A corpus larger than
+``max_subproblems`` is subsampled evenly (records ``round(linspace(0, n - 1,
+max_subproblems))``; the warm-started ``osqp`` then starts each record from the multipliers
+of the previous record kept, not of the previous step).
 
 (b) Closed loop: the same scenario flown with each direct solver: outcome, capture errors,
 cost, fallbacks, step-time p95.
@@ -29,6 +30,7 @@ objective is within :data:`SOLVED_RTOL` of the reference and its violation below
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
@@ -65,6 +67,9 @@ SOLVED_VIOLATION = 1e-5
 """... and its largest row or cone violation (scaled units) is at most this."""
 OPTIONAL = ("piqp", "daqp", "scs", "ecos", "highs", "proxqp")
 """Solvers run through cvxpy when installed."""
+DIRECT_OPTIONAL = ("piqp",)
+"""Optional solvers with a direct backend (:mod:`mpc_docking.opt.backends`), used instead of
+cvxpy when installed (tolerance: Clarabel's default ``eps``)."""
 
 
 @dataclass(frozen=True)
@@ -97,6 +102,8 @@ def variants(solvers: Sequence[str]) -> tuple[list[Variant], list[str]]:
                     Variant("osqp-legacy", "osqp", base, legacy=True)]
         elif name == "clarabel":
             out.append(Variant("clarabel", "clarabel", default_settings("clarabel")))
+        elif name in DIRECT_OPTIONAL and importlib.util.find_spec(name) is not None:
+            out.append(Variant(name, name, default_settings("clarabel")))
         elif name in installed:
             out.append(Variant(name, f"cvxpy:{name}", default_settings("clarabel")))
         else:

@@ -1,9 +1,9 @@
 """Solver backends of the convex subproblem, in a registry.
 
 One file per solver path, one lifecycle (:class:`~mpc_docking.opt.backends.base.Backend`):
-``osqp`` and ``clarabel`` on the directly assembled data, ``cvxpy:<solver>`` through cvxpy
-(the reference oracle; any solver cvxpy has).  Adding a solver is one file and one entry
-in :data:`REGISTRY`.
+``osqp``, ``clarabel`` and ``piqp`` (optional: PIQP installed) on the directly assembled
+data, ``cvxpy:<solver>`` through cvxpy (the reference oracle; any solver cvxpy has).  Adding
+a solver is one file and one entry in :data:`REGISTRY`.
 """
 
 from __future__ import annotations
@@ -14,10 +14,12 @@ from mpc_docking.opt.backends.base import Backend, BackendResult, check_accepts
 from mpc_docking.opt.backends.clarabel import ClarabelBackend
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
 from mpc_docking.opt.backends.osqp import OsqpBackend
+from mpc_docking.opt.backends.piqp import PiqpBackend
 
 REGISTRY: dict[str, Callable[[], Backend]] = {
     "osqp": OsqpBackend,
     "clarabel": ClarabelBackend,
+    "piqp": PiqpBackend,
 }
 """Direct backends by solver name (``cvxpy:<SOLVER>`` names are made by :func:`make`)."""
 

@@ -1,0 +1,114 @@
+"""PIQP (proximal interior point: equality and two-sided inequality rows, no cones) on the
+direct data.
+
+PIQP's form is ``min 0.5 z'Pz + c'z, A z = b, h_l <= G z <= h_u``: the equality rows of the
+problem go to ``A``, the others (lower, upper and ranged, infinite bounds kept) to ``G``.  The
+workspace is set up once per structure and settings and updated with values only.  An optional
+dependency (``pip install piqp``, the ``solvers`` extra); the backend says so when absent.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from mpc_docking.opt.backends.base import BackendResult, tags_of
+from mpc_docking.opt.blocks import ConicProblem
+from mpc_docking.opt.blocks.base import EQ, IntArray, Pattern
+from mpc_docking.opt.problem import ConeKind, FloatArray, SolveStatus, SubproblemError
+from mpc_docking.opt.solvers import SolverSettings
+
+DEFAULT_MAX_ITER = 250
+"""PIQP's iteration limit when the settings give none (its own default)."""
+
+
+class PiqpBackend:
+    """PIQP on the direct data (module docstring)."""
+
+    name = "piqp"
+    cones = frozenset({ConeKind.ZERO, ConeKind.NONNEG})
+
+    def __init__(self) -> None:
+        self._solver: Any = None
+        self._pattern: Pattern | None = None
+        self._prob: ConicProblem | None = None
+        self._eq = np.zeros(0, dtype=np.int64)
+        self._ineq = np.zeros(0, dtype=np.int64)
+        self._src_eq: IntArray = np.zeros(0, dtype=np.int64)
+        self._src_in: IntArray = np.zeros(0, dtype=np.int64)
+        self._csc_eq: Any = None
+        self._csc_in: Any = None
+
+    def _matrices(self, prob: ConicProblem) -> tuple[Any, Any]:
+        return (self._csc_eq.matrix(prob.A_vals[self._src_eq]),
+                self._csc_in.matrix(prob.A_vals[self._src_in]))
+
+    def setup(self, prob: ConicProblem, settings: SolverSettings) -> None:
+        try:
+            import piqp
+        except ImportError as exc:  # an optional dependency
+            raise SubproblemError("the piqp backend needs PIQP: pip install piqp") from exc
+
+        from mpc_docking.opt.backends.clarabel import CscPattern, diagonal
+
+        pat = prob.pattern
+        self._eq = np.flatnonzero(pat.kinds == EQ)
+        self._ineq = np.flatnonzero(pat.kinds != EQ)
+        pos = np.full(prob.n_rows, -1, dtype=np.int64)
+        pos[self._eq] = np.arange(self._eq.size)
+        pos[self._ineq] = np.arange(self._ineq.size)
+        is_eq = np.isin(pat.rows, self._eq)
+        self._src_eq = np.flatnonzero(is_eq)
+        self._src_in = np.flatnonzero(~is_eq)
+        self._csc_eq = CscPattern(pos[pat.rows[self._src_eq]], pat.cols[self._src_eq],
+                                  (self._eq.size, prob.n))
+        self._csc_in = CscPattern(pos[pat.rows[self._src_in]], pat.cols[self._src_in],
+                                  (self._ineq.size, prob.n))
+        self._pattern, self._prob = pat, prob
+        s = piqp.SparseSolver()
+        s.settings.verbose = False
+        s.settings.eps_abs = float(settings.eps)
+        s.settings.eps_rel = float(settings.eps)
+        s.settings.max_iter = int(settings.max_iter or DEFAULT_MAX_ITER)
+        A, G = self._matrices(prob)
+        s.setup(diagonal(prob.p), prob.q, A, prob.hi[self._eq], G, prob.lo[self._ineq],
+                prob.hi[self._ineq])
+        self._solver = s
+
+    def update(self, prob: ConicProblem) -> None:
+        if prob.pattern is not self._pattern:
+            raise ValueError("piqp: update with another structure (setup again)")
+        from mpc_docking.opt.backends.clarabel import diagonal
+
+        A, G = self._matrices(prob)
+        self._solver.update(P=diagonal(prob.p), c=prob.q, A=A, b=prob.hi[self._eq], G=G,
+                            h_l=prob.lo[self._ineq], h_u=prob.hi[self._ineq])
+        self._prob = prob
+
+    def warm_start(self, z: FloatArray | None, y: FloatArray | None) -> None:
+        pass  # an interior-point method starts from its own point
+
+    def solve(self) -> BackendResult:
+        import piqp
+
+        prob = self._prob
+        assert prob is not None
+        t0 = time.perf_counter()
+        status = self._solver.solve()
+        elapsed = time.perf_counter() - t0
+        res = self._solver.result
+        mapped = {piqp.PIQP_SOLVED: SolveStatus.OPTIMAL,
+                  piqp.PIQP_PRIMAL_INFEASIBLE: SolveStatus.INFEASIBLE,
+                  piqp.PIQP_MAX_ITER_REACHED: SolveStatus.MAX_ITERATIONS}.get(
+                      status, SolveStatus.FAILED)
+        y = np.zeros(prob.n_rows)
+        y[self._eq] = np.asarray(res.y)
+        y[self._ineq] = np.asarray(res.z_u) - np.asarray(res.z_l)
+        return BackendResult(mapped, np.asarray(res.x, dtype=float).copy(), y,
+                             int(res.info.iter), elapsed, str(status).split(".")[-1])
+
+    def emitted(self) -> set[str]:
+        assert self._prob is not None
+        return tags_of(self._prob, cones=False)

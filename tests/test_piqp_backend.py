@@ -1,0 +1,66 @@
+"""The direct PIQP backend (optional): every block present, the high-accuracy reference's
+solution, a clear message when PIQP is absent."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.problem import (
+    Scaling,
+    SubproblemData,
+    SubproblemError,
+    SubproblemSpec,
+    data_from_record,
+)
+from mpc_docking.opt.solvers import SolverSettings, default_settings
+from mpc_docking.solver_study import variants, violation
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _recorded() -> tuple[SubproblemSpec, list[SubproblemData]]:
+    z = np.load(DATA / "tumbling_mpc_subproblems.npz")
+    spec = SubproblemSpec(**{k[5:]: (z[k].item() if z[k].dtype.kind != "U" else str(z[k]))
+                             for k in z.files if k.startswith("spec_")})
+    keys = sorted({k.split("/")[0] for k in z.files if "/" in k})
+    return spec, [data_from_record({f.split("/")[1]: z[f] for f in z.files
+                                    if f.startswith(key + "/")}) for key in keys]
+
+
+def test_piqp_solves_the_recorded_subproblems_as_the_reference_does() -> None:
+    pytest.importorskip("piqp")
+    spec, records = _recorded()
+    ref = DirectSubproblem(spec, Scaling(), backend="clarabel")
+    sub = DirectSubproblem(spec, Scaling(), backend="piqp")
+    for d in records:  # the same workspace, updated with values only
+        ref.update(d)
+        J = ref.solve(SolverSettings(name="clarabel", eps=1e-10, max_iter=500)).cost_total
+        sub.update(d)
+        sol = sub.solve(default_settings("clarabel"))
+        assert sub.last_problem is not None and sub.last_result is not None
+        assert sol.status == "optimal"
+        # both at 1e-8 of their own measures: objective and rows to 1e-6 (scaled units)
+        assert abs(sol.cost_total - J) <= 1e-6 * max(1.0, abs(J))
+        assert violation(sub.last_problem, sub.last_result.z) <= 1e-6
+        backend = sub.backend(default_settings("clarabel"))
+        assert backend.emitted() == sub.last_problem.tags()
+
+
+def test_absent_piqp_is_one_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "piqp", None)  # import piqp raises ImportError
+    spec, records = _recorded()
+    sub = DirectSubproblem(spec, Scaling(), backend="piqp")
+    sub.update(records[0])
+    with pytest.raises(SubproblemError, match="pip install piqp"):
+        sub.solve(default_settings("clarabel"))
+
+
+def test_the_study_uses_the_direct_piqp_backend_when_installed() -> None:
+    pytest.importorskip("piqp")
+    vs, skipped = variants(["piqp"])
+    assert [(v.name, v.backend) for v in vs] == [("piqp", "piqp")] and not skipped
