@@ -39,6 +39,14 @@ up to 1.7e-3).  What helps (same corpus, warm-started as in the loop, against Cl
   success for points that are no KKT points).  Alone: 44 of 67; with the row scaling 54 of
   67 at a median 950 iterations (the tumbling_target corpus, N = 30, every 15th of 453
   records: 28 -> 31 of 31, median 2625 -> 25 iterations).
+
+In the tumbling_target solver study (``reports/solver_study``: 200 records of the point and
+synchronized runs) the two together took OSQP from 177 to 195 of 200 solved, the median solve
+with the update from 47 to 36 ms and the p95 from 553 to 376 ms (Clarabel: 200 of 200, 53 and
+85 ms).  Not fixed: the rest of the keep-out-arc records, where no stage's active set is right
+before 1e-5; there the failed KKT attempts add time (up to ~4 sparse LU factorizations per
+stage), and ``tests/data/short_docking.toml`` in point mode still ends in a collision with
+OSQP (as before; point_reached with Clarabel).
 """
 
 from __future__ import annotations
