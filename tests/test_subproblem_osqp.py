@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
-from mpc_docking.opt.backends.osqp import staged_osqp_solve
+from mpc_docking.opt.backends.osqp import OsqpBackend, staged_osqp_solve
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.opt.scp import ScpSettings
@@ -61,8 +61,14 @@ def test_osqp_and_clarabel_give_the_same_subproblem_solution(mid_scp: DirectSubp
 def test_iteration_limit_is_accepted_only_with_small_residuals(
     mid_scp: DirectSubproblem,
 ) -> None:
+    """The plain ADMM (no active-set KKT polish, ``kkt_steps = None``, and no row scaling,
+    with which 30 iterations already solve the first, 1e-3 stage): a solve ended by the
+    iteration cap before any stage is used only when its residuals are below
+    accept_residual."""
     strict = SolverSettings(name="osqp", eps=1e-5, max_iter=30)
-    sub = DirectSubproblem(mid_scp.spec, mid_scp.scaling)
+    plain = OsqpBackend()
+    plain.kkt_steps, plain.row_scale = None, {}
+    sub = DirectSubproblem(mid_scp.spec, mid_scp.scaling, backend=plain)
     assert mid_scp._data is not None
     sub.update(mid_scp._data)
     with pytest.raises(SubproblemError, match="osqp returned status"):
@@ -70,6 +76,11 @@ def test_iteration_limit_is_accepted_only_with_small_residuals(
     lenient = replace(strict, accept_residual=1e3)
     sol = sub.solve(lenient)
     assert sol.status == "optimal_inaccurate" and sol.iterations == 30
+    # the default backend (dynamics rows scaled): the 1e-3 stage is solved within the 30
+    # iterations, so the capped solve is used, as inaccurate (the SCP's merit test guards it)
+    scaled = DirectSubproblem(mid_scp.spec, mid_scp.scaling)
+    scaled.update(mid_scp._data)
+    assert scaled.solve(strict).status == "optimal_inaccurate"
 
 
 def test_settings_pass_polishing_and_ignore_dpp() -> None:
