@@ -682,6 +682,10 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="re-fly run INDEX alone, in this process; writes its run "
                              "outputs to DIR/replay/run-INDEX and compares with its row")
     parser.add_argument("--no-report", action="store_true", help="skip report.pdf")
+    parser.add_argument("--summary-only", action="store_true",
+                        help="fly nothing: write summary.json and report.pdf of the runs "
+                             "finished so far (a stopped campaign; exit 1 while runs are "
+                             "missing, as the summary says)")
 
 
 @command("campaign", help="Monte Carlo campaign of closed-loop runs on Dask (dispersions, "
@@ -712,11 +716,20 @@ def campaign(args: argparse.Namespace) -> int:
                         time_budget_s=args.time_budget)
     if args.only is not None:
         return _campaign_only(spec, args)
-    from mpc_docking.campaign.results import CampaignMismatch
+    from mpc_docking.campaign.results import CampaignMismatch, ResultStore
 
     try:
-        store = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                             chunk=args.chunk, progress=not args.quiet)
+        if args.summary_only:
+            if not (Path(args.out) / "campaign.json").exists():
+                raise CommandError(f"{args.out}: no campaign here (no campaign.json)")
+            store = ResultStore(Path(args.out))
+            store.prepare(spec.identity(), spec.scenario_text)
+            if store.table() is None:
+                raise CommandError(f"{args.out}: no finished runs yet")
+        else:
+            store = run_campaign(spec, args.out, workers=args.workers,
+                                 scheduler=args.scheduler, chunk=args.chunk,
+                                 progress=not args.quiet)
     except CampaignMismatch as exc:
         raise CommandError(str(exc)) from None
     s = finish_campaign(spec, store, str(args.out), report=not args.no_report)
@@ -727,6 +740,9 @@ def campaign(args: argparse.Namespace) -> int:
     print(f"  solve-time p99 over all steps {s['solve_time_p99_all_steps_ms'] or math.nan:.1f} ms; "
           f"wrote "
           f"{args.out}/summary.json" + ("" if args.no_report else f", {args.out}/report.pdf"))
+    if s["runs_finished"] < s["runs_total"]:
+        print(f"  {s['runs_finished']} of {s['runs_total']} runs finished; the same command "
+              "without --summary-only flies the rest")
     return EXIT_OK if s["runs_finished"] == s["runs_total"] else EXIT_FAILURE
 
 

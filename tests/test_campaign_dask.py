@@ -130,3 +130,34 @@ def test_grid_campaign_on_an_existing_scheduler(tmp_path: Path) -> None:
     assert bound == summary["physical_bound"]
     assert bound["authority_mps2"] == pytest.approx(0.1 / 100.0)
     assert (tmp_path / "report.pdf").stat().st_size > 10_000
+
+
+def test_summary_only_reports_a_stopped_campaign(reference: Path, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """A campaign stopped part-way (here: one part of the reference's three kept):
+    ``--summary-only`` flies nothing, writes the summary and the report of the finished
+    runs, says how many are missing, exits 1; on a directory without a campaign it is one
+    line, exit 2."""
+    import shutil
+
+    out = tmp_path / "stopped"
+    shutil.copytree(reference, out)
+    for f in ResultStore(out).part_files()[1:]:
+        f.unlink()
+    for f in ("summary.json", "report.pdf"):
+        (out / f).unlink(missing_ok=True)
+    args = ["campaign", str(SHORT), "--runs", str(RUNS), "--seed", "7", "--mode", "point",
+            "--out", str(out), "--quiet", "--summary-only"]
+    assert main(args) == 1
+    text = capsys.readouterr().out
+    assert f"1 of {RUNS} runs finished" in text
+    import json
+
+    s = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert s["runs_finished"] == 1 and s["runs_total"] == RUNS
+    assert (out / "report.pdf").stat().st_size > 0
+    assert len(_rows(out)) == 1  # nothing was flown
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main([*args[:-4], "--out", str(empty), "--quiet", "--summary-only"]) == 2
+    assert "no campaign here" in capsys.readouterr().err
