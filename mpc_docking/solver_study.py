@@ -30,8 +30,10 @@ objective is within :data:`SOLVED_RTOL` of the reference and its violation below
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib.util
 import io
+import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -389,6 +391,14 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
     medians = {name: float(s["total_time_s"]["median"]) for name, s in result.summary.items()
                if s["solved"]}
     fastest = min(medians, key=lambda k: medians[k]) if medians else None
+    complete = [name for name, s in result.summary.items()
+                if s["solves"] and s["solved"] == s["solves"]]
+    fastest_all = min(complete, key=lambda k: medians[k]) if complete else None
+    verdict = ""
+    if fastest is not None:
+        sf = result.summary[fastest]
+        verdict = (f"fastest median: {fastest} ({sf['solved']}/{sf['solves']} solved to the "
+                   f"reference); fastest solving every subproblem: {fastest_all or 'none'}")
     for name, s in result.summary.items():
         share = s["solved"] / s["solves"] if s["solves"] else float("nan")
         ratio = (f"; {medians[name] / medians[fastest]:.2g} x the fastest ({fastest})"
@@ -406,7 +416,7 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
                               f"cost {r['cost']:.6g}, step p95 {r['step_time_p95_ms']:.1f} ms, "
                               f"{r['fallbacks']} fallbacks"))
     b.key_results_page(f"Solver comparison: {scenario.name}", rows, status="compared",
-                       reason=("fastest accurate solver: " + fastest) if fastest else "",
+                       reason=verdict,
                        subtitle=("Recorded closed-loop subproblems re-solved by every solver "
                                  "on identical data, against Clarabel at "
                                  f"{REFERENCE_EPS:g}; closed-loop runs per solver."), facts=[
@@ -467,6 +477,50 @@ def write_outputs(result: StudyResult, scenario: Scenario, out: Path) -> list[Pa
             atomic_write_bytes(out / "comparison.pdf", pdf)]
 
 
+def load_outputs(out: Path) -> StudyResult:
+    """The study saved by :func:`write_outputs` in ``out`` (comparison.json and .csv), to
+    re-render its PDF with the current report code (``python -m mpc_docking.solver_study
+    DIR``) without re-solving anything."""
+    import pandas as pd
+
+    saved = json.loads((out / "comparison.json").read_text(encoding="utf-8"))
+    table = pd.read_csv(out / "comparison.csv", keep_default_na=False, dtype=str)
+    for c in ("record", "solver_time_s", "total_time_s", "iterations", "objective_gap",
+              "max_violation", "thrust_difference_N"):
+        table[c] = pd.to_numeric(table[c], errors="coerce")  # "" (no solution): NaN
+    table["record"] = table["record"].astype(int)
+    rows = [{k: (v.item() if hasattr(v, "item") else v) for k, v in r.items()}
+            for r in table.to_dict(orient="records")]
+    fields = {f.name for f in dataclasses.fields(SolverSettings)}
+    vs = [Variant(name=v["name"], backend=v["backend"],
+                  settings=SolverSettings(**{k: x for k, x in v["settings"].items()
+                                             if k in fields}),
+                  warm=v.get("warm", True), legacy=v.get("legacy", False))
+          for v in saved["variants"]]
+    return StudyResult(rows=rows, summary=saved["per_variant"],
+                       closed_loop=saved["closed_loop"], variants=vs, skipped=saved["skipped"],
+                       corpus_sizes=saved["corpus_sizes"],
+                       recorded_sizes=saved.get("recorded_sizes"))
+
+
+def _rerender(argv: Sequence[str] | None = None) -> int:
+    """``python -m mpc_docking.solver_study DIR SCENARIO``: comparison.pdf of a saved study
+    re-rendered (the solves are not repeated)."""
+    import sys
+
+    from mpc_docking.scenario import load_scenario
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if len(args) != 2:
+        print("usage: python -m mpc_docking.solver_study STUDY_DIR SCENARIO", file=sys.stderr)
+        return 2
+    out = Path(args[0])
+    result = load_outputs(out)
+    atomic_write_bytes(out / "comparison.pdf", report_pdf(result, load_scenario(args[1])))
+    print(f"wrote {out / 'comparison.pdf'}")
+    return 0
+
+
 def _ratios(result: StudyResult) -> dict[str, float]:
     """Median over the records solved by both of a variant's time over the fastest
     variant's median (the table's headline ratio)."""
@@ -480,3 +534,7 @@ def _ratios(result: StudyResult) -> dict[str, float]:
 
 __all__ = ["MODES", "StudyResult", "compare_solvers", "performance_profile", "subsample",
            "write_outputs"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(_rerender())

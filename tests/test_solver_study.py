@@ -105,3 +105,34 @@ def test_cli_rejects_a_negative_max_subproblems_cleanly(capsys: pytest.CaptureFi
                  "-1", "--out", str(tmp_path)])
     assert code != 0
     assert "--max-subproblems" in capsys.readouterr().err
+
+
+def test_saved_study_re_renders_from_its_json_and_csv(tmp_path: Path) -> None:
+    """write_outputs -> load_outputs gives back the rows, summary and variants, so the PDF
+    can be re-rendered without re-solving; page 1 names the fastest median and the fastest
+    variant that solved every subproblem (not an 'accurate' one that missed some)."""
+    from pypdf import PdfReader
+
+    from mpc_docking import load_scenario
+    from mpc_docking.solver_study import StudyResult, load_outputs, report_pdf, write_outputs
+
+    vs, _ = variants(["clarabel", "osqp"])
+    vs = [v for v in vs if v.name in ("clarabel", "osqp")]
+    rows = [{**_row(k, "clarabel", 0.02 + 0.001 * k), "solver_time_s": 0.01, "iterations": 17,
+             "thrust_difference_N": 0.0, "detail": ""} for k in range(3)]
+    rows += [{**_row(k, "osqp", 0.01, ok=k != 2), "solver_time_s": 0.005, "iterations": 25,
+              "thrust_difference_N": 0.0, "detail": ""} for k in range(3)]
+    result = StudyResult(rows=rows, summary=summarize(rows, ["clarabel", "osqp"]),
+                         closed_loop=[], variants=vs, skipped=[], corpus_sizes={"point": 3},
+                         recorded_sizes={"point": 3})
+    sc = load_scenario(DATA / "short_docking.toml")
+    write_outputs(result, sc, tmp_path)
+    back = load_outputs(tmp_path)
+    assert back.summary == result.summary and back.corpus_sizes == {"point": 3}
+    assert [v.name for v in back.variants] == ["clarabel", "osqp"]
+    assert [(r["record"], r["variant"], r["total_time_s"]) for r in back.rows] == [
+        (r["record"], r["variant"], r["total_time_s"]) for r in rows]
+    (tmp_path / "again.pdf").write_bytes(report_pdf(back, sc))
+    text = PdfReader(tmp_path / "again.pdf").pages[0].extract_text()
+    assert "fastest median: osqp (2/3 solved" in text
+    assert "fastest solving every subproblem: clarabel" in text

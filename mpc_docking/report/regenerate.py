@@ -213,7 +213,13 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
                      f"{j.description}{ref} | {job_s:.1f} s / {render_s:.1f} s |")
     lines += ["", "Wall times are of the machine that regenerated the set (the job's time "
                   "includes its own report; the render time is the re-render with the "
-                  "cross-references).", ""]
+                  "cross-references).", "",
+              "Not made by this command (each directory's README says how it was made and "
+              "how to re-render it): [solver_study/](solver_study/README.md), the OSQP / "
+              "Clarabel / PIQP / SCS study on tumbling_target (`mpc-docking "
+              "compare-solvers`); [campaign_tumbling_target/](campaign_tumbling_target/"
+              "README.md), the Monte Carlo campaign over the default dispersions "
+              "(`mpc-docking campaign`).", ""]
     return "\n".join(lines)
 
 
