@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from mpc_docking.docking import CorridorSettings
-from mpc_docking.opt.solvers import SOLVERS, SolverName
+from mpc_docking.opt.solvers import SOLVERS, SolverName, check_solver_name, require_solver
 from mpc_docking.progress import ProgressCallback, ProgressEvent
 from mpc_docking.scenario import Scenario, load_scenario, n_intervals_problem, scenario_from_dict
 
@@ -164,8 +164,10 @@ def _deep_copy(data: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _check_solver(solver: str) -> None:
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {solver!r}")
+    """A name of :data:`~mpc_docking.opt.solvers.SOLVERS` (:class:`ValueError` otherwise);
+    whether it is installed is checked when it is used (planner, controller, campaign:
+    :class:`~mpc_docking.opt.solvers.SolverUnavailableError`, one line)."""
+    check_solver_name(solver)
 
 
 def _check_seconds(name: str, value: float | None) -> None:
@@ -366,10 +368,13 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     ValueError
         A bad setting, or a scenario that is not dof 6 (dof-3 rendezvous: the command line's
         ``plan``).
+    SolverUnavailableError
+        The chosen solver is not installed (one line with the install hint).
     """
     from mpc_docking.plan_job import execute_plan
 
     cfg = PlanSettings(**settings)
+    require_solver(cfg.solver)
     if scenario.dof != 6:
         raise ValueError(f"plan() plans dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking plan` for a rendezvous)")
@@ -403,12 +408,15 @@ def fly(scenario: Scenario, *, plan: PlanResult | None = None,
         An unknown keyword.
     ValueError
         A bad setting, or a scenario that is not dof 6.
+    SolverUnavailableError
+        The chosen solver is not installed (one line with the install hint).
     """
     from mpc_docking.controller import MpcController
     from mpc_docking.run_job import scheduled_docking_time
     from mpc_docking.sim import closed_loop
 
     cfg = FlightSettings(**settings)
+    require_solver(cfg.solver)
     if scenario.dof != 6:
         raise ValueError(f"fly() flies dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking run` for a rendezvous)")
@@ -535,11 +543,12 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
     return CampaignResult(summary=summary, directory=directory)
 
 
-def compare_solvers(scenario: Scenario, solvers: tuple[str, ...] = ("osqp", "clarabel"), *,
+def compare_solvers(scenario: Scenario, solvers: tuple[str, ...] = SOLVERS, *,
                     modes: tuple[DockingMode | Literal["corridor"], ...] = ("point",),
                     stride: int = 1, closed_loop: bool = True,
                     out: str | Path | None = None) -> Any:
-    """The OSQP-vs-Clarabel study (:mod:`mpc_docking.solver_study`): the scenario's
+    """The solver study (:mod:`mpc_docking.solver_study`; default: every solver of
+    :data:`~mpc_docking.opt.solvers.SOLVERS`, absent ones skipped): the scenario's
     closed-loop subproblem corpora re-solved by every solver against Clarabel at 1e-10,
     and (``closed_loop``) the closed loop per solver.  Returns the
     :class:`~mpc_docking.solver_study.StudyResult`; with ``out`` also writes

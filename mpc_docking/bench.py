@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mpc_docking.opt.solvers import SolverName
+from mpc_docking.opt.solvers import SOLVERS, SolverName
 from mpc_docking.plan_job import PAPER_TABLE2_S
 from mpc_docking.scenario import Scenario, load_scenario
 
@@ -130,7 +130,7 @@ RUN_WALL_GOAL_S = 10.0
 def bench_run(
     scenario: Scenario | None = None,
     *,
-    solvers: Sequence[SolverName] = ("clarabel", "osqp"),
+    solvers: Sequence[SolverName] = SOLVERS,
 ) -> str:
     """Closed-loop timings per solver on the default scenario (see the module docstring)."""
     from mpc_docking.run_job import execute_run

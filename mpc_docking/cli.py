@@ -49,7 +49,14 @@ import numpy as np
 from mpc_docking import __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
 from mpc_docking.io import OutputPathError, check_output_dir
-from mpc_docking.opt.solvers import SOLVERS, SolverName
+from mpc_docking.opt.solvers import (
+    SOLVERS,
+    SolverName,
+    SolverUnavailableError,
+    installed_solvers,
+    require_solver,
+    solver_help,
+)
 from mpc_docking.progress import ProgressEvent, progress_display
 from mpc_docking.scenario import Scenario, load_scenario, max_n_intervals, n_intervals_problem
 
@@ -75,7 +82,8 @@ class CommandError(MpcDockingError):
     """A command cannot handle its (otherwise valid) input; reported with exit status 2."""
 
 
-USAGE_ERRORS: tuple[type[BaseException], ...] = (ScenarioError, CommandError, OutputPathError)
+USAGE_ERRORS: tuple[type[BaseException], ...] = (ScenarioError, CommandError, OutputPathError,
+                                                 SolverUnavailableError)
 """Errors of the user's input: one line, exit status 2 (with :class:`ResultDirError` of the
 report package, added where it is imported)."""
 
@@ -127,6 +135,21 @@ def command(name: str, *, help: str, arguments: ArgumentAdder) -> Callable[[Runn
 def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     """Add the positional scenario file argument (``args.scenario``, a Path)."""
     parser.add_argument("scenario", type=Path, metavar="FILE", help="scenario TOML file")
+
+
+def add_solver_argument(parser: argparse.ArgumentParser) -> None:
+    """``--solver``: one of :data:`~mpc_docking.opt.solvers.SOLVERS` (the one list of the
+    solvers a user can choose), default clarabel; its installation is checked before any
+    work (:func:`check_solver_installed`)."""
+    parser.add_argument("--solver", choices=SOLVERS, default="clarabel", help=solver_help())
+
+
+def check_solver_installed(args: argparse.Namespace) -> None:
+    """Raise :class:`~mpc_docking.opt.solvers.SolverUnavailableError` (exit status 2, one
+    line with the install hint) when the command's ``--solver`` is not installed."""
+    solver = getattr(args, "solver", None)
+    if isinstance(solver, str) and solver in SOLVERS:
+        require_solver(solver)
 
 
 def _positive_seconds(text: str) -> float:
@@ -322,8 +345,7 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
                         help="control intervals, at least 2 and at most the memory limit "
                              "(default: the scenario's n_intervals, 210 for the seed "
                              "scenarios)")
-    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
-                        help="convex solver (default: clarabel)")
+    add_solver_argument(parser)
     parser.add_argument("--tf", type=_positive_seconds, default=None,
                         help="fixed final time, s (default: the scenario's tf_s, else a "
                              "global search over [tf_min_s, tf_max_s])")
@@ -426,9 +448,13 @@ def plan(args: argparse.Namespace) -> int:
 
 def _rendezvous_cost(args: argparse.Namespace, scn: Scenario) -> str:
     cost: str = args.cost or scn.maneuver.cost
-    if args.solver == "osqp" and cost == "fuel":
-        raise CommandError("cost 'fuel' (sum ||u||_2 dt) is a second-order-cone program and "
-                           "OSQP solves QPs only: use --solver clarabel, or --cost fuel_l1")
+    if cost == "fuel":
+        from mpc_docking.opt.backends import solves_socp
+
+        if not solves_socp(args.solver):
+            raise CommandError(f"cost 'fuel' (sum ||u||_2 dt) is a second-order-cone program "
+                               f"and {args.solver} solves QPs only: use --solver clarabel, or "
+                               "--cost fuel_l1")
     return cost
 
 
@@ -482,8 +508,7 @@ def _corridor(text: str) -> tuple[float, float]:
 
 def _run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
-    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
-                        help="convex solver (default: clarabel)")
+    add_solver_argument(parser)
     parser.add_argument("--mode", choices=("point", "synchronized"), default=None,
                         help="dof 6: docking conditions (default: synchronized, ports "
                              "aligned and rates matched; point: docking points only, as in "
@@ -668,8 +693,7 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an existing Dask scheduler instead of a LocalCluster")
     parser.add_argument("--mode", choices=("point", "synchronized"), default="synchronized",
                         help="docking conditions (default: synchronized)")
-    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
-                        help="convex solver (default: clarabel)")
+    add_solver_argument(parser)
     parser.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:COUNT",
                         help="envelope axis (rate deg/s, thrust N, range m); up to two")
     parser.add_argument("--time-budget", type=_budget, default=None, metavar="SECONDS",
@@ -775,9 +799,10 @@ def _campaign_only(spec: object, args: argparse.Namespace) -> int:
 
 def _compare_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
-    parser.add_argument("--solvers", type=str, default="osqp,clarabel",
-                        help="comma-separated: osqp, clarabel and any solver cvxpy has "
-                             "installed (piqp, daqp, scs, ecos, highs; absent ones skipped)")
+    parser.add_argument("--solvers", type=str, default=",".join(SOLVERS),
+                        help=f"comma-separated: {', '.join(SOLVERS)} (default: all of them) "
+                             "and any solver cvxpy has installed (daqp, scs, ecos, highs; "
+                             "absent ones skipped)")
     parser.add_argument("--modes", type=str, default="point",
                         help="comma-separated corpora: point, synchronized, corridor")
     parser.add_argument("--stride", type=int, default=1,
@@ -870,7 +895,8 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--N", type=str, default="50,210,420", dest="grids",
                         help="grid sizes for 'plan' (default 50,210,420)")
     parser.add_argument("--solver", type=str, default=None,
-                        help="solver(s): clarabel, osqp or both comma-separated")
+                        help=f"solver(s), comma-separated, of {', '.join(SOLVERS)} (plan: "
+                             "the first, default clarabel; run: default all installed)")
     parser.add_argument("--no-ipopt", action="store_true", help="skip the IPOPT comparison")
 
 
@@ -882,9 +908,11 @@ def bench(args: argparse.Namespace) -> int:
 
     solvers: list[SolverName] = []
     for sv in (x.strip() for x in (args.solver or "").split(",") if x.strip()):
-        if sv not in SOLVERS:
-            raise CommandError(f"--solver must be clarabel or osqp, not {sv!r}")
-        solvers.append(cast(SolverName, sv))
+        try:
+            solvers.append(require_solver(sv))
+        except ValueError:
+            raise CommandError(f"--solver must list some of {', '.join(SOLVERS)}, not "
+                               f"{sv!r}") from None
     if args.runs < 1:
         raise CommandError(f"--runs must be at least 1, not {args.runs}")
     if args.what == "plan":
@@ -895,7 +923,7 @@ def bench(args: argparse.Namespace) -> int:
         print(b.bench_plan(grids=grids, runs=args.runs, solver=solvers[0] if solvers
                            else "clarabel", ipopt=not args.no_ipopt))
     elif args.what == "run":
-        print(b.bench_run(solvers=solvers or SOLVERS))
+        print(b.bench_run(solvers=solvers or installed_solvers()))
     else:
         print(b.bench_rendezvous())
     return EXIT_OK
@@ -905,8 +933,7 @@ def _crossval_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
                         help="docking conditions of both closed loops (default: point)")
-    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
-                        help="convex solver (default: clarabel)")
+    add_solver_argument(parser)
     parser.add_argument("--tf", type=_positive_seconds, default=None,
                         help="scheduled docking time, s (default as for run)")
 
@@ -1034,6 +1061,7 @@ def _main(argv: list[str]) -> int:
 
     usage_errors: tuple[type[BaseException], ...] = (*USAGE_ERRORS, ResultDirError)
     try:
+        check_solver_installed(args)
         return run(args)
     except usage_errors as exc:
         _error(str(exc))

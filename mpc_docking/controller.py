@@ -78,7 +78,7 @@ from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
-from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
+from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings, require_solver
 from mpc_docking.planner import fly_around_guess
 from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
@@ -359,7 +359,7 @@ class MpcController(RecedingHorizonController):
         self.model: DockingModel = replace(
             model, keepout_m=model.keepout_m + self.settings.keepout_margin_m)
         self.t_dock = float(t_dock)
-        self.solver = mpc_solver_settings(solver)
+        self.solver = mpc_solver_settings(require_solver(solver))  # installed: else one line
         self.mode = mode
         # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
@@ -649,11 +649,17 @@ def mpc_solver_settings(name: SolverName) -> SolverSettings:
     are accurate enough without it: the same iterations and solutions (to 1e-6 N), 40 % less
     time (measured on the closed-loop subproblems, N = 30; on the planner's N = 210 it
     saved interior-point iterations, so the planner keeps it).  OSQP: at most
-    :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve."""
-    s = default_settings(name)
-    if name == "osqp":
-        return replace(s, max_iter=MPC_OSQP_MAX_ITER, max_iter_rescue=MPC_OSQP_RESCUE_ITER)
-    return replace(s, refine=False)
+    :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve.  Other solvers (PIQP): their
+    :func:`~mpc_docking.opt.solvers.default_settings` (:data:`MPC_SETTINGS` by name)."""
+    return replace(default_settings(name), **MPC_SETTINGS.get(name, {}))
+
+
+MPC_SETTINGS: dict[str, dict[str, Any]] = {
+    "clarabel": {"refine": False},
+    "osqp": {"max_iter": MPC_OSQP_MAX_ITER, "max_iter_rescue": MPC_OSQP_RESCUE_ITER},
+}
+"""The controller's changes to :func:`~mpc_docking.opt.solvers.default_settings`, by solver
+(none for a solver without a row)."""
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60
@@ -681,7 +687,7 @@ class RendezvousController(RecedingHorizonController):
     cost : str, optional
         Rendezvous cost (default: the scenario's); ``time_fuel`` at a fixed tf minimizes
         ``w int ||u||^2 dt``.
-    solver : {"clarabel", "osqp"}
+    solver : {"clarabel", "osqp", "piqp"}
         OSQP cannot solve the ``fuel`` SOCP.
     horizon_intervals : int
         Horizon length N_h in intervals.

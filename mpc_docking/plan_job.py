@@ -140,7 +140,7 @@ def execute_plan(
     scenario : Scenario
     n_intervals : int, optional
         Grid size N (default: the scenario's).
-    solver : {"clarabel", "osqp"}
+    solver : {"clarabel", "osqp", "piqp"}
     tf : float, optional
         Fixed final time, s (default: the scenario's ``tf_s``; if that is unset, tf is
         searched globally over [tf_min_s, tf_max_s]).

@@ -44,7 +44,7 @@ from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
-from mpc_docking.opt.solvers import SolverName, planner_solver_settings
+from mpc_docking.opt.solvers import SolverName, planner_solver_settings, require_solver
 from mpc_docking.progress import ProgressEvent
 from mpc_docking.scenario import Scenario
 
@@ -126,7 +126,7 @@ class Planner:
         self.model: DockingModel = docking_model(self.scenario)
         self.subproblem = DirectSubproblem(
             SubproblemSpec(n_intervals=self.n_intervals))
-        self.solver_settings = planner_solver_settings(self.solver)
+        self.solver_settings = planner_solver_settings(require_solver(self.solver))
         c = self.coarse_intervals
         self.coarse: Planner | None = (
             Planner(self.scenario, c, self.solver, self.scp, coarse_intervals=None)

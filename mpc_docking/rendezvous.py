@@ -53,9 +53,10 @@ from scipy.optimize import minimize_scalar
 from mpc_docking.docking import hcw_interval_matrices
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.hcw import continuous_matrices
+from mpc_docking.opt.backends import solves_socp
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import Scaling, SubproblemData, SubproblemSpec, ThrustCost
-from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings
+from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings, require_solver
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -299,9 +300,14 @@ def rendezvous_settings(solver: SolverName) -> SolverSettings:
     (1e-7, polished) with 100 000 iterations instead of 20 000, because ADMM needs 1e4-1e5
     iterations on the ``fuel_l1`` LP (the ``energy`` QP takes ~100).
     """
-    if solver == "osqp":
-        return SolverSettings(name="osqp", eps=1e-7, polish=True, max_iter=100_000)
-    return default_settings(solver)
+    return RENDEZVOUS_SETTINGS.get(solver) or default_settings(solver)
+
+
+RENDEZVOUS_SETTINGS: dict[str, SolverSettings] = {
+    "osqp": SolverSettings(name="osqp", eps=1e-7, polish=True, max_iter=100_000),
+}
+"""The rendezvous programs' settings where they differ from
+:func:`~mpc_docking.opt.solvers.default_settings`, by solver."""
 
 
 class RendezvousPlanner:
@@ -313,7 +319,7 @@ class RendezvousPlanner:
         A ``dof = 3`` scenario.
     n_intervals : int, optional
         Number N of ZOH intervals (default: the scenario's).
-    solver : {"clarabel", "osqp"}
+    solver : {"clarabel", "osqp", "piqp"}
         Convex solver; OSQP cannot solve the ``fuel`` SOCP.
     settings : SolverSettings, optional
         Solver settings (default: :func:`rendezvous_settings`).
@@ -339,7 +345,7 @@ class RendezvousPlanner:
         self.n_intervals = int(n_intervals or self.problem.n_intervals)
         if self.n_intervals < 2:
             raise RendezvousError(f"n_intervals must be at least 2, not {self.n_intervals}")
-        base = settings or rendezvous_settings(solver)
+        base = settings or rendezvous_settings(require_solver(solver))
         if base.name != solver:
             raise RendezvousError(f"settings are for {base.name!r}, solver is {solver!r}")
         self.settings: SolverSettings = base
@@ -353,10 +359,11 @@ class RendezvousPlanner:
     def subproblem(self, cost: RendezvousCost) -> DirectSubproblem:
         """The (cached) subproblem for ``cost``; raises for the SOCP with OSQP."""
         kind = THRUST_COST[cost]
-        if kind == "l2" and self.solver == "osqp":
+        if kind == "l2" and not solves_socp(self.solver):
             raise RendezvousError(
-                "cost 'fuel' (sum ||u||_2 dt) is a second-order-cone program and OSQP solves "
-                "QPs only: use solver='clarabel', or cost='fuel_l1' (an LP) with OSQP"
+                f"cost 'fuel' (sum ||u||_2 dt) is a second-order-cone program and "
+                f"{self.solver} solves QPs only: use solver='clarabel', or cost='fuel_l1' (an "
+                f"LP) with {self.solver}"
             )
         if kind not in self._subproblems:
             spec = SubproblemSpec(n_intervals=self.n_intervals, attitude=False,

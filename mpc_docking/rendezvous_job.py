@@ -216,7 +216,7 @@ def execute_rendezvous_plan(
         A ``dof = 3`` scenario.
     cost : str, optional
         One of ``fuel``, ``fuel_l1``, ``energy``, ``time_fuel`` (default: the scenario's).
-    solver : {"clarabel", "osqp"}
+    solver : {"clarabel", "osqp", "piqp"}
         OSQP cannot solve the ``fuel`` SOCP (:class:`~mpc_docking.rendezvous.
         RendezvousError`).
     tf : float, optional

@@ -37,7 +37,7 @@ from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
 from mpc_docking.campaign.results import ResultStore
 from mpc_docking.controller import MpcController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.opt.solvers import SolverName
+from mpc_docking.opt.solvers import SolverName, require_solver
 from mpc_docking.run_job import scheduled_docking_time
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import MODEL_KEEPOUT_MARGIN_M, RunResult, run_closed_loop
@@ -75,6 +75,8 @@ class CampaignSpec:
         Runs per grid cell (the whole campaign without a grid).
     seed : int
     mode, solver : str
+        Docking mode; solver: one of :data:`~mpc_docking.opt.solvers.SOLVERS`, installed
+        (else :class:`~mpc_docking.opt.solvers.SolverUnavailableError`).
     grid : tuple of GridAxis
         Envelope axes (empty: a plain campaign).
     """
@@ -90,6 +92,9 @@ class CampaignSpec:
     time_budget_s: float | None = None
     """The controller's time budget per step, s (None: the scenario's ``[mpc]``;
     ``math.inf``: none, so rows do not depend on how loaded the machine is)."""
+
+    def __post_init__(self) -> None:
+        require_solver(self.solver)  # a choosable, installed solver, before any run
 
     @property
     def total(self) -> int:

@@ -1,13 +1,99 @@
-"""Solver choice, settings and status handling for the convex subproblems."""
+"""Solver choice, settings and status handling for the convex subproblems.
+
+:data:`SOLVERS` (the arguments of :data:`SolverName`) is the one list of the solvers a user
+can choose: every ``--solver`` flag (choices and help), the API's validation, the campaign,
+``bench`` and :class:`SolverSettings` take it from here, and it is tested equal to the
+direct backends of :data:`mpc_docking.opt.backends.REGISTRY`.  What a solver needs here
+besides its backend file: its name in :data:`SolverName`, a row of :data:`SOLVER_INFO`
+(cvxpy name, the module it imports, the install hint) and its settings in
+:data:`DEFAULT_SETTINGS` (both tables keyed by name, checked complete by the tests).
+"""
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
-SolverName = Literal["clarabel", "osqp"]
-SOLVERS: tuple[SolverName, ...] = ("clarabel", "osqp")
-_CVXPY_NAMES = {"clarabel": "CLARABEL", "osqp": "OSQP"}
+from mpc_docking.errors import MpcDockingError
+
+SolverName = Literal["clarabel", "osqp", "piqp"]
+SOLVERS: tuple[SolverName, ...] = get_args(SolverName)
+"""The solvers a user can choose (the direct backends, the default first)."""
+
+
+@dataclass(frozen=True)
+class SolverInfo:
+    """What the package knows of one solver besides its backend."""
+
+    title: str
+    """The solver's name in messages."""
+    cvxpy_name: str
+    """The solver's name in cvxpy."""
+    module: str
+    """The Python module the backend imports (checked before any work)."""
+    install: str
+    """How to install it."""
+    summary: str
+    """A few words for the ``--solver`` help."""
+
+
+SOLVER_INFO: dict[SolverName, SolverInfo] = {
+    "clarabel": SolverInfo("Clarabel", "CLARABEL", "clarabel", "pip install clarabel",
+                           "interior point, QP and SOCP"),
+    "osqp": SolverInfo("OSQP", "OSQP", "osqp", "pip install osqp", "ADMM, QP only"),
+    "piqp": SolverInfo("PIQP", "PIQP", "piqp", "pip install piqp (or mpc-docking[solvers])",
+                       "proximal interior point, QP only; optional"),
+}
+"""Per solver: title, cvxpy name, module, install hint, help text."""
+
+
+class SolverUnavailableError(MpcDockingError):
+    """The chosen solver is not installed (a usage error: exit status 2 on the CLI)."""
+
+
+def check_solver_name(name: object) -> SolverName:
+    """``name`` as a :data:`SolverName`; :class:`ValueError` naming the choices otherwise."""
+    if not isinstance(name, str) or name not in SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {name!r}")
+    return name
+
+
+def not_installed_message(name: SolverName) -> str:
+    """The one line that says solver ``name`` is absent and how to install it."""
+    info = SOLVER_INFO[name]
+    return f"{info.title} is not installed: {info.install}"
+
+
+def require_solver(name: str) -> SolverName:
+    """Check ``name`` is a choosable solver (:class:`ValueError`) and importable
+    (:class:`SolverUnavailableError`, one line with the install hint), before any work."""
+    solver = check_solver_name(name)
+    try:
+        importlib.import_module(SOLVER_INFO[solver].module)
+    except ImportError:
+        raise SolverUnavailableError(not_installed_message(solver)) from None
+    return solver
+
+
+def installed_solvers() -> tuple[SolverName, ...]:
+    """The solvers of :data:`SOLVERS` whose module imports here."""
+    out: list[SolverName] = []
+    for name in SOLVERS:
+        try:
+            out.append(require_solver(name))
+        except SolverUnavailableError:
+            pass
+    return tuple(out)
+
+
+def solver_help(default: str = "clarabel") -> str:
+    """The ``--solver`` help: every choice with its summary, and the default."""
+    return ("convex solver: " + "; ".join(f"{n} ({SOLVER_INFO[n].summary})" for n in SOLVERS)
+            + f" (default: {default})")
+
+
 CLARABEL_REFINEMENT_TOL = 1e-10
 """Relative and absolute tolerance of Clarabel's iterative refinement of the KKT solves."""
 
@@ -18,12 +104,14 @@ class SolverSettings:
 
     Attributes
     ----------
-    name : {"clarabel", "osqp"}
-        Clarabel (interior point, QP and SOCP) or OSQP (ADMM, QP only).
+    name : {"clarabel", "osqp", "piqp"}
+        One of :data:`SOLVERS`: Clarabel (interior point, QP and SOCP), OSQP (ADMM, QP
+        only) or PIQP (proximal interior point, QP only).
     eps : float
         Absolute and relative feasibility/optimality tolerance handed to the solver.
     max_iter : int
-        Iteration limit (0: the solver's default here, 200 for Clarabel, 20 000 for OSQP).
+        Iteration limit (0: the solver's default here, 200 for Clarabel, 20 000 for OSQP,
+        250 for PIQP).
     polish : bool
         OSQP only: polish the ADMM solution by an active-set refinement (needed for the
         1e-6 m docking accuracy); handed to OSQP >= 1 as ``polishing``.
@@ -60,8 +148,7 @@ class SolverSettings:
     max_iter_rescue: int = 0
 
     def __post_init__(self) -> None:
-        if self.name not in SOLVERS:
-            raise ValueError(f"solver must be one of {SOLVERS}, not {self.name!r}")
+        check_solver_name(self.name)
         if not self.eps > 0.0:
             raise ValueError(f"eps must be positive, not {self.eps!r}")
         if not self.rho > 0.0:
@@ -74,46 +161,73 @@ class SolverSettings:
     @property
     def cvxpy_name(self) -> str:
         """The solver's name in cvxpy."""
-        return _CVXPY_NAMES[self.name]
+        return SOLVER_INFO[self.name].cvxpy_name
 
     def cvxpy_options(self) -> dict[str, Any]:
-        """Keyword arguments for ``cvxpy.Problem.solve``."""
+        """Keyword arguments for ``cvxpy.Problem.solve`` (also the direct backends' options)."""
         extra: dict[str, Any] = {"ignore_dpp": True} if self.ignore_dpp else {}
-        if self.name == "osqp":
-            return {
-                "eps_abs": self.eps, "eps_rel": self.eps, "polishing": self.polish,
-                "max_iter": self.max_iter or 20000, "adaptive_rho": True, "rho": self.rho,
-                "polish_refine_iter": 10, "adaptive_rho_interval": 50,
-                **extra,
-            }
-        # iterative refinement of each KKT solve to 1e-10 instead of Clarabel's default
-        # 1e-13 / 1e-12: the same iterates and solution at half the time (measured on the
-        # seed's N = 210 subproblem: 24 interior-point iterations, 51 ms against 104 ms)
-        return {
-            "tol_gap_abs": self.eps, "tol_gap_rel": self.eps, "tol_feas": self.eps,
-            "max_iter": self.max_iter or 200, "iterative_refinement_enable": self.refine,
+        return {**_CVXPY_OPTIONS[self.name](self), **extra}
+
+
+def _osqp_options(s: SolverSettings) -> dict[str, Any]:
+    return {"eps_abs": s.eps, "eps_rel": s.eps, "polishing": s.polish,
+            "max_iter": s.max_iter or 20000, "adaptive_rho": True, "rho": s.rho,
+            "polish_refine_iter": 10, "adaptive_rho_interval": 50}
+
+
+def _clarabel_options(s: SolverSettings) -> dict[str, Any]:
+    # iterative refinement of each KKT solve to 1e-10 instead of Clarabel's default
+    # 1e-13 / 1e-12: the same iterates and solution at half the time (measured on the
+    # seed's N = 210 subproblem: 24 interior-point iterations, 51 ms against 104 ms)
+    return {"tol_gap_abs": s.eps, "tol_gap_rel": s.eps, "tol_feas": s.eps,
+            "max_iter": s.max_iter or 200, "iterative_refinement_enable": s.refine,
             "iterative_refinement_reltol": CLARABEL_REFINEMENT_TOL,
-            "iterative_refinement_abstol": CLARABEL_REFINEMENT_TOL, **extra,
-        }
+            "iterative_refinement_abstol": CLARABEL_REFINEMENT_TOL}
+
+
+PIQP_DEFAULT_MAX_ITER = 250
+"""PIQP's iteration limit when the settings give none (its own default)."""
+
+
+def piqp_options(s: SolverSettings) -> dict[str, Any]:
+    """PIQP's settings (also cvxpy's keywords): ``eps`` for the residuals and the duality
+    gap, absolute and relative, as for Clarabel."""
+    return {"eps_abs": float(s.eps), "eps_rel": float(s.eps),
+            "eps_duality_gap_abs": float(s.eps), "eps_duality_gap_rel": float(s.eps),
+            "max_iter": int(s.max_iter or PIQP_DEFAULT_MAX_ITER)}
+
+
+_CVXPY_OPTIONS: dict[SolverName, Callable[[SolverSettings], dict[str, Any]]] = {
+    "clarabel": _clarabel_options, "osqp": _osqp_options, "piqp": piqp_options,
+}
+
+
+DEFAULT_SETTINGS: dict[SolverName, SolverSettings] = {
+    "clarabel": SolverSettings(name="clarabel", eps=1e-8),
+    "osqp": SolverSettings(name="osqp", eps=1e-5, polish=True, max_iter=5000,
+                           accept_residual=1e-4),
+    "piqp": SolverSettings(name="piqp", eps=1e-8),
+}
+"""The settings of :func:`default_settings`, by solver."""
 
 
 def default_settings(name: SolverName) -> SolverSettings:
-    """Settings that reach the planner's accuracy with each solver.
+    """Settings that reach the planner's accuracy with each solver (:data:`DEFAULT_SETTINGS`).
 
+    Clarabel and PIQP: tolerance 1e-8 (PIQP at 1e-8 solved the 51 recorded tumbling-target
+    MPC subproblems within 8.5e-8 of the 1e-10 Clarabel reference's objective).
     OSQP: tolerance 1e-5 ends the staged solve (the solution is normally a polished KKT
     point found at 1e-3 or 1e-4, see :func:`~mpc_docking.opt.backends.osqp.staged_osqp_solve`);
     at most 5000 ADMM iterations (about 0.15 s at N = 30, 0.25 s at N = 50), a solve that
     hits them being used when its residuals are below 1e-4, so that an MPC step of two
     solves stays within its 1 s budget.
     """
-    if name == "osqp":
-        return SolverSettings(name="osqp", eps=1e-5, polish=True, max_iter=5000,
-                              accept_residual=1e-4)
-    return SolverSettings(name="clarabel", eps=1e-8)
+    return DEFAULT_SETTINGS[check_solver_name(name)]
 
 
 def planner_solver_settings(name: SolverName) -> SolverSettings:
-    """:func:`default_settings` for the open-loop planner: Clarabel without iterative
+    """:func:`default_settings` for the open-loop planner (``refine`` is Clarabel's only
+    setting that differs): Clarabel without iterative
     refinement on the directly assembled data (:mod:`mpc_docking.opt.direct`; measured on
     the seed, interleaved on a busy machine: N = 50 0.43 s against 0.55 s with refinement,
     N = 210 1.30 s against 1.82 s, the same SCP iterations)."""

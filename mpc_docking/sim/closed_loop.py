@@ -69,7 +69,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.scp import Trajectory
-from mpc_docking.opt.solvers import SolverName
+from mpc_docking.opt.solvers import SolverName, require_solver
 from mpc_docking.progress import ProgressEvent
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Capture, Scenario
@@ -663,7 +663,7 @@ def run_closed_loop(
         A dof-6 scenario.
     t_dock : float
         Scheduled docking time, s.
-    solver : {"clarabel", "osqp"}
+    solver : {"clarabel", "osqp", "piqp"}
     mode : {"synchronized", "point"}
         Docking conditions: ``synchronized`` (default: docking points meet in position and
         velocity, port axes antiparallel and angular velocities equal: a capture a docking
@@ -723,6 +723,8 @@ def run_closed_loop(
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
     check_run_length(t_dock, timeout_s, scenario.mpc.control_period_s, capture_windows)
+    if controller is None:
+        require_solver(solver)  # an absent solver is the caller's error, not a run's
     if plant is None:
         plant = make_plant(scenario, scenario.simulation.plant)
     else:
@@ -1097,7 +1099,7 @@ def run_rendezvous_closed_loop(
         Fixed final time, s.
     cost : str, optional
         Rendezvous cost (default: the scenario's).
-    solver : {"clarabel", "osqp"}
+    solver : {"clarabel", "osqp", "piqp"}
     navigation_noise : bool
         Use the scenario's ``[navigation]`` position and velocity noise (seeded).
     horizon_intervals : int

@@ -3,7 +3,9 @@
 One file per solver path, one lifecycle (:class:`~mpc_docking.opt.backends.base.Backend`):
 ``osqp``, ``clarabel`` and ``piqp`` (optional: PIQP installed) on the directly assembled
 data, ``cvxpy:<solver>`` through cvxpy (the reference oracle; any solver cvxpy has).  Adding
-a solver is one file and one entry in :data:`REGISTRY`.
+a solver is one file and one entry in :data:`REGISTRY`; to make it a user's choice
+(``--solver``, the API) also its name and settings in :mod:`mpc_docking.opt.solvers`
+(tested equal to this registry).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from mpc_docking.opt.backends.clarabel import ClarabelBackend
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
 from mpc_docking.opt.backends.osqp import OsqpBackend
 from mpc_docking.opt.backends.piqp import PiqpBackend
+from mpc_docking.opt.problem import ConeKind
 
 REGISTRY: dict[str, Callable[[], Backend]] = {
     "osqp": OsqpBackend,
@@ -22,6 +25,11 @@ REGISTRY: dict[str, Callable[[], Backend]] = {
     "piqp": PiqpBackend,
 }
 """Direct backends by solver name (``cvxpy:<SOLVER>`` names are made by :func:`make`)."""
+
+
+def solves_socp(name: str) -> bool:
+    """Whether backend ``name`` solves second-order-cone constraints (the ``fuel`` cost)."""
+    return ConeKind.SOC in make(name).cones
 
 
 def make(name: str) -> Backend:
@@ -33,4 +41,4 @@ def make(name: str) -> Backend:
     return REGISTRY[name]()
 
 
-__all__ = ["REGISTRY", "Backend", "BackendResult", "check_accepts", "make"]
+__all__ = ["REGISTRY", "Backend", "BackendResult", "check_accepts", "make", "solves_socp"]

@@ -18,10 +18,7 @@ from mpc_docking.opt.backends.base import BackendResult, tags_of
 from mpc_docking.opt.blocks import ConicProblem
 from mpc_docking.opt.blocks.base import EQ, IntArray, Pattern
 from mpc_docking.opt.problem import ConeKind, FloatArray, SolveStatus, SubproblemError
-from mpc_docking.opt.solvers import SolverSettings
-
-DEFAULT_MAX_ITER = 250
-"""PIQP's iteration limit when the settings give none (its own default)."""
+from mpc_docking.opt.solvers import SolverSettings, not_installed_message, piqp_options
 
 
 class PiqpBackend:
@@ -49,7 +46,7 @@ class PiqpBackend:
         try:
             import piqp
         except ImportError as exc:  # an optional dependency
-            raise SubproblemError("the piqp backend needs PIQP: pip install piqp") from exc
+            raise SubproblemError(not_installed_message("piqp")) from exc
 
         from mpc_docking.opt.backends.clarabel import CscPattern, diagonal
 
@@ -69,9 +66,12 @@ class PiqpBackend:
         self._pattern, self._prob = pat, prob
         s = piqp.SparseSolver()
         s.settings.verbose = False
-        s.settings.eps_abs = float(settings.eps)
-        s.settings.eps_rel = float(settings.eps)
-        s.settings.max_iter = int(settings.max_iter or DEFAULT_MAX_ITER)
+        # the settings' eps for every criterion, the duality gap's too (as Clarabel's
+        # tol_gap_abs/rel): PIQP's own gap tolerances (1e-8 absolute, 1e-9 relative) were
+        # the binding test of 32 of the 392 synchronized closed-loop subproblems that hit
+        # the iteration limit with residuals below 1e-10 and a gap ~1e-8 at |J| ~ 25
+        for key, value in piqp_options(settings).items():
+            setattr(s.settings, key, value)
         A, G = self._matrices(prob)
         s.setup(diagonal(prob.p), prob.q, A, prob.hi[self._eq], G, prob.lo[self._ineq],
                 prob.hi[self._ineq])
