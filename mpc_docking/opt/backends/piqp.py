@@ -10,8 +10,8 @@ Measured (PIQP 0.7.0, eps 1e-8): the tumbling-target plan at tf = 420 s, N = 210
 same 4 SCP iterations as Clarabel at 0.11-0.14 s per solve against 0.47-1.0 s (cost equal to
 2e-8 relative); but on the 392 subproblems of the synchronized closed loop (N = 30, rates
 scaled by 0.01) 30 hit the 250-iteration limit with residuals below 1e-8 and a duality gap
-stalled at 1e-8 to 1e-5 (more iterations or iterative refinement did not cure it; switching
-the gap test off gave wrong optima, up to 0.39 relative), so that run docks with 2
+stalled at 1e-8 to 1e-5 (1000 iterations still left 19 of them, iterative refinement made it
+67; switching the gap test off gave wrong optima, up to 0.39 relative), so that run docks with 2
 fallback steps (t = 392 and 396 s) where Clarabel has none.
 """
 
