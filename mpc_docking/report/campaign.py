@@ -199,7 +199,11 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                        f"{100.0 * lo:.2f} - {100.0 * hi:.2f} %)"),
             ("collisions", str(summary["collisions"])), ("errors", str(summary["errors"])),
             ("time-budget fallbacks", f"in {summary.get('runs_with_time_budget_fallbacks', 0)} "
-                                      "runs (wall-clock: they depend on the machine's load)"),
+                                      "runs" + (" (no budget: --time-budget inf)"
+                                                if spec.time_budget_s is not None
+                                                and math.isinf(spec.time_budget_s) else
+                                                " (budget on the controller thread's CPU "
+                                                "time per step)")),
             ("solve-time p99, all steps", f"{_num(summary['solve_time_p99_all_steps_ms'])} ms "
                                            f"({summary['solve_steps']} steps)"),
             ("command", summary["command"]),
