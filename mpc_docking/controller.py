@@ -208,6 +208,12 @@ class RecedingHorizonController:
         """Whether a plan exists (the initial plan has been computed)."""
         return self._plan is not None
 
+    @property
+    def plan_times(self) -> FloatArray | None:
+        """Absolute node times of the current plan, s (after :meth:`initialize`: the initial
+        plan's horizon grid); None before the first plan."""
+        return self._plan_t
+
     def _event(self, t: float, kind: str, detail: str) -> None:
         if self._events is None:
             self._events = []

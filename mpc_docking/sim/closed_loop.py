@@ -778,7 +778,8 @@ def run_closed_loop(
                 w0 = time.perf_counter()
                 try:
                     plan0 = ctrl.initialize(est)
-                    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.grid(est.t))
+                    assert ctrl.plan_times is not None  # initialize keeps the plan's grid
+                    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
                 except MpcDockingError as exc:
                     fl.faults += 1
                     fl.event(est.t, "initial_plan", f"failed: {exc}")

@@ -627,19 +627,10 @@ class _TruthRhs:
         self.a_body = f_body / p.mass_kg
         self.m_body = m_body
 
-    def gravity(self, r: FloatArray) -> FloatArray:
-        """Same as :func:`~mpc_docking.sim.orbit.gravity_acceleration_eci` for one vector."""
-        r2 = float(r @ r)
-        rn = r2**0.5
-        a = (-self.mu / (r2 * rn)) * r
-        if self.j2:
-            s = float(r[2]) ** 2 / r2
-            k = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 / (r2 * r2 * rn)
-            a = a - k * r * np.array([1.0 - 5.0 * s, 1.0 - 5.0 * s, 3.0 - 5.0 * s])
-        return np.asarray(a, dtype=float)
-
     def _gravity(self, x: float, y: float, z: float) -> tuple[float, float, float]:
-        """:meth:`gravity` in Python floats (the same operations, in the same order)."""
+        """Gravity at ECI position ``(x, y, z)``, m/s^2: as
+        :func:`~mpc_docking.sim.orbit.gravity_acceleration_eci` for one vector, in Python
+        floats (point mass, and J2 when the plant has it)."""
         r2 = x * x + y * y + z * z
         rn = r2**0.5
         c = -self.mu / (r2 * rn)
@@ -652,7 +643,7 @@ class _TruthRhs:
         return ax, ay, az
 
     def __call__(self, _t: float, y: FloatArray) -> FloatArray:
-        """``y_dot``, in Python floats: the operations of :meth:`gravity`,
+        """``y_dot``, in Python floats: the operations of :meth:`_gravity`,
         :func:`_rigid_body_rhs` and :func:`_rotate` on one state (the integrator calls this
         about 60 times per control period; numpy's per-call cost dominated on 3-vectors)."""
         if self.held:
@@ -669,8 +660,8 @@ class _TruthRhs:
 
     def _call_held(self, y: FloatArray) -> FloatArray:
         r_t, v_t, dr, dv = y[0:3], y[3:6], y[13:16], y[16:19]
-        g_t = self.gravity(r_t)
-        g_s = self.gravity(r_t + dr)
+        g_t = np.array(self._gravity(*r_t.tolist()))
+        g_s = np.array(self._gravity(*(r_t + dr).tolist()))
         a_thrust = lvlh_basis(r_t, v_t).T @ self.a_body
         att_t = _rigid_body_rhs(y[6:13], self.J_t, None)
         return np.concatenate([v_t, g_t, att_t, dv, g_s - g_t + a_thrust, [0.0] * 7])
