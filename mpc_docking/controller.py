@@ -29,8 +29,9 @@ grid (:meth:`MpcController._resampled`).  The target is predicted with the compi
 Initial plan (:meth:`MpcController.initialize`, before the loop): point mode runs the SCP
 from the fly-around guess; synchronized mode runs the multi-start of
 :mod:`mpc_docking.synchronized` (guesses that follow the target's rotation, one per roll
-about the docking axis at capture and turn direction, screened by a short SCP, the best
-finished to a convergence test).  It is the only multi-start: the control steps only
+about the docking axis at capture and turn direction, screened by a short SCP on a grid of
+half the horizon's intervals, the best finished on the horizon grid to a convergence
+test).  It is the only multi-start: the control steps only
 re-convexify about the shifted plan.
 
 Fallback: if the convex solver fails (after the SCP's own retries) or the step exceeds its
@@ -85,6 +86,7 @@ from mpc_docking.scenario import Scenario
 from mpc_docking.synchronized import (
     MultiStartResult,
     MultiStartSettings,
+    Screening,
     solve_multistart,
     synchronized_guesses,
 )
@@ -260,13 +262,10 @@ class RecedingHorizonController:
         assert self._plan is not None and self._plan_t is not None
         old_t, old = self._plan_t, self._plan
         idx = np.clip(np.searchsorted(old_t, grid[:-1], side="right") - 1, 0, len(old.v) - 1)
-
-        def interp(x: FloatArray) -> FloatArray:
-            return np.stack([np.interp(grid, old_t, x[:, i]) for i in range(x.shape[1])], axis=1)
-
-        x = interp(old.x)
+        x = interpolate_nodes(old_t, old.x, grid)
         x[0] = est.x
-        return Trajectory(x=x, v=old.v[idx], xa=None if old.xa is None else interp(old.xa),
+        return Trajectory(x=x, v=old.v[idx],
+                          xa=None if old.xa is None else interpolate_nodes(old_t, old.xa, grid),
                           m=None if old.m is None else old.m[idx])
 
     def initialize(self, est: Estimate) -> Trajectory:
@@ -377,6 +376,7 @@ class MpcController(RecedingHorizonController):
         self.corridor = corridor
         self.capture = scenario.capture
         self.multistart_settings = multistart or MultiStartSettings()
+        self._screen_sub: DirectSubproblem | None = None
         self.multistart: MultiStartResult | None = None
         """The last synchronized initial plan's multi-start (starts, costs), or None."""
         self._plan: Trajectory | None = None
@@ -459,8 +459,10 @@ class MpcController(RecedingHorizonController):
         grid = self.grid(est.t)
         lin = self._linearizer(est, grid)
         # the initial plan is computed once, before the loop, by the interior-point solver
-        # (a cold start from a guess is far from any ADMM warm start)
-        solver = default_settings("clarabel")
+        # (a cold start from a guess is far from any ADMM warm start), with the controller's
+        # Clarabel settings (no iterative refinement: measured on four dispersed draws of
+        # tumbling_target, the same SCP iterations and plans to 1e-6, 12 % less time)
+        solver = mpc_solver_settings("clarabel")
         if self.mode == "synchronized":
             return self._initialize_synchronized(est, grid, lin, solver)
         guess = fly_around_guess(self.model, self.settings.horizon_intervals,
@@ -475,16 +477,40 @@ class MpcController(RecedingHorizonController):
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
 
+    def _predict_on(self, est: Estimate, times: FloatArray) -> TargetPrediction:
+        m = self.model
+        return predict_target_fast(
+            est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
+            times, mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
+            rtol=1e-10, atol=1e-12)
+
+    def _screening_subproblem(self, n_intervals: int) -> DirectSubproblem:
+        """The multi-start's screening subproblem on ``n_intervals`` (built once)."""
+        sub = self._screen_sub
+        if sub is None or sub.spec.n_intervals != n_intervals:
+            sub = DirectSubproblem(replace(self.subproblem.spec, n_intervals=n_intervals),
+                                   self.subproblem.scaling)
+            self._screen_sub = sub
+        return sub
+
     def _initialize_synchronized(self, est: Estimate, grid: FloatArray,
                                  lin: DockingLinearizer, solver: SolverSettings) -> Trajectory:
         m = self.model
-        target = predict_target_fast(
-            est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
-            grid, mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
-            rtol=1e-10, atol=1e-12)
         cfg = replace(self.multistart_settings, max_violation=INITIAL_PLAN_MAX_VIOLATION)
-        guesses = synchronized_guesses(m, grid, est.x, est.xa_servicer, target, cfg.rolls)
-        result = solve_multistart(self.subproblem, lin, guesses, solver, cfg)
+        n_screen = math.ceil(self.settings.horizon_intervals / cfg.screen_coarsening)
+        screening: Screening | None = None
+        if n_screen < self.settings.horizon_intervals:
+            coarse = np.linspace(grid[0], grid[-1], n_screen + 1)
+            guesses = synchronized_guesses(m, coarse, est.x, est.xa_servicer,
+                                           self._predict_on(est, coarse), cfg.rolls)
+            screening = Screening(self._screening_subproblem(n_screen),
+                                  self._linearizer(est, coarse), guesses,
+                                  lambda traj: regrid(traj, coarse, grid))
+        else:
+            guesses = synchronized_guesses(m, grid, est.x, est.xa_servicer,
+                                           self._predict_on(est, grid), cfg.rolls)
+        result = solve_multistart(self.subproblem, lin, guesses, solver, cfg,
+                                  screening_grid=screening)
         self.multistart = result
         if result.best is None:
             worst = min((o.max_violation for o in result.outcomes), default=np.inf)
@@ -500,7 +526,7 @@ class MpcController(RecedingHorizonController):
 
     def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
         lin = self._linearizer(est, grid)
-        if isinstance(self.subproblem, DirectSubproblem) and self.solver.name == "osqp":
+        if self.subproblem.backend(self.solver).primal_warm_start:
             self.subproblem.set_primal_guess(self._resampled(grid, est, lin))
         return lin.project(self._shifted(grid, est)), lin
 
@@ -538,7 +564,8 @@ class MpcController(RecedingHorizonController):
         def project(traj: Trajectory) -> Trajectory:
             return traj if traj is ref else lin.project(traj)  # ref: projected already
 
-        res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, project)
+        res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, project,
+                        merit_only=lin.merit)
         slack, keepout_slack, corridor_slack = self._no_slack(), 0.0, 0.0
         if res.last_solution is not None:
             slack = res.last_solution.terminal_slack
@@ -576,6 +603,8 @@ class MpcController(RecedingHorizonController):
                                  xa0_target=np.array(initial.xa_target, dtype=float))
         self.subproblem.reset()
         self.subproblem.recorder = None
+        if self._screen_sub is not None:
+            self._screen_sub.reset()
 
 
 def predict_target_fast(
@@ -608,6 +637,22 @@ def predict_target_fast(
     return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=R @ d,
                             port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion,
                                                                    attitude_frame))
+
+
+def interpolate_nodes(t_old: FloatArray, x_old: FloatArray, t_new: FloatArray) -> FloatArray:
+    """Node values ``x_old`` (K+1, n) on ``t_old`` interpolated linearly onto ``t_new``."""
+    return np.stack([np.interp(t_new, t_old, x_old[:, i]) for i in range(x_old.shape[1])],
+                    axis=1)
+
+
+def regrid(traj: Trajectory, t_old: FloatArray, t_new: FloatArray) -> Trajectory:
+    """A trajectory carried from the grid ``t_old`` onto ``t_new`` (the same span): node
+    states interpolated, the ZOH controls averaged over each new interval (the impulse kept).
+    The SCP's rollout makes the attitude consistent with the new torques."""
+    return Trajectory(
+        x=interpolate_nodes(t_old, traj.x, t_new), v=interval_means(t_old, traj.v, t_new),
+        xa=None if traj.xa is None else interpolate_nodes(t_old, traj.xa, t_new),
+        m=None if traj.m is None else interval_means(t_old, traj.m, t_new))
 
 
 def interval_means(t_old: FloatArray, u_old: FloatArray, t_new: FloatArray) -> FloatArray:

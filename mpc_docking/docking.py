@@ -49,6 +49,7 @@ from mpc_docking.models.target import TargetPrediction, predict_target
 from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
     AttitudeDiscretization,
+    attitude_flow,
     discretize_attitude,
     rollout_attitude,
 )
@@ -510,19 +511,14 @@ class DockingLinearizer:
         Fp, Gw, Gq = jac[:3, 3:], jac[3:6, :3], jac[3:6, 3:]
         cp_ = pS - Fp @ qN - self.port_T
         cv = g - Gq @ qN - Gw @ wN - self.port_velocity_T
-        # the nonlinear terminal residuals (docking points; synchronized: axes and rates)
-        residuals = [ref.x[-1, :3] + pS - self.port_T, ref.x[-1, 3:] + g - self.port_velocity_T]
+        residuals = self._residuals(ref, values)
         sync: dict[str, FloatArray] = {}
         if self.synchronized:
-            # port axes antiparallel and equal angular velocities, reference-frame components
-            res_a = values[6:9] + self.axis_T
-            res_w = values[9:] - self.rate_T
+            res_a, res_w = residuals[6:9], residuals[9:]
             Fa, Hw, Hq = jac[6:9, 3:], jac[9:, :3], jac[9:, 3:]
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
-            residuals += [res_a, res_w]
-        cost = float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)
-                     + m.mu_m * dts @ np.sum(ref.m**2, axis=1))
+        cost = self._cost(ref)
         data = SubproblemData(
             x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
@@ -536,9 +532,38 @@ class DockingLinearizer:
             corridor_axis=self.corridor_axis, corridor_active=self.corridor_active,
             corridor_tan=0.0 if self.corridor is None else self.corridor.tan, **sync,
         )
-        point = self._nonlinear_point(ref, defect, R, mid, np.concatenate(residuals))
+        point = self._nonlinear_point(ref, defect, R, mid, residuals)
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)
         return Linearization(data, cost, violation.l1, violation.worst)
+
+    def _residuals(self, ref: Trajectory, values: FloatArray) -> FloatArray:
+        """The nonlinear terminal residuals from :meth:`_terminal`'s ``values``: docking
+        points (m, m/s); synchronized: port axes antiparallel and equal angular velocities
+        (reference-frame components)."""
+        parts = [ref.x[-1, :3] + values[:3] - self.port_T,
+                 ref.x[-1, 3:] + values[3:6] - self.port_velocity_T]
+        if self.synchronized:
+            parts += [values[6:9] + self.axis_T, values[9:] - self.rate_T]
+        return np.concatenate(parts)
+
+    def merit(self, ref: Trajectory) -> Linearization:
+        """The cost and nonlinear violation of ``ref`` without the subproblem data
+        (``data`` None): what the SCP judges a candidate by when it will not linearize about
+        it (its last iteration).  The same values as :meth:`__call__`'s, bitwise."""
+        m = self.model
+        assert ref.xa is not None and ref.m is not None
+        defect = attitude_flow(ref.xa, ref.m, self.dts, m.inertia_servicer) - ref.xa[1:]
+        R = self.C @ rotation_matrix(ref.xa[:, 3:])
+        point = self._nonlinear_point(ref, defect, R, self._midpoints(ref),
+                                      self._residuals(ref, self._terminal(ref.xa[-1])[0]))
+        violation = nonlinear_violation(self.merit_spec, point, self.scaling)
+        return Linearization(None, self._cost(ref), violation.l1, violation.worst)
+
+    def _cost(self, ref: Trajectory) -> float:
+        m, dts = self.model, self.dts
+        assert ref.m is not None
+        return float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)
+                     + m.mu_m * dts @ np.sum(ref.m**2, axis=1))
 
     def _nonlinear_point(self, ref: Trajectory, defects: FloatArray, R: FloatArray,
                          mid: FloatArray, terminal: FloatArray) -> NonlinearPoint:

@@ -43,6 +43,7 @@ import numpy as np
 
 from mpc_docking.docking import CorridorSettings
 from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
+from mpc_docking.opt.backends import REGISTRY
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
 from mpc_docking.opt.backends.osqp import OsqpBackend
 from mpc_docking.opt.blocks import ConicProblem
@@ -69,9 +70,9 @@ SOLVED_VIOLATION = 1e-5
 """... and its largest row or cone violation (scaled units) is at most this."""
 OPTIONAL = ("piqp", "daqp", "scs", "ecos", "highs", "proxqp")
 """Solvers run through cvxpy when installed."""
-DIRECT_OPTIONAL = ("piqp",)
-"""Optional solvers with a direct backend (:mod:`mpc_docking.opt.backends`), used instead of
-cvxpy when installed (tolerance: Clarabel's default ``eps``)."""
+DIRECT_OPTIONAL = tuple(name for name in OPTIONAL if name in REGISTRY)
+"""Optional solvers with a direct backend (those of :data:`~mpc_docking.opt.backends.
+REGISTRY`), used instead of cvxpy when installed (tolerance: Clarabel's default ``eps``)."""
 
 
 @dataclass(frozen=True)

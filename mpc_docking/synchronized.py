@@ -32,7 +32,9 @@ top of the docking points meeting.  Two things make this harder than point docki
   tumble phases do for ``J*(tf)``.  :func:`synchronized_starts` enumerates them
   (:data:`ROLL_STARTS` rolls times both directions); :func:`solve_multistart` screens
   them with an SCP to loose tolerances and finishes the best (:class:`MultiStartSettings`),
-  as the tf search does for tf.
+  as the tf search does for tf.  The controller screens on a grid of half its horizon's
+  intervals (:class:`Screening`) and finishes the best start on its own grid, to the full
+  tolerances: the screening's cost per iteration is about half, its iterations the same.
 """
 
 from __future__ import annotations
@@ -341,10 +343,17 @@ class MultiStartSettings:
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""
+    screen_coarsening: int = 2
+    """The controller screens on a grid of ``ceil(N / screen_coarsening)`` equal intervals
+    of the same horizon (:class:`Screening`), then finishes on its own N-interval grid; 1:
+    screen on the horizon grid.  A screening SCP converges in as many iterations on a coarse
+    grid (the tail is the trust region's, not the grid's), each costing about half."""
 
     def __post_init__(self) -> None:
-        if self.rolls < 1 or self.screen_iterations < 1 or self.finish < 1:
-            raise ValueError("rolls, screen_iterations and finish must be at least 1")
+        if (self.rolls < 1 or self.screen_iterations < 1 or self.finish < 1
+                or self.screen_coarsening < 1):
+            raise ValueError("rolls, screen_iterations, finish and screen_coarsening must "
+                             "be at least 1")
 
 
 @dataclass(frozen=True)
@@ -374,16 +383,33 @@ class MultiStartResult:
     """SCP iterations over all starts."""
 
 
+@dataclass(frozen=True)
+class Screening:
+    """Where a multi-start screens its starts when not on the finishing grid: a coarser
+    grid's subproblem, linearizer and guesses, and ``lift``, which carries a screened
+    trajectory onto the finishing grid (every screened start that is finished is re-solved
+    there from its lifted trajectory)."""
+
+    subproblem: Subproblem
+    linearizer: DockingLinearizer
+    guesses: dict[SyncStart, Trajectory]
+    lift: Callable[[Trajectory], Trajectory]
+
+
 def solve_multistart(
     subproblem: Subproblem, linearizer: DockingLinearizer, guesses: dict[SyncStart,
                                                                              Trajectory],
     solver: SolverSettings, settings: MultiStartSettings | None = None,
-    scp: ScpSettings | None = None,
+    scp: ScpSettings | None = None, screening_grid: Screening | None = None,
 ) -> MultiStartResult:
     """Screen every guess with a short SCP, finish the best ones, keep the best converged.
 
     ``scp``: the finishing SCP settings (default :class:`ScpSettings` with
-    ``settings.max_iterations``); the screening uses the planner's sweep tolerances."""
+    ``settings.max_iterations``); the screening uses the planner's sweep tolerances.
+    ``screening_grid``: screen there instead (``guesses`` is then not used), finish on
+    ``subproblem`` and ``linearizer``; the outcomes' merits are the screening's, their
+    costs, convergence and violations those of the finished plans on the finishing grid
+    (the screening's for starts not finished)."""
     cfg = settings or MultiStartSettings()
     t0 = time.perf_counter()
     final = scp or ScpSettings(max_iterations=cfg.max_iterations,
@@ -391,8 +417,14 @@ def solve_multistart(
     screening = replace(final, max_iterations=cfg.screen_iterations,
                         tol_decrease=SCREEN_TOL_DECREASE,
                         tol_violation=SCREEN_TOL_VIOLATION)
-    lin = linearizer
+    fine_lin = linearizer
+    if screening_grid is None:
+        sub, lin = subproblem, linearizer
+    else:
+        sub, lin, guesses = (screening_grid.subproblem, screening_grid.linearizer,
+                             screening_grid.guesses)
     cost_of = _cost_function(lin)
+    fine_cost = _cost_function(fine_lin)
     screened: list[tuple[float, SyncStart, ScpResult]] = []
     iterations = 0
     best_converged = np.inf
@@ -402,7 +434,7 @@ def solve_multistart(
 
     for start, guess in guesses.items():
         try:
-            res = solve_scp(subproblem, lin, guess, solver, screening, lin.project_corrected,
+            res = solve_scp(sub, lin, guess, solver, screening, lin.project_corrected,
                             hopeless)
         except SubproblemError:
             continue
@@ -423,25 +455,31 @@ def solve_multistart(
     n_finish = sum(1 for k, item in enumerate(screened) if k < cfg.finish
                    and (k == 0 or item[0] <= (1.0 + cfg.finish_rtol) * screened[0][0]))
     for k, (merit, start, res) in enumerate(screened):
-        if k < n_finish and not res.converged:
+        cost = cost_of(res.trajectory)
+        if k < n_finish and (screening_grid is not None or not res.converged):
+            initial = (res.trajectory if screening_grid is None
+                       else screening_grid.lift(res.trajectory))
             try:
-                res = solve_scp(subproblem, lin, res.trajectory, solver, final,
-                                lin.project_corrected)
+                res = solve_scp(subproblem, fine_lin, initial, solver, final,
+                                fine_lin.project_corrected)
                 iterations += res.iterations
                 merit = res.history[-1].merit if res.history else merit
+                cost = fine_cost(res.trajectory)
             except SubproblemError:
-                pass
+                if screening_grid is not None:  # a coarse plan is no plan on the fine grid
+                    continue
         if k < n_finish:
             finished.append((start, res))
-        outcomes.append(StartOutcome(start, float(merit), cost_of(res.trajectory),
-                                     res.converged, res.iterations, res.max_violation))
+        outcomes.append(StartOutcome(start, float(merit), cost, res.converged,
+                                     res.iterations, res.max_violation))
     usable = [(s, r) for s, r in finished
               if r.converged or r.max_violation <= cfg.max_violation]
     if not usable:
         return MultiStartResult(None, None, np.inf, outcomes, time.perf_counter() - t0,
                                 iterations)
-    start, best = min(usable, key=lambda sr: (not sr[1].converged, cost_of(sr[1].trajectory)))
-    return MultiStartResult(best, start, cost_of(best.trajectory), outcomes,
+    start, best = min(usable,
+                      key=lambda sr: (not sr[1].converged, fine_cost(sr[1].trajectory)))
+    return MultiStartResult(best, start, fine_cost(best.trajectory), outcomes,
                             time.perf_counter() - t0, iterations)
 
 

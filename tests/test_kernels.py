@@ -25,7 +25,7 @@ from mpc_docking.models.attitude import (
     scalar_attitude_rhs,
     skew,
 )
-from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
+from mpc_docking.opt.discretization import attitude_flow, discretize_attitude, rollout_attitude
 from mpc_docking.sim.orbit import gravity_acceleration_eci
 from mpc_docking.sim.plant import PlantParameters, _TruthRhs
 
@@ -242,3 +242,17 @@ def test_control_sensitivity_equals_the_dense_recursion(seed: int, n: int) -> No
     pos, att = DockingLinearizer._control_sensitivity(lin, n, disc)  # type: ignore[arg-type]
     _close(pos, np.concatenate([G[1:, :3], mid]))
     _close(att, Ga)
+
+
+def test_attitude_flow_is_the_discretization_flow_bitwise() -> None:
+    """The sensitivity-free flow (the SCP's merit-only evaluation) is ``discretize_attitude``'s
+    ``flow`` to the last bit, on random states, torques and interval lengths."""
+    rng = np.random.default_rng(7)
+    for n in (1, 5, 30):
+        x = np.hstack([rng.normal(0.0, 0.05, (n + 1, 3)), rng.normal(size=(n + 1, 4))])
+        x[:, 3:] /= np.linalg.norm(x[:, 3:], axis=1, keepdims=True)
+        m = rng.normal(0.0, 0.5, (n, 3))
+        dts = rng.uniform(0.5, 20.0, n)
+        J = np.array([1200.0, 1500.0, 2000.0])
+        assert np.array_equal(attitude_flow(x, m, dts, J),
+                              discretize_attitude(x, m, dts, J).flow)

@@ -98,3 +98,17 @@ def test_every_block_violation_is_exercised(monkeypatch: pytest.MonkeyPatch) -> 
     merit = nonlinear_violation(spec, points[-1], S)
     assert list(merit.terms) == list(MERIT_ORDER)  # every term, in the order of the sum
     assert merit.l1 == out.violation
+
+
+@pytest.mark.parametrize("config", sorted(META["configs"]))
+def test_the_merit_only_evaluation_equals_the_linearization(config: str) -> None:
+    """``DockingLinearizer.merit`` (the SCP's last-iteration candidate: no Jacobians) gives
+    the linearization's cost and violations bitwise: the same operations (the flow of
+    :func:`~mpc_docking.opt.discretization.attitude_flow` is ``discretize_attitude``'s)."""
+    lin = _linearizer(META["configs"][config])
+    for name in META["trajectories"]:
+        traj = Trajectory(**{f: Z[f"traj/{name}/{f}"] for f in ("x", "v", "xa", "m")})
+        full, cheap = lin(traj), lin.merit(traj)
+        assert cheap.data is None
+        assert (cheap.cost, cheap.violation, cheap.max_violation) == (
+            full.cost, full.violation, full.max_violation), name

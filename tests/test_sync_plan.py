@@ -229,6 +229,8 @@ def test_multistart_settings_are_validated() -> None:
 
     with pytest.raises(ValueError, match="at least 1"):
         MultiStartSettings(rolls=0)
+    with pytest.raises(ValueError, match="at least 1"):
+        MultiStartSettings(screen_coarsening=0)
 
 
 def test_unusable_initial_plan_is_a_clear_error(seed: Scenario) -> None:
@@ -247,3 +249,30 @@ def test_unusable_initial_plan_is_a_clear_error(seed: Scenario) -> None:
     with pytest.raises(MpcDockingError, match="no usable synchronized initial plan"):
         ctrl.initialize(Estimate(0.0, m.x0, m.xa0_servicer, m.xa0_target))
     assert ctrl.multistart is not None and ctrl.multistart.best is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [None, "sync_triaxial", "sync_fast"])
+def test_coarse_screening_finds_the_horizon_grids_basin(seed: Scenario,
+                                                        name: str | None) -> None:
+    """The controller screens the starts on half its horizon's intervals and finishes the
+    best on its own grid (MultiStartSettings.screen_coarsening = 2).  On the seed and on
+    the two measured targets whose basins differ by several percent (triaxial 12.70 against
+    15.75, 3.4 deg/s 44.2 against 48.3), the plan converges on the horizon grid and costs
+    no more than the plan screened on that grid itself plus 0.5 % (the GAP_LIMIT: two
+    basins of the seed lie within it, and either is a correct answer)."""
+    from mpc_docking.controller import Estimate, MpcController
+    from mpc_docking.synchronized import MultiStartSettings
+
+    sc = seed if name is None else load_scenario(ROOT / "tests" / "data" / f"{name}.toml")
+    costs = {}
+    for k in (1, 2):
+        ctrl = MpcController(sc, t_dock=TF, mode="synchronized",
+                             multistart=MultiStartSettings(screen_coarsening=k))
+        m = ctrl.model
+        plan = ctrl.initialize(Estimate(0.0, m.x0, m.xa0_servicer, m.xa0_target))
+        ms = ctrl.multistart
+        assert ms is not None and ms.best is not None and ms.best.converged
+        assert plan.v.shape[0] == ctrl.settings.horizon_intervals
+        costs[k] = ms.cost
+    assert costs[2] <= costs[1] * (1.0 + GAP_LIMIT), costs

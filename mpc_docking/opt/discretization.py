@@ -112,14 +112,23 @@ class _AugmentedRhs:
         n = x.shape[0]
         g = x[:, self.gather] * self.scale
         self.A.reshape(n, 49)[:, self.idx] = g[:, :30]
-        xd = np.empty_like(x)
+        Pd = self.A @ P
+        Pd[:, :, 7:] += self.B
+        return self.rate(g), Pd
+
+    def rate(self, g: FloatArray) -> FloatArray:
+        """``x_dot`` from the gathered components ``g = x[:, gather] * scale``."""
+        n = g.shape[0]
+        xd = np.empty((n, 7))
         # Euler's equations (w_a w_b (J_b - J_c) + m) / J and q_dot = 0.5 Omega(w) q
         xd[:, :3] = (g[:, 30:33] * g[:, 33:36] * self.dJ + self.m) / self.J
         p = (g[:, 36:48] * g[:, 48:60]).reshape(n, 3, 4)
         xd[:, 3:] = 0.5 * (p[:, 0] + p[:, 1] + p[:, 2])
-        Pd = self.A @ P
-        Pd[:, :, 7:] += self.B
-        return xd, Pd
+        return xd
+
+    def state_rate(self, x: FloatArray) -> FloatArray:
+        """``x_dot`` alone (the same operations as :meth:`__call__`'s)."""
+        return self.rate(x[:, self.gather] * self.scale)
 
 
 def discretize_attitude(
@@ -162,6 +171,30 @@ def discretize_attitude(
         P = P + h6P * (k1P + 2.0 * k2P + 2.0 * k3P + k4P)
     return AttitudeDiscretization(flow=x, A=np.ascontiguousarray(P[:, :, :7]),
                                   B=np.ascontiguousarray(P[:, :, 7:]))
+
+
+def attitude_flow(
+    x_ref: FloatArray,
+    m_ref: FloatArray,
+    dt: float | FloatArray,
+    inertia: FloatArray,
+    *,
+    substeps: int = 2,
+) -> FloatArray:
+    """The flows ``phi_k`` of :func:`discretize_attitude` without the sensitivities
+    (bitwise equal to its ``flow``: the same operations on the states), shape (N, 7)."""
+    n = m_ref.shape[0]
+    f = _AugmentedRhs(np.asarray(m_ref, dtype=float), inertia)
+    x = np.array(x_ref[:n], dtype=float)
+    h = np.broadcast_to(np.asarray(dt, dtype=float), (n,))[:, None] / substeps
+    hh, h6 = 0.5 * h, h / 6.0
+    for _ in range(substeps):
+        k1x = f.state_rate(x)
+        k2x = f.state_rate(x + hh * k1x)
+        k3x = f.state_rate(x + hh * k2x)
+        k4x = f.state_rate(x + h * k3x)
+        x = x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+    return x
 
 
 def rollout_attitude(

@@ -67,7 +67,8 @@ class Trajectory:
 class Linearization:
     """The subproblem data about a reference and the reference's nonlinear merit parts."""
 
-    data: SubproblemData
+    data: SubproblemData | None
+    """None for a merit-only evaluation (a candidate the SCP will not linearize about)."""
     cost: float
     """The problem's cost J at the reference."""
     violation: float
@@ -173,6 +174,7 @@ def solve_scp(
     settings: ScpSettings | None = None,
     project: Callable[[Trajectory], Trajectory] = lambda traj: traj,
     abandon: Callable[[int, float], bool] | None = None,
+    merit_only: Linearizer | None = None,
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
 
@@ -197,6 +199,10 @@ def solve_scp(
         ``abandon(iteration, merit) -> bool`` after every accepted step: True stops the SCP
         unconverged (a caller screening many problems, e.g. a final-time sweep, drops one
         that cannot compete).
+    merit_only : callable, optional
+        ``merit_only(candidate) -> Linearization`` with the cost and violations only (``data``
+        None), the same values as ``linearize``'s: used for the last iteration's candidate,
+        about which the SCP will not linearize (a real-time iteration's one step).
 
     Raises
     ------
@@ -221,6 +227,7 @@ def solve_scp(
     it = 0
     for it in range(1, cfg.max_iterations + 1):
         data = lin.data
+        assert data is not None  # a merit-only evaluation is never linearized about
         data.w_trust, data.penalty = weight, lam
         sub.update(data)
         try:
@@ -236,7 +243,8 @@ def solve_scp(
         failures = 0
         solve_time += sol.solve_time_s
         new = project(Trajectory(x=sol.x, v=sol.v, xa=sol.xa, m=sol.m))
-        new_lin = linearize(new)
+        new_lin = (merit_only if merit_only is not None and it == cfg.max_iterations
+                   else linearize)(new)
         new_merit = new_lin.cost + lam * new_lin.violation
         predicted = merit - (sol.cost + lam * sol.penalty_l1)
         actual = merit - new_merit

@@ -41,6 +41,10 @@ class Backend(Protocol):
     name: str
     cones: frozenset[ConeKind]
     """The cone kinds this backend solves."""
+    primal_warm_start: bool
+    """Whether :meth:`warm_start` uses a primal point (a first-order method does; an
+    interior-point method starts from its own central point and ignores it): the controller
+    builds one only for such a backend."""
 
     def setup(self, prob: ConicProblem, settings: SolverSettings) -> None: ...
 

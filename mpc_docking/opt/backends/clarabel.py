@@ -94,6 +94,7 @@ class ClarabelBackend:
 
     name = "clarabel"
     cones = frozenset({ConeKind.ZERO, ConeKind.NONNEG, ConeKind.SOC})
+    primal_warm_start = False
 
     def __init__(self) -> None:
         self._solver: Any = None

@@ -41,6 +41,7 @@ class CvxpyBackend:
         with an interior-point solver."""
         self.solver = solver.upper()
         self.name = f"cvxpy:{self.solver.lower()}"
+        self.primal_warm_start = False
         self.options = dict(options or {})
         own = (frozenset({ConeKind.ZERO, ConeKind.NONNEG}) if self.solver in QP_ONLY
                else frozenset({ConeKind.ZERO, ConeKind.NONNEG, ConeKind.SOC}))

@@ -249,6 +249,7 @@ class OsqpBackend:
 
     name = "osqp"
     cones = frozenset({ConeKind.ZERO, ConeKind.NONNEG})
+    primal_warm_start = True
 
     def __init__(self) -> None:
         self._solver: Any = None

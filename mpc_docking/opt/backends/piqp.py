@@ -34,6 +34,7 @@ class PiqpBackend:
 
     name = "piqp"
     cones = frozenset({ConeKind.ZERO, ConeKind.NONNEG})
+    primal_warm_start = False
 
     def __init__(self) -> None:
         self._solver: Any = None
