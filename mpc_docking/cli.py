@@ -706,6 +706,12 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="re-fly run INDEX alone, in this process; writes its run "
                              "outputs to DIR/replay/run-INDEX and compares with its row")
     parser.add_argument("--no-report", action="store_true", help="skip report.pdf")
+    parser.add_argument("--check-not-dockable", type=int, default=0, metavar="K",
+                        help="try harder on a seeded sample of K not_dockable runs: IPOPT "
+                             "(nlp extra) from every start at the scheduled time, the next "
+                             "windows and a longer horizon; each verdict (confirmed, "
+                             "refuted) in DIR/not_dockable_check.json, the summary and the "
+                             "report (default 0: none)")
     parser.add_argument("--summary-only", action="store_true",
                         help="fly nothing: write summary.json and report.pdf of the runs "
                              "finished so far (a stopped campaign; exit 1 while runs are "
@@ -727,6 +733,15 @@ def campaign(args: argparse.Namespace) -> int:
         raise CommandError(f"campaign flies dof-6 dockings; {scn.name!r} has dof {scn.dof}")
     if args.runs < 1 or args.workers < 1 or (args.chunk is not None and args.chunk < 1):
         raise CommandError("--runs, --workers and --chunk must be at least 1")
+    if args.check_not_dockable < 0:
+        raise CommandError(f"--check-not-dockable must be non-negative, not "
+                           f"{args.check_not_dockable}")
+    if args.check_not_dockable > 0:
+        from mpc_docking.nlp import casadi_available
+
+        if not casadi_available():  # before any flight, not after the campaign
+            raise CommandError("--check-not-dockable needs CasADi/IPOPT: pip install "
+                               "'mpc-docking[nlp]'")
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     try:
@@ -756,7 +771,8 @@ def campaign(args: argparse.Namespace) -> int:
                                  progress=not args.quiet)
     except CampaignMismatch as exc:
         raise CommandError(str(exc)) from None
-    s = finish_campaign(spec, store, str(args.out), report=not args.no_report)
+    s = finish_campaign(spec, store, str(args.out), report=not args.no_report,
+                        check_not_dockable=args.check_not_dockable)
     lo, hi = s["success_rate_ci95"]
     print(f"{scn.name}: {s['successes']}/{s['runs_finished']} docked "
           f"({100.0 * s['success_rate']:.1f} %, 95 % CI {100.0 * lo:.1f}-{100.0 * hi:.1f} %); "
@@ -764,6 +780,12 @@ def campaign(args: argparse.Namespace) -> int:
     print(f"  solve-time p99 over all steps {s['solve_time_p99_all_steps_ms'] or math.nan:.1f} ms; "
           f"wrote "
           f"{args.out}/summary.json" + ("" if args.no_report else f", {args.out}/report.pdf"))
+    check = s.get("not_dockable_check")
+    if check is not None:
+        print(f"  not_dockable checked by trying harder: {check['sampled']} of "
+              f"{check['not_dockable']}: {check['confirmed']} confirmed, {check['refuted']} "
+              f"refuted, {check['not_checked']} not checked "
+              f"({args.out}/not_dockable_check.json)")
     if s["runs_finished"] < s["runs_total"]:
         print(f"  {s['runs_finished']} of {s['runs_total']} runs finished; the same command "
               "without --summary-only flies the rest")

@@ -352,3 +352,23 @@ def test_store_summary_with_failed_runs(short: Scenario, tmp_path: Path) -> None
     other = dataclasses.replace(spec, seed=2)
     with pytest.raises(CampaignMismatch, match="seed: saved 1, now 2"):
         ResultStore(tmp_path).prepare(other.identity(), spec.scenario_text)
+
+
+def test_the_summary_counts_the_code_versions_of_its_rows() -> None:
+    """Rows flown by different code (a resumed campaign) are counted per version; rows from
+    before the code column are counted as unrecorded (the store promotes the column)."""
+    import pyarrow as pa
+
+    from mpc_docking.campaign.results import campaign_summary
+
+    n = 4
+    base = {"index": list(range(n)), "seed": [0] * n, "status": ["docked"] * n,
+            "reason": [""] * n, "solve_times_ms": [[1.0]] * n}
+    table = pa.table({**base, "code": ["0.1 (git a)", "0.1 (git a)", "0.1 (git b)", None]})
+    s = campaign_summary(table, total=n, identity={"mode": "point"},
+                         capture={"position_tol_m": 0.01, "velocity_tol_mps": 0.001,
+                                  "attitude_tol_deg": 2.0, "rate_tol_degps": 0.1},
+                         commands={})
+    assert s["code_versions"]["0.1 (git a)"] == 2 and s["code_versions"]["0.1 (git b)"] == 1
+    assert sum(s["code_versions"].values()) == n
+    assert any(k.startswith("unrecorded") for k in s["code_versions"])

@@ -61,6 +61,10 @@ def test_same_rows_with_two_workers(reference: Path, tmp_path: Path) -> None:
                                "point_reached", "not_dockable", "safe_hold") for r in rows)
     assert {r["seed"] for r in rows} == {7}
     assert all(r["budget_fallbacks"] == 0 for r in rows)  # the test scenario's 5 s budget
+    # every row says which code flew it (a resumed campaign may mix versions)
+    from mpc_docking.provenance import code_version
+
+    assert {r["code"] for r in rows} == {code_version()}
 
 
 def _command(out: Path, seed: int = 7) -> list[str]:

@@ -332,3 +332,62 @@ def test_a_lost_window_is_re_planned_to_the_next_one(monkeypatch: pytest.MonkeyP
     assert re and f"to {t_new:.6g} s" in str(re[0]["detail"]), re
     assert s.status == "point_reached", s.reason
     assert s.t_capture_s == pytest.approx(t_new)
+
+
+def _never_captured(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The capture criteria never hold (the docking mechanism refuses every contact)."""
+    criteria = closed_loop.capture_criteria
+
+    def refused(*args: Any, **kwargs: Any) -> dict[str, dict[str, Any]]:
+        out = criteria(*args, **kwargs)
+        out["position_m"] = {**out["position_m"], "met": False}
+        return out
+
+    monkeypatch.setattr(closed_loop, "capture_criteria", refused)
+
+
+def test_a_missed_capture_instant_without_a_window_left_ends_in_the_safe_hold(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The scheduled instant passes without capture: the port has moved on, so the run
+    does not chase it past t_dock (the thrusters saturate and it backs away, as measured on
+    an 8.5 deg/s tumbler before); with no window left it holds safely, saying why."""
+    _never_captured(monkeypatch)
+    s = _fly(capture_windows=0)
+    assert s.status == "safe_hold", s.reason
+    assert s.reason.startswith(f"no capture at t_dock = {T_DOCK:g} s (docking errors ")
+    assert "no capture window left" in s.reason
+    assert s.t_final_s >= T_DOCK and not [e for e in s.events if e["kind"] == "reschedule"]
+    _held_safely(s)
+
+
+@pytest.mark.slow
+def test_a_missed_capture_instant_is_re_planned_to_the_next_window(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """With a window left, the missed instant is re-planned explicitly to the next window,
+    one target rotation later (a reschedule event with the new time, the initial plan
+    again); missed there too, the run holds safely: never a silent chase to a timeout."""
+    _never_captured(monkeypatch)
+    s = _fly(capture_windows=1)
+    sc = load_scenario(SHORT)
+    assert sc.target.body is not None
+    period = 2 * np.pi / float(np.linalg.norm(sc.target.body.rate_body_radps))
+    re = [e for e in s.events if e["kind"] == "reschedule"]
+    assert len(re) == 1, s.events
+    assert re[0]["t_s"] == pytest.approx(T_DOCK)
+    t_new = T_DOCK + TS * np.ceil(max(period, sc.mpc.min_horizon_intervals * TS) / TS - 1e-9)
+    assert f"to {t_new:.6g} s" in str(re[0]["detail"])
+    assert [e for e in s.events if e["kind"] == "initial_plan"][-1]["t_s"] == pytest.approx(
+        T_DOCK)
+    assert s.status == "safe_hold", s.reason
+    assert s.reason.startswith(f"no capture at t_dock = {t_new:g} s")
+    _held_safely(s)
+
+
+def test_a_timeout_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No capture by t_dock + timeout: the status is timeout, and the servicer is left in
+    the passively safe hold (checked in the truth plant), not wherever the chase ended."""
+    _never_captured(monkeypatch)
+    s = _fly(timeout_s=0.0)
+    assert s.status == "timeout", s.reason
+    assert s.reason.startswith(f"no capture by t = {T_DOCK:g} s (t_dock + timeout)")
+    _held_safely(s)

@@ -226,6 +226,9 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
         "solve_time_p99_all_steps_ms": float(np.percentile(steps, 99)) if steps.size
         else math.nan,
         "solve_steps": int(steps.size),
+        "code_versions": dict(Counter(
+            str(c) if c is not None else "unrecorded (flown before rows had a code column)"
+            for c in cols.get("code", [None] * n)).most_common()),
         "worst_runs": worst,
     })
     return out

@@ -38,6 +38,7 @@ from mpc_docking.campaign.results import ResultStore
 from mpc_docking.controller import MpcController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.solvers import SolverName, require_solver
+from mpc_docking.provenance import code_version
 from mpc_docking.run_job import scheduled_docking_time
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import MODEL_KEEPOUT_MARGIN_M, RunResult, run_closed_loop
@@ -210,6 +211,7 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
         row["solve_times_ms"] = ms
     row["wall_time_s"] = wall_s
     row["cpu_time_s"] = cpu_s
+    row["code"] = code_version()  # a resumed campaign may mix versions: each row says
     return row
 
 
@@ -354,9 +356,12 @@ def _task_error_row(spec: CampaignSpec, index: int, exc: BaseException) -> dict[
 
 
 def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
-                    report: bool = True) -> dict[str, Any]:
+                    report: bool = True, check_not_dockable: int = 0,
+                    log: Callable[[str], None] = print) -> dict[str, Any]:
     """Write ``summary.json`` (and ``report.pdf``) of the rows in ``store``; returns the
-    summary.  ``out_text``: the ``--out`` as given (for the re-fly commands)."""
+    summary.  ``out_text``: the ``--out`` as given (for the re-fly commands).
+    ``check_not_dockable``: try harder on a seeded sample of that many not_dockable runs
+    first (:mod:`mpc_docking.campaign.recheck`; summary ``not_dockable_check``)."""
     from dataclasses import asdict
 
     from mpc_docking.campaign.results import campaign_summary
@@ -370,6 +375,12 @@ def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
                                capture=asdict(spec.scenario.capture), commands=commands)
     summary["scenario"] = spec.scenario.name
     summary["command"] = spec.command(out_text)
+    if check_not_dockable > 0:
+        from mpc_docking.campaign.recheck import recheck_campaign
+
+        summary["not_dockable_check"] = recheck_campaign(
+            spec, store.root, table.select(["index", "status", "reason"]).to_pydict(),
+            check_not_dockable, log=log)
     if spec.grid:
         from mpc_docking.campaign.envelope import physical_bound
 
@@ -383,11 +394,12 @@ def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
 
 
 def rows_equal(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    """Columns where two rows of the same run differ (timing columns excluded; floats
-    compared exactly, NaN equal to NaN)."""
+    """Columns where two rows of the same run differ (timing columns and the code that
+    flew them excluded: a re-fly compares the numbers; floats compared exactly, NaN equal
+    to NaN)."""
     out = []
     for key in sorted(set(a) | set(b)):
-        if key in TIMING_FIELDS:
+        if key in TIMING_FIELDS or key == "code":
             continue
         x, y = a.get(key), b.get(key)
         if isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y):

@@ -56,7 +56,6 @@ import itertools
 import os
 import platform
 import re
-import subprocess
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, is_dataclass
@@ -81,6 +80,7 @@ from numpy.typing import NDArray
 
 import mpc_docking
 from mpc_docking.io import atomic_write_bytes
+from mpc_docking.provenance import git_commit
 from mpc_docking.scenario import Scenario
 
 __all__ = [
@@ -1183,17 +1183,6 @@ class Provenance:
 DEPENDENCIES = ("numpy", "scipy", "cvxpy", "osqp", "clarabel", "control", "matplotlib")
 
 
-@functools.cache
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"],
-                             cwd=Path(mpc_docking.__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=5.0, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return "unavailable"
-    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unavailable"
-
-
 def collect_provenance() -> Provenance:
     """Versions of the package and its dependencies, and the git commit (if in a checkout)."""
     deps = []
@@ -1202,7 +1191,7 @@ def collect_provenance() -> Provenance:
             deps.append((name, importlib.metadata.version(name)))
         except importlib.metadata.PackageNotFoundError:
             deps.append((name, "not installed"))
-    return Provenance(mpc_docking.__version__, _git_commit(), platform.python_version(),
+    return Provenance(mpc_docking.__version__, git_commit(), platform.python_version(),
                       tuple(deps))
 
 

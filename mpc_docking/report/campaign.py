@@ -143,6 +143,20 @@ MAX_NOT_DOCKABLE = 0.05
 """Largest share of the (meant-to-be-dockable) runs that may be declared not_dockable."""
 
 
+def _check_rows(summary: dict[str, Any]) -> list[KeyResult]:
+    """The not_dockable sample checked by trying harder (when the summary has one): a
+    refuted declaration fails (the case was dockable)."""
+    c = summary.get("not_dockable_check")
+    if c is None:
+        return []
+    return [KeyResult("not_dockable checked by trying harder (IPOPT, more windows)",
+                      f"{c['sampled']} of {c['not_dockable']}: {c['confirmed']} confirmed, "
+                      f"{c['refuted']} refuted", "0 refuted",
+                      "ok" if c["refuted"] == 0 else "fail",
+                      f"{c['not_checked']} not checked (after a thruster fault)"
+                      if c["not_checked"] else "")]
+
+
 def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]:
     """The page-1 key results of a campaign against the stated acceptance requirements:
     no collision, no crashed (error) run, every run classified, >= 99 % of the runs not
@@ -166,6 +180,7 @@ def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]
         KeyResult("Declared not_dockable", f"{nd} / {n} = {100.0 * nd_share:.2f} %",
                   f"<= {100 * MAX_NOT_DOCKABLE:g} % (each with its computed reason)",
                   "ok" if nd_share <= MAX_NOT_DOCKABLE else "fail"),
+        *_check_rows(summary),
         KeyResult("Collisions (keep-out violated in the truth plant)", str(col), "0",
                   "ok" if col == 0 else "fail"),
         KeyResult("Crashed runs (status error)", str(err), "0", "ok" if err == 0 else "fail"),
@@ -207,6 +222,8 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
             ("solve-time p99, all steps", f"{_num(summary['solve_time_p99_all_steps_ms'])} ms "
                                            f"({summary['solve_steps']} steps)"),
             ("command", summary["command"]),
+            ("rows flown by", "; ".join(f"{code}: {count}" for code, count
+                                        in summary.get("code_versions", {}).items())),
         ]
         rows, status, reason = acceptance_rows(summary)
         b.key_results_page(f"Campaign: {spec.scenario.name}", rows, status=status,
@@ -228,8 +245,15 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                      [[str(w["index"]), w["status"], _num(w["capture_error_ratio"]),
                        w["reason"], w.get("draw", ""), w["command"]]
                       for w in summary["worst_runs"]])
+        check = summary.get("not_dockable_check")
+        if check is not None and check["runs"]:
+            b.table_page("5 not_dockable runs checked by trying harder",
+                         [Column("index", 0.7, "right"), Column("verdict", 1.1),
+                          Column("declared", 4.2), Column("what trying harder found", 4.2)],
+                         [[str(r["index"]), r["verdict"], r["declared"], r["detail"]]
+                          for r in check["runs"]])
         if spec.grid and "physical_bound" in summary:
-            b.figure_page("5 Dockability envelope", _envelope_figure(cols, summary, spec),
+            b.figure_page("6 Dockability envelope", _envelope_figure(cols, summary, spec),
                           caption="Success fraction per grid cell beside the physical bound "
                           "(parabolas: the port's and the co-rotating servicer CoM's "
                           "acceleration for the nominal rate direction equal to the thrust "

@@ -19,7 +19,10 @@ always with a ``reason``:
 * ``collision``: the truth CoM separation dropped below the keep-out radius (checked on the
   dense output of every step, and of the safe-hold coast) by more than
   ``COLLISION_TOLERANCE_M``;
-* ``timeout``: no capture by ``t_dock + timeout_s`` (the last capture window's);
+* ``timeout``: no capture by ``t_dock + timeout_s`` (the last capture window's); then the
+  safe hold.  A scheduled instant that passes without capture is a lost window (the next
+  one, one target rotation later, is planned with the multi-start while ``capture_windows``
+  last; then the safe hold), so a run normally ends before its timeout;
 * ``error``: the controller or the plant raised (the exception in the reason); after a
   controller error the safe hold is still flown.
 
@@ -585,6 +588,17 @@ def dockability_figures(est: Estimate, ctrl: MpcController, t_dock: float) -> di
     }
 
 
+def window_gap(rate_radps: float, horizon_s: float, min_gap_s: float) -> float:
+    """Time from a lost capture window to the next, s: one target rotation ``2 pi / |w_T|``
+    (the port is back where the plan aimed), but at most the run's approach time
+    ``horizon_s`` (a slow tumbler: a new approach, never weeks later) and at least
+    ``min_gap_s`` (the controller's shortest horizon); ``min_gap_s`` for a target that does
+    not rotate (its port stays where it is)."""
+    if not rate_radps > 0.0:
+        return min_gap_s
+    return max(min(2.0 * math.pi / rate_radps, horizon_s), min_gap_s)
+
+
 def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
                         capture: Capture, nav_sigma: tuple[float, float] = (0.0, 0.0), *,
                         thrust_axes_N: FloatArray | None = None) -> str:
@@ -789,11 +803,54 @@ def run_closed_loop(
                 fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
                                                 f"{_plan_detail(ctrl)} in "
                                                 f"{time.perf_counter() - w0:.2f} s")
+            def next_window(est: Estimate, lost: str) -> None:
+                """Re-plan to the next capture window (one target rotation after t_dock,
+                the multi-start again), or abort: no window left, or not dockable there."""
+                nonlocal windows_left, deadline, streak
+                assert ctrl is not None and fl is not None
+                if windows_left <= 0:
+                    raise _Abort("safe_hold", lost + "; no capture window left")
+                w_t = float(np.linalg.norm(est.xa_target[:3]))
+                period = 2.0 * math.pi / w_t if w_t > 0.0 else math.inf
+                min_gap = ctrl.settings.min_horizon_intervals * Ts
+                gap = window_gap(w_t, t_dock, min_gap)
+                t_new = max(ctrl.t_dock, est.t) + gap
+                t_new = est.t + Ts * math.ceil((t_new - est.t) / Ts - 1e-9)  # a control instant
+                verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma,
+                                              thrust_axes_N=fl.thrust_axes)
+                if verdict:
+                    fl.event(est.t, "not_dockable", verdict)
+                    raise _Abort("not_dockable", lost + "; " + verdict)
+                windows_left -= 1
+                ctrl.reschedule(est.t, t_new, lost + f"; next capture window {gap:.4g} s "
+                                f"later (one target rotation 2 pi / |w_T| = {period:.4g} s, "
+                                f"within [{min_gap:g}, {t_dock:g}] s)")
+                w0 = time.perf_counter()
+                try:
+                    ctrl.initialize(est)
+                except MpcDockingError as exc:
+                    raise _Abort("safe_hold", f"{lost}; no plan for the window at "
+                                              f"{t_new:g} s: {exc}") from None
+                fl.drain_controller_events()
+                fl.event(est.t, "initial_plan", f"re-planned for the window at "
+                                                f"{t_new:g} s{_plan_detail(ctrl)} in "
+                                                f"{time.perf_counter() - w0:.2f} s")
+                deadline = max(deadline, t_new + timeout_s)
+                streak = []
+
             first = True
             while plant.truth.t < deadline:
                 if not first:
                     est = fl.estimate(max_navigation_outage_s)
                 first = False
+                if ctrl.t_dock - est.t < Ts * (1.0 - 1e-9):
+                    # the scheduled instant passed without capture: the port has moved on
+                    # (chasing it past t_dock with a few-interval horizon saturates the
+                    # thrusters and backs away), so the next window or the hold
+                    ep, ev = docking_errors_lvlh(plant.truth, params)
+                    next_window(est, f"no capture at t_dock = {ctrl.t_dock:g} s (docking "
+                                     f"errors {float(np.linalg.norm(ep)):.3g} m, "
+                                     f"{float(np.linalg.norm(ev)):.3g} m/s)")
                 n_records = len(records)
                 step = ctrl.step(est)
                 record_step += [len(fl.steps)] * (len(records) - n_records)
@@ -822,32 +879,7 @@ def run_closed_loop(
                             f"t_dock = {ctrl.t_dock:g} s without progress (slack/tolerance "
                             f"{streak[-max_infeasible]:.3g} -> {streak[-1]:.3g}; "
                             f"{step.reason})")
-                    if windows_left <= 0:
-                        raise _Abort("safe_hold", lost + "; no capture window left")
-                    w_t = float(np.linalg.norm(est.xa_target[:3]))
-                    period = 2.0 * math.pi / w_t if w_t > 0.0 else 0.0
-                    t_new = ctrl.t_dock + max(period, ctrl.settings.min_horizon_intervals * Ts)
-                    t_new = est.t + Ts * math.ceil((t_new - est.t) / Ts - 1e-9)  # a control instant
-                    verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma,
-                                                  thrust_axes_N=fl.thrust_axes)
-                    if verdict:
-                        fl.event(est.t, "not_dockable", verdict)
-                        raise _Abort("not_dockable", lost + "; " + verdict)
-                    windows_left -= 1
-                    ctrl.reschedule(est.t, t_new, lost + "; next capture window, one target "
-                                    f"rotation 2 pi / |w_T| = {period:.4g} s later")
-                    w0 = time.perf_counter()
-                    try:
-                        ctrl.initialize(est)
-                    except MpcDockingError as exc:
-                        raise _Abort("safe_hold", f"{lost}; no plan for the window at "
-                                                  f"{t_new:g} s: {exc}") from None
-                    fl.drain_controller_events()
-                    fl.event(est.t, "initial_plan", f"re-planned for the window at "
-                                                    f"{t_new:g} s{_plan_detail(ctrl)} in "
-                                                    f"{time.perf_counter() - w0:.2f} s")
-                    deadline = max(deadline, t_new + timeout_s)
-                    streak = []
+                    next_window(est, lost)
                 row: dict[str, object] = dict(
                     status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
                     solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
@@ -906,9 +938,9 @@ def run_closed_loop(
                 unmet = [k for k, c in capture_criteria(
                     *docking_errors_lvlh(plant.truth, params), *_port_axes(plant.truth, params),
                     cap, mode).items() if c["required"] and not c["met"]]
-                reason = (f"no capture by t = {deadline:g} s (t_dock + timeout); unmet: "
-                          f"{', '.join(unmet) or 'none at the end'}")
                 fl.end_state = plant.truth
+                hold_after = ("timeout", f"no capture by t = {deadline:g} s (t_dock + "
+                                         f"timeout); unmet: {', '.join(unmet) or 'none'}")
         except _Abort as ab:
             hold_after = (ab.status, ab.reason)
         except PlantIntegrationError as exc:
