@@ -391,3 +391,24 @@ def test_a_timeout_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch) -> Non
     assert s.status == "timeout", s.reason
     assert s.reason.startswith(f"no capture by t = {T_DOCK:g} s (t_dock + timeout)")
     _held_safely(s)
+
+
+def test_a_next_window_out_of_reach_after_a_lost_one_is_a_safe_hold_not_not_dockable(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """After the run lost a window, a next window out of reach is the run's failure on a
+    case that may have been dockable (IPOPT found captures at the lost window for two such
+    runs): safe_hold with the certificate's reason, never not_dockable."""
+    _never_captured(monkeypatch)
+    reason = closed_loop.not_dockable_reason
+
+    def unreachable_later(est: Any, ctrl: Any, t_dock: float, *args: Any,
+                          **kwargs: Any) -> str:
+        return (f"docking at t = {t_dock:g} s: injected" if t_dock > T_DOCK
+                else reason(est, ctrl, t_dock, *args, **kwargs))
+
+    monkeypatch.setattr(closed_loop, "not_dockable_reason", unreachable_later)
+    s = _fly(capture_windows=1)
+    assert s.status == "safe_hold", s.reason
+    assert "the next window is out of reach: docking at t = " in s.reason
+    assert "not_dockable" not in [e["kind"] for e in s.events]
+    _held_safely(s)

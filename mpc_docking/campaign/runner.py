@@ -323,8 +323,10 @@ def run_campaign(
     cluster = None
     try:
         if scheduler is None:
+            # dashboard on a free port: None means distributed's default 8787, and a second
+            # campaign on the machine printed "Port 8787 is already in use" warnings
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
             client = Client(cluster)
         else:
             client = Client(scheduler)

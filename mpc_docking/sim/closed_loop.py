@@ -12,7 +12,9 @@ always with a ``reason``:
   reason gives both values); a docking mechanism would not have captured;
 * ``not_dockable``: before the final approach, a necessary condition of the capture failed
   (:func:`not_dockable_reason`: the capture state out of reach with the thrust box, or the
-  target's angular momentum out of reach with the torque box); then the safe hold;
+  target's angular momentum out of reach with the torque box), or after a thruster axis
+  degraded; then the safe hold.  A next window out of reach after a lost one is a
+  ``safe_hold`` (the run missed a case that may have been dockable);
 * ``safe_hold``: aborted to the passively safe hold (:func:`~mpc_docking.sim.safety.
   design_safe_hold`, its coast checked over one orbit in the truth plant): no usable
   initial plan, no capture window left, repeated fallbacks, a navigation outage, ...;
@@ -818,9 +820,10 @@ def run_closed_loop(
                 t_new = est.t + Ts * math.ceil((t_new - est.t) / Ts - 1e-9)  # a control instant
                 verdict = not_dockable_reason(est, ctrl, t_new, mode, cap, nav_sigma,
                                               thrust_axes_N=fl.thrust_axes)
-                if verdict:
-                    fl.event(est.t, "not_dockable", verdict)
-                    raise _Abort("not_dockable", lost + "; " + verdict)
+                if verdict:  # the run lost a window of a case that may have been dockable:
+                    # not "not_dockable" (campaign --check-not-dockable refuted such runs)
+                    raise _Abort("safe_hold", f"{lost}; the next window is out of reach: "
+                                              f"{verdict}")
                 windows_left -= 1
                 ctrl.reschedule(est.t, t_new, lost + f"; next capture window {gap:.4g} s "
                                 f"later (one target rotation 2 pi / |w_T| = {period:.4g} s, "
@@ -849,8 +852,8 @@ def run_closed_loop(
                     # thrusters and backs away), so the next window or the hold
                     ep, ev = docking_errors_lvlh(plant.truth, params)
                     next_window(est, f"no capture at t_dock = {ctrl.t_dock:g} s (docking "
-                                     f"errors {float(np.linalg.norm(ep)):.3g} m, "
-                                     f"{float(np.linalg.norm(ev)):.3g} m/s)")
+                                     f"errors {float(np.linalg.norm(ep)):.4g} m, "
+                                     f"{float(np.linalg.norm(ev)):.4g} m/s)")
                 n_records = len(records)
                 step = ctrl.step(est)
                 record_step += [len(fl.steps)] * (len(records) - n_records)
