@@ -710,8 +710,9 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="try harder on a seeded sample of K not_dockable runs: IPOPT "
                              "(nlp extra) from every start at the scheduled time, the next "
                              "windows and a longer horizon; each verdict (confirmed, "
-                             "refuted) in DIR/not_dockable_check.json, the summary and the "
-                             "report (default 0: none)")
+                             "refuted: in the run's own window, later_window) in "
+                             "DIR/not_dockable_check.json, the summary and the report "
+                             "(default 0: none)")
     parser.add_argument("--summary-only", action="store_true",
                         help="fly nothing: write summary.json and report.pdf of the runs "
                              "finished so far (a stopped campaign; exit 1 while runs are "
@@ -784,7 +785,8 @@ def campaign(args: argparse.Namespace) -> int:
     if check is not None:
         print(f"  not_dockable checked by trying harder: {check['sampled']} of "
               f"{check['not_dockable']}: {check['confirmed']} confirmed, {check['refuted']} "
-              f"refuted, {check['not_checked']} not checked "
+              f"refuted, {check['later_window']} dockable only later, "
+              f"{check['not_checked']} not checked "
               f"({args.out}/not_dockable_check.json)")
     if s["runs_finished"] < s["runs_total"]:
         print(f"  {s['runs_finished']} of {s['runs_total']} runs finished; the same command "

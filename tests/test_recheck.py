@@ -89,15 +89,21 @@ def test_the_sample_is_seeded_and_of_not_dockable_runs_only() -> None:
     assert sample_not_dockable(cols, 7, 0) == []
 
 
-def test_a_capture_ipopt_solves_refutes_the_declaration(
+def test_a_capture_ipopt_solves_refutes_the_declaration_or_shows_a_later_window(
         monkeypatch: pytest.MonkeyPatch) -> None:
     fake = _Nlp(succeed_at=len(synchronized_starts()) + 2)  # the 2nd start of window 2
     monkeypatch.setattr(nlp, "solve_docking_nlp", fake)
     out = recheck_run(_spec(), 4, "docking at t = 60 s: ...")
-    assert out.verdict == "refuted" and out.solves == len(fake.calls)
+    # a capture only at the second docking time: the run's window was out of reach
+    assert out.verdict == "later_window" and out.solves == len(fake.calls)
     assert out.dockable_tf_s == pytest.approx(out.windows_s[1]) and out.cost == 12.5
     assert all(sync for _, sync in fake.calls)
-    assert "capture at tf" in out.detail
+    assert "capture at tf" in out.detail and "none at the scheduled" in out.detail
+    first = _Nlp(succeed_at=3)  # the 3rd start at the scheduled time: refuted
+    monkeypatch.setattr(nlp, "solve_docking_nlp", first)
+    out = recheck_run(_spec(), 4, "docking at t = 60 s: ...")
+    assert out.verdict == "refuted" and out.solves == 3
+    assert out.dockable_tf_s == pytest.approx(out.windows_s[0])
 
 
 def test_no_capture_anywhere_confirms_it(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -150,13 +156,17 @@ def test_a_refuted_declaration_fails_the_acceptance_row() -> None:
             "errors": 0, "status_counts": {"docked": 9, "not_dockable": 1},
             "success_rate_ci95": [0.6, 0.99], "solve_time_p99_all_steps_ms": 10.0}
     check = {"sampled": 1, "not_dockable": 1, "confirmed": 0, "refuted": 1,
-             "not_checked": 0, "runs": []}
+             "later_window": 0, "not_checked": 0, "runs": []}
     rows, status, reason = acceptance_rows({**base, "not_dockable_check": check})
     row = next(r for r in rows if "trying harder" in r.label)
     assert row.state == "fail" and status == "requirements not met" and "trying" in reason
     rows, _, _ = acceptance_rows({**base, "not_dockable_check": {**check, "confirmed": 1,
                                                                  "refuted": 0}})
     assert next(r for r in rows if "trying harder" in r.label).state == "ok"
+    rows, _, _ = acceptance_rows({**base, "not_dockable_check": {**check, "later_window": 1,
+                                                                 "refuted": 0}})
+    row = next(r for r in rows if "trying harder" in r.label)
+    assert row.state == "ok" and "later docking time" in row.reason
     assert not [r for r in acceptance_rows(base)[0] if "trying harder" in r.label]
 
 

@@ -15,11 +15,13 @@ more time and more means than the controller had, for a capture the run could ha
   (:data:`LONGER_HORIZON` times the scheduled time).
 
 A capture IPOPT solves (success, largest constraint violation at most
-:data:`FEASIBLE_VIOLATION`) at any of them *refutes* the declaration (with the window and
-the cost); none *confirms* it, in the sense that an NLP solver from every start at every
-window found no capture within :data:`IPOPT_MAX_ITER` iterations -- strong evidence, not a
-proof.  Runs declared after a thruster axis degraded are ``not_checked``: the NLP has one
-thrust bound for every axis and no fault time, so it cannot pose their problem.
+:data:`FEASIBLE_VIOLATION`) at the scheduled time *refutes* the declaration (the run's own
+window was in reach); one only at a later time is a ``later_window`` (the declaration held
+for the run's window, the case docks later: a longer tf or more capture windows); none
+*confirms* it, in the sense that an NLP solver from every start at every docking time found
+no capture within :data:`IPOPT_MAX_ITER` iterations -- strong evidence, not a proof.
+Runs declared after a thruster axis degraded are ``not_checked``: the NLP has one thrust
+bound for every axis and no fault time, so it cannot pose their problem.
 
 ``mpc-docking campaign ... --check-not-dockable K`` checks a seeded sample of ``K`` of a
 campaign's not_dockable runs (the same sample for the same campaign seed), keeps each
@@ -51,7 +53,8 @@ NEXT_WINDOWS = 2
 """Capture windows after the scheduled one tried (one target rotation apart)."""
 LONGER_HORIZON = 1.5
 """A longer horizon tried as well: this times the scheduled docking time."""
-Verdict = Literal["confirmed", "refuted", "not_checked"]
+Verdict = Literal["confirmed", "refuted", "later_window", "not_checked"]
+VERDICTS: tuple[Verdict, ...] = ("confirmed", "refuted", "later_window", "not_checked")
 
 
 @dataclass(frozen=True)
@@ -119,11 +122,13 @@ def recheck_run(spec: Any, index: int, declared: str, *,
             r = solve_docking_nlp(truth, n, tf, guess, synchronized=sync,
                                   ipopt_options={"max_iter": max_iter})
             if r.success and r.max_violation <= FEASIBLE_VIOLATION:
+                own = tf == tried[0]  # the scheduled time (the windows are ascending)
                 return RecheckOutcome(
-                    index, declared, "refuted",
+                    index, declared, "refuted" if own else "later_window",
                     f"IPOPT found a {'synchronized ' if sync else ''}capture at tf = {tf:g} s "
-                    f"(cost {r.cost:.6g}, violation {r.max_violation:.1e})", tried, solves,
-                    tf, r.cost, time.perf_counter() - t0)
+                    f"(cost {r.cost:.6g}, violation {r.max_violation:.1e})"
+                    + ("" if own else f"; none at the scheduled {tried[0]:g} s"), tried,
+                    solves, tf, r.cost, time.perf_counter() - t0)
     return RecheckOutcome(
         index, declared, "confirmed",
         f"no capture from {solves} IPOPT solves ({len(guesses)} starts x {len(tried)} "
@@ -170,6 +175,5 @@ def recheck_campaign(spec: Any, root: Path, table_cols: dict[str, list[Any]], k:
         log(f"  not_dockable run {index}: {out.verdict} ({out.detail}; {out.wall_s:.0f} s)")
         write_json(path, {"identity": spec.identity(), "runs": kept})  # after every run
     runs = [kept[str(i)] for i in sample]
-    counts = {v: sum(r["verdict"] == v for r in runs)
-              for v in ("confirmed", "refuted", "not_checked")}
+    counts: dict[str, int] = {v: sum(r["verdict"] == v for r in runs) for v in VERDICTS}
     return {"sampled": len(sample), "not_dockable": len(reasons), **counts, "runs": runs}

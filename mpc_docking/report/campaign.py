@@ -151,10 +151,14 @@ def _check_rows(summary: dict[str, Any]) -> list[KeyResult]:
         return []
     return [KeyResult("not_dockable checked by trying harder (IPOPT, more windows)",
                       f"{c['sampled']} of {c['not_dockable']}: {c['confirmed']} confirmed, "
-                      f"{c['refuted']} refuted", "0 refuted",
+                      f"{c['refuted']} refuted, {c.get('later_window', 0)} dockable later",
+                      "0 refuted (a capture in the run's own window)",
                       "ok" if c["refuted"] == 0 else "fail",
-                      f"{c['not_checked']} not checked (after a thruster fault)"
-                      if c["not_checked"] else "")]
+                      "; ".join(x for x in (
+                          f"{c.get('later_window', 0)} only at a later docking time"
+                          if c.get("later_window") else "",
+                          f"{c['not_checked']} not checked (after a thruster fault)"
+                          if c["not_checked"] else "") if x))]
 
 
 def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]:
