@@ -28,6 +28,8 @@ from mpc_docking.sim.closed_loop import run_closed_loop
 from mpc_docking.sim.crossval import compare_open_loop
 from mpc_docking.sim.interface import Plant, make_plant
 from mpc_docking.sim.plant import (
+    ActuatorErrors,
+    TruthPlant,
     initial_truth_state,
     plant_parameters_from_scenario,
 )
@@ -187,3 +189,21 @@ def test_cli_run_with_the_basilisk_plant_writes_the_same_outputs(
     assert sb["status"] == sn["status"] == "docked"
     assert set(sb) == set(sn)
     assert (out_b / "report.pdf").stat().st_size > 10_000
+
+
+def test_thruster_errors_act_in_basilisk_as_in_the_native_plant(short: Scenario) -> None:
+    """A campaign's actuator errors (scale, misalignment, an axis failing part-way) are the
+    plants' one actuator model: Basilisk applies the native plant's body force, before and
+    after the failure."""
+    errors = ActuatorErrors(thrust_scale=(0.97, 1.02, 1.0),
+                            misalignment_rotvec_rad=(0.01, -0.02, 0.005), failed_axis=0,
+                            failure_time_s=4.0, failure_remaining_fraction=0.2)
+    params = replace(plant_parameters_from_scenario(short), actuator_errors=errors)
+    nat = TruthPlant(params, initial_truth_state(short))
+    bsk = BasiliskPlant(params, initial_truth_state(short))
+    for _ in range(3):  # t = 0 (healthy), 4 and 8 s (axis 0 at 20 %)
+        cmd = np.array([0.08, -0.03, 0.02])
+        a, b = nat.step(cmd, ZERO3, 4.0), bsk.step(cmd, ZERO3, 4.0)
+        np.testing.assert_allclose(b.force_body_applied, a.force_body_applied, rtol=1e-9,
+                                   atol=1e-12)
+    assert abs(a.force_body_applied[0]) < 0.3 * 0.08

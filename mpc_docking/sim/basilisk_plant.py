@@ -79,7 +79,7 @@ from mpc_docking.sim.orbit import (
     lvlh_basis,
     relative_from_difference,
 )
-from mpc_docking.sim.plant import PlantParameters, TruthState
+from mpc_docking.sim.plant import PlantParameters, TruthState, actuate
 
 FloatArray = NDArray[np.float64]
 
@@ -125,11 +125,6 @@ def basilisk_available() -> bool:
 
 def _col(v: ArrayLike) -> list[list[float]]:
     return [[float(x)] for x in np.asarray(v, dtype=float)]
-
-
-def _clip(value: FloatArray, bound: float) -> tuple[FloatArray, bool]:
-    clipped = np.clip(value, -bound, bound)
-    return clipped, bool(np.any(clipped != value))
 
 
 class BasiliskPlant:
@@ -211,8 +206,8 @@ class BasiliskPlant:
             raise ValueError(f"dt must be positive, got {dt!r}")
         n_sub = self._substeps(dt)
         R_body_to_lvlh = tr.lvlh_from_eci @ rotation_matrix(tr.x_att_servicer[3:])
-        f_body, f_clip = _clip(R_body_to_lvlh.T @ f_lvlh, p.max_thrust_N)
-        m_body, m_clip = _clip(m_cmd, p.max_torque_Nm)
+        # the native plant's actuator model, thruster errors included (a campaign's)
+        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, tr.t)
 
         sim = self._simulation()
         ext = sim["ext"]
@@ -252,7 +247,7 @@ class BasiliskPlant:
         self._truth = self._make_truth(self._t0 + self._t_ns / _NS_PER_S, *self._eci,
                                        att[0], att[1])
         return PlantStepResult(truth=self._truth, force_body_applied=f_body,
-                               torque_body_applied=m_body, clipped=f_clip or m_clip,
+                               torque_body_applied=m_body, clipped=clipped,
                                min_separation_m=min_sep)
 
     # ---------------------------------------------------------------- internals

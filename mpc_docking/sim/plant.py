@@ -435,6 +435,20 @@ def _clip(value: FloatArray, bound: float) -> tuple[FloatArray, bool]:
     return clipped, bool(np.any(clipped != value))
 
 
+def actuate(p: PlantParameters, R_body_to_lvlh: FloatArray | None, force_lvlh: FloatArray,
+            torque_body: FloatArray, t: float) -> tuple[FloatArray, FloatArray, bool]:
+    """The actuator model of every plant: the commanded LVLH force in body axes (with
+    ``R_body_to_lvlh`` None, attitude held: the body axes are LVLH's), clipped per axis to
+    ``max_thrust_N``, then produced by the thrusters with their errors at time ``t``
+    (:class:`ActuatorErrors`); the torque clipped per axis to ``max_torque_Nm``.  Returns
+    the applied body force (N) and torque (N m) and whether a command was clipped."""
+    f = force_lvlh if R_body_to_lvlh is None else R_body_to_lvlh.T @ force_lvlh
+    f_body, f_clip = _clip(f, p.max_thrust_N)
+    f_body = p.actuator_errors.produced(f_body, t)
+    m_body, m_clip = _clip(torque_body, p.max_torque_Nm)
+    return f_body, m_body, f_clip or m_clip
+
+
 class TruthPlant:
     """Stateful nonlinear truth plant; see the module docstring for the physics.
 
@@ -510,14 +524,9 @@ class TruthPlant:
         if held and np.any(m_cmd != 0.0):
             raise ValueError("torque commands must be zero when the attitude is held in LVLH")
 
-        C0 = lvlh_basis(s.r_target_eci, s.v_target_eci)
-        if held:
-            f_body, f_clip = _clip(f_lvlh, p.max_thrust_N)
-        else:
-            R_body_to_lvlh = C0 @ rotation_matrix(s.x_att_servicer[3:])
-            f_body, f_clip = _clip(R_body_to_lvlh.T @ f_lvlh, p.max_thrust_N)
-        f_body = p.actuator_errors.produced(f_body, s.t)
-        m_body, m_clip = _clip(m_cmd, p.max_torque_Nm)
+        R_body_to_lvlh = None if held else (lvlh_basis(s.r_target_eci, s.v_target_eci)
+                                            @ rotation_matrix(s.x_att_servicer[3:]))
+        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, s.t)
 
         rhs = _TruthRhs(p, f_body, m_body)
         y0 = s.to_vector()
@@ -548,7 +557,7 @@ class TruthPlant:
             state=new_state,
             force_body_applied=f_body,
             torque_body_applied=m_body,
-            clipped=f_clip or m_clip,
+            clipped=clipped,
             min_separation_m=min_sep,
             relative=relative,
             truth=self._truth,
