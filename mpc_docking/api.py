@@ -190,10 +190,21 @@ class PlanSettings:
     ``[tf_min_s, tf_max_s]``)."""
     compare: tuple[int, ...] = ()
     """Other grid sizes solved at the same tf (the paper's Fig. 4 comparison)."""
+    mode: Literal["point", "synchronized"] = "point"
+    """Docking conditions: ``point`` (the first seed's: docking points matched at tf) or
+    ``synchronized`` (also ports antiparallel and rates equal: the synchronized open-loop
+    optimum at the fixed tf, the closed loop's reference; no tf search, no comparison)."""
+    ipopt: bool = False
+    """Cross-check the plan with CasADi/IPOPT on the same discretization (summary
+    ``cross_check``; the ``nlp`` extra)."""
 
     def __post_init__(self) -> None:
         _check_solver(self.solver)
         _check_seconds("tf_s", self.tf_s)
+        if self.mode not in ("point", "synchronized"):
+            raise ValueError(f"mode must be 'point' or 'synchronized', not {self.mode!r}")
+        if self.mode == "synchronized" and self.compare:
+            raise ValueError("a synchronized plan has no grid comparison (compare)")
         for name, n in [("n_intervals", self.n_intervals)] + [("compare", c)
                                                                for c in self.compare]:
             if n is None:
@@ -358,7 +369,7 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     """Plan the docking of a dof-6 scenario and verify it by re-simulation.
 
     Keyword arguments are :class:`PlanSettings` fields (``n_intervals``, ``solver``,
-    ``tf_s``, ``compare``); ``progress`` receives the tf search's
+    ``tf_s``, ``compare``, ``mode``, ``ipopt``); ``progress`` receives the tf search's
     :class:`~mpc_docking.progress.ProgressEvent` s.
 
     Raises
@@ -379,7 +390,8 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
         raise ValueError(f"plan() plans dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking plan` for a rendezvous)")
     outcome = execute_plan(scenario, n_intervals=cfg.n_intervals, solver=cfg.solver,
-                           tf=cfg.tf_s, compare=cfg.compare, progress=progress)
+                           tf=cfg.tf_s, compare=cfg.compare, progress=progress,
+                           mode=cfg.mode, ipopt=cfg.ipopt)
     return PlanResult(outcome.summary, cfg, outcome)
 
 
@@ -505,13 +517,14 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
              workers: int = 2, scheduler: str | None = None,
              mode: DockingMode = "synchronized", solver: SolverName = "clarabel",
              time_budget_s: float | None = None, report: bool = True,
-             progress: bool = False) -> CampaignResult:
+             progress: bool = False, check_not_dockable: int = 0) -> CampaignResult:
     """Fly ``runs`` closed loops over the scenario's ``[dispersions]`` on Dask (a
     LocalCluster of ``workers`` processes, or the scheduler at ``scheduler``), appending
     one Parquet row per run to ``out`` as runs finish; an interrupted campaign resumes
     with the same arguments (:mod:`mpc_docking.campaign`).  ``scenario`` must come from a
     file (``load_scenario``, or ``scenario_with(..., save_as=...)``): its text is part of the
-    campaign's identity.
+    campaign's identity.  ``check_not_dockable``: try harder on a seeded sample of that
+    many not_dockable runs (:mod:`mpc_docking.campaign.recheck`; needs CasADi).
 
     Raises
     ------
@@ -529,9 +542,15 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
     if scenario.dof != 6:
         raise ValueError(f"campaign flies dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof}")
-    if runs < 1 or workers < 1 or seed < 0:
-        raise ValueError(f"runs and workers must be >= 1 and seed >= 0, not {runs}, "
-                         f"{workers}, {seed}")
+    if runs < 1 or workers < 1 or seed < 0 or check_not_dockable < 0:
+        raise ValueError(f"runs and workers must be >= 1, seed and check_not_dockable >= 0, "
+                         f"not {runs}, {workers}, {seed}, {check_not_dockable}")
+    if check_not_dockable > 0:
+        from mpc_docking.nlp import CasadiUnavailableError, casadi_available
+
+        if not casadi_available():
+            raise CasadiUnavailableError("check_not_dockable needs CasADi/IPOPT: pip install "
+                                         "'mpc-docking[nlp]'")
     directory = Path(out)
     spec = CampaignSpec(scenario=scenario,
                         scenario_text=Path(scenario.source).read_text(encoding="utf-8"),
@@ -539,7 +558,8 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
                         solver=solver, grid=(), time_budget_s=time_budget_s)
     store = run_on_dask(spec, directory, workers=workers, scheduler=scheduler,
                         progress=progress)
-    summary = finish_campaign(spec, store, str(directory), report=report)
+    summary = finish_campaign(spec, store, str(directory), report=report,
+                              check_not_dockable=check_not_dockable, log=lambda _: None)
     return CampaignResult(summary=summary, directory=directory)
 
 

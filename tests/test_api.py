@@ -43,7 +43,9 @@ def test_settings_are_keyword_only_frozen_and_reject_unknown_keywords(cls: type)
 
 @pytest.mark.parametrize("kwargs", [dict(solver="ecos"), dict(tf_s=-1.0), dict(tf_s=float("nan")),
                                     dict(n_intervals=1), dict(n_intervals=10**9),
-                                    dict(compare=(50, 1)), dict(n_intervals=True)])
+                                    dict(compare=(50, 1)), dict(n_intervals=True),
+                                    dict(mode="fast"),
+                                    dict(mode="synchronized", compare=(20,))])
 def test_plan_settings_are_validated(kwargs: dict[str, object]) -> None:
     with pytest.raises(ValueError):
         mpc.PlanSettings(**kwargs)  # type: ignore[arg-type]
@@ -175,6 +177,15 @@ def test_plan_result(short_plan: mpc.PlanResult) -> None:
     np.testing.assert_array_equal(df["t_s"].to_numpy(), p.t)
     assert np.isnan(df["force_x_lvlh_N"].iloc[-1]) and np.isfinite(df["force_x_lvlh_N"][:-1]).all()
     json.dumps(p.to_dict())  # the summary.json content
+
+
+@pytest.mark.slow
+def test_a_synchronized_plan_through_the_api() -> None:
+    """``plan(mode="synchronized")``: the synchronized open-loop optimum at the fixed tf,
+    as ``mpc-docking plan --mode synchronized`` gives it."""
+    p = mpc.plan(mpc.load_scenario(SHORT), tf_s=200.0, n_intervals=20, mode="synchronized")
+    assert p.settings.mode == "synchronized" and p.tf_s == 200.0 and p.summary.N == 20
+    assert p.to_dict()["mode"] == "synchronized" and p.status == "converged"
 
 
 @pytest.mark.slow
