@@ -34,7 +34,7 @@ top of the docking points meeting.  Two things make this harder than point docki
   them with an SCP to loose tolerances and finishes the best (:class:`MultiStartSettings`),
   as the tf search does for tf.  The controller screens on a grid of half its horizon's
   intervals (:class:`Screening`) and finishes the best start on its own grid, to the full
-  tolerances: the screening's cost per iteration is about half, its iterations the same.
+  tolerances (:attr:`MultiStartSettings.screen_coarsening`: what it saves, measured).
 """
 
 from __future__ import annotations
@@ -346,8 +346,13 @@ class MultiStartSettings:
     screen_coarsening: int = 2
     """The controller screens on a grid of ``ceil(N / screen_coarsening)`` equal intervals
     of the same horizon (:class:`Screening`), then finishes on its own N-interval grid; 1:
-    screen on the horizon grid.  A screening SCP converges in as many iterations on a coarse
-    grid (the tail is the trust region's, not the grid's), each costing about half."""
+    screen on the horizon grid.  A screening SCP takes about as many iterations on the
+    coarse grid, each cheaper.  Measured on eight dispersed draws of tumbling_target
+    (alternating twice, with the initial plan's Clarabel without iterative refinement):
+    multi-start CPU 0.63-0.66 of screening on the horizon grid, the same best start on all
+    eight, the finished plans equal or up to 0.12 % cheaper (the best start is now
+    finished to the full tolerances on the horizon grid).  At 9 deg/s neither screening
+    finds a usable plan (a limit of the multi-start, not of the grid)."""
 
     def __post_init__(self) -> None:
         if (self.rolls < 1 or self.screen_iterations < 1 or self.finish < 1

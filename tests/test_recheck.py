@@ -212,3 +212,27 @@ def test_the_next_window_is_one_rotation_within_bounds(rate: float, horizon: flo
         period = 2 * math.pi / rate
         if gap <= period <= horizon:
             assert g == pytest.approx(period)
+
+
+def test_a_solve_that_raises_does_not_escape(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """An IPOPT/CasADi exception does not escape the check (the campaign's summary must
+    still be written): a solve that raised found no capture, the detail says so, and when
+    every solve raised nothing was checked (not_checked, never confirmed)."""
+    def boom(*args: Any, **kwargs: Any) -> Any:
+        raise RuntimeError("IPOPT crashed")
+
+    monkeypatch.setattr(nlp, "solve_docking_nlp", boom)
+    out = recheck_run(_spec(), 4, "declared")  # every solve raised: nothing was checked
+    assert out.verdict == "not_checked" and "raised, the first: RuntimeError: IPOPT" in out.detail
+    calls = {"n": 0}
+
+    def sometimes(*args: Any, **kwargs: Any) -> Any:
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise RuntimeError("IPOPT crashed")
+        return _Nlp(None)(*args, **kwargs)
+
+    monkeypatch.setattr(nlp, "solve_docking_nlp", sometimes)
+    out = recheck_run(_spec(), 4, "declared")
+    assert out.verdict == "confirmed" and "1 raised, the first: RuntimeError" in out.detail

@@ -112,6 +112,7 @@ def recheck_run(spec: Any, index: int, declared: str, *,
     tried = windows(t_dock, rate, mpc.min_horizon_intervals * mpc.control_period_s)
     sync = spec.mode == "synchronized"
     solves = 0
+    failures: list[str] = []
     for tf in tried:
         t = np.linspace(0.0, tf, n + 1)
         guesses = ([synchronized_guess(model, t, model.x0, model.xa0_servicer,
@@ -119,8 +120,14 @@ def recheck_run(spec: Any, index: int, declared: str, *,
                     for s in synchronized_starts()] if sync else [None])
         for guess in guesses:
             solves += 1
-            r = solve_docking_nlp(truth, n, tf, guess, synchronized=sync,
-                                  ipopt_options={"max_iter": max_iter})
+            try:
+                r = solve_docking_nlp(truth, n, tf, guess, synchronized=sync,
+                                      ipopt_options={"max_iter": max_iter})
+            except MpcDockingError:
+                raise  # CasADi absent: nothing can be checked
+            except Exception as exc:  # an IPOPT or CasADi failure: a solve without capture
+                failures.append(f"{type(exc).__name__}: {exc}")
+                continue
             if r.success and r.max_violation <= FEASIBLE_VIOLATION:
                 own = tf == tried[0]  # the scheduled time (the windows are ascending)
                 return RecheckOutcome(
@@ -129,11 +136,17 @@ def recheck_run(spec: Any, index: int, declared: str, *,
                     f"(cost {r.cost:.6g}, violation {r.max_violation:.1e})"
                     + ("" if own else f"; none at the scheduled {tried[0]:g} s"), tried,
                     solves, tf, r.cost, time.perf_counter() - t0)
+    if failures and len(failures) == solves:  # nothing was checked
+        return RecheckOutcome(index, declared, "not_checked",
+                              f"every one of the {solves} IPOPT solves raised, the first: "
+                              f"{failures[0]}", tried, solves, wall_s=time.perf_counter() - t0)
     return RecheckOutcome(
         index, declared, "confirmed",
         f"no capture from {solves} IPOPT solves ({len(guesses)} starts x {len(tried)} "
         f"docking times {', '.join(f'{x:g}' for x in tried)} s; at most {max_iter} "
-        "iterations each)", tried, solves, wall_s=time.perf_counter() - t0)
+        "iterations each" + (f"; {len(failures)} raised, the first: {failures[0]}"
+                             if failures else "") + ")",
+        tried, solves, wall_s=time.perf_counter() - t0)
 
 
 def sample_not_dockable(table_cols: dict[str, list[Any]], seed: int, k: int) -> list[int]:

@@ -806,8 +806,9 @@ def run_closed_loop(
                                                 f"{_plan_detail(ctrl)} in "
                                                 f"{time.perf_counter() - w0:.2f} s")
             def next_window(est: Estimate, lost: str) -> None:
-                """Re-plan to the next capture window (one target rotation after t_dock,
-                the multi-start again), or abort: no window left, or not dockable there."""
+                """Re-plan to the next capture window (:func:`window_gap` after t_dock, the
+                multi-start again), or the safe hold: no window left, the next one out of
+                reach, or no plan for it."""
                 nonlocal windows_left, deadline, streak
                 assert ctrl is not None and fl is not None
                 if windows_left <= 0:
