@@ -546,11 +546,9 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
         raise ValueError(f"runs and workers must be >= 1, seed and check_not_dockable >= 0, "
                          f"not {runs}, {workers}, {seed}, {check_not_dockable}")
     if check_not_dockable > 0:
-        from mpc_docking.nlp import CasadiUnavailableError, casadi_available
+        from mpc_docking.campaign.recheck import require_nlp
 
-        if not casadi_available():
-            raise CasadiUnavailableError("check_not_dockable needs CasADi/IPOPT: pip install "
-                                         "'mpc-docking[nlp]'")
+        require_nlp("check_not_dockable")
     directory = Path(out)
     spec = CampaignSpec(scenario=scenario,
                         scenario_text=Path(scenario.source).read_text(encoding="utf-8"),

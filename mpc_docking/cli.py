@@ -738,11 +738,13 @@ def campaign(args: argparse.Namespace) -> int:
         raise CommandError(f"--check-not-dockable must be non-negative, not "
                            f"{args.check_not_dockable}")
     if args.check_not_dockable > 0:
-        from mpc_docking.nlp import casadi_available
+        from mpc_docking.campaign.recheck import require_nlp
+        from mpc_docking.nlp import CasadiUnavailableError
 
-        if not casadi_available():  # before any flight, not after the campaign
-            raise CommandError("--check-not-dockable needs CasADi/IPOPT: pip install "
-                               "'mpc-docking[nlp]'")
+        try:
+            require_nlp("--check-not-dockable")
+        except CasadiUnavailableError as exc:
+            raise CommandError(str(exc)) from None
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     try:

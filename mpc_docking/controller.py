@@ -80,7 +80,7 @@ from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings, require_solver
-from mpc_docking.planner import fly_around_guess
+from mpc_docking.planner import fly_around_guess, interpolate_nodes
 from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
 from mpc_docking.synchronized import (
@@ -432,11 +432,7 @@ class MpcController(RecedingHorizonController):
         # otherwise only the docking time is needed
         times, back = (np.unique(grid, return_inverse=True) if self.corridor is not None
                        else (np.array([est.t, grid[-1]]), None))
-        target = predict_target_fast(
-            est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
-            times, mean_motion=m.mean_motion,
-            attitude_frame=m.attitude_frame, rtol=1e-10, atol=1e-12,
-        )
+        target = self.predict_target(est, times)
         if back is not None:
             target = TargetPrediction(*(np.asarray(getattr(target, f.name))[back]
                                         for f in fields(target)))
@@ -477,7 +473,9 @@ class MpcController(RecedingHorizonController):
         self._plan, self._plan_t = res.trajectory, grid
         return res.trajectory
 
-    def _predict_on(self, est: Estimate, times: FloatArray) -> TargetPrediction:
+    def predict_target(self, est: Estimate, times: FloatArray) -> TargetPrediction:
+        """The target's prediction from the estimate ``est`` at ``times`` (s) with the
+        controller's model (:func:`predict_target_fast`, rtol 1e-10, atol 1e-12)."""
         m = self.model
         return predict_target_fast(
             est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
@@ -502,13 +500,13 @@ class MpcController(RecedingHorizonController):
         if n_screen < self.settings.horizon_intervals:
             coarse = np.linspace(grid[0], grid[-1], n_screen + 1)
             guesses = synchronized_guesses(m, coarse, est.x, est.xa_servicer,
-                                           self._predict_on(est, coarse), cfg.rolls)
+                                           self.predict_target(est, coarse), cfg.rolls)
             screening = Screening(self._screening_subproblem(n_screen),
                                   self._linearizer(est, coarse), guesses,
                                   lambda traj: regrid(traj, coarse, grid))
         else:
             guesses = synchronized_guesses(m, grid, est.x, est.xa_servicer,
-                                           self._predict_on(est, grid), cfg.rolls)
+                                           self.predict_target(est, grid), cfg.rolls)
         result = solve_multistart(self.subproblem, lin, guesses, solver, cfg,
                                   screening_grid=screening)
         self.multistart = result
@@ -637,12 +635,6 @@ def predict_target_fast(
     return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=R @ d,
                             port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion,
                                                                    attitude_frame))
-
-
-def interpolate_nodes(t_old: FloatArray, x_old: FloatArray, t_new: FloatArray) -> FloatArray:
-    """Node values ``x_old`` (K+1, n) on ``t_old`` interpolated linearly onto ``t_new``."""
-    return np.stack([np.interp(t_new, t_old, x_old[:, i]) for i in range(x_old.shape[1])],
-                    axis=1)
 
 
 def regrid(traj: Trajectory, t_old: FloatArray, t_new: FloatArray) -> Trajectory:

@@ -518,7 +518,7 @@ class DockingLinearizer:
             Fa, Hw, Hq = jac[6:9, 3:], jac[9:, :3], jac[9:, 3:]
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
-        cost = self._cost(ref)
+        cost = self.cost(ref)
         data = SubproblemData(
             x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
@@ -557,9 +557,10 @@ class DockingLinearizer:
         point = self._nonlinear_point(ref, defect, R, self._midpoints(ref),
                                       self._residuals(ref, self._terminal(ref.xa[-1])[0]))
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)
-        return Linearization(None, self._cost(ref), violation.l1, violation.worst)
+        return Linearization(None, self.cost(ref), violation.l1, violation.worst)
 
-    def _cost(self, ref: Trajectory) -> float:
+    def cost(self, ref: Trajectory) -> float:
+        """The SCP's cost of ``ref``: ``mu_v sum dt ||v||^2 + mu_m sum dt ||m||^2``."""
         m, dts = self.model, self.dts
         assert ref.m is not None
         return float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)

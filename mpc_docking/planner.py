@@ -341,6 +341,12 @@ def tf_sweep_samples(model: DockingModel, tf_min: float, tf_max: float) -> int:
     return int(max(8, np.ceil((tf_max - tf_min) / spacing) + 1))
 
 
+def interpolate_nodes(t_old: FloatArray, x_old: FloatArray, t_new: FloatArray) -> FloatArray:
+    """Node values ``x_old`` (K+1, n) on ``t_old`` interpolated linearly onto ``t_new``."""
+    return np.stack([np.interp(t_new, t_old, x_old[:, i]) for i in range(x_old.shape[1])],
+                    axis=1)
+
+
 def resample(traj: Trajectory, n_intervals: int) -> Trajectory:
     """Resample a trajectory onto ``n_intervals`` equal intervals of the same horizon.
 
@@ -350,13 +356,9 @@ def resample(traj: Trajectory, n_intervals: int) -> Trajectory:
     n_old = traj.v.shape[0]
     idx = (np.arange(n_intervals) * n_old) // n_intervals
     s_old, s_new = np.linspace(0.0, 1.0, n_old + 1), np.linspace(0.0, 1.0, n_intervals + 1)
-
-    def interp(x: FloatArray) -> FloatArray:
-        return np.stack([np.interp(s_new, s_old, x[:, i]) for i in range(x.shape[1])], axis=1)
-
     return Trajectory(
-        x=interp(traj.x), v=traj.v[idx],
-        xa=None if traj.xa is None else interp(traj.xa),
+        x=interpolate_nodes(s_old, traj.x, s_new), v=traj.v[idx],
+        xa=None if traj.xa is None else interpolate_nodes(s_old, traj.xa, s_new),
         m=None if traj.m is None else traj.m[idx],
     )
 

@@ -428,8 +428,7 @@ def solve_multistart(
     else:
         sub, lin, guesses = (screening_grid.subproblem, screening_grid.linearizer,
                              screening_grid.guesses)
-    cost_of = _cost_function(lin)
-    fine_cost = _cost_function(fine_lin)
+    cost_of, fine_cost = lin.cost, fine_lin.cost
     screened: list[tuple[float, SyncStart, ScpResult]] = []
     iterations = 0
     best_converged = np.inf
@@ -486,17 +485,6 @@ def solve_multistart(
                       key=lambda sr: (not sr[1].converged, fine_cost(sr[1].trajectory)))
     return MultiStartResult(best, start, fine_cost(best.trajectory), outcomes,
                             time.perf_counter() - t0, iterations)
-
-
-def _cost_function(lin: DockingLinearizer) -> Callable[[Trajectory], float]:
-    m, dts = lin.model, lin.dts
-
-    def cost(traj: Trajectory) -> float:
-        assert traj.m is not None
-        return float(m.mu_v * dts @ np.sum(traj.v**2, axis=1)
-                     + m.mu_m * dts @ np.sum(traj.m**2, axis=1))
-
-    return cost
 
 
 # ------------------------------------------------------------------------------------------
@@ -574,6 +562,6 @@ def plan_synchronized(
                                     tol_violation=cfg.tol_violation),
                         lin.project_corrected)
     return SyncPlan(tf_s=tf, t=t, trajectory=res.trajectory,
-                    cost=_cost_function(lin)(res.trajectory) + model.mu_tf * tf,
+                    cost=lin.cost(res.trajectory) + model.mu_tf * tf,
                     converged=res.converged, max_violation=res.max_violation, multistart=ms,
                     scp=res)

@@ -31,6 +31,7 @@ and puts the counts and the table in the summary and the report.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -75,6 +76,16 @@ class RecheckOutcome:
     cost: float | None = None
     """Its cost (the closed loop's J)."""
     wall_s: float = 0.0
+
+
+def require_nlp(what: str) -> None:
+    """Raise :class:`~mpc_docking.nlp.CasadiUnavailableError` (one line naming ``what``)
+    when CasADi is absent: checked before a campaign flies, not after it."""
+    from mpc_docking.nlp import CasadiUnavailableError, casadi_available
+
+    if not casadi_available():
+        raise CasadiUnavailableError(f"{what} needs CasADi/IPOPT: pip install "
+                                     "'mpc-docking[nlp]'")
 
 
 def windows(t_dock: float, rate_radps: float, min_gap_s: float) -> list[float]:
@@ -168,8 +179,6 @@ def recheck_campaign(spec: Any, root: Path, table_cols: dict[str, list[Any]], k:
     path = Path(root) / CHECK_FILE
     kept: dict[str, Any] = {}
     if path.exists():
-        import json
-
         saved = json.loads(path.read_text(encoding="utf-8"))
         if saved.get("identity") == spec.identity():
             kept = dict(saved.get("runs", {}))

@@ -151,12 +151,12 @@ def _check_rows(summary: dict[str, Any]) -> list[KeyResult]:
         return []
     return [KeyResult("not_dockable checked by trying harder (IPOPT, more windows)",
                       f"{c['sampled']} of {c['not_dockable']}: {c['confirmed']} confirmed, "
-                      f"{c['refuted']} refuted, {c.get('later_window', 0)} dockable later",
+                      f"{c['refuted']} refuted, {c['later_window']} dockable later",
                       "0 refuted (a capture in the run's own window)",
                       "ok" if c["refuted"] == 0 else "fail",
                       "; ".join(x for x in (
-                          f"{c.get('later_window', 0)} only at a later docking time"
-                          if c.get("later_window") else "",
+                          f"{c['later_window']} only at a later docking time"
+                          if c["later_window"] else "",
                           f"{c['not_checked']} not checked (after a thruster fault)"
                           if c["not_checked"] else "") if x))]
 

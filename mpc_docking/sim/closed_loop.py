@@ -67,7 +67,6 @@ from mpc_docking.controller import (
     Estimate,
     MpcController,
     RendezvousController,
-    predict_target_fast,
 )
 from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.errors import MpcDockingError
@@ -372,11 +371,7 @@ class _Flight:
             x = self.Ad @ x + self.Bd @ step.force_lvlh
             if step.plan.xa is not None:
                 xs = np.asarray(step.plan.xa[1], dtype=float)
-        m = self.ctrl.model
-        pred = predict_target_fast(last.xa_target[3:], last.xa_target[:3], m.inertia_target,
-                                   m.port_target_body, np.array([last.t, t]),
-                                   mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
-                                   rtol=1e-10, atol=1e-12)
+        pred = self.ctrl.predict_target(last, np.array([last.t, t]))
         xt = np.concatenate([pred.rate_body[-1], pred.quaternion[-1]])
         return Estimate(t=t, x=np.asarray(x, dtype=float), xa_servicer=xs, xa_target=xt)
 
@@ -538,10 +533,7 @@ def _capture_state(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
     """The servicer CoM state at capture that meets the docking conditions (6,), its
     position and velocity uncertainty (m, m/s) and the target's rate there (rad/s)."""
     m = ctrl.model
-    pred = predict_target_fast(est.xa_target[3:], est.xa_target[:3], m.inertia_target,
-                               m.port_target_body, np.array([est.t, max(t_dock, est.t)]),
-                               mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
-                               rtol=1e-10, atol=1e-12)
+    pred = ctrl.predict_target(est, np.array([est.t, max(t_dock, est.t)]))
     p, vp = np.asarray(pred.port_lvlh[-1]), np.asarray(pred.port_velocity_lvlh[-1])
     w_t = float(np.linalg.norm(pred.rate_body[-1]))
     ds = float(np.linalg.norm(m.port_servicer_body))
@@ -571,10 +563,7 @@ def dockability_figures(est: Estimate, ctrl: MpcController, t_dock: float) -> di
     (synchronized), against ``sqrt(3) m_max (t_dock - t)``.  Not verdicts: contact needs
     matched position and velocity at one instant, not a matched acceleration."""
     m = ctrl.model
-    pred = predict_target_fast(est.xa_target[3:], est.xa_target[:3], m.inertia_target,
-                               m.port_target_body, np.array([est.t, max(t_dock, est.t)]),
-                               mean_motion=m.mean_motion, attitude_frame=m.attitude_frame,
-                               rtol=1e-10, atol=1e-12)
+    pred = ctrl.predict_target(est, np.array([est.t, max(t_dock, est.t)]))
     w = np.asarray(pred.rate_body[-1], dtype=float)
     J = np.asarray(m.inertia_target, dtype=float)
     w_dot = -np.cross(w, J * w) / J
