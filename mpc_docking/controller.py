@@ -23,8 +23,8 @@ subproblem's blocks assembled straight into the solvers' sparse data, their work
 and updated in place: no cvxpy canonicalization per step).  Clarabel runs with the
 planner's settings; OSQP with at most :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve,
 warm-started from its previous multipliers and from the previous plan rolled out on the new
-grid (:meth:`MpcController._resampled`).  The target is predicted with the compiled DOP853
-(:func:`predict_target_fast`).
+grid (:meth:`MpcController._resampled`).  The target is predicted in closed form (Jacobi's
+elliptic functions, :func:`predict_target_fast`; DOP853 where that is ill-conditioned).
 
 Initial plan (:meth:`MpcController.initialize`, before the loop): point mode runs the SCP
 from the fly-around guess; synchronized mode runs the multi-start of
@@ -76,6 +76,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import normalize_quaternion, scalar_attitude_rhs
 from mpc_docking.models.frames import AttitudeFrame, body_to_lvlh, point_velocity_lvlh
 from mpc_docking.models.target import TargetPrediction
+from mpc_docking.models.torque_free import torque_free_motion
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
@@ -475,7 +476,8 @@ class MpcController(RecedingHorizonController):
 
     def predict_target(self, est: Estimate, times: FloatArray) -> TargetPrediction:
         """The target's prediction from the estimate ``est`` at ``times`` (s) with the
-        controller's model (:func:`predict_target_fast`, rtol 1e-10, atol 1e-12)."""
+        controller's model (:func:`predict_target_fast`; its DOP853 fallback at rtol 1e-10,
+        atol 1e-12)."""
         m = self.model
         return predict_target_fast(
             est.xa_target[3:], est.xa_target[:3], m.inertia_target, m.port_target_body,
@@ -610,13 +612,31 @@ def predict_target_fast(
     docking_point_body: FloatArray, t: FloatArray, *, mean_motion: float,
     attitude_frame: AttitudeFrame, rtol: float, atol: float,
 ) -> TargetPrediction:
-    """:func:`~mpc_docking.models.target.predict_target` with the same equations, method
-    (8th-order Dormand-Prince) and tolerances, integrated by the compiled DOP853 of
-    ``scipy.integrate.ode`` instead of ``solve_ivp``'s Python stepper: 0.7 ms instead of
-    3.4 ms over a 420 s horizon, the same result to 1e-11 (measured; the controller calls
-    it every control period).  ``t``: increasing times from the estimate's, s.
+    """:func:`~mpc_docking.models.target.predict_target` with the same equations, evaluated
+    in closed form (:func:`~mpc_docking.models.torque_free.torque_free_motion`: Jacobi's
+    elliptic functions and one quadrature, exact to ~1e-12; 0.3-0.6 ms over a 420 s horizon
+    instead of 1.3-1.7 ms, measured in the closed loop), else -- near the separatrix or with
+    the momentum near a body axis, where the closed form is ill-conditioned -- integrated by
+    the compiled DOP853 of ``scipy.integrate.ode`` at ``rtol`` / ``atol`` (the same method
+    as ``solve_ivp``'s, without its Python stepper).  The controller calls it every control
+    period.  ``t``: increasing times from the estimate's, s.
     """
     t = np.asarray(t, dtype=float)
+    closed = torque_free_motion(inertia, rate_body, quaternion, t)
+    if closed is not None:
+        w, q = closed
+    else:
+        w, q = _integrated_target(quaternion, rate_body, inertia, t, rtol=rtol, atol=atol)
+    d = np.asarray(docking_point_body, dtype=float)
+    R = body_to_lvlh(q, t, mean_motion, attitude_frame)
+    return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=R @ d,
+                            port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion,
+                                                                   attitude_frame))
+
+
+def _integrated_target(quaternion: FloatArray, rate_body: FloatArray, inertia: FloatArray,
+                       t: FloatArray, *, rtol: float, atol: float) -> tuple[FloatArray, FloatArray]:
+    """Body rates and unit quaternions at ``t`` by DOP853 (:func:`predict_target_fast`)."""
     f = scalar_attitude_rhs(inertia)
     x0 = np.concatenate([np.asarray(rate_body, dtype=float), normalize_quaternion(quaternion)])
     out = np.empty((t.size, 7))
@@ -629,12 +649,7 @@ def predict_target_fast(
             out[k] = out[k - 1] if t[k] == t[k - 1] else solver.integrate(float(t[k]))
             if not solver.successful():
                 raise MpcDockingError(f"target prediction failed at t = {t[k]:.3f} s")
-    w, q = out[:, :3], normalize_quaternion(out[:, 3:])
-    d = np.asarray(docking_point_body, dtype=float)
-    R = body_to_lvlh(q, t, mean_motion, attitude_frame)
-    return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=R @ d,
-                            port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion,
-                                                                   attitude_frame))
+    return out[:, :3], normalize_quaternion(out[:, 3:])
 
 
 def regrid(traj: Trajectory, t_old: FloatArray, t_new: FloatArray) -> Trajectory:

@@ -57,6 +57,7 @@ def test_full_case_arrives_within_tolerance_and_near_the_open_loop_optimum(
         case1: RendezvousRunResult) -> None:
     s = case1.summary
     assert s.status == "captured", s.reason
+    assert s.reason.startswith("final errors") and "within the tolerances" in s.reason
     assert s.t_end_s == pytest.approx(3025.0, abs=1e-9)
     assert s.steps == 303  # 302 periods of 10 s and a last one of 5 s
     assert case1.log["dt"][-1] == pytest.approx(5.0)

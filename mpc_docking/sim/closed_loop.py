@@ -1200,9 +1200,9 @@ def run_rendezvous_closed_loop(
     if status != "aborted":
         ok = ep <= cap.position_tol_m and ev <= cap.velocity_tol_mps
         status = "captured" if ok else "missed"
-        if not ok:
-            reason = (f"final errors {ep:.3g} m, {ev:.3g} m/s (tolerances "
-                      f"{cap.position_tol_m:g} m, {cap.velocity_tol_mps:g} m/s)")
+        reason = (f"final errors {ep:.3g} m, {ev:.3g} m/s "
+                  f"{'within' if ok else 'outside'} the tolerances "
+                  f"{cap.position_tol_m:g} m, {cap.velocity_tol_mps:g} m/s")
     kind = ctrl.cost
     w = pb.weight_w
     value = {"fuel": dv, "fuel_l1": dv1, "energy": energy,

@@ -220,7 +220,8 @@ def nonlinear_violation(spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> 
         v = b.violation(spec, p, S) if b.applies(spec) else None
         if v is not None:
             terms.update(v.terms)
-            worst = float(np.max([worst, v.worst]))  # NaN propagates (max() would drop it)
+            w = float(v.worst)
+            worst = w if w > worst or w != w else worst  # a NaN stays (max() would drop it)
     order = [*MERIT_ORDER, *(k for k in terms if k not in MERIT_ORDER)]
     return Violation({k: terms[k] for k in order if k in terms}, worst)
 

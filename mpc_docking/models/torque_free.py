@@ -1,0 +1,235 @@
+"""Closed-form torque-free motion of a rigid body (Euler-Poinsot): the exact solution of the
+target's attitude equations (:func:`~mpc_docking.models.attitude.attitude_rhs` without
+torque), vectorized over the requested times.
+
+Body rates (Jacobi's solution).  With principal moments ``J``, angular momentum
+``H = |J w|`` and twice the kinetic energy ``2T = w . J w`` (both conserved), the sign of
+``H^2 - 2T J_b`` (``J_b`` the intermediate moment) selects the axis ``c`` the polhode circles:
+the largest-inertia axis when positive, else the smallest; ``a`` is the other extreme axis.
+Then ``w_a = A_a cn(u)``, ``w_b = s_b A_b sn(u)``, ``w_c = s_c A_c dn(u)``,
+``u = lam (t - t0) + u0``, parameter ``m``::
+
+    A_a^2 = (2T J_c - H^2) / (J_a (J_c - J_a))   A_b^2 = (2T J_c - H^2) / (J_b (J_c - J_b))
+    A_c^2 = (H^2 - 2T J_a) / (J_c (J_c - J_a))   lam^2 = (J_c - J_b)(H^2 - 2T J_a) / (J_a J_b J_c)
+    m = (J_b - J_a)(2T J_c - H^2) / ((J_c - J_b)(H^2 - 2T J_a))
+
+(Landau & Lifshitz, *Mechanics*, Sec. 37; the same formulas for both orderings; the
+differences summed term by term, without cancellation), ``s_c`` the sign of ``w_c`` (which
+never changes), ``s_b = s_c sign(J_c - J_a)`` times the parity of the permutation
+``(a, b, c)`` (Euler's equations are cyclic), ``u0 = F(atan2(sn, cn) | m)``.
+
+Attitude.  The inertial angular momentum is fixed; in the body it is ``h = J w / H``.  For a
+body axis ``e`` (``a`` or ``b``, the one ``h`` comes less close to), the triad
+``T(h) = [n, h x n, h]``, ``n = (h x e) / |h x e|``, is mapped by the attitude onto a triad
+that turns about the inertial momentum at ``psi' = H (2T - J_e w_e^2) / (H^2 - J_e^2 w_e^2)``
+(``n_dot`` projected on ``h x n``; with ``e`` the polhode's axis this is Landau's
+``H (J_1 w_1^2 + J_2 w_2^2) / (J_1^2 w_1^2 + J_2^2 w_2^2)``).  So
+``q(t) = q_psi(t) (x) q0 (x) q_T(h0) (x) q_T(h(t))*``, ``q_psi`` the turn by ``psi(t) - psi(t0)``
+about the momentum, ``psi`` by composite Gauss-Legendre quadrature (panels halved until two
+lengths agree), ``q_T`` from continuous angles: the quaternion is the continuous solution of
+the kinematics (the sign an integration from ``q0`` gives, not only the rotation).
+
+:func:`torque_free_motion` returns ``None`` where the closed form is ill-conditioned -- near
+the separatrix (``m`` near 1, the polhode through the intermediate axis), with ``h`` near
+``e``, or when the quadrature does not settle -- and the caller integrates numerically.  A
+steady spin (``J w`` parallel to ``w``: a principal axis, a spherical body, an axisymmetric
+body spinning in its degenerate plane) is the exact rotation ``q0 (x) exp(w t / 2)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import ellipj, ellipkinc
+
+FloatArray = NDArray[np.float64]
+
+SEPARATRIX_MARGIN = 1e-6
+"""Closed form only when ``m <= 1 - SEPARATRIX_MARGIN`` (the elliptic functions lose digits
+towards the separatrix, where the period grows without bound)."""
+
+MAX_AXIS_REACH = 0.995
+"""Closed form only when ``max |h_e| <= MAX_AXIS_REACH`` for the chosen reference axis (the
+momentum at least 0.1 rad from it): the turn rate peaks as ``1 / (1 - h_e^2)`` where the
+momentum passes the axis, a peak the quadrature must resolve."""
+
+SPIN_TOLERANCE = 1e-13
+"""A rate is a steady spin when ``|J w x w| <= SPIN_TOLERANCE max(J) |w|^2``."""
+
+QUADRATURE_AGREEMENT = 1e-9
+"""The turn angle on panels of length ``L`` is taken when it agrees with that on ``2 L`` to
+this times ``1 + |psi|``: 8-point Gauss-Legendre converges as ``L^16``, so the error left is
+about ``2^-16`` of that (~1e-14)."""
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
+_PANELS = (1.0, 0.5, 0.25, 0.125)
+"""Panel lengths tried, in the elliptic argument ``u`` times ``sqrt(1 - max h_e^2)`` (one
+period of the rates is 4 K(m) >= 2 pi; the integrand's peak where the momentum passes
+closest to the axis ``e`` narrows with that factor, and so does the strip about the real axis
+where it is analytic)."""
+
+
+def qmul(p: FloatArray, q: FloatArray) -> FloatArray:
+    """Hamilton products ``p (x) q`` of scalar-last quaternions (broadcast), so that
+    ``R(p (x) q) = R(p) R(q)``."""
+    p1, p2, p3, p4 = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    q1, q2, q3, q4 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([p4 * q1 + q4 * p1 + p2 * q3 - p3 * q2,
+                     p4 * q2 + q4 * p2 + p3 * q1 - p1 * q3,
+                     p4 * q3 + q4 * p3 + p1 * q2 - p2 * q1,
+                     p4 * q4 - p1 * q1 - p2 * q2 - p3 * q3], axis=-1)
+
+
+def _turn(axis: int, angle: FloatArray) -> FloatArray:
+    """Quaternions of turns by ``angle`` (K,) about the body axis number ``axis``."""
+    half = 0.5 * np.asarray(angle, dtype=float)
+    out = np.zeros((*half.shape, 4))
+    out[..., axis], out[..., 3] = np.sin(half), np.cos(half)
+    return out
+
+
+def _steady_spin(w0: FloatArray, q0: FloatArray, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
+    rate = float(np.linalg.norm(w0))
+    axis = w0 / rate if rate > 0.0 else np.array([0.0, 0.0, 1.0])
+    half = 0.5 * rate * dt[:, None]
+    turn = np.concatenate([np.sin(half) * axis, np.cos(half)], axis=1)
+    return np.tile(w0, (dt.size, 1)), qmul(q0, turn)
+
+
+def torque_free_motion(
+    inertia: ArrayLike, rate_body: ArrayLike, quaternion: ArrayLike, t: ArrayLike,
+) -> tuple[FloatArray, FloatArray] | None:
+    """Body rates (K, 3) and quaternions (K, 4, scalar last, body -> reference) at the
+    times ``t`` (K,) of the torque-free motion from ``rate_body`` and ``quaternion`` at
+    ``t[0]`` (module docstring); ``None`` where the closed form is ill-conditioned.
+    ``quaternion`` is normalized; the times need not be sorted."""
+    J = np.asarray(inertia, dtype=float)
+    w0 = np.asarray(rate_body, dtype=float)
+    q0 = np.asarray(quaternion, dtype=float)
+    q0 = q0 / np.linalg.norm(q0)
+    t = np.asarray(t, dtype=float)
+    dt = t - t[0]
+    H_b = J * w0
+    J1, J2, J3 = (float(v) for v in J)
+    w1, w2, w3 = (float(v) for v in w0)
+    spin_off = np.hypot(np.hypot((J2 - J3) * w2 * w3, (J3 - J1) * w3 * w1), (J1 - J2) * w1 * w2)
+    if spin_off <= SPIN_TOLERANCE * max(J1, J2, J3) * (w1 * w1 + w2 * w2 + w3 * w3):
+        return _steady_spin(w0, q0, dt)
+    H2, T2 = float(H_b @ H_b), float(H_b @ w0)
+    H = float(np.sqrt(H2))
+    lo, b, hi = (int(i) for i in np.argsort(J))
+    # D = H^2 / 2T against J_b: the sign of H^2 - 2T J_b, summed without its zero term (a
+    # twin of b contributes nothing, so it becomes a, never c)
+    Jw2 = J * w0 * w0
+    side = float(np.sum(Jw2 * (J - J[b])))
+    if side == 0.0:
+        return None  # on the separatrix
+    a, c = (lo, hi) if side > 0.0 else (hi, lo)
+    Ja, Jb, Jc = float(J[a]), float(J[b]), float(J[c])
+    # 2T J_c - H^2 and H^2 - 2T J_a as sums of terms of one sign (no cancellation: a nearly
+    # steady spin keeps the relative accuracy of its small components)
+    to_c = float(np.sum(Jw2 * (Jc - J)))  # 2T J_c - H^2
+    from_a = float(np.sum(Jw2 * (J - Ja)))  # H^2 - 2T J_a
+    if Jc == Jb or Jc == Ja or from_a == 0.0:
+        return None  # not reached off a steady spin; kept for rounding
+    m = (Jb - Ja) * to_c / ((Jc - Jb) * from_a)
+    if not 0.0 <= m <= 1.0 - SEPARATRIX_MARGIN:
+        return None
+    amp = np.empty(3)
+    amp[a] = np.sqrt(max(to_c / (Ja * (Jc - Ja)), 0.0))
+    amp[b] = np.sqrt(max(to_c / (Jb * (Jc - Jb)), 0.0))
+    amp[c] = np.sqrt(max(from_a / (Jc * (Jc - Ja)), 0.0))
+    lam = float(np.sqrt(max((Jc - Jb) * from_a / (Ja * Jb * Jc), 0.0)))
+    if amp[a] == 0.0 or amp[b] == 0.0 or amp[c] == 0.0 or lam == 0.0:
+        return None
+    s_c = 1.0 if w0[c] >= 0.0 else -1.0
+    parity = 1.0 if (b - a) % 3 == 1 else -1.0  # Euler's equations are cyclic in (1, 2, 3)
+    sign = np.ones(3)
+    sign[c] = s_c
+    sign[b] = s_c * np.sign(Jc - Ja) * parity
+    scale = sign * amp
+    u0 = float(ellipkinc(np.arctan2(w0[b] / scale[b], w0[a] / scale[a]), m))
+
+    def rates(u: FloatArray) -> FloatArray:
+        sn, cn, dn, _ = ellipj(u, m)
+        out = np.empty((np.size(u), 3))
+        out[:, a], out[:, b], out[:, c] = scale[a] * cn, scale[b] * sn, scale[c] * dn
+        return out
+
+    # the reference axis e (a or b, never c: the azimuth about e is measured from s_c c,
+    # from which h = J w / H never turns by a right angle, as w_c keeps its sign)
+    reach = J * amp / H  # max |h_e| over the motion, per axis
+    e = a if reach[a] <= reach[b] else b
+    if reach[e] > MAX_AXIS_REACH:
+        return None
+    u = lam * dt + u0
+    psi = _turn_angle(u, u0, lam, lambda uu: rates(uu)[:, e], J[e], H, T2,
+                      float(np.sqrt(1.0 - reach[e] ** 2)))
+    if psi is None:
+        return None
+    w = rates(u)
+    w[0] = w0  # exact at t[0]
+    h = J * w / H
+    h[0] = H_b / H
+    # T(h) = F R_z(phi - pi/2) R_x(-theta) with F = [f1, e x f1, e], f1 = s_c c, theta the
+    # angle of h from e and phi its azimuth about e from f1; conjugated by F, the turns are
+    # about e and f1 in the body, and q_T(h0) (x) q_T(h)* = turn_e(phi0 - pi/2)
+    # (x) turn_f1(theta - theta0) (x) turn_e(pi/2 - phi)
+    k = 3 - e - c  # f2 = e x f1 = s_c (e x c) = +-s_c along the third axis k
+    f2_sign = s_c * (1.0 if (c - e) % 3 == 1 else -1.0)
+    theta = np.arccos(np.clip(h[:, e], -1.0, 1.0))
+    phi = np.arctan2(f2_sign * h[:, k], s_c * h[:, c])
+    f1_turn = _turn(c, s_c * (theta - theta[0]))  # a turn about -c by x is one about c by -x
+    inner = qmul(f1_turn, _turn(e, 0.5 * np.pi - phi))
+    start = qmul(q0, _turn(e, phi[0] - 0.5 * np.pi))
+    h_ref = rotate(q0, h[0])
+    half = 0.5 * psi[:, None]
+    q_psi = np.concatenate([np.sin(half) * h_ref, np.cos(half)], axis=1)
+    q = qmul(qmul(q_psi, start), inner)
+    q[0] = q0
+    return w, q
+
+
+def rotate(q: FloatArray, v: FloatArray) -> FloatArray:
+    """``R(q) v`` for one unit quaternion (3,)."""
+    x, y, z, w = (float(c) for c in q)
+    v1, v2, v3 = (float(c) for c in v)
+    t1, t2, t3 = 2.0 * (y * v3 - z * v2), 2.0 * (z * v1 - x * v3), 2.0 * (x * v2 - y * v1)
+    return np.array([v1 + w * t1 + y * t3 - z * t2, v2 + w * t2 + z * t1 - x * t3,
+                     v3 + w * t3 + x * t2 - y * t1])
+
+
+def _turn_angle(u: FloatArray, u0: float, lam: float, w_e: Callable[[FloatArray], FloatArray],
+                J_e: float, H: float, T2: float, width: float) -> FloatArray | None:
+    """``psi(t) - psi(t0)`` at the arguments ``u`` (K,): the integral of
+    ``H (2T - J_e w_e^2) / (H^2 - J_e^2 w_e^2) dt`` with ``du = lam dt``, by 8-point
+    Gauss-Legendre on panels between the sorted arguments, accumulated; the panels halved
+    (:data:`_PANELS` times ``width``) until two lengths agree (:data:`QUADRATURE_AGREEMENT`),
+    else ``None``."""
+    pts = np.unique(np.append(u, u0))
+    seg = np.diff(pts)
+    at_u, at_0 = np.searchsorted(pts, u), int(np.searchsorted(pts, u0))
+
+    def integral(panel: float) -> FloatArray:
+        n = np.maximum(1, np.ceil(seg / panel)).astype(np.int64)
+        first = np.cumsum(n) - n
+        width = np.repeat(seg / n, n)
+        left = np.repeat(pts[:-1], n) + (np.arange(int(n.sum())) - np.repeat(first, n)) * width
+        we = w_e((left[:, None] + 0.5 * width[:, None] * (_GL_NODES + 1.0)).ravel())
+        f = (H * (T2 - J_e * we**2) / (H * H - (J_e * we) ** 2)).reshape(-1, _GL_NODES.size)
+        panels = 0.5 * width * (f @ _GL_WEIGHTS) / lam
+        acc = np.concatenate([[0.0], np.cumsum(np.add.reduceat(panels, first))])
+        out: FloatArray = acc[at_u] - acc[at_0]
+        return out
+
+    if seg.size == 0:
+        return np.zeros(u.size)
+    prev = integral(_PANELS[0] * width)
+    for panel in _PANELS[1:]:
+        cur = integral(panel * width)
+        if np.all(np.abs(cur - prev) <= QUADRATURE_AGREEMENT * (1.0 + np.abs(cur))):
+            return cur
+        prev = cur
+    return None
