@@ -45,7 +45,7 @@ from mpc_docking.models.frames import (
     point_velocity_lvlh,
 )
 from mpc_docking.models.hcw import hcw_discrete_closed_form
-from mpc_docking.models.target import TargetPrediction, predict_target
+from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
     AttitudeDiscretization,
@@ -136,11 +136,13 @@ class DockingModel:
     mu_m: float
 
     def predict_target(self, t: FloatArray) -> TargetPrediction:
-        """Target attitude and docking port on the absolute times ``t`` (from t = 0)."""
-        return predict_target(
+        """Target attitude and docking port on the absolute times ``t`` (from t = 0): the
+        torque-free motion in closed form, else integrated at rtol 1e-12, atol 1e-14
+        (:func:`~mpc_docking.models.target.predict_target_fast`)."""
+        return predict_target_fast(
             self.xa0_target[3:], self.xa0_target[:3], self.inertia_target,
-            self.port_target_body, t, mean_motion=self.mean_motion,
-            attitude_frame=self.attitude_frame,
+            self.port_target_body, np.asarray(t, dtype=float), mean_motion=self.mean_motion,
+            attitude_frame=self.attitude_frame, rtol=1e-12, atol=1e-14,
         )
 
 

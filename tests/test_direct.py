@@ -13,9 +13,9 @@ import pytest
 from conftest import Reference
 
 from mpc_docking import load_scenario
-from mpc_docking.controller import MpcController, interval_means, predict_target_fast
+from mpc_docking.controller import MpcController, interval_means
 from mpc_docking.docking import CorridorSettings
-from mpc_docking.models.target import predict_target
+from mpc_docking.models.target import predict_target, predict_target_fast
 from mpc_docking.opt.blocks import BLOCKS
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemData, SubproblemError, SubproblemSolution

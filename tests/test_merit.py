@@ -31,6 +31,7 @@ import pytest
 
 from mpc_docking import docking, load_scenario
 from mpc_docking.docking import CorridorSettings, DockingLinearizer, docking_model
+from mpc_docking.models.target import predict_target
 from mpc_docking.opt.blocks import (
     BLOCKS,
     MERIT_ORDER,
@@ -50,7 +51,12 @@ TOL = 1e-13
 def _linearizer(config: dict[str, Any]) -> DockingLinearizer:
     model = docking_model(load_scenario(DATA.parent.parent / META["scenario"]))
     t = np.linspace(0.0, META["tf_s"], META["n_intervals"] + 1)
-    target = model.predict_target(t if config["corridor"] else np.array([0.0, META["tf_s"]]))
+    # the recording's target prediction (solve_ivp, rtol 1e-12): the model's closed form
+    # differs from it by that integration's own error (~1e-12), beyond this test's rounding
+    times = t if config["corridor"] else np.array([0.0, META["tf_s"]])
+    target = predict_target(model.xa0_target[3:], model.xa0_target[:3], model.inertia_target,
+                            model.port_target_body, times, mean_motion=model.mean_motion,
+                            attitude_frame=model.attitude_frame)
     x0 = xa0 = None
     if config["offset"]:
         x0 = model.x0 + np.asarray(META["x0_offset"])

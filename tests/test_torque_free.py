@@ -19,12 +19,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from mpc_docking.controller import _integrated_target, predict_target_fast
 from mpc_docking.models.attitude import (
     angular_momentum_reference,
     kinetic_energy,
     propagate_attitude,
 )
+from mpc_docking.models.target import integrate_target_motion, predict_target_fast
 from mpc_docking.models.torque_free import MAX_AXIS_REACH, qmul, torque_free_motion
 
 FloatArray = NDArray[np.float64]
@@ -129,7 +129,7 @@ def test_ill_conditioned_cases_decline_and_the_controller_integrates() -> None:
     for w in (near_separatrix, np.array([0.01, 0.03, -0.02])):
         fast = predict_target_fast(q0, w, J, d, t, mean_motion=1e-3,
                                    attitude_frame="inertial", rtol=1e-10, atol=1e-12)
-        rates, quats = _integrated_target(q0, w, J, t, rtol=1e-12, atol=1e-14)
+        rates, quats = integrate_target_motion(q0, w, J, t, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(fast.rate_body, rates, atol=1e-11)
         np.testing.assert_allclose(fast.quaternion, quats, atol=1e-9)
 
