@@ -58,6 +58,7 @@ from mpc_docking.opt.scp import Linearization, Trajectory
 from mpc_docking.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 INEQUALITY_ACTIVE = 1e-3
 """Scaled inequality constraints this close to their bound (1 mm of keep-out, 1e-5 N of body
 thrust with the default scaling) are held in the second-order correction."""
@@ -333,26 +334,21 @@ class DockingLinearizer:
                 violation_base) > CORRECTION_MAX_RESIDUAL:
             return base  # too far for a local Gauss-Newton step
         disc = discretize_attitude(base.xa, base.m, self.dts, self.model.inertia_servicer)
-        # terminal rows: backward chain of the interval sensitivities
+        # terminal rows: the residuals at node N (one backward sweep of the sensitivities)
         n_term = units.size
-        Jv, Jm = np.empty((n, n_term, 3)), np.empty((n, n_term, 3))
-        lam_x = np.zeros((n_term, 6))
-        lam_x[:6, :6] = np.diag(1.0 / units[:6])
-        lam_a = self._terminal(base.xa[-1])[1] / units[:, None]
-        for k in range(n - 1, -1, -1):
-            Jv[k], Jm[k] = lam_x @ self.Bd[k], lam_a @ disc.B[k]
-            lam_x, lam_a = lam_x @ self.Ad[k], lam_a @ disc.A[k]
-        J_term = np.concatenate([Jv.transpose(1, 0, 2).reshape(n_term, -1) * S.force_N,
-                                 Jm.transpose(1, 0, 2).reshape(n_term, -1) * S.torque_Nm], 1)
+        seed_x = np.zeros((n_term, 6))
+        seed_x[:6, :6] = np.diag(1.0 / units[:6])
+        at_end, none = np.full(n_term, n), np.full(n_term, -1)
+        Jv, Jm = self._row_gradients(disc, at_end, seed_x, at_end,
+                                     self._terminal(base.xa[-1])[1] / units[:, None],
+                                     none, np.zeros((n_term, 3)))
+        J_term = np.concatenate([Jv * S.force_N, Jm * S.torque_Nm], 1)
         # inequality rows (scaled): the nearly active ones, and those the correction violates
         held = g_base > -INEQUALITY_ACTIVE
-        sensitivities: tuple[FloatArray, FloatArray] | None = None
         corrected = base
         for _ in range(CORRECTION_PASSES):
-            if sensitivities is None and np.any(held):
-                sensitivities = self._control_sensitivity(n, disc)
-            J_ineq = (np.zeros((0, 6 * n)) if sensitivities is None
-                      else self._inequality_rows(base, pts, body, sensitivities, held))
+            J_ineq = (self._inequality_rows(base, pts, body, disc, held) if np.any(held)
+                      else np.zeros((0, 6 * n)))
             J = np.vstack([J_term, J_ineq])
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
@@ -394,24 +390,19 @@ class DockingLinearizer:
 
     def _inequality_rows(
         self, traj: Trajectory, pts: FloatArray, body: FloatArray,
-        sensitivities: tuple[FloatArray, FloatArray], rows: NDArray[np.bool_],
+        disc: AttitudeDiscretization, rows: NDArray[np.bool_],
     ) -> FloatArray:
         """Gradients of the ``rows`` of :meth:`_inequality_values` in the scaled controls
         ``[dv / F, dm / T]`` (shape (rows, 6N)); ``pts``, ``body``: that method's points and
-        body thrusts of ``traj``.
+        body thrusts of ``traj``; ``disc``: its attitude discretization.
 
         Keep-out: the radial component of the position sensitivity to the thrusts.  Box:
         ``d(R(q)^T C^T v) = R^T dv + d(R^T v)/dq dq``, with ``dq`` from the torques through
-        the chain of attitude sensitivities (:meth:`_control_sensitivity`)."""
+        the chain of attitude sensitivities (both by :meth:`_row_gradients`)."""
         S, n = self.scaling, traj.v.shape[0]
         assert traj.xa is not None
-        G_pos, G_att = sensitivities
-        out = np.zeros((int(np.sum(rows)), 6 * n))
-        ko = np.flatnonzero(rows[: 2 * n])  # keep-out points
+        ko = np.flatnonzero(rows[: 2 * n])  # keep-out points: nodes 1..N, then midpoints
         radial = pts[ko] / np.linalg.norm(pts[ko], axis=1, keepdims=True)
-        out[: ko.size, : 3 * n] = -np.einsum("ri,ril->rl", radial, G_pos[ko]) * (
-            S.force_N / S.position_m)
-        i = ko.size
         # body thrust components: j = 3 (interval + N * end) + axis
         j = np.flatnonzero(rows[2 * n :])
         k, axis = divmod(j % (3 * n), 3)
@@ -419,34 +410,71 @@ class DockingLinearizer:
         q = traj.xa[node, 3:]
         R = self.C[node] @ rotation_matrix(q)
         Jq = rotate_transpose_jacobian(q, np.einsum("kji,kj->ki", self.C[node], traj.v[k]))
-        sign = np.sign(body[j // 3, axis])[:, None]
-        lines = np.arange(i, i + j.size)
+        sign = np.sign(body[j // 3, axis])
+        n_ko, n_rows = ko.size, ko.size + j.size
+        node_x, mid, node_a = (np.full(n_rows, -1) for _ in range(3))
+        seed_x, seed_a = np.zeros((n_rows, 6)), np.zeros((n_rows, 7))
+        mid_w = np.zeros((n_rows, 3))
+        on_node = np.flatnonzero(ko < n)
+        on_mid = np.flatnonzero(ko >= n)
+        node_x[on_node], seed_x[on_node, :3] = ko[on_node] + 1, -radial[on_node]
+        mid[on_mid], mid_w[on_mid] = ko[on_mid] - n, -radial[on_mid]
+        node_a[n_ko:] = node
+        seed_a[n_ko:, 3:] = sign[:, None] * Jq[np.arange(j.size), axis]
+        gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w)
+        out = np.zeros((n_rows, 6 * n))
+        out[:n_ko, : 3 * n] = gv[:n_ko] * (S.force_N / S.position_m)
+        lines = np.arange(n_ko, n_rows)
         for c in range(3):
-            out[lines, 3 * k + c] = sign[:, 0] * R[np.arange(j.size), c, axis]
-        out[lines, 3 * n :] = sign * np.einsum(
-            "ri,ril->rl", Jq[np.arange(j.size), axis], G_att[node, 3:]) * S.torque_Nm / S.force_N
+            out[lines, 3 * k + c] = sign * R[np.arange(j.size), c, axis]
+        out[n_ko:, 3 * n :] = gm[n_ko:] * S.torque_Nm / S.force_N
         return out
 
-    def _control_sensitivity(
-        self, n: int, disc: AttitudeDiscretization
+    def _row_gradients(
+        self, disc: AttitudeDiscretization, node_x: IntArray, seed_x: FloatArray,
+        node_a: IntArray, seed_a: FloatArray, mid: IntArray, mid_w: FloatArray,
     ) -> tuple[FloatArray, FloatArray]:
-        """``d rho / d v`` of the nodes 1..N then the midpoints (2N, 3, 3N), and ``d xa / d m``
-        of the nodes 0..N (N+1, 7, 3N), by forward recursion (``G_{k+1} = A_k G_k + [B_k]``;
-        the midpoint of interval k is ``Ad_half_k x_k + Bd_half_k v_k``).  Node k depends only
-        on the controls before it: the products skip the zero columns (4x faster at N = 210;
-        the same entries)."""
-        G = np.zeros((n + 1, 6, 3 * n))
-        mid = np.zeros((n, 3, 3 * n))
-        Ga = np.zeros((n + 1, 7, 3 * n))
-        for k in range(n):
-            cols, past = slice(3 * k, 3 * k + 3), slice(0, 3 * k)
-            G[k + 1, :, past] = self.Ad[k] @ G[k, :, past]
-            G[k + 1, :, cols] = self.Bd[k]
-            mid[k, :, past] = self.Ad_half[k, :3] @ G[k, :, past]
-            mid[k, :, cols] = self.Bd_half[k, :3]
-            Ga[k + 1, :, past] = disc.A[k] @ Ga[k, :, past]
-            Ga[k + 1, :, cols] = disc.B[k]
-        return np.concatenate([G[1:, :3], mid]), Ga
+        """Gradients in the thrusts and torques of ``R`` scalar functions of the trajectory,
+        each linear in one node's state: row ``r`` is ``seed_x[r] . x_j`` at node
+        ``j = node_x[r]`` plus ``seed_a[r] . xa_i`` at node ``i = node_a[r]`` (-1: none), or
+        the midpoint position ``mid_w[r] . rho_mid(k)`` of interval ``k = mid[r]`` (-1: none).
+        Returns ``(d/dv, d/dm)``, each ``(R, 3N)`` (physical units).
+
+        One backward (adjoint) sweep over the intervals for all rows together:
+        ``d x_j / d v_k = Ad_{j-1} ... Ad_{k+1} Bd_k``, so the row's multiplier, seeded at its
+        node and multiplied by ``Ad_k`` on the way back, gives the column block ``k`` as
+        ``lambda Bd_k`` (the same for the attitude with the interval sensitivities); a
+        midpoint ``Ad_half_k x_k + Bd_half_k v_k`` seeds node ``k`` and adds ``Bd_half_k``
+        at ``k``.  (A forward recursion of every node's sensitivity to every earlier control
+        costs O(N^2) blocks; this costs O(N R).)"""
+        n = self.dts.size
+        R = node_x.size
+        Sx, Sa = np.zeros((n + 1, R, 6)), np.zeros((n + 1, R, 7))
+        rows = np.arange(R)
+        hx, ha = node_x >= 0, node_a >= 0
+        Sx[node_x[hx], rows[hx]] = seed_x[hx]
+        Sa[node_a[ha], rows[ha]] = seed_a[ha]
+        Smid, Dmid = np.zeros((n, R, 6)), np.zeros((n, R, 3))
+        hm = mid >= 0
+        if np.any(hm):
+            k0, w = mid[hm], mid_w[hm]
+            Smid[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Ad_half[k0, :3])
+            Dmid[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Bd_half[k0, :3])
+        # translation and attitude stacked: x' = [x, xa], block-diagonal interval matrices
+        A, B = np.zeros((n, 13, 13)), np.zeros((n, 13, 6))
+        A[:, :6, :6], A[:, 6:, 6:] = self.Ad, disc.A
+        B[:, :6, :3], B[:, 6:, 3:] = self.Bd, disc.B
+        seeds = np.concatenate([Sx, Sa], axis=2)
+        after = np.concatenate([Smid, np.zeros((n, R, 7))], axis=2)
+        g = np.empty((n, R, 6))
+        lam = np.zeros((R, 13))
+        for k in range(n - 1, -1, -1):
+            lam += seeds[k + 1]
+            g[k] = lam @ B[k]
+            lam = lam @ A[k] + after[k]
+        g[:, :, :3] += Dmid
+        gv, gm = g[:, :, :3], g[:, :, 3:]
+        return gv.transpose(1, 0, 2).reshape(R, 3 * n), gm.transpose(1, 0, 2).reshape(R, 3 * n)
 
     def _midpoints(self, traj: Trajectory) -> FloatArray:
         """Positions at the interval midpoints (N, 3), m (exact ZOH HCW)."""

@@ -220,15 +220,19 @@ def test_single_blas_thread_limits_blas_inside_and_restores_it() -> None:
     assert blas_threads() == before
 
 
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 30))
-def test_control_sensitivity_equals_the_dense_recursion(seed: int, n: int) -> None:
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 30), rows=st.integers(1, 12))
+def test_row_gradients_equal_the_dense_recursion(seed: int, n: int, rows: int) -> None:
+    """The backward sweep of the second-order correction's rows (node states, interval
+    midpoints, attitudes, mixed) gives the gradients of the dense forward recursion of every
+    node's sensitivity to every control (random matrices: no structure assumed)."""
     from types import SimpleNamespace
 
     from mpc_docking.docking import DockingLinearizer
 
     rng = np.random.default_rng(seed)
-    lin = SimpleNamespace(Ad=rng.normal(size=(n, 6, 6)), Bd=rng.normal(size=(n, 6, 3)),
-                          Ad_half=rng.normal(size=(n, 6, 6)), Bd_half=rng.normal(size=(n, 6, 3)))
+    lin = SimpleNamespace(dts=np.ones(n), Ad=rng.normal(size=(n, 6, 6)),
+                          Bd=rng.normal(size=(n, 6, 3)), Ad_half=rng.normal(size=(n, 6, 6)),
+                          Bd_half=rng.normal(size=(n, 6, 3)))
     disc = SimpleNamespace(A=rng.normal(size=(n, 7, 7)), B=rng.normal(size=(n, 7, 3)))
     G, mid, Ga = np.zeros((n + 1, 6, 3 * n)), np.zeros((n, 3, 3 * n)), np.zeros((n + 1, 7, 3 * n))
     for k in range(n):  # every column, the zero ones too
@@ -239,9 +243,23 @@ def test_control_sensitivity_equals_the_dense_recursion(seed: int, n: int) -> No
         mid[k, :, cols] += lin.Bd_half[k, :3]
         Ga[k + 1] = disc.A[k] @ Ga[k]
         Ga[k + 1, :, cols] += disc.B[k]
-    pos, att = DockingLinearizer._control_sensitivity(lin, n, disc)  # type: ignore[arg-type]
-    _close(pos, np.concatenate([G[1:, :3], mid]))
-    _close(att, Ga)
+    kind = rng.integers(0, 4, rows)  # 0 node state, 1 midpoint, 2 attitude, 3 state + attitude
+    node_x = np.where((kind == 0) | (kind == 3), rng.integers(0, n + 1, rows), -1)
+    node_a = np.where(kind >= 2, rng.integers(0, n + 1, rows), -1)
+    mid_k = np.where(kind == 1, rng.integers(0, n, rows), -1)
+    seed_x, seed_a, mid_w = (rng.normal(size=(rows, d)) for d in (6, 7, 3))
+    gv, gm = DockingLinearizer._row_gradients(  # type: ignore[arg-type]
+        lin, disc, node_x, seed_x, node_a, seed_a, mid_k, mid_w)
+    want_v, want_m = np.zeros((rows, 3 * n)), np.zeros((rows, 3 * n))
+    for r in range(rows):
+        if node_x[r] >= 0:
+            want_v[r] += seed_x[r] @ G[node_x[r]]
+        if mid_k[r] >= 0:
+            want_v[r] += mid_w[r] @ mid[mid_k[r]]
+        if node_a[r] >= 0:
+            want_m[r] += seed_a[r] @ Ga[node_a[r]]
+    _close(gv, want_v)
+    _close(gm, want_m)
 
 
 def test_attitude_flow_is_the_discretization_flow_bitwise() -> None:
