@@ -127,8 +127,10 @@ def predict_target_fast(
                                                                    attitude_frame))
 
 
-def integrate_target_motion(quaternion: FloatArray, rate_body: FloatArray, inertia: FloatArray,
-                       t: FloatArray, *, rtol: float, atol: float) -> tuple[FloatArray, FloatArray]:
+def integrate_target_motion(
+    quaternion: FloatArray, rate_body: FloatArray, inertia: FloatArray, t: FloatArray, *,
+    rtol: float, atol: float,
+) -> tuple[FloatArray, FloatArray]:
     """Body rates and unit quaternions at ``t`` of the torque-free motion, integrated by the
     compiled DOP853 of ``scipy.integrate.ode`` at ``rtol`` / ``atol`` (the method of
     ``solve_ivp``'s, without its Python stepper: the fallback of :func:`predict_target_fast`)."""

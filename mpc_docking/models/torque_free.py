@@ -202,12 +202,12 @@ def rotate(q: FloatArray, v: FloatArray) -> FloatArray:
 
 
 def _turn_angle(u: FloatArray, u0: float, lam: float, w_e: Callable[[FloatArray], FloatArray],
-                J_e: float, H: float, T2: float, width: float) -> FloatArray | None:
+                J_e: float, H: float, T2: float, narrowing: float) -> FloatArray | None:
     """``psi(t) - psi(t0)`` at the arguments ``u`` (K,): the integral of
     ``H (2T - J_e w_e^2) / (H^2 - J_e^2 w_e^2) dt`` with ``du = lam dt``, by 8-point
-    Gauss-Legendre on panels between the sorted arguments, accumulated; the panels halved
-    (:data:`_PANELS` times ``width``) until two lengths agree (:data:`QUADRATURE_AGREEMENT`),
-    else ``None``."""
+    Gauss-Legendre on panels between the sorted arguments, accumulated; the panels
+    (:data:`_PANELS` times ``narrowing = sqrt(1 - max h_e^2)``) halved until two lengths
+    agree (:data:`QUADRATURE_AGREEMENT`), else ``None``."""
     pts = np.unique(np.append(u, u0))
     seg = np.diff(pts)
     at_u, at_0 = np.searchsorted(pts, u), int(np.searchsorted(pts, u0))
@@ -226,9 +226,9 @@ def _turn_angle(u: FloatArray, u0: float, lam: float, w_e: Callable[[FloatArray]
 
     if seg.size == 0:
         return np.zeros(u.size)
-    prev = integral(_PANELS[0] * width)
+    prev = integral(_PANELS[0] * narrowing)
     for panel in _PANELS[1:]:
-        cur = integral(panel * width)
+        cur = integral(panel * narrowing)
         if np.all(np.abs(cur - prev) <= QUADRATURE_AGREEMENT * (1.0 + np.abs(cur))):
             return cur
         prev = cur
