@@ -449,30 +449,28 @@ class DockingLinearizer:
         costs O(N^2) blocks; this costs O(N R).)"""
         n = self.dts.size
         R = node_x.size
-        Sx, Sa = np.zeros((n + 1, R, 6)), np.zeros((n + 1, R, 7))
-        rows = np.arange(R)
-        hx, ha = node_x >= 0, node_a >= 0
-        Sx[node_x[hx], rows[hx]] = seed_x[hx]
-        Sa[node_a[ha], rows[ha]] = seed_a[ha]
-        Smid, Dmid = np.zeros((n, R, 6)), np.zeros((n, R, 3))
-        hm = mid >= 0
-        if np.any(hm):
-            k0, w = mid[hm], mid_w[hm]
-            Smid[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Ad_half[k0, :3])
-            Dmid[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Bd_half[k0, :3])
-        # translation and attitude stacked: x' = [x, xa], block-diagonal interval matrices
+        # translation and attitude stacked: [x, xa] (13), block-diagonal interval matrices;
+        # seeds[j]: the multipliers that start at node j; after[k]: those a midpoint of
+        # interval k starts at node k; direct: the midpoints' own thrust terms
         A, B = np.zeros((n, 13, 13)), np.zeros((n, 13, 6))
         A[:, :6, :6], A[:, 6:, 6:] = self.Ad, disc.A
         B[:, :6, :3], B[:, 6:, 3:] = self.Bd, disc.B
-        seeds = np.concatenate([Sx, Sa], axis=2)
-        after = np.concatenate([Smid, np.zeros((n, R, 7))], axis=2)
+        rows = np.arange(R)
+        seeds, after = np.zeros((n + 1, R, 13)), np.zeros((n, R, 13))
+        direct = np.zeros((n, R, 3))
+        hx, ha, hm = node_x >= 0, node_a >= 0, mid >= 0
+        seeds[node_x[hx], rows[hx], :6] = seed_x[hx]
+        seeds[node_a[ha], rows[ha], 6:] = seed_a[ha]
+        k0, w = mid[hm], mid_w[hm]
+        after[k0, rows[hm], :6] = np.einsum("ri,rij->rj", w, self.Ad_half[k0, :3])
+        direct[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Bd_half[k0, :3])
         g = np.empty((n, R, 6))
         lam = np.zeros((R, 13))
         for k in range(n - 1, -1, -1):
             lam += seeds[k + 1]
             g[k] = lam @ B[k]
             lam = lam @ A[k] + after[k]
-        g[:, :, :3] += Dmid
+        g[:, :, :3] += direct
         gv, gm = g[:, :, :3], g[:, :, 3:]
         return gv.transpose(1, 0, 2).reshape(R, 3 * n), gm.transpose(1, 0, 2).reshape(R, 3 * n)
 

@@ -44,6 +44,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import ellipj, ellipkinc
 
+from mpc_docking.models.attitude import rotation_matrix
+
 FloatArray = NDArray[np.float64]
 
 SEPARATRIX_MARGIN = 1e-6
@@ -82,20 +84,19 @@ def qmul(p: FloatArray, q: FloatArray) -> FloatArray:
                      p4 * q4 - p1 * q1 - p2 * q2 - p3 * q3], axis=-1)
 
 
-def _turn(axis: int, angle: FloatArray) -> FloatArray:
-    """Quaternions of turns by ``angle`` (K,) about the body axis number ``axis``."""
-    half = 0.5 * np.asarray(angle, dtype=float)
-    out = np.zeros((*half.shape, 4))
-    out[..., axis], out[..., 3] = np.sin(half), np.cos(half)
-    return out
+def _turn(axis: FloatArray, angle: FloatArray) -> FloatArray:
+    """Quaternions (K, 4) of turns by ``angle`` (K,) about the unit vector ``axis`` (3,)."""
+    half = 0.5 * np.asarray(angle, dtype=float)[:, None]
+    return np.concatenate([np.sin(half) * axis, np.cos(half)], axis=1)
+
+
+_AXES = np.eye(3)
 
 
 def _steady_spin(w0: FloatArray, q0: FloatArray, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
     rate = float(np.linalg.norm(w0))
-    axis = w0 / rate if rate > 0.0 else np.array([0.0, 0.0, 1.0])
-    half = 0.5 * rate * dt[:, None]
-    turn = np.concatenate([np.sin(half) * axis, np.cos(half)], axis=1)
-    return np.tile(w0, (dt.size, 1)), qmul(q0, turn)
+    axis = w0 / rate if rate > 0.0 else _AXES[2]
+    return np.tile(w0, (dt.size, 1)), qmul(q0, _turn(axis, rate * dt))
 
 
 def torque_free_motion(
@@ -181,24 +182,13 @@ def torque_free_motion(
     f2_sign = s_c * (1.0 if (c - e) % 3 == 1 else -1.0)
     theta = np.arccos(np.clip(h[:, e], -1.0, 1.0))
     phi = np.arctan2(f2_sign * h[:, k], s_c * h[:, c])
-    f1_turn = _turn(c, s_c * (theta - theta[0]))  # a turn about -c by x is one about c by -x
-    inner = qmul(f1_turn, _turn(e, 0.5 * np.pi - phi))
-    start = qmul(q0, _turn(e, phi[0] - 0.5 * np.pi))
-    h_ref = rotate(q0, h[0])
-    half = 0.5 * psi[:, None]
-    q_psi = np.concatenate([np.sin(half) * h_ref, np.cos(half)], axis=1)
+    f1_turn = _turn(_AXES[c], s_c * (theta - theta[0]))  # about -c by x: about c by -x
+    inner = qmul(f1_turn, _turn(_AXES[e], 0.5 * np.pi - phi))
+    start = qmul(q0, _turn(_AXES[e], np.array([phi[0] - 0.5 * np.pi])))
+    q_psi = _turn(rotation_matrix(q0) @ h[0], psi)  # about the reference-frame momentum
     q = qmul(qmul(q_psi, start), inner)
     q[0] = q0
     return w, q
-
-
-def rotate(q: FloatArray, v: FloatArray) -> FloatArray:
-    """``R(q) v`` for one unit quaternion (3,)."""
-    x, y, z, w = (float(c) for c in q)
-    v1, v2, v3 = (float(c) for c in v)
-    t1, t2, t3 = 2.0 * (y * v3 - z * v2), 2.0 * (z * v1 - x * v3), 2.0 * (x * v2 - y * v1)
-    return np.array([v1 + w * t1 + y * t3 - z * t2, v2 + w * t2 + z * t1 - x * t3,
-                     v3 + w * t3 + x * t2 - y * t1])
 
 
 def _turn_angle(u: FloatArray, u0: float, lam: float, w_e: Callable[[FloatArray], FloatArray],
