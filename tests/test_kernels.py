@@ -9,6 +9,8 @@ of the magnitudes compared (checked with a tolerance of ``64 eps`` times the lar
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -220,11 +222,47 @@ def test_single_blas_thread_limits_blas_inside_and_restores_it() -> None:
     assert blas_threads() == before
 
 
+def _dense_row_gradients(lin: Any, disc: Any, node_x: NDArray[np.int64], seed_x: FloatArray,
+                         node_a: NDArray[np.int64], seed_a: FloatArray,
+                         mid_k: NDArray[np.int64], mid_w: FloatArray
+                         ) -> tuple[FloatArray, FloatArray]:
+    """The rows' gradients from the dense forward recursion of every node's sensitivity to
+    every control (every column, the zero ones too)."""
+    n, rows = lin.Ad.shape[0], node_x.size
+    G, mid, Ga = np.zeros((n + 1, 6, 3 * n)), np.zeros((n, 3, 3 * n)), np.zeros((n + 1, 7, 3 * n))
+    for k in range(n):
+        cols = slice(3 * k, 3 * k + 3)
+        G[k + 1] = lin.Ad[k] @ G[k]
+        G[k + 1, :, cols] += lin.Bd[k]
+        mid[k] = lin.Ad_half[k, :3] @ G[k]
+        mid[k, :, cols] += lin.Bd_half[k, :3]
+        Ga[k + 1] = disc.A[k] @ Ga[k]
+        Ga[k + 1, :, cols] += disc.B[k]
+    want_v, want_m = np.zeros((rows, 3 * n)), np.zeros((rows, 3 * n))
+    for r in range(rows):
+        if node_x[r] >= 0:
+            want_v[r] += seed_x[r] @ G[node_x[r]]
+        if mid_k[r] >= 0:
+            want_v[r] += mid_w[r] @ mid[mid_k[r]]
+        if node_a[r] >= 0:
+            want_m[r] += seed_a[r] @ Ga[node_a[r]]
+    return want_v, want_m
+
+
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 30), rows=st.integers(1, 12))
 def test_row_gradients_equal_the_dense_recursion(seed: int, n: int, rows: int) -> None:
     """The backward sweep of the second-order correction's rows (node states, interval
     midpoints, attitudes, mixed) gives the gradients of the dense forward recursion of every
-    node's sensitivity to every control (random matrices: no structure assumed)."""
+    node's sensitivity to every control (random matrices: no structure assumed).
+
+    Tolerance: both are sums of products of at most n + 2 factors over inner dimensions of
+    at most 13, associated differently; each one's rounding error in an entry is bounded by
+    ``gamma_m = m eps`` times the same sum over absolute values, with ``m = (n + 2) 13``
+    (Higham, *Accuracy and Stability*, Sec. 3.5), so their difference by twice that: the
+    dense recursion on ``|A|, |B|`` and
+    ``|seeds|`` gives that sum, entry by entry (the entries of random chains span many
+    decades, so a bound on the largest entry only is no bound on the small ones, and an
+    entry near the largest may carry more than 64 eps of it)."""
     from types import SimpleNamespace
 
     from mpc_docking.docking import DockingLinearizer
@@ -234,15 +272,6 @@ def test_row_gradients_equal_the_dense_recursion(seed: int, n: int, rows: int) -
                           Bd=rng.normal(size=(n, 6, 3)), Ad_half=rng.normal(size=(n, 6, 6)),
                           Bd_half=rng.normal(size=(n, 6, 3)))
     disc = SimpleNamespace(A=rng.normal(size=(n, 7, 7)), B=rng.normal(size=(n, 7, 3)))
-    G, mid, Ga = np.zeros((n + 1, 6, 3 * n)), np.zeros((n, 3, 3 * n)), np.zeros((n + 1, 7, 3 * n))
-    for k in range(n):  # every column, the zero ones too
-        cols = slice(3 * k, 3 * k + 3)
-        G[k + 1] = lin.Ad[k] @ G[k]
-        G[k + 1, :, cols] += lin.Bd[k]
-        mid[k] = lin.Ad_half[k, :3] @ G[k]
-        mid[k, :, cols] += lin.Bd_half[k, :3]
-        Ga[k + 1] = disc.A[k] @ Ga[k]
-        Ga[k + 1, :, cols] += disc.B[k]
     kind = rng.integers(0, 4, rows)  # 0 node state, 1 midpoint, 2 attitude, 3 state + attitude
     node_x = np.where((kind == 0) | (kind == 3), rng.integers(0, n + 1, rows), -1)
     node_a = np.where(kind >= 2, rng.integers(0, n + 1, rows), -1)
@@ -250,16 +279,15 @@ def test_row_gradients_equal_the_dense_recursion(seed: int, n: int, rows: int) -
     seed_x, seed_a, mid_w = (rng.normal(size=(rows, d)) for d in (6, 7, 3))
     gv, gm = DockingLinearizer._row_gradients(  # type: ignore[arg-type]
         lin, disc, node_x, seed_x, node_a, seed_a, mid_k, mid_w)
-    want_v, want_m = np.zeros((rows, 3 * n)), np.zeros((rows, 3 * n))
-    for r in range(rows):
-        if node_x[r] >= 0:
-            want_v[r] += seed_x[r] @ G[node_x[r]]
-        if mid_k[r] >= 0:
-            want_v[r] += mid_w[r] @ mid[mid_k[r]]
-        if node_a[r] >= 0:
-            want_m[r] += seed_a[r] @ Ga[node_a[r]]
-    _close(gv, want_v)
-    _close(gm, want_m)
+    want_v, want_m = _dense_row_gradients(lin, disc, node_x, seed_x, node_a, seed_a, mid_k,
+                                          mid_w)
+    abs_lin = SimpleNamespace(**{k: np.abs(v) for k, v in vars(lin).items()})
+    abs_disc = SimpleNamespace(A=np.abs(disc.A), B=np.abs(disc.B))
+    bound_v, bound_m = _dense_row_gradients(abs_lin, abs_disc, node_x, np.abs(seed_x), node_a,
+                                            np.abs(seed_a), mid_k, np.abs(mid_w))
+    gamma = 2 * (n + 2) * 13 * EPS
+    assert np.all(np.abs(gv - want_v) <= gamma * bound_v)
+    assert np.all(np.abs(gm - want_m) <= gamma * bound_m)
 
 
 def test_attitude_flow_is_the_discretization_flow_bitwise() -> None:
