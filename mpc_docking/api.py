@@ -44,7 +44,13 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from mpc_docking.docking import CorridorSettings
-from mpc_docking.opt.solvers import SOLVERS, SolverName, check_solver_name, require_solver
+from mpc_docking.opt.solvers import (
+    POINT_PLAN_SOLVER,
+    SOLVERS,
+    SolverName,
+    check_solver_name,
+    require_solver,
+)
 from mpc_docking.progress import ProgressCallback, ProgressEvent
 from mpc_docking.scenario import Scenario, load_scenario, n_intervals_problem, scenario_from_dict
 
@@ -183,8 +189,9 @@ class PlanSettings:
     n_intervals: int | None = None
     """Grid size N (default: the scenario's ``n_intervals``); at least 2 and at most
     :func:`~mpc_docking.scenario.max_n_intervals`."""
-    solver: SolverName = "clarabel"
-    """Convex solver of the subproblems."""
+    solver: SolverName | None = None
+    """Convex solver of the subproblems (default: PIQP in point mode,
+    :data:`~mpc_docking.opt.solvers.POINT_PLAN_SOLVER`; Clarabel when synchronized)."""
     tf_s: float | None = None
     """Fixed final time, s (default: the scenario's ``tf_s``, else a global search over
     ``[tf_min_s, tf_max_s]``)."""
@@ -199,7 +206,8 @@ class PlanSettings:
     ``cross_check``; the ``nlp`` extra)."""
 
     def __post_init__(self) -> None:
-        _check_solver(self.solver)
+        if self.solver is not None:
+            _check_solver(self.solver)
         _check_seconds("tf_s", self.tf_s)
         if self.mode not in ("point", "synchronized"):
             raise ValueError(f"mode must be 'point' or 'synchronized', not {self.mode!r}")
@@ -385,7 +393,8 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     from mpc_docking.plan_job import execute_plan
 
     cfg = PlanSettings(**settings)
-    require_solver(cfg.solver)
+    require_solver(cfg.solver or ("clarabel" if cfg.mode == "synchronized"
+                                  else POINT_PLAN_SOLVER))
     if scenario.dof != 6:
         raise ValueError(f"plan() plans dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking plan` for a rendezvous)")

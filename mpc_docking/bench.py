@@ -4,7 +4,8 @@ Speed is measured here, never in unit tests.  Every benchmark reports the median
 ``runs`` repetitions (first, compiling call reported apart) on this machine, beside the
 reference it is compared with:
 
-* ``plan``: the open-loop planner at fixed tf for N = 50, 210, 420 against the seed paper's
+* ``plan``: the open-loop planner at fixed tf for N = 50, 210, 420 (a row per solver, default
+  the planner's, :data:`~mpc_docking.opt.solvers.POINT_PLAN_SOLVER`) against the seed paper's
   Table 2 (OCPID-DAE1 SQP, 2013 hardware) and CasADi/IPOPT on the same discretization in the
   same run (skipped when CasADi is not installed), plus the global tf search at N = 210;
 * ``run``: the closed-loop MPC on the default scenario per solver: per-step controller time
@@ -22,7 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mpc_docking.opt.solvers import SOLVERS, SolverName
+from mpc_docking.opt.solvers import POINT_PLAN_SOLVER, SOLVERS, SolverName
 from mpc_docking.plan_job import PAPER_TABLE2_S
 from mpc_docking.scenario import Scenario, load_scenario
 
@@ -53,38 +54,40 @@ def bench_plan(
     *,
     grids: Sequence[int] = (50, 210, 420),
     runs: int = 3,
-    solver: SolverName = "clarabel",
+    solvers: Sequence[SolverName] = (POINT_PLAN_SOLVER,),
     tf: float = 420.0,
     ipopt: bool = True,
     search: bool = True,
 ) -> str:
-    """Planner timings against the paper's Table 2 and IPOPT (see the module docstring)."""
+    """Planner timings against the paper's Table 2 and IPOPT (see the module docstring):
+    for each grid, a row per solver, then IPOPT once; the ratios are to that IPOPT median."""
     from mpc_docking.nlp import NlpResult, casadi_available, solve_docking_nlp
     from mpc_docking.planner import Planner
 
     sc = scenario or load_scenario(DEFAULT_PLAN_SCENARIO)
     use_ipopt = ipopt and casadi_available()
     lines = [
-        f"bench plan: {sc.name}, tf = {tf:g} s fixed, solver {solver}, median of {runs} runs",
-        f"{'N':>5} {'first [s]':>10} {'median [s]':>11} {'iters':>6} {'cost':>10} "
-        f"{'paper [s]':>10} {'paper/ours':>11} {'IPOPT [s]':>10} {'IPOPT cost':>11} "
-        f"{'IPOPT/ours':>11}",
+        f"bench plan: {sc.name}, tf = {tf:g} s fixed, solver(s) {', '.join(solvers)}, median "
+        f"of {runs} runs",
+        f"{'N':>5} {'solver':>9} {'first [s]':>10} {'median [s]':>11} {'iters':>6} "
+        f"{'cost':>10} {'paper [s]':>10} {'paper/ours':>11} {'IPOPT [s]':>10} "
+        f"{'IPOPT cost':>11} {'IPOPT/ours':>11}",
     ]
     for n in grids:
-        t0 = time.perf_counter()
-        planner = Planner(sc, n, solver)
-        build = time.perf_counter() - t0
-        plans: list[Plan] = []
+        rows: list[tuple[SolverName, float, float, Plan]] = []
+        for solver in solvers:
+            t0 = time.perf_counter()
+            planner = Planner(sc, n, solver)
+            build = time.perf_counter() - t0
+            plans: list[Plan] = []
 
-        def solve(p: Planner = planner, out: list[Plan] = plans) -> None:
-            out.append(p.plan_fixed_tf(tf))
+            def solve(p: Planner = planner, out: list[Plan] = plans) -> None:
+                out.append(p.plan_fixed_tf(tf))
 
-        first, times = _timed(solve, runs)
-        med = statistics.median(times)
-        plan = plans[-1]
-        paper = PAPER_TABLE2_S.get(n)
-        ratio = f"{paper / med:11.0f}" if paper else f"{'-':>11}"
-        ip_t, ip_c, ip_r = f"{'-':>10}", f"{'-':>11}", f"{'-':>11}"
+            first, times = _timed(solve, runs)
+            rows.append((solver, first + build, statistics.median(times), plans[-1]))
+        ip_med: float | None = None
+        ip_cost = ""
         if use_ipopt:
             res: list[NlpResult] = []
 
@@ -92,27 +95,31 @@ def bench_plan(
                 out.append(solve_docking_nlp(sc, n, tf))
 
             _f, ip_times = _timed(nlp, runs)
-            ip_med = statistics.median(ip_times)
-            ip_t, ip_c = f"{ip_med:10.3f}", f"{res[-1].cost:11.6f}"
-            ip_r = f"{ip_med / med:11.2f}"
-        lines.append(
-            f"{n:5d} {first + build:10.3f} {med:11.3f} {_iterations(plan):>6} {plan.cost:10.6f} "
-            f"{paper if paper else '-':>10} {ratio} {ip_t} {ip_c} {ip_r}"
-        )
+            ip_med, ip_cost = statistics.median(ip_times), f"{res[-1].cost:11.6f}"
+        paper = PAPER_TABLE2_S.get(n)
+        for solver, first, med, plan in rows:
+            ratio = f"{paper / med:11.0f}" if paper else f"{'-':>11}"
+            ip = (f"{ip_med:10.3f} {ip_cost} {ip_med / med:11.2f}" if ip_med is not None
+                  else f"{'-':>10} {'-':>11} {'-':>11}")
+            lines.append(
+                f"{n:5d} {solver:>9} {first:10.3f} {med:11.3f} {_iterations(plan):>6} "
+                f"{plan.cost:10.6f} {paper if paper else '-':>10} {ratio} {ip}")
     if not use_ipopt:
         lines.append("IPOPT: skipped (" + ("disabled" if not ipopt else "casadi not installed")
                      + "; pip install casadi)")
     lines.append("first = problem build + compile + first solve; median = re-solves with the "
-                 "problem built (warm cvxpy cache, fly-around guess each time)")
+                 "problem built (fly-around guess each time); IPOPT/ours: IPOPT's median over "
+                 "the solver's, measured in this run")
     if search:
-        planner = Planner(sc, 210, solver)
-        t0 = time.perf_counter()
-        best, found = planner.search_tf(sc.maneuver.tf_min_s, sc.maneuver.tf_max_s)
-        lines.append(
-            f"global tf search, N = 210 (sweep and refinement on N = 50): "
-            f"{time.perf_counter() - t0:.2f} s, {len(found.tf_s)} fixed-tf solves, "
-            f"tf* = {best.tf_s:.2f} s, J* = {best.cost:.6f}"
-        )
+        for solver in solvers:
+            planner = Planner(sc, 210, solver)
+            t0 = time.perf_counter()
+            best, found = planner.search_tf(sc.maneuver.tf_min_s, sc.maneuver.tf_max_s)
+            lines.append(
+                f"global tf search ({solver}), N = 210 (sweep and refinement on N = 50): "
+                f"{time.perf_counter() - t0:.2f} s, {len(found.tf_s)} fixed-tf solves, "
+                f"tf* = {best.tf_s:.2f} s, J* = {best.cost:.6f}"
+            )
     return "\n".join(lines)
 
 

@@ -50,6 +50,7 @@ from mpc_docking import __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
 from mpc_docking.io import OutputPathError, check_output_dir
 from mpc_docking.opt.solvers import (
+    POINT_PLAN_SOLVER,
     SOLVERS,
     SolverName,
     SolverUnavailableError,
@@ -137,11 +138,13 @@ def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", type=Path, metavar="FILE", help="scenario TOML file")
 
 
-def add_solver_argument(parser: argparse.ArgumentParser) -> None:
+def add_solver_argument(parser: argparse.ArgumentParser, default: str | None = "clarabel",
+                        default_help: str = "clarabel") -> None:
     """``--solver``: one of :data:`~mpc_docking.opt.solvers.SOLVERS` (the one list of the
-    solvers a user can choose), default clarabel; its installation is checked before any
-    work (:func:`check_solver_installed`)."""
-    parser.add_argument("--solver", choices=SOLVERS, default="clarabel", help=solver_help())
+    solvers a user can choose), default clarabel (None: the command resolves it); its
+    installation is checked before any work (:func:`check_solver_installed`)."""
+    parser.add_argument("--solver", choices=SOLVERS, default=default,
+                        help=solver_help(default_help))
 
 
 def check_solver_installed(args: argparse.Namespace) -> None:
@@ -345,7 +348,8 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
                         help="control intervals, at least 2 and at most the memory limit "
                              "(default: the scenario's n_intervals, 210 for the seed "
                              "scenarios)")
-    add_solver_argument(parser)
+    add_solver_argument(parser, None, f"{POINT_PLAN_SOLVER} for a dof-6 point plan, else "
+                                      "clarabel")
     parser.add_argument("--tf", type=_positive_seconds, default=None,
                         help="fixed final time, s (default: the scenario's tf_s, else a "
                              "global search over [tf_min_s, tf_max_s])")
@@ -401,6 +405,9 @@ def plan(args: argparse.Namespace) -> int:
     from mpc_docking.plan_job import execute_plan, write_plan_outputs
 
     scn = load_scenario(args.scenario)
+    if args.solver is None:
+        args.solver = POINT_PLAN_SOLVER if scn.dof == 6 and args.mode == "point" else "clarabel"
+        require_solver(args.solver)
     if args.n_intervals is not None:
         _check_grid("--N", args.n_intervals)
     if scn.dof == 3:
@@ -938,7 +945,7 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
                         help="grid sizes for 'plan' (default 50,210,420)")
     parser.add_argument("--solver", type=str, default=None,
                         help=f"solver(s), comma-separated, of {', '.join(SOLVERS)} (plan: "
-                             "the first, default clarabel; run: default all installed)")
+                             f"default {POINT_PLAN_SOLVER}; run: default all installed)")
     parser.add_argument("--no-ipopt", action="store_true", help="skip the IPOPT comparison")
 
 
@@ -962,8 +969,8 @@ def bench(args: argparse.Namespace) -> int:
             grids = tuple(int(g) for g in args.grids.split(",") if g.strip())
         except ValueError:
             raise CommandError(f"--N must list integers, not {args.grids!r}") from None
-        print(b.bench_plan(grids=grids, runs=args.runs, solver=solvers[0] if solvers
-                           else "clarabel", ipopt=not args.no_ipopt))
+        print(b.bench_plan(grids=grids, runs=args.runs, solvers=solvers or [POINT_PLAN_SOLVER],
+                           ipopt=not args.no_ipopt))
     elif args.what == "run":
         print(b.bench_run(solvers=solvers or installed_solvers()))
     else:

@@ -334,21 +334,18 @@ class DockingLinearizer:
                 violation_base) > CORRECTION_MAX_RESIDUAL:
             return base  # too far for a local Gauss-Newton step
         disc = discretize_attitude(base.xa, base.m, self.dts, self.model.inertia_servicer)
-        # terminal rows: the residuals at node N (one backward sweep of the sensitivities)
-        n_term = units.size
-        seed_x = np.zeros((n_term, 6))
+        # terminal rows: the residuals at node N, in the first pass's backward sweep
+        seed_x = np.zeros((units.size, 6))
         seed_x[:6, :6] = np.diag(1.0 / units[:6])
-        at_end, none = np.full(n_term, n), np.full(n_term, -1)
-        Jv, Jm = self._row_gradients(disc, at_end, seed_x, at_end,
-                                     self._terminal(base.xa[-1])[1] / units[:, None],
-                                     none, np.zeros((n_term, 3)))
-        J_term = np.concatenate([Jv * S.force_N, Jm * S.torque_Nm], 1)
+        terminal = (seed_x, self._terminal(base.xa[-1])[1] / units[:, None])
+        J_term = np.zeros((0, 6 * n))
         # inequality rows (scaled): the nearly active ones, and those the correction violates
         held = g_base > -INEQUALITY_ACTIVE
         corrected = base
-        for _ in range(CORRECTION_PASSES):
-            J_ineq = (self._inequality_rows(base, pts, body, disc, held) if np.any(held)
-                      else np.zeros((0, 6 * n)))
+        for i in range(CORRECTION_PASSES):
+            J_first, J_ineq = self._inequality_rows(base, pts, body, disc, held,
+                                                    terminal if i == 0 else None)
+            J_term = J_first if i == 0 else J_term
             J = np.vstack([J_term, J_ineq])
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
@@ -391,10 +388,15 @@ class DockingLinearizer:
     def _inequality_rows(
         self, traj: Trajectory, pts: FloatArray, body: FloatArray,
         disc: AttitudeDiscretization, rows: NDArray[np.bool_],
-    ) -> FloatArray:
+        terminal: tuple[FloatArray, FloatArray] | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
         """Gradients of the ``rows`` of :meth:`_inequality_values` in the scaled controls
         ``[dv / F, dm / T]`` (shape (rows, 6N)); ``pts``, ``body``: that method's points and
-        body thrusts of ``traj``; ``disc``: its attitude discretization.
+        body thrusts of ``traj``; ``disc``: its attitude discretization.  ``terminal``: the
+        seeds ``(seed_x, seed_a)`` of scalar functions of node N's state (the docking
+        conditions), whose gradients in ``[dv / F, dm / T]`` come out of the same backward
+        sweep; returns ``(terminal gradients, inequality gradients)`` (the first with no
+        rows when ``terminal`` is None).
 
         Keep-out: the radial component of the position sensitivity to the thrusts.  Box:
         ``d(R(q)^T C^T v) = R^T dv + d(R^T v)/dq dq``, with ``dq`` from the torques through
@@ -421,14 +423,23 @@ class DockingLinearizer:
         mid[on_mid], mid_w[on_mid] = ko[on_mid] - n, -radial[on_mid]
         node_a[n_ko:] = node
         seed_a[n_ko:, 3:] = sign[:, None] * Jq[np.arange(j.size), axis]
+        n_t = 0
+        if terminal is not None:
+            t_x, t_a = terminal
+            n_t, at_end, none = t_x.shape[0], np.full(t_x.shape[0], n), np.full(t_x.shape[0], -1)
+            node_x, seed_x = np.r_[at_end, node_x], np.vstack([t_x, seed_x])
+            node_a, seed_a = np.r_[at_end, node_a], np.vstack([t_a, seed_a])
+            mid, mid_w = np.r_[none, mid], np.vstack([np.zeros((n_t, 3)), mid_w])
         gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w)
+        J_term = np.concatenate([gv[:n_t] * S.force_N, gm[:n_t] * S.torque_Nm], 1)
+        gv, gm = gv[n_t:], gm[n_t:]
         out = np.zeros((n_rows, 6 * n))
         out[:n_ko, : 3 * n] = gv[:n_ko] * (S.force_N / S.position_m)
         lines = np.arange(n_ko, n_rows)
         for c in range(3):
             out[lines, 3 * k + c] = sign * R[np.arange(j.size), c, axis]
         out[n_ko:, 3 * n :] = gm[n_ko:] * S.torque_Nm / S.force_N
-        return out
+        return J_term, out
 
     def _row_gradients(
         self, disc: AttitudeDiscretization, node_x: IntArray, seed_x: FloatArray,

@@ -44,7 +44,12 @@ from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
-from mpc_docking.opt.solvers import SolverName, planner_solver_settings, require_solver
+from mpc_docking.opt.solvers import (
+    POINT_PLAN_SOLVER,
+    SolverName,
+    planner_solver_settings,
+    require_solver,
+)
 from mpc_docking.progress import ProgressEvent
 from mpc_docking.scenario import Scenario
 
@@ -117,7 +122,7 @@ class Planner:
 
     scenario: Scenario
     n_intervals: int
-    solver: SolverName = "clarabel"
+    solver: SolverName = POINT_PLAN_SOLVER
     scp: ScpSettings = field(default_factory=ScpSettings)
     coarse_intervals: int | None = COARSE_INTERVALS
     """Grid of the coarse-to-fine continuation (None: off); used when N is finer."""

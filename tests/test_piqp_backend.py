@@ -64,3 +64,28 @@ def test_the_study_uses_the_direct_piqp_backend_when_installed() -> None:
     pytest.importorskip("piqp")
     vs, skipped = variants(["piqp"])
     assert [(v.name, v.backend) for v in vs] == [("piqp", "piqp")] and not skipped
+
+
+def test_an_inaccurate_solve_is_solved_again_by_the_fallback() -> None:
+    """A PIQP solve stopped at its iteration cap is solved again by the settings' fallback
+    (Clarabel), whose solution is returned and counted; an accurate one is not."""
+    from mpc_docking.opt.solvers import planner_solver_settings
+
+    spec, records = _recorded()
+    ref = DirectSubproblem(spec, Scaling())
+    ref.update(records[0])
+    expected = ref.solve(planner_solver_settings("clarabel"))
+    sub = DirectSubproblem(spec, Scaling())
+    settings = planner_solver_settings("piqp")
+    assert settings.fallback == planner_solver_settings("clarabel")
+    sub.update(records[0])
+    sub.solve(settings)
+    assert sub.fallback_solves == 0
+    capped = SolverSettings(name="piqp", eps=1e-8, max_iter=2, fallback=settings.fallback)
+    sub.update(records[0])
+    sol = sub.solve(capped)
+    assert sub.fallback_solves == 1 and sol.status == "optimal"
+    assert sub.last_result is not None and sub.last_result.iterations > 2
+    np.testing.assert_array_equal(sol.v, expected.v)
+    with pytest.raises(ValueError, match="another solver"):
+        SolverSettings(name="clarabel", fallback=planner_solver_settings("clarabel"))

@@ -40,7 +40,7 @@ from mpc_docking.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 TUMBLING = ROOT / "scenarios" / "tumbling_target.toml"
 BEVILACQUA = ROOT / "scenarios" / "bevilacqua2008_case1.toml"
-PIQP_ABSENT = "error: PIQP is not installed: pip install piqp (or mpc-docking[solvers])"
+PIQP_ABSENT = "error: PIQP is not installed: pip install piqp"
 
 
 def _main(argv: list[str]) -> tuple[int, str, str]:
@@ -122,6 +122,7 @@ def no_piqp(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.mark.parametrize("argv", [
     ["run", str(TUMBLING), "--solver", "piqp"],
     ["plan", str(TUMBLING), "--solver", "piqp", "--tf", "420"],
+    ["plan", str(TUMBLING), "--tf", "420"],  # the point-mode planner's default
     ["plan", str(BEVILACQUA), "--solver", "piqp", "--cost", "energy"],
     ["campaign", str(TUMBLING), "--runs", "1", "--solver", "piqp"],
     ["bench", "run", "--solver", "piqp"],
@@ -138,7 +139,7 @@ def test_absent_piqp_in_the_api_and_the_models(no_piqp: None) -> None:
     with pytest.raises(SolverUnavailableError, match=r"^PIQP is not installed: pip install"):
         require_solver("piqp")
     sc = load_scenario(TUMBLING)
-    with pytest.raises(SolverUnavailableError, match="mpc-docking\\[solvers\\]"):
+    with pytest.raises(SolverUnavailableError, match="pip install piqp"):
         api.fly(sc, solver="piqp")
     with pytest.raises(SolverUnavailableError):
         api.plan(sc, solver="piqp", n_intervals=20, tf_s=420.0)
@@ -146,6 +147,10 @@ def test_absent_piqp_in_the_api_and_the_models(no_piqp: None) -> None:
         MpcController(sc, t_dock=420.0, solver="piqp")
     with pytest.raises(SolverUnavailableError):
         Planner(sc, 20, "piqp")
+    with pytest.raises(SolverUnavailableError):
+        Planner(sc, 20)  # the point-mode planner's default
+    with pytest.raises(SolverUnavailableError):
+        api.plan(sc, n_intervals=20, tf_s=420.0)
     with pytest.raises(SolverUnavailableError):
         RendezvousPlanner(load_scenario(BEVILACQUA), 20, "piqp")
     assert require_solver("clarabel") == "clarabel"

@@ -30,6 +30,7 @@ from mpc_docking.opt.blocks import ConicProblem, Description
 from mpc_docking.opt.problem import (
     FloatArray,
     Scaling,
+    SolveStatus,
     SubproblemData,
     SubproblemError,
     SubproblemSolution,
@@ -70,6 +71,8 @@ class DirectSubproblem:
         """The problem of the last solve (for checks and studies)."""
         self.last_result: BackendResult | None = None
         """The backend's result of the last solve (internal units)."""
+        self.fallback_solves = 0
+        """Solves whose data the settings' ``fallback`` solved again (:meth:`solve`)."""
 
     def update(self, d: SubproblemData) -> None:
         """Set the physical data of the next solve (assembled at :meth:`solve`)."""
@@ -90,13 +93,37 @@ class DirectSubproblem:
 
     def backend(self, settings: SolverSettings) -> Backend:
         """The backend that solves with ``settings`` (made on first use)."""
-        name = self.backend_name or settings.name
+        return self._made(self.backend_name or settings.name, settings)
+
+    def _made(self, name: str, settings: SolverSettings) -> Backend:
         if name not in self._backends:
             self._backends[name] = (make(name), settings, None)
         return self._backends[name][0]
 
+    def _solve_with(self, name: str, settings: SolverSettings, d: SubproblemData,
+                    guess: Trajectory | None) -> tuple[Backend, ConicProblem, BackendResult]:
+        """Assemble ``d`` for backend ``name``, set it up (new structure or settings) or
+        update its values, warm-start it where it can, and solve."""
+        backend = self._made(name, settings)
+        prob = self.description.assemble(d, backend.cones)
+        check_accepts(backend, prob)
+        _, kept, pattern = self._backends[name]
+        if pattern is not prob.pattern or kept != settings:
+            backend.setup(prob, settings)
+            self._backends[name] = (backend, settings, prob.pattern)
+        else:
+            backend.update(prob)
+        if guess is not None:
+            backend.warm_start(self.description.deviation(guess.x, guess.v, guess.xa, guess.m,
+                                                          prob), None)
+        return backend, prob, backend.solve()
+
     def solve(self, settings: SolverSettings) -> SubproblemSolution:
         """Solve the data of the last :meth:`update` (warm-started where the backend can).
+
+        When the solve ends without an accurate solution (status not ``optimal``) and the
+        settings name a ``fallback``, the same data are solved again by the fallback's
+        backend, whose result is used (counted in :attr:`fallback_solves`).
 
         Raises
         ------
@@ -108,21 +135,13 @@ class DirectSubproblem:
         if d is None:
             raise SubproblemError("solve before any update: no subproblem data")
         t0 = time.perf_counter()
-        backend = self.backend(settings)
-        name = self.backend_name or settings.name
-        prob = self.description.assemble(d, backend.cones)
-        check_accepts(backend, prob)
-        _, kept, pattern = self._backends[name]
-        if pattern is not prob.pattern or kept != settings:
-            backend.setup(prob, settings)
-            self._backends[name] = (backend, settings, prob.pattern)
-        else:
-            backend.update(prob)
         guess, self._guess = self._guess, None
-        if guess is not None:
-            backend.warm_start(self.description.deviation(guess.x, guess.v, guess.xa, guess.m,
-                                                          prob), None)
-        res = backend.solve()
+        backend, prob, res = self._solve_with(self.backend_name or settings.name, settings,
+                                              d, guess)
+        fb = settings.fallback
+        if fb is not None and res.status is not SolveStatus.OPTIMAL:
+            self.fallback_solves += 1
+            backend, prob, res = self._solve_with(fb.name, fb, d, None)
         self.last_problem, self.last_result = prob, res
         if not res.status.usable or not finite(res.z):
             raise SubproblemError(f"{backend.name} returned status {res.detail!r}")

@@ -43,8 +43,8 @@ SOLVER_INFO: dict[SolverName, SolverInfo] = {
     "clarabel": SolverInfo("Clarabel", "CLARABEL", "clarabel", "pip install clarabel",
                            "interior point, QP and SOCP"),
     "osqp": SolverInfo("OSQP", "OSQP", "osqp", "pip install osqp", "ADMM, QP only"),
-    "piqp": SolverInfo("PIQP", "PIQP", "piqp", "pip install piqp (or mpc-docking[solvers])",
-                       "proximal interior point, QP only; optional"),
+    "piqp": SolverInfo("PIQP", "PIQP", "piqp", "pip install piqp",
+                       "proximal interior point, QP only"),
 }
 """Per solver: title, cvxpy name, module, install hint, help text."""
 
@@ -135,6 +135,10 @@ class SolverSettings:
     refine : bool
         Clarabel only: iterative refinement of the KKT solves (to
         :data:`CLARABEL_REFINEMENT_TOL`).
+    fallback : SolverSettings, optional
+        The solver and settings that solve a subproblem again when this solver ends it
+        without an accurate solution (status not ``optimal``); its result is used
+        (:meth:`~mpc_docking.opt.direct.DirectSubproblem.solve`).  None: no second solve.
     """
 
     name: SolverName = "clarabel"
@@ -146,6 +150,7 @@ class SolverSettings:
     accept_residual: float = 0.0
     refine: bool = True
     max_iter_rescue: int = 0
+    fallback: SolverSettings | None = None
 
     def __post_init__(self) -> None:
         check_solver_name(self.name)
@@ -157,6 +162,9 @@ class SolverSettings:
             raise ValueError(f"max_iter_rescue must be >= 0, not {self.max_iter_rescue!r}")
         if not self.accept_residual >= 0.0:
             raise ValueError(f"accept_residual must be >= 0, not {self.accept_residual!r}")
+        if self.fallback is not None and (self.fallback.name == self.name
+                                          or self.fallback.fallback is not None):
+            raise ValueError("a fallback must be another solver, without a fallback of its own")
 
     @property
     def cvxpy_name(self) -> str:
@@ -226,12 +234,31 @@ def default_settings(name: SolverName) -> SolverSettings:
 
 
 def planner_solver_settings(name: SolverName) -> SolverSettings:
-    """:func:`default_settings` for the open-loop planner (``refine`` is Clarabel's only
-    setting that differs): Clarabel without iterative
+    """:func:`default_settings` for the open-loop planner: Clarabel without iterative
     refinement on the directly assembled data (:mod:`mpc_docking.opt.direct`; measured on
     the seed, interleaved on a busy machine: N = 50 0.43 s against 0.55 s with refinement,
-    N = 210 1.30 s against 1.82 s, the same SCP iterations)."""
-    return replace(default_settings(name), refine=False)
+    N = 210 1.30 s against 1.82 s, the same SCP iterations); PIQP with those Clarabel
+    settings as its ``fallback`` (a subproblem PIQP ends without an accurate solution, e.g.
+    at its iteration cap on a stalled duality gap, is solved again by Clarabel)."""
+    settings = default_settings(name)
+    if name == "piqp":
+        return replace(settings, fallback=planner_solver_settings("clarabel"))
+    return replace(settings, refine=False)
+
+
+POINT_PLAN_SOLVER: SolverName = "piqp"
+"""The default solver of the point-mode planner (:class:`~mpc_docking.planner.Planner`:
+``mpc-docking plan`` in point mode, its tf search, ``bench plan``); everything else (the
+MPC, the synchronized initial plan and the 3-DOF rendezvous) defaults to Clarabel.
+
+Measured on the seed and ``tumbling_target`` (fixed-tf plans at tf = 150..600 s every 50 s,
+N = 50 and 210, each solver in turn): the same SCP iterations and costs equal to 1e-8 on
+the well-posed cases (where the paths part, neither solver is systematically better: a
+local optimum 1e-3 apart either way), PIQP's plan in 0.52-0.87 of Clarabel's time (the N =
+210 subproblem: 4436 variables, 0.05 s per solve against 0.08-0.1 s); the global tf search
+of ``bench plan``: the same tf*, J* equal to 5e-6 (the SCP's own tolerance), 5.4 s
+against 7.2 s.  In the closed loop PIQP's duality gap stalls on a few subproblems per run
+(see :mod:`mpc_docking.opt.backends.piqp`), so the MPC stays on Clarabel."""
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")

@@ -1,7 +1,7 @@
 """Solver backends of the convex subproblem, in a registry.
 
 One file per solver path, one lifecycle (:class:`~mpc_docking.opt.backends.base.Backend`):
-``osqp``, ``clarabel`` and ``piqp`` (optional: PIQP installed) on the directly assembled
+``osqp``, ``clarabel`` and ``piqp`` on the directly assembled
 data, ``cvxpy:<solver>`` through cvxpy (the reference oracle; any solver cvxpy has).  Adding
 a solver is one file and one entry in :data:`REGISTRY`; to make it a user's choice
 (``--solver``, the API) also its name and settings in :mod:`mpc_docking.opt.solvers`

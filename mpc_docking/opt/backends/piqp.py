@@ -3,8 +3,8 @@ direct data.
 
 PIQP's form is ``min 0.5 z'Pz + c'z, A z = b, h_l <= G z <= h_u``: the equality rows of the
 problem go to ``A``, the others (lower, upper and ranged, infinite bounds kept) to ``G``.  The
-workspace is set up once per structure and settings and updated with values only.  An optional
-dependency (``pip install piqp``, the ``solvers`` extra); the backend says so when absent.
+workspace is set up once per structure and settings and updated with values only.  A
+dependency of the package (``pip install piqp``); the backend says so when it is absent.
 
 Measured (PIQP 0.7.0, eps 1e-8): the tumbling-target plan at tf = 420 s, N = 210, took the
 same 4 SCP iterations as Clarabel at 0.11-0.14 s per solve against 0.47-1.0 s (cost equal to
@@ -54,7 +54,7 @@ class PiqpBackend:
     def setup(self, prob: ConicProblem, settings: SolverSettings) -> None:
         try:
             import piqp
-        except ImportError as exc:  # an optional dependency
+        except ImportError as exc:  # e.g. a broken installation
             raise SubproblemError(not_installed_message("piqp")) from exc
 
         from mpc_docking.opt.backends.clarabel import CscPattern, diagonal
