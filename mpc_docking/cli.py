@@ -433,7 +433,9 @@ def plan(args: argparse.Namespace) -> int:
           f"(thrust {s.cost_thrust:.6g}, torque {s.cost_torque:.6g}), dv = {s.delta_v_mps:.4g} m/s")
     print(f"  docking errors {s.docking_position_error_m:.2e} m, "
           f"{s.docking_velocity_error_mps:.2e} m/s; min separation {s.min_separation_m:.6f} m")
-    print(f"  solve {s.solve_time_s:.3f} s (build included), re-solve {s.resolve_time_s:.3f} s")
+    print(f"  solve {s.solve_time_s:.3f} s (build included), re-solve {s.resolve_time_s:.3f} s"
+          + (f"; {s.fallback_solves} subproblem(s) re-solved by the fallback solver "
+             f"{s.solver_settings['fallback']['name']}" if s.fallback_solves else ""))
     if s.mode == "synchronized":
         print("  synchronized terminal conditions (ports aligned, rates matched); no --compare")
     if outcome.cross_check is not None:

@@ -103,6 +103,10 @@ class PlanSummary:
     ``synchronized`` (also the ports antiparallel and the angular velocities equal at tf:
     the multi-start of :func:`mpc_docking.synchronized.plan_synchronized`, the closed
     loop's default conditions)."""
+    fallback_solves: int = 0
+    """Subproblems the solver ended without an accurate solution that the settings'
+    ``fallback`` (Clarabel, for the point-mode planner's PIQP) solved again, over the whole
+    job (tf search, plan and re-solve, both grids)."""
 
 
 @dataclass(frozen=True)
@@ -240,6 +244,8 @@ def execute_plan(
         scp_history=[asdict(h) for h in plan.scp.history],
         scp_reason=plan.scp.reason,
         mode=mode,
+        fallback_solves=planner.subproblem.fallback_solves + (
+            0 if planner.coarse is None else planner.coarse.subproblem.fallback_solves),
     )
     check = _ipopt_cross_check(scenario, plan, sync) if ipopt else None
     return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary, check)

@@ -97,7 +97,7 @@ FloatArray = NDArray[np.float64]
 _LATER_FIELDS: dict[str, Any] = {
     "tf_search_n_intervals": None, "created_utc": "", "solver_settings": {},
     "scp_settings": {}, "scp_history": [], "coarse_iterations": 0, "tf_search_converged": [],
-    "scp_reason": "", "mode": "point",
+    "scp_reason": "", "mode": "point", "fallback_solves": 0,
 }
 """PlanSummary fields that older plan jobs did not write, with their stand-ins."""
 
@@ -583,6 +583,15 @@ def _scp_pages(b: ReportBuilder, res: PlanResult) -> None:
                        "(scp_history); times are wall times of the convex solves, s.")
 
 
+def _fallback_note(s: PlanSummary) -> str:
+    """How many subproblems the fallback solver solved again (empty when none)."""
+    if not s.fallback_solves:
+        return ""
+    fallback = s.solver_settings.get("fallback") or {}
+    return (f" ({s.fallback_solves} subproblem(s) its fallback "
+            f"{fallback.get('name', 'solver')} solved again)")
+
+
 def _settings_page(b: ReportBuilder, res: PlanResult) -> None:
     s, name = res.summary, res.solver_name
     saved = bool(s.solver_settings) and bool(s.scp_settings)
@@ -693,7 +702,7 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
             ("Scenario", f"{s.scenario}: {sc.description or '—'} "
                          f"({display_path(s.scenario_file)})"),
             ("Problem", f"{sc.dof}-DOF docking, cost '{sc.maneuver.cost}', N = {s.N} "
-                        f"intervals, solver {s.solver}"),
+                        f"intervals, solver {s.solver}" + _fallback_note(s)),
             ("Attitude model", ATTITUDE_MODEL_NOTE[s.attitude_frame]),
             ("Command line", cli),
             ("Plan computed", res.date),
