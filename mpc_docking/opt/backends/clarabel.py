@@ -135,7 +135,10 @@ class ClarabelBackend:
         lay = self._lay
         assert lay is not None
         vals, b = self._data(prob)
-        self._solver.update(P=prob.p, q=prob.q, A=vals[lay.csc.perm], b=b)
+        # as lists: the binding reads a list's floats faster than an array's elements
+        # (measured on the N = 30 MPC subproblem, 5358 entries: 0.29 ms against 0.56 ms)
+        self._solver.update(P=prob.p.tolist(), q=prob.q.tolist(),
+                            A=vals[lay.csc.perm].tolist(), b=b.tolist())
         self._prob = prob
 
     def warm_start(self, z: FloatArray | None, y: FloatArray | None) -> None:
