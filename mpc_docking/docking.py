@@ -338,14 +338,13 @@ class DockingLinearizer:
         seed_x = np.zeros((units.size, 6))
         seed_x[:6, :6] = np.diag(1.0 / units[:6])
         terminal = (seed_x, self._terminal(base.xa[-1])[1] / units[:, None])
-        J_term = np.zeros((0, 6 * n))
         # inequality rows (scaled): the nearly active ones, and those the correction violates
         held = g_base > -INEQUALITY_ACTIVE
+        J_term, J_ineq = self._inequality_rows(base, pts, body, disc, held, terminal)
         corrected = base
         for i in range(CORRECTION_PASSES):
-            J_first, J_ineq = self._inequality_rows(base, pts, body, disc, held,
-                                                    terminal if i == 0 else None)
-            J_term = J_first if i == 0 else J_term
+            if i > 0:  # the rows the last correction made violated have joined
+                J_ineq = self._inequality_rows(base, pts, body, disc, held)[1]
             J = np.vstack([J_term, J_ineq])
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
