@@ -45,10 +45,10 @@ import numpy as np
 
 from mpc_docking.docking import CorridorSettings
 from mpc_docking.opt.solvers import (
-    POINT_PLAN_SOLVER,
     SOLVERS,
     SolverName,
     check_solver_name,
+    plan_solver,
     require_solver,
 )
 from mpc_docking.progress import ProgressCallback, ProgressEvent
@@ -393,8 +393,7 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     from mpc_docking.plan_job import execute_plan
 
     cfg = PlanSettings(**settings)
-    require_solver(cfg.solver or ("clarabel" if cfg.mode == "synchronized"
-                                  else POINT_PLAN_SOLVER))
+    require_solver(cfg.solver or plan_solver(cfg.mode))
     if scenario.dof != 6:
         raise ValueError(f"plan() plans dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking plan` for a rendezvous)")

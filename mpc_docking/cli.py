@@ -55,6 +55,7 @@ from mpc_docking.opt.solvers import (
     SolverName,
     SolverUnavailableError,
     installed_solvers,
+    plan_solver,
     require_solver,
     solver_help,
 )
@@ -406,7 +407,7 @@ def plan(args: argparse.Namespace) -> int:
 
     scn = load_scenario(args.scenario)
     if args.solver is None:
-        args.solver = POINT_PLAN_SOLVER if scn.dof == 6 and args.mode == "point" else "clarabel"
+        args.solver = plan_solver(args.mode, scn.dof)
         require_solver(args.solver)
     if args.n_intervals is not None:
         _check_grid("--N", args.n_intervals)

@@ -27,7 +27,7 @@ from mpc_docking.figures import (
 )
 from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
 from mpc_docking.opt.scp import ScpSettings, ScpStatus
-from mpc_docking.opt.solvers import POINT_PLAN_SOLVER, SolverName
+from mpc_docking.opt.solvers import SolverName, plan_solver
 from mpc_docking.planner import Plan, Planner, TfSearch, resample
 from mpc_docking.progress import ProgressCallback
 from mpc_docking.scenario import Scenario
@@ -145,7 +145,7 @@ def execute_plan(
     n_intervals : int, optional
         Grid size N (default: the scenario's).
     solver : {"clarabel", "osqp", "piqp"}, optional
-        Default :data:`~mpc_docking.opt.solvers.POINT_PLAN_SOLVER` in point mode, Clarabel
+        Default :func:`~mpc_docking.opt.solvers.plan_solver`: PIQP in point mode, Clarabel
         when synchronized.
     tf : float, optional
         Fixed final time, s (default: the scenario's ``tf_s``; if that is unset, tf is
@@ -168,7 +168,7 @@ def execute_plan(
     settings = scp or ScpSettings()
     fixed_tf = tf if tf is not None else scenario.maneuver.tf_s
     sync = mode == "synchronized"
-    solver = solver or ("clarabel" if sync else POINT_PLAN_SOLVER)
+    solver = solver or plan_solver(mode)
     if sync and fixed_tf is None:
         fixed_tf = scenario.maneuver.tf_max_s  # the closed loop's docking time
     t0 = time.perf_counter()

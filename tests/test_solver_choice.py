@@ -25,11 +25,13 @@ from mpc_docking.opt.backends import REGISTRY, make, solves_socp
 from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import (
     DEFAULT_SETTINGS,
+    POINT_PLAN_SOLVER,
     SOLVER_INFO,
     SOLVERS,
     SolverSettings,
     SolverUnavailableError,
     default_settings,
+    plan_solver,
     planner_solver_settings,
     require_solver,
 )
@@ -184,3 +186,12 @@ def test_piqp_solves_the_rendezvous_qp_and_lp_as_clarabel_does(cost: str) -> Non
     assert p.cost_value == pytest.approx(c.cost_value, rel=1e-6)
     umax = float(np.max(np.abs(c.u)))
     np.testing.assert_allclose(p.u, c.u, rtol=0.0, atol=1e-4 * umax)
+
+
+def test_the_default_plan_solver_by_kind_of_plan() -> None:
+    """PIQP (with its Clarabel fallback) only for the dof-6 point-mode planner."""
+    assert plan_solver("point") == POINT_PLAN_SOLVER == Planner.solver == "piqp"
+    assert plan_solver("synchronized") == "clarabel"
+    assert plan_solver("point", dof=3) == "clarabel"
+    assert planner_solver_settings("piqp").fallback == planner_solver_settings("clarabel")
+    assert planner_solver_settings("clarabel").fallback is None

@@ -249,16 +249,24 @@ def planner_solver_settings(name: SolverName) -> SolverSettings:
 POINT_PLAN_SOLVER: SolverName = "piqp"
 """The default solver of the point-mode planner (:class:`~mpc_docking.planner.Planner`:
 ``mpc-docking plan`` in point mode, its tf search, ``bench plan``); everything else (the
-MPC, the synchronized initial plan and the 3-DOF rendezvous) defaults to Clarabel.
+MPC, the synchronized initial plan and the 3-DOF rendezvous) defaults to Clarabel
+(:func:`plan_solver`).
 
 Measured on the seed and ``tumbling_target`` (fixed-tf plans at tf = 150..600 s every 50 s,
 N = 50 and 210, each solver in turn): the same SCP iterations and costs equal to 1e-8 on
 the well-posed cases (where the paths part, neither solver is systematically better: a
-local optimum 1e-3 apart either way), PIQP's plan in 0.52-0.87 of Clarabel's time (the N =
-210 subproblem: 4436 variables, 0.05 s per solve against 0.08-0.1 s); the global tf search
-of ``bench plan``: the same tf*, J* equal to 5e-6 (the SCP's own tolerance), 5.4 s
-against 7.2 s.  In the closed loop PIQP's duality gap stalls on a few subproblems per run
-(see :mod:`mpc_docking.opt.backends.piqp`), so the MPC stays on Clarabel."""
+local optimum 1e-3 apart either way), PIQP's plan in 0.52-1.06 of Clarabel's time, about
+0.75 typically (the N = 210 subproblem: 4436 variables, 0.05 s per solve against 0.08-0.1
+s); the global tf search of ``bench plan``: the same tf* and J* (equal to 1e-9 with the
+fallback, which re-solved one or two of its subproblems), 5.4-5.6 s against 6.9-7.2 s.  In
+the closed loop PIQP's duality gap stalls on a few subproblems per run (see
+:mod:`mpc_docking.opt.backends.piqp`), so the MPC stays on Clarabel."""
+
+
+def plan_solver(mode: str, dof: int = 6) -> SolverName:
+    """The default solver of a plan: :data:`POINT_PLAN_SOLVER` for a dof-6 point-mode plan,
+    Clarabel otherwise (a synchronized plan, a 3-DOF rendezvous)."""
+    return POINT_PLAN_SOLVER if dof == 6 and mode == "point" else "clarabel"
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")
