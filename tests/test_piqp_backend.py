@@ -1,4 +1,4 @@
-"""The direct PIQP backend (optional): every block present, the high-accuracy reference's
+"""The direct PIQP backend: every block present, the high-accuracy reference's
 solution, a clear message when PIQP is absent."""
 
 from __future__ import annotations
