@@ -86,7 +86,13 @@ def predict_target(
     t = np.asarray(t, dtype=float)
     x0 = np.concatenate([np.asarray(rate_body, dtype=float), np.asarray(quaternion, dtype=float)])
     x = propagate_attitude(x0, inertia, t, rtol=rtol, atol=atol)
-    w, q = x[:, :3], x[:, 3:]
+    return _prediction(t, x[:, :3], x[:, 3:], docking_point_body, mean_motion, attitude_frame)
+
+
+def _prediction(t: FloatArray, w: FloatArray, q: FloatArray, docking_point_body: ArrayLike,
+                mean_motion: float, attitude_frame: AttitudeFrame) -> TargetPrediction:
+    """The prediction of the rates ``w`` and quaternions ``q`` at ``t``: the docking point
+    mapped into the target's LVLH frame."""
     d = np.asarray(docking_point_body, dtype=float)
     R = body_to_lvlh(q, t, mean_motion, attitude_frame)
     return TargetPrediction(
@@ -120,11 +126,7 @@ def predict_target_fast(
         w, q = closed
     else:
         w, q = integrate_target_motion(quaternion, rate_body, inertia, t, rtol=rtol, atol=atol)
-    d = np.asarray(docking_point_body, dtype=float)
-    R = body_to_lvlh(q, t, mean_motion, attitude_frame)
-    return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=R @ d,
-                            port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion,
-                                                                   attitude_frame))
+    return _prediction(t, w, q, docking_point_body, mean_motion, attitude_frame)
 
 
 def integrate_target_motion(
