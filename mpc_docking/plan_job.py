@@ -105,8 +105,9 @@ class PlanSummary:
     loop's default conditions)."""
     fallback_solves: int = 0
     """Subproblems the solver ended without an accurate solution that the settings'
-    ``fallback`` (Clarabel, for the point-mode planner's PIQP) solved again, over the whole
-    job (tf search, plan and re-solve, both grids)."""
+    ``fallback`` (Clarabel, for the point-mode planner's PIQP) solved again: the tf search,
+    the plan and its re-solve, on the plan's grid and its coarse grid (the ``compare``
+    grids' plans are not counted)."""
 
 
 @dataclass(frozen=True)
