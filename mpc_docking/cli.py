@@ -439,6 +439,8 @@ def plan(args: argparse.Namespace) -> int:
              f"{s.solver_settings['fallback']['name']}" if s.fallback_solves else ""))
     if s.mode == "synchronized":
         print("  synchronized terminal conditions (ports aligned, rates matched); no --compare")
+    if not s.verified:
+        print(f"  NOT verified: {s.verification}")
     if outcome.cross_check is not None:
         c = outcome.cross_check
         ratio = f", J/J_IPOPT = {s.cost / c['cost']:.6g}" if "cost" in c else ""

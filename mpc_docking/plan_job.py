@@ -103,6 +103,9 @@ class PlanSummary:
     ``synchronized`` (also the ports antiparallel and the angular velocities equal at tf:
     the multi-start of :func:`mpc_docking.synchronized.plan_synchronized`, the closed
     loop's default conditions)."""
+    verification: str = ""
+    """Why the plan is not verified: each failed check with its figures (empty when
+    verified; :func:`verification_failures`)."""
     fallback_solves: int = 0
     """Subproblems the solver ended without an accurate solution that the settings'
     ``fallback`` (Clarabel, for the point-mode planner's PIQP) solved again: the tf search,
@@ -199,21 +202,14 @@ def execute_plan(
         if n != N:
             other = Planner(scenario, n, solver, settings, coarse_intervals=None)
             comparison[n] = other.plan_fixed_tf(plan.tf_s, resample(traj, n))
-    verified = (
-        resim.docking_position_error_m <= TOLERANCES["docking_position_error_m"]
-        and resim.docking_velocity_error_mps <= TOLERANCES["docking_velocity_error_mps"]
-        and resim.min_separation_m - planner.model.keepout_m
-        >= TOLERANCES["min_separation_margin_m"]
-        and resim.max_body_thrust_N <= planner.model.max_thrust_N * (1 + TOLERANCES["bound_rtol"])
-        and resim.max_torque_Nm <= planner.model.max_torque_Nm * (1 + TOLERANCES["bound_rtol"])
-        and (not sync or _synchronized_at_tf(planner, resim))
-    )
+    failures = verification_failures(planner, plan, resim, sync)
     summary = PlanSummary(
         scenario=scenario.name,
         scenario_file=scenario.source,
         attitude_frame=scenario.attitude_frame,
         status=_plan_status(plan.scp.status),
-        verified=bool(verified),
+        verified=not failures,
+        verification="; ".join(failures),
         N=N,
         solver=solver,
         iterations=plan.scp.iterations,
@@ -260,13 +256,55 @@ angle, which is the arccos of a near-1 product and so loses half the digits of t
 re-simulation; the rate as the SCP's tolerance itself."""
 
 
-def _synchronized_at_tf(planner: Planner, resim: Resimulation) -> bool:
-    """The re-simulated synchronized terminal conditions within :data:`SYNC_TOLERANCES`."""
+def verification_failures(planner: Planner, plan: Plan, resim: Resimulation,
+                          sync: bool) -> list[str]:
+    """The verification checks the re-simulated plan fails, each with its figures (empty:
+    verified): docking position and velocity errors (:data:`TOLERANCES`), the keep-out
+    margin over the continuous trajectory, the thrust and torque boxes, and when ``sync``
+    the port misalignment and rate mismatch at tf (:data:`SYNC_TOLERANCES`).
+
+    A terminal error the discrete plan itself meets (its largest violation within the
+    tolerance) is the discretization's: the re-simulation integrates the same held controls
+    to 1e-11, so the difference is the attitude RK4 error of the plan's intervals (the
+    translation is exact HCW in both), and the reason says that a finer grid reduces it."""
     from mpc_docking.report.plan import port_misalignment_deg, rate_mismatch_degps
 
-    angle = float(np.radians(port_misalignment_deg(resim, planner.model)[-1]))
-    rate = float(np.radians(rate_mismatch_degps(resim)[-1]))
-    return angle <= SYNC_TOLERANCES["attitude_rad"] and rate <= SYNC_TOLERANCES["rate_radps"]
+    m, tol = planner.model, TOLERANCES
+    bound = 1.0 + tol["bound_rtol"]
+    dt = float(np.max(np.diff(plan.t)))
+    grid = (f"the discrete plan meets it (largest violation {plan.scp.max_violation:.1e}): "
+            f"the difference is the discretization error of {plan.t.size - 1} intervals of "
+            f"{dt:.3g} s, which a finer grid (--N) reduces")
+
+    def terminal(what: str, value: float, limit: float, unit: str) -> str:
+        text = f"re-simulated {what} {value:.3g} {unit} > {limit:g} {unit}"
+        return f"{text} ({grid})" if plan.scp.max_violation <= limit else text
+
+    out: list[str] = []
+    if not resim.docking_position_error_m <= tol["docking_position_error_m"]:
+        out.append(terminal("docking position error", resim.docking_position_error_m,
+                            tol["docking_position_error_m"], "m"))
+    if not resim.docking_velocity_error_mps <= tol["docking_velocity_error_mps"]:
+        out.append(terminal("docking velocity error", resim.docking_velocity_error_mps,
+                            tol["docking_velocity_error_mps"], "m/s"))
+    margin = resim.min_separation_m - m.keepout_m
+    if not margin >= tol["min_separation_margin_m"]:
+        out.append(f"keep-out margin {margin:.3g} m < {tol['min_separation_margin_m']:g} m "
+                   "over the continuous trajectory")
+    if not resim.max_body_thrust_N <= m.max_thrust_N * bound:
+        out.append(f"body-axis thrust {resim.max_body_thrust_N:.6g} N > {m.max_thrust_N:g} N")
+    if not resim.max_torque_Nm <= m.max_torque_Nm * bound:
+        out.append(f"torque {resim.max_torque_Nm:.6g} N m > {m.max_torque_Nm:g} N m")
+    if sync:
+        angle = float(np.radians(port_misalignment_deg(resim, m)[-1]))
+        rate = float(np.radians(rate_mismatch_degps(resim)[-1]))
+        if not angle <= SYNC_TOLERANCES["attitude_rad"]:
+            out.append(terminal("port misalignment at tf", angle,
+                                SYNC_TOLERANCES["attitude_rad"], "rad"))
+        if not rate <= SYNC_TOLERANCES["rate_radps"]:
+            out.append(terminal("rate mismatch at tf", rate, SYNC_TOLERANCES["rate_radps"],
+                                "rad/s"))
+    return out
 
 
 def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:

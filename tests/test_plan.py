@@ -10,7 +10,7 @@ import pytest
 
 from mpc_docking import load_scenario
 from mpc_docking.cli import main
-from mpc_docking.plan_job import PlanOutcome, execute_plan
+from mpc_docking.plan_job import PlanOutcome, execute_plan, verification_failures
 from mpc_docking.verify import resimulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +45,18 @@ def test_verification_detects_a_wrong_plan(outcome: PlanOutcome) -> None:
     assert traj.m is not None
     wrong = resimulate(outcome.planner.model, outcome.plan.t, 1.01 * traj.v, traj.m)
     assert wrong.docking_position_error_m > 1e-3
+    # and the verdict names each failed check with its figures (a status has its reason)
+    failures = verification_failures(outcome.planner, outcome.plan, wrong, sync=False)
+    assert failures and failures[0].startswith("re-simulated docking position error")
+    # the discrete plan met the conditions: the reason says so (not the case of `wrong`'s
+    # 1e-3 m, which is not the grid's error, but the text cannot tell a wrong plan from a
+    # coarse grid: it states what was measured)
+    assert "the discrete plan meets it" in failures[0]
+
+
+def test_verified_plan_has_no_verification_reason(outcome: PlanOutcome) -> None:
+    assert outcome.summary.verification == ""
+    assert verification_failures(outcome.planner, outcome.plan, outcome.resim, sync=False) == []
 
 
 @pytest.mark.slow

@@ -40,7 +40,7 @@ PAGES = 15
 """Key results, 5 paper figures, 2 analysis, 3 parameter pages, settings, checks, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged", "scp_reason",
-              "mode", "fallback_solves")
+              "mode", "fallback_solves", "verification")
 """summary.json keys that older plan jobs did not write."""
 
 

@@ -97,7 +97,7 @@ FloatArray = NDArray[np.float64]
 _LATER_FIELDS: dict[str, Any] = {
     "tf_search_n_intervals": None, "created_utc": "", "solver_settings": {},
     "scp_settings": {}, "scp_history": [], "coarse_iterations": 0, "tf_search_converged": [],
-    "scp_reason": "", "mode": "point", "fallback_solves": 0,
+    "scp_reason": "", "mode": "point", "fallback_solves": 0, "verification": "",
 }
 """PlanSummary fields that older plan jobs did not write, with their stand-ins."""
 
@@ -639,7 +639,9 @@ def plan_key_results(res: PlanResult,
     criteria = capture_criteria(summary, sc.capture, s.mode)
     rows = criterion_rows(criteria, "at tf (re-simulated)")
     status = s.status + (", verified" if s.verified else ", NOT verified")
-    reason = "" if s.verified else "the re-simulation does not meet the verification checks (A.3)"
+    reason = "" if s.verified else (
+        f"not verified: {s.verification}" if s.verification
+        else "the re-simulation does not meet the verification checks (A.3)")
     if any(not c.required and not c.met for c in criteria):
         reason = ("Point mode (the paper's docking condition): the docking points meet; the "
                   "port axes and rates are not constrained by the plan. " + reason).strip()
