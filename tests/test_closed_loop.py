@@ -11,11 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mpc_docking import load_scenario
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
-from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
+from mpc_docking.sim.closed_loop import RunResult, control_instant, run_closed_loop
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
 T_DOCK = 200.0
@@ -188,3 +190,31 @@ def test_osqp_gives_the_clarabel_outcome_in_synchronized_mode() -> None:
         assert s.min_separation_m >= s.keepout_m
     assert runs["osqp"].fallbacks <= 5
     assert runs["osqp"].cost == pytest.approx(runs["clarabel"].cost, rel=3e-2)
+
+
+@given(t_start=st.floats(0.0, 1e4), periods=st.integers(1, 500),
+       fraction=st.floats(0.0, 0.999), Ts=st.floats(0.1, 20.0))
+def test_control_instant_is_the_last_control_instant_not_after_the_scheduled_time(
+        t_start: float, periods: int, fraction: float, Ts: float) -> None:
+    """A time on the control grid is kept; one between two instants goes to the earlier
+    one (never before the first period's end)."""
+    t_dock = t_start + Ts * (periods + fraction)
+    got = control_instant(t_dock, t_start, Ts)
+    k = (got - t_start) / Ts
+    assert abs(k - round(k)) <= 1e-6 and round(k) >= 1
+    assert t_dock - Ts * (1.0 + 1e-6) < got <= t_dock + 1e-6 * Ts  # within one period before
+    if fraction == 0.0:
+        assert got == t_dock  # on the grid: kept as given
+    assert control_instant(t_start + 0.5 * Ts, t_start, Ts) == t_start + Ts
+
+
+def test_a_docking_time_between_control_instants_docks_at_the_last_one_before_it() -> None:
+    """Contact is judged at the end of a control period: a scheduled 198 s with Ts = 4 s is
+    flown to 196 s (a ``reschedule`` event says why), not lost as a capture window."""
+    r = run_closed_loop(load_scenario(SHORT), t_dock=198.0, mode="point")
+    s = r.summary
+    assert s.status == "point_reached", s.reason
+    assert s.t_capture_s == pytest.approx(196.0)
+    kinds = [e["kind"] for e in s.events]
+    assert kinds == ["reschedule", "initial_plan", "capture"], s.events
+    assert "198 s is not a control instant" in s.events[0]["detail"]

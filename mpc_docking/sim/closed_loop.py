@@ -579,6 +579,17 @@ def dockability_figures(est: Estimate, ctrl: MpcController, t_dock: float) -> di
     }
 
 
+def control_instant(t_dock: float, t_start: float, control_period_s: float) -> float:
+    """The control instant ``t_start + k Ts`` a run can dock at for a scheduled time
+    ``t_dock``: ``t_dock`` itself when it is one (to 1e-9 of a period), else the last one
+    before it, or the first after ``t_start`` when none is in between (s)."""
+    Ts = control_period_s
+    k = (t_dock - t_start) / Ts
+    if abs(k - round(k)) <= 1e-9:
+        return float(t_dock)
+    return float(t_start + Ts * max(math.floor(k), 1))
+
+
 def window_gap(rate_radps: float, horizon_s: float, min_gap_s: float) -> float:
     """Time from a lost capture window to the next, s: one target rotation ``2 pi / |w_T|``
     (the port is back where the plan aimed), but at most the run's approach time
@@ -667,7 +678,9 @@ def run_closed_loop(
     scenario : Scenario
         A dof-6 scenario.
     t_dock : float
-        Scheduled docking time, s.
+        Scheduled docking time, s.  Contact is judged at the control instants (the plant
+        is flown period by period), so a time between two of them is scheduled at the last
+        instant before it (:func:`control_instant`; a ``reschedule`` event says so).
     solver : {"clarabel", "osqp", "piqp"}
     mode : {"synchronized", "point"}
         Docking conditions: ``synchronized`` (default: docking points meet in position and
@@ -761,6 +774,14 @@ def run_closed_loop(
                      thrust_fault_fraction)
         cor = ctrl.corridor
         Ts = fl.Ts
+        t_start = float(plant.truth.t)
+        t_grid = control_instant(ctrl.t_dock, t_start, Ts)
+        if t_grid != ctrl.t_dock:  # a time between control instants: no step ends there
+            ctrl.reschedule(t_start, t_grid, f"{ctrl.t_dock:g} s is not a control instant "
+                            f"(Ts = {Ts:g} s from t = {t_start:g} s) and contact is judged "
+                            "at the end of a control period")
+            fl.drain_controller_events()
+            t_dock = t_grid
         if record_subproblems:
             ctrl.subproblem.recorder = records
         deadline = t_dock + timeout_s
