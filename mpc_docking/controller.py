@@ -674,6 +674,28 @@ MPC_SETTINGS: dict[str, dict[str, Any]] = {
 RENDEZVOUS_HORIZON_INTERVALS = 60
 """Default horizon N_h of :class:`RendezvousController` (intervals)."""
 
+RENDEZVOUS_MPC_OSQP_MAX_ITER = 4000
+"""ADMM iteration limit of OSQP in :class:`RendezvousController` (the open-loop
+rendezvous planner's is 100 000, :func:`~mpc_docking.rendezvous.rendezvous_settings`); a
+capped solve is used when its residuals are below the settings' ``accept_residual``
+(1e-5: the next control period re-solves from the truth).  Measured on
+bevilacqua2008_case1 with the ``fuel_l1`` LP (N_h = 60): with the planner's limit many
+steps took the whole 100 000 iterations (2.4-3.7 s each, several ending inaccurate), so a
+303-step run took over 14 min; with 4 000 it captured (final errors 6.6e-10 m, 6.5e-13 m/s)
+with every step ok and delta-v 1.0015 times the open-loop optimum, in 43 s."""
+
+
+def rendezvous_mpc_settings(name: SolverName) -> SolverSettings:
+    """The convex solver settings of :class:`RendezvousController`: the rendezvous
+    planner's (:func:`~mpc_docking.rendezvous.rendezvous_settings`), with OSQP's iterations
+    capped at :data:`RENDEZVOUS_MPC_OSQP_MAX_ITER` per control step."""
+    from mpc_docking.rendezvous import rendezvous_settings
+
+    base = rendezvous_settings(name)
+    if name != "osqp":
+        return base
+    return replace(base, max_iter=RENDEZVOUS_MPC_OSQP_MAX_ITER, accept_residual=1e-5)
+
 
 class RendezvousController(RecedingHorizonController):
     """Receding-horizon controller for the dof-3 rendezvous (see the module docstring).
@@ -724,7 +746,8 @@ class RendezvousController(RecedingHorizonController):
         if self.settings.horizon_intervals < 2:
             raise ValueError("horizon_intervals must be at least 2")
         self.planner: RendezvousPlanner = RendezvousPlanner(
-            scenario, self.settings.horizon_intervals, solver)
+            scenario, self.settings.horizon_intervals, solver,
+            settings=rendezvous_mpc_settings(require_solver(solver)))
         self.cost: RendezvousCost = cost or self.planner.problem.cost
         self.planner.subproblem(self.cost)  # build now (raises for OSQP with the SOCP)
         self.solver = self.planner.settings

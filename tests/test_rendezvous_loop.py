@@ -131,6 +131,23 @@ def test_perfect_navigation_energy_cost_matches_the_open_loop() -> None:
     assert np.all(r.log["scp_iterations"] == 1)  # one convex solve per step
 
 
+def test_osqp_on_the_l1_fuel_lp_is_capped_per_step_and_arrives() -> None:
+    """ADMM needs up to 1e5 iterations on the fuel_l1 LP (the planner allows them); a
+    control step gets RENDEZVOUS_MPC_OSQP_MAX_ITER (a capped solve with small residuals is
+    used, the next step re-solves from the truth).  Uncapped, case 1 took over 14 min."""
+    from mpc_docking.controller import RENDEZVOUS_MPC_OSQP_MAX_ITER
+
+    sc = load_scenario(SHORT)
+    ctrl = RendezvousController(sc, tf=TF_SHORT, cost="fuel_l1", solver="osqp")
+    assert ctrl.solver.max_iter == RENDEZVOUS_MPC_OSQP_MAX_ITER < 100_000
+    assert RendezvousPlanner(sc, solver="osqp").settings.max_iter == 100_000  # the planner's
+    r = run_rendezvous_closed_loop(sc, tf=TF_SHORT, cost="fuel_l1", solver="osqp")
+    s = r.summary
+    assert s.status == "captured", s.reason
+    assert s.final_position_error_m <= POS_TOL_M and s.final_velocity_error_mps <= VEL_TOL_MPS
+    assert s.delta_v_mps <= 1.05 * _open_loop_dv(SHORT, TF_SHORT, "fuel_l1")
+
+
 def test_solver_failures_fall_back_to_the_shifted_plan(monkeypatch: pytest.MonkeyPatch) -> None:
     original = DirectSubproblem.solve
     calls = {"n": 0}
