@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import logging
 import math
 import sys
 import time
@@ -759,6 +760,7 @@ def campaign(args: argparse.Namespace) -> int:
             raise CommandError(str(exc)) from None
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
+    check_output_dir(args.out)  # before any work, as run's and plan's --out
     try:
         grid = tuple(parse_grid_axis(g) for g in args.grid)
         check_grid(grid, scn)
@@ -1088,6 +1090,11 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    if not debug:
+        # matplotlib's "findfont: Font family ... not found. Falling back to DejaVu Sans"
+        # (mathtext's STIX/cm fallbacks under a font cache built by another matplotlib,
+        # e.g. a distribution's): harmless, the figures use DejaVu Sans; not a user's concern
+        logging.getLogger("matplotlib.font_manager").setLevel(logging.ERROR)
     try:
         return _main(argv)
     except KeyboardInterrupt:

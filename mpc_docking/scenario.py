@@ -603,7 +603,10 @@ def _dispersions(sec: _Section, dof: int, servicer: Servicer, keepout: float,
     if worst >= rho0 - keepout:
         raise sec.error("position_sigma_m", d.position_sigma_m,
                         f"a {k:g}-sigma offset ({worst:.4g} m) could start the servicer inside "
-                        f"the keep-out sphere (|rho0| - keep-out = {rho0 - keepout:.4g} m)")
+                        f"the keep-out sphere (|rho0| - keep-out = {rho0 - keepout:.4g} m); "
+                        f"the campaign's [dispersions] must fit the start: below "
+                        f"{(rho0 - keepout) / (k * math.sqrt(3.0)):.3g} m, or no "
+                        "[dispersions] table")
     if d.axis_failure_probability > 1.0:
         raise sec.error("axis_failure_probability", d.axis_failure_probability,
                         "must be at most 1")

@@ -121,6 +121,28 @@ def test_out_is_checked_before_any_work(command: str, tmp_path: Path, no_work: N
     assert not (tmp_path / "new").exists()
 
 
+def test_campaign_out_is_checked_before_any_work(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """As run's and plan's: an existing file as --out is bad input (exit 2, one line)."""
+    from mpc_docking.campaign import runner
+
+    def reached(*_a: object, **_k: object) -> None:
+        raise Reached("stub: the work would start here")
+
+    monkeypatch.setattr(runner, "run_campaign", reached)
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    for out, needle in [(a_file, "exists and is not a directory"),
+                        (Path("/proc/x"), "under /proc")]:
+        rc, _, err = _main(["campaign", str(TUMBLING), "--runs", "2", "--out", str(out)])
+        assert rc == 2, err
+        _one_line(err, str(out), needle)
+    assert a_file.read_text() == "x"
+    rc, _, err = _main(["campaign", str(TUMBLING), "--runs", "2", "--out",
+                        str(tmp_path / "new")])
+    assert rc == 1 and "stub: the work would start here" in _one_line(err)
+
+
 def _damaged(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     cases: dict[str, tuple[Path, str]] = {}
     d = _copy(RUN, tmp_path / "truncated")
