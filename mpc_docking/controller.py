@@ -682,7 +682,11 @@ capped solve is used when its residuals are below the settings' ``accept_residua
 bevilacqua2008_case1 with the ``fuel_l1`` LP (N_h = 60): with the planner's limit many
 steps took the whole 100 000 iterations (2.4-3.7 s each, several ending inaccurate), so a
 303-step run took over 14 min; with 4 000 it captured (final errors 6.6e-10 m, 6.5e-13 m/s)
-with every step ok and delta-v 1.0015 times the open-loop optimum, in 43 s."""
+with every step ok and delta-v 1.0015 times the open-loop optimum, in 43 s (20 000: 140 s,
+1.0020; cases 2 and 3 also captured).  ADMM stays the weak solver of this LP: from a start
+elsewhere ([30, -80, 10] m, 6000 s) it captured with final errors 1.5e-3 m and
+2.7e-4 m/s and delta-v 1.106 times the open loop (Clarabel and PIQP: 1e-6 m, 1.005), the
+same with 1e-7 residuals and a 20 000-iteration rescue."""
 
 
 def rendezvous_mpc_settings(name: SolverName) -> SolverSettings:

@@ -161,6 +161,10 @@ def test_no_usable_initial_plan_is_a_status_not_an_exception(
     s = _fly()
     assert s.status == "safe_hold"
     assert s.reason.startswith("no usable initial plan after 60 SCP iterations")
+    # with the figures a user can hold against the case (informational, not a verdict)
+    d = s.dockability
+    assert f"the target port accelerates at {d['port_acceleration_mps2']:.3g} m/s^2" in s.reason
+    assert f"against the servicer's {d['max_acceleration_mps2']:.3g} m/s^2" in s.reason
     assert s.steps == 0 and s.faults == 1
     assert [e["kind"] for e in s.events] == ["initial_plan", "safe_hold"]
     _held_safely(s)

@@ -590,6 +590,21 @@ def control_instant(t_dock: float, t_start: float, control_period_s: float) -> f
     return float(t_start + Ts * max(math.floor(k), 1))
 
 
+def dockability_note(figures: dict[str, float], mode: str) -> str:
+    """The :func:`dockability_figures` as a clause of a failed plan's reason (figures a
+    user can hold against the case, not a verdict: see there)."""
+    if not figures:
+        return ""
+    f = figures
+    text = (f" (at t_dock = {f['t_dock_s']:g} s the target port accelerates at "
+            f"{f['port_acceleration_mps2']:.3g} m/s^2 against the servicer's "
+            f"{f['max_acceleration_mps2']:.3g} m/s^2")
+    if mode == "synchronized":
+        text += (f"; angular momentum to match {f['momentum_to_match_Nms']:.3g} N m s "
+                 f"against torque x time {f['torque_x_time_Nms']:.3g} N m s")
+    return text + ")"
+
+
 def window_gap(rate_radps: float, horizon_s: float, min_gap_s: float) -> float:
     """Time from a lost capture window to the next, s: one target rotation ``2 pi / |w_T|``
     (the port is back where the plan aimed), but at most the run's approach time
@@ -810,8 +825,10 @@ def run_closed_loop(
                     fl.faults += 1
                     fl.event(est.t, "initial_plan", f"failed: {exc}")
                     text = str(exc)
-                    raise _Abort("safe_hold", text if text.startswith("no usable initial plan")
-                                 else f"no usable initial plan: {text}") from None
+                    text = (text if text.startswith("no usable initial plan")
+                            else f"no usable initial plan: {text}")
+                    raise _Abort("safe_hold", text + dockability_note(fl.dockability, mode)
+                                 ) from None
                 fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
                                                 f"{_plan_detail(ctrl)} in "
                                                 f"{time.perf_counter() - w0:.2f} s")
