@@ -39,9 +39,9 @@ def test_capture_criteria_docked_only_when_all_four_hold() -> None:
 
 def test_a_docking_time_too_short_is_not_dockable_then_the_servicer_holds_safely() -> None:
     sc = load_scenario(SHORT)
-    s = run_closed_loop(sc, t_dock=5.0).summary
+    s = run_closed_loop(sc, t_dock=8.0).summary  # two control periods of 4 s
     assert s.status == "not_dockable"
-    assert "cannot be reached in 5 s" in s.reason
+    assert "cannot be reached in 8 s" in s.reason
     assert [e["kind"] for e in s.events] == ["not_dockable", "safe_hold"]
     assert s.steps == 0 and s.t_capture_s is None
     assert not any(c["met"] for c in s.capture.values())
