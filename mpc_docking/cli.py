@@ -628,6 +628,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
           f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
           f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
+    if s.solver_fallback_solves:
+        from mpc_docking.controller import mpc_solver_settings
+
+        fb = mpc_solver_settings(s.solver).fallback  # type: ignore[arg-type]
+        print(f"  {s.solver_fallback_solves} subproblem(s) that {s.solver} ended inaccurately "
+              f"were solved again by the fallback solver {fb.name if fb else '?'}")
     t_outputs = time.perf_counter()
     with progress_display(quiet=args.quiet) as progress:
         progress(ProgressEvent("report", 0, 1, message="rendering report.pdf"))

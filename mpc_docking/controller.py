@@ -579,6 +579,13 @@ class MpcController(RecedingHorizonController):
         assert plan.m is not None
         return plan.v[0].copy(), plan.m[0].copy()
 
+    @property
+    def fallback_solves(self) -> int:
+        """Subproblems the solver ended without an accurate solution that its settings'
+        ``fallback`` solved again (the horizon's and the screening grid's subproblems)."""
+        screen = 0 if self._screen_sub is None else self._screen_sub.fallback_solves
+        return self.subproblem.fallback_solves + screen
+
     def reset(self, t_dock: float, initial: Estimate | None = None) -> None:
         """Forget the plan, the events, lowered actuator limits and all solver state, so this
         compiled controller can fly another run (a campaign reuses one per worker process).
@@ -659,16 +666,26 @@ def mpc_solver_settings(name: SolverName) -> SolverSettings:
     time (measured on the closed-loop subproblems, N = 30; on the planner's N = 210 it
     saved interior-point iterations, so the planner keeps it).  OSQP: at most
     :data:`MPC_OSQP_MAX_ITER` ADMM iterations per solve.  Other solvers (PIQP): their
-    :func:`~mpc_docking.opt.solvers.default_settings` (:data:`MPC_SETTINGS` by name)."""
-    return replace(default_settings(name), **MPC_SETTINGS.get(name, {}))
+    :func:`~mpc_docking.opt.solvers.default_settings` (:data:`MPC_SETTINGS` by name), PIQP
+    with Clarabel as its ``fallback`` (a subproblem PIQP ends inaccurately, e.g. on a stalled
+    duality gap, is solved again by Clarabel instead of becoming a fallback step)."""
+    changes = dict(MPC_SETTINGS.get(name, {}))
+    fallback = changes.pop("fallback", None)
+    if fallback is not None:
+        changes["fallback"] = mpc_solver_settings(fallback)
+    return replace(default_settings(name), **changes)
 
 
 MPC_SETTINGS: dict[str, dict[str, Any]] = {
     "clarabel": {"refine": False},
     "osqp": {"max_iter": MPC_OSQP_MAX_ITER, "max_iter_rescue": MPC_OSQP_RESCUE_ITER},
+    "piqp": {"fallback": "clarabel"},
 }
 """The controller's changes to :func:`~mpc_docking.opt.solvers.default_settings`, by solver
-(none for a solver without a row)."""
+(none for a solver without a row; ``fallback``: the name of the solver whose controller
+settings solve a subproblem again that this one ends inaccurately).  PIQP: measured on a
+2 deg/s three-axis tumbler, 5 fallback steps (its duality gap stalled at 388-408 s) without,
+none with, the same cost (10.658) and docking error (1.6e-4 m)."""
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60

@@ -89,3 +89,33 @@ def test_an_inaccurate_solve_is_solved_again_by_the_fallback() -> None:
     np.testing.assert_array_equal(sol.v, expected.v)
     with pytest.raises(ValueError, match="another solver"):
         SolverSettings(name="clarabel", fallback=planner_solver_settings("clarabel"))
+
+
+def test_the_controller_solves_again_with_clarabel_what_piqp_ends_inaccurately(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The MPC's PIQP has Clarabel (the controller's settings) as its fallback.  With PIQP
+    capped at 2 iterations every step's subproblem falls back, so the run is Clarabel's own
+    run step for step, and the summary counts every re-solve (not as fallback steps)."""
+    from dataclasses import replace
+
+    from mpc_docking import controller, load_scenario
+    from mpc_docking.sim.closed_loop import run_closed_loop
+
+    settings = controller.mpc_solver_settings("piqp")
+    assert settings.fallback == controller.mpc_solver_settings("clarabel")
+    short = Path(__file__).resolve().parent / "data" / "short_docking.toml"
+    sc = load_scenario(short)
+    clarabel = run_closed_loop(sc, t_dock=200.0, mode="point", solver="clarabel")
+    original = controller.mpc_solver_settings
+    monkeypatch.setattr(controller, "mpc_solver_settings", lambda name: replace(
+        original(name), max_iter=2) if name == "piqp" else original(name))
+    piqp = run_closed_loop(sc, t_dock=200.0, mode="point", solver="piqp")
+    s, c = piqp.summary, clarabel.summary
+    assert s.solver == "piqp" and s.status == c.status == "point_reached", s.reason
+    solves = int(np.sum(piqp.log["scp_iterations"]))  # one subproblem per SCP iteration
+    assert s.steps == c.steps and solves >= s.steps and s.fallbacks == 0
+    assert s.solver_fallback_solves == solves
+    assert c.solver_fallback_solves == 0
+    for key in ("force_lvlh_cmd", "torque_body_cmd"):
+        np.testing.assert_array_equal(piqp.log[key], clarabel.log[key])
+    assert s.cost == c.cost

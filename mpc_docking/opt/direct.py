@@ -86,6 +86,7 @@ class DirectSubproblem:
         self._backends = {}  # made again by name on the next solve
         self._data = self._guess = None
         self.last_problem = self.last_result = None
+        self.fallback_solves = 0
 
     def set_primal_guess(self, traj: Trajectory | None) -> None:
         """A primal warm start (physical units) for the next solve only (OSQP)."""

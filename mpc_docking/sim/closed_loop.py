@@ -183,6 +183,10 @@ class RunSummary:
     (:func:`dockability_figures`)."""
     plant: str = "native"
     """Truth plant flown (``native`` or ``basilisk``, :mod:`mpc_docking.sim.interface`)."""
+    solver_fallback_solves: int = 0
+    """Subproblems the run's solver ended without an accurate solution that its settings'
+    fallback solved again (PIQP's: Clarabel, :data:`~mpc_docking.controller.MPC_SETTINGS`);
+    not fallback steps (those are :attr:`fallbacks`)."""
     initial_plan: dict[str, object] = field(default_factory=dict)
     """The controller's initial plan at t = 0 (:meth:`MpcController.initialize`: the
     synchronized multi-start's best plan, or point mode's SCP plan) on its horizon grid, as
@@ -341,6 +345,8 @@ class _Flight:
         self.safe_hold: dict[str, object] = {}
         self.initial_plan: dict[str, object] = {}
         self.dockability: dict[str, float] = {}
+        self.fallback_solves0 = ctrl.fallback_solves
+        """The controller's fallback solves before this run (a reused controller counts on)."""
         self.actuators_changed = False
         self.end_state: PlantTruth | None = None
         """Truth state the capture criteria are evaluated at (contact or abort)."""
@@ -1036,6 +1042,8 @@ def _result(scenario: Scenario, fl: _Flight | None, ctrl: MpcController | None,
         cost_thrust=cost_v, cost_torque=cost_m, **timing_stats_ms(steps),
         control_period_s=scenario.mpc.control_period_s,
         fallbacks=sum(s.status == "fallback" for s in steps),
+        solver_fallback_solves=(ctrl.fallback_solves - fl.fallback_solves0
+                                if fl is not None and ctrl is not None else 0),
         steps=len(steps), wall_time_s=time.perf_counter() - wall0,
         max_body_thrust_N=fl.max_body if fl is not None else 0.0,
         max_torque_Nm=fl.max_torque if fl is not None else 0.0,
