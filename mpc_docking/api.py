@@ -169,6 +169,18 @@ def _deep_copy(data: Mapping[str, Any]) -> dict[str, Any]:
 # settings
 
 
+def _scenario(scenario: Scenario | str | Path) -> Scenario:
+    """A :class:`~mpc_docking.scenario.Scenario`, or one loaded from a scenario file's path
+    (:func:`~mpc_docking.scenario.load_scenario`, whose
+    :class:`~mpc_docking.scenario.ScenarioError` names a missing file or a bad field)."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str | Path):
+        return load_scenario(scenario)
+    raise TypeError(f"scenario must be a Scenario (load_scenario(path)) or a scenario file's "
+                    f"path, not {type(scenario).__name__}")
+
+
 def _check_solver(solver: str) -> None:
     """A name of :data:`~mpc_docking.opt.solvers.SOLVERS` (:class:`ValueError` otherwise);
     whether it is installed is checked when it is used (planner, controller, campaign:
@@ -372,7 +384,7 @@ class FlightResult:
 # plan, fly
 
 
-def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
+def plan(scenario: Scenario | str | Path, *, progress: ProgressCallback | None = None,
          **settings: Any) -> PlanResult:
     """Plan the docking of a dof-6 scenario and verify it by re-simulation.
 
@@ -392,6 +404,7 @@ def plan(scenario: Scenario, *, progress: ProgressCallback | None = None,
     """
     from mpc_docking.plan_job import execute_plan
 
+    scenario = _scenario(scenario)
     cfg = PlanSettings(**settings)
     require_solver(cfg.solver or plan_solver(cfg.mode))
     if scenario.dof != 6:
@@ -411,7 +424,7 @@ def run_closed_loop(scenario: Scenario, **kwargs: Any) -> RunResult:
     return closed_loop.run_closed_loop(scenario, **kwargs)
 
 
-def fly(scenario: Scenario, *, plan: PlanResult | None = None,
+def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
         progress: ProgressCallback | None = None, **settings: Any) -> FlightResult:
     """Fly the docking in closed loop: the MPC against the nonlinear truth plant.
 
@@ -435,6 +448,7 @@ def fly(scenario: Scenario, *, plan: PlanResult | None = None,
     from mpc_docking.run_job import scheduled_docking_time
     from mpc_docking.sim import closed_loop
 
+    scenario = _scenario(scenario)
     cfg = FlightSettings(**settings)
     require_solver(cfg.solver)
     if scenario.dof != 6:
@@ -521,7 +535,7 @@ class CampaignResult:
         return table.to_pandas()
 
 
-def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 0,
+def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path, seed: int = 0,
              workers: int = 2, scheduler: str | None = None,
              mode: DockingMode = "synchronized", solver: SolverName = "clarabel",
              time_budget_s: float | None = None, report: bool = True,
@@ -537,13 +551,20 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
     Raises
     ------
     ValueError
-        For a scenario without a file, a non-positive ``runs``/``workers`` or a dof-3
-        scenario; :class:`~mpc_docking.campaign.results.CampaignMismatch` when ``out``
-        holds another campaign.
+        For a scenario without a file, a non-positive ``runs``/``workers``, an unknown
+        ``mode`` or ``solver``, or a dof-3 scenario;
+        :class:`~mpc_docking.campaign.results.CampaignMismatch` when ``out`` holds another
+        campaign; :class:`~mpc_docking.io.OutputPathError` when ``out`` cannot be written.
     """
     from mpc_docking.campaign.runner import CampaignSpec, finish_campaign
     from mpc_docking.campaign.runner import run_campaign as run_on_dask
+    from mpc_docking.io import check_output_dir
 
+    scenario = _scenario(scenario)
+    if mode not in ("point", "synchronized"):
+        raise ValueError(f"mode must be 'point' or 'synchronized', not {mode!r}")
+    _check_solver(solver)
+    check_output_dir(out)  # OutputPathError (one line) before any work
     if not scenario.source:
         raise ValueError("campaign needs a scenario loaded from a file (use "
                          "scenario_with(..., save_as=PATH) for one built in code)")
@@ -569,7 +590,7 @@ def run_campaign(scenario: Scenario, *, runs: int, out: str | Path, seed: int = 
     return CampaignResult(summary=summary, directory=directory)
 
 
-def compare_solvers(scenario: Scenario, solvers: tuple[str, ...] = SOLVERS, *,
+def compare_solvers(scenario: Scenario | str | Path, solvers: tuple[str, ...] = SOLVERS, *,
                     modes: tuple[DockingMode | Literal["corridor"], ...] = ("point",),
                     stride: int = 1, closed_loop: bool = True,
                     out: str | Path | None = None) -> Any:
@@ -581,6 +602,7 @@ def compare_solvers(scenario: Scenario, solvers: tuple[str, ...] = SOLVERS, *,
     comparison.json, comparison.csv and comparison.pdf there."""
     from mpc_docking import solver_study
 
+    scenario = _scenario(scenario)
     if stride < 1:
         raise ValueError(f"stride must be at least 1, not {stride}")
     result = solver_study.compare_solvers(scenario, list(solvers), modes=list(modes),

@@ -597,6 +597,9 @@ def run(args: argparse.Namespace) -> int:
         if args.corridor is not None:
             raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
                                "dof-3 rendezvous")
+        if args.record_subproblems:
+            raise CommandError(f"--record-subproblems records the docking MPC's subproblems "
+                               f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
         return _run_rendezvous(args, scn)
     if args.cost is not None:
         raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
@@ -899,9 +902,14 @@ def compare_solvers_command(args: argparse.Namespace) -> int:
     if args.max_subproblems < 0:
         raise CommandError(f"--max-subproblems must be 0 (all) or positive, not "
                            f"{args.max_subproblems}")
-    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
-    if not solvers:
-        raise CommandError("--solvers is empty")
+    from mpc_docking.solver_study import check_solver_names, variants
+
+    try:
+        solvers = check_solver_names(args.solvers.split(","))
+    except ValueError as exc:
+        raise CommandError(f"--solvers: {exc}") from None
+    if not variants(solvers)[0]:
+        raise CommandError(f"--solvers: none of {', '.join(solvers)} is installed")
     out = _output_dir(scn, args.out, "solvers")
     result = compare_solvers(scn, solvers, modes=modes, stride=args.stride,
                              loop=not args.no_closed_loop, max_subproblems=args.max_subproblems)
@@ -982,11 +990,18 @@ def bench(args: argparse.Namespace) -> int:
             grids = tuple(int(g) for g in args.grids.split(",") if g.strip())
         except ValueError:
             raise CommandError(f"--N must list integers, not {args.grids!r}") from None
+        if not grids:
+            raise CommandError("--N lists no grid size")
+        for n in grids:
+            _check_grid("--N", n)  # at least 2, within the machine's memory (as plan's)
         print(b.bench_plan(grids=grids, runs=args.runs, solvers=solvers or [POINT_PLAN_SOLVER],
                            ipopt=not args.no_ipopt))
     elif args.what == "run":
         print(b.bench_run(solvers=solvers or installed_solvers()))
     else:
+        if solvers:
+            raise CommandError("bench rendezvous has no --solver: it times the 3-DOF cases "
+                               "with Clarabel (the paper's table) and their sweeps")
         print(b.bench_rendezvous())
     return EXIT_OK
 
@@ -1006,18 +1021,29 @@ def crossval(args: argparse.Namespace) -> int:
     """Fly the MPC in closed loop against the native and the Basilisk plant (wall times of
     both), then replay the native run's commands open loop in both plants and print the
     largest differences against their derived tolerances.  Exit status 0 when both runs
-    dock and the plants agree within tolerance, 1 otherwise."""
+    succeed (``docked``; ``point_reached`` with ``--mode point``) and the plants agree
+    within tolerance, 1 otherwise (the last line says which)."""
     from mpc_docking.run_job import scheduled_docking_time
     from mpc_docking.sim.crossval import crossval as run_crossval
     from mpc_docking.sim.crossval import format_crossval
 
-    scn = _with_plant(load_scenario(args.scenario), "basilisk")
+    scn = load_scenario(args.scenario)
+    if scn.dof != 6:
+        raise CommandError(f"crossval flies dof-6 dockings; {scn.name!r} is a dof-3 "
+                           "rendezvous")
+    scn = _with_plant(scn, "basilisk")
     result = run_crossval(scn, t_dock=scheduled_docking_time(scn, args.tf), mode=args.mode,
                           solver=args.solver)
     print(format_crossval(result))
-    ok = (result.native.status == "docked" and result.basilisk.status == "docked"
-          and result.agreement.within)
-    return EXIT_OK if ok else EXIT_FAILURE
+    success = "point_reached" if args.mode == "point" else "docked"
+    failed = [f"the {name} run ended {run.status}" for name, run in
+              (("native", result.native), ("Basilisk", result.basilisk))
+              if run.status != success]
+    if not result.agreement.within:
+        failed.append("the plants disagree beyond the tolerances")
+    if failed:
+        print(f"crossval failed: {'; '.join(failed)} ({success} expected)")
+    return EXIT_FAILURE if failed else EXIT_OK
 
 
 # --------------------------------------------------------------------------------------

@@ -88,6 +88,23 @@ class Variant:
     """OSQP: without the row scaling and the active-set KKT polish (the backend before)."""
 
 
+def check_solver_names(solvers: Sequence[str]) -> list[str]:
+    """The requested solvers, stripped, lower case and each once (in order); raises
+    ``ValueError`` for an empty list or a name that is no solver of this package or of
+    cvxpy (an absent but known solver is skipped by :func:`variants`, a typo is an error)."""
+    import cvxpy as cp
+
+    known = {"osqp", "clarabel", *DIRECT_OPTIONAL} | {n.lower() for n in cp.settings.SOLVERS}
+    names = list(dict.fromkeys(n.strip().lower() for n in solvers if n.strip()))
+    if not names:
+        raise ValueError("no solver to compare")
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"unknown solver {', '.join(map(repr, unknown))}: one of "
+                         f"{', '.join(sorted(known))}")
+    return names
+
+
 def variants(solvers: Sequence[str]) -> tuple[list[Variant], list[str]]:
     """The variants of the requested solvers, and the requested solvers skipped (absent)."""
     import cvxpy as cp
@@ -321,7 +338,10 @@ def compare_solvers(scenario: Scenario, solvers: Sequence[str], *,
     from mpc_docking.run_job import scheduled_docking_time
 
     td = scheduled_docking_time(scenario, t_dock)
-    vs, skipped = variants(solvers)
+    vs, skipped = variants(check_solver_names(solvers))
+    if not vs:
+        raise ValueError(f"none of the solvers {', '.join(skipped)} is installed: nothing "
+                         "to compare")
     rows: list[dict[str, Any]] = []
     sizes: dict[str, int] = {}
     recorded: dict[str, int] = {}

@@ -236,3 +236,29 @@ def test_readme_snippet_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
     script.write_text(code.replace('"out/run"', repr(str(tmp_path / "out"))))
     ns = runpy.run_path(str(script))
     assert ns["flight"].status == "docked"
+
+
+def test_bad_arguments_raise_one_clear_error_before_any_work(tmp_path: Path) -> None:
+    """A new user's sweep: a path where a Scenario was expected gave an AttributeError, an
+    unknown campaign mode flew point mode, /proc as out a raw FileNotFoundError, an unknown
+    compare_solvers solver a numpy error after the corpus was recorded."""
+    from mpc_docking.api import _scenario
+    from mpc_docking.io import OutputPathError
+    from mpc_docking.scenario import ScenarioError
+    from mpc_docking.solver_study import check_solver_names
+
+    assert _scenario(str(SHORT)) == mpc.load_scenario(SHORT) == _scenario(SHORT)
+    with pytest.raises(TypeError, match="scenario must be a Scenario"):
+        mpc.fly(None)  # type: ignore[arg-type]
+    with pytest.raises(ScenarioError, match="No such file"):
+        mpc.plan(tmp_path / "missing.toml")
+    with pytest.raises(ValueError, match="mode must be 'point' or 'synchronized'"):
+        mpc.run_campaign(SHORT, runs=1, out=tmp_path / "c", mode="nope")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="solver must be one of"):
+        mpc.run_campaign(SHORT, runs=1, out=tmp_path / "c", solver="nope")  # type: ignore[arg-type]
+    with pytest.raises(OutputPathError, match="under /proc"):
+        mpc.run_campaign(SHORT, runs=1, out="/proc/x")
+    assert not (tmp_path / "c").exists()
+    with pytest.raises(ValueError, match="unknown solver 'nope'"):
+        mpc.compare_solvers(SHORT, solvers=("nope",), closed_loop=False)
+    assert check_solver_names([" OSQP", "osqp", "clarabel", ""]) == ["osqp", "clarabel"]

@@ -391,3 +391,31 @@ def test_fuzz_damaged_result_directories(which: str, damage: list[tuple[str, str
         assert len(lines) == 1 and lines[0].startswith("error: "), (damage, err)
         assert "--debug" not in lines[0], (damage, err)
     assert sorted(p.name for p in d.iterdir()) == before
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["bench", "plan", "--N", "0", "--runs", "1"], "--N must be at least 2"),
+    (["bench", "plan", "--N", "100000000", "--runs", "1"], "too large to solve in memory"),
+    (["bench", "rendezvous", "--solver", "osqp"], "bench rendezvous has no --solver"),
+    (["crossval", str(ROOT / "tests" / "data" / "short_rendezvous.toml")],
+     "crossval flies dof-6 dockings"),
+    (["run", str(ROOT / "tests" / "data" / "short_rendezvous.toml"), "--record-subproblems"],
+     "--record-subproblems records the docking MPC's subproblems"),
+    (["compare-solvers", str(TUMBLING), "--solvers", "osqp,nope"], "unknown solver 'nope'"),
+    (["compare-solvers", str(TUMBLING), "--solvers", " , "], "no solver to compare"),
+])
+def test_options_no_command_can_use_are_refused_before_any_work(
+        argv: list[str], needle: str, no_work: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Found by a new user's sweep: each was work done and then a crash (bench --N 0), an
+    out-of-memory kill (bench --N 1e8), silently ignored (bench rendezvous --solver, a
+    dof-3 run's --record-subproblems, a misspelt compare-solvers solver) or a message about
+    an option not given (crossval of a rendezvous named --plant)."""
+    from mpc_docking import solver_study
+
+    def reached(*_a: object, **_k: object) -> None:
+        raise Reached("stub: the work would start here")
+
+    monkeypatch.setattr(solver_study, "compare_solvers", reached)
+    rc, _, err = _main(argv)
+    assert rc == 2, err
+    _one_line(err, needle)
