@@ -105,8 +105,9 @@ def bench_plan(
                 f"{n:5d} {solver:>9} {first:10.3f} {med:11.3f} {_iterations(plan):>6} "
                 f"{plan.cost:10.6f} {paper if paper else '-':>10} {ratio} {ip}")
     if not use_ipopt:
-        lines.append("IPOPT: skipped (" + ("disabled" if not ipopt else "casadi not installed")
-                     + "; pip install casadi)")
+        lines.append("IPOPT: skipped (" + ("--no-ipopt" if not ipopt
+                                           else "casadi not installed; pip install casadi")
+                     + ")")
     lines.append("first = problem build + compile + first solve; median = re-solves with the "
                  "problem built (fly-around guess each time); IPOPT/ours: IPOPT's median over "
                  "the solver's, measured in this run")

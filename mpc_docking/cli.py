@@ -208,7 +208,9 @@ def scenario_summary(scn: Scenario) -> str:
     cost = m.cost + (f" (w = {m.weight_w:.6g})" if m.cost == "time_fuel" else "")
     lines.append(
         f"maneuver      cost {cost}, tf in [{m.tf_min_s:.6g}, {m.tf_max_s:.6g}] s ({tf}), "
-        f"N = {m.n_intervals} (dt = {m.tf_max_s / m.n_intervals:.6g} s at tf_max)"
+        f"N = {m.n_intervals} (dt = "
+        + (f"{m.tf_s / m.n_intervals:.6g} s at tf" if m.tf_s is not None
+           else f"{m.tf_max_s / m.n_intervals:.6g} s at tf_max") + ")"
     )
     return "\n".join(lines)
 
@@ -754,8 +756,10 @@ def campaign(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     if scn.dof != 6:
         raise CommandError(f"campaign flies dof-6 dockings; {scn.name!r} has dof {scn.dof}")
-    if args.runs < 1 or args.workers < 1 or (args.chunk is not None and args.chunk < 1):
-        raise CommandError("--runs, --workers and --chunk must be at least 1")
+    for option, value in (("--runs", args.runs), ("--workers", args.workers),
+                          ("--chunk", args.chunk)):
+        if value is not None and value < 1:
+            raise CommandError(f"{option} must be at least 1, not {value}")
     if args.check_not_dockable < 0:
         raise CommandError(f"--check-not-dockable must be non-negative, not "
                            f"{args.check_not_dockable}")
