@@ -712,10 +712,14 @@ def rendezvous_mpc_settings(name: SolverName) -> SolverSettings:
     capped at :data:`RENDEZVOUS_MPC_OSQP_MAX_ITER` per control step."""
     from mpc_docking.rendezvous import rendezvous_settings
 
-    base = rendezvous_settings(name)
-    if name != "osqp":
-        return base
-    return replace(base, max_iter=RENDEZVOUS_MPC_OSQP_MAX_ITER, accept_residual=1e-5)
+    return replace(rendezvous_settings(name), **RENDEZVOUS_MPC_SETTINGS.get(name, {}))
+
+
+RENDEZVOUS_MPC_SETTINGS: dict[str, dict[str, Any]] = {
+    "osqp": {"max_iter": RENDEZVOUS_MPC_OSQP_MAX_ITER, "accept_residual": 1e-5},
+}
+""":class:`RendezvousController`'s changes to the rendezvous planner's settings, by solver
+(none for a solver without a row)."""
 
 
 class RendezvousController(RecedingHorizonController):
