@@ -188,6 +188,12 @@ def _check_solver(solver: str) -> None:
     check_solver_name(solver)
 
 
+def _check_mode(mode: str) -> None:
+    """``point`` or ``synchronized`` (:class:`ValueError` otherwise)."""
+    if mode not in ("point", "synchronized"):
+        raise ValueError(f"mode must be 'point' or 'synchronized', not {mode!r}")
+
+
 def _check_seconds(name: str, value: float | None) -> None:
     if value is not None and not (isinstance(value, int | float) and math.isfinite(value)
                                   and value > 0.0):
@@ -221,8 +227,7 @@ class PlanSettings:
         if self.solver is not None:
             _check_solver(self.solver)
         _check_seconds("tf_s", self.tf_s)
-        if self.mode not in ("point", "synchronized"):
-            raise ValueError(f"mode must be 'point' or 'synchronized', not {self.mode!r}")
+        _check_mode(self.mode)
         if self.mode == "synchronized" and self.compare:
             raise ValueError("a synchronized plan has no grid comparison (compare)")
         for name, n in [("n_intervals", self.n_intervals)] + [("compare", c)
@@ -260,8 +265,7 @@ class FlightSettings:
 
     def __post_init__(self) -> None:
         _check_solver(self.solver)
-        if self.mode not in ("point", "synchronized"):
-            raise ValueError(f"mode must be 'point' or 'synchronized', not {self.mode!r}")
+        _check_mode(self.mode)
         _check_seconds("tf_s", self.tf_s)
         _check_seconds("timeout_s", self.timeout_s)
         if self.corridor is not None and not isinstance(self.corridor, CorridorSettings):
@@ -561,8 +565,7 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
     from mpc_docking.io import check_output_dir
 
     scenario = _scenario(scenario)
-    if mode not in ("point", "synchronized"):
-        raise ValueError(f"mode must be 'point' or 'synchronized', not {mode!r}")
+    _check_mode(mode)
     _check_solver(solver)
     check_output_dir(out)  # OutputPathError (one line) before any work
     if not scenario.source:

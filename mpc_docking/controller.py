@@ -76,7 +76,13 @@ from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
-from mpc_docking.opt.solvers import SolverName, SolverSettings, default_settings, require_solver
+from mpc_docking.opt.solvers import (
+    SolverName,
+    SolverSettings,
+    default_settings,
+    require_solver,
+    with_changes,
+)
 from mpc_docking.planner import fly_around_guess, interpolate_nodes
 from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
@@ -669,11 +675,8 @@ def mpc_solver_settings(name: SolverName) -> SolverSettings:
     :func:`~mpc_docking.opt.solvers.default_settings` (:data:`MPC_SETTINGS` by name), PIQP
     with Clarabel as its ``fallback`` (a subproblem PIQP ends inaccurately, e.g. on a stalled
     duality gap, is solved again by Clarabel instead of becoming a fallback step)."""
-    changes = dict(MPC_SETTINGS.get(name, {}))
-    fallback = changes.pop("fallback", None)
-    if fallback is not None:
-        changes["fallback"] = mpc_solver_settings(fallback)
-    return replace(default_settings(name), **changes)
+    return with_changes(default_settings(name), MPC_SETTINGS.get(name, {}),
+                        mpc_solver_settings)
 
 
 MPC_SETTINGS: dict[str, dict[str, Any]] = {
@@ -712,7 +715,8 @@ def rendezvous_mpc_settings(name: SolverName) -> SolverSettings:
     capped at :data:`RENDEZVOUS_MPC_OSQP_MAX_ITER` per control step."""
     from mpc_docking.rendezvous import rendezvous_settings
 
-    return replace(rendezvous_settings(name), **RENDEZVOUS_MPC_SETTINGS.get(name, {}))
+    return with_changes(rendezvous_settings(name), RENDEZVOUS_MPC_SETTINGS.get(name, {}),
+                        rendezvous_mpc_settings)
 
 
 RENDEZVOUS_MPC_SETTINGS: dict[str, dict[str, Any]] = {

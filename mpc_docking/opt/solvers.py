@@ -240,10 +240,28 @@ def planner_solver_settings(name: SolverName) -> SolverSettings:
     N = 210 1.30 s against 1.82 s, the same SCP iterations); PIQP with those Clarabel
     settings as its ``fallback`` (a subproblem PIQP ends without an accurate solution, e.g.
     at its iteration cap on a stalled duality gap, is solved again by Clarabel)."""
-    settings = default_settings(name)
-    if name == "piqp":
-        return replace(settings, fallback=planner_solver_settings("clarabel"))
-    return replace(settings, refine=False)
+    return with_changes(default_settings(name), PLANNER_SETTINGS.get(name, {}),
+                        planner_solver_settings)
+
+
+PLANNER_SETTINGS: dict[str, dict[str, Any]] = {
+    "clarabel": {"refine": False},
+    "osqp": {"refine": False},
+    "piqp": {"fallback": "clarabel"},
+}
+"""The open-loop planner's changes to :func:`default_settings`, by solver (a table for
+:func:`with_changes`)."""
+
+
+def with_changes(base: SolverSettings, changes: dict[str, Any],
+                 settings_of: Callable[[SolverName], SolverSettings]) -> SolverSettings:
+    """``base`` with ``changes``, a row of a per-solver table of :class:`SolverSettings`
+    fields (the planner's, the controllers'); a ``fallback`` named by its solver becomes
+    that solver's ``settings_of(name)`` (the same table's settings)."""
+    row = dict(changes)
+    if isinstance(row.get("fallback"), str):
+        row["fallback"] = settings_of(row["fallback"])
+    return replace(base, **row)
 
 
 POINT_PLAN_SOLVER: SolverName = "piqp"
