@@ -869,9 +869,10 @@ def _campaign_only(spec: object, args: argparse.Namespace) -> int:
 def _compare_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--solvers", type=str, default=",".join(SOLVERS),
-                        help=f"comma-separated: {', '.join(SOLVERS)} (default: all of them) "
-                             "and any solver cvxpy has installed (daqp, scs, ecos, highs; "
-                             "absent ones skipped)")
+                        help=f"comma-separated: {', '.join(SOLVERS)} (default: all of them), "
+                             "hpipm (Riccati-based interior point, through CasADi) and any "
+                             "solver cvxpy has installed (daqp, scs, ecos, highs; absent ones "
+                             "skipped)")
     parser.add_argument("--modes", type=str, default="point",
                         help="comma-separated corpora: point, synchronized, corridor")
     parser.add_argument("--stride", type=int, default=1,

@@ -5,7 +5,9 @@ the docking subproblems users actually solve.
 subproblem (:attr:`~mpc_docking.opt.direct.DirectSubproblem.recorder`); each is re-solved by
 every solver variant on identical data (the same :class:`~mpc_docking.opt.blocks.
 ConicProblem`, assembled for the variant's cone kinds) and held against a high-accuracy
-reference, Clarabel at :data:`REFERENCE_EPS`: solve time (solver only, and with the data
+reference, Clarabel at :data:`REFERENCE_EPS` on the problem the variant gets (for a
+solver without second-order cones: the corridor by its polyhedral inner approximation, the
+problem that solver solves; :func:`references`): solve time (solver only, and with the data
 assembly and update), iterations, status, objective gap, largest row/cone violation, thrust
 difference.  Variants: ``osqp`` (warm-started from the previous record's multipliers, as in
 the loop), ``osqp-cold`` (no warm start), ``osqp-nopolish``, ``osqp-tight`` (1e-7),
@@ -13,7 +15,10 @@ the loop), ``osqp-cold`` (no warm start), ``osqp-nopolish``, ``osqp-tight`` (1e-
 :mod:`mpc_docking.opt.backends.osqp`), ``clarabel`` (1e-8), and any other solver cvxpy has
 installed (``daqp``, ``scs``, ``ecos``, ``highs``, through cvxpy at the solver's own
 default tolerances, so their times include cvxpy's canonicalization; ``piqp`` on its direct
-backend at Clarabel's tolerance; skipped, and said so, when absent).  A corpus larger than
+backend at Clarabel's tolerance; skipped, and said so, when absent), and ``hpipm`` (the
+Riccati-based interior point through CasADi, on the direct data at Clarabel's tolerance:
+:mod:`mpc_docking.opt.backends.hpipm`; stage-wise subproblems only, which every closed-loop
+corpus is).  A corpus larger than
 ``max_subproblems`` is subsampled evenly (records ``round(linspace(0, n - 1,
 max_subproblems))``; the warm-started ``osqp`` then starts each record from the multipliers
 of the previous record kept, not of the previous step).
@@ -43,16 +48,19 @@ import numpy as np
 
 from mpc_docking.docking import CorridorSettings
 from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
-from mpc_docking.opt.backends import REGISTRY
+from mpc_docking.opt.backends import REGISTRY, STUDY_ONLY
+from mpc_docking.opt.backends.clarabel import ClarabelBackend
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
 from mpc_docking.opt.backends.osqp import OsqpBackend
 from mpc_docking.opt.blocks import ConicProblem
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import (
+    ConeKind,
     FloatArray,
     Scaling,
     SubproblemData,
     SubproblemError,
+    SubproblemSolution,
     SubproblemSpec,
     data_from_record,
 )
@@ -70,9 +78,19 @@ SOLVED_VIOLATION = 1e-5
 """... and its largest row or cone violation (scaled units) is at most this."""
 OPTIONAL = ("piqp", "daqp", "scs", "ecos", "highs", "proxqp")
 """Solvers run through cvxpy when installed."""
-DIRECT_OPTIONAL = tuple(name for name in OPTIONAL if name in REGISTRY)
+DIRECT_OPTIONAL = tuple(name for name in OPTIONAL if name in REGISTRY) + tuple(STUDY_ONLY)
 """Optional solvers with a direct backend (those of :data:`~mpc_docking.opt.backends.
-REGISTRY`), used instead of cvxpy when installed (tolerance: Clarabel's default ``eps``)."""
+REGISTRY`, used instead of cvxpy when installed, and the study-only ones of
+:data:`~mpc_docking.opt.backends.STUDY_ONLY`: ``hpipm`` through CasADi), at Clarabel's
+default ``eps``."""
+
+
+def _direct_available(name: str) -> bool:
+    made = STUDY_ONLY.get(name)
+    if made is not None:
+        check = getattr(made, "available", None)
+        return bool(check()) if callable(check) else True
+    return importlib.util.find_spec(name) is not None
 
 
 @dataclass(frozen=True)
@@ -122,8 +140,10 @@ def variants(solvers: Sequence[str]) -> tuple[list[Variant], list[str]]:
                     Variant("osqp-legacy", "osqp", base, legacy=True)]
         elif name == "clarabel":
             out.append(Variant("clarabel", "clarabel", default_settings("clarabel")))
-        elif name in DIRECT_OPTIONAL and importlib.util.find_spec(name) is not None:
+        elif name in DIRECT_OPTIONAL and _direct_available(name):
             out.append(Variant(name, name, default_settings("clarabel")))
+        elif name in STUDY_ONLY:
+            skipped.append(name)
         elif name in installed:
             out.append(Variant(name, f"cvxpy:{name}", default_settings("clarabel")))
         else:
@@ -189,18 +209,39 @@ def _subproblem(corpus: Corpus, v: Variant) -> DirectSubproblem:
     return DirectSubproblem(corpus.spec, corpus.scaling, backend=v.backend)
 
 
-def resolve_corpus(corpus: Corpus, vs: Sequence[Variant]) -> list[dict[str, Any]]:
-    """Re-solve every record by every variant against the reference; one row per solve."""
-    ref_sub = DirectSubproblem(corpus.spec, corpus.scaling, backend="clarabel")
+class _ClarabelOn(ClarabelBackend):
+    """Clarabel on the problem a backend accepting only ``cones`` gets (the reference of a
+    QP solver: the corridor by its polyhedral inner approximation)."""
+
+    def __init__(self, cones: frozenset[ConeKind]) -> None:
+        super().__init__()
+        self.cones = cones
+
+
+def references(corpus: Corpus, cones: frozenset[ConeKind]) -> list[SubproblemSolution]:
+    """The high-accuracy reference of every record, on the problem a backend accepting
+    ``cones`` solves (a block with a choice of forms takes the one that backend gets)."""
+    ref_sub = DirectSubproblem(corpus.spec, corpus.scaling, backend=_ClarabelOn(cones))
     ref_settings = SolverSettings(name="clarabel", eps=REFERENCE_EPS, max_iter=500)
     refs = []
     for d in corpus.records:
         ref_sub.update(d)
         refs.append(ref_sub.solve(ref_settings))
+    return refs
+
+
+def resolve_corpus(corpus: Corpus, vs: Sequence[Variant]) -> list[dict[str, Any]]:
+    """Re-solve every record by every variant against the reference of the problem the
+    variant gets (:func:`references`: the same for every variant but where a block has a
+    choice of forms, the corridor); one row per solve."""
+    refs_by: dict[frozenset[ConeKind], list[SubproblemSolution]] = {}
     rows: list[dict[str, Any]] = []
     for v in vs:
         sub = _subproblem(corpus, v)
-        for i, (d, ref) in enumerate(zip(corpus.records, refs, strict=True)):
+        cones = frozenset(sub.backend(v.settings).cones & ClarabelBackend.cones)
+        if cones not in refs_by:
+            refs_by[cones] = references(corpus, cones)
+        for i, (d, ref) in enumerate(zip(corpus.records, refs_by[cones], strict=True)):
             sub.update(d)
             row: dict[str, Any] = {"mode": corpus.mode, "record": i, "variant": v.name}
             try:
@@ -282,7 +323,10 @@ def summarize(rows: Sequence[dict[str, Any]], names: Sequence[str]) -> dict[str,
 
 def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode],
                 t_dock: float) -> list[dict[str, Any]]:
-    """(b): the closed loop per direct solver and mode."""
+    """(b): the closed loop per direct solver and mode (a study-only backend, ``hpipm``,
+    solves the controller's subproblems at Clarabel's controller settings; the multi-start's
+    screening plans stay Clarabel's)."""
+    from mpc_docking.controller import MpcController
     from mpc_docking.sim.closed_loop import run_closed_loop
 
     rows = []
@@ -291,10 +335,16 @@ def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode
         run_mode: Literal["point", "synchronized"] = ("synchronized" if mode == "synchronized"
                                                       else "point")
         for solver in solvers:
-            if solver not in ("osqp", "clarabel"):
+            if solver in ("osqp", "clarabel"):
+                s = run_closed_loop(scenario, t_dock=t_dock, solver=solver,  # type: ignore[arg-type]
+                                    mode=run_mode, corridor=corridor).summary
+            elif solver in STUDY_ONLY and _direct_available(solver):
+                ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor)
+                ctrl.subproblem.backend_name = solver
+                s = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode, controller=ctrl,
+                                    corridor=corridor).summary
+            else:
                 continue
-            s = run_closed_loop(scenario, t_dock=t_dock, solver=solver,  # type: ignore[arg-type]
-                                mode=run_mode, corridor=corridor).summary
             rows.append({"mode": mode, "solver": solver, "status": s.status,
                          "reason": s.reason, "docking_position_error_m":
                          s.docking_position_error_m, "docking_velocity_error_mps":

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from mpc_docking.opt.backends.base import Backend, BackendResult, check_accepts
 from mpc_docking.opt.backends.clarabel import ClarabelBackend
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
+from mpc_docking.opt.backends.hpipm import HpipmBackend
 from mpc_docking.opt.backends.osqp import OsqpBackend
 from mpc_docking.opt.backends.piqp import PiqpBackend
 from mpc_docking.opt.problem import ConeKind
@@ -25,6 +26,11 @@ REGISTRY: dict[str, Callable[[], Backend]] = {
     "piqp": PiqpBackend,
 }
 """Direct backends by solver name (``cvxpy:<SOLVER>`` names are made by :func:`make`)."""
+STUDY_ONLY: dict[str, Callable[[], Backend]] = {
+    "hpipm": HpipmBackend,
+}
+"""Direct backends of the solver study (and of checks) that are no ``--solver`` choice:
+HPIPM takes only the stage-wise subproblems (not the planner's), see its module."""
 
 
 def solves_socp(name: str) -> bool:
@@ -36,9 +42,12 @@ def make(name: str) -> Backend:
     """A new backend by name: a :data:`REGISTRY` key or ``cvxpy:<solver>``."""
     if name.startswith("cvxpy:"):
         return CvxpyBackend(name.split(":", 1)[1])
-    if name not in REGISTRY:
-        raise ValueError(f"unknown backend {name!r}: one of {sorted(REGISTRY)} or cvxpy:<solver>")
-    return REGISTRY[name]()
+    made = REGISTRY.get(name) or STUDY_ONLY.get(name)
+    if made is None:
+        raise ValueError(f"unknown backend {name!r}: one of "
+                         f"{sorted(REGISTRY) + sorted(STUDY_ONLY)} or cvxpy:<solver>")
+    return made()
 
 
-__all__ = ["REGISTRY", "Backend", "BackendResult", "check_accepts", "make", "solves_socp"]
+__all__ = ["REGISTRY", "STUDY_ONLY", "Backend", "BackendResult", "check_accepts", "make",
+           "solves_socp"]

@@ -77,6 +77,9 @@ class ConicProblem:
     """The cone kinds present."""
     blocks: tuple[str, ...]
     """The names of the description's blocks (every one must be in a backend's problem)."""
+    state_nodes: IntArray
+    """The node 0..N of every column that is a state of the dynamics, -1 for the others (the
+    stage structure of the optimal-control problem, for a Riccati-based backend)."""
 
     @property
     def n_rows(self) -> int:
@@ -139,7 +142,8 @@ class Description:
             h=cat(E.h) if E.h else np.zeros(0), pattern=self._patterns[key],
             slack_cols=self.V.columns("slack"),
             bound_rows=cat(bound) if bound else np.zeros(0, dtype=np.int64), ref=ref,
-            kinds=kinds, blocks=tuple(b.name for b in self.blocks))
+            kinds=kinds, blocks=tuple(b.name for b in self.blocks),
+            state_nodes=self.V.state_nodes())
 
     # ------------------------------------------------------------------------------
     def solution(self, z: FloatArray, prob: ConicProblem, d: SubproblemData, status: str,

@@ -46,6 +46,8 @@ class Var:
     shape: tuple[int, ...]
     kind: VarKind
     offset: int
+    state: bool = False
+    """A state of the dynamics at the nodes 0..N (axis 0 of ``shape`` is the node)."""
 
     @property
     def size(self) -> int:
@@ -63,16 +65,20 @@ class VarSpace:
     def __init__(self) -> None:
         self.vars: dict[str, Var] = {}
         self._index: dict[str, IntArray] = {}
-        self._pending: list[tuple[str, str, tuple[int, ...], VarKind]] = []
+        self._pending: list[tuple[str, str, tuple[int, ...], VarKind, bool]] = []
         self._columns: dict[str, IntArray] = {}
+        self._state_nodes: IntArray | None = None
         self.n = 0
         self.owner = ""
 
-    def add(self, name: str, shape: tuple[int, ...], kind: VarKind = "free") -> None:
-        """Declare a variable (its columns are laid out by :meth:`finish`)."""
+    def add(self, name: str, shape: tuple[int, ...], kind: VarKind = "free", *,
+            state: bool = False) -> None:
+        """Declare a variable (its columns are laid out by :meth:`finish`); ``state``: a
+        state of the dynamics, one row of ``shape`` per node 0..N (the stage structure a
+        Riccati-based backend recovers, :meth:`state_nodes`)."""
         if name in self.vars or any(p[0] == name for p in self._pending):
             raise ValueError(f"variable {name!r} declared twice")
-        self._pending.append((name, self.owner, shape, kind))
+        self._pending.append((name, self.owner, shape, kind, state))
 
     def finish(self) -> None:
         """Lay out the declared variables: the free ones first, then the slacks, each in the
@@ -83,8 +89,8 @@ class VarSpace:
         docked) through its iteration-capped solves -- a known weakness, not a tuning."""
         free = [p for p in self._pending if p[3] == "free"]
         slack = [p for p in self._pending if p[3] == "slack"]
-        for name, owner, shape, kind in free + slack:
-            v = Var(name, owner, shape, kind, self.n)
+        for name, owner, shape, kind, state in free + slack:
+            v = Var(name, owner, shape, kind, self.n, state)
             self.vars[name] = v
             index = v.index
             index.flags.writeable = False
@@ -98,6 +104,19 @@ class VarSpace:
 
     def __contains__(self, name: str) -> bool:
         return name in self.vars
+
+    def state_nodes(self) -> IntArray:
+        """The node of every column that is a state of the dynamics, -1 for the others
+        (computed once, read-only)."""
+        if self._state_nodes is None:
+            nodes = np.full(self.n, -1, dtype=np.int64)
+            for v in self.vars.values():
+                if v.state:
+                    nodes[v.index] = np.arange(v.shape[0]).reshape(
+                        (-1,) + (1,) * (len(v.shape) - 1))
+            nodes.flags.writeable = False
+            self._state_nodes = nodes
+        return self._state_nodes
 
     def columns(self, kind: VarKind) -> IntArray:
         """Columns of every variable of ``kind``, in order (computed once, read-only)."""

@@ -40,7 +40,7 @@ class Dynamics(NoViolation):
 
     def declare(self, spec: SubproblemSpec, V: VarSpace) -> None:
         N = spec.n_intervals
-        V.add("dx", (N + 1, 6))
+        V.add("dx", (N + 1, 6), state=True)
         V.add("dv", (N, 3))
 
     def cone_kinds(self, spec: SubproblemSpec, cones: frozenset[ConeKind]) -> set[ConeKind]:
@@ -75,7 +75,7 @@ class AttitudeDynamics:
 
     def declare(self, spec: SubproblemSpec, V: VarSpace) -> None:
         N = spec.n_intervals
-        V.add("dxa", (N + 1, 7))
+        V.add("dxa", (N + 1, 7), state=True)
         V.add("dm", (N, 3))
         if spec.virtual_control:
             V.add("nu_pos", (N, 7), "slack")
