@@ -463,10 +463,9 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     controller = None
     if plan is not None:
         # the controller run_closed_loop would build, started from the given plan
-        margin = closed_loop.MODEL_KEEPOUT_MARGIN_M + (
-            3.0 * scenario.navigation.position_sigma_m if cfg.navigation_noise else 0.0)
         controller = MpcController(scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
-                                   keepout_margin_m=margin, corridor=cfg.corridor)
+                                   keepout_margin_m=closed_loop.keepout_margin(
+                                       scenario, cfg.navigation_noise), corridor=cfg.corridor)
         controller.start_from(plan.t, plan.outcome.plan.trajectory)
     result = closed_loop.run_closed_loop(
         scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
@@ -602,7 +601,7 @@ def compare_solvers(scenario: Scenario | str | Path, solvers: tuple[str, ...] = 
     closed-loop subproblem corpora re-solved by every solver against Clarabel at 1e-10,
     and (``closed_loop``) the closed loop per solver.  Returns the
     :class:`~mpc_docking.solver_study.StudyResult`; with ``out`` also writes
-    comparison.json, comparison.csv and comparison.pdf there."""
+    comparison.json, comparison.csv, comparison.parquet and comparison.pdf there."""
     from mpc_docking import solver_study
 
     scenario = _scenario(scenario)

@@ -890,8 +890,8 @@ def _compare_arguments(parser: argparse.ArgumentParser) -> None:
          "high-accuracy reference; closed loop per solver", arguments=_compare_arguments)
 def compare_solvers_command(args: argparse.Namespace) -> int:
     """Compare solvers on the scenario's recorded closed-loop subproblems
-    (:mod:`mpc_docking.solver_study`); writes comparison.json, comparison.csv and
-    comparison.pdf."""
+    (:mod:`mpc_docking.solver_study`); writes comparison.json, comparison.csv,
+    comparison.parquet and comparison.pdf."""
     from mpc_docking.solver_study import MODES, compare_solvers, write_outputs
 
     scn = load_scenario(args.scenario)

@@ -28,8 +28,8 @@ cost, fallbacks, step-time p95.
 
 Dolan-More performance profiles (a record counts as solved when its status is usable, its
 objective is within :data:`SOLVED_RTOL` of the reference and its violation below
-:data:`SOLVED_VIOLATION`) and solve-time ECDFs; ``comparison.json``, ``comparison.csv`` and
-``comparison.pdf`` (:mod:`mpc_docking.report.builder`).
+:data:`SOLVED_VIOLATION`) and solve-time ECDFs; ``comparison.json``, ``comparison.csv``,
+``comparison.parquet`` and ``comparison.pdf`` (:mod:`mpc_docking.report.builder`).
 """
 
 from __future__ import annotations
@@ -164,12 +164,13 @@ class Corpus:
 def record_corpus(scenario: Scenario, mode: Mode, t_dock: float) -> Corpus:
     """Fly ``scenario`` in ``mode`` with Clarabel and keep every subproblem's data."""
     from mpc_docking.controller import MpcController
-    from mpc_docking.sim.closed_loop import run_closed_loop
+    from mpc_docking.sim.closed_loop import keepout_margin, run_closed_loop
 
     corridor = CorridorSettings() if mode == "corridor" else None
     run_mode: Literal["point", "synchronized"] = "synchronized" if mode == "synchronized" \
         else "point"
-    ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor)
+    ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor,
+                         keepout_margin_m=keepout_margin(scenario))
     result = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode, controller=ctrl,
                              record_subproblems=True, corridor=corridor)
     flat = result.subproblems or {}
@@ -327,7 +328,7 @@ def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode
     solves the controller's subproblems at Clarabel's controller settings; the multi-start's
     screening plans stay Clarabel's)."""
     from mpc_docking.controller import MpcController
-    from mpc_docking.sim.closed_loop import run_closed_loop
+    from mpc_docking.sim.closed_loop import keepout_margin, run_closed_loop
 
     rows = []
     for mode in modes:
@@ -339,7 +340,9 @@ def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode
                 s = run_closed_loop(scenario, t_dock=t_dock, solver=solver,  # type: ignore[arg-type]
                                     mode=run_mode, corridor=corridor).summary
             elif solver in STUDY_ONLY and _direct_available(solver):
-                ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor)
+                # the controller run_closed_loop would build, on this backend
+                ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor,
+                                     keepout_margin_m=keepout_margin(scenario))
                 ctrl.subproblem.backend_name = solver
                 s = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode, controller=ctrl,
                                     corridor=corridor).summary
@@ -532,8 +535,20 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
     return b.render()
 
 
+def _parquet(rows: Sequence[dict[str, Any]]) -> bytes:
+    """The per-solve rows as a Parquet file (typed columns: the CSV's, for pandas, polars,
+    duckdb or pyarrow)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(pa.Table.from_pylist(list(rows)), buf)
+    return buf.getvalue()
+
+
 def write_outputs(result: StudyResult, scenario: Scenario, out: Path) -> list[Path]:
-    """comparison.json, comparison.csv and comparison.pdf in ``out`` (atomic writes)."""
+    """comparison.json, comparison.csv, comparison.parquet (the CSV's rows, typed) and
+    comparison.pdf in ``out`` (atomic writes)."""
     pdf = report_pdf(result, scenario)
     summary = {"scenario": scenario.name, "corpus_sizes": result.corpus_sizes,
                "recorded_sizes": result.recorded_sizes,
@@ -545,6 +560,7 @@ def write_outputs(result: StudyResult, scenario: Scenario, out: Path) -> list[Pa
                "median_ratio_to_fastest": _ratios(result)}
     return [write_json(out / "comparison.json", summary),
             atomic_write_text(out / "comparison.csv", _csv(result.rows)),
+            atomic_write_bytes(out / "comparison.parquet", _parquet(result.rows)),
             atomic_write_bytes(out / "comparison.pdf", pdf)]
 
 

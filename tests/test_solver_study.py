@@ -127,6 +127,11 @@ def test_saved_study_re_renders_from_its_json_and_csv(tmp_path: Path) -> None:
                          recorded_sizes={"point": 3})
     sc = load_scenario(DATA / "short_docking.toml")
     write_outputs(result, sc, tmp_path)
+    import pandas as pd
+
+    table = pd.read_parquet(tmp_path / "comparison.parquet")  # the same rows, typed
+    assert table.to_dict("records") == rows
+    assert table["iterations"].dtype.kind == "i" and table["total_time_s"].dtype.kind == "f"
     back = load_outputs(tmp_path)
     assert back.summary == result.summary and back.corpus_sizes == {"point": 3}
     assert [v.name for v in back.variants] == ["clarabel", "osqp"]

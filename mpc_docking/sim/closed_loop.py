@@ -668,6 +668,15 @@ def _finite_settings(settings: dict[str, object]) -> dict[str, object]:
     return out
 
 
+def keepout_margin(scenario: Scenario, navigation_noise: bool = False) -> float:
+    """The keep-out margin of the controller's model, m: :data:`MODEL_KEEPOUT_MARGIN_M` for
+    its model error (HCW and a thrust held in LVLH, against two-body gravity and a thrust
+    held in the turning body) and, with navigation noise, three position sigmas more (what
+    :func:`run_closed_loop` gives the controller it builds)."""
+    return MODEL_KEEPOUT_MARGIN_M + (
+        3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
+
+
 def run_closed_loop(
     scenario: Scenario,
     *,
@@ -770,11 +779,7 @@ def run_closed_loop(
         plant.reset()
     params = plant.params
     nav = Navigator(scenario.attitude_frame, scenario.navigation if navigation_noise else None)
-    # the controller keeps a margin from the keep-out sphere for its model error (HCW and a
-    # thrust held in LVLH, against two-body gravity and a thrust held in the turning body)
-    # and, with navigation noise, three position sigmas more
-    margin = MODEL_KEEPOUT_MARGIN_M + (
-        3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
+    margin = keepout_margin(scenario, navigation_noise)
     cap = scenario.capture
     nav_sigma = ((scenario.navigation.position_sigma_m, scenario.navigation.velocity_sigma_mps)
                  if navigation_noise else (0.0, 0.0))
