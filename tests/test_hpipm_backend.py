@@ -16,8 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import Reference
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mpc_docking.opt.backends import hpipm
+from mpc_docking.opt.backends.clarabel import ClarabelBackend
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import (
     ConeKind,
@@ -142,3 +145,45 @@ def test_absent_casadi_is_skipped_by_the_study_and_one_error_in_a_solve(
     sub.update(r.data)
     with pytest.raises(SubproblemError, match="pip install casadi"):
         sub.solve(SETTINGS)
+
+
+def _truncated(r: Reference, n: int) -> tuple[SubproblemSpec, SubproblemData]:
+    """The recorded subproblem cut to its first ``n`` intervals (every per-interval field to
+    ``n`` rows, every per-node field to ``n + 1``)."""
+    from dataclasses import fields, replace
+
+    N = r.spec.n_intervals
+    values = {}
+    for f in fields(r.data):
+        v = getattr(r.data, f.name)
+        if isinstance(v, np.ndarray) and v.ndim and v.shape[0] in (N, N + 1):
+            v = v[:n + (v.shape[0] - N)]
+        values[f.name] = v
+    return replace(r.spec, n_intervals=n), SubproblemData(**values)
+
+
+@settings(max_examples=12)
+@given(name=st.sampled_from(STAGE_WISE[4:]), n=st.integers(2, 12))
+def test_hpipm_solves_what_clarabel_solves_on_any_horizon(references: dict[str, Reference],
+                                                          name: str, n: int) -> None:
+    """Every stage-wise case cut to 2-12 intervals (other horizons, other active sets; the
+    penalized slacks keep each feasible): the structure is recovered and HPIPM's optimum is
+    Clarabel's, both at 1e-8 (objective to 1e-7 of max(1, |J|))."""
+    spec, d = _truncated(references[name], n)
+    ref = DirectSubproblem(spec, references[name].scaling, backend=_clarabel_qp())
+    ref.update(d)
+    J = ref.solve(SolverSettings(name="clarabel", eps=1e-10, max_iter=500)).cost_total
+    sub = DirectSubproblem(spec, references[name].scaling, backend="hpipm")
+    sub.update(d)
+    sol = sub.solve(SETTINGS)
+    assert sub.last_problem is not None
+    st_ = hpipm.structure(sub.last_problem)
+    assert st_.N == n and st_.n_hp == sum(st_.nx) + sum(st_.nu)
+    assert abs(sol.cost_total - J) <= 1e-7 * max(1.0, abs(J))
+
+
+def _clarabel_qp() -> ClarabelBackend:
+    """Clarabel on the problem a QP solver gets (the corridor's polyhedral form)."""
+    b = ClarabelBackend()
+    b.cones = QP
+    return b
