@@ -205,7 +205,6 @@ def structure(prob: ConicProblem) -> Structure:
             row_stage[r] = int(s.max())
         if np.any(s != row_stage[r]):
             raise _fail(prob, r, f"couples stages {sorted(set(s.tolist()))}")
-    # ... eliminated columns may appear in rows of stage 0 only (they leave them)
 
     lifted = np.flatnonzero(~is_state & (stage == N))
     by_stage_rows: list[list[int]] = [[] for _ in range(N + 1)]
