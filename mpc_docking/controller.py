@@ -74,6 +74,7 @@ from mpc_docking.docking import CorridorSettings, DockingLinearizer, DockingMode
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.direct import DirectSubproblem
+from mpc_docking.opt.discretization import intervals_for_rate
 from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import (
@@ -332,6 +333,25 @@ class RecedingHorizonController:
         )
 
 
+def horizon_intervals(model: DockingModel, t_dock: float, mode: str,
+                      multistart: MultiStartSettings | None = None) -> int:
+    """The docking controller's horizon intervals: :attr:`ControllerSettings.
+    horizon_intervals` (30), or more when a horizon to ``t_dock`` that coarse would turn the
+    attitude RK4 beyond :func:`~mpc_docking.opt.discretization.intervals_for_rate` at the
+    fastest rate of the target's torque-free tumble (``|w_0| sqrt(J_max / J_min)``) or the
+    servicer's initial rate -- on the multi-start's screening grid
+    (``ceil(N / screen_coarsening)`` intervals) in synchronized mode.  ``tumbling_target.toml``
+    needs 18 and keeps 30 (tests/data/sync_fast.toml, 3.4 deg/s: 26); a docking at 2000 s on
+    its 2.2 deg/s target gets 80 (with 30 the initial plan's attitude RK4 diverged)."""
+    J = np.asarray(model.inertia_target, dtype=float)
+    rate = max(float(np.linalg.norm(model.xa0_target[:3])) * math.sqrt(J.max() / J.min()),
+               float(np.linalg.norm(model.xa0_servicer[:3])))
+    need = intervals_for_rate(rate, float(t_dock))
+    if mode == "synchronized":
+        need *= (multistart or MultiStartSettings()).screen_coarsening
+    return max(ControllerSettings.horizon_intervals, need)
+
+
 class MpcController(RecedingHorizonController):
     """Receding-horizon controller for the dof-6 docking problem (see module docstring)."""
 
@@ -353,7 +373,10 @@ class MpcController(RecedingHorizonController):
         initial plan's multi-start (default :class:`~mpc_docking.synchronized.
         MultiStartSettings`)."""
         mpc = scenario.mpc
+        model = docking_model(scenario)
+        self.multistart_settings = multistart or MultiStartSettings()
         self.settings = settings or ControllerSettings(
+            horizon_intervals=horizon_intervals(model, t_dock, mode, self.multistart_settings),
             scp_iterations=mpc.scp_iterations, time_budget_s=mpc.time_budget_s,
             control_period_s=mpc.control_period_s,
             min_horizon_intervals=mpc.min_horizon_intervals,
@@ -363,7 +386,6 @@ class MpcController(RecedingHorizonController):
         s = self.settings
         if s.horizon_intervals < 2:
             raise ValueError("horizon_intervals must be at least 2")
-        model = docking_model(scenario)
         self.model: DockingModel = replace(
             model, keepout_m=model.keepout_m + self.settings.keepout_margin_m)
         self.t_dock = float(t_dock)
@@ -378,7 +400,6 @@ class MpcController(RecedingHorizonController):
         ), scaling)
         self.corridor = corridor
         self.capture = scenario.capture
-        self.multistart_settings = multistart or MultiStartSettings()
         self._screen_sub: DirectSubproblem | None = None
         self.multistart: MultiStartResult | None = None
         """The last synchronized initial plan's multi-start (starts, costs), or None."""

@@ -207,7 +207,11 @@ def hcw_interval_matrices(
 
 def _solve_gram(M: FloatArray, r: FloatArray) -> FloatArray:
     """``M^-1 r`` for a Gram matrix ``M = J J^T`` (Cholesky with a 1e-12 relative ridge, so
-    that dependent rows do not make it fail; least squares if it does all the same)."""
+    that dependent rows do not make it fail; least squares if it does all the same).  NaN
+    for NaN or inf in ``M`` or ``r`` (a diverged candidate: its merit is then NaN, and the SCP
+    rejects it instead of raising)."""
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(r))):
+        return np.full(np.shape(r), np.nan)
     ridge = 1e-12 * max(float(np.max(np.diag(M))), 1e-300)
     try:
         out: FloatArray = scipy.linalg.cho_solve(

@@ -115,10 +115,10 @@ def recheck_run(spec: Any, index: int, declared: str, *,
     truth = draw_run(nominal, spec.seed, index).scenario
     model = docking_model(truth)
     t_dock = scheduled_docking_time(nominal)
-    from mpc_docking.controller import ControllerSettings
+    from mpc_docking.controller import horizon_intervals
 
     mpc = nominal.mpc
-    n = ControllerSettings().horizon_intervals  # the controller's discretization
+    n = horizon_intervals(model, t_dock, spec.mode)  # the controller's discretization
     rate = float(np.linalg.norm(model.xa0_target[:3]))
     tried = windows(t_dock, rate, mpc.min_horizon_intervals * mpc.control_period_s)
     sync = spec.mode == "synchronized"

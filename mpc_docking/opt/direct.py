@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from mpc_docking.opt.backends import Backend, BackendResult, check_accepts, make
 from mpc_docking.opt.backends.base import finite
 from mpc_docking.opt.blocks import ConicProblem, Description
@@ -108,6 +110,10 @@ class DirectSubproblem:
         backend = self._made(name, settings)
         prob = self.description.assemble(d, backend.cones)
         check_accepts(backend, prob)
+        if not (finite(prob.A_vals, prob.p, prob.q, prob.G_vals, prob.h)
+                and not np.isnan(prob.lo).any() and not np.isnan(prob.hi).any()):
+            raise SubproblemError("the subproblem's data hold NaN or inf (a diverged "
+                                  "linearization or reference): not solved")
         _, kept, pattern = self._backends[name]
         if pattern is not prob.pattern or kept != settings:
             backend.setup(prob, settings)

@@ -16,6 +16,7 @@ with ``substeps`` steps per interval, vectorized over the N intervals.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,6 +130,21 @@ class _AugmentedRhs:
     def state_rate(self, x: FloatArray) -> FloatArray:
         """``x_dot`` alone (the same operations as :meth:`__call__`'s)."""
         return self.rate(x[:, self.gather] * self.scale)
+
+
+RK4_ROTATION_LIMIT = 2.0 * math.sqrt(2.0)
+"""RK4's stability limit for a rotation: ``|w h| <= 2 sqrt(2)`` on the imaginary axis."""
+
+
+def intervals_for_rate(rate_radps: float, span_s: float, substeps: int = 2) -> int:
+    """The fewest equal intervals over ``span_s`` on which the attitude RK4 (``substeps``
+    per interval) turns at most half its stability limit per substep at ``rate_radps``
+    (:data:`RK4_ROTATION_LIMIT` / 2: room for the servicer's slews at twice the rate).  A
+    coarser grid diverged: the screening grid of a 2000 s docking (15 intervals) turned the
+    attitude of a 2.2 deg/s target 2.6 rad per substep (NaN in the initial plan)."""
+    if not (rate_radps > 0.0 and span_s > 0.0):
+        return 1
+    return max(1, math.ceil(rate_radps * span_s / (substeps * 0.5 * RK4_ROTATION_LIMIT)))
 
 
 def discretize_attitude(
