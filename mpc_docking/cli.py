@@ -804,7 +804,7 @@ def campaign(args: argparse.Namespace) -> int:
     s = finish_campaign(spec, store, str(args.out), report=not args.no_report,
                         check_not_dockable=args.check_not_dockable)
     lo, hi = s["success_rate_ci95"]
-    print(f"{scn.name}: {s['successes']}/{s['runs_finished']} docked "
+    print(f"{scn.name}: {s['successes']}/{s['runs_finished']} {s['success_status']} "
           f"({100.0 * s['success_rate']:.1f} %, 95 % CI {100.0 * lo:.1f}-{100.0 * hi:.1f} %); "
           + ", ".join(f"{k} {v}" for k, v in s["status_counts"].items()))
     print(f"  solve-time p99 over all steps {s['solve_time_p99_all_steps_ms'] or math.nan:.1f} ms; "
@@ -825,7 +825,7 @@ def campaign(args: argparse.Namespace) -> int:
 
 def _campaign_only(spec: object, args: argparse.Namespace) -> int:
     """``campaign ... --only INDEX``: re-fly one run and compare it with its stored row."""
-    from mpc_docking.campaign.results import ResultStore
+    from mpc_docking.campaign.results import ResultStore, success_status
     from mpc_docking.campaign.runner import CampaignSpec, fly_draw, result_row, rows_equal
     from mpc_docking.run_job import write_run_outputs
 
@@ -859,7 +859,7 @@ def _campaign_only(spec: object, args: argparse.Namespace) -> int:
             print("matches the campaign's row" if not diff
                   else "differs from the campaign's row: " + ", ".join(diff))
             return EXIT_OK if not diff else EXIT_FAILURE
-    return EXIT_OK if row["status"] == "docked" else EXIT_FAILURE
+    return EXIT_OK if row["status"] == success_status(spec.mode) else EXIT_FAILURE
 
 
 # --------------------------------------------------------------------------------------

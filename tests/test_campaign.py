@@ -323,7 +323,8 @@ def test_store_summary_with_failed_runs(short: Scenario, tmp_path: Path) -> None
     from mpc_docking.campaign.results import ResultStore, campaign_summary, json_safe
     from mpc_docking.campaign.runner import CampaignSpec, result_row
 
-    spec = CampaignSpec(short, SHORT.read_text(), str(SHORT), runs=3, seed=1, mode="point")
+    spec = CampaignSpec(short, SHORT.read_text(), str(SHORT), runs=3, seed=1,
+                        mode="synchronized")
     store = ResultStore(tmp_path)
     store.prepare(spec.identity(), spec.scenario_text)
     err = result_row(spec, draw_run(short, 1, 0), 0, None, "RuntimeError: boom", math.nan)
@@ -372,3 +373,25 @@ def test_the_summary_counts_the_code_versions_of_its_rows() -> None:
     assert s["code_versions"]["0.1 (git a)"] == 2 and s["code_versions"]["0.1 (git b)"] == 1
     assert sum(s["code_versions"].values()) == n
     assert any(k.startswith("unrecorded") for k in s["code_versions"])
+
+
+def test_a_point_mode_campaign_succeeds_with_point_reached() -> None:
+    """Point mode's terminal condition is the docking points only: its runs succeed with
+    ``point_reached`` (a point campaign counted ``docked`` and could never succeed), a
+    synchronized campaign's with ``docked``."""
+    import pyarrow as pa
+
+    from mpc_docking.campaign.results import campaign_summary
+
+    statuses = ["point_reached", "point_reached", "docked", "safe_hold"]
+    n = len(statuses)
+    table = pa.table({"index": list(range(n)), "seed": [0] * n, "status": statuses,
+                      "reason": [""] * n, "solve_times_ms": [[1.0]] * n})
+    capture = {"position_tol_m": 0.01, "velocity_tol_mps": 0.001, "attitude_tol_deg": 2.0,
+               "rate_tol_degps": 0.1}
+    point = campaign_summary(table, total=n, identity={"mode": "point"}, capture=capture,
+                             commands={})
+    assert point["success_status"] == "point_reached" and point["successes"] == 2
+    sync = campaign_summary(table, total=n, identity={"mode": "synchronized"},
+                            capture=capture, commands={})
+    assert sync["success_status"] == "docked" and sync["successes"] == 1

@@ -31,6 +31,14 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
 
 SUCCESS_STATUS = "docked"
+"""A synchronized campaign's success: every capture tolerance held (point mode:
+:func:`success_status`)."""
+
+
+def success_status(mode: str | None) -> str:
+    """The status a run of ``mode`` succeeds with: ``point_reached`` in point mode (its
+    terminal condition: the docking points only), ``docked`` otherwise."""
+    return "point_reached" if mode == "point" else SUCCESS_STATUS
 CONFIDENCE = 0.95
 WORST_RUNS = 10
 
@@ -194,7 +202,8 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
     status = [str(s) for s in cols["status"]]
     reason = [str(r) for r in cols["reason"]]
     n = len(status)
-    k = sum(s == SUCCESS_STATUS for s in status)
+    ok_status = success_status(identity.get("mode"))
+    k = sum(s == ok_status for s in status)
     lo, hi = wilson_interval(k, n)
     num = {name: np.asarray(cols.get(name, [math.nan] * n), dtype=float) for name in (
         "docking_position_error_m", "docking_velocity_error_mps", "attitude_error_deg",
@@ -203,7 +212,7 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
     steps = np.concatenate([np.asarray(v, dtype=float) for v in cols["solve_times_ms"]]
                            or [np.zeros(0)])
     margin = capture_margin(num, capture, str(identity.get("mode")))
-    order = sorted(range(n), key=lambda i: (status[i] == SUCCESS_STATUS, -margin[i]))
+    order = sorted(range(n), key=lambda i: (status[i] == ok_status, -margin[i]))
     worst = [{"index": int(cols["index"][i]), "seed": int(cols["seed"][i]),
               "status": status[i], "reason": reason[i],
               "capture_error_ratio": float(margin[i]), "draw": _draw_text(cols, i),
@@ -212,7 +221,7 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
     out: dict[str, Any] = json_safe({
         "campaign": identity,
         "runs_total": total, "runs_finished": n,
-        "success_status": SUCCESS_STATUS, "successes": k,
+        "success_status": ok_status, "successes": k,
         "success_rate": k / n if n else math.nan,
         "success_rate_ci95": [lo, hi],
         "status_counts": dict(Counter(status).most_common()),

@@ -34,7 +34,7 @@ import numpy as np
 
 from mpc_docking.campaign.dispersions import RunDraw, draw_run
 from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
-from mpc_docking.campaign.results import ResultStore
+from mpc_docking.campaign.results import ResultStore, success_status
 from mpc_docking.controller import MpcController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.solvers import SolverName, require_solver
@@ -247,6 +247,7 @@ class CampaignProgress:
     done: int
     total: int
     docked: int
+    """Runs that succeeded (docked; point mode: point_reached)."""
     skipped: int
 
 
@@ -311,7 +312,8 @@ def run_campaign(
     store.prepare(spec.identity(), spec.scenario_text)
     finished = store.finished_indices()
     todo = [i for i in range(spec.total) if i not in finished]
-    docked = store.count_status("docked")
+    success = success_status(spec.mode)
+    docked = store.count_status(success)
     size = chunk or default_chunk(len(todo), workers)
     chunks = [todo[j:j + size] for j in range(0, len(todo), size)]
     bar = _ProgressBar(spec.total, spec.total - len(todo), progress and sys.stderr.isatty())
@@ -339,8 +341,9 @@ def run_campaign(
                     rows = [_task_error_row(spec, i, exc) for i in futures[fut]]
                 store.write_part(rows)
                 done += len(rows)
-                docked += sum(r["status"] == "docked" for r in rows)
-                bar.update(len(rows), f"docked {docked}/{done} ({100.0 * docked / done:.1f} %)")
+                docked += sum(r["status"] == success for r in rows)
+                bar.update(len(rows), f"{success} {docked}/{done} "
+                                      f"({100.0 * docked / done:.1f} %)")
                 if on_chunk is not None:
                     on_chunk(CampaignProgress(done, spec.total, docked, len(finished)))
     finally:

@@ -59,8 +59,9 @@ def _errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figur
               "port misalignment [deg]", "angular-rate mismatch [deg/s]")]
     for a, (xn, yn, xt, yt, xl, yl) in zip(ax[0], pairs, strict=True):
         x, y = _col(cols, xn), _col(cols, yn)
-        a.scatter(x[ok], y[ok], s=10, color="tab:green", label="docked")
-        a.scatter(x[~ok], y[~ok], s=10, color="tab:red", marker="x", label="not docked")
+        a.scatter(x[ok], y[ok], s=10, color="tab:green", label=summary["success_status"])
+        a.scatter(x[~ok], y[~ok], s=10, color="tab:red", marker="x",
+                  label=f"not {summary['success_status']}")
         a.add_patch(_box(tol[xt], tol[yt]))
         a.set_xscale("symlog", linthresh=tol[xt] / 10.0)
         a.set_yscale("symlog", linthresh=tol[yt] / 10.0)
@@ -214,8 +215,9 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
         facts = [
             ("scenario", spec.scenario.name), ("mode", spec.mode), ("solver", spec.solver),
             ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(spec.seed)),
-            ("docked", f"{k} / {n} = {100.0 * rate:.2f} % (95 % Wilson interval "
-                       f"{100.0 * lo:.2f} - {100.0 * hi:.2f} %)"),
+            (summary["success_status"], f"{k} / {n} = {100.0 * rate:.2f} % (95 % Wilson "
+                                        f"interval {100.0 * lo:.2f} - {100.0 * hi:.2f} %)"
+             if n else "no run finished"),
             ("collisions", str(summary["collisions"])), ("errors", str(summary["errors"])),
             ("time-budget fallbacks", f"in {summary.get('runs_with_time_budget_fallbacks', 0)} "
                                       "runs" + (" (no budget: --time-budget inf)"
