@@ -34,6 +34,7 @@ land (``run_campaign(...)``, ``compare_solvers(...)``; see the section at the en
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from collections.abc import Mapping
@@ -126,16 +127,29 @@ def scenario_with(base: str | Path | Mapping[str, Any], *, save_as: str | Path |
             data.pop(key, None)
         elif isinstance(value, Mapping):
             section = dict(data.get(key, {}))
-            section.update(value)
+            section.update({k: _plain(v) for k, v in value.items()})
             data[key] = section
         else:
-            data[key] = value
+            data[key] = _plain(value)
     scenario = scenario_from_dict(data)
     if save_as is None:
         return scenario
     from mpc_docking.io import atomic_write_text
 
-    return load_scenario(atomic_write_text(save_as, scenario_toml(data)))
+    text = scenario_toml(data)
+    tomllib.loads(text)  # the text reads back (nothing half-valid is left on disk)
+    return load_scenario(atomic_write_text(save_as, text))
+
+
+def _plain(value: Any) -> Any:
+    """NumPy scalars and arrays (a notebook's values) as Python numbers and lists."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _toml_value(value: Any) -> str:
@@ -144,7 +158,9 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, int | float):
         return repr(float(value)) if isinstance(value, float) else str(value)
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        # a TOML basic string: JSON's escapes are TOML's (control characters as \u escapes),
+        # and DEL, which JSON leaves raw, is a control character in TOML
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     raise TypeError(f"cannot write {type(value).__name__} to TOML")
@@ -554,8 +570,8 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
     Raises
     ------
     ValueError
-        For a scenario without a file, a non-positive ``runs``/``workers``, an unknown
-        ``mode`` or ``solver``, or a dof-3 scenario;
+        For a scenario without a file, a non-positive ``runs``/``workers``/
+        ``time_budget_s``, an unknown ``mode`` or ``solver``, or a dof-3 scenario;
         :class:`~mpc_docking.campaign.results.CampaignMismatch` when ``out`` holds another
         campaign; :class:`~mpc_docking.io.OutputPathError` when ``out`` cannot be written.
     """
@@ -576,6 +592,10 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
     if runs < 1 or workers < 1 or seed < 0 or check_not_dockable < 0:
         raise ValueError(f"runs and workers must be >= 1, seed and check_not_dockable >= 0, "
                          f"not {runs}, {workers}, {seed}, {check_not_dockable}")
+    if time_budget_s is not None and not (isinstance(time_budget_s, int | float)
+                                          and time_budget_s > 0.0):  # inf: no budget
+        raise ValueError(f"time_budget_s must be a positive number of seconds or inf (no "
+                         f"budget), not {time_budget_s!r}")
     if check_not_dockable > 0:
         from mpc_docking.campaign.recheck import require_nlp
 

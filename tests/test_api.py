@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import re
 import runpy
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import mpc_docking as mpc
 from mpc_docking import io as mio
@@ -86,6 +89,25 @@ def test_scenario_with_replaces_fields_and_round_trips(tmp_path: Path) -> None:
     assert dataclasses.replace(saved, source=base.source) == base
     with pytest.raises(mpc.ScenarioError, match=r"target\.inertia_kgm2"):
         mpc.scenario_with(TUMBLING, target={"inertia_kgm2": [1.0, -2.0, 3.0]})
+    # a notebook's NumPy values are taken as the numbers and lists they hold
+    np_made = mpc.scenario_with(TUMBLING, target={"inertia_kgm2": np.array([800.0, 1500.0,
+                                                                            2200.0])},
+                                maneuver={"n_intervals": np.int64(40)})
+    assert np_made.target.body is not None
+    assert np_made.target.body.inertia_kgm2 == (800.0, 1500.0, 2200.0)
+    assert np_made.maneuver.n_intervals == 40
+
+
+@settings(max_examples=40)
+@given(text=st.text())
+def test_any_description_is_saved_as_valid_toml(tmp_path_factory: pytest.TempPathFactory,
+                                                text: str) -> None:
+    """Any text (newlines, control characters, quotes, backslashes, DEL, non-ASCII) is
+    written as a TOML string that reads back as the same text (a raw newline was written
+    as is: an invalid file left on disk)."""
+    path = tmp_path_factory.mktemp("sw") / "s.toml"
+    saved = mpc.scenario_with(TUMBLING, description=text, save_as=path)
+    assert saved.description == text
 
 
 # --------------------------------------------------------------------------------------
@@ -258,6 +280,9 @@ def test_bad_arguments_raise_one_clear_error_before_any_work(tmp_path: Path) -> 
         mpc.run_campaign(SHORT, runs=1, out=tmp_path / "c", solver="nope")  # type: ignore[arg-type]
     with pytest.raises(OutputPathError, match="under /proc"):
         mpc.run_campaign(SHORT, runs=1, out="/proc/x")
+    for budget in (-1.0, 0.0, math.nan):  # the CLI's --time-budget refuses them too
+        with pytest.raises(ValueError, match="time_budget_s must be a positive"):
+            mpc.run_campaign(SHORT, runs=1, out=tmp_path / "c", time_budget_s=budget)
     assert not (tmp_path / "c").exists()
     with pytest.raises(ValueError, match="unknown solver 'nope'"):
         mpc.compare_solvers(SHORT, solvers=("nope",), closed_loop=False)
