@@ -503,7 +503,8 @@ def write_outputs(result: PlanResult | FlightResult, out: str | Path) -> list[Pa
     """
     from mpc_docking.io import check_output_dir
 
-    directory = check_output_dir(Path(out))
+    directory = check_output_dir(Path(out), "plan" if isinstance(result, PlanResult)
+                                 else "run")
     if isinstance(result, PlanResult):
         from mpc_docking.plan_job import write_plan_outputs
         from mpc_docking.report import write_plan_report
@@ -582,7 +583,7 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
     scenario = _scenario(scenario)
     _check_mode(mode)
     _check_solver(solver)
-    check_output_dir(out)  # OutputPathError (one line) before any work
+    check_output_dir(out, "campaign")  # OutputPathError (one line) before any work
     if not scenario.source:
         raise ValueError("campaign needs a scenario loaded from a file (use "
                          "scenario_with(..., save_as=PATH) for one built in code)")

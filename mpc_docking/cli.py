@@ -49,7 +49,7 @@ import numpy as np
 
 from mpc_docking import __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
-from mpc_docking.io import OutputPathError, check_output_dir
+from mpc_docking.io import OutputPathError, ResultKind, check_output_dir
 from mpc_docking.opt.solvers import (
     POINT_PLAN_SOLVER,
     SOLVERS,
@@ -376,15 +376,17 @@ def _plan_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output directory (default: reports/<scenario name>/plan)")
 
 
-def _output_dir(scn: Scenario, given: Path | None, leaf: str) -> Path:
+def _output_dir(scn: Scenario, given: Path | None, leaf: str,
+                kind: ResultKind | None = None) -> Path:
     """The output directory (``--out``, else ``reports/<scenario name>[/leaf]``), checked to
-    be usable (:func:`~mpc_docking.io.check_output_dir`) before any work."""
+    be usable, and with ``kind`` to hold no other kind of result
+    (:func:`~mpc_docking.io.check_output_dir`), before any work."""
     if given is not None:
-        return check_output_dir(given)
+        return check_output_dir(given, kind)
     if scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:
         raise CommandError(f"scenario name {scn.name!r} is not a directory name; give --out DIR")
     return check_output_dir(Path("reports") / scn.name / leaf if leaf else
-                            Path("reports") / scn.name)
+                            Path("reports") / scn.name, kind)
 
 
 def _check_grid(option: str, n: int) -> None:
@@ -425,7 +427,7 @@ def plan(args: argparse.Namespace) -> int:
         raise CommandError(f"--compare must list integers, not {args.compare!r}") from None
     for n in compare:
         _check_grid("--compare", n)
-    out = _output_dir(scn, args.out, "plan")
+    out = _output_dir(scn, args.out, "plan", "plan")
     with progress_display(quiet=args.quiet) as progress:
         outcome = execute_plan(scn, n_intervals=args.n_intervals, solver=args.solver,
                                tf=args.tf, compare=compare, progress=progress,
@@ -481,7 +483,7 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
                            "dof-3 rendezvous")
     cost = _rendezvous_cost(args, scn)
-    out = _output_dir(scn, args.out, "plan")
+    out = _output_dir(scn, args.out, "plan", "rendezvous plan")
     outcome = execute_rendezvous_plan(scn, cost=cost, solver=args.solver, tf=args.tf,
                                       n_intervals=args.n_intervals)
     s = outcome.summary
@@ -612,7 +614,7 @@ def run(args: argparse.Namespace) -> int:
         check_run_length(scheduled_docking_time(scn, args.tf), 60.0, scn.mpc.control_period_s)
     except MpcDockingError as exc:
         raise CommandError(f"--tf: {exc}") from None
-    out = _output_dir(scn, args.out, "")
+    out = _output_dir(scn, args.out, "", "run")
     with progress_display(quiet=args.quiet) as progress:
         result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
                              navigation_noise=args.noise,
@@ -674,7 +676,7 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
                            "dof-3 rendezvous")
     cost = _rendezvous_cost(args, scn)
-    out = _output_dir(scn, args.out, "")
+    out = _output_dir(scn, args.out, "", "rendezvous run")
     outcome = execute_rendezvous_run(scn, cost=cost, solver=args.solver, tf=args.tf,
                                      navigation_noise=args.noise)
     s = outcome.result.summary
@@ -773,7 +775,7 @@ def campaign(args: argparse.Namespace) -> int:
             raise CommandError(str(exc)) from None
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
-    check_output_dir(args.out)  # before any work, as run's and plan's --out
+    check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
     try:
         grid = tuple(parse_grid_axis(g) for g in args.grid)
         check_grid(grid, scn)
@@ -915,7 +917,7 @@ def compare_solvers_command(args: argparse.Namespace) -> int:
         raise CommandError(f"--solvers: {exc}") from None
     if not variants(solvers)[0]:
         raise CommandError(f"--solvers: none of {', '.join(solvers)} is installed")
-    out = _output_dir(scn, args.out, "solvers")
+    out = _output_dir(scn, args.out, "solvers", "solver study")
     result = compare_solvers(scn, solvers, modes=modes, stride=args.stride,
                              loop=not args.no_closed_loop, max_subproblems=args.max_subproblems)
     if result.skipped:

@@ -15,7 +15,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -164,18 +164,47 @@ VIRTUAL_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
 """Kernel file systems no result is ever written under."""
 
 
-def check_output_dir(path: str | Path) -> Path:
+ResultKind = Literal["plan", "run", "rendezvous plan", "rendezvous run", "campaign",
+                     "solver study"]
+
+
+def result_kind(directory: str | Path) -> str | None:
+    """What a result directory holds, by its files: ``campaign`` (campaign.json), ``solver
+    study`` (comparison.json), ``rendezvous plan``/``rendezvous run`` (summary.json's
+    kind), ``plan`` (trajectory.npz), ``run`` (a run log), ``plan and run`` (both: a mixed
+    directory), or None (none of them)."""
+    d = Path(directory)
+    if not d.is_dir():
+        return None
+    if (d / "campaign.json").is_file():
+        return "campaign"
+    if (d / "comparison.json").is_file():
+        return "solver study"
+    try:
+        kind = json.loads((d / "summary.json").read_text(encoding="utf-8")).get("kind")
+    except (OSError, ValueError, AttributeError):
+        kind = None
+    if kind in ("rendezvous_plan", "rendezvous_run"):
+        return str(kind).replace("_", " ")
+    plan = (d / "trajectory.npz").is_file()
+    run = (d / "log.parquet").is_file() or (d / "log.npz").is_file()
+    return "plan and run" if plan and run else "plan" if plan else "run" if run else None
+
+
+def check_output_dir(path: str | Path, kind: ResultKind | None = None) -> Path:
     """Check, before any work, that results can be written to the directory ``path``.
 
     Nothing is created: the nearest existing ancestor must be a writable directory (probed
     with an anonymous temporary file that is never linked), and ``path`` itself, if it
-    exists, a directory.  Returns ``path``.
+    exists, a directory -- with ``kind``, one holding no other kind of result
+    (:func:`result_kind`: a run written over a plan's files left a directory neither report
+    could read).  Returns ``path``.
 
     Raises
     ------
     OutputPathError
         Naming the path and the problem (an existing file, a non-directory ancestor, not
-        writable, under /proc, /sys or /dev).
+        writable, under /proc, /sys or /dev, another kind of result).
     """
     target = Path(path)
     absolute = Path(os.path.abspath(target))
@@ -185,6 +214,10 @@ def check_output_dir(path: str | Path) -> Path:
                                   "choose a directory on disk")
     if target.exists() and not target.is_dir():
         raise OutputPathError(f"--out {target}: exists and is not a directory")
+    held = result_kind(target) if kind is not None else None
+    if held is not None and held != kind:
+        raise OutputPathError(f"--out {target}: holds a {held}'s results; a {kind} written "
+                              "there would mix them: choose another directory or empty it")
     ancestor = absolute
     while not ancestor.exists():
         ancestor = ancestor.parent

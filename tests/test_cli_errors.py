@@ -121,6 +121,25 @@ def test_out_is_checked_before_any_work(command: str, tmp_path: Path, no_work: N
     assert not (tmp_path / "new").exists()
 
 
+def test_out_holding_another_kind_of_result_is_refused(tmp_path: Path, no_work: None) -> None:
+    """A run written over a plan's files (or a plan over a run's, either over a campaign)
+    left a directory neither report could read: refused before any work, naming what the
+    directory holds; the same kind is written over as before."""
+    kinds = {"plan": "trajectory.npz", "run": "log.parquet", "campaign": "campaign.json"}
+    for held, marker in kinds.items():
+        d = tmp_path / held
+        d.mkdir()
+        (d / marker).write_bytes(b"")
+        for command in ("plan", "run"):
+            rc, _, err = _main([command, str(TUMBLING), "--out", str(d)])
+            if command == held:
+                assert rc == 1 and "stub: the work would start here" in _one_line(err)
+            else:
+                assert rc == 2, err
+                _one_line(err, str(d), f"holds a {held}'s results", "choose another")
+        assert sorted(p.name for p in d.iterdir()) == [marker]
+
+
 def test_campaign_out_is_checked_before_any_work(tmp_path: Path,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     """As run's and plan's: an existing file as --out is bad input (exit 2, one line)."""
