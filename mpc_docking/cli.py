@@ -477,7 +477,11 @@ def _rendezvous_cost(args: argparse.Namespace, scn: Scenario) -> str:
 
 def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     """The dof-3 branch of ``plan`` (:mod:`mpc_docking.rendezvous_job`)."""
-    from mpc_docking.rendezvous_job import execute_rendezvous_plan, write_rendezvous_plan_outputs
+    from mpc_docking.rendezvous_job import (
+        execute_rendezvous_plan,
+        infeasible_text,
+        write_rendezvous_plan_outputs,
+    )
 
     if args.mode == "synchronized":
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
@@ -487,7 +491,8 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     outcome = execute_rendezvous_plan(scn, cost=cost, solver=args.solver, tf=args.tf,
                                       n_intervals=args.n_intervals)
     s = outcome.summary
-    print(f"{s.scenario}: {s.status}, verified={s.verified}, cost {s.cost}, N={s.N}, "
+    status = s.status if s.feasible else f"INFEASIBLE (solver: {s.status})"
+    print(f"{s.scenario}: {status}, verified={s.verified}, cost {s.cost}, N={s.N}, "
           f"{s.solver}")
     print(f"  tf = {s.tf_s:.2f} s ({s.tf_source}), delta-v {s.delta_v_mps:.5f} m/s, "
           f"max violation {s.max_violation_pct:.2g} %")
@@ -498,6 +503,8 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
         fp = s.fuel_at_paper_tf or {}
         print(f"  paper (Table 2): tf {p['tf_s']:g} s, delta-v {p['delta_v_mps']:g} m/s; fuel "
               f"optimum at that tf {fp.get('delta_v_mps', float('nan')):.5f} m/s")
+    if not s.feasible:
+        print(f"  NOT feasible: {infeasible_text(outcome.plan)}")
     for path in write_rendezvous_plan_outputs(outcome, out):
         print(f"wrote {path}")
     return EXIT_OK if s.verified else EXIT_FAILURE
@@ -670,7 +677,11 @@ def _report_seconds(out: Path) -> float | None:
 
 def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     """The dof-3 branch of ``run`` (:mod:`mpc_docking.rendezvous_job`)."""
-    from mpc_docking.rendezvous_job import execute_rendezvous_run, write_rendezvous_run_outputs
+    from mpc_docking.rendezvous_job import (
+        execute_rendezvous_run,
+        infeasible_text,
+        write_rendezvous_run_outputs,
+    )
 
     if args.mode == "synchronized":
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
@@ -684,8 +695,12 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
           f"{s.solver}, noise {'on' if s.navigation_noise else 'off'}")
     print(f"  tf = {s.tf_s:g} s ({outcome.tf_source}); final errors "
           f"{s.final_position_error_m:.2e} m, {s.final_velocity_error_mps:.2e} m/s")
-    print(f"  delta-v {s.delta_v_mps:.5f} m/s, open loop {outcome.open_loop.delta_v_mps:.5f} m/s "
-          f"(ratio {outcome.delta_v_ratio:.4f})")
+    if outcome.open_loop.feasible:
+        print(f"  delta-v {s.delta_v_mps:.5f} m/s, open loop "
+              f"{outcome.open_loop.delta_v_mps:.5f} m/s (ratio {outcome.delta_v_ratio:.4f})")
+    else:
+        print(f"  delta-v {s.delta_v_mps:.5f} m/s; no open-loop reference: "
+              f"{infeasible_text(outcome.open_loop)}")
     print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
           f"(Ts {s.control_period_s:g} s); {s.steps} steps, {s.fallbacks} fallbacks, wall "
           f"{s.wall_time_s:.2f} s")

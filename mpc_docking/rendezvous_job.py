@@ -372,7 +372,19 @@ def _plan_dict(p: RendezvousPlan) -> dict[str, Any]:
             "delta_v_l1_mps": p.delta_v_l1_mps, "energy_m2ps3": p.energy_m2ps3,
             "max_violation_pct": p.max_violation_pct,
             "final_position_error_m": p.final_position_error_m,
-            "final_velocity_error_mps": p.final_velocity_error_mps, "status": p.status}
+            "final_velocity_error_mps": p.final_velocity_error_mps, "status": p.status,
+            "feasible": p.feasible}
+
+
+def infeasible_text(p: RendezvousPlan) -> str:
+    """Why a plan is no reference: the final state it misses at its tf (the exact
+    penalty's slack), or "" for a feasible plan."""
+    if p.feasible:
+        return ""
+    return (f"the plan misses the final state by {p.final_position_error_m:.3g} m, "
+            f"{p.final_velocity_error_mps:.3g} m/s at tf = {p.tf_s:g} s: no control within "
+            "the thrust bound reaches it then (the convex problem itself solved, with the "
+            "exact penalty's slack)")
 
 
 def rendezvous_run_summary_dict(outcome: RendezvousRunOutcome) -> dict[str, Any]:

@@ -123,6 +123,26 @@ def test_plan_rejects_osqp_for_the_socp_and_cost_for_dof6(
     assert not out.exists()
 
 
+def test_an_unreachable_final_state_is_infeasible_not_optimal(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """With a 1e-6 N thruster the final state is out of reach at the paper's tf: the convex
+    problem still solves (the exact penalty's slack), but the plan says INFEASIBLE with the
+    miss, exits 1, and its report's status says infeasible (it said "optimal")."""
+    from mpc_docking.api import scenario_with
+
+    weak = scenario_with(CASE1, servicer={"max_thrust_N": 1e-6}, save_as=tmp_path / "w.toml")
+    out = tmp_path / "p"
+    code = cli.main(["plan", weak.source, "--N", N, "--tf", "3025", "--cost", "energy",
+                     "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == cli.EXIT_FAILURE
+    assert "INFEASIBLE (solver: optimal)" in text and "NOT feasible: the plan misses" in text
+    s = _summary(out)
+    assert s["feasible"] is False and s["final_position_error_m"] > 100.0
+    page1 = _texts((out / "report.pdf").read_bytes())[0]
+    assert "Status: infeasible (solver: optimal), NOT verified" in page1
+
+
 def test_plan_report_failure_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     def broken(*_args: object, **_kw: object) -> bytes:

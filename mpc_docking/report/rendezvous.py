@@ -598,7 +598,9 @@ def _plan_key(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
                   " s", f"re-solve {float(s['compute_pct_of_tf']):.3g} % of tf; paper "
                   + _g(_paper(s).get("cpu_pct_of_tf"), unit="% (MATLAB, 2008)")),
     ]
-    status = str(s["status"]) + (", verified" if s.get("verified") else ", NOT verified")
+    status = (str(s["status"]) if s.get("feasible", True)
+              else f"infeasible (solver: {s['status']})")
+    status += ", verified" if s.get("verified") else ", NOT verified"
     return status, "", rows
 
 
@@ -609,6 +611,10 @@ def _run_key(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
     ep, ev = float(s["final_position_error_m"]), float(s["final_velocity_error_mps"])
     tp, tv = float(s["position_tol_m"]), float(s["velocity_tol_mps"])
     ratio = float(s["delta_v_ratio"])
+    ol_feasible = bool(ol.get("feasible", True))  # runs saved before the flag: feasible
+    no_reference = (f"the open-loop plan misses the final state by "
+                    f"{_g(ol.get('final_position_error_m'), '{:.3g}', 'm')} at tf: no feasible "
+                    "plan to compare with")
     Ts_ms = 1e3 * float(s["control_period_s"])
     fb = int(s.get("fallbacks", 0) or 0)
     rows = [
@@ -621,10 +627,14 @@ def _run_key(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
                   _ok(float(s.get("max_accel_mps2", 0.0)) <= umax * (1 + 1e-9))),
         KeyResult("Delta-v, closed loop", f"{float(s['delta_v_mps']):.5g} m/s",
                   f"open loop {float(ol['delta_v_mps']):.5g} m/s; ratio {ratio:.4f} "
-                  f"(≤ {NEAR_OPTIMAL_RATIO:g})", "ok" if ratio <= NEAR_OPTIMAL_RATIO else "warn"),
+                  f"(≤ {NEAR_OPTIMAL_RATIO:g})", "ok" if ratio <= NEAR_OPTIMAL_RATIO else "warn")
+        if ol_feasible else
+        KeyResult("Delta-v, closed loop", f"{float(s['delta_v_mps']):.5g} m/s",
+                  "no open-loop reference", "info", no_reference),
         KeyResult("Cost J, closed loop", _g(s.get("cost_value"), "{:.6g}"),
                   f"open loop {_g(ol.get('cost_value'), '{:.6g}')}; J/J_plan = "
-                  f"{_g(s.get('cost_ratio'), '{:.4f}')}", "info",
+                  f"{_g(s.get('cost_ratio'), '{:.4f}')}" if ol_feasible
+                  else "no open-loop reference", "info",
                   _cost_text(s, sc.maneuver.weight_w)),
         KeyResult("Final time tf", _tf_text(s), f"{s.get('steps', '?')} steps of Ts = "
                   f"{float(s['control_period_s']):g} s"),
