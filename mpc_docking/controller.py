@@ -410,13 +410,17 @@ class MpcController(RecedingHorizonController):
         :meth:`set_actuator_limits`)."""
 
     # ------------------------------------------------------------------------------
-    def set_actuator_limits(self, max_thrust_N: float, max_torque_Nm: float) -> None:
-        """New per-body-axis thrust (N) and torque (N m) bounds for the next plans (a
-        degraded or lost thruster axis: the smallest axis' bound)."""
-        if not (max_thrust_N >= 0.0 and max_torque_Nm >= 0.0):
-            raise ValueError(f"bounds must be non-negative, not {max_thrust_N!r}, "
-                             f"{max_torque_Nm!r}")
-        self.model = replace(self.model, max_thrust_N=float(max_thrust_N),
+    def set_actuator_limits(self, max_thrust_N: float | FloatArray,
+                            max_torque_Nm: float) -> None:
+        """New thrust (N: one bound for every body axis, or one per axis, e.g. a degraded
+        or lost axis beside healthy ones) and torque (N m) bounds for the next plans."""
+        thrust = np.asarray(max_thrust_N, dtype=float)
+        if thrust.shape not in ((), (3,)) or not (np.all(thrust >= 0.0)
+                                                  and max_torque_Nm >= 0.0):
+            raise ValueError(f"bounds must be non-negative (thrust: one or three), not "
+                             f"{max_thrust_N!r}, {max_torque_Nm!r}")
+        bound: float | FloatArray = float(thrust) if thrust.ndim == 0 else thrust.copy()
+        self.model = replace(self.model, max_thrust_N=bound,
                              max_torque_Nm=float(max_torque_Nm))
 
     def _slack_parts(self, terminal_slack: FloatArray) -> list[tuple[str, float, float, str]]:

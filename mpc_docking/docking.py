@@ -118,7 +118,9 @@ class DockingModel:
 
     mean_motion: float
     mass_kg: float
-    max_thrust_N: float
+    max_thrust_N: float | FloatArray
+    """Thrust bound per body axis, N: one for all, or one per axis (3,) after a thruster
+    axis degraded (:meth:`~mpc_docking.controller.MpcController.set_actuator_limits`)."""
     max_torque_Nm: float
     inertia_servicer: FloatArray
     inertia_target: FloatArray

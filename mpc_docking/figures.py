@@ -61,7 +61,7 @@ def figure_controls(
                  label=_BODY[i])
         ax2.step(t_nodes[:-1], m[:, i], COMPONENT_STYLES[i], where="post", color="k",
                  label=_BODY[i])
-    for ax, values, bound, unit in ((ax1, v_body, model.max_thrust_N, "N"),
+    for ax, values, bound, unit in ((ax1, v_body, float(np.max(model.max_thrust_N)), "N"),
                                     (ax2, m, model.max_torque_Nm, "N m")):
         _draw_bound(ax, values, bound, unit)
     ax1.set_ylabel("thrust, body axes [N]")

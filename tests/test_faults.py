@@ -217,14 +217,16 @@ def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Axis 2 (the approach axis) drops to 20 % of its thrust at t = 40 s: the shortfall is
     detected from the applied force, counted, its gain estimated (exactly: no other actuator
-    error) and compensated, the controller's bound lowered to 20 % of the nominal; the run
-    ends classified, outside the keep-out, with no exception, and the fault is reported once
-    (the compensated axis delivers what is asked)."""
-    seen: list[float] = []
+    error) and compensated, the controller's bound on that axis lowered to 20 % of the
+    nominal and the healthy axes' kept (one bound for all derated them all: a lost axis
+    left no thrust at all); the run ends classified, outside the keep-out, with no
+    exception, and the fault is reported once (the compensated axis delivers what is
+    asked)."""
+    seen: list[Any] = []
     original = MpcController.set_actuator_limits
 
-    def spy(self: MpcController, thrust: float, torque: float) -> None:
-        seen.append(thrust)
+    def spy(self: MpcController, thrust: Any, torque: float) -> None:
+        seen.append(np.array(thrust, dtype=float))
         original(self, thrust, torque)
 
     monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
@@ -236,10 +238,38 @@ def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
         e["detail"])]
     assert len(thruster) == 1 and thruster[0]["t_s"] >= 40.0, thruster
     nominal = scn.servicer.max_thrust_N
-    assert seen and seen[-1] == pytest.approx(0.2 * nominal, rel=1e-9)
+    assert seen
+    np.testing.assert_allclose(seen[-1], [nominal, 0.2 * nominal, nominal], rtol=1e-9)
     assert "replan" in _kinds(s)
     assert s.faults >= len(thruster)
     assert s.max_body_thrust_N <= nominal
+
+
+@pytest.mark.slow
+def test_a_lost_thruster_axis_keeps_the_healthy_axes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Axis 2 lost at 40 s: the controller's bounds become (nominal, 0, nominal) -- not 0 on
+    every axis -- without a division by zero anywhere (RuntimeWarnings are errors here), and
+    the run ends classified outside the keep-out."""
+    import warnings
+
+    seen: list[Any] = []
+    original = MpcController.set_actuator_limits
+
+    def spy(self: MpcController, thrust: Any, torque: float) -> None:
+        seen.append(np.array(thrust, dtype=float))
+        original(self, thrust, torque)
+
+    monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
+    scn = load_scenario(SHORT)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        s = _fly(plant=_degraded_plant(scn, 1, 0.0, 40.0))
+    assert s.status in RUN_STATUSES and s.status not in ("error", "collision"), s.reason
+    assert s.min_separation_m >= s.keepout_m
+    nominal = scn.servicer.max_thrust_N
+    assert seen and np.array_equal(seen[-1], [nominal, 0.0, nominal])
+    assert any("0.1, 0, 0.1 N on body axes 1, 2, 3" in str(e["detail"]) for e in s.events
+               if e["kind"] == "replan")
 
 
 def test_healthy_thruster_errors_are_not_faults() -> None:

@@ -186,7 +186,7 @@ def _draw_text(cols: dict[str, list[Any]], i: int) -> str:
         f"drift {1e3 * dvel:.3g} mm/s"
     axis = get("failed_axis")
     if math.isfinite(axis) and axis >= 0:
-        text += (f", thruster axis {int(axis)} at {100.0 * get('failure_remaining'):.0f} % "
+        text += (f", thruster axis {int(axis) + 1} at {100.0 * get('failure_remaining'):.0f} % "
                  f"from {get('failure_time_s'):.0f} s")
     return text
 

@@ -132,7 +132,8 @@ class SubproblemData:
 
     Translation: ``x0`` (6), ``Ad`` (N,6,6), ``Bd`` (N,6,3) for a force input; midpoint
     matrices ``Ad_half``, ``Bd_half`` (N,6,6)/(N,6,3) for the keep-out check at mid-interval.
-    Thrust: ``max_thrust_N``; ``R_start``, ``R_end`` (N,3,3) body->LVLH at each interval's
+    Thrust: ``max_thrust_N`` (one bound for every body axis, or one per axis (3,));
+    ``R_start``, ``R_end`` (N,3,3) body->LVLH at each interval's
     ends (``thrust_box="rotated"``).  Keep-out: radius ``keepout_m``, unit normals
     ``normal_nodes`` (N+1,3) and ``normal_mid`` (N,3).  Cost weights ``w_thrust`` (N,) and
     ``w_torque`` (N,), e.g. ``mu_v dt_k``.  Attitude: ``xa0`` (7), ``Aa`` (N,7,7), ``Ba``
@@ -147,7 +148,7 @@ class SubproblemData:
     Bd: FloatArray
     Ad_half: FloatArray
     Bd_half: FloatArray
-    max_thrust_N: float
+    max_thrust_N: float | FloatArray
     w_thrust: FloatArray
     penalty: float
     w_trust: float

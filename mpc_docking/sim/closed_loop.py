@@ -462,11 +462,13 @@ class _Flight:
                     f"thruster axis {i + 1} delivered {abs(f[i]):.4g} N of {abs(ask[i]):.4g} N "
                     f"asked ({100 * r:.3g} %): its gain is now {self.axis_gain[i]:.4g}, its "
                     f"bound {self.thrust_axes[i]:.4g} N"))
-            bound = float(np.min(self.thrust_axes))
+            # per axis: a degraded or lost axis does not derate the healthy ones
+            bounds = self.thrust_axes.copy()
             self.actuators_changed = True
-            self.ctrl.set_actuator_limits(bound, self.ctrl.model.max_torque_Nm)
+            self.ctrl.set_actuator_limits(bounds, self.ctrl.model.max_torque_Nm)
             self.event(float(res.truth.t), "replan",
-                       f"controller thrust bound set to {bound:.4g} N per axis")
+                       "controller thrust bounds set to "
+                       + ", ".join(f"{b:.4g}" for b in bounds) + " N on body axes 1, 2, 3")
         return res
 
     # ------------------------------------------------------------------------------
@@ -478,7 +480,7 @@ class _Flight:
         if self.end_state is None:
             self.end_state = self.plant.truth
         x0 = self.last_est.x if self.last_est is not None else None
-        fmax = float(min(np.min(self.thrust_axes), ctrl.model.max_thrust_N))
+        fmax = float(min(np.min(self.thrust_axes), np.min(ctrl.model.max_thrust_N)))
         if x0 is None:
             x0 = self.plant.truth.relative
             fmax = 0.0  # no estimate: no burn, coast
@@ -578,7 +580,9 @@ def dockability_figures(est: Estimate, ctrl: MpcController, t_dock: float) -> di
     return {
         "t_dock_s": float(t_dock),
         "port_acceleration_mps2": float(np.linalg.norm(a_port)),
-        "max_acceleration_mps2": math.sqrt(3.0) * m.max_thrust_N / m.mass_kg,
+        "max_acceleration_mps2": float(
+            math.sqrt(3.0) * m.max_thrust_N if np.ndim(m.max_thrust_N) == 0
+            else np.linalg.norm(m.max_thrust_N)) / m.mass_kg,
         "target_rate_degps": math.degrees(float(np.linalg.norm(w))),
         "momentum_to_match_Nms": float(np.linalg.norm(np.asarray(m.inertia_servicer) * w)),
         "torque_x_time_Nms": math.sqrt(3.0) * m.max_torque_Nm * max(t_dock - est.t, 0.0),
@@ -630,7 +634,8 @@ def not_dockable_reason(est: Estimate, ctrl: MpcController, t_dock: float, mode:
     the per-body-axis thrust bounds the hardware can deliver (default: the controller's
     bound on every axis); the acceleration bound is their 2-norm over the mass."""
     m = ctrl.model
-    axes = (np.full(3, m.max_thrust_N) if thrust_axes_N is None
+    axes = (np.broadcast_to(np.asarray(m.max_thrust_N, dtype=float), (3,))
+            if thrust_axes_N is None
             else np.asarray(thrust_axes_N, dtype=float))
     T = t_dock - est.t
     xc, dr, dv, w_t = _capture_state(est, ctrl, t_dock, mode, capture, nav_sigma)

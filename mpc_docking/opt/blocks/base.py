@@ -290,7 +290,8 @@ class NonlinearPoint:
     body_thrust: FloatArray
     """Body-frame thrust in the true rotation at the interval starts (N rows), then at the
     interval ends (N rows), N."""
-    max_thrust_N: float
+    max_thrust_N: float | FloatArray
+    """Per body axis: one bound, or one per axis (3,)."""
     terminal: FloatArray
     """Terminal residuals: the docking points' position (m) and velocity (m/s) differences,
     and when synchronized the port-axis sum and the rate difference (rad/s) (6 or 12)."""

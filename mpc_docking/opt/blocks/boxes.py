@@ -54,10 +54,11 @@ class ThrustBox:
         coupled = spec.attitude and spec.thrust_box_attitude
         ia = ctx.V["dxa"] if coupled else None
         ends = ((d.R_start, d.Jq_start, 0), (d.R_end, d.Jq_end, 1))
+        lim = np.tile(vb, N) if np.ndim(vb) else vb  # one bound per body axis, or one
         for R, Jq, shift in ends:
             RT = np.swapaxes(R, 1, 2)
             b = np.einsum("kij,kj->ki", RT, rv).ravel()
-            r0 = E.block(3 * N, -vb - b, vb - b)
+            r0 = E.block(3 * N, -lim - b, lim - b)
             rows = r0 + 3 * k[:, None] + np.arange(3)
             E.add_grid(rows, iv, RT.ravel())
             if ia is not None:
@@ -70,7 +71,11 @@ class ThrustBox:
         if spec.thrust_box == "lvlh":
             return None
         box = np.maximum(0.0, np.abs(p.body_thrust) - p.max_thrust_N)
-        return Violation({self.name: float(np.sum(box) / p.max_thrust_N)}, float(np.max(box)))
+        # scaled by the largest axis bound (the force scale when every axis is lost)
+        norm = float(np.max(p.max_thrust_N)) if np.ndim(p.max_thrust_N) else p.max_thrust_N
+        if not norm > 0.0:
+            norm = S.force_N
+        return Violation({self.name: float(np.sum(box) / norm)}, float(np.max(box)))
 
 
 class TorqueBox(NoViolation):
