@@ -166,8 +166,33 @@ def test_no_usable_initial_plan_is_a_status_not_an_exception(
     assert f"the target port accelerates at {d['port_acceleration_mps2']:.3g} m/s^2" in s.reason
     assert f"against the servicer's {d['max_acceleration_mps2']:.3g} m/s^2" in s.reason
     assert s.steps == 0 and s.faults == 1
-    assert [e["kind"] for e in s.events] == ["initial_plan", "safe_hold"]
+    # the next capture window is tried, as after a lost window, then the hold
+    assert [e["kind"] for e in s.events] == ["initial_plan", "reschedule", "safe_hold"]
+    assert "; no plan for the window at " in s.reason
     _held_safely(s)
+
+
+@pytest.mark.slow
+def test_a_failed_initial_plan_tries_the_next_capture_window(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The initial plan fails for the scheduled window (here: its first attempt, made to
+    fail): the run re-plans for the next window, one target rotation later, and reaches it
+    there (point mode; it held at t = 0 before, though a later window was dockable)."""
+    original = MpcController.initialize
+    calls: list[float] = []
+
+    def first_fails(self: MpcController, est: Estimate) -> Any:
+        calls.append(self.t_dock)
+        if len(calls) == 1:
+            raise MpcDockingError("no usable initial plan (made to fail)")
+        return original(self, est)
+
+    monkeypatch.setattr(MpcController, "initialize", first_fails)
+    s = _fly()
+    assert len(calls) == 2 and calls[1] > calls[0]
+    assert s.status == "point_reached", s.reason
+    assert s.t_capture_s is not None and s.t_capture_s == pytest.approx(calls[1])
+    assert [e["kind"] for e in s.events][:3] == ["initial_plan", "reschedule", "initial_plan"]
 
 
 def test_a_controller_exception_is_an_error_and_the_servicer_still_holds(

@@ -95,7 +95,8 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
     ``target_rate_{1,2,3}_degps`` and ``target_rate_norm_degps`` (true start rates, body),
     ``target_inertia_{1,2,3}_kgm2``, ``servicer_inertia_{1,2,3}_kgm2``, ``mass_kg``,
     ``nav_scale``, ``nav_seed``, ``thrust_scale_{x,y,z}``, ``misalignment_deg``,
-    ``failed_axis`` (0-based body axis, -1: none; messages count axes from 1), ``failure_time_s``, ``failure_remaining`` (NaN: none).
+    ``failed_axis`` (0-based body axis, -1: none; messages count axes from 1),
+    ``failure_time_s``, ``failure_remaining`` (NaN: none).
     """
     d = scenario.dispersions or NO_DISPERSIONS
     rng = run_rng(seed, index)

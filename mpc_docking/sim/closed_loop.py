@@ -831,23 +831,6 @@ def run_closed_loop(
             if verdict:
                 fl.event(est.t, "not_dockable", verdict)
                 raise _Abort("not_dockable", verdict)
-            if not ctrl.has_plan:
-                w0 = time.perf_counter()
-                try:
-                    plan0 = ctrl.initialize(est)
-                    assert ctrl.plan_times is not None  # initialize keeps the plan's grid
-                    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
-                except MpcDockingError as exc:
-                    fl.faults += 1
-                    fl.event(est.t, "initial_plan", f"failed: {exc}")
-                    text = str(exc)
-                    text = (text if text.startswith("no usable initial plan")
-                            else f"no usable initial plan: {text}")
-                    raise _Abort("safe_hold", text + dockability_note(fl.dockability, mode)
-                                 ) from None
-                fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
-                                                f"{_plan_detail(ctrl)} in "
-                                                f"{time.perf_counter() - w0:.2f} s")
             def next_window(est: Estimate, lost: str) -> None:
                 """Re-plan to the next capture window (:func:`window_gap` after t_dock, the
                 multi-start again), or the safe hold: no window left, the next one out of
@@ -876,6 +859,7 @@ def run_closed_loop(
                 try:
                     ctrl.initialize(est)
                 except MpcDockingError as exc:
+                    fl.drain_controller_events()  # the reschedule, before the hold's event
                     raise _Abort("safe_hold", f"{lost}; no plan for the window at "
                                               f"{t_new:g} s: {exc}") from None
                 fl.drain_controller_events()
@@ -885,6 +869,29 @@ def run_closed_loop(
                 deadline = max(deadline, t_new + timeout_s)
                 streak = []
 
+            if not ctrl.has_plan:
+                w0 = time.perf_counter()
+                try:
+                    plan0 = ctrl.initialize(est)
+                    assert ctrl.plan_times is not None  # initialize keeps the plan's grid
+                    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
+                    fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
+                                                    f"{_plan_detail(ctrl)} in "
+                                                    f"{time.perf_counter() - w0:.2f} s")
+                except MpcDockingError as exc:
+                    fl.faults += 1
+                    fl.event(est.t, "initial_plan", f"failed: {exc}")
+                    text = str(exc)
+                    text = (text if text.startswith("no usable initial plan")
+                            else f"no usable initial plan: {text}")
+                    note = dockability_note(fl.dockability, mode)
+                    if windows_left <= 0:
+                        raise _Abort("safe_hold", text + note) from None
+                    # as after a lost window: the next capture window, planned afresh
+                    try:
+                        next_window(est, f"{text} (for t_dock = {ctrl.t_dock:g} s)")
+                    except _Abort as hold:
+                        raise _Abort(hold.status, hold.reason + note) from None
             first = True
             while plant.truth.t < deadline:
                 if not first:
