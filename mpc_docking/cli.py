@@ -620,7 +620,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         check_run_length(scheduled_docking_time(scn, args.tf), 60.0, scn.mpc.control_period_s)
     except MpcDockingError as exc:
-        raise CommandError(f"--tf: {exc}") from None
+        source = "--tf" if args.tf is not None else f"{scn.source or scn.name}: the docking time"
+        raise CommandError(f"{source}: {exc}") from None
     out = _output_dir(scn, args.out, "", "run")
     with progress_display(quiet=args.quiet) as progress:
         result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
