@@ -474,6 +474,9 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     if scenario.dof != 6:
         raise ValueError(f"fly() flies dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking run` for a rendezvous)")
+    if cfg.navigation_noise and not scenario.navigation.has_noise:
+        raise ValueError(f"navigation_noise: {scenario.name!r} has no navigation noise (its "
+                         "[navigation] sigmas are all 0 or absent)")
     t_dock = scheduled_docking_time(scenario, cfg.tf_s if cfg.tf_s is not None or plan is None
                                     else plan.tf_s)
     controller = None

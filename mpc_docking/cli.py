@@ -486,6 +486,10 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     if args.mode == "synchronized":
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
                            "dof-3 rendezvous")
+    if args.ipopt:
+        raise CommandError(f"--ipopt cross-checks a docking plan (dof 6) with the NLP; "
+                           f"{scn.name!r} is a dof-3 rendezvous (its plan is a convex program, "
+                           "solved to optimality)")
     cost = _rendezvous_cost(args, scn)
     out = _output_dir(scn, args.out, "plan", "rendezvous plan")
     outcome = execute_rendezvous_plan(scn, cost=cost, solver=args.solver, tf=args.tf,
@@ -599,6 +603,9 @@ def run(args: argparse.Namespace) -> int:
     from mpc_docking.sim.closed_loop import check_run_length
 
     scn = _with_plant(load_scenario(args.scenario), args.plant)
+    if args.noise and not scn.navigation.has_noise:
+        raise CommandError(f"--noise: {scn.name!r} has no navigation noise (its [navigation] "
+                           "sigmas are all 0 or absent): add them to fly with noise")
     if args.n_intervals is not None:
         raise CommandError(
             f"run has no --N: the closed loop takes one control step per [mpc] "
@@ -684,9 +691,9 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
         write_rendezvous_run_outputs,
     )
 
-    if args.mode == "synchronized":
-        raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
-                           "dof-3 rendezvous")
+    if args.mode is not None:  # point mode too: a rendezvous ends at its final state
+        raise CommandError(f"--mode {args.mode} chooses a docking's terminal condition and "
+                           f"needs docking ports (dof 6); {scn.name!r} is a dof-3 rendezvous")
     cost = _rendezvous_cost(args, scn)
     out = _output_dir(scn, args.out, "", "rendezvous run")
     outcome = execute_rendezvous_run(scn, cost=cost, solver=args.solver, tf=args.tf,

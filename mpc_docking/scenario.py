@@ -214,6 +214,12 @@ class Navigation:
     rate_sigma_radps: float = 0.0
     """1-sigma target body-rate error per axis, rad/s."""
 
+    @property
+    def has_noise(self) -> bool:
+        """Whether any sigma is positive (``--noise`` flies with these)."""
+        return any(v > 0.0 for v in (self.position_sigma_m, self.velocity_sigma_mps,
+                                     self.attitude_sigma_rad, self.rate_sigma_radps))
+
 
 @dataclass(frozen=True)
 class Capture:

@@ -438,3 +438,24 @@ def test_options_no_command_can_use_are_refused_before_any_work(
     rc, _, err = _main(argv)
     assert rc == 2, err
     _one_line(err, needle)
+
+
+def test_options_a_scenario_cannot_use_are_refused(tmp_path: Path, no_work: None) -> None:
+    """Options that were silently ignored: --noise on a scenario without navigation noise
+    (flew without noise, printing "noise on"), a dof-3 run's --mode point and plan's
+    --ipopt."""
+    quiet = tmp_path / "quiet.toml"
+    short = ROOT / "tests" / "data" / "short_docking.toml"
+    quiet.write_text("\n".join(line for line in short.read_text().splitlines()
+                               if "sigma" not in line) + "\n")
+    rc, _, err = _main(["run", str(quiet), "--noise", "--out", str(tmp_path / "a")])
+    assert rc == 2
+    _one_line(err, "--noise", "has no navigation noise")
+    case1 = ROOT / "scenarios" / "bevilacqua2008_case1.toml"
+    rc, _, err = _main(["run", str(case1), "--mode", "point", "--out", str(tmp_path / "b")])
+    assert rc == 2
+    _one_line(err, "--mode point", "dof-3 rendezvous")
+    rc, _, err = _main(["plan", str(case1), "--ipopt", "--out", str(tmp_path / "c")])
+    assert rc == 2
+    _one_line(err, "--ipopt", "dof-3 rendezvous")
+    assert not any(tmp_path.glob("[abc]"))
