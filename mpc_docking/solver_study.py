@@ -484,9 +484,10 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
             f"median {1e3 * s['total_time_s']['median']:.2f} ms, p95 "
             f"{1e3 * s['total_time_s']['p95']:.2f} ms{ratio}"))
     for r in result.closed_loop:
+        # the corridor flies point mode (its terminal condition: the docking points)
+        expected = "docked" if r["mode"] == "synchronized" else "point_reached"
         rows.append(KeyResult(f"closed loop {r['mode']} / {r['solver']}", str(r["status"]),
-                              "docked" if r["mode"] != "point" else "point_reached",
-                              "ok" if r["status"] in ("docked", "point_reached") else "fail",
+                              expected, "ok" if r["status"] == expected else "fail",
                               f"cost {r['cost']:.6g}, step p95 {r['step_time_p95_ms']:.1f} ms, "
                               f"{r['fallbacks']} fallbacks"))
     b.key_results_page(f"Solver comparison: {scenario.name}", rows, status="compared",

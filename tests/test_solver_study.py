@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -137,7 +138,17 @@ def test_saved_study_re_renders_from_its_json_and_csv(tmp_path: Path) -> None:
     assert [v.name for v in back.variants] == ["clarabel", "osqp"]
     assert [(r["record"], r["variant"], r["total_time_s"]) for r in back.rows] == [
         (r["record"], r["variant"], r["total_time_s"]) for r in rows]
+    # the corridor flies point mode: point_reached is its success (it was held against docked)
+    loop = [{"mode": mode, "solver": "clarabel", "status": status, "reason": "", "cost": 1.0,
+             "fallbacks": 0, "step_time_median_ms": 1.0, "step_time_p95_ms": 2.0,
+             "docking_position_error_m": 0.0, "docking_velocity_error_mps": 0.0,
+             "attitude_error_deg": 0.0, "rate_error_degps": 0.0}
+            for mode, status in (("corridor", "point_reached"), ("synchronized", "docked"))]
+    back = dataclasses.replace(back, closed_loop=loop)
     (tmp_path / "again.pdf").write_bytes(report_pdf(back, sc))
     text = PdfReader(tmp_path / "again.pdf").pages[0].extract_text()
+    assert "closed loop corridor / clarabel point_reached point_reached met" in " ".join(
+        text.split())
+    assert "closed loop synchronized / clarabel docked docked met" in " ".join(text.split())
     assert "fastest median: osqp (2/3 solved" in text
     assert "fastest solving every subproblem: clarabel" in text
