@@ -237,6 +237,19 @@ def _degraded_plant(scn: Scenario, axis: int, remaining: float, t_fail: float) -
     return TruthPlant(params, initial_truth_state(scn))
 
 
+def _spy_thrust_bounds(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
+    """The thrust bounds the controller is told (every set_actuator_limits call)."""
+    seen: list[Any] = []
+    original = MpcController.set_actuator_limits
+
+    def spy(self: MpcController, thrust: Any, torque: float) -> None:
+        seen.append(np.array(thrust, dtype=float))
+        original(self, thrust, torque)
+
+    monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
+    return seen
+
+
 @pytest.mark.slow
 def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
         monkeypatch: pytest.MonkeyPatch) -> None:
@@ -247,14 +260,7 @@ def test_a_degraded_thruster_axis_is_detected_and_the_controller_re_plans(
     left no thrust at all); the run ends classified, outside the keep-out, with no
     exception, and the fault is reported once (the compensated axis delivers what is
     asked)."""
-    seen: list[Any] = []
-    original = MpcController.set_actuator_limits
-
-    def spy(self: MpcController, thrust: Any, torque: float) -> None:
-        seen.append(np.array(thrust, dtype=float))
-        original(self, thrust, torque)
-
-    monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
+    seen = _spy_thrust_bounds(monkeypatch)
     scn = load_scenario(SHORT)
     s = _fly(plant=_degraded_plant(scn, 1, 0.2, 40.0))
     assert s.status in RUN_STATUSES and s.status not in ("error", "collision"), s.reason
@@ -277,14 +283,7 @@ def test_a_lost_thruster_axis_keeps_the_healthy_axes(monkeypatch: pytest.MonkeyP
     the run ends classified outside the keep-out."""
     import warnings
 
-    seen: list[Any] = []
-    original = MpcController.set_actuator_limits
-
-    def spy(self: MpcController, thrust: Any, torque: float) -> None:
-        seen.append(np.array(thrust, dtype=float))
-        original(self, thrust, torque)
-
-    monkeypatch.setattr(MpcController, "set_actuator_limits", spy)
+    seen = _spy_thrust_bounds(monkeypatch)
     scn = load_scenario(SHORT)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
