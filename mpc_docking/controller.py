@@ -215,6 +215,11 @@ class RecedingHorizonController:
         return self._plan is not None
 
     @property
+    def current_plan(self) -> Trajectory | None:
+        """The current plan (after :meth:`initialize`: the initial plan), or None."""
+        return self._plan
+
+    @property
     def plan_times(self) -> FloatArray | None:
         """Absolute node times of the current plan, s (after :meth:`initialize`: the initial
         plan's horizon grid); None before the first plan."""

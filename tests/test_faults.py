@@ -193,6 +193,7 @@ def test_a_failed_initial_plan_tries_the_next_capture_window(
     assert s.status == "point_reached", s.reason
     assert s.t_capture_s is not None and s.t_capture_s == pytest.approx(calls[1])
     assert [e["kind"] for e in s.events][:3] == ["initial_plan", "reschedule", "initial_plan"]
+    assert s.initial_plan  # the re-planned window's plan, as the first plan's figures
 
 
 def test_a_controller_exception_is_an_error_and_the_servicer_still_holds(

@@ -39,6 +39,8 @@ def success_status(mode: str | None) -> str:
     """The status a run of ``mode`` succeeds with: ``point_reached`` in point mode (its
     terminal condition: the docking points only), ``docked`` otherwise."""
     return "point_reached" if mode == "point" else SUCCESS_STATUS
+
+
 CONFIDENCE = 0.95
 WORST_RUNS = 10
 

@@ -892,6 +892,9 @@ def run_closed_loop(
                         next_window(est, f"{text} (for t_dock = {ctrl.t_dock:g} s)")
                     except _Abort as hold:
                         raise _Abort(hold.status, hold.reason + note) from None
+                    replanned = ctrl.current_plan
+                    assert replanned is not None and ctrl.plan_times is not None
+                    fl.initial_plan = initial_plan_figures(ctrl, replanned, ctrl.plan_times)
             first = True
             while plant.truth.t < deadline:
                 if not first:
