@@ -335,9 +335,10 @@ class PlanResult:
     def to_dataframe(self) -> pd.DataFrame:
         """The plan's nodes, one row per node (N+1): ``t_s``, ``rho_{x,y,z}_lvlh_m``,
         ``rho_dot_{x,y,z}_lvlh_mps``, the servicer attitude ``servicer_w{1,2,3}_body_radps``,
-        ``servicer_q{i,j,k,l}_body_to_inertial``, and the zero-order-hold controls of the
-        interval starting at the node, ``force_{x,y,z}_lvlh_N`` and
-        ``torque_{x,y,z}_body_Nm`` (NaN on the last node)."""
+        ``servicer_q{i,j,k,l}_body_to_inertial`` (``_body_to_lvlh`` for a scenario whose
+        ``attitude_frame`` is ``lvlh``: the frame the plan's attitude is in), and the
+        zero-order-hold controls of the interval starting at the node,
+        ``force_{x,y,z}_lvlh_N`` and ``torque_{x,y,z}_body_Nm`` (NaN on the last node)."""
         from mpc_docking.io import LOG_COLUMNS
 
         p = self.outcome.plan
@@ -353,7 +354,10 @@ class PlanResult:
                  (tuple(f"force_{c}_lvlh_N" for c in "xyz"), held(traj.v)),
                  (LOG_COLUMNS["torque_body"], held(traj.m))]
         if traj.xa is not None:
-            named.insert(2, (LOG_COLUMNS["xa_servicer"], traj.xa))
+            names = LOG_COLUMNS["xa_servicer"]
+            if self.outcome.scenario.attitude_frame == "lvlh":
+                names = tuple(n.replace("_body_to_inertial", "_body_to_lvlh") for n in names)
+            named.insert(2, (names, traj.xa))
         for names, values in named:
             cols |= {name: values[:, i] for i, name in enumerate(names)}
         return _frame(cols)

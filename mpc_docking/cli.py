@@ -884,6 +884,9 @@ def _campaign_only(spec: object, args: argparse.Namespace) -> int:
             print("matches the campaign's row" if not diff
                   else "differs from the campaign's row: " + ", ".join(diff))
             return EXIT_OK if not diff else EXIT_FAILURE
+    if not saved.exists() or table is not None:
+        print(f"no stored row of run {args.only} in {args.out} (not flown by a campaign "
+              "there): nothing compared")
     return EXIT_OK if row["status"] == success_status(spec.mode) else EXIT_FAILURE
 
 

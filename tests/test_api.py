@@ -202,6 +202,17 @@ def test_plan_result(short_plan: mpc.PlanResult) -> None:
 
 
 @pytest.mark.slow
+def test_a_plan_in_the_lvlh_attitude_model_names_its_quaternion_so() -> None:
+    """The paper's scenario models attitude relative to LVLH: the plan's quaternion columns
+    say body_to_lvlh (they said body_to_inertial)."""
+    p = mpc.plan(ROOT / "scenarios" / "michael2013_tumbling.toml", n_intervals=20,
+                 tf_s=300.0)
+    cols = list(p.to_dataframe().columns)
+    assert "servicer_qi_body_to_lvlh" in cols and "servicer_ql_body_to_lvlh" in cols
+    assert not any("body_to_inertial" in c for c in cols)
+
+
+@pytest.mark.slow
 def test_a_synchronized_plan_through_the_api() -> None:
     """``plan(mode="synchronized")``: the synchronized open-loop optimum at the fixed tf,
     as ``mpc-docking plan --mode synchronized`` gives it."""

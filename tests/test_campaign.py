@@ -395,3 +395,23 @@ def test_a_point_mode_campaign_succeeds_with_point_reached() -> None:
     sync = campaign_summary(table, total=n, identity={"mode": "synchronized"},
                             capture=capture, commands={})
     assert sync["success_status"] == "docked" and sync["successes"] == 1
+
+
+def test_reasons_are_counted_by_kind_not_by_their_figures() -> None:
+    """Two safe holds whose reasons differ only in their figures are one kind of reason (each
+    run's numbers made every reason its own entry); the worst runs keep the full text."""
+    import pyarrow as pa
+
+    from mpc_docking.campaign.results import campaign_summary
+
+    reasons = ["no capture at t_dock = 200 s (docking errors 0.0027 m, 2.4e-3 m/s)",
+               "no capture at t_dock = 364 s (docking errors 0.011 m, 1.1e-3 m/s)", ""]
+    statuses = ["safe_hold", "safe_hold", "docked"]
+    table = pa.table({"index": [0, 1, 2], "seed": [0] * 3, "status": statuses,
+                      "reason": reasons, "solve_times_ms": [[1.0]] * 3})
+    s = campaign_summary(table, total=3, identity={"mode": "synchronized"}, commands={},
+                         capture={"position_tol_m": 0.01, "velocity_tol_mps": 0.001,
+                                  "attitude_tol_deg": 2.0, "rate_tol_degps": 0.1})
+    assert s["reason_counts"] == {
+        "safe_hold: no capture at t_dock = # s (docking errors # m, # m/s)": 2, "docked": 1}
+    assert {w["reason"] for w in s["worst_runs"]} >= set(reasons[:2])

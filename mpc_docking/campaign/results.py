@@ -19,6 +19,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,15 @@ def success_status(mode: str | None) -> str:
     """The status a run of ``mode`` succeeds with: ``point_reached`` in point mode (its
     terminal condition: the docking points only), ``docked`` otherwise."""
     return "point_reached" if mode == "point" else SUCCESS_STATUS
+
+
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def reason_kind(reason: str) -> str:
+    """A reason with its numbers as ``#``: the runs' reasons counted by kind (each run's
+    figures made every reason its own entry)."""
+    return _NUMBER.sub("#", reason)
 
 
 CONFIDENCE = 0.95
@@ -219,7 +229,8 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
               "status": status[i], "reason": reason[i],
               "capture_error_ratio": float(margin[i]), "draw": _draw_text(cols, i),
               "command": commands.get(int(cols["index"][i]), "")} for i in order[:WORST_RUNS]]
-    by_reason = Counter(f"{s}: {r}" if r else s for s, r in zip(status, reason, strict=True))
+    by_reason = Counter(f"{s}: {reason_kind(r)}" if r else s
+                        for s, r in zip(status, reason, strict=True))
     out: dict[str, Any] = json_safe({
         "campaign": identity,
         "runs_total": total, "runs_finished": n,
