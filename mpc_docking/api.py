@@ -485,6 +485,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
                                     else plan.tf_s)
     controller = None
     if plan is not None:
+        _check_plan_for(plan, scenario, cfg.mode)
         # the controller run_closed_loop would build, started from the given plan
         controller = MpcController(scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
                                    keepout_margin_m=closed_loop.keepout_margin(
@@ -499,6 +500,22 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
 
 # --------------------------------------------------------------------------------------
 # outputs
+
+
+def _check_plan_for(plan: PlanResult, scenario: Scenario, mode: str) -> None:
+    """A given plan must be of the flight's mode and start where the scenario's servicer
+    does (``ValueError`` naming the difference; it was flown silently)."""
+    from mpc_docking.docking import docking_model
+
+    if plan.summary.mode != mode:
+        raise ValueError(f"plan: a {plan.summary.mode} plan for a {mode} flight (their "
+                         f"terminal conditions differ): plan with mode={mode!r}")
+    x0 = np.asarray(plan.outcome.plan.trajectory.x[0], dtype=float)
+    start = np.asarray(docking_model(scenario).x0, dtype=float)
+    if not np.allclose(x0, start, rtol=1e-9, atol=1e-12):
+        raise ValueError(f"plan: it starts at {np.array2string(x0, precision=4)} (LVLH m, "
+                         f"m/s) but {scenario.name!r}'s servicer starts at "
+                         f"{np.array2string(start, precision=4)}: plan this scenario")
 
 
 def write_outputs(result: PlanResult | FlightResult, out: str | Path) -> list[Path]:

@@ -254,6 +254,20 @@ def test_start_from_skips_the_controllers_initial_plan(short_plan: mpc.PlanResul
     flight = mpc.fly(mpc.load_scenario(SHORT), plan=short_plan, mode="point")
     assert flight.status == "point_reached", flight.reason
     assert flight.summary.steps >= 1
+    # the given plan is recorded as the run's initial plan (the report's J/J_init)
+    assert flight.summary.initial_plan["tf_s"] == pytest.approx(short_plan.tf_s)
+    assert flight.summary.events[0]["kind"] == "initial_plan"
+    assert "given plan" in str(flight.summary.events[0]["detail"])
+
+
+@pytest.mark.slow
+def test_a_plan_of_another_mode_or_start_is_refused(short_plan: mpc.PlanResult) -> None:
+    """fly(plan=...) flew any plan silently: one of another mode, or from another start."""
+    with pytest.raises(ValueError, match="a point plan for a synchronized flight"):
+        mpc.fly(SHORT, plan=short_plan, mode="synchronized")
+    moved = mpc.scenario_with(SHORT, servicer={"position_lvlh_m": [0.0, -10.0, 0.0]})
+    with pytest.raises(ValueError, match="plan this scenario"):
+        mpc.fly(moved, plan=short_plan, mode="point")
 
 
 @pytest.mark.slow

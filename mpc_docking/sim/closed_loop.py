@@ -869,6 +869,12 @@ def run_closed_loop(
                 deadline = max(deadline, t_new + timeout_s)
                 streak = []
 
+            given = ctrl.current_plan
+            if given is not None and ctrl.plan_times is not None:  # start_from: a given plan
+                fl.initial_plan = initial_plan_figures(ctrl, given, ctrl.plan_times)
+                fl.event(est.t, "initial_plan", f"given plan to {ctrl.plan_times[-1]:g} s "
+                                                f"({ctrl.plan_times.size - 1} intervals), "
+                                                f"flown to t_dock = {ctrl.t_dock:g} s")
             if not ctrl.has_plan:
                 w0 = time.perf_counter()
                 try:
