@@ -468,7 +468,9 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     SolverUnavailableError
         The chosen solver is not installed (one line with the install hint).
     """
-    from mpc_docking.controller import MpcController
+    from mpc_docking.controller import MpcController, horizon_intervals
+    from mpc_docking.docking import docking_model
+    from mpc_docking.errors import MpcDockingError
     from mpc_docking.run_job import scheduled_docking_time
     from mpc_docking.sim import closed_loop
 
@@ -483,6 +485,10 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
                          "[navigation] sigmas are all 0 or absent)")
     t_dock = scheduled_docking_time(scenario, cfg.tf_s if cfg.tf_s is not None or plan is None
                                     else plan.tf_s)
+    try:  # a docking too far ahead for the controller's attitude discretization
+        horizon_intervals(docking_model(scenario), t_dock, cfg.mode)
+    except MpcDockingError as exc:
+        raise ValueError(str(exc)) from None
     controller = None
     if plan is not None:
         _check_plan_for(plan, scenario, cfg.mode)

@@ -598,7 +598,8 @@ def run(args: argparse.Namespace) -> int:
     docked (dof 6; in point mode also point_reached) or captured at the final time (dof 3),
     1 otherwise.
     """
-    from mpc_docking.docking import CorridorSettings
+    from mpc_docking.controller import horizon_intervals
+    from mpc_docking.docking import CorridorSettings, docking_model
     from mpc_docking.run_job import execute_run, scheduled_docking_time, write_run_outputs
     from mpc_docking.sim.closed_loop import check_run_length
 
@@ -625,7 +626,9 @@ def run(args: argparse.Namespace) -> int:
     mode: Literal["point", "synchronized"] = (
         "point" if args.mode == "point" else "synchronized")
     try:
-        check_run_length(scheduled_docking_time(scn, args.tf), 60.0, scn.mpc.control_period_s)
+        t_sched = scheduled_docking_time(scn, args.tf)
+        check_run_length(t_sched, 60.0, scn.mpc.control_period_s)
+        horizon_intervals(docking_model(scn), t_sched, mode)
     except MpcDockingError as exc:
         source = "--tf" if args.tf is not None else f"{scn.source or scn.name}: the docking time"
         raise CommandError(f"{source}: {exc}") from None

@@ -338,6 +338,12 @@ class RecedingHorizonController:
         )
 
 
+MAX_HORIZON_INTERVALS = 400
+"""Most horizon intervals :func:`horizon_intervals` gives (a step on 400 intervals takes
+about 10x one on 30: ~0.2 s of a 2 s control period); a docking that needs more is refused
+(:class:`~mpc_docking.errors.MpcDockingError` naming an earlier window)."""
+
+
 def horizon_intervals(model: DockingModel, t_dock: float, mode: str,
                       multistart: MultiStartSettings | None = None) -> int:
     """The docking controller's horizon intervals: :attr:`ControllerSettings.
@@ -354,6 +360,13 @@ def horizon_intervals(model: DockingModel, t_dock: float, mode: str,
     need = intervals_for_rate(rate, float(t_dock))
     if mode == "synchronized":
         need *= (multistart or MultiStartSettings()).screen_coarsening
+    if need > MAX_HORIZON_INTERVALS:
+        longest = t_dock * MAX_HORIZON_INTERVALS / need
+        raise MpcDockingError(
+            f"a docking at t = {t_dock:g} s on a target tumbling at up to "
+            f"{math.degrees(rate):.3g} deg/s needs {need} horizon intervals for the attitude "
+            f"discretization, more than {MAX_HORIZON_INTERVALS}: schedule it before about "
+            f"{longest:.0f} s")
     return max(ControllerSettings.horizon_intervals, need)
 
 

@@ -459,3 +459,16 @@ def test_options_a_scenario_cannot_use_are_refused(tmp_path: Path, no_work: None
     assert rc == 2
     _one_line(err, "--ipopt", "dof-3 rendezvous")
     assert not any(tmp_path.glob("[abc]"))
+
+
+def test_a_docking_too_far_ahead_for_the_horizon_is_refused(no_work: None) -> None:
+    """The controller's horizon grows with the docking time (its attitude RK4 must stay
+    stable at the target's tumble rate); past MAX_HORIZON_INTERVALS the run is refused up
+    front, naming the latest time that fits, instead of flying a step far over its budget."""
+    import mpc_docking as mpc
+
+    rc, _, err = _main(["run", str(TUMBLING), "--tf", "30000"])
+    assert rc == 2
+    _one_line(err, "--tf", "horizon intervals", "more than 400", "schedule it before")
+    with pytest.raises(ValueError, match="horizon intervals"):
+        mpc.fly(TUMBLING, tf_s=30000.0)
