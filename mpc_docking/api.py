@@ -627,6 +627,15 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
                                           and time_budget_s > 0.0):  # inf: no budget
         raise ValueError(f"time_budget_s must be a positive number of seconds or inf (no "
                          f"budget), not {time_budget_s!r}")
+    from mpc_docking.controller import horizon_intervals
+    from mpc_docking.docking import docking_model
+    from mpc_docking.errors import MpcDockingError
+    from mpc_docking.run_job import scheduled_docking_time
+
+    try:  # the nominal docking too far ahead for the controller's attitude discretization
+        horizon_intervals(docking_model(scenario), scheduled_docking_time(scenario), mode)
+    except MpcDockingError as exc:
+        raise ValueError(str(exc)) from None
     if check_not_dockable > 0:
         from mpc_docking.campaign.recheck import require_nlp
 

@@ -802,9 +802,14 @@ def campaign(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
+    from mpc_docking.controller import horizon_intervals
+    from mpc_docking.docking import docking_model
+    from mpc_docking.run_job import scheduled_docking_time
+
     try:
         grid = tuple(parse_grid_axis(g) for g in args.grid)
         check_grid(grid, scn)
+        horizon_intervals(docking_model(scn), scheduled_docking_time(scn), args.mode)
     except MpcDockingError as exc:
         raise CommandError(str(exc)) from None
     spec = CampaignSpec(scenario=scn, scenario_text=Path(args.scenario).read_text("utf-8"),

@@ -461,7 +461,8 @@ def test_options_a_scenario_cannot_use_are_refused(tmp_path: Path, no_work: None
     assert not any(tmp_path.glob("[abc]"))
 
 
-def test_a_docking_too_far_ahead_for_the_horizon_is_refused(no_work: None) -> None:
+def test_a_docking_too_far_ahead_for_the_horizon_is_refused(tmp_path: Path,
+                                                           no_work: None) -> None:
     """The controller's horizon grows with the docking time (its attitude RK4 must stay
     stable at the target's tumble rate); past MAX_HORIZON_INTERVALS the run is refused up
     front, naming the latest time that fits, instead of flying a step far over its budget."""
@@ -472,3 +473,12 @@ def test_a_docking_too_far_ahead_for_the_horizon_is_refused(no_work: None) -> No
     _one_line(err, "--tf", "horizon intervals", "more than 400", "schedule it before")
     with pytest.raises(ValueError, match="horizon intervals"):
         mpc.fly(TUMBLING, tf_s=30000.0)
+    # a campaign's nominal docking time likewise, before any run
+    long = tmp_path / "long.toml"
+    long.write_text(TUMBLING.read_text().replace("tf_max_s = 420.0", "tf_max_s = 30000.0"))
+    rc, _, err = _main(["campaign", str(long), "--runs", "2", "--out", str(tmp_path / "c")])
+    assert rc == 2
+    _one_line(err, "horizon intervals", "schedule it before")
+    with pytest.raises(ValueError, match="horizon intervals"):
+        mpc.run_campaign(long, runs=2, out=tmp_path / "c")
+    assert not (tmp_path / "c").exists()
