@@ -332,7 +332,7 @@ class HpipmBackend:
             lo1, hi1 = prob.lo[st.single] / a, prob.hi[st.single] / a
         neg = a < 0
         lo1[neg], hi1[neg] = hi1[neg], lo1[neg].copy()
-        zero = a == 0
+        zero = a == 0  # a zero coefficient bounds nothing (0 in [lo, hi] is not checked)
         lo1[zero], hi1[zero] = -np.inf, np.inf
         lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
         np.maximum.at(lbx, st.single_col, lo1)
