@@ -139,7 +139,9 @@ def test_outcomes_are_kept_and_not_checked_again(tmp_path: Path,
     spec, lines = _spec(), []
     block = recheck_campaign(spec, tmp_path, cols, 5, log=lines.append)
     assert block["sampled"] == block["not_dockable"] == 2 and block["confirmed"] == 2
-    assert [r["index"] for r in block["runs"]] == [0, 2] and len(lines) == 2
+    # a line before each check (one takes minutes) and one with its verdict
+    assert [r["index"] for r in block["runs"]] == [0, 2] and len(lines) == 4
+    assert lines[0].startswith("  checking not_dockable run 0 (1 of 2)")
     calls = len(fake.calls)
     saved = json.loads((tmp_path / recheck.CHECK_FILE).read_text())
     assert saved["identity"] == spec.identity() and set(saved["runs"]) == {"0", "2"}

@@ -186,9 +186,11 @@ def recheck_campaign(spec: Any, root: Path, table_cols: dict[str, list[Any]], k:
                                                  table_cols["status"], strict=True)
                if s == "not_dockable"}
     sample = sample_not_dockable(table_cols, spec.seed, k)
-    for index in sample:
+    for j, index in enumerate(sample):
         if str(index) in kept:
             continue
+        # before the work too: one check is an IPOPT multi-start per window (minutes)
+        log(f"  checking not_dockable run {index} ({j + 1} of {len(sample)}) with IPOPT ...")
         try:
             out = recheck_run(spec, index, reasons[index])
         except MpcDockingError as exc:  # e.g. CasADi absent: say so, check nothing more

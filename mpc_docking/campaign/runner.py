@@ -362,11 +362,12 @@ def _task_error_row(spec: CampaignSpec, index: int, exc: BaseException) -> dict[
 
 def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
                     report: bool = True, check_not_dockable: int = 0,
-                    log: Callable[[str], None] = print) -> dict[str, Any]:
+                    log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Write ``summary.json`` (and ``report.pdf``) of the rows in ``store``; returns the
     summary.  ``out_text``: the ``--out`` as given (for the re-fly commands).
     ``check_not_dockable``: try harder on a seeded sample of that many not_dockable runs
-    first (:mod:`mpc_docking.campaign.recheck`; summary ``not_dockable_check``)."""
+    first (:mod:`mpc_docking.campaign.recheck`; summary ``not_dockable_check``), each
+    told to ``log`` (default: stdout, flushed: a check takes minutes)."""
     from dataclasses import asdict
 
     from mpc_docking.campaign.results import campaign_summary
@@ -385,7 +386,7 @@ def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
 
         summary["not_dockable_check"] = recheck_campaign(
             spec, store.root, table.select(["index", "status", "reason"]).to_pydict(),
-            check_not_dockable, log=log)
+            check_not_dockable, log=log or (lambda text: print(text, flush=True)))
     if spec.grid:
         from mpc_docking.campaign.envelope import physical_bound
 
