@@ -279,6 +279,30 @@ def test_physical_bound_of_the_tumbling_target(short: Scenario) -> None:
     assert b.port_coeff_mps2_per_radps2 * w_max**2 == pytest.approx(1e-3, rel=1e-12)
 
 
+def test_an_envelope_over_the_start_range_shows_the_range(short: Scenario) -> None:
+    """A thrust x range grid: beside the bound's map (range averaged in: its markers were
+    drawn over each other) a panel of the success over the start range itself (the range
+    axis was never shown)."""
+    import dataclasses as dc
+
+    from mpc_docking.campaign.runner import CampaignSpec
+    from mpc_docking.report.campaign import _envelope_figure
+
+    axes = (parse_grid_axis("thrust=0.05:0.1:2"), parse_grid_axis("range=4:8:3"))
+    spec = CampaignSpec(short, SHORT.read_text(), str(SHORT), runs=1, seed=0, grid=axes)
+    n = len(grid_cells(axes))
+    cols = {"status": ["docked", "safe_hold"] * (n // 2), "cell": list(range(n))}
+    summary = {"physical_bound": dc.asdict(physical_bound(short)), "success_status": "docked"}
+    fig = _envelope_figure(cols, summary, spec)
+    panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    assert len(panels) == 2 and panels[1].get_ylabel() == "start range [m]"
+    np.testing.assert_allclose(sorted(set(panels[1].collections[0].get_offsets()[:, 1])),
+                               [4.0, 6.0, 8.0])
+    # the bound's map: one marker per thrust, its success averaged over the three ranges
+    averaged = np.asarray(panels[0].collections[0].get_array())
+    np.testing.assert_allclose(sorted(averaged), [1.0 / 3.0, 2.0 / 3.0])
+
+
 # --------------------------------------------------------------------------------------
 # the command's input checks (nothing is flown)
 

@@ -101,7 +101,8 @@ def _distributions_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -
 
 def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
                      spec: CampaignSpec) -> Figure:
-    """Success fraction per cell over (rate, thrust authority) with the bound's parabolas."""
+    """Success fraction per cell over (rate, thrust authority) with the bound's parabolas;
+    with a ``range`` axis, beside it the success fraction over (the other axis, range)."""
     bound = summary["physical_bound"]
     names = [a.name for a in spec.grid]
     status = np.array([s == summary["success_status"] for s in cols["status"]])
@@ -117,11 +118,20 @@ def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
     x = vals.get("rate", np.full(len(cells), bound["rate_degps"]))
     y = vals["thrust"] / mass if "thrust" in vals else np.full(
         len(cells), nominal.servicer.max_thrust_N / mass)
-    fig, ax = _figure(1, 1, 5.0)
+    ranged = "range" in vals
+    fig, ax = _figure(1, 2 if ranged else 1, 5.0)
     a = ax[0][0]
-    sc = a.scatter(x, y, c=frac, cmap="RdYlGn", vmin=0.0, vmax=1.0, s=120, marker="s",
+    mx, my, mf = x, y, frac
+    if ranged:  # one marker per (rate, authority): the success averaged over the ranges
+        keys = sorted(set(zip(x.tolist(), y.tolist(), strict=True)))
+        pos = list(zip(x.tolist(), y.tolist(), strict=True))
+        mx, my = np.array([k[0] for k in keys]), np.array([k[1] for k in keys])
+        mf = np.array([np.nanmean([f for p, f in zip(pos, frac, strict=True) if p == k])
+                       for k in keys])
+    sc = a.scatter(mx, my, c=mf, cmap="RdYlGn", vmin=0.0, vmax=1.0, s=120, marker="s",
                    edgecolors="k")
-    fig.colorbar(sc, ax=a, label="success fraction (docked)")
+    label = f"success fraction ({summary['success_status']})"
+    fig.colorbar(sc, ax=ax[0][-1], label=label)
     w = np.linspace(0.0, max(float(np.max(x)), bound["rate_degps"]) * 1.1, 200)
     for key, style, label in (("port_coeff_mps2_per_radps2", "-",
                                "port acceleration |a(d_T)| = authority"),
@@ -133,8 +143,19 @@ def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
     a.set_ylabel("thrust authority max_thrust / mass [m/s^2]")
     a.legend(loc="upper left", fontsize=7)
     a.grid(True, alpha=0.3)
-    if len(names) == 2 and "range" in names:
-        a.set_title("(range axis folded into the map: success averaged per marker)")
+    if ranged:
+        a.set_title("range folded in: success averaged per marker", fontsize=8)
+        r = ax[0][1]  # the range axis itself, against the other axis (or alone)
+        other = next((n for n in names if n != "range"), None)
+        ox = (vals["thrust"] / mass if other == "thrust" else vals[other] if other
+              else np.zeros(len(cells)))
+        r.scatter(ox, vals["range"], c=frac, cmap="RdYlGn", vmin=0.0, vmax=1.0, s=120,
+                  marker="s", edgecolors="k")
+        r.set_xlabel({"thrust": "thrust authority max_thrust / mass [m/s^2]",
+                      "rate": "target body-rate norm |w| [deg/s]"}.get(other or "", "-"))
+        r.set_ylabel("start range [m]")
+        r.set_title("success over the start range", fontsize=8)
+        r.grid(True, alpha=0.3)
     return fig
 
 
