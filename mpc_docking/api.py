@@ -468,8 +468,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     SolverUnavailableError
         The chosen solver is not installed (one line with the install hint).
     """
-    from mpc_docking.controller import MpcController, horizon_intervals
-    from mpc_docking.docking import docking_model
+    from mpc_docking.controller import MpcController, check_horizon
     from mpc_docking.errors import MpcDockingError
     from mpc_docking.run_job import scheduled_docking_time
     from mpc_docking.sim import closed_loop
@@ -486,7 +485,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     t_dock = scheduled_docking_time(scenario, cfg.tf_s if cfg.tf_s is not None or plan is None
                                     else plan.tf_s)
     try:  # a docking too far ahead for the controller's attitude discretization
-        horizon_intervals(docking_model(scenario), t_dock, cfg.mode)
+        check_horizon(scenario, t_dock, cfg.mode)
     except MpcDockingError as exc:
         raise ValueError(str(exc)) from None
     controller = None
@@ -627,13 +626,12 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
                                           and time_budget_s > 0.0):  # inf: no budget
         raise ValueError(f"time_budget_s must be a positive number of seconds or inf (no "
                          f"budget), not {time_budget_s!r}")
-    from mpc_docking.controller import horizon_intervals
-    from mpc_docking.docking import docking_model
+    from mpc_docking.controller import check_horizon
     from mpc_docking.errors import MpcDockingError
     from mpc_docking.run_job import scheduled_docking_time
 
     try:  # the nominal docking too far ahead for the controller's attitude discretization
-        horizon_intervals(docking_model(scenario), scheduled_docking_time(scenario), mode)
+        check_horizon(scenario, scheduled_docking_time(scenario), mode)
     except MpcDockingError as exc:
         raise ValueError(str(exc)) from None
     if check_not_dockable > 0:

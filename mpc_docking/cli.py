@@ -598,10 +598,10 @@ def run(args: argparse.Namespace) -> int:
     docked (dof 6; in point mode also point_reached) or captured at the final time (dof 3),
     1 otherwise.
     """
-    from mpc_docking.controller import horizon_intervals
-    from mpc_docking.docking import CorridorSettings, docking_model
+    from mpc_docking.controller import check_horizon
+    from mpc_docking.docking import CorridorSettings
     from mpc_docking.run_job import execute_run, scheduled_docking_time, write_run_outputs
-    from mpc_docking.sim.closed_loop import check_run_length
+    from mpc_docking.sim.closed_loop import check_run_length, success_status
 
     scn = _with_plant(load_scenario(args.scenario), args.plant)
     if args.noise and not scn.navigation.has_noise:
@@ -628,7 +628,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         t_sched = scheduled_docking_time(scn, args.tf)
         check_run_length(t_sched, 60.0, scn.mpc.control_period_s)
-        horizon_intervals(docking_model(scn), t_sched, mode)
+        check_horizon(scn, t_sched, mode)
     except MpcDockingError as exc:
         source = "--tf" if args.tf is not None else f"{scn.source or scn.name}: the docking time"
         raise CommandError(f"{source}: {exc}") from None
@@ -673,8 +673,7 @@ def run(args: argparse.Namespace) -> int:
     if not any(p.name == "report.pdf" for p in paths):
         _error("the report could not be rendered (summary.json: report_error)")
         return EXIT_FAILURE
-    ok = s.status == "docked" or (s.mode == "point" and s.status == "point_reached")
-    return EXIT_OK if ok else EXIT_FAILURE
+    return EXIT_OK if s.status == success_status(s.mode) else EXIT_FAILURE
 
 
 def _report_seconds(out: Path) -> float | None:
@@ -802,14 +801,13 @@ def campaign(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
-    from mpc_docking.controller import horizon_intervals
-    from mpc_docking.docking import docking_model
+    from mpc_docking.controller import check_horizon
     from mpc_docking.run_job import scheduled_docking_time
 
     try:
         grid = tuple(parse_grid_axis(g) for g in args.grid)
         check_grid(grid, scn)
-        horizon_intervals(docking_model(scn), scheduled_docking_time(scn), args.mode)
+        check_horizon(scn, scheduled_docking_time(scn), args.mode)
     except MpcDockingError as exc:
         raise CommandError(str(exc)) from None
     spec = CampaignSpec(scenario=scn, scenario_text=Path(args.scenario).read_text("utf-8"),
@@ -858,9 +856,10 @@ def campaign(args: argparse.Namespace) -> int:
 
 def _campaign_only(spec: object, args: argparse.Namespace) -> int:
     """``campaign ... --only INDEX``: re-fly one run and compare it with its stored row."""
-    from mpc_docking.campaign.results import ResultStore, success_status
+    from mpc_docking.campaign.results import ResultStore
     from mpc_docking.campaign.runner import CampaignSpec, fly_draw, result_row, rows_equal
     from mpc_docking.run_job import write_run_outputs
+    from mpc_docking.sim.closed_loop import success_status
 
     assert isinstance(spec, CampaignSpec)
     if not 0 <= args.only < spec.total:
@@ -1065,6 +1064,7 @@ def crossval(args: argparse.Namespace) -> int:
     succeed (``docked``; ``point_reached`` with ``--mode point``) and the plants agree
     within tolerance, 1 otherwise (the last line says which)."""
     from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.sim.closed_loop import success_status
     from mpc_docking.sim.crossval import crossval as run_crossval
     from mpc_docking.sim.crossval import format_crossval
 
@@ -1076,7 +1076,7 @@ def crossval(args: argparse.Namespace) -> int:
     result = run_crossval(scn, t_dock=scheduled_docking_time(scn, args.tf), mode=args.mode,
                           solver=args.solver)
     print(format_crossval(result))
-    success = "point_reached" if args.mode == "point" else "docked"
+    success = success_status(args.mode)
     failed = [f"the {name} run ended {run.status}" for name, run in
               (("native", result.native), ("Basilisk", result.basilisk))
               if run.status != success]

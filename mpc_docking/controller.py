@@ -370,6 +370,13 @@ def horizon_intervals(model: DockingModel, t_dock: float, mode: str,
     return max(ControllerSettings.horizon_intervals, need)
 
 
+def check_horizon(scenario: Scenario, t_dock: float, mode: str) -> None:
+    """Before any work: :class:`~mpc_docking.errors.MpcDockingError` when a docking of
+    ``scenario`` at ``t_dock`` would need more than :data:`MAX_HORIZON_INTERVALS`
+    (:func:`horizon_intervals`)."""
+    horizon_intervals(docking_model(scenario), t_dock, mode)
+
+
 class MpcController(RecedingHorizonController):
     """Receding-horizon controller for the dof-6 docking problem (see module docstring)."""
 

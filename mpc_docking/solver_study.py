@@ -42,7 +42,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -64,8 +64,16 @@ from mpc_docking.opt.problem import (
     SubproblemSpec,
     data_from_record,
 )
-from mpc_docking.opt.solvers import SolverSettings, default_settings
+from mpc_docking.opt.solvers import (
+    SolverName,
+    SolverSettings,
+    check_solver_name,
+    default_settings,
+)
 from mpc_docking.scenario import Scenario
+
+if TYPE_CHECKING:
+    from mpc_docking.controller import MpcController
 
 Mode = Literal["point", "synchronized", "corridor"]
 MODES: tuple[Mode, ...] = ("point", "synchronized", "corridor")
@@ -161,18 +169,33 @@ class Corpus:
     records: list[SubproblemData]
 
 
+def run_mode(mode: Mode) -> Literal["point", "synchronized"]:
+    """The docking mode a corpus mode flies (the corridor: point mode with a corridor)."""
+    return "synchronized" if mode == "synchronized" else "point"
+
+
+def _controller(scenario: Scenario, mode: Mode, t_dock: float, solver: SolverName,
+                backend: str | None = None) -> MpcController:
+    """The controller ``run_closed_loop`` would build for ``mode`` (its keep-out margin
+    included), on the study backend ``backend`` when given."""
+    from mpc_docking.controller import MpcController
+    from mpc_docking.sim.closed_loop import keepout_margin
+
+    ctrl = MpcController(scenario, t_dock=t_dock, solver=solver, mode=run_mode(mode),
+                         corridor=CorridorSettings() if mode == "corridor" else None,
+                         keepout_margin_m=keepout_margin(scenario))
+    if backend is not None:
+        ctrl.subproblem.backend_name = backend
+    return ctrl
+
+
 def record_corpus(scenario: Scenario, mode: Mode, t_dock: float) -> Corpus:
     """Fly ``scenario`` in ``mode`` with Clarabel and keep every subproblem's data."""
-    from mpc_docking.controller import MpcController
-    from mpc_docking.sim.closed_loop import keepout_margin, run_closed_loop
+    from mpc_docking.sim.closed_loop import run_closed_loop
 
-    corridor = CorridorSettings() if mode == "corridor" else None
-    run_mode: Literal["point", "synchronized"] = "synchronized" if mode == "synchronized" \
-        else "point"
-    ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor,
-                         keepout_margin_m=keepout_margin(scenario))
-    result = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode, controller=ctrl,
-                             record_subproblems=True, corridor=corridor)
+    ctrl = _controller(scenario, mode, t_dock, "clarabel")
+    result = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode(mode), controller=ctrl,
+                             record_subproblems=True, corridor=ctrl.corridor)
     flat = result.subproblems or {}
     keys = sorted({k.split("/", 1)[0] for k in flat if "/" in k})
     records = [data_from_record({k.split("/", 1)[1]: v for k, v in flat.items()
@@ -327,27 +350,22 @@ def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode
     """(b): the closed loop per direct solver and mode (a study-only backend, ``hpipm``,
     solves the controller's subproblems at Clarabel's controller settings; the multi-start's
     screening plans stay Clarabel's)."""
-    from mpc_docking.controller import MpcController
-    from mpc_docking.sim.closed_loop import keepout_margin, run_closed_loop
+    from mpc_docking.sim.closed_loop import run_closed_loop
 
     rows = []
     for mode in modes:
-        corridor = CorridorSettings() if mode == "corridor" else None
-        run_mode: Literal["point", "synchronized"] = ("synchronized" if mode == "synchronized"
-                                                      else "point")
         for solver in solvers:
             if solver in ("osqp", "clarabel"):
-                s = run_closed_loop(scenario, t_dock=t_dock, solver=solver,  # type: ignore[arg-type]
-                                    mode=run_mode, corridor=corridor).summary
+                settings_of: SolverName = check_solver_name(solver)
+                ctrl = _controller(scenario, mode, t_dock, settings_of)
             elif solver in STUDY_ONLY and _direct_available(solver):
-                # the controller run_closed_loop would build, on this backend
-                ctrl = MpcController(scenario, t_dock=t_dock, mode=run_mode, corridor=corridor,
-                                     keepout_margin_m=keepout_margin(scenario))
-                ctrl.subproblem.backend_name = solver
-                s = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode, controller=ctrl,
-                                    corridor=corridor).summary
+                settings_of = "clarabel"
+                ctrl = _controller(scenario, mode, t_dock, settings_of, backend=solver)
             else:
                 continue
+            s = run_closed_loop(scenario, t_dock=t_dock, solver=settings_of,
+                                mode=run_mode(mode), controller=ctrl,
+                                corridor=ctrl.corridor).summary
             rows.append({"mode": mode, "solver": solver, "status": s.status,
                          "reason": s.reason, "docking_position_error_m":
                          s.docking_position_error_m, "docking_velocity_error_mps":
@@ -459,6 +477,7 @@ def _figures(result: StudyResult) -> list[tuple[str, Any, str]]:
 def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
     """The study's PDF: cover, per-variant table, closed-loop table, profiles, ECDFs."""
     from mpc_docking.report.builder import Column, KeyResult, ReportBuilder
+    from mpc_docking.sim.closed_loop import success_status
 
     b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
     rows: list[KeyResult] = []
@@ -484,8 +503,7 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
             f"median {1e3 * s['total_time_s']['median']:.2f} ms, p95 "
             f"{1e3 * s['total_time_s']['p95']:.2f} ms{ratio}"))
     for r in result.closed_loop:
-        # the corridor flies point mode (its terminal condition: the docking points)
-        expected = "docked" if r["mode"] == "synchronized" else "point_reached"
+        expected = success_status(run_mode(r["mode"]))  # the corridor flies point mode
         rows.append(KeyResult(f"closed loop {r['mode']} / {r['solver']}", str(r["status"]),
                               expected, "ok" if r["status"] == expected else "fail",
                               f"cost {r['cost']:.6g}, step p95 {r['step_time_p95_ms']:.1f} ms, "

@@ -30,17 +30,7 @@ import pyarrow.parquet as pq
 
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
-
-SUCCESS_STATUS = "docked"
-"""A synchronized campaign's success: every capture tolerance held (point mode:
-:func:`success_status`)."""
-
-
-def success_status(mode: str | None) -> str:
-    """The status a run of ``mode`` succeeds with: ``point_reached`` in point mode (its
-    terminal condition: the docking points only), ``docked`` otherwise."""
-    return "point_reached" if mode == "point" else SUCCESS_STATUS
-
+from mpc_docking.sim.closed_loop import success_status
 
 _NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 

@@ -34,14 +34,19 @@ import numpy as np
 
 from mpc_docking.campaign.dispersions import RunDraw, draw_run
 from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
-from mpc_docking.campaign.results import ResultStore, success_status
+from mpc_docking.campaign.results import ResultStore
 from mpc_docking.controller import MpcController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.opt.solvers import SolverName, require_solver
 from mpc_docking.provenance import code_version
 from mpc_docking.run_job import scheduled_docking_time
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import MODEL_KEEPOUT_MARGIN_M, RunResult, run_closed_loop
+from mpc_docking.sim.closed_loop import (
+    MODEL_KEEPOUT_MARGIN_M,
+    RunResult,
+    run_closed_loop,
+    success_status,
+)
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state
 

@@ -97,6 +97,13 @@ RunStatus = Literal["docked", "point_reached", "not_dockable", "safe_hold", "col
                     "timeout", "error"]
 RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
 """Every docking-run status (see the module docstring)."""
+
+
+def success_status(mode: str | None) -> RunStatus:
+    """The status a run of ``mode`` succeeds with: ``point_reached`` in point mode (its
+    terminal condition: the docking points only), ``docked`` otherwise (every capture
+    tolerance held)."""
+    return "point_reached" if mode == "point" else "docked"
 THRUST_FAULT_FRACTION = 0.2
 """Default ``thrust_fault_fraction`` of :func:`run_closed_loop`: a thruster axis that delivers
 less than ``1 - thrust_fault_fraction`` of the force asked of it is degraded (a fault).  It
@@ -871,18 +878,14 @@ def run_closed_loop(
                 deadline = max(deadline, t_new + timeout_s)
                 streak = []
 
-            given = ctrl.current_plan
-            if given is not None and ctrl.plan_times is not None:  # start_from: a given plan
-                fl.initial_plan = initial_plan_figures(ctrl, given, ctrl.plan_times)
+            if ctrl.has_plan and ctrl.plan_times is not None:  # start_from: a given plan
                 fl.event(est.t, "initial_plan", f"given plan to {ctrl.plan_times[-1]:g} s "
                                                 f"({ctrl.plan_times.size - 1} intervals), "
                                                 f"flown to t_dock = {ctrl.t_dock:g} s")
-            if not ctrl.has_plan:
+            else:
                 w0 = time.perf_counter()
                 try:
-                    plan0 = ctrl.initialize(est)
-                    assert ctrl.plan_times is not None  # initialize keeps the plan's grid
-                    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
+                    ctrl.initialize(est)
                     fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
                                                     f"{_plan_detail(ctrl)} in "
                                                     f"{time.perf_counter() - w0:.2f} s")
@@ -900,9 +903,10 @@ def run_closed_loop(
                         next_window(est, f"{text} (for t_dock = {ctrl.t_dock:g} s)")
                     except _Abort as hold:
                         raise _Abort(hold.status, hold.reason + note) from None
-                    replanned = ctrl.current_plan
-                    assert replanned is not None and ctrl.plan_times is not None
-                    fl.initial_plan = initial_plan_figures(ctrl, replanned, ctrl.plan_times)
+            # the plan flown from (given, computed, or the next window's): its figures
+            plan0 = ctrl.current_plan
+            assert plan0 is not None and ctrl.plan_times is not None
+            fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
             first = True
             while plant.truth.t < deadline:
                 if not first:
