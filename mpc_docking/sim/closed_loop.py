@@ -52,9 +52,11 @@ attitude-held mode, to the fixed final time; it ends as
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Literal, get_args
 
@@ -97,6 +99,26 @@ RunStatus = Literal["docked", "point_reached", "not_dockable", "safe_hold", "col
                     "timeout", "error"]
 RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
 """Every docking-run status (see the module docstring)."""
+
+
+@contextlib.contextmanager
+def steady_collector() -> Iterator[None]:
+    """Keep the garbage collector's full collections off the objects alive when a flight
+    starts (:func:`gc.freeze`; unfrozen when it ends, so nothing is kept beyond it).
+
+    The modules a run imports (numba, scipy, cvxpy, matplotlib) hold about 200 000 objects,
+    and a full collection scans them all: measured, a 0.13 s pause inside one control step
+    whose median is 11 ms.  Frozen, a collection scans only what the flight made.  Left as
+    it is when someone else froze the heap already (their freeze is theirs to undo).
+    """
+    if gc.get_freeze_count():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def success_status(mode: str | None) -> RunStatus:
@@ -691,6 +713,7 @@ def keepout_margin(scenario: Scenario, navigation_noise: bool = False) -> float:
         3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
 
 
+@steady_collector()
 def run_closed_loop(
     scenario: Scenario,
     *,
@@ -1177,6 +1200,7 @@ class RendezvousRunResult:
     controller_settings: dict[str, object]
 
 
+@steady_collector()
 def run_rendezvous_closed_loop(
     scenario: Scenario,
     *,
