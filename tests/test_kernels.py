@@ -302,3 +302,28 @@ def test_attitude_flow_is_the_discretization_flow_bitwise() -> None:
         J = np.array([1200.0, 1500.0, 2000.0])
         assert np.array_equal(attitude_flow(x, m, dts, J),
                               discretize_attitude(x, m, dts, J).flow)
+
+
+def test_the_compiled_kernels_have_one_machine_code_version() -> None:
+    """Read-only, strided, Fortran-ordered, integer and list inputs reach the compiled
+    kernels in their one layout: a second signature would be compiled in the middle of a
+    run (10 s of CPU, measured in the first campaign run of each worker)."""
+    from mpc_docking.opt.attitude_kernels import compile_kernels, discretize_kernel, rollout_kernel
+
+    compile_kernels()
+    xa, m, dt, J = _attitude_case(3, 6)
+    ro_x, ro_m = xa.copy(), m.copy()
+    ro_x.flags.writeable = ro_m.flags.writeable = False
+    wide = np.zeros((7, 14))
+    wide[:, ::2] = xa
+    for x_in, m_in, dt_in, J_in in [
+        (ro_x, ro_m, dt, J), (wide[:, ::2], np.asfortranarray(m), dt, J),
+        (np.asfortranarray(xa), m, list(dt), J.tolist()), (xa, m, dt, J.astype(np.float32)),
+    ]:
+        got = discretize_attitude(x_in, m_in, dt_in, J_in)
+        _close(got.A, discretize_attitude(xa, m, dt, np.asarray(J_in, dtype=float)).A)
+        attitude_flow(x_in, m_in, dt_in, J_in)
+        rollout_attitude(x_in[0], m_in, dt_in, J_in)
+    rollout_attitude(np.array([0, 0, 0, 0, 0, 0, 1]), np.zeros((2, 3), dtype=int), 1, [1, 2, 3])
+    assert len(discretize_kernel.signatures) == 1
+    assert len(rollout_kernel.signatures) == 1

@@ -313,6 +313,8 @@ def run_campaign(
     """
     from distributed import Client, LocalCluster, as_completed
 
+    from mpc_docking.opt.attitude_kernels import compile_kernels
+
     store = ResultStore(out)
     store.prepare(spec.identity(), spec.scenario_text)
     finished = store.finished_indices()
@@ -327,6 +329,7 @@ def run_campaign(
         bar.close()
         return store
     os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the worker processes
+    compile_kernels()  # the workers then load the machine code instead of each compiling it
     cluster = None
     try:
         if scheduler is None:

@@ -186,6 +186,23 @@ rollout_kernel = cast(Callable[..., FloatArray], _jit(_rollout_py))
 """Compiled :func:`_rollout_py`."""
 
 
-def as_float2d(a: Any, cols: int) -> FloatArray:
-    """``a`` as a C-contiguous float64 array of shape (-1, cols) (the kernels' one layout)."""
-    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, cols))
+def as_kernel_array(a: Any, shape: tuple[int, ...]) -> FloatArray:
+    """``a`` as a writable C-contiguous float64 array of ``shape`` (-1 allowed): the one
+    layout the kernels are compiled for.  Any other (a read-only array, a strided view)
+    would compile a second machine-code version in the middle of a run (measured: 10 s in
+    the first campaign run of each worker)."""
+    out: FloatArray = np.require(np.asarray(a, dtype=np.float64).reshape(shape), np.float64,
+                                 ("C", "W", "A"))
+    return out
+
+
+def compile_kernels() -> None:
+    """Compile (or load from the cache) every kernel now, on tiny inputs: a process that
+    starts workers calls it first, so that they find the machine code in the cache instead
+    of each compiling its own (about 10 s of CPU on a fresh machine)."""
+    x = np.zeros((2, 7))
+    x[:, 6] = 1.0
+    m, dts, J = np.zeros((1, 3)), np.ones(1), np.ones(3)
+    discretize_kernel(x, m, dts, J, 1, True)
+    discretize_kernel(x, m, dts, J, 1, False)
+    rollout_kernel(np.ascontiguousarray(x[0]), m, dts, J, 1)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.opt.attitude_kernels import as_float2d, discretize_kernel, rollout_kernel
+from mpc_docking.opt.attitude_kernels import as_kernel_array, discretize_kernel, rollout_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -65,19 +65,19 @@ def intervals_for_rate(rate_radps: float, span_s: float, substeps: int = 2) -> i
 
 
 def _interval_lengths(dt: float | FloatArray, n: int) -> FloatArray:
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
+    return as_kernel_array(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)), (n,))
 
 
 def _inertia(inertia: FloatArray) -> FloatArray:
-    return np.ascontiguousarray(np.asarray(inertia, dtype=np.float64).reshape(3))
+    return as_kernel_array(inertia, (3,))
 
 
 def _discretize(x_ref: FloatArray, m_ref: FloatArray, dt: float | FloatArray,
                 inertia: FloatArray, substeps: int,
                 sensitivities: bool) -> tuple[FloatArray, FloatArray]:
-    m = as_float2d(m_ref, 3)
+    m = as_kernel_array(m_ref, (-1, 3))
     n = m.shape[0]
-    x = as_float2d(np.asarray(x_ref)[:n], 7)
+    x = as_kernel_array(np.asarray(x_ref)[:n], (n, 7))
     return discretize_kernel(x, m, _interval_lengths(dt, n), _inertia(inertia), int(substeps),
                              sensitivities)
 
@@ -153,6 +153,6 @@ def rollout_attitude(
     -------
     ndarray, shape (N+1, 7)
     """
-    mm = as_float2d(m, 3)
-    return rollout_kernel(np.ascontiguousarray(x0, dtype=np.float64).reshape(7), mm,
+    mm = as_kernel_array(m, (-1, 3))
+    return rollout_kernel(as_kernel_array(x0, (7,)), mm,
                           _interval_lengths(dt, mm.shape[0]), _inertia(inertia), int(substeps))
