@@ -218,3 +218,29 @@ def test_a_docking_time_between_control_instants_docks_at_the_last_one_before_it
     kinds = [e["kind"] for e in s.events]
     assert kinds == ["reschedule", "initial_plan", "capture"], s.events
     assert "198 s is not a control instant" in s.events[0]["detail"]
+
+
+def test_the_collector_is_steady_during_a_flight_and_restored_after() -> None:
+    """While a flight runs the heap alive at its start is frozen (a full garbage collection
+    scanned ~200 000 objects of the imported modules: a 0.13 s pause in one control step);
+    afterwards nothing stays frozen, also when the flight raised; a heap someone else froze
+    is left to them."""
+    import gc
+
+    from mpc_docking.sim.closed_loop import steady_collector
+
+    assert gc.get_freeze_count() == 0
+    with steady_collector():
+        assert gc.get_freeze_count() > 0
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(RuntimeError), steady_collector():
+        raise RuntimeError("a failed flight")
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        before = gc.get_freeze_count()
+        with steady_collector():
+            pass
+        assert gc.get_freeze_count() == before
+    finally:
+        gc.unfreeze()
