@@ -308,9 +308,9 @@ def test_the_compiled_kernels_have_one_machine_code_version() -> None:
     """Read-only, strided, Fortran-ordered, integer and list inputs reach the compiled
     kernels in their one layout: a second signature would be compiled in the middle of a
     run (10 s of CPU, measured in the first campaign run of each worker)."""
-    from mpc_docking.opt.attitude_kernels import compile_kernels, discretize_kernel, rollout_kernel
+    from mpc_docking.opt import attitude_kernels
 
-    compile_kernels()
+    attitude_kernels.compile_kernels()
     xa, m, dt, J = _attitude_case(3, 6)
     ro_x, ro_m = xa.copy(), m.copy()
     ro_x.flags.writeable = ro_m.flags.writeable = False
@@ -325,5 +325,4 @@ def test_the_compiled_kernels_have_one_machine_code_version() -> None:
         attitude_flow(x_in, m_in, dt_in, J_in)
         rollout_attitude(x_in[0], m_in, dt_in, J_in)
     rollout_attitude(np.array([0, 0, 0, 0, 0, 0, 1]), np.zeros((2, 3), dtype=int), 1, [1, 2, 3])
-    assert len(discretize_kernel.signatures) == 1
-    assert len(rollout_kernel.signatures) == 1
+    assert len(attitude_kernels._integrate.signatures) == 1  # type: ignore[attr-defined]

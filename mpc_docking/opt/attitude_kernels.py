@@ -7,11 +7,11 @@ floating-point operations in all, which numpy spent in per-call overhead (0.3-0.
 call).  Written here as scalar loops and compiled once per machine (``cache=True``: the
 machine code is kept beside this file, or in Numba's user cache when that is read-only).
 
-One stage function, :func:`_stage`, gives the state rate for all three kernels, so
-:func:`flow_kernel` is :func:`discretize_kernel`'s flow to the last bit, and a rollout has
-zero defect with respect to the discretization.  The dynamics are those of
-:func:`~mpc_docking.models.attitude.attitude_rhs` (Euler's equations, ``q_dot = 0.5 Omega(w)
-q``, scalar-last), their Jacobian that of
+One RK4 step, :func:`_rk4_step_py`, integrates for all three uses (the flows with or
+without their sensitivities, the rollout), so the flow is the same to the last bit with or
+without sensitivities, and a rollout has zero defect with respect to the discretization.
+The dynamics are those of :func:`~mpc_docking.models.attitude.attitude_rhs` (Euler's
+equations, ``q_dot = 0.5 Omega(w) q``, scalar-last), their Jacobian that of
 :func:`~mpc_docking.models.attitude.attitude_jacobians` (tests/test_kernels.py holds all
 three against the generic formulas).
 """
@@ -78,112 +78,88 @@ def _constants(inertia: FloatArray) -> tuple[FloatArray, FloatArray]:
 _constants_jit = cast(Callable[..., tuple[FloatArray, FloatArray]], _jit(_constants))
 
 
-def _discretize_py(x_ref: FloatArray, m: FloatArray, dts: FloatArray, inertia: FloatArray,
-                   substeps: int, sensitivities: bool) -> tuple[FloatArray, FloatArray]:
-    """Flows ``(n, 7)`` and, if ``sensitivities``, ``[Phi | Psi]`` ``(n, 7, 10)`` of every
-    interval from its reference node (RK4, ``substeps`` per interval)."""
+def _rk4_step_py(x: FloatArray, P: FloatArray, c: FloatArray, b: FloatArray,
+                 jinv: FloatArray, h: float, sensitivities: bool, k: FloatArray,
+                 K: FloatArray, y: FloatArray, Q: FloatArray) -> None:
+    """One classical RK4 step of length ``h`` of the state ``x`` (7,) and, if
+    ``sensitivities``, of ``P = [Phi | Psi]`` (7x10), in place; ``k`` (4, 7), ``K``
+    (4, 7, 10), ``y`` and ``Q`` are work arrays."""
+    for stage in range(4):
+        a = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
+        for i in range(7):
+            y[i] = x[i] if stage == 0 else x[i] + a * k[stage - 1, i]
+        _stage(y, c, b, k[stage])
+        if sensitivities:
+            for i in range(7):
+                for j in range(10):
+                    Q[i, j] = P[i, j] if stage == 0 else P[i, j] + a * K[stage - 1, i, j]
+            _sensitivity(y, c, jinv, Q, K[stage])
+    h6 = h / 6.0
+    for i in range(7):
+        x[i] = x[i] + h6 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    if sensitivities:
+        for i in range(7):
+            for j in range(10):
+                P[i, j] = P[i, j] + h6 * (K[0, i, j] + 2.0 * K[1, i, j] + 2.0 * K[2, i, j]
+                                          + K[3, i, j])
+
+
+_rk4_step = cast(Callable[..., None], _jit(_rk4_step_py))
+
+
+def _integrate_py(x_ref: FloatArray, m: FloatArray, dts: FloatArray, inertia: FloatArray,
+                  substeps: int, sensitivities: bool,
+                  chained: bool) -> tuple[FloatArray, FloatArray]:
+    """RK4 (``substeps`` per interval) of every interval ``k`` under ``m[k]``: from its
+    reference node ``x_ref[k]`` (the flows, and ``[Phi | Psi]`` (n, 7, 10) if
+    ``sensitivities``), or, ``chained``, from the previous interval's end (a rollout from
+    ``x_ref[0]``).  Returns the interval ends (n, 7) and the sensitivities."""
     n = m.shape[0]
     c, jinv = _constants_jit(inertia)
-    flow = np.empty((n, 7))
+    ends = np.empty((n, 7))
     P_all = np.zeros((n if sensitivities else 0, 7, 10))
-    b = np.empty(3)
-    x, y = np.empty(7), np.empty(7)
-    k1, k2, k3, k4 = np.empty(7), np.empty(7), np.empty(7), np.empty(7)
+    b, x, y = np.empty(3), np.empty(7), np.empty(7)
+    k, K = np.empty((4, 7)), np.empty((4, 7, 10))
     P, Q = np.zeros((7, 10)), np.empty((7, 10))
-    K1, K2, K3, K4 = np.empty((7, 10)), np.empty((7, 10)), np.empty((7, 10)), np.empty((7, 10))
-    for k in range(n):
-        h = dts[k] / substeps
-        hh, h6 = 0.5 * h, h / 6.0
+    for i in range(7):
+        x[i] = x_ref[0, i]
+    for kk in range(n):
+        h = dts[kk] / substeps
         for i in range(3):
-            b[i] = m[k, i] / inertia[i]
-        for i in range(7):
-            x[i] = x_ref[k, i]
+            b[i] = m[kk, i] / inertia[i]
+        if not chained:
+            for i in range(7):
+                x[i] = x_ref[kk, i]
         if sensitivities:
             P[:, :] = 0.0
             for i in range(7):
                 P[i, i] = 1.0
         for _ in range(substeps):
-            _stage(x, c, b, k1)
-            for i in range(7):
-                y[i] = x[i] + hh * k1[i]
-            if sensitivities:
-                _sensitivity(x, c, jinv, P, K1)
-                for i in range(7):
-                    for j in range(10):
-                        Q[i, j] = P[i, j] + hh * K1[i, j]
-                _sensitivity(y, c, jinv, Q, K2)
-            _stage(y, c, b, k2)
-            for i in range(7):
-                y[i] = x[i] + hh * k2[i]
-            if sensitivities:
-                for i in range(7):
-                    for j in range(10):
-                        Q[i, j] = P[i, j] + hh * K2[i, j]
-                _sensitivity(y, c, jinv, Q, K3)
-            _stage(y, c, b, k3)
-            for i in range(7):
-                y[i] = x[i] + h * k3[i]
-            if sensitivities:
-                for i in range(7):
-                    for j in range(10):
-                        Q[i, j] = P[i, j] + h * K3[i, j]
-                _sensitivity(y, c, jinv, Q, K4)
-            _stage(y, c, b, k4)
-            for i in range(7):
-                x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            if sensitivities:
-                for i in range(7):
-                    for j in range(10):
-                        P[i, j] = P[i, j] + h6 * (K1[i, j] + 2.0 * K2[i, j] + 2.0 * K3[i, j]
-                                                  + K4[i, j])
+            _rk4_step(x, P, c, b, jinv, h, sensitivities, k, K, y, Q)
         for i in range(7):
-            flow[k, i] = x[i]
+            ends[kk, i] = x[i]
         if sensitivities:
-            P_all[k] = P
-    return flow, P_all
+            P_all[kk] = P
+    return ends, P_all
 
 
-discretize_kernel = cast(Callable[..., tuple[FloatArray, FloatArray]], _jit(_discretize_py))
-"""Compiled :func:`_discretize_py`."""
+_integrate = cast(Callable[..., tuple[FloatArray, FloatArray]], _jit(_integrate_py))
 
 
-def _rollout_py(x0: FloatArray, m: FloatArray, dts: FloatArray, inertia: FloatArray,
-                substeps: int) -> FloatArray:
-    """Nodes ``(n + 1, 7)`` of the single-shooting RK4 rollout from ``x0``."""
-    n = m.shape[0]
-    c, _ = _constants_jit(inertia)
-    out = np.empty((n + 1, 7))
-    b = np.empty(3)
-    x, y = np.empty(7), np.empty(7)
-    k1, k2, k3, k4 = np.empty(7), np.empty(7), np.empty(7), np.empty(7)
-    for i in range(7):
-        x[i] = x0[i]
-        out[0, i] = x0[i]
-    for k in range(n):
-        h = dts[k] / substeps
-        hh, h6 = 0.5 * h, h / 6.0
-        for i in range(3):
-            b[i] = m[k, i] / inertia[i]
-        for _ in range(substeps):
-            _stage(x, c, b, k1)
-            for i in range(7):
-                y[i] = x[i] + hh * k1[i]
-            _stage(y, c, b, k2)
-            for i in range(7):
-                y[i] = x[i] + hh * k2[i]
-            _stage(y, c, b, k3)
-            for i in range(7):
-                y[i] = x[i] + h * k3[i]
-            _stage(y, c, b, k4)
-            for i in range(7):
-                x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for i in range(7):
-            out[k + 1, i] = x[i]
+def discretize_kernel(x_ref: FloatArray, m: FloatArray, dts: FloatArray, inertia: FloatArray,
+                      substeps: int, sensitivities: bool) -> tuple[FloatArray, FloatArray]:
+    """Flows ``(n, 7)`` of every interval from its reference node and, if
+    ``sensitivities``, ``[Phi | Psi]`` ``(n, 7, 10)`` (else an empty array)."""
+    return _integrate(x_ref, m, dts, inertia, substeps, sensitivities, False)
+
+
+def rollout_kernel(x0: FloatArray, m: FloatArray, dts: FloatArray, inertia: FloatArray,
+                   substeps: int) -> FloatArray:
+    """Nodes ``(n + 1, 7)`` of the single-shooting RK4 rollout from ``x0`` (7,)."""
+    ends, _ = _integrate(x0.reshape(1, 7), m, dts, inertia, substeps, False, True)
+    out = np.empty((m.shape[0] + 1, 7))
+    out[0], out[1:] = x0, ends
     return out
-
-
-rollout_kernel = cast(Callable[..., FloatArray], _jit(_rollout_py))
-"""Compiled :func:`_rollout_py`."""
 
 
 def as_kernel_array(a: Any, shape: tuple[int, ...]) -> FloatArray:
@@ -202,7 +178,4 @@ def compile_kernels() -> None:
     of each compiling its own (about 10 s of CPU on a fresh machine)."""
     x = np.zeros((2, 7))
     x[:, 6] = 1.0
-    m, dts, J = np.zeros((1, 3)), np.ones(1), np.ones(3)
-    discretize_kernel(x, m, dts, J, 1, True)
-    discretize_kernel(x, m, dts, J, 1, False)
-    rollout_kernel(np.ascontiguousarray(x[0]), m, dts, J, 1)
+    discretize_kernel(x, np.zeros((1, 3)), np.ones(1), np.ones(3), 1, True)

@@ -134,9 +134,8 @@ def rollout_attitude(
     """Simulate the nonlinear attitude dynamics under ZOH torques (single shooting).
 
     The same RK4 scheme and substeps as :func:`discretize_attitude`, so the rolled-out nodes
-    have zero defect with respect to that discretization.  The stages are written out in
-    scalar arithmetic (the operations of :func:`~mpc_docking.models.attitude.scalar_attitude_rhs`
-    in the same order), compiled (:func:`~mpc_docking.opt.attitude_kernels.rollout_kernel`).
+    have zero defect with respect to that discretization (the same compiled RK4 step,
+    :func:`~mpc_docking.opt.attitude_kernels.rollout_kernel`).
 
     Parameters
     ----------
