@@ -325,4 +325,8 @@ def test_the_compiled_kernels_have_one_machine_code_version() -> None:
         attitude_flow(x_in, m_in, dt_in, J_in)
         rollout_attitude(x_in[0], m_in, dt_in, J_in)
     rollout_attitude(np.array([0, 0, 0, 0, 0, 0, 1]), np.zeros((2, 3), dtype=int), 1, [1, 2, 3])
+    # no interval: empty flows and sensitivities, a rollout of the start alone
+    empty = discretize_attitude(xa[:1], m[:0], dt[:0], J)
+    assert empty.flow.shape == (0, 7) and empty.A.shape == (0, 7, 7) and empty.B.shape == (0, 7, 3)
+    assert np.array_equal(rollout_attitude(xa[0], m[:0], dt[:0], J), xa[:1])
     assert len(attitude_kernels._integrate.signatures) == 1  # type: ignore[attr-defined]

@@ -121,8 +121,9 @@ def _integrate_py(x_ref: FloatArray, m: FloatArray, dts: FloatArray, inertia: Fl
     b, x, y = np.empty(3), np.empty(7), np.empty(7)
     k, K = np.empty((4, 7)), np.empty((4, 7, 10))
     P, Q = np.zeros((7, 10)), np.empty((7, 10))
-    for i in range(7):
-        x[i] = x_ref[0, i]
+    if chained:
+        for i in range(7):
+            x[i] = x_ref[0, i]
     for kk in range(n):
         h = dts[kk] / substeps
         for i in range(3):
