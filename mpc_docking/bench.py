@@ -9,6 +9,7 @@ reference it is compared with:
   Table 2 (OCPID-DAE1 SQP, 2013 hardware) and CasADi/IPOPT on the same discretization in the
   same run (skipped when CasADi is not installed), plus the global tf search at N = 210;
 * ``run``: the closed-loop MPC on the default scenario per solver: per-step controller time
+  and the share of it spent outside the convex solves (:func:`outside_solver_share`)
   (median, p95) beside the control period, and the whole run's wall time;
 * ``rendezvous``: the 3-DOF cases of the second seed, ours beside its Table 2, and the
   closed loop of each case (per cost, with and without navigation noise): final errors,
@@ -28,6 +29,7 @@ from mpc_docking.plan_job import PAPER_TABLE2_S
 from mpc_docking.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
+    from mpc_docking.controller import ControlStep
     from mpc_docking.planner import Plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -150,23 +152,35 @@ def bench_run(
         f"{STEP_P95_GOAL_MS:g} ms, wall <= {RUN_WALL_GOAL_S:g} s",
         f"{'solver':>9} {'status':>9} {'steps':>6} {'step med':>9} {'step p95':>9} "
         f"{'step max':>9} {'solve med':>10} {'solve p95':>10} {'p95/Ts [%]':>11} "
-        f"{'wall [s]':>9} {'fallbacks':>10} {'|e_p| [m]':>10} {'|e_v| [m/s]':>11} "
-        f"{'min sep [m]':>12} {'cost':>9}",
+        f"{'outside [%]':>12} {'wall [s]':>9} {'fallbacks':>10} {'|e_p| [m]':>10} "
+        f"{'|e_v| [m/s]':>11} {'min sep [m]':>12} {'cost':>9}",
     ]
     for solver in solvers:
-        s = execute_run(sc, solver=solver).summary
+        run = execute_run(sc, solver=solver)
+        s = run.summary
         lines.append(
             f"{solver:>9} {s.status:>9} {s.steps:6d} {s.step_time_median_ms:9.1f} "
             f"{s.step_time_p95_ms:9.1f} {s.step_time_max_ms:9.1f} "
             f"{s.solve_time_median_ms:10.1f} {s.solve_time_p95_ms:10.1f} "
             f"{100 * s.step_time_p95_ms / (1e3 * s.control_period_s):11.2f} "
+            f"{outside_solver_share(run.steps):12.1f} "
             f"{s.wall_time_s:9.2f} {s.fallbacks:10d} {s.docking_position_error_m:10.2e} "
             f"{s.docking_velocity_error_mps:11.2e} {s.min_separation_m:12.6f} {s.cost:9.6f}"
         )
     lines.append("times in ms; step = whole controller call (target prediction, linearization, "
                  "QP assembly, solver, projection); solve = the convex solves of the step (QP "
-                 "assembly and solver, measured outside the solver)")
+                 "assembly and solver, measured outside the solver); outside = the median "
+                 "over the steps of the step's share spent outside its solves")
     return "\n".join(lines)
+
+
+def outside_solver_share(steps: Sequence[ControlStep]) -> float:
+    """Median over ``steps`` of ``100 (step time - solve time) / step time``: the share of
+    a control step spent outside its convex solves (target prediction, linearization,
+    projection, the SCP's bookkeeping), %; NaN without a timed step."""
+    shares = [100.0 * (st.step_time_s - st.solve_time_s) / st.step_time_s
+              for st in steps if st.step_time_s > 0.0]
+    return statistics.median(shares) if shares else float("nan")
 
 
 def bench_rendezvous(
