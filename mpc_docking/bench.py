@@ -9,8 +9,8 @@ reference it is compared with:
   Table 2 (OCPID-DAE1 SQP, 2013 hardware) and CasADi/IPOPT on the same discretization in the
   same run (skipped when CasADi is not installed), plus the global tf search at N = 210;
 * ``run``: the closed-loop MPC on the default scenario per solver: per-step controller time
-  and the share of it spent outside the convex solves (:func:`outside_solver_share`)
-  (median, p95) beside the control period, and the whole run's wall time;
+  (median, p95) beside the control period, the share of a step spent outside its convex
+  solves (:func:`outside_solver_share`), and the whole run's wall time;
 * ``rendezvous``: the 3-DOF cases of the second seed, ours beside its Table 2, and the
   closed loop of each case (per cost, with and without navigation noise): final errors,
   delta-v against the open-loop optimum, controller wall time per step against Ts.
