@@ -1,10 +1,12 @@
 """The hand-written numerical kernels against their plain reference implementations.
 
 The kernels (attitude discretization and rollout, rotation Jacobians, the truth plant's
-right-hand side) are written out per component for speed; each reference below is the
-straightforward vectorized formula built from the generic functions of the models.  The
-kernels perform the same floating-point operations, so they agree to a few units of rounding
-of the magnitudes compared (checked with a tolerance of ``64 eps`` times the largest magnitude).
+right-hand side) are written out per component for speed (the attitude ones compiled,
+:mod:`mpc_docking.opt.attitude_kernels`); each reference below is the straightforward
+vectorized formula built from the generic functions of the models.  The kernels perform the
+same floating-point operations, up to the order of their sums, so they agree to a few units
+of rounding of the magnitudes compared (checked with a tolerance of ``64 eps`` times the
+largest magnitude).
 """
 
 from __future__ import annotations

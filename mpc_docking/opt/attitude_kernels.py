@@ -66,7 +66,8 @@ def _sensitivity_py(y: FloatArray, c: FloatArray, jinv: FloatArray, P: FloatArra
 _sensitivity = cast(Callable[..., None], _jit(_sensitivity_py))
 
 
-def _constants(inertia: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _constants_py(inertia: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Euler's coefficients ``c = ((J2-J3)/J1, (J3-J1)/J2, (J1-J2)/J3)`` and ``1 / J``."""
     J1, J2, J3 = inertia[0], inertia[1], inertia[2]
     c = np.empty(3)
     c[0], c[1], c[2] = (J2 - J3) / J1, (J3 - J1) / J2, (J1 - J2) / J3
@@ -75,7 +76,7 @@ def _constants(inertia: FloatArray) -> tuple[FloatArray, FloatArray]:
     return c, jinv
 
 
-_constants_jit = cast(Callable[..., tuple[FloatArray, FloatArray]], _jit(_constants))
+_constants = cast(Callable[..., tuple[FloatArray, FloatArray]], _jit(_constants_py))
 
 
 def _rk4_step_py(x: FloatArray, P: FloatArray, c: FloatArray, b: FloatArray,
@@ -115,7 +116,7 @@ def _integrate_py(x_ref: FloatArray, m: FloatArray, dts: FloatArray, inertia: Fl
     ``sensitivities``), or, ``chained``, from the previous interval's end (a rollout from
     ``x_ref[0]``).  Returns the interval ends (n, 7) and the sensitivities."""
     n = m.shape[0]
-    c, jinv = _constants_jit(inertia)
+    c, jinv = _constants(inertia)
     ends = np.empty((n, 7))
     P_all = np.zeros((n if sensitivities else 0, 7, 10))
     b, x, y = np.empty(3), np.empty(7), np.empty(7)
