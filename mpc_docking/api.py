@@ -38,7 +38,7 @@ import json
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -46,9 +46,11 @@ import numpy as np
 
 from mpc_docking.docking import CorridorSettings
 from mpc_docking.opt.solvers import (
+    MPC_SOLVER,
     SOLVERS,
     SolverName,
     check_solver_name,
+    mpc_solver,
     plan_solver,
     require_solver,
 )
@@ -261,8 +263,10 @@ class PlanSettings:
 class FlightSettings:
     """Options of :func:`fly` (those of ``mpc-docking run``)."""
 
-    solver: SolverName = "clarabel"
-    """Convex solver of the controller's subproblems."""
+    solver: SolverName | None = None
+    """Convex solver of the controller's control steps (None:
+    :func:`~mpc_docking.opt.solvers.mpc_solver`, PIQP, Clarabel with a corridor; the initial
+    plan is Clarabel's)."""
     mode: DockingMode = "synchronized"
     """``synchronized``: docking needs every capture tolerance (position, velocity, port
     alignment, angular rate); ``point``: the docking points meet in position and velocity
@@ -280,7 +284,8 @@ class FlightSettings:
     """Keep every convex subproblem's data (``FlightResult.run.subproblems``)."""
 
     def __post_init__(self) -> None:
-        _check_solver(self.solver)
+        if self.solver is not None:
+            _check_solver(self.solver)
         _check_mode(self.mode)
         _check_seconds("tf_s", self.tf_s)
         _check_seconds("timeout_s", self.timeout_s)
@@ -475,7 +480,8 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
 
     scenario = _scenario(scenario)
     cfg = FlightSettings(**settings)
-    require_solver(cfg.solver)
+    solver = cfg.solver or mpc_solver(corridor=cfg.corridor is not None)
+    cfg = replace(cfg, solver=require_solver(solver))
     if scenario.dof != 6:
         raise ValueError(f"fly() flies dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking run` for a rendezvous)")
@@ -586,7 +592,7 @@ class CampaignResult:
 
 def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path, seed: int = 0,
              workers: int = 2, scheduler: str | None = None,
-             mode: DockingMode = "synchronized", solver: SolverName = "clarabel",
+             mode: DockingMode = "synchronized", solver: SolverName = MPC_SOLVER,
              time_budget_s: float | None = None, report: bool = True,
              progress: bool = False, check_not_dockable: int = 0) -> CampaignResult:
     """Fly ``runs`` closed loops over the scenario's ``[dispersions]`` on Dask (a

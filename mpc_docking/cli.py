@@ -51,11 +51,13 @@ from mpc_docking import __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
 from mpc_docking.io import OutputPathError, ResultKind, check_output_dir
 from mpc_docking.opt.solvers import (
+    MPC_SOLVER,
     POINT_PLAN_SOLVER,
     SOLVERS,
     SolverName,
     SolverUnavailableError,
     installed_solvers,
+    mpc_solver,
     plan_solver,
     require_solver,
     solver_help,
@@ -536,7 +538,8 @@ def _corridor(text: str) -> tuple[float, float]:
 
 def _run_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
-    add_solver_argument(parser)
+    add_solver_argument(parser, None, f"{MPC_SOLVER} for a dof-6 docking (its initial plan: "
+                        "clarabel), clarabel with --corridor and for a dof-3 rendezvous")
     parser.add_argument("--mode", choices=("point", "synchronized"), default=None,
                         help="dof 6: docking conditions (default: synchronized, ports "
                              "aligned and rates matched; point: docking points only, as in "
@@ -604,6 +607,9 @@ def run(args: argparse.Namespace) -> int:
     from mpc_docking.sim.closed_loop import check_run_length, success_status
 
     scn = _with_plant(load_scenario(args.scenario), args.plant)
+    if args.solver is None:
+        args.solver = mpc_solver(scn.dof, corridor=args.corridor is not None)
+        require_solver(args.solver)
     if args.noise and not scn.navigation.has_noise:
         raise CommandError(f"--noise: {scn.name!r} has no navigation noise (its [navigation] "
                            "sigmas are all 0 or absent): add them to fly with noise")
@@ -744,7 +750,7 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an existing Dask scheduler instead of a LocalCluster")
     parser.add_argument("--mode", choices=("point", "synchronized"), default="synchronized",
                         help="docking conditions (default: synchronized)")
-    add_solver_argument(parser)
+    add_solver_argument(parser, MPC_SOLVER, MPC_SOLVER)
     parser.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:COUNT",
                         help="envelope axis (rate deg/s, thrust N, range m); up to two")
     parser.add_argument("--time-budget", type=_budget, default=None, metavar="SECONDS",
@@ -1050,7 +1056,7 @@ def _crossval_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_argument(parser)
     parser.add_argument("--mode", choices=("point", "synchronized"), default="point",
                         help="docking conditions of both closed loops (default: point)")
-    add_solver_argument(parser)
+    add_solver_argument(parser, MPC_SOLVER, MPC_SOLVER)
     parser.add_argument("--tf", type=_positive_seconds, default=None,
                         help="scheduled docking time, s (default as for run)")
 

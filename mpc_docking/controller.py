@@ -81,6 +81,7 @@ from mpc_docking.opt.solvers import (
     SolverName,
     SolverSettings,
     default_settings,
+    mpc_solver,
     require_solver,
     with_changes,
 )
@@ -385,15 +386,17 @@ class MpcController(RecedingHorizonController):
         scenario: Scenario,
         *,
         t_dock: float,
-        solver: SolverName = "clarabel",
+        solver: SolverName | None = None,
         mode: DockingMode = "point",
         settings: ControllerSettings | None = None,
         keepout_margin_m: float = 0.0,
         corridor: CorridorSettings | None = None,
         multistart: MultiStartSettings | None = None,
     ) -> None:
-        """``corridor``: optional approach corridor (a cone about the target's rotating
-        port axis on the last ``corridor.active_time_s`` before docking, see
+        """``solver``: the control steps' solver (default
+        :func:`~mpc_docking.opt.solvers.mpc_solver`: PIQP, Clarabel with a corridor);
+        ``corridor``: optional approach corridor (a cone about the target's rotating port
+        axis on the last ``corridor.active_time_s`` before docking, see
         :class:`~mpc_docking.docking.CorridorSettings`); ``multistart``: the synchronized
         initial plan's multi-start (default :class:`~mpc_docking.synchronized.
         MultiStartSettings`)."""
@@ -414,7 +417,8 @@ class MpcController(RecedingHorizonController):
         self.model: DockingModel = replace(
             model, keepout_m=model.keepout_m + self.settings.keepout_margin_m)
         self.t_dock = float(t_dock)
-        self.solver = mpc_solver_settings(require_solver(solver))  # installed: else one line
+        self.solver = mpc_solver_settings(  # installed: else one line
+            require_solver(solver or mpc_solver(corridor=corridor is not None)))
         self.mode = mode
         # synchronized docking spins the servicer up to the target's ~2 deg/s: rates scale 10x
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
@@ -714,6 +718,20 @@ keep-out rows, the same subproblems need ~200 (row scaling, rho, alpha, sigma an
 condensed formulation did not remove it: ADMM's weakness, not a setting)."""
 
 
+MPC_PIQP_MAX_ITER = 40
+"""PIQP's iteration limit in the receding-horizon controller (its own default is 250): a
+subproblem that needs more is solved again by the fallback, Clarabel.  Derived from the
+costs, measured on the synchronized closed loops of the seed (michael2013_tumbling) and a
+drift start (sync_drift): PIQP's solves need 17 iterations (median; 90 % within 20), one
+iteration costs about 0.2 ms, Clarabel's whole solve of the same subproblem about 30 PIQP
+iterations; the few stalled solves (a duality gap stuck at 1e-8 to 1e-5, 28 of 420 on the
+seed) ran all 250 iterations (50 ms) before the fallback.  Twice the 90th percentile leaves
+the usual solve untouched and bounds a stall's waste to about 8 ms.  Measured against the
+limit 250 (each run's CPU, the multi-start included): the seed 5.56 s against 6.92, the
+drift start 4.00 against 4.37, the main job 4.08 against 4.25, the same capture errors and
+costs (to the printed digits), 0 fallback steps."""
+
+
 def mpc_solver_settings(name: SolverName) -> SolverSettings:
     """The convex solver settings of the receding-horizon controller.
 
@@ -732,13 +750,14 @@ def mpc_solver_settings(name: SolverName) -> SolverSettings:
 MPC_SETTINGS: dict[str, dict[str, Any]] = {
     "clarabel": {"refine": False},
     "osqp": {"max_iter": MPC_OSQP_MAX_ITER, "max_iter_rescue": MPC_OSQP_RESCUE_ITER},
-    "piqp": {"fallback": "clarabel"},
+    "piqp": {"fallback": "clarabel", "max_iter": MPC_PIQP_MAX_ITER},
 }
 """The controller's changes to :func:`~mpc_docking.opt.solvers.default_settings`, by solver
 (none for a solver without a row; ``fallback``: the name of the solver whose controller
 settings solve a subproblem again that this one ends inaccurately).  PIQP: measured on a
 2 deg/s three-axis tumbler, 5 fallback steps (its duality gap stalled at 388-408 s) without,
-none with, the same cost (10.658) and docking error (1.6e-4 m)."""
+none with, the same cost (10.658) and docking error (1.6e-4 m); its iteration limit is
+:data:`MPC_PIQP_MAX_ITER`."""
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60

@@ -35,7 +35,7 @@ def scheduled_docking_time(scenario: Scenario, tf: float | None = None) -> float
 def execute_run(
     scenario: Scenario,
     *,
-    solver: SolverName = "clarabel",
+    solver: SolverName | None = None,
     mode: Literal["point", "synchronized"] = "synchronized",
     tf: float | None = None,
     navigation_noise: bool = False,

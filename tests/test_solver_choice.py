@@ -25,12 +25,14 @@ from mpc_docking.opt.backends import REGISTRY, make, solves_socp
 from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import (
     DEFAULT_SETTINGS,
+    MPC_SOLVER,
     POINT_PLAN_SOLVER,
     SOLVER_INFO,
     SOLVERS,
     SolverSettings,
     SolverUnavailableError,
     default_settings,
+    mpc_solver,
     plan_solver,
     planner_solver_settings,
     require_solver,
@@ -195,3 +197,26 @@ def test_the_default_plan_solver_by_kind_of_plan() -> None:
     assert plan_solver("point", dof=3) == "clarabel"
     assert planner_solver_settings("piqp").fallback == planner_solver_settings("clarabel")
     assert planner_solver_settings("clarabel").fallback is None
+
+
+def test_the_default_closed_loop_solver_by_kind_of_run() -> None:
+    """PIQP (its Clarabel fallback, its MPC iteration limit) for every dof-6 docking closed
+    loop -- the API, the campaign, the controller, the command line's run, campaign and
+    crossval --; Clarabel for a dof-3 rendezvous (its fuel cost is an SOCP)."""
+    import inspect
+
+    from mpc_docking.controller import MPC_PIQP_MAX_ITER
+    from mpc_docking.sim.closed_loop import run_closed_loop
+
+    assert mpc_solver(6) == MPC_SOLVER == "piqp" and mpc_solver(3) == "clarabel"
+    assert mpc_solver(6, corridor=True) == "clarabel"
+    assert api.FlightSettings().solver is None  # resolved by mpc_solver
+    assert CampaignSpec.__dataclass_fields__["solver"].default == MPC_SOLVER
+    for fn in (MpcController.__init__, run_closed_loop):
+        assert inspect.signature(fn).parameters["solver"].default is None
+    s = mpc_solver_settings(MPC_SOLVER)
+    assert s.max_iter == MPC_PIQP_MAX_ITER and s.fallback == mpc_solver_settings("clarabel")
+    parser = cli.build_parser()
+    assert parser.parse_args(["campaign", "x.toml", "--runs", "1", "--out", "o"]).solver == "piqp"
+    assert parser.parse_args(["crossval", "x.toml"]).solver == "piqp"
+    assert parser.parse_args(["run", "x.toml"]).solver is None  # resolved by the dof

@@ -37,7 +37,7 @@ from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
 from mpc_docking.campaign.results import ResultStore
 from mpc_docking.controller import MpcController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.opt.solvers import SolverName, require_solver
+from mpc_docking.opt.solvers import MPC_SOLVER, SolverName, require_solver
 from mpc_docking.provenance import code_version
 from mpc_docking.run_job import scheduled_docking_time
 from mpc_docking.scenario import Scenario
@@ -93,7 +93,7 @@ class CampaignSpec:
     runs: int
     seed: int
     mode: Mode = "synchronized"
-    solver: SolverName = "clarabel"
+    solver: SolverName = MPC_SOLVER
     grid: tuple[GridAxis, ...] = field(default_factory=tuple)
     time_budget_s: float | None = None
     """The controller's time budget per step, s (None: the scenario's ``[mpc]``;
@@ -314,6 +314,7 @@ def run_campaign(
     from distributed import Client, LocalCluster, as_completed
 
     from mpc_docking.opt.attitude_kernels import compile_kernels
+    from mpc_docking.sim.truth_kernel import compile_truth_kernel
 
     store = ResultStore(out)
     store.prepare(spec.identity(), spec.scenario_text)
@@ -330,6 +331,7 @@ def run_campaign(
         return store
     os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the worker processes
     compile_kernels()  # the workers then load the machine code instead of each compiling it
+    compile_truth_kernel()
     cluster = None
     try:
         if scheduler is None:

@@ -266,9 +266,9 @@ def with_changes(base: SolverSettings, changes: dict[str, Any],
 
 POINT_PLAN_SOLVER: SolverName = "piqp"
 """The default solver of the point-mode planner (:class:`~mpc_docking.planner.Planner`:
-``mpc-docking plan`` in point mode, its tf search, ``bench plan``); everything else (the
-MPC, the synchronized initial plan and the 3-DOF rendezvous) defaults to Clarabel
-(:func:`plan_solver`).
+``mpc-docking plan`` in point mode, its tf search, ``bench plan``); the synchronized plan
+and the 3-DOF rendezvous default to Clarabel (:func:`plan_solver`), the docking MPC to
+:data:`MPC_SOLVER`.
 
 Measured on the seed and ``tumbling_target`` (fixed-tf plans at tf = 150..600 s every 50 s,
 N = 50 and 210, each solver in turn): the same SCP iterations and costs equal to 1e-8 on
@@ -276,15 +276,36 @@ the well-posed cases (where the paths part, neither solver is systematically bet
 local optimum 1e-3 apart either way), PIQP's plan in 0.52-1.06 of Clarabel's time, about
 0.75 typically (the N = 210 subproblem: 4436 variables, 0.05 s per solve against 0.08-0.1
 s); the global tf search of ``bench plan``: the same tf* and J* (equal to 1e-9 with the
-fallback, which re-solved one or two of its subproblems), 5.4-5.6 s against 6.9-7.2 s.  In
-the closed loop PIQP's duality gap stalls on a few subproblems per run (see
-:mod:`mpc_docking.opt.backends.piqp`), so the MPC stays on Clarabel."""
+fallback, which re-solved one or two of its subproblems), 5.4-5.6 s against 6.9-7.2 s."""
+
+MPC_SOLVER: SolverName = "piqp"
+"""The default solver of the dof-6 docking MPC's control steps without an approach corridor
+(:func:`mpc_solver`: ``run``, ``campaign``, ``crossval``, :func:`~mpc_docking.api.fly`),
+with Clarabel as its fallback for a subproblem PIQP ends inaccurately
+(:data:`~mpc_docking.controller.MPC_SETTINGS`); the controller's initial plan stays on
+Clarabel (:meth:`~mpc_docking.controller.MpcController.initialize`).
+
+Measured (2026-12-17, synchronized mode, each case flown twice per solver in one process,
+alternating): the main job, the paper's seed, the short test case and the three targets the
+controller was not tuned on (triaxial, 3.4 deg/s tumble, drift start) docked with both
+solvers with the same capture errors (to 4 digits) and costs (to the printed 1e-6); PIQP's
+step median 0.74-0.83 of Clarabel's, the whole run's CPU 0.92-0.96 (the multi-start is the
+same Clarabel)."""
 
 
 def plan_solver(mode: str, dof: int = 6) -> SolverName:
     """The default solver of a plan: :data:`POINT_PLAN_SOLVER` for a dof-6 point-mode plan,
     Clarabel otherwise (a synchronized plan, a 3-DOF rendezvous)."""
     return POINT_PLAN_SOLVER if dof == 6 and mode == "point" else "clarabel"
+
+
+def mpc_solver(dof: int = 6, *, corridor: bool = False) -> SolverName:
+    """The default solver of a closed loop: :data:`MPC_SOLVER` for a dof-6 docking, Clarabel
+    for one with an approach corridor (a second-order cone, which a QP-only solver gets as a
+    polyhedral inner approximation: measured on the short test case, point mode, 20 deg
+    corridor, PIQP's closed loop cost 8.29 against Clarabel's 7.64 on the exact cone) and
+    for a 3-DOF rendezvous (its ``fuel`` cost is an SOCP)."""
+    return MPC_SOLVER if dof == 6 and not corridor else "clarabel"
 
 
 ACCEPTED_STATUSES = ("optimal", "optimal_inaccurate")

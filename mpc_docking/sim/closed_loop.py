@@ -75,7 +75,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.scp import Trajectory
-from mpc_docking.opt.solvers import SolverName, require_solver
+from mpc_docking.opt.solvers import SolverName, mpc_solver, require_solver
 from mpc_docking.progress import ProgressEvent
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Capture, Scenario
@@ -718,7 +718,7 @@ def run_closed_loop(
     scenario: Scenario,
     *,
     t_dock: float,
-    solver: SolverName = "clarabel",
+    solver: SolverName | None = None,
     mode: Literal["point", "synchronized"] = "synchronized",
     navigation_noise: bool = False,
     timeout_s: float = 60.0,
@@ -808,6 +808,9 @@ def run_closed_loop(
         raise MpcDockingError(f"run_closed_loop flies dof-6 dockings; {scenario.name!r} has dof "
                               f"{scenario.dof} (see run_rendezvous_closed_loop)")
     check_run_length(t_dock, timeout_s, scenario.mpc.control_period_s, capture_windows)
+    if solver is None:
+        solver = (controller.solver.name if controller is not None
+                  else mpc_solver(corridor=corridor is not None))
     if controller is None:
         require_solver(solver)  # an absent solver is the caller's error, not a run's
     if plant is None:

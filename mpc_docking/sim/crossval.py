@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.opt.solvers import SolverName
+from mpc_docking.opt.solvers import MPC_SOLVER, SolverName
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import RunSummary, run_closed_loop
 from mpc_docking.sim.interface import Plant, PlantTruth, make_plant
@@ -299,7 +299,7 @@ class CrossvalResult:
 
 
 def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synchronized"],
-             solver: SolverName = "clarabel") -> CrossvalResult:
+             solver: SolverName = MPC_SOLVER) -> CrossvalResult:
     """Fly the MPC in closed loop against both plants (same settings), then replay the native
     run's command history open loop in both plants and compare (:func:`compare_open_loop`)."""
     runs = {}

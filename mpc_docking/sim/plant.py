@@ -61,6 +61,7 @@ from mpc_docking.sim.orbit import (
     lvlh_basis,
     relative_from_difference,
 )
+from mpc_docking.sim.truth_kernel import truth_rhs
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -607,23 +608,6 @@ def _rigid_body_rhs(x: Iterable[float], J: Vec3, m: FloatArray | None) -> list[f
     ]
 
 
-def _rotate(q: Iterable[float], v: Iterable[float]) -> FloatArray:
-    """``R(q / |q|) @ v`` (body -> reference), the rotation of ``models.attitude.rotation_matrix``.
-
-    ``v' = v + 2 ql (u x v) + 2 u x (u x v)`` with ``u = [qi, qj, qk]`` for a unit ``q``.
-    """
-    qi, qj, qk, ql = (float(c) for c in q)
-    norm = (qi * qi + qj * qj + qk * qk + ql * ql) ** 0.5
-    qi, qj, qk, ql = qi / norm, qj / norm, qk / norm, ql / norm
-    v1, v2, v3 = (float(c) for c in v)
-    c1, c2, c3 = qj * v3 - qk * v2, qk * v1 - qi * v3, qi * v2 - qj * v1
-    return np.array([
-        v1 + 2.0 * (ql * c1 + qj * c3 - qk * c2),
-        v2 + 2.0 * (ql * c2 + qk * c1 - qi * c3),
-        v3 + 2.0 * (ql * c3 + qi * c2 - qj * c1),
-    ])
-
-
 class _TruthRhs:
     """Right-hand side of the truth ODE, ``y = [r_T, v_T, x_att_T, dr, dv, x_att_S]``.
 
@@ -635,6 +619,9 @@ class _TruthRhs:
         self.J_t, self.J_s = p.inertia_target_kgm2, p.inertia_servicer_kgm2
         self.a_body = f_body / p.mass_kg
         self.m_body = m_body
+        k_j2 = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 if self.j2 else 0.0
+        self._constants = np.ascontiguousarray(np.r_[
+            self.mu, k_j2, self.J_t, self.J_s, self.a_body, m_body], dtype=np.float64)
 
     def _gravity(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """Gravity at ECI position ``(x, y, z)``, m/s^2: as
@@ -652,20 +639,11 @@ class _TruthRhs:
         return ax, ay, az
 
     def __call__(self, _t: float, y: FloatArray) -> FloatArray:
-        """``y_dot``, in Python floats: the operations of :meth:`_gravity`,
-        :func:`_rigid_body_rhs` and :func:`_rotate` on one state (the integrator calls this
-        about 60 times per control period; numpy's per-call cost dominated on 3-vectors)."""
+        """``y_dot``: the compiled :func:`~mpc_docking.sim.truth_kernel.truth_rhs` (the
+        attitude held in LVLH: :meth:`_call_held`)."""
         if self.held:
             return self._call_held(y)
-        v = y.tolist()
-        xt, yt, zt = v[0], v[1], v[2]
-        gt = self._gravity(xt, yt, zt)
-        gs = self._gravity(xt + v[13], yt + v[14], zt + v[15])
-        at = _rotate(v[22:26], self.a_body)
-        return np.array([
-            v[3], v[4], v[5], *gt, *_rigid_body_rhs(v[6:13], self.J_t, None),
-            v[16], v[17], v[18], gs[0] - gt[0] + at[0], gs[1] - gt[1] + at[1],
-            gs[2] - gt[2] + at[2], *_rigid_body_rhs(v[19:26], self.J_s, self.m_body)])
+        return truth_rhs(np.ascontiguousarray(y, dtype=np.float64), self._constants)
 
     def _call_held(self, y: FloatArray) -> FloatArray:
         r_t, v_t, dr, dv = y[0:3], y[3:6], y[13:16], y[16:19]
