@@ -112,14 +112,16 @@ def test_direct_osqp_equals_the_cvxpy_osqp_formulation(references: dict[str, Ref
 
 def test_workspace_updates_give_fresh_solutions(references: dict[str, Reference]) -> None:
     """A kept solver workspace updated with new numbers (fixed pattern, explicit zeros
-    included) solves each data set as a fresh workspace does."""
+    included) solves each data set as a fresh workspace does (PIQP's update refills the
+    matrices of its set-up in place)."""
     r = references["ctrl-point"]
     d1 = r.data
     d2 = replace(d1, w_trust=d1.w_trust * 7.0, x0=d1.x0 + np.r_[0.01, -0.02, 0.0, 0, 0, 0],
                  Ad=d1.Ad.copy())
     d2.Ad[:, 2, 5] = 0.0  # an entry of the pattern becomes zero
     kept = DirectSubproblem(r.spec, r.scaling)
-    for settings, atol in ((CLARABEL, 1e-9), (OSQP_TIGHT, 1e-6)):
+    for settings, atol in ((CLARABEL, 1e-9), (OSQP_TIGHT, 1e-6),
+                           (default_settings("piqp"), 1e-9)):
         for d in (d1, d2, d1):
             kept.update(d)
             got = kept.solve(settings)

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from mpc_docking.models.attitude import (
     attitude_jacobians,
     attitude_rhs,
+    cross,
     cross3,
     rotate_jacobian,
     rotate_transpose_jacobian,
@@ -158,6 +159,20 @@ def test_cross3_equals_numpy_cross(seed: int, scale: float) -> None:
     _close(cross3(a, b), np.cross(a, b))
 
 
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-6, 1.0, 1e6]),
+       shape=st.sampled_from([(), (1,), (5,), (2, 4)]))
+def test_cross_is_numpy_cross_to_the_bit(seed: int, scale: float,
+                                         shape: tuple[int, ...]) -> None:
+    """The same products and differences as ``np.cross``: equal to the last bit, for single
+    vectors (the fast path) and stacks (broadcast against a single vector too)."""
+    rng = np.random.default_rng(seed)
+    a, b = scale * rng.normal(size=(*shape, 3)), rng.normal(size=(*shape, 3))
+    single = rng.normal(size=3)
+    assert np.array_equal(cross(a, b), np.cross(a, b))
+    assert np.array_equal(cross(a, single), np.cross(a, single))
+    assert np.array_equal(cross(single, a), np.cross(single, a))
+
+
 @given(seed=st.integers(0, 2**32 - 1), j2=st.booleans())
 def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None:
     rng = np.random.default_rng(seed)
@@ -185,6 +200,14 @@ def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None
         _close(out[block], expected[block])
     # the relative acceleration is a difference of ~8 m/s^2 terms: rounding of those
     assert np.max(np.abs(out[16:19] - expected[16:19])) <= 64 * EPS * np.linalg.norm(g_t)
+
+
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-3, 1.0, 1e3]))
+def test_rotation_matrix_of_one_quaternion_is_the_array_version_to_the_bit(
+        seed: int, scale: float) -> None:
+    q = scale * np.random.default_rng(seed).normal(size=4)
+    assert np.array_equal(rotation_matrix(q), rotation_matrix(q[None, :])[0])
+    assert np.array_equal(rotation_matrix(q.tolist()), rotation_matrix(q[None, :])[0])
 
 
 @given(seed=st.integers(0, 2**32 - 1), shape=st.sampled_from([(), (1,), (31,), (2, 5)]),
@@ -222,6 +245,14 @@ def test_single_blas_thread_limits_blas_inside_and_restores_it() -> None:
 
     assert set(inside()) <= {1}
     assert blas_threads() == before
+    # nested: the inner block leaves the outer's limit in place; an exception still restores
+    with pytest.raises(RuntimeError), single_blas_thread():
+        with single_blas_thread():
+            assert set(blas_threads()) <= {1}
+        assert set(blas_threads()) <= {1}
+        raise RuntimeError
+    assert blas_threads() == before
+    assert set(inside()) <= {1} and blas_threads() == before
 
 
 def _dense_row_gradients(lin: Any, disc: Any, node_x: NDArray[np.int64], seed_x: FloatArray,

@@ -39,6 +39,8 @@ def rotation_matrix(q: ArrayLike) -> FloatArray:
         ``R`` such that ``v_ref = R @ v_body``.
     """
     q = np.asarray(q, dtype=float)
+    if q.shape == (4,):  # one quaternion: the same operations in Python floats
+        return _rotation_matrix_one(*q.tolist())
     qi, qj, qk, ql = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     ii, jj, kk, ll = qi**2, qj**2, qk**2, ql**2  # each square and product computed once
     ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
@@ -53,6 +55,17 @@ def rotation_matrix(q: ArrayLike) -> FloatArray:
     R[..., 2, 1] = 2.0 * (jk + il)
     R[..., 2, 2] = -ii - jj + kk + ll
     return R
+
+
+def _rotation_matrix_one(qi: float, qj: float, qk: float, ql: float) -> FloatArray:
+    """:func:`rotation_matrix` of one quaternion, entry by entry as there (``x**2`` of a
+    float64 array is ``x * x``, so the result is the same to the bit; a fifth of the time
+    of the array version, called thousands of times per closed-loop run)."""
+    ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
+    ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
+    return np.array([[ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)],
+                     [2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)],
+                     [2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll]])
 
 
 def omega_matrix(w: ArrayLike) -> FloatArray:
@@ -307,6 +320,18 @@ def skew(a: ArrayLike) -> FloatArray:
     out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
     out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
+    return out
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """``np.cross`` of 3-vectors over the last axis (float); for two single vectors
+    :func:`cross3`, the same operations in the same order (bitwise the same result) without
+    ``np.cross``'s per-call cost (the truth plant's frames and docking errors take a few
+    thousand single cross products per run)."""
+    a_, b_ = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a_.shape == (3,) and b_.shape == (3,):
+        return cross3(a_, b_)
+    out: FloatArray = np.cross(a_, b_)
     return out
 
 

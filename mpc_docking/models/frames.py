@@ -19,7 +19,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.models.attitude import cross, rotation_matrix
 
 FloatArray = NDArray[np.float64]
 AttitudeFrame = Literal["inertial", "lvlh"]
@@ -78,6 +78,6 @@ def point_velocity_lvlh(
     d = np.asarray(d_body, dtype=float)
     w = np.asarray(w, dtype=float)
     p = np.einsum("...ij,j->...i", R, d)
-    v = np.einsum("...ij,...j->...i", R, np.cross(w, d))
-    result: FloatArray = v - np.cross(lvlh_rate(n, attitude_frame), p)
+    v = np.einsum("...ij,...j->...i", R, cross(w, d))
+    result: FloatArray = v - cross(lvlh_rate(n, attitude_frame), p)
     return result

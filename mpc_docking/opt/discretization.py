@@ -65,7 +65,10 @@ def intervals_for_rate(rate_radps: float, span_s: float, substeps: int = 2) -> i
 
 
 def _interval_lengths(dt: float | FloatArray, n: int) -> FloatArray:
-    return as_kernel_array(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)), (n,))
+    if isinstance(dt, float | int):
+        return np.full(n, float(dt))
+    a = np.asarray(dt, dtype=np.float64)
+    return as_kernel_array(a if a.shape == (n,) else np.broadcast_to(a, (n,)), (n,))
 
 
 def _inertia(inertia: FloatArray) -> FloatArray:

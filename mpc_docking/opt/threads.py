@@ -11,7 +11,10 @@ threads, 2.6 s (1.05 s CPU) with one, the same plan to the last bit.  The convex
 (Clarabel, OSQP) do not use BLAS, so they are not affected.
 
 :func:`single_blas_thread` limits BLAS to one thread for a block or a function (a decorator
-too) through ``threadpoolctl``, and does nothing if that is not installed.
+too) through ``threadpoolctl``, and does nothing if that is not installed.  Nested uses cost
+nothing: only the outermost enters the limit (entering and leaving it took about 0.1 ms, per
+SCP call, that is per control step; the closed loops now hold it for the whole flight).  The
+limit is the process's, as BLAS's thread count is.
 """
 
 from __future__ import annotations
@@ -36,12 +39,25 @@ def _controller() -> Any:
     return _CONTROLLER[0]
 
 
+_DEPTH = [0]
+"""How many :func:`single_blas_thread` blocks are open (the limit is entered at 0 only)."""
+
+
 @contextmanager
 def single_blas_thread() -> Iterator[None]:
-    """Run the block (or the decorated function) with BLAS limited to one thread."""
+    """Run the block (or the decorated function) with BLAS limited to one thread (inside
+    another such block: as it is)."""
     ctl = _controller()
-    if ctl is None:
-        yield
+    if ctl is None or _DEPTH[0] > 0:
+        _DEPTH[0] += 1
+        try:
+            yield
+        finally:
+            _DEPTH[0] -= 1
         return
     with ctl.limit(limits=1, user_api="blas"):
-        yield
+        _DEPTH[0] += 1
+        try:
+            yield
+        finally:
+            _DEPTH[0] -= 1

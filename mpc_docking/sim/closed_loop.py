@@ -76,6 +76,7 @@ from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverName, mpc_solver, require_solver
+from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.progress import ProgressEvent
 from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Capture, Scenario
@@ -714,6 +715,7 @@ def keepout_margin(scenario: Scenario, navigation_noise: bool = False) -> float:
 
 
 @steady_collector()
+@single_blas_thread()
 def run_closed_loop(
     scenario: Scenario,
     *,
@@ -1204,6 +1206,7 @@ class RendezvousRunResult:
 
 
 @steady_collector()
+@single_blas_thread()
 def run_rendezvous_closed_loop(
     scenario: Scenario,
     *,

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.models.attitude import cross, rotation_matrix
 
 if TYPE_CHECKING:
     from mpc_docking.scenario import Scenario
@@ -180,7 +180,7 @@ def docking_errors_lvlh(truth: PlantTruth, params: PlantParameters,
         R = C @ rotation_matrix(x_att[3:])
         d = np.asarray(d_body, dtype=float)
         p = R @ d
-        return p, R @ np.cross(x_att[:3], d) - np.cross(omega, p)
+        return p, R @ cross(x_att[:3], d) - cross(omega, p)
 
     p_s, v_s = point(truth.x_att_servicer, params.docking_point_servicer_body_m)
     p_t, v_t = point(truth.x_att_target, params.docking_point_target_body_m)

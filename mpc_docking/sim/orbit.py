@@ -23,6 +23,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mpc_docking.models.attitude import cross
+
 FloatArray = NDArray[np.float64]
 
 J2_EARTH: Final = 1.08262668e-3
@@ -118,9 +120,9 @@ def lvlh_basis(r: ArrayLike, v: ArrayLike) -> FloatArray:
     """
     r_, v_ = _vec(r), _vec(v)
     x = r_ / np.linalg.norm(r_, axis=-1, keepdims=True)
-    h = np.cross(r_, v_)
+    h = cross(r_, v_)
     z = h / np.linalg.norm(h, axis=-1, keepdims=True)
-    y = np.cross(z, x)
+    y = cross(z, x)
     return np.stack([x, y, z], axis=-2)
 
 
@@ -140,7 +142,7 @@ def lvlh_angular_velocity(r: ArrayLike, v: ArrayLike, a_eci: ArrayLike) -> Float
         component matters: central gravity contributes nothing).
     """
     r_, v_, a_ = _vec(r), _vec(v), _vec(a_eci)
-    h = np.cross(r_, v_)
+    h = cross(r_, v_)
     hn = np.linalg.norm(h, axis=-1)
     rn = np.linalg.norm(r_, axis=-1)
     wx = rn * _dot(a_, h) / hn**2
@@ -186,7 +188,7 @@ def relative_from_difference(
     C = lvlh_basis(r_t, v_t)
     omega = lvlh_angular_velocity(r_t, v_t, a_t)
     rho = np.einsum("...ij,...j->...i", C, _vec(dr_eci))
-    rho_dot = np.einsum("...ij,...j->...i", C, _vec(dv_eci)) - np.cross(omega, rho)
+    rho_dot = np.einsum("...ij,...j->...i", C, _vec(dv_eci)) - cross(omega, rho)
     return rho, rho_dot
 
 
@@ -215,5 +217,5 @@ def inertial_from_relative(
     C = lvlh_basis(r_t_, v_t_)
     omega = lvlh_angular_velocity(r_t_, v_t_, a_t)
     dr = np.einsum("...ji,...j->...i", C, rho_)
-    dv = np.einsum("...ji,...j->...i", C, rho_dot_ + np.cross(omega, rho_))
+    dv = np.einsum("...ji,...j->...i", C, rho_dot_ + cross(omega, rho_))
     return r_t_ + dr, v_t_ + dv

@@ -48,7 +48,7 @@ from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.models.attitude import normalize_quaternion, rotation_matrix
+from mpc_docking.models.attitude import cross, normalize_quaternion, rotation_matrix
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.interface import PlantTruth
 from mpc_docking.sim.orbit import (
@@ -345,7 +345,7 @@ def docking_errors(state: TruthState, params: PlantParameters) -> tuple[FloatArr
         R = C @ rotation_matrix(x_att[3:])
         d = np.asarray(d_body, dtype=float)
         p = R @ d
-        return p, R @ np.cross(x_att[:3], d) - np.cross(omega, p)
+        return p, R @ cross(x_att[:3], d) - cross(omega, p)
 
     p_s, v_s = point(state.x_att_servicer, params.docking_point_servicer_body_m)
     p_t, v_t = point(state.x_att_target, params.docking_point_target_body_m)

@@ -46,6 +46,11 @@ class PiqpBackend:
         self._src_in: IntArray = np.zeros(0, dtype=np.int64)
         self._csc_eq: Any = None
         self._csc_in: Any = None
+        self._P: Any = None
+        self._A: Any = None
+        self._G: Any = None
+        self._take_eq: IntArray = np.zeros(0, dtype=np.int64)
+        self._take_in: IntArray = np.zeros(0, dtype=np.int64)
 
     def _matrices(self, prob: ConicProblem) -> tuple[Any, Any]:
         return (self._csc_eq.matrix(prob.A_vals[self._src_eq]),
@@ -82,17 +87,23 @@ class PiqpBackend:
         for key, value in piqp_options(settings).items():
             setattr(s.settings, key, value)
         A, G = self._matrices(prob)
-        s.setup(diagonal(prob.p), prob.q, A, prob.hi[self._eq], G, prob.lo[self._ineq],
+        P = diagonal(prob.p)
+        s.setup(P, prob.q, A, prob.hi[self._eq], G, prob.lo[self._ineq],
                 prob.hi[self._ineq])
         self._solver = s
+        # an update refills these matrices' values in place (PIQP copies what it is given):
+        # building three CSC matrices per update cost about 0.1 ms of a 7 ms control step
+        self._P, self._A, self._G = P, A, G
+        self._take_eq = self._src_eq[self._csc_eq.perm]
+        self._take_in = self._src_in[self._csc_in.perm]
 
     def update(self, prob: ConicProblem) -> None:
         if prob.pattern is not self._pattern:
             raise ValueError("piqp: update with another structure (setup again)")
-        from mpc_docking.opt.backends.clarabel import diagonal
-
-        A, G = self._matrices(prob)
-        self._solver.update(P=diagonal(prob.p), c=prob.q, A=A, b=prob.hi[self._eq], G=G,
+        self._P.data[:] = prob.p
+        self._A.data[:] = prob.A_vals[self._take_eq]
+        self._G.data[:] = prob.A_vals[self._take_in]
+        self._solver.update(P=self._P, c=prob.q, A=self._A, b=prob.hi[self._eq], G=self._G,
                             h_l=prob.lo[self._ineq], h_u=prob.hi[self._ineq])
         self._prob = prob
 

@@ -180,8 +180,8 @@ class Emitter:
         first row.  The row kind follows from which bounds are finite, fixed by the spec."""
         start = self.rows
         self.rows += n_rows
-        lo_a = np.broadcast_to(np.asarray(lo, dtype=float), (n_rows,))
-        hi_a = lo_a if hi is lo else np.broadcast_to(np.asarray(hi, dtype=float), (n_rows,))
+        lo_a = _row_values(lo, n_rows)
+        hi_a = lo_a if hi is lo else _row_values(hi, n_rows)
         self.lo.append(lo_a)
         self.hi.append(hi_a)
         if self.cached is not None:  # kinds and tags are the pattern's
@@ -268,6 +268,15 @@ class Emitter:
             kinds=cat(self.kinds), cone_sizes=[a.size for a in self.cv], cone_rows=cat(self.cr),
             cone_cols=cat(self.cc), row_tags=list(self.row_tags), cone_tags=list(self.cone_tags),
             cone_dims=list(self.cone_dims), cost_tags=set(self.cost_tags))
+
+
+def _row_values(bound: FloatArray | float, n_rows: int) -> FloatArray:
+    """A block's bound as ``n_rows`` values: a scalar repeated, an array as it is (else
+    broadcast); ``np.broadcast_to`` alone cost 10 us per call, a tenth of an assembly."""
+    if isinstance(bound, float | int):
+        return np.full(n_rows, float(bound))
+    a = np.asarray(bound, dtype=float)
+    return a if a.shape == (n_rows,) else np.broadcast_to(a, (n_rows,))
 
 
 def _grid(rows: IntArray, cols: IntArray) -> tuple[IntArray, IntArray]:
