@@ -750,7 +750,9 @@ def run_closed_loop(
         Scheduled docking time, s.  Contact is judged at the control instants (the plant
         is flown period by period), so a time between two of them is scheduled at the last
         instant before it (:func:`control_instant`; a ``reschedule`` event says so).
-    solver : {"clarabel", "osqp", "piqp"}
+    solver : {"clarabel", "osqp", "piqp"}, optional
+        The control steps' solver (default: the given controller's, else
+        :func:`~mpc_docking.opt.solvers.mpc_solver`: PIQP, Clarabel with a corridor).
     mode : {"synchronized", "point"}
         Docking conditions: ``synchronized`` (default: docking points meet in position and
         velocity, port axes antiparallel and angular velocities equal: a capture a docking
