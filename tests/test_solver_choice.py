@@ -220,3 +220,12 @@ def test_the_default_closed_loop_solver_by_kind_of_run() -> None:
     assert parser.parse_args(["campaign", "x.toml", "--runs", "1", "--out", "o"]).solver == "piqp"
     assert parser.parse_args(["crossval", "x.toml"]).solver == "piqp"
     assert parser.parse_args(["run", "x.toml"]).solver is None  # resolved by the dof
+    # the controller resolves it: PIQP, Clarabel when it flies an approach corridor
+    from mpc_docking.docking import CorridorSettings
+
+    sc = load_scenario(ROOT / "tests" / "data" / "short_docking.toml")
+    plain = MpcController(sc, t_dock=200.0, mode="point")
+    cone = MpcController(sc, t_dock=200.0, mode="point", corridor=CorridorSettings(20.0, 40.0))
+    assert plain.solver == mpc_solver_settings("piqp")
+    assert cone.solver == mpc_solver_settings("clarabel")
+    assert MpcController(sc, t_dock=200.0, mode="point", solver="osqp").solver.name == "osqp"
