@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -61,7 +60,7 @@ from mpc_docking.sim.orbit import (
     lvlh_basis,
     relative_from_difference,
 )
-from mpc_docking.sim.truth_kernel import truth_rhs
+from mpc_docking.sim.truth_kernel import attitude_py, gravity_py, truth_rhs
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -592,22 +591,6 @@ def _min_separation(dense: Any, ts: FloatArray) -> float:
     return min(best, float(res.fun))
 
 
-def _rigid_body_rhs(x: Iterable[float], J: Vec3, m: FloatArray | None) -> list[float]:
-    """Euler's equations and ``q_dot = 0.5 Omega(w) q`` (Michael et al. 2013, Eqs. 2-3)."""
-    w1, w2, w3, qi, qj, qk, ql = (float(c) for c in x)
-    J1, J2, J3 = J
-    m1, m2, m3 = (0.0, 0.0, 0.0) if m is None else (float(m[0]), float(m[1]), float(m[2]))
-    return [
-        ((J2 - J3) * w2 * w3 + m1) / J1,
-        ((J3 - J1) * w1 * w3 + m2) / J2,
-        ((J1 - J2) * w1 * w2 + m3) / J3,
-        0.5 * (w3 * qj - w2 * qk + w1 * ql),
-        0.5 * (-w3 * qi + w1 * qk + w2 * ql),
-        0.5 * (w2 * qi - w1 * qj + w3 * ql),
-        -0.5 * (w1 * qi + w2 * qj + w3 * qk),
-    ]
-
-
 class _TruthRhs:
     """Right-hand side of the truth ODE, ``y = [r_T, v_T, x_att_T, dr, dv, x_att_S]``.
 
@@ -619,24 +602,9 @@ class _TruthRhs:
         self.J_t, self.J_s = p.inertia_target_kgm2, p.inertia_servicer_kgm2
         self.a_body = f_body / p.mass_kg
         self.m_body = m_body
-        k_j2 = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 if self.j2 else 0.0
+        self.k_j2 = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 if self.j2 else 0.0
         self._constants = np.ascontiguousarray(np.r_[
-            self.mu, k_j2, self.J_t, self.J_s, self.a_body, m_body], dtype=np.float64)
-
-    def _gravity(self, x: float, y: float, z: float) -> tuple[float, float, float]:
-        """Gravity at ECI position ``(x, y, z)``, m/s^2: as
-        :func:`~mpc_docking.sim.orbit.gravity_acceleration_eci` for one vector, in Python
-        floats (point mass, and J2 when the plant has it)."""
-        r2 = x * x + y * y + z * z
-        rn = r2**0.5
-        c = -self.mu / (r2 * rn)
-        ax, ay, az = c * x, c * y, c * z
-        if self.j2:
-            s = z**2 / r2
-            k = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 / (r2 * r2 * rn)
-            f = 1.0 - 5.0 * s
-            ax, ay, az = ax - k * x * f, ay - k * y * f, az - k * z * (3.0 - 5.0 * s)
-        return ax, ay, az
+            self.mu, self.k_j2, self.J_t, self.J_s, self.a_body, m_body], dtype=np.float64)
 
     def __call__(self, _t: float, y: FloatArray) -> FloatArray:
         """``y_dot``: the compiled :func:`~mpc_docking.sim.truth_kernel.truth_rhs` (the
@@ -646,9 +614,17 @@ class _TruthRhs:
         return truth_rhs(np.ascontiguousarray(y, dtype=np.float64), self._constants)
 
     def _call_held(self, y: FloatArray) -> FloatArray:
+        """``y_dot`` with the servicer's attitude held in LVLH (its attitude states not
+        integrated): the kernel's gravity and attitude equations, in Python floats, and
+        the thrust through the LVLH basis."""
         r_t, v_t, dr, dv = y[0:3], y[3:6], y[13:16], y[16:19]
-        g_t = np.array(self._gravity(*r_t.tolist()))
-        g_s = np.array(self._gravity(*(r_t + dr).tolist()))
+        x, y_, z = (float(c) for c in r_t)
+        dx, dy, dz = (float(c) for c in dr)
+        g_t = np.array(gravity_py(x, y_, z, self.mu, self.k_j2))
+        g_s = np.array(gravity_py(x + dx, y_ + dy, z + dz, self.mu, self.k_j2))
         a_thrust = lvlh_basis(r_t, v_t).T @ self.a_body
-        att_t = _rigid_body_rhs(y[6:13], self.J_t, None)
-        return np.concatenate([v_t, g_t, att_t, dv, g_s - g_t + a_thrust, [0.0] * 7])
+        out = np.zeros(26)
+        out[0:3], out[3:6], out[13:16], out[16:19] = v_t, g_t, dv, g_s - g_t + a_thrust
+        J1, J2, J3 = self.J_t
+        attitude_py(y, 6, J1, J2, J3, 0.0, 0.0, 0.0, out)
+        return out

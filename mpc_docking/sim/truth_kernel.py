@@ -49,6 +49,8 @@ def _gravity_py(x: float, y: float, z: float, mu: float,
 
 
 _gravity = _jit(_gravity_py)
+gravity_py = _gravity_py
+"""The uncompiled gravity, for the plant's held-attitude right-hand side."""
 
 
 def _attitude_py(y: FloatArray, i: int, J1: float, J2: float, J3: float, m1: float,
@@ -66,6 +68,8 @@ def _attitude_py(y: FloatArray, i: int, J1: float, J2: float, J3: float, m1: flo
 
 
 _attitude = _jit(_attitude_py)
+attitude_py = _attitude_py
+"""The uncompiled attitude equations, for the plant's held-attitude right-hand side."""
 
 
 def _truth_rhs_py(y: FloatArray, c: FloatArray) -> FloatArray:
