@@ -202,9 +202,10 @@ def hcw_interval_matrices(
     Returns ``Ad, Bd, Ad_half, Bd_half`` with shapes (N,6,6), (N,6,3), (N,6,6), (N,6,3), from
     the closed-form solution (:func:`~mpc_docking.models.hcw.hcw_discrete_closed_form`).
     """
-    Ad, Bd = hcw_discrete_closed_form(n, mass_kg, dts)
-    Ah, Bh = hcw_discrete_closed_form(n, mass_kg, 0.5 * np.asarray(dts))
-    return Ad, Bd, Ah, Bh
+    dts = np.asarray(dts, dtype=float)
+    Ad, Bd = hcw_discrete_closed_form(n, mass_kg, np.concatenate([dts, 0.5 * dts]))
+    N = dts.size  # one call for both lengths (the same elementwise operations)
+    return Ad[:N], Bd[:N], Ad[N:], Bd[N:]
 
 
 def _solve_gram(M: FloatArray, r: FloatArray) -> FloatArray:
@@ -296,7 +297,7 @@ class DockingLinearizer:
         """Nonlinear terminal residuals of ``traj``: docking position (m), velocity (m/s), and
         when synchronized the port-axis sum and the rate difference (rad/s)."""
         assert traj.xa is not None
-        values = self._terminal(traj.xa[-1])[0]
+        values = self._terminal(traj.xa[-1], jacobian=False)[0]
         out = values.copy()
         out[:3] += traj.x[-1, :3] - self.port_T
         out[3:6] += traj.x[-1, 3:] - self.port_velocity_T
@@ -343,7 +344,9 @@ class DockingLinearizer:
         # terminal rows: the residuals at node N, in the first pass's backward sweep
         seed_x = np.zeros((units.size, 6))
         seed_x[:6, :6] = np.diag(1.0 / units[:6])
-        terminal = (seed_x, self._terminal(base.xa[-1])[1] / units[:, None])
+        jac_N = self._terminal(base.xa[-1])[1]
+        assert jac_N is not None
+        terminal = (seed_x, jac_N / units[:, None])
         # inequality rows (scaled): the nearly active ones, and those the correction violates
         held = g_base > -INEQUALITY_ACTIVE
         J_term, J_ineq = self._inequality_rows(base, pts, body, disc, held, terminal)
@@ -496,27 +499,25 @@ class DockingLinearizer:
             "kij,kj->ki", self.Bd_half[:, :3], traj.v)
         return out
 
-    def _terminal(self, xa_N: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _terminal(self, xa_N: FloatArray,
+                  jacobian: bool = True) -> tuple[FloatArray, FloatArray | None]:
         """The nonlinear terminal functions of ``xa_N = [w_N, q_N]`` and their Jacobian.
 
         Values (6,), or (12,) synchronized: the servicer's docking point ``C R(q) d_S`` (LVLH,
         m), its velocity ``C R(q) (w x d_S) - omega_lvlh x C R(q) d_S`` (m/s), then the port
         axis ``R(q) d_S/|d_S|`` and the rate ``R(q) w`` (reference frame).  Jacobian
-        (6 or 12, 7) with respect to ``[w_N, q_N]``.
+        (6 or 12, 7) with respect to ``[w_N, q_N]`` (None unless ``jacobian``: the merit and
+        the residuals need the values only).
         """
         m = self.model
         wN, qN = xa_N[:3], xa_N[3:]
         CN, RqN, dS = self.C[-1], rotation_matrix(qN), m.port_servicer_body
         wl = lvlh_rate(m.mean_motion, m.attitude_frame)
-        Jd = CN @ rotate_jacobian(qN, dS)
         pS = CN @ RqN @ dS
         wxd = cross3(wN, dS)
-        rows = 12 if self.synchronized else 6
-        values, jac = np.empty(rows), np.zeros((rows, 7))
-        values[:3], jac[:3, 3:] = pS, Jd
+        values = np.empty(12 if self.synchronized else 6)
+        values[:3] = pS
         values[3:6] = CN @ RqN @ wxd - cross3(wl, pS)
-        jac[3:6, :3] = -CN @ RqN @ skew(dS)
-        jac[3:6, 3:] = CN @ rotate_jacobian(qN, wxd) - skew(wl) @ Jd
         if self.synchronized:
             # the attitude of q is that of q / |q|: R(q) / |q|^2 (the RK4 rollout keeps |q| = 1
             # only to truncation error, ~1e-6 on a 14 s interval at 3 deg/s, and an axis
@@ -525,9 +526,17 @@ class DockingLinearizer:
             qq = float(qN @ qN)
             dS_hat = dS / np.linalg.norm(dS)
             a, wr = RqN @ dS_hat / qq, RqN @ wN / qq
-            values[6:9] = a
+            values[6:9], values[9:] = a, wr
+        if not jacobian:
+            return values, None
+        jac = np.zeros((values.size, 7))
+        Jd = CN @ rotate_jacobian(qN, dS)
+        jac[:3, 3:] = Jd
+        jac[3:6, :3] = -CN @ RqN @ skew(dS)
+        jac[3:6, 3:] = CN @ rotate_jacobian(qN, wxd) - skew(wl) @ Jd
+        if self.synchronized:
             jac[6:9, 3:] = rotate_jacobian(qN, dS_hat) / qq - np.outer(a, 2.0 * qN / qq)
-            values[9:], jac[9:, :3] = wr, RqN / qq
+            jac[9:, :3] = RqN / qq
             jac[9:, 3:] = rotate_jacobian(qN, wN) / qq - np.outer(wr, 2.0 * qN / qq)
         return values, jac
 
@@ -551,6 +560,7 @@ class DockingLinearizer:
         # terminal docking linearization in (q_N, w_N)
         qN, wN = ref.xa[-1, 3:], ref.xa[-1, :3]
         values, jac = self._terminal(ref.xa[-1])
+        assert jac is not None
         pS, g = values[:3], values[3:6]
         Fp, Gw, Gq = jac[:3, 3:], jac[3:6, :3], jac[3:6, 3:]
         cp_ = pS - Fp @ qN - self.port_T
@@ -599,7 +609,7 @@ class DockingLinearizer:
         defect = attitude_flow(ref.xa, ref.m, self.dts, m.inertia_servicer) - ref.xa[1:]
         R = self.C @ rotation_matrix(ref.xa[:, 3:])
         point = self._nonlinear_point(ref, defect, R, self._midpoints(ref),
-                                      self._residuals(ref, self._terminal(ref.xa[-1])[0]))
+                                      self._residuals(ref, self._terminal(ref.xa[-1], False)[0]))
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)
         return Linearization(None, self.cost(ref), violation.l1, violation.worst)
 

@@ -363,3 +363,23 @@ def test_the_compiled_kernels_have_one_machine_code_version() -> None:
     assert empty.flow.shape == (0, 7) and empty.A.shape == (0, 7, 7) and empty.B.shape == (0, 7, 3)
     assert np.array_equal(rollout_attitude(xa[0], m[:0], dt[:0], J), xa[:1])
     assert len(attitude_kernels._integrate.signatures) == 1  # type: ignore[attr-defined]
+
+
+@given(seed=st.integers(0, 2**32 - 1), shapes=st.sampled_from(SHAPES[1:]),
+       scale=st.sampled_from([1e-3, 1.0, 1e3]), transpose=st.booleans())
+def test_rotate_jacobians_of_arrays_equal_the_single_vector_path_to_the_bit(
+    seed: int, shapes: tuple[tuple[int, ...], tuple[int, ...]], scale: float, transpose: bool
+) -> None:
+    """The compiled array path computes each row with the single-vector path's operations
+    (a read-only or strided input too: it is copied to the kernel's layout)."""
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(*shapes[0], 4))
+    a = scale * rng.normal(size=(*shapes[1], 3))
+    f = rotate_transpose_jacobian if transpose else rotate_jacobian
+    q_view = np.hstack([q.reshape(-1, 4), np.zeros((q.size // 4, 1))])[:, :4].reshape(q.shape)
+    q_view.setflags(write=False)
+    out = f(q_view, a)
+    shape = np.broadcast_shapes(q.shape[:-1], a.shape[:-1])
+    qb, ab = np.broadcast_to(q, (*shape, 4)), np.broadcast_to(a, (*shape, 3))
+    for idx in np.ndindex(*shape):
+        assert np.array_equal(out[idx], f(qb[idx], ab[idx]))

@@ -143,3 +143,19 @@ def test_qmul_composes_rotations() -> None:
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     np.testing.assert_allclose(rotation_matrix(qmul(p, q)),
                                rotation_matrix(p) @ rotation_matrix(q), atol=1e-14)
+
+
+@settings(max_examples=200)
+@given(st.floats(-200.0, 200.0), st.one_of(st.floats(0.0, 1.0), st.floats(0.0, 2e-9),
+                                           st.floats(1.0 - 2e-10, 1.0)))
+def test_compiled_jacobi_functions_are_scipys(u: float, m: float) -> None:
+    """The compiled sn, cn, dn (Cephes' descending Landen transformation, as in
+    ``scipy.special.ellipj``) are scipy's, to one unit in the last place, on the whole
+    parameter range and both limiting forms."""
+    from scipy.special import ellipj
+
+    from mpc_docking.models.torque_free import ellipj_compiled
+
+    expected = np.array(ellipj(u, m)[:3])
+    np.testing.assert_allclose(np.array(ellipj_compiled(u, m)), expected, rtol=0.0,
+                               atol=2.0 * np.spacing(1.0))

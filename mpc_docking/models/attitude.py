@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Final
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
@@ -308,9 +309,12 @@ def rotate_transpose_jacobian(q: ArrayLike, b: ArrayLike) -> FloatArray:
     :func:`rotate_jacobian` at ``q*`` with the vector-part columns negated.
     """
     q = np.asarray(q, dtype=float)
-    conj = np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
-    out: FloatArray = rotate_jacobian(conj, b) * np.array([-1.0, -1.0, -1.0, 1.0])
-    return out
+    b = np.asarray(b, dtype=float)
+    if q.ndim == 1 and b.ndim == 1:
+        conj = np.concatenate([-q[:3], q[3:]])
+        out: FloatArray = rotate_jacobian(conj, b) * np.array([-1.0, -1.0, -1.0, 1.0])
+        return out
+    return _rotate_jacobian_array(q, b, True)
 
 
 def skew(a: ArrayLike) -> FloatArray:
@@ -331,7 +335,15 @@ def cross(a: ArrayLike, b: ArrayLike) -> FloatArray:
     a_, b_ = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a_.shape == (3,) and b_.shape == (3,):
         return cross3(a_, b_)
-    out: FloatArray = np.cross(a_, b_)
+    if a_.shape[-1:] != (3,) or b_.shape[-1:] != (3,):
+        raise ValueError(f"cross needs 3-vectors, got shapes {a_.shape} and {b_.shape}")
+    # np.cross's products and differences, without its axis moves
+    a1, a2, a3 = a_[..., 0], a_[..., 1], a_[..., 2]
+    b1, b2, b3 = b_[..., 0], b_[..., 1], b_[..., 2]
+    out = np.empty(np.broadcast_shapes(a_.shape, b_.shape))
+    out[..., 0] = a2 * b3 - a3 * b2
+    out[..., 1] = a3 * b1 - a1 * b3
+    out[..., 2] = a1 * b2 - a2 * b1
     return out
 
 
@@ -355,28 +367,55 @@ def rotate_jacobian(q: ArrayLike, a: ArrayLike) -> FloatArray:
     a = np.asarray(a, dtype=float)
     if q.ndim == 1 and a.ndim == 1:  # one vector: Python floats, the same operations
         return np.array(_rotate_jacobian_entries(*q.tolist(), *a.tolist())).reshape(3, 4)
-    shape = np.broadcast_shapes(q.shape[:-1], a.shape[:-1])
-    entries = _rotate_jacobian_entries(q[..., 0], q[..., 1], q[..., 2], q[..., 3],
-                                       a[..., 0], a[..., 1], a[..., 2])
-    out = np.empty((*shape, 3, 4))
-    for i, entry in enumerate(entries):
-        out[..., i // 4, i % 4] = entry
-    return out
+    return _rotate_jacobian_array(q, a, False)
+
+
+def _rotate_jacobian_array(q: FloatArray, a: FloatArray, transpose: bool) -> FloatArray:
+    """:func:`rotate_jacobian` (``transpose``: :func:`rotate_transpose_jacobian`) of arrays,
+    by the compiled :func:`_rotate_jacobian_rows` on the broadcast rows."""
+    shape = q.shape[:-1]
+    if a.shape[:-1] != shape:
+        shape = np.broadcast_shapes(shape, a.shape[:-1])
+        q, a = np.broadcast_to(q, (*shape, 4)), np.broadcast_to(a, (*shape, 3))
+    qb = np.require(q, np.float64, ("C", "W")).reshape(-1, 4)
+    ab = np.require(a, np.float64, ("C", "W")).reshape(-1, 3)
+    out = np.empty((qb.shape[0], 3, 4))
+    _rotate_jacobian_rows(qb, ab, transpose, out)
+    return out.reshape(*shape, 3, 4)
 
 
 def _rotate_jacobian_entries(qi: Any, qj: Any, qk: Any, s: Any, a1: Any, a2: Any,
-                             a3: Any) -> list[Any]:
-    """The 12 entries of :func:`rotate_jacobian`, row-major, from the components (floats or
-    arrays): the four terms of ``d/dqv`` per entry, zero terms dropped, in the order above."""
+                             a3: Any) -> tuple[Any, ...]:
+    """The 12 entries of :func:`rotate_jacobian`, row-major, from the components (floats):
+    the four terms of ``d/dqv`` per entry, zero terms dropped, in the order above."""
     dot2 = 2.0 * (qi * a1 + qj * a2 + qk * a3)
     n1, n2, n3 = -2.0 * a1, -2.0 * a2, -2.0 * a3
     p1, p2, p3 = 2.0 * qi, 2.0 * qj, 2.0 * qk
     s2 = 2.0 * s
-    return [
+    return (
         n1 * qi + dot2 + p1 * a1, n1 * qj + p1 * a2 + s2 * a3, n1 * qk + p1 * a3 - s2 * a2,
         s2 * a1 + 2.0 * (qj * a3 - qk * a2),
         n2 * qi + p2 * a1 - s2 * a3, n2 * qj + dot2 + p2 * a2, n2 * qk + p2 * a3 + s2 * a1,
         s2 * a2 + 2.0 * (qk * a1 - qi * a3),
         n3 * qi + p3 * a1 + s2 * a2, n3 * qj + p3 * a2 - s2 * a1, n3 * qk + dot2 + p3 * a3,
         s2 * a3 + 2.0 * (qi * a2 - qj * a1),
-    ]
+    )
+
+
+_entries_compiled = numba.njit(cache=True, nogil=True)(_rotate_jacobian_entries)
+
+
+def _rotate_jacobian_rows_py(q: FloatArray, a: FloatArray, transpose: bool,
+                             out: FloatArray) -> None:
+    """``out[r]``: the entries of row ``r`` (``q`` (R, 4), ``a`` (R, 3)) -- for ``transpose``
+    at the conjugate quaternion with the vector-part columns negated (exact sign changes:
+    the same numbers as the single-vector path)."""
+    sign = -1.0 if transpose else 1.0
+    for r in range(q.shape[0]):
+        e = _entries_compiled(sign * q[r, 0], sign * q[r, 1], sign * q[r, 2], q[r, 3],
+                              a[r, 0], a[r, 1], a[r, 2])
+        for i in range(12):
+            out[r, i // 4, i % 4] = e[i] if i % 4 == 3 else sign * e[i]
+
+
+_rotate_jacobian_rows = numba.njit(cache=True, nogil=True)(_rotate_jacobian_rows_py)

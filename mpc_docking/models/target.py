@@ -101,7 +101,8 @@ def _prediction(t: FloatArray, w: FloatArray, q: FloatArray, docking_point_body:
         quaternion=q,
         R_body_to_lvlh=R,
         port_lvlh=R @ d,
-        port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion, attitude_frame),
+        port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion, attitude_frame,
+                                               R_body_to_lvlh=R),
     )
 
 
@@ -112,8 +113,8 @@ def predict_target_fast(
 ) -> TargetPrediction:
     """:func:`~mpc_docking.models.target.predict_target` with the same equations, evaluated
     in closed form (:func:`~mpc_docking.models.torque_free.torque_free_motion`: Jacobi's
-    elliptic functions and one quadrature, exact to ~1e-12; 0.3-0.6 ms over a 420 s horizon
-    instead of 1.3-1.7 ms, measured in the closed loop), else -- near the separatrix or with
+    elliptic functions and one quadrature, compiled, exact to ~1e-12; about 0.1 ms for a
+    control step's two times, measured in the closed loop), else -- near the separatrix or with
     the momentum near a body axis, where the closed form is ill-conditioned -- integrated by
     the compiled DOP853 of ``scipy.integrate.ode`` at ``rtol`` / ``atol`` (the same method
     as ``solve_ivp``'s, without its Python stepper).  The controller calls it every control

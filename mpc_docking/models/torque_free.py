@@ -34,15 +34,23 @@ the separatrix (``m`` near 1, the polhode through the intermediate axis), with `
 ``e``, or when the quadrature does not settle -- and the caller integrates numerically.  A
 steady spin (``J w`` parallel to ``w``: a principal axis, a spherical body, an axisymmetric
 body spinning in its degenerate plane) is the exact rotation ``q0 (x) exp(w t / 2)``.
+
+The controller predicts the target every control period: the elliptic functions, the
+quadrature and the attitude are compiled (Numba, ``cache=True``; about 0.08 ms for the
+step's two times, against 0.45 ms of numpy overhead before, measured), with Cephes' ``ellpj``
+(the algorithm of ``scipy.special.ellipj``) written out for the compiler; the one ``F(phi|m)``
+a call needs is scipy's ``ellipkinc``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import cast
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import ellipj, ellipkinc
+from scipy.special import ellipkinc
 
 from mpc_docking.models.attitude import rotation_matrix
 
@@ -153,73 +161,187 @@ def torque_free_motion(
     scale = sign * amp
     u0 = float(ellipkinc(np.arctan2(w0[b] / scale[b], w0[a] / scale[a]), m))
 
-    def rates(u: FloatArray) -> FloatArray:
-        sn, cn, dn, _ = ellipj(u, m)
-        out = np.empty((np.size(u), 3))
-        out[:, a], out[:, b], out[:, c] = scale[a] * cn, scale[b] * sn, scale[c] * dn
-        return out
-
     # the reference axis e (a or b, never c: the azimuth about e is measured from s_c c,
     # from which h = J w / H never turns by a right angle, as w_c keeps its sign)
     reach = J * amp / H  # max |h_e| over the motion, per axis
     e = a if reach[a] <= reach[b] else b
     if reach[e] > MAX_AXIS_REACH:
         return None
+    w, q = np.empty((dt.size, 3)), np.empty((dt.size, 4))
+    momentum_ref = rotation_matrix(q0) @ (H_b / H)  # the turn axis of q_psi
+    settled = _motion(dt, u0, m, lam, scale, a, b, c, e, J, H, T2,
+                      float(np.sqrt(1.0 - reach[e] ** 2)), s_c, w0, q0, momentum_ref, w, q)
+    return (w, q) if settled else None
+
+
+# ---- the compiled core: Jacobi's functions, the turn-angle quadrature, the attitude ----
+
+_jit = numba.njit(cache=True, nogil=True)
+
+_MACHEP = 2.0**-53
+
+
+def _ellipj_py(u: float, m: float) -> tuple[float, float, float]:
+    """``sn, cn, dn`` of ``u`` at parameter ``0 <= m <= 1``: the descending Landen (AGM)
+    transformation of Cephes' ``ellpj`` -- the algorithm behind ``scipy.special.ellipj``,
+    written out to be compiled (DLMF 22.20(ii); its limiting forms for ``m < 1e-9`` and
+    ``m > 1 - 1e-10``).  tests/test_torque_free.py holds it against scipy's."""
+    if m < 1e-9:
+        t, b = np.sin(u), np.cos(u)
+        ai = 0.25 * m * (u - t * b)
+        return t - ai * b, b + ai * t, 1.0 - 0.5 * m * t * t
+    if m >= 0.9999999999:
+        ai = 0.25 * (1.0 - m)
+        b, t = np.cosh(u), np.tanh(u)
+        phi = 1.0 / b
+        twon = b * np.sinh(u)
+        sn = t + ai * (twon - u) / (b * b)
+        ai *= t * phi
+        return sn, phi - ai * (twon - u), phi + ai * (twon + u)
+    a = np.empty(9)
+    c = np.empty(9)
+    a[0], c[0] = 1.0, np.sqrt(m)
+    b = np.sqrt(1.0 - m)
+    twon = 1.0
+    i = 0
+    while abs(c[i] / a[i]) > _MACHEP and i < 8:
+        ai = a[i]
+        i += 1
+        c[i] = 0.5 * (ai - b)
+        t = np.sqrt(ai * b)
+        a[i] = 0.5 * (ai + b)
+        b = t
+        twon *= 2.0
+    phi = twon * a[i] * u
+    prev = phi
+    while i > 0:
+        t = c[i] * np.sin(phi) / a[i]
+        prev = phi
+        phi = 0.5 * (np.arcsin(t) + phi)
+        i -= 1
+    sn, cn = np.sin(phi), np.cos(phi)
+    dnfac = np.cos(phi - prev)
+    dn = np.sqrt(1.0 - m * sn * sn) if abs(dnfac) < 0.1 else cn / dnfac
+    return sn, cn, dn
+
+
+ellipj_compiled = cast(Callable[[float, float], tuple[float, float, float]], _jit(_ellipj_py))
+"""The compiled :func:`_ellipj_py` (``sn, cn, dn``)."""
+_ellipj = ellipj_compiled
+
+
+def _turn_rate_py(u: float, m: float, scale_e: float, on_a: bool, J_e: float, H: float,
+                  T2: float) -> float:
+    """``H (2T - J_e w_e^2) / (H^2 - J_e^2 w_e^2)`` at the elliptic argument ``u``."""
+    sn, cn, _ = _ellipj(u, m)
+    we = scale_e * (cn if on_a else sn)
+    return H * (T2 - J_e * we * we) / (H * H - (J_e * we) ** 2)
+
+
+def _turn_angles_py(u: FloatArray, u0: float, lam: float, m: float, scale_e: float,
+                    on_a: bool, J_e: float, H: float, T2: float, panel: float,
+                    out: FloatArray) -> None:
+    """``out = psi(u) - psi(u0)``: the integral of :func:`_turn_rate_py` ``du / lam`` by
+    8-point Gauss-Legendre on panels of at most ``panel`` between the sorted arguments."""
+    pts = np.empty(u.size + 1)
+    pts[:-1], pts[-1] = u, u0
+    order = np.argsort(pts)
+    acc = np.empty(pts.size)
+    total, left = 0.0, pts[order[0]]
+    for idx in order:
+        seg = pts[idx] - left
+        if seg > 0.0:
+            n = max(1, int(np.ceil(seg / panel)))
+            width = seg / n
+            for j in range(n):
+                x0 = left + j * width
+                s = 0.0
+                for g in range(_GL_NODES.size):
+                    s += _GL_WEIGHTS[g] * _turn_rate(x0 + 0.5 * width * (_GL_NODES[g] + 1.0),
+                                                     m, scale_e, on_a, J_e, H, T2)
+                total += 0.5 * width * s / lam
+        acc[idx] = total
+        left = pts[idx]
+    out[:] = acc[:-1] - acc[-1]
+
+
+def _qmul_into_py(p: FloatArray, q: FloatArray, out: FloatArray) -> None:
+    """``out = p (x) q`` for single quaternions (the product of :func:`qmul`)."""
+    p1, p2, p3, p4 = p[0], p[1], p[2], p[3]
+    q1, q2, q3, q4 = q[0], q[1], q[2], q[3]
+    out[0] = p4 * q1 + q4 * p1 + p2 * q3 - p3 * q2
+    out[1] = p4 * q2 + q4 * p2 + p3 * q1 - p1 * q3
+    out[2] = p4 * q3 + q4 * p3 + p1 * q2 - p2 * q1
+    out[3] = p4 * q4 - p1 * q1 - p2 * q2 - p3 * q3
+
+
+def _turn_into_py(axis: FloatArray, angle: float, out: FloatArray) -> None:
+    """``out``: the quaternion of a turn by ``angle`` about the unit vector ``axis``."""
+    s = np.sin(0.5 * angle)
+    out[0], out[1], out[2], out[3] = s * axis[0], s * axis[1], s * axis[2], np.cos(0.5 * angle)
+
+
+def _motion_py(dt: FloatArray, u0: float, m: float, lam: float, scale: FloatArray, a: int,
+               b: int, c: int, e: int, J: FloatArray, H: float, T2: float, narrowing: float,
+               s_c: float, w0: FloatArray, q0: FloatArray, momentum_ref: FloatArray,
+               w: FloatArray, q: FloatArray) -> bool:
+    """Rates ``w`` (K, 3) and quaternions ``q`` (K, 4) at ``dt`` after the start (module
+    docstring); False when the turn-angle quadrature does not settle."""
+    K = dt.size
     u = lam * dt + u0
-    psi = _turn_angle(u, u0, lam, lambda uu: rates(uu)[:, e], J[e], H, T2,
-                      float(np.sqrt(1.0 - reach[e] ** 2)))
-    if psi is None:
-        return None
-    w = rates(u)
-    w[0] = w0  # exact at t[0]
-    h = J * w / H
-    h[0] = H_b / H
+    psi, cur = np.zeros(K), np.empty(K)
+    settled = K == 1
+    if not settled:
+        _turn_angles(u, u0, lam, m, scale[e], e == a, J[e], H, T2, _PANELS[0] * narrowing, psi)
+    for panel in _PANELS[1:]:
+        if settled:
+            break
+        _turn_angles(u, u0, lam, m, scale[e], e == a, J[e], H, T2, panel * narrowing, cur)
+        settled = True
+        for i in range(K):
+            settled = settled and abs(cur[i] - psi[i]) <= QUADRATURE_AGREEMENT * (
+                1.0 + abs(cur[i]))
+        psi[:] = cur
+    if not settled:
+        return False
     # T(h) = F R_z(phi - pi/2) R_x(-theta) with F = [f1, e x f1, e], f1 = s_c c, theta the
     # angle of h from e and phi its azimuth about e from f1; conjugated by F, the turns are
     # about e and f1 in the body, and q_T(h0) (x) q_T(h)* = turn_e(phi0 - pi/2)
     # (x) turn_f1(theta - theta0) (x) turn_e(pi/2 - phi)
     k = 3 - e - c  # f2 = e x f1 = s_c (e x c) = +-s_c along the third axis k
     f2_sign = s_c * (1.0 if (c - e) % 3 == 1 else -1.0)
-    theta = np.arccos(np.clip(h[:, e], -1.0, 1.0))
-    phi = np.arctan2(f2_sign * h[:, k], s_c * h[:, c])
-    f1_turn = _turn(_AXES[c], s_c * (theta - theta[0]))  # about -c by x: about c by -x
-    inner = qmul(f1_turn, _turn(_AXES[e], 0.5 * np.pi - phi))
-    start = qmul(q0, _turn(_AXES[e], np.array([phi[0] - 0.5 * np.pi])))
-    q_psi = _turn(rotation_matrix(q0) @ h[0], psi)  # about the reference-frame momentum
-    q = qmul(qmul(q_psi, start), inner)
-    q[0] = q0
-    return w, q
+    axis_c, axis_e = np.zeros(3), np.zeros(3)
+    axis_c[c], axis_e[e] = 1.0, 1.0
+    h = np.empty(3)
+    t1, t2, t3, start = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    theta0, phi0 = 0.0, 0.0
+    for i in range(K):
+        if i == 0:
+            w[0] = w0  # exact at t[0]
+        else:
+            sn, cn, dn = _ellipj(u[i], m)
+            w[i, a], w[i, b], w[i, c] = scale[a] * cn, scale[b] * sn, scale[c] * dn
+        for j in range(3):
+            h[j] = J[j] * w[i, j] / H
+        theta = np.arccos(min(max(h[e], -1.0), 1.0))
+        phi = np.arctan2(f2_sign * h[k], s_c * h[c])
+        if i == 0:
+            theta0, phi0 = theta, phi
+            _turn_into(axis_e, phi0 - 0.5 * np.pi, t1)
+            _qmul_into(q0, t1, start)
+            q[0] = q0
+            continue
+        _turn_into(axis_c, s_c * (theta - theta0), t1)  # about -c by x: about c by -x
+        _turn_into(axis_e, 0.5 * np.pi - phi, t2)
+        _qmul_into(t1, t2, t3)  # inner
+        _turn_into(momentum_ref, psi[i], t1)  # about the reference-frame momentum
+        _qmul_into(t1, start, t2)
+        _qmul_into(t2, t3, q[i])
+    return True
 
 
-def _turn_angle(u: FloatArray, u0: float, lam: float, w_e: Callable[[FloatArray], FloatArray],
-                J_e: float, H: float, T2: float, narrowing: float) -> FloatArray | None:
-    """``psi(t) - psi(t0)`` at the arguments ``u`` (K,): the integral of
-    ``H (2T - J_e w_e^2) / (H^2 - J_e^2 w_e^2) dt`` with ``du = lam dt``, by 8-point
-    Gauss-Legendre on panels between the sorted arguments, accumulated; the panels
-    (:data:`_PANELS` times ``narrowing = sqrt(1 - max h_e^2)``) halved until two lengths
-    agree (:data:`QUADRATURE_AGREEMENT`), else ``None``."""
-    pts = np.unique(np.append(u, u0))
-    seg = np.diff(pts)
-    at_u, at_0 = np.searchsorted(pts, u), int(np.searchsorted(pts, u0))
-
-    def integral(panel: float) -> FloatArray:
-        n = np.maximum(1, np.ceil(seg / panel)).astype(np.int64)
-        first = np.cumsum(n) - n
-        width = np.repeat(seg / n, n)
-        left = np.repeat(pts[:-1], n) + (np.arange(int(n.sum())) - np.repeat(first, n)) * width
-        we = w_e((left[:, None] + 0.5 * width[:, None] * (_GL_NODES + 1.0)).ravel())
-        f = (H * (T2 - J_e * we**2) / (H * H - (J_e * we) ** 2)).reshape(-1, _GL_NODES.size)
-        panels = 0.5 * width * (f @ _GL_WEIGHTS) / lam
-        acc = np.concatenate([[0.0], np.cumsum(np.add.reduceat(panels, first))])
-        out: FloatArray = acc[at_u] - acc[at_0]
-        return out
-
-    if seg.size == 0:
-        return np.zeros(u.size)
-    prev = integral(_PANELS[0] * narrowing)
-    for panel in _PANELS[1:]:
-        cur = integral(panel * narrowing)
-        if np.all(np.abs(cur - prev) <= QUADRATURE_AGREEMENT * (1.0 + np.abs(cur))):
-            return cur
-        prev = cur
-    return None
+_turn_rate = _jit(_turn_rate_py)
+_turn_angles = _jit(_turn_angles_py)
+_qmul_into = _jit(_qmul_into_py)
+_turn_into = _jit(_turn_into_py)
+_motion = cast(Callable[..., bool], _jit(_motion_py))

@@ -75,7 +75,7 @@ class ThrustBox:
         norm = float(np.max(p.max_thrust_N)) if np.ndim(p.max_thrust_N) else p.max_thrust_N
         if not norm > 0.0:
             norm = S.force_N
-        return Violation({self.name: float(np.sum(box) / norm)}, float(np.max(box)))
+        return Violation({self.name: float(box.sum() / norm)}, float(box.max()))
 
 
 class TorqueBox(NoViolation):

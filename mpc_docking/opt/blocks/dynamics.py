@@ -112,5 +112,4 @@ class AttitudeDynamics:
         """The defects of the nonlinear attitude dynamics (module docstring)."""
         assert p.defects is not None
         defects = np.abs(p.defects)
-        return Violation({self.name: float(np.sum(defects / S.attitude))},
-                         float(np.max(defects)))
+        return Violation({self.name: float((defects / S.attitude).sum())}, float(defects.max()))

@@ -57,6 +57,6 @@ class Keepout:
 
     def violation(self, spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
         """The depth of the keep-out points inside the sphere (module docstring)."""
-        inside = np.maximum(0.0, p.keepout_m - np.linalg.norm(p.positions, axis=1))
-        return Violation({self.name: float(np.sum(inside) / S.position_m)},
-                         float(np.max(inside)))
+        pos = p.positions  # |rho| as np.linalg.norm computes it, without its dispatch
+        inside = np.maximum(0.0, p.keepout_m - np.sqrt((pos * pos).sum(axis=1)))
+        return Violation({self.name: float(inside.sum() / S.position_m)}, float(inside.max()))

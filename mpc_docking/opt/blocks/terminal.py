@@ -88,10 +88,9 @@ class Terminal:
     def violation(self, spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> Violation:
         """The terminal residuals, scaled per group of three (module docstring)."""
         r = np.abs(p.terminal)
-        terms = {"terminal.position": float(np.sum(r[:3]) / S.position_m),
-                 "terminal.velocity": float(np.sum(r[3:6]) / S.velocity_mps)}
+        terms = {"terminal.position": float(r[:3].sum() / S.position_m),
+                 "terminal.velocity": float(r[3:6].sum() / S.velocity_mps)}
         if spec.terminal == "synchronized":
-            terms["terminal.synchronization"] = float(
-                np.sum(r[6:9]) + np.sum(r[9:12]) / S.rate_radps)
+            terms["terminal.synchronization"] = float(r[6:9].sum() + r[9:12].sum() / S.rate_radps)
         assert r.size == (12 if spec.terminal == "synchronized" else 6)
-        return Violation(terms, float(np.max(r)))
+        return Violation(terms, float(r.max()))
