@@ -30,12 +30,10 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from mpc_docking.docking_terminal import terminal_functions
 from mpc_docking.models.attitude import (
-    cross3,
-    rotate_jacobian,
     rotate_transpose_jacobian,
     rotation_matrix,
-    skew,
 )
 from mpc_docking.models.frames import (
     AttitudeFrame,
@@ -510,35 +508,9 @@ class DockingLinearizer:
         the residuals need the values only).
         """
         m = self.model
-        wN, qN = xa_N[:3], xa_N[3:]
-        CN, RqN, dS = self.C[-1], rotation_matrix(qN), m.port_servicer_body
-        wl = lvlh_rate(m.mean_motion, m.attitude_frame)
-        pS = CN @ RqN @ dS
-        wxd = cross3(wN, dS)
-        values = np.empty(12 if self.synchronized else 6)
-        values[:3] = pS
-        values[3:6] = CN @ RqN @ wxd - cross3(wl, pS)
-        if self.synchronized:
-            # the attitude of q is that of q / |q|: R(q) / |q|^2 (the RK4 rollout keeps |q| = 1
-            # only to truncation error, ~1e-6 on a 14 s interval at 3 deg/s, and an axis
-            # R(q) d / |d| of length |q|^2 != 1 can never equal the target's unit axis: the
-            # SCP stalled at that residual and never converged)
-            qq = float(qN @ qN)
-            dS_hat = dS / np.linalg.norm(dS)
-            a, wr = RqN @ dS_hat / qq, RqN @ wN / qq
-            values[6:9], values[9:] = a, wr
-        if not jacobian:
-            return values, None
-        jac = np.zeros((values.size, 7))
-        Jd = CN @ rotate_jacobian(qN, dS)
-        jac[:3, 3:] = Jd
-        jac[3:6, :3] = -CN @ RqN @ skew(dS)
-        jac[3:6, 3:] = CN @ rotate_jacobian(qN, wxd) - skew(wl) @ Jd
-        if self.synchronized:
-            jac[6:9, 3:] = rotate_jacobian(qN, dS_hat) / qq - np.outer(a, 2.0 * qN / qq)
-            jac[9:, :3] = RqN / qq
-            jac[9:, 3:] = rotate_jacobian(qN, wN) / qq - np.outer(wr, 2.0 * qN / qq)
-        return values, jac
+        return terminal_functions(self.C[-1], xa_N, m.port_servicer_body,
+                                  lvlh_rate(m.mean_motion, m.attitude_frame), self.synchronized,
+                                  jacobian)
 
     def __call__(self, ref: Trajectory) -> Linearization:
         """Subproblem data about ``ref``, with the reference's cost and nonlinear violation."""

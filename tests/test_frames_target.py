@@ -278,3 +278,31 @@ def test_prediction_shapes_and_initial_values() -> None:
     assert pred.R_body_to_lvlh.shape == (6, 3, 3) and pred.port_velocity_lvlh.shape == (6, 3)
     np.testing.assert_allclose(pred.quaternion[0], Q0_SEED, rtol=0, atol=2 * EPS)  # renormalized
     np.testing.assert_allclose(pred.port_lvlh[0], rotation_matrix(Q0_SEED) @ D_SEED, atol=1e-16)
+
+
+@given(seed=st.integers(0, 2**32 - 1), inertial=st.booleans(), K=st.integers(1, 40))
+def test_compiled_port_prediction_equals_the_frame_functions(seed: int, inertial: bool,
+                                                             K: int) -> None:
+    """The prediction's compiled rotation, docking point and its velocity are
+    :func:`body_to_lvlh`, :func:`point_lvlh` and :func:`point_velocity_lvlh` (rounding: a
+    dozen operations on O(1) factors, 1e-15 of the magnitudes)."""
+    from mpc_docking.models.frames import body_to_lvlh, point_lvlh, point_velocity_lvlh
+    from mpc_docking.models.target import _prediction
+
+    rng = np.random.default_rng(seed)
+    frame = "inertial" if inertial else "lvlh"
+    t = np.sort(rng.uniform(0.0, 6000.0, K))
+    w = 0.1 * rng.normal(size=(K, 3))
+    q = rng.normal(size=(K, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    d = rng.normal(size=3)
+    n = 1.1e-3
+    out = _prediction(t, w, q, d, n, frame)
+    scale = float(np.linalg.norm(d))
+    np.testing.assert_allclose(out.R_body_to_lvlh, body_to_lvlh(q, t, n, frame), rtol=0.0,
+                               atol=1e-15 * 4)
+    np.testing.assert_allclose(out.port_lvlh, point_lvlh(q, d, t, n, frame), rtol=0.0,
+                               atol=1e-15 * 4 * scale)
+    np.testing.assert_allclose(out.port_velocity_lvlh,
+                               point_velocity_lvlh(q, w, d, t, n, frame), rtol=0.0,
+                               atol=1e-15 * 4 * scale * (1.0 + float(np.abs(w).max())))

@@ -383,3 +383,56 @@ def test_rotate_jacobians_of_arrays_equal_the_single_vector_path_to_the_bit(
     qb, ab = np.broadcast_to(q, (*shape, 4)), np.broadcast_to(a, (*shape, 3))
     for idx in np.ndindex(*shape):
         assert np.array_equal(out[idx], f(qb[idx], ab[idx]))
+
+
+def _terminal_numpy(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
+                    synchronized: bool) -> tuple[FloatArray, FloatArray]:
+    """The docking conditions and their Jacobian by the matrix formulas (the numpy version
+    the compiled kernel replaced)."""
+    w, q = x_N[:3], x_N[3:]
+    R = rotation_matrix(q)
+    Jd = C @ rotate_jacobian(q, d)
+    pS = C @ R @ d
+    wxd = np.cross(w, d)
+    rows = 12 if synchronized else 6
+    values, jac = np.empty(rows), np.zeros((rows, 7))
+    values[:3], jac[:3, 3:] = pS, Jd
+    values[3:6] = C @ R @ wxd - np.cross(omega, pS)
+    jac[3:6, :3] = -C @ R @ skew(d)
+    jac[3:6, 3:] = C @ rotate_jacobian(q, wxd) - skew(omega) @ Jd
+    if synchronized:
+        qq = float(q @ q)
+        d_hat = d / np.linalg.norm(d)
+        a, wr = R @ d_hat / qq, R @ w / qq
+        values[6:9] = a
+        jac[6:9, 3:] = rotate_jacobian(q, d_hat) / qq - np.outer(a, 2.0 * q / qq)
+        values[9:], jac[9:, :3] = wr, R / qq
+        jac[9:, 3:] = rotate_jacobian(q, w) / qq - np.outer(wr, 2.0 * q / qq)
+    return values, jac
+
+
+@given(seed=st.integers(0, 2**32 - 1), synchronized=st.booleans(), inertial=st.booleans())
+def test_compiled_docking_conditions_equal_the_matrix_formulas(
+        seed: int, synchronized: bool, inertial: bool) -> None:
+    """Values and Jacobian of the compiled docking conditions against the matrix formulas,
+    at non-unit quaternions too (a rollout's |q| is 1 only to truncation error): rounding
+    only (1e-14 of the magnitudes compared: a few hundred operations on O(1) factors)."""
+    from mpc_docking.docking_terminal import terminal_functions
+
+    rng = np.random.default_rng(seed)
+    n = 1.1e-3 if inertial else 0.0
+    t = rng.uniform(0.0, 6000.0)
+    C = np.array([[np.cos(n * t), np.sin(n * t), 0.0], [-np.sin(n * t), np.cos(n * t), 0.0],
+                  [0.0, 0.0, 1.0]])
+    q = rng.normal(size=4)
+    q *= rng.uniform(0.98, 1.02) / np.linalg.norm(q)
+    x_N = np.r_[0.05 * rng.normal(size=3), q]
+    d, omega = rng.normal(size=3), np.array([0.0, 0.0, n])
+    values, jac = terminal_functions(C, x_N, d, omega, synchronized, True)
+    only, none = terminal_functions(C, x_N, d, omega, synchronized, False)
+    ref_values, ref_jac = _terminal_numpy(C, x_N, d, omega, synchronized)
+    assert none is None and jac is not None
+    assert np.array_equal(only, values)
+    scale = 1.0 + float(np.linalg.norm(d))
+    np.testing.assert_allclose(values, ref_values, rtol=0.0, atol=1e-14 * scale)
+    np.testing.assert_allclose(jac, ref_jac, rtol=0.0, atol=1e-14 * scale)

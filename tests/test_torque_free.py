@@ -159,3 +159,20 @@ def test_compiled_jacobi_functions_are_scipys(u: float, m: float) -> None:
     expected = np.array(ellipj(u, m)[:3])
     np.testing.assert_allclose(np.array(ellipj_compiled(u, m)), expected, rtol=0.0,
                                atol=2.0 * np.spacing(1.0))
+
+
+@settings(max_examples=200)
+@given(st.floats(-np.pi, np.pi), st.one_of(st.floats(0.0, 1.0 - 1e-6), st.floats(0.0, 1e-9),
+                                           st.floats(1.0 - 1e-5, 1.0 - 1e-6)))
+def test_compiled_incomplete_elliptic_integral_is_scipys(phi: float, m: float) -> None:
+    """Carlson's R_F gives ``F(phi | m)`` as ``scipy.special.ellipkinc`` does, over the
+    amplitudes the closed form asks (an ``atan2``) and the parameters it accepts.  Against a
+    40-digit mpmath reference (6000 draws, near the separatrix too) both were within 1.5e-14
+    of ``max(1, F)`` (the reduction by ``k pi`` adds ``2 k K(m)``, K up to ~8 here): they must
+    agree to twice that."""
+    from scipy.special import ellipkinc
+
+    from mpc_docking.models.torque_free import ellipf_compiled
+
+    expected = float(ellipkinc(phi, m))
+    assert abs(ellipf_compiled(phi, m) - expected) <= 3e-14 * max(1.0, abs(expected))

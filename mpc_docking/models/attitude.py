@@ -402,7 +402,8 @@ def _rotate_jacobian_entries(qi: Any, qj: Any, qk: Any, s: Any, a1: Any, a2: Any
     )
 
 
-_entries_compiled = numba.njit(cache=True, nogil=True)(_rotate_jacobian_entries)
+rotate_jacobian_entries_compiled = numba.njit(cache=True, nogil=True)(_rotate_jacobian_entries)
+"""The compiled :func:`_rotate_jacobian_entries` (floats in, a tuple of 12 out), for kernels."""
 
 
 def _rotate_jacobian_rows_py(q: FloatArray, a: FloatArray, transpose: bool,
@@ -412,8 +413,8 @@ def _rotate_jacobian_rows_py(q: FloatArray, a: FloatArray, transpose: bool,
     the same numbers as the single-vector path)."""
     sign = -1.0 if transpose else 1.0
     for r in range(q.shape[0]):
-        e = _entries_compiled(sign * q[r, 0], sign * q[r, 1], sign * q[r, 2], q[r, 3],
-                              a[r, 0], a[r, 1], a[r, 2])
+        e = rotate_jacobian_entries_compiled(sign * q[r, 0], sign * q[r, 1], sign * q[r, 2],
+                                             q[r, 3], a[r, 0], a[r, 1], a[r, 2])
         for i in range(12):
             out[r, i // 4, i % 4] = e[i] if i % 4 == 3 else sign * e[i]
 

@@ -12,6 +12,7 @@ Eq. (1)::
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
@@ -110,45 +111,57 @@ def hcw_discrete_closed_form(
     Ad : ndarray, shape (K, 6, 6)
     Bd : ndarray, shape (K, 6, 3)
     """
-    T = np.asarray(dts, dtype=float)
-    nT = n * T
-    s, c = np.sin(nT), np.cos(nT)
-    omc = 2.0 * np.sin(0.5 * nT) ** 2  # 1 - cos(nT) without cancellation
-    x2 = nT * nT  # nT - sin(nT): series below 0.1 rad (error < 1e-19 relative)
-    xms = np.where(
-        np.abs(nT) < 0.1,
-        nT * x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))),
-        nT - s,
-    )
-    K = T.size
-    Ad = np.zeros((K, 6, 6))
-    Ad[:, 0, 0] = 1.0 + 3.0 * omc
-    Ad[:, 0, 3] = s / n
-    Ad[:, 0, 4] = 2.0 * omc / n
-    Ad[:, 1, 0] = -6.0 * xms
-    Ad[:, 1, 1] = 1.0
-    Ad[:, 1, 3] = -2.0 * omc / n
-    Ad[:, 1, 4] = (s - 3.0 * xms) / n
-    Ad[:, 3, 0] = 3.0 * n * s
-    Ad[:, 3, 3] = c
-    Ad[:, 3, 4] = 2.0 * s
-    Ad[:, 4, 0] = -6.0 * n * omc
-    Ad[:, 4, 3] = -2.0 * s
-    Ad[:, 4, 4] = 1.0 - 4.0 * omc
-    Ad[:, 2, 2] = c
-    Ad[:, 2, 5] = s / n
-    Ad[:, 5, 2] = -n * s
-    Ad[:, 5, 5] = c
+    T = np.require(dts, np.float64, ("C", "W")).reshape(-1)
+    Ad, Bd = np.zeros((T.size, 6, 6)), np.zeros((T.size, 6, 3))
+    _closed_form(float(n), float(mass_kg), T, Ad, Bd)
+    return Ad, Bd
+
+
+def _closed_form_py(n: float, mass_kg: float, T: FloatArray, Ad: FloatArray,
+                    Bd: FloatArray) -> None:
+    """The entries of :func:`hcw_discrete_closed_form` (``Ad``, ``Bd`` zero on entry), one
+    step length at a time (the controller builds them every control period: as numpy
+    expressions they were some forty array operations of per-call overhead)."""
     n2 = n * n
-    G = np.zeros((K, 6, 3))  # int_0^T of the velocity columns of Phi
-    G[:, 0, 0] = omc / n2
-    G[:, 1, 0] = -2.0 * xms / n2
-    G[:, 3, 0] = s / n
-    G[:, 4, 0] = -2.0 * omc / n
-    G[:, 0, 1] = 2.0 * xms / n2
-    G[:, 1, 1] = 4.0 * omc / n2 - 1.5 * T**2
-    G[:, 3, 1] = 2.0 * omc / n
-    G[:, 4, 1] = (4.0 * s - 3.0 * nT) / n
-    G[:, 2, 2] = omc / n2
-    G[:, 5, 2] = s / n
-    return Ad, G / mass_kg
+    for k in range(T.size):
+        nT = n * T[k]
+        s, c = np.sin(nT), np.cos(nT)
+        h = np.sin(0.5 * nT)
+        omc = 2.0 * (h * h)  # 1 - cos(nT) without cancellation
+        x2 = nT * nT  # nT - sin(nT): series below 0.1 rad (error < 1e-19 relative)
+        if abs(nT) < 0.1:
+            xms = nT * x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0)))
+        else:
+            xms = nT - s
+        A = Ad[k]
+        A[0, 0] = 1.0 + 3.0 * omc
+        A[0, 3] = s / n
+        A[0, 4] = 2.0 * omc / n
+        A[1, 0] = -6.0 * xms
+        A[1, 1] = 1.0
+        A[1, 3] = -2.0 * omc / n
+        A[1, 4] = (s - 3.0 * xms) / n
+        A[3, 0] = 3.0 * n * s
+        A[3, 3] = c
+        A[3, 4] = 2.0 * s
+        A[4, 0] = -6.0 * n * omc
+        A[4, 3] = -2.0 * s
+        A[4, 4] = 1.0 - 4.0 * omc
+        A[2, 2] = c
+        A[2, 5] = s / n
+        A[5, 2] = -n * s
+        A[5, 5] = c
+        G = Bd[k]  # int_0^T of the velocity columns of Phi, over the mass
+        G[0, 0] = omc / n2 / mass_kg
+        G[1, 0] = -2.0 * xms / n2 / mass_kg
+        G[3, 0] = s / n / mass_kg
+        G[4, 0] = -2.0 * omc / n / mass_kg
+        G[0, 1] = 2.0 * xms / n2 / mass_kg
+        G[1, 1] = (4.0 * omc / n2 - 1.5 * (T[k] * T[k])) / mass_kg
+        G[3, 1] = 2.0 * omc / n / mass_kg
+        G[4, 1] = (4.0 * s - 3.0 * nT) / n / mass_kg
+        G[2, 2] = omc / n2 / mass_kg
+        G[5, 2] = s / n / mass_kg
+
+
+_closed_form = numba.njit(cache=True, nogil=True)(_closed_form_py)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import ode
@@ -14,7 +15,7 @@ from mpc_docking.models.attitude import (
     propagate_attitude,
     scalar_attitude_rhs,
 )
-from mpc_docking.models.frames import AttitudeFrame, body_to_lvlh, point_velocity_lvlh
+from mpc_docking.models.frames import AttitudeFrame
 from mpc_docking.models.torque_free import torque_free_motion
 
 FloatArray = NDArray[np.float64]
@@ -92,18 +93,49 @@ def predict_target(
 def _prediction(t: FloatArray, w: FloatArray, q: FloatArray, docking_point_body: ArrayLike,
                 mean_motion: float, attitude_frame: AttitudeFrame) -> TargetPrediction:
     """The prediction of the rates ``w`` and quaternions ``q`` at ``t``: the docking point
-    mapped into the target's LVLH frame."""
-    d = np.asarray(docking_point_body, dtype=float)
-    R = body_to_lvlh(q, t, mean_motion, attitude_frame)
-    return TargetPrediction(
-        t=t,
-        rate_body=w,
-        quaternion=q,
-        R_body_to_lvlh=R,
-        port_lvlh=R @ d,
-        port_velocity_lvlh=point_velocity_lvlh(q, w, d, t, mean_motion, attitude_frame,
-                                               R_body_to_lvlh=R),
-    )
+    mapped into the target's LVLH frame (:func:`_port_lvlh_py`, compiled)."""
+    K = t.size
+    R, port, velocity = np.empty((K, 3, 3)), np.empty((K, 3)), np.empty((K, 3))
+    _port_lvlh(np.require(t, np.float64, ("C", "W")), np.require(w, np.float64, ("C", "W")),
+               np.require(q, np.float64, ("C", "W")),
+               np.require(np.asarray(docking_point_body, dtype=np.float64).reshape(3),
+                          requirements=("C", "W")),
+               float(mean_motion), attitude_frame == "inertial", R, port, velocity)
+    return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=port,
+                            port_velocity_lvlh=velocity)
+
+
+def _port_lvlh_py(t: FloatArray, w: FloatArray, q: FloatArray, d: FloatArray, n: float,
+                  inertial: bool, R: FloatArray, port: FloatArray, velocity: FloatArray) -> None:
+    """Per time: ``R = C(t) R(q)`` (:func:`~mpc_docking.models.frames.body_to_lvlh`), the
+    docking point ``R d`` (:func:`~mpc_docking.models.frames.point_lvlh`) and its velocity
+    ``R (w x d) - omega_lvlh x R d`` (:func:`~mpc_docking.models.frames.point_velocity_lvlh`),
+    written out to be compiled (the controller predicts every control period)."""
+    om = n if inertial else 0.0
+    for k in range(t.size):
+        qi, qj, qk, ql = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+        ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
+        ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
+        r00, r01, r02 = ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)
+        r10, r11, r12 = 2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)
+        r20, r21, r22 = 2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll
+        c, s = (np.cos(n * t[k]), np.sin(n * t[k])) if inertial else (1.0, 0.0)
+        # C = [[c, s, 0], [-s, c, 0], [0, 0, 1]]
+        R[k, 0, 0], R[k, 0, 1], R[k, 0, 2] = c * r00 + s * r10, c * r01 + s * r11, c * r02 + s * r12
+        R[k, 1, 0], R[k, 1, 1], R[k, 1, 2] = c * r10 - s * r00, c * r11 - s * r01, c * r12 - s * r02
+        R[k, 2, 0], R[k, 2, 1], R[k, 2, 2] = r20, r21, r22
+        wd0 = w[k, 1] * d[2] - w[k, 2] * d[1]
+        wd1 = w[k, 2] * d[0] - w[k, 0] * d[2]
+        wd2 = w[k, 0] * d[1] - w[k, 1] * d[0]
+        for i in range(3):
+            port[k, i] = R[k, i, 0] * d[0] + R[k, i, 1] * d[1] + R[k, i, 2] * d[2]
+            velocity[k, i] = R[k, i, 0] * wd0 + R[k, i, 1] * wd1 + R[k, i, 2] * wd2
+        # - omega x p, omega = [0, 0, om]
+        velocity[k, 0] += om * port[k, 1]
+        velocity[k, 1] -= om * port[k, 0]
+
+
+_port_lvlh = numba.njit(cache=True, nogil=True)(_port_lvlh_py)
 
 
 def predict_target_fast(

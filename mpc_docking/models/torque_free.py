@@ -35,11 +35,12 @@ the separatrix (``m`` near 1, the polhode through the intermediate axis), with `
 steady spin (``J w`` parallel to ``w``: a principal axis, a spherical body, an axisymmetric
 body spinning in its degenerate plane) is the exact rotation ``q0 (x) exp(w t / 2)``.
 
-The controller predicts the target every control period: the elliptic functions, the
-quadrature and the attitude are compiled (Numba, ``cache=True``; about 0.08 ms for the
-step's two times, against 0.45 ms of numpy overhead before, measured), with Cephes' ``ellpj``
-(the algorithm of ``scipy.special.ellipj``) written out for the compiler; the one ``F(phi|m)``
-a call needs is scipy's ``ellipkinc``.
+The controller predicts the target every control period, so the whole function is compiled
+(Numba, ``cache=True``; about 0.04 ms for a step's two times, against 0.45 ms of numpy
+overhead before, measured): Jacobi's functions are Cephes' ``ellpj`` (the algorithm of
+``scipy.special.ellipj``) written out for the compiler, and ``F(phi | m)`` is Carlson's
+``R_F`` (what ``scipy.special.ellipkinc`` computes); tests/test_torque_free.py holds both
+against scipy.
 """
 
 from __future__ import annotations
@@ -50,9 +51,6 @@ from typing import cast
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import ellipkinc
-
-from mpc_docking.models.attitude import rotation_matrix
 
 FloatArray = NDArray[np.float64]
 
@@ -92,21 +90,6 @@ def qmul(p: FloatArray, q: FloatArray) -> FloatArray:
                      p4 * q4 - p1 * q1 - p2 * q2 - p3 * q3], axis=-1)
 
 
-def _turn(axis: FloatArray, angle: FloatArray) -> FloatArray:
-    """Quaternions (K, 4) of turns by ``angle`` (K,) about the unit vector ``axis`` (3,)."""
-    half = 0.5 * np.asarray(angle, dtype=float)[:, None]
-    return np.concatenate([np.sin(half) * axis, np.cos(half)], axis=1)
-
-
-_AXES = np.eye(3)
-
-
-def _steady_spin(w0: FloatArray, q0: FloatArray, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
-    rate = float(np.linalg.norm(w0))
-    axis = w0 / rate if rate > 0.0 else _AXES[2]
-    return np.tile(w0, (dt.size, 1)), qmul(q0, _turn(axis, rate * dt))
-
-
 def torque_free_motion(
     inertia: ArrayLike, rate_body: ArrayLike, quaternion: ArrayLike, t: ArrayLike,
 ) -> tuple[FloatArray, FloatArray] | None:
@@ -114,64 +97,14 @@ def torque_free_motion(
     times ``t`` (K,) of the torque-free motion from ``rate_body`` and ``quaternion`` at
     ``t[0]`` (module docstring); ``None`` where the closed form is ill-conditioned.
     ``quaternion`` is normalized; the times need not be sorted."""
-    J = np.asarray(inertia, dtype=float)
-    w0 = np.asarray(rate_body, dtype=float)
-    q0 = np.asarray(quaternion, dtype=float)
+    J = np.require(np.asarray(inertia, dtype=np.float64).reshape(3), requirements=("C", "W"))
+    w0 = np.require(np.asarray(rate_body, dtype=np.float64).reshape(3), requirements=("C", "W"))
+    q0 = np.asarray(quaternion, dtype=np.float64).reshape(4)
     q0 = q0 / np.linalg.norm(q0)
-    t = np.asarray(t, dtype=float)
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
     dt = t - t[0]
-    H_b = J * w0
-    J1, J2, J3 = (float(v) for v in J)
-    w1, w2, w3 = (float(v) for v in w0)
-    spin_off = np.hypot(np.hypot((J2 - J3) * w2 * w3, (J3 - J1) * w3 * w1), (J1 - J2) * w1 * w2)
-    if spin_off <= SPIN_TOLERANCE * max(J1, J2, J3) * (w1 * w1 + w2 * w2 + w3 * w3):
-        return _steady_spin(w0, q0, dt)
-    H2, T2 = float(H_b @ H_b), float(H_b @ w0)
-    H = float(np.sqrt(H2))
-    lo, b, hi = (int(i) for i in np.argsort(J))
-    # D = H^2 / 2T against J_b: the sign of H^2 - 2T J_b, summed without its zero term (a
-    # twin of b contributes nothing, so it becomes a, never c)
-    Jw2 = J * w0 * w0
-    side = float(np.sum(Jw2 * (J - J[b])))
-    if side == 0.0:
-        return None  # on the separatrix
-    a, c = (lo, hi) if side > 0.0 else (hi, lo)
-    Ja, Jb, Jc = float(J[a]), float(J[b]), float(J[c])
-    # 2T J_c - H^2 and H^2 - 2T J_a as sums of terms of one sign (no cancellation: a nearly
-    # steady spin keeps the relative accuracy of its small components)
-    to_c = float(np.sum(Jw2 * (Jc - J)))  # 2T J_c - H^2
-    from_a = float(np.sum(Jw2 * (J - Ja)))  # H^2 - 2T J_a
-    if Jc == Jb or Jc == Ja or from_a == 0.0:
-        return None  # not reached off a steady spin; kept for rounding
-    m = (Jb - Ja) * to_c / ((Jc - Jb) * from_a)
-    if not 0.0 <= m <= 1.0 - SEPARATRIX_MARGIN:
-        return None
-    amp = np.empty(3)
-    amp[a] = np.sqrt(max(to_c / (Ja * (Jc - Ja)), 0.0))
-    amp[b] = np.sqrt(max(to_c / (Jb * (Jc - Jb)), 0.0))
-    amp[c] = np.sqrt(max(from_a / (Jc * (Jc - Ja)), 0.0))
-    lam = float(np.sqrt(max((Jc - Jb) * from_a / (Ja * Jb * Jc), 0.0)))
-    if amp[a] == 0.0 or amp[b] == 0.0 or amp[c] == 0.0 or lam == 0.0:
-        return None
-    s_c = 1.0 if w0[c] >= 0.0 else -1.0
-    parity = 1.0 if (b - a) % 3 == 1 else -1.0  # Euler's equations are cyclic in (1, 2, 3)
-    sign = np.ones(3)
-    sign[c] = s_c
-    sign[b] = s_c * np.sign(Jc - Ja) * parity
-    scale = sign * amp
-    u0 = float(ellipkinc(np.arctan2(w0[b] / scale[b], w0[a] / scale[a]), m))
-
-    # the reference axis e (a or b, never c: the azimuth about e is measured from s_c c,
-    # from which h = J w / H never turns by a right angle, as w_c keeps its sign)
-    reach = J * amp / H  # max |h_e| over the motion, per axis
-    e = a if reach[a] <= reach[b] else b
-    if reach[e] > MAX_AXIS_REACH:
-        return None
     w, q = np.empty((dt.size, 3)), np.empty((dt.size, 4))
-    momentum_ref = rotation_matrix(q0) @ (H_b / H)  # the turn axis of q_psi
-    settled = _motion(dt, u0, m, lam, scale, a, b, c, e, J, H, T2,
-                      float(np.sqrt(1.0 - reach[e] ** 2)), s_c, w0, q0, momentum_ref, w, q)
-    return (w, q) if settled else None
+    return (w, q) if _motion(J, w0, q0, dt, w, q) else None
 
 
 # ---- the compiled core: Jacobi's functions, the turn-angle quadrature, the attitude ----
@@ -281,12 +214,119 @@ def _turn_into_py(axis: FloatArray, angle: float, out: FloatArray) -> None:
     out[0], out[1], out[2], out[3] = s * axis[0], s * axis[1], s * axis[2], np.cos(0.5 * angle)
 
 
-def _motion_py(dt: FloatArray, u0: float, m: float, lam: float, scale: FloatArray, a: int,
-               b: int, c: int, e: int, J: FloatArray, H: float, T2: float, narrowing: float,
-               s_c: float, w0: FloatArray, q0: FloatArray, momentum_ref: FloatArray,
-               w: FloatArray, q: FloatArray) -> bool:
+def _carlson_rf_py(x: float, y: float, z: float) -> float:
+    """Carlson's symmetric integral ``R_F(x, y, z)`` by duplication (Carlson 1995, Numer.
+    Algorithms 10; the series stopped at ``max |1 - x/A| < 0.0025``: error below 1e-16)."""
+    while True:
+        sx, sy, sz = np.sqrt(x), np.sqrt(y), np.sqrt(z)
+        lam = sx * (sy + sz) + sy * sz
+        x, y, z = 0.25 * (x + lam), 0.25 * (y + lam), 0.25 * (z + lam)
+        mu = (x + y + z) / 3.0
+        dx, dy, dz = 1.0 - x / mu, 1.0 - y / mu, 1.0 - z / mu
+        if max(abs(dx), abs(dy), abs(dz)) < 0.0025:
+            break
+    e2, e3 = dx * dy - dz * dz, dx * dy * dz
+    return float((1.0 + (e2 / 24.0 - 0.1 - 3.0 * e3 / 44.0) * e2 + e3 / 14.0) / np.sqrt(mu))
+
+
+def _ellipf_py(phi: float, m: float) -> float:
+    """The incomplete elliptic integral ``F(phi | m)``, ``0 <= m < 1`` (what
+    ``scipy.special.ellipkinc`` computes): ``sin r R_F(cos^2 r, 1 - m sin^2 r, 1) + 2 k K(m)``
+    with ``phi = k pi + r``, ``|r| <= pi / 2``, ``K(m) = R_F(0, 1 - m, 1)``."""
+    k = np.floor(phi / np.pi + 0.5)
+    r = phi - k * np.pi
+    sr, cr = np.sin(r), np.cos(r)
+    # 1 - m sin^2 r as cos^2 r + (1 - m) sin^2 r: no cancellation near r = pi/2, m = 1
+    out = sr * _carlson_rf(cr * cr, cr * cr + (1.0 - m) * (sr * sr), 1.0)
+    if k != 0.0:
+        out += 2.0 * k * _carlson_rf(0.0, 1.0 - m, 1.0)
+    return float(out)
+
+
+def _motion_py(J: FloatArray, w0: FloatArray, q0: FloatArray, dt: FloatArray, w: FloatArray,
+               q: FloatArray) -> bool:
     """Rates ``w`` (K, 3) and quaternions ``q`` (K, 4) at ``dt`` after the start (module
-    docstring); False when the turn-angle quadrature does not settle."""
+    docstring); False where the closed form declines (near the separatrix, the momentum
+    near the reference axis, or the turn-angle quadrature not settling)."""
+    K = dt.size
+    J1, J2, J3 = J[0], J[1], J[2]
+    w1, w2, w3 = w0[0], w0[1], w0[2]
+    spin_off = np.hypot(np.hypot((J2 - J3) * w2 * w3, (J3 - J1) * w3 * w1), (J1 - J2) * w1 * w2)
+    if spin_off <= SPIN_TOLERANCE * max(J1, J2, J3) * (w1 * w1 + w2 * w2 + w3 * w3):
+        # a steady spin: q0 (x) exp(w t / 2)
+        rate = np.sqrt(w1 * w1 + w2 * w2 + w3 * w3)
+        axis = np.zeros(3)
+        if rate > 0.0:
+            axis[:] = w0 / rate
+        else:
+            axis[2] = 1.0
+        turn = np.empty(4)
+        for i in range(K):
+            w[i] = w0
+            _turn_into(axis, rate * dt[i], turn)
+            _qmul_into(q0, turn, q[i])
+        return True
+    Hb = J * w0
+    H2 = Hb[0] * Hb[0] + Hb[1] * Hb[1] + Hb[2] * Hb[2]
+    T2 = Hb[0] * w1 + Hb[1] * w2 + Hb[2] * w3
+    H = np.sqrt(H2)
+    # the axes by increasing moment (ties in index order, as a stable sort)
+    lo, b, hi = 0, 1, 2
+    if J[b] < J[lo]:
+        lo, b = b, lo
+    if J[hi] < J[b]:
+        b, hi = hi, b
+        if J[b] < J[lo]:
+            lo, b = b, lo
+    # D = H^2 / 2T against J_b: the sign of H^2 - 2T J_b, summed without its zero term (a
+    # twin of b contributes nothing, so it becomes a, never c)
+    Jw2 = J * w0 * w0
+    side = Jw2[0] * (J1 - J[b]) + Jw2[1] * (J2 - J[b]) + Jw2[2] * (J3 - J[b])
+    if side == 0.0:
+        return False  # on the separatrix
+    a, c = (lo, hi) if side > 0.0 else (hi, lo)
+    Ja, Jb, Jc = J[a], J[b], J[c]
+    # 2T J_c - H^2 and H^2 - 2T J_a as sums of terms of one sign (no cancellation: a nearly
+    # steady spin keeps the relative accuracy of its small components)
+    to_c = Jw2[0] * (Jc - J1) + Jw2[1] * (Jc - J2) + Jw2[2] * (Jc - J3)  # 2T J_c - H^2
+    from_a = Jw2[0] * (J1 - Ja) + Jw2[1] * (J2 - Ja) + Jw2[2] * (J3 - Ja)  # H^2 - 2T J_a
+    if Jc == Jb or Jc == Ja or from_a == 0.0:
+        return False  # not reached off a steady spin; kept for rounding
+    m = (Jb - Ja) * to_c / ((Jc - Jb) * from_a)
+    if not 0.0 <= m <= 1.0 - SEPARATRIX_MARGIN:
+        return False
+    amp = np.empty(3)
+    amp[a] = np.sqrt(max(to_c / (Ja * (Jc - Ja)), 0.0))
+    amp[b] = np.sqrt(max(to_c / (Jb * (Jc - Jb)), 0.0))
+    amp[c] = np.sqrt(max(from_a / (Jc * (Jc - Ja)), 0.0))
+    lam = np.sqrt(max((Jc - Jb) * from_a / (Ja * Jb * Jc), 0.0))
+    if amp[a] == 0.0 or amp[b] == 0.0 or amp[c] == 0.0 or lam == 0.0:
+        return False
+    s_c = 1.0 if w0[c] >= 0.0 else -1.0
+    parity = 1.0 if (b - a) % 3 == 1 else -1.0  # Euler's equations are cyclic in (1, 2, 3)
+    scale = amp.copy()
+    scale[c] = s_c * amp[c]
+    scale[b] = s_c * np.sign(Jc - Ja) * parity * amp[b]
+    u0 = _ellipf(np.arctan2(w0[b] / scale[b], w0[a] / scale[a]), m)
+    # the reference axis e (a or b, never c: the azimuth about e is measured from s_c c,
+    # from which h = J w / H never turns by a right angle, as w_c keeps its sign)
+    reach_a, reach_b = Ja * amp[a] / H, Jb * amp[b] / H  # max |h_e| over the motion
+    e = a if reach_a <= reach_b else b
+    reach = min(reach_a, reach_b)
+    if reach > MAX_AXIS_REACH:
+        return False
+    narrowing = np.sqrt(1.0 - reach * reach)
+    R0 = np.empty((3, 3))  # rotation_matrix(q0): the turn axis of q_psi, the momentum in
+    qi, qj, qk, ql = q0[0], q0[1], q0[2], q0[3]  # the reference frame
+    R0[0, 0], R0[0, 1], R0[0, 2] = qi * qi - qj * qj - qk * qk + ql * ql, 2.0 * (
+        qi * qj - qk * ql), 2.0 * (qi * qk + qj * ql)
+    R0[1, 0], R0[1, 1], R0[1, 2] = 2.0 * (qi * qj + qk * ql), -qi * qi + qj * qj - qk * qk + (
+        ql * ql), 2.0 * (qj * qk - qi * ql)
+    R0[2, 0], R0[2, 1], R0[2, 2] = 2.0 * (qi * qk - qj * ql), 2.0 * (qj * qk + qi * ql), (
+        -qi * qi - qj * qj + qk * qk + ql * ql)
+    momentum_ref = np.empty(3)
+    for r in range(3):
+        momentum_ref[r] = (R0[r, 0] * Hb[0] + R0[r, 1] * Hb[1] + R0[r, 2] * Hb[2]) / H
     K = dt.size
     u = lam * dt + u0
     psi, cur = np.zeros(K), np.empty(K)
@@ -340,6 +380,10 @@ def _motion_py(dt: FloatArray, u0: float, m: float, lam: float, scale: FloatArra
     return True
 
 
+_carlson_rf = _jit(_carlson_rf_py)
+_ellipf = _jit(_ellipf_py)
+ellipf_compiled = cast(Callable[[float, float], float], _ellipf)
+"""The compiled :func:`_ellipf_py`, ``F(phi | m)``."""
 _turn_rate = _jit(_turn_rate_py)
 _turn_angles = _jit(_turn_angles_py)
 _qmul_into = _jit(_qmul_into_py)

@@ -164,11 +164,10 @@ class Description:
             m = (ref["m"] + val("dm")) * S.torque_Nm
             if spec.virtual_control:
                 nu = (val("nu_pos") - val("nu_neg")) * S.attitude
-        slacks = z[prob.slack_cols]
-        penalty_l1 = float(np.sum(np.abs(slacks)))
+        penalty_l1 = float(np.abs(z[prob.slack_cols]).sum())
         e = val("e_pos") - val("e_neg")
-        terminal = e * (S.translation if spec.terminal == "state"
-                        else np.r_[[S.position_m] * 3, [S.velocity_mps] * 3])
+        terminal = e * (S.translation if spec.terminal == "state" else np.array(
+            [S.position_m] * 3 + [S.velocity_mps] * 3))
         if spec.terminal == "synchronized":
             e2 = val("e2_pos") - val("e2_neg")
             terminal = np.concatenate([terminal, e2[:3], e2[3:] * S.rate_radps])
@@ -176,13 +175,16 @@ class Description:
                    if spec.keepout else None)
         corridor = val("s_cor") * S.position_m if spec.corridor else None
         wt = np.asarray(d.w_thrust, dtype=float)
-        thrust = {"quadratic": lambda: float(wt @ np.sum(v**2, axis=1)),
-                  "l2": lambda: float(wt @ np.linalg.norm(v, axis=1)),
-                  "l1": lambda: float(wt @ np.sum(np.abs(v), axis=1))}[spec.thrust_cost]()
+        if spec.thrust_cost == "quadratic":
+            thrust = float(wt @ (v**2).sum(axis=1))
+        elif spec.thrust_cost == "l2":
+            thrust = float(wt @ np.linalg.norm(v, axis=1))
+        else:
+            thrust = float(wt @ np.abs(v).sum(axis=1))
         torque = 0.0
         if m is not None:
             assert d.w_torque is not None
-            torque = float(np.asarray(d.w_torque, dtype=float) @ np.sum(m**2, axis=1))
+            torque = float(np.asarray(d.w_torque, dtype=float) @ (m**2).sum(axis=1))
         cost_total = float(0.5 * z @ (prob.p * z) + prob.q @ z + prob.const)
         return SubproblemSolution(
             status=status, x=x, v=v, xa=xa, m=m, virtual_control=nu, keepout_slack_m=keepout,

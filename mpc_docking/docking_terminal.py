@@ -1,0 +1,124 @@
+"""The docking conditions at t_f as functions of the servicer's final attitude, compiled.
+
+:class:`~mpc_docking.docking.DockingLinearizer` evaluates them (and, when it linearizes, their
+Jacobian) at every SCP iteration: the reference's and the candidate's, twice per control
+step.  Written with numpy they were some forty small-array operations, about 80 us a call of
+per-call overhead for a few hundred floating-point operations; here they are scalar loops
+compiled once per machine (Numba, ``cache=True``).
+
+With ``x_N = [w, q]`` (rates, quaternion, scalar last), ``C`` the LVLH-from-reference rotation
+at t_f, ``R = R(q)``, ``d`` the servicer's docking point (body, m) and ``omega`` the LVLH rate
+(LVLH axes):
+
+* docking point ``p = C R d`` (LVLH, m) and its velocity ``C R (w x d) - omega x p`` (m/s);
+* synchronized: the port axis ``R d_hat / |q|^2`` and the rate ``R w / |q|^2`` (reference
+  frame; the attitude of ``q`` is that of ``q / |q|``, so that an RK4 rollout whose ``|q|`` is
+  1 only to truncation error can still meet the target's unit axis).
+
+Their Jacobians in ``[w, q]`` use :func:`~mpc_docking.models.attitude.rotate_jacobian`'s
+entries (``d(R(q) a)/dq``).  tests/test_kernels.py holds values and Jacobian against the
+numpy formulas.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import cast
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from mpc_docking.models.attitude import rotate_jacobian_entries_compiled
+
+FloatArray = NDArray[np.float64]
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+def _rotate_jac_py(q: FloatArray, a: FloatArray, out: FloatArray) -> None:
+    """``out`` (3, 4) = ``d(R(q) a)/dq``."""
+    e = rotate_jacobian_entries_compiled(q[0], q[1], q[2], q[3], a[0], a[1], a[2])
+    for i in range(12):
+        out[i // 4, i % 4] = e[i]
+
+
+def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
+                 synchronized: bool, jacobian: bool, values: FloatArray,
+                 jac: FloatArray) -> None:
+    """``values`` (6 or 12) and, if ``jacobian``, ``jac`` (6 or 12, 7; zeroed first) of the
+    module's functions at ``x_N`` (7,)."""
+    w, q = x_N[:3], x_N[3:]
+    qi, qj, qk, ql = q[0], q[1], q[2], q[3]
+    ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
+    ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
+    R = np.empty((3, 3))  # rotation_matrix(q), entry by entry as there
+    R[0, 0], R[0, 1], R[0, 2] = ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)
+    R[1, 0], R[1, 1], R[1, 2] = 2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)
+    R[2, 0], R[2, 1], R[2, 2] = 2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll
+    M = C @ R
+    wxd = np.array([w[1] * d[2] - w[2] * d[1], w[2] * d[0] - w[0] * d[2],
+                    w[0] * d[1] - w[1] * d[0]])
+    p = M @ d
+    values[:3] = p
+    u = M @ wxd
+    values[3] = u[0] - (omega[1] * p[2] - omega[2] * p[1])
+    values[4] = u[1] - (omega[2] * p[0] - omega[0] * p[2])
+    values[5] = u[2] - (omega[0] * p[1] - omega[1] * p[0])
+    qq = qi * qi + qj * qj + qk * qk + ql * ql
+    d_hat = d / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if synchronized:
+        values[6:9] = (R @ d_hat) / qq
+        values[9:12] = (R @ w) / qq
+    if not jacobian:
+        return
+    jac[:, :] = 0.0
+    Jd, Jw = np.empty((3, 4)), np.empty((3, 4))
+    _rotate_jac(q, d, Jd)
+    Jd = C @ Jd
+    jac[:3, 3:] = Jd
+    # d(M (w x d))/dw = -M [d]_x
+    for r in range(3):
+        jac[3 + r, 0] = -(M[r, 1] * d[2] - M[r, 2] * d[1])
+        jac[3 + r, 1] = -(M[r, 2] * d[0] - M[r, 0] * d[2])
+        jac[3 + r, 2] = -(M[r, 0] * d[1] - M[r, 1] * d[0])
+    _rotate_jac(q, wxd, Jw)
+    Jw = C @ Jw
+    for c in range(4):  # - omega x (d p / dq)
+        jac[3, 3 + c] = Jw[0, c] - (omega[1] * Jd[2, c] - omega[2] * Jd[1, c])
+        jac[4, 3 + c] = Jw[1, c] - (omega[2] * Jd[0, c] - omega[0] * Jd[2, c])
+        jac[5, 3 + c] = Jw[2, c] - (omega[0] * Jd[1, c] - omega[1] * Jd[0, c])
+    if not synchronized:
+        return
+    _rotate_jac(q, d_hat, Jd)
+    _rotate_jac(q, w, Jw)
+    for r in range(3):
+        for c in range(4):  # the quotient rule of (R a) / |q|^2
+            jac[6 + r, 3 + c] = Jd[r, c] / qq - values[6 + r] * (2.0 * q[c] / qq)
+            jac[9 + r, 3 + c] = Jw[r, c] / qq - values[9 + r] * (2.0 * q[c] / qq)
+        for c in range(3):
+            jac[9 + r, c] = R[r, c] / qq
+
+
+_rotate_jac = _jit(_rotate_jac_py)
+_terminal_kernel = cast(Callable[..., None], _jit(_terminal_py))
+
+
+def _layout(a: FloatArray) -> FloatArray:
+    """``a`` as the kernel is compiled for it: writable, C-contiguous float64 (a copy only if
+    it is not; another layout would compile a second version mid-run)."""
+    out: FloatArray = np.require(a, np.float64, ("C", "W"))
+    return out
+
+
+def terminal_functions(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
+                       synchronized: bool, jacobian: bool) -> tuple[FloatArray, FloatArray | None]:
+    """The docking conditions' values at ``x_N = [w_N, q_N]`` (module docstring): (6,), or
+    (12,) ``synchronized``; and their Jacobian (6 or 12, 7) in ``[w_N, q_N]`` if
+    ``jacobian`` (else None).  ``C`` (3, 3): LVLH from reference at t_f; ``d``: the servicer's
+    docking point (body, m); ``omega``: the LVLH rate (LVLH axes, rad/s)."""
+    rows = 12 if synchronized else 6
+    values, jac = np.empty(rows), np.empty((rows, 7))
+    _terminal_kernel(_layout(C), _layout(x_N), _layout(d), _layout(omega), synchronized,
+                     jacobian, values, jac)
+    return values, (jac if jacobian else None)
