@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from mpc_docking.docking_terminal import terminal_functions
+from mpc_docking.docking_kernels import terminal_functions, thrust_frames
 from mpc_docking.models.attitude import (
     rotate_transpose_jacobian,
     rotation_matrix,
@@ -379,9 +379,7 @@ class DockingLinearizer:
         S, m = self.scaling, self.model
         pts = np.vstack([traj.x[1:, :3], self._midpoints(traj)])
         assert traj.xa is not None
-        R = self.C @ rotation_matrix(traj.xa[:, 3:])
-        body = np.vstack([np.einsum("kji,kj->ki", R[:-1], traj.v),
-                          np.einsum("kji,kj->ki", R[1:], traj.v)])
+        body = thrust_frames(self.C, traj.xa[:, 3:], traj.v)[1]
         g = np.concatenate([(m.keepout_m - np.linalg.norm(pts, axis=1)) / S.position_m,
                             ((np.abs(body) - m.max_thrust_N) / S.force_N).ravel()])
         return g, pts, body
@@ -523,10 +521,9 @@ class DockingLinearizer:
             "kij,kj->ki", disc.B, ref.m
         )
         q = ref.xa[:, 3:]
-        R = self.C @ rotation_matrix(q)
         # body-frame thrust R(q)^T C^T v: its Jacobian in q at both ends of each interval
-        v_ref_start = np.einsum("kji,kj->ki", self.C[:-1], ref.v)
-        v_ref_end = np.einsum("kji,kj->ki", self.C[1:], ref.v)
+        R, body, v_ref = thrust_frames(self.C, q, ref.v)
+        n = ref.v.shape[0]
         # keep-out normals at nodes and at interval midpoints of the reference
         mid = self._midpoints(ref)
         # terminal docking linearization in (q_N, w_N)
@@ -549,8 +546,8 @@ class DockingLinearizer:
             x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
             ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:],
-            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref_start),
-            Jq_end=rotate_transpose_jacobian(q[1:], v_ref_end), keepout_m=m.keepout_m,
+            Jq_start=rotate_transpose_jacobian(q[:-1], v_ref[:n]),
+            Jq_end=rotate_transpose_jacobian(q[1:], v_ref[n:]), keepout_m=m.keepout_m,
             normal_nodes=_unit_rows(ref.x[:, :3]), normal_mid=_unit_rows(mid),
             xa0=self.xa0, Aa=disc.A, Ba=disc.B, ca=ca, max_torque_Nm=m.max_torque_Nm,
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,
@@ -558,7 +555,7 @@ class DockingLinearizer:
             corridor_axis=self.corridor_axis, corridor_active=self.corridor_active,
             corridor_tan=0.0 if self.corridor is None else self.corridor.tan, **sync,
         )
-        point = self._nonlinear_point(ref, defect, R, mid, residuals)
+        point = self._nonlinear_point(ref, defect, body, mid, residuals)
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)
         return Linearization(data, cost, violation.l1, violation.worst)
 
@@ -579,8 +576,8 @@ class DockingLinearizer:
         m = self.model
         assert ref.xa is not None and ref.m is not None
         defect = attitude_flow(ref.xa, ref.m, self.dts, m.inertia_servicer) - ref.xa[1:]
-        R = self.C @ rotation_matrix(ref.xa[:, 3:])
-        point = self._nonlinear_point(ref, defect, R, self._midpoints(ref),
+        body = thrust_frames(self.C, ref.xa[:, 3:], ref.v)[1]
+        point = self._nonlinear_point(ref, defect, body, self._midpoints(ref),
                                       self._residuals(ref, self._terminal(ref.xa[-1], False)[0]))
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)
         return Linearization(None, self.cost(ref), violation.l1, violation.worst)
@@ -592,14 +589,13 @@ class DockingLinearizer:
         return float(m.mu_v * dts @ np.sum(ref.v**2, axis=1)
                      + m.mu_m * dts @ np.sum(ref.m**2, axis=1))
 
-    def _nonlinear_point(self, ref: Trajectory, defects: FloatArray, R: FloatArray,
+    def _nonlinear_point(self, ref: Trajectory, defects: FloatArray, body: FloatArray,
                          mid: FloatArray, terminal: FloatArray) -> NonlinearPoint:
         """The model's functions at ``ref`` that the blocks' violations are measured on:
-        ``defects`` of the attitude dynamics, ``R`` the body->LVLH rotations at the nodes,
-        ``mid`` the interval midpoints' positions, ``terminal`` the terminal residuals."""
+        ``defects`` of the attitude dynamics, ``body`` the body-frame thrust at the interval
+        starts and ends (:func:`~mpc_docking.docking_kernels.thrust_frames`), ``mid`` the
+        interval midpoints' positions, ``terminal`` the terminal residuals."""
         m = self.model
-        body = np.concatenate([np.einsum("kji,kj->ki", R[:-1], ref.v),
-                               np.einsum("kji,kj->ki", R[1:], ref.v)])
         point = NonlinearPoint(
             defects=defects, positions=np.vstack([ref.x[:, :3], mid]), keepout_m=m.keepout_m,
             body_thrust=body, max_thrust_N=m.max_thrust_N, terminal=terminal)

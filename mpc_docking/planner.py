@@ -347,22 +347,9 @@ def tf_sweep_samples(model: DockingModel, tf_min: float, tf_max: float) -> int:
 
 
 def interpolate_nodes(t_old: FloatArray, x_old: FloatArray, t_new: FloatArray) -> FloatArray:
-    """Node values ``x_old`` (K+1, n) on the increasing ``t_old`` interpolated linearly onto
-    ``t_new``, held at the ends: ``np.interp`` of every column, its operations on all columns
-    at once (``slope (t - t_j) + x_j`` on the interval ``t_j <= t < t_{j+1}``; the end value
-    from the last node on)."""
-    t_old, t_new = np.asarray(t_old, dtype=float), np.asarray(t_new, dtype=float)
-    x_old = np.asarray(x_old, dtype=float)
-    if t_old.size < 2:
-        return np.repeat(x_old[:1], t_new.size, axis=0)
-    j = np.clip(np.searchsorted(t_old, t_new, side="right") - 1, 0, t_old.size - 2)
-    t_j = t_old[j]
-    with np.errstate(divide="ignore", invalid="ignore"):  # zero-length end intervals: held
-        slope = (x_old[j + 1] - x_old[j]) / (t_old[j + 1] - t_j)[:, None]
-        out: FloatArray = slope * (t_new - t_j)[:, None] + x_old[j]
-    out[t_new >= t_old[-1]] = x_old[-1]
-    out[t_new < t_old[0]] = x_old[0]
-    return out
+    """Node values ``x_old`` (K+1, n) on ``t_old`` interpolated linearly onto ``t_new``."""
+    return np.stack([np.interp(t_new, t_old, x_old[:, i]) for i in range(x_old.shape[1])],
+                    axis=1)
 
 
 def resample(traj: Trajectory, n_intervals: int) -> Trajectory:

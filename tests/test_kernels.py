@@ -417,7 +417,7 @@ def test_compiled_docking_conditions_equal_the_matrix_formulas(
     """Values and Jacobian of the compiled docking conditions against the matrix formulas,
     at non-unit quaternions too (a rollout's |q| is 1 only to truncation error): rounding
     only (1e-14 of the magnitudes compared: a few hundred operations on O(1) factors)."""
-    from mpc_docking.docking_terminal import terminal_functions
+    from mpc_docking.docking_kernels import terminal_functions
 
     rng = np.random.default_rng(seed)
     n = 1.1e-3 if inertial else 0.0
@@ -436,3 +436,30 @@ def test_compiled_docking_conditions_equal_the_matrix_formulas(
     scale = 1.0 + float(np.linalg.norm(d))
     np.testing.assert_allclose(values, ref_values, rtol=0.0, atol=1e-14 * scale)
     np.testing.assert_allclose(jac, ref_jac, rtol=0.0, atol=1e-14 * scale)
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 40), inertial=st.booleans())
+def test_compiled_thrust_frames_equal_the_matrix_formulas(seed: int, n: int,
+                                                          inertial: bool) -> None:
+    """``C R(q)`` at the nodes, the body-frame and the reference-frame thrust at both ends of
+    every interval, against numpy's matrix products (rounding: 1e-15 of the magnitudes)."""
+    from mpc_docking.docking_kernels import thrust_frames
+    from mpc_docking.models.frames import lvlh_from_reference
+
+    rng = np.random.default_rng(seed)
+    C = lvlh_from_reference(np.sort(rng.uniform(0.0, 6000.0, n + 1)), 1.1e-3,
+                            "inertial" if inertial else "lvlh")
+    xa = rng.normal(size=(n + 1, 7))  # the quaternion a strided view, as in the linearizer
+    q = xa[:, 3:]
+    v = 0.1 * rng.normal(size=(n, 3))
+    R, body, ref = thrust_frames(C, q, v)
+    R_np = C @ rotation_matrix(q)
+    scale = float(np.max(np.abs(q))) ** 2
+    np.testing.assert_allclose(R, R_np, rtol=0.0, atol=1e-15 * 8 * scale)
+    vmax = float(np.abs(v).max())
+    np.testing.assert_allclose(body, np.vstack([np.einsum("kji,kj->ki", R_np[:-1], v),
+                                                np.einsum("kji,kj->ki", R_np[1:], v)]),
+                               rtol=0.0, atol=1e-15 * 24 * scale * vmax)
+    np.testing.assert_allclose(ref, np.vstack([np.einsum("kji,kj->ki", C[:-1], v),
+                                               np.einsum("kji,kj->ki", C[1:], v)]),
+                               rtol=0.0, atol=1e-15 * 4 * vmax)

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
 from mpc_docking import load_scenario
 from mpc_docking.cli import main
@@ -86,20 +84,3 @@ def test_plan_command_rejects_a_bad_grid_cleanly(
     assert code == 2 and err.startswith("error:") and "Traceback" not in err
     assert not (tmp_path / "x").exists()
 
-
-@given(seed=st.integers(0, 2**32 - 1), tail=st.integers(0, 3), rounded=st.booleans())
-def test_interpolate_nodes_is_numpy_interp_of_every_column(seed: int, tail: int,
-                                                           rounded: bool) -> None:
-    """All columns at once, bitwise ``np.interp`` of each: inside, at and beyond both ends,
-    with repeated nodes (a shrinking horizon's zero-length intervals at t_f)."""
-    from mpc_docking.planner import interpolate_nodes
-
-    rng = np.random.default_rng(seed)
-    t_old = np.sort(rng.uniform(0.0, 400.0, int(rng.integers(1, 30))))
-    t_old = np.concatenate([np.round(t_old) if rounded else t_old, np.full(tail, t_old[-1])])
-    t_old = np.maximum.accumulate(t_old)
-    x_old = rng.normal(size=(t_old.size, 7)) * 10.0 ** float(rng.integers(-6, 6))
-    t_new = np.sort(np.concatenate([rng.uniform(-10.0, 410.0, int(rng.integers(1, 30))),
-                                    rng.choice(t_old, 3)]))
-    expected = np.stack([np.interp(t_new, t_old, x_old[:, i]) for i in range(7)], axis=1)
-    assert np.array_equal(interpolate_nodes(t_old, x_old, t_new), expected)

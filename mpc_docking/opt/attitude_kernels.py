@@ -178,7 +178,7 @@ def compile_kernels() -> None:
     """Compile (or load from the cache) every kernel now, on tiny inputs: a process that
     starts workers calls it first, so that they find the machine code in the cache instead
     of each compiling its own (about 10 s of CPU on a fresh machine)."""
-    from mpc_docking.docking_terminal import terminal_functions
+    from mpc_docking.docking_kernels import terminal_functions, thrust_frames
     from mpc_docking.models.attitude import rotate_jacobian, rotate_transpose_jacobian
     from mpc_docking.models.hcw import hcw_discrete_closed_form
     from mpc_docking.models.target import predict_target_fast
@@ -196,3 +196,4 @@ def compile_kernels() -> None:
                             attitude_frame=frame, rtol=1e-10, atol=1e-12)
     hcw_discrete_closed_form(1e-3, 1.0, np.ones(1))
     terminal_functions(np.eye(3), x[0], np.ones(3), np.zeros(3), True, True)
+    thrust_frames(np.tile(np.eye(3), (2, 1, 1)), x[:, 3:], np.ones((1, 3)))

@@ -1,23 +1,25 @@
-"""The docking conditions at t_f as functions of the servicer's final attitude, compiled.
+"""The docking model's functions that the SCP evaluates every iteration, compiled.
 
-:class:`~mpc_docking.docking.DockingLinearizer` evaluates them (and, when it linearizes, their
-Jacobian) at every SCP iteration: the reference's and the candidate's, twice per control
-step.  Written with numpy they were some forty small-array operations, about 80 us a call of
-per-call overhead for a few hundred floating-point operations; here they are scalar loops
-compiled once per machine (Numba, ``cache=True``).
+:class:`~mpc_docking.docking.DockingLinearizer` evaluates them at every SCP iteration, the
+reference's and the candidate's, twice per control step.  Written with numpy they were tens
+of small-array operations each, tens of microseconds of per-call overhead for a few hundred
+floating-point operations; here they are scalar loops compiled once per machine (Numba,
+``cache=True``).
 
-With ``x_N = [w, q]`` (rates, quaternion, scalar last), ``C`` the LVLH-from-reference rotation
-at t_f, ``R = R(q)``, ``d`` the servicer's docking point (body, m) and ``omega`` the LVLH rate
-(LVLH axes):
+The docking conditions at t_f, with ``x_N = [w, q]`` (rates, quaternion, scalar last), ``C``
+the LVLH-from-reference rotation at t_f, ``R = R(q)``, ``d`` the servicer's docking point
+(body, m) and ``omega`` the LVLH rate (LVLH axes):
 
 * docking point ``p = C R d`` (LVLH, m) and its velocity ``C R (w x d) - omega x p`` (m/s);
 * synchronized: the port axis ``R d_hat / |q|^2`` and the rate ``R w / |q|^2`` (reference
   frame; the attitude of ``q`` is that of ``q / |q|``, so that an RK4 rollout whose ``|q|`` is
-  1 only to truncation error can still meet the target's unit axis).
+  1 only to truncation error can still meet the target's unit axis);
 
-Their Jacobians in ``[w, q]`` use :func:`~mpc_docking.models.attitude.rotate_jacobian`'s
-entries (``d(R(q) a)/dq``).  tests/test_kernels.py holds values and Jacobian against the
-numpy formulas.
+and their Jacobians in ``[w, q]`` (with :func:`~mpc_docking.models.attitude.rotate_jacobian`'s
+entries, ``d(R(q) a)/dq``).  The thrust's frames along the trajectory: ``C_k R(q_k)`` at the
+nodes, the body-frame thrust ``(C R)^T v_k`` at both ends of each interval and the
+reference-frame thrust ``C^T v_k`` there.  tests/test_kernels.py holds each against the numpy
+formulas.
 """
 
 from __future__ import annotations
@@ -102,6 +104,47 @@ def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArra
 
 _rotate_jac = _jit(_rotate_jac_py)
 _terminal_kernel = cast(Callable[..., None], _jit(_terminal_py))
+
+
+def _thrust_frames_py(C: FloatArray, q: FloatArray, v: FloatArray, R: FloatArray,
+                      body: FloatArray, ref: FloatArray) -> None:
+    """``R[k] = C_k R(q_k)`` (N+1 nodes); ``body[k] = R_k^T v_k``, ``body[N+k] = R_{k+1}^T v_k``
+    and ``ref[k] = C_k^T v_k``, ``ref[N+k] = C_{k+1}^T v_k`` (N intervals)."""
+    N = v.shape[0]
+    for k in range(N + 1):
+        qi, qj, qk, ql = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+        ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
+        ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
+        r00, r01, r02 = ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)
+        r10, r11, r12 = 2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)
+        r20, r21, r22 = 2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll
+        for i in range(3):
+            c0, c1, c2 = C[k, i, 0], C[k, i, 1], C[k, i, 2]
+            R[k, i, 0] = c0 * r00 + c1 * r10 + c2 * r20
+            R[k, i, 1] = c0 * r01 + c1 * r11 + c2 * r21
+            R[k, i, 2] = c0 * r02 + c1 * r12 + c2 * r22
+    for k in range(N):
+        for end in range(2):
+            node, row = k + end, k + end * N
+            for j in range(3):
+                body[row, j] = R[node, 0, j] * v[k, 0] + R[node, 1, j] * v[k, 1] + (
+                    R[node, 2, j] * v[k, 2])
+                ref[row, j] = C[node, 0, j] * v[k, 0] + C[node, 1, j] * v[k, 1] + (
+                    C[node, 2, j] * v[k, 2])
+
+
+_thrust_frames = cast(Callable[..., None], _jit(_thrust_frames_py))
+
+
+def thrust_frames(C: FloatArray, q: FloatArray,
+                  v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The thrust's frames (module docstring) for ``C`` (N+1, 3, 3), quaternions ``q``
+    (N+1, 4) and LVLH thrusts ``v`` (N, 3): ``R`` (N+1, 3, 3) body -> LVLH, the body-frame
+    thrust (2N, 3: interval starts, then ends) and the reference-frame thrust (2N, 3)."""
+    N = v.shape[0]
+    R, body, ref = np.empty((N + 1, 3, 3)), np.empty((2 * N, 3)), np.empty((2 * N, 3))
+    _thrust_frames(_layout(C), _layout(q), _layout(v), R, body, ref)
+    return R, body, ref
 
 
 def _layout(a: FloatArray) -> FloatArray:
