@@ -12,6 +12,7 @@ of the nonlinear problem (the SCP's merit) at the model's functions of a traject
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -222,14 +223,21 @@ def nonlinear_violation(spec: SubproblemSpec, p: NonlinearPoint, S: Scaling) -> 
     single violation of any of them (physical units; NaN if any is NaN)."""
     terms: dict[str, float] = {}
     worst = 0.0
-    for b in BLOCKS:
-        v = b.violation(spec, p, S) if b.applies(spec) else None
+    for b in _applying(spec):
+        v = b.violation(spec, p, S)
         if v is not None:
             terms.update(v.terms)
             w = float(v.worst)
             worst = w if w > worst or w != w else worst  # a NaN stays (max() would drop it)
     order = [*MERIT_ORDER, *(k for k in terms if k not in MERIT_ORDER)]
     return Violation({k: terms[k] for k in order if k in terms}, worst)
+
+
+@functools.lru_cache(maxsize=64)
+def _applying(spec: SubproblemSpec) -> tuple[Block, ...]:
+    """The blocks of ``spec``, in block order (a spec is frozen: found once per spec, not
+    twice per SCP iteration)."""
+    return tuple(b for b in BLOCKS if b.applies(spec))
 
 
 def equality_rows(prob: ConicProblem) -> IntArray:
