@@ -750,14 +750,16 @@ def mpc_solver_settings(name: SolverName) -> SolverSettings:
 MPC_SETTINGS: dict[str, dict[str, Any]] = {
     "clarabel": {"refine": False},
     "osqp": {"max_iter": MPC_OSQP_MAX_ITER, "max_iter_rescue": MPC_OSQP_RESCUE_ITER},
-    "piqp": {"fallback": "clarabel", "max_iter": MPC_PIQP_MAX_ITER},
+    "piqp": {"fallback": "clarabel", "max_iter": MPC_PIQP_MAX_ITER, "reuse_scaling": True},
 }
 """The controller's changes to :func:`~mpc_docking.opt.solvers.default_settings`, by solver
 (none for a solver without a row; ``fallback``: the name of the solver whose controller
 settings solve a subproblem again that this one ends inaccurately).  PIQP: measured on a
 2 deg/s three-axis tumbler, 5 fallback steps (its duality gap stalled at 388-408 s) without,
 none with, the same cost (10.658) and docking error (1.6e-4 m); its iteration limit is
-:data:`MPC_PIQP_MAX_ITER`."""
+:data:`MPC_PIQP_MAX_ITER`; its scaling is the first step's (``reuse_scaling``; measured on the
+main job, three flights each, alternating in one process: step median 6.24-6.38 ms against
+6.55-6.88, the same cost, docking error and Clarabel re-solves)."""
 
 
 RENDEZVOUS_HORIZON_INTERVALS = 60

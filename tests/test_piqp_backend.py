@@ -51,6 +51,28 @@ def test_piqp_solves_the_recorded_subproblems_as_the_reference_does() -> None:
         assert backend.emitted() == sub.last_problem.tags()
 
 
+def test_kept_scaling_solves_the_recorded_sequence_as_the_reference_does() -> None:
+    """``reuse_scaling`` (the controller's PIQP): the Ruiz scaling of the first subproblem
+    kept through the updates of a closed loop's sequence; every solve still accurate and at
+    the reference's objective (the same measures as above)."""
+    pytest.importorskip("piqp")
+    spec, records = _recorded()
+    ref = DirectSubproblem(spec, Scaling(), backend="clarabel")
+    sub = DirectSubproblem(spec, Scaling(), backend="piqp")
+    settings = SolverSettings(name="piqp", eps=1e-8, max_iter=250, reuse_scaling=True)
+    for d in records:
+        ref.update(d)
+        J = ref.solve(SolverSettings(name="clarabel", eps=1e-10, max_iter=500)).cost_total
+        sub.update(d)
+        sol = sub.solve(settings)
+        assert sol.status == "optimal"
+        assert abs(sol.cost_total - J) <= 1e-6 * max(1.0, abs(J))
+        assert sub.last_problem is not None and sub.last_result is not None
+        assert violation(sub.last_problem, sub.last_result.z) <= 1e-6
+    solver = sub.backend(settings)._solver  # type: ignore[attr-defined]
+    assert solver.settings.preconditioner_reuse_on_update
+
+
 def test_absent_piqp_is_one_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "piqp", None)  # import piqp raises ImportError
     spec, records = _recorded()

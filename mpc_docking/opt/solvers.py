@@ -135,6 +135,10 @@ class SolverSettings:
     refine : bool
         Clarabel only: iterative refinement of the KKT solves (to
         :data:`CLARABEL_REFINEMENT_TOL`).
+    reuse_scaling : bool
+        PIQP only: a data update keeps the Ruiz equilibration computed at set-up
+        (``preconditioner_reuse_on_update``) instead of computing it again -- for a sequence
+        of subproblems of one structure and similar magnitudes, as the controller's steps.
     fallback : SolverSettings, optional
         The solver and settings that solve a subproblem again when this solver ends it
         without an accurate solution (status not ``optimal``); its result is used
@@ -150,6 +154,7 @@ class SolverSettings:
     accept_residual: float = 0.0
     refine: bool = True
     max_iter_rescue: int = 0
+    reuse_scaling: bool = False
     fallback: SolverSettings | None = None
 
     def __post_init__(self) -> None:
@@ -199,10 +204,12 @@ PIQP_DEFAULT_MAX_ITER = 250
 
 def piqp_options(s: SolverSettings) -> dict[str, Any]:
     """PIQP's settings (also cvxpy's keywords): ``eps`` for the residuals and the duality
-    gap, absolute and relative, as for Clarabel."""
+    gap, absolute and relative, as for Clarabel; the scaling kept on updates if
+    ``reuse_scaling``."""
+    reuse = {"preconditioner_reuse_on_update": True} if s.reuse_scaling else {}
     return {"eps_abs": float(s.eps), "eps_rel": float(s.eps),
             "eps_duality_gap_abs": float(s.eps), "eps_duality_gap_rel": float(s.eps),
-            "max_iter": int(s.max_iter or PIQP_DEFAULT_MAX_ITER)}
+            "max_iter": int(s.max_iter or PIQP_DEFAULT_MAX_ITER), **reuse}
 
 
 _CVXPY_OPTIONS: dict[SolverName, Callable[[SolverSettings], dict[str, Any]]] = {

@@ -80,4 +80,4 @@ def tags_of(prob: ConicProblem, rows: bool = True, cones: bool = True) -> set[st
 
 
 def finite(*arrays: FloatArray) -> bool:
-    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+    return all(bool(np.isfinite(a).all()) for a in arrays)

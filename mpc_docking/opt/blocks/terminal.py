@@ -61,7 +61,7 @@ class Terminal:
         Fp, Gq, Gw = d.Fp / sp_, d.Gq / sv, d.Gw * sw / sv
         cp_ = rx[-1, :3] + Fp @ rxa[-1, 3:] + d.cp / sp_
         cv_ = rx[-1, 3:] + Gq @ rxa[-1, 3:] + Gw @ rxa[-1, :3] + d.cv / sv
-        rhs = -np.r_[cp_, cv_]
+        rhs = -np.concatenate([cp_, cv_])
         r0 = E.block(6, rhs, rhs)
         rows = r0 + e6
         E.add(rows, ix[N], 1.0)
@@ -76,7 +76,7 @@ class Terminal:
             Hq, Hw = d.Hq / sw, d.Hw  # rate rows in units of rate_radps
             c_axis = d.Fa @ rxa[-1, 3:] + d.c_axis
             c_rate = Hq @ rxa[-1, 3:] + Hw @ rxa[-1, :3] + d.c_rate / sw
-            rhs = -np.r_[c_axis, c_rate]
+            rhs = -np.concatenate([c_axis, c_rate])
             r0 = E.block(6, rhs, rhs)
             rows = r0 + e6
             E.add_grid(rows[:3, None], ia[N, None, 3:], d.Fa.ravel())
