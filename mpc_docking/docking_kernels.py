@@ -31,7 +31,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.models.attitude import rotate_jacobian_entries_compiled
+from mpc_docking.models.attitude import (
+    rotate_jacobian_entries_compiled,
+    rotation_entries_compiled,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -51,13 +54,10 @@ def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArra
     """``values`` (6 or 12) and, if ``jacobian``, ``jac`` (6 or 12, 7; zeroed first) of the
     module's functions at ``x_N`` (7,)."""
     w, q = x_N[:3], x_N[3:]
-    qi, qj, qk, ql = q[0], q[1], q[2], q[3]
-    ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
-    ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
+    e = rotation_entries_compiled(q[0], q[1], q[2], q[3])
     R = np.empty((3, 3))  # rotation_matrix(q), entry by entry as there
-    R[0, 0], R[0, 1], R[0, 2] = ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)
-    R[1, 0], R[1, 1], R[1, 2] = 2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)
-    R[2, 0], R[2, 1], R[2, 2] = 2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll
+    for i in range(9):
+        R[i // 3, i % 3] = e[i]
     M = C @ R
     wxd = np.array([w[1] * d[2] - w[2] * d[1], w[2] * d[0] - w[0] * d[2],
                     w[0] * d[1] - w[1] * d[0]])
@@ -67,7 +67,7 @@ def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArra
     values[3] = u[0] - (omega[1] * p[2] - omega[2] * p[1])
     values[4] = u[1] - (omega[2] * p[0] - omega[0] * p[2])
     values[5] = u[2] - (omega[0] * p[1] - omega[1] * p[0])
-    qq = qi * qi + qj * qj + qk * qk + ql * ql
+    qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
     d_hat = d / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     if synchronized:
         values[6:9] = (R @ d_hat) / qq
@@ -112,12 +112,8 @@ def _thrust_frames_py(C: FloatArray, q: FloatArray, v: FloatArray, R: FloatArray
     and ``ref[k] = C_k^T v_k``, ``ref[N+k] = C_{k+1}^T v_k`` (N intervals)."""
     N = v.shape[0]
     for k in range(N + 1):
-        qi, qj, qk, ql = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
-        ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
-        ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
-        r00, r01, r02 = ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)
-        r10, r11, r12 = 2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)
-        r20, r21, r22 = 2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries_compiled(
+            q[k, 0], q[k, 1], q[k, 2], q[k, 3])
         for i in range(3):
             c0, c1, c2 = C[k, i, 0], C[k, i, 1], C[k, i, 2]
             R[k, i, 0] = c0 * r00 + c1 * r10 + c2 * r20

@@ -62,11 +62,22 @@ def _rotation_matrix_one(qi: float, qj: float, qk: float, ql: float) -> FloatArr
     """:func:`rotation_matrix` of one quaternion, entry by entry as there (``x**2`` of a
     float64 array is ``x * x``, so the result is the same to the bit; a fifth of the time
     of the array version, called thousands of times per closed-loop run)."""
+    e = _rotation_entries(qi, qj, qk, ql)
+    return np.array([e[0:3], e[3:6], e[6:9]])
+
+
+def _rotation_entries(qi: float, qj: float, qk: float, ql: float) -> tuple[float, ...]:
+    """The nine entries of ``R(q)``, row-major, by :func:`rotation_matrix`'s operations (for
+    the single-quaternion path and, compiled, for the kernels)."""
     ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
     ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
-    return np.array([[ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)],
-                     [2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)],
-                     [2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll]])
+    return (ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl),
+            2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il),
+            2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll)
+
+
+rotation_entries_compiled = numba.njit(cache=True, nogil=True)(_rotation_entries)
+"""The compiled :func:`_rotation_entries`, for kernels."""
 
 
 def omega_matrix(w: ArrayLike) -> FloatArray:

@@ -13,6 +13,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import (
     normalize_quaternion,
     propagate_attitude,
+    rotation_entries_compiled,
     scalar_attitude_rhs,
 )
 from mpc_docking.models.frames import AttitudeFrame
@@ -113,12 +114,8 @@ def _port_lvlh_py(t: FloatArray, w: FloatArray, q: FloatArray, d: FloatArray, n:
     written out to be compiled (the controller predicts every control period)."""
     om = n if inertial else 0.0
     for k in range(t.size):
-        qi, qj, qk, ql = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
-        ii, jj, kk, ll = qi * qi, qj * qj, qk * qk, ql * ql
-        ij, kl, ik, jl, jk, il = qi * qj, qk * ql, qi * qk, qj * ql, qj * qk, qi * ql
-        r00, r01, r02 = ii - jj - kk + ll, 2.0 * (ij - kl), 2.0 * (ik + jl)
-        r10, r11, r12 = 2.0 * (ij + kl), -ii + jj - kk + ll, 2.0 * (jk - il)
-        r20, r21, r22 = 2.0 * (ik - jl), 2.0 * (jk + il), -ii - jj + kk + ll
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries_compiled(
+            q[k, 0], q[k, 1], q[k, 2], q[k, 3])
         c, s = (np.cos(n * t[k]), np.sin(n * t[k])) if inertial else (1.0, 0.0)
         # C = [[c, s, 0], [-s, c, 0], [0, 0, 1]]
         R[k, 0, 0], R[k, 0, 1], R[k, 0, 2] = c * r00 + s * r10, c * r01 + s * r11, c * r02 + s * r12

@@ -52,6 +52,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mpc_docking.models.attitude import rotation_entries_compiled
+
 FloatArray = NDArray[np.float64]
 
 SEPARATRIX_MARGIN = 1e-6
@@ -316,17 +318,12 @@ def _motion_py(J: FloatArray, w0: FloatArray, q0: FloatArray, dt: FloatArray, w:
     if reach > MAX_AXIS_REACH:
         return False
     narrowing = np.sqrt(1.0 - reach * reach)
-    R0 = np.empty((3, 3))  # rotation_matrix(q0): the turn axis of q_psi, the momentum in
-    qi, qj, qk, ql = q0[0], q0[1], q0[2], q0[3]  # the reference frame
-    R0[0, 0], R0[0, 1], R0[0, 2] = qi * qi - qj * qj - qk * qk + ql * ql, 2.0 * (
-        qi * qj - qk * ql), 2.0 * (qi * qk + qj * ql)
-    R0[1, 0], R0[1, 1], R0[1, 2] = 2.0 * (qi * qj + qk * ql), -qi * qi + qj * qj - qk * qk + (
-        ql * ql), 2.0 * (qj * qk - qi * ql)
-    R0[2, 0], R0[2, 1], R0[2, 2] = 2.0 * (qi * qk - qj * ql), 2.0 * (qj * qk + qi * ql), (
-        -qi * qi - qj * qj + qk * qk + ql * ql)
+    # the turn axis of q_psi: the momentum in the reference frame, R(q0) H_b / H
+    R0 = rotation_entries_compiled(q0[0], q0[1], q0[2], q0[3])
     momentum_ref = np.empty(3)
     for r in range(3):
-        momentum_ref[r] = (R0[r, 0] * Hb[0] + R0[r, 1] * Hb[1] + R0[r, 2] * Hb[2]) / H
+        momentum_ref[r] = (R0[3 * r] * Hb[0] + R0[3 * r + 1] * Hb[1]
+                           + R0[3 * r + 2] * Hb[2]) / H
     K = dt.size
     u = lam * dt + u0
     psi, cur = np.zeros(K), np.empty(K)
