@@ -272,7 +272,9 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     assert res.scp_settings == ScpSettings()
     b = report.build_plan_report(res, PROVENANCE)
     titles = [t for t, _ in b.sections]
-    assert titles[-1].startswith("A.3") and b.page_count == PAGES - 2
+    # without the two history pages; the defaults' settings table (every SolverSettings
+    # field, with its description) runs onto a continuation page
+    assert titles[-1].startswith("A.3") and b.page_count == PAGES - 1
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
     assert "predates saved settings" in texts[11]
     assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[11]
