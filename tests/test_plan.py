@@ -83,4 +83,3 @@ def test_plan_command_rejects_a_bad_grid_cleanly(
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("error:") and "Traceback" not in err
     assert not (tmp_path / "x").exists()
-

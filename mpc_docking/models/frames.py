@@ -68,16 +68,13 @@ def point_velocity_lvlh(
     t: ArrayLike,
     n: float,
     attitude_frame: AttitudeFrame,
-    *,
-    R_body_to_lvlh: FloatArray | None = None,
 ) -> FloatArray:
     """Velocity of body-fixed point ``d_body`` relative to the CoM, seen in LVLH (m/s).
 
     ``C R (w x d) - omega_lvlh x (C R d)`` -- the paper's ``R (w x d)`` plus the transport
     term of the rotating LVLH frame (zero for ``attitude_frame="lvlh"``).
-    ``R_body_to_lvlh``: :func:`body_to_lvlh` of ``q`` at ``t`` when the caller has it.
     """
-    R = body_to_lvlh(q, t, n, attitude_frame) if R_body_to_lvlh is None else R_body_to_lvlh
+    R = body_to_lvlh(q, t, n, attitude_frame)
     d = np.asarray(d_body, dtype=float)
     w = np.asarray(w, dtype=float)
     p = np.einsum("...ij,j->...i", R, d)
