@@ -35,6 +35,7 @@ from mpc_docking.models.attitude import (
     rotate_jacobian_entries_compiled,
     rotation_entries_compiled,
 )
+from mpc_docking.opt.attitude_kernels import as_kernel_array
 
 FloatArray = NDArray[np.float64]
 
@@ -139,15 +140,8 @@ def thrust_frames(C: FloatArray, q: FloatArray,
     thrust (2N, 3: interval starts, then ends) and the reference-frame thrust (2N, 3)."""
     N = v.shape[0]
     R, body, ref = np.empty((N + 1, 3, 3)), np.empty((2 * N, 3)), np.empty((2 * N, 3))
-    _thrust_frames(_layout(C), _layout(q), _layout(v), R, body, ref)
+    _thrust_frames(*(as_kernel_array(x, np.shape(x)) for x in (C, q, v)), R, body, ref)
     return R, body, ref
-
-
-def _layout(a: FloatArray) -> FloatArray:
-    """``a`` as the kernel is compiled for it: writable, C-contiguous float64 (a copy only if
-    it is not; another layout would compile a second version mid-run)."""
-    out: FloatArray = np.require(a, np.float64, ("C", "W"))
-    return out
 
 
 def terminal_functions(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
@@ -158,6 +152,6 @@ def terminal_functions(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: Flo
     docking point (body, m); ``omega``: the LVLH rate (LVLH axes, rad/s)."""
     rows = 12 if synchronized else 6
     values, jac = np.empty(rows), np.empty((rows, 7))
-    _terminal_kernel(_layout(C), _layout(x_N), _layout(d), _layout(omega), synchronized,
-                     jacobian, values, jac)
+    _terminal_kernel(*(as_kernel_array(x, np.shape(x)) for x in (C, x_N, d, omega)),
+                     synchronized, jacobian, values, jac)
     return values, (jac if jacobian else None)

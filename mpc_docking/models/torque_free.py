@@ -324,23 +324,22 @@ def _motion_py(J: FloatArray, w0: FloatArray, q0: FloatArray, dt: FloatArray, w:
     for r in range(3):
         momentum_ref[r] = (R0[3 * r] * Hb[0] + R0[3 * r + 1] * Hb[1]
                            + R0[3 * r + 2] * Hb[2]) / H
-    K = dt.size
     u = lam * dt + u0
     psi, cur = np.zeros(K), np.empty(K)
-    settled = K == 1
-    if not settled:
+    if K > 1:  # the turn angle, panels halved until two lengths agree
         _turn_angles(u, u0, lam, m, scale[e], e == a, J[e], H, T2, _PANELS[0] * narrowing, psi)
-    for panel in _PANELS[1:]:
-        if settled:
-            break
-        _turn_angles(u, u0, lam, m, scale[e], e == a, J[e], H, T2, panel * narrowing, cur)
-        settled = True
-        for i in range(K):
-            settled = settled and abs(cur[i] - psi[i]) <= QUADRATURE_AGREEMENT * (
-                1.0 + abs(cur[i]))
-        psi[:] = cur
-    if not settled:
-        return False
+        settled = False
+        for panel in _PANELS[1:]:
+            _turn_angles(u, u0, lam, m, scale[e], e == a, J[e], H, T2, panel * narrowing, cur)
+            settled = True
+            for i in range(K):
+                settled = settled and abs(cur[i] - psi[i]) <= QUADRATURE_AGREEMENT * (
+                    1.0 + abs(cur[i]))
+            psi[:] = cur
+            if settled:
+                break
+        if not settled:
+            return False
     # T(h) = F R_z(phi - pi/2) R_x(-theta) with F = [f1, e x f1, e], f1 = s_c c, theta the
     # angle of h from e and phi its azimuth about e from f1; conjugated by F, the turns are
     # about e and f1 in the body, and q_T(h0) (x) q_T(h)* = turn_e(phi0 - pi/2)
