@@ -35,7 +35,7 @@ from mpc_docking.models.attitude import (
     rotate_jacobian_entries_compiled,
     rotation_entries_compiled,
 )
-from mpc_docking.opt.attitude_kernels import as_kernel_array
+from mpc_docking.models.layout import as_kernel_array
 
 FloatArray = NDArray[np.float64]
 

@@ -35,6 +35,8 @@ top of the docking points meeting.  Two things make this harder than point docki
   as the tf search does for tf.  The controller screens on a grid of half its horizon's
   intervals (:class:`Screening`) and finishes the best start on its own grid, to the full
   tolerances (:attr:`MultiStartSettings.screen_coarsening`: what it saves, measured).
+  A screening run that can no longer end among the best so far is stopped early
+  (:attr:`MultiStartSettings.prune_factor`).
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.discretization import discretize_attitude
 from mpc_docking.opt.problem import Scaling, Subproblem, SubproblemError, SubproblemSpec
-from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
+from mpc_docking.opt.scp import ScpResult, ScpSettings, ScpStatus, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverSettings
 
 FloatArray = NDArray[np.float64]
@@ -340,6 +342,17 @@ class MultiStartSettings:
     rule, there with factor 2).  Off by default: the early merit of a start does not
     predict its basin (a triaxial target's best basin, 12.70, had merit 460 after 8
     iterations and 14.6 after 20, while a 15.7 basin had converged)."""
+    prune_factor: float = 2.0
+    """A screening run is stopped (``abandoned``) as soon as it cannot end among the
+    ``finish`` best screened merits so far: when its merit, less ``prune_factor`` times the
+    iterations left to its cap times the larger of its last two accepted decreases, is still
+    above them.  Once a start has left its violations behind, its merit decreases
+    by a shrinking amount per iteration (linear convergence), so ``iterations left x last
+    decrease`` bounds what it can still gain, and the factor allows for decreases that grow
+    again; a start that could still win is never stopped by it, and the plan is the one the
+    full screening gives.  Replayed on the recorded screenings of 60 dispersed draws of
+    tumbling_target (8 starts each): factor 2 removes 8 % of the screening iterations and
+    keeps the best start of all 60 (factor 1: 15 %, also all 60; 4: 3 %).  ``inf``: off."""
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""
@@ -359,6 +372,8 @@ class MultiStartSettings:
                 or self.screen_coarsening < 1):
             raise ValueError("rolls, screen_iterations, finish and screen_coarsening must "
                              "be at least 1")
+        if not self.prune_factor >= 0.0:
+            raise ValueError(f"prune_factor must be >= 0 (inf: off), not {self.prune_factor}")
 
 
 @dataclass(frozen=True)
@@ -372,6 +387,9 @@ class StartOutcome:
     converged: bool
     iterations: int
     max_violation: float
+    status: ScpStatus
+    """How its last SCP ended (``abandoned``: stopped by the screening's pruning, or by
+    ``abandon_factor``)."""
 
 
 @dataclass(frozen=True)
@@ -399,6 +417,26 @@ class Screening:
     linearizer: DockingLinearizer
     guesses: dict[SyncStart, Trajectory]
     lift: Callable[[Trajectory], Trajectory]
+
+
+def _screening_abandon(hopeless: Callable[[int, float], bool], bar: Callable[[], float],
+                       cap: int, factor: float) -> Callable[[int, float], bool]:
+    """The abandon hook of one start's screening run, called after each accepted iteration
+    with its merit: ``hopeless``, or the pruning test (:attr:`MultiStartSettings.
+    prune_factor`): the merit less ``factor`` x (iterations left to the ``cap``) x (the larger
+    of the last two accepted decreases) is above ``bar()``."""
+    merits: list[float] = []
+
+    def test(iteration: int, merit: float) -> bool:
+        if hopeless(iteration, merit):
+            return True
+        merits.append(merit)
+        if len(merits) < 3 or not np.isfinite(factor):
+            return False
+        decrease = max(merits[-3] - merits[-2], merits[-2] - merits[-1], 0.0)
+        return bool(merit - factor * max(cap - iteration, 0) * decrease > bar())
+
+    return test
 
 
 def solve_multistart(
@@ -436,10 +474,16 @@ def solve_multistart(
     def hopeless(iteration: int, merit: float) -> bool:
         return iteration >= cfg.abandon_after and merit > cfg.abandon_factor * best_converged
 
+    def finish_bar() -> float:
+        """The ``finish``-th smallest screened merit so far (inf while there are fewer)."""
+        merits = sorted(item[0] for item in screened)
+        return merits[cfg.finish - 1] if len(merits) >= cfg.finish else np.inf
+
     for start, guess in guesses.items():
+        abandon = _screening_abandon(hopeless, finish_bar, screening.max_iterations,
+                                     cfg.prune_factor)
         try:
-            res = solve_scp(sub, lin, guess, solver, screening, lin.project_corrected,
-                            hopeless)
+            res = solve_scp(sub, lin, guess, solver, screening, lin.project_corrected, abandon)
         except SubproblemError:
             continue
         iterations += res.iterations
@@ -475,7 +519,7 @@ def solve_multistart(
         if k < n_finish:
             finished.append((start, res))
         outcomes.append(StartOutcome(start, float(merit), cost, res.converged,
-                                     res.iterations, res.max_violation))
+                                     res.iterations, res.max_violation, res.status))
     usable = [(s, r) for s, r in finished
               if r.converged or r.max_violation <= cfg.max_violation]
     if not usable:

@@ -337,6 +337,32 @@ def test_attitude_flow_is_the_discretization_flow_bitwise() -> None:
                               discretize_attitude(x, m, dts, J).flow)
 
 
+def test_as_kernel_array_passes_the_kernel_layout_through_and_copies_any_other() -> None:
+    """The kernels' one layout (writable, aligned, C-contiguous float64) is passed through
+    without a copy; a read-only, strided, Fortran-ordered, broadcast, integer or list input
+    comes back as a copy in that layout, equal in value, and the input is untouched."""
+    from mpc_docking.models.layout import as_kernel_array
+
+    a = np.arange(12.0).reshape(3, 4)
+    for shape in ((3, 4), (-1,), (2, -1)):
+        view = as_kernel_array(a, shape)
+        assert np.shares_memory(view, a) and view.size == 12  # a (reshaped) view, no copy
+    ro = a.copy()
+    ro.flags.writeable = False
+    wide = np.zeros((3, 8))
+    wide[:, ::2] = a
+    for given_ in (ro, wide[:, ::2], np.asfortranarray(a), a.astype(np.int64), a.tolist(),
+                   np.broadcast_to(a[0], (3, 4))):
+        got = as_kernel_array(given_, (3, 4))
+        flags = got.flags
+        assert flags.c_contiguous and flags.writeable and flags.aligned
+        assert got.dtype == np.float64 and got.shape == (3, 4)
+        assert np.array_equal(got, np.asarray(given_, dtype=float))
+        assert not np.shares_memory(got, ro) and not np.shares_memory(got, wide)
+    bc = np.broadcast_to(a[0], (3, 4))
+    assert not np.shares_memory(as_kernel_array(bc, (3, 4)), bc)
+
+
 def test_the_compiled_kernels_have_one_machine_code_version() -> None:
     """Read-only, strided, Fortran-ordered, integer and list inputs reach the compiled
     kernels in their one layout: a second signature would be compiled in the middle of a

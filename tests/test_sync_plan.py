@@ -276,3 +276,60 @@ def test_coarse_screening_finds_the_horizon_grids_basin(seed: Scenario,
         assert plan.v.shape[0] == ctrl.settings.horizon_intervals
         costs[k] = ms.cost
     assert costs[2] <= costs[1] * (1.0 + GAP_LIMIT), costs
+
+
+def test_screening_pruning_stops_only_a_start_that_cannot_reach_the_bar() -> None:
+    """The pruning test (MultiStartSettings.prune_factor) on merit sequences: a start whose
+    merit, less factor x (iterations left) x (the larger of its last two decreases), stays
+    above the bar is stopped; one that could still get below it, one with fewer than two
+    decreases, and any start with the factor inf are not; ``hopeless`` stops it first."""
+    from mpc_docking.synchronized import _screening_abandon
+
+    never = lambda it, merit: False  # noqa: E731
+
+    def first_stop(merits: list[float], bar: float, factor: float = 2.0, cap: int = 60,
+                   hopeless: object = never) -> int | None:
+        test = _screening_abandon(hopeless, lambda: bar, cap, factor)  # type: ignore[arg-type]
+        return next((k for k, m in enumerate(merits, start=1) if test(k, m)), None)
+
+    crawl = [30.0 - 0.1 * k for k in range(1, 61)]  # 0.1 per iteration, 60 iterations
+    # at iteration k: 30 - 0.1 k - 2 (60 - k) 0.1 = 18 + 0.1 k > 20 from k = 21
+    assert first_stop(crawl, bar=20.0) == 21
+    assert first_stop(crawl, bar=20.0, factor=1.0) == 3  # 24 > 20 once it has 2 decreases
+    assert first_stop(crawl, bar=24.1) is None  # it ends at 24, below the bar: never stopped
+    assert first_stop(crawl, bar=20.0, factor=np.inf) is None
+    assert first_stop(crawl[:2], bar=0.0) is None  # fewer than two decreases: no estimate
+    # a decrease that grows again counts at its larger value (the last two)
+    jump = [30.0, 29.9, 25.0, 24.9]
+    assert first_stop(jump, bar=20.0, cap=5) is None  # 24.9 - 2 * 1 * 4.9 < 20
+    assert first_stop([30.0, 29.9, 29.8, 29.7], bar=20.0, cap=4) == 3
+    assert first_stop(crawl, bar=-np.inf, hopeless=lambda it, merit: it >= 2) == 2
+
+
+@pytest.mark.slow
+def test_screening_pruning_keeps_the_plan_of_the_full_screening(seed: Scenario) -> None:
+    """A dispersed draw of the seed's campaign (draw 3 of seed 0, whose screening has
+    starts crawling to the iteration cap): with the pruning on (the default), the
+    multi-start stops some of them early (``abandoned``), takes fewer SCP iterations, and
+    gives the same best start and the same plan, to the bit, as the full screening
+    (prune_factor inf)."""
+    from mpc_docking.campaign.dispersions import draw_run
+    from mpc_docking.controller import Estimate, MpcController
+    from mpc_docking.opt.scp import ScpStatus
+    from mpc_docking.synchronized import MultiStartSettings
+
+    sc = draw_run(seed, 0, 3).scenario
+    got = {}
+    for factor in (np.inf, MultiStartSettings().prune_factor):
+        ctrl = MpcController(sc, t_dock=TF, mode="synchronized",
+                             multistart=MultiStartSettings(prune_factor=factor))
+        m = ctrl.model
+        plan = ctrl.initialize(Estimate(0.0, m.x0, m.xa0_servicer, m.xa0_target))
+        assert ctrl.multistart is not None
+        got[factor] = (plan, ctrl.multistart)
+    (full_plan, full), (plan, pruned) = got.values()
+    assert pruned.best_start == full.best_start and pruned.cost == full.cost
+    assert np.array_equal(plan.v, full_plan.v) and np.array_equal(plan.m, full_plan.m)
+    assert pruned.iterations < full.iterations
+    assert ScpStatus.ABANDONED not in {o.status for o in full.outcomes}
+    assert ScpStatus.ABANDONED in {o.status for o in pruned.outcomes}

@@ -21,6 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
+from mpc_docking.models.layout import as_kernel_array
+
 FloatArray = NDArray[np.float64]
 
 ATTITUDE_STATE_SIZE: Final = 7
@@ -388,8 +390,7 @@ def _rotate_jacobian_array(q: FloatArray, a: FloatArray, transpose: bool) -> Flo
     if a.shape[:-1] != shape:
         shape = np.broadcast_shapes(shape, a.shape[:-1])
         q, a = np.broadcast_to(q, (*shape, 4)), np.broadcast_to(a, (*shape, 3))
-    qb = np.require(q, np.float64, ("C", "W")).reshape(-1, 4)
-    ab = np.require(a, np.float64, ("C", "W")).reshape(-1, 3)
+    qb, ab = as_kernel_array(q, (-1, 4)), as_kernel_array(a, (-1, 3))
     out = np.empty((qb.shape[0], 3, 4))
     _rotate_jacobian_rows(qb, ab, transpose, out)
     return out.reshape(*shape, 3, 4)

@@ -17,6 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from mpc_docking.models.layout import as_kernel_array
+
 FloatArray = NDArray[np.float64]
 
 
@@ -111,7 +113,7 @@ def hcw_discrete_closed_form(
     Ad : ndarray, shape (K, 6, 6)
     Bd : ndarray, shape (K, 6, 3)
     """
-    T = np.require(dts, np.float64, ("C", "W")).reshape(-1)
+    T = as_kernel_array(dts, (-1,))
     Ad, Bd = np.zeros((T.size, 6, 6)), np.zeros((T.size, 6, 3))
     _closed_form(float(n), float(mass_kg), T, Ad, Bd)
     return Ad, Bd

@@ -17,6 +17,7 @@ from mpc_docking.models.attitude import (
     scalar_attitude_rhs,
 )
 from mpc_docking.models.frames import AttitudeFrame
+from mpc_docking.models.layout import as_kernel_array
 from mpc_docking.models.torque_free import torque_free_motion
 
 FloatArray = NDArray[np.float64]
@@ -97,10 +98,8 @@ def _prediction(t: FloatArray, w: FloatArray, q: FloatArray, docking_point_body:
     mapped into the target's LVLH frame (:func:`_port_lvlh_py`, compiled)."""
     K = t.size
     R, port, velocity = np.empty((K, 3, 3)), np.empty((K, 3)), np.empty((K, 3))
-    _port_lvlh(np.require(t, np.float64, ("C", "W")), np.require(w, np.float64, ("C", "W")),
-               np.require(q, np.float64, ("C", "W")),
-               np.require(np.asarray(docking_point_body, dtype=np.float64).reshape(3),
-                          requirements=("C", "W")),
+    _port_lvlh(as_kernel_array(t, (-1,)), as_kernel_array(w, (-1, 3)),
+               as_kernel_array(q, (-1, 4)), as_kernel_array(docking_point_body, (3,)),
                float(mean_motion), attitude_frame == "inertial", R, port, velocity)
     return TargetPrediction(t=t, rate_body=w, quaternion=q, R_body_to_lvlh=R, port_lvlh=port,
                             port_velocity_lvlh=velocity)

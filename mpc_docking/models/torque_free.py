@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import rotation_entries_compiled
+from mpc_docking.models.layout import as_kernel_array
 
 FloatArray = NDArray[np.float64]
 
@@ -99,8 +100,7 @@ def torque_free_motion(
     times ``t`` (K,) of the torque-free motion from ``rate_body`` and ``quaternion`` at
     ``t[0]`` (module docstring); ``None`` where the closed form is ill-conditioned.
     ``quaternion`` is normalized; the times need not be sorted."""
-    J = np.require(np.asarray(inertia, dtype=np.float64).reshape(3), requirements=("C", "W"))
-    w0 = np.require(np.asarray(rate_body, dtype=np.float64).reshape(3), requirements=("C", "W"))
+    J, w0 = as_kernel_array(inertia, (3,)), as_kernel_array(rate_body, (3,))
     q0 = np.asarray(quaternion, dtype=np.float64).reshape(4)
     q0 = q0 / np.linalg.norm(q0)
     t = np.asarray(t, dtype=np.float64).reshape(-1)

@@ -19,7 +19,7 @@ three against the generic formulas).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, cast
+from typing import cast
 
 import numba
 import numpy as np
@@ -161,16 +161,6 @@ def rollout_kernel(x0: FloatArray, m: FloatArray, dts: FloatArray, inertia: Floa
     ends, _ = _integrate(x0.reshape(1, 7), m, dts, inertia, substeps, False, True)
     out = np.empty((m.shape[0] + 1, 7))
     out[0], out[1:] = x0, ends
-    return out
-
-
-def as_kernel_array(a: Any, shape: tuple[int, ...]) -> FloatArray:
-    """``a`` as a writable C-contiguous float64 array of ``shape`` (-1 allowed): the one
-    layout the kernels are compiled for.  Any other (a read-only array, a strided view)
-    would compile a second machine-code version in the middle of a run (measured: 10 s in
-    the first campaign run of each worker)."""
-    out: FloatArray = np.require(np.asarray(a, dtype=np.float64).reshape(shape), np.float64,
-                                 ("C", "W", "A"))
     return out
 
 

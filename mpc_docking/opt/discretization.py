@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.opt.attitude_kernels import as_kernel_array, discretize_kernel, rollout_kernel
+from mpc_docking.models.layout import as_kernel_array
+from mpc_docking.opt.attitude_kernels import discretize_kernel, rollout_kernel
 
 FloatArray = NDArray[np.float64]
 
