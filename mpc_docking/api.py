@@ -199,6 +199,19 @@ def _scenario(scenario: Scenario | str | Path) -> Scenario:
                     f"path, not {type(scenario).__name__}")
 
 
+def _check_horizon(scenario: Scenario, t_dock: float, mode: str) -> None:
+    """:class:`ValueError` (the controller's message) before any work when a docking at
+    ``t_dock`` is too far ahead for the controller's attitude discretization
+    (:func:`~mpc_docking.controller.check_horizon`)."""
+    from mpc_docking.controller import check_horizon
+    from mpc_docking.errors import MpcDockingError
+
+    try:
+        check_horizon(scenario, t_dock, mode)
+    except MpcDockingError as exc:
+        raise ValueError(str(exc)) from None
+
+
 def _check_solver(solver: str) -> None:
     """A name of :data:`~mpc_docking.opt.solvers.SOLVERS` (:class:`ValueError` otherwise);
     whether it is installed is checked when it is used (planner, controller, campaign:
@@ -473,8 +486,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     SolverUnavailableError
         The chosen solver is not installed (one line with the install hint).
     """
-    from mpc_docking.controller import MpcController, check_horizon
-    from mpc_docking.errors import MpcDockingError
+    from mpc_docking.controller import MpcController
     from mpc_docking.run_job import scheduled_docking_time
     from mpc_docking.sim import closed_loop
 
@@ -490,10 +502,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
                          "[navigation] sigmas are all 0 or absent)")
     t_dock = scheduled_docking_time(scenario, cfg.tf_s if cfg.tf_s is not None or plan is None
                                     else plan.tf_s)
-    try:  # a docking too far ahead for the controller's attitude discretization
-        check_horizon(scenario, t_dock, cfg.mode)
-    except MpcDockingError as exc:
-        raise ValueError(str(exc)) from None
+    _check_horizon(scenario, t_dock, cfg.mode)
     controller = None
     if plan is not None:
         _check_plan_for(plan, scenario, cfg.mode)
@@ -632,14 +641,9 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
                                           and time_budget_s > 0.0):  # inf: no budget
         raise ValueError(f"time_budget_s must be a positive number of seconds or inf (no "
                          f"budget), not {time_budget_s!r}")
-    from mpc_docking.controller import check_horizon
-    from mpc_docking.errors import MpcDockingError
     from mpc_docking.run_job import scheduled_docking_time
 
-    try:  # the nominal docking too far ahead for the controller's attitude discretization
-        check_horizon(scenario, scheduled_docking_time(scenario), mode)
-    except MpcDockingError as exc:
-        raise ValueError(str(exc)) from None
+    _check_horizon(scenario, scheduled_docking_time(scenario), mode)  # the nominal docking
     if check_not_dockable > 0:
         from mpc_docking.campaign.recheck import require_nlp
 

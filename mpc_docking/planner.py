@@ -43,7 +43,14 @@ from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError, SubproblemSpec
-from mpc_docking.opt.scp import ScpResult, ScpSettings, Trajectory, solve_scp
+from mpc_docking.opt.scp import (
+    AbandonHook,
+    ScpIteration,
+    ScpResult,
+    ScpSettings,
+    Trajectory,
+    solve_scp,
+)
 from mpc_docking.opt.solvers import (
     POINT_PLAN_SOLVER,
     SolverName,
@@ -145,7 +152,7 @@ class Planner:
 
     def plan_fixed_tf(
         self, tf: float, initial: Trajectory | None = None,
-        settings: ScpSettings | None = None, abandon: Callable[[int, float], bool] | None = None,
+        settings: ScpSettings | None = None, abandon: AbandonHook | None = None,
     ) -> Plan:
         """Solve the docking problem for the final time ``tf`` (s).
 
@@ -181,7 +188,7 @@ class Planner:
 
     def _try_plan(
         self, tf: float, initial: Trajectory | None, settings: ScpSettings | None = None,
-        abandon: Callable[[int, float], bool] | None = None,
+        abandon: AbandonHook | None = None,
     ) -> Plan | None:
         """A fixed-tf plan, or None when the convex solver fails on it (search sweeps on)."""
         try:
@@ -248,8 +255,9 @@ class Planner:
         def best_cost() -> float:
             return min((p.cost for p in plans.values() if p.scp.converged), default=np.inf)
 
-        def hopeless(iteration: int, merit: float) -> bool:
-            return iteration >= SWEEP_ABANDON_AFTER and merit > SWEEP_ABANDON_FACTOR * bound
+        def hopeless(iteration: int, accepted: ScpIteration) -> bool:
+            return (iteration >= SWEEP_ABANDON_AFTER
+                    and accepted.merit > SWEEP_ABANDON_FACTOR * bound)
 
         screening = replace(searcher.scp, max_iterations=SWEEP_ITERATIONS,
                             tol_decrease=SWEEP_TOL_DECREASE, tol_violation=SWEEP_TOL_VIOLATION)

@@ -55,7 +55,15 @@ from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.discretization import discretize_attitude
 from mpc_docking.opt.problem import Scaling, Subproblem, SubproblemError, SubproblemSpec
-from mpc_docking.opt.scp import ScpResult, ScpSettings, ScpStatus, Trajectory, solve_scp
+from mpc_docking.opt.scp import (
+    AbandonHook,
+    ScpIteration,
+    ScpResult,
+    ScpSettings,
+    ScpStatus,
+    Trajectory,
+    solve_scp,
+)
 from mpc_docking.opt.solvers import SolverSettings
 
 FloatArray = NDArray[np.float64]
@@ -343,16 +351,19 @@ class MultiStartSettings:
     predict its basin (a triaxial target's best basin, 12.70, had merit 460 after 8
     iterations and 14.6 after 20, while a 15.7 basin had converged)."""
     prune_factor: float = 2.0
-    """A screening run is stopped (``abandoned``) as soon as it cannot end among the
-    ``finish`` best screened merits so far: when its merit, less ``prune_factor`` times the
-    iterations left to its cap times the larger of its last two accepted decreases, is still
-    above them.  Once a start has left its violations behind, its merit decreases
-    by a shrinking amount per iteration (linear convergence), so ``iterations left x last
-    decrease`` bounds what it can still gain, and the factor allows for decreases that grow
-    again; a start that could still win is never stopped by it, and the plan is the one the
-    full screening gives.  Replayed on the recorded screenings of 60 dispersed draws of
-    tumbling_target (8 starts each): factor 2 removes 8 % of the screening iterations and
-    keeps the best start of all 60 (factor 1: 15 %, also all 60; 4: 3 %).  ``inf``: off."""
+    """A screening run is stopped (``abandoned``) once it cannot end among the ``finish``
+    best screened merits so far: when, in the trust region's crawl (two accepted steps whose
+    model over-predicted the decrease, :data:`PRUNE_RATIO`), its merit less ``prune_factor``
+    x (iterations left to its cap) x (the larger of its last two decreases) is still above
+    them.  In that crawl the decreases shrink (linear convergence), so ``iterations left x
+    last decrease`` bounds what the start can still gain; the factor 2 allows for decreases
+    that grow again (measured in the crawls: up to 3 % per iteration, 1.6x over 30).  The
+    stopped start would not have been finished, so the plan is the full screening's.
+    Replayed on the recorded screenings of 160 dispersed draws of tumbling_target (8 starts
+    each): 7.1 % fewer screening iterations, the best start unchanged on all 160 (factor 1:
+    13.7 %, also all 160).  Without the crawl condition the same rule changed the best start
+    on 2 of the 160 (draws 929 and 951 of seed 0, in a 1000-run campaign: cost +0.14 % and
+    -0.24 %).  ``inf``: off."""
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""
@@ -419,19 +430,33 @@ class Screening:
     lift: Callable[[Trajectory], Trajectory]
 
 
-def _screening_abandon(hopeless: Callable[[int, float], bool], bar: Callable[[], float],
-                       cap: int, factor: float) -> Callable[[int, float], bool]:
-    """The abandon hook of one start's screening run, called after each accepted iteration
-    with its merit: ``hopeless``, or the pruning test (:attr:`MultiStartSettings.
-    prune_factor`): the merit less ``factor`` x (iterations left to the ``cap``) x (the larger
-    of the last two accepted decreases) is above ``bar()``."""
-    merits: list[float] = []
+PRUNE_RATIO = 0.75
+"""The pruning's test applies only after two accepted steps whose actual merit decrease was
+below this fraction of the predicted one: the classic trust-region bound of a step that is
+not "very successful".  After a very successful step the model is good and Nielsen's rule
+shrinks the trust weight (by up to 3x per step), so the steps and the decreases grow and
+the last decreases say nothing about what is left (measured: a start held at merit 46 by a
+tight trust region for three iterations, ratio 1, that then fell to the best basin, 19.3)."""
 
-    def test(iteration: int, merit: float) -> bool:
+
+def _screening_abandon(hopeless: Callable[[int, float], bool], bar: Callable[[], float],
+                       cap: int, factor: float) -> AbandonHook:
+    """The abandon hook of one start's screening run (called after each accepted iteration):
+    ``hopeless(iteration, merit)``, or the pruning test (:attr:`MultiStartSettings.
+    prune_factor`): after two accepted steps with ratios below :data:`PRUNE_RATIO`, the
+    merit less ``factor`` x (iterations left to the ``cap``) x (the larger of the last two
+    accepted decreases) is above ``bar()``."""
+    merits: list[float] = []
+    ratios: list[float] = []
+
+    def test(iteration: int, accepted: ScpIteration) -> bool:
+        merit = accepted.merit
         if hopeless(iteration, merit):
             return True
+        predicted = accepted.predicted_decrease
         merits.append(merit)
-        if len(merits) < 3 or not np.isfinite(factor):
+        ratios.append(accepted.actual_decrease / predicted if predicted > 0.0 else 1.0)
+        if len(merits) < 3 or not np.isfinite(factor) or max(ratios[-2:]) >= PRUNE_RATIO:
             return False
         decrease = max(merits[-3] - merits[-2], merits[-2] - merits[-1], 0.0)
         return bool(merit - factor * max(cap - iteration, 0) * decrease > bar())

@@ -206,7 +206,7 @@ def test_coarse_to_fine_plan_converges_to_the_direct_fine_plan() -> None:
 
 def test_scp_abandon_hook_stops_unconverged() -> None:
     sc = load_scenario(ROOT / "scenarios" / "michael2013_tumbling.toml")
-    plan = Planner(sc, 20).plan_fixed_tf(420.0, abandon=lambda it, merit: it >= 3)
+    plan = Planner(sc, 20).plan_fixed_tf(420.0, abandon=lambda it, accepted: it >= 3)
     # asked after every accepted step: the first accepted one from iteration 3 on stops it
     assert not plan.scp.converged and 3 <= plan.scp.iterations < 10
     assert plan.scp.history[-1].accepted

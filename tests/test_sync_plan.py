@@ -279,18 +279,29 @@ def test_coarse_screening_finds_the_horizon_grids_basin(seed: Scenario,
 
 
 def test_screening_pruning_stops_only_a_start_that_cannot_reach_the_bar() -> None:
-    """The pruning test (MultiStartSettings.prune_factor) on merit sequences: a start whose
-    merit, less factor x (iterations left) x (the larger of its last two decreases), stays
-    above the bar is stopped; one that could still get below it, one with fewer than two
-    decreases, and any start with the factor inf are not; ``hopeless`` stops it first."""
-    from mpc_docking.synchronized import _screening_abandon
-
-    never = lambda it, merit: False  # noqa: E731
+    """The pruning test (MultiStartSettings.prune_factor) on accepted-step sequences: in the
+    trust region's crawl (the model over-predicting the decrease), a start whose merit, less
+    factor x (iterations left) x (the larger of its last two decreases), stays above the bar
+    is stopped; one that could still get below it, one with fewer than two decreases, one
+    whose model predicts well (the trust region expanding: the decreases will grow), and any
+    start with the factor inf are not; ``hopeless`` stops it first."""
+    from mpc_docking.opt.scp import ScpIteration
+    from mpc_docking.synchronized import PRUNE_RATIO, _screening_abandon
 
     def first_stop(merits: list[float], bar: float, factor: float = 2.0, cap: int = 60,
-                   hopeless: object = never) -> int | None:
-        test = _screening_abandon(hopeless, lambda: bar, cap, factor)  # type: ignore[arg-type]
-        return next((k for k, m in enumerate(merits, start=1) if test(k, m)), None)
+                   ratio: float = 0.5, hopeless: object = None) -> int | None:
+        test = _screening_abandon(hopeless or (lambda it, merit: False),  # type: ignore[arg-type]
+                                  lambda: bar, cap, factor)
+        before = merits[0] + 1.0
+        for k, merit in enumerate(merits, start=1):
+            actual = before - merit
+            step = ScpIteration(step=1.0, merit=merit, predicted_decrease=actual / ratio,
+                                actual_decrease=actual, accepted=True, trust_weight=1e-3,
+                                max_violation=0.0, solve_time_s=0.0, solver_iterations=1)
+            before = merit
+            if test(k, step):
+                return k
+        return None
 
     crawl = [30.0 - 0.1 * k for k in range(1, 61)]  # 0.1 per iteration, 60 iterations
     # at iteration k: 30 - 0.1 k - 2 (60 - k) 0.1 = 18 + 0.1 k > 20 from k = 21
@@ -298,6 +309,7 @@ def test_screening_pruning_stops_only_a_start_that_cannot_reach_the_bar() -> Non
     assert first_stop(crawl, bar=20.0, factor=1.0) == 3  # 24 > 20 once it has 2 decreases
     assert first_stop(crawl, bar=24.1) is None  # it ends at 24, below the bar: never stopped
     assert first_stop(crawl, bar=20.0, factor=np.inf) is None
+    assert first_stop(crawl, bar=20.0, ratio=PRUNE_RATIO) is None  # a good model: no bound
     assert first_stop(crawl[:2], bar=0.0) is None  # fewer than two decreases: no estimate
     # a decrease that grows again counts at its larger value (the last two)
     jump = [30.0, 29.9, 25.0, 24.9]

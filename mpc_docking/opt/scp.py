@@ -78,6 +78,10 @@ class Linearization:
 
 
 Linearizer = Callable[[Trajectory], Linearization]
+AbandonHook = Callable[[int, "ScpIteration"], bool]
+"""``abandon(iteration, accepted) -> bool``, called after every accepted iteration with its
+diagnostics (:class:`ScpIteration`: the new merit, the predicted and actual decreases, the
+trust weight): True stops the SCP unconverged."""
 MAX_SOLVER_FAILURES = 3
 """Consecutive convex-solver failures (each retried with a 10x trust weight) before giving up."""
 
@@ -173,7 +177,7 @@ def solve_scp(
     solver: SolverSettings,
     settings: ScpSettings | None = None,
     project: Callable[[Trajectory], Trajectory] = lambda traj: traj,
-    abandon: Callable[[int, float], bool] | None = None,
+    abandon: AbandonHook | None = None,
     merit_only: Linearizer | None = None,
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
@@ -196,9 +200,9 @@ def solve_scp(
         correction: the linearization error then shows only in the terminal and path
         constraints, not in hundreds of node defects).
     abandon : callable, optional
-        ``abandon(iteration, merit) -> bool`` after every accepted step: True stops the SCP
-        unconverged (a caller screening many problems, e.g. a final-time sweep, drops one
-        that cannot compete).
+        ``abandon(iteration, accepted) -> bool`` (:data:`AbandonHook`) after every accepted
+        step, with its :class:`ScpIteration`: True stops the SCP unconverged (a caller
+        screening many problems, e.g. a final-time sweep, drops one that cannot compete).
     merit_only : callable, optional
         ``merit_only(candidate) -> Linearization`` with the cost and violations only (``data``
         None), the same values as ``linearize``'s: used for the last iteration's candidate,
@@ -267,7 +271,7 @@ def solve_scp(
             if small and lin.max_violation <= cfg.tol_violation:
                 return ScpResult(ScpStatus.CONVERGED, ref, it, history, sol,
                                  time.perf_counter() - t0, solve_time, lin.max_violation)
-            if abandon is not None and abandon(it, merit):
+            if abandon is not None and abandon(it, history[-1]):
                 return ScpResult(ScpStatus.ABANDONED, ref, it, history, sol,
                                  time.perf_counter() - t0, solve_time, lin.max_violation,
                                  f"abandoned by the caller after iteration {it}")

@@ -166,9 +166,9 @@ class Plant(Protocol):
 
 def docking_errors_lvlh(truth: PlantTruth, params: PlantParameters,
                         ) -> tuple[FloatArray, FloatArray]:
-    """Docking-point position and velocity error in target LVLH, ``(m, m/s)``.
-
-    The same as :func:`mpc_docking.sim.plant.docking_errors`, from a :class:`PlantTruth`::
+    """Docking-point position and velocity error in target LVLH, ``(m, m/s)``, of a
+    :class:`PlantTruth` (:func:`mpc_docking.sim.plant.docking_errors` calls it for a plant
+    state)::
 
         e_p = rho + C R_S d_S - C R_T d_T
         e_v = rho_dot + C R_S (w_S x d_S) - omega x (C R_S d_S) - [same for the target]

@@ -47,9 +47,9 @@ from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.models.attitude import cross, normalize_quaternion, rotation_matrix
+from mpc_docking.models.attitude import normalize_quaternion, rotation_matrix
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.interface import PlantTruth
+from mpc_docking.sim.interface import PlantTruth, docking_errors_lvlh
 from mpc_docking.sim.orbit import (
     J2_EARTH,
     R_EARTH_M,
@@ -323,32 +323,13 @@ def plant_truth(state: TruthState, params: PlantParameters,
 
 
 def docking_errors(state: TruthState, params: PlantParameters) -> tuple[FloatArray, FloatArray]:
-    """Docking-point position and velocity error in target LVLH, ``(m, m/s)``.
-
-    With ``C`` = ECI -> LVLH, ``omega`` the LVLH rate (in LVLH), ``R_S, R_T`` body -> ECI::
-
-        e_p = rho + C R_S d_S - C R_T d_T
-        e_v = rho_dot + C R_S (w_S x d_S) - omega x (C R_S d_S)
-                      - [C R_T (w_T x d_T) - omega x (C R_T d_T)]
-
-    i.e. the servicer's docking point minus the target's, and its velocity seen in LVLH; the
-    same as :func:`mpc_docking.models.frames.point_lvlh` /
-    :func:`~mpc_docking.models.frames.point_velocity_lvlh` for ``attitude_frame="inertial"``.
+    """Docking-point position and velocity error in target LVLH, ``(m, m/s)``, of a
+    :class:`TruthState`: :func:`~mpc_docking.sim.interface.docking_errors_lvlh` of its
+    :func:`plant_truth` (the formulas are there; the same as
+    :func:`mpc_docking.models.frames.point_lvlh` /
+    :func:`~mpc_docking.models.frames.point_velocity_lvlh` for ``attitude_frame="inertial"``).
     """
-    a_t = target_acceleration(state, params)
-    C = lvlh_basis(state.r_target_eci, state.v_target_eci)
-    omega = lvlh_angular_velocity(state.r_target_eci, state.v_target_eci, a_t)
-    rho, rho_dot = relative_state(state, params)
-
-    def point(x_att: FloatArray, d_body: Vec3) -> tuple[FloatArray, FloatArray]:
-        R = C @ rotation_matrix(x_att[3:])
-        d = np.asarray(d_body, dtype=float)
-        p = R @ d
-        return p, R @ cross(x_att[:3], d) - cross(omega, p)
-
-    p_s, v_s = point(state.x_att_servicer, params.docking_point_servicer_body_m)
-    p_t, v_t = point(state.x_att_target, params.docking_point_target_body_m)
-    return rho + p_s - p_t, rho_dot + v_s - v_t
+    return docking_errors_lvlh(plant_truth(state, params), params)
 
 
 def lvlh_attitude_state(
