@@ -267,16 +267,17 @@ class RecedingHorizonController:
         rest = np.linspace(t + Ts, max(self.t_dock, t + Ts), N)
         return np.concatenate([[t], rest])
 
-    def _shifted(self, grid: FloatArray, est: Estimate) -> Trajectory:
-        """The previous plan on the new grid: states interpolated, ZOH controls sampled."""
+    def _shifted(self, grid: FloatArray, est: Estimate, attitude: bool = True) -> Trajectory:
+        """The previous plan on the new grid: states interpolated, ZOH controls sampled;
+        without the attitude states unless ``attitude`` (a caller that rolls them out from
+        the torques anyway)."""
         assert self._plan is not None and self._plan_t is not None
         old_t, old = self._plan_t, self._plan
         idx = np.clip(np.searchsorted(old_t, grid[:-1], side="right") - 1, 0, len(old.v) - 1)
         x = interpolate_nodes(old_t, old.x, grid)
         x[0] = est.x
-        return Trajectory(x=x, v=old.v[idx],
-                          xa=None if old.xa is None else interpolate_nodes(old_t, old.xa, grid),
-                          m=None if old.m is None else old.m[idx])
+        xa = None if old.xa is None or not attitude else interpolate_nodes(old_t, old.xa, grid)
+        return Trajectory(x=x, v=old.v[idx], xa=xa, m=None if old.m is None else old.m[idx])
 
     def initialize(self, est: Estimate) -> Trajectory:
         """Compute the initial plan at ``est.t`` (before the loop) and keep it."""
@@ -584,7 +585,8 @@ class MpcController(RecedingHorizonController):
         lin = self._linearizer(est, grid)
         if self.subproblem.backend(self.solver).primal_warm_start:
             self.subproblem.set_primal_guess(self._resampled(grid, est, lin))
-        return lin.project(self._shifted(grid, est)), lin
+        # the attitude is rolled out from the estimate under the shifted torques
+        return lin.project(self._shifted(grid, est, attitude=False)), lin
 
     def _resampled(self, grid: FloatArray, est: Estimate, lin: DockingLinearizer) -> Trajectory:
         """The previous plan carried onto the new grid as a trajectory of the model: OSQP's
