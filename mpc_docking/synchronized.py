@@ -355,15 +355,17 @@ class MultiStartSettings:
     best screened merits so far: when, in the trust region's crawl (two accepted steps whose
     model over-predicted the decrease, :data:`PRUNE_RATIO`), its merit less ``prune_factor``
     x (iterations left to its cap) x (the larger of its last two decreases) is still above
-    them.  In that crawl the decreases shrink (linear convergence), so ``iterations left x
-    last decrease`` bounds what the start can still gain; the factor 2 allows for decreases
-    that grow again (measured in the crawls: up to 3 % per iteration, 1.6x over 30).  The
-    stopped start would not have been finished, so the plan is the full screening's.
-    Replayed on the recorded screenings of 160 dispersed draws of tumbling_target (8 starts
-    each): 7.1 % fewer screening iterations, the best start unchanged on all 160 (factor 1:
-    13.7 %, also all 160).  Without the crawl condition the same rule changed the best start
-    on 2 of the 160 (draws 929 and 951 of seed 0, in a 1000-run campaign: cost +0.14 % and
-    -0.24 %).  ``inf``: off."""
+    them.  In that crawl the decreases mostly shrink (linear convergence), so ``iterations
+    left x last decrease`` estimates what the start can still gain, and the factor 2 allows
+    for decreases that grow again (measured in the crawls: by 3-5 % per iteration over a
+    dozen iterations).  It is an estimate, not a bound: where it holds, the stopped start
+    would not have been finished and the plan is the full screening's.  Measured: replayed
+    on the recorded screenings of 160 dispersed draws of tumbling_target (8 starts each),
+    7.1 % fewer screening iterations and the best start unchanged on all 160 (factor 1:
+    13.7 %, also all 160); the 1000-run campaign of seed 0 flew every run to the same
+    result as the full screening (cost within 5.7e-6 relative).  Without the crawl
+    condition the same rule changed the best start of 2 of those 1000 (draws 929 and 951:
+    cost +0.14 % and -0.24 %).  ``inf``: off."""
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""

@@ -1,10 +1,10 @@
 """The one array layout the compiled kernels are compiled for.
 
-Every numba kernel of the package (models, optimization, docking conditions, truth plant)
-is compiled for writable, aligned, C-contiguous float64 arrays.  Any other layout (a
-read-only array, a strided view) would compile a second machine-code version in the middle
-of a run (measured: 10 s in the first campaign run of each worker), so every caller passes
-its arrays through :func:`as_kernel_array`.
+The numba kernels of the models, the optimization and the docking conditions are compiled
+for writable, aligned, C-contiguous float64 arrays.  Any other layout (a read-only array, a
+strided view) would compile a second machine-code version in the middle of a run
+(measured: 10 s in the first campaign run of each worker), so their callers pass the
+arrays through :func:`as_kernel_array`.
 """
 
 from __future__ import annotations
