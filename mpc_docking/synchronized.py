@@ -441,27 +441,31 @@ the last decreases say nothing about what is left (measured: a start held at mer
 tight trust region for three iterations, ratio 1, that then fell to the best basin, 19.3)."""
 
 
-def _screening_abandon(hopeless: Callable[[int, float], bool], bar: Callable[[], float],
-                       cap: int, factor: float) -> AbandonHook:
+def _ratio(step: ScpIteration) -> float:
+    """Actual over predicted merit decrease of an accepted step (1 without a prediction)."""
+    p = step.predicted_decrease
+    return step.actual_decrease / p if p > 0.0 else 1.0
+
+
+def _screening_abandon(hopeless: Callable[[int, float], bool], bar: float, cap: int,
+                       factor: float) -> AbandonHook:
     """The abandon hook of one start's screening run (called after each accepted iteration):
     ``hopeless(iteration, merit)``, or the pruning test (:attr:`MultiStartSettings.
-    prune_factor`): after two accepted steps with ratios below :data:`PRUNE_RATIO`, the
-    merit less ``factor`` x (iterations left to the ``cap``) x (the larger of the last two
-    accepted decreases) is above ``bar()``."""
-    merits: list[float] = []
-    ratios: list[float] = []
+    prune_factor`): from the third accepted step on, when the last two had ratios below
+    :data:`PRUNE_RATIO`, the merit less ``factor`` x (iterations left to the ``cap``) x (the
+    larger of their decreases) is above ``bar`` (the other starts' finish bar)."""
+    accepted_steps: list[ScpIteration] = []
 
     def test(iteration: int, accepted: ScpIteration) -> bool:
-        merit = accepted.merit
-        if hopeless(iteration, merit):
+        if hopeless(iteration, accepted.merit):
             return True
-        predicted = accepted.predicted_decrease
-        merits.append(merit)
-        ratios.append(accepted.actual_decrease / predicted if predicted > 0.0 else 1.0)
-        if len(merits) < 3 or not np.isfinite(factor) or max(ratios[-2:]) >= PRUNE_RATIO:
+        accepted_steps.append(accepted)
+        last = accepted_steps[-2:]
+        if (len(accepted_steps) < 3 or not np.isfinite(factor)
+                or max(_ratio(s) for s in last) >= PRUNE_RATIO):
             return False
-        decrease = max(merits[-3] - merits[-2], merits[-2] - merits[-1], 0.0)
-        return bool(merit - factor * max(cap - iteration, 0) * decrease > bar())
+        decrease = max(last[0].actual_decrease, last[1].actual_decrease, 0.0)
+        return bool(accepted.merit - factor * max(cap - iteration, 0) * decrease > bar)
 
     return test
 
@@ -501,13 +505,11 @@ def solve_multistart(
     def hopeless(iteration: int, merit: float) -> bool:
         return iteration >= cfg.abandon_after and merit > cfg.abandon_factor * best_converged
 
-    def finish_bar() -> float:
-        """The ``finish``-th smallest screened merit so far (inf while there are fewer)."""
-        merits = sorted(item[0] for item in screened)
-        return merits[cfg.finish - 1] if len(merits) >= cfg.finish else np.inf
-
     for start, guess in guesses.items():
-        abandon = _screening_abandon(hopeless, finish_bar, screening.max_iterations,
+        # the finish bar: the finish-th smallest screened merit so far (inf while fewer)
+        merits = sorted(item[0] for item in screened)
+        bar = merits[cfg.finish - 1] if len(merits) >= cfg.finish else np.inf
+        abandon = _screening_abandon(hopeless, bar, screening.max_iterations,
                                      cfg.prune_factor)
         try:
             res = solve_scp(sub, lin, guess, solver, screening, lin.project_corrected, abandon)

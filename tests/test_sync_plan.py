@@ -291,7 +291,7 @@ def test_screening_pruning_stops_only_a_start_that_cannot_reach_the_bar() -> Non
     def first_stop(merits: list[float], bar: float, factor: float = 2.0, cap: int = 60,
                    ratio: float = 0.5, hopeless: object = None) -> int | None:
         test = _screening_abandon(hopeless or (lambda it, merit: False),  # type: ignore[arg-type]
-                                  lambda: bar, cap, factor)
+                                  bar, cap, factor)
         before = merits[0] + 1.0
         for k, merit in enumerate(merits, start=1):
             actual = before - merit
