@@ -16,31 +16,63 @@ the solver study :func:`compare_solvers`.  Results (:class:`PlanResult`,
 :class:`FlightResult`) carry the figures of ``summary.json`` and ``to_dataframe()``.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from mpc_docking.errors import MpcDockingError, ScenarioError
-from mpc_docking.scenario import Scenario, load_scenario
 
 __version__ = "0.1.0"
 
-from mpc_docking.api import (
-    CampaignResult,
-    CorridorSettings,
-    FlightResult,
-    FlightSettings,
-    PlanResult,
-    PlanSettings,
-    ProgressEvent,
-    compare_solvers,
-    fly,
-    plan,
-    run_campaign,
-    run_closed_loop,
-    scenario_dict,
-    scenario_from_dict,
-    scenario_toml,
-    scenario_with,
-    write_outputs,
-    write_report,
-)
+if TYPE_CHECKING:  # the names below load on first use (module __getattr__, PEP 562)
+    from mpc_docking.api import (
+        CampaignResult,
+        CorridorSettings,
+        FlightResult,
+        FlightSettings,
+        PlanResult,
+        PlanSettings,
+        ProgressEvent,
+        compare_solvers,
+        fly,
+        plan,
+        run_campaign,
+        run_closed_loop,
+        scenario_dict,
+        scenario_from_dict,
+        scenario_toml,
+        scenario_with,
+        write_outputs,
+        write_report,
+    )
+    from mpc_docking.scenario import Scenario, load_scenario
+
+_LAZY = {
+    "Scenario": "mpc_docking.scenario",
+    "load_scenario": "mpc_docking.scenario",
+    **{name: "mpc_docking.api" for name in (
+        "CampaignResult", "CorridorSettings", "FlightResult", "FlightSettings", "PlanResult",
+        "PlanSettings", "ProgressEvent", "compare_solvers", "fly", "plan", "run_campaign",
+        "run_closed_loop", "scenario_dict", "scenario_from_dict", "scenario_toml",
+        "scenario_with", "write_outputs", "write_report")},
+}
+"""Where each public name lives: importing the package loads none of the solvers, compiled
+kernels or plotting (the command line answers ``--version`` and ``validate`` at once); the
+first use of a name imports its module."""
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mpc_docking' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
 
 __all__ = [
     "CampaignResult",

@@ -885,7 +885,8 @@ class RendezvousController(RecedingHorizonController):
             k = np.concatenate([np.arange(M + 1), np.full(N - M, M)]).astype(float)
         else:
             k = np.concatenate([[0.0], np.floor(np.linspace(1.0, M, N) + 0.5)])
-        return np.minimum(t + Ts * k, self.t_dock)
+        nodes_s: FloatArray = np.minimum(t + Ts * k, self.t_dock)
+        return nodes_s
 
     def initialize(self, est: Estimate) -> Trajectory:
         """The initial plan at ``est.t`` (also fixes the objective normalization)."""

@@ -17,3 +17,8 @@ class ScenarioError(MpcDockingError, ValueError):
         self.source = source
         where = f"{source}: " if source else ""
         super().__init__(f"{where}{field} = {value!r}: {reason}")
+
+
+class ResultDirError(MpcDockingError, ValueError):
+    """A result directory cannot be reported on (missing, empty, a truncated or corrupt
+    file); the message is one line naming the file and the problem."""

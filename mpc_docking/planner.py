@@ -402,12 +402,12 @@ def fly_around_guess(
     if np.linalg.norm(axis) < 1e-3 * np.linalg.norm(a) * np.linalg.norm(b):
         axis = np.cross(a, [1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 * np.linalg.norm(a) else np.cross(
             a, [0.0, 0.0, 1.0])
-    theta_f = axis / np.linalg.norm(axis) * angle
+    rotvec_f = axis / np.linalg.norm(axis) * angle
     if final_rate_ref is None:
-        theta = s[:, None] * theta_f
+        rotvec = s[:, None] * rotvec_f
     else:  # Hermite blend of the rotation vector: ends turning at final_rate_ref (rad/s)
-        theta = s[:, None] * theta_f + (tau**3 - tau**2)[:, None] * (tf * final_rate_ref)
-    rots = Rotation.from_rotvec(theta) * Rotation.from_quat(q0)
+        rotvec = s[:, None] * rotvec_f + (tau**3 - tau**2)[:, None] * (tf * final_rate_ref)
+    rots = Rotation.from_rotvec(rotvec) * Rotation.from_quat(q0)
     q = rots.as_quat()
     q[np.einsum("ij,j->i", q, q0) < 0] *= -1.0
     # body rates from the quaternion derivative: w = 2 * vec(q^* (x) q_dot)

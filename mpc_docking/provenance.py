@@ -7,7 +7,9 @@ the reports' cover facts use :func:`git_commit` too.
 from __future__ import annotations
 
 import functools
+import os
 import subprocess
+import time
 from pathlib import Path
 
 import mpc_docking
@@ -30,3 +32,25 @@ def git_commit() -> str:
 def code_version() -> str:
     """``"<package version> (git <commit>)"``."""
     return f"{mpc_docking.__version__} (git {git_commit()})"
+
+
+_IMPORTED_AT = time.perf_counter()
+
+
+def process_age_s() -> float:
+    """Seconds since this process started, s: the kernel's record of its start
+    (``/proc/self/stat``'s start time, in clock ticks since boot, against the boot-time
+    clock; 10 ms resolution), else -- where there is no ``/proc`` -- since this module was
+    first imported (the interpreter's own start-up, about 20 ms, then not counted).
+
+    A job's ``startup_s`` (summary.json ``timing``) is this age when its work starts: the
+    imports, the compiled kernels' cache, the scenario and the checks of the command line.
+    """
+    try:
+        stat = Path("/proc/self/stat").read_text(encoding="ascii")
+        # field 22 (starttime) counted after the command name, which may hold spaces
+        start_ticks = int(stat[stat.rindex(")") + 2:].split()[19])
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return time.perf_counter() - _IMPORTED_AT
+    return age if age >= 0.0 else time.perf_counter() - _IMPORTED_AT

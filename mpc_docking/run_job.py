@@ -68,7 +68,8 @@ def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, An
 
 
 def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
-                      cli_overrides: Mapping[str, object] | None = None) -> list[Path]:
+                      cli_overrides: Mapping[str, object] | None = None,
+                      startup_s: float | None = None) -> list[Path]:
     """Write the run's summary, log (``log.parquet``), scenario copy, report (and recorded
     subproblems); ``cli_overrides``: the command-line options the user gave, recorded in
     summary.json.
@@ -76,8 +77,11 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
     Whatever the run's status (an abort at t = 0 with an empty log included) the summary
     and the log are written; if the report cannot be rendered, summary.json says why in
     ``report_error`` and no report.pdf is written (the caller reports the failure).
-    summary.json's ``timing`` holds the wall times of the flight (``flight_s``, the run's
-    ``wall_time_s``) and of rendering the report (``report_s``, imports included), s.
+    summary.json's ``timing`` holds the wall times of the start-up (``startup_s``, given by
+    the command line: from the process start to the start of the flight, see
+    :func:`~mpc_docking.provenance.process_age_s`; absent when not given), of the flight
+    (``flight_s``, the run's ``wall_time_s``: the initial plan, then the control steps) and
+    of rendering the report (``report_s``, imports included), s.
     """
     t0 = time.perf_counter()
     from mpc_docking.report import run_report
@@ -91,7 +95,8 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
     except Exception as exc:  # the results are still worth keeping
         pdf = None
         summary["report_error"] = f"{type(exc).__name__}: {exc}"
-    summary["timing"] = {"flight_s": result.summary.wall_time_s,
+    summary["timing"] = {**({} if startup_s is None else {"startup_s": startup_s}),
+                         "flight_s": result.summary.wall_time_s,
                          "report_s": time.perf_counter() - t0}
     paths = [
         write_json(out / "summary.json", summary),

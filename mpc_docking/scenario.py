@@ -21,17 +21,18 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import Any, Final, Literal, cast, get_args
 
 import numpy as np
 
 from mpc_docking.errors import ScenarioError
-from mpc_docking.models.frames import ATTITUDE_FRAMES, AttitudeFrame
-from mpc_docking.models.hcw import mean_motion
-from mpc_docking.sim.interface import PLANT_KINDS, PlantKind
+from mpc_docking.models.conventions import ATTITUDE_FRAMES, AttitudeFrame, mean_motion
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
+PlantKind = Literal["native", "basilisk"]
+PLANT_KINDS: Final[tuple[str, ...]] = get_args(PlantKind)
+"""Names accepted by ``--plant`` and the scenario's ``[simulation] plant``."""
 CostKind = Literal["bolza", "fuel", "fuel_l1", "energy", "time_fuel"]
 COSTS_6DOF: tuple[CostKind, ...] = ("bolza",)
 COSTS_3DOF: tuple[CostKind, ...] = ("fuel", "fuel_l1", "energy", "time_fuel")

@@ -118,7 +118,7 @@ def test_predict_writes_files_equal_to_predict_target(tmp_path: Path,
 
     csv_path = out / "target_prediction.csv"
     header = csv_path.read_text().splitlines()[0].split(",")
-    assert header == list(cli.PREDICTION_CSV_COLUMNS)
+    assert header == list(cli.predict.PREDICTION_CSV_COLUMNS)
     table = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     expected = np.column_stack([ref.t, ref.quaternion, ref.rate_body, ref.port_lvlh,
                                 ref.port_velocity_lvlh])
@@ -141,11 +141,11 @@ def test_predict_default_directory_and_dt(tmp_path: Path, monkeypatch: pytest.Mo
 
 
 def test_prediction_grid() -> None:
-    np.testing.assert_array_equal(cli.prediction_grid(420.0, 2.0), np.linspace(0, 420, 211))
-    assert cli.prediction_grid(420.0, 420.0).tolist() == [0.0, 420.0]
-    assert cli.prediction_grid(420.0, 1000.0).tolist() == [0.0, 420.0]
+    np.testing.assert_array_equal(cli.predict.prediction_grid(420.0, 2.0), np.linspace(0, 420, 211))
+    assert cli.predict.prediction_grid(420.0, 420.0).tolist() == [0.0, 420.0]
+    assert cli.predict.prediction_grid(420.0, 1000.0).tolist() == [0.0, 420.0]
     with pytest.raises(cli.CommandError, match="grid points"):
-        cli.prediction_grid(420.0, 1e-6)
+        cli.predict.prediction_grid(420.0, 1e-6)
 
 
 def test_predict_rejects_3dof_and_writes_nothing(tmp_path: Path,
@@ -174,7 +174,7 @@ def test_predict_render_failure_writes_nothing(tmp_path: Path, monkeypatch: pyte
     def broken(*_args: object) -> object:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(cli, "prediction_figure", broken)
+    monkeypatch.setattr(cli.predict, "prediction_figure", broken)
     out = tmp_path / "pred"
     assert cli.main(["predict", str(MICHAEL), "--out", str(out)]) == 1
     _single_error_line(capsys.readouterr().err, "No space left on device")
@@ -183,7 +183,7 @@ def test_predict_render_failure_writes_nothing(tmp_path: Path, monkeypatch: pyte
 
 def test_subcommand_registry_is_extensible(monkeypatch: pytest.MonkeyPatch,
                                            capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setattr(cli, "COMMANDS", dict(cli.COMMANDS))
+    monkeypatch.setattr(cli.base, "COMMANDS", dict(cli.COMMANDS))
 
     def hello_arguments(parser: argparse.ArgumentParser) -> None:
         cli.add_scenario_argument(parser)
@@ -199,7 +199,7 @@ def test_subcommand_registry_is_extensible(monkeypatch: pytest.MonkeyPatch,
     assert capsys.readouterr().out.count("hello michael2013_tumbling") == 2
     with pytest.raises(ValueError, match="already registered"):
         cli.command("hello", help="again", arguments=hello_arguments)(hello)
-    assert list(cli.COMMANDS)[:2] == ["validate", "predict"]
+    assert list(cli.base.COMMANDS)[:2] == ["validate", "predict"]
 
 
 @pytest.mark.slow

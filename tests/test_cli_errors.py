@@ -208,7 +208,7 @@ def test_unexpected_error_is_one_line_with_a_hint(monkeypatch: pytest.MonkeyPatc
     def boom(*_a: object, **_k: object) -> None:
         raise RuntimeError("something\nbroke")
 
-    monkeypatch.setattr(cli, "scenario_summary", boom)
+    monkeypatch.setattr(cli.validate, "scenario_summary", boom)
     rc, _, err = _main(["validate", str(TUMBLING)])
     assert rc == 1
     _one_line(err, "unexpected RuntimeError: something broke", "--debug")
@@ -333,7 +333,7 @@ def _stub_jobs(mp: pytest.MonkeyPatch) -> None:
     for module, name in [(plan_job, "execute_plan"), (run_job, "execute_run"),
                          (rendezvous_job, "execute_rendezvous_plan"),
                          (rendezvous_job, "execute_rendezvous_run"),
-                         (cli, "predict_scenario_target"), (bench, "bench_plan"),
+                         (cli.predict, "predict_scenario_target"), (bench, "bench_plan"),
                          (bench, "bench_run"), (bench, "bench_rendezvous"),
                          (report, "write_plan_report"), (report, "write_run_report"),
                          (report, "write_rendezvous_report")]:

@@ -14,16 +14,14 @@ Two attitude models are offered (scenario field ``attitude_frame``):
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import cross, rotation_matrix
+from mpc_docking.models.conventions import ATTITUDE_FRAMES as ATTITUDE_FRAMES  # re-exported
+from mpc_docking.models.conventions import AttitudeFrame as AttitudeFrame
 
 FloatArray = NDArray[np.float64]
-AttitudeFrame = Literal["inertial", "lvlh"]
-ATTITUDE_FRAMES: tuple[AttitudeFrame, ...] = ("inertial", "lvlh")
 
 
 def lvlh_rate(n: float, attitude_frame: AttitudeFrame) -> FloatArray:

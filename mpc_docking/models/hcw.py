@@ -17,14 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from mpc_docking.models.conventions import mean_motion as mean_motion  # re-exported
 from mpc_docking.models.layout import as_kernel_array
 
 FloatArray = NDArray[np.float64]
-
-
-def mean_motion(semi_major_axis_m: float, gravitational_parameter_m3ps2: float) -> float:
-    """Mean motion ``n = sqrt(mu / a^3)`` of a circular orbit, rad/s."""
-    return float(np.sqrt(gravitational_parameter_m3ps2 / semi_major_axis_m**3))
 
 
 def continuous_matrices(n: float, mass_kg: float) -> tuple[FloatArray, FloatArray]:

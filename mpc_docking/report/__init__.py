@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from mpc_docking.errors import MpcDockingError, ScenarioError
+from mpc_docking.errors import ResultDirError, ScenarioError
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
     STYLE,
@@ -141,11 +141,6 @@ __all__ = [
     "write_report",
     "write_run_report",
 ]
-
-
-class ResultDirError(MpcDockingError, ValueError):
-    """A result directory cannot be reported on (missing, empty, a truncated or corrupt
-    file); the message is one line naming the file and the problem."""
 
 
 RESULT_JOBS = "`mpc-docking plan` or `mpc-docking run`"

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import importlib
 import importlib.metadata
 import inspect
 import io
@@ -75,13 +76,16 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 from matplotlib.textpath import TextToPath
-from matplotlib.typing import RcKeyType
 from numpy.typing import NDArray
 
 import mpc_docking
 from mpc_docking.io import atomic_write_bytes
 from mpc_docking.provenance import git_commit
 from mpc_docking.scenario import Scenario
+
+RcParams = dict[Any, Any]
+"""matplotlib rcParams by key (the keys are ``matplotlib.typing.RcKeyType`` from matplotlib
+3.11, plain ``str`` in 3.10, which Basilisk's pins keep: both accept this)."""
 
 __all__ = [
     "PARAMETER_COLUMNS",
@@ -176,10 +180,10 @@ class ReportStyle:
         """``text`` as it is drawn: :func:`core_text` with the core fonts, else unchanged."""
         return core_text(text) if self.core_fonts else text
 
-    def rc(self) -> dict[RcKeyType, Any]:
+    def rc(self) -> RcParams:
         """matplotlib rcParams of the reports: one font family, the PDF core fonts
         (``pdf.use14corefonts``, ASCII minus) or embedded TrueType (``pdf.fonttype = 42``)."""
-        rc: dict[RcKeyType, Any] = {
+        rc: RcParams = {
             "pdf.fonttype": 42, "ps.fonttype": 42, "font.family": "sans-serif",
             "font.sans-serif": [self.family], "axes.unicode_minus": not self.core_fonts,
             "font.size": 10.0, "pdf.use14corefonts": self.core_fonts,
@@ -243,10 +247,11 @@ def _core_dir() -> Path:
 @functools.cache
 def _core_metrics(bold: bool, italic: bool) -> tuple[dict[str, float], float]:
     """Advance widths by glyph name (1/1000 em) and the ascent of "lp" of a core font."""
-    from matplotlib._afm import AFM  # the parser the PDF backend itself uses
-
+    # the parser the PDF backend itself uses (a private module, typed only from matplotlib
+    # 3.11: held as Any so that both 3.10, which Basilisk's pins keep, and 3.11 check)
+    afm_parser: Any = importlib.import_module("matplotlib._afm").AFM
     with (_core_dir() / _CORE_AFM[(bold, italic)]).open("rb") as fh:
-        afm = AFM(fh)
+        afm = afm_parser(fh)
     widths = {name: float(m.width) for name, m in afm._metrics_by_name.items()}
     _left, _miny, _w, _h, _d = afm.get_str_bbox_and_descent("lp")
     return widths, float(_h - _d)

@@ -41,11 +41,11 @@ Round-off dominates the relative position: both hubs are integrated in absolute 
 ``N (ulp(|r|) + ulp(|v|) T)`` after ``N`` steps (see
 :func:`mpc_docking.sim.crossval.agreement_tolerances`).
 
-Installing: ``bsk`` 2.12.1 (a 73 MB manylinux wheel, 267 MB installed) pins
-``matplotlib<=3.10.9``, ``pandas<=3.0.3``, ``pillow<=12.2`` and ``tqdm==4.67.3``, which
-conflicts with this package's ``matplotlib>=3.11``: ``pip install 'mpc-docking[basilisk]'``
-then fails to resolve.  What works (and what this module needs at import) is
-``pip install --no-deps 'bsk==2.12.1' && pip install pooch requests colorama tqdm``.
+Installing: ``pip install 'mpc-docking[basilisk]'`` (``bsk`` 2.12.1, a 73 MB manylinux
+wheel, 267 MB installed).  bsk pins ``matplotlib<=3.10.9``, ``pandas<=3.0.3``,
+``pillow<=12.2`` and ``tqdm==4.67.3``; this package supports those (``matplotlib>=3.10``),
+and CI flies its whole suite, the reports included, in that environment (the lock
+``requirements/ci.txt`` holds the dev and basilisk extras together).
 
 Measured (``mpc-docking crossval scenarios/tumbling_target.toml``, 2026-12-17, h = 0.1 s,
 210 periods of 2 s): the native run's commands replayed open loop in both plants agree to

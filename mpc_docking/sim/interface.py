@@ -30,22 +30,20 @@ Nothing downstream of the seam reads a plant's internal state.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Final, Literal, Protocol, get_args
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import cross, rotation_matrix
+from mpc_docking.scenario import PLANT_KINDS, PlantKind
 
 if TYPE_CHECKING:
     from mpc_docking.scenario import Scenario
     from mpc_docking.sim.plant import PlantParameters
 
 FloatArray = NDArray[np.float64]
-PlantKind = Literal["native", "basilisk"]
-PLANT_KINDS: Final[tuple[str, ...]] = get_args(PlantKind)
-"""Names accepted by ``--plant`` and the scenario's ``[simulation] plant``."""
 
 
 def _frozen(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:

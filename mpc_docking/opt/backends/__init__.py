@@ -10,24 +10,33 @@ a solver is one file and one entry in :data:`REGISTRY`; to make it a user's choi
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 
 from mpc_docking.opt.backends.base import Backend, BackendResult, check_accepts
-from mpc_docking.opt.backends.clarabel import ClarabelBackend
-from mpc_docking.opt.backends.cvxpy import CvxpyBackend
-from mpc_docking.opt.backends.hpipm import HpipmBackend
-from mpc_docking.opt.backends.osqp import OsqpBackend
-from mpc_docking.opt.backends.piqp import PiqpBackend
 from mpc_docking.opt.problem import ConeKind
 
+
+def _lazy(module: str, cls: str) -> Callable[[], Backend]:
+    """A factory of ``mpc_docking.opt.backends.<module>.<cls>`` that imports the module (and
+    its solver) on first use: a flight with PIQP never loads cvxpy or CasADi."""
+
+    def factory() -> Backend:
+        made: Backend = getattr(importlib.import_module(f"{__name__}.{module}"), cls)()
+        return made
+
+    factory.__name__ = factory.__qualname__ = cls
+    return factory
+
+
 REGISTRY: dict[str, Callable[[], Backend]] = {
-    "osqp": OsqpBackend,
-    "clarabel": ClarabelBackend,
-    "piqp": PiqpBackend,
+    "osqp": _lazy("osqp", "OsqpBackend"),
+    "clarabel": _lazy("clarabel", "ClarabelBackend"),
+    "piqp": _lazy("piqp", "PiqpBackend"),
 }
 """Direct backends by solver name (``cvxpy:<SOLVER>`` names are made by :func:`make`)."""
 STUDY_ONLY: dict[str, Callable[[], Backend]] = {
-    "hpipm": HpipmBackend,
+    "hpipm": _lazy("hpipm", "HpipmBackend"),
 }
 """Direct backends of the solver study (and of checks) that are no ``--solver`` choice:
 HPIPM takes only the stage-wise subproblems (not the planner's), see its module."""
@@ -41,6 +50,8 @@ def solves_socp(name: str) -> bool:
 def make(name: str) -> Backend:
     """A new backend by name: a :data:`REGISTRY` key or ``cvxpy:<solver>``."""
     if name.startswith("cvxpy:"):
+        from mpc_docking.opt.backends.cvxpy import CvxpyBackend
+
         return CvxpyBackend(name.split(":", 1)[1])
     made = REGISTRY.get(name) or STUDY_ONLY.get(name)
     if made is None:
