@@ -43,7 +43,7 @@ from mpc_docking.cli.base import (
     add_solver_argument,
     command,
 )
-from mpc_docking.cli.main import build_parser, explicit_options, main
+from mpc_docking.cli.entry import build_parser, explicit_options, main
 
 VERBS = ("validate", "predict", "plan", "run", "campaign", "compare_solvers", "report", "bench",
          "crossval")

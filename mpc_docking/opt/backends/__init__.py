@@ -17,16 +17,26 @@ from mpc_docking.opt.backends.base import Backend, BackendResult, check_accepts
 from mpc_docking.opt.problem import ConeKind
 
 
-def _lazy(module: str, cls: str) -> Callable[[], Backend]:
+class _Lazy:
     """A factory of ``mpc_docking.opt.backends.<module>.<cls>`` that imports the module (and
     its solver) on first use: a flight with PIQP never loads cvxpy or CasADi."""
 
-    def factory() -> Backend:
-        made: Backend = getattr(importlib.import_module(f"{__name__}.{module}"), cls)()
+    def __init__(self, module: str, cls: str) -> None:
+        self.module, self.__name__ = f"{__name__}.{module}", cls
+
+    def __call__(self) -> Backend:
+        made: Backend = getattr(importlib.import_module(self.module), self.__name__)()
         return made
 
-    factory.__name__ = factory.__qualname__ = cls
-    return factory
+    def available(self) -> bool:
+        """Whether the backend's solver imports here (the module's ``available()``, where it
+        has one: a study solver that ships inside another package, like CasADi's HPIPM)."""
+        check = getattr(importlib.import_module(self.module), "available", None)
+        return bool(check()) if callable(check) else True
+
+
+def _lazy(module: str, cls: str) -> Callable[[], Backend]:
+    return _Lazy(module, cls)
 
 
 REGISTRY: dict[str, Callable[[], Backend]] = {
