@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from mpc_docking.docking import CorridorSettings
+from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.opt.solvers import (
     MPC_SOLVER,
     SOLVERS,
@@ -54,13 +54,14 @@ from mpc_docking.opt.solvers import (
     plan_solver,
     require_solver,
 )
-from mpc_docking.progress import ProgressCallback, ProgressEvent
 from mpc_docking.scenario import Scenario, load_scenario, n_intervals_problem, scenario_from_dict
+from mpc_docking.util.progress import ProgressCallback, ProgressEvent
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from mpc_docking.plan_job import PlanOutcome, PlanSummary
+    from mpc_docking.guidance.plan_summary import PlanSummary
+    from mpc_docking.jobs.plan import PlanOutcome
     from mpc_docking.sim.closed_loop import RunResult, RunSummary
 
 __all__ = [
@@ -136,7 +137,7 @@ def scenario_with(base: str | Path | Mapping[str, Any], *, save_as: str | Path |
     scenario = scenario_from_dict(data)
     if save_as is None:
         return scenario
-    from mpc_docking.io import atomic_write_text
+    from mpc_docking.util.io import atomic_write_text
 
     text = scenario_toml(data)
     tomllib.loads(text)  # the text reads back (nothing half-valid is left on disk)
@@ -202,8 +203,8 @@ def _scenario(scenario: Scenario | str | Path) -> Scenario:
 def _check_horizon(scenario: Scenario, t_dock: float, mode: str) -> None:
     """:class:`ValueError` (the controller's message) before any work when a docking at
     ``t_dock`` is too far ahead for the controller's attitude discretization
-    (:func:`~mpc_docking.controller.check_horizon`)."""
-    from mpc_docking.controller import check_horizon
+    (:func:`~mpc_docking.control.controller.check_horizon`)."""
+    from mpc_docking.control.controller import check_horizon
     from mpc_docking.errors import MpcDockingError
 
     try:
@@ -321,7 +322,7 @@ class PlanResult:
     """An open-loop plan and its verification (:func:`plan`)."""
 
     summary: PlanSummary
-    """The figures of ``summary.json`` (:class:`~mpc_docking.plan_job.PlanSummary`)."""
+    """The figures of ``summary.json`` (:class:`~mpc_docking.jobs.plan.PlanSummary`)."""
     settings: PlanSettings
     outcome: PlanOutcome
     """Everything computed (planner, plan, re-simulation, tf search, Fig. 4 grids)."""
@@ -357,7 +358,7 @@ class PlanResult:
         ``attitude_frame`` is ``lvlh``: the frame the plan's attitude is in), and the
         zero-order-hold controls of the interval starting at the node,
         ``force_{x,y,z}_lvlh_N`` and ``torque_{x,y,z}_body_Nm`` (NaN on the last node)."""
-        from mpc_docking.io import LOG_COLUMNS
+        from mpc_docking.util.io import LOG_COLUMNS
 
         p = self.outcome.plan
         traj = p.trajectory
@@ -406,19 +407,19 @@ class FlightResult:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``summary.json`` content (summary, date, settings, provenance)."""
-        from mpc_docking.run_job import run_summary_dict
+        from mpc_docking.jobs.run import run_summary_dict
 
         return run_summary_dict(self.run, self.scenario.source)
 
     def to_arrow(self) -> Any:
         """The per-step log as a :class:`pyarrow.Table` (the columns of ``log.parquet``)."""
-        from mpc_docking.io import log_table
+        from mpc_docking.util.io import log_table
 
         return log_table(self.run.log)
 
     def to_dataframe(self) -> pd.DataFrame:
         """The per-step log, one row per control step, with the unit (and frame) in every
-        column name (:data:`~mpc_docking.io.LOG_COLUMNS`: ``t_s``, ``rho_x_lvlh_m``, ...)."""
+        column name (:data:`~mpc_docking.util.io.LOG_COLUMNS`: ``t_s``, ``rho_x_lvlh_m``, ...)."""
         return self.to_arrow().to_pandas()
 
 
@@ -432,7 +433,7 @@ def plan(scenario: Scenario | str | Path, *, progress: ProgressCallback | None =
 
     Keyword arguments are :class:`PlanSettings` fields (``n_intervals``, ``solver``,
     ``tf_s``, ``compare``, ``mode``, ``ipopt``); ``progress`` receives the tf search's
-    :class:`~mpc_docking.progress.ProgressEvent` s.
+    :class:`~mpc_docking.util.progress.ProgressEvent` s.
 
     Raises
     ------
@@ -444,7 +445,7 @@ def plan(scenario: Scenario | str | Path, *, progress: ProgressCallback | None =
     SolverUnavailableError
         The chosen solver is not installed (one line with the install hint).
     """
-    from mpc_docking.plan_job import execute_plan
+    from mpc_docking.jobs.plan import execute_plan
 
     scenario = _scenario(scenario)
     cfg = PlanSettings(**settings)
@@ -475,7 +476,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     ``plan``, the controller starts from that plan (shifted onto its horizon grid at the
     first step) instead of computing its own initial plan, and the docking is scheduled at
     the plan's tf unless ``tf_s`` is given.  ``progress`` receives one
-    :class:`~mpc_docking.progress.ProgressEvent` per control step.
+    :class:`~mpc_docking.util.progress.ProgressEvent` per control step.
 
     Raises
     ------
@@ -486,8 +487,8 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     SolverUnavailableError
         The chosen solver is not installed (one line with the install hint).
     """
-    from mpc_docking.controller import MpcController
-    from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.control.controller import MpcController
+    from mpc_docking.jobs.run import scheduled_docking_time
     from mpc_docking.sim import closed_loop
 
     scenario = _scenario(scenario)
@@ -525,7 +526,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
 def _check_plan_for(plan: PlanResult, scenario: Scenario, mode: str) -> None:
     """A given plan must be of the flight's mode and start where the scenario's servicer
     does (``ValueError`` naming the difference; it was flown silently)."""
-    from mpc_docking.docking import docking_model
+    from mpc_docking.guidance.docking import docking_model
 
     if plan.summary.mode != mode:
         raise ValueError(f"plan: a {plan.summary.mode} plan for a {mode} flight (their "
@@ -542,20 +543,20 @@ def write_outputs(result: PlanResult | FlightResult, out: str | Path) -> list[Pa
     """Write a result's files and its PDF report to the directory ``out`` (what
     ``mpc-docking plan`` / ``run`` write); returns the paths written.
 
-    The directory is checked first (:func:`~mpc_docking.io.check_output_dir`); every file
+    The directory is checked first (:func:`~mpc_docking.util.io.check_output_dir`); every file
     is written atomically, after all of it has been computed.
     """
-    from mpc_docking.io import check_output_dir
+    from mpc_docking.util.io import check_output_dir
 
     directory = check_output_dir(Path(out), "plan" if isinstance(result, PlanResult)
                                  else "run")
     if isinstance(result, PlanResult):
-        from mpc_docking.plan_job import write_plan_outputs
+        from mpc_docking.jobs.plan import write_plan_outputs
         from mpc_docking.report import write_plan_report
 
         paths = write_plan_outputs(result.outcome, directory)
         return [*paths, write_plan_report(directory)]
-    from mpc_docking.run_job import write_run_outputs
+    from mpc_docking.jobs.run import write_run_outputs
 
     return write_run_outputs(result.run, result.scenario, directory)
 
@@ -618,11 +619,12 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
         For a scenario without a file, a non-positive ``runs``/``workers``/
         ``time_budget_s``, an unknown ``mode`` or ``solver``, or a dof-3 scenario;
         :class:`~mpc_docking.campaign.results.CampaignMismatch` when ``out`` holds another
-        campaign; :class:`~mpc_docking.io.OutputPathError` when ``out`` cannot be written.
+        campaign; :class:`~mpc_docking.util.io.OutputPathError` when ``out`` cannot be written.
     """
-    from mpc_docking.campaign.runner import CampaignSpec, finish_campaign
     from mpc_docking.campaign.runner import run_campaign as run_on_dask
-    from mpc_docking.io import check_output_dir
+    from mpc_docking.campaign.spec import CampaignSpec
+    from mpc_docking.jobs.campaign import finish
+    from mpc_docking.util.io import check_output_dir
 
     scenario = _scenario(scenario)
     _check_mode(mode)
@@ -641,7 +643,7 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
                                           and time_budget_s > 0.0):  # inf: no budget
         raise ValueError(f"time_budget_s must be a positive number of seconds or inf (no "
                          f"budget), not {time_budget_s!r}")
-    from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.jobs.run import scheduled_docking_time
 
     _check_horizon(scenario, scheduled_docking_time(scenario), mode)  # the nominal docking
     if check_not_dockable > 0:
@@ -655,7 +657,7 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
                         solver=solver, grid=(), time_budget_s=time_budget_s)
     store = run_on_dask(spec, directory, workers=workers, scheduler=scheduler,
                         progress=progress)
-    summary = finish_campaign(spec, store, str(directory), report=report,
+    summary = finish(spec, store, str(directory), report=report,
                               check_not_dockable=check_not_dockable, log=lambda _: None)
     return CampaignResult(summary=summary, directory=directory)
 
@@ -664,13 +666,13 @@ def compare_solvers(scenario: Scenario | str | Path, solvers: tuple[str, ...] = 
                     modes: tuple[DockingMode | Literal["corridor"], ...] = ("point",),
                     stride: int = 1, closed_loop: bool = True,
                     out: str | Path | None = None) -> Any:
-    """The solver study (:mod:`mpc_docking.solver_study`; default: every solver of
+    """The solver study (:mod:`mpc_docking.studies.solver_study`; default: every solver of
     :data:`~mpc_docking.opt.solvers.SOLVERS`, absent ones skipped): the scenario's
     closed-loop subproblem corpora re-solved by every solver against Clarabel at 1e-10,
     and (``closed_loop``) the closed loop per solver.  Returns the
-    :class:`~mpc_docking.solver_study.StudyResult`; with ``out`` also writes
+    :class:`~mpc_docking.studies.solver_study.StudyResult`; with ``out`` also writes
     comparison.json, comparison.csv, comparison.parquet and comparison.pdf there."""
-    from mpc_docking import solver_study
+    from mpc_docking.studies import solver_study
 
     scenario = _scenario(scenario)
     if stride < 1:

@@ -20,8 +20,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mpc_docking as mpc
-from mpc_docking import io as mio
-from mpc_docking.progress import ProgressEvent
+from mpc_docking.util import io as mio
+from mpc_docking.util.progress import ProgressEvent
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = Path(__file__).parent / "data" / "short_docking.toml"
@@ -245,7 +245,7 @@ def test_fly_from_a_given_plan(short_plan: mpc.PlanResult, tmp_path: Path) -> No
 @pytest.mark.slow
 def test_start_from_skips_the_controllers_initial_plan(short_plan: mpc.PlanResult,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    from mpc_docking.controller import MpcController
+    from mpc_docking.control.controller import MpcController
 
     def forbidden(*_a: object, **_k: object) -> None:
         raise AssertionError("initialize() called although a plan was given")
@@ -290,9 +290,9 @@ def test_bad_arguments_raise_one_clear_error_before_any_work(tmp_path: Path) -> 
     unknown campaign mode flew point mode, /proc as out a raw FileNotFoundError, an unknown
     compare_solvers solver a numpy error after the corpus was recorded."""
     from mpc_docking.api import _scenario
-    from mpc_docking.io import OutputPathError
     from mpc_docking.scenario import ScenarioError
-    from mpc_docking.solver_study import check_solver_names
+    from mpc_docking.studies.solver_study import check_solver_names
+    from mpc_docking.util.io import OutputPathError
 
     assert _scenario(str(SHORT)) == mpc.load_scenario(SHORT) == _scenario(SHORT)
     with pytest.raises(TypeError, match="scenario must be a Scenario"):

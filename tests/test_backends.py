@@ -29,7 +29,7 @@ from mpc_docking.opt.problem import (
     SubproblemSpec,
 )
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.solver_study import violation
+from mpc_docking.studies.solver_study import violation
 
 CLARABEL = SolverSettings(name="clarabel", eps=1e-8)
 OSQP = SolverSettings(name="osqp", eps=1e-6, max_iter=50_000)

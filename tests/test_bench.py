@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from mpc_docking import load_scenario
-from mpc_docking.bench import bench_run, outside_solver_share
+from mpc_docking.studies.bench import bench_run, outside_solver_share
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
 

@@ -285,7 +285,7 @@ def test_an_envelope_over_the_start_range_shows_the_range(short: Scenario) -> No
     axis was never shown)."""
     import dataclasses as dc
 
-    from mpc_docking.campaign.runner import CampaignSpec
+    from mpc_docking.campaign.spec import CampaignSpec
     from mpc_docking.report.campaign import _envelope_figure
 
     axes = (parse_grid_axis("thrust=0.05:0.1:2"), parse_grid_axis("range=4:8:3"))
@@ -345,7 +345,8 @@ def test_store_summary_with_failed_runs(short: Scenario, tmp_path: Path) -> None
     import json
 
     from mpc_docking.campaign.results import ResultStore, campaign_summary, json_safe
-    from mpc_docking.campaign.runner import CampaignSpec, result_row
+    from mpc_docking.campaign.runner import result_row
+    from mpc_docking.campaign.spec import CampaignSpec
 
     spec = CampaignSpec(short, SHORT.read_text(), str(SHORT), runs=3, seed=1,
                         mode="synchronized")

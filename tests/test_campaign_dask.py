@@ -17,7 +17,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from mpc_docking.campaign.results import ResultStore
-from mpc_docking.campaign.runner import CampaignSpec, rows_equal, run_campaign
+from mpc_docking.campaign.runner import rows_equal, run_campaign
+from mpc_docking.campaign.spec import CampaignSpec
 from mpc_docking.cli import main
 from mpc_docking.scenario import load_scenario
 
@@ -62,7 +63,7 @@ def test_same_rows_with_two_workers(reference: Path, tmp_path: Path) -> None:
     assert {r["seed"] for r in rows} == {7}
     assert all(r["budget_fallbacks"] == 0 for r in rows)  # the test scenario's 5 s budget
     # every row says which code flew it (a resumed campaign may mix versions)
-    from mpc_docking.provenance import code_version
+    from mpc_docking.util.provenance import code_version
 
     assert {r["code"] for r in rows} == {code_version()}
 

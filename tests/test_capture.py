@@ -17,8 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mpc_docking import cli, load_scenario
+from mpc_docking.jobs.run import write_run_outputs
 from mpc_docking.models.hcw import cw_state_transition
-from mpc_docking.run_job import write_run_outputs
 from mpc_docking.sim.closed_loop import RUN_STATUSES, capture_criteria, run_closed_loop
 from mpc_docking.sim.safety import design_safe_hold, momentum_reason, translation_reason
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from mpc_docking import cli
-from mpc_docking import io as mio
 from mpc_docking.models.target import predict_target
 from mpc_docking.scenario import load_scenario
+from mpc_docking.util import io as mio
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))

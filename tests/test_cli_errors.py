@@ -325,7 +325,10 @@ def test_fuzz_command_lines_never_trace_back(data: st.DataObject, tmp_path_facto
 
 
 def _stub_jobs(mp: pytest.MonkeyPatch) -> None:
-    from mpc_docking import bench, plan_job, rendezvous_job, run_job
+    from mpc_docking.jobs import plan as plan_job
+    from mpc_docking.jobs import rendezvous as rendezvous_job
+    from mpc_docking.jobs import run as run_job
+    from mpc_docking.studies import bench
 
     def reached(*_a: object, **_k: object) -> None:
         raise Reached("stub: the work would start here")
@@ -429,7 +432,7 @@ def test_options_no_command_can_use_are_refused_before_any_work(
     out-of-memory kill (bench --N 1e8), silently ignored (bench rendezvous --solver, a
     dof-3 run's --record-subproblems, a misspelt compare-solvers solver) or a message about
     an option not given (crossval of a rendezvous named --plant)."""
-    from mpc_docking import solver_study
+    from mpc_docking.studies import solver_study
 
     def reached(*_a: object, **_k: object) -> None:
         raise Reached("stub: the work would start here")

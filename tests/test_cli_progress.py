@@ -7,7 +7,7 @@ import io
 import pytest
 
 from mpc_docking import cli
-from mpc_docking.progress import ProgressEvent, progress_display
+from mpc_docking.util.progress import ProgressEvent, progress_display
 
 
 class Terminal(io.StringIO):

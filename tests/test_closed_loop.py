@@ -62,7 +62,7 @@ def test_truth_never_enters_the_keep_out_and_commands_respect_bounds(nominal: Ru
 
 
 def test_closed_loop_cost_is_close_to_the_open_loop_plan(nominal: RunResult) -> None:
-    from mpc_docking.planner import Planner
+    from mpc_docking.guidance.planner import Planner
 
     sc = load_scenario(SHORT)
     plan = Planner(sc, 50).plan_fixed_tf(T_DOCK)

@@ -15,8 +15,8 @@ import pytest
 from numpy.typing import NDArray
 
 from mpc_docking import load_scenario
-from mpc_docking.controller import Estimate, MpcController
-from mpc_docking.docking import CorridorSettings, corridor_margin_deg
+from mpc_docking.control.controller import Estimate, MpcController
+from mpc_docking.guidance.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend

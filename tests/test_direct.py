@@ -13,8 +13,8 @@ import pytest
 from conftest import Reference
 
 from mpc_docking import load_scenario
-from mpc_docking.controller import MpcController, interval_means
-from mpc_docking.docking import CorridorSettings
+from mpc_docking.control.controller import MpcController, interval_means
+from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.models.target import predict_target, predict_target_fast
 from mpc_docking.opt.blocks import BLOCKS
 from mpc_docking.opt.direct import DirectSubproblem

@@ -31,7 +31,7 @@ from mpc_docking.opt.problem import (
     data_from_record,
 )
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.solver_study import variants, violation
+from mpc_docking.studies.solver_study import variants, violation
 
 pytestmark = pytest.mark.skipif(not hpipm.available(), reason="needs CasADi with HPIPM")
 

@@ -298,7 +298,7 @@ def test_row_gradients_equal_the_dense_recursion(seed: int, n: int, rows: int) -
     entry near the largest may carry more than 64 eps of it)."""
     from types import SimpleNamespace
 
-    from mpc_docking.docking import DockingLinearizer
+    from mpc_docking.guidance.docking import DockingLinearizer
 
     rng = np.random.default_rng(seed)
     lin = SimpleNamespace(dts=np.ones(n), Ad=rng.normal(size=(n, 6, 6)),
@@ -367,9 +367,10 @@ def test_the_compiled_kernels_have_one_machine_code_version() -> None:
     """Read-only, strided, Fortran-ordered, integer and list inputs reach the compiled
     kernels in their one layout: a second signature would be compiled in the middle of a
     run (10 s of CPU, measured in the first campaign run of each worker)."""
+    from mpc_docking.guidance.docking_kernels import compile_kernels
     from mpc_docking.opt import attitude_kernels
 
-    attitude_kernels.compile_kernels()
+    compile_kernels()
     xa, m, dt, J = _attitude_case(3, 6)
     ro_x, ro_m = xa.copy(), m.copy()
     ro_x.flags.writeable = ro_m.flags.writeable = False
@@ -443,7 +444,7 @@ def test_compiled_docking_conditions_equal_the_matrix_formulas(
     """Values and Jacobian of the compiled docking conditions against the matrix formulas,
     at non-unit quaternions too (a rollout's |q| is 1 only to truncation error): rounding
     only (1e-14 of the magnitudes compared: a few hundred operations on O(1) factors)."""
-    from mpc_docking.docking_kernels import terminal_functions
+    from mpc_docking.guidance.docking_kernels import terminal_functions
 
     rng = np.random.default_rng(seed)
     n = 1.1e-3 if inertial else 0.0
@@ -469,7 +470,7 @@ def test_compiled_thrust_frames_equal_the_matrix_formulas(seed: int, n: int,
                                                           inertial: bool) -> None:
     """``C R(q)`` at the nodes, the body-frame and the reference-frame thrust at both ends of
     every interval, against numpy's matrix products (rounding: 1e-15 of the magnitudes)."""
-    from mpc_docking.docking_kernels import thrust_frames
+    from mpc_docking.guidance.docking_kernels import thrust_frames
     from mpc_docking.models.frames import lvlh_from_reference
 
     rng = np.random.default_rng(seed)

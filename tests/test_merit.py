@@ -2,7 +2,7 @@
 
 ``tests/data/merit_reference.npz`` (``make_merit_reference.py`` there, run on the commit in
 its ``meta``, when ``docking.py`` still computed every nonlinear violation itself) holds
-``cost``, ``violation`` and ``max_violation`` of :class:`~mpc_docking.docking.
+``cost``, ``violation`` and ``max_violation`` of :class:`~mpc_docking.guidance.docking.
 DockingLinearizer` for three trajectories (the fly-around guess; a perturbed one violating
 every block: attitude defects, thrust box, keep-out, corridor, terminal conditions; an SCP
 iterate with small violations) under four configurations (docking, synchronized, corridor,
@@ -29,8 +29,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from mpc_docking import docking, load_scenario
-from mpc_docking.docking import CorridorSettings, DockingLinearizer, docking_model
+from mpc_docking import load_scenario
+from mpc_docking.guidance import docking
+from mpc_docking.guidance.docking import CorridorSettings, DockingLinearizer, docking_model
 from mpc_docking.models.target import predict_target
 from mpc_docking.opt.blocks import (
     BLOCKS,

@@ -17,16 +17,16 @@ import pytest
 pytest.importorskip("casadi")
 
 from mpc_docking import load_scenario
-from mpc_docking.docking import docking_model
-from mpc_docking.nlp import (
+from mpc_docking.guidance.docking import docking_model
+from mpc_docking.guidance.nlp import (
     CasadiUnavailableError,
     NlpResult,
     casadi_available,
     docking_violation,
     solve_docking_nlp,
 )
+from mpc_docking.guidance.planner import Plan, Planner, fly_around_guess
 from mpc_docking.opt.discretization import rollout_attitude
-from mpc_docking.planner import Plan, Planner, fly_around_guess
 from mpc_docking.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
-from mpc_docking.docking import DockingLinearizer, docking_model
+from mpc_docking.guidance.docking import DockingLinearizer, docking_model
+from mpc_docking.guidance.planner import Planner, fly_around_guess
 from mpc_docking.models.attitude import (
     propagate_attitude,
     rotate_jacobian,
@@ -21,7 +22,6 @@ from mpc_docking.opt.discretization import discretize_attitude, rollout_attitude
 from mpc_docking.opt.problem import Scaling, SubproblemSolution
 from mpc_docking.opt.scp import Linearization, ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.planner import Planner, fly_around_guess
 
 ROOT = Path(__file__).resolve().parents[1]
 J_SEED = np.array([1000.0, 2000.0, 1000.0])

@@ -17,7 +17,7 @@ from mpc_docking.opt.backends.osqp import ROW_SCALE, OsqpBackend, active_set_kkt
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import Scaling, SubproblemData, SubproblemSpec, data_from_record
 from mpc_docking.opt.solvers import SolverSettings, default_settings
-from mpc_docking.solver_study import violation
+from mpc_docking.studies.solver_study import violation
 
 TOL = 1e-9
 

@@ -18,7 +18,7 @@ from mpc_docking.opt.problem import (
     data_from_record,
 )
 from mpc_docking.opt.solvers import SolverSettings, default_settings
-from mpc_docking.solver_study import variants, violation
+from mpc_docking.studies.solver_study import variants, violation
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -120,7 +120,8 @@ def test_the_controller_solves_again_with_clarabel_what_piqp_ends_inaccurately(
     run step for step, and the summary counts every re-solve (not as fallback steps)."""
     from dataclasses import replace
 
-    from mpc_docking import controller, load_scenario
+    from mpc_docking import load_scenario
+    from mpc_docking.control import controller
     from mpc_docking.sim.closed_loop import run_closed_loop
 
     settings = controller.mpc_solver_settings("piqp")

@@ -10,8 +10,8 @@ import pytest
 
 from mpc_docking import load_scenario
 from mpc_docking.cli import main
-from mpc_docking.plan_job import PlanOutcome, execute_plan, verification_failures
-from mpc_docking.verify import resimulate
+from mpc_docking.guidance.verify import resimulate
+from mpc_docking.jobs.plan import PlanOutcome, execute_plan, verification_failures
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "michael2013_tumbling.toml"

@@ -21,7 +21,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_docking import cli, nlp
+from mpc_docking import cli
 from mpc_docking.campaign import recheck
 from mpc_docking.campaign.recheck import (
     LONGER_HORIZON,
@@ -31,10 +31,11 @@ from mpc_docking.campaign.recheck import (
     sample_not_dockable,
     windows,
 )
-from mpc_docking.campaign.runner import CampaignSpec
+from mpc_docking.campaign.spec import CampaignSpec
+from mpc_docking.guidance import nlp
+from mpc_docking.guidance.synchronized import synchronized_starts
 from mpc_docking.report.campaign import acceptance_rows
 from mpc_docking.scenario import load_scenario
-from mpc_docking.synchronized import synchronized_starts
 
 DATA = Path(__file__).parent / "data"
 SHORT = DATA / "campaign_short.toml"

@@ -8,7 +8,7 @@ import io
 import pypdf
 import pytest
 
-from mpc_docking.report import regenerate
+from mpc_docking.jobs import regenerate
 from mpc_docking.report.builder import KeyResult, ReportBuilder, state_cell, status_state
 
 

@@ -22,8 +22,7 @@ import pytest
 from scipy.optimize import linprog
 
 from mpc_docking import Scenario, load_scenario
-from mpc_docking.models.hcw import hcw_discrete
-from mpc_docking.rendezvous import (
+from mpc_docking.guidance.rendezvous import (
     RENDEZVOUS_COSTS,
     RendezvousCost,
     RendezvousError,
@@ -39,6 +38,7 @@ from mpc_docking.rendezvous import (
     rendezvous_table,
     simulate_zoh,
 )
+from mpc_docking.models.hcw import hcw_discrete
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("bevilacqua2008_case1", "bevilacqua2008_case2", "bevilacqua2008_case3")

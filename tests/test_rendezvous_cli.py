@@ -19,7 +19,7 @@ import pypdfium2 as pdfium
 import pytest
 
 from mpc_docking import cli, report
-from mpc_docking import rendezvous_job as job
+from mpc_docking.jobs import rendezvous as job
 from mpc_docking.report import rendezvous as rreport
 
 pytestmark = pytest.mark.slow  # every test here plans or flies a full 3-DOF case

@@ -388,7 +388,7 @@ def test_empty_report_is_refused() -> None:
 
 def test_cost_vs_tf_shows_every_sample() -> None:
     """Unconverged samples get their own axis (open circles), the optima the top one."""
-    from mpc_docking.figures import figure_cost_vs_tf
+    from mpc_docking.report.plan_figures import figure_cost_vs_tf
 
     tf = np.linspace(120.0, 420.0, 13)
     cost = 1.0 + 0.3 * np.sin(tf / 20.0)
@@ -403,7 +403,7 @@ def test_cost_vs_tf_shows_every_sample() -> None:
 def test_figure_defects_fixed(result_dir: Path) -> None:
     """Fig. 3 on equal axes with a close-up; Fig. 4 grids apart in monochrome; bounds
     named above the axes, not on the data."""
-    from mpc_docking import figures
+    from mpc_docking.report import plan_figures as figures
 
     res = report.load_plan_result(result_dir)
     fig3 = figures.figure_trajectory_3d(res.model, res.resim)

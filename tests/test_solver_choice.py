@@ -19,8 +19,10 @@ import numpy as np
 import pytest
 
 from mpc_docking import api, cli
-from mpc_docking.campaign.runner import CampaignSpec
-from mpc_docking.controller import MpcController, mpc_solver_settings
+from mpc_docking.campaign.spec import CampaignSpec
+from mpc_docking.control.controller import MpcController, mpc_solver_settings
+from mpc_docking.guidance.planner import Planner
+from mpc_docking.guidance.rendezvous import RendezvousError, RendezvousPlanner, rendezvous_settings
 from mpc_docking.opt.backends import REGISTRY, make, solves_socp
 from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import (
@@ -37,8 +39,6 @@ from mpc_docking.opt.solvers import (
     planner_solver_settings,
     require_solver,
 )
-from mpc_docking.planner import Planner
-from mpc_docking.rendezvous import RendezvousError, RendezvousPlanner, rendezvous_settings
 from mpc_docking.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -205,7 +205,7 @@ def test_the_default_closed_loop_solver_by_kind_of_run() -> None:
     crossval --; Clarabel for a dof-3 rendezvous (its fuel cost is an SOCP)."""
     import inspect
 
-    from mpc_docking.controller import MPC_PIQP_MAX_ITER
+    from mpc_docking.control.controller import MPC_PIQP_MAX_ITER
     from mpc_docking.sim.closed_loop import run_closed_loop
 
     assert mpc_solver(6) == MPC_SOLVER == "piqp" and mpc_solver(3) == "clarabel"
@@ -221,7 +221,7 @@ def test_the_default_closed_loop_solver_by_kind_of_run() -> None:
     assert parser.parse_args(["crossval", "x.toml"]).solver == "piqp"
     assert parser.parse_args(["run", "x.toml"]).solver is None  # resolved by the dof
     # the controller resolves it: PIQP, Clarabel when it flies an approach corridor
-    from mpc_docking.docking import CorridorSettings
+    from mpc_docking.guidance.docking import CorridorSettings
 
     sc = load_scenario(ROOT / "tests" / "data" / "short_docking.toml")
     plain = MpcController(sc, t_dock=200.0, mode="point")

@@ -10,7 +10,7 @@ import pytest
 
 from mpc_docking.cli import main
 from mpc_docking.opt.problem import Scaling, SubproblemSpec, data_from_record
-from mpc_docking.solver_study import (
+from mpc_docking.studies.solver_study import (
     Corpus,
     performance_profile,
     resolve_corpus,
@@ -86,7 +86,7 @@ def test_subsample_spreads_the_kept_records_evenly(n: int, k: int) -> None:
 
 def test_the_legacy_osqp_variant_is_the_backend_without_the_new_settings() -> None:
     from mpc_docking.opt.backends.osqp import OsqpBackend
-    from mpc_docking.solver_study import _subproblem
+    from mpc_docking.studies.solver_study import _subproblem
 
     vs, _ = variants(["osqp"])
     legacy = next(v for v in vs if v.name == "osqp-legacy")
@@ -115,7 +115,12 @@ def test_saved_study_re_renders_from_its_json_and_csv(tmp_path: Path) -> None:
     from pypdf import PdfReader
 
     from mpc_docking import load_scenario
-    from mpc_docking.solver_study import StudyResult, load_outputs, report_pdf, write_outputs
+    from mpc_docking.studies.solver_study import (
+        StudyResult,
+        load_outputs,
+        report_pdf,
+        write_outputs,
+    )
 
     vs, _ = variants(["clarabel", "osqp"])
     vs = [v for v in vs if v.name in ("clarabel", "osqp")]

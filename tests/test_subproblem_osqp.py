@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
+from mpc_docking.guidance.planner import Planner
 from mpc_docking.opt.backends.osqp import OsqpBackend, staged_osqp_solve
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.opt.solvers import SolverSettings, default_settings
-from mpc_docking.planner import Planner
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "michael2013_tumbling.toml"

@@ -5,7 +5,7 @@ scenarios/tumbling_target.toml: a triaxial tumbler, a 3.4 deg/s tumble, an offse
 with a drift velocity) and targets drawn by a seeded generator (test_sync_plan.dispersed):
 each must dock in synchronized mode (every capture tolerance in the truth plant) with a
 cost within :data:`COST_LIMIT` of the synchronized open-loop optimum of the same case
-(:func:`mpc_docking.synchronized.plan_synchronized` on the loop's own control grid,
+(:func:`mpc_docking.guidance.synchronized.plan_synchronized` on the loop's own control grid,
 ``t_dock / Ts`` equal intervals).
 """
 
@@ -17,11 +17,11 @@ import pytest
 from test_sync_plan import dispersed
 
 from mpc_docking import load_scenario
-from mpc_docking.docking import docking_model
-from mpc_docking.run_job import scheduled_docking_time
+from mpc_docking.guidance.docking import docking_model
+from mpc_docking.guidance.synchronized import plan_synchronized
+from mpc_docking.jobs.run import scheduled_docking_time
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import run_closed_loop
-from mpc_docking.synchronized import plan_synchronized
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"

@@ -1,4 +1,4 @@
-"""Synchronized capture planning (mpc_docking.synchronized) and its NLP cross-check.
+"""Synchronized capture planning (mpc_docking.guidance.synchronized) and its NLP cross-check.
 
 Quick tier: the guess's construction (the synchronized attitude is synchronized at every
 instant, the blend ends on it with the target's rate, the tracking torques stay in the box
@@ -20,11 +20,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from mpc_docking import load_scenario
-from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
-from mpc_docking.models.attitude import rotation_matrix
-from mpc_docking.opt.scp import Trajectory
-from mpc_docking.scenario import Scenario
-from mpc_docking.synchronized import (
+from mpc_docking.guidance.docking import DockingLinearizer, DockingModel, docking_model
+from mpc_docking.guidance.synchronized import (
     SYNC_SCALING,
     SyncStart,
     port_flip,
@@ -34,6 +31,9 @@ from mpc_docking.synchronized import (
     synchronized_starts,
     tracking_torques,
 )
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.opt.scp import Trajectory
+from mpc_docking.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "scenarios" / "tumbling_target.toml"
@@ -132,7 +132,7 @@ def test_linearizer_sync_rows_match_the_nlp_violations(seed: Scenario) -> None:
     """The linearizer's synchronized residuals and the NLP's numpy violations are the same
     functions (independently written), also for a quaternion off the unit sphere."""
     pytest.importorskip("casadi")
-    from mpc_docking.nlp import docking_violation
+    from mpc_docking.guidance.nlp import docking_violation
 
     model = docking_model(seed)
     N = 20
@@ -188,7 +188,7 @@ def dispersed(base: Scenario, seed: int) -> Scenario:
 
 
 def ipopt_best(scenario: Scenario, model: DockingModel, N: int, ours: Trajectory) -> float:
-    from mpc_docking.nlp import solve_docking_nlp
+    from mpc_docking.guidance.nlp import solve_docking_nlp
 
     t = np.linspace(0.0, TF, N + 1)
     guesses = synchronized_guesses(model, t, model.x0, model.xa0_servicer,
@@ -210,8 +210,8 @@ def ipopt_best(scenario: Scenario, model: DockingModel, N: int, ours: Trajectory
 @pytest.mark.parametrize("draw", [None, 11, 12])
 def test_multistart_optimum_within_gap_of_ipopt(seed: Scenario, draw: int | None) -> None:
     pytest.importorskip("casadi")
-    from mpc_docking.nlp import docking_violation
-    from mpc_docking.synchronized import plan_synchronized
+    from mpc_docking.guidance.nlp import docking_violation
+    from mpc_docking.guidance.synchronized import plan_synchronized
 
     sc = seed if draw is None else dispersed(seed, draw)
     model = docking_model(sc)
@@ -225,7 +225,7 @@ def test_multistart_optimum_within_gap_of_ipopt(seed: Scenario, draw: int | None
 
 
 def test_multistart_settings_are_validated() -> None:
-    from mpc_docking.synchronized import MultiStartSettings
+    from mpc_docking.guidance.synchronized import MultiStartSettings
 
     with pytest.raises(ValueError, match="at least 1"):
         MultiStartSettings(rolls=0)
@@ -237,9 +237,9 @@ def test_unusable_initial_plan_is_a_clear_error(seed: Scenario) -> None:
     """A target the servicer cannot synchronize with (a torque bound 1000x too small to
     spin up to its rate in the horizon): initialize raises MpcDockingError saying why
     (the closed loop turns it into a status with that reason), no other exception."""
-    from mpc_docking.controller import Estimate, MpcController
+    from mpc_docking.control.controller import Estimate, MpcController
     from mpc_docking.errors import MpcDockingError
-    from mpc_docking.synchronized import MultiStartSettings
+    from mpc_docking.guidance.synchronized import MultiStartSettings
 
     servicer = replace(seed.servicer, max_torque_Nm=1e-3)
     sc = replace(seed, servicer=servicer)
@@ -261,8 +261,8 @@ def test_coarse_screening_finds_the_horizon_grids_basin(seed: Scenario,
     15.75, 3.4 deg/s 44.2 against 48.3), the plan converges on the horizon grid and costs
     no more than the plan screened on that grid itself plus 0.5 % (the GAP_LIMIT: two
     basins of the seed lie within it, and either is a correct answer)."""
-    from mpc_docking.controller import Estimate, MpcController
-    from mpc_docking.synchronized import MultiStartSettings
+    from mpc_docking.control.controller import Estimate, MpcController
+    from mpc_docking.guidance.synchronized import MultiStartSettings
 
     sc = seed if name is None else load_scenario(ROOT / "tests" / "data" / f"{name}.toml")
     costs = {}
@@ -285,8 +285,8 @@ def test_screening_pruning_stops_only_a_start_that_cannot_reach_the_bar() -> Non
     is stopped; one that could still get below it, one with fewer than two decreases, one
     whose model predicts well (the trust region expanding: the decreases will grow), and any
     start with the factor inf are not; ``hopeless`` stops it first."""
+    from mpc_docking.guidance.synchronized import PRUNE_RATIO, _screening_abandon
     from mpc_docking.opt.scp import ScpIteration
-    from mpc_docking.synchronized import PRUNE_RATIO, _screening_abandon
 
     def first_stop(merits: list[float], bar: float, factor: float = 2.0, cap: int = 60,
                    ratio: float = 0.5, hopeless: object = None) -> int | None:
@@ -326,9 +326,9 @@ def test_screening_pruning_keeps_the_plan_of_the_full_screening(seed: Scenario) 
     gives the same best start and the same plan, to the bit, as the full screening
     (prune_factor inf)."""
     from mpc_docking.campaign.dispersions import draw_run
-    from mpc_docking.controller import Estimate, MpcController
+    from mpc_docking.control.controller import Estimate, MpcController
+    from mpc_docking.guidance.synchronized import MultiStartSettings
     from mpc_docking.opt.scp import ScpStatus
-    from mpc_docking.synchronized import MultiStartSettings
 
     sc = draw_run(seed, 0, 3).scenario
     got = {}

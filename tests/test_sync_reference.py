@@ -116,7 +116,7 @@ def test_synchronized_plan_job(tmp_path: Path) -> None:
     """``plan --mode synchronized`` on a small grid: the synchronized optimum at the run's
     tf, re-simulated with the ports aligned and the rates matched; page 1 requires (and
     meets) the attitude and rate criteria; a run can be held against it."""
-    from mpc_docking.plan_job import execute_plan, write_plan_outputs
+    from mpc_docking.jobs.plan import execute_plan, write_plan_outputs
     from mpc_docking.scenario import load_scenario
 
     sc = load_scenario("scenarios/tumbling_target.toml")

@@ -10,8 +10,8 @@ from types import SimpleNamespace
 
 import pytest
 
+from mpc_docking.guidance.planner import SWEEP_TOL_DECREASE, Planner
 from mpc_docking.opt.scp import ScpSettings, Trajectory
-from mpc_docking.planner import SWEEP_TOL_DECREASE, Planner
 
 TF_MIN, TF_MAX = 200.0, 400.0
 SCREENING_EXCESS = 0.01

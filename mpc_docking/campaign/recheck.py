@@ -6,7 +6,7 @@ reach with the thrust box, the target's angular momentum out of reach with the t
 That is a certificate for one window, judged online.  :func:`recheck_run` looks again, with
 more time and more means than the controller had, for a capture the run could have made:
 
-* the independent NLP (:func:`mpc_docking.nlp.solve_docking_nlp`, CasADi/IPOPT, exact
+* the independent NLP (:func:`mpc_docking.guidance.nlp.solve_docking_nlp`, CasADi/IPOPT, exact
   Hessian) of the run's own truth (its dispersed start state, inertias and mass) on the
   controller's discretization, from every start of the synchronized multi-start (point
   mode: the fly-around guess);
@@ -40,8 +40,8 @@ from typing import Any, Literal
 import numpy as np
 
 from mpc_docking.campaign.dispersions import draw_run
-from mpc_docking.docking import docking_model
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import docking_model
 from mpc_docking.sim.closed_loop import window_gap
 
 CHECK_FILE = "not_dockable_check.json"
@@ -79,9 +79,9 @@ class RecheckOutcome:
 
 
 def require_nlp(what: str) -> None:
-    """Raise :class:`~mpc_docking.nlp.CasadiUnavailableError` (one line naming ``what``)
+    """Raise :class:`~mpc_docking.guidance.nlp.CasadiUnavailableError` (one line naming ``what``)
     when CasADi is absent: checked before a campaign flies, not after it."""
-    from mpc_docking.nlp import CasadiUnavailableError, casadi_available
+    from mpc_docking.guidance.nlp import CasadiUnavailableError, casadi_available
 
     if not casadi_available():
         raise CasadiUnavailableError(f"{what} needs CasADi/IPOPT: pip install "
@@ -100,11 +100,11 @@ def windows(t_dock: float, rate_radps: float, min_gap_s: float) -> list[float]:
 def recheck_run(spec: Any, index: int, declared: str, *,
                 max_iter: int = IPOPT_MAX_ITER) -> RecheckOutcome:
     """Try harder on run ``index`` of campaign ``spec`` (a
-    :class:`~mpc_docking.campaign.runner.CampaignSpec`), declared not_dockable for
+    :class:`~mpc_docking.campaign.spec.CampaignSpec`), declared not_dockable for
     ``declared`` (module docstring).  Needs CasADi (the ``nlp`` extra)."""
-    from mpc_docking.nlp import solve_docking_nlp
-    from mpc_docking.run_job import scheduled_docking_time
-    from mpc_docking.synchronized import synchronized_guess, synchronized_starts
+    from mpc_docking.guidance.nlp import solve_docking_nlp
+    from mpc_docking.guidance.synchronized import synchronized_guess, synchronized_starts
+    from mpc_docking.jobs.run import scheduled_docking_time
 
     t0 = time.perf_counter()
     _, nominal = spec.case(index)
@@ -115,7 +115,7 @@ def recheck_run(spec: Any, index: int, declared: str, *,
     truth = draw_run(nominal, spec.seed, index).scenario
     model = docking_model(truth)
     t_dock = scheduled_docking_time(nominal)
-    from mpc_docking.controller import horizon_intervals
+    from mpc_docking.control.controller import horizon_intervals
 
     mpc = nominal.mpc
     n = horizon_intervals(model, t_dock, spec.mode)  # the controller's discretization
@@ -174,7 +174,7 @@ def recheck_campaign(spec: Any, root: Path, table_cols: dict[str, list[Any]], k:
                      *, log: Any = print) -> dict[str, Any]:
     """Check a sample of ``k`` not_dockable runs (kept in ``root/CHECK_FILE``, runs already
     checked there are not checked again) and return the summary's block."""
-    from mpc_docking.io import write_json
+    from mpc_docking.util.io import write_json
 
     path = Path(root) / CHECK_FILE
     kept: dict[str, Any] = {}

@@ -8,7 +8,7 @@ Layout of a campaign directory::
     summary.json             success rate (Wilson interval), counts, distributions
     report.pdf               the campaign report
 
-A part file is written to a temporary name and renamed (:func:`mpc_docking.io.
+A part file is written to a temporary name and renamed (:func:`mpc_docking.util.io.
 atomic_write_bytes`), so a killed campaign leaves only complete parts; started again with
 the same arguments it reads them, skips their runs and flies the rest.  Different
 arguments are refused (:class:`CampaignMismatch`).
@@ -29,8 +29,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
 from mpc_docking.sim.closed_loop import success_status
+from mpc_docking.util.io import atomic_write_bytes, atomic_write_text, write_json
 
 _NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 

@@ -7,7 +7,7 @@
   becomes status ``error`` with the message as reason.
 * :func:`run_chunk` is one Dask task: several runs on one worker, with the worker's
   controllers cached per process (:data:`_CONTROLLERS`, keyed by the nominal scenario, mode,
-  solver and keep-out margin) and :meth:`~mpc_docking.controller.MpcController.reset` between
+  solver and keep-out margin) and :meth:`~mpc_docking.control.controller.MpcController.reset` between
   runs -- the compile of the subproblem costs more than a solve.
 * :func:`run_campaign` runs the missing indices on a LocalCluster (processes, one thread
   each) or an existing scheduler, writes each finished chunk as one Parquet part
@@ -26,20 +26,20 @@ import time
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from mpc_docking.campaign.dispersions import RunDraw, draw_run
-from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
+from mpc_docking.campaign.envelope import grid_cells
 from mpc_docking.campaign.results import ResultStore
-from mpc_docking.controller import MpcController
+from mpc_docking.campaign.spec import CampaignSpec, Mode
+from mpc_docking.control.controller import MpcController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.opt.solvers import MPC_SOLVER, SolverName, require_solver
-from mpc_docking.provenance import code_version
-from mpc_docking.run_job import scheduled_docking_time
+from mpc_docking.jobs.run import scheduled_docking_time
+from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import (
     MODEL_KEEPOUT_MARGIN_M,
@@ -49,8 +49,8 @@ from mpc_docking.sim.closed_loop import (
 )
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state
+from mpc_docking.util.provenance import code_version
 
-Mode = Literal["point", "synchronized"]
 CONTROLLER_CACHE_SIZE = 8
 """Controllers kept per worker process (grid mode builds one per thrust authority)."""
 SUMMARY_FIELDS = (
@@ -63,80 +63,6 @@ SUMMARY_FIELDS = (
 TIMING_FIELDS = ("solve_time_median_ms", "solve_time_p99_ms", "solve_time_max_ms",
                  "step_time_max_ms", "wall_time_s", "cpu_time_s", "solve_times_ms")
 """Columns that measure the machine, not the run (excluded when rows are compared)."""
-
-
-@dataclass(frozen=True)
-class CampaignSpec:
-    """What a campaign flies; its :meth:`identity` must match to resume.
-
-    Attributes
-    ----------
-    scenario : Scenario
-        The nominal scenario (with its ``[dispersions]``).
-    scenario_text : str
-        The scenario file's text (its hash is part of the identity).
-    scenario_path : str
-        Where it was read from (for the re-fly commands).
-    runs : int
-        Runs per grid cell (the whole campaign without a grid).
-    seed : int
-    mode, solver : str
-        Docking mode; solver: one of :data:`~mpc_docking.opt.solvers.SOLVERS`, installed
-        (else :class:`~mpc_docking.opt.solvers.SolverUnavailableError`).
-    grid : tuple of GridAxis
-        Envelope axes (empty: a plain campaign).
-    """
-
-    scenario: Scenario
-    scenario_text: str
-    scenario_path: str
-    runs: int
-    seed: int
-    mode: Mode = "synchronized"
-    solver: SolverName = MPC_SOLVER
-    grid: tuple[GridAxis, ...] = field(default_factory=tuple)
-    time_budget_s: float | None = None
-    """The controller's time budget per step, s (None: the scenario's ``[mpc]``;
-    ``math.inf``: none, so rows do not depend on how loaded the machine is)."""
-
-    def __post_init__(self) -> None:
-        require_solver(self.solver)  # a choosable, installed solver, before any run
-
-    @property
-    def total(self) -> int:
-        """Number of runs: ``runs`` times the grid's cells."""
-        return self.runs * len(grid_cells(self.grid))
-
-    def identity(self) -> dict[str, Any]:
-        """The arguments that define the campaign's results (saved in campaign.json)."""
-        return {
-            "scenario_sha256": hashlib.sha256(self.scenario_text.encode()).hexdigest(),
-            "runs": self.runs, "seed": self.seed, "mode": self.mode, "solver": self.solver,
-            "grid": [axis.spec() for axis in self.grid],
-            "time_budget_s": "scenario" if self.time_budget_s is None
-            else str(self.time_budget_s),
-        }
-
-    def case(self, index: int) -> tuple[int, Scenario]:
-        """Grid cell and nominal scenario of run ``index``."""
-        cell = index // self.runs
-        nominal = cell_scenario(self.scenario, self.grid, cell)
-        if self.time_budget_s is not None:
-            nominal = replace(nominal, mpc=replace(nominal.mpc, time_budget_s=self.time_budget_s))
-        return cell, nominal
-
-    def command(self, out: str, index: int | None = None) -> str:
-        """The command line that runs this campaign (or re-flies run ``index`` alone)."""
-        parts = ["mpc-docking", "campaign", self.scenario_path, "--runs", str(self.runs),
-                 "--seed", str(self.seed), "--mode", self.mode, "--solver", self.solver]
-        for axis in self.grid:
-            parts += ["--grid", axis.spec()]
-        if self.time_budget_s is not None:
-            parts += ["--time-budget", str(self.time_budget_s)]
-        parts += ["--out", out]
-        if index is not None:
-            parts += ["--only", str(index)]
-        return " ".join(parts)
 
 
 _CONTROLLERS: OrderedDict[str, MpcController] = OrderedDict()
@@ -313,7 +239,7 @@ def run_campaign(
     """
     from distributed import Client, LocalCluster, as_completed
 
-    from mpc_docking.opt.attitude_kernels import compile_kernels
+    from mpc_docking.guidance.docking_kernels import compile_kernels
     from mpc_docking.sim.truth_kernel import compile_truth_kernel
 
     store = ResultStore(out)
@@ -371,17 +297,17 @@ def _task_error_row(spec: CampaignSpec, index: int, exc: BaseException) -> dict[
 
 
 def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
-                    report: bool = True, check_not_dockable: int = 0,
-                    log: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Write ``summary.json`` (and ``report.pdf``) of the rows in ``store``; returns the
-    summary.  ``out_text``: the ``--out`` as given (for the re-fly commands).
+                    check_not_dockable: int = 0,
+                    log: Callable[[str], None] | None = None) -> tuple[dict[str, Any], Any]:
+    """Write ``summary.json`` of the rows in ``store``; returns the summary and the rows'
+    table (the campaign job, :mod:`mpc_docking.jobs.campaign`, renders the report).  ``out_text``: the ``--out`` as given (for the re-fly commands).
     ``check_not_dockable``: try harder on a seeded sample of that many not_dockable runs
     first (:mod:`mpc_docking.campaign.recheck`; summary ``not_dockable_check``), each
     told to ``log`` (default: stdout, flushed: a check takes minutes)."""
     from dataclasses import asdict
 
     from mpc_docking.campaign.results import campaign_summary
-    from mpc_docking.io import write_json
+    from mpc_docking.util.io import write_json
 
     table = store.table()
     if table is None:
@@ -401,12 +327,10 @@ def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
         from mpc_docking.campaign.envelope import physical_bound
 
         summary["physical_bound"] = asdict(physical_bound(spec.scenario))
+        summary["grid_cells"] = {"names": [axis.name for axis in spec.grid],
+                                 "values": [list(c) for c in grid_cells(spec.grid)]}
     write_json(store.root / "summary.json", summary)
-    if report:
-        from mpc_docking.report.campaign import write_campaign_report
-
-        write_campaign_report(store.root, summary, table, spec)
-    return summary
+    return summary, table
 
 
 def rows_equal(a: dict[str, Any], b: dict[str, Any]) -> list[str]:

@@ -27,7 +27,7 @@ Adding a subcommand takes one function: decorate ``def name(args: argparse.Names
 int`` with :func:`command`, giving its help text and a function that adds its arguments
 (:func:`add_scenario_argument` for the usual positional ``FILE``).  Raise
 :class:`CommandError` for unsupported input; scenario errors are reported by :func:`main`.
-Commands write their output with the atomic writers of :mod:`mpc_docking.io`, and only after
+Commands write their output with the atomic writers of :mod:`mpc_docking.util.io`, and only after
 all of it has been computed, so a failure leaves no partial output.
 """
 

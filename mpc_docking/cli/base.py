@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import NoReturn, cast
 
 from mpc_docking.errors import MpcDockingError, ResultDirError, ScenarioError
-from mpc_docking.io import OutputPathError, ResultKind, check_output_dir
 from mpc_docking.opt.solvers import (
     SOLVERS,
     SolverUnavailableError,
@@ -25,6 +24,7 @@ from mpc_docking.opt.solvers import (
     solver_help,
 )
 from mpc_docking.scenario import Scenario, n_intervals_problem
+from mpc_docking.util.io import OutputPathError, ResultKind, check_output_dir
 
 Runner = Callable[[argparse.Namespace], int]
 ArgumentAdder = Callable[[argparse.ArgumentParser], None]
@@ -33,7 +33,7 @@ EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 RENDEZVOUS_COST_CHOICES = ("fuel", "fuel_l1", "energy", "time_fuel")
-"""``--cost`` choices (:data:`mpc_docking.rendezvous.RENDEZVOUS_COSTS`, kept literal here so
+"""``--cost`` choices (:data:`mpc_docking.guidance.rendezvous.RENDEZVOUS_COSTS`, kept literal here so
 the parser is built without importing the solvers)."""
 MAX_PREDICTION_POINTS = 1_000_000
 """Largest time grid ``predict`` accepts (memory guard against a tiny ``--dt``)."""
@@ -128,7 +128,7 @@ def output_dir(scn: Scenario, given: Path | None, leaf: str,
                 kind: ResultKind | None = None) -> Path:
     """The output directory (``--out``, else ``reports/<scenario name>[/leaf]``), checked to
     be usable, and with ``kind`` to hold no other kind of result
-    (:func:`~mpc_docking.io.check_output_dir`), before any work."""
+    (:func:`~mpc_docking.util.io.check_output_dir`), before any work."""
     if given is not None:
         return check_output_dir(given, kind)
     if scn.name in ("", ".", "..") or Path(scn.name).name != scn.name:

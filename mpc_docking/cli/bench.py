@@ -44,13 +44,13 @@ def _bench_arguments(parser: argparse.ArgumentParser) -> None:
 @command("bench", help="benchmarks: medians and ratios (plan, run, rendezvous)",
          arguments=_bench_arguments)
 def bench(args: argparse.Namespace) -> int:
-    """Print benchmark tables (see :mod:`mpc_docking.bench` and, for ``startup``,
+    """Print benchmark tables (see :mod:`mpc_docking.studies.bench` and, for ``startup``,
     :mod:`mpc_docking.studies.startup`)."""
     if args.runs is not None and args.runs < 1:
         raise CommandError(f"--runs must be at least 1, not {args.runs}")
     if args.what == "startup":
         return _startup(args)
-    from mpc_docking import bench as b
+    from mpc_docking.studies import bench as b
 
     solvers: list[SolverName] = []
     for sv in (x.strip() for x in (args.solver or "").split(",") if x.strip()):

@@ -17,11 +17,11 @@ from mpc_docking.cli.base import (
     positive_seconds,
 )
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.io import check_output_dir
 from mpc_docking.opt.solvers import (
     MPC_SOLVER,
 )
 from mpc_docking.scenario import load_scenario
+from mpc_docking.util.io import check_output_dir
 
 
 def _budget(text: str) -> float:
@@ -79,7 +79,9 @@ def campaign(args: argparse.Namespace) -> int:
     finish), DIR/summary.json and DIR/report.pdf.  Killed and started again with the same
     arguments, it resumes.  Exit 0 when every run finished (whatever its status)."""
     from mpc_docking.campaign.envelope import check_grid, parse_grid_axis
-    from mpc_docking.campaign.runner import CampaignSpec, finish_campaign, run_campaign
+    from mpc_docking.campaign.runner import run_campaign
+    from mpc_docking.campaign.spec import CampaignSpec
+    from mpc_docking.jobs.campaign import finish
 
     scn = load_scenario(args.scenario)
     if scn.dof != 6:
@@ -93,7 +95,7 @@ def campaign(args: argparse.Namespace) -> int:
                            f"{args.check_not_dockable}")
     if args.check_not_dockable > 0:
         from mpc_docking.campaign.recheck import require_nlp
-        from mpc_docking.nlp import CasadiUnavailableError
+        from mpc_docking.guidance.nlp import CasadiUnavailableError
 
         try:
             require_nlp("--check-not-dockable")
@@ -102,8 +104,8 @@ def campaign(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
-    from mpc_docking.controller import check_horizon
-    from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.control.controller import check_horizon
+    from mpc_docking.jobs.run import scheduled_docking_time
 
     try:
         grid = tuple(parse_grid_axis(g) for g in args.grid)
@@ -133,7 +135,7 @@ def campaign(args: argparse.Namespace) -> int:
                                  progress=not args.quiet)
     except CampaignMismatch as exc:
         raise CommandError(str(exc)) from None
-    s = finish_campaign(spec, store, str(args.out), report=not args.no_report,
+    s = finish(spec, store, str(args.out), report=not args.no_report,
                         check_not_dockable=args.check_not_dockable)
     lo, hi = s["success_rate_ci95"]
     print(f"{scn.name}: {s['successes']}/{s['runs_finished']} {s['success_status']} "
@@ -158,8 +160,9 @@ def campaign(args: argparse.Namespace) -> int:
 def _campaign_only(spec: object, args: argparse.Namespace) -> int:
     """``campaign ... --only INDEX``: re-fly one run and compare it with its stored row."""
     from mpc_docking.campaign.results import ResultStore
-    from mpc_docking.campaign.runner import CampaignSpec, fly_draw, result_row, rows_equal
-    from mpc_docking.run_job import write_run_outputs
+    from mpc_docking.campaign.runner import fly_draw, result_row, rows_equal
+    from mpc_docking.campaign.spec import CampaignSpec
+    from mpc_docking.jobs.run import write_run_outputs
     from mpc_docking.sim.closed_loop import success_status
 
     assert isinstance(spec, CampaignSpec)

@@ -42,9 +42,9 @@ def _compare_arguments(parser: argparse.ArgumentParser) -> None:
          "high-accuracy reference; closed loop per solver", arguments=_compare_arguments)
 def compare_solvers_command(args: argparse.Namespace) -> int:
     """Compare solvers on the scenario's recorded closed-loop subproblems
-    (:mod:`mpc_docking.solver_study`); writes comparison.json, comparison.csv,
+    (:mod:`mpc_docking.studies.solver_study`); writes comparison.json, comparison.csv,
     comparison.parquet and comparison.pdf."""
-    from mpc_docking.solver_study import MODES, compare_solvers, write_outputs
+    from mpc_docking.studies.solver_study import MODES, compare_solvers, write_outputs
 
     scn = load_scenario(args.scenario)
     if scn.dof != 6:
@@ -59,7 +59,7 @@ def compare_solvers_command(args: argparse.Namespace) -> int:
     if args.max_subproblems < 0:
         raise CommandError(f"--max-subproblems must be 0 (all) or positive, not "
                            f"{args.max_subproblems}")
-    from mpc_docking.solver_study import check_solver_names, variants
+    from mpc_docking.studies.solver_study import check_solver_names, variants
 
     try:
         solvers = check_solver_names(args.solvers.split(","))

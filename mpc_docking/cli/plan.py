@@ -23,8 +23,8 @@ from mpc_docking.opt.solvers import (
     plan_solver,
     require_solver,
 )
-from mpc_docking.progress import ProgressEvent, progress_display
 from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.util.progress import ProgressEvent, progress_display
 
 
 def _plan_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,7 +67,7 @@ def plan(args: argparse.Namespace) -> int:
     (fig1..fig4, cost_vs_tf; PNG) and report.pdf; dof 3 writes summary.json, trajectory.npz,
     scenario.toml and report.pdf (with the second seed's Table 2 and the fuel optimum).
     """
-    from mpc_docking.plan_job import execute_plan, write_plan_outputs
+    from mpc_docking.jobs.plan import execute_plan, write_plan_outputs
 
     scn = load_scenario(args.scenario)
     if args.solver is None:
@@ -123,8 +123,8 @@ def plan(args: argparse.Namespace) -> int:
 
 
 def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
-    """The dof-3 branch of ``plan`` (:mod:`mpc_docking.rendezvous_job`)."""
-    from mpc_docking.rendezvous_job import (
+    """The dof-3 branch of ``plan`` (:mod:`mpc_docking.jobs.rendezvous`)."""
+    from mpc_docking.jobs.rendezvous import (
         execute_rendezvous_plan,
         infeasible_text,
         write_rendezvous_plan_outputs,

@@ -113,7 +113,7 @@ def predict(args: argparse.Namespace) -> int:
     Writes target_prediction.npz (t, quaternion, rate_body, port_lvlh, port_velocity_lvlh),
     target_prediction.csv and target_prediction.png to the output directory.
     """
-    from mpc_docking.io import atomic_savez, atomic_write_bytes, atomic_write_text
+    from mpc_docking.util.io import atomic_savez, atomic_write_bytes, atomic_write_text
 
     scn = load_scenario(args.scenario)
     out = output_dir(scn, args.out, "prediction")

@@ -9,7 +9,7 @@ from mpc_docking.cli.base import (
     EXIT_OK,
     command,
 )
-from mpc_docking.progress import ProgressEvent, progress_display
+from mpc_docking.util.progress import ProgressEvent, progress_display
 
 
 def _report_arguments(parser: argparse.ArgumentParser) -> None:

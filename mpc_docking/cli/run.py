@@ -29,9 +29,9 @@ from mpc_docking.opt.solvers import (
     mpc_solver,
     require_solver,
 )
-from mpc_docking.progress import ProgressEvent, progress_display
-from mpc_docking.provenance import process_age_s
 from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.util.progress import ProgressEvent, progress_display
+from mpc_docking.util.provenance import process_age_s
 
 
 def _corridor(text: str) -> tuple[float, float]:
@@ -94,9 +94,9 @@ def run(args: argparse.Namespace) -> int:
     docked (dof 6; in point mode also point_reached) or captured at the final time (dof 3),
     1 otherwise.
     """
-    from mpc_docking.controller import check_horizon
-    from mpc_docking.docking import CorridorSettings
-    from mpc_docking.run_job import execute_run, scheduled_docking_time, write_run_outputs
+    from mpc_docking.control.controller import check_horizon
+    from mpc_docking.guidance.docking import CorridorSettings
+    from mpc_docking.jobs.run import execute_run, scheduled_docking_time, write_run_outputs
     from mpc_docking.sim.closed_loop import check_run_length, success_status
 
     scn = with_plant(load_scenario(args.scenario), args.plant)
@@ -154,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
           f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
           f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
     if s.solver_fallback_solves:
-        from mpc_docking.controller import mpc_solver_settings
+        from mpc_docking.control.controller import mpc_solver_settings
 
         fb = mpc_solver_settings(s.solver).fallback  # type: ignore[arg-type]
         print(f"  {s.solver_fallback_solves} subproblem(s) that {s.solver} ended inaccurately "
@@ -187,8 +187,8 @@ def _report_seconds(out: Path) -> float | None:
 
 
 def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
-    """The dof-3 branch of ``run`` (:mod:`mpc_docking.rendezvous_job`)."""
-    from mpc_docking.rendezvous_job import (
+    """The dof-3 branch of ``run`` (:mod:`mpc_docking.jobs.rendezvous`)."""
+    from mpc_docking.jobs.rendezvous import (
         execute_rendezvous_run,
         infeasible_text,
         write_rendezvous_run_outputs,

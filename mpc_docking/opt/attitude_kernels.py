@@ -162,28 +162,3 @@ def rollout_kernel(x0: FloatArray, m: FloatArray, dts: FloatArray, inertia: Floa
     out = np.empty((m.shape[0] + 1, 7))
     out[0], out[1:] = x0, ends
     return out
-
-
-def compile_kernels() -> None:
-    """Compile (or load from the cache) every kernel now, on tiny inputs: a process that
-    starts workers calls it first, so that they find the machine code in the cache instead
-    of each compiling its own (about 10 s of CPU on a fresh machine)."""
-    from mpc_docking.docking_kernels import terminal_functions, thrust_frames
-    from mpc_docking.models.attitude import rotate_jacobian, rotate_transpose_jacobian
-    from mpc_docking.models.hcw import hcw_discrete_closed_form
-    from mpc_docking.models.target import predict_target_fast
-
-    x = np.zeros((2, 7))
-    x[:, 6] = 1.0
-    discretize_kernel(x, np.zeros((1, 3)), np.ones(1), np.ones(3), 1, True)
-    rotate_jacobian(x[:, 3:], np.ones((2, 3)))
-    rotate_transpose_jacobian(x[:, 3:], np.ones((2, 3)))
-    # a triaxial tumble: the closed form's kernels (Jacobi's functions, the quadrature) and
-    # the docking point's (both attitude frames)
-    for frame in ("inertial", "lvlh"):
-        predict_target_fast(x[0, 3:], np.array([0.1, 0.01, 0.1]), np.array([1.0, 2.0, 3.0]),
-                            np.ones(3), np.array([0.0, 1.0]), mean_motion=1e-3,
-                            attitude_frame=frame, rtol=1e-10, atol=1e-12)
-    hcw_discrete_closed_form(1e-3, 1.0, np.ones(1))
-    terminal_functions(np.eye(3), x[0], np.ones(3), np.zeros(3), True, True)
-    thrust_frames(np.tile(np.eye(3), (2, 1, 1)), x[:, 3:], np.ones((1, 3)))

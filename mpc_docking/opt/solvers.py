@@ -272,7 +272,7 @@ def with_changes(base: SolverSettings, changes: dict[str, Any],
 
 
 POINT_PLAN_SOLVER: SolverName = "piqp"
-"""The default solver of the point-mode planner (:class:`~mpc_docking.planner.Planner`:
+"""The default solver of the point-mode planner (:class:`~mpc_docking.guidance.planner.Planner`:
 ``mpc-docking plan`` in point mode, its tf search, ``bench plan``); the synchronized plan
 and the 3-DOF rendezvous default to Clarabel (:func:`plan_solver`), the docking MPC to
 :data:`MPC_SOLVER`.
@@ -289,8 +289,8 @@ MPC_SOLVER: SolverName = "piqp"
 """The default solver of the dof-6 docking MPC's control steps without an approach corridor
 (:func:`mpc_solver`: ``run``, ``campaign``, ``crossval``, :func:`~mpc_docking.api.fly`),
 with Clarabel as its fallback for a subproblem PIQP ends inaccurately
-(:data:`~mpc_docking.controller.MPC_SETTINGS`); the controller's initial plan stays on
-Clarabel (:meth:`~mpc_docking.controller.MpcController.initialize`).
+(:data:`~mpc_docking.control.controller.MPC_SETTINGS`); the controller's initial plan stays on
+Clarabel (:meth:`~mpc_docking.control.controller.MpcController.initialize`).
 
 Measured (2026-12-17, synchronized mode, each case flown twice per solver in one process,
 alternating): the main job, the paper's seed, the short test case and the three targets the

@@ -1,7 +1,7 @@
 """One BLAS thread for the optimizers' dense linear algebra.
 
 The dense matrices of the successive convexification are small: the Gram matrices of the
-second-order correction (:meth:`~mpc_docking.docking.DockingLinearizer.project_corrected`,
+second-order correction (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.project_corrected`,
 tens to a few hundred rows), the sensitivity chains (6 or 7 rows by ``3 N`` columns), the
 interval matrices.  BLAS threads do not pay on them, and where the cores are shared they
 cost: OpenBLAS's threads wait for each other at every call when another process holds a

@@ -274,7 +274,7 @@ def load_result(result_dir: Path) -> PlanResult | RunRecord | RendezvousRecord:
     if rendezvous is None and kind == "run" and "status" not in data:
         raise ResultDirError(f"{d / 'summary.json'}: not a run summary (no status)")
     if rendezvous is None:
-        from mpc_docking.plan_job import PlanSummary
+        from mpc_docking.guidance.plan_summary import PlanSummary
         from mpc_docking.sim.closed_loop import RunSummary
 
         check_summary_types(PlanSummary if kind == "plan" else RunSummary, data,

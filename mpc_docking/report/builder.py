@@ -7,7 +7,7 @@
   axes without the constrained layout's measuring pass.
 * :class:`ReportBuilder`: collects pages and renders ONE PDF, deterministically (fixed
   metadata, no dates) and atomically (:meth:`ReportBuilder.write`: rendered into memory, then
-  :func:`~mpc_docking.io.atomic_write_bytes`).  Page helpers: :meth:`~ReportBuilder.cover_page`
+  :func:`~mpc_docking.util.io.atomic_write_bytes`).  Page helpers: :meth:`~ReportBuilder.cover_page`
   (title, verdict, facts, table of contents), :meth:`~ReportBuilder.table_page` (rows of
   :class:`Column`\\ s, wrapped to the column width and split across pages when long),
   :meth:`~ReportBuilder.figure_page` (any matplotlib :class:`~matplotlib.figure.Figure`,
@@ -79,9 +79,9 @@ from matplotlib.textpath import TextToPath
 from numpy.typing import NDArray
 
 import mpc_docking
-from mpc_docking.io import atomic_write_bytes
-from mpc_docking.provenance import git_commit
 from mpc_docking.scenario import Scenario
+from mpc_docking.util.io import atomic_write_bytes
+from mpc_docking.util.provenance import git_commit
 
 RcParams = dict[Any, Any]
 """matplotlib rcParams by key (the keys are ``matplotlib.typing.RcKeyType`` from matplotlib

@@ -28,7 +28,8 @@ if TYPE_CHECKING:
     import pyarrow as pa
     from matplotlib.figure import Figure
 
-    from mpc_docking.campaign.runner import CampaignSpec
+    from mpc_docking.scenario import Scenario
+
 
 
 def _figure(rows: int = 1, cols: int = 2, height: float = 3.6) -> tuple[Figure, Any]:
@@ -100,21 +101,18 @@ def _distributions_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -
 
 
 def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
-                     spec: CampaignSpec) -> Figure:
+                     nominal: Scenario) -> Figure:
     """Success fraction per cell over (rate, thrust authority) with the bound's parabolas;
     with a ``range`` axis, beside it the success fraction over (the other axis, range)."""
     bound = summary["physical_bound"]
-    names = [a.name for a in spec.grid]
+    names = summary["grid_cells"]["names"]
     status = np.array([s == summary["success_status"] for s in cols["status"]])
     cell = np.asarray(cols["cell"], dtype=int)
-    mass = spec.scenario.servicer.mass_kg
-    from mpc_docking.campaign.envelope import grid_cells
-
-    cells = grid_cells(spec.grid)
+    mass = nominal.servicer.mass_kg
+    cells = [tuple(c) for c in summary["grid_cells"]["values"]]
     frac = np.array([status[cell == c].mean() if np.any(cell == c) else np.nan
                      for c in range(len(cells))])
     vals = {n: np.array([c[i] for c in cells]) for i, n in enumerate(names)}
-    nominal = spec.scenario
     x = vals.get("rate", np.full(len(cells), bound["rate_degps"]))
     y = vals["thrust"] / mass if "thrust" in vals else np.full(
         len(cells), nominal.servicer.max_thrust_N / mass)
@@ -225,25 +223,28 @@ def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]
     return rows, "requirements met", f"{n} runs, every acceptance requirement holds"
 
 
-def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec) -> bytes:
-    """The campaign PDF as bytes."""
+def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario) -> bytes:
+    """The campaign PDF as bytes, from the campaign's ``summary.json`` content (its
+    ``campaign`` identity: mode, solver, seed, time budget, grid), its rows and its nominal
+    scenario."""
+    ident = summary["campaign"]
+    budget_off = str(ident.get("time_budget_s")) == "inf"
     cols = table.to_pydict()
     n, k = summary["runs_finished"], summary["successes"]
     lo, hi = summary["success_rate_ci95"]
     rate = summary["success_rate"] if summary["success_rate"] is not None else math.nan
     with style_context():
-        b = ReportBuilder("Monte Carlo campaign report", footer=f"campaign: {spec.scenario.name}")
+        b = ReportBuilder("Monte Carlo campaign report", footer=f"campaign: {scenario.name}")
         facts = [
-            ("scenario", spec.scenario.name), ("mode", spec.mode), ("solver", spec.solver),
-            ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(spec.seed)),
+            ("scenario", scenario.name), ("mode", ident["mode"]), ("solver", ident["solver"]),
+            ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(ident["seed"])),
             (summary["success_status"], f"{k} / {n} = {100.0 * rate:.2f} % (95 % Wilson "
                                         f"interval {100.0 * lo:.2f} - {100.0 * hi:.2f} %)"
              if n else "no run finished"),
             ("collisions", str(summary["collisions"])), ("errors", str(summary["errors"])),
             ("time-budget fallbacks", f"in {summary.get('runs_with_time_budget_fallbacks', 0)} "
                                       "runs" + (" (no budget: --time-budget inf)"
-                                                if spec.time_budget_s is not None
-                                                and math.isinf(spec.time_budget_s) else
+                                                if budget_off else
                                                 " (budget on the controller thread's CPU "
                                                 "time per step)")),
             ("solve-time p99, all steps", f"{_num(summary['solve_time_p99_all_steps_ms'])} ms "
@@ -253,7 +254,7 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                                         in summary.get("code_versions", {}).items())),
         ]
         rows, status, reason = acceptance_rows(summary)
-        b.key_results_page(f"Campaign: {spec.scenario.name}", rows, status=status,
+        b.key_results_page(f"Campaign: {scenario.name}", rows, status=status,
                            reason=reason, subtitle="Closed-loop runs over the scenario's "
                            "dispersions (the controller's model stays nominal), each run "
                            "classified in the truth plant.", facts=facts + provenance_rows())
@@ -279,8 +280,8 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
                           Column("declared", 4.2), Column("what trying harder found", 4.2)],
                          [[str(r["index"]), r["verdict"], r["declared"], r["detail"]]
                           for r in check["runs"]])
-        if spec.grid and "physical_bound" in summary:
-            b.figure_page("6 Dockability envelope", _envelope_figure(cols, summary, spec),
+        if "grid_cells" in summary and "physical_bound" in summary:
+            b.figure_page("6 Dockability envelope", _envelope_figure(cols, summary, scenario),
                           caption="Success fraction per grid cell beside the physical bound "
                           "(parabolas: the port's and the co-rotating servicer CoM's "
                           "acceleration for the nominal rate direction equal to the thrust "
@@ -291,8 +292,8 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, spec: CampaignSpec
 
 
 def write_campaign_report(root: Path, summary: dict[str, Any], table: pa.Table,
-                          spec: CampaignSpec) -> Path:
+                          scenario: Scenario) -> Path:
     """Render and write ``root/report.pdf`` atomically."""
-    from mpc_docking.io import atomic_write_bytes
+    from mpc_docking.util.io import atomic_write_bytes
 
-    return atomic_write_bytes(Path(root) / "report.pdf", campaign_report(summary, table, spec))
+    return atomic_write_bytes(Path(root) / "report.pdf", campaign_report(summary, table, scenario))

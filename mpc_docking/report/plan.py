@@ -24,20 +24,12 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.docking import DockingModel, docking_model
-from mpc_docking.figures import (
-    COMPONENT_STYLES,
-    figure_control_comparison,
-    figure_controls,
-    figure_cost_vs_tf,
-    figure_docking_points,
-    figure_trajectory_3d,
-)
-from mpc_docking.io import atomic_write_bytes
+from mpc_docking.guidance.docking import DockingModel, docking_model
+from mpc_docking.guidance.plan_summary import PAPER_TABLE2_S, TOLERANCES, PlanSummary
+from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.models.frames import body_to_lvlh, point_lvlh
 from mpc_docking.opt.scp import ScpIteration, ScpSettings
 from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
-from mpc_docking.plan_job import PAPER_TABLE2_S, TOLERANCES, PlanSummary
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
     STYLE,
@@ -65,8 +57,16 @@ from mpc_docking.report.builder import (
     style_context,
 )
 from mpc_docking.report.outcome import capture_criteria, criterion_rows, pct
+from mpc_docking.report.plan_figures import (
+    COMPONENT_STYLES,
+    figure_control_comparison,
+    figure_controls,
+    figure_cost_vs_tf,
+    figure_docking_points,
+    figure_trajectory_3d,
+)
 from mpc_docking.scenario import Scenario, load_scenario
-from mpc_docking.verify import Resimulation
+from mpc_docking.util.io import atomic_write_bytes
 
 ATTITUDE_MODEL_NOTE = {
     "lvlh": "the paper's model (LVLH treated as inertial for attitude): the paper's Figs. 1-4 "

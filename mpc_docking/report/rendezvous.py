@@ -34,8 +34,6 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.figures import COMPONENT_STYLES
-from mpc_docking.io import atomic_write_bytes
 from mpc_docking.opt.solvers import SolverSettings
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
@@ -62,7 +60,9 @@ from mpc_docking.report.builder import (
     style_context,
 )
 from mpc_docking.report.outcome import pct
+from mpc_docking.report.plan_figures import COMPONENT_STYLES
 from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.util.io import atomic_write_bytes
 
 __all__ = [
     "PLAN_KEYS",
@@ -193,7 +193,7 @@ def load_rendezvous_record(result_dir: Path) -> RendezvousRecord:
     summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
     job = "plan" if kind == "rendezvous_plan" else "run"
     if job == "run" and (result_dir / "log.parquet").is_file():  # newer runs
-        from mpc_docking.io import read_log_parquet
+        from mpc_docking.util.io import read_log_parquet
 
         arrays = dict(read_log_parquet(result_dir / "log.parquet"))
         npz_path = require_file(result_dir / "open_loop.npz", job)

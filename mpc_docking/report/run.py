@@ -27,9 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.docking import DockingModel, docking_model
-from mpc_docking.figures import figure_trajectory_3d
-from mpc_docking.io import atomic_write_bytes, read_run_log
+from mpc_docking.guidance.docking import DockingModel, docking_model
+from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
@@ -55,6 +54,7 @@ from mpc_docking.report.builder import (
     style_context,
 )
 from mpc_docking.report.plan import max_misalignment_deg
+from mpc_docking.report.plan_figures import figure_trajectory_3d
 from mpc_docking.report.run_figures import (
     figure_planned_vs_flown,
     figure_run_attitude,
@@ -79,7 +79,7 @@ from mpc_docking.report.run_tables import (
 from mpc_docking.scenario import Scenario, load_scenario
 from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M, RunSummary
 from mpc_docking.sim.plant import initial_truth_state
-from mpc_docking.verify import Resimulation
+from mpc_docking.util.io import atomic_write_bytes, read_run_log
 
 __all__ = [
     "LOG_KEYS",
@@ -312,7 +312,7 @@ def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
 def _reference_fact(rec: RunRecord) -> str:
     """Page 1's "Reference plan": which plan J is held against, and how to give one."""
     how = ("an open-loop plan of the same scenario and tf gives J/J_plan and the "
-           "planned-vs-flown overlay (python -m mpc_docking.report.regenerate --run DIR "
+           "planned-vs-flown overlay (python -m mpc_docking.jobs.regenerate --run DIR "
            "--plan PLAN_DIR)")
     ref = rec.reference
     if ref is None:

@@ -16,8 +16,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.figures import COMPONENT_STYLES
 from mpc_docking.report.builder import fixed_layout, legend_above
+from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = [
     "figure_planned_vs_flown",

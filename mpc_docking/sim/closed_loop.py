@@ -41,7 +41,7 @@ commanded (detected from the applied force; the controller's bound is lowered an
 re-plans).
 
 :func:`run_rendezvous_closed_loop` flies a dof-3 rendezvous (Bevilacqua et al. 2008) with
-:class:`~mpc_docking.controller.RendezvousController` against the same plant in its
+:class:`~mpc_docking.control.controller.RendezvousController` against the same plant in its
 attitude-held mode, to the fixed final time; it ends as
 
 * ``captured``: at tf the truth position and velocity errors to the required final state
@@ -63,22 +63,21 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.controller import (
+from mpc_docking.control.controller import (
     RENDEZVOUS_HORIZON_INTERVALS,
     ControlStep,
     Estimate,
     MpcController,
     RendezvousController,
 )
-from mpc_docking.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import CorridorSettings, corridor_margin_deg
+from mpc_docking.guidance.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverName, mpc_solver, require_solver
 from mpc_docking.opt.threads import single_blas_thread
-from mpc_docking.progress import ProgressEvent
-from mpc_docking.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.scenario import Capture, Scenario
 from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh, make_plant
 from mpc_docking.sim.navigation import Navigator
@@ -94,6 +93,7 @@ from mpc_docking.sim.safety import (
     momentum_reason,
     translation_reason,
 )
+from mpc_docking.util.progress import ProgressEvent
 
 FloatArray = NDArray[np.float64]
 RunStatus = Literal["docked", "point_reached", "not_dockable", "safe_hold", "collision",
@@ -217,7 +217,7 @@ class RunSummary:
     """Truth plant flown (``native`` or ``basilisk``, :mod:`mpc_docking.sim.interface`)."""
     solver_fallback_solves: int = 0
     """Subproblems the run's solver ended without an accurate solution that its settings'
-    fallback solved again (PIQP's: Clarabel, :data:`~mpc_docking.controller.MPC_SETTINGS`);
+    fallback solved again (PIQP's: Clarabel, :data:`~mpc_docking.control.controller.MPC_SETTINGS`);
     not fallback steps (those are :attr:`fallbacks`)."""
     initial_plan: dict[str, object] = field(default_factory=dict)
     """The controller's initial plan at t = 0 (:meth:`MpcController.initialize`: the
@@ -797,7 +797,7 @@ def run_closed_loop(
         loop uses only the :class:`~mpc_docking.sim.interface.Plant` protocol.
     progress : callable, optional
         Called after every control step with a
-        :class:`~mpc_docking.progress.ProgressEvent` (stage ``closed_loop``: steps done,
+        :class:`~mpc_docking.util.progress.ProgressEvent` (stage ``closed_loop``: steps done,
         the steps to ``t_dock``, simulated time, fallbacks so far).
     thrust_fault_fraction : float
         A thruster axis delivering less than ``1 - thrust_fault_fraction`` of its ask (on a
@@ -1171,7 +1171,7 @@ class RendezvousRunSummary:
     energy_m2ps3: float
     """sum_k ||u_k||^2 dt_k, m^2/s^3."""
     cost_value: float
-    """The run's value of its cost (as :attr:`~mpc_docking.rendezvous.RendezvousPlan.
+    """The run's value of its cost (as :attr:`~mpc_docking.guidance.rendezvous.RendezvousPlan.
     cost_value`)."""
     max_accel_mps2: float
     """Largest applied per-axis acceleration, m/s^2."""
@@ -1222,7 +1222,7 @@ def run_rendezvous_closed_loop(
     """Fly a dof-3 rendezvous in closed loop against the truth plant to the fixed final time.
 
     Each control period: navigation estimates the relative state (optionally noisy),
-    :class:`~mpc_docking.controller.RendezvousController` solves the convex rendezvous
+    :class:`~mpc_docking.control.controller.RendezvousController` solves the convex rendezvous
     subproblem from it to the final state at ``tf`` and commands the first interval's LVLH
     force, and the plant (two-body gravity, attitude held in LVLH, per-axis LVLH thrust
     box) integrates it held over the interval (Ts, the last one shortened to end at tf).

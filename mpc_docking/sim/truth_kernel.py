@@ -105,7 +105,7 @@ C-contiguous: one machine-code version)."""
 
 def compile_truth_kernel() -> None:
     """Compile (or load from the cache) :func:`truth_rhs` now (a process that starts workers
-    calls it first, as :func:`~mpc_docking.opt.attitude_kernels.compile_kernels`)."""
+    calls it first, as :func:`~mpc_docking.guidance.docking_kernels.compile_kernels`)."""
     y = np.zeros(26)
     y[0], y[9], y[25] = 7e6, 1.0, 1.0
     truth_rhs(y, np.ones(CONSTANTS))

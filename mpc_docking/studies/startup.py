@@ -10,7 +10,7 @@ baseline being ``python -c "import numpy, scipy"`` in the same rounds.  The goal
 
 With ``--main-job`` the default scenario's closed loop is flown once more and its
 ``startup_s`` (summary.json ``timing``: from the process start to the start of the flight,
-:func:`~mpc_docking.provenance.process_age_s`) is printed beside the flight's time.
+:func:`~mpc_docking.util.provenance.process_age_s`) is printed beside the flight's time.
 
 ``--against DIR`` times another checkout in the same rounds, with its own environment
 (``DIR/.venv/bin/python``, where that checkout is installed), for before/after ratios

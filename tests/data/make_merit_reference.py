@@ -2,7 +2,7 @@
 
 The SCP judges a step by the merit ``J + lambda V`` on the nonlinear trajectory
 (:class:`~mpc_docking.opt.scp.Linearization`: ``cost``, ``violation``, ``max_violation``,
-evaluated by :class:`~mpc_docking.docking.DockingLinearizer`).  This script evaluates them on
+evaluated by :class:`~mpc_docking.guidance.docking.DockingLinearizer`).  This script evaluates them on
 recorded trajectories for four linearizer configurations of the paper case (N = 20,
 tf = 420 s: docking; synchronized; corridor; synchronized with corridor, an MPC-like one from
 a state off the initial one) and writes the trajectories, the configurations and the values
@@ -31,10 +31,10 @@ from make_reference_solutions import (  # this folder (run as a script)
 )
 
 from mpc_docking import load_scenario
-from mpc_docking.docking import CorridorSettings, DockingLinearizer, docking_model
+from mpc_docking.guidance.docking import CorridorSettings, DockingLinearizer, docking_model
+from mpc_docking.guidance.planner import Planner, fly_around_guess
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import ScpSettings, Trajectory
-from mpc_docking.planner import Planner, fly_around_guess
 
 DATA = Path(__file__).resolve().parent
 ROOT = DATA.parents[1]

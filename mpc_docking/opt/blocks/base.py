@@ -10,7 +10,7 @@ are nonnegative and penalized (:mod:`mpc_docking.opt.blocks.penalties`).
 
 A block also states its part of the *nonlinear* problem's violation for the SCP's merit
 (:meth:`Block.violation`): from the model's functions at a trajectory (:class:`NonlinearPoint`,
-evaluated by the model, e.g. :class:`~mpc_docking.docking.DockingLinearizer`), the scaled L1
+evaluated by the model, e.g. :class:`~mpc_docking.guidance.docking.DockingLinearizer`), the scaled L1
 violation of its constraints and the largest single one (:class:`Violation`); a block whose
 constraints the subproblem states exactly (linear dynamics, bounds on the controls) or that
 has none (costs) has no violation term.

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from mpc_docking.docking_kernels import terminal_functions, thrust_frames
+from mpc_docking.guidance.docking_kernels import terminal_functions, thrust_frames
 from mpc_docking.models.attitude import (
     rotate_transpose_jacobian,
     rotation_matrix,
@@ -118,7 +118,7 @@ class DockingModel:
     mass_kg: float
     max_thrust_N: float | FloatArray
     """Thrust bound per body axis, N: one for all, or one per axis (3,) after a thruster
-    axis degraded (:meth:`~mpc_docking.controller.MpcController.set_actuator_limits`)."""
+    axis degraded (:meth:`~mpc_docking.control.controller.MpcController.set_actuator_limits`)."""
     max_torque_Nm: float
     inertia_servicer: FloatArray
     inertia_target: FloatArray
@@ -593,7 +593,7 @@ class DockingLinearizer:
                          mid: FloatArray, terminal: FloatArray) -> NonlinearPoint:
         """The model's functions at ``ref`` that the blocks' violations are measured on:
         ``defects`` of the attitude dynamics, ``body`` the body-frame thrust at the interval
-        starts and ends (:func:`~mpc_docking.docking_kernels.thrust_frames`), ``mid`` the
+        starts and ends (:func:`~mpc_docking.guidance.docking_kernels.thrust_frames`), ``mid`` the
         interval midpoints' positions, ``terminal`` the terminal residuals."""
         m = self.model
         point = NonlinearPoint(

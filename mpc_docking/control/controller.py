@@ -28,7 +28,7 @@ elliptic functions, :func:`predict_target_fast`; DOP853 where that is ill-condit
 
 Initial plan (:meth:`MpcController.initialize`, before the loop): point mode runs the SCP
 from the fly-around guess; synchronized mode runs the multi-start of
-:mod:`mpc_docking.synchronized` (guesses that follow the target's rotation, one per roll
+:mod:`mpc_docking.guidance.synchronized` (guesses that follow the target's rotation, one per roll
 about the docking axis at capture and turn direction, screened by a short SCP on a grid of
 half the horizon's intervals, the best finished on the horizon grid to a convergence
 test).  It is the only multi-start: the control steps only
@@ -52,9 +52,9 @@ it, solve, fallback, time budget, the :class:`ControlStep` record) is
   docking subproblem, linearized about the shifted plan;
 * :class:`RendezvousController` (dof 3, Bevilacqua et al.): the attitude is held in LVLH and
   the problem is convex, so one solve of the *same* convex subproblem the open-loop
-  :class:`~mpc_docking.rendezvous.RendezvousPlanner` solves (``attitude=False``,
+  :class:`~mpc_docking.guidance.rendezvous.RendezvousPlanner` solves (``attitude=False``,
   ``thrust_box="lvlh"``, ``keepout=False``, ``terminal="state"``, the cost's thrust cost),
-  built and solved by that planner (:meth:`~mpc_docking.rendezvous.RendezvousPlanner.
+  built and solved by that planner (:meth:`~mpc_docking.guidance.rendezvous.RendezvousPlanner.
   solve_on_grid`) on the shrinking horizon from the current estimate.  The final time is
   fixed (no re-scheduling) and the horizon nodes are control instants (see
   :meth:`RendezvousController.grid`).
@@ -70,8 +70,22 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.docking import CorridorSettings, DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import (
+    CorridorSettings,
+    DockingLinearizer,
+    DockingModel,
+    docking_model,
+)
+from mpc_docking.guidance.planner import fly_around_guess, interpolate_nodes
+from mpc_docking.guidance.rendezvous import RendezvousCost, RendezvousPlanner
+from mpc_docking.guidance.synchronized import (
+    MultiStartResult,
+    MultiStartSettings,
+    Screening,
+    solve_multistart,
+    synchronized_guesses,
+)
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.discretization import intervals_for_rate
@@ -85,16 +99,7 @@ from mpc_docking.opt.solvers import (
     require_solver,
     with_changes,
 )
-from mpc_docking.planner import fly_around_guess, interpolate_nodes
-from mpc_docking.rendezvous import RendezvousCost, RendezvousPlanner
 from mpc_docking.scenario import Scenario
-from mpc_docking.synchronized import (
-    MultiStartResult,
-    MultiStartSettings,
-    Screening,
-    solve_multistart,
-    synchronized_guesses,
-)
 
 FloatArray = NDArray[np.float64]
 DockingMode = Literal["point", "synchronized"]
@@ -285,7 +290,7 @@ class RecedingHorizonController:
 
     def start_from(self, t: FloatArray, plan: Trajectory) -> None:
         """Start from a given plan instead of :meth:`initialize`: node times ``t`` (absolute,
-        s) and the plan on them (e.g. a :class:`~mpc_docking.planner.Plan`'s ``t`` and
+        s) and the plan on them (e.g. a :class:`~mpc_docking.guidance.planner.Plan`'s ``t`` and
         ``trajectory``); the first :meth:`step` shifts it onto its horizon grid."""
         self._plan, self._plan_t = plan, np.asarray(t, dtype=float)
 
@@ -398,8 +403,8 @@ class MpcController(RecedingHorizonController):
         :func:`~mpc_docking.opt.solvers.mpc_solver`: PIQP, Clarabel with a corridor);
         ``corridor``: optional approach corridor (a cone about the target's rotating port
         axis on the last ``corridor.active_time_s`` before docking, see
-        :class:`~mpc_docking.docking.CorridorSettings`); ``multistart``: the synchronized
-        initial plan's multi-start (default :class:`~mpc_docking.synchronized.
+        :class:`~mpc_docking.guidance.docking.CorridorSettings`); ``multistart``: the synchronized
+        initial plan's multi-start (default :class:`~mpc_docking.guidance.synchronized.
         MultiStartSettings`)."""
         mpc = scenario.mpc
         model = docking_model(scenario)
@@ -503,7 +508,7 @@ class MpcController(RecedingHorizonController):
 
         Point mode: the SCP from the fly-around guess, run to convergence or
         ``max_iterations``.  Synchronized mode: the multi-start of
-        :mod:`mpc_docking.synchronized` (guesses that follow the target's rotation, one per
+        :mod:`mpc_docking.guidance.synchronized` (guesses that follow the target's rotation, one per
         roll about the docking axis at capture and turn direction, screened, the best
         finished to its convergence test, :attr:`multistart`); ``max_iterations`` is not
         used.  An unconverged plan is accepted when its nonlinear violation is below
@@ -595,7 +600,7 @@ class MpcController(RecedingHorizonController):
 
         The held controls are averaged over each new interval (the impulse of the previous
         plan is kept on every interval) and both the translation (exact HCW matrices of the
-        new grid) and the attitude (:meth:`~mpc_docking.docking.DockingLinearizer.project`)
+        new grid) and the attitude (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.project`)
         are rolled out from the estimate: a point that satisfies the subproblem's dynamics.
         The shifted reference (interpolated states, sampled controls) has defects on every
         interval, which ADMM had to remove first when started there (measured on the
@@ -769,7 +774,7 @@ RENDEZVOUS_HORIZON_INTERVALS = 60
 
 RENDEZVOUS_MPC_OSQP_MAX_ITER = 4000
 """ADMM iteration limit of OSQP in :class:`RendezvousController` (the open-loop
-rendezvous planner's is 100 000, :func:`~mpc_docking.rendezvous.rendezvous_settings`); a
+rendezvous planner's is 100 000, :func:`~mpc_docking.guidance.rendezvous.rendezvous_settings`); a
 capped solve is used when its residuals are below the settings' ``accept_residual``
 (1e-5: the next control period re-solves from the truth).  Measured on
 bevilacqua2008_case1 with the ``fuel_l1`` LP (N_h = 60): with the planner's limit many
@@ -784,9 +789,9 @@ same with 1e-7 residuals and a 20 000-iteration rescue."""
 
 def rendezvous_mpc_settings(name: SolverName) -> SolverSettings:
     """The convex solver settings of :class:`RendezvousController`: the rendezvous
-    planner's (:func:`~mpc_docking.rendezvous.rendezvous_settings`), with OSQP's iterations
+    planner's (:func:`~mpc_docking.guidance.rendezvous.rendezvous_settings`), with OSQP's iterations
     capped at :data:`RENDEZVOUS_MPC_OSQP_MAX_ITER` per control step."""
-    from mpc_docking.rendezvous import rendezvous_settings
+    from mpc_docking.guidance.rendezvous import rendezvous_settings
 
     return with_changes(rendezvous_settings(name), RENDEZVOUS_MPC_SETTINGS.get(name, {}),
                         rendezvous_mpc_settings)
@@ -806,7 +811,7 @@ class RendezvousController(RecedingHorizonController):
     required final state at the fixed final time ``tf``, on the horizon :meth:`grid`, about
     the previous plan shifted onto it, and returns the first interval's force.  The
     objective is divided by one normalization, computed once from the initial state on
-    the initial horizon (:meth:`~mpc_docking.rendezvous.RendezvousPlanner.
+    the initial horizon (:meth:`~mpc_docking.guidance.rendezvous.RendezvousPlanner.
     cost_normalization`): the terminal conditions' exact penalty then stays exact as the
     distance to go shrinks (a per-step normalization would scale the fuel cost up with
     1 / distance and let the penalty give the last centimetres away).

@@ -46,8 +46,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from mpc_docking.docking import CorridorSettings
-from mpc_docking.io import atomic_write_bytes, atomic_write_text, write_json
+from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.opt.backends import REGISTRY, STUDY_ONLY
 from mpc_docking.opt.backends.clarabel import ClarabelBackend
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
@@ -71,9 +70,10 @@ from mpc_docking.opt.solvers import (
     default_settings,
 )
 from mpc_docking.scenario import Scenario
+from mpc_docking.util.io import atomic_write_bytes, atomic_write_text, write_json
 
 if TYPE_CHECKING:
-    from mpc_docking.controller import MpcController
+    from mpc_docking.control.controller import MpcController
 
 Mode = Literal["point", "synchronized", "corridor"]
 MODES: tuple[Mode, ...] = ("point", "synchronized", "corridor")
@@ -178,7 +178,7 @@ def _controller(scenario: Scenario, mode: Mode, t_dock: float, solver: SolverNam
                 backend: str | None = None) -> MpcController:
     """The controller ``run_closed_loop`` would build for ``mode`` (its keep-out margin
     included), on the study backend ``backend`` when given."""
-    from mpc_docking.controller import MpcController
+    from mpc_docking.control.controller import MpcController
     from mpc_docking.sim.closed_loop import keepout_margin
 
     ctrl = MpcController(scenario, t_dock=t_dock, solver=solver, mode=run_mode(mode),
@@ -406,7 +406,7 @@ def compare_solvers(scenario: Scenario, solvers: Sequence[str], *,
                     max_subproblems: int = 0) -> StudyResult:
     """Run the study (module docstring); ``stride``: re-solve every stride-th record;
     ``max_subproblems``: then at most this many per corpus, spread evenly (0: all)."""
-    from mpc_docking.run_job import scheduled_docking_time
+    from mpc_docking.jobs.run import scheduled_docking_time
 
     td = scheduled_docking_time(scenario, t_dock)
     vs, skipped = variants(check_solver_names(solvers))
@@ -585,7 +585,7 @@ def write_outputs(result: StudyResult, scenario: Scenario, out: Path) -> list[Pa
 
 def load_outputs(out: Path) -> StudyResult:
     """The study saved by :func:`write_outputs` in ``out`` (comparison.json and .csv), to
-    re-render its PDF with the current report code (``python -m mpc_docking.solver_study
+    re-render its PDF with the current report code (``python -m mpc_docking.studies.solver_study
     DIR``) without re-solving anything."""
     import pandas as pd
 
@@ -610,7 +610,7 @@ def load_outputs(out: Path) -> StudyResult:
 
 
 def _rerender(argv: Sequence[str] | None = None) -> int:
-    """``python -m mpc_docking.solver_study DIR SCENARIO``: comparison.pdf of a saved study
+    """``python -m mpc_docking.studies.solver_study DIR SCENARIO``: comparison.pdf of a saved study
     re-rendered (the solves are not repeated)."""
     import sys
 
@@ -618,7 +618,7 @@ def _rerender(argv: Sequence[str] | None = None) -> int:
 
     args = list(sys.argv[1:] if argv is None else argv)
     if len(args) != 2:
-        print("usage: python -m mpc_docking.solver_study STUDY_DIR SCENARIO", file=sys.stderr)
+        print("usage: python -m mpc_docking.studies.solver_study STUDY_DIR SCENARIO", file=sys.stderr)
         return 2
     out = Path(args[0])
     result = load_outputs(out)

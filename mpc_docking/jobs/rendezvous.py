@@ -3,7 +3,7 @@
 ``mpc-docking plan`` and ``mpc-docking run`` dispatch here for ``dof = 3`` scenarios.
 
 * :func:`execute_rendezvous_plan`: the open-loop optimum of one rendezvous cost
-  (:class:`~mpc_docking.rendezvous.RendezvousPlanner`), verified by re-simulation, with the
+  (:class:`~mpc_docking.guidance.rendezvous.RendezvousPlanner`), verified by re-simulation, with the
   paper's Table 2 row and the fuel optimum at the paper's tf beside it;
   :func:`write_rendezvous_plan_outputs` writes ``summary.json``, ``trajectory.npz``,
   ``scenario.toml`` and ``report.pdf``.
@@ -21,7 +21,7 @@ leaves no partial output.
 
 Final time.  ``plan``: ``--tf``, else the scenario's ``tf_s``; else ``time_fuel`` searches
 tf over ``[tf_min_s, tf_max_s]`` (its optimum is the minimum time, see
-:mod:`mpc_docking.rendezvous`) and the other costs use the paper's tf of the case (Table 2),
+:mod:`mpc_docking.guidance.rendezvous`) and the other costs use the paper's tf of the case (Table 2),
 else ``tf_max_s``.  ``run``: always a fixed final time, ``--tf``, else the scenario's
 ``tf_s``, else the paper's tf of the case, else ``tf_max_s`` (:func:`fixed_final_time`).
 """
@@ -37,11 +37,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mpc_docking.controller import RENDEZVOUS_HORIZON_INTERVALS
+from mpc_docking.control.controller import RENDEZVOUS_HORIZON_INTERVALS
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
-from mpc_docking.opt.solvers import SolverName
-from mpc_docking.rendezvous import (
+from mpc_docking.guidance.rendezvous import (
     RENDEZVOUS_COSTS,
     PaperResult,
     RendezvousCost,
@@ -51,8 +49,10 @@ from mpc_docking.rendezvous import (
     TfSearchResult,
     paper_table2,
 )
+from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import RendezvousRunResult, run_rendezvous_closed_loop
+from mpc_docking.util.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
 
 TfSource = Literal["option", "scenario", "search", "paper", "tf_max"]
 PLAN_TOLERANCES = {
@@ -217,7 +217,7 @@ def execute_rendezvous_plan(
     cost : str, optional
         One of ``fuel``, ``fuel_l1``, ``energy``, ``time_fuel`` (default: the scenario's).
     solver : {"clarabel", "osqp", "piqp"}
-        OSQP cannot solve the ``fuel`` SOCP (:class:`~mpc_docking.rendezvous.
+        OSQP cannot solve the ``fuel`` SOCP (:class:`~mpc_docking.guidance.rendezvous.
         RendezvousError`).
     tf : float, optional
         Fixed final time, s (default: see the module docstring).

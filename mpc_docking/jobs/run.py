@@ -3,7 +3,7 @@
 :func:`execute_run` flies the docking (:func:`mpc_docking.sim.closed_loop.run_closed_loop`);
 :func:`write_run_outputs` writes ``summary.json``, ``log.parquet``, ``scenario.toml`` and the
 report atomically, after everything has been computed and rendered.  Dof-3 rendezvous runs
-are :func:`mpc_docking.rendezvous_job.execute_rendezvous_run` (``mpc-docking run``
+are :func:`mpc_docking.jobs.rendezvous.execute_rendezvous_run` (``mpc-docking run``
 dispatches on the scenario's dof).
 """
 
@@ -16,12 +16,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
 
-from mpc_docking.docking import CorridorSettings
-from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
+from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.opt.solvers import SolverName
-from mpc_docking.progress import ProgressCallback
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
+from mpc_docking.util.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
+from mpc_docking.util.progress import ProgressCallback
 
 
 def scheduled_docking_time(scenario: Scenario, tf: float | None = None) -> float:
@@ -79,7 +79,7 @@ def write_run_outputs(result: RunResult, scenario: Scenario, out: Path, *,
     ``report_error`` and no report.pdf is written (the caller reports the failure).
     summary.json's ``timing`` holds the wall times of the start-up (``startup_s``, given by
     the command line: from the process start to the start of the flight, see
-    :func:`~mpc_docking.provenance.process_age_s`; absent when not given), of the flight
+    :func:`~mpc_docking.util.provenance.process_age_s`; absent when not given), of the flight
     (``flight_s``, the run's ``wall_time_s``: the initial plan, then the control steps) and
     of rendering the report (``report_s``, imports included), s.
     """

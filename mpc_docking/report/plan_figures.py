@@ -16,9 +16,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.docking import DockingModel, docking_point_errors
+from mpc_docking.guidance.docking import DockingModel, docking_point_errors
+from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.models.frames import body_to_lvlh, point_lvlh
-from mpc_docking.verify import Resimulation
 
 FloatArray = NDArray[np.float64]
 COMPONENT_STYLES = ("--", "-.", "-")

@@ -18,99 +18,26 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mpc_docking.figures import (
+from mpc_docking.guidance.plan_summary import (
+    PAPER_TABLE2_S,
+    SYNC_TOLERANCES,
+    TOLERANCES,
+    PlanSummary,
+)
+from mpc_docking.guidance.planner import Plan, Planner, TfSearch, resample
+from mpc_docking.guidance.verify import Resimulation, resimulate
+from mpc_docking.opt.scp import ScpSettings, ScpStatus
+from mpc_docking.opt.solvers import SolverName, plan_solver
+from mpc_docking.report.plan_figures import (
     figure_control_comparison,
     figure_controls,
     figure_cost_vs_tf,
     figure_docking_points,
     figure_trajectory_3d,
 )
-from mpc_docking.io import atomic_savez, atomic_write_bytes, write_json
-from mpc_docking.opt.scp import ScpSettings, ScpStatus
-from mpc_docking.opt.solvers import SolverName, plan_solver
-from mpc_docking.planner import Plan, Planner, TfSearch, resample
-from mpc_docking.progress import ProgressCallback
 from mpc_docking.scenario import Scenario
-from mpc_docking.verify import Resimulation, resimulate
-
-PAPER_TABLE2_S = {50: 105.0, 210: 2 * 3600 + 52 * 60 + 9.0, 420: 7 * 3600 + 44 * 60 + 26.0}
-"""Michael et al. (2013), Table 2: OCPID-DAE1 SQP computing times, s."""
-TOLERANCES = {
-    "docking_position_error_m": 1e-6,
-    "docking_velocity_error_mps": 1e-7,
-    "min_separation_margin_m": -1e-3,
-    "bound_rtol": 1e-6,
-}
-"""Verification tolerances of the re-simulated plan (position, velocity, keep-out margin)."""
-
-
-@dataclass(frozen=True)
-class PlanSummary:
-    """The figures of one plan, as written to ``summary.json`` (SI units)."""
-
-    scenario: str
-    scenario_file: str
-    """The scenario file as given; a copy is written beside the results as scenario.toml."""
-    attitude_frame: str
-    status: str
-    """``converged`` (the SCP's convergence test on an accurate solve), ``stalled`` (the
-    trust weight at its bound without an accurate small step) or ``not_converged``
-    (iteration limit); :attr:`scp_reason` says why.  ``verified`` checks the re-simulation."""
-    verified: bool
-    """Re-simulation within the verification tolerances (docking errors, keep-out, bounds)."""
-    N: int
-    solver: str
-    iterations: int
-    """SCP iterations on the grid N (after the coarse-grid ones, if any)."""
-    coarse_iterations: int
-    """SCP iterations of the coarse-to-fine continuation's coarse-grid solve (0: none)."""
-    solve_time_s: float
-    """Wall time of the whole plan (problem build and compile, tf search), s."""
-    resolve_time_s: float
-    """Wall time of a second fixed-tf solve with the problem already built, s."""
-    cost: float
-    cost_thrust: float
-    cost_torque: float
-    tf_s: float
-    tf_free: bool
-    delta_v_mps: float
-    docking_position_error_m: float
-    docking_velocity_error_mps: float
-    min_separation_m: float
-    keepout_m: float
-    max_body_thrust_N: float
-    max_torque_Nm: float
-    max_violation: float
-    """Largest nonlinear constraint violation of the discrete solution."""
-    paper_time_s: float | None
-    """The paper's Table 2 computing time for this N, if listed, s."""
-    tf_search_tf_s: list[float]
-    tf_search_cost: list[float]
-    tf_search_converged: list[bool]
-    """Per search sample: converged (sweep points to the screening tolerances), or not
-    (capped or abandoned: its cost is no optimum)."""
-    tf_search_n_intervals: int | None
-    created_utc: str
-    """When the plan was computed (ISO 8601, UTC); the report's date."""
-    solver_settings: dict[str, Any]
-    scp_settings: dict[str, Any]
-    scp_history: list[dict[str, Any]]
-    """One entry per SCP iteration of the final plan (``ScpIteration`` fields)."""
-    scp_reason: str = ""
-    """Why the final plan's SCP ended unconverged (empty when converged)."""
-    mode: str = "point"
-    """Docking conditions of the plan: ``point`` (the docking points meet, the paper's) or
-    ``synchronized`` (also the ports antiparallel and the angular velocities equal at tf:
-    the multi-start of :func:`mpc_docking.synchronized.plan_synchronized`, the closed
-    loop's default conditions)."""
-    verification: str = ""
-    """Why the plan is not verified: each failed check with its figures (empty when
-    verified; :func:`verification_failures`)."""
-    fallback_solves: int = 0
-    """Subproblems the solver ended without an accurate solution that the settings'
-    ``fallback`` (Clarabel, for the point-mode planner's PIQP) solved again: the tf search,
-    the plan and its re-solve, on the plan's grid and its coarse grid (the ``compare``
-    grids' plans are not counted)."""
+from mpc_docking.util.io import atomic_savez, atomic_write_bytes, write_json
+from mpc_docking.util.progress import ProgressCallback
 
 
 @dataclass(frozen=True)
@@ -157,16 +84,16 @@ def execute_plan(
     compare : tuple of int
         Other grid sizes to solve at the same tf for the Fig. 4 comparison.
     progress : callable, optional
-        Passed to the tf search (:meth:`~mpc_docking.planner.Planner.search_tf`).
+        Passed to the tf search (:meth:`~mpc_docking.guidance.planner.Planner.search_tf`).
     mode : {"point", "synchronized"}
         Docking conditions.  ``synchronized``: the synchronized open-loop optimum
-        (:func:`~mpc_docking.synchronized.plan_synchronized`) at the fixed tf (``tf``, else
+        (:func:`~mpc_docking.guidance.synchronized.plan_synchronized`) at the fixed tf (``tf``, else
         the scenario's ``tf_s``, else ``tf_max_s``: the closed loop's docking time, so a
         run's report can be held against it); no tf search and no grid comparison; the
         warm re-solve is the fine-grid SCP started at the plan.
     ipopt : bool
         Cross-check the plan with CasADi/IPOPT on the same discretization
-        (:func:`~mpc_docking.nlp.solve_docking_nlp`, started at the plan).
+        (:func:`~mpc_docking.guidance.nlp.solve_docking_nlp`, started at the plan).
     """
     N = n_intervals or scenario.maneuver.n_intervals
     settings = scp or ScpSettings()
@@ -248,14 +175,6 @@ def execute_plan(
     return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary, check)
 
 
-SYNC_TOLERANCES = {"attitude_rad": 1e-5, "rate_radps": 1e-6}
-"""Verification tolerances of a synchronized plan's terminal conditions at tf in the
-re-simulation: port misalignment and angular-velocity mismatch.  Ten times the finishing
-SCP's violation tolerance (``MultiStartSettings.tol_violation`` = 1e-6 rad, rad/s) for the
-angle, which is the arccos of a near-1 product and so loses half the digits of the
-re-simulation; the rate as the SCP's tolerance itself."""
-
-
 def verification_failures(planner: Planner, plan: Plan, resim: Resimulation,
                           sync: bool) -> list[str]:
     """The verification checks the re-simulated plan fails, each with its figures (empty:
@@ -311,11 +230,11 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
     """The synchronized optimum at ``tf`` (s) as a :class:`Plan`, the wall time of its warm
     re-solve (s: the fine-grid SCP started at the plan, problem built) and the multi-start's
     SCP iterations (on the coarse grid when refined)."""
-    from mpc_docking.docking import DockingLinearizer
+    from mpc_docking.guidance.docking import DockingLinearizer
+    from mpc_docking.guidance.synchronized import SYNC_SCALING, plan_synchronized
     from mpc_docking.opt.direct import DirectSubproblem
     from mpc_docking.opt.problem import SubproblemSpec
     from mpc_docking.opt.scp import solve_scp
-    from mpc_docking.synchronized import SYNC_SCALING, plan_synchronized
 
     model, N = planner.model, planner.n_intervals
     sp = plan_synchronized(model, N, tf, solver=planner.solver_settings)
@@ -338,9 +257,9 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
 
 
 def _synchronized_scp_settings() -> ScpSettings:
-    """The SCP settings :func:`~mpc_docking.synchronized.plan_synchronized` finishes a plan
+    """The SCP settings :func:`~mpc_docking.guidance.synchronized.plan_synchronized` finishes a plan
     with (those of the multi-start's finishing runs)."""
-    from mpc_docking.synchronized import MultiStartSettings
+    from mpc_docking.guidance.synchronized import MultiStartSettings
 
     cfg = MultiStartSettings()
     return ScpSettings(max_iterations=cfg.max_iterations, tol_decrease=cfg.tol_decrease,
@@ -351,7 +270,7 @@ def _ipopt_cross_check(scenario: Scenario, plan: Plan, synchronized: bool) -> di
     """IPOPT on the planner's discretization at the plan's N and tf, started at the plan
     (a local optimum nearby would show as J/J_ipopt > 1); any failure is recorded, not
     raised (the plan stands on its own)."""
-    from mpc_docking.nlp import solve_docking_nlp
+    from mpc_docking.guidance.nlp import solve_docking_nlp
 
     N = plan.t.size - 1
     try:

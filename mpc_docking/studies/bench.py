@@ -24,15 +24,15 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from mpc_docking.guidance.plan_summary import PAPER_TABLE2_S
 from mpc_docking.opt.solvers import POINT_PLAN_SOLVER, SOLVERS, SolverName
-from mpc_docking.plan_job import PAPER_TABLE2_S
 from mpc_docking.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
-    from mpc_docking.controller import ControlStep
-    from mpc_docking.planner import Plan
+    from mpc_docking.control.controller import ControlStep
+    from mpc_docking.guidance.planner import Plan
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_PLAN_SCENARIO = ROOT / "scenarios" / "michael2013_tumbling.toml"
 DEFAULT_RUN_SCENARIO = ROOT / "scenarios" / "tumbling_target.toml"
 RENDEZVOUS_SCENARIOS = tuple(ROOT / "scenarios" / f"bevilacqua2008_case{i}.toml" for i in (1, 2, 3))
@@ -63,8 +63,8 @@ def bench_plan(
 ) -> str:
     """Planner timings against the paper's Table 2 and IPOPT (see the module docstring):
     for each grid, a row per solver, then IPOPT once; the ratios are to that IPOPT median."""
-    from mpc_docking.nlp import NlpResult, casadi_available, solve_docking_nlp
-    from mpc_docking.planner import Planner
+    from mpc_docking.guidance.nlp import NlpResult, casadi_available, solve_docking_nlp
+    from mpc_docking.guidance.planner import Planner
 
     sc = scenario or load_scenario(DEFAULT_PLAN_SCENARIO)
     use_ipopt = ipopt and casadi_available()
@@ -143,7 +143,7 @@ def bench_run(
     solvers: Sequence[SolverName] = SOLVERS,
 ) -> str:
     """Closed-loop timings per solver on the default scenario (see the module docstring)."""
-    from mpc_docking.run_job import execute_run
+    from mpc_docking.jobs.run import execute_run
 
     sc = scenario or load_scenario(DEFAULT_RUN_SCENARIO)
     lines = [
@@ -189,9 +189,9 @@ def bench_rendezvous(
     noise: Sequence[bool] = (False, True), solver: SolverName = "clarabel",
 ) -> str:
     """The second seed's Table 2 beside ours and the fuel optimum at the paper's tf, then
-    the closed loop (:func:`~mpc_docking.rendezvous_job.execute_rendezvous_run`) of every
+    the closed loop (:func:`~mpc_docking.jobs.rendezvous.execute_rendezvous_run`) of every
     case per cost and navigation setting (``closed_loop_costs=()`` skips it)."""
-    from mpc_docking.rendezvous import format_rendezvous_table, rendezvous_table
+    from mpc_docking.guidance.rendezvous import format_rendezvous_table, rendezvous_table
 
     scenarios = [load_scenario(p) for p in RENDEZVOUS_SCENARIOS]
     rows = rendezvous_table(scenarios, n_intervals=n_intervals, fuel_n_intervals=fuel_n_intervals)
@@ -210,7 +210,7 @@ def bench_rendezvous_closed_loop(
 ) -> str:
     """Closed-loop rendezvous per case, cost and navigation: final errors, delta-v against
     the open-loop optimum of the same cost and tf, controller wall time per step."""
-    from mpc_docking.rendezvous_job import execute_rendezvous_run
+    from mpc_docking.jobs.rendezvous import execute_rendezvous_run
 
     scs = list(scenarios) if scenarios is not None else [
         load_scenario(p) for p in RENDEZVOUS_SCENARIOS]

@@ -49,8 +49,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.docking import DockingLinearizer, DockingModel
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import DockingLinearizer, DockingModel
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.discretization import discretize_attitude
@@ -71,7 +71,7 @@ FloatArray = NDArray[np.float64]
 SCREEN_TOL_DECREASE = 1e-3
 SCREEN_TOL_VIOLATION = 1e-5
 """Convergence tolerances of a screening run (relative predicted decrease, largest
-violation): those of the planner's tf sweep (``mpc_docking.planner.SWEEP_TOL_*``); the
+violation): those of the planner's tf sweep (``mpc_docking.guidance.planner.SWEEP_TOL_*``); the
 screening only ranks the basins, the finishing runs use the full tolerances."""
 ROLL_STARTS = 4
 """Rolls about the docking axis at capture tried by the multi-start, ``2 pi k / ROLL_STARTS``
@@ -259,7 +259,7 @@ def synchronized_guess(
 
     ``x0``, ``xa0``: the servicer's translational and attitude state at ``t[0]``;
     ``target``: the target prediction on ``t``.  The translation flies a great circle
-    around the keep-out sphere (:func:`mpc_docking.planner.fly_around_guess`'s path) to
+    around the keep-out sphere (:func:`mpc_docking.guidance.planner.fly_around_guess`'s path) to
     the docking position of the guess's final attitude; the thrusts are zero (the HCW
     dynamics are constraints of the subproblem, the first iterations pull the path onto
     them)."""
@@ -287,7 +287,7 @@ def great_circle_path(rho0: FloatArray, rho_f: FloatArray, t: FloatArray,
                       min_radius: float) -> FloatArray:
     """Positions (K, 3) along a great circle from ``rho0`` to ``rho_f`` (smoothstep in time),
     the radius shrinking from ``|rho0|`` to ``|rho_f|`` and at least ``min_radius`` before
-    the end (the path of :func:`mpc_docking.planner.fly_around_guess`)."""
+    the end (the path of :func:`mpc_docking.guidance.planner.fly_around_guess`)."""
     tau = (t - t[0]) / max(float(t[-1] - t[0]), 1e-9)
     s = 3.0 * tau**2 - 2.0 * tau**3
     u0, uf = rho0 / np.linalg.norm(rho0), rho_f / np.linalg.norm(rho_f)
@@ -316,7 +316,7 @@ class MultiStartSettings:
     SCP, the best ones are solved to convergence, the best converged plan is kept.
 
     The screening rules are those of the final-time sweep
-    (:meth:`mpc_docking.planner.Planner.search_tf`): the basins differ by several percent
+    (:meth:`mpc_docking.guidance.planner.Planner.search_tf`): the basins differ by several percent
     (measured: 12.70 against 15.75 on a triaxial target, 44.2 against 48.3 on a 3.4 deg/s
     tumble), so a loosely converged screening ranks them."""
 
@@ -597,14 +597,14 @@ def plan_synchronized(
     multi-start (:func:`solve_multistart`) on ``n_intervals`` equal intervals, or, for a
     finer grid than ``coarse_intervals``, on that coarse grid first and the best plan
     resampled and solved to convergence on the fine one (the planner's coarse-to-fine
-    continuation).  The same discretization as :func:`mpc_docking.nlp.solve_docking_nlp`
+    continuation).  The same discretization as :func:`mpc_docking.guidance.nlp.solve_docking_nlp`
     with ``synchronized=True``.
 
     Raises :class:`~mpc_docking.errors.MpcDockingError` when no start gives a usable plan.
     """
+    from mpc_docking.guidance.planner import resample
     from mpc_docking.opt.direct import DirectSubproblem
     from mpc_docking.opt.solvers import planner_solver_settings
-    from mpc_docking.planner import resample
 
     cfg = settings or MultiStartSettings()
     solver = solver or planner_solver_settings("clarabel")

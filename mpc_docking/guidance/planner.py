@@ -37,8 +37,8 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.opt.direct import DirectSubproblem
@@ -57,8 +57,8 @@ from mpc_docking.opt.solvers import (
     planner_solver_settings,
     require_solver,
 )
-from mpc_docking.progress import ProgressEvent
 from mpc_docking.scenario import Scenario
+from mpc_docking.util.progress import ProgressEvent
 
 FloatArray = NDArray[np.float64]
 
@@ -243,7 +243,7 @@ class Planner:
             Planner used for the sweep and refinement (default :attr:`coarse`, else this one).
         progress : callable, optional
             Called after every final time tried with a
-            :class:`~mpc_docking.progress.ProgressEvent` (stage ``tf_search``: final times
+            :class:`~mpc_docking.util.progress.ProgressEvent` (stage ``tf_search``: final times
             tried, the sweep's size, the tf just tried, ``sweep`` or ``refine``).
         """
         t0 = time.perf_counter()

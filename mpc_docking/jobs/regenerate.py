@@ -2,9 +2,9 @@
 
 ::
 
-    python -m mpc_docking.report.regenerate [OUT_DIR]        # default: reports/
-    python -m mpc_docking.report.regenerate --only tumbling_target_run [OUT_DIR]
-    python -m mpc_docking.report.regenerate --run RUN_DIR --plan PLAN_DIR   # one run report
+    python -m mpc_docking.jobs.regenerate [OUT_DIR]        # default: reports/
+    python -m mpc_docking.jobs.regenerate --only tumbling_target_run [OUT_DIR]
+    python -m mpc_docking.jobs.regenerate --run RUN_DIR --plan PLAN_DIR   # one run report
                                                             # against its reference plan
 
 For each entry of :data:`REPORTS` it runs the job (``python -m mpc_docking plan|run ...``,
@@ -28,8 +28,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from mpc_docking.io import atomic_write_bytes
 from mpc_docking.report.builder import collect_provenance
+from mpc_docking.util.io import atomic_write_bytes
 
 __all__ = ["REPORTS", "ReportJob", "main", "regenerate"]
 
@@ -195,7 +195,7 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
         "`reports/<scenario>/…` (ignored by git). The PDFs committed here were all "
         f"regenerated from **one commit, `{commit}`{state}**, by",
         "",
-        "    python -m mpc_docking.report.regenerate reports/",
+        "    python -m mpc_docking.jobs.regenerate reports/",
         "",
         "which runs each command below, re-renders each report with its cross-references "
         "(a run against the plan of the same scenario and tf; a plan against the plan with "
@@ -225,7 +225,7 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: see the module docstring."""
-    parser = argparse.ArgumentParser(prog="python -m mpc_docking.report.regenerate",
+    parser = argparse.ArgumentParser(prog="python -m mpc_docking.jobs.regenerate",
                                      description=__doc__.split("\n\n")[0] if __doc__ else "")
     parser.add_argument("out_dir", nargs="?", type=Path, default=Path("reports"))
     parser.add_argument("--only", action="append", default=[],

@@ -17,7 +17,7 @@ cost           objective                                convex program
 =============  =======================================  ===============================
 
 :meth:`RendezvousPlanner.solve_on_grid` is the general solve (any grid, any initial state);
-the closed-loop :class:`~mpc_docking.controller.RendezvousController` calls it on its
+the closed-loop :class:`~mpc_docking.control.controller.RendezvousController` calls it on its
 shrinking horizon from each navigation estimate: the controller is a configuration of this
 planner, not a second formulation.
 
@@ -50,8 +50,8 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
-from mpc_docking.docking import hcw_interval_matrices
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import hcw_interval_matrices
 from mpc_docking.models.hcw import continuous_matrices
 from mpc_docking.opt.backends import solves_socp
 from mpc_docking.opt.direct import DirectSubproblem
@@ -423,7 +423,7 @@ class RendezvousPlanner:
 
         The general solve behind :meth:`solve_fixed_tf` (a uniform grid from the scenario's
         initial state) and the receding-horizon controller
-        (:class:`~mpc_docking.controller.RendezvousController`: a shrinking, non-uniform
+        (:class:`~mpc_docking.control.controller.RendezvousController`: a shrinking, non-uniform
         horizon from the current estimate).
 
         Parameters

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
-from mpc_docking.docking import DockingModel, docking_point_errors
+from mpc_docking.guidance.docking import DockingModel, docking_point_errors
 from mpc_docking.models.attitude import attitude_rhs, normalize_quaternion
 from mpc_docking.models.frames import body_to_lvlh
 from mpc_docking.models.hcw import continuous_matrices

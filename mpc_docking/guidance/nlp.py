@@ -1,7 +1,7 @@
 """Independent NLP transcription of the docking problem, solved by IPOPT through CasADi.
 
 This module cross-checks the successive-convexification planner
-(:class:`mpc_docking.planner.Planner`): it solves the *same* discretization of the 6-DOF
+(:class:`mpc_docking.guidance.planner.Planner`): it solves the *same* discretization of the 6-DOF
 tumbling-target docking problem of Michael et al. (2013) as one nonlinear program, with an
 interior-point method and the exact Hessian of the Lagrangian (CasADi algorithmic
 differentiation), instead of a sequence of convex subproblems.  Agreement of the two local
@@ -29,13 +29,13 @@ Discretization (identical to the planner's)
   angular velocities equal at ``tf``, in attitude-reference-frame components,
   ``R(q_N) d_S / (|d_S| |q_N|^2) = -R_T d_T / |d_T|`` and ``R(q_N) w_N / |q_N|^2 = R_T w_T``
   (the attitude of ``q`` is that of ``q / |q|``, as in
-  :meth:`mpc_docking.docking.DockingLinearizer._terminal`).
+  :meth:`mpc_docking.guidance.docking.DockingLinearizer._terminal`).
 * Path constraints: body-axis thrust box at both ends of each interval,
   ``|(C_k R(q_k))^T v_k|_inf <= v_max`` and ``|(C_{k+1} R(q_{k+1}))^T v_k|_inf <= v_max``;
   torque box ``|m_k|_inf <= m_max``; keep-out ``||rho||^2 >= r^2`` at the nodes ``1..N`` and at
   the interval midpoints (exact half-step HCW flow from ``x_k`` under ``v_k``).
 * Cost ``mu_tf tf + mu_v dt sum ||v_k||^2 + mu_m dt sum ||m_k||^2`` (as
-  :meth:`mpc_docking.planner.Planner.plan_fixed_tf`).
+  :meth:`mpc_docking.guidance.planner.Planner.plan_fixed_tf`).
 
 Transcription: multiple shooting.  All node states and all controls are decision variables
 (the initial node fixed by equal bounds, which IPOPT removes), and the dynamics are equality
@@ -64,8 +64,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.docking import DockingModel, docking_model
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.models.attitude import attitude_rhs, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference, lvlh_rate
 from mpc_docking.models.hcw import hcw_discrete
@@ -508,7 +508,7 @@ def solve_docking_nlp(
         Fixed final time, s.
     initial : Trajectory, optional
         Initial point for IPOPT (node states and controls, physical units).  Default:
-        :func:`mpc_docking.planner.fly_around_guess`, the planner's own initial guess.
+        :func:`mpc_docking.guidance.planner.fly_around_guess`, the planner's own initial guess.
         Its initial node is replaced by the scenario's initial state.
     warm_start : bool
         Add :data:`WARM_START_IPOPT_OPTIONS` (for ``initial`` at or near a local optimum,
@@ -518,7 +518,7 @@ def solve_docking_nlp(
     synchronized : bool
         Synchronized docking: also port axes antiparallel and angular velocities equal at
         tf.  The default initial point is then
-        :func:`mpc_docking.synchronized.synchronized_guess` (roll 0, short way).
+        :func:`mpc_docking.guidance.synchronized.synchronized_guess` (roll 0, short way).
 
     Returns
     -------
@@ -540,13 +540,13 @@ def solve_docking_nlp(
     N = n_intervals
     if initial is None:
         if synchronized:
-            from mpc_docking.synchronized import SyncStart, synchronized_guess
+            from mpc_docking.guidance.synchronized import SyncStart, synchronized_guess
 
             t = np.linspace(0.0, tf, N + 1)
             initial = synchronized_guess(model, t, model.x0, model.xa0_servicer,
                                          model.predict_target(t), SyncStart(0.0, False))
         else:
-            from mpc_docking.planner import fly_around_guess  # imports much more
+            from mpc_docking.guidance.planner import fly_around_guess  # imports much more
 
             initial = fly_around_guess(model, N, tf)
     if initial.xa is None or initial.m is None:
