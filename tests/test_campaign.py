@@ -27,12 +27,8 @@ from mpc_docking.campaign.envelope import (
 from mpc_docking.campaign.results import wilson_interval
 from mpc_docking.errors import MpcDockingError, ScenarioError
 from mpc_docking.scenario import Dispersions, Scenario, load_scenario, scenario_from_dict
-from mpc_docking.sim.plant import (
-    ActuatorErrors,
-    TruthPlant,
-    initial_truth_state,
-    plant_parameters_from_scenario,
-)
+from mpc_docking.sim.actuators import ActuatorErrors
+from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
 
 DATA = Path(__file__).parent / "data"
 SHORT = DATA / "campaign_short.toml"
@@ -285,15 +281,15 @@ def test_an_envelope_over_the_start_range_shows_the_range(short: Scenario) -> No
     axis was never shown)."""
     import dataclasses as dc
 
-    from mpc_docking.campaign.spec import CampaignSpec
     from mpc_docking.report.campaign import _envelope_figure
 
     axes = (parse_grid_axis("thrust=0.05:0.1:2"), parse_grid_axis("range=4:8:3"))
-    spec = CampaignSpec(short, SHORT.read_text(), str(SHORT), runs=1, seed=0, grid=axes)
     n = len(grid_cells(axes))
     cols = {"status": ["docked", "safe_hold"] * (n // 2), "cell": list(range(n))}
-    summary = {"physical_bound": dc.asdict(physical_bound(short)), "success_status": "docked"}
-    fig = _envelope_figure(cols, summary, spec)
+    summary = {"physical_bound": dc.asdict(physical_bound(short)), "success_status": "docked",
+               "grid_cells": {"names": [a.name for a in axes],
+                              "values": [list(c) for c in grid_cells(axes)]}}
+    fig = _envelope_figure(cols, summary, short)
     panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
     assert len(panels) == 2 and panels[1].get_ylabel() == "start range [m]"
     np.testing.assert_allclose(sorted(set(panels[1].collections[0].get_offsets()[:, 1])),

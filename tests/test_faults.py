@@ -23,10 +23,10 @@ from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim import closed_loop
+from mpc_docking.sim.actuators import ActuatorErrors
 from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import (
-    ActuatorErrors,
     PlantIntegrationError,
     StepResult,
     TruthPlant,

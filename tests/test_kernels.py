@@ -31,8 +31,9 @@ from mpc_docking.models.attitude import (
     skew,
 )
 from mpc_docking.opt.discretization import attitude_flow, discretize_attitude, rollout_attitude
+from mpc_docking.sim.interface import PlantParameters
 from mpc_docking.sim.orbit import gravity_acceleration_eci
-from mpc_docking.sim.plant import PlantParameters, _TruthRhs
+from mpc_docking.sim.plant import _TruthRhs
 
 FloatArray = NDArray[np.float64]
 EPS = float(np.finfo(float).eps)

@@ -27,6 +27,7 @@ from mpc_docking.models.attitude import (
 from mpc_docking.models.frames import point_lvlh, point_velocity_lvlh
 from mpc_docking.models.hcw import cw_state_transition, hcw_discrete
 from mpc_docking.scenario import Scenario
+from mpc_docking.sim.interface import PlantParameters
 from mpc_docking.sim.orbit import (
     circular_orbit_state,
     gravity_acceleration_eci,
@@ -36,7 +37,6 @@ from mpc_docking.sim.orbit import (
 )
 from mpc_docking.sim.plant import (
     TRUTH_STATE_SIZE,
-    PlantParameters,
     StepResult,
     TruthPlant,
     TruthState,

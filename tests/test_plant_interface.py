@@ -19,13 +19,7 @@ from mpc_docking.cli import main
 from mpc_docking.errors import MpcDockingError, ScenarioError
 from mpc_docking.scenario import Scenario, scenario_from_dict
 from mpc_docking.sim.closed_loop import run_closed_loop
-from mpc_docking.sim.interface import (
-    Plant,
-    PlantStep,
-    PlantTruth,
-    docking_errors_lvlh,
-    make_plant,
-)
+from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.orbit import lvlh_angular_velocity, lvlh_basis
 from mpc_docking.sim.plant import (
@@ -36,6 +30,7 @@ from mpc_docking.sim.plant import (
     relative_state,
     target_acceleration,
 )
+from mpc_docking.sim.plants import make_plant
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ROOT / "tests" / "data" / "short_docking.toml"

@@ -166,7 +166,7 @@ def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
 @pytest.mark.slow
 def test_reference_plan(record: report.RunRecord) -> None:
     """With the plan of the same docking: J/J_plan on page 1 and the overlay page."""
-    ref = report.run_tables.load_reference_plan(PLAN)
+    ref = report.records.load_reference_plan(PLAN)
     rec = report.run_record(_summary(), record.log, record.scenario, reference=ref)
     b = report.build_run_report(rec, PROVENANCE)
     assert "3 Planned and flown" in [t for t, _ in b.sections]

@@ -18,7 +18,7 @@ import pytest
 from mpc_docking import report
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.report import Provenance
-from mpc_docking.report.run_tables import initial_plan_reference, load_reference_plan
+from mpc_docking.report.records import initial_plan_reference, load_reference_plan
 
 DATA = Path(__file__).parent / "data"
 RUN = DATA / "run_small"

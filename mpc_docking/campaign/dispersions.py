@@ -24,7 +24,9 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mpc_docking.scenario import DISPERSION_TRUNCATION, Dispersions, RigidBody, Scenario
-from mpc_docking.sim.plant import ActuatorErrors, PlantParameters, plant_parameters_from_scenario
+from mpc_docking.sim.actuators import ActuatorErrors
+from mpc_docking.sim.interface import PlantParameters
+from mpc_docking.sim.plant import plant_parameters_from_scenario
 
 FloatArray = NDArray[np.float64]
 NO_DISPERSIONS = Dispersions()

@@ -64,6 +64,7 @@ from mpc_docking.report.plan import (
     port_misalignment_deg,
     write_plan_report,
 )
+from mpc_docking.report.records import RunRecord, load_run_record, run_record
 from mpc_docking.report.rendezvous import (
     RendezvousRecord,
     build_rendezvous_plan_report,
@@ -77,14 +78,7 @@ from mpc_docking.report.rendezvous import (
     write_rendezvous_report,
     write_rendezvous_run_report,
 )
-from mpc_docking.report.run import (
-    RunRecord,
-    build_run_report,
-    load_run_record,
-    run_record,
-    run_report,
-    write_run_report,
-)
+from mpc_docking.report.run import build_run_report, run_report, write_run_report
 
 __all__ = [
     "PARAMETER_COLUMNS",

@@ -17,19 +17,15 @@ options and solver settings, A.3 all checks.
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.guidance.verify import Resimulation
-from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
+from mpc_docking.opt.solvers import SolverSettings, default_settings
 from mpc_docking.report.builder import (
     PARAMETER_COLUMNS,
     STYLE,
@@ -47,14 +43,13 @@ from mpc_docking.report.builder import (
     display_path,
     format_value,
     provenance_or_default,
-    report_date,
-    require_file,
     scenario_rows,
     settings_rows,
     style_context,
 )
 from mpc_docking.report.plan import max_misalignment_deg
 from mpc_docking.report.plan_figures import figure_trajectory_3d
+from mpc_docking.report.records import RunRecord, load_run_record, run_record
 from mpc_docking.report.run_figures import (
     figure_planned_vs_flown,
     figure_run_attitude,
@@ -66,133 +61,23 @@ from mpc_docking.report.run_figures import (
     step_edges,
 )
 from mpc_docking.report.run_tables import (
-    ReferencePlan,
     budget_rows,
     cost_explanation,
     event_rows,
-    initial_plan_reference,
-    load_reference_plan,
-    reference_from_summary,
     run_events,
     run_key_results,
 )
-from mpc_docking.scenario import Scenario, load_scenario
-from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M, RunSummary
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M
 from mpc_docking.sim.plant import initial_truth_state
-from mpc_docking.util.io import atomic_write_bytes, read_run_log
+from mpc_docking.util.io import atomic_write_bytes
 
 __all__ = [
-    "LOG_KEYS",
-    "RunRecord",
     "build_run_report",
-    "load_run_record",
     "outcome_rows",
-    "run_record",
     "run_report",
     "write_run_report",
 ]
-
-FloatArray = NDArray[np.float64]
-LOG_KEYS = (
-    "t", "rho", "rho_dot", "force_body", "torque_body", "clipped", "status", "scp_iterations",
-    "solve_time_s", "step_time_s", "t_dock", "terminal_slack", "keepout_slack_m",
-    "separation_margin_m", "thrust_utilisation", "docking_position_error",
-    "docking_velocity_error", "attitude_error_deg", "rate_error_degps", "xa_servicer",
-    "xa_target",
-)
-"""Per-step log columns the report draws (``run_closed_loop`` writes more)."""
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    """A closed-loop run, in memory or reloaded from its directory (nothing re-run)."""
-
-    summary: RunSummary
-    extra: dict[str, Any]
-    """summary.json keys :class:`RunSummary` does not hold (``created_utc``,
-    ``solver_settings``, ...)."""
-    log: dict[str, NDArray[Any]]
-    """One row per control step (:data:`LOG_KEYS` at least)."""
-    scenario: Scenario
-    model: DockingModel
-    date: str
-    result_dir: Path | None = None
-    reference: ReferencePlan | None = None
-    """The open-loop plan the run is held against (J/J_plan, the overlay), if known."""
-
-    @property
-    def steps(self) -> int:
-        """Rows of the log."""
-        return int(self.log["t"].shape[0])
-
-    @property
-    def solver_name(self) -> SolverName:
-        name = self.summary.solver
-        return name if name in SOLVERS else "clarabel"
-
-    def column(self, key: str) -> FloatArray:
-        """A numeric log column as float64."""
-        return np.asarray(self.log[key], dtype=float)
-
-
-def run_record(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]], scenario: Scenario,
-               *, result_dir: Path | None = None, summary_path: Path | None = None,
-               reference: ReferencePlan | None = None) -> RunRecord:
-    """Check and bundle a run's summary dict, log and scenario.
-
-    Raises
-    ------
-    ValueError
-        If the summary lacks a :class:`RunSummary` field or the log a :data:`LOG_KEYS`
-        column, or the log's columns differ in length.
-    """
-    where = f"{summary_path}: " if summary_path is not None else ""
-    known = {f.name for f in fields(RunSummary)}
-    needed = {f.name for f in fields(RunSummary)
-              if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
-    missing = sorted(needed - set(summary))
-    if missing:
-        raise ValueError(f"{where}not a run summary (missing {', '.join(missing)})")
-    if all(np.asarray(v).ndim and np.asarray(v).shape[0] == 0 for v in log.values()):
-        # a run that ended before its first control step (e.g. not dockable at t = 0)
-        log = {k: np.asarray(log[k]) if k in log else np.zeros(0) for k in LOG_KEYS}
-    absent = [k for k in LOG_KEYS if k not in log]
-    if absent:
-        raise ValueError(f"run log lacks the columns {', '.join(absent)}")
-    arrays = {k: np.asarray(v) for k, v in log.items()}
-    lengths = {k: v.shape[0] if v.ndim else -1 for k, v in arrays.items() if k in LOG_KEYS}
-    if len(set(lengths.values())) > 1:
-        raise ValueError(f"run log columns differ in length: {lengths}")
-    extra = {k: v for k, v in summary.items() if k not in known}
-    model = dataclasses.replace(docking_model(scenario), attitude_frame="inertial")
-    return RunRecord(RunSummary(**{k: summary[k] for k in known if k in summary}), extra,
-                     arrays, scenario, model, report_date(extra, summary_path), result_dir,
-                     reference or reference_from_summary(extra)
-                     or initial_plan_reference(summary.get("initial_plan")))
-
-
-def load_run_record(result_dir: Path, reference_plan: Path | None = None) -> RunRecord:
-    """Reload a run directory: summary.json, log.parquet (or log.npz) and the scenario copy
-    (and, with ``reference_plan``, the plan directory the run is compared with).
-
-    Raises
-    ------
-    FileNotFoundError
-        If a file is missing (the scenario falls back to the original scenario file).
-    ValueError
-        See :func:`run_record`.
-    """
-    result_dir = Path(result_dir)
-    summary_path = require_file(result_dir / "summary.json", "run")
-    summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
-    log = read_run_log(result_dir)  # log.parquet, else log.npz of older runs
-    scenario_path = result_dir / "scenario.toml"
-    if not scenario_path.is_file() and "scenario_file" in summary:
-        scenario_path = Path(str(summary["scenario_file"]))
-    scenario = load_scenario(require_file(scenario_path, "run"))
-    reference = load_reference_plan(reference_plan) if reference_plan is not None else None
-    return run_record(summary, log, scenario, result_dir=result_dir, summary_path=summary_path,
-                      reference=reference)
 
 
 # --------------------------------------------------------------------------------------
@@ -586,7 +471,7 @@ def run_report(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]],
         fields, plus optionally ``created_utc`` (the report date) and ``solver_settings``.
     log : mapping of str to ndarray
         The per-step log of :func:`~mpc_docking.sim.closed_loop.run_closed_loop`, one row per
-        control step (:data:`LOG_KEYS` at least).
+        control step (:data:`~mpc_docking.report.records.LOG_KEYS` at least).
     scenario : Scenario
         The scenario that was flown (dof 6).
     provenance : Provenance, optional

@@ -9,11 +9,7 @@ run job records it.  Everything is read from the files; nothing is re-run.
 
 from __future__ import annotations
 
-import json
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,108 +24,19 @@ from mpc_docking.report.outcome import (
     run_status,
     saved_events,
 )
+from mpc_docking.report.records import RunRecord
 from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M, MODEL_KEEPOUT_MARGIN_M
 
-if TYPE_CHECKING:
-    from mpc_docking.report.run import RunRecord
-
 __all__ = [
-    "ReferencePlan",
     "budget_rows",
     "contact_threshold_m",
     "cost_explanation",
     "event_rows",
-    "initial_plan_reference",
-    "load_reference_plan",
-    "reference_from_summary",
     "run_events",
     "run_key_results",
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class ReferencePlan:
-    """The open-loop plan a run is compared with (SI units; arrays optional)."""
-
-    source: str
-    """Where it came from, for the caption (a plan directory's name, never a full path)."""
-    cost: float
-    tf_s: float
-    cost_thrust: float | None = None
-    cost_torque: float | None = None
-    delta_v_mps: float | None = None
-    t_s: FloatArray | None = None
-    """Dense times of the plan's re-simulation, s."""
-    x_lvlh: FloatArray | None = None
-    """Dense relative state [rho, rho_dot] in LVLH, shape (K, 6), m and m/s."""
-    t_nodes_s: FloatArray | None = None
-    force_lvlh_N: FloatArray | None = None
-    """Planned force per interval in LVLH, shape (N, 3), N."""
-    kind: Literal["plan", "initial"] = "plan"
-    """``plan``: an open-loop plan of the same scenario and tf (an ``mpc-docking plan``
-    directory, or summary.json's ``reference_plan``); ``initial``: the controller's own
-    initial plan at t = 0 on its horizon grid (summary.json's ``initial_plan``), the
-    reference of a run given no plan."""
-    mode: str = "point"
-    """Docking conditions the plan meets: ``point`` or ``synchronized``."""
-
-    @property
-    def ratio_name(self) -> str:
-        """``J/J_plan``, or ``J/J_init`` for the controller's initial plan."""
-        return "J/J_plan" if self.kind == "plan" else "J/J_init"
-
-    @property
-    def name(self) -> str:
-        """``plan`` or ``initial plan (t = 0)``: how page 1 names the reference."""
-        return "plan" if self.kind == "plan" else "initial plan (t = 0)"
-
-
-def load_reference_plan(plan_dir: Path) -> ReferencePlan:
-    """The plan of an ``mpc-docking plan`` directory (summary.json, trajectory.npz)."""
-    plan_dir = Path(plan_dir)
-    s: dict[str, Any] = json.loads((plan_dir / "summary.json").read_text(encoding="utf-8"))
-    arrays: dict[str, FloatArray] = {}
-    traj = plan_dir / "trajectory.npz"
-    if traj.is_file():
-        with np.load(traj, allow_pickle=False) as npz:
-            arrays = {k: np.asarray(npz[k], dtype=float) for k in npz.files}
-    mode = str(s.get("mode", "point"))
-    return ReferencePlan(
-        source=f"the {'synchronized ' if mode == 'synchronized' else ''}plan of "
-               f"{s.get('scenario', plan_dir.name)} (N = {s.get('N', '?')}, tf = "
-               f"{float(s['tf_s']):g} s, {s.get('solver', '?')})",
-        cost=float(s["cost"]), tf_s=float(s["tf_s"]), cost_thrust=s.get("cost_thrust"),
-        cost_torque=s.get("cost_torque"), delta_v_mps=s.get("delta_v_mps"),
-        t_s=arrays.get("t_dense"), x_lvlh=arrays.get("x_dense"),
-        t_nodes_s=arrays.get("t"), force_lvlh_N=arrays.get("v"), mode=mode)
-
-
-def reference_from_summary(extra: Mapping[str, Any]) -> ReferencePlan | None:
-    """summary.json's ``reference_plan`` (a newer run job), if any."""
-    ref = extra.get("reference_plan")
-    if not isinstance(ref, Mapping) or "cost" not in ref:
-        return None
-    return ReferencePlan(source=str(ref.get("source", "the run's initial plan")),
-                         cost=float(ref["cost"]), tf_s=float(ref.get("tf_s", np.nan)),
-                         cost_thrust=ref.get("cost_thrust"), cost_torque=ref.get("cost_torque"),
-                         delta_v_mps=ref.get("delta_v_mps"))
-
-
-def initial_plan_reference(initial: Mapping[str, Any] | None) -> ReferencePlan | None:
-    """The controller's initial plan at t = 0 (summary.json's ``initial_plan``, see
-    :attr:`~mpc_docking.sim.closed_loop.RunSummary.initial_plan`), if the run recorded it."""
-    if not isinstance(initial, Mapping) or "cost" not in initial:
-        return None
-    mode = str(initial.get("mode", "point"))
-    how = "synchronized multi-start" if mode == "synchronized" else "SCP"
-    return ReferencePlan(
-        source=f"the controller's initial plan at t = 0 ({how}, horizon grid N = "
-               f"{initial.get('n_intervals', '?')}, tf = {float(initial.get('tf_s', np.nan)):g}"
-               " s)", cost=float(initial["cost"]), tf_s=float(initial.get("tf_s", np.nan)),
-        cost_thrust=initial.get("cost_thrust"), cost_torque=initial.get("cost_torque"),
-        delta_v_mps=initial.get("delta_v_mps"), kind="initial", mode=mode)
 
 
 def contact_threshold_m(rec: RunRecord) -> float:

@@ -70,7 +70,8 @@ from scipy.spatial.transform import Rotation
 
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
-from mpc_docking.sim.interface import PlantStepResult, PlantTruth
+from mpc_docking.sim.actuators import actuate, check_command
+from mpc_docking.sim.interface import PlantParameters, PlantStepResult, PlantTruth
 from mpc_docking.sim.orbit import (
     J2_EARTH,
     R_EARTH_M,
@@ -79,7 +80,7 @@ from mpc_docking.sim.orbit import (
     lvlh_basis,
     relative_from_difference,
 )
-from mpc_docking.sim.plant import PlantParameters, TruthState, actuate
+from mpc_docking.sim.plant import TruthState
 
 FloatArray = NDArray[np.float64]
 
@@ -196,14 +197,7 @@ class BasiliskPlant:
         """Advance ``dt`` s with the commands held (see :meth:`TruthPlant.step
         <mpc_docking.sim.plant.TruthPlant.step>` for the actuator model)."""
         p, tr = self._params, self._truth
-        f_lvlh = np.asarray(force_lvlh_cmd, dtype=float)
-        m_cmd = np.asarray(torque_body_cmd, dtype=float)
-        if f_lvlh.shape != (3,) or m_cmd.shape != (3,):
-            raise ValueError("force_lvlh_cmd and torque_body_cmd must have shape (3,)")
-        if not (np.all(np.isfinite(f_lvlh)) and np.all(np.isfinite(m_cmd))):
-            raise ValueError(f"non-finite command: force {f_lvlh}, torque {m_cmd}")
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be positive, got {dt!r}")
+        f_lvlh, m_cmd = check_command(force_lvlh_cmd, torque_body_cmd, dt)
         n_sub = self._substeps(dt)
         R_body_to_lvlh = tr.lvlh_from_eci @ rotation_matrix(tr.x_att_servicer[3:])
         # the native plant's actuator model, thruster errors included (a campaign's)

@@ -79,7 +79,7 @@ from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverName, mpc_solver, require_solver
 from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.scenario import Capture, Scenario
-from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh, make_plant
+from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh
 from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import (
     PlantIntegrationError,
@@ -87,6 +87,7 @@ from mpc_docking.sim.plant import (
     initial_truth_state,
     plant_parameters_from_scenario,
 )
+from mpc_docking.sim.plants import make_plant
 from mpc_docking.sim.safety import (
     HOLD_ORBITS,
     design_safe_hold,
@@ -793,7 +794,7 @@ def run_closed_loop(
         Check the safe hold's coast over one orbit in the truth plant (else only the burn).
     plant : Plant, optional
         The truth plant to fly, reset to its initial state first (default: the scenario's
-        ``[simulation] plant`` built by :func:`~mpc_docking.sim.interface.make_plant`).  The
+        ``[simulation] plant`` built by :func:`~mpc_docking.sim.plants.make_plant`).  The
         loop uses only the :class:`~mpc_docking.sim.interface.Plant` protocol.
     progress : callable, optional
         Called after every control step with a

@@ -29,19 +29,14 @@ Nothing downstream of the seam reads a plant's internal state.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import cross, rotation_matrix
-from mpc_docking.scenario import PLANT_KINDS, PlantKind
-
-if TYPE_CHECKING:
-    from mpc_docking.scenario import Scenario
-    from mpc_docking.sim.plant import PlantParameters
+from mpc_docking.sim.actuators import ActuatorErrors, Vec3, positive_vec3
 
 FloatArray = NDArray[np.float64]
 
@@ -185,24 +180,46 @@ def docking_errors_lvlh(truth: PlantTruth, params: PlantParameters,
     return truth.rho_lvlh + p_s - p_t, truth.rho_dot_lvlh + v_s - v_t
 
 
-def make_plant(scenario: Scenario, kind: PlantKind = "native", **options: float) -> Plant:
-    """The truth plant ``kind`` at the scenario's initial state.
+@dataclass(frozen=True)
+class PlantParameters:
+    """Physical parameters of the truth plant (validated on construction)."""
 
-    ``options`` go to the plant's constructor (``rtol``/``atol`` for ``native``,
-    ``integration_step_s`` for ``basilisk``).  Raises :class:`MpcDockingError` for an
-    unknown kind or when Basilisk is not installed.
-    """
-    from mpc_docking.sim.plant import (
-        TruthPlant,
-        initial_truth_state,
-        plant_parameters_from_scenario,
-    )
+    mu_m3ps2: float
+    """Gravitational parameter of the central body, m^3/s^2."""
+    mass_kg: float
+    """Servicer mass M, kg."""
+    inertia_servicer_kgm2: Vec3
+    """Servicer principal moments of inertia, kg m^2."""
+    inertia_target_kgm2: Vec3
+    """Target principal moments of inertia, kg m^2."""
+    max_thrust_N: float
+    """Thrust bound per servicer body axis, N."""
+    max_torque_Nm: float
+    """Torque bound per servicer body axis, N m."""
+    docking_point_servicer_body_m: Vec3
+    """Servicer docking point in servicer body axes, m."""
+    docking_point_target_body_m: Vec3
+    """Target docking point in target body axes, m."""
+    keepout_radius_m: float
+    """Keep-out distance between the CoMs, ``|rho| >= r_S + r_T``, m."""
+    j2: bool = False
+    """Add Earth's J2 to the gravity of both spacecraft."""
+    attitude_held_in_lvlh: bool = False
+    """Servicer attitude ideally held in LVLH (dof-3 mode, see the module docstring)."""
+    actuator_errors: ActuatorErrors = field(default_factory=ActuatorErrors)
+    """Thruster magnitude, misalignment and failure errors (default: ideal)."""
 
-    params = plant_parameters_from_scenario(scenario)
-    if kind == "native":
-        return TruthPlant(params, initial_truth_state(scenario), **options)
-    if kind == "basilisk":
-        from mpc_docking.sim.basilisk_plant import BasiliskPlant
-
-        return BasiliskPlant(params, initial_truth_state(scenario), **options)
-    raise MpcDockingError(f"unknown plant {kind!r}; expected one of {PLANT_KINDS}")
+    def __post_init__(self) -> None:
+        for name in ("mu_m3ps2", "mass_kg"):
+            if not float(getattr(self, name)) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("max_thrust_N", "max_torque_Nm", "keepout_radius_m"):
+            if not float(getattr(self, name)) >= 0.0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        for name, positive in (
+            ("inertia_servicer_kgm2", True), ("inertia_target_kgm2", True),
+            ("docking_point_servicer_body_m", False), ("docking_point_target_body_m", False),
+        ):
+            object.__setattr__(
+                self, name, positive_vec3(getattr(self, name), name, positive=positive)
+            )

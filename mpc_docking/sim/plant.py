@@ -36,8 +36,7 @@ step is found on the dense output.
 from __future__ import annotations
 
 import itertools
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Final
 
 import numpy as np
@@ -49,7 +48,8 @@ from scipy.spatial.transform import Rotation
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import normalize_quaternion, rotation_matrix
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.interface import PlantTruth, docking_errors_lvlh
+from mpc_docking.sim.actuators import actuate, check_command
+from mpc_docking.sim.interface import PlantParameters, PlantTruth, docking_errors_lvlh
 from mpc_docking.sim.orbit import (
     J2_EARTH,
     R_EARTH_M,
@@ -63,7 +63,6 @@ from mpc_docking.sim.orbit import (
 from mpc_docking.sim.truth_kernel import attitude_py, gravity_py, truth_rhs
 
 FloatArray = NDArray[np.float64]
-Vec3 = tuple[float, float, float]
 
 TRUTH_STATE_SIZE: Final = 26
 """Length of :meth:`TruthState.to_vector`: r_T, v_T, x_att_T (7), r_S, v_S, x_att_S (7)."""
@@ -135,120 +134,6 @@ class TruthState:
         if y.shape != (TRUTH_STATE_SIZE,):
             raise ValueError(f"y must have shape ({TRUTH_STATE_SIZE},), got {y.shape}")
         return cls(t, y[0:3], y[3:6], y[6:13], y[13:16], y[16:19], y[19:26])
-
-
-def _positive_vec3(value: Vec3, name: str, *, positive: bool) -> Vec3:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
-    if positive and not np.all(arr > 0.0):
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-@dataclass(frozen=True)
-class ActuatorErrors:
-    """Thruster errors of the truth plant (the controller's model knows none of them).
-
-    The commanded body force is clipped per axis to ``+-max_thrust_N`` (the command bound),
-    then the thrusters produce ``f = R_mis diag(s * a(t)) f_clipped``: ``s`` the per-axis
-    magnitude scale, ``a(t)`` 1 except on ``failed_axis`` from ``failure_time_s`` on, where it
-    is ``failure_remaining_fraction`` (0: lost, in (0, 1): degraded), and ``R_mis`` the small
-    rotation of rotation vector ``misalignment_rotvec_rad`` (body axes).  The failure acts on
-    the steps that start at or after ``failure_time_s`` (zero-order hold).  The default is
-    the ideal actuator.
-    """
-
-    thrust_scale: Vec3 = (1.0, 1.0, 1.0)
-    """Produced over commanded thrust per servicer body axis (1: exact), dimensionless."""
-    misalignment_rotvec_rad: Vec3 = (0.0, 0.0, 0.0)
-    """Rotation vector of the thrust misalignment, servicer body axes, rad."""
-    failed_axis: int | None = None
-    """Body axis (0, 1, 2) that degrades or fails, or None."""
-    failure_time_s: float = math.inf
-    """Time from which ``failed_axis`` produces only ``failure_remaining_fraction``, s."""
-    failure_remaining_fraction: float = 1.0
-    """Fraction of the thrust the failed axis still produces, in [0, 1]."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "thrust_scale",
-                           _positive_vec3(self.thrust_scale, "thrust_scale", positive=False))
-        if min(self.thrust_scale) < 0.0:
-            raise ValueError(f"thrust_scale must be non-negative, got {self.thrust_scale!r}")
-        object.__setattr__(self, "misalignment_rotvec_rad", _positive_vec3(
-            self.misalignment_rotvec_rad, "misalignment_rotvec_rad", positive=False))
-        if self.failed_axis is not None and self.failed_axis not in (0, 1, 2):
-            raise ValueError(f"failed_axis must be 0, 1, 2 or None, got {self.failed_axis!r}")
-        if math.isnan(self.failure_time_s):
-            raise ValueError("failure_time_s must not be NaN")
-        if not 0.0 <= self.failure_remaining_fraction <= 1.0:
-            raise ValueError("failure_remaining_fraction must lie in [0, 1], got "
-                             f"{self.failure_remaining_fraction!r}")
-
-    @property
-    def ideal(self) -> bool:
-        """Whether the actuator has no error at all."""
-        return (self.thrust_scale == (1.0, 1.0, 1.0)
-                and self.misalignment_rotvec_rad == (0.0, 0.0, 0.0)
-                and (self.failed_axis is None or self.failure_remaining_fraction == 1.0))
-
-    def produced(self, f_body: FloatArray, t: float) -> FloatArray:
-        """The force the thrusters produce for the clipped command ``f_body`` (body, N)
-        on a step starting at ``t`` (s)."""
-        if self.ideal:
-            return f_body
-        gain = np.array(self.thrust_scale, dtype=float)
-        if self.failed_axis is not None and t >= self.failure_time_s:
-            gain[self.failed_axis] *= self.failure_remaining_fraction
-        out = gain * f_body
-        if self.misalignment_rotvec_rad != (0.0, 0.0, 0.0):
-            out = Rotation.from_rotvec(self.misalignment_rotvec_rad).apply(out)
-        return np.asarray(out, dtype=float)
-
-
-@dataclass(frozen=True)
-class PlantParameters:
-    """Physical parameters of the truth plant (validated on construction)."""
-
-    mu_m3ps2: float
-    """Gravitational parameter of the central body, m^3/s^2."""
-    mass_kg: float
-    """Servicer mass M, kg."""
-    inertia_servicer_kgm2: Vec3
-    """Servicer principal moments of inertia, kg m^2."""
-    inertia_target_kgm2: Vec3
-    """Target principal moments of inertia, kg m^2."""
-    max_thrust_N: float
-    """Thrust bound per servicer body axis, N."""
-    max_torque_Nm: float
-    """Torque bound per servicer body axis, N m."""
-    docking_point_servicer_body_m: Vec3
-    """Servicer docking point in servicer body axes, m."""
-    docking_point_target_body_m: Vec3
-    """Target docking point in target body axes, m."""
-    keepout_radius_m: float
-    """Keep-out distance between the CoMs, ``|rho| >= r_S + r_T``, m."""
-    j2: bool = False
-    """Add Earth's J2 to the gravity of both spacecraft."""
-    attitude_held_in_lvlh: bool = False
-    """Servicer attitude ideally held in LVLH (dof-3 mode, see the module docstring)."""
-    actuator_errors: ActuatorErrors = field(default_factory=ActuatorErrors)
-    """Thruster magnitude, misalignment and failure errors (default: ideal)."""
-
-    def __post_init__(self) -> None:
-        for name in ("mu_m3ps2", "mass_kg"):
-            if not float(getattr(self, name)) > 0.0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("max_thrust_N", "max_torque_Nm", "keepout_radius_m"):
-            if not float(getattr(self, name)) >= 0.0:
-                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
-        for name, positive in (
-            ("inertia_servicer_kgm2", True), ("inertia_target_kgm2", True),
-            ("docking_point_servicer_body_m", False), ("docking_point_target_body_m", False),
-        ):
-            object.__setattr__(
-                self, name, _positive_vec3(getattr(self, name), name, positive=positive)
-            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -411,25 +296,6 @@ def initial_truth_state(scenario: Scenario) -> TruthState:
     return TruthState(0.0, r_t, v_t, x_att_t, r_s, v_s, x_att_s)
 
 
-def _clip(value: FloatArray, bound: float) -> tuple[FloatArray, bool]:
-    clipped = np.clip(value, -bound, bound)
-    return clipped, bool(np.any(clipped != value))
-
-
-def actuate(p: PlantParameters, R_body_to_lvlh: FloatArray | None, force_lvlh: FloatArray,
-            torque_body: FloatArray, t: float) -> tuple[FloatArray, FloatArray, bool]:
-    """The actuator model of every plant: the commanded LVLH force in body axes (with
-    ``R_body_to_lvlh`` None, attitude held: the body axes are LVLH's), clipped per axis to
-    ``max_thrust_N``, then produced by the thrusters with their errors at time ``t``
-    (:class:`ActuatorErrors`); the torque clipped per axis to ``max_torque_Nm``.  Returns
-    the applied body force (N) and torque (N m) and whether a command was clipped."""
-    f = force_lvlh if R_body_to_lvlh is None else R_body_to_lvlh.T @ force_lvlh
-    f_body, f_clip = _clip(f, p.max_thrust_N)
-    f_body = p.actuator_errors.produced(f_body, t)
-    m_body, m_clip = _clip(torque_body, p.max_torque_Nm)
-    return f_body, m_body, f_clip or m_clip
-
-
 class TruthPlant:
     """Stateful nonlinear truth plant; see the module docstring for the physics.
 
@@ -493,14 +359,7 @@ class TruthPlant:
             Step length, s (> 0).
         """
         p, s = self._params, self._state
-        f_lvlh = np.asarray(force_lvlh_cmd, dtype=float)
-        m_cmd = np.asarray(torque_body_cmd, dtype=float)
-        if f_lvlh.shape != (3,) or m_cmd.shape != (3,):
-            raise ValueError("force_lvlh_cmd and torque_body_cmd must have shape (3,)")
-        if not (np.all(np.isfinite(f_lvlh)) and np.all(np.isfinite(m_cmd))):
-            raise ValueError(f"non-finite command: force {f_lvlh}, torque {m_cmd}")
-        if not (np.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be positive, got {dt!r}")
+        f_lvlh, m_cmd = check_command(force_lvlh_cmd, torque_body_cmd, dt)
         held = p.attitude_held_in_lvlh
         if held and np.any(m_cmd != 0.0):
             raise ValueError("torque commands must be zero when the attitude is held in LVLH")
