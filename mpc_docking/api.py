@@ -203,8 +203,8 @@ def _scenario(scenario: Scenario | str | Path) -> Scenario:
 def _check_horizon(scenario: Scenario, t_dock: float, mode: str) -> None:
     """:class:`ValueError` (the controller's message) before any work when a docking at
     ``t_dock`` is too far ahead for the controller's attitude discretization
-    (:func:`~mpc_docking.control.controller.check_horizon`)."""
-    from mpc_docking.control.controller import check_horizon
+    (:func:`~mpc_docking.control.docking.check_horizon`)."""
+    from mpc_docking.control.docking import check_horizon
     from mpc_docking.errors import MpcDockingError
 
     try:
@@ -487,7 +487,7 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     SolverUnavailableError
         The chosen solver is not installed (one line with the install hint).
     """
-    from mpc_docking.control.controller import MpcController
+    from mpc_docking.control.docking import MpcController
     from mpc_docking.jobs.run import scheduled_docking_time
     from mpc_docking.sim import closed_loop
 

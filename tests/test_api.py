@@ -245,7 +245,7 @@ def test_fly_from_a_given_plan(short_plan: mpc.PlanResult, tmp_path: Path) -> No
 @pytest.mark.slow
 def test_start_from_skips_the_controllers_initial_plan(short_plan: mpc.PlanResult,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    from mpc_docking.control.controller import MpcController
+    from mpc_docking.control.docking import MpcController
 
     def forbidden(*_a: object, **_k: object) -> None:
         raise AssertionError("initialize() called although a plan was given")

@@ -15,10 +15,11 @@ import pytest
 from numpy.typing import NDArray
 
 from mpc_docking import load_scenario
-from mpc_docking.control.controller import Estimate, MpcController
+from mpc_docking.control.docking import MpcController
 from mpc_docking.guidance.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
+from mpc_docking.nav.estimate import Estimate
 from mpc_docking.opt.backends.cvxpy import CvxpyBackend
 from mpc_docking.opt.blocks.corridor import corridor_violation
 from mpc_docking.opt.direct import DirectSubproblem

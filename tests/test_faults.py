@@ -17,15 +17,17 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
-from mpc_docking.control.controller import Estimate, MpcController, RecedingHorizonController
+from mpc_docking.control.base import RecedingHorizonController
+from mpc_docking.control.docking import MpcController
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.nav.estimate import Estimate
+from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim import closed_loop
 from mpc_docking.sim.actuators import ActuatorErrors
 from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
-from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import (
     PlantIntegrationError,
     StepResult,
@@ -353,7 +355,7 @@ def test_a_lost_synchronized_window_re_runs_the_multi_start(
     """Synchronized capture: the plan for the next window is searched again over every start
     of the multi-start (rolls at capture, turn directions: the attitude at the new capture
     time is another one), logged as an initial_plan event at the reschedule."""
-    from mpc_docking.control import controller as controller_module
+    from mpc_docking.control import docking as controller_module
 
     calls: list[float] = []
     original = controller_module.solve_multistart

@@ -121,7 +121,7 @@ def test_the_controller_solves_again_with_clarabel_what_piqp_ends_inaccurately(
     from dataclasses import replace
 
     from mpc_docking import load_scenario
-    from mpc_docking.control import controller
+    from mpc_docking.control import docking as controller
     from mpc_docking.sim.closed_loop import run_closed_loop
 
     settings = controller.mpc_solver_settings("piqp")

@@ -19,11 +19,9 @@ import numpy as np
 import pytest
 
 from mpc_docking import load_scenario
-from mpc_docking.control.controller import (
-    MpcController,
-    RecedingHorizonController,
-    RendezvousController,
-)
+from mpc_docking.control.base import RecedingHorizonController
+from mpc_docking.control.docking import MpcController
+from mpc_docking.control.rendezvous import RendezvousController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.rendezvous import RendezvousError, RendezvousPlanner, paper_table2
 from mpc_docking.jobs.rendezvous import fixed_final_time
@@ -135,7 +133,7 @@ def test_osqp_on_the_l1_fuel_lp_is_capped_per_step_and_arrives() -> None:
     """ADMM needs up to 1e5 iterations on the fuel_l1 LP (the planner allows them); a
     control step gets RENDEZVOUS_MPC_OSQP_MAX_ITER (a capped solve with small residuals is
     used, the next step re-solves from the truth).  Uncapped, case 1 took over 14 min."""
-    from mpc_docking.control.controller import RENDEZVOUS_MPC_OSQP_MAX_ITER
+    from mpc_docking.control.rendezvous import RENDEZVOUS_MPC_OSQP_MAX_ITER
 
     sc = load_scenario(SHORT)
     ctrl = RendezvousController(sc, tf=TF_SHORT, cost="fuel_l1", solver="osqp")

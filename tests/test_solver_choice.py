@@ -20,7 +20,7 @@ import pytest
 
 from mpc_docking import api, cli
 from mpc_docking.campaign.spec import CampaignSpec
-from mpc_docking.control.controller import MpcController, mpc_solver_settings
+from mpc_docking.control.docking import MpcController, mpc_solver_settings
 from mpc_docking.guidance.planner import Planner
 from mpc_docking.guidance.rendezvous import RendezvousError, RendezvousPlanner, rendezvous_settings
 from mpc_docking.opt.backends import REGISTRY, make, solves_socp
@@ -205,7 +205,7 @@ def test_the_default_closed_loop_solver_by_kind_of_run() -> None:
     crossval --; Clarabel for a dof-3 rendezvous (its fuel cost is an SOCP)."""
     import inspect
 
-    from mpc_docking.control.controller import MPC_PIQP_MAX_ITER
+    from mpc_docking.control.docking import MPC_PIQP_MAX_ITER
     from mpc_docking.sim.closed_loop import run_closed_loop
 
     assert mpc_solver(6) == MPC_SOLVER == "piqp" and mpc_solver(3) == "clarabel"

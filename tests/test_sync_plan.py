@@ -237,9 +237,10 @@ def test_unusable_initial_plan_is_a_clear_error(seed: Scenario) -> None:
     """A target the servicer cannot synchronize with (a torque bound 1000x too small to
     spin up to its rate in the horizon): initialize raises MpcDockingError saying why
     (the closed loop turns it into a status with that reason), no other exception."""
-    from mpc_docking.control.controller import Estimate, MpcController
+    from mpc_docking.control.docking import MpcController
     from mpc_docking.errors import MpcDockingError
     from mpc_docking.guidance.synchronized import MultiStartSettings
+    from mpc_docking.nav.estimate import Estimate
 
     servicer = replace(seed.servicer, max_torque_Nm=1e-3)
     sc = replace(seed, servicer=servicer)
@@ -261,8 +262,9 @@ def test_coarse_screening_finds_the_horizon_grids_basin(seed: Scenario,
     15.75, 3.4 deg/s 44.2 against 48.3), the plan converges on the horizon grid and costs
     no more than the plan screened on that grid itself plus 0.5 % (the GAP_LIMIT: two
     basins of the seed lie within it, and either is a correct answer)."""
-    from mpc_docking.control.controller import Estimate, MpcController
+    from mpc_docking.control.docking import MpcController
     from mpc_docking.guidance.synchronized import MultiStartSettings
+    from mpc_docking.nav.estimate import Estimate
 
     sc = seed if name is None else load_scenario(ROOT / "tests" / "data" / f"{name}.toml")
     costs = {}
@@ -326,8 +328,9 @@ def test_screening_pruning_keeps_the_plan_of_the_full_screening(seed: Scenario) 
     gives the same best start and the same plan, to the bit, as the full screening
     (prune_factor inf)."""
     from mpc_docking.campaign.dispersions import draw_run
-    from mpc_docking.control.controller import Estimate, MpcController
+    from mpc_docking.control.docking import MpcController
     from mpc_docking.guidance.synchronized import MultiStartSettings
+    from mpc_docking.nav.estimate import Estimate
     from mpc_docking.opt.scp import ScpStatus
 
     sc = draw_run(seed, 0, 3).scenario

@@ -115,7 +115,7 @@ def recheck_run(spec: Any, index: int, declared: str, *,
     truth = draw_run(nominal, spec.seed, index).scenario
     model = docking_model(truth)
     t_dock = scheduled_docking_time(nominal)
-    from mpc_docking.control.controller import horizon_intervals
+    from mpc_docking.control.docking import horizon_intervals
 
     mpc = nominal.mpc
     n = horizon_intervals(model, t_dock, spec.mode)  # the controller's discretization

@@ -7,7 +7,7 @@
   becomes status ``error`` with the message as reason.
 * :func:`run_chunk` is one Dask task: several runs on one worker, with the worker's
   controllers cached per process (:data:`_CONTROLLERS`, keyed by the nominal scenario, mode,
-  solver and keep-out margin) and :meth:`~mpc_docking.control.controller.MpcController.reset` between
+  solver and keep-out margin) and :meth:`~mpc_docking.control.docking.MpcController.reset` between
   runs -- the compile of the subproblem costs more than a solve.
 * :func:`run_campaign` runs the missing indices on a LocalCluster (processes, one thread
   each) or an existing scheduler, writes each finished chunk as one Parquet part
@@ -36,9 +36,10 @@ from mpc_docking.campaign.dispersions import RunDraw, draw_run
 from mpc_docking.campaign.envelope import grid_cells
 from mpc_docking.campaign.results import ResultStore
 from mpc_docking.campaign.spec import CampaignSpec, Mode
-from mpc_docking.control.controller import MpcController
+from mpc_docking.control.docking import MpcController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.jobs.run import scheduled_docking_time
+from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.closed_loop import (
@@ -47,7 +48,6 @@ from mpc_docking.sim.closed_loop import (
     run_closed_loop,
     success_status,
 )
-from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state
 from mpc_docking.util.provenance import code_version
 

@@ -104,7 +104,7 @@ def campaign(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
-    from mpc_docking.control.controller import check_horizon
+    from mpc_docking.control.docking import check_horizon
     from mpc_docking.jobs.run import scheduled_docking_time
 
     try:

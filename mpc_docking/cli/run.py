@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     docked (dof 6; in point mode also point_reached) or captured at the final time (dof 3),
     1 otherwise.
     """
-    from mpc_docking.control.controller import check_horizon
+    from mpc_docking.control.docking import check_horizon
     from mpc_docking.guidance.docking import CorridorSettings
     from mpc_docking.jobs.run import execute_run, scheduled_docking_time, write_run_outputs
     from mpc_docking.sim.closed_loop import check_run_length, success_status
@@ -154,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
           f"(control period {s.control_period_s * 1e3:.0f} ms); {s.steps} steps, "
           f"{s.fallbacks} fallbacks, wall {s.wall_time_s:.2f} s")
     if s.solver_fallback_solves:
-        from mpc_docking.control.controller import mpc_solver_settings
+        from mpc_docking.control.docking import mpc_solver_settings
 
         fb = mpc_solver_settings(s.solver).fallback  # type: ignore[arg-type]
         print(f"  {s.solver_fallback_solves} subproblem(s) that {s.solver} ended inaccurately "

@@ -118,7 +118,7 @@ class DockingModel:
     mass_kg: float
     max_thrust_N: float | FloatArray
     """Thrust bound per body axis, N: one for all, or one per axis (3,) after a thruster
-    axis degraded (:meth:`~mpc_docking.control.controller.MpcController.set_actuator_limits`)."""
+    axis degraded (:meth:`~mpc_docking.control.docking.MpcController.set_actuator_limits`)."""
     max_torque_Nm: float
     inertia_servicer: FloatArray
     inertia_target: FloatArray

@@ -17,7 +17,7 @@ cost           objective                                convex program
 =============  =======================================  ===============================
 
 :meth:`RendezvousPlanner.solve_on_grid` is the general solve (any grid, any initial state);
-the closed-loop :class:`~mpc_docking.control.controller.RendezvousController` calls it on its
+the closed-loop :class:`~mpc_docking.control.rendezvous.RendezvousController` calls it on its
 shrinking horizon from each navigation estimate: the controller is a configuration of this
 planner, not a second formulation.
 
@@ -423,7 +423,7 @@ class RendezvousPlanner:
 
         The general solve behind :meth:`solve_fixed_tf` (a uniform grid from the scenario's
         initial state) and the receding-horizon controller
-        (:class:`~mpc_docking.control.controller.RendezvousController`: a shrinking, non-uniform
+        (:class:`~mpc_docking.control.rendezvous.RendezvousController`: a shrinking, non-uniform
         horizon from the current estimate).
 
         Parameters

@@ -37,7 +37,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mpc_docking.control.controller import RENDEZVOUS_HORIZON_INTERVALS
+from mpc_docking.control.rendezvous import RENDEZVOUS_HORIZON_INTERVALS
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.rendezvous import (
     RENDEZVOUS_COSTS,

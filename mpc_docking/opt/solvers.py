@@ -289,8 +289,8 @@ MPC_SOLVER: SolverName = "piqp"
 """The default solver of the dof-6 docking MPC's control steps without an approach corridor
 (:func:`mpc_solver`: ``run``, ``campaign``, ``crossval``, :func:`~mpc_docking.api.fly`),
 with Clarabel as its fallback for a subproblem PIQP ends inaccurately
-(:data:`~mpc_docking.control.controller.MPC_SETTINGS`); the controller's initial plan stays on
-Clarabel (:meth:`~mpc_docking.control.controller.MpcController.initialize`).
+(:data:`~mpc_docking.control.docking.MPC_SETTINGS`); the controller's initial plan stays on
+Clarabel (:meth:`~mpc_docking.control.docking.MpcController.initialize`).
 
 Measured (2026-12-17, synchronized mode, each case flown twice per solver in one process,
 alternating): the main job, the paper's seed, the short test case and the three targets the

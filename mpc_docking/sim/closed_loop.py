@@ -41,7 +41,7 @@ commanded (detected from the applied force; the controller's bound is lowered an
 re-plans).
 
 :func:`run_rendezvous_closed_loop` flies a dof-3 rendezvous (Bevilacqua et al. 2008) with
-:class:`~mpc_docking.control.controller.RendezvousController` against the same plant in its
+:class:`~mpc_docking.control.rendezvous.RendezvousController` against the same plant in its
 attitude-held mode, to the fixed final time; it ends as
 
 * ``captured``: at tf the truth position and velocity errors to the required final state
@@ -63,24 +63,21 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.control.controller import (
-    RENDEZVOUS_HORIZON_INTERVALS,
-    ControlStep,
-    Estimate,
-    MpcController,
-    RendezvousController,
-)
+from mpc_docking.control.base import ControlStep
+from mpc_docking.control.docking import MpcController
+from mpc_docking.control.rendezvous import RENDEZVOUS_HORIZON_INTERVALS, RendezvousController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import CorridorSettings, corridor_margin_deg
 from mpc_docking.guidance.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
+from mpc_docking.nav.estimate import Estimate
+from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.opt.solvers import SolverName, mpc_solver, require_solver
 from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.scenario import Capture, Scenario
 from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh
-from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import (
     PlantIntegrationError,
     TruthPlant,
@@ -218,7 +215,7 @@ class RunSummary:
     """Truth plant flown (``native`` or ``basilisk``, :mod:`mpc_docking.sim.interface`)."""
     solver_fallback_solves: int = 0
     """Subproblems the run's solver ended without an accurate solution that its settings'
-    fallback solved again (PIQP's: Clarabel, :data:`~mpc_docking.control.controller.MPC_SETTINGS`);
+    fallback solved again (PIQP's: Clarabel, :data:`~mpc_docking.control.docking.MPC_SETTINGS`);
     not fallback steps (those are :attr:`fallbacks`)."""
     initial_plan: dict[str, object] = field(default_factory=dict)
     """The controller's initial plan at t = 0 (:meth:`MpcController.initialize`: the
@@ -1223,7 +1220,7 @@ def run_rendezvous_closed_loop(
     """Fly a dof-3 rendezvous in closed loop against the truth plant to the fixed final time.
 
     Each control period: navigation estimates the relative state (optionally noisy),
-    :class:`~mpc_docking.control.controller.RendezvousController` solves the convex rendezvous
+    :class:`~mpc_docking.control.rendezvous.RendezvousController` solves the convex rendezvous
     subproblem from it to the final state at ``tf`` and commands the first interval's LVLH
     force, and the plant (two-body gravity, attitude held in LVLH, per-axis LVLH thrust
     box) integrates it held over the interval (Ts, the last one shortened to end at tf).

@@ -29,7 +29,7 @@ from mpc_docking.opt.solvers import POINT_PLAN_SOLVER, SOLVERS, SolverName
 from mpc_docking.scenario import Scenario, load_scenario
 
 if TYPE_CHECKING:
-    from mpc_docking.control.controller import ControlStep
+    from mpc_docking.control.base import ControlStep
     from mpc_docking.guidance.planner import Plan
 
 ROOT = Path(__file__).resolve().parents[2]

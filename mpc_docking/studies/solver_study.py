@@ -73,7 +73,7 @@ from mpc_docking.scenario import Scenario
 from mpc_docking.util.io import atomic_write_bytes, atomic_write_text, write_json
 
 if TYPE_CHECKING:
-    from mpc_docking.control.controller import MpcController
+    from mpc_docking.control.docking import MpcController
 
 Mode = Literal["point", "synchronized", "corridor"]
 MODES: tuple[Mode, ...] = ("point", "synchronized", "corridor")
@@ -178,7 +178,7 @@ def _controller(scenario: Scenario, mode: Mode, t_dock: float, solver: SolverNam
                 backend: str | None = None) -> MpcController:
     """The controller ``run_closed_loop`` would build for ``mode`` (its keep-out margin
     included), on the study backend ``backend`` when given."""
-    from mpc_docking.control.controller import MpcController
+    from mpc_docking.control.docking import MpcController
     from mpc_docking.sim.closed_loop import keepout_margin
 
     ctrl = MpcController(scenario, t_dock=t_dock, solver=solver, mode=run_mode(mode),

@@ -44,32 +44,27 @@ the capture window is lost.  Docking re-schedules are logged as events
 (:meth:`RecedingHorizonController.drain_events`); :meth:`MpcController.set_actuator_limits`
 lowers the thrust and torque bounds of the next plans (a degraded thruster axis).
 
-The receding-horizon machinery (the control step: horizon grid, previous plan shifted onto
-it, solve, fallback, time budget, the :class:`ControlStep` record) is
-:class:`RecedingHorizonController`; its two configurations differ only in what one solve is:
-
-* :class:`MpcController` (dof 6, Michael et al.): a few real-time SCP iterations on the
-  docking subproblem, linearized about the shifted plan;
-* :class:`RendezvousController` (dof 3, Bevilacqua et al.): the attitude is held in LVLH and
-  the problem is convex, so one solve of the *same* convex subproblem the open-loop
-  :class:`~mpc_docking.guidance.rendezvous.RendezvousPlanner` solves (``attitude=False``,
-  ``thrust_box="lvlh"``, ``keepout=False``, ``terminal="state"``, the cost's thrust cost),
-  built and solved by that planner (:meth:`~mpc_docking.guidance.rendezvous.RendezvousPlanner.
-  solve_on_grid`) on the shrinking horizon from the current estimate.  The final time is
-  fixed (no re-scheduling) and the horizon nodes are control instants (see
-  :meth:`RendezvousController.grid`).
+The control step itself (grid, shifted plan, solve, fallback, time budget) is
+:class:`~mpc_docking.control.base.RecedingHorizonController`; the dof-3 rendezvous
+controller is :mod:`mpc_docking.control.rendezvous`.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import fields, replace
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
+from mpc_docking.control.base import (
+    ControllerSettings,
+    FloatArray,
+    RecedingHorizonController,
+    SolveOutcome,
+    interval_means,
+    regrid,
+)
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import (
     CorridorSettings,
@@ -77,8 +72,7 @@ from mpc_docking.guidance.docking import (
     DockingModel,
     docking_model,
 )
-from mpc_docking.guidance.planner import fly_around_guess, interpolate_nodes
-from mpc_docking.guidance.rendezvous import RendezvousCost, RendezvousPlanner
+from mpc_docking.guidance.planner import fly_around_guess
 from mpc_docking.guidance.synchronized import (
     MultiStartResult,
     MultiStartSettings,
@@ -87,9 +81,10 @@ from mpc_docking.guidance.synchronized import (
     synchronized_guesses,
 )
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
+from mpc_docking.nav.estimate import Estimate
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.discretization import intervals_for_rate
-from mpc_docking.opt.problem import Scaling, SubproblemError, SubproblemSpec
+from mpc_docking.opt.problem import Scaling, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import (
     SolverName,
@@ -101,248 +96,11 @@ from mpc_docking.opt.solvers import (
 )
 from mpc_docking.scenario import Scenario
 
-FloatArray = NDArray[np.float64]
 DockingMode = Literal["point", "synchronized"]
+
+
 INITIAL_PLAN_MAX_VIOLATION = 1e-3
 """Largest nonlinear violation (m, m/s, rad, rad/s) of an unconverged initial plan."""
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """What navigation tells the controller at time ``t`` (model frame, SI units)."""
-
-    t: float
-    """Time since the scenario epoch, s."""
-    x: FloatArray
-    """Relative position and velocity of the servicer in target LVLH (6,), m, m/s."""
-    xa_servicer: FloatArray
-    """Servicer ``[w, q]`` (7,) w.r.t. the model's attitude frame."""
-    xa_target: FloatArray
-    """Target ``[w, q]`` (7,) w.r.t. the model's attitude frame."""
-
-
-@dataclass(frozen=True)
-class ControlStep:
-    """The controller's output and diagnostics for one control period."""
-
-    t: float
-    force_lvlh: FloatArray
-    """Commanded thrust force in LVLH (3,), N."""
-    torque_body: FloatArray
-    """Commanded body torque (3,), N m."""
-    status: str
-    """``ok``; ``infeasible``: the new plan was applied but its terminal slack says it misses
-    the docking conditions at ``t_dock`` by more than the capture tolerances (the reason
-    says which, by how much); ``fallback``: no usable plan (solver failure, time budget),
-    the previous plan's control was applied."""
-    reason: str
-    """Why the step is not ``ok`` (empty when ``ok``)."""
-    scp_iterations: int
-    solve_time_s: float
-    """Wall time of the convex solves of this step, s."""
-    step_time_s: float
-    """Wall time of the whole controller call, s."""
-    t_dock: float
-    """Docking time the plan aims at, s."""
-    terminal_slack: FloatArray
-    """Terminal slack of the last subproblem: position (m), velocity (m/s) (6,); in
-    synchronized mode also port axis (unit vector) and angular velocity (rad/s) (12,)."""
-    keepout_slack_m: float
-    plan_t: FloatArray
-    plan: Trajectory
-    corridor_slack_m: float = 0.0
-    """Largest corridor slack of the last subproblem, m (0 without a corridor)."""
-
-    @property
-    def interval_s(self) -> float:
-        """Length of the first horizon interval, the one the command is held over, s."""
-        return float(self.plan_t[1] - self.plan_t[0])
-
-
-@dataclass(frozen=True)
-class SolveOutcome:
-    """What one control step's solve produced (internal to the controllers)."""
-
-    plan: Trajectory | None
-    """The new plan, or None when no usable solution was found (fallback)."""
-    reason: str
-    """Why there is no plan (empty otherwise)."""
-    iterations: int
-    solve_time_s: float
-    terminal_slack: FloatArray
-    keepout_slack_m: float = 0.0
-    corridor_slack_m: float = 0.0
-    scp_status: str = ""
-    """How the step's SCP ended (:class:`~mpc_docking.opt.scp.ScpStatus` value; empty: no
-    SCP), e.g. ``stalled``."""
-
-
-@dataclass
-class ControllerSettings:
-    """Settings of :class:`MpcController` (defaults from the scenario's ``[mpc]``)."""
-
-    horizon_intervals: int = 30
-    scp_iterations: int = 2
-    time_budget_s: float = 1.0
-    """Largest compute time of one step, s: measured as the CPU time of the controller's
-    thread (:func:`time.thread_time`), the time a dedicated flight computer would spend.
-    The wall time of a simulation host also counts the other processes it runs, which
-    made closed loops depend on the host's load (a step descheduled for a second fell
-    back); the wall time is still reported (``step_time_s``)."""
-    control_period_s: float = 2.0
-    min_horizon_intervals: int = 10
-    keepout_margin_m: float = 0.0
-    """Added to the keep-out radius in the controller's model (navigation uncertainty), m."""
-    scp: ScpSettings = field(default_factory=lambda: ScpSettings(max_iterations=2))
-
-
-class RecedingHorizonController:
-    """The receding-horizon control step shared by the dof-6 and dof-3 controllers.
-
-    Subclasses set ``settings``, ``solver``, ``t_dock`` (the final time the horizon ends at)
-    and implement :meth:`initialize` (the initial plan, before the loop), :meth:`_prepare`
-    (the reference on the step's grid and whatever the solve needs), :meth:`_solve` and
-    :meth:`_command`; :meth:`grid` may be overridden.  :meth:`step` is the control step:
-    grid, previous plan shifted onto it, solve, fallback to the shifted plan when the solve
-    fails or the step exceeds its time budget, and the :class:`ControlStep` record.
-    """
-
-    settings: ControllerSettings
-    solver: SolverSettings
-    t_dock: float
-    _plan: Trajectory | None = None
-    _plan_t: FloatArray | None = None
-    _events: list[tuple[float, str, str]] | None = None
-
-    # ------------------------------------------------------------------------------
-    @property
-    def has_plan(self) -> bool:
-        """Whether a plan exists (the initial plan has been computed)."""
-        return self._plan is not None
-
-    @property
-    def current_plan(self) -> Trajectory | None:
-        """The current plan (after :meth:`initialize`: the initial plan), or None."""
-        return self._plan
-
-    @property
-    def plan_times(self) -> FloatArray | None:
-        """Absolute node times of the current plan, s (after :meth:`initialize`: the initial
-        plan's horizon grid); None before the first plan."""
-        return self._plan_t
-
-    def _event(self, t: float, kind: str, detail: str) -> None:
-        if self._events is None:
-            self._events = []
-        self._events.append((float(t), kind, detail))
-
-    def drain_events(self) -> list[tuple[float, str, str]]:
-        """Events since the last call, ``(t_s, kind, detail)`` (e.g. ``reschedule``)."""
-        out, self._events = self._events or [], []
-        return out
-
-    def reschedule(self, t: float, t_dock: float, reason: str) -> None:
-        """Aim at a new docking time ``t_dock`` (s) from time ``t`` (logged as an event)."""
-        self._event(t, "reschedule", f"docking re-scheduled from {self.t_dock:.6g} s to "
-                                     f"{t_dock:.6g} s: {reason}")
-        self.t_dock = float(t_dock)
-
-    def terminal_verdict(self, terminal_slack: FloatArray) -> str:
-        """Why a plan with this terminal slack misses the docking conditions (empty if it
-        meets them); the dof-3 controller does not judge (empty)."""
-        return ""
-
-    def terminal_excess(self, terminal_slack: FloatArray) -> float:
-        """Largest terminal-slack part over its capture tolerance (<= 1: the plan meets the
-        docking conditions); 0 for the dof-3 controller."""
-        return 0.0
-
-    # ------------------------------------------------------------------------------
-    def grid(self, t: float) -> FloatArray:
-        """Absolute node times of the horizon starting at ``t`` (first interval ``Ts``).
-
-        The horizon ends at the scheduled docking time; once that has passed without
-        capture, docking is re-scheduled ``min_horizon_intervals * Ts`` ahead.
-        """
-        s = self.settings
-        Ts, N = s.control_period_s, s.horizon_intervals
-        if self.t_dock - t < Ts * (1.0 - 1e-9):
-            self.reschedule(t, t + s.min_horizon_intervals * Ts,
-                            "the scheduled time passed without capture")
-        rest = np.linspace(t + Ts, max(self.t_dock, t + Ts), N)
-        return np.concatenate([[t], rest])
-
-    def _shifted(self, grid: FloatArray, est: Estimate, attitude: bool = True) -> Trajectory:
-        """The previous plan on the new grid: states interpolated, ZOH controls sampled;
-        without the attitude states unless ``attitude`` (a caller that rolls them out from
-        the torques anyway)."""
-        assert self._plan is not None and self._plan_t is not None
-        old_t, old = self._plan_t, self._plan
-        idx = np.clip(np.searchsorted(old_t, grid[:-1], side="right") - 1, 0, len(old.v) - 1)
-        x = interpolate_nodes(old_t, old.x, grid)
-        x[0] = est.x
-        xa = None if old.xa is None or not attitude else interpolate_nodes(old_t, old.xa, grid)
-        return Trajectory(x=x, v=old.v[idx], xa=xa, m=None if old.m is None else old.m[idx])
-
-    def initialize(self, est: Estimate) -> Trajectory:
-        """Compute the initial plan at ``est.t`` (before the loop) and keep it."""
-        raise NotImplementedError
-
-    def start_from(self, t: FloatArray, plan: Trajectory) -> None:
-        """Start from a given plan instead of :meth:`initialize`: node times ``t`` (absolute,
-        s) and the plan on them (e.g. a :class:`~mpc_docking.guidance.planner.Plan`'s ``t`` and
-        ``trajectory``); the first :meth:`step` shifts it onto its horizon grid."""
-        self._plan, self._plan_t = plan, np.asarray(t, dtype=float)
-
-    def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
-        """The step's reference (its fallback plan) and the solve's context."""
-        raise NotImplementedError
-
-    def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
-               context: Any) -> SolveOutcome:
-        """One step's solve; may raise :class:`SubproblemError` (then: fallback)."""
-        raise NotImplementedError
-
-    def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
-        """The commanded LVLH force (N) and body torque (N m) of a plan's first interval."""
-        raise NotImplementedError
-
-    def _no_slack(self) -> FloatArray:
-        return np.zeros(6)
-
-    def step(self, est: Estimate) -> ControlStep:
-        """One control period: re-plan from the estimate and return the first control."""
-        if self._plan is None:
-            self.initialize(est)
-        t0, c0 = time.perf_counter(), time.thread_time()
-        grid = self.grid(est.t)
-        ref, context = self._prepare(grid, est)
-        status, reason = "ok", ""
-        try:
-            out = self._solve(grid, est, ref, context)
-        except SubproblemError as exc:
-            out = SolveOutcome(None, f"solver: {exc}", 0, 0.0, self._no_slack())
-        plan = out.plan
-        if plan is None:
-            plan, status, reason = ref, "fallback", out.reason
-        compute = time.thread_time() - c0
-        if status == "ok" and compute > self.settings.time_budget_s:
-            plan, status = ref, "fallback"
-            reason = (f"time budget: {compute:.3f} s of compute > "
-                      f"{self.settings.time_budget_s:.3f} s")
-        if status == "ok":
-            verdict = self.terminal_verdict(out.terminal_slack)
-            if verdict:
-                status, reason = "infeasible", verdict
-        self._plan, self._plan_t = plan, grid
-        force, torque = self._command(plan)
-        return ControlStep(
-            t=est.t, force_lvlh=force, torque_body=torque, status=status, reason=reason,
-            scp_iterations=out.iterations, solve_time_s=out.solve_time_s,
-            step_time_s=time.perf_counter() - t0, t_dock=float(grid[-1]),
-            terminal_slack=out.terminal_slack, keepout_slack_m=out.keepout_slack_m,
-            plan_t=grid, plan=plan, corridor_slack_m=out.corridor_slack_m,
-        )
 
 
 MAX_HORIZON_INTERVALS = 400
@@ -677,35 +435,6 @@ class MpcController(RecedingHorizonController):
             self._screen_sub.reset()
 
 
-def regrid(traj: Trajectory, t_old: FloatArray, t_new: FloatArray) -> Trajectory:
-    """A trajectory carried from the grid ``t_old`` onto ``t_new`` (the same span): node
-    states interpolated, the ZOH controls averaged over each new interval (the impulse kept).
-    The SCP's rollout makes the attitude consistent with the new torques."""
-    return Trajectory(
-        x=interpolate_nodes(t_old, traj.x, t_new), v=interval_means(t_old, traj.v, t_new),
-        xa=None if traj.xa is None else interpolate_nodes(t_old, traj.xa, t_new),
-        m=None if traj.m is None else interval_means(t_old, traj.m, t_new))
-
-
-def interval_means(t_old: FloatArray, u_old: FloatArray, t_new: FloatArray) -> FloatArray:
-    """Means over the intervals of ``t_new`` of the zero-order-hold signal ``u_old`` on
-    ``t_old`` (held past its end at its last value); a zero-length interval takes the value
-    held at its time.  Shapes: ``t_old`` (K+1,), ``u_old`` (K, n), ``t_new`` (M+1,) -> (M, n).
-    """
-    dt = np.diff(t_old)
-    F = np.vstack([np.zeros((1, u_old.shape[1])), np.cumsum(u_old * dt[:, None], axis=0)])
-    end = float(t_old[-1])
-    tc = np.minimum(t_new, end)
-    Fn = np.stack([np.interp(tc, t_old, F[:, i]) for i in range(u_old.shape[1])], axis=1)
-    Fn += np.maximum(t_new - end, 0.0)[:, None] * u_old[-1]
-    h = np.diff(t_new)
-    idx = np.clip(np.searchsorted(t_old, t_new[:-1], side="right") - 1, 0, len(u_old) - 1)
-    out: FloatArray = u_old[idx].copy()
-    pos = h > 0.0
-    out[pos] = (Fn[1:] - Fn[:-1])[pos] / h[pos, None]
-    return out
-
-
 MPC_OSQP_RESCUE_ITER = 5000
 """ADMM iterations in all that a capped OSQP solve in the controller may go on to when its
 residuals are still too large (``SolverSettings.max_iter_rescue``).  Measured with OSQP
@@ -714,6 +443,8 @@ rejecting an inaccurate solve's predicted increase): both acceptance scenarios d
 every mode (point, synchronized, noise, corridor); the short test case (Ts = 4 s) times out
 -- its subproblems need 10 000-20 000 ADMM iterations cold (the keep-out arc); with 12 000
 it still times out (6 cm short, 430 ms per step median)."""
+
+
 MPC_OSQP_MAX_ITER = 1000
 """ADMM iteration limit of OSQP in the receding-horizon controller (the planner's default is
 5000): a solve that reaches it is used when its residuals are below the settings'
@@ -767,155 +498,3 @@ none with, the same cost (10.658) and docking error (1.6e-4 m); its iteration li
 :data:`MPC_PIQP_MAX_ITER`; its scaling is the first step's (``reuse_scaling``; measured on the
 main job, three flights each, alternating in one process: step median 6.24-6.38 ms against
 6.55-6.88, the same cost, docking error and Clarabel re-solves)."""
-
-
-RENDEZVOUS_HORIZON_INTERVALS = 60
-"""Default horizon N_h of :class:`RendezvousController` (intervals)."""
-
-RENDEZVOUS_MPC_OSQP_MAX_ITER = 4000
-"""ADMM iteration limit of OSQP in :class:`RendezvousController` (the open-loop
-rendezvous planner's is 100 000, :func:`~mpc_docking.guidance.rendezvous.rendezvous_settings`); a
-capped solve is used when its residuals are below the settings' ``accept_residual``
-(1e-5: the next control period re-solves from the truth).  Measured on
-bevilacqua2008_case1 with the ``fuel_l1`` LP (N_h = 60): with the planner's limit many
-steps took the whole 100 000 iterations (2.4-3.7 s each, several ending inaccurate), so a
-303-step run took over 14 min; with 4 000 it captured (final errors 6.6e-10 m, 6.5e-13 m/s)
-with every step ok and delta-v 1.0015 times the open-loop optimum, in 43 s (20 000: 140 s,
-1.0020; cases 2 and 3 also captured).  ADMM stays the weak solver of this LP: from a start
-elsewhere ([30, -80, 10] m, 6000 s) it captured with final errors 1.5e-3 m and
-2.7e-4 m/s and delta-v 1.106 times the open loop (Clarabel and PIQP: 1e-6 m, 1.005), the
-same with 1e-7 residuals and a 20 000-iteration rescue."""
-
-
-def rendezvous_mpc_settings(name: SolverName) -> SolverSettings:
-    """The convex solver settings of :class:`RendezvousController`: the rendezvous
-    planner's (:func:`~mpc_docking.guidance.rendezvous.rendezvous_settings`), with OSQP's iterations
-    capped at :data:`RENDEZVOUS_MPC_OSQP_MAX_ITER` per control step."""
-    from mpc_docking.guidance.rendezvous import rendezvous_settings
-
-    return with_changes(rendezvous_settings(name), RENDEZVOUS_MPC_SETTINGS.get(name, {}),
-                        rendezvous_mpc_settings)
-
-
-RENDEZVOUS_MPC_SETTINGS: dict[str, dict[str, Any]] = {
-    "osqp": {"max_iter": RENDEZVOUS_MPC_OSQP_MAX_ITER, "accept_residual": 1e-5},
-}
-""":class:`RendezvousController`'s changes to the rendezvous planner's settings, by solver
-(none for a solver without a row)."""
-
-
-class RendezvousController(RecedingHorizonController):
-    """Receding-horizon controller for the dof-3 rendezvous (see the module docstring).
-
-    Every step solves the rendezvous subproblem once, from the current estimate to the
-    required final state at the fixed final time ``tf``, on the horizon :meth:`grid`, about
-    the previous plan shifted onto it, and returns the first interval's force.  The
-    objective is divided by one normalization, computed once from the initial state on
-    the initial horizon (:meth:`~mpc_docking.guidance.rendezvous.RendezvousPlanner.
-    cost_normalization`): the terminal conditions' exact penalty then stays exact as the
-    distance to go shrinks (a per-step normalization would scale the fuel cost up with
-    1 / distance and let the penalty give the last centimetres away).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        A ``dof = 3`` scenario (its ``[mpc]`` gives Ts, the time budget).
-    tf : float
-        Fixed final time, s (absolute, from the scenario epoch).
-    cost : str, optional
-        Rendezvous cost (default: the scenario's); ``time_fuel`` at a fixed tf minimizes
-        ``w int ||u||^2 dt``.
-    solver : {"clarabel", "osqp", "piqp"}
-        OSQP cannot solve the ``fuel`` SOCP.
-    horizon_intervals : int
-        Horizon length N_h in intervals.
-    settings : ControllerSettings, optional
-        Overrides the scenario's ``[mpc]`` and ``horizon_intervals``.
-    """
-
-    def __init__(
-        self,
-        scenario: Scenario,
-        *,
-        tf: float,
-        cost: RendezvousCost | None = None,
-        solver: SolverName = "clarabel",
-        horizon_intervals: int = RENDEZVOUS_HORIZON_INTERVALS,
-        settings: ControllerSettings | None = None,
-    ) -> None:
-        mpc = scenario.mpc
-        self.settings = settings or ControllerSettings(
-            horizon_intervals=horizon_intervals, scp_iterations=1,
-            time_budget_s=mpc.time_budget_s, control_period_s=mpc.control_period_s,
-            min_horizon_intervals=mpc.min_horizon_intervals,
-            scp=ScpSettings(max_iterations=1),
-        )
-        if self.settings.horizon_intervals < 2:
-            raise ValueError("horizon_intervals must be at least 2")
-        self.planner: RendezvousPlanner = RendezvousPlanner(
-            scenario, self.settings.horizon_intervals, solver,
-            settings=rendezvous_mpc_settings(require_solver(solver)))
-        self.cost: RendezvousCost = cost or self.planner.problem.cost
-        self.planner.subproblem(self.cost)  # build now (raises for OSQP with the SOCP)
-        self.solver = self.planner.settings
-        self.t_dock = float(tf)
-        if not self.t_dock > 0.0:
-            raise ValueError(f"tf must be positive, not {tf!r}")
-        self.normalization: float | None = None
-        self._plan: Trajectory | None = None
-        self._plan_t: FloatArray | None = None
-
-    @property
-    def tf(self) -> float:
-        """The fixed final time, s."""
-        return self.t_dock
-
-    def grid(self, t: float) -> FloatArray:
-        """Horizon nodes from ``t`` to ``tf`` on the control instants ``t + j Ts``.
-
-        With ``M = ceil((tf - t) / Ts)`` control periods left (the last one shortened to end
-        at tf): if ``M <= N_h`` the nodes are those instants, padded with zero-length
-        intervals at tf (the horizon shrinks to the periods that remain, and every plan is
-        exactly realizable by the loop); otherwise the first interval is Ts and the other
-        ``N_h - 1`` intervals span whole numbers of control periods (move blocking), as
-        equal as possible.  There is no re-scheduling: the final time is fixed.
-        """
-        s = self.settings
-        Ts, N = s.control_period_s, s.horizon_intervals
-        left = self.t_dock - t
-        if not left > 1e-9 * Ts:
-            raise MpcDockingError(f"no time left: t = {t!r} s, tf = {self.t_dock!r} s")
-        M = max(1, math.ceil(left / Ts - 1e-9))
-        if M <= N:
-            k = np.concatenate([np.arange(M + 1), np.full(N - M, M)]).astype(float)
-        else:
-            k = np.concatenate([[0.0], np.floor(np.linspace(1.0, M, N) + 0.5)])
-        nodes_s: FloatArray = np.minimum(t + Ts * k, self.t_dock)
-        return nodes_s
-
-    def initialize(self, est: Estimate) -> Trajectory:
-        """The initial plan at ``est.t`` (also fixes the objective normalization)."""
-        grid = self.grid(est.t)
-        real = np.concatenate([[True], np.diff(grid) > 0.0])
-        self.normalization = self.planner.cost_normalization(grid[real], est.x, self.cost)
-        plan = self.planner.solve_on_grid(grid, est.x, self.cost,
-                                          normalization=self.normalization, verify=False)
-        traj = Trajectory(x=plan.x, v=plan.u * self.planner.problem.mass_kg)
-        self._plan, self._plan_t = traj, grid
-        return traj
-
-    def _prepare(self, grid: FloatArray, est: Estimate) -> tuple[Trajectory, Any]:
-        return self._shifted(grid, est), None
-
-    def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
-               context: Any) -> SolveOutcome:
-        plan = self.planner.solve_on_grid(
-            grid, est.x, self.cost, normalization=self.normalization,
-            reference=(ref.x, ref.v), verify=False)
-        traj = Trajectory(x=plan.x, v=plan.u * self.planner.problem.mass_kg)
-        return SolveOutcome(traj, "", 1, plan.solve_time_s, plan.terminal_slack)
-
-    def _command(self, plan: Trajectory) -> tuple[FloatArray, FloatArray]:
-        # the solver meets the box to its tolerance (~1e-8 relative): clip the round-off
-        vmax = self.planner.problem.max_thrust_N
-        return np.clip(plan.v[0], -vmax, vmax), np.zeros(3)

@@ -23,9 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.control.controller import Estimate
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import AttitudeFrame
+from mpc_docking.nav.estimate import Estimate
 from mpc_docking.scenario import Navigation
 from mpc_docking.sim.interface import PlantTruth
 
@@ -49,7 +49,7 @@ def model_attitude(
 
 @dataclass
 class Navigator:
-    """Turns truth states into :class:`~mpc_docking.control.controller.Estimate` objects."""
+    """Turns truth states into :class:`~mpc_docking.nav.estimate.Estimate` objects."""
 
     attitude_frame: AttitudeFrame
     noise: Navigation | None = None
