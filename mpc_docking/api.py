@@ -62,7 +62,7 @@ if TYPE_CHECKING:
 
     from mpc_docking.guidance.plan_summary import PlanSummary
     from mpc_docking.jobs.plan import PlanOutcome
-    from mpc_docking.sim.closed_loop import RunResult, RunSummary
+    from mpc_docking.sim.flight.records import RunResult, RunSummary
 
 __all__ = [
     "CampaignResult",
@@ -387,7 +387,7 @@ class FlightResult:
     """A closed-loop docking (:func:`fly`)."""
 
     summary: RunSummary
-    """The figures of ``summary.json`` (:class:`~mpc_docking.sim.closed_loop.RunSummary`)."""
+    """The figures of ``summary.json`` (:class:`~mpc_docking.sim.flight.records.RunSummary`)."""
     settings: FlightSettings
     scenario: Scenario
     run: RunResult
@@ -460,11 +460,12 @@ def plan(scenario: Scenario | str | Path, *, progress: ProgressCallback | None =
 
 
 def run_closed_loop(scenario: Scenario, **kwargs: Any) -> RunResult:
-    """The closed loop itself (:func:`mpc_docking.sim.closed_loop.run_closed_loop`):
-    ``t_dock`` required, a raw :class:`~mpc_docking.sim.closed_loop.RunResult` back."""
-    from mpc_docking.sim import closed_loop
+    """The closed loop itself (:func:`mpc_docking.sim.flight.run_closed_loop`): the
+    :class:`~mpc_docking.sim.flight.options.FlightOptions` as keywords, ``t_dock`` required,
+    a raw :class:`~mpc_docking.sim.flight.records.RunResult` back."""
+    from mpc_docking.sim import flight
 
-    return closed_loop.run_closed_loop(scenario, **kwargs)
+    return flight.run_closed_loop(scenario, **kwargs)
 
 
 def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
@@ -488,8 +489,10 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
         The chosen solver is not installed (one line with the install hint).
     """
     from mpc_docking.control.docking import MpcController
-    from mpc_docking.jobs.run import scheduled_docking_time
-    from mpc_docking.sim import closed_loop
+    from mpc_docking.sim.flight import FlightOptions
+    from mpc_docking.sim.flight import fly as fly_flight
+    from mpc_docking.sim.flight.options import keepout_margin
+    from mpc_docking.sim.limits import scheduled_docking_time
 
     scenario = _scenario(scenario)
     cfg = FlightSettings(**settings)
@@ -509,13 +512,13 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
         _check_plan_for(plan, scenario, cfg.mode)
         # the controller run_closed_loop would build, started from the given plan
         controller = MpcController(scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
-                                   keepout_margin_m=closed_loop.keepout_margin(
+                                   keepout_margin_m=keepout_margin(
                                        scenario, cfg.navigation_noise), corridor=cfg.corridor)
         controller.start_from(plan.t, plan.outcome.plan.trajectory)
-    result = closed_loop.run_closed_loop(
-        scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
-        navigation_noise=cfg.navigation_noise, timeout_s=cfg.timeout_s, controller=controller,
-        record_subproblems=cfg.record_subproblems, corridor=cfg.corridor, progress=progress)
+    options = FlightOptions(t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
+                            navigation_noise=cfg.navigation_noise, timeout_s=cfg.timeout_s,
+                            record_subproblems=cfg.record_subproblems, corridor=cfg.corridor)
+    result = fly_flight(scenario, options, controller=controller, progress=progress)
     return FlightResult(result.summary, cfg, scenario, result, plan)
 
 
@@ -643,7 +646,7 @@ def run_campaign(scenario: Scenario | str | Path, *, runs: int, out: str | Path,
                                           and time_budget_s > 0.0):  # inf: no budget
         raise ValueError(f"time_budget_s must be a positive number of seconds or inf (no "
                          f"budget), not {time_budget_s!r}")
-    from mpc_docking.jobs.run import scheduled_docking_time
+    from mpc_docking.sim.limits import scheduled_docking_time
 
     _check_horizon(scenario, scheduled_docking_time(scenario), mode)  # the nominal docking
     if check_not_dockable > 0:

@@ -25,8 +25,8 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.actuators import ActuatorErrors
 from mpc_docking.sim.basilisk_plant import BasiliskPlant
-from mpc_docking.sim.closed_loop import run_closed_loop
 from mpc_docking.sim.crossval import compare_open_loop
+from mpc_docking.sim.flight.manager import run_closed_loop
 from mpc_docking.sim.interface import Plant
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
 from mpc_docking.sim.plants import make_plant

@@ -19,7 +19,9 @@ from hypothesis import strategies as st
 from mpc_docking import cli, load_scenario
 from mpc_docking.jobs.run import write_run_outputs
 from mpc_docking.models.hcw import cw_state_transition
-from mpc_docking.sim.closed_loop import RUN_STATUSES, capture_criteria, run_closed_loop
+from mpc_docking.sim.capture import capture_criteria
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.records import RUN_STATUSES
 from mpc_docking.sim.safety import design_safe_hold, momentum_reason, translation_reason
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
@@ -154,11 +156,11 @@ def test_every_status_writes_its_summary_and_a_report(tmp_path: Path, case: str,
 
     sc = load_scenario(SHORT)
     if case == "empty_log_error":
-        from mpc_docking.sim import closed_loop
+        from mpc_docking.sim.flight import manager
 
         def broken(*a: object, **k: object) -> None:
             raise RuntimeError("injected: cannot build the controller")
-        monkeypatch.setattr(closed_loop, "MpcController", broken)
+        monkeypatch.setattr(manager, "MpcController", broken)
     result = run_closed_loop(sc, t_dock=5.0)
     s = result.summary
     assert s.status in RUN_STATUSES and s.status == (

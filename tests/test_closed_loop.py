@@ -17,7 +17,9 @@ from hypothesis import strategies as st
 from mpc_docking import load_scenario
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
-from mpc_docking.sim.closed_loop import RunResult, control_instant, run_closed_loop
+from mpc_docking.sim.dockability import control_instant
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.records import RunResult
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
 T_DOCK = 200.0
@@ -227,7 +229,7 @@ def test_the_collector_is_steady_during_a_flight_and_restored_after() -> None:
     is left to them."""
     import gc
 
-    from mpc_docking.sim.closed_loop import steady_collector
+    from mpc_docking.util.steady import steady_collector
 
     assert gc.get_freeze_count() == 0
     with steady_collector():

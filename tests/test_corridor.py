@@ -25,7 +25,8 @@ from mpc_docking.opt.blocks.corridor import corridor_violation
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import ConeKind
 from mpc_docking.opt.solvers import default_settings
-from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.records import RunResult
 
 FloatArray = NDArray[np.float64]
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"

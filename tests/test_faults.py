@@ -25,9 +25,10 @@ from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim import closed_loop
 from mpc_docking.sim.actuators import ActuatorErrors
-from mpc_docking.sim.closed_loop import RUN_STATUSES, RunSummary, run_closed_loop
+from mpc_docking.sim.flight import manager, phases
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.records import RUN_STATUSES, RunSummary
 from mpc_docking.sim.plant import (
     PlantIntegrationError,
     StepResult,
@@ -76,7 +77,7 @@ def _nav_with(bad_steps: range, *, raise_: bool) -> type[Navigator]:
 
 def test_nan_estimates_are_rejected_and_the_last_good_one_propagated(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(closed_loop, "Navigator", _nav_with(range(10, 12), raise_=False))
+    monkeypatch.setattr(manager, "Navigator", _nav_with(range(10, 12), raise_=False))
     s = _fly()
     assert s.status == "point_reached", s.reason
     assert s.faults == 2
@@ -88,7 +89,7 @@ def test_nan_estimates_are_rejected_and_the_last_good_one_propagated(
 def test_a_short_navigation_dropout_is_flown_on_the_propagated_estimate(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # 5 steps = 20 s, the default longest outage
-    monkeypatch.setattr(closed_loop, "Navigator", _nav_with(range(10, 15), raise_=True))
+    monkeypatch.setattr(manager, "Navigator", _nav_with(range(10, 15), raise_=True))
     s = _fly()
     assert s.status == "point_reached", s.reason
     assert s.faults == 5
@@ -96,7 +97,7 @@ def test_a_short_navigation_dropout_is_flown_on_the_propagated_estimate(
 
 
 def test_a_long_navigation_dropout_ends_in_the_safe_hold(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(closed_loop, "Navigator", _nav_with(range(10, 40), raise_=True))
+    monkeypatch.setattr(manager, "Navigator", _nav_with(range(10, 40), raise_=True))
     s = _fly()
     assert s.status == "safe_hold", s.reason
     assert "navigation outage" in s.reason
@@ -397,14 +398,14 @@ def test_a_lost_window_is_re_planned_to_the_next_one(monkeypatch: pytest.MonkeyP
 
 def _never_captured(monkeypatch: pytest.MonkeyPatch) -> None:
     """The capture criteria never hold (the docking mechanism refuses every contact)."""
-    criteria = closed_loop.capture_criteria
+    criteria = phases.capture_criteria
 
     def refused(*args: Any, **kwargs: Any) -> dict[str, dict[str, Any]]:
         out = criteria(*args, **kwargs)
         out["position_m"] = {**out["position_m"], "met": False}
         return out
 
-    monkeypatch.setattr(closed_loop, "capture_criteria", refused)
+    monkeypatch.setattr(phases, "capture_criteria", refused)
 
 
 def test_a_missed_capture_instant_without_a_window_left_ends_in_the_safe_hold(
@@ -460,14 +461,14 @@ def test_a_next_window_out_of_reach_after_a_lost_one_is_a_safe_hold_not_not_dock
     case that may have been dockable (IPOPT found captures at the lost window for two such
     runs): safe_hold with the certificate's reason, never not_dockable."""
     _never_captured(monkeypatch)
-    reason = closed_loop.not_dockable_reason
+    reason = phases.not_dockable_reason
 
     def unreachable_later(est: Any, ctrl: Any, t_dock: float, *args: Any,
                           **kwargs: Any) -> str:
         return (f"docking at t = {t_dock:g} s: injected" if t_dock > T_DOCK
                 else reason(est, ctrl, t_dock, *args, **kwargs))
 
-    monkeypatch.setattr(closed_loop, "not_dockable_reason", unreachable_later)
+    monkeypatch.setattr(phases, "not_dockable_reason", unreachable_later)
     s = _fly(capture_windows=1)
     assert s.status == "safe_hold", s.reason
     assert "the next window is out of reach: docking at t = " in s.reason

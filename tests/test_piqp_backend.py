@@ -122,7 +122,7 @@ def test_the_controller_solves_again_with_clarabel_what_piqp_ends_inaccurately(
 
     from mpc_docking import load_scenario
     from mpc_docking.control import docking as controller
-    from mpc_docking.sim.closed_loop import run_closed_loop
+    from mpc_docking.sim.flight.manager import run_closed_loop
 
     settings = controller.mpc_solver_settings("piqp")
     assert settings.fallback == controller.mpc_solver_settings("clarabel")

@@ -204,7 +204,7 @@ def test_the_next_window_is_one_rotation_within_bounds(rate: float, horizon: flo
     """One target rotation later, never beyond one approach time (a slow or nearly still
     tumbler would otherwise be re-scheduled days later, the run never ending), never
     sooner than the shortest horizon; a still target's port stays: the shortest gap."""
-    from mpc_docking.sim.closed_loop import window_gap
+    from mpc_docking.sim.dockability import window_gap
 
     g = window_gap(rate, horizon, gap)
     assert math.isfinite(g) and g >= gap

@@ -27,7 +27,7 @@ from mpc_docking.guidance.rendezvous import RendezvousError, RendezvousPlanner, 
 from mpc_docking.jobs.rendezvous import fixed_final_time
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
-from mpc_docking.sim.closed_loop import RendezvousRunResult, run_rendezvous_closed_loop
+from mpc_docking.sim.rendezvous_loop import RendezvousRunResult, run_rendezvous_closed_loop
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "scenarios" / "bevilacqua2008_case1.toml"

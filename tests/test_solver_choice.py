@@ -206,14 +206,14 @@ def test_the_default_closed_loop_solver_by_kind_of_run() -> None:
     import inspect
 
     from mpc_docking.control.docking import MPC_PIQP_MAX_ITER
-    from mpc_docking.sim.closed_loop import run_closed_loop
+    from mpc_docking.sim.flight import FlightOptions
 
     assert mpc_solver(6) == MPC_SOLVER == "piqp" and mpc_solver(3) == "clarabel"
     assert mpc_solver(6, corridor=True) == "clarabel"
     assert api.FlightSettings().solver is None  # resolved by mpc_solver
     assert CampaignSpec.__dataclass_fields__["solver"].default == MPC_SOLVER
-    for fn in (MpcController.__init__, run_closed_loop):
-        assert inspect.signature(fn).parameters["solver"].default is None
+    assert inspect.signature(MpcController.__init__).parameters["solver"].default is None
+    assert FlightOptions.__dataclass_fields__["solver"].default is None
     s = mpc_solver_settings(MPC_SOLVER)
     assert s.max_iter == MPC_PIQP_MAX_ITER and s.fallback == mpc_solver_settings("clarabel")
     parser = cli.build_parser()

@@ -19,9 +19,9 @@ from test_sync_plan import dispersed
 from mpc_docking import load_scenario
 from mpc_docking.guidance.docking import docking_model
 from mpc_docking.guidance.synchronized import plan_synchronized
-from mpc_docking.jobs.run import scheduled_docking_time
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import run_closed_loop
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.limits import scheduled_docking_time
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"

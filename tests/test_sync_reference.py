@@ -93,7 +93,7 @@ def test_initial_plan_figures_on_the_horizon_grid() -> None:
     """Cost and delta-v of a plan on a non-uniform grid, against sums written out."""
     from types import SimpleNamespace
 
-    from mpc_docking.sim.closed_loop import initial_plan_figures
+    from mpc_docking.sim.flight.records import initial_plan_figures
 
     model = SimpleNamespace(mu_tf=0.01, mu_v=1.0, mu_m=2.0, mass_kg=100.0)
     ctrl = SimpleNamespace(model=model, mode="synchronized")

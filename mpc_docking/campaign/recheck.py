@@ -42,7 +42,7 @@ import numpy as np
 from mpc_docking.campaign.dispersions import draw_run
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import docking_model
-from mpc_docking.sim.closed_loop import window_gap
+from mpc_docking.sim.dockability import window_gap
 
 CHECK_FILE = "not_dockable_check.json"
 IPOPT_MAX_ITER = 500
@@ -90,7 +90,7 @@ def require_nlp(what: str) -> None:
 
 def windows(t_dock: float, rate_radps: float, min_gap_s: float) -> list[float]:
     """Docking times to try: ``t_dock``, the next :data:`NEXT_WINDOWS` windows (as the
-    closed loop spaces them, :func:`~mpc_docking.sim.closed_loop.window_gap`) and
+    closed loop spaces them, :func:`~mpc_docking.sim.dockability.window_gap`) and
     :data:`LONGER_HORIZON` ``t_dock``."""
     gap = window_gap(rate_radps, t_dock, min_gap_s)
     out = [t_dock + k * gap for k in range(NEXT_WINDOWS + 1)] + [LONGER_HORIZON * t_dock]
@@ -104,7 +104,7 @@ def recheck_run(spec: Any, index: int, declared: str, *,
     ``declared`` (module docstring).  Needs CasADi (the ``nlp`` extra)."""
     from mpc_docking.guidance.nlp import solve_docking_nlp
     from mpc_docking.guidance.synchronized import synchronized_guess, synchronized_starts
-    from mpc_docking.jobs.run import scheduled_docking_time
+    from mpc_docking.sim.limits import scheduled_docking_time
 
     t0 = time.perf_counter()
     _, nominal = spec.case(index)

@@ -29,7 +29,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.sim.closed_loop import success_status
+from mpc_docking.sim.flight.records import success_status
 from mpc_docking.util.io import atomic_write_bytes, atomic_write_text, write_json
 
 _NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")

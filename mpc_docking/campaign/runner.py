@@ -38,16 +38,13 @@ from mpc_docking.campaign.results import ResultStore
 from mpc_docking.campaign.spec import CampaignSpec, Mode
 from mpc_docking.control.docking import MpcController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.jobs.run import scheduled_docking_time
 from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import (
-    MODEL_KEEPOUT_MARGIN_M,
-    RunResult,
-    run_closed_loop,
-    success_status,
-)
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.options import MODEL_KEEPOUT_MARGIN_M
+from mpc_docking.sim.flight.records import RunResult, success_status
+from mpc_docking.sim.limits import scheduled_docking_time
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state
 from mpc_docking.util.provenance import code_version
 

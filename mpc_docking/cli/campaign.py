@@ -105,7 +105,7 @@ def campaign(args: argparse.Namespace) -> int:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
     from mpc_docking.control.docking import check_horizon
-    from mpc_docking.jobs.run import scheduled_docking_time
+    from mpc_docking.sim.limits import scheduled_docking_time
 
     try:
         grid = tuple(parse_grid_axis(g) for g in args.grid)
@@ -163,7 +163,7 @@ def _campaign_only(spec: object, args: argparse.Namespace) -> int:
     from mpc_docking.campaign.runner import fly_draw, result_row, rows_equal
     from mpc_docking.campaign.spec import CampaignSpec
     from mpc_docking.jobs.run import write_run_outputs
-    from mpc_docking.sim.closed_loop import success_status
+    from mpc_docking.sim.flight.records import success_status
 
     assert isinstance(spec, CampaignSpec)
     if not 0 <= args.only < spec.total:

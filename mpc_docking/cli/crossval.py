@@ -37,10 +37,10 @@ def crossval(args: argparse.Namespace) -> int:
     largest differences against their derived tolerances.  Exit status 0 when both runs
     succeed (``docked``; ``point_reached`` with ``--mode point``) and the plants agree
     within tolerance, 1 otherwise (the last line says which)."""
-    from mpc_docking.jobs.run import scheduled_docking_time
-    from mpc_docking.sim.closed_loop import success_status
     from mpc_docking.sim.crossval import crossval as run_crossval
     from mpc_docking.sim.crossval import format_crossval
+    from mpc_docking.sim.flight.records import success_status
+    from mpc_docking.sim.limits import scheduled_docking_time
 
     scn = load_scenario(args.scenario)
     if scn.dof != 6:

@@ -96,8 +96,9 @@ def run(args: argparse.Namespace) -> int:
     """
     from mpc_docking.control.docking import check_horizon
     from mpc_docking.guidance.docking import CorridorSettings
-    from mpc_docking.jobs.run import execute_run, scheduled_docking_time, write_run_outputs
-    from mpc_docking.sim.closed_loop import check_run_length, success_status
+    from mpc_docking.jobs.run import execute_run, write_run_outputs
+    from mpc_docking.sim.flight.records import success_status
+    from mpc_docking.sim.limits import check_run_length, scheduled_docking_time
 
     scn = with_plant(load_scenario(args.scenario), args.plant)
     if args.solver is None:

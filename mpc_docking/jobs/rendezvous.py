@@ -8,7 +8,7 @@
   :func:`write_rendezvous_plan_outputs` writes ``summary.json``, ``trajectory.npz``,
   ``scenario.toml`` and ``report.pdf``.
 * :func:`execute_rendezvous_run`: the closed loop
-  (:func:`~mpc_docking.sim.closed_loop.run_rendezvous_closed_loop`) against the truth plant,
+  (:func:`~mpc_docking.sim.rendezvous_loop.run_rendezvous_closed_loop`) against the truth plant,
   plus the open-loop optimum of the same cost at the same tf on the loop's control grid
   (the reference of the near-optimality figure ``delta_v_ratio``), the fuel optimum at
   that tf and at the paper's tf, and the paper's row; :func:`write_rendezvous_run_outputs`
@@ -51,7 +51,7 @@ from mpc_docking.guidance.rendezvous import (
 )
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import RendezvousRunResult, run_rendezvous_closed_loop
+from mpc_docking.sim.rendezvous_loop import RendezvousRunResult, run_rendezvous_closed_loop
 from mpc_docking.util.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
 
 TfSource = Literal["option", "scenario", "search", "paper", "tf_max"]

@@ -1,6 +1,6 @@
 """The ``run`` job: a closed-loop docking, its summary and its outputs.
 
-:func:`execute_run` flies the docking (:func:`mpc_docking.sim.closed_loop.run_closed_loop`);
+:func:`execute_run` flies the docking (:func:`mpc_docking.sim.flight.manager.run_closed_loop`);
 :func:`write_run_outputs` writes ``summary.json``, ``log.parquet``, ``scenario.toml`` and the
 report atomically, after everything has been computed and rendered.  Dof-3 rendezvous runs
 are :func:`mpc_docking.jobs.rendezvous.execute_rendezvous_run` (``mpc-docking run``
@@ -19,17 +19,11 @@ from typing import Any, Literal
 from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import RunResult, run_closed_loop
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.records import RunResult
+from mpc_docking.sim.limits import scheduled_docking_time
 from mpc_docking.util.io import atomic_savez, atomic_write_bytes, write_json, write_log_parquet
 from mpc_docking.util.progress import ProgressCallback
-
-
-def scheduled_docking_time(scenario: Scenario, tf: float | None = None) -> float:
-    """Docking time of a run: ``tf``, else the scenario's ``tf_s``, else ``tf_max_s`` (s)."""
-    if tf is not None:
-        return float(tf)
-    m = scenario.maneuver
-    return float(m.tf_s if m.tf_s is not None else m.tf_max_s)
 
 
 def execute_run(

@@ -269,7 +269,7 @@ def load_result(result_dir: Path) -> PlanResult | RunRecord | RendezvousRecord:
         raise ResultDirError(f"{d / 'summary.json'}: not a run summary (no status)")
     if rendezvous is None:
         from mpc_docking.guidance.plan_summary import PlanSummary
-        from mpc_docking.sim.closed_loop import RunSummary
+        from mpc_docking.sim.flight.records import RunSummary
 
         check_summary_types(PlanSummary if kind == "plan" else RunSummary, data,
                             d / "summary.json")

@@ -19,7 +19,7 @@ from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.opt.solvers import SOLVERS, SolverName
 from mpc_docking.report.builder import report_date, require_file
 from mpc_docking.scenario import Scenario, load_scenario
-from mpc_docking.sim.closed_loop import RunSummary
+from mpc_docking.sim.flight.records import RunSummary
 from mpc_docking.util.io import read_run_log
 
 __all__ = [
@@ -209,7 +209,7 @@ def reference_from_summary(extra: Mapping[str, Any]) -> ReferencePlan | None:
 
 def initial_plan_reference(initial: Mapping[str, Any] | None) -> ReferencePlan | None:
     """The controller's initial plan at t = 0 (summary.json's ``initial_plan``, see
-    :attr:`~mpc_docking.sim.closed_loop.RunSummary.initial_plan`), if the run recorded it."""
+    :attr:`~mpc_docking.sim.flight.records.RunSummary.initial_plan`), if the run recorded it."""
     if not isinstance(initial, Mapping) or "cost" not in initial:
         return None
     mode = str(initial.get("mode", "point"))

@@ -68,7 +68,7 @@ from mpc_docking.report.run_tables import (
     run_key_results,
 )
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M
+from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M
 from mpc_docking.sim.plant import initial_truth_state
 from mpc_docking.util.io import atomic_write_bytes
 
@@ -467,10 +467,10 @@ def run_report(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]],
     Parameters
     ----------
     summary : mapping
-        ``summary.json`` content: the :class:`~mpc_docking.sim.closed_loop.RunSummary`
+        ``summary.json`` content: the :class:`~mpc_docking.sim.flight.records.RunSummary`
         fields, plus optionally ``created_utc`` (the report date) and ``solver_settings``.
     log : mapping of str to ndarray
-        The per-step log of :func:`~mpc_docking.sim.closed_loop.run_closed_loop`, one row per
+        The per-step log of :func:`~mpc_docking.sim.flight.manager.run_closed_loop`, one row per
         control step (:data:`~mpc_docking.report.records.LOG_KEYS` at least).
     scenario : Scenario
         The scenario that was flown (dof 6).

@@ -25,7 +25,7 @@ from mpc_docking.report.outcome import (
     saved_events,
 )
 from mpc_docking.report.records import RunRecord
-from mpc_docking.sim.closed_loop import COLLISION_TOLERANCE_M, MODEL_KEEPOUT_MARGIN_M
+from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M, MODEL_KEEPOUT_MARGIN_M
 
 __all__ = [
     "budget_rows",

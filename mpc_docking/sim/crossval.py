@@ -29,7 +29,8 @@ from scipy.spatial.transform import Rotation
 
 from mpc_docking.opt.solvers import MPC_SOLVER, SolverName
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.closed_loop import RunSummary, run_closed_loop
+from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.records import RunSummary
 from mpc_docking.sim.interface import Plant, PlantTruth
 from mpc_docking.sim.plants import make_plant
 

@@ -179,7 +179,7 @@ def _controller(scenario: Scenario, mode: Mode, t_dock: float, solver: SolverNam
     """The controller ``run_closed_loop`` would build for ``mode`` (its keep-out margin
     included), on the study backend ``backend`` when given."""
     from mpc_docking.control.docking import MpcController
-    from mpc_docking.sim.closed_loop import keepout_margin
+    from mpc_docking.sim.flight.options import keepout_margin
 
     ctrl = MpcController(scenario, t_dock=t_dock, solver=solver, mode=run_mode(mode),
                          corridor=CorridorSettings() if mode == "corridor" else None,
@@ -191,7 +191,7 @@ def _controller(scenario: Scenario, mode: Mode, t_dock: float, solver: SolverNam
 
 def record_corpus(scenario: Scenario, mode: Mode, t_dock: float) -> Corpus:
     """Fly ``scenario`` in ``mode`` with Clarabel and keep every subproblem's data."""
-    from mpc_docking.sim.closed_loop import run_closed_loop
+    from mpc_docking.sim.flight.manager import run_closed_loop
 
     ctrl = _controller(scenario, mode, t_dock, "clarabel")
     result = run_closed_loop(scenario, t_dock=t_dock, mode=run_mode(mode), controller=ctrl,
@@ -350,7 +350,7 @@ def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode
     """(b): the closed loop per direct solver and mode (a study-only backend, ``hpipm``,
     solves the controller's subproblems at Clarabel's controller settings; the multi-start's
     screening plans stay Clarabel's)."""
-    from mpc_docking.sim.closed_loop import run_closed_loop
+    from mpc_docking.sim.flight.manager import run_closed_loop
 
     rows = []
     for mode in modes:
@@ -406,7 +406,7 @@ def compare_solvers(scenario: Scenario, solvers: Sequence[str], *,
                     max_subproblems: int = 0) -> StudyResult:
     """Run the study (module docstring); ``stride``: re-solve every stride-th record;
     ``max_subproblems``: then at most this many per corpus, spread evenly (0: all)."""
-    from mpc_docking.jobs.run import scheduled_docking_time
+    from mpc_docking.sim.limits import scheduled_docking_time
 
     td = scheduled_docking_time(scenario, t_dock)
     vs, skipped = variants(check_solver_names(solvers))
@@ -477,7 +477,7 @@ def _figures(result: StudyResult) -> list[tuple[str, Any, str]]:
 def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
     """The study's PDF: cover, per-variant table, closed-loop table, profiles, ECDFs."""
     from mpc_docking.report.builder import Column, KeyResult, ReportBuilder
-    from mpc_docking.sim.closed_loop import success_status
+    from mpc_docking.sim.flight.records import success_status
 
     b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
     rows: list[KeyResult] = []

@@ -289,8 +289,8 @@ LOG_COLUMNS: dict[str, tuple[str, ...]] = {
     "horizon_real_intervals": ("horizon_real_intervals",),
 }
 """Parquet column names of the known run-log keys of
-:func:`~mpc_docking.sim.closed_loop.run_closed_loop` and of the dof-3
-:func:`~mpc_docking.sim.closed_loop.run_rendezvous_closed_loop`: the unit is the last part of every
+:func:`~mpc_docking.sim.flight.manager.run_closed_loop` and of the dof-3
+:func:`~mpc_docking.sim.rendezvous_loop.run_rendezvous_closed_loop`: the unit is the last part of every
 name (``_m``, ``_mps``, ``_N``, ``_Nm``, ``_s``, ``_radps``, ``_deg``, ``_degps``; ``_1``
 for a dimensionless ratio; the quaternion ``_body_to_inertial``, scalar last), the frame
 before it (``_lvlh``, ``_body``); vector keys are flattened to one column per component

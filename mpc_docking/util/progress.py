@@ -1,6 +1,6 @@
 """Progress of long computations: an optional callback and a terminal display.
 
-Long loops (:func:`~mpc_docking.sim.closed_loop.run_closed_loop`, the planner's
+Long loops (:func:`~mpc_docking.sim.flight.manager.run_closed_loop`, the planner's
 :meth:`~mpc_docking.guidance.planner.Planner.search_tf`) take ``progress: Callable[[ProgressEvent],
 None] | None``; they call it once per control step / per final time tried, with a
 :class:`ProgressEvent`.  The callback must be cheap and must not raise.

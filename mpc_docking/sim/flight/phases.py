@@ -1,0 +1,384 @@
+"""The phases of a docking flight and the rules that move it from one to the next.
+
+A flight (:func:`~mpc_docking.sim.flight.manager.fly`) is a sequence of phases::
+
+    initial plan --> approach --> final approach --> capture check --> docked / point_reached
+         |              |              |                  |
+         |              +-- window lost (no progress) --> reschedule --> approach ...
+         |                                                |
+         +---------- not dockable / no plan / faults ---> safe hold --> safe_hold, collision
+                                                                       not_dockable, timeout
+
+* **initial plan** (:func:`initial_plan`): the first estimate, the necessary conditions of
+  the scheduled capture (:func:`~mpc_docking.sim.dockability.not_dockable_reason`: else
+  ``not_dockable``), the controller's initial plan (the synchronized multi-start, or a given
+  plan); a failed plan goes to the next capture window;
+* **approach** and **final approach** (:func:`control_step`, :func:`flight_phase`): one
+  control step per period.  In the approach (more than ``min_horizon_intervals`` periods to
+  go) a run of plans that miss the docking conditions without progress loses the window
+  (:func:`window_lost`); in the final approach the controller flies on whatever it has;
+* **capture check** (:func:`capture_check`): after every step, in the truth plant: contact
+  (position and velocity) and, in synchronized mode, every other criterion;
+* **reschedule** (:func:`reschedule`): the next capture window (one target rotation later,
+  within the approach time) with a new initial plan, while windows last;
+* **safe hold** (:func:`~mpc_docking.sim.flight.safe_hold.fly_safe_hold`): where every
+  abort ends (:class:`~mpc_docking.sim.flight.state.FlightAbort`: its status and reason).
+
+The loop that strings them together is :mod:`mpc_docking.sim.flight.manager`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from mpc_docking.control.base import ControlStep
+from mpc_docking.control.docking import MpcController
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.guidance.docking import corridor_margin_deg
+from mpc_docking.nav.estimate import Estimate
+from mpc_docking.scenario import Capture
+from mpc_docking.sim.capture import capture_criteria, port_alignment, truth_port_axis
+from mpc_docking.sim.dockability import (
+    dockability_figures,
+    dockability_note,
+    not_dockable_reason,
+    window_gap,
+)
+from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M, FlightOptions
+from mpc_docking.sim.flight.records import FloatArray, RunStatus, initial_plan_figures
+from mpc_docking.sim.flight.state import FlightAbort, FlightState
+from mpc_docking.sim.interface import Plant, PlantStep, docking_errors_lvlh
+from mpc_docking.util.progress import ProgressEvent
+
+FlightPhase = Literal["approach", "final_approach"]
+"""The phase of a control step (:func:`flight_phase`)."""
+Outcome = tuple[RunStatus, str]
+"""How a flight ends: its status and the reason."""
+
+
+@dataclass
+class Flight:
+    """One docking in flight: its state, options, controller and plant, and the capture
+    window it is flying (the deadline, the windows left, the run of plans without
+    progress, the fallbacks in a row)."""
+
+    state: FlightState
+    options: FlightOptions
+    ctrl: MpcController
+    plant: Plant
+    mode: str
+    nav_sigma: tuple[float, float]
+    """1-sigma navigation position (m) and velocity (m/s) errors of the necessary
+    conditions (0 without navigation noise)."""
+    t_dock: float
+    """The docking time scheduled at the start (a control instant), s."""
+    deadline: float
+    """End of the current window's attempt: its docking time plus the timeout, s."""
+    windows_left: int
+    max_fallbacks: int
+    max_infeasible: int
+    progress: Callable[[ProgressEvent], None] | None = None
+    records: list[dict[str, FloatArray]] = field(default_factory=list)
+    """The recorded subproblems (``record_subproblems``)."""
+    record_step: list[int] = field(default_factory=list)
+    """The control step each recorded subproblem belongs to."""
+    streak: list[float] = field(default_factory=list)
+    """slack/tolerance of the consecutive steps whose plans miss the docking conditions."""
+    fallbacks_in_row: int = 0
+    t_capture: float | None = None
+
+    @property
+    def capture(self) -> Capture:
+        return self.state.scenario.capture
+
+    @property
+    def Ts(self) -> float:
+        return self.state.Ts
+
+    def not_dockable(self, est: Estimate, t_dock: float) -> str:
+        """Why a docking at ``t_dock`` cannot be flown from ``est`` (empty: it may be)."""
+        return not_dockable_reason(est, self.ctrl, t_dock, self.mode, self.capture,
+                                   self.nav_sigma, thrust_axes_N=self.state.thrust_axes)
+
+
+def plan_detail(ctrl: MpcController) -> str:
+    """How the controller's last initial plan was found (synchronized: the multi-start)."""
+    ms = ctrl.multistart
+    if ctrl.mode != "synchronized" or ms is None or ms.best_start is None:
+        return ""
+    return (f" (multi-start: best of {len(ms.outcomes)} starts, {ms.best_start.label}, "
+            f"{ms.iterations} SCP iterations)")
+
+
+# --------------------------------------------------------------------------------------
+# initial plan and reschedule
+
+
+def initial_plan(f: Flight) -> Estimate:
+    """The first phase: estimate, necessary conditions, the initial plan (or the next window
+    when it fails); returns the estimate the first control step flies from.  Raises
+    :class:`FlightAbort` (not_dockable, safe_hold)."""
+    fl, ctrl = f.state, f.ctrl
+    est = fl.estimate(f.options.max_navigation_outage_s)
+    fl.dockability = dockability_figures(est, ctrl, ctrl.t_dock)
+    verdict = f.not_dockable(est, ctrl.t_dock)
+    if verdict:
+        fl.event(est.t, "not_dockable", verdict)
+        raise FlightAbort("not_dockable", verdict)
+    if ctrl.has_plan and ctrl.plan_times is not None:  # start_from: a given plan
+        fl.event(est.t, "initial_plan", f"given plan to {ctrl.plan_times[-1]:g} s "
+                                        f"({ctrl.plan_times.size - 1} intervals), "
+                                        f"flown to t_dock = {ctrl.t_dock:g} s")
+    else:
+        w0 = time.perf_counter()
+        try:
+            ctrl.initialize(est)
+            fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
+                                            f"{plan_detail(ctrl)} in "
+                                            f"{time.perf_counter() - w0:.2f} s")
+        except MpcDockingError as exc:
+            fl.faults += 1
+            fl.event(est.t, "initial_plan", f"failed: {exc}")
+            text = str(exc)
+            text = (text if text.startswith("no usable initial plan")
+                    else f"no usable initial plan: {text}")
+            note = dockability_note(fl.dockability, f.mode)
+            if f.windows_left <= 0:
+                raise FlightAbort("safe_hold", text + note) from None
+            # as after a lost window: the next capture window, planned afresh
+            try:
+                reschedule(f, est, f"{text} (for t_dock = {ctrl.t_dock:g} s)")
+            except FlightAbort as hold:
+                raise FlightAbort(hold.status, hold.reason + note) from None
+    # the plan flown from (given, computed, or the next window's): its figures
+    plan0 = ctrl.current_plan
+    assert plan0 is not None and ctrl.plan_times is not None
+    fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
+    return est
+
+
+def reschedule(f: Flight, est: Estimate, lost: str) -> None:
+    """Re-plan to the next capture window (:func:`~mpc_docking.sim.dockability.window_gap`
+    after the scheduled time, the multi-start again), or raise :class:`FlightAbort` for the
+    safe hold: no window left, the next one out of reach, or no plan for it."""
+    fl, ctrl, Ts = f.state, f.ctrl, f.Ts
+    if f.windows_left <= 0:
+        raise FlightAbort("safe_hold", lost + "; no capture window left")
+    w_t = float(np.linalg.norm(est.xa_target[:3]))
+    period = 2.0 * math.pi / w_t if w_t > 0.0 else math.inf
+    min_gap = ctrl.settings.min_horizon_intervals * Ts
+    gap = window_gap(w_t, f.t_dock, min_gap)
+    t_new = max(ctrl.t_dock, est.t) + gap
+    t_new = est.t + Ts * math.ceil((t_new - est.t) / Ts - 1e-9)  # a control instant
+    verdict = f.not_dockable(est, t_new)
+    if verdict:  # the run lost a window of a case that may have been dockable:
+        # not "not_dockable" (campaign --check-not-dockable refuted such runs)
+        raise FlightAbort("safe_hold", f"{lost}; the next window is out of reach: {verdict}")
+    f.windows_left -= 1
+    ctrl.reschedule(est.t, t_new, lost + f"; next capture window {gap:.4g} s later (one "
+                    f"target rotation 2 pi / |w_T| = {period:.4g} s, within [{min_gap:g}, "
+                    f"{f.t_dock:g}] s)")
+    w0 = time.perf_counter()
+    try:
+        ctrl.initialize(est)
+    except MpcDockingError as exc:
+        fl.drain_controller_events()  # the reschedule, before the hold's event
+        raise FlightAbort("safe_hold", f"{lost}; no plan for the window at {t_new:g} s: "
+                                       f"{exc}") from None
+    fl.drain_controller_events()
+    fl.event(est.t, "initial_plan", f"re-planned for the window at {t_new:g} s"
+                                    f"{plan_detail(ctrl)} in {time.perf_counter() - w0:.2f} s")
+    f.deadline = max(f.deadline, t_new + f.options.timeout_s)
+    f.streak = []
+
+
+def window_passed(f: Flight, est: Estimate) -> bool:
+    """Whether the scheduled instant passed without capture (less than a period left)."""
+    return f.ctrl.t_dock - est.t < f.Ts * (1.0 - 1e-9)
+
+
+def missed_window(f: Flight, est: Estimate) -> None:
+    """The scheduled instant passed without capture: the port has moved on (chasing it past
+    t_dock with a few-interval horizon saturates the thrusters and backs away), so the next
+    window (:func:`reschedule`) or the hold."""
+    ep, ev = docking_errors_lvlh(f.plant.truth, f.state.params)
+    reschedule(f, est, f"no capture at t_dock = {f.ctrl.t_dock:g} s (docking errors "
+                       f"{float(np.linalg.norm(ep)):.4g} m, {float(np.linalg.norm(ev)):.4g} "
+                       "m/s)")
+
+
+# --------------------------------------------------------------------------------------
+# approach and final approach
+
+
+def flight_phase(time_left_s: float, min_horizon_intervals: int, Ts: float) -> FlightPhase:
+    """``approach`` while more than ``min_horizon_intervals`` control periods are left to
+    the scheduled docking, then ``final_approach``."""
+    return "approach" if time_left_s > min_horizon_intervals * Ts else "final_approach"
+
+
+def window_lost(streak: list[float], max_infeasible: int, phase: FlightPhase) -> bool:
+    """The approach's rule for a lost window: at least ``max_infeasible`` consecutive plans
+    missed the docking conditions (``streak``: each one's slack/tolerance) and the last is
+    no better than the first of them.  Never in the final approach."""
+    return (phase == "approach" and len(streak) >= max_infeasible
+            and not streak[-1] < streak[-max_infeasible])
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What one control step led to."""
+
+    result: PlantStep
+    end: Outcome | None = None
+    """The flight ended in this step (collision, docked, point_reached)."""
+    next_estimate: Estimate | None = None
+    """An estimate the next step flies from (taken after a thruster degradation)."""
+
+
+def control_step(f: Flight, est: Estimate) -> StepOutcome:
+    """One control period of the approach or the final approach: the controller's step, its
+    faults (non-finite command, fallbacks in a row), the lost-window rule, the plant step,
+    a degraded thruster's re-check, the collision and the capture check.  Raises
+    :class:`FlightAbort` for the safe hold."""
+    fl, ctrl, Ts = f.state, f.ctrl, f.Ts
+    n_records = len(f.records)
+    step = ctrl.step(est)
+    f.record_step += [len(fl.steps)] * (len(f.records) - n_records)
+    fl.drain_controller_events()
+    if not (np.all(np.isfinite(step.force_lvlh)) and np.all(np.isfinite(step.torque_body))):
+        fl.fault(est.t, "controller: non-finite command")
+        raise FlightAbort("safe_hold", f"non-finite command at t = {est.t:g} s")
+    _count_fallbacks(f, step, est)
+    excess = ctrl.terminal_excess(step.terminal_slack)
+    if step.status == "infeasible":
+        f.streak.append(excess)
+    elif step.status == "ok":
+        f.streak = []
+    phase = flight_phase(ctrl.t_dock - est.t, ctrl.settings.min_horizon_intervals, Ts)
+    if window_lost(f.streak, f.max_infeasible, phase):
+        lost = (f"{len(f.streak)} consecutive steps whose plans miss the docking at "
+                f"t_dock = {ctrl.t_dock:g} s without progress (slack/tolerance "
+                f"{f.streak[-f.max_infeasible]:.3g} -> {f.streak[-1]:.3g}; {step.reason})")
+        reschedule(f, est, lost)
+    res = fl.apply(step.force_lvlh, step.torque_body, est, row=_log_row(f, step))
+    fl.steps.append(step)
+    fl.last_step = step
+    if f.progress is not None:
+        f.progress(ProgressEvent(
+            "closed_loop", len(fl.steps), math.ceil(ctrl.t_dock / Ts - 1e-9),
+            float(res.truth.t), sum(s.status == "fallback" for s in fl.steps)))
+    _corridor_margin(f, res, step)
+    after = _degraded_thrusters(f, res)
+    end = capture_check(f, res)
+    return StepOutcome(res, end, after)
+
+
+def _count_fallbacks(f: Flight, step: ControlStep, est: Estimate) -> None:
+    """A fallback step is a fault; more than ``max_fallbacks`` in a row, the safe hold."""
+    if step.status == "fallback":
+        f.fallbacks_in_row += 1
+        f.state.fault(est.t, f"fallback: {step.reason}")
+        if f.fallbacks_in_row > f.max_fallbacks:
+            raise FlightAbort("safe_hold", f"{f.fallbacks_in_row} consecutive fallback steps "
+                                           f"(last: {step.reason})")
+    else:
+        f.fallbacks_in_row = 0
+
+
+def _log_row(f: Flight, step: ControlStep) -> dict[str, object]:
+    row: dict[str, object] = dict(
+        status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
+        solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
+        t_dock=step.t_dock, terminal_slack=step.terminal_slack,
+        keepout_slack_m=step.keepout_slack_m)
+    if f.ctrl.corridor is not None:  # the margin at the end of the step: filled after it
+        row |= dict(corridor_margin_deg=float("nan"), corridor_slack_m=step.corridor_slack_m)
+    return row
+
+
+def _corridor_margin(f: Flight, res: PlantStep, step: ControlStep) -> None:
+    """The truth's corridor margin at the end of the step, when the corridor is active."""
+    cor = f.ctrl.corridor
+    if cor is None:
+        return
+    st = res.truth
+    if bool(cor.active(np.array([st.t]), step.t_dock)[0]):
+        f.state.log.rows[-1]["corridor_margin_deg"] = float(corridor_margin_deg(
+            res.relative[:3], truth_port_axis(st, f.state.params), cor.half_angle_deg))
+
+
+def _degraded_thrusters(f: Flight, res: PlantStep) -> Estimate | None:
+    """After a thruster axis degraded (outside the keep-out): the docking re-checked with the
+    new bounds (:class:`FlightAbort` ``not_dockable`` when out of reach); returns the estimate
+    taken for it, which the next step flies from."""
+    fl = f.state
+    if not (fl.actuators_changed and res.min_separation_m >= fl.params.keepout_radius_m):
+        return None
+    fl.actuators_changed = False
+    after = fl.estimate(f.options.max_navigation_outage_s)
+    verdict = f.not_dockable(after, f.ctrl.t_dock)
+    if verdict:
+        fl.event(after.t, "not_dockable", verdict)
+        raise FlightAbort("not_dockable", "with the degraded thrusters: " + verdict)
+    return after
+
+
+# --------------------------------------------------------------------------------------
+# capture check and timeout
+
+
+def capture_check(f: Flight, res: PlantStep) -> Outcome | None:
+    """After a step, in the truth plant: a collision (the keep-out violated beyond
+    :data:`~mpc_docking.sim.flight.options.COLLISION_TOLERANCE_M`), or the capture
+    (:func:`capture_verdict`); None while the flight goes on."""
+    fl, p = f.state, f.state.params
+    if res.min_separation_m < p.keepout_radius_m - COLLISION_TOLERANCE_M:
+        reason = f"separation {res.min_separation_m:.6f} m"
+        fl.event(float(res.truth.t), "collision", reason)
+        fl.end_state = res.truth
+        return "collision", reason
+    ep, ev = docking_errors_lvlh(res.truth, p)
+    att, rate = port_alignment(res.truth, p)
+    verdict = capture_verdict(capture_criteria(ep, ev, att, rate, f.capture, f.mode), f.mode,
+                              f.capture, att, rate)
+    if verdict is not None:
+        f.t_capture = float(res.truth.t)
+        fl.end_state = res.truth
+        fl.event(f.t_capture, "capture", f"{verdict[0]}: {verdict[1]}")
+    return verdict
+
+
+def capture_verdict(crit: dict[str, dict[str, float | bool]], mode: str, cap: Capture,
+                    attitude_deg: float, rate_degps: float) -> Outcome | None:
+    """``docked`` when every criterion holds; ``point_reached`` in point mode when the
+    docking points met in position and velocity (the reason gives what was not required);
+    None otherwise (no contact yet, or synchronized without every criterion)."""
+    contact = crit["position_m"]["met"] and crit["velocity_mps"]["met"]
+    if not (contact and (mode == "point" or all(c["met"] for c in crit.values()))):
+        return None
+    if all(c["met"] for c in crit.values()):
+        return "docked", "all four capture tolerances hold"
+    return "point_reached", (
+        f"docking points matched in position and velocity; attitude and rate were not "
+        f"required (point mode): misalignment {attitude_deg:.3g} deg (tolerance "
+        f"{cap.attitude_tol_deg:g}), rate mismatch {rate_degps:.3g} deg/s (tolerance "
+        f"{cap.rate_tol_degps:g})")
+
+
+def timeout(f: Flight) -> Outcome:
+    """No capture by the deadline: the criteria the mode requires that were not met."""
+    truth, p = f.plant.truth, f.state.params
+    unmet = [k for k, c in capture_criteria(*docking_errors_lvlh(truth, p),
+                                            *port_alignment(truth, p), f.capture,
+                                            f.mode).items()
+             if c["required"] and not c["met"]]
+    f.state.end_state = truth
+    return "timeout", (f"no capture by t = {f.deadline:g} s (t_dock + timeout); unmet: "
+                       f"{', '.join(unmet) or 'none'}")

@@ -1,0 +1,157 @@
+"""The flight's phases one by one (mpc_docking.sim.flight.phases), each on a stand-in of what
+it reads of the flight, and the options' validation; the whole flight is flown in
+test_closed_loop.py, test_faults.py and test_sync_closed_loop.py."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.nav.estimate import Estimate
+from mpc_docking.scenario import Capture
+from mpc_docking.sim.flight import FlightOptions, phases
+from mpc_docking.sim.flight.state import FlightAbort
+
+CAP = Capture()
+
+
+def _criteria(**met: bool) -> dict[str, dict[str, float | bool]]:
+    names = ("position_m", "velocity_mps", "attitude_deg", "rate_degps")
+    return {n: {"value": 0.0, "tolerance": 1.0, "required": True, "met": met.get(n, True)}
+            for n in names}
+
+
+# --------------------------------------------------------------------------------------
+# approach, final approach and the lost-window rule
+
+
+@given(st.floats(0.0, 100.0), st.integers(1, 30), st.floats(0.1, 10.0))
+def test_the_final_approach_is_the_last_min_horizon_periods(left: float, n: int,
+                                                            Ts: float) -> None:
+    phase = phases.flight_phase(left, n, Ts)
+    assert phase == ("approach" if left > n * Ts else "final_approach")
+
+
+def test_a_window_is_lost_only_in_the_approach_and_only_without_progress() -> None:
+    stuck = [2.0, 2.1, 2.0, 2.5]
+    assert phases.window_lost(stuck, 3, "approach")  # 2.5 is no better than 2.1
+    assert not phases.window_lost(stuck, 3, "final_approach")
+    assert not phases.window_lost([3.0, 2.0, 1.5], 3, "approach")  # progress: 1.5 < 3.0
+    assert not phases.window_lost([5.0, 5.0], 3, "approach")  # too short a run
+    assert phases.window_lost([5.0, 5.0, 5.0], 3, "approach")  # equal: no progress
+
+
+# --------------------------------------------------------------------------------------
+# capture check
+
+
+def test_capture_verdicts() -> None:
+    assert phases.capture_verdict(_criteria(), "synchronized", CAP, 0.1, 0.01) == (
+        "docked", "all four capture tolerances hold")
+    # synchronized: contact without the alignment is no capture yet
+    assert phases.capture_verdict(_criteria(attitude_deg=False), "synchronized", CAP,
+                                  5.0, 0.01) is None
+    status, reason = phases.capture_verdict(_criteria(rate_degps=False), "point", CAP, 0.5,
+                                            0.3) or ("", "")
+    assert status == "point_reached" and "rate mismatch 0.3 deg/s" in reason
+    assert "not required (point mode)" in reason
+    for missing in ("position_m", "velocity_mps"):
+        assert phases.capture_verdict(_criteria(**{missing: False}), "point", CAP, 0.0,
+                                      0.0) is None
+
+
+# --------------------------------------------------------------------------------------
+# reschedule (the next capture window)
+
+
+class _Ctrl:
+    def __init__(self, fail: bool = False) -> None:
+        self.t_dock = 100.0
+        self.settings = SimpleNamespace(min_horizon_intervals=10)
+        self.fail = fail
+        self.rescheduled: list[tuple[float, float]] = []
+        self.initialized = 0
+        self.mode = "point"
+        self.multistart = None
+
+    def reschedule(self, t: float, t_dock: float, reason: str) -> None:
+        self.rescheduled.append((t, t_dock))
+        self.t_dock = t_dock
+
+    def initialize(self, est: Estimate) -> None:
+        self.initialized += 1
+        if self.fail:
+            raise MpcDockingError("the multi-start found nothing")
+
+
+class _State:
+    Ts = 2.0
+
+    def __init__(self) -> None:
+        self.events: list[tuple[float, str, str]] = []
+
+    def drain_controller_events(self) -> None:
+        pass
+
+    def event(self, t: float, kind: str, detail: str) -> None:
+        self.events.append((t, kind, detail))
+
+
+def _flight(*, windows: int = 1, verdict: str = "", fail: bool = False) -> Any:
+    f = SimpleNamespace(state=_State(), ctrl=_Ctrl(fail), t_dock=100.0, deadline=160.0,
+                        windows_left=windows, streak=[1.0, 2.0],
+                        options=SimpleNamespace(timeout_s=60.0), Ts=2.0)
+    f.not_dockable = lambda est, t: verdict
+    return f
+
+
+def _est(t: float = 40.0, rate: float = 0.05) -> Estimate:
+    return Estimate(t=t, x=np.zeros(6), xa_servicer=np.r_[0, 0, 0, 0, 0, 0, 1.0],
+                    xa_target=np.r_[0, 0, rate, 0, 0, 0, 1.0])
+
+
+def test_reschedule_flies_the_next_window_on_a_control_instant() -> None:
+    f = _flight()
+    phases.reschedule(f, _est(), "lost")
+    gap = 2.0 * math.pi / 0.05  # one target rotation (126 s), within the approach time 100 s?
+    gap = max(min(gap, 100.0), 20.0)
+    t_new = f.ctrl.rescheduled[0][1]
+    assert t_new >= 100.0 + gap - 1e-9 and ((t_new - 40.0) / 2.0) % 1.0 == pytest.approx(0.0)
+    assert f.windows_left == 0 and f.streak == [] and f.deadline == t_new + 60.0
+    assert f.ctrl.initialized == 1 and f.state.events[-1][1] == "initial_plan"
+
+
+def test_reschedule_holds_without_a_window_an_unreachable_one_or_a_plan() -> None:
+    with pytest.raises(FlightAbort, match="no capture window left") as hold:
+        phases.reschedule(_flight(windows=0), _est(), "lost")
+    assert hold.value.status == "safe_hold"
+    with pytest.raises(FlightAbort, match="next window is out of reach: too far") as hold:
+        phases.reschedule(_flight(verdict="too far"), _est(), "lost")
+    assert hold.value.status == "safe_hold"  # not not_dockable: this window was lost
+    f = _flight(fail=True)
+    with pytest.raises(FlightAbort, match="no plan for the window"):
+        phases.reschedule(f, _est(), "lost")
+    assert f.windows_left == 0  # the window was spent
+
+
+# --------------------------------------------------------------------------------------
+# options
+
+
+def test_flight_options_are_validated() -> None:
+    FlightOptions(t_dock=420.0)
+    for bad in (dict(thrust_fault_fraction=0.0), dict(thrust_fault_fraction=1.0),
+                dict(mode="docked"), dict(max_navigation_outage_s=-1.0),
+                dict(max_navigation_outage_s=math.inf), dict(capture_windows=-1),
+                dict(infeasible_steps=0), dict(max_consecutive_fallbacks=0)):
+        with pytest.raises(ValueError):
+            FlightOptions(t_dock=420.0, **bad)  # type: ignore[arg-type]
+    with pytest.raises(TypeError):
+        FlightOptions(t_dock=420.0, tdock=1.0)  # type: ignore[call-arg]
