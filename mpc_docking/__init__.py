@@ -21,9 +21,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from mpc_docking._version import __version__ as __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
-
-__version__ = "0.1.0"
 
 if TYPE_CHECKING:  # the names below load on first use (module __getattr__, PEP 562)
     from mpc_docking.api import (

@@ -17,11 +17,11 @@ from mpc_docking.control.base import interval_means
 from mpc_docking.control.docking import MpcController
 from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.models.target import predict_target, predict_target_fast
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.blocks import BLOCKS
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemData, SubproblemError, SubproblemSolution
 from mpc_docking.opt.solvers import SolverSettings, default_settings
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"

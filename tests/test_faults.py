@@ -21,7 +21,6 @@ from mpc_docking.control.base import RecedingHorizonController
 from mpc_docking.control.docking import MpcController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.nav.estimate import Estimate
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError
 from mpc_docking.scenario import Scenario
@@ -29,6 +28,7 @@ from mpc_docking.sim.actuators import ActuatorErrors
 from mpc_docking.sim.flight import manager, phases
 from mpc_docking.sim.flight.manager import run_closed_loop
 from mpc_docking.sim.flight.records import RUN_STATUSES, RunSummary
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import (
     PlantIntegrationError,
     StepResult,

@@ -17,10 +17,10 @@ from numpy.typing import ArrayLike
 from mpc_docking import load_scenario
 from mpc_docking.cli import main
 from mpc_docking.errors import MpcDockingError, ScenarioError
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.scenario import Scenario, scenario_from_dict
 from mpc_docking.sim.flight.manager import run_closed_loop
 from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.orbit import lvlh_angular_velocity, lvlh_basis
 from mpc_docking.sim.plant import (
     TruthPlant,

@@ -7,8 +7,8 @@
   becomes status ``error`` with the message as reason.
 * :func:`run_chunk` is one Dask task: several runs on one worker, with the worker's
   controllers cached per process (:data:`_CONTROLLERS`, keyed by the nominal scenario, mode,
-  solver and keep-out margin) and :meth:`~mpc_docking.control.docking.MpcController.reset` between
-  runs -- the compile of the subproblem costs more than a solve.
+  solver and keep-out margin) and :meth:`~mpc_docking.control.docking.MpcController.reset`
+  between runs -- the compile of the subproblem costs more than a solve.
 * :func:`run_campaign` runs the missing indices on a LocalCluster (processes, one thread
   each) or an existing scheduler, writes each finished chunk as one Parquet part
   (:class:`~mpc_docking.campaign.results.ResultStore`), shows a progress bar, and resumes a
@@ -38,13 +38,13 @@ from mpc_docking.campaign.results import ResultStore
 from mpc_docking.campaign.spec import CampaignSpec, Mode
 from mpc_docking.control.docking import MpcController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.flight.manager import run_closed_loop
 from mpc_docking.sim.flight.options import MODEL_KEEPOUT_MARGIN_M
 from mpc_docking.sim.flight.records import RunResult, success_status
 from mpc_docking.sim.limits import scheduled_docking_time
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state
 from mpc_docking.util.provenance import code_version
 
@@ -297,10 +297,11 @@ def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
                     check_not_dockable: int = 0,
                     log: Callable[[str], None] | None = None) -> tuple[dict[str, Any], Any]:
     """Write ``summary.json`` of the rows in ``store``; returns the summary and the rows'
-    table (the campaign job, :mod:`mpc_docking.jobs.campaign`, renders the report).  ``out_text``: the ``--out`` as given (for the re-fly commands).
-    ``check_not_dockable``: try harder on a seeded sample of that many not_dockable runs
-    first (:mod:`mpc_docking.campaign.recheck`; summary ``not_dockable_check``), each
-    told to ``log`` (default: stdout, flushed: a check takes minutes)."""
+    table (the campaign job, :mod:`mpc_docking.jobs.campaign`, renders the report). ``out_text``:
+    the ``--out`` as given (for the re-fly commands).  ``check_not_dockable``: try harder on a
+    seeded sample of that many not_dockable runs first (:mod:`mpc_docking.campaign.recheck`;
+    summary ``not_dockable_check``), each told to ``log`` (default: stdout, flushed: a check takes
+    minutes)."""
     from dataclasses import asdict
 
     from mpc_docking.campaign.results import campaign_summary

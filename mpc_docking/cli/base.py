@@ -33,8 +33,8 @@ EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 RENDEZVOUS_COST_CHOICES = ("fuel", "fuel_l1", "energy", "time_fuel")
-"""``--cost`` choices (:data:`mpc_docking.guidance.rendezvous.RENDEZVOUS_COSTS`, kept literal here so
-the parser is built without importing the solvers)."""
+"""``--cost`` choices (:data:`mpc_docking.guidance.rendezvous.RENDEZVOUS_COSTS`, kept literal
+here so the parser is built without importing the solvers)."""
 MAX_PREDICTION_POINTS = 1_000_000
 """Largest time grid ``predict`` accepts (memory guard against a tiny ``--dt``)."""
 

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mpc_docking import __version__
+from mpc_docking._version import __version__
 from mpc_docking.cli import base
 from mpc_docking.cli.base import (
     EXIT_FAILURE,

@@ -21,8 +21,8 @@ leaves no partial output.
 
 Final time.  ``plan``: ``--tf``, else the scenario's ``tf_s``; else ``time_fuel`` searches
 tf over ``[tf_min_s, tf_max_s]`` (its optimum is the minimum time, see
-:mod:`mpc_docking.guidance.rendezvous`) and the other costs use the paper's tf of the case (Table 2),
-else ``tf_max_s``.  ``run``: always a fixed final time, ``--tf``, else the scenario's
+:mod:`mpc_docking.guidance.rendezvous`) and the other costs use the paper's tf of the case
+(Table 2), else ``tf_max_s``.  ``run``: always a fixed final time, ``--tf``, else the scenario's
 ``tf_s``, else the paper's tf of the case, else ``tf_max_s`` (:func:`fixed_final_time`).
 """
 
@@ -126,7 +126,7 @@ def fuel_optimum(scenario: Scenario, tf: float, n_intervals: int) -> RendezvousP
 
 
 def _provenance() -> dict[str, Any]:
-    from mpc_docking import __version__
+    from mpc_docking._version import __version__
     from mpc_docking.report.builder import collect_provenance
 
     return {"created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),

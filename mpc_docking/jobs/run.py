@@ -48,7 +48,7 @@ def execute_run(
 
 def run_summary_dict(result: RunResult, scenario_file: str = "") -> dict[str, Any]:
     """``summary.json`` content: the run summary plus date and solver settings."""
-    from mpc_docking import __version__
+    from mpc_docking._version import __version__
     from mpc_docking.report import collect_provenance
 
     out = asdict(result.summary)

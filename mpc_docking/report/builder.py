@@ -78,7 +78,7 @@ from matplotlib.text import Text
 from matplotlib.textpath import TextToPath
 from numpy.typing import NDArray
 
-import mpc_docking
+from mpc_docking._version import __version__
 from mpc_docking.scenario import Scenario
 from mpc_docking.util.io import atomic_write_bytes
 from mpc_docking.util.provenance import git_commit
@@ -898,7 +898,7 @@ class ReportBuilder:
 
     def _metadata(self) -> dict[str, Any]:
         return {"Title": self.title, "Subject": self.subject, "Keywords": self.keywords,
-                "Author": "mpc-docking", "Creator": f"mpc_docking {mpc_docking.__version__}",
+                "Author": "mpc-docking", "Creator": f"mpc_docking {__version__}",
                 "CreationDate": None, "ModDate": None}
 
     def _render_pages(self, indices: Sequence[int]) -> bytes:
@@ -1196,7 +1196,7 @@ def collect_provenance() -> Provenance:
             deps.append((name, importlib.metadata.version(name)))
         except importlib.metadata.PackageNotFoundError:
             deps.append((name, "not installed"))
-    return Provenance(mpc_docking.__version__, git_commit(), platform.python_version(),
+    return Provenance(__version__, git_commit(), platform.python_version(),
                       tuple(deps))
 
 

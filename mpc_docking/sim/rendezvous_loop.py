@@ -23,11 +23,11 @@ from mpc_docking.control.base import ControlStep
 from mpc_docking.control.rendezvous import RENDEZVOUS_HORIZON_INTERVALS, RendezvousController
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.rendezvous import RENDEZVOUS_COSTS, RendezvousCost
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.flight.records import RunLog, finite_settings, timing_stats_ms
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import (
     TruthPlant,
     initial_truth_state,

@@ -618,7 +618,8 @@ def _rerender(argv: Sequence[str] | None = None) -> int:
 
     args = list(sys.argv[1:] if argv is None else argv)
     if len(args) != 2:
-        print("usage: python -m mpc_docking.studies.solver_study STUDY_DIR SCENARIO", file=sys.stderr)
+        print("usage: python -m mpc_docking.studies.solver_study STUDY_DIR SCENARIO",
+              file=sys.stderr)
         return 2
     out = Path(args[0])
     result = load_outputs(out)

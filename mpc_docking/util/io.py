@@ -290,12 +290,12 @@ LOG_COLUMNS: dict[str, tuple[str, ...]] = {
 }
 """Parquet column names of the known run-log keys of
 :func:`~mpc_docking.sim.flight.manager.run_closed_loop` and of the dof-3
-:func:`~mpc_docking.sim.rendezvous_loop.run_rendezvous_closed_loop`: the unit is the last part of every
-name (``_m``, ``_mps``, ``_N``, ``_Nm``, ``_s``, ``_radps``, ``_deg``, ``_degps``; ``_1``
-for a dimensionless ratio; the quaternion ``_body_to_inertial``, scalar last), the frame
-before it (``_lvlh``, ``_body``); vector keys are flattened to one column per component
-(``terminal_slack`` has 6 columns in point mode -- position, velocity -- and 12 in
-synchronized mode, with the port axis and the angular velocity)."""
+:func:`~mpc_docking.sim.rendezvous_loop.run_rendezvous_closed_loop`: the unit is the last part of
+every name (``_m``, ``_mps``, ``_N``, ``_Nm``, ``_s``, ``_radps``, ``_deg``, ``_degps``; ``_1`` for
+a dimensionless ratio; the quaternion ``_body_to_inertial``, scalar last), the frame before it
+(``_lvlh``, ``_body``); vector keys are flattened to one column per component (``terminal_slack``
+has 6 columns in point mode -- position, velocity -- and 12 in synchronized mode, with the port
+axis and the angular velocity)."""
 
 _SCHEMA_KEY = b"mpc_docking.log_columns"
 """Parquet schema metadata: JSON ``{key: {"columns": [...], "shape": [...]}}`` mapping the

@@ -12,7 +12,7 @@ import subprocess
 import time
 from pathlib import Path
 
-import mpc_docking
+from mpc_docking._version import __version__
 
 
 @functools.cache
@@ -22,7 +22,7 @@ def git_commit() -> str:
     no git)."""
     try:
         out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=7"],
-                             cwd=Path(mpc_docking.__file__).resolve().parent,
+                             cwd=Path(__file__).resolve().parents[1],
                              capture_output=True, text=True, timeout=5.0, check=False)
     except (OSError, subprocess.SubprocessError):
         return "unavailable"
@@ -31,7 +31,7 @@ def git_commit() -> str:
 
 def code_version() -> str:
     """``"<package version> (git <commit>)"``."""
-    return f"{mpc_docking.__version__} (git {git_commit()})"
+    return f"{__version__} (git {git_commit()})"
 
 
 _IMPORTED_AT = time.perf_counter()

@@ -2,8 +2,8 @@
 
 The SCP judges a step by the merit ``J + lambda V`` on the nonlinear trajectory
 (:class:`~mpc_docking.opt.scp.Linearization`: ``cost``, ``violation``, ``max_violation``,
-evaluated by :class:`~mpc_docking.guidance.docking.DockingLinearizer`).  This script evaluates them on
-recorded trajectories for four linearizer configurations of the paper case (N = 20,
+evaluated by :class:`~mpc_docking.guidance.docking.DockingLinearizer`).  This script evaluates
+them on recorded trajectories for four linearizer configurations of the paper case (N = 20,
 tf = 420 s: docking; synchronized; corridor; synchronized with corridor, an MPC-like one from
 a state off the initial one) and writes the trajectories, the configurations and the values
 to ``tests/data/merit_reference.npz``, so that ``tests/test_merit.py`` can check that the

@@ -52,7 +52,6 @@ from mpc_docking.control.docking import MpcController
 from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.guidance.planner import Planner
 from mpc_docking.guidance.rendezvous import RendezvousPlanner
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.problem import (
     Scaling,
     SubproblemData,
@@ -62,6 +61,7 @@ from mpc_docking.opt.problem import (
     record_data,
 )
 from mpc_docking.opt.scp import ScpSettings
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
 from mpc_docking.util.io import atomic_write_bytes
 

@@ -10,10 +10,10 @@ are nonnegative and penalized (:mod:`mpc_docking.opt.blocks.penalties`).
 
 A block also states its part of the *nonlinear* problem's violation for the SCP's merit
 (:meth:`Block.violation`): from the model's functions at a trajectory (:class:`NonlinearPoint`,
-evaluated by the model, e.g. :class:`~mpc_docking.guidance.docking.DockingLinearizer`), the scaled L1
-violation of its constraints and the largest single one (:class:`Violation`); a block whose
-constraints the subproblem states exactly (linear dynamics, bounds on the controls) or that
-has none (costs) has no violation term.
+evaluated by the model, e.g. :class:`~mpc_docking.guidance.docking.DockingLinearizer`), the scaled
+L1 violation of its constraints and the largest single one (:class:`Violation`); a block whose
+constraints the subproblem states exactly (linear dynamics, bounds on the controls) or that has
+none (costs) has no violation term.
 
 Everything a block writes is tagged with the block's name, so that a backend's problem can be
 checked to hold every block of the description (no silent omission).  The sparsity pattern is

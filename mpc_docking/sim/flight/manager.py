@@ -16,7 +16,6 @@ from typing import Any
 
 from mpc_docking.control.docking import MpcController
 from mpc_docking.errors import MpcDockingError
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.opt.solvers import mpc_solver, require_solver
 from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.scenario import Scenario
@@ -37,6 +36,7 @@ from mpc_docking.sim.flight.safe_hold import fly_safe_hold
 from mpc_docking.sim.flight.state import FlightAbort, FlightState
 from mpc_docking.sim.interface import Plant
 from mpc_docking.sim.limits import check_run_length
+from mpc_docking.sim.navigation import Navigator
 from mpc_docking.sim.plant import PlantIntegrationError
 from mpc_docking.sim.plants import make_plant
 from mpc_docking.util.progress import ProgressEvent

@@ -13,7 +13,6 @@ from mpc_docking.control.docking import MpcController
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.nav.estimate import Estimate
-from mpc_docking.nav.navigator import Navigator
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.capture import port_alignment
 from mpc_docking.sim.flight.options import (
@@ -23,6 +22,7 @@ from mpc_docking.sim.flight.options import (
 )
 from mpc_docking.sim.flight.records import RunLog, RunStatus
 from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh
+from mpc_docking.sim.navigation import Navigator
 
 FloatArray = NDArray[np.float64]
 
