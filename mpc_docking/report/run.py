@@ -86,6 +86,7 @@ __all__ = [
     "RunRecord",
     "build_run_report",
     "load_run_record",
+    "logged_trajectory",
     "outcome_rows",
     "run_record",
     "run_report",
@@ -347,8 +348,11 @@ def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str
 # figure pages
 
 
-def _trajectory(rec: RunRecord) -> Resimulation:
-    """The logged truth as a :class:`Resimulation`, the initial state prepended."""
+def logged_trajectory(rec: RunRecord) -> Resimulation:
+    """The logged truth as a :class:`Resimulation`, the initial state prepended: times
+    ``[0, t_k + Ts]`` (each row's truth is at the end of its control period), the state at
+    t = 0 from the scenario (:func:`~mpc_docking.sim.plant.initial_truth_state`).  Drawn by
+    the report's trajectory page and by the replay (:mod:`mpc_docking.replay`)."""
     s, sc = rec.summary, rec.scenario
     x0 = initial_truth_state(sc)
     rho0 = np.concatenate([sc.servicer.position_lvlh_m, sc.servicer.velocity_lvlh_mps])
@@ -391,7 +395,7 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         "inside a bound the axis is zoomed and the bound noted as off scale; red ticks on "
         "the zero line mark clipped steps. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     b.figure_page("4.3 Trajectory in LVLH", figure_trajectory_3d(
-        rec.model, _trajectory(rec),
+        rec.model, logged_trajectory(rec),
         title="Servicer trajectory, keep-out sphere and docking vectors at the end"),
         "The servicer's centre-of-mass path rho in target LVLH (black, truth at the end of "
         "every logged period, from the initial position), the keep-out sphere of radius r_S "
