@@ -8,6 +8,7 @@ Subcommands::
     mpc-docking run FILE [--solver S] [--mode M] [--noise] [--cost C] [--out DIR]  closed loop
     mpc-docking campaign FILE --runs N --out DIR [--seed S] [--workers K] [--grid ...]
     mpc-docking report DIR                             re-render a result's PDF report
+    mpc-docking replay DIR [--worst K] [--format mp4|gif]  interactive HTML and video replay
     mpc-docking bench plan|run|rendezvous              benchmarks (medians, ratios)
     mpc-docking crossval FILE [--mode M] [--solver S] [--tf T]  native vs Basilisk plant
 
@@ -45,8 +46,8 @@ from mpc_docking.cli.base import (
 )
 from mpc_docking.cli.entry import build_parser, explicit_options, main
 
-VERBS = ("validate", "predict", "plan", "run", "campaign", "compare_solvers", "report", "bench",
-         "crossval")
+VERBS = ("validate", "predict", "plan", "run", "campaign", "compare_solvers", "report", "replay",
+         "bench", "crossval")
 """The verb modules, in the order of ``--help``: importing one registers its verb (each
 imports its job only when it runs)."""
 for _verb in VERBS:

@@ -313,6 +313,10 @@ class ReplayScene:
         return int(np.argmin(np.abs(self.t_s - self.t_capture_s)))
 
 
+def _number(value: object) -> float:
+    return float(value) if isinstance(value, int | float) else float("nan")
+
+
 def replay_scene(record: RunRecord) -> ReplayScene:
     """The scene of a docking run (a :class:`~mpc_docking.report.run.RunRecord`, loaded
     from a run directory by :func:`~mpc_docking.report.load_result` or built in memory by
@@ -338,7 +342,7 @@ def replay_scene(record: RunRecord) -> ReplayScene:
         t = np.zeros(1)
         x = np.concatenate([sc.servicer.position_lvlh_m, sc.servicer.velocity_lvlh_mps])[None]
         xs, xt = np.asarray(x0.x_att_servicer)[None], np.asarray(x0.x_att_target)[None]
-    events = tuple(ReplayEvent(float(e.get("t_s", np.nan)), str(e.get("kind", "")),
+    events = tuple(ReplayEvent(_number(e.get("t_s")), str(e.get("kind", "")),
                                str(e.get("detail", "")))
                    for e in s.events if isinstance(e, dict))
     return ReplayScene(
