@@ -200,12 +200,25 @@ class MpcSettings:
     dedicated flight computer), s; past it the controller falls back."""
 
 
+NavigationMode = Literal["truth", "noise", "filter"]
+NAVIGATION_MODES: Final[tuple[str, ...]] = get_args(NavigationMode)
+"""Values of ``[navigation] mode``."""
+
+
 @dataclass(frozen=True)
 class Navigation:
-    """Navigation errors (section ``[navigation]``, optional: perfect by default)."""
+    """Navigation (section ``[navigation]``, optional: perfect by default).
+
+    Three modes: ``truth`` (the default: the controller is handed the truth), ``noise`` (the
+    truth plus the white errors of the four ``*_sigma`` fields below; what ``--noise``
+    flies, :mod:`mpc_docking.sim.navigation`) and ``filter`` (seeded sensors,
+    :mod:`mpc_docking.sim.sensors`, and the estimators of :mod:`mpc_docking.nav`, with the
+    ``pose_*``, ``star_tracker_*``, ``gyro_*``, outage and prior fields).  The fields of one
+    mode are ignored by the others.
+    """
 
     seed: int = 0
-    """Seed of the noise generator."""
+    """Seed of the noise generator (and of the sensors in mode ``filter``)."""
     position_sigma_m: float = 0.0
     """1-sigma relative-position error per axis, m."""
     velocity_sigma_mps: float = 0.0
@@ -214,6 +227,31 @@ class Navigation:
     """1-sigma target attitude error per axis (small rotation vector), rad."""
     rate_sigma_radps: float = 0.0
     """1-sigma target body-rate error per axis, rad/s."""
+    mode: NavigationMode = "truth"
+    """``truth``, ``noise`` or ``filter`` (class docstring)."""
+    measurement_period_s: float = 1.0
+    """Sampling period of the sensors (mode ``filter``), s."""
+    pose_position_sigma_m: float = 0.005
+    """1-sigma error per sensor axis of the pose sensor's target position, m."""
+    pose_attitude_sigma_rad: float = 0.005
+    """1-sigma per-axis small rotation of the pose sensor's target attitude, rad."""
+    star_tracker_sigma_rad: float = 1e-4
+    """1-sigma per-axis small rotation of the servicer's star tracker, rad."""
+    gyro_noise_sigma_radps: float = 1e-5
+    """1-sigma white noise per axis of one servicer gyro reading, rad/s."""
+    gyro_bias_sigma_radps: float = 1e-4
+    """1-sigma per axis of the gyro's constant bias (drawn once from the seed), rad/s."""
+    outages_s: tuple[tuple[float, float], ...] = ()
+    """Intervals ``[start, end]`` (s, closed) without pose measurements."""
+    dropout_probability: float = 0.0
+    """Probability that a pose measurement is lost (seeded), in [0, 1)."""
+    target_inertia_prior_kgm2: Vec3 | None = None
+    """Prior principal moments of the target ``[J11, J22, J33]``, kg m^2 (only the ratios
+    are estimated; ``None``: the scenario's target inertia, the truth)."""
+    target_inertia_prior_sigma: float = 0.2
+    """Relative 1-sigma of each prior moment (0.2: 20 %)."""
+    observation_s: float = 0.0
+    """Hold before the approach while the filter converges, s."""
 
     @property
     def has_noise(self) -> bool:
@@ -539,9 +577,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         raise mpc_sec.error(key, getattr(mpc, key), "must be positive")
     if mpc.control_period_s > maneuver.tf_max_s:
         raise mpc_sec.error("control_period_s", mpc.control_period_s, "exceeds maneuver.tf_max_s")
-    navigation = _dataclass_section(
-        root.table("navigation", optional=True), Navigation, integer_fields=("seed",)
-    )
+    navigation = _navigation(root.table("navigation", optional=True), maneuver)
     cap_sec = root.table("capture", optional=True)
     capture = _dataclass_section(cap_sec, Capture)
     for f in fields(Capture):
@@ -562,6 +598,72 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         target=target, maneuver=maneuver, mpc=mpc, navigation=navigation, capture=capture,
         simulation=simulation, dispersions=dispersions, source=source,
     )
+
+
+_NAVIGATION_SIGMAS = ("pose_position_sigma_m", "pose_attitude_sigma_rad",
+                      "star_tracker_sigma_rad", "gyro_noise_sigma_radps")
+"""The sensor sigmas that must be positive in mode ``filter`` (a Kalman filter needs a
+positive measurement covariance; the gyro bias may be zero)."""
+
+
+def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
+    """Read and check ``[navigation]`` (one error per bad field; every field optional)."""
+    d = Navigation()
+    values: dict[str, Any] = {"seed": sec.integer("seed", d.seed, minimum=0)}
+    values["mode"] = sec.string("mode", d.mode, choices=NAVIGATION_MODES)
+    for name in ("position_sigma_m", "velocity_sigma_mps", "attitude_sigma_rad",
+                 "rate_sigma_radps", *_NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
+                 "observation_s"):
+        values[name] = sec.number(name, getattr(d, name), nonnegative=True)
+    values["measurement_period_s"] = sec.number("measurement_period_s",
+                                                d.measurement_period_s, positive=True)
+    if values["measurement_period_s"] > maneuver.tf_max_s:
+        raise sec.error("measurement_period_s", values["measurement_period_s"],
+                        "exceeds maneuver.tf_max_s")
+    if values["mode"] == "filter":
+        for name in _NAVIGATION_SIGMAS:
+            if not values[name] > 0.0:
+                raise sec.error(name, values[name], "must be positive when mode = 'filter'")
+    for name in ("pose_attitude_sigma_rad", "star_tracker_sigma_rad"):
+        if 3.0 * math.sqrt(3.0) * values[name] >= math.pi:
+            raise sec.error(name, values[name], "is not a small rotation (3-sigma draws "
+                            "would exceed 180 deg)")
+    values["dropout_probability"] = sec.number("dropout_probability", d.dropout_probability,
+                                               nonnegative=True)
+    if not values["dropout_probability"] < 1.0:
+        raise sec.error("dropout_probability", values["dropout_probability"],
+                        "must be below 1 (1 would lose every measurement)")
+    values["outages_s"] = _outages(sec, "outages_s")
+    prior = sec.vector("target_inertia_prior_kgm2", 3, None)
+    if prior is not None and min(prior) <= 0.0:
+        raise sec.error("target_inertia_prior_kgm2", list(prior),
+                        "principal moments must be positive")
+    values["target_inertia_prior_kgm2"] = prior
+    sigma = sec.number("target_inertia_prior_sigma", d.target_inertia_prior_sigma,
+                       positive=True)
+    if sigma > 1.0:
+        raise sec.error("target_inertia_prior_sigma", sigma,
+                        "must be at most 1 (a relative 1-sigma of the moments)")
+    values["target_inertia_prior_sigma"] = sigma
+    sec.finish()
+    return Navigation(**values)
+
+
+def _outages(sec: _Section, key: str) -> tuple[tuple[float, float], ...]:
+    """``[[start, end], ...]`` (s): each a pair of finite numbers ``0 <= start < end``."""
+    value = sec.raw(key, [])
+    why = "must be a list of [start, end] pairs of times, s"
+    if not isinstance(value, list):
+        raise sec.error(key, value, why)
+    out: list[tuple[float, float]] = []
+    for pair in value:
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise sec.error(key, value, why)
+        start, end = (sec._check_number(key, v) for v in pair)
+        if not 0.0 <= start < end:
+            raise sec.error(key, value, f"interval {pair} must have 0 <= start < end")
+        out.append((start, end))
+    return tuple(out)
 
 
 DISPERSION_TRUNCATION = 3.0

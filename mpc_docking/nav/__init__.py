@@ -1,0 +1,82 @@
+"""Estimation of the relative state and of the tumbling target's motion from seeded sensors.
+
+* :mod:`~mpc_docking.nav.translation`: Kalman filter of ``[rho, rho_dot]`` (LVLH) on the
+  exact HCW discretization;
+* :mod:`~mpc_docking.nav.attitude`: MEKF of the target's attitude, body rates and log
+  inertia ratios, torque-free;
+* :mod:`~mpc_docking.nav.estimate`: :class:`NavigationEstimate`;
+* :mod:`~mpc_docking.nav.prediction`: the docking port and relative state with their
+  covariances over a horizon;
+* :mod:`~mpc_docking.nav.navigator`: :class:`FilterNavigator`, sensors
+  (:mod:`mpc_docking.sim.sensors`) and both filters behind ``estimate(truth)``.
+
+The names below load on first use (PEP 562), so importing the package costs nothing.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from mpc_docking.nav.attitude import (
+        TargetAttitudeFilter,
+        inertia_from_log_ratios,
+        log_ratio_prior,
+        propagate_error_state,
+        target_attitude_measurement,
+    )
+    from mpc_docking.nav.estimate import NavigationEstimate
+    from mpc_docking.nav.navigator import FilterNavigator, NavigationUnavailable, NavigatorSettings
+    from mpc_docking.nav.prediction import PortPrediction, predict_port, predict_relative
+    from mpc_docking.nav.translation import (
+        RelativeTranslationFilter,
+        hcw_process_noise,
+        relative_position_measurement,
+    )
+
+_LAZY = {
+    **{name: "mpc_docking.nav.attitude" for name in (
+        "TargetAttitudeFilter", "inertia_from_log_ratios", "log_ratio_prior",
+        "propagate_error_state", "target_attitude_measurement")},
+    "NavigationEstimate": "mpc_docking.nav.estimate",
+    **{name: "mpc_docking.nav.navigator" for name in (
+        "FilterNavigator", "NavigationUnavailable", "NavigatorSettings")},
+    **{name: "mpc_docking.nav.prediction" for name in (
+        "PortPrediction", "predict_port", "predict_relative")},
+    **{name: "mpc_docking.nav.translation" for name in (
+        "RelativeTranslationFilter", "hcw_process_noise", "relative_position_measurement")},
+}
+
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mpc_docking.nav' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
+
+__all__ = [
+    "FilterNavigator",
+    "NavigationEstimate",
+    "NavigationUnavailable",
+    "NavigatorSettings",
+    "PortPrediction",
+    "RelativeTranslationFilter",
+    "TargetAttitudeFilter",
+    "hcw_process_noise",
+    "inertia_from_log_ratios",
+    "log_ratio_prior",
+    "predict_port",
+    "predict_relative",
+    "propagate_error_state",
+    "relative_position_measurement",
+    "target_attitude_measurement",
+]

@@ -1,0 +1,232 @@
+"""The filter-based navigator: seeded sensors, the translation Kalman filter and the target
+MEKF behind one call, ``estimate(truth) -> NavigationEstimate``.
+
+Per call with a :class:`~mpc_docking.sim.interface.PlantTruth` at time ``t``:
+
+1. if a sensor sample is due (:class:`~mpc_docking.sim.sensors.SensorSuite`, every
+   ``measurement_period_s``), the sensors are read from ``truth`` -- the navigator reads
+   nothing else of it but ``lvlh_from_eci`` and ``omega_lvlh`` (the target's orbit, known
+   from ephemerides);
+2. both filters are predicted to ``t`` (the translation with the force of the last
+   :meth:`FilterNavigator.command`, held since the previous call);
+3. with a pose measurement (none during outages and dropouts), the relative position in
+   LVLH (:func:`~mpc_docking.nav.translation.relative_position_measurement`, through the
+   star tracker's servicer attitude) updates the translation filter and the target's
+   inertial attitude (:func:`~mpc_docking.nav.attitude.target_attitude_measurement`) the
+   MEKF.
+
+Initialization (the first pose measurement): the relative position and target attitude
+from that measurement with their measurement covariances; the relative velocity zero with
+``velocity_prior_sigma_mps`` per axis; the target rates zero with ``rate_prior_sigma_radps``
+per axis (a tumble faster than about two of those sigmas needs a larger one); the log
+inertia ratios from ``target_inertia_prior_kgm2`` with relative sigma
+``target_inertia_prior_sigma`` (:func:`~mpc_docking.nav.attitude.log_ratio_prior`).  Before
+it, :meth:`FilterNavigator.estimate` raises :class:`NavigationUnavailable`.
+
+Warm-up (what the observation hold ``[navigation] observation_s`` is for).  The attitude is
+known to the measurement sigma at once; the rates after a few samples (a rate is the
+difference of attitudes: after ``k`` samples of period ``T`` its sigma falls roughly as
+``sigma_att sqrt(12 / k^3) / T``); the inertia ratios only through the nutation of the
+rates (``df/dp`` is made of products of two rate components): a triaxial body tumbling
+about a non-principal axis reveals them within a nutation period or two, a spin about a
+principal axis never (their covariance stays at the prior), while attitude and rates still
+converge.  The figures measured for the shipped targets are in tests/test_nav_filter.py.
+
+Left out (documented limits): the servicer's own attitude is the star tracker's reading,
+not filtered, and its rate the gyro's with the bias not estimated (the filters need only
+the servicer's attitude); the pose sensor's lever arm from the servicer's CoM; the
+cross-correlation between the two filters through the star tracker's error (1e-4 rad
+against pose sigmas of 5e-3: negligible at the default sigmas).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import block_diag
+
+from mpc_docking.errors import MpcDockingError
+from mpc_docking.nav.attitude import (
+    TargetAttitudeFilter,
+    log_ratio_prior,
+    target_attitude_measurement,
+)
+from mpc_docking.nav.estimate import NavigationEstimate
+from mpc_docking.nav.translation import RelativeTranslationFilter, relative_position_measurement
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.interface import PlantTruth
+from mpc_docking.sim.sensors import SensorReadings, SensorSettings, SensorSuite
+
+FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+
+
+class NavigationUnavailable(MpcDockingError):
+    """No estimate yet: the navigator has not taken its first pose measurement."""
+
+
+@dataclass(frozen=True)
+class NavigatorSettings:
+    """Settings of :class:`FilterNavigator` (SI units)."""
+
+    mean_motion_radps: float
+    """Mean motion n of the target's circular orbit, rad/s."""
+    servicer_mass_kg: float
+    """Servicer mass M (the translation filter's input is a force), kg."""
+    target_inertia_prior_kgm2: Vec3
+    """Prior principal moments of the target, kg m^2 (their ratios start the filter; their
+    first sets the scale of the reported inertia)."""
+    target_inertia_prior_sigma: float = 0.2
+    """Relative 1-sigma of each prior moment."""
+    sensors: SensorSettings = field(default_factory=SensorSettings)
+    """The sensor models; the filters assume the same sigmas."""
+    acceleration_psd_m2ps3: float = 1e-10
+    """Translation process noise, white acceleration PSD per LVLH axis, m^2/s^3."""
+    velocity_prior_sigma_mps: float = 0.05
+    """1-sigma per axis of the initial relative velocity (mean zero), m/s."""
+    rate_prior_sigma_radps: float = 0.1
+    """1-sigma per axis of the target's initial body rates (mean zero), rad/s."""
+    rate_psd_rad2ps3: float = 1e-12
+    """Target rate process noise (unmodelled torque over inertia), rad^2/s^3."""
+    ratio_psd_1ps: float = 0.0
+    """Random-walk PSD of the log inertia ratios, 1/s (0: constants)."""
+    max_step_s: float = 0.1
+    """Longest RK4 step of the MEKF's prediction, s."""
+
+    def __post_init__(self) -> None:
+        for name in ("mean_motion_radps", "servicer_mass_kg", "target_inertia_prior_sigma",
+                     "velocity_prior_sigma_mps", "rate_prior_sigma_radps", "max_step_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        for name in ("acceleration_psd_m2ps3", "rate_psd_rad2ps3", "ratio_psd_1ps"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
+        J = tuple(float(v) for v in self.target_inertia_prior_kgm2)
+        if len(J) != 3 or not all(math.isfinite(v) and v > 0.0 for v in J):
+            raise ValueError(f"target_inertia_prior_kgm2 must be 3 positive moments, got "
+                             f"{self.target_inertia_prior_kgm2!r}")
+        object.__setattr__(self, "target_inertia_prior_kgm2", J)
+        s = self.sensors
+        for name in ("pose_position_sigma_m", "pose_attitude_sigma_rad",
+                     "star_tracker_sigma_rad"):
+            if not getattr(s, name) > 0.0:
+                raise ValueError(f"sensors.{name} must be positive for the filters")
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, **overrides: object) -> NavigatorSettings:
+        """The settings of a dof-6 scenario's ``[navigation]``: its sensors, the servicer's
+        mass, the mean motion, the inertia prior (``target_inertia_prior_kgm2``, else the
+        scenario's target inertia: the truth) and ``overrides`` of the other fields."""
+        nav, body = scenario.navigation, scenario.target.body
+        if body is None:
+            raise ValueError("the filter navigator needs a dof-6 scenario (target attitude)")
+        prior = nav.target_inertia_prior_kgm2 or body.inertia_kgm2
+        values: dict[str, object] = dict(
+            mean_motion_radps=scenario.orbit.mean_motion_radps,
+            servicer_mass_kg=scenario.servicer.mass_kg, target_inertia_prior_kgm2=prior,
+            target_inertia_prior_sigma=nav.target_inertia_prior_sigma,
+            sensors=SensorSettings.from_navigation(nav))
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
+    @property
+    def target_attitude_sigma_rad(self) -> float:
+        """Isotropic 1-sigma of the target's inertial attitude measurement (pose attitude
+        and star tracker), rad."""
+        return math.hypot(self.sensors.pose_attitude_sigma_rad,
+                          self.sensors.star_tracker_sigma_rad)
+
+
+class FilterNavigator:
+    """Sensors and filters behind ``estimate(truth)`` (module docstring)."""
+
+    def __init__(self, settings: NavigatorSettings, *, t_start: float = 0.0) -> None:
+        self.settings = settings
+        self.sensors = SensorSuite(settings.sensors, t_start)
+        self.translation = RelativeTranslationFilter(
+            settings.mean_motion_radps, settings.servicer_mass_kg,
+            settings.acceleration_psd_m2ps3)
+        self.attitude = TargetAttitudeFilter(settings.rate_psd_rad2ps3,
+                                             settings.ratio_psd_1ps, settings.max_step_s)
+        self._force = np.zeros(3)
+        self._servicer: FloatArray | None = None
+        self._last_pose = math.nan
+        self._updates = 0
+        self.last_readings: SensorReadings | None = None
+        """The readings of the last sample taken (None before the first)."""
+
+    @property
+    def initialized(self) -> bool:
+        """Whether the first pose measurement has been taken."""
+        return self.translation.initialized
+
+    def command(self, force_lvlh_N: ArrayLike) -> None:
+        """The thrust force (LVLH, N) held from the last :meth:`estimate` call's time on,
+        the translation filter's known input (pass the applied force where it is known)."""
+        f = np.asarray(force_lvlh_N, dtype=float).reshape(3)
+        if not np.all(np.isfinite(f)):
+            raise ValueError(f"force must be finite, got {f}")
+        self._force = f.copy()
+
+    def estimate(self, truth: PlantTruth) -> NavigationEstimate:
+        """The estimate at ``truth.t`` (module docstring); raises
+        :class:`NavigationUnavailable` before the first pose measurement."""
+        t = truth.t
+        readings = self.sensors.measure(truth) if self.sensors.due(t) else None
+        nis_x: float | None = None
+        nis_a: float | None = None
+        if readings is not None:
+            self.last_readings = readings
+            self._servicer = np.concatenate([readings.gyro_rate_body_radps,
+                                             readings.star_tracker_quaternion])
+        if self.initialized:
+            self.translation.predict(t, self._force)
+            self.attitude.predict(t)
+        pose = readings.pose if readings is not None else None
+        if pose is not None and readings is not None:
+            s = self.settings
+            z, R = relative_position_measurement(
+                pose.position_sensor_m, readings.star_tracker_quaternion, truth.lvlh_from_eci,
+                position_sigma_m=s.sensors.pose_position_sigma_m,
+                attitude_sigma_rad=s.sensors.star_tracker_sigma_rad,
+                mounting_quaternion=s.sensors.mounting_quaternion)
+            q_t = target_attitude_measurement(pose.quaternion_target_to_sensor,
+                                              readings.star_tracker_quaternion,
+                                              s.sensors.mounting_quaternion)
+            sigma_a = s.target_attitude_sigma_rad
+            if not self.initialized:
+                self._initialize(t, z, R, q_t, sigma_a)
+            else:
+                nis_x = self.translation.update(z, R)
+                if float(q_t @ self.attitude.x_att[3:]) < 0.0:
+                    q_t = -q_t
+                nis_a = self.attitude.update(q_t, sigma_a)
+            self._last_pose = t
+            self._updates += 1
+        if not self.initialized or self._servicer is None:
+            raise NavigationUnavailable(f"no pose measurement yet at t = {t:.3f} s")
+        return NavigationEstimate(
+            t=t, relative_lvlh=self.translation.x, relative_cov_lvlh=self.translation.P,
+            target_x_att=self.attitude.x_att, target_log_inertia_ratios=self.attitude.p,
+            target_error_cov=self.attitude.P,
+            inertia_scale_kgm2=self.settings.target_inertia_prior_kgm2[0],
+            servicer_x_att=self._servicer, lvlh_from_eci=truth.lvlh_from_eci,
+            omega_lvlh=truth.omega_lvlh, nis_translation=nis_x, nis_attitude=nis_a,
+            last_measurement_s=self._last_pose, pose_updates=self._updates)
+
+    def _initialize(self, t: float, z: FloatArray, R: FloatArray, q_t: FloatArray,
+                    sigma_a: float) -> None:
+        """Both filters from the first pose measurement and the priors (module docstring)."""
+        s = self.settings
+        self.translation.initialize(
+            t, np.concatenate([z, np.zeros(3)]),
+            block_diag(R, s.velocity_prior_sigma_mps**2 * np.eye(3)))
+        p0, P_p = log_ratio_prior(s.target_inertia_prior_kgm2, s.target_inertia_prior_sigma)
+        self.attitude.initialize(
+            t, np.concatenate([np.zeros(3), q_t]), p0,
+            block_diag(sigma_a**2 * np.eye(3), s.rate_prior_sigma_radps**2 * np.eye(3), P_p))

@@ -1,0 +1,165 @@
+"""Linear Kalman filter of the relative translation on the exact HCW discretization.
+
+State ``x = [rho, rho_dot]`` (6,): the servicer's CoM minus the target's in the target's LVLH
+frame (x radial, y along-track, z orbit normal), m and m/s (velocity seen in the rotating
+frame), as :attr:`mpc_docking.sim.interface.PlantTruth.relative`.
+
+Model (Hill-Clohessy-Wiltshire, :mod:`mpc_docking.models.hcw`), a known thrust *force*
+``u`` (LVLH axes, N) on the servicer's mass ``M`` held over each step, and a white
+acceleration ``a_w`` of power spectral density ``q`` per LVLH axis (m^2/s^3: unmodelled
+accelerations -- the HCW linearization, thrust errors)::
+
+    x_dot = A x + B u + G a_w,        G = [0; I_3],   E[a_w(t) a_w(s)^T] = q I_3 delta(t - s)
+    x_k+1 = Ad x_k + Bd u_k + w_k,    (Ad, Bd) = hcw_discrete(n, M, dt)  (exact ZOH)
+    Qd = int_0^dt expm(A s) G q G^T expm(A s)^T ds                       (Van Loan 1978)
+
+Measurement: the relative position in LVLH, ``z = [I_3 0] x + v``, ``v ~ N(0, R)`` (R 3x3,
+given per measurement: :func:`relative_position_measurement` builds ``z`` and ``R`` from a
+pose measurement and the servicer's attitude).  The update is the Joseph form
+``P+ = (I - K H) P (I - K H)^T + K R K^T`` (symmetric and positive for any gain);
+:attr:`RelativeTranslationFilter.nis` is the normalized innovation squared
+``nu^T S^-1 nu``, ``S = H P H^T + R``, chi-square with 3 degrees of freedom for a
+consistent filter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+from scipy.spatial.transform import Rotation
+
+from mpc_docking.models.hcw import continuous_matrices, hcw_discrete
+
+FloatArray = NDArray[np.float64]
+
+H_POSITION = np.hstack([np.eye(3), np.zeros((3, 3))])
+"""Measurement matrix of a relative position, ``[I_3 0]``."""
+
+
+def hcw_process_noise(n: float, dt: float, acceleration_psd_m2ps3: float) -> FloatArray:
+    """``Qd`` (6x6) of a white acceleration of PSD ``q`` per LVLH axis over ``dt`` s (module
+    docstring), by Van Loan's method: with ``M = [[-A, G q G^T], [0, A^T]] dt``,
+    ``expm(M) = [[., F12], [0, F22]]`` and ``Qd = F22^T F12``."""
+    A, _ = continuous_matrices(n, 1.0)
+    GQG = np.zeros((6, 6))
+    GQG[3:, 3:] = acceleration_psd_m2ps3 * np.eye(3)
+    M = np.zeros((12, 12))
+    M[:6, :6], M[:6, 6:], M[6:, 6:] = -A, GQG, A.T
+    E = expm(M * dt)
+    Q = E[6:, 6:].T @ E[:6, 6:]
+    out: FloatArray = 0.5 * (Q + Q.T)
+    return out
+
+
+def relative_position_measurement(
+    position_sensor_m: ArrayLike, servicer_quaternion: ArrayLike, lvlh_from_eci: ArrayLike,
+    *, position_sigma_m: float, attitude_sigma_rad: float,
+    mounting_quaternion: ArrayLike = (0.0, 0.0, 0.0, 1.0),
+) -> tuple[FloatArray, FloatArray]:
+    """The relative position ``z`` (LVLH, m) and its covariance ``R`` (m^2) from a pose
+    measurement.
+
+    ``position_sensor_m`` is the target CoM seen from the servicer in sensor axes ``P``;
+    ``servicer_quaternion`` the servicer's attitude estimate (body -> ECI, e.g. the star
+    tracker's) with isotropic error ``attitude_sigma_rad``; ``mounting_quaternion`` sensor
+    -> servicer body.  Then ``z = -C R_S R_PS r_P`` and, to first order in the two errors,
+    ``R = sigma_r^2 I + sigma_s^2 (|z|^2 I - z z^T)`` (the rotation error ``n_s`` moves the
+    measured vector by ``z x n_s``; an isotropic position error stays isotropic in LVLH).
+    """
+    C = np.asarray(lvlh_from_eci, dtype=float)
+    r_body = (Rotation.from_quat(servicer_quaternion) * Rotation.from_quat(mounting_quaternion))
+    z = -(C @ r_body.apply(np.asarray(position_sensor_m, dtype=float)))
+    R = (position_sigma_m**2 * np.eye(3)
+         + attitude_sigma_rad**2 * (float(z @ z) * np.eye(3) - np.outer(z, z)))
+    return np.asarray(z, dtype=float), R
+
+
+@dataclass
+class RelativeTranslationFilter:
+    """Kalman filter of ``[rho, rho_dot]`` in LVLH (module docstring).
+
+    Attributes ``t`` (s), ``x`` (6,), ``P`` (6x6) are the current estimate after
+    :meth:`initialize`; :meth:`predict` moves them to a later time, :meth:`update` takes a
+    position measurement.
+    """
+
+    mean_motion_radps: float
+    """Mean motion n of the target's orbit, rad/s."""
+    mass_kg: float
+    """Servicer mass M (the input is a force), kg."""
+    acceleration_psd_m2ps3: float = 1e-10
+    """PSD q of the white process acceleration per LVLH axis, m^2/s^3 (1e-10: a 1-sigma
+    velocity random walk of 1e-5 m/s after 1 s, 1e-4 m/s after 100 s)."""
+
+    def __post_init__(self) -> None:
+        for name in ("mean_motion_radps", "mass_kg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        if not (math.isfinite(self.acceleration_psd_m2ps3) and self.acceleration_psd_m2ps3 >= 0):
+            raise ValueError(f"acceleration_psd_m2ps3 must be non-negative, got "
+                             f"{self.acceleration_psd_m2ps3!r}")
+        self.t = math.nan
+        self.x = np.full(6, math.nan)
+        self.P = np.full((6, 6), math.nan)
+        self.nis: float | None = None
+        """NIS of the last update (None before the first)."""
+        self._cache: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+    @property
+    def initialized(self) -> bool:
+        """Whether :meth:`initialize` has been called."""
+        return math.isfinite(self.t)
+
+    def initialize(self, t: float, x0: ArrayLike, P0: ArrayLike) -> None:
+        """Start at ``t`` (s) from the mean ``x0`` (6,) and covariance ``P0`` (6x6)."""
+        x = np.array(x0, dtype=float).reshape(6)
+        P = np.array(P0, dtype=float).reshape(6, 6)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            raise ValueError("x0 and P0 must be finite")
+        self.t, self.x, self.P = float(t), x, 0.5 * (P + P.T)
+
+    def matrices(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(Ad, Bd, Qd)`` of a step of ``dt`` s (cached per step length)."""
+        key = float(dt)
+        if key not in self._cache:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            Ad, Bd = hcw_discrete(self.mean_motion_radps, self.mass_kg, key)
+            Qd = hcw_process_noise(self.mean_motion_radps, key, self.acceleration_psd_m2ps3)
+            self._cache[key] = (Ad, Bd, Qd)
+        return self._cache[key]
+
+    def predict(self, t: float, force_lvlh_N: ArrayLike = (0.0, 0.0, 0.0)) -> None:
+        """Propagate to ``t`` (s) with the force (LVLH, N) held since the current time."""
+        dt = float(t) - self.t
+        if not self.initialized:
+            raise ValueError("the filter is not initialized")
+        if dt < 0.0:
+            raise ValueError(f"cannot predict backwards ({dt!r} s)")
+        if dt == 0.0:
+            return
+        Ad, Bd, Qd = self.matrices(dt)
+        self.x = Ad @ self.x + Bd @ np.asarray(force_lvlh_N, dtype=float)
+        P = Ad @ self.P @ Ad.T + Qd
+        self.P, self.t = 0.5 * (P + P.T), float(t)
+
+    def update(self, z_lvlh_m: ArrayLike, R: ArrayLike) -> float:
+        """Take a relative-position measurement (LVLH, m) with covariance ``R`` (3x3, m^2);
+        returns its NIS."""
+        z = np.asarray(z_lvlh_m, dtype=float)
+        Rm = np.asarray(R, dtype=float)
+        H = H_POSITION
+        nu = z - H @ self.x
+        S = H @ self.P @ H.T + Rm
+        K = np.linalg.solve(S, H @ self.P).T  # P H^T S^-1 (S and P symmetric)
+        IKH = np.eye(6) - K @ H
+        self.x = self.x + K @ nu
+        P = IKH @ self.P @ IKH.T + K @ Rm @ K.T
+        self.P = 0.5 * (P + P.T)
+        self.nis = float(nu @ np.linalg.solve(S, nu))
+        return self.nis
