@@ -35,7 +35,8 @@ compiled with Numba (:func:`propagate_error_state`).
 Measurement: the target's inertial attitude ``q_m = q_true (x) exp(v)``, ``v ~ N(0,
 sigma^2 I_3)`` (target body axes; built by the navigator from the relative attitude and the
 star tracker, :func:`target_attitude_measurement`).  Innovation ``nu = log(q^-1 (x) q_m)``
-(a rotation vector, scipy's exact log map), ``H = [I_3 0 0]``, Joseph-form update, then
+(a rotation vector, the exact log map of :mod:`~mpc_docking.nav.quaternions`),
+``H = [I_3 0 0]``, Joseph-form update, then
 the reset ``q <- q (x) exp(dtheta)``, ``dtheta <- 0`` with the covariance mapped by
 ``blockdiag(exp(-[dtheta/2]x) ~ I - [dtheta/2]x, I_5)`` (Markley & Crassidis 2014, Sec.
 6.2).  NIS ``nu^T S^-1 nu`` is chi-square with 3 degrees of freedom when consistent.
@@ -51,9 +52,9 @@ from typing import cast
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 from mpc_docking.models.attitude import skew
+from mpc_docking.nav.quaternions import qconj, qexp, qlog, qmul, same_hemisphere
 
 FloatArray = NDArray[np.float64]
 
@@ -89,9 +90,7 @@ def target_attitude_measurement(
     relative attitude (target -> sensor), the servicer's attitude (body -> ECI) and the
     mounting (sensor -> servicer body).  Its error is ``R_X^T n_s + n_a`` in target axes
     (``X`` = target -> servicer body): isotropic, ``sigma^2 = sigma_a^2 + sigma_s^2``."""
-    r = (Rotation.from_quat(servicer_quaternion) * Rotation.from_quat(mounting_quaternion)
-         * Rotation.from_quat(quaternion_target_to_sensor))
-    return np.asarray(r.as_quat(), dtype=float)
+    return qmul(qmul(servicer_quaternion, mounting_quaternion), quaternion_target_to_sensor)
 
 
 # ---- the compiled propagation --------------------------------------------------------
@@ -201,8 +200,16 @@ class TargetAttitudeFilter:
     """PSD ``q_p`` of a random walk of the log ratios, 1/s (0: constants)."""
     max_step_s: float = 0.1
     """Longest RK4 step of the prediction, s."""
+    nutation_gate_sigma: float = 3.0
+    """The ratios are updated only while the gyroscopic term ``w x (J w)`` of the estimate
+    exceeds this many of its 1-sigma (:meth:`nutation_significance`); else they are
+    considered parameters (Schmidt: their gain is zero, the Joseph form keeps every
+    covariance right).  0 updates them always (the plain EKF)."""
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.nutation_gate_sigma) and self.nutation_gate_sigma >= 0.0):
+            raise ValueError(f"nutation_gate_sigma must be non-negative, got "
+                             f"{self.nutation_gate_sigma!r}")
         for name in ("rate_psd_rad2ps3", "ratio_psd_1ps"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -217,6 +224,8 @@ class TargetAttitudeFilter:
         """NIS of the last update (None before the first)."""
         self.innovation = np.full(3, math.nan)
         """Innovation of the last update, rad (target body axes)."""
+        self.ratios_updated = False
+        """Whether the last update changed the ratios (the nutation gate was open)."""
 
     @property
     def initialized(self) -> bool:
@@ -246,24 +255,38 @@ class TargetAttitudeFilter:
             ratio_psd_1ps=self.ratio_psd_1ps, max_step_s=self.max_step_s)
         self.t = float(t)
 
+    def nutation_significance(self) -> float:
+        """``|g| / sigma_g`` of the gyroscopic term ``g = w x (J w) / J1`` (``J1 w' = -g``
+        componentwise over ``J / J1``): zero for a steady spin about a principal axis of
+        the estimated inertia, where the ratios are unobservable (Euler's equations then
+        hold for any ratios).  ``sigma_g^2 = tr(D P_ww D^T)``, ``D = dg/dw = [w]x J - [J w]x``
+        (first order).  Linearized at a noisy estimate, an EKF would learn from noise
+        there; the gate of :meth:`update` keeps it from doing so."""
+        w = self.x_att[:3]
+        J = np.array([1.0, math.exp(self.p[0]), math.exp(self.p[1])])
+        g = np.cross(w, J * w)
+        D = skew(w) * J - skew(J * w)  # [w]x diag(J) - [J w]x
+        var = float(np.trace(D @ self.P[3:6, 3:6] @ D.T))
+        return float(np.linalg.norm(g)) / math.sqrt(var) if var > 0.0 else math.inf
+
     def update(self, quaternion_measured: ArrayLike, sigma_rad: float) -> float:
         """Take an inertial attitude measurement (target body -> ECI) with isotropic 1-sigma
-        ``sigma_rad``; returns its NIS."""
+        ``sigma_rad``; returns its NIS.  The ratios' gain is zero while the nutation is not
+        significant (:attr:`nutation_gate_sigma`)."""
         q = self.x_att[3:]
-        nu = np.asarray((Rotation.from_quat(q).inv() * Rotation.from_quat(quaternion_measured))
-                        .as_rotvec(), dtype=float)
+        nu = qlog(qmul(qconj(q), quaternion_measured))
         R = sigma_rad**2 * np.eye(3)
         S = self.P[:3, :3] + R
         K = np.linalg.solve(S, self.P[:3, :]).T  # P H^T S^-1
+        self.ratios_updated = self.nutation_significance() > self.nutation_gate_sigma
+        if not self.ratios_updated:
+            K[6:, :] = 0.0  # Schmidt: the ratios considered, not estimated
         IKH = np.eye(8)
         IKH[:, :3] -= K
         P = IKH @ self.P @ IKH.T + K @ R @ K.T
         dx = K @ nu
         dtheta = dx[:3]
-        q_new = np.asarray((Rotation.from_quat(q) * Rotation.from_rotvec(dtheta)).as_quat(),
-                           dtype=float)
-        if float(q_new @ q) < 0.0:  # keep the continuous sign of the quaternion
-            q_new = -q_new
+        q_new = same_hemisphere(qmul(q, qexp(dtheta)), q)  # the quaternion's sign continuous
         self.x_att = np.concatenate([self.x_att[:3] + dx[3:6], q_new])
         self.p = self.p + dx[6:]
         G = np.eye(8)
@@ -279,5 +302,5 @@ def attitude_error(x_att_estimate: ArrayLike, x_att_true: ArrayLike) -> FloatArr
     """``[log(q_est^-1 (x) q_true), w_true - w_est]`` (6,): the error state's attitude and
     rate parts of an estimate against the truth (target body axes, rad and rad/s)."""
     xe, xt = np.asarray(x_att_estimate, dtype=float), np.asarray(x_att_true, dtype=float)
-    dtheta = (Rotation.from_quat(xe[3:]).inv() * Rotation.from_quat(xt[3:])).as_rotvec()
+    dtheta = qlog(qmul(qconj(xe[3:]), xt[3:]))
     return np.concatenate([dtheta, xt[:3] - xe[:3]])

@@ -95,6 +95,9 @@ class NavigatorSettings:
     """Random-walk PSD of the log inertia ratios, 1/s (0: constants)."""
     max_step_s: float = 0.1
     """Longest RK4 step of the MEKF's prediction, s."""
+    nutation_gate_sigma: float = 3.0
+    """The MEKF learns the inertia ratios only while the target's nutation exceeds this
+    many sigmas (:meth:`~mpc_docking.nav.attitude.TargetAttitudeFilter.nutation_significance`)."""
 
     def __post_init__(self) -> None:
         for name in ("mean_motion_radps", "servicer_mass_kg", "target_inertia_prior_sigma",
@@ -102,7 +105,8 @@ class NavigatorSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        for name in ("acceleration_psd_m2ps3", "rate_psd_rad2ps3", "ratio_psd_1ps"):
+        for name in ("acceleration_psd_m2ps3", "rate_psd_rad2ps3", "ratio_psd_1ps",
+                     "nutation_gate_sigma"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
@@ -152,7 +156,8 @@ class FilterNavigator:
             settings.mean_motion_radps, settings.servicer_mass_kg,
             settings.acceleration_psd_m2ps3)
         self.attitude = TargetAttitudeFilter(settings.rate_psd_rad2ps3,
-                                             settings.ratio_psd_1ps, settings.max_step_s)
+                                             settings.ratio_psd_1ps, settings.max_step_s,
+                                             settings.nutation_gate_sigma)
         self._force = np.zeros(3)
         self._servicer: FloatArray | None = None
         self._last_pose = math.nan

@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
-from scipy.spatial.transform import Rotation
 
 from mpc_docking.models.hcw import continuous_matrices, hcw_discrete
+from mpc_docking.nav.quaternions import qmul, rotate
 
 FloatArray = NDArray[np.float64]
 
@@ -71,8 +71,7 @@ def relative_position_measurement(
     measured vector by ``z x n_s``; an isotropic position error stays isotropic in LVLH).
     """
     C = np.asarray(lvlh_from_eci, dtype=float)
-    r_body = (Rotation.from_quat(servicer_quaternion) * Rotation.from_quat(mounting_quaternion))
-    z = -(C @ r_body.apply(np.asarray(position_sensor_m, dtype=float)))
+    z = -(C @ rotate(qmul(servicer_quaternion, mounting_quaternion), position_sensor_m))
     R = (position_sigma_m**2 * np.eye(3)
          + attitude_sigma_rad**2 * (float(z @ z) * np.eye(3) - np.outer(z, z)))
     return np.asarray(z, dtype=float), R

@@ -36,8 +36,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.nav.quaternions import qconj, qexp, qmul, same_hemisphere
 from mpc_docking.scenario import Navigation
 from mpc_docking.sim.interface import PlantTruth
 
@@ -156,16 +157,10 @@ class SensorReadings:
     """Servicer inertial rate in its body axes, bias and noise included, rad/s (3,)."""
 
 
-def _noisy_rotation(r: Rotation, sigma: float, rng: np.random.Generator) -> Rotation:
-    """``r (x) exp(n)``, ``n ~ N(0, sigma^2 I_3)`` (the noise in the rotated body's axes)."""
-    return r * Rotation.from_rotvec(rng.normal(0.0, sigma, 3))
-
-
-def _quat(r: Rotation, hint: FloatArray | None = None) -> FloatArray:
-    """The quaternion of ``r`` in the hemisphere of ``hint`` (scalar-last; scipy's sign
-    otherwise)."""
-    q = np.asarray(r.as_quat(), dtype=float)
-    return -q if hint is not None and float(q @ hint) < 0.0 else q
+def _noisy(q: FloatArray, sigma: float, rng: np.random.Generator) -> FloatArray:
+    """``q (x) exp(n)``, ``n ~ N(0, sigma^2 I_3)`` (the noise in the rotated body's axes),
+    in the hemisphere of ``q``."""
+    return same_hemisphere(qmul(q, qexp(rng.normal(0.0, sigma, 3))), q)
 
 
 @dataclass
@@ -185,7 +180,7 @@ class SensorSuite:
             np.array(given, dtype=float) if given is not None
             else bias_rng.normal(0.0, self.settings.gyro_bias_sigma_radps, 3))
         """The gyro's true constant bias, rad/s (given or drawn once)."""
-        self._mount = Rotation.from_quat(self.settings.mounting_quaternion)
+        self._mount = np.array(self.settings.mounting_quaternion, dtype=float)
         self._next = float(self.t_start)
 
     @property
@@ -208,20 +203,19 @@ class SensorSuite:
         self._next = self.t_start + max(k, 1) * period
         C = np.asarray(truth.lvlh_from_eci)
         xs, xt = np.asarray(truth.x_att_servicer), np.asarray(truth.x_att_target)
-        r_s, r_t = Rotation.from_quat(xs[3:]), Rotation.from_quat(xt[3:])
+        q_ps = qmul(xs[3:], self._mount)  # sensor -> ECI
         # every stream draws the same count per sample, whatever the outcome
         dropped = bool(self._drop_rng.random() < s.dropout_probability)
         n_r = self._pose_rng.normal(0.0, s.pose_position_sigma_m, 3)
-        r_pt = _noisy_rotation((r_s * self._mount).inv() * r_t, s.pose_attitude_sigma_rad,
-                               self._pose_rng)
-        r_star = _noisy_rotation(r_s, s.star_tracker_sigma_rad, self._star_rng)
+        q_pt = _noisy(qmul(qconj(q_ps), xt[3:]), s.pose_attitude_sigma_rad, self._pose_rng)
+        q_star = _noisy(xs[3:], s.star_tracker_sigma_rad, self._star_rng)
         gyro = xs[:3] + self.gyro_bias_radps + self._gyro_rng.normal(
             0.0, s.gyro_noise_sigma_radps, 3)
         pose = None
         if not (dropped or s.in_outage(t)):
-            r_sensor = (r_s * self._mount).inv().apply(C.T @ -np.asarray(truth.rho_lvlh))
+            r_sensor = rotation_matrix(q_ps).T @ (C.T @ -np.asarray(truth.rho_lvlh))
             pose = PoseMeasurement(position_sensor_m=np.asarray(r_sensor + n_r, dtype=float),
-                                   quaternion_target_to_sensor=_quat(r_pt))
-        return SensorReadings(t=t, pose=pose, star_tracker_quaternion=_quat(r_star, xs[3:]),
+                                   quaternion_target_to_sensor=q_pt)
+        return SensorReadings(t=t, pose=pose, star_tracker_quaternion=q_star,
                               gyro_rate_body_radps=np.asarray(gyro, dtype=float))
 
