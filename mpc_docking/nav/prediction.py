@@ -12,9 +12,12 @@ and the error covariance with it (the MEKF's linearized propagation,
 
 with ``C(t) = exp(-[omega_lvlh]x (t - t0)) C(t0)``: the LVLH frame turning at the rate the
 estimate reports (constant; exact for a circular orbit).  The linearization holds while the
-propagated attitude error stays small (a fraction of a radian); tests/test_nav_prediction.py
-holds it against Monte Carlo samples of the estimate's distribution propagated through the
-closed-form torque-free motion.
+uncertainty of the predicted motion stays small: tests/test_nav_prediction.py holds it
+against Monte Carlo samples of the estimate's distribution propagated through the
+closed-form torque-free motion, within sampling error over 30 s for a converged estimate
+(2 mrad, 0.1 mrad/s, 1 % ratios); at 90-150 s the sampled variance was 1.0-5.4 times the
+linearized one (the fast tumble worst): beyond a few tens of seconds, or for an estimate
+still converging, sample the estimate's distribution instead.
 
 Relative state.  :func:`predict_relative` propagates ``[rho, rho_dot]`` and its covariance
 with the HCW model of the translation filter (a known force plan, the same process noise).
