@@ -48,7 +48,8 @@ def test_port_covariance_against_monte_carlo(name: str) -> None:
     tumble, with mean shifts up to 1.2 sigma): long horizons need the sampled
     distribution, not the linearized one.  Whitened by the predicted covariance, the
     sample covariance is within 5 standard errors of I in the plane the first-order
-    covariance spans (sqrt(2/n) diagonal, sqrt(1/n) off) and the mean within 5/sqrt(n): the sampling error (5 sigma: no false failure among the
+    covariance spans (sqrt(2/n) diagonal, sqrt(1/n) off) and the mean within 5/sqrt(n):
+    the sampling error (5 sigma: no false failure among the
     27 entries at 1e-5 each) plus the linearization's, small at these sigmas (a converged
     estimate: 2 mrad, 0.1 mrad/s, 1 % ratios)."""
     c = CASES[name]
