@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from mpc_docking.models.attitude import cross, rotation_matrix
 from mpc_docking.models.conventions import ATTITUDE_FRAMES as ATTITUDE_FRAMES  # re-exported
@@ -79,3 +80,17 @@ def point_velocity_lvlh(
     v = np.einsum("...ij,...j->...i", R, cross(w, d))
     result: FloatArray = v - cross(lvlh_rate(n, attitude_frame), p)
     return result
+
+def model_attitude(
+    x_att: FloatArray, C: FloatArray, omega_lvlh: FloatArray, attitude_frame: AttitudeFrame,
+    q_hint: FloatArray | None = None,
+) -> FloatArray:
+    """Truth attitude state ``[w, q]`` (body -> ECI) expressed in the model's attitude frame."""
+    if attitude_frame == "inertial":
+        return x_att.copy()
+    R = C @ rotation_matrix(x_att[3:])
+    q = np.asarray(Rotation.from_matrix(R).as_quat(), dtype=float)
+    if q_hint is not None and float(q @ q_hint) < 0.0:
+        q = -q
+    w = x_att[:3] - R.T @ omega_lvlh
+    return np.concatenate([w, q])

@@ -215,7 +215,7 @@ def replay_worst(directory: str | Path, k: int, out: str | Path | None = None, *
     from mpc_docking.campaign.runner import fly_draw, result_row, rows_equal
     from mpc_docking.jobs.run import run_summary_dict, write_run_outputs
     from mpc_docking.replay import render_replay, require_replay, scene_of
-    from mpc_docking.report.run import run_record
+    from mpc_docking.report.records import run_record
     from mpc_docking.sim.flight.records import success_status
     from mpc_docking.util.io import atomic_write_bytes, check_output_dir
 

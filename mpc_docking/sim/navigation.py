@@ -23,8 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.models.attitude import rotation_matrix
-from mpc_docking.models.frames import AttitudeFrame
+from mpc_docking.models.frames import AttitudeFrame, model_attitude
 from mpc_docking.nav.estimate import Estimate
 from mpc_docking.scenario import Navigation
 from mpc_docking.sim.interface import PlantTruth
@@ -32,19 +31,6 @@ from mpc_docking.sim.interface import PlantTruth
 FloatArray = NDArray[np.float64]
 
 
-def model_attitude(
-    x_att: FloatArray, C: FloatArray, omega_lvlh: FloatArray, attitude_frame: AttitudeFrame,
-    q_hint: FloatArray | None = None,
-) -> FloatArray:
-    """Truth attitude state ``[w, q]`` (body -> ECI) expressed in the model's attitude frame."""
-    if attitude_frame == "inertial":
-        return x_att.copy()
-    R = C @ rotation_matrix(x_att[3:])
-    q = np.asarray(Rotation.from_matrix(R).as_quat(), dtype=float)
-    if q_hint is not None and float(q @ q_hint) < 0.0:
-        q = -q
-    w = x_att[:3] - R.T @ omega_lvlh
-    return np.concatenate([w, q])
 
 
 @dataclass
