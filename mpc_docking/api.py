@@ -203,8 +203,8 @@ def _scenario(scenario: Scenario | str | Path) -> Scenario:
 def _check_horizon(scenario: Scenario, t_dock: float, mode: str) -> None:
     """:class:`ValueError` (the controller's message) before any work when a docking at
     ``t_dock`` is too far ahead for the controller's attitude discretization
-    (:func:`~mpc_docking.control.docking.check_horizon`)."""
-    from mpc_docking.control.docking import check_horizon
+    (:func:`~mpc_docking.control.horizon.check_horizon`)."""
+    from mpc_docking.control.horizon import check_horizon
     from mpc_docking.errors import MpcDockingError
 
     try:

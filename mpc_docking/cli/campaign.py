@@ -79,9 +79,7 @@ def campaign(args: argparse.Namespace) -> int:
     finish), DIR/summary.json and DIR/report.pdf.  Killed and started again with the same
     arguments, it resumes.  Exit 0 when every run finished (whatever its status)."""
     from mpc_docking.campaign.envelope import check_grid, parse_grid_axis
-    from mpc_docking.campaign.runner import run_campaign
     from mpc_docking.campaign.spec import CampaignSpec
-    from mpc_docking.jobs.campaign import finish
 
     scn = load_scenario(args.scenario)
     if scn.dof != 6:
@@ -104,7 +102,7 @@ def campaign(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise CommandError(f"--seed must be non-negative, not {args.seed}")
     check_output_dir(args.out, "campaign")  # before any work, as run's and plan's --out
-    from mpc_docking.control.docking import check_horizon
+    from mpc_docking.control.horizon import check_horizon
     from mpc_docking.sim.limits import scheduled_docking_time
 
     try:
@@ -119,7 +117,9 @@ def campaign(args: argparse.Namespace) -> int:
                         time_budget_s=args.time_budget)
     if args.only is not None:
         return _campaign_only(spec, args)
-    from mpc_docking.campaign.results import CampaignMismatch, ResultStore
+    from mpc_docking.campaign.results import CampaignMismatch, ResultStore  # checks done
+    from mpc_docking.campaign.runner import run_campaign
+    from mpc_docking.jobs.campaign import finish
 
     try:
         if args.summary_only:

@@ -67,8 +67,6 @@ def plan(args: argparse.Namespace) -> int:
     (fig1..fig4, cost_vs_tf; PNG) and report.pdf; dof 3 writes summary.json, trajectory.npz,
     scenario.toml and report.pdf (with the second seed's Table 2 and the fuel optimum).
     """
-    from mpc_docking.jobs.plan import execute_plan, write_plan_outputs
-
     scn = load_scenario(args.scenario)
     if args.solver is None:
         args.solver = plan_solver(args.mode, scn.dof)
@@ -87,6 +85,8 @@ def plan(args: argparse.Namespace) -> int:
     for n in compare:
         check_grid("--compare", n)
     out = output_dir(scn, args.out, "plan", "plan")
+    from mpc_docking.jobs.plan import execute_plan, write_plan_outputs  # after the checks
+
     with progress_display(quiet=args.quiet) as progress:
         outcome = execute_plan(scn, n_intervals=args.n_intervals, solver=args.solver,
                                tf=args.tf, compare=compare, progress=progress,
@@ -124,12 +124,6 @@ def plan(args: argparse.Namespace) -> int:
 
 def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     """The dof-3 branch of ``plan`` (:mod:`mpc_docking.jobs.rendezvous`)."""
-    from mpc_docking.jobs.rendezvous import (
-        execute_rendezvous_plan,
-        infeasible_text,
-        write_rendezvous_plan_outputs,
-    )
-
     if args.mode == "synchronized":
         raise CommandError(f"--mode {args.mode} needs docking ports (dof 6); {scn.name!r} is a "
                            "dof-3 rendezvous")
@@ -139,6 +133,12 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
                            "solved to optimality)")
     cost = rendezvous_cost(args, scn)
     out = output_dir(scn, args.out, "plan", "rendezvous plan")
+    from mpc_docking.jobs.rendezvous import (  # the solvers load after the checks
+        execute_rendezvous_plan,
+        infeasible_text,
+        write_rendezvous_plan_outputs,
+    )
+
     outcome = execute_rendezvous_plan(scn, cost=cost, solver=args.solver, tf=args.tf,
                                       n_intervals=args.n_intervals)
     s = outcome.summary

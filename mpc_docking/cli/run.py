@@ -94,10 +94,7 @@ def run(args: argparse.Namespace) -> int:
     docked (dof 6; in point mode also point_reached) or captured at the final time (dof 3),
     1 otherwise.
     """
-    from mpc_docking.control.docking import check_horizon
-    from mpc_docking.guidance.docking import CorridorSettings
-    from mpc_docking.jobs.run import execute_run, write_run_outputs
-    from mpc_docking.sim.flight.records import success_status
+    from mpc_docking.control.horizon import check_horizon
     from mpc_docking.sim.limits import check_run_length, scheduled_docking_time
 
     scn = with_plant(load_scenario(args.scenario), args.plant)
@@ -133,6 +130,12 @@ def run(args: argparse.Namespace) -> int:
         source = "--tf" if args.tf is not None else f"{scn.source or scn.name}: the docking time"
         raise CommandError(f"{source}: {exc}") from None
     out = output_dir(scn, args.out, "", "run")
+    # every check above is light (no solver, no compiled kernel): a bad input is answered at
+    # once; the flight's modules load from here on
+    from mpc_docking.guidance.docking import CorridorSettings
+    from mpc_docking.jobs.run import execute_run, write_run_outputs
+    from mpc_docking.sim.flight.records import success_status
+
     with progress_display(quiet=args.quiet) as progress:
         startup_s = process_age_s()
         result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
@@ -189,17 +192,17 @@ def _report_seconds(out: Path) -> float | None:
 
 def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     """The dof-3 branch of ``run`` (:mod:`mpc_docking.jobs.rendezvous`)."""
-    from mpc_docking.jobs.rendezvous import (
-        execute_rendezvous_run,
-        infeasible_text,
-        write_rendezvous_run_outputs,
-    )
-
     if args.mode is not None:  # point mode too: a rendezvous ends at its final state
         raise CommandError(f"--mode {args.mode} chooses a docking's terminal condition and "
                            f"needs docking ports (dof 6); {scn.name!r} is a dof-3 rendezvous")
     cost = rendezvous_cost(args, scn)
     out = output_dir(scn, args.out, "", "rendezvous run")
+    from mpc_docking.jobs.rendezvous import (  # the solvers load after the checks
+        execute_rendezvous_run,
+        infeasible_text,
+        write_rendezvous_run_outputs,
+    )
+
     outcome = execute_rendezvous_run(scn, cost=cost, solver=args.solver, tf=args.tf,
                                      navigation_noise=args.noise)
     s = outcome.result.summary

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mpc_docking.control.horizon import HORIZON_INTERVALS
 from mpc_docking.guidance.planner import interpolate_nodes
 from mpc_docking.nav.estimate import Estimate
 from mpc_docking.opt.problem import SubproblemError
@@ -90,7 +91,7 @@ class SolveOutcome:
 class ControllerSettings:
     """Settings of :class:`MpcController` (defaults from the scenario's ``[mpc]``)."""
 
-    horizon_intervals: int = 30
+    horizon_intervals: int = HORIZON_INTERVALS
     scp_iterations: int = 2
     time_budget_s: float = 1.0
     """Largest compute time of one step, s: measured as the CPU time of the controller's

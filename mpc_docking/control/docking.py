@@ -65,6 +65,11 @@ from mpc_docking.control.base import (
     interval_means,
     regrid,
 )
+from mpc_docking.control.horizon import (
+    MAX_HORIZON_INTERVALS as MAX_HORIZON_INTERVALS,  # re-exported
+)
+from mpc_docking.control.horizon import check_horizon as check_horizon
+from mpc_docking.control.horizon import needed_intervals
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import (
     CorridorSettings,
@@ -83,7 +88,6 @@ from mpc_docking.guidance.synchronized import (
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.nav.estimate import Estimate
 from mpc_docking.opt.direct import DirectSubproblem
-from mpc_docking.opt.discretization import intervals_for_rate
 from mpc_docking.opt.problem import Scaling, SubproblemSpec
 from mpc_docking.opt.scp import ScpSettings, Trajectory, solve_scp
 from mpc_docking.opt.solvers import (
@@ -103,43 +107,13 @@ INITIAL_PLAN_MAX_VIOLATION = 1e-3
 """Largest nonlinear violation (m, m/s, rad, rad/s) of an unconverged initial plan."""
 
 
-MAX_HORIZON_INTERVALS = 400
-"""Most horizon intervals :func:`horizon_intervals` gives (a step on 400 intervals takes
-about 10x one on 30: ~0.2 s of a 2 s control period); a docking that needs more is refused
-(:class:`~mpc_docking.errors.MpcDockingError` naming an earlier window)."""
-
-
 def horizon_intervals(model: DockingModel, t_dock: float, mode: str,
                       multistart: MultiStartSettings | None = None) -> int:
-    """The docking controller's horizon intervals: :attr:`ControllerSettings.
-    horizon_intervals` (30), or more when a horizon to ``t_dock`` that coarse would turn the
-    attitude RK4 beyond :func:`~mpc_docking.opt.discretization.intervals_for_rate` at the
-    fastest rate of the target's torque-free tumble (``|w_0| sqrt(J_max / J_min)``) or the
-    servicer's initial rate -- on the multi-start's screening grid
-    (``ceil(N / screen_coarsening)`` intervals) in synchronized mode.  ``tumbling_target.toml``
-    needs 18 and keeps 30 (tests/data/sync_fast.toml, 3.4 deg/s: 26); a docking at 2000 s on
-    its 2.2 deg/s target gets 80 (with 30 the initial plan's attitude RK4 diverged)."""
-    J = np.asarray(model.inertia_target, dtype=float)
-    rate = max(float(np.linalg.norm(model.xa0_target[:3])) * math.sqrt(J.max() / J.min()),
-               float(np.linalg.norm(model.xa0_servicer[:3])))
-    need = intervals_for_rate(rate, float(t_dock))
-    if mode == "synchronized":
-        need *= (multistart or MultiStartSettings()).screen_coarsening
-    if need > MAX_HORIZON_INTERVALS:
-        longest = t_dock * MAX_HORIZON_INTERVALS / need
-        raise MpcDockingError(
-            f"a docking at t = {t_dock:g} s on a target tumbling at up to "
-            f"{math.degrees(rate):.3g} deg/s needs {need} horizon intervals for the attitude "
-            f"discretization, more than {MAX_HORIZON_INTERVALS}: schedule it before about "
-            f"{longest:.0f} s")
-    return max(ControllerSettings.horizon_intervals, need)
-
-
-def check_horizon(scenario: Scenario, t_dock: float, mode: str) -> None:
-    """Before any work: :class:`~mpc_docking.errors.MpcDockingError` when a docking of
-    ``scenario`` at ``t_dock`` would need more than :data:`MAX_HORIZON_INTERVALS`
-    (:func:`horizon_intervals`)."""
-    horizon_intervals(docking_model(scenario), t_dock, mode)
+    """The docking controller's horizon intervals (:func:`mpc_docking.control.horizon.
+    needed_intervals`) for ``model``."""
+    return needed_intervals(
+        model.inertia_target, model.xa0_target[:3], model.xa0_servicer[:3], t_dock, mode,
+        (multistart or MultiStartSettings()).screen_coarsening)
 
 
 class MpcController(RecedingHorizonController):

@@ -54,6 +54,7 @@ from mpc_docking.guidance.docking import DockingLinearizer, DockingModel
 from mpc_docking.models.frames import lvlh_from_reference
 from mpc_docking.models.target import TargetPrediction
 from mpc_docking.opt.discretization import discretize_attitude
+from mpc_docking.opt.grid_limits import SCREEN_COARSENING
 from mpc_docking.opt.problem import Scaling, Subproblem, SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import (
     AbandonHook,
@@ -369,7 +370,7 @@ class MultiStartSettings:
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""
-    screen_coarsening: int = 2
+    screen_coarsening: int = SCREEN_COARSENING
     """The controller screens on a grid of ``ceil(N / screen_coarsening)`` equal intervals
     of the same horizon (:class:`Screening`), then finishes on its own N-interval grid; 1:
     screen on the horizon grid.  A screening SCP takes about as many iterations on the

@@ -15,7 +15,6 @@ with ``substeps`` steps per interval (compiled: :mod:`mpc_docking.opt.attitude_k
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +22,8 @@ from numpy.typing import NDArray
 
 from mpc_docking.models.layout import as_kernel_array
 from mpc_docking.opt.attitude_kernels import discretize_kernel, rollout_kernel
+from mpc_docking.opt.grid_limits import RK4_ROTATION_LIMIT as RK4_ROTATION_LIMIT  # re-exported
+from mpc_docking.opt.grid_limits import intervals_for_rate as intervals_for_rate
 
 FloatArray = NDArray[np.float64]
 
@@ -48,21 +49,6 @@ class AttitudeDiscretization:
     def defects(self, x_ref: FloatArray) -> FloatArray:
         """Dynamic infeasibility of the reference, ``phi_k - x_ref[k+1]`` (shape (N, 7))."""
         return self.flow - x_ref[1:]
-
-
-RK4_ROTATION_LIMIT = 2.0 * math.sqrt(2.0)
-"""RK4's stability limit for a rotation: ``|w h| <= 2 sqrt(2)`` on the imaginary axis."""
-
-
-def intervals_for_rate(rate_radps: float, span_s: float, substeps: int = 2) -> int:
-    """The fewest equal intervals over ``span_s`` on which the attitude RK4 (``substeps``
-    per interval) turns at most half its stability limit per substep at ``rate_radps``
-    (:data:`RK4_ROTATION_LIMIT` / 2: room for the servicer's slews at twice the rate).  A
-    coarser grid diverged: the screening grid of a 2000 s docking (15 intervals) turned the
-    attitude of a 2.2 deg/s target 2.6 rad per substep (NaN in the initial plan)."""
-    if not (rate_radps > 0.0 and span_s > 0.0):
-        return 1
-    return max(1, math.ceil(rate_radps * span_s / (substeps * 0.5 * RK4_ROTATION_LIMIT)))
 
 
 def _interval_lengths(dt: float | FloatArray, n: int) -> FloatArray:

@@ -12,6 +12,8 @@ besides its backend file: its name in :data:`SolverName`, a row of :data:`SOLVER
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Literal, get_args
@@ -67,14 +69,26 @@ def not_installed_message(name: SolverName) -> str:
 
 
 def require_solver(name: str) -> SolverName:
-    """Check ``name`` is a choosable solver (:class:`ValueError`) and importable
-    (:class:`SolverUnavailableError`, one line with the install hint), before any work."""
+    """Check ``name`` is a choosable solver (:class:`ValueError`) and installed
+    (:class:`SolverUnavailableError`, one line with the install hint), before any work.
+
+    The module is found, not imported (the command line answers before any solver loads);
+    a broken installation fails when the solver is first used, as an error of the job."""
     solver = check_solver_name(name)
-    try:
-        importlib.import_module(SOLVER_INFO[solver].module)
-    except ImportError:
-        raise SolverUnavailableError(not_installed_message(solver)) from None
+    if not _installed(SOLVER_INFO[solver].module):
+        raise SolverUnavailableError(not_installed_message(solver))
     return solver
+
+
+def _installed(module: str) -> bool:
+    """Whether ``module`` can be found (``sys.modules[module] = None`` blocks it, as
+    Python's own import does)."""
+    if module in sys.modules:
+        return sys.modules[module] is not None
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def installed_solvers() -> tuple[SolverName, ...]:
