@@ -315,6 +315,10 @@ def finish_campaign(spec: CampaignSpec, store: ResultStore, out_text: str, *,
                                capture=asdict(spec.scenario.capture), commands=commands)
     summary["scenario"] = spec.scenario.name
     summary["command"] = spec.command(out_text)
+    sc = spec.scenario  # what every run used (reports/manifest.json's vocabulary)
+    summary["settings"] = {"solver": spec.solver, "mode": spec.mode,
+                           "plant": sc.simulation.plant,
+                           "scp_iterations": sc.mpc.scp_iterations}
     if check_not_dockable > 0:
         from mpc_docking.campaign.recheck import recheck_campaign
 

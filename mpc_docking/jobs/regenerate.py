@@ -20,6 +20,9 @@ of each.  Run it from the repository root (the scenarios are given by relative p
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -27,11 +30,17 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from mpc_docking.report.builder import collect_provenance
 from mpc_docking.util.io import atomic_write_bytes
 
-__all__ = ["REPORTS", "ReportJob", "main", "regenerate"]
+__all__ = ["MANIFEST", "REPORTS", "ReportJob", "main", "recorded_settings", "regenerate"]
+
+MANIFEST = "manifest.json"
+"""The committed reports' provenance, beside them: per report its command, the settings its
+job recorded (:func:`recorded_settings`), the commit and the PDF's sha256
+(tests/test_committed_reports.py holds them against what the command does today)."""
 
 
 @dataclass(frozen=True)
@@ -120,6 +129,31 @@ LAYOUT = "\n".join([
 """The page layout of each report kind (written into the index)."""
 
 
+def recorded_settings(summary: dict[str, Any]) -> dict[str, Any]:
+    """The settings a job's ``summary.json`` says it used: ``solver``, ``mode``, ``plant``,
+    ``navigation`` (truth or noise), ``cost`` (a 3-DOF rendezvous' cost function) and
+    ``scp_iterations`` (a docking run's per control step, a docking plan's limit), each
+    where the job has it."""
+    out: dict[str, Any] = {k: summary[k] for k in ("solver", "mode", "plant") if k in summary}
+    if "navigation_noise" in summary:
+        out["navigation"] = "noise" if summary["navigation_noise"] else "truth"
+    if isinstance(summary.get("cost"), str):  # a 3-DOF rendezvous: one convex program a step
+        out["cost"] = summary["cost"]
+        return out
+    controller = summary.get("controller_settings") or {}
+    scp = summary.get("scp_settings") or {}
+    if "scp_iterations" in controller:
+        out["scp_iterations"] = int(controller["scp_iterations"])
+    elif "max_iterations" in scp:
+        out["scp_iterations"] = int(scp["max_iterations"])
+    return out
+
+
+def command_line(job: ReportJob) -> str:
+    """The job as a reader types it (shell-quoted: an empty ``--compare ''`` stays one)."""
+    return shlex.join(("mpc-docking", *job.args))
+
+
 def _dirty() -> bool:
     out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
                          capture_output=True, text=True, check=False)
@@ -160,6 +194,7 @@ def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None =
     dirty = _dirty()
     scratch = Path(tempfile.mkdtemp(prefix="mpc-docking-reports-")) if work is None else work
     timing: dict[str, tuple[float, float]] = {}
+    records: dict[str, dict[str, Any]] = {}
     try:
         for job in to_run:
             t0 = time.perf_counter()
@@ -171,7 +206,13 @@ def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None =
             t0 = time.perf_counter()
             pdf = _render(job, scratch)
             timing[job.name] = (timing[job.name][0], time.perf_counter() - t0)
-            shutil.copyfile(pdf, out_dir / f"{job.name}.pdf")
+            summary = json.loads((scratch / job.name / "summary.json").read_text("utf-8"))
+            data = pdf.read_bytes()
+            records[job.name] = {"command": command_line(job),
+                                 "settings": recorded_settings(summary),
+                                 "git_commit": summary.get("git_commit", prov.git_commit),
+                                 "sha256": hashlib.sha256(data).hexdigest()}
+            atomic_write_bytes(out_dir / f"{job.name}.pdf", data)
             print(f"wrote {out_dir / job.name}.pdf")
     finally:
         if work is None:
@@ -180,7 +221,10 @@ def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None =
     if only:  # a partial set: the index would claim one commit for reports it did not make
         print(f"{index} not rewritten (--only regenerates part of the set)")
         return index
+    manifest = {"git_commit": prov.git_commit, "dirty": dirty, "reports": records}
+    atomic_write_bytes(out_dir / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
     atomic_write_bytes(index, _index(jobs, prov.git_commit, dirty, timing).encode())
+    print(f"wrote {out_dir / MANIFEST}")
     print(f"wrote {index}")
     return index
 
@@ -202,6 +246,11 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
         "the other attitude model) and writes this index; `--only NAME` regenerates one "
         "report, `--run DIR --plan DIR` re-renders one run against a reference plan.",
         "",
+        f"`{MANIFEST}` records each report's command, the settings its job used (solver, "
+        "mode, plant, navigation, SCP iterations), the commit and the PDF's sha256; "
+        "`tests/test_committed_reports.py` fails when they differ from what the command "
+        "would use today.",
+        "",
         LAYOUT,
         "| report | command | what | job / render wall time |",
         "|---|---|---|---|",
@@ -209,7 +258,7 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
     for j in jobs:
         job_s, render_s = timing.get(j.name, (float("nan"), float("nan")))
         ref = f"; against `{j.reference}`" if j.reference else ""
-        lines.append(f"| [{j.name}.pdf]({j.name}.pdf) | `mpc-docking {' '.join(j.args)}` | "
+        lines.append(f"| [{j.name}.pdf]({j.name}.pdf) | `{command_line(j)}` | "
                      f"{j.description}{ref} | {job_s:.1f} s / {render_s:.1f} s |")
     lines += ["", "Wall times are of the machine that regenerated the set (the job's time "
                   "includes its own report; the render time is the re-render with the "
