@@ -18,11 +18,11 @@ the solver study :func:`compare_solvers`.  Results (:class:`PlanResult`,
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mpc_docking._version import __version__ as __version__
 from mpc_docking.errors import MpcDockingError, ScenarioError
+from mpc_docking.util.lazy import lazy_names
 
 if TYPE_CHECKING:  # the names below load on first use (module __getattr__, PEP 562)
     from mpc_docking.api import (
@@ -61,17 +61,7 @@ kernels or plotting (the command line answers ``--version`` and ``validate`` at 
 first use of a name imports its module."""
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'mpc_docking' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_names("mpc_docking", _LAZY, globals())
 
 __all__ = [
     "CampaignResult",

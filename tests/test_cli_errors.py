@@ -9,13 +9,13 @@ line that passes every check ends at the stub (exit 1, one line) instead of comp
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
-import shutil
 from pathlib import Path
 
 import pytest
+from cli_helpers import copy_dir as _copy
+from cli_helpers import one_line as _one_line
+from cli_helpers import run_cli as _main
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -32,27 +32,7 @@ RUN = DATA / "run_small"
 PLAN = DATA / "plan_n20"
 
 
-def _main(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main(argv)
-    return rc, out.getvalue(), err.getvalue()
 
-
-def _one_line(err: str, *needles: str) -> str:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("error: ") and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in lines[0], (needle, err)
-    return lines[0]
-
-
-def _copy(src: Path, dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    for f in src.iterdir():
-        shutil.copy2(f, dest / f.name)
-    return dest
 
 
 class Reached(MpcDockingError):

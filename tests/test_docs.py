@@ -62,3 +62,36 @@ def test_license_citation_changelog_agree_with_pyproject() -> None:
     assert "license: BSD-3-Clause" in cff
     assert f"## [{project['version']}]" in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
     assert project["version"] == mpc_docking.__version__
+
+
+DOTTED = re.compile(r"`(mpc_docking(?:\.[A-Za-z_][A-Za-z0-9_]*)+)")
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/theory.md", "reports/README.md",
+                                 "examples/README.md"])
+def test_every_dotted_name_in_the_docs_exists(doc: str) -> None:
+    """A moved module or a renamed function leaves no stale ``mpc_docking.x.y`` in the
+    prose: each resolves to a module, or to an attribute of the longest module prefix."""
+    import importlib
+
+    path = ROOT / doc
+    if not path.exists():
+        pytest.skip(f"{doc} absent")
+    missing = []
+    for name in sorted(set(DOTTED.findall(path.read_text(encoding="utf-8")))):
+        parts = name.split(".")
+        for i in range(len(parts), 0, -1):
+            try:
+                obj: object = importlib.import_module(".".join(parts[:i]))
+            except ImportError:
+                continue
+            for attr in parts[i:]:
+                obj = getattr(obj, attr, None)
+                if obj is None:
+                    break
+            if obj is None:
+                missing.append(name)
+            break
+        else:
+            missing.append(name)
+    assert not missing, f"{doc}: {missing}"

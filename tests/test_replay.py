@@ -9,12 +9,9 @@ steps, nothing flown); the slow ones encode videos (a few frames) and fly
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -22,11 +19,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from cli_helpers import copy_dir as _copy
+from cli_helpers import one_line as _one_line
+from cli_helpers import run_cli as _main
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from mpc_docking import cli
 from mpc_docking.errors import ResultDirError
 from mpc_docking.replay import load_scene, missing_packages, render_replay, write_replay
 from mpc_docking.replay.scene import (
@@ -52,27 +51,7 @@ needs_ffmpeg = pytest.mark.skipif(not HAVE_FFMPEG,
                                   reason="needs the replay extra (imageio-ffmpeg)")
 
 
-def _main(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main(argv)
-    return rc, out.getvalue(), err.getvalue()
 
-
-def _one_line(err: str, *needles: str) -> str:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("error: ") and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in lines[0], (needle, err)
-    return lines[0]
-
-
-def _copy(src: Path, dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    for f in src.iterdir():
-        shutil.copy2(f, dest / f.name)
-    return dest
 
 
 def _listing(d: Path) -> list[str]:

@@ -10,13 +10,12 @@ status 2, before any work; a QP-only solver asked for the ``fuel`` SOCP says so.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run_cli as _main
 
 from mpc_docking import api, cli
 from mpc_docking.campaign.spec import CampaignSpec
@@ -46,12 +45,6 @@ TUMBLING = ROOT / "scenarios" / "tumbling_target.toml"
 BEVILACQUA = ROOT / "scenarios" / "bevilacqua2008_case1.toml"
 PIQP_ABSENT = "error: PIQP is not installed: pip install piqp"
 
-
-def _main(argv: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli.main(argv)
-    return rc, out.getvalue(), err.getvalue()
 
 
 def _solver_actions() -> dict[str, argparse.Action]:

@@ -18,8 +18,9 @@ The names below load on first use (PEP 562), so importing the package costs noth
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from mpc_docking.util.lazy import lazy_names
 
 if TYPE_CHECKING:
     from mpc_docking.nav.attitude import (
@@ -50,17 +51,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'mpc_docking.nav' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+__getattr__, __dir__ = lazy_names("mpc_docking.nav", _LAZY, globals())
 
 
 __all__ = [

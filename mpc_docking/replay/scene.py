@@ -268,7 +268,7 @@ class ReplayScene:
 
     def _figures(self) -> dict[str, FloatArray]:
         """The readout figures at every state (from the states, with the package's own
-        docking-point formula, :func:`~mpc_docking.docking.docking_point_errors`)."""
+        docking-point formula, :func:`~mpc_docking.guidance.docking.docking_point_errors`)."""
         from mpc_docking.guidance.docking import docking_point_errors
         from mpc_docking.models.frames import point_lvlh
 
