@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mpc_docking.models.frames import AttitudeFrame, model_attitude
+from mpc_docking.util.arrays import frozen_array
 
 FloatArray = NDArray[np.float64]
 
@@ -40,14 +41,6 @@ class Estimate:
     """Servicer ``[w, q]`` (7,) w.r.t. the model's attitude frame."""
     xa_target: FloatArray
     """Target ``[w, q]`` (7,) w.r.t. the model's attitude frame."""
-
-
-def _frozen(value: object, shape: tuple[int, ...]) -> FloatArray:
-    arr = np.array(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"expected shape {shape}, got {arr.shape}")
-    arr.flags.writeable = False
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +84,8 @@ class NavigationEstimate:
                             ("target_x_att", (7,)), ("target_log_inertia_ratios", (2,)),
                             ("target_error_cov", (8, 8)), ("servicer_x_att", (7,)),
                             ("lvlh_from_eci", (3, 3)), ("omega_lvlh", (3,))):
-            object.__setattr__(self, name, _frozen(getattr(self, name), shape))
+            value = frozen_array(getattr(self, name), shape, name, finite=False)
+            object.__setattr__(self, name, value)
 
     @property
     def target_attitude_rate_cov(self) -> FloatArray:

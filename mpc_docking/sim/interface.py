@@ -37,18 +37,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import cross, rotation_matrix
 from mpc_docking.sim.actuators import ActuatorErrors, Vec3, positive_vec3
+from mpc_docking.util.arrays import frozen_array
 
 FloatArray = NDArray[np.float64]
-
-
-def _frozen(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
-    arr = np.array(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    arr.flags.writeable = False
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,7 +76,7 @@ class PlantTruth:
             ("rho_lvlh", (3,)), ("rho_dot_lvlh", (3,)), ("x_att_servicer", (7,)),
             ("x_att_target", (7,)), ("lvlh_from_eci", (3, 3)), ("omega_lvlh", (3,)),
         ):
-            object.__setattr__(self, name, _frozen(getattr(self, name), shape, name))
+            object.__setattr__(self, name, frozen_array(getattr(self, name), shape, name))
 
     @property
     def relative(self) -> FloatArray:

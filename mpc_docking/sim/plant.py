@@ -61,6 +61,7 @@ from mpc_docking.sim.orbit import (
     relative_from_difference,
 )
 from mpc_docking.sim.truth_kernel import attitude_py, gravity_py, truth_rhs
+from mpc_docking.util.arrays import frozen_array
 
 FloatArray = NDArray[np.float64]
 
@@ -73,16 +74,6 @@ _SEPARATION_SAMPLES: Final = 16
 
 class PlantIntegrationError(MpcDockingError, RuntimeError):
     """The truth plant's ODE integration failed."""
-
-
-def _frozen_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
-    arr = np.array(value, dtype=float)
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    arr.flags.writeable = False
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,7 +109,7 @@ class TruthState:
             ("r_target_eci", 3), ("v_target_eci", 3), ("x_att_target", 7),
             ("r_servicer_eci", 3), ("v_servicer_eci", 3), ("x_att_servicer", 7),
         ):
-            object.__setattr__(self, name, _frozen_vector(getattr(self, name), size, name))
+            object.__setattr__(self, name, frozen_array(getattr(self, name), (size,), name))
 
     def to_vector(self) -> FloatArray:
         """Flatten to ``[r_T, v_T, x_att_T, r_S, v_S, x_att_S]``, shape (26,) (``t`` excluded)."""
