@@ -152,8 +152,41 @@ def test_saved_study_re_renders_from_its_json_and_csv(tmp_path: Path) -> None:
     back = dataclasses.replace(back, closed_loop=loop)
     (tmp_path / "again.pdf").write_bytes(report_pdf(back, sc))
     text = PdfReader(tmp_path / "again.pdf").pages[0].extract_text()
-    assert "closed loop corridor / clarabel point_reached point_reached met" in " ".join(
-        text.split())
-    assert "closed loop synchronized / clarabel docked docked met" in " ".join(text.split())
-    assert "fastest median: osqp (2/3 solved" in text
-    assert "fastest solving every subproblem: clarabel" in text
+    flat = " ".join(text.split())
+    assert ("closed loop / clarabel (corridor / synchronized) point_reached / docked "
+            "point_reached / docked met") in flat, flat
+    # the verdict per corpus: the fastest that solves all wins; a faster one that leaves
+    # records unsolved is named with how many
+    assert "point (3 subproblems): clarabel wins among the variants that solve all" in flat
+    assert "osqp is faster (0.48 x) but leaves 1 of 3 unsolved" in flat, flat
+
+
+def test_page_one_names_the_commit_machine_and_versions(tmp_path: Path) -> None:
+    """The study records where and with what it ran (kept through a re-render) and says
+    so on page 1, beside the settings table's page."""
+    from pypdf import PdfReader
+
+    from mpc_docking import load_scenario
+    from mpc_docking.studies.solver_study import (
+        StudyResult,
+        load_outputs,
+        study_provenance,
+        write_outputs,
+    )
+
+    vs = [v for v in variants(["clarabel"])[0] if v.name == "clarabel"]
+    rows = [{**_row(k, "clarabel", 0.02), "solver_time_s": 0.01, "iterations": 17,
+             "thrust_difference_N": 0.0, "detail": ""} for k in range(2)]
+    prov = study_provenance()
+    assert set(prov) == {"git_commit", "machine", "python", "versions", "date_utc"}
+    assert prov["versions"]["clarabel"] != "not installed"
+    result = StudyResult(rows=rows, summary=summarize(rows, ["clarabel"]), closed_loop=[],
+                         variants=vs, skipped=[], corpus_sizes={"point": 2},
+                         provenance=prov)
+    write_outputs(result, load_scenario(DATA / "short_docking.toml"), tmp_path)
+    assert load_outputs(tmp_path).provenance == prov
+    pages = PdfReader(tmp_path / "comparison.pdf").pages
+    flat = " ".join(pages[0].extract_text().split())
+    assert f"commit {prov['git_commit']}" in flat
+    assert f"clarabel {prov['versions']['clarabel']}" in flat
+    assert "Solver settings" in " ".join(pages[1].extract_text().split())

@@ -347,15 +347,17 @@ def summarize(rows: Sequence[dict[str, Any]], names: Sequence[str]) -> dict[str,
 
 def closed_loop(scenario: Scenario, solvers: Sequence[str], modes: Sequence[Mode],
                 t_dock: float) -> list[dict[str, Any]]:
-    """(b): the closed loop per direct solver and mode (a study-only backend, ``hpipm``,
-    solves the controller's subproblems at Clarabel's controller settings; the multi-start's
-    screening plans stay Clarabel's)."""
+    """(b): the closed loop per direct solver and mode: OSQP, Clarabel and PIQP at the
+    controller's settings of each (:func:`~mpc_docking.control.docking.mpc_solver_settings`,
+    as ``mpc-docking run --solver`` flies them); a study-only backend, ``hpipm``, solves the
+    controller's subproblems at Clarabel's controller settings; the multi-start's screening
+    plans stay Clarabel's)."""
     from mpc_docking.sim.flight.manager import run_closed_loop
 
     rows = []
     for mode in modes:
         for solver in solvers:
-            if solver in ("osqp", "clarabel"):
+            if solver in ("osqp", "clarabel", "piqp") and _direct_available(solver):
                 settings_of: SolverName = check_solver_name(solver)
                 ctrl = _controller(scenario, mode, t_dock, settings_of)
             elif solver in STUDY_ONLY and _direct_available(solver):
@@ -390,6 +392,36 @@ class StudyResult:
     """Records re-solved per corpus."""
     recorded_sizes: dict[str, int] | None = None
     """Records recorded per corpus (before ``stride`` and ``max_subproblems``)."""
+    provenance: dict[str, Any] | None = None
+    """Where and with what the study ran (:func:`study_provenance`): commit, machine,
+    Python and solver versions, the date."""
+
+
+SOLVER_PACKAGES = ("osqp", "clarabel", "piqp", "casadi", "scs", "cvxpy", "numpy", "scipy")
+"""The packages whose versions the study records."""
+
+
+def study_provenance() -> dict[str, Any]:
+    """The commit, the machine (platform, cores), Python and the solver packages' versions,
+    and the UTC date: recorded when the study runs, shown on its page 1 (a re-render keeps
+    them)."""
+    import importlib.metadata
+    import os
+    import platform
+    from datetime import UTC, datetime
+
+    from mpc_docking.util.provenance import git_commit
+
+    versions = {}
+    for name in SOLVER_PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return {"git_commit": git_commit(), "machine": f"{platform.platform()}, "
+            f"{os.cpu_count()} cores", "python": platform.python_version(),
+            "versions": versions,
+            "date_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M")}
 
 
 def subsample(n: int, max_subproblems: int) -> list[int]:
@@ -426,7 +458,8 @@ def compare_solvers(scenario: Scenario, solvers: Sequence[str], *,
         rows += resolve_corpus(corpus, vs)
     names = [v.name for v in vs]
     cl = closed_loop(scenario, solvers, modes, td) if loop else []
-    return StudyResult(rows, summarize(rows, names), cl, vs, skipped, sizes, recorded)
+    return StudyResult(rows, summarize(rows, names), cl, vs, skipped, sizes, recorded,
+                       study_provenance())
 
 
 # ----------------------------------------------------------------------------------------
@@ -440,6 +473,43 @@ def _csv(rows: Sequence[dict[str, Any]]) -> str:
         w.writeheader()
         w.writerows(rows)
     return buf.getvalue()
+
+
+def per_corpus(result: StudyResult) -> dict[str, dict[str, Any]]:
+    """:func:`summarize` of each corpus alone (a pooled figure hides where a solver fails:
+    the synchronized corpus is the one the campaign flies)."""
+    names = [v.name for v in result.variants]
+    return {mode: summarize([r for r in result.rows if r["mode"] == mode], names)
+            for mode in result.corpus_sizes}
+
+
+def verdicts(result: StudyResult) -> list[str]:
+    """Per corpus, which variant wins and by what ratio: the fastest median among those
+    that solve every record to the reference, against Clarabel and the runner-up; the
+    fastest of all when it leaves records unsolved, with how many."""
+    out = []
+    for mode, summary in per_corpus(result).items():
+        med = {n: float(x["total_time_s"]["median"]) for n, x in summary.items()
+               if x["solves"] and np.isfinite(x["total_time_s"]["median"])}
+        complete = sorted((med[n], n) for n, x in summary.items()
+                          if n in med and x["solves"] and x["solved"] == x["solves"])
+        if not complete:
+            out.append(f"{mode}: no variant solves every record to the reference.")
+            continue
+        t_best, best = complete[0]
+        text = f"{mode} ({summary[best]['solves']} subproblems): {best} wins among the " \
+            f"variants that solve all, median {1e3 * t_best:.2f} ms"
+        if "clarabel" in med and best != "clarabel":
+            text += f", {t_best / med['clarabel']:.2f} x Clarabel's"
+        if len(complete) > 1:
+            text += f", {t_best / complete[1][0]:.2f} x the runner-up {complete[1][1]}'s"
+        fastest = min(med, key=lambda n: med[n])
+        if fastest != best:
+            x = summary[fastest]
+            text += (f"; {fastest} is faster ({med[fastest] / t_best:.2f} x) but leaves "
+                     f"{x['solves'] - x['solved']} of {x['solves']} unsolved")
+        out.append(text + ".")
+    return out
 
 
 def _figures(result: StudyResult) -> list[tuple[str, Any, str]]:
@@ -456,99 +526,152 @@ def _figures(result: StudyResult) -> list[tuple[str, Any, str]]:
     ax.set_ylabel("fraction of problems solved")
     ax.set_ylim(0.0, 1.02)
     ax.legend(fontsize=7)
-    ecdf = Figure(figsize=(7.0, 4.5), layout="constrained")
-    bx = ecdf.subplots()
-    for name in names:
-        t = np.sort([r["total_time_s"] * 1e3 for r in result.rows
-                     if r["variant"] == name and solved(r)])
-        if t.size:
-            bx.step(t, np.arange(1, t.size + 1) / t.size, where="post", label=name)
-    bx.set_xscale("log")
-    bx.set_xlabel("solve time with the data update, ms")
-    bx.set_ylabel("ECDF (solved records)")
-    bx.legend(fontsize=7)
+    modes = list(result.corpus_sizes)
+    ecdf = Figure(figsize=(7.0, 2.6 * max(1, len(modes))), layout="constrained")
+    axes = ecdf.subplots(max(1, len(modes)), 1, squeeze=False)[:, 0]
+    for bx, mode in zip(axes, modes, strict=False):
+        for name in names:
+            mine = [r for r in result.rows if r["variant"] == name and r["mode"] == mode]
+            t = np.sort([r["total_time_s"] * 1e3 for r in mine if solved(r)])
+            if mine and t.size:  # normalized by every solve: the failures keep it below 1
+                bx.step(np.r_[t, t[-1]], np.r_[np.arange(1, t.size + 1), t.size] / len(mine),
+                        where="post", label=f"{name} ({t.size}/{len(mine)})")
+        bx.set_xscale("log")
+        bx.set_ylim(0.0, 1.02)
+        bx.set_ylabel(f"{mode}: share solved")
+        bx.legend(fontsize=6, ncol=2, loc="lower right")
+    axes[-1].set_xlabel("solve time with the data update, ms")
     return [("Performance profiles", fig,
-             f"Dolan-More profiles of the solve time with the data update; solved = usable "
-             f"status, objective within {SOLVED_RTOL:g} and violation within "
-             f"{SOLVED_VIOLATION:g} of the Clarabel {REFERENCE_EPS:g} reference."),
-            ("Solve-time ECDF", ecdf, "Empirical distribution of the solve times.")]
+             f"Dolan-More profiles of the solve time with the data update over the three "
+             f"corpora; solved = usable status, objective within {SOLVED_RTOL:g} and "
+             f"violation within {SOLVED_VIOLATION:g} of the Clarabel {REFERENCE_EPS:g} "
+             "reference."),
+            ("Solve-time ECDF per corpus", ecdf,
+             "Share of the corpus's subproblems solved to the reference within a time, per "
+             "corpus: each curve is normalized by all of the variant's solves, so a solver "
+             "that fails some ends below 1 (the legend gives solved/solves).")]
+
+
+def _settings_rows(result: StudyResult) -> list[list[str]]:
+    rows = []
+    for v in result.variants:
+        st = v.settings
+        own = v.backend.startswith("cvxpy:")
+        rows.append([v.name, v.backend, "solver's" if own else f"{st.eps:g}",
+                     f"{st.max_iter:g}" if st.max_iter and not own else "solver's",
+                     "yes" if v.warm else "no",
+                     "no" if not st.polish else "yes" if v.backend == "osqp" else "-"])
+    return rows
 
 
 def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
-    """The study's PDF: cover, per-variant table, closed-loop table, profiles, ECDFs."""
+    """The study's PDF: page 1 with the verdict per corpus, the settings, commit, machine
+    and versions; a table per corpus; the closed loop per solver; profiles, ECDFs."""
     from mpc_docking.report.builder import Column, KeyResult, ReportBuilder
     from mpc_docking.sim.flight.records import success_status
 
     b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
     rows: list[KeyResult] = []
-    medians = {name: float(s["total_time_s"]["median"]) for name, s in result.summary.items()
-               if s["solved"]}
-    fastest = min(medians, key=lambda k: medians[k]) if medians else None
-    complete = [name for name, s in result.summary.items()
-                if s["solves"] and s["solved"] == s["solves"]]
-    fastest_all = min(complete, key=lambda k: medians[k]) if complete else None
-    verdict = ""
-    if fastest is not None:
-        sf = result.summary[fastest]
-        verdict = (f"fastest median: {fastest} ({sf['solved']}/{sf['solves']} solved to the "
-                   f"reference); fastest solving every subproblem: {fastest_all or 'none'}")
-    for name, s in result.summary.items():
-        share = s["solved"] / s["solves"] if s["solves"] else float("nan")
-        ratio = (f"; {medians[name] / medians[fastest]:.2g} x the fastest ({fastest})"
-                 if fastest is not None and name in medians else "")
+    corpora = per_corpus(result)
+    modes = list(corpora)
+    for v in result.variants:
+        per = [corpora[m][v.name] for m in modes if corpora[m][v.name]["solves"]]
+        if not per:
+            continue
+        share = min(x["solved"] / x["solves"] for x in per)
+        said = [sum(n for st, n in x["status"].items()
+                    if st in ("optimal", "optimal_inaccurate")) for x in per]
         rows.append(KeyResult(
-            f"{name}: solved to the reference", f"{s['solved']}/{s['solves']}",
-            "all (objective within the stated gap of Clarabel at 1e-10)",
+            f"{v.name}: solved to the reference ({' / '.join(modes)})",
+            " / ".join(f"{x['solved']}/{x['solves']}" for x in per), "all",
             "ok" if share == 1.0 else ("warn" if share >= 0.9 else "fail"),
-            f"median {1e3 * s['total_time_s']['median']:.2f} ms, p95 "
-            f"{1e3 * s['total_time_s']['p95']:.2f} ms{ratio}"))
-    for r in result.closed_loop:
-        expected = success_status(run_mode(r["mode"]))  # the corridor flies point mode
-        rows.append(KeyResult(f"closed loop {r['mode']} / {r['solver']}", str(r["status"]),
-                              expected, "ok" if r["status"] == expected else "fail",
-                              f"cost {r['cost']:.6g}, step p95 {r['step_time_p95_ms']:.1f} ms, "
-                              f"{r['fallbacks']} fallbacks"))
-    b.key_results_page(f"Solver comparison: {scenario.name}", rows, status="compared",
-                       reason=verdict,
-                       subtitle=("Recorded closed-loop subproblems re-solved by every solver "
-                                 "on identical data, against Clarabel at "
-                                 f"{REFERENCE_EPS:g}; closed-loop runs per solver."), facts=[
-        ("corpora", ", ".join(
-            f"{m}: {n} subproblems" + (
-                f" (of {result.recorded_sizes[m]} recorded, evenly spread)"
-                if result.recorded_sizes and result.recorded_sizes.get(m, n) != n else "")
-            for m, n in result.corpus_sizes.items())),
-        ("variants", ", ".join(v.name for v in result.variants)),
-        ("skipped (not installed)", ", ".join(result.skipped) or "none")])
+            "median " + " / ".join(f"{1e3 * x['total_time_s']['median']:.1f}" for x in per)
+            + " ms; said optimal " + " / ".join(map(str, said))))
+    for solver in dict.fromkeys(r["solver"] for r in result.closed_loop):
+        mine = [r for r in result.closed_loop if r["solver"] == solver]
+        expected = [success_status(run_mode(r["mode"])) for r in mine]  # corridor: point
+        rows.append(KeyResult(
+            f"closed loop / {solver} ({' / '.join(r['mode'] for r in mine)})",
+            " / ".join(str(r["status"]) for r in mine), " / ".join(expected),
+            "ok" if all(r["status"] == e for r, e in zip(mine, expected, strict=True))
+            else "fail",
+            "cost " + " / ".join(f"{r['cost']:.6g}" for r in mine) + "; step p95 "
+            + " / ".join(f"{r['step_time_p95_ms']:.0f}" for r in mine) + " ms"))
+    prov = result.provenance or {}
+    versions = prov.get("versions", {})
+    b.key_results_page(
+        f"Solver comparison: {scenario.name}", rows, status="compared",
+        reason=" ".join(verdicts(result)),
+        subtitle=("Recorded closed-loop subproblems re-solved by every solver on identical "
+                  f"data, against Clarabel at {REFERENCE_EPS:g}, per corpus; closed-loop "
+                  "runs per solver."),
+        facts=[("corpora", ", ".join(
+                   f"{m}: {n} subproblems" + (
+                       f" (of {result.recorded_sizes[m]} recorded, evenly spread)"
+                       if result.recorded_sizes and result.recorded_sizes.get(m, n) != n
+                       else "")
+                   for m, n in result.corpus_sizes.items())),
+               ("solved means", f"usable status, objective within {SOLVED_RTOL:g} "
+                f"(relative to max(1, |J|)) and violation within {SOLVED_VIOLATION:g} of "
+                "the reference; a solver's own 'optimal' is counted apart"),
+               ("ran at", f"commit {prov.get('git_commit', '?')}, "
+                f"{prov.get('date_utc', '?')} UTC, {prov.get('machine', '?')}, Python "
+                f"{prov.get('python', '?')}"),
+               ("versions", ", ".join(f"{k} {v}" for k, v in versions.items()) or "?"),
+               ("skipped (not installed)", ", ".join(result.skipped) or "none")])
+    b.table_page("Solver settings", [
+        Column("variant", 1.3), Column("backend", 1.1), Column("tolerance", 0.8, "right"),
+        Column("max iter", 0.8, "right"),
+        Column("warm start", 0.7), Column("polish", 0.6)], _settings_rows(result),
+        intro=("Each solver at the tolerance the MPC uses it with (mpc_docking.opt.solvers."
+               "default_settings): the interior-point solvers (Clarabel, PIQP, HPIPM) at "
+               "1e-8; OSQP, a first-order ADMM, at 1e-5 with at most 5000 iterations (its "
+               "staged solve ends on a polished KKT point: the like-for-like comparison at "
+               "a tighter tolerance is osqp-tight, 1e-7 and 50 000 iterations); solvers "
+               "through cvxpy (SCS, ...) at their own defaults, their times including "
+               "cvxpy's canonicalization. Not like-for-like tolerances, then, but each "
+               "solver as the controller would run it; 'solved' is judged against one "
+               "reference for all."))
     cols = [Column("variant", 1.3), Column("solved", 0.8, "right"),
+            Column("said optimal", 0.8, "right"),
             Column("t med [ms]", 0.9, "right"), Column("t p95 [ms]", 0.9, "right"),
             Column("t max [ms]", 0.9, "right"), Column("solver med [ms]", 1.0, "right"),
             Column("iters med", 0.8, "right"), Column("gap max", 0.9, "right"),
-            Column("viol max", 0.9, "right"), Column("dv max [N]", 0.9, "right")]
-    table = []
-    for name, s in result.summary.items():
-        table.append([name, f"{s['solved']}/{s['solves']}",
-                      f"{1e3 * s['total_time_s']['median']:.2f}",
-                      f"{1e3 * s['total_time_s']['p95']:.2f}",
-                      f"{1e3 * s['total_time_s']['max']:.2f}",
-                      f"{1e3 * s['solver_time_s']['median']:.2f}",
-                      f"{s['iterations']['median']:.0f}", f"{s['objective_gap']['max']:.1e}",
-                      f"{s['max_violation']['max']:.1e}",
-                      f"{s['thrust_difference_N']['max']:.1e}"])
-    b.table_page("Re-solved corpora", cols, table, note=(
-        "t: solve with the data assembly and update; solver: the solver call alone; gap: "
-        "objective difference to the reference relative to max(1, |J|); viol: largest row or "
-        "cone violation in scaled units; dv: largest thrust difference to the reference."))
+            Column("viol max", 0.9, "right")]
+    for mode, summary in corpora.items():
+        table = []
+        for name, x in summary.items():
+            if not x["solves"]:
+                continue
+            usable = sum(n for st, n in x["status"].items()
+                         if st in ("optimal", "optimal_inaccurate"))
+            table.append([name, f"{x['solved']}/{x['solves']}", str(usable),
+                          f"{1e3 * x['total_time_s']['median']:.2f}",
+                          f"{1e3 * x['total_time_s']['p95']:.2f}",
+                          f"{1e3 * x['total_time_s']['max']:.2f}",
+                          f"{1e3 * x['solver_time_s']['median']:.2f}",
+                          f"{x['iterations']['median']:.0f}",
+                          f"{x['objective_gap']['max']:.1e}",
+                          f"{x['max_violation']['max']:.1e}"])
+        b.table_page(f"Corpus: {mode}", cols, table, note=(
+            "solved: to the reference (page 1); said optimal: the solver's own status "
+            "optimal or optimal_inaccurate; t: solve with the data assembly and update; "
+            "solver: the solver call alone; gap: objective difference to the reference "
+            "relative to max(1, |J|); viol: largest row or cone violation in scaled units."))
     if result.closed_loop:
         ccols = [Column("mode", 1.0), Column("solver", 0.9), Column("status", 0.9),
                  Column("|e_p| [m]", 0.9, "right"), Column("|e_v| [m/s]", 0.9, "right"),
                  Column("cost", 0.9, "right"), Column("fallbacks", 0.8, "right"),
-                 Column("step p95 [ms]", 0.9, "right")]
+                 Column("step med [ms]", 0.9, "right"), Column("step p95 [ms]", 0.9, "right")]
         crow = [[r["mode"], r["solver"], r["status"], f"{r['docking_position_error_m']:.2e}",
                  f"{r['docking_velocity_error_mps']:.2e}", f"{r['cost']:.6g}",
-                 str(r["fallbacks"]), f"{r['step_time_p95_ms']:.1f}"]
+                 str(r["fallbacks"]), f"{r['step_time_median_ms']:.1f}",
+                 f"{r['step_time_p95_ms']:.1f}"]
                 for r in result.closed_loop]
-        b.table_page("Closed loop per solver", ccols, crow)
+        b.table_page("Closed loop per solver", ccols, crow, intro=(
+            "The scenario flown by the MPC with each solver at its controller settings "
+            "(mpc-docking run --solver S); step times are wall times of the whole control "
+            "step on the machine of page 1."))
     for title, fig, caption in _figures(result):
         b.figure_page(title, fig, caption)
     return b.render()
@@ -576,7 +699,8 @@ def write_outputs(result: StudyResult, scenario: Scenario, out: Path) -> list[Pa
                "skipped": result.skipped, "per_variant": result.summary,
                "closed_loop": result.closed_loop, "reference_eps": REFERENCE_EPS,
                "solved_rtol": SOLVED_RTOL, "solved_violation": SOLVED_VIOLATION,
-               "median_ratio_to_fastest": _ratios(result)}
+               "median_ratio_to_fastest": _ratios(result),
+               "per_corpus": per_corpus(result), "provenance": result.provenance}
     return [write_json(out / "comparison.json", summary),
             atomic_write_text(out / "comparison.csv", _csv(result.rows)),
             atomic_write_bytes(out / "comparison.parquet", _parquet(result.rows)),
@@ -606,7 +730,8 @@ def load_outputs(out: Path) -> StudyResult:
     return StudyResult(rows=rows, summary=saved["per_variant"],
                        closed_loop=saved["closed_loop"], variants=vs, skipped=saved["skipped"],
                        corpus_sizes=saved["corpus_sizes"],
-                       recorded_sizes=saved.get("recorded_sizes"))
+                       recorded_sizes=saved.get("recorded_sizes"),
+                       provenance=saved.get("provenance"))
 
 
 def _rerender(argv: Sequence[str] | None = None) -> int:
