@@ -141,7 +141,23 @@ def test_the_momentum_certificate() -> None:
     kw = dict(inertia_servicer=J, rate_servicer_radps=np.zeros(3), rate_target_at_dock_radps=w,
               rate_tol_radps=0.0, max_torque_Nm=1.0)
     t_min = 1000.0 * w / math.sqrt(3.0)
-    assert momentum_reason(time_left_s=0.99 * t_min, **kw)
+    assert "to gain" in momentum_reason(time_left_s=0.99 * t_min, **kw)
+    assert momentum_reason(time_left_s=1.01 * t_min, **kw) == ""
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_the_momentum_certificate_counts_the_servicers_own_spin(axis: int) -> None:
+    """A servicer that starts spinning (33 deg/s about one axis, 2000 kg m^2) must shed
+    what the target's rate does not need, whatever the axis: with 1 N m per axis that takes
+    (|H_0| - lambda_max |w_T|) / (sqrt 3 N m) at least; its spin never counts as help."""
+    J = np.array([1000.0, 2000.0, 1500.0])
+    w0 = np.zeros(3)
+    w0[axis] = math.radians(33.0)
+    w_t = math.radians(2.0)
+    kw = dict(inertia_servicer=J, rate_servicer_radps=w0, rate_target_at_dock_radps=w_t,
+              rate_tol_radps=0.0, max_torque_Nm=1.0)
+    t_min = (J[axis] * w0[axis] - 2000.0 * w_t) / math.sqrt(3.0)
+    assert "to shed" in momentum_reason(time_left_s=0.99 * t_min, **kw)
     assert momentum_reason(time_left_s=1.01 * t_min, **kw) == ""
 
 

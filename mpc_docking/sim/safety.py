@@ -131,16 +131,33 @@ def _best_burn(best: HoldBurn, x0: FloatArray, Phi_r: FloatArray, n: float, mass
 def momentum_reason(*, inertia_servicer: FloatArray, rate_servicer_radps: FloatArray,
                     rate_target_at_dock_radps: float, rate_tol_radps: float,
                     max_torque_Nm: float, time_left_s: float) -> str:
-    """Why the target's rate cannot be matched by ``t_dock`` (empty if it may be)."""
+    """Why the servicer's angular momentum cannot become the target's rate by ``t_dock``
+    (empty if it may).
+
+    Without torque the servicer's inertial angular momentum ``H = R J w`` is conserved;
+    the torque box changes it by at most ``sqrt(3) m_max T`` (its 2-norm over the time
+    left ``T``).  At capture the servicer turns at the target's rate ``w_T`` (within the
+    rate tolerance), so ``|H_c|`` lies in ``[lambda_min(J), lambda_max(J)] (|w_T| -+ tol)``
+    whatever its attitude then, and ``|H_c - H_now| >= ||H_c| - |H_now||``: the servicer
+    must gain ``lambda_min (|w_T| - tol) - |H_now|`` (a slow servicer, a fast target) or
+    shed ``|H_now| - lambda_max (|w_T| + tol)`` (a servicer that starts spinning faster than
+    the target turns).  Either beyond ``sqrt(3) m_max T`` is a certificate."""
     J = np.asarray(inertia_servicer, dtype=float)
-    h_need = float(np.min(J)) * max(rate_target_at_dock_radps - rate_tol_radps, 0.0)
+    w_t, tol = float(rate_target_at_dock_radps), float(rate_tol_radps)
     h_now = float(np.linalg.norm(J * np.asarray(rate_servicer_radps, dtype=float)))
     h_avail = np.sqrt(3.0) * max_torque_Nm * max(time_left_s, 0.0)
-    if h_need - h_now > h_avail:
-        return (f"angular momentum to reach >= {h_need - h_now:.4g} N m s (servicer "
-                f"lambda_min(J) = {np.min(J):g} kg m^2 at the target's "
-                f"{np.degrees(rate_target_at_dock_radps):.3g} deg/s) exceeds torque x time "
-                f"sqrt(3) x {max_torque_Nm:g} N m x {time_left_s:.4g} s = {h_avail:.4g} N m s")
+    gain = float(np.min(J)) * max(w_t - tol, 0.0) - h_now
+    shed = h_now - float(np.max(J)) * (w_t + tol)
+    budget = (f"torque x time sqrt(3) x {max_torque_Nm:g} N m x {time_left_s:.4g} s = "
+              f"{h_avail:.4g} N m s")
+    if gain > h_avail:
+        return (f"angular momentum to gain >= {gain:.4g} N m s (servicer lambda_min(J) = "
+                f"{np.min(J):g} kg m^2 at the target's {np.degrees(w_t):.3g} deg/s, "
+                f"{h_now:.4g} N m s now) exceeds {budget}")
+    if shed > h_avail:
+        return (f"angular momentum to shed >= {shed:.4g} N m s (the servicer's {h_now:.4g} "
+                f"N m s now against at most lambda_max(J) = {np.max(J):g} kg m^2 at the "
+                f"target's {np.degrees(w_t):.3g} deg/s) exceeds {budget}")
     return ""
 
 
