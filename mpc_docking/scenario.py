@@ -327,6 +327,39 @@ class Dispersions:
     """Uniform range of the failure time, s."""
     axis_failure_remaining: tuple[float, float] = (0.0, 0.0)
     """Uniform range of the fraction of thrust the failed axis keeps (0: lost)."""
+    # the envelope: design draws that change the run's *nominal* (what the controller knows
+    # and the truth starts from), drawn before the errors above
+    # (:mod:`mpc_docking.campaign.design`); a range [0, 0] is off (the scenario's value)
+    start_range_m: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the servicer's start distance from the target's CoM, m; its
+    direction is the target's port axis at t = 0 turned by ``start_off_axis_deg``."""
+    start_off_axis_deg: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the start direction's angle from the port axis (about a random
+    perpendicular), deg (with ``start_range_m``)."""
+    start_co_rotating_fraction: float = 0.0
+    """Share of the runs that start moving with the tumbling target (velocity
+    ``w_T x rho`` in LVLH, as if fixed to its body); the others start at rest in LVLH
+    (with ``start_range_m``)."""
+    target_rate_degps: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the target's tumble rate (body-rate norm), deg/s."""
+    target_rate_axis: str = "nominal"
+    """Direction of the drawn tumble: ``nominal`` (the scenario's rate direction),
+    ``principal`` (one principal axis, either sense: a flat spin) or ``any`` (uniform on the
+    sphere: nutating unless the body is axisymmetric about it)."""
+    target_second_moments_kgm2: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of each of the target's second moments of mass ``S_i`` (kg m^2;
+    ``J_i = S_j + S_k``: every draw a physical, generally triaxial body)."""
+    max_thrust_N: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the servicer's thrust box per axis, N (the controller's too)."""
+    max_torque_Nm: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the servicer's torque box per axis, N m (the controller's too)."""
+
+    @property
+    def has_design(self) -> bool:
+        """Whether any envelope (design) draw is on."""
+        return any(r[1] > 0.0 for r in (self.start_range_m, self.target_rate_degps,
+                                        self.target_second_moments_kgm2, self.max_thrust_N,
+                                        self.max_torque_Nm))
 
 
 @dataclass(frozen=True)
@@ -668,7 +701,11 @@ def _outages(sec: _Section, key: str) -> tuple[tuple[float, float], ...]:
 
 DISPERSION_TRUNCATION = 3.0
 """Normal draws of ``[dispersions]`` are truncated at this many sigmas."""
-_DISPERSION_RANGES = ("navigation_scale", "axis_failure_window_s", "axis_failure_remaining")
+_DISPERSION_RANGES = ("navigation_scale", "axis_failure_window_s", "axis_failure_remaining",
+                      "start_range_m", "start_off_axis_deg", "target_rate_degps",
+                      "target_second_moments_kgm2", "max_thrust_N", "max_torque_Nm")
+TARGET_RATE_AXES = ("nominal", "principal", "any")
+"""Choices of ``[dispersions] target_rate_axis``."""
 _DISPERSION_ATTITUDE = ("servicer_attitude_sigma_deg", "target_attitude_sigma_deg",
                         "target_rate_sigma_degps", "target_rate_scale_pct", "inertia_error_pct")
 
@@ -681,6 +718,8 @@ def _dispersions(sec: _Section, dof: int, servicer: Servicer, keepout: float,
     for f in fields(Dispersions):
         if f.name == "navigation_noise":
             values[f.name] = sec.boolean(f.name, f.default)
+        elif f.name == "target_rate_axis":
+            values[f.name] = sec.string(f.name, f.default, choices=TARGET_RATE_AXES)
         elif f.name in _DISPERSION_RANGES:
             pair = sec.vector(f.name, 2, f.default)
             if not 0.0 <= pair[0] <= pair[1]:
@@ -725,7 +764,31 @@ def _dispersions(sec: _Section, dof: int, servicer: Servicer, keepout: float,
     if d.axis_failure_probability > 0.0 and d.axis_failure_window_s[1] > maneuver.tf_max_s:
         raise sec.error("axis_failure_window_s", list(d.axis_failure_window_s),
                         f"ends after maneuver.tf_max_s = {maneuver.tf_max_s:g} s")
+    _check_design(sec, d, dof, keepout, worst)
     return d
+
+
+def _check_design(sec: _Section, d: Dispersions, dof: int, keepout: float,
+                  worst_offset_m: float) -> None:
+    """The envelope's design ranges: physical, and a start outside the keep-out."""
+    if d.has_design and dof != 6:
+        raise sec.error("start_range_m", list(d.start_range_m),
+                        "the envelope's design draws need dof = 6 (a docking)")
+    lo = d.start_range_m[0]
+    if d.start_range_m[1] > 0.0 and not lo - worst_offset_m > keepout:
+        raise sec.error("start_range_m", list(d.start_range_m),
+                        f"must start outside the keep-out sphere ({keepout:g} m) by more "
+                        f"than the 3-sigma start offset ({worst_offset_m:.4g} m)")
+    if d.start_off_axis_deg[1] > 180.0:
+        raise sec.error("start_off_axis_deg", list(d.start_off_axis_deg),
+                        "angles must lie in [0, 180] deg")
+    if not 0.0 <= d.start_co_rotating_fraction <= 1.0:
+        raise sec.error("start_co_rotating_fraction", d.start_co_rotating_fraction,
+                        "must lie in [0, 1]")
+    for name in ("target_second_moments_kgm2", "max_thrust_N", "max_torque_Nm"):
+        pair = getattr(d, name)
+        if pair[1] > 0.0 and not pair[0] > 0.0:
+            raise sec.error(name, list(pair), "must be positive (lo > 0) when drawn")
 
 
 def _maneuver(

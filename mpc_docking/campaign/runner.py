@@ -120,6 +120,7 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
     row: dict[str, Any] = {"index": draw.index, "seed": spec.seed, "cell": cell}
     for axis, value in zip(spec.grid, cell_values(spec, cell), strict=True):
         row[f"grid_{axis.name}"] = value
+    row |= spec.design_values(draw.index)
     row |= draw.values
     if result is None:
         row |= {"status": "error", "reason": error}

@@ -8,6 +8,7 @@ import hashlib
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+from mpc_docking.campaign.design import design_nominal
 from mpc_docking.campaign.envelope import GridAxis, cell_scenario, grid_cells
 from mpc_docking.opt.solvers import MPC_SOLVER, SolverName, require_solver
 from mpc_docking.scenario import Scenario
@@ -68,12 +69,21 @@ class CampaignSpec:
         }
 
     def case(self, index: int) -> tuple[int, Scenario]:
-        """Grid cell and nominal scenario of run ``index``."""
+        """Grid cell and nominal scenario of run ``index`` (the cell's, with the envelope's
+        design draws of :mod:`~mpc_docking.campaign.design` when ``[dispersions]`` has
+        them)."""
         cell = index // self.runs
         nominal = cell_scenario(self.scenario, self.grid, cell)
+        nominal = design_nominal(nominal, self.seed, index)[0]
         if self.time_budget_s is not None:
             nominal = replace(nominal, mpc=replace(nominal.mpc, time_budget_s=self.time_budget_s))
         return cell, nominal
+
+    def design_values(self, index: int) -> dict[str, float]:
+        """The ``design_*`` columns of run ``index`` (empty without design draws)."""
+        cell = index // self.runs
+        return design_nominal(cell_scenario(self.scenario, self.grid, cell), self.seed,
+                              index)[1]
 
     def command(self, out: str, index: int | None = None) -> str:
         """The command line that runs this campaign (or re-flies run ``index`` alone)."""
