@@ -245,6 +245,12 @@ def test_grid_parsing_and_cells(short: Scenario) -> None:
             parse_grid_axis(bad)
     with pytest.raises(MpcDockingError, match="repeat"):
         check_grid((axes[0], axes[0]), short)
+    # the envelope grid: rate x thrust x range (the range folded into the map, drawn beside)
+    three = (*axes, parse_grid_axis(f"range={short.keepout_radius_m + 5:g}:40:2"))
+    check_grid(three, short)
+    assert len(grid_cells(three)) == 12
+    assert np.linalg.norm(cell_scenario(short, three, 11).servicer.position_lvlh_m) == \
+        pytest.approx(40.0, rel=1e-12)
 
 
 def test_body_point_acceleration_closed_forms() -> None:

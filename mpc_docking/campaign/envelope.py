@@ -89,8 +89,10 @@ def check_grid(axes: tuple[GridAxis, ...], scenario: Scenario) -> None:
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise MpcDockingError(f"--grid axes repeat: {', '.join(names)}")
-    if len(axes) > 2:
-        raise MpcDockingError("--grid takes at most two axes (a success map)")
+    if len(axes) > len(GRID_AXES):
+        raise MpcDockingError(f"--grid takes at most {len(GRID_AXES)} axes (rate x thrust x "
+                              "range: the success map over rate and thrust, the range "
+                              "folded in and drawn beside it)")
     cells = math.prod(a.count for a in axes)
     if cells > MAX_GRID_CELLS:
         raise MpcDockingError(f"--grid has {cells} cells (at most {MAX_GRID_CELLS})")
