@@ -1205,6 +1205,50 @@ def provenance_or_default(prov: Provenance | None) -> Provenance:
     return prov if prov is not None else collect_provenance()
 
 
+def report_footer(kind: str, scenario: str, variant: str,
+                  provenance: Provenance | None) -> str:
+    """Footer of every page: report kind, scenario, variant, rendering commit."""
+    p = provenance_or_default(provenance)
+    return f"{kind} report · {scenario} · {variant} · mpc_docking {p.package_version} git " \
+           f"{p.git_commit}"
+
+
+@contextmanager
+def report_scaffold(kind: str, scenario: str, variant: str, provenance: Provenance | None,
+                    *, subject: str, keywords: str) -> Iterator[ReportBuilder]:
+    """The one page scaffold of every result report (plan, run, rendezvous plan and run):
+    the report style, the builder with its title ``mpc-docking KIND report: SCENARIO
+    (VARIANT)`` and the footer of :func:`report_footer` on every page; the caller adds page
+    1 (:meth:`ReportBuilder.key_results_page`), its sections and the appendix
+    (:func:`scenario_page`, its settings, :func:`checks_page`)."""
+    with style_context():
+        yield ReportBuilder(f"mpc-docking {kind} report: {scenario} ({variant})",
+                            footer=report_footer(kind, scenario, variant, provenance),
+                            subject=subject, keywords=keywords)
+
+
+SCENARIO_INTRO = ("Every field of the scenario as loaded and validated (quaternions "
+                  "normalized); units from the field-name suffixes.")
+CHECK_COLUMNS = (Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
+                 Column("result", 0.10))
+"""Columns of every report's checks table (A.3)."""
+
+
+def scenario_page(b: ReportBuilder, scenario: Scenario, note: str = "",
+                  overrides: Sequence[RowLike] = ()) -> None:
+    """Appendix A.1 of every report: ``overrides`` (the command line's options, first) and
+    every field of the scenario, with :data:`SCENARIO_INTRO` and ``note``."""
+    b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS,
+                 [*overrides, *scenario_rows(scenario)],
+                 intro=f"{SCENARIO_INTRO} {note}".strip())
+
+
+def checks_page(b: ReportBuilder, title: str, rows: Sequence[RowLike], *, intro: str,
+                note: str = "") -> None:
+    """Appendix A.3 of every report: each check's value against its requirement."""
+    b.table_page(title, CHECK_COLUMNS, rows, intro=intro, note=note)
+
+
 def provenance_rows(prov: Provenance | None = None) -> list[tuple[str, str]]:
     """Cover facts: package version, git commit, Python and dependency versions."""
     p = prov or collect_provenance()

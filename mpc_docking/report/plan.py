@@ -43,6 +43,7 @@ from mpc_docking.report.builder import (
     ReportBuilder,
     RowLike,
     check_cell,
+    checks_page,
     cli_override_rows,
     cli_override_text,
     dataclass_rows,
@@ -51,10 +52,10 @@ from mpc_docking.report.builder import (
     legend_above,
     provenance_or_default,
     report_date,
+    report_scaffold,
     require_file,
-    scenario_rows,
+    scenario_page,
     settings_rows,
-    style_context,
 )
 from mpc_docking.report.outcome import capture_criteria, criterion_rows, pct
 from mpc_docking.report.plan_figures import (
@@ -693,12 +694,8 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
         f"N = {s.N}, tf {'searched' if s.tf_free else f'{s.tf_s:g} s'}, {s.solver}, " \
         f"attitude '{s.attitude_frame}'"
     prov = provenance_or_default(provenance)
-    with style_context():
-        b = ReportBuilder(f"mpc-docking plan report: {s.scenario} ({variant})",
-                          footer=f"plan report · {s.scenario} · {variant} · mpc_docking "
-                                 f"{prov.package_version} git {prov.git_commit}",
-                          subject=sc.description,
-                          keywords="docking, tumbling target, successive convexification")
+    with report_scaffold("plan", s.scenario, variant, prov, subject=sc.description,
+                         keywords="docking, tumbling target, successive convexification") as b:
         status, reason, rows = plan_key_results(res, counterpart)
         cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s)
         facts = [
@@ -719,17 +716,12 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
             "nonlinear model."), facts=facts)
         _paper_figures(b, res)
         _analysis(b, res)
-        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, [
-            *cli_override_rows(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s),
-            *scenario_rows(sc)],
-            intro="Every field of the scenario as loaded and validated (quaternions "
-                  "normalized); units from the field-name suffixes; command-line options "
-                  "first (they override the scenario's values).")
+        scenario_page(b, sc, "Command-line options first (they override the scenario's "
+                      "values).", overrides=cli_override_rows(
+                          res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s))
         _settings_page(b, res)
         verdict_rows, _passed = _verdict_rows(res)
-        b.table_page("A.3 Outcome and verification", [
-            Column("quantity", 0.42), Column("value", 0.26), Column("requirement", 0.22),
-            Column("result", 0.10)], verdict_rows,
+        checks_page(b, "A.3 Outcome and verification", verdict_rows,
             intro="Checks on the dense re-simulation of the plan's controls on the continuous "
                   "nonlinear model (DOP853, rtol 1e-11), against the plan job's verification "
                   "tolerances; informational rows below them.",

@@ -48,16 +48,17 @@ from mpc_docking.report.builder import (
     RowLike,
     State,
     check_cell,
+    checks_page,
     dataclass_rows,
     display_path,
     format_value,
     legend_above,
     provenance_or_default,
     report_date,
+    report_scaffold,
     require_file,
-    scenario_rows,
+    scenario_page,
     settings_rows,
-    style_context,
 )
 from mpc_docking.report.outcome import pct
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
@@ -561,12 +562,6 @@ def _cover(b: ReportBuilder, rec: RendezvousRecord, title: str, subtitle: str,
                        facts=head + facts + tail)
 
 
-def _footer(kind: str, s: Mapping[str, Any], variant: str, provenance: Provenance | None) -> str:
-    p = provenance_or_default(provenance)
-    return (f"{kind} report · {s['scenario']} · {variant} · mpc_docking {p.package_version} "
-            f"git {p.git_commit}")
-
-
 def _ok(flag: bool) -> State:
     return "ok" if flag else "fail"
 
@@ -757,12 +752,10 @@ def build_rendezvous_plan_report(rec: RendezvousRecord,
     """All pages of the rendezvous plan report."""
     s, sc = rec.summary, rec.scenario
     w = float(s.get("weight_w", sc.maneuver.weight_w))
-    with style_context():
-        variant = f"{s['cost']}, N = {s['N']}, tf {float(s['tf_s']):g} s, {s['solver']}"
-        b = ReportBuilder(f"mpc-docking rendezvous plan report: {s['scenario']} ({variant})",
-                          footer=_footer("rendezvous plan", s, variant, provenance),
-                          subject=sc.description,
-                          keywords="rendezvous, HCW, convex optimization, Bevilacqua 2008")
+    variant = f"{s['cost']}, N = {s['N']}, tf {float(s['tf_s']):g} s, {s['solver']}"
+    with report_scaffold("rendezvous plan", s["scenario"], variant, provenance,
+                         subject=sc.description,
+                         keywords="rendezvous, HCW, convex optimization, Bevilacqua 2008") as b:
         rows, _passed = _plan_outcome(rec)
         facts = [_problem_fact(rec), ("Cost", _cost_text(s, w)), ("Final time", _tf_text(s)),
                  ("Grid and solver", f"N = {s['N']} ZOH intervals of "
@@ -780,17 +773,13 @@ def build_rendezvous_plan_report(rec: RendezvousRecord,
                            "same grid at the paper's tf and at this plan's tf.",
                      note=_COMPARISON_NOTE)
         _plan_figures(b, rec)
-        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
-                     intro="Every field of the scenario as loaded and validated; units from the "
-                           "field-name suffixes. Command-line options (A.2) override some.")
+        scenario_page(b, sc, "Command-line options (A.2) override some.")
         _settings_page(b, rec, [
             ["cost", str(s["cost"]), _DASH, _cost_text(s, w)],
             ["N", str(s["N"]), _DASH, "ZOH control intervals."],
             ["tf_s", format_value(float(s["tf_s"])), "s", _tf_text(s)],
             ["solver", str(s["solver"]), _DASH, "Convex solver."]])
-        b.table_page("A.3 Outcome and verification", [
-            Column("quantity", 0.42), Column("value", 0.24), Column("requirement", 0.24),
-            Column("result", 0.10)], rows,
+        checks_page(b, "A.3 Outcome and verification", rows,
             intro="Checks of the plan: solver status, the exact penalty's terminal slack, the "
                   "final state of the continuous HCW re-simulated under the ZOH controls, the "
                   "per-axis bound; informational rows below them.",
@@ -924,12 +913,10 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
     s, sc = rec.summary, rec.scenario
     noise = bool(s.get("navigation_noise"))
     nav = sc.navigation
-    with style_context():
-        variant = ", ".join([str(s["cost"]), str(s["solver"])] + (["noise"] if noise else []))
-        b = ReportBuilder(f"mpc-docking rendezvous run report: {s['scenario']} ({variant})",
-                          footer=_footer("rendezvous run", s, variant, provenance),
-                          subject=sc.description,
-                          keywords="rendezvous, model predictive control, Bevilacqua 2008")
+    variant = ", ".join([str(s["cost"]), str(s["solver"])] + (["noise"] if noise else []))
+    with report_scaffold("rendezvous run", s["scenario"], variant, provenance,
+                         subject=sc.description,
+                         keywords="rendezvous, model predictive control, Bevilacqua 2008") as b:
         rows, _passed = _run_outcome(rec)
         nav_text = (f"noisy: 1-sigma {nav.position_sigma_m:g} m, {nav.velocity_sigma_mps:g} m/s "
                     f"per axis (seed {nav.seed})" if noise else "perfect")
@@ -967,9 +954,7 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
         else:
             b.text_page("2 Figures", ["The log has no control steps: the run ended before its "
                                       f"first step ({s['status']}: {s.get('reason') or _DASH})."])
-        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
-                     intro="Every field of the scenario as loaded and validated; units from the "
-                           "field-name suffixes. " + _grid_note(rec))
+        scenario_page(b, sc, _grid_note(rec))
         _settings_page(b, rec, [
             ["cost", str(s["cost"]), _DASH, _cost_text(s, sc.maneuver.weight_w)],
             ["tf_s", format_value(float(s["tf_s"])), "s", _tf_text(s)],
@@ -978,9 +963,7 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
             ["horizon_intervals", str(s.get("horizon_intervals", _DASH)), _DASH,
              "Horizon N_h of the controller."],
             *dataclass_rows(sc.mpc, "mpc")])
-        b.table_page("A.3 Outcome", [
-            Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
-            Column("result", 0.10)], rows,
+        checks_page(b, "A.3 Outcome", rows,
             intro="The truth at the final time against the scenario's capture tolerances "
                   "(dof 3: no docking ports, the required final state), the bound and the "
                   "open-loop optimum; informational rows below them.",

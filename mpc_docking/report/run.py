@@ -37,15 +37,16 @@ from mpc_docking.report.builder import (
     ReportBuilder,
     RowLike,
     check_cell,
+    checks_page,
     cli_override_rows,
     cli_override_text,
     dataclass_rows,
     display_path,
     format_value,
     provenance_or_default,
-    scenario_rows,
+    report_scaffold,
+    scenario_page,
     settings_rows,
-    style_context,
 )
 from mpc_docking.report.plan import max_misalignment_deg
 from mpc_docking.report.plan_figures import figure_trajectory_3d
@@ -348,14 +349,6 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         + "Wall times are of the machine that ran the job.")
 
 
-def report_footer(kind: str, scenario: str, variant: str,
-                  provenance: Provenance | None) -> str:
-    """Footer of every page: report kind, scenario, variant, rendering commit."""
-    p = provenance_or_default(provenance)
-    return f"{kind} report · {scenario} · {variant} · mpc_docking {p.package_version} git " \
-           f"{p.git_commit}"
-
-
 def run_variant(rec: RunRecord) -> str:
     """``point, clarabel, noise`` -- what tells the runs of one scenario apart."""
     s = rec.summary
@@ -390,11 +383,8 @@ def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> Re
     """All pages of the run report (figures built in the report style)."""
     s, sc = rec.summary, rec.scenario
     variant = run_variant(rec)
-    with style_context():
-        b = ReportBuilder(f"mpc-docking run report: {s.scenario} ({variant})",
-                          footer=report_footer("run", s.scenario, variant, provenance),
-                          subject=sc.description,
-                          keywords="docking, tumbling target, model predictive control")
+    with report_scaffold("run", s.scenario, variant, provenance, subject=sc.description,
+                         keywords="docking, tumbling target, model predictive control") as b:
         status, reason, key_rows = run_key_results(rec)
         events = run_events(rec) if rec.steps else []
         notes = []
@@ -429,17 +419,12 @@ def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> Re
         else:
             b.text_page("1 Figures", ["The log has no control steps: the run ended before "
                                       f"its first step ({s.status}: {s.reason or '—'})."])
-        b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
-                     intro="Every field of the scenario as loaded and validated (quaternions "
-                           "normalized); units from the field-name suffixes. Command-line "
-                           "options override some of them (A.2).")
+        scenario_page(b, sc, "Command-line options override some of them (A.2).")
         settings, intro = _settings_rows(rec)
         b.table_page("A.2 Run options and solver settings", PARAMETER_COLUMNS, settings,
                      intro=intro)
         rows, _passed = outcome_rows(rec)
-        b.table_page("A.3 All checks", [
-            Column("quantity", 0.40), Column("value", 0.25), Column("requirement", 0.25),
-            Column("result", 0.10)], rows,
+        checks_page(b, "A.3 All checks", rows,
             intro="The run's figures from summary.json (truth plant, end of the run) against "
                   "the capture tolerances of its mode and the hardware bounds.",
             note=f"Collision tolerance {COLLISION_TOLERANCE_M:g} m (numerical slack of the "
