@@ -16,11 +16,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mpc_docking.report import campaign_views as views
 from mpc_docking.report.builder import (
     Column,
     KeyResult,
     ReportBuilder,
     provenance_rows,
+    report_footer,
     style_context,
 )
 
@@ -32,15 +34,6 @@ if TYPE_CHECKING:
 
 
 
-def _figure(rows: int = 1, cols: int = 2, height: float = 3.6) -> tuple[Figure, Any]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, height * rows), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, cols, squeeze=False)
-
-
 def _num(value: float | None) -> str:
     return "-" if value is None else f"{value:.3g}"
 
@@ -49,39 +42,8 @@ def _col(cols: dict[str, list[Any]], name: str) -> np.ndarray:
     return np.asarray(cols.get(name, []), dtype=float)
 
 
-def _errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
-    tol = summary["capture_tolerances"]
-    ok = np.array([s == summary["success_status"] for s in cols["status"]])
-    fig, ax = _figure()
-    pairs = [("docking_position_error_m", "docking_velocity_error_mps", "position_tol_m",
-              "velocity_tol_mps", "docking-point position error [m]",
-              "docking-point velocity error [m/s]"),
-             ("attitude_error_deg", "rate_error_degps", "attitude_tol_deg", "rate_tol_degps",
-              "port misalignment [deg]", "angular-rate mismatch [deg/s]")]
-    for a, (xn, yn, xt, yt, xl, yl) in zip(ax[0], pairs, strict=True):
-        x, y = _col(cols, xn), _col(cols, yn)
-        a.scatter(x[ok], y[ok], s=10, color="tab:green", label=summary["success_status"])
-        a.scatter(x[~ok], y[~ok], s=10, color="tab:red", marker="x",
-                  label=f"not {summary['success_status']}")
-        a.add_patch(_box(tol[xt], tol[yt]))
-        a.set_xscale("symlog", linthresh=tol[xt] / 10.0)
-        a.set_yscale("symlog", linthresh=tol[yt] / 10.0)
-        a.set_xlabel(xl)
-        a.set_ylabel(yl)
-        a.grid(True, alpha=0.3)
-    ax[0][0].legend(loc="upper left", fontsize=7)
-    return fig
-
-
-def _box(w: float, h: float) -> Any:
-    from matplotlib.patches import Rectangle
-
-    return Rectangle((0.0, 0.0), w, h, fill=False, edgecolor="k", linestyle="--",
-                     label="capture box")
-
-
 def _distributions_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
-    fig, ax = _figure(2, 2, 3.0)
+    fig, ax = views.figure(2, 2, 3.0)
     keepout = _col(cols, "keepout_m")
     items = [("delta_v_mps", "delta-v [m/s]"), ("cost", "cost (Bolza)"),
              ("min_separation_m", "minimum CoM separation [m]"), ("solve_time_p99_ms",
@@ -117,7 +79,7 @@ def _envelope_figure(cols: dict[str, list[Any]], summary: dict[str, Any],
     y = vals["thrust"] / mass if "thrust" in vals else np.full(
         len(cells), nominal.servicer.max_thrust_N / mass)
     ranged = "range" in vals
-    fig, ax = _figure(1, 2 if ranged else 1, 5.0)
+    fig, ax = views.figure(1, 2 if ranged else 1, 5.0)
     a = ax[0][0]
     mx, my, mf = x, y, frac
     if ranged:  # one marker per (rate, authority): the success averaged over the ranges
@@ -234,7 +196,9 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario
     lo, hi = summary["success_rate_ci95"]
     rate = summary["success_rate"] if summary["success_rate"] is not None else math.nan
     with style_context():
-        b = ReportBuilder("Monte Carlo campaign report", footer=f"campaign: {scenario.name}")
+        variant = f"{ident['mode']}, {ident['solver']}, {n} runs"
+        b = ReportBuilder(f"mpc-docking campaign report: {scenario.name} ({variant})",
+                          footer=report_footer("campaign", scenario.name, variant, None))
         facts = [
             ("scenario", scenario.name), ("mode", ident["mode"]), ("solver", ident["solver"]),
             ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(ident["seed"])),
@@ -254,16 +218,56 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario
                                         in summary.get("code_versions", {}).items())),
         ]
         rows, status, reason = acceptance_rows(summary)
+        label, ratio = views.worst_margin(cols, summary)
+        rows.append(KeyResult("Largest capture error / tolerance of the successful runs",
+                              f"{ratio:.3g} ({label})", "< 1", "info",
+                              "the margin left: percentiles per criterion in section 2"))
+        deg = views.degraded_rows(cols, summary)[0]
+        rows.append(KeyResult("Runs with a degraded thruster axis: succeeded",
+                              f"{deg[2]} of {deg[1]}", "", "info",
+                              f"worst error / tolerance {deg[3]} (section 2.3)"))
         b.key_results_page(f"Campaign: {scenario.name}", rows, status=status,
                            reason=reason, subtitle="Closed-loop runs over the scenario's "
                            "dispersions (the controller's model stays nominal), each run "
                            "classified in the truth plant.", facts=facts + provenance_rows())
         b.table_page("1 Outcomes", [Column("status: reason", 5.0), Column("runs", 1.0, "right")],
                      [[s, str(c)] for s, c in summary["reason_counts"].items()])
-        b.figure_page("2 Docking errors against the capture box", _errors_figure(cols, summary),
-                      caption="Each run's final errors in the truth plant; the dashed box is "
-                      "the capture tolerance (attitude and rate are required in synchronized "
-                      "mode only).  Axes are linear inside a tenth of the tolerance.")
+        b.table_page("2 Capture margins", [Column("criterion", 1.6)] + [
+            Column(f"p{p:g}" if p < 100 else "max", 0.7, "right")
+            for p in views.PERCENTILES] + [Column("worst run", 0.8, "right")],
+            views.margin_rows(cols, summary),
+            intro=f"Error / tolerance of each required capture criterion over the "
+                  f"{k} {summary['success_status']} runs (truth at contact): the margin each "
+                  "criterion leaves, at the median, the 90th and 99th percentiles and the worst "
+                  "(1 is the tolerance).")
+        b.figure_page("2.1 Capture errors against the tolerances",
+                      views.errors_figure(cols, summary),
+                      caption="Each run's final errors over their tolerances (logarithmic; a "
+                      f"ratio below {views.FLOOR:g} is drawn at it); the dashed lines are the "
+                      "tolerances. Triangles: runs with a degraded thruster axis.")
+        b.figure_page("2.2 CDFs of error / tolerance", views.cdf_figure(cols, summary),
+                      caption="Share of runs within an error/tolerance, per criterion (solid: "
+                      "no fault; dashed: a thruster axis degraded).")
+        b.table_page("2.3 Runs with a degraded thruster axis", [
+            Column("runs", 2.0), Column("count", 0.8, "right"),
+            Column(summary["success_status"], 1.2, "right"),
+            Column("worst err/tol of those", 1.4, "right")],
+            views.degraded_rows(cols, summary),
+            intro="The runs whose drawn thruster fault degraded one body axis part-way "
+                  "(dispersions axis_failure_*), apart from the others.")
+        disp = views.dispersion_rows(scenario)
+        if disp:
+            b.table_page("2.4 Dispersions flown", [Column("field", 1.6), Column("value", 1.0),
+                                                   Column("meaning", 3.4)], disp,
+                         intro="The scenario's [dispersions] (normal draws truncated at 3 "
+                               "sigma, ranges uniform; design ranges draw each run's "
+                               "nominal, errors the truth about it).")
+        pf = views.parameters_figure(cols, summary)
+        if pf is not None:
+            b.figure_page("2.5 Outcome against each drawn parameter", pf,
+                          caption="Each run's largest capture error / tolerance against each "
+                          "drawn parameter that varies (green: success, red crosses: not); "
+                          "the dotted line is the tolerance.")
         b.figure_page("3 Distributions", _distributions_figure(cols, summary),
                       caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
                       "and each run's solve-time p99.")
