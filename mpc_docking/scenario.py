@@ -600,7 +600,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
     )
 
 
-_NAVIGATION_SIGMAS = ("pose_position_sigma_m", "pose_attitude_sigma_rad",
+NAVIGATION_SIGMAS = ("pose_position_sigma_m", "pose_attitude_sigma_rad",
                       "star_tracker_sigma_rad", "gyro_noise_sigma_radps")
 """The sensor sigmas that must be positive in mode ``filter`` (a Kalman filter needs a
 positive measurement covariance; the gyro bias may be zero)."""
@@ -612,7 +612,7 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
     values: dict[str, Any] = {"seed": sec.integer("seed", d.seed, minimum=0)}
     values["mode"] = sec.string("mode", d.mode, choices=NAVIGATION_MODES)
     for name in ("position_sigma_m", "velocity_sigma_mps", "attitude_sigma_rad",
-                 "rate_sigma_radps", *_NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
+                 "rate_sigma_radps", *NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
                  "observation_s"):
         values[name] = sec.number(name, getattr(d, name), nonnegative=True)
     values["measurement_period_s"] = sec.number("measurement_period_s",
@@ -621,7 +621,7 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
         raise sec.error("measurement_period_s", values["measurement_period_s"],
                         "exceeds maneuver.tf_max_s")
     if values["mode"] == "filter":
-        for name in _NAVIGATION_SIGMAS:
+        for name in NAVIGATION_SIGMAS:
             if not values[name] > 0.0:
                 raise sec.error(name, values[name], "must be positive when mode = 'filter'")
     for name in ("pose_attitude_sigma_rad", "star_tracker_sigma_rad"):

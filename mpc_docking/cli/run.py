@@ -29,7 +29,13 @@ from mpc_docking.opt.solvers import (
     mpc_solver,
     require_solver,
 )
-from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.scenario import (
+    NAVIGATION_MODES,
+    NavigationMode,
+    Scenario,
+    load_scenario,
+)
+from mpc_docking.scenario import NAVIGATION_SIGMAS as FILTER_SIGMAS
 from mpc_docking.util.progress import ProgressEvent, progress_display
 from mpc_docking.util.provenance import process_age_s
 
@@ -63,7 +69,14 @@ def _run_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: the scenario's tf_s, else dof 6: tf_max_s, dof 3: "
                              "the paper's tf of the case, else tf_max_s)")
     parser.add_argument("--noise", action="store_true",
-                        help="navigation noise from the scenario's [navigation] section")
+                        help="navigation noise from the scenario's [navigation] section (the "
+                             "same as --navigation noise)")
+    parser.add_argument("--navigation", choices=NAVIGATION_MODES, default=None,
+                        help="dof 6: truth (the controller is handed the truth), noise (the "
+                             "truth plus the [navigation] sigmas) or filter (seeded sensors, "
+                             "the Kalman filter and the target MEKF; the controller starts "
+                             "from [navigation] target_inertia_prior_kgm2); default: the "
+                             "scenario's [navigation] mode")
     parser.add_argument("--record-subproblems", action="store_true",
                         help="dof 6: save every convex subproblem's data to subproblems.npz "
                              "(for solver studies)")
@@ -104,6 +117,14 @@ def run(args: argparse.Namespace) -> int:
     if args.solver is None:
         args.solver = mpc_solver(scn.dof, corridor=args.corridor is not None)
         require_solver(args.solver)
+    if args.noise and args.navigation not in (None, "noise"):
+        raise CommandError(f"--noise is --navigation noise; it contradicts --navigation "
+                           f"{args.navigation}")
+    navigation: NavigationMode | None = "noise" if args.noise else args.navigation
+    if args.navigation == "noise" and not args.noise and not scn.navigation.has_noise:
+        raise CommandError(f"--navigation noise: {scn.name!r} has no navigation noise (its "
+                           "[navigation] sigmas are all 0 or absent): add them to fly with "
+                           "noise")
     if args.noise and not scn.navigation.has_noise:
         raise CommandError(f"--noise: {scn.name!r} has no navigation noise (its [navigation] "
                            "sigmas are all 0 or absent): add them to fly with noise")
@@ -113,6 +134,10 @@ def run(args: argparse.Namespace) -> int:
             f"control_period_s ({scn.mpc.control_period_s:g} s here) to the docking time "
             "(--tf), each on a fixed horizon grid; --N sets the grid of `mpc-docking plan`")
     if scn.dof == 3:
+        if args.navigation not in (None, "truth", "noise"):
+            raise CommandError(f"--navigation {args.navigation} estimates a target's attitude "
+                               f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
+        args.noise = navigation == "noise"
         if args.corridor is not None:
             raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
                                "dof-3 rendezvous")
@@ -120,6 +145,12 @@ def run(args: argparse.Namespace) -> int:
             raise CommandError(f"--record-subproblems records the docking MPC's subproblems "
                                f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
         return _run_rendezvous(args, scn)
+    if navigation == "filter":
+        zero = [name for name in FILTER_SIGMAS if not getattr(scn.navigation, name) > 0.0]
+        if zero:
+            raise CommandError(f"--navigation filter: {scn.name!r} has [navigation] "
+                               f"{', '.join(zero)} = 0; the filters need positive sensor "
+                               "sigmas")
     if args.cost is not None:
         raise CommandError(f"--cost applies to dof-3 rendezvous scenarios; {scn.name!r} has "
                            f"dof {scn.dof}")
@@ -136,14 +167,18 @@ def run(args: argparse.Namespace) -> int:
     with progress_display(quiet=args.quiet) as progress:
         startup_s = process_age_s()
         result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
-                             navigation_noise=args.noise,
+                             navigation=navigation,
                              record_subproblems=args.record_subproblems,
                              corridor=None if args.corridor is None else CorridorSettings(
                                  *args.corridor), progress=progress)
     s = result.summary
     print(f"{s.scenario}: {s.status.upper()}{': ' + s.reason if s.reason else ''}")
-    print(f"  {s.solver}, mode {s.mode}, noise {'on' if s.navigation_noise else 'off'}; "
+    nav = s.navigation.get("mode", "noise" if s.navigation_noise else "truth")
+    print(f"  {s.solver}, mode {s.mode}, navigation {nav}; "
           f"plant {s.plant}; {s.faults} faults, {len(s.events)} events")
+    if nav == "filter":
+        print(f"  navigation: observed {s.navigation.get('observation_s', 0.0):g} s before the "
+              f"approach; {_nees_text(s.navigation)}")
     where = (f"at contact t = {s.t_capture_s:g} s" if s.t_capture_s is not None
              else f"at t = {s.t_end_s:g} s (not captured)")
     print(f"  capture criteria {where} (scheduled {s.t_dock_s:.1f} s): " + ", ".join(
@@ -176,6 +211,16 @@ def run(args: argparse.Namespace) -> int:
         print_error("the report could not be rendered (summary.json: report_error)")
         return EXIT_FAILURE
     return EXIT_OK if s.status == success_status(s.mode) else EXIT_FAILURE
+
+
+def _nees_text(block: dict[str, object]) -> str:
+    """The NEES fractions of a summary's navigation block, one line."""
+    parts = []
+    for name in ("translation", "attitude"):
+        nees = block.get(f"nees_{name}")
+        if isinstance(nees, dict) and nees.get("fraction_inside") is not None:
+            parts.append(f"{name} {100 * float(nees['fraction_inside']):.0f} %")
+    return "NEES inside the chi-square 95 % bounds: " + (", ".join(parts) or "none")
 
 
 def _report_seconds(out: Path) -> float | None:

@@ -178,8 +178,12 @@ class MpcController(RecedingHorizonController):
         s = self.settings
         if s.horizon_intervals < 2:
             raise ValueError("horizon_intervals must be at least 2")
+        self._keepout_radius_m = float(model.keepout_m)
         self.model: DockingModel = replace(
             model, keepout_m=model.keepout_m + self.settings.keepout_margin_m)
+        self.keepout_margin_now_m = float(self.settings.keepout_margin_m)
+        """The keep-out margin of the next plans, m (:meth:`set_keepout_margin`)."""
+        self._nominal_inertia = np.array(model.inertia_target, dtype=float)
         self.t_dock = float(t_dock)
         self.solver = mpc_solver_settings(  # installed: else one line
             require_solver(solver or mpc_solver(corridor=corridor is not None)))
@@ -215,6 +219,22 @@ class MpcController(RecedingHorizonController):
         bound: float | FloatArray = float(thrust) if thrust.ndim == 0 else thrust.copy()
         self.model = replace(self.model, max_thrust_N=bound,
                              max_torque_Nm=float(max_torque_Nm))
+
+    def set_target_inertia(self, inertia_kgm2: FloatArray) -> None:
+        """The target's principal moments (kg m^2) the next plans predict its motion with
+        (navigation's estimate; torque-free motion depends on their ratios only)."""
+        J = np.array(inertia_kgm2, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(J)) and np.all(J > 0.0)):
+            raise ValueError(f"inertia must be 3 positive moments, got {inertia_kgm2!r}")
+        self.model = replace(self.model, inertia_target=J)
+
+    def set_keepout_margin(self, margin_m: float) -> None:
+        """The keep-out margin (m) of the next plans: the model's keep-out radius becomes the
+        scenario's plus ``margin_m`` (navigation's uncertainty widens it)."""
+        if not (math.isfinite(margin_m) and margin_m >= 0.0):
+            raise ValueError(f"margin_m must be non-negative and finite, got {margin_m!r}")
+        self.model = replace(self.model, keepout_m=self._keepout_radius_m + float(margin_m))
+        self.keepout_margin_now_m = float(margin_m)
 
     def _slack_parts(self, terminal_slack: FloatArray) -> list[tuple[str, float, float, str]]:
         c, e = self.capture, np.asarray(terminal_slack, dtype=float)
@@ -424,7 +444,10 @@ class MpcController(RecedingHorizonController):
         self._events = []
         self.t_dock = float(t_dock)
         thrust, torque = self._nominal_bounds  # a degraded axis of the last run is not this one's
-        self.model = replace(self.model, max_thrust_N=thrust, max_torque_Nm=torque)
+        self.model = replace(self.model, max_thrust_N=thrust, max_torque_Nm=torque,
+                             inertia_target=self._nominal_inertia.copy(),
+                             keepout_m=self._keepout_radius_m + self.settings.keepout_margin_m)
+        self.keepout_margin_now_m = float(self.settings.keepout_margin_m)
         if initial is not None:
             self.model = replace(self.model, x0=np.array(initial.x, dtype=float),
                                  xa0_servicer=np.array(initial.xa_servicer, dtype=float),

@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.opt.solvers import SolverName
-from mpc_docking.scenario import Scenario
+from mpc_docking.scenario import NavigationMode, Scenario
 from mpc_docking.sim.flight.manager import run_closed_loop
 from mpc_docking.sim.flight.records import RunResult
 from mpc_docking.sim.limits import scheduled_docking_time
@@ -33,15 +33,18 @@ def execute_run(
     mode: Literal["point", "synchronized"] = "synchronized",
     tf: float | None = None,
     navigation_noise: bool = False,
+    navigation: NavigationMode | None = None,
     record_subproblems: bool = False,
     corridor: CorridorSettings | None = None,
     progress: ProgressCallback | None = None,
 ) -> RunResult:
     """Fly the scenario's docking in closed loop (see :func:`run_closed_loop`; ``corridor``:
     the optional approach corridor, default of ``run --corridor``: 20 deg over the last
-    40 s; ``progress``: see :func:`run_closed_loop`)."""
+    40 s; ``navigation``: ``truth``, ``noise``, ``filter`` (None: ``noise`` with
+    ``navigation_noise``, else the scenario's ``[navigation] mode``); ``progress``: see
+    :func:`run_closed_loop`)."""
     return run_closed_loop(scenario, t_dock=scheduled_docking_time(scenario, tf), solver=solver,
-                           mode=mode, navigation_noise=navigation_noise,
+                           mode=mode, navigation_noise=navigation_noise, navigation=navigation,
                            record_subproblems=record_subproblems, corridor=corridor,
                          progress=progress)
 

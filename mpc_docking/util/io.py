@@ -280,6 +280,23 @@ LOG_COLUMNS: dict[str, tuple[str, ...]] = {
     "xa_target": _attitude("target"),
     "corridor_margin_deg": ("corridor_margin_deg",),
     "corridor_slack_m": ("corridor_slack_m",),
+    # navigation = "filter" (mpc_docking.sim.flight.navigation): estimate minus truth at the
+    # step's start (the estimate's time) and the filter's 3-sigma
+    "rho_err_est": _vec("rho_est_err", "lvlh", "m"),
+    "rho_3sigma": _vec("rho_est_3sigma", "lvlh", "m"),
+    "rho_dot_err_est": _vec("rho_dot_est_err", "lvlh", "mps"),
+    "rho_dot_3sigma": _vec("rho_dot_est_3sigma", "lvlh", "mps"),
+    "target_attitude_err_est": _vec("target_att_est_err", "body", "rad"),
+    "target_attitude_3sigma": _vec("target_att_est_3sigma", "body", "rad"),
+    "target_rate_err_est": _vec("target_rate_est_err", "body", "radps"),
+    "target_rate_3sigma": _vec("target_rate_est_3sigma", "body", "radps"),
+    "inertia_ratios_est": ("inertia_ratio_J2_J1_est_1", "inertia_ratio_J3_J1_est_1"),
+    "log_inertia_ratios_err_est": ("log_ratio_J2_J1_est_err_1", "log_ratio_J3_J1_est_err_1"),
+    "log_inertia_ratios_3sigma": ("log_ratio_J2_J1_est_3sigma_1",
+                                  "log_ratio_J3_J1_est_3sigma_1"),
+    "nees_translation": ("nees_translation_1",),
+    "nees_attitude": ("nees_attitude_1",),
+    "keepout_margin_m": ("keepout_margin_m",),
     # the dof-3 rendezvous run (run_rendezvous_closed_loop)
     "dt": ("dt_s",),
     "accel_lvlh": _vec("accel", "lvlh", "mps2"),

@@ -69,6 +69,8 @@ def assemble_result(scenario: Scenario, fl: FlightState | None, ctrl: MpcControl
         dockability=dict(fl.dockability) if fl is not None else {},
         plant=str(getattr(plant, "kind", type(plant).__name__)),
         initial_plan=dict(fl.initial_plan) if fl is not None else {},
+        navigation=(fl.nav.summary(fl.observation_s, params, fl.navigation_figures)
+                    if fl is not None else {}),
     )
     cset: dict[str, object] = {}
     sset: dict[str, object] = {}

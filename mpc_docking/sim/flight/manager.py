@@ -21,7 +21,9 @@ from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.dockability import control_instant
 from mpc_docking.sim.flight.assemble import assemble_result
-from mpc_docking.sim.flight.options import FlightOptions, keepout_margin
+from mpc_docking.sim.flight.navigation import FlightNavigation
+from mpc_docking.sim.flight.observation import observe
+from mpc_docking.sim.flight.options import FlightOptions, keepout_margin, navigation_mode
 from mpc_docking.sim.flight.phases import (
     Flight,
     Outcome,
@@ -93,9 +95,14 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
         plant = make_plant(scenario, scenario.simulation.plant)
     else:
         plant.reset()
-    nav = Navigator(scenario.attitude_frame, scenario.navigation if o.navigation_noise else None)
+    nav_mode = navigation_mode(o, scenario)
+    noise = nav_mode == "noise"
+    nav = FlightNavigation(
+        scenario, nav_mode, k_sigma=o.uncertainty_k_sigma,
+        truth_navigator=None if nav_mode == "filter" else Navigator(
+            scenario.attitude_frame, scenario.navigation if noise else None))
     nav_sigma = ((scenario.navigation.position_sigma_m, scenario.navigation.velocity_sigma_mps)
-                 if o.navigation_noise else (0.0, 0.0))
+                 if noise else (0.0, 0.0))
     status: RunStatus = "timeout"
     reason = ""
     mode: str = o.mode
@@ -107,10 +114,10 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
     try:
         ctrl = controller or MpcController(
             scenario, t_dock=o.t_dock, solver=solver, mode=o.mode,
-            keepout_margin_m=keepout_margin(scenario, o.navigation_noise), corridor=o.corridor)
+            keepout_margin_m=keepout_margin(scenario, noise), corridor=o.corridor)
         mode = "synchronized" if ctrl.mode == "synchronized" else "point"
         ctrl.drain_events()  # a reused controller: not this run's
-        fl = FlightState(scenario, plant, nav, ctrl, mode, o.navigation_noise,
+        fl = FlightState(scenario, plant, nav, ctrl, mode, noise,
                          o.thrust_fault_fraction)
         t_dock = _on_a_control_instant(fl, ctrl, o.t_dock)
         if o.record_subproblems:
@@ -127,7 +134,7 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
         status, reason = "error", f"{type(exc).__name__}: {exc}"
     return assemble_result(scenario, fl, ctrl, plant, status, reason,
                            f.t_capture if f is not None else None, mode, solver,
-                           o.navigation_noise, t_dock, records,
+                           noise, t_dock, records,
                            f.record_step if f is not None else [], o.record_subproblems, wall0)
 
 
@@ -154,7 +161,7 @@ def _fly_phases(f: Flight) -> Outcome:
     reason = ""
     hold_after: Outcome | None = None
     try:
-        est = initial_plan(f)
+        est = initial_plan(f, observe(f))
         first = True
         while plant.truth.t < f.deadline:
             if not first:

@@ -9,7 +9,7 @@ from typing import Literal
 
 from mpc_docking.guidance.docking import CorridorSettings
 from mpc_docking.opt.solvers import SolverName
-from mpc_docking.scenario import Scenario
+from mpc_docking.scenario import NAVIGATION_MODES, NavigationMode, Scenario
 
 DockingMode = Literal["point", "synchronized"]
 THRUST_FAULT_FRACTION = 0.2
@@ -28,6 +28,16 @@ EXCITED_FRACTION = 0.5
 """An axis's delivered force is compared with the ask only when the ask is at least this
 fraction of the axis's bound (a small ask says little about the axis: the misalignment's
 coupling from the other axes dominates it)."""
+UNCERTAINTY_K_SIGMA = 3.0
+"""Default :attr:`FlightOptions.uncertainty_k_sigma`: 3 sigma (99.7 % of a scalar normal;
+the largest eigen-direction of the covariance is used, so the bound holds per direction)."""
+OBSERVATION_FRACTION = 0.75
+"""Default :attr:`FlightOptions.observation_fraction`: the observation hold ends when the
+k-sigma capture figures are below three quarters of the capture tolerances (the rest is
+the controller's own capture error, ~1e-4 m with truth navigation).  Measured on
+``tumbling_target`` with the default sensors: the position figure settles at 0.62 of the
+1 cm tolerance (3 sigma of the pose-limited relative position, ~4.8 mm per axis), reached
+after ~60 s; with 0.5 the rule never ends the hold."""
 COLLISION_TOLERANCE_M = 1e-6
 """Keep-out violation of the truth that counts as a collision, m (numerical slack only)."""
 MODEL_KEEPOUT_MARGIN_M = 1e-3
@@ -55,7 +65,21 @@ class FlightOptions:
     accepts) or ``point`` (docking points only, the paper; ends ``point_reached`` unless the
     ports happen to be aligned too)."""
     navigation_noise: bool = False
-    """Use the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation."""
+    """Use the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation (the
+    same as ``navigation="noise"``)."""
+    navigation: NavigationMode | None = None
+    """``truth``, ``noise`` or ``filter`` (:mod:`~mpc_docking.sim.flight.navigation`); None:
+    ``noise`` with :attr:`navigation_noise`, else the scenario's ``[navigation] mode``."""
+    uncertainty_k_sigma: float = UNCERTAINTY_K_SIGMA
+    """Mode ``filter``: the sigmas the keep-out and capture margins are widened by
+    (:mod:`~mpc_docking.sim.flight.navigation`; 0 switches the tightening off)."""
+    observation_s: float | None = None
+    """Mode ``filter``: the longest observation hold before the approach, s (None: the
+    scenario's ``[navigation] observation_s``); the hold ends earlier once the k-sigma
+    capture figures are below :attr:`observation_fraction` of the capture tolerances."""
+    observation_fraction: float = OBSERVATION_FRACTION
+    """Mode ``filter``: the fraction of the capture tolerances the k-sigma capture figures
+    must be below for the observation hold to end before ``observation_s``."""
     timeout_s: float = 60.0
     """Time after ``t_dock`` to give up, s."""
     record_subproblems: bool = False
@@ -104,10 +128,31 @@ class FlightOptions:
         if self.capture_windows < 0:
             raise ValueError(f"capture_windows must be non-negative, got "
                              f"{self.capture_windows!r}")
+        if self.navigation is not None and self.navigation not in NAVIGATION_MODES:
+            raise ValueError(f"navigation must be one of {', '.join(NAVIGATION_MODES)}, got "
+                             f"{self.navigation!r}")
+        if self.navigation_noise and self.navigation not in (None, "noise"):
+            raise ValueError(f"navigation_noise asks for navigation 'noise', not "
+                             f"{self.navigation!r}")
+        for name in ("uncertainty_k_sigma", "observation_fraction"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
+        if self.observation_s is not None and not (math.isfinite(self.observation_s)
+                                                   and self.observation_s >= 0.0):
+            raise ValueError(f"observation_s must be non-negative and finite, got "
+                             f"{self.observation_s!r}")
         for name in ("infeasible_steps", "max_consecutive_fallbacks"):
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ValueError(f"{name} must be at least 1 (or None), got {value!r}")
+
+
+def navigation_mode(options: FlightOptions, scenario: Scenario) -> NavigationMode:
+    """The navigation a flight flies with (:attr:`FlightOptions.navigation`)."""
+    if options.navigation is not None:
+        return options.navigation
+    return "noise" if options.navigation_noise else scenario.navigation.mode
 
 
 def keepout_margin(scenario: Scenario, navigation_noise: bool = False) -> float:

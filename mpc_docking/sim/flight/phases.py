@@ -120,12 +120,13 @@ def plan_detail(ctrl: MpcController) -> str:
 # initial plan and reschedule
 
 
-def initial_plan(f: Flight) -> Estimate:
-    """The first phase: estimate, necessary conditions, the initial plan (or the next window
-    when it fails); returns the estimate the first control step flies from.  Raises
-    :class:`FlightAbort` (not_dockable, safe_hold)."""
+def initial_plan(f: Flight, est: Estimate | None = None) -> Estimate:
+    """The first phase: estimate (``est``, else navigation's), necessary conditions, the
+    initial plan (or the next window when it fails); returns the estimate the first control
+    step flies from.  Raises :class:`FlightAbort` (not_dockable, safe_hold)."""
     fl, ctrl = f.state, f.ctrl
-    est = fl.estimate(f.options.max_navigation_outage_s)
+    if est is None:
+        est = fl.estimate(f.options.max_navigation_outage_s)
     fl.dockability = dockability_figures(est, ctrl, ctrl.t_dock)
     verdict = f.not_dockable(est, ctrl.t_dock)
     if verdict:

@@ -105,6 +105,15 @@ class RunSummary:
     :func:`initial_plan_figures` gives it (``cost`` with ``mu_tf t_dock``, ``cost_thrust``,
     ``cost_torque``, ``delta_v_mps``, ``tf_s``, ``n_intervals``, ``mode``); empty when the run
     made none.  The run report holds J against it when no open-loop plan is given."""
+    navigation: dict[str, object] = field(default_factory=dict)
+    """How the run navigated (:meth:`~mpc_docking.sim.flight.navigation.FlightNavigation.
+    summary`): ``mode`` (truth, noise, filter), ``estimator``, ``observation_s`` (the hold
+    before the approach, s), ``k_sigma``; with the filter also the prior and true inertia,
+    the estimated and true ratios, ``final_errors`` (target attitude deg, rates deg/s, log
+    inertia ratios; estimate minus truth at the last estimate), ``nees_translation`` and
+    ``nees_attitude`` (dof, samples, mean, the chi-square 95 % bounds, the fraction of
+    estimates inside them) and ``at_approach_start`` (the k-sigma capture figures, the
+    keep-out margin, the rule that ended the observation)."""
 
 
 @dataclass

@@ -13,6 +13,20 @@ from mpc_docking.sim.flight.state import FlightState
 from mpc_docking.sim.safety import HOLD_ORBITS, design_safe_hold
 
 
+def idle_row(fl: FlightState, status: str, reason: str) -> dict[str, object]:
+    """The log row of a step the controller does not plan (safe hold, observation): its
+    status and reason, the controller's columns NaN or zero."""
+    nan = float("nan")
+    slack_nan = np.full(12 if fl.mode == "synchronized" else 6, nan)
+    row: dict[str, object] = dict(
+        status=status, reason=reason, scp_iterations=0, solve_time_s=0.0,
+        step_time_s=0.0, t_dock=float(fl.ctrl.t_dock), terminal_slack=slack_nan,
+        keepout_slack_m=nan)
+    if fl.ctrl.corridor is not None:
+        row |= dict(corridor_margin_deg=nan, corridor_slack_m=nan)
+    return row
+
+
 def fly_safe_hold(fl: FlightState, status: RunStatus, reason: str, *,
                   check_orbits: bool) -> tuple[RunStatus, str]:
     """Abort to the passively safe hold: the burn of
@@ -38,14 +52,7 @@ def fly_safe_hold(fl: FlightState, status: RunStatus, reason: str, *,
         f"{burn.periods} x {fl.Ts:g} s, predicted min separation "
         f"{burn.predicted_min_separation_m:.3g} m over the burn and "
         f"{HOLD_ORBITS:g} orbit"))
-    nan = float("nan")
-    slack_nan = np.full(12 if fl.mode == "synchronized" else 6, nan)
-    row: dict[str, object] = dict(
-        status="safe_hold", reason=reason, scp_iterations=0, solve_time_s=0.0,
-        step_time_s=0.0, t_dock=float(ctrl.t_dock), terminal_slack=slack_nan,
-        keepout_slack_m=nan)
-    if ctrl.corridor is not None:
-        row |= dict(corridor_margin_deg=nan, corridor_slack_m=nan)
+    row = idle_row(fl, "safe_hold", reason)
     min_burn = math.inf
     for _ in range(burn.periods):
         res = fl.apply(f, np.zeros(3), fl.last_est, row=row)

@@ -15,6 +15,7 @@ from mpc_docking.models.hcw import hcw_discrete
 from mpc_docking.nav.estimate import Estimate
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.capture import port_alignment
+from mpc_docking.sim.flight.navigation import FlightNavigation, Uncertainty
 from mpc_docking.sim.flight.options import (
     EXCITED_FRACTION,
     MIN_AXIS_GAIN,
@@ -22,7 +23,6 @@ from mpc_docking.sim.flight.options import (
 )
 from mpc_docking.sim.flight.records import RunLog, RunStatus
 from mpc_docking.sim.interface import Plant, PlantStep, PlantTruth, docking_errors_lvlh
-from mpc_docking.sim.navigation import Navigator
 
 FloatArray = NDArray[np.float64]
 
@@ -49,7 +49,7 @@ class FlightState:
     its propagation through an outage (:meth:`estimate`); the actuation of a command with
     the thruster-shortfall check (:meth:`apply`)."""
 
-    def __init__(self, scenario: Scenario, plant: Plant, nav: Navigator,
+    def __init__(self, scenario: Scenario, plant: Plant, nav: FlightNavigation,
                  ctrl: MpcController, mode: str, navigation_noise: bool,
                  thrust_fault_fraction: float = THRUST_FAULT_FRACTION) -> None:
         self.scenario, self.plant, self.nav, self.ctrl = scenario, plant, nav, ctrl
@@ -83,6 +83,19 @@ class FlightState:
         self.end_state: PlantTruth | None = None
         """Truth state the capture criteria are evaluated at (contact or abort)."""
         self.Ad, self.Bd = hcw_discrete(ctrl.model.mean_motion, ctrl.model.mass_kg, self.Ts)
+        self.base_keepout_margin_m = float(ctrl.settings.keepout_margin_m)
+        """The controller's keep-out margin without the navigation uncertainty, m."""
+        self.uncertainty: Uncertainty | None = None
+        """The k-sigma figures of the last filter estimate (mode ``filter``)."""
+        self.observation_s = 0.0
+        self.navigation_figures: dict[str, object] = {}
+        """Extra figures of the summary's ``navigation`` block (the approach start's)."""
+        """How long the servicer observed before the approach, s."""
+        final_s = ctrl.settings.min_horizon_intervals * self.Ts
+        self._final_approach_s = final_s
+        prior = nav.prior_inertia_kgm2
+        if prior is not None:  # mode filter: the controller starts from the prior
+            ctrl.set_target_inertia(prior)
 
     # ------------------------------------------------------------------------------
     def event(self, t: float, kind: str, detail: str) -> None:
@@ -126,6 +139,7 @@ class FlightState:
         if not problem and est is not None:
             self.outage_s = 0.0
             self.last_est = est
+            self._follow_navigation()
             return est
         if self.last_est is None:
             self.fault(t, problem + "; no earlier estimate")
@@ -139,6 +153,31 @@ class FlightState:
         est = self._propagated(t)
         self.last_est = est
         return est
+
+    def _follow_navigation(self) -> None:
+        """Mode ``filter``: the controller's target inertia becomes the estimate's, its
+        keep-out margin the base one plus k sigma of the relative position one period ahead
+        (:mod:`~mpc_docking.sim.flight.navigation`)."""
+        J = self.nav.target_inertia_kgm2
+        if J is None:
+            return
+        self.ctrl.set_target_inertia(J)
+        u = self.nav.uncertainty(self.Ts, self._final_approach_s,
+                                 self.params.docking_point_target_body_m)
+        self.uncertainty = u
+        if u is not None:
+            self.ctrl.set_keepout_margin(self.keepout_margin_m(u))
+
+    def keepout_margin_m(self, u: Uncertainty) -> float:
+        """The keep-out margin with the uncertainty ``u``: base + k sigma_rho, m."""
+        return self.base_keepout_margin_m + u.k_sigma * u.position_sigma_m
+
+    def docking_clearance_m(self) -> float:
+        """CoM separation of the docked state minus the keep-out radius, m: the most the
+        keep-out margin may grow before the docking state itself is inside it."""
+        p = self.params
+        return (float(np.linalg.norm(p.docking_point_servicer_body_m))
+                + float(np.linalg.norm(p.docking_point_target_body_m)) - p.keepout_radius_m)
 
     # ------------------------------------------------------------------------------
     def apply(self, force_lvlh: FloatArray, torque_body: FloatArray, est: Estimate | None,
@@ -155,9 +194,18 @@ class FlightState:
         if np.any(self.axis_gain != 1.0):
             gain = np.where(self.axis_gain > 0.0, self.axis_gain, 1.0)
             command = R0 @ np.where(self.axis_gain > 0.0, ask / gain, 0.0)
+        nav_row: dict[str, object] = {}
+        if self.nav.mode == "filter":
+            nav_row = {**self.nav.compare(state0, p),
+                       "keepout_margin_m": self.ctrl.keepout_margin_now_m}
         res = self.plant.step(command, torque_body, self.Ts)
         Ts = self.Ts
         f, m = res.force_body_applied, res.torque_body_applied
+        # the translation filter's known input: the body force in LVLH at the middle of the
+        # step (the servicer turns by up to ~4 deg per step in a synchronized approach)
+        R1 = np.asarray(res.truth.lvlh_from_eci) @ rotation_matrix(
+            np.asarray(res.truth.x_att_servicer)[3:])
+        self.nav.command(0.5 * (R0 + R1) @ f)
         self.dv += float(np.linalg.norm(f)) / p.mass_kg * Ts
         self.cost_v += float(f @ f) * Ts
         self.cost_m += float(m @ m) * Ts
@@ -180,6 +228,7 @@ class FlightState:
             attitude_error_deg=att, rate_error_degps=rate,
             xa_servicer=np.asarray(res.truth.x_att_servicer),
             xa_target=np.asarray(res.truth.x_att_target),
+            **nav_row,
         )
         # actuator shortfall: an axis asked for a good part of its bound delivers much less
         excited = (np.abs(ask) >= EXCITED_FRACTION * self.thrust_axes) & (self.thrust_axes > 0)
