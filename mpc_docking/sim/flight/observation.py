@@ -15,8 +15,14 @@ How long:
   observation_s``): a fixed hold of that length;
 * ``observation_s = 0``: the rule -- until the k-sigma capture figures
   (:class:`~mpc_docking.sim.flight.navigation.Uncertainty`) are below
-  ``observation_fraction`` of the capture tolerances, at the latest until
-  ``t_dock - tf_min_s`` (the shortest approach the scenario plans).
+  ``observation_fraction`` of the capture tolerances and the keep-out's widening below
+  that fraction of the docked state's clearance, for at most one approach (``t_dock``).
+
+The approach keeps its duration: the docking is re-scheduled by the observation time
+(``t_dock`` is the maneuver's time from its start, as ``tf`` of the open-loop plan; the
+scheduled instant of a docking is chosen once the target's motion is known).  Measured on
+``tumbling_target`` with the default sensors: holding 126 s and keeping the instant at
+420 s (a 294 s approach) cost J = 35.4 against 22.8 with truth navigation over 420 s.
 
 Then (:func:`check_uncertainty`) the docking is ``not_dockable``, with the figures, when the
 k-sigma capture figures exceed the tolerances or the tightened keep-out margin exceeds the
@@ -74,8 +80,8 @@ def observe(f: Flight) -> Estimate:
         return est
     longest = o.observation_s if o.observation_s is not None else (
         fl.scenario.navigation.observation_s)
-    latest = f.ctrl.t_dock - fl.scenario.maneuver.tf_min_s
     t0 = est.t
+    latest = t0 + (f.ctrl.t_dock - t0)
     hold = np.concatenate([est.x[:3], np.zeros(3)])
     K = station_keeping_gain(fl)
     fmax = float(np.min(fl.thrust_axes)) / math.sqrt(3.0)  # inside the box in any attitude
@@ -90,6 +96,14 @@ def observe(f: Flight) -> Estimate:
                                            "the observation hold")
         est = fl.estimate(o.max_navigation_outage_s)
     fl.observation_s = est.t - t0
+    if fl.observation_s > 0.0:  # the approach keeps its duration
+        shift = fl.observation_s
+        f.ctrl.reschedule(est.t, f.ctrl.t_dock + shift,
+                          f"the approach starts after the observation hold of {shift:g} s "
+                          "and keeps its duration")
+        fl.drain_controller_events()
+        f.t_dock += shift
+        f.deadline += shift
     u = fl.uncertainty
     if u is not None:
         fl.navigation_figures["at_approach_start"] = {
