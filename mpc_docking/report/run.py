@@ -11,7 +11,8 @@ facts; contents); 1 outcome and sequence of events (what J is made of, start-up 
 keep-out contact arcs, corridor, re-schedules, fallbacks, capture); 2 delta-v budget and
 constraint margins; 3 planned and flown (when a reference plan is given); 4.1 docking-point
 errors; 4.2 applied thrust and torque; 4.3 trajectory; 4.4 attitude; 5.1 constraint margins;
-5.2 slacks; 5.3 timing; appendix A.1 scenario parameters, A.2 run options, command-line
+5.2 slacks; 5.3 timing; 6 navigation (with the filter: estimate minus truth and the
+3-sigma envelope); appendix A.1 scenario parameters, A.2 run options, command-line
 options and solver settings, A.3 all checks.
 """
 
@@ -386,6 +387,44 @@ def _outcome_text(rec: RunRecord, events: list[Any]) -> str:
     return text
 
 
+def _navigation_page(b: ReportBuilder, rec: RunRecord) -> None:
+    """6: the filters' estimate minus truth inside their 3-sigma (mode ``filter``)."""
+    from mpc_docking.report.nav_figures import figure_navigation_errors
+
+    nav = rec.summary.navigation or {}
+    t = rec.column("t")
+    deg = 180.0 / np.pi
+    panels = [
+        ("rel. position [m]", rec.column("rho_err_est"), rec.column("rho_3sigma"),
+         ("x", "y", "z")),
+        ("target attitude [deg]", deg * rec.column("target_attitude_err_est"),
+         deg * rec.column("target_attitude_3sigma"), ("1", "2", "3")),
+        ("target rate [deg/s]", deg * rec.column("target_rate_err_est"),
+         deg * rec.column("target_rate_3sigma"), ("w1", "w2", "w3")),
+        ("log inertia ratio", rec.column("log_inertia_ratios_err_est"),
+         rec.column("log_inertia_ratios_3sigma"), ("ln J2/J1", "ln J3/J1")),
+    ]
+    obs = float(nav.get("observation_s", 0.0) or 0.0)
+    t0 = float(t[0]) if t.size else 0.0
+    fractions = []
+    for name in ("translation", "attitude"):
+        block = nav.get(f"nees_{name}")
+        if isinstance(block, dict) and block.get("fraction_inside") is not None:
+            fractions.append(f"{name} {100 * float(block['fraction_inside']):.0f} % inside "
+                             f"[{block['bounds'][0]:.3g}, {block['bounds'][1]:.3g}] "
+                             f"({block['dof']} dof, mean {float(block['mean']):.3g})")
+    b.figure_page("6 Navigation: estimate minus truth", figure_navigation_errors(
+        t, panels, t_approach_s=t0 + obs if obs > 0 else None),
+        "The filters' estimate minus the truth plant at each control step's start (black; "
+        "components as the paper's line styles) and the filter's own +-3-sigma (grey): "
+        "relative position (HCW Kalman filter, LVLH), the target's attitude (a small "
+        "rotation in target body axes), body rates and log inertia ratios (the target "
+        f"MEKF). The dotted line ends the observation hold ({obs:g} s). The axes show the "
+        "steady state (the first samples' prior sigmas may leave the view). NEES per "
+        "estimate against the chi-square 95 % bounds: " + ("; ".join(fractions) or "none")
+        + ".")
+
+
 def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> ReportBuilder:
     """All pages of the run report (figures built in the report style)."""
     s, sc = rec.summary, rec.scenario
@@ -426,6 +465,8 @@ def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> Re
                 _planned_page(b, rec)
             _docking_pages(b, rec)
             _controller_pages(b, rec)
+            if "nees_translation" in rec.log:
+                _navigation_page(b, rec)
         else:
             b.text_page("1 Figures", ["The log has no control steps: the run ended before "
                                       f"its first step ({s.status}: {s.reason or '—'})."])
