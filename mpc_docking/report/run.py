@@ -404,7 +404,8 @@ def _navigation_page(b: ReportBuilder, rec: RunRecord) -> None:
         ("log inertia ratio", rec.column("log_inertia_ratios_err_est"),
          rec.column("log_inertia_ratios_3sigma"), ("ln J2/J1", "ln J3/J1")),
     ]
-    obs = float(nav.get("observation_s", 0.0) or 0.0)
+    obs_value = nav.get("observation_s", 0.0)
+    obs = float(obs_value) if isinstance(obs_value, (int, float)) else 0.0
     t0 = float(t[0]) if t.size else 0.0
     fractions = []
     for name in ("translation", "attitude"):
