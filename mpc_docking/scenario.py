@@ -327,6 +327,19 @@ class Dispersions:
     """Uniform range of the failure time, s."""
     axis_failure_remaining: tuple[float, float] = (0.0, 0.0)
     """Uniform range of the fraction of thrust the failed axis keeps (0: lost)."""
+    prior_inertia_pct: float = 0.0
+    """Navigation mode ``filter``: each moment of the controller's prior inertia
+    (``[navigation] target_inertia_prior_kgm2``, else the nominal target's) times
+    ``1 + U(-p, p) / 100``, %."""
+    sensor_noise_scale: tuple[float, float] = (1.0, 1.0)
+    """Navigation mode ``filter``: uniform range of the factor on the sensor sigmas (pose,
+    star tracker, gyro noise and bias)."""
+    outage_probability: float = 0.0
+    """Navigation mode ``filter``: probability of one pose-measurement outage in a run."""
+    outage_start_s: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the outage's start, s."""
+    outage_duration_s: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the outage's length, s."""
 
 
 @dataclass(frozen=True)
@@ -668,7 +681,8 @@ def _outages(sec: _Section, key: str) -> tuple[tuple[float, float], ...]:
 
 DISPERSION_TRUNCATION = 3.0
 """Normal draws of ``[dispersions]`` are truncated at this many sigmas."""
-_DISPERSION_RANGES = ("navigation_scale", "axis_failure_window_s", "axis_failure_remaining")
+_DISPERSION_RANGES = ("navigation_scale", "axis_failure_window_s", "axis_failure_remaining",
+                      "sensor_noise_scale", "outage_start_s", "outage_duration_s")
 _DISPERSION_ATTITUDE = ("servicer_attitude_sigma_deg", "target_attitude_sigma_deg",
                         "target_rate_sigma_degps", "target_rate_scale_pct", "inertia_error_pct")
 
@@ -716,6 +730,14 @@ def _dispersions(sec: _Section, dof: int, servicer: Servicer, keepout: float,
                         f"the campaign's [dispersions] must fit the start: below "
                         f"{(rho0 - keepout) / (k * math.sqrt(3.0)):.3g} m, or no "
                         "[dispersions] table")
+    if not d.prior_inertia_pct < 100.0:
+        raise sec.error("prior_inertia_pct", d.prior_inertia_pct,
+                        "must be below 100 % (a draw would make a prior moment zero)")
+    if d.outage_probability > 1.0:
+        raise sec.error("outage_probability", d.outage_probability, "must be at most 1")
+    if d.sensor_noise_scale[1] > 0.0 and not d.sensor_noise_scale[0] > 0.0:
+        raise sec.error("sensor_noise_scale", list(d.sensor_noise_scale),
+                        "must be positive (the filters need positive sensor sigmas)")
     if d.axis_failure_probability > 1.0:
         raise sec.error("axis_failure_probability", d.axis_failure_probability,
                         "must be at most 1")

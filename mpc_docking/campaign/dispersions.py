@@ -98,7 +98,9 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
     ``target_inertia_{1,2,3}_kgm2``, ``servicer_inertia_{1,2,3}_kgm2``, ``mass_kg``,
     ``nav_scale``, ``nav_seed``, ``thrust_scale_{x,y,z}``, ``misalignment_deg``,
     ``failed_axis`` (0-based body axis, -1: none; messages count axes from 1),
-    ``failure_time_s``, ``failure_remaining`` (NaN: none).
+    ``failure_time_s``, ``failure_remaining`` (NaN: none); for navigation mode ``filter``
+    ``prior_inertia_{1,2,3}_kgm2`` (the controller's prior), ``sensor_scale`` (the factor on
+    the sensor sigmas), ``outage_start_s``, ``outage_duration_s`` (NaN: none).
     """
     d = scenario.dispersions or NO_DISPERSIONS
     rng = run_rng(seed, index)
@@ -126,6 +128,13 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
     fail_t = float(rng.uniform(*d.axis_failure_window_s))
     fail_left = float(rng.uniform(*d.axis_failure_remaining))
     failed = fail_u < d.axis_failure_probability
+    # navigation mode filter (drawn after the others: older campaigns' streams unchanged)
+    prior_u = rng.uniform(-1.0, 1.0, 3)
+    sensor_scale = float(rng.uniform(*d.sensor_noise_scale))
+    outage_u = float(rng.random())
+    outage_t = float(rng.uniform(*d.outage_start_s))
+    outage_len = float(rng.uniform(*d.outage_duration_s))
+    outage = outage_u < d.outage_probability and outage_len > 0.0
 
     s, t, nav = scenario.servicer, scenario.target, scenario.navigation
     servicer = replace(
@@ -156,6 +165,18 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
         velocity_sigma_mps=nav.velocity_sigma_mps * nav_scale,
         attitude_sigma_rad=nav.attitude_sigma_rad * nav_scale,
         rate_sigma_radps=nav.rate_sigma_radps * nav_scale)
+    prior_values: dict[str, float] = {}
+    if t.body is not None:
+        nominal = nav.target_inertia_prior_kgm2 or t.body.inertia_kgm2
+        prior = _vec3(np.asarray(nominal, dtype=float) * (1.0 + d.prior_inertia_pct / 100.0
+                                                          * prior_u))
+        navigation = replace(navigation, target_inertia_prior_kgm2=prior)
+        prior_values = {f"prior_inertia_{i + 1}_kgm2": prior[i] for i in range(3)}
+    navigation = replace(
+        navigation, **{name: getattr(nav, name) * sensor_scale for name in (
+            "pose_position_sigma_m", "pose_attitude_sigma_rad", "star_tracker_sigma_rad",
+            "gyro_noise_sigma_radps", "gyro_bias_sigma_radps")},
+        outages_s=nav.outages_s + (((outage_t, outage_t + outage_len),) if outage else ()))
     truth = replace(scenario, servicer=servicer, target=target, navigation=navigation)
     errors = ActuatorErrors(
         thrust_scale=_vec3(thrust_scale), misalignment_rotvec_rad=_vec3(rv_mis),
@@ -174,6 +195,10 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
         "failed_axis": fail_axis if failed else -1,
         "failure_time_s": fail_t if failed else math.nan,
         "failure_remaining": fail_left if failed else math.nan,
+        **prior_values,
+        "sensor_scale": sensor_scale,
+        "outage_start_s": outage_t if outage else math.nan,
+        "outage_duration_s": outage_len if outage else math.nan,
     }
     return RunDraw(index=index, scenario=truth, actuator_errors=errors,
                    navigation_noise=d.navigation_noise, values=values)

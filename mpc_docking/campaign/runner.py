@@ -68,9 +68,11 @@ _CONTROLLERS: OrderedDict[str, MpcController] = OrderedDict()
 
 def keepout_margin(scenario: Scenario) -> float:
     """The controller's keep-out margin for a campaign (as ``run_closed_loop``'s, for the
-    largest navigation sigma the dispersions can draw), m."""
+    largest navigation sigma the dispersions can draw; with the filter the base margin, its
+    covariance's k sigma added per step), m."""
     d = scenario.dispersions
-    if d is None or not d.navigation_noise:
+    if d is None or not d.navigation_noise or scenario.navigation.mode == "filter":
+        # the filter's margin follows its covariance (mpc_docking.sim.flight.navigation)
         return MODEL_KEEPOUT_MARGIN_M
     sigma = scenario.navigation.position_sigma_m * d.navigation_scale[1]
     return MODEL_KEEPOUT_MARGIN_M + 3.0 * sigma
@@ -102,10 +104,11 @@ def fly_draw(spec: CampaignSpec, index: int) -> tuple[RunDraw, int, RunResult | 
         # the initial guess starts from where the run starts (the SCP pins the estimate)
         est0 = Navigator(nominal.attitude_frame, None).estimate(plant.truth)
         ctrl.reset(scheduled_docking_time(nominal), est0)
+        filtered = nominal.navigation.mode == "filter"
         result = run_closed_loop(
             draw.scenario, t_dock=scheduled_docking_time(nominal), solver=spec.solver,
-            mode=spec.mode, navigation_noise=draw.navigation_noise, controller=ctrl,
-            plant=plant)
+            mode=spec.mode, navigation_noise=draw.navigation_noise and not filtered,
+            navigation="filter" if filtered else None, controller=ctrl, plant=plant)
     except Exception as exc:  # a run never crashes the campaign
         last = traceback.extract_tb(exc.__traceback__)[-1:]
         where = f" at {Path(last[0].filename).name}:{last[0].lineno}" if last else ""
@@ -121,6 +124,7 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
     for axis, value in zip(spec.grid, cell_values(spec, cell), strict=True):
         row[f"grid_{axis.name}"] = value
     row |= draw.values
+    row |= navigation_columns(result)
     if result is None:
         row |= {"status": "error", "reason": error}
         row |= {name: math.nan for name in SUMMARY_FIELDS}
@@ -141,6 +145,23 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
     row["cpu_time_s"] = cpu_s
     row["code"] = code_version()  # a resumed campaign may mix versions: each row says
     return row
+
+
+def navigation_columns(result: RunResult | None) -> dict[str, float]:
+    """The run's navigation figures as row columns (NaN without the filter):
+    ``observation_s`` and the NEES fractions inside the chi-square 95 % bounds."""
+    nav = result.summary.navigation if result is not None else {}
+    out = {"observation_s": math.nan, "nees_translation_inside": math.nan,
+           "nees_attitude_inside": math.nan}
+    if nav.get("mode") != "filter":
+        return out
+    obs = nav.get("observation_s")
+    out["observation_s"] = float(obs) if isinstance(obs, (int, float)) else math.nan
+    for name in ("translation", "attitude"):
+        block = nav.get(f"nees_{name}")
+        if isinstance(block, dict) and block.get("fraction_inside") is not None:
+            out[f"nees_{name}_inside"] = float(block["fraction_inside"])
+    return out
 
 
 def cell_values(spec: CampaignSpec, cell: int) -> list[float]:
