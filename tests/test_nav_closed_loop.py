@@ -231,3 +231,62 @@ def test_filter_needs_positive_sensor_sigmas_on_the_command_line(tmp_path: Path)
     rc, out, err = _main(["run", str(path), "--navigation", "filter"])
     assert rc == 2 and out == ""
     assert "pose_position_sigma_m = 0" in err and len(err.strip().splitlines()) == 1
+
+
+# ---- campaign dispersions ------------------------------------------------------------
+
+def _dispersed(**fields: Any) -> Scenario:
+    data = copy.deepcopy(RAW)
+    data["navigation"]["mode"] = "filter"
+    data["dispersions"].update(fields)
+    return scenario_from_dict(data, source=str(TUMBLING))
+
+
+def test_campaign_draws_the_prior_the_sensor_noise_and_an_outage() -> None:
+    """The filter's dispersions: each prior moment within +-20 % of the nominal, the sensor
+    sigmas scaled by one factor in [0.5, 2], an outage with its probability; drawn after the
+    older quantities, so their values are those of a campaign without them."""
+    from mpc_docking.campaign.dispersions import draw_run
+
+    plain = _dispersed()
+    sc = _dispersed(prior_inertia_pct=20.0, sensor_noise_scale=[0.5, 2.0],
+                    outage_probability=0.5, outage_start_s=[100.0, 200.0],
+                    outage_duration_s=[5.0, 10.0])
+    nominal = np.array([1000.0, 2000.0, 1000.0])
+    outages = 0
+    for i in range(40):
+        a, b = draw_run(plain, 7, i), draw_run(sc, 7, i)
+        assert {k: v for k, v in b.values.items() if k in a.values and k not in (
+            "prior_inertia_1_kgm2", "prior_inertia_2_kgm2", "prior_inertia_3_kgm2",
+            "sensor_scale", "outage_start_s", "outage_duration_s")} == pytest.approx(
+                {k: v for k, v in a.values.items() if k not in (
+                    "prior_inertia_1_kgm2", "prior_inertia_2_kgm2", "prior_inertia_3_kgm2",
+                    "sensor_scale", "outage_start_s", "outage_duration_s")}, nan_ok=True)
+        nav = b.scenario.navigation
+        prior = np.asarray(nav.target_inertia_prior_kgm2)
+        assert np.all(np.abs(prior / nominal - 1.0) <= 0.2)
+        scale = b.values["sensor_scale"]
+        assert 0.5 <= scale <= 2.0
+        assert nav.pose_position_sigma_m == pytest.approx(0.005 * scale)
+        assert nav.gyro_bias_sigma_radps == pytest.approx(1e-4 * scale)
+        if nav.outages_s:
+            outages += 1
+            (start, end), = nav.outages_s
+            assert 100.0 <= start <= 200.0 and 5.0 <= end - start <= 10.0
+        # without the fields: the prior is the nominal truth's, the sensors the scenario's
+        assert a.scenario.navigation.target_inertia_prior_kgm2 == tuple(nominal)
+        assert a.values["sensor_scale"] == 1.0 and not a.scenario.navigation.outages_s
+    assert 10 <= outages <= 30
+
+
+@pytest.mark.parametrize(("key", "value", "reason"), [
+    ("prior_inertia_pct", 100.0, "must be below 100 %"),
+    ("outage_probability", 1.5, "must be at most 1"),
+    ("sensor_noise_scale", [0.0, 2.0], "must be positive"),
+    ("outage_start_s", [20.0, 10.0], "0 <= lo <= hi"),
+])
+def test_bad_filter_dispersions(key: str, value: object, reason: str) -> None:
+    from mpc_docking.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=reason):
+        _dispersed(**{key: value})
