@@ -54,7 +54,14 @@ from mpc_docking.opt.solvers import (
     plan_solver,
     require_solver,
 )
-from mpc_docking.scenario import Scenario, load_scenario, n_intervals_problem, scenario_from_dict
+from mpc_docking.scenario import (
+    NAVIGATION_MODES,
+    NavigationMode,
+    Scenario,
+    load_scenario,
+    n_intervals_problem,
+    scenario_from_dict,
+)
 from mpc_docking.util.progress import ProgressCallback, ProgressEvent
 
 if TYPE_CHECKING:
@@ -290,6 +297,10 @@ class FlightSettings:
     ``tf_s``, else ``tf_max_s``)."""
     navigation_noise: bool = False
     """Fly on the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation."""
+    navigation: NavigationMode | None = None
+    """``truth``, ``noise`` or ``filter`` (seeded sensors, the Kalman filter and the target
+    MEKF; an observation hold, margins widened by the covariance); None: ``noise`` with
+    ``navigation_noise``, else the scenario's ``[navigation] mode``."""
     timeout_s: float = 60.0
     """Time after the docking time to give up, s."""
     corridor: CorridorSettings | None = None
@@ -305,6 +316,11 @@ class FlightSettings:
         _check_seconds("timeout_s", self.timeout_s)
         if self.corridor is not None and not isinstance(self.corridor, CorridorSettings):
             raise ValueError("corridor must be a CorridorSettings")
+        if self.navigation is not None and self.navigation not in NAVIGATION_MODES:
+            raise ValueError(f"navigation must be one of {', '.join(NAVIGATION_MODES)}, not "
+                             f"{self.navigation!r}")
+        if self.navigation_noise and self.navigation not in (None, "noise"):
+            raise ValueError(f"navigation_noise contradicts navigation={self.navigation!r}")
 
 
 # --------------------------------------------------------------------------------------
@@ -473,7 +489,8 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     """Fly the docking in closed loop: the MPC against the nonlinear truth plant.
 
     Keyword arguments are :class:`FlightSettings` fields (``solver``, ``mode``, ``tf_s``,
-    ``navigation_noise``, ``timeout_s``, ``corridor``, ``record_subproblems``).  With
+    ``navigation_noise``, ``navigation``, ``timeout_s``, ``corridor``,
+    ``record_subproblems``).  With
     ``plan``, the controller starts from that plan (shifted onto its horizon grid at the
     first step) instead of computing its own initial plan, and the docking is scheduled at
     the plan's tf unless ``tf_s`` is given.  ``progress`` receives one
@@ -501,7 +518,9 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
     if scenario.dof != 6:
         raise ValueError(f"fly() flies dof-6 dockings; {scenario.name!r} has dof "
                          f"{scenario.dof} (use `mpc-docking run` for a rendezvous)")
-    if cfg.navigation_noise and not scenario.navigation.has_noise:
+    nav_mode = cfg.navigation or ("noise" if cfg.navigation_noise else
+                                  scenario.navigation.mode)
+    if nav_mode == "noise" and not scenario.navigation.has_noise:
         raise ValueError(f"navigation_noise: {scenario.name!r} has no navigation noise (its "
                          "[navigation] sigmas are all 0 or absent)")
     t_dock = scheduled_docking_time(scenario, cfg.tf_s if cfg.tf_s is not None or plan is None
@@ -513,10 +532,11 @@ def fly(scenario: Scenario | str | Path, *, plan: PlanResult | None = None,
         # the controller run_closed_loop would build, started from the given plan
         controller = MpcController(scenario, t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
                                    keepout_margin_m=keepout_margin(
-                                       scenario, cfg.navigation_noise), corridor=cfg.corridor)
+                                       scenario, nav_mode == "noise"), corridor=cfg.corridor)
         controller.start_from(plan.t, plan.outcome.plan.trajectory)
     options = FlightOptions(t_dock=t_dock, solver=cfg.solver, mode=cfg.mode,
-                            navigation_noise=cfg.navigation_noise, timeout_s=cfg.timeout_s,
+                            navigation_noise=cfg.navigation_noise, navigation=cfg.navigation,
+                            timeout_s=cfg.timeout_s,
                             record_subproblems=cfg.record_subproblems, corridor=cfg.corridor)
     result = fly_flight(scenario, options, controller=controller, progress=progress)
     return FlightResult(result.summary, cfg, scenario, result, plan)
