@@ -97,10 +97,6 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
         plant.reset()
     nav_mode = navigation_mode(o, scenario)
     noise = nav_mode == "noise"
-    nav = FlightNavigation(
-        scenario, nav_mode, k_sigma=o.uncertainty_k_sigma,
-        truth_navigator=None if nav_mode == "filter" else Navigator(
-            scenario.attitude_frame, scenario.navigation if noise else None))
     nav_sigma = ((scenario.navigation.position_sigma_m, scenario.navigation.velocity_sigma_mps)
                  if noise else (0.0, 0.0))
     status: RunStatus = "timeout"
@@ -112,6 +108,10 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
     ctrl: MpcController | None = controller
     records: list[dict[str, FloatArray]] = []
     try:
+        nav = FlightNavigation(  # the filter's settings are checked here: an error run
+            scenario, nav_mode, k_sigma=o.uncertainty_k_sigma,
+            truth_navigator=None if nav_mode == "filter" else Navigator(
+                scenario.attitude_frame, scenario.navigation if noise else None))
         ctrl = controller or MpcController(
             scenario, t_dock=o.t_dock, solver=solver, mode=o.mode,
             keepout_margin_m=keepout_margin(scenario, noise), corridor=o.corridor)

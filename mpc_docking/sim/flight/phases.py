@@ -1,6 +1,8 @@
 """The phases of a docking flight and the rules that move it from one to the next.
 
-A flight (:func:`~mpc_docking.sim.flight.manager.fly`) is a sequence of phases::
+A flight (:func:`~mpc_docking.sim.flight.manager.fly`) is a sequence of phases (with
+``[navigation] mode = "filter"`` first an observation hold while the filter converges,
+:mod:`~mpc_docking.sim.flight.observation`, which may end ``not_dockable``)::
 
     initial plan --> approach --> final approach --> capture check --> docked / point_reached
          |              |              |                  |
