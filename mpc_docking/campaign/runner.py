@@ -149,10 +149,12 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
 
 def navigation_columns(result: RunResult | None) -> dict[str, float]:
     """The run's navigation figures as row columns (NaN without the filter):
-    ``observation_s`` and the NEES fractions inside the chi-square 95 % bounds."""
+    ``observation_s`` and the NEES fractions inside the chi-square 95 % bounds and below
+    their upper bound."""
     nav = result.summary.navigation if result is not None else {}
     out = {"observation_s": math.nan, "nees_translation_inside": math.nan,
-           "nees_attitude_inside": math.nan}
+           "nees_attitude_inside": math.nan, "nees_translation_below_upper": math.nan,
+           "nees_attitude_below_upper": math.nan}
     if nav.get("mode") != "filter":
         return out
     obs = nav.get("observation_s")
@@ -161,6 +163,7 @@ def navigation_columns(result: RunResult | None) -> dict[str, float]:
         block = nav.get(f"nees_{name}")
         if isinstance(block, dict) and block.get("fraction_inside") is not None:
             out[f"nees_{name}_inside"] = float(block["fraction_inside"])
+            out[f"nees_{name}_below_upper"] = float(block["fraction_below_upper"])
     return out
 
 
