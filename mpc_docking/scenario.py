@@ -251,7 +251,9 @@ class Navigation:
     target_inertia_prior_sigma: float = 0.2
     """Relative 1-sigma of each prior moment (0.2: 20 %)."""
     observation_s: float = 0.0
-    """Hold before the approach while the filter converges, s."""
+    """Hold before the approach while the filter converges (mode ``filter``), s; 0: until
+    the k-sigma capture figures are below a fraction of the capture tolerances
+    (:mod:`mpc_docking.sim.flight.observation`)."""
 
     @property
     def has_noise(self) -> bool:

@@ -74,12 +74,13 @@ class FlightOptions:
     """Mode ``filter``: the sigmas the keep-out and capture margins are widened by
     (:mod:`~mpc_docking.sim.flight.navigation`; 0 switches the tightening off)."""
     observation_s: float | None = None
-    """Mode ``filter``: the longest observation hold before the approach, s (None: the
-    scenario's ``[navigation] observation_s``); the hold ends earlier once the k-sigma
-    capture figures are below :attr:`observation_fraction` of the capture tolerances."""
+    """Mode ``filter``: the observation hold before the approach, s (None: the scenario's
+    ``[navigation] observation_s``); 0: the rule -- hold until the k-sigma capture figures
+    are below :attr:`observation_fraction` of the capture tolerances, at most one approach
+    (:mod:`~mpc_docking.sim.flight.observation`)."""
     observation_fraction: float = OBSERVATION_FRACTION
-    """Mode ``filter``: the fraction of the capture tolerances the k-sigma capture figures
-    must be below for the observation hold to end before ``observation_s``."""
+    """Mode ``filter`` with ``observation_s = 0``: the fraction of the capture tolerances
+    the k-sigma capture figures must be below for the observation hold to end."""
     timeout_s: float = 60.0
     """Time after ``t_dock`` to give up, s."""
     record_subproblems: bool = False
