@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 from mpc_docking.control.docking import MpcController
@@ -113,7 +114,7 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
             truth_navigator=None if nav_mode == "filter" else Navigator(
                 scenario.attitude_frame, scenario.navigation if noise else None))
         ctrl = controller or MpcController(
-            scenario, t_dock=o.t_dock, solver=solver, mode=o.mode,
+            _controller_scenario(scenario, nav), t_dock=o.t_dock, solver=solver, mode=o.mode,
             keepout_margin_m=keepout_margin(scenario, noise), corridor=o.corridor)
         mode = "synchronized" if ctrl.mode == "synchronized" else "point"
         ctrl.drain_events()  # a reused controller: not this run's
@@ -136,6 +137,17 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
                            f.t_capture if f is not None else None, mode, solver,
                            noise, t_dock, records,
                            f.record_step if f is not None else [], o.record_subproblems, wall0)
+
+
+def _controller_scenario(scenario: Scenario, nav: FlightNavigation) -> Scenario:
+    """The scenario the controller is built from: with the filter, the target's inertia is
+    the prior's (the controller never reads the truth's; its horizon is sized with it)."""
+    prior, body = nav.prior_inertia_kgm2, scenario.target.body
+    if prior is None or body is None:
+        return scenario
+    J = (float(prior[0]), float(prior[1]), float(prior[2]))
+    return replace(scenario, target=replace(scenario.target, body=replace(body,
+                                                                         inertia_kgm2=J)))
 
 
 def _on_a_control_instant(fl: FlightState, ctrl: MpcController, t_dock: float) -> float:
