@@ -251,7 +251,9 @@ class Navigation:
     target_inertia_prior_sigma: float = 0.2
     """Relative 1-sigma of each prior moment (0.2: 20 %)."""
     observation_s: float = 0.0
-    """Hold before the approach while the filter converges, s."""
+    """Hold before the approach while the filter converges (mode ``filter``), s; 0: until
+    the k-sigma capture figures are below a fraction of the capture tolerances
+    (:mod:`mpc_docking.sim.flight.observation`)."""
 
     @property
     def has_noise(self) -> bool:
@@ -327,6 +329,19 @@ class Dispersions:
     """Uniform range of the failure time, s."""
     axis_failure_remaining: tuple[float, float] = (0.0, 0.0)
     """Uniform range of the fraction of thrust the failed axis keeps (0: lost)."""
+    prior_inertia_pct: float = 0.0
+    """Navigation mode ``filter``: each moment of the controller's prior inertia
+    (``[navigation] target_inertia_prior_kgm2``, else the nominal target's) times
+    ``1 + U(-p, p) / 100``, %."""
+    sensor_noise_scale: tuple[float, float] = (1.0, 1.0)
+    """Navigation mode ``filter``: uniform range of the factor on the sensor sigmas (pose,
+    star tracker, gyro noise and bias)."""
+    outage_probability: float = 0.0
+    """Navigation mode ``filter``: probability of one pose-measurement outage in a run."""
+    outage_start_s: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the outage's start, s."""
+    outage_duration_s: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of the outage's length, s."""
     # the envelope: design draws that change the run's *nominal* (what the controller knows
     # and the truth starts from), drawn before the errors above
     # (:mod:`mpc_docking.campaign.design`); a range [0, 0] is off (the scenario's value)
@@ -633,7 +648,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
     )
 
 
-_NAVIGATION_SIGMAS = ("pose_position_sigma_m", "pose_attitude_sigma_rad",
+NAVIGATION_SIGMAS = ("pose_position_sigma_m", "pose_attitude_sigma_rad",
                       "star_tracker_sigma_rad", "gyro_noise_sigma_radps")
 """The sensor sigmas that must be positive in mode ``filter`` (a Kalman filter needs a
 positive measurement covariance; the gyro bias may be zero)."""
@@ -645,7 +660,7 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
     values: dict[str, Any] = {"seed": sec.integer("seed", d.seed, minimum=0)}
     values["mode"] = sec.string("mode", d.mode, choices=NAVIGATION_MODES)
     for name in ("position_sigma_m", "velocity_sigma_mps", "attitude_sigma_rad",
-                 "rate_sigma_radps", *_NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
+                 "rate_sigma_radps", *NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
                  "observation_s"):
         values[name] = sec.number(name, getattr(d, name), nonnegative=True)
     values["measurement_period_s"] = sec.number("measurement_period_s",
@@ -654,7 +669,7 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
         raise sec.error("measurement_period_s", values["measurement_period_s"],
                         "exceeds maneuver.tf_max_s")
     if values["mode"] == "filter":
-        for name in _NAVIGATION_SIGMAS:
+        for name in NAVIGATION_SIGMAS:
             if not values[name] > 0.0:
                 raise sec.error(name, values[name], "must be positive when mode = 'filter'")
     for name in ("pose_attitude_sigma_rad", "star_tracker_sigma_rad"):
@@ -702,6 +717,7 @@ def _outages(sec: _Section, key: str) -> tuple[tuple[float, float], ...]:
 DISPERSION_TRUNCATION = 3.0
 """Normal draws of ``[dispersions]`` are truncated at this many sigmas."""
 _DISPERSION_RANGES = ("navigation_scale", "axis_failure_window_s", "axis_failure_remaining",
+                      "sensor_noise_scale", "outage_start_s", "outage_duration_s",
                       "start_range_m", "start_off_axis_deg", "target_rate_degps",
                       "target_second_moments_kgm2", "max_thrust_N", "max_torque_Nm")
 TARGET_RATE_AXES = ("nominal", "principal", "any")
@@ -755,6 +771,14 @@ def _dispersions(sec: _Section, dof: int, servicer: Servicer, keepout: float,
                         f"the campaign's [dispersions] must fit the start: below "
                         f"{(rho0 - keepout) / (k * math.sqrt(3.0)):.3g} m, or no "
                         "[dispersions] table")
+    if not d.prior_inertia_pct < 100.0:
+        raise sec.error("prior_inertia_pct", d.prior_inertia_pct,
+                        "must be below 100 % (a draw would make a prior moment zero)")
+    if d.outage_probability > 1.0:
+        raise sec.error("outage_probability", d.outage_probability, "must be at most 1")
+    if d.sensor_noise_scale[1] > 0.0 and not d.sensor_noise_scale[0] > 0.0:
+        raise sec.error("sensor_noise_scale", list(d.sensor_noise_scale),
+                        "must be positive (the filters need positive sensor sigmas)")
     if d.axis_failure_probability > 1.0:
         raise sec.error("axis_failure_probability", d.axis_failure_probability,
                         "must be at most 1")

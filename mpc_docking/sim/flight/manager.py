@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 from mpc_docking.control.docking import MpcController
@@ -21,7 +22,9 @@ from mpc_docking.opt.threads import single_blas_thread
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.dockability import control_instant
 from mpc_docking.sim.flight.assemble import assemble_result
-from mpc_docking.sim.flight.options import FlightOptions, keepout_margin
+from mpc_docking.sim.flight.navigation import FlightNavigation
+from mpc_docking.sim.flight.observation import observe
+from mpc_docking.sim.flight.options import FlightOptions, keepout_margin, navigation_mode
 from mpc_docking.sim.flight.phases import (
     Flight,
     Outcome,
@@ -93,9 +96,10 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
         plant = make_plant(scenario, scenario.simulation.plant)
     else:
         plant.reset()
-    nav = Navigator(scenario.attitude_frame, scenario.navigation if o.navigation_noise else None)
+    nav_mode = navigation_mode(o, scenario)
+    noise = nav_mode == "noise"
     nav_sigma = ((scenario.navigation.position_sigma_m, scenario.navigation.velocity_sigma_mps)
-                 if o.navigation_noise else (0.0, 0.0))
+                 if noise else (0.0, 0.0))
     status: RunStatus = "timeout"
     reason = ""
     mode: str = o.mode
@@ -105,12 +109,16 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
     ctrl: MpcController | None = controller
     records: list[dict[str, FloatArray]] = []
     try:
+        nav = FlightNavigation(  # the filter's settings are checked here: an error run
+            scenario, nav_mode, k_sigma=o.uncertainty_k_sigma,
+            truth_navigator=None if nav_mode == "filter" else Navigator(
+                scenario.attitude_frame, scenario.navigation if noise else None))
         ctrl = controller or MpcController(
-            scenario, t_dock=o.t_dock, solver=solver, mode=o.mode,
-            keepout_margin_m=keepout_margin(scenario, o.navigation_noise), corridor=o.corridor)
+            _controller_scenario(scenario, nav), t_dock=o.t_dock, solver=solver, mode=o.mode,
+            keepout_margin_m=keepout_margin(scenario, noise), corridor=o.corridor)
         mode = "synchronized" if ctrl.mode == "synchronized" else "point"
         ctrl.drain_events()  # a reused controller: not this run's
-        fl = FlightState(scenario, plant, nav, ctrl, mode, o.navigation_noise,
+        fl = FlightState(scenario, plant, nav, ctrl, mode, noise,
                          o.thrust_fault_fraction)
         t_dock = _on_a_control_instant(fl, ctrl, o.t_dock)
         if o.record_subproblems:
@@ -127,8 +135,19 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
         status, reason = "error", f"{type(exc).__name__}: {exc}"
     return assemble_result(scenario, fl, ctrl, plant, status, reason,
                            f.t_capture if f is not None else None, mode, solver,
-                           o.navigation_noise, t_dock, records,
+                           noise, t_dock, records,
                            f.record_step if f is not None else [], o.record_subproblems, wall0)
+
+
+def _controller_scenario(scenario: Scenario, nav: FlightNavigation) -> Scenario:
+    """The scenario the controller is built from: with the filter, the target's inertia is
+    the prior's (the controller never reads the truth's; its horizon is sized with it)."""
+    prior, body = nav.prior_inertia_kgm2, scenario.target.body
+    if prior is None or body is None:
+        return scenario
+    J = (float(prior[0]), float(prior[1]), float(prior[2]))
+    return replace(scenario, target=replace(scenario.target, body=replace(body,
+                                                                         inertia_kgm2=J)))
 
 
 def _on_a_control_instant(fl: FlightState, ctrl: MpcController, t_dock: float) -> float:
@@ -154,7 +173,7 @@ def _fly_phases(f: Flight) -> Outcome:
     reason = ""
     hold_after: Outcome | None = None
     try:
-        est = initial_plan(f)
+        est = initial_plan(f, observe(f))
         first = True
         while plant.truth.t < f.deadline:
             if not first:

@@ -1,6 +1,8 @@
 """The phases of a docking flight and the rules that move it from one to the next.
 
-A flight (:func:`~mpc_docking.sim.flight.manager.fly`) is a sequence of phases::
+A flight (:func:`~mpc_docking.sim.flight.manager.fly`) is a sequence of phases (with
+``[navigation] mode = "filter"`` first an observation hold while the filter converges,
+:mod:`~mpc_docking.sim.flight.observation`, which may end ``not_dockable``)::
 
     initial plan --> approach --> final approach --> capture check --> docked / point_reached
          |              |              |                  |
@@ -120,12 +122,13 @@ def plan_detail(ctrl: MpcController) -> str:
 # initial plan and reschedule
 
 
-def initial_plan(f: Flight) -> Estimate:
-    """The first phase: estimate, necessary conditions, the initial plan (or the next window
-    when it fails); returns the estimate the first control step flies from.  Raises
-    :class:`FlightAbort` (not_dockable, safe_hold)."""
+def initial_plan(f: Flight, est: Estimate | None = None) -> Estimate:
+    """The first phase: estimate (``est``, else navigation's), necessary conditions, the
+    initial plan (or the next window when it fails); returns the estimate the first control
+    step flies from.  Raises :class:`FlightAbort` (not_dockable, safe_hold)."""
     fl, ctrl = f.state, f.ctrl
-    est = fl.estimate(f.options.max_navigation_outage_s)
+    if est is None:
+        est = fl.estimate(f.options.max_navigation_outage_s)
     fl.dockability = dockability_figures(est, ctrl, ctrl.t_dock)
     verdict = f.not_dockable(est, ctrl.t_dock)
     if verdict:
