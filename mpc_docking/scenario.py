@@ -104,6 +104,11 @@ class Orbit:
     """GM of the central body, m^3/s^2 (Michael et al.: 398e12)."""
     j2: bool = False
     """Add Earth's J2 to the truth plant's gravity (prediction models stay HCW)."""
+    gravity_gradient: bool = True
+    """Apply the gravity-gradient torque ``3 mu / |r|^5 r_b x (J r_b)`` to both bodies in the
+    truth plants (native and Basilisk).  The controller's models stay torque-free (the
+    target's predicted tumble is Euler's torque-free motion): the torque is a disturbance
+    the receding horizon corrects (docs/theory.md gives its size and its measured cost)."""
 
     @property
     def mean_motion_radps(self) -> float:
@@ -527,6 +532,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         semi_major_axis_m=osec.number("semi_major_axis_m", positive=True),
         gravitational_parameter_m3ps2=osec.number("gravitational_parameter_m3ps2", positive=True),
         j2=osec.boolean("j2", False),
+        gravity_gradient=osec.boolean("gravity_gradient", True),
     )
     osec.finish()
     with np.errstate(all="ignore"):

@@ -30,7 +30,8 @@ def scenario_summary(scn: Scenario) -> str:
         f"scenario      {scn.name}" + (f"  ({scn.source})" if scn.source else ""),
         f"model         dof {scn.dof}, attitude_frame {scn.attitude_frame}",
         f"orbit         a = {scn.orbit.semi_major_axis_m:.9g} m, n = {n:.6e} rad/s "
-        f"(period {2.0 * math.pi / n / 60.0:.2f} min)" + (", J2 in truth" if scn.orbit.j2 else ""),
+        f"(period {2.0 * math.pi / n / 60.0:.2f} min)" + (", J2 in truth" if scn.orbit.j2 else "")
+        + (", gravity gradient in truth" if scn.orbit.gravity_gradient else ""),
         f"servicer      M = {s.mass_kg:.6g} kg, thrust <= {s.max_thrust_N:.6g} N per {axes} axis"
         f"{torque}",
         f"start         rho0 = {_fmt_vec(s.position_lvlh_m)} m "

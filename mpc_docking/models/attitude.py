@@ -307,6 +307,28 @@ def kinetic_energy(w: ArrayLike, inertia: ArrayLike) -> FloatArray:
     return result
 
 
+def gravity_gradient_torque(r_body: ArrayLike, inertia: ArrayLike, mu: float) -> FloatArray:
+    """Gravity-gradient torque on a rigid body about its centre of mass, body axes, N m.
+
+    ``T = 3 mu / |r|^5 r_b x (J r_b)`` (Hughes, *Spacecraft Attitude Dynamics*, 1986,
+    Sec. 8.2; Wie, *Space Vehicle Dynamics and Control*, Eq. 6.39), the first term of the
+    expansion of a point-mass field about the CoM in the body's size over ``|r|``.
+
+    Parameters
+    ----------
+    r_body : array_like, shape (..., 3)
+        Position of the body's CoM from the attracting centre, in body axes, m.
+    inertia : array_like, shape (3,)
+        Principal moments of inertia ``[J1, J2, J3]``, kg m^2.
+    mu : float
+        Gravitational parameter, m^3/s^2.
+    """
+    r = np.asarray(r_body, dtype=float)
+    rn = np.linalg.norm(r, axis=-1, keepdims=True)
+    result: FloatArray = 3.0 * mu / rn**5 * cross(r, np.asarray(inertia, dtype=float) * r)
+    return result
+
+
 def angular_momentum_reference(x_att: ArrayLike, inertia: ArrayLike) -> FloatArray:
     """Angular momentum ``R(q) J w`` in the reference frame, kg m^2/s (shape (..., 3))."""
     x_att = np.asarray(x_att, dtype=float)

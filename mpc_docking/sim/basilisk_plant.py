@@ -11,8 +11,11 @@ astrodynamics framework Basilisk (``bsk``, AVS Lab) instead of our own equations
   is needed for a zonal term);
 * an ``extForceTorque`` effector on the servicer whose ``extForce_B`` and
   ``extTorquePntB_B`` are set each control period to the clipped body force and torque and
-  held (the force turns with the servicer, as in the native plant); the target is
-  torque-free;
+  held (the force turns with the servicer, as in the native plant);
+* with ``gravity_gradient`` (a scenario's ``[orbit] gravity_gradient``, on by default) a
+  ``GravityGradientEffector`` on each hub, attached to Earth by its planet name
+  (``addPlanetName``): the torque ``3 mu / |r|^5 r_B x ([I] r_B)`` of the native plant;
+  otherwise the target is torque-free;
 * Basilisk's fixed-step RK4 (``svIntegratorRK4``) at ``integration_step_s``, stepped with
   ``ConfigureStopTime`` / ``ExecuteSimulation`` to the end of every control period.
 
@@ -99,6 +102,7 @@ def _basilisk() -> dict[str, Any]:
     """Basilisk's modules (imported on first use: ~1-2 s), or a clear error."""
     try:
         from Basilisk.simulation import (
+            GravityGradientEffector,
             extForceTorque,
             gravityEffector,
             spacecraft,
@@ -110,7 +114,8 @@ def _basilisk() -> dict[str, Any]:
             "the Basilisk plant needs Basilisk: pip install --no-deps 'bsk==2.12.1' && pip "
             "install pooch requests colorama tqdm (README, Basilisk as the truth plant); "
             f"import failed: {exc}") from exc
-    return dict(extForceTorque=extForceTorque, gravityEffector=gravityEffector,
+    return dict(GravityGradientEffector=GravityGradientEffector,
+                extForceTorque=extForceTorque, gravityEffector=gravityEffector,
                 spacecraft=spacecraft, svIntegrators=svIntegrators,
                 SimulationBaseClass=SimulationBaseClass, simIncludeGravBody=simIncludeGravBody)
 
@@ -316,6 +321,16 @@ class BasiliskPlant:
             grav.addBodiesTo(sc)
             sim.AddModelToTask("plant", sc)
             out[key], out[f"integrator_{key}"] = sc, integrator
+            if p.gravity_gradient:
+                # Basilisk's torque 3 mu / |r|^5 r_B x ([I] r_B) on the hub, r_B from the
+                # planet's centre (its state "<planetName>.r_PN_N", zero for the central
+                # body) to the spacecraft's CoM, in body axes
+                gg = b["GravityGradientEffector"].GravityGradientEffector()
+                gg.ModelTag = f"{key}_gravity_gradient"
+                gg.addPlanetName(earth.planetName)
+                sc.addDynamicEffector(gg)
+                sim.AddModelToTask("plant", gg)
+                out[f"gg_{key}"] = gg
         ext = b["extForceTorque"].ExtForceTorque()
         ext.ModelTag = "servicer_actuators"
         out["servicer"].addDynamicEffector(ext)

@@ -204,6 +204,10 @@ class PlantParameters:
     """Keep-out distance between the CoMs, ``|rho| >= r_S + r_T``, m."""
     j2: bool = False
     """Add Earth's J2 to the gravity of both spacecraft."""
+    gravity_gradient: bool = False
+    """Apply the gravity-gradient torque to both bodies (a scenario's ``[orbit]
+    gravity_gradient``, on by default there; off here so that a plant built by hand is
+    torque-free unless asked)."""
     attitude_held_in_lvlh: bool = False
     """Servicer attitude ideally held in LVLH (dof-3 mode, see the module docstring)."""
     actuator_errors: ActuatorErrors = field(default_factory=ActuatorErrors)

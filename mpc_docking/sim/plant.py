@@ -60,7 +60,7 @@ from mpc_docking.sim.orbit import (
     lvlh_basis,
     relative_from_difference,
 )
-from mpc_docking.sim.truth_kernel import attitude_py, gravity_py, truth_rhs
+from mpc_docking.sim.truth_kernel import attitude_py, gravity_gradient_py, gravity_py, truth_rhs
 
 FloatArray = NDArray[np.float64]
 
@@ -245,6 +245,7 @@ def plant_parameters_from_scenario(scenario: Scenario) -> PlantParameters:
         max_thrust_N=s.max_thrust_N,
         keepout_radius_m=scenario.keepout_radius_m,
         j2=scenario.orbit.j2,
+        gravity_gradient=scenario.orbit.gravity_gradient,
     )
     if scenario.dof == 3 or s.body is None or t.body is None:
         return PlantParameters(
@@ -439,12 +440,14 @@ class _TruthRhs:
 
     def __init__(self, p: PlantParameters, f_body: FloatArray, m_body: FloatArray) -> None:
         self.mu, self.j2, self.held = p.mu_m3ps2, p.j2, p.attitude_held_in_lvlh
+        self.gg = p.gravity_gradient
         self.J_t, self.J_s = p.inertia_target_kgm2, p.inertia_servicer_kgm2
         self.a_body = f_body / p.mass_kg
         self.m_body = m_body
         self.k_j2 = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 if self.j2 else 0.0
         self._constants = np.ascontiguousarray(np.r_[
-            self.mu, self.k_j2, self.J_t, self.J_s, self.a_body, m_body], dtype=np.float64)
+            self.mu, self.k_j2, self.J_t, self.J_s, self.a_body, m_body, float(self.gg)],
+            dtype=np.float64)
 
     def __call__(self, _t: float, y: FloatArray) -> FloatArray:
         """``y_dot``: the compiled :func:`~mpc_docking.sim.truth_kernel.truth_rhs` (the
@@ -466,5 +469,8 @@ class _TruthRhs:
         out = np.zeros(26)
         out[0:3], out[3:6], out[13:16], out[16:19] = v_t, g_t, dv, g_s - g_t + a_thrust
         J1, J2, J3 = self.J_t
-        attitude_py(y, 6, J1, J2, J3, 0.0, 0.0, 0.0, out)
+        qi, qj, qk, ql = (float(c) for c in y[9:13])
+        m1, m2, m3 = (gravity_gradient_py(x, y_, z, qi, qj, qk, ql, J1, J2, J3, self.mu)
+                      if self.gg else (0.0, 0.0, 0.0))
+        attitude_py(y, 6, J1, J2, J3, m1, m2, m3, out)
         return out

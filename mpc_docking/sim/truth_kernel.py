@@ -8,7 +8,10 @@ operations are written here as scalar code and compiled once per machine (``cach
 The equations (:class:`~mpc_docking.sim.plant._TruthRhs`): point-mass gravity with the
 optional J2 term for both spacecraft (the servicer's as an ECI offset from the target),
 the servicer's body-frame thrust acceleration rotated by its unit quaternion, and both
-attitudes' Euler equations with ``q_dot = 0.5 Omega(w) q`` (scalar-last).
+attitudes' Euler equations with ``q_dot = 0.5 Omega(w) q`` (scalar-last), each body under
+the gravity-gradient torque of its own position when the flag is set
+(``T = 3 mu / |r|^5 r_b x (J r_b)``, ``r_b = R(q)^T r`` the body's ECI position in its
+axes: :func:`mpc_docking.models.attitude.gravity_gradient_torque`).
 tests/test_kernels.py holds them against the vector formulas of :mod:`mpc_docking.sim.orbit`
 and :mod:`mpc_docking.models.attitude`.
 """
@@ -26,10 +29,10 @@ FloatArray = NDArray[np.float64]
 
 _jit = numba.njit(cache=True, nogil=True)
 
-CONSTANTS = 14
+CONSTANTS = 15
 """Length of the constants vector: ``mu``, the J2 coefficient ``1.5 J2 mu R_E^2`` (0 without
 J2), the target's and the servicer's principal inertias, the servicer's body-frame thrust
-acceleration and torque (held over the step)."""
+acceleration and torque (held over the step), the gravity-gradient flag (1 on, 0 off)."""
 
 
 def _gravity_py(x: float, y: float, z: float, mu: float,
@@ -72,6 +75,32 @@ attitude_py = _attitude_py
 """The uncompiled attitude equations, for the plant's held-attitude right-hand side."""
 
 
+def _gravity_gradient_py(x: float, y: float, z: float, qi: float, qj: float, qk: float,
+                         ql: float, J1: float, J2: float, J3: float,
+                         mu: float) -> tuple[float, float, float]:
+    """Gravity-gradient torque in body axes, N m, on a rigid body of principal inertias
+    ``(J1, J2, J3)`` (kg m^2) at the ECI position ``(x, y, z)`` (m) with attitude ``q``
+    (body -> ECI, scalar last; normalized here)::
+
+        T = 3 mu / |r|^5  r_b x (J r_b),   r_b = R(q)^T r
+    """
+    n = np.sqrt(qi * qi + qj * qj + qk * qk + ql * ql)
+    # the conjugate rotation (ECI -> body): u = -[qi, qj, qk]
+    ui, uj, uk, s = -qi / n, -qj / n, -qk / n, ql / n
+    c1, c2, c3 = uj * z - uk * y, uk * x - ui * z, ui * y - uj * x
+    b1 = x + 2.0 * (s * c1 + uj * c3 - uk * c2)
+    b2 = y + 2.0 * (s * c2 + uk * c1 - ui * c3)
+    b3 = z + 2.0 * (s * c3 + ui * c2 - uj * c1)
+    r2 = x * x + y * y + z * z
+    k = 3.0 * mu / (r2 * r2 * np.sqrt(r2))
+    return (k * (J3 - J2) * b2 * b3, k * (J1 - J3) * b3 * b1, k * (J2 - J1) * b1 * b2)
+
+
+_gravity_gradient = _jit(_gravity_gradient_py)
+gravity_gradient_py = _gravity_gradient_py
+"""The uncompiled gravity-gradient torque, for the plant's held-attitude right-hand side."""
+
+
 def _truth_rhs_py(y: FloatArray, c: FloatArray) -> FloatArray:
     """``y_dot`` of ``y = [r_T, v_T, x_att_T, dr, dv, x_att_S]`` with the constants ``c``
     (:data:`CONSTANTS`)."""
@@ -91,10 +120,16 @@ def _truth_rhs_py(y: FloatArray, c: FloatArray) -> FloatArray:
     a3 = v3 + 2.0 * (ql * c3 + qi * c2 - qj * c1)
     out[0], out[1], out[2] = y[3], y[4], y[5]
     out[3], out[4], out[5] = gx, gy, gz
-    _attitude(y, 6, c[2], c[3], c[4], 0.0, 0.0, 0.0, out)
+    tt1, tt2, tt3, ts1, ts2, ts3 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if c[14] != 0.0:
+        tt1, tt2, tt3 = _gravity_gradient(y[0], y[1], y[2], y[9], y[10], y[11], y[12],
+                                          c[2], c[3], c[4], mu)
+        ts1, ts2, ts3 = _gravity_gradient(y[0] + y[13], y[1] + y[14], y[2] + y[15],
+                                          qi, qj, qk, ql, c[5], c[6], c[7], mu)
+    _attitude(y, 6, c[2], c[3], c[4], tt1, tt2, tt3, out)
     out[13], out[14], out[15] = y[16], y[17], y[18]
     out[16], out[17], out[18] = sx - gx + a1, sy - gy + a2, sz - gz + a3
-    _attitude(y, 19, c[5], c[6], c[7], c[11], c[12], c[13], out)
+    _attitude(y, 19, c[5], c[6], c[7], c[11] + ts1, c[12] + ts2, c[13] + ts3, out)
     return out
 
 
