@@ -61,9 +61,13 @@ def test_initial_truth_is_the_native_one(short: Scenario) -> None:
     np.testing.assert_array_equal(b.lvlh_from_eci, a.lvlh_from_eci)
 
 
-@pytest.mark.parametrize("j2", [False, True])
-def test_same_commands_agree_over_the_whole_maneuver(short: Scenario, j2: bool) -> None:
-    sc = replace(short, orbit=replace(short.orbit, j2=j2))
+@pytest.mark.parametrize("j2, gravity_gradient", [(False, False), (False, True), (True, True)])
+def test_same_commands_agree_over_the_whole_maneuver(short: Scenario, j2: bool,
+                                                      gravity_gradient: bool) -> None:
+    """With the gravity gradient on, Basilisk's GravityGradientEffector on both hubs against
+    the native kernel's torque: the same derived tolerances (the torque adds no time scale
+    faster than the tumble: its libration frequency is ~n)."""
+    sc = replace(short, orbit=replace(short.orbit, j2=j2, gravity_gradient=gravity_gradient))
     n = int(sc.maneuver.tf_max_s / sc.mpc.control_period_s)
     f, m = _commands(sc, n, seed=1)
     _assert_within(compare_open_loop(sc, f, m, sc.mpc.control_period_s))
@@ -106,6 +110,25 @@ def test_a_model_difference_does_not_fit_the_tolerance(short: Scenario) -> None:
     assert diff > same.tolerances.position_m
     assert diff > 100.0 * same.estimated.position_m
     assert diff > 1e3 * same.position_m
+
+
+def test_a_missing_gravity_gradient_does_not_fit_the_tolerance(short: Scenario) -> None:
+    """The gravity gradient in the native plant only: the target's rates differ by
+    7.5e-5 rad/s after 200 s (torque ~1e-3 N m on ~1000 kg m^2), 9000 times the worst-case rate
+    bound (8e-9) and 5e7 times the estimated tolerance: the cross-validation sees the torque."""
+    n = int(short.maneuver.tf_max_s / short.mpc.control_period_s)
+    f, m = _commands(short, n, seed=3)
+    on = replace(short, orbit=replace(short.orbit, gravity_gradient=True))
+    off = replace(short, orbit=replace(short.orbit, gravity_gradient=False))
+    nat, bsk = make_plant(on, "native"), make_plant(off, "basilisk")
+    for fk, mk in zip(f, m, strict=True):
+        a = nat.step(fk, mk, 4.0).truth
+        b = bsk.step(fk, mk, 4.0).truth
+    same = compare_open_loop(on, f, m, 4.0)
+    assert same.within and same.estimated is not None
+    diff = float(np.linalg.norm(a.x_att_target[:3] - b.x_att_target[:3]))
+    assert diff > same.tolerances.rate_radps
+    assert diff > 1e6 * same.estimated.rate_radps
 
 
 def test_actuator_clipping_and_applied_values(short: Scenario) -> None:

@@ -24,6 +24,7 @@ from mpc_docking.models.attitude import (
     attitude_rhs,
     cross,
     cross3,
+    gravity_gradient_torque,
     rotate_jacobian,
     rotate_transpose_jacobian,
     rotation_matrix,
@@ -174,8 +175,8 @@ def test_cross_is_numpy_cross_to_the_bit(seed: int, scale: float,
     assert np.array_equal(cross(single, a), np.cross(single, a))
 
 
-@given(seed=st.integers(0, 2**32 - 1), j2=st.booleans())
-def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None:
+@given(seed=st.integers(0, 2**32 - 1), j2=st.booleans(), gg=st.booleans())
+def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool, gg: bool) -> None:
     rng = np.random.default_rng(seed)
     mu = 3.986004418e14
     Jt, Js = rng.uniform(500.0, 3000.0, 3), rng.uniform(500.0, 3000.0, 3)
@@ -183,7 +184,8 @@ def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None
         mu_m3ps2=mu, mass_kg=500.0, inertia_servicer_kgm2=tuple(Js.tolist()),
         inertia_target_kgm2=tuple(Jt.tolist()), max_thrust_N=1.0, max_torque_Nm=1.0,
         docking_point_servicer_body_m=(1.0, 0.0, 0.0),
-        docking_point_target_body_m=(-1.0, 0.0, 0.0), keepout_radius_m=2.0, j2=j2)
+        docking_point_target_body_m=(-1.0, 0.0, 0.0), keepout_radius_m=2.0, j2=j2,
+        gravity_gradient=gg)
     f_body, m_body = rng.normal(size=3), 0.1 * rng.normal(size=3)
     y = rng.normal(size=26)
     y[0:3] = 7e6 * y[0:3] / np.linalg.norm(y[0:3])
@@ -193,9 +195,15 @@ def test_truth_plant_rhs_equals_the_vector_formulas(seed: int, j2: bool) -> None
     g_t = gravity_acceleration_eci(y[0:3], mu, j2=j2)
     g_s = gravity_acceleration_eci(y[0:3] + y[13:16], mu, j2=j2)
     q_s = y[22:26] / np.linalg.norm(y[22:26])
+    q_t = y[9:13] / np.linalg.norm(y[9:13])
+    gg_t, gg_s = np.zeros(3), np.zeros(3)
+    if gg:  # each body at its own ECI position, in its own axes
+        gg_t = gravity_gradient_torque(rotation_matrix(q_t).T @ y[0:3], Jt, mu)
+        gg_s = gravity_gradient_torque(rotation_matrix(q_s).T @ (y[0:3] + y[13:16]), Js, mu)
     expected = np.concatenate([
-        y[3:6], g_t, attitude_rhs(y[6:13], Jt), y[16:19],
-        g_s - g_t + rotation_matrix(q_s) @ f_body / p.mass_kg, attitude_rhs(y[19:26], Js, m_body)])
+        y[3:6], g_t, attitude_rhs(y[6:13], Jt, gg_t), y[16:19],
+        g_s - g_t + rotation_matrix(q_s) @ f_body / p.mass_kg,
+        attitude_rhs(y[19:26], Js, m_body + gg_s)])
     out = _TruthRhs(p, f_body, m_body)(0.0, y)
     for block in (slice(0, 6), slice(6, 13), slice(13, 16), slice(19, 26)):
         _close(out[block], expected[block])

@@ -59,7 +59,11 @@ ZERO3 = np.zeros(3)
 
 @pytest.fixture(scope="module")
 def tumbling() -> Scenario:
-    return load_scenario(SCENARIOS / "tumbling_target.toml")
+    """The default scenario with the gravity gradient off: the references of this file are
+    torque-free (rigid-body invariants, Euler's equations, HCW); the torque has its own tests
+    (tests/test_gravity_gradient.py)."""
+    scn = load_scenario(SCENARIOS / "tumbling_target.toml")
+    return dataclasses.replace(scn, orbit=dataclasses.replace(scn.orbit, gravity_gradient=False))
 
 
 @pytest.fixture(scope="module")

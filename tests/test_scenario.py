@@ -209,6 +209,8 @@ def _case_id(value: object) -> str:
         (("orbit", "gravitational_parameter_m3ps2"), -1.0, "orbit.gravitational_parameter_m3ps2",
          "must be positive"),
         (("orbit", "j2"), 1, "orbit.j2", "must be true or false"),
+        (("orbit", "gravity_gradient"), "on", "orbit.gravity_gradient", "must be true or false"),
+        (("orbit", "gravity_gradient"), 0, "orbit.gravity_gradient", "must be true or false"),
         (("dof",), 4, "dof", "must be 3 (rendezvous) or 6 (docking)"),
         (("attitude_frame",), "eci", "attitude_frame", "must be one of inertial, lvlh"),
         (("mpc", "control_period_s"), 0.0, "mpc.control_period_s", "must be positive"),
@@ -255,10 +257,18 @@ def test_optional_sections_default() -> None:
     for key in ("mpc", "navigation", "capture", "description", "attitude_frame"):
         del data[key]
     del data["orbit"]["j2"]
+    data["orbit"].pop("gravity_gradient", None)
     scn = scenario_from_dict(data)
     assert scn.mpc == MpcSettings() and scn.navigation == Navigation()
     assert scn.capture == Capture() and scn.attitude_frame == "inertial"
     assert scn.orbit.j2 is False and scn.description == ""
+    # the gravity gradient is on unless a scenario turns it off, and reaches the plant
+    assert scn.orbit.gravity_gradient is True
+    from mpc_docking.sim.plant import plant_parameters_from_scenario
+    assert plant_parameters_from_scenario(scn).gravity_gradient is True
+    off = copy.deepcopy(data)
+    off["orbit"]["gravity_gradient"] = False
+    assert plant_parameters_from_scenario(scenario_from_dict(off)).gravity_gradient is False
 
 
 def test_quaternion_within_tolerance_is_normalized() -> None:
@@ -430,7 +440,7 @@ junk = st.recursive(
     max_leaves=6,
 )
 STRING_FIELDS = {"name", "description"}
-BOOL_FIELDS = {"j2"}
+BOOL_FIELDS = {"j2", "gravity_gradient"}
 CHOICES = {"cost": {"bolza", "fuel", "fuel_l1", "energy", "time_fuel"},
            "attitude_frame": {"inertial", "lvlh"}}
 JUNK_CASES = [(name, path) for name in ("michael2013_tumbling", "bevilacqua2008_case1")
