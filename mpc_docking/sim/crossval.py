@@ -11,9 +11,16 @@ Two checks, both through the :class:`~mpc_docking.sim.interface.Plant` seam only
   status, capture figures and wall times of both.
 
 The plants model the same physics (two-body gravity or degree-2 zonal J2 with the same
-``mu``, ``J2`` and ``R_E``; rigid hubs with the same inertias; the same zero-order-hold,
-body-fixed, per-axis-clipped actuators), so their differences are integration and round-off
-errors only; :func:`agreement_tolerances` bounds them.
+``mu``, ``J2`` and ``R_E``; rigid hubs with the same inertias; the gravity-gradient torque on
+both bodies when the scenario has it, native kernel against Basilisk's
+``GravityGradientEffector``; the same zero-order-hold, body-fixed, per-axis-clipped
+actuators), so their differences are integration and round-off errors only;
+:func:`agreement_tolerances` bounds them.  The torque adds no faster time scale (the
+libration it drives has a frequency of order the mean motion ``n``, which the bounds
+already take as ``lambda >= n``) and perturbs the rates by ``|T| / J ~ 1e-6 rad/s^2``, far
+below the tumble's gyroscopic terms: the same bounds hold with it on
+(tests/test_basilisk.py flies both settings, and a torque left out of one plant is
+outside them).
 """
 
 from __future__ import annotations

@@ -14,7 +14,12 @@ Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
 * Attitude of both bodies: Euler's equations and quaternion kinematics
   (the equations of :func:`mpc_docking.models.attitude.attitude_rhs`, written out in scalar
   form for speed and cross-checked against it in the tests) with *inertial* body rates and
-  quaternions body -> ECI; the target is torque-free.
+  quaternions body -> ECI.  With ``gravity_gradient`` (the scenario's ``[orbit]
+  gravity_gradient``, on by default) each body feels the gravity-gradient torque of its own
+  position, ``T = 3 mu / |r|^5 r_b x (J r_b)`` with ``r_b`` the body's ECI position in its
+  axes (:func:`~mpc_docking.models.attitude.gravity_gradient_torque`; for the servicer
+  ``r_T + dr``); the servicer adds its commanded torque.  Without it the target is
+  torque-free.
 * Actuators: zero-order hold like real thrusters.  At the start of a step the commanded
   LVLH force is rotated into the servicer body with the true attitude,
   ``f_body = (C R(q_S))^T f_lvlh`` (``C`` = ECI -> LVLH), each body axis is clipped to
@@ -27,6 +32,20 @@ Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
   of each step they are set to the LVLH attitude (``q``: LVLH -> ECI, ``w``: the LVLH rate).
   The thrust box acts on LVLH axes and the LVLH force is held in LVLH over the step; torque
   commands must be zero.
+
+Effects modelled, and left out
+------------------------------
+Modelled: the nonlinear two-body gravity of both spacecraft (no HCW linearization), Earth's
+J2 (option), the gravity-gradient torque on both bodies (option, on by default), rigid
+bodies with constant principal inertias, zero-order-hold thrust held in body axes and
+clipped per axis, the clipped body torque, thruster scale, misalignment and axis-failure
+errors.  Left out (each would be a disturbance the MPC corrects, not modelled anywhere):
+atmospheric drag (and differential drag), solar radiation pressure, third bodies (Sun,
+Moon), zonal and tesseral harmonics beyond J2, magnetic and aerodynamic torques, the
+orbit-attitude coupling of finite bodies (the gravity-gradient *force*), flexible modes, fuel
+slosh, mass and inertia depletion (constant mass), thruster offsets from the CoM (the force
+makes no torque), actuator dynamics (rise time, minimum impulse bit, wheel momentum),
+plume impingement and contact dynamics at capture.
 
 Integration: ``scipy.integrate.solve_ivp`` (``DOP853``) over each step with dense output;
 quaternions are re-normalized at the end of every step; the minimum CoM separation over the
