@@ -148,6 +148,11 @@ class Servicer:
     """Torque bound per body axis, N m (dof = 6 only)."""
     body: RigidBody | None = None
     """Attitude properties (dof = 6 only)."""
+    min_impulse_bit_Ns: float = 0.0
+    """Thruster minimum impulse bit per body axis, N s (0: none): in the truth plants an
+    axis's impulse below it over a control period becomes 0 or the bit, whichever is nearer
+    (:func:`mpc_docking.sim.actuators.min_impulse`); the controller's model does not know
+    it.  At most ``max_thrust_N * control_period_s``."""
 
 
 @dataclass(frozen=True)
@@ -561,6 +566,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         velocity_lvlh_mps=ssec.vector("velocity_lvlh_mps", 3),
         max_torque_Nm=max_torque,
         body=s_body,
+        min_impulse_bit_Ns=ssec.number("min_impulse_bit_Ns", 0.0, nonnegative=True),
     )
     target = Target(safety_radius_m=tsec.number("safety_radius_m", nonnegative=True), body=t_body)
     ssec.finish()
@@ -583,6 +589,11 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         raise mpc_sec.error(key, getattr(mpc, key), "must be positive")
     if mpc.control_period_s > maneuver.tf_max_s:
         raise mpc_sec.error("control_period_s", mpc.control_period_s, "exceeds maneuver.tf_max_s")
+    if servicer.min_impulse_bit_Ns > servicer.max_thrust_N * mpc.control_period_s:
+        raise ssec.error(
+            "min_impulse_bit_Ns", servicer.min_impulse_bit_Ns,
+            f"exceeds the largest impulse of one control period, max_thrust_N * "
+            f"control_period_s = {servicer.max_thrust_N * mpc.control_period_s:.6g} N s")
     navigation = _navigation(root.table("navigation", optional=True), maneuver)
     cap_sec = root.table("capture", optional=True)
     capture = _dataclass_section(cap_sec, Capture)

@@ -5,7 +5,9 @@ Zero-order hold, like real thrusters: at the start of a step the commanded LVLH 
 rotated into the servicer body with the true attitude (``f_body = (C R(q_S))^T f_lvlh``,
 ``C`` = ECI -> LVLH; attitude held in LVLH: the body axes are LVLH's), each body axis is
 clipped to ``+-max_thrust_N`` and ``f_body`` is held over the step (its inertial direction
-turns with the servicer).  The thrusters then produce it with their errors
+turns with the servicer).  With a minimum impulse bit ``I_min`` (:func:`min_impulse`) an
+axis whose impulse ``|f| dt`` is below ``I_min`` delivers the nearer of ``0`` and
+``I_min``.  The thrusters then produce it with their errors
 (:class:`ActuatorErrors`: per-axis magnitude scale, misalignment, an axis degraded or lost
 from a time on).  The body torque is clipped per axis to ``+-max_torque_Nm`` and held.
 """
@@ -98,6 +100,28 @@ def _clip(value: FloatArray, bound: float) -> tuple[FloatArray, bool]:
     return clipped, bool(np.any(clipped != value))
 
 
+def min_impulse(f_body: FloatArray, dt: float, impulse_bit_Ns: float) -> FloatArray:
+    """The body force (N) a thruster with minimum impulse bit ``impulse_bit_Ns`` (N s)
+    delivers on a step of ``dt`` s for the (clipped) command ``f_body``, per axis.
+
+    An axis can fire nothing or at least ``I_min`` per step: an impulse ``|f| dt < I_min``
+    becomes the nearer achievable one, ``0`` below ``I_min / 2`` and ``sign(f) I_min`` from
+    ``I_min / 2`` on (rounding: the delivered impulse errs by at most ``I_min / 2`` per axis
+    and step, and a command just under the bit is not lost).  The pulse is spread over the
+    step as the held force ``I_min / dt`` (the zero-order hold of the plant; its shape inside
+    the step, a short pulse in reality, changes the state at second order in ``dt``).
+    Impulses of ``I_min`` or more are unchanged; ``impulse_bit_Ns = 0`` is the ideal
+    thruster.
+    """
+    if impulse_bit_Ns <= 0.0:
+        return f_body
+    impulse = np.abs(f_body) * dt
+    out = np.where(impulse >= impulse_bit_Ns, f_body,
+                   np.where(impulse >= 0.5 * impulse_bit_Ns,
+                            np.sign(f_body) * impulse_bit_Ns / dt, 0.0))
+    return np.asarray(out, dtype=float)
+
+
 class Actuated(Protocol):
     """What :func:`actuate` reads of a plant's parameters
     (:class:`~mpc_docking.sim.interface.PlantParameters` has them)."""
@@ -111,16 +135,23 @@ class Actuated(Protocol):
     @property
     def actuator_errors(self) -> ActuatorErrors: ...
 
+    @property
+    def min_impulse_bit_Ns(self) -> float: ...
+
 
 def actuate(p: Actuated, R_body_to_lvlh: FloatArray | None, force_lvlh: FloatArray,
-            torque_body: FloatArray, t: float) -> tuple[FloatArray, FloatArray, bool]:
+            torque_body: FloatArray, t: float, dt: float,
+            ) -> tuple[FloatArray, FloatArray, bool]:
     """The actuator model of every plant: the commanded LVLH force in body axes (with
     ``R_body_to_lvlh`` None, attitude held: the body axes are LVLH's), clipped per axis to
-    ``max_thrust_N``, then produced by the thrusters with their errors at time ``t``
+    ``max_thrust_N``, rounded to the minimum impulse bit over the step of ``dt`` s
+    (:func:`min_impulse`), then produced by the thrusters with their errors at time ``t``
     (:class:`ActuatorErrors`); the torque clipped per axis to ``max_torque_Nm``.  Returns
     the applied body force (N) and torque (N m) and whether a command was clipped."""
     f = force_lvlh if R_body_to_lvlh is None else R_body_to_lvlh.T @ force_lvlh
     f_body, f_clip = _clip(f, p.max_thrust_N)
+    # a step shorter than bit / max_thrust cannot deliver the whole bit: the box holds
+    f_body = _clip(min_impulse(f_body, dt, p.min_impulse_bit_Ns), p.max_thrust_N)[0]
     f_body = p.actuator_errors.produced(f_body, t)
     m_body, m_clip = _clip(torque_body, p.max_torque_Nm)
     return f_body, m_body, f_clip or m_clip

@@ -206,7 +206,7 @@ class BasiliskPlant:
         n_sub = self._substeps(dt)
         R_body_to_lvlh = tr.lvlh_from_eci @ rotation_matrix(tr.x_att_servicer[3:])
         # the native plant's actuator model, thruster errors included (a campaign's)
-        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, tr.t)
+        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, tr.t, dt)
 
         sim = self._simulation()
         ext = sim["ext"]

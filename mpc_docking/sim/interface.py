@@ -212,12 +212,15 @@ class PlantParameters:
     """Servicer attitude ideally held in LVLH (dof-3 mode, see the module docstring)."""
     actuator_errors: ActuatorErrors = field(default_factory=ActuatorErrors)
     """Thruster magnitude, misalignment and failure errors (default: ideal)."""
+    min_impulse_bit_Ns: float = 0.0
+    """Thruster minimum impulse bit per body axis, N s (0: none; see
+    :func:`~mpc_docking.sim.actuators.min_impulse`)."""
 
     def __post_init__(self) -> None:
         for name in ("mu_m3ps2", "mass_kg"):
             if not float(getattr(self, name)) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("max_thrust_N", "max_torque_Nm", "keepout_radius_m"):
+        for name in ("max_thrust_N", "max_torque_Nm", "keepout_radius_m", "min_impulse_bit_Ns"):
             if not float(getattr(self, name)) >= 0.0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
         for name, positive in (

@@ -25,6 +25,9 @@ Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
   ``f_body = (C R(q_S))^T f_lvlh`` (``C`` = ECI -> LVLH), each body axis is clipped to
   ``+-max_thrust_N`` and ``f_body`` is held over the step (its ECI direction turns with the
   servicer).  The body torque is clipped per axis to ``+-max_torque_Nm`` and held.
+  A thruster minimum impulse bit (``[servicer] min_impulse_bit_Ns``, default 0 = none)
+  rounds each axis's impulse below the bit to 0 or the bit
+  (:func:`~mpc_docking.sim.actuators.min_impulse`).
   Thruster errors (:class:`ActuatorErrors`: per-axis magnitude scale, misalignment, an axis
   degraded or lost from a time on) act on the clipped force; the default is ideal.
 * Attitude-held mode (``dof = 3`` scenarios, Bevilacqua et al. 2008): the servicer's attitude
@@ -39,13 +42,14 @@ Modelled: the nonlinear two-body gravity of both spacecraft (no HCW linearizatio
 J2 (option), the gravity-gradient torque on both bodies (option, on by default), rigid
 bodies with constant principal inertias, zero-order-hold thrust held in body axes and
 clipped per axis, the clipped body torque, thruster scale, misalignment and axis-failure
-errors.  Left out (each would be a disturbance the MPC corrects, not modelled anywhere):
-atmospheric drag (and differential drag), solar radiation pressure, third bodies (Sun,
-Moon), zonal and tesseral harmonics beyond J2, magnetic and aerodynamic torques, the
-orbit-attitude coupling of finite bodies (the gravity-gradient *force*), flexible modes, fuel
-slosh, mass and inertia depletion (constant mass), thruster offsets from the CoM (the force
-makes no torque), actuator dynamics (rise time, minimum impulse bit, wheel momentum),
-plume impingement and contact dynamics at capture.
+errors, a thruster minimum impulse bit (option).  Left out (each would be a disturbance
+the MPC corrects, not modelled anywhere): atmospheric drag (and differential drag), solar
+radiation pressure, third bodies (Sun, Moon), zonal and tesseral harmonics beyond J2,
+magnetic and aerodynamic torques, the orbit-attitude coupling of finite bodies (the
+gravity-gradient *force*), flexible modes, fuel slosh, mass and inertia depletion (constant
+mass), thruster offsets from the CoM (the force makes no torque), actuator dynamics (rise
+time, pulse shape within a step, wheel momentum), plume impingement and contact dynamics
+at capture.  docs/theory.md has the same list beside the controller's model.
 
 Integration: ``scipy.integrate.solve_ivp`` (``DOP853``) over each step with dense output;
 quaternions are re-normalized at the end of every step; the minimum CoM separation over the
@@ -265,6 +269,7 @@ def plant_parameters_from_scenario(scenario: Scenario) -> PlantParameters:
         keepout_radius_m=scenario.keepout_radius_m,
         j2=scenario.orbit.j2,
         gravity_gradient=scenario.orbit.gravity_gradient,
+        min_impulse_bit_Ns=s.min_impulse_bit_Ns,
     )
     if scenario.dof == 3 or s.body is None or t.body is None:
         return PlantParameters(
@@ -386,7 +391,7 @@ class TruthPlant:
 
         R_body_to_lvlh = None if held else (lvlh_basis(s.r_target_eci, s.v_target_eci)
                                             @ rotation_matrix(s.x_att_servicer[3:]))
-        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, s.t)
+        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, s.t, dt)
 
         rhs = _TruthRhs(p, f_body, m_body)
         y0 = s.to_vector()
