@@ -227,3 +227,16 @@ def test_thruster_errors_act_in_basilisk_as_in_the_native_plant(short: Scenario)
         np.testing.assert_allclose(b.force_body_applied, a.force_body_applied, rtol=1e-9,
                                    atol=1e-12)
     assert abs(a.force_body_applied[0]) < 0.3 * 0.08
+
+
+@pytest.mark.slow
+def test_crossval_command_flies_the_gravity_gradient_in_both_plants(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``mpc-docking crossval`` on the short docking (gravity gradient on by default): both
+    closed loops reach the docking points, the plants agree within the derived tolerances,
+    and the output says which torques both flew."""
+    assert load_scenario(SHORT).orbit.gravity_gradient
+    assert main(["crossval", "--mode", "point", str(SHORT)]) == 0
+    out = capsys.readouterr().out
+    assert "gravity-gradient torque on" in out
+    assert "agreement within tolerance" in out

@@ -21,6 +21,7 @@ mpc_docking.sim.truth_kernel) against closed forms.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -162,3 +163,48 @@ def test_pitch_libration_of_a_gravity_gradient_stabilized_body() -> None:
     t, th_t, th_s = _libration(False, theta0, periods=0.5, dt=60.0)
     np.testing.assert_allclose(th_t, theta0, rtol=0, atol=1e-9)
     np.testing.assert_allclose(th_s, theta0, rtol=0, atol=1e-9)
+
+
+def test_angular_momentum_changes_by_the_integral_of_the_torque() -> None:
+    """The momentum theorem on the default scenario, zero commands for 420 s: each body's
+    inertial angular momentum ``R J w`` changes by ``int R T_gg dt`` (0.26 N m s for the
+    tumbling target, 0.28 for the servicer: the torque a torque-free prediction leaves out),
+    the integral by Simpson's rule on the 2 s step ends.  Tolerance 1e-6 N m s: the rule's
+    error is O(h^4) (measured 6.0e-8 at h = 2 s and 3.7e-9 at h = 1 s, the ratio 16 of the
+    h^4 regime, so the plant's own error is below 4e-9); torque-free, the momentum would
+    not move at all."""
+    from scipy.integrate import simpson
+
+    from mpc_docking import load_scenario
+    from mpc_docking.models.attitude import angular_momentum_reference
+    from mpc_docking.sim.plants import make_plant
+
+    scn = load_scenario(Path(__file__).resolve().parents[1] / "scenarios"
+                        / "tumbling_target.toml")
+    assert scn.orbit.gravity_gradient
+    assert scn.target.body is not None and scn.servicer.body is not None
+    mu = scn.orbit.gravitational_parameter_m3ps2
+    plant = make_plant(scn, "native")
+    bodies = (("r_target_eci", "x_att_target", scn.target.body.inertia_kgm2),
+              ("r_servicer_eci", "x_att_servicer", scn.servicer.body.inertia_kgm2))
+    h_ref: list[list[FloatArray]] = [[], []]
+    torque: list[list[FloatArray]] = [[], []]
+
+    def sample(state: TruthState) -> None:
+        for b, (r_name, x_name, J) in enumerate(bodies):
+            x = getattr(state, x_name)
+            R = rotation_matrix(x[3:])
+            h_ref[b].append(angular_momentum_reference(x, J))
+            torque[b].append(R @ gravity_gradient_torque(R.T @ getattr(state, r_name), J, mu))
+
+    dt = 2.0
+    assert isinstance(plant, TruthPlant)
+    sample(plant.state)
+    for _ in range(210):
+        plant.step(ZERO3, ZERO3, dt)
+        sample(plant.state)
+    for b, expected_change in ((0, 0.258), (1, 0.284)):
+        H, T = np.array(h_ref[b]), np.array(torque[b])
+        change = H[-1] - H[0]
+        assert float(np.linalg.norm(change)) == pytest.approx(expected_change, abs=1e-3)
+        np.testing.assert_allclose(change, simpson(T, dx=dt, axis=0), rtol=0, atol=1e-6)

@@ -51,12 +51,16 @@ and CI flies its whole suite, the reports included, in that environment (the loc
 ``requirements/ci.txt`` holds the dev and basilisk extras together).
 
 Measured (``mpc-docking crossval scenarios/tumbling_target.toml``, 2026-12-17, h = 0.1 s,
-210 periods of 2 s): the native run's commands replayed open loop in both plants agree to
-2.6e-8 m, 4.9e-11 m/s, 5.7e-12 rad (attitudes), 3.2e-13 rad/s (rates), against estimated
-tolerances 8.3e-7 m, 4.8e-10 m/s, 5.6e-11 rad, 3.2e-12 rad/s (worst-case bounds 2.1e-3 m,
-9.8e-6 m/s, 1.3e-5 rad, 2.9e-8 rad/s); both closed loops dock with the same capture
-figures.  Plant cost for the 210 steps: native 1.4-1.7 s, Basilisk 0.9-1.3 s (the closed
-loop's wall time is dominated by the controller: ~20-40 s either way on a shared machine).
+210 periods of 2 s, no gravity gradient): the native run's commands replayed open loop in
+both plants agree to 2.6e-8 m, 4.9e-11 m/s, 5.7e-12 rad (attitudes), 3.2e-13 rad/s (rates),
+against estimated tolerances 8.3e-7 m, 4.8e-10 m/s, 5.6e-11 rad, 3.2e-12 rad/s (worst-case
+bounds 2.1e-3 m, 9.8e-6 m/s, 1.3e-5 rad, 2.9e-8 rad/s); both closed loops dock with the same
+capture figures.  With the gravity gradient on (2026-12-25, ``--mode synchronized``): 2.1e-8
+m, 5.6e-11 m/s, 5.7e-12 rad, 3.2e-13 rad/s against 1.1e-6 m, 1.1e-9 m/s, 5.7e-11 rad,
+3.2e-12 rad/s; both closed loops dock at 420 s with errors 5.357e-5 m and 2.137e-5 m/s in
+either plant.  Plant cost for the 210 steps: native 1.4-1.7 s, Basilisk 0.9-1.3 s (the
+closed loop's wall time is dominated by the controller: ~20-40 s either way on a shared
+machine).
 """
 
 from __future__ import annotations

@@ -305,6 +305,10 @@ class CrossvalResult:
     wall time is the plant, navigation and logging)."""
     controller_time_basilisk_s: float = 0.0
     """The same in the Basilisk closed loop, s."""
+    j2: bool = False
+    """Whether both plants flew Earth's J2 (the scenario's ``[orbit] j2``)."""
+    gravity_gradient: bool = False
+    """Whether both plants flew the gravity-gradient torque (``[orbit] gravity_gradient``)."""
 
 
 def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synchronized"],
@@ -323,13 +327,17 @@ def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synch
     ctrl = {k: float(sum(st.step_time_s for st in r.steps)) for k, r in runs.items()}
     return CrossvalResult(native=runs["native"].summary, basilisk=runs["basilisk"].summary,
                           agreement=agreement, controller_time_native_s=ctrl["native"],
-                          controller_time_basilisk_s=ctrl["basilisk"])
+                          controller_time_basilisk_s=ctrl["basilisk"],
+                          j2=scenario.orbit.j2,
+                          gravity_gradient=scenario.orbit.gravity_gradient)
 
 
 def format_crossval(result: CrossvalResult) -> str:
     """The cross-validation figures as text (one block per check)."""
     a, tol = result.agreement, result.agreement.tolerances
-    lines = ["closed loop (same scenario, mode, solver):"]
+    lines = [f"physics in both plants: two-body gravity{' + J2' if result.j2 else ''}, "
+             f"gravity-gradient torque {'on' if result.gravity_gradient else 'off'}",
+             "closed loop (same scenario, mode, solver):"]
     for kind, s, c in (("native", result.native, result.controller_time_native_s),
                        ("basilisk", result.basilisk, result.controller_time_basilisk_s)):
         lines.append(
