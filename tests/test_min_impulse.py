@@ -16,8 +16,16 @@ import pytest
 from mpc_docking import load_scenario
 from mpc_docking.errors import ScenarioError
 from mpc_docking.scenario import scenario_from_dict
+from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.sim.actuators import min_impulse
-from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
+from mpc_docking.sim.interface import PlantParameters
+from mpc_docking.sim.plant import (
+    TruthPlant,
+    TruthState,
+    initial_truth_state,
+    plant_parameters_from_scenario,
+    plant_truth,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ROOT / "tests" / "data" / "short_docking.toml"
@@ -41,6 +49,12 @@ def test_impulses_below_the_bit_round_to_zero_or_the_bit() -> None:
     assert set(np.unique(np.abs(out[np.abs(g) * 2.0 < 0.01]))) <= {0.0, 5e-3}
 
 
+def _body_to_lvlh(state: TruthState, params: PlantParameters) -> np.ndarray:
+    """Body -> LVLH rotation of the servicer at ``state``."""
+    tr = plant_truth(state, params)
+    return np.asarray(tr.lvlh_from_eci @ rotation_matrix(tr.x_att_servicer[3:]))
+
+
 @pytest.fixture(scope="module")
 def raw() -> dict[str, object]:
     return tomllib.loads(SHORT.read_text(encoding="utf-8"))
@@ -59,7 +73,7 @@ def test_the_plant_applies_the_bit_and_reports_what_it_applied(raw: dict[str, ob
     cmd = np.array([0.2, 0.6, 2.0]) * 0.02 / dt
     res = plant.step(cmd, np.zeros(3), dt)
     f_body = np.asarray(res.force_body_applied)
-    R_bl = plant_truth_R(initial_truth_state(scn), params)
+    R_bl = _body_to_lvlh(initial_truth_state(scn), params)
     expected = min_impulse(R_bl.T @ cmd, dt, 0.02)
     np.testing.assert_allclose(f_body, expected, rtol=0, atol=1e-15)
     # the short docking starts with the servicer's body axes on LVLH's
@@ -68,15 +82,6 @@ def test_the_plant_applies_the_bit_and_reports_what_it_applied(raw: dict[str, ob
                        initial_truth_state(scn))
     np.testing.assert_allclose(ideal.step(cmd, np.zeros(3), dt).force_body_applied,
                                R_bl.T @ cmd, rtol=0, atol=1e-15)
-
-
-def plant_truth_R(state: object, params: object) -> np.ndarray:
-    """Body -> LVLH rotation of the servicer at ``state``."""
-    from mpc_docking.models.attitude import rotation_matrix
-    from mpc_docking.sim.plant import plant_truth
-
-    tr = plant_truth(state, params)  # type: ignore[arg-type]
-    return np.asarray(tr.lvlh_from_eci @ rotation_matrix(tr.x_att_servicer[3:]))
 
 
 @pytest.mark.parametrize("value, reason", [
