@@ -15,8 +15,8 @@ import pytest
 
 from mpc_docking import load_scenario
 from mpc_docking.errors import ScenarioError
-from mpc_docking.scenario import scenario_from_dict
 from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.scenario import scenario_from_dict
 from mpc_docking.sim.actuators import min_impulse
 from mpc_docking.sim.interface import PlantParameters
 from mpc_docking.sim.plant import (
