@@ -104,6 +104,11 @@ class Orbit:
     """GM of the central body, m^3/s^2 (Michael et al.: 398e12)."""
     j2: bool = False
     """Add Earth's J2 to the truth plant's gravity (prediction models stay HCW)."""
+    gravity_gradient: bool = True
+    """Apply the gravity-gradient torque ``3 mu / |r|^5 r_b x (J r_b)`` to both bodies in the
+    truth plants (native and Basilisk).  The controller's models stay torque-free (the
+    target's predicted tumble is Euler's torque-free motion): the torque is a disturbance
+    the receding horizon corrects (docs/theory.md gives its size and its measured cost)."""
 
     @property
     def mean_motion_radps(self) -> float:
@@ -143,6 +148,11 @@ class Servicer:
     """Torque bound per body axis, N m (dof = 6 only)."""
     body: RigidBody | None = None
     """Attitude properties (dof = 6 only)."""
+    min_impulse_bit_Ns: float = 0.0
+    """Thruster minimum impulse bit per body axis, N s (0: none): in the truth plants an
+    axis's impulse below it over a control period becomes 0 or the bit, whichever is nearer
+    (:func:`mpc_docking.sim.actuators.min_impulse`); the controller's model does not know
+    it.  At most ``max_thrust_N * control_period_s``."""
 
 
 @dataclass(frozen=True)
@@ -575,6 +585,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         semi_major_axis_m=osec.number("semi_major_axis_m", positive=True),
         gravitational_parameter_m3ps2=osec.number("gravitational_parameter_m3ps2", positive=True),
         j2=osec.boolean("j2", False),
+        gravity_gradient=osec.boolean("gravity_gradient", True),
     )
     osec.finish()
     with np.errstate(all="ignore"):
@@ -603,6 +614,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         velocity_lvlh_mps=ssec.vector("velocity_lvlh_mps", 3),
         max_torque_Nm=max_torque,
         body=s_body,
+        min_impulse_bit_Ns=ssec.number("min_impulse_bit_Ns", 0.0, nonnegative=True),
     )
     target = Target(safety_radius_m=tsec.number("safety_radius_m", nonnegative=True), body=t_body)
     ssec.finish()
@@ -625,6 +637,11 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
         raise mpc_sec.error(key, getattr(mpc, key), "must be positive")
     if mpc.control_period_s > maneuver.tf_max_s:
         raise mpc_sec.error("control_period_s", mpc.control_period_s, "exceeds maneuver.tf_max_s")
+    if servicer.min_impulse_bit_Ns > servicer.max_thrust_N * mpc.control_period_s:
+        raise ssec.error(
+            "min_impulse_bit_Ns", servicer.min_impulse_bit_Ns,
+            f"exceeds the largest impulse of one control period, max_thrust_N * "
+            f"control_period_s = {servicer.max_thrust_N * mpc.control_period_s:.6g} N s")
     navigation = _navigation(root.table("navigation", optional=True), maneuver)
     cap_sec = root.table("capture", optional=True)
     capture = _dataclass_section(cap_sec, Capture)

@@ -11,8 +11,11 @@ astrodynamics framework Basilisk (``bsk``, AVS Lab) instead of our own equations
   is needed for a zonal term);
 * an ``extForceTorque`` effector on the servicer whose ``extForce_B`` and
   ``extTorquePntB_B`` are set each control period to the clipped body force and torque and
-  held (the force turns with the servicer, as in the native plant); the target is
-  torque-free;
+  held (the force turns with the servicer, as in the native plant);
+* with ``gravity_gradient`` (a scenario's ``[orbit] gravity_gradient``, on by default) a
+  ``GravityGradientEffector`` on each hub, attached to Earth by its planet name
+  (``addPlanetName``): the torque ``3 mu / |r|^5 r_B x ([I] r_B)`` of the native plant;
+  otherwise the target is torque-free;
 * Basilisk's fixed-step RK4 (``svIntegratorRK4``) at ``integration_step_s``, stepped with
   ``ConfigureStopTime`` / ``ExecuteSimulation`` to the end of every control period.
 
@@ -48,12 +51,16 @@ and CI flies its whole suite, the reports included, in that environment (the loc
 ``requirements/ci.txt`` holds the dev and basilisk extras together).
 
 Measured (``mpc-docking crossval scenarios/tumbling_target.toml``, 2026-12-17, h = 0.1 s,
-210 periods of 2 s): the native run's commands replayed open loop in both plants agree to
-2.6e-8 m, 4.9e-11 m/s, 5.7e-12 rad (attitudes), 3.2e-13 rad/s (rates), against estimated
-tolerances 8.3e-7 m, 4.8e-10 m/s, 5.6e-11 rad, 3.2e-12 rad/s (worst-case bounds 2.1e-3 m,
-9.8e-6 m/s, 1.3e-5 rad, 2.9e-8 rad/s); both closed loops dock with the same capture
-figures.  Plant cost for the 210 steps: native 1.4-1.7 s, Basilisk 0.9-1.3 s (the closed
-loop's wall time is dominated by the controller: ~20-40 s either way on a shared machine).
+210 periods of 2 s, no gravity gradient): the native run's commands replayed open loop in
+both plants agree to 2.6e-8 m, 4.9e-11 m/s, 5.7e-12 rad (attitudes), 3.2e-13 rad/s (rates),
+against estimated tolerances 8.3e-7 m, 4.8e-10 m/s, 5.6e-11 rad, 3.2e-12 rad/s (worst-case
+bounds 2.1e-3 m, 9.8e-6 m/s, 1.3e-5 rad, 2.9e-8 rad/s); both closed loops dock with the same
+capture figures.  With the gravity gradient on (2026-12-25, ``--mode synchronized``): 2.1e-8
+m, 5.6e-11 m/s, 5.7e-12 rad, 3.2e-13 rad/s against 1.1e-6 m, 1.1e-9 m/s, 5.7e-11 rad,
+3.2e-12 rad/s; both closed loops dock at 420 s with errors 5.357e-5 m and 2.137e-5 m/s in
+either plant.  Plant cost for the 210 steps: native 1.4-1.7 s, Basilisk 0.9-1.3 s (the
+closed loop's wall time is dominated by the controller: ~20-40 s either way on a shared
+machine).
 """
 
 from __future__ import annotations
@@ -99,6 +106,7 @@ def _basilisk() -> dict[str, Any]:
     """Basilisk's modules (imported on first use: ~1-2 s), or a clear error."""
     try:
         from Basilisk.simulation import (
+            GravityGradientEffector,
             extForceTorque,
             gravityEffector,
             spacecraft,
@@ -110,7 +118,8 @@ def _basilisk() -> dict[str, Any]:
             "the Basilisk plant needs Basilisk: pip install --no-deps 'bsk==2.12.1' && pip "
             "install pooch requests colorama tqdm (README, Basilisk as the truth plant); "
             f"import failed: {exc}") from exc
-    return dict(extForceTorque=extForceTorque, gravityEffector=gravityEffector,
+    return dict(GravityGradientEffector=GravityGradientEffector,
+                extForceTorque=extForceTorque, gravityEffector=gravityEffector,
                 spacecraft=spacecraft, svIntegrators=svIntegrators,
                 SimulationBaseClass=SimulationBaseClass, simIncludeGravBody=simIncludeGravBody)
 
@@ -201,7 +210,7 @@ class BasiliskPlant:
         n_sub = self._substeps(dt)
         R_body_to_lvlh = tr.lvlh_from_eci @ rotation_matrix(tr.x_att_servicer[3:])
         # the native plant's actuator model, thruster errors included (a campaign's)
-        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, tr.t)
+        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, tr.t, dt)
 
         sim = self._simulation()
         ext = sim["ext"]
@@ -316,6 +325,16 @@ class BasiliskPlant:
             grav.addBodiesTo(sc)
             sim.AddModelToTask("plant", sc)
             out[key], out[f"integrator_{key}"] = sc, integrator
+            if p.gravity_gradient:
+                # Basilisk's torque 3 mu / |r|^5 r_B x ([I] r_B) on the hub, r_B from the
+                # planet's centre (its state "<planetName>.r_PN_N", zero for the central
+                # body) to the spacecraft's CoM, in body axes
+                gg = b["GravityGradientEffector"].GravityGradientEffector()
+                gg.ModelTag = f"{key}_gravity_gradient"
+                gg.addPlanetName(earth.planetName)
+                sc.addDynamicEffector(gg)
+                sim.AddModelToTask("plant", gg)
+                out[f"gg_{key}"] = gg
         ext = b["extForceTorque"].ExtForceTorque()
         ext.ModelTag = "servicer_actuators"
         out["servicer"].addDynamicEffector(ext)

@@ -11,9 +11,16 @@ Two checks, both through the :class:`~mpc_docking.sim.interface.Plant` seam only
   status, capture figures and wall times of both.
 
 The plants model the same physics (two-body gravity or degree-2 zonal J2 with the same
-``mu``, ``J2`` and ``R_E``; rigid hubs with the same inertias; the same zero-order-hold,
-body-fixed, per-axis-clipped actuators), so their differences are integration and round-off
-errors only; :func:`agreement_tolerances` bounds them.
+``mu``, ``J2`` and ``R_E``; rigid hubs with the same inertias; the gravity-gradient torque on
+both bodies when the scenario has it, native kernel against Basilisk's
+``GravityGradientEffector``; the same zero-order-hold, body-fixed, per-axis-clipped
+actuators), so their differences are integration and round-off errors only;
+:func:`agreement_tolerances` bounds them.  The torque adds no faster time scale (the
+libration it drives has a frequency of order the mean motion ``n``, which the bounds
+already take as ``lambda >= n``) and perturbs the rates by ``|T| / J ~ 1e-6 rad/s^2``, far
+below the tumble's gyroscopic terms: the same bounds hold with it on
+(tests/test_basilisk.py flies both settings, and a torque left out of one plant is
+outside them).
 """
 
 from __future__ import annotations
@@ -298,6 +305,10 @@ class CrossvalResult:
     wall time is the plant, navigation and logging)."""
     controller_time_basilisk_s: float = 0.0
     """The same in the Basilisk closed loop, s."""
+    j2: bool = False
+    """Whether both plants flew Earth's J2 (the scenario's ``[orbit] j2``)."""
+    gravity_gradient: bool = False
+    """Whether both plants flew the gravity-gradient torque (``[orbit] gravity_gradient``)."""
 
 
 def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synchronized"],
@@ -316,13 +327,17 @@ def crossval(scenario: Scenario, *, t_dock: float, mode: Literal["point", "synch
     ctrl = {k: float(sum(st.step_time_s for st in r.steps)) for k, r in runs.items()}
     return CrossvalResult(native=runs["native"].summary, basilisk=runs["basilisk"].summary,
                           agreement=agreement, controller_time_native_s=ctrl["native"],
-                          controller_time_basilisk_s=ctrl["basilisk"])
+                          controller_time_basilisk_s=ctrl["basilisk"],
+                          j2=scenario.orbit.j2,
+                          gravity_gradient=scenario.orbit.gravity_gradient)
 
 
 def format_crossval(result: CrossvalResult) -> str:
     """The cross-validation figures as text (one block per check)."""
     a, tol = result.agreement, result.agreement.tolerances
-    lines = ["closed loop (same scenario, mode, solver):"]
+    lines = [f"physics in both plants: two-body gravity{' + J2' if result.j2 else ''}, "
+             f"gravity-gradient torque {'on' if result.gravity_gradient else 'off'}",
+             "closed loop (same scenario, mode, solver):"]
     for kind, s, c in (("native", result.native, result.controller_time_native_s),
                        ("basilisk", result.basilisk, result.controller_time_basilisk_s)):
         lines.append(

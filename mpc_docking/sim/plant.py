@@ -14,12 +14,20 @@ Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
 * Attitude of both bodies: Euler's equations and quaternion kinematics
   (the equations of :func:`mpc_docking.models.attitude.attitude_rhs`, written out in scalar
   form for speed and cross-checked against it in the tests) with *inertial* body rates and
-  quaternions body -> ECI; the target is torque-free.
+  quaternions body -> ECI.  With ``gravity_gradient`` (the scenario's ``[orbit]
+  gravity_gradient``, on by default) each body feels the gravity-gradient torque of its own
+  position, ``T = 3 mu / |r|^5 r_b x (J r_b)`` with ``r_b`` the body's ECI position in its
+  axes (:func:`~mpc_docking.models.attitude.gravity_gradient_torque`; for the servicer
+  ``r_T + dr``); the servicer adds its commanded torque.  Without it the target is
+  torque-free.
 * Actuators: zero-order hold like real thrusters.  At the start of a step the commanded
   LVLH force is rotated into the servicer body with the true attitude,
   ``f_body = (C R(q_S))^T f_lvlh`` (``C`` = ECI -> LVLH), each body axis is clipped to
   ``+-max_thrust_N`` and ``f_body`` is held over the step (its ECI direction turns with the
   servicer).  The body torque is clipped per axis to ``+-max_torque_Nm`` and held.
+  A thruster minimum impulse bit (``[servicer] min_impulse_bit_Ns``, default 0 = none)
+  rounds each axis's impulse below the bit to 0 or the bit
+  (:func:`~mpc_docking.sim.actuators.min_impulse`).
   Thruster errors (:class:`ActuatorErrors`: per-axis magnitude scale, misalignment, an axis
   degraded or lost from a time on) act on the clipped force; the default is ideal.
 * Attitude-held mode (``dof = 3`` scenarios, Bevilacqua et al. 2008): the servicer's attitude
@@ -27,6 +35,21 @@ Physics (all SI; frames as in :mod:`mpc_docking.sim.orbit`)
   of each step they are set to the LVLH attitude (``q``: LVLH -> ECI, ``w``: the LVLH rate).
   The thrust box acts on LVLH axes and the LVLH force is held in LVLH over the step; torque
   commands must be zero.
+
+Effects modelled, and left out
+------------------------------
+Modelled: the nonlinear two-body gravity of both spacecraft (no HCW linearization), Earth's
+J2 (option), the gravity-gradient torque on both bodies (option, on by default), rigid
+bodies with constant principal inertias, zero-order-hold thrust held in body axes and
+clipped per axis, the clipped body torque, thruster scale, misalignment and axis-failure
+errors, a thruster minimum impulse bit (option).  Left out (each would be a disturbance
+the MPC corrects, not modelled anywhere): atmospheric drag (and differential drag), solar
+radiation pressure, third bodies (Sun, Moon), zonal and tesseral harmonics beyond J2,
+magnetic and aerodynamic torques, the orbit-attitude coupling of finite bodies (the
+gravity-gradient *force*), flexible modes, fuel slosh, mass and inertia depletion (constant
+mass), thruster offsets from the CoM (the force makes no torque), actuator dynamics (rise
+time, pulse shape within a step, wheel momentum), plume impingement and contact dynamics
+at capture.  docs/theory.md has the same list beside the controller's model.
 
 Integration: ``scipy.integrate.solve_ivp`` (``DOP853``) over each step with dense output;
 quaternions are re-normalized at the end of every step; the minimum CoM separation over the
@@ -60,7 +83,7 @@ from mpc_docking.sim.orbit import (
     lvlh_basis,
     relative_from_difference,
 )
-from mpc_docking.sim.truth_kernel import attitude_py, gravity_py, truth_rhs
+from mpc_docking.sim.truth_kernel import attitude_py, gravity_gradient_py, gravity_py, truth_rhs
 from mpc_docking.util.arrays import frozen_array
 
 FloatArray = NDArray[np.float64]
@@ -236,6 +259,8 @@ def plant_parameters_from_scenario(scenario: Scenario) -> PlantParameters:
         max_thrust_N=s.max_thrust_N,
         keepout_radius_m=scenario.keepout_radius_m,
         j2=scenario.orbit.j2,
+        gravity_gradient=scenario.orbit.gravity_gradient,
+        min_impulse_bit_Ns=s.min_impulse_bit_Ns,
     )
     if scenario.dof == 3 or s.body is None or t.body is None:
         return PlantParameters(
@@ -357,7 +382,7 @@ class TruthPlant:
 
         R_body_to_lvlh = None if held else (lvlh_basis(s.r_target_eci, s.v_target_eci)
                                             @ rotation_matrix(s.x_att_servicer[3:]))
-        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, s.t)
+        f_body, m_body, clipped = actuate(p, R_body_to_lvlh, f_lvlh, m_cmd, s.t, dt)
 
         rhs = _TruthRhs(p, f_body, m_body)
         y0 = s.to_vector()
@@ -430,12 +455,14 @@ class _TruthRhs:
 
     def __init__(self, p: PlantParameters, f_body: FloatArray, m_body: FloatArray) -> None:
         self.mu, self.j2, self.held = p.mu_m3ps2, p.j2, p.attitude_held_in_lvlh
+        self.gg = p.gravity_gradient
         self.J_t, self.J_s = p.inertia_target_kgm2, p.inertia_servicer_kgm2
         self.a_body = f_body / p.mass_kg
         self.m_body = m_body
         self.k_j2 = 1.5 * J2_EARTH * self.mu * R_EARTH_M**2 if self.j2 else 0.0
         self._constants = np.ascontiguousarray(np.r_[
-            self.mu, self.k_j2, self.J_t, self.J_s, self.a_body, m_body], dtype=np.float64)
+            self.mu, self.k_j2, self.J_t, self.J_s, self.a_body, m_body, float(self.gg)],
+            dtype=np.float64)
 
     def __call__(self, _t: float, y: FloatArray) -> FloatArray:
         """``y_dot``: the compiled :func:`~mpc_docking.sim.truth_kernel.truth_rhs` (the
@@ -457,5 +484,8 @@ class _TruthRhs:
         out = np.zeros(26)
         out[0:3], out[3:6], out[13:16], out[16:19] = v_t, g_t, dv, g_s - g_t + a_thrust
         J1, J2, J3 = self.J_t
-        attitude_py(y, 6, J1, J2, J3, 0.0, 0.0, 0.0, out)
+        qi, qj, qk, ql = (float(c) for c in y[9:13])
+        m1, m2, m3 = (gravity_gradient_py(x, y_, z, qi, qj, qk, ql, J1, J2, J3, self.mu)
+                      if self.gg else (0.0, 0.0, 0.0))
+        attitude_py(y, 6, J1, J2, J3, m1, m2, m3, out)
         return out
