@@ -120,7 +120,7 @@ def test_grid_campaign_on_an_existing_scheduler(tmp_path: Path) -> None:
     from distributed import LocalCluster
 
     from mpc_docking.campaign.envelope import parse_grid_axis
-    from mpc_docking.campaign.runner import finish_campaign
+    from mpc_docking.jobs.campaign import finish
 
     spec = dataclasses.replace(_spec(), runs=1, grid=(parse_grid_axis("thrust=0.08:0.12:2"),))
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
@@ -130,7 +130,7 @@ def test_grid_campaign_on_an_existing_scheduler(tmp_path: Path) -> None:
     rows = _rows(tmp_path)
     assert [r["cell"] for r in rows] == [0, 1]
     assert [r["grid_thrust"] for r in rows] == [0.08, 0.12]
-    summary = finish_campaign(spec, store, str(tmp_path))
+    summary = finish(spec, store, str(tmp_path))  # the summary, then the report
     bound = json.loads((tmp_path / "summary.json").read_text())["physical_bound"]
     assert bound == summary["physical_bound"]
     assert bound["authority_mps2"] == pytest.approx(0.1 / 100.0)
