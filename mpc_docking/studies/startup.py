@@ -66,9 +66,12 @@ def startup_cases(scenario: Path = SCENARIO) -> tuple[StartupCase, ...]:
     )
 
 
-def _time_once(python: str, args: tuple[str, ...]) -> tuple[float, int]:
+def _time_once(python: str, args: tuple[str, ...], cwd: Path) -> tuple[float, int]:
+    """One whole process, run from ``cwd``: ``python -m`` puts the working directory first
+    on the path, so each checkout must be timed from its own root (from another, its
+    interpreter would import that one's package)."""
     t0 = time.perf_counter()
-    done = subprocess.run([python, *args], capture_output=True, check=False)
+    done = subprocess.run([python, *args], capture_output=True, check=False, cwd=cwd)
     return time.perf_counter() - t0, done.returncode
 
 
@@ -87,17 +90,21 @@ def bench_startup(*, rounds: int = 5, against: Path | None = None,
     one warm-up round, ratios to the baseline; with ``against``, that checkout's figures
     and the ratio this/that per command (median of the pair-by-pair ratios)."""
     cases = startup_cases()
-    envs: dict[str, str] = {"this": sys.executable}
+    envs: dict[str, tuple[str, Path]] = {"this": (sys.executable, ROOT)}
     if against is not None:
-        envs["other"] = str(checkout_python(against))
+        envs["other"] = (str(checkout_python(against)), Path(against).resolve())
     times: dict[tuple[str, str], list[float]] = {}
     bad: list[str] = []
+    # each checkout validates its own copy of the scenario (an older one may not know a
+    # newer scenario's fields)
+    own = {label: startup_cases(cwd / "scenarios" / SCENARIO.name)
+           for label, (_, cwd) in envs.items()}
     for r in range(rounds + 1):
-        for case in cases:
-            for label, python in envs.items():
+        for i, case in enumerate(cases):
+            for label, (python, cwd) in envs.items():
                 if case.args == BASELINE and label != "this":
                     continue
-                dt, status = _time_once(python, case.args)
+                dt, status = _time_once(python, own[label][i].args, cwd)
                 if status != case.exit_status:
                     bad.append(f"{case.name} ({label}): exit {status}, expected "
                                f"{case.exit_status}")
