@@ -357,8 +357,10 @@ class MpcController(RecedingHorizonController):
         plan shifted, :meth:`_shifted`).
 
         The held controls are averaged over each new interval (the impulse of the previous
-        plan is kept on every interval) and both the translation (exact HCW matrices of the
-        new grid) and the attitude (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.project`)
+        plan is kept on every interval) and both the attitude
+        (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.project`) and the
+        translation (exact HCW matrices of the new grid, the thrust held in body axes along
+        the rolled-out attitude)
         are rolled out from the estimate: a point that satisfies the subproblem's dynamics.
         The shifted reference (interpolated states, sampled controls) has defects on every
         interval, which ADMM had to remove first when started there (measured on the
@@ -372,11 +374,13 @@ class MpcController(RecedingHorizonController):
         assert old.m is not None
         v = interval_means(old_t, old.v, grid)
         m = interval_means(old_t, old.m, grid)
-        x = np.empty((grid.size, 6))
+        x = np.zeros((grid.size, 6))
         x[0] = est.x
+        rolled = lin.project(Trajectory(x=x, v=v, m=m))  # the attitude: the thrust's turn
+        Bd = lin.input_matrices(rolled)[0]
         for k in range(grid.size - 1):
-            x[k + 1] = lin.Ad[k] @ x[k] + lin.Bd[k] @ v[k]
-        return lin.project(Trajectory(x=x, v=v, m=m))
+            x[k + 1] = lin.Ad[k] @ x[k] + Bd[k] @ v[k]
+        return replace(rolled, x=x)
 
     def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
                context: Any) -> SolveOutcome:

@@ -4,7 +4,9 @@
 turns a reference :class:`~mpc_docking.opt.scp.Trajectory` on a time grid into the data of
 one convex subproblem (:class:`~mpc_docking.opt.problem.SubproblemData`):
 
-* translation: exact ZOH HCW matrices per interval (closed-form CW solution);
+* translation: exact HCW matrices per interval (closed-form CW solution), the input matrices
+  those of a force held in the servicer's body axes as it turns along the reference attitude
+  (:func:`~mpc_docking.models.hcw.body_held_input`, :meth:`DockingLinearizer.input_matrices`);
 * attitude: the exact-discretization linearization of :mod:`mpc_docking.opt.discretization`;
 * thrust box: the reference body->LVLH rotation ``C(t) R(q_ref)`` at both ends of each interval;
 * keep-out: normals of the sphere at the reference nodes and interval midpoints;
@@ -42,7 +44,7 @@ from mpc_docking.models.frames import (
     point_lvlh,
     point_velocity_lvlh,
 )
-from mpc_docking.models.hcw import hcw_discrete_closed_form
+from mpc_docking.models.hcw import body_held_input, gauss_nodes, hcw_discrete_closed_form
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
@@ -135,6 +137,12 @@ class DockingModel:
     mu_tf: float
     mu_v: float
     mu_m: float
+    thrust_held_in_body: bool = True
+    """The thrust command ``v_k`` is the LVLH force at the interval's start, then held in the
+    servicer's body axes while it turns (what the thrusters and the truth plant do; the input
+    matrices along the reference attitude, :meth:`DockingLinearizer.input_matrices`).  False:
+    held in LVLH (Michael et al. 2013's model; off the plant by ``a w T^2 / 2`` of velocity
+    per period at body rate ``w``: 2.7e-3 m/s at 5 deg/s, the issue-29 measurement)."""
 
     def predict_target(self, t: FloatArray) -> TargetPrediction:
         """Target attitude and docking port on the absolute times ``t`` (from t = 0): the
@@ -259,10 +267,15 @@ class DockingLinearizer:
         self.scaling = scaling
         self.t = np.asarray(t, dtype=float)
         self.dts = np.diff(self.t)
-        self.Ad, self.Bd, self.Ad_half, self.Bd_half = hcw_interval_matrices(
+        self.Ad, self.Bd_lvlh, self.Ad_half, self.Bd_half_lvlh = hcw_interval_matrices(
             model.mean_motion, model.mass_kg, self.dts
         )
+        """``Bd_lvlh``, ``Bd_half_lvlh``: the input matrices of a force held in LVLH (whole and
+        half intervals); :meth:`input_matrices` turns them into those of the body-held
+        thrust along a trajectory's attitude."""
         self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
+        self._inputs_key: bytes | None = None
+        self._inputs: tuple[FloatArray, FloatArray] = (self.Bd_lvlh, self.Bd_half_lvlh)
         self.port_T = target_final.port_lvlh[-1]
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
         self.synchronized = synchronized
@@ -284,6 +297,43 @@ class DockingLinearizer:
             n_intervals=self.dts.size, terminal="synchronized" if synchronized else "docking",
             corridor=corridor is not None)
         """The nonlinear problem's blocks: those whose violations the SCP's merit sums."""
+
+    def input_matrices(self, traj: Trajectory) -> tuple[FloatArray, FloatArray]:
+        """Input matrices ``(Bd, Bd_half)`` (N, 6, 3) of the intervals and their first halves
+        along the attitude of ``traj`` (the one place the thrust's discretization lives).
+
+        With :attr:`DockingModel.thrust_held_in_body`, the force ``v_k`` is held in the body
+        axes from the interval's start: on each interval the attitude flows from
+        ``traj.xa[k]`` under ``traj.m[k]`` (:func:`~mpc_docking.opt.discretization.
+        attitude_flow`, the model's RK4) to the Gauss-Legendre nodes, and the body's turn in
+        LVLH ``C(t_k + tau) R(q(tau)) R(q_k)^T C(t_k)^T`` enters
+        :func:`~mpc_docking.models.hcw.body_held_input`.  The matrices are then frozen at the
+        reference in the subproblem (their sensitivity to the attitude, O(w T) of an O(w T)
+        correction, is left out of the linearization: the SCP's fixed point is the
+        body-held model).  Without it (or without attitude), the LVLH-held ZOH matrices.
+        The last result is kept (keyed on the attitude and torques: the SCP asks again for
+        the same reference).
+        """
+        m = self.model
+        if not m.thrust_held_in_body or traj.xa is None or traj.m is None:
+            return self.Bd_lvlh, self.Bd_half_lvlh
+        key = traj.xa.tobytes() + traj.m.tobytes()
+        if key == self._inputs_key:
+            return self._inputs
+        R0 = self.C[:-1] @ rotation_matrix(traj.xa[:-1, 3:])
+        out = []
+        for dts, Bd in ((self.dts, self.Bd_lvlh), (0.5 * self.dts, self.Bd_half_lvlh)):
+            tau = gauss_nodes(dts)[0]
+            turn = np.empty((*tau.shape, 3, 3))
+            for j in range(tau.shape[1]):
+                q = attitude_flow(traj.xa, traj.m, tau[:, j], m.inertia_servicer)[:, 3:]
+                q = q / np.linalg.norm(q, axis=1, keepdims=True)
+                C = lvlh_from_reference(self.t[:-1] + tau[:, j], m.mean_motion,
+                                        m.attitude_frame)
+                turn[:, j] = C @ rotation_matrix(q) @ np.swapaxes(R0, 1, 2)
+            out.append(body_held_input(m.mean_motion, m.mass_kg, dts, Bd, turn))
+        self._inputs_key, self._inputs = key, (out[0], out[1])
+        return self._inputs
 
     def project(self, traj: Trajectory) -> Trajectory:
         """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""
@@ -357,8 +407,9 @@ class DockingLinearizer:
             step = -J.T @ _solve_gram(J @ J.T, r)
             dv = step[: 3 * n].reshape(n, 3) * S.force_N
             dx = np.zeros_like(base.x)
+            Bd = self.input_matrices(base)[0]
             for k in range(n):
-                dx[k + 1] = self.Ad[k] @ dx[k] + self.Bd[k] @ dv[k]
+                dx[k + 1] = self.Ad[k] @ dx[k] + Bd[k] @ dv[k]
             corrected = self.project(Trajectory(
                 x=base.x + dx, v=base.v + dv,
                 m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
@@ -434,7 +485,8 @@ class DockingLinearizer:
             node_x, seed_x = np.r_[at_end, node_x], np.vstack([t_x, seed_x])
             node_a, seed_a = np.r_[at_end, node_a], np.vstack([t_a, seed_a])
             mid, mid_w = np.r_[none, mid], np.vstack([np.zeros((n_t, 3)), mid_w])
-        gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w)
+        gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w,
+                                     self.input_matrices(traj))
         J_term = np.concatenate([gv[:n_t] * S.force_N, gm[:n_t] * S.torque_Nm], 1)
         gv, gm = gv[n_t:], gm[n_t:]
         out = np.zeros((n_rows, 6 * n))
@@ -448,11 +500,13 @@ class DockingLinearizer:
     def _row_gradients(
         self, disc: AttitudeDiscretization, node_x: IntArray, seed_x: FloatArray,
         node_a: IntArray, seed_a: FloatArray, mid: IntArray, mid_w: FloatArray,
+        inputs: tuple[FloatArray, FloatArray],
     ) -> tuple[FloatArray, FloatArray]:
         """Gradients in the thrusts and torques of ``R`` scalar functions of the trajectory,
         each linear in one node's state: row ``r`` is ``seed_x[r] . x_j`` at node
         ``j = node_x[r]`` plus ``seed_a[r] . xa_i`` at node ``i = node_a[r]`` (-1: none), or
         the midpoint position ``mid_w[r] . rho_mid(k)`` of interval ``k = mid[r]`` (-1: none).
+        ``inputs``: the trajectory's ``(Bd, Bd_half)`` (:meth:`input_matrices`).
         Returns ``(d/dv, d/dm)``, each ``(R, 3N)`` (physical units).
 
         One backward (adjoint) sweep over the intervals for all rows together:
@@ -468,8 +522,9 @@ class DockingLinearizer:
         # seeds[j]: the multipliers that start at node j; after[k]: those a midpoint of
         # interval k starts at node k; direct: the midpoints' own thrust terms
         A, B = np.zeros((n, 13, 13)), np.zeros((n, 13, 6))
+        Bd, Bd_half = inputs
         A[:, :6, :6], A[:, 6:, 6:] = self.Ad, disc.A
-        B[:, :6, :3], B[:, 6:, 3:] = self.Bd, disc.B
+        B[:, :6, :3], B[:, 6:, 3:] = Bd, disc.B
         rows = np.arange(R)
         seeds, after = np.zeros((n + 1, R, 13)), np.zeros((n, R, 13))
         direct = np.zeros((n, R, 3))
@@ -478,7 +533,7 @@ class DockingLinearizer:
         seeds[node_a[ha], rows[ha], 6:] = seed_a[ha]
         k0, w = mid[hm], mid_w[hm]
         after[k0, rows[hm], :6] = np.einsum("ri,rij->rj", w, self.Ad_half[k0, :3])
-        direct[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Bd_half[k0, :3])
+        direct[k0, rows[hm]] = np.einsum("ri,rij->rj", w, Bd_half[k0, :3])
         g = np.empty((n, R, 6))
         lam = np.zeros((R, 13))
         for k in range(n - 1, -1, -1):
@@ -490,9 +545,11 @@ class DockingLinearizer:
         return gv.transpose(1, 0, 2).reshape(R, 3 * n), gm.transpose(1, 0, 2).reshape(R, 3 * n)
 
     def _midpoints(self, traj: Trajectory) -> FloatArray:
-        """Positions at the interval midpoints (N, 3), m (exact ZOH HCW)."""
+        """Positions at the interval midpoints (N, 3), m (exact HCW, the thrust of
+        :meth:`input_matrices`)."""
+        Bd_half = self.input_matrices(traj)[1]
         out: FloatArray = np.einsum("kij,kj->ki", self.Ad_half[:, :3], traj.x[:-1]) + np.einsum(
-            "kij,kj->ki", self.Bd_half[:, :3], traj.v)
+            "kij,kj->ki", Bd_half[:, :3], traj.v)
         return out
 
     def _terminal(self, xa_N: FloatArray,
@@ -542,8 +599,9 @@ class DockingLinearizer:
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
         cost = self.cost(ref)
+        Bd, Bd_half = self.input_matrices(ref)
         data = SubproblemData(
-            x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
+            x0=self.x0, Ad=self.Ad, Bd=Bd, Ad_half=self.Ad_half, Bd_half=Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
             ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:],
             Jq_start=rotate_transpose_jacobian(q[:-1], v_ref[:n]),

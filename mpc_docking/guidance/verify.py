@@ -1,6 +1,8 @@
 """Independent verification of a docking plan by high-accuracy re-simulation.
 
-The plan's zero-order-hold controls are applied to the *continuous* nonlinear model -- HCW
+The plan's zero-order-hold controls (the thrust held in the servicer's body axes from each
+interval's start, as the thrusters hold it, unless the model holds it in LVLH) are applied to
+the *continuous* nonlinear model -- HCW
 translation, Euler's equations and quaternion kinematics for both spacecraft (20 states, as in
 Michael et al. 2013) -- integrated by ``solve_ivp`` (DOP853, ``rtol`` 1e-11) interval by
 interval, independently of the discretization the optimizer used.  Path quantities are
@@ -43,7 +45,8 @@ class Resimulation:
     min_separation_m : float
         Minimum of ``|rho(t)|`` over the whole continuous trajectory, m.
     max_body_thrust_N : float
-        Maximum over t of ``||(C R_S)^T v||_inf``, N.
+        Maximum over t of ``||(C R_S)^T v||_inf``, N (the body force held from each
+        interval's start when the model holds the thrust in body axes).
     max_torque_Nm : float
         Maximum ``|m|_inf``, N m.
     """
@@ -59,10 +62,18 @@ class Resimulation:
     max_torque_Nm: float
 
 
-def _rhs(model: DockingModel, A: FloatArray, B: FloatArray, v: FloatArray, m: FloatArray):  # type: ignore[no-untyped-def]
-    def f(_t: float, y: FloatArray) -> FloatArray:
+def _rhs(model: DockingModel, A: FloatArray, B: FloatArray, v: FloatArray, m: FloatArray,  # type: ignore[no-untyped-def]
+         f_body: FloatArray | None):
+    """The continuous model's right-hand side on one interval: the LVLH force ``v`` held in
+    LVLH, or (``f_body`` given) the body force ``f_body`` held in the turning body axes."""
+    def f(t: float, y: FloatArray) -> FloatArray:
         out = np.empty(20)
-        out[:6] = A @ y[:6] + B @ v
+        if f_body is None:
+            force = v
+        else:
+            q = y[9:13] / np.linalg.norm(y[9:13])
+            force = body_to_lvlh(q, t, model.mean_motion, model.attitude_frame) @ f_body
+        out[:6] = A @ y[:6] + B @ force
         out[6:13] = attitude_rhs(y[6:13], model.inertia_servicer, m)
         out[13:20] = attitude_rhs(y[13:20], model.inertia_target)
         return out
@@ -89,7 +100,9 @@ def resimulate(
     t_nodes : ndarray, shape (N+1,)
         Node times, s (``t_nodes[0] = 0``).
     v : ndarray, shape (N, 3)
-        LVLH thrust force per interval, N.
+        LVLH thrust force at each interval's start, N: held in the servicer's body axes over
+        the interval when ``model.thrust_held_in_body`` (as the thrusters hold it), else in
+        LVLH.
     m : ndarray, shape (N, 3)
         Body torque per interval, N m.
     """
@@ -97,9 +110,12 @@ def resimulate(
     y = np.concatenate([model.x0, model.xa0_servicer, model.xa0_target])
     ts, ys = [np.array([t_nodes[0]])], [y[None, :]]
     best_sep = (float(np.linalg.norm(y[:3])), float(t_nodes[0]))
+    held_body = np.empty((len(t_nodes) - 1, 3))
     for k in range(len(t_nodes) - 1):
         a, b = float(t_nodes[k]), float(t_nodes[k + 1])
-        sol = solve_ivp(_rhs(model, A, B, v[k], m[k]), (a, b), y, method="DOP853",
+        held_body[k] = body_to_lvlh(y[9:13], a, model.mean_motion, model.attitude_frame).T @ v[k]
+        f_body = held_body[k] if model.thrust_held_in_body else None
+        sol = solve_ivp(_rhs(model, A, B, v[k], m[k], f_body), (a, b), y, method="DOP853",
                         rtol=rtol, atol=atol, dense_output=True)
         if not sol.success:
             raise RuntimeError(f"re-simulation failed on interval {k}: {sol.message}")
@@ -121,10 +137,14 @@ def resimulate(
     t = np.concatenate(ts)
     Y = np.vstack(ys)
     pos, vel = docking_point_errors(model, float(t_nodes[-1]), y[:6], y[6:13], y[13:20])
-    # body-frame thrust on the dense grid: the interval's v against the sampled attitude
-    interval = np.clip(np.searchsorted(t_nodes, t, side="left") - 1, 0, len(v) - 1)
-    R = body_to_lvlh(Y[:, 9:13], t, model.mean_motion, model.attitude_frame)
-    body = np.einsum("kji,kj->ki", R, v[interval])
+    # body-frame thrust: held from each interval's start, or (held in LVLH) the interval's
+    # v against the attitude sampled on the dense grid
+    if model.thrust_held_in_body:
+        body = held_body
+    else:
+        interval = np.clip(np.searchsorted(t_nodes, t, side="left") - 1, 0, len(v) - 1)
+        R = body_to_lvlh(Y[:, 9:13], t, model.mean_motion, model.attitude_frame)
+        body = np.einsum("kji,kj->ki", R, v[interval])
     return Resimulation(
         t=t, x=Y[:, :6], xa_servicer=Y[:, 6:13], xa_target=Y[:, 13:20],
         docking_position_error_m=float(np.linalg.norm(pos)),

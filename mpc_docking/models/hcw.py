@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 from mpc_docking.models.conventions import mean_motion as mean_motion  # re-exported
@@ -163,3 +163,73 @@ def _closed_form_py(n: float, mass_kg: float, T: FloatArray, Ad: FloatArray,
 
 
 _closed_form = numba.njit(cache=True, nogil=True)(_closed_form_py)
+
+
+BODY_HELD_NODES = 3
+"""Gauss-Legendre nodes per interval of :func:`body_held_input`.  The ``p``-point rule's
+remainder is ``T^(2p+1) (p!)^4 / ((2p+1) ((2p)!)^3) f^(2p)``; for a body turning at ``w`` the
+integrand's velocity rows ``(R - I) / M`` give ``f^(2p) ~ w^(2p) / M``, the position rows
+``(T - tau) (R - I) / M`` ``~ 2p w^(2p-1) / M``: with 3 nodes the matrices are exact to
+``5e-7 T (w T)^6 / M`` (velocity) and ``3e-6 T^2 (w T)^5 / M`` (position) per newton --
+at 5 deg/s over 2 s and 5 N, 1e-13 m/s and 1e-10 m (tests/test_body_held_thrust.py)."""
+
+
+def gauss_nodes(dts: ArrayLike, nodes: int = BODY_HELD_NODES) -> tuple[FloatArray, FloatArray]:
+    """Gauss-Legendre nodes ``tau`` (K, p) in ``[0, T_k]`` and their weights (K, p), s, for
+    the step lengths ``dts`` (K,): ``int_0^T f(tau) dtau ~= sum_j w_j f(tau_j)``."""
+    xi, wi = np.polynomial.legendre.leggauss(int(nodes))
+    T = np.asarray(dts, dtype=float).reshape(-1, 1)
+    tau: FloatArray = 0.5 * T * (1.0 + xi[None, :])
+    weights: FloatArray = 0.5 * T * wi[None, :]
+    return tau, weights
+
+
+def body_held_input(
+    n: float, mass_kg: float, dts: ArrayLike, Bd: FloatArray, turn: FloatArray,
+    nodes: int = BODY_HELD_NODES,
+) -> FloatArray:
+    """Input matrices of a force held in the servicer's *body* axes over each step.
+
+    The input ``u_k`` is the LVLH force at the step's start; the thrusters then hold it
+    in body axes (:class:`~mpc_docking.sim.plant.TruthPlant`), so at ``t_k + tau`` the LVLH
+    force is ``R_k(tau) u_k`` with ``R_k(tau) = R_lvlh<-body(t_k + tau) R_lvlh<-body(t_k)^T``
+    the body's turn seen in LVLH since the step began.  The exact input matrix is::
+
+        Bb_k = int_0^T Phi(T - tau) B R_k(tau) dtau
+             = Bd_k + int_0^T Phi(T - tau) B (R_k(tau) - I) dtau
+
+    (``Bd_k``: the LVLH-held ZOH matrix, :func:`hcw_discrete_closed_form`).  The second term
+    is integrated by the ``nodes``-point Gauss-Legendre rule (:func:`gauss_nodes`): it is
+    O(w T) of ``Bd`` itself, and the rule leaves ``O((w T)^(2p))`` of the velocity impulse
+    and ``O((w T)^(2p-1))`` of the position's (:data:`BODY_HELD_NODES`); a body that does
+    not turn (``R_k = I``) gives ``Bd`` exactly (bit for bit).
+
+    Parameters
+    ----------
+    n : float
+        Mean motion, rad/s.
+    mass_kg : float
+        Servicer mass, kg.
+    dts : array_like, shape (K,)
+        Step lengths ``T_k``, s.
+    Bd : ndarray, shape (K, 6, 3)
+        LVLH-held input matrices of those steps.
+    turn : ndarray, shape (K, p, 3, 3)
+        ``R_k(tau_j)`` at the :func:`gauss_nodes` of each step.
+    nodes : int
+        ``p``, the rule the turns were sampled on.
+
+    Returns
+    -------
+    ndarray, shape (K, 6, 3)
+    """
+    T = np.asarray(dts, dtype=float).reshape(-1)
+    tau, w = gauss_nodes(T, nodes)
+    K, p = tau.shape
+    if turn.shape != (K, p, 3, 3):
+        raise ValueError(f"turn must have shape ({K}, {p}, 3, 3), got {turn.shape}")
+    Phi = hcw_discrete_closed_form(n, mass_kg, (T[:, None] - tau).ravel())[0]
+    G = Phi[:, :, 3:].reshape(K, p, 6, 3) / mass_kg  # Phi(T - tau) B
+    D = turn - np.eye(3)
+    out: FloatArray = Bd + np.einsum("kj,kjab,kjbc->kac", w, G, D)
+    return out

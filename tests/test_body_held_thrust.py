@@ -1,0 +1,191 @@
+"""The thrust held in the servicer's body axes over a control period (issue 29, part 1).
+
+The truth plant (:class:`~mpc_docking.sim.plant.TruthPlant`) turns the commanded LVLH force
+into body axes at the start of a period and holds it there while the servicer turns; the
+docking model's input matrices (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.
+input_matrices`, :func:`~mpc_docking.models.hcw.body_held_input`) integrate that turn along
+the model's attitude.  A one-period prediction must then meet the plant to its error budget
+(below), where the LVLH-held model is off by ``|w x f| T^2 / (2 M)`` of velocity.
+
+Error budget of one period ``T`` at body rate ``w``, force ``f`` (N), mass ``M``:
+
+* Gauss-Legendre (3 nodes) on the turn's correction (:func:`test_quadrature_converges_at_
+  its_order`): ``3e-6 T^2 (w T)^5 |f| / M`` of position, ``5e-7 T (w T)^6 |f| / M`` of
+  velocity -- 1e-10 m and 1e-13 m/s at 5 deg/s, 2 s, 5.4 N;
+* the model's attitude at the nodes (RK4, 2 substeps of ``h <= T / 2``): a rotation error
+  of at most ``2 (w h)^5 / 120`` rad (RK4's phase error per step on a rotation), times the
+  impulse ``|f| T / M``: the velocity bound :func:`velocity_bound`, and ``T`` times it for
+  the position;
+* the plant (DOP853, rtol 1e-10, atol 1e-12 on ~10 m relative states) and the HCW
+  linearization of two-body gravity over a period (``3 n^2 rho^2 / r``, 5e-11 m/s^2 at
+  10 m): measured together 5e-11 m, 5e-11 m/s on a thrust-free period; :data:`FLOOR` = 1e-9
+  (m, m/s) covers them with a margin of 20.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+
+from mpc_docking.api import scenario_with
+from mpc_docking.guidance.docking import DockingLinearizer, DockingModel, docking_model
+from mpc_docking.models.hcw import (
+    BODY_HELD_NODES,
+    body_held_input,
+    gauss_nodes,
+    hcw_discrete_closed_form,
+)
+from mpc_docking.opt.problem import Scaling
+from mpc_docking.opt.scp import Trajectory
+from mpc_docking.scenario import Scenario
+from mpc_docking.sim.plant import TruthPlant, initial_truth_state, plant_parameters_from_scenario
+
+FloatArray = NDArray[np.float64]
+SCENARIO = "scenarios/tumbling_target.toml"
+FLOOR = 1e-9
+"""Plant tolerance and HCW linearization over one period, m and m/s (module docstring)."""
+
+
+def velocity_bound(rate_radps: float, period_s: float, force_N: float, mass_kg: float) -> float:
+    """The model-attitude term of the budget: ``2 (w T / 2)^5 / 120 |f| T / M``, m/s."""
+    return 2.0 * (rate_radps * period_s / 2.0) ** 5 / 120.0 * force_N * period_s / mass_kg
+
+
+def quadrature_position(rate_radps: float, period_s: float, force_N: float,
+                        mass_kg: float) -> float:
+    """The rule's position term of the budget, ``3e-6 T^2 (w T)^5 |f| / M`` (m), plus
+    :data:`FLOOR`."""
+    return 3e-6 * period_s**2 * (rate_radps * period_s) ** 5 * force_N / mass_kg + FLOOR
+
+
+def servicer_turning(rate_degps: float, axis: FloatArray, frame: str = "inertial") -> Scenario:
+    """``tumbling_target`` with the servicer turning at ``rate_degps`` about ``axis`` (body),
+    a 10 N box (no clipping) and a drift."""
+    w = np.asarray(axis, dtype=float)
+    w = w / np.linalg.norm(w) * math.radians(rate_degps)
+    return scenario_with(SCENARIO, attitude_frame=frame, dispersions=None,
+                         servicer={"max_thrust_N": 10.0, "rate_body_radps": list(w),
+                                   "velocity_lvlh_mps": [0.01, 0.02, -0.01]})
+
+
+def one_period(scenario: Scenario, period_s: float, force_lvlh: FloatArray,
+               torque_body: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(body-held prediction, LVLH-held prediction, plant)`` of the relative state after
+    one period from the scenario's start (LVLH, m and m/s)."""
+    model = docking_model(scenario)
+    t = np.array([0.0, period_s])
+    lin = DockingLinearizer(model, t, model.predict_target(t), Scaling())
+    traj = lin.project(Trajectory(x=np.vstack([model.x0, model.x0]), v=force_lvlh[None, :],
+                                  m=torque_body[None, :]))
+    Bd = lin.input_matrices(traj)[0][0]
+    x_body = lin.Ad[0] @ model.x0 + Bd @ force_lvlh
+    x_lvlh = lin.Ad[0] @ model.x0 + lin.Bd_lvlh[0] @ force_lvlh
+    plant = TruthPlant(plant_parameters_from_scenario(scenario), initial_truth_state(scenario))
+    step = plant.step(force_lvlh, torque_body, period_s)
+    assert not step.clipped
+    return x_body, x_lvlh, step.relative
+
+
+def test_one_period_at_5_degps_meets_the_plant() -> None:
+    """At 5 deg/s, 2 s, 5.4 N: the body-held model within its budget (measured 4e-10 m,
+    3e-10 m/s), the LVLH-held one off by ``|w x f| T^2 / (2M)`` (6e-3 m/s)."""
+    rate, T = math.radians(5.0), 2.0
+    f, m = np.array([3.0, -4.0, 2.0]), np.array([0.5, -0.3, 0.8])
+    sc = servicer_turning(5.0, np.array([0.3, 1.0, -0.5]))
+    x_body, x_lvlh, x_plant = one_period(sc, T, f, m)
+    bound_v = velocity_bound(rate, T, float(np.linalg.norm(f)), sc.servicer.mass_kg) + FLOOR
+    err = x_body - x_plant
+    assert np.max(np.abs(err[3:])) <= bound_v
+    assert np.max(np.abs(err[:3])) <= bound_v * T + quadrature_position(rate, T, 5.4, 100.0)
+    # the old model: the velocity error of a force turning at w for T, |w x f| T^2 / (2 M)
+    # to first order in w T (the torque changes w by 1e-3 of itself over the period)
+    w_lvlh = docking_model(sc).xa0_servicer[:3]  # body = LVLH at t = 0 (identity attitude)
+    expected = np.linalg.norm(np.cross(w_lvlh, f)) * T**2 / (2.0 * sc.servicer.mass_kg)
+    old = float(np.linalg.norm((x_lvlh - x_plant)[3:]))
+    assert old == pytest.approx(expected, rel=0.05)
+    assert old > 1e5 * bound_v
+
+
+@settings(max_examples=25)
+@given(rate=st.floats(0.0, 5.0), axis=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+       period=st.floats(0.5, 4.0), force=st.tuples(*[st.floats(-5.0, 5.0)] * 3),
+       torque=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+       frame=st.sampled_from(["inertial", "inertial", "lvlh"]))
+def test_one_period_property(rate: float, axis: tuple[float, float, float], period: float,
+                             force: tuple[float, float, float],
+                             torque: tuple[float, float, float], frame: str) -> None:
+    """Any rate (0-5 deg/s), axis, period (0.5-4 s), force and torque: the body-held
+    prediction within the budget.  The paper's ``attitude_frame = "lvlh"`` model treats
+    LVLH as inertial for attitude (off the plant by the orbit rate n = 1e-3 rad/s), so
+    there the LVLH-held model is the reference's error: its bound adds ``n |f| T^2 / M``."""
+    a = np.asarray(axis, dtype=float)
+    if np.linalg.norm(a) < 1e-3:
+        a = np.array([0.0, 0.0, 1.0])
+    sc = servicer_turning(rate, a, frame)
+    f, m = np.asarray(force, dtype=float), np.asarray(torque, dtype=float)
+    x_body, _, x_plant = one_period(sc, period, f, m)
+    fn, M = float(np.linalg.norm(f)), sc.servicer.mass_kg
+    w = math.radians(rate) + float(np.linalg.norm(m)) / 1000.0 * period  # torque: the rate grows
+    bound_v = velocity_bound(w, period, fn, M) + FLOOR
+    if frame == "lvlh":
+        bound_v += sc.orbit.mean_motion_radps * fn * period**2 / M
+    err = x_body - x_plant
+    assert np.max(np.abs(err[3:])) <= bound_v
+    assert np.max(np.abs(err[:3])) <= bound_v * period + quadrature_position(w, period, fn, M)
+
+
+def test_no_turn_gives_the_lvlh_matrices_bit_for_bit() -> None:
+    """A body that does not turn: :func:`body_held_input` is the ZOH matrix exactly."""
+    dts = np.array([0.5, 2.0, 7.0])
+    Bd = hcw_discrete_closed_form(1.06e-3, 100.0, dts)[1]
+    turn = np.broadcast_to(np.eye(3), (3, BODY_HELD_NODES, 3, 3)).copy()
+    assert np.array_equal(body_held_input(1.06e-3, 100.0, dts, Bd, turn), Bd)
+
+
+def test_quadrature_converges_at_its_order() -> None:
+    """A constant-rate turn about LVLH z: 3 nodes against 8 (exact to rounding here) agree
+    to the 3-point rule's remainder ``T^7 (3!)^4 / (7 (6!)^3) max|f^(6)|`` (4.96e-7 T^7),
+    with ``f^(6)`` of the position rows ``(T - tau) (R - I) / M`` bounded by
+    ``(T w^6 + 6 w^5) / M`` (Leibniz; ``Phi``'s velocity-to-position block ~ ``(T - tau) I``)
+    and of the velocity rows by ``w^6 / M``; a margin of 1.5 for the O(n T) terms of
+    ``Phi`` and the bound's ``max`` (measured at 1.03 of it for the position rows)."""
+    n, M, w = 1.06e-3, 100.0, math.radians(5.0)
+    dts = np.array([1.0, 2.0, 4.0])
+    Bd = hcw_discrete_closed_form(n, M, dts)[1]
+
+    def turns(p: int) -> FloatArray:
+        tau = gauss_nodes(dts, p)[0]
+        c, s = np.cos(w * tau), np.sin(w * tau)
+        R = np.zeros((*tau.shape, 3, 3))
+        R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1] = c, -s, s, c
+        R[..., 2, 2] = 1.0
+        return R
+
+    b3 = body_held_input(n, M, dts, Bd, turns(3), nodes=3)
+    b8 = body_held_input(n, M, dts, Bd, turns(8), nodes=8)
+    remainder = 1296.0 / (7.0 * 720.0**3) * dts**7 / M
+    err_pos = np.max(np.abs(b3 - b8)[:, :3], axis=(1, 2))
+    err_vel = np.max(np.abs(b3 - b8)[:, 3:], axis=(1, 2))
+    assert np.all(err_pos <= 1.5 * remainder * (dts * w**6 + 6.0 * w**5))
+    assert np.all(err_vel <= 1.5 * remainder * w**6 + 1e-18)
+    # and the correction itself is O(w T) of the ZOH matrix (what the rule integrates)
+    correction = np.max(np.abs(b8 - Bd), axis=(1, 2))
+    assert np.all(correction > 0.1 * w * dts * np.max(np.abs(Bd), axis=(1, 2)))
+
+
+def test_lvlh_held_model_keeps_the_zoh_matrices() -> None:
+    """``thrust_held_in_body = False``: the LVLH-held matrices, whatever the attitude."""
+    sc = servicer_turning(5.0, np.array([0.0, 1.0, 0.0]))
+    model: DockingModel = docking_model(sc)
+    from dataclasses import replace
+    model = replace(model, thrust_held_in_body=False)
+    t = np.array([0.0, 2.0])
+    lin = DockingLinearizer(model, t, model.predict_target(t), Scaling())
+    traj = lin.project(Trajectory(x=np.vstack([model.x0, model.x0]), v=np.ones((1, 3)),
+                                  m=np.zeros((1, 3))))
+    assert lin.input_matrices(traj)[0] is lin.Bd_lvlh
