@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.guidance.docking_kernels import terminal_functions, thrust_frames
 from mpc_docking.models.attitude import (
+    rotate_jacobian,
     rotate_transpose_jacobian,
     rotation_matrix,
 )
@@ -275,7 +276,8 @@ class DockingLinearizer:
         thrust along a trajectory's attitude."""
         self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
         self._inputs_key: bytes | None = None
-        self._inputs: tuple[FloatArray, FloatArray] = (self.Bd_lvlh, self.Bd_half_lvlh)
+        self._inputs: tuple[FloatArray, FloatArray, FloatArray | None] = (
+            self.Bd_lvlh, self.Bd_half_lvlh, None)
         self.port_T = target_final.port_lvlh[-1]
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
         self.synchronized = synchronized
@@ -307,32 +309,66 @@ class DockingLinearizer:
         ``traj.xa[k]`` under ``traj.m[k]`` (:func:`~mpc_docking.opt.discretization.
         attitude_flow`, the model's RK4) to the Gauss-Legendre nodes, and the body's turn in
         LVLH ``C(t_k + tau) R(q(tau)) R(q_k)^T C(t_k)^T`` enters
-        :func:`~mpc_docking.models.hcw.body_held_input`.  The matrices are then frozen at the
-        reference in the subproblem (their sensitivity to the attitude, O(w T) of an O(w T)
-        correction, is left out of the linearization: the SCP's fixed point is the
-        body-held model).  Without it (or without attitude), the LVLH-held ZOH matrices.
-        The last result is kept (keyed on the attitude and torques: the SCP asks again for
-        the same reference).
+        :func:`~mpc_docking.models.hcw.body_held_input`.  Without it (or without attitude),
+        the LVLH-held ZOH matrices.  The last result is kept (keyed on the attitude and
+        torques: the SCP asks again for the same reference).
         """
+        return self._thrust_inputs(traj, jacobian=False)[:2]
+
+    def input_jacobian(self, traj: Trajectory) -> FloatArray | None:
+        """``d(Bd_k v_k) / d[xa_k, m_k]`` (N, 6, 10) at ``traj`` (None: a thrust held in
+        LVLH), from the attitude sensitivities at the Gauss-Legendre nodes
+        (:func:`~mpc_docking.opt.discretization.discretize_attitude` on the partial
+        intervals): with ``u = C_k^T v_k``, ``b = R(q_k)^T u`` (the held body force),
+        ``Bd_k v_k = Bd v_k + sum_j w_j Phi(T - tau_j) B (C_j R(q_j) b - v_k)``, so its
+        derivative is ``sum_j w_j Phi(T - tau_j) B C_j [dR(q_j) b/dq_j dq_j/d(xa_k, m_k)
+        + R(q_j) dR(q_k)^T u/dq_k]``."""
+        return self._thrust_inputs(traj, jacobian=True)[2]
+
+    def _thrust_inputs(self, traj: Trajectory, jacobian: bool
+                       ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
         m = self.model
         if not m.thrust_held_in_body or traj.xa is None or traj.m is None:
-            return self.Bd_lvlh, self.Bd_half_lvlh
-        key = traj.xa.tobytes() + traj.m.tobytes()
-        if key == self._inputs_key:
+            return self.Bd_lvlh, self.Bd_half_lvlh, None
+        key = traj.xa.tobytes() + traj.m.tobytes() + traj.v.tobytes()
+        if key == self._inputs_key and (self._inputs[2] is not None or not jacobian):
             return self._inputs
-        R0 = self.C[:-1] @ rotation_matrix(traj.xa[:-1, 3:])
-        out = []
-        for dts, Bd in ((self.dts, self.Bd_lvlh), (0.5 * self.dts, self.Bd_half_lvlh)):
-            tau = gauss_nodes(dts)[0]
+        n = traj.m.shape[0]
+        q0 = traj.xa[:-1, 3:]
+        R0 = self.C[:-1] @ rotation_matrix(q0)
+        R0T = np.swapaxes(R0, 1, 2)
+        u = np.einsum("kji,kj->ki", self.C[:-1], traj.v)  # C_k^T v_k: reference frame
+        b = np.einsum("kji,kj->ki", rotation_matrix(q0), u)  # the held body force
+        Jq0 = rotate_transpose_jacobian(q0, u)  # (N, 3, 4)
+        out: list[FloatArray] = []
+        J: FloatArray | None = np.zeros((n, 6, 10)) if jacobian else None
+        for half, (dts, Bd) in enumerate(((self.dts, self.Bd_lvlh),
+                                          (0.5 * self.dts, self.Bd_half_lvlh))):
+            tau, weights = gauss_nodes(dts)
             turn = np.empty((*tau.shape, 3, 3))
+            want_jac = J is not None and half == 0
+            if want_jac:
+                G = hcw_discrete_closed_form(m.mean_motion, m.mass_kg,
+                                             (dts[:, None] - tau).ravel())[0]
+                G = G[:, :, 3:].reshape(*tau.shape, 6, 3) / m.mass_kg
             for j in range(tau.shape[1]):
-                q = attitude_flow(traj.xa, traj.m, tau[:, j], m.inertia_servicer)[:, 3:]
-                q = q / np.linalg.norm(q, axis=1, keepdims=True)
-                C = lvlh_from_reference(self.t[:-1] + tau[:, j], m.mean_motion,
-                                        m.attitude_frame)
-                turn[:, j] = C @ rotation_matrix(q) @ np.swapaxes(R0, 1, 2)
+                if want_jac:
+                    disc = discretize_attitude(traj.xa, traj.m, tau[:, j], m.inertia_servicer)
+                    qj = disc.flow[:, 3:]
+                else:
+                    qj = attitude_flow(traj.xa, traj.m, tau[:, j], m.inertia_servicer)[:, 3:]
+                Cj = lvlh_from_reference(self.t[:-1] + tau[:, j], m.mean_motion,
+                                         m.attitude_frame)
+                Rj = Cj @ rotation_matrix(qj)  # as the docking conditions: q as it is
+                turn[:, j] = Rj @ R0T
+                if want_jac:
+                    assert J is not None
+                    P = np.concatenate([disc.A, disc.B], axis=2)[:, 3:, :]  # dq_j/d(xa, m)
+                    dF = Cj @ rotate_jacobian(qj, b) @ P  # (N, 3, 10)
+                    dF[:, :, 3:7] += Rj @ Jq0
+                    J += weights[:, j, None, None] * (G[:, j] @ dF)
             out.append(body_held_input(m.mean_motion, m.mass_kg, dts, Bd, turn))
-        self._inputs_key, self._inputs = key, (out[0], out[1])
+        self._inputs_key, self._inputs = key, (out[0], out[1], J)
         return self._inputs
 
     def project(self, traj: Trajectory) -> Trajectory:
@@ -406,13 +442,16 @@ class DockingLinearizer:
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
             dv = step[: 3 * n].reshape(n, 3) * S.force_N
+            moved = self.project(Trajectory(
+                x=base.x, v=base.v + dv, m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
+            # the translation moves by the impulses' change (thrust and its turn)
+            Bd0, Bd1 = self.input_matrices(base)[0], self.input_matrices(moved)[0]
+            di = (np.einsum("kij,kj->ki", Bd1, moved.v)
+                  - np.einsum("kij,kj->ki", Bd0, base.v))
             dx = np.zeros_like(base.x)
-            Bd = self.input_matrices(base)[0]
             for k in range(n):
-                dx[k + 1] = self.Ad[k] @ dx[k] + Bd[k] @ dv[k]
-            corrected = self.project(Trajectory(
-                x=base.x + dx, v=base.v + dv,
-                m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
+                dx[k + 1] = self.Ad[k] @ dx[k] + di[k]
+            corrected = replace(moved, x=base.x + dx)
             violation = self._inequality_residual(corrected)
             entered = (violation > 0.0) & ~held
             if not np.any(entered):
@@ -486,7 +525,7 @@ class DockingLinearizer:
             node_a, seed_a = np.r_[at_end, node_a], np.vstack([t_a, seed_a])
             mid, mid_w = np.r_[none, mid], np.vstack([np.zeros((n_t, 3)), mid_w])
         gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w,
-                                     self.input_matrices(traj))
+                                     self._thrust_inputs(traj, jacobian=True))
         J_term = np.concatenate([gv[:n_t] * S.force_N, gm[:n_t] * S.torque_Nm], 1)
         gv, gm = gv[n_t:], gm[n_t:]
         out = np.zeros((n_rows, 6 * n))
@@ -500,13 +539,14 @@ class DockingLinearizer:
     def _row_gradients(
         self, disc: AttitudeDiscretization, node_x: IntArray, seed_x: FloatArray,
         node_a: IntArray, seed_a: FloatArray, mid: IntArray, mid_w: FloatArray,
-        inputs: tuple[FloatArray, FloatArray],
+        inputs: tuple[FloatArray, FloatArray, FloatArray | None],
     ) -> tuple[FloatArray, FloatArray]:
         """Gradients in the thrusts and torques of ``R`` scalar functions of the trajectory,
         each linear in one node's state: row ``r`` is ``seed_x[r] . x_j`` at node
         ``j = node_x[r]`` plus ``seed_a[r] . xa_i`` at node ``i = node_a[r]`` (-1: none), or
         the midpoint position ``mid_w[r] . rho_mid(k)`` of interval ``k = mid[r]`` (-1: none).
-        ``inputs``: the trajectory's ``(Bd, Bd_half)`` (:meth:`input_matrices`).
+        ``inputs``: the trajectory's ``(Bd, Bd_half, d(Bd v)/d(xa, m))``
+        (:meth:`input_matrices`, :meth:`input_jacobian`).
         Returns ``(d/dv, d/dm)``, each ``(R, 3N)`` (physical units).
 
         One backward (adjoint) sweep over the intervals for all rows together:
@@ -522,9 +562,11 @@ class DockingLinearizer:
         # seeds[j]: the multipliers that start at node j; after[k]: those a midpoint of
         # interval k starts at node k; direct: the midpoints' own thrust terms
         A, B = np.zeros((n, 13, 13)), np.zeros((n, 13, 6))
-        Bd, Bd_half = inputs
+        Bd, Bd_half, J = inputs
         A[:, :6, :6], A[:, 6:, 6:] = self.Ad, disc.A
         B[:, :6, :3], B[:, 6:, 3:] = Bd, disc.B
+        if J is not None:  # the body-held thrust turns with the attitude
+            A[:, :6, 6:], B[:, :6, 3:] = J[:, :, :7], J[:, :, 7:]
         rows = np.arange(R)
         seeds, after = np.zeros((n + 1, R, 13)), np.zeros((n, R, 13))
         direct = np.zeros((n, R, 3))
@@ -599,7 +641,7 @@ class DockingLinearizer:
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
         cost = self.cost(ref)
-        Bd, Bd_half = self.input_matrices(ref)
+        Bd, Bd_half, Bd_attitude = self._thrust_inputs(ref, jacobian=True)
         data = SubproblemData(
             x0=self.x0, Ad=self.Ad, Bd=Bd, Ad_half=self.Ad_half, Bd_half=Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
@@ -611,7 +653,8 @@ class DockingLinearizer:
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,
             Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv,
             corridor_axis=self.corridor_axis, corridor_active=self.corridor_active,
-            corridor_tan=0.0 if self.corridor is None else self.corridor.tan, **sync,
+            corridor_tan=0.0 if self.corridor is None else self.corridor.tan,
+            Bd_attitude=Bd_attitude, **sync,
         )
         point = self._nonlinear_point(ref, defect, body, mid, residuals)
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)

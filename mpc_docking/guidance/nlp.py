@@ -15,7 +15,11 @@ Discretization (identical to the planner's)
   body torque ``m_k`` (N m), ``k = 0..N-1``.
 * Translation ``x = [rho (m), rho_dot (m/s)]`` in the target's LVLH frame:
   ``x_{k+1} = Ad x_k + Bd v_k`` with the exact ZOH HCW matrices
-  (:func:`mpc_docking.models.hcw.hcw_discrete`).
+  (:func:`mpc_docking.models.hcw.hcw_discrete`); with ``model.thrust_held_in_body`` (the
+  default) plus ``sum_j w_j Phi(dt - tau_j) B (C(t_k + tau_j) R(q(tau_j)) R(q_k)^T C_k^T - I)
+  v_k``, the force held in the turning body axes at the Gauss-Legendre nodes of the interval
+  with ``q(tau_j)`` the same RK4 over ``tau_j`` (as
+  :meth:`mpc_docking.guidance.docking.DockingLinearizer.input_matrices`).
 * Servicer attitude ``xa = [w (rad/s, body), q (scalar last)]``:
   ``xa_{k+1} = Phi_dt(xa_k, m_k)``, the classical RK4 flow of
   :func:`mpc_docking.models.attitude.attitude_rhs` with 2 substeps per interval (exactly
@@ -68,7 +72,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.models.attitude import attitude_rhs, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference, lvlh_rate
-from mpc_docking.models.hcw import hcw_discrete
+from mpc_docking.models.hcw import gauss_nodes, hcw_discrete, hcw_discrete_closed_form
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.scenario import Scenario
@@ -174,6 +178,36 @@ def _casadi() -> Any:
 
 # ------------------------------------------------------------------------------------------
 # numpy evaluation of the discretization (independent of the CasADi graph)
+
+
+def _held_nodes(model: DockingModel, dt: float
+                ) -> list[tuple[float, float, FloatArray, FloatArray]]:
+    """The body-held thrust's quadrature on an interval of ``dt`` s: per Gauss-Legendre node
+    ``(tau_j, w_j, Phi(dt - tau_j) B (6, 3), C(tau_j) (3, 3))`` (``C(t_k + tau) =
+    C(tau) C(t_k)``: the reference frame turns about one axis); none when the model holds
+    the thrust in LVLH."""
+    if not model.thrust_held_in_body:
+        return []
+    tau, w = gauss_nodes(np.array([dt]))
+    Phi = hcw_discrete_closed_form(model.mean_motion, model.mass_kg, dt - tau[0])[0]
+    C = lvlh_from_reference(tau[0], model.mean_motion, model.attitude_frame)
+    return [(float(tau[0, j]), float(w[0, j]), Phi[j][:, 3:] / model.mass_kg, C[j])
+            for j in range(tau.shape[1])]
+
+
+def _held_impulse(model: DockingModel, dt: float, C: FloatArray, xa: FloatArray,
+                  v: FloatArray, m: FloatArray) -> FloatArray:
+    """``sum_j w_j Phi(dt - tau_j) B (turn_j - I) v_k`` of every interval (N, 6): what the
+    body-held thrust adds to ``Bd v_k`` (``C`` (N, 3, 3) at the interval starts, ``xa`` the
+    start nodes (N, 7))."""
+    out = np.zeros((v.shape[0], 6))
+    R0 = C @ rotation_matrix(xa[:, 3:])
+    body = np.einsum("kji,kj->ki", R0, v)
+    for tau, w, G, Ct in _held_nodes(model, dt):
+        qj = _rk4_flow(xa, m, tau, model.inertia_servicer)[:, 3:]
+        F = np.einsum("ij,kjl,kl->ki", Ct, C @ rotation_matrix(qj), body)
+        out += w * (F - v) @ G.T
+    return out
 
 
 def _rk4_flow(xa: FloatArray, m: FloatArray, dt: float, inertia: FloatArray) -> FloatArray:
@@ -290,7 +324,9 @@ def docking_violation(
         - target.port_velocity_lvlh[-1]
     body = np.concatenate([np.einsum("kji,kj->ki", R[:-1], v),
                            np.einsum("kji,kj->ki", R[1:], v)])
-    mid = x[:-1] @ Ah[:3].T + v @ Bh[:3].T
+    held = _held_impulse(model, dt, C[:-1], xa[:-1], v, m)
+    mid = x[:-1] @ Ah[:3].T + v @ Bh[:3].T + _held_impulse(model, 0.5 * dt, C[:-1], xa[:-1],
+                                                           v, m)[:, :3]
     radii = np.linalg.norm(np.vstack([x[1:, :3], mid]), axis=1)
     axis_err = rate_err = 0.0
     if synchronized:
@@ -302,7 +338,7 @@ def docking_violation(
     return Violations(
         initial=float(max(np.max(np.abs(x[0] - model.x0)),
                           np.max(np.abs(xa[0] - model.xa0_servicer)))),
-        translation=float(np.max(np.abs(x[1:] - x[:-1] @ Ad.T - v @ Bd.T))),
+        translation=float(np.max(np.abs(x[1:] - x[:-1] @ Ad.T - v @ Bd.T - held))),
         attitude=float(np.max(np.abs(xa[1:] - _rk4_flow(xa[:-1], m, dt,
                                                          model.inertia_servicer)))),
         terminal_position=float(np.max(np.abs(term_p))),
@@ -407,9 +443,19 @@ def _interval_function(
     R0 = ca.reshape(c0, 3, 3) @ _rotation_sym(ca, xa[3:])
     R1 = ca.reshape(c1, 3, 3) @ _rotation_sym(ca, xa1[3:])
     r2 = max(model.keepout_m, 1e-3) ** 2  # unused rows (r = 0) get a -inf lower bound
-    mid = ca.DM(Ah[:3]) @ x + ca.DM(Bh[:3]) @ v
+    body = R0.T @ v  # the body-held force (model.thrust_held_in_body)
+    C0 = ca.reshape(c0, 3, 3)
+
+    def held(span: float) -> Any:
+        extra = ca.SX.zeros(6)
+        for tau, w, G, Ct in _held_nodes(model, span):
+            qj = _attitude_step(ca, model.inertia_servicer, tau)(xa, m)[3:]
+            extra += w * ca.DM(G) @ (ca.DM(Ct) @ C0 @ _rotation_sym(ca, qj) @ body - v)
+        return extra
+
+    mid = ca.DM(Ah[:3]) @ x + ca.DM(Bh[:3]) @ v + held(0.5 * dt)[:3]
     g = ca.vertcat(
-        (x1 - ca.DM(Ad) @ x - ca.DM(Bd) @ v) / ca.DM(S.translation),
+        (x1 - ca.DM(Ad) @ x - ca.DM(Bd) @ v - held(dt)) / ca.DM(S.translation),
         (xa1 - step(xa, m)) / ca.DM(S.attitude),
         R0.T @ v / model.max_thrust_N,
         R1.T @ v / model.max_thrust_N,

@@ -89,6 +89,15 @@ class SubproblemSpec:
     it, the coupling made OSQP's iteration-capped solutions miss the keep-out margin
     (measured: a 0.75 mm keep-out violation on the default scenario), and without the
     quaternion columns the Clarabel step median fell from 20.9 ms to 15.7 ms."""
+    thrust_turn: bool = True
+    """With ``attitude``: the translation's input matrices depend on the attitude (the
+    thrust held in the servicer's body axes over each interval while it turns,
+    :func:`~mpc_docking.models.hcw.body_held_input`); the dynamics rows then hold the
+    linearization of ``Bd_k(xa_k, m_k) v_k`` in the interval's initial attitude and torque
+    (data ``Bd_attitude``; zeros where it is None: a thrust held in LVLH).  Without it the
+    reference's ``Bd`` is frozen (its attitude sensitivity, O(w T) of an O(w T) correction,
+    left out: the planner's SCP then converged to a plan whose translation missed its own
+    attitude by 2.7e-4 m at docking on the paper case, N = 50)."""
     keepout: bool = True
     terminal: Literal["docking", "synchronized", "state"] = "docking"
     """``docking``: docking points meet in position and velocity (the paper); ``synchronized``:
@@ -130,7 +139,8 @@ class Scaling:
 class SubproblemData:
     """Parameter values of one subproblem, physical SI units (shapes for N intervals).
 
-    Translation: ``x0`` (6), ``Ad`` (N,6,6), ``Bd`` (N,6,3) for a force input; midpoint
+    Translation: ``x0`` (6), ``Ad`` (N,6,6), ``Bd`` (N,6,3) for a force input (with
+    ``Bd_attitude`` (N,6,10) its sensitivity to the interval's attitude and torque); midpoint
     matrices ``Ad_half``, ``Bd_half`` (N,6,6)/(N,6,3) for the keep-out check at mid-interval.
     Thrust: ``max_thrust_N`` (one bound for every body axis, or one per axis (3,));
     ``R_start``, ``R_end`` (N,3,3) body->LVLH at each interval's
@@ -177,6 +187,10 @@ class SubproblemData:
     Gw: FloatArray | None = None
     cv: FloatArray | None = None
     x_final: FloatArray | None = None
+    Bd_attitude: FloatArray | None = None
+    """``d(Bd_k v_ref_k) / d[xa_k, m_k]`` (N,6,10) at the reference, (m, m/s) per (rad/s, -,
+    N m): the body-held thrust's sensitivity to the attitude it turns with
+    (``spec.thrust_turn``; None: the input matrices do not depend on it)."""
     Fa: FloatArray | None = None
     """Synchronized docking: ``Fa q_N + c_axis = 0`` (port axes, 3x4) and
     ``Hq q_N + Hw w_N + c_rate = 0`` (angular velocities, rad/s)."""

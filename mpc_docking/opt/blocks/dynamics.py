@@ -1,7 +1,9 @@
 """Dynamics blocks: the exact ZOH HCW translation and the linearized attitude.
 
-* ``dynamics``: ``x[0] = x0`` and ``x[k+1] = Ad_k x[k] + Bd_k v[k]`` (exact ZOH HCW,
-  per-interval matrices; force input ``v``, N, LVLH).
+* ``dynamics``: ``x[0] = x0`` and ``x[k+1] = Ad_k x[k] + Bd_k v[k]`` (exact HCW,
+  per-interval matrices; force input ``v``, N, LVLH); with ``spec.attitude`` and
+  ``spec.thrust_turn`` plus ``Bd_attitude_k [dxa_k, dm_k]``, the linearized dependence of a
+  body-held thrust's input matrices on the attitude it turns with.
 * ``attitude_dynamics`` (``spec.attitude``): ``xa[0] = xa0`` and
   ``xa[k+1] = Aa_k xa[k] + Ba_k m[k] + ca_k (+ nu[k])``, the exact-discretized linearization
   about the reference; with ``spec.virtual_control`` the virtual control
@@ -11,8 +13,9 @@ In deviations from the reference (internal units) the rows read
 ``Ad dx + Bd dv - dx+ = -(Ad x_ref + Bd v_ref - x_ref+)``.
 
 Nonlinear violation (the SCP's merit): the attitude dynamics' defects,
-``sum |flow(xa_k, m_k) - xa_{k+1}| / S.attitude``; the translation is linear (exact HCW), so a
-subproblem's solution satisfies it and it has no term.
+``sum |flow(xa_k, m_k) - xa_{k+1}| / S.attitude``; the translation is linear in ``x`` and ``v``
+(exact HCW) and its input matrices' attitude dependence is linearized exactly to first order
+(a remainder O(|dxa|^2) of an O(w T) correction), so it has no term.
 """
 
 from __future__ import annotations
@@ -63,6 +66,12 @@ class Dynamics(NoViolation):
         E.add_grid(rows, ix[:-1], Ad.ravel())
         E.add_grid(rows, iv, Bd.ravel())
         E.add(rows, ix[1:], -1.0)
+        if ctx.spec.attitude and ctx.spec.thrust_turn:
+            J = np.zeros((N, 6, 10)) if d.Bd_attitude is None else d.Bd_attitude
+            Sa, ts = ctx.S.attitude, ctx.S.torque_Nm
+            E.add_grid(rows, ctx.V["dxa"][:-1],
+                       (J[:, :, :7] * Sa[None, None, :] / St[None, :, None]).ravel())
+            E.add_grid(rows, ctx.V["dm"], (J[:, :, 7:] * ts / St[None, :, None]).ravel())
 
 
 class AttitudeDynamics:
