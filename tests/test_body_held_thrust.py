@@ -189,3 +189,40 @@ def test_lvlh_held_model_keeps_the_zoh_matrices() -> None:
     traj = lin.project(Trajectory(x=np.vstack([model.x0, model.x0]), v=np.ones((1, 3)),
                                   m=np.zeros((1, 3))))
     assert lin.input_matrices(traj)[0] is lin.Bd_lvlh
+
+
+def test_input_jacobian_matches_finite_differences() -> None:
+    """``d(Bd_k v_k)/d[xa_k, m_k]`` (the subproblem's coupling of the translation to the
+    attitude) against central differences, step 1e-6: their error ``h^2 |f'''|`` ~ 1e-12
+    of entries ~0.1; tolerance 1e-8 relative to the largest entry."""
+    w = [0.02, 0.06, -0.04]
+    q = np.array([0.1, 0.2, -0.3, 0.927])
+    sc = scenario_with(SCENARIO, dispersions=None,
+                       servicer={"rate_body_radps": w, "quaternion": list(q / np.linalg.norm(q))})
+    model = docking_model(sc)
+    t = np.array([10.0, 12.0, 14.5, 17.0])
+    lin = DockingLinearizer(model, t, model.predict_target(t), Scaling())
+    rng = np.random.default_rng(1)
+    traj = lin.project(Trajectory(x=np.zeros((4, 6)), v=rng.normal(size=(3, 3)),
+                                  m=rng.normal(size=(3, 3)) * 0.5))
+    assert traj.xa is not None and traj.m is not None
+    J = lin.input_jacobian(traj)
+    assert J is not None
+
+    def impulse(xa: FloatArray, m: FloatArray) -> FloatArray:
+        from dataclasses import replace
+        out: FloatArray = np.einsum("kij,kj->ki",
+                                    lin.input_matrices(replace(traj, xa=xa, m=m))[0], traj.v)
+        return out
+
+    h, fd = 1e-6, np.zeros_like(J)
+    for c in range(10):
+        xa_p, xa_m, m_p, m_m = traj.xa.copy(), traj.xa.copy(), traj.m.copy(), traj.m.copy()
+        if c < 7:
+            xa_p[:-1, c] += h
+            xa_m[:-1, c] -= h
+        else:
+            m_p[:, c - 7] += h
+            m_m[:, c - 7] -= h
+        fd[:, :, c] = (impulse(xa_p, m_p) - impulse(xa_m, m_m)) / (2 * h)
+    assert np.max(np.abs(J - fd)) <= 1e-8 * np.max(np.abs(J))

@@ -333,6 +333,10 @@ class DockingLinearizer:
         key = traj.xa.tobytes() + traj.m.tobytes() + traj.v.tobytes()
         if key == self._inputs_key and (self._inputs[2] is not None or not jacobian):
             return self._inputs
+        # contiguous copies: the same rounding whatever the layout the trajectory came in
+        traj = Trajectory(x=traj.x, v=np.ascontiguousarray(traj.v),
+                          xa=np.ascontiguousarray(traj.xa), m=np.ascontiguousarray(traj.m))
+        assert traj.xa is not None and traj.m is not None
         n = traj.m.shape[0]
         q0 = traj.xa[:-1, 3:]
         R0 = self.C[:-1] @ rotation_matrix(q0)

@@ -33,6 +33,7 @@ from make_reference_solutions import (  # this folder (run as a script)
 from mpc_docking import load_scenario
 from mpc_docking.guidance.docking import CorridorSettings, DockingLinearizer, docking_model
 from mpc_docking.guidance.planner import Planner, fly_around_guess
+from mpc_docking.models.target import predict_target
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import ScpSettings, Trajectory
 
@@ -56,7 +57,12 @@ def linearizer(config: dict[str, Any]) -> DockingLinearizer:
     """The linearizer of one configuration (``tests/test_merit.py`` builds the same)."""
     model = docking_model(load_scenario(ROOT / SCENARIO))
     t = np.linspace(0.0, TF, N + 1)
-    target = model.predict_target(t if config["corridor"] else np.array([0.0, TF]))
+    # the target by solve_ivp at its default rtol 1e-12, as tests/test_merit.py predicts it
+    # (the model's closed form differs by that integration's error, ~1e-12)
+    times = t if config["corridor"] else np.array([0.0, TF])
+    target = predict_target(model.xa0_target[3:], model.xa0_target[:3], model.inertia_target,
+                            model.port_target_body, times, mean_motion=model.mean_motion,
+                            attitude_frame=model.attitude_frame)
     x0 = xa0 = None
     if config["offset"]:
         x0, xa0 = model.x0 + X0_OFFSET, model.xa0_servicer + XA0_OFFSET
