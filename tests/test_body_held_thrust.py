@@ -39,6 +39,7 @@ from mpc_docking.models.hcw import (
     body_held_input,
     gauss_nodes,
     hcw_discrete_closed_form,
+    held_quadrature,
 )
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import Trajectory
@@ -144,7 +145,8 @@ def test_no_turn_gives_the_lvlh_matrices_bit_for_bit() -> None:
     dts = np.array([0.5, 2.0, 7.0])
     Bd = hcw_discrete_closed_form(1.06e-3, 100.0, dts)[1]
     turn = np.broadcast_to(np.eye(3), (3, BODY_HELD_NODES, 3, 3)).copy()
-    assert np.array_equal(body_held_input(1.06e-3, 100.0, dts, Bd, turn), Bd)
+    quad = held_quadrature(1.06e-3, 100.0, dts)
+    assert np.array_equal(body_held_input(Bd, turn, quad), Bd)
 
 
 def test_quadrature_converges_at_its_order() -> None:
@@ -166,8 +168,8 @@ def test_quadrature_converges_at_its_order() -> None:
         R[..., 2, 2] = 1.0
         return R
 
-    b3 = body_held_input(n, M, dts, Bd, turns(3), nodes=3)
-    b8 = body_held_input(n, M, dts, Bd, turns(8), nodes=8)
+    b3 = body_held_input(Bd, turns(3), held_quadrature(n, M, dts, 3))
+    b8 = body_held_input(Bd, turns(8), held_quadrature(n, M, dts, 8))
     remainder = 1296.0 / (7.0 * 720.0**3) * dts**7 / M
     err_pos = np.max(np.abs(b3 - b8)[:, :3], axis=(1, 2))
     err_vel = np.max(np.abs(b3 - b8)[:, 3:], axis=(1, 2))

@@ -45,7 +45,7 @@ from mpc_docking.models.frames import (
     point_lvlh,
     point_velocity_lvlh,
 )
-from mpc_docking.models.hcw import body_held_input, gauss_nodes, hcw_discrete_closed_form
+from mpc_docking.models.hcw import body_held_input, hcw_discrete_closed_form, held_quadrature
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
@@ -65,6 +65,10 @@ INEQUALITY_ACTIVE = 1e-3
 thrust with the default scaling) are held in the second-order correction."""
 CORRECTION_PASSES = 3
 """Passes of the correction that add the keep-out points it pushed inside to its rows."""
+INPUT_CACHE_SIZE = 4
+"""Trajectories whose body-held input matrices a linearizer keeps (the reference, the
+correction's base and moved candidates, the accepted one: measured on the 5 deg/s
+default-scenario flight, one entry recomputed them 2654 times for 594 linearizations)."""
 CORRECTION_MAX_RESIDUAL = 0.1
 """Largest scaled residual (0.1 m, 1 mm/s, ...) the second-order correction is applied to: it
 is a local Gauss-Newton step (an initial guess metres off the port is not corrected)."""
@@ -275,9 +279,13 @@ class DockingLinearizer:
         half intervals); :meth:`input_matrices` turns them into those of the body-held
         thrust along a trajectory's attitude."""
         self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
-        self._inputs_key: bytes | None = None
-        self._inputs: tuple[FloatArray, FloatArray, FloatArray | None] = (
-            self.Bd_lvlh, self.Bd_half_lvlh, None)
+        self._quadrature = tuple(held_quadrature(model.mean_motion, model.mass_kg, d)
+                                 for d in (self.dts, 0.5 * self.dts))
+        """The body-held thrust's quadrature on the intervals and on their first halves."""
+        self._inputs: dict[bytes, tuple[FloatArray, FloatArray, FloatArray | None]] = {}
+        """The last few trajectories' input matrices (:meth:`_thrust_inputs`), by their
+        attitude, torques and thrust: the SCP and its correction ask again for the same
+        reference and candidates."""
         self.port_T = target_final.port_lvlh[-1]
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
         self.synchronized = synchronized
@@ -331,8 +339,9 @@ class DockingLinearizer:
         if not m.thrust_held_in_body or traj.xa is None or traj.m is None:
             return self.Bd_lvlh, self.Bd_half_lvlh, None
         key = traj.xa.tobytes() + traj.m.tobytes() + traj.v.tobytes()
-        if key == self._inputs_key and (self._inputs[2] is not None or not jacobian):
-            return self._inputs
+        hit = self._inputs.get(key)
+        if hit is not None and (hit[2] is not None or not jacobian):
+            return hit
         # contiguous copies: the same rounding whatever the layout the trajectory came in
         traj = Trajectory(x=traj.x, v=np.ascontiguousarray(traj.v),
                           xa=np.ascontiguousarray(traj.xa), m=np.ascontiguousarray(traj.m))
@@ -346,15 +355,11 @@ class DockingLinearizer:
         Jq0 = rotate_transpose_jacobian(q0, u)  # (N, 3, 4)
         out: list[FloatArray] = []
         J: FloatArray | None = np.zeros((n, 6, 10)) if jacobian else None
-        for half, (dts, Bd) in enumerate(((self.dts, self.Bd_lvlh),
-                                          (0.5 * self.dts, self.Bd_half_lvlh))):
-            tau, weights = gauss_nodes(dts)
+        for half, Bd in enumerate((self.Bd_lvlh, self.Bd_half_lvlh)):
+            quad = self._quadrature[half]
+            tau, weights, G = quad
             turn = np.empty((*tau.shape, 3, 3))
             want_jac = J is not None and half == 0
-            if want_jac:
-                G = hcw_discrete_closed_form(m.mean_motion, m.mass_kg,
-                                             (dts[:, None] - tau).ravel())[0]
-                G = G[:, :, 3:].reshape(*tau.shape, 6, 3) / m.mass_kg
             for j in range(tau.shape[1]):
                 if want_jac:
                     disc = discretize_attitude(traj.xa, traj.m, tau[:, j], m.inertia_servicer)
@@ -371,9 +376,11 @@ class DockingLinearizer:
                     dF = Cj @ rotate_jacobian(qj, b) @ P  # (N, 3, 10)
                     dF[:, :, 3:7] += Rj @ Jq0
                     J += weights[:, j, None, None] * (G[:, j] @ dF)
-            out.append(body_held_input(m.mean_motion, m.mass_kg, dts, Bd, turn))
-        self._inputs_key, self._inputs = key, (out[0], out[1], J)
-        return self._inputs
+            out.append(body_held_input(Bd, turn, quad))
+        if len(self._inputs) >= INPUT_CACHE_SIZE:
+            del self._inputs[next(iter(self._inputs))]  # the oldest
+        result = self._inputs[key] = (out[0], out[1], J)
+        return result
 
     def project(self, traj: Trajectory) -> Trajectory:
         """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""

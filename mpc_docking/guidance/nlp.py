@@ -72,7 +72,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.models.attitude import attitude_rhs, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference, lvlh_rate
-from mpc_docking.models.hcw import gauss_nodes, hcw_discrete, hcw_discrete_closed_form
+from mpc_docking.models.hcw import hcw_discrete, held_quadrature
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.scenario import Scenario
@@ -188,11 +188,9 @@ def _held_nodes(model: DockingModel, dt: float
     the thrust in LVLH."""
     if not model.thrust_held_in_body:
         return []
-    tau, w = gauss_nodes(np.array([dt]))
-    Phi = hcw_discrete_closed_form(model.mean_motion, model.mass_kg, dt - tau[0])[0]
+    tau, w, G = held_quadrature(model.mean_motion, model.mass_kg, np.array([dt]))
     C = lvlh_from_reference(tau[0], model.mean_motion, model.attitude_frame)
-    return [(float(tau[0, j]), float(w[0, j]), Phi[j][:, 3:] / model.mass_kg, C[j])
-            for j in range(tau.shape[1])]
+    return [(float(tau[0, j]), float(w[0, j]), G[0, j], C[j]) for j in range(tau.shape[1])]
 
 
 def _held_impulse(model: DockingModel, dt: float, C: FloatArray, xa: FloatArray,

@@ -12,6 +12,9 @@ Eq. (1)::
 
 from __future__ import annotations
 
+import functools
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -174,20 +177,44 @@ integrand's velocity rows ``(R - I) / M`` give ``f^(2p) ~ w^(2p) / M``, the posi
 at 5 deg/s over 2 s and 5 N, 1e-13 m/s and 1e-10 m (tests/test_body_held_thrust.py)."""
 
 
+@functools.lru_cache(maxsize=8)
+def _legendre(nodes: int) -> tuple[FloatArray, FloatArray]:
+    xi, wi = np.polynomial.legendre.leggauss(int(nodes))
+    return xi, wi
+
+
 def gauss_nodes(dts: ArrayLike, nodes: int = BODY_HELD_NODES) -> tuple[FloatArray, FloatArray]:
     """Gauss-Legendre nodes ``tau`` (K, p) in ``[0, T_k]`` and their weights (K, p), s, for
     the step lengths ``dts`` (K,): ``int_0^T f(tau) dtau ~= sum_j w_j f(tau_j)``."""
-    xi, wi = np.polynomial.legendre.leggauss(int(nodes))
+    xi, wi = _legendre(int(nodes))
     T = np.asarray(dts, dtype=float).reshape(-1, 1)
     tau: FloatArray = 0.5 * T * (1.0 + xi[None, :])
     weights: FloatArray = 0.5 * T * wi[None, :]
     return tau, weights
 
 
-def body_held_input(
-    n: float, mass_kg: float, dts: ArrayLike, Bd: FloatArray, turn: FloatArray,
-    nodes: int = BODY_HELD_NODES,
-) -> FloatArray:
+class HeldQuadrature(NamedTuple):
+    """The quadrature of :func:`body_held_input` on K steps: nodes ``tau`` (K, p), s, their
+    ``weights`` (K, p), s, and ``G = Phi(T - tau) B`` (K, p, 6, 3) (per newton)."""
+
+    tau: FloatArray
+    weights: FloatArray
+    G: FloatArray
+
+
+def held_quadrature(n: float, mass_kg: float, dts: ArrayLike,
+                    nodes: int = BODY_HELD_NODES) -> HeldQuadrature:
+    """:class:`HeldQuadrature` of the steps ``dts`` (K,), s: what :func:`body_held_input`
+    needs besides the turns (it depends on the grid only: computed once per grid)."""
+    T = np.asarray(dts, dtype=float).reshape(-1)
+    tau, w = gauss_nodes(T, nodes)
+    K, p = tau.shape
+    Phi = hcw_discrete_closed_form(n, mass_kg, (T[:, None] - tau).ravel())[0]
+    G: FloatArray = np.ascontiguousarray(Phi[:, :, 3:].reshape(K, p, 6, 3) / mass_kg)
+    return HeldQuadrature(tau, w, G)
+
+
+def body_held_input(Bd: FloatArray, turn: FloatArray, quad: HeldQuadrature) -> FloatArray:
     """Input matrices of a force held in the servicer's *body* axes over each step.
 
     The input ``u_k`` is the LVLH force at the step's start; the thrusters then hold it
@@ -199,37 +226,26 @@ def body_held_input(
              = Bd_k + int_0^T Phi(T - tau) B (R_k(tau) - I) dtau
 
     (``Bd_k``: the LVLH-held ZOH matrix, :func:`hcw_discrete_closed_form`).  The second term
-    is integrated by the ``nodes``-point Gauss-Legendre rule (:func:`gauss_nodes`): it is
+    is integrated by the Gauss-Legendre rule of ``quad`` (:func:`held_quadrature`): it is
     O(w T) of ``Bd`` itself, and the rule leaves ``O((w T)^(2p))`` of the velocity impulse
     and ``O((w T)^(2p-1))`` of the position's (:data:`BODY_HELD_NODES`); a body that does
     not turn (``R_k = I``) gives ``Bd`` exactly (bit for bit).
 
     Parameters
     ----------
-    n : float
-        Mean motion, rad/s.
-    mass_kg : float
-        Servicer mass, kg.
-    dts : array_like, shape (K,)
-        Step lengths ``T_k``, s.
     Bd : ndarray, shape (K, 6, 3)
-        LVLH-held input matrices of those steps.
+        LVLH-held input matrices of the steps.
     turn : ndarray, shape (K, p, 3, 3)
-        ``R_k(tau_j)`` at the :func:`gauss_nodes` of each step.
-    nodes : int
-        ``p``, the rule the turns were sampled on.
+        ``R_k(tau_j)`` at the quadrature's nodes.
+    quad : HeldQuadrature
+        The steps' quadrature.
 
     Returns
     -------
     ndarray, shape (K, 6, 3)
     """
-    T = np.asarray(dts, dtype=float).reshape(-1)
-    tau, w = gauss_nodes(T, nodes)
-    K, p = tau.shape
-    if turn.shape != (K, p, 3, 3):
-        raise ValueError(f"turn must have shape ({K}, {p}, 3, 3), got {turn.shape}")
-    Phi = hcw_discrete_closed_form(n, mass_kg, (T[:, None] - tau).ravel())[0]
-    G = Phi[:, :, 3:].reshape(K, p, 6, 3) / mass_kg  # Phi(T - tau) B
+    if turn.shape != (*quad.tau.shape, 3, 3):
+        raise ValueError(f"turn must have shape {(*quad.tau.shape, 3, 3)}, got {turn.shape}")
     D = turn - np.eye(3)
-    out: FloatArray = Bd + np.einsum("kj,kjab,kjbc->kac", w, G, D)
+    out: FloatArray = Bd + np.einsum("kj,kjab,kjbc->kac", quad.weights, quad.G, D)
     return out
