@@ -228,3 +228,24 @@ def test_input_jacobian_matches_finite_differences() -> None:
             m_m[:, c - 7] -= h
         fd[:, :, c] = (impulse(xa_p, m_p) - impulse(xa_m, m_m)) / (2 * h)
     assert np.max(np.abs(J - fd)) <= 1e-8 * np.max(np.abs(J))
+
+
+@pytest.mark.parametrize("rate_degps", [
+    pytest.param(1.0, marks=pytest.mark.slow), pytest.param(3.0, marks=pytest.mark.slow), 5.0])
+def test_capture_velocity_error_does_not_grow_with_the_tumble(rate_degps: float) -> None:
+    """The default scenario with its target's tumble scaled to 1, 3, 5 deg/s (synchronized,
+    perfect navigation): with the LVLH-held model the capture velocity error was 1.0e-5,
+    6.2e-5, 1.4e-4 m/s (a w T^2 / 2 of the co-rotation's acceleration); with the body-held
+    thrust 2.5e-9, 1.9e-9, 2.3e-9 m/s.  Bound: 1e-7 m/s, 1e-4 of the tolerance and 1400 times
+    below the old 5 deg/s figure (what remains is the plant's tolerance and the last
+    real-time iteration's convergence)."""
+    from mpc_docking.api import fly
+
+    w0 = np.array([0.0, 0.0349, 0.017453])
+    w = w0 / np.linalg.norm(w0) * math.radians(rate_degps)
+    sc = scenario_with(SCENARIO, target={"rate_body_radps": list(w)}, dispersions=None)
+    result = fly(sc)
+    assert result.status == "docked", result.reason
+    capture = result.to_dict()["capture"]
+    assert capture["velocity_mps"]["value"] < 1e-7
+    assert capture["position_m"]["value"] < 1e-4
