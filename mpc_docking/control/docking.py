@@ -103,6 +103,16 @@ INITIAL_PLAN_MAX_VIOLATION = 1e-3
 """Largest nonlinear violation (m, m/s, rad, rad/s) of an unconverged initial plan."""
 
 
+MPC_THRUST_TURN = False
+"""Whether the controller's subproblems linearize the body-held thrust's input matrices in
+the attitude (``SubproblemSpec.thrust_turn``); False freezes them at the reference (the
+shifted plan's attitude, re-linearized every period).  Measured on the default scenario
+(synchronized, one process, the 2-core machine shared): frozen, solve median 4.8 ms, step
+9.7 ms, capture velocity error 5.2e-9 m/s; linearized, 9.1 ms, 15.7 ms, 1.8e-9 m/s (the LVLH-held
+model before: 7.4 ms, 9.1 ms, 2.6e-5 m/s).  The planner linearizes (its SCP converges to a
+plan consistent with its own attitude, which the re-simulation checks to 1e-6 m)."""
+
+
 MAX_HORIZON_INTERVALS = 400
 """Most horizon intervals :func:`horizon_intervals` gives (a step on 400 intervals takes
 about 10x one on 30: ~0.2 s of a 2 s control period); a docking that needs more is refused
@@ -188,6 +198,7 @@ class MpcController(RecedingHorizonController):
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
         self.subproblem = DirectSubproblem(SubproblemSpec(
             n_intervals=s.horizon_intervals, thrust_box_attitude=False,
+            thrust_turn=MPC_THRUST_TURN,
             terminal="synchronized" if mode == "synchronized" else "docking",
             corridor=corridor is not None,
         ), scaling)
@@ -259,7 +270,8 @@ class MpcController(RecedingHorizonController):
                                         for f in fields(target)))
         return DockingLinearizer(m, grid, target, self.subproblem.scaling, x0=est.x,
                                  xa0=est.xa_servicer, synchronized=self.mode == "synchronized",
-                                 corridor=self.corridor)
+                                 corridor=self.corridor,
+                                 thrust_turn=self.subproblem.spec.thrust_turn)
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
         """Initial plan on the horizon grid at ``est.t`` (before the loop, or on re-schedule).

@@ -247,6 +247,7 @@ class DockingLinearizer:
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
         scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
         synchronized: bool = False, corridor: CorridorSettings | None = None,
+        thrust_turn: bool = True,
     ) -> None:
         """
         Parameters
@@ -267,6 +268,10 @@ class DockingLinearizer:
         corridor : CorridorSettings, optional
             Approach corridor; then ``target_final`` must be sampled on the whole grid ``t``
             (its port axis at every node).
+        thrust_turn : bool
+            Linearize the body-held thrust's input matrices in the attitude (data
+            ``Bd_attitude``, for a subproblem with ``SubproblemSpec.thrust_turn``); False
+            freezes them at the reference (cheaper; the receding-horizon controller).
         """
         self.model = model
         self.scaling = scaling
@@ -295,6 +300,7 @@ class DockingLinearizer:
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
         self.corridor = corridor
+        self.thrust_turn = thrust_turn
         self.corridor_axis: FloatArray | None = None
         self.corridor_active: FloatArray | None = None
         if corridor is not None:
@@ -353,30 +359,30 @@ class DockingLinearizer:
         u = np.einsum("kji,kj->ki", self.C[:-1], traj.v)  # C_k^T v_k: reference frame
         b = np.einsum("kji,kj->ki", rotation_matrix(q0), u)  # the held body force
         Jq0 = rotate_transpose_jacobian(q0, u)  # (N, 3, 4)
-        out: list[FloatArray] = []
-        J: FloatArray | None = np.zeros((n, 6, 10)) if jacobian else None
-        for half, Bd in enumerate((self.Bd_lvlh, self.Bd_half_lvlh)):
-            quad = self._quadrature[half]
-            tau, weights, G = quad
-            turn = np.empty((*tau.shape, 3, 3))
-            want_jac = J is not None and half == 0
-            for j in range(tau.shape[1]):
-                if want_jac:
-                    disc = discretize_attitude(traj.xa, traj.m, tau[:, j], m.inertia_servicer)
-                    qj = disc.flow[:, 3:]
-                else:
-                    qj = attitude_flow(traj.xa, traj.m, tau[:, j], m.inertia_servicer)[:, 3:]
-                Cj = lvlh_from_reference(self.t[:-1] + tau[:, j], m.mean_motion,
-                                         m.attitude_frame)
-                Rj = Cj @ rotation_matrix(qj)  # as the docking conditions: q as it is
-                turn[:, j] = Rj @ R0T
-                if want_jac:
-                    assert J is not None
-                    P = np.concatenate([disc.A, disc.B], axis=2)[:, 3:, :]  # dq_j/d(xa, m)
-                    dF = Cj @ rotate_jacobian(qj, b) @ P  # (N, 3, 10)
-                    dF[:, :, 3:7] += Rj @ Jq0
-                    J += weights[:, j, None, None] * (G[:, j] @ dF)
-            out.append(body_held_input(Bd, turn, quad))
+        full, half = self._quadrature
+        p = full.tau.shape[1]
+        # every node of both rules in one flow: interval k's nodes at rows 2p k .. 2p k + 2p - 1
+        tau = np.concatenate([full.tau, half.tau], axis=1)  # (N, 2p)
+        starts = np.repeat(traj.xa[:-1], 2 * p, axis=0)
+        torques = np.repeat(traj.m, 2 * p, axis=0)
+        if jacobian:
+            disc = discretize_attitude(starts, torques, tau.ravel(), m.inertia_servicer)
+            flow = disc.flow
+        else:
+            flow = attitude_flow(starts, torques, tau.ravel(), m.inertia_servicer)
+        q = flow[:, 3:].reshape(n, 2 * p, 4)
+        C = lvlh_from_reference(self.t[:-1, None] + tau, m.mean_motion, m.attitude_frame)
+        R = C @ rotation_matrix(q)  # as the docking conditions: q as it is
+        turn = R @ R0T[:, None]
+        Bd = body_held_input(self.Bd_lvlh, np.ascontiguousarray(turn[:, :p]), full)
+        Bd_half = body_held_input(self.Bd_half_lvlh, np.ascontiguousarray(turn[:, p:]), half)
+        J: FloatArray | None = None
+        if jacobian:
+            P = np.concatenate([disc.A, disc.B], axis=2).reshape(n, 2 * p, 7, 10)
+            dF = C[:, :p] @ rotate_jacobian(q[:, :p], b[:, None, :]) @ P[:, :p, 3:, :]
+            dF[..., 3:7] += R[:, :p] @ Jq0[:, None]
+            J = np.einsum("kj,kjab,kjbc->kac", full.weights, full.G, dF)
+        out = [Bd, Bd_half]
         if len(self._inputs) >= INPUT_CACHE_SIZE:
             del self._inputs[next(iter(self._inputs))]  # the oldest
         result = self._inputs[key] = (out[0], out[1], J)
@@ -536,7 +542,7 @@ class DockingLinearizer:
             node_a, seed_a = np.r_[at_end, node_a], np.vstack([t_a, seed_a])
             mid, mid_w = np.r_[none, mid], np.vstack([np.zeros((n_t, 3)), mid_w])
         gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w,
-                                     self._thrust_inputs(traj, jacobian=True))
+                                     self._thrust_inputs(traj, jacobian=self.thrust_turn))
         J_term = np.concatenate([gv[:n_t] * S.force_N, gm[:n_t] * S.torque_Nm], 1)
         gv, gm = gv[n_t:], gm[n_t:]
         out = np.zeros((n_rows, 6 * n))
@@ -652,7 +658,7 @@ class DockingLinearizer:
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
         cost = self.cost(ref)
-        Bd, Bd_half, Bd_attitude = self._thrust_inputs(ref, jacobian=True)
+        Bd, Bd_half, Bd_attitude = self._thrust_inputs(ref, jacobian=self.thrust_turn)
         data = SubproblemData(
             x0=self.x0, Ad=self.Ad, Bd=Bd, Ad_half=self.Ad_half, Bd_half=Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
