@@ -316,8 +316,11 @@ def test_healthy_thruster_errors_are_not_faults() -> None:
 
 
 def _stalled_plans(monkeypatch: pytest.MonkeyPatch, until_s: float) -> None:
-    """Plans whose terminal slack says they miss the docking, growing, until ``until_s``."""
+    """Plans whose terminal slack says they miss the docking, growing, until ``until_s``,
+    by a miss no actuator could remove in the time left (``miss_removal_time`` infinite:
+    the lost-window rule's second condition)."""
     verdict, excess = MpcController.terminal_verdict, MpcController.terminal_excess
+    removal = phases.miss_removal_time
     clock = {"t": 0.0}
     step = MpcController.step
 
@@ -332,7 +335,11 @@ def _stalled_plans(monkeypatch: pytest.MonkeyPatch, until_s: float) -> None:
     def bad_excess(self: MpcController, slack: Any) -> float:
         return 10.0 + clock["t"] if 8.0 <= clock["t"] < until_s else excess(self, slack)
 
+    def bad_removal(slack: Any, ctrl: MpcController) -> float:
+        return float("inf") if 8.0 <= clock["t"] < until_s else removal(slack, ctrl)
+
     monkeypatch.setattr(MpcController, "step", tracked)
+    monkeypatch.setattr(phases, "miss_removal_time", bad_removal)
     monkeypatch.setattr(MpcController, "terminal_verdict", bad_verdict)
     monkeypatch.setattr(MpcController, "terminal_excess", bad_excess)
 

@@ -40,12 +40,40 @@ def test_the_final_approach_is_the_last_min_horizon_periods(left: float, n: int,
 
 
 def test_a_window_is_lost_only_in_the_approach_and_only_without_progress() -> None:
+    """Without time for the actuators to remove the miss (``removal_s`` above the time
+    left), the old rule: a run without progress loses the window."""
+    kw = dict(time_left_s=100.0, removal_s=math.inf, period_s=2.0)
     stuck = [2.0, 2.1, 2.0, 2.5]
-    assert phases.window_lost(stuck, 3, "approach")  # 2.5 is no better than 2.1
-    assert not phases.window_lost(stuck, 3, "final_approach")
-    assert not phases.window_lost([3.0, 2.0, 1.5], 3, "approach")  # progress: 1.5 < 3.0
-    assert not phases.window_lost([5.0, 5.0], 3, "approach")  # too short a run
-    assert phases.window_lost([5.0, 5.0, 5.0], 3, "approach")  # equal: no progress
+    assert phases.window_lost(stuck, 3, "approach", **kw)  # 2.5 is no better than 2.1
+    assert not phases.window_lost(stuck, 3, "final_approach", **kw)
+    assert not phases.window_lost([3.0, 2.0, 1.5], 3, "approach", **kw)  # 1.5 in 2 s left
+    assert not phases.window_lost([5.0, 5.0], 3, "approach", **kw)  # too short a run
+    assert phases.window_lost([5.0, 5.0, 5.0], 3, "approach", **kw)  # equal: no progress
+
+
+def test_progress_too_slow_for_the_time_left_loses_the_window() -> None:
+    """0.1 per 2 s from 5: 1 reached in 80 s; with 60 s left (and no time for the
+    actuators) lost, with 100 s left kept."""
+    slow = [5.2, 5.1, 5.0]
+    assert phases.window_lost(slow, 3, "approach", time_left_s=60.0, removal_s=math.inf,
+                              period_s=2.0)
+    assert not phases.window_lost(slow, 3, "approach", time_left_s=100.0,
+                                  removal_s=math.inf, period_s=2.0)
+
+
+def test_a_slow_spin_up_keeps_its_window_while_the_actuators_have_time() -> None:
+    """Issue 29: 10 plans without progress 54 s into a 600 s approach (a slack plateau while
+    the servicer spins up) lost the window under the old rule (10 steps, no decrease); the
+    miss needs at least ``removal_s`` = 175 s (say) of torque, 546 s are left:
+    kept until the time left comes within the bound, then lost."""
+    plateau = [3.1, 3.0, 3.2, 3.0, 3.1, 3.1, 3.2, 3.0, 3.1, 3.2]
+    assert not plateau[-1] < plateau[-10]  # the old rule's verdict: no progress, lost
+    assert not phases.window_lost(plateau, 10, "approach", time_left_s=546.0,
+                                  removal_s=175.0, period_s=2.0)
+    assert phases.window_lost(plateau, 10, "approach", time_left_s=170.0, removal_s=175.0,
+                              period_s=2.0)
+    assert phases.window_lost(plateau, 10, "approach", time_left_s=300.0, removal_s=175.0,
+                              period_s=2.0, margin=2.0)  # a larger margin gives up earlier
 
 
 # --------------------------------------------------------------------------------------
@@ -155,3 +183,27 @@ def test_flight_options_are_validated() -> None:
             FlightOptions(t_dock=420.0, **bad)  # type: ignore[arg-type]
     with pytest.raises(TypeError):
         FlightOptions(t_dock=420.0, tdock=1.0)  # type: ignore[call-arg]
+
+
+def test_miss_removal_time_is_the_bang_bang_bound() -> None:
+    """Translation ``2 sqrt(d / a) + v / a`` with ``a = |F| / M``; rotation with
+    ``alpha = sqrt(3) m_max / J_min`` and the port-axis angle ``2 asin(|e| / 2)``; the
+    larger of the two; no thrust and a miss: never."""
+    from types import SimpleNamespace
+    model = SimpleNamespace(mass_kg=100.0, max_thrust_N=np.array([1.0, 2.0, 2.0]),
+                            max_torque_Nm=1.0, inertia_servicer=np.array([1000.0, 2000.0,
+                                                                          1000.0]))
+    ctrl = SimpleNamespace(model=model)
+    a = 3.0 / 100.0  # |(1, 2, 2)| N / 100 kg
+    e = np.zeros(12)
+    e[0], e[4] = 0.3, 0.06
+    assert phases.miss_removal_time(e, ctrl) == pytest.approx(  # type: ignore[arg-type]
+        2.0 * math.sqrt(0.3 / a) + 0.06 / a)
+    e[6:9] = [2.0 * math.sin(0.5), 0.0, 0.0]  # the port axes 1 rad apart
+    e[11] = 0.0873
+    alpha = math.sqrt(3.0) / 1000.0
+    assert phases.miss_removal_time(e, ctrl) == pytest.approx(  # type: ignore[arg-type]
+        2.0 * math.sqrt(1.0 / alpha) + 0.0873 / alpha)
+    model.max_thrust_N = 0.0
+    assert phases.miss_removal_time(e[:6], ctrl) == math.inf  # type: ignore[arg-type]
+    assert phases.miss_removal_time(np.zeros(6), ctrl) == 0.0  # type: ignore[arg-type]

@@ -71,12 +71,21 @@ class FlightOptions:
     conditions at the scheduled time (each one target rotation 2 pi / |w_T| later; the
     deadline moves to the new time + ``timeout_s``); then the safe hold."""
     infeasible_steps: int | None = None
-    """The scheduled window counts as lost when this many consecutive steps before the final
-    approach (more than ``min_horizon_intervals`` periods to go) planned with a terminal
-    slack above the capture tolerances and the last of them no smaller (in slack/tolerance)
-    than the first: the real-time SCP made no progress towards the docking conditions.
-    Default: the controller's ``min_horizon_intervals`` (with two SCP iterations per step,
-    20 iterations without progress)."""
+    """The run of consecutive steps before the final approach (more than
+    ``min_horizon_intervals`` periods to go) planned with a terminal slack above the capture
+    tolerances that the lost-window rule needs before it judges, and over which it measures
+    the plans' progress (:func:`~mpc_docking.sim.flight.phases.window_lost`).  Default: the
+    controller's ``min_horizon_intervals``."""
+    lost_window_margin: float = 1.0
+    """The window is lost (after ``infeasible_steps`` plans that miss, and when their
+    observed progress would not remove the miss in the time left) only once the time left
+    is at most this multiple of the shortest time the actuators need to remove the last
+    plan's miss (:func:`~mpc_docking.sim.flight.phases.miss_removal_time`, bang-bang with
+    every axis at its bound).  Default 1: that time is a lower bound, so below it the
+    window is lost by physics, above it the window may still be flown (a plateau of the
+    slack while the servicer spins up to a fast tumble: issue 29 measured the old rule, 10
+    steps without progress, give up 54-108 s into a 600 s approach at 5 deg/s); larger
+    values give up earlier."""
     max_consecutive_fallbacks: int | None = None
     """Consecutive fallback steps (solver failure, time budget: the previous plan's open-loop
     control) before the safe hold; default the controller's ``min_horizon_intervals``, the
@@ -104,6 +113,9 @@ class FlightOptions:
         if self.capture_windows < 0:
             raise ValueError(f"capture_windows must be non-negative, got "
                              f"{self.capture_windows!r}")
+        if not (math.isfinite(self.lost_window_margin) and self.lost_window_margin > 0.0):
+            raise ValueError("lost_window_margin must be positive and finite, got "
+                             f"{self.lost_window_margin!r}")
         for name in ("infeasible_steps", "max_consecutive_fallbacks"):
             value = getattr(self, name)
             if value is not None and value < 1:

@@ -15,8 +15,9 @@ A flight (:func:`~mpc_docking.sim.flight.manager.fly`) is a sequence of phases::
   plan); a failed plan goes to the next capture window;
 * **approach** and **final approach** (:func:`control_step`, :func:`flight_phase`): one
   control step per period.  In the approach (more than ``min_horizon_intervals`` periods to
-  go) a run of plans that miss the docking conditions without progress loses the window
-  (:func:`window_lost`); in the final approach the controller flies on whatever it has;
+  go) a run of plans that miss the docking conditions loses the window when neither their
+  observed progress nor what the actuators can still deliver removes the miss in the time
+  left (:func:`window_lost`); in the final approach the controller flies on whatever it has;
 * **capture check** (:func:`capture_check`): after every step, in the truth plant: contact
   (position and velocity) and, in synchronized mode, every other criterion;
 * **reschedule** (:func:`reschedule`): the next capture window (one target rotation later,
@@ -223,12 +224,63 @@ def flight_phase(time_left_s: float, min_horizon_intervals: int, Ts: float) -> F
     return "approach" if time_left_s > min_horizon_intervals * Ts else "final_approach"
 
 
-def window_lost(streak: list[float], max_infeasible: int, phase: FlightPhase) -> bool:
-    """The approach's rule for a lost window: at least ``max_infeasible`` consecutive plans
-    missed the docking conditions (``streak``: each one's slack/tolerance) and the last is
-    no better than the first of them.  Never in the final approach."""
-    return (phase == "approach" and len(streak) >= max_infeasible
-            and not streak[-1] < streak[-max_infeasible])
+def miss_removal_time(slack: FloatArray, ctrl: MpcController) -> float:
+    """The shortest time the actuators could remove a plan's terminal miss ``slack``
+    (position m, velocity m/s; synchronized also the port-axis sum and the rate difference,
+    rad/s), s: what the approach and the spin-up can still deliver.
+
+    Bang-bang bounds with every axis at its bound together (so a lower bound on any
+    maneuver's time, a necessary condition): translation ``2 sqrt(|e_p| / a) + |e_v| / a``
+    with ``a = |F_max| / M`` (``|F_max|`` the norm of the per-axis thrust box); rotation
+    ``2 sqrt(theta / alpha) + |e_w| / alpha`` with ``theta = 2 asin(|e_axis| / 2)`` the
+    port-axis misalignment and ``alpha = sqrt(3) m_max / J_min``; the larger of the two
+    (thrusters and torquers work at once).  Infinite for a zero bound and a miss."""
+    m = ctrl.model
+    e = np.asarray(slack, dtype=float)
+    thrust = float(np.linalg.norm(np.broadcast_to(np.asarray(m.max_thrust_N, dtype=float), 3)))
+    a = thrust / m.mass_kg
+    alpha = math.sqrt(3.0) * m.max_torque_Nm / float(np.min(m.inertia_servicer))
+
+    def bang(distance: float, speed: float, accel: float) -> float:
+        if distance <= 0.0 and speed <= 0.0:
+            return 0.0
+        return math.inf if accel <= 0.0 else 2.0 * math.sqrt(distance / accel) + speed / accel
+
+    t = bang(float(np.linalg.norm(e[0:3])), float(np.linalg.norm(e[3:6])), a)
+    if e.size >= 12:
+        theta = 2.0 * math.asin(min(float(np.linalg.norm(e[6:9])) / 2.0, 1.0))
+        t = max(t, bang(theta, float(np.linalg.norm(e[9:12])), alpha))
+    return t
+
+
+def window_lost(streak: list[float], max_infeasible: int, phase: FlightPhase, *,
+                time_left_s: float, removal_s: float, period_s: float,
+                margin: float = 1.0) -> bool:
+    """The approach's rule for a lost window: progress measured against what can still be
+    delivered, not a count of steps.
+
+    ``streak``: slack/tolerance of the consecutive plans that missed the docking conditions
+    (each above 1).  After at least ``max_infeasible`` of them, the window is lost when both
+
+    * the observed progress does not suffice: at the rate the last ``max_infeasible`` plans
+      reduced it (per ``period_s``), the excess would not reach 1 within ``time_left_s``
+      (no decrease: never); and
+    * the actuators cannot remove the last plan's miss either: ``time_left_s <= margin *
+      removal_s`` (:func:`miss_removal_time`, a lower bound on the time that needs).
+
+    So a plateau while the servicer spins up (the real-time SCP's plans improve only once
+    the rates come near the target's) keeps the window as long as the bound says the time
+    left suffices.  Never in the final approach.
+    """
+    if phase != "approach" or len(streak) < max_infeasible:
+        return False
+    recent = streak[-max_infeasible:]
+    decrease = recent[0] - recent[-1]
+    if decrease > 0.0:
+        rate = decrease / (max(max_infeasible - 1, 1) * period_s)
+        if (recent[-1] - 1.0) / rate <= time_left_s:
+            return False  # observed progress suffices
+    return time_left_s <= margin * removal_s
 
 
 @dataclass(frozen=True)
@@ -261,11 +313,18 @@ def control_step(f: Flight, est: Estimate) -> StepOutcome:
         f.streak.append(excess)
     elif step.status == "ok":
         f.streak = []
-    phase = flight_phase(ctrl.t_dock - est.t, ctrl.settings.min_horizon_intervals, Ts)
-    if window_lost(f.streak, f.max_infeasible, phase):
+    time_left = ctrl.t_dock - est.t
+    phase = flight_phase(time_left, ctrl.settings.min_horizon_intervals, Ts)
+    removal = (miss_removal_time(step.terminal_slack, ctrl) if step.status == "infeasible"
+               else 0.0)
+    if window_lost(f.streak, f.max_infeasible, phase, time_left_s=time_left,
+                   removal_s=removal, period_s=Ts, margin=f.options.lost_window_margin):
         lost = (f"{len(f.streak)} consecutive steps whose plans miss the docking at "
-                f"t_dock = {ctrl.t_dock:g} s without progress (slack/tolerance "
-                f"{f.streak[-f.max_infeasible]:.3g} -> {f.streak[-1]:.3g}; {step.reason})")
+                f"t_dock = {ctrl.t_dock:g} s without progress enough (slack/tolerance "
+                f"{f.streak[-f.max_infeasible]:.3g} -> {f.streak[-1]:.3g}), and the "
+                f"{time_left:.4g} s left are within {f.options.lost_window_margin:g} x the "
+                f"{removal:.4g} s the actuators need at least to remove the miss "
+                f"({step.reason})")
         reschedule(f, est, lost)
     res = fl.apply(step.force_lvlh, step.torque_body, est, row=_log_row(f, step))
     fl.steps.append(step)
