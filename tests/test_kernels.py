@@ -312,7 +312,7 @@ def test_row_gradients_equal_the_dense_recursion(seed: int, n: int, rows: int) -
     mid_k = np.where(kind == 1, rng.integers(0, n, rows), -1)
     seed_x, seed_a, mid_w = (rng.normal(size=(rows, d)) for d in (6, 7, 3))
     gv, gm = DockingLinearizer._row_gradients(  # type: ignore[arg-type]
-        lin, disc, node_x, seed_x, node_a, seed_a, mid_k, mid_w)
+        lin, disc, node_x, seed_x, node_a, seed_a, mid_k, mid_w, (lin.Bd, lin.Bd_half, None))
     want_v, want_m = _dense_row_gradients(lin, disc, node_x, seed_x, node_a, seed_a, mid_k,
                                           mid_w)
     abs_lin = SimpleNamespace(**{k: np.abs(v) for k, v in vars(lin).items()})

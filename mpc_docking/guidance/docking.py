@@ -509,7 +509,8 @@ class DockingLinearizer:
         sweep; returns ``(terminal gradients, inequality gradients)`` (the first with no
         rows when ``terminal`` is None).
 
-        Keep-out: the radial component of the position sensitivity to the thrusts.  Box:
+        Keep-out: the radial component of the position sensitivity to the thrusts (and to
+        the torques: the body-held thrust turns with the attitude).  Box:
         ``d(R(q)^T C^T v) = R^T dv + d(R^T v)/dq dq``, with ``dq`` from the torques through
         the chain of attitude sensitivities (both by :meth:`_row_gradients`)."""
         S, n = self.scaling, traj.v.shape[0]
@@ -547,6 +548,8 @@ class DockingLinearizer:
         gv, gm = gv[n_t:], gm[n_t:]
         out = np.zeros((n_rows, 6 * n))
         out[:n_ko, : 3 * n] = gv[:n_ko] * (S.force_N / S.position_m)
+        # the body-held thrust turns with the attitude: positions depend on the torques too
+        out[:n_ko, 3 * n :] = gm[:n_ko] * (S.torque_Nm / S.position_m)
         lines = np.arange(n_ko, n_rows)
         for c in range(3):
             out[lines, 3 * k + c] = sign * R[np.arange(j.size), c, axis]

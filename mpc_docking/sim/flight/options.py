@@ -124,8 +124,8 @@ class FlightOptions:
 
 def keepout_margin(scenario: Scenario, navigation_noise: bool = False) -> float:
     """The keep-out margin of the controller's model, m: :data:`MODEL_KEEPOUT_MARGIN_M` for
-    its model error (HCW against two-body gravity; the thrust's turn over a period, now in
-    the model, was measured with the margin and left unchanged) and, with navigation noise, three position sigmas more (what
+    its model error (HCW against two-body gravity; set when the model also held the thrust
+    in LVLH, left unchanged since) and, with navigation noise, three position sigmas more (what
     :func:`run_closed_loop` gives the controller it builds)."""
     return MODEL_KEEPOUT_MARGIN_M + (
         3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
