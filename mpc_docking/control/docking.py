@@ -107,6 +107,16 @@ INITIAL_PLAN_MAX_VIOLATION = 1e-3
 """Largest nonlinear violation (m, m/s, rad, rad/s) of an unconverged initial plan."""
 
 
+MPC_THRUST_TURN = False
+"""Whether the controller's subproblems linearize the body-held thrust's input matrices in
+the attitude (``SubproblemSpec.thrust_turn``); False freezes them at the reference (the
+shifted plan's attitude, re-linearized every period).  Measured on the default scenario
+(synchronized, one process, the 2-core machine shared): frozen, solve median 4.8 ms, step
+9.7 ms, capture velocity error 5.2e-9 m/s; linearized, 9.1 ms, 15.7 ms, 1.8e-9 m/s (the LVLH-held
+model before: 7.4 ms, 9.1 ms, 2.6e-5 m/s).  The planner linearizes (its SCP converges to a
+plan consistent with its own attitude, which the re-simulation checks to 1e-6 m)."""
+
+
 def horizon_intervals(model: DockingModel, t_dock: float, mode: str,
                       multistart: MultiStartSettings | None = None) -> int:
     """The docking controller's horizon intervals (:func:`mpc_docking.control.horizon.
@@ -166,6 +176,7 @@ class MpcController(RecedingHorizonController):
         scaling = Scaling(rate_radps=0.01) if mode == "synchronized" else Scaling()
         self.subproblem = DirectSubproblem(SubproblemSpec(
             n_intervals=s.horizon_intervals, thrust_box_attitude=False,
+            thrust_turn=MPC_THRUST_TURN,
             terminal="synchronized" if mode == "synchronized" else "docking",
             corridor=corridor is not None,
         ), scaling)
@@ -253,7 +264,8 @@ class MpcController(RecedingHorizonController):
                                         for f in fields(target)))
         return DockingLinearizer(m, grid, target, self.subproblem.scaling, x0=est.x,
                                  xa0=est.xa_servicer, synchronized=self.mode == "synchronized",
-                                 corridor=self.corridor)
+                                 corridor=self.corridor,
+                                 thrust_turn=self.subproblem.spec.thrust_turn)
 
     def initialize(self, est: Estimate, max_iterations: int = 60) -> Trajectory:
         """Initial plan on the horizon grid at ``est.t`` (before the loop, or on re-schedule).
@@ -351,8 +363,10 @@ class MpcController(RecedingHorizonController):
         plan shifted, :meth:`_shifted`).
 
         The held controls are averaged over each new interval (the impulse of the previous
-        plan is kept on every interval) and both the translation (exact HCW matrices of the
-        new grid) and the attitude (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.project`)
+        plan is kept on every interval) and both the attitude
+        (:meth:`~mpc_docking.guidance.docking.DockingLinearizer.project`) and the
+        translation (exact HCW matrices of the new grid, the thrust held in body axes along
+        the rolled-out attitude)
         are rolled out from the estimate: a point that satisfies the subproblem's dynamics.
         The shifted reference (interpolated states, sampled controls) has defects on every
         interval, which ADMM had to remove first when started there (measured on the
@@ -366,11 +380,13 @@ class MpcController(RecedingHorizonController):
         assert old.m is not None
         v = interval_means(old_t, old.v, grid)
         m = interval_means(old_t, old.m, grid)
-        x = np.empty((grid.size, 6))
+        x = np.zeros((grid.size, 6))
         x[0] = est.x
+        rolled = lin.project(Trajectory(x=x, v=v, m=m))  # the attitude: the thrust's turn
+        Bd = lin.input_matrices(rolled)[0]
         for k in range(grid.size - 1):
-            x[k + 1] = lin.Ad[k] @ x[k] + lin.Bd[k] @ v[k]
-        return lin.project(Trajectory(x=x, v=v, m=m))
+            x[k + 1] = lin.Ad[k] @ x[k] + Bd[k] @ v[k]
+        return replace(rolled, x=x)
 
     def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
                context: Any) -> SolveOutcome:

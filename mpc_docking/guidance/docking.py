@@ -4,7 +4,9 @@
 turns a reference :class:`~mpc_docking.opt.scp.Trajectory` on a time grid into the data of
 one convex subproblem (:class:`~mpc_docking.opt.problem.SubproblemData`):
 
-* translation: exact ZOH HCW matrices per interval (closed-form CW solution);
+* translation: exact HCW matrices per interval (closed-form CW solution), the input matrices
+  those of a force held in the servicer's body axes as it turns along the reference attitude
+  (:func:`~mpc_docking.models.hcw.body_held_input`, :meth:`DockingLinearizer.input_matrices`);
 * attitude: the exact-discretization linearization of :mod:`mpc_docking.opt.discretization`;
 * thrust box: the reference body->LVLH rotation ``C(t) R(q_ref)`` at both ends of each interval;
 * keep-out: normals of the sphere at the reference nodes and interval midpoints;
@@ -32,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.guidance.docking_kernels import terminal_functions, thrust_frames
 from mpc_docking.models.attitude import (
+    rotate_jacobian,
     rotate_transpose_jacobian,
     rotation_matrix,
 )
@@ -42,7 +45,7 @@ from mpc_docking.models.frames import (
     point_lvlh,
     point_velocity_lvlh,
 )
-from mpc_docking.models.hcw import hcw_discrete_closed_form
+from mpc_docking.models.hcw import body_held_input, hcw_discrete_closed_form, held_quadrature
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
@@ -62,6 +65,10 @@ INEQUALITY_ACTIVE = 1e-3
 thrust with the default scaling) are held in the second-order correction."""
 CORRECTION_PASSES = 3
 """Passes of the correction that add the keep-out points it pushed inside to its rows."""
+INPUT_CACHE_SIZE = 4
+"""Trajectories whose body-held input matrices a linearizer keeps (the reference, the
+correction's base and moved candidates, the accepted one: measured on the 5 deg/s
+default-scenario flight, one entry recomputed them 2654 times for 594 linearizations)."""
 CORRECTION_MAX_RESIDUAL = 0.1
 """Largest scaled residual (0.1 m, 1 mm/s, ...) the second-order correction is applied to: it
 is a local Gauss-Newton step (an initial guess metres off the port is not corrected)."""
@@ -135,6 +142,12 @@ class DockingModel:
     mu_tf: float
     mu_v: float
     mu_m: float
+    thrust_held_in_body: bool = True
+    """The thrust command ``v_k`` is the LVLH force at the interval's start, then held in the
+    servicer's body axes while it turns (what the thrusters and the truth plant do; the input
+    matrices along the reference attitude, :meth:`DockingLinearizer.input_matrices`).  False:
+    held in LVLH (Michael et al. 2013's model; off the plant by ``a w T^2 / 2`` of velocity
+    per period at body rate ``w``: 2.7e-3 m/s at 5 deg/s, the issue-29 measurement)."""
 
     def predict_target(self, t: FloatArray) -> TargetPrediction:
         """Target attitude and docking port on the absolute times ``t`` (from t = 0): the
@@ -234,6 +247,7 @@ class DockingLinearizer:
         self, model: DockingModel, t: FloatArray, target_final: TargetPrediction,
         scaling: Scaling, *, x0: FloatArray | None = None, xa0: FloatArray | None = None,
         synchronized: bool = False, corridor: CorridorSettings | None = None,
+        thrust_turn: bool = True,
     ) -> None:
         """
         Parameters
@@ -254,15 +268,29 @@ class DockingLinearizer:
         corridor : CorridorSettings, optional
             Approach corridor; then ``target_final`` must be sampled on the whole grid ``t``
             (its port axis at every node).
+        thrust_turn : bool
+            Linearize the body-held thrust's input matrices in the attitude (data
+            ``Bd_attitude``, for a subproblem with ``SubproblemSpec.thrust_turn``); False
+            freezes them at the reference (cheaper; the receding-horizon controller).
         """
         self.model = model
         self.scaling = scaling
         self.t = np.asarray(t, dtype=float)
         self.dts = np.diff(self.t)
-        self.Ad, self.Bd, self.Ad_half, self.Bd_half = hcw_interval_matrices(
+        self.Ad, self.Bd_lvlh, self.Ad_half, self.Bd_half_lvlh = hcw_interval_matrices(
             model.mean_motion, model.mass_kg, self.dts
         )
+        """``Bd_lvlh``, ``Bd_half_lvlh``: the input matrices of a force held in LVLH (whole and
+        half intervals); :meth:`input_matrices` turns them into those of the body-held
+        thrust along a trajectory's attitude."""
         self.C = lvlh_from_reference(self.t, model.mean_motion, model.attitude_frame)
+        self._quadrature = tuple(held_quadrature(model.mean_motion, model.mass_kg, d)
+                                 for d in (self.dts, 0.5 * self.dts))
+        """The body-held thrust's quadrature on the intervals and on their first halves."""
+        self._inputs: dict[bytes, tuple[FloatArray, FloatArray, FloatArray | None]] = {}
+        """The last few trajectories' input matrices (:meth:`_thrust_inputs`), by their
+        attitude, torques and thrust: the SCP and its correction ask again for the same
+        reference and candidates."""
         self.port_T = target_final.port_lvlh[-1]
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
         self.synchronized = synchronized
@@ -272,6 +300,7 @@ class DockingLinearizer:
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
         self.corridor = corridor
+        self.thrust_turn = thrust_turn
         self.corridor_axis: FloatArray | None = None
         self.corridor_active: FloatArray | None = None
         if corridor is not None:
@@ -284,6 +313,80 @@ class DockingLinearizer:
             n_intervals=self.dts.size, terminal="synchronized" if synchronized else "docking",
             corridor=corridor is not None)
         """The nonlinear problem's blocks: those whose violations the SCP's merit sums."""
+
+    def input_matrices(self, traj: Trajectory) -> tuple[FloatArray, FloatArray]:
+        """Input matrices ``(Bd, Bd_half)`` (N, 6, 3) of the intervals and their first halves
+        along the attitude of ``traj`` (the one place the thrust's discretization lives).
+
+        With :attr:`DockingModel.thrust_held_in_body`, the force ``v_k`` is held in the body
+        axes from the interval's start: on each interval the attitude flows from
+        ``traj.xa[k]`` under ``traj.m[k]`` (:func:`~mpc_docking.opt.discretization.
+        attitude_flow`, the model's RK4) to the Gauss-Legendre nodes, and the body's turn in
+        LVLH ``C(t_k + tau) R(q(tau)) R(q_k)^T C(t_k)^T`` enters
+        :func:`~mpc_docking.models.hcw.body_held_input`.  Without it (or without attitude),
+        the LVLH-held ZOH matrices.  The last result is kept (keyed on the attitude and
+        torques: the SCP asks again for the same reference).
+        """
+        return self._thrust_inputs(traj, jacobian=False)[:2]
+
+    def input_jacobian(self, traj: Trajectory) -> FloatArray | None:
+        """``d(Bd_k v_k) / d[xa_k, m_k]`` (N, 6, 10) at ``traj`` (None: a thrust held in
+        LVLH), from the attitude sensitivities at the Gauss-Legendre nodes
+        (:func:`~mpc_docking.opt.discretization.discretize_attitude` on the partial
+        intervals): with ``u = C_k^T v_k``, ``b = R(q_k)^T u`` (the held body force),
+        ``Bd_k v_k = Bd v_k + sum_j w_j Phi(T - tau_j) B (C_j R(q_j) b - v_k)``, so its
+        derivative is ``sum_j w_j Phi(T - tau_j) B C_j [dR(q_j) b/dq_j dq_j/d(xa_k, m_k)
+        + R(q_j) dR(q_k)^T u/dq_k]``."""
+        return self._thrust_inputs(traj, jacobian=True)[2]
+
+    def _thrust_inputs(self, traj: Trajectory, jacobian: bool
+                       ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        m = self.model
+        if not m.thrust_held_in_body or traj.xa is None or traj.m is None:
+            return self.Bd_lvlh, self.Bd_half_lvlh, None
+        key = traj.xa.tobytes() + traj.m.tobytes() + traj.v.tobytes()
+        hit = self._inputs.get(key)
+        if hit is not None and (hit[2] is not None or not jacobian):
+            return hit
+        # contiguous copies: the same rounding whatever the layout the trajectory came in
+        traj = Trajectory(x=traj.x, v=np.ascontiguousarray(traj.v),
+                          xa=np.ascontiguousarray(traj.xa), m=np.ascontiguousarray(traj.m))
+        assert traj.xa is not None and traj.m is not None
+        n = traj.m.shape[0]
+        q0 = traj.xa[:-1, 3:]
+        R0 = self.C[:-1] @ rotation_matrix(q0)
+        R0T = np.swapaxes(R0, 1, 2)
+        u = np.einsum("kji,kj->ki", self.C[:-1], traj.v)  # C_k^T v_k: reference frame
+        b = np.einsum("kji,kj->ki", rotation_matrix(q0), u)  # the held body force
+        Jq0 = rotate_transpose_jacobian(q0, u)  # (N, 3, 4)
+        full, half = self._quadrature
+        p = full.tau.shape[1]
+        # every node of both rules in one flow: interval k's nodes at rows 2p k .. 2p k + 2p - 1
+        tau = np.concatenate([full.tau, half.tau], axis=1)  # (N, 2p)
+        starts = np.repeat(traj.xa[:-1], 2 * p, axis=0)
+        torques = np.repeat(traj.m, 2 * p, axis=0)
+        if jacobian:
+            disc = discretize_attitude(starts, torques, tau.ravel(), m.inertia_servicer)
+            flow = disc.flow
+        else:
+            flow = attitude_flow(starts, torques, tau.ravel(), m.inertia_servicer)
+        q = flow[:, 3:].reshape(n, 2 * p, 4)
+        C = lvlh_from_reference(self.t[:-1, None] + tau, m.mean_motion, m.attitude_frame)
+        R = C @ rotation_matrix(q)  # as the docking conditions: q as it is
+        turn = R @ R0T[:, None]
+        Bd = body_held_input(self.Bd_lvlh, np.ascontiguousarray(turn[:, :p]), full)
+        Bd_half = body_held_input(self.Bd_half_lvlh, np.ascontiguousarray(turn[:, p:]), half)
+        J: FloatArray | None = None
+        if jacobian:
+            P = np.concatenate([disc.A, disc.B], axis=2).reshape(n, 2 * p, 7, 10)
+            dF = C[:, :p] @ rotate_jacobian(q[:, :p], b[:, None, :]) @ P[:, :p, 3:, :]
+            dF[..., 3:7] += R[:, :p] @ Jq0[:, None]
+            J = np.einsum("kj,kjab,kjbc->kac", full.weights, full.G, dF)
+        out = [Bd, Bd_half]
+        if len(self._inputs) >= INPUT_CACHE_SIZE:
+            del self._inputs[next(iter(self._inputs))]  # the oldest
+        result = self._inputs[key] = (out[0], out[1], J)
+        return result
 
     def project(self, traj: Trajectory) -> Trajectory:
         """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""
@@ -356,12 +459,16 @@ class DockingLinearizer:
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
             dv = step[: 3 * n].reshape(n, 3) * S.force_N
+            moved = self.project(Trajectory(
+                x=base.x, v=base.v + dv, m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
+            # the translation moves by the impulses' change (thrust and its turn)
+            Bd0, Bd1 = self.input_matrices(base)[0], self.input_matrices(moved)[0]
+            di = (np.einsum("kij,kj->ki", Bd1, moved.v)
+                  - np.einsum("kij,kj->ki", Bd0, base.v))
             dx = np.zeros_like(base.x)
             for k in range(n):
-                dx[k + 1] = self.Ad[k] @ dx[k] + self.Bd[k] @ dv[k]
-            corrected = self.project(Trajectory(
-                x=base.x + dx, v=base.v + dv,
-                m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
+                dx[k + 1] = self.Ad[k] @ dx[k] + di[k]
+            corrected = replace(moved, x=base.x + dx)
             violation = self._inequality_residual(corrected)
             entered = (violation > 0.0) & ~held
             if not np.any(entered):
@@ -402,7 +509,8 @@ class DockingLinearizer:
         sweep; returns ``(terminal gradients, inequality gradients)`` (the first with no
         rows when ``terminal`` is None).
 
-        Keep-out: the radial component of the position sensitivity to the thrusts.  Box:
+        Keep-out: the radial component of the position sensitivity to the thrusts (and to
+        the torques: the body-held thrust turns with the attitude).  Box:
         ``d(R(q)^T C^T v) = R^T dv + d(R^T v)/dq dq``, with ``dq`` from the torques through
         the chain of attitude sensitivities (both by :meth:`_row_gradients`)."""
         S, n = self.scaling, traj.v.shape[0]
@@ -434,11 +542,14 @@ class DockingLinearizer:
             node_x, seed_x = np.r_[at_end, node_x], np.vstack([t_x, seed_x])
             node_a, seed_a = np.r_[at_end, node_a], np.vstack([t_a, seed_a])
             mid, mid_w = np.r_[none, mid], np.vstack([np.zeros((n_t, 3)), mid_w])
-        gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w)
+        gv, gm = self._row_gradients(disc, node_x, seed_x, node_a, seed_a, mid, mid_w,
+                                     self._thrust_inputs(traj, jacobian=self.thrust_turn))
         J_term = np.concatenate([gv[:n_t] * S.force_N, gm[:n_t] * S.torque_Nm], 1)
         gv, gm = gv[n_t:], gm[n_t:]
         out = np.zeros((n_rows, 6 * n))
         out[:n_ko, : 3 * n] = gv[:n_ko] * (S.force_N / S.position_m)
+        # the body-held thrust turns with the attitude: positions depend on the torques too
+        out[:n_ko, 3 * n :] = gm[:n_ko] * (S.torque_Nm / S.position_m)
         lines = np.arange(n_ko, n_rows)
         for c in range(3):
             out[lines, 3 * k + c] = sign * R[np.arange(j.size), c, axis]
@@ -448,11 +559,14 @@ class DockingLinearizer:
     def _row_gradients(
         self, disc: AttitudeDiscretization, node_x: IntArray, seed_x: FloatArray,
         node_a: IntArray, seed_a: FloatArray, mid: IntArray, mid_w: FloatArray,
+        inputs: tuple[FloatArray, FloatArray, FloatArray | None],
     ) -> tuple[FloatArray, FloatArray]:
         """Gradients in the thrusts and torques of ``R`` scalar functions of the trajectory,
         each linear in one node's state: row ``r`` is ``seed_x[r] . x_j`` at node
         ``j = node_x[r]`` plus ``seed_a[r] . xa_i`` at node ``i = node_a[r]`` (-1: none), or
         the midpoint position ``mid_w[r] . rho_mid(k)`` of interval ``k = mid[r]`` (-1: none).
+        ``inputs``: the trajectory's ``(Bd, Bd_half, d(Bd v)/d(xa, m))``
+        (:meth:`input_matrices`, :meth:`input_jacobian`).
         Returns ``(d/dv, d/dm)``, each ``(R, 3N)`` (physical units).
 
         One backward (adjoint) sweep over the intervals for all rows together:
@@ -468,8 +582,11 @@ class DockingLinearizer:
         # seeds[j]: the multipliers that start at node j; after[k]: those a midpoint of
         # interval k starts at node k; direct: the midpoints' own thrust terms
         A, B = np.zeros((n, 13, 13)), np.zeros((n, 13, 6))
+        Bd, Bd_half, J = inputs
         A[:, :6, :6], A[:, 6:, 6:] = self.Ad, disc.A
-        B[:, :6, :3], B[:, 6:, 3:] = self.Bd, disc.B
+        B[:, :6, :3], B[:, 6:, 3:] = Bd, disc.B
+        if J is not None:  # the body-held thrust turns with the attitude
+            A[:, :6, 6:], B[:, :6, 3:] = J[:, :, :7], J[:, :, 7:]
         rows = np.arange(R)
         seeds, after = np.zeros((n + 1, R, 13)), np.zeros((n, R, 13))
         direct = np.zeros((n, R, 3))
@@ -478,7 +595,7 @@ class DockingLinearizer:
         seeds[node_a[ha], rows[ha], 6:] = seed_a[ha]
         k0, w = mid[hm], mid_w[hm]
         after[k0, rows[hm], :6] = np.einsum("ri,rij->rj", w, self.Ad_half[k0, :3])
-        direct[k0, rows[hm]] = np.einsum("ri,rij->rj", w, self.Bd_half[k0, :3])
+        direct[k0, rows[hm]] = np.einsum("ri,rij->rj", w, Bd_half[k0, :3])
         g = np.empty((n, R, 6))
         lam = np.zeros((R, 13))
         for k in range(n - 1, -1, -1):
@@ -490,9 +607,11 @@ class DockingLinearizer:
         return gv.transpose(1, 0, 2).reshape(R, 3 * n), gm.transpose(1, 0, 2).reshape(R, 3 * n)
 
     def _midpoints(self, traj: Trajectory) -> FloatArray:
-        """Positions at the interval midpoints (N, 3), m (exact ZOH HCW)."""
+        """Positions at the interval midpoints (N, 3), m (exact HCW, the thrust of
+        :meth:`input_matrices`)."""
+        Bd_half = self.input_matrices(traj)[1]
         out: FloatArray = np.einsum("kij,kj->ki", self.Ad_half[:, :3], traj.x[:-1]) + np.einsum(
-            "kij,kj->ki", self.Bd_half[:, :3], traj.v)
+            "kij,kj->ki", Bd_half[:, :3], traj.v)
         return out
 
     def _terminal(self, xa_N: FloatArray,
@@ -542,8 +661,9 @@ class DockingLinearizer:
             sync = dict(Fa=Fa, c_axis=res_a - Fa @ qN, Hq=Hq, Hw=Hw,
                         c_rate=res_w - Hq @ qN - Hw @ wN)
         cost = self.cost(ref)
+        Bd, Bd_half, Bd_attitude = self._thrust_inputs(ref, jacobian=self.thrust_turn)
         data = SubproblemData(
-            x0=self.x0, Ad=self.Ad, Bd=self.Bd, Ad_half=self.Ad_half, Bd_half=self.Bd_half,
+            x0=self.x0, Ad=self.Ad, Bd=Bd, Ad_half=self.Ad_half, Bd_half=Bd_half,
             max_thrust_N=m.max_thrust_N, w_thrust=m.mu_v * dts, penalty=0.0, w_trust=0.0,
             ref_x=ref.x, ref_v=ref.v, R_start=R[:-1], R_end=R[1:],
             Jq_start=rotate_transpose_jacobian(q[:-1], v_ref[:n]),
@@ -553,7 +673,8 @@ class DockingLinearizer:
             w_torque=m.mu_m * dts, ref_xa=ref.xa, ref_m=ref.m,
             Fp=Fp, cp=cp_, Gq=Gq, Gw=Gw, cv=cv,
             corridor_axis=self.corridor_axis, corridor_active=self.corridor_active,
-            corridor_tan=0.0 if self.corridor is None else self.corridor.tan, **sync,
+            corridor_tan=0.0 if self.corridor is None else self.corridor.tan,
+            Bd_attitude=Bd_attitude, **sync,
         )
         point = self._nonlinear_point(ref, defect, body, mid, residuals)
         violation = nonlinear_violation(self.merit_spec, point, self.scaling)

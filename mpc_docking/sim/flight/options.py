@@ -96,12 +96,21 @@ class FlightOptions:
     conditions at the scheduled time (each one target rotation 2 pi / |w_T| later; the
     deadline moves to the new time + ``timeout_s``); then the safe hold."""
     infeasible_steps: int | None = None
-    """The scheduled window counts as lost when this many consecutive steps before the final
-    approach (more than ``min_horizon_intervals`` periods to go) planned with a terminal
-    slack above the capture tolerances and the last of them no smaller (in slack/tolerance)
-    than the first: the real-time SCP made no progress towards the docking conditions.
-    Default: the controller's ``min_horizon_intervals`` (with two SCP iterations per step,
-    20 iterations without progress)."""
+    """The run of consecutive steps before the final approach (more than
+    ``min_horizon_intervals`` periods to go) planned with a terminal slack above the capture
+    tolerances that the lost-window rule needs before it judges, and over which it measures
+    the plans' progress (:func:`~mpc_docking.sim.flight.phases.window_lost`).  Default: the
+    controller's ``min_horizon_intervals``."""
+    lost_window_margin: float = 1.0
+    """The window is lost (after ``infeasible_steps`` plans that miss, and when their
+    observed progress would not remove the miss in the time left) only once the time left
+    is at most this multiple of the shortest time the actuators need to remove the last
+    plan's miss (:func:`~mpc_docking.sim.flight.phases.miss_removal_time`, bang-bang with
+    every axis at its bound).  Default 1: that time is a lower bound, so below it the
+    window is lost by physics, above it the window may still be flown (a plateau of the
+    slack while the servicer spins up to a fast tumble: issue 29 measured the old rule, 10
+    steps without progress, give up 54-108 s into a 600 s approach at 5 deg/s); larger
+    values give up earlier."""
     max_consecutive_fallbacks: int | None = None
     """Consecutive fallback steps (solver failure, time budget: the previous plan's open-loop
     control) before the safe hold; default the controller's ``min_horizon_intervals``, the
@@ -143,6 +152,9 @@ class FlightOptions:
                                                    and self.observation_s >= 0.0):
             raise ValueError(f"observation_s must be non-negative and finite, got "
                              f"{self.observation_s!r}")
+        if not (math.isfinite(self.lost_window_margin) and self.lost_window_margin > 0.0):
+            raise ValueError("lost_window_margin must be positive and finite, got "
+                             f"{self.lost_window_margin!r}")
         for name in ("infeasible_steps", "max_consecutive_fallbacks"):
             value = getattr(self, name)
             if value is not None and value < 1:
@@ -158,8 +170,8 @@ def navigation_mode(options: FlightOptions, scenario: Scenario) -> NavigationMod
 
 def keepout_margin(scenario: Scenario, navigation_noise: bool = False) -> float:
     """The keep-out margin of the controller's model, m: :data:`MODEL_KEEPOUT_MARGIN_M` for
-    its model error (HCW and a thrust held in LVLH, against two-body gravity and a thrust
-    held in the turning body) and, with navigation noise, three position sigmas more (what
+    its model error (HCW against two-body gravity; set when the model also held the thrust
+    in LVLH, left unchanged since) and, with navigation noise, three position sigmas more (what
     :func:`run_closed_loop` gives the controller it builds)."""
     return MODEL_KEEPOUT_MARGIN_M + (
         3.0 * scenario.navigation.position_sigma_m if navigation_noise else 0.0)
