@@ -104,3 +104,33 @@ def test_forked_render_is_the_same_report(monkeypatch: pytest.MonkeyPatch) -> No
     assert pdfs[0] == pdfs[1]
     reader = pypdf.PdfReader(io.BytesIO(pdfs[1]))
     assert len(reader.pages) == 15 and len(reader.outline) >= 10
+
+
+def test_symlog_margin_ticks_keep_their_sign() -> None:
+    """Issue 32: a keep-out margin axis labelled ``1e-06`` below zero read as clearance.
+    Every tick label below zero starts with a minus; the linear band is chosen from the
+    data, so a -2e-6 m penetration sits on the log part (below -linthresh)."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from mpc_docking.report.builder import _plain_log_ticks, symlog_margin_axis
+
+    fig = Figure()
+    ax = fig.subplots()
+    margin = np.array([3.0, 0.5, 1e-3, -2.0e-6, 1e-4, 0.02])
+    ax.plot(np.arange(margin.size), margin)
+    linthresh = symlog_margin_axis(ax, margin, 1e-6)
+    assert linthresh == 1e-6  # |-2e-6| is not below the tolerance: the band is the tolerance
+    assert symlog_margin_axis(ax, np.array([1.0, -4e-7]), 1e-6) == pytest.approx(2e-7)
+    symlog_margin_axis(ax, margin, 1e-6)
+    _plain_log_ticks(fig)
+    fig.canvas.draw()  # type: ignore[no-untyped-call]
+    formatter = ax.yaxis.get_major_formatter()
+    ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
+    negative = [t for t in ticks if t < 0]
+    assert negative, ticks
+    for t in negative:
+        label = formatter(t)
+        assert label == "" or label[0] in "-\u2212", (t, label)
+    assert any(formatter(t) for t in negative)
+    assert all(not formatter(t).startswith(("-", "\u2212")) for t in ticks if t > 0)

@@ -8,15 +8,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from mpc_docking.models.keepout import KEEPOUT_TOLERANCE_M
+
 PAPER_TABLE2_S = {50: 105.0, 210: 2 * 3600 + 52 * 60 + 9.0, 420: 7 * 3600 + 44 * 60 + 26.0}
 """Michael et al. (2013), Table 2: OCPID-DAE1 SQP computing times, s."""
 TOLERANCES = {
     "docking_position_error_m": 1e-6,
     "docking_velocity_error_mps": 1e-7,
-    "min_separation_margin_m": -1e-3,
+    "min_separation_margin_m": -KEEPOUT_TOLERANCE_M,
     "bound_rtol": 1e-6,
 }
-"""Verification tolerances of the re-simulated plan (position, velocity, keep-out margin)."""
+"""Verification tolerances of the re-simulated plan (position, velocity, keep-out margin).
+The keep-out margin is the one rule of :mod:`mpc_docking.models.keepout` (a run's collision
+tolerance too); the docking errors are the plan's own terminal condition met to the
+discretization's digits, not the closed loop's capture tolerances (a run's page 1)."""
 
 
 @dataclass(frozen=True)

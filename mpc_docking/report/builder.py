@@ -76,6 +76,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 from matplotlib.textpath import TextToPath
+from matplotlib.ticker import Formatter
 from numpy.typing import NDArray
 
 from mpc_docking._version import __version__
@@ -1053,11 +1054,47 @@ def _fixed_texts(artist: Artist) -> Iterator[Text]:
         yield from _fixed_texts(child)
 
 
+def signed_log_formatter(*, label_only_base: bool = True) -> Formatter:
+    """A plain ``1e-05`` log formatter that keeps the sign below zero (matplotlib's
+    :class:`~matplotlib.ticker.LogFormatter` labels ``abs(x)``, so a symmetric-log axis read
+    ``1e-06`` for -1e-6 m: a keep-out penetration looked like clearance)."""
+    from matplotlib.ticker import LogFormatter
+
+    class _Signed(LogFormatter):  # type: ignore[misc]
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            text = str(super().__call__(x, pos))
+            return str(self.fix_minus("-" + text)) if x < 0 and text not in ("", "0") else text
+
+    return _Signed(labelOnlyBase=label_only_base)
+
+
+def margin_linthresh(margins: FloatArray, tolerance: float) -> float:
+    """The linear band of a margin's symmetric-log axis (m): the tolerance, or half the
+    smallest non-zero ``|margin|`` below it, so the deepest penetration and the tolerance
+    both sit on the log part and can be read (a fixed 1e-2 m band hid a -2e-6 m one)."""
+    m = np.asarray(margins, dtype=float)
+    m = m[np.isfinite(m)]
+    small = np.abs(m[(m != 0.0) & (np.abs(m) < tolerance)])
+    return float(0.5 * np.min(small)) if small.size else float(tolerance)
+
+
+def symlog_margin_axis(ax: Axes, margins: FloatArray, tolerance: float) -> float:
+    """A symmetric-log y axis for a margin (m) that must stay above ``-tolerance``, linear
+    within :func:`margin_linthresh`, the tolerance kept in view.  Returns the band (m)."""
+    m = np.asarray(margins, dtype=float)
+    m = m[np.isfinite(m)]
+    linthresh = margin_linthresh(m, tolerance)
+    ax.set_yscale("symlog", linthresh=linthresh)
+    low = float(np.min(m)) if m.size else 0.0
+    ax.set_ylim(bottom=min(-10.0 * tolerance, 1.5 * low))
+    return linthresh
+
+
 def _plain_log_ticks(fig: Figure) -> None:
-    """Log and symlog axes labelled ``1e-05`` instead of mathtext ``10^-5`` (parsing
-    mathtext cost more than a second per report); minor ticks labelled only on
-    axes spanning less than a decade."""
-    from matplotlib.ticker import LogFormatter, LogFormatterSciNotation
+    """Log and symlog axes labelled ``1e-05`` (``-1e-05`` below zero) instead of mathtext
+    ``10^-5`` (parsing mathtext cost more than a second per report); minor ticks labelled
+    only on axes spanning less than a decade."""
+    from matplotlib.ticker import LogFormatterSciNotation
 
     for ax in fig.axes:
         if getattr(ax, "name", "") == "3d":
@@ -1065,9 +1102,9 @@ def _plain_log_ticks(fig: Figure) -> None:
         for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
             if scale in ("log", "symlog"):
                 if isinstance(axis.get_major_formatter(), LogFormatterSciNotation):
-                    axis.set_major_formatter(LogFormatter())
+                    axis.set_major_formatter(signed_log_formatter())
                 if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
-                    axis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
+                    axis.set_minor_formatter(signed_log_formatter(label_only_base=False))
 
 
 # --------------------------------------------------------------------------------------

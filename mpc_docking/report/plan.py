@@ -49,12 +49,14 @@ from mpc_docking.report.builder import (
     display_path,
     format_value,
     legend_above,
+    margin_linthresh,
     provenance_or_default,
     report_date,
     require_file,
     scenario_rows,
     settings_rows,
     style_context,
+    symlog_margin_axis,
 )
 from mpc_docking.report.outcome import capture_criteria, criterion_rows, pct
 from mpc_docking.report.plan_figures import (
@@ -303,7 +305,7 @@ def figure_margins(res: Resimulation, model: DockingModel, t_nodes: FloatArray, 
     ax1.axhline(TOLERANCES["min_separation_margin_m"], color="0.5", ls=":", lw=0.9,
                 label="tolerance")
     legend_above(ax1)
-    ax1.set_yscale("symlog", linthresh=1e-2)
+    symlog_margin_axis(ax1, margin, -TOLERANCES["min_separation_margin_m"])
     ax1.set_ylabel("|rho| - (r_S + r_T) [m]")
     interval = np.clip(np.searchsorted(t_nodes, res.t, side="left") - 1, 0, len(v) - 1)
     R = body_to_lvlh(res.xa_servicer[:, 3:], res.t, model.mean_motion, model.attitude_frame)
@@ -489,12 +491,15 @@ def _analysis(b: ReportBuilder, res: PlanResult) -> None:
                   " Bottom: the servicer's body rates w.r.t. the attitude reference frame "
                   f"('{sc.attitude_frame}'), deg/s, from the dense re-simulation (the target's "
                   f"are {_target_rate_text(sim)}). " + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+    keep_tol = -TOLERANCES["min_separation_margin_m"]
+    sim_margin = np.linalg.norm(sim.x[:, :3], axis=1) - mdl.keepout_m
     b.figure_page("2.2 Constraint margins",
                   figure_margins(sim, mdl, a["t"], a["v"], a["m"], res.summary.min_separation_m),
                   "Not in the paper. Top: keep-out margin |rho| - (r_S + r_T) over the dense "
-                  "re-simulation (symmetric-log axis, linear below 1e-2 m): negative values "
-                  "enter the keep-out sphere; the red line is zero, the dotted line the "
-                  f"verification tolerance {TOLERANCES['min_separation_margin_m']:g} m. Middle: "
+                  "re-simulation (symmetric-log axis, linear within "
+                  f"±{margin_linthresh(sim_margin, keep_tol):.2g} m; negative ticks are inside "
+                  "the sphere): the red line is zero, the dotted line the keep-out rule "
+                  f"-{keep_tol:g} m (the same for plans and runs). Middle: "
                   "thrust utilisation |v_body,i| / v_max per servicer body axis (the interval's "
                   "LVLH thrust seen in the re-simulated attitude). Bottom: torque utilisation "
                   "|m_i| / m_max per interval. The red line at 1 is the bound. "

@@ -42,6 +42,7 @@ from mpc_docking.report.builder import (
     dataclass_rows,
     display_path,
     format_value,
+    margin_linthresh,
     provenance_or_default,
     scenario_rows,
     settings_rows,
@@ -316,8 +317,10 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         t_dock_s=s.t_dock_s),
         "Top: keep-out margin |rho| - (r_S + r_T), the minimum over each control period "
         "from the truth plant's dense output (symmetric-log axis, linear within ±"
-        f"{COLLISION_TOLERANCE_M:g} m); the red line is the keep-out, the dotted line the "
-        "collision tolerance. Middle: thrust utilisation |f_body,i| / v_max of the applied "
+        f"{margin_linthresh(rec.column('separation_margin_m'), COLLISION_TOLERANCE_M):.2g} m;"
+        " negative ticks are inside the sphere); the red line is the keep-out, the dotted "
+        "line the keep-out rule (collision beyond it, the same for plans and runs). Middle: "
+        "thrust utilisation |f_body,i| / v_max of the applied "
         "force per servicer body axis. Bottom: torque utilisation |m_i| / m_max. The red "
         "line at 1 is the bound. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     slack_fig, zero = figure_run_slacks(t, rec.column("terminal_slack"),

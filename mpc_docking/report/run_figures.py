@@ -16,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.report.builder import fixed_layout, legend_above
+from mpc_docking.report.builder import fixed_layout, legend_above, symlog_margin_axis
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = [
@@ -250,8 +250,7 @@ def figure_run_margins(
           f"min. margin per period (overall {low:+.3g} m)", lw=1.2)
     _bound_line(ax1, 0.0, "keep-out")
     _tol_line(ax1, -collision_tol_m, f"collision tol. -{collision_tol_m:g} m")
-    ax1.set_yscale("symlog", linthresh=collision_tol_m)
-    ax1.set_ylim(bottom=min(-10.0 * collision_tol_m, 1.5 * low))  # the tolerance in view
+    symlog_margin_axis(ax1, separation_margin_m, collision_tol_m)
     ax1.set_ylabel("|rho| - (r_S + r_T) [m]")
     for i in range(3):
         _held(ax2, edges, thrust_utilisation[:, i], COMPONENT_STYLES[i], f"axis {_BODY[i]}")

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from mpc_docking.guidance.docking import CorridorSettings
+from mpc_docking.models.keepout import KEEPOUT_TOLERANCE_M
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import Scenario
 
@@ -28,8 +29,9 @@ EXCITED_FRACTION = 0.5
 """An axis's delivered force is compared with the ask only when the ask is at least this
 fraction of the axis's bound (a small ask says little about the axis: the misalignment's
 coupling from the other axes dominates it)."""
-COLLISION_TOLERANCE_M = 1e-6
-"""Keep-out violation of the truth that counts as a collision, m (numerical slack only)."""
+COLLISION_TOLERANCE_M = KEEPOUT_TOLERANCE_M
+"""Keep-out violation of the truth that counts as a collision, m (numerical slack only):
+the one keep-out rule, :data:`mpc_docking.models.keepout.KEEPOUT_TOLERANCE_M`."""
 MODEL_KEEPOUT_MARGIN_M = 1e-3
 """Keep-out margin of the controller's model for its model error, m (violations of up to
 ~0.1 mm were seen without it)."""
