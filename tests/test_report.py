@@ -114,13 +114,17 @@ def test_outline(reader: pypdf.PdfReader, built: tuple[ReportBuilder, bytes]) ->
 
 
 def test_key_figures_as_text(page_texts: list[str]) -> None:
-    """Page 1: status, the criteria against the capture tolerances (the ports of this
-    point-mode plan are misaligned: 'not required', never PASS), margin, J, tf, compute."""
+    """Page 1: status, the criteria against the plan's verification tolerances (the ports of
+    this point-mode plan are misaligned: 'not required', never PASS), margin, J, tf,
+    compute.  This N = 20 plan enters the keep-out sphere by 3.5e-4 m: the job (an older
+    version) verified it at -1e-3 m; under the one keep-out rule (1e-6 m) it is NOT
+    verified, and page 1 says so and why."""
     summary = json.loads((DATA / "summary.json").read_text())
     page1 = _norm(page_texts[0])
-    assert "Status: converged, verified" in page1
-    assert f"{summary['docking_position_error_m']:.3g} m <= 0.01 m (capture) met" not in page1
-    assert f"{summary['docking_position_error_m']:.3g} m <= 0.01 m met" in page1
+    assert "Status: converged, NOT verified" in page1
+    assert "older, looser tolerances" in page1
+    assert f"{summary['docking_position_error_m']:.3g} m <= 0.01 m" not in page1
+    assert f"{summary['docking_position_error_m']:.3g} m <= 1e-06 m met" in page1
     assert "Port misalignment at tf (re-simulated)" in page1
     assert "deg <= 2 deg caution: not required in point mode" in page1
     assert "PASS" not in page1
@@ -134,7 +138,7 @@ def test_key_figures_as_text(page_texts: list[str]) -> None:
     assert "/tmp" not in page1
     checks = _norm(page_texts[12])
     assert f"{summary['min_separation_m']:.6f} m" in checks
-    assert checks.count("PASS") == 7 and "FAIL" not in checks
+    assert checks.count("PASS") == 6 and checks.count("FAIL") == 1  # the keep-out
     params = _norm(page_texts[8] + page_texts[9] + page_texts[10])
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):

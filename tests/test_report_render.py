@@ -124,7 +124,7 @@ def test_symlog_margin_ticks_keep_their_sign() -> None:
     assert symlog_margin_axis(ax, np.array([1.0, -4e-7]), 1e-6) == pytest.approx(2e-7)
     symlog_margin_axis(ax, margin, 1e-6)
     _plain_log_ticks(fig)
-    fig.canvas.draw()  # type: ignore[no-untyped-call]
+    fig.canvas.draw()
     formatter = ax.yaxis.get_major_formatter()
     ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
     negative = [t for t in ticks if t < 0]

@@ -1060,7 +1060,7 @@ def signed_log_formatter(*, label_only_base: bool = True) -> Formatter:
     ``1e-06`` for -1e-6 m: a keep-out penetration looked like clearance)."""
     from matplotlib.ticker import LogFormatter
 
-    class _Signed(LogFormatter):  # type: ignore[misc]
+    class _Signed(LogFormatter):
         def __call__(self, x: float, pos: int | None = None) -> str:
             text = str(super().__call__(x, pos))
             return str(self.fix_minus("-" + text)) if x < 0 and text not in ("", "0") else text

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,12 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mpc_docking.guidance.docking import DockingModel, docking_model
-from mpc_docking.guidance.plan_summary import PAPER_TABLE2_S, TOLERANCES, PlanSummary
+from mpc_docking.guidance.plan_summary import (
+    PAPER_TABLE2_S,
+    SYNC_TOLERANCES,
+    TOLERANCES,
+    PlanSummary,
+)
 from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.models.frames import body_to_lvlh, point_lvlh
 from mpc_docking.opt.scp import ScpIteration, ScpSettings
@@ -67,7 +72,7 @@ from mpc_docking.report.plan_figures import (
     figure_docking_points,
     figure_trajectory_3d,
 )
-from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.scenario import Capture, Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
 
 ATTITUDE_MODEL_NOTE = {
@@ -330,7 +335,22 @@ def figure_margins(res: Resimulation, model: DockingModel, t_nodes: FloatArray, 
 # the plan report
 
 
-def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
+def _sync_checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
+    """A synchronized plan's terminal checks (ports antiparallel, rates matched at tf: what
+    its verification tests, :data:`SYNC_TOLERANCES`); none for a point-mode plan."""
+    if res.summary.mode != "synchronized":
+        return []
+    angle = float(np.radians(port_misalignment_deg(res.resim, res.model)[-1]))
+    rate = float(np.radians(rate_mismatch_degps(res.resim)[-1]))
+    a_tol, r_tol = SYNC_TOLERANCES["attitude_rad"], SYNC_TOLERANCES["rate_radps"]
+    return [("Port misalignment at tf (constrained: synchronized plan)", f"{angle:.3g} rad",
+             f"≤ {a_tol:g} rad", angle <= a_tol),
+            ("Angular-rate mismatch at tf, |R_S w_S - R_T w_T|", f"{rate:.3g} rad/s",
+             f"≤ {r_tol:g} rad/s", rate <= r_tol)]
+
+
+def _checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
+    """The verification checks of A.3: ``(quantity, value, requirement, met)``."""
     s, mdl, tol = res.summary, res.model, TOLERANCES
     slack = 1.0 + 1e-6
     checks: list[tuple[str, str, str, bool]] = [
@@ -350,9 +370,16 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
          s.max_body_thrust_N <= float(np.max(mdl.max_thrust_N)) * slack),
         ("Maximum torque, max ||m||_inf", f"{s.max_torque_Nm:.4g} N m",
          f"≤ m_max = {mdl.max_torque_Nm:g} N m", s.max_torque_Nm <= mdl.max_torque_Nm * slack),
+        *_sync_checks(res),
         ("SCP convergence", s.status, "converged", s.status == "converged"),
         ("Verified (the plan job's verdict)", str(s.verified).lower(), "true", s.verified),
     ]
+    return checks
+
+
+def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
+    s, mdl = res.summary, res.model
+    checks = _checks(res)
     rows: list[RowLike] = [Group("Verification checks")]
     rows += [[q, v, r, check_cell(ok)] for q, v, r, ok in checks]
     info = Cell("info", STYLE.muted)
@@ -385,12 +412,13 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
     else:
         informational.append(("Paper's computing time (Table 2)", "not listed for this N",
                               "Table 2 lists N = " + ", ".join(map(str, PAPER_TABLE2_S))))
-    angle = float(port_misalignment_deg(res.resim, mdl)[-1])
-    tol_deg = res.scenario.capture.attitude_tol_deg
-    informational.append((
-        "Port misalignment at tf (not constrained by the plan)", f"{angle:.3g} deg",
-        f"capture tolerance {tol_deg:g} deg; keep-out allows ≤ "
-        f"{max_misalignment_deg(mdl):.3g} deg"))
+    if s.mode != "synchronized":
+        angle = float(port_misalignment_deg(res.resim, mdl)[-1])
+        tol_deg = res.scenario.capture.attitude_tol_deg
+        informational.append((
+            "Port misalignment at tf (not constrained by a point-mode plan)",
+            f"{angle:.3g} deg", f"a run's capture tolerance {tol_deg:g} deg; keep-out allows "
+            f"≤ {max_misalignment_deg(mdl):.3g} deg"))
     rows.append(Group("Figures of the plan (informational)"))
     rows += [[q, v, r, info] for q, v, r in informational]
     return rows, all(ok for *_, ok in checks)
@@ -632,6 +660,21 @@ def _cross_check(extra: dict[str, Any]) -> tuple[str, float] | None:
     return None
 
 
+def plan_tolerances(capture: Capture, mode: str) -> Capture:
+    """The tolerances a plan's terminal conditions are held to on page 1: those of its
+    verification (:data:`TOLERANCES` for the docking points; in synchronized mode
+    :data:`SYNC_TOLERANCES` for the ports and rates, converted to deg), not the closed
+    loop's capture tolerances -- page 1 and appendix A.3 apply one rule.  A point-mode plan
+    does not constrain the ports and rates: they keep the capture tolerances, shown as what a
+    run would need ("not required")."""
+    out = replace(capture, position_tol_m=TOLERANCES["docking_position_error_m"],
+                  velocity_tol_mps=TOLERANCES["docking_velocity_error_mps"])
+    if mode != "synchronized":
+        return out
+    return replace(out, attitude_tol_deg=float(np.degrees(SYNC_TOLERANCES["attitude_rad"])),
+                   rate_tol_degps=float(np.degrees(SYNC_TOLERANCES["rate_radps"])))
+
+
 def plan_key_results(res: PlanResult,
                      counterpart: PlanResult | None = None) -> tuple[str, str, list[KeyResult]]:
     """Status, reason and the page-1 rows of a plan."""
@@ -642,12 +685,20 @@ def plan_key_results(res: PlanResult,
                "docking_velocity_error_mps": s.docking_velocity_error_mps,
                "attitude_error_deg": float(angle[-1]), "rate_error_degps": float(rate[-1]),
                **res.extra}
-    criteria = capture_criteria(summary, sc.capture, s.mode)
+    criteria = capture_criteria(summary, plan_tolerances(sc.capture, s.mode), s.mode)
     rows = criterion_rows(criteria, "at tf (re-simulated)")
-    status = s.status + (", verified" if s.verified else ", NOT verified")
-    reason = "" if s.verified else (
+    if rows:
+        rows[0] = replace(rows[0], reason=(
+            (rows[0].reason + "; " if rows[0].reason else "") + "tolerances here: the plan's "
+            "verification (A.3); a run's capture tolerance is "
+            f"{sc.capture.position_tol_m:g} m"))
+    verified = all(ok for q, *_, ok in _checks(res) if q != "SCP convergence")
+    status = s.status + (", verified" if verified else ", NOT verified")
+    reason = "" if verified else (
         f"not verified: {s.verification}" if s.verification
-        else "the re-simulation does not meet the verification checks (A.3)")
+        else "the re-simulation does not meet the verification checks (A.3)"
+        + ("; the job recorded 'verified' against older, looser tolerances (the keep-out "
+           "rule was -1e-3 m for plans)" if s.verified else ""))
     if any(not c.required and not c.met for c in criteria):
         reason = ("Point mode (the paper's docking condition): the docking points meet; the "
                   "port axes and rates are not constrained by the plan. " + reason).strip()
@@ -656,7 +707,7 @@ def plan_key_results(res: PlanResult,
     tol = TOLERANCES["min_separation_margin_m"]
     rows.append(KeyResult("Minimum keep-out margin |rho| - (r_S + r_T)",
                           f"{s.min_separation_m - s.keepout_m:+.3g} m at t = {sim.t[k]:.4g} s",
-                          f"≥ {tol:g} m (verification)",
+                          f"≥ {tol:g} m (the keep-out rule of plans and runs)",
                           "ok" if s.min_separation_m - s.keepout_m >= tol else "fail"))
     rows.append(KeyResult("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.4g} m/s"))
     mu = sc.maneuver

@@ -1,0 +1,52 @@
+"""Issue 32: one keep-out rule, stated once (:mod:`mpc_docking.models.keepout`), used by the
+plan's verification, the run's collision check and the reports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mpc_docking.guidance.plan_summary import TOLERANCES
+from mpc_docking.guidance.planner import constraint_model
+from mpc_docking.models.keepout import (
+    KEEPOUT_TOLERANCE_M,
+    PLAN_KEEPOUT_MARGIN_M,
+    keepout_met,
+)
+from mpc_docking.report.plan import plan_tolerances
+from mpc_docking.scenario import Capture
+from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M
+
+
+def test_plans_and_runs_share_the_tolerance() -> None:
+    assert TOLERANCES["min_separation_margin_m"] == -KEEPOUT_TOLERANCE_M
+    assert COLLISION_TOLERANCE_M == KEEPOUT_TOLERANCE_M
+
+
+@pytest.mark.parametrize(("margin", "met"), [(0.0, True), (-1e-6, True), (-2.0e-6, False),
+                                             (-4.35e-6, False), (-1e-3, False)])
+def test_a_penetration_beyond_the_tolerance_is_not_met(margin: float, met: bool) -> None:
+    """The committed plans penetrated by 2.0e-6 m and 4.35e-6 m and read "met" at -1e-3 m."""
+    assert keepout_met(margin) is met
+
+
+def test_the_plan_constrains_a_grown_sphere() -> None:
+    from mpc_docking.guidance.docking import docking_model
+    from mpc_docking.scenario import load_scenario
+
+    model = docking_model(load_scenario("scenarios/tumbling_target.toml"))
+    grown = constraint_model(model)
+    assert grown.keepout_m == pytest.approx(model.keepout_m + PLAN_KEEPOUT_MARGIN_M, abs=0)
+    assert PLAN_KEEPOUT_MARGIN_M > 2 * 4.35e-6  # the deepest dip seen between nodes
+
+
+def test_plan_page_one_uses_the_verification_tolerances() -> None:
+    """Page 1 of a plan paired the position error with the 1 cm capture tolerance while its
+    appendix used 1e-6 m."""
+    cap = Capture()
+    point = plan_tolerances(cap, "point")
+    assert point.position_tol_m == TOLERANCES["docking_position_error_m"]
+    assert point.velocity_tol_mps == TOLERANCES["docking_velocity_error_mps"]
+    assert point.attitude_tol_deg == cap.attitude_tol_deg  # not constrained: a run's need
+    sync = plan_tolerances(cap, "synchronized")
+    assert sync.attitude_tol_deg == pytest.approx(np.degrees(1e-5))
