@@ -20,6 +20,7 @@ of each.  Run it from the repository root (the scenarios are given by relative p
 from __future__ import annotations
 
 import argparse
+import shlex
 import shutil
 import subprocess
 import sys
@@ -57,7 +58,7 @@ REPORTS: tuple[ReportJob, ...] = (
               "the paper's problem (LVLH attitude model), N = 210, Figs. 1-4",
               counterpart="tumbling_target_plan"),
     ReportJob("michael2013_plan_tf_search", ("plan", MICHAEL, "--compare", ""),
-              "free final time, global search, J*(tf)"),
+              "free final time: sweep and refinement over [tf_min, tf_max], J*(tf)"),
     ReportJob("tumbling_target_plan", ("plan", TUMBLING, "--tf", "420"),
               "the same case, physical (inertial) attitude model",
               counterpart="michael2013_plan"),
@@ -209,7 +210,7 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
     for j in jobs:
         job_s, render_s = timing.get(j.name, (float("nan"), float("nan")))
         ref = f"; against `{j.reference}`" if j.reference else ""
-        lines.append(f"| [{j.name}.pdf]({j.name}.pdf) | `mpc-docking {' '.join(j.args)}` | "
+        lines.append(f"| [{j.name}.pdf]({j.name}.pdf) | `mpc-docking {shlex.join(j.args)}` | "
                      f"{j.description}{ref} | {job_s:.1f} s / {render_s:.1f} s |")
     lines += ["", "Wall times are of the machine that regenerated the set (the job's time "
                   "includes its own report; the render time is the re-render with the "

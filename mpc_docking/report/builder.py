@@ -1310,12 +1310,45 @@ def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,
     return out, False
 
 
+def command_line(verb: str, scenario_file: str, options: Mapping[str, Any]) -> str:
+    """A runnable ``mpc-docking`` command (shell-quoted: an empty ``--compare`` reads
+    ``--compare ''``, not ``--compare ,``): a flag given as ``True`` alone, ``False`` left
+    out, a list joined by commas, paths as :func:`display_path` shows them."""
+    import shlex
+
+    words = ["mpc-docking", verb, display_path(scenario_file)]
+    for key, value in options.items():
+        flag = "--" + key.replace("_", "-")
+        if isinstance(value, bool):
+            words += [flag] if value else []
+            continue
+        if isinstance(value, tuple | list):
+            value = ",".join(str(v) for v in value)
+        elif key == "out":
+            value = display_path(str(value))
+        words += [flag, shlex.quote(format_value(value) if isinstance(value, float)
+                                    else str(value))]
+    return " ".join(words)
+
+
 def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
-                      t_dock_s: float | None = None, fixed_tf_s: float | None = None) -> str:
-    """One line for page 1: ``--tf 420, --mode synchronized`` or what could be inferred."""
+                      t_dock_s: float | None = None, fixed_tf_s: float | None = None,
+                      verb: str | None = None) -> str:
+    """One line for page 1: the runnable command (``mpc-docking plan scenarios/x.toml --tf
+    420``) when summary.json recorded the options and ``verb`` is given, else the options
+    (``--tf 420, --mode synchronized``) or what could be inferred."""
+    import shlex
+
+    saved_raw = extra.get("cli_overrides")
+    if verb is not None and isinstance(saved_raw, Mapping):
+        source = str(extra.get("scenario_file") or scenario.source or "SCENARIO")
+        return command_line(verb, source, saved_raw)
     opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
-    text = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in opts.items()) or "no options"
+    # a value in words (an inferred tf) is shown as is, a plain value shell-quoted
+    text = ", ".join(f"--{k.replace('_', '-')} {v if '(' in v else shlex.quote(v)}"
+                     for k, v in opts.items()) or "no options"
     return text if saved else f"{text} (not recorded by this job's version; inferred)"
+
 
 
 def cli_override_rows(extra: Mapping[str, Any], scenario: Scenario, *,

@@ -71,6 +71,7 @@ from mpc_docking.report.plan_figures import (
     figure_cost_vs_tf,
     figure_docking_points,
     figure_trajectory_3d,
+    tf_search_text,
 )
 from mpc_docking.scenario import Capture, Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
@@ -486,8 +487,10 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
                       + (f"Bottom, on their own axis: the {n_bad} capped or abandoned samples "
                          "(open circles), whose cost is no optimum, with the converged ones "
                          "in light grey for orientation. " if n_bad else "")
-                      + "J*(tf) oscillates with the target's tumble, hence the global sweep. "
-                      f"The dashed red line is the selected tf = {s.tf_s:.2f} s (Bolza weight "
+                      + tf_search_text(search[0], search[1], search[2],
+                                       res.scenario.maneuver.tf_min_s,
+                                       res.scenario.maneuver.tf_max_s)
+                      + f"The dashed red line is the selected tf = {s.tf_s:.2f} s (Bolza weight "
                       f"mu_tf = {mdl.mu_tf:g} 1/s).")
 
 
@@ -756,7 +759,8 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
                           subject=sc.description,
                           keywords="docking, tumbling target, successive convexification")
         status, reason, rows = plan_key_results(res, counterpart)
-        cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s)
+        cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s,
+                                verb="plan")
         facts = [
             ("Scenario", f"{s.scenario}: {sc.description or '—'} "
                          f"({display_path(s.scenario_file)})"),

@@ -218,3 +218,45 @@ def figure_cost_vs_tf(
     axes[-1].set_xlabel("final time tf [s]")
     fig.suptitle(title or "Optimal cost against the final time")
     return fig
+
+
+def tf_search_text(tf_s: FloatArray, cost: FloatArray, converged: NDArray[np.bool_],
+                   tf_min: float, tf_max: float) -> str:
+    """What the converged samples of a free-final-time search show, in words, said only as
+    far as the data shows it: the number of local minima of J*(tf) over the converged
+    samples in tf order (several: it oscillates with the tumble; one: a single valley), and
+    whether they cover ``[tf_min, tf_max]`` (s) -- no gap between converged samples, or to
+    an end, wider than twice the median spacing of all samples.  Only then is the selected
+    tf called the best over the range; otherwise the uncovered stretch is named."""
+    tf = np.asarray(tf_s, dtype=float)
+    ok = np.asarray(converged, dtype=bool) & np.isfinite(cost)
+    order = np.argsort(tf[ok])
+    t, j = tf[ok][order], np.asarray(cost, dtype=float)[ok][order]
+    if t.size == 0:
+        return "No sample converged: J*(tf) is not known anywhere on the range. "
+    interior = int(np.sum((j[1:-1] < j[:-2]) & (j[1:-1] < j[2:]))) if t.size > 2 else 0
+    ends = int(t.size > 1 and j[0] < j[1]) + int(t.size > 1 and j[-1] < j[-2])
+    if interior >= 2:
+        shape = (f"J*(tf) has {interior} interior local minima over the converged samples: "
+                 "it oscillates with the target's tumble, hence the sweep. ")
+    elif interior == 1:
+        k = 1 + int(np.flatnonzero((j[1:-1] < j[:-2]) & (j[1:-1] < j[2:]))[0])
+        shape = (f"The converged samples show one valley (a single interior minimum near "
+                 f"tf = {t[k]:.4g} s" + (", and a lower value at an end" if ends else "")
+                 + "); no oscillation is resolved at this sampling. ")
+    else:
+        shape = ("J*(tf) is monotonic over the converged samples: the minimum is at an end "
+                 "of the converged stretch. ")
+    spacing = float(np.median(np.diff(np.sort(tf)))) if tf.size > 1 else tf_max - tf_min
+    edges = np.r_[tf_min, t, tf_max]
+    gaps = np.diff(edges)
+    widest = int(np.argmax(gaps))
+    if gaps[widest] <= 2.0 * spacing + 1e-9:
+        cover = (f"The converged samples cover [{tf_min:g}, {tf_max:g}] s, so the selected tf "
+                 "is the best over the range to the sweep's resolution. ")
+    else:
+        n_out = int(np.sum(~ok & (tf >= edges[widest]) & (tf <= edges[widest + 1])))
+        cover = (f"No converged sample in [{edges[widest]:.4g}, {edges[widest + 1]:.4g}] s "
+                 f"({n_out} unconverged there): the selected tf is the best of the converged "
+                 "samples, not shown to be the best over the whole range. ")
+    return shape + cover

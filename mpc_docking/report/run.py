@@ -219,7 +219,8 @@ def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str
         ("Run", f"mode '{s.mode}', solver {s.solver}, navigation {nav}, Ts = "
                 f"{s.control_period_s:g} s, {sc.mpc.scp_iterations} SCP iterations per step, "
                 f"scheduled docking at {s.t_dock_s:g} s"),
-        ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s)),
+        ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s,
+                                            verb="run")),
         ("Reference plan", _reference_fact(rec)),
         ("Run computed", f"{rec.date} by mpc_docking {rec.extra.get('package_version', '?')} "
                          f"(git {rec.extra.get('git_commit', '?')})"),
