@@ -37,3 +37,33 @@ def test_printed_command_lines_run() -> None:
     assert cmd == ("mpc-docking plan scenarios/michael2013_tumbling.toml "
                    "--compare '' --ipopt --tf 420")
     assert shlex.split(cmd)[3:5] == ["--compare", ""]
+
+
+def test_plan_captions_follow_the_mode() -> None:
+    """The synchronized plan's attitude caption was point-mode text, and its A.3 said
+    "port misalignment at tf (not constrained by the plan)" for a plan that constrains it."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from mpc_docking.report.plan import _checks, attitude_mode_text, load_plan_result
+
+    point = load_plan_result(Path(__file__).parent / "data" / "plan_n20")
+    sync = replace(point, summary=replace(point.summary, mode="synchronized"))
+    assert "matches the docking points only" in attitude_mode_text(point)
+    assert "constrains both at tf" in attitude_mode_text(sync)
+    assert "matches the docking points only" not in attitude_mode_text(sync)
+    sync_checks = [q for q, *_ in _checks(sync)]
+    assert "Port misalignment at tf (constrained: synchronized plan)" in sync_checks
+    assert not any("Port misalignment" in q for q, *_ in _checks(point))
+
+
+def test_decrease_tolerance_is_relative_to_the_reference_merit() -> None:
+    """The SCP tests the predicted decrease against tol_decrease * max(1, |merit|) of the
+    iteration's reference (the synchronized plan: 1e-4 x 22.7 = 2.3e-3, not 1e-4)."""
+    from mpc_docking.report.plan import decrease_tolerance
+
+    merit = np.array([30.0, 25.0, 26.0, 22.7])
+    accepted = np.array([True, True, False, True])
+    tol = decrease_tolerance(merit, accepted, 1e-4)
+    np.testing.assert_allclose(tol, [3.0e-3, 3.0e-3, 2.5e-3, 2.5e-3], rtol=1e-12)
+    assert decrease_tolerance(np.array([0.5]), np.array([True]), 1e-4)[0] == 1e-4

@@ -1333,7 +1333,7 @@ def command_line(verb: str, scenario_file: str, options: Mapping[str, Any]) -> s
 
 def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
                       t_dock_s: float | None = None, fixed_tf_s: float | None = None,
-                      verb: str | None = None) -> str:
+                      verb: str | None = None, scenario_file: str | None = None) -> str:
     """One line for page 1: the runnable command (``mpc-docking plan scenarios/x.toml --tf
     420``) when summary.json recorded the options and ``verb`` is given, else the options
     (``--tf 420, --mode synchronized``) or what could be inferred."""
@@ -1341,7 +1341,8 @@ def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
 
     saved_raw = extra.get("cli_overrides")
     if verb is not None and isinstance(saved_raw, Mapping):
-        source = str(extra.get("scenario_file") or scenario.source or "SCENARIO")
+        source = str(scenario_file or extra.get("scenario_file") or scenario.source
+                     or "SCENARIO")
         return command_line(verb, source, saved_raw)
     opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
     # a value in words (an inferred tf) is shown as is, a plain value shell-quoted

@@ -505,6 +505,21 @@ def _target_rate_text(sim: Resimulation) -> str:
         " deg/s (w1, w2, w3; not drawn)"
 
 
+def attitude_mode_text(res: PlanResult) -> str:
+    """What the plan's docking conditions say about the ports and rates, by its mode."""
+    if res.summary.mode == "synchronized":
+        return ("This synchronized plan constrains both at tf: the ports antiparallel and the "
+                "angular velocities equal, verified on the re-simulation to "
+                f"{SYNC_TOLERANCES['attitude_rad']:g} rad and "
+                f"{SYNC_TOLERANCES['rate_radps']:g} rad/s (A.3); the red dashed line is the "
+                "largest misalignment at which the docking points could meet outside the "
+                f"keep-out ({max_misalignment_deg(res.model):.3g} deg), for scale.")
+    return ("The paper's docking condition (point mode) matches the docking points only, not "
+            "the port axes: with |d_S|, |d_T| and the keep-out radius of this scenario the "
+            f"points can meet up to {max_misalignment_deg(res.model):.3g} deg apart (red "
+            "dashed).")
+
+
 def _analysis(b: ReportBuilder, res: PlanResult) -> None:
     mdl, sim, a, sc = res.model, res.resim, res.arrays, res.scenario
     b.figure_page("2.1 Attitude: port alignment and body rates",
@@ -513,12 +528,10 @@ def _analysis(b: ReportBuilder, res: PlanResult) -> None:
                   "Not in the paper. Top (logarithmic): misalignment of the docking ports, the "
                   "angle between the servicer's port axis C R_S d_S and the reversed target "
                   "port axis -C R_T d_T (0 deg when the ports face each other); the dotted line "
-                  f"is the capture tolerance attitude_tol_deg = {sc.capture.attitude_tol_deg:g}"
-                  " deg. The paper's docking condition matches the docking points only, not "
-                  "the port axes: with |d_S|, |d_T| and the keep-out radius of this scenario "
-                  f"the points can meet up to {max_misalignment_deg(mdl):.3g} deg apart (red "
-                  "dashed). Middle (logarithmic): the rate mismatch |R_S w_S - R_T w_T| with "
-                  f"the capture tolerance rate_tol_degps = {sc.capture.rate_tol_degps:g} deg/s."
+                  f"is a run's capture tolerance attitude_tol_deg = "
+                  f"{sc.capture.attitude_tol_deg:g} deg. " + attitude_mode_text(res)
+                  + " Middle (logarithmic): the rate mismatch |R_S w_S - R_T w_T| with a run's "
+                  f"capture tolerance rate_tol_degps = {sc.capture.rate_tol_degps:g} deg/s."
                   " Bottom: the servicer's body rates w.r.t. the attitude reference frame "
                   f"('{sc.attitude_frame}'), deg/s, from the dense re-simulation (the target's "
                   f"are {_target_rate_text(sim)}). " + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
@@ -535,6 +548,21 @@ def _analysis(b: ReportBuilder, res: PlanResult) -> None:
                   "LVLH thrust seen in the re-simulated attitude). Bottom: torque utilisation "
                   "|m_i| / m_max per interval. The red line at 1 is the bound. "
                   + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
+
+
+def decrease_tolerance(merit: FloatArray, accepted: NDArray[np.bool_],
+                       tol_decrease: float) -> FloatArray:
+    """The decrease tolerance each SCP iteration was tested against:
+    ``tol_decrease * max(1, |merit of its reference|)`` (:func:`mpc_docking.opt.scp.solve_scp`),
+    the reference being the last accepted iterate before it (the first iteration's
+    reference, the initial guess, is not in the history: its own merit stands in)."""
+    ref = np.empty_like(merit)
+    current = float(merit[0]) if merit.size else np.nan
+    for k, value in enumerate(merit):
+        ref[k] = current
+        if bool(accepted[k]) and np.isfinite(value):
+            current = float(value)
+    return tol_decrease * np.maximum(1.0, np.abs(ref))
 
 
 def figure_scp_history(history: list[dict[str, Any]], settings: ScpSettings) -> Figure:
@@ -574,7 +602,12 @@ def figure_scp_history(history: list[dict[str, Any]], settings: ScpSettings) -> 
             if bad.any():
                 ax.plot(it[bad], values[bad], "x", color="tab:red", ms=7, mew=1.5,
                         label="rejected" if k == 0 else None)
-        if tol is not None:
+        if tol_name == "tol_decrease":  # relative to the reference's merit, as the SCP tests it
+            rel = decrease_tolerance(merit, accepted, settings.tol_decrease)
+            ax.step(it, rel, ":", where="mid", color="0.4", lw=1.1,
+                    label=f"tol_decrease {settings.tol_decrease:g} x max(1, |merit|)"
+                          f" ({rel[-1]:.2g} at the end)")
+        elif tol is not None:
             ax.axhline(tol, color="0.5", ls=":", lw=0.9, label=f"{tol_name} {tol:g}")
         if positive:
             ax.set_yscale("log", nonpositive="mask")
@@ -608,7 +641,9 @@ def _scp_pages(b: ReportBuilder, res: PlanResult) -> None:
                   "decrease of the merit; the largest nonlinear constraint violation of the "
                   "iterate; the scaled step between iterates. Logarithmic axes (zero and "
                   "negative values are not drawn); dotted lines are the convergence "
-                  "tolerances of the SCP settings (A.2).")
+                  "tolerances of the SCP settings (A.2), the decrease tolerance as the SCP "
+                  "tests it: relative, tol_decrease x max(1, |merit|) of the iteration's "
+                  "reference.")
     names = [f.name for f in fields(ScpIteration)]
     cols = [Column("it", 0.4, "right")] + [Column(n.replace("_", " "), 1.0, "right")
                                            for n in names]
@@ -760,7 +795,7 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
                           keywords="docking, tumbling target, successive convexification")
         status, reason, rows = plan_key_results(res, counterpart)
         cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s,
-                                verb="plan")
+                                verb="plan", scenario_file=s.scenario_file)
         facts = [
             ("Scenario", f"{s.scenario}: {sc.description or '—'} "
                          f"({display_path(s.scenario_file)})"),
