@@ -67,3 +67,31 @@ def test_decrease_tolerance_is_relative_to_the_reference_merit() -> None:
     tol = decrease_tolerance(merit, accepted, 1e-4)
     np.testing.assert_allclose(tol, [3.0e-3, 3.0e-3, 2.5e-3, 2.5e-3], rtol=1e-12)
     assert decrease_tolerance(np.array([0.5]), np.array([True]), 1e-4)[0] == 1e-4
+
+
+def test_three_dof_scenario_rows_carry_no_six_dof_boilerplate() -> None:
+    """Bevilacqua run pages carried "Michael et al.: 7 071 000", capture tolerances in deg
+    and a thrust bound in N standing for an acceleration."""
+    from mpc_docking.report.builder import scenario_rows
+    from mpc_docking.scenario import load_scenario
+
+    rows = [r for r in scenario_rows(load_scenario("scenarios/bevilacqua2008_case3.toml"))
+            if isinstance(r, list)]
+    text = " ".join(str(c) for r in rows for c in r)
+    assert "Michael et al" not in text
+    assert not any(r[2] in ("deg", "deg/s") for r in rows)
+    accel = next(r for r in rows if r[0] == "servicer.max_acceleration_mps2")
+    assert accel[1:3] == ["0.0138", "m/s²"]
+    six = " ".join(str(c) for r in scenario_rows(load_scenario("scenarios/tumbling_target.toml"))
+                   if isinstance(r, list) for c in r)
+    assert "capture.attitude_tol_deg" in six
+
+
+def test_fuel_note_states_both_definitions_and_the_gap() -> None:
+    from mpc_docking.report.rendezvous import fuel_note
+
+    s = {"paper": {"optimal_delta_v_mps": 0.22}, "fuel_at_paper_tf": {"delta_v_mps": 0.13656}}
+    note = fuel_note(s)
+    assert "Eq. (38)" in note and "38 % below its 0.22 m/s" in note
+    assert "no method can use less" not in note
+    assert "terminal-approach direction" in note

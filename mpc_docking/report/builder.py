@@ -1417,9 +1417,21 @@ def settings_rows(saved: Mapping[str, Any], cls: type | None,
     return rows
 
 
+_SIX_DOF_ONLY = ("capture.attitude_tol_deg", "capture.rate_tol_degps", "attitude_frame",
+                 "servicer.max_torque_Nm", "servicer.body", "target.body", "maneuver.mu_tf",
+                 "maneuver.mu_v", "maneuver.mu_m")
+"""Scenario fields that mean nothing to a 3-DOF (translation-only) scenario."""
+_PAPER_NOTE = re.compile(r"\s*\((?:Michael et al\.|the paper)[^)]*\)")
+
+
 def scenario_rows(sc: Scenario) -> list[RowLike]:
-    """Every field of a scenario, grouped by section, with the derived keep-out and mean motion."""
+    """Every field of a scenario, grouped by section, with the derived keep-out and mean
+    motion.  A 3-DOF scenario drops the 6-DOF fields (the port-alignment and rate capture
+    tolerances, in deg), the descriptions' 6-DOF paper values ("Michael et al.: 7 071
+    000"), and states what its thrust bound stands for: the paper's acceleration bound
+    ``F / M`` (m/s², the scenarios give a unit mass)."""
     docs = field_docs(Scenario)
+    three = sc.dof == 3
     rows: list[RowLike] = [Group("scenario")]
     for f in fields(sc):
         value = getattr(sc, f.name)
@@ -1430,9 +1442,26 @@ def scenario_rows(sc: Scenario) -> list[RowLike]:
         else:
             rows.append([f.name, format_value(value), unit_of(f.name) or "—",
                          docs.get(f.name, "")])
+    if three:
+        kept: list[RowLike] = []
+        for row in rows:
+            if isinstance(row, list) and row and row[0] in _SIX_DOF_ONLY:
+                continue
+            if isinstance(row, list) and len(row) == 4 and isinstance(row[3], str):
+                row = [*row[:3], _PAPER_NOTE.sub("", row[3])]
+            if isinstance(row, list) and row and row[0] == "servicer.max_thrust_N":
+                row = [row[0], row[1], "N", "Per-axis thrust bound; with the mass it is the "
+                       "paper's control-acceleration bound u_max = F / M (derived below)."]
+            kept.append(row)
+        rows = kept
     rows += [Group("derived"),
              ["orbit.mean_motion_radps", format_value(sc.orbit.mean_motion_radps), "rad/s",
               "Mean motion n = sqrt(GM / a^3)."],
              ["keepout_radius_m", format_value(sc.keepout_radius_m), "m",
               "Keep-out distance ||rho|| >= r_S + r_T."]]
+    if three:
+        rows.append(["servicer.max_acceleration_mps2",
+                     format_value(float(np.max(sc.servicer.max_thrust_N)) / sc.servicer.mass_kg),
+                     "m/s²", "Per-axis control-acceleration bound u_max = F / M: the "
+                     "paper's bound (Bevilacqua et al.: 0.0138 m/s²)."])
     return rows

@@ -461,13 +461,33 @@ _COMPARISON_NOTE = (
     "Paper: Bevilacqua, Romano & Yakimenko (2008), Acta Astronautica, Table 2 and Sec. 7"
     "; Table 2 prints the rows of simulations 1 and 2 swapped "
     "with respect to the text, the case labels here follow the text (w = 0.9: 3025 s; "
-    "w = 0.1: 1982 s). Its delta-v is Eq. (38), sum ||u|| dt, of its restricted "
-    "(inverse-dynamics) trajectory family; the optimal method's 0.22 m/s (Guelman & Aleshin "
-    "2001) is for the case-3 boundary conditions. Its CPU times are MATLAB on an AMD Athlon "
-    "2.6 GHz; ours are wall times of the machine that ran the job, Python with cvxpy "
-    "parameter handling included. The fuel optimum is the minimum of Eq. (38) under the "
-    "same per-axis bound and boundary conditions (SOCP, Clarabel): no method can use less "
-    "on the same ZOH grid.")
+    "w = 0.1: 1982 s). Its CPU times are MATLAB on an AMD Athlon 2.6 GHz; ours are wall "
+    "times of the machine that ran the job, Python with cvxpy parameter handling included.")
+
+
+def fuel_note(s: Mapping[str, Any]) -> str:
+    """The delta-v definitions side by side, and the fuel optimum reconciled with the
+    optimal method's 0.22 m/s: the same Eq. (38), a different problem."""
+    fuel = _fuel(s, "fuel_at_paper_tf").get("delta_v_mps") or _fuel(s, "fuel_at_tf").get(
+        "delta_v_mps")
+    opt = _paper(s).get("optimal_delta_v_mps")
+    below = (f" Ours is {100.0 * (1.0 - float(fuel) / float(opt)):.0f} % below its "
+             f"{float(opt):g} m/s" if fuel is not None and opt else "")
+    return (
+        "Delta-v, both sides: the paper's Eq. (38), sum_k ||u_k||_2 dt_k (the Euclidean norm "
+        "of the control acceleration, m/s), and ours, the same sum over our ZOH intervals "
+        "(a per-axis sum ||u_k||_1 dt is another quantity, never compared). The paper's "
+        "Table 2 values are of its restricted (inverse-dynamics, on-off master) trajectory "
+        "family. The optimal method's 0.22 m/s (Guelman & Aleshin 2001, quoted in its Sec. 7 "
+        "for the case-3 boundary conditions, bound and tf) solves a different problem: its "
+        "title's fixed terminal-approach direction is a constraint ours does not have, and "
+        "its thrust model is not stated in the paper." + below + ": a lower minimum of a "
+        "problem with fewer constraints, not a contradiction. Our fuel optimum is the "
+        "minimum of Eq. (38) under the per-axis bound and the boundary conditions on the "
+        "same ZOH grid (SOCP, Clarabel): no ZOH control on that grid uses less by that "
+        "definition; a finer grid or a continuous control can use somewhat less (a ZOH "
+        "grid restricts the controls), so a continuous optimum of the same problem could "
+        "not lie above ours: the 0.22 m/s is of another problem.")
 
 
 def _comparison_rows(s: Mapping[str, Any], ours: Sequence[tuple[str, Mapping[str, Any]]]
@@ -778,7 +798,7 @@ def build_rendezvous_plan_report(rec: RendezvousRecord,
                      intro=f"This plan ({s['cost']}) beside the paper's row for "
                            f"{s['scenario']} and the fuel optimum (Eq. 38 minimized) on the "
                            "same grid at the paper's tf and at this plan's tf.",
-                     note=_COMPARISON_NOTE)
+                     note=_COMPARISON_NOTE + " " + fuel_note(s))
         _plan_figures(b, rec)
         b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS, scenario_rows(sc),
                      intro="Every field of the scenario as loaded and validated; units from the "
@@ -892,7 +912,7 @@ def _run_outcome(rec: RendezvousRecord) -> tuple[list[RowLike], bool]:
          + (f"; energy ratio {float(s['energy_m2ps3']) / float(ol['energy_m2ps3']):.4f}"
             if s["cost"] == "time_fuel" and s.get("energy_m2ps3") and ol.get("energy_m2ps3")
             else "")),
-        ("Fuel optimum at the run's tf (Eq. 38 lower bound)",
+        ("Fuel optimum at the run's tf (Eq. 38 minimized on the run's ZOH grid)",
          _g(_fuel(s, "fuel_at_tf").get("delta_v_mps"), "{:.5g}", "m/s"),
          f"N = {_fuel(s, 'fuel_at_tf').get('n_intervals', '?')}"),
         ("Controller step time, median / p95 / max",
@@ -961,7 +981,7 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
                            f"row for {s['scenario']} and the fuel optimum. The closed loop's "
                            "computing time is the sum of its controller step times. "
                            + _grid_note(rec),
-                     note=_COMPARISON_NOTE)
+                     note=_COMPARISON_NOTE + " " + fuel_note(s))
         if rec.steps:
             _run_figures(b, rec)
         else:
