@@ -80,7 +80,7 @@ def test_three_dof_scenario_rows_carry_no_six_dof_boilerplate() -> None:
     text = " ".join(str(c) for r in rows for c in r)
     assert "Michael et al" not in text
     assert not any(r[2] in ("deg", "deg/s") for r in rows)
-    accel = next(r for r in rows if r[0] == "servicer.max_acceleration_mps2")
+    accel = next(r for r in rows if "acceleration bound" in str(r[0]))
     assert accel[1:3] == ["0.0138", "m/s²"]
     six = " ".join(str(c) for r in scenario_rows(load_scenario("scenarios/tumbling_target.toml"))
                    if isinstance(r, list) for c in r)

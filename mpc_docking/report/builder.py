@@ -1450,8 +1450,11 @@ def scenario_rows(sc: Scenario) -> list[RowLike]:
             if isinstance(row, list) and len(row) == 4 and isinstance(row[3], str):
                 row = [*row[:3], _PAPER_NOTE.sub("", row[3])]
             if isinstance(row, list) and row and row[0] == "servicer.max_thrust_N":
-                row = [row[0], row[1], "N", "Per-axis thrust bound; with the mass it is the "
-                       "paper's control-acceleration bound u_max = F / M (derived below)."]
+                u_max = float(np.max(sc.servicer.max_thrust_N)) / sc.servicer.mass_kg
+                kept += [[row[0], row[1], "N", "Per-axis thrust bound F."],
+                         ["  = acceleration bound u_max", format_value(u_max), "m/s²",
+                          "F / M: the paper's per-axis control-acceleration bound."]]
+                continue
             kept.append(row)
         rows = kept
     rows += [Group("derived"),
@@ -1459,9 +1462,4 @@ def scenario_rows(sc: Scenario) -> list[RowLike]:
               "Mean motion n = sqrt(GM / a^3)."],
              ["keepout_radius_m", format_value(sc.keepout_radius_m), "m",
               "Keep-out distance ||rho|| >= r_S + r_T."]]
-    if three:
-        rows.append(["servicer.max_acceleration_mps2",
-                     format_value(float(np.max(sc.servicer.max_thrust_N)) / sc.servicer.mass_kg),
-                     "m/s²", "Per-axis control-acceleration bound u_max = F / M: the "
-                     "paper's bound (Bevilacqua et al.: 0.0138 m/s²)."])
     return rows

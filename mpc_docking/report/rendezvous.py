@@ -474,20 +474,13 @@ def fuel_note(s: Mapping[str, Any]) -> str:
     below = (f" Ours is {100.0 * (1.0 - float(fuel) / float(opt)):.0f} % below its "
              f"{float(opt):g} m/s" if fuel is not None and opt else "")
     return (
-        "Delta-v, both sides: the paper's Eq. (38), sum_k ||u_k||_2 dt_k (the Euclidean norm "
-        "of the control acceleration, m/s), and ours, the same sum over our ZOH intervals "
-        "(a per-axis sum ||u_k||_1 dt is another quantity, never compared). The paper's "
-        "Table 2 values are of its restricted (inverse-dynamics, on-off master) trajectory "
-        "family. The optimal method's 0.22 m/s (Guelman & Aleshin 2001, quoted in its Sec. 7 "
-        "for the case-3 boundary conditions, bound and tf) solves a different problem: its "
-        "title's fixed terminal-approach direction is a constraint ours does not have, and "
-        "its thrust model is not stated in the paper." + below + ": a lower minimum of a "
-        "problem with fewer constraints, not a contradiction. Our fuel optimum is the "
-        "minimum of Eq. (38) under the per-axis bound and the boundary conditions on the "
-        "same ZOH grid (SOCP, Clarabel): no ZOH control on that grid uses less by that "
-        "definition; a finer grid or a continuous control can use somewhat less (a ZOH "
-        "grid restricts the controls), so a continuous optimum of the same problem could "
-        "not lie above ours: the 0.22 m/s is of another problem.")
+        "Delta-v on both sides is Eq. (38), sum_k ||u_k||_2 dt_k (m/s); the paper's Table 2 "
+        "values are of its restricted (on-off master) trajectory family. The optimal "
+        "method's 0.22 m/s (Guelman & Aleshin 2001, Sec. 7: case-3 boundary conditions, "
+        "bound and tf) adds a fixed terminal-approach direction that ours does not have."
+        + below + ": the minimum of a less constrained problem. Our fuel optimum minimizes "
+        "Eq. (38) under the same per-axis bound and boundary conditions on the same ZOH grid "
+        "(SOCP, Clarabel): no ZOH control on that grid uses less; a finer grid can.")
 
 
 def _comparison_rows(s: Mapping[str, Any], ours: Sequence[tuple[str, Mapping[str, Any]]]
