@@ -117,8 +117,9 @@ def test_key_figures_as_text(texts: list[str]) -> None:
     att, rate = s["attitude_error_deg"], s["rate_error_degps"]
     assert f"{att:.3g} deg <= 2 deg caution: not required in point mode; {att / 2:.3g}" in page1
     assert f"{rate:.3g} deg/s <= 0.1 deg/s caution: not required in point mode" in page1
-    margin = s["min_separation_m"] - s["keepout_m"]
-    assert f"{margin:+.3g} m at t =" in page1
+    margin = s["min_separation_m"] - s["keepout_m"]  # in the final approach, named apart
+    assert f"final approach and contact: {margin:+.3g} m at t =" in page1
+    assert "Minimum keep-out margin, approach (t <= 400 s)" in page1
     assert f"{s['delta_v_mps']:.4g} m/s" in page1 and f"{s['cost']:.6g}" in page1
     assert "no reference plan given" in page1
     assert (f"{s['step_time_median_ms']:.3g} / {s['step_time_p95_ms']:.3g} / "
@@ -157,7 +158,8 @@ def test_saved_capture_and_events_are_used(record: report.RunRecord) -> None:
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
     assert "Status: point_reached point mode: ports 15.7 deg apart" in texts[0]
     assert "15.7 deg <= 2 deg caution: not required" in texts[0]
-    assert "--tf 420, --mode point" in texts[0] and "inferred" not in texts[0]
+    assert ("scenario.toml --tf 420 --mode point --out run" in texts[0]
+            and "inferred" not in texts[0])
     assert "--out run" in texts[0] and "/tmp" not in " ".join(texts)  # no temporary path
     assert "initial_plan plan J = 0.5" in texts[1]
     assert "PASS" not in texts[0]
@@ -304,3 +306,59 @@ def test_write_report_dispatch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     shutil.copy(RUN / "log.npz", plan_dir / "log.npz")
     with pytest.raises(ValueError, match="both"):
         report.write_report(plan_dir)
+
+
+def test_compute_is_cpu_against_the_budget_and_includes_the_initial_plan(
+        record: report.RunRecord) -> None:
+    """Issue 32: the compute figures were wall times against a budget defined in CPU time,
+    without the initial plan.  With CPU times in the log, page 1 holds the CPU time per step
+    against the budget, the wall time apart, and the totals include the initial plan."""
+    from dataclasses import replace
+
+    from mpc_docking.report.run_tables import compute_rows
+
+    n = record.steps
+    log = dict(record.log) | {"compute_time_s": np.full(n, 0.004)}
+    s = _summary() | {"initial_plan": {"wall_time_s": 2.0, "compute_time_s": 1.5}}
+    rec = report.run_record(s, log, record.scenario)
+    rows = {r.label: r for r in compute_rows(rec)}
+    cpu = rows["Compute per step, CPU (controller thread), median / p95 / max"]
+    assert cpu.value == "4 / 4 / 4 ms" and "time budget" in cpu.reference
+    wall = rows["Wall time per step, median / p95 / max"]
+    assert "initial plan 2 s = 1 Ts" in wall.reason
+    total = next(r for label, r in rows.items() if label.startswith("Compute in total"))
+    expected_cpu = 0.004 * n + 1.5
+    assert total.value.startswith(f"{expected_cpu:.3g} s / ")
+    old = compute_rows(replace(record))  # an older job: no CPU column
+    assert not any("CPU (controller" in r.label for r in old)
+    assert any("is CPU time, not recorded" in r.reference for r in old)
+
+
+def test_keepout_margin_is_the_approachs_minimum(record: report.RunRecord) -> None:
+    """Page 1's keep-out margin was the contact geometry at t = 420 s; now the approach's
+    minimum (before the final approach), the final approach and contact named apart."""
+    from mpc_docking.report.run_tables import approach_margin, margin_rows
+
+    split = approach_margin(record)
+    assert split is not None and split.approach_m is not None
+    t_end = record.column("t") + record.summary.control_period_s
+    early = t_end <= split.t_final_approach_s + 1e-9
+    assert split.approach_m == pytest.approx(np.min(record.column("separation_margin_m")[early]))
+    row = margin_rows(record)[0]
+    assert row.label.startswith("Minimum keep-out margin, approach")
+    assert "final approach and contact" in row.reason
+
+
+def test_infeasible_steps_say_why(record: report.RunRecord) -> None:
+    from mpc_docking.report.run_tables import infeasible_row
+
+    status = np.asarray(record.log["status"]).astype("<U16")
+    reason = np.asarray(record.log["reason"]).astype("<U80").copy()
+    status[1], reason[1] = "infeasible", "terminal velocity slack 0.0022 m/s > 0.001 m/s"
+    rec = report.run_record(_summary(), dict(record.log) | {"status": status,
+                                                            "reason": reason},
+                            record.scenario)
+    row = infeasible_row(rec)
+    assert row is not None and row.value == "1"
+    assert "terminal velocity slack 0.0022 m/s" in row.reason
+    assert infeasible_row(record) is None or "first at t =" in infeasible_row(record).reason

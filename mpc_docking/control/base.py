@@ -61,6 +61,10 @@ class ControlStep:
     plan: Trajectory
     corridor_slack_m: float = 0.0
     """Largest corridor slack of the last subproblem, m (0 without a corridor)."""
+    compute_time_s: float = 0.0
+    """CPU time of the controller's thread for the step (:func:`time.thread_time`), s: what
+    :attr:`ControllerSettings.time_budget_s` is tested against (the wall time is
+    :attr:`step_time_s`)."""
 
     @property
     def interval_s(self) -> float:
@@ -251,6 +255,7 @@ class RecedingHorizonController:
             step_time_s=time.perf_counter() - t0, t_dock=float(grid[-1]),
             terminal_slack=out.terminal_slack, keepout_slack_m=out.keepout_slack_m,
             plan_t=grid, plan=plan, corridor_slack_m=out.corridor_slack_m,
+            compute_time_s=compute,
         )
 
 

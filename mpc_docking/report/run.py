@@ -52,6 +52,7 @@ from mpc_docking.report.plan import max_misalignment_deg
 from mpc_docking.report.plan_figures import figure_trajectory_3d
 from mpc_docking.report.records import RunRecord, load_run_record, run_record
 from mpc_docking.report.run_figures import (
+    bound_off_scale,
     figure_planned_vs_flown,
     figure_run_attitude,
     figure_run_controls,
@@ -277,10 +278,8 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         max_torque_Nm=sc.servicer.max_torque_Nm or 0.0, t_dock_s=s.t_dock_s),
         "Thrust force (top, N) and torque (bottom, N m) applied by the truth plant in "
         "servicer body axes after the per-axis hardware clipping, held over each control "
-        f"period. The bounds ±v_max = ±{sc.servicer.max_thrust_N:g} N and ±m_max = "
-        f"±{sc.servicer.max_torque_Nm or 0.0:g} N m are red; when the controls stay well "
-        "inside a bound the axis is zoomed and the bound noted as off scale; red ticks on "
-        "the zero line mark clipped steps. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
+        "period. " + _bounds_text(rec) + " Red ticks on the zero line mark clipped steps. "
+        + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     b.figure_page("4.3 Trajectory in LVLH", figure_trajectory_3d(
         rec.model, logged_trajectory(rec),
         title="Servicer trajectory, keep-out sphere and docking vectors at the end"),
@@ -305,6 +304,24 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         f"Both are required only in synchronized mode (this run: '{s.mode}'). Bottom: the "
         "servicer's body rates w.r.t. inertial space. " + times + " "
         + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+
+
+def _bounds_text(rec: RunRecord) -> str:
+    """Which control bounds the controls figure draws (red) and which are off scale (the
+    axis zoomed on the data): a caption never promises a line that is not there."""
+    sc = rec.scenario
+    parts = []
+    for name, values, bound, unit in (
+            ("v_max", rec.column("force_body"), float(np.max(sc.servicer.max_thrust_N)), "N"),
+            ("m_max", rec.column("torque_body"), sc.servicer.max_torque_Nm or 0.0, "N m")):
+        if bound_off_scale(values, bound):
+            peak = float(np.max(np.abs(values))) if values.size else 0.0
+            parts.append(f"the bound ±{name} = ±{bound:g} {unit} is off scale (the axis is "
+                         f"zoomed: peak {100.0 * peak / bound:.3g} % of it)")
+        else:
+            parts.append(f"the bound ±{name} = ±{bound:g} {unit} is drawn in red")
+    text = "; ".join(parts)
+    return text[:1].upper() + text[1:] + "."
 
 
 def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:

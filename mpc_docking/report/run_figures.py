@@ -20,6 +20,7 @@ from mpc_docking.report.builder import fixed_layout, legend_above, symlog_margin
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = [
+    "bound_off_scale",
     "figure_planned_vs_flown",
     "figure_run_attitude",
     "figure_run_controls",
@@ -125,10 +126,17 @@ def figure_run_docking_errors(
     return fig
 
 
+def bound_off_scale(values: FloatArray, bound: float) -> bool:
+    """Whether a bounded axis is zoomed on its data, the bound off scale: the peak ``|value|``
+    below half the bound (what :func:`figure_run_controls` draws, and its caption says)."""
+    peak = float(np.max(np.abs(values))) if values.size else 0.0
+    return peak < 0.5 * bound
+
+
 def _bounded_axis(ax: Axes, values: FloatArray, bound: float, unit: str) -> None:
     """Draw +/- bound; zoom on the data when it stays far inside (the bound noted off scale)."""
     peak = float(np.max(np.abs(values))) if values.size else 0.0
-    inside = peak < 0.5 * bound
+    inside = bound_off_scale(values, bound)
     for sign in (-1.0, 1.0):
         _bound_line(ax, sign * bound)
     lim = 1.3 * max(peak, 1e-3 * bound) if inside else 1.1 * bound

@@ -9,12 +9,14 @@ run job records it.  Everything is read from the files; nothing is re-run.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.report.builder import KeyResult, RowLike
+from mpc_docking.report.builder import KeyResult, RowLike, State
 from mpc_docking.report.outcome import (
     Event,
     capture_criteria,
@@ -84,6 +86,153 @@ def _min_margin(rec: RunRecord) -> tuple[float, float | None]:
     return margin, float(rec.column("t")[k] + s.control_period_s)
 
 
+@dataclass(frozen=True)
+class ApproachMargin:
+    """The keep-out margin split at the start of the final approach (m, s)."""
+
+    approach_m: float | None
+    """Smallest margin of the periods that end before the final approach (None: none)."""
+    approach_t_s: float | None
+    final_m: float
+    """Smallest margin of the final approach and contact."""
+    final_t_s: float
+    contact_m: float | None
+    """Margin at the last logged period: the contact geometry (|rho| when the docking
+    points meet) when the run captured."""
+    t_final_approach_s: float
+    """Start of the final approach: t_dock - min_horizon_intervals Ts (the flight's phase,
+    :func:`mpc_docking.sim.flight.phases.flight_phase`)."""
+
+
+def approach_margin(rec: RunRecord) -> ApproachMargin | None:
+    """The approach's minimum keep-out margin apart from the final approach's, whose end is
+    the contact geometry (the docking points meet with the centres |rho| apart, a margin
+    fixed by the bodies, not a near miss).  None without a log."""
+    if not rec.steps:
+        return None
+    s, mpc = rec.summary, rec.scenario.mpc
+    t_end = rec.column("t") + s.control_period_s
+    col = rec.column("separation_margin_m")
+    t_fa = s.t_dock_s - mpc.min_horizon_intervals * s.control_period_s
+    early = t_end <= t_fa + 1e-9
+    late = ~early
+    a = (int(np.flatnonzero(early)[np.argmin(col[early])]) if early.any() else None)
+    f = int(np.flatnonzero(late)[np.argmin(col[late])]) if late.any() else int(np.argmin(col))
+    final_m = float(col[f])
+    overall = s.min_separation_m - s.keepout_m  # the dense output's minimum of the flight
+    if a is not None and overall < min(final_m, float(col[a])):
+        final_m = overall  # below every logged period's: it is not the approach's
+    return ApproachMargin(
+        approach_m=None if a is None else float(col[a]),
+        approach_t_s=None if a is None else float(t_end[a]),
+        final_m=final_m, final_t_s=float(t_end[f]),
+        contact_m=float(col[-1]) if s.t_capture_s is not None else None,
+        t_final_approach_s=float(t_fa))
+
+
+def margin_rows(rec: RunRecord) -> list[KeyResult]:
+    """Page 1's keep-out rows: the approach's minimum (before the final approach) and the
+    final approach's, whose end is the contact geometry; the keep-out rule
+    (:mod:`mpc_docking.models.keepout`) is checked over the whole flight."""
+    margin, t_min = _min_margin(rec)
+    limit = -COLLISION_TOLERANCE_M
+    state: State = "ok" if margin >= limit else "fail"
+    bad = "" if margin >= limit else "keep-out violated in the truth plant"
+    split = approach_margin(rec)
+    if split is None or split.approach_m is None:
+        return [KeyResult(
+            "Minimum keep-out margin |rho| - (r_S + r_T)",
+            f"{margin:+.3g} m" + (f" at t = {t_min:g} s" if t_min is not None else ""),
+            f"≥ {limit:g} m (the keep-out rule)", state, bad)]
+    worst = min(split.approach_m, split.final_m)
+    final = (f"final approach and contact: {split.final_m:+.3g} m at t = "
+             f"{split.final_t_s:g} s" + (" (the contact geometry)"
+                                        if split.contact_m is not None
+                                        and split.final_m == split.contact_m else ""))
+    return [KeyResult(
+        f"Minimum keep-out margin, approach (t ≤ {split.t_final_approach_s:g} s)",
+        f"{split.approach_m:+.3g} m at t = {split.approach_t_s:g} s",
+        f"≥ {limit:g} m (the keep-out rule)", "ok" if worst >= limit else "fail",
+        final if worst >= limit else f"{bad}; {final}")]
+
+
+def compute_rows(rec: RunRecord) -> list[KeyResult]:
+    """Page 1's compute rows: the controller's CPU time per step against the time budget
+    (the budget is CPU time of the controller's thread, :class:`ControllerSettings`), the
+    wall time apart, and the totals with the initial plan (computed before the first step,
+    often longer than Ts).  A job that did not record CPU times shows the wall times,
+    labelled so."""
+    s, sc = rec.summary, rec.scenario
+    Ts_ms = 1e3 * s.control_period_s
+    budget_ms = 1e3 * sc.mpc.time_budget_s
+    has_cpu = rec.steps > 0 and "compute_time_s" in rec.log
+    rows: list[KeyResult] = []
+    if has_cpu:
+        cpu = 1e3 * rec.column("compute_time_s")
+        med, p95, top = (float(np.median(cpu)), float(np.percentile(cpu, 95)),
+                         float(np.max(cpu)))
+        rows.append(KeyResult(
+            "Compute per step, CPU (controller thread), median / p95 / max",
+            f"{med:.3g} / {p95:.3g} / {top:.3g} ms",
+            f"time budget {budget_ms:g} ms (CPU)", "ok" if top <= budget_ms else "warn",
+            f"max = {pct(top, budget_ms)} of the budget"))
+    plan = rec.summary.initial_plan or {}
+    plan_wall = _float_or_none(plan.get("wall_time_s"))
+    if plan_wall is None:  # older jobs: the initial_plan event's "in 0.98 s"
+        for e in saved_events({"events": getattr(rec.summary, "events", None)
+                               or rec.extra.get("events")}):
+            found = re.search(r" in ([0-9.]+) s$", e.detail) if e.kind == "initial_plan" \
+                else None
+            if found:
+                plan_wall = float(found.group(1))
+                break
+    plan_cpu = _float_or_none(plan.get("compute_time_s"))
+    plan_text = ("" if plan_wall is None else
+                 f"; initial plan {plan_wall:.3g} s = {plan_wall / s.control_period_s:.3g} Ts"
+                 " (before the first step)")
+    rows.append(KeyResult(
+        "Wall time per step, median / p95 / max",
+        f"{s.step_time_median_ms:.3g} / {s.step_time_p95_ms:.3g} / {s.step_time_max_ms:.3g} ms",
+        f"Ts = {Ts_ms:g} ms" + ("" if has_cpu else
+                                f"; the budget {budget_ms:g} ms is CPU time, not recorded "
+                                "by this job's version"),
+        "info", f"p95 = {pct(s.step_time_p95_ms, Ts_ms)} of Ts" + plan_text))
+    total_wall = float(np.sum(rec.column("step_time_s"))) if rec.steps else 0.0
+    total_wall += plan_wall or 0.0
+    total_cpu = (float(np.sum(rec.column("compute_time_s"))) + (plan_cpu or 0.0)
+                 if has_cpu else None)
+    rows.append(KeyResult(
+        "Compute in total (initial plan + steps), " + ("CPU / wall" if has_cpu else "wall")
+        + " / run wall",
+        (f"{total_cpu:.3g} s / " if total_cpu is not None else "")
+        + f"{total_wall:.3g} s / {s.wall_time_s:.3g} s",
+        f"{s.steps} steps, flown {s.steps * s.control_period_s:g} s", "info",
+        "" if plan_cpu is None else f"initial plan CPU {plan_cpu:.3g} s"))
+    return rows
+
+
+def _float_or_none(value: object) -> float | None:
+    return float(value) if isinstance(value, int | float) else None
+
+
+def infeasible_row(rec: RunRecord) -> KeyResult | None:
+    """Page 1's row for steps whose plan missed the docking conditions (``infeasible``):
+    how many, the first, and its recorded reason; None when there were none."""
+    if not rec.steps:
+        return None
+    status = np.asarray(rec.log["status"]).astype(str)
+    bad = np.flatnonzero(status == "infeasible")
+    if bad.size == 0:
+        return None
+    k = int(bad[0])
+    reason = str(np.asarray(rec.log["reason"]).astype(str)[k]) if "reason" in rec.log else ""
+    return KeyResult(
+        "Infeasible steps (the plan misses the docking conditions)", str(bad.size),
+        f"of {rec.steps} steps", "warn",
+        f"first at t = {rec.column('t')[k]:g} s: {reason or 'no reason recorded'}"
+        + ("" if bad.size == 1 else f"; last at t = {rec.column('t')[int(bad[-1])]:g} s"))
+
+
 def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
     """Status, reason and the key-results rows of page 1."""
     s, sc = rec.summary, rec.scenario
@@ -93,13 +242,7 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
     where = f"at contact (t = {s.t_capture_s:g} s)" if s.t_capture_s is not None \
         else "at the end"
     rows = criterion_rows(criteria, where)
-    margin, t_min = _min_margin(rec)
-    limit = -COLLISION_TOLERANCE_M
-    rows.append(KeyResult(
-        "Minimum keep-out margin |rho| - (r_S + r_T)",
-        f"{margin:+.3g} m" + (f" at t = {t_min:g} s" if t_min is not None else ""),
-        f"≥ {limit:g} m (collision tolerance)", "ok" if margin >= limit else "fail",
-        "" if margin >= limit else "keep-out violated in the truth plant"))
+    rows += margin_rows(rec)
     ref = rec.reference
     dv_ref = (f"{ref.name} {ref.delta_v_mps:.4g} m/s ({s.delta_v_mps / ref.delta_v_mps:.4g} \u00d7)"
               if ref is not None and ref.delta_v_mps else "")
@@ -120,21 +263,10 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
         f"scheduled t_dock = {s.t_dock_s:g} s",
         "ok" if t_end is not None else "fail",
         "" if t_end is not None else "no capture"))
-    Ts_ms = 1e3 * s.control_period_s
-    budget_ms = 1e3 * sc.mpc.time_budget_s
-    p95_ok = s.step_time_p95_ms <= budget_ms
-    rows.append(KeyResult(
-        "Compute per step (controller), median / p95 / max",
-        f"{s.step_time_median_ms:.3g} / {s.step_time_p95_ms:.3g} / {s.step_time_max_ms:.3g} ms",
-        f"budget {budget_ms:g} ms, Ts = {Ts_ms:g} ms", "ok" if p95_ok else "warn",
-        f"p95 = {pct(s.step_time_p95_ms, Ts_ms)} of Ts"))
-    total_compute = float(np.sum(rec.column("step_time_s"))) if rec.steps else 0.0
-    rows.append(KeyResult(
-        "Compute in total (controller) / run wall time",
-        f"{total_compute:.3g} s / {s.wall_time_s:.3g} s",
-        f"{s.steps} steps, flown {s.steps * s.control_period_s:g} s", "info",
-        f"the controller {pct(total_compute, s.wall_time_s)} of the wall time (the rest: "
-        "truth plant, logging)" if s.wall_time_s >= total_compute else ""))
+    infeasible = infeasible_row(rec)
+    if infeasible is not None:
+        rows.append(infeasible)
+    rows += compute_rows(rec)
     fb_times = np.asarray(rec.log["status"]).astype(str) == "fallback" if rec.steps else []
     first = f"; first at t = {rec.column('t')[np.argmax(fb_times)]:g} s" if s.fallbacks else ""
     rows.append(KeyResult("Fallbacks (previous plan applied)", str(s.fallbacks),

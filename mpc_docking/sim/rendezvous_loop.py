@@ -95,6 +95,10 @@ class RendezvousRunSummary:
     fallbacks: int
     steps: int
     wall_time_s: float
+    step_cpu_time_median_ms: float = 0.0
+    """Median CPU time of the controller thread per step, ms (what the budget tests)."""
+    step_cpu_time_p95_ms: float = 0.0
+    step_cpu_time_max_ms: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -131,17 +131,20 @@ def initial_plan(f: Flight) -> Estimate:
     if verdict:
         fl.event(est.t, "not_dockable", verdict)
         raise FlightAbort("not_dockable", verdict)
+    plan_wall: float | None = None
+    plan_cpu = 0.0
     if ctrl.has_plan and ctrl.plan_times is not None:  # start_from: a given plan
         fl.event(est.t, "initial_plan", f"given plan to {ctrl.plan_times[-1]:g} s "
                                         f"({ctrl.plan_times.size - 1} intervals), "
                                         f"flown to t_dock = {ctrl.t_dock:g} s")
     else:
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.thread_time()
         try:
             ctrl.initialize(est)
+            plan_wall, plan_cpu = time.perf_counter() - w0, time.thread_time() - c0
             fl.event(est.t, "initial_plan", f"plan to t_dock = {ctrl.t_dock:g} s"
                                             f"{plan_detail(ctrl)} in "
-                                            f"{time.perf_counter() - w0:.2f} s")
+                                            f"{plan_wall:.2f} s")
         except MpcDockingError as exc:
             fl.faults += 1
             fl.event(est.t, "initial_plan", f"failed: {exc}")
@@ -160,6 +163,8 @@ def initial_plan(f: Flight) -> Estimate:
     plan0 = ctrl.current_plan
     assert plan0 is not None and ctrl.plan_times is not None
     fl.initial_plan = initial_plan_figures(ctrl, plan0, ctrl.plan_times)
+    if plan_wall is not None:
+        fl.initial_plan |= {"wall_time_s": plan_wall, "compute_time_s": plan_cpu}
     return est
 
 
@@ -296,6 +301,7 @@ def _log_row(f: Flight, step: ControlStep) -> dict[str, object]:
     row: dict[str, object] = dict(
         status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
         solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
+        compute_time_s=step.compute_time_s,
         t_dock=step.t_dock, terminal_slack=step.terminal_slack,
         keepout_slack_m=step.keepout_slack_m)
     if f.ctrl.corridor is not None:  # the margin at the end of the step: filled after it

@@ -104,7 +104,14 @@ class RunSummary:
     synchronized multi-start's best plan, or point mode's SCP plan) on its horizon grid, as
     :func:`initial_plan_figures` gives it (``cost`` with ``mu_tf t_dock``, ``cost_thrust``,
     ``cost_torque``, ``delta_v_mps``, ``tf_s``, ``n_intervals``, ``mode``); empty when the run
-    made none.  The run report holds J against it when no open-loop plan is given."""
+    made none.  The run report holds J against it when no open-loop plan is given.  A plan
+    computed in the run also has ``wall_time_s`` and ``compute_time_s`` (the CPU time of
+    the thread, s)."""
+    step_cpu_time_median_ms: float = 0.0
+    """Median CPU time of the controller thread per step, ms: what the time budget
+    (``[mpc] time_budget_s``) is tested against; ``step_time_*`` are wall times."""
+    step_cpu_time_p95_ms: float = 0.0
+    step_cpu_time_max_ms: float = 0.0
 
 
 @dataclass
@@ -153,11 +160,14 @@ def flatten_records(records: list[dict[str, FloatArray]], step: list[int],
 
 
 def timing_stats_ms(steps: list[ControlStep]) -> dict[str, float]:
-    """Median, p95 and max of the solve and whole-step wall times of ``steps``, ms."""
+    """Median, p95 and max of the solve and whole-step wall times and of the step's CPU
+    time (the controller thread's, what the time budget is tested against) of ``steps``,
+    ms."""
     solve_ms = np.array([s.solve_time_s for s in steps]) * 1e3 if steps else np.zeros(1)
     step_ms = np.array([s.step_time_s for s in steps]) * 1e3 if steps else np.zeros(1)
+    cpu_ms = np.array([s.compute_time_s for s in steps]) * 1e3 if steps else np.zeros(1)
     out: dict[str, float] = {}
-    for name, ms in (("solve", solve_ms), ("step", step_ms)):
+    for name, ms in (("solve", solve_ms), ("step", step_ms), ("step_cpu", cpu_ms)):
         out[f"{name}_time_median_ms"] = float(np.median(ms))
         out[f"{name}_time_p95_ms"] = float(np.percentile(ms, 95))
         out[f"{name}_time_max_ms"] = float(np.max(ms))
