@@ -73,6 +73,7 @@ from mpc_docking.report.plan_figures import (
     figure_trajectory_3d,
     tf_search_text,
 )
+from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Capture, Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
 
@@ -548,6 +549,9 @@ def _analysis(b: ReportBuilder, res: PlanResult) -> None:
                   "LVLH thrust seen in the re-simulated attitude). Bottom: torque utilisation "
                   "|m_i| / m_max per interval. The red line at 1 is the bound. "
                   + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
+    add_geometry_views(b, sim, mdl, t_dock_s=res.summary.tf_s,
+                       t_contact_s=float(sim.t[-1]), first=3, prefix="2",
+                       source="the dense re-simulation")
 
 
 def decrease_tolerance(merit: FloatArray, accepted: NDArray[np.bool_],

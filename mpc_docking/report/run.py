@@ -69,6 +69,7 @@ from mpc_docking.report.run_tables import (
     run_events,
     run_key_results,
 )
+from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M
 from mpc_docking.sim.plant import initial_truth_state
@@ -304,6 +305,10 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         f"Both are required only in synchronized mode (this run: '{s.mode}'). Bottom: the "
         "servicer's body rates w.r.t. inertial space. " + times + " "
         + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+    add_geometry_views(b, logged_trajectory(rec), rec.model, t_dock_s=s.t_dock_s,
+                       t_contact_s=s.t_capture_s if s.t_capture_s is not None
+                       else float(t_state[-1]), first=5, prefix="4",
+                       source="the logged truth at the end of every control period")
 
 
 def _bounds_text(rec: RunRecord) -> str:

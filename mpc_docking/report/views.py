@@ -1,0 +1,258 @@
+"""The views an engineer looks for first, shared by the plan and run reports (issue 32):
+range and closing speed against time, 2-D projections with the keep-out circle, and the
+full relative attitude before contact (roll about the port axis included) with both bodies'
+rates.  Each takes a :class:`~mpc_docking.guidance.verify.Resimulation`-shaped trajectory
+(a plan's re-simulation, a run's logged truth) and the docking model; nothing re-runs.
+
+Quaternions are scalar-last (scipy's ``Rotation``), body to the attitude reference frame;
+rates ``w`` in body axes (rad/s), both bodies in the same reference frame, so the relative
+attitude ``R_rel = R_T^T R_S`` (servicer body axes seen in the target's body axes) does not
+depend on it.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from mpc_docking.report.builder import ReportBuilder, fixed_layout, legend_above
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "add_geometry_views",
+    "closing_speed",
+    "figure_projections",
+    "figure_range_closing",
+    "figure_relative_attitude",
+    "port_roll_deg",
+]
+
+
+class DockingModelLike(Protocol):
+    """The docking model's geometry the views need (m, body axes)."""
+
+    @property
+    def keepout_m(self) -> float: ...
+    @property
+    def port_servicer_body(self) -> FloatArray: ...
+    @property
+    def port_target_body(self) -> FloatArray: ...
+
+
+class Trajectory(Protocol):
+    """What the views read: times (s), LVLH state [rho, rho_dot] (K, 6), both bodies'
+    attitude states [w (rad/s, body), q (scalar-last)] (K, 7)."""
+
+    @property
+    def t(self) -> FloatArray: ...
+    @property
+    def x(self) -> FloatArray: ...
+    @property
+    def xa_servicer(self) -> FloatArray: ...
+    @property
+    def xa_target(self) -> FloatArray: ...
+
+
+def closing_speed(rho: FloatArray, rho_dot: FloatArray) -> FloatArray:
+    """Closing speed ``-d|rho|/dt = -(rho . rho_dot) / |rho|`` (m/s; positive when closing)."""
+    r = np.linalg.norm(rho, axis=1)
+    out: FloatArray = -np.einsum("ki,ki->k", rho, rho_dot) / np.maximum(r, 1e-12)
+    return out
+
+
+def _time_marks(t: FloatArray, count: int = 6) -> NDArray[np.intp]:
+    """Indices of about ``count`` evenly spaced instants (ends included)."""
+    return np.unique(np.searchsorted(t, np.linspace(t[0], t[-1], count)).clip(0, t.size - 1))
+
+
+def figure_range_closing(traj: Trajectory, keepout_m: float, *, t_dock_s: float) -> Figure:
+    """Range |rho| (m, log axis, the keep-out radius drawn) and closing speed (m/s)."""
+    fig = Figure(figsize=(7.0, 6.0))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    r = np.linalg.norm(traj.x[:, :3], axis=1)
+    v = closing_speed(traj.x[:, :3], traj.x[:, 3:6])
+    ax1.plot(traj.t, r, "-", color="k", lw=1.2, label=f"range |rho| (end {r[-1]:.4g} m)")
+    if keepout_m > 0:
+        ax1.axhline(keepout_m, color="tab:red", lw=0.8,
+                    label=f"keep-out r_S + r_T = {keepout_m:g} m")
+    ax1.set_yscale("log")
+    ax1.set_ylabel("range |rho| [m]")
+    ax2.plot(traj.t, v, "-", color="k", lw=1.2,
+             label=f"closing speed (end {v[-1]:.3g} m/s, max {np.max(v):.3g} m/s)")
+    ax2.axhline(0.0, color="0.5", lw=0.6)
+    ax2.set_ylabel("closing speed -d|rho|/dt [m/s]")
+    ax2.set_xlabel("time t [s]")
+    for ax in (ax1, ax2):
+        ax.axvline(t_dock_s, color="tab:blue", ls="--", lw=0.8)
+        ax.grid(alpha=0.3)
+        legend_above(ax, ncols=2)
+    fixed_layout(fig)
+    return fig
+
+
+def figure_projections(traj: Trajectory, keepout_m: float) -> Figure:
+    """The path in the three LVLH coordinate planes (m, equal axes) with the keep-out
+    circle (the sphere's section through the target's centre, which is its largest),
+    the start, the end and time marks: the clearance the 3-D view cannot show."""
+    fig = Figure(figsize=(7.0, 8.6))
+    axes = fig.subplots(2, 2)
+    rho = traj.x[:, :3]
+    marks = _time_marks(traj.t)
+    names = ("x", "y", "z")
+    for ax, (i, j) in zip(axes.flat, ((0, 1), (0, 2), (1, 2)), strict=False):
+        ax.plot(rho[:, i], rho[:, j], "-", color="k", lw=1.0, label="path")
+        ax.plot(rho[0, i], rho[0, j], "o", color="tab:green", ms=6, label="start")
+        ax.plot(rho[-1, i], rho[-1, j], "s", color="tab:blue", ms=5, label="end")
+        for k in marks[1:-1]:
+            ax.plot(rho[k, i], rho[k, j], ".", color="0.3", ms=5)
+            ax.annotate(f"{traj.t[k]:.0f} s", (rho[k, i], rho[k, j]), fontsize=6,
+                        xytext=(3, 3), textcoords="offset points", color="0.3")
+        if keepout_m > 0:
+            a = np.linspace(0.0, 2.0 * np.pi, 200)
+            ax.plot(keepout_m * np.cos(a), keepout_m * np.sin(a), "-", color="tab:red", lw=0.9,
+                    label="keep-out")
+        ax.plot(0.0, 0.0, "+", color="tab:red", ms=8)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{names[i]} LVLH [m]")
+        ax.set_ylabel(f"{names[j]} LVLH [m]")
+        ax.grid(alpha=0.3)
+    legend_above(axes.flat[0], ncols=2)
+    # the last panel: the end of the approach, zoomed on the end point (half a keep-out
+    # radius either side), in the plane where the path spreads most, the last 60 s marked
+    ax = axes.flat[3]
+    spread = np.ptp(rho, axis=0)
+    i, j = sorted(int(k) for k in np.argsort(spread)[-2:])
+    half = 0.5 * max(keepout_m, 1e-3)
+    end = rho[-1]
+    if keepout_m > 0:
+        a = np.linspace(0.0, 2.0 * np.pi, 720)
+        ax.plot(keepout_m * np.cos(a), keepout_m * np.sin(a), "-", color="tab:red", lw=0.9,
+                label="keep-out")
+    ax.plot(rho[:, i], rho[:, j], ".-", color="k", lw=0.8, ms=2, label="path")
+    last = traj.t >= traj.t[-1] - 60.0
+    for k in np.flatnonzero(last)[:: max(1, int(last.sum()) // 6)]:
+        ax.annotate(f"{traj.t[k]:.0f} s", (rho[k, i], rho[k, j]), fontsize=6,
+                    xytext=(3, -8), textcoords="offset points", color="0.3")
+    ax.plot(end[i], end[j], "s", color="tab:blue", ms=5, label="end")
+    ax.set_xlim(end[i] - half, end[i] + half)
+    ax.set_ylim(end[j] - half, end[j] + half)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(f"{names[i]} LVLH [m] (zoom on the end)")
+    ax.set_ylabel(f"{names[j]} LVLH [m]")
+    ax.grid(alpha=0.3)
+    fixed_layout(fig)
+    return fig
+
+
+def _perpendicular(d: FloatArray) -> FloatArray:
+    """A unit vector perpendicular to ``d``: the body axis least aligned with it, made
+    perpendicular (the reference of the roll angle about ``d``)."""
+    u = d / np.linalg.norm(d)
+    e = np.eye(3)[int(np.argmin(np.abs(u)))]
+    p: FloatArray = e - (e @ u) * u
+    return p / float(np.linalg.norm(p))
+
+
+def port_roll_deg(q_servicer: FloatArray, q_target: FloatArray, d_servicer: FloatArray,
+                  d_target: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Port misalignment and roll about the port axis, deg, shape (K,) each.
+
+    The misalignment is the angle between the servicer's port axis and the reversed target
+    port axis (0 when the ports face each other).  The roll is the signed angle, about the
+    target's reversed port axis ``-d_T``, from the target's roll reference (the body axis
+    least aligned with ``d_T``, made perpendicular) to the servicer's (the same for
+    ``d_S``), both projected onto the plane perpendicular to ``-d_T``: the rotation a port
+    mechanism would have to accept or the servicer correct at contact."""
+    R_S = Rotation.from_quat(q_servicer).as_matrix()
+    R_T = Rotation.from_quat(q_target).as_matrix()
+    R_rel = np.einsum("kji,kjl->kil", R_T, R_S)  # servicer body -> target body
+    axis = -d_target / np.linalg.norm(d_target)
+    port_S = R_rel @ (d_servicer / np.linalg.norm(d_servicer))
+    mis = np.degrees(np.arccos(np.clip(port_S @ axis, -1.0, 1.0)))
+    ref_T = _perpendicular(d_target)
+    ref_S = R_rel @ _perpendicular(d_servicer)
+    proj = ref_S - np.outer(ref_S @ axis, axis)
+    roll = np.degrees(np.arctan2(np.cross(ref_T, proj) @ axis, proj @ ref_T))
+    return mis, roll
+
+
+def figure_relative_attitude(traj: Trajectory, d_servicer: FloatArray, d_target: FloatArray,
+                             *, t_contact_s: float, window_s: float = 60.0) -> Figure:
+    """The full relative attitude over the last ``window_s`` seconds before contact (s):
+    port misalignment and roll about the port axis (deg), the relative angular velocity
+    ``R_rel w_S - w_T`` in target body axes (deg/s), and both bodies' rates |w| (deg/s)."""
+    t = traj.t
+    keep = t >= t_contact_s - window_s
+    if int(keep.sum()) < 2:
+        keep = np.ones_like(t, dtype=bool)
+    qS, qT = traj.xa_servicer[keep, 3:], traj.xa_target[keep, 3:]
+    wS, wT = traj.xa_servicer[keep, :3], traj.xa_target[keep, :3]
+    mis, roll = port_roll_deg(qS, qT, d_servicer, d_target)
+    R_S = Rotation.from_quat(qS).as_matrix()
+    R_T = Rotation.from_quat(qT).as_matrix()
+    R_rel = np.einsum("kji,kjl->kil", R_T, R_S)
+    w_rel = np.degrees(np.einsum("kij,kj->ki", R_rel, wS) - wT)
+    tk = t[keep]
+    fig = Figure(figsize=(7.0, 8.4))
+    ax1, ax2, ax3, ax4 = fig.subplots(4, 1, sharex=True)
+    ax1.plot(tk, mis, "-", color="k", lw=1.2,
+             label=f"port misalignment (end {mis[-1]:.3g} deg)")
+    ax1.set_ylabel("misalignment [deg]")
+    ax2.plot(tk, roll, "-", color="k", lw=1.2,
+             label=f"roll about the port axis (end {roll[-1]:.3g} deg)")
+    ax2.set_ylabel("roll [deg]")
+    styles = ("--", "-.", "-")
+    for i in range(3):
+        ax3.plot(tk, w_rel[:, i], styles[i], color="k", lw=1.0, label=f"axis {i + 1}")
+    ax3.set_ylabel("relative rate, target axes [deg/s]")
+    ax4.plot(tk, np.degrees(np.linalg.norm(wS, axis=1)), "-", color="tab:blue", lw=1.2,
+             label="servicer |w_S|")
+    ax4.plot(tk, np.degrees(np.linalg.norm(wT, axis=1)), "--", color="tab:red", lw=1.2,
+             label="target |w_T|")
+    ax4.set_ylabel("body rate |w| [deg/s]")
+    ax4.set_xlabel("time t [s]")
+    for ax in (ax1, ax2, ax3, ax4):
+        ax.axvline(t_contact_s, color="tab:blue", ls="--", lw=0.8)
+        ax.grid(alpha=0.3)
+        legend_above(ax, ncols=3)
+    fixed_layout(fig)
+    return fig
+
+
+def add_geometry_views(b: ReportBuilder, traj: Trajectory, model: DockingModelLike, *,
+                       t_dock_s: float, t_contact_s: float, first: int, prefix: str,
+                       source: str) -> None:
+    """The three pages of these views, numbered ``{prefix}.{first}`` on (one helper for
+    the plan and run reports)."""
+    r = model.keepout_m
+    b.figure_page(f"{prefix}.{first} Range and closing speed",
+                  figure_range_closing(traj, r, t_dock_s=t_dock_s),
+                  f"Range |rho| of the servicer's centre from the target's (logarithmic, m) with "
+                  f"the keep-out radius r_S + r_T = {r:g} m (red), and the closing speed "
+                  "-d|rho|/dt = -(rho . rho_dot) / |rho| (m/s, positive when closing), from "
+                  f"{source}; the blue dashed line is the scheduled docking time.")
+    b.figure_page(f"{prefix}.{first + 1} Projections in LVLH",
+                  figure_projections(traj, r),
+                  "The path in the LVLH x-y, x-z and y-z planes (equal axes, m) with the "
+                  "keep-out circle (red: the sphere's section through the target's centre, its "
+                  "largest, so a path outside the circle in one plane may still be inside the "
+                  "sphere; the margin pages give |rho|), the start (green), the end (blue) "
+                  "and time marks; the last panel zooms on the end of the approach (half a "
+                  "keep-out radius either side of the end point, the last 60 s marked). "
+                  f"From {source}.")
+    b.figure_page(f"{prefix}.{first + 2} Relative attitude before contact",
+                  figure_relative_attitude(traj, model.port_servicer_body,
+                                           model.port_target_body, t_contact_s=t_contact_s),
+                  "The last 60 s before contact (blue dashed). From the top: the port "
+                  "misalignment (deg, the servicer's port axis against the reversed target "
+                  "port axis); the roll about the port axis (deg: the signed angle about -d_T "
+                  "from the target's roll reference, its body axis least aligned with d_T, to "
+                  "the servicer's, the same for d_S; not a capture criterion, what a port "
+                  "mechanism must accept); the relative angular velocity R_T^T R_S w_S - w_T "
+                  "in target body axes (deg/s; axis 1 dashed, 2 dash-dotted, 3 solid); both "
+                  f"bodies' rates |w| (deg/s). From {source}.")
