@@ -23,6 +23,13 @@ from mpc_docking.report.builder import (
     provenance_rows,
     style_context,
 )
+from mpc_docking.report.campaign_views import (
+    FLOOR,
+    figure_capture_ratios,
+    figure_outcome_vs_parameters,
+    percentile_rows,
+    subset_rows,
+)
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -47,37 +54,6 @@ def _num(value: float | None) -> str:
 
 def _col(cols: dict[str, list[Any]], name: str) -> np.ndarray:
     return np.asarray(cols.get(name, []), dtype=float)
-
-
-def _errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
-    tol = summary["capture_tolerances"]
-    ok = np.array([s == summary["success_status"] for s in cols["status"]])
-    fig, ax = _figure()
-    pairs = [("docking_position_error_m", "docking_velocity_error_mps", "position_tol_m",
-              "velocity_tol_mps", "docking-point position error [m]",
-              "docking-point velocity error [m/s]"),
-             ("attitude_error_deg", "rate_error_degps", "attitude_tol_deg", "rate_tol_degps",
-              "port misalignment [deg]", "angular-rate mismatch [deg/s]")]
-    for a, (xn, yn, xt, yt, xl, yl) in zip(ax[0], pairs, strict=True):
-        x, y = _col(cols, xn), _col(cols, yn)
-        a.scatter(x[ok], y[ok], s=10, color="tab:green", label=summary["success_status"])
-        a.scatter(x[~ok], y[~ok], s=10, color="tab:red", marker="x",
-                  label=f"not {summary['success_status']}")
-        a.add_patch(_box(tol[xt], tol[yt]))
-        a.set_xscale("symlog", linthresh=tol[xt] / 10.0)
-        a.set_yscale("symlog", linthresh=tol[yt] / 10.0)
-        a.set_xlabel(xl)
-        a.set_ylabel(yl)
-        a.grid(True, alpha=0.3)
-    ax[0][0].legend(loc="upper left", fontsize=7)
-    return fig
-
-
-def _box(w: float, h: float) -> Any:
-    from matplotlib.patches import Rectangle
-
-    return Rectangle((0.0, 0.0), w, h, fill=False, edgecolor="k", linestyle="--",
-                     label="capture box")
 
 
 def _distributions_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
@@ -260,10 +236,37 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario
                            "classified in the truth plant.", facts=facts + provenance_rows())
         b.table_page("1 Outcomes", [Column("status: reason", 5.0), Column("runs", 1.0, "right")],
                      [[s, str(c)] for s, c in summary["reason_counts"].items()])
-        b.figure_page("2 Docking errors against the capture box", _errors_figure(cols, summary),
-                      caption="Each run's final errors in the truth plant; the dashed box is "
-                      "the capture tolerance (attitude and rate are required in synchronized "
-                      "mode only).  Axes are linear inside a tenth of the tolerance.")
+        b.figure_page("2 Docking errors against the capture tolerances",
+                      figure_capture_ratios(cols, summary),
+                      caption="Each run's final errors in the truth plant as a fraction of "
+                      "their capture tolerances (1: the tolerance, dashed; attitude and rate "
+                      "are required in synchronized mode only), on logarithmic axes (a ratio "
+                      f"below {FLOOR:g} is drawn at it; no symmetric-log axis, whose linear "
+                      "band drew a false density seam at a tenth of each tolerance). Below "
+                      "left: the CDF of each ratio over all runs; right: the CDF of each run's "
+                      "worst ratio, the runs with a degraded thruster axis apart.")
+        b.table_page("2.1 Percentiles", [Column("quantity", 3.2), Column("p50", 0.8, "right"),
+                                         Column("p90", 0.8, "right"),
+                                         Column("p99", 0.8, "right"),
+                                         Column("max", 0.8, "right")],
+                     percentile_rows(cols, summary),
+                     intro="Over all finished runs; the keep-out margin's columns are its "
+                           "p50, p10, p1 and minimum (the small side matters).")
+        b.table_page("2.2 Runs with a degraded thruster axis",
+                     [Column("subset", 2.4), Column("runs", 0.7, "right"),
+                      Column(summary["success_status"], 1.3, "right"),
+                      Column("worst ratio p50 / p99 / max", 2.2, "right")],
+                     subset_rows(cols, summary),
+                     intro="The runs whose dispersion degraded a thruster axis (failed_axis, "
+                           "its time and remaining authority in the rows) beside the others.")
+        vs = figure_outcome_vs_parameters(cols, summary)
+        if vs is not None:
+            b.figure_page("2.3 Outcome against each dispersed parameter", vs,
+                          caption="Each run's worst required capture error as a fraction of "
+                          "its tolerance (logarithmic; 1 dashed) against every dispersed "
+                          "parameter that varies; green: "
+                          f"{summary['success_status']}, red crosses: not. A trend or a "
+                          "cluster of red marks names the parameter that drives the failures.")
         b.figure_page("3 Distributions", _distributions_figure(cols, summary),
                       caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
                       "and each run's solve-time p99.")
