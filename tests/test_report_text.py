@@ -60,7 +60,7 @@ def test_plan_captions_follow_the_mode() -> None:
 def test_decrease_tolerance_is_relative_to_the_reference_merit() -> None:
     """The SCP tests the predicted decrease against tol_decrease * max(1, |merit|) of the
     iteration's reference (the synchronized plan: 1e-4 x 22.7 = 2.3e-3, not 1e-4)."""
-    from mpc_docking.report.plan import decrease_tolerance
+    from mpc_docking.report.plan_scp import decrease_tolerance
 
     merit = np.array([30.0, 25.0, 26.0, 22.7])
     accepted = np.array([True, True, False, True])
