@@ -35,9 +35,11 @@ def test_the_plan_constrains_a_grown_sphere() -> None:
     from mpc_docking.scenario import load_scenario
 
     model = docking_model(load_scenario("scenarios/tumbling_target.toml"))
-    grown = constraint_model(model)
-    assert grown.keepout_m == pytest.approx(model.keepout_m + PLAN_KEEPOUT_MARGIN_M, abs=0)
-    assert PLAN_KEEPOUT_MARGIN_M > 2 * 4.35e-6  # the deepest dip seen between nodes
+    fine, coarse = constraint_model(model, 2.0), constraint_model(model, 8.4)
+    assert fine.keepout_m - model.keepout_m >= max(PLAN_KEEPOUT_MARGIN_M, 2 * 4.35e-6)
+    # N = 50 over 420 s dipped by 1.1e-4 m below the grown sphere: the margin grows as dt^2
+    assert coarse.keepout_m - model.keepout_m == pytest.approx(4e-6 * 8.4**2)
+    assert coarse.keepout_m - model.keepout_m > 2 * 1.1e-4
 
 
 def test_plan_page_one_uses_the_verification_tolerances() -> None:

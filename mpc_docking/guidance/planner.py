@@ -41,7 +41,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
-from mpc_docking.models.keepout import PLAN_KEEPOUT_MARGIN_M
+from mpc_docking.models.keepout import plan_keepout_margin
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import (
@@ -124,13 +124,14 @@ class TfSearch:
     """Grid on which J*(tf) was sampled."""
 
 
-def constraint_model(model: DockingModel) -> DockingModel:
-    """``model`` with its keep-out radius grown by the plan's margin
-    (:data:`~mpc_docking.models.keepout.PLAN_KEEPOUT_MARGIN_M`): what a plan constrains, so
-    that its continuous trajectory meets the keep-out rule between the nodes."""
+def constraint_model(model: DockingModel, dt_s: float) -> DockingModel:
+    """``model`` with its keep-out radius grown by the plan's margin for intervals of
+    ``dt_s`` (s, :func:`~mpc_docking.models.keepout.plan_keepout_margin`): what a plan
+    constrains, so that its continuous trajectory meets the keep-out rule between the
+    constraint points."""
     if model.keepout_m <= 0.0:
         return model
-    return replace(model, keepout_m=model.keepout_m + PLAN_KEEPOUT_MARGIN_M)
+    return replace(model, keepout_m=model.keepout_m + plan_keepout_margin(dt_s))
 
 
 @dataclass
@@ -146,10 +147,6 @@ class Planner:
 
     def __post_init__(self) -> None:
         self.model: DockingModel = docking_model(self.scenario)
-        self.constraint_model: DockingModel = constraint_model(self.model)
-        """The model the plan's constraints are built from: :attr:`model` with the keep-out
-        sphere grown by :data:`~mpc_docking.models.keepout.PLAN_KEEPOUT_MARGIN_M` (margins and
-        verification are measured against :attr:`model`'s)."""
         self.subproblem = DirectSubproblem(
             SubproblemSpec(n_intervals=self.n_intervals))
         self.solver_settings = planner_solver_settings(require_solver(self.solver))
@@ -178,7 +175,9 @@ class Planner:
         m, N = self.model, self.n_intervals
         t = np.linspace(0.0, tf, N + 1)
         target = m.predict_target(np.array([0.0, tf]))
-        lin = DockingLinearizer(self.constraint_model, t, target, self.subproblem.scaling)
+        # the constraints' keep-out sphere is grown for the grid (margins and verification
+        # are measured against the model's own)
+        lin = DockingLinearizer(constraint_model(m, tf / N), t, target, self.subproblem.scaling)
         coarse = None
         if initial is None and self.coarse is not None:
             coarse = self.coarse.plan_fixed_tf(tf)

@@ -24,7 +24,7 @@ from mpc_docking.guidance.plan_summary import (
     TOLERANCES,
     PlanSummary,
 )
-from mpc_docking.guidance.planner import Plan, Planner, TfSearch, resample
+from mpc_docking.guidance.planner import Plan, Planner, TfSearch, constraint_model, resample
 from mpc_docking.guidance.verify import Resimulation, resimulate
 from mpc_docking.opt.scp import ScpSettings, ScpStatus
 from mpc_docking.opt.solvers import SolverName, plan_solver
@@ -237,7 +237,8 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
     from mpc_docking.opt.scp import solve_scp
 
     model, N = planner.model, planner.n_intervals
-    sp = plan_synchronized(planner.constraint_model, N, tf, solver=planner.solver_settings)
+    grown = constraint_model(model, tf / N)
+    sp = plan_synchronized(grown, N, tf, solver=planner.solver_settings)
     assert sp.scp is not None and sp.trajectory.m is not None
     traj = sp.trajectory
     assert traj.m is not None
@@ -248,7 +249,7 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
                 cost_thrust=cost_v, cost_torque=cost_m,
                 delta_v_mps=float(dts @ np.linalg.norm(traj.v, axis=1)) / model.mass_kg)
     sub = DirectSubproblem(SubproblemSpec(n_intervals=N, terminal="synchronized"), SYNC_SCALING)
-    lin = DockingLinearizer(planner.constraint_model, sp.t,
+    lin = DockingLinearizer(grown, sp.t,
                             model.predict_target(np.array([0.0, tf])),
                             SYNC_SCALING, synchronized=True)
     t1 = time.perf_counter()

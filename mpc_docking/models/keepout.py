@@ -13,8 +13,8 @@ The tolerance is numerical slack only (an integrator's and a solver's digits), n
 clearance.
 
 Clearance is carried by the constraints instead: a plan is solved with its keep-out sphere
-grown by :data:`PLAN_KEEPOUT_MARGIN_M` (the constraint holds at the nodes; between them the
-continuous trajectory dipped by up to 4.4e-6 m on the committed plans), and the closed
+grown by :func:`plan_keepout_margin` (the constraint holds at the nodes and midpoints;
+between them the continuous trajectory dips by about ``c dt^2``), and the closed
 loop's controller by ``MODEL_KEEPOUT_MARGIN_M`` for its model error
 (:mod:`mpc_docking.sim.flight.options`).
 """
@@ -26,11 +26,23 @@ KEEPOUT_TOLERANCE_M = 1e-6
 verification in a plan), m: numerical slack only."""
 
 PLAN_KEEPOUT_MARGIN_M = 1e-5
-"""Margin added to the keep-out radius in a plan's constraints, m: the plan's keep-out rows
-hold at the grid's nodes and midpoints, and the continuous trajectory between them dipped
-by up to 4.4e-6 m (tumbling_target 2.0e-6 m, michael2013 1.9e-7 m, the tf search's
-4.35e-6 m, all at N = 210); the margin is twice that and stays far below any physical
-scale of the problem (the sphere is metres)."""
+"""Smallest margin added to the keep-out radius in a plan's constraints, m (see
+:func:`plan_keepout_margin`)."""
+
+PLAN_KEEPOUT_SAG_MPS2 = 4e-6
+"""Coefficient of the grid's share of the plan margin, m/s^2: the continuous trajectory
+dips below the constraint points (nodes and midpoints) by about ``c dt^2`` (a chord's
+sagitta: quadratic in the interval dt); measured 4.4e-6 m at dt = 2 s (N = 210 over 420 s:
+1.1e-6 m/s^2) and 1.1e-4 m at dt = 8.4 s (N = 50: 1.6e-6 m/s^2); 4e-6 is 2.5 times the
+larger."""
+
+
+def plan_keepout_margin(dt_s: float) -> float:
+    """The margin a plan on intervals of ``dt_s`` (s) adds to its keep-out radius, m:
+    ``max(PLAN_KEEPOUT_MARGIN_M, PLAN_KEEPOUT_SAG_MPS2 dt^2)`` (2e-5 m at N = 210 over 420 s,
+    2.8e-4 m at N = 50), so that its continuous trajectory meets the keep-out rule between
+    the constraint points; far below the sphere's metres."""
+    return max(PLAN_KEEPOUT_MARGIN_M, PLAN_KEEPOUT_SAG_MPS2 * dt_s**2)
 
 
 def keepout_met(margin_m: float) -> bool:

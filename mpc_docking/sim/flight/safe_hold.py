@@ -42,7 +42,8 @@ def fly_safe_hold(fl: FlightState, status: RunStatus, reason: str, *,
     slack_nan = np.full(12 if fl.mode == "synchronized" else 6, nan)
     row: dict[str, object] = dict(
         status="safe_hold", reason=reason, scp_iterations=0, solve_time_s=0.0,
-        step_time_s=0.0, t_dock=float(ctrl.t_dock), terminal_slack=slack_nan,
+        step_time_s=0.0, compute_time_s=0.0, t_dock=float(ctrl.t_dock),
+        terminal_slack=slack_nan,
         keepout_slack_m=nan)
     if ctrl.corridor is not None:
         row |= dict(corridor_margin_deg=nan, corridor_slack_m=nan)
