@@ -536,7 +536,11 @@ def solve_docking_nlp(
     _casadi()  # fail early and clearly when CasADi is missing
     if n_intervals < 1 or not tf > 0.0:
         raise ValueError(f"need n_intervals >= 1 and tf > 0, got {n_intervals}, {tf}")
-    model = docking_model(scenario)
+    from mpc_docking.guidance.planner import constraint_model
+
+    # the planner's problem: its keep-out sphere grown for the grid (the same discretization
+    # and constraints, so J/J_IPOPT compares like with like)
+    model = constraint_model(docking_model(scenario), tf / n_intervals)
     N = n_intervals
     if initial is None:
         if synchronized:
