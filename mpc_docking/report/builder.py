@@ -76,6 +76,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 from matplotlib.textpath import TextToPath
+from matplotlib.ticker import Formatter
 from numpy.typing import NDArray
 
 from mpc_docking._version import __version__
@@ -1053,11 +1054,47 @@ def _fixed_texts(artist: Artist) -> Iterator[Text]:
         yield from _fixed_texts(child)
 
 
+def signed_log_formatter(*, label_only_base: bool = True) -> Formatter:
+    """A plain ``1e-05`` log formatter that keeps the sign below zero (matplotlib's
+    :class:`~matplotlib.ticker.LogFormatter` labels ``abs(x)``, so a symmetric-log axis read
+    ``1e-06`` for -1e-6 m: a keep-out penetration looked like clearance)."""
+    from matplotlib.ticker import LogFormatter
+
+    class _Signed(LogFormatter):
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            text = str(super().__call__(x, pos))
+            return str(self.fix_minus("-" + text)) if x < 0 and text not in ("", "0") else text
+
+    return _Signed(labelOnlyBase=label_only_base)
+
+
+def margin_linthresh(margins: FloatArray, tolerance: float) -> float:
+    """The linear band of a margin's symmetric-log axis (m): the tolerance, or half the
+    smallest non-zero ``|margin|`` below it, so the deepest penetration and the tolerance
+    both sit on the log part and can be read (a fixed 1e-2 m band hid a -2e-6 m one)."""
+    m = np.asarray(margins, dtype=float)
+    m = m[np.isfinite(m)]
+    small = np.abs(m[(m != 0.0) & (np.abs(m) < tolerance)])
+    return float(0.5 * np.min(small)) if small.size else float(tolerance)
+
+
+def symlog_margin_axis(ax: Axes, margins: FloatArray, tolerance: float) -> float:
+    """A symmetric-log y axis for a margin (m) that must stay above ``-tolerance``, linear
+    within :func:`margin_linthresh`, the tolerance kept in view.  Returns the band (m)."""
+    m = np.asarray(margins, dtype=float)
+    m = m[np.isfinite(m)]
+    linthresh = margin_linthresh(m, tolerance)
+    ax.set_yscale("symlog", linthresh=linthresh)
+    low = float(np.min(m)) if m.size else 0.0
+    ax.set_ylim(bottom=min(-10.0 * tolerance, 1.5 * low))
+    return linthresh
+
+
 def _plain_log_ticks(fig: Figure) -> None:
-    """Log and symlog axes labelled ``1e-05`` instead of mathtext ``10^-5`` (parsing
-    mathtext cost more than a second per report); minor ticks labelled only on
-    axes spanning less than a decade."""
-    from matplotlib.ticker import LogFormatter, LogFormatterSciNotation
+    """Log and symlog axes labelled ``1e-05`` (``-1e-05`` below zero) instead of mathtext
+    ``10^-5`` (parsing mathtext cost more than a second per report); minor ticks labelled
+    only on axes spanning less than a decade."""
+    from matplotlib.ticker import LogFormatterSciNotation
 
     for ax in fig.axes:
         if getattr(ax, "name", "") == "3d":
@@ -1065,9 +1102,9 @@ def _plain_log_ticks(fig: Figure) -> None:
         for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
             if scale in ("log", "symlog"):
                 if isinstance(axis.get_major_formatter(), LogFormatterSciNotation):
-                    axis.set_major_formatter(LogFormatter())
+                    axis.set_major_formatter(signed_log_formatter())
                 if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
-                    axis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
+                    axis.set_minor_formatter(signed_log_formatter(label_only_base=False))
 
 
 # --------------------------------------------------------------------------------------
@@ -1317,12 +1354,46 @@ def cli_overrides(extra: Mapping[str, Any], scenario: Scenario, *,
     return out, False
 
 
+def command_line(verb: str, scenario_file: str, options: Mapping[str, Any]) -> str:
+    """A runnable ``mpc-docking`` command (shell-quoted: an empty ``--compare`` reads
+    ``--compare ''``, not ``--compare ,``): a flag given as ``True`` alone, ``False`` left
+    out, a list joined by commas, paths as :func:`display_path` shows them."""
+    import shlex
+
+    words = ["mpc-docking", verb, display_path(scenario_file)]
+    for key, value in options.items():
+        flag = "--" + key.replace("_", "-")
+        if isinstance(value, bool):
+            words += [flag] if value else []
+            continue
+        if isinstance(value, tuple | list):
+            value = ",".join(str(v) for v in value)
+        elif key == "out":
+            value = display_path(str(value))
+        words += [flag, shlex.quote(format_value(value) if isinstance(value, float)
+                                    else str(value))]
+    return " ".join(words)
+
+
 def cli_override_text(extra: Mapping[str, Any], scenario: Scenario, *,
-                      t_dock_s: float | None = None, fixed_tf_s: float | None = None) -> str:
-    """One line for page 1: ``--tf 420, --mode synchronized`` or what could be inferred."""
+                      t_dock_s: float | None = None, fixed_tf_s: float | None = None,
+                      verb: str | None = None, scenario_file: str | None = None) -> str:
+    """One line for page 1: the runnable command (``mpc-docking plan scenarios/x.toml --tf
+    420``) when summary.json recorded the options and ``verb`` is given, else the options
+    (``--tf 420, --mode synchronized``) or what could be inferred."""
+    import shlex
+
+    saved_raw = extra.get("cli_overrides")
+    if verb is not None and isinstance(saved_raw, Mapping):
+        source = str(scenario_file or extra.get("scenario_file") or scenario.source
+                     or "SCENARIO")
+        return command_line(verb, source, saved_raw)
     opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
-    text = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in opts.items()) or "no options"
+    # a value in words (an inferred tf) is shown as is, a plain value shell-quoted
+    text = ", ".join(f"--{k.replace('_', '-')} {v if '(' in v else shlex.quote(v)}"
+                     for k, v in opts.items()) or "no options"
     return text if saved else f"{text} (not recorded by this job's version; inferred)"
+
 
 
 def cli_override_rows(extra: Mapping[str, Any], scenario: Scenario, *,
@@ -1390,9 +1461,21 @@ def settings_rows(saved: Mapping[str, Any], cls: type | None,
     return rows
 
 
+_SIX_DOF_ONLY = ("capture.attitude_tol_deg", "capture.rate_tol_degps", "attitude_frame",
+                 "servicer.max_torque_Nm", "servicer.body", "target.body", "maneuver.mu_tf",
+                 "maneuver.mu_v", "maneuver.mu_m")
+"""Scenario fields that mean nothing to a 3-DOF (translation-only) scenario."""
+_PAPER_NOTE = re.compile(r"\s*\((?:Michael et al\.|the paper)[^)]*\)")
+
+
 def scenario_rows(sc: Scenario) -> list[RowLike]:
-    """Every field of a scenario, grouped by section, with the derived keep-out and mean motion."""
+    """Every field of a scenario, grouped by section, with the derived keep-out and mean
+    motion.  A 3-DOF scenario drops the 6-DOF fields (the port-alignment and rate capture
+    tolerances, in deg), the descriptions' 6-DOF paper values ("Michael et al.: 7 071
+    000"), and states what its thrust bound stands for: the paper's acceleration bound
+    ``F / M`` (m/s², the scenarios give a unit mass)."""
     docs = field_docs(Scenario)
+    three = sc.dof == 3
     rows: list[RowLike] = [Group("scenario")]
     for f in fields(sc):
         value = getattr(sc, f.name)
@@ -1403,6 +1486,21 @@ def scenario_rows(sc: Scenario) -> list[RowLike]:
         else:
             rows.append([f.name, format_value(value), unit_of(f.name) or "—",
                          docs.get(f.name, "")])
+    if three:
+        kept: list[RowLike] = []
+        for row in rows:
+            if isinstance(row, list) and row and row[0] in _SIX_DOF_ONLY:
+                continue
+            if isinstance(row, list) and len(row) == 4 and isinstance(row[3], str):
+                row = [*row[:3], _PAPER_NOTE.sub("", row[3])]
+            if isinstance(row, list) and row and row[0] == "servicer.max_thrust_N":
+                u_max = float(np.max(sc.servicer.max_thrust_N)) / sc.servicer.mass_kg
+                kept += [[row[0], row[1], "N", "Per-axis thrust bound F."],
+                         ["  = acceleration bound u_max", format_value(u_max), "m/s²",
+                          "F / M: the paper's per-axis control-acceleration bound."]]
+                continue
+            kept.append(row)
+        rows = kept
     rows += [Group("derived"),
              ["orbit.mean_motion_radps", format_value(sc.orbit.mean_motion_radps), "rad/s",
               "Mean motion n = sqrt(GM / a^3)."],

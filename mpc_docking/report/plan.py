@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,12 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mpc_docking.guidance.docking import DockingModel, docking_model
-from mpc_docking.guidance.plan_summary import PAPER_TABLE2_S, TOLERANCES, PlanSummary
+from mpc_docking.guidance.plan_summary import (
+    PAPER_TABLE2_S,
+    SYNC_TOLERANCES,
+    TOLERANCES,
+    PlanSummary,
+)
 from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.models.frames import body_to_lvlh, point_lvlh
 from mpc_docking.opt.scp import ScpIteration, ScpSettings
@@ -50,12 +55,14 @@ from mpc_docking.report.builder import (
     display_path,
     format_value,
     legend_above,
+    margin_linthresh,
     provenance_or_default,
     report_date,
     report_scaffold,
     require_file,
     scenario_page,
     settings_rows,
+    symlog_margin_axis,
 )
 from mpc_docking.report.outcome import capture_criteria, criterion_rows, pct
 from mpc_docking.report.plan_figures import (
@@ -65,8 +72,11 @@ from mpc_docking.report.plan_figures import (
     figure_cost_vs_tf,
     figure_docking_points,
     figure_trajectory_3d,
+    tf_search_text,
 )
-from mpc_docking.scenario import Scenario, load_scenario
+from mpc_docking.report.plan_scp import figure_scp_history
+from mpc_docking.report.views import add_geometry_views
+from mpc_docking.scenario import Capture, Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
 
 ATTITUDE_MODEL_NOTE = {
@@ -304,7 +314,7 @@ def figure_margins(res: Resimulation, model: DockingModel, t_nodes: FloatArray, 
     ax1.axhline(TOLERANCES["min_separation_margin_m"], color="0.5", ls=":", lw=0.9,
                 label="tolerance")
     legend_above(ax1)
-    ax1.set_yscale("symlog", linthresh=1e-2)
+    symlog_margin_axis(ax1, margin, -TOLERANCES["min_separation_margin_m"])
     ax1.set_ylabel("|rho| - (r_S + r_T) [m]")
     interval = np.clip(np.searchsorted(t_nodes, res.t, side="left") - 1, 0, len(v) - 1)
     R = body_to_lvlh(res.xa_servicer[:, 3:], res.t, model.mean_motion, model.attitude_frame)
@@ -329,7 +339,22 @@ def figure_margins(res: Resimulation, model: DockingModel, t_nodes: FloatArray, 
 # the plan report
 
 
-def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
+def _sync_checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
+    """A synchronized plan's terminal checks (ports antiparallel, rates matched at tf: what
+    its verification tests, :data:`SYNC_TOLERANCES`); none for a point-mode plan."""
+    if res.summary.mode != "synchronized":
+        return []
+    angle = float(np.radians(port_misalignment_deg(res.resim, res.model)[-1]))
+    rate = float(np.radians(rate_mismatch_degps(res.resim)[-1]))
+    a_tol, r_tol = SYNC_TOLERANCES["attitude_rad"], SYNC_TOLERANCES["rate_radps"]
+    return [("Port misalignment at tf (constrained: synchronized plan)", f"{angle:.3g} rad",
+             f"≤ {a_tol:g} rad", angle <= a_tol),
+            ("Angular-rate mismatch at tf, |R_S w_S - R_T w_T|", f"{rate:.3g} rad/s",
+             f"≤ {r_tol:g} rad/s", rate <= r_tol)]
+
+
+def _checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
+    """The verification checks of A.3: ``(quantity, value, requirement, met)``."""
     s, mdl, tol = res.summary, res.model, TOLERANCES
     slack = 1.0 + 1e-6
     checks: list[tuple[str, str, str, bool]] = [
@@ -349,9 +374,16 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
          s.max_body_thrust_N <= float(np.max(mdl.max_thrust_N)) * slack),
         ("Maximum torque, max ||m||_inf", f"{s.max_torque_Nm:.4g} N m",
          f"≤ m_max = {mdl.max_torque_Nm:g} N m", s.max_torque_Nm <= mdl.max_torque_Nm * slack),
+        *_sync_checks(res),
         ("SCP convergence", s.status, "converged", s.status == "converged"),
         ("Verified (the plan job's verdict)", str(s.verified).lower(), "true", s.verified),
     ]
+    return checks
+
+
+def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
+    s, mdl = res.summary, res.model
+    checks = _checks(res)
     rows: list[RowLike] = [Group("Verification checks")]
     rows += [[q, v, r, check_cell(ok)] for q, v, r, ok in checks]
     info = Cell("info", STYLE.muted)
@@ -384,12 +416,13 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
     else:
         informational.append(("Paper's computing time (Table 2)", "not listed for this N",
                               "Table 2 lists N = " + ", ".join(map(str, PAPER_TABLE2_S))))
-    angle = float(port_misalignment_deg(res.resim, mdl)[-1])
-    tol_deg = res.scenario.capture.attitude_tol_deg
-    informational.append((
-        "Port misalignment at tf (not constrained by the plan)", f"{angle:.3g} deg",
-        f"capture tolerance {tol_deg:g} deg; keep-out allows ≤ "
-        f"{max_misalignment_deg(mdl):.3g} deg"))
+    if s.mode != "synchronized":
+        angle = float(port_misalignment_deg(res.resim, mdl)[-1])
+        tol_deg = res.scenario.capture.attitude_tol_deg
+        informational.append((
+            "Port misalignment at tf (not constrained by a point-mode plan)",
+            f"{angle:.3g} deg", f"a run's capture tolerance {tol_deg:g} deg; keep-out allows "
+            f"≤ {max_misalignment_deg(mdl):.3g} deg"))
     rows.append(Group("Figures of the plan (informational)"))
     rows += [[q, v, r, info] for q, v, r in informational]
     return rows, all(ok for *_, ok in checks)
@@ -457,8 +490,10 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
                       + (f"Bottom, on their own axis: the {n_bad} capped or abandoned samples "
                          "(open circles), whose cost is no optimum, with the converged ones "
                          "in light grey for orientation. " if n_bad else "")
-                      + "J*(tf) oscillates with the target's tumble, hence the global sweep. "
-                      f"The dashed red line is the selected tf = {s.tf_s:.2f} s (Bolza weight "
+                      + tf_search_text(search[0], search[1], search[2],
+                                       res.scenario.maneuver.tf_min_s,
+                                       res.scenario.maneuver.tf_max_s)
+                      + f"The dashed red line is the selected tf = {s.tf_s:.2f} s (Bolza weight "
                       f"mu_tf = {mdl.mu_tf:g} 1/s).")
 
 
@@ -473,6 +508,21 @@ def _target_rate_text(sim: Resimulation) -> str:
         " deg/s (w1, w2, w3; not drawn)"
 
 
+def attitude_mode_text(res: PlanResult) -> str:
+    """What the plan's docking conditions say about the ports and rates, by its mode."""
+    if res.summary.mode == "synchronized":
+        return ("This synchronized plan constrains both at tf: the ports antiparallel and the "
+                "angular velocities equal, verified on the re-simulation to "
+                f"{SYNC_TOLERANCES['attitude_rad']:g} rad and "
+                f"{SYNC_TOLERANCES['rate_radps']:g} rad/s (A.3); the red dashed line is the "
+                "largest misalignment at which the docking points could meet outside the "
+                f"keep-out ({max_misalignment_deg(res.model):.3g} deg), for scale.")
+    return ("The paper's docking condition (point mode) matches the docking points only, not "
+            "the port axes: with |d_S|, |d_T| and the keep-out radius of this scenario the "
+            f"points can meet up to {max_misalignment_deg(res.model):.3g} deg apart (red "
+            "dashed).")
+
+
 def _analysis(b: ReportBuilder, res: PlanResult) -> None:
     mdl, sim, a, sc = res.model, res.resim, res.arrays, res.scenario
     b.figure_page("2.1 Attitude: port alignment and body rates",
@@ -481,74 +531,29 @@ def _analysis(b: ReportBuilder, res: PlanResult) -> None:
                   "Not in the paper. Top (logarithmic): misalignment of the docking ports, the "
                   "angle between the servicer's port axis C R_S d_S and the reversed target "
                   "port axis -C R_T d_T (0 deg when the ports face each other); the dotted line "
-                  f"is the capture tolerance attitude_tol_deg = {sc.capture.attitude_tol_deg:g}"
-                  " deg. The paper's docking condition matches the docking points only, not "
-                  "the port axes: with |d_S|, |d_T| and the keep-out radius of this scenario "
-                  f"the points can meet up to {max_misalignment_deg(mdl):.3g} deg apart (red "
-                  "dashed). Middle (logarithmic): the rate mismatch |R_S w_S - R_T w_T| with "
-                  f"the capture tolerance rate_tol_degps = {sc.capture.rate_tol_degps:g} deg/s."
+                  f"is a run's capture tolerance attitude_tol_deg = "
+                  f"{sc.capture.attitude_tol_deg:g} deg. " + attitude_mode_text(res)
+                  + " Middle (logarithmic): the rate mismatch |R_S w_S - R_T w_T| with a run's "
+                  f"capture tolerance rate_tol_degps = {sc.capture.rate_tol_degps:g} deg/s."
                   " Bottom: the servicer's body rates w.r.t. the attitude reference frame "
                   f"('{sc.attitude_frame}'), deg/s, from the dense re-simulation (the target's "
                   f"are {_target_rate_text(sim)}). " + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+    keep_tol = -TOLERANCES["min_separation_margin_m"]
+    sim_margin = np.linalg.norm(sim.x[:, :3], axis=1) - mdl.keepout_m
     b.figure_page("2.2 Constraint margins",
                   figure_margins(sim, mdl, a["t"], a["v"], a["m"], res.summary.min_separation_m),
                   "Not in the paper. Top: keep-out margin |rho| - (r_S + r_T) over the dense "
-                  "re-simulation (symmetric-log axis, linear below 1e-2 m): negative values "
-                  "enter the keep-out sphere; the red line is zero, the dotted line the "
-                  f"verification tolerance {TOLERANCES['min_separation_margin_m']:g} m. Middle: "
+                  "re-simulation (symmetric-log axis, linear within "
+                  f"±{margin_linthresh(sim_margin, keep_tol):.2g} m; negative ticks are inside "
+                  "the sphere): the red line is zero, the dotted line the keep-out rule "
+                  f"-{keep_tol:g} m (the same for plans and runs). Middle: "
                   "thrust utilisation |v_body,i| / v_max per servicer body axis (the interval's "
                   "LVLH thrust seen in the re-simulated attitude). Bottom: torque utilisation "
                   "|m_i| / m_max per interval. The red line at 1 is the bound. "
                   + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
-
-
-def figure_scp_history(history: list[dict[str, Any]], settings: ScpSettings) -> Figure:
-    """Merit, decreases, nonlinear violation and step per SCP iteration (log axes).
-
-    Rejected iterations are marked by red crosses; the convergence tolerances are dotted.
-    """
-    it = np.arange(1, len(history) + 1)
-
-    def col(name: str) -> FloatArray:
-        return np.array([float(h.get(name, np.nan)) for h in history], dtype=float)
-
-    accepted = np.array([bool(h.get("accepted", True)) for h in history])
-    fig = Figure(figsize=(7.0, 8.6), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    merit, step, violation = col("merit"), col("step"), col("max_violation")
-    predicted, actual = col("predicted_decrease"), col("actual_decrease")
-    reference = merit[np.isfinite(merit) & (accepted if accepted.any() else True)]
-    excess = merit - (reference.min() if reference.size else np.nan)
-    panels: list[tuple[str, list[tuple[FloatArray, str, str]], float | None, str]] = [
-        ("merit (penalized cost)", [(merit, "o-", "merit"),
-                                    (excess, "s--", "merit - its minimum")], None, ""),
-        ("decrease of the merit", [(np.abs(predicted), "o--", "|predicted|"),
-                                   (np.abs(actual), "s-.", "|actual|")],
-         settings.tol_decrease, "tol_decrease"),
-        ("largest nonlinear violation", [(violation, "o-", "max violation")],
-         settings.tol_violation, "tol_violation"),
-        ("step (scaled)", [(step, "o-", "step")], settings.tol_step, "tol_step"),
-    ]
-    for ax, (label, series, tol, tol_name) in zip(axes, panels, strict=True):
-        positive = False
-        for values, fmt, name in series:
-            ax.plot(it, values, fmt, color="k", lw=1.0, ms=3, label=name)
-            positive |= bool(np.any(values[np.isfinite(values)] > 0))
-        for k, (values, _fmt, _name) in enumerate(series):
-            bad = ~accepted & np.isfinite(values) & (values > 0 if positive else True)
-            if bad.any():
-                ax.plot(it[bad], values[bad], "x", color="tab:red", ms=7, mew=1.5,
-                        label="rejected" if k == 0 else None)
-        if tol is not None:
-            ax.axhline(tol, color="0.5", ls=":", lw=0.9, label=f"{tol_name} {tol:g}")
-        if positive:
-            ax.set_yscale("log", nonpositive="mask")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        legend_above(ax, ncols=4)
-    axes[-1].set_xlabel("SCP iteration")
-    axes[-1].xaxis.get_major_locator().set_params(integer=True)
-    return fig
+    add_geometry_views(b, sim, mdl, t_dock_s=res.summary.tf_s,
+                       t_contact_s=float(sim.t[-1]), first=3, prefix="2",
+                       source="the dense re-simulation")
 
 
 def _history_value(value: object) -> str:
@@ -573,7 +578,9 @@ def _scp_pages(b: ReportBuilder, res: PlanResult) -> None:
                   "decrease of the merit; the largest nonlinear constraint violation of the "
                   "iterate; the scaled step between iterates. Logarithmic axes (zero and "
                   "negative values are not drawn); dotted lines are the convergence "
-                  "tolerances of the SCP settings (A.2).")
+                  "tolerances of the SCP settings (A.2), the decrease tolerance as the SCP "
+                  "tests it: relative, tol_decrease x max(1, |merit|) of the iteration's "
+                  "reference.")
     names = [f.name for f in fields(ScpIteration)]
     cols = [Column("it", 0.4, "right")] + [Column(n.replace("_", " "), 1.0, "right")
                                            for n in names]
@@ -628,6 +635,21 @@ def _cross_check(extra: dict[str, Any]) -> tuple[str, float] | None:
     return None
 
 
+def plan_tolerances(capture: Capture, mode: str) -> Capture:
+    """The tolerances a plan's terminal conditions are held to on page 1: those of its
+    verification (:data:`TOLERANCES` for the docking points; in synchronized mode
+    :data:`SYNC_TOLERANCES` for the ports and rates, converted to deg), not the closed
+    loop's capture tolerances -- page 1 and appendix A.3 apply one rule.  A point-mode plan
+    does not constrain the ports and rates: they keep the capture tolerances, shown as what a
+    run would need ("not required")."""
+    out = replace(capture, position_tol_m=TOLERANCES["docking_position_error_m"],
+                  velocity_tol_mps=TOLERANCES["docking_velocity_error_mps"])
+    if mode != "synchronized":
+        return out
+    return replace(out, attitude_tol_deg=float(np.degrees(SYNC_TOLERANCES["attitude_rad"])),
+                   rate_tol_degps=float(np.degrees(SYNC_TOLERANCES["rate_radps"])))
+
+
 def plan_key_results(res: PlanResult,
                      counterpart: PlanResult | None = None) -> tuple[str, str, list[KeyResult]]:
     """Status, reason and the page-1 rows of a plan."""
@@ -638,12 +660,20 @@ def plan_key_results(res: PlanResult,
                "docking_velocity_error_mps": s.docking_velocity_error_mps,
                "attitude_error_deg": float(angle[-1]), "rate_error_degps": float(rate[-1]),
                **res.extra}
-    criteria = capture_criteria(summary, sc.capture, s.mode)
+    criteria = capture_criteria(summary, plan_tolerances(sc.capture, s.mode), s.mode)
     rows = criterion_rows(criteria, "at tf (re-simulated)")
-    status = s.status + (", verified" if s.verified else ", NOT verified")
-    reason = "" if s.verified else (
+    if rows:
+        rows[0] = replace(rows[0], reason=(
+            (rows[0].reason + "; " if rows[0].reason else "") + "tolerances here: the plan's "
+            "verification (A.3); a run's capture tolerance is "
+            f"{sc.capture.position_tol_m:g} m"))
+    verified = all(ok for q, *_, ok in _checks(res) if q != "SCP convergence")
+    status = s.status + (", verified" if verified else ", NOT verified")
+    reason = "" if verified else (
         f"not verified: {s.verification}" if s.verification
-        else "the re-simulation does not meet the verification checks (A.3)")
+        else "the re-simulation does not meet the verification checks (A.3)"
+        + ("; the job recorded 'verified' against older, looser tolerances (the keep-out "
+           "rule was -1e-3 m for plans)" if s.verified else ""))
     if any(not c.required and not c.met for c in criteria):
         reason = ("Point mode (the paper's docking condition): the docking points meet; the "
                   "port axes and rates are not constrained by the plan. " + reason).strip()
@@ -652,7 +682,7 @@ def plan_key_results(res: PlanResult,
     tol = TOLERANCES["min_separation_margin_m"]
     rows.append(KeyResult("Minimum keep-out margin |rho| - (r_S + r_T)",
                           f"{s.min_separation_m - s.keepout_m:+.3g} m at t = {sim.t[k]:.4g} s",
-                          f"≥ {tol:g} m (verification)",
+                          f"≥ {tol:g} m (the keep-out rule of plans and runs)",
                           "ok" if s.min_separation_m - s.keepout_m >= tol else "fail"))
     rows.append(KeyResult("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.4g} m/s"))
     mu = sc.maneuver
@@ -697,7 +727,8 @@ def build_plan_report(res: PlanResult, provenance: Provenance | None = None, *,
     with report_scaffold("plan", s.scenario, variant, prov, subject=sc.description,
                          keywords="docking, tumbling target, successive convexification") as b:
         status, reason, rows = plan_key_results(res, counterpart)
-        cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s)
+        cli = cli_override_text(res.extra, sc, fixed_tf_s=None if s.tf_free else s.tf_s,
+                                verb="plan", scenario_file=s.scenario_file)
         facts = [
             ("Scenario", f"{s.scenario}: {sc.description or '—'} "
                          f"({display_path(s.scenario_file)})"),

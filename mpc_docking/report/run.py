@@ -44,6 +44,7 @@ from mpc_docking.report.builder import (
     dataclass_rows,
     display_path,
     format_value,
+    margin_linthresh,
     provenance_or_default,
     report_scaffold,
     scenario_page,
@@ -53,6 +54,7 @@ from mpc_docking.report.plan import max_misalignment_deg
 from mpc_docking.report.plan_figures import figure_trajectory_3d
 from mpc_docking.report.records import RunRecord, load_run_record, run_record
 from mpc_docking.report.run_figures import (
+    bound_off_scale,
     figure_planned_vs_flown,
     figure_run_attitude,
     figure_run_controls,
@@ -69,6 +71,7 @@ from mpc_docking.report.run_tables import (
     run_events,
     run_key_results,
 )
+from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M
 from mpc_docking.sim.plant import initial_truth_state
@@ -220,7 +223,8 @@ def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str
         ("Run", f"mode '{s.mode}', solver {s.solver}, navigation {nav}, Ts = "
                 f"{s.control_period_s:g} s, {sc.mpc.scp_iterations} SCP iterations per step, "
                 f"scheduled docking at {s.t_dock_s:g} s"),
-        ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s)),
+        ("Command line", cli_override_text(rec.extra, rec.scenario, t_dock_s=s.t_dock_s,
+                                            verb="run")),
         ("Reference plan", _reference_fact(rec)),
         ("Run computed", f"{rec.date} by mpc_docking {rec.extra.get('package_version', '?')} "
                          f"(git {rec.extra.get('git_commit', '?')})"),
@@ -277,10 +281,8 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         max_torque_Nm=sc.servicer.max_torque_Nm or 0.0, t_dock_s=s.t_dock_s),
         "Thrust force (top, N) and torque (bottom, N m) applied by the truth plant in "
         "servicer body axes after the per-axis hardware clipping, held over each control "
-        f"period. The bounds ±v_max = ±{sc.servicer.max_thrust_N:g} N and ±m_max = "
-        f"±{sc.servicer.max_torque_Nm or 0.0:g} N m are red; when the controls stay well "
-        "inside a bound the axis is zoomed and the bound noted as off scale; red ticks on "
-        "the zero line mark clipped steps. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
+        "period. " + _bounds_text(rec) + " Red ticks on the zero line mark clipped steps. "
+        + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     b.figure_page("4.3 Trajectory in LVLH", figure_trajectory_3d(
         rec.model, logged_trajectory(rec),
         title="Servicer trajectory, keep-out sphere and docking vectors at the end"),
@@ -305,6 +307,28 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         f"Both are required only in synchronized mode (this run: '{s.mode}'). Bottom: the "
         "servicer's body rates w.r.t. inertial space. " + times + " "
         + STYLE_NOTE.format(a="w1", b="w2", c="w3"))
+    add_geometry_views(b, logged_trajectory(rec), rec.model, t_dock_s=s.t_dock_s,
+                       t_contact_s=s.t_capture_s if s.t_capture_s is not None
+                       else float(t_state[-1]), first=5, prefix="4",
+                       source="the logged truth at the end of every control period")
+
+
+def _bounds_text(rec: RunRecord) -> str:
+    """Which control bounds the controls figure draws (red) and which are off scale (the
+    axis zoomed on the data): a caption never promises a line that is not there."""
+    sc = rec.scenario
+    parts = []
+    for name, values, bound, unit in (
+            ("v_max", rec.column("force_body"), float(np.max(sc.servicer.max_thrust_N)), "N"),
+            ("m_max", rec.column("torque_body"), sc.servicer.max_torque_Nm or 0.0, "N m")):
+        if bound_off_scale(values, bound):
+            peak = float(np.max(np.abs(values))) if values.size else 0.0
+            parts.append(f"the bound ±{name} = ±{bound:g} {unit} is off scale (the axis is "
+                         f"zoomed: peak {100.0 * peak / bound:.3g} % of it)")
+        else:
+            parts.append(f"the bound ±{name} = ±{bound:g} {unit} is drawn in red")
+    text = "; ".join(parts)
+    return text[:1].upper() + text[1:] + "."
 
 
 def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
@@ -318,8 +342,10 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         t_dock_s=s.t_dock_s),
         "Top: keep-out margin |rho| - (r_S + r_T), the minimum over each control period "
         "from the truth plant's dense output (symmetric-log axis, linear within ±"
-        f"{COLLISION_TOLERANCE_M:g} m); the red line is the keep-out, the dotted line the "
-        "collision tolerance. Middle: thrust utilisation |f_body,i| / v_max of the applied "
+        f"{margin_linthresh(rec.column('separation_margin_m'), COLLISION_TOLERANCE_M):.2g} m;"
+        " negative ticks are inside the sphere); the red line is the keep-out, the dotted "
+        "line the keep-out rule (collision beyond it, the same for plans and runs). Middle: "
+        "thrust utilisation |f_body,i| / v_max of the applied "
         "force per servicer body axis. Bottom: torque utilisation |m_i| / m_max. The red "
         "line at 1 is the bound. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     slack_fig, zero = figure_run_slacks(t, rec.column("terminal_slack"),

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from mpc_docking.guidance.docking import CorridorSettings
+from mpc_docking.models.keepout import KEEPOUT_TOLERANCE_M
 from mpc_docking.opt.solvers import SolverName
 from mpc_docking.scenario import NAVIGATION_MODES, NavigationMode, Scenario
 
@@ -38,8 +39,9 @@ the controller's own capture error, ~1e-4 m with truth navigation).  Measured on
 ``tumbling_target`` with the default sensors: the position figure settles at 0.62 of the
 1 cm tolerance (3 sigma of the pose-limited relative position, ~4.8 mm per axis), reached
 after ~60 s; with 0.5 the rule never ends the hold."""
-COLLISION_TOLERANCE_M = 1e-6
-"""Keep-out violation of the truth that counts as a collision, m (numerical slack only)."""
+COLLISION_TOLERANCE_M = KEEPOUT_TOLERANCE_M
+"""Keep-out violation of the truth that counts as a collision, m (numerical slack only):
+the one keep-out rule, :data:`mpc_docking.models.keepout.KEEPOUT_TOLERANCE_M`."""
 MODEL_KEEPOUT_MARGIN_M = 1e-3
 """Keep-out margin of the controller's model for its model error, m (violations of up to
 ~0.1 mm were seen without it)."""
