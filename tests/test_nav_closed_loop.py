@@ -188,7 +188,7 @@ def test_the_filter_docks_with_the_prior_20_percent_off_at_the_truths_cost() -> 
         assert isinstance(block, dict) and block["dof"] == dof
         assert block["bounds"] == pytest.approx(list(chi2.ppf([0.025, 0.975], dof)))
         assert block["samples"] == s.steps + int(np.sum(log["status"] == "observation"))
-        assert block["fraction_below_upper"] >= 0.9
+        assert block["fraction_below_upper"] >= 0.9, (name, block)
     final = nav["final_errors"]
     assert isinstance(final, dict) and final["attitude_deg"] < 0.2 and final["rate_degps"] < 0.01
 

@@ -97,7 +97,7 @@ def test_plan_report_pages_render_and_show_table2(plans: dict[str, Path]) -> Non
     pdf = (plans["fuel_clarabel"] / "report.pdf").read_bytes()
     pages = _assert_pages_render(pdf)
     texts = _texts(pdf)
-    assert len(texts) == pages == 9  # key results, table, 3 figs, 2 scenario, settings, checks
+    assert len(texts) == pages == 10  # key results, table, 3 figs, 3 scenario, settings, checks
     assert "Status: optimal, verified" in texts[0] and "PASS" not in texts[0]
     table = next(t for t in texts if "1 Comparison with the paper's Table 2" in t
                  and "final time tf" in t)
@@ -185,7 +185,7 @@ def test_run_report_pages_render_and_show_table2(run_dir: Path) -> None:
     pdf = (run_dir / "report.pdf").read_bytes()
     pages = _assert_pages_render(pdf)
     texts = _texts(pdf)
-    assert len(texts) == pages == 12
+    assert len(texts) == pages == 13  # A.1 on three pages (the navigation fields)
     assert "Status: captured" in texts[0]
     s = _summary(run_dir)
     assert f"Delta-v, closed loop {s['delta_v_mps']:.5g} m/s" in texts[0]
@@ -210,7 +210,7 @@ def test_report_dispatch_and_kind(run_dir: Path, plans: dict[str, Path]) -> None
     out = plans["energy_clarabel"] / "re.pdf"
     assert cli.main(["report", str(plans["energy_clarabel"])]) == cli.EXIT_OK
     assert report.write_report(plans["energy_clarabel"], out) == out
-    assert _assert_pages_render(out.read_bytes()) == 9
+    assert _assert_pages_render(out.read_bytes()) == 10
     rec = report.load_rendezvous_record(plans["energy_clarabel"])
     with pytest.raises(ValueError, match="not a rendezvous run"):
         report.write_rendezvous_run_report(plans["energy_clarabel"])

@@ -134,7 +134,11 @@ def test_synchronized_plan_job(tmp_path: Path) -> None:
     page1 = _norm(pypdf.PdfReader(path).pages[0].extract_text())
     assert "synchronized, N = 30" in page1
     assert "not required" not in page1  # the attitude and rate criteria are required
-    assert page1.count(" met") >= 4
+    # page 1 holds the plan to its verification tolerances (one rule with the appendix):
+    # this coarse plan is converged but not verified, and says why
+    assert "Status: converged, NOT verified" in page1, page1
+    assert "tolerances here: the plan's verification" in page1
+    assert "which a finer grid (--N) reduces" in page1
     assert f"Cost J {s.cost:.6g}" in page1
     ref = load_reference_plan(tmp_path)
     assert ref.mode == "synchronized" and ref.cost == pytest.approx(s.cost, rel=1e-12)

@@ -107,14 +107,17 @@ INITIAL_PLAN_MAX_VIOLATION = 1e-3
 """Largest nonlinear violation (m, m/s, rad, rad/s) of an unconverged initial plan."""
 
 
-MPC_THRUST_TURN = False
+MPC_THRUST_TURN = True
 """Whether the controller's subproblems linearize the body-held thrust's input matrices in
-the attitude (``SubproblemSpec.thrust_turn``); False freezes them at the reference (the
-shifted plan's attitude, re-linearized every period).  Measured on the default scenario
-(synchronized, one process, the 2-core machine shared): frozen, solve median 4.8 ms, step
-9.7 ms, capture velocity error 5.2e-9 m/s; linearized, 9.1 ms, 15.7 ms, 1.8e-9 m/s (the LVLH-held
-model before: 7.4 ms, 9.1 ms, 2.6e-5 m/s).  The planner linearizes (its SCP converges to a
-plan consistent with its own attitude, which the re-simulation checks to 1e-6 m)."""
+the attitude (``SubproblemSpec.thrust_turn``), as the planner does; False freezes them at
+the reference (the shifted plan's attitude, re-linearized every period).  Linearized: the
+synchronized multi-start (which solves the controller's subproblem) converges to a plan
+consistent with its own attitude, and the measured targets dock near their synchronized
+optimum (tests/test_sync_closed_loop.py: sync_triaxial 12.7, sync_fast 44.1); frozen, the
+multi-start's coarse screening settled in other basins (15.8, +24 %; 46.8, +6 %).  Measured
+on the default scenario (one process, the 2-core machine shared): linearized solve median
+9.1 ms, step 15.7 ms, capture velocity error 1.8e-9 m/s; frozen 4.8 ms, 9.7 ms, 5.2e-9 m/s
+(the LVLH-held model before: 7.4 ms, 9.1 ms, 2.6e-5 m/s)."""
 
 
 def horizon_intervals(model: DockingModel, t_dock: float, mode: str,

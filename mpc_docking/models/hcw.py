@@ -13,7 +13,8 @@ Eq. (1)::
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -193,13 +194,18 @@ def gauss_nodes(dts: ArrayLike, nodes: int = BODY_HELD_NODES) -> tuple[FloatArra
     return tau, weights
 
 
-class HeldQuadrature(NamedTuple):
+@dataclass(frozen=True)
+class HeldQuadrature:
     """The quadrature of :func:`body_held_input` on K steps: nodes ``tau`` (K, p), s, their
-    ``weights`` (K, p), s, and ``G = Phi(T - tau) B`` (K, p, 6, 3) (per newton)."""
+    ``weights`` (K, p), s, and ``G = Phi(T - tau) B`` (K, p, 6, 3) (per newton); unpacks as
+    ``tau, weights, G``."""
 
     tau: FloatArray
     weights: FloatArray
     G: FloatArray
+
+    def __iter__(self) -> Iterator[FloatArray]:
+        return iter((self.tau, self.weights, self.G))
 
 
 def held_quadrature(n: float, mass_kg: float, dts: ArrayLike,

@@ -135,6 +135,11 @@ class NavigatorSettings:
             servicer_mass_kg=scenario.servicer.mass_kg, target_inertia_prior_kgm2=prior,
             target_inertia_prior_sigma=nav.target_inertia_prior_sigma,
             sensors=SensorSettings.from_navigation(nav))
+        if scenario.orbit.gravity_gradient:
+            values["rate_psd_rad2ps3"] = max(
+                cls.rate_psd_rad2ps3, gravity_gradient_rate_psd(
+                    scenario.orbit.mean_motion_radps, prior,
+                    float(np.linalg.norm(body.rate_body_radps))))
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
 
@@ -144,6 +149,24 @@ class NavigatorSettings:
         and star tracker), rad."""
         return math.hypot(self.sensors.pose_attitude_sigma_rad,
                           self.sensors.star_tracker_sigma_rad)
+
+
+def gravity_gradient_rate_psd(mean_motion_radps: float, inertia_kgm2: Vec3,
+                              rate_radps: float) -> float:
+    """The MEKF's rate process noise for the gravity-gradient torque its torque-free model
+    leaves out, rad^2/s^3.
+
+    The torque is at most ``1.5 n^2 (J_max - J_min)`` (:func:`~mpc_docking.models.attitude.
+    gravity_gradient_torque`), so the unmodelled angular acceleration is at most
+    ``alpha = 1.5 n^2 (J_max - J_min) / J_min`` (the prior's moments).  It turns with the
+    tumble relative to the local vertical, by a radian in ``tau = 1 / |w|`` (``1 / n`` for
+    a target at rest).  A random walk of PSD ``q`` grows the rate's variance by ``q tau``
+    over ``tau``, the torque its error by ``alpha tau``: ``q = alpha^2 tau`` matches the
+    two there."""
+    J = np.asarray(inertia_kgm2, dtype=float)
+    alpha = 1.5 * mean_motion_radps**2 * float(np.max(J) - np.min(J)) / float(np.min(J))
+    tau = 1.0 / max(rate_radps, mean_motion_radps)
+    return alpha**2 * tau
 
 
 class FilterNavigator:
