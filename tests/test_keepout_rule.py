@@ -52,3 +52,27 @@ def test_plan_page_one_uses_the_verification_tolerances() -> None:
     assert point.attitude_tol_deg == cap.attitude_tol_deg  # not constrained: a run's need
     sync = plan_tolerances(cap, "synchronized")
     assert sync.attitude_tol_deg == pytest.approx(np.degrees(1e-5))
+
+
+def test_chord_sag_of_a_fast_pass() -> None:
+    """A straight pass at speed v whose nodes and midpoints touch a sphere of radius R cuts
+    the chord's sagitta (v dt / 2)^2 / (8 R) into it between them: the planner grows its
+    sphere by twice that when it exceeds the grid's margin; a slow or distant path needs
+    none."""
+    import numpy as np
+
+    from mpc_docking.guidance.planner import chord_sag
+    from mpc_docking.opt.scp import Trajectory
+
+    R, v, dt = 2.0, 0.05, 4.0
+    t = np.arange(6) * dt
+    x = np.column_stack([np.full(6, R), v * (t - t[-1] / 2), np.zeros(6),
+                         np.zeros(6), np.full(6, v), np.zeros(6)])
+    traj = Trajectory(x=x, v=np.zeros((5, 3)))
+    expected = 2.0 * (v * dt / 2) ** 2 / (8 * R)
+    assert chord_sag(traj, R, dt) == expected
+    # the sagitta itself: a chord of length v dt / 2 between two points on the sphere
+    half = v * dt / 4
+    assert R - np.sqrt(R**2 - half**2) <= expected / 2 * (1 + 1e-3)
+    far = Trajectory(x=x + np.array([10.0, 0, 0, 0, 0, 0]), v=np.zeros((5, 3)))
+    assert chord_sag(far, R, dt) == 0.0

@@ -124,6 +124,25 @@ class TfSearch:
     """Grid on which J*(tf) was sampled."""
 
 
+def chord_sag(traj: Trajectory, keepout_m: float, dt_s: float) -> float:
+    """How deep a plan can dip into its keep-out sphere between its constraint points, m.
+
+    The keep-out constraint holds at the nodes and the interval midpoints, ``h = dt / 2``
+    apart; a path that passes the sphere of radius ``R`` at speed ``v`` between two points
+    on its surface cuts the chord's sagitta ``(v h)^2 / (8 R) = v^2 dt^2 / (32 R)`` into
+    it.  Twice that, at the larger node speed of each interval that comes within a chord
+    length of the sphere (0 when none does)."""
+    if keepout_m <= 0.0:
+        return 0.0
+    r = np.linalg.norm(traj.x[:, :3], axis=1)
+    v = np.linalg.norm(traj.x[:, 3:], axis=1)
+    v_int = np.maximum(v[:-1], v[1:])
+    near = np.minimum(r[:-1], r[1:]) - keepout_m <= v_int * dt_s
+    if not np.any(near):
+        return 0.0
+    return float(2.0 * np.max(v_int[near]) ** 2 * dt_s**2 / (32.0 * keepout_m))
+
+
 def constraint_model(model: DockingModel, dt_s: float) -> DockingModel:
     """``model`` with its keep-out radius grown by the plan's margin for intervals of
     ``dt_s`` (s, :func:`~mpc_docking.models.keepout.plan_keepout_margin`): what a plan
@@ -186,9 +205,18 @@ class Planner:
         settings = settings or self.scp
         res = solve_scp(self.subproblem, lin, guess, self.solver_settings, settings,
                         lin.project_corrected, abandon)
+        dt = tf / N
+        sag = chord_sag(res.trajectory, m.keepout_m, dt)
+        if res.converged and sag > plan_keepout_margin(dt):
+            # a fast pass by the sphere sags between the constraint points by more than
+            # the grid's margin: the same problem on a sphere grown by that sag, once,
+            # warm-started from the plan
+            lin = DockingLinearizer(replace(m, keepout_m=m.keepout_m + sag), t, target,
+                                    self.subproblem.scaling)
+            res = solve_scp(self.subproblem, lin, res.trajectory, self.solver_settings,
+                            settings, lin.project_corrected, abandon)
         traj = res.trajectory
         assert traj.m is not None
-        dt = tf / N
         cost_v = float(dt * np.sum(traj.v**2))
         cost_m = float(dt * np.sum(traj.m**2))
         return Plan(
