@@ -3,6 +3,8 @@ plan's verification, the run's collision check and the reports."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -54,25 +56,26 @@ def test_plan_page_one_uses_the_verification_tolerances() -> None:
     assert sync.attitude_tol_deg == pytest.approx(np.degrees(1e-5))
 
 
-def test_chord_sag_of_a_fast_pass() -> None:
-    """A straight pass at speed v whose nodes and midpoints touch a sphere of radius R cuts
-    the chord's sagitta (v dt / 2)^2 / (8 R) into it between them: the planner grows its
-    sphere by twice that when it exceeds the grid's margin; a slow or distant path needs
-    none."""
+
+def test_intersample_penetration_of_a_straight_pass() -> None:
+    """A coasting pass (no force) tangent to the sphere at a node: the HCW flow between
+    the nodes stays out of it (0); moved in by 1 cm it is 1 cm in, to the HCW flow's own
+    bend over the interval: the Coriolis acceleration 2 n v over dt, n v dt^2 (8e-4 m)."""
     import numpy as np
 
-    from mpc_docking.guidance.planner import chord_sag
+    from mpc_docking.guidance.docking import docking_model
+    from mpc_docking.guidance.planner import intersample_penetration
     from mpc_docking.opt.scp import Trajectory
+    from mpc_docking.scenario import load_scenario
 
-    R, v, dt = 2.0, 0.05, 4.0
+    root = Path(__file__).resolve().parents[1]
+    m = docking_model(load_scenario(root / "scenarios" / "tumbling_target.toml"))
+    R, v, dt = m.keepout_m, 0.05, 4.0
     t = np.arange(6) * dt
-    x = np.column_stack([np.full(6, R), v * (t - t[-1] / 2), np.zeros(6),
+    x = np.column_stack([np.full(6, R + 0.5), v * (t - t[-1] / 2), np.zeros(6),
                          np.zeros(6), np.full(6, v), np.zeros(6)])
-    traj = Trajectory(x=x, v=np.zeros((5, 3)))
-    expected = 2.0 * (v * dt / 2) ** 2 / (8 * R)
-    assert chord_sag(traj, R, dt) == expected
-    # the sagitta itself: a chord of length v dt / 2 between two points on the sphere
-    half = v * dt / 4
-    assert R - np.sqrt(R**2 - half**2) <= expected / 2 * (1 + 1e-3)
-    far = Trajectory(x=x + np.array([10.0, 0, 0, 0, 0, 0]), v=np.zeros((5, 3)))
-    assert chord_sag(far, R, dt) == 0.0
+    assert intersample_penetration(Trajectory(x=x, v=np.zeros((5, 3))), m, dt) == 0.0
+    inside = x.copy()
+    inside[:, 0] = R - 0.01
+    dip = intersample_penetration(Trajectory(x=inside, v=np.zeros((5, 3))), m, dt)
+    assert abs(dip - 0.01) <= m.mean_motion * v * dt**2

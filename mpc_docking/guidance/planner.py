@@ -41,7 +41,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import DockingLinearizer, DockingModel, docking_model
 from mpc_docking.models.attitude import euler_derivative, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference
-from mpc_docking.models.keepout import plan_keepout_margin
+from mpc_docking.models.keepout import KEEPOUT_TOLERANCE_M, plan_keepout_margin
 from mpc_docking.opt.direct import DirectSubproblem
 from mpc_docking.opt.problem import SubproblemError, SubproblemSpec
 from mpc_docking.opt.scp import (
@@ -124,23 +124,21 @@ class TfSearch:
     """Grid on which J*(tf) was sampled."""
 
 
-def chord_sag(traj: Trajectory, keepout_m: float, dt_s: float) -> float:
-    """How deep a plan can dip into its keep-out sphere between its constraint points, m.
+def intersample_penetration(traj: Trajectory, model: DockingModel, dt_s: float,
+                            substeps: int = 16) -> float:
+    """How deep a plan's path dips into the keep-out sphere between its nodes, m (0 when
+    it stays out): the HCW flow of each interval's force (held in LVLH: the body's turn
+    changes the path by O(w dt) of the force's share, far below the sag) sampled at
+    ``substeps`` points, the constraint being imposed at the nodes and midpoints only."""
+    if model.keepout_m <= 0.0:
+        return 0.0
+    from mpc_docking.models.hcw import hcw_discrete_closed_form
 
-    The keep-out constraint holds at the nodes and the interval midpoints, ``h = dt / 2``
-    apart; a path that passes the sphere of radius ``R`` at speed ``v`` between two points
-    on its surface cuts the chord's sagitta ``(v h)^2 / (8 R) = v^2 dt^2 / (32 R)`` into
-    it.  Twice that, at the larger node speed of each interval that comes within a chord
-    length of the sphere (0 when none does)."""
-    if keepout_m <= 0.0:
-        return 0.0
-    r = np.linalg.norm(traj.x[:, :3], axis=1)
-    v = np.linalg.norm(traj.x[:, 3:], axis=1)
-    v_int = np.maximum(v[:-1], v[1:])
-    near = np.minimum(r[:-1], r[1:]) - keepout_m <= v_int * dt_s
-    if not np.any(near):
-        return 0.0
-    return float(2.0 * np.max(v_int[near]) ** 2 * dt_s**2 / (32.0 * keepout_m))
+    taus = dt_s * np.arange(1, substeps) / substeps
+    Ad, Bd = hcw_discrete_closed_form(model.mean_motion, model.mass_kg, taus)
+    x = np.einsum("sij,kj->ksi", Ad, traj.x[:-1]) + np.einsum("sij,kj->ksi", Bd, traj.v)
+    r = np.linalg.norm(x[:, :, :3], axis=2)
+    return float(max(0.0, model.keepout_m - np.min(r)))
 
 
 def constraint_model(model: DockingModel, dt_s: float) -> DockingModel:
@@ -206,12 +204,13 @@ class Planner:
         res = solve_scp(self.subproblem, lin, guess, self.solver_settings, settings,
                         lin.project_corrected, abandon)
         dt = tf / N
-        sag = chord_sag(res.trajectory, m.keepout_m, dt)
-        if res.converged and sag > plan_keepout_margin(dt):
-            # a fast pass by the sphere sags between the constraint points by more than
-            # the grid's margin: the same problem on a sphere grown by that sag, once,
-            # warm-started from the plan
-            lin = DockingLinearizer(replace(m, keepout_m=m.keepout_m + sag), t, target,
+        dip = intersample_penetration(res.trajectory, m, dt)
+        if res.converged and dip > KEEPOUT_TOLERANCE_M / 2:
+            # the path dips into the sphere between its constraint points by more than the
+            # grid's margin leaves: the same problem once more, on the sphere grown by that
+            # margin plus twice the dip, warm-started from the plan
+            grown = m.keepout_m + plan_keepout_margin(dt) + 2.0 * dip
+            lin = DockingLinearizer(replace(m, keepout_m=grown), t, target,
                                     self.subproblem.scaling)
             res = solve_scp(self.subproblem, lin, res.trajectory, self.solver_settings,
                             settings, lin.project_corrected, abandon)
