@@ -62,7 +62,7 @@ import importlib
 import importlib.util
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -539,6 +539,7 @@ def solve_docking_nlp(
     warm_start: bool = False,
     ipopt_options: Mapping[str, object] | None = None,
     synchronized: bool = False,
+    keepout_m: float | None = None,
 ) -> NlpResult:
     """Solve the planner's discretization of the docking problem with IPOPT.
 
@@ -563,6 +564,10 @@ def solve_docking_nlp(
         Synchronized docking: also port axes antiparallel and angular velocities equal at
         tf.  The default initial point is then
         :func:`mpc_docking.guidance.synchronized.synchronized_guess` (roll 0, short way).
+    keepout_m : float, optional
+        The keep-out radius to constrain, m (default: the model's grown by the grid's
+        margin, :func:`~mpc_docking.guidance.planner.constraint_model`); pass a plan's
+        ``constraint_keepout_m`` to solve the problem that plan solved.
 
     Returns
     -------
@@ -585,6 +590,8 @@ def solve_docking_nlp(
     # the planner's problem: its keep-out sphere grown for the grid (the same discretization
     # and constraints, so J/J_IPOPT compares like with like)
     model = constraint_model(docking_model(scenario), tf / n_intervals)
+    if keepout_m is not None:  # the sphere a given plan held (Plan.constraint_keepout_m)
+        model = replace(model, keepout_m=float(keepout_m))
     N = n_intervals
     if initial is None:
         if synchronized:

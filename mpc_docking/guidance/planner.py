@@ -110,6 +110,10 @@ class Plan:
     """int ||v|| / M dt, m/s."""
     coarse: Plan | None = None
     """The coarse-grid plan that started this one (coarse-to-fine continuation), or None."""
+    constraint_keepout_m: float | None = None
+    """The keep-out radius the plan's constraints held, m (the model's grown by the grid's
+    margin, and by a measured dip between nodes when it had one); an independent solve of
+    the same problem (IPOPT) takes it."""
 
 
 @dataclass(frozen=True)
@@ -205,12 +209,13 @@ class Planner:
                         lin.project_corrected, abandon)
         dt = tf / N
         dip = intersample_penetration(res.trajectory, m, dt)
+        constrained = constraint_model(m, dt).keepout_m
         if res.converged and dip > KEEPOUT_TOLERANCE_M / 2:
             # the path dips into the sphere between its constraint points by more than the
             # grid's margin leaves: the same problem once more, on the sphere grown by that
             # margin plus twice the dip, warm-started from the plan
-            grown = m.keepout_m + plan_keepout_margin(dt) + 2.0 * dip
-            lin = DockingLinearizer(replace(m, keepout_m=grown), t, target,
+            constrained = m.keepout_m + plan_keepout_margin(dt) + 2.0 * dip
+            lin = DockingLinearizer(replace(m, keepout_m=constrained), t, target,
                                     self.subproblem.scaling)
             res = solve_scp(self.subproblem, lin, res.trajectory, self.solver_settings,
                             settings, lin.project_corrected, abandon)
@@ -223,7 +228,7 @@ class Planner:
             cost=m.mu_tf * tf + m.mu_v * cost_v + m.mu_m * cost_m,
             cost_thrust=cost_v, cost_torque=cost_m,
             delta_v_mps=float(dt * np.sum(np.linalg.norm(traj.v, axis=1)) / m.mass_kg),
-            coarse=coarse,
+            coarse=coarse, constraint_keepout_m=constrained,
         )
 
     def _try_plan(

@@ -277,7 +277,8 @@ def _ipopt_cross_check(scenario: Scenario, plan: Plan, synchronized: bool) -> di
     N = plan.t.size - 1
     try:
         res = solve_docking_nlp(scenario, N, plan.tf_s, plan.trajectory, warm_start=True,
-                                synchronized=synchronized)
+                                synchronized=synchronized,
+                                keepout_m=getattr(plan, "constraint_keepout_m", None))
     except Exception as exc:  # CasADi missing, IPOPT failure: the plan is still valid
         return {"solver": "ipopt", "status": f"failed: {type(exc).__name__}: {exc}"}
     return {"solver": "ipopt", "status": res.status, "success": res.success,
