@@ -200,8 +200,14 @@ def regenerate(out_dir: Path, *, only: tuple[str, ...] = (), work: Path | None =
     try:
         for job in to_run:
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "mpc_docking", *job.args, "--out",
-                            str(scratch / job.name)], check=True, stdout=subprocess.DEVNULL)
+            done = subprocess.run([sys.executable, "-m", "mpc_docking", *job.args, "--out",
+                                   str(scratch / job.name)], check=False,
+                                  stdout=subprocess.DEVNULL)
+            # exit 1 is a result (a plan not verified, a run not docked: its report says
+            # so); anything else, or no summary, is a failure of the set
+            if done.returncode not in (0, 1) or not (scratch / job.name / "summary.json"
+                                                      ).exists():
+                raise subprocess.CalledProcessError(done.returncode, done.args)
             timing[job.name] = (time.perf_counter() - t0, 0.0)
         out_dir.mkdir(parents=True, exist_ok=True)
         for job in jobs:
