@@ -38,18 +38,14 @@ def _num(value: float | None) -> str:
     return "-" if value is None else f"{value:.3g}"
 
 
-def _col(cols: dict[str, list[Any]], name: str) -> np.ndarray:
-    return np.asarray(cols.get(name, []), dtype=float)
-
-
 def _distributions_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
     fig, ax = views.figure(2, 2, 3.0)
-    keepout = _col(cols, "keepout_m")
+    keepout = views.column(cols, "keepout_m")
     items = [("delta_v_mps", "delta-v [m/s]"), ("cost", "cost (Bolza)"),
              ("min_separation_m", "minimum CoM separation [m]"), ("solve_time_p99_ms",
                                                                  "run's solve-time p99 [ms]")]
     for a, (name, label) in zip(ax.ravel(), items, strict=True):
-        v = _col(cols, name)
+        v = views.column(cols, name)
         v = v[np.isfinite(v)]
         if v.size:
             a.hist(v, bins=min(30, max(5, v.size // 3)), color="tab:blue", alpha=0.8)

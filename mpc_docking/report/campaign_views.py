@@ -43,7 +43,8 @@ def figure(rows: int = 1, cols: int = 2, height: float = 3.6) -> tuple[Figure, A
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
-def _col(cols: dict[str, list[Any]], name: str) -> FloatArray:
+def column(cols: dict[str, list[Any]], name: str) -> FloatArray:
+    """A table column as floats (empty when the campaign has none)."""
     return np.asarray(cols.get(name, []), dtype=float)
 
 
@@ -56,7 +57,7 @@ def criteria(summary: dict[str, Any]) -> list[tuple[str, str, str]]:
 def ratios(cols: dict[str, list[Any]], summary: dict[str, Any]) -> dict[str, FloatArray]:
     """Each required criterion's error over its tolerance, per run (NaN: no value)."""
     tol = summary["capture_tolerances"]
-    return {label: _col(cols, name) / float(tol[key])
+    return {label: column(cols, name) / float(tol[key])
             for name, key, label in criteria(summary)}
 
 
@@ -92,7 +93,7 @@ def cdf_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
     tolerance), the degraded-axis runs dashed."""
     fig, ax = figure(1, 1, 4.2)
     a = ax[0][0]
-    failed = _col(cols, "failed_axis") >= 0
+    failed = column(cols, "failed_axis") >= 0
     for (label, r), color in zip(ratios(cols, summary).items(),
                                  ("tab:blue", "tab:orange", "tab:green", "tab:purple"),
                                  strict=False):
@@ -117,7 +118,7 @@ def errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure
     error/tolerance on log axes with the unit box; degraded-axis runs as triangles."""
     r = ratios(cols, summary)
     ok = np.array([s == summary["success_status"] for s in cols["status"]])
-    failed = _col(cols, "failed_axis") >= 0
+    failed = column(cols, "failed_axis") >= 0
     pairs = [p for p in (("position", "velocity"), ("port misalignment", "rate mismatch"))
              if p[0] in r]
     fig, ax = figure(1, len(pairs), 3.8)
@@ -149,7 +150,7 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
            "start drift |dvel| [m/s]": ("dvel_x_mps", "dvel_y_mps", "dvel_z_mps")}
     for label, names in vec.items():
         if all(n in cols for n in names):
-            out[label] = np.linalg.norm(np.column_stack([_col(cols, n) for n in names]),
+            out[label] = np.linalg.norm(np.column_stack([column(cols, n) for n in names]),
                                         axis=1)
     single = {"servicer_att_deg": "servicer attitude offset [deg]",
               "target_att_deg": "target attitude offset [deg]",
@@ -159,13 +160,13 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
               "thrust misalignment [deg]"}
     for name, label in single.items():
         if name in cols:
-            out[label] = _col(cols, name)
+            out[label] = column(cols, name)
     if all(f"thrust_scale_{a}" in cols for a in "xyz"):
-        s = np.column_stack([_col(cols, f"thrust_scale_{a}") for a in "xyz"])
+        s = np.column_stack([column(cols, f"thrust_scale_{a}") for a in "xyz"])
         out["thrust scale, worst axis"] = s[np.arange(len(s)), np.argmax(np.abs(s - 1), 1)]
     for name in cols:
         if name.startswith("design_"):
-            out[name.removeprefix("design_").replace("_", " ")] = _col(cols, name)
+            out[name.removeprefix("design_").replace("_", " ")] = column(cols, name)
     return {k: v for k, v in out.items()
             if v.size and np.nanmax(v) > np.nanmin(v)}
 
@@ -230,7 +231,7 @@ def degraded_rows(cols: dict[str, list[Any]], summary: dict[str, Any]) -> list[l
     """The runs with a degraded thruster axis against the others: runs, successes, worst
     error/tolerance of the successful ones."""
     ok = np.array([s == summary["success_status"] for s in cols["status"]])
-    failed = _col(cols, "failed_axis") >= 0
+    failed = column(cols, "failed_axis") >= 0
     r = np.vstack(list(ratios(cols, summary).values()))
     worst = np.nanmax(np.where(np.isfinite(r), r, np.nan), axis=0) if r.size else r
     out = []
