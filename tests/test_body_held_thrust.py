@@ -257,3 +257,44 @@ def test_capture_velocity_error_does_not_grow_with_the_tumble(rate_degps: float)
         bound = 1e-5 if gravity_gradient else 1e-7
         assert capture["velocity_mps"]["value"] < bound, (gravity_gradient, capture)
         assert capture["position_m"]["value"] < 1e-4
+
+
+@pytest.mark.parametrize("rate_degps", [1.0, 3.0, 5.0])
+def test_projected_translation_is_what_the_controls_fly(rate_degps: float) -> None:
+    """The SCP's projection (:meth:`DockingLinearizer.project`) rolls the translation out
+    under the body-held thrust along the rolled-out attitude, so a candidate's ``x`` is the
+    controls' response: against the continuous re-simulation (``resimulate``, DOP853) over
+    20 intervals of 2 s with random thrust (5 N) and torques (0.5 N m).  (Before, ``x`` was
+    the subproblem's, linear in the attitude's step: the synchronized seed plan missed its
+    docking point by 3.2e-5 m in re-simulation while its merit saw none of it.)
+
+    Bound: the model attitude's RK4 error, ``velocity_bound`` per interval at the largest
+    rate the torques can reach, grows linearly with the intervals (a phase error) and
+    turns each later impulse; the position error at node ``k`` sums those velocity errors
+    over the time left, plus :data:`FLOOR` per interval.  Measured: 3.7e-10, 1.0e-8,
+    2.0e-7 m at 1, 3, 5 deg/s (LVLH-held: 0.1-0.4 m)."""
+    from mpc_docking.guidance.verify import resimulate
+
+    w = np.array([0.3, 1.0, -0.5])
+    w = w / np.linalg.norm(w) * math.radians(rate_degps)
+    sc = scenario_with(SCENARIO, dispersions=None, orbit={"gravity_gradient": False},
+                       servicer={"max_thrust_N": 10.0, "rate_body_radps": list(w)})
+    model = docking_model(sc)
+    n, T = 20, 2.0
+    t = np.linspace(0.0, n * T, n + 1)
+    lin = DockingLinearizer(model, t, model.predict_target(np.array([0.0, t[-1]])), Scaling())
+    rng = np.random.default_rng(3)
+    v, m = rng.uniform(-5.0, 5.0, (n, 3)), rng.uniform(-0.5, 0.5, (n, 3))
+    traj = lin.project(Trajectory(x=np.zeros((n + 1, 6)), v=v, m=m))
+    resim = resimulate(model, t, v, m)
+    nodes = np.searchsorted(resim.t, t)
+    assert np.allclose(resim.t[nodes], t, rtol=0.0, atol=1e-12)
+    err = np.abs(resim.x[nodes] - traj.x)
+    w_max = np.linalg.norm(w) + 0.5 * math.sqrt(3) / float(np.min(model.inertia_servicer)) * t[-1]
+    force = 5.0 * math.sqrt(3)
+    dv = np.array([(k + 1) * velocity_bound(w_max, T, force, model.mass_kg) for k in range(n)])
+    for k in range(1, n + 1):
+        position = float(np.sum(dv[:k] * (t[k] - t[:k]))) + k * FLOOR
+        velocity = float(np.sum(dv[:k])) + k * FLOOR
+        assert np.max(err[k, :3]) <= position, (k, err[k, :3], position)
+        assert np.max(err[k, 3:]) <= velocity, (k, err[k, 3:], velocity)

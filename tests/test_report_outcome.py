@@ -14,6 +14,7 @@ from mpc_docking.report.outcome import (
     derived_events,
     pct,
     run_status,
+    slack_parts,
 )
 from mpc_docking.scenario import Capture
 
@@ -72,7 +73,7 @@ def test_derived_events_find_the_arcs() -> None:
     log["t_dock"][40:] = 110.0  # re-scheduled
     log["status"][20] = "fallback"
     log["corridor_margin_deg"] = np.where(np.arange(50) >= 45, 3.0, np.nan)
-    ev = derived_events(log, control_period_s=Ts, contact_m=2e-3, terminal_tol=(0.01, 0.001),
+    ev = derived_events(log, control_period_s=Ts, contact_m=2e-3, capture=Capture(),
                         t_capture_s=100.0, status="docked")
     kinds = {e.kind: e for e in ev}
     assert (kinds["keep-out contact"].t_s, kinds["keep-out contact"].t_end_s) == (60.0, 70.0)
@@ -86,5 +87,29 @@ def test_derived_events_find_the_arcs() -> None:
 
 def test_no_events_in_a_quiet_log() -> None:
     ev = derived_events(_log(10, 2.0), control_period_s=2.0, contact_m=2e-3,
-                        terminal_tol=(0.01, 0.001), t_capture_s=None, status="timeout")
+                        capture=Capture(), t_capture_s=None, status="timeout")
     assert [(e.kind, e.t_s) for e in ev] == [("end", 20.0)]
+
+
+def test_synchronized_slack_parts_keep_their_units() -> None:
+    """A synchronized log's terminal slack has 12 columns: position, velocity, port-axis
+    sum, rate difference.  A port-axis slack of 0.0021 (a 0.12 deg misalignment, far inside
+    the 2 deg tolerance) is not a velocity slack of 0.0021 m/s (2.1 x its tolerance): the
+    main job's report once said "plans miss the docking conditions (... 0.0022 m/s)" for
+    its first 84 s from exactly that mix-up."""
+    log = _log(10, 2.0)
+    log["terminal_slack"] = np.zeros((10, 12))
+    log["terminal_slack"][:5, 6] = 0.0021
+    ev = derived_events(log, control_period_s=2.0, contact_m=2e-3, capture=Capture(),
+                        t_capture_s=20.0, status="docked")
+    assert [e.kind for e in ev] == ["capture"]
+    parts = {p.name: p for p in slack_parts(log["terminal_slack"], Capture())}
+    assert set(parts) == {"position", "velocity", "port axis", "rate"}
+    assert parts["velocity"].values.max() == 0.0
+    assert parts["port axis"].values[0] == pytest.approx(
+        np.degrees(2.0 * np.arcsin(0.0021 / 2.0)), rel=1e-12)
+    log["terminal_slack"][3, 9] = np.radians(0.5)  # 0.5 deg/s rate slack > 0.1 deg/s
+    ev = derived_events(log, control_period_s=2.0, contact_m=2e-3, capture=Capture(),
+                        t_capture_s=20.0, status="docked")
+    slack = [e for e in ev if e.kind == "terminal slack"]
+    assert len(slack) == 1 and slack[0].t_s == 6.0 and "rate 0.5 deg/s" in slack[0].detail

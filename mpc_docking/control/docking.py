@@ -294,7 +294,8 @@ class MpcController(RecedingHorizonController):
         guess = fly_around_guess(self.model, self.settings.horizon_intervals,
                                  grid[-1] - grid[0])
         res = solve_scp(self.subproblem, lin, guess, solver,
-                        ScpSettings(max_iterations=max_iterations), lin.project)
+                        ScpSettings(max_iterations=max_iterations), lin.project,
+                        project_initial=lin.project_attitude)
         if not res.converged and res.max_violation > INITIAL_PLAN_MAX_VIOLATION:
             raise MpcDockingError(
                 f"no usable initial plan after {max_iterations} SCP iterations "
@@ -358,7 +359,7 @@ class MpcController(RecedingHorizonController):
         if self.subproblem.backend(self.solver).primal_warm_start:
             self.subproblem.set_primal_guess(self._resampled(grid, est, lin))
         # the attitude is rolled out from the estimate under the shifted torques
-        return lin.project(self._shifted(grid, est, attitude=False)), lin
+        return lin.project_attitude(self._shifted(grid, est, attitude=False)), lin
 
     def _resampled(self, grid: FloatArray, est: Estimate, lin: DockingLinearizer) -> Trajectory:
         """The previous plan carried onto the new grid as a trajectory of the model: OSQP's
@@ -383,13 +384,7 @@ class MpcController(RecedingHorizonController):
         assert old.m is not None
         v = interval_means(old_t, old.v, grid)
         m = interval_means(old_t, old.m, grid)
-        x = np.zeros((grid.size, 6))
-        x[0] = est.x
-        rolled = lin.project(Trajectory(x=x, v=v, m=m))  # the attitude: the thrust's turn
-        Bd = lin.input_matrices(rolled)[0]
-        for k in range(grid.size - 1):
-            x[k + 1] = lin.Ad[k] @ x[k] + Bd[k] @ v[k]
-        return replace(rolled, x=x)
+        return lin.project(Trajectory(x=np.zeros((grid.size, 6)), v=v, m=m))
 
     def _solve(self, grid: FloatArray, est: Estimate, ref: Trajectory,
                context: Any) -> SolveOutcome:

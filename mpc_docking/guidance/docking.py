@@ -389,10 +389,39 @@ class DockingLinearizer:
         return result
 
     def project(self, traj: Trajectory) -> Trajectory:
-        """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``."""
+        """Single-shooting projection: the attitude rolled out from ``xa0`` under ``traj.m``,
+        then the translation from ``x0`` under ``traj.v`` through the input matrices along
+        that attitude (:meth:`input_matrices`).
+
+        The subproblem's translation is linear in the attitude's step (``Bd_attitude``), so a
+        solution's ``x`` misses the rolled-out attitude's body-held thrust by the step's
+        second order (measured on the synchronized seed plan: 3.2e-5 m at the docking,
+        where the SCP's merit, which reads ``x``, saw none of it).  Rolled out, ``x`` is
+        the discrete model's own response to the controls: the merit and the docking
+        conditions are judged on the trajectory the controls fly.
+        """
+        rolled = self.project_attitude(traj)
+        return replace(rolled, x=self.rollout_translation(rolled))
+
+    def project_attitude(self, traj: Trajectory) -> Trajectory:
+        """The attitude rolled out from ``xa0`` under ``traj.m``, the translation kept: the
+        projection of an SCP's initial reference (``solve_scp``'s ``project_initial``),
+        whose translation may be a path (the fly-around guess) that the subproblem's
+        dynamics, exact in the thrust, make consistent in its first step."""
         assert traj.m is not None
         xa = rollout_attitude(self.xa0, traj.m, self.dts, self.model.inertia_servicer)
         return replace(traj, xa=xa)
+
+    def rollout_translation(self, traj: Trajectory) -> FloatArray:
+        """The translation (N+1, 6) from ``x0`` under ``traj.v`` held as the model holds it
+        (body axes along ``traj.xa``, or LVLH): ``x[k+1] = Ad_k x[k] + Bd_k v_k``."""
+        Bd = self.input_matrices(traj)[0]
+        impulse = np.einsum("kij,kj->ki", Bd, traj.v)
+        x = np.empty((self.dts.size + 1, 6))
+        x[0] = self.x0
+        for k in range(self.dts.size):
+            x[k + 1] = self.Ad[k] @ x[k] + impulse[k]
+        return x
 
     def terminal_residual(self, traj: Trajectory) -> FloatArray:
         """Nonlinear terminal residuals of ``traj``: docking position (m), velocity (m/s), and
@@ -459,16 +488,9 @@ class DockingLinearizer:
             r = np.concatenate([r_term, np.maximum(g_base[held], 0.0)])
             step = -J.T @ _solve_gram(J @ J.T, r)
             dv = step[: 3 * n].reshape(n, 3) * S.force_N
-            moved = self.project(Trajectory(
+            # rolled out (attitude, then translation under the thrust and its turn)
+            corrected = self.project(Trajectory(
                 x=base.x, v=base.v + dv, m=base.m + step[3 * n:].reshape(n, 3) * S.torque_Nm))
-            # the translation moves by the impulses' change (thrust and its turn)
-            Bd0, Bd1 = self.input_matrices(base)[0], self.input_matrices(moved)[0]
-            di = (np.einsum("kij,kj->ki", Bd1, moved.v)
-                  - np.einsum("kij,kj->ki", Bd0, base.v))
-            dx = np.zeros_like(base.x)
-            for k in range(n):
-                dx[k + 1] = self.Ad[k] @ dx[k] + di[k]
-            corrected = replace(moved, x=base.x + dx)
             violation = self._inequality_residual(corrected)
             entered = (violation > 0.0) & ~held
             if not np.any(entered):

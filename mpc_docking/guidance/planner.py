@@ -206,7 +206,7 @@ class Planner:
         guess = initial if initial is not None else self.initial_guess(tf)
         settings = settings or self.scp
         res = solve_scp(self.subproblem, lin, guess, self.solver_settings, settings,
-                        lin.project_corrected, abandon)
+                        lin.project_corrected, abandon, project_initial=lin.project_attitude)
         dt = tf / N
         dip = intersample_penetration(res.trajectory, m, dt)
         constrained = constraint_model(m, dt).keepout_m
@@ -218,7 +218,8 @@ class Planner:
             lin = DockingLinearizer(replace(m, keepout_m=constrained), t, target,
                                     self.subproblem.scaling)
             res = solve_scp(self.subproblem, lin, res.trajectory, self.solver_settings,
-                            settings, lin.project_corrected, abandon)
+                            settings, lin.project_corrected, abandon,
+                            project_initial=lin.project_attitude)
         traj = res.trajectory
         assert traj.m is not None
         cost_v = float(dt * np.sum(traj.v**2))

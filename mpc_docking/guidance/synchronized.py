@@ -513,7 +513,8 @@ def solve_multistart(
         abandon = _screening_abandon(hopeless, bar, screening.max_iterations,
                                      cfg.prune_factor)
         try:
-            res = solve_scp(sub, lin, guess, solver, screening, lin.project_corrected, abandon)
+            res = solve_scp(sub, lin, guess, solver, screening, lin.project_corrected, abandon,
+                            project_initial=lin.project_attitude)
         except SubproblemError:
             continue
         iterations += res.iterations
@@ -539,7 +540,8 @@ def solve_multistart(
                        else screening_grid.lift(res.trajectory))
             try:
                 res = solve_scp(subproblem, fine_lin, initial, solver, final,
-                                fine_lin.project_corrected)
+                                fine_lin.project_corrected,
+                                project_initial=fine_lin.project_attitude)
                 iterations += res.iterations
                 merit = res.history[-1].merit if res.history else merit
                 cost = fine_cost(res.trajectory)
@@ -634,7 +636,7 @@ def plan_synchronized(
                         ScpSettings(max_iterations=cfg.max_iterations,
                                     tol_decrease=cfg.tol_decrease,
                                     tol_violation=cfg.tol_violation),
-                        lin.project_corrected)
+                        lin.project_corrected, project_initial=lin.project_attitude)
     return SyncPlan(tf_s=tf, t=t, trajectory=res.trajectory,
                     cost=lin.cost(res.trajectory) + model.mu_tf * tf,
                     converged=res.converged, max_violation=res.max_violation, multistart=ms,

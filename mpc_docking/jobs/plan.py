@@ -254,7 +254,7 @@ def _synchronized_plan(planner: Planner, tf: float) -> tuple[Plan, float, int]:
                             SYNC_SCALING, synchronized=True)
     t1 = time.perf_counter()
     solve_scp(sub, lin, traj, planner.solver_settings, _synchronized_scp_settings(),
-              lin.project_corrected)
+              lin.project_corrected, project_initial=lin.project_attitude)
     return plan, time.perf_counter() - t1, sp.multistart.iterations
 
 

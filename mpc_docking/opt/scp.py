@@ -179,6 +179,7 @@ def solve_scp(
     project: Callable[[Trajectory], Trajectory] = lambda traj: traj,
     abandon: AbandonHook | None = None,
     merit_only: Linearizer | None = None,
+    project_initial: Callable[[Trajectory], Trajectory] | None = None,
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
 
@@ -207,6 +208,11 @@ def solve_scp(
         ``merit_only(candidate) -> Linearization`` with the cost and violations only (``data``
         None), the same values as ``linearize``'s: used for the last iteration's candidate,
         about which the SCP will not linearize (a real-time iteration's one step).
+    project_initial : callable, optional
+        Maps ``initial`` before the first linearization (default ``project``): a guess
+        whose states are a path rather than its controls' response (a fly-around guess has
+        no thrust) is kept as a path where the subproblem's own dynamics are exact in the
+        controls, which make it consistent in the first step.
 
     Raises
     ------
@@ -219,7 +225,7 @@ def solve_scp(
     lam = cfg.penalty
     w_lo, w_hi = cfg.trust_weight_bounds
     t0 = time.perf_counter()
-    ref = project(initial)
+    ref = (project_initial or project)(initial)
     lin = linearize(ref)
     merit = lin.cost + lam * lin.violation
     weight = cfg.trust_weight

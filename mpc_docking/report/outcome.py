@@ -33,6 +33,7 @@ __all__ = [
     "pct",
     "run_status",
     "saved_events",
+    "slack_parts",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -46,6 +47,36 @@ CRITERIA: tuple[tuple[str, str, str, str, str], ...] = (
     ("rate_degps", "Angular-rate mismatch", "deg/s", "rate_tol_degps", "rate_error_degps"),
 )
 """``(key of summary "capture", label, unit, Capture field, older summary field)``."""
+
+
+@dataclass(frozen=True)
+class SlackPart:
+    """One part of a plan's terminal slack per step: its norm in ``unit`` and the capture
+    tolerance it is held against (in the same unit)."""
+
+    name: str
+    unit: str
+    values: FloatArray
+    tolerance: float
+
+
+def slack_parts(slack: FloatArray, capture: Capture) -> list[SlackPart]:
+    """The parts of the logged terminal slack (K, 6) or, synchronized, (K, 12): docking
+    position (m), docking velocity (m/s), and the port-axis sum (the unit vectors'
+    ``|a_S + a_T|``, shown as the misalignment ``2 arcsin(|s| / 2)`` in deg) and the
+    rate difference (deg/s) -- each against its capture tolerance."""
+    slack = np.asarray(slack, dtype=float).reshape(len(slack), -1)
+    parts = [SlackPart("position", "m", np.linalg.norm(slack[:, :3], axis=1),
+                       capture.position_tol_m),
+             SlackPart("velocity", "m/s", np.linalg.norm(slack[:, 3:6], axis=1),
+                       capture.velocity_tol_mps)]
+    if slack.shape[1] >= 12:
+        axis = np.linalg.norm(slack[:, 6:9], axis=1)
+        parts += [SlackPart("port axis", "deg", np.degrees(
+                      2.0 * np.arcsin(np.clip(axis / 2.0, 0.0, 1.0))), capture.attitude_tol_deg),
+                  SlackPart("rate", "deg/s", np.degrees(np.linalg.norm(slack[:, 9:12], axis=1)),
+                            capture.rate_tol_degps)]
+    return parts
 
 
 @dataclass(frozen=True)
@@ -182,15 +213,15 @@ def _arcs(t0: FloatArray, t1: FloatArray, mask: NDArray[np.bool_]) -> list[tuple
 
 
 def derived_events(log: Mapping[str, NDArray[Any]], *, control_period_s: float,
-                   contact_m: float, terminal_tol: tuple[float, float],
+                   contact_m: float, capture: Capture,
                    t_capture_s: float | None, status: str) -> list[Event]:
     """The sequence of events from the per-step log.
 
     * keep-out contact arcs: periods whose truth separation margin is at most ``contact_m``
       (the controller rides the sphere there);
-    * start-up / infeasible plans: steps whose plan keeps a terminal slack above
-      ``terminal_tol`` (position m, velocity m/s): the plan could not meet the docking
-      conditions;
+    * start-up / infeasible plans: steps whose plan keeps a part of its terminal slack
+      (:func:`slack_parts`) above its capture tolerance in ``capture``: the plan could not
+      meet the docking conditions to the tolerances a capture needs;
     * corridor activation (the log's ``corridor_margin_deg`` is finite while active);
     * re-schedules (the plan's ``t_dock`` changes) and fallbacks (step status);
     * capture or the final status.
@@ -206,13 +237,18 @@ def derived_events(log: Mapping[str, NDArray[Any]], *, control_period_s: float,
         events.append(Event(float(t[i]), "keep-out contact",
                             f"margin ≤ {contact_m:g} m, minimum {margin[low]:+.3g} m at "
                             f"{t_end[low]:g} s", float(t_end[j])))
-    slack = np.asarray(log["terminal_slack"], dtype=float)
-    sp, sv = np.linalg.norm(slack[:, :3], axis=1), np.linalg.norm(slack[:, 3:], axis=1)
-    for i, j in _arcs(t, t_end, (sp > terminal_tol[0]) | (sv > terminal_tol[1])):
+    parts = slack_parts(np.asarray(log["terminal_slack"], dtype=float), capture)
+    over = np.zeros(t.size, dtype=bool)
+    for part in parts:
+        over |= part.values > part.tolerance
+    for i, j in _arcs(t, t_end, over):
+        worst = ", ".join(f"{p.name} {p.values[i:j + 1].max():.2g} {p.unit} (tolerance "
+                          f"{p.tolerance:g})" for p in parts
+                          if p.values[i:j + 1].max() > p.tolerance)
         events.append(Event(float(t[i]), "terminal slack",
-                            f"plans miss the docking conditions (slack up to "
-                            f"{sp[i:j + 1].max():.2g} m, {sv[i:j + 1].max():.2g} m/s): not "
-                            "feasible from the state of those steps", float(t_end[j])))
+                            f"plans miss the docking conditions by more than a capture "
+                            f"tolerance (slack up to {worst}): not feasible from the state "
+                            "of those steps", float(t_end[j])))
     if "corridor_margin_deg" in log:
         cm = np.asarray(log["corridor_margin_deg"], dtype=float)
         for i, j in _arcs(t, t_end, np.isfinite(cm)):

@@ -553,7 +553,9 @@ def _analysis(b: ReportBuilder, res: PlanResult) -> None:
                   + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     add_geometry_views(b, sim, mdl, t_dock_s=res.summary.tf_s,
                        t_contact_s=float(sim.t[-1]), first=3, prefix="2",
-                       source="the dense re-simulation")
+                       source="the dense re-simulation",
+                       position_tol_m=sc.capture.position_tol_m,
+                       velocity_tol_mps=sc.capture.velocity_tol_mps)
 
 
 def _history_value(value: object) -> str:
@@ -680,10 +682,14 @@ def plan_key_results(res: PlanResult,
     margin = np.linalg.norm(sim.x[:, :3], axis=1) - res.model.keepout_m
     k = int(np.argmin(margin))
     tol = TOLERANCES["min_separation_margin_m"]
+    contact = (f"at tf the centres are {margin[-1]:+.3g} m outside the sphere: the contact "
+               "geometry, fixed by the docking points"
+               + (" (the minimum is that contact, not a near miss of the approach)"
+                  if k == margin.size - 1 else ""))
     rows.append(KeyResult("Minimum keep-out margin |rho| - (r_S + r_T)",
                           f"{s.min_separation_m - s.keepout_m:+.3g} m at t = {sim.t[k]:.4g} s",
                           f"≥ {tol:g} m (the keep-out rule of plans and runs)",
-                          "ok" if s.min_separation_m - s.keepout_m >= tol else "fail"))
+                          "ok" if s.min_separation_m - s.keepout_m >= tol else "fail", contact))
     rows.append(KeyResult("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.4g} m/s"))
     mu = sc.maneuver
     split = (f"thrust {mu.mu_v * s.cost_thrust:.4g} ({pct(mu.mu_v * s.cost_thrust, s.cost)}), "

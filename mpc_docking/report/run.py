@@ -50,6 +50,7 @@ from mpc_docking.report.builder import (
     scenario_page,
     settings_rows,
 )
+from mpc_docking.report.outcome import slack_parts
 from mpc_docking.report.plan import max_misalignment_deg
 from mpc_docking.report.plan_figures import figure_trajectory_3d
 from mpc_docking.report.records import RunRecord, load_run_record, run_record
@@ -310,7 +311,15 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
     add_geometry_views(b, logged_trajectory(rec), rec.model, t_dock_s=s.t_dock_s,
                        t_contact_s=s.t_capture_s if s.t_capture_s is not None
                        else float(t_state[-1]), first=5, prefix="4",
-                       source="the logged truth at the end of every control period")
+                       source="the logged truth at the end of every control period",
+                       position_tol_m=cap.position_tol_m, velocity_tol_mps=cap.velocity_tol_mps,
+                       corridor_half_angle_deg=_corridor_half_angle(rec))
+
+
+def _corridor_half_angle(rec: RunRecord) -> float | None:
+    """The half-angle (deg) of the corridor the run's controller flew with, or None."""
+    corridor = (rec.extra.get("controller_settings") or {}).get("corridor")
+    return None if not corridor else float(corridor["half_angle_deg"])
 
 
 def _bounds_text(rec: RunRecord) -> str:
@@ -348,7 +357,7 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         "thrust utilisation |f_body,i| / v_max of the applied "
         "force per servicer body axis. Bottom: torque utilisation |m_i| / m_max. The red "
         "line at 1 is the bound. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
-    slack_fig, zero = figure_run_slacks(t, rec.column("terminal_slack"),
+    slack_fig, zero = figure_run_slacks(t, slack_parts(rec.column("terminal_slack"), sc.capture),
                                         rec.column("keepout_slack_m"), t_dock_s=s.t_dock_s)
     zero_text = (" Identically zero, so not drawn: " + ", ".join(zero) + "."
                  if zero else "")
@@ -356,8 +365,10 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         "Slacks of the last convex subproblem of each control step (at the step's start "
         "time; logarithmic axes, zeros not drawn). The terminal docking conditions are "
         "soft, with an exact penalty: the norms of the position (m) and velocity (m/s) "
-        "parts of the terminal slack show how far the step's plan misses the docking "
-        "conditions; the keep-out slack (m) is the largest relaxation of the linearized "
+        "parts of the terminal slack (synchronized: also the port axes, as the misalignment "
+        "they leave, deg, and the rate difference, deg/s) show how far the step's plan "
+        "misses the docking conditions, against the capture tolerances (dotted); the "
+        "keep-out slack (m) is the largest relaxation of the linearized "
         "keep-out constraint over the horizon. Values near 1e-12 and below are solver "
         "round-off." + zero_text)
     fallback = np.asarray(rec.log["status"]).astype(str) == "fallback"

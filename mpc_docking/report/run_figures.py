@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mpc_docking.report.builder import fixed_layout, legend_above, symlog_margin_axis
+from mpc_docking.report.outcome import SlackPart
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = [
@@ -276,28 +277,29 @@ def figure_run_margins(
 
 
 def figure_run_slacks(
-    t: FloatArray, terminal_slack: FloatArray, keepout_slack_m: FloatArray, *,
+    t: FloatArray, terminal_slack: Sequence[SlackPart], keepout_slack_m: FloatArray, *,
     t_dock_s: float,
 ) -> tuple[Figure, list[str]]:
-    """Terminal slack (position m, velocity m/s) and keep-out slack (m) of each step's plan;
-    identically zero series get no panel (their names are returned for the caption).
-
-    ``terminal_slack`` : shape (K, 6), position then velocity part, at the step times ``t``.
-    """
-    series = ((np.linalg.norm(terminal_slack[:, :3], axis=1), "terminal position slack [m]"),
-              (np.linalg.norm(terminal_slack[:, 3:], axis=1), "terminal velocity slack [m/s]"),
-              (np.maximum(keepout_slack_m, 0.0), "keep-out slack [m]"))
-    nonzero = [bool(v.size and np.any(v > 0)) for v, _ in series]
+    """The parts of each step's terminal slack (:func:`~mpc_docking.report.outcome.
+    slack_parts`: position m, velocity m/s, and synchronized the port axis deg and the rate
+    deg/s, each with its capture tolerance dotted) and the keep-out slack (m) of each step's
+    plan, at the step times ``t``; identically zero series get no panel (their names are
+    returned for the caption)."""
+    series: list[tuple[FloatArray, str, str, float | None]] = [
+        (p.values, f"terminal {p.name} slack", p.unit, p.tolerance) for p in terminal_slack]
+    series.append((np.maximum(keepout_slack_m, 0.0), "keep-out slack", "m", None))
+    nonzero = [bool(v.size and np.any(v > 0)) for v, *_ in series]
     shown = [sl for sl, on in zip(series, nonzero, strict=True) if on]
-    zero = [label.rsplit(" [", 1)[0] for (_, label), on in zip(series, nonzero, strict=True)
-            if not on]
+    zero = [name for (_, name, *_), on in zip(series, nonzero, strict=True) if not on]
     fig = Figure(figsize=(7.0, 2.2 + 2.2 * max(len(shown), 1)))
     axes = list(np.atleast_1d(fig.subplots(max(len(shown), 1), 1, sharex=True)))
-    for ax, (values, label) in zip(axes, shown, strict=False):
-        peak = f" (max {np.max(values):.3g})" if values.size else ""
-        ax.plot(t, values, ".-", color="k", lw=0.8, ms=2.5, label="per step" + peak)
-        _log_axis(ax, values)
-        ax.set_ylabel(label)
+    for ax, (values, name, unit, tol) in zip(axes, shown, strict=False):
+        peak = f" (max {np.max(values):.3g} {unit})" if values.size else ""
+        ax.plot(t, values, ".-", color="k", lw=0.8, ms=2.5, label=name + peak)
+        if _log_axis(ax, values) and tol is not None:
+            _tol_line(ax, tol, f"capture tolerance {tol:g} {unit}")
+            _in_view(ax, tol)
+        ax.set_ylabel(f"[{unit}]")
         legend_above(ax, ncols=2)
     if not shown:
         axes[0].text(0.5, 0.5, "all slacks identically zero", transform=axes[0].transAxes,

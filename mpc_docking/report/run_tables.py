@@ -25,6 +25,7 @@ from mpc_docking.report.outcome import (
     pct,
     run_status,
     saved_events,
+    slack_parts,
 )
 from mpc_docking.report.records import RunRecord
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M, MODEL_KEEPOUT_MARGIN_M
@@ -59,7 +60,7 @@ def run_events(rec: RunRecord) -> list[Event]:
     cap = rec.scenario.capture
     derived = derived_events(rec.log, control_period_s=rec.summary.control_period_s,
                              contact_m=contact_threshold_m(rec),
-                             terminal_tol=(cap.position_tol_m, cap.velocity_tol_mps),
+                             capture=cap,
                              t_capture_s=rec.summary.t_capture_s, status=rec.summary.status)
     saved = saved_events({"events": getattr(rec.summary, "events", None)
                           or rec.extra.get("events")})
@@ -377,9 +378,10 @@ def budget_rows(rec: RunRecord, events: Sequence[Event]) -> list[RowLike]:
     rows.append(["controller step time, max", f"{1e3 * step[k]:.3g} ms", f"t = {t[k]:g} s",
                  f"{pct(step[k], sc.mpc.time_budget_s)} of the budget "
                  f"{sc.mpc.time_budget_s:g} s"])
-    slack = rec.column("terminal_slack")
-    sv = np.linalg.norm(slack[:, 3:], axis=1)
-    k = int(np.argmax(sv))
-    rows.append(["terminal velocity slack of a plan, max", f"{sv[k]:.3g} m/s", f"t = {t[k]:g} s",
-                 f"{sv[k] / sc.capture.velocity_tol_mps:.3g} \u00d7 velocity_tol_mps"])
+    for part in slack_parts(rec.column("terminal_slack"), sc.capture):
+        k = int(np.argmax(part.values))
+        rows.append([f"terminal {part.name} slack of a plan, max",
+                     f"{part.values[k]:.3g} {part.unit}", f"t = {t[k]:g} s",
+                     f"{part.values[k] / part.tolerance:.3g} \u00d7 its capture tolerance "
+                     f"{part.tolerance:g} {part.unit}"])
     return rows

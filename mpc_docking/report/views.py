@@ -12,13 +12,19 @@ depend on it.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from mpc_docking.models.frames import (
+    AttitudeFrame,
+    lvlh_from_reference,
+    point_lvlh,
+    point_velocity_lvlh,
+)
 from mpc_docking.report.builder import ReportBuilder, fixed_layout, legend_above
 
 FloatArray = NDArray[np.float64]
@@ -26,18 +32,25 @@ FloatArray = NDArray[np.float64]
 __all__ = [
     "add_geometry_views",
     "closing_speed",
+    "figure_port_frame_approach",
     "figure_projections",
     "figure_range_closing",
     "figure_relative_attitude",
+    "port_frame_offsets",
     "port_roll_deg",
 ]
 
 
 class DockingModelLike(Protocol):
-    """The docking model's geometry the views need (m, body axes)."""
+    """The docking model's geometry the views need (m, body axes; the LVLH's mean motion,
+    rad/s, and the attitude reference frame)."""
 
     @property
     def keepout_m(self) -> float: ...
+    @property
+    def mean_motion(self) -> float: ...
+    @property
+    def attitude_frame(self) -> AttitudeFrame: ...
     @property
     def port_servicer_body(self) -> FloatArray: ...
     @property
@@ -224,10 +237,120 @@ def figure_relative_attitude(traj: Trajectory, d_servicer: FloatArray, d_target:
     return fig
 
 
+class PortFrameOffsets(NamedTuple):
+    """The approach seen in the target's port frame (axis ``a = d_T / |d_T|``, outward from
+    the target; target body axes): times (s); the docking-point error (servicer's minus
+    target's, the capture criterion's) along ``a`` (axial, positive outside the port) and
+    its norm across it (lateral), m; the docking velocity error (seen in LVLH, the capture
+    criterion's) resolved the same way, m/s; the servicer's centre, axial and lateral, m
+    (the corridor's cone has its apex at the target's centre)."""
+
+    t: FloatArray
+    axial_m: FloatArray
+    lateral_m: FloatArray
+    axial_rate_mps: FloatArray
+    lateral_rate_mps: FloatArray
+    centre_axial_m: FloatArray
+    centre_lateral_m: FloatArray
+
+
+def port_frame_offsets(traj: Trajectory, model: DockingModelLike) -> PortFrameOffsets:
+    """:class:`PortFrameOffsets` of ``traj``: the docking-point errors ``e_p = rho + C R_S
+    d_S - C R_T d_T`` and ``e_v`` (its rate seen in LVLH) of the capture criteria, resolved
+    in the target's body axes by ``(C R_T)^T`` and split along and across the port axis."""
+    t = np.asarray(traj.t, dtype=float)
+    args = (t, model.mean_motion, model.attitude_frame)
+    qS, wS = traj.xa_servicer[:, 3:], traj.xa_servicer[:, :3]
+    qT, wT = traj.xa_target[:, 3:], traj.xa_target[:, :3]
+    d_S = np.asarray(model.port_servicer_body, dtype=float)
+    d_T = np.asarray(model.port_target_body, dtype=float)
+    e_p = traj.x[:, :3] + point_lvlh(qS, d_S, *args) - point_lvlh(qT, d_T, *args)
+    e_v = (traj.x[:, 3:] + point_velocity_lvlh(qS, wS, d_S, *args)
+           - point_velocity_lvlh(qT, wT, d_T, *args))
+    CR = lvlh_from_reference(t, model.mean_motion, model.attitude_frame) @ \
+        Rotation.from_quat(qT).as_matrix()  # target body -> LVLH
+    a = d_T / np.linalg.norm(d_T)
+
+    def split(v_lvlh: FloatArray) -> tuple[FloatArray, FloatArray]:
+        v = np.einsum("kji,kj->ki", CR, v_lvlh)
+        along = v @ a
+        return along, np.linalg.norm(v - np.outer(along, a), axis=1)
+
+    axial, lateral = split(e_p)
+    axial_rate, lateral_rate = split(e_v)
+    c_axial, c_lateral = split(traj.x[:, :3])
+    return PortFrameOffsets(t, axial, lateral, axial_rate, lateral_rate, c_axial, c_lateral)
+
+
+def figure_port_frame_approach(
+    traj: Trajectory, model: DockingModelLike, *, t_contact_s: float,
+    position_tol_m: float, velocity_tol_mps: float,
+    corridor_half_angle_deg: float | None = None, window_s: float = 60.0,
+) -> Figure:
+    """The last ``window_s`` seconds before contact in the target's port frame
+    (:func:`port_frame_offsets`): the docking points' axial and lateral offsets (m,
+    logarithmic, with the capture position tolerance), their rates (m/s, with the velocity
+    tolerance), and the side view lateral against axial of the servicer's centre and
+    docking point, with the keep-out circle and, when the run flew one, the corridor's
+    cone."""
+    off = port_frame_offsets(traj, model)
+    keep = off.t >= t_contact_s - window_s
+    if int(keep.sum()) < 2:
+        keep = np.ones_like(off.t, dtype=bool)
+    tk = off.t[keep]
+    fig = Figure(figsize=(7.0, 9.0))
+    ax1, ax2, ax3 = fig.subplots(3, 1)
+    tiny = 1e-12
+    ax1.semilogy(tk, np.maximum(np.abs(off.axial_m[keep]), tiny), "-", color="k", lw=1.2,
+                 label=f"|axial| (end {off.axial_m[keep][-1]:+.3g} m)")
+    ax1.semilogy(tk, np.maximum(off.lateral_m[keep], tiny), "--", color="tab:blue", lw=1.2,
+                 label=f"lateral (end {off.lateral_m[keep][-1]:.3g} m)")
+    ax1.axhline(position_tol_m, color="k", ls=":", lw=1.0,
+                label=f"position tolerance {position_tol_m:g} m")
+    ax1.set_ylabel("docking-point offset [m]")
+    ax2.semilogy(tk, np.maximum(np.abs(off.axial_rate_mps[keep]), tiny), "-", color="k",
+                 lw=1.2, label=f"|axial| (end {off.axial_rate_mps[keep][-1]:+.3g} m/s)")
+    ax2.semilogy(tk, np.maximum(off.lateral_rate_mps[keep], tiny), "--", color="tab:blue",
+                 lw=1.2, label=f"lateral (end {off.lateral_rate_mps[keep][-1]:.3g} m/s)")
+    ax2.axhline(velocity_tol_mps, color="k", ls=":", lw=1.0,
+                label=f"velocity tolerance {velocity_tol_mps:g} m/s")
+    ax2.set_ylabel("docking velocity error [m/s]")
+    ax2.set_xlabel("time t [s]")
+    for ax in (ax1, ax2):
+        ax.axvline(t_contact_s, color="tab:blue", ls="--", lw=0.8)
+        ax.grid(alpha=0.3, which="both")
+        legend_above(ax, ncols=3)
+    ca, cl = off.centre_axial_m[keep], off.centre_lateral_m[keep]
+    port_axial = float(np.linalg.norm(model.port_target_body))
+    ax3.plot(ca, cl, "-", color="k", lw=1.2, label="servicer centre")
+    ax3.plot(port_axial + off.axial_m[keep], off.lateral_m[keep], "--", color="tab:blue",
+             lw=1.2, label="servicer docking point")
+    ax3.plot([port_axial], [0.0], "o", color="tab:red", ms=5, label="target port")
+    r = model.keepout_m
+    phi = np.linspace(0.0, np.pi, 181)
+    ax3.plot(r * np.cos(phi), r * np.sin(phi), "-", color="tab:red", lw=1.0,
+             label=f"keep-out r = {r:g} m")
+    top = float(max(np.max(cl), np.max(off.lateral_m[keep]), 0.1 * r)) * 1.3
+    right = float(max(np.max(ca), port_axial + np.max(off.axial_m[keep]), r)) * 1.1
+    if corridor_half_angle_deg is not None:
+        tan = float(np.tan(np.radians(corridor_half_angle_deg)))
+        ax3.plot([0.0, right], [0.0, right * tan], ":", color="tab:green", lw=1.2,
+                 label=f"corridor cone {corridor_half_angle_deg:g} deg")
+    ax3.set_xlim(min(0.0, float(np.min(ca))), right)
+    ax3.set_ylim(0.0, top)
+    ax3.set_xlabel("axial, along the target's port axis [m]")
+    ax3.set_ylabel("lateral [m]")
+    ax3.grid(alpha=0.3)
+    ax3.legend(loc="upper right", fontsize=7)
+    fixed_layout(fig)
+    return fig
+
+
 def add_geometry_views(b: ReportBuilder, traj: Trajectory, model: DockingModelLike, *,
                        t_dock_s: float, t_contact_s: float, first: int, prefix: str,
-                       source: str) -> None:
-    """The three pages of these views, numbered ``{prefix}.{first}`` on (one helper for
+                       source: str, position_tol_m: float, velocity_tol_mps: float,
+                       corridor_half_angle_deg: float | None = None) -> None:
+    """The four pages of these views, numbered ``{prefix}.{first}`` on (one helper for
     the plan and run reports)."""
     r = model.keepout_m
     b.figure_page(f"{prefix}.{first} Range and closing speed",
@@ -256,3 +379,21 @@ def add_geometry_views(b: ReportBuilder, traj: Trajectory, model: DockingModelLi
                   "mechanism must accept); the relative angular velocity R_T^T R_S w_S - w_T "
                   "in target body axes (deg/s; axis 1 dashed, 2 dash-dotted, 3 solid); both "
                   f"bodies' rates |w| (deg/s). From {source}.")
+    cone = ("the corridor's cone (green dotted, apex at the target's centre, the run's "
+            f"{corridor_half_angle_deg:g} deg half-angle)" if corridor_half_angle_deg
+            is not None else "no corridor (this job flew without one)")
+    b.figure_page(f"{prefix}.{first + 3} Approach in the target's port frame",
+                  figure_port_frame_approach(
+                      traj, model, t_contact_s=t_contact_s, position_tol_m=position_tol_m,
+                      velocity_tol_mps=velocity_tol_mps,
+                      corridor_half_angle_deg=corridor_half_angle_deg),
+                  "The last 60 s before contact (blue dashed) in the target's port frame (axis "
+                  "d_T / |d_T|, outward; target body axes). Top (logarithmic): the servicer's "
+                  "docking point minus the target's, e = (C R_T)^T (rho + C R_S d_S - C R_T d_T), "
+                  "along the port axis (axial, signed at the end: + outside the port) and "
+                  "across it (lateral), with the capture position tolerance (dotted, on "
+                  "|e|). Middle: the docking velocity error of the capture criterion (seen in "
+                  "LVLH) resolved the same way, with the velocity tolerance. Bottom: side "
+                  "view, lateral against axial, of the servicer's centre (black) and docking "
+                  "point (blue dashed) with the target's port "
+                  f"(red dot), the keep-out circle (red) and {cone}. From {source}.")
