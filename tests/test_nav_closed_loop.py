@@ -179,7 +179,9 @@ def test_the_filter_docks_with_the_prior_20_percent_off_at_the_truths_cost() -> 
     nav = s.navigation
     assert nav["mode"] == "filter" and nav["estimator"] == "hcw-kalman+target-mekf"
     assert 0.0 < float(nav["observation_s"]) < t_dock  # type: ignore[arg-type]
-    assert s.t_capture_s == pytest.approx(t_dock + float(nav["observation_s"]))  # type: ignore[arg-type]
+    observed = float(nav["observation_s"])  # type: ignore[arg-type]
+    # the approach keeps its duration: its docking time is the run's shifted by the hold
+    assert s.t_dock_s == pytest.approx(t_dock + observed) and s.t_capture_s == s.t_dock_s
     log = res.log
     err, sig = log["log_inertia_ratios_err_est"][-1], log["log_inertia_ratios_3sigma"][-1]
     assert np.all(np.abs(err) <= sig) and np.all(sig < 0.1)

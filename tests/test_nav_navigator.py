@@ -40,8 +40,9 @@ def test_navigator_on_the_truth_plant_of_the_default_scenario() -> None:
     force = np.array([0.0, 0.01, 0.0])
     for _ in range(60):
         est = nav.estimate(truth)
-        nav.command(force)
-        truth = plant.step(force, np.zeros(3), 2.0).truth
+        step = plant.step(force, np.zeros(3), 2.0)
+        nav.command(step.force_body_applied)  # held in body axes over the step
+        truth = step.truth
     est = nav.estimate(truth)
     body = sc.target.body
     assert body is not None

@@ -142,3 +142,47 @@ def test_measurement_covariance_against_sampling() -> None:
     off = W[~np.eye(3, dtype=bool)]
     assert np.all(np.abs(off) < 4.5 / np.sqrt(n)), W
     assert np.all(np.abs(e.mean(axis=1)) < 4.5 / np.sqrt(n))
+
+
+def test_body_held_force_predicted_as_the_plant_flies_it() -> None:
+    """A 5 N body force held over 2 s while the servicer spins at 5 deg/s about a principal
+    axis (no torque, so its body rate is constant): the filter's prediction with the turn
+    rate relative to LVLH (``C R w - omega_lvlh``) meets the truth plant, the LVLH-held
+    prediction misses by ``|W x f| T^2 / (2 M)`` of velocity (8.7e-3 m/s here; measured 8.6e-3).
+
+    Bound: the rule's and the constant-rate turn's errors -- the turn rate seen in LVLH
+    rotates at the orbit's n (1.1e-3 rad/s), a turn-angle error of n |W| T^2 / 2 on the
+    impulse |f| T / M (4e-7 m/s) -- plus the plant's integration and HCW terms (1e-9);
+    measured 4.6e-11 m/s, 9.6e-11 m."""
+    from mpc_docking.api import scenario_with
+    from mpc_docking.models.attitude import rotation_matrix
+    from mpc_docking.sim.plant import (
+        TruthPlant,
+        initial_truth_state,
+        plant_parameters_from_scenario,
+    )
+
+    w = np.array([0.0, 0.0, np.radians(5.0)])
+    sc = scenario_with("scenarios/tumbling_target.toml", dispersions=None,
+                       orbit={"gravity_gradient": False},
+                       servicer={"max_thrust_N": 10.0, "rate_body_radps": list(w)})
+    plant = TruthPlant(plant_parameters_from_scenario(sc), initial_truth_state(sc))
+    truth = plant.truth
+    C = np.asarray(truth.lvlh_from_eci)
+    R = C @ rotation_matrix(np.asarray(truth.x_att_servicer)[3:])
+    f_body = np.array([5.0, 0.0, 0.0])
+    step = plant.step(R @ f_body, np.zeros(3), 2.0)
+    assert not step.clipped
+    M, T = sc.servicer.mass_kg, 2.0
+    n = sc.orbit.mean_motion_radps
+    errors = {}
+    for label, turn in (("body", R @ w - np.asarray(truth.omega_lvlh)), ("lvlh", None)):
+        kf = RelativeTranslationFilter(n, M, 0.0)
+        kf.initialize(0.0, truth.relative, np.eye(6))
+        kf.predict(T, R @ f_body, turn_rate_lvlh_radps=turn)
+        errors[label] = np.abs(kf.x - step.truth.relative)
+    W = float(np.linalg.norm(w))
+    bound = n * W * T**2 / 2.0 * 5.0 * T / M + 1e-9
+    assert np.max(errors["body"][3:]) <= bound
+    assert np.max(errors["body"][:3]) <= bound * T
+    assert np.max(errors["lvlh"][3:]) >= 0.5 * W * 5.0 * T**2 / (2.0 * M)

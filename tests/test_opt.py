@@ -127,7 +127,14 @@ def test_planner_converges_on_the_paper_case_n50() -> None:
     # build once, update, solve: the same planner re-solved equals a freshly built one
     again = planner.plan_fixed_tf(420.0)
     assert again.cost == pytest.approx(plan.cost, rel=1e-9)
-    np.testing.assert_allclose(again.trajectory.v, traj.v, atol=1e-9)
+    # the controls to the SCP's resolution: the reused solver workspace rounds differently
+    # from a fresh one (1e-10 of the first merit), and the SCP stops where the predicted
+    # decrease is below tol_decrease = 1e-5 relative: measured 3.4e-9 N on forces of 0.04 N
+    # (a fresh planner reproduces the first plan bit for bit)
+    np.testing.assert_allclose(again.trajectory.v, traj.v, rtol=0.0,
+                               atol=1e-6 * float(np.max(np.abs(traj.v))))
+    fresh = Planner(sc, 50, "clarabel").plan_fixed_tf(420.0)
+    np.testing.assert_array_equal(fresh.trajectory.v, traj.v)
 
 
 def test_rotate_transpose_jacobian_matches_central_differences_batched() -> None:

@@ -5,12 +5,16 @@ frame (x radial, y along-track, z orbit normal), m and m/s (velocity seen in the
 frame), as :attr:`mpc_docking.sim.interface.PlantTruth.relative`.
 
 Model (Hill-Clohessy-Wiltshire, :mod:`mpc_docking.models.hcw`), a known thrust *force*
-``u`` (LVLH axes, N) on the servicer's mass ``M`` held over each step, and a white
+``u`` (LVLH axes at the step's start, N) on the servicer's mass ``M`` held over each step --
+in LVLH, or (given the servicer's turn rate relative to LVLH) in the servicer's body axes
+as its thrusters hold it (:func:`~mpc_docking.models.hcw.body_held_input`, the controller's
+own input model) -- and a white
 acceleration ``a_w`` of power spectral density ``q`` per LVLH axis (m^2/s^3: unmodelled
 accelerations -- the HCW linearization, thrust errors)::
 
     x_dot = A x + B u + G a_w,        G = [0; I_3],   E[a_w(t) a_w(s)^T] = q I_3 delta(t - s)
-    x_k+1 = Ad x_k + Bd u_k + w_k,    (Ad, Bd) = hcw_discrete(n, M, dt)  (exact ZOH)
+    x_k+1 = Ad x_k + Bd u_k + w_k,    (Ad, Bd) = hcw_discrete(n, M, dt)  (exact ZOH;
+                                      body-held: Bd along the turn exp([W] tau))
     Qd = int_0^dt expm(A s) G q G^T expm(A s)^T ds                       (Van Loan 1978)
 
 Measurement: the relative position in LVLH, ``z = [I_3 0] x + v``, ``v ~ N(0, R)`` (R 3x3,
@@ -30,8 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
+from scipy.spatial.transform import Rotation
 
-from mpc_docking.models.hcw import continuous_matrices, hcw_discrete
+from mpc_docking.models.hcw import (
+    HeldQuadrature,
+    body_held_input,
+    continuous_matrices,
+    hcw_discrete,
+    held_quadrature,
+)
 from mpc_docking.nav.quaternions import qmul, rotate
 
 FloatArray = NDArray[np.float64]
@@ -108,6 +119,7 @@ class RelativeTranslationFilter:
         self.nis: float | None = None
         """NIS of the last update (None before the first)."""
         self._cache: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        self._quadrature: dict[float, HeldQuadrature] = {}
 
     @property
     def initialized(self) -> bool:
@@ -133,8 +145,33 @@ class RelativeTranslationFilter:
             self._cache[key] = (Ad, Bd, Qd)
         return self._cache[key]
 
-    def predict(self, t: float, force_lvlh_N: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        """Propagate to ``t`` (s) with the force (LVLH, N) held since the current time."""
+    def input_matrix(self, dt: float, turn_rate_lvlh_radps: ArrayLike | None) -> FloatArray:
+        """``Bd`` (6, 3) of a force given in LVLH at the step's start: held in LVLH
+        (``turn_rate_lvlh_radps`` None or zero), or held in a body turning at that constant
+        rate relative to LVLH (rad/s, LVLH axes), the turn ``exp([W] tau)`` integrated by
+        :func:`~mpc_docking.models.hcw.body_held_input`'s Gauss-Legendre rule."""
+        Bd = self.matrices(dt)[1]
+        if turn_rate_lvlh_radps is None:
+            return Bd
+        W = np.asarray(turn_rate_lvlh_radps, dtype=float).reshape(3)
+        if not np.any(W):
+            return Bd
+        key = float(dt)
+        quad = self._quadrature.get(key)
+        if quad is None:
+            if len(self._quadrature) > 64:
+                self._quadrature.clear()
+            quad = self._quadrature[key] = held_quadrature(self.mean_motion_radps,
+                                                           self.mass_kg, [key])
+        turn = Rotation.from_rotvec(np.outer(quad.tau[0], W)).as_matrix()
+        out: FloatArray = body_held_input(Bd[None], turn[None], quad)[0]
+        return out
+
+    def predict(self, t: float, force_lvlh_N: ArrayLike = (0.0, 0.0, 0.0), *,
+                turn_rate_lvlh_radps: ArrayLike | None = None) -> None:
+        """Propagate to ``t`` (s) with the force (LVLH at the current time, N) held since
+        then: in LVLH, or in the servicer's body axes turning at ``turn_rate_lvlh_radps``
+        (:meth:`input_matrix`)."""
         dt = float(t) - self.t
         if not self.initialized:
             raise ValueError("the filter is not initialized")
@@ -142,7 +179,8 @@ class RelativeTranslationFilter:
             raise ValueError(f"cannot predict backwards ({dt!r} s)")
         if dt == 0.0:
             return
-        Ad, Bd, Qd = self.matrices(dt)
+        Ad, _, Qd = self.matrices(dt)
+        Bd = self.input_matrix(dt, turn_rate_lvlh_radps)
         self.x = Ad @ self.x + Bd @ np.asarray(force_lvlh_N, dtype=float)
         P = Ad @ self.P @ Ad.T + Qd
         self.P, self.t = 0.5 * (P + P.T), float(t)

@@ -11,14 +11,12 @@ besides its backend file: its name in :data:`SolverName`, a row of :data:`SOLVER
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Literal, get_args
 
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.util.lazy import installed
 
 SolverName = Literal["clarabel", "osqp", "piqp"]
 SOLVERS: tuple[SolverName, ...] = get_args(SolverName)
@@ -75,20 +73,9 @@ def require_solver(name: str) -> SolverName:
     The module is found, not imported (the command line answers before any solver loads);
     a broken installation fails when the solver is first used, as an error of the job."""
     solver = check_solver_name(name)
-    if not _installed(SOLVER_INFO[solver].module):
+    if not installed(SOLVER_INFO[solver].module):
         raise SolverUnavailableError(not_installed_message(solver))
     return solver
-
-
-def _installed(module: str) -> bool:
-    """Whether ``module`` can be found (``sys.modules[module] = None`` blocks it, as
-    Python's own import does)."""
-    if module in sys.modules:
-        return sys.modules[module] is not None
-    try:
-        return importlib.util.find_spec(module) is not None
-    except (ImportError, ValueError):
-        return False
 
 
 def installed_solvers() -> tuple[SolverName, ...]:

@@ -264,6 +264,15 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario
                           caption="Each run's largest capture error / tolerance against each "
                           "drawn parameter that varies (green: success, red crosses: not); "
                           "the dotted line is the tolerance.")
+        kf = views.keepout_figure(cols, summary)
+        if kf is not None:
+            b.figure_page("2.6 Keep-out margin against each drawn parameter", kf,
+                          caption="Each run's keep-out margin min |rho| - (r_S + r_T) over "
+                          "its flight (m, linear; green: success, red crosses: not) against "
+                          "each drawn parameter that varies; the dotted line is the sphere "
+                          "(a collision is a margin below the keep-out rule's -1e-6 m). A "
+                          "synchronized run ends at the contact geometry, so its minimum is "
+                          "at most that of the docked pose.")
         b.figure_page("3 Distributions", _distributions_figure(cols, summary),
                       caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
                       "and each run's solve-time p99.")

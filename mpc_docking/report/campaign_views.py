@@ -174,28 +174,46 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
 def parameters_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure | None:
     """Per drawn parameter: the run's largest error/tolerance against it (log), by
     outcome (the successful runs' margin, the failures' miss)."""
+    r = np.vstack(list(ratios(cols, summary).values()))
+    worst = np.maximum(np.nanmax(np.where(np.isfinite(r), r, np.nan), axis=0), FLOOR)
+    return _against_parameters(cols, summary, worst, "worst error / tol", 1.0, log=True)
+
+
+def keepout_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure | None:
+    """Per drawn parameter: the run's keep-out margin ``min |rho| - (r_S + r_T)`` (m,
+    linear: a collision is below zero, the keep-out rule's -1e-6 m) against it."""
+    if "min_separation_m" not in cols or "keepout_m" not in cols:
+        return None
+    margin = column(cols, "min_separation_m") - column(cols, "keepout_m")
+    return _against_parameters(cols, summary, margin, "keep-out margin [m]", 0.0, log=False)
+
+
+def _against_parameters(cols: dict[str, list[Any]], summary: dict[str, Any],
+                        values: FloatArray, ylabel: str, line: float, *,
+                        log: bool) -> Figure | None:
+    """``values`` (one per run) against each drawn parameter that varies, green for the
+    successes and red crosses for the others, with a dotted reference ``line``."""
     params = drawn_parameters(cols)
     if not params:
         return None
-    r = np.vstack(list(ratios(cols, summary).values()))
-    worst = np.maximum(np.nanmax(np.where(np.isfinite(r), r, np.nan), axis=0), FLOOR)
     ok = np.array([s == summary["success_status"] for s in cols["status"]])
     n = len(params)
     ncols = 3
     nrows = (n + ncols - 1) // ncols
     fig, ax = figure(nrows, ncols, 2.3)
     for a, (label, v) in zip(ax.ravel(), params.items(), strict=False):
-        a.scatter(v[ok], worst[ok], s=4, color="tab:green")
-        a.scatter(v[~ok], worst[~ok], s=8, color="tab:red", marker="x")
-        a.axhline(1.0, color="k", linestyle=":", linewidth=0.8)
-        a.set_yscale("log")
+        a.scatter(v[ok], values[ok], s=4, color="tab:green")
+        a.scatter(v[~ok], values[~ok], s=8, color="tab:red", marker="x")
+        a.axhline(line, color="k", linestyle=":", linewidth=0.8)
+        if log:
+            a.set_yscale("log")
         a.set_xlabel(label, fontsize=7)
         a.tick_params(labelsize=6)
         a.grid(True, alpha=0.3)
     for a in ax.ravel()[n:]:
         a.set_visible(False)
     for row in ax:
-        row[0].set_ylabel("worst error / tol", fontsize=7)
+        row[0].set_ylabel(ylabel, fontsize=7)
     return fig
 
 

@@ -7,8 +7,10 @@ Per call with a :class:`~mpc_docking.sim.interface.PlantTruth` at time ``t``:
    ``measurement_period_s``), the sensors are read from ``truth`` -- the navigator reads
    nothing else of it but ``lvlh_from_eci`` and ``omega_lvlh`` (the target's orbit, known
    from ephemerides);
-2. both filters are predicted to ``t`` (the translation with the force of the last
-   :meth:`FilterNavigator.command`, held since the previous call);
+2. both filters are predicted to ``t`` (the translation with the body force of the last
+   :meth:`FilterNavigator.command`, held in the servicer's body axes since the previous
+   call as the thrusters hold it: turned into LVLH by the star tracker's attitude and
+   turning at the gyro's rate, the navigator's own knowledge of the servicer);
 3. with a pose measurement (none during outages and dropouts), the relative position in
    LVLH (:func:`~mpc_docking.nav.translation.relative_position_measurement`, through the
    star tracker's servicer attitude) updates the translation filter and the target's
@@ -49,6 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import block_diag
 
 from mpc_docking.errors import MpcDockingError
+from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.nav.attitude import (
     TargetAttitudeFilter,
     log_ratio_prior,
@@ -182,6 +185,9 @@ class FilterNavigator:
                                              settings.ratio_psd_1ps, settings.max_step_s,
                                              settings.nutation_gate_sigma)
         self._force = np.zeros(3)
+        self._turn: FloatArray | None = None
+        self._frame: tuple[FloatArray, FloatArray] | None = None
+        """``(lvlh_from_eci, omega_lvlh)`` at the last estimate (the orbit's ephemeris)."""
         self._servicer: FloatArray | None = None
         self._last_pose = math.nan
         self._updates = 0
@@ -193,13 +199,25 @@ class FilterNavigator:
         """Whether the first pose measurement has been taken."""
         return self.translation.initialized
 
-    def command(self, force_lvlh_N: ArrayLike) -> None:
-        """The thrust force (LVLH, N) held from the last :meth:`estimate` call's time on,
-        the translation filter's known input (pass the applied force where it is known)."""
-        f = np.asarray(force_lvlh_N, dtype=float).reshape(3)
+    def command(self, force_body_N: ArrayLike) -> None:
+        """The thrust force in the servicer's body axes (N) held from the last
+        :meth:`estimate` call's time on, the translation filter's known input (pass the
+        applied force where it is known, as an accelerometer measures it).  It enters the
+        filter in LVLH through the last star-tracker attitude, and turning with the body
+        at the last gyro rate relative to LVLH (``C R(q) w - omega_lvlh``)."""
+        f = np.asarray(force_body_N, dtype=float).reshape(3)
         if not np.all(np.isfinite(f)):
             raise ValueError(f"force must be finite, got {f}")
-        self._force = f.copy()
+        if self._servicer is None or self._frame is None:
+            if np.any(f):
+                raise ValueError("a force before the first estimate: the navigator has no "
+                                 "servicer attitude to turn it into LVLH yet")
+            self._force, self._turn = np.zeros(3), None
+            return
+        C, omega_lvlh = self._frame
+        R = C @ rotation_matrix(self._servicer[3:])  # body -> LVLH
+        self._force = R @ f
+        self._turn = R @ self._servicer[:3] - omega_lvlh
 
     def estimate(self, truth: PlantTruth) -> NavigationEstimate:
         """The estimate at ``truth.t`` (module docstring); raises
@@ -213,8 +231,10 @@ class FilterNavigator:
             self._servicer = np.concatenate([readings.gyro_rate_body_radps,
                                              readings.star_tracker_quaternion])
         if self.initialized:
-            self.translation.predict(t, self._force)
+            self.translation.predict(t, self._force, turn_rate_lvlh_radps=self._turn)
             self.attitude.predict(t)
+        self._frame = (np.asarray(truth.lvlh_from_eci, dtype=float),
+                       np.asarray(truth.omega_lvlh, dtype=float))
         pose = readings.pose if readings is not None else None
         if pose is not None and readings is not None:
             s = self.settings

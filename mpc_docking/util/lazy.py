@@ -1,9 +1,12 @@
 """Names that a package exports but loads on first use (PEP 562): the package's import
-costs nothing, the first use of a name imports the module it lives in."""
+costs nothing, the first use of a name imports the module it lives in; and whether an
+optional module is installed, looked up without importing it."""
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -26,3 +29,15 @@ def lazy_names(package: str, where: Mapping[str, str], namespace: dict[str, Any]
         return sorted([*namespace, *where])
 
     return __getattr__, __dir__
+
+
+def installed(module: str) -> bool:
+    """Whether ``module`` can be imported, looked up without importing it (the optional
+    dependencies: solvers, CasADi, the replay's packages); ``sys.modules[module] = None``
+    blocks it, as Python's own import does."""
+    if module in sys.modules:
+        return sys.modules[module] is not None
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False

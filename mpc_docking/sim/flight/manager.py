@@ -135,7 +135,7 @@ def fly(scenario: Scenario, options: FlightOptions, *, controller: MpcController
         status, reason = "error", f"{type(exc).__name__}: {exc}"
     return assemble_result(scenario, fl, ctrl, plant, status, reason,
                            f.t_capture if f is not None else None, mode, solver,
-                           noise, t_dock, records,
+                           noise, f.t_dock if f is not None else t_dock, records,
                            f.record_step if f is not None else [], o.record_subproblems, wall0)
 
 

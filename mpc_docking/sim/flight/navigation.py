@@ -146,10 +146,11 @@ class FlightNavigation:
         """The estimated target inertia (ratios times the prior's J1), kg m^2, or None."""
         return None if self.last is None else np.array(self.last.target_inertia_kgm2)
 
-    def command(self, force_lvlh_N: ArrayLike) -> None:
-        """The force applied from now on (the translation filter's known input), LVLH, N."""
+    def command(self, force_body_N: ArrayLike) -> None:
+        """The force applied from now on, held in the servicer's body axes (the translation
+        filter's known input), N."""
         if self.filter is not None:
-            self.filter.command(force_lvlh_N)
+            self.filter.command(force_body_N)
 
     def estimate(self, truth: PlantTruth) -> Estimate:
         """The controller's estimate at ``truth.t`` (the filter's means in the model frame)."""

@@ -80,7 +80,8 @@ class Flight:
     """1-sigma navigation position (m) and velocity (m/s) errors of the necessary
     conditions (0 without navigation noise)."""
     t_dock: float
-    """The docking time scheduled at the start (a control instant), s."""
+    """The docking time scheduled at the start of the approach (a control instant; shifted
+    by an observation hold), s."""
     deadline: float
     """End of the current window's attempt: its docking time plus the timeout, s."""
     windows_left: int

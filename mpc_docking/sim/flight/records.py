@@ -44,8 +44,10 @@ class RunSummary:
     mode: str
     navigation_noise: bool
     t_dock_s: float
-    """The docking time scheduled at the start of the run, s (each later one is in a
-    ``reschedule`` event; ``t_capture_s`` is the instant of contact)."""
+    """The docking time scheduled at the start of the approach, s: the run's, or after an
+    observation hold (the approach keeps its duration) that one shifted by the hold; each
+    later one (a missed window) is in a ``reschedule`` event; ``t_capture_s`` is the instant
+    of contact."""
     t_capture_s: float | None
     docking_position_error_m: float
     docking_velocity_error_mps: float

@@ -201,11 +201,9 @@ class FlightState:
         res = self.plant.step(command, torque_body, self.Ts)
         Ts = self.Ts
         f, m = res.force_body_applied, res.torque_body_applied
-        # the translation filter's known input: the body force in LVLH at the middle of the
-        # step (the servicer turns by up to ~4 deg per step in a synchronized approach)
-        R1 = np.asarray(res.truth.lvlh_from_eci) @ rotation_matrix(
-            np.asarray(res.truth.x_att_servicer)[3:])
-        self.nav.command(0.5 * (R0 + R1) @ f)
+        # the translation filter's known input: the body force held over the step (the
+        # navigator turns it with its own servicer attitude and rate)
+        self.nav.command(f)
         self.dv += float(np.linalg.norm(f)) / p.mass_kg * Ts
         self.cost_v += float(f @ f) * Ts
         self.cost_m += float(m @ m) * Ts
