@@ -9,7 +9,8 @@ import pypdf
 import pytest
 
 from mpc_docking.jobs import regenerate
-from mpc_docking.report.builder import KeyResult, ReportBuilder, state_cell, status_state
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.tables import KeyResult, state_cell, status_state
 
 
 def test_every_committed_report_is_listed() -> None:

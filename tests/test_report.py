@@ -27,9 +27,9 @@ from matplotlib.transforms import Bbox
 from mpc_docking import report
 from mpc_docking.opt.scp import ScpSettings
 from mpc_docking.report import Cell, Column, Group, Provenance, ReportBuilder
-from mpc_docking.report import builder as builder_module
 from mpc_docking.report import plan as plan_module
-from mpc_docking.report.builder import PageText
+from mpc_docking.report import scaffold as scaffold_module
+from mpc_docking.report.style import PageText
 
 DATA = Path(__file__).parent / "data" / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
@@ -199,7 +199,7 @@ def test_pdf_format(built: tuple[ReportBuilder, bytes], reader: pypdf.PdfReader)
 @pytest.mark.slow
 def test_write_is_deterministic(result_dir: Path, built: tuple[ReportBuilder, bytes],
                                 monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
+    monkeypatch.setattr(scaffold_module, "collect_provenance", lambda: PROVENANCE)
     out = report.write_plan_report(result_dir)
     assert out == result_dir / "report.pdf"
     assert out.read_bytes() == built[1]  # a second, independent render: the same bytes

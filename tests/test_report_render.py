@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 from mpc_docking import report
 from mpc_docking.report import Provenance, ReportBuilder, ReportStyle, style_context
-from mpc_docking.report.builder import (
-    PARAMETER_COLUMNS,
+from mpc_docking.report.parameters import PARAMETER_COLUMNS
+from mpc_docking.report.style import (
     _core_width_pt,
     _width_pt,
     core_text,
@@ -113,7 +113,7 @@ def test_symlog_margin_ticks_keep_their_sign() -> None:
     import numpy as np
     from matplotlib.figure import Figure
 
-    from mpc_docking.report.builder import _plain_log_ticks, symlog_margin_axis
+    from mpc_docking.report.figures import plain_log_ticks, symlog_margin_axis
 
     fig = Figure()
     ax = fig.subplots()
@@ -123,7 +123,7 @@ def test_symlog_margin_ticks_keep_their_sign() -> None:
     assert linthresh == 1e-6  # |-2e-6| is not below the tolerance: the band is the tolerance
     assert symlog_margin_axis(ax, np.array([1.0, -4e-7]), 1e-6) == pytest.approx(2e-7)
     symlog_margin_axis(ax, margin, 1e-6)
-    _plain_log_ticks(fig)
+    plain_log_ticks(fig)
     fig.canvas.draw()
     formatter = ax.yaxis.get_major_formatter()
     ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]

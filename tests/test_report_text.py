@@ -6,8 +6,8 @@ import shlex
 
 import numpy as np
 
-from mpc_docking.report.builder import command_line
 from mpc_docking.report.plan_figures import tf_search_text
+from mpc_docking.report.scaffold import command_line
 
 
 def test_one_valley_is_not_an_oscillation_and_a_gap_is_not_global() -> None:
@@ -72,7 +72,7 @@ def test_decrease_tolerance_is_relative_to_the_reference_merit() -> None:
 def test_three_dof_scenario_rows_carry_no_six_dof_boilerplate() -> None:
     """Bevilacqua run pages carried "Michael et al.: 7 071 000", capture tolerances in deg
     and a thrust bound in N standing for an acceleration."""
-    from mpc_docking.report.builder import scenario_rows
+    from mpc_docking.report.parameters import scenario_rows
     from mpc_docking.scenario import load_scenario
 
     rows = [r for r in scenario_rows(load_scenario("scenarios/bevilacqua2008_case3.toml"))

@@ -22,8 +22,8 @@ from matplotlib.figure import Figure
 
 from mpc_docking import report
 from mpc_docking.report import Cell, Group, Provenance, ReportBuilder
-from mpc_docking.report import builder as builder_module
 from mpc_docking.report import run as run_module
+from mpc_docking.report import scaffold as scaffold_module
 from mpc_docking.scenario import load_scenario
 
 DATA = Path(__file__).parent / "data"
@@ -137,7 +137,7 @@ def test_key_figures_as_text(texts: list[str]) -> None:
 @pytest.mark.slow
 def test_no_temporary_paths(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A run directory under a temporary directory: its path appears on no page."""
-    monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
+    monkeypatch.setattr(scaffold_module, "collect_provenance", lambda: PROVENANCE)
     run_dir = _copy(RUN, tmp_path / "run")
     out = report.write_run_report(run_dir)
     text = " ".join(p.extract_text() for p in pypdf.PdfReader(out).pages)
@@ -195,7 +195,7 @@ def test_every_page_renders(built: tuple[ReportBuilder, bytes]) -> None:
 def test_deterministic_bytes(built: tuple[ReportBuilder, bytes], tmp_path: Path,
                              monkeypatch: pytest.MonkeyPatch) -> None:
     """A second, independent render of the same files gives the same bytes."""
-    monkeypatch.setattr(builder_module, "collect_provenance", lambda: PROVENANCE)
+    monkeypatch.setattr(scaffold_module, "collect_provenance", lambda: PROVENANCE)
     out = report.write_run_report(RUN, tmp_path / "report.pdf")
     assert out == tmp_path / "report.pdf"
     assert out.read_bytes() == built[1]

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mpc_docking.report.builder import collect_provenance
+from mpc_docking.report.scaffold import collect_provenance
 from mpc_docking.util.io import atomic_write_bytes
 
 __all__ = ["MANIFEST", "REPORTS", "ReportJob", "main", "recorded_settings", "regenerate"]

@@ -127,7 +127,7 @@ def fuel_optimum(scenario: Scenario, tf: float, n_intervals: int) -> RendezvousP
 
 def _provenance() -> dict[str, Any]:
     from mpc_docking._version import __version__
-    from mpc_docking.report.builder import collect_provenance
+    from mpc_docking.report.scaffold import collect_provenance
 
     return {"created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "package_version": __version__, "git_commit": collect_provenance().git_commit}

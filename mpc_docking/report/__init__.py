@@ -1,7 +1,12 @@
 """PDF reports a GNC engineer can hand to a colleague, rebuilt from a job's output files.
 
-* :mod:`~mpc_docking.report.builder`: style, text wrapping, tables, :class:`ReportBuilder`
-  (deterministic, atomic PDF), provenance and other helpers shared by every report;
+* :mod:`~mpc_docking.report.builder`: :class:`ReportBuilder`, the page machinery
+  (deterministic, atomic PDF; its file in :mod:`~mpc_docking.report.pdf`), with what every
+  report shares: the style and text wrapping (:mod:`~mpc_docking.report.style`), the table
+  vocabulary and key results (:mod:`~mpc_docking.report.tables`), parameter tables
+  (:mod:`~mpc_docking.report.parameters`), figure helpers
+  (:mod:`~mpc_docking.report.figures`), and the frame of the result reports -- provenance,
+  footer, scaffold, appendix pages, command line (:mod:`~mpc_docking.report.scaffold`);
 * :mod:`~mpc_docking.report.plan`: the plan report (:func:`plan_report`,
   :func:`write_plan_report`) of an ``mpc-docking plan`` directory;
 * :mod:`~mpc_docking.report.run`: the closed-loop run report (:func:`run_report`,
@@ -30,27 +35,14 @@ from pathlib import Path
 from typing import Any, Literal
 
 from mpc_docking.errors import ResultDirError, ScenarioError
-from mpc_docking.report.builder import (
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.parameters import (
     PARAMETER_COLUMNS,
-    STYLE,
-    Cell,
-    CellLike,
-    Column,
-    Group,
-    Provenance,
-    ReportBuilder,
-    ReportStyle,
-    RowLike,
-    check_cell,
-    collect_provenance,
     dataclass_rows,
     field_docs,
     format_value,
-    provenance_rows,
     settings_rows,
-    style_context,
     unit_of,
-    wrap_text,
 )
 from mpc_docking.report.plan import (
     PlanResult,
@@ -79,6 +71,9 @@ from mpc_docking.report.rendezvous import (
     write_rendezvous_run_report,
 )
 from mpc_docking.report.run import build_run_report, run_report, write_run_report
+from mpc_docking.report.scaffold import Provenance, collect_provenance, provenance_rows
+from mpc_docking.report.style import STYLE, ReportStyle, style_context, wrap_text
+from mpc_docking.report.tables import Cell, CellLike, Column, Group, RowLike, check_cell
 
 __all__ = [
     "PARAMETER_COLUMNS",

@@ -17,14 +17,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mpc_docking.report import campaign_views as views
-from mpc_docking.report.builder import (
-    Column,
-    KeyResult,
-    ReportBuilder,
-    provenance_rows,
-    report_footer,
-    style_context,
-)
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.scaffold import provenance_rows, report_footer
+from mpc_docking.report.style import style_context
+from mpc_docking.report.tables import Column, KeyResult
 
 if TYPE_CHECKING:
     import pyarrow as pa

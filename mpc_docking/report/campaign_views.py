@@ -220,7 +220,7 @@ def dispersion_rows(scenario: Scenario) -> list[list[str]]:
 
 def _first_sentence(name: str) -> str:
     """The field's documentation (its attribute docstring in scenario.py), first sentence."""
-    from mpc_docking.report.builder import field_docs
+    from mpc_docking.report.parameters import field_docs
     from mpc_docking.scenario import Dispersions
 
     doc = field_docs(Dispersions).get(name, "")

@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.report.builder import fixed_layout, legend_above
+from mpc_docking.report.figures import fixed_layout, legend_above
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = ["figure_navigation_errors"]

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.report.builder import KeyResult, State
+from mpc_docking.report.tables import KeyResult, State
 from mpc_docking.scenario import Capture
 
 __all__ = [

@@ -35,36 +35,20 @@ from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.models.frames import body_to_lvlh, point_lvlh
 from mpc_docking.opt.scp import ScpIteration, ScpSettings
 from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
-from mpc_docking.report.builder import (
-    PARAMETER_COLUMNS,
-    STYLE,
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.figures import (
     STYLE_NOTE,
-    Cell,
-    CellLike,
-    Column,
-    Group,
-    KeyResult,
-    Provenance,
-    ReportBuilder,
-    RowLike,
-    check_cell,
-    checks_page,
-    cli_override_rows,
-    cli_override_text,
-    dataclass_rows,
-    display_path,
-    format_value,
     legend_above,
     margin_linthresh,
-    provenance_or_default,
-    report_date,
-    report_scaffold,
-    require_file,
-    scenario_page,
-    settings_rows,
     symlog_margin_axis,
 )
 from mpc_docking.report.outcome import capture_criteria, criterion_rows, pct
+from mpc_docking.report.parameters import (
+    PARAMETER_COLUMNS,
+    dataclass_rows,
+    format_value,
+    settings_rows,
+)
 from mpc_docking.report.plan_figures import (
     COMPONENT_STYLES,
     figure_control_comparison,
@@ -75,6 +59,20 @@ from mpc_docking.report.plan_figures import (
     tf_search_text,
 )
 from mpc_docking.report.plan_scp import figure_scp_history
+from mpc_docking.report.scaffold import (
+    Provenance,
+    checks_page,
+    cli_override_rows,
+    cli_override_text,
+    display_path,
+    provenance_or_default,
+    report_date,
+    report_scaffold,
+    require_file,
+    scenario_page,
+)
+from mpc_docking.report.style import STYLE
+from mpc_docking.report.tables import Cell, CellLike, Column, Group, KeyResult, RowLike, check_cell
 from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Capture, Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
@@ -766,7 +764,7 @@ def plan_report(result_dir: Path, *, provenance: Provenance | None = None) -> by
     """The PDF report of a plan directory, as bytes (same files -> same bytes).
 
     Nothing is re-solved: see :func:`load_plan_result`.  ``provenance`` defaults to
-    :func:`~mpc_docking.report.builder.collect_provenance`.
+    :func:`~mpc_docking.report.scaffold.collect_provenance`.
     """
     return build_plan_report(load_plan_result(result_dir), provenance).render()
 

@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mpc_docking.opt.scp import ScpSettings
-from mpc_docking.report.builder import legend_above
+from mpc_docking.report.figures import legend_above
 
 FloatArray = NDArray[np.float64]
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.opt.solvers import SOLVERS, SolverName
-from mpc_docking.report.builder import report_date, require_file
+from mpc_docking.report.scaffold import report_date, require_file
 from mpc_docking.scenario import Scenario, load_scenario
 from mpc_docking.sim.flight.records import RunSummary
 from mpc_docking.util.io import read_run_log

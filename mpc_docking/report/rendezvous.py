@@ -35,33 +35,28 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from mpc_docking.opt.solvers import SolverSettings
-from mpc_docking.report.builder import (
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.figures import STYLE_NOTE, legend_above
+from mpc_docking.report.outcome import pct
+from mpc_docking.report.parameters import (
     PARAMETER_COLUMNS,
-    STYLE,
-    STYLE_NOTE,
-    Cell,
-    Column,
-    Group,
-    KeyResult,
-    Provenance,
-    ReportBuilder,
-    RowLike,
-    State,
-    check_cell,
-    checks_page,
     dataclass_rows,
-    display_path,
     format_value,
-    legend_above,
+    settings_rows,
+)
+from mpc_docking.report.plan_figures import COMPONENT_STYLES
+from mpc_docking.report.scaffold import (
+    Provenance,
+    checks_page,
+    display_path,
     provenance_or_default,
     report_date,
     report_scaffold,
     require_file,
     scenario_page,
-    settings_rows,
 )
-from mpc_docking.report.outcome import pct
-from mpc_docking.report.plan_figures import COMPONENT_STYLES
+from mpc_docking.report.style import STYLE
+from mpc_docking.report.tables import Cell, Column, Group, KeyResult, RowLike, State, check_cell
 from mpc_docking.scenario import Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
 

@@ -27,27 +27,12 @@ from numpy.typing import NDArray
 
 from mpc_docking.guidance.verify import Resimulation
 from mpc_docking.opt.solvers import SolverSettings, default_settings
-from mpc_docking.report.builder import (
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.figures import STYLE_NOTE, margin_linthresh
+from mpc_docking.report.parameters import (
     PARAMETER_COLUMNS,
-    STYLE,
-    STYLE_NOTE,
-    Cell,
-    Column,
-    Group,
-    Provenance,
-    ReportBuilder,
-    RowLike,
-    check_cell,
-    checks_page,
-    cli_override_rows,
-    cli_override_text,
     dataclass_rows,
-    display_path,
     format_value,
-    margin_linthresh,
-    provenance_or_default,
-    report_scaffold,
-    scenario_page,
     settings_rows,
 )
 from mpc_docking.report.plan import max_misalignment_deg
@@ -71,6 +56,18 @@ from mpc_docking.report.run_tables import (
     run_events,
     run_key_results,
 )
+from mpc_docking.report.scaffold import (
+    Provenance,
+    checks_page,
+    cli_override_rows,
+    cli_override_text,
+    display_path,
+    provenance_or_default,
+    report_scaffold,
+    scenario_page,
+)
+from mpc_docking.report.style import STYLE
+from mpc_docking.report.tables import Cell, Column, Group, RowLike, check_cell
 from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M
@@ -532,7 +529,7 @@ def run_report(summary: Mapping[str, Any], log: Mapping[str, NDArray[Any]],
     scenario : Scenario
         The scenario that was flown (dof 6).
     provenance : Provenance, optional
-        Defaults to :func:`~mpc_docking.report.builder.collect_provenance`.
+        Defaults to :func:`~mpc_docking.report.scaffold.collect_provenance`.
     """
     return build_run_report(run_record(summary, log, scenario), provenance).render()
 

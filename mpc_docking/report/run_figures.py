@@ -16,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.report.builder import fixed_layout, legend_above, symlog_margin_axis
+from mpc_docking.report.figures import fixed_layout, legend_above, symlog_margin_axis
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = [

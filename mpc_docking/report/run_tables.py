@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mpc_docking.report.builder import KeyResult, RowLike, State
 from mpc_docking.report.outcome import (
     Event,
     capture_criteria,
@@ -27,6 +26,7 @@ from mpc_docking.report.outcome import (
     saved_events,
 )
 from mpc_docking.report.records import RunRecord
+from mpc_docking.report.tables import KeyResult, RowLike, State
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M, MODEL_KEEPOUT_MARGIN_M
 
 __all__ = [
@@ -316,7 +316,7 @@ def cost_explanation(rec: RunRecord, *, short: bool = False) -> str:
 def budget_rows(rec: RunRecord, events: Sequence[Event]) -> list[RowLike]:
     """The delta-v budget and the constraint margins, as table rows
     ``[quantity, value, when / share, of the limit]``."""
-    from mpc_docking.report.builder import Group
+    from mpc_docking.report.tables import Group
 
     s, sc = rec.summary, rec.scenario
     t = rec.column("t")

@@ -19,7 +19,8 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.report.builder import ReportBuilder, fixed_layout, legend_above
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.figures import fixed_layout, legend_above
 
 FloatArray = NDArray[np.float64]
 

@@ -567,7 +567,8 @@ def _settings_rows(result: StudyResult) -> list[list[str]]:
 def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
     """The study's PDF: page 1 with the verdict per corpus, the settings, commit, machine
     and versions; a table per corpus; the closed loop per solver; profiles, ECDFs."""
-    from mpc_docking.report.builder import Column, KeyResult, ReportBuilder
+    from mpc_docking.report.builder import ReportBuilder
+    from mpc_docking.report.tables import Column, KeyResult
     from mpc_docking.sim.flight.records import success_status
 
     b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
