@@ -88,7 +88,7 @@ def test_three_dof_scenario_rows_carry_no_six_dof_boilerplate() -> None:
 
 
 def test_fuel_note_states_both_definitions_and_the_gap() -> None:
-    from mpc_docking.report.rendezvous import fuel_note
+    from mpc_docking.report.rendezvous_tables import fuel_note
 
     s = {"paper": {"optimal_delta_v_mps": 0.22}, "fuel_at_paper_tf": {"delta_v_mps": 0.13656}}
     note = fuel_note(s)

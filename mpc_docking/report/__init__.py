@@ -58,17 +58,19 @@ from mpc_docking.report.plan import (
 )
 from mpc_docking.report.records import RunRecord, load_run_record, run_record
 from mpc_docking.report.rendezvous import (
-    RendezvousRecord,
     build_rendezvous_plan_report,
     build_rendezvous_run_report,
-    load_rendezvous_record,
-    rendezvous_kind,
     rendezvous_plan_report,
-    rendezvous_record,
     rendezvous_run_report,
     write_rendezvous_plan_report,
     write_rendezvous_report,
     write_rendezvous_run_report,
+)
+from mpc_docking.report.rendezvous_records import (
+    RendezvousRecord,
+    load_rendezvous_record,
+    rendezvous_kind,
+    rendezvous_record,
 )
 from mpc_docking.report.run import build_run_report, run_report, write_run_report
 from mpc_docking.report.scaffold import Provenance, collect_provenance, provenance_rows
