@@ -25,7 +25,8 @@ from mpc_docking.models.frames import (
     point_lvlh,
     point_velocity_lvlh,
 )
-from mpc_docking.report.builder import ReportBuilder, fixed_layout, legend_above
+from mpc_docking.report.builder import ReportBuilder
+from mpc_docking.report.figures import fixed_layout, legend_above
 
 FloatArray = NDArray[np.float64]
 
