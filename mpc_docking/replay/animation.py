@@ -147,32 +147,23 @@ class _View:
             self.capture.set_visible(bool(snap.t_s[i] >= sc.t_capture_s - 1e-9))
 
 
-def replay_animation_figure(scene: ReplayScene, times: NDArray[np.float64],
-                            size_px: tuple[int, int] = SIZE_PX["mp4"]
-                            ) -> tuple[Any, Callable[[int], None]]:
-    """The figure of the video and the function that draws frame ``i`` of ``times``."""
-    from matplotlib.figure import Figure
-
-    from mpc_docking.replay.html import fmt_length, readout_text
-
-    dpi = 100
-    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
-    full = scene.logged()
-    snap = scene.sample(times)
+def _add_views(fig: Any, scene: ReplayScene, full: Snapshot, fs: float) -> list[_View]:
+    """The two 3-D views: the whole approach and the close-up at the target."""
     lo, hi = scene_bounds(scene, full)
     reach = max(scene.keepout_m, float(np.linalg.norm(scene.target.port_body_m))) \
         + 1.6 * PORT_ARROW_M
-    scale = size_px[0] / 1280
-    fs = max(6.0, 9.0 * scale)
-
     ax_main = fig.add_axes((0.0, 0.03, 0.47, 0.82), projection="3d")
     ax_zoom = fig.add_axes((0.455, 0.36, 0.30, 0.52), projection="3d")
-    views = [
+    return [
         _View(ax_main, scene, full, lo, hi, labels=True, zoom=1.0, fontsize=fs,
               title="whole approach, target LVLH frame (equal scales)"),
         _View(ax_zoom, scene, full, np.full(3, -reach), np.full(3, reach), labels=False,
               zoom=1.1, fontsize=fs, title=f"close-up {NDASH} target CoM at the centre"),
     ]
+
+
+def _add_legend(fig: Any, scene: ReplayScene, fs: float) -> None:
+    """The legend of the 3-D views, at the top left."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -191,6 +182,12 @@ def replay_animation_figure(scene: ReplayScene, times: NDArray[np.float64],
                               label=f"capture, t = {scene.t_capture_s:g} s"))
     fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.005, 0.86),
                fontsize=fs * 0.85, framealpha=0.85, ncols=1)
+
+
+def _add_series(fig: Any, scene: ReplayScene, full: Snapshot, fs: float) -> tuple[Any, Any]:
+    """The time series on the right, distances (log) above the closing speed, with the
+    keep-out and tolerance lines, the events and the capture; their two axes."""
+    from mpc_docking.replay.html import fmt_length
 
     ax_d = fig.add_axes((0.818, 0.55, 0.172, 0.36))
     ax_v = fig.add_axes((0.818, 0.10, 0.172, 0.36), sharex=ax_d)
@@ -226,11 +223,11 @@ def replay_animation_figure(scene: ReplayScene, times: NDArray[np.float64],
                   transform=ax_v.get_xaxis_transform(), ha="right", va="bottom",
                   fontsize=fs * 0.85, color="#7a5600")
     ax_d.tick_params(labelbottom=False)
-    cursors = [ax.axvline(t_all[0], color="#222222", lw=1.0) for ax in (ax_d, ax_v)]
-    dot_r, = ax_d.plot([], [], "o", color=SERVICER_COLOUR, ms=4)
-    dot_e, = ax_d.plot([], [], "o", color="#111111", ms=4)
-    dot_v, = ax_v.plot([], [], "o", color="#6a3d9a", ms=4)
+    return ax_d, ax_v
 
+
+def _add_texts(fig: Any, scene: ReplayScene, fs: float) -> Any:
+    """The title, the outcome's reason and the footnote; the (empty) readout text."""
     fig.text(0.01, 0.975, f"{scene.name}: closed-loop MPC docking ({scene.mode}), status "
              f"{scene.status}", fontsize=fs * 1.45, weight="bold", va="top")
     if scene.reason:
@@ -241,6 +238,31 @@ def replay_animation_figure(scene: ReplayScene, times: NDArray[np.float64],
     fig.text(0.01, 0.012, "Bodies: boxes shaped like the uniform box of each inertia, inside "
              "the safety sphere; port axis in the body's colour, clocking 'up' axis in green",
              fontsize=fs * 0.75, color="#555555")
+    return readout
+
+
+def replay_animation_figure(scene: ReplayScene, times: NDArray[np.float64],
+                            size_px: tuple[int, int] = SIZE_PX["mp4"]
+                            ) -> tuple[Any, Callable[[int], None]]:
+    """The figure of the video and the function that draws frame ``i`` of ``times``."""
+    from matplotlib.figure import Figure
+
+    from mpc_docking.replay.html import readout_text
+
+    dpi = 100
+    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    full = scene.logged()
+    snap = scene.sample(times)
+    scale = size_px[0] / 1280
+    fs = max(6.0, 9.0 * scale)
+    views = _add_views(fig, scene, full, fs)
+    _add_legend(fig, scene, fs)
+    ax_d, ax_v = _add_series(fig, scene, full, fs)
+    cursors = [ax.axvline(full.t_s[0], color="#222222", lw=1.0) for ax in (ax_d, ax_v)]
+    dot_r, = ax_d.plot([], [], "o", color=SERVICER_COLOUR, ms=4)
+    dot_e, = ax_d.plot([], [], "o", color="#111111", ms=4)
+    dot_v, = ax_v.plot([], [], "o", color="#6a3d9a", ms=4)
+    readout = _add_texts(fig, scene, fs)
 
     def draw(i: int) -> None:
         for view in views:

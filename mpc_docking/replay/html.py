@@ -32,6 +32,7 @@ from mpc_docking.replay.scene import (
     PORT_ARROW_M,
     RHO,
     UP_ARROW_M,
+    ReplayEvent,
     ReplayScene,
     Snapshot,
     scene_bounds,
@@ -191,30 +192,29 @@ def _scene_axes(lo: NDArray[Any], hi: NDArray[Any]) -> dict[str, Any]:
     return out
 
 
-def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
-    """The replay as a :class:`plotly.graph_objects.Figure` with its frames, slider and
-    play / pause (module docstring).  Traces 0-5 are static (keep-out sphere, paths, events,
-    capture point, the time series), the animated ones follow, in the order each frame
-    updates them."""
-    import plotly.graph_objects as go
-
-    full = scene.logged()
-    idx = scene.frame_indices(max_frames)
-    snap = scene.sample(scene.t_s[idx])
-    lo, hi = scene_bounds(scene, full)
-    t_all = full.t_s
-    cap_i = scene.capture_index()
-    tport = full.body_point(scene.target.port_body_m, "target")
-
-    dist = np.concatenate([full.range_m, full.docking_error_m, [scene.keepout_m,
-                                                               scene.position_tol_m]])
+def _y_ranges(full: Snapshot, keepout_m: float, position_tol_m: float
+              ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The y ranges of the distance plot (log, m) and of the closing-speed plot (mm/s)."""
+    dist = np.concatenate([full.range_m, full.docking_error_m, [keepout_m, position_tol_m]])
     dist = dist[np.isfinite(dist) & (dist > 0)]
     y1 = (float(np.min(dist)) / 2.0, float(np.max(dist)) * 2.0) if dist.size else (1e-3, 10.0)
     speed = 1e3 * full.closing_speed_mps
     s_lo, s_hi = float(np.min(speed, initial=0.0)), float(np.max(speed, initial=0.0))
     pad = 0.08 * max(s_hi - s_lo, 1e-3)
-    y2 = (s_lo - pad, s_hi + pad)
+    return y1, (s_lo - pad, s_hi + pad)
 
+
+def _shown_events(scene: ReplayScene) -> list[ReplayEvent]:
+    """The events marked on the replay: all but the capture, at a finite time."""
+    return [e for e in scene.events if e.kind != "capture" and math.isfinite(e.t_s)]
+
+
+def _scene_static_traces(scene: ReplayScene, full: Snapshot, tport: NDArray[Any],
+                         events: list[ReplayEvent]) -> list[dict[str, Any]]:
+    """The static traces of the 3-D scene: keep-out sphere, the servicer's CoM path, the
+    target port's path, the events and the capture point."""
+    t_all = full.t_s
+    cap_i = scene.capture_index()
     static: list[dict[str, Any]] = []
     sx, sy, sz = _sphere(scene.keepout_m)
     static.append({"type": "surface", "x": sx, "y": sy, "z": sz, "opacity": 0.16,
@@ -233,7 +233,6 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
                    "customdata": _f32(t_all),
                    "hovertemplate": "target docking point<br>t = %{customdata:.1f} s"
                                     "<extra></extra>"})
-    events = [e for e in scene.events if e.kind != "capture" and math.isfinite(e.t_s)]
     ev = scene.sample(np.array([e.t_s for e in events])) if events else None
     static.append({"type": "scatter3d", "mode": "markers",
                    "x": [] if ev is None else _f32(ev.rho_m[:, 0]),
@@ -256,7 +255,14 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
                    "name": f"capture point (t = {scene.t_capture_s:g} s)"
                    if scene.t_capture_s is not None else "capture point",
                    "showlegend": cap_i is not None, "hoverinfo": "text"})
-    static += [
+    return static
+
+
+def _series_traces(full: Snapshot) -> list[dict[str, Any]]:
+    """The static time series: range and docking-point error (log), closing speed."""
+    t_all = full.t_s
+    speed = 1e3 * full.closing_speed_mps
+    return [
         {"type": "scatter", "mode": "lines", "x": _f32(t_all), "y": _f32(full.range_m),
          "line": {"color": SERVICER_COLOUR, "width": 2}, "name": f"range |{RHO}| (CoM{NDASH}CoM)",
          "xaxis": "x", "yaxis": "y", "legend": "legend2",
@@ -271,31 +277,36 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
          "xaxis": "x2", "yaxis": "y2", "legend": "legend2",
          "hovertemplate": "t = %{x:.1f} s<br>%{y:.3g} mm/s<extra></extra>"},
     ]
-    n_static = len(static)
-    frames_data = [_animated(scene, snap, i, y1, y2) for i in range(len(snap))]
-    animated_ids = list(range(n_static, n_static + len(frames_data[0])))
 
-    annotations_static: list[dict[str, Any]] = [
-        {"text": ("Target LVLH frame centred on the target CoM: x radial, y along-track, "
-                  "z orbit normal; equal scales.  Truth at the end of each control period "
-                  f"(Ts = {scene.control_period_s:g} s).<br>Bodies: boxes with the "
-                  "proportions of the uniform box of each inertia, inside the body's safety "
-                  "sphere.  Port frame at the docking point: port axis (body colour), up = "
-                  "the body axis most perpendicular to it (green); drag to rotate, scroll "
-                  "to zoom, hover the paths and events."),
-         "xref": "paper", "yref": "paper", "x": 0.0, "y": -0.12, "showarrow": False,
-         "xanchor": "left", "yanchor": "top", "align": "left",
-         "font": {"size": 11, "color": "#555555"}},
-    ]
 
-    def readout(i: int) -> dict[str, Any]:
-        return {"text": readout_text(scene, snap, i), "xref": "paper", "yref": "paper",
-                "x": 0.0, "y": 0.99, "xanchor": "left", "yanchor": "top", "align": "left",
-                "showarrow": False, "bgcolor": "rgba(255,255,255,0.88)",
-                "bordercolor": "#888888", "borderwidth": 1, "borderpad": 6,
-                "font": {"family": "DejaVu Sans Mono, Menlo, Consolas, monospace",
-                         "size": 12, "color": "#111111"}}
+def _caption(scene: ReplayScene) -> dict[str, Any]:
+    """The caption under the scene (frame, bodies, how to use the view)."""
+    return {"text": ("Target LVLH frame centred on the target CoM: x radial, y along-track, "
+                     "z orbit normal; equal scales.  Truth at the end of each control period "
+                     f"(Ts = {scene.control_period_s:g} s).<br>Bodies: boxes with the "
+                     "proportions of the uniform box of each inertia, inside the body's safety "
+                     "sphere.  Port frame at the docking point: port axis (body colour), up = "
+                     "the body axis most perpendicular to it (green); drag to rotate, scroll "
+                     "to zoom, hover the paths and events."),
+            "xref": "paper", "yref": "paper", "x": 0.0, "y": -0.12, "showarrow": False,
+            "xanchor": "left", "yanchor": "top", "align": "left",
+            "font": {"size": 11, "color": "#555555"}}
 
+
+def _readout(scene: ReplayScene, snap: Snapshot, i: int) -> dict[str, Any]:
+    """The readout annotation of frame ``i`` (:func:`readout_text`)."""
+    return {"text": readout_text(scene, snap, i), "xref": "paper", "yref": "paper",
+            "x": 0.0, "y": 0.99, "xanchor": "left", "yanchor": "top", "align": "left",
+            "showarrow": False, "bgcolor": "rgba(255,255,255,0.88)",
+            "bordercolor": "#888888", "borderwidth": 1, "borderpad": 6,
+            "font": {"family": "DejaVu Sans Mono, Menlo, Consolas, monospace",
+                     "size": 12, "color": "#111111"}}
+
+
+def _time_marks(scene: ReplayScene, t_all: NDArray[Any], events: list[ReplayEvent]
+                ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The shapes and labels of the time series: keep-out radius and position tolerance
+    lines, the capture and the events."""
     shapes: list[dict[str, Any]] = [
         {"type": "line", "xref": "x", "yref": "y", "x0": 0, "x1": 1, "y0": scene.keepout_m,
          "y1": scene.keepout_m, "xsizemode": "scaled", "line": {"color": "#8a9199",
@@ -329,17 +340,12 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
                        "x1": e.t_s, "y0": 0, "y1": 1,
                        "line": {"color": EVENT_STYLE.get(e.kind, ("", "#999999"))[1],
                                 "width": 1, "dash": "dot"}})
-    annotations_static += y_labels
+    return shapes, y_labels
 
-    names = [f"k{int(k)}" for k in idx]
-    frames = [go.Frame(name=names[i], data=frames_data[i], traces=animated_ids,
-                       layout={"annotations": [readout(i), *annotations_static]})
-              for i in range(len(snap))]
 
-    duration_ms = max(30, min(120, int(15000 / max(len(frames), 1))))
-    cap_name = names[int(np.argmin(np.abs(snap.t_s - scene.t_capture_s)))] \
-        if scene.t_capture_s is not None else names[-1]
-    slider = {
+def _slider(snap: Snapshot, names: list[str]) -> dict[str, Any]:
+    """The time slider: one step per frame."""
+    return {
         "active": 0, "x": 0.2, "len": 0.42, "y": 0.02, "yanchor": "top", "pad": {"t": 8},
         "currentvalue": {"prefix": "t = ", "suffix": " s", "visible": True,
                          "xanchor": "left", "font": {"size": 13, "color": "#111111"}},
@@ -348,11 +354,19 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
                    "args": [[names[i]], {"mode": "immediate", "transition": {"duration": 0},
                                          "frame": {"duration": 0, "redraw": True}}]}
                   for i in range(len(snap))]}
-    whole = _scene_axes(lo, hi)
+
+
+def _close_up_axes(scene: ReplayScene) -> dict[str, Any]:
+    """The scene axes of the close-up at the target."""
     reach = max(scene.keepout_m, float(np.linalg.norm(scene.target.port_body_m))) \
         + 2.0 * PORT_ARROW_M
-    close = _scene_axes(np.full(3, -reach), np.full(3, reach))
-    buttons = [
+    return _scene_axes(np.full(3, -reach), np.full(3, reach))
+
+
+def _buttons(whole: dict[str, Any], close: dict[str, Any], duration_ms: int, cap_name: str
+             ) -> list[dict[str, Any]]:
+    """The two button bars: play / pause / capture, and whole approach / close-up."""
+    return [
         {"type": "buttons", "direction": "left", "x": 0.0, "y": 0.02, "xanchor": "left",
          "yanchor": "top", "pad": {"t": 30, "r": 4}, "showactive": False,
          "buttons": [
@@ -378,10 +392,16 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
                         "scene.camera.eye": {"x": 1.35, "y": -1.55, "z": 0.8}}]},
          ]},
     ]
+
+
+def _layout(scene: ReplayScene, whole: dict[str, Any], y1: tuple[float, float],
+            y2: tuple[float, float]) -> dict[str, Any]:
+    """The layout's title, scene and axes, legends (without shapes, annotations, slider
+    and buttons: :func:`replay_figure` adds them)."""
     title = (f"<b>{scene.name}</b>: closed-loop MPC docking replay ({scene.mode}), status "
              f"<b>{scene.status}</b>" + (f"<br><sup>{scene.reason}</sup>" if scene.reason
                                          else ""))
-    layout = {
+    return {
         "title": {"text": title, "x": 0.01, "xanchor": "left", "font": {"size": 17}},
         "template": "plotly_white",
         "margin": {"l": 10, "r": 20, "t": 70, "b": 110},
@@ -402,10 +422,44 @@ def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
         "legend2": {"x": 0.705, "y": 0.61, "xanchor": "left", "yanchor": "bottom",
                     "bgcolor": "rgba(255,255,255,0.85)", "font": {"size": 11},
                     "bordercolor": "#cccccc", "borderwidth": 1},
+    }
+
+
+def replay_figure(scene: ReplayScene, *, max_frames: int = MAX_FRAMES) -> Any:
+    """The replay as a :class:`plotly.graph_objects.Figure` with its frames, slider and
+    play / pause (module docstring).  Traces 0-5 are static (keep-out sphere, paths, events,
+    capture point, the time series), the animated ones follow, in the order each frame
+    updates them."""
+    import plotly.graph_objects as go
+
+    full = scene.logged()
+    idx = scene.frame_indices(max_frames)
+    snap = scene.sample(scene.t_s[idx])
+    lo, hi = scene_bounds(scene, full)
+    tport = full.body_point(scene.target.port_body_m, "target")
+    y1, y2 = _y_ranges(full, scene.keepout_m, scene.position_tol_m)
+    events = _shown_events(scene)
+    static = [*_scene_static_traces(scene, full, tport, events), *_series_traces(full)]
+    n_static = len(static)
+    frames_data = [_animated(scene, snap, i, y1, y2) for i in range(len(snap))]
+    animated_ids = list(range(n_static, n_static + len(frames_data[0])))
+    shapes, y_labels = _time_marks(scene, full.t_s, events)
+    annotations_static = [_caption(scene), *y_labels]
+
+    names = [f"k{int(k)}" for k in idx]
+    frames = [go.Frame(name=names[i], data=frames_data[i], traces=animated_ids,
+                       layout={"annotations": [_readout(scene, snap, i), *annotations_static]})
+              for i in range(len(snap))]
+    duration_ms = max(30, min(120, int(15000 / max(len(frames), 1))))
+    cap_name = names[int(np.argmin(np.abs(snap.t_s - scene.t_capture_s)))] \
+        if scene.t_capture_s is not None else names[-1]
+    whole = _scene_axes(lo, hi)
+    layout = {
+        **_layout(scene, whole, y1, y2),
         "shapes": shapes,
-        "annotations": [readout(0), *annotations_static],
-        "sliders": [slider],
-        "updatemenus": buttons,
+        "annotations": [_readout(scene, snap, 0), *annotations_static],
+        "sliders": [_slider(snap, names)],
+        "updatemenus": _buttons(whole, _close_up_axes(scene), duration_ms, cap_name),
         "uirevision": "replay",
     }
     return go.Figure(data=[*static, *frames_data[0]], layout=layout, frames=frames)
