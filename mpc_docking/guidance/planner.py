@@ -294,95 +294,127 @@ class Planner:
         t0 = time.perf_counter()
         searcher = coarse or self.coarse or self
         samples = samples or tf_sweep_samples(self.model, tf_min, tf_max)
-        grid = np.linspace(tf_max, tf_min, samples)
-        plans: dict[float, Plan] = {}
+        state = _TfSearchState(searcher, np.linspace(tf_max, tf_min, samples), progress)
+        state.sweep()
+        state.refine(xatol)
+        best = state.best_converged(state.accurate)
+        if searcher is not self:
+            best = self.plan_fixed_tf(
+                best.tf_s, resample(best.trajectory, self.n_intervals)
+            )
+        return best, state.samples_found(time.perf_counter() - t0)
 
-        def best_cost() -> float:
-            return min((p.cost for p in plans.values() if p.scp.converged), default=np.inf)
 
-        def hopeless(iteration: int, accepted: ScpIteration) -> bool:
-            return (iteration >= SWEEP_ABANDON_AFTER
-                    and accepted.merit > SWEEP_ABANDON_FACTOR * bound)
+def _abandon_above(bound: float) -> AbandonHook:
+    """The sweep's screening rule: abandon a point whose merit after
+    :data:`SWEEP_ABANDON_AFTER` iterations exceeds :data:`SWEEP_ABANDON_FACTOR` ``* bound``."""
+    def hopeless(iteration: int, accepted: ScpIteration) -> bool:
+        return (iteration >= SWEEP_ABANDON_AFTER
+                and accepted.merit > SWEEP_ABANDON_FACTOR * bound)
+    return hopeless
 
+
+@dataclass
+class _TfSearchState:
+    """One run of :meth:`Planner.search_tf` on ``searcher``'s grid: every plan found, by
+    final time, and which of them were solved to the full tolerances."""
+
+    searcher: Planner
+    grid: FloatArray
+    """The sweep's final times, from tf_max down to tf_min, s."""
+    progress: Callable[[ProgressEvent], None] | None
+    plans: dict[float, Plan] = field(default_factory=dict)
+    accurate: set[float] = field(default_factory=set)
+    """Final times solved to the full tolerances (refinement, re-solved bounds)."""
+
+    def best_cost(self) -> float:
+        """The lowest converged cost so far (inf when none)."""
+        return min((p.cost for p in self.plans.values() if p.scp.converged), default=np.inf)
+
+    def best_converged(self, pool: set[float] | None = None) -> Plan:
+        """The converged plan of least cost (among the final times of ``pool``, if given)."""
+        ok = [p for tf, p in self.plans.items()
+              if p.scp.converged and (pool is None or tf in pool)]
+        if not ok:
+            raise PlanningError("no final time in the sweep gave a converged plan")
+        return min(ok, key=lambda p: p.cost)
+
+    def sweep(self) -> None:
+        """The coarse sweep at the screening tolerances, each point from its own guess;
+        then the capped points worth it solved on to convergence."""
+        searcher, grid, samples = self.searcher, self.grid, len(self.grid)
         screening = replace(searcher.scp, max_iterations=SWEEP_ITERATIONS,
                             tol_decrease=SWEEP_TOL_DECREASE, tol_violation=SWEEP_TOL_VIOLATION)
         for tf in grid:
-            bound = best_cost()
-            p = searcher._try_plan(float(tf), None, screening, hopeless)
+            p = searcher._try_plan(float(tf), None, screening, _abandon_above(self.best_cost()))
             if p is not None:
-                plans[float(tf)] = p
-            if progress is not None:
-                progress(ProgressEvent("tf_search", int(np.flatnonzero(grid == tf)[0]) + 1,
-                                       samples, float(tf), 0, "sweep"))
-        bound = (1.0 + SWEEP_RESUME_RTOL) * best_cost()
-        for tf, p in list(plans.items()):
+                self.plans[float(tf)] = p
+            if self.progress is not None:
+                self.progress(ProgressEvent("tf_search", int(np.flatnonzero(grid == tf)[0]) + 1,
+                                            samples, float(tf), 0, "sweep"))
+        bound = (1.0 + SWEEP_RESUME_RTOL) * self.best_cost()
+        for tf, p in list(self.plans.items()):
             if (not p.scp.converged and p.scp.max_violation <= SWEEP_RESUME_VIOLATION
                     and p.cost <= bound):
                 resumed = searcher._try_plan(tf, p.trajectory, replace(
                     screening, max_iterations=searcher.scp.max_iterations))
                 if resumed is not None:
-                    plans[tf] = resumed
+                    self.plans[tf] = resumed
 
-        accurate: set[float] = set()
-        """Final times solved to the full tolerances (refinement, re-solved bounds)."""
+    def solve_accurately(self, tf: float) -> None:
+        """Solve ``tf`` to the full tolerances (from its screening plan, if any)."""
+        near = self.plans.get(tf)
+        p = self.searcher._try_plan(tf, near.trajectory if near is not None else None)
+        if p is not None and p.scp.converged:
+            self.plans[tf] = p
+            self.accurate.add(tf)
 
-        def best_converged(pool: set[float] | None = None) -> Plan:
-            ok = [p for tf, p in plans.items()
-                  if p.scp.converged and (pool is None or tf in pool)]
-            if not ok:
-                raise PlanningError("no final time in the sweep gave a converged plan")
-            return min(ok, key=lambda p: p.cost)
+    def objective(self, tf: float) -> float:
+        """The refinement's objective: the cost of ``tf`` solved to the full tolerances,
+        warm-started from the nearest plan when close and converged
+        (:data:`UNCONVERGED_COST` when it does not converge)."""
+        samples = len(self.grid)
+        near = min(self.plans.values(), key=lambda p: abs(p.tf_s - tf))
+        warm = abs(near.tf_s - tf) <= WARM_START_DTF and near.scp.converged
+        p = self.searcher._try_plan(tf, near.trajectory if warm else None)
+        if self.progress is not None:
+            self.progress(ProgressEvent("tf_search", samples, samples, tf, 0, "refine"))
+        if p is None or not p.scp.converged:
+            return UNCONVERGED_COST
+        self.plans[tf] = p
+        self.accurate.add(tf)
+        return p.cost
 
-        def solve_accurately(tf: float) -> None:
-            """Solve ``tf`` to the full tolerances (from its screening plan, if any)."""
-            near = plans.get(tf)
-            p = searcher._try_plan(tf, near.trajectory if near is not None else None)
-            if p is not None and p.scp.converged:
-                plans[tf] = p
-                accurate.add(tf)
-
-        best = best_converged()
+    def refine(self, xatol: float) -> None:
+        """Bounded Brent refinement between the best sweep point's neighbours, then the
+        bracket's ends that are bounds of the search interval solved fully."""
+        grid, samples = self.grid, len(self.grid)
+        best = self.best_converged()
         i = int(np.argmin(np.abs(grid - best.tf_s)))
         lo, hi = float(grid[min(i + 1, samples - 1)]), float(grid[max(i - 1, 0)])
-
-        def objective(tf: float) -> float:
-            near = min(plans.values(), key=lambda p: abs(p.tf_s - tf))
-            warm = abs(near.tf_s - tf) <= WARM_START_DTF and near.scp.converged
-            p = searcher._try_plan(tf, near.trajectory if warm else None)
-            if progress is not None:
-                progress(ProgressEvent("tf_search", samples, samples, tf, 0, "refine"))
-            if p is None or not p.scp.converged:
-                return UNCONVERGED_COST
-            plans[tf] = p
-            accurate.add(tf)
-            return p.cost
-
         if hi > lo:
-            minimize_scalar(objective, bounds=(lo, hi), method="bounded",
+            minimize_scalar(self.objective, bounds=(lo, hi), method="bounded",
                             options={"xatol": xatol})
         # the bounded refinement never evaluates its bracket's ends: an end that is a bound
         # of the search interval (where the optimum may lie) is known only at the screening
         # tolerances (a less converged plan, whose cost is higher) and is solved to the full
         # ones before it is compared with the refinement's points
         for edge in sorted({lo, hi} & {float(grid[0]), float(grid[-1])}):
-            if edge not in accurate and edge in plans and plans[edge].scp.converged:
-                solve_accurately(edge)
-        if not accurate:  # the refinement failed: the best screening plan, solved fully
-            solve_accurately(best_converged().tf_s)
-        best = best_converged(accurate)
-        tfs = np.array(sorted(plans))
-        if searcher is not self:
-            best = self.plan_fixed_tf(
-                best.tf_s, resample(best.trajectory, self.n_intervals)
-            )
-        search = TfSearch(
+            if edge not in self.accurate and edge in self.plans and self.plans[edge].scp.converged:
+                self.solve_accurately(edge)
+        if not self.accurate:  # the refinement failed: the best screening plan, solved fully
+            self.solve_accurately(self.best_converged().tf_s)
+
+    def samples_found(self, wall_time_s: float) -> TfSearch:
+        """The J*(tf) samples of every plan found, by increasing tf."""
+        tfs = np.array(sorted(self.plans))
+        return TfSearch(
             tf_s=tfs,
-            cost=np.array([plans[tf].cost for tf in tfs]),
-            converged=np.array([plans[tf].scp.converged for tf in tfs]),
-            wall_time_s=time.perf_counter() - t0,
-            n_intervals=searcher.n_intervals,
+            cost=np.array([self.plans[tf].cost for tf in tfs]),
+            converged=np.array([self.plans[tf].scp.converged for tf in tfs]),
+            wall_time_s=wall_time_s,
+            n_intervals=self.searcher.n_intervals,
         )
-        return best, search
 
 
 def tf_sweep_samples(model: DockingModel, tf_min: float, tf_max: float) -> int:
