@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mpc_docking.opt.backends.base import BackendResult, tags_of
 from mpc_docking.opt.blocks import ConicProblem
@@ -129,32 +130,59 @@ def _fail(prob: ConicProblem, row: int, why: str) -> SubproblemError:
                            "stage-wise form of an optimal-control QP (use clarabel or piqp)")
 
 
-def structure(prob: ConicProblem) -> Structure:
-    """The stage-wise form of ``prob``'s pattern (module docstring), or
-    :class:`SubproblemError` when it has none."""
-    pat, n, m = prob.pattern, prob.n, prob.n_rows
+@dataclass(frozen=True)
+class _RowIndex:
+    """``prob``'s pattern indexed by row, and its columns' nodes (the stage-wise analysis's
+    common inputs)."""
+
+    N: int
+    node: IntArray
+    """Node of every state column, -1 for the others."""
+    is_state: NDArray[np.bool_]
+    eq: NDArray[np.bool_]
+    """Equality rows."""
+    order: IntArray
+    """Entries by row (stable): row ``r``'s are ``order[starts[r]:starts[r + 1]]``."""
+    starts: IntArray
+    count: IntArray
+    """Entries per row."""
+
+    def entries(self, r: int) -> IntArray:
+        """The entries of row ``r``."""
+        return self.order[self.starts[r]:self.starts[r + 1]]
+
+
+def _row_index(prob: ConicProblem) -> _RowIndex:
+    """The row index of ``prob`` (:class:`SubproblemError` when it declares no states)."""
+    n, m = prob.n, prob.n_rows
     node = np.asarray(prob.state_nodes)
     if node.size != n or node.max(initial=-1) < 1:
         raise SubproblemError("hpipm: the subproblem declares no states of its dynamics")
-    N = int(node.max())
-    rows, cols = pat.rows, pat.cols
+    rows = prob.pattern.rows
     order = np.argsort(rows, kind="stable")
     starts = np.searchsorted(rows[order], np.arange(m + 1))
-    count = np.diff(starts)
-    single = np.flatnonzero(count == 1)
-    is_state = node >= 0
-    eq = pat.kinds == EQ
+    return _RowIndex(N=int(node.max()), node=node, is_state=node >= 0,
+                     eq=prob.pattern.kinds == EQ, order=order, starts=starts,
+                     count=np.diff(starts))
 
-    stage = np.full(n, -1, dtype=np.int64)
-    gap_next = np.full(n, -1, dtype=np.int64)  # state column -> its gap row
+
+def _find_gap_rows(prob: ConicProblem, ix: _RowIndex
+                   ) -> tuple[IntArray, list[int], list[int], list[int]]:
+    """The gap rows (module docstring) and their entry at the next node, the other rows of
+    more than one entry (general), and the stage of each control column of a gap row (-1:
+    not yet known); :class:`SubproblemError` when a state has no or two dynamics rows, or
+    a control belongs to two intervals."""
+    cols, node, is_state = prob.pattern.cols, ix.node, ix.is_state
+    stage = np.full(prob.n, -1, dtype=np.int64)
+    gap_next = np.full(prob.n, -1, dtype=np.int64)  # state column -> its gap row
     gap_rows, gap_entry = [], []
     general: list[int] = []
-    for r in np.flatnonzero(count > 1).tolist():
-        ent = order[starts[r]:starts[r + 1]]
+    for r in np.flatnonzero(ix.count > 1).tolist():
+        ent = ix.entries(r)
         c = cols[ent]
         sn = node[c][is_state[c]]
         top = int(sn.max(initial=-1))
-        if (eq[r] and top >= 1 and np.sum(sn == top) == 1 and np.any(sn == top - 1)
+        if (ix.eq[r] and top >= 1 and np.sum(sn == top) == 1 and np.any(sn == top - 1)
                 and np.all(sn >= top - 1)):
             nxt = ent[node[c] == top][0]
             if gap_next[cols[nxt]] >= 0:
@@ -171,22 +199,21 @@ def structure(prob: ConicProblem) -> Structure:
     missing = np.flatnonzero(is_state & (node >= 1) & (gap_next < 0))
     if missing.size:
         raise SubproblemError(f"hpipm: the state in column {missing[0]} has no dynamics row")
+    return stage, gap_rows, gap_entry, general
 
-    # node-0 states fixed by one-entry equality rows are eliminated
-    single_col = cols[order[starts[single]]]
-    fixed = np.zeros(n, dtype=bool)
-    fixed[single_col[eq[single]]] = True
-    x0 = np.flatnonzero(is_state & (node == 0))
-    eliminate = bool(np.all(fixed[x0]))
-    elim = x0 if eliminate else np.zeros(0, dtype=np.int64)
 
-    # the stage of every other column and row: propagated through the general rows
+def _stage_general_rows(prob: ConicProblem, ix: _RowIndex, stage: IntArray,
+                        general: list[int]) -> dict[int, int]:
+    """The stage of every general row, and (in ``stage``, in place) of every column not
+    yet staged: propagated through the general rows, a column in bounds only a control of
+    stage 0; :class:`SubproblemError` when a row couples two stages."""
+    cols, node, is_state = prob.pattern.cols, ix.node, ix.is_state
     row_stage = {r: -1 for r in general}
     changed = True
     while changed:
         changed = False
         for r in general:
-            c = cols[order[starts[r]:starts[r + 1]]]
+            c = cols[ix.entries(r)]
             s = np.where(is_state[c], node[c], stage[c])
             top = int(s.max())
             if top < 0:
@@ -199,25 +226,32 @@ def structure(prob: ConicProblem) -> Structure:
                 changed = True
     stage[(stage < 0) & ~is_state] = 0  # in bounds only: a control of stage 0
     for r in general:
-        c = cols[order[starts[r]:starts[r + 1]]]
+        c = cols[ix.entries(r)]
         s = np.where(is_state[c], node[c], stage[c])
         if row_stage[r] < 0:
             row_stage[r] = int(s.max())
         if np.any(s != row_stage[r]):
             raise _fail(prob, r, f"couples stages {sorted(set(s.tolist()))}")
+    return row_stage
 
-    lifted = np.flatnonzero(~is_state & (stage == N))
+
+def _stage_order(ix: _RowIndex, stage: IntArray, row_stage: dict[int, int],
+                 gap_of_next: dict[int, int], x0: list[int], lifted: IntArray
+                 ) -> tuple[list[int], list[int], list[int], list[int], list[int]]:
+    """HPIPM's columns (original column, or ``-1 - j`` for lifting control ``j``) and rows
+    (original row, or ``-1 - j`` for lifting row ``j``) in stage order, and the states,
+    controls and constraints of every stage. ``x0``: the states of node 0 kept."""
+    N, node, is_state = ix.N, ix.node, ix.is_state
     by_stage_rows: list[list[int]] = [[] for _ in range(N + 1)]
-    for r in general:
-        by_stage_rows[row_stage[r]].append(r)
-    gap_of_next = {int(cols[e]): r for r, e in zip(gap_rows, gap_entry, strict=True)}
-    hp_cols: list[int] = []  # original column, or -1 - j for lifting control j
-    hp_rows: list[int] = []  # original row, or -1 - j for lifting row j
+    for r, k in row_stage.items():
+        by_stage_rows[k].append(r)
+    hp_cols: list[int] = []
+    hp_rows: list[int] = []
     nx, nu, ng = [], [], []
     prev_next: list[int] = []
     for k in range(N + 1):
         if k == 0:
-            xs = [] if eliminate else x0.tolist()
+            xs = list(x0)
         else:
             xs = list(prev_next)
         if k == N:
@@ -236,6 +270,32 @@ def structure(prob: ConicProblem) -> Structure:
                 hp_rows += [-1 - j for j in range(lifted.size)]
         hp_rows += by_stage_rows[k]
         ng.append(len(by_stage_rows[k]))
+    return hp_cols, hp_rows, nx, nu, ng
+
+
+def structure(prob: ConicProblem) -> Structure:
+    """The stage-wise form of ``prob``'s pattern (module docstring), or
+    :class:`SubproblemError` when it has none."""
+    pat, n, m = prob.pattern, prob.n, prob.n_rows
+    ix = _row_index(prob)
+    N, node, is_state, order, starts = ix.N, ix.node, ix.is_state, ix.order, ix.starts
+    rows, cols, count = pat.rows, pat.cols, ix.count
+    single = np.flatnonzero(count == 1)
+    stage, gap_rows, gap_entry, general = _find_gap_rows(prob, ix)
+
+    # node-0 states fixed by one-entry equality rows are eliminated
+    single_col = cols[order[starts[single]]]
+    fixed = np.zeros(n, dtype=bool)
+    fixed[single_col[ix.eq[single]]] = True
+    x0 = np.flatnonzero(is_state & (node == 0))
+    eliminate = bool(np.all(fixed[x0]))
+    elim = x0 if eliminate else np.zeros(0, dtype=np.int64)
+
+    row_stage = _stage_general_rows(prob, ix, stage, general)
+    lifted = np.flatnonzero(~is_state & (stage == N))
+    gap_of_next = {int(cols[e]): r for r, e in zip(gap_rows, gap_entry, strict=True)}
+    hp_cols, hp_rows, nx, nu, ng = _stage_order(
+        ix, stage, row_stage, gap_of_next, [] if eliminate else x0.tolist(), lifted)
     hp_cols_a = np.asarray(hp_cols, dtype=np.int64)
     hp_rows_a = np.asarray(hp_rows, dtype=np.int64)
     col_of = np.full(n, -1, dtype=np.int64)
