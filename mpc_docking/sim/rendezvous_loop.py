@@ -114,6 +114,118 @@ class RendezvousRunResult:
     controller_settings: dict[str, object]
 
 
+@dataclass
+class _FlightTotals:
+    """Running figures of the flown accelerations: delta-v (l2 and l1), energy, the largest
+    acceleration component and command excess over the bound (%), the clipped steps."""
+
+    dv: float = 0.0
+    dv1: float = 0.0
+    energy: float = 0.0
+    max_acc: float = 0.0
+    max_viol: float = 0.0
+    clipped: int = 0
+
+    def add(self, a: FloatArray, a_cmd: FloatArray, umax: float, dt: float,
+            clipped: bool) -> None:
+        """Add one step: applied acceleration ``a`` and commanded ``a_cmd`` (m/s^2) held
+        for ``dt`` (s), against the bound ``umax``."""
+        self.dv += float(np.linalg.norm(a)) * dt
+        self.dv1 += float(np.sum(np.abs(a))) * dt
+        self.energy += float(a @ a) * dt
+        self.max_acc = max(self.max_acc, float(np.max(np.abs(a))))
+        self.max_viol = max(self.max_viol, float(np.max(np.abs(a_cmd)) - umax) / umax * 100.0)
+        self.clipped += int(clipped)
+
+    def cost_value(self, kind: RendezvousCost, weight_w: float, tf: float) -> float:
+        """The flown value of the rendezvous cost ``kind``."""
+        return {"fuel": self.dv, "fuel_l1": self.dv1, "energy": self.energy,
+                "time_fuel": (1.0 - weight_w) * tf + weight_w * self.energy}[kind]
+
+
+def _fly(plant: TruthPlant, nav: Navigator, ctrl: RendezvousController, mass_kg: float,
+         log: RunLog, steps: list[ControlStep], totals: _FlightTotals
+         ) -> tuple[RendezvousStatus, str, FloatArray | None]:
+    """The control loop to the final time, each step logged into ``log``, ``steps`` and
+    ``totals``: ("missed", "", the plant's last relative state), or ("aborted", the
+    reason, ...) when the plant or the controller raised."""
+    tf, Ts = ctrl.tf, ctrl.settings.control_period_s
+    pb = ctrl.planner.problem
+    umax = pb.max_accel_mps2
+    rf, vf = pb.x_final[:3], pb.x_final[3:]
+    last_relative: FloatArray | None = None
+    try:
+        while tf - plant.truth.t > 1e-9 * Ts:
+            est = nav.estimate(plant.truth)
+            step = ctrl.step(est)
+            dt = step.interval_s
+            res = plant.step(step.force_lvlh, np.zeros(3), dt)
+            steps.append(step)
+            a = res.force_body_applied / mass_kg  # LVLH axes in attitude-held mode
+            totals.add(a, step.force_lvlh / mass_kg, umax, dt, res.clipped)
+            last_relative = res.relative
+            r, v = res.relative[:3], res.relative[3:]
+            log.append(
+                t=step.t, dt=dt, rho=r, rho_dot=v, rho_est=est.x[:3], rho_dot_est=est.x[3:],
+                force_lvlh_cmd=step.force_lvlh, accel_lvlh=a, clipped=res.clipped,
+                status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
+                solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
+                t_final=step.t_dock, terminal_slack=step.terminal_slack,
+                position_error_m=float(np.linalg.norm(r - rf)),
+                velocity_error_mps=float(np.linalg.norm(v - vf)),
+                horizon_real_intervals=int(np.count_nonzero(np.diff(step.plan_t) > 0.0)),
+            )
+    except Exception as exc:  # nothing escapes: the run ends with the reason
+        return "aborted", (str(exc) if isinstance(exc, MpcDockingError)
+                           else f"{type(exc).__name__}: {exc}"), last_relative
+    return "missed", "", last_relative
+
+
+def _judge(scenario: Scenario, status: RendezvousStatus, reason: str, ep: float, ev: float
+           ) -> tuple[RendezvousStatus, str]:
+    """The run's status and reason from the final errors ``ep`` (m) and ``ev`` (m/s)
+    against the capture tolerances (an aborted run stays aborted)."""
+    if status == "aborted":
+        return status, reason
+    cap = scenario.capture
+    ok = ep <= cap.position_tol_m and ev <= cap.velocity_tol_mps
+    return ("captured" if ok else "missed",
+            f"final errors {ep:.3g} m, {ev:.3g} m/s "
+            f"{'within' if ok else 'outside'} the tolerances "
+            f"{cap.position_tol_m:g} m, {cap.velocity_tol_mps:g} m/s")
+
+
+def _run_summary(scenario: Scenario, ctrl: RendezvousController, status: RendezvousStatus,
+                 reason: str, navigation_noise: bool, t_end_s: float,
+                 errors: tuple[float, float], totals: _FlightTotals,
+                 steps: list[ControlStep], wall0: float) -> RendezvousRunSummary:
+    """The summary of the run (``errors``: final position and velocity errors, m, m/s;
+    ``wall0``: ``time.perf_counter()`` at its start)."""
+    tf, Ts = ctrl.tf, ctrl.settings.control_period_s
+    pb = ctrl.planner.problem
+    ep, ev = errors
+    cap = scenario.capture
+    kind = ctrl.cost
+    value = totals.cost_value(kind, pb.weight_w, tf)
+    timing = timing_stats_ms(steps)
+    total_step = float(sum(s.step_time_s for s in steps))
+    return RendezvousRunSummary(
+        scenario=scenario.name, status=status, reason=reason, solver=ctrl.planner.solver,
+        cost=kind, navigation_noise=navigation_noise, tf_s=tf, t_end_s=t_end_s,
+        horizon_intervals=ctrl.settings.horizon_intervals, control_period_s=Ts,
+        final_position_error_m=ep, final_velocity_error_mps=ev,
+        position_tol_m=cap.position_tol_m, velocity_tol_mps=cap.velocity_tol_mps,
+        delta_v_mps=totals.dv, delta_v_l1_mps=totals.dv1, energy_m2ps3=totals.energy,
+        cost_value=value, max_accel_mps2=totals.max_acc,
+        max_command_violation_pct=max(totals.max_viol, 0.0),
+        clipped_steps=totals.clipped, **timing,
+        step_time_p95_pct_of_period=100.0 * timing["step_time_p95_ms"] / (1e3 * Ts),
+        compute_pct_of_tf=100.0 * total_step / tf,
+        fallbacks=sum(s.status == "fallback" for s in steps), steps=len(steps),
+        wall_time_s=time.perf_counter() - wall0,
+    )
+
+
 @steady_collector()
 @single_blas_thread()
 def run_rendezvous_closed_loop(
@@ -162,49 +274,12 @@ def run_rendezvous_closed_loop(
     ctrl = controller or RendezvousController(
         scenario, tf=tf, cost=cost, solver=solver,
         horizon_intervals=horizon_intervals)
-    tf = ctrl.tf
-    Ts = ctrl.settings.control_period_s
     pb = ctrl.planner.problem
-    umax = pb.max_accel_mps2
     rf, vf = pb.x_final[:3], pb.x_final[3:]
     log = RunLog()
     steps: list[ControlStep] = []
-    status: RendezvousStatus = "missed"
-    reason = ""
-    dv = dv1 = energy = 0.0
-    max_acc = max_viol = 0.0
-    clipped = 0
-    last_relative: FloatArray | None = None
-    try:
-        while tf - plant.truth.t > 1e-9 * Ts:
-            est = nav.estimate(plant.truth)
-            step = ctrl.step(est)
-            dt = step.interval_s
-            res = plant.step(step.force_lvlh, np.zeros(3), dt)
-            steps.append(step)
-            a = res.force_body_applied / params.mass_kg  # LVLH axes in attitude-held mode
-            dv += float(np.linalg.norm(a)) * dt
-            dv1 += float(np.sum(np.abs(a))) * dt
-            energy += float(a @ a) * dt
-            max_acc = max(max_acc, float(np.max(np.abs(a))))
-            a_cmd = step.force_lvlh / params.mass_kg
-            max_viol = max(max_viol, float(np.max(np.abs(a_cmd)) - umax) / umax * 100.0)
-            clipped += int(res.clipped)
-            last_relative = res.relative
-            r, v = res.relative[:3], res.relative[3:]
-            log.append(
-                t=step.t, dt=dt, rho=r, rho_dot=v, rho_est=est.x[:3], rho_dot_est=est.x[3:],
-                force_lvlh_cmd=step.force_lvlh, accel_lvlh=a, clipped=res.clipped,
-                status=step.status, reason=step.reason, scp_iterations=step.scp_iterations,
-                solve_time_s=step.solve_time_s, step_time_s=step.step_time_s,
-                t_final=step.t_dock, terminal_slack=step.terminal_slack,
-                position_error_m=float(np.linalg.norm(r - rf)),
-                velocity_error_mps=float(np.linalg.norm(v - vf)),
-                horizon_real_intervals=int(np.count_nonzero(np.diff(step.plan_t) > 0.0)),
-            )
-    except Exception as exc:  # nothing escapes: the run ends with the reason
-        status, reason = "aborted", (str(exc) if isinstance(exc, MpcDockingError)
-                                     else f"{type(exc).__name__}: {exc}")
+    totals = _FlightTotals()
+    status, reason, last_relative = _fly(plant, nav, ctrl, params.mass_kg, log, steps, totals)
     final = plant.truth
     # the plant's relative state of the last step is computed before the ECI rounding
     # (ulp(|r|) ~ 1e-9 m at 7000 km), so it resolves the final error better
@@ -213,33 +288,9 @@ def run_rendezvous_closed_loop(
     else:
         rho, rho_dot = final.rho_lvlh, final.rho_dot_lvlh
     ep, ev = float(np.linalg.norm(rho - rf)), float(np.linalg.norm(rho_dot - vf))
-    cap = scenario.capture
-    if status != "aborted":
-        ok = ep <= cap.position_tol_m and ev <= cap.velocity_tol_mps
-        status = "captured" if ok else "missed"
-        reason = (f"final errors {ep:.3g} m, {ev:.3g} m/s "
-                  f"{'within' if ok else 'outside'} the tolerances "
-                  f"{cap.position_tol_m:g} m, {cap.velocity_tol_mps:g} m/s")
-    kind = ctrl.cost
-    w = pb.weight_w
-    value = {"fuel": dv, "fuel_l1": dv1, "energy": energy,
-             "time_fuel": (1.0 - w) * tf + w * energy}[kind]
-    timing = timing_stats_ms(steps)
-    total_step = float(sum(s.step_time_s for s in steps))
-    summary = RendezvousRunSummary(
-        scenario=scenario.name, status=status, reason=reason, solver=ctrl.planner.solver,
-        cost=kind, navigation_noise=navigation_noise, tf_s=tf, t_end_s=float(final.t),
-        horizon_intervals=ctrl.settings.horizon_intervals, control_period_s=Ts,
-        final_position_error_m=ep, final_velocity_error_mps=ev,
-        position_tol_m=cap.position_tol_m, velocity_tol_mps=cap.velocity_tol_mps,
-        delta_v_mps=dv, delta_v_l1_mps=dv1, energy_m2ps3=energy, cost_value=value,
-        max_accel_mps2=max_acc, max_command_violation_pct=max(max_viol, 0.0),
-        clipped_steps=clipped, **timing,
-        step_time_p95_pct_of_period=100.0 * timing["step_time_p95_ms"] / (1e3 * Ts),
-        compute_pct_of_tf=100.0 * total_step / tf,
-        fallbacks=sum(s.status == "fallback" for s in steps), steps=len(steps),
-        wall_time_s=time.perf_counter() - wall0,
-    )
+    status, reason = _judge(scenario, status, reason, ep, ev)
+    summary = _run_summary(scenario, ctrl, status, reason, navigation_noise, float(final.t),
+                           (ep, ev), totals, steps, wall0)
     return RendezvousRunResult(summary=summary, log=log.arrays(), steps=steps,
                                solver_settings=asdict(ctrl.solver),
                                controller_settings=finite_settings(asdict(ctrl.settings)))
