@@ -169,6 +169,95 @@ def _step_size(sub: Subproblem, new: Trajectory, ref: Trajectory) -> float:
     return float(max(steps))
 
 
+@dataclass(frozen=True)
+class _Verdict:
+    """The merit test of one candidate (module docstring)."""
+
+    predicted: float
+    """Predicted merit decrease ``phi(ref) - L(new)``."""
+    actual: float
+    """Actual merit decrease ``phi(ref) - phi(new)``."""
+    ratio: float
+    accurate: bool
+    """The solve was accurate (status ``optimal``)."""
+    small: bool
+    """A small step from an accurate solve (a convergence candidate)."""
+    accepted: bool
+
+
+def _judge(cfg: ScpSettings, sol: SubproblemSolution, merit: float, new_merit: float,
+           step: float) -> _Verdict:
+    """Judge a candidate of merit ``new_merit`` and scaled step ``step`` from a reference of
+    merit ``merit``."""
+    predicted = merit - (sol.cost + cfg.penalty * sol.penalty_l1)
+    actual = merit - new_merit
+    # a small step counts only from an accurate solve: then a prediction below -tol
+    # says the reference violates the subproblem's hard constraints (the solution is
+    # the model's best and is taken, as a small step).  An inaccurate solve (an ADMM
+    # solve stopped at its cap) is never a small step: its candidate is accepted only
+    # if the merit does not increase, and it never counts toward convergence
+    accurate = sol.status == ACCURATE_STATUS
+    tol = cfg.tol_decrease * max(1.0, abs(merit))
+    small = accurate and (step <= cfg.tol_step or predicted <= tol)
+    ratio = actual / predicted if predicted > 0.0 else (1.0 if actual >= 0.0 else -1.0)
+    return _Verdict(predicted, actual, ratio, accurate, small, ratio >= 0.0 or small)
+
+
+def _next_trust_weight(weight: float, growth: float, verdict: _Verdict,
+                       bounds: tuple[float, float]) -> tuple[float, float]:
+    """The trust-region weight and its growth factor for the next iteration."""
+    w_lo, w_hi = bounds
+    if verdict.accepted:  # Nielsen's Levenberg-Marquardt update of the trust-region weight
+        # (clamped to both bounds: an accepted step with ratio < 0 grows the weight)
+        return min(max(weight * max(1.0 / 3.0, 1.0 - (2.0 * verdict.ratio - 1.0) ** 3), w_lo),
+                   w_hi), 2.0
+    return min(weight * growth, w_hi), 2.0 * growth
+
+
+def _stall_reason(w_hi: float, status: str, step: float, violation: float,
+                  verdict: _Verdict) -> str:
+    """Why the SCP stalled (trust weight at its bound ``w_hi``)."""
+    what = ("rejected a step" if not verdict.accepted else
+            f"took a small step ({step:.1e}) from a {status} solve")
+    return (f"stalled: the trust weight is at its bound {w_hi:g} and the SCP {what} "
+            f"(violation {violation:.1e}, predicted decrease {verdict.predicted:.1e}, "
+            f"actual {verdict.actual:.1e})")
+
+
+def _solve_about(sub: Subproblem, lin: Linearization, solver: SolverSettings, weight: float,
+                 penalty: float, failures: int) -> SubproblemSolution | None:
+    """The subproblem linearized in ``lin`` solved with trust weight ``weight`` and penalty
+    ``penalty``; None when the solver fails, its :class:`SubproblemError` raised when that
+    failure is the :data:`MAX_SOLVER_FAILURES`-th in a row (``failures`` before it)."""
+    data = lin.data
+    assert data is not None  # a merit-only evaluation is never linearized about
+    data.w_trust, data.penalty = weight, penalty
+    sub.update(data)
+    try:
+        return sub.solve(solver)
+    except SubproblemError:
+        if failures + 1 >= MAX_SOLVER_FAILURES:
+            raise
+        return None
+
+
+@dataclass
+class _Record:
+    """What a run of :func:`solve_scp` has gathered: its history, last solution and solve
+    time since ``t0`` (``time.perf_counter()``)."""
+
+    t0: float
+    history: list[ScpIteration] = field(default_factory=list)
+    sol: SubproblemSolution | None = None
+    solve_time: float = 0.0
+
+    def result(self, status: ScpStatus, ref: Trajectory, iterations: int, violation: float,
+               reason: str = "") -> ScpResult:
+        """The result of the run ending now with ``status`` at the reference ``ref``."""
+        return ScpResult(status, ref, iterations, self.history, self.sol,
+                         time.perf_counter() - self.t0, self.solve_time, violation, reason)
+
+
 @single_blas_thread()
 def solve_scp(
     sub: Subproblem,
@@ -217,81 +306,47 @@ def solve_scp(
     """
     cfg = settings or ScpSettings()
     lam = cfg.penalty
-    w_lo, w_hi = cfg.trust_weight_bounds
-    t0 = time.perf_counter()
+    w_hi = cfg.trust_weight_bounds[1]
+    rec = _Record(time.perf_counter())
     ref = project(initial)
     lin = linearize(ref)
     merit = lin.cost + lam * lin.violation
     weight = cfg.trust_weight
-    history: list[ScpIteration] = []
-    sol: SubproblemSolution | None = None
-    solve_time = 0.0
     growth = 2.0
     failures = 0
     it = 0
     for it in range(1, cfg.max_iterations + 1):
-        data = lin.data
-        assert data is not None  # a merit-only evaluation is never linearized about
-        data.w_trust, data.penalty = weight, lam
-        sub.update(data)
-        try:
-            sol = sub.solve(solver)
-        except SubproblemError:
+        sol = _solve_about(sub, lin, solver, weight, lam, failures)
+        if sol is None:
             # a numerically difficult subproblem: retry from the same reference with a
-            # tighter trust region; give up after MAX_SOLVER_FAILURES in a row
+            # tighter trust region (_solve_about gives up after MAX_SOLVER_FAILURES in a row)
             failures += 1
-            if failures >= MAX_SOLVER_FAILURES:
-                raise
             weight = min(weight * 10.0, w_hi)
             continue
         failures = 0
-        solve_time += sol.solve_time_s
+        rec.sol = sol
+        rec.solve_time += sol.solve_time_s
         new = project(Trajectory(x=sol.x, v=sol.v, xa=sol.xa, m=sol.m))
         new_lin = (merit_only if merit_only is not None and it == cfg.max_iterations
                    else linearize)(new)
         new_merit = new_lin.cost + lam * new_lin.violation
-        predicted = merit - (sol.cost + lam * sol.penalty_l1)
-        actual = merit - new_merit
         step = _step_size(sub, new, ref)
-        # a small step counts only from an accurate solve: then a prediction below -tol
-        # says the reference violates the subproblem's hard constraints (the solution is
-        # the model's best and is taken, as a small step).  An inaccurate solve (an ADMM
-        # solve stopped at its cap) is never a small step: its candidate is accepted only
-        # if the merit does not increase, and it never counts toward convergence
-        accurate = sol.status == ACCURATE_STATUS
-        tol = cfg.tol_decrease * max(1.0, abs(merit))
-        small = accurate and (step <= cfg.tol_step or predicted <= tol)
-        ratio = actual / predicted if predicted > 0.0 else (1.0 if actual >= 0.0 else -1.0)
-        accepted = ratio >= 0.0 or small
-        history.append(ScpIteration(step, new_merit, predicted, actual, accepted, weight,
-                                    new_lin.max_violation, sol.solve_time_s, sol.iterations))
+        v = _judge(cfg, sol, merit, new_merit, step)
+        rec.history.append(ScpIteration(step, new_merit, v.predicted, v.actual, v.accepted,
+                                        weight, new_lin.max_violation, sol.solve_time_s,
+                                        sol.iterations))
         at_cap = weight >= w_hi
-        if accepted:
+        if v.accepted:
             ref, lin, merit = new, new_lin, new_merit
-            if small and lin.max_violation <= cfg.tol_violation:
-                return ScpResult(ScpStatus.CONVERGED, ref, it, history, sol,
-                                 time.perf_counter() - t0, solve_time, lin.max_violation)
-            if abandon is not None and abandon(it, history[-1]):
-                return ScpResult(ScpStatus.ABANDONED, ref, it, history, sol,
-                                 time.perf_counter() - t0, solve_time, lin.max_violation,
-                                 f"abandoned by the caller after iteration {it}")
-        if at_cap and (not accepted or (not accurate and step <= cfg.tol_step)):
-            what = ("rejected a step" if not accepted else
-                    f"took a small step ({step:.1e}) from a {sol.status} solve")
-            return ScpResult(
-                ScpStatus.STALLED, ref, it, history, sol, time.perf_counter() - t0,
-                solve_time, lin.max_violation,
-                f"stalled: the trust weight is at its bound {w_hi:g} and the SCP {what} "
-                f"(violation {lin.max_violation:.1e}, predicted decrease {predicted:.1e}, "
-                f"actual {actual:.1e})")
-        if accepted:  # Nielsen's Levenberg-Marquardt update of the trust-region weight
-            # (clamped to both bounds: an accepted step with ratio < 0 grows the weight)
-            weight = min(max(weight * max(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3), w_lo),
-                         w_hi)
-            growth = 2.0
-        else:
-            weight, growth = min(weight * growth, w_hi), 2.0 * growth
-    return ScpResult(ScpStatus.MAX_ITERATIONS, ref, it, history, sol,
-                     time.perf_counter() - t0, solve_time, lin.max_violation,
-                     f"not converged after {it} iterations (violation "
-                     f"{lin.max_violation:.1e})")
+            if v.small and lin.max_violation <= cfg.tol_violation:
+                return rec.result(ScpStatus.CONVERGED, ref, it, lin.max_violation)
+            if abandon is not None and abandon(it, rec.history[-1]):
+                return rec.result(ScpStatus.ABANDONED, ref, it, lin.max_violation,
+                                  f"abandoned by the caller after iteration {it}")
+        if at_cap and (not v.accepted or (not v.accurate and step <= cfg.tol_step)):
+            return rec.result(ScpStatus.STALLED, ref, it, lin.max_violation,
+                              _stall_reason(w_hi, sol.status, step, lin.max_violation, v))
+        weight, growth = _next_trust_weight(weight, growth, v, cfg.trust_weight_bounds)
+    return rec.result(ScpStatus.MAX_ITERATIONS, ref, it, lin.max_violation,
+                      f"not converged after {it} iterations (violation "
+                      f"{lin.max_violation:.1e})")
