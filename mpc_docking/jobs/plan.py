@@ -104,23 +104,10 @@ def execute_plan(
         fixed_tf = scenario.maneuver.tf_max_s  # the closed loop's docking time
     t0 = time.perf_counter()
     planner = Planner(scenario, N, solver, settings)
-    search: TfSearch | None = None
-    coarse_iterations: int | None = None
-    if sync:
-        assert fixed_tf is not None
-        plan, resolve_time, coarse_iterations = _synchronized_plan(planner, fixed_tf)
-        settings = _synchronized_scp_settings()  # what the plan was finished with
-        solve_time = time.perf_counter() - t0 - resolve_time
-    else:
-        if fixed_tf is None:
-            plan, search = planner.search_tf(scenario.maneuver.tf_min_s,
-                                             scenario.maneuver.tf_max_s, progress=progress)
-        else:
-            plan = planner.plan_fixed_tf(fixed_tf)
-        solve_time = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        planner.plan_fixed_tf(plan.tf_s)
-        resolve_time = time.perf_counter() - t1
+    solved = _solve_plan(planner, fixed_tf, sync, progress, t0)
+    if solved.scp_settings is not None:
+        settings = solved.scp_settings
+    plan = solved.plan
     traj = plan.trajectory
     assert traj.m is not None
     resim = resimulate(planner.model, plan.t, traj.v, traj.m)
@@ -130,25 +117,80 @@ def execute_plan(
             other = Planner(scenario, n, solver, settings, coarse_intervals=None)
             comparison[n] = other.plan_fixed_tf(plan.tf_s, resample(traj, n))
     failures = verification_failures(planner, plan, resim, sync)
-    summary = PlanSummary(
+    summary = _plan_summary(planner, solved, resim, failures, settings,
+                            tf_free=fixed_tf is None, mode=mode)
+    check = _ipopt_cross_check(scenario, plan, sync) if ipopt else None
+    return PlanOutcome(scenario, planner, plan, resim, solved.search, comparison, summary,
+                       check)
+
+
+@dataclass(frozen=True)
+class _SolvedPlan:
+    """The plan of :func:`execute_plan` and how it was found."""
+
+    plan: Plan
+    search: TfSearch | None
+    """The tf search, when tf was free."""
+    solve_time_s: float
+    """The plan's solve, the planner's build included, s."""
+    resolve_time_s: float
+    """The timed warm re-solve, s."""
+    coarse_iterations: int | None
+    """Synchronized: the multistart's SCP iterations (None: from the plan's coarse one)."""
+    scp_settings: ScpSettings | None
+    """Synchronized: the SCP settings the plan was finished with (None: the planner's)."""
+
+
+def _solve_plan(planner: Planner, fixed_tf: float | None, sync: bool,
+                progress: ProgressCallback | None, t0: float) -> _SolvedPlan:
+    """Solve the plan (synchronized at ``fixed_tf``; point mode at ``fixed_tf``, else by the
+    tf search) and time a re-solve; ``t0``: ``time.perf_counter()`` before the planner was
+    built."""
+    if sync:
+        assert fixed_tf is not None
+        plan, resolve_time, coarse_iterations = _synchronized_plan(planner, fixed_tf)
+        settings = _synchronized_scp_settings()  # what the plan was finished with
+        solve_time = time.perf_counter() - t0 - resolve_time
+        return _SolvedPlan(plan, None, solve_time, resolve_time, coarse_iterations, settings)
+    search: TfSearch | None = None
+    maneuver = planner.scenario.maneuver
+    if fixed_tf is None:
+        plan, search = planner.search_tf(maneuver.tf_min_s, maneuver.tf_max_s,
+                                         progress=progress)
+    else:
+        plan = planner.plan_fixed_tf(fixed_tf)
+    solve_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    planner.plan_fixed_tf(plan.tf_s)
+    resolve_time = time.perf_counter() - t1
+    return _SolvedPlan(plan, search, solve_time, resolve_time, None, None)
+
+
+def _plan_summary(planner: Planner, solved: _SolvedPlan, resim: Resimulation,
+                  failures: list[str], settings: ScpSettings, *, tf_free: bool,
+                  mode: Literal["point", "synchronized"]) -> PlanSummary:
+    """The summary of a plan (summary.json); ``failures``: the verification's."""
+    scenario, plan, search = planner.scenario, solved.plan, solved.search
+    coarse_iterations = solved.coarse_iterations
+    return PlanSummary(
         scenario=scenario.name,
         scenario_file=scenario.source,
         attitude_frame=scenario.attitude_frame,
         status=_plan_status(plan.scp.status),
         verified=not failures,
         verification="; ".join(failures),
-        N=N,
-        solver=solver,
+        N=planner.n_intervals,
+        solver=planner.solver,
         iterations=plan.scp.iterations,
         coarse_iterations=(coarse_iterations if coarse_iterations is not None else
                            0 if plan.coarse is None else plan.coarse.scp.iterations),
-        solve_time_s=solve_time,
-        resolve_time_s=resolve_time,
+        solve_time_s=solved.solve_time_s,
+        resolve_time_s=solved.resolve_time_s,
         cost=plan.cost,
         cost_thrust=plan.cost_thrust,
         cost_torque=plan.cost_torque,
         tf_s=plan.tf_s,
-        tf_free=fixed_tf is None,
+        tf_free=tf_free,
         delta_v_mps=plan.delta_v_mps,
         docking_position_error_m=resim.docking_position_error_m,
         docking_velocity_error_mps=resim.docking_velocity_error_mps,
@@ -157,7 +199,7 @@ def execute_plan(
         max_body_thrust_N=resim.max_body_thrust_N,
         max_torque_Nm=resim.max_torque_Nm,
         max_violation=plan.scp.max_violation,
-        paper_time_s=PAPER_TABLE2_S.get(N),
+        paper_time_s=PAPER_TABLE2_S.get(planner.n_intervals),
         tf_search_tf_s=[] if search is None else [float(v) for v in search.tf_s],
         tf_search_cost=[] if search is None else [float(v) for v in search.cost],
         tf_search_converged=[] if search is None else [bool(v) for v in search.converged],
@@ -171,8 +213,6 @@ def execute_plan(
         fallback_solves=planner.subproblem.fallback_solves + (
             0 if planner.coarse is None else planner.coarse.subproblem.fallback_solves),
     )
-    check = _ipopt_cross_check(scenario, plan, sync) if ipopt else None
-    return PlanOutcome(scenario, planner, plan, resim, search, comparison, summary, check)
 
 
 def verification_failures(planner: Planner, plan: Plan, resim: Resimulation,
