@@ -23,7 +23,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.scenario import DISPERSION_TRUNCATION, Dispersions, RigidBody, Scenario
+from mpc_docking.scenario import (
+    DISPERSION_TRUNCATION,
+    Dispersions,
+    Navigation,
+    RigidBody,
+    Scenario,
+    Servicer,
+    Target,
+)
 from mpc_docking.sim.actuators import ActuatorErrors
 from mpc_docking.sim.interface import PlantParameters
 from mpc_docking.sim.plant import plant_parameters_from_scenario
@@ -89,21 +97,39 @@ def _rotated(q: tuple[float, float, float, float], rotvec: FloatArray
     return (float(out[0]), float(out[1]), float(out[2]), float(out[3]))
 
 
-def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
-    """Draw run ``index`` of a campaign of ``scenario`` with ``seed``.
+@dataclass(frozen=True)
+class _Draws:
+    """The raw draws of one run, in :func:`_draw`'s fixed order (module docstring)."""
 
-    ``values`` columns: ``dpos_{x,y,z}_m``, ``dvel_{x,y,z}_mps`` (start offsets, LVLH),
-    ``servicer_att_deg``, ``target_att_deg`` (angles of the start-attitude rotations),
-    ``target_rate_{1,2,3}_degps`` and ``target_rate_norm_degps`` (true start rates, body),
-    ``target_inertia_{1,2,3}_kgm2``, ``servicer_inertia_{1,2,3}_kgm2``, ``mass_kg``,
-    ``nav_scale``, ``nav_seed``, ``thrust_scale_{x,y,z}``, ``misalignment_deg``,
-    ``failed_axis`` (0-based body axis, -1: none; messages count axes from 1),
-    ``failure_time_s``, ``failure_remaining`` (NaN: none); for navigation mode ``filter``
-    ``prior_inertia_{1,2,3}_kgm2`` (the controller's prior), ``sensor_scale`` (the factor on
-    the sensor sigmas), ``outage_start_s``, ``outage_duration_s`` (NaN: none).
-    """
-    d = scenario.dispersions or NO_DISPERSIONS
-    rng = run_rng(seed, index)
+    dpos: FloatArray
+    dvel: FloatArray
+    rv_s: FloatArray
+    """Servicer start-attitude rotation, rad."""
+    rv_t: FloatArray
+    """Target start-attitude rotation, rad."""
+    dw_t: FloatArray
+    """Target start-rate offset, rad/s."""
+    w_scale: float
+    rel_j_t: FloatArray
+    rel_j_s: FloatArray
+    mass_scale: float
+    nav_scale: float
+    nav_seed: int
+    thrust_scale: FloatArray
+    rv_mis: FloatArray
+    fail_axis: int
+    fail_t: float
+    fail_left: float
+    failed: bool
+    prior_u: FloatArray
+    sensor_scale: float
+    outage_t: float
+    outage_len: float
+    outage: bool
+
+
+def _draw(d: Dispersions, rng: np.random.Generator) -> _Draws:
+    """Every draw of a run from ``rng``, in the fixed order (module docstring)."""
     k = DISPERSION_TRUNCATION
 
     def normal(size: int) -> FloatArray:
@@ -135,70 +161,112 @@ def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
     outage_t = float(rng.uniform(*d.outage_start_s))
     outage_len = float(rng.uniform(*d.outage_duration_s))
     outage = outage_u < d.outage_probability and outage_len > 0.0
+    return _Draws(dpos, dvel, rv_s, rv_t, dw_t, w_scale, rel_j_t, rel_j_s, mass_scale,
+                  nav_scale, nav_seed, thrust_scale, rv_mis, fail_axis, fail_t, fail_left,
+                  failed, prior_u, sensor_scale, outage_t, outage_len, outage)
 
-    s, t, nav = scenario.servicer, scenario.target, scenario.navigation
+
+def _dispersed_bodies(scenario: Scenario, dr: _Draws
+                      ) -> tuple[Servicer, Target, dict[str, Any]]:
+    """The servicer (start state, mass and, with bodies, attitude and inertia) and the
+    target (attitude, rates and inertia) of the draw, and the body columns of ``values``."""
+    s, t = scenario.servicer, scenario.target
     servicer = replace(
-        s, position_lvlh_m=_vec3(np.add(s.position_lvlh_m, dpos)),
-        velocity_lvlh_mps=_vec3(np.add(s.velocity_lvlh_mps, dvel)),
-        mass_kg=s.mass_kg * mass_scale)
+        s, position_lvlh_m=_vec3(np.add(s.position_lvlh_m, dr.dpos)),
+        velocity_lvlh_mps=_vec3(np.add(s.velocity_lvlh_mps, dr.dvel)),
+        mass_kg=s.mass_kg * dr.mass_scale)
     target = t
     values: dict[str, Any] = {}
     if s.body is not None and t.body is not None:
-        sb: RigidBody = replace(s.body, quaternion=_rotated(s.body.quaternion, rv_s),
-                                inertia_kgm2=_perturb_inertia(s.body.inertia_kgm2, rel_j_s))
-        w_t = np.asarray(t.body.rate_body_radps, dtype=float) * w_scale + dw_t
-        tb: RigidBody = replace(t.body, quaternion=_rotated(t.body.quaternion, rv_t),
+        sb: RigidBody = replace(s.body, quaternion=_rotated(s.body.quaternion, dr.rv_s),
+                                inertia_kgm2=_perturb_inertia(s.body.inertia_kgm2, dr.rel_j_s))
+        w_t = np.asarray(t.body.rate_body_radps, dtype=float) * dr.w_scale + dr.dw_t
+        tb: RigidBody = replace(t.body, quaternion=_rotated(t.body.quaternion, dr.rv_t),
                                 rate_body_radps=_vec3(w_t),
-                                inertia_kgm2=_perturb_inertia(t.body.inertia_kgm2, rel_j_t))
+                                inertia_kgm2=_perturb_inertia(t.body.inertia_kgm2, dr.rel_j_t))
         servicer = replace(servicer, body=sb)
         target = replace(t, body=tb)
         values |= {
-            "servicer_att_deg": math.degrees(float(np.linalg.norm(rv_s))),
-            "target_att_deg": math.degrees(float(np.linalg.norm(rv_t))),
+            "servicer_att_deg": math.degrees(float(np.linalg.norm(dr.rv_s))),
+            "target_att_deg": math.degrees(float(np.linalg.norm(dr.rv_t))),
             **{f"target_rate_{i + 1}_degps": math.degrees(float(w_t[i])) for i in range(3)},
             "target_rate_norm_degps": math.degrees(float(np.linalg.norm(w_t))),
             **{f"target_inertia_{i + 1}_kgm2": tb.inertia_kgm2[i] for i in range(3)},
             **{f"servicer_inertia_{i + 1}_kgm2": sb.inertia_kgm2[i] for i in range(3)},
         }
+    return servicer, target, values
+
+
+def _dispersed_navigation(scenario: Scenario, d: Dispersions, dr: _Draws
+                          ) -> tuple[Navigation, dict[str, float]]:
+    """The navigation of the draw (seed, scaled sigmas, the filter's inertia prior and
+    sensor sigmas, the outage) and the prior's columns of ``values``."""
+    t, nav = scenario.target, scenario.navigation
     navigation = replace(
-        nav, seed=nav_seed, position_sigma_m=nav.position_sigma_m * nav_scale,
-        velocity_sigma_mps=nav.velocity_sigma_mps * nav_scale,
-        attitude_sigma_rad=nav.attitude_sigma_rad * nav_scale,
-        rate_sigma_radps=nav.rate_sigma_radps * nav_scale)
+        nav, seed=dr.nav_seed, position_sigma_m=nav.position_sigma_m * dr.nav_scale,
+        velocity_sigma_mps=nav.velocity_sigma_mps * dr.nav_scale,
+        attitude_sigma_rad=nav.attitude_sigma_rad * dr.nav_scale,
+        rate_sigma_radps=nav.rate_sigma_radps * dr.nav_scale)
     prior_values: dict[str, float] = {}
     if t.body is not None:
         nominal = nav.target_inertia_prior_kgm2 or t.body.inertia_kgm2
         prior = _vec3(np.asarray(nominal, dtype=float) * (1.0 + d.prior_inertia_pct / 100.0
-                                                          * prior_u))
+                                                          * dr.prior_u))
         navigation = replace(navigation, target_inertia_prior_kgm2=prior)
         prior_values = {f"prior_inertia_{i + 1}_kgm2": prior[i] for i in range(3)}
+    outage = ((dr.outage_t, dr.outage_t + dr.outage_len),) if dr.outage else ()
     navigation = replace(
-        navigation, **{name: getattr(nav, name) * sensor_scale for name in (
+        navigation, **{name: getattr(nav, name) * dr.sensor_scale for name in (
             "pose_position_sigma_m", "pose_attitude_sigma_rad", "star_tracker_sigma_rad",
             "gyro_noise_sigma_radps", "gyro_bias_sigma_radps")},
-        outages_s=nav.outages_s + (((outage_t, outage_t + outage_len),) if outage else ()))
+        outages_s=nav.outages_s + outage)
+    return navigation, prior_values
+
+
+def _actuator_errors(dr: _Draws) -> ActuatorErrors:
+    """The truth plant's thruster errors of the draw."""
+    return ActuatorErrors(
+        thrust_scale=_vec3(dr.thrust_scale), misalignment_rotvec_rad=_vec3(dr.rv_mis),
+        failed_axis=dr.fail_axis if dr.failed else None,
+        failure_time_s=dr.fail_t if dr.failed else math.inf,
+        failure_remaining_fraction=dr.fail_left if dr.failed else 1.0)
+
+
+def draw_run(scenario: Scenario, seed: int, index: int) -> RunDraw:
+    """Draw run ``index`` of a campaign of ``scenario`` with ``seed``.
+
+    ``values`` columns: ``dpos_{x,y,z}_m``, ``dvel_{x,y,z}_mps`` (start offsets, LVLH),
+    ``servicer_att_deg``, ``target_att_deg`` (angles of the start-attitude rotations),
+    ``target_rate_{1,2,3}_degps`` and ``target_rate_norm_degps`` (true start rates, body),
+    ``target_inertia_{1,2,3}_kgm2``, ``servicer_inertia_{1,2,3}_kgm2``, ``mass_kg``,
+    ``nav_scale``, ``nav_seed``, ``thrust_scale_{x,y,z}``, ``misalignment_deg``,
+    ``failed_axis`` (0-based body axis, -1: none; messages count axes from 1),
+    ``failure_time_s``, ``failure_remaining`` (NaN: none); for navigation mode ``filter``
+    ``prior_inertia_{1,2,3}_kgm2`` (the controller's prior), ``sensor_scale`` (the factor on
+    the sensor sigmas), ``outage_start_s``, ``outage_duration_s`` (NaN: none).
+    """
+    d = scenario.dispersions or NO_DISPERSIONS
+    dr = _draw(d, run_rng(seed, index))
+    servicer, target, body_values = _dispersed_bodies(scenario, dr)
+    navigation, prior_values = _dispersed_navigation(scenario, d, dr)
     truth = replace(scenario, servicer=servicer, target=target, navigation=navigation)
-    errors = ActuatorErrors(
-        thrust_scale=_vec3(thrust_scale), misalignment_rotvec_rad=_vec3(rv_mis),
-        failed_axis=fail_axis if failed else None,
-        failure_time_s=fail_t if failed else math.inf,
-        failure_remaining_fraction=fail_left if failed else 1.0)
+    failed = dr.failed
     values = {
-        **{f"dpos_{a}_m": float(dpos[i]) for i, a in enumerate("xyz")},
-        **{f"dvel_{a}_mps": float(dvel[i]) for i, a in enumerate("xyz")},
-        **values,
+        **{f"dpos_{a}_m": float(dr.dpos[i]) for i, a in enumerate("xyz")},
+        **{f"dvel_{a}_mps": float(dr.dvel[i]) for i, a in enumerate("xyz")},
+        **body_values,
         "mass_kg": servicer.mass_kg,
-        "nav_scale": nav_scale if d.navigation_noise else 0.0,
-        "nav_seed": nav_seed,
-        **{f"thrust_scale_{a}": float(thrust_scale[i]) for i, a in enumerate("xyz")},
-        "misalignment_deg": math.degrees(float(np.linalg.norm(rv_mis))),
-        "failed_axis": fail_axis if failed else -1,
-        "failure_time_s": fail_t if failed else math.nan,
-        "failure_remaining": fail_left if failed else math.nan,
+        "nav_scale": dr.nav_scale if d.navigation_noise else 0.0,
+        "nav_seed": dr.nav_seed,
+        **{f"thrust_scale_{a}": float(dr.thrust_scale[i]) for i, a in enumerate("xyz")},
+        "misalignment_deg": math.degrees(float(np.linalg.norm(dr.rv_mis))),
+        "failed_axis": dr.fail_axis if failed else -1,
+        "failure_time_s": dr.fail_t if failed else math.nan,
+        "failure_remaining": dr.fail_left if failed else math.nan,
         **prior_values,
-        "sensor_scale": sensor_scale,
-        "outage_start_s": outage_t if outage else math.nan,
-        "outage_duration_s": outage_len if outage else math.nan,
+        "sensor_scale": dr.sensor_scale,
+        "outage_start_s": dr.outage_t if dr.outage else math.nan,
+        "outage_duration_s": dr.outage_len if dr.outage else math.nan,
     }
-    return RunDraw(index=index, scenario=truth, actuator_errors=errors,
+    return RunDraw(index=index, scenario=truth, actuator_errors=_actuator_errors(dr),
                    navigation_noise=d.navigation_noise, values=values)
