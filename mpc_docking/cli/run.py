@@ -7,7 +7,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from mpc_docking.cli.base import (
     EXIT_FAILURE,
@@ -38,6 +38,9 @@ from mpc_docking.scenario import (
 from mpc_docking.scenario import NAVIGATION_SIGMAS as FILTER_SIGMAS
 from mpc_docking.util.progress import ProgressEvent, progress_display
 from mpc_docking.util.provenance import process_age_s
+
+if TYPE_CHECKING:
+    from mpc_docking.sim.flight.records import RunSummary
 
 
 def _corridor(text: str) -> tuple[float, float]:
@@ -107,13 +110,57 @@ def run(args: argparse.Namespace) -> int:
     docked (dof 6; in point mode also point_reached) or captured at the final time (dof 3),
     1 otherwise.
     """
-    from mpc_docking.control.horizon import check_horizon
-    from mpc_docking.sim.limits import check_run_length, scheduled_docking_time
-
     scn = with_plant(load_scenario(args.scenario), args.plant)
     if args.solver is None:
         args.solver = mpc_solver(scn.dof, corridor=args.corridor is not None)
         require_solver(args.solver)
+    navigation = _navigation_option(args, scn)
+    if args.n_intervals is not None:
+        raise CommandError(
+            f"run has no --N: the closed loop takes one control step per [mpc] "
+            f"control_period_s ({scn.mpc.control_period_s:g} s here) to the docking time "
+            "(--tf), each on a fixed horizon grid; --N sets the grid of `mpc-docking plan`")
+    if scn.dof == 3:
+        _check_rendezvous_options(args, scn, navigation)
+        return _run_rendezvous(args, scn)
+    mode = _docking_mode(args, scn, navigation)
+    out = output_dir(scn, args.out, "", "run")
+    # every check above is light (no solver, no compiled kernel): a bad input is answered at
+    # once; the flight's modules load from here on
+    from mpc_docking.guidance.docking import CorridorSettings
+    from mpc_docking.jobs.run import execute_run, write_run_outputs
+    from mpc_docking.sim.flight.records import success_status
+
+    with progress_display(quiet=args.quiet) as progress:
+        startup_s = process_age_s()
+        result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
+                             navigation=navigation,
+                             record_subproblems=args.record_subproblems,
+                             corridor=None if args.corridor is None else CorridorSettings(
+                                 *args.corridor), progress=progress)
+    s = result.summary
+    _print_run_summary(s)
+    t_outputs = time.perf_counter()
+    with progress_display(quiet=args.quiet) as progress:
+        progress(ProgressEvent("report", 0, 1, message="rendering report.pdf"))
+        paths = write_run_outputs(result, scn, out, cli_overrides=args.cli_overrides,
+                                  startup_s=startup_s)
+    t_outputs = time.perf_counter() - t_outputs
+    for path in paths:
+        print(f"wrote {path}")
+    report_s = _report_seconds(out)
+    report = f" (report {report_s:.2f} s)" if report_s is not None else ""
+    print(f"  timing: start-up {startup_s:.2f} s, flight {s.wall_time_s:.2f} s, outputs "
+          f"{t_outputs:.2f} s{report}")
+    if not any(p.name == "report.pdf" for p in paths):
+        print_error("the report could not be rendered (summary.json: report_error)")
+        return EXIT_FAILURE
+    return EXIT_OK if s.status == success_status(s.mode) else EXIT_FAILURE
+
+
+def _navigation_option(args: argparse.Namespace, scn: Scenario) -> NavigationMode | None:
+    """The navigation mode ``--noise`` / ``--navigation`` ask for (None: the scenario's),
+    checked against each other and against the scenario's noise."""
     if args.noise and args.navigation not in (None, "noise"):
         raise CommandError(f"--noise is --navigation noise; it contradicts --navigation "
                            f"{args.navigation}")
@@ -125,23 +172,32 @@ def run(args: argparse.Namespace) -> int:
     if args.noise and not scn.navigation.has_noise:
         raise CommandError(f"--noise: {scn.name!r} has no navigation noise (its [navigation] "
                            "sigmas are all 0 or absent): add them to fly with noise")
-    if args.n_intervals is not None:
-        raise CommandError(
-            f"run has no --N: the closed loop takes one control step per [mpc] "
-            f"control_period_s ({scn.mpc.control_period_s:g} s here) to the docking time "
-            "(--tf), each on a fixed horizon grid; --N sets the grid of `mpc-docking plan`")
-    if scn.dof == 3:
-        if args.navigation not in (None, "truth", "noise"):
-            raise CommandError(f"--navigation {args.navigation} estimates a target's attitude "
-                               f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
-        args.noise = navigation == "noise"
-        if args.corridor is not None:
-            raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
-                               "dof-3 rendezvous")
-        if args.record_subproblems:
-            raise CommandError(f"--record-subproblems records the docking MPC's subproblems "
-                               f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
-        return _run_rendezvous(args, scn)
+    return navigation
+
+
+def _check_rendezvous_options(args: argparse.Namespace, scn: Scenario,
+                              navigation: NavigationMode | None) -> None:
+    """Refuse the dof-6 options for a dof-3 rendezvous; ``args.noise`` set from
+    ``navigation``."""
+    if args.navigation not in (None, "truth", "noise"):
+        raise CommandError(f"--navigation {args.navigation} estimates a target's attitude "
+                           f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
+    args.noise = navigation == "noise"
+    if args.corridor is not None:
+        raise CommandError(f"--corridor needs a docking port (dof 6); {scn.name!r} is a "
+                           "dof-3 rendezvous")
+    if args.record_subproblems:
+        raise CommandError(f"--record-subproblems records the docking MPC's subproblems "
+                           f"(dof 6); {scn.name!r} is a dof-3 rendezvous")
+
+
+def _docking_mode(args: argparse.Namespace, scn: Scenario, navigation: NavigationMode | None
+                  ) -> Literal["point", "synchronized"]:
+    """The docking mode of a dof-6 run, after its options are checked: the filter's
+    sigmas, no ``--cost``, and a docking time the run and the horizon can fly."""
+    from mpc_docking.control.horizon import check_horizon
+    from mpc_docking.sim.limits import check_run_length, scheduled_docking_time
+
     if navigation == "filter":
         zero = [name for name in FILTER_SIGMAS if not getattr(scn.navigation, name) > 0.0]
         if zero:
@@ -160,21 +216,11 @@ def run(args: argparse.Namespace) -> int:
     except MpcDockingError as exc:
         source = "--tf" if args.tf is not None else f"{scn.source or scn.name}: the docking time"
         raise CommandError(f"{source}: {exc}") from None
-    out = output_dir(scn, args.out, "", "run")
-    # every check above is light (no solver, no compiled kernel): a bad input is answered at
-    # once; the flight's modules load from here on
-    from mpc_docking.guidance.docking import CorridorSettings
-    from mpc_docking.jobs.run import execute_run, write_run_outputs
-    from mpc_docking.sim.flight.records import success_status
+    return mode
 
-    with progress_display(quiet=args.quiet) as progress:
-        startup_s = process_age_s()
-        result = execute_run(scn, solver=args.solver, mode=mode, tf=args.tf,
-                             navigation=navigation,
-                             record_subproblems=args.record_subproblems,
-                             corridor=None if args.corridor is None else CorridorSettings(
-                                 *args.corridor), progress=progress)
-    s = result.summary
+
+def _print_run_summary(s: RunSummary) -> None:
+    """The run's outcome on stdout: status, set-up, capture criteria, figures, timing."""
     print(f"{s.scenario}: {s.status.upper()}{': ' + s.reason if s.reason else ''}")
     nav = s.navigation.get("mode", "noise" if s.navigation_noise else "truth")
     print(f"  {s.solver}, mode {s.mode}, navigation {nav}; "
@@ -198,22 +244,6 @@ def run(args: argparse.Namespace) -> int:
         fb = mpc_solver_settings(s.solver).fallback  # type: ignore[arg-type]
         print(f"  {s.solver_fallback_solves} subproblem(s) that {s.solver} ended inaccurately "
               f"were solved again by the fallback solver {fb.name if fb else '?'}")
-    t_outputs = time.perf_counter()
-    with progress_display(quiet=args.quiet) as progress:
-        progress(ProgressEvent("report", 0, 1, message="rendering report.pdf"))
-        paths = write_run_outputs(result, scn, out, cli_overrides=args.cli_overrides,
-                                  startup_s=startup_s)
-    t_outputs = time.perf_counter() - t_outputs
-    for path in paths:
-        print(f"wrote {path}")
-    report_s = _report_seconds(out)
-    report = f" (report {report_s:.2f} s)" if report_s is not None else ""
-    print(f"  timing: start-up {startup_s:.2f} s, flight {s.wall_time_s:.2f} s, outputs "
-          f"{t_outputs:.2f} s{report}")
-    if not any(p.name == "report.pdf" for p in paths):
-        print_error("the report could not be rendered (summary.json: report_error)")
-        return EXIT_FAILURE
-    return EXIT_OK if s.status == success_status(s.mode) else EXIT_FAILURE
 
 
 def _nees_text(block: dict[str, object]) -> str:
