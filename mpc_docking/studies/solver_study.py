@@ -74,6 +74,7 @@ from mpc_docking.util.io import atomic_write_bytes, atomic_write_text, write_jso
 
 if TYPE_CHECKING:
     from mpc_docking.control.docking import MpcController
+    from mpc_docking.report.builder import KeyResult, ReportBuilder
 
 Mode = Literal["point", "synchronized", "corridor"]
 MODES: tuple[Mode, ...] = ("point", "synchronized", "corridor")
@@ -564,13 +565,12 @@ def _settings_rows(result: StudyResult) -> list[list[str]]:
     return rows
 
 
-def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
-    """The study's PDF: page 1 with the verdict per corpus, the settings, commit, machine
-    and versions; a table per corpus; the closed loop per solver; profiles, ECDFs."""
-    from mpc_docking.report.builder import Column, KeyResult, ReportBuilder
+def _key_results(result: StudyResult) -> list[KeyResult]:
+    """Page 1's rows: per variant, the share solved to the reference per corpus; per
+    solver, the closed-loop runs' status against their success."""
+    from mpc_docking.report.builder import KeyResult
     from mpc_docking.sim.flight.records import success_status
 
-    b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
     rows: list[KeyResult] = []
     corpora = per_corpus(result)
     modes = list(corpora)
@@ -597,10 +597,16 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
             else "fail",
             "cost " + " / ".join(f"{r['cost']:.6g}" for r in mine) + "; step p95 "
             + " / ".join(f"{r['step_time_p95_ms']:.0f}" for r in mine) + " ms"))
+    return rows
+
+
+def _front_page(b: ReportBuilder, result: StudyResult, scenario: Scenario) -> None:
+    """Page 1: the key results, the verdict per corpus, what solved means, where and with
+    which versions the study ran."""
     prov = result.provenance or {}
     versions = prov.get("versions", {})
     b.key_results_page(
-        f"Solver comparison: {scenario.name}", rows, status="compared",
+        f"Solver comparison: {scenario.name}", _key_results(result), status="compared",
         reason=" ".join(verdicts(result)),
         subtitle=("Recorded closed-loop subproblems re-solved by every solver on identical "
                   f"data, against Clarabel at {REFERENCE_EPS:g}, per corpus; closed-loop "
@@ -619,6 +625,12 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
                 f"{prov.get('python', '?')}"),
                ("versions", ", ".join(f"{k} {v}" for k, v in versions.items()) or "?"),
                ("skipped (not installed)", ", ".join(result.skipped) or "none")])
+
+
+def _settings_page(b: ReportBuilder, result: StudyResult) -> None:
+    """The page of every variant's settings."""
+    from mpc_docking.report.builder import Column
+
     b.table_page("Solver settings", [
         Column("variant", 1.3), Column("backend", 1.1), Column("tolerance", 0.8, "right"),
         Column("max iter", 0.8, "right"),
@@ -632,13 +644,19 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
                "cvxpy's canonicalization. Not like-for-like tolerances, then, but each "
                "solver as the controller would run it; 'solved' is judged against one "
                "reference for all."))
+
+
+def _corpus_pages(b: ReportBuilder, result: StudyResult) -> None:
+    """A table page per corpus: every variant's solves, times, iterations, gaps."""
+    from mpc_docking.report.builder import Column
+
     cols = [Column("variant", 1.3), Column("solved", 0.8, "right"),
             Column("said optimal", 0.8, "right"),
             Column("t med [ms]", 0.9, "right"), Column("t p95 [ms]", 0.9, "right"),
             Column("t max [ms]", 0.9, "right"), Column("solver med [ms]", 1.0, "right"),
             Column("iters med", 0.8, "right"), Column("gap max", 0.9, "right"),
             Column("viol max", 0.9, "right")]
-    for mode, summary in corpora.items():
+    for mode, summary in per_corpus(result).items():
         table = []
         for name, x in summary.items():
             if not x["solves"]:
@@ -658,20 +676,39 @@ def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
             "optimal or optimal_inaccurate; t: solve with the data assembly and update; "
             "solver: the solver call alone; gap: objective difference to the reference "
             "relative to max(1, |J|); viol: largest row or cone violation in scaled units."))
-    if result.closed_loop:
-        ccols = [Column("mode", 1.0), Column("solver", 0.9), Column("status", 0.9),
-                 Column("|e_p| [m]", 0.9, "right"), Column("|e_v| [m/s]", 0.9, "right"),
-                 Column("cost", 0.9, "right"), Column("fallbacks", 0.8, "right"),
-                 Column("step med [ms]", 0.9, "right"), Column("step p95 [ms]", 0.9, "right")]
-        crow = [[r["mode"], r["solver"], r["status"], f"{r['docking_position_error_m']:.2e}",
-                 f"{r['docking_velocity_error_mps']:.2e}", f"{r['cost']:.6g}",
-                 str(r["fallbacks"]), f"{r['step_time_median_ms']:.1f}",
-                 f"{r['step_time_p95_ms']:.1f}"]
-                for r in result.closed_loop]
-        b.table_page("Closed loop per solver", ccols, crow, intro=(
-            "The scenario flown by the MPC with each solver at its controller settings "
-            "(mpc-docking run --solver S); step times are wall times of the whole control "
-            "step on the machine of page 1."))
+
+
+def _closed_loop_page(b: ReportBuilder, result: StudyResult) -> None:
+    """The closed-loop runs per solver (none: no page)."""
+    from mpc_docking.report.builder import Column
+
+    if not result.closed_loop:
+        return
+    ccols = [Column("mode", 1.0), Column("solver", 0.9), Column("status", 0.9),
+             Column("|e_p| [m]", 0.9, "right"), Column("|e_v| [m/s]", 0.9, "right"),
+             Column("cost", 0.9, "right"), Column("fallbacks", 0.8, "right"),
+             Column("step med [ms]", 0.9, "right"), Column("step p95 [ms]", 0.9, "right")]
+    crow = [[r["mode"], r["solver"], r["status"], f"{r['docking_position_error_m']:.2e}",
+             f"{r['docking_velocity_error_mps']:.2e}", f"{r['cost']:.6g}",
+             str(r["fallbacks"]), f"{r['step_time_median_ms']:.1f}",
+             f"{r['step_time_p95_ms']:.1f}"]
+            for r in result.closed_loop]
+    b.table_page("Closed loop per solver", ccols, crow, intro=(
+        "The scenario flown by the MPC with each solver at its controller settings "
+        "(mpc-docking run --solver S); step times are wall times of the whole control "
+        "step on the machine of page 1."))
+
+
+def report_pdf(result: StudyResult, scenario: Scenario) -> bytes:
+    """The study's PDF: page 1 with the verdict per corpus, the settings, commit, machine
+    and versions; a table per corpus; the closed loop per solver; profiles, ECDFs."""
+    from mpc_docking.report.builder import ReportBuilder
+
+    b = ReportBuilder("mpc-docking solver comparison", footer=scenario.name)
+    _front_page(b, result, scenario)
+    _settings_page(b, result)
+    _corpus_pages(b, result)
+    _closed_loop_page(b, result)
     for title, fig, caption in _figures(result):
         b.figure_page(title, fig, caption)
     return b.render()
