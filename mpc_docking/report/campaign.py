@@ -181,113 +181,142 @@ def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]
     return rows, "requirements met", f"{n} runs, every acceptance requirement holds"
 
 
+def _facts(summary: dict[str, Any], scenario: Scenario) -> list[tuple[str, str]]:
+    """Page 1's facts: the campaign's identity, outcome counts, budget, command, code."""
+    ident = summary["campaign"]
+    budget_off = str(ident.get("time_budget_s")) == "inf"
+    n, k = summary["runs_finished"], summary["successes"]
+    lo, hi = summary["success_rate_ci95"]
+    rate = summary["success_rate"] if summary["success_rate"] is not None else math.nan
+    return [
+        ("scenario", scenario.name), ("mode", ident["mode"]), ("solver", ident["solver"]),
+        ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(ident["seed"])),
+        (summary["success_status"], f"{k} / {n} = {100.0 * rate:.2f} % (95 % Wilson "
+                                    f"interval {100.0 * lo:.2f} - {100.0 * hi:.2f} %)"
+         if n else "no run finished"),
+        ("collisions", str(summary["collisions"])), ("errors", str(summary["errors"])),
+        ("time-budget fallbacks", f"in {summary.get('runs_with_time_budget_fallbacks', 0)} "
+                                  "runs" + (" (no budget: --time-budget inf)"
+                                            if budget_off else
+                                            " (budget on the controller thread's CPU "
+                                            "time per step)")),
+        ("solve-time p99, all steps", f"{_num(summary['solve_time_p99_all_steps_ms'])} ms "
+                                       f"({summary['solve_steps']} steps)"),
+        ("command", summary["command"]),
+        ("rows flown by", "; ".join(f"{code}: {count}" for code, count
+                                    in summary.get("code_versions", {}).items())),
+    ]
+
+
+def _front_page(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, list[Any]],
+                scenario: Scenario) -> None:
+    """Page 1: the acceptance requirements, the worst margin and the degraded runs, the
+    facts."""
+    facts = _facts(summary, scenario)
+    rows, status, reason = acceptance_rows(summary)
+    label, ratio = views.worst_margin(cols, summary)
+    rows.append(KeyResult("Largest capture error / tolerance of the successful runs",
+                          f"{ratio:.3g} ({label})", "< 1", "info",
+                          "the margin left: percentiles per criterion in section 2"))
+    deg = views.degraded_rows(cols, summary)[0]
+    rows.append(KeyResult("Runs with a degraded thruster axis: succeeded",
+                          f"{deg[2]} of {deg[1]}", "", "info",
+                          f"worst error / tolerance {deg[3]} (section 2.3)"))
+    b.key_results_page(f"Campaign: {scenario.name}", rows, status=status,
+                       reason=reason, subtitle="Closed-loop runs over the scenario's "
+                       "dispersions (the controller's model stays nominal), each run "
+                       "classified in the truth plant.", facts=facts + provenance_rows())
+
+
+def _margin_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, list[Any]],
+                  scenario: Scenario) -> None:
+    """Section 2: the capture margins (table, errors, CDFs), the degraded runs, the
+    dispersions flown and the outcome against each drawn parameter."""
+    k = summary["successes"]
+    b.table_page("2 Capture margins", [Column("criterion", 1.6)] + [
+        Column(f"p{p:g}" if p < 100 else "max", 0.7, "right")
+        for p in views.PERCENTILES] + [Column("worst run", 0.8, "right")],
+        views.margin_rows(cols, summary),
+        intro=f"Error / tolerance of each required capture criterion over the "
+              f"{k} {summary['success_status']} runs (truth at contact): the margin each "
+              "criterion leaves, at the median, the 90th and 99th percentiles and the worst "
+              "(1 is the tolerance).")
+    b.figure_page("2.1 Capture errors against the tolerances",
+                  views.errors_figure(cols, summary),
+                  caption="Each run's final errors over their tolerances (logarithmic; a "
+                  f"ratio below {views.FLOOR:g} is drawn at it); the dashed lines are the "
+                  "tolerances. Triangles: runs with a degraded thruster axis.")
+    b.figure_page("2.2 CDFs of error / tolerance", views.cdf_figure(cols, summary),
+                  caption="Share of runs within an error/tolerance, per criterion (solid: "
+                  "no fault; dashed: a thruster axis degraded).")
+    b.table_page("2.3 Runs with a degraded thruster axis", [
+        Column("runs", 2.0), Column("count", 0.8, "right"),
+        Column(summary["success_status"], 1.2, "right"),
+        Column("worst err/tol of those", 1.4, "right")],
+        views.degraded_rows(cols, summary),
+        intro="The runs whose drawn thruster fault degraded one body axis part-way "
+              "(dispersions axis_failure_*), apart from the others.")
+    disp = views.dispersion_rows(scenario)
+    if disp:
+        b.table_page("2.4 Dispersions flown", [Column("field", 1.6), Column("value", 1.0),
+                                               Column("meaning", 3.4)], disp,
+                     intro="The scenario's [dispersions] (normal draws truncated at 3 "
+                           "sigma, ranges uniform; design ranges draw each run's "
+                           "nominal, errors the truth about it).")
+    pf = views.parameters_figure(cols, summary)
+    if pf is not None:
+        b.figure_page("2.5 Outcome against each drawn parameter", pf,
+                      caption="Each run's largest capture error / tolerance against each "
+                      "drawn parameter that varies (green: success, red crosses: not); "
+                      "the dotted line is the tolerance.")
+
+
+def _closing_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, list[Any]],
+                   scenario: Scenario) -> None:
+    """Sections 3-6: the distributions, the worst runs, the not_dockable runs checked by
+    trying harder and, in grid mode, the dockability envelope."""
+    b.figure_page("3 Distributions", _distributions_figure(cols, summary),
+                  caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
+                  "and each run's solve-time p99.")
+    b.table_page("4 Worst runs", [Column("index", 0.7, "right"), Column("status", 1.2),
+                                  Column("err/tol", 0.8, "right"), Column("reason", 2.0),
+                                  Column("draw", 2.5), Column("re-fly alone", 4.0)],
+                 [[str(w["index"]), w["status"], _num(w["capture_error_ratio"]),
+                   w["reason"], w.get("draw", ""), w["command"]]
+                  for w in summary["worst_runs"]])
+    check = summary.get("not_dockable_check")
+    if check is not None and check["runs"]:
+        b.table_page("5 not_dockable runs checked by trying harder",
+                     [Column("index", 0.7, "right"), Column("verdict", 1.1),
+                      Column("declared", 4.2), Column("what trying harder found", 4.2)],
+                     [[str(r["index"]), r["verdict"], r["declared"], r["detail"]]
+                      for r in check["runs"]])
+    if "grid_cells" in summary and "physical_bound" in summary:
+        b.figure_page("6 Dockability envelope", _envelope_figure(cols, summary, scenario),
+                      caption="Success fraction per grid cell beside the physical bound "
+                      "(parabolas: the port's and the co-rotating servicer CoM's "
+                      "acceleration for the nominal rate direction equal to the thrust "
+                      "authority).  Below a curve the servicer cannot follow the port "
+                      "(hold station docked); a capture at one instant, matching position "
+                      "and velocity there, may still succeed below it.")
+
+
 def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario) -> bytes:
     """The campaign PDF as bytes, from the campaign's ``summary.json`` content (its
     ``campaign`` identity: mode, solver, seed, time budget, grid), its rows and its nominal
     scenario."""
     ident = summary["campaign"]
-    budget_off = str(ident.get("time_budget_s")) == "inf"
     cols = table.to_pydict()
-    n, k = summary["runs_finished"], summary["successes"]
-    lo, hi = summary["success_rate_ci95"]
-    rate = summary["success_rate"] if summary["success_rate"] is not None else math.nan
+    n = summary["runs_finished"]
     with style_context():
         variant = f"{ident['mode']}, {ident['solver']}, {n} runs"
         b = ReportBuilder(f"mpc-docking campaign report: {scenario.name} ({variant})",
                           footer=report_footer("campaign", scenario.name, variant, None))
-        facts = [
-            ("scenario", scenario.name), ("mode", ident["mode"]), ("solver", ident["solver"]),
-            ("runs", f"{n} finished of {summary['runs_total']}"), ("seed", str(ident["seed"])),
-            (summary["success_status"], f"{k} / {n} = {100.0 * rate:.2f} % (95 % Wilson "
-                                        f"interval {100.0 * lo:.2f} - {100.0 * hi:.2f} %)"
-             if n else "no run finished"),
-            ("collisions", str(summary["collisions"])), ("errors", str(summary["errors"])),
-            ("time-budget fallbacks", f"in {summary.get('runs_with_time_budget_fallbacks', 0)} "
-                                      "runs" + (" (no budget: --time-budget inf)"
-                                                if budget_off else
-                                                " (budget on the controller thread's CPU "
-                                                "time per step)")),
-            ("solve-time p99, all steps", f"{_num(summary['solve_time_p99_all_steps_ms'])} ms "
-                                           f"({summary['solve_steps']} steps)"),
-            ("command", summary["command"]),
-            ("rows flown by", "; ".join(f"{code}: {count}" for code, count
-                                        in summary.get("code_versions", {}).items())),
-        ]
-        rows, status, reason = acceptance_rows(summary)
-        label, ratio = views.worst_margin(cols, summary)
-        rows.append(KeyResult("Largest capture error / tolerance of the successful runs",
-                              f"{ratio:.3g} ({label})", "< 1", "info",
-                              "the margin left: percentiles per criterion in section 2"))
-        deg = views.degraded_rows(cols, summary)[0]
-        rows.append(KeyResult("Runs with a degraded thruster axis: succeeded",
-                              f"{deg[2]} of {deg[1]}", "", "info",
-                              f"worst error / tolerance {deg[3]} (section 2.3)"))
-        b.key_results_page(f"Campaign: {scenario.name}", rows, status=status,
-                           reason=reason, subtitle="Closed-loop runs over the scenario's "
-                           "dispersions (the controller's model stays nominal), each run "
-                           "classified in the truth plant.", facts=facts + provenance_rows())
+        _front_page(b, summary, cols, scenario)
         b.table_page("1 Outcomes", [Column("status: reason", 5.0), Column("runs", 1.0, "right")],
                      [[s, str(c)] for s, c in summary["reason_counts"].items()])
-        b.table_page("2 Capture margins", [Column("criterion", 1.6)] + [
-            Column(f"p{p:g}" if p < 100 else "max", 0.7, "right")
-            for p in views.PERCENTILES] + [Column("worst run", 0.8, "right")],
-            views.margin_rows(cols, summary),
-            intro=f"Error / tolerance of each required capture criterion over the "
-                  f"{k} {summary['success_status']} runs (truth at contact): the margin each "
-                  "criterion leaves, at the median, the 90th and 99th percentiles and the worst "
-                  "(1 is the tolerance).")
-        b.figure_page("2.1 Capture errors against the tolerances",
-                      views.errors_figure(cols, summary),
-                      caption="Each run's final errors over their tolerances (logarithmic; a "
-                      f"ratio below {views.FLOOR:g} is drawn at it); the dashed lines are the "
-                      "tolerances. Triangles: runs with a degraded thruster axis.")
-        b.figure_page("2.2 CDFs of error / tolerance", views.cdf_figure(cols, summary),
-                      caption="Share of runs within an error/tolerance, per criterion (solid: "
-                      "no fault; dashed: a thruster axis degraded).")
-        b.table_page("2.3 Runs with a degraded thruster axis", [
-            Column("runs", 2.0), Column("count", 0.8, "right"),
-            Column(summary["success_status"], 1.2, "right"),
-            Column("worst err/tol of those", 1.4, "right")],
-            views.degraded_rows(cols, summary),
-            intro="The runs whose drawn thruster fault degraded one body axis part-way "
-                  "(dispersions axis_failure_*), apart from the others.")
-        disp = views.dispersion_rows(scenario)
-        if disp:
-            b.table_page("2.4 Dispersions flown", [Column("field", 1.6), Column("value", 1.0),
-                                                   Column("meaning", 3.4)], disp,
-                         intro="The scenario's [dispersions] (normal draws truncated at 3 "
-                               "sigma, ranges uniform; design ranges draw each run's "
-                               "nominal, errors the truth about it).")
-        pf = views.parameters_figure(cols, summary)
-        if pf is not None:
-            b.figure_page("2.5 Outcome against each drawn parameter", pf,
-                          caption="Each run's largest capture error / tolerance against each "
-                          "drawn parameter that varies (green: success, red crosses: not); "
-                          "the dotted line is the tolerance.")
-        b.figure_page("3 Distributions", _distributions_figure(cols, summary),
-                      caption="delta-v, Bolza cost, minimum CoM separation (keep-out dashed) "
-                      "and each run's solve-time p99.")
-        b.table_page("4 Worst runs", [Column("index", 0.7, "right"), Column("status", 1.2),
-                                      Column("err/tol", 0.8, "right"), Column("reason", 2.0),
-                                      Column("draw", 2.5), Column("re-fly alone", 4.0)],
-                     [[str(w["index"]), w["status"], _num(w["capture_error_ratio"]),
-                       w["reason"], w.get("draw", ""), w["command"]]
-                      for w in summary["worst_runs"]])
-        check = summary.get("not_dockable_check")
-        if check is not None and check["runs"]:
-            b.table_page("5 not_dockable runs checked by trying harder",
-                         [Column("index", 0.7, "right"), Column("verdict", 1.1),
-                          Column("declared", 4.2), Column("what trying harder found", 4.2)],
-                         [[str(r["index"]), r["verdict"], r["declared"], r["detail"]]
-                          for r in check["runs"]])
-        if "grid_cells" in summary and "physical_bound" in summary:
-            b.figure_page("6 Dockability envelope", _envelope_figure(cols, summary, scenario),
-                          caption="Success fraction per grid cell beside the physical bound "
-                          "(parabolas: the port's and the co-rotating servicer CoM's "
-                          "acceleration for the nominal rate direction equal to the thrust "
-                          "authority).  Below a curve the servicer cannot follow the port "
-                          "(hold station docked); a capture at one instant, matching position "
-                          "and velocity there, may still succeed below it.")
+        _margin_pages(b, summary, cols, scenario)
+        _closing_pages(b, summary, cols, scenario)
     return b.render()
 
 
