@@ -585,14 +585,38 @@ def solve_docking_nlp(
     _casadi()  # fail early and clearly when CasADi is missing
     if n_intervals < 1 or not tf > 0.0:
         raise ValueError(f"need n_intervals >= 1 and tf > 0, got {n_intervals}, {tf}")
+    model = _nlp_model(scenario, n_intervals, tf, keepout_m)
+    N = n_intervals
+    initial = _initial_point(model, N, tf, initial, synchronized)
+    options = {**(WARM_START_IPOPT_OPTIONS if warm_start else {}), **(ipopt_options or {})}
+    tr = _transcribe(model, N, tf, options, synchronized)
+    z0 = np.clip(tr.pack(initial), tr.lbx, tr.ubx)
+    t1 = time.perf_counter()
+    sol = tr.solver(x0=z0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
+    solve_time = time.perf_counter() - t1
+    stats = tr.solver.stats()
+    traj = tr.unpack(np.asarray(sol["x"], dtype=float).ravel())
+    return _nlp_result(model, N, tf, traj, stats, synchronized=synchronized, t0=t0,
+                       solve_time_s=solve_time)
+
+
+def _nlp_model(scenario: Scenario, n_intervals: int, tf: float, keepout_m: float | None
+               ) -> DockingModel:
+    """The planner's problem: its keep-out sphere grown for the grid (the same
+    discretization and constraints, so J/J_IPOPT compares like with like), or of radius
+    ``keepout_m`` when given (the sphere a plan held, ``Plan.constraint_keepout_m``)."""
     from mpc_docking.guidance.planner import constraint_model
 
-    # the planner's problem: its keep-out sphere grown for the grid (the same discretization
-    # and constraints, so J/J_IPOPT compares like with like)
     model = constraint_model(docking_model(scenario), tf / n_intervals)
     if keepout_m is not None:  # the sphere a given plan held (Plan.constraint_keepout_m)
         model = replace(model, keepout_m=float(keepout_m))
-    N = n_intervals
+    return model
+
+
+def _initial_point(model: DockingModel, N: int, tf: float, initial: Trajectory | None,
+                   synchronized: bool) -> Trajectory:
+    """IPOPT's initial point: ``initial`` checked (attitude, torques, shapes), else the
+    planner's guess (:func:`solve_docking_nlp`)."""
     if initial is None:
         if synchronized:
             from mpc_docking.guidance.synchronized import SyncStart, synchronized_guess
@@ -609,14 +633,15 @@ def solve_docking_nlp(
     shapes = (initial.x.shape, initial.xa.shape, initial.v.shape, initial.m.shape)
     if shapes != ((N + 1, 6), (N + 1, 7), (N, 3), (N, 3)):
         raise ValueError(f"initial trajectory shapes {shapes} do not match N = {N}")
-    options = {**(WARM_START_IPOPT_OPTIONS if warm_start else {}), **(ipopt_options or {})}
-    tr = _transcribe(model, N, tf, options, synchronized)
-    z0 = np.clip(tr.pack(initial), tr.lbx, tr.ubx)
-    t1 = time.perf_counter()
-    sol = tr.solver(x0=z0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
-    solve_time = time.perf_counter() - t1
-    stats = tr.solver.stats()
-    traj = tr.unpack(np.asarray(sol["x"], dtype=float).ravel())
+    return initial
+
+
+def _nlp_result(model: DockingModel, N: int, tf: float, traj: Trajectory,
+                stats: Mapping[str, Any], *, synchronized: bool, t0: float,
+                solve_time_s: float) -> NlpResult:
+    """The result of IPOPT's solution ``traj`` (``stats``: IPOPT's statistics): its cost
+    terms and its violation of the nonlinear problem; ``t0``: ``time.perf_counter()`` at
+    the start of :func:`solve_docking_nlp`."""
     assert traj.m is not None
     dt = tf / N
     cost_v = float(dt * np.sum(traj.v**2))
@@ -632,7 +657,7 @@ def solve_docking_nlp(
         trajectory=traj,
         iterations=int(stats.get("iter_count", -1)),
         wall_time_s=time.perf_counter() - t0,
-        solve_time_s=solve_time,
+        solve_time_s=solve_time_s,
         max_violation=viol,
         tf_s=tf,
     )
