@@ -249,7 +249,15 @@ def _motion_py(J: FloatArray, w0: FloatArray, q0: FloatArray, dt: FloatArray, w:
                q: FloatArray) -> bool:
     """Rates ``w`` (K, 3) and quaternions ``q`` (K, 4) at ``dt`` after the start (module
     docstring); False where the closed form declines (near the separatrix, the momentum
-    near the reference axis, or the turn-angle quadrature not settling)."""
+    near the reference axis, or the turn-angle quadrature not settling).
+
+    Why one long function: it is a numba kernel, compiled as a whole.  Its stages (the
+    steady spin, the axis order and elliptic parameter, the amplitudes and reference axis,
+    the turn-angle quadrature, then per instant the Jacobi rates and the quaternion) share
+    a dozen scalars and scratch arrays: helpers would pass them back and forth as tuples
+    on every prediction (the controller predicts the target every step), and the closed
+    form's arithmetic, whose order fixes the predicted target bit for bit, reads best in
+    one place beside the module docstring."""
     K = dt.size
     J1, J2, J3 = J[0], J[1], J[2]
     w1, w2, w3 = w0[0], w0[1], w0[2]
