@@ -206,8 +206,12 @@ def test_coarse_to_fine_plan_converges_to_the_direct_fine_plan() -> None:
     assert via.coarse is not None and via.coarse.scp.converged and direct.coarse is None
     assert via.scp.converged and direct.scp.converged
     assert via.scp.max_violation <= 1e-8
-    # the same local optimum; both stop at the SCP's tolerances (measured 1e-5 relative)
-    assert via.cost == pytest.approx(direct.cost, rel=1e-4)
+    # the same local optimum, each stopped by the SCP's test (predicted decrease below 1e-5
+    # relative).  Where the body-held thrust couples the translation to the attitude the SCP
+    # converges linearly near the optimum, and that test stops it about 20 times its last
+    # predicted decrease above it: measured 5.9e-5 (via) and 2.0e-4 (direct) above the
+    # optimum solved to 1e-8 (149 iterations); 5e-4 is 2.5 times the larger
+    assert via.cost == pytest.approx(direct.cost, rel=5e-4)
     assert via.scp.iterations < direct.scp.iterations
 
 

@@ -36,7 +36,7 @@ PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
-PAGES = 18  # 2.3-2.5: range and closing speed, projections, relative attitude
+PAGES = 19  # 2.3-2.6: range and closing speed, projections, relative attitude, port frame
 """Key results, 5 paper figures, 2 analysis, 3 parameter pages, settings, checks, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged", "scp_reason",
@@ -86,7 +86,8 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list
     expected = ["Key results", "1.1 Fig. 1", "1.2 Fig. 2", "1.3 Fig. 3", "1.4 Fig. 4",
                 "1.5 Optimal cost", "2.1 Attitude", "2.2 Constraint margins",
                 "2.3 Range and closing speed", "2.4 Projections in LVLH",
-                "2.5 Relative attitude before contact", "A.1 Scenario parameters",
+                "2.5 Relative attitude before contact",
+                "2.6 Approach in the target's port frame", "A.1 Scenario parameters",
                 "A.2 Solver and SCP settings",
                 "A.3 Outcome and verification", "A.4 SCP convergence", "A.5 SCP iterations"]
     assert len(titles) == len(expected)
@@ -98,7 +99,7 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], page_texts: list
     for title, number in builder.sections:  # the contents' page numbers are right
         assert _norm(title) in _norm(page_texts[number - 1])
         assert f"page {number} of {PAGES}" in page_texts[number - 1]
-    assert "(continued)" in page_texts[12]  # the parameter table split over two pages
+    assert "(continued)" in page_texts[13]  # the parameter table split over two pages
 
 
 def test_outline(reader: pypdf.PdfReader, built: tuple[ReportBuilder, bytes]) -> None:
@@ -138,20 +139,20 @@ def test_key_figures_as_text(page_texts: list[str]) -> None:
             in page1)
     assert f"Plan computed {summary['created_utc']}" in page1
     assert "/tmp" not in page1
-    checks = _norm(page_texts[15])
+    checks = _norm(page_texts[16])
     assert f"{summary['min_separation_m']:.6f} m" in checks
     assert checks.count("PASS") == 6 and checks.count("FAIL") == 1  # the keep-out
-    params = _norm(page_texts[11] + page_texts[12] + page_texts[13])
+    params = _norm(page_texts[12] + page_texts[13] + page_texts[14])
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
-    settings = _norm(page_texts[14])
+    settings = _norm(page_texts[15])
     assert "as saved in summary.json" in settings
     assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
     assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
     # saved order is alphabetical; the table follows the dataclass field order
     assert settings.index("solver.name") < settings.index("solver.eps")
-    history = _norm(page_texts[17])
+    history = _norm(page_texts[18])
     assert f"{len(summary['scp_history'])} " in history and "accepted" in history
 
 
@@ -282,8 +283,8 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     # field, with its description) runs onto a continuation page
     assert titles[-1].startswith("A.3") and b.page_count == PAGES - 1
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
-    assert "predates saved settings" in texts[14]
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[14]
+    assert "predates saved settings" in texts[15]
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[15]
     assert "on N = 20 intervals" in texts[5]  # the sweep grid: min(N, 50) when not saved
 
 

@@ -31,14 +31,14 @@ RUN = DATA / "run_small"
 PLAN = DATA / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
-PAGES = 18  # 4.5-4.7: range and closing speed, projections, relative attitude
-"""Key results, events, budget, 7 figure pages, 2 scenario pages, settings, checks."""
+PAGES = 19  # 4.5-4.8: range and closing speed, projections, relative attitude, port frame
+"""Key results, events, budget, 8 figure pages, 2 scenario pages, settings, checks."""
 SECTIONS = ["Key results", "1 Outcome and sequence of events",
             "2 Delta-v budget and constraint margins",
             "4.1 Docking-point errors", "4.2 Applied thrust and torque in body axes",
             "4.3 Trajectory in LVLH", "4.4 Attitude", "4.5 Range and closing speed",
             "4.6 Projections in LVLH", "4.7 Relative attitude before contact",
-            "5.1 Constraint margins",
+            "4.8 Approach in the target's port frame", "5.1 Constraint margins",
             "5.2 Terminal and keep-out slacks", "5.3 Timing, SCP iterations and fallbacks",
             "A.1 Scenario parameters", "A.2 Run options and solver settings", "A.3 All checks"]
 
@@ -90,7 +90,7 @@ def test_pages_and_sections(built: tuple[ReportBuilder, bytes], texts: list[str]
     for title, number in b.sections:  # the contents point at the right pages
         assert _norm(title) in texts[number - 1]
         assert f"page {number} of {PAGES}" in texts[number - 1]
-    assert "(continued)" in texts[14]
+    assert "(continued)" in texts[15]
 
 
 def test_outline(built: tuple[ReportBuilder, bytes]) -> None:
@@ -128,9 +128,9 @@ def test_key_figures_as_text(texts: list[str]) -> None:
             f"{s['step_time_max_ms']:.3g} ms") in page1
     assert "Fallbacks (previous plan applied) 0 of 210 steps met" in page1
     assert f"Run computed {s['created_utc']}" in page1 and "git abc1234" in page1
-    settings = texts[16]
+    settings = texts[17]
     assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
-    checks = texts[17]
+    checks = texts[18]
     assert "Outcome of the run docked docked PASS" in checks
 
 

@@ -76,11 +76,13 @@ def test_iteration_limit_is_accepted_only_with_small_residuals(
     lenient = replace(strict, accept_residual=1e3)
     sol = sub.solve(lenient)
     assert sol.status == "optimal_inaccurate" and sol.iterations == 30
-    # the default backend (dynamics rows scaled): the 1e-3 stage is solved within the 30
-    # iterations, so the capped solve is used, as inaccurate (the SCP's merit test guards it)
+    # the default backend (dynamics rows scaled): a cap reached after its 1e-3 stage is
+    # solved gives a capped solve that is used, as inaccurate (the SCP's merit test guards
+    # it); on this subproblem that stage takes 60-100 iterations (measured; 30 on the
+    # subproblems of iterations 4, 6 and 8)
     scaled = DirectSubproblem(mid_scp.spec, mid_scp.scaling)
     scaled.update(mid_scp._data)
-    assert scaled.solve(strict).status == "optimal_inaccurate"
+    assert scaled.solve(replace(strict, max_iter=100)).status == "optimal_inaccurate"
 
 
 def test_settings_pass_polishing_and_ignore_dpp() -> None:
