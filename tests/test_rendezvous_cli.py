@@ -97,7 +97,8 @@ def test_plan_report_pages_render_and_show_table2(plans: dict[str, Path]) -> Non
     pdf = (plans["fuel_clarabel"] / "report.pdf").read_bytes()
     pages = _assert_pages_render(pdf)
     texts = _texts(pdf)
-    assert len(texts) == pages == 10  # key results, table, 3 figs, 3 scenario, settings, checks
+    # key results, table, 3 figs, 3 scenario, 2 settings (the command's options recorded), checks
+    assert len(texts) == pages == 11
     assert "Status: optimal, verified" in texts[0] and "PASS" not in texts[0]
     table = next(t for t in texts if "1 Comparison with the paper's Table 2" in t
                  and "final time tf" in t)
@@ -210,7 +211,7 @@ def test_report_dispatch_and_kind(run_dir: Path, plans: dict[str, Path]) -> None
     out = plans["energy_clarabel"] / "re.pdf"
     assert cli.main(["report", str(plans["energy_clarabel"])]) == cli.EXIT_OK
     assert report.write_report(plans["energy_clarabel"], out) == out
-    assert _assert_pages_render(out.read_bytes()) == 10
+    assert _assert_pages_render(out.read_bytes()) == 11
     rec = report.load_rendezvous_record(plans["energy_clarabel"])
     with pytest.raises(ValueError, match="not a rendezvous run"):
         report.write_rendezvous_run_report(plans["energy_clarabel"])

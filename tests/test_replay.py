@@ -411,14 +411,10 @@ def test_an_out_that_is_a_file_is_refused(tmp_path: Path) -> None:
 
 def test_without_the_extra_one_error_names_it(tmp_path: Path,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
-    import importlib.util
+    import sys
 
-    real = importlib.util.find_spec
-
-    def no_plotly(name: str, *args: Any, **kwargs: Any) -> Any:
-        return None if name in ("plotly", "imageio_ffmpeg") else real(name, *args, **kwargs)
-
-    monkeypatch.setattr(importlib.util, "find_spec", no_plotly)
+    for name in ("plotly", "imageio_ffmpeg"):  # blocked, as Python's import honours it
+        monkeypatch.setitem(sys.modules, name, None)
     d = _copy(RUN, tmp_path / "run")
     before = _listing(d)
     rc, _, err = _main(["replay", str(d)])

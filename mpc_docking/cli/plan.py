@@ -156,7 +156,8 @@ def _plan_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
               f"optimum at that tf {fp.get('delta_v_mps', float('nan')):.5f} m/s")
     if not s.feasible:
         print(f"  NOT feasible: {infeasible_text(outcome.plan)}")
-    for path in write_rendezvous_plan_outputs(outcome, out):
+    for path in write_rendezvous_plan_outputs(outcome, out,
+                                              cli_overrides=getattr(args, "cli_overrides", None)):
         print(f"wrote {path}")
     return EXIT_OK if s.verified else EXIT_FAILURE
 

@@ -294,7 +294,8 @@ def _run_rendezvous(args: argparse.Namespace, scn: Scenario) -> int:
     print(f"  step time median {s.step_time_median_ms:.1f} ms, p95 {s.step_time_p95_ms:.1f} ms "
           f"(Ts {s.control_period_s:g} s); {s.steps} steps, {s.fallbacks} fallbacks, wall "
           f"{s.wall_time_s:.2f} s")
-    for path in write_rendezvous_run_outputs(outcome, out):
+    for path in write_rendezvous_run_outputs(outcome, out,
+                                             cli_overrides=getattr(args, "cli_overrides", None)):
         print(f"wrote {path}")
     return EXIT_OK if s.status == "captured" else EXIT_FAILURE
 

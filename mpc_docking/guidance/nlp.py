@@ -59,7 +59,6 @@ inside the functions, and :class:`CasadiUnavailableError` is raised when it is m
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -76,6 +75,7 @@ from mpc_docking.models.hcw import hcw_discrete, held_quadrature
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.scenario import Scenario
+from mpc_docking.util.lazy import installed
 
 FloatArray = NDArray[np.float64]
 
@@ -164,7 +164,7 @@ class NlpResult:
 
 def casadi_available() -> bool:
     """Whether CasADi can be imported (the optional ``nlp`` dependency)."""
-    return importlib.util.find_spec("casadi") is not None
+    return installed("casadi")
 
 
 def _casadi() -> Any:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -292,11 +293,16 @@ def rendezvous_plan_arrays(outcome: RendezvousPlanOutcome) -> dict[str, Any]:
     return {"t": p.t, "x": p.x, "u": p.u, "fuel_t": f.t, "fuel_x": f.x, "fuel_u": f.u}
 
 
-def write_rendezvous_plan_outputs(outcome: RendezvousPlanOutcome, out: Path) -> list[Path]:
-    """Render the report, then write summary.json, trajectory.npz, scenario.toml, report.pdf."""
+def write_rendezvous_plan_outputs(outcome: RendezvousPlanOutcome, out: Path, *,
+                                  cli_overrides: Mapping[str, object] | None = None,
+                                  ) -> list[Path]:
+    """Render the report, then write summary.json, trajectory.npz, scenario.toml, report.pdf
+    (``cli_overrides``: the command-line options the user gave, recorded in summary.json)."""
     from mpc_docking.report.rendezvous import rendezvous_plan_report
 
     summary = rendezvous_plan_summary_dict(outcome)
+    if cli_overrides is not None:
+        summary["cli_overrides"] = dict(cli_overrides)
     arrays = rendezvous_plan_arrays(outcome)
     pdf = rendezvous_plan_report(summary, arrays, outcome.scenario)
     paths = [write_json(out / "summary.json", summary),
@@ -411,12 +417,17 @@ def rendezvous_run_arrays(outcome: RendezvousRunOutcome) -> dict[str, Any]:
             "open_loop_u": ol.u}
 
 
-def write_rendezvous_run_outputs(outcome: RendezvousRunOutcome, out: Path) -> list[Path]:
+def write_rendezvous_run_outputs(outcome: RendezvousRunOutcome, out: Path, *,
+                                 cli_overrides: Mapping[str, object] | None = None,
+                                 ) -> list[Path]:
     """Render the report, then write summary.json, log.parquet (per step), open_loop.npz
-    (the open-loop reference), scenario.toml and report.pdf."""
+    (the open-loop reference), scenario.toml and report.pdf (``cli_overrides``: the
+    command-line options the user gave, recorded in summary.json)."""
     from mpc_docking.report.rendezvous import rendezvous_run_report
 
     summary = rendezvous_run_summary_dict(outcome)
+    if cli_overrides is not None:
+        summary["cli_overrides"] = dict(cli_overrides)
     arrays = rendezvous_run_arrays(outcome)
     pdf = rendezvous_run_report(summary, arrays, outcome.scenario)
     reference = {k: v for k, v in arrays.items() if k.startswith("open_loop_")}

@@ -24,12 +24,12 @@ imageio-ffmpeg for the MP4); :func:`require_replay` says which is missing.
 
 from __future__ import annotations
 
-import importlib.util
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from mpc_docking.errors import MpcDockingError, ResultDirError
+from mpc_docking.util.lazy import installed
 
 if TYPE_CHECKING:
     from mpc_docking.replay.scene import ReplayScene
@@ -60,7 +60,7 @@ def missing_packages(html: bool = True, video: VideoChoice = "mp4") -> list[str]
     """The packages of the ``replay`` extra that these outputs need and that are not
     installed (looked up, not imported)."""
     need = (["plotly"] if html else []) + (["imageio-ffmpeg"] if video == "mp4" else [])
-    return [name for name in need if importlib.util.find_spec(_MODULES[name]) is None]
+    return [name for name in need if not installed(_MODULES[name])]
 
 
 def require_replay(html: bool = True, video: VideoChoice = "mp4") -> None:

@@ -48,6 +48,23 @@ _INFO = Cell("info", STYLE.muted)
 DASH = "—"
 
 
+def cpu_row(s: Mapping[str, Any], budget_s: float) -> KeyResult:
+    """Page 1's compute row: the controller thread's CPU time per step (median / p95 /
+    max) against the time budget, which is defined in CPU time (a step over it falls back
+    to the previous plan); a summary from before CPU times were saved says so."""
+    if not s.get("step_cpu_time_max_ms"):
+        return KeyResult("Compute per step, CPU (controller thread)", DASH,
+                         f"time budget {1e3 * budget_s:g} ms (CPU)", "info",
+                         "not in this summary (saved from a version without CPU times)")
+    worst = float(s["step_cpu_time_max_ms"])
+    return KeyResult("Compute per step, CPU (controller thread), median / p95 / max",
+                     f"{float(s['step_cpu_time_median_ms']):.3g} / "
+                     f"{float(s['step_cpu_time_p95_ms']):.3g} / {worst:.3g} ms",
+                     f"time budget {1e3 * budget_s:g} ms (CPU)",
+                     "ok" if worst <= 1e3 * budget_s else "warn",
+                     f"max = {pct(worst, 1e3 * budget_s)} of the budget")
+
+
 def _g(value: Any, fmt: str = "{:g}", unit: str = "") -> str:
     if value is None:
         return DASH
@@ -244,7 +261,8 @@ def run_key_results(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
                   cost_text(s, sc.maneuver.weight_w)),
         KeyResult("Final time tf", tf_text(s), f"{s.get('steps', '?')} steps of Ts = "
                   f"{float(s['control_period_s']):g} s"),
-        KeyResult("Compute per step, median / p95",
+        cpu_row(s, sc.mpc.time_budget_s),
+        KeyResult("Wall time per step, median / p95",
                   f"{float(s['step_time_median_ms']):.3g} / {float(s['step_time_p95_ms']):.3g}"
                   " ms", f"Ts = {Ts_ms:g} ms", "ok" if float(s["step_time_p95_ms"]) <= Ts_ms
                   else "warn", f"p95 = {pct(float(s['step_time_p95_ms']), Ts_ms)} of Ts"),
@@ -377,6 +395,12 @@ def run_outcome_rows(rec: RendezvousRecord) -> tuple[list[RowLike], bool]:
          f"{_g(s.get('step_time_max_ms'), '{:.3g}')} ms",
          f"control period {Ts_ms:g} ms: p95 = {_g(s.get('step_time_p95_pct_of_period'), '{:.3g}')}"
          " % of Ts"),
+        ("Controller CPU time per step (its thread), median / p95 / max",
+         f"{_g(s.get('step_cpu_time_median_ms'), '{:.3g}')} / "
+         f"{_g(s.get('step_cpu_time_p95_ms'), '{:.3g}')} / "
+         f"{_g(s.get('step_cpu_time_max_ms'), '{:.3g}')} ms",
+         f"time budget {1e3 * sc.mpc.time_budget_s:g} ms (CPU: what a fallback is "
+         "decided on)"),
         ("Convex-solve time, median / p95",
          f"{_g(s.get('solve_time_median_ms'), '{:.3g}')} / "
          f"{_g(s.get('solve_time_p95_ms'), '{:.3g}')} ms", "cvxpy parameter handling included"),

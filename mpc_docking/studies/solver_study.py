@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import importlib.util
 import io
 import json
 from collections.abc import Sequence
@@ -71,6 +70,7 @@ from mpc_docking.opt.solvers import (
 )
 from mpc_docking.scenario import Scenario
 from mpc_docking.util.io import atomic_write_bytes, atomic_write_text, write_json
+from mpc_docking.util.lazy import installed
 
 if TYPE_CHECKING:
     from mpc_docking.control.docking import MpcController
@@ -100,7 +100,7 @@ def _direct_available(name: str) -> bool:
     if made is not None:
         check = getattr(made, "available", None)
         return bool(check()) if callable(check) else True
-    return importlib.util.find_spec(name) is not None
+    return installed(name)
 
 
 @dataclass(frozen=True)
