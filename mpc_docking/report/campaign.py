@@ -259,20 +259,20 @@ def _margin_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, lis
                      intro="The scenario's [dispersions] (normal draws truncated at 3 "
                            "sigma, ranges uniform; design ranges draw each run's "
                            "nominal, errors the truth about it).")
-    pf = views.parameters_figure(cols, summary)
-    if pf is not None:
-        b.figure_page("2.5 Outcome against each drawn parameter", pf,
-                      caption="Each run's largest capture error / tolerance against each "
-                      "drawn parameter that varies (green: success, red crosses: not); "
-                      "the dotted line is the tolerance.")
-    kf = views.keepout_figure(cols, summary)
-    if kf is not None:
-        b.figure_page("2.6 Keep-out margin against each drawn parameter", kf,
-                      caption="Each run's keep-out margin min |rho| - (r_S + r_T) over its "
-                      "flight (m, linear; green: success, red crosses: not) against each drawn "
-                      "parameter that varies; the dotted line is the sphere (a collision is a "
-                      "margin below the keep-out rule's -1e-6 m). A synchronized run ends at "
-                      "the contact geometry, so its minimum is at most that of the docked pose.")
+    against = (
+        ("2.5 Outcome against each drawn parameter", views.parameters_figure(cols, summary),
+         "Each run's largest capture error / tolerance against each drawn parameter that "
+         "varies (green: success, red crosses: not); the dotted line is the tolerance."),
+        ("2.6 Keep-out margin against each drawn parameter",
+         views.keepout_figure(cols, summary),
+         "Each run's keep-out margin min |rho| - (r_S + r_T) over its flight (m, linear; "
+         "green: success, red crosses: not) against each drawn parameter that varies; the "
+         "dotted line is the sphere (a collision is a margin below the keep-out rule's -1e-6 "
+         "m). A synchronized run ends at the contact geometry, so its minimum is at most that "
+         "of the docked pose."))
+    for title, fig, caption in against:
+        if fig is not None:
+            b.figure_page(title, fig, caption=caption)
 
 
 def _closing_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, list[Any]],
