@@ -11,6 +11,11 @@ reason.  Sections ``[mpc]``, ``[navigation]``, ``[capture]``, ``[simulation]`` a
 servicer and target.  ``dof = 3`` is the rendezvous problem of Bevilacqua et al. (2008): the
 chaser's attitude is held in LVLH, so no attitude fields are given and the thrust box acts on
 LVLH axes.
+
+The module is the file format: a frozen dataclass per section with each field's unit and
+meaning in its docstring (the report's parameter tables and the README read them), and the
+validation beside it -- long because the format is, in one place so that a field, its
+default and its check are read together.
 """
 
 from __future__ import annotations
@@ -566,6 +571,10 @@ def _dataclass_section(sec: _Section, cls: type[Any], integer_fields: tuple[str,
 
 def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario:
     """Validate a parsed scenario table and build a :class:`Scenario`.
+
+    One reading of the file from the top, section by section, in the order of the checks
+    that depend on each other (dof, bodies, orbit, maneuver, then the optional sections):
+    long as a table is long; each section's own checks live in its helper.
 
     Raises
     ------

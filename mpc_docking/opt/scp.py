@@ -272,6 +272,11 @@ def solve_scp(
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
 
+    The loop stays here in one piece (its steps -- the guarded solve, the merit test, the
+    trust-weight update, the stall reason, the record -- are the helpers above): it threads
+    the reference, the merit, the trust weight and the failure count through every
+    iteration, and split further it would only pass them around.
+
     Parameters
     ----------
     sub : Subproblem
