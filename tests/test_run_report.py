@@ -131,7 +131,7 @@ def test_key_figures_as_text(texts: list[str]) -> None:
     settings = texts[17]
     assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
     checks = texts[18]
-    assert "Outcome of the run docked docked PASS" in checks
+    assert "Outcome of the run docked point_reached or docked PASS" in checks
 
 
 @pytest.mark.slow

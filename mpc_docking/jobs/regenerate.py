@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from mpc_docking.report.scaffold import collect_provenance
-from mpc_docking.util.io import atomic_write_bytes
+from mpc_docking.util.io import atomic_write_bytes, write_json
 
 __all__ = ["MANIFEST", "REPORTS", "ReportJob", "main", "recorded_settings", "regenerate"]
 
@@ -81,9 +81,11 @@ REPORTS: tuple[ReportJob, ...] = (
               "point mode (docking points only, the paper's terminal condition): ends "
               "point_reached", reference="tumbling_target_plan"),
     ReportJob("tumbling_target_run_noise", ("run", TUMBLING, "--noise"),
-              "synchronized capture with seeded navigation noise"),
+              "synchronized capture with seeded navigation noise",
+              reference="tumbling_target_sync_plan"),
     ReportJob("tumbling_target_run_osqp", ("run", TUMBLING, "--solver", "osqp"),
-              "synchronized capture with OSQP as the convex solver"),
+              "synchronized capture with OSQP as the convex solver",
+              reference="tumbling_target_sync_plan"),
     ReportJob("michael2013_run", ("run", MICHAEL, "--mode", "point"),
               "point mode, the paper's LVLH attitude model in the controller, physical truth "
               "plant", reference="michael2013_plan"),
@@ -162,6 +164,18 @@ def _dirty() -> bool:
     return out.returncode == 0 and bool(out.stdout.strip())
 
 
+def _drop_scratch_out(d: Path) -> None:
+    """The job's ``--out`` (this script's scratch directory) left out of the command line
+    its summary recorded: the committed report prints the manifest's command, which a
+    reader re-runs as it stands (into the default output directory)."""
+    path = d / "summary.json"
+    summary = json.loads(path.read_text("utf-8"))
+    options = summary.get("cli_overrides")
+    if isinstance(options, dict) and "out" in options:
+        del options["out"]
+        write_json(path, summary)
+
+
 def _render(job: ReportJob, work: Path) -> Path:
     """The job's report, re-rendered with its cross-references, as ``work/name/report.pdf``."""
     from mpc_docking.report import (
@@ -174,6 +188,7 @@ def _render(job: ReportJob, work: Path) -> Path:
     from mpc_docking.report.run import write_run_report
 
     d = work / job.name
+    _drop_scratch_out(d)
     if rendezvous_kind(d) is not None:
         return write_report(d)
     if report_kind(d) == "plan":

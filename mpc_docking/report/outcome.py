@@ -151,7 +151,7 @@ def criterion_rows(criteria: Sequence[Criterion], where: str) -> list[KeyResult]
     a pass for the ports."""
     rows = []
     for c in criteria:
-        ref = f"≤ {c.tolerance:g} {c.unit}"
+        ref = f"≤ {c.tolerance:.3g} {c.unit}"
         state: State
         if c.required:
             state, reason = ("ok", "") if c.met else (

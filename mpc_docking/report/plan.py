@@ -72,7 +72,16 @@ from mpc_docking.report.scaffold import (
     scenario_page,
 )
 from mpc_docking.report.style import STYLE
-from mpc_docking.report.tables import Cell, CellLike, Column, Group, KeyResult, RowLike, check_cell
+from mpc_docking.report.tables import (
+    Cell,
+    CellLike,
+    Column,
+    Group,
+    KeyResult,
+    RowLike,
+    State,
+    check_cell,
+)
 from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Capture, Scenario, load_scenario
 from mpc_docking.util.io import atomic_write_bytes
@@ -379,6 +388,27 @@ def _checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
     return checks
 
 
+def tf_search_words(res: PlanResult) -> tuple[str, State, str]:
+    """Page 1's final-time reference: fixed, or what the search shows -- the best of the
+    samples that converged, over which part of the range, and that it is not shown to be
+    the best over the whole range when samples did not converge."""
+    s, mu = res.summary, res.scenario.maneuver
+    if not s.tf_free:
+        return "fixed", "info", ""
+    tf = np.asarray(s.tf_search_tf_s or [], dtype=float)
+    ok = np.asarray(s.tf_search_converged or [True] * tf.size, dtype=bool)
+    grid = f"N = {s.tf_search_n_intervals} search" if s.tf_search_n_intervals else "search"
+    if not tf.size:
+        return f"searched in [{mu.tf_min_s:g}, {mu.tf_max_s:g}] s", "info", ""
+    where = (f"best of {int(ok.sum())} converged samples in [{tf[ok].min():.4g}, "
+             f"{tf[ok].max():.4g}] s ({grid})" if ok.any() else "no sample converged")
+    if ok.all():
+        return where, "info", f"every sample of [{mu.tf_min_s:g}, {mu.tf_max_s:g}] s converged"
+    return where, "warn", (f"{int((~ok).sum())} of {tf.size} samples did not converge: "
+                              f"not shown to be the best over [{mu.tf_min_s:g}, "
+                              f"{mu.tf_max_s:g}] s (section 1.5)")
+
+
 def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
     s, mdl = res.summary, res.model
     checks = _checks(res)
@@ -650,6 +680,18 @@ def plan_tolerances(capture: Capture, mode: str) -> Capture:
                    rate_tol_degps=float(np.degrees(SYNC_TOLERANCES["rate_radps"])))
 
 
+def convergence_words(res: PlanResult) -> str:
+    """What "converged" means for this plan: the SCP's stopping test with its settings,
+    and when they are looser than the defaults (the synchronized plans'), by how much."""
+    cfg, default = res.scp_settings, ScpSettings()
+    text = (f"Converged: predicted merit decrease below {cfg.tol_decrease:g} relative with "
+            f"the nonlinear violation below {cfg.tol_violation:g}")
+    if (cfg.tol_decrease, cfg.tol_violation) != (default.tol_decrease, default.tol_violation):
+        text += (f" (looser than the point plans' {default.tol_decrease:g} and "
+                 f"{default.tol_violation:g})")
+    return text + "."
+
+
 def plan_key_results(res: PlanResult,
                      counterpart: PlanResult | None = None) -> tuple[str, str, list[KeyResult]]:
     """Status, reason and the page-1 rows of a plan."""
@@ -677,6 +719,11 @@ def plan_key_results(res: PlanResult,
     if any(not c.required and not c.met for c in criteria):
         reason = ("Point mode (the paper's docking condition): the docking points meet; the "
                   "port axes and rates are not constrained by the plan. " + reason).strip()
+    elif s.mode == "synchronized":
+        reason = ("Synchronized mode: the ports antiparallel and the rates matched at tf, "
+                  "constrained. " + reason).strip()
+    if s.status == "converged":
+        reason = (reason + " " + convergence_words(res)).strip()
     margin = np.linalg.norm(sim.x[:, :3], axis=1) - res.model.keepout_m
     k = int(np.argmin(margin))
     tol = TOLERANCES["min_separation_margin_m"]
@@ -701,10 +748,9 @@ def plan_key_results(res: PlanResult,
         rows.append(KeyResult(
             f"Cost with the '{c.attitude_frame}' attitude model", f"{c.cost:.6g}",
             f"this plan's J / that J = {s.cost / c.cost:.4g}", "info",
-            f"this model costs {pct(abs(s.cost - c.cost), max(s.cost, c.cost))} "
+            f"this model costs {pct(abs(s.cost - c.cost), c.cost)} "
             f"{'less' if s.cost < c.cost else 'more'} (N = {c.N}, tf = {c.tf_s:g} s)"))
-    tf_how = "searched" if s.tf_free else "fixed"
-    rows.append(KeyResult("Final time tf", f"{s.tf_s:.4f} s", tf_how))
+    rows.append(KeyResult("Final time tf", f"{s.tf_s:.4f} s", *tf_search_words(res)))
     rows.append(KeyResult(
         "Compute: plan / warm re-solve / both", f"{s.solve_time_s:.3g} / "
         f"{s.resolve_time_s:.3g} / {s.solve_time_s + s.resolve_time_s:.3g} s",

@@ -360,7 +360,8 @@ def _run_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
         fallback, control_period_s=float(s["control_period_s"]),
         time_budget_s=sc.mpc.time_budget_s, horizon_intervals=int(s.get("horizon_intervals", 1))),
         "Top: wall time of each step's convex solve (black) and of the whole controller call "
-        "(grey), logarithmic axis, against Ts (red) and the time budget (dotted); red crosses "
+        "(grey), logarithmic axis, against Ts (red) and the time budget (dotted; it bounds "
+        "the controller thread's CPU time, on page 1, not these wall times); red crosses "
         "are fallbacks (the previous plan's control). Bottom: horizon intervals of positive "
         "length: N_h while more than N_h control periods remain, then one fewer per step "
         "(the horizon shrinks to the periods that are left).")

@@ -213,7 +213,7 @@ def figure_rendezvous_timing(
     ax1.plot(t, 1e3 * step_time_s, "-", color="0.55", lw=0.9, label="step (controller call)")
     ax1.plot(t, 1e3 * solve_time_s, "-", color="k", lw=0.9, label="convex solve")
     _bound(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s")
-    _tol(ax1, 1e3 * time_budget_s, f"budget {time_budget_s:g} s")
+    _tol(ax1, 1e3 * time_budget_s, f"time budget {time_budget_s:g} s (CPU time, not wall)")
     n_fb = int(fallback.sum())
     ax1.plot(t[fallback], 1e3 * step_time_s[fallback], "x", color="tab:red", ms=7,
              label=f"fallback ({n_fb})" if n_fb else "fallback (none)")

@@ -20,6 +20,7 @@ import numpy as np
 from mpc_docking.report.outcome import pct
 from mpc_docking.report.parameters import format_value
 from mpc_docking.report.rendezvous_records import RendezvousRecord
+from mpc_docking.report.scaffold import command_line
 from mpc_docking.report.style import STYLE
 from mpc_docking.report.tables import Cell, Column, Group, KeyResult, RowLike, State, check_cell
 
@@ -46,6 +47,17 @@ NEAR_OPTIMAL_RATIO = 1.05
 
 _INFO = Cell("info", STYLE.muted)
 DASH = "—"
+
+
+def steps_text(s: Mapping[str, Any]) -> str:
+    """``304 steps: 303 of Ts = 10 s and a last one of 3 s`` -- the last step ends at tf."""
+    steps, Ts, tf = s.get("steps"), float(s["control_period_s"]), float(s["tf_s"])
+    if not isinstance(steps, int) or steps < 1:
+        return f"? steps of Ts = {Ts:g} s"
+    last = tf - (steps - 1) * Ts
+    if abs(last - Ts) <= 1e-9 * Ts or last <= 0.0:
+        return f"{steps} steps of Ts = {Ts:g} s"
+    return f"{steps} steps: {steps - 1} of Ts = {Ts:g} s and a last one of {last:.4g} s"
 
 
 def cpu_row(s: Mapping[str, Any], budget_s: float) -> KeyResult:
@@ -167,7 +179,13 @@ def cli_options(rec: RendezvousRecord) -> dict[str, str]:
 
 
 def cli_options_text(rec: RendezvousRecord) -> str:
-    """Page 1's "Command line": :func:`cli_options` as ``--key value``, or "no options"."""
+    """Page 1's "Command line": the runnable command when summary.json recorded the
+    options, else :func:`cli_options` as ``--key value`` (or "no options"), inferred."""
+    saved = rec.summary.get("cli_overrides")
+    if isinstance(saved, Mapping):
+        verb = "run" if rec.kind == "rendezvous_run" else "plan"
+        source = str(rec.summary.get("scenario_file") or rec.scenario.source or "SCENARIO")
+        return command_line(verb, source, saved)
     opts = cli_options(rec)
     text = ", ".join(f"--{k} {v}" for k, v in opts.items()) or "no options"
     return text if isinstance(rec.summary.get("cli_overrides"), Mapping) else \
@@ -259,13 +277,12 @@ def run_key_results(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
                   f"{_g(s.get('cost_ratio'), '{:.4f}')}" if ol_feasible
                   else "no open-loop reference", "info",
                   cost_text(s, sc.maneuver.weight_w)),
-        KeyResult("Final time tf", tf_text(s), f"{s.get('steps', '?')} steps of Ts = "
-                  f"{float(s['control_period_s']):g} s"),
+        KeyResult("Final time tf", tf_text(s), steps_text(s)),
         cpu_row(s, sc.mpc.time_budget_s),
-        KeyResult("Wall time per step, median / p95",
+        KeyResult("Wall time per step, median / p95 / max",
                   f"{float(s['step_time_median_ms']):.3g} / {float(s['step_time_p95_ms']):.3g}"
-                  " ms", f"Ts = {Ts_ms:g} ms", "ok" if float(s["step_time_p95_ms"]) <= Ts_ms
-                  else "warn", f"p95 = {pct(float(s['step_time_p95_ms']), Ts_ms)} of Ts"),
+                  f" / {_g(s.get('step_time_max_ms'), '{:.3g}')} ms", f"Ts = {Ts_ms:g} ms",
+                  "info", f"p95 = {pct(float(s['step_time_p95_ms']), Ts_ms)} of Ts"),
         KeyResult("Compute in total (sum of steps)", _g(s.get("compute_pct_of_tf"), "{:.3g}",
                                                           "% of tf"),
                   "paper " + _g(_paper(s).get("cpu_pct_of_tf"), unit="% (MATLAB, 2008)"),

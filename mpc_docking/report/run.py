@@ -72,6 +72,7 @@ from mpc_docking.report.tables import Cell, Column, Group, RowLike, check_cell
 from mpc_docking.report.views import add_geometry_views
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M
+from mpc_docking.sim.flight.records import success_status
 from mpc_docking.sim.plant import initial_truth_state
 from mpc_docking.util.io import atomic_write_bytes
 
@@ -98,8 +99,9 @@ def outcome_rows(rec: RunRecord) -> tuple[list[RowLike], bool]:
     sep_limit = s.keepout_m - COLLISION_TOLERANCE_M
     end = f" at t = {s.t_capture_s:g} s" if s.t_capture_s is not None else " at the end"
     checks: list[tuple[str, str, str, bool]] = [
-        ("Outcome of the run", s.status + (f" ({s.reason})" if s.reason else ""), "docked",
-         s.status == "docked"),
+        ("Outcome of the run", s.status + (f" ({s.reason})" if s.reason else ""),
+         " or ".join(dict.fromkeys([success_status(s.mode), "docked"])),
+         s.status in (success_status(s.mode), "docked")),
         ("Docking-point position error" + end, f"{s.docking_position_error_m:.3g} m",
          f"≤ position_tol_m = {cap.position_tol_m:g} m",
          s.docking_position_error_m <= cap.position_tol_m),
@@ -356,7 +358,7 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
         "line at 1 is the bound. " + STYLE_NOTE.format(a="axis 1", b="2", c="3"))
     slack_fig, zero = figure_run_slacks(t, slack_parts(rec.column("terminal_slack"), sc.capture),
                                         rec.column("keepout_slack_m"), t_dock_s=s.t_dock_s)
-    zero_text = (" Identically zero, so not drawn: " + ", ".join(zero) + "."
+    zero_text = (" Zero (to 1e-20, the solvers' round-off), so not drawn: " + ", ".join(zero) + "."
                  if zero else "")
     b.figure_page("5.2 Terminal and keep-out slacks", slack_fig,
         "Slacks of the last convex subproblem of each control step (at the step's start "
@@ -372,13 +374,15 @@ def _controller_pages(b: ReportBuilder, rec: RunRecord) -> None:
     b.figure_page("5.3 Timing, SCP iterations and fallbacks", figure_run_timing(
         t, rec.column("solve_time_s"), rec.column("step_time_s"), rec.column("scp_iterations"),
         fallback, rec.column("t_dock"), control_period_s=s.control_period_s,
-        time_budget_s=sc.mpc.time_budget_s),
+        time_budget_s=sc.mpc.time_budget_s,
+        cpu_time_s=rec.column("compute_time_s") if "compute_time_s" in rec.log else None),
         "Top: wall time of the convex solves of each control step (black) and of the whole "
-        "controller call (grey), logarithmic axis, against the control period Ts (red) and "
-        f"the step's time budget time_budget_s = {sc.mpc.time_budget_s:g} s (dotted), past "
-        "which the controller falls back. Middle: SCP iterations per step; red crosses are "
+        "controller call (grey), and the controller thread's CPU time of the step (blue), "
+        "logarithmic axis, against the control period Ts (red; wall time) and the time "
+        f"budget time_budget_s = {sc.mpc.time_budget_s:g} s (dotted; CPU time, past which "
+        "the controller falls back). Second panel: SCP iterations per step; red crosses are "
         "fallbacks (the previous plan's control applied). "
-        + ("Bottom: the docking time each step's plan aims at (it moves when docking is "
+        + ("Third panel: the docking time each step's plan aims at (it moves when docking is "
            "re-scheduled). " if np.ptp(rec.column("t_dock")) > 0 else
            f"The docking time of every step's plan was {s.t_dock_s:g} s (no re-schedule). ")
         + "Wall times are of the machine that ran the job.")

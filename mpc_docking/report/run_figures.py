@@ -276,6 +276,11 @@ def figure_run_margins(
     return fig
 
 
+SLACK_ROUND_OFF = 1e-20
+"""A slack series whose every value is at most this (m, m/s, deg, deg/s) is zero to the
+solvers' round-off (measured: OSQP's polished keep-out slack 1e-117 m) and gets no panel."""
+
+
 def figure_run_slacks(
     t: FloatArray, terminal_slack: Sequence[SlackPart], keepout_slack_m: FloatArray, *,
     t_dock_s: float,
@@ -288,7 +293,7 @@ def figure_run_slacks(
     series: list[tuple[FloatArray, str, str, float | None]] = [
         (p.values, f"terminal {p.name} slack", p.unit, p.tolerance) for p in terminal_slack]
     series.append((np.maximum(keepout_slack_m, 0.0), "keep-out slack", "m", None))
-    nonzero = [bool(v.size and np.any(v > 0)) for v, *_ in series]
+    nonzero = [bool(v.size and np.any(v > SLACK_ROUND_OFF)) for v, *_ in series]
     shown = [sl for sl, on in zip(series, nonzero, strict=True) if on]
     zero = [name for (_, name, *_), on in zip(series, nonzero, strict=True) if not on]
     fig = Figure(figsize=(7.0, 2.2 + 2.2 * max(len(shown), 1)))
@@ -313,19 +318,23 @@ def figure_run_slacks(
 def figure_run_timing(
     t: FloatArray, solve_time_s: FloatArray, step_time_s: FloatArray,
     scp_iterations: FloatArray, fallback: BoolArray, t_dock: FloatArray, *,
-    control_period_s: float, time_budget_s: float,
+    control_period_s: float, time_budget_s: float, cpu_time_s: FloatArray | None = None,
 ) -> Figure:
-    """Per-step solve and step wall times (ms, log), SCP iterations with fallbacks, t_dock (s)."""
+    """Per-step solve and step wall times and the controller thread's CPU time (ms, log:
+    the time budget is CPU time), SCP iterations with fallbacks, t_dock (s)."""
     moved = bool(t_dock.size and np.ptp(t_dock) > 0.0)
     fig = Figure(figsize=(7.0, 8.0 if moved else 5.6))
     axes = list(fig.subplots(3 if moved else 2, 1, sharex=True))
     ax1, ax2 = axes[:2]
     ax1.plot(t, 1e3 * step_time_s, "-", color="0.55", lw=0.9, label="step (controller call)")
     ax1.plot(t, 1e3 * solve_time_s, "-", color="k", lw=0.9, label="convex solves")
-    _bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s")
-    _tol_line(ax1, 1e3 * time_budget_s, f"budget {time_budget_s:g} s")
+    if cpu_time_s is not None:
+        ax1.plot(t, 1e3 * cpu_time_s, "-", color="tab:blue", lw=0.9,
+                 label="step, CPU of the controller thread")
+    _bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s (wall)")
+    _tol_line(ax1, 1e3 * time_budget_s, f"time budget {time_budget_s:g} s (CPU)")
     _log_axis(ax1, np.concatenate([solve_time_s, step_time_s, [control_period_s]]))
-    ax1.set_ylabel("wall time per step [ms]")
+    ax1.set_ylabel("time per step [ms]")
     legend_above(ax1, ncols=2)
     ax2.plot(t, scp_iterations, ".-", color="k", lw=0.8, ms=3, label="SCP iterations")
     n_fb = int(fallback.sum())

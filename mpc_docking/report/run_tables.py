@@ -373,11 +373,17 @@ def budget_rows(rec: RunRecord, events: Sequence[Event]) -> list[RowLike]:
                      f"{unit}"])
     clipped = int(np.count_nonzero(rec.log["clipped"]))
     rows.append(["steps with a clipped axis", str(clipped), f"of {rec.steps}", ""])
+    if "compute_time_s" in rec.log:  # the budget is the controller thread's CPU time
+        cpu = rec.column("compute_time_s")
+        k = int(np.argmax(cpu))
+        rows.append(["controller CPU time per step (its thread), max", f"{1e3 * cpu[k]:.3g} ms",
+                     f"t = {t[k]:g} s", f"{pct(cpu[k], sc.mpc.time_budget_s)} of the CPU "
+                     f"budget {sc.mpc.time_budget_s:g} s"])
     step = rec.column("step_time_s")
     k = int(np.argmax(step))
-    rows.append(["controller step time, max", f"{1e3 * step[k]:.3g} ms", f"t = {t[k]:g} s",
-                 f"{pct(step[k], sc.mpc.time_budget_s)} of the budget "
-                 f"{sc.mpc.time_budget_s:g} s"])
+    Ts = rec.summary.control_period_s
+    rows.append(["controller wall time per step, max", f"{1e3 * step[k]:.3g} ms",
+                 f"t = {t[k]:g} s", f"{pct(step[k], Ts)} of Ts = {Ts:g} s"])
     for part in slack_parts(rec.column("terminal_slack"), sc.capture):
         k = int(np.argmax(part.values))
         rows.append([f"terminal {part.name} slack of a plan, max",

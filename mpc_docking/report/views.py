@@ -303,15 +303,16 @@ def figure_port_frame_approach(
     ax1, ax2, ax3 = fig.subplots(3, 1)
     tiny = 1e-12
     ax1.semilogy(tk, np.maximum(np.abs(off.axial_m[keep]), tiny), "-", color="k", lw=1.2,
-                 label=f"|axial| (end {off.axial_m[keep][-1]:+.3g} m)")
-    ax1.semilogy(tk, np.maximum(off.lateral_m[keep], tiny), "--", color="tab:blue", lw=1.2,
+                 label=f"|axial| (signed at the end: {off.axial_m[keep][-1]:+.3g} m)")
+    ax1.semilogy(tk, np.maximum(off.lateral_m[keep], tiny), "-.", color="tab:orange", lw=1.2,
                  label=f"lateral (end {off.lateral_m[keep][-1]:.3g} m)")
     ax1.axhline(position_tol_m, color="k", ls=":", lw=1.0,
                 label=f"position tolerance {position_tol_m:g} m")
     ax1.set_ylabel("docking-point offset [m]")
     ax2.semilogy(tk, np.maximum(np.abs(off.axial_rate_mps[keep]), tiny), "-", color="k",
-                 lw=1.2, label=f"|axial| (end {off.axial_rate_mps[keep][-1]:+.3g} m/s)")
-    ax2.semilogy(tk, np.maximum(off.lateral_rate_mps[keep], tiny), "--", color="tab:blue",
+                 lw=1.2,
+                 label=f"|axial| (signed at the end: {off.axial_rate_mps[keep][-1]:+.3g} m/s)")
+    ax2.semilogy(tk, np.maximum(off.lateral_rate_mps[keep], tiny), "-.", color="tab:orange",
                  lw=1.2, label=f"lateral (end {off.lateral_rate_mps[keep][-1]:.3g} m/s)")
     ax2.axhline(velocity_tol_mps, color="k", ls=":", lw=1.0,
                 label=f"velocity tolerance {velocity_tol_mps:g} m/s")
@@ -323,9 +324,9 @@ def figure_port_frame_approach(
         legend_above(ax, ncols=3)
     ca, cl = off.centre_axial_m[keep], off.centre_lateral_m[keep]
     port_axial = float(np.linalg.norm(model.port_target_body))
-    ax3.plot(ca, cl, "-", color="k", lw=1.2, label="servicer centre")
-    ax3.plot(port_axial + off.axial_m[keep], off.lateral_m[keep], "--", color="tab:blue",
-             lw=1.2, label="servicer docking point")
+    ax3.plot(ca, cl, "-", color="k", lw=1.4, label="servicer centre", zorder=4)
+    ax3.plot(port_axial + off.axial_m[keep], off.lateral_m[keep], "-.", color="tab:orange",
+             lw=1.2, label="servicer docking point", zorder=4)
     ax3.plot([port_axial], [0.0], "o", color="tab:red", ms=5, label="target port")
     r = model.keepout_m
     phi = np.linspace(0.0, np.pi, 181)
@@ -339,11 +340,12 @@ def figure_port_frame_approach(
                  label=f"corridor cone {corridor_half_angle_deg:g} deg")
     ax3.set_xlim(min(0.0, float(np.min(ca))), right)
     ax3.set_ylim(0.0, top)
+    ax3.set_aspect("equal", adjustable="datalim")  # the keep-out circle stays a circle
     ax3.set_xlabel("axial, along the target's port axis [m]")
     ax3.set_ylabel("lateral [m]")
     ax3.grid(alpha=0.3)
     ax3.legend(loc="upper right", fontsize=7)
-    fixed_layout(fig)
+    fixed_layout(fig, hspace_in=0.6)
     return fig
 
 
@@ -382,7 +384,7 @@ def add_geometry_views(b: ReportBuilder, traj: Trajectory, model: DockingModelLi
                   f"bodies' rates |w| (deg/s). From {source}.")
     cone = ("the corridor's cone (green dotted, apex at the target's centre, the run's "
             f"{corridor_half_angle_deg:g} deg half-angle)" if corridor_half_angle_deg
-            is not None else "no corridor (this job flew without one)")
+            is not None else "no corridor (this job has none)")
     b.figure_page(f"{prefix}.{first + 3} Approach in the target's port frame",
                   figure_port_frame_approach(
                       traj, model, t_contact_s=t_contact_s, position_tol_m=position_tol_m,
@@ -392,9 +394,11 @@ def add_geometry_views(b: ReportBuilder, traj: Trajectory, model: DockingModelLi
                   "d_T / |d_T|, outward; target body axes). Top (logarithmic): the servicer's "
                   "docking point minus the target's, e = (C R_T)^T (rho + C R_S d_S - C R_T d_T), "
                   "along the port axis (axial, signed at the end: + outside the port) and "
-                  "across it (lateral), with the capture position tolerance (dotted, on "
+                  "across it (lateral, orange dash-dotted), with the capture position "
+                  "tolerance (dotted, on "
                   "|e|). Middle: the docking velocity error of the capture criterion (seen in "
                   "LVLH) resolved the same way, with the velocity tolerance. Bottom: side "
-                  "view, lateral against axial, of the servicer's centre (black) and docking "
-                  "point (blue dashed) with the target's port "
+                  "view at equal scale, lateral against axial, of the servicer's centre "
+                  "(black) and docking "
+                  "point (orange dash-dotted) with the target's port "
                   f"(red dot), the keep-out circle (red) and {cone}. From {source}.")
