@@ -206,6 +206,13 @@ def grid_note(rec: RendezvousRecord) -> str:
                != sc.maneuver.cost else "") + ".")
 
 
+PLAN_TOLERANCES: dict[str, float] = {"final_position_error_m": 1e-6,
+                                     "final_velocity_error_mps": 1e-7,
+                                     "max_violation_pct": 1e-4}
+"""A rendezvous plan's verification tolerances (page 1 and A.3): the re-simulated final
+errors, m and m/s, and the largest excess over the thrust bound, %."""
+
+
 def _ok(flag: bool) -> State:
     return "ok" if flag else "fail"
 
@@ -214,15 +221,19 @@ def plan_key_results(rec: RendezvousRecord) -> tuple[str, str, list[KeyResult]]:
     """A plan's page 1: its status (solver status, verified or not), no reason, key results."""
     s, sc = rec.summary, rec.scenario
     umax = sc.servicer.max_thrust_N / sc.servicer.mass_kg
-    tol_p, tol_v = sc.capture.position_tol_m, sc.capture.velocity_tol_mps
+    # the plan's verification tolerances (A.3: one rule), the capture's as a note
+    tol_p = PLAN_TOLERANCES["final_position_error_m"]
+    tol_v = PLAN_TOLERANCES["final_velocity_error_mps"]
     ep, ev = float(s["final_position_error_m"]), float(s["final_velocity_error_mps"])
     fuel = _fuel(s, "fuel_at_tf").get("delta_v_mps")
     dv = float(s["delta_v_mps"])
     rows = [
         KeyResult("Final position error |r(tf) - r_f| (re-simulated)", f"{ep:.3g} m",
-                  f"≤ {tol_p:g} m (capture)", _ok(ep <= tol_p)),
+                  f"≤ {tol_p:g} m (the plan's verification)", _ok(ep <= tol_p),
+                  f"a run's capture tolerance is {sc.capture.position_tol_m:g} m"),
         KeyResult("Final velocity error |v(tf) - v_f|", f"{ev:.3g} m/s",
-                  f"≤ {tol_v:g} m/s (capture)", _ok(ev <= tol_v)),
+                  f"≤ {tol_v:g} m/s (the plan's verification)", _ok(ev <= tol_v),
+                  f"a run's capture tolerance is {sc.capture.velocity_tol_mps:g} m/s"),
         KeyResult("Largest |u_i|", _g(s.get("max_accel_mps2"), "{:.4g}", "m/s²"),
                   f"≤ u_max = {umax:g} m/s²",
                   _ok(float(s.get("max_accel_mps2", 0.0)) <= umax * (1 + 1e-6)),
@@ -324,8 +335,7 @@ def tf_text(s: Mapping[str, Any]) -> str:
 def plan_outcome_rows(rec: RendezvousRecord) -> tuple[list[RowLike], bool]:
     """A.3 of a plan: the checks, then informational rows; and whether every check passed."""
     s = rec.summary
-    tol = {"final_position_error_m": 1e-6, "final_velocity_error_mps": 1e-7,
-           "max_violation_pct": 1e-4}
+    tol = PLAN_TOLERANCES
     slack = np.asarray(s.get("terminal_slack", [np.nan] * 6), dtype=float)
     checks = [
         ("Solver status", str(s["status"]), "optimal", str(s["status"]) == "optimal"),

@@ -288,10 +288,10 @@ def _docking_pages(b: ReportBuilder, rec: RunRecord) -> None:
         title="Servicer trajectory, keep-out sphere and docking vectors at the end"),
         "The servicer's centre-of-mass path rho in target LVLH (black, truth at the end of "
         "every logged period, from the initial position), the keep-out sphere of radius r_S "
-        f"+ r_T = {s.keepout_m:g} m (grey wireframe), the target (red) and servicer (blue) "
-        "at the end with their docking vectors d_T (red, solid) and d_S (blue, "
-        "dash-dotted), and intermediate servicer positions with their port directions. The "
-        "body spheres are schematic (half the keep-out radius); the docking vectors use the "
+        f"+ r_T = {s.keepout_m:g} m (grey wireframe), the docking vectors at the end from "
+        "the target's centre, d_T (red, solid), and from the servicer's, d_S (blue, "
+        "dash-dotted; the close-up on the right), and short blue ticks along the path: the "
+        "servicer's port direction at intermediate positions. The docking vectors use the "
         "mean-motion LVLH rotation (exact for a circular, J2-free orbit).")
     w_servicer = np.degrees(rec.column("xa_servicer")[:, :3])
     b.figure_page("4.4 Attitude: port alignment and rates", figure_run_attitude(
