@@ -92,6 +92,6 @@ def test_fuel_note_states_both_definitions_and_the_gap() -> None:
 
     s = {"paper": {"optimal_delta_v_mps": 0.22}, "fuel_at_paper_tf": {"delta_v_mps": 0.13656}}
     note = fuel_note(s)
-    assert "Eq. (38)" in note and "38 % below its 0.22 m/s" in note
+    assert "Eq. (38)" in note and "0.22 m/s" in note and "ours is 38 % below it" in note
     assert "no method can use less" not in note
     assert "terminal-approach direction" in note

@@ -195,7 +195,8 @@ def _plan_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
         x, t, label=f"plan ({s['cost']})", others=others,
         final_position_m=sc.maneuver.final_position_lvlh_m or (0.0, 0.0, 0.0)),
         "Planned chaser position in the target's LVLH frame at the N + 1 nodes: the x-y "
-        "(radial, along-track) plane with equal axes, and the orbit-normal z against time"
+        "(radial, along-track) plane with equal axes"
+        + ("" if zero_axes_text(x, "position") else ", and the orbit-normal z against time")
         + ("" if same else "; dashed blue: the fuel optimum (Eq. 38 minimized) at the "
            "paper's tf on the same grid") + "." + zero_axes_text(x, "position"))
     b.figure_page("2.2 Accelerations per LVLH axis", figure_rendezvous_accelerations(
@@ -208,8 +209,8 @@ def _plan_figures(b: ReportBuilder, rec: RendezvousRecord) -> None:
     b.figure_page("2.3 Velocity", figure_rendezvous_velocity(
         t, x[:, 3:], final_velocity_mps=sc.maneuver.final_velocity_lvlh_mps or (0.0, 0.0, 0.0),
         label="plan", other=f_v),
-        "Planned velocity in LVLH (seen in the rotating frame) and its norm; the stars are "
-        "the required final velocity v_f at tf. " + STYLE_NOTE.format(a="x", b="y", c="z"))
+        "Planned velocity in LVLH (seen in the rotating frame) and its norm; the star "
+        "marks the required final velocity v_f at tf. " + STYLE_NOTE.format(a="x", b="y", c="z"))
     tfs = np.asarray(s.get("search_tf_s", []), dtype=float)
     if tfs.size:
         b.figure_page("2.4 Final-time search J(tf)", figure_tf_search(

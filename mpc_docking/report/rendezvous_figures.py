@@ -137,7 +137,9 @@ def peak_wording(u: FloatArray, bound: float) -> str:
         return ""
     peak = float(np.max(np.abs(u)))
     if peak >= 0.99 * bound:
-        return "The controls reach the bound (bang-off-bang arcs)."
+        at = int(np.count_nonzero(np.any(np.abs(u) >= 0.99 * bound, axis=-1)))
+        return (f"The controls reach the bound on {at} of {len(u)} intervals"
+                + (" (bang-off-bang arcs)." if at > 1 else "."))
     return (f"The peaks stay at {100.0 * peak / bound:.3g} % of the bound: short pulses "
             "below it, not bang-off-bang.")
 

@@ -102,9 +102,10 @@ def _fuel(s: Mapping[str, Any], key: str) -> dict[str, Any]:
 COMPARISON_NOTE = (
     "Paper: Bevilacqua, Romano & Yakimenko (2008), Acta Astronautica, Table 2 and Sec. 7"
     "; Table 2 prints the rows of simulations 1 and 2 swapped "
-    "with respect to the text, the case labels here follow the text (w = 0.9: 3025 s; "
-    "w = 0.1: 1982 s). Its CPU times are MATLAB on an AMD Athlon 2.6 GHz; ours are wall "
-    "times of the machine that ran the job, Python with cvxpy parameter handling included.")
+    "with respect to the text, the case labels here follow the text (simulation 1, w = "
+    "0.9: tf 3025 s; simulation 2, w = 0.1: tf 1982 s). Its CPU times are MATLAB on an AMD "
+    "Athlon 2.6 GHz; ours are times of the machine that ran the job (Python, cvxpy "
+    "parameter handling included).")
 
 
 def fuel_note(s: Mapping[str, Any]) -> str:
@@ -113,16 +114,19 @@ def fuel_note(s: Mapping[str, Any]) -> str:
     fuel = _fuel(s, "fuel_at_paper_tf").get("delta_v_mps") or _fuel(s, "fuel_at_tf").get(
         "delta_v_mps")
     opt = _paper(s).get("optimal_delta_v_mps")
-    below = (f" Ours is {100.0 * (1.0 - float(fuel) / float(opt)):.0f} % below its "
-             f"{float(opt):g} m/s" if fuel is not None and opt else "")
+    optimal = (
+        " The optimal method's " + f"{float(opt):g}" + " m/s (Guelman & Aleshin 2001, Sec. 7: "
+        "this case's boundary conditions, bound and tf) adds a fixed terminal-approach "
+        "direction that ours does not have"
+        + (f"; ours is {100.0 * (1.0 - float(fuel) / float(opt)):.0f} % below it, the "
+           "minimum of a less constrained problem." if fuel is not None else ".")
+        if opt else "")
     return (
         "Delta-v on both sides is Eq. (38), sum_k ||u_k||_2 dt_k (m/s); the paper's Table 2 "
-        "values are of its restricted (on-off master) trajectory family. The optimal "
-        "method's 0.22 m/s (Guelman & Aleshin 2001, Sec. 7: case-3 boundary conditions, "
-        "bound and tf) adds a fixed terminal-approach direction that ours does not have."
-        + below + ": the minimum of a less constrained problem. Our fuel optimum minimizes "
-        "Eq. (38) under the same per-axis bound and boundary conditions on the same ZOH grid "
-        "(SOCP, Clarabel): no ZOH control on that grid uses less; a finer grid can.")
+        "values are of its restricted (on-off master) trajectory family." + optimal
+        + " Our fuel optimum minimizes Eq. (38) under the same per-axis bound and boundary "
+        "conditions on the same ZOH grid (SOCP, Clarabel): no ZOH control on that grid uses "
+        "less; a finer grid can.")
 
 
 def comparison_rows(s: Mapping[str, Any], ours: Sequence[tuple[str, Mapping[str, Any]]]

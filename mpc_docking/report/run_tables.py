@@ -311,6 +311,11 @@ def cost_explanation(rec: RunRecord, *, short: bool = False) -> str:
         what = ("The plan of the same docking" if ref.kind == "plan" else
                 "The controller's initial plan at t = 0")
         text += f" {what} costs {ref.cost:.6g} ({ref.ratio_name} = {s.cost / ref.cost:.4g})."
+        if ref.kind == "plan" and rec.scenario.attitude_frame == "lvlh":
+            text += (" That plan's model is the paper's (the attitude referred to LVLH as if "
+                     "inertial), not the physics the truth plant flies, so its J is no lower "
+                     "bound of the flight's: a ratio below 1 is the model difference, not a "
+                     "better-than-optimal flight.")
     return text
 
 

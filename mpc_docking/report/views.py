@@ -340,7 +340,7 @@ def figure_port_frame_approach(
                  label=f"corridor cone {corridor_half_angle_deg:g} deg")
     ax3.set_xlim(min(0.0, float(np.min(ca))), right)
     ax3.set_ylim(0.0, top)
-    ax3.set_aspect("equal", adjustable="datalim")  # the keep-out circle stays a circle
+    ax3.set_aspect("equal", adjustable="box")  # the keep-out circle stays a circle
     ax3.set_xlabel("axial, along the target's port axis [m]")
     ax3.set_ylabel("lateral [m]")
     ax3.grid(alpha=0.3)
