@@ -284,9 +284,12 @@ def run_campaign(
     try:
         if scheduler is None:
             # dashboard on a free port: None means distributed's default 8787, and a second
-            # campaign on the machine printed "Port 8787 is already in use" warnings
+            # campaign on the machine printed "Port 8787 is already in use" warnings.  Its
+            # logs only from CRITICAL: a worker's heartbeat racing the scheduler's close
+            # logged an ERROR with two tracebacks after a campaign that had finished well
+            # (1000/1000); a lost worker is the runs' error rows, in the summary
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster)
         else:
             client = Client(scheduler)
