@@ -209,9 +209,8 @@ class FilterNavigator:
         if not np.all(np.isfinite(f)):
             raise ValueError(f"force must be finite, got {f}")
         if self._servicer is None or self._frame is None:
-            if np.any(f):
-                raise ValueError("a force before the first estimate: the navigator has no "
-                                 "servicer attitude to turn it into LVLH yet")
+            # no servicer attitude yet, so no filter to predict either: the translation
+            # filter starts from the first pose measurement, after this force
             self._force, self._turn = np.zeros(3), None
             return
         C, omega_lvlh = self._frame
