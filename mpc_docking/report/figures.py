@@ -133,3 +133,13 @@ def plain_log_ticks(fig: Figure) -> None:
                     axis.set_major_formatter(signed_log_formatter())
                 if isinstance(axis.get_minor_formatter(), LogFormatterSciNotation):
                     axis.set_minor_formatter(signed_log_formatter(label_only_base=False))
+
+
+def tol_line(ax: Axes, y: float, label: str | None = None) -> None:
+    """A tolerance: dotted grey (the same in every report)."""
+    ax.axhline(y, color="0.45", ls=":", lw=1.0, label=label)
+
+
+def bound_line(ax: Axes, y: float, label: str | None = None) -> None:
+    """A hard limit (bound, keep-out, control period): thin red."""
+    ax.axhline(y, color="tab:red", ls="-", lw=0.8, label=label)

@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.report.figures import legend_above
+from mpc_docking.report.figures import bound_line, legend_above, tol_line
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
 __all__ = [
@@ -33,14 +33,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 _LVLH = ("x", "y", "z")
 _AXIS_NAMES = ("x (radial)", "y (along-track)", "z (orbit normal)")
-
-
-def _bound(ax: Axes, y: float, label: str | None = None) -> None:
-    ax.axhline(y, color="tab:red", ls="-", lw=0.8, label=label)
-
-
-def _tol(ax: Axes, y: float, label: str | None = None) -> None:
-    ax.axhline(y, color="0.45", ls=":", lw=1.0, label=label)
 
 
 def _finish(axes: Sequence[Axes], xlabel: str = "time t [s]") -> None:
@@ -104,9 +96,9 @@ def figure_rendezvous_accelerations(
         ax.stairs(u[:, i], edges, baseline=None, color="k", lw=1.0,
                   label=f"{what} u_{_LVLH[i]} (peak |u| {peak:.3g} m/s²)")
         inside = peak < 0.5 * bound_mps2
-        _bound(ax, bound_mps2, f"bound ±{bound_mps2:g} m/s²" + (" (off scale)" if inside
+        bound_line(ax, bound_mps2, f"bound ±{bound_mps2:g} m/s²" + (" (off scale)" if inside
                                                                  else ""))
-        _bound(ax, -bound_mps2)
+        bound_line(ax, -bound_mps2)
         if clipped is not None and clipped.any():
             ax.plot(edges[:-1][clipped], np.zeros(int(clipped.sum())), "|", color="tab:red",
                     ms=8, label="clipped by the plant")
@@ -188,7 +180,7 @@ def figure_rendezvous_errors(
             (axes[1], velocity_error_mps, velocity_tol_mps, "m/s", "|v - v_f|")):
         final = f" (final {err[-1]:.3g} {unit})" if err.size else ""
         ax.plot(t_end, err, "-", color="k", lw=1.2, label=what + final)
-        _tol(ax, tol, f"capture tolerance {tol:g} {unit}")
+        tol_line(ax, tol, f"capture tolerance {tol:g} {unit}")
         ax.set_yscale("log", nonpositive="mask")
         ax.set_ylabel(f"{what} [{unit}]")
         legend_above(ax, ncols=2)
@@ -214,8 +206,8 @@ def figure_rendezvous_timing(
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.plot(t, 1e3 * step_time_s, "-", color="0.55", lw=0.9, label="step (controller call)")
     ax1.plot(t, 1e3 * solve_time_s, "-", color="k", lw=0.9, label="convex solve")
-    _bound(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s")
-    _tol(ax1, 1e3 * time_budget_s, f"time budget {time_budget_s:g} s (CPU time, not wall)")
+    bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s")
+    tol_line(ax1, 1e3 * time_budget_s, f"time budget {time_budget_s:g} s (CPU time, not wall)")
     n_fb = int(fallback.sum())
     ax1.plot(t[fallback], 1e3 * step_time_s[fallback], "x", color="tab:red", ms=7,
              label=f"fallback ({n_fb})" if n_fb else "fallback (none)")

@@ -16,7 +16,13 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from mpc_docking.report.figures import fixed_layout, legend_above, symlog_margin_axis
+from mpc_docking.report.figures import (
+    bound_line,
+    fixed_layout,
+    legend_above,
+    symlog_margin_axis,
+    tol_line,
+)
 from mpc_docking.report.outcome import SlackPart
 from mpc_docking.report.plan_figures import COMPONENT_STYLES
 
@@ -37,16 +43,6 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 _LVLH = ("x", "y", "z")
 _BODY = ("1", "2", "3")
-
-
-def _tol_line(ax: Axes, y: float, label: str | None = None) -> None:
-    """A tolerance: dotted grey (as in the plan report)."""
-    ax.axhline(y, color="0.45", ls=":", lw=1.0, label=label)
-
-
-def _bound_line(ax: Axes, y: float, label: str | None = None) -> None:
-    """A hard limit (bound, keep-out, control period): thin red."""
-    ax.axhline(y, color="tab:red", ls="-", lw=0.8, label=label)
 
 
 def step_edges(t: FloatArray, period_s: float) -> FloatArray:
@@ -114,7 +110,7 @@ def figure_run_docking_errors(
         norm = np.linalg.norm(err, axis=1)
         ax.plot(t_state, norm, "-", color="k", lw=1.2,
                 label=f"{what} (final {norm[-1]:.3g} {unit})" if norm.size else what)
-        _tol_line(ax, tol, f"capture tol. {tol:g} {unit}")
+        tol_line(ax, tol, f"capture tol. {tol:g} {unit}")
         if _log_axis(ax, norm):
             _in_view(ax, tol)
         ax.set_ylabel(f"{what} [{unit}]")
@@ -139,7 +135,7 @@ def _bounded_axis(ax: Axes, values: FloatArray, bound: float, unit: str) -> None
     peak = float(np.max(np.abs(values))) if values.size else 0.0
     inside = bound_off_scale(values, bound)
     for sign in (-1.0, 1.0):
-        _bound_line(ax, sign * bound)
+        bound_line(ax, sign * bound)
     lim = 1.3 * max(peak, 1e-3 * bound) if inside else 1.1 * bound
     ax.set_ylim(-lim, lim)
     note = (f"bound ±{bound:g} {unit} (red)" if not inside else
@@ -186,7 +182,7 @@ def figure_run_attitude(
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     final = f" ({attitude_error_deg[-1]:.3g} deg at the end)" if attitude_error_deg.size else ""
     ax1.plot(t_state, attitude_error_deg, "-", color="k", lw=1.2, label="misalignment" + final)
-    _tol_line(ax1, attitude_tol_deg, f"capture tol. {attitude_tol_deg:g} deg")
+    tol_line(ax1, attitude_tol_deg, f"capture tol. {attitude_tol_deg:g} deg")
     ax1.axhline(keepout_limit_deg, color="tab:red", ls="--", lw=0.8,
                 label="keep-out limit at docking")
     if _log_axis(ax1, attitude_error_deg):
@@ -195,7 +191,7 @@ def figure_run_attitude(
     final = f" ({rate_error_degps[-1]:.3g} deg/s at the end)" if rate_error_degps.size else ""
     ax2.plot(t_state, rate_error_degps, "-", color="k", lw=1.2,
              label="|w_S - w_T| (inertial)" + final)
-    _tol_line(ax2, rate_tol_degps, f"capture tol. {rate_tol_degps:g} deg/s")
+    tol_line(ax2, rate_tol_degps, f"capture tol. {rate_tol_degps:g} deg/s")
     if _log_axis(ax2, rate_error_degps):
         _in_view(ax2, rate_tol_degps)
     ax2.set_ylabel("rate mismatch [deg/s]")
@@ -257,15 +253,15 @@ def figure_run_margins(
     low = float(np.min(separation_margin_m)) if separation_margin_m.size else 0.0
     _held(ax1, edges, separation_margin_m, "-",
           f"min. margin per period (overall {low:+.3g} m)", lw=1.2)
-    _bound_line(ax1, 0.0, "keep-out")
-    _tol_line(ax1, -collision_tol_m, f"collision tol. -{collision_tol_m:g} m")
+    bound_line(ax1, 0.0, "keep-out")
+    tol_line(ax1, -collision_tol_m, f"collision tol. -{collision_tol_m:g} m")
     symlog_margin_axis(ax1, separation_margin_m, collision_tol_m)
     ax1.set_ylabel("|rho| - (r_S + r_T) [m]")
     for i in range(3):
         _held(ax2, edges, thrust_utilisation[:, i], COMPONENT_STYLES[i], f"axis {_BODY[i]}")
         _held(ax3, edges, torque_utilisation[:, i], COMPONENT_STYLES[i], f"axis {_BODY[i]}")
     for ax, what in ((ax2, "thrust |f_body,i| / v_max"), (ax3, "torque |m_i| / m_max")):
-        _bound_line(ax, 1.0)
+        bound_line(ax, 1.0)
         ax.set_ylim(0.0, 1.1 * max(1.0, float(ax.get_ylim()[1])))
         ax.set_ylabel(what)
     _mark_dock((ax1, ax2, ax3), t_dock_s)
@@ -302,7 +298,7 @@ def figure_run_slacks(
         peak = f" (max {np.max(values):.3g} {unit})" if values.size else ""
         ax.plot(t, values, ".-", color="k", lw=0.8, ms=2.5, label=name + peak)
         if _log_axis(ax, values) and tol is not None:
-            _tol_line(ax, tol, f"capture tolerance {tol:g} {unit}")
+            tol_line(ax, tol, f"capture tolerance {tol:g} {unit}")
             _in_view(ax, tol)
         ax.set_ylabel(f"[{unit}]")
         legend_above(ax, ncols=2)
@@ -331,8 +327,8 @@ def figure_run_timing(
     if cpu_time_s is not None:
         ax1.plot(t, 1e3 * cpu_time_s, "-", color="tab:blue", lw=0.9,
                  label="step, CPU of the controller thread")
-    _bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s (wall)")
-    _tol_line(ax1, 1e3 * time_budget_s, f"time budget {time_budget_s:g} s (CPU)")
+    bound_line(ax1, 1e3 * control_period_s, f"Ts = {control_period_s:g} s (wall)")
+    tol_line(ax1, 1e3 * time_budget_s, f"time budget {time_budget_s:g} s (CPU)")
     _log_axis(ax1, np.concatenate([solve_time_s, step_time_s, [control_period_s]]))
     ax1.set_ylabel("time per step [ms]")
     legend_above(ax1, ncols=2)
