@@ -28,6 +28,7 @@ __all__ = [
     "Criterion",
     "Event",
     "capture_criteria",
+    "cpu_budget_row",
     "criterion_rows",
     "derived_events",
     "pct",
@@ -58,6 +59,19 @@ class SlackPart:
     unit: str
     values: FloatArray
     tolerance: float
+
+
+def cpu_budget_row(median_ms: float, p95_ms: float, max_ms: float,
+                   budget_s: float) -> KeyResult:
+    """Page 1's compute row of a run (docking or rendezvous): the controller thread's CPU
+    time per step, median / p95 / max (ms), against the time budget, which is CPU time (a
+    step over it falls back to the previous plan)."""
+    budget_ms = 1e3 * budget_s
+    return KeyResult("Compute per step, CPU (controller thread), median / p95 / max",
+                     f"{median_ms:.3g} / {p95_ms:.3g} / {max_ms:.3g} ms",
+                     f"time budget {budget_ms:g} ms (CPU)",
+                     "ok" if max_ms <= budget_ms else "warn",
+                     f"max = {pct(max_ms, budget_ms)} of the budget")
 
 
 def slack_parts(slack: FloatArray, capture: Capture) -> list[SlackPart]:

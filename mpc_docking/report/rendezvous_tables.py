@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from mpc_docking.report.outcome import pct
+from mpc_docking.report.outcome import cpu_budget_row, pct
 from mpc_docking.report.parameters import format_value
 from mpc_docking.report.rendezvous_records import RendezvousRecord
 from mpc_docking.report.scaffold import command_line
@@ -68,13 +68,9 @@ def cpu_row(s: Mapping[str, Any], budget_s: float) -> KeyResult:
         return KeyResult("Compute per step, CPU (controller thread)", DASH,
                          f"time budget {1e3 * budget_s:g} ms (CPU)", "info",
                          "not in this summary (saved from a version without CPU times)")
-    worst = float(s["step_cpu_time_max_ms"])
-    return KeyResult("Compute per step, CPU (controller thread), median / p95 / max",
-                     f"{float(s['step_cpu_time_median_ms']):.3g} / "
-                     f"{float(s['step_cpu_time_p95_ms']):.3g} / {worst:.3g} ms",
-                     f"time budget {1e3 * budget_s:g} ms (CPU)",
-                     "ok" if worst <= 1e3 * budget_s else "warn",
-                     f"max = {pct(worst, 1e3 * budget_s)} of the budget")
+    return cpu_budget_row(float(s["step_cpu_time_median_ms"]),
+                          float(s["step_cpu_time_p95_ms"]), float(s["step_cpu_time_max_ms"]),
+                          budget_s)
 
 
 def _g(value: Any, fmt: str = "{:g}", unit: str = "") -> str:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from mpc_docking.report.outcome import (
     Event,
     capture_criteria,
+    cpu_budget_row,
     criterion_rows,
     derived_events,
     pct,
@@ -172,11 +173,7 @@ def compute_rows(rec: RunRecord) -> list[KeyResult]:
         cpu = 1e3 * rec.column("compute_time_s")
         med, p95, top = (float(np.median(cpu)), float(np.percentile(cpu, 95)),
                          float(np.max(cpu)))
-        rows.append(KeyResult(
-            "Compute per step, CPU (controller thread), median / p95 / max",
-            f"{med:.3g} / {p95:.3g} / {top:.3g} ms",
-            f"time budget {budget_ms:g} ms (CPU)", "ok" if top <= budget_ms else "warn",
-            f"max = {pct(top, budget_ms)} of the budget"))
+        rows.append(cpu_budget_row(med, p95, top, sc.mpc.time_budget_s))
     plan = rec.summary.initial_plan or {}
     plan_wall = _float_or_none(plan.get("wall_time_s"))
     if plan_wall is None:  # older jobs: the initial_plan event's "in 0.98 s"

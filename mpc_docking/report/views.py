@@ -12,21 +12,20 @@ depend on it.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol, cast
 
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from mpc_docking.models.frames import (
-    AttitudeFrame,
-    lvlh_from_reference,
-    point_lvlh,
-    point_velocity_lvlh,
-)
+from mpc_docking.guidance.docking import docking_point_errors
+from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference
 from mpc_docking.report.builder import ReportBuilder
 from mpc_docking.report.figures import fixed_layout, legend_above
+
+if TYPE_CHECKING:
+    from mpc_docking.guidance.docking import DockingModel
 
 FloatArray = NDArray[np.float64]
 
@@ -260,14 +259,11 @@ def port_frame_offsets(traj: Trajectory, model: DockingModelLike) -> PortFrameOf
     d_S - C R_T d_T`` and ``e_v`` (its rate seen in LVLH) of the capture criteria, resolved
     in the target's body axes by ``(C R_T)^T`` and split along and across the port axis."""
     t = np.asarray(traj.t, dtype=float)
-    args = (t, model.mean_motion, model.attitude_frame)
-    qS, wS = traj.xa_servicer[:, 3:], traj.xa_servicer[:, :3]
-    qT, wT = traj.xa_target[:, 3:], traj.xa_target[:, :3]
-    d_S = np.asarray(model.port_servicer_body, dtype=float)
+    # the capture criteria's own function (it reads only the four fields of the protocol)
+    e_p, e_v = docking_point_errors(cast("DockingModel", model), t, traj.x,
+                                    traj.xa_servicer, traj.xa_target)
+    qT = traj.xa_target[:, 3:]
     d_T = np.asarray(model.port_target_body, dtype=float)
-    e_p = traj.x[:, :3] + point_lvlh(qS, d_S, *args) - point_lvlh(qT, d_T, *args)
-    e_v = (traj.x[:, 3:] + point_velocity_lvlh(qS, wS, d_S, *args)
-           - point_velocity_lvlh(qT, wT, d_T, *args))
     CR = lvlh_from_reference(t, model.mean_motion, model.attitude_frame) @ \
         Rotation.from_quat(qT).as_matrix()  # target body -> LVLH
     a = d_T / np.linalg.norm(d_T)
