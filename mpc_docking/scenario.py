@@ -32,6 +32,7 @@ import numpy as np
 
 from mpc_docking.errors import ScenarioError
 from mpc_docking.models.conventions import ATTITUDE_FRAMES, AttitudeFrame, mean_motion
+from mpc_docking.models.ports import PortFrame
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -128,11 +129,22 @@ class RigidBody:
     inertia_kgm2: Vec3
     """Principal moments of inertia [J11, J22, J33], kg m^2."""
     docking_point_body_m: Vec3
-    """Docking point in body axes, m."""
+    """Docking point (the port's position) in body axes, m."""
     quaternion: Quat
     """Initial body -> reference quaternion, scalar last (normalized on load)."""
     rate_body_radps: Vec3
     """Initial body rates w.r.t. the reference frame of ``attitude_frame``, rad/s."""
+    port_axis_body: Vec3 | None = None
+    """The port's outward axis in body axes (unit on load); None: radial, the docking
+    point's direction (:mod:`mpc_docking.models.ports`)."""
+    port_up_body: Vec3 | None = None
+    """The port's clocking reference in body axes (unit, orthogonal to the axis on load);
+    None: derived from the axis (:func:`~mpc_docking.models.ports.derived_up`)."""
+
+    @property
+    def port(self) -> PortFrame:
+        """The docking port as a frame (position, axis, up-vector)."""
+        return PortFrame.of(self.docking_point_body_m, self.port_axis_body, self.port_up_body)
 
 
 @dataclass(frozen=True)
@@ -288,7 +300,33 @@ class Capture:
     attitude_tol_deg: float = 2.0
     """Port-axis misalignment in synchronized mode, deg."""
     rate_tol_degps: float = 0.1
-    """Angular-velocity mismatch in synchronized mode, deg/s."""
+    """Angular-velocity mismatch in synchronized mode (norm, so each axis too), deg/s."""
+    roll_tol_deg: float = 2.0
+    """Roll (clocking) of the servicer's port frame about the port axis from the mated
+    clocking in synchronized mode, deg (:mod:`mpc_docking.models.ports`)."""
+    roll_offset_deg: float = 0.0
+    """The mated clocking: the servicer's up-vector is the target's rolled by this angle
+    about the target's port axis (right hand), deg, in [-180, 180]."""
+    axial_tol_m: float | None = None
+    """Docking-point offset along the target's port axis, m (None: ``position_tol_m``)."""
+    lateral_tol_m: float | None = None
+    """Docking-point offset across the target's port axis, m (None: ``position_tol_m``)."""
+    closing_tol_mps: float | None = None
+    """Docking-point velocity along the target's port axis, m/s (None:
+    ``velocity_tol_mps``)."""
+    lateral_velocity_tol_mps: float | None = None
+    """Docking-point velocity across the target's port axis, m/s (None:
+    ``velocity_tol_mps``)."""
+
+    def split_tolerances(self) -> dict[str, float]:
+        """The axial/lateral tolerances, each resolved (a norm tolerance where unset)."""
+        def pick(v: float | None, default: float) -> float:
+            return default if v is None else v
+        return {"axial_m": pick(self.axial_tol_m, self.position_tol_m),
+                "lateral_m": pick(self.lateral_tol_m, self.position_tol_m),
+                "closing_mps": pick(self.closing_tol_mps, self.velocity_tol_mps),
+                "lateral_velocity_mps": pick(self.lateral_velocity_tol_mps,
+                                             self.velocity_tol_mps)}
 
 
 @dataclass(frozen=True)
@@ -529,7 +567,31 @@ class _Section:
                 raise self.error(key, self.data[key], reason)
 
 
-_ATTITUDE_KEYS = ("inertia_kgm2", "docking_point_body_m", "quaternion", "rate_body_radps")
+_ATTITUDE_KEYS = ("inertia_kgm2", "docking_point_body_m", "quaternion", "rate_body_radps",
+                  "port")
+
+
+def _port(sec: _Section) -> tuple[Vec3, Vec3 | None, Vec3 | None]:
+    """The docking port: the old ``docking_point_body_m`` (a radial port), or a ``port``
+    table with ``position_body_m`` and the optional ``axis_body`` and ``up_body``."""
+    if not sec.has("port"):
+        return sec.vector("docking_point_body_m", 3), None, None
+    if sec.has("docking_point_body_m"):
+        raise sec.error("docking_point_body_m", sec.raw("docking_point_body_m"),
+                        "give the docking point once: here or as port.position_body_m")
+    psec = sec.table("port")
+    position = psec.vector("position_body_m", 3)
+    axis = psec.vector("axis_body", 3, None)
+    up = psec.vector("up_body", 3, None)
+    psec.finish()
+    try:
+        frame = PortFrame.of(position, axis, up)
+    except ValueError as exc:
+        key = ("up_body" if "up-vector" in str(exc) else
+               "axis_body" if axis is not None else "position_body_m")
+        raise psec.error(key, psec.raw(key), str(exc)) from None
+    return (position, cast(Vec3, tuple(map(float, frame.axis_body))),
+            cast(Vec3, tuple(map(float, frame.up_body))))
 
 
 def _rigid_body(sec: _Section) -> RigidBody:
@@ -549,12 +611,31 @@ def _rigid_body(sec: _Section) -> RigidBody:
             "quaternion", list(q), f"must be a unit quaternion (norm {norm:.9g}, tolerance "
             f"{QUATERNION_NORM_TOL:g})",
         )
+    position, axis, up = _port(sec)
     return RigidBody(
         inertia_kgm2=inertia,
-        docking_point_body_m=sec.vector("docking_point_body_m", 3),
+        docking_point_body_m=position,
         quaternion=cast(Quat, tuple(c / norm for c in q)),
         rate_body_radps=sec.vector("rate_body_radps", 3),
+        port_axis_body=axis,
+        port_up_body=up,
     )
+
+
+def _capture(sec: _Section) -> Capture:
+    """Section ``[capture]``: positive tolerances (optional split ones), a roll offset."""
+    values: dict[str, Any] = {}
+    for f in fields(Capture):
+        if f.name == "roll_offset_deg":
+            values[f.name] = sec.number(f.name, f.default)
+            if not -180.0 <= values[f.name] <= 180.0:
+                raise sec.error(f.name, values[f.name], "must be within [-180, 180] deg")
+            continue
+        values[f.name] = sec.number(f.name, f.default)
+        if values[f.name] is not None and not values[f.name] > 0.0:
+            raise sec.error(f.name, values[f.name], "must be positive")
+    sec.finish()
+    return Capture(**values)
 
 
 def _dataclass_section(sec: _Section, cls: type[Any], integer_fields: tuple[str, ...] = ()) -> Any:
@@ -652,11 +733,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: str = "") -> Scenario
             f"exceeds the largest impulse of one control period, max_thrust_N * "
             f"control_period_s = {servicer.max_thrust_N * mpc.control_period_s:.6g} N s")
     navigation = _navigation(root.table("navigation", optional=True), maneuver)
-    cap_sec = root.table("capture", optional=True)
-    capture = _dataclass_section(cap_sec, Capture)
-    for f in fields(Capture):
-        if not getattr(capture, f.name) > 0.0:
-            raise cap_sec.error(f.name, getattr(capture, f.name), "must be positive")
+    capture = _capture(root.table("capture", optional=True))
     sim_sec = root.table("simulation", optional=True)
     simulation = Simulation(plant=sim_sec.string("plant", "native", choices=PLANT_KINDS))
     if simulation.plant == "basilisk" and dof != 6:

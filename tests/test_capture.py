@@ -19,24 +19,70 @@ from hypothesis import strategies as st
 from mpc_docking import cli, load_scenario
 from mpc_docking.jobs.run import write_run_outputs
 from mpc_docking.models.hcw import cw_state_transition
-from mpc_docking.sim.capture import capture_criteria
+from mpc_docking.sim.capture import Alignment, capture_criteria, truth_criteria
 from mpc_docking.sim.flight.manager import run_closed_loop
+from mpc_docking.sim.flight.phases import capture_verdict
 from mpc_docking.sim.flight.records import RUN_STATUSES
 from mpc_docking.sim.safety import design_safe_hold, momentum_reason, translation_reason
 
 SHORT = Path(__file__).resolve().parent / "data" / "short_docking.toml"
 
 
-def test_capture_criteria_docked_only_when_all_four_hold() -> None:
+def test_capture_criteria_docked_only_when_every_one_holds() -> None:
     cap = load_scenario(SHORT).capture
-    small = np.full(3, 1e-4)
-    c = capture_criteria(small, small, 14.3, 2.7, cap, "point")
+    small, axis = np.full(3, 1e-4), np.array([0.0, 1.0, 0.0])
+    c = capture_criteria(small, small, Alignment(14.3, 2.7, 40.0), axis, cap, "point")
     assert c["position_m"]["met"] and c["velocity_mps"]["met"]
     assert not c["attitude_deg"]["met"] and not c["attitude_deg"]["required"]
-    c = capture_criteria(small, small, 1.0, 0.05, cap, "synchronized")
+    assert not c["roll_deg"]["met"] and not c["roll_deg"]["required"]
+    assert capture_verdict(c) is not None and capture_verdict(c)[0] == "point_reached"
+    c = capture_criteria(small, small, Alignment(1.0, 0.05, -1.5), axis, cap, "synchronized")
     assert all(v["met"] and v["required"] for v in c.values())
+    assert capture_verdict(c) == ("docked", f"all {len(c)} capture criteria hold")
     assert c["position_m"]["value"] == pytest.approx(math.sqrt(3) * 1e-4)
     assert c["attitude_deg"]["tolerance"] == cap.attitude_tol_deg
+    # the split along / across the port axis: axial 1e-4, lateral sqrt(2) 1e-4
+    assert c["axial_m"]["value"] == pytest.approx(1e-4, rel=1e-12)
+    assert c["lateral_m"]["value"] == pytest.approx(math.sqrt(2) * 1e-4, rel=1e-12)
+    assert c["roll_deg"]["value"] == 1.5  # the criterion is the roll's magnitude
+
+
+def test_aligned_port_axes_with_a_wrong_roll_are_not_docked() -> None:
+    """Port axes opposed, docking points and rates matched, the servicer rolled about its
+    port axis by a little more than the tolerance: not docked (synchronized), while the
+    same state with the roll inside the tolerance is; the truth's port alignment reads
+    the roll back exactly."""
+    from scipy.spatial.transform import Rotation
+
+    from mpc_docking.guidance.docking import docking_model
+    from mpc_docking.sim.capture import port_alignment
+    from mpc_docking.sim.interface import PlantTruth
+    from mpc_docking.sim.plant import plant_parameters_from_scenario
+
+    sc = load_scenario(SHORT)
+    params = plant_parameters_from_scenario(sc)
+    model = docking_model(sc)
+    port_s, port_t = params.ports()
+    q_t = Rotation.from_rotvec([0.3, -0.2, 0.9])
+    w_t = np.array([0.01, 0.03, -0.02])
+    for roll_deg, docked in ((0.0, True), (1.9, True), (-2.1, False), (5.0, False)):
+        q_s = (q_t * Rotation.from_quat(model.mating)
+               * Rotation.from_rotvec(np.radians(roll_deg) * port_s.axis_body))
+        # the servicer's CoM where its port meets the target's, its rate the target's
+        R_s, R_t = q_s.as_matrix(), q_t.as_matrix()
+        rho = R_t @ port_t.position_body_m - R_s @ port_s.position_body_m
+        w_s = R_s.T @ R_t @ w_t
+        truth = PlantTruth(t=0.0, rho_lvlh=rho, rho_dot_lvlh=np.cross(R_t @ w_t, rho),
+                           x_att_servicer=np.r_[w_s, q_s.as_quat()],
+                           x_att_target=np.r_[w_t, q_t.as_quat()],
+                           lvlh_from_eci=np.eye(3), omega_lvlh=np.zeros(3))
+        al = port_alignment(truth, params)
+        assert al.attitude_deg == pytest.approx(0.0, abs=1e-6)
+        assert al.rate_degps == pytest.approx(0.0, abs=1e-12)
+        assert al.roll_deg == pytest.approx(roll_deg, abs=1e-9)
+        crit, _ = truth_criteria(truth, params, sc.capture, "synchronized")
+        assert crit["position_m"]["value"] < 1e-12 and crit["velocity_mps"]["value"] < 1e-12
+        assert (capture_verdict(crit) is not None) is docked, (roll_deg, crit["roll_deg"])
 
 
 def test_a_docking_time_too_short_is_not_dockable_then_the_servicer_holds_safely() -> None:
@@ -46,7 +92,7 @@ def test_a_docking_time_too_short_is_not_dockable_then_the_servicer_holds_safely
     assert "cannot be reached in 8 s" in s.reason
     assert [e["kind"] for e in s.events] == ["not_dockable", "safe_hold"]
     assert s.steps == 0 and s.t_capture_s is None
-    assert not any(c["met"] for c in s.capture.values())
+    assert not s.capture["position_m"]["met"] and capture_verdict(s.capture) is None
     assert s.safe_hold["truth_min_separation_m"] >= s.keepout_m
 
 
@@ -185,8 +231,9 @@ def test_every_status_writes_its_summary_and_a_report(tmp_path: Path, case: str,
     assert {p.name for p in paths} >= {"summary.json", "log.parquet", "report.pdf"}
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == s.status and summary["reason"] == s.reason
-    assert set(summary["capture"]) == {"position_m", "velocity_mps", "attitude_deg",
-                                       "rate_degps"}
+    assert set(summary["capture"]) == {
+        "position_m", "velocity_mps", "attitude_deg", "rate_degps", "roll_deg", "axial_m",
+        "lateral_m", "closing_mps", "lateral_velocity_mps"}
     assert isinstance(summary["events"], list) and "faults" in summary
     text = " ".join(page.extract_text() for page in PdfReader(tmp_path / "report.pdf").pages)
     assert s.status in text

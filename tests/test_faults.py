@@ -405,14 +405,14 @@ def test_a_lost_window_is_re_planned_to_the_next_one(monkeypatch: pytest.MonkeyP
 
 def _never_captured(monkeypatch: pytest.MonkeyPatch) -> None:
     """The capture criteria never hold (the docking mechanism refuses every contact)."""
-    criteria = phases.capture_criteria
+    criteria = phases.truth_criteria
 
-    def refused(*args: Any, **kwargs: Any) -> dict[str, dict[str, Any]]:
-        out = criteria(*args, **kwargs)
+    def refused(*args: Any, **kwargs: Any) -> tuple[dict[str, dict[str, Any]], Any]:
+        out, alignment = criteria(*args, **kwargs)
         out["position_m"] = {**out["position_m"], "met": False}
-        return out
+        return out, alignment
 
-    monkeypatch.setattr(phases, "capture_criteria", refused)
+    monkeypatch.setattr(phases, "truth_criteria", refused)
 
 
 def test_a_missed_capture_instant_without_a_window_left_ends_in_the_safe_hold(

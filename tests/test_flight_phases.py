@@ -15,17 +15,19 @@ from hypothesis import strategies as st
 
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.nav.estimate import Estimate
-from mpc_docking.scenario import Capture
 from mpc_docking.sim.flight import FlightOptions, phases
 from mpc_docking.sim.flight.state import FlightAbort
 
-CAP = Capture()
 
-
-def _criteria(**met: bool) -> dict[str, dict[str, float | bool]]:
-    names = ("position_m", "velocity_mps", "attitude_deg", "rate_degps")
-    return {n: {"value": 0.0, "tolerance": 1.0, "required": True, "met": met.get(n, True)}
-            for n in names}
+def _criteria(mode: str = "synchronized", **met: bool) -> dict[str, dict[str, float | bool]]:
+    """Criteria as capture_criteria writes them: the attitude ones required only
+    synchronized; each met unless ``name=False``."""
+    names = ("position_m", "velocity_mps", "attitude_deg", "rate_degps", "roll_deg",
+             "axial_m", "lateral_m", "closing_mps", "lateral_velocity_mps")
+    attitude = ("attitude_deg", "rate_degps", "roll_deg")
+    return {n: {"value": 0.3 if not met.get(n, True) else 0.0, "tolerance": 0.1,
+                "required": mode == "synchronized" or n not in attitude,
+                "met": met.get(n, True)} for n in names}
 
 
 # --------------------------------------------------------------------------------------
@@ -81,18 +83,16 @@ def test_a_slow_spin_up_keeps_its_window_while_the_actuators_have_time() -> None
 
 
 def test_capture_verdicts() -> None:
-    assert phases.capture_verdict(_criteria(), "synchronized", CAP, 0.1, 0.01) == (
-        "docked", "all four capture tolerances hold")
-    # synchronized: contact without the alignment is no capture yet
-    assert phases.capture_verdict(_criteria(attitude_deg=False), "synchronized", CAP,
-                                  5.0, 0.01) is None
-    status, reason = phases.capture_verdict(_criteria(rate_degps=False), "point", CAP, 0.5,
-                                            0.3) or ("", "")
-    assert status == "point_reached" and "rate mismatch 0.3 deg/s" in reason
-    assert "not required (point mode)" in reason
-    for missing in ("position_m", "velocity_mps"):
-        assert phases.capture_verdict(_criteria(**{missing: False}), "point", CAP, 0.0,
-                                      0.0) is None
+    assert phases.capture_verdict(_criteria()) == ("docked", "all 9 capture criteria hold")
+    # synchronized: contact without the alignment (or the clocking) is no capture yet
+    assert phases.capture_verdict(_criteria(attitude_deg=False)) is None
+    assert phases.capture_verdict(_criteria(roll_deg=False)) is None
+    status, reason = phases.capture_verdict(_criteria("point", rate_degps=False,
+                                                      roll_deg=False)) or ("", "")
+    assert status == "point_reached" and "rate 0.3 deg/s (tolerance 0.1 deg/s)" in reason
+    assert "roll 0.3 deg" in reason and "not required in point mode" in reason
+    for missing in ("position_m", "velocity_mps", "axial_m", "lateral_velocity_mps"):
+        assert phases.capture_verdict(_criteria("point", **{missing: False})) is None
 
 
 # --------------------------------------------------------------------------------------

@@ -422,7 +422,7 @@ def test_rotate_jacobians_of_arrays_equal_the_single_vector_path_to_the_bit(
 
 
 def _terminal_numpy(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
-                    synchronized: bool) -> tuple[FloatArray, FloatArray]:
+                    q_star: FloatArray, synchronized: bool) -> tuple[FloatArray, FloatArray]:
     """The docking conditions and their Jacobian by the matrix formulas (the numpy version
     the compiled kernel replaced)."""
     w, q = x_N[:3], x_N[3:]
@@ -437,11 +437,12 @@ def _terminal_numpy(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatA
     jac[3:6, :3] = -C @ R @ skew(d)
     jac[3:6, 3:] = C @ rotate_jacobian(q, wxd) - skew(omega) @ Jd
     if synchronized:
+        from mpc_docking.models.ports import attitude_error_matrix
+
         qq = float(q @ q)
-        d_hat = d / np.linalg.norm(d)
-        a, wr = R @ d_hat / qq, R @ w / qq
-        values[6:9] = a
-        jac[6:9, 3:] = rotate_jacobian(q, d_hat) / qq - np.outer(a, 2.0 * q / qq)
+        wr = R @ w / qq
+        E = attitude_error_matrix(q_star)
+        values[6:9], jac[6:9, 3:] = E @ q, E
         values[9:], jac[9:, :3] = wr, R / qq
         jac[9:, 3:] = rotate_jacobian(q, w) / qq - np.outer(wr, 2.0 * q / qq)
     return values, jac
@@ -464,9 +465,11 @@ def test_compiled_docking_conditions_equal_the_matrix_formulas(
     q *= rng.uniform(0.98, 1.02) / np.linalg.norm(q)
     x_N = np.r_[0.05 * rng.normal(size=3), q]
     d, omega = rng.normal(size=3), np.array([0.0, 0.0, n])
-    values, jac = terminal_functions(C, x_N, d, omega, synchronized, True)
-    only, none = terminal_functions(C, x_N, d, omega, synchronized, False)
-    ref_values, ref_jac = _terminal_numpy(C, x_N, d, omega, synchronized)
+    q_star = rng.normal(size=4)
+    q_star /= np.linalg.norm(q_star)
+    values, jac = terminal_functions(C, x_N, d, omega, q_star, synchronized, True)
+    only, none = terminal_functions(C, x_N, d, omega, q_star, synchronized, False)
+    ref_values, ref_jac = _terminal_numpy(C, x_N, d, omega, q_star, synchronized)
     assert none is None and jac is not None
     assert np.array_equal(only, values)
     scale = 1.0 + float(np.linalg.norm(d))

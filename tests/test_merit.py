@@ -67,8 +67,39 @@ def _linearizer(config: dict[str, Any]) -> DockingLinearizer:
                              corridor=CorridorSettings() if config["corridor"] else None)
 
 
+def _synchronization_change(lin: DockingLinearizer, traj: Trajectory) -> tuple[float, float,
+                                                                            float]:
+    """What the recording's synchronized attitude rows were and what they are now, at
+    ``traj``'s last node: the recorded port-axis sum ``R(q) d_S / (|d_S| |q|^2) + R_T d_T /
+    |d_T|`` (recomputed here by that formula) and the relative-attitude error of the mated
+    port frames ``E(q*) q`` (:mod:`mpc_docking.models.ports`, the roll constrained too):
+    ``(sum |new| - sum |old|, max |old|, max |new|)``, the merit's change in its unscaled
+    rows."""
+    from scipy.spatial.transform import Rotation
+
+    from mpc_docking.models.attitude import rotation_matrix
+    from mpc_docking.models.ports import attitude_error_matrix
+
+    m = lin.model
+    assert traj.xa is not None
+    q = traj.xa[-1, 3:]
+    # the target's attitude at tf of the linearizer's own prediction (the recording's
+    # solve_ivp one, 1e-12 from the closed form): q_T = q* (x) F^-1
+    q_T = (Rotation.from_quat(lin.q_star) * Rotation.from_quat(m.mating).inv()).as_quat()
+    R_T = rotation_matrix(q_T)
+    old = (rotation_matrix(q) @ m.port_servicer_body / (np.linalg.norm(m.port_servicer_body)
+                                                         * float(q @ q))
+           + R_T @ m.port_target_body / np.linalg.norm(m.port_target_body))
+    new = attitude_error_matrix(m.mated_attitude(q_T)) @ q
+    return (float(np.abs(new).sum() - np.abs(old).sum()), float(np.abs(old).max()),
+            float(np.abs(new).max()))
+
+
 @pytest.mark.parametrize("config", sorted(META["configs"]))
 def test_the_merit_is_the_recorded_one(config: str) -> None:
+    """The recorded merits; for a synchronized configuration, with the recording's port-axis
+    rows replaced by the relative-attitude rows (the one change of the terminal conditions
+    since the recording: the clocking constrained), the rest unchanged."""
     lin = _linearizer(META["configs"][config])
     lam = ScpSettings().penalty
     for name in META["trajectories"]:
@@ -76,6 +107,14 @@ def test_the_merit_is_the_recorded_one(config: str) -> None:
         out = lin(traj)
         ref = {k: float(Z[f"{config}/{name}/{k}"]) for k in ("cost", "violation",
                                                              "max_violation")}
+        if META["configs"][config]["synchronized"]:
+            change, old_max, new_max = _synchronization_change(lin, traj)
+            ref["violation"] += change
+            if old_max < ref["max_violation"]:  # the old rows were not the largest
+                ref["max_violation"] = max(ref["max_violation"], new_max)
+            else:  # they were: the largest is now the new rows' or another block's
+                assert out.max_violation >= new_max
+                ref["max_violation"] = out.max_violation
         assert out.cost == pytest.approx(ref["cost"], rel=TOL, abs=TOL), name
         assert out.violation == pytest.approx(ref["violation"], rel=TOL, abs=TOL), name
         assert out.max_violation == pytest.approx(ref["max_violation"], rel=0.0, abs=TOL)

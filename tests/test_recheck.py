@@ -100,10 +100,11 @@ def test_a_capture_ipopt_solves_refutes_the_declaration_or_shows_a_later_window(
     assert out.dockable_tf_s == pytest.approx(out.windows_s[1]) and out.cost == 12.5
     assert all(sync for _, sync in fake.calls)
     assert "capture at tf" in out.detail and "none at the scheduled" in out.detail
-    first = _Nlp(succeed_at=3)  # the 3rd start at the scheduled time: refuted
+    last = len(synchronized_starts())  # the last start at the scheduled time: refuted
+    first = _Nlp(succeed_at=last)
     monkeypatch.setattr(nlp, "solve_docking_nlp", first)
     out = recheck_run(_spec(), 4, "docking at t = 60 s: ...")
-    assert out.verdict == "refuted" and out.solves == 3
+    assert out.verdict == "refuted" and out.solves == last
     assert out.dockable_tf_s == pytest.approx(out.windows_s[0])
 
 

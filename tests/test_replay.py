@@ -27,13 +27,13 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from mpc_docking.errors import ResultDirError
+from mpc_docking.models.ports import PortFrame
 from mpc_docking.replay import load_scene, missing_packages, render_replay, write_replay
 from mpc_docking.replay.scene import (
     MIN_ASPECT,
     ReplayScene,
     body_shape,
     equivalent_box_proportions,
-    port_frame,
 )
 from mpc_docking.scenario import load_scenario
 from mpc_docking.util.io import read_run_log
@@ -73,27 +73,13 @@ def _lvlh_from_inertial(t: float, n: float) -> np.ndarray:
 # the scene's conventions
 
 
-@settings(max_examples=60)
-@given(d=st.tuples(*[st.floats(-3.0, 3.0)] * 3).filter(lambda v: math.hypot(*v) > 1e-3))
-def test_the_port_frame_is_orthonormal_and_deterministic(d: tuple[float, float, float]) -> None:
-    axis, up = port_frame(d)
-    assert np.linalg.norm(axis) == pytest.approx(1.0)
-    assert np.linalg.norm(up) == pytest.approx(1.0)
-    assert abs(float(axis @ up)) < 1e-12
-    np.testing.assert_allclose(axis, np.array(d) / np.linalg.norm(d))
-    # the body axis most perpendicular to the port axis, projected
-    k = int(np.argmax(np.abs(up)))
-    assert abs(axis[k]) <= np.min(np.abs(axis)) + 1e-9
-    _, again_up = port_frame(d)
-    np.testing.assert_array_equal(up, again_up)
-
-
-def test_the_up_axis_of_the_seed_port_is_body_z() -> None:
-    """A port on +y (the seed scenarios): x and z tie, z is preferred; a port on z: x."""
-    axis, up = port_frame((0.0, 1.01, 0.0))
-    np.testing.assert_array_equal(axis, [0.0, 1.0, 0.0])
-    np.testing.assert_array_equal(up, [0.0, 0.0, 1.0])
-    np.testing.assert_array_equal(port_frame((0.0, 0.0, -2.0))[1], [1.0, 0.0, 0.0])
+def test_the_drawn_port_frame_is_the_scenarios() -> None:
+    """The replay draws the scenario's port frames (mpc_docking.models.ports): a port on +y
+    (the seed scenarios) has up = body +x."""
+    shape = body_shape((1000.0, 2000.0, 1000.0), 1.0, PortFrame.of((0.0, 1.01, 0.0)))
+    np.testing.assert_array_equal(shape.port_axis_body, [0.0, 1.0, 0.0])
+    np.testing.assert_array_equal(shape.up_body, [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(shape.port_body_m, [0.0, 1.01, 0.0])
 
 
 @settings(max_examples=60)
@@ -110,14 +96,14 @@ def test_the_body_box_is_the_uniform_box_of_its_inertia(
     p = equivalent_box_proportions(J)
     expected = np.maximum(a / a.max(), MIN_ASPECT)
     np.testing.assert_allclose(p, expected, rtol=1e-6, atol=1e-9)
-    shape = body_shape(tuple(J), radius, (0.0, 1.0, 0.0))
+    shape = body_shape(tuple(J), radius, PortFrame.of((0.0, 1.0, 0.0)))
     assert np.linalg.norm(shape.half_extents_m) == pytest.approx(radius)
 
 
 def test_a_plate_like_inertia_stays_a_visible_slab() -> None:
     """diag(1000, 2000, 1000) is a thin plate in x-z: drawn 1 : 0.2 : 1 in the safety
     sphere of 1 m."""
-    shape = body_shape((1000.0, 2000.0, 1000.0), 1.0, (0.0, 1.01, 0.0))
+    shape = body_shape((1000.0, 2000.0, 1000.0), 1.0, PortFrame.of((0.0, 1.01, 0.0)))
     h = shape.half_extents_m
     np.testing.assert_allclose(h / h.max(), [1.0, MIN_ASPECT, 1.0])
     assert np.linalg.norm(h) == pytest.approx(1.0)

@@ -92,9 +92,9 @@ def test_no_events_in_a_quiet_log() -> None:
 
 
 def test_synchronized_slack_parts_keep_their_units() -> None:
-    """A synchronized log's terminal slack has 12 columns: position, velocity, port-axis
-    sum, rate difference.  A port-axis slack of 0.0021 (a 0.12 deg misalignment, far inside
-    the 2 deg tolerance) is not a velocity slack of 0.0021 m/s (2.1 x its tolerance): the
+    """A synchronized log's terminal slack has 12 columns: position, velocity, relative
+    attitude, rate difference.  An attitude slack of 0.0021 (a 0.12 deg error, far inside
+    the 2 deg tolerances) is not a velocity slack of 0.0021 m/s (2.1 x its tolerance): the
     main job's report once said "plans miss the docking conditions (... 0.0022 m/s)" for
     its first 84 s from exactly that mix-up."""
     log = _log(10, 2.0)
@@ -104,9 +104,11 @@ def test_synchronized_slack_parts_keep_their_units() -> None:
                         t_capture_s=20.0, status="docked")
     assert [e.kind for e in ev] == ["capture"]
     parts = {p.name: p for p in slack_parts(log["terminal_slack"], Capture())}
-    assert set(parts) == {"position", "velocity", "port axis", "rate"}
+    assert set(parts) == {"position", "velocity", "attitude", "rate"}
     assert parts["velocity"].values.max() == 0.0
-    assert parts["port axis"].values[0] == pytest.approx(
+    assert parts["attitude"].tolerance == min(Capture().attitude_tol_deg,
+                                              Capture().roll_tol_deg)
+    assert parts["attitude"].values[0] == pytest.approx(
         np.degrees(2.0 * np.arcsin(0.0021 / 2.0)), rel=1e-12)
     log["terminal_slack"][3, 9] = np.radians(0.5)  # 0.5 deg/s rate slack > 0.1 deg/s
     ev = derived_events(log, control_period_s=2.0, contact_m=2e-3, capture=Capture(),

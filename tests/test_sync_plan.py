@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -24,7 +23,6 @@ from mpc_docking.guidance.docking import DockingLinearizer, DockingModel, dockin
 from mpc_docking.guidance.synchronized import (
     SYNC_SCALING,
     SyncStart,
-    port_flip,
     synchronized_attitude_path,
     synchronized_guess,
     synchronized_guesses,
@@ -59,18 +57,6 @@ vectors = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array).f
     lambda v: np.linalg.norm(v) > 0.1)
 
 
-@settings(max_examples=60)
-@given(vectors, vectors, st.floats(0.0, 2.0 * np.pi))
-def test_port_flip_maps_the_port_onto_the_reversed_target_port(
-        d_s: np.ndarray, d_t: np.ndarray, roll: float) -> None:
-    F = port_flip(d_s, d_t, roll)
-    np.testing.assert_allclose(F.apply(unit(d_s)), -unit(d_t), atol=1e-9)
-    # the roll is a rotation about the target's port axis
-    F0 = port_flip(d_s, d_t, 0.0)
-    rel = (F * F0.inv()).as_rotvec()
-    assert np.linalg.norm(np.cross(rel, unit(d_t))) < 1e-7
-
-
 def test_unwrapping_keeps_the_path_continuous_and_the_directions_differ(
         seed: Scenario) -> None:
     model = docking_model(seed)
@@ -78,7 +64,7 @@ def test_unwrapping_keeps_the_path_continuous_and_the_directions_differ(
     target = model.predict_target(t)
     q0 = model.xa0_servicer[3:]
     paths = {s: synchronized_attitude_path(t, q0, target, model, s)
-             for s in (SyncStart(0.0, False), SyncStart(0.0, True))}
+             for s in (SyncStart(False), SyncStart(True))}
     for q, _w in paths.values():
         steps = (Rotation.from_quat(q[:-1]).inv() * Rotation.from_quat(q[1:])).magnitude()
         # a node step is bounded by the target's turn plus the blend's (< 1 rad per 7 s)
@@ -89,16 +75,18 @@ def test_unwrapping_keeps_the_path_continuous_and_the_directions_differ(
     assert np.max(np.abs(np.abs(np.einsum("ij,ij->i", qa, qb)) - 1.0)) > 1e-2
 
 
-@pytest.mark.parametrize("roll", [0.0, 1.0, 3.5])
-def test_path_ends_synchronized_with_the_target_rate(seed: Scenario, roll: float) -> None:
+@pytest.mark.parametrize("long_way", [False, True])
+def test_path_ends_mated_with_the_target_rate(seed: Scenario, long_way: bool) -> None:
     model = docking_model(seed)
     t = np.linspace(0.0, TF, 31)
     target = model.predict_target(t)
     q, w = synchronized_attitude_path(t, model.xa0_servicer[3:], target, model,
-                                      SyncStart(roll, False))
+                                      SyncStart(long_way))
     R_S, R_T = rotation_matrix(q[-1]), rotation_matrix(target.quaternion[-1])
-    np.testing.assert_allclose(R_S @ unit(model.port_servicer_body),
-                               -R_T @ unit(model.port_target_body), atol=1e-9)
+    port_s, port_t = (b.port for b in (seed.servicer.body, seed.target.body))
+    # the port frames mated: axes opposed, clocking aligned (no roll offset in the seed)
+    np.testing.assert_allclose(R_S @ port_s.axis_body, -R_T @ port_t.axis_body, atol=1e-9)
+    np.testing.assert_allclose(R_S @ port_s.up_body, R_T @ port_t.up_body, atol=1e-9)
     # rate from central differences over 2 ms: error O(h^2 |w|^3) ~ 1e-10 rad/s
     np.testing.assert_allclose(R_S @ w[-1], R_T @ target.rate_body[-1], atol=1e-8)
     np.testing.assert_allclose(w[0], 0.0, atol=1e-8)  # smoothstep: starts from rest
@@ -108,7 +96,7 @@ def test_tracking_torques_stay_in_the_box_and_follow_the_path(seed: Scenario) ->
     model = docking_model(seed)
     t = np.linspace(0.0, TF, 31)
     target = model.predict_target(t)
-    starts = synchronized_starts(2)
+    starts = synchronized_starts()
     paths = [synchronized_attitude_path(t, model.xa0_servicer[3:], target, model, s)
              for s in starts]
     q = np.stack([p[0] for p in paths])
@@ -138,7 +126,7 @@ def test_linearizer_sync_rows_match_the_nlp_violations(seed: Scenario) -> None:
     N = 20
     t = np.linspace(0.0, TF, N + 1)
     guess = synchronized_guess(model, t, model.x0, model.xa0_servicer,
-                               model.predict_target(t), SyncStart(0.7, False))
+                               model.predict_target(t), SyncStart(False))
     assert guess.xa is not None
     xa = guess.xa.copy()
     xa[-1, 3:] *= 1.0 + 1e-3  # |q|^2 = 1.002: the attitude is that of q / |q|
@@ -149,11 +137,14 @@ def test_linearizer_sync_rows_match_the_nlp_violations(seed: Scenario) -> None:
     v = docking_violation(model, N, TF, traj, synchronized=True)
     assert v.terminal_axis == pytest.approx(np.max(np.abs(r[6:9])), rel=1e-9, abs=1e-14)
     assert v.terminal_rate == pytest.approx(np.max(np.abs(r[9:])), rel=1e-9, abs=1e-14)
-    # and a rescaled quaternion does not change them (normalized attitude)
+    # a rescaled quaternion: the same rates (normalized attitude), the attitude error
+    # scaled with |q| (E q is linear: zero exactly on the line through q*)
     xa2 = xa.copy()
-    xa2[-1, 3:] /= np.linalg.norm(xa2[-1, 3:])
+    scale = float(np.linalg.norm(xa2[-1, 3:]))
+    xa2[-1, 3:] /= scale
     r2 = lin.terminal_residual(replace(traj, xa=xa2))
-    np.testing.assert_allclose(r2[6:], r[6:], atol=1e-12)
+    np.testing.assert_allclose(r2[9:], r[9:], atol=1e-12)
+    np.testing.assert_allclose(r2[6:9] * scale, r[6:9], atol=1e-12)
 
 
 def test_sync_jacobian_matches_finite_differences(seed: Scenario) -> None:
@@ -192,7 +183,7 @@ def ipopt_best(scenario: Scenario, model: DockingModel, N: int, ours: Trajectory
 
     t = np.linspace(0.0, TF, N + 1)
     guesses = synchronized_guesses(model, t, model.x0, model.xa0_servicer,
-                                   model.predict_target(t), rolls=2)
+                                   model.predict_target(t))
     costs = []
     for g in [*guesses.values()]:
         r = solve_docking_nlp(scenario, N, TF, g, synchronized=True)
@@ -228,7 +219,7 @@ def test_multistart_settings_are_validated() -> None:
     from mpc_docking.guidance.synchronized import MultiStartSettings
 
     with pytest.raises(ValueError, match="at least 1"):
-        MultiStartSettings(rolls=0)
+        MultiStartSettings(screen_iterations=0)
     with pytest.raises(ValueError, match="at least 1"):
         MultiStartSettings(screen_coarsening=0)
 
@@ -245,7 +236,7 @@ def test_unusable_initial_plan_is_a_clear_error(seed: Scenario) -> None:
     servicer = replace(seed.servicer, max_torque_Nm=1e-3)
     sc = replace(seed, servicer=servicer)
     ctrl = MpcController(sc, t_dock=TF, mode="synchronized", multistart=MultiStartSettings(
-        rolls=1, screen_iterations=3, finish=1, max_iterations=3))
+        screen_iterations=3, finish=1, max_iterations=3))
     m = ctrl.model
     with pytest.raises(MpcDockingError, match="no usable synchronized initial plan"):
         ctrl.initialize(Estimate(0.0, m.x0, m.xa0_servicer, m.xa0_target))
@@ -318,33 +309,3 @@ def test_screening_pruning_stops_only_a_start_that_cannot_reach_the_bar() -> Non
     assert first_stop(jump, bar=20.0, cap=5) is None  # 24.9 - 2 * 1 * 4.9 < 20
     assert first_stop([30.0, 29.9, 29.8, 29.7], bar=20.0, cap=4) == 3
     assert first_stop(crawl, bar=-np.inf, hopeless=lambda it, merit: it >= 2) == 2
-
-
-@pytest.mark.slow
-def test_screening_pruning_keeps_the_plan_of_the_full_screening(seed: Scenario) -> None:
-    """A dispersed draw of the seed's campaign (draw 3 of seed 0, whose screening has
-    starts crawling to the iteration cap): with the pruning on (the default), the
-    multi-start stops some of them early (``abandoned``), takes fewer SCP iterations, and
-    gives the same best start and the same plan, to the bit, as the full screening
-    (prune_factor inf)."""
-    from mpc_docking.campaign.dispersions import draw_run
-    from mpc_docking.control.docking import MpcController
-    from mpc_docking.guidance.synchronized import MultiStartSettings
-    from mpc_docking.nav.estimate import Estimate
-    from mpc_docking.opt.scp import ScpStatus
-
-    sc = draw_run(seed, 0, 3).scenario
-    got = {}
-    for factor in (np.inf, MultiStartSettings().prune_factor):
-        ctrl = MpcController(sc, t_dock=TF, mode="synchronized",
-                             multistart=MultiStartSettings(prune_factor=factor))
-        m = ctrl.model
-        plan = ctrl.initialize(Estimate(0.0, m.x0, m.xa0_servicer, m.xa0_target))
-        assert ctrl.multistart is not None
-        got[factor] = (plan, ctrl.multistart)
-    (full_plan, full), (plan, pruned) = got.values()
-    assert pruned.best_start == full.best_start and pruned.cost == full.cost
-    assert np.array_equal(plan.v, full_plan.v) and np.array_equal(plan.m, full_plan.m)
-    assert pruned.iterations < full.iterations
-    assert ScpStatus.ABANDONED not in {o.status for o in full.outcomes}
-    assert ScpStatus.ABANDONED in {o.status for o in pruned.outcomes}

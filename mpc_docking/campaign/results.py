@@ -172,6 +172,8 @@ def capture_margin(rows: dict[str, np.ndarray], tol: dict[str, float], mode: str
     if mode == "synchronized":
         ratios += [rows["attitude_error_deg"] / tol["attitude_tol_deg"],
                    rows["rate_error_degps"] / tol["rate_tol_degps"]]
+        if tol.get("roll_tol_deg") is not None:  # not in a campaign flown before roll
+            ratios.append(np.abs(rows["roll_error_deg"]) / tol["roll_tol_deg"])
     out: np.ndarray = np.nan_to_num(np.max(np.vstack(ratios), axis=0), nan=np.inf)
     return out
 
@@ -209,8 +211,8 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
     lo, hi = wilson_interval(k, n)
     num = {name: np.asarray(cols.get(name, [math.nan] * n), dtype=float) for name in (
         "docking_position_error_m", "docking_velocity_error_mps", "attitude_error_deg",
-        "rate_error_degps", "min_separation_m", "delta_v_mps", "cost", "fallbacks",
-        "wall_time_s", "cpu_time_s", "solve_time_p99_ms")}
+        "rate_error_degps", "roll_error_deg", "min_separation_m", "delta_v_mps", "cost",
+        "fallbacks", "wall_time_s", "cpu_time_s", "solve_time_p99_ms")}
     steps = np.concatenate([np.asarray(v, dtype=float) for v in cols["solve_times_ms"]]
                            or [np.zeros(0)])
     margin = capture_margin(num, capture, str(identity.get("mode")))

@@ -52,7 +52,8 @@ CONTROLLER_CACHE_SIZE = 8
 """Controllers kept per worker process (grid mode builds one per thrust authority)."""
 SUMMARY_FIELDS = (
     "t_capture_s", "docking_position_error_m", "docking_velocity_error_mps",
-    "attitude_error_deg", "rate_error_degps", "min_separation_m", "keepout_m", "delta_v_mps",
+    "attitude_error_deg", "rate_error_degps", "roll_error_deg", "min_separation_m", "keepout_m",
+    "delta_v_mps",
     "cost", "cost_thrust", "cost_torque", "fallbacks", "steps", "solve_time_median_ms",
     "solve_time_max_ms", "step_time_max_ms",
 )

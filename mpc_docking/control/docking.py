@@ -229,8 +229,11 @@ class MpcController(RecedingHorizonController):
         parts = [("position", float(np.linalg.norm(e[0:3])), c.position_tol_m, "m"),
                  ("velocity", float(np.linalg.norm(e[3:6])), c.velocity_tol_mps, "m/s")]
         if e.size >= 12:
-            parts += [("port axis", float(np.linalg.norm(e[6:9])),
-                       2.0 * math.sin(math.radians(c.attitude_tol_deg) / 2.0), "(unit)"),
+            # the relative-attitude error 2 sin(theta / 2) (models.ports) against the
+            # tighter of the misalignment and roll tolerances
+            att_tol = math.radians(min(c.attitude_tol_deg, c.roll_tol_deg))
+            parts += [("attitude", float(np.linalg.norm(e[6:9])),
+                       2.0 * math.sin(att_tol / 2.0), "(2 sin(angle/2))"),
                       ("rate", float(np.linalg.norm(e[9:12])),
                        math.radians(c.rate_tol_degps), "rad/s")]
         return parts
@@ -332,13 +335,13 @@ class MpcController(RecedingHorizonController):
         if n_screen < self.settings.horizon_intervals:
             coarse = np.linspace(grid[0], grid[-1], n_screen + 1)
             guesses = synchronized_guesses(m, coarse, est.x, est.xa_servicer,
-                                           self.predict_target(est, coarse), cfg.rolls)
+                                           self.predict_target(est, coarse))
             screening = Screening(self._screening_subproblem(n_screen),
                                   self._linearizer(est, coarse), guesses,
                                   lambda traj: regrid(traj, coarse, grid))
         else:
             guesses = synchronized_guesses(m, grid, est.x, est.xa_servicer,
-                                           self.predict_target(est, grid), cfg.rolls)
+                                           self.predict_target(est, grid))
         result = solve_multistart(self.subproblem, lin, guesses, solver, cfg,
                                   screening_grid=screening)
         self.multistart = result

@@ -14,6 +14,8 @@ one convex subproblem (:class:`~mpc_docking.opt.problem.SubproblemData`):
   ``rho_N + C R(q_N) d_S - p_T(t_f) = 0`` and
   ``rho_dot_N + C R(q_N) (w_N x d_S) - omega_lvlh x C R(q_N) d_S - v_T(t_f) = 0``,
   linearized in ``(q_N, w_N)`` with :func:`~mpc_docking.models.attitude.rotate_jacobian`;
+  synchronized also the full relative attitude (the port frames mated, roll included: the
+  error ``E(q*) q_N``, linear, :mod:`mpc_docking.models.ports`) and the rates;
 * approach corridor (optional, :class:`CorridorSettings`): the target's port axis at every
   node (from a target prediction on the whole grid) and the activation weights.
 
@@ -27,10 +29,12 @@ nonlinear_violation`).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from mpc_docking.guidance.docking_kernels import terminal_functions, thrust_frames
 from mpc_docking.models.attitude import (
@@ -46,6 +50,7 @@ from mpc_docking.models.frames import (
     point_velocity_lvlh,
 )
 from mpc_docking.models.hcw import body_held_input, hcw_discrete_closed_form, held_quadrature
+from mpc_docking.models.ports import PortFrame, mating_rotation
 from mpc_docking.models.target import TargetPrediction, predict_target_fast
 from mpc_docking.opt.blocks import NonlinearPoint, nonlinear_violation
 from mpc_docking.opt.discretization import (
@@ -148,6 +153,33 @@ class DockingModel:
     matrices along the reference attitude, :meth:`DockingLinearizer.input_matrices`).  False:
     held in LVLH (Michael et al. 2013's model; off the plant by ``a w T^2 / 2`` of velocity
     per period at body rate ``w``: 2.7e-3 m/s at 5 deg/s, the issue-29 measurement)."""
+    servicer_port: PortFrame | None = None
+    target_port: PortFrame | None = None
+    """The port frames (:mod:`mpc_docking.models.ports`); None: radial ports at the docking
+    points with derived up-vectors."""
+    roll_offset_rad: float = 0.0
+    """The mated clocking's roll offset (``[capture] roll_offset_deg``), rad."""
+
+    @property
+    def ports(self) -> tuple[PortFrame, PortFrame]:
+        """The servicer's and the target's port frames, resolved."""
+        return (self.servicer_port or PortFrame.of(self.port_servicer_body),
+                self.target_port or PortFrame.of(self.port_target_body))
+
+    @cached_property
+    def mating(self) -> FloatArray:
+        """The mating rotation ``F`` (servicer body -> target body, scalar last, (4,)): the
+        servicer's synchronized attitude at capture is ``R_T F``
+        (:func:`~mpc_docking.models.ports.mating_rotation`)."""
+        out: FloatArray = mating_rotation(*self.ports, self.roll_offset_rad).as_quat()
+        return out
+
+    def mated_attitude(self, q_target: ArrayLike) -> FloatArray:
+        """The servicer's synchronized attitude ``q_T (x) F`` (4,) for a target attitude
+        ``q_target`` (reference frame, scalar last)."""
+        out: FloatArray = (Rotation.from_quat(q_target)
+                           * Rotation.from_quat(self.mating)).as_quat()
+        return out
 
     def predict_target(self, t: FloatArray) -> TargetPrediction:
         """Target attitude and docking port on the absolute times ``t`` (from t = 0): the
@@ -182,6 +214,8 @@ def docking_model(scenario: Scenario) -> DockingModel:
         mu_tf=mv.mu_tf,
         mu_v=mv.mu_v,
         mu_m=mv.mu_m,
+        servicer_port=s.body.port, target_port=t.body.port,
+        roll_offset_rad=float(np.radians(scenario.capture.roll_offset_deg)),
     )
 
 
@@ -263,8 +297,9 @@ class DockingLinearizer:
             Initial translational (6,) and servicer attitude (7,) state at ``t[0]``
             (default: the model's initial state; the MPC passes its estimates).
         synchronized : bool
-            Also linearize the synchronized-docking conditions (port axes antiparallel,
-            angular velocities equal, both in the attitude-reference frame).
+            Also linearize the synchronized-docking conditions (the port frames mated --
+            axes opposed, clocking matched -- and the angular velocities equal, in the
+            attitude-reference frame).
         corridor : CorridorSettings, optional
             Approach corridor; then ``target_final`` must be sampled on the whole grid ``t``
             (its port axis at every node).
@@ -295,7 +330,9 @@ class DockingLinearizer:
         self.port_velocity_T = target_final.port_velocity_lvlh[-1]
         self.synchronized = synchronized
         R_T = rotation_matrix(target_final.quaternion[-1])
-        self.axis_T = R_T @ model.port_target_body / np.linalg.norm(model.port_target_body)
+        self.q_star = model.mated_attitude(target_final.quaternion[-1])
+        """The servicer's mated attitude at t_f (reference frame): synchronized, the
+        relative-attitude error rows ``E(q*) q_N`` go to zero."""
         self.rate_T = R_T @ target_final.rate_body[-1]
         self.x0 = model.x0 if x0 is None else np.asarray(x0, dtype=float)
         self.xa0 = model.xa0_servicer if xa0 is None else np.asarray(xa0, dtype=float)
@@ -425,14 +462,14 @@ class DockingLinearizer:
 
     def terminal_residual(self, traj: Trajectory) -> FloatArray:
         """Nonlinear terminal residuals of ``traj``: docking position (m), velocity (m/s), and
-        when synchronized the port-axis sum and the rate difference (rad/s)."""
+        when synchronized the relative-attitude error (rad, :mod:`mpc_docking.models.ports`)
+        and the rate difference (rad/s)."""
         assert traj.xa is not None
         values = self._terminal(traj.xa[-1], jacobian=False)[0]
         out = values.copy()
         out[:3] += traj.x[-1, :3] - self.port_T
         out[3:6] += traj.x[-1, 3:] - self.port_velocity_T
         if self.synchronized:
-            out[6:9] += self.axis_T
             out[9:] -= self.rate_T
         return out
 
@@ -641,15 +678,15 @@ class DockingLinearizer:
         """The nonlinear terminal functions of ``xa_N = [w_N, q_N]`` and their Jacobian.
 
         Values (6,), or (12,) synchronized: the servicer's docking point ``C R(q) d_S`` (LVLH,
-        m), its velocity ``C R(q) (w x d_S) - omega_lvlh x C R(q) d_S`` (m/s), then the port
-        axis ``R(q) d_S/|d_S|`` and the rate ``R(q) w`` (reference frame).  Jacobian
-        (6 or 12, 7) with respect to ``[w_N, q_N]`` (None unless ``jacobian``: the merit and
-        the residuals need the values only).
+        m), its velocity ``C R(q) (w x d_S) - omega_lvlh x C R(q) d_S`` (m/s), then the
+        relative-attitude error ``E(q*) q`` (rad) and the rate ``R(q) w`` (reference
+        frame).  Jacobian (6 or 12, 7) with respect to ``[w_N, q_N]`` (None unless
+        ``jacobian``: the merit and the residuals need the values only).
         """
         m = self.model
         return terminal_functions(self.C[-1], xa_N, m.port_servicer_body,
-                                  lvlh_rate(m.mean_motion, m.attitude_frame), self.synchronized,
-                                  jacobian)
+                                  lvlh_rate(m.mean_motion, m.attitude_frame), self.q_star,
+                                  self.synchronized, jacobian)
 
     def __call__(self, ref: Trajectory) -> Linearization:
         """Subproblem data about ``ref``, with the reference's cost and nonlinear violation."""
@@ -704,12 +741,12 @@ class DockingLinearizer:
 
     def _residuals(self, ref: Trajectory, values: FloatArray) -> FloatArray:
         """The nonlinear terminal residuals from :meth:`_terminal`'s ``values``: docking
-        points (m, m/s); synchronized: port axes antiparallel and equal angular velocities
+        points (m, m/s); synchronized: port frames mated and equal angular velocities
         (reference-frame components)."""
         parts = [ref.x[-1, :3] + values[:3] - self.port_T,
                  ref.x[-1, 3:] + values[3:6] - self.port_velocity_T]
         if self.synchronized:
-            parts += [values[6:9] + self.axis_T, values[9:] - self.rate_T]
+            parts += [values[6:9], values[9:] - self.rate_T]
         return np.concatenate(parts)
 
     def merit(self, ref: Trajectory) -> Linearization:

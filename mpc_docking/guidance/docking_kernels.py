@@ -11,9 +11,11 @@ the LVLH-from-reference rotation at t_f, ``R = R(q)``, ``d`` the servicer's dock
 (body, m) and ``omega`` the LVLH rate (LVLH axes):
 
 * docking point ``p = C R d`` (LVLH, m) and its velocity ``C R (w x d) - omega x p`` (m/s);
-* synchronized: the port axis ``R d_hat / |q|^2`` and the rate ``R w / |q|^2`` (reference
-  frame; the attitude of ``q`` is that of ``q / |q|``, so that an RK4 rollout whose ``|q|`` is
-  1 only to truncation error can still meet the target's unit axis);
+* synchronized: the relative-attitude error ``E q`` with ``E`` =
+  :func:`~mpc_docking.models.ports.attitude_error_matrix` of the mated attitude ``q*``
+  (linear in ``q``, zero exactly on ``q || q*``: the port axes opposed *and* the clocking
+  matched, so an RK4 rollout whose ``|q|`` is 1 only to truncation error still meets it)
+  and the rate ``R w / |q|^2`` (reference frame);
 
 and their Jacobians in ``[w, q]`` (with :func:`~mpc_docking.models.attitude.rotate_jacobian`'s
 entries, ``d(R(q) a)/dq``).  The thrust's frames along the trajectory: ``C_k R(q_k)`` at the
@@ -50,7 +52,7 @@ def _rotate_jac_py(q: FloatArray, a: FloatArray, out: FloatArray) -> None:
 
 
 def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
-                 synchronized: bool, jacobian: bool, values: FloatArray,
+                 q_star: FloatArray, synchronized: bool, jacobian: bool, values: FloatArray,
                  jac: FloatArray) -> None:
     """``values`` (6 or 12) and, if ``jacobian``, ``jac`` (6 or 12, 7; zeroed first) of the
     module's functions at ``x_N`` (7,)."""
@@ -69,9 +71,15 @@ def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArra
     values[4] = u[1] - (omega[2] * p[0] - omega[0] * p[2])
     values[5] = u[2] - (omega[0] * p[1] - omega[1] * p[0])
     qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
-    d_hat = d / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    # E = 2 [s* I - [v*]x, -v*] (models.ports.attitude_error_matrix), q* = [v*, s*]
+    E = np.empty((3, 4))
+    vs, ss = q_star[:3], q_star[3]
+    E[0, 0], E[0, 1], E[0, 2] = 2.0 * ss, 2.0 * vs[2], -2.0 * vs[1]
+    E[1, 0], E[1, 1], E[1, 2] = -2.0 * vs[2], 2.0 * ss, 2.0 * vs[0]
+    E[2, 0], E[2, 1], E[2, 2] = 2.0 * vs[1], -2.0 * vs[0], 2.0 * ss
+    E[0, 3], E[1, 3], E[2, 3] = -2.0 * vs[0], -2.0 * vs[1], -2.0 * vs[2]
     if synchronized:
-        values[6:9] = (R @ d_hat) / qq
+        values[6:9] = E @ q
         values[9:12] = (R @ w) / qq
     if not jacobian:
         return
@@ -93,11 +101,10 @@ def _terminal_py(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArra
         jac[5, 3 + c] = Jw[2, c] - (omega[0] * Jd[1, c] - omega[1] * Jd[0, c])
     if not synchronized:
         return
-    _rotate_jac(q, d_hat, Jd)
     _rotate_jac(q, w, Jw)
     for r in range(3):
-        for c in range(4):  # the quotient rule of (R a) / |q|^2
-            jac[6 + r, 3 + c] = Jd[r, c] / qq - values[6 + r] * (2.0 * q[c] / qq)
+        for c in range(4):  # the quotient rule of (R w) / |q|^2
+            jac[6 + r, 3 + c] = E[r, c]
             jac[9 + r, 3 + c] = Jw[r, c] / qq - values[9 + r] * (2.0 * q[c] / qq)
         for c in range(3):
             jac[9 + r, c] = R[r, c] / qq
@@ -145,14 +152,17 @@ def thrust_frames(C: FloatArray, q: FloatArray,
 
 
 def terminal_functions(C: FloatArray, x_N: FloatArray, d: FloatArray, omega: FloatArray,
-                       synchronized: bool, jacobian: bool) -> tuple[FloatArray, FloatArray | None]:
+                       q_star: FloatArray, synchronized: bool, jacobian: bool,
+                       ) -> tuple[FloatArray, FloatArray | None]:
     """The docking conditions' values at ``x_N = [w_N, q_N]`` (module docstring): (6,), or
     (12,) ``synchronized``; and their Jacobian (6 or 12, 7) in ``[w_N, q_N]`` if
     ``jacobian`` (else None).  ``C`` (3, 3): LVLH from reference at t_f; ``d``: the servicer's
-    docking point (body, m); ``omega``: the LVLH rate (LVLH axes, rad/s)."""
+    docking point (body, m); ``omega``: the LVLH rate (LVLH axes, rad/s); ``q_star``: the
+    servicer's mated attitude at t_f (reference frame, scalar last; read when
+    synchronized)."""
     rows = 12 if synchronized else 6
     values, jac = np.empty(rows), np.empty((rows, 7))
-    _terminal_kernel(*(as_kernel_array(x, np.shape(x)) for x in (C, x_N, d, omega)),
+    _terminal_kernel(*(as_kernel_array(x, np.shape(x)) for x in (C, x_N, d, omega, q_star)),
                      synchronized, jacobian, values, jac)
     return values, (jac if jacobian else None)
 
@@ -179,5 +189,5 @@ def compile_kernels() -> None:
                             np.ones(3), np.array([0.0, 1.0]), mean_motion=1e-3,
                             attitude_frame=frame, rtol=1e-10, atol=1e-12)
     hcw_discrete_closed_form(1e-3, 1.0, np.ones(1))
-    terminal_functions(np.eye(3), x[0], np.ones(3), np.zeros(3), True, True)
+    terminal_functions(np.eye(3), x[0], np.ones(3), np.zeros(3), x[0, 3:], True, True)
     thrust_frames(np.tile(np.eye(3), (2, 1, 1)), x[:, 3:], np.ones((1, 3)))

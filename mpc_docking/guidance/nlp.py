@@ -72,6 +72,7 @@ from mpc_docking.guidance.docking import DockingModel, docking_model
 from mpc_docking.models.attitude import attitude_rhs, rotation_matrix
 from mpc_docking.models.frames import lvlh_from_reference, lvlh_rate
 from mpc_docking.models.hcw import hcw_discrete, held_quadrature
+from mpc_docking.models.ports import attitude_error_matrix
 from mpc_docking.opt.problem import Scaling
 from mpc_docking.opt.scp import Trajectory
 from mpc_docking.scenario import Scenario
@@ -244,8 +245,8 @@ class Violations:
     keepout : float
         Deficit ``r - ||rho||`` at the nodes 1..N and the interval midpoints, m.
     terminal_axis : float
-        Synchronized only (else 0): ``max |R(q_N) d_S / (|d_S| |q_N|^2) + R_T d_T / |d_T||``
-        (unit vectors, ~rad).
+        Synchronized only (else 0): ``max |E(q*) q_N|``, the relative-attitude error of the
+        mated port frames (rad, :mod:`mpc_docking.models.ports`; roll included).
     terminal_rate : float
         Synchronized only (else 0): ``max |R(q_N) w_N / |q_N|^2 - R_T w_T|``, rad/s.
     """
@@ -270,12 +271,13 @@ class Violations:
 
 
 def synchronization_targets(model: DockingModel, tf: float) -> tuple[FloatArray, FloatArray]:
-    """The target's unit port axis ``R_T d_T / |d_T|`` and angular velocity ``R_T w_T``
-    (rad/s) at ``tf``, attitude-reference-frame components."""
+    """The relative-attitude error matrix ``E(q*)`` (3, 4) of the servicer's mated attitude
+    ``q*`` (:mod:`mpc_docking.models.ports`; the condition ``E q_N = 0``) and the target's
+    angular velocity ``R_T w_T`` (rad/s) at ``tf``, attitude-reference-frame components."""
     target = model.predict_target(np.array([0.0, tf]))
     R_T = rotation_matrix(target.quaternion[-1])
-    d = model.port_target_body / np.linalg.norm(model.port_target_body)
-    return R_T @ d, R_T @ target.rate_body[-1]
+    E = attitude_error_matrix(model.mated_attitude(target.quaternion[-1]))
+    return E, R_T @ target.rate_body[-1]
 
 
 def docking_violation(
@@ -328,10 +330,10 @@ def docking_violation(
     radii = np.linalg.norm(np.vstack([x[1:, :3], mid]), axis=1)
     axis_err = rate_err = 0.0
     if synchronized:
-        axis_T, rate_T = synchronization_targets(model, tf)
+        E, rate_T = synchronization_targets(model, tf)
         qN = xa[-1, 3:]
         RqN = rotation_matrix(qN) / float(qN @ qN)
-        axis_err = float(np.max(np.abs(RqN @ (dS / np.linalg.norm(dS)) + axis_T)))
+        axis_err = float(np.max(np.abs(E @ qN)))
         rate_err = float(np.max(np.abs(RqN @ xa[-1, :3] - rate_T)))
     return Violations(
         initial=float(max(np.max(np.abs(x[0] - model.x0)),
@@ -503,10 +505,10 @@ def _transcribe(
     g = ca.vertcat(ca.vec(g_int), term_p / S.position_m, term_v / S.velocity_mps)
     n_term = 6
     if synchronized:
-        axis_T, rate_T = synchronization_targets(model, tf)
+        E, rate_T = synchronization_targets(model, tf)
         qN = XA[3:, N]
         Rq = _rotation_sym(ca, qN) / ca.sumsqr(qN)
-        term_a = Rq @ ca.DM(dS / np.linalg.norm(dS)) + ca.DM(axis_T)
+        term_a = ca.DM(E) @ qN
         term_w = Rq @ XA[:3, N] - ca.DM(rate_T)
         g = ca.vertcat(g, term_a, term_w / SYNC_RATE_SCALE_RADPS)
         n_term = 12
@@ -623,7 +625,7 @@ def _initial_point(model: DockingModel, N: int, tf: float, initial: Trajectory |
 
             t = np.linspace(0.0, tf, N + 1)
             initial = synchronized_guess(model, t, model.x0, model.xa0_servicer,
-                                         model.predict_target(t), SyncStart(0.0, False))
+                                         model.predict_target(t), SyncStart(False))
         else:
             from mpc_docking.guidance.planner import fly_around_guess  # imports much more
 

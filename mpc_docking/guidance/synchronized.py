@@ -1,17 +1,18 @@
 """Synchronized-capture planning: an initial guess that follows the target's rotation and a
 multi-start search over the local optima of the attitude manoeuvre.
 
-In synchronized docking the servicer must end with its port axis antiparallel to the
-target's and its angular velocity equal to the target's (reference-frame components), on
-top of the docking points meeting.  Two things make this harder than point docking:
+In synchronized docking the servicer must end with its port frame mated to the target's
+(axes opposed, clocking matched: the whole relative attitude) and its angular velocity
+equal to the target's (reference-frame components), on top of the docking points meeting.
+Two things make this harder than point docking:
 
 * **The guess.**  The servicer has to spin up to the target's rate (for a 3.4 deg/s tumble
   about a 2000 kg m^2 axis that is 117 N m s of angular momentum, two minutes of full
   torque) and arrive aligned.  :func:`synchronized_guess` builds the attitude guess from
   the *synchronized attitude* ``q_sync(t) = q_T(t) (x) q_F``: the target's own predicted
-  attitude composed with a constant body-fixed rotation ``q_F`` that maps the servicer's
-  port onto the target's reversed port.  A servicer on ``q_sync`` is synchronized at every
-  instant (port antiparallel, ``R_S w_S = R_T w_T``).  The guess blends from the initial
+  attitude composed with the mating rotation ``q_F`` (:attr:`DockingModel.mating`).  A
+  servicer on ``q_sync`` is synchronized at every instant (ports mated,
+  ``R_S w_S = R_T w_T``).  The guess blends from the initial
   attitude onto ``q_sync`` with a smoothstep ``s(tau)`` on the rotation vector
   ``L(t) = log(q_sync(t) q_0^-1)`` (continuous in t): ``q(t) = exp(s L(t)) q_0``; since
   ``s(1) = 1`` and ``s'(1) = 0`` the guess ends exactly on ``q_sync`` with exactly the
@@ -25,12 +26,12 @@ top of the docking points meeting.  Two things make this harder than point docki
   guess (seed, triaxial and 3.4 deg/s targets); from the fly-around guess the 3.4 deg/s
   case had no usable plan after 60 SCP iterations.
 
-* **Local optima.**  The roll ``phi`` of the servicer about the docking axis at capture is
-  free (the conditions fix the port axis and the rate, not the roll), and the servicer can
-  turn onto ``q_sync`` either way round (rotation vector ``L`` or ``L - 2 pi L/|L|``).  The
-  (roll, direction) starts lead to different basins of the synchronized optimum, as the
-  tumble phases do for ``J*(tf)``.  :func:`synchronized_starts` enumerates them
-  (:data:`ROLL_STARTS` rolls times both directions); :func:`solve_multistart` screens
+* **Local optima.**  The servicer can turn onto ``q_sync`` either way round (rotation
+  vector ``L`` or ``L - 2 pi L/|L|``); the two starts lead to different basins of the
+  synchronized optimum, as the tumble phases do for ``J*(tf)``.  (The roll about the
+  docking axis is not free: the port frames are mated, clocking included,
+  :mod:`mpc_docking.models.ports`; before they were, four rolls times the two directions
+  were searched.)  :func:`synchronized_starts` enumerates them; :func:`solve_multistart` screens
   them with an SCP to loose tolerances and finishes the best (:class:`MultiStartSettings`),
   as the tf search does for tf.  The controller screens on a grid of half its horizon's
   intervals (:class:`Screening`) and finishes the best start on its own grid, to the full
@@ -74,53 +75,21 @@ SCREEN_TOL_VIOLATION = 1e-5
 """Convergence tolerances of a screening run (relative predicted decrease, largest
 violation): those of the planner's tf sweep (``mpc_docking.guidance.planner.SWEEP_TOL_*``); the
 screening only ranks the basins, the finishing runs use the full tolerances."""
-ROLL_STARTS = 4
-"""Rolls about the docking axis at capture tried by the multi-start, ``2 pi k / ROLL_STARTS``
-(each with both turn directions: 8 starts).  Four put every roll within 45 deg of a start.
-Measured on the horizon grid (N = 30, tf = 420 s): the seed's starts converge to 22.80-23.4
-(the best from roll 0), a triaxial target's to 12.70 or 15.75 (the best from rolls 180 and
-270 only), a 3.4 deg/s tumble's to 44.2 or 48.3."""
-
-
 @dataclass(frozen=True)
 class SyncStart:
-    """One start of the multi-start: roll about the docking axis at capture and direction."""
+    """One start of the multi-start: the direction of the turn onto the mated attitude."""
 
-    roll_rad: float
-    """Roll of the servicer about its port axis at capture, relative to the minimal
-    rotation taking its port onto the target's reversed port, rad."""
     long_way: bool
     """Turn onto the synchronized attitude the long way round (rotation angle > pi)."""
 
     @property
     def label(self) -> str:
-        return f"roll {np.degrees(self.roll_rad):.0f} deg, {'long' if self.long_way else 'short'}"
+        return "long way" if self.long_way else "short way"
 
 
-def synchronized_starts(rolls: int = ROLL_STARTS) -> list[SyncStart]:
-    """The multi-start's starts: ``rolls`` rolls, each with both turn directions."""
-    return [SyncStart(2.0 * np.pi * k / rolls, long_way)
-            for k in range(rolls) for long_way in (False, True)]
-
-
-def port_flip(d_servicer: FloatArray, d_target: FloatArray, roll_rad: float) -> Rotation:
-    """Body-fixed rotation ``F`` (servicer body -> target body) with ``F d_S || -d_T``, then
-    rolled by ``roll_rad`` about ``d_T``: ``R_T F`` is a synchronized servicer attitude."""
-    a = d_servicer / np.linalg.norm(d_servicer)
-    b = -d_target / np.linalg.norm(d_target)
-    axis = np.cross(a, b)
-    s, c = float(np.linalg.norm(axis)), float(a @ b)
-    if s < 1e-9:  # parallel (no turn) or antiparallel (half turn about any normal)
-        if c > 0.0:
-            base = Rotation.identity()
-        else:
-            n = np.cross(a, [1.0, 0.0, 0.0])
-            if np.linalg.norm(n) < 1e-6:
-                n = np.cross(a, [0.0, 1.0, 0.0])
-            base = Rotation.from_rotvec(np.pi * n / np.linalg.norm(n))
-    else:
-        base = Rotation.from_rotvec(axis / s * np.arctan2(s, c))
-    return Rotation.from_rotvec(roll_rad * -b) * base
+def synchronized_starts() -> list[SyncStart]:
+    """The multi-start's starts: both turn directions onto the mated attitude."""
+    return [SyncStart(False), SyncStart(True)]
 
 
 def _unwrap_rotvecs(rv: FloatArray, long_way: bool) -> FloatArray:
@@ -158,7 +127,7 @@ def synchronized_attitude_path(
     derivative of the smoothstep blend, evaluated by central differences of the rotation
     on a 1e-3 s step (not the coarse grid)."""
     t = np.asarray(t, dtype=float)
-    F = port_flip(model.port_servicer_body, model.port_target_body, start.roll_rad)
+    F = Rotation.from_quat(model.mating)
     R0 = Rotation.from_quat(q0)
     tf, t0 = float(t[-1]), float(t[0])
     T = max(tf - t0, 1e-9)
@@ -238,11 +207,11 @@ def tracking_torques(
 
 def synchronized_guesses(
     model: DockingModel, t: FloatArray, x0: FloatArray, xa0: FloatArray,
-    target: TargetPrediction, rolls: int = ROLL_STARTS,
+    target: TargetPrediction,
 ) -> dict[SyncStart, Trajectory]:
     """:func:`synchronized_guess` for every start of :func:`synchronized_starts` (the
     torques of all starts tracked together)."""
-    starts = synchronized_starts(rolls)
+    starts = synchronized_starts()
     t = np.asarray(t, dtype=float)
     paths = [synchronized_attitude_path(t, xa0[3:], target, model, s) for s in starts]
     m, xa = tracking_torques(np.asarray(xa0, dtype=float), np.stack([p[0] for p in paths]),
@@ -321,7 +290,6 @@ class MultiStartSettings:
     (measured: 12.70 against 15.75 on a triaxial target, 44.2 against 48.3 on a 3.4 deg/s
     tumble), so a loosely converged screening ranks them."""
 
-    rolls: int = ROLL_STARTS
     screen_iterations: int = 60
     """Cap of a screening run, which normally stops at the screening tolerances
     (:data:`SCREEN_TOL_DECREASE`, :data:`SCREEN_TOL_VIOLATION`).  Starts are ranked by
@@ -329,12 +297,15 @@ class MultiStartSettings:
     short screening did not rank the basins: after 20 iterations the starts that had
     converged (a triaxial target's 15.7 basin) were far below the ones still removing
     their violations (merits 150-1100), among them the 12.70 basin (measured on N = 50)."""
-    finish: int = 1
+    finish: int = 2
     """Screened starts (best merit first) solved to convergence at most: the best, and (if
-    more than one) the next ones whose screened merit is within ``finish_rtol`` of it.  One
-    by default: the screening runs to its tolerances, whose relative decrease 1e-3 leaves
-    the cost within a fraction of the percent gaps between basins (the tf sweep refines
-    only its best point, too)."""
+    more than one) the next ones whose screened merit is within ``finish_rtol`` of it.  Two
+    by default, both starts (the two turn directions): a screening on the coarser grid
+    (:attr:`screen_coarsening`) can rank two basins the other way round from the finishing
+    grid (measured on tests/data/sync_fast.toml, N = 30: screened on 15 intervals the
+    48.24 basin ranked first, finished 44.81 on the horizon grid).  With one, the
+    screening alone picks (its relative decrease 1e-3 leaves the cost within a fraction of
+    the percent gaps between basins on its own grid)."""
     finish_rtol: float = 0.25
     """As the sweep's ``SWEEP_RESUME_RTOL``."""
     max_iterations: int = 200
@@ -366,7 +337,11 @@ class MultiStartSettings:
     13.7 %, also all 160); the 1000-run campaign of seed 0 flew every run to the same
     result as the full screening (cost within 5.7e-6 relative).  Without the crawl
     condition the same rule changed the best start of 2 of those 1000 (draws 929 and 951:
-    cost +0.14 % and -0.24 %).  ``inf``: off."""
+    cost +0.14 % and -0.24 %).  Those figures are of the eight starts of the free roll;
+    with the roll mated there are two starts, both finished by default (:attr:`finish`),
+    so nothing is pruned (measured on draws 0-11 of seed 0 with ``finish = 1``: both starts
+    converge in the screening, none crawls, the same iterations with and without the
+    rule).  ``inf``: off."""
     max_violation: float = 1e-3
     """An unconverged plan is usable when its largest nonlinear violation (m, m/s, rad,
     rad/s) is below this (the real-time iterations go on improving it online)."""
@@ -382,10 +357,9 @@ class MultiStartSettings:
     finds a usable plan (a limit of the multi-start, not of the grid)."""
 
     def __post_init__(self) -> None:
-        if (self.rolls < 1 or self.screen_iterations < 1 or self.finish < 1
-                or self.screen_coarsening < 1):
-            raise ValueError("rolls, screen_iterations, finish and screen_coarsening must "
-                             "be at least 1")
+        if self.screen_iterations < 1 or self.finish < 1 or self.screen_coarsening < 1:
+            raise ValueError("screen_iterations, finish and screen_coarsening must be at "
+                             "least 1")
         if not self.prune_factor >= 0.0:
             raise ValueError(f"prune_factor must be >= 0 (inf: off), not {self.prune_factor}")
 
@@ -624,7 +598,7 @@ def plan_synchronized(
 
     t, sub, lin = setup(search_N)
     guesses = synchronized_guesses(model, t, model.x0, model.xa0_servicer,
-                                   model.predict_target(t), cfg.rolls)
+                                   model.predict_target(t))
     ms = solve_multistart(sub, lin, guesses, solver, cfg)
     if ms.best is None:
         raise MpcDockingError(f"no usable synchronized plan at tf = {tf:g} s from "

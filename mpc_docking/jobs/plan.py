@@ -220,13 +220,17 @@ def verification_failures(planner: Planner, plan: Plan, resim: Resimulation,
     """The verification checks the re-simulated plan fails, each with its figures (empty:
     verified): docking position and velocity errors (:data:`TOLERANCES`), the keep-out
     margin over the continuous trajectory, the thrust and torque boxes, and when ``sync``
-    the port misalignment and rate mismatch at tf (:data:`SYNC_TOLERANCES`).
+    the port misalignment, roll and rate mismatch at tf (:data:`SYNC_TOLERANCES`).
 
     A terminal error the discrete plan itself meets (its largest violation within the
     tolerance) is the discretization's: the re-simulation integrates the same held controls
     to 1e-11, so the difference is the attitude RK4 error of the plan's intervals (the
     translation is exact HCW in both), and the reason says that a finer grid reduces it."""
-    from mpc_docking.report.plan import port_misalignment_deg, rate_mismatch_degps
+    from mpc_docking.report.plan import (
+        port_misalignment_deg,
+        port_roll_at_tf_rad,
+        rate_mismatch_degps,
+    )
 
     m, tol = planner.model, TOLERANCES
     bound = 1.0 + tol["bound_rtol"]
@@ -257,9 +261,13 @@ def verification_failures(planner: Planner, plan: Plan, resim: Resimulation,
     if sync:
         angle = float(np.radians(port_misalignment_deg(resim, m)[-1]))
         rate = float(np.radians(rate_mismatch_degps(resim)[-1]))
+        roll = abs(port_roll_at_tf_rad(resim, m))
         if not angle <= SYNC_TOLERANCES["attitude_rad"]:
             out.append(terminal("port misalignment at tf", angle,
                                 SYNC_TOLERANCES["attitude_rad"], "rad"))
+        if not roll <= SYNC_TOLERANCES["attitude_rad"]:
+            out.append(terminal("port roll at tf", roll, SYNC_TOLERANCES["attitude_rad"],
+                                "rad"))
         if not rate <= SYNC_TOLERANCES["rate_radps"]:
             out.append(terminal("rate mismatch at tf", rate, SYNC_TOLERANCES["rate_radps"],
                                 "rad/s"))

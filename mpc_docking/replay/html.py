@@ -83,7 +83,7 @@ def readout_text(scene: ReplayScene, snap: Snapshot, i: int, html: bool = True) 
              f"   (tol {fmt_length(scene.position_tol_m)})",
              f"port misalignment            {snap.attitude_error_deg[i]:.3g}°"
              f"   (tol {scene.attitude_tol_deg:g}°)",
-             f"clocking (roll, not controlled) {snap.clocking_deg[i]:+.1f}°"]
+             f"roll (clocking) {snap.clocking_deg[i]:+.1f}°"]
     if cap is not None and t >= cap - 1e-9:
         lines.append(f"CAPTURED at t = {cap:g} s: {scene.status}")
     elif i == len(snap) - 1:

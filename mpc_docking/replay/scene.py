@@ -20,12 +20,11 @@ not those of one physical box (the seed's 100 kg servicer would be an 11 m plate
 box shows the inertia's *shape* at the collision model's *size*.  The docking port is at the
 docking point ``d`` (``docking_point_body_m``), on a mast from the CoM.
 
-Port frame (:func:`port_frame`): the port axis is ``d / |d|``, pointing out of the body;
-the clocking ("up") axis is the body axis most nearly perpendicular to it -- the smallest
-``|e_k . a|``, ties broken in the order z, x, y -- with its component along the port axis
-removed, normalised.  So a port on body +y gets up = body +z, a port on +z gets up = +x.
-The capture conditions do not constrain the clocking: the readout shows the roll between the
-two up axes about the port axis for information only.
+Port frame: the scenario's (:mod:`mpc_docking.models.ports`: the port axis, out of the body,
+and the clocking ("up") axis; a port given by its docking point alone is radial, its up
+axis derived -- a port on body +y gets up = body +x, a port on +z gets up = +x).  The
+capture conditions constrain the clocking (synchronized mode): the readout shows the roll
+of the servicer's clocking from the mated one about the port axis.
 """
 
 from __future__ import annotations
@@ -36,7 +35,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import body_to_lvlh
+from mpc_docking.models.ports import PortFrame, relative_port_attitude
 
 if TYPE_CHECKING:
     from mpc_docking.guidance.docking import DockingModel
@@ -49,10 +50,6 @@ RHO, MINUS, NDASH, DEG, MICRO = "\u03c1", "\u2212", "\u2013", "\u00b0", "\u00b5"
 
 MIN_ASPECT = 0.2
 """Shortest side of a drawn body box as a fraction of its longest."""
-UP_PREFERENCE = (2, 0, 1)
-"""Body axes tried for the clocking ("up") axis when several are equally perpendicular to
-the port axis: z, then x, then y."""
-
 PORT_ARROW_M = 0.6
 """Length of the drawn port-axis arrows beyond the docking point, m."""
 UP_ARROW_M = 0.45
@@ -77,7 +74,7 @@ class BodyShape:
     port_body_m: FloatArray
     """The docking point ``d`` from the CoM, m."""
     port_axis_body: FloatArray
-    """Unit port axis ``d / |d|``."""
+    """Unit port axis (out of the body)."""
     up_body: FloatArray
     """Unit clocking axis, perpendicular to the port axis (module docstring)."""
 
@@ -104,32 +101,16 @@ def equivalent_box_proportions(inertia_kgm2: tuple[float, float, float] | FloatA
     return out
 
 
-def port_frame(docking_point_body_m: tuple[float, float, float] | FloatArray
-               ) -> tuple[FloatArray, FloatArray]:
-    """The port axis and the clocking ("up") axis of a docking point, body axes (module
-    docstring); a docking point at the CoM gets the port axis body +x."""
-    d = np.asarray(docking_point_body_m, dtype=float)
-    norm = float(np.linalg.norm(d))
-    axis = d / norm if norm > 0.0 else np.array([1.0, 0.0, 0.0])
-    dots = np.abs(axis)
-    best = min(UP_PREFERENCE, key=lambda k: (round(float(dots[k]), 12),
-                                             UP_PREFERENCE.index(k)))
-    e = np.zeros(3)
-    e[best] = 1.0
-    up = e - float(e @ axis) * axis
-    return axis, up / float(np.linalg.norm(up))
-
-
 def body_shape(inertia_kgm2: tuple[float, float, float], safety_radius_m: float,
-               docking_point_body_m: tuple[float, float, float]) -> BodyShape:
+               port: PortFrame) -> BodyShape:
     """The drawn body (module docstring): the equivalent-box proportions scaled to a
     half-diagonal of ``safety_radius_m`` (0.5 m when the radius is 0), and its port frame."""
     p = equivalent_box_proportions(inertia_kgm2)
     radius = safety_radius_m if safety_radius_m > 0.0 else 0.5
-    axis, up = port_frame(docking_point_body_m)
     return BodyShape(half_extents_m=radius * p / float(np.linalg.norm(p)),
-                     port_body_m=np.asarray(docking_point_body_m, dtype=float),
-                     port_axis_body=axis, up_body=up)
+                     port_body_m=np.asarray(port.position_body_m, dtype=float),
+                     port_axis_body=np.asarray(port.axis_body, dtype=float),
+                     up_body=np.asarray(port.up_body, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -280,14 +261,14 @@ class ReplayScene:
         ep, _ = docking_point_errors(self.model, t, x, self.xa_servicer, self.xa_target)
         a_s = point_lvlh(self.xa_servicer[:, 3:], self.servicer.port_axis_body, t, n, "inertial")
         a_t = point_lvlh(self.xa_target[:, 3:], self.target.port_axis_body, t, n, "inertial")
-        u_s = point_lvlh(self.xa_servicer[:, 3:], self.servicer.up_body, t, n, "inertial")
-        u_t = point_lvlh(self.xa_target[:, 3:], self.target.up_body, t, n, "inertial")
         cos = np.clip(np.einsum("ki,ki->k", a_s, -a_t), -1.0, 1.0)
-        # roll of up_S from up_T about the target port axis, both projected on its plane
-        ps = u_s - np.einsum("ki,ki->k", u_s, a_t)[:, None] * a_t
-        pt = u_t - np.einsum("ki,ki->k", u_t, a_t)[:, None] * a_t
-        roll = np.degrees(np.arctan2(np.einsum("ki,ki->k", np.cross(pt, ps), a_t),
-                                     np.einsum("ki,ki->k", pt, ps)))
+        # roll of the servicer's clocking from the mated one about the port axis
+        R_s = rotation_matrix(self.xa_servicer[:, 3:])
+        R_t = rotation_matrix(self.xa_target[:, 3:])
+        ports = self.model.ports
+        roll = np.degrees([relative_port_attitude(R_s[k], R_t[k], *ports,
+                                                  self.model.roll_offset_rad)[1]
+                           for k in range(t.size)])
         return {"range_m": rng, "closing_speed_mps": closing,
                 "docking_error_m": np.linalg.norm(ep, axis=1),
                 "attitude_error_deg": np.degrees(np.arccos(cos)), "clocking_deg": roll}
@@ -350,9 +331,8 @@ def replay_scene(record: RunRecord) -> ReplayScene:
         mode=str(s.mode), t_s=np.asarray(t, dtype=float), x_lvlh=np.asarray(x, dtype=float),
         xa_servicer=np.asarray(xs, dtype=float), xa_target=np.asarray(xt, dtype=float),
         mean_motion_radps=record.model.mean_motion,
-        servicer=body_shape(sb.inertia_kgm2, sc.servicer.safety_radius_m,
-                            sb.docking_point_body_m),
-        target=body_shape(tb.inertia_kgm2, sc.target.safety_radius_m, tb.docking_point_body_m),
+        servicer=body_shape(sb.inertia_kgm2, sc.servicer.safety_radius_m, sb.port),
+        target=body_shape(tb.inertia_kgm2, sc.target.safety_radius_m, tb.port),
         keepout_m=float(s.keepout_m), t_capture_s=None if s.t_capture_s is None
         else float(s.t_capture_s), events=events, position_tol_m=sc.capture.position_tol_m,
         attitude_tol_deg=sc.capture.attitude_tol_deg, control_period_s=s.control_period_s,

@@ -25,7 +25,8 @@ FloatArray = NDArray[np.float64]
 CRITERIA = (("docking_position_error_m", "position_tol_m", "position"),
             ("docking_velocity_error_mps", "velocity_tol_mps", "velocity"),
             ("attitude_error_deg", "attitude_tol_deg", "port misalignment"),
-            ("rate_error_degps", "rate_tol_degps", "rate mismatch"))
+            ("rate_error_degps", "rate_tol_degps", "rate mismatch"),
+            ("roll_error_deg", "roll_tol_deg", "roll"))
 """(column, tolerance key, label) of each capture criterion."""
 FLOOR = 1e-6
 """Smallest error/tolerance drawn on the logarithmic axes (a smaller ratio, e.g. an exact
@@ -49,15 +50,18 @@ def column(cols: dict[str, list[Any]], name: str) -> FloatArray:
 
 
 def criteria(summary: dict[str, Any]) -> list[tuple[str, str, str]]:
-    """The criteria the campaign's mode requires (attitude and rate: synchronized)."""
+    """The criteria the campaign's mode requires (attitude, rate and roll: synchronized;
+    a campaign flown before a criterion existed has no tolerance for it: left out)."""
     sync = summary["campaign"]["mode"] == "synchronized"
-    return [c for c in CRITERIA if sync or c[2] in ("position", "velocity")]
+    tol = summary["capture_tolerances"]
+    return [c for c in CRITERIA
+            if (sync or c[2] in ("position", "velocity")) and tol.get(c[1]) is not None]
 
 
 def ratios(cols: dict[str, list[Any]], summary: dict[str, Any]) -> dict[str, FloatArray]:
     """Each required criterion's error over its tolerance, per run (NaN: no value)."""
     tol = summary["capture_tolerances"]
-    return {label: column(cols, name) / float(tol[key])
+    return {label: np.abs(column(cols, name)) / float(tol[key])
             for name, key, label in criteria(summary)}
 
 

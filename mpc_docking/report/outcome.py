@@ -13,6 +13,7 @@ has none.  Nothing here re-runs anything.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -46,8 +47,16 @@ CRITERIA: tuple[tuple[str, str, str, str, str], ...] = (
      "docking_velocity_error_mps"),
     ("attitude_deg", "Port misalignment", "deg", "attitude_tol_deg", "attitude_error_deg"),
     ("rate_degps", "Angular-rate mismatch", "deg/s", "rate_tol_degps", "rate_error_degps"),
+    ("roll_deg", "Port roll (clocking)", "deg", "roll_tol_deg", "roll_error_deg"),
+    ("axial_m", "Docking-point offset along the port axis", "m", "axial_tol_m", ""),
+    ("lateral_m", "Docking-point offset across the port axis", "m", "lateral_tol_m", ""),
+    ("closing_mps", "Closing velocity along the port axis", "m/s", "closing_tol_mps", ""),
+    ("lateral_velocity_mps", "Velocity across the port axis", "m/s",
+     "lateral_velocity_tol_mps", ""),
 )
-"""``(key of summary "capture", label, unit, Capture field, older summary field)``."""
+"""``(key of summary "capture", label, unit, Capture field, older summary field)``: the
+split criteria (axial/lateral) only where the summary saved them (no older field: "");
+an older summary's roll only where it recorded ``roll_error_deg``."""
 
 
 @dataclass(frozen=True)
@@ -76,9 +85,10 @@ def cpu_budget_row(median_ms: float, p95_ms: float, max_ms: float,
 
 def slack_parts(slack: FloatArray, capture: Capture) -> list[SlackPart]:
     """The parts of the logged terminal slack (K, 6) or, synchronized, (K, 12): docking
-    position (m), docking velocity (m/s), and the port-axis sum (the unit vectors'
-    ``|a_S + a_T|``, shown as the misalignment ``2 arcsin(|s| / 2)`` in deg) and the
-    rate difference (deg/s) -- each against its capture tolerance."""
+    position (m), docking velocity (m/s), and the relative-attitude error
+    (:mod:`mpc_docking.models.ports`: ``2 sin(theta / 2)`` along the error's axis, shown as
+    the angle ``theta`` in deg, against the tighter of the misalignment and roll
+    tolerances) and the rate difference (deg/s) -- each against its capture tolerance."""
     slack = np.asarray(slack, dtype=float).reshape(len(slack), -1)
     parts = [SlackPart("position", "m", np.linalg.norm(slack[:, :3], axis=1),
                        capture.position_tol_m),
@@ -86,8 +96,9 @@ def slack_parts(slack: FloatArray, capture: Capture) -> list[SlackPart]:
                        capture.velocity_tol_mps)]
     if slack.shape[1] >= 12:
         axis = np.linalg.norm(slack[:, 6:9], axis=1)
-        parts += [SlackPart("port axis", "deg", np.degrees(
-                      2.0 * np.arcsin(np.clip(axis / 2.0, 0.0, 1.0))), capture.attitude_tol_deg),
+        parts += [SlackPart("attitude", "deg", np.degrees(
+                      2.0 * np.arcsin(np.clip(axis / 2.0, 0.0, 1.0))),
+                      min(capture.attitude_tol_deg, capture.roll_tol_deg)),
                   SlackPart("rate", "deg/s", np.degrees(np.linalg.norm(slack[:, 9:12], axis=1)),
                             capture.rate_tol_degps)]
     return parts
@@ -110,8 +121,8 @@ class Criterion:
 
 def capture_criteria(summary: Mapping[str, Any], capture: Capture,
                      mode: str) -> list[Criterion]:
-    """The four capture criteria: saved ones, else derived (attitude and rate required only
-    in synchronized mode)."""
+    """The capture criteria: saved ones, else derived from an older summary's fields
+    (attitude, rate and roll required only in synchronized mode)."""
     saved = summary.get("capture")
     saved = saved if isinstance(saved, Mapping) else {}
     out = []
@@ -119,14 +130,14 @@ def capture_criteria(summary: Mapping[str, Any], capture: Capture,
         entry = saved.get(key)
         if isinstance(entry, Mapping) and "value" in entry:
             value = float(entry["value"])
-            tol = float(entry.get("tolerance", getattr(capture, tol_field)))
+            tol = float(entry.get("tolerance", getattr(capture, tol_field) or math.nan))
             required = bool(entry.get("required", True))
             met = bool(entry.get("met", value <= tol))
             out.append(Criterion(key, label, unit, value, tol, required, met, True))
             continue
-        if old_field not in summary:
+        if not old_field or old_field not in summary:
             continue
-        value = float(summary[old_field])
+        value = abs(float(summary[old_field]))
         tol = float(getattr(capture, tol_field))
         required = key in ("position_m", "velocity_mps") or mode == "synchronized"
         out.append(Criterion(key, label, unit, value, tol, required, value <= tol, False))

@@ -161,7 +161,8 @@ def settings_rows(saved: Mapping[str, Any], cls: type | None,
     return rows
 
 
-_SIX_DOF_ONLY = ("capture.attitude_tol_deg", "capture.rate_tol_degps", "attitude_frame",
+_SIX_DOF_ONLY = ("capture.attitude_tol_deg", "capture.rate_tol_degps", "capture.roll_tol_deg",
+                 "capture.roll_offset_deg", "attitude_frame",
                  "servicer.max_torque_Nm", "servicer.body", "target.body", "maneuver.mu_tf",
                  "maneuver.mu_v", "maneuver.mu_m")
 """Scenario fields that mean nothing to a 3-DOF (translation-only) scenario."""

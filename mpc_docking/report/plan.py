@@ -32,7 +32,9 @@ from mpc_docking.guidance.plan_summary import (
     PlanSummary,
 )
 from mpc_docking.guidance.verify import Resimulation
+from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import body_to_lvlh, point_lvlh
+from mpc_docking.models.ports import relative_port_attitude
 from mpc_docking.opt.scp import ScpIteration, ScpSettings
 from mpc_docking.opt.solvers import SOLVERS, SolverName, SolverSettings, default_settings
 from mpc_docking.report.builder import ReportBuilder
@@ -234,13 +236,23 @@ def load_plan_result(result_dir: Path) -> PlanResult:
 
 
 def port_misalignment_deg(res: Resimulation, model: DockingModel) -> FloatArray:
-    """Angle between the servicer port axis ``C R_S d_S`` and ``-C R_T d_T`` over time, deg."""
+    """Angle between the servicer port axis ``C R_S a_S`` and ``-C R_T a_T`` over time, deg
+    (the port frames' axes, :mod:`mpc_docking.models.ports`)."""
     args = (res.t, model.mean_motion, model.attitude_frame)
-    a = point_lvlh(res.xa_servicer[:, 3:], model.port_servicer_body, *args)
-    b = -point_lvlh(res.xa_target[:, 3:], model.port_target_body, *args)
+    port_s, port_t = model.ports
+    a = point_lvlh(res.xa_servicer[:, 3:], port_s.axis_body, *args)
+    b = -point_lvlh(res.xa_target[:, 3:], port_t.axis_body, *args)
     angle: FloatArray = np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=1),
                                               np.einsum("ki,ki->k", a, b)))
     return angle
+
+
+def port_roll_at_tf_rad(res: Resimulation, model: DockingModel) -> float:
+    """The servicer's roll from the mated clocking about the port axis at tf, rad (signed,
+    :func:`~mpc_docking.models.ports.relative_port_attitude`)."""
+    R_S = rotation_matrix(res.xa_servicer[-1, 3:])
+    R_T = rotation_matrix(res.xa_target[-1, 3:])
+    return relative_port_attitude(R_S, R_T, *model.ports, model.roll_offset_rad)[1]
 
 
 def max_misalignment_deg(model: DockingModel) -> float:
@@ -352,10 +364,13 @@ def _sync_checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
     if res.summary.mode != "synchronized":
         return []
     angle = float(np.radians(port_misalignment_deg(res.resim, res.model)[-1]))
+    roll = abs(port_roll_at_tf_rad(res.resim, res.model))
     rate = float(np.radians(rate_mismatch_degps(res.resim)[-1]))
     a_tol, r_tol = SYNC_TOLERANCES["attitude_rad"], SYNC_TOLERANCES["rate_radps"]
     return [("Port misalignment at tf (constrained: synchronized plan)", f"{angle:.3g} rad",
              f"≤ {a_tol:g} rad", angle <= a_tol),
+            ("Port roll at tf, from the mated clocking (constrained)", f"{roll:.3g} rad",
+             f"≤ {a_tol:g} rad", roll <= a_tol),
             ("Angular-rate mismatch at tf, |R_S w_S - R_T w_T|", f"{rate:.3g} rad/s",
              f"≤ {r_tol:g} rad/s", rate <= r_tol)]
 

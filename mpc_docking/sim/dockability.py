@@ -11,6 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mpc_docking.control.docking import MpcController
+from mpc_docking.models.attitude import rotation_matrix
+from mpc_docking.models.frames import lvlh_from_reference, lvlh_rate
 from mpc_docking.nav.estimate import Estimate
 from mpc_docking.scenario import Capture
 from mpc_docking.sim.safety import momentum_reason, translation_reason
@@ -31,11 +33,21 @@ def _capture_state(est: Estimate, ctrl: MpcController, t_dock: float, mode: str,
     att, rate_tol = math.radians(capture.attitude_tol_deg), math.radians(capture.rate_tol_degps)
     n = m.mean_motion
     if mode == "synchronized":
-        pn = float(np.linalg.norm(p))
-        u = p / pn
-        xc = np.concatenate([p + ds * u, vp * (1.0 + ds / pn)])
-        dr = capture.position_tol_m + ds * att
-        dv = capture.velocity_tol_mps + ds * (rate_tol + (w_t + n) * att)
+        # the servicer mated to the target's port (models.ports), moving with the target as
+        # one rigid body: rho = p_T - C R_T F d_S, rho_dot = v_T + w_rel x (rho - p_T) with
+        # w_rel the target's angular velocity relative to LVLH (LVLH axes)
+        t_c = float(pred.t[-1])
+        C = lvlh_from_reference(np.array(t_c), n, m.attitude_frame)
+        q_t = np.asarray(pred.quaternion[-1], dtype=float)
+        arm = C @ rotation_matrix(m.mated_attitude(q_t)) @ np.asarray(m.port_servicer_body)
+        w_rel = (C @ rotation_matrix(q_t) @ np.asarray(pred.rate_body[-1])
+                 - lvlh_rate(n, m.attitude_frame))
+        xc = np.concatenate([p - arm, vp + np.cross(w_rel, -arm)])
+        # the attitude error within the tolerances (axes' misalignment and roll) moves the
+        # servicer's CoM by at most |d_S| times the error's angle
+        err = math.hypot(att, math.radians(capture.roll_tol_deg))
+        dr = capture.position_tol_m + ds * err
+        dv = capture.velocity_tol_mps + ds * (rate_tol + (w_t + n) * err)
     else:
         J = np.asarray(m.inertia_servicer, dtype=float)
         w_max = (float(np.linalg.norm(est.xa_servicer[:3])) + math.sqrt(3.0) * m.max_torque_Nm

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import cross, rotation_matrix
+from mpc_docking.models.ports import PortFrame
 from mpc_docking.sim.actuators import ActuatorErrors, Vec3, positive_vec3
 from mpc_docking.util.arrays import frozen_array
 
@@ -206,6 +207,20 @@ class PlantParameters:
     min_impulse_bit_Ns: float = 0.0
     """Thruster minimum impulse bit per body axis, N s (0: none; see
     :func:`~mpc_docking.sim.actuators.min_impulse`)."""
+    port_axis_servicer_body: Vec3 | None = None
+    port_up_servicer_body: Vec3 | None = None
+    port_axis_target_body: Vec3 | None = None
+    port_up_target_body: Vec3 | None = None
+    """The ports' axes and clocking references (body axes; None: a radial port at the
+    docking point with a derived up-vector, :mod:`mpc_docking.models.ports`): they do not
+    act on the dynamics, the capture criteria read them (:meth:`ports`)."""
+
+    def ports(self) -> tuple[PortFrame, PortFrame]:
+        """The servicer's and the target's port frames."""
+        return (PortFrame.of(self.docking_point_servicer_body_m, self.port_axis_servicer_body,
+                             self.port_up_servicer_body),
+                PortFrame.of(self.docking_point_target_body_m, self.port_axis_target_body,
+                             self.port_up_target_body))
 
     def __post_init__(self) -> None:
         for name in ("mu_m3ps2", "mass_kg"):

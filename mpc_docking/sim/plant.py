@@ -273,6 +273,8 @@ def plant_parameters_from_scenario(scenario: Scenario) -> PlantParameters:
         max_torque_Nm=float(s.max_torque_Nm if s.max_torque_Nm is not None else 0.0),
         docking_point_servicer_body_m=s.body.docking_point_body_m,
         docking_point_target_body_m=t.body.docking_point_body_m,
+        port_axis_servicer_body=s.body.port_axis_body, port_up_servicer_body=s.body.port_up_body,
+        port_axis_target_body=t.body.port_axis_body, port_up_target_body=t.body.port_up_body,
         attitude_held_in_lvlh=False, **common,
     )
 

@@ -13,11 +13,13 @@ approach, capture check, reschedule, safe hold -- each a small unit of
 A docking run ends with one of these statuses (``RunSummary.status``), always with a
 ``reason``:
 
-* ``docked``: at contact, in the *truth* plant, all four capture tolerances of the scenario
-  hold: docking-point position and velocity, port misalignment and angular-rate mismatch;
+* ``docked``: at contact, in the *truth* plant, every capture criterion of the scenario holds
+  (:func:`~mpc_docking.sim.capture.capture_criteria`): docking-point position and velocity
+  (whole, and split along and across the target's port axis), port misalignment, roll
+  (clocking) about the port axis and angular-rate mismatch;
 * ``point_reached`` (point mode only): the docking points met in position and velocity, but
-  the ports were not aligned or the rates not matched -- not required in point mode (the
-  reason gives both values); a docking mechanism would not have captured;
+  the ports were not aligned, clocked or the rates not matched -- not required in point mode
+  (the reason gives the values); a docking mechanism would not have captured;
 * ``not_dockable``: before the final approach, a necessary condition of the capture failed
   (:func:`~mpc_docking.sim.dockability.not_dockable_reason`: the capture state out of reach
   with the thrust box, or the target's angular momentum out of reach with the torque box),

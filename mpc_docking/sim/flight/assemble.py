@@ -11,7 +11,7 @@ import numpy as np
 
 from mpc_docking.control.docking import MpcController
 from mpc_docking.scenario import Scenario
-from mpc_docking.sim.capture import capture_criteria, port_alignment
+from mpc_docking.sim.capture import truth_criteria
 from mpc_docking.sim.flight.records import (
     FloatArray,
     RunResult,
@@ -36,7 +36,7 @@ def assemble_result(scenario: Scenario, fl: FlightState | None, ctrl: MpcControl
     params, cap = plant.params, scenario.capture
     end = fl.end_state if fl is not None and fl.end_state is not None else plant.truth
     ep, ev = docking_errors_lvlh(end, params)
-    att, rate = port_alignment(end, params)
+    criteria, (att, rate, roll) = truth_criteria(end, params, cap, mode)
     mu_v, mu_m = scenario.maneuver.mu_v, scenario.maneuver.mu_m
     steps = fl.steps if fl is not None else []
     cost_v = fl.cost_v if fl is not None else 0.0
@@ -59,7 +59,7 @@ def assemble_result(scenario: Scenario, fl: FlightState | None, ctrl: MpcControl
         steps=len(steps), wall_time_s=time.perf_counter() - wall0,
         max_body_thrust_N=fl.max_body if fl is not None else 0.0,
         max_torque_Nm=fl.max_torque if fl is not None else 0.0,
-        capture=capture_criteria(ep, ev, att, rate, cap, mode),
+        capture=criteria, roll_error_deg=roll,
         events=list(fl.events) if fl is not None else [
             {"t_s": 0.0, "kind": "fault", "detail": reason}],
         faults=fl.faults if fl is not None else 1,

@@ -46,7 +46,7 @@ from mpc_docking.errors import MpcDockingError
 from mpc_docking.guidance.docking import corridor_margin_deg
 from mpc_docking.nav.estimate import Estimate
 from mpc_docking.scenario import Capture
-from mpc_docking.sim.capture import capture_criteria, port_alignment, truth_port_axis
+from mpc_docking.sim.capture import truth_criteria, truth_port_axis
 from mpc_docking.sim.dockability import (
     dockability_figures,
     dockability_note,
@@ -413,10 +413,8 @@ def capture_check(f: Flight, res: PlantStep) -> Outcome | None:
         fl.event(float(res.truth.t), "collision", reason)
         fl.end_state = res.truth
         return "collision", reason
-    ep, ev = docking_errors_lvlh(res.truth, p)
-    att, rate = port_alignment(res.truth, p)
-    verdict = capture_verdict(capture_criteria(ep, ev, att, rate, f.capture, f.mode), f.mode,
-                              f.capture, att, rate)
+    crit, _ = truth_criteria(res.truth, p, f.capture, f.mode)
+    verdict = capture_verdict(crit)
     if verdict is not None:
         f.t_capture = float(res.truth.t)
         fl.end_state = res.truth
@@ -424,29 +422,32 @@ def capture_check(f: Flight, res: PlantStep) -> Outcome | None:
     return verdict
 
 
-def capture_verdict(crit: dict[str, dict[str, float | bool]], mode: str, cap: Capture,
-                    attitude_deg: float, rate_degps: float) -> Outcome | None:
-    """``docked`` when every criterion holds; ``point_reached`` in point mode when the
-    docking points met in position and velocity (the reason gives what was not required);
-    None otherwise (no contact yet, or synchronized without every criterion)."""
-    contact = crit["position_m"]["met"] and crit["velocity_mps"]["met"]
-    if not (contact and (mode == "point" or all(c["met"] for c in crit.values()))):
+def capture_verdict(crit: dict[str, dict[str, float | bool]]) -> Outcome | None:
+    """``docked`` when every criterion holds; ``point_reached`` (point mode) when the ones
+    the mode requires -- the docking points' position and velocity, whole and split -- hold
+    and others do not (the reason names them); None otherwise (no contact yet, or
+    synchronized without every criterion)."""
+    if not all(c["met"] for c in crit.values() if c["required"]):
         return None
-    if all(c["met"] for c in crit.values()):
-        return "docked", "all four capture tolerances hold"
+    unmet = {k: c for k, c in crit.items() if not c["met"]}
+    if not unmet:
+        return "docked", f"all {len(crit)} capture criteria hold"
+    units = {"deg": "deg", "degps": "deg/s", "m": "m", "mps": "m/s"}
+
+    def say(key: str, c: dict[str, float | bool]) -> str:
+        name, unit = key.rsplit("_", 1)
+        u = units.get(unit, unit)
+        return f"{name} {float(c['value']):.3g} {u} (tolerance {float(c['tolerance']):g} {u})"
+
     return "point_reached", (
-        f"docking points matched in position and velocity; attitude and rate were not "
-        f"required (point mode): misalignment {attitude_deg:.3g} deg (tolerance "
-        f"{cap.attitude_tol_deg:g}), rate mismatch {rate_degps:.3g} deg/s (tolerance "
-        f"{cap.rate_tol_degps:g})")
+        "docking points matched in position and velocity; not required in point mode and "
+        "not met: " + ", ".join(say(k, c) for k, c in unmet.items()))
 
 
 def timeout(f: Flight) -> Outcome:
     """No capture by the deadline: the criteria the mode requires that were not met."""
     truth, p = f.plant.truth, f.state.params
-    unmet = [k for k, c in capture_criteria(*docking_errors_lvlh(truth, p),
-                                            *port_alignment(truth, p), f.capture,
-                                            f.mode).items()
+    unmet = [k for k, c in truth_criteria(truth, p, f.capture, f.mode)[0].items()
              if c["required"] and not c["met"]]
     f.state.end_state = truth
     return "timeout", (f"no capture by t = {f.deadline:g} s (t_dock + timeout); unmet: "

@@ -52,7 +52,8 @@ class RunSummary:
     docking_position_error_m: float
     docking_velocity_error_mps: float
     attitude_error_deg: float
-    """Angle between the servicer port axis and the reversed target port axis at the end."""
+    """Angle between the servicer port axis and the reversed target port axis at the end
+    (the axes' misalignment; the roll is :attr:`roll_error_deg`)."""
     rate_error_degps: float
     """Norm of the inertial angular-velocity difference at the end, deg/s."""
     min_separation_m: float
@@ -75,8 +76,13 @@ class RunSummary:
     max_torque_Nm: float
     capture: dict[str, dict[str, float | bool]] = field(default_factory=dict)
     """The capture criteria ``position_m``, ``velocity_mps``, ``attitude_deg``,
-    ``rate_degps``: ``value``, ``tolerance``, ``required`` (by the mode), ``met``; truth values
-    at contact, or at the end of the docking attempt (the abort instant before a hold)."""
+    ``rate_degps``, ``roll_deg``, and the split of the docking points' errors along and
+    across the target's port axis ``axial_m``, ``lateral_m``, ``closing_mps``,
+    ``lateral_velocity_mps`` (:func:`~mpc_docking.sim.capture.capture_criteria`):
+    ``value``, ``tolerance``, ``required`` (by the mode), ``met``; truth values at contact,
+    or at the end of the docking attempt (the abort instant before a hold)."""
+    roll_error_deg: float = math.nan
+    """Signed roll of the servicer's port frame from the mated clocking at the end, deg."""
     events: list[dict[str, object]] = field(default_factory=list)
     """``{"t_s", "kind", "detail"}`` in time order (kinds: module docstring)."""
     faults: int = 0

@@ -211,7 +211,7 @@ class FlightState:
         self.max_torque = max(self.max_torque, float(np.max(np.abs(m))))
         self.min_sep = min(self.min_sep, res.min_separation_m)
         ep, ev = docking_errors_lvlh(res.truth, p)
-        att, rate = port_alignment(res.truth, p)
+        att, rate, roll = port_alignment(res.truth, p, self.scenario.capture.roll_offset_deg)
         nan3 = np.full(3, np.nan)
         self.log.append(
             t=float(state0.t), rho=res.relative[:3], rho_dot=res.relative[3:],
@@ -223,7 +223,7 @@ class FlightState:
             separation_margin_m=res.min_separation_m - p.keepout_radius_m,
             thrust_utilisation=np.abs(f) / p.max_thrust_N if p.max_thrust_N > 0 else nan3,
             docking_position_error=ep, docking_velocity_error=ev,
-            attitude_error_deg=att, rate_error_degps=rate,
+            attitude_error_deg=att, rate_error_degps=rate, roll_error_deg=roll,
             xa_servicer=np.asarray(res.truth.x_att_servicer),
             xa_target=np.asarray(res.truth.x_att_target),
             **nav_row,
