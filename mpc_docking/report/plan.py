@@ -388,6 +388,12 @@ def _checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
     return checks
 
 
+def cost_tf_section(res: PlanResult) -> str:
+    """The number of the J*(tf) page: 1.5 after the paper's Fig. 4, 1.4 when the plan has
+    no grid comparison (``--compare ''``), so the section numbers run without a gap."""
+    return "1.5" if len(res.comparison()) > 1 else "1.4"
+
+
 def tf_search_words(res: PlanResult) -> tuple[str, State, str]:
     """Page 1's final-time reference: fixed, or what the search shows -- the best of the
     samples that converged, over which part of the range, and that it is not shown to be
@@ -406,7 +412,7 @@ def tf_search_words(res: PlanResult) -> tuple[str, State, str]:
         return where, "info", f"every sample of [{mu.tf_min_s:g}, {mu.tf_max_s:g}] s converged"
     return where, "warn", (f"{int((~ok).sum())} of {tf.size} samples did not converge: "
                               f"not shown to be the best over [{mu.tf_min_s:g}, "
-                              f"{mu.tf_max_s:g}] s (section 1.5)")
+                              f"{mu.tf_max_s:g}] s (section {cost_tf_section(res)})")
 
 
 def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
@@ -418,6 +424,8 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
     tf_how = (f"searched in [{res.scenario.maneuver.tf_min_s:g}, "
               f"{res.scenario.maneuver.tf_max_s:g}] s" if s.tf_free else "fixed")
     paper = s.paper_time_s if s.paper_time_s is not None else PAPER_TABLE2_S.get(s.N)
+    # a fixed-tf plan has no search: its time is the solve at that tf
+    what, which = ("tf search", "found") if s.tf_free else ("solve at the fixed tf", "fixed")
     informational = [
         ("Largest nonlinear violation of the discrete solution", f"{s.max_violation:.3g}",
          f"SCP tolerance {res.scp_settings.tol_violation:g}"),
@@ -428,8 +436,8 @@ def _verdict_rows(res: PlanResult) -> tuple[list[RowLike], bool]:
         ("Delta-v, int ||v|| / M dt", f"{s.delta_v_mps:.5g} m/s", ""),
         ("SCP iterations", str(s.iterations),
          f"after {s.coarse_iterations} on the coarse grid" if s.coarse_iterations else ""),
-        ("Wall time of the plan (build, compile, tf search)", f"{s.solve_time_s:.3f} s", ""),
-        ("Wall time of a warm re-solve at the found tf, measured separately afterwards",
+        (f"Wall time of the plan (build, compile, {what})", f"{s.solve_time_s:.3f} s", ""),
+        (f"Wall time of a warm re-solve at the {which} tf, measured separately afterwards",
          f"{s.resolve_time_s:.3f} s", "not part of the plan's time"),
         ("Wall time of both", f"{s.solve_time_s + s.resolve_time_s:.3f} s", ""),
     ]
@@ -500,13 +508,18 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
     search = res.search()
     if search is not None:
         n_sweep = s.tf_search_n_intervals or min(s.N, 50)
-        fig = figure_cost_vs_tf(search[0], search[1], s.tf_s, converged=search[2])
+        mu = res.scenario.maneuver
+        # the sub-heading says what the page's heading does not (the heading names the plot)
+        fig = figure_cost_vs_tf(search[0], search[1], s.tf_s, converged=search[2],
+                                title=f"J*(tf) of the {len(search[0])} samples of the "
+                                      f"free-final-time search over [{mu.tf_min_s:g}, "
+                                      f"{mu.tf_max_s:g}] s, N = {n_sweep}")
         cost = search[1][np.isfinite(search[1]) & search[2]]
         log = bool(cost.size and cost.min() > 0 and cost.max() > 20 * cost.min())
         if log:  # a bad early sample would flatten the interesting part on a linear axis
             fig.axes[0].set_yscale("log")
         n_bad = int(np.sum(~search[2]))
-        b.figure_page("1.5 Optimal cost against the final time", fig,
+        b.figure_page(f"{cost_tf_section(res)} Optimal cost against the final time", fig,
                       ("Logarithmic cost axis (top). " if log else "")
                       + "No counterpart figure in the paper. J*(tf) of the fixed-final-time "
                       f"solves of the free-final-time search, all {len(search[0])} samples: a "
@@ -519,8 +532,7 @@ def _paper_figures(b: ReportBuilder, res: PlanResult) -> None:
                          "(open circles), whose cost is no optimum, with the converged ones "
                          "in light grey for orientation. " if n_bad else "")
                       + tf_search_text(search[0], search[1], search[2],
-                                       res.scenario.maneuver.tf_min_s,
-                                       res.scenario.maneuver.tf_max_s)
+                                       mu.tf_min_s, mu.tf_max_s)
                       + f"The dashed red line is the selected tf = {s.tf_s:.2f} s (Bolza weight "
                       f"mu_tf = {mdl.mu_tf:g} 1/s).")
 
