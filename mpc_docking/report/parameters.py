@@ -26,6 +26,7 @@ from mpc_docking.report.tables import CellLike, Column, Group, RowLike
 from mpc_docking.scenario import Scenario
 
 __all__ = [
+    "CLI_UNITS",
     "PARAMETER_COLUMNS",
     "UNIT_OVERRIDES",
     "dataclass_rows",
@@ -38,10 +39,14 @@ __all__ = [
 
 _UNIT_SUFFIXES = {
     "m3ps2": "m³/s²", "kgm2": "kg m²", "radps": "rad/s", "degps": "deg/s", "mps": "m/s",
-    "Nm": "N m", "kg": "kg", "N": "N", "m": "m", "s": "s", "rad": "rad", "deg": "deg",
+    "Nm": "N m", "Ns": "N s", "kg": "kg", "N": "N", "m": "m", "s": "s", "rad": "rad",
+    "deg": "deg", "pct": "%",
 }
 UNIT_OVERRIDES = {"mu_tf": "1/s", "mu_v": "1/(N² s)", "mu_m": "1/(N² m² s)"}
 """Fields whose name has no unit suffix (``mu_m`` would otherwise read as metres)."""
+CLI_UNITS = {"tf": "s", "corridor": "deg, s"}
+"""Units of the command-line options that take a quantity (``--tf SECONDS``, ``--corridor
+DEG[,SECONDS]``); the others are names, flags, counts or paths."""
 PARAMETER_COLUMNS = (Column("parameter", 0.33), Column("value", 0.22), Column("unit", 0.11),
                      Column("description", 0.34))
 """Columns of :func:`dataclass_rows` tables."""

@@ -36,6 +36,7 @@ from mpc_docking.opt.solvers import SolverSettings
 from mpc_docking.report.builder import ReportBuilder
 from mpc_docking.report.figures import STYLE_NOTE
 from mpc_docking.report.parameters import (
+    CLI_UNITS,
     PARAMETER_COLUMNS,
     dataclass_rows,
     format_value,
@@ -121,7 +122,8 @@ def _settings_page(b: ReportBuilder, rec: RendezvousRecord, options: list[RowLik
     opts = cli_options(rec)
     rows: list[RowLike] = [Group("command-line options" + (
         "" if isinstance(s.get("cli_overrides"), Mapping) else " (inferred)"))]
-    rows += [[f"--{k}", v, DASH, "Overrides the scenario file."] for k, v in opts.items()] or [
+    rows += [[f"--{k}", v, CLI_UNITS.get(k.replace("-", "_"), DASH),
+              "Overrides the scenario file."] for k, v in opts.items()] or [
         ["(none)", DASH, DASH, "The scenario file's values were used."]]
     rows += [Group("options"), *options]
     controller = s.get("controller_settings")
@@ -292,7 +294,10 @@ def build_rendezvous_run_report(rec: RendezvousRecord,
         else:
             b.text_page("2 Figures", ["The log has no control steps: the run ended before its "
                                       f"first step ({s['status']}: {s.get('reason') or DASH})."])
-        scenario_page(b, sc, grid_note(rec))
+        flown = ({"navigation.mode": ("noise", "the run's navigation noise, set on the "
+                                               "command line (A.2)")}
+                 if noise and sc.navigation.mode != "noise" else None)
+        scenario_page(b, sc, grid_note(rec), flown=flown)
         _settings_page(b, rec, [
             ["cost", str(s["cost"]), DASH, cost_text(s, sc.maneuver.weight_w)],
             ["tf_s", format_value(float(s["tf_s"])), "s", tf_text(s)],

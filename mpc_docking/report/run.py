@@ -170,6 +170,25 @@ def outcome_rows(rec: RunRecord) -> tuple[list[RowLike], bool]:
     return rows, all(ok for *_, ok in checks)
 
 
+def flown_navigation(rec: RunRecord) -> str:
+    """The navigation mode the run flew (truth, noise, filter): summary.json's
+    ``navigation.mode``, else (an older job) ``noise`` with ``navigation_noise``, else the
+    scenario's ``[navigation] mode``."""
+    saved = (rec.summary.navigation or {}).get("mode")
+    if isinstance(saved, str) and saved:
+        return saved
+    return "noise" if rec.summary.navigation_noise else rec.scenario.navigation.mode
+
+
+def flown_fields(rec: RunRecord) -> dict[str, tuple[str, str]]:
+    """A.1's fields the run flew with another value than the scenario file's: the
+    navigation mode of ``--noise`` / ``--navigation``."""
+    mode = flown_navigation(rec)
+    if mode == rec.scenario.navigation.mode:
+        return {}
+    return {"navigation.mode": (mode, "the run's navigation, set on the command line (A.2)")}
+
+
 def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
     s, name = rec.summary, rec.solver_name
     rows: list[RowLike] = [*cli_override_rows(rec.extra, rec.scenario, t_dock_s=s.t_dock_s),
@@ -179,6 +198,9 @@ def _settings_rows(rec: RunRecord) -> tuple[list[RowLike], str]:
                               "'synchronized' (ports aligned, rates matched)."],
         ["navigation_noise", format_value(s.navigation_noise), "—",
          "Navigation with the scenario's [navigation] noise (else perfect)."],
+        ["navigation", flown_navigation(rec), "—",
+         "The navigation the run flew: truth, noise (truth plus the scenario's "
+         "[navigation] noise) or filter."],
         ["t_dock_s", format_value(s.t_dock_s), "s", "Scheduled docking time."],
         ["control_period_s", format_value(s.control_period_s), "s", "Control period Ts."],
         Group("receding horizon (the scenario's [mpc])"),
@@ -216,7 +238,9 @@ def _reference_fact(rec: RunRecord) -> str:
 def _facts(rec: RunRecord, provenance: Provenance | None) -> list[tuple[str, str]]:
     """The short fact table of page 1 (no result directory: it may be a temporary one)."""
     s, sc = rec.summary, rec.scenario
-    nav = (f"noisy (seed {sc.navigation.seed})" if s.navigation_noise else "perfect")
+    mode = flown_navigation(rec)
+    nav = {"truth": "perfect", "noise": f"noisy (seed {sc.navigation.seed})"}.get(
+        mode, f"{mode} (seed {sc.navigation.seed})")
     facts = [
         ("Scenario", f"{s.scenario}: {sc.description or '—'} ("
                      f"{display_path(rec.extra.get('scenario_file') or sc.source or '—')})"),
@@ -499,7 +523,9 @@ def build_run_report(rec: RunRecord, provenance: Provenance | None = None) -> Re
         else:
             b.text_page("1 Figures", ["The log has no control steps: the run ended before "
                                       f"its first step ({s.status}: {s.reason or '—'})."])
-        scenario_page(b, sc, "Command-line options override some of them (A.2).")
+        scenario_page(b, sc, "Command-line options override some of them (A.2); a field "
+                             "the run flew with another value says so.",
+                      flown=flown_fields(rec))
         settings, intro = _settings_rows(rec)
         b.table_page("A.2 Run options and solver settings", PARAMETER_COLUMNS, settings,
                      intro=intro)

@@ -23,7 +23,12 @@ from typing import Any
 
 from mpc_docking._version import __version__
 from mpc_docking.report.builder import ReportBuilder
-from mpc_docking.report.parameters import PARAMETER_COLUMNS, format_value, scenario_rows
+from mpc_docking.report.parameters import (
+    CLI_UNITS,
+    PARAMETER_COLUMNS,
+    format_value,
+    scenario_rows,
+)
 from mpc_docking.report.style import style_context
 from mpc_docking.report.tables import Column, Group, RowLike
 from mpc_docking.scenario import Scenario
@@ -111,12 +116,31 @@ CHECK_COLUMNS = (Column("quantity", 0.40), Column("value", 0.25), Column("requir
 
 
 def scenario_page(b: ReportBuilder, scenario: Scenario, note: str = "",
-                  overrides: Sequence[RowLike] = ()) -> None:
+                  overrides: Sequence[RowLike] = (),
+                  flown: Mapping[str, tuple[str, str]] | None = None) -> None:
     """Appendix A.1 of every report: ``overrides`` (the command line's options, first) and
-    every field of the scenario, with :data:`SCENARIO_INTRO` and ``note``."""
+    every field of the scenario, with :data:`SCENARIO_INTRO` and ``note``.  ``flown``:
+    fields whose value the job used is not the scenario file's (``navigation.mode`` of a
+    ``--noise`` run), ``{field: (value used, why)}``: the row shows the value used and says
+    so, with the file's value."""
     b.table_page("A.1 Scenario parameters", PARAMETER_COLUMNS,
-                 [*overrides, *scenario_rows(scenario)],
+                 [*overrides, *flown_scenario_rows(scenario, flown)],
                  intro=f"{SCENARIO_INTRO} {note}".strip())
+
+
+def flown_scenario_rows(scenario: Scenario,
+                        flown: Mapping[str, tuple[str, str]] | None = None) -> list[RowLike]:
+    """:func:`scenario_rows` with the fields in ``flown`` (``{field: (value used, why)}``)
+    showing the value the job used, the file's value named in the description."""
+    rows = scenario_rows(scenario)
+    for i, row in enumerate(rows):
+        if isinstance(row, list) and flown and row and row[0] in flown:
+            value, why = flown[str(row[0])]
+            if value != row[1]:
+                rows[i] = [row[0], value, row[2],
+                           f"{row[3]} Used: {value} ({why}; the scenario file: {row[1]})."
+                           .strip()]
+    return rows
 
 
 def checks_page(b: ReportBuilder, title: str, rows: Sequence[RowLike], *, intro: str,
@@ -209,8 +233,8 @@ def cli_override_rows(extra: Mapping[str, Any], scenario: Scenario, *,
     opts, saved = cli_overrides(extra, scenario, t_dock_s=t_dock_s, fixed_tf_s=fixed_tf_s)
     rows: list[RowLike] = [Group("command-line options" + (" (summary.json cli_overrides)"
                                                            if saved else " (inferred)"))]
-    rows += [[f"--{k.replace('_', '-')}", v, "—", "Overrides the scenario file."]
-             for k, v in opts.items()]
+    rows += [[f"--{k.replace('_', '-')}", v, CLI_UNITS.get(k, "—"),
+              "Overrides the scenario file."] for k, v in opts.items()]
     if not opts:
         rows.append(["(none)", "—", "—", "The scenario file's values were used."])
     return rows
