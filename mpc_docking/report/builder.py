@@ -56,7 +56,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from mpc_docking._version import __version__
-from mpc_docking.report.figures import fixed_texts, plain_log_ticks
+from mpc_docking.report.figures import fixed_texts, place_fixed_layout, plain_log_ticks
 from mpc_docking.report.pdf import (
     RENDER_PARTS,
     join_parts,
@@ -438,6 +438,8 @@ class ReportBuilder:
         engine = fig.get_layout_engine()
         if isinstance(engine, ConstrainedLayoutEngine | TightLayoutEngine):
             engine.set(rect=rect)
+        elif place_fixed_layout(fig, ((W - w) / 2, H - y - h, w, h)):
+            pass  # its margins in inches of the page: the labels keep their room
         else:
             for ax in fig.axes:
                 p = ax.get_position()

@@ -11,7 +11,9 @@ of axes, plain log tick labels, the symmetric-log axis of a margin.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.artist import Artist
@@ -27,6 +29,7 @@ __all__ = [
     "fixed_texts",
     "legend_above",
     "margin_linthresh",
+    "place_fixed_layout",
     "plain_log_ticks",
     "signed_log_formatter",
     "symlog_margin_axis",
@@ -44,27 +47,77 @@ def legend_above(ax: Axes, ncols: int = 3) -> None:
               frameon=False, borderaxespad=0.1)
 
 
+@dataclass(frozen=True)
+class FixedMargins:
+    """The margins and gaps of a :func:`fixed_layout`, inches."""
+
+    left_in: float
+    right_in: float
+    bottom_in: float
+    top_in: float
+    hspace_in: float
+    wspace_in: float | None
+
+
+_FIXED: weakref.WeakKeyDictionary[Figure, FixedMargins] = weakref.WeakKeyDictionary()
+"""The fixed layout of each figure that has one (re-applied on the page, in its inches)."""
+
+
 def fixed_layout(fig: Figure, *, left_in: float = 0.85, right_in: float = 0.15,
-                 bottom_in: float = 0.5, top_in: float = 0.4, hspace_in: float = 0.42) -> None:
-    """A fixed layout for a column of axes (``fig.subplots(n, 1, sharex=True)``): margins
-    and the gap between axes in inches, room for the tick labels and y label on the left,
-    the x label below and a :func:`legend_above` or a small title above every axes.
+                 bottom_in: float = 0.5, top_in: float = 0.4, hspace_in: float = 0.42,
+                 wspace_in: float | None = None) -> None:
+    """A fixed layout for a column of axes (``fig.subplots(n, 1, sharex=True)``, or a grid
+    with ``wspace_in``): margins and the gaps between axes in inches, room for the tick
+    labels and y label on the left, the x label below and a :func:`legend_above` or a small
+    title above every axes.
 
     Instead of matplotlib's constrained layout, which measures every tick label of every
     axes before drawing them (measured: a quarter of drawing the run report's figures); the
     margins hold the widest labels the report figures have (``-1e-06`` and a 10 pt label).
+    The margins stay inches when a report page scales the figure (:func:`place_fixed_layout`):
+    the labels keep their size, so scaled margins would let them overlap the next axes or
+    the caption.
     """
+    margins = FixedMargins(left_in, right_in, bottom_in, top_in, hspace_in, wspace_in)
+    w, h = (float(v) for v in fig.get_size_inches())
+    if _apply_fixed(fig, margins, (0.0, 0.0, w, h), (w, h)):
+        _FIXED[fig] = margins
+
+
+def _apply_fixed(fig: Figure, m: FixedMargins, rect_in: tuple[float, float, float, float],
+                 size_in: tuple[float, float]) -> bool:
+    """Lay the subplot grid of ``fig`` out with margins ``m`` inside ``rect_in`` (x0, y0
+    from the bottom, width, height; inches of a figure of ``size_in``)."""
     axes = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
     if not axes:
-        return
+        return False
     spec = axes[0].get_subplotspec()
     assert spec is not None
-    rows = spec.get_gridspec().nrows
-    w, h = (float(v) for v in fig.get_size_inches())
+    grid = spec.get_gridspec()
+    rows, cols = grid.nrows, grid.ncols
+    x0, y0, w, h = rect_in
+    W, H = size_in
     fig.set_layout_engine("none")
-    ax_h = (h - top_in - bottom_in - (rows - 1) * hspace_in) / rows
-    fig.subplots_adjust(left=left_in / w, right=1.0 - right_in / w, bottom=bottom_in / h,
-                        top=1.0 - top_in / h, hspace=hspace_in / ax_h)
+    ax_h = (h - m.top_in - m.bottom_in - (rows - 1) * m.hspace_in) / rows
+    extra: dict[str, float] = {}
+    if m.wspace_in is not None:
+        ax_w = (w - m.left_in - m.right_in - (cols - 1) * m.wspace_in) / cols
+        extra["wspace"] = m.wspace_in / ax_w
+    fig.subplots_adjust(left=(x0 + m.left_in) / W, right=(x0 + w - m.right_in) / W,
+                        bottom=(y0 + m.bottom_in) / H, top=(y0 + h - m.top_in) / H,
+                        hspace=m.hspace_in / ax_h, **extra)
+    return True
+
+
+def place_fixed_layout(fig: Figure, rect_in: tuple[float, float, float, float]) -> bool:
+    """Re-apply the :func:`fixed_layout` of ``fig`` inside ``rect_in`` (x0, y0 from the
+    bottom, width, height, inches of the figure as it is now, e.g. resized to a page), its
+    margins in inches; False (nothing done) when it has none."""
+    margins = _FIXED.get(fig)
+    if margins is None:
+        return False
+    W, H = (float(v) for v in fig.get_size_inches())
+    return _apply_fixed(fig, margins, rect_in, (W, H))
 
 
 def fixed_texts(artist: Artist) -> Iterator[Text]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple, Protocol, cast
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -36,6 +37,7 @@ __all__ = [
     "figure_projections",
     "figure_range_closing",
     "figure_relative_attitude",
+    "label_marks",
     "port_frame_offsets",
     "port_roll_deg",
 ]
@@ -83,6 +85,57 @@ def _time_marks(t: FloatArray, count: int = 6) -> NDArray[np.intp]:
     return np.unique(np.searchsorted(t, np.linspace(t[0], t[-1], count)).clip(0, t.size - 1))
 
 
+def _label_is_bad(p: FloatArray, n: FloatArray, span: float, radius: float,
+                  box: tuple[FloatArray, FloatArray] | None) -> bool:
+    """Whether a label's extent from ``p`` along ``n`` (about a tenth of ``span``, data
+    units: a 6 pt label on a panel a few inches wide) crosses the circle of ``radius`` about
+    the origin, runs into the target's centre mark, or leaves the box ``(lo, hi)`` of what
+    the panel shows (it would run over the axes' edge)."""
+    pts = p[:, None] + n[:, None] * (np.linspace(0.02, 0.1, 5) * span)
+    pad = 0.02 * span
+    outside = box is not None and bool(np.any(pts < box[0][:, None] - pad)
+                                       or np.any(pts > box[1][:, None] + pad))
+    dist = np.hypot(*pts)
+    crosses = radius > 0.0 and float(np.min(np.abs(dist - radius))) < 0.02 * span
+    return outside or crosses or float(np.min(dist)) < 0.04 * span
+
+
+def label_marks(ax: Axes, path: FloatArray, marks: NDArray[np.intp], texts: list[str], *,
+                span: float, offset_pt: float = 5.0, min_gap: float = 0.05,
+                circle_m: float = 0.0,
+                view: tuple[FloatArray, FloatArray] | None = None) -> list[int]:
+    """Time labels at the points ``path[marks]`` of a 2-D path (K, 2), each offset across
+    the path (along its normal, to the side away from the origin, the target's centre, or
+    the other side when that one keeps the label off the keep-out circle of radius
+    ``circle_m`` and inside the panel), so no label sits on the line it names; a mark
+    closer than ``min_gap`` x ``span`` (data units, equal axes) to one already labelled
+    keeps its dot but no label; ``view``: the panel's ``(lo, hi)`` corners when its limits
+    are set (a zoom), for labels that would run over its edge.  Returns the labelled
+    marks."""
+    done: list[int] = []
+    last = path.shape[0] - 1
+    box = view
+    for k, text in zip(marks, texts, strict=True):
+        k = int(k)
+        if any(np.hypot(*(path[k] - path[j])) < min_gap * span for j in done):
+            continue
+        d = path[min(k + 1, last)] - path[max(k - 1, 0)]
+        n = np.array([-d[1], d[0]])
+        size = float(np.hypot(*n))
+        n = n / size if size > 0 else np.array([0.0, 1.0])
+        if float(n @ path[k]) < 0.0:  # away from the target's centre
+            n = -n
+        if (_label_is_bad(path[k], n, span, circle_m, box)
+                and not _label_is_bad(path[k], -n, span, circle_m, box)):
+            n = -n  # off the circle and inside the panel on the other side
+        ax.annotate(text, (float(path[k, 0]), float(path[k, 1])), fontsize=6, color="0.3",
+                    xytext=(offset_pt * n[0], offset_pt * n[1]), textcoords="offset points",
+                    ha="left" if n[0] > 0.35 else "right" if n[0] < -0.35 else "center",
+                    va="bottom" if n[1] > 0.35 else "top" if n[1] < -0.35 else "center")
+        done.append(k)
+    return done
+
+
 def figure_range_closing(traj: Trajectory, keepout_m: float, *, t_dock_s: float) -> Figure:
     """Range |rho| (m, log axis, the keep-out radius drawn) and closing speed (m/s)."""
     fig = Figure(figsize=(7.0, 6.0))
@@ -121,10 +174,12 @@ def figure_projections(traj: Trajectory, keepout_m: float) -> Figure:
         ax.plot(rho[:, i], rho[:, j], "-", color="k", lw=1.0, label="path")
         ax.plot(rho[0, i], rho[0, j], "o", color="tab:green", ms=6, label="start")
         ax.plot(rho[-1, i], rho[-1, j], "s", color="tab:blue", ms=5, label="end")
-        for k in marks[1:-1]:
-            ax.plot(rho[k, i], rho[k, j], ".", color="0.3", ms=5)
-            ax.annotate(f"{traj.t[k]:.0f} s", (rho[k, i], rho[k, j]), fontsize=6,
-                        xytext=(3, 3), textcoords="offset points", color="0.3")
+        inner = marks[1:-1]
+        ax.plot(rho[inner, i], rho[inner, j], ".", color="0.3", ms=5)
+        plane = rho[:, [i, j]]
+        span = max(float(np.max(np.ptp(plane, axis=0))), 2.0 * keepout_m)
+        label_marks(ax, plane, inner, [f"{traj.t[k]:.0f} s" for k in inner], span=span,
+                    circle_m=keepout_m)
         if keepout_m > 0:
             a = np.linspace(0.0, 2.0 * np.pi, 200)
             ax.plot(keepout_m * np.cos(a), keepout_m * np.sin(a), "-", color="tab:red", lw=0.9,
@@ -148,9 +203,10 @@ def figure_projections(traj: Trajectory, keepout_m: float) -> Figure:
                 label="keep-out")
     ax.plot(rho[:, i], rho[:, j], ".-", color="k", lw=0.8, ms=2, label="path")
     last = traj.t >= traj.t[-1] - 60.0
-    for k in np.flatnonzero(last)[:: max(1, int(last.sum()) // 6)]:
-        ax.annotate(f"{traj.t[k]:.0f} s", (rho[k, i], rho[k, j]), fontsize=6,
-                    xytext=(3, -8), textcoords="offset points", color="0.3")
+    zoom_marks = np.flatnonzero(last)[:: max(1, int(last.sum()) // 6)]
+    label_marks(ax, rho[:, [i, j]], zoom_marks, [f"{traj.t[k]:.0f} s" for k in zoom_marks],
+                span=2.0 * half, offset_pt=6.0, circle_m=keepout_m,
+                view=(end[[i, j]] - half, end[[i, j]] + half))
     ax.plot(end[i], end[j], "s", color="tab:blue", ms=5, label="end")
     ax.set_xlim(end[i] - half, end[i] + half)
     ax.set_ylim(end[j] - half, end[j] + half)
@@ -158,7 +214,9 @@ def figure_projections(traj: Trajectory, keepout_m: float) -> Figure:
     ax.set_xlabel(f"{names[i]} LVLH [m] (zoom on the end)")
     ax.set_ylabel(f"{names[j]} LVLH [m]")
     ax.grid(alpha=0.3)
-    fixed_layout(fig)
+    # a grid: the gaps hold the upper row's tick labels and x label, the right column's y
+    # tick labels and label (inches on the page, see fixed_layout)
+    fixed_layout(fig, hspace_in=0.75, wspace_in=0.9, top_in=0.55)
     return fig
 
 
