@@ -38,6 +38,7 @@ __all__ = [
     "event_rows",
     "run_events",
     "run_key_results",
+    "sphere_ride",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -130,6 +131,52 @@ def approach_margin(rec: RunRecord) -> ApproachMargin | None:
         final_m=final_m, final_t_s=float(t_end[f]),
         contact_m=float(col[-1]) if s.t_capture_s is not None else None,
         t_final_approach_s=float(t_fa))
+
+
+@dataclass(frozen=True)
+class SphereRide:
+    """The final arc over which the run rides the keep-out sphere: every period's keep-out
+    margin within ``within_m`` of it, up to the end of the run (m, s)."""
+
+    within_m: float
+    t_start_s: float
+    t_end_s: float
+
+    @property
+    def duration_s(self) -> float:
+        return self.t_end_s - self.t_start_s
+
+
+def sphere_ride(rec: RunRecord, within_m: float | None = None) -> SphereRide | None:
+    """How long the run ends riding the keep-out sphere: the last periods whose margin
+    ``|rho| - (r_S + r_T)`` (truth, end of each period) is at most ``within_m`` (default:
+    the capture position tolerance), from the start of the first of them to the end of
+    the run; None when the last period's margin is larger (or no log)."""
+    if not rec.steps:
+        return None
+    within = rec.scenario.capture.position_tol_m if within_m is None else within_m
+    period = rec.summary.control_period_s
+    t_end = rec.column("t") + period
+    near = rec.column("separation_margin_m") <= within
+    if not near[-1]:
+        return None
+    outside = np.flatnonzero(~near)
+    first = int(outside[-1]) + 1 if outside.size else 0
+    return SphereRide(within, float(t_end[first] - period), float(t_end[-1]))
+
+
+def sphere_ride_row(rec: RunRecord) -> KeyResult | None:
+    """Page 1's row on riding the keep-out sphere at the end of the run (None when it does
+    not): how long and from when, from the log, and why in point mode."""
+    ride = sphere_ride(rec)
+    if ride is None:
+        return None
+    why = ("by design in point mode: only the docking points must meet"
+           if rec.summary.mode == "point" else "the contact geometry keeps it this close")
+    return KeyResult(
+        "Riding the keep-out sphere",
+        f"last {ride.duration_s:g} s (t ≥ {ride.t_start_s:g} s)",
+        f"margin ≤ {ride.within_m:g} m (from the log)", "info", why)
 
 
 def margin_rows(rec: RunRecord) -> list[KeyResult]:
@@ -241,6 +288,8 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
         else "at the end"
     rows = criterion_rows(criteria, where)
     rows += margin_rows(rec)
+    if (ride := sphere_ride_row(rec)) is not None:
+        rows.append(ride)
     ref = rec.reference
     dv_ref = (f"{ref.name} {ref.delta_v_mps:.4g} m/s ({s.delta_v_mps / ref.delta_v_mps:.4g} \u00d7)"
               if ref is not None and ref.delta_v_mps else "")
