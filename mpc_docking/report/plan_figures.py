@@ -111,6 +111,26 @@ def _cube(ax: Any, centre: FloatArray, half: float) -> None:
     ax.set_zlabel("z [m]")
 
 
+def clip_to_box(points: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """A polyline (K, 3) clipped to the box ``lo <= p <= hi``: the points outside become
+    NaN (a break in the line), and where the line crosses a face the crossing point is
+    inserted, so the drawn path ends on the box's faces (3-D axes do not clip their lines;
+    a close-up's path would run outside its axes)."""
+    inside = np.all((points >= lo) & (points <= hi), axis=1)
+    out: list[FloatArray] = []
+    nan = np.full(3, np.nan)
+    for k in range(points.shape[0]):
+        if k and inside[k] != inside[k - 1]:
+            a, b = (points[k - 1], points[k]) if inside[k - 1] else (points[k], points[k - 1])
+            d = b - a  # from the inside point a to the outside point b
+            with np.errstate(divide="ignore", invalid="ignore"):
+                steps = np.where(d > 0, (hi - a) / d, np.where(d < 0, (lo - a) / d, np.inf))
+            cross = a + float(np.clip(np.min(steps), 0.0, 1.0)) * d
+            out += [cross, nan] if inside[k - 1] else [nan, cross]
+        out.append(points[k] if inside[k] else nan)
+    return np.vstack(out) if out else points.copy()
+
+
 def figure_trajectory_3d(
     model: DockingModel, sim: Resimulation, *, snapshots: int = 6, title: str = ""
 ) -> Figure:
@@ -125,8 +145,11 @@ def figure_trajectory_3d(
     args = (sim.t[-1], model.mean_motion, model.attitude_frame)
     dT = point_lvlh(sim.xa_target[-1, 3:], model.port_target_body, *args)
     dS = point_lvlh(sim.xa_servicer[-1, 3:], model.port_servicer_body, *args)
+    reach = max(r_keep, float(np.linalg.norm(rho[-1] + dS)), float(np.linalg.norm(dT)))
+    half_zoom = 1.25 * reach
     for a, full in ((ax, True), (zoom, False)):
-        a.plot(rho[:, 0], rho[:, 1], rho[:, 2], color="k", lw=1.0,
+        path = rho if full else clip_to_box(rho, np.full(3, -half_zoom), np.full(3, half_zoom))
+        a.plot(path[:, 0], path[:, 1], path[:, 2], color="k", lw=1.0,
                label="servicer CoM" if full else None)
         a.plot_wireframe(*(r_keep * sphere), color="0.7", lw=0.3)
         a.plot(*np.stack([np.zeros(3), dT], axis=1), "-", color="tab:red",
@@ -142,8 +165,7 @@ def figure_trajectory_3d(
     span = float(np.max(np.ptp(np.vstack([rho, np.zeros((1, 3))]), axis=0)))
     centre = 0.5 * (np.maximum(rho.max(axis=0), 0.0) + np.minimum(rho.min(axis=0), 0.0))
     _cube(ax, centre, 0.55 * max(span, 2.0 * r_keep))
-    reach = max(r_keep, float(np.linalg.norm(rho[-1] + dS)), float(np.linalg.norm(dT)))
-    _cube(zoom, np.zeros(3), 1.25 * reach)
+    _cube(zoom, np.zeros(3), half_zoom)
     ax.set_title("trajectory (equal axes)", fontsize=9)
     zoom.set_title("close-up at tf: docking vectors", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
