@@ -241,7 +241,8 @@ def _margin_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, lis
                   views.errors_figure(cols, summary),
                   caption="Each run's final errors over their tolerances (logarithmic; a "
                   f"ratio below {views.FLOOR:g} is drawn at it); the dashed lines are the "
-                  "tolerances. Triangles: runs with a degraded thruster axis.")
+                  "tolerances. Each axis spans the runs' range and the tolerance, a fifth of "
+                  "a decade beyond. Triangles: runs with a degraded thruster axis.")
     b.figure_page("2.2 CDFs of error / tolerance", views.cdf_figure(cols, summary),
                   caption="Share of runs within an error/tolerance, per criterion (solid: "
                   "no fault; dashed: a thruster axis degraded).")

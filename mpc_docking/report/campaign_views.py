@@ -9,6 +9,7 @@ false density seam at a tenth of each tolerance.
 
 from __future__ import annotations
 
+import re
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any
 
@@ -121,24 +122,42 @@ def errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure
     failed = column(cols, "failed_axis") >= 0
     pairs = [p for p in (("position", "velocity"), ("port misalignment", "rate mismatch"))
              if p[0] in r]
-    fig, ax = figure(1, len(pairs), 3.8)
+    fig, ax = figure(1, len(pairs), 4.2)
     for a, (xl, yl) in zip(ax[0], pairs, strict=True):
         x, y = np.maximum(r[xl], FLOOR), np.maximum(r[yl], FLOOR)
         for mask, color, marker, name in (
                 (ok & ~failed, "tab:green", "o", summary["success_status"]),
                 (ok & failed, "tab:olive", "^", f"{summary['success_status']}, degraded axis"),
                 (~ok, "tab:red", "x", f"not {summary['success_status']}")):
-            if np.any(mask):
-                a.scatter(x[mask], y[mask], s=10, color=color, marker=marker, label=name)
+            if np.any(mask):  # the few degraded and failed runs larger, on top
+                edge = {"o": {"edgecolors": "none"}, "^": {"edgecolors": "k"}}.get(marker, {})
+                a.scatter(x[mask], y[mask], s=6 if marker == "o" else 18, color=color,
+                          marker=marker, label=name, alpha=0.6 if marker == "o" else 0.9,
+                          linewidths=0.3 if marker == "^" else 0.8 if marker == "x" else 0.0,
+                          **edge)
         a.plot([FLOOR, 1.0, 1.0], [1.0, 1.0, FLOOR], "k--", linewidth=1.0,
                label="capture tolerances")
         a.set_xscale("log")
         a.set_yscale("log")
+        a.set_xlim(*zoom_limits(x))
+        a.set_ylim(*zoom_limits(y))
         a.set_xlabel(f"{xl} error / tolerance")
         a.set_ylabel(f"{yl} error / tolerance")
         a.grid(True, alpha=0.3)
-    ax[0][0].legend(loc="lower left", fontsize=6)
+    ax[0][0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), fontsize=6, ncols=2,
+                    frameon=False, markerscale=1.5)
     return fig
+
+
+def zoom_limits(values: FloatArray) -> tuple[float, float]:
+    """Log-axis limits of an error/tolerance scatter: the runs' range and the tolerance
+    (1), a fifth of a decade beyond each, so the points spread over the axes instead of
+    packing into a corner of the [FLOOR, 1] box."""
+    v = values[np.isfinite(values) & (values > 0)]
+    lo = float(np.min(v)) if v.size else FLOOR
+    hi = max(float(np.max(v)) if v.size else 1.0, 1.0)
+    pad = 10.0 ** 0.2
+    return lo / pad, hi * pad
 
 
 def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
@@ -155,7 +174,8 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
     single = {"servicer_att_deg": "servicer attitude offset [deg]",
               "target_att_deg": "target attitude offset [deg]",
               "target_rate_norm_degps": "target rate [deg/s]",
-              "target_inertia_2_kgm2": "target J2 [kg m^2]", "mass_kg": "servicer mass [kg]",
+              "target_inertia_2_kgm2": "target inertia J22 [kg m^2]",
+              "mass_kg": "servicer mass [kg]",
               "nav_scale": "navigation noise scale", "misalignment_deg":
               "thrust misalignment [deg]"}
     for name, label in single.items():
@@ -166,9 +186,22 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
         out["thrust scale, worst axis"] = s[np.arange(len(s)), np.argmax(np.abs(s - 1), 1)]
     for name in cols:
         if name.startswith("design_"):
-            out[name.removeprefix("design_").replace("_", " ")] = column(cols, name)
+            out[design_label(name)] = column(cols, name)
     return {k: v for k, v in out.items()
             if v.size and np.nanmax(v) > np.nanmin(v)}
+
+
+def design_label(name: str) -> str:
+    """The axis label of a design draw's column (``design_target_inertia_2_kgm2`` ->
+    ``target inertia J22 [kg m^2] (design)``): the quantity, its unit from the suffix."""
+    from mpc_docking.report.parameters import unit_of
+
+    base = name.removeprefix("design_")
+    unit = unit_of(base)
+    stem = base.rsplit("_", 1)[0] if unit else base
+    stem = re.sub(r"inertia_([123])$", lambda m: f"inertia J{m.group(1) * 2}", stem)
+    unit = unit.replace("²", "^2").replace("³", "^3")
+    return stem.replace("_", " ") + (f" [{unit}]" if unit else "") + " (design)"
 
 
 def parameters_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure | None:
