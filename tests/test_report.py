@@ -36,7 +36,8 @@ PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
 A4_PT = (595.276, 841.890)
 MAX_BYTES = 3 * 1024 * 1024
-PAGES = 19  # 2.3-2.6: range and closing speed, projections, relative attitude, port frame
+PAGES = 20  # 2.3-2.6: range and closing speed, projections, relative attitude, port frame;
+# A.1 on four pages since the roll capture tolerances
 """Key results, 5 paper figures, 2 analysis, 3 parameter pages, settings, checks, 2 SCP."""
 LATER_KEYS = ("solver_settings", "scp_settings", "scp_history", "tf_search_n_intervals",
               "created_utc", "coarse_iterations", "tf_search_converged", "scp_reason",
@@ -74,6 +75,13 @@ def page_texts(reader: pypdf.PdfReader) -> list[str]:
 
 def _norm(text: str) -> str:
     return " ".join(text.split())
+
+
+def _section(page_texts: list[str], number: str) -> str:
+    """The text of every page of the section whose title starts with ``number`` (its
+    continuation pages included), normalized."""
+    heads = [" ".join(p.split()) for p in page_texts]
+    return " ".join(h for h in heads if f") {number}" in h[:250])
 
 
 # --------------------------------------------------------------------------------------
@@ -139,20 +147,20 @@ def test_key_figures_as_text(page_texts: list[str]) -> None:
             in page1)
     assert f"Plan computed {summary['created_utc']}" in page1
     assert "/tmp" not in page1
-    checks = _norm(page_texts[16])
+    checks = _section(page_texts, "A.3 ")
     assert f"{summary['min_separation_m']:.6f} m" in checks
     assert checks.count("PASS") == 6 and checks.count("FAIL") == 1  # the keep-out
-    params = _norm(page_texts[12] + page_texts[13] + page_texts[14])
+    params = _section(page_texts, "A.1 ")
     for fragment in ("servicer.max_thrust_N 0.1 N", "orbit.semi_major_axis_m 7071000 m",
                      "maneuver.tf_max_s 420 s", "target.inertia_kgm2 [1000, 2000, 1000] kg m²"):
         assert fragment in params
-    settings = _norm(page_texts[15])
+    settings = _section(page_texts, "A.2 ")
     assert "as saved in summary.json" in settings
     assert f"solver.eps {summary['solver_settings']['eps']:g}" in settings
     assert f"scp.max_iterations {summary['scp_settings']['max_iterations']}" in settings
     # saved order is alphabetical; the table follows the dataclass field order
     assert settings.index("solver.name") < settings.index("solver.eps")
-    history = _norm(page_texts[18])
+    history = _section(page_texts, "A.5 ")
     assert f"{len(summary['scp_history'])} " in history and "accepted" in history
 
 
@@ -283,8 +291,9 @@ def test_older_summary_falls_back_to_defaults(fresh_dir: Path) -> None:
     # field, with its description) runs onto a continuation page
     assert titles[-1].startswith("A.3") and b.page_count == PAGES - 1
     texts = [_norm(p.extract_text()) for p in pypdf.PdfReader(io.BytesIO(b.render())).pages]
-    assert "predates saved settings" in texts[15]
-    assert f"scp.max_iterations {ScpSettings().max_iterations}" in texts[15]
+    settings = _section(texts, "A.2 ")
+    assert "predates saved settings" in settings
+    assert f"scp.max_iterations {ScpSettings().max_iterations}" in settings
     assert "on N = 20 intervals" in texts[5]  # the sweep grid: min(N, 50) when not saved
 
 

@@ -103,7 +103,7 @@ def test_forked_render_is_the_same_report(monkeypatch: pytest.MonkeyPatch) -> No
         pdfs.append(report.build_run_report(record, PROVENANCE).render())
     assert pdfs[0] == pdfs[1]
     reader = pypdf.PdfReader(io.BytesIO(pdfs[1]))
-    assert len(reader.pages) == 19 and len(reader.outline) >= 14  # + the four views pages
+    assert len(reader.pages) == 20 and len(reader.outline) >= 14  # + the four views pages
 
 
 def test_symlog_margin_ticks_keep_their_sign() -> None:

@@ -192,13 +192,12 @@ def test_page1_says_how_long_the_run_rides_the_sphere() -> None:
     assert ride is not None and ride.within_m == rec.scenario.capture.position_tol_m
     assert ride.t_start_s == pytest.approx(t[first])
     assert ride.t_end_s == pytest.approx(t[-1] + period)
-    rows = {r.label: r for r in run_key_results(rec)[2]}
-    row = rows["Riding the keep-out sphere"]
-    assert row.value == f"last {ride.duration_s:g} s (t ≥ {t[first]:g} s)"
-    assert "0.01 m" in row.reference and "point mode" in row.reason
+    row = next(r for r in run_key_results(rec)[2] if r.label.startswith("Minimum keep-out"))
+    assert (f"rides the sphere the last {ride.duration_s:g} s (t ≥ {t[first]:g} s, margin "
+            "≤ 0.01 m") in row.reason and "point mode" in row.reason
     outside = replace(rec, log=dict(rec.log) | {"separation_margin_m": margin + 0.02})
     assert sphere_ride(outside) is None
-    assert "Riding the keep-out sphere" not in {r.label for r in run_key_results(outside)[2]}
+    assert not any("rides the sphere" in r.reason for r in run_key_results(outside)[2])
 
 
 # --------------------------------------------------------------------------------------
@@ -269,3 +268,23 @@ def test_fixed_tf_plan_has_no_tf_search_in_a3(tmp_path: Path) -> None:
     free, _ = plan_module._verdict_rows(report.load_plan_result(_plan_dir(tmp_path / "f")))
     free_text = " ".join(str(c) for r in free if not isinstance(r, Group) for c in r)
     assert "tf search" in free_text
+
+
+def test_the_contents_fit_page_one() -> None:
+    """Page 1's contents: every section when they fit (one column, then two), else one entry
+    per numbered group, never past the footer (a point-mode page 1 with nine capture rows
+    overflowed)."""
+    from mpc_docking.report.run import build_run_report
+
+    b = build_run_report(report.load_run_record(DATA / "run_small"))
+    line = b._line_in(b.style.small_pt)
+    n = len(b._sections) - 1  # page 1's own entry is left out
+    every, _, cols = b._contents_layout(0, 100.0)
+    assert len(every) == n and cols == 1
+    two, _, cols = b._contents_layout(0, -(-n // 2) * line)
+    assert len(two) == n and cols == 2
+    grouped, _, cols = b._contents_layout(0, -(-n // 2) * line - 0.01)
+    names = [name for name, _ in grouped]
+    assert cols == 2 and len(grouped) < n and "Appendix A.1-A.3" in names
+    assert any(name.startswith("Sections 4.1-") for name in names)
+    assert [k for _, k in grouped] == sorted(k for _, k in grouped)

@@ -7,19 +7,21 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from mpc_docking.models.ports import PortFrame
 from mpc_docking.report.views import closing_speed, port_roll_deg
 
 
 @pytest.mark.parametrize("roll_deg", [0.0, 30.0, -75.0, 170.0])
 def test_roll_about_the_port_axis(roll_deg: float) -> None:
     """Ports facing each other (the servicer's port d_S = +x in body axes, the target's
-    d_T = -x, the bodies aligned), then the servicer turned by ``roll_deg`` about the port
-    axis: misalignment 0, roll = the turn (about -d_T, right-handed)."""
+    d_T = -x, both radial with up +y: mated with the bodies aligned), then the servicer
+    turned by ``roll_deg`` about the port axis: misalignment 0, roll = the turn (about -d_T,
+    right-handed)."""
     d_S, d_T = np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])
     q_T = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_quat()[None, :]
     turn = Rotation.from_rotvec(np.radians(roll_deg) * (-d_T))  # about -d_T, target axes
     R_S = Rotation.from_quat(q_T[0]) * turn  # servicer body = target body turned
-    mis, roll = port_roll_deg(R_S.as_quat()[None, :], q_T, d_S, d_T)
+    mis, roll = port_roll_deg(R_S.as_quat()[None, :], q_T, (PortFrame.of(d_S), PortFrame.of(d_T)))
     assert mis[0] == pytest.approx(0.0, abs=1e-6)
     assert roll[0] == pytest.approx(roll_deg, abs=1e-9)
 
@@ -27,7 +29,8 @@ def test_roll_about_the_port_axis(roll_deg: float) -> None:
 def test_misalignment_is_the_port_angle() -> None:
     d_S, d_T = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0])
     tilt = Rotation.from_rotvec(np.radians(12.0) * np.array([1.0, 0.0, 0.0]))
-    mis, _roll = port_roll_deg(tilt.as_quat()[None, :], np.array([[0.0, 0, 0, 1]]), d_S, d_T)
+    mis, _roll = port_roll_deg(tilt.as_quat()[None, :], np.array([[0.0, 0, 0, 1]]),
+                               (PortFrame.of(d_S), PortFrame.of(d_T)))
     assert mis[0] == pytest.approx(12.0, rel=1e-12)
 
 
@@ -65,7 +68,8 @@ def _offsets_case(frame: str, axial: float, lateral: float) -> tuple[object, obj
     traj = SimpleNamespace(t=t, x=np.hstack([rho, np.zeros((2, 3))]), xa_servicer=xa_S,
                            xa_target=xa_T)
     model = SimpleNamespace(keepout_m=2.0, mean_motion=n, attitude_frame=frame,
-                            port_servicer_body=d_S, port_target_body=d_T)
+                            port_servicer_body=d_S, port_target_body=d_T,
+                            ports=(PortFrame.of(d_S), PortFrame.of(d_T)), roll_offset_rad=0.0)
     return traj, model
 
 

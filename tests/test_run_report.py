@@ -31,7 +31,8 @@ RUN = DATA / "run_small"
 PLAN = DATA / "plan_n20"
 PROVENANCE = Provenance("0.1.0", "abc1234", "3.11.0", (("numpy", "2.0.0"),))
 """Fixed provenance, so the bytes do not depend on the checkout or the environment."""
-PAGES = 19  # 4.5-4.8: range and closing speed, projections, relative attitude, port frame
+PAGES = 20  # 4.5-4.8: range and closing speed, projections, relative attitude, port frame;
+# A.1 on four pages since the roll capture tolerances
 """Key results, events, budget, 8 figure pages, 2 scenario pages, settings, checks."""
 SECTIONS = ["Key results", "1 Outcome and sequence of events",
             "2 Delta-v budget and constraint margins",
@@ -52,6 +53,12 @@ def _copy(src: Path, dest: Path) -> Path:
 
 def _norm(text: str) -> str:
     return " ".join(text.split())
+
+
+def _section(texts: list[str], number: str) -> str:
+    """The pages of the section whose title starts with ``number``, continuations included
+    (the title follows the running header's closing parenthesis)."""
+    return " ".join(t for t in texts if f") {number}" in t[:250])
 
 
 def _summary() -> dict[str, Any]:
@@ -128,9 +135,9 @@ def test_key_figures_as_text(texts: list[str]) -> None:
             f"{s['step_time_max_ms']:.3g} ms") in page1
     assert "Fallbacks (previous plan applied) 0 of 210 steps met" in page1
     assert f"Run computed {s['created_utc']}" in page1 and "git abc1234" in page1
-    settings = texts[17]
+    settings = _section(texts, "A.2 ")
     assert "as saved in summary.json" in settings and "solver.eps 1e-08" in settings
-    checks = texts[18]
+    checks = _section(texts, "A.3 ")
     assert "Outcome of the run docked point_reached or docked PASS" in checks
 
 

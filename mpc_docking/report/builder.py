@@ -465,12 +465,7 @@ class ReportBuilder:
             added.append(self._text(fig, st.margin_in[0], cy, "Contents", size=st.body_pt + 1,
                                     bold=True))
             cy += self._line_in(st.body_pt + 1) + 0.04
-            entries = [(n, k) for n, k in self._sections if k != index + 1]
-            size = st.body_pt
-            room = self._content_bottom_in - cy
-            ncols = 1 if len(entries) * self._line_in(size) <= room else 2
-            if ncols == 2:
-                size = st.small_pt
+            entries, size, ncols = self._contents_layout(index, self._content_bottom_in - cy)
             per_col = -(-len(entries) // ncols)
             col_w = self._content_width_in / ncols
             for j, (name, number) in enumerate(entries):
@@ -480,6 +475,32 @@ class ReportBuilder:
                 added.append(self._text(fig, x0 + col_w - 0.15 * (ncols - 1), yj, str(number),
                                         size=size, ha="right"))
         return added
+
+    def _contents_layout(self, index: int, room_in: float,
+                         ) -> tuple[list[tuple[str, int]], float, int]:
+        """The contents that fit in ``room_in`` inches below page ``index``'s last box:
+        every section in one column, or two in the small size; if even that does not fit,
+        one entry per group of numbered sections ("Sections 4.1-4.8", "Appendix A.1-A.3"),
+        in two columns (the PDF outline keeps every section)."""
+        st = self.style
+        entries = [(n, k) for n, k in self._sections if k != index + 1]
+        if len(entries) * self._line_in(st.body_pt) <= room_in:
+            return entries, st.body_pt, 1
+        if -(-len(entries) // 2) * self._line_in(st.small_pt) <= room_in:
+            return entries, st.small_pt, 2
+        groups: dict[str, list[tuple[str, int]]] = {}
+        for name, number in entries:
+            groups.setdefault(name.split(" ", 1)[0].split(".", 1)[0], []).append((name, number))
+        top: list[tuple[str, int]] = []
+        for head, items in groups.items():
+            first, last = (n.split(" ", 1)[0] for n in (items[0][0], items[-1][0]))
+            if len(items) == 1 and "." not in first:
+                top.append(items[0])
+            else:
+                word = "Appendix" if head == "A" else "Sections"
+                top.append((f"{word} {first}" + (f"-{last}" if last != first else ""),
+                            items[0][1]))
+        return top, st.small_pt, 2
 
     def _metadata(self) -> dict[str, Any]:
         return {"Title": self.title, "Subject": self.subject, "Keywords": self.keywords,

@@ -170,12 +170,23 @@ def _fmt(value: float, unit: str) -> str:
     return f"{value:.3g} {unit}"
 
 
+SPLIT_KEYS = ("axial_m", "lateral_m", "closing_mps", "lateral_velocity_mps")
+"""The criteria of the docking-point errors split along and across the target's port axis."""
+
+
 def criterion_rows(criteria: Sequence[Criterion], where: str) -> list[KeyResult]:
     """Key-result rows of the criteria: met (green), NOT MET (red, required), or 'not
     required' -- in amber when outside the tolerance, so a point-mode result never reads as
-    a pass for the ports."""
+    a pass for the ports.  The split criteria (:data:`SPLIT_KEYS`) that hold are told in the
+    position and velocity rows (axial / lateral, closing / lateral, with their tolerances);
+    one that does not has its own row."""
+    held = {c.key: c for c in criteria if c.key in SPLIT_KEYS and c.met}
+    parts = {"position_m": ("axial_m", "lateral_m"),
+             "velocity_mps": ("closing_mps", "lateral_velocity_mps")}
     rows = []
     for c in criteria:
+        if c.key in held:
+            continue
         ref = f"≤ {c.tolerance:.3g} {c.unit}"
         state: State
         if c.required:
@@ -186,6 +197,11 @@ def criterion_rows(criteria: Sequence[Criterion], where: str) -> list[KeyResult]
         else:
             state, reason = "warn", (f"not required in point mode; {c.value / c.tolerance:.3g}"
                                      " \u00d7 the tolerance")
+        told = [held[k] for k in parts.get(c.key, ()) if k in held]
+        if told:
+            split = ", ".join(f"{k.key.split('_')[0]} {_fmt(k.value, k.unit)} (≤ "
+                              f"{k.tolerance:.3g})" for k in told)
+            reason = f"{reason}; {split}" if reason else split
         rows.append(KeyResult(f"{c.label} {where}", _fmt(c.value, c.unit), ref, state, reason))
     return rows
 

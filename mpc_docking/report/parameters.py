@@ -192,6 +192,12 @@ def scenario_rows(sc: Scenario) -> list[RowLike]:
         else:
             rows.append([f.name, format_value(value), unit_of(f.name) or "—",
                          docs.get(f.name, "")])
+    # the unset split tolerances are the whole ones (the capture table lists each criterion
+    # with the tolerance it was judged by)
+    split = {f"capture.{k}" for k in ("axial_tol_m", "lateral_tol_m", "closing_tol_mps",
+                                      "lateral_velocity_tol_mps")
+             if getattr(sc.capture, k) is None}
+    rows = [r for r in rows if not (isinstance(r, list) and r and r[0] in split)]
     if three:
         kept: list[RowLike] = []
         for row in rows:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -165,18 +165,18 @@ def sphere_ride(rec: RunRecord, within_m: float | None = None) -> SphereRide | N
     return SphereRide(within, float(t_end[first] - period), float(t_end[-1]))
 
 
-def sphere_ride_row(rec: RunRecord) -> KeyResult | None:
-    """Page 1's row on riding the keep-out sphere at the end of the run (None when it does
-    not): how long and from when, from the log, and why in point mode."""
+def with_sphere_ride(rows: list[KeyResult], rec: RunRecord) -> list[KeyResult]:
+    """Page 1's keep-out rows, the last one telling how long the run ends riding the
+    keep-out sphere (from the log; why in point mode), when it does."""
     ride = sphere_ride(rec)
-    if ride is None:
-        return None
+    if ride is None or not rows:
+        return rows
     why = ("by design in point mode: only the docking points must meet"
            if rec.summary.mode == "point" else "the contact geometry keeps it this close")
-    return KeyResult(
-        "Riding the keep-out sphere",
-        f"last {ride.duration_s:g} s (t ≥ {ride.t_start_s:g} s)",
-        f"margin ≤ {ride.within_m:g} m (from the log)", "info", why)
+    last = rows[-1]
+    text = (f"rides the sphere the last {ride.duration_s:g} s (t ≥ {ride.t_start_s:g} s, "
+            f"margin ≤ {ride.within_m:g} m, from the log): {why}")
+    return [*rows[:-1], replace(last, reason=f"{last.reason}; {text}" if last.reason else text)]
 
 
 def margin_rows(rec: RunRecord) -> list[KeyResult]:
@@ -287,9 +287,7 @@ def run_key_results(rec: RunRecord) -> tuple[str, str, list[KeyResult]]:
     where = f"at contact (t = {s.t_capture_s:g} s)" if s.t_capture_s is not None \
         else "at the end"
     rows = criterion_rows(criteria, where)
-    rows += margin_rows(rec)
-    if (ride := sphere_ride_row(rec)) is not None:
-        rows.append(ride)
+    rows += with_sphere_ride(margin_rows(rec), rec)
     ref = rec.reference
     dv_ref = (f"{ref.name} {ref.delta_v_mps:.4g} m/s ({s.delta_v_mps / ref.delta_v_mps:.4g} \u00d7)"
               if ref is not None and ref.delta_v_mps else "")

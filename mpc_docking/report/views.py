@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from mpc_docking.guidance.docking import docking_point_errors
 from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference
+from mpc_docking.models.ports import PortFrame, relative_port_attitude
 from mpc_docking.report.builder import ReportBuilder
 from mpc_docking.report.figures import fixed_layout, legend_above
 
@@ -57,6 +58,10 @@ class DockingModelLike(Protocol):
     def port_servicer_body(self) -> FloatArray: ...
     @property
     def port_target_body(self) -> FloatArray: ...
+    @property
+    def ports(self) -> tuple[PortFrame, PortFrame]: ...
+    @property
+    def roll_offset_rad(self) -> float: ...
 
 
 class Trajectory(Protocol):
@@ -220,40 +225,23 @@ def figure_projections(traj: Trajectory, keepout_m: float) -> Figure:
     return fig
 
 
-def _perpendicular(d: FloatArray) -> FloatArray:
-    """A unit vector perpendicular to ``d``: the body axis least aligned with it, made
-    perpendicular (the reference of the roll angle about ``d``)."""
-    u = d / np.linalg.norm(d)
-    e = np.eye(3)[int(np.argmin(np.abs(u)))]
-    p: FloatArray = e - (e @ u) * u
-    return p / float(np.linalg.norm(p))
-
-
-def port_roll_deg(q_servicer: FloatArray, q_target: FloatArray, d_servicer: FloatArray,
-                  d_target: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Port misalignment and roll about the port axis, deg, shape (K,) each.
-
-    The misalignment is the angle between the servicer's port axis and the reversed target
-    port axis (0 when the ports face each other).  The roll is the signed angle, about the
-    target's reversed port axis ``-d_T``, from the target's roll reference (the body axis
-    least aligned with ``d_T``, made perpendicular) to the servicer's (the same for
-    ``d_S``), both projected onto the plane perpendicular to ``-d_T``: the rotation a port
-    mechanism would have to accept or the servicer correct at contact."""
+def port_roll_deg(q_servicer: FloatArray, q_target: FloatArray,
+                  ports: tuple[PortFrame, PortFrame],
+                  roll_offset_rad: float = 0.0) -> tuple[FloatArray, FloatArray]:
+    """Port misalignment and roll about the port axis, deg, shape (K,) each, of the
+    scenario's port frames (:func:`~mpc_docking.models.ports.relative_port_attitude`, the
+    capture criterion's own): the angle between the servicer's port axis and the reversed
+    target port axis (0 when the ports face each other), and the signed roll of the
+    servicer's clocking from the mated one about that axis."""
     R_S = Rotation.from_quat(q_servicer).as_matrix()
     R_T = Rotation.from_quat(q_target).as_matrix()
-    R_rel = np.einsum("kji,kjl->kil", R_T, R_S)  # servicer body -> target body
-    axis = -d_target / np.linalg.norm(d_target)
-    port_S = R_rel @ (d_servicer / np.linalg.norm(d_servicer))
-    mis = np.degrees(np.arccos(np.clip(port_S @ axis, -1.0, 1.0)))
-    ref_T = _perpendicular(d_target)
-    ref_S = R_rel @ _perpendicular(d_servicer)
-    proj = ref_S - np.outer(ref_S @ axis, axis)
-    roll = np.degrees(np.arctan2(np.cross(ref_T, proj) @ axis, proj @ ref_T))
-    return mis, roll
+    out = np.degrees([relative_port_attitude(R_S[k], R_T[k], *ports, roll_offset_rad)
+                      for k in range(R_S.shape[0])]).reshape(-1, 2)
+    return out[:, 0], out[:, 1]
 
 
-def figure_relative_attitude(traj: Trajectory, d_servicer: FloatArray, d_target: FloatArray,
-                             *, t_contact_s: float, window_s: float = 60.0) -> Figure:
+def figure_relative_attitude(traj: Trajectory, model: DockingModelLike, *, t_contact_s: float,
+                             window_s: float = 60.0) -> Figure:
     """The full relative attitude over the last ``window_s`` seconds before contact (s):
     port misalignment and roll about the port axis (deg), the relative angular velocity
     ``R_rel w_S - w_T`` in target body axes (deg/s), and both bodies' rates |w| (deg/s)."""
@@ -263,7 +251,7 @@ def figure_relative_attitude(traj: Trajectory, d_servicer: FloatArray, d_target:
         keep = np.ones_like(t, dtype=bool)
     qS, qT = traj.xa_servicer[keep, 3:], traj.xa_target[keep, 3:]
     wS, wT = traj.xa_servicer[keep, :3], traj.xa_target[keep, :3]
-    mis, roll = port_roll_deg(qS, qT, d_servicer, d_target)
+    mis, roll = port_roll_deg(qS, qT, model.ports, model.roll_offset_rad)
     R_S = Rotation.from_quat(qS).as_matrix()
     R_T = Rotation.from_quat(qT).as_matrix()
     R_rel = np.einsum("kji,kjl->kil", R_T, R_S)
@@ -321,10 +309,9 @@ def port_frame_offsets(traj: Trajectory, model: DockingModelLike) -> PortFrameOf
     e_p, e_v = docking_point_errors(cast("DockingModel", model), t, traj.x,
                                     traj.xa_servicer, traj.xa_target)
     qT = traj.xa_target[:, 3:]
-    d_T = np.asarray(model.port_target_body, dtype=float)
     CR = lvlh_from_reference(t, model.mean_motion, model.attitude_frame) @ \
         Rotation.from_quat(qT).as_matrix()  # target body -> LVLH
-    a = d_T / np.linalg.norm(d_T)
+    a = model.ports[1].axis_body
 
     def split(v_lvlh: FloatArray) -> tuple[FloatArray, FloatArray]:
         v = np.einsum("kji,kj->ki", CR, v_lvlh)
@@ -426,15 +413,15 @@ def add_geometry_views(b: ReportBuilder, traj: Trajectory, model: DockingModelLi
                   "keep-out radius either side of the end point, the last 60 s marked). "
                   f"From {source}.")
     b.figure_page(f"{prefix}.{first + 2} Relative attitude before contact",
-                  figure_relative_attitude(traj, model.port_servicer_body,
-                                           model.port_target_body, t_contact_s=t_contact_s),
+                  figure_relative_attitude(traj, model, t_contact_s=t_contact_s),
                   "The last 60 s before contact (blue dashed). From the top: the port "
                   "misalignment (deg, the servicer's port axis against the reversed target "
-                  "port axis); the roll about the port axis (deg: the signed angle about -d_T "
-                  "from the target's roll reference, its body axis least aligned with d_T, to "
-                  "the servicer's, the same for d_S; not a capture criterion, what a port "
-                  "mechanism must accept); the relative angular velocity R_T^T R_S w_S - w_T "
-                  "in target body axes (deg/s; axis 1 dashed, 2 dash-dotted, 3 solid); both "
+                  "port axis); the roll about the port axis (deg: the signed angle of the "
+                  "servicer's clocking (its port frame's up-vector) from the mated one about "
+                  "the port axis -- a capture criterion of synchronized docking, with the "
+                  "misalignment; what a port mechanism must accept); the relative angular "
+                  "velocity R_T^T R_S w_S - w_T in target body axes (deg/s; axis 1 dashed, "
+                  "2 dash-dotted, 3 solid); both "
                   f"bodies' rates |w| (deg/s). From {source}.")
     cone = ("the corridor's cone (green dotted, apex at the target's centre, the run's "
             f"{corridor_half_angle_deg:g} deg half-angle)" if corridor_half_angle_deg
