@@ -47,7 +47,8 @@ def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
                         help="docking conditions (default: synchronized)")
     add_solver_argument(parser, MPC_SOLVER, MPC_SOLVER)
     parser.add_argument("--grid", action="append", default=[], metavar="NAME=LO:HI:COUNT",
-                        help="envelope axis (rate deg/s, thrust N, range m); up to two")
+                        help="envelope axis (rate deg/s, thrust N, range m), repeated for "
+                        "up to all three (rate x thrust x range)")
     parser.add_argument("--time-budget", type=_budget, default=None, metavar="SECONDS",
                         help="controller compute budget per step (CPU time of its thread), "
                              "s, or 'inf' for none (rows then cannot depend on the machine "
