@@ -103,3 +103,25 @@ def test_a_small_step_from_an_inaccurate_solve_never_converges(at_cap: bool) -> 
     accurate = _run(_Scripted("optimal", dv, actual), 1.0, max_iterations=5,
                     trust_weight=W_HI if at_cap else 1e-3)
     assert accurate.status is ScpStatus.CONVERGED
+
+
+def test_the_trust_region_carries_over_to_a_continued_iteration() -> None:
+    """A one-iteration SCP (the receding horizon's real-time iteration) whose step is
+    rejected reports the grown weight and growth it would go on with; started from them,
+    the next call solves with that weight and grows it further -- the same sequence as one
+    SCP of several iterations (1e-3, 2e-3, 8e-3, ...)."""
+    sub = _Scripted("optimal", DV_INCREASE, 1e-3)  # predicts a decrease, the merit rises
+    res = _run(sub, 0.0, max_iterations=1, trust_weight=1e-3)
+    assert not res.history[0].accepted and res.next_trust == (2e-3, 4.0)
+    ref = Trajectory(x=np.zeros((2, 6)), v=np.zeros((1, 3)))
+    again = solve_scp(sub, _linearize, ref, SolverSettings(),  # type: ignore[arg-type]
+                      ScpSettings(max_iterations=1), trust=res.next_trust)
+    assert again.history[0].trust_weight == 2e-3 and again.next_trust == (8e-3, 8.0)
+    whole = _Scripted("optimal", DV_INCREASE, 1e-3)
+    _run(whole, 0.0, max_iterations=3, trust_weight=1e-3)
+    assert whole.weights == [1e-3, 2e-3, 8e-3]
+    # an accepted step: Nielsen's update, the growth back to 2
+    good = _Scripted("optimal", -0.1, 3.0 * (1.0 - 0.9**2))
+    res = _run(good, 1.0, max_iterations=1, trust_weight=1e-3)
+    assert res.history[0].accepted and res.next_trust is not None
+    assert res.next_trust[1] == 2.0 and res.next_trust[0] < 1e-3

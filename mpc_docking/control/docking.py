@@ -190,6 +190,9 @@ class MpcController(RecedingHorizonController):
         """The last synchronized initial plan's multi-start (starts, costs), or None."""
         self._plan: Trajectory | None = None
         self._plan_t: FloatArray | None = None
+        self._trust: tuple[float, float] | None = None
+        """The real-time SCP's trust weight and growth carried to the next step (None: the
+        configured start; a new plan resets it)."""
         self._nominal_bounds = (self.model.max_thrust_N, self.model.max_torque_Nm)
         """The model's thrust and torque bounds as built (``reset`` undoes
         :meth:`set_actuator_limits`)."""
@@ -304,7 +307,7 @@ class MpcController(RecedingHorizonController):
                 f"no usable initial plan after {max_iterations} SCP iterations "
                 f"(violation {res.max_violation:.2e} > {INITIAL_PLAN_MAX_VIOLATION:g}; "
                 f"{res.reason})")
-        self._plan, self._plan_t = res.trajectory, grid
+        self._plan, self._plan_t, self._trust = res.trajectory, grid, None
         return res.trajectory
 
     def predict_target(self, est: Estimate, times: FloatArray) -> TargetPrediction:
@@ -351,7 +354,7 @@ class MpcController(RecedingHorizonController):
                 f"no usable synchronized initial plan from {len(guesses)} starts "
                 f"({result.iterations} SCP iterations; smallest violation {worst:.2e} > "
                 f"{INITIAL_PLAN_MAX_VIOLATION:g})")
-        self._plan, self._plan_t = result.best.trajectory, grid
+        self._plan, self._plan_t, self._trust = result.best.trajectory, grid, None
         return result.best.trajectory
 
     def _no_slack(self) -> FloatArray:
@@ -396,8 +399,17 @@ class MpcController(RecedingHorizonController):
         def project(traj: Trajectory) -> Trajectory:
             return traj if traj is ref else lin.project(traj)  # ref: projected already
 
-        res = solve_scp(self.subproblem, lin, ref, self.solver, self.settings.scp, project,
-                        merit_only=lin.merit)
+        cfg = self.settings.scp
+        res = solve_scp(self.subproblem, lin, ref, self.solver, cfg, project,
+                        merit_only=lin.merit, trust=self._trust)
+        if res.next_trust is not None:
+            # the real-time iterations go on across control steps: a rejected step's grown
+            # trust weight is where the next step starts (its configured value a floor), so
+            # a step too long for the model is not retried from the same weight every period
+            # (measured on an envelope draw, 2.4 deg/s, torque box 0.69 N m: every step from
+            # t = 0 rejected at weight 1e-3, the plan only shifted until the window was lost)
+            weight, growth = res.next_trust
+            self._trust = (max(weight, cfg.trust_weight), growth)
         slack, keepout_slack, corridor_slack = self._no_slack(), 0.0, 0.0
         if res.last_solution is not None:
             slack = res.last_solution.terminal_slack
@@ -422,6 +434,10 @@ class MpcController(RecedingHorizonController):
         screen = 0 if self._screen_sub is None else self._screen_sub.fallback_solves
         return self.subproblem.fallback_solves + screen
 
+    def start_from(self, t: FloatArray, plan: Trajectory) -> None:
+        super().start_from(t, plan)
+        self._trust = None
+
     def reset(self, t_dock: float, initial: Estimate | None = None) -> None:
         """Forget the plan, the events, lowered actuator limits and all solver state, so this
         compiled controller can fly another run (a campaign reuses one per worker process).
@@ -431,7 +447,7 @@ class MpcController(RecedingHorizonController):
         solver workspaces and warm starts are dropped (the first solve sets them up again),
         so a run after ``reset`` is the same as on a fresh controller, whatever ran before.
         """
-        self._plan, self._plan_t = None, None
+        self._plan, self._plan_t, self._trust = None, None, None
         self._events = []
         self.t_dock = float(t_dock)
         thrust, torque = self._nominal_bounds  # a degraded axis of the last run is not this one's

@@ -149,6 +149,11 @@ class ScpResult:
     max_violation: float = np.inf
     reason: str = ""
     """Why the SCP ended (empty when converged)."""
+    next_trust: tuple[float, float] | None = None
+    """The trust weight and its growth factor the SCP would have gone on with after its last
+    judged step (None: none judged; a solver failure's tighter retry is not carried): a
+    caller that continues the iteration in a later call (the receding horizon's real-time
+    iterations) starts there (:func:`solve_scp`'s ``trust``)."""
 
     @property
     def converged(self) -> bool:
@@ -250,12 +255,15 @@ class _Record:
     history: list[ScpIteration] = field(default_factory=list)
     sol: SubproblemSolution | None = None
     solve_time: float = 0.0
+    trust: tuple[float, float] | None = None
+    """The trust weight and growth after the last iteration's update."""
 
     def result(self, status: ScpStatus, ref: Trajectory, iterations: int, violation: float,
                reason: str = "") -> ScpResult:
         """The result of the run ending now with ``status`` at the reference ``ref``."""
         return ScpResult(status, ref, iterations, self.history, self.sol,
-                         time.perf_counter() - self.t0, self.solve_time, violation, reason)
+                         time.perf_counter() - self.t0, self.solve_time, violation, reason,
+                         self.trust)
 
 
 @single_blas_thread()
@@ -269,6 +277,7 @@ def solve_scp(
     abandon: AbandonHook | None = None,
     merit_only: Linearizer | None = None,
     project_initial: Callable[[Trajectory], Trajectory] | None = None,
+    trust: tuple[float, float] | None = None,
 ) -> ScpResult:
     """Run successive convexification from ``initial`` until the convergence test holds.
 
@@ -307,6 +316,9 @@ def solve_scp(
         whose states are a path rather than its controls' response (a fly-around guess has
         no thrust) is kept as a path where the subproblem's own dynamics are exact in the
         controls, which make it consistent in the first step.
+    trust : (float, float), optional
+        Start with this trust weight and growth factor (a previous result's
+        :attr:`ScpResult.next_trust`) instead of ``settings.trust_weight`` and 2.
 
     Raises
     ------
@@ -322,8 +334,7 @@ def solve_scp(
     ref = (project_initial or project)(initial)
     lin = linearize(ref)
     merit = lin.cost + lam * lin.violation
-    weight = cfg.trust_weight
-    growth = 2.0
+    weight, growth = trust if trust is not None else (cfg.trust_weight, 2.0)
     failures = 0
     it = 0
     for it in range(1, cfg.max_iterations + 1):
@@ -332,7 +343,7 @@ def solve_scp(
             # a numerically difficult subproblem: retry from the same reference with a
             # tighter trust region (_solve_about gives up after MAX_SOLVER_FAILURES in a row)
             failures += 1
-            weight = min(weight * 10.0, w_hi)
+            weight = min(weight * 10.0, w_hi)  # (not carried: next_trust is the merit's)
             continue
         failures = 0
         rec.sol = sol
@@ -347,6 +358,7 @@ def solve_scp(
                                         weight, new_lin.max_violation, sol.solve_time_s,
                                         sol.iterations))
         at_cap = weight >= w_hi
+        rec.trust = _next_trust_weight(weight, growth, v, cfg.trust_weight_bounds)
         if v.accepted:
             ref, lin, merit = new, new_lin, new_merit
             if v.small and lin.max_violation <= cfg.tol_violation:
@@ -357,7 +369,7 @@ def solve_scp(
         if at_cap and (not v.accepted or (not v.accurate and step <= cfg.tol_step)):
             return rec.result(ScpStatus.STALLED, ref, it, lin.max_violation,
                               _stall_reason(w_hi, sol.status, step, lin.max_violation, v))
-        weight, growth = _next_trust_weight(weight, growth, v, cfg.trust_weight_bounds)
+        weight, growth = rec.trust
     return rec.result(ScpStatus.MAX_ITERATIONS, ref, it, lin.max_violation,
                       f"not converged after {it} iterations (violation "
                       f"{lin.max_violation:.1e})")
