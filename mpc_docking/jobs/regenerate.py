@@ -113,15 +113,18 @@ LAYOUT = "\n".join([
     "",
     "| kind | sections after page 1 |",
     "|---|---|",
-    "| plan (6-DOF) | 1.1-1.4 the paper's Figs. 1-4, 1.5 J*(tf) (free tf); 2.1 attitude, "
+    "| plan (6-DOF) | 1.1-1.4 the paper's Figs. 1-4 (Fig. 4, the comparison, when "
+    "compared), then J*(tf) of a free-tf plan (1.5; 1.4 without Fig. 4); 2.1 attitude, "
     "2.2 margins, 2.3 range and closing speed, 2.4 LVLH projections, 2.5 relative attitude "
-    "before contact; A.1 scenario, A.2 solver and SCP settings, A.3 verification checks, "
+    "before contact (roll included), 2.6 the approach in the target's port frame; A.1 "
+    "scenario, A.2 solver and SCP settings, A.3 verification checks, "
     "A.4-A.5 SCP history |",
     "| run (6-DOF) | 1 outcome and sequence of events (what J is made of, start-up "
     "transients, keep-out contact, corridor, re-schedules, fallbacks, capture); 2 delta-v "
     "budget and constraint margins; 3 planned and flown (with a reference plan); 4.1-4.4 "
-    "docking errors, controls, trajectory, attitude, 4.5-4.7 range and closing speed, LVLH "
-    "projections, relative attitude before contact; 5.1-5.3 margins, slacks, timing; A.1 "
+    "docking errors, controls, trajectory, attitude, 4.5-4.8 range and closing speed, LVLH "
+    "projections, relative attitude before contact (roll included), the approach in the "
+    "target's port frame; 5.1-5.3 margins, slacks, timing; A.1 "
     "scenario, A.2 run options, command line and solver, A.3 all checks |",
     "| rendezvous plan / run (3-DOF) | 1 comparison with the paper's Table 2; 2.x "
     "trajectory, accelerations, velocity (run: errors, timing); A.1 scenario, A.2 options "
