@@ -423,7 +423,7 @@ def test_a_missed_capture_instant_without_a_window_left_ends_in_the_safe_hold(
     _never_captured(monkeypatch)
     s = _fly(capture_windows=0)
     assert s.status == "safe_hold", s.reason
-    assert s.reason.startswith(f"no capture at t_dock = {T_DOCK:g} s (docking errors ")
+    assert s.reason.startswith(f"no capture at t_dock = {T_DOCK:g} s (unmet: position ")
     assert "no capture window left" in s.reason
     assert s.t_final_s >= T_DOCK and not [e for e in s.events if e["kind"] == "reschedule"]
     _held_safely(s)

@@ -56,7 +56,7 @@ from mpc_docking.sim.dockability import (
 from mpc_docking.sim.flight.options import COLLISION_TOLERANCE_M, FlightOptions
 from mpc_docking.sim.flight.records import FloatArray, RunStatus, initial_plan_figures
 from mpc_docking.sim.flight.state import FlightAbort, FlightState
-from mpc_docking.sim.interface import Plant, PlantStep, docking_errors_lvlh
+from mpc_docking.sim.interface import Plant, PlantStep
 from mpc_docking.util.progress import ProgressEvent
 
 FlightPhase = Literal["approach", "final_approach"]
@@ -217,10 +217,10 @@ def missed_window(f: Flight, est: Estimate) -> None:
     """The scheduled instant passed without capture: the port has moved on (chasing it past
     t_dock with a few-interval horizon saturates the thrusters and backs away), so the next
     window (:func:`reschedule`) or the hold."""
-    ep, ev = docking_errors_lvlh(f.plant.truth, f.state.params)
-    reschedule(f, est, f"no capture at t_dock = {f.ctrl.t_dock:g} s (docking errors "
-                       f"{float(np.linalg.norm(ep)):.4g} m, {float(np.linalg.norm(ev)):.4g} "
-                       "m/s)")
+    crit, _ = truth_criteria(f.plant.truth, f.state.params, f.capture, f.mode)
+    unmet = {k: c for k, c in crit.items() if c["required"] and not c["met"]}
+    reschedule(f, est, f"no capture at t_dock = {f.ctrl.t_dock:g} s (unmet: "
+                       f"{criteria_words(unmet) or 'none'})")
 
 
 # --------------------------------------------------------------------------------------
@@ -432,16 +432,20 @@ def capture_verdict(crit: dict[str, dict[str, float | bool]]) -> Outcome | None:
     unmet = {k: c for k, c in crit.items() if not c["met"]}
     if not unmet:
         return "docked", f"all {len(crit)} capture criteria hold"
+    return "point_reached", ("docking points matched in position and velocity; not required "
+                             f"in point mode and not met: {criteria_words(unmet)}")
+
+
+def criteria_words(crit: dict[str, dict[str, float | bool]]) -> str:
+    """``name value unit (tolerance t unit)`` of each criterion, comma-separated."""
     units = {"deg": "deg", "degps": "deg/s", "m": "m", "mps": "m/s"}
 
     def say(key: str, c: dict[str, float | bool]) -> str:
         name, unit = key.rsplit("_", 1)
         u = units.get(unit, unit)
-        return f"{name} {float(c['value']):.3g} {u} (tolerance {float(c['tolerance']):g} {u})"
+        return f"{name} {float(c['value']):.4g} {u} (tolerance {float(c['tolerance']):g} {u})"
 
-    return "point_reached", (
-        "docking points matched in position and velocity; not required in point mode and "
-        "not met: " + ", ".join(say(k, c) for k, c in unmet.items()))
+    return ", ".join(say(k, c) for k, c in crit.items())
 
 
 def timeout(f: Flight) -> Outcome:
