@@ -128,8 +128,10 @@ def relative_port_attitude(R_servicer: ArrayLike, R_target: ArrayLike, servicer:
     along the axis: a misalignment of 90 deg)."""
     Rs, Rt = np.asarray(R_servicer, dtype=float), np.asarray(R_target, dtype=float)
     a = -(Rt @ target.axis_body)
-    c = float(np.clip((Rs @ servicer.axis_body) @ a, -1.0, 1.0))
-    misalignment = math.acos(c)
+    a_s = Rs @ servicer.axis_body
+    # atan2 of the sine and cosine: acos of a near-1 cosine loses half the digits (a
+    # 5e-7 deg misalignment read 0)
+    misalignment = math.atan2(float(np.linalg.norm(np.cross(a_s, a))), float(a_s @ a))
     u_ref = Rt @ Rotation.from_rotvec(roll_offset_rad * target.axis_body).apply(target.up_body)
     u_s = Rs @ servicer.up_body
     p_s, p_r = u_s - (u_s @ a) * a, u_ref - (u_ref @ a) * a

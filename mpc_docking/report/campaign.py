@@ -319,7 +319,11 @@ def campaign_report(summary: dict[str, Any], table: pa.Table, scenario: Scenario
                           footer=report_footer("campaign", scenario.name, variant, None))
         _front_page(b, summary, cols, scenario)
         b.table_page("1 Outcomes", [Column("status: reason", 5.0), Column("runs", 1.0, "right")],
-                     [[s, str(c)] for s, c in summary["reason_counts"].items()])
+                     [[s, str(c)] for s, c in summary["reason_counts"].items()],
+                     intro="Each status with its reason, the runs counted by the kind of "
+                     "reason: every number in a reason is written # (each run's own figures "
+                     "would make every reason its own row; section 4 gives the worst runs' "
+                     "reasons in full).")
         _margin_pages(b, summary, cols, scenario)
         _closing_pages(b, summary, cols, scenario)
     return b.render()

@@ -100,8 +100,8 @@ def cdf_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
     a = ax[0][0]
     failed = column(cols, "failed_axis") >= 0
     for (label, r), color in zip(ratios(cols, summary).items(),
-                                 ("tab:blue", "tab:orange", "tab:green", "tab:purple"),
-                                 strict=False):
+                                 ("tab:blue", "tab:orange", "tab:green", "tab:purple",
+                                  "tab:brown"), strict=False):
         for subset, style, name in ((~failed, "-", label),
                                     (failed, "--", f"{label} (degraded axis)")):
             v = np.sort(np.maximum(r[subset & np.isfinite(r)], FLOOR))
@@ -119,13 +119,14 @@ def cdf_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
 
 
 def errors_figure(cols: dict[str, list[Any]], summary: dict[str, Any]) -> Figure:
-    """Position against velocity and misalignment against rate mismatch, each as
-    error/tolerance on log axes with the unit box; degraded-axis runs as triangles."""
+    """Position against velocity, misalignment against rate mismatch and roll against
+    misalignment (the criteria the campaign has), each as error/tolerance on log axes with
+    the unit box; degraded-axis runs as triangles."""
     r = ratios(cols, summary)
     ok = np.array([s == summary["success_status"] for s in cols["status"]])
     failed = column(cols, "failed_axis") >= 0
-    pairs = [p for p in (("position", "velocity"), ("port misalignment", "rate mismatch"))
-             if p[0] in r]
+    pairs = [p for p in (("position", "velocity"), ("port misalignment", "rate mismatch"),
+                         ("roll", "port misalignment")) if p[0] in r and p[1] in r]
     fig, ax = figure(1, len(pairs), 4.2)
     for a, (xl, yl) in zip(ax[0], pairs, strict=True):
         x, y = np.maximum(r[xl], FLOOR), np.maximum(r[yl], FLOOR)

@@ -654,8 +654,9 @@ def _fallback_note(s: PlanSummary) -> str:
     if not s.fallback_solves:
         return ""
     fallback = s.solver_settings.get("fallback") or {}
-    return (f" ({s.fallback_solves} subproblem(s) its fallback "
-            f"{fallback.get('name', 'solver')} solved again)")
+    n = s.fallback_solves
+    return (f" ({n} subproblem{'s' if n != 1 else ''} solved again by the fallback solver "
+            f"{fallback.get('name', '')}".rstrip() + ")")
 
 
 def _settings_page(b: ReportBuilder, res: PlanResult) -> None:
@@ -695,7 +696,7 @@ def _cross_check(extra: dict[str, Any]) -> tuple[str, float] | None:
 def plan_tolerances(capture: Capture, mode: str) -> Capture:
     """The tolerances a plan's terminal conditions are held to on page 1: those of its
     verification (:data:`TOLERANCES` for the docking points; in synchronized mode
-    :data:`SYNC_TOLERANCES` for the ports and rates, converted to deg), not the closed
+    :data:`SYNC_TOLERANCES` for the ports -- axes and roll -- and rates, in deg), not the closed
     loop's capture tolerances -- page 1 and appendix A.3 apply one rule.  A point-mode plan
     does not constrain the ports and rates: they keep the capture tolerances, shown as what a
     run would need ("not required")."""
@@ -704,6 +705,7 @@ def plan_tolerances(capture: Capture, mode: str) -> Capture:
     if mode != "synchronized":
         return out
     return replace(out, attitude_tol_deg=float(np.degrees(SYNC_TOLERANCES["attitude_rad"])),
+                   roll_tol_deg=float(np.degrees(SYNC_TOLERANCES["attitude_rad"])),
                    rate_tol_degps=float(np.degrees(SYNC_TOLERANCES["rate_radps"])))
 
 
@@ -728,6 +730,7 @@ def plan_key_results(res: PlanResult,
     summary = {"docking_position_error_m": s.docking_position_error_m,
                "docking_velocity_error_mps": s.docking_velocity_error_mps,
                "attitude_error_deg": float(angle[-1]), "rate_error_degps": float(rate[-1]),
+               "roll_error_deg": float(np.degrees(port_roll_at_tf_rad(sim, res.model))),
                **res.extra}
     criteria = capture_criteria(summary, plan_tolerances(sc.capture, s.mode), s.mode)
     rows = criterion_rows(criteria, "at tf (re-simulated)")

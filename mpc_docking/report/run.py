@@ -126,8 +126,22 @@ def outcome_rows(rec: RunRecord) -> tuple[list[RowLike], bool]:
          f"≤ rate_tol_degps = {cap.rate_tol_degps:g} deg/s",
          s.rate_error_degps <= cap.rate_tol_degps),
     ]
+    saved = s.capture if isinstance(s.capture, dict) else {}
+    if "roll_deg" in saved:  # a run recorded before the roll criterion has none
+        roll = saved["roll_deg"]
+        attitude.append(("Port roll (clocking) from the mated one" + end,
+                         f"{float(roll['value']):.3g} deg",
+                         f"≤ roll_tol_deg = {float(roll['tolerance']):g} deg", bool(roll["met"])))
     if synchronized:
         checks += attitude
+    for key, label, unit in (("axial_m", "Docking-point offset along the port axis", "m"),
+                             ("lateral_m", "Docking-point offset across the port axis", "m"),
+                             ("closing_mps", "Closing velocity along the port axis", "m/s"),
+                             ("lateral_velocity_mps", "Velocity across the port axis", "m/s")):
+        if key in saved:
+            c = saved[key]
+            checks.append((label + end, f"{float(c['value']):.3g} {unit}",
+                           f"≤ {float(c['tolerance']):g} {unit}", bool(c["met"])))
     rows: list[RowLike] = [Group("Checks")]
     rows += [[q, v, r, check_cell(ok)] for q, v, r, ok in checks]
     Ts_ms = 1e3 * s.control_period_s

@@ -364,7 +364,8 @@ def figure_port_frame_approach(
         ax.grid(alpha=0.3, which="both")
         legend_above(ax, ncols=3)
     ca, cl = off.centre_axial_m[keep], off.centre_lateral_m[keep]
-    port_axial = float(np.linalg.norm(model.port_target_body))
+    # the target port's point along its axis (|d_T| for a radial port)
+    port_axial = float(np.asarray(model.port_target_body) @ model.ports[1].axis_body)
     ax3.plot(ca, cl, "-", color="k", lw=1.4, label="servicer centre", zorder=4)
     ax3.plot(port_axial + off.axial_m[keep], off.lateral_m[keep], "-.", color="tab:orange",
              lw=1.2, label="servicer docking point", zorder=4)
@@ -385,7 +386,7 @@ def figure_port_frame_approach(
     ax3.set_xlabel("axial, along the target's port axis [m]")
     ax3.set_ylabel("lateral [m]")
     ax3.grid(alpha=0.3)
-    ax3.legend(loc="upper right", fontsize=7)
+    legend_above(ax3, ncols=3)  # above the axes: inside it sat on the path and the circle
     fixed_layout(fig, hspace_in=0.6)
     return fig
 

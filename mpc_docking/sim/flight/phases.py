@@ -443,7 +443,7 @@ def criteria_words(crit: dict[str, dict[str, float | bool]]) -> str:
     def say(key: str, c: dict[str, float | bool]) -> str:
         name, unit = key.rsplit("_", 1)
         u = units.get(unit, unit)
-        return f"{name} {float(c['value']):.4g} {u} (tolerance {float(c['tolerance']):g} {u})"
+        return f"{name} {float(c['value']):.3g} {u} (tolerance {float(c['tolerance']):g} {u})"
 
     return ", ".join(say(k, c) for k, c in crit.items())
 
