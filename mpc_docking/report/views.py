@@ -386,7 +386,9 @@ def figure_port_frame_approach(
     ax3.set_xlabel("axial, along the target's port axis [m]")
     ax3.set_ylabel("lateral [m]")
     ax3.grid(alpha=0.3)
-    legend_above(ax3, ncols=3)  # above the axes: inside it sat on the path and the circle
+    # beside the equal-aspect axes (their free room): inside it sat on the path and the
+    # circle, above on the middle panel's time label
+    ax3.legend(loc="center left", bbox_to_anchor=(1.04, 0.5), fontsize=7, frameon=False)
     fixed_layout(fig, hspace_in=0.6)
     return fig
 
