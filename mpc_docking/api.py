@@ -256,7 +256,7 @@ class PlanSettings:
     """Other grid sizes solved at the same tf (the paper's Fig. 4 comparison)."""
     mode: Literal["point", "synchronized"] = "point"
     """Docking conditions: ``point`` (the first seed's: docking points matched at tf) or
-    ``synchronized`` (also ports antiparallel and rates equal: the synchronized open-loop
+    ``synchronized`` (also the port frames mated and rates equal: the synchronized open-loop
     optimum at the fixed tf, the closed loop's reference; no tf search, no comparison)."""
     ipopt: bool = False
     """Cross-check the plan with CasADi/IPOPT on the same discretization (summary

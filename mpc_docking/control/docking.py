@@ -281,8 +281,8 @@ class MpcController(RecedingHorizonController):
 
         Point mode: the SCP from the fly-around guess, run to convergence or
         ``max_iterations``.  Synchronized mode: the multi-start of
-        :mod:`mpc_docking.guidance.synchronized` (guesses that follow the target's rotation, one per
-        roll about the docking axis at capture and turn direction, screened, the best
+        :mod:`mpc_docking.guidance.synchronized` (guesses that follow the target's rotation
+        onto the mated attitude, one per turn direction, screened, the best
         finished to its convergence test, :attr:`multistart`); ``max_iterations`` is not
         used.  An unconverged plan is accepted when its nonlinear violation is below
         ``INITIAL_PLAN_MAX_VIOLATION`` (the real-time iterations go on improving it

@@ -29,10 +29,11 @@ Discretization (identical to the planner's)
   ``rho_dot_N + C_N R(q_N) (w_N x d_S) - omega_L x (C_N R(q_N) d_S) = v_T``,
   with ``C(t)`` the attitude-reference -> LVLH rotation and ``omega_L`` the LVLH rate
   (:mod:`mpc_docking.models.frames`).
-* Synchronized docking (``synchronized=True``), in addition: port axes antiparallel and
+* Synchronized docking (``synchronized=True``), in addition: the port frames mated and the
   angular velocities equal at ``tf``, in attitude-reference-frame components,
-  ``R(q_N) d_S / (|d_S| |q_N|^2) = -R_T d_T / |d_T|`` and ``R(q_N) w_N / |q_N|^2 = R_T w_T``
-  (the attitude of ``q`` is that of ``q / |q|``, as in
+  ``E(q*) q_N = 0`` (the relative-attitude error of :mod:`mpc_docking.models.ports`, roll
+  included, ``q*`` the mated attitude) and ``R(q_N) w_N / |q_N|^2 = R_T w_T`` (the attitude
+  of ``q`` is that of ``q / |q|``, as in
   :meth:`mpc_docking.guidance.docking.DockingLinearizer._terminal`).
 * Path constraints: body-axis thrust box at both ends of each interval,
   ``|(C_k R(q_k))^T v_k|_inf <= v_max`` and ``|(C_{k+1} R(q_{k+1}))^T v_k|_inf <= v_max``;
@@ -298,7 +299,7 @@ def docking_violation(
         Node states ``x`` (N+1, 6) and ``xa`` (N+1, 7), controls ``v`` (N, 3) LVLH, N and
         ``m`` (N, 3) body, N m.
     synchronized : bool
-        Also the synchronization conditions (port axes antiparallel, rates equal).
+        Also the synchronization conditions (port frames mated, rates equal).
 
     Returns
     -------
@@ -563,9 +564,9 @@ def solve_docking_nlp(
     ipopt_options : mapping, optional
         IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (and the warm-start ones).
     synchronized : bool
-        Synchronized docking: also port axes antiparallel and angular velocities equal at
-        tf.  The default initial point is then
-        :func:`mpc_docking.guidance.synchronized.synchronized_guess` (roll 0, short way).
+        Synchronized docking: also the port frames mated (roll included) and angular
+        velocities equal at tf.  The default initial point is then
+        :func:`mpc_docking.guidance.synchronized.synchronized_guess` (the short way).
     keepout_m : float, optional
         The keep-out radius to constrain, m (default: the model's grown by the grid's
         margin, :func:`~mpc_docking.guidance.planner.constraint_model`); pass a plan's

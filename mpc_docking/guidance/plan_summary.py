@@ -80,7 +80,7 @@ class PlanSummary:
     """Why the final plan's SCP ended unconverged (empty when converged)."""
     mode: str = "point"
     """Docking conditions of the plan: ``point`` (the docking points meet, the paper's) or
-    ``synchronized`` (also the ports antiparallel and the angular velocities equal at tf:
+    ``synchronized`` (also the port frames mated and the angular velocities equal at tf:
     the multi-start of :func:`mpc_docking.guidance.synchronized.plan_synchronized`, the closed
     loop's default conditions)."""
     verification: str = ""

@@ -101,7 +101,7 @@ class SubproblemSpec:
     keepout: bool = True
     terminal: Literal["docking", "synchronized", "state"] = "docking"
     """``docking``: docking points meet in position and velocity (the paper); ``synchronized``:
-    also port axes antiparallel and angular velocities equal; ``state``: a fixed final
+    also the port frames mated and angular velocities equal; ``state``: a fixed final
     translational state (3-DOF rendezvous)."""
     thrust_cost: ThrustCost = "quadratic"
     virtual_control: bool = False
@@ -192,7 +192,8 @@ class SubproblemData:
     N m): the body-held thrust's sensitivity to the attitude it turns with
     (``spec.thrust_turn``; None: the input matrices do not depend on it)."""
     Fa: FloatArray | None = None
-    """Synchronized docking: ``Fa q_N + c_axis = 0`` (port axes, 3x4) and
+    """Synchronized docking: ``Fa q_N + c_axis = 0`` (the port frames' relative-attitude
+    error, 3x4, :mod:`mpc_docking.models.ports`) and
     ``Hq q_N + Hw w_N + c_rate = 0`` (angular velocities, rad/s)."""
     c_axis: FloatArray | None = None
     Hq: FloatArray | None = None

@@ -359,7 +359,7 @@ def figure_margins(res: Resimulation, model: DockingModel, t_nodes: FloatArray, 
 
 
 def _sync_checks(res: PlanResult) -> list[tuple[str, str, str, bool]]:
-    """A synchronized plan's terminal checks (ports antiparallel, rates matched at tf: what
+    """A synchronized plan's terminal checks (port frames mated, rates matched at tf: what
     its verification tests, :data:`SYNC_TOLERANCES`); none for a point-mode plan."""
     if res.summary.mode != "synchronized":
         return []
@@ -566,8 +566,9 @@ def _target_rate_text(sim: Resimulation) -> str:
 def attitude_mode_text(res: PlanResult) -> str:
     """What the plan's docking conditions say about the ports and rates, by its mode."""
     if res.summary.mode == "synchronized":
-        return ("This synchronized plan constrains both at tf: the ports antiparallel and the "
-                "angular velocities equal, verified on the re-simulation to "
+        return ("This synchronized plan constrains both at tf: the port frames mated (axes "
+                "opposed, roll included) and the angular velocities equal, verified on the "
+                "re-simulation to "
                 f"{SYNC_TOLERANCES['attitude_rad']:g} rad and "
                 f"{SYNC_TOLERANCES['rate_radps']:g} rad/s (A.3); the red dashed line is the "
                 "largest misalignment at which the docking points could meet outside the "
@@ -750,8 +751,8 @@ def plan_key_results(res: PlanResult,
         reason = ("Point mode (the paper's docking condition): the docking points meet; the "
                   "port axes and rates are not constrained by the plan. " + reason).strip()
     elif s.mode == "synchronized":
-        reason = ("Synchronized mode: the ports antiparallel and the rates matched at tf, "
-                  "constrained. " + reason).strip()
+        reason = ("Synchronized mode: the port frames mated (axes opposed, roll included) and "
+                  "the rates matched at tf, constrained. " + reason).strip()
     if s.status == "converged":
         reason = (reason + " " + convergence_words(res)).strip()
     margin = np.linalg.norm(sim.x[:, :3], axis=1) - res.model.keepout_m

@@ -2,7 +2,8 @@
 
 * ``docking``: the docking points meet in position and velocity, linearized in ``q_N, w_N``:
   ``rho_N + Fp q_N + cp = e_p`` and ``rho_dot_N + Gq q_N + Gw w_N + cv = e_v``;
-* ``synchronized``: also the port axes antiparallel, ``Fa q_N + c_axis = e_a``, and the
+* ``synchronized``: also the port frames mated (the relative-attitude error, roll included),
+  ``Fa q_N + c_axis = e_a``, and the
   angular velocities equal, ``Hq q_N + Hw w_N + c_rate = e_w``;
 * ``state``: a fixed final translational state ``x_N = x_final + e`` (3-DOF rendezvous).
 

@@ -63,9 +63,9 @@ class FlightOptions:
     :func:`~mpc_docking.opt.solvers.mpc_solver`: PIQP, Clarabel with a corridor)."""
     mode: DockingMode = "synchronized"
     """Docking conditions: ``synchronized`` (docking points meet in position and velocity,
-    port axes antiparallel and angular velocities equal: a capture a docking mechanism
-    accepts) or ``point`` (docking points only, the paper; ends ``point_reached`` unless the
-    ports happen to be aligned too)."""
+    port frames mated (axes opposed, roll included) and angular velocities equal: a capture
+    a docking mechanism accepts) or ``point`` (docking points only, the paper; ends
+    ``point_reached`` unless the ports happen to be aligned and clocked too)."""
     navigation_noise: bool = False
     """Use the scenario's ``[navigation]`` noise (seeded) instead of perfect navigation (the
     same as ``navigation="noise"``)."""
