@@ -285,9 +285,10 @@ def _caption(scene: ReplayScene) -> dict[str, Any]:
                      "z orbit normal; equal scales.  Truth at the end of each control period "
                      f"(Ts = {scene.control_period_s:g} s).<br>Bodies: boxes with the "
                      "proportions of the uniform box of each inertia, inside the body's safety "
-                     "sphere.  Port frame at the docking point: port axis (body colour), up = "
-                     "the body axis most perpendicular to it (green); drag to rotate, scroll "
-                     "to zoom, hover the paths and events."),
+                     "sphere.  Port frame at the docking point: port axis (body colour) and "
+                     "the clocking up-vector (green), the scenario's port frames (the roll "
+                     "between them a capture criterion); drag to rotate, scroll to zoom, "
+                     "hover the paths and events."),
             "xref": "paper", "yref": "paper", "x": 0.0, "y": -0.12, "showarrow": False,
             "xanchor": "left", "yanchor": "top", "align": "left",
             "font": {"size": 11, "color": "#555555"}}
