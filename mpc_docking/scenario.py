@@ -318,6 +318,13 @@ class Capture:
     """Docking-point velocity across the target's port axis, m/s (None:
     ``velocity_tol_mps``)."""
 
+    @property
+    def relative_attitude_tol_deg(self) -> float:
+        """The tolerance of the synchronized plans' relative-attitude slack (axes and roll
+        in one error rotation, :mod:`mpc_docking.models.ports`): the tighter of the
+        misalignment and roll tolerances, deg."""
+        return min(self.attitude_tol_deg, self.roll_tol_deg)
+
     def split_tolerances(self) -> dict[str, float]:
         """The axial/lateral tolerances, each resolved (a norm tolerance where unset)."""
         def pick(v: float | None, default: float) -> float:

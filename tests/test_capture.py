@@ -62,7 +62,7 @@ def test_aligned_port_axes_with_a_wrong_roll_are_not_docked() -> None:
     sc = load_scenario(SHORT)
     params = plant_parameters_from_scenario(sc)
     model = docking_model(sc)
-    port_s, port_t = params.ports()
+    port_s, port_t = params.ports
     q_t = Rotation.from_rotvec([0.3, -0.2, 0.9])
     w_t = np.array([0.01, 0.03, -0.02])
     for roll_deg, docked in ((0.0, True), (1.9, True), (-2.1, False), (5.0, False)):

@@ -232,9 +232,8 @@ class MpcController(RecedingHorizonController):
         parts = [("position", float(np.linalg.norm(e[0:3])), c.position_tol_m, "m"),
                  ("velocity", float(np.linalg.norm(e[3:6])), c.velocity_tol_mps, "m/s")]
         if e.size >= 12:
-            # the relative-attitude error 2 sin(theta / 2) (models.ports) against the
-            # tighter of the misalignment and roll tolerances
-            att_tol = math.radians(min(c.attitude_tol_deg, c.roll_tol_deg))
+            # the relative-attitude error 2 sin(theta / 2) (models.ports)
+            att_tol = math.radians(c.relative_attitude_tol_deg)
             parts += [("attitude", float(np.linalg.norm(e[6:9])),
                        2.0 * math.sin(att_tol / 2.0), "(2 sin(angle/2))"),
                       ("rate", float(np.linalg.norm(e[9:12])),

@@ -84,6 +84,13 @@ class PortFrame:
             u = _unit(u0 - (u0 @ a) * a, "port up-vector")
         return cls(p, a, u)
 
+    def clocking(self, roll_offset_rad: float = 0.0) -> FloatArray:
+        """The up-vector rolled by ``roll_offset_rad`` about the axis (right hand): the
+        mated clocking a servicer's up-vector meets (:func:`mating_rotation`)."""
+        out: FloatArray = Rotation.from_rotvec(roll_offset_rad * self.axis_body).apply(
+            self.up_body)
+        return out
+
     @property
     def basis(self) -> FloatArray:
         """Columns ``[axis, up, axis x up]`` (3, 3): the port frame in body axes."""
@@ -96,7 +103,7 @@ def mating_rotation(servicer: PortFrame, target: PortFrame, roll_offset_rad: flo
     """The body-fixed rotation ``F`` (servicer body -> target body) of the mated ports:
     ``F a_S = -a_T`` and ``F u_S = Rot(a_T, roll_offset_rad) u_T``; ``R_T F`` is the
     servicer's attitude at capture."""
-    u_t = Rotation.from_rotvec(roll_offset_rad * target.axis_body).apply(target.up_body)
+    u_t = target.clocking(roll_offset_rad)
     mated = np.column_stack([-target.axis_body, u_t, np.cross(-target.axis_body, u_t)])
     return Rotation.from_matrix(mated @ servicer.basis.T)
 
@@ -132,10 +139,21 @@ def relative_port_attitude(R_servicer: ArrayLike, R_target: ArrayLike, servicer:
     # atan2 of the sine and cosine: acos of a near-1 cosine loses half the digits (a
     # 5e-7 deg misalignment read 0)
     misalignment = math.atan2(float(np.linalg.norm(np.cross(a_s, a))), float(a_s @ a))
-    u_ref = Rt @ Rotation.from_rotvec(roll_offset_rad * target.axis_body).apply(target.up_body)
+    u_ref = Rt @ target.clocking(roll_offset_rad)
     u_s = Rs @ servicer.up_body
     p_s, p_r = u_s - (u_s @ a) * a, u_ref - (u_ref @ a) * a
     if float(np.linalg.norm(p_s)) < _PARALLEL or float(np.linalg.norm(p_r)) < _PARALLEL:
         return misalignment, math.nan
     roll = math.atan2(float(np.cross(p_r, p_s) @ a), float(p_r @ p_s))
     return misalignment, roll
+
+
+def relative_port_attitudes(R_servicer: ArrayLike, R_target: ArrayLike, servicer: PortFrame,
+                            target: PortFrame, roll_offset_rad: float = 0.0,
+                            ) -> tuple[FloatArray, FloatArray]:
+    """:func:`relative_port_attitude` of each pair of attitudes ``(K, 3, 3)``: misalignment
+    and roll (K,) each, rad (a trajectory's, for the reports and the replay)."""
+    Rs, Rt = np.asarray(R_servicer, dtype=float), np.asarray(R_target, dtype=float)
+    out = np.array([relative_port_attitude(Rs[k], Rt[k], servicer, target, roll_offset_rad)
+                    for k in range(Rs.shape[0])], dtype=float).reshape(-1, 2)
+    return out[:, 0], out[:, 1]

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.models.frames import body_to_lvlh
-from mpc_docking.models.ports import PortFrame, relative_port_attitude
+from mpc_docking.models.ports import PortFrame, relative_port_attitudes
 
 if TYPE_CHECKING:
     from mpc_docking.guidance.docking import DockingModel
@@ -265,10 +265,8 @@ class ReplayScene:
         # roll of the servicer's clocking from the mated one about the port axis
         R_s = rotation_matrix(self.xa_servicer[:, 3:])
         R_t = rotation_matrix(self.xa_target[:, 3:])
-        ports = self.model.ports
-        roll = np.degrees([relative_port_attitude(R_s[k], R_t[k], *ports,
-                                                  self.model.roll_offset_rad)[1]
-                           for k in range(t.size)])
+        roll = np.degrees(relative_port_attitudes(R_s, R_t, *self.model.ports,
+                                                  self.model.roll_offset_rad)[1])
         return {"range_m": rng, "closing_speed_mps": closing,
                 "docking_error_m": np.linalg.norm(ep, axis=1),
                 "attitude_error_deg": np.degrees(np.arccos(cos)), "clocking_deg": roll}

@@ -98,7 +98,7 @@ def slack_parts(slack: FloatArray, capture: Capture) -> list[SlackPart]:
         axis = np.linalg.norm(slack[:, 6:9], axis=1)
         parts += [SlackPart("attitude", "deg", np.degrees(
                       2.0 * np.arcsin(np.clip(axis / 2.0, 0.0, 1.0))),
-                      min(capture.attitude_tol_deg, capture.roll_tol_deg)),
+                      capture.relative_attitude_tol_deg),
                   SlackPart("rate", "deg/s", np.degrees(np.linalg.norm(slack[:, 9:12], axis=1)),
                             capture.rate_tol_degps)]
     return parts

@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from mpc_docking.guidance.docking import docking_point_errors
 from mpc_docking.models.frames import AttitudeFrame, lvlh_from_reference
-from mpc_docking.models.ports import PortFrame, relative_port_attitude
+from mpc_docking.models.ports import PortFrame, relative_port_attitudes
 from mpc_docking.report.builder import ReportBuilder
 from mpc_docking.report.figures import fixed_layout, legend_above
 
@@ -235,9 +235,8 @@ def port_roll_deg(q_servicer: FloatArray, q_target: FloatArray,
     servicer's clocking from the mated one about that axis."""
     R_S = Rotation.from_quat(q_servicer).as_matrix()
     R_T = Rotation.from_quat(q_target).as_matrix()
-    out = np.degrees([relative_port_attitude(R_S[k], R_T[k], *ports, roll_offset_rad)
-                      for k in range(R_S.shape[0])]).reshape(-1, 2)
-    return out[:, 0], out[:, 1]
+    mis, roll = relative_port_attitudes(R_S, R_T, *ports, roll_offset_rad)
+    return np.degrees(mis), np.degrees(roll)
 
 
 def figure_relative_attitude(traj: Trajectory, model: DockingModelLike, *, t_contact_s: float,

@@ -35,7 +35,7 @@ def port_alignment(state: PlantTruth, params: PlantParameters,
     xs = np.asarray(state.x_att_servicer)
     xt = np.asarray(state.x_att_target)
     Rs, Rt = rotation_matrix(xs[3:]), rotation_matrix(xt[3:])
-    port_s, port_t = params.ports()
+    port_s, port_t = params.ports
     mis, roll = relative_port_attitude(Rs, Rt, port_s, port_t, math.radians(roll_offset_deg))
     rate = float(np.degrees(np.linalg.norm(Rs @ xs[:3] - Rt @ xt[:3])))
     return Alignment(math.degrees(mis), rate, math.degrees(roll))
@@ -55,7 +55,7 @@ def port_axis_lvlh(state: PlantTruth, params: PlantParameters) -> FloatArray:
     """The truth target's unit port axis ``C R_T a_T`` in target LVLH (3,)."""
     C = np.asarray(state.lvlh_from_eci)
     xt = np.asarray(state.x_att_target)
-    out: FloatArray = C @ rotation_matrix(xt[3:]) @ params.ports()[1].axis_body
+    out: FloatArray = C @ rotation_matrix(xt[3:]) @ params.ports[1].axis_body
     return out
 
 

@@ -30,6 +30,7 @@ Nothing downstream of the seam reads a plant's internal state.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -215,8 +216,10 @@ class PlantParameters:
     docking point with a derived up-vector, :mod:`mpc_docking.models.ports`): they do not
     act on the dynamics, the capture criteria read them (:meth:`ports`)."""
 
+    @cached_property
     def ports(self) -> tuple[PortFrame, PortFrame]:
-        """The servicer's and the target's port frames."""
+        """The servicer's and the target's port frames (resolved once: the capture check
+        reads them every step)."""
         return (PortFrame.of(self.docking_point_servicer_body_m, self.port_axis_servicer_body,
                              self.port_up_servicer_body),
                 PortFrame.of(self.docking_point_target_body_m, self.port_axis_target_body,
