@@ -277,6 +277,11 @@ class Navigation:
     are estimated; ``None``: the scenario's target inertia, the truth)."""
     target_inertia_prior_sigma: float = 0.2
     """Relative 1-sigma of each prior moment (0.2: 20 %)."""
+    thrust_error_sigma: float = 0.02
+    """Relative 1-sigma of the error of the acceleration the translation filter's known input
+    produces (its magnitude).  The flight passes the applied force (as an accelerometer
+    measures it), so this is the servicer's mass knowledge, 2 % (:mod:`mpc_docking.nav.
+    translation`)."""
     observation_s: float = 0.0
     """Hold before the approach while the filter converges (mode ``filter``), s; 0: until
     the k-sigma capture figures are below a fraction of the capture tolerances
@@ -771,7 +776,7 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
     values["mode"] = sec.string("mode", d.mode, choices=NAVIGATION_MODES)
     for name in ("position_sigma_m", "velocity_sigma_mps", "attitude_sigma_rad",
                  "rate_sigma_radps", *NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
-                 "observation_s"):
+                 "observation_s", "thrust_error_sigma"):
         values[name] = sec.number(name, getattr(d, name), nonnegative=True)
     values["measurement_period_s"] = sec.number("measurement_period_s",
                                                 d.measurement_period_s, positive=True)

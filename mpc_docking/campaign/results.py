@@ -244,5 +244,37 @@ def campaign_summary(table: pa.Table, *, total: int, identity: dict[str, Any],
             str(c) if c is not None else "unrecorded (flown before rows had a code column)"
             for c in cols.get("code", [None] * n)).most_common()),
         "worst_runs": worst,
+        "navigation": navigation_summary(cols, status),
     })
+    return out
+
+
+def navigation_summary(cols: dict[str, list[Any]], status: list[str]) -> dict[str, Any] | None:
+    """The campaign's navigation block (None without filter runs): how many runs flew the
+    filter, their observation times, and per filter (and both) how many runs' NEES passed
+    the time-average test (:func:`~mpc_docking.nav.consistency.nees_consistency`), how many
+    were optimistic (the unsafe side) and conservative."""
+    n = len(status)
+    obs = np.asarray(cols.get("observation_s", [math.nan] * n), dtype=float)
+    filtered = np.isfinite(obs)
+    m = int(filtered.sum())
+    if m == 0:
+        return None
+    out: dict[str, Any] = {"runs": m, "observation_s": _quantiles(obs[filtered])}
+    both = np.ones(m, dtype=bool)
+    for name in ("translation", "attitude"):
+        ok = np.asarray(cols.get(f"nees_{name}_consistent", [math.nan] * n), dtype=float)
+        opt = np.asarray(cols.get(f"nees_{name}_optimistic", [math.nan] * n), dtype=float)
+        ok, opt = ok[filtered], opt[filtered]
+        tested = np.isfinite(ok)
+        good = tested & (ok == 1.0)
+        both &= good
+        out[f"nees_{name}"] = {
+            "tested": int(tested.sum()), "consistent": int(good.sum()),
+            "optimistic": int((tested & (opt == 1.0)).sum()),
+            "conservative": int((tested & (ok == 0.0) & (opt == 0.0)).sum()),
+            "mean": _quantiles(np.asarray(cols.get(f"nees_{name}_mean", [math.nan] * n),
+                                          dtype=float)[filtered])}
+    out["nees_both_consistent"] = int(both.sum())
+    out["nees_both_consistent_fraction"] = float(both.mean())
     return out

@@ -151,12 +151,16 @@ def result_row(spec: CampaignSpec, draw: RunDraw, cell: int, result: RunResult |
 
 def navigation_columns(result: RunResult | None) -> dict[str, float]:
     """The run's navigation figures as row columns (NaN without the filter):
-    ``observation_s`` and the NEES fractions inside the chi-square 95 % bounds and below
-    their upper bound."""
+    ``observation_s``; per filter (``translation``, ``attitude``) the NEES fractions inside
+    the chi-square 95 % bounds and below their upper bound, the run's mean NEES and the
+    time-average test's verdict as ``nees_*_consistent`` (1 consistent, 0 not) and
+    ``nees_*_optimistic`` (1: above the interval, the unsafe side)
+    (:func:`~mpc_docking.nav.consistency.nees_consistency`)."""
     nav = result.summary.navigation if result is not None else {}
-    out = {"observation_s": math.nan, "nees_translation_inside": math.nan,
-           "nees_attitude_inside": math.nan, "nees_translation_below_upper": math.nan,
-           "nees_attitude_below_upper": math.nan}
+    out = {"observation_s": math.nan}
+    for name in ("translation", "attitude"):
+        out |= {f"nees_{name}_{k}": math.nan for k in (
+            "inside", "below_upper", "mean", "consistent", "optimistic")}
     if nav.get("mode") != "filter":
         return out
     obs = nav.get("observation_s")
@@ -166,6 +170,9 @@ def navigation_columns(result: RunResult | None) -> dict[str, float]:
         if isinstance(block, dict) and block.get("fraction_inside") is not None:
             out[f"nees_{name}_inside"] = float(block["fraction_inside"])
             out[f"nees_{name}_below_upper"] = float(block["fraction_below_upper"])
+            out[f"nees_{name}_mean"] = float(block["mean"])
+            out[f"nees_{name}_consistent"] = float(bool(block["consistent"]))
+            out[f"nees_{name}_optimistic"] = float(block["verdict"] == "optimistic")
     return out
 
 

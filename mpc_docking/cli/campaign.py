@@ -145,6 +145,15 @@ def campaign(args: argparse.Namespace) -> int:
     print(f"  solve-time p99 over all steps {s['solve_time_p99_all_steps_ms'] or math.nan:.1f} ms; "
           f"wrote "
           f"{args.out}/summary.json" + ("" if args.no_report else f", {args.out}/report.pdf"))
+    nav = s.get("navigation")
+    if nav:
+        parts = [f"{name} {nav[f'nees_{name}']['consistent']}/{nav[f'nees_{name}']['tested']}"
+                 f" ({nav[f'nees_{name}']['optimistic']} optimistic)"
+                 for name in ("translation", "attitude")]
+        print(f"  navigation: {nav['runs']} runs with the filter, NEES consistent "
+              f"(time-average test) in {nav['nees_both_consistent']} "
+              f"({100.0 * nav['nees_both_consistent_fraction']:.1f} %); " + ", ".join(parts)
+              + f"; observation median {nav['observation_s'].get('median', math.nan):.0f} s")
     check = s.get("not_dockable_check")
     if check is not None:
         print(f"  not_dockable checked by trying harder: {check['sampled']} of "

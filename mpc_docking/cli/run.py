@@ -252,7 +252,10 @@ def _nees_text(block: dict[str, object]) -> str:
     for name in ("translation", "attitude"):
         nees = block.get(f"nees_{name}")
         if isinstance(nees, dict) and nees.get("fraction_inside") is not None:
-            parts.append(f"{name} {100 * float(nees['fraction_inside']):.0f} %")
+            verdict = nees.get("verdict")
+            parts.append(f"{name} {100 * float(nees['fraction_inside']):.0f} %"
+                         + (f" (run average {float(nees['mean']):.3g} of {nees['dof']} dof: "
+                            f"{verdict})" if verdict else ""))
     return "NEES inside the chi-square 95 % bounds: " + (", ".join(parts) or "none")
 
 

@@ -9,13 +9,28 @@ Model (Hill-Clohessy-Wiltshire, :mod:`mpc_docking.models.hcw`), a known thrust *
 in LVLH, or (given the servicer's turn rate relative to LVLH) in the servicer's body axes
 as its thrusters hold it (:func:`~mpc_docking.models.hcw.body_held_input`, the controller's
 own input model) -- and a white
-acceleration ``a_w`` of power spectral density ``q`` per LVLH axis (m^2/s^3: unmodelled
-accelerations -- the HCW linearization, thrust errors)::
+acceleration ``a_w`` of power spectral density ``q`` per LVLH axis (m^2/s^3)::
 
     x_dot = A x + B u + G a_w,        G = [0; I_3],   E[a_w(t) a_w(s)^T] = q I_3 delta(t - s)
     x_k+1 = Ad x_k + Bd u_k + w_k,    (Ad, Bd) = hcw_discrete(n, M, dt)  (exact ZOH;
                                       body-held: Bd along the turn exp([W] tau))
-    Qd = int_0^dt expm(A s) G q G^T expm(A s)^T ds                       (Van Loan 1978)
+    Qd = int_0^dt expm(A s) G q G^T expm(A s)^T ds = q Qd(1)             (Van Loan 1978)
+
+The PSD of a step has two parts, ``q = q_0 + (delta |u| / M)^2 dt / 3``:
+
+* ``q_0`` (``acceleration_psd_m2ps3``): the accelerations the model leaves out whatever the
+  thrust -- differential drag and solar pressure (1e-8 m/s^2 class at these ranges; a bias
+  ``b`` held over ``T`` moves the velocity by ``b T``, a random walk of PSD ``q_0`` by
+  ``sqrt(q_0 T)``: ``q_0 = b^2 T = 1e-13`` for 1e-8 m/s^2 over 1000 s) and the HCW
+  linearization (``3 n^2 rho^2 / a``: 5e-11 m/s^2 at 10 m, 1e-8 at 150 m);
+* the error of the known input's acceleration (``thrust_error_sigma`` = ``delta``, relative
+  1-sigma of its magnitude; the trace of its covariance is ``delta^2 |u|^2 / M^2``): with
+  the applied force known (an accelerometer's), the servicer's mass knowledge
+  ``sigma_m`` (``delta = sigma_m``); with only the command, also the thrusters' per-axis
+  scale ``sigma_s`` and misalignment ``sigma_theta`` (``delta^2 = sigma_m^2 + sigma_s^2 +
+  2 sigma_theta^2``).  An error acceleration of ``delta |u| / (sqrt(3) M)`` per axis held
+  over the step moves the velocity by that times ``dt``, which a white acceleration of PSD
+  ``(delta |u| / M)^2 dt / 3`` per axis matches.
 
 Measurement: the relative position in LVLH, ``z = [I_3 0] x + v``, ``v ~ N(0, R)`` (R 3x3,
 given per measurement: :func:`relative_position_measurement` builds ``z`` and ``R`` from a
@@ -101,18 +116,22 @@ class RelativeTranslationFilter:
     """Mean motion n of the target's orbit, rad/s."""
     mass_kg: float
     """Servicer mass M (the input is a force), kg."""
-    acceleration_psd_m2ps3: float = 1e-10
-    """PSD q of the white process acceleration per LVLH axis, m^2/s^3 (1e-10: a 1-sigma
-    velocity random walk of 1e-5 m/s after 1 s, 1e-4 m/s after 100 s)."""
+    acceleration_psd_m2ps3: float = 1e-13
+    """PSD ``q_0`` of the white process acceleration per LVLH axis without thrust, m^2/s^3
+    (module docstring; 1e-13: a 1-sigma velocity random walk of 1e-5 m/s after 1000 s)."""
+    thrust_error_sigma: float = 0.0
+    """Relative 1-sigma of the error of the acceleration a thrust command produces (its
+    magnitude; module docstring): it adds ``(delta |u| / M)^2 dt / 3`` to the step's PSD."""
 
     def __post_init__(self) -> None:
         for name in ("mean_motion_radps", "mass_kg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        if not (math.isfinite(self.acceleration_psd_m2ps3) and self.acceleration_psd_m2ps3 >= 0):
-            raise ValueError(f"acceleration_psd_m2ps3 must be non-negative, got "
-                             f"{self.acceleration_psd_m2ps3!r}")
+        for name in ("acceleration_psd_m2ps3", "thrust_error_sigma"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be non-negative, got {value!r}")
         self.t = math.nan
         self.x = np.full(6, math.nan)
         self.P = np.full((6, 6), math.nan)
@@ -135,15 +154,20 @@ class RelativeTranslationFilter:
         self.t, self.x, self.P = float(t), x, 0.5 * (P + P.T)
 
     def matrices(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(Ad, Bd, Qd)`` of a step of ``dt`` s (cached per step length)."""
+        """``(Ad, Bd, Qd(1))`` of a step of ``dt`` s, ``Qd(1)`` the process noise of a unit
+        PSD (cached per step length)."""
         key = float(dt)
         if key not in self._cache:
             if len(self._cache) > 64:
                 self._cache.clear()
             Ad, Bd = hcw_discrete(self.mean_motion_radps, self.mass_kg, key)
-            Qd = hcw_process_noise(self.mean_motion_radps, key, self.acceleration_psd_m2ps3)
-            self._cache[key] = (Ad, Bd, Qd)
+            self._cache[key] = (Ad, Bd, hcw_process_noise(self.mean_motion_radps, key, 1.0))
         return self._cache[key]
+
+    def process_psd(self, dt: float, force_lvlh_N: ArrayLike) -> float:
+        """The step's PSD ``q_0 + (delta |u| / M)^2 dt / 3``, m^2/s^3 (module docstring)."""
+        a = self.thrust_error_sigma * float(np.linalg.norm(force_lvlh_N)) / self.mass_kg
+        return self.acceleration_psd_m2ps3 + a * a * float(dt) / 3.0
 
     def input_matrix(self, dt: float, turn_rate_lvlh_radps: ArrayLike | None) -> FloatArray:
         """``Bd`` (6, 3) of a force given in LVLH at the step's start: held in LVLH
@@ -179,10 +203,11 @@ class RelativeTranslationFilter:
             raise ValueError(f"cannot predict backwards ({dt!r} s)")
         if dt == 0.0:
             return
-        Ad, _, Qd = self.matrices(dt)
+        Ad, _, Q1 = self.matrices(dt)
         Bd = self.input_matrix(dt, turn_rate_lvlh_radps)
-        self.x = Ad @ self.x + Bd @ np.asarray(force_lvlh_N, dtype=float)
-        P = Ad @ self.P @ Ad.T + Qd
+        u = np.asarray(force_lvlh_N, dtype=float)
+        self.x = Ad @ self.x + Bd @ u
+        P = Ad @ self.P @ Ad.T + self.process_psd(dt, u) * Q1
         self.P, self.t = 0.5 * (P + P.T), float(t)
 
     def update(self, z_lvlh_m: ArrayLike, R: ArrayLike) -> float:

@@ -115,6 +115,8 @@ REQUIRED_SUCCESS = 0.99
 """Docked share required of the runs not declared not_dockable (issue 11's acceptance)."""
 MAX_NOT_DOCKABLE = 0.05
 """Largest share of the (meant-to-be-dockable) runs that may be declared not_dockable."""
+REQUIRED_NEES_CONSISTENT = 0.95
+"""Share of the filter runs whose NEES must pass the time-average test (issue 30)."""
 
 
 def _check_rows(summary: dict[str, Any]) -> list[KeyResult]:
@@ -133,6 +135,24 @@ def _check_rows(summary: dict[str, Any]) -> list[KeyResult]:
                           if c["later_window"] else "",
                           f"{c['not_checked']} not checked (after a thruster fault)"
                           if c["not_checked"] else "") if x))]
+
+
+def _navigation_rows(summary: dict[str, Any]) -> list[KeyResult]:
+    """With filter runs: the share whose NEES passed the time-average test in both filters
+    (mpc_docking.nav.consistency), against the stated >= 95 %."""
+    nav = summary.get("navigation")
+    if not nav:
+        return []
+    share = float(nav["nees_both_consistent_fraction"])
+    t, a = nav["nees_translation"], nav["nees_attitude"]
+    return [KeyResult(
+        "Filter NEES consistent in the run (time-average test, both filters)",
+        f"{nav['nees_both_consistent']} / {nav['runs']} = {100.0 * share:.1f} %",
+        f">= {100 * REQUIRED_NEES_CONSISTENT:g} % of the runs",
+        "ok" if share >= REQUIRED_NEES_CONSISTENT else "fail",
+        f"translation {t['consistent']} ({t['optimistic']} optimistic, {t['conservative']} "
+        f"conservative), attitude {a['consistent']} ({a['optimistic']} optimistic, "
+        f"{a['conservative']} conservative)")]
 
 
 def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]:
@@ -158,7 +178,7 @@ def acceptance_rows(summary: dict[str, Any]) -> tuple[list[KeyResult], str, str]
         KeyResult("Declared not_dockable", f"{nd} / {n} = {100.0 * nd_share:.2f} %",
                   f"<= {100 * MAX_NOT_DOCKABLE:g} % (each with its computed reason)",
                   "ok" if nd_share <= MAX_NOT_DOCKABLE else "fail"),
-        *_check_rows(summary),
+        *_check_rows(summary), *_navigation_rows(summary),
         KeyResult("Collisions (keep-out violated in the truth plant)", str(col), "0",
                   "ok" if col == 0 else "fail"),
         KeyResult("Crashed runs (status error)", str(err), "0", "ok" if err == 0 else "fail"),

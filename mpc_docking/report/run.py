@@ -482,7 +482,10 @@ def _navigation_page(b: ReportBuilder, rec: RunRecord) -> None:
         if isinstance(block, dict) and block.get("fraction_inside") is not None:
             fractions.append(f"{name} {100 * float(block['fraction_inside']):.0f} % inside "
                              f"[{block['bounds'][0]:.3g}, {block['bounds'][1]:.3g}] "
-                             f"({block['dof']} dof, mean {float(block['mean']):.3g})")
+                             f"({block['dof']} dof, mean {float(block['mean']):.3g}"
+                             + (f", time-average test: {block['verdict']} at "
+                                f"{100 * float(block['run_probability']):g} %"
+                                if block.get("verdict") else "") + ")")
     b.figure_page("6 Navigation: estimate minus truth", figure_navigation_errors(
         t, panels, t_approach_s=t0 + obs if obs > 0 else None),
         "The filters' estimate minus the truth plant at each control step's start (black; "

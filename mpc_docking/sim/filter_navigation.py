@@ -86,8 +86,12 @@ class NavigatorSettings:
     """Relative 1-sigma of each prior moment."""
     sensors: SensorSettings = field(default_factory=SensorSettings)
     """The sensor models; the filters assume the same sigmas."""
-    acceleration_psd_m2ps3: float = 1e-10
-    """Translation process noise, white acceleration PSD per LVLH axis, m^2/s^3."""
+    acceleration_psd_m2ps3: float = 1e-13
+    """Translation process noise without thrust, white acceleration PSD per LVLH axis,
+    m^2/s^3 (:mod:`mpc_docking.nav.translation`: differential drag and solar pressure)."""
+    thrust_error_sigma: float = 0.02
+    """Relative 1-sigma of the error of the known input's acceleration (``[navigation]
+    thrust_error_sigma``, :mod:`mpc_docking.nav.translation`)."""
     velocity_prior_sigma_mps: float = 0.05
     """1-sigma per axis of the initial relative velocity (mean zero), m/s."""
     rate_prior_sigma_radps: float = 0.1
@@ -108,8 +112,8 @@ class NavigatorSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        for name in ("acceleration_psd_m2ps3", "rate_psd_rad2ps3", "ratio_psd_1ps",
-                     "nutation_gate_sigma"):
+        for name in ("acceleration_psd_m2ps3", "thrust_error_sigma", "rate_psd_rad2ps3",
+                     "ratio_psd_1ps", "nutation_gate_sigma"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
@@ -137,6 +141,7 @@ class NavigatorSettings:
             mean_motion_radps=scenario.orbit.mean_motion_radps,
             servicer_mass_kg=scenario.servicer.mass_kg, target_inertia_prior_kgm2=prior,
             target_inertia_prior_sigma=nav.target_inertia_prior_sigma,
+            thrust_error_sigma=nav.thrust_error_sigma,
             sensors=SensorSettings.from_navigation(nav))
         if scenario.orbit.gravity_gradient:
             values["rate_psd_rad2ps3"] = max(
@@ -180,7 +185,7 @@ class FilterNavigator:
         self.sensors = SensorSuite(settings.sensors, t_start)
         self.translation = RelativeTranslationFilter(
             settings.mean_motion_radps, settings.servicer_mass_kg,
-            settings.acceleration_psd_m2ps3)
+            settings.acceleration_psd_m2ps3, settings.thrust_error_sigma)
         self.attitude = TargetAttitudeFilter(settings.rate_psd_rad2ps3,
                                              settings.ratio_psd_1ps, settings.max_step_s,
                                              settings.nutation_gate_sigma)

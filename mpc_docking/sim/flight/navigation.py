@@ -32,12 +32,11 @@ the keep-out and the docking state.
 
 NEES.  At every estimate, against the truth plant: the translation's ``e^T P^-1 e`` (6
 degrees of freedom) and the target's error state ``[dtheta, dw, dp]`` (8); the fraction of
-estimates inside the two-sided chi-square 95 % bounds is reported, and the fraction below
-the upper bound (an optimistic filter is the unsafe one: its margins are too small)
-(:meth:`FlightNavigation.summary`).  Measured on ``tumbling_target`` with the prior 20 %
-off (J1 +20 %, J2 -20 %): NEES means 2.6 (translation, 6 dof) and 2.5 (attitude, 8 dof),
-68 % and 49 % inside the two-sided bounds, the misses below the lower bound: in the closed
-loop both filters are conservative (their covariances about 2.5 times the errors').
+estimates inside the two-sided chi-square 95 % bounds is reported, the fraction below
+the upper bound (an optimistic filter is the unsafe one: its margins are too small), and the
+run's time-average test with its verdict (:func:`~mpc_docking.nav.consistency.
+nees_consistency`: consistent, optimistic or conservative) (:meth:`FlightNavigation.summary`).
+MEASURED_PLACEHOLDER
 """
 
 from __future__ import annotations
@@ -47,10 +46,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import chi2
 
 from mpc_docking.models.frames import model_attitude
 from mpc_docking.nav.attitude import attitude_error
+from mpc_docking.nav.consistency import nees_consistency
 from mpc_docking.nav.estimate import Estimate, NavigationEstimate
 from mpc_docking.nav.prediction import predict_port, predict_relative
 from mpc_docking.scenario import NavigationMode, Scenario
@@ -246,14 +245,7 @@ class FlightNavigation:
             }
         for name, values, dof in (("translation", self.nees_translation, 6),
                                   ("attitude", self.nees_attitude, 8)):
-            lo, hi = chi2.ppf([(1 - NEES_PROBABILITY) / 2, (1 + NEES_PROBABILITY) / 2], dof)
-            v = np.asarray(values, dtype=float)
-            out[f"nees_{name}"] = {
-                "dof": dof, "samples": int(v.size), "mean": float(np.mean(v)) if v.size else None,
-                "bounds": [float(lo), float(hi)],
-                "fraction_inside": (float(np.mean((v >= lo) & (v <= hi))) if v.size
-                                    else None),
-                "fraction_below_upper": float(np.mean(v <= hi)) if v.size else None}
+            out[f"nees_{name}"] = nees_consistency(values, dof, NEES_PROBABILITY)
         return out | (extra or {})
 
 
