@@ -277,11 +277,15 @@ class Navigation:
     are estimated; ``None``: the scenario's target inertia, the truth)."""
     target_inertia_prior_sigma: float = 0.2
     """Relative 1-sigma of each prior moment (0.2: 20 %)."""
-    thrust_error_sigma: float = 0.02
-    """Relative 1-sigma of the error of the acceleration the translation filter's known input
-    produces (its magnitude).  The flight passes the applied force (as an accelerometer
-    measures it), so this is the servicer's mass knowledge, 2 % (:mod:`mpc_docking.nav.
-    translation`)."""
+    input_scale_sigma: float = 0.02
+    """Prior relative 1-sigma of the scale error of the translation filter's known input,
+    which it estimates (a constant).  The flight passes the applied force (as an
+    accelerometer measures it), so this is the servicer's mass knowledge, 2 %
+    (:mod:`mpc_docking.nav.translation`)."""
+    acceleration_psd_m2ps3: float | None = None
+    """The translation filter's white process acceleration per LVLH axis, m^2/s^3; None: what
+    the truth plants add to HCW (:func:`~mpc_docking.sim.filter_navigation.
+    unmodelled_acceleration_psd`)."""
     observation_s: float = 0.0
     """Hold before the approach while the filter converges (mode ``filter``), s; 0: until
     the k-sigma capture figures are below a fraction of the capture tolerances
@@ -776,8 +780,10 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
     values["mode"] = sec.string("mode", d.mode, choices=NAVIGATION_MODES)
     for name in ("position_sigma_m", "velocity_sigma_mps", "attitude_sigma_rad",
                  "rate_sigma_radps", *NAVIGATION_SIGMAS, "gyro_bias_sigma_radps",
-                 "observation_s", "thrust_error_sigma"):
+                 "observation_s", "input_scale_sigma"):
         values[name] = sec.number(name, getattr(d, name), nonnegative=True)
+    values["acceleration_psd_m2ps3"] = sec.number("acceleration_psd_m2ps3", None,
+                                                  nonnegative=True)
     values["measurement_period_s"] = sec.number("measurement_period_s",
                                                 d.measurement_period_s, positive=True)
     if values["measurement_period_s"] > maneuver.tf_max_s:

@@ -66,28 +66,46 @@ def test_nees_block_without_samples_and_with_nan() -> None:
     assert lo == pytest.approx(1.2373, abs=1e-4) and hi == pytest.approx(14.449, abs=1e-3)
 
 
-def test_process_noise_of_the_known_input_error() -> None:
-    """q = q0 + (delta |u| / M)^2 dt / 3: the velocity block of Qd over a short step against
-    the covariance of the velocity error that sampled input errors make (mass, scale and
-    misalignment errors whose combined relative sigma is delta), within the sampling error
-    of 20000 draws (3 sigma of a variance: 3 sqrt(2 / n))."""
-    rng = np.random.default_rng(2)
-    M, dt, q0 = 100.0, 0.5, 1e-13
-    sm, ss, st = 0.02, 0.02, np.radians(0.5)
-    delta = float(np.sqrt(sm**2 + ss**2 + 2 * st**2))
-    kf = RelativeTranslationFilter(N_MEAN, M, q0, delta)
-    u = np.array([0.06, -0.03, 0.02])
-    n = 20000
-    dv = np.empty((n, 3))
-    for i in range(n):
-        theta = st * rng.standard_normal(3)
-        err = (sm * rng.standard_normal() * u + ss * rng.standard_normal(3) * u
-               + np.cross(theta, u))
-        dv[i] = err / M * dt
-    sampled = float(np.trace(np.cov(dv.T)))
-    Q1 = kf.matrices(dt)[2]
-    modelled = (kf.process_psd(dt, u) - q0) * float(np.trace(Q1[3:, 3:]))
-    assert modelled == pytest.approx(sampled, rel=3 * np.sqrt(2 / n) + 1e-3)
-    assert kf.process_psd(dt, np.zeros(3)) == q0
-    with pytest.raises(ValueError, match="thrust_error_sigma"):
-        RelativeTranslationFilter(N_MEAN, M, q0, -0.1)
+def test_the_input_scale_error_is_estimated_consistently() -> None:
+    """A truth whose servicer is 2 % (1-sigma, drawn per run) lighter or heavier than the
+    filter's mass, thrusting a known force: 60 runs of 200 steps of 2 s.  At five epochs the
+    run-averaged NEES of [x, s] (7 dof) lies inside the chi-square interval of confidence
+    1 - 0.01/5 (Bonferroni: 99 % overall) and at the end |s_hat - s| < 3 sigma in at least
+    95 % of the runs, the scale's sigma well below its prior (thrust makes it observable)."""
+    from mpc_docking.models.hcw import hcw_discrete
+    from scipy.stats import chi2
+
+    rng = np.random.default_rng(11)
+    M, dt, steps, runs, sigma, sigma_s = 100.0, 2.0, 200, 60, 0.005, 0.02
+    Ad, Bd = hcw_discrete(N_MEAN, M, dt)
+    epochs = [20, 60, 100, 140, 199]
+    nees = np.zeros((runs, len(epochs)))
+    inside = 0
+    final_sigma = []
+    for r in range(runs):
+        s_true = sigma_s * rng.standard_normal()
+        kf = RelativeTranslationFilter(N_MEAN, M, 0.0, sigma_s)
+        x = np.concatenate([10.0 * rng.standard_normal(3), 0.01 * rng.standard_normal(3)])
+        kf.initialize(0.0, x + np.concatenate([sigma * rng.standard_normal(3),
+                                               0.01 * rng.standard_normal(3)]),
+                      np.diag([sigma**2] * 3 + [0.01**2] * 3))
+        e_idx = 0
+        for k in range(1, steps):
+            u = 0.1 * rng.uniform(-1.0, 1.0, 3)
+            x = Ad @ x + Bd @ u * (1.0 + s_true)
+            kf.predict(k * dt, u)
+            kf.update(x[:3] + sigma * rng.standard_normal(3), sigma**2 * np.eye(3))
+            if k in epochs:
+                e = np.concatenate([x - kf.x, [s_true - kf.input_scale]])
+                nees[r, e_idx] = e @ np.linalg.solve(kf.augmented_covariance, e)
+                e_idx += 1
+        inside += abs(kf.input_scale - s_true) < 3.0 * np.sqrt(kf.input_scale_var)
+        final_sigma.append(np.sqrt(kf.input_scale_var))
+    alpha = 0.01 / len(epochs)
+    lo, hi = chi2.ppf([alpha / 2, 1 - alpha / 2], 7 * runs) / runs
+    for j in range(len(epochs)):
+        assert lo <= nees[:, j].mean() <= hi, (epochs[j], nees[:, j].mean(), lo, hi)
+    assert inside >= 0.95 * runs
+    assert max(final_sigma) < 0.2 * sigma_s
+    with pytest.raises(ValueError, match="input_scale_sigma"):
+        RelativeTranslationFilter(N_MEAN, M, 0.0, -0.1)

@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import block_diag
+from scipy.spatial.transform import Rotation
 
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
@@ -61,6 +62,7 @@ from mpc_docking.nav.estimate import NavigationEstimate
 from mpc_docking.nav.translation import RelativeTranslationFilter, relative_position_measurement
 from mpc_docking.scenario import Scenario
 from mpc_docking.sim.interface import PlantTruth
+from mpc_docking.sim.orbit import J2_EARTH, R_EARTH_M
 from mpc_docking.sim.sensors import SensorReadings, SensorSettings, SensorSuite
 
 FloatArray = NDArray[np.float64]
@@ -86,12 +88,16 @@ class NavigatorSettings:
     """Relative 1-sigma of each prior moment."""
     sensors: SensorSettings = field(default_factory=SensorSettings)
     """The sensor models; the filters assume the same sigmas."""
-    acceleration_psd_m2ps3: float = 1e-13
-    """Translation process noise without thrust, white acceleration PSD per LVLH axis,
-    m^2/s^3 (:mod:`mpc_docking.nav.translation`: differential drag and solar pressure)."""
-    thrust_error_sigma: float = 0.02
-    """Relative 1-sigma of the error of the known input's acceleration (``[navigation]
-    thrust_error_sigma``, :mod:`mpc_docking.nav.translation`)."""
+    acceleration_psd_m2ps3: float = 0.0
+    """Translation process noise, white acceleration PSD per LVLH axis, m^2/s^3
+    (:mod:`mpc_docking.nav.translation`; :meth:`from_scenario` derives it,
+    :func:`unmodelled_acceleration_psd`)."""
+    servicer_inertia_kgm2: Vec3 | None = None
+    """The servicer's principal moments (its own, known), kg m^2: with the torque given to
+    :meth:`FilterNavigator.command`, the turn's angular acceleration (None: constant rate)."""
+    input_scale_sigma: float = 0.02
+    """Prior 1-sigma of the known input's relative scale error, estimated by the translation
+    filter (``[navigation] input_scale_sigma``, :mod:`mpc_docking.nav.translation`)."""
     velocity_prior_sigma_mps: float = 0.05
     """1-sigma per axis of the initial relative velocity (mean zero), m/s."""
     rate_prior_sigma_radps: float = 0.1
@@ -112,7 +118,7 @@ class NavigatorSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        for name in ("acceleration_psd_m2ps3", "thrust_error_sigma", "rate_psd_rad2ps3",
+        for name in ("acceleration_psd_m2ps3", "input_scale_sigma", "rate_psd_rad2ps3",
                      "ratio_psd_1ps", "nutation_gate_sigma"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -141,8 +147,16 @@ class NavigatorSettings:
             mean_motion_radps=scenario.orbit.mean_motion_radps,
             servicer_mass_kg=scenario.servicer.mass_kg, target_inertia_prior_kgm2=prior,
             target_inertia_prior_sigma=nav.target_inertia_prior_sigma,
-            thrust_error_sigma=nav.thrust_error_sigma,
+            input_scale_sigma=nav.input_scale_sigma,
+            servicer_inertia_kgm2=(scenario.servicer.body.inertia_kgm2
+                                   if scenario.servicer.body is not None else None),
             sensors=SensorSettings.from_navigation(nav))
+        values["acceleration_psd_m2ps3"] = (
+            nav.acceleration_psd_m2ps3 if nav.acceleration_psd_m2ps3 is not None
+            else unmodelled_acceleration_psd(
+                scenario.orbit.mean_motion_radps, scenario.orbit.semi_major_axis_m,
+                float(np.linalg.norm(scenario.servicer.position_lvlh_m)),
+                scenario.maneuver.tf_max_s, j2=scenario.orbit.j2))
         if scenario.orbit.gravity_gradient:
             values["rate_psd_rad2ps3"] = max(
                 cls.rate_psd_rad2ps3, gravity_gradient_rate_psd(
@@ -157,6 +171,20 @@ class NavigatorSettings:
         and star tracker), rad."""
         return math.hypot(self.sensors.pose_attitude_sigma_rad,
                           self.sensors.star_tracker_sigma_rad)
+
+
+def unmodelled_acceleration_psd(mean_motion_radps: float, semi_major_axis_m: float,
+                                range_m: float, duration_s: float, *, j2: bool) -> float:
+    """The translation filter's process noise for what the truth plants add to HCW, m^2/s^3
+    (:mod:`mpc_docking.nav.translation`): the nonlinear relative gravity's second order
+    ``3 n^2 rho^2 / a`` and, with J2, its differential acceleration ``6 J2 n^2 (R_E / a)^2
+    rho``, at the start range ``rho`` (the largest of an approach), as a bias ``b`` held over
+    the maneuver's ``duration_s``: ``q = b^2 T``."""
+    n2 = mean_motion_radps**2
+    b = 3.0 * n2 * range_m**2 / semi_major_axis_m
+    if j2:
+        b += 6.0 * J2_EARTH * n2 * (R_EARTH_M / semi_major_axis_m) ** 2 * range_m
+    return b * b * duration_s
 
 
 def gravity_gradient_rate_psd(mean_motion_radps: float, inertia_kgm2: Vec3,
@@ -185,12 +213,18 @@ class FilterNavigator:
         self.sensors = SensorSuite(settings.sensors, t_start)
         self.translation = RelativeTranslationFilter(
             settings.mean_motion_radps, settings.servicer_mass_kg,
-            settings.acceleration_psd_m2ps3, settings.thrust_error_sigma)
+            settings.acceleration_psd_m2ps3, settings.input_scale_sigma,
+            # the force's attitude (white) and the turn from two attitudes: the end's error
+            # grows as tau / dt over the step, sqrt(2) sigma at its end: variance
+            # sigma^2 (1 + 2/3) on average
+            settings.sensors.star_tracker_sigma_rad * math.sqrt(5.0 / 3.0), 0.0)
         self.attitude = TargetAttitudeFilter(settings.rate_psd_rad2ps3,
                                              settings.ratio_psd_1ps, settings.max_step_s,
                                              settings.nutation_gate_sigma)
         self._force = np.zeros(3)
         self._turn: FloatArray | None = None
+        self._turn_accel: FloatArray | None = None
+        self._force_attitude: FloatArray | None = None
         self._frame: tuple[FloatArray, FloatArray] | None = None
         """``(lvlh_from_eci, omega_lvlh)`` at the last estimate (the orbit's ephemeris)."""
         self._servicer: FloatArray | None = None
@@ -204,24 +238,54 @@ class FilterNavigator:
         """Whether the first pose measurement has been taken."""
         return self.translation.initialized
 
-    def command(self, force_body_N: ArrayLike) -> None:
+    def command(self, force_body_N: ArrayLike, torque_body_Nm: ArrayLike | None = None) -> None:
         """The thrust force in the servicer's body axes (N) held from the last
         :meth:`estimate` call's time on, the translation filter's known input (pass the
         applied force where it is known, as an accelerometer measures it).  It enters the
         filter in LVLH through the last star-tracker attitude, and turning with the body
-        at the last gyro rate relative to LVLH (``C R(q) w - omega_lvlh``)."""
+        at the last gyro rate relative to LVLH (``C R(q) w - omega_lvlh``) -- and, given the
+        torque held with it (N m, body axes) and ``servicer_inertia_kgm2``, with the body's
+        angular acceleration ``J^-1 (tau - w x J w)`` (a turn that speeds up over the step:
+        at 1 N m on 1000 kg m^2 it is 1e-3 rad/s^2, 2 mrad of the force's direction after a
+        2 s step, far above the star tracker's 0.1 mrad)."""
         f = np.asarray(force_body_N, dtype=float).reshape(3)
         if not np.all(np.isfinite(f)):
             raise ValueError(f"force must be finite, got {f}")
+        self._turn_accel = None
         if self._servicer is None or self._frame is None:
             # no servicer attitude yet, so no filter to predict either: the translation
             # filter starts from the first pose measurement, after this force
-            self._force, self._turn = np.zeros(3), None
+            self._force, self._turn, self._force_attitude = np.zeros(3), None, None
             return
         C, omega_lvlh = self._frame
         R = C @ rotation_matrix(self._servicer[3:])  # body -> LVLH
-        self._force = R @ f
-        self._turn = R @ self._servicer[:3] - omega_lvlh
+        self._force, self._force_attitude = R @ f, R
+        w = self._servicer[:3]
+        self._turn = R @ w - omega_lvlh
+        J = self.settings.servicer_inertia_kgm2
+        if torque_body_Nm is not None and J is not None:
+            m = np.asarray(torque_body_Nm, dtype=float).reshape(3)
+            if not np.all(np.isfinite(m)):
+                raise ValueError(f"torque must be finite, got {m}")
+            Jv = np.asarray(J, dtype=float)
+            self._turn_accel = R @ ((m - np.cross(w, Jv * w)) / Jv)
+
+    def _measured_turn(self, truth: PlantTruth, readings: SensorReadings | None) -> None:
+        """With a new star-tracker reading, the turn rate of the last force's step from the
+        two attitudes at its ends (``W = (phi - Wdot dt^2 / 2) / dt``, ``phi`` the rotation
+        vector of ``R(t) R(t0)^T`` in LVLH) instead of the gyro's: the gyro's bias turns the
+        force by ``b tau`` the same way step after step -- a coherent error the filter would
+        integrate (2e-4 rad/s of bias on a 0.04 N approach thrust: 3e-5 m/s in 400 s) --, the
+        star tracker's error is white."""
+        R0 = self._force_attitude
+        dt = truth.t - self.translation.t
+        if readings is None or R0 is None or self._turn is None or not dt > 0.0:
+            return
+        R1 = np.asarray(truth.lvlh_from_eci, dtype=float) @ rotation_matrix(
+            readings.star_tracker_quaternion)
+        phi = Rotation.from_matrix(R1 @ R0.T).as_rotvec()
+        Wd = np.zeros(3) if self._turn_accel is None else self._turn_accel
+        self._turn = (phi - 0.5 * Wd * dt * dt) / dt
 
     def estimate(self, truth: PlantTruth) -> NavigationEstimate:
         """The estimate at ``truth.t`` (module docstring); raises
@@ -235,7 +299,9 @@ class FilterNavigator:
             self._servicer = np.concatenate([readings.gyro_rate_body_radps,
                                              readings.star_tracker_quaternion])
         if self.initialized:
-            self.translation.predict(t, self._force, turn_rate_lvlh_radps=self._turn)
+            self._measured_turn(truth, readings)
+            self.translation.predict(t, self._force, turn_rate_lvlh_radps=self._turn,
+                                     turn_accel_lvlh_radps2=self._turn_accel)
             self.attitude.predict(t)
         self._frame = (np.asarray(truth.lvlh_from_eci, dtype=float),
                        np.asarray(truth.omega_lvlh, dtype=float))

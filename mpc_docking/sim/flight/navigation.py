@@ -145,11 +145,11 @@ class FlightNavigation:
         """The estimated target inertia (ratios times the prior's J1), kg m^2, or None."""
         return None if self.last is None else np.array(self.last.target_inertia_kgm2)
 
-    def command(self, force_body_N: ArrayLike) -> None:
-        """The force applied from now on, held in the servicer's body axes (the translation
-        filter's known input), N."""
+    def command(self, force_body_N: ArrayLike, torque_body_Nm: ArrayLike | None = None) -> None:
+        """The force (N) and torque (N m) applied from now on, held in the servicer's body
+        axes (the translation filter's known input, turning with the body)."""
         if self.filter is not None:
-            self.filter.command(force_body_N)
+            self.filter.command(force_body_N, torque_body_Nm)
 
     def estimate(self, truth: PlantTruth) -> Estimate:
         """The controller's estimate at ``truth.t`` (the filter's means in the model frame)."""

@@ -203,7 +203,7 @@ class FlightState:
         f, m = res.force_body_applied, res.torque_body_applied
         # the translation filter's known input: the body force held over the step (the
         # navigator turns it with its own servicer attitude and rate)
-        self.nav.command(f)
+        self.nav.command(f, m)
         self.dv += float(np.linalg.norm(f)) / p.mass_kg * Ts
         self.cost_v += float(f @ f) * Ts
         self.cost_m += float(m @ m) * Ts
