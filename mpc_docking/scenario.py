@@ -282,6 +282,9 @@ class Navigation:
     which it estimates (a constant).  The flight passes the applied force (as an
     accelerometer measures it), so this is the servicer's mass knowledge, 2 %
     (:mod:`mpc_docking.nav.translation`)."""
+    model_gravity_gradient: bool = True
+    """Whether the target MEKF models the gravity-gradient torque of ``[orbit]
+    gravity_gradient`` (false: torque-free, the torque bounded as rate process noise)."""
     acceleration_psd_m2ps3: float | None = None
     """The translation filter's white process acceleration per LVLH axis, m^2/s^3; None: what
     the truth plants add to HCW (:func:`~mpc_docking.sim.filter_navigation.
@@ -784,6 +787,8 @@ def _navigation(sec: _Section, maneuver: Maneuver) -> Navigation:
         values[name] = sec.number(name, getattr(d, name), nonnegative=True)
     values["acceleration_psd_m2ps3"] = sec.number("acceleration_psd_m2ps3", None,
                                                   nonnegative=True)
+    values["model_gravity_gradient"] = sec.boolean("model_gravity_gradient",
+                                                   d.model_gravity_gradient)
     values["measurement_period_s"] = sec.number("measurement_period_s",
                                                 d.measurement_period_s, positive=True)
     if values["measurement_period_s"] > maneuver.tf_max_s:

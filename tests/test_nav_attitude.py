@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from nav_cases import Case, cases, log_ratios, truth_series
 from nav_ukf import ReferenceUkf
+from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from mpc_docking.models.torque_free import torque_free_motion
@@ -73,6 +74,73 @@ def test_propagation_is_the_torque_free_motion_and_its_jacobian(name: str) -> No
     A = rng.standard_normal((8, 8)) * np.array([1e-3] * 3 + [1e-3] * 3 + [0.1] * 2)
     P0 = A @ A.T
     _, P = propagate_error_state(x0, p, P0, t, max_step_s=0.01)
+    expected = Phi @ P0 @ Phi.T
+    assert np.abs(P - expected).max() < 1e-6 * np.abs(expected).max()
+
+
+@pytest.mark.parametrize("name", ["default", "triaxial"])
+def test_propagation_with_the_gravity_gradient(name: str) -> None:
+    """With the gravity gradient (at 50x the mean motion of a 700 km orbit, so that its
+    effect is large): the RK4 nominal against solve_ivp of Euler's equations with
+    models.attitude.gravity_gradient_torque (rtol 1e-12) over 200 s, and the covariance
+    against finite differences of the flow (attitude, rates and ratios): both the
+    independent torque and the Jacobians of the compiled propagation."""
+    from scipy.integrate import solve_ivp
+
+    from mpc_docking.models.attitude import (
+        gravity_gradient_torque,
+        quaternion_derivative,
+        rotation_matrix,
+    )
+    from mpc_docking.nav.attitude import GravityGradient
+
+    c = CASES[name]
+    x0 = np.concatenate([c.rate_body_radps, c.quaternion])
+    p = log_ratios(c.inertia_kgm2)
+    n = 50 * 1.0621e-3
+    C = Rotation.from_rotvec([0.3, -0.4, 0.2]).as_matrix()  # LVLH <- ECI at t = 0
+    gg = GravityGradient.from_lvlh(n, C)
+    J = np.asarray(c.inertia_kgm2, dtype=float)
+    mu = 1.0
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        w, q = y[:3], y[3:]
+        r = np.cos(n * t) * gg.radial + np.sin(n * t) * gg.along_track
+        r_b = rotation_matrix(q).T @ r * (mu / n**2) ** (1 / 3)
+        torque = gravity_gradient_torque(r_b, J, mu)
+        wdot = (torque - np.cross(w, J * w)) / J
+        return np.concatenate([wdot, quaternion_derivative(q, w)])
+
+    T = 200.0
+    ref = solve_ivp(rhs, (0.0, T), x0, rtol=1e-12, atol=1e-14, method="DOP853").y[:, -1]
+    x, _ = propagate_error_state(x0, p, np.eye(8), T, gravity_gradient=gg, max_step_s=0.02)
+    free, _ = propagate_error_state(x0, p, np.eye(8), T, max_step_s=0.02)
+    np.testing.assert_allclose(x[:3], ref[:3], atol=1e-8)
+    assert np.linalg.norm(qlog(qmul(qconj(ref[3:] / np.linalg.norm(ref[3:])), x[3:]))) < 1e-7
+    assert np.abs(free[:3] - ref[:3]).max() > 1e3 * np.abs(x[:3] - ref[:3]).max()
+
+    def flow(dx: np.ndarray, t: float) -> np.ndarray:
+        y0 = np.concatenate([x0[:3] + dx[3:6], qmul(x0[3:], qexp(dx[:3]))])
+        y, _ = propagate_error_state(y0, p + dx[6:], np.eye(8), t, max_step_s=0.01,
+                                     gravity_gradient=gg)
+        return y
+
+    t = 30.0
+    y_ref = flow(np.zeros(8), t)
+
+    def error(y: np.ndarray) -> np.ndarray:
+        return np.concatenate([qlog(qmul(qconj(y_ref[3:]), y[3:])), y[:3] - y_ref[:3]])
+
+    h = 1e-6
+    Phi = np.eye(8)
+    for j in range(8):
+        e = np.zeros(8)
+        e[j] = h
+        Phi[:6, j] = (error(flow(e, t)) - error(flow(-e, t))) / (2 * h)
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((8, 8)) * np.array([1e-3] * 3 + [1e-3] * 3 + [0.1] * 2)
+    P0 = A @ A.T
+    _, P = propagate_error_state(x0, p, P0, t, max_step_s=0.01, gravity_gradient=gg)
     expected = Phi @ P0 @ Phi.T
     assert np.abs(P - expected).max() < 1e-6 * np.abs(expected).max()
 

@@ -100,8 +100,9 @@ def test_filter_navigation_is_the_filter_navigators_estimate() -> None:
     assert u is not None and u.k_sigma == 3.0
     # at the first measurement, one 2 s period ahead: the prior velocity (0.05 m/s per axis)
     # moves the position by 0.1 m (the pose's 5 mm is negligible); the prior rates 0.1 rad/s
+    # (the modelled gravity gradient's Jacobians over the 20 s add 1e-5 relative)
     assert u.position_sigma_m == pytest.approx(0.1, rel=0.01)
-    assert u.rate_sigma_radps == pytest.approx(0.1, rel=1e-6)
+    assert u.rate_sigma_radps == pytest.approx(0.1, rel=1e-4)
 
 
 # ---- the tightening ------------------------------------------------------------------

@@ -95,15 +95,43 @@ def target_attitude_measurement(
 
 # ---- the compiled propagation --------------------------------------------------------
 
-def _derivative_py(y: FloatArray, a: float, b: float, qw: float, qp: float,
-                   out: FloatArray) -> None:
-    """``out = dy/dt`` for ``y = [w (3), q (4), P (64, row-major)]`` (module docstring)."""
+def _derivative_py(y: FloatArray, a: float, b: float, qw: float, qp: float, k: float,
+                   rx: float, ry: float, rz: float, out: FloatArray) -> None:
+    """``out = dy/dt`` for ``y = [w (3), q (4), P (64, row-major)]`` (module docstring);
+    with ``k = 3 n^2 > 0`` the gravity-gradient acceleration for the unit radial vector
+    ``r = [rx, ry, rz]`` (ECI) and its Jacobians."""
     w1, w2, w3 = y[0], y[1], y[2]
     qi, qj, qk, ql = y[3], y[4], y[5], y[6]
     c1, c2, c3 = a - b, (b - 1.0) / a, (1.0 - a) / b
     out[0] = c1 * w2 * w3
     out[1] = c2 * w3 * w1
     out[2] = c3 * w1 * w2
+    G = np.zeros((3, 8))  # the gravity gradient's rows of F (on dw')
+    if k > 0.0:
+        # r in body axes: R(q)^T r, R body -> ECI of q = [qi, qj, qk, ql]
+        s1 = (1.0 - 2.0 * (qj * qj + qk * qk)) * rx + 2.0 * (qi * qj + qk * ql) * ry \
+            + 2.0 * (qi * qk - qj * ql) * rz
+        s2 = 2.0 * (qi * qj - qk * ql) * rx + (1.0 - 2.0 * (qi * qi + qk * qk)) * ry \
+            + 2.0 * (qj * qk + qi * ql) * rz
+        s3 = 2.0 * (qi * qk + qj * ql) * rx + 2.0 * (qj * qk - qi * ql) * ry \
+            + (1.0 - 2.0 * (qi * qi + qj * qj)) * rz
+        # alpha = 3 n^2 J^-1 (r x J r) = -k [c1 s2 s3, c2 s3 s1, c3 s1 s2]
+        out[0] -= k * c1 * s2 * s3
+        out[1] -= k * c2 * s3 * s1
+        out[2] -= k * c3 * s1 * s2
+        # d alpha / d r_b (as df/dw with w -> r), then d r_b / d dtheta = [r_b]x
+        D = np.zeros((3, 3))
+        D[0, 1], D[0, 2] = -k * c1 * s3, -k * c1 * s2
+        D[1, 0], D[1, 2] = -k * c2 * s3, -k * c2 * s1
+        D[2, 0], D[2, 1] = -k * c3 * s2, -k * c3 * s1
+        X = np.zeros((3, 3))
+        X[0, 1], X[0, 2], X[1, 0], X[1, 2], X[2, 0], X[2, 1] = -s3, s2, s3, -s1, -s2, s1
+        for i in range(3):
+            for j in range(3):
+                G[i, j] = D[i, 0] * X[0, j] + D[i, 1] * X[1, j] + D[i, 2] * X[2, j]
+        G[0, 6], G[0, 7] = -k * a * s2 * s3, k * b * s2 * s3
+        G[1, 6], G[1, 7] = k * (b - 1.0) / a * s3 * s1, -k * b / a * s3 * s1
+        G[2, 6], G[2, 7] = k * a / b * s1 * s2, k * (1.0 - a) / b * s1 * s2
     out[3] = 0.5 * (w3 * qj - w2 * qk + w1 * ql)
     out[4] = 0.5 * (-w3 * qi + w1 * qk + w2 * ql)
     out[5] = 0.5 * (w2 * qi - w1 * qj + w3 * ql)
@@ -117,6 +145,9 @@ def _derivative_py(y: FloatArray, a: float, b: float, qw: float, qp: float,
     F[3, 6], F[3, 7] = a * w2 * w3, -b * w2 * w3
     F[4, 6], F[4, 7] = -(b - 1.0) / a * w3 * w1, b / a * w3 * w1
     F[5, 6], F[5, 7] = -a / b * w1 * w2, -(1.0 - a) / b * w1 * w2
+    for i in range(3):
+        for j in range(8):
+            F[3 + i, j] += G[i, j]
     for i in range(8):
         for j in range(8):
             s = 0.0
@@ -133,24 +164,33 @@ _derivative = numba.njit(cache=True, nogil=True)(_derivative_py)
 
 
 def _propagate_py(y: FloatArray, a: float, b: float, qw: float, qp: float, dt: float,
-                  max_step: float) -> None:
+                  max_step: float, n: float, r0: FloatArray, v0: FloatArray) -> None:
     """RK4 of :func:`_derivative_py` over ``dt`` in ``ceil(dt / max_step)`` equal steps,
-    ``y`` in place; the quaternion renormalized and ``P`` symmetrized after each step."""
-    n = max(1, int(np.ceil(dt / max_step)))
-    h = dt / n
+    ``y`` in place; the quaternion renormalized and ``P`` symmetrized after each step.  With
+    ``n > 0`` the gravity gradient of a circular orbit whose radial unit vector turns from
+    ``r0`` towards ``v0`` (the along-track unit vector, ECI) at ``n`` rad/s."""
+    m = max(1, int(np.ceil(dt / max_step)))
+    h = dt / m
+    k = 3.0 * n * n
     k1, k2, k3, k4 = np.empty(71), np.empty(71), np.empty(71), np.empty(71)
     tmp = np.empty(71)
-    for _ in range(n):
-        _derivative(y, a, b, qw, qp, k1)
+    for step in range(m):
+        t0 = step * h
+        r = np.empty((3, 3))  # the radial vector at t0, t0 + h/2, t0 + h
+        for j in range(3):
+            c, s = np.cos(n * (t0 + 0.5 * j * h)), np.sin(n * (t0 + 0.5 * j * h))
+            for i in range(3):
+                r[j, i] = r0[i] * c + v0[i] * s
+        _derivative(y, a, b, qw, qp, k, r[0, 0], r[0, 1], r[0, 2], k1)
         for i in range(71):
             tmp[i] = y[i] + 0.5 * h * k1[i]
-        _derivative(tmp, a, b, qw, qp, k2)
+        _derivative(tmp, a, b, qw, qp, k, r[1, 0], r[1, 1], r[1, 2], k2)
         for i in range(71):
             tmp[i] = y[i] + 0.5 * h * k2[i]
-        _derivative(tmp, a, b, qw, qp, k3)
+        _derivative(tmp, a, b, qw, qp, k, r[1, 0], r[1, 1], r[1, 2], k3)
         for i in range(71):
             tmp[i] = y[i] + h * k3[i]
-        _derivative(tmp, a, b, qw, qp, k4)
+        _derivative(tmp, a, b, qw, qp, k, r[2, 0], r[2, 1], r[2, 2], k4)
         for i in range(71):
             y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         norm = np.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2 + y[6] ** 2)
@@ -158,28 +198,62 @@ def _propagate_py(y: FloatArray, a: float, b: float, qw: float, qp: float, dt: f
             y[i] /= norm
         for i in range(8):
             for j in range(i + 1, 8):
-                m = 0.5 * (y[7 + 8 * i + j] + y[7 + 8 * j + i])
-                y[7 + 8 * i + j] = m
-                y[7 + 8 * j + i] = m
+                mm = 0.5 * (y[7 + 8 * i + j] + y[7 + 8 * j + i])
+                y[7 + 8 * i + j] = mm
+                y[7 + 8 * j + i] = mm
 
 
-_propagate = cast(Callable[[FloatArray, float, float, float, float, float, float], None],
+_propagate = cast(Callable[[FloatArray, float, float, float, float, float, float, float,
+                            FloatArray, FloatArray], None],
                   numba.njit(cache=True, nogil=True)(_propagate_py))
+
+
+@dataclass(frozen=True)
+class GravityGradient:
+    """The orbit the target's gravity-gradient torque comes from: a circular orbit of mean
+    motion ``n`` whose radial unit vector (ECI) is ``radial`` at the propagation's start
+    and turns towards ``along_track`` (the rows x and y of ``lvlh_from_eci``)."""
+
+    mean_motion_radps: float
+    radial: FloatArray
+    along_track: FloatArray
+
+    @classmethod
+    def from_lvlh(cls, mean_motion_radps: float, lvlh_from_eci: ArrayLike) -> GravityGradient:
+        C = np.asarray(lvlh_from_eci, dtype=float)
+        return cls(float(mean_motion_radps), np.ascontiguousarray(C[0]),
+                   np.ascontiguousarray(C[1]))
+
+    def advanced(self, dt: float) -> GravityGradient:
+        """The same orbit ``dt`` s later."""
+        c, s = math.cos(self.mean_motion_radps * dt), math.sin(self.mean_motion_radps * dt)
+        return GravityGradient(self.mean_motion_radps, c * self.radial + s * self.along_track,
+                               c * self.along_track - s * self.radial)
+
+
+_NO_ORBIT = np.zeros(3)
 
 
 def propagate_error_state(
     x_att: ArrayLike, p: ArrayLike, P: ArrayLike, dt: float, *, rate_psd_rad2ps3: float = 0.0,
     ratio_psd_1ps: float = 0.0, max_step_s: float = 0.1,
+    gravity_gradient: GravityGradient | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Propagate the nominal ``[w, q]`` (7,) and the error covariance ``P`` (8x8) over ``dt``
-    s of torque-free motion with log ratios ``p`` (module docstring); returns ``(x_att,
-    P)``."""
+    s with log ratios ``p`` (module docstring): torque-free, or with the gravity-gradient
+    acceleration ``3 n^2 J^-1 (r x J r)`` of ``gravity_gradient`` (``r`` the radial unit
+    vector in body axes; it depends on the inertia through its ratios only) and its
+    Jacobians in ``F``; returns ``(x_att, P)``."""
     pp = np.asarray(p, dtype=float)
     y = np.concatenate([np.asarray(x_att, dtype=float).reshape(7),
                         np.asarray(P, dtype=float).reshape(64)])
+    g = gravity_gradient
     if dt > 0.0:
         _propagate(y, math.exp(pp[0]), math.exp(pp[1]), float(rate_psd_rad2ps3),
-                   float(ratio_psd_1ps), float(dt), float(max_step_s))
+                   float(ratio_psd_1ps), float(dt), float(max_step_s),
+                   0.0 if g is None else g.mean_motion_radps,
+                   _NO_ORBIT if g is None else g.radial,
+                   _NO_ORBIT if g is None else g.along_track)
     return y[:7].copy(), y[7:].reshape(8, 8).copy()
 
 
@@ -205,7 +279,6 @@ class TargetAttitudeFilter:
     exceeds this many of its 1-sigma (:meth:`nutation_significance`); else they are
     considered parameters (Schmidt: their gain is zero, the Joseph form keeps every
     covariance right).  0 updates them always (the plain EKF)."""
-
     def __post_init__(self) -> None:
         if not (math.isfinite(self.nutation_gate_sigma) and self.nutation_gate_sigma >= 0.0):
             raise ValueError(f"nutation_gate_sigma must be non-negative, got "
@@ -243,8 +316,9 @@ class TargetAttitudeFilter:
         self.t, self.x_att, self.p = float(t), x, np.array(p, dtype=float).reshape(2)
         self.P = 0.5 * (P + P.T)
 
-    def predict(self, t: float) -> None:
-        """Propagate to ``t`` (s), torque-free (module docstring)."""
+    def predict(self, t: float, gravity_gradient: GravityGradient | None = None) -> None:
+        """Propagate to ``t`` (s): torque-free, or with the gravity gradient of the orbit
+        ``gravity_gradient`` (at the current time) (module docstring)."""
         if not self.initialized:
             raise ValueError("the filter is not initialized")
         dt = float(t) - self.t
@@ -252,7 +326,8 @@ class TargetAttitudeFilter:
             raise ValueError(f"cannot predict backwards ({dt!r} s)")
         self.x_att, self.P = propagate_error_state(
             self.x_att, self.p, self.P, dt, rate_psd_rad2ps3=self.rate_psd_rad2ps3,
-            ratio_psd_1ps=self.ratio_psd_1ps, max_step_s=self.max_step_s)
+            ratio_psd_1ps=self.ratio_psd_1ps, max_step_s=self.max_step_s,
+            gravity_gradient=gravity_gradient)
         self.t = float(t)
 
     def nutation_significance(self) -> float:

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 from mpc_docking.models.attitude import rotation_matrix, skew
-from mpc_docking.nav.attitude import propagate_error_state
+from mpc_docking.nav.attitude import GravityGradient, propagate_error_state
 from mpc_docking.nav.estimate import NavigationEstimate
 from mpc_docking.nav.translation import RelativeTranslationFilter
 
@@ -76,10 +76,12 @@ def lvlh_from_eci_at(estimate: NavigationEstimate, t: ArrayLike) -> FloatArray:
 def predict_port(
     estimate: NavigationEstimate, docking_point_body_m: ArrayLike, t: ArrayLike, *,
     rate_psd_rad2ps3: float = 0.0, ratio_psd_1ps: float = 0.0, max_step_s: float = 0.1,
+    gravity_gradient_mean_motion_radps: float = 0.0,
 ) -> PortPrediction:
     """The port ``docking_point_body_m`` (target body, m) at the increasing times ``t``
     (K,), each ``>= estimate.t``, with its covariance (module docstring); the process
-    noise PSDs as the navigator's (zero: the estimate's uncertainty alone)."""
+    noise PSDs and the gravity gradient's mean motion as the navigator's (zero: the
+    estimate's uncertainty alone, torque-free)."""
     times = np.atleast_1d(np.asarray(t, dtype=float))
     if times.size and (times[0] < estimate.t or np.any(np.diff(times) < 0.0)):
         raise ValueError("prediction times must be increasing from the estimate's time")
@@ -88,10 +90,14 @@ def predict_port(
     X, P_all = np.empty((K, 7)), np.empty((K, 8, 8))
     x, P, t_prev = np.array(estimate.target_x_att), np.array(estimate.target_error_cov), estimate.t
     p = np.asarray(estimate.target_log_inertia_ratios)
+    gg0 = (GravityGradient.from_lvlh(gravity_gradient_mean_motion_radps,
+                                     estimate.lvlh_from_eci)
+           if gravity_gradient_mean_motion_radps > 0.0 else None)
     for k, tk in enumerate(times):
-        x, P = propagate_error_state(x, p, P, float(tk - t_prev),
-                                     rate_psd_rad2ps3=rate_psd_rad2ps3,
-                                     ratio_psd_1ps=ratio_psd_1ps, max_step_s=max_step_s)
+        x, P = propagate_error_state(
+            x, p, P, float(tk - t_prev), rate_psd_rad2ps3=rate_psd_rad2ps3,
+            ratio_psd_1ps=ratio_psd_1ps, max_step_s=max_step_s,
+            gravity_gradient=None if gg0 is None else gg0.advanced(t_prev - estimate.t))
         X[k], P_all[k], t_prev = x, P, float(tk)
     C = lvlh_from_eci_at(estimate, times)
     R = C @ rotation_matrix(X[:, 3:])  # body -> LVLH

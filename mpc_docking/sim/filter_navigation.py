@@ -54,6 +54,7 @@ from scipy.spatial.transform import Rotation
 from mpc_docking.errors import MpcDockingError
 from mpc_docking.models.attitude import rotation_matrix
 from mpc_docking.nav.attitude import (
+    GravityGradient,
     TargetAttitudeFilter,
     log_ratio_prior,
     target_attitude_measurement,
@@ -104,6 +105,11 @@ class NavigatorSettings:
     """1-sigma per axis of the target's initial body rates (mean zero), rad/s."""
     rate_psd_rad2ps3: float = 1e-12
     """Target rate process noise (unmodelled torque over inertia), rad^2/s^3."""
+    gravity_gradient_mean_motion_radps: float = 0.0
+    """Mean motion of the orbit whose gravity-gradient torque the MEKF models on the target
+    (``[navigation] model_gravity_gradient`` with ``[orbit] gravity_gradient``), rad/s; 0:
+    torque-free (the torque then bounded as rate process noise,
+    :func:`gravity_gradient_rate_psd`)."""
     ratio_psd_1ps: float = 0.0
     """Random-walk PSD of the log inertia ratios, 1/s (0: constants)."""
     max_step_s: float = 0.1
@@ -119,6 +125,7 @@ class NavigatorSettings:
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
         for name in ("acceleration_psd_m2ps3", "input_scale_sigma", "rate_psd_rad2ps3",
+                     "gravity_gradient_mean_motion_radps",
                      "ratio_psd_1ps", "nutation_gate_sigma"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -157,7 +164,9 @@ class NavigatorSettings:
                 scenario.orbit.mean_motion_radps, scenario.orbit.semi_major_axis_m,
                 float(np.linalg.norm(scenario.servicer.position_lvlh_m)),
                 scenario.maneuver.tf_max_s, j2=scenario.orbit.j2))
-        if scenario.orbit.gravity_gradient:
+        if scenario.orbit.gravity_gradient and nav.model_gravity_gradient:
+            values["gravity_gradient_mean_motion_radps"] = scenario.orbit.mean_motion_radps
+        elif scenario.orbit.gravity_gradient:
             values["rate_psd_rad2ps3"] = max(
                 cls.rate_psd_rad2ps3, gravity_gradient_rate_psd(
                     scenario.orbit.mean_motion_radps, prior,
@@ -302,7 +311,9 @@ class FilterNavigator:
             self._measured_turn(truth, readings)
             self.translation.predict(t, self._force, turn_rate_lvlh_radps=self._turn,
                                      turn_accel_lvlh_radps2=self._turn_accel)
-            self.attitude.predict(t)
+            n_gg = self.settings.gravity_gradient_mean_motion_radps
+            self.attitude.predict(t, GravityGradient.from_lvlh(n_gg, self._frame[0])
+                                  if n_gg > 0.0 and self._frame is not None else None)
         self._frame = (np.asarray(truth.lvlh_from_eci, dtype=float),
                        np.asarray(truth.omega_lvlh, dtype=float))
         pose = readings.pose if readings is not None else None

@@ -180,7 +180,9 @@ class FlightNavigation:
                                 acceleration_psd_m2ps3=s.acceleration_psd_m2ps3)
         port = predict_port(ne, docking_point_target_body_m, [ne.t + final_approach_s],
                             rate_psd_rad2ps3=s.rate_psd_rad2ps3,
-                            ratio_psd_1ps=s.ratio_psd_1ps, max_step_s=s.max_step_s)
+                            ratio_psd_1ps=s.ratio_psd_1ps, max_step_s=s.max_step_s,
+                            gravity_gradient_mean_motion_radps=(
+                                s.gravity_gradient_mean_motion_radps))
         Pa = port.target_error_cov[-1]
         return Uncertainty(
             k_sigma=self.k_sigma, position_sigma_m=_largest_sigma(P[-1, :3, :3]),
