@@ -442,3 +442,43 @@ def test_reasons_are_counted_by_kind_not_by_their_figures() -> None:
     assert s["reason_counts"] == {
         "safe_hold: no capture at t_dock = # s (docking errors # m, # m/s)": 2, "docked": 1}
     assert {w["reason"] for w in s["worst_runs"]} >= set(reasons[:2])
+
+
+def test_the_summary_counts_the_filter_runs_nees_verdicts() -> None:
+    """Rows of filter runs (finite observation_s) carry each filter's time-average verdict:
+    the summary's navigation block counts consistent, optimistic and conservative runs per
+    filter and both; rows without the filter (NaN) are not counted; the report's key
+    result states the share against the >= 95 % requirement."""
+    import pyarrow as pa
+
+    from mpc_docking.campaign.results import campaign_summary
+    from mpc_docking.report.campaign import acceptance_rows
+
+    nan = math.nan
+    base = {"index": list(range(5)), "seed": [0] * 5, "status": ["docked"] * 5,
+            "reason": [""] * 5, "solve_times_ms": [[1.0]] * 5,
+            "observation_s": [100.0, 120.0, 140.0, 160.0, nan],
+            "nees_translation_consistent": [1.0, 1.0, 0.0, 1.0, nan],
+            "nees_translation_optimistic": [0.0, 0.0, 1.0, 0.0, nan],
+            "nees_translation_mean": [6.0, 5.5, 12.0, 6.2, nan],
+            "nees_attitude_consistent": [1.0, 0.0, 1.0, 1.0, nan],
+            "nees_attitude_optimistic": [0.0, 0.0, 0.0, 0.0, nan],
+            "nees_attitude_mean": [8.0, 3.0, 7.5, 8.4, nan]}
+    capture = {"position_tol_m": 0.01, "velocity_tol_mps": 0.001, "attitude_tol_deg": 2.0,
+               "rate_tol_degps": 0.1}
+    s = campaign_summary(pa.table(base), total=5, identity={"mode": "synchronized"},
+                         capture=capture, commands={})
+    nav = s["navigation"]
+    assert nav["runs"] == 4 and nav["nees_both_consistent"] == 2
+    assert nav["nees_both_consistent_fraction"] == pytest.approx(0.5)
+    assert nav["nees_translation"] | {"mean": None} == {
+        "tested": 4, "consistent": 3, "optimistic": 1, "conservative": 0, "mean": None}
+    assert (nav["nees_attitude"]["conservative"], nav["nees_attitude"]["optimistic"]) == (1, 0)
+    s |= {"command": ""}
+    rows, _, _ = acceptance_rows(s)
+    row = next(r for r in rows if r.label.startswith("Filter NEES"))
+    assert row.state == "fail" and "2 / 4 = 50.0 %" in row.value
+    plain = dict(base)
+    plain["observation_s"] = [nan] * 5
+    assert campaign_summary(pa.table(plain), total=5, identity={"mode": "synchronized"},
+                            capture=capture, commands={})["navigation"] is None

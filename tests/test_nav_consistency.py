@@ -72,8 +72,9 @@ def test_the_input_scale_error_is_estimated_consistently() -> None:
     run-averaged NEES of [x, s] (7 dof) lies inside the chi-square interval of confidence
     1 - 0.01/5 (Bonferroni: 99 % overall) and at the end |s_hat - s| < 3 sigma in at least
     95 % of the runs, the scale's sigma well below its prior (thrust makes it observable)."""
-    from mpc_docking.models.hcw import hcw_discrete
     from scipy.stats import chi2
+
+    from mpc_docking.models.hcw import hcw_discrete
 
     rng = np.random.default_rng(11)
     M, dt, steps, runs, sigma, sigma_s = 100.0, 2.0, 200, 60, 0.005, 0.02

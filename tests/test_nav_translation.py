@@ -186,3 +186,46 @@ def test_body_held_force_predicted_as_the_plant_flies_it() -> None:
     assert np.max(errors["body"][3:]) <= bound
     assert np.max(errors["body"][:3]) <= bound * T
     assert np.max(errors["lvlh"][3:]) >= 0.5 * W * 5.0 * T**2 / (2.0 * M)
+
+
+def test_a_torque_that_speeds_up_the_turn_is_predicted() -> None:
+    """The body-held force while a torque spins the servicer up (1 N m on 1000 kg m^2 about
+    z from 5 deg/s): the filter's step with the turn's angular acceleration
+    ``J^-1 (tau - w x J w)`` meets the truth plant; at the constant starting rate it misses
+    by about ``|Wdot| |f| T^3 / (6 M)`` of velocity (the turn's angle error ``Wdot tau^2 / 2``
+    on the force), 1.7e-4 m/s here.  Bound: the rotation vector's commutator terms
+    ``|W| |Wdot| T^3 / 12`` on the impulse plus the constant-rate test's bound."""
+    from mpc_docking.api import scenario_with
+    from mpc_docking.models.attitude import rotation_matrix
+    from mpc_docking.sim.plant import (
+        TruthPlant,
+        initial_truth_state,
+        plant_parameters_from_scenario,
+    )
+
+    w = np.array([0.0, 0.0, np.radians(5.0)])
+    sc = scenario_with("scenarios/tumbling_target.toml", dispersions=None,
+                       orbit={"gravity_gradient": False},
+                       servicer={"max_thrust_N": 10.0, "rate_body_radps": list(w)})
+    plant = TruthPlant(plant_parameters_from_scenario(sc), initial_truth_state(sc))
+    truth = plant.truth
+    C = np.asarray(truth.lvlh_from_eci)
+    R = C @ rotation_matrix(np.asarray(truth.x_att_servicer)[3:])
+    f_body, m_body = np.array([5.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    J = np.asarray(sc.servicer.body.inertia_kgm2, dtype=float)  # type: ignore[union-attr]
+    step = plant.step(R @ f_body, m_body, 2.0)
+    M, T, n = sc.servicer.mass_kg, 2.0, sc.orbit.mean_motion_radps
+    W = R @ w - np.asarray(truth.omega_lvlh)
+    Wd = R @ ((m_body - np.cross(w, J * w)) / J)
+    errors = {}
+    for label, accel in (("accelerating", Wd), ("constant", None)):
+        kf = RelativeTranslationFilter(n, M, 0.0)
+        kf.initialize(0.0, truth.relative, np.eye(6))
+        kf.predict(T, R @ f_body, turn_rate_lvlh_radps=W, turn_accel_lvlh_radps2=accel)
+        errors[label] = np.abs(kf.x - step.truth.relative)
+    wdot, f = float(np.linalg.norm(Wd)), 5.0
+    bound = (float(np.linalg.norm(W)) * wdot * T**3 / 12 + n * float(np.linalg.norm(W)) * T**2
+             / 2) * f * T / M + 1e-9
+    assert np.max(errors["accelerating"][3:]) <= bound, (errors, bound)
+    assert np.max(errors["constant"][3:]) >= 0.5 * wdot * f * T**3 / (6 * M)
+    assert np.max(errors["constant"][3:]) >= 20 * np.max(errors["accelerating"][3:])

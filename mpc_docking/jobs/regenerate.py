@@ -294,7 +294,9 @@ def _index(jobs: list[ReportJob], commit: str, dirty: bool,
               "Clarabel / PIQP / SCS study on tumbling_target (`mpc-docking "
               "compare-solvers`); [campaign_tumbling_target/](campaign_tumbling_target/"
               "README.md), the Monte Carlo campaign over the default dispersions "
-              "(`mpc-docking campaign`).", ""]
+              "(`mpc-docking campaign`); [campaign_tumbling_target_filter/]("
+              "campaign_tumbling_target_filter/README.md), the same with relative navigation "
+              "(the filter; prior inertia, sensor noise and outages dispersed).", ""]
     return "\n".join(lines)
 
 

@@ -36,7 +36,10 @@ estimates inside the two-sided chi-square 95 % bounds is reported, the fraction 
 the upper bound (an optimistic filter is the unsafe one: its margins are too small), and the
 run's time-average test with its verdict (:func:`~mpc_docking.nav.consistency.
 nees_consistency`: consistent, optimistic or conservative) (:meth:`FlightNavigation.summary`).
-MEASURED_PLACEHOLDER
+Measured: the filter campaign (``scenarios/tumbling_target_filter.toml``; its figures in
+``reports/campaign_tumbling_target_filter/README.md``) and, on the default run with the prior
+20 % off, the translation consistent (run average 4.25 for 6 dof), the attitude conservative
+(2.55 for 8).
 """
 
 from __future__ import annotations
