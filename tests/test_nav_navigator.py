@@ -81,6 +81,32 @@ def test_navigator_converges_on_other_targets(name: str) -> None:
     assert np.all(sigma[6:] < 0.1 * 0.2 * np.sqrt(2.0))
 
 
+@pytest.mark.parametrize("reacquire", [True, False])
+def test_an_outage_right_after_the_first_pose_reacquires_the_attitude(reacquire: bool,
+                                                                       monkeypatch: Any) -> None:
+    """One pose at t = 0, then none until 40 s: the tumble's rates unknown (prior 0.1
+    rad/s), the attitude's 3-sigma passes a quarter turn after 5 s.  With the first pose
+    after the outage the attitude restarts from it (its cross-covariances cleared; rates and
+    ratios kept), and at 200 s every attitude and rate error is within 3.5 sigma; an update
+    instead (the reacquisition switched off) diverges: the same errors beyond 10 sigma."""
+    from mpc_docking.nav.attitude import TargetAttitudeFilter
+
+    if not reacquire:
+        monkeypatch.setattr(TargetAttitudeFilter, "attitude_lost", property(lambda s: False))
+    c = cases()["default"]
+    nav = FilterNavigator(NavigatorSettings(
+        c.mean_motion_radps, c.mass_kg, tuple(c.inertia_kgm2),
+        sensors=SensorSettings(seed=3, outages_s=((1.0, 40.0),))))
+    for truth in truth_series(c, np.arange(0.0, 201.0, 2.0)):
+        est = nav.estimate(truth)
+    err = attitude_error(est.target_x_att, truth.x_att_target)
+    z = np.abs(err) / np.sqrt(np.diag(est.target_error_cov)[:6])
+    if reacquire:
+        assert nav.attitude.reacquisitions == 1 and np.all(z <= 3.5), z
+    else:
+        assert nav.attitude.reacquisitions == 0 and np.max(z) > 10.0, z
+
+
 def test_warm_up_and_unavailable() -> None:
     """No estimate before the first pose (an outage over the start); then the rates'
     sigma falls from the prior's 0.1 rad/s to within 3 times the differencing figure

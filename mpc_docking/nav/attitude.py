@@ -299,6 +299,8 @@ class TargetAttitudeFilter:
         """Innovation of the last update, rad (target body axes)."""
         self.ratios_updated = False
         """Whether the last update changed the ratios (the nutation gate was open)."""
+        self.reacquisitions = 0
+        """How many times the attitude was restarted from a measurement (:meth:`reacquire`)."""
 
     @property
     def initialized(self) -> bool:
@@ -329,6 +331,33 @@ class TargetAttitudeFilter:
             ratio_psd_1ps=self.ratio_psd_1ps, max_step_s=self.max_step_s,
             gravity_gradient=gravity_gradient)
         self.t = float(t)
+
+    @property
+    def attitude_sigma_rad(self) -> float:
+        """The largest 1-sigma of the attitude error, rad."""
+        return math.sqrt(max(float(np.linalg.eigvalsh(self.P[:3, :3])[-1]), 0.0))
+
+    @property
+    def attitude_lost(self) -> bool:
+        """Whether the attitude's 3-sigma exceeds a quarter turn: beyond, the small-rotation
+        error state no longer describes the uncertainty (rotations of the 3-sigma set wrap
+        past a half turn, an innovation's log map is ambiguous) and an update would diverge
+        -- after an outage of ``pi / (6 sigma_w)`` of propagation without a pose (a tumble's
+        rates unknown to 0.1 rad/s: 5 s)."""
+        return 3.0 * self.attitude_sigma_rad > 0.5 * math.pi
+
+    def reacquire(self, quaternion_measured: ArrayLike, sigma_rad: float) -> None:
+        """Restart the attitude from a measurement (target body -> ECI) with isotropic
+        ``sigma_rad``, its cross-covariances cleared; the rates and the ratios keep their
+        estimate and covariance (an outage loses the attitude, not what the dynamics keep)."""
+        q = np.asarray(quaternion_measured, dtype=float).reshape(4)
+        self.x_att = np.concatenate([self.x_att[:3], q / np.linalg.norm(q)])
+        P = self.P.copy()
+        P[:3, :] = 0.0
+        P[:, :3] = 0.0
+        P[:3, :3] = sigma_rad**2 * np.eye(3)
+        self.P = P
+        self.reacquisitions += 1
 
     def nutation_significance(self) -> float:
         """``|g| / sigma_g`` of the gyroscopic term ``g = w x (J w) / J1`` (``J1 w' = -g``

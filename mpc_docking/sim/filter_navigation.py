@@ -334,7 +334,10 @@ class FilterNavigator:
                 nis_x = self.translation.update(z, R)
                 if float(q_t @ self.attitude.x_att[3:]) < 0.0:
                     q_t = -q_t
-                nis_a = self.attitude.update(q_t, sigma_a)
+                if self.attitude.attitude_lost:  # a long outage: restart the attitude
+                    self.attitude.reacquire(q_t, sigma_a)
+                else:
+                    nis_a = self.attitude.update(q_t, sigma_a)
             self._last_pose = t
             self._updates += 1
         if not self.initialized or self._servicer is None:

@@ -241,6 +241,7 @@ class FlightNavigation:
             out["inertia_ratios_estimate"] = [float(v) for v in self.last.inertia_ratios]
             out["inertia_ratios_truth"] = [float(v) for v in J[1:] / J[0]]
             out["pose_updates"] = int(self.last.pose_updates)
+            out["attitude_reacquisitions"] = int(self.filter.attitude.reacquisitions)
         if self.errors:
             out["final_errors"] = {
                 "attitude_deg": math.degrees(float(np.linalg.norm(
