@@ -81,3 +81,34 @@ def test_the_dispersions_on_are_listed() -> None:
     assert rows["navigation_scale"][1] == "[0.5, 1.5]"
     assert "max_thrust_N" not in rows  # off (a design range [0, 0])
     assert rows["position_sigma_m"][2]  # its meaning, from the field's documentation
+
+
+def test_the_navigation_view_of_filter_runs() -> None:
+    """The filter's draws are drawn parameters (the prior's worst log ratio error, the
+    sensor scale, the outage); the navigation page marks each run by its verdict and is
+    absent without filter runs."""
+    n = 6
+    nan = float("nan")
+    cols: dict[str, list[object]] = {
+        "status": ["docked"] * n, "observation_s": [100.0, 150.0, 200.0, 120.0, 90.0, 300.0],
+        "sensor_scale": [0.5, 0.8, 1.0, 1.2, 1.6, 2.0],
+        "outage_duration_s": [nan, 10.0, nan, 20.0, nan, nan],
+        "prior_inertia_1_kgm2": [1000.0] * n, "prior_inertia_2_kgm2": [2000.0] * n,
+        "prior_inertia_3_kgm2": [1100.0] * n,
+        "target_inertia_1_kgm2": [1000.0] * n, "target_inertia_2_kgm2": [2200.0] * n,
+        "target_inertia_3_kgm2": [1000.0] * n}
+    for name in ("translation", "attitude"):
+        cols[f"nees_{name}_mean"] = [6.0, 5.0, 20.0, 2.0, 7.0, 6.5]
+        cols[f"nees_{name}_consistent"] = [1.0, 1.0, 0.0, 0.0, 1.0, 1.0]
+        cols[f"nees_{name}_optimistic"] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    err = views.prior_ratio_error(cols)  # type: ignore[arg-type]
+    assert err is not None
+    np.testing.assert_allclose(err, max(abs(np.log(2.0) - np.log(2.2)), abs(np.log(1.1))))
+    params = views.drawn_parameters(cols)  # type: ignore[arg-type]
+    assert {"sensor noise scale", "pose outage [s]"} <= set(params)
+    fig = views.navigation_figure(cols)  # type: ignore[arg-type]
+    assert fig is not None
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["consistent (4)", "optimistic (1)", "conservative (1)"]
+    cols["observation_s"] = [nan] * n
+    assert views.navigation_figure(cols) is None  # type: ignore[arg-type]

@@ -294,6 +294,16 @@ def _margin_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, lis
     for title, fig, caption in against:
         if fig is not None:
             b.figure_page(title, fig, caption=caption)
+    nav = views.navigation_figure(cols)
+    if nav is not None:
+        b.figure_page("2.7 Navigation: filter consistency", nav, caption=(
+            "Each filter run's average NEES (log; dotted: the degrees of freedom, the "
+            "consistent filter's expectation) against the sensor noise scale and the "
+            "prior's worst log inertia-ratio error, marked by the run's time-average test "
+            "(mpc_docking.nav.consistency: the average against the chi-square interval of "
+            "probability 0.99 of its effective sample size): consistent, optimistic (above: "
+            "the filter's covariance too small, the unsafe side) or conservative; right: "
+            "the observation hold before each approach."))
 
 
 def _closing_pages(b: ReportBuilder, summary: dict[str, Any], cols: dict[str, list[Any]],

@@ -189,6 +189,13 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
     if all(f"thrust_scale_{a}" in cols for a in "xyz"):
         s = np.column_stack([column(cols, f"thrust_scale_{a}") for a in "xyz"])
         out["thrust scale, worst axis"] = s[np.arange(len(s)), np.argmax(np.abs(s - 1), 1)]
+    prior = prior_ratio_error(cols)
+    if prior is not None:
+        out["filter prior: ratio error, worst [-]"] = prior
+    for name, label in (("sensor_scale", "sensor noise scale"),
+                        ("outage_duration_s", "pose outage [s]")):
+        if name in cols:
+            out[label] = column(cols, name)
     for name in cols:
         if name.startswith("design_"):
             out[design_label(name)] = column(cols, name)
@@ -298,3 +305,71 @@ def degraded_rows(cols: dict[str, list[Any]], summary: dict[str, Any]) -> list[l
         out.append([name, str(m), f"{k}" + (f" ({100.0 * k / m:.1f} %)" if m else ""),
                     f"{np.max(w):.3g}" if w.size else "-"])
     return out
+
+
+def prior_ratio_error(cols: dict[str, list[Any]]) -> FloatArray | None:
+    """Per run, the filter prior's worst log inertia-ratio error against the truth,
+    ``max |ln(P_i / P_1) - ln(J_i / J_1)|`` over i = 2, 3 (None without prior columns)."""
+    names = [f"prior_inertia_{i}_kgm2" for i in (1, 2, 3)]
+    truth = [f"target_inertia_{i}_kgm2" for i in (1, 2, 3)]
+    if not all(n in cols for n in names + truth):
+        return None
+    P = np.column_stack([column(cols, n) for n in names])
+    J = np.column_stack([column(cols, n) for n in truth])
+    err = np.abs(np.log(P[:, 1:] / P[:, :1]) - np.log(J[:, 1:] / J[:, :1]))
+    out: FloatArray = np.max(err, axis=1)
+    return out
+
+
+VERDICT_STYLES = (("consistent", 1.0, 0.0, "tab:green", "o"),
+                  ("optimistic", 0.0, 1.0, "tab:red", "x"),
+                  ("conservative", 0.0, 0.0, "tab:blue", "+"))
+"""(label, consistent, optimistic, colour, marker) of the time-average test's verdicts."""
+
+
+def navigation_figure(cols: dict[str, list[Any]]) -> Figure | None:
+    """The filter runs' consistency: each run's average NEES (translation, 6 dof;
+    attitude, 8 dof; log) against the sensor noise scale and the prior's ratio error,
+    marked by the time-average test's verdict, with the degrees of freedom (dotted); and
+    the observation times.  None without filter runs."""
+    if "observation_s" not in cols:
+        return None
+    obs = column(cols, "observation_s")
+    filt = np.isfinite(obs)
+    if not filt.any():
+        return None
+    xs = {"sensor noise scale": column(cols, "sensor_scale") if "sensor_scale" in cols
+          else np.ones(len(obs))}
+    prior = prior_ratio_error(cols)
+    if prior is not None:
+        xs["prior ratio error, worst [-]"] = prior
+    fig, ax = figure(2, 3, 3.0)
+    for r, (name, dof) in enumerate((("translation", 6), ("attitude", 8))):
+        mean = column(cols, f"nees_{name}_mean")
+        ok = column(cols, f"nees_{name}_consistent")
+        opt = column(cols, f"nees_{name}_optimistic")
+        for c, (label, x) in enumerate(xs.items()):
+            a = ax[r, c]
+            for vlabel, k, o, colour, marker in VERDICT_STYLES:
+                m = filt & (ok == k) & (opt == o) & np.isfinite(mean)
+                a.scatter(x[m], mean[m], s=6, color=colour, marker=marker,
+                          label=f"{vlabel} ({int(m.sum())})")
+            a.axhline(dof, color="k", linestyle=":", linewidth=0.8)
+            a.set_yscale("log")
+            a.set_xlabel(label, fontsize=7)
+            a.set_ylabel(f"{name} NEES, run average", fontsize=7)
+            a.tick_params(labelsize=6)
+            a.grid(True, alpha=0.3)
+            if c == 0:
+                a.legend(fontsize=6, loc="upper left")
+    for c in range(len(xs), 2):
+        for r in range(2):
+            ax[r, c].set_visible(False)
+    a = ax[0, 2]
+    a.hist(obs[filt], bins=30, color="0.5")
+    a.set_xlabel("observation before the approach [s]", fontsize=7)
+    a.set_ylabel("runs", fontsize=7)
+    a.tick_params(labelsize=6)
+    a.grid(True, alpha=0.3)
+    ax[1, 2].set_visible(False)
+    return fig
