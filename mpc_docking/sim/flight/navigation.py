@@ -36,10 +36,11 @@ estimates inside the two-sided chi-square 95 % bounds is reported, the fraction 
 the upper bound (an optimistic filter is the unsafe one: its margins are too small), and the
 run's time-average test with its verdict (:func:`~mpc_docking.nav.consistency.
 nees_consistency`: consistent, optimistic or conservative) (:meth:`FlightNavigation.summary`).
-Measured: the filter campaign (``scenarios/tumbling_target_filter.toml``; its figures in
-``reports/campaign_tumbling_target_filter/README.md``) and, on the default run with the prior
-20 % off, the translation consistent (run average 4.25 for 6 dof), the attitude conservative
-(2.55 for 8).
+Measured: on the default run with the prior 20 % off, the translation consistent (run
+average 4.25 for 6 dof), the attitude conservative (2.55 for 8); over the filter campaign's
+1000 runs (``reports/campaign_tumbling_target_filter/README.md``) the translation consistent
+in 70 %, the attitude in 43 % and optimistic in 44 % (its ratios learned from rates that are
+still poor).
 """
 
 from __future__ import annotations
