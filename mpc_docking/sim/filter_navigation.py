@@ -10,7 +10,10 @@ Per call with a :class:`~mpc_docking.sim.interface.PlantTruth` at time ``t``:
 2. both filters are predicted to ``t`` (the translation with the body force of the last
    :meth:`FilterNavigator.command`, held in the servicer's body axes since the previous
    call as the thrusters hold it: turned into LVLH by the star tracker's attitude and
-   turning at the gyro's rate, the navigator's own knowledge of the servicer);
+   turning at the rate measured between the step's two star-tracker attitudes -- the
+   gyro's when no new reading came -- sped up by the applied torque, the navigator's own
+   knowledge of the servicer; the target MEKF with the gravity-gradient torque when
+   ``gravity_gradient_mean_motion_radps`` is set);
 3. with a pose measurement (none during outages and dropouts), the relative position in
    LVLH (:func:`~mpc_docking.nav.translation.relative_position_measurement`, through the
    star tracker's servicer attitude) updates the translation filter and the target's
@@ -252,7 +255,9 @@ class FilterNavigator:
         :meth:`estimate` call's time on, the translation filter's known input (pass the
         applied force where it is known, as an accelerometer measures it).  It enters the
         filter in LVLH through the last star-tracker attitude, and turning with the body
-        at the last gyro rate relative to LVLH (``C R(q) w - omega_lvlh``) -- and, given the
+        at the last gyro rate relative to LVLH (``C R(q) w - omega_lvlh``; replaced at the
+        next estimate by the turn measured between two star-tracker attitudes,
+        :meth:`_measured_turn`) -- and, given the
         torque held with it (N m, body axes) and ``servicer_inertia_kgm2``, with the body's
         angular acceleration ``J^-1 (tau - w x J w)`` (a turn that speeds up over the step:
         at 1 N m on 1000 kg m^2 it is 1e-3 rad/s^2, 2 mrad of the force's direction after a
