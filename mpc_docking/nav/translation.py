@@ -22,10 +22,10 @@ The augmented model is linear in ``[x, s]`` (``u`` is known): the filter is an e
 filter, ``F = [[Ad, Bd u], [0, 1]]``.  ``s`` is what the servicer's mass knowledge leaves
 (the flight passes the applied force, as an accelerometer measures it: ``1 + s = M / M_true``),
 prior ``N(0, sigma_s^2)``, ``sigma_s`` = ``input_scale_sigma``; its error is constant over a
-run, so a white noise of the same per-step size would over-cover it by the filter's memory
-over a step (measured: the translation NEES of the filter campaign's runs 4.2 on average
-for 6 degrees of freedom with it, 5.3 with the scale estimated).  ``s`` is observable only
-while the servicer thrusts.
+run, and a white noise of the same per-step size over-covered it (measured: the run-average
+translation NEES of 24 filter-campaign runs 4.2 on average for 6 degrees of freedom with
+that noise; 5.8 over the 1000-run filter campaign with the scale estimated and the force's
+turn measured).  ``s`` is observable only while the servicer thrusts.
 
 ``q`` (``acceleration_psd_m2ps3``) is what the model leaves out whatever the thrust.  The
 truth plants add to HCW the nonlinear relative gravity (second order ``3 n^2 rho^2 / a``:
