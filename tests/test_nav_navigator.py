@@ -167,6 +167,18 @@ def test_navigation_filter_fields_load() -> None:
     s = SensorSettings.from_navigation(nav)
     assert s.outages_s == nav.outages_s and s.dropout_probability == 0.1 and s.seed == 0
     assert NavigatorSettings.from_scenario(sc).target_inertia_prior_sigma == 0.3
+    # the translation filter's and the MEKF's model settings: given, or derived
+    s = NavigatorSettings.from_scenario(scenario_from_dict(_nav(
+        mode="filter", input_scale_sigma=0.05, acceleration_psd_m2ps3=1e-12,
+        model_gravity_gradient=False)))
+    assert s.input_scale_sigma == 0.05 and s.acceleration_psd_m2ps3 == 1e-12
+    assert s.gravity_gradient_mean_motion_radps == 0.0
+    d = NavigatorSettings.from_scenario(scenario_from_dict(_nav(mode="filter")))
+    n, a = sc.orbit.mean_motion_radps, sc.orbit.semi_major_axis_m
+    rho = float(np.linalg.norm(sc.servicer.position_lvlh_m))
+    assert d.acceleration_psd_m2ps3 == pytest.approx(
+        (3 * n**2 * rho**2 / a) ** 2 * sc.maneuver.tf_max_s, rel=1e-12)
+    assert d.gravity_gradient_mean_motion_radps == (n if sc.orbit.gravity_gradient else 0.0)
 
 
 @pytest.mark.parametrize("key, value, reason", [
@@ -179,6 +191,9 @@ def test_navigation_filter_fields_load() -> None:
     ("star_tracker_sigma_rad", "0.1", "must be a number"),
     ("gyro_noise_sigma_radps", -1e-5, "must be non-negative"),
     ("gyro_bias_sigma_radps", float("inf"), "must be finite"),
+    ("input_scale_sigma", -0.01, "must be non-negative"),
+    ("acceleration_psd_m2ps3", -1e-12, "must be non-negative"),
+    ("model_gravity_gradient", "yes", "must be"),
     ("outages_s", [10.0, 20.0], "list of [start, end] pairs"),
     ("outages_s", [[20.0, 10.0]], "must have 0 <= start < end"),
     ("outages_s", [[-1.0, 10.0]], "must have 0 <= start < end"),
