@@ -112,3 +112,6 @@ def test_the_navigation_view_of_filter_runs() -> None:
     assert labels == ["consistent (4)", "optimistic (1)", "conservative (1)"]
     cols["observation_s"] = [nan] * n
     assert views.navigation_figure(cols) is None  # type: ignore[arg-type]
+    # without the filter its prior and sensors are no drawn parameters (truth navigation)
+    assert not {"sensor noise scale", "pose outage [s]", "filter prior: ratio error, worst [-]"
+                } & set(views.drawn_parameters(cols))  # type: ignore[arg-type]

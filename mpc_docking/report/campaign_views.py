@@ -189,12 +189,14 @@ def drawn_parameters(cols: dict[str, list[Any]]) -> dict[str, FloatArray]:
     if all(f"thrust_scale_{a}" in cols for a in "xyz"):
         s = np.column_stack([column(cols, f"thrust_scale_{a}") for a in "xyz"])
         out["thrust scale, worst axis"] = s[np.arange(len(s)), np.argmax(np.abs(s - 1), 1)]
-    prior = prior_ratio_error(cols)
+    filtered = "observation_s" in cols and bool(np.any(np.isfinite(column(cols,
+                                                                         "observation_s"))))
+    prior = prior_ratio_error(cols) if filtered else None  # the prior is the filter's
     if prior is not None:
         out["filter prior: ratio error, worst [-]"] = prior
     for name, label in (("sensor_scale", "sensor noise scale"),
                         ("outage_duration_s", "pose outage [s]")):
-        if name in cols:
+        if filtered and name in cols:
             out[label] = column(cols, name)
     for name in cols:
         if name.startswith("design_"):
