@@ -1,7 +1,7 @@
 """The per-run NEES consistency test (mpc_docking.nav.consistency) on synthetic filters
 whose truth is known: errors drawn from the covariance (consistent), from twice and from
 half of it, white and correlated in time as a closed loop's are; and the translation
-filter's input-dependent process noise."""
+filter's estimated input scale error (its NEES over a seeded Monte Carlo)."""
 
 from __future__ import annotations
 
