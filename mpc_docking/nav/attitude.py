@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mpc_docking.models.attitude import skew
+from mpc_docking.nav.estimate import largest_sigma
 from mpc_docking.nav.quaternions import qconj, qexp, qlog, qmul, same_hemisphere
 
 FloatArray = NDArray[np.float64]
@@ -335,7 +336,7 @@ class TargetAttitudeFilter:
     @property
     def attitude_sigma_rad(self) -> float:
         """The largest 1-sigma of the attitude error, rad."""
-        return math.sqrt(max(float(np.linalg.eigvalsh(self.P[:3, :3])[-1]), 0.0))
+        return largest_sigma(self.P[:3, :3])
 
     @property
     def attitude_lost(self) -> bool:

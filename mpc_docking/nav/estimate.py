@@ -18,6 +18,7 @@ controller that applies torques to the target, which this package's does not).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,12 @@ from mpc_docking.models.frames import AttitudeFrame, model_attitude
 from mpc_docking.util.arrays import frozen_array
 
 FloatArray = NDArray[np.float64]
+
+
+def largest_sigma(cov: NDArray[np.float64]) -> float:
+    """The largest 1-sigma of a covariance (the square root of its largest eigenvalue, zero
+    for round-off below zero)."""
+    return math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0))
 
 
 @dataclass(frozen=True)

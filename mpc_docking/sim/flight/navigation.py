@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 from mpc_docking.models.frames import model_attitude
 from mpc_docking.nav.attitude import attitude_error
 from mpc_docking.nav.consistency import nees_consistency
-from mpc_docking.nav.estimate import Estimate, NavigationEstimate
+from mpc_docking.nav.estimate import Estimate, NavigationEstimate, largest_sigma
 from mpc_docking.nav.prediction import predict_port, predict_relative
 from mpc_docking.scenario import NavigationMode, Scenario
 from mpc_docking.sim.filter_navigation import FilterNavigator, NavigatorSettings
@@ -99,10 +99,6 @@ class Uncertainty:
         return {"position": self.capture_position_m / position_tol_m,
                 "attitude": self.capture_attitude_deg / attitude_tol_deg,
                 "rate": self.capture_rate_degps / rate_tol_degps}
-
-
-def _largest_sigma(cov: FloatArray) -> float:
-    return float(math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0)))
 
 
 class FlightNavigation:
@@ -189,10 +185,10 @@ class FlightNavigation:
                                 s.gravity_gradient_mean_motion_radps))
         Pa = port.target_error_cov[-1]
         return Uncertainty(
-            k_sigma=self.k_sigma, position_sigma_m=_largest_sigma(P[-1, :3, :3]),
-            port_sigma_m=_largest_sigma(port.port_cov_lvlh_m2[-1]),
-            attitude_sigma_rad=_largest_sigma(Pa[:3, :3]),
-            rate_sigma_radps=_largest_sigma(Pa[3:6, 3:6]))
+            k_sigma=self.k_sigma, position_sigma_m=largest_sigma(P[-1, :3, :3]),
+            port_sigma_m=largest_sigma(port.port_cov_lvlh_m2[-1]),
+            attitude_sigma_rad=largest_sigma(Pa[:3, :3]),
+            rate_sigma_radps=largest_sigma(Pa[3:6, 3:6]))
 
     def compare(self, truth: PlantTruth, params: PlantParameters) -> dict[str, FloatArray]:
         """Estimate minus truth of the last filter estimate (taken at ``truth.t``) and its
