@@ -23,6 +23,7 @@ from scipy.stats import chi2
 
 from mpc_docking.models.torque_free import torque_free_motion
 from mpc_docking.nav.attitude import (
+    GravityGradient,
     TargetAttitudeFilter,
     attitude_error,
     log_ratio_prior,
@@ -53,9 +54,19 @@ def test_propagation_is_the_torque_free_motion_and_its_jacobian(name: str) -> No
     np.testing.assert_allclose(x[:3], closed[0][1], atol=1e-8)
     assert np.linalg.norm(qlog(qmul(qconj(closed[1][1]), x[3:]))) < 1e-7
 
+    _assert_covariance_follows_the_flow(x0, p)
+
+
+def _assert_covariance_follows_the_flow(x0: np.ndarray, p: np.ndarray,
+                                        gg: GravityGradient | None = None) -> None:
+    """The propagated covariance of a random P0 over 30 s against ``Phi P0 Phi^T``, ``Phi``
+    the central finite differences (h = 1e-6) of the flow in the error state (attitude,
+    rates, ratios), with the gravity gradient ``gg`` or torque-free."""
+
     def flow(dx: np.ndarray, t: float) -> np.ndarray:
         y0 = np.concatenate([x0[:3] + dx[3:6], qmul(x0[3:], qexp(dx[:3]))])
-        y, _ = propagate_error_state(y0, p + dx[6:], np.eye(8), t, max_step_s=0.01)
+        y, _ = propagate_error_state(y0, p + dx[6:], np.eye(8), t, max_step_s=0.01,
+                                     gravity_gradient=gg)
         return y
 
     t = 30.0
@@ -73,7 +84,7 @@ def test_propagation_is_the_torque_free_motion_and_its_jacobian(name: str) -> No
     rng = np.random.default_rng(0)
     A = rng.standard_normal((8, 8)) * np.array([1e-3] * 3 + [1e-3] * 3 + [0.1] * 2)
     P0 = A @ A.T
-    _, P = propagate_error_state(x0, p, P0, t, max_step_s=0.01)
+    _, P = propagate_error_state(x0, p, P0, t, max_step_s=0.01, gravity_gradient=gg)
     expected = Phi @ P0 @ Phi.T
     assert np.abs(P - expected).max() < 1e-6 * np.abs(expected).max()
 
@@ -92,7 +103,6 @@ def test_propagation_with_the_gravity_gradient(name: str) -> None:
         quaternion_derivative,
         rotation_matrix,
     )
-    from mpc_docking.nav.attitude import GravityGradient
 
     c = CASES[name]
     x0 = np.concatenate([c.rate_body_radps, c.quaternion])
@@ -118,31 +128,7 @@ def test_propagation_with_the_gravity_gradient(name: str) -> None:
     np.testing.assert_allclose(x[:3], ref[:3], atol=1e-8)
     assert np.linalg.norm(qlog(qmul(qconj(ref[3:] / np.linalg.norm(ref[3:])), x[3:]))) < 1e-7
     assert np.abs(free[:3] - ref[:3]).max() > 1e3 * np.abs(x[:3] - ref[:3]).max()
-
-    def flow(dx: np.ndarray, t: float) -> np.ndarray:
-        y0 = np.concatenate([x0[:3] + dx[3:6], qmul(x0[3:], qexp(dx[:3]))])
-        y, _ = propagate_error_state(y0, p + dx[6:], np.eye(8), t, max_step_s=0.01,
-                                     gravity_gradient=gg)
-        return y
-
-    t = 30.0
-    y_ref = flow(np.zeros(8), t)
-
-    def error(y: np.ndarray) -> np.ndarray:
-        return np.concatenate([qlog(qmul(qconj(y_ref[3:]), y[3:])), y[:3] - y_ref[:3]])
-
-    h = 1e-6
-    Phi = np.eye(8)
-    for j in range(8):
-        e = np.zeros(8)
-        e[j] = h
-        Phi[:6, j] = (error(flow(e, t)) - error(flow(-e, t))) / (2 * h)
-    rng = np.random.default_rng(0)
-    A = rng.standard_normal((8, 8)) * np.array([1e-3] * 3 + [1e-3] * 3 + [0.1] * 2)
-    P0 = A @ A.T
-    _, P = propagate_error_state(x0, p, P0, t, max_step_s=0.01, gravity_gradient=gg)
-    expected = Phi @ P0 @ Phi.T
-    assert np.abs(P - expected).max() < 1e-6 * np.abs(expected).max()
+    _assert_covariance_follows_the_flow(x0, p, gg)
 
 
 def _run(case: Case, times: np.ndarray, prior_kgm2: np.ndarray, prior_sigma: float,

@@ -5,6 +5,8 @@ sampling."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from filterpy.kalman import KalmanFilter
 from nav_cases import default_case
@@ -144,16 +146,10 @@ def test_measurement_covariance_against_sampling() -> None:
     assert np.all(np.abs(e.mean(axis=1)) < 4.5 / np.sqrt(n))
 
 
-def test_body_held_force_predicted_as_the_plant_flies_it() -> None:
-    """A 5 N body force held over 2 s while the servicer spins at 5 deg/s about a principal
-    axis (no torque, so its body rate is constant): the filter's prediction with the turn
-    rate relative to LVLH (``C R w - omega_lvlh``) meets the truth plant, the LVLH-held
-    prediction misses by ``|W x f| T^2 / (2 M)`` of velocity (8.7e-3 m/s here; measured 8.6e-3).
-
-    Bound: the rule's and the constant-rate turn's errors -- the turn rate seen in LVLH
-    rotates at the orbit's n (1.1e-3 rad/s), a turn-angle error of n |W| T^2 / 2 on the
-    impulse |f| T / M (4e-7 m/s) -- plus the plant's integration and HCW terms (1e-9);
-    measured 4.6e-11 m/s, 9.6e-11 m."""
+def _spinning_servicer() -> tuple[Any, Any, np.ndarray, np.ndarray]:
+    """The default scenario's truth plant, its servicer spinning at 5 deg/s about body z
+    with a 10 N thrust box and no gravity gradient: ``(scenario, plant, w_body, R)``,
+    ``R`` the servicer's body -> LVLH rotation at the start."""
     from mpc_docking.api import scenario_with
     from mpc_docking.models.attitude import rotation_matrix
     from mpc_docking.sim.plant import (
@@ -168,8 +164,22 @@ def test_body_held_force_predicted_as_the_plant_flies_it() -> None:
                        servicer={"max_thrust_N": 10.0, "rate_body_radps": list(w)})
     plant = TruthPlant(plant_parameters_from_scenario(sc), initial_truth_state(sc))
     truth = plant.truth
-    C = np.asarray(truth.lvlh_from_eci)
-    R = C @ rotation_matrix(np.asarray(truth.x_att_servicer)[3:])
+    R = np.asarray(truth.lvlh_from_eci) @ rotation_matrix(np.asarray(truth.x_att_servicer)[3:])
+    return sc, plant, w, R
+
+
+def test_body_held_force_predicted_as_the_plant_flies_it() -> None:
+    """A 5 N body force held over 2 s while the servicer spins at 5 deg/s about a principal
+    axis (no torque, so its body rate is constant): the filter's prediction with the turn
+    rate relative to LVLH (``C R w - omega_lvlh``) meets the truth plant, the LVLH-held
+    prediction misses by ``|W x f| T^2 / (2 M)`` of velocity (8.7e-3 m/s here; measured 8.6e-3).
+
+    Bound: the rule's and the constant-rate turn's errors -- the turn rate seen in LVLH
+    rotates at the orbit's n (1.1e-3 rad/s), a turn-angle error of n |W| T^2 / 2 on the
+    impulse |f| T / M (4e-7 m/s) -- plus the plant's integration and HCW terms (1e-9);
+    measured 4.6e-11 m/s, 9.6e-11 m."""
+    sc, plant, w, R = _spinning_servicer()
+    truth = plant.truth
     f_body = np.array([5.0, 0.0, 0.0])
     step = plant.step(R @ f_body, np.zeros(3), 2.0)
     assert not step.clipped
@@ -195,22 +205,8 @@ def test_a_torque_that_speeds_up_the_turn_is_predicted() -> None:
     by about ``|Wdot| |f| T^3 / (6 M)`` of velocity (the turn's angle error ``Wdot tau^2 / 2``
     on the force), 1.7e-4 m/s here.  Bound: the rotation vector's commutator terms
     ``|W| |Wdot| T^3 / 12`` on the impulse plus the constant-rate test's bound."""
-    from mpc_docking.api import scenario_with
-    from mpc_docking.models.attitude import rotation_matrix
-    from mpc_docking.sim.plant import (
-        TruthPlant,
-        initial_truth_state,
-        plant_parameters_from_scenario,
-    )
-
-    w = np.array([0.0, 0.0, np.radians(5.0)])
-    sc = scenario_with("scenarios/tumbling_target.toml", dispersions=None,
-                       orbit={"gravity_gradient": False},
-                       servicer={"max_thrust_N": 10.0, "rate_body_radps": list(w)})
-    plant = TruthPlant(plant_parameters_from_scenario(sc), initial_truth_state(sc))
+    sc, plant, w, R = _spinning_servicer()
     truth = plant.truth
-    C = np.asarray(truth.lvlh_from_eci)
-    R = C @ rotation_matrix(np.asarray(truth.x_att_servicer)[3:])
     f_body, m_body = np.array([5.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
     J = np.asarray(sc.servicer.body.inertia_kgm2, dtype=float)  # type: ignore[union-attr]
     step = plant.step(R @ f_body, m_body, 2.0)
